@@ -1,0 +1,94 @@
+"""Shared test helpers: a real uvicorn server in a subprocess, and headless Debian Chromium."""
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import httpx
+
+ROOT = Path(__file__).resolve().parent.parent
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]
+ARTIFACTS = ROOT / "test-artifacts"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: bool = True):
+    """Start `aclab serve` in its own process on a free port with its own data folder; yield base URL."""
+    port = free_port()
+    env = dict(os.environ, ACLAB_DATA_DIR=str(data_dir), PYTHONUNBUFFERED="1")
+    env.pop("DATABASE_URL", None)
+    env.update(extra_env or {})
+    if init and _has_command("init-db"):
+        subprocess.run([sys.executable, "-m", "backend.cli", "init-db"], env=env, cwd=ROOT, check=True,
+                       capture_output=True)
+    log = open(data_dir / "server.log", "wb")
+    proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(port)],
+                            env=env, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            if proc.poll() is not None:
+                raise RuntimeError("server exited: " + (data_dir / "server.log").read_text()[-3000:])
+            try:
+                if httpx.get(base + "/api/health", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline:
+                raise RuntimeError("server did not start: " + (data_dir / "server.log").read_text()[-3000:])
+            time.sleep(0.1)
+        proc.base_url = base  # type: ignore[attr-defined]
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        log.close()
+
+
+def _has_command(name: str) -> bool:
+    from backend.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    return name in sub.choices
+
+
+@contextmanager
+def chromium_page(viewport=(1280, 900)):
+    """A fresh headless Chromium page (Debian's binary, driven by Playwright's Python package)."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        try:
+            ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]},
+                                      accept_downloads=True)
+            yield ctx.new_page()
+        finally:
+            browser.close()
+
+
+def screenshot(page, name: str) -> Path:
+    ARTIFACTS.mkdir(exist_ok=True)
+    path = ARTIFACTS / f"{name}.png"
+    page.screenshot(path=str(path), full_page=True)
+    return path
