@@ -1,6 +1,11 @@
-"""FastAPI application factory: routers, static pages and the lifespan of background workers."""
+"""FastAPI application factory: routers, static pages and the lifespan of background workers.
+
+Each router lives in its own module listed in ROUTER_MODULES and exposes `router` (an APIRouter); a module
+may also expose `async def startup(app)` / `async def shutdown(app)` for its workers.
+"""
 from __future__ import annotations
 
+import importlib
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -9,16 +14,30 @@ from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from backend.config import Settings, get_settings
+from backend.jobs import JobManager
 
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
+
+ROUTER_MODULES: list[str] = []
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
+    modules = [importlib.import_module(name) for name in ROUTER_MODULES]
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        yield
+        app.state.jobs = JobManager()
+        for m in modules:
+            if hasattr(m, "startup"):
+                await m.startup(app)
+        try:
+            yield
+        finally:
+            for m in reversed(modules):
+                if hasattr(m, "shutdown"):
+                    await m.shutdown(app)
+            app.state.jobs.shutdown()
 
     app = FastAPI(title="aclab", version="0.1.0", lifespan=lifespan)
     app.state.settings = settings
@@ -31,5 +50,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     def index() -> FileResponse:
         return FileResponse(FRONTEND / "index.html")
 
+    for m in modules:
+        app.include_router(m.router)
     app.mount("/static", StaticFiles(directory=FRONTEND / "static"), name="static")
     return app
