@@ -9,7 +9,7 @@ COPY backend ./backend
 COPY device ./device
 COPY models ./models
 COPY frontend ./frontend
-RUN pip install --no-cache-dir . && useradd -m aclab && mkdir -p /data && chown aclab /data
+RUN pip install --no-cache-dir -e . && useradd -m aclab && mkdir -p /data && chown aclab /data
 USER aclab
 VOLUME ["/data"]
 EXPOSE 8000
