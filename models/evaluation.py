@@ -266,3 +266,18 @@ def labeller_agreement(labels: Sequence[int], truth: Sequence[int | None]) -> di
     kappa = float(cohen_kappa_score(tru, lab)) if len(set(tru)) > 1 or len(set(lab)) > 1 else 1.0
     return {"n": len(pairs), "n_total": len(labels), "accuracy": float(np.mean(lab == tru)),
             "kappa": kappa if np.isfinite(kappa) else 1.0, "confusion": cm}
+
+
+def confusion_entries(evaluation: ClassifierEvaluation, scores: np.ndarray, labels: np.ndarray,
+                      times: Sequence[float] = (0.5, 1.0), levels: Sequence[float] = (0.90, 0.99)) -> list[dict]:
+    """Confusion matrices at chosen times, each at the specificity-first threshold Γ(t) of chosen levels."""
+    out = []
+    for t in times:
+        j = int(np.argmin(np.abs(evaluation.times - t)))
+        for level in levels:
+            i = int(np.argmin(np.abs(np.asarray(evaluation.levels) - level)))
+            th = float(evaluation.thresholds[i, j])
+            out.append({"classifier": evaluation.name, "t": float(evaluation.times[j]),
+                        "sp_level": float(evaluation.levels[i]), "threshold": th,
+                        "matrix": confusion_at(scores[:, j], labels, th).tolist()})
+    return out

@@ -1,0 +1,97 @@
+"""Report assembly: `write_report(study, folder)` writes
+
+    index.html        interactive plotly figures (plotly.min.js copied beside it — no CDN) and all tables
+    report.pdf        the same figures and tables through matplotlib's PdfPages
+    csv/<key>.csv     every table and every curve
+    study.json        the study data (rebuild the report with `Study.from_dict`)
+    report.zip        all of the above
+"""
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from models.report.figures import all_figures
+from models.report.html import render_html, section_ids
+from models.report.study import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions
+from models.report.tables import Table, all_tables, curve_tables, headline_table
+
+__all__ = ["write_report", "ReportFiles", "Study", "TaskStudy", "ExampleTrial", "ScoreTrace",
+           "library_versions", "headline_table", "section_ids", "Table"]
+
+PLOTLY_JS = "plotly.min.js"
+
+
+@dataclass
+class ReportFiles:
+    folder: Path
+    html: Path
+    pdf: Path
+    zip: Path
+    csv: list[Path]
+    pdf_pages: int
+
+    def to_dict(self) -> dict:
+        return {"folder": str(self.folder), "html": str(self.html), "pdf": str(self.pdf), "zip": str(self.zip),
+                "csv": [p.name for p in self.csv], "pdf_pages": self.pdf_pages}
+
+
+def _write_plotly_js(folder: Path) -> Path:
+    from plotly.offline import get_plotlyjs
+
+    path = folder / PLOTLY_JS
+    path.write_text(get_plotlyjs(), encoding="utf-8")
+    return path
+
+
+def _write_pdf(study: Study, tables: list[Table], figures, path: Path) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    from models.report.render import table_to_matplotlib, to_matplotlib
+
+    by_section: dict[str, list[Table]] = {}
+    for t in tables:
+        by_section.setdefault(t.section, []).append(t)
+    with PdfPages(path, metadata={"Title": study.title, "Creator": "aclab"}) as pdf:
+        pdf.savefig(table_to_matplotlib(by_section.get("headline", []), study.title))
+        for task in study.tasks:
+            k = task.task_kind
+            first = [t for s in ("dataset", "app", "labeller") for t in by_section.get(f"{k}-{s}", [])]
+            pdf.savefig(table_to_matplotlib(first, task.title))
+            for f in figures:
+                if f.section.startswith(k + "-"):
+                    pdf.savefig(to_matplotlib(f))
+            for s in ("tmin", "roc", "confusion"):
+                if by_section.get(f"{k}-{s}"):
+                    pdf.savefig(table_to_matplotlib(by_section[f"{k}-{s}"], task.title))
+        pdf.savefig(table_to_matplotlib(by_section.get("reproducibility", []), "Reproducibility"))
+        return pdf.get_pagecount()
+
+
+def write_report(study: Study, folder: str | Path) -> ReportFiles:
+    """Write the whole report (HTML, PDF, CSV, JSON, ZIP) into `folder` (created if needed)."""
+    folder = Path(folder)
+    (folder / "csv").mkdir(parents=True, exist_ok=True)
+    tables, curves, figures = all_tables(study), curve_tables(study), all_figures(study)
+    csv_paths = []
+    for t in tables + curves:
+        p = folder / "csv" / f"{t.key}.csv"
+        p.write_text(t.to_csv(), encoding="utf-8")
+        csv_paths.append(p)
+    (folder / "study.json").write_text(json.dumps(study.to_dict()), encoding="utf-8")
+    _write_plotly_js(folder)
+    pdf = folder / "report.pdf"
+    pages = _write_pdf(study, tables, figures, pdf)
+    html_path = folder / "index.html"
+    html_path.write_text(render_html(study, tables, curves, figures,
+                                     ["report.pdf", "report.zip", "study.json"]), encoding="utf-8")
+    zpath = folder / "report.zip"
+    with zipfile.ZipFile(zpath, "w", compression=zipfile.ZIP_DEFLATED) as z:
+        for p in [html_path, folder / PLOTLY_JS, pdf, folder / "study.json", *csv_paths]:
+            z.write(p, p.relative_to(folder).as_posix())
+    return ReportFiles(folder, html_path, pdf, zpath, csv_paths, pages)

@@ -1,0 +1,148 @@
+"""The report's figures as renderer-neutral specs (panels of traces), drawn by plotly (HTML) and matplotlib
+(PDF) from the same spec: example trial (path + tip trace, |f|(t) with segments), score traces, ROC curves at
+the ROC times, AUC(t), the five sensitivity profiles (Fig. 3.2–3.17 of the thesis)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from models.evaluation import SE_TARGET
+from models.report.study import Study, TaskStudy
+
+MM = 1e3
+COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf"]
+LABEL_COLOURS = {1: "#d62728", -1: "#1f77b4"}
+LABEL_NAMES = {1: "intentional", -1: "unintentional"}
+
+
+@dataclass
+class Trace:
+    x: np.ndarray
+    y: np.ndarray
+    name: str = ""
+    color: str | None = None
+    dash: bool = False
+    markers: bool = False
+
+
+@dataclass
+class Panel:
+    title: str
+    xlabel: str
+    ylabel: str
+    traces: list[Trace] = field(default_factory=list)
+    spans: list[tuple[float, float, str]] = field(default_factory=list)          # x0, x1, colour
+    circles: list[tuple[float, float, float, str]] = field(default_factory=list)  # cx, cy, r, colour
+    equal_aspect: bool = False
+    ylim: tuple[float, float] | None = None
+
+
+@dataclass
+class Figure:
+    key: str
+    title: str
+    section: str
+    panels: list[Panel]
+    ncols: int = 2
+
+
+def _tube_edges(path: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    d = np.gradient(path, axis=0)
+    n = np.c_[-d[:, 1], d[:, 0]] / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
+    return path + r * n, path - r * n
+
+
+def example_trial_figure(task: TaskStudy) -> Figure | None:
+    ex = task.example_trial
+    if ex is None:
+        return None
+    g = ex.geometry
+    geo = Panel(f"trial {ex.trial_id}: tip trace", "x mm", "y mm", equal_aspect=True)
+    if "path" in g:
+        path = np.asarray(g["path"], float)
+        geo.traces.append(Trace(path[:, 0] * MM, path[:, 1] * MM, "path", "#444444", dash=True))
+        if g.get("tube_radius"):
+            for i, e in enumerate(_tube_edges(path, float(g["tube_radius"]))):
+                geo.traces.append(Trace(e[:, 0] * MM, e[:, 1] * MM, "tube" if i == 0 else "", "#aaaaaa"))
+        for c in g.get("obstacles", []):
+            geo.circles.append((c[0] * MM, c[1] * MM, float(g.get("obstacle_radius", 0)) * MM, "#ff7f0e"))
+    if "targets" in g:
+        tg = np.asarray(g["targets"], float)
+        cx, cy = g.get("centre", [0.0, 0.0])
+        geo.traces.append(Trace(np.array([cx]) * MM, np.array([cy]) * MM, "centre", "#444444", markers=True))
+        geo.traces.append(Trace(tg[:, 0] * MM, tg[:, 1] * MM, "targets", "#2ca02c", markers=True))
+        half = 0.5 * float(np.min(np.linalg.norm(tg - np.array([cx, cy]), axis=1)) or 0.01)
+        for k, (px, py, nx, ny) in enumerate(g.get("walls", [])):
+            helpful = bool(g.get("helpful", [True] * (k + 1))[k])
+            tx, ty = -ny, nx
+            geo.traces.append(Trace(np.array([px - half * tx, px + half * tx]) * MM,
+                                    np.array([py - half * ty, py + half * ty]) * MM,
+                                    "helpful wall" if helpful else "not-helpful wall",
+                                    "#2ca02c" if helpful else "#d62728", dash=helpful))
+    geo.traces.append(Trace(ex.x * MM, ex.y * MM, "tip", "#1f77b4"))
+    force = Panel("|f|(t) with segments (red intentional, blue unintentional)", "t s", "|f| N",
+                  [Trace(ex.t, ex.force, "|f|", "#000000")],
+                  spans=[(a, b, LABEL_COLOURS.get(int(lab), "#888888")) for a, b, lab in ex.segments])
+    return Figure(f"{task.task_kind}_example_trial", f"{task.title}: example trial", f"{task.task_kind}-example",
+                  [geo, force])
+
+
+def score_trace_figure(task: TaskStudy) -> Figure | None:
+    if not task.score_traces:
+        return None
+    names = list(dict.fromkeys(s.classifier for s in task.score_traces))
+    panels = []
+    for n in names:
+        p = Panel(n, "t since violation start s", "score")
+        for s in task.score_traces:
+            if s.classifier == n:
+                p.traces.append(Trace(s.times, s.scores, f"{LABEL_NAMES.get(s.label, s.label)} ({s.segment})",
+                                      LABEL_COLOURS.get(s.label)))
+        panels.append(p)
+    return Figure(f"{task.task_kind}_score_traces", f"{task.title}: score over time, one segment of each class",
+                  f"{task.task_kind}-scores", panels)
+
+
+def roc_figure(task: TaskStudy) -> Figure:
+    times = sorted({t for e in task.evaluations for t in e.roc})
+    panels = []
+    for t in times:
+        p = Panel(f"ROC at {t * 1000:g} ms", "1 − Sp", "Se", ylim=(0, 1.02))
+        p.traces.append(Trace(np.array([0, 1]), np.array([0, 1]), "chance", "#bbbbbb", dash=True))
+        for i, e in enumerate(task.evaluations):
+            if t in e.roc:
+                j = int(np.argmin(np.abs(e.times - t)))
+                fpr, tpr, _ = e.roc[t]
+                p.traces.append(Trace(fpr, tpr, f"{e.name} (AUC {e.auc[j]:.2f})", COLOURS[i % len(COLOURS)]))
+        panels.append(p)
+    return Figure(f"{task.task_kind}_roc", f"{task.title}: ROC curves", f"{task.task_kind}-roc", panels, ncols=3)
+
+
+def auc_figure(task: TaskStudy) -> Figure:
+    p = Panel("AUC over time", "t since violation start s", "AUC", ylim=(0, 1.02))
+    for i, e in enumerate(task.evaluations):
+        p.traces.append(Trace(e.times, e.auc, e.name, COLOURS[i % len(COLOURS)]))
+    return Figure(f"{task.task_kind}_auc", f"{task.title}: AUC(t)", f"{task.task_kind}-auc", [p], ncols=1)
+
+
+def sensitivity_figure(task: TaskStudy) -> Figure:
+    panels = []
+    for e in task.evaluations:
+        p = Panel(f"{e.name}: Se(t) at fixed Sp", "t since violation start s", "Se", ylim=(0, 1.02))
+        for i, level in enumerate(e.levels):
+            p.traces.append(Trace(e.times, e.sensitivity[i], f"Sp ≥ {100 * level:g} %", COLOURS[i % len(COLOURS)]))
+        p.traces.append(Trace(e.times[[0, -1]], np.array([SE_TARGET, SE_TARGET]), "Se = 90 %", "#888888", dash=True))
+        panels.append(p)
+    return Figure(f"{task.task_kind}_sensitivity", f"{task.title}: sensitivity profiles",
+                  f"{task.task_kind}-sensitivity", panels)
+
+
+def all_figures(study: Study) -> list[Figure]:
+    out = []
+    for task in study.tasks:
+        for f in (example_trial_figure(task), score_trace_figure(task), roc_figure(task), auc_figure(task),
+                  sensitivity_figure(task)):
+            if f is not None:
+                out.append(f)
+    return out

@@ -1,0 +1,103 @@
+"""Renderers of the neutral figure specs: plotly (interactive HTML) and matplotlib (PDF pages)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from models.report.figures import Figure
+from models.report.tables import Table
+
+
+def to_plotly(fig: Figure):
+    """A plotly Figure with one subplot per panel."""
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    ncols = min(fig.ncols, len(fig.panels))
+    nrows = math.ceil(len(fig.panels) / ncols)
+    out = make_subplots(rows=nrows, cols=ncols, subplot_titles=[p.title for p in fig.panels],
+                        horizontal_spacing=0.08, vertical_spacing=0.12 if nrows > 1 else 0.1)
+    shown: set[str] = set()
+    for k, p in enumerate(fig.panels):
+        row, col = k // ncols + 1, k % ncols + 1
+        for tr in p.traces:
+            line = {"color": tr.color, "dash": "dash" if tr.dash else "solid"}
+            legend = bool(tr.name) and tr.name not in shown
+            shown.add(tr.name)
+            out.add_trace(go.Scatter(x=np.asarray(tr.x).tolist(), y=np.asarray(tr.y).tolist(), name=tr.name,
+                                     mode="markers" if tr.markers else "lines", line=line,
+                                     marker={"color": tr.color, "size": 8}, showlegend=legend,
+                                     legendgroup=tr.name), row=row, col=col)
+        for x0, x1, c in p.spans:
+            out.add_vrect(x0=x0, x1=x1, fillcolor=c, opacity=0.18, line_width=0, row=row, col=col)
+        for cx, cy, r, c in p.circles:
+            out.add_shape(type="circle", x0=cx - r, y0=cy - r, x1=cx + r, y1=cy + r, line_color=c,
+                          row=row, col=col)
+        out.update_xaxes(title_text=p.xlabel, row=row, col=col)
+        out.update_yaxes(title_text=p.ylabel, row=row, col=col)
+        if p.ylim:
+            out.update_yaxes(range=list(p.ylim), row=row, col=col)
+        if p.equal_aspect:
+            axis = "x" if k == 0 else f"x{k + 1}"
+            out.update_yaxes(scaleanchor=axis, scaleratio=1, row=row, col=col)
+    out.update_layout(title=fig.title, height=360 * nrows + 80, margin={"l": 60, "r": 20, "t": 80, "b": 50},
+                      template="plotly_white")
+    return out
+
+
+def to_matplotlib(fig: Figure):
+    """A matplotlib Figure (A4 landscape-ish) with one axes per panel."""
+    from matplotlib.figure import Figure as MplFigure
+    from matplotlib.patches import Circle
+
+    ncols = min(fig.ncols, len(fig.panels))
+    nrows = math.ceil(len(fig.panels) / ncols)
+    out = MplFigure(figsize=(11.7, max(3.6 * nrows + 0.8, 4.5)))
+    out.suptitle(fig.title)
+    axes = out.subplots(nrows, ncols, squeeze=False)
+    for k, ax in enumerate(axes.flat):
+        if k >= len(fig.panels):
+            ax.set_visible(False)
+            continue
+        p = fig.panels[k]
+        for tr in p.traces:
+            style = "o" if tr.markers else ("--" if tr.dash else "-")
+            ax.plot(tr.x, tr.y, style, color=tr.color, label=tr.name or None, lw=1.2, ms=4)
+        for x0, x1, c in p.spans:
+            ax.axvspan(x0, x1, color=c, alpha=0.18, lw=0)
+        for cx, cy, r, c in p.circles:
+            ax.add_patch(Circle((cx, cy), r, fill=False, color=c))
+        ax.set_title(p.title, fontsize=9)
+        ax.set_xlabel(p.xlabel, fontsize=8)
+        ax.set_ylabel(p.ylabel, fontsize=8)
+        ax.tick_params(labelsize=7)
+        if p.ylim:
+            ax.set_ylim(*p.ylim)
+        if p.equal_aspect:
+            ax.set_aspect("equal", adjustable="datalim")
+        if any(tr.name for tr in p.traces):
+            ax.legend(fontsize=6, loc="best")
+    out.tight_layout(rect=(0, 0, 1, 0.95))
+    return out
+
+
+def table_to_matplotlib(tables: list[Table], title: str):
+    """One PDF page holding a few tables (matplotlib's table artist)."""
+    from matplotlib.figure import Figure as MplFigure
+
+    heights = [len(t.rows) + 2 for t in tables]
+    out = MplFigure(figsize=(11.7, max(2.0, 0.28 * sum(heights) + 0.8 * len(tables) + 0.6)))
+    out.suptitle(title)
+    axes = out.subplots(len(tables), 1, squeeze=False, gridspec_kw={"height_ratios": heights})
+    for ax, t in zip(axes[:, 0], tables):
+        ax.axis("off")
+        ax.set_title(t.title, fontsize=8, loc="left")
+        if t.rows:
+            tab = ax.table(cellText=[[str(c) for c in r] for r in t.rows], colLabels=t.header, loc="upper center",
+                           cellLoc="center")
+            tab.auto_set_font_size(False)
+            tab.set_fontsize(6.5)
+        else:
+            ax.text(0.0, 0.5, "(none)", fontsize=7)
+    return out

@@ -1,0 +1,134 @@
+"""models/report on a small synthetic study: every section and table present, CSVs parse and carry the
+thesis's reference columns, the PDF and ZIP open."""
+from __future__ import annotations
+
+import csv
+import json
+import re
+import zipfile
+
+import numpy as np
+import pytest
+
+from models import evaluation as ev
+from models import thesis
+from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions, section_ids, write_report
+
+NAMES = ("HMM", "StNN", "SpNN", "baseline")
+
+
+def synthetic_task(kind: str, seed: int) -> TaskStudy:
+    rng = np.random.default_rng(seed)
+    times = ev.default_times(2.0)
+    n_pos, n_neg = 30, 40
+    labels = np.r_[np.ones(n_pos, int), -np.ones(n_neg, int)]
+    pen = np.vstack([np.tile(1e-3 * np.minimum(times / 1.0, 1.0), (n_pos, 1)), np.zeros((n_neg, len(times)))])
+    evals, traces, conf = [], [], []
+    for k, name in enumerate(NAMES):
+        gain = 3.0 / (k + 1)
+        scores = rng.normal(size=(n_pos + n_neg, len(times))) + gain * times * (labels[:, None] == 1)
+        e = ev.evaluate_scores(name, scores, labels, times, pen, atp=1.1)
+        evals.append(e)
+        conf += ev.confusion_entries(e, scores, labels)
+        traces += [ScoreTrace(name, 1, "seg 0", times, scores[0]), ScoreTrace(name, -1, "seg 40", times, scores[40])]
+    t = np.arange(0, 3.0, 1e-3)
+    geometry = ({"path": [[0, 0], [0.05, 0.01], [0.1, 0.0]], "tube_radius": 0.003, "obstacles": [[0.05, 0.01]],
+                 "obstacle_radius": 0.006} if kind == "path" else
+                {"centre": [0, 0], "targets": [[0.04, 0], [0, 0.04]], "walls": [[0.03, 0, 1, 0], [0, 0.05, 0, 1]],
+                 "helpful": [False, True]})
+    ex = ExampleTrial(7, t, 0.1 * t / 3, 0.002 * np.sin(t), np.clip(np.sin(3 * t), 0, None),
+                      [(0.0, 1.05, 1), (2.1, 3.0, -1)], geometry)
+    agreement = ev.labeller_agreement(list(labels), list(labels[:-3]) + [None, None, 1])
+    return TaskStudy(kind, {"id": seed, "split": "random", "seed": seed,
+                            "sizes": {"train": {"intentional": 31, "unintentional": 41},
+                                      "validation": {"intentional": n_pos, "unintentional": n_neg}}},
+                     evals, 1.0e-3, 1.1, ex, traces, agreement, conf)
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    study = Study("synthetic study", [synthetic_task("path", 1), synthetic_task("target", 2)],
+                  {"seed": 5, "training_mode": "prefixes", "versions": library_versions()})
+    return study, write_report(study, tmp_path_factory.mktemp("report"))
+
+
+def test_html_has_every_section_and_local_plotly(report):
+    study, files = report
+    page = files.html.read_text()
+    for sid in section_ids(study):
+        assert f'id="{sid}"' in page, sid
+    for kind in ("path", "target"):
+        for fig in ("example_trial", "score_traces", "roc", "auc", "sensitivity"):
+            assert f'id="fig-{kind}_{fig}"' in page
+        for name in NAMES:
+            assert f'id="table-{kind}_tmin_{name.lower()}"' in page
+    scripts = re.findall(r'<script src="([^"]+)"', page)
+    assert scripts == ["plotly.min.js"]
+    assert (files.folder / "plotly.min.js").stat().st_size > 1_000_000
+    assert "cdn" not in page.lower()
+
+
+def _read_csv(files, key):
+    with open(files.folder / "csv" / f"{key}.csv", newline="") as fh:
+        return list(csv.reader(fh))
+
+
+def test_tmin_csv_has_this_run_and_thesis_columns(report):
+    study, files = report
+    for task in study.tasks:
+        for e in task.evaluations:
+            rows = _read_csv(files, f"{task.task_kind}_tmin_{e.name.lower()}")
+            assert rows[0][0] == "Sp level" and len(rows) == 1 + len(thesis.SP_LEVELS)
+            for r, trow, level in zip(rows[1:], e.tmin, thesis.SP_LEVELS):
+                assert r[1] == trow.label()
+                ref = thesis.reference_row(task.task_kind, e.name, level)
+                assert r[5] == (ref.label() if ref else "—")
+    # thesis Table 3.4's last row as the reference column
+    rows = _read_csv(files, "path_tmin_spnn")
+    assert rows[-1][5] == "3.580* (Se = 86.6 %)"
+    app = _read_csv(files, "target_app_atp")
+    assert app[1][2] == "0.75" and app[2][2] == "2.03"
+
+
+def test_curve_csvs_hold_every_point(report):
+    study, files = report
+    task = study.tasks[0]
+    auc_rows = _read_csv(files, "path_curve_auc")[1:]
+    assert len(auc_rows) == sum(len(e.times) for e in task.evaluations)
+    e = task.evaluations[0]
+    mine = [float(r[2]) for r in auc_rows if r[0] == e.name]
+    np.testing.assert_allclose(mine, e.auc, atol=1e-6)
+    sens = _read_csv(files, "path_curve_sensitivity")[1:]
+    assert len(sens) == sum(len(e.levels) * len(e.times) for e in task.evaluations)
+    roc = _read_csv(files, "path_curve_roc")[1:]
+    assert {r[1] for r in roc} == {"0.1", "0.25", "0.5", "1", "2"}
+    sizes = _read_csv(files, "path_dataset")
+    assert sizes[-1] == ["total", "61", "81", "142"]
+
+
+def test_pdf_opens_and_has_all_pages(report):
+    study, files = report
+    data = files.pdf.read_bytes()
+    assert data.startswith(b"%PDF-1.") and data.rstrip().endswith(b"%%EOF")
+    n_pages = len(re.findall(rb"/Type\s*/Page\b(?!s)", data))
+    # headline + reproducibility + per task: first tables, 5 figures, tmin/roc/confusion tables
+    assert n_pages == files.pdf_pages == 2 + 2 * (1 + 5 + 3)
+
+
+def test_zip_opens_with_expected_members(report):
+    study, files = report
+    with zipfile.ZipFile(files.zip) as z:
+        assert z.testzip() is None
+        names = set(z.namelist())
+        assert {"index.html", "plotly.min.js", "report.pdf", "study.json"} <= names
+        assert {f"csv/{p.name}" for p in files.csv} <= names
+        back = Study.from_dict(json.loads(z.read("study.json")))
+    assert back.tasks[1].evaluations[2].tmin == study.tasks[1].evaluations[2].tmin
+    assert "csv/headline_tmin.csv" in names and "csv/target_curve_example_trial.csv" in names
+
+
+def test_headline_table_rows(report):
+    study, files = report
+    rows = _read_csv(files, "headline_tmin")
+    assert len(rows) == 1 + 2 * len(thesis.SP_LEVELS)
+    assert rows[1][:2] == ["path", "80 %"] and rows[1][3] == "0.284 (0.48)"
