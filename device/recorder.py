@@ -1,0 +1,75 @@
+"""Sample channels (docs/contracts.md, 3-analysis.md "Recording", Eq. 2.70–2.71) and a chunked recorder.
+
+One float64 row per servo sample.  The Recorder fills a preallocated chunk row by row (no allocation per
+sample); each full chunk is copied into the in-memory list and handed to the sink (the store writes it as
+one row); flush() hands over the partial chunk.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+CHANNELS: list[tuple[str, str]] = [
+    ("t_sim", "s"), ("t_cpu", "s"),
+    ("q0", "rad"), ("q1", "rad"), ("q2", "rad"),
+    ("x", "m"), ("y", "m"), ("z", "m"),
+    ("vx", "m/s"), ("vy", "m/s"), ("vz", "m/s"),
+    ("hx", "m"), ("hy", "m"), ("hz", "m"),
+    ("fx", "N"), ("fy", "N"), ("fz", "N"),
+    ("fbx", "N"), ("fby", "N"), ("fbz", "N"),
+    ("tau_cmd0", "N·m"), ("tau_cmd1", "N·m"), ("tau_cmd2", "N·m"),
+    ("tau0", "N·m"), ("tau1", "N·m"), ("tau2", "N·m"),
+    ("saturated", "1"),
+    ("penetration", "m"), ("element", "1"), ("xeq_x", "m"), ("xeq_y", "m"), ("intent", "1"), ("phase", "1"),
+]
+CHANNEL_NAMES: list[str] = [c[0] for c in CHANNELS]
+N_CHANNELS = len(CHANNELS)
+COL: dict[str, int] = {name: i for i, name in enumerate(CHANNEL_NAMES)}
+
+
+class Recorder:
+    """Chunked in-memory sample buffer; `sink(chunk)` gets each full (chunk_samples, N_CHANNELS) array."""
+
+    def __init__(self, sink: Callable[[np.ndarray], None] | None = None, chunk_samples: int = 250):
+        if int(chunk_samples) < 1:
+            raise ValueError("chunk_samples: must be >= 1")
+        self.sink = sink
+        self.chunk_samples = int(chunk_samples)
+        self._buf = np.empty((self.chunk_samples, N_CHANNELS))
+        self._n = 0
+        self._chunks: list[np.ndarray] = []
+        self.n_samples = 0
+
+    def append(self, row: tuple[float, ...]) -> None:
+        """One sample; len(row) == N_CHANNELS."""
+        self._buf[self._n] = row
+        self._n += 1
+        self.n_samples += 1
+        if self._n == self.chunk_samples:
+            self._emit()
+
+    def _emit(self) -> None:
+        chunk = self._buf[: self._n].copy()
+        self._n = 0
+        self._chunks.append(chunk)
+        if self.sink is not None:
+            self.sink(chunk)
+
+    def flush(self) -> None:
+        """Hand the partial chunk (if any) to the sink."""
+        if self._n:
+            self._emit()
+
+    def to_array(self) -> np.ndarray:
+        """(N, N_CHANNELS): everything recorded so far, including the unflushed partial chunk."""
+        parts = self._chunks + ([self._buf[: self._n].copy()] if self._n else [])
+        if not parts:
+            return np.empty((0, N_CHANNELS))
+        return np.concatenate(parts)
+
+    def last(self) -> np.ndarray | None:
+        """The most recent row (a view), or None before the first sample."""
+        if self._n:
+            return self._buf[self._n - 1]
+        return self._chunks[-1][-1] if self._chunks else None
