@@ -1,0 +1,79 @@
+"""What a new or restarted database needs: the default workspace and protocol (loaded once), the first
+operator (from a password), and trials a dead process left "running" marked "interrupted"."""
+from __future__ import annotations
+
+import logging
+
+from sqlalchemy import select, update
+from sqlalchemy.orm import Session
+
+from backend.db.models import Operator, Protocol, ProtocolTask, Task, Trial, WorkspaceSettings, utcnow
+
+DEFAULT_PROTOCOL_NAME = "thesis-default"
+log = logging.getLogger("aclab.db")
+
+
+def ensure_defaults(s: Session) -> bool:
+    """Create the workspace row and load the default protocol (20 tasks) once; True if loaded now."""
+    from device.workspace import DEFAULT_WORKSPACE
+
+    ws = s.get(WorkspaceSettings, 1)
+    if ws is None:
+        d = DEFAULT_WORKSPACE.to_dict()
+        ws = WorkspaceSettings(id=1, defaults_loaded=False, **d)
+        s.add(ws)
+        s.flush()
+    if ws.defaults_loaded:
+        return False
+    try:
+        from device.tasks import DEFAULT_PROTOCOL, spec_kind, spec_to_dict
+    except ImportError as exc:  # the task stage has not shipped its default protocol yet: retry next start
+        log.warning("default protocol not available yet (%s)", exc)
+        return False
+    if s.scalar(select(Protocol).where(Protocol.name == DEFAULT_PROTOCOL_NAME)) is None:
+        proto = Protocol(name=DEFAULT_PROTOCOL_NAME)
+        counters = {"path": 0, "target": 0}
+        for pos, spec in enumerate(DEFAULT_PROTOCOL):
+            kind = spec_kind(spec)
+            counters[kind] += 1
+            label = "Path-following" if kind == "path" else "Target-reaching"
+            task = Task(kind=kind, name=f"{label} {counters[kind]:02d}", spec=spec_to_dict(spec))
+            s.add(task)
+            s.flush()
+            proto.items.append(ProtocolTask(position=pos, task_id=task.id))
+        s.add(proto)
+    ws.defaults_loaded = True
+    return True
+
+
+def ensure_operator(s: Session, password: str, name: str = "operator") -> bool:
+    """Create the operator with `password` if no operator exists yet; True if created."""
+    from backend.auth import hash_password
+
+    if s.scalar(select(Operator.id).limit(1)) is not None:
+        return False
+    s.add(Operator(name=name, password_hash=hash_password(password)))
+    return True
+
+
+def set_operator_password(s: Session, password: str, name: str = "operator") -> bool:
+    """Create operator `name` or replace its password; True if created."""
+    from backend.auth import hash_password
+
+    op = s.scalar(select(Operator).where(Operator.name == name))
+    if op is None:
+        s.add(Operator(name=name, password_hash=hash_password(password)))
+        return True
+    op.password_hash = hash_password(password)
+    return False
+
+
+def has_operator(s: Session) -> bool:
+    return s.scalar(select(Operator.id).limit(1)) is not None
+
+
+def mark_interrupted(s: Session) -> int:
+    """Trials still "running" belong to a process that is gone: mark them "interrupted"; return count."""
+    res = s.execute(update(Trial).where(Trial.status == "running")
+                    .values(status="interrupted", ended_at=utcnow()))
+    return res.rowcount or 0

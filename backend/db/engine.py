@@ -1,0 +1,84 @@
+"""Engines and sessions.  SQLite gets WAL journaling, synchronous=NORMAL, foreign keys and a busy timeout
+in its connect hook (the only SQLite-specific SQL in aclab); every other backend is used as is.
+
+`get_engine(url)` caches one engine per URL *per process*, so a spawned worker process that writes a trial
+opens its own engine simply by passing the URL.
+"""
+from __future__ import annotations
+
+import os
+import threading
+from pathlib import Path
+
+from sqlalchemy import Engine, create_engine, event
+from sqlalchemy.engine import make_url
+from sqlalchemy.orm import Session, sessionmaker
+
+_ENGINES: dict[tuple[int, str], Engine] = {}
+_LOCK = threading.Lock()
+
+
+def _sqlite_pragmas(dbapi_conn, _record) -> None:
+    cur = dbapi_conn.cursor()
+    cur.execute("PRAGMA journal_mode=WAL")
+    cur.execute("PRAGMA synchronous=NORMAL")
+    cur.execute("PRAGMA foreign_keys=ON")
+    cur.execute("PRAGMA busy_timeout=10000")
+    cur.close()
+
+
+def make_engine(url: str) -> Engine:
+    """A new engine for `url`; creates the folder of a SQLite file if needed."""
+    u = make_url(url)
+    kwargs: dict = {}
+    if u.get_backend_name() == "sqlite":
+        if u.database and u.database != ":memory:":
+            Path(u.database).parent.mkdir(parents=True, exist_ok=True)
+        kwargs["connect_args"] = {"check_same_thread": False, "timeout": 10}
+    engine = create_engine(url, **kwargs)
+    if u.get_backend_name() == "sqlite":
+        event.listen(engine, "connect", _sqlite_pragmas)
+    return engine
+
+
+def get_engine(url_or_engine: "str | Engine | Database") -> Engine:
+    """The cached engine of this process for a URL (or the engine itself / a Database's engine)."""
+    if isinstance(url_or_engine, Engine):
+        return url_or_engine
+    if isinstance(url_or_engine, Database):
+        return url_or_engine.engine
+    key = (os.getpid(), str(url_or_engine))
+    with _LOCK:
+        eng = _ENGINES.get(key)
+        if eng is None:
+            eng = _ENGINES[key] = make_engine(str(url_or_engine))
+        return eng
+
+
+class Database:
+    """An engine plus its session factory; `startup()` prepares the store for the service."""
+
+    def __init__(self, url: str):
+        self.url = str(url)
+        self.engine = get_engine(self.url)
+        self.sessionmaker = sessionmaker(self.engine, expire_on_commit=False)
+
+    def session(self) -> Session:
+        return self.sessionmaker()
+
+    def upgrade(self) -> None:
+        from backend.db.migrate import upgrade_to_head
+
+        upgrade_to_head(self.engine)
+
+    def startup(self, operator_password: str | None = None) -> dict:
+        """Migrate to head, load the defaults once, create the operator from a password if none exists,
+        and mark trials left "running" by a previous process as "interrupted"."""
+        from backend.db.bootstrap import ensure_defaults, ensure_operator, mark_interrupted
+
+        self.upgrade()
+        with self.session() as s, s.begin():
+            loaded = ensure_defaults(s)
+            created = ensure_operator(s, operator_password) if operator_password else False
+            interrupted = mark_interrupted(s)
+        return {"defaults_loaded": loaded, "operator_created": created, "interrupted": interrupted}
