@@ -3,7 +3,9 @@
 Input: a score matrix S (n_segments, n_times) from ``Classifier.score_over_time`` on a grid of times after
 violation start, labels ±1 (+1 intentional = positive) and the penetration depth of every segment at every
 grid time.  Output: ROC + AUC at every time, specificity-first thresholds and sensitivity profiles for the
-five Sp levels, the t_min rows of Tables 3.2–3.8, APP/ATP (Tables 3.1, 3.5), confusion matrices.
+five Sp levels, the t_min rows of Tables 3.2–3.8 (with t_min < ATP, Tables 3.1/3.5), confusion matrices.
+APP/ATP themselves and the labeller's agreement come from models.segments.penetration_peaks and
+models.labels.agreement.
 
 Decision rule (fixed here, used everywhere): a segment is called intentional at time t iff S(t) > Γ(t).
 Hence Sp(Γ) = #{negatives with S ≤ Γ} / N⁻ and Se(Γ) = #{positives with S > Γ} / N⁺; ties with Γ count as
@@ -123,20 +125,6 @@ def penetration_at_times(penetration: np.ndarray, times: np.ndarray, fs: float =
     return out
 
 
-def app_atp(penetrations: Sequence[np.ndarray], labels: Sequence[int], fs: float = 1000.0) -> tuple[float, float]:
-    """APP (m) and ATP (s), Tables 3.1/3.5: mean over intentional segments of the peak penetration and of the
-    time from segment start to that peak (first sample of the maximum, t = (i+1)/fs like the score times)."""
-    peaks, tpeaks = [], []
-    for p, lab in zip(penetrations, labels):
-        if lab == 1 and len(p):
-            i = int(np.argmax(p))
-            peaks.append(float(p[i]))
-            tpeaks.append((i + 1) / fs)
-    if not peaks:
-        raise ValueError("labels: no intentional segments, APP/ATP undefined")
-    return float(np.mean(peaks)), float(np.mean(tpeaks))
-
-
 @dataclass
 class TminRow:
     """One row of Tables 3.2–3.8."""
@@ -243,29 +231,19 @@ def score_matrix(classifier, segments: Sequence, times: np.ndarray) -> np.ndarra
 
 def evaluate_classifier(classifier, segments: Sequence, times: np.ndarray | None = None,
                         atp: float | None = None, **kw) -> tuple[ClassifierEvaluation, np.ndarray]:
-    """Score the validation `segments` with `classifier` and evaluate; returns (evaluation, scores)."""
+    """Score the validation `segments` with `classifier` and evaluate; returns (evaluation, scores).
+    ATP defaults to that of the validation segments (models.segments.penetration_peaks)."""
+    from models.segments import penetration_peaks
+    from models.thesis import display_name
+
     times = default_times() if times is None else np.asarray(times, dtype=float)
     labels = np.array([seg.label for seg in segments])
     scores = score_matrix(classifier, segments, times)
     pen = np.vstack([penetration_at_times(seg.penetration, times) for seg in segments])
     if atp is None:
-        atp = app_atp([seg.penetration for seg in segments], labels)[1]
-    return evaluate_scores(classifier.name, scores, labels, times, pen, atp=atp, **kw), scores
-
-
-def labeller_agreement(labels: Sequence[int], truth: Sequence[int | None]) -> dict | None:
-    """Automatic labels against ground truth (virtual subjects): counts, accuracy, Cohen's κ and the
-    confusion matrix [[truth −1 → −1, → +1], [truth +1 → −1, → +1]]; None when no truth exists."""
-    from sklearn.metrics import cohen_kappa_score
-
-    pairs = [(int(l), int(t)) for l, t in zip(labels, truth) if t is not None and t != 0]
-    if not pairs:
-        return None
-    lab, tru = np.array(pairs).T
-    cm = [[int(np.sum((tru == a) & (lab == b))) for b in (-1, 1)] for a in (-1, 1)]
-    kappa = float(cohen_kappa_score(tru, lab)) if len(set(tru)) > 1 or len(set(lab)) > 1 else 1.0
-    return {"n": len(pairs), "n_total": len(labels), "accuracy": float(np.mean(lab == tru)),
-            "kappa": kappa if np.isfinite(kappa) else 1.0, "confusion": cm}
+        atp = penetration_peaks(segments)[1]
+        atp = None if not np.isfinite(atp) else atp
+    return evaluate_scores(display_name(classifier.name), scores, labels, times, pen, atp=atp, **kw), scores
 
 
 def confusion_entries(evaluation: ClassifierEvaluation, scores: np.ndarray, labels: np.ndarray,

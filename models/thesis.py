@@ -9,6 +9,12 @@ from dataclasses import dataclass
 
 SP_LEVELS = (0.80, 0.90, 0.95, 0.975, 0.99)
 CLASSIFIERS = ("HMM", "StNN", "SpNN")
+_DISPLAY = {"hmm": "HMM", "stnn": "StNN", "spnn": "SpNN", "baseline": "baseline"}
+
+
+def display_name(name: str) -> str:
+    """The thesis's spelling of a classifier name (registry names are lower case)."""
+    return _DISPLAY.get(name.lower(), name)
 
 
 @dataclass(frozen=True)

@@ -65,7 +65,7 @@ class TaskStudy:
     atp: float                            # s
     example_trial: ExampleTrial | None = None
     score_traces: list[ScoreTrace] = field(default_factory=list)
-    labeller: dict | None = None          # models.evaluation.labeller_agreement
+    labeller: dict | None = None          # models.labels.agreement: n, accuracy, kappa, confusion
     confusion: list[dict] = field(default_factory=list)   # {classifier, t, sp_level, threshold, matrix}
 
     @property

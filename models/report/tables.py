@@ -94,11 +94,11 @@ def auc_table(task: TaskStudy) -> Table:
 
 def labeller_table(task: TaskStudy) -> Table:
     a = task.labeller
-    if a is None:
+    if not a or not a.get("n"):
         rows = [["segments with ground truth", 0], ["agreement", "no ground truth (no virtual subjects)"]]
     else:
         cm = a["confusion"]
-        rows = [["segments with ground truth", f"{a['n']} of {a['n_total']}"],
+        rows = [["segments with ground truth", f"{a['n']}"],
                 ["agreement", f"{100 * a['accuracy']:.1f} %"], ["Cohen's kappa", f"{a['kappa']:.3f}"],
                 ["truth −1 → label −1 / +1", f"{cm[0][0]} / {cm[0][1]}"],
                 ["truth +1 → label −1 / +1", f"{cm[1][0]} / {cm[1][1]}"]]

@@ -121,27 +121,10 @@ def test_confusion_matches_sklearn():
     np.testing.assert_array_equal(cm, ref)
 
 
-def test_app_atp_and_penetration_at_times():
-    p1 = np.array([0.0, 1.0, 3.0, 2.0]) * 1e-3     # peak 3 mm at sample 2 → t = 3 ms
-    p2 = np.array([1.0, 1.0]) * 1e-3               # peak 1 mm at sample 0 → t = 1 ms
-    p3 = np.array([9.0]) * 1e-3                    # unintentional: ignored
-    app, atp = ev.app_atp([p1, p2, p3], [1, 1, -1])
-    assert app == pytest.approx(2e-3) and atp == pytest.approx(2e-3)
+def test_penetration_at_times():
+    p1 = np.array([0.0, 1.0, 3.0, 2.0]) * 1e-3
     np.testing.assert_allclose(ev.penetration_at_times(p1, np.array([0.001, 0.003, 0.004, 0.01])),
                                [0, 3e-3, 2e-3, 0])
-    with pytest.raises(ValueError, match="no intentional"):
-        ev.app_atp([p3], [-1])
-
-
-def test_labeller_agreement_against_sklearn_kappa():
-    from sklearn.metrics import cohen_kappa_score
-    labels = [1, 1, -1, -1, 1, -1, 1]
-    truth = [1, -1, -1, -1, 1, None, 1]
-    a = ev.labeller_agreement(labels, truth)
-    assert a["n"] == 6 and a["accuracy"] == pytest.approx(5 / 6)
-    assert a["kappa"] == pytest.approx(cohen_kappa_score([1, -1, -1, -1, 1, 1], [1, 1, -1, -1, 1, 1]))
-    assert a["confusion"] == [[2, 1], [0, 3]]
-    assert ev.labeller_agreement([1, -1], [None, None]) is None
 
 
 def test_bad_input_names_the_field():

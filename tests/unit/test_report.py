@@ -38,7 +38,7 @@ def synthetic_task(kind: str, seed: int) -> TaskStudy:
                  "helpful": [False, True]})
     ex = ExampleTrial(7, t, 0.1 * t / 3, 0.002 * np.sin(t), np.clip(np.sin(3 * t), 0, None),
                       [(0.0, 1.05, 1), (2.1, 3.0, -1)], geometry)
-    agreement = ev.labeller_agreement(list(labels), list(labels[:-3]) + [None, None, 1])
+    agreement = {"n": 68, "accuracy": 0.95, "kappa": 0.9, "confusion": [[38, 2], [1, 27]]}
     return TaskStudy(kind, {"id": seed, "split": "random", "seed": seed,
                             "sizes": {"train": {"intentional": 31, "unintentional": 41},
                                       "validation": {"intentional": n_pos, "unintentional": n_neg}}},
