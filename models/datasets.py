@@ -1,0 +1,107 @@
+"""Datasets: one per task kind, split into training and validation halves (thesis §2.4 "Dataset creation").
+
+`random` — stratified by label with a stored seed (scikit-learn `train_test_split(stratify=…)`), so the
+intentional and unintentional segments divide evenly: with the two task kinds, the thesis's four sets.
+`subject` — whole subjects on each side (scikit-learn `GroupShuffleSplit`), so no subject's segments sit on
+both sides.  A `Dataset` records which segments (by `Segment.key`), the split, the seed, the kind and the
+method, and round-trips through JSON so that every result can be traced and re-run.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from typing import Sequence
+
+import numpy as np
+from sklearn.model_selection import GroupShuffleSplit, train_test_split
+
+from models.segments import Segment
+
+METHODS = ("random", "subject")
+
+
+@dataclass
+class Dataset:
+    kind: str                               # "path" | "target"
+    method: str                             # "random" | "subject"
+    seed: int
+    train: list[str]                        # Segment.key of the training segments
+    validation: list[str]                   # Segment.key of the validation segments
+    train_fraction: float = 0.5
+    name: str = ""
+    id: int | None = None
+    params: dict = field(default_factory=dict)   # e.g. labeller settings used
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Dataset":
+        return cls(**d)
+
+    @classmethod
+    def from_json(cls, text: str) -> "Dataset":
+        return cls.from_dict(json.loads(text))
+
+    def select(self, segments: Sequence[Segment]) -> tuple[list[Segment], list[Segment]]:
+        """(training, validation) segments of this dataset, in the stored order."""
+        by_key = {s.key: s for s in segments}
+        missing = [k for k in self.train + self.validation if k not in by_key]
+        if missing:
+            raise KeyError(f"segments: {len(missing)} segment(s) of dataset missing, e.g. {missing[0]}")
+        return [by_key[k] for k in self.train], [by_key[k] for k in self.validation]
+
+
+def _check(segments: Sequence[Segment], kind: str, train_fraction: float) -> list[Segment]:
+    if kind not in ("path", "target"):
+        raise ValueError(f"kind: must be 'path' or 'target', got {kind!r}")
+    if not 0 < train_fraction < 1:
+        raise ValueError("train_fraction: must be in (0, 1)")
+    segs = [s for s in segments if s.task_kind == kind]
+    if len(segs) < 2:
+        raise ValueError(f"segments: need at least 2 {kind} segments, got {len(segs)}")
+    if any(s.label not in (-1, 1) for s in segs):
+        raise ValueError("segments: every segment must be labelled ±1 before splitting")
+    return segs
+
+
+def split_random(segments: Sequence[Segment], kind: str, seed: int = 0,
+                 train_fraction: float = 0.5) -> Dataset:
+    segs = _check(segments, kind, train_fraction)
+    keys = [s.key for s in segs]
+    labels = np.array([s.label for s in segs])
+    counts = np.unique(labels, return_counts=True)[1]
+    stratify = labels if len(counts) == 2 and counts.min() >= 2 else None
+    tr, va = train_test_split(keys, train_size=train_fraction, stratify=stratify, random_state=seed)
+    return Dataset(kind=kind, method="random", seed=seed, train=list(tr), validation=list(va),
+                   train_fraction=train_fraction)
+
+
+def split_by_subject(segments: Sequence[Segment], kind: str, seed: int = 0,
+                     train_fraction: float = 0.5) -> Dataset:
+    segs = _check(segments, kind, train_fraction)
+    subjects = np.array([s.subject for s in segs])
+    if len(set(subjects)) < 2:
+        raise ValueError("segments: a split by subject needs at least 2 subjects")
+    gss = GroupShuffleSplit(n_splits=1, train_size=train_fraction, random_state=seed)
+    tr, va = next(gss.split(np.zeros(len(segs)), groups=subjects))
+    return Dataset(kind=kind, method="subject", seed=seed, train=[segs[i].key for i in tr],
+                   validation=[segs[i].key for i in va], train_fraction=train_fraction)
+
+
+def make_dataset(segments: Sequence[Segment], kind: str, method: str = "random", seed: int = 0,
+                 train_fraction: float = 0.5) -> Dataset:
+    if method == "random":
+        return split_random(segments, kind, seed, train_fraction)
+    if method == "subject":
+        return split_by_subject(segments, kind, seed, train_fraction)
+    raise ValueError(f"method: must be one of {METHODS}, got {method!r}")
+
+
+def make_datasets(segments: Sequence[Segment], method: str = "random", seed: int = 0) -> dict[str, Dataset]:
+    """One dataset per task kind present: {"path": …, "target": …} (the thesis's four sets)."""
+    kinds = sorted({s.task_kind for s in segments})
+    return {k: make_dataset(segments, k, method, seed) for k in kinds}

@@ -1,0 +1,134 @@
+"""Automatic labelling of segments from the tip position and the task geometry — never from the force
+(thesis §2.4 "Automatic labelling"; reference note 3-analysis.md).
+
+Path-following: +1 (intentional) iff during the segment the tip comes within R_o + `margin` of an obstacle
+centre — the subject is circumventing that obstacle, pushing against the guidance tube.  Default margin
+2 mm: the instruction is to pass just outside the circle of radius R_o, so a detour runs at R_o plus a
+clearance of tenths of a millimetre to about a millimetre (plus motor noise); accidental exits from the
+tube elsewhere happen on the path between obstacles, whose centres are many millimetres away.  The
+margin is a setting (`LabelSettings.margin`) recorded with the dataset.
+
+Target-reaching: +1 iff the active target (majority of the `element` channel over the segment) has a
+not-helpful wall (the target lies inside the forbidden region) and the tip goes toward it: its depth past
+the wall reaches at least `reach_fraction` (default 0.5) of the target's own depth.  Everything else
+(helpful walls, no active target, light touches of a not-helpful wall) is −1.
+
+Ground truth (virtual subjects) is the majority of the `intent` channel (models.segments); `agreement`
+compares it with the automatic label (accuracy, confusion, Cohen's κ via scikit-learn).
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+from sklearn.metrics import accuracy_score, cohen_kappa_score, confusion_matrix
+
+from models.segments import Segment
+
+
+@dataclass
+class LabelSettings:
+    margin: float = 2e-3            # m, path-following: obstacle radius + margin
+    reach_fraction: float = 0.5     # target-reaching: fraction of the wall→target depth the tip must reach
+
+    def __post_init__(self):
+        if not (self.margin >= 0):
+            raise ValueError("margin: must be ≥ 0 m")
+        if not (0 < self.reach_fraction <= 1):
+            raise ValueError("reach_fraction: must be in (0, 1]")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class TaskGeometry:
+    """What the labeller needs of a task (duck-typed from device.tasks.PathTask / TargetTask)."""
+
+    kind: str                                              # "path" | "target"
+    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))   # (n_o, 2) m
+    obstacle_radius: float = 0.0                           # m
+    targets: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))     # (n, 2) m
+    walls: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))       # (n, 4): px, py, nx, ny
+    helpful: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))    # (n,)
+
+    @classmethod
+    def from_task(cls, task: Any) -> "TaskGeometry":
+        if hasattr(task, "obstacles"):
+            return cls("path", obstacles=np.asarray(task.obstacles, float).reshape(-1, 2),
+                       obstacle_radius=float(task.obstacle_radius))
+        walls = np.array([[w.px, w.py, w.nx, w.ny] for w in task.walls], float).reshape(-1, 4)
+        return cls("target", targets=np.asarray(task.targets, float).reshape(-1, 2), walls=walls,
+                   helpful=np.asarray(task.helpful, bool))
+
+
+def geometry_from_meta(meta: dict) -> TaskGeometry:
+    """Task geometry of a stored trial: `meta["task"]` (a built task) or the spec dict rebuilt through
+    device.tasks (its build functions are pure and seeded, so the same spec gives the same geometry)."""
+    if meta.get("task") is not None:
+        return TaskGeometry.from_task(meta["task"])
+    from device import tasks as T  # local import: device.tasks is another stage's module
+
+    kind = meta.get("task_kind") or meta.get("kind")
+    spec = T.spec_from_dict(kind, meta["task_spec"])
+    workspace = meta.get("workspace") or T.DEFAULT_WORKSPACE
+    task = T.build_path_task(spec, workspace) if kind == "path" else T.build_target_task(spec, workspace)
+    return TaskGeometry.from_task(task)
+
+
+def label_path(tip: np.ndarray, geometry: TaskGeometry, settings: LabelSettings = LabelSettings()) -> int:
+    if len(geometry.obstacles) == 0 or tip is None or len(tip) == 0:
+        return -1
+    d = np.linalg.norm(tip[:, None, :] - geometry.obstacles[None, :, :], axis=2)
+    return 1 if float(d.min()) <= geometry.obstacle_radius + settings.margin else -1
+
+
+def active_target(element: np.ndarray | None) -> int:
+    """Most frequent non-negative element index over the segment, −1 if none."""
+    if element is None:
+        return -1
+    e = np.asarray(element)
+    e = e[e >= 0].astype(int)
+    return int(np.bincount(e).argmax()) if len(e) else -1
+
+
+def label_target(tip: np.ndarray, element: np.ndarray, geometry: TaskGeometry,
+                 settings: LabelSettings = LabelSettings()) -> int:
+    k = active_target(element)
+    if k < 0 or k >= len(geometry.targets) or bool(geometry.helpful[k]) or tip is None or len(tip) == 0:
+        return -1
+    px, py, nx, ny = geometry.walls[k]
+    target_depth = (geometry.targets[k, 0] - px) * nx + (geometry.targets[k, 1] - py) * ny
+    tip_depth = (tip[:, 0] - px) * nx + (tip[:, 1] - py) * ny
+    if target_depth <= 0:  # inconsistent geometry: a "not helpful" wall must have the target inside
+        return -1
+    return 1 if float(tip_depth.max()) >= settings.reach_fraction * target_depth else -1
+
+
+def label_segment(seg: Segment, geometry: TaskGeometry, settings: LabelSettings = LabelSettings()) -> int:
+    if seg.task_kind == "path":
+        return label_path(seg.tip, geometry, settings)
+    return label_target(seg.tip, seg.element, geometry, settings)
+
+
+def label_segments(segments: Sequence[Segment], geometry: TaskGeometry,
+                   settings: LabelSettings = LabelSettings()) -> list[Segment]:
+    """Set `label` on every segment (in place) and return them."""
+    for seg in segments:
+        seg.label = label_segment(seg, geometry, settings)
+    return list(segments)
+
+
+def agreement(segments: Sequence[Segment]) -> dict:
+    """Automatic label vs ground truth over segments that have a truth.  confusion[i][j] counts truth i,
+    label j with order (−1, +1) (rows observations, columns predictions, as thesis Table 2.2)."""
+    pairs = [(s.truth, s.label) for s in segments if s.truth is not None]
+    if not pairs:
+        return {"n": 0, "accuracy": float("nan"), "kappa": float("nan"), "confusion": [[0, 0], [0, 0]]}
+    truth, label = np.array(pairs).T
+    cm = confusion_matrix(truth, label, labels=[-1, 1])
+    one_class = len(set(truth.tolist()) | set(label.tolist())) < 2
+    kappa = float("nan") if one_class else float(cohen_kappa_score(truth, label))
+    return {"n": int(len(pairs)), "accuracy": float(accuracy_score(truth, label)), "kappa": kappa,
+            "confusion": cm.tolist()}

@@ -1,0 +1,151 @@
+"""Interaction segments of the constraint-force modulus (thesis Eq. 2.70–2.73).
+
+f̄(t) = sqrt(fx² + fy²) (Eq. 2.71) is computed from the *constraint* force channels only, never the
+workspace-boundary spring (fb*).  A segment is a maximal run of f̄ > 0 (Eq. 2.72); two runs separated by
+fewer than `gap` = 50 zero samples (50 ms at 1 kHz) are one segment (Eq. 2.73, the 50 ms rule: a segment
+starts after ≥ 50 ms of zeros and ends when ≥ 50 ms of zeros follow).  Hand-written: it is a run-length
+pass over a boolean mask in numpy.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+FS = 1000.0  # Hz, servo rate
+GAP_SAMPLES = 50  # the 50 ms rule at 1 kHz
+
+# Channel order from docs/contracts.md; device.recorder.CHANNELS is the source of truth when present.
+_CONTRACT_CHANNELS = [
+    "t_sim", "t_cpu", "q0", "q1", "q2", "x", "y", "z", "vx", "vy", "vz", "hx", "hy", "hz",
+    "fx", "fy", "fz", "fbx", "fby", "fbz", "tau_cmd0", "tau_cmd1", "tau_cmd2", "tau0", "tau1", "tau2",
+    "saturated", "penetration", "element", "xeq_x", "xeq_y", "intent", "phase",
+]
+
+
+def channel_names() -> list[str]:
+    """Names of the recorded channels, in column order (device.recorder.CHANNELS if it exists)."""
+    try:
+        from device.recorder import CHANNELS
+    except ImportError:
+        return list(_CONTRACT_CHANNELS)
+    return [c[0] if isinstance(c, (tuple, list)) else str(c) for c in CHANNELS]
+
+
+def channel_index() -> dict[str, int]:
+    return {name: i for i, name in enumerate(channel_names())}
+
+
+@dataclass
+class Segment:
+    """One interaction between the tip and the constraint (see docs/contracts.md)."""
+
+    trial_id: int
+    subject: str
+    task_kind: str                      # "path" | "target"
+    start: int                          # sample index into the trial (inclusive)
+    end: int                            # sample index into the trial (exclusive)
+    t_start: float                      # s
+    t_end: float                        # s
+    force: np.ndarray                   # f̄ samples (N), 1 kHz
+    penetration: np.ndarray             # m
+    label: int = 0                      # +1 intentional, −1 unintentional (models.labels); 0 = not yet
+    truth: int | None = None            # ground-truth intent (virtual subjects) or None
+    tip: np.ndarray | None = None       # (N, 2) tip x, y in m — for the labeller
+    element: np.ndarray | None = None   # (N,) nearest obstacle / active target index
+    intent: np.ndarray | None = None    # (N,) recorded intent channel (+1/−1/0)
+    id: int | None = None               # store id once persisted
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return int(len(self.force))
+
+    @property
+    def duration(self) -> float:
+        return self.n / FS
+
+    @property
+    def key(self) -> str:
+        """Stable identifier: the store id when persisted, else "trial:start"."""
+        return str(self.id) if self.id is not None else f"{self.trial_id}:{self.start}"
+
+
+def segment_force(fbar: np.ndarray, gap: int = GAP_SAMPLES, threshold: float = 0.0) -> list[tuple[int, int]]:
+    """(start, end) index pairs (end exclusive) of f̄ > threshold runs, merged across gaps < `gap` zeros."""
+    if gap < 1:
+        raise ValueError("gap: must be at least 1 sample")
+    active = np.asarray(fbar, dtype=float) > threshold
+    if not active.any():
+        return []
+    edges = np.diff(np.concatenate(([0], active.astype(np.int8), [0])))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1)
+    merged: list[tuple[int, int]] = []
+    cur_s, cur_e = int(starts[0]), int(ends[0])
+    for s, e in zip(starts[1:], ends[1:]):
+        if s - cur_e < gap:          # fewer than `gap` zeros between runs: the same interaction
+            cur_e = int(e)
+        else:
+            merged.append((cur_s, cur_e))
+            cur_s, cur_e = int(s), int(e)
+    merged.append((cur_s, cur_e))
+    return merged
+
+
+def force_modulus(samples: np.ndarray) -> np.ndarray:
+    """Eq. 2.71: f̄ = sqrt(fx² + fy²) from the constraint force channels (never fb*)."""
+    idx = channel_index()
+    return np.hypot(samples[:, idx["fx"]], samples[:, idx["fy"]])
+
+
+def majority_intent(intent: np.ndarray | None) -> int | None:
+    """Ground truth of a segment: the sign of the mean recorded intent (+1/−1), None when unknown (all 0)."""
+    if intent is None or len(intent) == 0:
+        return None
+    m = float(np.mean(intent))
+    return 1 if m > 0 else (-1 if m < 0 else None)
+
+
+def segments_from_trial(samples: np.ndarray, meta: dict, gap: int = GAP_SAMPLES) -> list[Segment]:
+    """Cut a trial's (N, C) sample array into segments; `meta` gives trial id, task kind, subject."""
+    samples = np.asarray(samples, dtype=float)
+    idx = channel_index()
+    if samples.ndim != 2 or samples.shape[1] != len(idx):
+        raise ValueError(f"samples: expected shape (N, {len(idx)}), got {samples.shape}")
+    kind = meta.get("task_kind") or meta.get("kind")
+    if kind not in ("path", "target"):
+        raise ValueError(f"meta.task_kind: must be 'path' or 'target', got {kind!r}")
+    trial_id = int(meta.get("trial_id", meta.get("id", 0)) or 0)
+    subject = str(meta.get("subject") or meta.get("subject_code") or "")
+    fbar = force_modulus(samples)
+    t = samples[:, idx["t_sim"]]
+    out = []
+    for s, e in segment_force(fbar, gap=gap):
+        intent = samples[s:e, idx["intent"]].copy()
+        out.append(Segment(
+            trial_id=trial_id, subject=subject, task_kind=kind, start=s, end=e,
+            t_start=float(t[s]), t_end=float(t[e - 1]),
+            force=fbar[s:e].copy(), penetration=samples[s:e, idx["penetration"]].copy(),
+            tip=samples[s:e][:, [idx["x"], idx["y"]]].copy(),
+            element=samples[s:e, idx["element"]].copy(), intent=intent,
+            truth=majority_intent(intent),
+        ))
+    return out
+
+
+def penetration_peaks(segments: Sequence[Segment], use_truth: bool = False) -> tuple[float, float]:
+    """(APP m, ATP s): mean over intentional segments of the peak penetration and of the time from the
+    segment start to that peak (thesis Table 3.1/3.5).  NaN when there is no intentional segment."""
+    peaks, times = [], []
+    for seg in segments:
+        lab = seg.truth if use_truth else seg.label
+        if lab != 1 or seg.n == 0:
+            continue
+        k = int(np.argmax(seg.penetration))
+        peaks.append(float(seg.penetration[k]))
+        times.append(k / FS)
+    if not peaks:
+        return float("nan"), float("nan")
+    return float(np.mean(peaks)), float(np.mean(times))
