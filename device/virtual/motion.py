@@ -1,0 +1,120 @@
+"""Motor-behaviour building blocks shared by the virtual subjects (precomputed per trial in numpy).
+
+- Ornstein–Uhlenbeck wander: exact AR(1) discretisation x_{k+1} = a x_k + σ sqrt(1 − a²) w_k,
+  a = exp(−T/τ), run with scipy.signal.lfilter (stationary std σ from the first sample).
+- Physiological tremor: white noise band-passed around the subject's tremor frequency (±1.5 Hz,
+  scipy Butterworth, zero-phase), scaled to the requested RMS.
+- Minimum-jerk point-to-point profile (Flash & Hogan 1985): s(τ) = 10τ³ − 15τ⁴ + 6τ⁵.
+- `CorrectingHand`: the per-sample part — the hand is the planned tip position plus a visual correction
+  that integrates the tip error while the subject pushes against a constraint (time constant τ_c) and leaks
+  away otherwise, plus tremor.  Hand-written (a few float operations per servo sample); no library models
+  a human's hand.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import signal
+
+T = 1e-3  # s, servo period
+
+
+def ou_noise(rng: np.random.Generator, n: int, sigma: float, tau: float, dims: int = 2) -> np.ndarray:
+    """(n, dims) stationary Ornstein–Uhlenbeck samples at 1 kHz (exact discretisation)."""
+    a = float(np.exp(-T / max(tau, 1e-6)))
+    w = rng.standard_normal((n, dims)) * sigma * np.sqrt(1.0 - a * a)
+    w[0] = rng.standard_normal(dims) * sigma          # start in the stationary distribution
+    return signal.lfilter([1.0], [1.0, -a], w, axis=0)
+
+
+def tremor(rng: np.random.Generator, n: int, rms: float, freq: float, dims: int = 2) -> np.ndarray:
+    """(n, dims) band-limited tremor (freq ± 1.5 Hz) with the given RMS per axis."""
+    pad = 2000
+    sos = signal.butter(2, [max(freq - 1.5, 0.5), freq + 1.5], btype="bandpass", fs=1.0 / T, output="sos")
+    x = signal.sosfiltfilt(sos, rng.standard_normal((n + 2 * pad, dims)), axis=0)[pad:pad + n]
+    return x * (rms / max(float(np.sqrt(np.mean(x * x))), 1e-30))
+
+
+def min_jerk(tau: float) -> float:
+    """Normalised minimum-jerk position at normalised time tau (clipped to [0, 1])."""
+    if tau <= 0.0:
+        return 0.0
+    if tau >= 1.0:
+        return 1.0
+    t3 = tau * tau * tau
+    return t3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+
+
+def min_jerk_array(tau: np.ndarray) -> np.ndarray:
+    tau = np.clip(tau, 0.0, 1.0)
+    return tau ** 3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+
+
+def tip_xy(state) -> tuple[float, float]:
+    """The tip position (x, y) from the loop's state (device/loop.py LoopState)."""
+    return state.x, state.y
+
+
+def force_xy(state) -> tuple[float, float]:
+    """The constraint force the subject feels (N), from the loop's state."""
+    return state.fx, state.fy
+
+
+class CorrectingHand:
+    """Hand = planned tip + visual correction + tremor.  Subclasses fill `_plan(k, t, state)`.
+
+    While `pushing` is true the subject pushes against the constraint with an effort that grows with how
+    far the tip is from where they want it: the desired force is f_des = min(push_force, k_effort·|plan −
+    tip|) (a person pushes harder the further they still have to go, never beyond a comfortable force).
+    Below it the correction integrates the tip's error, c ← c + (plan − tip)·T/τ_c, so the force rises over
+    ~τ_c; above it the hand yields along the felt force f, c ← c + f (1 − f_des/|f|)·T/(τ_y K_YIELD).
+    When not pushing the correction decays, c ← c (1 − T/τ_leak): an operator does not fight a helpful
+    constraint.
+    """
+
+    K_YIELD = 400.0   # N/m, hand gives way by (excess force)/K_YIELD … (≈ the hand coupling stiffness)
+    TAU_YIELD = 0.1   # s  … within this time constant
+
+    def __init__(self, tremor_xy: np.ndarray, correction_tau: float, push_force: float,
+                 effort_stiffness: float, leak_tau: float = 0.25):
+        self._tx = tremor_xy[:, 0].tolist()
+        self._ty = tremor_xy[:, 1].tolist()
+        self._n = len(self._tx)
+        self._gain = T / correction_tau
+        self._yield = T / (self.TAU_YIELD * self.K_YIELD)
+        self._leak = 1.0 - T / leak_tau
+        self._fmax = float(push_force)
+        self._keff = float(effort_stiffness)
+        self.cx = 0.0
+        self.cy = 0.0
+        self.pushing = False
+        self.intent = -1
+
+    def _plan(self, k: int, t: float, state) -> tuple[float, float]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def hand(self, t: float, state) -> tuple[float, float, int]:
+        k = int(t * 1000.0 + 0.5)
+        px, py = self._plan(k, t, state)
+        if self.pushing:
+            x, y = tip_xy(state)
+            ex, ey = px - x, py - y
+            if ex == ex and ey == ey:                   # NaN guard
+                fx, fy = force_xy(state)
+                f = math.sqrt(fx * fx + fy * fy)
+                f_des = self._keff * math.sqrt(ex * ex + ey * ey)
+                if f_des > self._fmax:
+                    f_des = self._fmax
+                if f < f_des:
+                    self.cx += ex * self._gain
+                    self.cy += ey * self._gain
+                else:
+                    g = (1.0 - f_des / f) * self._yield
+                    self.cx += fx * g
+                    self.cy += fy * g
+        else:
+            self.cx *= self._leak
+            self.cy *= self._leak
+        k = k if k < self._n else self._n - 1
+        return px + self.cx + self._tx[k], py + self.cy + self._ty[k], self.intent

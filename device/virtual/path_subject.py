@@ -1,0 +1,108 @@
+"""Path-following virtual subject (thesis §2.2.3.2): a HandInput that tracks the path and detours obstacles.
+
+The whole intended tip trajectory is precomputed per trial in numpy (1 kHz table):
+- progress along the arc length at the subject's speed, slower near obstacles, from rest at the chosen
+  start end, a little past the opposite end (so the flow sees the end reached);
+- lateral offset = Ornstein–Uhlenbeck wander (fraction of a mm → occasional accidental tube exits:
+  unintentional, short, weak) + at each obstacle a detour bump of height R_o + clearance on the subject's
+  chosen side, cos² in arc length over ±detour_width·R_o (intentional; the tip is pushed against the
+  guidance force by the visual correction of motion.CorrectingHand, whose force rises over ~τ_c up to the
+  subject's comfortable pushing force, then falls as the plan returns to the path);
+- tremor on the hand.
+`intent` is +1 where the planned detour is more than INTENT_FRACTION·r off the path (the subject means to
+leave the tube), −1 elsewhere.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import cumulative_trapezoid
+
+from device.virtual.motion import T, CorrectingHand, ou_noise, tremor
+from device.virtual.params import SubjectParams
+
+START_PAUSE = 0.3      # s, still at the start before moving
+END_OVERRUN = 0.003    # m, the plan continues this far past the end point
+END_HOLD = 1.0         # s, still at the end afterwards (the flow normally ends the trial before)
+RAMP = 0.004           # m of arc over which the speed ramps up from 25 %
+INTENT_FRACTION = 0.5  # the subject means to leave the tube once the planned detour exceeds this × r
+
+
+class PathSubject(CorrectingHand):
+    """HandInput for a PathTask.  `forward` True: from the path's first point to its last."""
+
+    def __init__(self, task, params: SubjectParams, rng: np.random.Generator, push_force: float):
+        self.task = task
+        self.params = params
+        self.forward = bool(rng.random() < params.forward_bias)
+        pts = np.asarray(task.path.points, dtype=float)
+        s_pts = np.asarray(task.arclength, dtype=float)
+        s_obs = np.asarray(task.obstacle_arclength, dtype=float)
+        L = float(task.length)
+        if not self.forward:
+            pts, s_pts, s_obs = pts[::-1], L - s_pts[::-1], np.sort(L - s_obs)
+        sides = np.where(rng.random(len(s_obs)) < params.left_bias, 1.0, -1.0)
+        R_o = float(task.obstacle_radius)
+        half = params.detour_width * R_o
+        self.detours = [(float(s), float(side), half) for s, side in zip(s_obs, sides)]
+
+        # arc-length grid → speed profile → time of each arc position → arc position at each servo tick
+        s = np.arange(0.0, L + END_OVERRUN, 2e-5)
+        slow = np.zeros_like(s)
+        for sk, _, h in self.detours:
+            u = np.clip(np.abs(s - sk) / (1.3 * h), 0.0, 1.0)
+            slow = np.maximum(slow, np.cos(0.5 * np.pi * u) ** 2)
+        v = params.speed * (1.0 - (1.0 - params.detour_speed) * slow)
+        v *= 0.25 + 0.75 * np.clip(s / RAMP, 0.0, 1.0)
+        t_of_s = cumulative_trapezoid(1.0 / v, s, initial=0.0)
+        n_move = int(np.ceil(t_of_s[-1] / T))
+        n_start, n_end = int(START_PAUSE / T), int(END_HOLD / T)
+        n = n_start + n_move + n_end
+        t = np.arange(n) * T
+        arc = np.interp(t - START_PAUSE, t_of_s, s)               # clamps to 0 before, s_end after
+
+        base, tangent = _along(pts, s_pts, arc)
+        normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)   # left of the direction of travel
+        lateral = ou_noise(rng, n, params.drift_sigma, params.drift_tau, dims=1)[:, 0]
+        lateral[:n_start] = lateral[n_start]                          # still at the start
+        in_detour = np.zeros(n, dtype=bool)
+        amp = R_o + params.detour_clearance
+        r = float(task.tube_radius)
+        for sk, side, h in self.detours:
+            u = (arc - sk) / h
+            w = np.abs(u) < 1.0
+            bump = amp * np.cos(0.5 * np.pi * u[w]) ** 2
+            lateral[w] += side * bump
+            in_detour[np.flatnonzero(w)[bump > INTENT_FRACTION * r]] = True
+        plan = base + lateral[:, None] * normal
+        self.plan = plan
+        self.in_detour = in_detour
+        self.duration = n * T
+        self._px = plan[:, 0].tolist()
+        self._py = plan[:, 1].tolist()
+        self._push = in_detour.tolist()
+        self._len = n
+        self.start_point = (float(pts[0, 0]), float(pts[0, 1]))
+        self.end_point = (float(pts[-1, 0]), float(pts[-1, 1]))
+        super().__init__(tremor(rng, n, params.tremor_amp, params.tremor_freq), params.correction_tau,
+                         push_force=push_force, effort_stiffness=params.effort_stiffness)
+
+    def _plan(self, k: int, t: float, state) -> tuple[float, float]:
+        if k >= self._len:
+            k = self._len - 1
+        push = self._push[k]
+        self.pushing = push
+        self.intent = 1 if push else -1
+        return self._px[k], self._py[k]
+
+
+def _along(pts: np.ndarray, s_pts: np.ndarray, arc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points and unit tangents of the dense path at arc positions (linear interpolation; past the end the
+    path continues straight along the last tangent)."""
+    d = np.diff(pts, axis=0)
+    seg_len = np.hypot(d[:, 0], d[:, 1])
+    tang = d / np.maximum(seg_len, 1e-15)[:, None]
+    i = np.clip(np.searchsorted(s_pts, arc, side="right") - 1, 0, len(pts) - 2)
+    frac = (arc - s_pts[i])[:, None]
+    base = pts[i] + tang[i] * frac
+    # smooth the tangent a little (the dense spline's segments differ by tiny angles)
+    return base, tang[i]
