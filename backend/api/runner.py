@@ -1,0 +1,251 @@
+"""Trial-runner endpoints: the subject's page, its viser view and pointer websocket; operator controls.
+
+Subject (link-scoped, `require_subject_session`): GET /s/{token} (page; grants this browser the subject
+cookie of that one session), GET /s/{token}/view/ + WS /s/{token}/view (viser, relayed), GET
+/api/s/{token}/state, POST /api/s/{token}/begin, POST /api/s/{token}/start-end, WS /ws/s/{token}/pointer
+(pointer samples in; tip/session state out at ~100 Hz).
+Operator (`require_operator`): GET /api/runner/sessions, POST /api/sessions/{id}/start|pause|resume|abort|
+skip-rest, WS /ws/sessions/{id}/live (strip-chart data and loop health at 20 Hz).
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from pathlib import Path
+
+from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import FileResponse, HTMLResponse
+from pydantic import BaseModel, Field
+
+from backend.auth import grant_subject_cookie, is_operator, require_operator, require_subject_session, subject_token_row
+from backend.db import get_db_session
+from backend.runner.live_session import LiveSession, SessionError
+from backend.runner.manager import SessionManager
+from backend.runner.viser_proxy import VISER_INDEX, relay
+
+FRONTEND = Path(__file__).resolve().parent.parent.parent / "frontend"
+router = APIRouter(tags=["runner"])
+STATE_HZ = 100.0
+LIVE_HZ = 20.0
+
+
+def _manager(app) -> SessionManager:
+    mgr = getattr(app.state, "runner", None)
+    if mgr is None:
+        db = getattr(app.state, "db", None)
+        if db is None:  # the store stage normally sets app.state.db in its startup
+            from backend.db import Database
+
+            db = app.state.db = Database(app.state.settings.database_url)
+        mgr = app.state.runner = SessionManager(db)
+    return mgr
+
+
+async def shutdown(app) -> None:
+    mgr = getattr(app.state, "runner", None)
+    if mgr is not None:
+        await asyncio.to_thread(mgr.close)
+
+
+def _live(app, session_id: int) -> LiveSession:
+    live = _manager(app).get(session_id)
+    if live is None:
+        raise HTTPException(404, f"session_id: no session {session_id}")
+    return live
+
+
+async def _act(fn, *args):
+    try:
+        await asyncio.to_thread(fn, *args)
+    except SessionError as exc:
+        raise HTTPException(409, str(exc)) from exc
+
+
+# ---------------------------------------------------------------- subject
+@router.get("/s/{token}", include_in_schema=False)
+def subject_page(request: Request, sess=Depends(require_subject_session), s=Depends(get_db_session)):
+    own = subject_token_row(s, request)
+    resp = FileResponse(FRONTEND / "subject.html", headers={"Cache-Control": "no-store"})
+    if own is None or own.session_id != sess.id:
+        grant_subject_cookie(s, resp, sess)
+    return resp
+
+
+@router.get("/s/{token}/view/", include_in_schema=False)
+def subject_view(sess=Depends(require_subject_session)):
+    return HTMLResponse(VISER_INDEX.read_text(encoding="utf-8"))
+
+
+@router.get("/api/s/{token}/state")
+async def subject_state(request: Request, aspect: float = 1.0, sess=Depends(require_subject_session)) -> dict:
+    if not (0.05 < aspect < 20):
+        raise HTTPException(422, [{"loc": ["query", "aspect"], "msg": "must be a width/height ratio in (0.05, 20)"}])
+    live = await asyncio.to_thread(_live, request.app, sess.id)
+    return {**live.public_state(), **live.scene_info(aspect)}
+
+
+@router.post("/api/s/{token}/begin")
+async def subject_begin(request: Request, sess=Depends(require_subject_session)) -> dict:
+    live = await asyncio.to_thread(_live, request.app, sess.id)
+    await _act(live.begin)
+    return live.public_state()
+
+
+class StartEnd(BaseModel):
+    end: int = Field(..., ge=0, le=1, description="0 = the path's first end, 1 = its last end")
+
+
+@router.post("/api/s/{token}/start-end")
+async def subject_start_end(body: StartEnd, request: Request, sess=Depends(require_subject_session)) -> dict:
+    live = await asyncio.to_thread(_live, request.app, sess.id)
+    await _act(live.choose_start, body.end)
+    return live.public_state()
+
+
+def _ws_session(app, token: str, ws: WebSocket, role: str) -> int | None:
+    """Session id if this websocket's cookies allow it: the subject of that session (or an operator)."""
+    db = _manager(app).db
+    with db.session() as s:
+        from sqlalchemy import select
+
+        from backend.db.models import SubjectSession
+
+        sid = s.scalar(select(SubjectSession.id).where(SubjectSession.token == token))
+        if sid is None:
+            return None
+        own = subject_token_row(s, ws)
+        if own is not None and own.session_id == sid:
+            return sid
+        if role == "view" and is_operator(s, ws):
+            return sid
+        return None
+
+
+@router.websocket("/s/{token}/view")
+async def subject_view_ws(ws: WebSocket, token: str):
+    sid = await asyncio.to_thread(_ws_session, ws.app, token, ws, "view")
+    if sid is None:
+        await ws.close(code=4403)
+        return
+    live = await asyncio.to_thread(_live, ws.app, sid)
+    await relay(ws, live.view.port)
+
+
+@router.websocket("/ws/s/{token}/pointer")
+async def pointer_ws(ws: WebSocket, token: str):
+    """Only the session's subject drives the hand; the newest connection of that subject owns the input."""
+    sid = await asyncio.to_thread(_ws_session, ws.app, token, ws, "pointer")
+    if sid is None:
+        await ws.close(code=4403)
+        return
+    live = await asyncio.to_thread(_live, ws.app, sid)
+    await ws.accept()
+    owner = object()
+    live.pointer_owner = owner
+
+    async def send_state() -> None:
+        period, k, last = 1.0 / STATE_HZ, 0, None
+        while True:
+            snap = live.snapshot() or {}
+            msg = {"type": "tip", **snap, "owner": live.pointer_owner is owner}
+            if k % 10 == 0 or live.state != last:
+                msg["session"] = live.public_state()
+                last = live.state
+            await ws.send_text(json.dumps(msg))
+            k += 1
+            await asyncio.sleep(period)
+
+    sender = asyncio.create_task(send_state())
+    try:
+        while True:
+            m = json.loads(await ws.receive_text())
+            if m.get("type") == "pointer" and live.pointer_owner is owner and isinstance(m.get("samples"), list):
+                live.hand.push(m["samples"])
+            elif m.get("type") == "ping":
+                await ws.send_text(json.dumps({"type": "pong", "t": m.get("t"), "server_t": time.time()}))
+    except (WebSocketDisconnect, RuntimeError, ValueError):
+        pass
+    finally:
+        sender.cancel()
+        await asyncio.to_thread(live.pointer_lost, owner)
+
+
+# ---------------------------------------------------------------- operator
+class StartBody(BaseModel):
+    rest_s: float | None = Field(None, ge=0, le=3600, description="rest between the blocks, s (default 300)")
+
+
+@router.get("/api/runner/sessions", dependencies=[Depends(require_operator)])
+async def live_sessions(request: Request) -> list[dict]:
+    mgr = _manager(request.app)
+    out = []
+    for live in mgr.live():
+        d = live.public_state()
+        d.update(subject=live.rec.subject_code, protocol=live.rec.protocol_name, token=live.rec.token)
+        out.append(d)
+    return out
+
+
+@router.get("/api/runner/sessions/{session_id}", dependencies=[Depends(require_operator)])
+async def live_session(session_id: int, request: Request) -> dict:
+    live = await asyncio.to_thread(_live, request.app, session_id)
+    d = live.public_state()
+    d.update(subject=live.rec.subject_code, protocol=live.rec.protocol_name, token=live.rec.token)
+    return d
+
+
+@router.post("/api/sessions/{session_id}/start", dependencies=[Depends(require_operator)])
+async def op_start(session_id: int, request: Request, body: StartBody | None = None) -> dict:
+    live = await asyncio.to_thread(_live, request.app, session_id)
+    await _act(live.start, body.rest_s if body else None)
+    return live.public_state()
+
+
+def _op_action(name: str):
+    async def action(session_id: int, request: Request) -> dict:
+        live = await asyncio.to_thread(_live, request.app, session_id)
+        await _act(getattr(live, name.replace("-", "_")))
+        return live.public_state()
+
+    action.__name__ = f"op_{name.replace('-', '_')}"
+    router.add_api_route(f"/api/sessions/{{session_id}}/{name}", action, methods=["POST"],
+                         dependencies=[Depends(require_operator)])
+
+
+for _name in ("pause", "resume", "abort", "skip-rest"):
+    _op_action(_name)
+
+
+def _ws_operator(app, ws: WebSocket) -> bool:
+    with _manager(app).db.session() as s:
+        return is_operator(s, ws)
+
+
+@router.websocket("/ws/sessions/{session_id}/live")
+async def live_ws(ws: WebSocket, session_id: int):
+    if not await asyncio.to_thread(_ws_operator, ws.app, ws):
+        await ws.close(code=4403)
+        return
+    live = await asyncio.to_thread(_manager(ws.app).get, session_id)
+    if live is None:
+        await ws.close(code=4404)
+        return
+    await ws.accept()
+    sent_t, k = 0.0, 0
+    try:
+        while True:
+            rows = [(t, s) for t, s in list(live.history) if t > sent_t]
+            if rows:
+                sent_t = rows[-1][0]
+            msg = {"type": "live", "session": live.public_state(),
+                   "samples": [[round(t, 4), s["f"], s["pen"], s["x"], s["y"], s["hx"], s["hy"]] for t, s in rows],
+                   "hand_rate_hz": live.hand.rate_hz()}
+            trial = live.trial
+            if trial is not None and k % 10 == 0:
+                msg["health"] = await asyncio.to_thread(trial.figures)
+            await ws.send_text(json.dumps(msg))
+            k += 1
+            await asyncio.sleep(1.0 / LIVE_HZ)
+    except (WebSocketDisconnect, RuntimeError):
+        pass

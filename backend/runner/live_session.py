@@ -1,0 +1,297 @@
+"""A session running its protocol for one subject: the state machine of §3 (issue 4) and 1-tasks.md.
+
+States: waiting (operator has not started) → instructions (before each trial; the block's instructions
+before its first) → choose_start (path-following: the subject clicks either end) → running → next
+instructions … ; between the path-following and target-reaching blocks a `rest` of `rest_s` seconds that
+the operator may cut short; paused (operator) ; completed ; aborted.
+
+Checkpoints are written at trial boundaries only (store_link.save_checkpoint).  A trial that does not
+finish — operator pause, the subject's page closing or reloading, a server restart — is kept, marked
+"interrupted", and the session goes back to the instructions of that same trial, which is re-run.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+from collections import deque
+
+from backend.runner import store_link
+from backend.runner.pointer_hand import PointerHand
+from backend.runner.projection import fit_camera
+from backend.runner.trial_run import TrialRun
+
+log = logging.getLogger("aclab.runner")
+DEFAULT_REST_S = float(os.environ.get("ACLAB_REST_S", "300"))
+MONITOR_HZ = 50.0
+
+INSTRUCTIONS = {
+    "path": ("Path-following. Follow the displayed trajectory as accurately as possible, relying on both "
+             "visual and haptic feedback. Circumvent the circular obstacles externally, on either side, "
+             "without entering their inner area. Time is not important. Click either end of the path to "
+             "start there; the trial ends at the opposite end."),
+    "target": ("Target-reaching. Place the pointer on the blue centre. A target turns green: reach it, stop "
+               "on it as accurately as possible and wait about 3 s (the bar shows the hold), then return "
+               "to the centre. The next target turns green; the task ends when every target is reached."),
+}
+
+
+class SessionError(RuntimeError):
+    """An action that the session's current state does not allow (→ HTTP 409)."""
+
+
+class LiveSession:
+    def __init__(self, db, rec: store_link.SessionRecord, build_task, view_factory=None):
+        self.db, self.rec = db, rec
+        self.id = rec.id
+        self.lock = threading.RLock()
+        self.ws = store_link.load_workspace(db)
+        self.build_task = build_task            # (kind, spec dict, workspace) -> task geometry
+        cp = rec.checkpoint
+        self.next_index = int(cp.get("next_index", 0))
+        self.completed = list(cp.get("completed", []))
+        self.interrupted = list(cp.get("interrupted", []))
+        self.rest_s = float(cp.get("rest_s", DEFAULT_REST_S))
+        if rec.status == "completed" or self.next_index >= len(rec.items):
+            self.state = "completed"
+        elif rec.status == "aborted":
+            self.state = "aborted"
+        elif rec.status == "running":
+            self.state = "instructions"      # resumed after a restart, at the first unfinished trial
+        else:
+            self.state = "waiting"
+        self.paused_from: str | None = None
+        self.rest_until = 0.0
+        self.rest_left = 0.0
+        self.trial: TrialRun | None = None
+        self.trial_writer = None
+        self.last_trial: dict | None = None
+        self.hand = PointerHand(self.ws)
+        self.pointer_owner: object | None = None   # the one websocket whose input drives the hand
+        self.history: deque = deque(maxlen=3000)   # (t_wall, snapshot) for the console's strip chart
+        self.task = None
+        self.view = view_factory(self) if view_factory else None
+        self._stop = threading.Event()
+        self._monitor = threading.Thread(target=self._watch, name=f"aclab-session-{self.id}", daemon=True)
+        self._monitor.start()
+        self._prepare_item()
+
+    # ---------------------------------------------------------------- helpers
+    @property
+    def item(self) -> store_link.ProtocolItem | None:
+        items = self.rec.items
+        return items[self.next_index] if self.next_index < len(items) else None
+
+    def _checkpoint(self, status: str | None = None) -> None:
+        store_link.save_checkpoint(self.db, self.id, {
+            "next_index": self.next_index, "completed": self.completed, "interrupted": self.interrupted,
+            "rest_s": self.rest_s}, status)
+
+    def _prepare_item(self) -> None:
+        """Build the geometry of the current item and show it (no trial running yet)."""
+        item = self.item
+        self.task = self.build_task(item.kind, item.spec, self.ws) if item else None
+        if self.view is not None and self.task is not None:
+            if item.kind == "path":
+                self.view.show_path_task(self.task)
+            else:
+                self.view.show_target_task(self.task)
+
+    def block_position(self) -> dict:
+        """Task k of n within the current block (path-following or target-reaching) and overall."""
+        item = self.item
+        if item is None:
+            return {"k": len(self.rec.items), "n": len(self.rec.items), "block": None, "index": self.next_index}
+        same = [i for i, it in enumerate(self.rec.items) if it.kind == item.kind]
+        return {"k": same.index(self.next_index) + 1, "n": len(same), "block": item.kind,
+                "index": self.next_index, "total": len(self.rec.items)}
+
+    def _first_of_block(self) -> bool:
+        i = self.next_index
+        return i == 0 or self.rec.items[i - 1].kind != self.rec.items[i].kind
+
+    # ---------------------------------------------------------------- operator actions
+    def start(self, rest_s: float | None = None) -> None:
+        with self.lock:
+            if rest_s is not None:
+                self.rest_s = float(rest_s)
+            if self.state != "waiting":
+                raise SessionError(f"cannot start: the session is {self.state}")
+            self.state = "instructions"
+            self._checkpoint("running")
+
+    def pause(self) -> None:
+        with self.lock:
+            if self.state in ("waiting", "paused", "completed", "aborted"):
+                raise SessionError(f"cannot pause: the session is {self.state}")
+            if self.state == "running":
+                self._end_trial("interrupted")
+                self.paused_from = "instructions"
+            else:
+                self.paused_from = self.state
+                if self.state == "rest":
+                    self.rest_left = max(0.0, self.rest_until - time.monotonic())
+            self.state = "paused"
+
+    def resume(self) -> None:
+        with self.lock:
+            if self.state != "paused":
+                raise SessionError(f"cannot resume: the session is {self.state}")
+            self.state = self.paused_from or "instructions"
+            if self.state == "rest":
+                self.rest_until = time.monotonic() + self.rest_left
+
+    def abort(self) -> None:
+        with self.lock:
+            if self.state in ("completed", "aborted"):
+                raise SessionError(f"cannot abort: the session is {self.state}")
+            if self.state == "running":
+                self._end_trial("aborted")
+            self.state = "aborted"
+            self._checkpoint("aborted")
+
+    def skip_rest(self) -> None:
+        with self.lock:
+            if self.state != "rest" and not (self.state == "paused" and self.paused_from == "rest"):
+                raise SessionError(f"cannot skip the rest: the session is {self.state}")
+            self.state = "instructions"
+
+    # ---------------------------------------------------------------- subject actions
+    def begin(self) -> None:
+        with self.lock:
+            if self.state != "instructions":
+                raise SessionError(f"cannot begin: the session is {self.state}")
+            if self.item.kind == "path":
+                self.state = "choose_start"
+            else:
+                self._start_trial(None)
+
+    def choose_start(self, end: int) -> None:
+        with self.lock:
+            if self.state != "choose_start":
+                raise SessionError(f"cannot choose a start: the session is {self.state}")
+            if end not in (0, 1):
+                raise ValueError("end: must be 0 (first end of the path) or 1 (last end)")
+            self._start_trial(end)
+
+    def pointer_lost(self, owner) -> None:
+        """The subject's page went away (reload, close): an unfinished trial is interrupted, to be re-run."""
+        with self.lock:
+            if owner is not self.pointer_owner:
+                return
+            self.pointer_owner = None
+            if self.state == "running":
+                self._end_trial("interrupted")
+                self.state = "instructions"
+
+    # ---------------------------------------------------------------- trials
+    def _start_trial(self, start_end: int | None) -> None:
+        item = self.item
+        writer = store_link.open_trial(self.db, self.rec, item, start_end)
+        try:
+            if item.kind == "path":
+                pts = self.task.path.points
+                sx, sy = (float(v) for v in (pts[0] if start_end == 0 else pts[-1]))
+            else:
+                sx, sy = (float(v) for v in self.task.centre)
+            self.hand.place(sx, sy)
+            self.trial = TrialRun(self.task, item.kind, self.ws, self.hand, writer.write_chunk,
+                                  start_end or 0)
+            if self.view is not None and item.kind == "path":
+                self.view.show_path_task(self.task, chosen_start=start_end)
+            self.trial_writer = writer
+            self.history.clear()
+            self.trial.start()
+            self.state = "running"
+        except BaseException:
+            writer.finish("aborted")
+            raise
+
+    def _end_trial(self, status: str) -> None:
+        trial, writer = self.trial, self.trial_writer
+        self.trial, self.trial_writer = None, None
+        if trial is None:
+            return
+        fig = trial.stop()
+        m, q, dt = fig.get("m"), fig.get("q"), fig.get("dt_real")
+        writer.finish(status, m=m, q=q, dt_real=dt)
+        self.last_trial = {"id": writer.trial_id, "status": status, "n_samples": writer.n_samples,
+                           "figures": {k: float(v) for k, v in fig.items() if isinstance(v, (int, float))},
+                           "write_error": repr(trial.writer.error) if trial.writer.error else None}
+        if status == "completed":
+            self.completed.append(writer.trial_id)
+            self.next_index += 1
+        else:
+            self.interrupted.append(writer.trial_id)
+        self._checkpoint()
+
+    def _trial_finished(self) -> None:
+        self._end_trial("completed")
+        if self.next_index >= len(self.rec.items):
+            self.state = "completed"
+            self._checkpoint("completed")
+        elif self.rec.items[self.next_index].kind != self.rec.items[self.next_index - 1].kind:
+            self.state = "rest"
+            self.rest_until = time.monotonic() + self.rest_s
+        else:
+            self.state = "instructions"
+        self._prepare_item()
+
+    def _watch(self) -> None:
+        period = 1.0 / MONITOR_HZ
+        while not self._stop.wait(period):
+            try:
+                with self.lock:
+                    trial = self.trial
+                    if self.state == "running" and trial is not None:
+                        self.history.append((time.time(), trial.snapshot()))
+                        if trial.done:
+                            self._trial_finished()
+                    elif self.state == "rest" and time.monotonic() >= self.rest_until:
+                        self.state = "instructions"
+            except Exception:  # never let the monitor die silently
+                log.exception("session %s monitor", self.id)
+
+    # ---------------------------------------------------------------- views of the state
+    def snapshot(self) -> dict | None:
+        trial = self.trial
+        if trial is not None:
+            return trial.snapshot()
+        hx, hy = self.hand.position()
+        return {"x": hx, "y": hy, "hx": hx, "hy": hy, "active_target": -1}
+
+    def public_state(self) -> dict:
+        """Read without the lock (plain attribute reads): safe to call from the event loop at 20–100 Hz."""
+        if True:
+            item = self.item
+            d = {"session_id": self.id, "state": self.state, "progress": self.block_position(),
+                 "kind": item.kind if item else None, "task_name": item.name if item else None,
+                 "instructions": INSTRUCTIONS.get(item.kind) if item and self._first_of_block() else None,
+                 "rest_left": (max(0.0, self.rest_until - time.monotonic()) if self.state == "rest"
+                               else self.rest_left if self.paused_from == "rest" and self.state == "paused"
+                               else 0.0),
+                 "rest_s": self.rest_s, "completed": len(self.completed), "interrupted": len(self.interrupted),
+                 "last_trial": self.last_trial,
+                 "trial_id": self.trial_writer.trial_id if self.trial_writer else None}
+            task = self.task
+            if task is not None and hasattr(task, "path"):
+                pts = task.path.points
+                d["ends"] = [[float(pts[0][0]), float(pts[0][1])], [float(pts[-1][0]), float(pts[-1][1])]]
+            if task is not None and hasattr(task, "centre"):
+                d["centre"] = [float(v) for v in task.centre]
+        return d
+
+    def scene_info(self, aspect: float = 1.0) -> dict:
+        """The workspace and the server's camera for a viewport `aspect` (the page re-derives it)."""
+        return {"workspace": self.ws.to_dict(), "camera": fit_camera(self.ws, aspect).to_dict()}
+
+    def close(self) -> None:
+        self._stop.set()
+        with self.lock:
+            if self.state == "running":
+                self._end_trial("interrupted")
+                self.state = "instructions"
+        self._monitor.join(2.0)
+        if self.view is not None:
+            self.view.close()

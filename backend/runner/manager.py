@@ -1,0 +1,53 @@
+"""The registry of live sessions of this server process (one LiveSession per started session).
+
+Sessions are loaded lazily from the store the first time the subject page or the operator touches them, so
+after a server restart a session that was running comes back at its checkpoint (the first unfinished
+trial) as soon as anyone opens it.
+"""
+from __future__ import annotations
+
+import threading
+
+from backend.runner import store_link
+from backend.runner.live_session import LiveSession
+
+
+def build_task(kind: str, spec: dict, workspace):
+    from device.tasks import build_task as _build, spec_from_dict
+
+    return _build(spec_from_dict(kind, spec), workspace)
+
+
+def make_view(session: LiveSession):
+    from backend.runner.task_view import TaskView
+
+    return TaskView(session.ws, session.snapshot)
+
+
+class SessionManager:
+    def __init__(self, db, with_view: bool = True):
+        self.db = db
+        self.with_view = with_view
+        self._lock = threading.Lock()
+        self.sessions: dict[int, LiveSession] = {}
+
+    def get(self, session_id: int) -> LiveSession | None:
+        with self._lock:
+            live = self.sessions.get(session_id)
+            if live is None:
+                rec = store_link.load_session(self.db, session_id)
+                if rec is None:
+                    return None
+                live = LiveSession(self.db, rec, build_task, make_view if self.with_view else None)
+                self.sessions[session_id] = live
+            return live
+
+    def live(self) -> list[LiveSession]:
+        with self._lock:
+            return list(self.sessions.values())
+
+    def close(self) -> None:
+        with self._lock:
+            sessions, self.sessions = list(self.sessions.values()), {}
+        for s in sessions:
+            s.close()

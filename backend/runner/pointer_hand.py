@@ -1,0 +1,81 @@
+"""Mouse-driven hand input: pointer samples from the subject's page feed the servo loop (a `HandInput`).
+
+The page batches coalesced pointer moves (already mapped to task-plane metres, see projection.py) and sends
+them over the pointer websocket; `PointerHand.push` stores them from the web thread, `hand()` is called by
+the 1 kHz servo step and returns the latest sample (zero-order hold: the lowest-latency choice; between two
+mouse samples ~4–16 ms apart the hand–stylus spring-damper already smooths the motion).  Samples are
+clamped to the workspace; non-finite or malformed samples are dropped.  Everything on the servo side is
+plain Python floats under one lock (no numpy on the 1 kHz path).
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import deque
+
+from device.workspace import Workspace
+
+
+class PointerHand:
+    """Thread-safe latest-sample hand; `intent` is always 0 (a mouse subject's intent is unknown)."""
+
+    def __init__(self, workspace: Workspace, start: tuple[float, float] | None = None):
+        self.ws = workspace
+        x0, y0 = start if start is not None else (0.5 * (workspace.x_min + workspace.x_max),
+                                                  0.5 * (workspace.y_min + workspace.y_max))
+        self._lock = threading.Lock()
+        self._x, self._y = float(x0), float(y0)
+        self._seq = -1                 # client sequence number of the latest sample
+        self._client_t = 0.0           # client timestamp (ms, performance.now) of the latest sample
+        self.applied_seq = -1          # sequence number the servo loop last used
+        self.applied_client_t = 0.0
+        self.received = 0
+        self.dropped = 0
+        self._arrivals: deque[float] = deque(maxlen=4096)   # server monotonic time of each sample
+
+    def place(self, x: float, y: float) -> None:
+        """Put the hand at (x, y) (e.g. the chosen start point) regardless of the pointer."""
+        with self._lock:
+            self._x, self._y = self._clamp(x, y)
+
+    def push(self, samples: list) -> int:
+        """Store a batch of [seq, t_client_ms, x, y] samples (oldest first); returns how many were kept."""
+        now = time.monotonic()
+        kept = 0
+        with self._lock:
+            for s in samples:
+                try:
+                    seq, tc, x, y = int(s[0]), float(s[1]), float(s[2]), float(s[3])
+                except (TypeError, ValueError, IndexError):
+                    self.dropped += 1
+                    continue
+                if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(tc)) or seq <= self._seq:
+                    self.dropped += 1
+                    continue
+                self._x, self._y = self._clamp(x, y)
+                self._seq, self._client_t = seq, tc
+                self._arrivals.append(now)
+                kept += 1
+            self.received += kept
+        return kept
+
+    def hand(self, t: float, state=None) -> tuple[float, float, int]:
+        with self._lock:
+            self.applied_seq, self.applied_client_t = self._seq, self._client_t
+            return self._x, self._y, 0
+
+    def position(self) -> tuple[float, float]:
+        with self._lock:
+            return self._x, self._y
+
+    def rate_hz(self, window_s: float = 1.0) -> float:
+        """Pointer samples per second that reached the server over the last `window_s`."""
+        now = time.monotonic()
+        with self._lock:
+            n = sum(1 for a in self._arrivals if now - a <= window_s)
+        return n / window_s
+
+    def _clamp(self, x: float, y: float) -> tuple[float, float]:
+        ws = self.ws
+        return min(max(x, ws.x_min), ws.x_max), min(max(y, ws.y_min), ws.y_max)

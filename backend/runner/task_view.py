@@ -1,0 +1,201 @@
+"""The subject's task view: a viser scene of the task plane with a server-fixed camera.
+
+One `ViserServer` per live session, bound to 127.0.0.1 on an ephemeral port and reached by the subject only
+through FastAPI (viser_proxy.py), so the subject needs one URL on one port.  The scene is drawn from the
+same geometry objects the controller uses: the dense polyline is sent as line segments (viser's spline
+primitive re-samples coarsely), tube edges are the polyline offset by ±r along its normals, obstacles and
+targets are circles, the active wall a line with a hatch on its forbidden side.
+
+Camera: on every client camera message the server re-imposes the head-on camera of projection.fit_camera
+for that client's aspect (position on +z, look-at the workspace centre, +y up, min = max orbit distance);
+in the subject page the viser iframe also gets no pointer or keyboard input at all (an overlay captures the
+pointer), so the subject cannot orbit, zoom or fly.
+
+Updates: `TaskView.run()` is a separate thread that copies the latest loop snapshot into the tip/hand
+markers at ~60 Hz; nothing here is ever called from inside the 1 kHz servo step.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Callable
+
+import numpy as np
+
+from backend.runner.projection import fit_camera
+from device.workspace import Workspace
+
+BLUE, RED, GREEN, GREY = (40, 90, 220), (215, 40, 40), (30, 170, 60), (150, 150, 150)
+PATH, TUBE, OBST, TIP, HAND = (30, 30, 30), (120, 160, 220), (200, 120, 40), (230, 20, 120), (180, 180, 180)
+VIEW_HZ = 60.0
+
+
+def polyline_segments(points: np.ndarray, z: float) -> np.ndarray:
+    """(M, 2) polyline → (M−1, 2, 3) segment array for viser's add_line_segments."""
+    p = np.column_stack([points, np.full(len(points), z)])
+    return np.stack([p[:-1], p[1:]], axis=1)
+
+
+def offset_polyline(points: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Both tube edges: the polyline shifted by ±r along its (vertex-averaged) unit normals (display only)."""
+    d = np.gradient(points, axis=0)
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    n = np.column_stack([-d[:, 1], d[:, 0]])
+    return points + r * n, points - r * n
+
+
+def circle_points(cx: float, cy: float, radius: float, n: int = 64) -> np.ndarray:
+    a = np.linspace(0.0, 2 * math.pi, n + 1)
+    return np.column_stack([cx + radius * np.cos(a), cy + radius * np.sin(a)])
+
+
+class TaskView:
+    """A viser server showing one session's current task; `snapshot()` supplies the latest loop state."""
+
+    def __init__(self, workspace: Workspace, snapshot: Callable[[], dict | None]):
+        import viser
+
+        self.ws = workspace
+        self.z = workspace.z_plane
+        self.snapshot = snapshot
+        self.server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+        self.port = self.server.get_port()
+        self.server.scene.set_up_direction("+y")
+        self.server.gui.configure_theme(control_layout="collapsible", show_logo=False, show_share_button=False)
+        self._lock = threading.Lock()
+        self._handles: dict[str, object] = {}
+        self._targets: list = []
+        self._walls: list = []
+        self._shown_target = -2
+        self._stop = threading.Event()
+        self.frames = 0
+        self.server.on_client_connect(self._on_connect)
+        self._draw_workspace()
+        self.tip = self.server.scene.add_icosphere("/tip", radius=0.0022, color=TIP, position=(0, 0, self.z + 0.002))
+        self.hand = self.server.scene.add_icosphere("/hand", radius=0.0015, color=HAND, opacity=0.45,
+                                                    position=(0, 0, self.z + 0.001))
+        self._thread = threading.Thread(target=self.run, name="aclab-view", daemon=True)
+        self._thread.start()
+
+    # camera ---------------------------------------------------------------------------------------
+    def _on_connect(self, client) -> None:
+        self._fix_camera(client.camera)
+        client.camera.on_update(self._fix_camera)
+
+    def _fix_camera(self, camera) -> None:
+        aspect = camera.aspect if camera.aspect and camera.aspect > 0 else 1.0
+        cam = fit_camera(self.ws, aspect)
+        if (np.allclose(camera.position, cam.position, atol=1e-6) and np.allclose(camera.look_at, cam.look_at, atol=1e-6)
+                and abs(camera.fov - cam.fov_y) < 1e-6):
+            return
+        camera.up_direction = cam.up
+        camera.min_orbit_distance = cam.distance
+        camera.max_orbit_distance = cam.distance
+        camera.look_at = cam.look_at
+        camera.position = cam.position
+        camera.fov = cam.fov_y
+
+    # scene ----------------------------------------------------------------------------------------
+    def _add(self, name: str, handle) -> None:
+        old = self._handles.pop(name, None)
+        if old is not None:
+            old.remove()
+        self._handles[name] = handle
+
+    def _lines(self, name: str, pts: np.ndarray, color, width: float = 2.0) -> None:
+        self._add(name, self.server.scene.add_line_segments(name, polyline_segments(pts, self.z), colors=color,
+                                                            thickness=width, thickness_units="screen"))
+
+    def _draw_workspace(self) -> None:
+        ws = self.ws
+        box = np.array([[ws.x_min, ws.y_min], [ws.x_max, ws.y_min], [ws.x_max, ws.y_max], [ws.x_min, ws.y_max],
+                        [ws.x_min, ws.y_min]])
+        self._lines("/workspace", box, GREY, 1.0)
+
+    def clear_task(self) -> None:
+        with self._lock:
+            for name in [n for n in self._handles if n.startswith("/task")]:
+                self._handles.pop(name).remove()
+            self._targets, self._walls, self._shown_target = [], [], -2
+
+    def show_path_task(self, task, chosen_start: int | None = None) -> None:
+        """Path, tube edges, obstacles, start and end markers (the chosen start ringed)."""
+        self.clear_task()
+        with self._lock:
+            pts = np.asarray(task.path.points, dtype=float)
+            self._lines("/task/path", pts, PATH, 2.0)
+            left, right = offset_polyline(pts, float(task.tube_radius))
+            self._lines("/task/tube_l", left, TUBE, 1.5)
+            self._lines("/task/tube_r", right, TUBE, 1.5)
+            for i, (ox, oy) in enumerate(np.asarray(task.obstacles, dtype=float).reshape(-1, 2)):
+                self._lines(f"/task/obstacle{i}", circle_points(ox, oy, float(task.obstacle_radius)), OBST, 2.5)
+            for k, (px, py) in enumerate((pts[0], pts[-1])):
+                color = GREEN if chosen_start == k else (BLUE if chosen_start is None else RED)
+                self._add(f"/task/end{k}", self.server.scene.add_icosphere(
+                    f"/task/end{k}", radius=0.003, color=color, position=(float(px), float(py), self.z)))
+
+    def show_target_task(self, task) -> None:
+        """Centre (blue), targets (red; the active one green), and the active target's wall."""
+        self.clear_task()
+        with self._lock:
+            cx, cy = (float(v) for v in task.centre)
+            self._add("/task/centre", self.server.scene.add_icosphere("/task/centre", radius=0.003, color=BLUE,
+                                                                       position=(cx, cy, self.z)))
+            for i, (tx, ty) in enumerate(np.asarray(task.targets, dtype=float)):
+                h = self.server.scene.add_icosphere(f"/task/target{i}", radius=0.003, color=RED,
+                                                    position=(float(tx), float(ty), self.z))
+                self._add(f"/task/target{i}", h)
+                self._targets.append(h)
+            self._walls = list(task.walls)
+
+    def _show_active_target(self, k: int) -> None:
+        if k == self._shown_target:
+            return
+        for i, h in enumerate(self._targets):
+            h.color = GREEN if i == k else RED
+        name = "/task/wall"
+        if 0 <= k < len(self._walls):
+            w = self._walls[k]
+            px, py, nx, ny = float(w.px), float(w.py), float(w.nx), float(w.ny)
+            tx, ty = -ny, nx
+            half = 0.025
+            line = np.array([[px - half * tx, py - half * ty], [px + half * tx, py + half * ty]])
+            self._lines(name, line, (20, 20, 20), 3.0)
+            hatch = [[(px + s * tx, py + s * ty), (px + s * tx + 0.004 * nx, py + s * ty + 0.004 * ny)]
+                     for s in np.linspace(-half, half, 11)]
+            hp = np.array([[[a[0], a[1], self.z], [b[0], b[1], self.z]] for a, b in hatch])
+            self._add(name + "_hatch", self.server.scene.add_line_segments(name + "_hatch", hp, colors=(90, 90, 90),
+                                                                           thickness=1.0, thickness_units="screen"))
+        else:
+            for n in (name, name + "_hatch"):
+                old = self._handles.pop(n, None)
+                if old is not None:
+                    old.remove()
+        self._shown_target = k
+
+    # 60 Hz updater --------------------------------------------------------------------------------
+    def run(self) -> None:
+        period = 1.0 / VIEW_HZ
+        nxt = time.monotonic()
+        while not self._stop.is_set():
+            snap = self.snapshot()
+            if snap is not None:
+                with self._lock:
+                    with self.server.atomic():
+                        self.tip.position = (snap["x"], snap["y"], self.z + 0.002)
+                        self.hand.position = (snap["hx"], snap["hy"], self.z + 0.001)
+                        if self._targets:
+                            self._show_active_target(int(snap.get("active_target", -1)))
+                self.frames += 1
+            nxt += period
+            delay = nxt - time.monotonic()
+            if delay > 0:
+                self._stop.wait(delay)
+            else:
+                nxt = time.monotonic()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.server.stop()
