@@ -6,6 +6,7 @@ may also expose `async def startup(app)` / `async def shutdown(app)` for its wor
 from __future__ import annotations
 
 import importlib
+import os
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -14,11 +15,15 @@ from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from backend.config import Settings, get_settings
+from backend.db import Database
 from backend.jobs import JobManager
 
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 
-ROUTER_MODULES: list[str] = []
+ROUTER_MODULES: list[str] = [
+    "backend.api.auth", "backend.api.workspace", "backend.api.tasks", "backend.api.protocols",
+    "backend.api.subjects", "backend.api.sessions", "backend.api.trials", "backend.api.pages",
+]
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -27,6 +32,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        # the store first: migrate to head, defaults once, operator from the env, "running" → "interrupted"
+        app.state.db.startup(os.environ.get("ACLAB_OPERATOR_PASSWORD") or None)
         app.state.jobs = JobManager()
         for m in modules:
             if hasattr(m, "startup"):
@@ -41,6 +48,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     app = FastAPI(title="aclab", version="0.1.0", lifespan=lifespan)
     app.state.settings = settings
+    app.state.db = Database(settings.database_url)
 
     @app.get("/api/health")
     def health() -> dict:

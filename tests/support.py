@@ -18,6 +18,7 @@ CHROMIUM_ARGS = [
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]
 ARTIFACTS = ROOT / "test-artifacts"
+OPERATOR_PASSWORD = "aclab-test"      # live_server sets ACLAB_OPERATOR_PASSWORD to this unless told otherwise
 
 
 def free_port() -> int:
@@ -30,7 +31,8 @@ def free_port() -> int:
 def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: bool = True):
     """Start `aclab serve` in its own process on a free port with its own data folder; yield base URL."""
     port = free_port()
-    env = dict(os.environ, ACLAB_DATA_DIR=str(data_dir), PYTHONUNBUFFERED="1")
+    env = dict(os.environ, ACLAB_DATA_DIR=str(data_dir), PYTHONUNBUFFERED="1",
+               ACLAB_OPERATOR_PASSWORD=OPERATOR_PASSWORD)
     env.pop("DATABASE_URL", None)
     env.update(extra_env or {})
     if init and _has_command("init-db"):
@@ -63,6 +65,23 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
             except subprocess.TimeoutExpired:
                 proc.kill()
         log.close()
+
+
+def operator_client(base_url: str, password: str = OPERATOR_PASSWORD) -> httpx.Client:
+    """An httpx client signed in as the operator (cookie kept); close it (or use it in `with`)."""
+    client = httpx.Client(base_url=base_url, timeout=30)
+    r = client.post("/api/auth/login", json={"password": password})
+    if r.status_code != 200:
+        client.close()
+        raise RuntimeError(f"operator sign-in failed: {r.status_code} {r.text}")
+    return client
+
+
+def operator_login(page, base_url: str, password: str = OPERATOR_PASSWORD) -> None:
+    """Sign a Playwright page in as the operator (sets the cookie in its browser context)."""
+    r = page.context.request.post(base_url + "/api/auth/login", data={"password": password})
+    if r.status != 200:
+        raise RuntimeError(f"operator sign-in failed: {r.status} {r.text()}")
 
 
 def _has_command(name: str) -> bool:

@@ -6,7 +6,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ["backend.cli.serve"]
+COMMAND_MODULES = ["backend.cli.serve", "backend.cli.db"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -133,6 +133,7 @@ class Trial(Base):
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     task_id: Mapped[int | None] = mapped_column(ForeignKey("tasks.id", ondelete="RESTRICT"), index=True,
                                                 nullable=True)
+    task_kind: Mapped[str] = mapped_column(String(16), index=True)      # snapshot's kind, for filtering
     task_snapshot: Mapped[dict[str, Any]] = mapped_column(JSON)         # {kind, spec, name, workspace}
     subject_id: Mapped[int | None] = mapped_column(ForeignKey("subjects.id", ondelete="RESTRICT"),
                                                    index=True, nullable=True)

@@ -152,7 +152,7 @@ def _trial_values(conn, *, task_id, subject_id, session_id, source, params, task
     if status not in TRIAL_STATUSES:
         raise ValueError(f"status: must be one of {', '.join(TRIAL_STATUSES)}")
     snap = task_snapshot if task_snapshot is not None else _task_snapshot(conn, task_id)
-    return dict(task_id=task_id, task_snapshot=snap, subject_id=subject_id, session_id=session_id,
+    return dict(task_id=task_id, task_snapshot=snap, task_kind=str(snap.get("kind")), subject_id=subject_id, session_id=session_id,
                 cohort_id=cohort_id, source=source, status=status, started_at=utcnow(), params=params or {},
                 n_samples=0, channels=[list(ch) for ch in CHANNELS])
 

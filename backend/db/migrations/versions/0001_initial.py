@@ -2,7 +2,7 @@
 
 Revision ID: 0001
 Revises: (none)
-Create Date: 2026-12-13 07:22:05.835670
+Create Date: 2026-12-13 07:25:00.499366
 """
 from typing import Sequence, Union
 
@@ -160,6 +160,7 @@ def upgrade() -> None:
     op.create_table('trials',
     sa.Column('id', sa.Integer(), nullable=False),
     sa.Column('task_id', sa.Integer(), nullable=True),
+    sa.Column('task_kind', sa.String(length=16), nullable=False),
     sa.Column('task_snapshot', sa.JSON(), nullable=False),
     sa.Column('subject_id', sa.Integer(), nullable=True),
     sa.Column('session_id', sa.Integer(), nullable=True),
@@ -187,6 +188,7 @@ def upgrade() -> None:
         batch_op.create_index(batch_op.f('ix_trials_status'), ['status'], unique=False)
         batch_op.create_index(batch_op.f('ix_trials_subject_id'), ['subject_id'], unique=False)
         batch_op.create_index(batch_op.f('ix_trials_task_id'), ['task_id'], unique=False)
+        batch_op.create_index(batch_op.f('ix_trials_task_kind'), ['task_kind'], unique=False)
 
     op.create_table('reports',
     sa.Column('id', sa.Integer(), nullable=False),
@@ -263,6 +265,7 @@ def downgrade() -> None:
 
     op.drop_table('reports')
     with op.batch_alter_table('trials', schema=None) as batch_op:
+        batch_op.drop_index(batch_op.f('ix_trials_task_kind'))
         batch_op.drop_index(batch_op.f('ix_trials_task_id'))
         batch_op.drop_index(batch_op.f('ix_trials_subject_id'))
         batch_op.drop_index(batch_op.f('ix_trials_status'))

@@ -1,0 +1,32 @@
+"""Operator pages: GET /ui/{name} serves frontend/pages/{name}.html to a signed-in operator, otherwise
+redirects to /login?next=/ui/{name}; GET /login serves the sign-in page."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from urllib.parse import quote
+
+from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi.responses import FileResponse, RedirectResponse
+from sqlalchemy.orm import Session
+
+from backend.auth import is_operator
+from backend.db import get_db_session
+
+PAGES = Path(__file__).resolve().parent.parent.parent / "frontend" / "pages"
+router = APIRouter(include_in_schema=False)
+_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
+
+
+@router.get("/login")
+def login_page() -> FileResponse:
+    return FileResponse(PAGES / "login.html", headers={"Cache-Control": "no-store"})
+
+
+@router.get("/ui/{name}")
+def operator_page(name: str, request: Request, s: Session = Depends(get_db_session)):
+    if not _NAME.match(name) or not (PAGES / f"{name}.html").is_file() or name == "login":
+        raise HTTPException(404, f"no page {name!r}")
+    if not is_operator(s, request):
+        return RedirectResponse(f"/login?next={quote('/ui/' + name)}", status_code=303)
+    return FileResponse(PAGES / f"{name}.html", headers={"Cache-Control": "no-store"})

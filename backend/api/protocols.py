@@ -1,0 +1,82 @@
+"""/api/protocols: ordered task lists {name, task_ids}; unknown task ids → 422 ["body", "task_ids", i]."""
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends, HTTPException, Response
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.auth import require_operator
+from backend.db import get_db_session
+from backend.db.models import Protocol, ProtocolTask, SubjectSession, Task
+from backend.schemas import ProtocolIn, ProtocolOut, field_error
+
+router = APIRouter(prefix="/api/protocols", tags=["protocols"], dependencies=[Depends(require_operator)])
+
+
+def _out(p: Protocol) -> ProtocolOut:
+    return ProtocolOut(id=p.id, name=p.name, task_ids=p.task_ids, created_at=p.created_at,
+                       updated_at=p.updated_at)
+
+
+def _get(s: Session, protocol_id: int) -> Protocol:
+    p = s.get(Protocol, protocol_id)
+    if p is None:
+        raise HTTPException(404, f"no protocol {protocol_id}")
+    return p
+
+
+def _check(s: Session, body: ProtocolIn, own_id: int | None = None) -> None:
+    known = set(s.scalars(select(Task.id).where(Task.id.in_(body.task_ids))))
+    for i, tid in enumerate(body.task_ids):
+        if tid not in known:
+            raise field_error(["body", "task_ids", i], f"no task {tid}")
+    clash = s.scalar(select(Protocol.id).where(Protocol.name == body.name))
+    if clash is not None and clash != own_id:
+        raise field_error(["body", "name"], f"a protocol named {body.name!r} exists already")
+
+
+def _set_items(p: Protocol, task_ids: list[int]) -> None:
+    p.items = [ProtocolTask(position=i, task_id=tid) for i, tid in enumerate(task_ids)]
+
+
+@router.get("", response_model=list[ProtocolOut])
+def list_protocols(s: Session = Depends(get_db_session)):
+    return [_out(p) for p in s.scalars(select(Protocol).order_by(Protocol.id))]
+
+
+@router.post("", response_model=ProtocolOut, status_code=201)
+def create_protocol(body: ProtocolIn, s: Session = Depends(get_db_session)):
+    _check(s, body)
+    p = Protocol(name=body.name)
+    _set_items(p, body.task_ids)
+    s.add(p)
+    s.commit()
+    return _out(p)
+
+
+@router.get("/{protocol_id}", response_model=ProtocolOut)
+def get_protocol(protocol_id: int, s: Session = Depends(get_db_session)):
+    return _out(_get(s, protocol_id))
+
+
+@router.put("/{protocol_id}", response_model=ProtocolOut)
+def update_protocol(protocol_id: int, body: ProtocolIn, s: Session = Depends(get_db_session)):
+    p = _get(s, protocol_id)
+    _check(s, body, own_id=p.id)
+    p.name = body.name
+    p.items = []
+    s.flush()                      # drop the old positions before inserting the new order
+    _set_items(p, body.task_ids)
+    s.commit()
+    return _out(p)
+
+
+@router.delete("/{protocol_id}", status_code=204)
+def delete_protocol(protocol_id: int, s: Session = Depends(get_db_session)):
+    p = _get(s, protocol_id)
+    n = s.scalar(select(func.count(SubjectSession.id)).where(SubjectSession.protocol_id == protocol_id))
+    if n:
+        raise HTTPException(409, f"protocol {protocol_id} is used by {n} session(s)")
+    s.delete(p)
+    s.commit()
+    return Response(status_code=204)

@@ -1,0 +1,123 @@
+"""/api/tasks: CRUD of path-following and target-reaching tasks, and geometry preview without saving.
+
+Specs are validated and built by device/tasks.py (spec_from_dict → build_task → task_geometry_dict);
+TaskValidationError(field, reason) → 422 at ["body", "spec", field].  A spec without "seed" gets a random
+seed, stored with the task so the geometry never changes.  Deleting a task that trials or a protocol use
+→ 409 (trials keep a snapshot of their task, but the row is the link back to the design).
+"""
+from __future__ import annotations
+
+import secrets
+from typing import Literal
+
+from fastapi import APIRouter, Depends, HTTPException, Response
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.api.workspace import current_workspace
+from backend.auth import require_operator
+from backend.db import get_db_session
+from backend.db.models import Protocol, ProtocolTask, Task, Trial
+from backend.schemas import GeometryOut, TaskIn, TaskOut, TaskPreviewIn, field_error, loc_of
+from device.tasks import TaskValidationError, build_task, spec_from_dict, spec_to_dict, task_geometry_dict
+from device.workspace import Workspace
+
+router = APIRouter(prefix="/api/tasks", tags=["tasks"], dependencies=[Depends(require_operator)])
+
+
+def _loc(field: str) -> list:
+    if field in ("kind", "spec"):
+        return ["body", field]
+    return ["body", "spec", *loc_of(field)]
+
+
+def build_from_body(kind: str, spec: dict, ws: Workspace) -> tuple[dict, dict]:
+    """(normalised spec dict, geometry dict) or a 422 naming the spec field."""
+    spec = dict(spec)
+    spec.setdefault("seed", secrets.randbelow(2 ** 31))
+    try:
+        parsed = spec_from_dict(kind, spec)
+        task = build_task(parsed, ws)
+    except TaskValidationError as exc:
+        raise field_error(_loc(exc.field), exc.reason, "value_error.task") from None
+    return spec_to_dict(parsed), task_geometry_dict(task)
+
+
+def tasks_outside(s: Session, ws: Workspace) -> list[dict]:
+    """Saved tasks that fail validation against workspace `ws`, with the field and reason."""
+    bad = []
+    for t in s.scalars(select(Task).order_by(Task.id)):
+        try:
+            build_task(spec_from_dict(t.kind, t.spec), ws)
+        except TaskValidationError as exc:
+            bad.append({"id": t.id, "name": t.name, "field": exc.field, "reason": exc.reason})
+    return bad
+
+
+def _get(s: Session, task_id: int) -> Task:
+    t = s.get(Task, task_id)
+    if t is None:
+        raise HTTPException(404, f"no task {task_id}")
+    return t
+
+
+def _out(t: Task, geometry: dict | None = None) -> TaskOut:
+    return TaskOut(id=t.id, kind=t.kind, name=t.name, spec=t.spec, created_at=t.created_at,
+                   updated_at=t.updated_at, geometry=geometry)
+
+
+@router.get("", response_model=list[TaskOut])
+def list_tasks(kind: Literal["path", "target"] | None = None, s: Session = Depends(get_db_session)):
+    q = select(Task).order_by(Task.id)
+    if kind:
+        q = q.where(Task.kind == kind)
+    return [_out(t) for t in s.scalars(q)]
+
+
+@router.post("/preview", response_model=GeometryOut)
+def preview(body: TaskPreviewIn, s: Session = Depends(get_db_session)):
+    spec, geometry = build_from_body(body.kind, body.spec, current_workspace(s))
+    return GeometryOut(kind=body.kind, spec=spec, geometry=geometry)
+
+
+@router.post("", response_model=TaskOut, status_code=201)
+def create_task(body: TaskIn, s: Session = Depends(get_db_session)):
+    spec, geometry = build_from_body(body.kind, body.spec, current_workspace(s))
+    t = Task(kind=body.kind, name=body.name, spec=spec)
+    s.add(t)
+    s.commit()
+    return _out(t, geometry)
+
+
+@router.get("/{task_id}", response_model=TaskOut)
+def get_task(task_id: int, s: Session = Depends(get_db_session)):
+    t = _get(s, task_id)
+    try:
+        geometry = task_geometry_dict(build_task(spec_from_dict(t.kind, t.spec), current_workspace(s)))
+    except TaskValidationError:  # saved before the workspace shrank: still readable, not drawable
+        geometry = None
+    return _out(t, geometry)
+
+
+@router.put("/{task_id}", response_model=TaskOut)
+def update_task(task_id: int, body: TaskIn, s: Session = Depends(get_db_session)):
+    t = _get(s, task_id)
+    spec, geometry = build_from_body(body.kind, body.spec, current_workspace(s))
+    t.kind, t.name, t.spec = body.kind, body.name, spec
+    s.commit()
+    return _out(t, geometry)
+
+
+@router.delete("/{task_id}", status_code=204)
+def delete_task(task_id: int, s: Session = Depends(get_db_session)):
+    t = _get(s, task_id)
+    n_trials = s.scalar(select(func.count(Trial.id)).where(Trial.task_id == task_id))
+    if n_trials:
+        raise HTTPException(409, f"task {task_id} is used by {n_trials} trial(s); it cannot be deleted")
+    protos = s.scalars(select(Protocol.name).join(ProtocolTask).where(ProtocolTask.task_id == task_id)
+                       .distinct()).all()
+    if protos:
+        raise HTTPException(409, f"task {task_id} is in protocol(s) {', '.join(protos)}; remove it there first")
+    s.delete(t)
+    s.commit()
+    return Response(status_code=204)

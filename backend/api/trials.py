@@ -1,0 +1,79 @@
+"""/api/trials: recorded trials (metadata incl. the task snapshot and the real-time block m, q, ΔT_real)
+and their samples as CSV (one row per sample, header "name [unit]") or .npz."""
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
+from fastapi.responses import StreamingResponse
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.auth import require_operator
+from backend.db import get_db_session
+from backend.db.models import Subject, Trial
+from backend.db.samples import iter_csv, trial_npz
+from backend.schemas import TrialDetail, TrialOut
+
+router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[Depends(require_operator)])
+
+
+def _row(s: Session, trial_id: int) -> tuple[Trial, str | None]:
+    row = s.execute(select(Trial, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id)
+                    .where(Trial.id == trial_id)).first()
+    if row is None:
+        raise HTTPException(404, f"no trial {trial_id}")
+    return row[0], row[1]
+
+
+def _fields(t: Trial, code: str | None) -> dict:
+    return dict(id=t.id, task_id=t.task_id, task_kind=t.task_kind, subject_id=t.subject_id, subject_code=code,
+                session_id=t.session_id, cohort_id=t.cohort_id, source=t.source, status=t.status,
+                started_at=t.started_at, ended_at=t.ended_at, m=t.m, q=t.q, dt_real=t.dt_real,
+                n_samples=t.n_samples, params=t.params)
+
+
+@router.get("", response_model=list[TrialOut])
+def list_trials(task_kind: Literal["path", "target"] | None = None, subject_id: int | None = None,
+                source: Literal["mouse", "virtual", "device"] | None = None,
+                status: Literal["running", "completed", "interrupted", "aborted"] | None = None,
+                session_id: int | None = None, limit: int = Query(1000, ge=1, le=100000),
+                offset: int = Query(0, ge=0), s: Session = Depends(get_db_session)):
+    q = select(Trial, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id)
+    for col, val in ((Trial.task_kind, task_kind), (Trial.subject_id, subject_id), (Trial.source, source),
+                     (Trial.status, status), (Trial.session_id, session_id)):
+        if val is not None:
+            q = q.where(col == val)
+    rows = s.execute(q.order_by(Trial.id).limit(limit).offset(offset)).all()
+    return [TrialOut(**_fields(t, code)) for t, code in rows]
+
+
+@router.get("/{trial_id}", response_model=TrialDetail)
+def get_trial(trial_id: int, s: Session = Depends(get_db_session)):
+    t, code = _row(s, trial_id)
+    return TrialDetail(**_fields(t, code), task_snapshot=t.task_snapshot,
+                       channels=[tuple(c) for c in t.channels])
+
+
+@router.get("/{trial_id}/samples.csv")
+def samples_csv(trial_id: int, request: Request, s: Session = Depends(get_db_session)):
+    _row(s, trial_id)
+    return StreamingResponse(iter_csv(request.app.state.db, trial_id), media_type="text/csv",
+                             headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.csv"'})
+
+
+@router.get("/{trial_id}/samples.npz")
+def samples_npz(trial_id: int, request: Request, s: Session = Depends(get_db_session)):
+    _row(s, trial_id)
+    return Response(trial_npz(request.app.state.db, trial_id), media_type="application/octet-stream",
+                    headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.npz"'})
+
+
+@router.delete("/{trial_id}", status_code=204)
+def delete_trial(trial_id: int, s: Session = Depends(get_db_session)):
+    t, _ = _row(s, trial_id)
+    if t.status == "running":
+        raise HTTPException(409, f"trial {trial_id} is still running")
+    s.delete(t)
+    s.commit()
+    return Response(status_code=204)

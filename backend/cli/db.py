@@ -1,0 +1,77 @@
+"""`aclab init-db` and `aclab create-operator`.
+
+init-db: upgrade the database (DATABASE_URL or <ACLAB_DATA_DIR>/aclab.db) to the newest migration, load
+the default workspace and protocol once, create the operator from ACLAB_OPERATOR_PASSWORD if none exists.
+With --dev-operator (the Makefile's `run` on 127.0.0.1) and still no operator, it creates one with the
+default dev password and prints how to sign in.
+create-operator: set (or reset) an operator's password, typed twice or read from stdin.
+"""
+from __future__ import annotations
+
+import argparse
+import getpass
+import os
+import sys
+
+DEV_PASSWORD = "aclab-dev"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("init-db", help="create/upgrade the database and load the default protocol once")
+    p.add_argument("--dev-operator", action="store_true",
+                   help=f"if no operator exists, create one with ACLAB_OPERATOR_PASSWORD or {DEV_PASSWORD!r} "
+                        "(local development only)")
+    p.set_defaults(func=init_db)
+    p = sub.add_parser("create-operator", help="set the operator password (stored scrypt-hashed)")
+    p.add_argument("--name", default="operator", help="operator name (default: operator)")
+    p.add_argument("--password-stdin", action="store_true", help="read the password from standard input")
+    p.set_defaults(func=create_operator)
+
+
+def _database():
+    from backend.config import get_settings
+    from backend.db import Database
+
+    return Database(get_settings().database_url)
+
+
+def init_db(args: argparse.Namespace) -> int:
+    from backend.db.bootstrap import ensure_operator, has_operator
+
+    db = _database()
+    env_pw = os.environ.get("ACLAB_OPERATOR_PASSWORD") or None
+    report = db.startup(env_pw)
+    print(f"aclab: database ready at {db.url}"
+          + (" (default workspace and protocol loaded)" if report["defaults_loaded"] else ""))
+    if report["operator_created"]:
+        print("aclab: operator created from ACLAB_OPERATOR_PASSWORD")
+    with db.session() as s, s.begin():
+        if not has_operator(s):
+            if args.dev_operator:
+                ensure_operator(s, DEV_PASSWORD)
+                print(f"aclab: sign in with the development password {DEV_PASSWORD!r} "
+                      "(change it with `aclab create-operator`)")
+            else:
+                print("aclab: no operator yet: run `aclab create-operator` or set ACLAB_OPERATOR_PASSWORD")
+    return 0
+
+
+def create_operator(args: argparse.Namespace) -> int:
+    from backend.db.bootstrap import set_operator_password
+
+    if args.password_stdin:
+        password = sys.stdin.readline().rstrip("\r\n")
+    else:
+        password = getpass.getpass("operator password: ")
+        if getpass.getpass("repeat: ") != password:
+            print("aclab: password: the two entries differ", file=sys.stderr)
+            return 2
+    if len(password) < 6:
+        print("aclab: password: must have at least 6 characters", file=sys.stderr)
+        return 2
+    db = _database()
+    db.upgrade()
+    with db.session() as s, s.begin():
+        created = set_operator_password(s, password, args.name)
+    print(f"aclab: operator {args.name!r} {'created' if created else 'password changed'}")
+    return 0

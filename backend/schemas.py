@@ -1,0 +1,178 @@
+"""Pydantic schemas of the HTTP service (docs/contracts.md "SERVICE CONTRACT"), SI units in every body,
+and `field_error`, which raises FastAPI's own 422 shape {"detail": [{"loc", "msg", "type"}]} for errors
+found after parsing (task/workspace validation, unknown ids in a body)."""
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from fastapi.exceptions import RequestValidationError
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+TaskKind = Literal["path", "target"]
+
+
+def loc_of(field: str) -> list[str | int]:
+    """"tau_max.0" → ["tau_max", 0]."""
+    return [int(p) if p.isdigit() else p for p in str(field).split(".") if p != ""]
+
+
+def field_error(loc: list[str | int], msg: str, type_: str = "value_error") -> RequestValidationError:
+    """A RequestValidationError (HTTP 422) naming `loc`; raise it from an endpoint."""
+    return RequestValidationError([{"loc": tuple(loc), "msg": msg, "type": type_}])
+
+
+class _In(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+# ---------------------------------------------------------------- auth
+class LoginIn(_In):
+    password: str = Field(min_length=1, max_length=1000)
+
+
+class MeOut(BaseModel):
+    role: Literal["operator", "subject"]
+    session_id: int | None = None
+
+
+# ---------------------------------------------------------------- workspace
+class WorkspaceIO(_In):
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+    z_min: float
+    z_max: float
+    tau_max: list[float] = Field(description="maximum joint torques (N·m), one per actuated joint")
+
+
+class TaskOutside(BaseModel):
+    id: int
+    name: str
+    field: str
+    reason: str
+
+
+class WorkspaceSaved(WorkspaceIO):
+    model_config = ConfigDict(extra="ignore")
+    tasks_outside: list[TaskOutside] = Field(default_factory=list,
+                                             description="saved tasks that no longer fit these bounds")
+
+
+# ---------------------------------------------------------------- tasks
+class TaskPreviewIn(_In):
+    kind: TaskKind
+    spec: dict[str, Any] = Field(description="path: start, end, n_middle, scale, n_obstacles, obstacle_radius, "
+                                             "tube_radius, K, D, seed; target: centre, n_targets, radius, "
+                                             "d_helpful, d_not_helpful, K, D, seed (SI units)")
+
+
+class TaskIn(TaskPreviewIn):
+    name: str = Field(min_length=1, max_length=200)
+
+    @field_validator("name")
+    @classmethod
+    def _strip(cls, v: str) -> str:
+        if not v.strip():
+            raise ValueError("must not be blank")
+        return v.strip()
+
+
+class TaskOut(BaseModel):
+    id: int
+    kind: TaskKind
+    name: str
+    spec: dict[str, Any]
+    created_at: datetime
+    updated_at: datetime
+    geometry: dict[str, Any] | None = None
+
+
+class GeometryOut(BaseModel):
+    kind: TaskKind
+    spec: dict[str, Any]
+    geometry: dict[str, Any]
+
+
+# ---------------------------------------------------------------- protocols
+class ProtocolIn(_In):
+    name: str = Field(min_length=1, max_length=200)
+    task_ids: list[int] = Field(description="ordered task ids")
+
+
+class ProtocolOut(BaseModel):
+    id: int
+    name: str
+    task_ids: list[int]
+    created_at: datetime
+    updated_at: datetime
+
+
+# ---------------------------------------------------------------- subjects (a code, never a name)
+class SubjectIn(_In):
+    code: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$",
+                      description="pseudonymous code (letters, digits, _ . -); never a name")
+    age_band: str | None = Field(default=None, max_length=32, description='e.g. "20-30"')
+    handedness: Literal["left", "right", "ambidextrous"] | None = None
+    notes: str | None = Field(default=None, max_length=2000)
+
+
+class SubjectOut(BaseModel):
+    id: int
+    code: str
+    age_band: str | None
+    handedness: str | None
+    notes: str | None
+    created_at: datetime
+
+
+# ---------------------------------------------------------------- sessions
+class SessionIn(_In):
+    subject_id: int
+    protocol_id: int
+
+
+class SessionOut(BaseModel):
+    id: int
+    subject_id: int
+    protocol_id: int
+    token: str
+    link: str
+    status: str
+    position: dict[str, Any]
+    created_at: datetime
+
+
+class SubjectSessionOut(BaseModel):
+    """What a subject's browser may learn about its own session."""
+    session_id: int
+    status: str
+    position: dict[str, Any]
+    protocol_name: str
+    n_tasks: int
+
+
+# ---------------------------------------------------------------- trials
+class TrialOut(BaseModel):
+    id: int
+    task_id: int | None
+    task_kind: str
+    subject_id: int | None
+    subject_code: str | None = None
+    session_id: int | None
+    cohort_id: int | None
+    source: str
+    status: str
+    started_at: datetime
+    ended_at: datetime | None
+    m: float | None
+    q: float | None
+    dt_real: float | None
+    n_samples: int
+    params: dict[str, Any]
+
+
+class TrialDetail(TrialOut):
+    task_snapshot: dict[str, Any]
+    channels: list[tuple[str, str]]
