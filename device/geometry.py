@@ -1,0 +1,206 @@
+"""Constraint geometry: exact closest point on a dense polyline (Eq. 2.14–2.15, Fig. 2.11) and walls.
+
+The thesis compares the tip with every stored sample each step (`Polyline.closest_bruteforce`, O(M),
+returns the nearest *sample*).  `Polyline.closest` returns the exact Euclidean closest point *on the
+polyline* (orthogonal projection onto the nearest segment, clamped to its ends) in O(log M):
+
+  * spatial index = a bounding-volume hierarchy over runs of consecutive segments: LEAF segments per leaf
+    box, leaves padded to a power of two and merged pairwise into an implicit binary heap of axis-aligned
+    boxes (built with vectorised numpy in O(M); 100k points build in milliseconds);
+  * query = branch and bound in a numba kernel: a box is opened only if its squared distance to the point
+    is below the best squared distance so far, nearer child first; leaves project onto their segments.
+    It is exact for every point, inside or far outside the path's bounding box (no fallback needed);
+  * warm start: the segment found by the previous call is projected first.  At 1 kHz the tip moves
+    micrometres per step, so the bound is tight from the start and only a few boxes are opened.
+
+Hand-written because no library gives exact point-to-polyline queries at ~1 µs from Python (scipy's
+cKDTree indexes points, not segments, and costs ~10 µs per call from Python).  The kernel holds the GIL
+(no `nogil`), so the shared traversal stack is safe when several threads use one Polyline.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+LEAF = 8  # segments per leaf box
+
+
+# Memory layout (two arrays, because numba's per-array dispatch cost dominates a 1 µs call):
+#   geo (float64, rows × 5): rows [0, nseg) segments (ax, ay, dx, dy, 1/|d|²); rows [nseg, nseg + nbox) boxes
+#       (xmin, ymin, xmax, ymax, 0) of the implicit heap (children of node k: 2k+1, 2k+2); then the
+#       traversal stack's squared distances (column 0).
+#   idx (int64): [hint segment, first leaf node, nseg, nbox, traversal stack of node ids ...].
+_HDR = 4
+
+
+@njit(cache=True, inline="always")
+def _box_d2(geo, row, x, y):
+    dx = max(geo[row, 0] - x, x - geo[row, 2], 0.0)
+    dy = max(geo[row, 1] - y, y - geo[row, 3], 0.0)
+    return dx * dx + dy * dy
+
+
+@njit(cache=True)
+def _closest_kernel(x, y, geo, idx):
+    """Exact closest point on the segments by branch and bound; returns (qx, qy, segment, distance)."""
+    if not (math.isfinite(x) and math.isfinite(y)):
+        return math.nan, math.nan, -1, math.nan
+    first_leaf, nseg, nbox = idx[1], idx[2], idx[3]
+    sd = nseg + nbox  # first row of the stack's squared distances
+    best = math.inf
+    bi = -1
+    bqx = 0.0
+    bqy = 0.0
+    h = idx[0]
+    if 0 <= h < nseg:  # warm start: the previous answer's leaf
+        i0 = (h // LEAF) * LEAF
+        for i in range(i0, min(i0 + LEAF, nseg)):
+            t = min(max(((x - geo[i, 0]) * geo[i, 2] + (y - geo[i, 1]) * geo[i, 3]) * geo[i, 4], 0.0), 1.0)
+            qx = geo[i, 0] + t * geo[i, 2]
+            qy = geo[i, 1] + t * geo[i, 3]
+            d2 = (x - qx) ** 2 + (y - qy) ** 2
+            if d2 < best:
+                best, bi, bqx, bqy = d2, i, qx, qy
+    sp = 1
+    idx[_HDR] = 0
+    geo[sd, 0] = _box_d2(geo, nseg, x, y)
+    while sp > 0:
+        sp -= 1
+        node = idx[_HDR + sp]
+        if geo[sd + sp, 0] >= best:
+            continue
+        if node >= first_leaf:
+            i0 = (node - first_leaf) * LEAF
+            for i in range(i0, min(i0 + LEAF, nseg)):
+                t = min(max(((x - geo[i, 0]) * geo[i, 2] + (y - geo[i, 1]) * geo[i, 3]) * geo[i, 4], 0.0), 1.0)
+                qx = geo[i, 0] + t * geo[i, 2]
+                qy = geo[i, 1] + t * geo[i, 3]
+                d2 = (x - qx) ** 2 + (y - qy) ** 2
+                if d2 < best:
+                    best, bi, bqx, bqy = d2, i, qx, qy
+        else:
+            c1 = 2 * node + 1
+            c2 = c1 + 1
+            l1 = _box_d2(geo, nseg + c1, x, y)
+            l2 = _box_d2(geo, nseg + c2, x, y)
+            if l1 > l2:
+                c1, c2, l1, l2 = c2, c1, l2, l1
+            if l2 < best:  # farther child first on the stack, so the nearer one is opened first
+                idx[_HDR + sp] = c2
+                geo[sd + sp, 0] = l2
+                sp += 1
+            if l1 < best:
+                idx[_HDR + sp] = c1
+                geo[sd + sp, 0] = l1
+                sp += 1
+    idx[0] = bi
+    return bqx, bqy, bi, math.sqrt(best)
+
+
+@njit(cache=True)
+def _closest_many_kernel(xs, ys, geo, idx, out_q, out_seg, out_d):
+    for k in range(xs.size):
+        qx, qy, i, d = _closest_kernel(xs[k], ys[k], geo, idx)
+        out_q[k, 0] = qx
+        out_q[k, 1] = qy
+        out_seg[k] = i
+        out_d[k] = d
+
+
+def _build_boxes(points: np.ndarray, nseg: int) -> tuple[np.ndarray, int]:
+    """Implicit heap of boxes (xmin, ymin, xmax, ymax); returns (boxes, index of the first leaf)."""
+    n_leaves = -(-nseg // LEAF)
+    n_leaves2 = 1 << max(0, (n_leaves - 1).bit_length())
+    a, b = points[:nseg], points[1: nseg + 1]
+    lo = np.full((n_leaves2 * LEAF, 2), np.inf)
+    hi = np.full((n_leaves2 * LEAF, 2), -np.inf)
+    lo[:nseg], hi[:nseg] = np.minimum(a, b), np.maximum(a, b)
+    level = np.concatenate([lo.reshape(n_leaves2, LEAF, 2).min(axis=1), hi.reshape(n_leaves2, LEAF, 2).max(axis=1)],
+                           axis=1)
+    levels = [level]
+    while len(level) > 1:
+        l, r = level[0::2], level[1::2]
+        level = np.concatenate([np.minimum(l[:, :2], r[:, :2]), np.maximum(l[:, 2:], r[:, 2:])], axis=1)
+        levels.append(level)
+    return np.ascontiguousarray(np.concatenate(levels[::-1])), n_leaves2 - 1
+
+
+class Polyline:
+    """Dense path through `points` (M, 2) in m; segment i joins points[i] and points[i+1]."""
+
+    def __init__(self, points: np.ndarray):
+        p = np.ascontiguousarray(points, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 2:
+            raise ValueError(f"points: expected an (M, 2) array with M ≥ 2, got shape {p.shape}")
+        if not np.all(np.isfinite(p)):
+            raise ValueError("points: all coordinates must be finite")
+        self.points = p
+        d = p[1:] - p[:-1]
+        l2 = np.einsum("ij,ij->i", d, d)
+        inv = np.divide(1.0, l2, out=np.zeros_like(l2), where=l2 > 0)  # repeated point: t = 0
+        seg = np.column_stack([p[:-1], d, inv])
+        self.n_segments = nseg = len(seg)
+        box, first_leaf = _build_boxes(p, nseg)
+        depth = int(math.log2(first_leaf + 1)) + 2
+        n_stack = 2 * depth + 4  # each level pushes at most two and pops one
+        self._geo = np.zeros((nseg + len(box) + n_stack, 5))
+        self._geo[:nseg] = seg
+        self._geo[nseg: nseg + len(box), :4] = box
+        self._idx = np.zeros(_HDR + n_stack, dtype=np.int64)
+        self._idx[:_HDR] = (-1, first_leaf, nseg, len(box))
+        self.closest(float(p[0, 0]), float(p[0, 1]))  # compile / warm the kernel now
+        self._idx[0] = -1
+
+    def closest(self, x: float, y: float) -> tuple[float, float, int, float]:
+        """Exact closest point on the polyline: (qx, qy, segment_index, distance); NaN input → NaNs, −1."""
+        return _closest_kernel(x, y, self._geo, self._idx)
+
+    def closest_many(self, xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vectorised `closest` for finite point arrays: (q (N, 2), segment (N,), distance (N,))."""
+        xs = np.ascontiguousarray(xs, dtype=float).ravel()
+        ys = np.ascontiguousarray(ys, dtype=float).ravel()
+        if xs.shape != ys.shape or not (np.all(np.isfinite(xs)) and np.all(np.isfinite(ys))):
+            raise ValueError("xs, ys: need finite arrays of the same length")
+        q, s, d = np.empty((xs.size, 2)), np.empty(xs.size, dtype=np.int64), np.empty(xs.size)
+        _closest_many_kernel(xs, ys, self._geo, self._idx, q, s, d)
+        return q, s, d
+
+    def closest_bruteforce(self, x: float, y: float) -> tuple[float, float, int, float]:
+        """The thesis's method: nearest stored sample over all M points (numpy); (px, py, sample index, d)."""
+        d2 = (self.points[:, 0] - x) ** 2 + (self.points[:, 1] - y) ** 2
+        i = int(np.argmin(d2))
+        return float(self.points[i, 0]), float(self.points[i, 1]), i, math.sqrt(float(d2[i]))
+
+    @property
+    def length(self) -> float:
+        """Arc length (m)."""
+        return float(np.sum(np.hypot(self._geo[: self.n_segments, 2], self._geo[: self.n_segments, 3])))
+
+
+class Wall:
+    """Straight wall line through (px, py); the forbidden half-plane lies on the side of the normal."""
+
+    def __init__(self, px: float, py: float, nx: float, ny: float):
+        vals = {"px": px, "py": py, "nx": nx, "ny": ny}
+        for name, v in vals.items():
+            if not math.isfinite(v):
+                raise ValueError(f"{name}: must be finite, got {v!r}")
+        norm = math.hypot(nx, ny)
+        if norm == 0.0:
+            raise ValueError("nx, ny: the wall normal must be non-zero")
+        self.px, self.py = float(px), float(py)
+        self.nx, self.ny = float(nx) / norm, float(ny) / norm  # unit normal INTO the forbidden region
+
+    def depth(self, x: float, y: float) -> float:
+        """Signed distance along the normal: > 0 inside the forbidden region (m)."""
+        return (x - self.px) * self.nx + (y - self.py) * self.ny
+
+    def project(self, x: float, y: float) -> tuple[float, float]:
+        """Orthogonal projection onto the wall line."""
+        d = (x - self.px) * self.nx + (y - self.py) * self.ny
+        return x - d * self.nx, y - d * self.ny
+
+    def __repr__(self) -> str:
+        return f"Wall(px={self.px!r}, py={self.py!r}, nx={self.nx!r}, ny={self.ny!r})"
