@@ -26,8 +26,9 @@ chromium:
 	  echo "installing Debian's chromium for the browser tests"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
 
+# On 127.0.0.1 a fresh install gets an operator (ACLAB_OPERATOR_PASSWORD or the printed dev password).
 db: setup
-	$(VENV)/bin/aclab init-db
+	$(VENV)/bin/aclab init-db $(if $(filter 127.0.0.1 localhost,$(HOST)),--dev-operator,)
 
 run: setup db
 	$(VENV)/bin/aclab serve --host $(HOST) --port $(PORT)

@@ -22,8 +22,9 @@ def synthetic_trial(n: int, seed: int = 0) -> np.ndarray:
     x = 0.06 * np.sin(2 * np.pi * 0.1 * t)
     y = -0.035 + 0.02 * np.sin(2 * np.pi * 0.23 * t)
     a[:, col["x"]], a[:, col["y"]], a[:, col["z"]] = x, y, 1e-5 * rng.normal(size=n)
-    a[:, col["vx"]] = np.gradient(x, 1e-3) + rng.normal(0, 1e-3, n)
-    a[:, col["vy"]] = np.gradient(y, 1e-3) + rng.normal(0, 1e-3, n)
+    grad = (lambda v: np.gradient(v, 1e-3)) if n > 1 else (lambda v: np.zeros(n))
+    a[:, col["vx"]] = grad(x) + rng.normal(0, 1e-3, n)
+    a[:, col["vy"]] = grad(y) + rng.normal(0, 1e-3, n)
     a[:, col["vz"]] = rng.normal(0, 1e-4, n)
     a[:, col["hx"]], a[:, col["hy"]], a[:, col["hz"]] = x + 1e-3, y - 1e-3, 0.0
     contact = (np.sin(2 * np.pi * 0.5 * t) > 0.6)
@@ -39,5 +40,5 @@ def synthetic_trial(n: int, seed: int = 0) -> np.ndarray:
     a[:, col["element"]] = np.where(contact, 2, -1)
     a[:, col["xeq_x"]], a[:, col["xeq_y"]] = np.where(contact, x - pen, x), y
     a[:, col["intent"]] = np.where(contact, 1, 0)
-    a[:, col["phase"]] = 2 + (t > t[-1] / 2)
+    a[:, col["phase"]] = 2 + (t > (n - 1) * 1e-3 / 2)
     return a

@@ -1,0 +1,180 @@
+"""The store: migrations from an empty database, chunk encodings, the incremental writer (including a
+crashed writer process), bulk writes, CSV/npz export."""
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from sqlalchemy import inspect, select, text
+
+from backend.db import Database
+from backend.db.migrate import current_revision, downgrade, head_revision, upgrade_to_head
+from backend.db.models import Base, SampleChunk, Task, Trial
+from backend.db.samples import (CHANNELS, TrialWriter, csv_header, decode_chunk, encode_chunk, iter_csv,
+                                read_trial, trial_npz, write_trial, write_trials)
+from bench.store_synthetic import synthetic_trial
+from tests.support import ROOT
+
+C = len(CHANNELS)
+
+
+@pytest.fixture()
+def db(tmp_path):
+    d = Database(f"sqlite:///{tmp_path / 'store.db'}")
+    d.startup()
+    return d
+
+
+def _task_id(db) -> int:
+    with db.session() as s:
+        return s.scalar(select(Task.id).where(Task.kind == "path").order_by(Task.id))
+
+
+def test_migrations_from_empty_database_create_every_table_and_roundtrip(tmp_path):
+    d = Database(f"sqlite:///{tmp_path / 'empty.db'}")
+    assert inspect(d.engine).get_table_names() == []
+    upgrade_to_head(d.engine)
+    tables = set(inspect(d.engine).get_table_names())
+    assert set(Base.metadata.tables) <= tables
+    assert {"samples", "trials", "cohorts", "segments", "datasets", "dataset_segments", "fitted_models",
+            "evaluations", "reports"} <= tables
+    assert current_revision(d.engine) == head_revision()
+    downgrade(d.engine, "base")
+    assert set(inspect(d.engine).get_table_names()) <= {"alembic_version"}
+    upgrade_to_head(d.engine)
+    assert set(Base.metadata.tables) <= set(inspect(d.engine).get_table_names())
+
+
+def test_startup_loads_defaults_once_and_sets_wal(db):
+    with db.session() as s:
+        assert s.scalar(text("PRAGMA journal_mode")) == "wal"
+        assert s.scalar(text("PRAGMA synchronous")) == 1          # NORMAL
+        assert s.scalar(text("PRAGMA foreign_keys")) == 1
+        n_tasks = len(s.scalars(select(Task)).all())
+    assert n_tasks == 20
+    again = db.startup()
+    assert again["defaults_loaded"] is False
+    with db.session() as s:
+        assert len(s.scalars(select(Task)).all()) == 20
+
+
+@pytest.mark.parametrize("encoding", ["f64", "f64-shuffle", "f64-zlib1", "f64-shuffle-zstd3"])
+def test_lossless_encodings_roundtrip_bitwise(encoding):
+    a = synthetic_trial(317, seed=3)
+    a[5, 14] = np.nan          # odd values survive too
+    a[6, 15] = -0.0
+    out = decode_chunk(encode_chunk(a, encoding), len(a), C, encoding)
+    assert np.array_equal(out.view(np.uint64), a.view(np.uint64))      # bit patterns, NaN and -0.0 included
+
+
+def test_float32_encoding_keeps_times_exact_and_the_rest_to_float32_precision():
+    a = synthetic_trial(400, seed=4)
+    out = decode_chunk(encode_chunk(a, "f32-shuffle-zstd3"), len(a), C, "f32-shuffle-zstd3")
+    assert np.array_equal(out[:, :2], a[:, :2])
+    np.testing.assert_array_equal(out[:, 2:], a[:, 2:].astype(np.float32).astype(np.float64))
+    assert not np.array_equal(out[:, 2:], a[:, 2:])                # it really is lossy beyond float32
+
+
+def test_unknown_encoding_and_bad_shape_are_refused(db):
+    with pytest.raises(ValueError, match="encoding"):
+        encode_chunk(np.zeros((2, C)), "f16-lz4")
+    w = TrialWriter.open(db, task_id=_task_id(db), source="mouse")
+    with pytest.raises(ValueError, match=r"samples: expected an array of shape \(n, 33\)"):
+        w.write_chunk(np.zeros((10, C - 1)))
+    with pytest.raises(ValueError, match="source"):
+        TrialWriter.open(db, task_id=_task_id(db), source="keyboard")
+
+
+def test_writer_commits_each_chunk_and_reads_back(db):
+    a = synthetic_trial(1234, seed=1)
+    tid = _task_id(db)
+    w = TrialWriter.open(db.url, task_id=tid, source="mouse", params={"note": "x"})
+    for i in range(0, len(a), 250):
+        w.write_chunk(a[i:i + 250])
+        with db.session() as s:            # visible to another connection right after each chunk
+            assert s.get(Trial, w.trial_id).n_samples == min(i + 250, len(a))
+    w.finish("completed", m=1.001, q=-0.002, dt_real=1.2e-3)
+    out, meta = read_trial(db.url, w.trial_id)
+    assert out.shape == a.shape and np.array_equal(out, a)
+    assert meta["status"] == "completed" and meta["n_samples"] == 1234 and meta["task_kind"] == "path"
+    assert (meta["m"], meta["q"], meta["dt_real"]) == (1.001, -0.002, 1.2e-3)
+    with db.session() as s:
+        chunks = s.scalars(select(SampleChunk).where(SampleChunk.trial_id == w.trial_id)
+                           .order_by(SampleChunk.chunk)).all()
+        assert [c.n for c in chunks] == [250, 250, 250, 250, 234]
+        assert [c.t_first for c in chunks] == [a[i, 0] for i in range(0, 1234, 250)]
+
+
+def test_trial_keeps_its_task_snapshot_when_the_task_is_edited(db):
+    tid = _task_id(db)
+    with db.session() as s:
+        spec_before = dict(s.get(Task, tid).spec)
+    trial = write_trial(db, synthetic_trial(10), task_id=tid, source="virtual")
+    with db.session() as s, s.begin():
+        t = s.get(Task, tid)
+        t.spec = {**t.spec, "tube_radius": 0.003}
+    _, meta = read_trial(db, trial)
+    assert meta["task_spec"] == spec_before and meta["task_snapshot"]["workspace"]["x_max"] == 0.09
+
+
+CRASHING_WRITER = textwrap.dedent("""
+    import os, signal, sys
+    sys.path.insert(0, {root!r})
+    from backend.db.samples import TrialWriter
+    from bench.store_synthetic import synthetic_trial
+    a = synthetic_trial(2000, seed=7)
+    w = TrialWriter.open({url!r}, task_id={task_id}, source="virtual")
+    print(w.trial_id, flush=True)
+    for i in range(0, 1000, 250):
+        w.write_chunk(a[i:i + 250])
+    os.kill(os.getpid(), signal.SIGKILL)      # crash mid-trial: no finish(), no clean exit
+""")
+
+
+def test_crashed_writer_process_leaves_committed_chunks_and_startup_marks_interrupted(db):
+    code = CRASHING_WRITER.format(root=str(ROOT), url=db.url, task_id=_task_id(db))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == -9, proc.stderr
+    trial_id = int(proc.stdout.split()[0])
+    fresh = Database(db.url)                 # as a new server process would
+    with fresh.session() as s:
+        assert s.get(Trial, trial_id).status == "running"
+        assert s.scalar(text("PRAGMA integrity_check")) == "ok"
+    report = fresh.startup()
+    assert report["interrupted"] == 1
+    out, meta = read_trial(fresh, trial_id)
+    assert meta["status"] == "interrupted" and meta["n_samples"] == 1000
+    assert np.array_equal(out, synthetic_trial(2000, seed=7)[:1000])
+
+
+def test_bulk_write_of_a_cohort_in_one_transaction(db):
+    tid = _task_id(db)
+    arrays = [synthetic_trial(n, seed=n) for n in (0, 1, 777, 2500)]
+    ids = write_trials(db, [dict(samples=a, task_id=tid, source="virtual", params={"seed": k})
+                            for k, a in enumerate(arrays)])
+    for k, (i, a) in enumerate(zip(ids, arrays)):
+        out, meta = read_trial(db, i)
+        assert out.shape == (len(a), C) and np.array_equal(out, a)
+        assert meta["params"] == {"seed": k} and meta["status"] == "completed"
+    with pytest.raises(ValueError, match="task_id"):       # one bad trial → nothing of the batch stored
+        write_trials(db, [dict(samples=arrays[2], task_id=tid), dict(samples=arrays[2], task_id=999999)])
+    with db.session() as s:
+        assert len(s.scalars(select(Trial)).all()) == 4
+
+
+def test_csv_has_one_row_per_sample_and_named_columns_with_units(db):
+    a = synthetic_trial(600, seed=2)
+    trial = write_trial(db, a, task_id=_task_id(db), source="mouse")
+    text_ = "".join(iter_csv(db, trial))
+    lines = text_.splitlines()
+    assert lines[0] == csv_header() and lines[0].startswith("t_sim [s],t_cpu [s],q0 [rad]")
+    assert "tau_cmd0 [N·m]" in lines[0].split(",") and "vx [m/s]" in lines[0].split(",")
+    assert len(lines) == 1 + 600
+    back = np.loadtxt(io.StringIO(text_), delimiter=",", skiprows=1)
+    assert np.array_equal(back, a)                           # %.17g is exact for float64
+    npz = np.load(io.BytesIO(trial_npz(db, trial)))
+    assert np.array_equal(npz["samples"], a) and list(npz["channels"]) == [n for n, _ in CHANNELS]
