@@ -61,6 +61,7 @@ const ACLAB = (() => {
   }
 
   function clearErrors(root) {
+    status("", false);
     root.querySelectorAll("[data-error-for]").forEach(el => { el.textContent = ""; });
     root.querySelectorAll(".invalid").forEach(el => el.classList.remove("invalid"));
   }
