@@ -51,6 +51,15 @@ def load_model() -> pin.Model:
     return model
 
 
+def _stop(q: float, v: float, lo: float, hi: float) -> tuple[float, float]:
+    """Hard joint stop: clamp the angle, zero the velocity into the stop."""
+    if q < lo:
+        return lo, max(v, 0.0)
+    if q > hi:
+        return hi, min(v, 0.0)
+    return q, v
+
+
 class SimulatedOmni:
     """Simulated Omni: encoders, FK/Jacobian, torque input, hand spring-damper, aba + semi-implicit Euler."""
 
@@ -97,19 +106,22 @@ class SimulatedOmni:
     def _kinematics(self) -> None:
         if self._stamp == self._state_no:
             return
-        r, c = self.res, CALIBRATION_Q
+        r, (c0, c1, c2) = self.res, CALIBRATION_Q
         q = self.q
-        qr = (c[0] + round((q[0] - c[0]) / r) * r, c[1] + round((q[1] - c[1]) / r) * r,
-              c[2] + round((q[2] - c[2]) / r) * r)
+        qr = (c0 + round((q[0] - c0) / r) * r, c1 + round((q[1] - c1) / r) * r, c2 + round((q[2] - c2) / r) * r)
         qa = self._qa
-        qa[0] = qr[0]; qa[1] = qr[1]; qa[2] = qr[2]
-        J = pin.computeFrameJacobian(self.model, self.data, qa, self.fid, _LWA)
-        p = pin.updateFramePlacement(self.model, self.data, self.fid).translation
+        qa[0], qa[1], qa[2] = qr
+        model, data, fid = self.model, self.data, self.fid
+        self._J = pin.computeFrameJacobian(model, data, qa, fid, _LWA)[:3].ravel().tolist()
+        self._tip = tuple(pin.updateFramePlacement(model, data, fid).translation.tolist())
         self._q_read = qr
-        self._tip = (p.item(0), p.item(1), p.item(2))
-        self._J = (J.item(0, 0), J.item(0, 1), J.item(0, 2), J.item(1, 0), J.item(1, 1), J.item(1, 2),
-                   J.item(2, 0), J.item(2, 1), J.item(2, 2))
         self._stamp = self._state_no
+
+    def sample(self) -> tuple[tuple[float, float, float], tuple[float, float, float], list[float]]:
+        """(read joints, read tip, Jacobian as 9 floats row-major) in one call: the loop's fast path."""
+        if self._stamp != self._state_no:
+            self._kinematics()
+        return self._q_read, self._tip, self._J
 
     def read_joints(self) -> tuple[float, float, float]:
         self._kinematics()
@@ -154,31 +166,43 @@ class SimulatedOmni:
                 J[6] * v[0] + J[7] * v[1] + J[8] * v[2])
 
     def advance(self, dt: float) -> None:
-        J = self._J if self._stamp == self._state_no else (self._kinematics() or self._J)
+        if self._stamp != self._state_no:
+            self._kinematics()
+        J = self._J
         q, v, b = self.q, self.v, self.damping
+        v0, v1, v2 = v
         t0, t1, t2 = self.tau
-        t0 -= b[0] * v[0]; t1 -= b[1] * v[1]; t2 -= b[2] * v[2]
+        t0 -= b[0] * v0
+        t1 -= b[1] * v1
+        t2 -= b[2] * v2
         if self.hand_pos is not None:
-            px, py, pz, vx, vy, vz = self.true_tip_and_velocity()
+            # true tip to first order from the read pose; tip velocity J q̇ (see the module docstring)
+            qr, tip = self._q_read, self._tip
+            d0, d1, d2 = q[0] - qr[0], q[1] - qr[1], q[2] - qr[2]
             hx, hy, hz = self.hand_pos
-            fx, fy, fz = self.hand_coupling.force(hx, hy, hz, px, py, pz, vx, vy, vz)
+            K, D = self.hand_coupling.K, self.hand_coupling.D
+            fx = K * (hx - tip[0] - J[0] * d0 - J[1] * d1 - J[2] * d2) - D * (J[0] * v0 + J[1] * v1 + J[2] * v2)
+            fy = K * (hy - tip[1] - J[3] * d0 - J[4] * d1 - J[5] * d2) - D * (J[3] * v0 + J[4] * v1 + J[5] * v2)
+            fz = K * (hz - tip[2] - J[6] * d0 - J[7] * d1 - J[8] * d2) - D * (J[6] * v0 + J[7] * v1 + J[8] * v2)
             t0 += J[0] * fx + J[3] * fy + J[6] * fz
             t1 += J[1] * fx + J[4] * fy + J[7] * fz
             t2 += J[2] * fx + J[5] * fy + J[8] * fz
         qa, va, ta = self._qa, self._va, self._ta
-        qa[0] = q[0]; qa[1] = q[1]; qa[2] = q[2]
-        va[0] = v[0]; va[1] = v[1]; va[2] = v[2]
-        ta[0] = t0; ta[1] = t1; ta[2] = t2
-        a = pin.aba(self.model, self.data, qa, va, ta)
+        qa[0], qa[1], qa[2] = q
+        va[0], va[1], va[2] = v0, v1, v2
+        ta[0], ta[1], ta[2] = t0, t1, t2
+        a0, a1, a2 = pin.aba(self.model, self.data, qa, va, ta).tolist()
+        v0 += a0 * dt
+        v1 += a1 * dt
+        v2 += a2 * dt
+        q0, q1, q2 = q[0] + v0 * dt, q[1] + v1 * dt, q[2] + v2 * dt
         lo, hi = self.lower, self.upper
-        for i in range(3):
-            vi = v[i] + a.item(i) * dt
-            qi = q[i] + vi * dt
-            if qi < lo[i]:
-                qi, vi = lo[i], max(vi, 0.0)
-            elif qi > hi[i]:
-                qi, vi = hi[i], min(vi, 0.0)
-            q[i], v[i] = qi, vi
+        if not (lo[0] <= q0 <= hi[0] and lo[1] <= q1 <= hi[1] and lo[2] <= q2 <= hi[2]):
+            q0, v0 = _stop(q0, v0, lo[0], hi[0])
+            q1, v1 = _stop(q1, v1, lo[1], hi[1])
+            q2, v2 = _stop(q2, v2, lo[2], hi[2])
+        q[0], q[1], q[2] = q0, q1, q2
+        v[0], v[1], v[2] = v0, v1, v2
         self.t += dt
         self._state_no += 1
 

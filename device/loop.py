@@ -1,0 +1,311 @@
+"""The servo loop: one step function (thesis Fig. 2.4 control scheme) and two runners.
+
+step():  read encoders → FK (tip, J) → FOAW velocity (Eq. 2.13) → hand input → task flow →
+closest point + constraint force (Eq. 2.16–2.19) → workspace boundary spring → τ = J^T F (Eq. 2.24) →
+saturation (whole vector scaled, direction kept) → integrate the dynamics (device.advance) → one sample.
+Python floats only on this path (no tiny numpy arrays); the recorder writes into a preallocated chunk.
+
+Safety decisions (reference 2-device-control.md):
+* the boundary spring  fb = −K_B·(excess beyond the box) per axis (K_B = 2000 N/m) is computed here,
+  commanded through the motors with the constraint force (so it is saturated too) and recorded apart
+  (fbx, fby, fbz), never in f;
+* the hand input is clamped to the workspace box (device/hand.py); a NaN/inf hand releases the hand and,
+  like a NaN/inf tip or force, zeroes the commanded force for that sample.
+
+Runners: `run_fast` (no waiting; virtual subjects) and `RealTimeRunner` (own thread; 1 kHz against
+time.perf_counter; when late it runs the due steps back to back, so simulated time stays locked to real
+time; counts deadline misses; lag p99/max; real-time block m, q by device/realtime.py, Eq. 2.25–2.29).
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Callable, Protocol
+
+import numpy as np
+
+from device.recorder import Recorder
+from device.workspace import Workspace
+
+T_SERVO = 1e-3            # s
+BOUNDARY_STIFFNESS = 2000.0  # N/m, workspace boundary spring (ASSUMED; ≈ the Omni's max stiffness)
+HAND_LIMIT = 1.0          # m: |hand| beyond this (or NaN/inf) is not a hand position: released
+
+try:  # the contract's real-time fit (device/realtime.py, another engineer's module)
+    from device.realtime import fit_realtime
+except ImportError:  # pragma: no cover - local adapter until it lands
+    def fit_realtime(t_sim: np.ndarray, t_real: np.ndarray) -> tuple[float, float]:
+        m, q = np.polyfit(np.asarray(t_sim, float), np.asarray(t_real, float), 1)
+        return float(m), float(q)
+
+
+class LoopState:
+    """The latest sample, readable by hand inputs (virtual subjects), the task view and the demo."""
+
+    __slots__ = ("t", "t_cpu", "q", "x", "y", "z", "vx", "vy", "vz", "hx", "hy", "hz", "fx", "fy",
+                 "fbx", "fby", "fbz", "f", "penetration", "element", "xeq_x", "xeq_y", "intent", "phase",
+                 "saturated", "steps", "lag", "done")
+
+    def __init__(self) -> None:
+        self.t = self.t_cpu = self.lag = 0.0
+        self.q = (0.0, 0.0, 0.0)
+        self.x = self.y = self.z = self.vx = self.vy = self.vz = 0.0
+        self.hx = self.hy = self.hz = 0.0
+        self.fx = self.fy = self.fbx = self.fby = self.fbz = self.f = self.penetration = 0.0
+        self.xeq_x = self.xeq_y = 0.0
+        self.element = -1
+        self.intent = 0
+        self.phase = 0
+        self.saturated = 0
+        self.steps = 0
+        self.done = False
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__slots__}
+
+
+class HandInput(Protocol):
+    def hand(self, t: float, state: LoopState) -> tuple[float, float, int]:
+        """(hx, hy, intent) in m; intent +1 intentional / −1 unintentional / 0 unknown."""
+
+
+class TaskFlow(Protocol):
+    phase: int
+    element: int
+    enforce: bool
+    done: bool
+
+    def update(self, t: float, x: float, y: float) -> None: ...
+
+
+class FixedHand:
+    """A hand held at one point (tests, benches)."""
+
+    def __init__(self, x: float, y: float, intent: int = 0):
+        self.x, self.y, self.intent = x, y, intent
+
+    def hand(self, t: float, state: LoopState) -> tuple[float, float, int]:
+        return self.x, self.y, self.intent
+
+
+class ServoLoop:
+    """One 1 kHz servo step over a HapticDevice, a constraint, a hand input and an optional task flow."""
+
+    def __init__(self, device, constraint, recorder: Recorder, hand: HandInput, workspace: Workspace,
+                 flow: TaskFlow | None = None, velocity=None, dt: float = T_SERVO,
+                 boundary_stiffness: float = BOUNDARY_STIFFNESS):
+        from device.foaw import FOAW
+
+        self.device = device
+        self.constraint = constraint
+        self.recorder = recorder
+        self.hand = hand
+        self.workspace = workspace
+        self.flow = flow
+        self.velocity = velocity if velocity is not None else FOAW()
+        self.dt = float(dt)
+        self.k_b = float(boundary_stiffness)
+        self.state = LoopState()
+        self._tau_max = tuple(float(t) for t in workspace.tau_max)
+        self._box = (workspace.x_min, workspace.x_max, workspace.y_min, workspace.y_max,
+                     workspace.z_min, workspace.z_max)
+        self._z_plane = workspace.z_plane
+        self._sample = getattr(device, "sample", None) or self._sample_protocol
+        self._k = 0
+        self._fresh = True
+        self.t0_cpu: float | None = None
+
+    def reset_clock(self) -> None:
+        """Restart simulated time at 0 (the next step is sample 0) and re-seed the velocity filter."""
+        self._k = 0
+        self.t0_cpu = None
+        self._fresh = True
+        self.state = LoopState()
+
+    def _sample_protocol(self):
+        """(joints, tip, J as 9 floats) through the HapticDevice protocol (any device)."""
+        dev = self.device
+        Jr = dev.jacobian()
+        return dev.read_joints(), dev.read_tip(), (*Jr[0], *Jr[1], *Jr[2])
+
+    def step(self) -> None:
+        now = time.perf_counter()
+        if self.t0_cpu is None:
+            self.t0_cpu = now
+        dev, st = self.device, self.state
+        t = self._k * self.dt
+        (q0, q1, q2), (x, y, z), J = self._sample()
+        if self._fresh:
+            self.velocity.reset((x, y, z))   # start-up fill with the first sample (no spike)
+            self._fresh = False
+        vx, vy, vz = self.velocity.update((x, y, z))
+        st.t, st.x, st.y, st.z, st.vx, st.vy, st.vz = t, x, y, z, vx, vy, vz
+
+        hx, hy, intent = self.hand.hand(t, st)
+        x0, x1, y0, y1, z0, z1 = self._box
+        hand_ok = -HAND_LIMIT < hx < HAND_LIMIT and -HAND_LIMIT < hy < HAND_LIMIT  # False for NaN/inf
+        if hand_ok:   # clamp to the box (device/hand.py clamp_hand, inlined)
+            hx = x0 if hx < x0 else (x1 if hx > x1 else hx)
+            hy = y0 if hy < y0 else (y1 if hy > y1 else hy)
+            hz = self._z_plane
+            dev.set_hand(hx, hy, hz)
+        else:
+            hx = hy = hz = math.nan
+            dev.set_hand(hx, hy, hz)
+
+        flow = self.flow
+        if flow is not None:
+            flow.update(t, x, y)
+        fx = fy = pen = 0.0
+        qx, qy, element = x, y, -1
+        if flow is None or flow.enforce:
+            out = self.constraint.force(x, y, vx, vy)
+            fx, fy, pen, qx, qy, element = out.fx, out.fy, out.penetration, out.qx, out.qy, out.element
+        if flow is not None:
+            element = flow.element
+
+        kb = self.k_b
+        fbx = kb * (x0 - x) if x < x0 else (kb * (x1 - x) if x > x1 else 0.0)
+        fby = kb * (y0 - y) if y < y0 else (kb * (y1 - y) if y > y1 else 0.0)
+        fbz = kb * (z0 - z) if z < z0 else (kb * (z1 - z) if z > z1 else 0.0)
+        Fx, Fy, Fz = fx + fbx, fy + fby, fbz
+        if not hand_ok or not math.isfinite(Fx + Fy + Fz + x + y + z + vx + vy):
+            fx = fy = pen = fbx = fby = fbz = Fx = Fy = Fz = 0.0
+
+        c0 = J[0] * Fx + J[3] * Fy + J[6] * Fz
+        c1 = J[1] * Fx + J[4] * Fy + J[7] * Fz
+        c2 = J[2] * Fx + J[5] * Fy + J[8] * Fz
+        m0, m1, m2 = self._tau_max
+        s = max(abs(c0) / m0, abs(c1) / m1, abs(c2) / m2)
+        if s > 1.0:
+            a0, a1, a2, sat = c0 / s, c1 / s, c2 / s, 1
+        else:
+            a0, a1, a2, sat = c0, c1, c2, 0
+        dev.command_torques((a0, a1, a2))
+        dev.advance(self.dt)
+
+        phase = flow.phase if flow is not None else 0
+        t_cpu = now - self.t0_cpu
+        self.recorder.append((t, t_cpu, q0, q1, q2, x, y, z, vx, vy, vz, hx, hy, hz, fx, fy, 0.0,
+                              fbx, fby, fbz, c0, c1, c2, a0, a1, a2, float(sat), pen, float(element),
+                              qx, qy, float(intent), float(phase)))
+        st.t_cpu, st.q, st.hx, st.hy, st.hz = t_cpu, (q0, q1, q2), hx, hy, hz
+        st.fx, st.fy, st.fbx, st.fby, st.fbz = fx, fy, fbx, fby, fbz
+        st.f = math.sqrt(fx * fx + fy * fy)
+        st.penetration, st.element, st.xeq_x, st.xeq_y = pen, element, qx, qy
+        st.intent, st.phase, st.saturated = intent, phase, sat
+        self._k += 1
+        st.steps = self._k
+        st.done = flow is not None and flow.done
+
+
+def run_fast(loop: ServoLoop, n_steps: int | None = None,
+             until: Callable[[LoopState], bool] | None = None, max_steps: int = 10_000_000) -> int:
+    """Step without waiting, n_steps times or until `until(state)` (checked after each step); returns steps."""
+    if n_steps is None and until is None:
+        raise ValueError("n_steps or until: give at least one")
+    limit = max_steps if n_steps is None else int(n_steps)
+    step = loop.step
+    done = 0
+    if until is None:
+        for _ in range(limit):
+            step()
+        return limit
+    while done < limit:
+        step()
+        done += 1
+        if until(loop.state):
+            break
+    return done
+
+
+class RealTimeRunner:
+    """Runs `loop.step` at 1 kHz against time.perf_counter in its own (daemon) thread.
+
+    Step k is due at t0 + k·dt.  The thread sleeps until the next step is due; if it wakes late it runs every
+    due step back to back (catch-up), so simulated time never drifts from real time.  lag_k = (start of
+    step k) − (its due time); a deadline miss is a step that starts more than one period late.  The last
+    `window` samples of (t_sim, t_cpu, lag) are kept in preallocated rings for figures().
+    `lock` (optional) is held around each step so other threads can safely change the hand input/constraint.
+    """
+
+    def __init__(self, loop: ServoLoop, window: int = 120_000, lock: threading.Lock | None = None,
+                 switch_interval: float | None = 5e-4):
+        self.loop = loop
+        self.dt = loop.dt
+        self.window = int(window)
+        self.lock = lock or threading.Lock()
+        self.switch_interval = switch_interval
+        self._t_sim = np.zeros(self.window)
+        self._t_cpu = np.zeros(self.window)
+        self._lag = np.zeros(self.window)
+        self.n = 0
+        self.misses = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def start(self) -> None:
+        if self.running:
+            return
+        import sys
+
+        if self.switch_interval is not None and sys.getswitchinterval() > self.switch_interval:
+            sys.setswitchinterval(self.switch_interval)  # GIL hand-over ≤ 0.5 ms: the web server cannot stall us
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="aclab-servo", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+        self._thread = None
+
+    def _run(self) -> None:
+        loop, dt, lock = self.loop, self.dt, self.lock
+        perf, sleep = time.perf_counter, time.sleep
+        ts, tc, lg, W = self._t_sim, self._t_cpu, self._lag, self.window
+        t0 = perf()
+        k = 0
+        try:
+            while not self._stop.is_set():
+                due = t0 + k * dt
+                now = perf()
+                if now < due:
+                    sleep(due - now)
+                    continue
+                with lock:
+                    loop.step()
+                    st = loop.state
+                    lag = now - due
+                    i = self.n % W
+                    ts[i] = st.t
+                    tc[i] = st.t_cpu
+                    lg[i] = lag
+                    st.lag = lag
+                    if lag > dt:
+                        self.misses += 1
+                    self.n += 1
+                k += 1
+        except BaseException as exc:  # surfaced by figures()/the demo instead of dying silently
+            self.error = exc
+
+    def figures(self) -> dict:
+        """Real-time block over the kept window: m, q (t_real = m t_sim + q), dt_real = m·dt, lag p99/max, misses."""
+        with self.lock:  # consistent copies: the servo thread keeps writing the rings
+            n = min(self.n, self.window)
+            samples, misses = self.n, self.misses
+            ts, tc, lg = self._t_sim[:n].copy(), self._t_cpu[:n].copy(), self._lag[:n].copy()
+        out = {"samples": samples, "misses": misses, "m": None, "q": None, "dt_real": None,
+               "lag_p99": None, "lag_max": None, "error": repr(self.error) if self.error else None}
+        if n >= 2:
+            m, q = fit_realtime(ts, tc)
+            out.update(m=m, q=q, dt_real=m * self.dt, lag_p99=float(np.percentile(lg, 99)),
+                       lag_max=float(lg.max()))
+        return out
