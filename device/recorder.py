@@ -31,14 +31,19 @@ COL: dict[str, int] = {name: i for i, name in enumerate(CHANNEL_NAMES)}
 class Recorder:
     """Chunked in-memory sample buffer; `sink(chunk)` gets each full (chunk_samples, N_CHANNELS) array."""
 
-    def __init__(self, sink: Callable[[np.ndarray], None] | None = None, chunk_samples: int = 250):
+    def __init__(self, sink: Callable[[np.ndarray], None] | None = None, chunk_samples: int = 250,
+                 keep: bool = True):
+        """keep=False: chunks go to the sink only (bounded memory for endless runs such as the live demo);
+        to_array() then returns just the unflushed tail."""
         if int(chunk_samples) < 1:
             raise ValueError("chunk_samples: must be >= 1")
         self.sink = sink
+        self.keep = bool(keep)
         self.chunk_samples = int(chunk_samples)
         self._buf = np.empty((self.chunk_samples, N_CHANNELS))
         self._n = 0
         self._chunks: list[np.ndarray] = []
+        self._last: np.ndarray | None = None
         self.n_samples = 0
 
     def append(self, row: tuple[float, ...]) -> None:
@@ -52,7 +57,9 @@ class Recorder:
     def _emit(self) -> None:
         chunk = self._buf[: self._n].copy()
         self._n = 0
-        self._chunks.append(chunk)
+        if self.keep:
+            self._chunks.append(chunk)
+        self._last = chunk[-1]
         if self.sink is not None:
             self.sink(chunk)
 
@@ -72,4 +79,4 @@ class Recorder:
         """The most recent row (a view), or None before the first sample."""
         if self._n:
             return self._buf[self._n - 1]
-        return self._chunks[-1][-1] if self._chunks else None
+        return self._last

@@ -47,3 +47,15 @@ def test_bad_row_and_chunk_size():
     with pytest.raises(ValueError):
         rec.append((1.0, 2.0))
     assert rec.to_array().shape == (0, N_CHANNELS)
+
+
+def test_keep_false_bounds_memory_but_feeds_the_sink():
+    got = []
+    rec = Recorder(sink=got.append, chunk_samples=10, keep=False)
+    rows = np.arange(25 * N_CHANNELS, dtype=float).reshape(25, N_CHANNELS)
+    for r in rows:
+        rec.append(tuple(r))
+    assert rec._chunks == [] and np.array_equal(rec.to_array(), rows[20:])
+    assert np.array_equal(rec.last(), rows[-1])
+    rec.flush()
+    assert np.array_equal(np.concatenate(got), rows) and rec.n_samples == 25
