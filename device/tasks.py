@@ -26,38 +26,10 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from device.geometry import Polyline, Wall
 from device.task_validation import (TaskValidationError, check_count, check_inside, check_number, check_point,
                                     check_seed, mm, outside_bound)
 from device.workspace import DEFAULT_WORKSPACE, Workspace
-
-try:  # device/geometry.py is written by another stage; fall back to a minimal local stand-in.
-    from device.geometry import Polyline, Wall
-except ImportError:  # pragma: no cover - only before device/geometry.py lands
-    class Polyline:  # type: ignore[no-redef]
-        """Minimal stand-in: dense points (M, 2) and the thesis's nearest-sample search."""
-
-        def __init__(self, points: np.ndarray):
-            self.points = np.ascontiguousarray(points, dtype=float)
-
-        def closest_bruteforce(self, x: float, y: float):
-            d = np.hypot(self.points[:, 0] - x, self.points[:, 1] - y)
-            i = int(np.argmin(d))
-            return float(self.points[i, 0]), float(self.points[i, 1]), min(i, len(self.points) - 2), float(d[i])
-
-        closest = closest_bruteforce
-
-    class Wall:  # type: ignore[no-redef]
-        """Minimal stand-in: wall line through (px, py), unit normal into the forbidden region."""
-
-        def __init__(self, px: float, py: float, nx: float, ny: float):
-            self.px, self.py, self.nx, self.ny = float(px), float(py), float(nx), float(ny)
-
-        def depth(self, x: float, y: float) -> float:
-            return (x - self.px) * self.nx + (y - self.py) * self.ny
-
-        def project(self, x: float, y: float) -> tuple[float, float]:
-            d = self.depth(x, y)
-            return x - d * self.nx, y - d * self.ny
 
 __all__ = [
     "PathTaskSpec", "TargetTaskSpec", "PathTask", "TargetTask", "TaskValidationError", "build_path_task",

@@ -51,7 +51,7 @@ def test_middle_points_scattered_uniformly_around_equal_spacing():
     assert np.all(np.abs(offset) <= PATH.scale)
     assert np.allclose(task.control_points[0], a) and np.allclose(task.control_points[-1], b)
     expected = np.random.default_rng(PATH.seed).uniform(-PATH.scale, PATH.scale, size=(4, 2))
-    assert np.array_equal(offset + base, base + expected)
+    assert np.allclose(offset, expected, rtol=0, atol=1e-15)     # U(−s, +s) per coordinate, from the seed
 
 
 def test_spline_passes_through_its_points_with_chord_length_parameter():
