@@ -5,7 +5,7 @@ import pytest
 
 from tests.support import chromium_page, live_server, screenshot
 
-pytestmark = pytest.mark.browser
+pytestmark = [pytest.mark.browser, pytest.mark.slow]  # one server start + Chromium: ~15–30 s in all
 PASSWORD = "browser-test-password"
 
 
