@@ -69,9 +69,14 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
         log.close()
 
 
+class _SignedInClient(httpx.Client):
+    def __enter__(self):          # already in use (it signed in): `with` only closes it at the end
+        return self
+
+
 def operator_client(base_url: str, password: str = OPERATOR_PASSWORD) -> httpx.Client:
-    """An httpx client signed in as the operator (cookie kept); close it (or use it in `with`)."""
-    client = httpx.Client(base_url=base_url, timeout=30)
+    """An httpx client signed in as the operator (cookie kept); use it in `with` or close() it."""
+    client = _SignedInClient(base_url=base_url, timeout=30)
     r = client.post("/api/auth/login", json={"password": password})
     if r.status_code != 200:
         client.close()

@@ -1,0 +1,104 @@
+"""Auth against a real server: operator password (hashed), cookies, every operator endpoint guarded,
+subject links scoped to one session, pages redirect to sign-in."""
+from __future__ import annotations
+
+import sqlite3
+
+import httpx
+import pytest
+
+from tests.support import OPERATOR_PASSWORD, operator_client
+
+from backend.auth import hash_password, verify_password
+
+# every operator endpoint of the store/service routers, with a body where one is needed
+OPERATOR_ENDPOINTS = [
+    ("GET", "/api/workspace"), ("PUT", "/api/workspace"),
+    ("GET", "/api/tasks"), ("POST", "/api/tasks"), ("POST", "/api/tasks/preview"), ("GET", "/api/tasks/1"),
+    ("PUT", "/api/tasks/1"), ("DELETE", "/api/tasks/1"),
+    ("GET", "/api/protocols"), ("POST", "/api/protocols"), ("GET", "/api/protocols/1"),
+    ("PUT", "/api/protocols/1"), ("DELETE", "/api/protocols/1"),
+    ("GET", "/api/subjects"), ("POST", "/api/subjects"), ("GET", "/api/subjects/1"),
+    ("PUT", "/api/subjects/1"), ("DELETE", "/api/subjects/1"),
+    ("GET", "/api/sessions"), ("POST", "/api/sessions"), ("GET", "/api/sessions/1"),
+    ("GET", "/api/trials"), ("GET", "/api/trials/1"), ("GET", "/api/trials/1/samples.csv"),
+    ("GET", "/api/trials/1/samples.npz"), ("DELETE", "/api/trials/1"),
+]
+
+
+def test_password_hash_is_salted_scrypt():
+    a, b = hash_password("secret-1"), hash_password("secret-1")
+    assert a != b and a.startswith("scrypt$16384$8$1$")
+    assert verify_password("secret-1", a) and verify_password("secret-1", b)
+    assert not verify_password("secret-2", a) and not verify_password("secret-1", "garbage")
+
+
+def test_operator_password_is_stored_hashed(server):
+    con = sqlite3.connect(server.data_dir / "aclab.db")
+    (stored,) = con.execute("SELECT password_hash FROM operators").fetchone()
+    con.close()
+    assert OPERATOR_PASSWORD not in stored and verify_password(OPERATOR_PASSWORD, stored)
+
+
+def test_login_wrong_password_then_right_sets_http_only_cookie_and_logout_ends_it(server):
+    with httpx.Client(base_url=server.base_url) as c:
+        assert c.get("/api/auth/me").status_code == 401
+        r = c.post("/api/auth/login", json={"password": "not-it"})
+        assert r.status_code == 401 and "wrong password" in r.json()["detail"]
+        r = c.post("/api/auth/login", json={})
+        assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "password"]
+        r = c.post("/api/auth/login", json={"password": OPERATOR_PASSWORD})
+        assert r.status_code == 200 and r.json() == {"role": "operator", "session_id": None}
+        cookie = r.headers["set-cookie"]
+        assert "aclab_operator=" in cookie and "HttpOnly" in cookie and "samesite=lax" in cookie.lower()
+        token = c.cookies["aclab_operator"]
+        assert c.get("/api/auth/me").json()["role"] == "operator"
+        assert c.get("/api/workspace").status_code == 200
+        assert c.post("/api/auth/logout").status_code == 200
+    # the old token is dead server-side even if a client kept it
+    with httpx.Client(base_url=server.base_url, cookies={"aclab_operator": token}) as c:
+        assert c.get("/api/workspace").status_code == 401
+
+
+@pytest.mark.parametrize("method,path", OPERATOR_ENDPOINTS)
+def test_every_operator_endpoint_needs_the_operator(server, method, path):
+    r = httpx.request(method, server.base_url + path, json={})
+    assert r.status_code == 401, (method, path, r.status_code)
+    r = httpx.request(method, server.base_url + path, json={}, cookies={"aclab_operator": "forged"})
+    assert r.status_code == 401
+
+
+def test_subject_link_reaches_only_its_own_session(server):
+    with operator_client(server.base_url) as op:
+        protocol = op.get("/api/protocols").json()[0]["id"]
+        s1 = op.post("/api/subjects", json={"code": "AUTH-S1"}).json()["id"]
+        s2 = op.post("/api/subjects", json={"code": "AUTH-S2"}).json()["id"]
+        a = op.post("/api/sessions", json={"subject_id": s1, "protocol_id": protocol}).json()
+        b = op.post("/api/sessions", json={"subject_id": s2, "protocol_id": protocol}).json()
+        assert a["link"] == f"/s/{a['token']}" and a["token"] != b["token"]
+        assert op.get(f"/api/s/{b['token']}/session").status_code == 200      # the operator may look
+    with httpx.Client(base_url=server.base_url) as subj:
+        r = subj.get(f"/api/s/{a['token']}/session")
+        assert r.status_code == 200 and r.json()["session_id"] == a["id"] and r.json()["n_tasks"] == 20
+        assert "aclab_subject" in subj.cookies
+        assert subj.get("/api/auth/me").json() == {"role": "subject", "session_id": a["id"]}
+        assert subj.get(f"/api/s/{b['token']}/session").status_code == 403    # another session
+        assert subj.get("/api/s/not-a-token/session").status_code == 404
+        for method, path in OPERATOR_ENDPOINTS:
+            r = subj.request(method, path, json={})
+            assert r.status_code == 403, (method, path, r.status_code)
+        assert subj.get("/ui/tasks", follow_redirects=False).status_code == 303
+
+
+def test_pages_redirect_to_sign_in_and_serve_after_it(server):
+    r = httpx.get(server.base_url + "/ui/tasks", follow_redirects=False)
+    assert r.status_code == 303 and r.headers["location"] == "/login?next=/ui/tasks"
+    r = httpx.get(server.base_url + "/login")
+    assert r.status_code == 200 and 'id="password"' in r.text
+    assert httpx.get(server.base_url + "/ui/..%2Fapp").status_code == 404
+    with operator_client(server.base_url) as op:
+        r = op.get("/ui/tasks")
+        assert r.status_code == 200 and "<html" in r.text.lower()
+        assert op.get("/ui/no-such-page").status_code == 404
+    assert httpx.get(server.base_url + "/docs").status_code == 200
+    assert "/api/tasks/{task_id}" in httpx.get(server.base_url + "/openapi.json").json()["paths"]
