@@ -1,0 +1,115 @@
+"""The classifier interface (docs/contracts.md, reference note "Classifiers — one interface").
+
+In the spirit of scikit-learn estimators: `fit(training segments)` returns self; `score_over_time(segment,
+times)` gives one score per time t (s after the segment start), higher = more intentional, causal: the
+score at t uses only `force[: round(t·1000)]` (at least one sample; beyond the segment end, the whole
+segment).  `save(path)` writes one .npz file (arrays + a JSON header, no pickle) and `load(path)` reads it
+back — `models.registry.load` dispatches on the stored classifier name.  `metadata` holds the dataset,
+seed, hyper-parameters and library versions.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+from models.segments import FS, Segment
+
+
+@runtime_checkable
+class Classifier(Protocol):
+    name: str
+    metadata: dict
+
+    def fit(self, segments: Sequence[Segment]) -> "Classifier": ...
+    def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray: ...
+    def save(self, path) -> None: ...
+
+
+def library_versions() -> dict[str, str]:
+    import hmmlearn
+    import pywt
+    import sklearn
+    import torch
+
+    return {"numpy": np.__version__, "torch": torch.__version__, "hmmlearn": hmmlearn.__version__,
+            "pywt": pywt.__version__, "sklearn": sklearn.__version__}
+
+
+def prefix_lengths(times: np.ndarray, n_samples: int) -> np.ndarray:
+    """Samples available at each time t: round(t·1000) clipped to [1, n_samples]."""
+    t = np.asarray(times, dtype=float)
+    if n_samples < 1:
+        raise ValueError("segment: has no samples")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("times: must be finite")
+    return np.clip(np.rint(t * FS).astype(np.int64), 1, n_samples)
+
+
+def split_by_label(segments: Sequence[Segment]) -> tuple[list[Segment], list[Segment]]:
+    pos = [s for s in segments if s.label == 1]
+    neg = [s for s in segments if s.label == -1]
+    if not pos or not neg:
+        raise ValueError(f"segments: training needs both classes (got {len(pos)} intentional, "
+                         f"{len(neg)} unintentional)")
+    return pos, neg
+
+
+class BaseClassifier:
+    """Shared plumbing: hyper-parameters, metadata, save/load.  Subclasses set `name`, implement
+    `fit`, `score_over_time`, `_get_state() -> dict[str, np.ndarray]` and `_set_state(arrays)`."""
+
+    name = "base"
+
+    def __init__(self, **params):
+        self.params = dict(params)
+        self.metadata: dict = {"classifier": self.name, "params": dict(params)}
+        self.fitted = False
+
+    def _fitted_metadata(self, segments: Sequence[Segment], **extra) -> None:
+        self.metadata.update({
+            "classifier": self.name, "params": dict(self.params), "versions": library_versions(),
+            "n_train": len(segments), "n_intentional": sum(s.label == 1 for s in segments),
+            "n_unintentional": sum(s.label == -1 for s in segments), **extra})
+        self.fitted = True
+
+    def set_dataset(self, dataset_id, seed=None) -> None:
+        self.metadata["dataset"] = dataset_id
+        if seed is not None:
+            self.metadata["dataset_seed"] = seed
+
+    def _check_fitted(self) -> None:
+        if not self.fitted:
+            raise RuntimeError(f"{self.name}: not fitted")
+
+    def _get_state(self) -> dict[str, np.ndarray]:
+        return {}
+
+    def _set_state(self, arrays: dict[str, np.ndarray]) -> None:
+        pass
+
+    def save(self, path) -> None:
+        self._check_fitted()
+        header = json.dumps({"name": self.name, "params": self.params, "metadata": self.metadata})
+        arrays = {f"s_{k}": np.asarray(v) for k, v in self._get_state().items()}
+        with open(Path(path), "wb") as fh:
+            np.savez(fh, header=np.array(header), **arrays)
+
+    @classmethod
+    def load(cls, path) -> "BaseClassifier":
+        with np.load(Path(path), allow_pickle=False) as z:
+            header = json.loads(str(z["header"]))
+            arrays = {k[2:]: z[k] for k in z.files if k.startswith("s_")}
+        if cls.name != "base" and header["name"] != cls.name:
+            raise ValueError(f"path: holds a {header['name']!r} model, not {cls.name!r}")
+        if cls.name == "base":
+            from models.registry import get
+
+            cls = get(header["name"])
+        obj = cls(**header["params"])
+        obj.metadata = header["metadata"]
+        obj._set_state(arrays)
+        obj.fitted = True
+        return obj

@@ -1,0 +1,25 @@
+"""Trivial baseline: the score at t is the current force magnitude f̄ at t (the last available sample).
+
+It shows how far a single threshold on the force goes, so anyone can see whether a data set is trivial.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from models.base import BaseClassifier, prefix_lengths
+from models.segments import Segment
+
+
+class ForceBaseline(BaseClassifier):
+    name = "baseline"
+
+    def fit(self, segments: Sequence[Segment]) -> "ForceBaseline":
+        self._fitted_metadata(segments)
+        return self
+
+    def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray:
+        self._check_fitted()
+        n = prefix_lengths(times, segment.n)
+        return np.asarray(segment.force, dtype=float)[n - 1]

@@ -1,0 +1,229 @@
+"""HMM classifier (thesis §2.3.1, Fig. 2.32–2.33): two Gaussian HMMs on the 1-D force f̄, one fitted on
+buffers of intentional training segments, one on unintentional ones (hmmlearn 0.3.3 GaussianHMM).
+
+Training buffers are what the scorer sees: for each decision instant d = 35, 70, … ms (and the segment
+end) the last ≤ 50 samples force[max(0, d−50):d].  hmmlearn's EM has known degeneracies (states that
+collapse onto one value, NaN parameters), so: diagonal covariances with an explicit `min_covar`
+(default 1e-4 N², i.e. σ ≥ 10 mN), `init_params=""` with our own seeded start (`_initial_parameters`:
+k-means means, per-cluster variances, sticky transitions), several restarts (`n_restarts`, restart r
+from a bootstrap k-means, seed + r), non-finite fits discarded, and the restart with the best training
+log-likelihood kept.  hmmlearn's EM costs ~1 ms per 50-sample sequence per iteration (Python overhead
+per sequence), so each class trains on at most `max_buffers` (600) randomly chosen buffers, seeded.
+Default 9 states (thesis: 9 Gaussians); `select_states_bic` offers
+the state count by BIC (hmmlearn's `bic`).
+
+Scoring (reference-note decision): a decision every 35 ms on the sliding 50-sample buffer (before 50
+samples, what there is; before the first decision, the prefix itself); between decisions the score
+holds the last decision; score = φ_int − φ_unint (signed log-likelihood difference — Eq. 2.86's absolute
+value would call strongly unintentional buffers intentional).  φ comes from `forward_loglik`, a
+hand-written numba forward recursion (per-step log scaling: emissions in log space, shifted by their max,
+then the scaled linear recursion) — about 10× cheaper than a call to hmmlearn's `score`, and tested
+against it to 1e-8.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Sequence
+
+import numba
+import numpy as np
+from hmmlearn.hmm import GaussianHMM
+from scipy.cluster.vq import kmeans2
+
+from models.base import BaseClassifier, prefix_lengths, split_by_label
+from models.segments import Segment
+
+LOG_2PI = math.log(2.0 * math.pi)
+
+
+@numba.njit(cache=True)
+def forward_loglik(x, log_start, trans, means, variances):
+    """log p(x) under a 1-D Gaussian HMM (start log-probs, transition matrix, per-state mean/variance)."""
+    k = log_start.shape[0]
+    alpha = np.empty(k)
+    logb = np.empty(k)
+    new = np.empty(k)
+    total = 0.0
+    for t in range(x.shape[0]):
+        m = -np.inf
+        for j in range(k):
+            d = x[t] - means[j]
+            logb[j] = -0.5 * (LOG_2PI + math.log(variances[j]) + d * d / variances[j])
+            if logb[j] > m:
+                m = logb[j]
+        c = 0.0
+        if t == 0:
+            for j in range(k):
+                alpha[j] = math.exp(log_start[j] + logb[j] - m)
+                c += alpha[j]
+        else:
+            new[:] = 0.0
+            for i in range(k):
+                a = alpha[i]
+                if a != 0.0:
+                    for j in range(k):
+                        new[j] += a * trans[i, j]
+            for j in range(k):
+                alpha[j] = new[j] * math.exp(logb[j] - m)
+                c += alpha[j]
+        if c <= 0.0:
+            return -np.inf
+        for j in range(k):
+            alpha[j] /= c
+        total += math.log(c) + m
+    return total
+
+
+def decision_lengths(n: np.ndarray, n_total: int, step: int) -> np.ndarray:
+    """Samples seen by the last decision at prefix length n: multiples of `step`; before the first
+    decision the prefix itself; at (or beyond) the segment end the whole segment."""
+    n = np.asarray(n, dtype=np.int64)
+    d = np.where(n < step, n, (n // step) * step)
+    return np.where(n >= n_total, n_total, d)
+
+
+def decision_buffers(force: np.ndarray, buffer: int = 50, step: int = 35) -> list[np.ndarray]:
+    """The buffers the scorer decides on over a whole segment (used as training observations)."""
+    n = len(force)
+    ends = sorted(set(range(step, n + 1, step)) | {n})
+    return [force[max(0, e - buffer):e] for e in ends]
+
+
+def _initial_parameters(X: np.ndarray, n_states: int, seed: int, restart: int, min_covar: float):
+    """Controlled EM start: k-means means (scipy kmeans2 from the data's quantiles; restart > 0: of a
+    bootstrap resample — scikit-learn's KMeans thread start-up costs more than the fit here), per-cluster
+    variances, uniform start probabilities, a sticky transition matrix (0.9 on the diagonal) — the force
+    changes slowly at 1 kHz.  hmmlearn's default start (every state at the data variance) often lets EM
+    collapse several states onto one mean."""
+    rng = np.random.default_rng(seed + 7919 * restart)
+    data = X if restart == 0 else X[rng.integers(0, len(X), len(X))]
+    n_clusters = min(n_states, len(np.unique(data)))
+    start = np.quantile(data[:, 0], (np.arange(n_clusters) + 0.5) / n_clusters).reshape(-1, 1)
+    centres, _ = kmeans2(data, start, iter=20, minit="matrix", missing="warn")
+    means = np.sort(centres[:, 0])
+    if n_clusters < n_states:  # fewer distinct values than states: spread the rest over the data range
+        means = np.sort(np.concatenate([means, rng.uniform(X.min(), X.max(), n_states - n_clusters)]))
+    nearest = np.argmin(np.abs(X - means[None, :]), axis=1)
+    var = np.array([X[nearest == k, 0].var() if np.any(nearest == k) else X.var() for k in range(n_states)])
+    trans = np.full((n_states, n_states), 0.1 / max(n_states - 1, 1))
+    np.fill_diagonal(trans, 0.9 if n_states > 1 else 1.0)
+    return np.full(n_states, 1.0 / n_states), trans, means.reshape(-1, 1), (var + min_covar).reshape(-1, 1)
+
+
+def _fit_one(buffers: list[np.ndarray], n_states: int, seed: int, params: dict) -> tuple[GaussianHMM, float]:
+    X = np.concatenate(buffers).reshape(-1, 1)
+    lengths = [len(b) for b in buffers]
+    best, best_ll = None, -np.inf
+    for r in range(params["n_restarts"]):
+        model = GaussianHMM(n_components=n_states, covariance_type="diag", min_covar=params["min_covar"],
+                            n_iter=params["n_iter"], tol=params["tol"], random_state=seed + r,
+                            params="stmc", init_params="", implementation="log")
+        model.startprob_, model.transmat_, model.means_, model.covars_ = _initial_parameters(
+            X, n_states, seed, r, params["min_covar"])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                model.fit(X, lengths)
+                ll = float(model.score(X, lengths))
+            except (ValueError, np.linalg.LinAlgError):
+                continue
+        finite = all(np.all(np.isfinite(a)) for a in (model.startprob_, model.transmat_, model.means_,
+                                                        model.covars_))
+        if finite and np.isfinite(ll) and ll > best_ll:
+            best, best_ll = model, ll
+    if best is None:
+        raise RuntimeError("hmm: every EM restart degenerated (non-finite parameters)")
+    return best, best_ll
+
+
+def _subsample(buffers: list[np.ndarray], max_buffers: int, seed: int) -> list[np.ndarray]:
+    if len(buffers) <= max_buffers:
+        return buffers
+    idx = np.sort(np.random.default_rng(seed).choice(len(buffers), max_buffers, replace=False))
+    return [buffers[i] for i in idx]
+
+
+def class_buffers(segments: Sequence[Segment], buffer: int, step: int) -> list[np.ndarray]:
+    return [b for s in segments for b in decision_buffers(np.asarray(s.force, float), buffer, step)]
+
+
+def select_states_bic(segments: Sequence[Segment], candidates: Sequence[int] = range(2, 13),
+                      buffer: int = 50, step: int = 35, seed: int = 0, max_buffers: int = 1000,
+                      **fit_params) -> tuple[int, dict[int, float]]:
+    """State count with the lowest BIC (hmmlearn `bic`) on the segments' buffers → (best, {n: BIC})."""
+    params = {**HMMClassifier.defaults(), **fit_params}
+    buffers = _subsample(class_buffers(segments, buffer, step), max_buffers, seed)
+    X = np.concatenate(buffers).reshape(-1, 1)
+    lengths = [len(b) for b in buffers]
+    bic = {}
+    for n in candidates:
+        model, _ = _fit_one(buffers, int(n), seed, params)
+        bic[int(n)] = float(model.bic(X, lengths))
+    return min(bic, key=bic.get), bic
+
+
+class HMMClassifier(BaseClassifier):
+    name = "hmm"
+
+    @staticmethod
+    def defaults() -> dict:
+        return {"n_states": 9, "buffer": 50, "step": 35, "min_covar": 1e-4, "n_iter": 30, "tol": 1e-2,
+                "n_restarts": 3, "seed": 0, "max_buffers": 600}
+
+    def __init__(self, **params):
+        super().__init__(**{**self.defaults(), **params})
+        self.models: dict[str, GaussianHMM] = {}
+        self._p: dict[str, tuple[np.ndarray, ...]] = {}
+
+    def fit(self, segments: Sequence[Segment]) -> "HMMClassifier":
+        p = self.params
+        pos, neg = split_by_label(segments)
+        ll = {}
+        for cls, segs, off in (("int", pos, 0), ("unint", neg, 1000)):
+            buffers = _subsample(class_buffers(segs, p["buffer"], p["step"]), p["max_buffers"], p["seed"] + off)
+            model, ll[cls] = _fit_one(buffers, p["n_states"], p["seed"] + off, p)
+            self.models[cls] = model
+            self._p[cls] = self._arrays(model)
+        self._fitted_metadata(segments, train_loglik=ll)
+        return self
+
+    @staticmethod
+    def _arrays(m: GaussianHMM) -> tuple[np.ndarray, ...]:
+        with np.errstate(divide="ignore"):
+            log_start = np.log(m.startprob_)
+        return (log_start, np.ascontiguousarray(m.transmat_, float), m.means_[:, 0].astype(float).copy(),
+                np.asarray(m.covars_, float).reshape(len(m.startprob_), -1)[:, 0].copy())
+
+    def loglik(self, cls: str, buffer: np.ndarray) -> float:
+        return float(forward_loglik(np.ascontiguousarray(buffer, float), *self._p[cls]))
+
+    def decision_score(self, buffer: np.ndarray) -> float:
+        return self.loglik("int", buffer) - self.loglik("unint", buffer)
+
+    def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray:
+        self._check_fitted()
+        f = np.ascontiguousarray(segment.force, float)
+        d = decision_lengths(prefix_lengths(times, len(f)), len(f), self.params["step"])
+        b = self.params["buffer"]
+        cache = {int(e): self.decision_score(f[max(0, e - b):e]) for e in np.unique(d)}
+        return np.array([cache[int(e)] for e in d])
+
+    def to_hmmlearn(self, cls: str) -> GaussianHMM:
+        """A GaussianHMM carrying the stored parameters (e.g. after `load`)."""
+        log_start, trans, means, var = self._p[cls]
+        m = GaussianHMM(n_components=len(means), covariance_type="diag", min_covar=self.params["min_covar"])
+        m.n_features = 1
+        m.startprob_, m.transmat_ = np.exp(log_start), trans
+        m.means_, m.covars_ = means.reshape(-1, 1), var.reshape(-1, 1)
+        return m
+
+    def _get_state(self) -> dict[str, np.ndarray]:
+        names = ("log_start", "trans", "means", "var")
+        return {f"{c}_{n}": a for c, arrs in self._p.items() for n, a in zip(names, arrs)}
+
+    def _set_state(self, arrays: dict[str, np.ndarray]) -> None:
+        names = ("log_start", "trans", "means", "var")
+        self._p = {c: tuple(np.ascontiguousarray(arrays[f"{c}_{n}"], float) for n in names)
+                   for c in ("int", "unint")}
+        self.models = {c: self.to_hmmlearn(c) for c in ("int", "unint")}
