@@ -23,6 +23,9 @@ FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 ROUTER_MODULES: list[str] = [
     "backend.api.auth", "backend.api.workspace", "backend.api.tasks", "backend.api.protocols",
     "backend.api.subjects", "backend.api.sessions", "backend.api.trials", "backend.api.pages",
+    "backend.api.runner",
+    "backend.api.analysis",
+    "backend.api.demo",
 ]
 
 

@@ -5,8 +5,14 @@ device/task_flow.py.
 """
 from __future__ import annotations
 
-from device import task_flow
-from device.constraints import GuidanceConstraint, RegionalConstraint
+try:
+    from device import task_flow
+except ImportError:  # device/task_flow.py not landed yet: the runner's minimal stand-in
+    from backend.runner import local_flow as task_flow
+try:
+    from device.constraints import GuidanceConstraint, RegionalConstraint
+except ImportError:
+    from backend.runner.local_flow import GuidanceConstraint, RegionalConstraint
 from device.loop import RealTimeRunner, ServoLoop
 from device.omni import SimulatedOmni
 from device.recorder import Recorder

@@ -115,7 +115,7 @@ async function init() {
   const r = await fetch(`/api/s/${encodeURIComponent(token)}/state?aspect=${innerWidth / innerHeight}`);
   if (!r.ok) { $("progress").textContent = `This link is not valid (${r.status}).`; return; }
   const s = await r.json();
-  workspace = s.workspace;
+  workspace = aclab.workspace = s.workspace;
   render(s);
   $("view").src = `/s/${encodeURIComponent(token)}/view/?hideViserLogo`;
   connect();

@@ -1,0 +1,108 @@
+// aclab operator console: session list, controls, and a hand-written canvas strip chart of the live trial.
+"use strict";
+const $ = (id) => document.getElementById(id);
+const WINDOW_S = 10;
+let selected = null, liveWs = null, samples = [];
+window.aclabConsole = { samples: () => samples, last: null };
+
+async function api(method, path, body) {
+  const r = await fetch(path, { method, headers: { "Content-Type": "application/json" },
+                                body: body === undefined ? undefined : JSON.stringify(body) });
+  const j = await r.json().catch(() => ({}));
+  if (!r.ok) throw new Error(typeof j.detail === "string" ? j.detail : JSON.stringify(j.detail || r.status));
+  return j;
+}
+
+async function refresh() {
+  let all = [], live = [];
+  try { all = await api("GET", "/api/sessions"); live = await api("GET", "/api/runner/sessions"); }
+  catch (e) { $("action-error").textContent = e.message; return; }
+  const byId = Object.fromEntries(live.map((s) => [s.session_id, s]));
+  const tbody = document.querySelector("#sessions tbody");
+  tbody.innerHTML = "";
+  for (const s of all) {
+    const l = byId[s.id];
+    const tr = document.createElement("tr");
+    tr.dataset.id = s.id;
+    if (s.id === selected) tr.className = "selected";
+    const prog = l ? `${l.progress.block || ""} ${l.progress.k}/${l.progress.n}` : `next ${s.position.next_index}`;
+    tr.innerHTML = `<td>${s.id}</td><td>${l ? l.subject : s.subject_id}</td><td>${l ? l.protocol : s.protocol_id}</td>` +
+      `<td class="state">${l ? l.state : s.status}</td><td>${prog}</td><td><a href="${s.link}" target="_blank">${s.link}</a></td>` +
+      `<td><button type="button" class="select">watch</button></td>`;
+    tr.querySelector(".select").onclick = () => select(s.id);
+    tbody.appendChild(tr);
+  }
+}
+
+function select(id) {
+  selected = id; samples = [];
+  $("detail").hidden = false; $("sel-id").textContent = id;
+  if (liveWs) liveWs.close();
+  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws/sessions/${id}/live`);
+  liveWs = ws;
+  ws.onmessage = (e) => {
+    const m = JSON.parse(e.data);
+    window.aclabConsole.last = m;
+    const s = m.session;
+    $("sel-state").textContent = s.state;
+    $("sel-progress").textContent = s.progress.block ? `${s.progress.block} task ${s.progress.k} of ${s.progress.n}` : "";
+    for (const row of m.samples) samples.push(row);
+    const tEnd = samples.length ? samples[samples.length - 1][0] : 0;
+    while (samples.length && samples[0][0] < tEnd - WINDOW_S) samples.shift();
+    if (m.health && m.health.m != null) {
+      $("h-m").textContent = `m ${m.health.m.toFixed(6)}`;
+      $("h-lag").textContent = `lag p99 ${(1e3 * m.health.lag_p99).toFixed(2)} ms, max ${(1e3 * m.health.lag_max).toFixed(2)} ms`;
+      $("h-miss").textContent = `misses ${m.health.misses}`;
+    }
+    $("h-rate").textContent = `hand input ${m.hand_rate_hz.toFixed(0)} Hz`;
+    $("h-trial").textContent = s.trial_id ? `trial ${s.trial_id}` : "";
+    draw();
+  };
+  refresh();
+}
+
+// strip chart: |f| (N), penetration (mm), x and y of tip (solid) and hand (dashed) in mm
+function draw() {
+  const c = $("chart"), g = c.getContext("2d"), W = c.width, H = c.height;
+  g.clearRect(0, 0, W, H);
+  const panes = [
+    { label: "|f| [N]", series: [[1, "#c22", 1]] },
+    { label: "penetration [mm]", series: [[2, "#22c", 1e3]] },
+    { label: "x [mm] tip / hand", series: [[3, "#080", 1e3], [5, "#080", 1e3, true]] },
+    { label: "y [mm] tip / hand", series: [[4, "#a60", 1e3], [6, "#a60", 1e3, true]] },
+  ];
+  const ph = H / panes.length, left = 70, right = W - 10;
+  const tEnd = samples.length ? samples[samples.length - 1][0] : 0, t0 = tEnd - WINDOW_S;
+  panes.forEach((p, i) => {
+    const top = i * ph + 6, bot = (i + 1) * ph - 6;
+    let lo = Infinity, hi = -Infinity;
+    for (const [col, , k] of p.series) for (const r of samples) { const v = r[col] * k; if (v < lo) lo = v; if (v > hi) hi = v; }
+    if (!isFinite(lo)) { lo = 0; hi = 1; }
+    if (hi - lo < 1e-6) { hi += 0.5; lo -= 0.5; }
+    g.strokeStyle = "#ccd"; g.strokeRect(left, top, right - left, bot - top);
+    g.fillStyle = "#333"; g.font = "11px system-ui";
+    g.fillText(p.label, 4, top + 12); g.fillText(hi.toFixed(2), 4, top + 26); g.fillText(lo.toFixed(2), 4, bot);
+    for (const [col, color, k, dashed] of p.series) {
+      g.strokeStyle = color; g.setLineDash(dashed ? [4, 3] : []); g.beginPath();
+      samples.forEach((r, j) => {
+        const x = left + (r[0] - t0) / WINDOW_S * (right - left);
+        const y = bot - (r[col] * k - lo) / (hi - lo) * (bot - top);
+        if (j === 0) g.moveTo(x, y); else g.lineTo(x, y);
+      });
+      g.stroke();
+    }
+    g.setLineDash([]);
+  });
+}
+
+async function act(name) {
+  if (selected == null) return;
+  $("action-error").textContent = "";
+  const body = name === "start" ? { rest_s: Number($("rest-s").value) } : undefined;
+  try { await api("POST", `/api/sessions/${selected}/${name}`, body); }
+  catch (e) { $("action-error").textContent = e.message; }
+  refresh();
+}
+for (const name of ["start", "pause", "resume", "skip-rest", "abort"]) $(`btn-${name}`).onclick = () => act(name);
+refresh();
+setInterval(refresh, 3000);
