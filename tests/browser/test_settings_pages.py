@@ -60,6 +60,8 @@ def test_workspace_page(page, base):
     _status(page, "Workspace saved")
     # a default path task reaches x = ±85 mm: the page lists what no longer fits
     assert "no longer fit" in page.text_content("#status")
+    stored = page.request.get(base + "/api/workspace").json()
+    assert stored["x_max"] == pytest.approx(0.08) and stored["tau_max"][1] == pytest.approx(0.3)   # SI
     page.reload()
     page.wait_for_function("document.getElementById('x_max').value !== ''")
     assert page.input_value("#x_max") == "80" and page.input_value("#tau1") == "0.3"
@@ -91,12 +93,16 @@ def test_path_page(page, base):
     page.wait_for_function("n => document.querySelectorAll('#preview circle.obstacle').length === n", arg=n0 + 2)
     assert page.get_attribute("#preview polyline.path", "points") != path0
     assert float(page.get_attribute("#preview circle.obstacle", "r")) == pytest.approx(3.0)
+    task_id = page.url.split("id=")[1]
+    assert page.request.get(f"{base}/api/tasks/{task_id}").json()["spec"]["seed"] != 4242   # Plot did not save
     page.click("#update")
     _status(page, " saved.")
     page.reload()
     page.wait_for_function("document.getElementById('n_obstacles').value !== ''")
     assert page.input_value("#n_obstacles") == str(n0 + 2) and page.input_value("#obstacle_radius") == "3"
     assert page.input_value("#seed") == "4242"
+    saved = page.request.get(f"{base}/api/tasks/{task_id}").json()["spec"]
+    assert saved["obstacle_radius"] == pytest.approx(3e-3) and saved["n_obstacles"] == n0 + 2   # stored in SI
     page.fill("#end-x", "120")                                  # outside x_max = 90 mm
     page.click("#plot")
     msg = _error_for(page, "spec.end")
