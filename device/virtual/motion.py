@@ -69,7 +69,10 @@ class CorrectingHand:
     tip|) (a person pushes harder the further they still have to go, never beyond a comfortable force).
     Below it the correction integrates the tip's error, c ← c + (plan − tip)·T/τ_c, so the force rises over
     ~τ_c; above it the hand yields along the felt force f, c ← c + f (1 − f_des/|f|)·T/(τ_y K_YIELD).
-    When not pushing the correction decays, c ← c (1 − T/τ_leak): an operator does not fight a helpful
+    If the tip still is not there, the subject slowly pushes harder: f_des grows by the factor
+    (1 + time pushing / `escalation`) (escalation = inf: never).
+    When `frozen` the correction is kept as it is (the subject holds the push they needed);
+    when neither, the correction decays, c ← c (1 − T/τ_leak): an operator does not fight a helpful
     constraint.
     """
 
@@ -77,7 +80,7 @@ class CorrectingHand:
     TAU_YIELD = 0.1   # s  … within this time constant
 
     def __init__(self, tremor_xy: np.ndarray, correction_tau: float, push_force: float,
-                 effort_stiffness: float, leak_tau: float = 0.25):
+                 effort_stiffness: float, leak_tau: float = 0.25, escalation: float = math.inf):
         self._tx = tremor_xy[:, 0].tolist()
         self._ty = tremor_xy[:, 1].tolist()
         self._n = len(self._tx)
@@ -86,9 +89,12 @@ class CorrectingHand:
         self._leak = 1.0 - T / leak_tau
         self._fmax = float(push_force)
         self._keff = float(effort_stiffness)
+        self._esc = T / escalation
+        self._pushed = 0.0
         self.cx = 0.0
         self.cy = 0.0
         self.pushing = False
+        self.frozen = False       # not pushing and frozen: the hand keeps its correction (holding a push)
         self.intent = -1
 
     def _plan(self, k: int, t: float, state) -> tuple[float, float]:  # pragma: no cover - abstract
@@ -106,6 +112,8 @@ class CorrectingHand:
                 f_des = self._keff * math.sqrt(ex * ex + ey * ey)
                 if f_des > self._fmax:
                     f_des = self._fmax
+                self._pushed += self._esc
+                f_des *= 1.0 + self._pushed
                 if f < f_des:
                     self.cx += ex * self._gain
                     self.cy += ey * self._gain
@@ -113,7 +121,8 @@ class CorrectingHand:
                     g = (1.0 - f_des / f) * self._yield
                     self.cx += fx * g
                     self.cy += fy * g
-        else:
+        elif not self.frozen:
+            self._pushed = 0.0
             self.cx *= self._leak
             self.cy *= self._leak
         k = k if k < self._n else self._n - 1

@@ -82,7 +82,7 @@ class Population:
     reach_time: tuple[float, float] = (1.1, 0.2)
     return_time: tuple[float, float] = (1.0, 0.15)
     reaction_time: tuple[float, float] = (0.35, 0.3)
-    overshoot: tuple[float, float] = (0.04, 0.4)
+    overshoot: tuple[float, float] = (0.15, 0.3)
     hold_jitter: tuple[float, float] = (0.12e-3, 0.3)
     hesitation: tuple[float, float] = (0.5, 0.4)
 

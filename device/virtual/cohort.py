@@ -1,0 +1,124 @@
+"""Whole cohorts of virtual subjects through the real servo loop (SimulatedOmni + constraint + recorder +
+task flow, device/loop.py `run_fast`), faster than real time and reproducible bit for bit from a seed.
+
+The unit of work is one trial (subject i, task j): `simulate_trial` rebuilds everything it needs from plain
+picklable values (subject parameters, task spec dict, cohort seed, indices), so any
+`concurrent.futures.Executor` (ProcessPoolExecutor by default; Dask distributed / Ray executors expose the
+same `submit`) can run it; `simulate_cohort` submits all units and yields the results in (subject, task)
+order whatever the completion order.
+"""
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor
+from typing import Iterator, Sequence
+
+import numpy as np
+
+from device.loop import ServoLoop, run_fast
+from device.omni import SimulatedOmni
+from device.recorder import CHANNEL_NAMES, Recorder
+from device.tasks import build_task, spec_from_dict, spec_kind, spec_to_dict
+from device.virtual.params import (DEFAULT_POPULATION, POPULATION_VERSION, Population, SubjectParams,
+                                   draw_subjects, trial_seed)
+from device.virtual.path_subject import PathSubject
+from device.virtual.target_subject import TargetSubject
+from device.workspace import DEFAULT_WORKSPACE, Workspace
+
+try:
+    from device.constraints import GuidanceConstraint, RegionalConstraint
+except ImportError:  # pragma: no cover - until device/constraints.py lands
+    from device.virtual._adapters import GuidanceConstraint, RegionalConstraint
+from device import task_flow as _flows
+
+TARGET_TIME_PER_TARGET = 20.0   # s, cap on a target-reaching trial per target (a stuck flow ends "incomplete")
+PATH_EXTRA_TIME = 10.0          # s, cap beyond the subject's planned path duration
+
+
+PHASES = {name: getattr(_flows, name) for name in ("START", "FOLLOW", "CENTRE", "REACH", "HOLD", "RETURN", "DONE")}
+
+
+def _default_protocol() -> list:
+    from device.tasks import DEFAULT_PROTOCOL
+    return list(DEFAULT_PROTOCOL)
+
+
+def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_index: int,
+                   workspace: Workspace | dict | None = None) -> tuple[np.ndarray, dict]:
+    """One trial of one virtual subject: (samples (N, len(CHANNELS)), meta dict)."""
+    if isinstance(subject, dict):
+        subject = SubjectParams.from_dict(subject)
+    if isinstance(spec, tuple):                      # (kind, dict) as shipped to workers
+        spec = spec_from_dict(*spec)
+    ws = Workspace.from_dict(workspace) if isinstance(workspace, dict) else (workspace or DEFAULT_WORKSPACE)
+    kind = spec_kind(spec)
+    task = build_task(spec, ws)
+    rng = np.random.default_rng(trial_seed(cohort_seed, subject.index, task_index))
+    device = SimulatedOmni()
+    recorder = Recorder()
+    z = ws.z_plane
+    if kind == "path":
+        constraint = GuidanceConstraint(task.path, task.tube_radius, task.K, task.D)
+        hand = PathSubject(task, subject, rng, subject.path_push_force)
+        flow = _flows.PathFlow(task, start_end=0 if hand.forward else 1)
+        start = hand.start_point
+        max_t = hand.duration + PATH_EXTRA_TIME
+    else:
+        constraint = RegionalConstraint(list(task.walls), task.K, task.D)
+        flow = _flows.TargetFlow(task, constraint)
+        offset = rng.normal(0.0, 3e-3, 2)
+        start = (float(task.centre[0] + offset[0]), float(task.centre[1] + offset[1]))
+        max_t = TARGET_TIME_PER_TARGET * len(task.targets) + 10.0
+        hand = TargetSubject(task, subject, rng, flow, PHASES, start, max_t)
+    device.place_tip(start[0], start[1], z)
+    loop = ServoLoop(device, constraint, recorder, hand, ws, flow=flow)
+    t0 = time.perf_counter()
+    run_fast(loop, until=lambda st: st.done, max_steps=int(max_t * 1000))
+    wall = time.perf_counter() - t0
+    samples = recorder.to_array()
+    meta = {
+        "source": "virtual", "subject": subject.code, "subject_index": subject.index,
+        "task_index": int(task_index), "task_kind": kind, "task_spec": spec_to_dict(spec),
+        "seed": int(cohort_seed), "population_version": POPULATION_VERSION, "params": subject.to_dict(),
+        "completed": bool(flow.done), "n_samples": int(len(samples)),
+        "duration": float(len(samples) * 1e-3), "wall_time": wall,
+    }
+    if kind == "path":
+        meta["forward"] = hand.forward
+    return samples, meta
+
+
+def _unit(args: tuple) -> tuple[np.ndarray, dict]:
+    return simulate_trial(*args)
+
+
+def simulate_cohort(n_subjects: int, seed: int, specs: Sequence | None = None, executor: Executor | None = None,
+                    population: Population = DEFAULT_POPULATION, workspace: Workspace | None = None,
+                    ) -> Iterator[tuple[SubjectParams, object, np.ndarray, dict]]:
+    """Yield (subject_params, task, samples (N, C), meta) for every subject × spec, in that order.
+
+    `executor`: any concurrent.futures-style executor (`submit(fn, *args) -> future`); default a
+    ProcessPoolExecutor with os.cpu_count() workers (created and shut down here).
+    """
+    specs = list(specs) if specs is not None else _default_protocol()
+    ws = workspace or DEFAULT_WORKSPACE
+    subjects = draw_subjects(n_subjects, seed, population)
+    tasks = [build_task(s, ws) for s in specs]
+    shipped = [(spec_kind(s), spec_to_dict(s)) for s in specs]
+    units = [(subj.to_dict(), shipped[j], int(seed), j, ws.to_dict())
+             for subj in subjects for j in range(len(specs))]
+    own = executor is None
+    ex = executor or ProcessPoolExecutor(max_workers=os.cpu_count())
+    try:
+        futures = [ex.submit(_unit, u) for u in units]
+        for (subj_d, _, _, j, _), fut in zip(units, futures):
+            samples, meta = fut.result()
+            yield subjects[subj_d["index"]], tasks[j], samples, meta
+    finally:
+        if own:
+            ex.shutdown(wait=True, cancel_futures=True)
+
+
+def channel_names() -> list[str]:
+    return list(CHANNEL_NAMES)
