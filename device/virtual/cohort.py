@@ -26,10 +26,7 @@ from device.virtual.path_subject import PathSubject
 from device.virtual.target_subject import TargetSubject
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
-try:
-    from device.constraints import GuidanceConstraint, RegionalConstraint
-except ImportError:  # pragma: no cover - until device/constraints.py lands
-    from device.virtual._adapters import GuidanceConstraint, RegionalConstraint
+from device.constraints import GuidanceConstraint, RegionalConstraint
 from device import task_flow as _flows
 
 TARGET_TIME_PER_TARGET = 20.0   # s, cap on a target-reaching trial per target (a stuck flow ends "incomplete")
