@@ -10,8 +10,12 @@ polyline* (orthogonal projection onto the nearest segment, clamped to its ends) 
   * query = branch and bound in a numba kernel: a box is opened only if its squared distance to the point
     is below the best squared distance so far, nearer child first; leaves project onto their segments.
     It is exact for every point, inside or far outside the path's bounding box (no fallback needed);
-  * warm start: the segment found by the previous call is projected first.  At 1 kHz the tip moves
-    micrometres per step, so the bound is tight from the start and only a few boxes are opened.
+  * warm start: the leaf of the segment found by the previous call is projected first (at 1 kHz the tip
+    moves micrometres per step, so this bound is tight), and the search starts not at the root but at the
+    smallest ancestor A of that leaf j whose clearance certifies the answer: with e = dist(p, box_j) and
+    Δ(j, A) ≤ dist(box_j, any segment outside A) (precomputed from leaf boxes), the triangle inequality
+    gives dist(p, s') ≥ Δ(j, A) − e for every s' outside A, so if the best distance so far ≤ Δ(j, A) − e
+    nothing outside A can be closer.
 
 Hand-written because no library gives exact point-to-polyline queries at ~1 µs from Python (scipy's
 cKDTree indexes points, not segments, and costs ~10 µs per call from Python).  The kernel holds the GIL
@@ -30,9 +34,11 @@ LEAF = 8  # segments per leaf box
 # Memory layout (two arrays, because numba's per-array dispatch cost dominates a 1 µs call):
 #   geo (float64, rows × 5): rows [0, nseg) segments (ax, ay, dx, dy, 1/|d|²); rows [nseg, nseg + nbox) boxes
 #       (xmin, ymin, xmax, ymax, 0) of the implicit heap (children of node k: 2k+1, 2k+2); then the
-#       traversal stack's squared distances (column 0).
-#   idx (int64): [hint segment, first leaf node, nseg, nbox, traversal stack of node ids ...].
-_HDR = 4
+#       traversal stack's squared distances (column 0); then the clearance table Δ(j, u) for leaf j and
+#       its ancestor u levels up, CLR_W values per leaf over CLR_W/5 rows;
+#   idx (int64): [hint segment, first leaf node, nseg, nbox, first Δ row, tree depth, traversal stack ...].
+_HDR = 6
+CLR_W = 25  # Δ slots per leaf (≥ tree depth + 1: 2^24 leaves is far beyond any path)
 
 
 @njit(cache=True, inline="always")
@@ -42,42 +48,53 @@ def _box_d2(geo, row, x, y):
     return dx * dx + dy * dy
 
 
+@njit(cache=True, inline="always")
+def _project(geo, i, x, y):
+    t = min(max(((x - geo[i, 0]) * geo[i, 2] + (y - geo[i, 1]) * geo[i, 3]) * geo[i, 4], 0.0), 1.0)
+    qx = geo[i, 0] + t * geo[i, 2]
+    qy = geo[i, 1] + t * geo[i, 3]
+    return qx, qy, (x - qx) ** 2 + (y - qy) ** 2
+
+
 @njit(cache=True)
 def _closest_kernel(x, y, geo, idx):
     """Exact closest point on the segments by branch and bound; returns (qx, qy, segment, distance)."""
     if not (math.isfinite(x) and math.isfinite(y)):
         return math.nan, math.nan, -1, math.nan
-    first_leaf, nseg, nbox = idx[1], idx[2], idx[3]
+    first_leaf, nseg, nbox, clr, depth = idx[1], idx[2], idx[3], idx[4], idx[5]
     sd = nseg + nbox  # first row of the stack's squared distances
     best = math.inf
     bi = -1
     bqx = 0.0
     bqy = 0.0
+    start = 0
+    done_leaf = -1
     h = idx[0]
-    if 0 <= h < nseg:  # warm start: the previous answer's leaf
-        i0 = (h // LEAF) * LEAF
-        for i in range(i0, min(i0 + LEAF, nseg)):
-            t = min(max(((x - geo[i, 0]) * geo[i, 2] + (y - geo[i, 1]) * geo[i, 3]) * geo[i, 4], 0.0), 1.0)
-            qx = geo[i, 0] + t * geo[i, 2]
-            qy = geo[i, 1] + t * geo[i, 3]
-            d2 = (x - qx) ** 2 + (y - qy) ** 2
+    if 0 <= h < nseg:  # warm start: the previous answer's leaf, then the smallest certified ancestor
+        j = h // LEAF
+        for i in range(j * LEAF, min(j * LEAF + LEAF, nseg)):
+            qx, qy, d2 = _project(geo, i, x, y)
             if d2 < best:
                 best, bi, bqx, bqy = d2, i, qx, qy
+        done_leaf = first_leaf + j
+        reach = math.sqrt(best) + math.sqrt(_box_d2(geo, nseg + done_leaf, x, y))
+        row = clr + j * (CLR_W // 5)
+        u = 0
+        while u < depth and geo[row + u // 5, u % 5] < reach:
+            u += 1
+        start = ((done_leaf + 1) >> u) - 1
     sp = 1
-    idx[_HDR] = 0
-    geo[sd, 0] = _box_d2(geo, nseg, x, y)
+    idx[_HDR] = start
+    geo[sd, 0] = _box_d2(geo, nseg + start, x, y)
     while sp > 0:
         sp -= 1
         node = idx[_HDR + sp]
-        if geo[sd + sp, 0] >= best:
+        if geo[sd + sp, 0] >= best or node == done_leaf:
             continue
         if node >= first_leaf:
             i0 = (node - first_leaf) * LEAF
             for i in range(i0, min(i0 + LEAF, nseg)):
-                t = min(max(((x - geo[i, 0]) * geo[i, 2] + (y - geo[i, 1]) * geo[i, 3]) * geo[i, 4], 0.0), 1.0)
-                qx = geo[i, 0] + t * geo[i, 2]
-                qy = geo[i, 1] + t * geo[i, 3]
-                d2 = (x - qx) ** 2 + (y - qy) ** 2
+                qx, qy, d2 = _project(geo, i, x, y)
                 if d2 < best:
                     best, bi, bqx, bqy = d2, i, qx, qy
         else:
@@ -97,6 +114,40 @@ def _closest_kernel(x, y, geo, idx):
                 sp += 1
     idx[0] = bi
     return bqx, bqy, bi, math.sqrt(best)
+
+
+@njit(cache=True)
+def _box_box(box, a, b):
+    dx = max(box[a, 0] - box[b, 2], box[b, 0] - box[a, 2], 0.0)
+    dy = max(box[a, 1] - box[b, 3], box[b, 1] - box[a, 3], 0.0)
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True)
+def _clearance_table(box, first_leaf, n_leaves, depth, out):
+    """out[j, u] = min distance from leaf j's box to the leaf boxes outside its ancestor u levels up."""
+    stack = np.empty(4 * depth + 8, dtype=np.int64)
+    for j in range(n_leaves):
+        leaf = first_leaf + j
+        acc = math.inf
+        out[j, depth] = acc  # the root: nothing outside
+        for u in range(depth - 1, -1, -1):
+            anc = ((leaf + 1) >> u) - 1
+            sib = anc + 1 if anc % 2 == 1 else anc - 1  # left children are odd in the heap
+            sp = 1
+            stack[0] = sib
+            while sp > 0:
+                sp -= 1
+                node = stack[sp]
+                if _box_box(box, leaf, node) >= acc:
+                    continue
+                if node >= first_leaf:
+                    acc = _box_box(box, leaf, node)
+                else:
+                    stack[sp] = 2 * node + 1
+                    stack[sp + 1] = 2 * node + 2
+                    sp += 2
+            out[j, u] = acc
 
 
 @njit(cache=True)
@@ -143,13 +194,18 @@ class Polyline:
         seg = np.column_stack([p[:-1], d, inv])
         self.n_segments = nseg = len(seg)
         box, first_leaf = _build_boxes(p, nseg)
-        depth = int(math.log2(first_leaf + 1)) + 2
+        depth = (first_leaf + 1).bit_length() - 1  # leaves are `depth` levels below the root
+        n_leaves = -(-nseg // LEAF)
+        clr = np.zeros((n_leaves, CLR_W))
+        _clearance_table(box, first_leaf, n_leaves, depth, clr)
         n_stack = 2 * depth + 4  # each level pushes at most two and pops one
-        self._geo = np.zeros((nseg + len(box) + n_stack, 5))
+        clr_row = nseg + len(box) + n_stack
+        self._geo = np.zeros((clr_row + n_leaves * CLR_W // 5, 5))
         self._geo[:nseg] = seg
         self._geo[nseg: nseg + len(box), :4] = box
+        self._geo[clr_row:] = clr.reshape(-1, 5)
         self._idx = np.zeros(_HDR + n_stack, dtype=np.int64)
-        self._idx[:_HDR] = (-1, first_leaf, nseg, len(box))
+        self._idx[:_HDR] = (-1, first_leaf, nseg, len(box), clr_row, depth)
         self.closest(float(p[0, 0]), float(p[0, 1]))  # compile / warm the kernel now
         self._idx[0] = -1
 
