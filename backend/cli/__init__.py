@@ -6,7 +6,7 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ["backend.cli.serve", "backend.cli.db"]
+COMMAND_MODULES = ["backend.cli.serve", "backend.cli.db", "backend.cli.simulate", "backend.cli.calibrate"]
 
 
 def build_parser() -> argparse.ArgumentParser:

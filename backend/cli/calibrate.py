@@ -1,0 +1,42 @@
+"""`aclab calibrate`: the calibration table of a stored cohort (--cohort ID) or of a fresh in-memory one
+(--subjects N --seed S): APP/ATP of intentional segments against the thesis, counts per class, and the
+single-threshold baseline on the current force at 100 ms."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("calibrate", help="print the calibration table of a virtual cohort")
+    p.add_argument("--cohort", type=int, default=None, help="id of a stored cohort")
+    p.add_argument("--subjects", type=int, default=12, help="simulate this many subjects (no --cohort)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the simulated cohort (no --cohort)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes when simulating")
+    p.add_argument("--json", action="store_true", help="print the table as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from backend.cohorts import CohortError, calibration, format_calibration, stored_trials
+    from backend.config import get_settings
+    from device.virtual.cohort import simulate_cohort
+
+    if args.cohort is not None:
+        try:
+            trials = list(stored_trials(get_settings().database_url, args.cohort))
+        except CohortError as exc:
+            print(f"aclab calibrate: --cohort: {exc.reason}", file=sys.stderr)
+            return 2
+    else:
+        if args.subjects < 1:
+            print("aclab calibrate: --subjects: must be at least 1", file=sys.stderr)
+            return 2
+        with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
+            trials = [(samples, meta) for _, _, samples, meta in simulate_cohort(args.subjects, args.seed, executor=ex)]
+    table = calibration(trials)
+    print(json.dumps(table, indent=2) if args.json else format_calibration(table))
+    return 0

@@ -1,0 +1,48 @@
+"""`aclab simulate`: run a virtual cohort through the servo loop and store its trials (progress bar)."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="simulate a virtual cohort and store its trials")
+    p.add_argument("--subjects", type=int, default=12, help="number of virtual subjects (default 12)")
+    p.add_argument("--seed", type=int, default=1, help="cohort seed (default 1): same seed, same cohort")
+    p.add_argument("--protocol", default="thesis-default", help="protocol name or id (default thesis-default)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from backend.cohorts import CohortError, run_cohort
+    from backend.config import get_settings
+    from backend.db.engine import Database
+
+    if args.workers < 1:
+        print("aclab simulate: --workers: must be at least 1", file=sys.stderr)
+        return 2
+    settings = get_settings()
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    Database(settings.database_url).startup()
+    bar = tqdm(total=1.0, unit="cohort", bar_format="{l_bar}{bar}| {postfix} [{elapsed}<{remaining}]")
+
+    def progress(fraction: float, message: str) -> None:
+        bar.n = fraction
+        bar.set_postfix_str(message)
+        bar.refresh()
+
+    try:
+        out = run_cohort(settings.database_url, args.subjects, args.seed, args.protocol, workers=args.workers,
+                         progress=progress)
+    except CohortError as exc:
+        bar.close()
+        print(f"aclab simulate: --{'subjects' if exc.field == 'subjects' else exc.field.split('_')[0]}: "
+              f"{exc.reason}", file=sys.stderr)
+        return 2
+    bar.close()
+    print(f"cohort {out['cohort_id']}: {out['trials']} trials of {out['subjects']} virtual subjects "
+          f"(seed {out['seed']}, protocol {out['protocol_id']})")
+    return 0

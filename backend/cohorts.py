@@ -1,0 +1,187 @@
+"""Virtual cohorts into the store, and the calibration table of any cohort.
+
+`run_cohort` simulates a cohort (device.virtual.cohort.simulate_cohort, parallel over an executor) and
+stores every trial like any other (source "virtual", params = model parameters + seed + cohort id) through
+the store's bulk writer, in the parent process (one writer; one transaction per subject's trials).
+`cohort_job` is the same as a backend/jobs.py job function (progress through the queue).
+`calibration` computes APP/ATP of intentional segments (models.segments, ground-truth intent), counts per
+class and the single-threshold baseline on the current force at 100 ms (AUC, best balanced accuracy),
+beside the thesis's figures (reference 4-thesis-results.md) with ±30 % flags.
+"""
+from __future__ import annotations
+
+import math
+from concurrent.futures import Executor, ProcessPoolExecutor
+from typing import Callable, Iterable
+
+import numpy as np
+from sklearn.metrics import roc_auc_score, roc_curve
+from sqlalchemy import select
+
+from backend.db.engine import Database
+from backend.db.models import Cohort, Protocol, Subject, Task, Trial
+from backend.db.samples import read_trial, write_trials
+from device.tasks import spec_from_dict
+from device.virtual.cohort import simulate_cohort
+from device.virtual.params import POPULATION_VERSION
+from models.segments import penetration_peaks, segments_from_trial
+
+DEFAULT_PROTOCOL_NAME = "thesis-default"
+THESIS = {"path": {"APP_mm": 1.28, "ATP_s": 1.1}, "target": {"APP_mm": 0.75, "ATP_s": 2.03}}
+TOLERANCE = 0.30
+EARLY_T = 0.100   # s
+
+
+class CohortError(ValueError):
+    def __init__(self, field: str, reason: str):
+        super().__init__(f"{field}: {reason}")
+        self.field, self.reason = field, reason
+
+
+def protocol_tasks(db: Database, protocol: int | str | None) -> tuple[int, list[tuple[int, object]]]:
+    """(protocol id, [(task id, spec)]) of a protocol given by id or name (default "thesis-default")."""
+    with db.session() as s:
+        if protocol is None or (isinstance(protocol, str) and not protocol.isdigit()):
+            p = s.scalar(select(Protocol).where(Protocol.name == (protocol or DEFAULT_PROTOCOL_NAME)))
+        else:
+            p = s.get(Protocol, int(protocol))
+        if p is None:
+            raise CohortError("protocol_id", f"no protocol {protocol!r}")
+        tasks = {t.id: t for t in s.scalars(select(Task).where(Task.id.in_(p.task_ids)))}
+        out = [(tid, spec_from_dict(tasks[tid].kind, tasks[tid].spec)) for tid in p.task_ids]
+        if not out:
+            raise CohortError("protocol_id", f"protocol {p.name!r} has no tasks")
+        return p.id, out
+
+
+def _realtime_fit(samples: np.ndarray) -> tuple[float | None, float | None]:
+    if len(samples) < 2:
+        return None, None
+    step = max(1, len(samples) // 2000)
+    m, q = np.polyfit(samples[::step, 0], samples[::step, 1], 1)
+    return float(m), float(q)
+
+
+def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol: int | str | None = None,
+               workers: int = 2, executor: Executor | None = None, name: str | None = None,
+               progress: Callable[[float, str], None] | None = None) -> dict:
+    """Simulate and store a cohort; returns {cohort_id, trials, subjects, protocol_id, seed}."""
+    if not isinstance(n_subjects, int) or not 1 <= n_subjects <= 200:
+        raise CohortError("subjects", "must be an integer from 1 to 200")
+    if not isinstance(seed, int) or seed < 0:
+        raise CohortError("seed", "must be a non-negative integer")
+    db = Database(database_url)
+    protocol_id, tasks = protocol_tasks(db, protocol)
+    with db.session() as s, s.begin():
+        cohort = Cohort(name=name or f"virtual cohort seed {seed}", params={
+            "n_subjects": n_subjects, "seed": seed, "protocol_id": protocol_id,
+            "population_version": POPULATION_VERSION, "status": "running"})
+        s.add(cohort)
+        s.flush()
+        cohort_id = cohort.id
+        subject_ids = []
+        for i in range(n_subjects):
+            subj = Subject(code=f"C{cohort_id}-V{i + 1:02d}", notes=f"virtual subject {i + 1} of cohort {cohort_id}")
+            s.add(subj)
+            s.flush()
+            subject_ids.append(subj.id)
+    total = n_subjects * len(tasks)
+    own = executor is None
+    ex = executor or ProcessPoolExecutor(max_workers=max(1, int(workers)))
+    pending: list[dict] = []
+    trial_ids: list[int] = []
+    done = 0
+    try:
+        for subj, _task, samples, meta in simulate_cohort(n_subjects, seed, [sp for _, sp in tasks], ex):
+            j = meta["task_index"]
+            m, q = _realtime_fit(samples)
+            params = {"model": meta["params"], "seed": seed, "cohort_id": cohort_id, "task_index": j,
+                      "population_version": POPULATION_VERSION, "completed": meta["completed"],
+                      "wall_time": meta["wall_time"]}
+            if "forward" in meta:
+                params["forward"] = meta["forward"]
+            pending.append(dict(samples=samples, task_id=tasks[j][0], source="virtual",
+                                status="completed" if meta["completed"] else "aborted",
+                                subject_id=subject_ids[subj.index], params=params, cohort_id=cohort_id,
+                                m=m, q=q, dt_real=None if m is None else m * 1e-3))
+            done += 1
+            if j == len(tasks) - 1:               # one transaction per subject
+                trial_ids += write_trials(db.engine, pending)
+                pending = []
+            if progress is not None:
+                progress(done / total, f"{done}/{total} trials")
+        if pending:
+            trial_ids += write_trials(db.engine, pending)
+    finally:
+        if own:
+            ex.shutdown(wait=True, cancel_futures=True)
+    with db.session() as s, s.begin():
+        c = s.get(Cohort, cohort_id)
+        c.params = {**c.params, "status": "done", "n_trials": len(trial_ids)}
+    return {"cohort_id": cohort_id, "trials": len(trial_ids), "subjects": n_subjects,
+            "protocol_id": protocol_id, "seed": seed}
+
+
+def cohort_job(progress, database_url: str, subjects: int, seed: int, protocol_id=None, workers: int = 2) -> dict:
+    """backend/jobs.py job function (runs in its own process)."""
+    return run_cohort(database_url, subjects, seed, protocol_id, workers=workers, progress=progress)
+
+
+def stored_trials(database_url: str, cohort_id: int) -> Iterable[tuple[np.ndarray, dict]]:
+    """(samples, meta) of every trial of a stored cohort, in id order."""
+    db = Database(database_url)
+    with db.session() as s:
+        if s.get(Cohort, cohort_id) is None:
+            raise CohortError("cohort", f"no cohort {cohort_id}")
+        ids = list(s.scalars(select(Trial.id).where(Trial.cohort_id == cohort_id).order_by(Trial.id)))
+    for tid in ids:
+        samples, meta = read_trial(db.engine, tid)
+        yield samples, dict(meta, trial_id=tid)
+
+
+def early_force(segment, t: float = EARLY_T) -> float:
+    """The current force at time t after the segment start (the last sample if the segment is shorter)."""
+    k = int(round(t * 1000.0))
+    return float(segment.force[min(k, len(segment.force)) - 1])
+
+
+def calibration(trials: Iterable[tuple[np.ndarray, dict]]) -> dict:
+    """Calibration table per task kind from (samples, meta) pairs (meta needs task_kind)."""
+    by_kind: dict[str, list] = {"path": [], "target": []}
+    for samples, meta in trials:
+        kind = meta.get("task_kind")
+        for seg in segments_from_trial(samples, meta):
+            if seg.truth is not None and seg.n > 0:
+                by_kind.setdefault(kind, []).append(seg)
+    table = {}
+    for kind, segs in by_kind.items():
+        app, atp = penetration_peaks(segs, use_truth=True)
+        y = np.array([seg.truth == 1 for seg in segs])
+        f = np.array([early_force(seg) for seg in segs])
+        row = {"n_intentional": int(y.sum()), "n_unintentional": int((~y).sum()),
+               "APP_mm": app * 1e3, "ATP_s": atp, "auc_100ms": math.nan, "balanced_accuracy_100ms": math.nan}
+        if 0 < y.sum() < len(y):
+            row["auc_100ms"] = float(roc_auc_score(y, f))
+            fpr, tpr, _ = roc_curve(y, f)
+            row["balanced_accuracy_100ms"] = float(np.max((tpr + 1.0 - fpr) / 2.0))
+        ref = THESIS.get(kind)
+        if ref:
+            row["thesis_APP_mm"], row["thesis_ATP_s"] = ref["APP_mm"], ref["ATP_s"]
+            row["APP_ok"] = bool(abs(row["APP_mm"] / ref["APP_mm"] - 1.0) <= TOLERANCE)
+            row["ATP_ok"] = bool(abs(row["ATP_s"] / ref["ATP_s"] - 1.0) <= TOLERANCE)
+        table[kind] = row
+    return table
+
+
+def format_calibration(table: dict) -> str:
+    lines = [f"{'task':7} {'APP mm':>8} {'thesis':>7} {'ok':>3} {'ATP s':>7} {'thesis':>7} {'ok':>3} "
+             f"{'n int':>6} {'n unint':>7} {'AUC@100ms':>9} {'bal.acc':>7}"]
+    for kind, r in table.items():
+        ok = lambda v: "yes" if v else "NO"  # noqa: E731
+        lines.append(f"{kind:7} {r['APP_mm']:8.3f} {r.get('thesis_APP_mm', math.nan):7.2f} {ok(r.get('APP_ok')):>3} "
+                     f"{r['ATP_s']:7.3f} {r.get('thesis_ATP_s', math.nan):7.2f} {ok(r.get('ATP_ok')):>3} "
+                     f"{r['n_intentional']:6d} {r['n_unintentional']:7d} {r['auc_100ms']:9.3f} "
+                     f"{r['balanced_accuracy_100ms']:7.3f}")
+    lines.append(f"(intentional = ground-truth intent; within ±{TOLERANCE:.0%} of the thesis's human figures;"
+                 f" AUC / best balanced accuracy of one threshold on the current force at {EARLY_T * 1000:.0f} ms)")
+    return "\n".join(lines)
