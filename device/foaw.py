@@ -71,16 +71,49 @@ def _foaw_axis(buf, base, n_min, n_max, d, T, first_failure):
     return v, n
 
 
-@njit(cache=True)
-def _foaw_update(buf, head, sample, out_v, out_n, n_min, n_max, d, T, first_failure):
-    """Write `sample` at ring position `head` (both copies) and estimate every axis."""
+# Kernel state (few arrays: numba's per-argument dispatch cost matters at this scale):
+#   buf (dims, 2L) doubled ring buffer; st int64 [head, n_min, n_max, first_failure, started, n per axis...];
+#   par float64 [d, T].
+_ST_WINDOWS = 5
+
+
+@njit(cache=True, inline="always")
+def _advance(buf, st):
+    head = st[0] + 1
+    if head >= buf.shape[1] // 2:
+        head = 0
+    st[0] = head
+    return head
+
+
+@njit(cache=True, inline="always")
+def _push_axis(buf, st, par, a, head, x):
+    """Write sample x of axis a at ring position head (both copies; whole history at start-up), estimate."""
     L = buf.shape[1] // 2
+    if st[4] == 0:
+        buf[a, :] = x
+    buf[a, head] = x
+    buf[a, head + L] = x
+    v, n = _foaw_axis(buf[a], head + L, st[1], st[2], par[0], par[1], st[3] != 0)
+    st[_ST_WINDOWS + a] = n
+    return v
+
+
+@njit(cache=True)
+def _update3(buf, st, par, x0, x1, x2):
+    head = _advance(buf, st)
+    v = (_push_axis(buf, st, par, 0, head, x0), _push_axis(buf, st, par, 1, head, x1),
+         _push_axis(buf, st, par, 2, head, x2))
+    st[4] = 1
+    return v
+
+
+@njit(cache=True)
+def _update_any(buf, st, par, sample, out):
+    head = _advance(buf, st)
     for a in range(buf.shape[0]):
-        buf[a, head] = sample[a]
-        buf[a, head + L] = sample[a]
-        v, n = _foaw_axis(buf[a], head + L, n_min, n_max, d, T, first_failure)
-        out_v[a] = v
-        out_n[a] = n
+        out[a] = _push_axis(buf, st, par, a, head, sample[a])
+    st[4] = 1
 
 
 def _check_params(n_min: int, n_max: int, d: float, T: float, dims: int) -> None:
@@ -104,40 +137,42 @@ class FOAW:
         _check_params(n_min, n_max, d, T, dims)
         self.n_min, self.n_max, self.d, self.T, self.dims = int(n_min), int(n_max), float(d), float(T), int(dims)
         self.first_failure = bool(first_failure)
-        self._L = self.n_max + 1
-        self._buf = np.zeros((self.dims, 2 * self._L))
+        self._buf = np.zeros((self.dims, 2 * (self.n_max + 1)))
+        self._st = np.zeros(_ST_WINDOWS + self.dims, dtype=np.int64)
+        self._st[1:4] = (self.n_min, self.n_max, int(self.first_failure))
+        self._par = np.array([self.d, self.T])
         self._sample = np.zeros(self.dims)
         self._v = np.zeros(self.dims)
-        self._n = np.full(self.dims, self.n_max, dtype=np.int64)
-        self._head = 0
-        self._started = False
+        if self.dims == 3:
+            self.update = self._update3  # the loop's case: floats in, tuple out, no array glue
         self.update((0.0,) * self.dims)  # compile / warm the kernel now, not at the first servo step
-        self._started = False
+        self._st[4] = 0
 
-    def reset(self, first_sample: tuple[float, ...]) -> None:
-        """Start-up: fill the whole history with the first sample (Janabi-Sharifi's initialisation)."""
-        if len(first_sample) != self.dims:
-            raise ValueError(f"first_sample: expected {self.dims} values, got {len(first_sample)}")
-        self._buf[:, :] = np.asarray(first_sample, dtype=float)[:, None]
-        self._head = 0
-        self._started = True
+    def reset(self, first_sample: tuple[float, ...] | None = None) -> None:
+        """Start-up: fill the whole history with the first sample (now, or at the next update if None)."""
+        self._st[4] = 0
+        self._st[_ST_WINDOWS:] = self.n_max
+        if first_sample is not None:
+            if len(first_sample) != self.dims:
+                raise ValueError(f"first_sample: expected {self.dims} values, got {len(first_sample)}")
+            self._buf[:, :] = np.asarray(first_sample, dtype=float)[:, None]
+            self._st[4] = 1
 
     def update(self, sample: tuple[float, ...]) -> tuple[float, ...]:
         """Push one position sample (m); return the velocity per axis (m/s)."""
-        if not self._started:
-            self.reset(sample)
         s = self._sample
         for a in range(self.dims):
             s[a] = sample[a]
-        self._head = head = (self._head + 1) % self._L
-        _foaw_update(self._buf, head, s, self._v, self._n, self.n_min, self.n_max, self.d, self.T,
-                     self.first_failure)
+        _update_any(self._buf, self._st, self._par, s, self._v)
         return tuple(self._v.tolist())
+
+    def _update3(self, sample: tuple[float, float, float]) -> tuple[float, float, float]:
+        return _update3(self._buf, self._st, self._par, sample[0], sample[1], sample[2])
 
     @property
     def last_window(self) -> tuple[int, ...]:
         """Window length n chosen per axis at the last update (samples)."""
-        return tuple(self._n.tolist())
+        return tuple(self._st[_ST_WINDOWS:].tolist())
 
 
 def foaw_naive(history: np.ndarray, n_min: int, n_max: int, d: float, T: float, *,
@@ -184,4 +219,4 @@ class FiniteDifference:
             self.reset(sample)
         prev, inv_T = self._prev, 1.0 / self.T
         self._prev = tuple(sample)
-        return tuple((s - p) * inv_T for s, p in zip(sample, prev))
+        return tuple([(s - p) * inv_T for s, p in zip(sample, prev)])

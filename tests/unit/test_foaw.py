@@ -38,9 +38,13 @@ def test_ramp_gives_exact_velocity_and_longest_window():
 
 
 def test_constant_start_gives_zero_not_a_spike():
-    est = FOAW(dims=2)
-    vs, ns = run(est, np.full((30, 2), 0.037))
-    assert np.all(vs == 0.0)
+    for dims in (2, 3):  # generic kernel and the 3-axis fast path
+        est = FOAW(dims=dims)
+        vs, ns = run(est, np.full((30, dims), 0.037))
+        assert np.all(vs == 0.0)
+        est.reset()  # restart: the next sample refills the history
+        vs, ns = run(est, np.full((30, dims), -0.02))
+        assert np.all(vs == 0.0) and np.all(ns == 100)
     # a ramp starting from a far-from-zero position: the estimate never exceeds the true speed
     est = FOAW(dims=1)
     ys = 0.08 + 0.03 * np.arange(400)[:, None] * T
