@@ -31,7 +31,7 @@ db: setup
 	$(VENV)/bin/aclab init-db $(if $(filter 127.0.0.1 localhost,$(HOST)),--dev-operator,)
 
 run: setup db
-	$(VENV)/bin/aclab serve --host $(HOST) --port $(PORT)
+	ACLAB_AUTO_COHORT=1 $(VENV)/bin/aclab serve --host $(HOST) --port $(PORT)
 
 test: setup chromium
 	$(PY) -m pytest

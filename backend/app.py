@@ -24,6 +24,7 @@ ROUTER_MODULES: list[str] = [
     "backend.api.auth", "backend.api.workspace", "backend.api.tasks", "backend.api.protocols",
     "backend.api.subjects", "backend.api.sessions", "backend.api.trials", "backend.api.pages",
     "backend.api.runner",
+    "backend.api.simulate",
     "backend.api.analysis",
     "backend.api.demo",
 ]

@@ -11,7 +11,8 @@ beside the thesis's figures (reference 4-thesis-results.md) with ±30 % flags.
 from __future__ import annotations
 
 import math
-from concurrent.futures import Executor, ProcessPoolExecutor
+import multiprocessing
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from typing import Callable, Iterable
 
 import numpy as np
@@ -122,9 +123,24 @@ def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol:
             "protocol_id": protocol_id, "seed": seed}
 
 
+class SerialExecutor(Executor):
+    """Runs each submitted call at once in this process (a concurrent.futures Executor)."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # delivered through the future like any executor
+            fut.set_exception(exc)
+        return fut
+
+
 def cohort_job(progress, database_url: str, subjects: int, seed: int, protocol_id=None, workers: int = 2) -> dict:
-    """backend/jobs.py job function (runs in its own process)."""
-    return run_cohort(database_url, subjects, seed, protocol_id, workers=workers, progress=progress)
+    """backend/jobs.py job function.  Job processes are daemonic and may not start a process pool, so the
+    trials run one after another in the job's process there (the web server is never blocked either way)."""
+    executor = SerialExecutor() if multiprocessing.current_process().daemon or workers <= 1 else None
+    return run_cohort(database_url, subjects, seed, protocol_id, workers=workers, executor=executor,
+                      progress=progress)
 
 
 def stored_trials(database_url: str, cohort_id: int) -> Iterable[tuple[np.ndarray, dict]]:

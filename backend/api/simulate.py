@@ -1,0 +1,67 @@
+"""/api/simulate: start a virtual cohort as a background job and follow its progress.
+
+POST /api/simulate {subjects, seed, protocol_id?} → {job, status}; GET /api/simulate/{job} → the job
+(status queued|running|done|failed, progress 0…1, message, result {cohort_id, trials, …}, error).
+On server start with ACLAB_AUTO_COHORT=1 (the Makefile's `run` sets it) and no trial in the store, the
+default cohort (12 subjects, seed 1, thesis-default) is generated in a background job so the analysis
+pages have data on a fresh install.
+"""
+from __future__ import annotations
+
+import os
+
+from fastapi import APIRouter, Depends, HTTPException, Request
+from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.auth import require_operator
+from backend.db import get_db_session
+from backend.db.models import Protocol, Trial
+from backend.schemas import field_error
+
+router = APIRouter(prefix="/api/simulate", tags=["simulate"], dependencies=[Depends(require_operator)])
+
+DEFAULT_COHORT = {"subjects": 12, "seed": 1}
+
+
+class SimulateIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    subjects: int = Field(12, ge=1, le=200, description="number of virtual subjects")
+    seed: int = Field(1, ge=0, le=2**63 - 1, description="cohort seed")
+    protocol_id: int | None = Field(None, description="protocol id (default: thesis-default)")
+    workers: int = Field(2, ge=1, le=64, description="worker processes")
+
+
+def _submit(request_app, subjects: int, seed: int, protocol_id: int | None, workers: int):
+    from backend.cohorts import cohort_job
+
+    return request_app.state.jobs.submit("cohort", cohort_job, database_url=request_app.state.settings.database_url,
+                                         subjects=subjects, seed=seed, protocol_id=protocol_id, workers=workers)
+
+
+@router.post("", status_code=202)
+def start(body: SimulateIn, request: Request, s: Session = Depends(get_db_session)) -> dict:
+    if body.protocol_id is not None and s.get(Protocol, body.protocol_id) is None:
+        raise field_error(["body", "protocol_id"], f"no protocol {body.protocol_id}")
+    job = _submit(request.app, body.subjects, body.seed, body.protocol_id, body.workers)
+    return {"job": job.id, "status": job.status}
+
+
+@router.get("/{job_id}")
+def status(job_id: str, request: Request) -> dict:
+    job = request.app.state.jobs.get(job_id)
+    if job is None or job.kind != "cohort":
+        raise HTTPException(404, f"no simulation job {job_id}")
+    return job.to_dict()
+
+
+async def startup(app) -> None:
+    if os.environ.get("ACLAB_AUTO_COHORT") != "1":
+        return
+    with app.state.db.session() as s:
+        if s.scalar(select(Trial.id).limit(1)) is not None:
+            return
+    job = _submit(app, DEFAULT_COHORT["subjects"], DEFAULT_COHORT["seed"], None, os.cpu_count() or 2)
+    app.state.auto_cohort_job = job.id
+    print(f"aclab: empty store — generating the default virtual cohort in the background (job {job.id})")
