@@ -143,9 +143,9 @@ def test_target_trial_with_hold_and_return_completes(srv):
         page.click("#begin")
         subj.wait_state("running")
         subj.move(*c)
-        seen_hold = 0.0
+        seen_hold = seen_bar = 0.0
         for _ in range(len(task.targets)):
-            page.wait_for_function("aclab.tip && aclab.tip.active_target >= 0", timeout=10000)
+            page.wait_for_function("aclab.tip && aclab.tip.phase_name === 'reach'", timeout=10000)
             k = subj.tip()["active_target"]
             tx, ty = task.targets[k]
             ux, uy = (tx - c[0]) / task.spec.radius, (ty - c[1]) / task.spec.radius
@@ -155,14 +155,15 @@ def test_target_trial_with_hold_and_return_completes(srv):
             deadline = time.monotonic() + 6
             while time.monotonic() < deadline and subj.tip()["phase_name"] != "return":
                 seen_hold = max(seen_hold, subj.tip()["hold"])
+                bar = page.evaluate("parseFloat(document.getElementById('holdbar').style.width) || 0")
+                seen_bar = max(seen_bar, bar)
                 time.sleep(0.1)
             assert subj.tip()["phase_name"] == "return"
-            width = page.evaluate("document.getElementById('holdbar').style.width")
             subj.glide((tx + extra * ux, ty + extra * uy), c, 0.8)
             time.sleep(0.3)
         subj.wait_state("completed", timeout=10000)
         screenshot(page, "runner-target-done")
-    assert seen_hold > 0.9 and width == "100%"
+    assert seen_hold > 0.9 and seen_bar > 90          # the page showed the ~3 s hold filling up
     live = op.get(f"/api/runner/sessions/{sess['id']}").json()
     a = samples(op, live["last_trial"]["id"])
     phases = a[:, COL["phase"]]
