@@ -60,8 +60,13 @@ const ACLAB = (() => {
     return { value, errors };
   }
 
-  function clearErrors(root) {
+  /** Start of a user action: clear the field errors and the status line. */
+  function begin(root) {
     status("", false);
+    clearErrors(root);
+  }
+
+  function clearErrors(root) {
     root.querySelectorAll("[data-error-for]").forEach(el => { el.textContent = ""; });
     root.querySelectorAll(".invalid").forEach(el => el.classList.remove("invalid"));
   }
@@ -211,17 +216,20 @@ const ACLAB = (() => {
     }
 
     function body() {
-      clearErrors(form);
+      begin(form);
       const { value, errors } = readForm(form);
       if (Object.keys(errors).length) { showErrors(form, errors); status("Please correct the highlighted fields.", true); return null; }
       return { kind: opts.kind, name: value.name, spec: value.spec };
     }
 
+    async function preview(b, okText) {
+      const r = await api("POST", "/api/tasks/preview", { kind: b.kind, spec: b.spec });
+      if (report(form, r, okText)) draw(r.data.geometry || r.data);
+    }
+
     async function plot() {
       const b = body();
-      if (!b) return;
-      const r = await api("POST", "/api/tasks/preview", { kind: b.kind, spec: b.spec });
-      if (report(form, r, "Preview updated (not saved).")) draw(r.data.geometry || r.data);
+      if (b) await preview(b, "Preview updated (not saved).");
     }
 
     async function save(asNew) {
@@ -232,8 +240,8 @@ const ACLAB = (() => {
       current = r.data.id ?? current;
       await refreshList(current);
       history.replaceState(null, "", `${location.pathname}?id=${current}`);
+      if (r.data.geometry) draw(r.data.geometry); else await preview(b);
       status(`Task #${current} saved.`, false);
-      if (r.data.geometry) draw(r.data.geometry); else await plot();
     }
 
     picker.addEventListener("change", () => pick(picker.value));
@@ -251,5 +259,5 @@ const ACLAB = (() => {
   }
 
   return { toSI, fromSI, formatValue, fillForm, readForm, clearErrors, showError, showErrors, detailErrors, api,
-           items, status, report, query, workspace, taskEditor };
+           items, status, report, query, workspace, taskEditor, begin };
 })();
