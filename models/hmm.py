@@ -22,6 +22,7 @@ against it to 1e-8.
 """
 from __future__ import annotations
 
+import logging
 import math
 import warnings
 from typing import Sequence
@@ -121,13 +122,17 @@ def _fit_one(buffers: list[np.ndarray], n_states: int, seed: int, params: dict) 
                             params="stmc", init_params="", implementation="log")
         model.startprob_, model.transmat_, model.means_, model.covars_ = _initial_parameters(
             X, n_states, seed, r, params["min_covar"])
+        log, level = logging.getLogger("hmmlearn.base"), logging.getLogger("hmmlearn.base").level
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            log.setLevel(logging.ERROR)   # "Model is not converging" (EM stalls at tol): expected, not news
             try:
                 model.fit(X, lengths)
                 ll = float(model.score(X, lengths))
             except (ValueError, np.linalg.LinAlgError):
                 continue
+            finally:
+                log.setLevel(level)
         finite = all(np.all(np.isfinite(a)) for a in (model.startprob_, model.transmat_, model.means_,
                                                         model.covars_))
         if finite and np.isfinite(ll) and ll > best_ll:

@@ -10,8 +10,11 @@ margin is a setting (`LabelSettings.margin`) recorded with the dataset.
 
 Target-reaching: +1 iff the active target (majority of the `element` channel over the segment) has a
 not-helpful wall (the target lies inside the forbidden region) and the tip goes toward it: its depth past
-the wall reaches at least `reach_fraction` (default 0.5) of the target's own depth.  Everything else
-(helpful walls, no active target, light touches of a not-helpful wall) is −1.
+the wall reaches at least `reach_fraction` (default 0.1) of the target's own depth.  Everything else
+(helpful walls, no active target, grazes of a not-helpful wall) is −1.  Why 0.1: subjects push only part
+of the way (the thesis's target-reaching APP is 0.75 mm against wall–target distances of several mm;
+virtual subjects reach 23–60 % of the 3–5 mm), so "goes toward" is 10 % of the depth (0.3–0.5 mm with
+the default tasks) — beyond a graze, below any real push.
 
 Ground truth (virtual subjects) is the majority of the `intent` channel (models.segments); `agreement`
 compares it with the automatic label (accuracy, confusion, Cohen's κ via scikit-learn).
@@ -30,7 +33,7 @@ from models.segments import Segment
 @dataclass
 class LabelSettings:
     margin: float = 2e-3            # m, path-following: obstacle radius + margin
-    reach_fraction: float = 0.5     # target-reaching: fraction of the wall→target depth the tip must reach
+    reach_fraction: float = 0.1     # target-reaching: fraction of the wall→target depth the tip must reach
 
     def __post_init__(self):
         if not (self.margin >= 0):
@@ -132,3 +135,13 @@ def agreement(segments: Sequence[Segment]) -> dict:
     kappa = float("nan") if one_class else float(cohen_kappa_score(truth, label))
     return {"n": int(len(pairs)), "accuracy": float(accuracy_score(truth, label)), "kappa": kappa,
             "confusion": cm.tolist()}
+
+
+def labelled_segments(samples: np.ndarray, meta: dict, task: Any = None,
+                      settings: LabelSettings = LabelSettings()) -> list[Segment]:
+    """Segments of one trial with automatic labels (and truth where recorded); `task` = the built task
+    (else rebuilt from `meta["task_spec"]`)."""
+    from models.segments import segments_from_trial
+
+    geometry = TaskGeometry.from_task(task) if task is not None else geometry_from_meta(meta)
+    return label_segments(segments_from_trial(samples, meta), geometry, settings)

@@ -54,9 +54,10 @@ def test_target_pushing_through_a_not_helpful_wall_is_intentional():
     elem0 = np.zeros(300)
     assert TARGET.kind == "target"
     assert label_target(reach(0.050), elem0, TARGET) == 1             # reaches the target (depth 5 mm)
-    assert label_target(reach(0.0476), elem0, TARGET) == 1            # 2.6 mm ≥ 0.5 · 5 mm: going toward it
-    assert label_target(reach(0.0465), elem0, TARGET) == -1           # light touch, 1.5 mm
-    assert label_target(reach(0.0465), elem0, TARGET, LabelSettings(reach_fraction=0.2)) == 1
+    assert label_target(reach(0.0465), elem0, TARGET) == 1            # 1.5 mm ≥ 0.1 · 5 mm: going toward it
+    assert label_target(reach(0.0453), elem0, TARGET) == -1           # graze, 0.3 mm < 0.5 mm
+    assert label_target(reach(0.0465), elem0, TARGET, LabelSettings(reach_fraction=0.5)) == -1
+    assert label_target(reach(0.0453), elem0, TARGET, LabelSettings(reach_fraction=0.05)) == 1
 
 
 def test_target_helpful_wall_or_no_active_target_is_unintentional():
