@@ -15,6 +15,8 @@ Safety decisions (reference 2-device-control.md):
 Runners: `run_fast` (no waiting; virtual subjects) and `RealTimeRunner` (own thread; 1 kHz against
 time.perf_counter; when late it runs the due steps back to back, so simulated time stays locked to real
 time; counts deadline misses; lag p99/max; real-time block m, q by device/realtime.py, Eq. 2.25–2.29).
+The runner thread asks for SCHED_FIFO when the OS permits (see RealTimeRunner) and lowers the interpreter's
+GIL switch interval to 0.5 ms so a busy web-server thread hands the GIL over quickly.
 """
 from __future__ import annotations
 
@@ -231,12 +233,14 @@ class RealTimeRunner:
     """
 
     def __init__(self, loop: ServoLoop, window: int = 120_000, lock: threading.Lock | None = None,
-                 switch_interval: float | None = 5e-4):
+                 switch_interval: float | None = 5e-4, rt_priority: int | None = 10):
         self.loop = loop
         self.dt = loop.dt
         self.window = int(window)
         self.lock = lock or threading.Lock()
         self.switch_interval = switch_interval
+        self.rt_priority = rt_priority
+        self.rt_scheduled = False
         self._t_sim = np.zeros(self.window)
         self._t_cpu = np.zeros(self.window)
         self._lag = np.zeros(self.window)
@@ -267,7 +271,22 @@ class RealTimeRunner:
             self._thread.join(timeout)
         self._thread = None
 
+    def _try_realtime_priority(self) -> None:
+        """SCHED_FIFO for this thread when the OS allows it (root/CAP_SYS_NICE on Linux); else unchanged.
+
+        The thread sleeps ~98 % of each period, and Linux RT throttling (95 %) bounds a runaway catch-up."""
+        import os
+
+        if self.rt_priority is None or not hasattr(os, "sched_setscheduler"):
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(self.rt_priority)))
+            self.rt_scheduled = True
+        except (OSError, ValueError):
+            self.rt_scheduled = False
+
     def _run(self) -> None:
+        self._try_realtime_priority()
         loop, dt, lock = self.loop, self.dt, self.lock
         perf, sleep = time.perf_counter, time.sleep
         ts, tc, lg, W = self._t_sim, self._t_cpu, self._lag, self.window
@@ -303,7 +322,8 @@ class RealTimeRunner:
             samples, misses = self.n, self.misses
             ts, tc, lg = self._t_sim[:n].copy(), self._t_cpu[:n].copy(), self._lag[:n].copy()
         out = {"samples": samples, "misses": misses, "m": None, "q": None, "dt_real": None,
-               "lag_p99": None, "lag_max": None, "error": repr(self.error) if self.error else None}
+               "lag_p99": None, "lag_max": None, "rt_scheduled": self.rt_scheduled,
+               "error": repr(self.error) if self.error else None}
         if n >= 2:
             m, q = fit_realtime(ts, tc)
             out.update(m=m, q=q, dt_real=m * self.dt, lag_p99=float(np.percentile(lg, 99)),
