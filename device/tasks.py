@@ -186,16 +186,16 @@ def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE
 
     s_obst = np.arange(1, n_obst + 1) * length / (n_obst + 1)
     centres = spline(np.interp(s_obst, s_tab, t_tab)).reshape(n_obst, 2)
-    for k, (x, y) in enumerate(centres):
-        check_inside(ws, "obstacle_radius", f"obstacle {k + 1} (radius {mm(r_obst)})", x, y, r_obst)
+    for k, (cx, cy) in enumerate(centres):
+        check_inside(ws, "obstacle_radius", f"obstacle {k + 1} (radius {mm(r_obst)})", cx, cy, r_obst)
         for name, p in (("start", a), ("end", b)):
-            gap = math.hypot(x - p[0], y - p[1])
+            gap = math.hypot(cx - p[0], cy - p[1])
             if gap < r_obst + r_tube:
                 raise TaskValidationError("obstacle_radius", f"obstacle {k + 1} covers the {name} point "
                                           f"({mm(gap)} away, radius {mm(r_obst)} + tube {mm(r_tube)}); "
                                           "use fewer or smaller obstacles")
         for j in range(k):
-            gap = math.hypot(x - centres[j, 0], y - centres[j, 1])
+            gap = math.hypot(cx - centres[j, 0], cy - centres[j, 1])
             if gap < 2 * r_obst:
                 raise TaskValidationError("obstacle_radius", f"obstacles {j + 1} and {k + 1} overlap (centres "
                                           f"{mm(gap)} apart < 2 R_o = {mm(2 * r_obst)}); "
