@@ -2,12 +2,14 @@
 
 Each chunk (~250 samples = 250 ms) is one row of table `samples`, committed as it arrives, so a crash
 loses at most the chunk not yet handed over; the trial's n_samples is updated in the same transaction.
-Encoding (column `encoding`, decided by bench/bench_store.py; older encodings stay readable):
-  "f64-shuffle-zlib1": the chunk transposed to channel-major float64, its bytes shuffled (byte k of every
-  value together, as HDF5/Blosc's shuffle filter does) and deflated by zlib level 1.  Lossless (bitwise
-  round-trip), ~3x smaller than raw float64 on recorded data, and faster to read than the float32 variant
-  is worth (see the bench figures in the report).
-  "f64": raw channel-major float64 (no compression), kept for comparison.
+Encoding (column `encoding`, so other encodings stay readable), chosen with bench/bench_store.py:
+  "f64-shuffle-zstd3" (default): the chunk transposed to channel-major float64, its bytes shuffled (byte k
+  of every value together, HDF5/Blosc's shuffle filter) and compressed by zstandard level 3.  Lossless
+  (bitwise round-trip); ≈ 4.8 MB per trial-minute on a simulated-Omni trial (6.4 on the synthetic bench
+  trial) against 15.8 MB raw; zstd decodes ~5x faster than zlib at the same size.  "f32-shuffle-zstd3"
+  (times kept float64) halves the size again at float32 precision (rel. 6e-8) — available to callers
+  (`encoding=`) but not the default: the analysis should see exactly what the servo loop computed.
+  Also readable: "f64", "f64-shuffle", "f64-zlib1", "f64-shuffle-zlib1", "f32…" variants.
 `TrialWriter` is the device Recorder's sink (open → write_chunk → finish); it works from a server thread
 or a worker process (pass the database URL: each process gets its own engine).  `write_trial` stores a
 whole trial in one transaction (virtual cohorts).  `read_trial` returns (N, C) float64 + metadata.
