@@ -5,14 +5,8 @@ device/task_flow.py.
 """
 from __future__ import annotations
 
-try:
-    from device import task_flow
-except ImportError:  # device/task_flow.py not landed yet: the runner's minimal stand-in
-    from backend.runner import local_flow as task_flow
-try:
-    from device.constraints import GuidanceConstraint, RegionalConstraint
-except ImportError:
-    from backend.runner.local_flow import GuidanceConstraint, RegionalConstraint
+from device import task_flow
+from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.loop import RealTimeRunner, ServoLoop
 from device.omni import SimulatedOmni
 from device.recorder import Recorder
@@ -20,25 +14,15 @@ from device.recorder import Recorder
 CHUNK_SAMPLES = 250   # 250 ms per stored chunk: a kill -9 loses < ~0.5 s
 
 
-def _phase_names() -> dict[int, str]:
-    names = {}
-    for attr in dir(task_flow):
-        v = getattr(task_flow, attr)
-        if attr.isupper() and isinstance(v, int) and not isinstance(v, bool):
-            names.setdefault(v, attr.lower())
-    return names
-
-
-PHASE_NAMES = _phase_names()
-HOLD_PHASE = getattr(task_flow, "HOLD", None)
+HOLD_PHASE = task_flow.HOLD
 
 
 def phase_name(code: int) -> str:
-    return PHASE_NAMES.get(code, str(code))
+    return task_flow.PHASE_LABELS.get(code, str(code))
 
 
 def is_hold_phase(code: int) -> bool:
-    return HOLD_PHASE is not None and code == HOLD_PHASE
+    return code == HOLD_PHASE
 
 
 def build(task, kind: str, workspace, hand, sink, start_end: int = 0):

@@ -17,7 +17,6 @@ from backend.runner.chunk_writer import ChunkWriter
 from backend.runner.pointer_hand import PointerHand
 from device.workspace import Workspace
 
-HOLD_S = 3.0   # target-reaching hold on the target (1-tasks.md "Protocol")
 
 
 class TrialRun:
@@ -79,7 +78,8 @@ class TrialRun:
             self._phase_since = {"phase": phase, "since": now}
         hold = 0.0
         if device_link.is_hold_phase(phase):
-            hold = min(1.0, (now - self._phase_since["since"]) / HOLD_S)
+            hold_s = float(getattr(self.flow, "hold_time", 3.0)) or 1.0
+            hold = min(1.0, (now - self._phase_since["since"]) / hold_s)
         return {
             "t": float(st.t), "x": float(st.x), "y": float(st.y), "hx": float(st.hx), "hy": float(st.hy),
             "f": float(st.f), "fx": float(st.fx), "fy": float(st.fy), "pen": float(st.penetration),
