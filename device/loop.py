@@ -27,19 +27,13 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+from device.realtime import RealTimeFit
 from device.recorder import Recorder
 from device.workspace import Workspace
 
 T_SERVO = 1e-3            # s
 BOUNDARY_STIFFNESS = 2000.0  # N/m, workspace boundary spring (ASSUMED; ≈ the Omni's max stiffness)
 HAND_LIMIT = 1.0          # m: |hand| beyond this (or NaN/inf) is not a hand position: released
-
-try:  # the contract's real-time fit (device/realtime.py, another engineer's module)
-    from device.realtime import fit_realtime
-except ImportError:  # pragma: no cover - local adapter until it lands
-    def fit_realtime(t_sim: np.ndarray, t_real: np.ndarray) -> tuple[float, float]:
-        m, q = np.polyfit(np.asarray(t_sim, float), np.asarray(t_real, float), 1)
-        return float(m), float(q)
 
 
 class LoopState:
@@ -227,23 +221,27 @@ class RealTimeRunner:
 
     Step k is due at t0 + k·dt.  The thread sleeps until the next step is due; if it wakes late it runs every
     due step back to back (catch-up), so simulated time never drifts from real time.  lag_k = (start of
-    step k) − (its due time); a deadline miss is a step that starts more than one period late.  The last
-    `window` samples of (t_sim, t_cpu, lag) are kept in preallocated rings for figures().
-    `lock` (optional) is held around each step so other threads can safely change the hand input/constraint.
+    step k) − (its due time); a deadline miss is a step that starts more than one period late.
+    Figures cover the whole run at O(1) cost per sample (nothing big to copy while the loop runs): the
+    real-time block by device/realtime.py RealTimeFit (incremental Eq. 2.28), lag max exactly and lag p99
+    from a histogram of LAG_BIN = 10 µs bins (reported as the upper edge of the p99 bin).
+    `lock` is held around each step so other threads can change the hand input/constraint consistently.
     """
 
-    def __init__(self, loop: ServoLoop, window: int = 120_000, lock: threading.Lock | None = None,
+    LAG_BIN = 1e-5
+    LAG_BINS = 5000          # 0 … 50 ms; later lags fall in the last bin (lag_max stays exact)
+
+    def __init__(self, loop: ServoLoop, lock: threading.Lock | None = None,
                  switch_interval: float | None = 5e-4, rt_priority: int | None = 10):
         self.loop = loop
         self.dt = loop.dt
-        self.window = int(window)
         self.lock = lock or threading.Lock()
         self.switch_interval = switch_interval
         self.rt_priority = rt_priority
         self.rt_scheduled = False
-        self._t_sim = np.zeros(self.window)
-        self._t_cpu = np.zeros(self.window)
-        self._lag = np.zeros(self.window)
+        self.fit = RealTimeFit(self.dt)
+        self.lag_hist = np.zeros(self.LAG_BINS, dtype=np.int64)
+        self.lag_max = 0.0
         self.n = 0
         self.misses = 0
         self._stop = threading.Event()
@@ -285,11 +283,21 @@ class RealTimeRunner:
         except (OSError, ValueError):
             self.rt_scheduled = False
 
+    def _account(self, t_sim: float, t_cpu: float, lag: float) -> None:
+        """Book one sample into the real-time fit, the lag histogram, lag max and the miss count."""
+        self.fit.add(t_sim, t_cpu)
+        b = int(lag / self.LAG_BIN)
+        self.lag_hist[b if b < self.LAG_BINS - 1 else self.LAG_BINS - 1] += 1
+        if lag > self.lag_max:
+            self.lag_max = lag
+        if lag > self.dt:
+            self.misses += 1
+        self.n += 1
+
     def _run(self) -> None:
         self._try_realtime_priority()
-        loop, dt, lock = self.loop, self.dt, self.lock
+        loop, dt, lock, account = self.loop, self.dt, self.lock, self._account
         perf, sleep = time.perf_counter, time.sleep
-        ts, tc, lg, W = self._t_sim, self._t_cpu, self._lag, self.window
         t0 = perf()
         k = 0
         try:
@@ -302,30 +310,23 @@ class RealTimeRunner:
                 with lock:
                     loop.step()
                     st = loop.state
-                    lag = now - due
-                    i = self.n % W
-                    ts[i] = st.t
-                    tc[i] = st.t_cpu
-                    lg[i] = lag
-                    st.lag = lag
-                    if lag > dt:
-                        self.misses += 1
-                    self.n += 1
+                    st.lag = now - due
+                    account(st.t, st.t_cpu, now - due)
                 k += 1
         except BaseException as exc:  # surfaced by figures()/the demo instead of dying silently
             self.error = exc
 
     def figures(self) -> dict:
-        """Real-time block over the kept window: m, q (t_real = m t_sim + q), dt_real = m·dt, lag p99/max, misses."""
-        with self.lock:  # consistent copies: the servo thread keeps writing the rings
-            n = min(self.n, self.window)
-            samples, misses = self.n, self.misses
-            ts, tc, lg = self._t_sim[:n].copy(), self._t_cpu[:n].copy(), self._lag[:n].copy()
-        out = {"samples": samples, "misses": misses, "m": None, "q": None, "dt_real": None,
-               "lag_p99": None, "lag_max": None, "rt_scheduled": self.rt_scheduled,
+        """Real-time block since start: m, q (t_real = m t_sim + q), dt_real = m·dt, lag p99/max (s), misses."""
+        with self.lock:
+            n, misses, lag_max = self.n, self.misses, self.lag_max
+            m, q = self.fit.m, self.fit.q
+            hist = self.lag_hist.copy()
+        out = {"samples": n, "misses": misses, "m": None, "q": None, "dt_real": None, "lag_p99": None,
+               "lag_max": None, "rt_scheduled": self.rt_scheduled,
                "error": repr(self.error) if self.error else None}
-        if n >= 2:
-            m, q = fit_realtime(ts, tc)
-            out.update(m=m, q=q, dt_real=m * self.dt, lag_p99=float(np.percentile(lg, 99)),
-                       lag_max=float(lg.max()))
+        if n >= 2 and math.isfinite(m):
+            b = int(np.searchsorted(np.cumsum(hist), 0.99 * n))
+            out.update(m=m, q=q, dt_real=m * self.dt, lag_p99=min((b + 1) * self.LAG_BIN, lag_max),
+                       lag_max=lag_max)
         return out

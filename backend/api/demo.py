@@ -40,7 +40,7 @@ TUBE_K, TUBE_D = 800.0, 0.5  # N/m, N·s/m
 WALL_X = 0.045               # m, forbidden region x > WALL_X
 WALL_K, WALL_D = 800.0, 0.5
 STREAM_PERIOD = 1 / 30       # s
-FIGURES_PERIOD = 0.5         # s between real-time-block refits (they copy and sort the lag ring)
+FIGURES_PERIOD = 0.2         # s between refreshes of the real-time-block figures
 HAND_RANGE = 0.25            # m, accepted |x|, |y| (clamped to the workspace by the loop)
 Mode = Literal["tube", "wall"]
 
@@ -125,7 +125,7 @@ class LiveDemo:
             device.place_tip(hx, hy, w.z_plane)
             self.loop = ServoLoop(device, self.constraint, Recorder(keep=False, chunk_samples=1000),
                                   self.hand, w)
-            self.runner = RealTimeRunner(self.loop, window=30_000)
+            self.runner = RealTimeRunner(self.loop)
             self._figures, self._figures_at = {}, 0.0
             self.runner.start()
 

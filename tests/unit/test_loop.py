@@ -15,28 +15,8 @@ from device.omni import SimulatedOmni
 from device.recorder import COL, Recorder
 from device.workspace import DEFAULT_WORKSPACE as W
 
-try:
-    from device.constraints import RegionalConstraint
-    from device.geometry import Wall
-except ImportError:  # local stand-in for the contract (Eq. 2.19) until device/constraints.py lands
-    from types import SimpleNamespace
-
-    class Wall:
-        def __init__(self, px, py, nx, ny):
-            self.px, self.py, self.nx, self.ny = px, py, nx, ny
-
-    class RegionalConstraint:
-        def __init__(self, walls, K, D):
-            self.walls, self.K, self.D, self.active = walls, K, D, 0
-
-        def force(self, x, y, vx, vy):
-            w = self.walls[self.active] if self.active >= 0 else None
-            dep = (x - w.px) * w.nx + (y - w.py) * w.ny if w else -1.0
-            if dep <= 0:
-                return SimpleNamespace(fx=0.0, fy=0.0, qx=x, qy=y, penetration=0.0, element=-1)
-            qx, qy = x - dep * w.nx, y - dep * w.ny
-            return SimpleNamespace(fx=-self.K * (x - qx) - self.D * vx, fy=-self.K * (y - qy) - self.D * vy,
-                                   qx=qx, qy=qy, penetration=dep, element=self.active)
+from device.constraints import RegionalConstraint
+from device.geometry import Wall
 
 
 class Out:
@@ -201,3 +181,28 @@ def test_realtime_runner_keeps_real_time():
     assert np.allclose(np.diff(a[:, COL["t_sim"]]), 1e-3, atol=1e-12)
     # catch-up: the last step's CPU time is within a few ms of its simulated time
     assert abs(a[-1, COL["t_cpu"]] - a[-1, COL["t_sim"]]) < 0.02
+    # the incremental figures equal the batch fit and the exact lag statistics of the recorded run
+    from device.realtime import fit_realtime
+
+    m, q = fit_realtime(a[:, COL["t_sim"]], a[:, COL["t_cpu"]])
+    assert fig["m"] == pytest.approx(m, rel=1e-9) and fig["q"] == pytest.approx(q, abs=1e-9)
+    assert fig["lag_max"] >= fig["lag_p99"] >= 0 and fig["misses"] <= fig["samples"]
+
+
+def test_realtime_figures_from_known_lags():
+    """Book synthetic samples: m, q recovered, lag max exact, p99 within one 10 µs bin, misses counted."""
+    runner = RealTimeRunner(wall_loop(500.0, FixedHand(0.0, -0.01)))
+    rng = np.random.default_rng(5)
+    n = 20000
+    lags = rng.exponential(2e-4, n)
+    lags[::500] = 0.004                                     # 40 late steps (> 1 ms)
+    t_sim = np.arange(n) * 1e-3
+    t_cpu = 1.0002 * t_sim + 0.003 + lags
+    for a, b, c in zip(t_sim, t_cpu, lags):
+        runner._account(a, b, c)
+    fig = runner.figures()
+    m, q = np.polyfit(t_sim, t_cpu, 1)
+    assert fig["m"] == pytest.approx(m, rel=1e-10) and fig["q"] == pytest.approx(q, rel=1e-8)
+    assert fig["lag_max"] == lags.max()
+    assert abs(fig["lag_p99"] - np.percentile(lags, 99)) <= RealTimeRunner.LAG_BIN
+    assert fig["misses"] == int(np.sum(lags > 1e-3)) and fig["samples"] == n
