@@ -3,7 +3,7 @@
 In the spirit of scikit-learn estimators: `fit(training segments)` returns self; `score_over_time(segment,
 times)` gives one score per time t (s after the segment start), higher = more intentional, causal: the
 score at t uses only `force[: round(t·1000)]` (at least one sample; beyond the segment end, the whole
-segment).  `save(path)` writes one .npz file (arrays + a JSON header, no pickle) and `load(path)` reads it
+segment).  `save(path)` writes one .npz file (or into a binary file object) (arrays + a JSON header, no pickle) and `load(path)` reads it
 back — `models.registry.load` dispatches on the stored classifier name.  `metadata` holds the dataset,
 seed, hyper-parameters and library versions.
 """
@@ -94,12 +94,15 @@ class BaseClassifier:
         self._check_fitted()
         header = json.dumps({"name": self.name, "params": self.params, "metadata": self.metadata})
         arrays = {f"s_{k}": np.asarray(v) for k, v in self._get_state().items()}
+        if hasattr(path, "write"):          # a binary file object (e.g. io.BytesIO for the store)
+            np.savez(path, header=np.array(header), **arrays)
+            return
         with open(Path(path), "wb") as fh:
             np.savez(fh, header=np.array(header), **arrays)
 
     @classmethod
     def load(cls, path) -> "BaseClassifier":
-        with np.load(Path(path), allow_pickle=False) as z:
+        with np.load(path if hasattr(path, "read") else Path(path), allow_pickle=False) as z:
             header = json.loads(str(z["header"]))
             arrays = {k[2:]: z[k] for k in z.files if k.startswith("s_")}
         if cls.name != "base" and header["name"] != cls.name:

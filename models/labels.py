@@ -68,16 +68,20 @@ class TaskGeometry:
 
 def geometry_from_meta(meta: dict) -> TaskGeometry:
     """Task geometry of a stored trial: `meta["task"]` (a built task) or the spec dict rebuilt through
-    device.tasks (its build functions are pure and seeded, so the same spec gives the same geometry)."""
+    device.tasks (its build functions are pure and seeded, so the same spec gives the same geometry), in
+    the workspace stored with the trial's task snapshot when there is one."""
     if meta.get("task") is not None:
         return TaskGeometry.from_task(meta["task"])
-    from device import tasks as T  # local import: device.tasks is another stage's module
+    from device.tasks import DEFAULT_WORKSPACE, build_task, spec_from_dict  # another stage's module
+    from device.workspace import Workspace
 
     kind = meta.get("task_kind") or meta.get("kind")
-    spec = T.spec_from_dict(kind, meta["task_spec"])
-    workspace = meta.get("workspace") or T.DEFAULT_WORKSPACE
-    task = T.build_path_task(spec, workspace) if kind == "path" else T.build_target_task(spec, workspace)
-    return TaskGeometry.from_task(task)
+    spec_dict = meta.get("task_spec") or (meta.get("task_snapshot") or {}).get("spec")
+    if spec_dict is None:
+        raise ValueError("meta.task_spec: the trial has no task spec to label against")
+    ws = meta.get("workspace") or (meta.get("task_snapshot") or {}).get("workspace")
+    workspace = Workspace.from_dict(ws) if isinstance(ws, dict) else (ws or DEFAULT_WORKSPACE)
+    return TaskGeometry.from_task(build_task(spec_from_dict(kind, spec_dict), workspace))
 
 
 def label_path(tip: np.ndarray, geometry: TaskGeometry, settings: LabelSettings = LabelSettings()) -> int:

@@ -1,0 +1,70 @@
+"""Datasets and fitted models in the store: a `models.datasets.Dataset` becomes a `datasets` row (its
+JSON in `meta`) plus one `dataset_segments` row per segment (part "train" | "validation"); a fitted
+classifier becomes a `fitted_models` row (`data` = the .npz bytes of `save`, `meta` = its metadata).
+The segments must be stored first (backend.analysis.segments_store): dataset keys are segment ids.
+"""
+from __future__ import annotations
+
+import io
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.analysis.segments_store import load_segments
+from backend.db.engine import get_engine
+from backend.db.models import Dataset as DatasetRow
+from backend.db.models import DatasetSegment, FittedModel
+from models.base import BaseClassifier
+from models.datasets import Dataset
+from models.segments import Segment
+
+PARTS = ("train", "validation")
+
+
+def save_dataset(database, dataset: Dataset, name: str = "") -> int:
+    keys = dataset.train + dataset.validation
+    if not all(str(k).isdigit() for k in keys):
+        raise ValueError("dataset: segment keys must be store ids (save the segments first)")
+    with Session(get_engine(database)) as s, s.begin():
+        row = DatasetRow(name=name or dataset.name or f"{dataset.kind} {dataset.method} seed {dataset.seed}",
+                         kind=dataset.kind, meta={"dataset": dataset.to_dict()})
+        s.add(row)
+        s.flush()
+        s.add_all([DatasetSegment(dataset_id=row.id, segment_id=int(k), part=part)
+                   for part, ks in zip(PARTS, (dataset.train, dataset.validation)) for k in ks])
+        dataset.id = row.id
+        return row.id
+
+
+def load_dataset(database, dataset_id: int) -> tuple[Dataset, list[Segment], list[Segment]]:
+    """(Dataset, training segments, validation segments) in the stored order."""
+    with Session(get_engine(database)) as s:
+        row = s.get(DatasetRow, int(dataset_id))
+        if row is None or "dataset" not in (row.meta or {}):
+            raise KeyError(f"dataset_id: no stored dataset {dataset_id}")
+        ds = Dataset.from_dict(row.meta["dataset"])
+    ds.id = int(dataset_id)
+    train = load_segments(database, ids=[int(k) for k in ds.train])
+    validation = load_segments(database, ids=[int(k) for k in ds.validation])
+    return ds, train, validation
+
+
+def save_fitted_model(database, clf: BaseClassifier, dataset_id: int | None = None, name: str = "") -> int:
+    buf = io.BytesIO()
+    clf.save(buf)
+    blob = buf.getvalue()
+    with Session(get_engine(database)) as s, s.begin():
+        row = FittedModel(dataset_id=dataset_id, name=name or clf.name, kind=clf.name, meta=clf.metadata,
+                          data=blob)
+        s.add(row)
+        s.flush()
+        return row.id
+
+
+def load_fitted_model(database, model_id: int) -> BaseClassifier:
+    with Session(get_engine(database)) as s:
+        row = s.get(FittedModel, int(model_id))
+        if row is None or row.data is None:
+            raise KeyError(f"model_id: no stored model {model_id}")
+        blob = row.data
+    return BaseClassifier.load(io.BytesIO(blob))

@@ -1,0 +1,88 @@
+"""Segments in the store (table `segments`): cut and labelled from a stored trial by models.segments /
+models.labels, written with their samples, read back as `models.segments.Segment` (with `id` set).
+
+Row: trial_id, start, end, t_start, t_end, label, truth; `meta` = subject, task kind, labeller settings;
+`data` = an .npz (no pickle) of the per-sample arrays force, penetration, tip, element, intent.
+"""
+from __future__ import annotations
+
+import io
+from typing import Sequence
+
+import numpy as np
+from sqlalchemy import delete, select
+from sqlalchemy.orm import Session
+
+from backend.db.engine import get_engine
+from backend.db.models import SegmentRow
+from models.labels import LabelSettings, geometry_from_meta, label_segments
+from models.segments import Segment, segments_from_trial
+
+ARRAYS = ("force", "penetration", "tip", "element", "intent")
+
+
+def _pack(seg: Segment) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **{k: np.asarray(getattr(seg, k)) for k in ARRAYS if getattr(seg, k) is not None})
+    return buf.getvalue()
+
+
+def _unpack(row: SegmentRow) -> Segment:
+    with np.load(io.BytesIO(row.data), allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = row.meta or {}
+    return Segment(trial_id=row.trial_id, subject=meta.get("subject", ""), task_kind=meta.get("task_kind", ""),
+                   start=row.start, end=row.end, t_start=row.t_start, t_end=row.t_end,
+                   label=row.label if row.label is not None else 0, truth=row.truth, id=row.id,
+                   extra={"labeller": meta.get("labeller", {})}, **{k: arrays.get(k) for k in ARRAYS})
+
+
+def save_segments(database, segments: Sequence[Segment], settings: LabelSettings | None = None) -> list[int]:
+    """Insert the segments (one transaction); sets and returns their ids."""
+    rows = [SegmentRow(trial_id=s.trial_id, start=s.start, end=s.end, t_start=s.t_start, t_end=s.t_end,
+                       label=s.label, truth=s.truth, data=_pack(s),
+                       meta={"subject": s.subject, "task_kind": s.task_kind,
+                             "labeller": settings.to_dict() if settings else {}})
+            for s in segments]
+    with Session(get_engine(database)) as s, s.begin():
+        s.add_all(rows)
+        s.flush()
+        ids = [r.id for r in rows]
+    for seg, i in zip(segments, ids):
+        seg.id = i
+    return ids
+
+
+def segment_trial(database, trial_id: int, settings: LabelSettings = LabelSettings()) -> list[Segment]:
+    """Cut, label and store the segments of a stored trial, replacing any stored before."""
+    from backend.db.samples import read_trial
+
+    samples, meta = read_trial(database, trial_id)
+    meta = {**meta, "subject": meta.get("subject_code") or ""}
+    segs = segments_from_trial(samples, meta)
+    if segs:
+        label_segments(segs, geometry_from_meta(meta), settings)
+    with Session(get_engine(database)) as s, s.begin():
+        s.execute(delete(SegmentRow).where(SegmentRow.trial_id == trial_id))
+    save_segments(database, segs, settings)
+    return segs
+
+
+def load_segments(database, ids: Sequence[int] | None = None,
+                  trial_ids: Sequence[int] | None = None) -> list[Segment]:
+    """Stored segments by id (in the order given) or by trial (in trial, start order)."""
+    q = select(SegmentRow)
+    if ids is not None:
+        q = q.where(SegmentRow.id.in_([int(i) for i in ids]))
+    if trial_ids is not None:
+        q = q.where(SegmentRow.trial_id.in_([int(i) for i in trial_ids]))
+    with Session(get_engine(database)) as s:
+        rows = s.scalars(q.order_by(SegmentRow.trial_id, SegmentRow.start)).all()
+    segs = [_unpack(r) for r in rows]
+    if ids is not None:
+        by_id = {seg.id: seg for seg in segs}
+        missing = [i for i in ids if int(i) not in by_id]
+        if missing:
+            raise KeyError(f"segment_ids: no segment {missing[0]}")
+        segs = [by_id[int(i)] for i in ids]
+    return segs
