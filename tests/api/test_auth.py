@@ -102,3 +102,45 @@ def test_pages_redirect_to_sign_in_and_serve_after_it(server):
         assert op.get("/ui/no-such-page").status_code == 404
     assert httpx.get(server.base_url + "/docs").status_code == 200
     assert "/api/tasks/{task_id}" in httpx.get(server.base_url + "/openapi.json").json()["paths"]
+
+
+def _cli(args, data_dir, stdin=None, env_extra=None):
+    import os
+    import subprocess
+    import sys
+
+    from tests.support import ROOT
+
+    env = dict(os.environ, ACLAB_DATA_DIR=str(data_dir))
+    env.pop("ACLAB_OPERATOR_PASSWORD", None)
+    env.pop("DATABASE_URL", None)
+    env.update(env_extra or {})
+    return subprocess.run([sys.executable, "-m", "backend.cli", *args], env=env, cwd=ROOT, input=stdin,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_cli_init_db_and_create_operator_then_sign_in(tmp_path):
+    from tests.support import live_server
+
+    assert "init-db" in _cli(["--help"], tmp_path).stdout
+    r = _cli(["init-db"], tmp_path)
+    assert r.returncode == 0 and "default workspace and protocol loaded" in r.stdout and "no operator" in r.stdout
+    r = _cli(["create-operator", "--password-stdin"], tmp_path, stdin="short\n")
+    assert r.returncode == 2 and "password" in r.stderr
+    r = _cli(["create-operator", "--password-stdin"], tmp_path, stdin="cli-secret-1\n")
+    assert r.returncode == 0 and "created" in r.stdout
+    r = _cli(["init-db", "--dev-operator"], tmp_path)        # an operator exists: no dev password
+    assert r.returncode == 0 and "sign in with" not in r.stdout and "loaded" not in r.stdout
+    with live_server(tmp_path, extra_env={"ACLAB_OPERATOR_PASSWORD": "ignored-env"}, init=False) as proc:
+        assert httpx.post(proc.base_url + "/api/auth/login", json={"password": "ignored-env"}).status_code == 401
+        assert httpx.post(proc.base_url + "/api/auth/login",
+                          json={"password": "cli-secret-1"}).status_code == 200
+
+
+def test_cli_dev_operator_on_a_fresh_database(tmp_path):
+    r = _cli(["init-db", "--dev-operator"], tmp_path)
+    assert r.returncode == 0 and "sign in with the development password 'aclab-dev'" in r.stdout
+    con = sqlite3.connect(tmp_path / "aclab.db")
+    (stored,) = con.execute("SELECT password_hash FROM operators").fetchone()
+    con.close()
+    assert verify_password("aclab-dev", stored)
