@@ -19,7 +19,7 @@ polyline* (orthogonal projection onto the nearest segment, clamped to its ends) 
 
 Hand-written because no library gives exact point-to-polyline queries at ~1 µs from Python (scipy's
 cKDTree indexes points, not segments, and costs ~10 µs per call from Python).  The kernel holds the GIL
-(no `nogil`), so the shared traversal stack is safe when several threads use one Polyline.
+(no `nogil`), so the traversal stack kept inside the index array is safe when several threads use one Polyline.
 """
 from __future__ import annotations
 
@@ -31,13 +31,13 @@ from numba import njit
 LEAF = 8  # segments per leaf box
 
 
-# Memory layout (two arrays, because numba's per-array dispatch cost dominates a 1 µs call):
+# Memory layout (one array, because numba's per-array dispatch cost dominates a 1 µs call):
 #   geo (float64, rows × 5): rows [0, nseg) segments (ax, ay, dx, dy, 1/|d|²); rows [nseg, nseg + nbox) boxes
 #       (xmin, ymin, xmax, ymax, 0) of the implicit heap (children of node k: 2k+1, 2k+2); then the
-#       traversal stack's squared distances (column 0); then the clearance table Δ(j, u) for leaf j and
-#       its ancestor u levels up, CLR_W values per leaf over CLR_W/5 rows;
-#   idx (int64): [hint segment, first leaf node, nseg, nbox, first Δ row, tree depth, traversal stack ...].
-_HDR = 6
+#       traversal stack (squared distance, node id); then the clearance table Δ(j, u) for leaf j and its
+#       ancestor u levels up, CLR_W values per leaf over CLR_W/5 rows; the last two rows are the header
+#       [hint segment, first leaf node, nseg, nbox, first Δ row], [tree depth, 0, 0, 0, 0] (integers
+#       stored exactly as floats).
 CLR_W = 25  # Δ slots per leaf (≥ tree depth + 1: 2^24 leaves is far beyond any path)
 
 
@@ -57,11 +57,13 @@ def _project(geo, i, x, y):
 
 
 @njit(cache=True)
-def _closest_kernel(x, y, geo, idx):
+def _closest_kernel(x, y, geo):
     """Exact closest point on the segments by branch and bound; returns (qx, qy, segment, distance)."""
     if not (math.isfinite(x) and math.isfinite(y)):
         return math.nan, math.nan, -1, math.nan
-    first_leaf, nseg, nbox, clr, depth = idx[1], idx[2], idx[3], idx[4], idx[5]
+    hdr = geo.shape[0] - 2
+    first_leaf, nseg, nbox, clr = int(geo[hdr, 1]), int(geo[hdr, 2]), int(geo[hdr, 3]), int(geo[hdr, 4])
+    depth = int(geo[hdr + 1, 0])
     sd = nseg + nbox  # first row of the stack's squared distances
     best = math.inf
     bi = -1
@@ -69,7 +71,7 @@ def _closest_kernel(x, y, geo, idx):
     bqy = 0.0
     start = 0
     done_leaf = -1
-    h = idx[0]
+    h = int(geo[hdr, 0])
     if 0 <= h < nseg:  # warm start: the previous answer's leaf, then the smallest certified ancestor
         j = h // LEAF
         for i in range(j * LEAF, min(j * LEAF + LEAF, nseg)):
@@ -84,11 +86,11 @@ def _closest_kernel(x, y, geo, idx):
             u += 1
         start = ((done_leaf + 1) >> u) - 1
     sp = 1
-    idx[_HDR] = start
     geo[sd, 0] = _box_d2(geo, nseg + start, x, y)
+    geo[sd, 1] = start
     while sp > 0:
         sp -= 1
-        node = idx[_HDR + sp]
+        node = int(geo[sd + sp, 1])
         if geo[sd + sp, 0] >= best or node == done_leaf:
             continue
         if node >= first_leaf:
@@ -105,14 +107,14 @@ def _closest_kernel(x, y, geo, idx):
             if l1 > l2:
                 c1, c2, l1, l2 = c2, c1, l2, l1
             if l2 < best:  # farther child first on the stack, so the nearer one is opened first
-                idx[_HDR + sp] = c2
                 geo[sd + sp, 0] = l2
+                geo[sd + sp, 1] = c2
                 sp += 1
             if l1 < best:
-                idx[_HDR + sp] = c1
                 geo[sd + sp, 0] = l1
+                geo[sd + sp, 1] = c1
                 sp += 1
-    idx[0] = bi
+    geo[hdr, 0] = bi
     return bqx, bqy, bi, math.sqrt(best)
 
 
@@ -151,9 +153,9 @@ def _clearance_table(box, first_leaf, n_leaves, depth, out):
 
 
 @njit(cache=True)
-def _closest_many_kernel(xs, ys, geo, idx, out_q, out_seg, out_d):
+def _closest_many_kernel(xs, ys, geo, out_q, out_seg, out_d):
     for k in range(xs.size):
-        qx, qy, i, d = _closest_kernel(xs[k], ys[k], geo, idx)
+        qx, qy, i, d = _closest_kernel(xs[k], ys[k], geo)
         out_q[k, 0] = qx
         out_q[k, 1] = qy
         out_seg[k] = i
@@ -200,18 +202,20 @@ class Polyline:
         _clearance_table(box, first_leaf, n_leaves, depth, clr)
         n_stack = 2 * depth + 4  # each level pushes at most two and pops one
         clr_row = nseg + len(box) + n_stack
-        self._geo = np.zeros((clr_row + n_leaves * CLR_W // 5, 5))
+        hdr = clr_row + n_leaves * CLR_W // 5
+        self._geo = np.zeros((hdr + 2, 5))
         self._geo[:nseg] = seg
         self._geo[nseg: nseg + len(box), :4] = box
-        self._geo[clr_row:] = clr.reshape(-1, 5)
-        self._idx = np.zeros(_HDR + n_stack, dtype=np.int64)
-        self._idx[:_HDR] = (-1, first_leaf, nseg, len(box), clr_row, depth)
+        self._geo[clr_row: hdr] = clr.reshape(-1, 5)
+        self._geo[hdr] = (-1, first_leaf, nseg, len(box), clr_row)
+        self._geo[hdr + 1, 0] = depth
+        self._hint = (hdr, 0)
         self.closest(float(p[0, 0]), float(p[0, 1]))  # compile / warm the kernel now
-        self._idx[0] = -1
+        self._geo[self._hint] = -1
 
     def closest(self, x: float, y: float) -> tuple[float, float, int, float]:
         """Exact closest point on the polyline: (qx, qy, segment_index, distance); NaN input → NaNs, −1."""
-        return _closest_kernel(x, y, self._geo, self._idx)
+        return _closest_kernel(x, y, self._geo)
 
     def closest_many(self, xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Vectorised `closest` for finite point arrays: (q (N, 2), segment (N,), distance (N,))."""
@@ -220,7 +224,7 @@ class Polyline:
         if xs.shape != ys.shape or not (np.all(np.isfinite(xs)) and np.all(np.isfinite(ys))):
             raise ValueError("xs, ys: need finite arrays of the same length")
         q, s, d = np.empty((xs.size, 2)), np.empty(xs.size, dtype=np.int64), np.empty(xs.size)
-        _closest_many_kernel(xs, ys, self._geo, self._idx, q, s, d)
+        _closest_many_kernel(xs, ys, self._geo, q, s, d)
         return q, s, d
 
     def closest_bruteforce(self, x: float, y: float) -> tuple[float, float, int, float]:
