@@ -103,7 +103,9 @@ def test_demo_page_mouse_pushes_into_wall(demo, page):
     page.wait_for_function("aclabDemo.state() && aclabDemo.state().f > 0.5", timeout=10000)
     assert page.evaluate("aclabDemo.state().mode") == "wall"
     assert float(page.text_content("#f-force").split()[0]) > 0.5
+    # after the transient of the jump from the start the tip settles at the balance, ≈ 1.67 mm
+    page.wait_for_function("Math.abs(aclabDemo.state().penetration - 1.667e-3) < 2e-4", timeout=10000)
     pen_mm = float(page.text_content("#f-pen").split()[0])
-    assert 0.5 < pen_mm < 3.0                                    # ≈ 1.7 mm by the force balance
+    assert 1.3 < pen_mm < 2.0
     page.wait_for_function("document.getElementById('f-m').textContent !== '–'", timeout=5000)
     assert abs(float(page.text_content("#f-m")) - 1) < 0.01
