@@ -4,6 +4,7 @@ from __future__ import annotations
 import asyncio
 import json
 import time
+from contextlib import contextmanager
 
 import httpx
 import pytest
@@ -19,10 +20,11 @@ def op(server):
         yield c
 
 
-def subject_client(base, sess) -> httpx.Client:
-    c = httpx.Client(base_url=base, timeout=30)
-    assert c.get(sess["link"]).status_code == 200          # the page grants this browser the subject cookie
-    return c
+@contextmanager
+def subject_client(base, sess):
+    with httpx.Client(base_url=base, timeout=30) as c:
+        assert c.get(sess["link"]).status_code == 200      # the page grants this browser the subject cookie
+        yield c
 
 
 def cookie_header(client: httpx.Client) -> str:
