@@ -1,7 +1,7 @@
 """FOAW per-sample cost for 3 axes as the 1 kHz loop calls it: aclab's one-pass numba FOAW vs the direct
 O(n²) `foaw_naive` (window-by-window numpy check, as the thesis would write it) vs a finite difference.
 Also the velocity RMS error on the same signal (slow 3-D sinusoid + uniform noise |c| ≤ d = 0.6 mm).
-Run: .venv/bin/python bench/bench_foaw.py
+Timings: best batch mean (see best_batch_us).  Run: .venv/bin/python bench/bench_foaw.py
 """
 from __future__ import annotations
 
@@ -24,24 +24,36 @@ def signal(n: int, rng) -> tuple[np.ndarray, np.ndarray]:
     return x + rng.uniform(-D, D, x.shape), amp * w * np.cos(w * t[:, None])
 
 
+def best_batch_us(step, n: int, batch: int) -> float:
+    """Best batch mean of step(k) over k = 0..n−1 (shared machine: the least disturbed batch; every row
+    is measured the same way so the ratios are fair)."""
+    best = float("inf")
+    for b0 in range(0, n - batch + 1, batch):
+        t0 = time.perf_counter()
+        for k in range(b0, b0 + batch):
+            step(k)
+        best = min(best, (time.perf_counter() - t0) / batch)
+    return best * 1e6
+
+
 def run_estimator(est, ys: np.ndarray) -> tuple[float, np.ndarray]:
     rows = [tuple(r) for r in ys.tolist()]
-    out = []
-    t0 = time.perf_counter()
-    for r in rows:
-        out.append(est.update(r))
-    return (time.perf_counter() - t0) / len(rows) * 1e6, np.array(out)
+    out = [None] * len(rows)
+
+    def step(k):
+        out[k] = est.update(rows[k])
+    return best_batch_us(step, len(rows), 1000), np.array(out)
 
 
 def run_naive(ys: np.ndarray) -> tuple[float, np.ndarray]:
     hist = np.concatenate([np.repeat(ys[:1], N_MAX, axis=0), ys])  # same start-up fill
     out = np.empty_like(ys)
-    t0 = time.perf_counter()
-    for k in range(len(ys)):
+
+    def step(k):
         h = hist[k: k + N_MAX + 1]
         for a in range(3):
             out[k, a] = foaw_naive(h[:, a], N_MIN, N_MAX, D, T)
-    return (time.perf_counter() - t0) / len(ys) * 1e6, out
+    return best_batch_us(step, len(ys), 50), out
 
 
 def main() -> None:
