@@ -11,8 +11,10 @@ from contextlib import asynccontextmanager
 from pathlib import Path
 
 from fastapi import FastAPI
-from fastapi.responses import FileResponse
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
+from swagger_ui_bundle import swagger_ui_path
 
 from backend.config import Settings, get_settings
 from backend.db import Database
@@ -50,9 +52,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                     await m.shutdown(app)
             app.state.jobs.shutdown()
 
-    app = FastAPI(title="aclab", version="0.1.0", lifespan=lifespan)
+    app = FastAPI(title="aclab", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None)
     app.state.settings = settings
     app.state.db = Database(settings.database_url)
+
+    @app.get("/docs", include_in_schema=False)
+    def docs() -> HTMLResponse:  # Swagger UI from the swagger-ui-bundle package: no CDN
+        return get_swagger_ui_html(openapi_url=app.openapi_url, title="aclab — API",
+                                   swagger_js_url="/docs-assets/swagger-ui-bundle.js",
+                                   swagger_css_url="/docs-assets/swagger-ui.css",
+                                   swagger_favicon_url="/docs-assets/favicon-32x32.png")
 
     @app.get("/api/health")
     def health() -> dict:
@@ -65,4 +74,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for m in modules:
         app.include_router(m.router)
     app.mount("/static", StaticFiles(directory=FRONTEND / "static"), name="static")
+    app.mount("/docs-assets", StaticFiles(directory=swagger_ui_path), name="docs-assets")
     return app

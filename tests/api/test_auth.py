@@ -100,7 +100,9 @@ def test_pages_redirect_to_sign_in_and_serve_after_it(server):
         r = op.get("/ui/tasks")
         assert r.status_code == 200 and "<html" in r.text.lower()
         assert op.get("/ui/no-such-page").status_code == 404
-    assert httpx.get(server.base_url + "/docs").status_code == 200
+    docs = httpx.get(server.base_url + "/docs")
+    assert docs.status_code == 200 and "https://" not in docs.text and "cdn" not in docs.text.lower()
+    assert httpx.get(server.base_url + "/docs-assets/swagger-ui-bundle.js").status_code == 200
     assert "/api/tasks/{task_id}" in httpx.get(server.base_url + "/openapi.json").json()["paths"]
 
 
