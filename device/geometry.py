@@ -6,7 +6,7 @@ polyline* (orthogonal projection onto the nearest segment, clamped to its ends) 
 
   * spatial index = a bounding-volume hierarchy over runs of consecutive segments: LEAF segments per leaf
     box, leaves padded to a power of two and merged pairwise into an implicit binary heap of axis-aligned
-    boxes (built with vectorised numpy in O(M); 100k points build in milliseconds);
+    boxes (vectorised numpy, O(M)) plus a clearance table (numba); 100k points build in ~0.3 s;
   * query = branch and bound in a numba kernel: a box is opened only if its squared distance to the point
     is below the best squared distance so far, nearer child first; leaves project onto their segments.
     It is exact for every point, inside or far outside the path's bounding box (no fallback needed);
@@ -19,7 +19,8 @@ polyline* (orthogonal projection onto the nearest segment, clamped to its ends) 
 
 Hand-written because no library gives exact point-to-polyline queries at ~1 µs from Python (scipy's
 cKDTree indexes points, not segments, and costs ~10 µs per call from Python).  The kernel holds the GIL
-(no `nogil`), so the traversal stack kept inside the index array is safe when several threads use one Polyline.
+(no `nogil`), so the traversal stack kept inside the index array is safe when threads share a Polyline
+(they then share the warm-start hint too: still exact, only slower).
 """
 from __future__ import annotations
 

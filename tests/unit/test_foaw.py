@@ -54,7 +54,10 @@ def test_constant_start_gives_zero_not_a_spike():
 
 
 def test_sinusoid_with_bounded_noise_within_derived_bound():
-    """|v̂ − v| ≤ d Σ|w_i| + (max|x''|/2) Σ|w_i|(iT)²  (LS weights sum to 0, exact on lines; Taylor remainder)."""
+    """|v̂ − v| ≤ d Σ|w_i| + (max|x''|/2) Σ|w_i|(iT)².
+
+    v̂ = Σ w_i y_{k−i}; the weights sum to 0 and are exact on lines, so with the Taylor remainder
+    |x_{k−i} − x_k + iT x'_k| ≤ max|x''| (iT)²/2 and |c| ≤ d the error is bounded as above."""
     rng = np.random.default_rng(1)
     A, w = 0.02, 2 * math.pi * 1.0
     t = np.arange(4000) * T
