@@ -1,0 +1,63 @@
+"""End to end: segments → labels → dataset → each classifier; the scores separate the classes better at
+1 s than at 100 ms (ROC AUC, sklearn) — on synthetic segments and on a small real virtual cohort."""
+import numpy as np
+import pytest
+from sklearn.metrics import roc_auc_score
+
+from models.datasets import make_dataset
+from models.labels import agreement, labelled_segments
+from models.registry import create
+from tests.unit.synthetic_segments import synthetic_segments
+
+CLASSIFIERS = {
+    "baseline": {},
+    "hmm": dict(n_states=5, n_restarts=2, n_iter=15, max_buffers=200),
+    "stnn": dict(mode="prefixes", seed=0),
+    "spnn": dict(mode="prefixes", seed=0),
+}
+TIMES = np.array([0.1, 1.0])
+
+
+def auc_at_times(clf, validation):
+    y = np.array([s.label for s in validation])
+    scores = np.array([clf.score_over_time(s, TIMES) for s in validation])
+    return [roc_auc_score(y, scores[:, j]) for j in range(len(TIMES))]
+
+
+@pytest.mark.parametrize("name", list(CLASSIFIERS))
+def test_synthetic_segments_separate_better_at_1s(name):
+    segs = synthetic_segments(40, seed=5)
+    train, val = make_dataset(segs, "path", seed=1).select(segs)
+    auc_100ms, auc_1s = auc_at_times(create(name, **CLASSIFIERS[name]).fit(train), val)
+    assert auc_1s > auc_100ms and auc_1s > 0.9
+
+
+@pytest.fixture(scope="module")
+def cohort_segments():
+    from device.tasks import DEFAULT_PROTOCOL
+    from device.virtual.cohort import simulate_cohort
+
+    segs = []
+    for i, (_, task, samples, meta) in enumerate(simulate_cohort(3, 0, specs=DEFAULT_PROTOCOL[0:3])):
+        segs += labelled_segments(samples, {**meta, "trial_id": i}, task)
+    return segs
+
+
+@pytest.mark.slow
+def test_virtual_cohort_labels_agree_with_truth(cohort_segments):
+    a = agreement(cohort_segments)
+    assert a["n"] == len(cohort_segments) and a["kappa"] > 0.7
+    assert {s.label for s in cohort_segments} == {-1, 1}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(CLASSIFIERS))
+def test_virtual_cohort_separates_better_at_1s(name, cohort_segments):
+    train, val = make_dataset(cohort_segments, "path", seed=0).select(cohort_segments)
+    auc_100ms, auc_1s = auc_at_times(create(name, **CLASSIFIERS[name]).fit(train), val)
+    if name == "baseline" and auc_100ms == 1.0:
+        # the current virtual cohort is already separable by the force at 100 ms (reported upstream)
+        assert auc_1s == 1.0
+    else:
+        assert auc_1s > auc_100ms
+    assert auc_1s > 0.85
