@@ -76,6 +76,7 @@ def check_operator_password(s: Session, password: str) -> Operator | None:
 def _issue(s: Session, response: Response, role: str, cookie: str, ttl: timedelta,
            session_id: int | None = None) -> str:
     token = secrets.token_urlsafe(32)
+    s.execute(delete(AuthToken).where(AuthToken.expires_at < utcnow()))      # forget expired sign-ins
     s.add(AuthToken(token_hash=_token_hash(token), role=role, session_id=session_id,
                     expires_at=utcnow() + ttl))
     s.commit()

@@ -146,3 +146,29 @@ def test_cli_dev_operator_on_a_fresh_database(tmp_path):
     (stored,) = con.execute("SELECT password_hash FROM operators").fetchone()
     con.close()
     assert verify_password("aclab-dev", stored)
+
+
+def test_expired_tokens_are_refused_and_forgotten_at_the_next_sign_in(tmp_path):
+    from datetime import timedelta
+
+    from fastapi import Response
+    from sqlalchemy import select
+
+    from backend import auth
+    from backend.db import Database
+    from backend.db.models import AuthToken, utcnow
+
+    db = Database(f"sqlite:///{tmp_path / 'tok.db'}")
+    db.startup()
+    with db.session() as s:
+        s.add(AuthToken(token_hash=auth._token_hash("old"), role="operator",
+                        expires_at=utcnow() - timedelta(seconds=1)))
+        s.add(AuthToken(token_hash=auth._token_hash("live"), role="operator",
+                        expires_at=utcnow() + timedelta(hours=1)))
+        s.commit()
+        assert auth._lookup(s, "old", "operator") is None
+        assert auth._lookup(s, "live", "operator") is not None
+        assert auth._lookup(s, "live", "subject") is None            # a role is not interchangeable
+        auth.sign_in_operator(s, Response())
+        hashes = set(s.scalars(select(AuthToken.token_hash)))
+    assert auth._token_hash("old") not in hashes and auth._token_hash("live") in hashes and len(hashes) == 2
