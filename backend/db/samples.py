@@ -27,7 +27,8 @@ from sqlalchemy import Engine, insert, select, update
 from sqlalchemy.orm import Session as OrmSession
 
 from backend.db.engine import get_engine
-from backend.db.models import SampleChunk, Subject, Task, Trial, TRIAL_SOURCES, TRIAL_STATUSES, utcnow
+from backend.db.models import (TRIAL_SOURCES, TRIAL_STATUSES, SampleChunk, Subject, Task, Trial,
+                               WorkspaceSettings, utcnow)
 
 try:
     from device.recorder import CHANNELS as _CHANNELS
@@ -138,8 +139,6 @@ def _task_snapshot(conn, task_id: int | None) -> dict:
     if row is None:
         raise ValueError(f"task_id: no task {task_id}")
     snap = {"kind": row.kind, "spec": row.spec, "name": row.name}
-    from backend.db.models import WorkspaceSettings
-
     ws = conn.execute(select(WorkspaceSettings).where(WorkspaceSettings.id == 1)).first()
     if ws is not None:
         snap["workspace"] = {k: getattr(ws, k) for k in

@@ -1,0 +1,1 @@
+"""Alembic migration environment of the aclab store (a package so that wheels ship it)."""
