@@ -62,7 +62,9 @@ class TaskView:
         self.server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         self.port = self.server.get_port()
         self.server.scene.set_up_direction("+y")
-        self.server.gui.configure_theme(control_layout="collapsible", show_logo=False, show_share_button=False)
+        # floating (over the canvas, so the canvas fills the iframe exactly like the pointer overlay), minimised
+        self.server.gui.configure_theme(show_logo=False, show_share_button=False)
+        self.server.gui.main_panel.minimize()
         self._lock = threading.Lock()
         self._handles: dict[str, object] = {}
         self._targets: list = []
