@@ -126,7 +126,8 @@ def test_path_trial_completes_records_duration_samples_and_pushing_out_of_the_tu
     # out of the tube the force is non-zero and restoring (−y, back toward the path); zero while inside
     off = a[:, COL["penetration"]] > 1e-3
     assert off.sum() > 100 and np.all(a[off, COL["fy"]] < 0)
-    inside = a[:, COL["penetration"]] == 0
+    inside = a[:, COL["penetration"]] <= 0                # signed: < 0 inside the tube
+    assert inside.sum() > 500
     assert np.all(a[inside, COL["fx"]] == 0) and np.all(a[inside, COL["fy"]] == 0)
 
 

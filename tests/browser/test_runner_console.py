@@ -1,0 +1,84 @@
+"""The operator console: live sessions, the strip chart of a running trial, loop health, and the buttons."""
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+import time
+
+import httpx
+import pytest
+import websockets
+
+from tests.api.test_runner_fixtures import make_session
+from tests.support import chromium_page, operator_client, operator_login, screenshot
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+
+def hold_pointer(base, sess, cookie, target, stop: threading.Event):
+    async def run():
+        url = base.replace("http://", "ws://") + f"/ws/s/{sess['token']}/pointer"
+        async with websockets.connect(url, additional_headers={"Cookie": cookie}) as w:
+            seq = 0
+            while not stop.is_set():
+                await w.send(json.dumps({"type": "pointer", "samples": [[seq, seq * 8.0, *target]]}))
+                seq += 1
+                await asyncio.sleep(0.008)
+
+    asyncio.run(run())
+
+
+def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
+    base = server.base_url
+    with operator_client(base) as op:
+        sess = make_session(op, kinds=("path", "path"))
+    stop = threading.Event()
+    with chromium_page((1400, 1000)) as page, httpx.Client(base_url=base, timeout=30) as subj:
+        operator_login(page, base)
+        page.goto(base + "/ui/console")
+        row = page.locator(f"#sessions tr[data-id='{sess['id']}']")
+        row.locator("button.select").click()
+        page.fill("#rest-s", "1")
+        page.click("#btn-start")
+        page.wait_for_function("document.getElementById('sel-state').textContent === 'instructions'")
+        # the subject starts a trial and pushes 4 mm beyond the tube edge
+        subj.get(sess["link"])
+        subj.post(f"/api/s/{sess['token']}/begin")
+        assert subj.post(f"/api/s/{sess['token']}/start-end", json={"end": 0}).json()["state"] == "running"
+        cookie = "; ".join(f"{k}={v}" for k, v in subj.cookies.items())
+        pusher = threading.Thread(target=hold_pointer, args=(base, sess, cookie, (-0.015, -0.024), stop))
+        pusher.start()
+        try:
+            page.wait_for_function("document.getElementById('sel-state').textContent === 'running'")
+            page.wait_for_function("document.getElementById('h-m').textContent.startsWith('m 0.99') || "
+                                   "document.getElementById('h-m').textContent.startsWith('m 1.00')", timeout=15000)
+            time.sleep(1.5)
+            samples = page.evaluate("aclabConsole.samples()")
+            assert len(samples) > 30 and max(r[1] for r in samples) > 0.2          # |f| seen live
+            assert max(r[2] for r in samples) > 5e-4                               # penetration
+            assert "misses" in page.inner_text("#h-miss") and "Hz" in page.inner_text("#h-rate")
+            rate = float(page.inner_text("#h-rate").split()[2])
+            assert rate > 60                                                        # ~125 Hz pushed
+            # the chart has drawn: the |f| pane (top quarter) contains red strokes
+            red = page.evaluate("""(() => { const c = document.getElementById('chart'), g = c.getContext('2d');
+                const d = g.getImageData(70, 0, c.width - 80, c.height / 4).data; let n = 0;
+                for (let i = 0; i < d.length; i += 4) if (d[i] > 150 && d[i + 1] < 80 && d[i + 2] < 80) n++;
+                return n; })()""")
+            assert red > 50
+            screenshot(page, "runner-console")
+            page.click("#btn-pause")
+            page.wait_for_function("document.getElementById('sel-state').textContent === 'paused'")
+        finally:
+            stop.set()
+            pusher.join(5)
+        page.click("#btn-resume")
+        page.wait_for_function("document.getElementById('sel-state').textContent === 'instructions'")
+        page.click("#btn-abort")
+        page.wait_for_function("document.getElementById('sel-state').textContent === 'aborted'")
+        page.click("#btn-resume")                                  # not allowed any more: error shown
+        page.wait_for_function("document.getElementById('action-error').textContent.includes('aborted')")
+    with operator_client(base) as op:
+        trials = [t for t in op.get("/api/trials").json() if t.get("session_id") == sess["id"]]
+        assert [t["status"] for t in trials] == ["interrupted"]     # the paused trial is kept, marked
+        assert op.get(f"/api/sessions/{sess['id']}").json()["status"] == "aborted"
