@@ -178,3 +178,19 @@ def test_csv_has_one_row_per_sample_and_named_columns_with_units(db):
     assert np.array_equal(back, a)                           # %.17g is exact for float64
     npz = np.load(io.BytesIO(trial_npz(db, trial)))
     assert np.array_equal(npz["samples"], a) and list(npz["channels"]) == [n for n, _ in CHANNELS]
+
+
+def test_trial_writer_as_the_device_recorder_sink(db):
+    from device.recorder import Recorder
+
+    w = TrialWriter.open(db, task_id=_task_id(db), source="mouse")
+    rec = Recorder(sink=w, chunk_samples=250)
+    rows = synthetic_trial(640, seed=9)
+    for row in rows:
+        rec.append(tuple(float(v) for v in row))
+        if len(rec.to_array()) == 500:
+            assert read_trial(db, w.trial_id)[1]["n_samples"] == 500     # two full chunks already stored
+    rec.flush()
+    w.finish("completed")
+    out, meta = read_trial(db, w.trial_id)
+    assert meta["n_samples"] == 640 and np.array_equal(out, rec.to_array()) and np.array_equal(out, rows)
