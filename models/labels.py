@@ -3,10 +3,11 @@
 
 Path-following: +1 (intentional) iff during the segment the tip comes within R_o + `margin` of an obstacle
 centre — the subject is circumventing that obstacle, pushing against the guidance tube.  Default margin
-2 mm: the instruction is to pass just outside the circle of radius R_o, so a detour runs at R_o plus a
-clearance of tenths of a millimetre to about a millimetre (plus motor noise); accidental exits from the
-tube elsewhere happen on the path between obstacles, whose centres are many millimetres away.  The
-margin is a setting (`LabelSettings.margin`) recorded with the dataset.
+3 mm, measured: intent starts as the subject heads for the detour, when the tip leaves the 0.8–1 mm tube a
+few millimetres before the circle, while accidental exits happen on the path between obstacles.  On a
+virtual cohort (seed 3, 2 subjects × the 10 default path tasks, 196 segments) the agreement with the
+recorded intent was κ = 0.85 / 0.86 / 0.95 / 0.88 / 0.82 for margins 1 / 2 / 3 / 4 / 5 mm.  The margin
+is a setting (`LabelSettings.margin`) recorded with the segments.
 
 Target-reaching: +1 iff the active target (majority of the `element` channel over the segment) has a
 not-helpful wall (the target lies inside the forbidden region) and the tip goes toward it: its depth past
@@ -32,7 +33,7 @@ from models.segments import Segment
 
 @dataclass
 class LabelSettings:
-    margin: float = 2e-3            # m, path-following: obstacle radius + margin
+    margin: float = 3e-3            # m, path-following: obstacle radius + margin
     reach_fraction: float = 0.1     # target-reaching: fraction of the wall→target depth the tip must reach
 
     def __post_init__(self):

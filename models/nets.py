@@ -111,6 +111,7 @@ class _FeatureNet(BaseClassifier):
             hx, hy = self._vectors(held)
             Xv, yv = self._tensor(hx), torch.from_numpy(hy)
         self.net = seeded_net(self.n_inputs, int(p["n_hidden"]), int(p["seed"]))
+        self._np_weights = None
         res = levenberg_marquardt(self.net, Xt, yt, Xv, yv, mu=p["mu"], epochs=p["epochs"],
                                   max_fail=p["max_fail"])
         self.training = res
@@ -127,6 +128,16 @@ class _FeatureNet(BaseClassifier):
         with torch.no_grad():
             return self.net(self._tensor(np.atleast_2d(X))).numpy().reshape(-1)
 
+    def predict_one(self, x) -> float:
+        """The net on one raw feature vector with numpy (the online path: no torch call overhead)."""
+        w = getattr(self, "_np_weights", None)
+        if w is None:
+            w = self._np_weights = tuple(p.detach().numpy().copy() for p in
+                                         (self.net.hidden.weight, self.net.hidden.bias,
+                                          self.net.out.weight, self.net.out.bias))
+        z = (np.asarray(x, float) - self.x_mean) / self.x_std
+        return float(np.tanh(w[2] @ np.tanh(w[0] @ z + w[1]) + w[3])[0])
+
     def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray:
         self._check_fitted()
         f = np.asarray(segment.force, float)
@@ -139,6 +150,7 @@ class _FeatureNet(BaseClassifier):
 
     def _set_state(self, arrays: dict[str, np.ndarray]) -> None:
         set_flat_parameters(self.net, torch.from_numpy(np.asarray(arrays["theta"], float)))
+        self._np_weights = None
         self.x_mean, self.x_std = np.asarray(arrays["x_mean"], float), np.asarray(arrays["x_std"], float)
 
 

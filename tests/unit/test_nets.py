@@ -91,6 +91,7 @@ def test_scores_are_the_net_on_prefix_features_and_causal(segs):
     with torch.no_grad():
         ref = clf.net(torch.from_numpy((x - clf.x_mean) / clf.x_std)[None]).item()
     assert clf.score_over_time(seg, np.array([0.3]))[0] == pytest.approx(ref, rel=1e-12)
+    assert clf.predict_one(x) == pytest.approx(ref, rel=1e-12)            # numpy online path = torch
     sp = SpNN(seed=0, epochs=20).fit(segs)
     with torch.no_grad():
         xr = (wavelet_energy(seg.force[:300]) - sp.x_mean) / sp.x_std
