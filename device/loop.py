@@ -319,14 +319,16 @@ class RealTimeRunner:
     def figures(self) -> dict:
         """Real-time block since start: m, q (t_real = m t_sim + q), dt_real = m·dt, lag p99/max (s), misses."""
         with self.lock:
-            n, misses, lag_max = self.n, self.misses, self.lag_max
-            m, q = self.fit.m, self.fit.q
-            hist = self.lag_hist.copy()
-        out = {"samples": n, "misses": misses, "m": None, "q": None, "dt_real": None, "lag_p99": None,
+            return self.figures_unlocked()
+
+    def figures_unlocked(self) -> dict:
+        """figures() for code already holding `lock` (e.g. an _account override in the servo thread)."""
+        n, m = self.n, self.fit.m
+        out = {"samples": n, "misses": self.misses, "m": None, "q": None, "dt_real": None, "lag_p99": None,
                "lag_max": None, "rt_scheduled": self.rt_scheduled,
                "error": repr(self.error) if self.error else None}
         if n >= 2 and math.isfinite(m):
-            b = int(np.searchsorted(np.cumsum(hist), 0.99 * n))
-            out.update(m=m, q=q, dt_real=m * self.dt, lag_p99=min((b + 1) * self.LAG_BIN, lag_max),
-                       lag_max=lag_max)
+            b = int(np.searchsorted(np.cumsum(self.lag_hist), 0.99 * n))
+            out.update(m=m, q=self.fit.q, dt_real=m * self.dt,
+                       lag_p99=min((b + 1) * self.LAG_BIN, self.lag_max), lag_max=self.lag_max)
         return out

@@ -2,8 +2,9 @@
 
 A guidance tube (a gentle S-curve, r = 4 mm) and a wall (x > 45 mm forbidden) built directly from
 device/geometry + device/constraints; the page selects which one is enforced (`mode` "tube" | "wall": both
-at once would pull the tip back to the tube while it pushes on the wall).  The loop runs in its own thread
-(device/loop.py RealTimeRunner) so the web server cannot stall it; the hand position comes from
+at once would pull the tip back to the tube while it pushes on the wall).  The loop runs in its own
+process (spawned on start; device/loop.py RealTimeRunner inside it) so the web server can never stall it,
+not even through the GIL; shared memory carries the hand in and the state out.  The hand position comes from
 POST /api/demo/hand {x, y} (m) or the websocket /api/demo/ws, which also streams the live state
 (tip, hand, |f|, penetration, m, q, lag, misses) at ~30 Hz.  Open (no sign-in): it touches no stored data.
 
@@ -13,6 +14,7 @@ POST /api/demo/stop, POST /api/demo/mode {mode}, POST /api/demo/hand {x, y}, WS 
 from __future__ import annotations
 
 import asyncio
+import gc
 import json
 import math
 import threading
@@ -40,7 +42,6 @@ TUBE_K, TUBE_D = 800.0, 0.5  # N/m, N·s/m
 WALL_X = 0.045               # m, forbidden region x > WALL_X
 WALL_K, WALL_D = 800.0, 0.5
 STREAM_PERIOD = 1 / 30       # s
-FIGURES_PERIOD = 0.2         # s between refreshes of the real-time-block figures
 HAND_RANGE = 0.25            # m, accepted |x|, |y| (clamped to the workspace by the loop)
 Mode = Literal["tube", "wall"]
 
@@ -72,20 +73,89 @@ class DemoConstraint:
         return self._active.force(x, y, vx, vy)
 
 
-class DemoHand:
-    """HandInput whose position the web handlers set (one tuple assignment: never torn)."""
+MODES = ("tube", "wall")
+# shared-memory layout (float64): inputs written by the server, outputs by the servo process (seqlock)
+IN_FIELDS = ("hand_x", "hand_y", "mode", "stop")
+OUT_FIELDS = ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration", "xeq_x", "xeq_y", "fbx",
+              "fby", "fbz", "saturated", "lag", "steps", "samples", "misses", "m", "q", "dt_real", "lag_p99",
+              "lag_max", "rt_scheduled", "failed")
+IN = {n: i for i, n in enumerate(IN_FIELDS)}
+SEQ = len(IN_FIELDS)             # seqlock counter (odd while the servo process writes)
+READY = SEQ + 1                  # 1 once the servo thread runs
+OUT0 = SEQ + 2
+OUT = {n: OUT0 + i for i, n in enumerate(OUT_FIELDS)}
+SHARED_LEN = OUT0 + len(OUT_FIELDS)
+PUBLISH_EVERY = 5                # samples between state publications by the servo process (5 ms)
+FIGURES_EVERY = 200              # samples between real-time-figure publications (0.2 s)
 
-    def __init__(self, x: float, y: float):
-        self.xy = (x, y)
-        self.updated = time.monotonic()
 
-    def set(self, x: float, y: float) -> None:
-        self.xy = (float(x), float(y))
-        self.updated = time.monotonic()
+class SharedHand:
+    """HandInput reading the hand position the server writes into shared memory (intent 0: mouse)."""
+
+    def __init__(self, shared):
+        self.shared = shared
 
     def hand(self, t: float, state: LoopState) -> tuple[float, float, int]:
-        x, y = self.xy
-        return x, y, 0
+        sh = self.shared
+        return sh[0], sh[1], 0
+
+
+def _publish(shared, st: LoopState, fig: dict | None) -> None:
+    shared[SEQ] += 1
+    vals = (st.t, st.x, st.y, st.z, st.hx, st.hy, st.fx, st.fy, st.f, st.penetration, st.xeq_x, st.xeq_y,
+            st.fbx, st.fby, st.fbz, st.saturated, st.lag, st.steps)
+    shared[OUT0:OUT0 + len(vals)] = vals
+    if fig is not None:
+        for k in ("samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", "rt_scheduled"):
+            v = fig.get(k)
+            shared[OUT[k]] = math.nan if v is None else float(v)
+        shared[OUT["failed"]] = 1.0 if fig.get("error") else 0.0
+    shared[SEQ] += 1
+
+
+class PublishingRunner(RealTimeRunner):
+    """RealTimeRunner that, from the servo thread itself, publishes the state every 5 samples (figures every
+    200) and picks up mode changes and the stop flag: no second Python thread competes for the GIL."""
+
+    def __init__(self, loop: ServoLoop, shared, constraint: DemoConstraint):
+        super().__init__(loop)
+        self.shared, self.constraint = shared, constraint
+
+    def _account(self, t_sim: float, t_cpu: float, lag: float) -> None:
+        super()._account(t_sim, t_cpu, lag)
+        n = self.n
+        if n % PUBLISH_EVERY:
+            return
+        sh = self.shared
+        mode = MODES[int(sh[IN["mode"]])]
+        if mode != self.constraint.mode:
+            self.constraint.set_mode(mode)
+        _publish(sh, self.loop.state, self.figures_unlocked() if n % FIGURES_EVERY == 0 else None)
+        if sh[IN["stop"]] != 0.0:
+            self._stop.set()
+
+
+def _servo_process(shared, workspace: dict) -> None:
+    """Servo process main: the demo loop in a PublishingRunner thread; this thread only waits for it."""
+    w = Workspace.from_dict(workspace)
+    constraint = DemoConstraint()
+    constraint.set_mode(MODES[int(shared[IN["mode"]])])
+    device = SimulatedOmni()
+    hx = min(max(shared[IN["hand_x"]], w.x_min), w.x_max)
+    hy = min(max(shared[IN["hand_y"]], w.y_min), w.y_max)
+    device.place_tip(hx, hy, w.z_plane)
+    loop = ServoLoop(device, constraint, Recorder(keep=False, chunk_samples=1000), SharedHand(shared), w)
+    runner = PublishingRunner(loop, shared, constraint)
+    gc.collect()
+    gc.freeze()                        # the start-up heap is never walked by the cyclic GC again
+    runner.start()
+    shared[READY] = 1.0
+    try:
+        runner._thread.join()          # blocked in C, without the GIL, until the stop flag is seen
+    finally:
+        runner.stop()
+        _publish(shared, loop.state, runner.figures())
+        shared[READY] = 0.0
 
 
 def _num(v):
@@ -95,67 +165,98 @@ def _num(v):
 
 
 class LiveDemo:
-    """One demo device loop per server, started on demand."""
+    """One demo servo process per server, started on demand.
+
+    The loop runs in its own process (multiprocessing, spawn), not only its own thread: the web server's
+    threads then never hold the servo loop's GIL, so a busy (or preempted) request handler cannot delay a
+    servo step.  Hand, mode and the stop flag go in, the loop state and real-time figures come out through
+    one shared float64 array (seqlock-consistent snapshots)."""
 
     def __init__(self, workspace: Workspace = DEFAULT_WORKSPACE):
+        import multiprocessing as mp
+
         self.workspace = workspace
-        self.constraint = DemoConstraint()
+        self.constraint = DemoConstraint()          # geometry for the page (the process builds its own)
+        self._ctx = mp.get_context("spawn")
+        self.shared = self._ctx.RawArray("d", SHARED_LEN)
         start = self.constraint.path.points[0]
-        self.hand = DemoHand(float(start[0]), float(start[1]))
-        self.runner: RealTimeRunner | None = None
-        self.loop: ServoLoop | None = None
+        self.set_hand(float(start[0]), float(start[1]))
+        self.process = None
         self._guard = threading.Lock()
-        self._figures: dict = {}
-        self._figures_at = 0.0
+        self._started = False
+
+    @property
+    def mode(self) -> str:
+        return MODES[int(self.shared[IN["mode"]])]
+
+    def set_mode(self, mode: str) -> None:
+        self.shared[IN["mode"]] = float(MODES.index(mode))
+        self.constraint.set_mode(mode)
+
+    def set_hand(self, x: float, y: float) -> None:
+        self.shared[IN["hand_x"]], self.shared[IN["hand_y"]] = float(x), float(y)
+
+    @property
+    def hand_xy(self) -> tuple[float, float]:
+        return self.shared[IN["hand_x"]], self.shared[IN["hand_y"]]
 
     @property
     def running(self) -> bool:
-        return self.runner is not None and self.runner.running
+        return self.process is not None and self.process.is_alive() and self.shared[READY] == 1.0
 
-    def start(self, mode: str | None = None) -> None:
+    def start(self, mode: str | None = None, timeout: float = 60.0) -> None:
         with self._guard:
             if mode:
-                self.constraint.set_mode(mode)
+                self.set_mode(mode)
             if self.running:
                 return
-            device = SimulatedOmni()
-            hx, hy = self.hand.xy
-            w = self.workspace
-            hx, hy = min(max(hx, w.x_min), w.x_max), min(max(hy, w.y_min), w.y_max)
-            device.place_tip(hx, hy, w.z_plane)
-            self.loop = ServoLoop(device, self.constraint, Recorder(keep=False, chunk_samples=1000),
-                                  self.hand, w)
-            self.runner = RealTimeRunner(self.loop)
-            self._figures, self._figures_at = {}, 0.0
-            self.runner.start()
+            sh = self.shared
+            sh[IN["stop"]] = 0.0
+            sh[READY] = 0.0
+            self.process = self._ctx.Process(target=_servo_process, args=(sh, self.workspace.to_dict()),
+                                             name="aclab-demo-servo", daemon=True)
+            self.process.start()
+            deadline = time.monotonic() + timeout
+            while sh[READY] != 1.0:
+                if not self.process.is_alive() or time.monotonic() > deadline:
+                    raise RuntimeError("the demo servo process did not start")
+                time.sleep(0.02)
+            self._started = True
 
     def stop(self) -> None:
         with self._guard:
-            if self.runner is not None:
-                self.runner.stop()
-                self._figures = self.runner.figures()
+            if self.process is None:
+                return
+            self.shared[IN["stop"]] = 1.0
+            self.process.join(5)
+            if self.process.is_alive():
+                self.process.terminate()
+                self.process.join(2)
+            self.process = None
 
-    def figures(self) -> dict:
-        now = time.monotonic()
-        if self.runner is not None and self.running and now - self._figures_at >= FIGURES_PERIOD:
-            self._figures, self._figures_at = self.runner.figures(), now
-        return self._figures
+    def _read(self) -> dict:
+        sh = self.shared
+        for _ in range(100):
+            s1 = sh[SEQ]
+            if int(s1) % 2 == 0:
+                vals = sh[OUT0:SHARED_LEN]
+                if sh[SEQ] == s1:
+                    return dict(zip(OUT_FIELDS, vals))
+            time.sleep(0)
+        return dict(zip(OUT_FIELDS, sh[OUT0:SHARED_LEN]))
 
     def snapshot(self) -> dict:
-        out = {"running": self.running, "mode": self.constraint.mode, "hand_set": list(self.hand.xy)}
-        if self.loop is None:
+        out = {"running": self.running, "mode": self.mode, "hand_set": list(self.hand_xy)}
+        if not self._started:
             return out
-        st = self.loop.state
-        fig = self.figures()
-        out.update(
-            t=_num(st.t), x=_num(st.x), y=_num(st.y), z=_num(st.z), hx=_num(st.hx), hy=_num(st.hy),
-            fx=_num(st.fx), fy=_num(st.fy), f=_num(st.f), penetration=_num(st.penetration),
-            xeq=[_num(st.xeq_x), _num(st.xeq_y)], fb=_num(math.hypot(st.fbx, st.fby, st.fbz)),
-            saturated=int(st.saturated), lag=_num(st.lag), steps=int(st.steps),
-            m=fig.get("m"), q=fig.get("q"), dt_real=fig.get("dt_real"), lag_p99=fig.get("lag_p99"),
-            lag_max=fig.get("lag_max"), misses=fig.get("misses"), samples=fig.get("samples"),
-            error=fig.get("error"),
-        )
+        v = self._read()
+        out.update({k: _num(v[k]) for k in ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration",
+                                             "lag", "m", "q", "dt_real", "lag_p99", "lag_max")})
+        out.update(xeq=[_num(v["xeq_x"]), _num(v["xeq_y"])], fb=_num(math.hypot(v["fbx"], v["fby"], v["fbz"])),
+                   saturated=int(v["saturated"]), steps=int(v["steps"]),
+                   samples=None if math.isnan(v["samples"]) else int(v["samples"]),
+                   misses=None if math.isnan(v["misses"]) else int(v["misses"]),
+                   rt_scheduled=bool(v["rt_scheduled"] == 1.0), error="servo loop failed" if v["failed"] else None)
         return out
 
     def geometry(self) -> dict:
@@ -164,7 +265,7 @@ class LiveDemo:
         return {"path": pts[::5].tolist() + [pts[-1].tolist()], "tube_radius": TUBE_RADIUS,
                 "wall": {"px": w.px, "py": w.py, "nx": w.nx, "ny": w.ny},
                 "K": {"tube": TUBE_K, "wall": WALL_K}, "workspace": self.workspace.to_dict(),
-                "modes": ["tube", "wall"]}
+                "modes": list(MODES)}
 
 
 class StartIn(BaseModel):
@@ -219,15 +320,15 @@ def stop(request: Request) -> dict:
 @router.post("/api/demo/mode")
 def set_mode(request: Request, body: ModeIn) -> dict:
     demo = get_demo(request.app)
-    demo.constraint.set_mode(body.mode)
+    demo.set_mode(body.mode)
     return demo.snapshot()
 
 
 @router.post("/api/demo/hand")
 def set_hand(request: Request, body: HandIn) -> dict:
     demo = get_demo(request.app)
-    demo.hand.set(body.x, body.y)
-    return {"hand_set": list(demo.hand.xy), "running": demo.running}
+    demo.set_hand(body.x, body.y)
+    return {"hand_set": list(demo.hand_xy), "running": demo.running}
 
 
 def _errors(exc: ValidationError) -> dict:
@@ -235,7 +336,7 @@ def _errors(exc: ValidationError) -> dict:
     return {"error": {"field": ".".join(str(p) for p in e["loc"]) or "message", "reason": e["msg"]}}
 
 
-def handle_message(demo: LiveDemo, text: str) -> dict | None:
+async def handle_message(demo: LiveDemo, text: str) -> dict | None:
     """One websocket message: {"x", "y"} sets the hand, {"mode"} the constraint, {"cmd": "start"|"stop"}."""
     try:
         msg = json.loads(text)
@@ -246,16 +347,16 @@ def handle_message(demo: LiveDemo, text: str) -> dict | None:
     try:
         if "x" in msg or "y" in msg:
             h = HandIn.model_validate(msg)
-            demo.hand.set(h.x, h.y)
+            demo.set_hand(h.x, h.y)
         if "mode" in msg:
-            demo.constraint.set_mode(ModeIn.model_validate({"mode": msg["mode"]}).mode)
+            demo.set_mode(ModeIn.model_validate({"mode": msg["mode"]}).mode)
     except ValidationError as exc:
         return _errors(exc)
     cmd = msg.get("cmd")
     if cmd == "start":
-        demo.start()
+        await asyncio.to_thread(demo.start)
     elif cmd == "stop":
-        demo.stop()
+        await asyncio.to_thread(demo.stop)
     elif cmd is not None:
         return {"error": {"field": "cmd", "reason": "must be 'start' or 'stop'"}}
     return None
@@ -268,7 +369,7 @@ async def demo_ws(ws: WebSocket) -> None:
 
     async def receive() -> None:
         while True:
-            reply = handle_message(demo, await ws.receive_text())
+            reply = await handle_message(demo, await ws.receive_text())
             if reply:
                 await ws.send_text(json.dumps(reply))
 
