@@ -72,12 +72,9 @@ def example_trial_figure(task: TaskStudy) -> Figure | None:
         cx, cy = g.get("centre", [0.0, 0.0])
         geo.traces.append(Trace(np.array([cx]) * MM, np.array([cy]) * MM, "centre", "#444444", markers=True))
         geo.traces.append(Trace(tg[:, 0] * MM, tg[:, 1] * MM, "targets", "#2ca02c", markers=True))
-        half = 0.5 * float(np.min(np.linalg.norm(tg - np.array([cx, cy]), axis=1)) or 0.01)
-        for k, (px, py, nx, ny) in enumerate(g.get("walls", [])):
-            helpful = bool(g.get("helpful", [True] * (k + 1))[k])
-            tx, ty = -ny, nx
-            geo.traces.append(Trace(np.array([px - half * tx, px + half * tx]) * MM,
-                                    np.array([py - half * ty, py + half * ty]) * MM,
+        for w in g.get("walls", []):
+            a, b, helpful = np.asarray(w["a"], float), np.asarray(w["b"], float), bool(w["helpful"])
+            geo.traces.append(Trace(np.array([a[0], b[0]]) * MM, np.array([a[1], b[1]]) * MM,
                                     "helpful wall" if helpful else "not-helpful wall",
                                     "#2ca02c" if helpful else "#d62728", dash=helpful))
     geo.traces.append(Trace(ex.x * MM, ex.y * MM, "tip", "#1f77b4"))

@@ -78,7 +78,9 @@ def to_matplotlib(fig: Figure):
             ax.set_aspect("equal", adjustable="datalim")
         if any(tr.name for tr in p.traces):
             ax.legend(fontsize=6, loc="best")
-    out.tight_layout(rect=(0, 0, 1, 0.95))
+    # fixed margins: tight_layout measured every tick label and was most of the PDF's cost
+    out.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=1 - 0.6 / out.get_figheight(),
+                        hspace=0.45, wspace=0.22)
     return out
 
 

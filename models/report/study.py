@@ -25,8 +25,8 @@ class ExampleTrial:
     force: np.ndarray                     # N, f̄ = sqrt(fx² + fy²)
     segments: list[tuple[float, float, int]]   # (t_start, t_end, label)
     geometry: dict = field(default_factory=dict)
-    # path: {"path": [[x, y]...], "tube_radius": r, "obstacles": [[x, y]...], "obstacle_radius": R}
-    # target: {"centre": [x, y], "targets": [[x, y]...], "walls": [[px, py, nx, ny]...], "helpful": [bool...]}
+    # device.tasks.task_geometry_dict: path {"path", "tube_radius", "obstacles", "obstacle_radius"};
+    # target {"centre", "targets", "walls": [{"a": [x, y], "b": [x, y], "helpful": bool}, ...]}
 
     def to_dict(self) -> dict:
         return {"trial_id": self.trial_id, "t": self.t.tolist(), "x": self.x.tolist(), "y": self.y.tolist(),

@@ -34,8 +34,9 @@ def synthetic_task(kind: str, seed: int) -> TaskStudy:
     t = np.arange(0, 3.0, 1e-3)
     geometry = ({"path": [[0, 0], [0.05, 0.01], [0.1, 0.0]], "tube_radius": 0.003, "obstacles": [[0.05, 0.01]],
                  "obstacle_radius": 0.006} if kind == "path" else
-                {"centre": [0, 0], "targets": [[0.04, 0], [0, 0.04]], "walls": [[0.03, 0, 1, 0], [0, 0.05, 0, 1]],
-                 "helpful": [False, True]})
+                {"centre": [0, 0], "targets": [[0.04, 0], [0, 0.04]],
+                 "walls": [{"a": [0.03, -0.01], "b": [0.03, 0.01], "helpful": False},
+                           {"a": [-0.01, 0.05], "b": [0.01, 0.05], "helpful": True}]})
     ex = ExampleTrial(7, t, 0.1 * t / 3, 0.002 * np.sin(t), np.clip(np.sin(3 * t), 0, None),
                       [(0.0, 1.05, 1), (2.1, 3.0, -1)], geometry)
     agreement = {"n": 68, "accuracy": 0.95, "kappa": 0.9, "confusion": [[38, 2], [1, 27]]}

@@ -1,0 +1,198 @@
+"""Reports as background jobs: study assembly from the store (datasets, their newest fitted models, their
+evaluations — evaluating what is missing), then models.report.write_report into <data dir>/reports/<id>/.
+`run_chain` runs the whole chain (segments → datasets → training → evaluation → report) in one process,
+for `aclab analyse` and bench/bench_chain.py."""
+from __future__ import annotations
+
+import subprocess
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+from sqlalchemy.orm import Session
+
+from backend.analysis.datasets_store import load_fitted_model
+from backend.analysis.evaluation_store import evaluate_models, latest_evaluation, unpack
+from backend.analysis.training import (DEFAULT_CLASSIFIERS, AnalysisError, Progress, _noop, build_datasets,
+                                       latest_models, load_dataset, model_info, train)
+from backend.db.engine import get_engine
+from backend.db.models import Report
+from models.evaluation import confusion_entries
+from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions, write_report
+
+DISPLAY_DECIMATION = 10        # example trial traces at 100 Hz in the report (the store keeps 1 kHz)
+
+
+def _median_segment(segs, label):
+    cand = sorted((s for s in segs if s.label == label), key=lambda s: s.n)
+    return cand[len(cand) // 2] if cand else None
+
+
+def example_trial(database_url: str, trial_ids: Sequence[int], segments) -> ExampleTrial | None:
+    """The trial with the most segments of both classes, its tip trace, |f|(t), segments and geometry."""
+    from backend.db.samples import read_trial
+    from device import tasks as T
+    from models.segments import channel_index, force_modulus
+
+    by_trial: dict[int, list] = {}
+    for s in segments:
+        by_trial.setdefault(s.trial_id, []).append(s)
+    if not by_trial:
+        return None
+    best = max(by_trial, key=lambda t: (len({s.label for s in by_trial[t]}), len(by_trial[t]), -t))
+    samples, meta = read_trial(database_url, best)
+    idx, d = channel_index(), DISPLAY_DECIMATION
+    geometry: dict = {}
+    try:
+        kind = meta["task_kind"]
+        task = T.build_task(T.spec_from_dict(kind, meta["task_spec"]))
+        geometry = T.task_geometry_dict(task)
+    except Exception as exc:  # a trial whose task no longer builds: the trace is still worth showing
+        geometry = {"error": f"{type(exc).__name__}: {exc}"}
+    segs = sorted(by_trial[best], key=lambda s: s.start)
+    return ExampleTrial(best, samples[::d, idx["t_sim"]].copy(), samples[::d, idx["x"]].copy(),
+                        samples[::d, idx["y"]].copy(), force_modulus(samples)[::d].copy(),
+                        [(s.t_start, s.t_end, int(s.label)) for s in segs], geometry)
+
+
+def task_study(database_url: str, dataset_id: int, cache: dict, progress: Progress = _noop,
+               span: tuple[float, float] = (0.0, 1.0), t_max: float = 4.0) -> tuple[TaskStudy, list[dict]]:
+    """A TaskStudy for one dataset from its newest model of each classifier (evaluated if needed)."""
+    from models.labels import agreement
+    from models.segments import penetration_peaks
+
+    rows = latest_models(database_url, dataset_id)
+    if not rows:
+        raise AnalysisError("dataset_ids", f"dataset {dataset_id} has no trained models; train it first")
+    if dataset_id not in cache:
+        cache[dataset_id] = load_dataset(database_url, dataset_id)
+    info, train_segs, validation = cache[dataset_id]
+    evaluations, traces, confusion, models_meta = [], [], [], []
+    examples = [s for s in (_median_segment(validation, 1), _median_segment(validation, -1)) if s is not None]
+    for i, row in enumerate(rows):
+        progress(span[0] + (span[1] - span[0]) * i / len(rows), f"{info['kind']}: {row.name}")
+        ev_row = latest_evaluation(database_url, row.id)
+        if ev_row is None:
+            evaluate_models(_noop, database_url, [row.id], t_max=t_max, cache=cache)
+            ev_row = latest_evaluation(database_url, row.id)
+        e, scores, labels, _keys = unpack(ev_row.data)
+        evaluations.append(e)
+        confusion += confusion_entries(e, scores, labels)
+        model = load_fitted_model(database_url, row.id)
+        for seg in examples:
+            traces.append(ScoreTrace(e.name, int(seg.label), f"trial {seg.trial_id} @ {seg.t_start:.2f} s",
+                                     e.times, np.asarray(model.score_over_time(seg, e.times), float)))
+        models_meta.append({**model_info(row), "evaluation_id": ev_row.id})
+    app, atp = penetration_peaks(validation)
+    return TaskStudy(info["kind"], {**info, "sizes": info.get("sizes", {})}, evaluations,
+                     float(np.nan_to_num(app)), float(np.nan_to_num(atp)),
+                     example_trial(database_url, info["trial_ids"], train_segs + validation), traces,
+                     agreement(train_segs + validation), confusion), models_meta
+
+
+def _git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
+                              cwd=Path(__file__).resolve().parent).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def assemble_study(database_url: str, dataset_ids: Sequence[int], title: str, cache: dict | None = None,
+                   progress: Progress = _noop) -> Study:
+    cache = {} if cache is None else cache
+    tasks, models, datasets = [], [], []
+    for n, did in enumerate(dataset_ids):
+        ts, mm = task_study(database_url, int(did), cache, progress,
+                            (0.8 * n / len(dataset_ids), 0.8 * (n + 1) / len(dataset_ids)))
+        tasks.append(ts)
+        models += mm
+        datasets.append({k: ts.dataset.get(k) for k in ("id", "name", "kind", "method", "seed", "filters",
+                                                          "label_margin", "n_trials", "trial_ids")})
+    tasks.sort(key=lambda t: t.task_kind)
+    modes = sorted({m["mode"] for m in models if m.get("mode")})
+    grid = tasks[0].evaluations[0].times if tasks and tasks[0].evaluations else np.array([0.0])
+    repro = {"created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+             "training mode (nets)": ", ".join(modes) or "n/a",
+             "evaluation grid": f"{grid[0]:.3f}–{grid[-1]:.3f} s, {len(grid)} times (35 ms + ROC times)",
+             "decision rule": "intentional iff score > Γ(t); Γ = lowest threshold with Sp(t) ≥ level",
+             "datasets": datasets,
+             "models": [{k: m.get(k) for k in ("id", "name", "dataset_kind", "dataset_id", "mode", "seed", "params",
+                                            "evaluation_id", "versions")} for m in models],
+             "versions": library_versions(), "git commit": _git_commit()}
+    return Study(title, tasks, repro)
+
+
+def report_folder(data_dir: str | Path, report_id: int) -> Path:
+    return Path(data_dir) / "reports" / str(int(report_id))
+
+
+def build_report(progress: Progress, database_url: str, data_dir: str, report_id: int,
+                 dataset_ids: Sequence[int], title: str, cache: dict | None = None) -> dict:
+    """Job: assemble the study and write the report files; the Report row's meta gets status and files."""
+    engine = get_engine(database_url)
+    try:
+        study = assemble_study(database_url, dataset_ids, title, cache, progress)
+        progress(0.85, "writing HTML, PDF, CSV and ZIP")
+        files = write_report(study, report_folder(data_dir, report_id))
+    except BaseException as exc:
+        with Session(engine) as s, s.begin():
+            row = s.get(Report, int(report_id))
+            row.meta = {**(row.meta or {}), "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+        raise
+    from models.report import headline_table
+
+    head = headline_table(study)
+    with Session(engine) as s, s.begin():
+        row = s.get(Report, int(report_id))
+        row.meta = {**(row.meta or {}), "status": "done", "files": files.to_dict(),
+                    "headline": {"header": head.header, "rows": head.rows}}
+    progress(1.0, "report written")
+    return {"report_id": int(report_id), **files.to_dict()}
+
+
+def create_report_row(database_url: str, dataset_ids: Sequence[int], title: str) -> int:
+    with Session(get_engine(database_url)) as s, s.begin():
+        row = Report(title=title, meta={"status": "building", "dataset_ids": [int(i) for i in dataset_ids]})
+        s.add(row)
+        s.flush()
+        return row.id
+
+
+def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 0, mode: str = "whole",
+              method: str = "random", classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
+              filters: dict | None = None, title: str = "aclab study", params: dict | None = None) -> dict:
+    """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage."""
+    timings: dict[str, float] = {}
+    cache: dict = {}
+    t0 = time.perf_counter()
+    built = build_datasets(lambda f, m="": progress(0.15 * f, m), database_url, filters or {}, method, seed)
+    timings.update(built["timings"])
+    ids = [d["id"] for d in built["datasets"]]
+    t1 = time.perf_counter()
+    for did in ids:   # derive the segments once per dataset for the later stages
+        cache[did] = load_dataset(database_url, did)
+    timings["reload segments"] = time.perf_counter() - t1
+    model_ids, t_train = [], {}
+    for n, did in enumerate(ids):
+        for name in classifiers:
+            t = time.perf_counter()
+            out = train(lambda f, m="": progress(0.15 + 0.5 * (n + f) / len(ids), m), database_url, did,
+                        [name], mode, seed, cache, params)
+            t_train[name] = t_train.get(name, 0.0) + time.perf_counter() - t
+            model_ids += out["model_ids"]
+    timings["training"] = sum(t_train.values())
+    timings.update({f"training {k}": v for k, v in t_train.items()})
+    t = time.perf_counter()
+    evaluate_models(lambda f, m="": progress(0.65 + 0.15 * f, m), database_url, model_ids, cache=cache)
+    timings["evaluation"] = time.perf_counter() - t
+    t = time.perf_counter()
+    rid = create_report_row(database_url, ids, title)
+    files = build_report(lambda f, m="": progress(0.8 + 0.2 * f, m), database_url, data_dir, rid, ids, title,
+                         cache)
+    timings["report"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t0
+    return {"datasets": built["datasets"], "model_ids": model_ids, "report_id": rid, "files": files,
+            "timings": timings}

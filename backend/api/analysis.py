@@ -1,0 +1,266 @@
+"""Analysis endpoints: datasets from trial filters, training, evaluations, reports, job progress.
+
+Long work runs as background jobs (backend/jobs.py, own processes): POST returns 202 with the job; poll
+GET /api/jobs/{id}.  Validation → 422 naming the field; unknown ids → 404.  Reports are served from
+<data dir>/reports/<id>/: GET /api/reports/{id} (HTML, relative links resolve under /api/reports/{id}/),
+/api/reports/{id}.zip, /api/reports/{id}.pdf, /api/reports/{id}/csv/<key>.csv, /api/reports/{id}/<file>.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi.responses import FileResponse, HTMLResponse
+from pydantic import BaseModel, Field, field_validator
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.analysis import evaluation_store, reports, training
+from backend.auth import require_operator
+from backend.db import get_db_session
+from backend.db.models import Dataset, Evaluation, FittedModel, Report, Subject, Trial
+
+router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
+
+ClassifierName = Literal["hmm", "stnn", "spnn", "baseline"]
+
+
+class DatasetIn(BaseModel):
+    task_kind: Literal["path", "target", "both"] = "both"
+    subjects: list[str] | None = Field(None, description="subject codes; null = all")
+    source: Literal["mouse", "virtual", "device"] | None = None
+    trial_ids: list[int] | None = None
+    method: Literal["random", "subject"] = "random"
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+    name: str = Field("", max_length=200)
+    label_margin: float | None = Field(None, ge=0.0, le=0.02, description="labeller margin, m")
+
+
+class TrainingIn(BaseModel):
+    dataset_id: int
+    classifiers: list[ClassifierName] = Field(default_factory=lambda: list(training.DEFAULT_CLASSIFIERS),
+                                              min_length=1)
+    mode: Literal["whole", "prefixes"] = "whole"
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+    params: dict[ClassifierName, dict[str, int | float | str | bool]] = Field(
+        default_factory=dict, description="hyper-parameter overrides per classifier, e.g. {\"hmm\": {\"n_states\": 5}}")
+
+    @field_validator("classifiers")
+    @classmethod
+    def _unique(cls, v: list[str]) -> list[str]:
+        if len(set(v)) != len(v):
+            raise ValueError("each classifier at most once")
+        return v
+
+    @field_validator("params")
+    @classmethod
+    def _known_params(cls, v: dict) -> dict:
+        from models.registry import get
+
+        for name, over in v.items():
+            known = set(getattr(get(name), "defaults", dict)())
+            unknown = sorted(set(over) - known)
+            if unknown:
+                raise ValueError(f"{name}: unknown hyper-parameter(s) {', '.join(unknown)}; "
+                                 f"known: {', '.join(sorted(known)) or 'none'}")
+        return v
+
+
+class EvaluationIn(BaseModel):
+    model_ids: list[int] = Field(min_length=1)
+    t_max: float = Field(4.0, gt=0.1, le=10.0, description="s")
+    step: float = Field(0.035, ge=0.001, le=0.5, description="s")
+
+
+class ReportIn(BaseModel):
+    dataset_ids: list[int] = Field(min_length=1, max_length=2)
+    title: str = Field("aclab study", min_length=1, max_length=200)
+
+
+def _ctx(request: Request) -> tuple[str, str]:
+    return request.app.state.db.url, str(request.app.state.settings.data_dir)
+
+
+def _unprocessable(field: str, msg: str) -> HTTPException:
+    return HTTPException(422, [{"loc": ["body", field], "msg": msg, "type": "value_error"}])
+
+
+def _job_out(job) -> dict:
+    d = job.to_dict()
+    d["error_message"] = job.error.splitlines()[0] if job.error else None
+    return d
+
+
+def _submit(request: Request, kind: str, fn, **kw) -> dict:
+    job = request.app.state.jobs.submit(kind, fn, **kw)
+    return {"job_id": job.id, "job": _job_out(job)}
+
+
+@router.get("/api/analysis/options")
+def options(s: Session = Depends(get_db_session)) -> dict:
+    """What the analysis page offers: subject codes, sources and completed trials per task kind."""
+    rows = s.execute(select(Trial.source, Trial.task_snapshot, Subject.code)
+                     .outerjoin(Subject, Subject.id == Trial.subject_id).where(Trial.status == "completed")).all()
+    counts: dict[str, int] = {}
+    for _src, snap, _code in rows:
+        k = (snap or {}).get("kind")
+        counts[k] = counts.get(k, 0) + 1
+    return {"subjects": sorted({c for _, _, c in rows if c}), "sources": sorted({r for r, _, _ in rows}),
+            "trials": counts, "classifiers": list(training.DEFAULT_CLASSIFIERS), "modes": list(training.MODES)}
+
+
+# ------------------------------------------------------------------ datasets
+@router.post("/api/datasets", status_code=202)
+def create_datasets(body: DatasetIn, request: Request) -> dict:
+    url, _ = _ctx(request)
+    flt = training.TrialFilter(None if body.task_kind == "both" else body.task_kind, body.subjects, body.source,
+                               body.trial_ids)
+    if not training.select_trials(url, flt):
+        field = "trial_ids" if body.trial_ids else ("subjects" if body.subjects else "task_kind")
+        raise _unprocessable(field, "no completed trials match these filters")
+    return _submit(request, "dataset", training.build_datasets, database_url=url, filters=flt.to_dict(),
+                   method=body.method, seed=body.seed, name=body.name, margin=body.label_margin)
+
+
+@router.get("/api/datasets")
+def list_datasets(s: Session = Depends(get_db_session)) -> list[dict]:
+    return [training.dataset_info(r) for r in s.scalars(select(Dataset).order_by(Dataset.id))]
+
+
+def _get(s: Session, model, oid: int, what: str):
+    row = s.get(model, oid)
+    if row is None:
+        raise HTTPException(404, f"no {what} {oid}")
+    return row
+
+
+@router.get("/api/datasets/{dataset_id}")
+def get_dataset(dataset_id: int, s: Session = Depends(get_db_session)) -> dict:
+    row = _get(s, Dataset, dataset_id, "dataset")
+    n_models = s.scalar(select(func.count()).select_from(FittedModel).where(FittedModel.dataset_id == row.id))
+    return {**training.dataset_info(row), "n_models": n_models}
+
+
+# ------------------------------------------------------------------ training, models, evaluations
+@router.post("/api/training", status_code=202)
+def start_training(body: TrainingIn, request: Request, s: Session = Depends(get_db_session)) -> dict:
+    _get(s, Dataset, body.dataset_id, "dataset")
+    url, _ = _ctx(request)
+    return _submit(request, "training", training.train, database_url=url, dataset_id=body.dataset_id,
+                   classifiers=list(body.classifiers), mode=body.mode, seed=body.seed, params=body.params)
+
+
+@router.get("/api/jobs/{job_id}")
+def get_job(job_id: str, request: Request) -> dict:
+    job = request.app.state.jobs.get(job_id)
+    if job is None:
+        raise HTTPException(404, f"no job {job_id}")
+    return _job_out(job)
+
+
+@router.get("/api/models")
+def list_models(dataset_id: int | None = None, s: Session = Depends(get_db_session)) -> list[dict]:
+    q = select(FittedModel).order_by(FittedModel.id)
+    if dataset_id is not None:
+        q = q.where(FittedModel.dataset_id == dataset_id)
+    return [training.model_info(r) for r in s.scalars(q)]
+
+
+@router.get("/api/models/{model_id}")
+def get_model(model_id: int, s: Session = Depends(get_db_session)) -> dict:
+    row = _get(s, FittedModel, model_id, "model")
+    return {**training.model_info(row), "metadata": row.meta or {}}
+
+
+@router.post("/api/evaluations", status_code=202)
+def start_evaluation(body: EvaluationIn, request: Request, s: Session = Depends(get_db_session)) -> dict:
+    for mid in body.model_ids:
+        _get(s, FittedModel, mid, "model")
+    url, _ = _ctx(request)
+    return _submit(request, "evaluation", evaluation_store.evaluate_models, database_url=url,
+                   model_ids=list(body.model_ids), t_max=body.t_max, step=body.step)
+
+
+@router.get("/api/evaluations")
+def list_evaluations(model_id: int | None = None, dataset_id: int | None = None,
+                     s: Session = Depends(get_db_session)) -> list[dict]:
+    q = select(Evaluation).order_by(Evaluation.id)
+    if model_id is not None:
+        q = q.where(Evaluation.model_id == model_id)
+    if dataset_id is not None:
+        q = q.where(Evaluation.dataset_id == dataset_id)
+    return [evaluation_store.evaluation_info(r) for r in s.scalars(q)]
+
+
+@router.get("/api/evaluations/{evaluation_id}")
+def get_evaluation(evaluation_id: int, s: Session = Depends(get_db_session)) -> dict:
+    return evaluation_store.evaluation_info(_get(s, Evaluation, evaluation_id, "evaluation"))
+
+
+# ------------------------------------------------------------------ reports
+@router.post("/api/reports", status_code=202)
+def start_report(body: ReportIn, request: Request, s: Session = Depends(get_db_session)) -> dict:
+    for did in body.dataset_ids:
+        _get(s, Dataset, did, "dataset")
+        if not s.scalar(select(func.count()).select_from(FittedModel).where(FittedModel.dataset_id == did)):
+            raise _unprocessable("dataset_ids", f"dataset {did} has no trained models; train it first")
+    url, data_dir = _ctx(request)
+    rid = reports.create_report_row(url, body.dataset_ids, body.title)
+    out = _submit(request, "report", reports.build_report, database_url=url, data_dir=data_dir, report_id=rid,
+                  dataset_ids=list(body.dataset_ids), title=body.title)
+    return {**out, "report_id": rid}
+
+
+def _report_info(row: Report) -> dict:
+    m = row.meta or {}
+    return {"id": row.id, "title": row.title, "status": m.get("status"), "error": m.get("error"),
+            "dataset_ids": m.get("dataset_ids", []), "headline": m.get("headline"),
+            "created_at": row.created_at.isoformat() if row.created_at else None,
+            "html": f"/api/reports/{row.id}", "zip": f"/api/reports/{row.id}.zip",
+            "pdf": f"/api/reports/{row.id}.pdf"}
+
+
+@router.get("/api/reports")
+def list_reports(s: Session = Depends(get_db_session)) -> list[dict]:
+    return [_report_info(r) for r in s.scalars(select(Report).order_by(Report.id))]
+
+
+def _report_file(request: Request, s: Session, report_id: int, name: str) -> Path:
+    row = _get(s, Report, report_id, "report")
+    if (row.meta or {}).get("status") != "done":
+        raise HTTPException(404, f"report {report_id} is not ready (status {(row.meta or {}).get('status')})")
+    folder = reports.report_folder(request.app.state.settings.data_dir, report_id).resolve()
+    path = (folder / name).resolve()
+    if folder not in path.parents or not path.is_file():
+        raise HTTPException(404, f"report {report_id} has no file {name}")
+    return path
+
+
+@router.get("/api/reports/{report_id:int}.json")
+def report_json(report_id: int, s: Session = Depends(get_db_session)) -> dict:
+    return _report_info(_get(s, Report, report_id, "report"))
+
+
+@router.get("/api/reports/{report_id:int}.zip")
+def report_zip(report_id: int, request: Request, s: Session = Depends(get_db_session)):
+    return FileResponse(_report_file(request, s, report_id, "report.zip"), media_type="application/zip",
+                        filename=f"aclab-report-{report_id}.zip")
+
+
+@router.get("/api/reports/{report_id:int}.pdf")
+def report_pdf(report_id: int, request: Request, s: Session = Depends(get_db_session)):
+    return FileResponse(_report_file(request, s, report_id, "report.pdf"), media_type="application/pdf",
+                        filename=f"aclab-report-{report_id}.pdf")
+
+
+@router.get("/api/reports/{report_id:int}", response_class=HTMLResponse)
+@router.get("/api/reports/{report_id:int}/", response_class=HTMLResponse, include_in_schema=False)
+def report_html(report_id: int, request: Request, s: Session = Depends(get_db_session)):
+    page = _report_file(request, s, report_id, "index.html").read_text(encoding="utf-8")
+    return HTMLResponse(page.replace("<head>", f'<head><base href="/api/reports/{report_id}/">', 1))
+
+
+@router.get("/api/reports/{report_id:int}/{name:path}")
+def report_file(report_id: int, name: str, request: Request, s: Session = Depends(get_db_session)):
+    return FileResponse(_report_file(request, s, report_id, name))
