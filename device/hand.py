@@ -9,10 +9,13 @@ Chosen values (assumptions, checked by tests/unit/test_loop.py): K_h = 400 N/m, 
 simulated Omni's apparent tip mass 22–78 g (eigen-directions; 35 g along x and y) free motion is damped at ζ ≈ 0.4–0.9, and a push
 into a constraint of K = 1.5 N/mm stays stable at 1 kHz (ω·dt ≈ 0.28, semi-implicit Euler is stable < 2).
 A steady push settles where K_h (h − p) = K·penetration.
+
+The servo loop (device/loop.py) clamps the hand input to the workspace box, so an absurd input (a mouse far
+off the canvas, a virtual subject's bug) cannot pull the tip out with a huge unsaturated hand force, and
+treats a NaN/inf hand as released.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 HAND_STIFFNESS = 400.0  # N/m  (ASSUMED)
@@ -21,23 +24,7 @@ HAND_DAMPING = 5.0      # N·s/m (ASSUMED)
 
 @dataclass
 class HandCoupling:
+    """K_h (N/m) and D_h (N·s/m); SimulatedOmni.advance applies F_h = K_h (h − p) − D_h ṗ per sample."""
+
     K: float = HAND_STIFFNESS
     D: float = HAND_DAMPING
-
-    def force(self, hx: float, hy: float, hz: float, px: float, py: float, pz: float,
-              vx: float, vy: float, vz: float) -> tuple[float, float, float]:
-        """F_h = K_h (h − p) − D_h v  (N), Python floats."""
-        K, D = self.K, self.D
-        return (K * (hx - px) - D * vx, K * (hy - py) - D * vy, K * (hz - pz) - D * vz)
-
-
-def clamp_hand(hx: float, hy: float, hz: float, workspace) -> tuple[float, float, float] | None:
-    """The hand input limited to the workspace box; None when any coordinate is NaN/inf (hand released).
-
-    Clamping keeps an absurd input (a mouse far off the canvas, a virtual subject's bug) from pulling the
-    tip out of the box with a huge unsaturated hand force.
-    """
-    if not (math.isfinite(hx) and math.isfinite(hy) and math.isfinite(hz)):
-        return None
-    w = workspace
-    return (min(max(hx, w.x_min), w.x_max), min(max(hy, w.y_min), w.y_max), min(max(hz, w.z_min), w.z_max))

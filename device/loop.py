@@ -141,7 +141,7 @@ class ServoLoop:
         hx, hy, intent = self.hand.hand(t, st)
         x0, x1, y0, y1, z0, z1 = self._box
         hand_ok = -HAND_LIMIT < hx < HAND_LIMIT and -HAND_LIMIT < hy < HAND_LIMIT  # False for NaN/inf
-        if hand_ok:   # clamp to the box (device/hand.py clamp_hand, inlined)
+        if hand_ok:   # clamp to the workspace box (see device/hand.py)
             hx = x0 if hx < x0 else (x1 if hx > x1 else hx)
             hy = y0 if hy < y0 else (y1 if hy > y1 else hy)
             hz = self._z_plane
