@@ -156,7 +156,8 @@ class SimulatedOmni:
 
     def true_tip_and_velocity(self) -> tuple[float, float, float, float, float, float]:
         """Unquantised tip position (first order from the read pose) and tip velocity J q̇ (m, m/s)."""
-        self._kinematics()
+        if self._stamp != self._state_no:
+            self._kinematics()
         J, qr, q, v = self._J, self._q_read, self.q, self.v
         d0, d1, d2 = q[0] - qr[0], q[1] - qr[1], q[2] - qr[2]
         t = self._tip
@@ -175,15 +176,13 @@ class SimulatedOmni:
         t0 -= b[0] * v0
         t1 -= b[1] * v1
         t2 -= b[2] * v2
-        if self.hand_pos is not None:
-            # true tip to first order from the read pose; tip velocity J q̇ (see the module docstring)
-            qr, tip = self._q_read, self._tip
-            d0, d1, d2 = q[0] - qr[0], q[1] - qr[1], q[2] - qr[2]
+        if self.hand_pos is not None:   # hand spring-damper F_h = K_h (h − p) − D_h ṗ, external J^T F_h
+            px, py, pz, pvx, pvy, pvz = self.true_tip_and_velocity()
             hx, hy, hz = self.hand_pos
             K, D = self.hand_coupling.K, self.hand_coupling.D
-            fx = K * (hx - tip[0] - J[0] * d0 - J[1] * d1 - J[2] * d2) - D * (J[0] * v0 + J[1] * v1 + J[2] * v2)
-            fy = K * (hy - tip[1] - J[3] * d0 - J[4] * d1 - J[5] * d2) - D * (J[3] * v0 + J[4] * v1 + J[5] * v2)
-            fz = K * (hz - tip[2] - J[6] * d0 - J[7] * d1 - J[8] * d2) - D * (J[6] * v0 + J[7] * v1 + J[8] * v2)
+            fx = K * (hx - px) - D * pvx
+            fy = K * (hy - py) - D * pvy
+            fz = K * (hz - pz) - D * pvz
             t0 += J[0] * fx + J[3] * fy + J[6] * fz
             t1 += J[1] * fx + J[4] * fy + J[7] * fz
             t2 += J[2] * fx + J[5] * fy + J[8] * fz
