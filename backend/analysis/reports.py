@@ -130,13 +130,14 @@ def report_folder(data_dir: str | Path, report_id: int) -> Path:
 
 
 def build_report(progress: Progress, database_url: str, data_dir: str, report_id: int,
-                 dataset_ids: Sequence[int], title: str, cache: dict | None = None) -> dict:
-    """Job: assemble the study and write the report files; the Report row's meta gets status and files."""
+                 dataset_ids: Sequence[int], title: str, cache: dict | None = None, out: str | None = None) -> dict:
+    """Job: assemble the study and write the report files (into `out`, default <data dir>/reports/<id>);
+    the Report row's meta gets status, files (with the folder) and the headline table."""
     engine = get_engine(database_url)
     try:
         study = assemble_study(database_url, dataset_ids, title, cache, progress)
         progress(0.85, "writing HTML, PDF, CSV and ZIP")
-        files = write_report(study, report_folder(data_dir, report_id))
+        files = write_report(study, Path(out) if out else report_folder(data_dir, report_id))
     except BaseException as exc:
         with Session(engine) as s, s.begin():
             row = s.get(Report, int(report_id))
@@ -163,7 +164,8 @@ def create_report_row(database_url: str, dataset_ids: Sequence[int], title: str)
 
 def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 0, mode: str = "whole",
               method: str = "random", classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
-              filters: dict | None = None, title: str = "aclab study", params: dict | None = None) -> dict:
+              filters: dict | None = None, title: str = "aclab study", params: dict | None = None,
+              out: str | None = None) -> dict:
     """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage."""
     timings: dict[str, float] = {}
     cache: dict = {}
@@ -179,10 +181,10 @@ def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 
     for n, did in enumerate(ids):
         for name in classifiers:
             t = time.perf_counter()
-            out = train(lambda f, m="": progress(0.15 + 0.5 * (n + f) / len(ids), m), database_url, did,
-                        [name], mode, seed, cache, params)
+            trained = train(lambda f, m="": progress(0.15 + 0.5 * (n + f) / len(ids), m), database_url, did,
+                            [name], mode, seed, cache, params)
             t_train[name] = t_train.get(name, 0.0) + time.perf_counter() - t
-            model_ids += out["model_ids"]
+            model_ids += trained["model_ids"]
     timings["training"] = sum(t_train.values())
     timings.update({f"training {k}": v for k, v in t_train.items()})
     t = time.perf_counter()
@@ -191,7 +193,7 @@ def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 
     t = time.perf_counter()
     rid = create_report_row(database_url, ids, title)
     files = build_report(lambda f, m="": progress(0.8 + 0.2 * f, m), database_url, data_dir, rid, ids, title,
-                         cache)
+                         cache, out)
     timings["report"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     return {"datasets": built["datasets"], "model_ids": model_ids, "report_id": rid, "files": files,

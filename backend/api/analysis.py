@@ -230,7 +230,8 @@ def _report_file(request: Request, s: Session, report_id: int, name: str) -> Pat
     row = _get(s, Report, report_id, "report")
     if (row.meta or {}).get("status") != "done":
         raise HTTPException(404, f"report {report_id} is not ready (status {(row.meta or {}).get('status')})")
-    folder = reports.report_folder(request.app.state.settings.data_dir, report_id).resolve()
+    stored = ((row.meta or {}).get("files") or {}).get("folder")
+    folder = Path(stored or reports.report_folder(request.app.state.settings.data_dir, report_id)).resolve()
     path = (folder / name).resolve()
     if folder not in path.parents or not path.is_file():
         raise HTTPException(404, f"report {report_id} has no file {name}")

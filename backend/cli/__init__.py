@@ -6,7 +6,8 @@ import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ["backend.cli.serve", "backend.cli.db", "backend.cli.simulate", "backend.cli.calibrate"]
+COMMAND_MODULES = ["backend.cli.serve", "backend.cli.db", "backend.cli.simulate", "backend.cli.calibrate",
+                   "backend.cli.analyse"]
 
 
 def build_parser() -> argparse.ArgumentParser:

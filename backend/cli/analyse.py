@@ -1,0 +1,75 @@
+"""`aclab analyse`: the whole analysis chain on the store — segments → datasets (one per task kind) →
+training (HMM, StNN, SpNN, force baseline) → evaluation over time → report — and where the report is."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("analyse", help="run segments → datasets → training → evaluation → report on the store")
+    p.add_argument("--seed", type=int, default=0, help="seed of the dataset split and of the classifiers (default 0)")
+    p.add_argument("--out", default=None,
+                   help="folder for the report files (default <data dir>/reports/<report id>)")
+    p.add_argument("--mode", choices=("whole", "prefixes"), default="whole",
+                   help="net training vectors: whole segments (thesis) or prefixes (default whole)")
+    p.add_argument("--method", choices=("random", "subject"), default="random",
+                   help="dataset split: stratified random halves or by subject (default random)")
+    p.add_argument("--source", choices=("mouse", "virtual", "device"), default=None,
+                   help="only trials of this source (default all)")
+    p.add_argument("--classifiers", default="hmm,stnn,spnn,baseline",
+                   help="comma-separated classifier names (default hmm,stnn,spnn,baseline)")
+    p.add_argument("--title", default="aclab study", help="report title")
+    p.set_defaults(func=run)
+
+
+def _progress():
+    last = [-1.0]
+
+    def report(fraction: float, message: str = "") -> None:
+        if fraction - last[0] >= 0.05 or fraction >= 1.0:
+            last[0] = fraction
+            print(f"  {100 * fraction:5.1f} %  {message}", file=sys.stderr, flush=True)
+    return report
+
+
+def run(args: argparse.Namespace) -> int:
+    from backend.analysis.reports import run_chain
+    from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
+    from backend.config import get_settings
+    from backend.db import Database
+
+    names = [c.strip() for c in args.classifiers.split(",") if c.strip()]
+    unknown = [c for c in names if c not in DEFAULT_CLASSIFIERS]
+    if not names or unknown:
+        print(f"aclab analyse: --classifiers: unknown {', '.join(unknown) or '(none given)'}; "
+              f"choose from {', '.join(DEFAULT_CLASSIFIERS)}", file=sys.stderr)
+        return 2
+    settings = get_settings()
+    db = Database(settings.database_url)
+    db.upgrade()
+    t0 = time.perf_counter()
+    try:
+        out = run_chain(_progress(), db.url, str(settings.data_dir), seed=args.seed, mode=args.mode,
+                        method=args.method, classifiers=names,
+                        filters={"source": args.source} if args.source else {}, title=args.title, out=args.out)
+    except AnalysisError as exc:
+        print(f"aclab analyse: {exc}", file=sys.stderr)
+        return 1
+    except ValueError as exc:   # e.g. a dataset without intentional segments cannot be trained
+        print(f"aclab analyse: {exc}", file=sys.stderr)
+        return 1
+    files = out["files"]
+    for d in out["datasets"]:
+        s = d["sizes"]
+        print(f"dataset {d['id']} ({d['kind']}): train {s['train']['intentional']}+{s['train']['unintentional']}, "
+              f"validation {s['validation']['intentional']}+{s['validation']['unintentional']} "
+              "(intentional+unintentional)")
+    print("stage times: " + ", ".join(f"{k} {v:.1f} s" for k, v in out["timings"].items()))
+    print(f"report {out['report_id']} in {time.perf_counter() - t0:.1f} s:")
+    print(f"  HTML {files['html']}")
+    print(f"  PDF  {files['pdf']}")
+    print(f"  ZIP  {files['zip']}")
+    print(f"  CSV  {files['folder']}/csv/ ({len(files['csv'])} files)")
+    return 0
