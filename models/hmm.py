@@ -6,8 +6,8 @@ end) the last ≤ 50 samples force[max(0, d−50):d].  hmmlearn's EM has known d
 collapse onto one value, NaN parameters), so: diagonal covariances with an explicit `min_covar`
 (default 1e-4 N², i.e. σ ≥ 10 mN), `init_params=""` with our own seeded start (`_initial_parameters`:
 k-means means, per-cluster variances, sticky transitions), several restarts (`n_restarts`, restart r
-from a bootstrap k-means, seed + r), non-finite fits discarded, and the restart with the best training
-log-likelihood kept.  hmmlearn's EM costs ~1 ms per 50-sample sequence per iteration (Python overhead
+from a bootstrap k-means, seed + r) of `n_iter_restart` EM iterations each, non-finite fits discarded,
+and the restart with the best training log-likelihood refined up to `n_iter` iterations.  hmmlearn's EM costs ~1 ms per 50-sample sequence per iteration (Python overhead
 per sequence), so each class trains on at most `max_buffers` (600) randomly chosen buffers, seeded.
 Default 9 states (thesis: 9 Gaussians); `select_states_bic` offers
 the state count by BIC (hmmlearn's `bic`).
@@ -22,6 +22,7 @@ against it to 1e-8.
 """
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import warnings
@@ -112,34 +113,50 @@ def _initial_parameters(X: np.ndarray, n_states: int, seed: int, restart: int, m
     return np.full(n_states, 1.0 / n_states), trans, means.reshape(-1, 1), (var + min_covar).reshape(-1, 1)
 
 
+def _em(model: GaussianHMM, X: np.ndarray, lengths: list[int]) -> float | None:
+    """Run hmmlearn's EM; the final training log-likelihood, or None when the fit degenerated."""
+    log = logging.getLogger("hmmlearn.base")
+    level = log.level
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        log.setLevel(logging.ERROR)   # "Model is not converging" (EM stalls at tol): expected, not news
+        try:
+            model.fit(X, lengths)
+        except (ValueError, np.linalg.LinAlgError):
+            return None
+        finally:
+            log.setLevel(level)
+    finite = all(np.all(np.isfinite(a)) for a in (model.startprob_, model.transmat_, model.means_,
+                                                    model.covars_))
+    ll = model.monitor_.history[-1] if model.monitor_.history else -np.inf
+    return float(ll) if finite and np.isfinite(ll) else None
+
+
 def _fit_one(buffers: list[np.ndarray], n_states: int, seed: int, params: dict) -> tuple[GaussianHMM, float]:
+    """Short EM runs from `n_restarts` starts (`n_iter_restart` iterations each), then the best one
+    refined for the remaining `n_iter` iterations; returns (model, training log-likelihood)."""
     X = np.concatenate(buffers).reshape(-1, 1)
     lengths = [len(b) for b in buffers]
+    short = min(params.get("n_iter_restart", 10), params["n_iter"])
     best, best_ll = None, -np.inf
     for r in range(params["n_restarts"]):
         model = GaussianHMM(n_components=n_states, covariance_type="diag", min_covar=params["min_covar"],
-                            n_iter=params["n_iter"], tol=params["tol"], random_state=seed + r,
+                            n_iter=short, tol=params["tol"], random_state=seed + r,
                             params="stmc", init_params="", implementation="log")
         model.startprob_, model.transmat_, model.means_, model.covars_ = _initial_parameters(
             X, n_states, seed, r, params["min_covar"])
-        log, level = logging.getLogger("hmmlearn.base"), logging.getLogger("hmmlearn.base").level
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            log.setLevel(logging.ERROR)   # "Model is not converging" (EM stalls at tol): expected, not news
-            try:
-                model.fit(X, lengths)
-                ll = float(model.score(X, lengths))
-            except (ValueError, np.linalg.LinAlgError):
-                continue
-            finally:
-                log.setLevel(level)
-        finite = all(np.all(np.isfinite(a)) for a in (model.startprob_, model.transmat_, model.means_,
-                                                        model.covars_))
-        if finite and np.isfinite(ll) and ll > best_ll:
+        ll = _em(model, X, lengths)
+        if ll is not None and ll > best_ll:
             best, best_ll = model, ll
     if best is None:
         raise RuntimeError("hmm: every EM restart degenerated (non-finite parameters)")
-    return best, best_ll
+    if params["n_iter"] > short and not best.monitor_.converged:
+        refined = copy.deepcopy(best)
+        refined.n_iter = params["n_iter"] - short
+        ll = _em(refined, X, lengths)
+        if ll is not None and ll >= best_ll:
+            best, best_ll = refined, ll
+    return best, float(best.score(X, lengths))
 
 
 def _subsample(buffers: list[np.ndarray], max_buffers: int, seed: int) -> list[np.ndarray]:
@@ -173,8 +190,8 @@ class HMMClassifier(BaseClassifier):
 
     @staticmethod
     def defaults() -> dict:
-        return {"n_states": 9, "buffer": 50, "step": 35, "min_covar": 1e-4, "n_iter": 30, "tol": 1e-2,
-                "n_restarts": 3, "seed": 0, "max_buffers": 600}
+        return {"n_states": 9, "buffer": 50, "step": 35, "min_covar": 1e-4, "n_iter": 40, "n_iter_restart": 10,
+                "tol": 1e-2, "n_restarts": 3, "seed": 0, "max_buffers": 600}
 
     def __init__(self, **params):
         super().__init__(**{**self.defaults(), **params})
