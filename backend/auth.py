@@ -5,8 +5,7 @@ Sign-in: a random token in an http-only cookie; the database keeps only its sha2
 so logout and expiry are server-side.  Two cookies, so an operator can open a subject link in the same
 browser: `aclab_operator` (role operator) and `aclab_subject` (role subject, bound to one session).
 Dependencies: `require_operator` (401 without sign-in, 403 for a subject) and `require_subject_session`
-(the session of the {token} path parameter; 404 unknown, 403 if the browser's subject cookie belongs to
-another session).
+(the session of the {token} path parameter, 404 if unknown).
 """
 from __future__ import annotations
 
@@ -76,7 +75,8 @@ def check_operator_password(s: Session, password: str) -> Operator | None:
 def _issue(s: Session, response: Response, role: str, cookie: str, ttl: timedelta,
            session_id: int | None = None) -> str:
     token = secrets.token_urlsafe(32)
-    s.execute(delete(AuthToken).where(AuthToken.expires_at < utcnow()))      # forget expired sign-ins
+    s.execute(delete(AuthToken).where(AuthToken.expires_at < utcnow())        # forget expired sign-ins
+              .execution_options(synchronize_session=False))
     s.add(AuthToken(token_hash=_token_hash(token), role=role, session_id=session_id,
                     expires_at=utcnow() + ttl))
     s.commit()
@@ -98,7 +98,8 @@ def sign_out(s: Session, request: Request, response: Response) -> None:
     for cookie in (OPERATOR_COOKIE, SUBJECT_COOKIE):
         token = request.cookies.get(cookie)
         if token:
-            s.execute(delete(AuthToken).where(AuthToken.token_hash == _token_hash(token)))
+            s.execute(delete(AuthToken).where(AuthToken.token_hash == _token_hash(token))
+                      .execution_options(synchronize_session=False))
         response.delete_cookie(cookie, path="/")
     s.commit()
 
@@ -119,14 +120,12 @@ def require_operator(request: Request, s: Session = Depends(get_db_session)) -> 
     raise HTTPException(401, "operator sign-in required", headers={"WWW-Authenticate": "Cookie"})
 
 
-def require_subject_session(token: str, request: Request,
-                            s: Session = Depends(get_db_session)) -> SubjectSession:
-    """The session a subject link /s/{token} names.  An operator may open any; a browser holding a subject
-    cookie for a different session is refused (403); an unknown token is 404."""
+def require_subject_session(token: str, s: Session = Depends(get_db_session)) -> SubjectSession:
+    """The session a subject link /s/{token} names (404 if unknown).  The link's token is the capability:
+    it reaches that one session and nothing else; a browser that opens another link switches to that
+    session (a shared lab computer serves one subject after another), and no subject-side endpoint takes
+    a session id, so a subject cannot address a session whose token it was not given."""
     sess = s.scalar(select(SubjectSession).where(SubjectSession.token == token))
     if sess is None:
         raise HTTPException(404, "unknown session link")
-    own = subject_token_row(s, request)
-    if own is not None and own.session_id != sess.id and not is_operator(s, request):
-        raise HTTPException(403, "this browser is signed in to another session")
     return sess

@@ -57,8 +57,9 @@ def get_session(session_id: int, s: Session = Depends(get_db_session)):
 def subject_view(request: Request, response: Response,
                  x: SubjectSession = Depends(auth.require_subject_session),
                  s: Session = Depends(get_db_session)):
-    if auth.subject_token_row(s, request) is None and not auth.is_operator(s, request):
-        auth.grant_subject_cookie(s, response, x)
+    own = auth.subject_token_row(s, request)
+    if not auth.is_operator(s, request) and (own is None or own.session_id != x.id):
+        auth.grant_subject_cookie(s, response, x)        # this browser now serves this session's subject
     p = s.get(Protocol, x.protocol_id)
     return SubjectSessionOut(session_id=x.id, status=x.status, position=x.position, protocol_name=p.name,
                              n_tasks=len(p.items))

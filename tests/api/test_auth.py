@@ -77,17 +77,24 @@ def test_subject_link_reaches_only_its_own_session(server):
         b = op.post("/api/sessions", json={"subject_id": s2, "protocol_id": protocol}).json()
         assert a["link"] == f"/s/{a['token']}" and a["token"] != b["token"]
         assert op.get(f"/api/s/{b['token']}/session").status_code == 200      # the operator may look
+        assert op.get("/api/auth/me").json()["role"] == "operator"           # and stays the operator
     with httpx.Client(base_url=server.base_url) as subj:
         r = subj.get(f"/api/s/{a['token']}/session")
         assert r.status_code == 200 and r.json()["session_id"] == a["id"] and r.json()["n_tasks"] == 20
+        assert b["token"] not in r.text and "token" not in r.json()          # learns no other link
         assert "aclab_subject" in subj.cookies
         assert subj.get("/api/auth/me").json() == {"role": "subject", "session_id": a["id"]}
-        assert subj.get(f"/api/s/{b['token']}/session").status_code == 403    # another session
         assert subj.get("/api/s/not-a-token/session").status_code == 404
-        for method, path in OPERATOR_ENDPOINTS:
+        for method, path in OPERATOR_ENDPOINTS:                              # e.g. /api/sessions/{b}
             r = subj.request(method, path, json={})
             assert r.status_code == 403, (method, path, r.status_code)
+        assert subj.get(f"/api/sessions/{b['id']}").status_code == 403
         assert subj.get("/ui/tasks", follow_redirects=False).status_code == 303
+        # the next subject on the same computer opens its own link: the browser switches to that session
+        r = subj.get(f"/api/s/{b['token']}/session")
+        assert r.status_code == 200, (r.status_code, r.text)
+        assert r.json()["session_id"] == b["id"]
+        assert subj.get("/api/auth/me").json() == {"role": "subject", "session_id": b["id"]}
 
 
 def test_pages_redirect_to_sign_in_and_serve_after_it(server):
