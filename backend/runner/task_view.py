@@ -65,6 +65,7 @@ class TaskView:
         # floating (over the canvas, so the canvas fills the iframe exactly like the pointer overlay), minimised
         self.server.gui.configure_theme(show_logo=False, show_share_button=False)
         self.server.gui.main_panel.minimize()
+        self.server.scene.configure_default_lights(cast_shadow=False)   # a flat 2-D scene: no shadow passes
         self._lock = threading.Lock()
         self._handles: dict[str, object] = {}
         self._targets: list = []
@@ -74,9 +75,8 @@ class TaskView:
         self.frames = 0
         self.server.on_client_connect(self._on_connect)
         self._draw_workspace()
-        self.tip = self.server.scene.add_icosphere("/tip", radius=0.0022, color=TIP, position=(0, 0, self.z + 0.002))
-        self.hand = self.server.scene.add_icosphere("/hand", radius=0.0015, color=HAND, opacity=0.45,
-                                                    position=(0, 0, self.z + 0.001))
+        self.tip = self._sphere("/tip", 0.0022, TIP, (0, 0, self.z + 0.002))
+        self.hand = self._sphere("/hand", 0.0015, HAND, (0, 0, self.z + 0.001), opacity=0.45)
         self._thread = threading.Thread(target=self.run, name="aclab-view", daemon=True)
         self._thread.start()
 
@@ -104,6 +104,10 @@ class TaskView:
         if old is not None:
             old.remove()
         self._handles[name] = handle
+
+    def _sphere(self, name: str, radius: float, color, position, **kw):
+        return self.server.scene.add_icosphere(name, radius=radius, color=color, position=position,
+                                               subdivisions=2, cast_shadow=False, receive_shadow=False, **kw)
 
     def _lines(self, name: str, pts: np.ndarray, color, width: float = 2.0) -> None:
         self._add(name, self.server.scene.add_line_segments(name, polyline_segments(pts, self.z), colors=color,
@@ -134,19 +138,16 @@ class TaskView:
                 self._lines(f"/task/obstacle{i}", circle_points(ox, oy, float(task.obstacle_radius)), OBST, 2.5)
             for k, (px, py) in enumerate((pts[0], pts[-1])):
                 color = GREEN if chosen_start == k else (BLUE if chosen_start is None else RED)
-                self._add(f"/task/end{k}", self.server.scene.add_icosphere(
-                    f"/task/end{k}", radius=0.003, color=color, position=(float(px), float(py), self.z)))
+                self._add(f"/task/end{k}", self._sphere(f"/task/end{k}", 0.003, color, (float(px), float(py), self.z)))
 
     def show_target_task(self, task) -> None:
         """Centre (blue), targets (red; the active one green), and the active target's wall."""
         self.clear_task()
         with self._lock:
             cx, cy = (float(v) for v in task.centre)
-            self._add("/task/centre", self.server.scene.add_icosphere("/task/centre", radius=0.003, color=BLUE,
-                                                                       position=(cx, cy, self.z)))
+            self._add("/task/centre", self._sphere("/task/centre", 0.003, BLUE, (cx, cy, self.z)))
             for i, (tx, ty) in enumerate(np.asarray(task.targets, dtype=float)):
-                h = self.server.scene.add_icosphere(f"/task/target{i}", radius=0.003, color=RED,
-                                                    position=(float(tx), float(ty), self.z))
+                h = self._sphere(f"/task/target{i}", 0.003, RED, (float(tx), float(ty), self.z))
                 self._add(f"/task/target{i}", h)
                 self._targets.append(h)
             self._walls = list(task.walls)
@@ -180,16 +181,21 @@ class TaskView:
     def run(self) -> None:
         period = 1.0 / VIEW_HZ
         nxt = time.monotonic()
+        last = None
         while not self._stop.is_set():
             snap = self.snapshot()
             if snap is not None:
-                with self._lock:
-                    with self.server.atomic():
-                        self.tip.position = (snap["x"], snap["y"], self.z + 0.002)
-                        self.hand.position = (snap["hx"], snap["hy"], self.z + 0.001)
-                        if self._targets:
-                            self._show_active_target(int(snap.get("active_target", -1)))
-                self.frames += 1
+                key = (round(snap["x"], 5), round(snap["y"], 5), round(snap["hx"], 5), round(snap["hy"], 5),
+                       int(snap.get("active_target", -1)))
+                if key != last:          # only changes are sent: an idle view costs the client no renders
+                    last = key
+                    with self._lock:
+                        with self.server.atomic():
+                            self.tip.position = (snap["x"], snap["y"], self.z + 0.002)
+                            self.hand.position = (snap["hx"], snap["hy"], self.z + 0.001)
+                            if self._targets:
+                                self._show_active_target(key[4])
+                    self.frames += 1
             nxt += period
             delay = nxt - time.monotonic()
             if delay > 0:

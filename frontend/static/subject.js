@@ -71,6 +71,7 @@ function render(s) {
 
 function onTip(m) {
   aclab.tip = m;
+  if (aclab.onTipHook) aclab.onTipHook(m, performance.now());   // benches/tests observe every state message
   if (m.session) render(m.session);
   $("phase").textContent = m.phase_name ? `phase: ${m.phase_name}` : "";
   $("holdbar").style.width = `${Math.round(100 * (m.hold || 0))}%`;

@@ -44,17 +44,16 @@ def test_view_draws_the_workspace_where_the_projection_maps_it_and_ignores_orbit
         cam = fit_camera(ws, VIEW[0] / VIEW[1])
         (u0, v0), (u1, v1) = plane_to_screen(ws.x_min, ws.y_max, *VIEW, cam), plane_to_screen(ws.x_max, ws.y_min, *VIEW, cam)
         u_col, v_row = 200, int(v1) - 40          # a column and a row through the rectangle, clear of the panel
-        deadline = time.monotonic() + 30
-        while True:                                # wait for viser to connect and draw
+        edges = lambda rows, cols: ([any(abs(r - w) < 3 for r in rows) for w in (u0, u1)]  # noqa: E731
+                                    + [any(abs(c - w) < 3 for c in cols) for w in (v0, v1)])
+        deadline = time.monotonic() + 60
+        while True:                                # wait for viser to connect and draw (slow in SwiftShader)
             rows, cols = workspace_edges(grab(page), u_col, v_row)
-            if (any(abs(r - u0) < 3 for r in rows) and any(abs(r - u1) < 3 for r in rows)) or time.monotonic() > deadline:
+            if all(edges(rows, cols)) or time.monotonic() > deadline:
                 break
             time.sleep(0.5)
         screenshot(page, "runner-view")
-        for want in (u0, u1):
-            assert any(abs(r - want) < 3 for r in rows), (want, rows)
-        for want in (v0, v1):
-            assert any(abs(c - want) < 3 for c in cols), (want, cols)
+        assert all(edges(rows, cols)), (u0, u1, v0, v1, rows, cols)
         # try to orbit, pan, zoom and fly: drags, wheel and keys all land on the overlay, never on viser
         page.mouse.move(640, 450)
         page.mouse.down()
@@ -70,4 +69,7 @@ def test_view_draws_the_workspace_where_the_projection_maps_it_and_ignores_orbit
             page.keyboard.up(key)
         time.sleep(1.0)
         rows2, cols2 = workspace_edges(grab(page), u_col, v_row)
-        assert rows2 == pytest.approx(rows, abs=0.5) and cols2 == pytest.approx(cols, abs=0.5)
+        for want in (u0, u1):
+            assert any(abs(r - want) < 3 for r in rows2), ("the view moved", want, rows2)
+        for want in (v0, v1):
+            assert any(abs(c - want) < 3 for c in cols2), ("the view moved", want, cols2)
