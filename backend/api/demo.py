@@ -213,6 +213,7 @@ class LiveDemo:
             sh = self.shared
             sh[IN["stop"]] = 0.0
             sh[READY] = 0.0
+            sh[OUT0:SHARED_LEN] = [math.nan] * len(OUT_FIELDS)   # no figures until the process publishes
             self.process = self._ctx.Process(target=_servo_process, args=(sh, self.workspace.to_dict()),
                                              name="aclab-demo-servo", daemon=True)
             self.process.start()
@@ -253,10 +254,11 @@ class LiveDemo:
         out.update({k: _num(v[k]) for k in ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration",
                                              "lag", "m", "q", "dt_real", "lag_p99", "lag_max")})
         out.update(xeq=[_num(v["xeq_x"]), _num(v["xeq_y"])], fb=_num(math.hypot(v["fbx"], v["fby"], v["fbz"])),
-                   saturated=int(v["saturated"]), steps=int(v["steps"]),
+                   saturated=int(v["saturated"]) if v["saturated"] == v["saturated"] else 0,
+                   steps=int(v["steps"]) if v["steps"] == v["steps"] else 0,
                    samples=None if math.isnan(v["samples"]) else int(v["samples"]),
                    misses=None if math.isnan(v["misses"]) else int(v["misses"]),
-                   rt_scheduled=bool(v["rt_scheduled"] == 1.0), error="servo loop failed" if v["failed"] else None)
+                   rt_scheduled=bool(v["rt_scheduled"] == 1.0), error="servo loop failed" if v["failed"] == 1.0 else None)
         return out
 
     def geometry(self) -> dict:
