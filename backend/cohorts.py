@@ -172,8 +172,8 @@ def calibration(trials: Iterable[tuple[np.ndarray, dict]]) -> dict:
     table = {}
     for kind, segs in by_kind.items():
         app, atp = penetration_peaks(segs, use_truth=True)
-        y = np.array([seg.truth == 1 for seg in segs])
-        f = np.array([early_force(seg) for seg in segs])
+        y = np.array([seg.truth == 1 for seg in segs], dtype=bool)
+        f = np.array([early_force(seg) for seg in segs], dtype=float)
         row = {"n_intentional": int(y.sum()), "n_unintentional": int((~y).sum()),
                "APP_mm": app * 1e3, "ATP_s": atp, "auc_100ms": math.nan, "balanced_accuracy_100ms": math.nan}
         if 0 < y.sum() < len(y):

@@ -4,6 +4,7 @@ single-threshold baseline on the current force at 100 ms."""
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 
@@ -27,16 +28,21 @@ def run(args: argparse.Namespace) -> int:
 
     if args.cohort is not None:
         try:
-            trials = list(stored_trials(get_settings().database_url, args.cohort))
+            trials = stored_trials(get_settings().database_url, args.cohort)
+            first = next(trials)
         except CohortError as exc:
             print(f"aclab calibrate: --cohort: {exc.reason}", file=sys.stderr)
             return 2
+        except StopIteration:
+            print(f"aclab calibrate: --cohort: cohort {args.cohort} has no trials", file=sys.stderr)
+            return 2
+        table = calibration(itertools.chain([first], trials))
     else:
         if args.subjects < 1:
             print("aclab calibrate: --subjects: must be at least 1", file=sys.stderr)
             return 2
-        with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
-            trials = [(samples, meta) for _, _, samples, meta in simulate_cohort(args.subjects, args.seed, executor=ex)]
-    table = calibration(trials)
+        with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:   # streamed: samples are not kept
+            table = calibration((samples, meta) for _, _, samples, meta in
+                                simulate_cohort(args.subjects, args.seed, executor=ex))
     print(json.dumps(table, indent=2) if args.json else format_calibration(table))
     return 0

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections import deque
 from concurrent.futures import Executor, ProcessPoolExecutor
 from typing import Iterator, Sequence
 
@@ -92,11 +93,12 @@ def _unit(args: tuple) -> tuple[np.ndarray, dict]:
 
 def simulate_cohort(n_subjects: int, seed: int, specs: Sequence | None = None, executor: Executor | None = None,
                     population: Population = DEFAULT_POPULATION, workspace: Workspace | None = None,
-                    ) -> Iterator[tuple[SubjectParams, object, np.ndarray, dict]]:
+                    max_pending: int = 16) -> Iterator[tuple[SubjectParams, object, np.ndarray, dict]]:
     """Yield (subject_params, task, samples (N, C), meta) for every subject × spec, in that order.
 
     `executor`: any concurrent.futures-style executor (`submit(fn, *args) -> future`); default a
-    ProcessPoolExecutor with os.cpu_count() workers (created and shut down here).
+    ProcessPoolExecutor with os.cpu_count() workers (created and shut down here).  At most `max_pending`
+    trials are in flight at once, so memory stays bounded whatever the cohort size.
     """
     specs = list(specs) if specs is not None else _default_protocol()
     ws = workspace or DEFAULT_WORKSPACE
@@ -107,12 +109,24 @@ def simulate_cohort(n_subjects: int, seed: int, specs: Sequence | None = None, e
              for subj in subjects for j in range(len(specs))]
     own = executor is None
     ex = executor or ProcessPoolExecutor(max_workers=os.cpu_count())
+    window = max(1, int(max_pending))
+    pending: deque = deque()
     try:
-        futures = [ex.submit(_unit, u) for u in units]
-        for (subj_d, _, _, j, _), fut in zip(units, futures):
+        queue = iter(units)
+        for u in queue:                       # keep at most `window` trials in flight (bounded memory)
+            pending.append((u, ex.submit(_unit, u)))
+            if len(pending) >= window:
+                break
+        while pending:
+            u, fut = pending.popleft()
             samples, meta = fut.result()
-            yield subjects[subj_d["index"]], tasks[j], samples, meta
+            nxt = next(queue, None)
+            if nxt is not None:
+                pending.append((nxt, ex.submit(_unit, nxt)))
+            yield subjects[u[0]["index"]], tasks[u[3]], samples, meta
     finally:
+        for _, fut in pending:
+            fut.cancel()
         if own:
             ex.shutdown(wait=True, cancel_futures=True)
 

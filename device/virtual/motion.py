@@ -66,7 +66,7 @@ class CorrectingHand:
 
     While `pushing` is true the subject pushes against the constraint with an effort that grows with how
     far the tip is from where they want it: the desired force is f_des = min(push_force, k_effort·|plan −
-    tip|) (a person pushes harder the further they still have to go, never beyond a comfortable force).
+    tip|) (k_effort = inf: always push_force) (a person pushes harder the further they still have to go, never beyond a comfortable force).
     Below it the correction integrates the tip's error, c ← c + (plan − tip)·T/τ_c, so the force rises over
     ~τ_c; above it the hand yields along the felt force f, c ← c + f (1 − f_des/|f|)·T/(τ_y K_YIELD).
     If the tip still is not there, the subject slowly pushes harder: f_des grows by the factor
@@ -109,9 +109,9 @@ class CorrectingHand:
             if ex == ex and ey == ey:                   # NaN guard
                 fx, fy = force_xy(state)
                 f = math.sqrt(fx * fx + fy * fy)
-                f_des = self._keff * math.sqrt(ex * ex + ey * ey)
-                if f_des > self._fmax:
-                    f_des = self._fmax
+                f_des = self._fmax
+                if self._keff < math.inf:
+                    f_des = min(f_des, self._keff * math.sqrt(ex * ex + ey * ey))
                 self._pushed += self._esc
                 f_des *= 1.0 + self._pushed
                 if f < f_des:

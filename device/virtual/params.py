@@ -43,9 +43,10 @@ class SubjectParams:
     reach_time: float          # s, minimum-jerk centre→target duration for a 40 mm reach
     return_time: float         # s, target→centre duration factor (× reach_time)
     reaction_time: float       # s, pause before each movement
-    overshoot: float           # fraction of the reach distance overshot on average (then corrected)
+    overshoot: float           # m, median distance a reach overshoots the target (then corrected)
     hold_jitter: float         # m, RMS of the slow jitter while holding on the target
     hesitation: float          # s, pause at a not-helpful wall before pushing through it
+    wall_caution: float        # probability that a reach toward a not-helpful wall ends gently on it
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -82,11 +83,12 @@ class Population:
     reach_time: tuple[float, float] = (1.1, 0.2)
     return_time: tuple[float, float] = (1.0, 0.15)
     reaction_time: tuple[float, float] = (0.35, 0.3)
-    overshoot: tuple[float, float] = (0.15, 0.3)
+    overshoot: tuple[float, float] = (3.2e-3, 0.25)
     hold_jitter: tuple[float, float] = (0.12e-3, 0.3)
     hesitation: tuple[float, float] = (0.5, 0.4)
+    wall_caution: tuple[float, float] = (0.3, 0.9)
 
-    UNIFORM = ("tremor_freq", "detour_speed", "detour_width", "left_bias", "forward_bias")
+    UNIFORM = ("tremor_freq", "detour_speed", "detour_width", "left_bias", "forward_bias", "wall_caution")
 
     def draw(self, rng: np.random.Generator, index: int, code: str | None = None) -> SubjectParams:
         values = {}

@@ -2,13 +2,15 @@
 
 The subject reacts to the flow (device/task_flow.py: CENTRE → REACH k → HOLD → RETURN → … → DONE): on each
 phase change it plans minimum-jerk movements (Flash & Hogan) after a reaction pause:
-- REACH to a target with a helpful wall (beyond the target): a reach that overshoots by a per-reach amount
-  (subject's mean × log-normal) then a corrective sub-movement back — a large overshoot or the hold jitter
-  touches the wall lightly (unintentional contacts);
-- REACH to a target behind a not-helpful wall (target in the forbidden region): the reach hits the wall, the
+- REACH to a target with a helpful wall (beyond the target): a reach that overshoots by a per-reach distance
+  (subject's median × log-normal) then a corrective sub-movement back; a large overshoot touches the wall,
+  and the subject corrects at once on feeling it (a light, short, unintentional contact);
+- REACH to a target behind a not-helpful wall (target in the forbidden region): the reach either hits the
+  wall on its way to the target or (a careful reach, probability wall_caution) ends gently on the wall; the
   subject stops and hesitates, then pushes through toward the target (intentional; effort-limited pushing of
   motion.CorrectingHand: the force rises over ~τ_c up to the subject's comfortable wall force);
-- HOLD: the plan stays on the target with a slow Ornstein–Uhlenbeck jitter; RETURN: back to the centre.
+- HOLD: the plan stays on the target with a slow Ornstein–Uhlenbeck jitter — a subject pushing through a
+  wall stops where the flow says they are on the target and holds that push; RETURN: back to the centre.
 `intent` is +1 during REACH/HOLD of a not-helpful target (the subject means to enter the forbidden region),
 −1 otherwise.  All random draws are made at construction (per-reach tables), so a trial is reproducible.
 """
@@ -18,7 +20,8 @@ import math
 
 import numpy as np
 
-from device.virtual.motion import T, CorrectingHand, force_xy, min_jerk, ou_noise, tremor
+from device.virtual.motion import T, CorrectingHand, force_xy, min_jerk, ou_noise, tip_xy, tremor
+from device.hand import HAND_STIFFNESS
 from device.virtual.params import SubjectParams
 
 REF_REACH = 0.040       # m, reach distance at which a reach lasts `reach_time`
@@ -26,6 +29,12 @@ CORRECTION_TIME = 0.35  # s, corrective sub-movement after an overshoot
 CONTACT_REACTION = 0.12  # s, the hand keeps going this long after the wall is first felt
 PUSH_TIME = 1.0         # s, duration of the push from the wall to the target (× subject's reach_time)
 MAX_REACHES = 64
+OVERSHOOT_SPREAD = 0.25  # log-normal spread of the overshoot from reach to reach
+HOLD_MARGIN = 0.6e-3    # m, how far past the point where the flow says "on target" a pushing subject settles
+RELAX = 0.6             # fraction of the settling step given back while holding …
+RELAX_TIME = 3.0        # s … over this time
+REFLEX = 0.15           # s, from feeling a helpful wall to the corrective movement
+APPROACH_DEPTH = 0.4e-3  # m, a careful reach ends this far (hand) past a not-helpful wall: a gentle touch
 ESCALATION = 0.7        # s: a subject who cannot get onto the target pushes harder, +100 % every 0.7 s
 
 
@@ -41,17 +50,20 @@ class TargetSubject(CorrectingHand):
         self.centre = (float(task.centre[0]), float(task.centre[1]))
         self.targets = [(float(x), float(y)) for x, y in np.asarray(task.targets)]
         self.helpful = [bool(h) for h in np.asarray(task.helpful)]
+        self.normals = [(float(x), float(y)) for x, y in np.asarray(task.normals)]
+        self.wall_points = [(float(x), float(y)) for x, y in np.asarray(task.wall_points)]
         n = int(max_duration / T) + 1
         # per-reach random tables (drawn once: reproducible whatever the flow's timing)
         m = MAX_REACHES
-        self._overshoot = (params.overshoot * np.exp(0.6 * rng.standard_normal(m))).tolist()
+        self._overshoot = (params.overshoot * np.exp(OVERSHOOT_SPREAD * rng.standard_normal(m))).tolist()
         self._duration = np.exp(0.15 * rng.standard_normal(m)).tolist()
         self._reaction = (params.reaction_time * np.exp(0.3 * rng.standard_normal(m))).tolist()
         self._hesitation = (params.hesitation * np.exp(0.4 * rng.standard_normal(m))).tolist()
+        self._careful = (rng.random(m) < params.wall_caution).tolist()
         jitter = ou_noise(rng, n, params.hold_jitter, 0.3)
         self._jx, self._jy = jitter[:, 0].tolist(), jitter[:, 1].tolist()
         super().__init__(tremor(rng, n, params.tremor_amp, params.tremor_freq), params.correction_tau,
-                         push_force=params.wall_push_force, effort_stiffness=params.effort_stiffness,
+                         push_force=params.wall_push_force, effort_stiffness=math.inf,
                          escalation=ESCALATION)
         self._moves: list[tuple[float, float, float, float, float, float]] = []   # t0, dur, x0, y0, x1, y1
         self._pos = (float(start_xy[0]), float(start_xy[1]))
@@ -60,6 +72,9 @@ class TargetSubject(CorrectingHand):
         self._waiting_contact = False
         self._holding = False
         self._push_at = math.inf
+        self._reflex = False
+        self._settled = False
+        self._j0 = (0.0, 0.0)
         self._last = None
 
     # -- movement planning --------------------------------------------------------------------------
@@ -86,16 +101,36 @@ class TargetSubject(CorrectingHand):
         self._moves = []
         self._pos = (x, y)
 
-    def _on_phase(self, t: float, phase: int, target: int, here: tuple[float, float]) -> None:
+    def _on_phase(self, t: float, phase: int, target: int, here: tuple[float, float],
+                  tip: tuple[float, float]) -> None:
         ph = self.phases
         previous, self._last = self._last, (phase, target)
         if phase == ph["HOLD"] or (phase == ph["REACH"] and previous == (ph["HOLD"], target)):
-            # on the target (or slipped out of the hold tolerance): the planned movement already ends on
-            # the target (overshoot and correction included) — keep it.  A subject pushing through a wall
-            # holds the push that got them there (frozen) and pushes again if they slip out.
-            self._holding = True
-            if self.pushing or self.frozen:
-                self.pushing, self.frozen = phase != ph["HOLD"], phase == ph["HOLD"]
+            # on the target (or slipped out of the hold tolerance).  A helpful reach keeps its planned
+            # overshoot and correction.  A subject pushing through a wall stops once on the target and
+            # settles a little further in (again if they slip out).
+            if not self._holding:
+                self._holding = True
+                kj = min(int(t * 1000.0 + 0.5), len(self._jx) - 1)
+                self._j0 = (self._jx[kj], self._jy[kj])        # the jitter starts from zero
+            if 0 <= target < len(self.helpful) and not self.helpful[target] and not self._settled:
+                self._settled = True
+                # the subject keeps the hand where it is (frozen correction) and moves it HOLD_MARGIN·(1 +
+                # K/K_h) further toward the target, so the tip settles HOLD_MARGIN deeper (force balance
+                # K_h Δh_rel = K Δp): once per target
+                tx, ty = self.targets[target]
+                px, py = tip
+                dist = math.hypot(tx - px, ty - py)
+                step = min(HOLD_MARGIN, dist) * (1.0 + self.task.K / HAND_STIFFNESS) / max(dist, 1e-9)
+                self._replan(t, *here)
+                sx, sy = here[0] + step * (tx - px), here[1] + step * (ty - py)
+                self._move_to(t, sx, sy, CORRECTION_TIME)
+                # … then eases off a little while holding (the penetration peaks early in the hold)
+                self._move_to(t + CORRECTION_TIME, sx - RELAX * step * (tx - px), sy - RELAX * step * (ty - py),
+                              RELAX_TIME)
+                self._waiting_contact = False
+                self._push_at = math.inf
+                self.pushing, self.frozen = False, True
             return
         self.frozen = False
         self._replan(t, *here)
@@ -103,6 +138,8 @@ class TargetSubject(CorrectingHand):
         self._waiting_contact = False
         self._holding = False
         self._push_at = math.inf
+        self._reflex = False
+        self._settled = False
         i = min(self._count, MAX_REACHES - 1)
         if phase == ph["REACH"] and 0 <= target < len(self.targets):
             self._count += 1
@@ -110,14 +147,23 @@ class TargetSubject(CorrectingHand):
             tx, ty = self.targets[target]
             t0 = t + self._reaction[i]
             if self.helpful[target]:
-                over = self._overshoot[i]
+                over = self._overshoot[i] / max(math.hypot(tx - cx, ty - cy), 1e-6)
                 gx, gy = tx + over * (tx - cx), ty + over * (ty - cy)
                 d = self._reach_duration(*here, gx, gy, self._duration[i])
                 self._move_to(t0, gx, gy, d)
                 self._move_to(t0 + d, tx, ty, CORRECTION_TIME)
+                self._reflex = True
             else:
-                d = self._reach_duration(*here, tx, ty, self._duration[i])
-                self._move_to(t0, tx, ty, d)
+                if self._careful[i]:
+                    # a careful reach ends just at the wall (touching it gently), then the subject pushes on
+                    nx, ny = self.normals[target]
+                    wx, wy = self.wall_points[target]
+                    gx, gy = wx + APPROACH_DEPTH * nx, wy + APPROACH_DEPTH * ny
+                else:
+                    gx, gy = tx, ty                     # a reach straight at the target that hits the wall
+                d = self._reach_duration(*here, gx, gy, self._duration[i])
+                self._move_to(t0, gx, gy, d)
+                self._target_xy = (tx, ty)
                 self._waiting_contact = True
                 self._push_time = PUSH_TIME * self.params.reach_time * self._duration[i]
                 self._hes = self._hesitation[i]
@@ -133,17 +179,26 @@ class TargetSubject(CorrectingHand):
         if key != self._key:
             here = self._current(t)
             self._key = key
-            self._on_phase(t, key[0], key[1], here)
+            self._on_phase(t, key[0], key[1], here, tip_xy(state))
             target = key[1]
             self.intent = 1 if (key[0] in (self.phases["REACH"], self.phases["HOLD"])
                                 and 0 <= target < len(self.helpful) and not self.helpful[target]) else -1
+        if self._reflex:
+            fx, fy = force_xy(state)
+            if fx != 0.0 or fy != 0.0:                  # touched the helpful wall: correct back at once
+                self._reflex = False
+                tx, ty = self.targets[self._key[1]]
+                here = self._current(t)
+                self._replan(t, *here)
+                self._move_to(t, *self._current(t + REFLEX), REFLEX)
+                self._move_to(t + REFLEX, tx, ty, CORRECTION_TIME)
         if self._waiting_contact:
             fx, fy = force_xy(state)
             if fx != 0.0 or fy != 0.0:                  # the wall is felt: stop, hesitate, push through
                 self._waiting_contact = False
                 stop_t = t + CONTACT_REACTION
                 sx, sy = self._current(stop_t)
-                tx, ty = self._moves[-1][4:6]
+                tx, ty = self._target_xy
                 self._replan(t, *self._current(t))
                 self._move_to(t, sx, sy, CONTACT_REACTION)
                 self._move_to(stop_t + self._hes, tx, ty, self._push_time)
@@ -158,6 +213,6 @@ class TargetSubject(CorrectingHand):
         if self._holding:
             if k >= len(self._jx):
                 k = len(self._jx) - 1
-            px += self._jx[k]
-            py += self._jy[k]
+            px += self._jx[k] - self._j0[0]
+            py += self._jy[k] - self._j0[1]
         return px, py

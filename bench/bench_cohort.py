@@ -1,0 +1,121 @@
+"""Bench: the default virtual cohort (12 subjects × 20 trials of the default protocol) through the real servo
+loop, and where the time goes.
+
+Prints: wall time with N workers (goal ≤ 60 s on 2 cores), simulated seconds, × real time overall and per
+core (goal ≥ 60× per core), the per-trial split of the servo step vs the virtual subject's hand model
+(timed by wrapping HandInput.hand on one path and one target trial in this process), and the time to
+store the whole cohort through the store's bulk writer into a fresh SQLite file (one writer in the parent,
+one transaction per subject) — the three candidates for "what dominates".
+
+    .venv/bin/python bench/bench_cohort.py [--subjects 12] [--workers 2] [--seed 1]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_TARGET_TASKS  # noqa: E402
+from device.virtual import cohort as cohort_mod  # noqa: E402
+from device.virtual.cohort import simulate_cohort, simulate_trial  # noqa: E402
+from device.virtual.params import draw_subjects  # noqa: E402
+
+
+class TimedHand:
+    """Wraps a HandInput and accumulates the time spent in hand()."""
+
+    def __init__(self, inner):
+        self.inner, self.seconds, self.calls = inner, 0.0, 0
+        self._clock = time.perf_counter
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def hand(self, t, state):
+        c = self._clock
+        t0 = c()
+        out = self.inner.hand(t, state)
+        self.seconds += c() - t0
+        self.calls += 1
+        return out
+
+
+def hand_share(spec, task_index: int) -> tuple[float, float, int]:
+    """(loop seconds, hand seconds, steps) of one trial with the hand timed."""
+    subject = draw_subjects(1, 1)[0]
+    timed: list[TimedHand] = []
+    original = cohort_mod.ServoLoop
+
+    def loop_with_timed_hand(device, constraint, recorder, hand, ws, flow=None):
+        th = TimedHand(hand)
+        timed.append(th)
+        return original(device, constraint, recorder, th, ws, flow=flow)
+
+    cohort_mod.ServoLoop = loop_with_timed_hand
+    try:
+        samples, meta = simulate_trial(subject, spec, 1, task_index)
+    finally:
+        cohort_mod.ServoLoop = original
+    return meta["wall_time"], timed[0].seconds, len(samples)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--subjects", type=int, default=12)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+
+    # warm the numba caches / imports in this process first (the workers do the same on their first trial)
+    simulate_trial(draw_subjects(1, 1)[0], DEFAULT_PATH_TASKS[5], 1, 5)
+
+    t0 = time.perf_counter()
+    results = []
+    with ProcessPoolExecutor(max_workers=args.workers) as ex:
+        for subj, _task, samples, meta in simulate_cohort(args.subjects, args.seed, executor=ex):
+            results.append((subj, samples, meta))
+    wall = time.perf_counter() - t0
+    sim = sum(m["duration"] for _, _, m in results)
+    in_worker = sum(m["wall_time"] for _, _, m in results)
+    steps = sum(len(a) for _, a, _ in results)
+    print(f"cohort: {args.subjects} subjects × 20 trials = {len(results)} trials, {steps} servo steps, "
+          f"{sim:.0f} s simulated ({sum(not m['completed'] for _, _, m in results)} incomplete)")
+    print(f"wall time with {args.workers} workers: {wall:.1f} s   (goal ≤ 60 s on 2 cores)   "
+          f"os.cpu_count() = {os.cpu_count()}")
+    print(f"× real time overall: {sim / wall:.1f}×   per core (sim / (wall × workers)): "
+          f"{sim / (wall * args.workers):.1f}×   per core from in-worker loop time: {sim / in_worker:.1f}×   "
+          f"(goal ≥ 60× per core)")
+    print(f"µs per servo step inside the workers: {in_worker / steps * 1e6:.1f}")
+
+    for kind, spec, j in (("path", DEFAULT_PATH_TASKS[0], 0), ("target", DEFAULT_TARGET_TASKS[0], 10)):
+        loop_s, hand_s, n = hand_share(spec, j)
+        print(f"profile {kind:6} trial: {loop_s / n * 1e6:6.1f} µs/step total, hand model "
+              f"{hand_s / n * 1e6:5.2f} µs/step ({hand_s / loop_s:5.1%}), servo step (device, FOAW, closest "
+              f"point, force, recorder) {(loop_s - hand_s) / n * 1e6:6.1f} µs/step")
+
+    from backend.db.engine import Database
+    from backend.db.samples import write_trials
+
+    with tempfile.TemporaryDirectory() as tmp:
+        db = Database(f"sqlite:///{tmp}/bench.db")
+        db.upgrade()
+        t0 = time.perf_counter()
+        for i in range(args.subjects):
+            write_trials(db.engine, [dict(samples=a, source="virtual", params={"seed": args.seed})
+                                     for s, a, _ in results if s.index == i])
+        store_s = time.perf_counter() - t0
+        size = Path(f"{tmp}/bench.db").stat().st_size + sum(
+            p.stat().st_size for p in Path(tmp).glob("bench.db-*"))
+    print(f"store writes (parent, one transaction per subject): {store_s:.2f} s for {steps} samples "
+          f"({steps / store_s / 1e6:.2f} M samples/s), {size / 1e6:.1f} MB   "
+          f"= {store_s / wall:.1%} of the simulation's wall time")
+
+
+if __name__ == "__main__":
+    main()
