@@ -194,3 +194,19 @@ def test_trial_writer_as_the_device_recorder_sink(db):
     w.finish("completed")
     out, meta = read_trial(db, w.trial_id)
     assert meta["n_samples"] == 640 and np.array_equal(out, rec.to_array()) and np.array_equal(out, rows)
+
+
+def test_migration_renders_for_postgresql_without_sqlite_only_sql():
+    """DATABASE_URL may point at PostgreSQL: the migration's offline DDL for that dialect must build."""
+    from alembic import command
+
+    from backend.db.migrate import alembic_config
+
+    buf = io.StringIO()
+    cfg = alembic_config("postgresql://aclab@localhost/aclab")
+    cfg.output_buffer = buf
+    command.upgrade(cfg, "head", sql=True)
+    ddl = buf.getvalue()
+    for table in Base.metadata.tables:
+        assert f"CREATE TABLE {table} " in ddl
+    assert "BYTEA" in ddl and "TIMESTAMP WITH TIME ZONE" in ddl and "PRAGMA" not in ddl
