@@ -103,7 +103,6 @@ def online_costs(models: dict, segs: list[Segment]) -> None:
         inc.update(next(it))
         inc.values()
 
-    x7 = np.array(inc.values()) if inc.n else np.ones(7)
     stat_us = per_call_us(stat_update, 100_000)
     x7 = np.array(inc.values())
     st_np_us = per_call_us(lambda: stnn.predict_one(x7), 20_000)

@@ -48,6 +48,14 @@ def prefix_lengths(times: np.ndarray, n_samples: int) -> np.ndarray:
     return np.clip(np.rint(t * FS).astype(np.int64), 1, n_samples)
 
 
+def training_digest(segments: Sequence[Segment]) -> str:
+    """SHA-1 of the sorted segment keys and labels: identifies the exact training set of a fitted model."""
+    import hashlib
+
+    text = "\n".join(sorted(f"{s.key}:{s.label}" for s in segments))
+    return hashlib.sha1(text.encode()).hexdigest()
+
+
 def split_by_label(segments: Sequence[Segment]) -> tuple[list[Segment], list[Segment]]:
     pos = [s for s in segments if s.label == 1]
     neg = [s for s in segments if s.label == -1]
@@ -72,7 +80,8 @@ class BaseClassifier:
         self.metadata.update({
             "classifier": self.name, "params": dict(self.params), "versions": library_versions(),
             "n_train": len(segments), "n_intentional": sum(s.label == 1 for s in segments),
-            "n_unintentional": sum(s.label == -1 for s in segments), **extra})
+            "n_unintentional": sum(s.label == -1 for s in segments),
+            "train_digest": training_digest(segments), **extra})
         self.fitted = True
 
     def set_dataset(self, dataset_id, seed=None) -> None:

@@ -115,3 +115,14 @@ def test_store_round_trip_segments_dataset_model(tmp_path):
     np.testing.assert_array_equal(model.score_over_time(val[0], t), clf.score_over_time(val[0], t))
     with pytest.raises(ValueError, match="store ids"):
         save_dataset(db, make_dataset(direct, "path", seed=0))
+
+
+def test_fitted_metadata_identifies_the_training_set():
+    from models.baseline import ForceBaseline
+
+    segs = cohort()
+    a = ForceBaseline().fit(segs).metadata
+    assert a["train_digest"] == ForceBaseline().fit(segs[::-1]).metadata["train_digest"]
+    assert a["train_digest"] != ForceBaseline().fit(segs[1:]).metadata["train_digest"]
+    assert (a["n_train"], a["n_intentional"], a["n_unintentional"]) == (80, 23, 57)
+    assert set(a["versions"]) == {"numpy", "torch", "hmmlearn", "pywt", "sklearn"}
