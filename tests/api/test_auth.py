@@ -68,6 +68,23 @@ def test_every_operator_endpoint_needs_the_operator(server, method, path):
     assert r.status_code == 401
 
 
+OPERATOR_PREFIXES = ("/api/workspace", "/api/tasks", "/api/protocols", "/api/subjects", "/api/sessions",
+                     "/api/trials")
+
+
+def test_openapi_operator_routes_are_all_guarded(server):
+    """Every route the service documents under the operator prefixes (whoever added it) answers 401."""
+    import re
+
+    paths = httpx.get(server.base_url + "/openapi.json").json()["paths"]
+    routes = [(m.upper(), re.sub(r"\{[^}]+\}", "1", p)) for p, ops in paths.items()
+              if p.startswith(OPERATOR_PREFIXES) for m in ops]
+    assert set(OPERATOR_ENDPOINTS) <= set(routes)
+    for method, path in routes:
+        r = httpx.request(method, server.base_url + path, json={})
+        assert r.status_code == 401, (method, path, r.status_code)
+
+
 def test_subject_link_reaches_only_its_own_session(server):
     with operator_client(server.base_url) as op:
         protocol = op.get("/api/protocols").json()[0]["id"]
