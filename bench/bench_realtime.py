@@ -83,7 +83,7 @@ def main() -> None:
             page.goto(base + "/demo")
             page.wait_for_function("window.aclabDemo && window.aclabDemo.ready")
         httpx.post(base + "/api/demo/hand", json={"x": 0.03, "y": -0.03})
-        httpx.post(base + "/api/demo/start", json={"mode": "wall"}).raise_for_status()
+        httpx.post(base + "/api/demo/start", json={"mode": "wall"}, timeout=60).raise_for_status()
         stats = {"frames": 0, "f_max": 0.0}
         stop = threading.Event()
         th = threading.Thread(target=ws_client, args=(base, args.seconds, stats, stop), daemon=True)
@@ -104,7 +104,7 @@ def main() -> None:
         steal1, total1 = cpu_jiffies()
         s = httpx.get(base + "/api/demo/state").json()
         page_f = page.evaluate("aclabDemo.state() && aclabDemo.state().steps") if page is not None else None
-        httpx.post(base + "/api/demo/stop")
+        httpx.post(base + "/api/demo/stop", timeout=30)
     m, p99, lmax = s["m"], s["lag_p99"], s["lag_max"]
     print(f"real-time demo loop for {args.seconds:.0f} s inside the uvicorn server; websocket client "
           f"{stats['frames']} state frames ({stats['frames'] / args.seconds:.1f} Hz), peak |f| "

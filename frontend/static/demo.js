@@ -118,7 +118,10 @@
     return fetch(url, { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body || {}) })
       .then((r) => r.json()).then((s) => { if (s.running !== undefined && s.mode) showState(s); return s; });
   }
-  $("start").addEventListener("click", () => post("/api/demo/start", { mode: currentMode() }));
+  $("start").addEventListener("click", () => {
+    $("status").textContent = "starting…";                   // the servo process takes a second or two
+    post("/api/demo/start", { mode: currentMode() });
+  });
   $("stop").addEventListener("click", () => post("/api/demo/stop"));
 
   // ---- live state --------------------------------------------------------------------------------------

@@ -24,7 +24,7 @@ def wait_state(base, pred, timeout=10.0):
 def demo(server):
     base = server.base_url
     yield base
-    httpx.post(base + "/api/demo/stop")
+    httpx.post(base + "/api/demo/stop", timeout=30)
 
 
 def test_page_and_geometry(demo):
@@ -37,7 +37,7 @@ def test_page_and_geometry(demo):
 
 def test_push_into_wall_gives_the_balanced_force(demo):
     assert httpx.post(demo + "/api/demo/hand", json={"x": 0.030, "y": -0.03}).status_code == 200
-    s = httpx.post(demo + "/api/demo/start", json={"mode": "wall"}).json()
+    s = httpx.post(demo + "/api/demo/start", json={"mode": "wall"}, timeout=60).json()
     assert s["running"] and s["mode"] == "wall"
     s = wait_state(demo, lambda s: s.get("x") is not None and abs(s["x"] - 0.030) < 5e-4)
     assert s["f"] == 0.0 and s["penetration"] < 0                 # clear of the wall: no force
@@ -59,14 +59,14 @@ def test_hand_validation_names_the_field(demo):
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "x"]
     r = httpx.post(demo + "/api/demo/hand", json={"x": 0.0})
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "y"]
-    r = httpx.post(demo + "/api/demo/start", json={"mode": "spiral"})
+    r = httpx.post(demo + "/api/demo/start", json={"mode": "spiral"}, timeout=60)
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "mode"]
 
 
 def test_websocket_streams_state_and_takes_the_hand(demo):
     from websockets.sync.client import connect
 
-    httpx.post(demo + "/api/demo/start", json={"mode": "tube"})
+    httpx.post(demo + "/api/demo/start", json={"mode": "tube"}, timeout=60)
     with connect(demo.replace("http", "ws") + "/api/demo/ws") as ws:
         ws.send(json.dumps({"x": -0.02, "y": -0.03}))
         t0, states = time.monotonic(), []
@@ -84,7 +84,7 @@ def test_websocket_streams_state_and_takes_the_hand(demo):
                 err = msg["error"]
                 break
         assert err is not None and err["field"] == "x"
-    s = httpx.post(demo + "/api/demo/stop").json()
+    s = httpx.post(demo + "/api/demo/stop", timeout=30).json()
     assert not s["running"]
 
 
