@@ -108,6 +108,8 @@ class ServoLoop:
                      workspace.z_min, workspace.z_max)
         self._z_plane = workspace.z_plane
         self._sample = getattr(device, "sample", None) or self._sample_protocol
+        # simulated devices take the hand input; on a real device the hand holds the stylus itself
+        self._set_hand = getattr(device, "set_hand", None) or (lambda hx, hy, hz: None)
         self._k = 0
         self._fresh = True
         self.t0_cpu: float | None = None
@@ -145,10 +147,9 @@ class ServoLoop:
             hx = x0 if hx < x0 else (x1 if hx > x1 else hx)
             hy = y0 if hy < y0 else (y1 if hy > y1 else hy)
             hz = self._z_plane
-            dev.set_hand(hx, hy, hz)
         else:
             hx = hy = hz = math.nan
-            dev.set_hand(hx, hy, hz)
+        self._set_hand(hx, hy, hz)
 
         flow = self.flow
         if flow is not None:

@@ -206,3 +206,43 @@ def test_realtime_figures_from_known_lags():
     assert fig["lag_max"] == lags.max()
     assert abs(fig["lag_p99"] - np.percentile(lags, 99)) <= RealTimeRunner.LAG_BIN
     assert fig["misses"] == int(np.sum(lags > 1e-3)) and fig["samples"] == n
+
+
+class ProtocolOnlyDevice:
+    """Only the six HapticDevice methods (what a real Omni driver would offer), over a SimulatedOmni."""
+
+    def __init__(self):
+        self._o = SimulatedOmni()
+
+    def read_joints(self):
+        return self._o.read_joints()
+
+    def read_tip(self):
+        return self._o.read_tip()
+
+    def jacobian(self):
+        return self._o.jacobian()
+
+    def command_torques(self, tau):
+        self._o.command_torques(tau)
+
+    def command_force(self, f):
+        self._o.command_force(f)
+
+    def advance(self, dt):
+        self._o.advance(dt)
+
+
+def test_loop_runs_on_any_haptic_device():
+    from device.protocol import HapticDevice
+
+    dev = ProtocolOnlyDevice()
+    assert isinstance(dev, HapticDevice)
+    ff = FixedForce()
+    ff.out = Out(0.5, -0.2)
+    loop = ServoLoop(dev, ff, Recorder(), FixedHand(0.0, 0.0), W)
+    run_fast(loop, 20)
+    row = loop.recorder.last()
+    J = dev._o.jacobian_at(row[COL["q0"]:COL["q2"] + 1])          # at the joints read for that sample
+    assert np.allclose(row[COL["tau0"]:COL["tau2"] + 1], J.T @ np.array([0.5, -0.2, 0.0]), rtol=1e-12)
+    assert dev._o.hand_pos is None                 # no hand spring on a device without set_hand
