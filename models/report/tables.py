@@ -123,8 +123,10 @@ def headline_table(study: Study) -> Table:
         for e in task.evaluations:
             if e.name not in names:
                 names.append(e.name)
+    has_ref = {n: any(thesis.reference_row(t.task_kind, n, lv) for t in study.tasks for lv in thesis.SP_LEVELS)
+               for n in names}
     for n in names:
-        header += [f"{n} s (mm)", f"{n} thesis s (mm)"]
+        header += [f"{n} s (mm)"] + ([f"{n} thesis s (mm)"] if has_ref[n] else [])
     for task in study.tasks:
         by_name = {e.name: e for e in task.evaluations}
         for i, level in enumerate(thesis.SP_LEVELS):
@@ -133,8 +135,9 @@ def headline_table(study: Study) -> Table:
                 e = by_name.get(n)
                 r = e.tmin[i] if e is not None and i < len(e.tmin) else None
                 row.append(f"{r.label()} ({r.penetration * MM:.2f})" if r else "—")
-                ref = thesis.reference_row(task.task_kind, n, level)
-                row.append(f"{ref.label()} ({ref.penetration * MM:.2f})" if ref else "—")
+                if has_ref[n]:
+                    ref = thesis.reference_row(task.task_kind, n, level)
+                    row.append(f"{ref.label()} ({ref.penetration * MM:.2f})" if ref else "—")
             rows.append(row)
     return Table("headline_tmin", "Headline: t_min at Se > 90 % per classifier and Sp level (* = not met)",
                  header, rows, "headline")

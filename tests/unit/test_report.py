@@ -133,3 +133,6 @@ def test_headline_table_rows(report):
     rows = _read_csv(files, "headline_tmin")
     assert len(rows) == 1 + 2 * len(thesis.SP_LEVELS)
     assert rows[1][:2] == ["path", "80 %"] and rows[1][3] == "0.284 (0.48)"
+    # HMM, StNN, SpNN with their thesis columns; the baseline has none
+    assert rows[0][2:] == ["HMM s (mm)", "HMM thesis s (mm)", "StNN s (mm)", "StNN thesis s (mm)", "SpNN s (mm)",
+                           "SpNN thesis s (mm)", "baseline s (mm)"]

@@ -1,0 +1,187 @@
+/* aclab analysis page: trials → datasets → training (live progress) → report (view, download).
+ * Uses the shared helpers of settings.js (ACLAB.api, showErrors, detailErrors, status); hand-written. */
+"use strict";
+
+(() => {
+  const $ = id => document.getElementById(id);
+  const A = ACLAB;
+
+  function addNavLink() {
+    const nav = $("nav");
+    if (!nav || nav.querySelector('a[href="/ui/analysis"]')) return;
+    const a = document.createElement("a");
+    a.href = "/ui/analysis"; a.textContent = "Analysis"; a.className = "current";
+    nav.appendChild(a);
+  }
+
+  /** Poll a job until done/failed, driving a <progress> and its message; resolves with the job. */
+  async function follow(jobId, bar, msg) {
+    msg.classList.remove("error");
+    for (;;) {
+      const r = await A.api("GET", `/api/jobs/${jobId}`);
+      if (!r.ok) { msg.textContent = `job ${jobId}: HTTP ${r.status}`; msg.classList.add("error"); return null; }
+      const j = r.data;
+      bar.value = j.progress;
+      msg.textContent = j.status === "failed" ? `failed: ${j.error_message}` : `${Math.round(100 * j.progress)} % ${j.message || j.status}`;
+      if (j.status === "failed") { msg.classList.add("error"); return j; }
+      if (j.status === "done") return j;
+      await new Promise(res => setTimeout(res, 300));
+    }
+  }
+
+  /** Submit and show 422 errors next to the fields of `form`; resolves with the response or null. */
+  async function submit(form, url, body) {
+    A.clearErrors(form);
+    const r = await A.api("POST", url, body);
+    if (r.ok) return r;
+    if (r.status === 422 && r.data) {
+      A.showErrors(form, A.detailErrors(r.data.detail));
+      A.status("Please correct the highlighted fields.", true);
+    } else {
+      const d = r.data && r.data.detail;
+      A.status(`Request failed (HTTP ${r.status}) ${typeof d === "string" ? d : JSON.stringify(d || "")}`, true);
+    }
+    return null;
+  }
+
+  function intOrRaw(v) { return /^-?\d+$/.test(v.trim()) ? parseInt(v, 10) : v; }
+
+  async function loadOptions() {
+    const r = await A.api("GET", "/api/analysis/options");
+    if (!r.ok) return;
+    const sel = $("subjects");
+    sel.innerHTML = "";
+    for (const code of r.data.subjects) {
+      const o = document.createElement("option"); o.value = code; o.textContent = code; sel.appendChild(o);
+    }
+    const t = r.data.trials;
+    $("trial-counts").textContent = `completed trials: ${t.path || 0} path-following, ${t.target || 0} target-reaching`;
+  }
+
+  async function loadDatasets(select) {
+    const [ds, models] = await Promise.all([A.api("GET", "/api/datasets"), A.api("GET", "/api/models")]);
+    if (!ds.ok) return;
+    const checked = new Set(select || [...document.querySelectorAll("#datasets input:checked")].map(i => +i.value));
+    const count = {};
+    for (const m of (models.ok ? models.data : [])) count[m.dataset_id] = (count[m.dataset_id] || 0) + 1;
+    const body = $("datasets").querySelector("tbody");
+    body.innerHTML = "";
+    for (const d of ds.data) {
+      const s = d.sizes || {}, tr = s.train || {}, va = s.validation || {};
+      const row = document.createElement("tr");
+      row.dataset.id = d.id;
+      row.innerHTML = `<td><input type="checkbox" value="${d.id}" aria-label="use dataset ${d.id}"></td>
+        <td>${d.id}</td><td></td><td>${d.kind}</td><td>${d.method || ""} / ${d.seed ?? ""}</td>
+        <td>${tr.intentional ?? "?"} / ${tr.unintentional ?? "?"}</td>
+        <td>${va.intentional ?? "?"} / ${va.unintentional ?? "?"}</td><td class="models">${count[d.id] || 0}</td>`;
+      row.children[2].textContent = d.name;
+      row.querySelector("input").checked = checked.has(d.id);
+      body.appendChild(row);
+    }
+  }
+
+  function selectedDatasets() {
+    return [...document.querySelectorAll("#datasets input:checked")].map(i => +i.value);
+  }
+
+  async function loadReports() {
+    const r = await A.api("GET", "/api/reports");
+    if (!r.ok) return;
+    const body = $("reports").querySelector("tbody");
+    body.innerHTML = "";
+    for (const rep of r.data) {
+      const row = document.createElement("tr");
+      row.innerHTML = `<td>${rep.id}</td><td></td><td>${rep.status || ""}</td><td class="links"></td>`;
+      row.children[1].textContent = rep.title;
+      if (rep.status === "done") {
+        row.children[3].innerHTML = `<a href="${rep.html}" target="_blank">HTML</a><a href="${rep.zip}" download>ZIP</a><a href="${rep.pdf}" download>PDF</a>`;
+      } else if (rep.error) {
+        row.children[3].textContent = rep.error;
+      }
+      body.appendChild(row);
+    }
+  }
+
+  function showHeadline(info) {
+    const h = info.headline;
+    const el = $("headline");
+    if (!h) { el.innerHTML = "<p>No headline.</p>"; return; }
+    const table = document.createElement("table");
+    table.className = "headline"; table.id = "headline-table";
+    const head = document.createElement("tr");
+    for (const c of h.header) { const th = document.createElement("th"); th.textContent = c; head.appendChild(th); }
+    table.appendChild(head);
+    for (const r of h.rows) {
+      const tr = document.createElement("tr");
+      for (const c of r) { const td = document.createElement("td"); td.textContent = c; tr.appendChild(td); }
+      table.appendChild(tr);
+    }
+    el.innerHTML = ""; el.appendChild(table);
+  }
+
+  async function buildDataset(ev) {
+    ev.preventDefault();
+    const subjects = [...$("subjects").selectedOptions].map(o => o.value);
+    const margin = $("label_margin").value.trim();
+    const body = { task_kind: $("task_kind").value, method: $("method").value, seed: intOrRaw($("dataset-seed").value),
+                   name: $("dataset-name").value };
+    if (subjects.length) body.subjects = subjects;
+    if ($("source").value) body.source = $("source").value;
+    if (margin) body.label_margin = isNaN(+margin) ? margin : A.toSI(+margin, "mm");
+    const r = await submit($("dataset-form"), "/api/datasets", body);
+    if (!r) return;
+    const job = await follow(r.data.job_id, $("dataset-progress"), $("dataset-message"));
+    if (job && job.status === "done") {
+      const ids = job.result.datasets.map(d => d.id);
+      await loadDatasets([...selectedDatasets(), ...ids]);
+      A.status(`Dataset(s) ${ids.join(", ")} built.`, false);
+    }
+  }
+
+  async function train(ev) {
+    ev.preventDefault();
+    const ids = selectedDatasets();
+    const form = $("training-form");
+    if (!ids.length) { A.clearErrors(form); A.showError(form, "dataset_id", "select at least one dataset in the table"); return; }
+    const classifiers = [...document.querySelectorAll('input[name="classifier"]:checked')].map(i => i.value);
+    const bar = $("train-progress"), msg = $("train-message");
+    for (let k = 0; k < ids.length; k++) {
+      const r = await submit(form, "/api/training", { dataset_id: ids[k], classifiers, mode: $("mode").value,
+                                                     seed: intOrRaw($("train-seed").value) });
+      if (!r) return;
+      const job = await follow(r.data.job_id, bar, msg);
+      if (!job || job.status !== "done") return;
+      msg.textContent = `dataset ${ids[k]}: trained ${classifiers.join(", ")} (${k + 1}/${ids.length})`;
+    }
+    await loadDatasets();
+    A.status("Training done.", false);
+  }
+
+  async function buildReport(ev) {
+    ev.preventDefault();
+    const r = await submit($("report-form"), "/api/reports", { dataset_ids: selectedDatasets(), title: $("report-title").value });
+    if (!r) return;
+    $("report-links").hidden = true;
+    const job = await follow(r.data.job_id, $("report-progress"), $("report-message"));
+    await loadReports();
+    if (!job || job.status !== "done") return;
+    const id = r.data.report_id;
+    $("view-report").href = `/api/reports/${id}`;
+    $("download-zip").href = `/api/reports/${id}.zip`;
+    $("download-pdf").href = `/api/reports/${id}.pdf`;
+    $("report-links").hidden = false;
+    const frame = $("report-frame");
+    frame.src = `/api/reports/${id}`; frame.hidden = false;
+    const info = await A.api("GET", `/api/reports/${id}.json`);
+    if (info.ok) showHeadline(info.data);
+    A.status(`Report ${id} ready.`, false);
+  }
+
+  document.addEventListener("DOMContentLoaded", async () => {
+    addNavLink();
+    $("dataset-form").addEventListener("submit", buildDataset);
+    $("training-form").addEventListener("submit", train);
+    $("report-form").addEventListener("submit", buildReport);
+    await Promise.all([loadOptions(), loadDatasets(), loadReports()]);
+  });
+})();
