@@ -246,3 +246,22 @@ def test_loop_runs_on_any_haptic_device():
     J = dev._o.jacobian_at(row[COL["q0"]:COL["q2"] + 1])          # at the joints read for that sample
     assert np.allclose(row[COL["tau0"]:COL["tau2"] + 1], J.T @ np.array([0.5, -0.2, 0.0]), rtol=1e-12)
     assert dev._o.hand_pos is None                 # no hand spring on a device without set_hand
+
+
+def test_saturated_push_balances_the_unsaturated_hand():
+    """Hand 30 mm past a stiff wall: the wall's command exceeds the motors, so the torques saturate and the
+    tip settles where the hand spring equals the *applied* motor force, J^-T τ (the hand is not limited)."""
+    h, hy = 0.05, -0.01
+    loop = wall_loop(1500.0, FixedHand(h, hy), D=0.5)
+    loop.device.place_tip(0.0, hy, 0.0)
+    run_fast(loop, 4000)
+    row = loop.recorder.last()
+    assert row[COL["saturated"]] == 1
+    J = loop.device.jacobian_at(row[COL["q0"]:COL["q2"] + 1])
+    f_motor = np.linalg.solve(J.T, row[COL["tau0"]:COL["tau2"] + 1])
+    p = np.array(loop.device.fk(loop.device.q))
+    f_hand = HAND_STIFFNESS * (np.array([h, hy, W.z_plane]) - p)
+    assert np.allclose(f_hand + f_motor, 0.0, atol=0.05)             # N; static balance
+    assert abs(f_motor[0]) < 1500.0 * row[COL["penetration"]] * 0.9   # applied < commanded: saturated
+    unsaturated = HAND_STIFFNESS * (h - 0.02) / (HAND_STIFFNESS + 1500.0)
+    assert row[COL["penetration"]] > unsaturated + 1e-3              # so the tip goes deeper than K alone allows
