@@ -138,3 +138,13 @@ def test_joint_limits_are_hard_stops():
         o.advance(1e-3)
     assert o.q[0] == pytest.approx(o.upper[0])
     assert o.v[0] == 0.0
+
+
+def test_urdf_carries_the_sourced_geometry_and_ranges(omni):
+    m = omni.model
+    assert np.allclose(m.lowerPositionLimit, [-0.98, 0.0, -0.81]) and np.allclose(m.upperPositionLimit, [0.98, 1.75, 1.25])
+    assert m.jointPlacements[2].translation[1] == pytest.approx(0.125)        # shoulder above the base
+    assert np.linalg.norm(m.jointPlacements[3].translation) == pytest.approx(0.134)   # upper arm
+    tip = m.frames[omni.fid].placement.translation
+    assert np.linalg.norm(tip) == pytest.approx(0.1325)                        # forearm to gimbal centre
+    assert np.allclose(m.effortLimit, 0.44) and np.all(m.armature > 0) and np.allclose(m.gravity.linear, 0)
