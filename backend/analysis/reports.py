@@ -162,11 +162,20 @@ def create_report_row(database_url: str, dataset_ids: Sequence[int], title: str)
         return row.id
 
 
+def _train_one(job: tuple, cache: dict | None = None) -> tuple[str, list[int], float]:
+    """One (dataset, classifier) fit for run_chain: (classifier name, model ids, seconds)."""
+    database_url, did, name, mode, seed, params = job
+    t = time.perf_counter()
+    out = train(_noop, database_url, did, [name], mode, seed, cache, params)
+    return name, out["model_ids"], time.perf_counter() - t
+
+
 def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 0, mode: str = "whole",
               method: str = "random", classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
               filters: dict | None = None, title: str = "aclab study", params: dict | None = None,
-              out: str | None = None) -> dict:
-    """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage."""
+              out: str | None = None, workers: int = 1) -> dict:
+    """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage.
+    `workers` > 1 fits the (dataset, classifier) pairs in that many spawned processes."""
     timings: dict[str, float] = {}
     cache: dict = {}
     t0 = time.perf_counter()
@@ -177,15 +186,28 @@ def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 
     for did in ids:   # derive the segments once per dataset for the later stages
         cache[did] = load_dataset(database_url, did)
     timings["reload segments"] = time.perf_counter() - t1
+    jobs = [(database_url, did, name, mode, seed, params) for did in ids for name in classifiers]
+    t = time.perf_counter()
+    if workers > 1:   # independent fits: one spawned process each, `workers` at a time
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+            done = []
+            for k, r in enumerate(ex.map(_train_one, jobs)):
+                done.append(r)
+                progress(0.15 + 0.5 * (k + 1) / len(jobs), f"trained {r[0]}")
+    else:
+        done = []
+        for k, j in enumerate(jobs):
+            done.append(_train_one(j, cache))
+            progress(0.15 + 0.5 * (k + 1) / len(jobs), f"trained {j[2]}")
+    timings["training wall"] = time.perf_counter() - t
     model_ids, t_train = [], {}
-    for n, did in enumerate(ids):
-        for name in classifiers:
-            t = time.perf_counter()
-            trained = train(lambda f, m="": progress(0.15 + 0.5 * (n + f) / len(ids), m), database_url, did,
-                            [name], mode, seed, cache, params)
-            t_train[name] = t_train.get(name, 0.0) + time.perf_counter() - t
-            model_ids += trained["model_ids"]
-    timings["training"] = sum(t_train.values())
+    for name, mids, seconds in done:
+        model_ids += mids
+        t_train[name] = t_train.get(name, 0.0) + seconds
+    timings["training cpu-sum"] = sum(t_train.values())
     timings.update({f"training {k}": v for k, v in t_train.items()})
     t = time.perf_counter()
     evaluate_models(lambda f, m="": progress(0.65 + 0.15 * f, m), database_url, model_ids, cache=cache)

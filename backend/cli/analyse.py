@@ -21,6 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--classifiers", default="hmm,stnn,spnn,baseline",
                    help="comma-separated classifier names (default hmm,stnn,spnn,baseline)")
     p.add_argument("--title", default="aclab study", help="report title")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes fitting the (dataset, classifier) pairs in parallel (default 1)")
     p.set_defaults(func=run)
 
 
@@ -46,6 +48,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"aclab analyse: --classifiers: unknown {', '.join(unknown) or '(none given)'}; "
               f"choose from {', '.join(DEFAULT_CLASSIFIERS)}", file=sys.stderr)
         return 2
+    if args.workers < 1:
+        print("aclab analyse: --workers: must be at least 1", file=sys.stderr)
+        return 2
     settings = get_settings()
     db = Database(settings.database_url)
     db.upgrade()
@@ -53,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         out = run_chain(_progress(), db.url, str(settings.data_dir), seed=args.seed, mode=args.mode,
                         method=args.method, classifiers=names,
-                        filters={"source": args.source} if args.source else {}, title=args.title, out=args.out)
+                        filters={"source": args.source} if args.source else {}, title=args.title, out=args.out,
+                        workers=args.workers)
     except AnalysisError as exc:
         print(f"aclab analyse: {exc}", file=sys.stderr)
         return 1
