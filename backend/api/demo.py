@@ -118,8 +118,11 @@ class PublishingRunner(RealTimeRunner):
     200) and picks up mode changes and the stop flag: no second Python thread competes for the GIL."""
 
     def __init__(self, loop: ServoLoop, shared, constraint: DemoConstraint):
+        import os
+
         super().__init__(loop)
         self.shared, self.constraint = shared, constraint
+        self._parent = os.getppid()
 
     def _account(self, t_sim: float, t_cpu: float, lag: float) -> None:
         super()._account(t_sim, t_cpu, lag)
@@ -131,8 +134,14 @@ class PublishingRunner(RealTimeRunner):
         if mode != self.constraint.mode:
             self.constraint.set_mode(mode)
         _publish(sh, self.loop.state, self.figures_unlocked() if n % FIGURES_EVERY == 0 else None)
-        if sh[IN["stop"]] != 0.0:
-            self._stop.set()
+        if sh[IN["stop"]] != 0.0 or (n % 1000 == 0 and _orphaned(self._parent)):
+            self._stop.set()            # asked to stop, or the server died (even by SIGKILL)
+
+
+def _orphaned(parent_pid: int) -> bool:
+    import os
+
+    return os.getppid() != parent_pid
 
 
 def _servo_process(shared, workspace: dict) -> None:
