@@ -7,17 +7,18 @@ collapse onto one value, NaN parameters), so: diagonal covariances with an expli
 (default 1e-4 N², i.e. σ ≥ 10 mN), `init_params=""` with our own seeded start (`_initial_parameters`:
 k-means means, per-cluster variances, sticky transitions), several restarts (`n_restarts`, restart r
 from a bootstrap k-means, seed + r) of `n_iter_restart` EM iterations each, non-finite fits discarded,
-and the restart with the best training log-likelihood refined up to `n_iter` iterations.  hmmlearn's EM costs ~1 ms per 50-sample sequence per iteration (Python overhead
-per sequence), so each class trains on at most `max_buffers` (600) randomly chosen buffers, seeded.
-Default 9 states (thesis: 9 Gaussians); `select_states_bic` offers
-the state count by BIC (hmmlearn's `bic`).
+and the restart with the best training log-likelihood refined up to `n_iter` iterations.  hmmlearn's
+EM costs ~1 ms per 50-sample sequence per iteration (Python overhead per sequence), so each class trains
+on at most `max_buffers` (600) randomly chosen buffers, seeded.  Default 9 states (thesis: 9 Gaussians);
+`select_states_bic` offers the state count by BIC (hmmlearn's `bic`), and n_states="bic" lets each HMM
+take the count with the lowest BIC among `bic_candidates`.
 
 Scoring (reference-note decision): a decision every 35 ms on the sliding 50-sample buffer (before 50
 samples, what there is; before the first decision, the prefix itself); between decisions the score
 holds the last decision; score = φ_int − φ_unint (signed log-likelihood difference — Eq. 2.86's absolute
 value would call strongly unintentional buffers intentional).  φ comes from `forward_loglik`, a
 hand-written numba forward recursion (per-step log scaling: emissions in log space, shifted by their max,
-then the scaled linear recursion) — about 10× cheaper than a call to hmmlearn's `score`, and tested
+then the scaled linear recursion) — ~20× cheaper than a call to hmmlearn's `score`, and tested
 against it to 1e-8.
 """
 from __future__ import annotations
@@ -25,6 +26,7 @@ from __future__ import annotations
 import copy
 import logging
 import math
+import numbers
 import warnings
 from typing import Sequence
 
@@ -191,23 +193,38 @@ class HMMClassifier(BaseClassifier):
     @staticmethod
     def defaults() -> dict:
         return {"n_states": 9, "buffer": 50, "step": 35, "min_covar": 1e-4, "n_iter": 40, "n_iter_restart": 10,
-                "tol": 1e-2, "n_restarts": 3, "seed": 0, "max_buffers": 600}
+                "tol": 1e-2, "n_restarts": 3, "seed": 0, "max_buffers": 600,
+                "bic_candidates": [3, 5, 7, 9, 11]}
 
     def __init__(self, **params):
-        super().__init__(**{**self.defaults(), **params})
+        params = {**self.defaults(), **params}
+        if params["n_states"] != "bic" and not (isinstance(params["n_states"], numbers.Integral)
+                                             and params["n_states"] >= 1):
+            raise ValueError("n_states: must be a positive integer or \"bic\"")
+        if params["n_states"] != "bic":
+            params["n_states"] = int(params["n_states"])
+        params["bic_candidates"] = [int(v) for v in params["bic_candidates"]]
+        super().__init__(**params)
         self.models: dict[str, GaussianHMM] = {}
         self._p: dict[str, tuple[np.ndarray, ...]] = {}
 
     def fit(self, segments: Sequence[Segment]) -> "HMMClassifier":
         p = self.params
         pos, neg = split_by_label(segments)
-        ll = {}
+        ll, states, bic = {}, {}, {}
+        fit_params = {k: p[k] for k in ("min_covar", "n_iter", "n_iter_restart", "tol", "n_restarts")}
         for cls, segs, off in (("int", pos, 0), ("unint", neg, 1000)):
+            n_states = p["n_states"]
+            if n_states == "bic":      # each HMM gets the state count with the lowest BIC on its buffers
+                n_states, bic[cls] = select_states_bic(segs, p["bic_candidates"], p["buffer"], p["step"],
+                                                       p["seed"] + off, p["max_buffers"], **fit_params)
             buffers = _subsample(class_buffers(segs, p["buffer"], p["step"]), p["max_buffers"], p["seed"] + off)
-            model, ll[cls] = _fit_one(buffers, p["n_states"], p["seed"] + off, p)
+            model, ll[cls] = _fit_one(buffers, int(n_states), p["seed"] + off, p)
             self.models[cls] = model
             self._p[cls] = self._arrays(model)
-        self._fitted_metadata(segments, train_loglik=ll)
+            states[cls] = int(n_states)
+        self._fitted_metadata(segments, train_loglik=ll, n_states_fitted=states,
+                              bic={c: {str(k): v for k, v in b.items()} for c, b in bic.items()})
         return self
 
     @staticmethod

@@ -105,3 +105,14 @@ def test_bic_picks_the_generating_state_count():
         segs.append(Segment(i, "S", "path", 0, 300, 0, 0.3, x[:, 0], np.zeros(300), 1))
     best, bic = select_states_bic(segs, candidates=(1, 3, 6), buffer=300, step=300, n_restarts=2, n_iter=50)
     assert best == 3 and bic[3] == min(bic.values())
+
+
+def test_classifier_can_pick_its_state_counts_by_bic():
+    segs = synthetic_segments(6, seed=7)
+    clf = HMMClassifier(n_states="bic", bic_candidates=[2, 3], n_restarts=1, n_iter=5, max_buffers=40).fit(segs)
+    for cls in ("int", "unint"):
+        bic = clf.metadata["bic"][cls]
+        chosen = clf.metadata["n_states_fitted"][cls]
+        assert bic[str(chosen)] == min(bic.values()) and len(clf._p[cls][2]) == chosen
+    with pytest.raises(ValueError, match="n_states"):
+        HMMClassifier(n_states=0)
