@@ -4,13 +4,18 @@ Subject (link-scoped, `require_subject_session`): GET /s/{token} (page; grants t
 cookie of that one session), GET /s/{token}/view/ + WS /s/{token}/view (viser, relayed), GET
 /api/s/{token}/state, POST /api/s/{token}/begin, POST /api/s/{token}/start-end, WS /ws/s/{token}/pointer
 (pointer samples in; tip/session state out at ~100 Hz).
+The viser view is loaded from a *second host name* of the same server and port when one exists
+(ACLAB_VIEW_HOST, else 127.0.0.1 ↔ localhost), so the browser renders it in its own process and WebGL frames
+never delay the page's pointer capture; watching the view needs only the link, driving needs the cookie.
 Operator (`require_operator`): GET /api/runner/sessions, POST /api/sessions/{id}/start|pause|resume|abort|
 skip-rest, WS /ws/sessions/{id}/live (strip-chart data and loop health at 20 Hz).
 """
 from __future__ import annotations
 
 import asyncio
+import functools
 import json
+import os
 import time
 from pathlib import Path
 
@@ -74,7 +79,12 @@ def subject_page(request: Request, sess=Depends(require_subject_session), s=Depe
 
 @router.get("/s/{token}/view/", include_in_schema=False)
 def subject_view(sess=Depends(require_subject_session)):
-    return HTMLResponse(VISER_INDEX.read_text(encoding="utf-8"))
+    return HTMLResponse(_viser_index())
+
+
+@functools.cache
+def _viser_index() -> str:
+    return VISER_INDEX.read_text(encoding="utf-8")
 
 
 @router.get("/api/s/{token}/state")
@@ -82,7 +92,7 @@ async def subject_state(request: Request, aspect: float = 1.0, sess=Depends(requ
     if not (0.05 < aspect < 20):
         raise HTTPException(422, [{"loc": ["query", "aspect"], "msg": "must be a width/height ratio in (0.05, 20)"}])
     live = await asyncio.to_thread(_live, request.app, sess.id)
-    return {**live.public_state(), **live.scene_info(aspect)}
+    return {**live.public_state(), **live.scene_info(aspect), "view_host": os.environ.get("ACLAB_VIEW_HOST") or None}
 
 
 @router.post("/api/s/{token}/begin")
@@ -117,8 +127,8 @@ def _ws_session(app, token: str, ws: WebSocket, role: str) -> int | None:
         own = subject_token_row(s, ws)
         if own is not None and own.session_id == sid:
             return sid
-        if role == "view" and is_operator(s, ws):
-            return sid
+        if role == "view" and (own is None or is_operator(s, ws)):
+            return sid          # watching needs only the link (as require_subject_session); driving needs the cookie
         return None
 
 

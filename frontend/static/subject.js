@@ -118,7 +118,13 @@ async function init() {
   const s = await r.json();
   workspace = aclab.workspace = s.workspace;
   render(s);
-  $("view").src = `/s/${encodeURIComponent(token)}/view/?hideViserLogo`;
+  // The view comes from another host name of this same server and port when there is one (ACLAB_VIEW_HOST,
+  // or the loopback alias): a cross-site iframe gets its own renderer process, so WebGL frames never hold up
+  // this page's pointer events and websocket.  Otherwise it is same-origin.
+  const alias = { "127.0.0.1": "localhost", "localhost": "127.0.0.1" }[location.hostname];
+  const host = s.view_host || alias;
+  const origin = host ? `${location.protocol}//${host}${location.port ? ":" + location.port : ""}` : "";
+  $("view").src = `${origin}/s/${encodeURIComponent(token)}/view/?hideViserLogo`;
   connect();
 }
 init();
