@@ -145,6 +145,7 @@ def _cli(args, data_dir, stdin=None, env_extra=None):
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_cli_init_db_and_create_operator_then_sign_in(tmp_path):
     from tests.support import live_server
 

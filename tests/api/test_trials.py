@@ -90,6 +90,7 @@ def test_delete_trial(op, recorded):
     assert op.get(f"/api/trials/{ids['aborted']}").status_code == 404
 
 
+@pytest.mark.slow
 def test_running_trial_of_a_dead_writer_is_interrupted_after_restart(tmp_path):
     with live_server(tmp_path) as proc:
         with operator_client(proc.base_url) as c:
