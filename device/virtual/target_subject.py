@@ -33,7 +33,7 @@ OVERSHOOT_SPREAD = 0.25  # log-normal spread of the overshoot from reach to reac
 HOLD_MARGIN = 0.6e-3    # m, how far past the point where the flow says "on target" a pushing subject settles
 RELAX = 0.6             # fraction of the settling step given back while holding …
 RELAX_TIME = 3.0        # s … over this time
-REFLEX = 0.15           # s, from feeling a helpful wall to the corrective movement
+REFLEX = 0.20           # s, from feeling a helpful wall to the corrective movement
 APPROACH_DEPTH = 0.4e-3  # m, a careful reach ends this far (hand) past a not-helpful wall: a gentle touch
 ESCALATION = 0.7        # s: a subject who cannot get onto the target pushes harder, +100 % every 0.7 s
 

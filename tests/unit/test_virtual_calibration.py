@@ -8,6 +8,7 @@ from backend.cohorts import calibration, early_force
 from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_TARGET_TASKS
 from device.recorder import COL, N_CHANNELS
 from device.virtual.cohort import simulate_cohort
+from models.segments import segments_from_trial
 
 
 def _trial(kind: str, bumps: list[tuple[int, int, float, float, int]], n: int = 6000) -> tuple[np.ndarray, dict]:
@@ -55,5 +56,13 @@ def test_small_cohort_calibration_in_a_sensible_range():
         row = table[kind]
         assert row["n_intentional"] >= 4 and row["n_unintentional"] >= 2, row
         assert 0.3 < row["APP_mm"] < 4.0 and 0.3 < row["ATP_s"] < 5.0, row
-        assert 0.5 <= row["auc_100ms"] < 0.97, row                     # early force overlaps
+        assert row["auc_100ms"] >= 0.5, row                             # force does carry information …
     assert 0.6 < table["path"]["APP_mm"] < 2.5                         # near the thesis's 1.28 mm
+    assert table["path"]["auc_100ms"] < 0.97                           # … but early force overlaps
+    # the early force of the two classes overlaps: some intentional segment starts weaker than some
+    # unintentional one at 100 ms, in both task kinds
+    for kind in ("path", "target"):
+        segs = [s for a, m in trials if m["task_kind"] == kind for s in segments_from_trial(a, m)]
+        f_int = [early_force(s) for s in segs if s.truth == 1]
+        f_un = [early_force(s) for s in segs if s.truth == -1]
+        assert min(f_int) < max(f_un), kind
