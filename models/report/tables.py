@@ -49,7 +49,7 @@ def tmin_table(task: TaskStudy, evaluation) -> Table:
         ref = thesis.reference_row(task.task_kind, evaluation.name, r.sp_level)
         pen = f"{r.penetration * MM:.3f}" + ("*" if r.marked else "")
         rows.append([_pct(r.sp_level), r.label(), pen, f"{100 * r.se:.1f} %",
-                     "" if r.before_atp is None else ("yes" if r.before_atp else "no"),
+                     "—" if r.before_atp is None or not r.reached else ("yes" if r.before_atp else "no"),
                      ref.label() if ref else "—",
                      (f"{ref.penetration * MM:.3g}" + ("*" if ref.marked else "")) if ref else "—"])
     return Table(f"{task.task_kind}_tmin_{evaluation.name.lower()}",

@@ -106,14 +106,18 @@ def write_synthetic_store(database_url: str, subjects=SUBJECTS, trials_per_kind:
 
 
 def wait_job(client, job_id: str, timeout: float = 240.0) -> dict:
+    """Poll a job to its end; records the progress seen and the server's /api/health latency meanwhile."""
     deadline = time.monotonic() + timeout
-    seen = []
+    seen, health = [], []
     while time.monotonic() < deadline:
         j = client.get(f"/api/jobs/{job_id}").json()
         seen.append(j["progress"])
         if j["status"] in ("done", "failed"):
-            j["seen_progress"] = seen
+            j["seen_progress"], j["health_latency"] = seen, health
             return j
+        t = time.perf_counter()
+        assert client.get("/api/health").status_code == 200
+        health.append(time.perf_counter() - t)
         time.sleep(0.2)
     raise TimeoutError(job_id)
 
@@ -176,6 +180,9 @@ def test_training_job_progress_and_models(api, chain):
     for did, job in trained.items():
         assert job["status"] == "done", job["error"]
         assert job["progress"] == 1.0 and len(job["result"]["model_ids"]) == 4
+        # progress only grows, and the server kept answering while the job trained in its own process
+        assert job["seen_progress"] == sorted(job["seen_progress"])
+        assert job["health_latency"] and max(job["health_latency"]) < 1.0
         models = client.get("/api/models", params={"dataset_id": did}).json()
         assert sorted(m["name"] for m in models) == ["baseline", "hmm", "spnn", "stnn"]
         assert all(m["mode"] == "prefixes" for m in models if m["name"] in ("stnn", "spnn"))
@@ -258,3 +265,28 @@ def test_operator_sign_in_required(api):
     client, _, _ = api
     r = httpx.get(str(client.base_url) + "/api/datasets")
     assert r.status_code == 401
+
+
+@pytest.mark.slow
+def test_cli_analyse_prints_where_the_report_is(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from backend.db import Database
+    from tests.support import ROOT
+
+    Database(f"sqlite:///{tmp_path / 'aclab.db'}").startup(None)
+    write_synthetic_store(f"sqlite:///{tmp_path / 'aclab.db'}", subjects=("S01", "S02"), trials_per_kind=1)
+    env = dict(os.environ, ACLAB_DATA_DIR=str(tmp_path))
+    env.pop("DATABASE_URL", None)
+    cmd = [sys.executable, "-m", "backend.cli", "analyse"]
+    bad = subprocess.run(cmd + ["--classifiers", "svm"], env=env, cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2 and "--classifiers: unknown svm" in bad.stderr
+    out = tmp_path / "out"
+    ok = subprocess.run(cmd + ["--seed", "4", "--classifiers", "stnn,baseline", "--out", str(out)], env=env,
+                        cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    assert f"HTML {out / 'index.html'}" in ok.stdout and f"ZIP  {out / 'report.zip'}" in ok.stdout
+    with zipfile.ZipFile(out / "report.zip") as z:
+        assert z.testzip() is None and "csv/path_tmin_stnn.csv" in z.namelist()
