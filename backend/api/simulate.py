@@ -1,7 +1,8 @@
 """/api/simulate: start a virtual cohort as a background job and follow its progress.
 
-POST /api/simulate {subjects, seed, protocol_id?} → {job, status}; GET /api/simulate/{job} → the job
-(status queued|running|done|failed, progress 0…1, message, result {cohort_id, trials, …}, error).
+POST /api/simulate {subjects, seed, protocol_id?, workers?} → {job, status}; GET /api/simulate/{job} → the
+job (status queued|running|done|failed, progress 0…1, message, result {cohort_id, trials, …}, error);
+GET /api/simulate → this server's cohort jobs, newest first.
 On server start with ACLAB_AUTO_COHORT=1 (the Makefile's `run` sets it) and no trial in the store, the
 default cohort (12 subjects, seed 1, thesis-default) is generated in a background job so the analysis
 pages have data on a fresh install.
@@ -46,6 +47,13 @@ def start(body: SimulateIn, request: Request, s: Session = Depends(get_db_sessio
         raise field_error(["body", "protocol_id"], f"no protocol {body.protocol_id}")
     job = _submit(request.app, body.subjects, body.seed, body.protocol_id, body.workers)
     return {"job": job.id, "status": job.status}
+
+
+@router.get("")
+def jobs(request: Request) -> list[dict]:
+    """Every cohort job of this server process, newest first."""
+    out = [j.to_dict() for j in request.app.state.jobs.jobs.values() if j.kind == "cohort"]
+    return sorted(out, key=lambda j: -j["created"])
 
 
 @router.get("/{job_id}")

@@ -31,7 +31,7 @@ class SubjectParams:
     correction_tau: float      # s, time constant of the visual correction that pushes against a constraint
     path_push_force: float     # N, the largest guidance force the subject pushes against in a detour
     wall_push_force: float     # N, the largest wall force the subject pushes against to reach a target
-    effort_stiffness: float    # N/m, pushing effort per metre the tip still is from where the subject wants it
+    effort_stiffness: float    # N/m, detour effort per metre the tip still is from where the subject wants it
     # path-following
     speed: float               # m/s, tracking speed along the path
     detour_speed: float        # fraction of `speed` kept while circumventing an obstacle

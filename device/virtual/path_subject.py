@@ -103,6 +103,4 @@ def _along(pts: np.ndarray, s_pts: np.ndarray, arc: np.ndarray) -> tuple[np.ndar
     tang = d / np.maximum(seg_len, 1e-15)[:, None]
     i = np.clip(np.searchsorted(s_pts, arc, side="right") - 1, 0, len(pts) - 2)
     frac = (arc - s_pts[i])[:, None]
-    base = pts[i] + tang[i] * frac
-    # smooth the tangent a little (the dense spline's segments differ by tiny angles)
-    return base, tang[i]
+    return pts[i] + tang[i] * frac, tang[i]

@@ -80,3 +80,19 @@ def test_virtual_trial_is_stored_and_read_back_like_any_trial(client):
         assert set(np.unique(intent)) <= {-1.0, 1.0} and (intent == 1).any()   # ground truth recorded
         csv = client.get(f"/api/trials/{t['id']}/samples.csv").text.splitlines()
         assert len(csv) == detail["n_samples"] + 1 and csv[0].startswith("t_sim [s]")
+
+
+def test_fresh_store_starts_the_default_cohort_when_asked(tmp_path):
+    """ACLAB_AUTO_COHORT=1 (make run) on an empty store: a default-cohort job is running at once."""
+    env = {"ACLAB_OPERATOR_PASSWORD": PASSWORD, "ACLAB_AUTO_COHORT": "1"}
+    with live_server(tmp_path, extra_env=env) as proc, httpx.Client(base_url=proc.base_url, timeout=30) as c:
+        assert c.post("/api/auth/login", json={"password": PASSWORD}).status_code == 200
+        jobs = c.get("/api/simulate").json()
+        assert len(jobs) == 1 and jobs[0]["status"] in ("queued", "running")
+        assert c.get(f"/api/simulate/{jobs[0]['id']}").json()["kind"] == "cohort"
+    off = tmp_path / "off"
+    off.mkdir()
+    with live_server(off, extra_env={"ACLAB_OPERATOR_PASSWORD": PASSWORD}) as proc, \
+            httpx.Client(base_url=proc.base_url, timeout=30) as c:       # without the variable: no job
+        assert c.post("/api/auth/login", json={"password": PASSWORD}).status_code == 200
+        assert c.get("/api/simulate").json() == []
