@@ -12,9 +12,10 @@ Hence Sp(Γ) = #{negatives with S ≤ Γ} / N⁻ and Se(Γ) = #{positives with S
 unintentional.  Sp(Γ) is a right-continuous non-decreasing step function of Γ, so the LOWEST Γ with
 Sp(Γ) ≥ level is the k-th smallest negative score, k = ⌈level·N⁻⌉ (the highest Se for that Sp).
 
-The ROC curve is hand-computed for all times at once (distinct thresholds in decreasing order, the same
-points and thresholds as ``sklearn.metrics.roc_curve(drop_intermediate=False)``); the AUC is the
-Mann–Whitney statistic from mid-ranks (scipy), equal to the trapezoidal area under that curve.
+Hand-written (short numpy): the ROC curve of one time (distinct thresholds in decreasing order — the
+points and thresholds of ``sklearn.metrics.roc_curve(drop_intermediate=False)``, checked in the tests) and
+the threshold search.  The AUC at every time at once is the Mann–Whitney statistic from scipy's mid-ranks,
+equal to the trapezoidal area under that curve.  Penetration at t after a segment ended counts as 0.
 """
 from __future__ import annotations
 

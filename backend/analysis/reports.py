@@ -110,7 +110,7 @@ def assemble_study(database_url: str, dataset_ids: Sequence[int], title: str, ca
         tasks.append(ts)
         models += mm
         datasets.append({k: ts.dataset.get(k) for k in ("id", "name", "kind", "method", "seed", "filters",
-                                                          "label_margin", "n_trials", "trial_ids")})
+                                                          "labeller", "n_trials", "trial_ids")})
     tasks.sort(key=lambda t: t.task_kind)
     modes = sorted({m["mode"] for m in models if m.get("mode")})
     grid = tasks[0].evaluations[0].times if tasks and tasks[0].evaluations else np.array([0.0])

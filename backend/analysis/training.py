@@ -153,6 +153,7 @@ def dataset_info(row: DatasetRow) -> dict:
     m = row.meta or {}
     return {"id": row.id, "name": row.name, "kind": row.kind, "method": m.get("method"), "seed": m.get("seed"),
             "sizes": m.get("sizes", {}), "filters": m.get("filters", {}), "n_trials": len(m.get("trial_ids", [])),
+            "labeller": (m.get("dataset") or {}).get("params", {}).get("labeller"),
             "created_at": row.created_at.isoformat() if row.created_at else None}
 
 

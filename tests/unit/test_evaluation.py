@@ -140,3 +140,26 @@ def test_default_times_include_roc_times():
     t = ev.default_times(2.0)
     assert t[0] == 0.035 and np.all(np.diff(t) > 0) and t[-1] <= 2.0
     assert {0.1, 0.25, 0.5, 1.0, 2.0} <= set(t.tolist())
+
+
+def test_evaluate_classifier_through_the_interface_with_the_force_baseline():
+    """Score = current force (models.baseline): ramps f = a·t (a = 1..10 N/s) against constant 0.3 N touches.
+    Γ = 0.3 N at every level; Se(t) > 90 % needs all ramps above 0.3 N → a = 1 at t > 0.3 s → first grid
+    time 0.315 s, where the mean penetration is mean(a)·0.315 / K."""
+    from models.baseline import ForceBaseline
+    from models.segments import Segment
+
+    K, n = 500.0, 2000
+    i = np.arange(1, n + 1) / 1000.0
+    segs = [Segment(1, "S", "path", 0, n, 0.0, n / 1000, a * i, a * i / K, 1) for a in range(1, 11)]
+    segs += [Segment(2, "S", "path", 0, n, 0.0, n / 1000, np.full(n, 0.3), np.full(n, 0.3 / K), -1)
+             for _ in range(12)]
+    clf = ForceBaseline().fit(segs)
+    e, scores = ev.evaluate_classifier(clf, segs, ev.default_times(1.0), atp=2.0)
+    assert e.name == "baseline" and scores.shape == (22, len(e.times))
+    np.testing.assert_allclose(e.thresholds, 0.3)
+    for row in e.tmin:
+        assert row.reached and row.t == pytest.approx(0.315)
+        assert row.penetration == pytest.approx(5.5 * 0.315 / K)
+    j = int(np.flatnonzero(np.isclose(e.times, 0.105))[0])   # ramps with a > 0.3/0.105 = 2.86: a = 3..10
+    assert e.sensitivity[0, j] == pytest.approx(0.8)
