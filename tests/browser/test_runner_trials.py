@@ -119,7 +119,7 @@ def test_path_trial_completes_records_duration_samples_and_pushing_out_of_the_tu
     assert np.allclose(a[:, COL["t_sim"]], np.arange(n) * 1e-3)                     # 1 kHz, no gaps
     started, ended = (datetime.fromisoformat(detail[k].replace("Z", "+00:00")) for k in ("started_at", "ended_at"))
     assert n / 1000 == pytest.approx((ended - started).total_seconds(), abs=0.3)   # ≈ duration × 1000
-    assert n / 1000 == pytest.approx(t_end - t_start, abs=1.0)                     # (as seen by the page)
+    assert 2.4 <= n / 1000 <= t_end - t_start + 0.3     # ≥ the glides made while running, ≤ the wall time seen
     assert abs(detail["m"] - 1) < 1e-2
     # the trial ended at the opposite end from the chosen start
     assert math.hypot(a[-1, COL["x"]] - x0, a[-1, COL["y"]] - y0) < 0.004
