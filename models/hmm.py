@@ -48,12 +48,17 @@ def forward_loglik(x, log_start, trans, means, variances):
     alpha = np.empty(k)
     logb = np.empty(k)
     new = np.empty(k)
+    norm = np.empty(k)
+    half_inv = np.empty(k)
+    for j in range(k):
+        norm[j] = -0.5 * (LOG_2PI + math.log(variances[j]))
+        half_inv[j] = 0.5 / variances[j]
     total = 0.0
     for t in range(x.shape[0]):
         m = -np.inf
         for j in range(k):
             d = x[t] - means[j]
-            logb[j] = -0.5 * (LOG_2PI + math.log(variances[j]) + d * d / variances[j])
+            logb[j] = norm[j] - d * d * half_inv[j]
             if logb[j] > m:
                 m = logb[j]
         c = 0.0
