@@ -22,9 +22,11 @@ from pathlib import Path
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse
 from pydantic import BaseModel, Field
+from sqlalchemy import select
 
 from backend.auth import grant_subject_cookie, is_operator, require_operator, require_subject_session, subject_token_row
 from backend.db import get_db_session
+from backend.db.models import SubjectSession
 from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
 from backend.runner.viser_proxy import VISER_INDEX, relay
@@ -117,10 +119,6 @@ def _ws_session(app, token: str, ws: WebSocket, role: str) -> int | None:
     """Session id if this websocket's cookies allow it: the subject of that session (or an operator)."""
     db = _manager(app).db
     with db.session() as s:
-        from sqlalchemy import select
-
-        from backend.db.models import SubjectSession
-
         sid = s.scalar(select(SubjectSession.id).where(SubjectSession.token == token))
         if sid is None:
             return None

@@ -263,23 +263,22 @@ class LiveSession:
 
     def public_state(self) -> dict:
         """Read without the lock (plain attribute reads): safe to call from the event loop at 20–100 Hz."""
-        if True:
-            item = self.item
-            d = {"session_id": self.id, "state": self.state, "progress": self.block_position(),
-                 "kind": item.kind if item else None, "task_name": item.name if item else None,
-                 "instructions": INSTRUCTIONS.get(item.kind) if item and self._first_of_block() else None,
-                 "rest_left": (max(0.0, self.rest_until - time.monotonic()) if self.state == "rest"
-                               else self.rest_left if self.paused_from == "rest" and self.state == "paused"
-                               else 0.0),
-                 "rest_s": self.rest_s, "completed": len(self.completed), "interrupted": len(self.interrupted),
-                 "last_trial": self.last_trial,
-                 "trial_id": self.trial_writer.trial_id if self.trial_writer else None}
-            task = self.task
-            if task is not None and hasattr(task, "path"):
-                pts = task.path.points
-                d["ends"] = [[float(pts[0][0]), float(pts[0][1])], [float(pts[-1][0]), float(pts[-1][1])]]
-            if task is not None and hasattr(task, "centre"):
-                d["centre"] = [float(v) for v in task.centre]
+        item, tw = self.item, self.trial_writer
+        d = {"session_id": self.id, "state": self.state, "progress": self.block_position(),
+             "kind": item.kind if item else None, "task_name": item.name if item else None,
+             "instructions": INSTRUCTIONS.get(item.kind) if item and self._first_of_block() else None,
+             "rest_left": (max(0.0, self.rest_until - time.monotonic()) if self.state == "rest"
+                           else self.rest_left if self.paused_from == "rest" and self.state == "paused"
+                           else 0.0),
+             "rest_s": self.rest_s, "completed": len(self.completed), "interrupted": len(self.interrupted),
+             "last_trial": self.last_trial,
+             "trial_id": tw.trial_id if tw is not None else None}
+        task = self.task
+        if task is not None and hasattr(task, "path"):
+            pts = task.path.points
+            d["ends"] = [[float(pts[0][0]), float(pts[0][1])], [float(pts[-1][0]), float(pts[-1][1])]]
+        if task is not None and hasattr(task, "centre"):
+            d["centre"] = [float(v) for v in task.centre]
         return d
 
     def scene_info(self, aspect: float = 1.0) -> dict:

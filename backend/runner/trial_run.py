@@ -34,7 +34,6 @@ class TrialRun:
         self.start_end = start_end
         self.loop, self.runner, self.flow, self.recorder = device_link.build(
             task, kind, workspace, hand, self.writer.put, start_end)
-        self._t0 = time.monotonic()
         self._phase_since: dict = {}
         self._stopped = threading.Event()
         self.figures_cache: dict = {}
