@@ -30,6 +30,7 @@ WAVELET_LEVELS = 9
 WAVELET_NAMES = tuple(f"cD{k}" for k in range(1, WAVELET_LEVELS + 1)) + (f"cA{WAVELET_LEVELS}",)
 WAVELET = "db1"
 WAVELET_MODE = "periodization"
+_WAVELET = pywt.Wavelet(WAVELET)        # built once: pywt re-creates it from the name on every call
 
 
 def statistical_features(p: np.ndarray) -> np.ndarray:
@@ -100,7 +101,7 @@ def prefix_features(p: np.ndarray) -> np.ndarray:
 
 
 def wavelet_level(n: int, levels: int = WAVELET_LEVELS) -> int:
-    return min(levels, pywt.dwt_max_level(n, WAVELET)) if n > 0 else 0
+    return min(levels, pywt.dwt_max_level(n, _WAVELET.dec_len)) if n > 0 else 0
 
 
 def wavelet_band_energies(p: np.ndarray, levels: int = WAVELET_LEVELS) -> np.ndarray:
@@ -113,7 +114,7 @@ def wavelet_band_energies(p: np.ndarray, levels: int = WAVELET_LEVELS) -> np.nda
     if level == 0:
         out[levels] = float(np.dot(p, p))
         return out
-    coeffs = pywt.wavedec(p, WAVELET, mode=WAVELET_MODE, level=level)   # [cA_L, cD_L, …, cD1]
+    coeffs = pywt.wavedec(p, _WAVELET, mode=WAVELET_MODE, level=level)   # [cA_L, cD_L, …, cD1]
     out[levels] = float(np.dot(coeffs[0], coeffs[0]))
     for k, c in enumerate(reversed(coeffs[1:]), start=1):
         out[k - 1] = float(np.dot(c, c))
