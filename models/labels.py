@@ -4,10 +4,11 @@
 Path-following: +1 (intentional) iff during the segment the tip comes within R_o + `margin` of an obstacle
 centre — the subject is circumventing that obstacle, pushing against the guidance tube.  Default margin
 3 mm, measured: intent starts as the subject heads for the detour, when the tip leaves the 0.8–1 mm tube a
-few millimetres before the circle, while accidental exits happen on the path between obstacles.  On a
-virtual cohort (seed 3, 2 subjects × the 10 default path tasks, 196 segments) the agreement with the
-recorded intent was κ = 0.85 / 0.86 / 0.95 / 0.88 / 0.82 for margins 1 / 2 / 3 / 4 / 5 mm.  The margin
-is a setting (`LabelSettings.margin`) recorded with the segments.
+few millimetres before the circle, while accidental exits happen on the path between obstacles.  Measured
+on virtual cohorts (seed 3, 2 subjects × the 10 default path tasks, ~190 segments), Cohen's κ against
+the recorded intent for margins 1 / 2 / 3 / 4 / 5 mm: 0.85 / 0.86 / 0.95 / 0.88 / 0.82 with the first
+virtual-subject model, 0.79 / 0.79 / 0.85 / 0.90 / 0.88 with the revised one — 3 mm is the best
+compromise so far.  The margin is a setting (`LabelSettings.margin`) recorded with the segments.
 
 Target-reaching: +1 iff the active target (majority of the `element` channel over the segment) has a
 not-helpful wall (the target lies inside the forbidden region) and the tip goes toward it: its depth past
