@@ -134,10 +134,13 @@ class ServoLoop:
         dev, st = self.device, self.state
         t = self._k * self.dt
         (q0, q1, q2), (x, y, z), J = self._sample()
-        if self._fresh:
-            self.velocity.reset((x, y, z))   # start-up fill with the first sample (no spike)
-            self._fresh = False
-        vx, vy, vz = self.velocity.update((x, y, z))
+        if math.isfinite(x + y + z):
+            if self._fresh:
+                self.velocity.reset((x, y, z))   # start-up fill with the first sample (no spike)
+                self._fresh = False
+            vx, vy, vz = self.velocity.update((x, y, z))
+        else:                                    # a bad reading never enters the velocity history
+            vx = vy = vz = math.nan
         st.t, st.x, st.y, st.z, st.vx, st.vy, st.vz = t, x, y, z, vx, vy, vz
 
         hx, hy, intent = self.hand.hand(t, st)

@@ -265,3 +265,27 @@ def test_saturated_push_balances_the_unsaturated_hand():
     assert abs(f_motor[0]) < 1500.0 * row[COL["penetration"]] * 0.9   # applied < commanded: saturated
     unsaturated = HAND_STIFFNESS * (h - 0.02) / (HAND_STIFFNESS + 1500.0)
     assert row[COL["penetration"]] > unsaturated + 1e-3              # so the tip goes deeper than K alone allows
+
+
+def test_nan_tip_reading_gives_zero_force_and_does_not_poison_the_velocity():
+    class GlitchyDevice(ProtocolOnlyDevice):
+        def __init__(self):
+            super().__init__()
+            self.k = 0
+
+        def read_tip(self):
+            self.k += 1
+            return (math.nan, 0.0, 0.0) if 300 <= self.k < 310 else self._o.read_tip()
+
+    dev = GlitchyDevice()
+    loop = ServoLoop(dev, RegionalConstraint([Wall(-0.001, 0.0, 1.0, 0.0)], 500.0, 1.0), Recorder(),
+                     FixedHand(0.0, 0.0), W)
+    loop.constraint.active = 0
+    dev._o.command_torques((0.0, 0.0, 0.0))
+    run_fast(loop, 600)
+    a = loop.recorder.to_array()
+    bad = np.isnan(a[:, COL["x"]])
+    assert bad.sum() == 10
+    assert np.all(a[bad][:, COL["tau0"]:COL["tau2"] + 1] == 0) and np.all(a[bad][:, COL["fx"]] == 0)
+    assert np.all(np.isfinite(a[~bad][:, COL["vx"]:COL["vz"] + 1]))    # FOAW history stayed clean
+    assert np.abs(a[~bad][:, COL["fx"]]).max() > 0.4                    # the wall still acts (tip 1 mm in)
