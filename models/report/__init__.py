@@ -66,7 +66,7 @@ def _write_pdf(study: Study, tables: list[Table], figures, path: Path) -> int:
             for f in figures:
                 if f.section.startswith(k + "-"):
                     pdf.savefig(to_matplotlib(f))
-            for s in ("tmin", "roc", "confusion"):
+            for s in ("tmin", "roc", "confusion", "findings"):
                 if by_section.get(f"{k}-{s}"):
                     pdf.savefig(table_to_matplotlib(by_section[f"{k}-{s}"], task.title))
         pdf.savefig(table_to_matplotlib(by_section.get("reproducibility", []), "Reproducibility"))

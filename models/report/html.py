@@ -14,7 +14,7 @@ TASK_SECTIONS = [("dataset", "Dataset sizes"), ("app", "Average penetration peak
                  ("labeller", "Labeller against ground truth"), ("example", "Example trial"),
                  ("scores", "Score traces"), ("roc", "ROC curves"), ("auc", "AUC over time"),
                  ("sensitivity", "Sensitivity profiles"), ("tmin", "Time–penetration tables"),
-                 ("confusion", "Confusion matrices")]
+                 ("confusion", "Confusion matrices"), ("findings", "The thesis's findings on this run")]
 
 CSS = """body{font-family:system-ui,sans-serif;margin:1.5em;max-width:1300px;color:#222}
 table{border-collapse:collapse;margin:.5em 0 1.2em}td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}

@@ -115,6 +115,37 @@ def confusion_table(task: TaskStudy) -> Table:
                  f"{task.task_kind}-confusion")
 
 
+def findings_table(task: TaskStudy) -> Table:
+    """The thesis's qualitative findings (4-thesis-results.md) checked on this run: yes / no per row."""
+    by = {e.name: e for e in task.evaluations}
+    rows = []
+
+    def auc_at(e, t):
+        return float(e.auc[int(abs(e.times - t).argmin())])
+
+    for e in task.evaluations:
+        a0, a1 = auc_at(e, 0.1), auc_at(e, 1.0)
+        rows.append([f"{e.name}: AUC grows with time (AUC 0.1 s → 1 s)", f"{a0:.3f} → {a1:.3f}",
+                     "yes" if a1 > a0 else "no"])
+    for e in task.evaluations:
+        ts = [r.t if r.reached else float("inf") for r in e.tmin]
+        rows.append([f"{e.name}: a higher Sp delays the profile (t_min non-decreasing in Sp)",
+                     ", ".join("never" if t == float("inf") else f"{t:.3f}" for t in ts),
+                     "yes" if all(b >= a for a, b in zip(ts, ts[1:])) else "no"])
+    if all(n in by for n in ("StNN", "HMM", "SpNN")):
+        i = list(by["HMM"].levels).index(0.9) if 0.9 in by["HMM"].levels else 0
+
+        def t90(n):
+            r = by[n].tmin[i]
+            return r.t if r.reached else float("inf")
+
+        order = sorted(("StNN", "HMM", "SpNN"), key=t90)
+        rows.append(["fastest at Sp 90 %: StNN, then HMM, then SpNN (thesis)", " < ".join(order),
+                     "yes" if order == ["StNN", "HMM", "SpNN"] else "no"])
+    return Table(f"{task.task_kind}_findings", f"{task.title} — the thesis's qualitative findings on this run",
+                 ["finding", "this run", "holds"], rows, f"{task.task_kind}-findings")
+
+
 def headline_table(study: Study) -> Table:
     """t_min (penetration) per classifier and Sp level for both task kinds, beside the thesis."""
     header, rows = ["task", "Sp level"], []
@@ -156,7 +187,7 @@ def all_tables(study: Study) -> list[Table]:
     for task in study.tasks:
         out += [dataset_table(task), app_atp_table(task)]
         out += [tmin_table(task, e) for e in task.evaluations]
-        out += [auc_table(task), confusion_table(task), labeller_table(task)]
+        out += [auc_table(task), confusion_table(task), labeller_table(task), findings_table(task)]
     out.append(reproducibility_table(study))
     return out
 

@@ -112,8 +112,8 @@ def test_pdf_opens_and_has_all_pages(report):
     data = files.pdf.read_bytes()
     assert data.startswith(b"%PDF-1.") and data.rstrip().endswith(b"%%EOF")
     n_pages = len(re.findall(rb"/Type\s*/Page\b(?!s)", data))
-    # headline + reproducibility + per task: first tables, 5 figures, tmin/roc/confusion tables
-    assert n_pages == files.pdf_pages == 2 + 2 * (1 + 5 + 3)
+    # headline + reproducibility + per task: first tables, 5 figures, tmin/roc/confusion/findings tables
+    assert n_pages == files.pdf_pages == 2 + 2 * (1 + 5 + 4)
 
 
 def test_zip_opens_with_expected_members(report):
@@ -136,3 +136,16 @@ def test_headline_table_rows(report):
     # HMM, StNN, SpNN with their thesis columns; the baseline has none
     assert rows[0][2:] == ["HMM s (mm)", "HMM thesis s (mm)", "StNN s (mm)", "StNN thesis s (mm)", "SpNN s (mm)",
                            "SpNN thesis s (mm)", "baseline s (mm)"]
+
+
+def test_findings_table_checks_the_thesis_statements(report):
+    study, files = report
+    rows = _read_csv(files, "path_findings")[1:]
+    # synthetic scores: gain · t separates the classes more with time for every classifier
+    grows = [r for r in rows if "AUC grows" in r[0]]
+    assert len(grows) == len(NAMES) and all(r[2] == "yes" for r in grows)
+    e = study.tasks[0].evaluations[0]
+    a0, a1 = e.auc[np.argmin(abs(e.times - 0.1))], e.auc[np.argmin(abs(e.times - 1.0))]
+    assert grows[0][1] == f"{a0:.3f} → {a1:.3f}"
+    order = [r for r in rows if r[0].startswith("fastest")]
+    assert len(order) == 1 and order[0][2] in ("yes", "no")
