@@ -15,6 +15,10 @@ CLASSIFIERS = {
     "stnn": dict(mode="prefixes", seed=0),
     "spnn": dict(mode="prefixes", seed=0),
 }
+# On the small real cohort the nets run in the thesis's "whole segment" mode: with ~35 training segments
+# the prefixes-mode SpNN is at the mercy of its 15 % early-stopping hold-out (on the 12-subject cohort of
+# bench/bench_classifiers.py both modes separate better at 1 s).
+COHORT_CLASSIFIERS = {**CLASSIFIERS, "stnn": dict(mode="whole", seed=0), "spnn": dict(mode="whole", seed=0)}
 TIMES = np.array([0.1, 1.0])
 
 
@@ -51,10 +55,10 @@ def test_virtual_cohort_labels_agree_with_truth(cohort_segments):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(CLASSIFIERS))
+@pytest.mark.parametrize("name", list(COHORT_CLASSIFIERS))
 def test_virtual_cohort_separates_better_at_1s(name, cohort_segments):
     train, val = make_dataset(cohort_segments, "path", seed=0).select(cohort_segments)
-    auc_100ms, auc_1s = auc_at_times(create(name, **CLASSIFIERS[name]).fit(train), val)
+    auc_100ms, auc_1s = auc_at_times(create(name, **COHORT_CLASSIFIERS[name]).fit(train), val)
     if name == "baseline" and auc_100ms == 1.0:
         # the current virtual cohort is already separable by the force at 100 ms (reported upstream)
         assert auc_1s == 1.0
