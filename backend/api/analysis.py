@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.responses import FileResponse, HTMLResponse
 from pydantic import BaseModel, Field, field_validator
 from sqlalchemy import func, select
@@ -196,6 +196,36 @@ def list_evaluations(model_id: int | None = None, dataset_id: int | None = None,
 @router.get("/api/evaluations/{evaluation_id}")
 def get_evaluation(evaluation_id: int, s: Session = Depends(get_db_session)) -> dict:
     return evaluation_store.evaluation_info(_get(s, Evaluation, evaluation_id, "evaluation"))
+
+
+@router.get("/api/evaluations/{evaluation_id}/confusion")
+def evaluation_confusion(evaluation_id: int, t: float = Query(..., gt=0, description="s after violation start"),
+                         threshold: float | None = None,
+                         sp_level: float | None = Query(None, gt=0, le=1, description="use Γ(t) of this level"),
+                         s: Session = Depends(get_db_session)) -> dict:
+    """Confusion matrix [[TN, FP], [FN, TP]] at the grid time nearest `t`, for an explicit threshold or the
+    specificity-first threshold Γ(t) of `sp_level` (one of the evaluated levels)."""
+    from models.evaluation import confusion_at
+
+    row = _get(s, Evaluation, evaluation_id, "evaluation")
+    e, scores, labels, _ = evaluation_store.unpack(row.data)
+    if not e.times[0] - 1e-9 <= t <= e.times[-1] + 1e-9:
+        raise HTTPException(422, [{"loc": ["query", "t"], "msg": f"must lie in [{e.times[0]:g}, {e.times[-1]:g}] s",
+                                   "type": "value_error"}])
+    j = int(abs(e.times - t).argmin())
+    if (threshold is None) == (sp_level is None):
+        raise HTTPException(422, [{"loc": ["query", "threshold"], "msg": "give exactly one of threshold, sp_level",
+                                   "type": "value_error"}])
+    if sp_level is not None:
+        matches = [i for i, lv in enumerate(e.levels) if abs(lv - sp_level) < 1e-9]
+        if not matches:
+            raise HTTPException(422, [{"loc": ["query", "sp_level"], "type": "value_error",
+                                       "msg": f"not an evaluated level; choose from {list(e.levels)}"}])
+        threshold = float(e.thresholds[matches[0], j])
+    cm = confusion_at(scores[:, j], labels, threshold)
+    (tn, fp), (fn, tp) = cm.tolist()
+    return {"t": float(e.times[j]), "threshold": threshold, "matrix": cm.tolist(),
+            "se": tp / (tp + fn), "sp": tn / (tn + fp), "rule": "intentional iff score > threshold"}
 
 
 # ------------------------------------------------------------------ reports

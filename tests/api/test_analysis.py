@@ -211,6 +211,16 @@ def test_report_files(api, chain):
     assert info["status"] == "done" and len(info["headline"]["rows"]) == 10
     evals = client.get("/api/evaluations").json()
     assert len(evals) == 8 and all(0.0 <= e["auc"]["1"] <= 1.0 for e in evals)
+    # confusion at Γ(1 s) of Sp 90 %: the achieved Sp is at least the level, counts add up to the dataset
+    ev = evals[0]
+    c = client.get(f"/api/evaluations/{ev['id']}/confusion", params={"t": 1.0, "sp_level": 0.9}).json()
+    (tn, fp), (fn, tp) = c["matrix"]
+    assert tn + fp == ev["n_neg"] and fn + tp == ev["n_pos"] and c["sp"] >= 0.9 and c["t"] == 1.0
+    row90 = next(r for r in ev["tmin"] if r["sp_level"] == 0.9)
+    c2 = client.get(f"/api/evaluations/{ev['id']}/confusion", params={"t": row90["t"], "sp_level": 0.9}).json()
+    assert c2["se"] == pytest.approx(row90["se"])
+    r = client.get(f"/api/evaluations/{ev['id']}/confusion", params={"t": 9.0, "threshold": 0.0})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "t"]
 
 
 @pytest.mark.slow
