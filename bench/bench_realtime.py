@@ -113,7 +113,8 @@ def main() -> None:
     print(f"  samples {s['samples']}  (expected ≈ {args.seconds * 1000:.0f})")
     print(f"  m = {m:.7f}   |m − 1| = {abs(m - 1):.2e}   (goal < 1e-3)   q = {s['q'] * 1e3:.3f} ms   "
           f"ΔT_real = {s['dt_real'] * 1e3:.5f} ms")
-    print(f"  lag p99 = {p99 * 1e3:.3f} ms   max = {lmax * 1e3:.3f} ms   (goal never > 10 ms)")
+    print(f"  lag p99 = {p99 * 1e3:.3f} ms   max = {lmax * 1e3:.3f} ms at t = {s['lag_max_t']:.3f} s   "
+          f"(goal never > 10 ms)")
     print(f"  machine: load average {load0} at start, hypervisor steal {steal1 - steal0} jiffies "
           f"({(steal1 - steal0) / max(total1 - total0, 1):.2%} of CPU time) during the run")
     if early:

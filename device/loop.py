@@ -246,6 +246,7 @@ class RealTimeRunner:
         self.fit = RealTimeFit(self.dt)
         self.lag_hist = np.zeros(self.LAG_BINS, dtype=np.int64)
         self.lag_max = 0.0
+        self.lag_max_t = 0.0     # simulated time of the worst lag (s)
         self.n = 0
         self.misses = 0
         self._stop = threading.Event()
@@ -263,6 +264,9 @@ class RealTimeRunner:
 
         if self.switch_interval is not None and sys.getswitchinterval() > self.switch_interval:
             sys.setswitchinterval(self.switch_interval)  # GIL hand-over ≤ 0.5 ms: the web server cannot stall us
+        # first calls load compiled (numba) kernels, which takes milliseconds: warm up before the clock runs
+        x, y, _ = self.loop.device.read_tip()
+        self.loop.constraint.force(x, y, 0.0, 0.0)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="aclab-servo", daemon=True)
         self._thread.start()
@@ -293,7 +297,7 @@ class RealTimeRunner:
         b = int(lag / self.LAG_BIN)
         self.lag_hist[b if b < self.LAG_BINS - 1 else self.LAG_BINS - 1] += 1
         if lag > self.lag_max:
-            self.lag_max = lag
+            self.lag_max, self.lag_max_t = lag, t_sim
         if lag > self.dt:
             self.misses += 1
         self.n += 1
@@ -329,7 +333,7 @@ class RealTimeRunner:
         """figures() for code already holding `lock` (e.g. an _account override in the servo thread)."""
         n, m = self.n, self.fit.m
         out = {"samples": n, "misses": self.misses, "m": None, "q": None, "dt_real": None, "lag_p99": None,
-               "lag_max": None, "rt_scheduled": self.rt_scheduled,
+               "lag_max": None, "lag_max_t": self.lag_max_t, "rt_scheduled": self.rt_scheduled,
                "error": repr(self.error) if self.error else None}
         if n >= 2 and math.isfinite(m):
             b = int(np.searchsorted(np.cumsum(self.lag_hist), 0.99 * n))

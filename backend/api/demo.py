@@ -64,6 +64,8 @@ class DemoConstraint:
         self.regional.active = 0
         self.mode: str = "tube"
         self._active = self.tube
+        for c in (self.tube, self.regional):   # first calls load numba kernels: do it now, not mid-run
+            c.force(0.0, -0.035, 0.0, 0.0)
 
     def set_mode(self, mode: str) -> None:
         self._active = self.tube if mode == "tube" else self.regional
@@ -78,7 +80,7 @@ MODES = ("tube", "wall")
 IN_FIELDS = ("hand_x", "hand_y", "mode", "stop")
 OUT_FIELDS = ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration", "xeq_x", "xeq_y", "fbx",
               "fby", "fbz", "saturated", "lag", "steps", "samples", "misses", "m", "q", "dt_real", "lag_p99",
-              "lag_max", "rt_scheduled", "failed")
+              "lag_max", "lag_max_t", "rt_scheduled", "failed")
 IN = {n: i for i, n in enumerate(IN_FIELDS)}
 SEQ = len(IN_FIELDS)             # seqlock counter (odd while the servo process writes)
 READY = SEQ + 1                  # 1 once the servo thread runs
@@ -106,7 +108,7 @@ def _publish(shared, st: LoopState, fig: dict | None) -> None:
             st.fbx, st.fby, st.fbz, st.saturated, st.lag, st.steps)
     shared[OUT0:OUT0 + len(vals)] = vals
     if fig is not None:
-        for k in ("samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", "rt_scheduled"):
+        for k in ("samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t", "rt_scheduled"):
             v = fig.get(k)
             shared[OUT[k]] = math.nan if v is None else float(v)
         shared[OUT["failed"]] = 1.0 if fig.get("error") else 0.0
@@ -261,7 +263,7 @@ class LiveDemo:
             return out
         v = self._read()
         out.update({k: _num(v[k]) for k in ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration",
-                                             "lag", "m", "q", "dt_real", "lag_p99", "lag_max")})
+                                             "lag", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t")})
         out.update(xeq=[_num(v["xeq_x"]), _num(v["xeq_y"])], fb=_num(math.hypot(v["fbx"], v["fby"], v["fbz"])),
                    saturated=int(v["saturated"]) if v["saturated"] == v["saturated"] else 0,
                    steps=int(v["steps"]) if v["steps"] == v["steps"] else 0,
