@@ -12,10 +12,10 @@
   stops: the angle is clamped and the velocity into the stop zeroed.
 * The hand (device/hand.py) pulls the tip through a spring-damper; its force is external and unsaturated.
 * Speed: Python floats on the per-sample path, one preallocated pinocchio Data and three preallocated
-  vectors, ONE FK+Jacobian call per step (at the read joints).  The physics needs the true tip position
-  and Jacobian at the unquantised q; they are taken to first order from the read ones,
-  p(q) ≈ p(q_read) + J(q_read)(q − q_read), |q − q_read| ≤ 2.05e-4 rad, error ≲ 1e-8 m (documented
-  approximation, checked in tests/unit/test_omni.py).
+  vectors, ONE FK+Jacobian call per step (at the read joints).  The physics needs the tip position at
+  the unquantised q: taken to first order, p(q) ≈ p(q_read) + J(q_read)(q − q_read) with
+  |q − q_read| ≤ 2.05e-4 rad (error ≲ 1e-8 m, checked in tests/unit/test_omni.py); the hand force enters
+  through J(q_read)^T (relative error ~2e-4).  Documented approximation.
 * Inverse kinematics: closed form (the arm is a yaw joint + a planar 2-link arm), `ik(x, y, z)`.
 """
 from __future__ import annotations
