@@ -116,3 +116,40 @@ def test_bad_parameters_are_named():
     with pytest.raises(ValueError, match="holdout"):
         SpNN(holdout=1.5)
     assert isinstance(seeded_net(7, 15, 0), TanhNet)
+
+
+def test_a_fourth_classifier_registers_and_round_trips(segs, tmp_path):
+    from models.base import BaseClassifier, prefix_lengths
+    from models.registry import CLASSIFIERS, create, get, register
+
+    class MeanForce(BaseClassifier):
+        name = "mean_force_test"
+
+        def fit(self, segments):
+            self.offset = float(np.mean([s.force.mean() for s in segments]))
+            self._fitted_metadata(segments)
+            return self
+
+        def score_over_time(self, segment, times):
+            n = prefix_lengths(times, segment.n)
+            return np.cumsum(segment.force)[n - 1] / n - self.offset
+
+        def _get_state(self):
+            return {"offset": np.array(self.offset)}
+
+        def _set_state(self, arrays):
+            self.offset = float(arrays["offset"])
+
+    register(MeanForce)
+    try:
+        clf = create("mean_force_test").fit(segs)
+        clf.save(tmp_path / "m.npz")
+        again = load(tmp_path / "m.npz")
+        assert type(again) is MeanForce
+        t = np.array([0.01, 0.5, 5.0])
+        np.testing.assert_array_equal(again.score_over_time(segs[0], t), clf.score_over_time(segs[0], t))
+        assert again.score_over_time(segs[0], t)[-1] == pytest.approx(segs[0].force.mean() - clf.offset)
+    finally:
+        CLASSIFIERS.pop("mean_force_test", None)
+    with pytest.raises(ValueError, match="unknown"):
+        get("mean_force_test")
