@@ -61,9 +61,11 @@
     ctx.beginPath(); ctx.arc(tx, ty, 4.5, 0, 2 * Math.PI); ctx.fill();
   }
 
+  let starting = false;                                      // Start clicked, servo process not up yet
   function showState(s) {
     last = s;
-    $("status").textContent = s.running ? "running" : "stopped";
+    if (s.running) starting = false;
+    $("status").textContent = s.running ? "running" : starting ? "starting…" : "stopped";
     $("status").className = s.running ? "ok" : "";
     if (s.x !== undefined) {
       $("f-force").textContent = fmt(s.f, 3, " N");
@@ -119,8 +121,9 @@
       .then((r) => r.json()).then((s) => { if (s.running !== undefined && s.mode) showState(s); return s; });
   }
   $("start").addEventListener("click", () => {
-    $("status").textContent = "starting…";                   // the servo process takes a second or two
-    post("/api/demo/start", { mode: currentMode() });
+    starting = true;                                          // the servo process takes a second or two
+    $("status").textContent = "starting…";
+    post("/api/demo/start", { mode: currentMode() }).finally(() => { starting = false; });
   });
   $("stop").addEventListener("click", () => post("/api/demo/stop"));
 
