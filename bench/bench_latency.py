@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import io
 import math
+import os
 import sys
 import tempfile
 import time
@@ -38,6 +39,16 @@ VIEW = (1280, 900)
 LONG_PATH = dict(start=[-0.07, -0.03, 0.0], end=[0.07, -0.03, 0.0], n_middle=1, scale=0.0, n_obstacles=0,
                  obstacle_radius=0.004, tube_radius=0.002, K=500.0, D=0.5, seed=1)
 
+GENERATOR = """([cx, cy, r, hz, seconds]) => new Promise((resolve) => {
+  const ov = document.getElementById('overlay'), t0 = performance.now();
+  const id = setInterval(() => {
+    const t = (performance.now() - t0) / 1000;
+    if (t > seconds) { clearInterval(id); resolve(); return; }
+    const a = 2 * Math.PI * 1.5 * t;
+    ov.dispatchEvent(new PointerEvent('pointermove', {clientX: cx + r * Math.cos(a), clientY: cy + r * Math.sin(a),
+                                                      bubbles: true, pointerType: 'mouse'}));
+  }, 1000 / hz); })"""
+
 STEP_HOOK = """() => { window.stepLog = []; aclab.onTipHook = (m, now) => {
   const s = window.stepProbe; if (!s || s.done) return;
   if (Math.hypot(m.x - s.x0, m.y - s.y0) >= 1e-4) { s.done = true; window.stepLog.push(now - s.t0); } }; }"""
@@ -52,6 +63,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=10.0, help="duration of continuous pointer motion")
     ap.add_argument("--jumps", type=int, default=30, help="number of 6 mm pointer jumps for the step latency")
     args = ap.parse_args()
+    load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp, live_server(Path(tmp)) as proc:
         base = proc.base_url
         with operator_client(base) as op:
@@ -71,20 +83,29 @@ def main() -> int:
                 page.mouse.down()
                 page.mouse.up()
                 page.wait_for_function("document.body.dataset.state === 'running'")
-                # 1) continuous motion: small circles (r = 3 mm, 1.5 Hz) around a point near the start
+                t_run = time.monotonic()                 # ≈ trial start (t_sim = 0)
+                # 1a) Playwright mouse (CDP input, frame-aligned): small circles r = 3 mm at 1.5 Hz
                 cx, cy = x0 + 0.01, y0
-                page.evaluate("aclab.latency.length = 0")
-                sent0 = page.evaluate("aclab.sent")
-                t0 = time.monotonic()
-                moves = 0
-                while (t := time.monotonic() - t0) < args.seconds:
-                    a = 2 * math.pi * 1.5 * t
-                    page.mouse.move(*px(cx + 0.003 * math.cos(a), cy + 0.003 * math.sin(a)))
-                    moves += 1
-                moving_s = time.monotonic() - t0
-                lat = page.evaluate("aclab.latency.slice()")
-                sent = page.evaluate("aclab.sent") - sent0
-                live = op.get(f"/api/runner/sessions/{sess['id']}").json()
+                phases = {}
+                for mode in ("playwright", "in-page"):
+                    page.evaluate("aclab.latency.length = 0")
+                    sent0 = page.evaluate("aclab.sent")
+                    t0 = time.monotonic()
+                    moves = 0
+                    if mode == "playwright":
+                        while (t := time.monotonic() - t0) < args.seconds:
+                            a = 2 * math.pi * 1.5 * t
+                            page.mouse.move(*px(cx + 0.003 * math.cos(a), cy + 0.003 * math.sin(a)))
+                            moves += 1
+                    else:   # 1b) PointerEvents dispatched inside the page at 250 Hz (setInterval 4 ms)
+                        u, v = px(cx, cy)
+                        r_px = px(cx + 0.003, cy)[0] - u
+                        page.evaluate(GENERATOR, [u, v, r_px, 250, args.seconds])
+                    t1 = time.monotonic()
+                    phases[mode] = dict(t0=t0 - t_run, t1=t1 - t_run, moves=moves,
+                                        lat=page.evaluate("aclab.latency.slice()"),
+                                        sent=page.evaluate("aclab.sent") - sent0)
+                    time.sleep(0.3)
                 # 2) step latency: hold still, jump 6 mm, wait for the tip to move
                 page.evaluate(STEP_HOOK)
                 for k in range(args.jumps):
@@ -105,24 +126,26 @@ def main() -> int:
             a = np.load(io.BytesIO(r.content))["samples"]
     t = a[:, COL["t_sim"]]
     hxy = a[:, [COL["hx"], COL["hy"]]]
-    changes = np.flatnonzero(np.any(np.diff(hxy, axis=0) != 0, axis=1)) + 1
-    t_move_end = t[0] + moving_s
-    in_motion = changes[(t[changes] > t[0] + 0.5) & (t[changes] < t_move_end - 0.5)]
-    loop_rate = len(in_motion) / max(1e-9, (t_move_end - 1.0 - t[0]))
+    changes = t[np.flatnonzero(np.any(np.diff(hxy, axis=0) != 0, axis=1)) + 1]
     fig = last["figures"]
     print("bench_latency — mouse → tip → screen on localhost, headless Chromium")
-    print(f"  continuous motion: {moving_s:.1f} s, {moves} page.mouse.move calls, {sent} pointer samples sent")
-    print(f"  pipeline latency (event → state at page): n={len(lat)}  p50 {pct(lat, 50):.1f} ms  "
-          f"p95 {pct(lat, 95):.1f} ms  max {max(lat) if lat else float('nan'):.1f} ms   (goal p95 ≤ 50 ms)")
+    print(f"  machine: {os.cpu_count()} cores, load average {load0[0]:.1f} at start, {os.getloadavg()[0]:.1f} at end")
+    for mode, ph in phases.items():
+        lat, dur = ph["lat"], ph["t1"] - ph["t0"]
+        inner = changes[(changes > ph["t0"] + 0.5) & (changes < ph["t1"] - 0.5)]
+        loop_rate = len(inner) / max(1e-9, dur - 1.0)
+        how = f"{ph['moves']} page.mouse.move calls" if mode == "playwright" else "PointerEvent every 4 ms"
+        print(f"  [{mode}] {dur:.1f} s of motion, {how}, {ph['sent']} samples sent ({ph['sent'] / dur:.0f}/s)")
+        print(f"    pipeline latency (event → state at page): n={len(lat)}  p50 {pct(lat, 50):.1f} ms  "
+              f"p95 {pct(lat, 95):.1f} ms  max {max(lat) if lat else float('nan'):.1f} ms   (goal p95 ≤ 50 ms)")
+        print(f"    input rate reaching the loop: {loop_rate:.0f} Hz distinct hand positions in the 1 kHz samples"
+              f"   (goal ≥ 100 Hz)")
     print(f"  step latency (6 mm jump → tip moved ≥ 0.1 mm at page): n={len(steps)}  p50 {pct(steps, 50):.1f} ms  "
           f"p95 {pct(steps, 95):.1f} ms")
-    print(f"  input rate reaching the loop: {loop_rate:.0f} Hz distinct hand positions in the 1 kHz samples; "
-          f"page sent {sent / moving_s:.0f} samples/s   (goal ≥ 100 Hz)")
     print(f"  real-time block over the trial ({len(a)} samples): m = {trial['m']:.7f}  |m − 1| = {abs(trial['m'] - 1):.2e} "
           f"(goal < 1e-3)  ΔT_real = {1e3 * trial['dt_real']:.5f} ms")
-    print(f"  lag p99 {1e3 * fig['lag_p99']:.3f} ms  max {1e3 * fig['lag_max']:.3f} ms (goal ≤ 10 ms)  "
-          f"deadline misses {int(fig['misses'])}")
-    print(f"  (hand input rate seen by the server during motion: {live.get('hand_rate_hz', float('nan'))})")
+    print(f"  lag p99 {1e3 * fig['lag_p99']:.3f} ms  max {1e3 * fig['lag_max']:.3f} ms at t = {fig.get('lag_max_t', float('nan')):.2f} s"
+          f" (goal ≤ 10 ms)  deadline misses {int(fig['misses'])} of {len(a)}  SCHED_FIFO: {bool(fig.get('rt_scheduled'))}")
     return 0
 
 
