@@ -101,15 +101,13 @@ class _FeatureNet(BaseClassifier):
             fit_segs, held = train_test_split(segs, test_size=p["holdout"], stratify=stratify,
                                               random_state=p["seed"])
         X, y = self._vectors(fit_segs)
-        all_X = np.concatenate([X, self._vectors(held)[0]]) if held else X
+        hx, hy = self._vectors(held) if held else (np.zeros((0, self.n_inputs)), np.zeros(0))
+        all_X = np.concatenate([X, hx])              # the training set (fit part + held back) only
         self.x_mean = all_X.mean(axis=0)
         std = all_X.std(axis=0)
         self.x_std = np.where(std > 0, std, 1.0)
         Xt, yt = self._tensor(X), torch.from_numpy(y)
-        Xv = yv = None
-        if held:
-            hx, hy = self._vectors(held)
-            Xv, yv = self._tensor(hx), torch.from_numpy(hy)
+        Xv, yv = (self._tensor(hx), torch.from_numpy(hy)) if held else (None, None)
         self.net = seeded_net(self.n_inputs, int(p["n_hidden"]), int(p["seed"]))
         self._np_weights = None
         res = levenberg_marquardt(self.net, Xt, yt, Xv, yv, mu=p["mu"], epochs=p["epochs"],
