@@ -29,13 +29,12 @@ class Classifier(Protocol):
 
 
 def library_versions() -> dict[str, str]:
-    import hmmlearn
-    import pywt
-    import sklearn
-    import torch
+    """Installed distribution versions (importlib.metadata: pywt's own __version__ lags its wheel)."""
+    from importlib.metadata import version
 
-    return {"numpy": np.__version__, "torch": torch.__version__, "hmmlearn": hmmlearn.__version__,
-            "pywt": pywt.__version__, "sklearn": sklearn.__version__}
+    dists = {"numpy": "numpy", "torch": "torch", "hmmlearn": "hmmlearn", "pywt": "PyWavelets",
+             "sklearn": "scikit-learn"}
+    return {key: version(dist) for key, dist in dists.items()}
 
 
 def prefix_lengths(times: np.ndarray, n_samples: int) -> np.ndarray:

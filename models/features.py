@@ -1,7 +1,7 @@
 """Features of a force segment f̄ (thesis §2.3.2.2).
 
 Statistical (Eq. 2.49–2.55), order STAT_NAMES = μ, σ², IV, E, MV, WL, AAC:
-  μ = ΣP/N, σ² unbiased (N−1), IV = Σp, E = Σp², MV = max p, WL = Σ|p_{n+1} − p_n|, AAC = WL/(N−1).
+  μ = Σp/N, σ² unbiased (N−1), IV = Σp, E = Σp², MV = max p, WL = Σ|p_{n+1} − p_n|, AAC = WL/(N−1).
   Decision (reference note): AAC uses N−1 in both the batch (Eq. 2.55) and incremental (Eq. 2.81 writes
   WL/N) forms.  For N = 1, σ² and AAC are defined as 0 (no spread, no change yet).
   - `statistical_features(p)`: batch, numpy.
