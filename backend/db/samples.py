@@ -10,6 +10,8 @@ Encoding (column `encoding`, so other encodings stay readable), chosen with benc
   (times kept float64) halves the size again at float32 precision (rel. 6e-8) — available to callers
   (`encoding=`) but not the default: the analysis should see exactly what the servo loop computed.
   Also readable: "f64", "f64-shuffle", "f64-zlib1", "f64-shuffle-zlib1", "f32…" variants.
+  Hand-written (numba): only the byte shuffle/unshuffle loops — numpy's strided byte transpose is ~30x
+  slower and no library of the stack offers the filter (Blosc would).
 `TrialWriter` is the device Recorder's sink (open → write_chunk → finish); it works from a server thread
 or a worker process (pass the database URL: each process gets its own engine).  `write_trial` stores a
 whole trial in one transaction (virtual cohorts).  `read_trial` returns (N, C) float64 + metadata.
@@ -21,6 +23,7 @@ import threading
 import zlib
 from collections.abc import Iterable, Iterator
 
+import numba
 import numpy as np
 import zstandard
 from sqlalchemy import Engine, insert, select, update
@@ -80,17 +83,43 @@ def _decompress(blob: bytes, comp: str | None) -> bytes:
     return _LOCAL.d.decompress(blob)
 
 
+# The byte size is a literal so that numba unrolls the inner loop (0.5 ms per 60 s trial instead of 40).
+@numba.njit(cache=True, nogil=True)
+def _shuffle8(src, dst):
+    n = src.size // 8
+    for j in range(n):
+        for k in range(8):
+            dst[k * n + j] = src[j * 8 + k]
+
+
+@numba.njit(cache=True, nogil=True)
+def _unshuffle8(src, dst):
+    n = src.size // 8
+    for j in range(n):
+        for k in range(8):
+            dst[j * 8 + k] = src[k * n + j]
+
+
 def _pack(cols: np.ndarray, shuffle: bool) -> bytes:
+    raw = np.ascontiguousarray(cols).view(np.uint8).ravel()
     if not shuffle:
-        return cols.tobytes()
-    return np.ascontiguousarray(cols.view(np.uint8).reshape(-1, cols.itemsize).T).tobytes()
+        return raw.tobytes()
+    if cols.itemsize != 8:           # float32 variant: numpy's strided transpose is fast enough there
+        return np.ascontiguousarray(raw.reshape(-1, cols.itemsize).T).tobytes()
+    out = np.empty_like(raw)
+    _shuffle8(raw, out)
+    return out.tobytes()
 
 
 def _unpack(raw: np.ndarray, dtype: str, shuffle: bool) -> np.ndarray:
     size = np.dtype(dtype).itemsize
-    if shuffle:
-        raw = np.ascontiguousarray(raw.reshape(size, -1).T)
-    return raw.view(dtype)
+    if not shuffle:
+        return raw.view(dtype)
+    if size != 8:
+        return np.ascontiguousarray(raw.reshape(size, -1).T).view(dtype).ravel()
+    out = np.empty(raw.size, dtype=np.uint8)
+    _unshuffle8(raw, out)
+    return out.view(dtype)
 
 
 def encode_chunk(arr: np.ndarray, encoding: str = DEFAULT_ENCODING) -> bytes:

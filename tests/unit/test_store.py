@@ -210,3 +210,15 @@ def test_migration_renders_for_postgresql_without_sqlite_only_sql():
     for table in Base.metadata.tables:
         assert f"CREATE TABLE {table} " in ddl
     assert "BYTEA" in ddl and "TIMESTAMP WITH TIME ZONE" in ddl and "PRAGMA" not in ddl
+
+
+def test_numba_byte_shuffle_matches_the_numpy_transpose_definition():
+    from backend.db.samples import _pack, _unpack
+
+    cols = np.ascontiguousarray(synthetic_trial(123, seed=8).T)
+    ref = np.ascontiguousarray(cols.view(np.uint8).reshape(-1, 8).T).tobytes()   # byte k of every value
+    assert _pack(cols, True) == ref
+    back = _unpack(np.frombuffer(ref, dtype=np.uint8), "<f8", True)
+    assert np.array_equal(back.view(np.uint64), cols.ravel().view(np.uint64))
+    c32 = cols.astype("<f4")
+    assert _pack(c32, True) == np.ascontiguousarray(c32.view(np.uint8).reshape(-1, 4).T).tobytes()
