@@ -5,7 +5,7 @@ loses at most the chunk not yet handed over; the trial's n_samples is updated in
 Encoding (column `encoding`, so other encodings stay readable), chosen with bench/bench_store.py:
   "f64-shuffle-zstd3" (default): the chunk transposed to channel-major float64, its bytes shuffled (byte k
   of every value together, HDF5/Blosc's shuffle filter) and compressed by zstandard level 3.  Lossless
-  (bitwise round-trip); ≈ 4.8 MB per trial-minute on a simulated-Omni trial (6.4 on the synthetic bench
+  (bitwise round-trip); ≈ 4.9 MB per trial-minute on a simulated-Omni trial (6.4 on the synthetic bench
   trial) against 15.8 MB raw; zstd decodes ~5x faster than zlib at the same size.  "f32-shuffle-zstd3"
   (times kept float64) halves the size again at float32 precision (rel. 6e-8) — available to callers
   (`encoding=`) but not the default: the analysis should see exactly what the servo loop computed.
