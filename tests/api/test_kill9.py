@@ -66,6 +66,8 @@ def test_kill9_mid_trial_keeps_samples_up_to_one_second_before_and_the_database_
             assert t["status"] == "interrupted"
             a = read_samples(f"sqlite:///{db_path}", trial_id)
             assert len(a) == t["n_samples"] > 0
+            print(f"kill -9 at trial age {ran:.3f} s; last stored sample t_sim = {a[-1, COL['t_sim']]:.3f} s "
+                  f"({len(a)} samples)")
             assert a[-1, COL["t_sim"]] >= ran - 1.0            # at most ~1 s lost
             assert a[-1, COL["t_sim"]] <= ran                  # and nothing invented
             st = op.get(f"/api/runner/sessions/{sess['id']}").json()
