@@ -2,7 +2,7 @@
 
 Long work runs as background jobs (backend/jobs.py, own processes): POST returns 202 with the job; poll
 GET /api/jobs/{id}.  Validation → 422 naming the field; unknown ids → 404.  Reports are served from
-<data dir>/reports/<id>/: GET /api/reports/{id} (HTML, relative links resolve under /api/reports/{id}/),
+<data dir>/reports/<id>/: GET /api/reports/{id} (HTML, its relative links rewritten to /api/reports/{id}/…),
 /api/reports/{id}.zip, /api/reports/{id}.pdf, /api/reports/{id}/csv/<key>.csv, /api/reports/{id}/<file>.
 """
 from __future__ import annotations
@@ -288,8 +288,10 @@ def report_pdf(report_id: int, request: Request, s: Session = Depends(get_db_ses
 @router.get("/api/reports/{report_id:int}", response_class=HTMLResponse)
 @router.get("/api/reports/{report_id:int}/", response_class=HTMLResponse, include_in_schema=False)
 def report_html(report_id: int, request: Request, s: Session = Depends(get_db_session)):
+    from models.report.html import rebase
+
     page = _report_file(request, s, report_id, "index.html").read_text(encoding="utf-8")
-    return HTMLResponse(page.replace("<head>", f'<head><base href="/api/reports/{report_id}/">', 1))
+    return HTMLResponse(rebase(page, f"/api/reports/{report_id}/"))
 
 
 @router.get("/api/reports/{report_id:int}/{name:path}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import html
 import json
+import re
 
 from models.report.figures import Figure
 from models.report.render import to_plotly
@@ -20,6 +21,12 @@ CSS = """body{font-family:system-ui,sans-serif;margin:1.5em;max-width:1300px;col
 table{border-collapse:collapse;margin:.5em 0 1.2em}td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}
 th{background:#f2f2f2}h2{border-bottom:2px solid #333;margin-top:2em}.csv{font-size:12px}
 .plot{width:100%;min-height:300px}nav a{margin-right:1em}"""
+
+
+def rebase(page: str, prefix: str) -> str:
+    """The page with its relative src/href links (plotly.min.js, csv/…, report.pdf…) under `prefix`
+    (e.g. "/api/reports/3/"), leaving in-page anchors and absolute links alone."""
+    return re.sub(r'\b(src|href)="(?!#|/|[a-z]+:)([^"]+)"', lambda m: f'{m[1]}="{prefix}{m[2]}"', page)
 
 
 def section_ids(study: Study) -> list[str]:

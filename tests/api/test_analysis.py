@@ -197,7 +197,8 @@ def test_report_files(api, chain):
     assert page.status_code == 200 and "text/html" in page.headers["content-type"]
     for sid in ("headline", "path-tmin", "target-tmin", "path-roc", "target-sensitivity", "reproducibility"):
         assert f'id="{sid}"' in page.text
-    assert f'<base href="/api/reports/{rid}/">' in page.text
+    assert f'<script src="/api/reports/{rid}/plotly.min.js">' in page.text
+    assert f'href="/api/reports/{rid}/csv/path_tmin_hmm.csv"' in page.text and 'href="#path-dataset"' in page.text
     js = client.get(f"/api/reports/{rid}/plotly.min.js")
     assert js.status_code == 200 and len(js.content) > 1_000_000
     pdf = client.get(f"/api/reports/{rid}.pdf")

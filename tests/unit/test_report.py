@@ -149,3 +149,12 @@ def test_findings_table_checks_the_thesis_statements(report):
     assert grows[0][1] == f"{a0:.3f} → {a1:.3f}"
     order = [r for r in rows if r[0].startswith("fastest")]
     assert len(order) == 1 and order[0][2] in ("yes", "no")
+
+
+def test_rebase_moves_relative_links_only():
+    from models.report.html import rebase
+
+    page = '<script src="plotly.min.js"></script><a href="csv/a.csv">a</a><a href="#x">x</a><a href="/abs">b</a>'
+    assert rebase(page, "/api/reports/3/") == ('<script src="/api/reports/3/plotly.min.js"></script>'
+                                              '<a href="/api/reports/3/csv/a.csv">a</a><a href="#x">x</a>'
+                                              '<a href="/abs">b</a>')
