@@ -58,6 +58,47 @@ def pct(a, q):
     return float(np.percentile(np.asarray(a, float), q)) if len(a) else float("nan")
 
 
+def headless_trial(base: str, op, seconds: float) -> dict:
+    """A live trial driven over the pointer websocket from this process; returns the loop's figures."""
+    import asyncio
+    import json
+    import threading
+
+    import httpx
+    import websockets
+
+    sess = make_session(op, kinds=("path",), path_spec=LONG_PATH)
+    op.post(f"/api/sessions/{sess['id']}/start", json={"rest_s": 1}).raise_for_status()
+    with httpx.Client(base_url=base, timeout=30) as subj:
+        subj.get(sess["link"])
+        subj.post(f"/api/s/{sess['token']}/begin").raise_for_status()
+        subj.post(f"/api/s/{sess['token']}/start-end", json={"end": 0}).raise_for_status()
+        cookie = "; ".join(f"{k}={v}" for k, v in subj.cookies.items())
+
+    async def drive():
+        url = base.replace("http://", "ws://") + f"/ws/s/{sess['token']}/pointer"
+        async with websockets.connect(url, additional_headers={"Cookie": cookie}) as w:
+            async def drain():
+                while True:
+                    await w.recv()
+            reader = asyncio.create_task(drain())
+            t0 = time.monotonic()
+            seq = 0
+            while (t := time.monotonic() - t0) < seconds:
+                a = 2 * math.pi * 1.5 * t
+                x, y = LONG_PATH["start"][0] + 0.01 + 0.003 * math.cos(a), -0.03 + 0.003 * math.sin(a)
+                await w.send(json.dumps({"type": "pointer", "samples": [[seq, 8.0 * seq, x, y]]}))
+                seq += 1
+                await asyncio.sleep(0.008)
+            op.post(f"/api/sessions/{sess['id']}/pause").raise_for_status()
+            reader.cancel()
+
+    th = threading.Thread(target=lambda: asyncio.run(drive()))   # Playwright's loop owns this thread's asyncio
+    th.start()
+    th.join()
+    return op.get(f"/api/runner/sessions/{sess['id']}").json()["last_trial"]["figures"]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=10.0, help="duration of continuous pointer motion")
@@ -124,6 +165,9 @@ def main() -> int:
             trial = op.get(f"/api/trials/{last['id']}").json()
             r = op.get(f"/api/trials/{last['id']}/samples.npz")
             a = np.load(io.BytesIO(r.content))["samples"]
+            # side by side in the same run: the same live trial stack without a browser on the cores
+            # (pointer websocket at 125 Hz from Python, the 100 Hz state stream drained, no viser client)
+            bare = headless_trial(base, op, args.seconds)
     t = a[:, COL["t_sim"]]
     hxy = a[:, [COL["hx"], COL["hy"]]]
     changes = t[np.flatnonzero(np.any(np.diff(hxy, axis=0) != 0, axis=1)) + 1]
@@ -146,6 +190,9 @@ def main() -> int:
           f"(goal < 1e-3)  ΔT_real = {1e3 * trial['dt_real']:.5f} ms")
     print(f"  lag p99 {1e3 * fig['lag_p99']:.3f} ms  max {1e3 * fig['lag_max']:.3f} ms at t = {fig.get('lag_max_t', float('nan')):.2f} s"
           f" (goal ≤ 10 ms)  deadline misses {int(fig['misses'])} of {len(a)}  SCHED_FIFO: {bool(fig.get('rt_scheduled'))}")
+    print(f"  same stack, no browser on the cores (Python pointer client, {int(bare['samples'])} samples): "
+          f"|m − 1| = {abs(bare['m'] - 1):.2e}  lag p99 {1e3 * bare['lag_p99']:.3f} ms  max {1e3 * bare['lag_max']:.3f} ms"
+          f"  misses {int(bare['misses'])}")
     return 0
 
 
