@@ -83,6 +83,7 @@ def main() -> None:
     wall = time.perf_counter() - t0
     sim = sum(m["duration"] for _, _, m in results)
     in_worker = sum(m["wall_time"] for _, _, m in results)
+    cpu = sum(m["cpu_time"] for _, _, m in results)
     steps = sum(len(a) for _, a, _ in results)
     print(f"cohort: {args.subjects} subjects × 20 trials = {len(results)} trials, {steps} servo steps, "
           f"{sim:.0f} s simulated ({sum(not m['completed'] for _, _, m in results)} incomplete)")
@@ -91,7 +92,14 @@ def main() -> None:
     print(f"× real time overall: {sim / wall:.1f}×   per core (sim / (wall × workers)): "
           f"{sim / (wall * args.workers):.1f}×   per core from in-worker loop time: {sim / in_worker:.1f}×   "
           f"(goal ≥ 60× per core)")
-    print(f"µs per servo step inside the workers: {in_worker / steps * 1e6:.1f}")
+    print(f"CPU time in the workers: {cpu:.1f} s → {sim / cpu:.1f}× real time per CPU-second "
+          f"({cpu / steps * 1e6:.1f} µs CPU per servo step; wall {in_worker / steps * 1e6:.1f} µs — the gap is "
+          f"time the workers were descheduled by other load);  projected wall on {args.workers} idle cores: "
+          f"{cpu / args.workers:.1f} s")
+    for _, _, m in results:
+        if not m["completed"]:
+            print(f"  incomplete: subject {m['subject']} task {m['task_index']} ({m['task_kind']}) "
+                  f"stopped at the {m['duration']:.0f} s cap")
 
     for kind, spec, j in (("path", DEFAULT_PATH_TASKS[0], 0), ("target", DEFAULT_TARGET_TASKS[0], 10)):
         loop_s, hand_s, n = hand_share(spec, j)
@@ -107,8 +115,9 @@ def main() -> None:
         db.upgrade()
         t0 = time.perf_counter()
         for i in range(args.subjects):
-            write_trials(db.engine, [dict(samples=a, source="virtual", params={"seed": args.seed})
-                                     for s, a, _ in results if s.index == i])
+            write_trials(db.engine, [dict(samples=a, source="virtual", params={"seed": args.seed},
+                                          task_snapshot={"kind": m["task_kind"], "spec": m["task_spec"]})
+                                     for s, a, m in results if s.index == i])
         store_s = time.perf_counter() - t0
         size = Path(f"{tmp}/bench.db").stat().st_size + sum(
             p.stat().st_size for p in Path(tmp).glob("bench.db-*"))

@@ -71,16 +71,16 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
         hand = TargetSubject(task, subject, rng, flow, PHASES, start, max_t)
     device.place_tip(start[0], start[1], z)
     loop = ServoLoop(device, constraint, recorder, hand, ws, flow=flow)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     run_fast(loop, until=lambda st: st.done, max_steps=int(max_t * 1000))
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     samples = recorder.to_array()
     meta = {
         "source": "virtual", "subject": subject.code, "subject_index": subject.index,
         "task_index": int(task_index), "task_kind": kind, "task_spec": spec_to_dict(spec),
         "seed": int(cohort_seed), "population_version": POPULATION_VERSION, "params": subject.to_dict(),
         "completed": bool(flow.done), "n_samples": int(len(samples)),
-        "duration": float(len(samples) * 1e-3), "wall_time": wall,
+        "duration": float(len(samples) * 1e-3), "wall_time": wall, "cpu_time": cpu,
     }
     if kind == "path":
         meta["forward"] = hand.forward

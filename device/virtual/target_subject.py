@@ -108,7 +108,7 @@ class TargetSubject(CorrectingHand):
         if phase == ph["HOLD"] or (phase == ph["REACH"] and previous == (ph["HOLD"], target)):
             # on the target (or slipped out of the hold tolerance).  A helpful reach keeps its planned
             # overshoot and correction.  A subject pushing through a wall stops once on the target and
-            # settles a little further in (again if they slip out).
+            # settles a little further in; if they slip out they push on, and hold again once back in.
             if not self._holding:
                 self._holding = True
                 kj = min(int(t * 1000.0 + 0.5), len(self._jx) - 1)
@@ -131,6 +131,14 @@ class TargetSubject(CorrectingHand):
                 self._waiting_contact = False
                 self._push_at = math.inf
                 self.pushing, self.frozen = False, True
+            elif 0 <= target < len(self.helpful) and not self.helpful[target]:
+                if phase == ph["REACH"]:            # slipped out: push on toward the target …
+                    self._replan(t, *here)
+                    self._move_to(t, *self.targets[target], CORRECTION_TIME)
+                    self.pushing, self.frozen = True, False
+                else:                               # … and hold again where they got back in
+                    self._replan(t, *here)
+                    self.pushing, self.frozen = False, True
             return
         self.frozen = False
         self._replan(t, *here)
