@@ -3,12 +3,15 @@
 
 Path-following: +1 (intentional) iff during the segment the tip comes within R_o + `margin` of an obstacle
 centre — the subject is circumventing that obstacle, pushing against the guidance tube.  Default margin
-3 mm, measured: intent starts as the subject heads for the detour, when the tip leaves the 0.8–1 mm tube a
-few millimetres before the circle, while accidental exits happen on the path between obstacles.  Measured
-on virtual cohorts (seed 3, 2 subjects × the 10 default path tasks, ~190 segments), Cohen's κ against
-the recorded intent for margins 1 / 2 / 3 / 4 / 5 mm: 0.85 / 0.86 / 0.95 / 0.88 / 0.82 with the first
-virtual-subject model, 0.79 / 0.79 / 0.85 / 0.90 / 0.88 with the revised one — 3 mm is the best
-compromise so far.  The margin is a setting (`LabelSettings.margin`) recorded with the segments.
+4 mm, measured: intent starts as the subject heads for the detour, when the tip leaves the 0.8–1 mm tube a
+few millimetres before the circle, while accidental exits happen on the path between obstacles.  Cohen's
+κ against the recorded intent of virtual cohorts (default path tasks) for margins 2 / 3 / 4 / 5 / 6 mm:
+  first subject model, seed 3, 2 subjects:   0.86 / 0.95 / 0.88 / 0.82 / 0.75
+  revised model, seed 3, 2 subjects:         0.79 / 0.85 / 0.90 / 0.88 / 0.84
+  revised model, seed 0, 3 subjects:         0.79 / 0.79 / 0.81 / 0.84 / 0.87
+Larger margins trade missed approaches for false intentional labels (2 of ~100 unintentional segments at
+4 mm, 8 at 6 mm).  The margin is a setting (`LabelSettings.margin`) recorded with the segments; reports
+show the agreement so it can be checked on every cohort.
 
 Target-reaching: +1 iff the active target (majority of the `element` channel over the segment) has a
 not-helpful wall (the target lies inside the forbidden region) and the tip goes toward it: its depth past
@@ -34,7 +37,7 @@ from models.segments import Segment
 
 @dataclass
 class LabelSettings:
-    margin: float = 3e-3            # m, path-following: obstacle radius + margin
+    margin: float = 4e-3            # m, path-following: obstacle radius + margin
     reach_fraction: float = 0.1     # target-reaching: fraction of the wall→target depth the tip must reach
 
     def __post_init__(self):

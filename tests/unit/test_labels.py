@@ -18,9 +18,9 @@ def pass_by(closest, n=200):
 
 
 def test_path_intentional_iff_within_radius_plus_margin():
-    assert label_path(pass_by(R_O + 2.5e-3), PATH) == 1          # default margin 3 mm
-    assert label_path(pass_by(R_O + 3.5e-3), PATH) == -1
-    assert label_path(pass_by(R_O + 3.5e-3), PATH, LabelSettings(margin=4e-3)) == 1
+    assert label_path(pass_by(R_O + 3.5e-3), PATH) == 1          # default margin 4 mm
+    assert label_path(pass_by(R_O + 4.5e-3), PATH) == -1
+    assert label_path(pass_by(R_O + 4.5e-3), PATH, LabelSettings(margin=5e-3)) == 1
     assert label_path(pass_by(R_O - 3e-3), PATH) == 1            # cutting into the circle: still a detour
     # near the second obstacle only
     tip = pass_by(R_O + 1e-3) + [0.05, 0.0]
