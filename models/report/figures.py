@@ -108,10 +108,9 @@ def roc_figure(task: TaskStudy) -> Figure:
         p = Panel(f"ROC at {t * 1000:g} ms", "1 − Sp", "Se", ylim=(0, 1.02))
         p.traces.append(Trace(np.array([0, 1]), np.array([0, 1]), "chance", "#bbbbbb", dash=True))
         for i, e in enumerate(task.evaluations):
-            if t in e.roc:
-                j = int(np.argmin(np.abs(e.times - t)))
+            if t in e.roc:   # one legend entry per classifier; the AUC at each time is in the table beside
                 fpr, tpr, _ = e.roc[t]
-                p.traces.append(Trace(fpr, tpr, f"{e.name} (AUC {e.auc[j]:.2f})", COLOURS[i % len(COLOURS)]))
+                p.traces.append(Trace(fpr, tpr, e.name, COLOURS[i % len(COLOURS)]))
         panels.append(p)
     return Figure(f"{task.task_kind}_roc", f"{task.title}: ROC curves", f"{task.task_kind}-roc", panels, ncols=3)
 
