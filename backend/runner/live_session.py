@@ -17,7 +17,7 @@ import threading
 import time
 from collections import deque
 
-from backend.runner import store_link
+from backend.runner import gc_guard, store_link
 from backend.runner.pointer_hand import PointerHand
 from backend.runner.projection import fit_camera
 from backend.runner.trial_run import TrialRun
@@ -202,6 +202,7 @@ class LiveSession:
                 self.view.show_path_task(self.task, chosen_start=start_end)
             self.trial_writer = writer
             self.history.clear()
+            gc_guard.trial_starting()
             self.trial.start()
             self.state = "running"
         except BaseException:
@@ -214,6 +215,7 @@ class LiveSession:
         if trial is None:
             return
         fig = trial.stop()
+        gc_guard.trial_ended()
         m, q, dt = fig.get("m"), fig.get("q"), fig.get("dt_real")
         writer.finish(status, m=m, q=q, dt_real=dt)
         self.last_trial = {"id": writer.trial_id, "status": status, "n_samples": writer.n_samples,
