@@ -42,7 +42,7 @@ def main() -> int:
 
     from backend.analysis.reports import run_chain
     from backend.db import Database
-    from models.report.tables import headline_table  # noqa: F401  (import cost outside the timings)
+    import models.report  # noqa: F401  (import cost outside the timings)
 
     Database(url).upgrade()
     out = run_chain(lambda f, m="": None, url, str(data), seed=args.seed, mode=args.mode, workers=args.workers,

@@ -15,7 +15,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.analysis.datasets_store import load_fitted_model
-from backend.analysis.training import AnalysisError, Progress, _noop, load_dataset
+from backend.analysis.training import AnalysisError, Progress, load_dataset
 from backend.db.engine import get_engine
 from backend.db.models import Evaluation, FittedModel
 from models.evaluation import ClassifierEvaluation, default_times, evaluate_classifier
