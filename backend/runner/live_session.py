@@ -188,7 +188,12 @@ class LiveSession:
     # ---------------------------------------------------------------- trials
     def _start_trial(self, start_end: int | None) -> None:
         item = self.item
-        writer = store_link.open_trial(self.db, self.rec, item, start_end)
+        gc_guard.trial_starting()            # the one full collection happens before the trial's clock
+        try:
+            writer = store_link.open_trial(self.db, self.rec, item, start_end)
+        except BaseException:
+            gc_guard.trial_ended()
+            raise
         try:
             if item.kind == "path":
                 pts = self.task.path.points
@@ -202,11 +207,12 @@ class LiveSession:
                 self.view.show_path_task(self.task, chosen_start=start_end)
             self.trial_writer = writer
             self.history.clear()
-            gc_guard.trial_starting()
             self.trial.start()
             self.state = "running"
         except BaseException:
             writer.finish("aborted")
+            self.trial, self.trial_writer = None, None
+            gc_guard.trial_ended()
             raise
 
     def _end_trial(self, status: str) -> None:
