@@ -33,6 +33,8 @@ OVERSHOOT_SPREAD = 0.25  # log-normal spread of the overshoot from reach to reac
 HOLD_MARGIN = 0.6e-3    # m, how far past the point where the flow says "on target" a pushing subject settles
 RELAX = 0.6             # fraction of the settling step given back while holding …
 RELAX_TIME = 3.0        # s … over this time
+SLIP_STEP = 0.3e-3      # m, how much deeper a subject pushes after slipping out of the hold tolerance …
+SLIP_PATIENCE = 0.4     # s … for this long (shorter slips come back with the jitter)
 REFLEX = 0.20           # s, from feeling a helpful wall to the corrective movement
 APPROACH_DEPTH = 0.4e-3  # m, a careful reach ends this far (hand) past a not-helpful wall: a gentle touch
 ESCALATION = 0.7        # s: a subject who cannot get onto the target pushes harder, +100 % every 0.7 s
@@ -75,6 +77,7 @@ class TargetSubject(CorrectingHand):
         self._reflex = False
         self._settled = False
         self._j0 = (0.0, 0.0)
+        self._slip_at = math.inf
         self._last = None
 
     # -- movement planning --------------------------------------------------------------------------
@@ -108,7 +111,7 @@ class TargetSubject(CorrectingHand):
         if phase == ph["HOLD"] or (phase == ph["REACH"] and previous == (ph["HOLD"], target)):
             # on the target (or slipped out of the hold tolerance).  A helpful reach keeps its planned
             # overshoot and correction.  A subject pushing through a wall stops once on the target and
-            # settles a little further in; if they slip out they push on, and hold again once back in.
+            # settles a little further in; if they slip out for long, they push back in a little.
             if not self._holding:
                 self._holding = True
                 kj = min(int(t * 1000.0 + 0.5), len(self._jx) - 1)
@@ -132,13 +135,8 @@ class TargetSubject(CorrectingHand):
                 self._push_at = math.inf
                 self.pushing, self.frozen = False, True
             elif 0 <= target < len(self.helpful) and not self.helpful[target]:
-                if phase == ph["REACH"]:            # slipped out: push on toward the target …
-                    self._replan(t, *here)
-                    self._move_to(t, *self.targets[target], CORRECTION_TIME)
-                    self.pushing, self.frozen = True, False
-                else:                               # … and hold again where they got back in
-                    self._replan(t, *here)
-                    self.pushing, self.frozen = False, True
+                # slipped out: if still out after SLIP_PATIENCE, a small push back in (see _plan)
+                self._slip_at = t + SLIP_PATIENCE if phase == ph["REACH"] else math.inf
             return
         self.frozen = False
         self._replan(t, *here)
@@ -148,6 +146,7 @@ class TargetSubject(CorrectingHand):
         self._push_at = math.inf
         self._reflex = False
         self._settled = False
+        self._slip_at = math.inf
         i = min(self._count, MAX_REACHES - 1)
         if phase == ph["REACH"] and 0 <= target < len(self.targets):
             self._count += 1
@@ -191,6 +190,15 @@ class TargetSubject(CorrectingHand):
             target = key[1]
             self.intent = 1 if (key[0] in (self.phases["REACH"], self.phases["HOLD"])
                                 and 0 <= target < len(self.helpful) and not self.helpful[target]) else -1
+        if t >= self._slip_at:                          # still out of the hold tolerance: push SLIP_STEP deeper
+            self._slip_at = math.inf
+            tx, ty = self.targets[self._key[1]]
+            px, py = tip_xy(state)
+            here = self._current(t)
+            dist = math.hypot(tx - px, ty - py)
+            step = min(SLIP_STEP, dist) * (1.0 + self.task.K / HAND_STIFFNESS) / max(dist, 1e-9)
+            self._replan(t, *here)
+            self._move_to(t, here[0] + step * (tx - px), here[1] + step * (ty - py), CORRECTION_TIME)
         if self._reflex:
             fx, fy = force_xy(state)
             if fx != 0.0 or fy != 0.0:                  # touched the helpful wall: correct back at once
