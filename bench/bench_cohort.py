@@ -21,7 +21,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_TARGET_TASKS  # noqa: E402
+from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_PROTOCOL, DEFAULT_TARGET_TASKS  # noqa: E402
 from device.virtual import cohort as cohort_mod  # noqa: E402
 from device.virtual.cohort import simulate_cohort, simulate_trial  # noqa: E402
 from device.virtual.params import draw_subjects  # noqa: E402
@@ -75,20 +75,36 @@ def main() -> None:
     # warm the numba caches / imports in this process first (the workers do the same on their first trial)
     simulate_trial(draw_subjects(1, 1)[0], DEFAULT_PATH_TASKS[5], 1, 5)
 
+    from backend.db.engine import Database
+    from backend.db.samples import write_trials
+
+    tmp = tempfile.TemporaryDirectory()
+    db = Database(f"sqlite:///{tmp.name}/bench.db")
+    db.upgrade()
+    metas, pending, store_s = [], [], 0.0
+    n_tasks = len(DEFAULT_PROTOCOL)
     t0 = time.perf_counter()
-    results = []
     with ProcessPoolExecutor(max_workers=args.workers) as ex:
         for subj, _task, samples, meta in simulate_cohort(args.subjects, args.seed, executor=ex):
-            results.append((subj, samples, meta))
+            metas.append(meta)
+            pending.append(dict(samples=samples, source="virtual", params={"seed": args.seed},
+                                task_snapshot={"kind": meta["task_kind"], "spec": meta["task_spec"]}))
+            if meta["task_index"] == n_tasks - 1:  # like backend/cohorts.py: one transaction per subject
+                w0 = time.perf_counter()
+                write_trials(db.engine, pending)
+                store_s += time.perf_counter() - w0
+                pending = []
     wall = time.perf_counter() - t0
-    sim = sum(m["duration"] for _, _, m in results)
-    in_worker = sum(m["wall_time"] for _, _, m in results)
-    cpu = sum(m["cpu_time"] for _, _, m in results)
-    steps = sum(len(a) for _, a, _ in results)
-    print(f"cohort: {args.subjects} subjects × 20 trials = {len(results)} trials, {steps} servo steps, "
-          f"{sim:.0f} s simulated ({sum(not m['completed'] for _, _, m in results)} incomplete)")
-    print(f"wall time with {args.workers} workers: {wall:.1f} s   (goal ≤ 60 s on 2 cores)   "
-          f"os.cpu_count() = {os.cpu_count()}")
+    size = sum(p.stat().st_size for p in Path(tmp.name).glob("bench.db*"))
+    tmp.cleanup()
+    sim = sum(m["duration"] for m in metas)
+    in_worker = sum(m["wall_time"] for m in metas)
+    cpu = sum(m["cpu_time"] for m in metas)
+    steps = sum(m["n_samples"] for m in metas)
+    print(f"cohort: {args.subjects} subjects × 20 trials = {len(metas)} trials, {steps} servo steps, "
+          f"{sim:.0f} s simulated ({sum(not m['completed'] for m in metas)} incomplete)")
+    print(f"wall time with {args.workers} workers, storing as it goes: {wall:.1f} s   (goal ≤ 60 s on 2 cores)"
+          f"   os.cpu_count() = {os.cpu_count()}")
     print(f"× real time overall: {sim / wall:.1f}×   per core (sim / (wall × workers)): "
           f"{sim / (wall * args.workers):.1f}×   per core from in-worker loop time: {sim / in_worker:.1f}×   "
           f"(goal ≥ 60× per core)")
@@ -96,34 +112,18 @@ def main() -> None:
           f"({cpu / steps * 1e6:.1f} µs CPU per servo step; wall {in_worker / steps * 1e6:.1f} µs — the gap is "
           f"time the workers were descheduled by other load);  projected wall on {args.workers} idle cores: "
           f"{cpu / args.workers:.1f} s")
-    for _, _, m in results:
+    for m in metas:
         if not m["completed"]:
             print(f"  incomplete: subject {m['subject']} task {m['task_index']} ({m['task_kind']}) "
                   f"stopped at the {m['duration']:.0f} s cap")
+    print(f"store writes (parent, one transaction per subject): {store_s:.2f} s for {steps} samples "
+          f"({steps / store_s / 1e6:.2f} M samples/s), {size / 1e6:.1f} MB   = {store_s / wall:.1%} of the wall time")
 
     for kind, spec, j in (("path", DEFAULT_PATH_TASKS[0], 0), ("target", DEFAULT_TARGET_TASKS[0], 10)):
         loop_s, hand_s, n = hand_share(spec, j)
         print(f"profile {kind:6} trial: {loop_s / n * 1e6:6.1f} µs/step total, hand model "
               f"{hand_s / n * 1e6:5.2f} µs/step ({hand_s / loop_s:5.1%}), servo step (device, FOAW, closest "
               f"point, force, recorder) {(loop_s - hand_s) / n * 1e6:6.1f} µs/step")
-
-    from backend.db.engine import Database
-    from backend.db.samples import write_trials
-
-    with tempfile.TemporaryDirectory() as tmp:
-        db = Database(f"sqlite:///{tmp}/bench.db")
-        db.upgrade()
-        t0 = time.perf_counter()
-        for i in range(args.subjects):
-            write_trials(db.engine, [dict(samples=a, source="virtual", params={"seed": args.seed},
-                                          task_snapshot={"kind": m["task_kind"], "spec": m["task_spec"]})
-                                     for s, a, m in results if s.index == i])
-        store_s = time.perf_counter() - t0
-        size = Path(f"{tmp}/bench.db").stat().st_size + sum(
-            p.stat().st_size for p in Path(tmp).glob("bench.db-*"))
-    print(f"store writes (parent, one transaction per subject): {store_s:.2f} s for {steps} samples "
-          f"({steps / store_s / 1e6:.2f} M samples/s), {size / 1e6:.1f} MB   "
-          f"= {store_s / wall:.1%} of the simulation's wall time")
 
 
 if __name__ == "__main__":
