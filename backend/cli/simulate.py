@@ -21,9 +21,12 @@ def run(args: argparse.Namespace) -> int:
     from backend.config import get_settings
     from backend.db.engine import Database
 
-    if args.workers < 1:
-        print("aclab simulate: --workers: must be at least 1", file=sys.stderr)
-        return 2
+    for name, ok, reason in (("workers", args.workers >= 1, "must be at least 1"),
+                             ("subjects", 1 <= args.subjects <= 200, "must be an integer from 1 to 200"),
+                             ("seed", args.seed >= 0, "must be a non-negative integer")):
+        if not ok:
+            print(f"aclab simulate: --{name}: {reason}", file=sys.stderr)
+            return 2
     settings = get_settings()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     Database(settings.database_url).startup()

@@ -1,0 +1,57 @@
+"""`aclab simulate` and `aclab calibrate --cohort` as a user runs them (subprocess, real SQLite file)."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from backend.cohorts import calibration, stored_trials
+from backend.db.engine import Database
+from backend.db.models import Protocol, ProtocolTask, Task, Trial
+from tests.support import ROOT
+
+
+def _aclab(data_dir, *args) -> subprocess.CompletedProcess:
+    env = dict(os.environ, ACLAB_DATA_DIR=str(data_dir))
+    env.pop("DATABASE_URL", None)
+    return subprocess.run([sys.executable, "-m", "backend.cli", *args], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_bad_arguments_name_the_option(tmp_path):
+    r = _aclab(tmp_path, "simulate", "--subjects", "0")
+    assert r.returncode == 2 and "--subjects" in r.stderr
+    r = _aclab(tmp_path, "simulate", "--subjects", "1", "--protocol", "no-such-protocol")
+    assert r.returncode == 2 and "--protocol" in r.stderr and "no-such-protocol" in r.stderr
+
+
+@pytest.mark.slow
+def test_simulate_stores_a_cohort_and_calibrate_reads_it_back(tmp_path):
+    url = f"sqlite:///{tmp_path / 'aclab.db'}"
+    db = Database(url)
+    db.startup()
+    with db.session() as s, s.begin():                       # a two-task protocol keeps the test short
+        path = s.query(Task).filter_by(kind="path").order_by(Task.id).first()
+        target = s.query(Task).filter_by(kind="target").order_by(Task.id).offset(4).first()
+        p = Protocol(name="tiny")
+        p.items = [ProtocolTask(position=0, task_id=path.id), ProtocolTask(position=1, task_id=target.id)]
+        s.add(p)
+    r = _aclab(tmp_path, "simulate", "--subjects", "2", "--seed", "4", "--protocol", "tiny", "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert "cohort 1: 4 trials of 2 virtual subjects" in r.stdout
+    with db.session() as s:
+        trials = s.query(Trial).filter_by(cohort_id=1).order_by(Trial.id).all()
+        assert [t.source for t in trials] == ["virtual"] * 4 and all(t.status == "completed" for t in trials)
+        assert [t.params["task_index"] for t in trials] == [0, 1, 0, 1]
+        assert {t.params["seed"] for t in trials} == {4} and trials[0].params["model"] != trials[2].params["model"]
+    r = _aclab(tmp_path, "calibrate", "--cohort", "1", "--json")
+    assert r.returncode == 0, r.stderr
+    printed = json.loads(r.stdout)
+    direct = calibration(stored_trials(url, 1))
+    for kind in ("path", "target"):
+        assert printed[kind]["n_intentional"] == direct[kind]["n_intentional"] > 0
+        assert printed[kind]["APP_mm"] == pytest.approx(direct[kind]["APP_mm"])
+    assert "APP mm" in _aclab(tmp_path, "calibrate", "--cohort", "1").stdout
