@@ -19,7 +19,7 @@ import numpy as np
 
 from device.loop import ServoLoop, run_fast
 from device.omni import SimulatedOmni
-from device.recorder import CHANNEL_NAMES, Recorder
+from device.recorder import Recorder
 from device.tasks import build_task, spec_from_dict, spec_kind, spec_to_dict
 from device.virtual.params import (DEFAULT_POPULATION, POPULATION_VERSION, Population, SubjectParams,
                                    draw_subjects, trial_seed)
@@ -129,7 +129,3 @@ def simulate_cohort(n_subjects: int, seed: int, specs: Sequence | None = None, e
             fut.cancel()
         if own:
             ex.shutdown(wait=True, cancel_futures=True)
-
-
-def channel_names() -> list[str]:
-    return list(CHANNEL_NAMES)
