@@ -27,18 +27,21 @@ _PATHS = [
     ((-65, -45), (65, -20), 3, 15, 3, 6, 1.5, 0.8, 110),
 ]
 
-# (n_targets, R mm, d_helpful mm, d_not_helpful mm, K N/mm, seed)
+# (n_targets, R mm, d_helpful mm, d_not_helpful mm, K N/mm, seed).  A not-helpful wall is a millimetre or
+# less before its target (0.5–1.1 mm, mean 0.8 mm; thesis Table 3.5: 0.75 mm mean peak penetration of the
+# intentional violations): a subject who stops on the target (task_flow.DEFAULT_TARGET_TOL) has pushed about
+# that deep.  Helpful walls stay 3–4 mm beyond the target (only overshoots touch them).
 _TARGETS = [
-    (3, 20, 4, 4, 0.5, 201),
-    (4, 25, 4, 5, 0.8, 202),
-    (5, 30, 4, 5, 0.3, 203),
-    (6, 20, 3, 4, 1.0, 204),
-    (4, 15, 3, 3, 1.5, 205),
-    (8, 30, 4, 5, 0.5, 206),
-    (3, 32, 4, 5, 1.2, 207),
-    (6, 25, 4, 4, 0.3, 208),
-    (5, 18, 3, 4, 0.8, 209),
-    (7, 28, 4, 5, 1.0, 210),
+    (3, 20, 4, 0.8, 0.5, 201),
+    (4, 25, 4, 1.0, 0.8, 202),
+    (5, 30, 4, 0.6, 0.3, 203),
+    (6, 20, 3, 0.9, 1.0, 204),
+    (4, 15, 3, 0.5, 1.5, 205),
+    (8, 30, 4, 1.1, 0.5, 206),
+    (3, 32, 4, 0.7, 1.2, 207),
+    (6, 25, 4, 1.0, 0.3, 208),
+    (5, 18, 3, 0.6, 0.8, 209),
+    (7, 28, 4, 0.8, 1.0, 210),
 ]
 
 PATH_DAMPING = 0.5     # N·s/m

@@ -8,10 +8,12 @@ and the tip position; they expose `phase` (an int code, recorded in the `phase` 
   enforced) → DONE when the tip is within `end_tol` of the opposite end.  `element` = index of the nearest
   obstacle whose centre is within obstacle_radius + element_range of the tip, else −1.
 * TargetFlow: CENTRE (go to the centre; no wall) → REACH (target k active, its wall active) → HOLD (tip
-  within `hold_tol` of the target for `hold_time` s; leaving the tolerance returns to REACH and restarts the
-  clock) → RETURN (wall k stays active until the tip is back within `tol` of the centre) → REACH k+1 …
-  → DONE after the last target.  `element` = `active_target` (−1 in CENTRE and DONE); the constraint's
-  `active` wall is set to it.
+  within `hold_tol` (default DEFAULT_TARGET_TOL) of the target for `hold_time` s; leaving the tolerance
+  returns to REACH and restarts the clock) → RETURN (wall k stays active until the tip is back within `tol`
+  (default DEFAULT_TOL) of the centre) → REACH k+1 … → DONE after the last target.  The hold tolerance is
+  tighter than the "reached a point" tolerance: a target behind a not-helpful wall sits about a millimetre
+  inside it (thesis: 0.75 mm mean peak penetration), so being "on the target" means stopping accurately.
+  `element` = `active_target` (−1 in CENTRE and DONE); the constraint's `active` wall is set to it.
 
 Work per sample is O(1) (PathFlow: O(number of obstacles), a handful).  Both accept the task objects of
 device/tasks.py or plain arrays.
@@ -34,7 +36,8 @@ DONE = 7
 PHASE_LABELS = {NONE: "none", START: "start", FOLLOW: "follow", CENTRE: "centre", REACH: "reach",
                 HOLD: "hold", RETURN: "return", DONE: "done"}
 
-DEFAULT_TOL = 0.003          # m: "the tip reached a point"
+DEFAULT_TOL = 0.003          # m: "the tip reached a point" (path start/end, the target task's centre)
+DEFAULT_TARGET_TOL = 0.0012  # m: "the tip is on the target" (reach/hold of a target-reaching task)
 DEFAULT_ELEMENT_RANGE = 0.010  # m beyond the obstacle radius within which an obstacle is "the element"
 DEFAULT_HOLD_TIME = 3.0      # s on the target (thesis: ~3 s)
 
@@ -103,7 +106,7 @@ class TargetFlow:
     """CENTRE → (REACH → HOLD → RETURN) per target → DONE; sets `constraint.active` to the active wall."""
 
     def __init__(self, task=None, constraint=None, *, centre=None, targets=None, tol: float = DEFAULT_TOL,
-                 hold_tol: float | None = None, hold_time: float = DEFAULT_HOLD_TIME, order=None):
+                 hold_tol: float | None = DEFAULT_TARGET_TOL, hold_time: float = DEFAULT_HOLD_TIME, order=None):
         if task is not None:
             centre = task.centre if centre is None else centre
             targets = task.targets if targets is None else targets
@@ -121,7 +124,10 @@ class TargetFlow:
             raise ValueError("order: must be a permutation of the target indices")
         self.constraint = constraint
         self._tol2 = tol * tol
-        self._hold_tol2 = (tol if hold_tol is None else hold_tol) ** 2
+        hold_tol = DEFAULT_TARGET_TOL if hold_tol is None else float(hold_tol)
+        if not hold_tol > 0 or not math.isfinite(hold_tol):
+            raise ValueError("hold_tol: must be a finite distance > 0 m")
+        self._hold_tol2 = hold_tol * hold_tol
         self.hold_time = float(hold_time)
         self.phase = CENTRE
         self.enforce = True

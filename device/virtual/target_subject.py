@@ -7,10 +7,13 @@ phase change it plans minimum-jerk movements (Flash & Hogan) after a reaction pa
   and the subject corrects at once on feeling it (a light, short, unintentional contact);
 - REACH to a target behind a not-helpful wall (target in the forbidden region): the reach either hits the
   wall on its way to the target or (a careful reach, probability wall_caution) ends gently on the wall; the
-  subject stops and hesitates, then pushes through toward the target (intentional; effort-limited pushing of
-  motion.CorrectingHand: the force rises over ~τ_c up to the subject's comfortable wall force);
-- HOLD: the plan stays on the target with a slow Ornstein–Uhlenbeck jitter — a subject pushing through a
-  wall stops where the flow says they are on the target and holds that push; RETURN: back to the centre.
+  subject stops and hesitates, then pushes through toward the target centre (intentional; effort-limited
+  pushing of motion.CorrectingHand: the force rises over ~τ_c up to the subject's comfortable wall force);
+  the subject aims at the centre, not at the edge of the flow's hold tolerance: once the tip is within
+  AIM_TOL of the centre they stop pushing, hold that push and ease off a little (the penetration peaks
+  early in the hold, about as deep as the target);
+- HOLD: the plan stays on the target with a slow Ornstein–Uhlenbeck jitter (a pushing subject keeps
+  pushing until on the centre even if the flow's HOLD began earlier); RETURN: back to the centre.
 `intent` is +1 during REACH/HOLD of a not-helpful target (the subject means to enter the forbidden region),
 −1 otherwise.  All random draws are made at construction (per-reach tables), so a trial is reproducible.
 """
@@ -30,7 +33,7 @@ CONTACT_REACTION = 0.12  # s, the hand keeps going this long after the wall is f
 PUSH_TIME = 1.0         # s, duration of the push from the wall to the target (× subject's reach_time)
 MAX_REACHES = 64
 OVERSHOOT_SPREAD = 0.25  # log-normal spread of the overshoot from reach to reach
-HOLD_MARGIN = 0.6e-3    # m, how far past the point where the flow says "on target" a pushing subject settles
+AIM_TOL = 0.25e-3       # m, a pushing subject judges the tip on the target centre within this, then settles
 RELAX = 0.6             # fraction of the settling step given back while holding …
 RELAX_TIME = 3.0        # s … over this time
 SLIP_STEP = 0.3e-3      # m, how much deeper a subject pushes after slipping out of the hold tolerance …
@@ -104,37 +107,38 @@ class TargetSubject(CorrectingHand):
         self._moves = []
         self._pos = (x, y)
 
+    def _settle(self, t: float, target: tuple[float, float], tip: tuple[float, float]) -> None:
+        """On the centre: keep the hand's push (frozen correction), move the rest of the way to the centre
+        (the hand moves dist·(1 + K/K_h) for the tip to move dist: force balance K_h Δh_rel = K Δp), then ease
+        off a little while holding (the penetration peaks early in the hold).  Once per target."""
+        self._settled = True
+        tx, ty = target
+        px, py = tip
+        here = self._current(t)
+        step = 1.0 + self.task.K / HAND_STIFFNESS
+        self._replan(t, *here)
+        sx, sy = here[0] + step * (tx - px), here[1] + step * (ty - py)
+        self._move_to(t, sx, sy, CORRECTION_TIME)
+        ux, uy = self.normals[self._key[1]]
+        back = RELAX * AIM_TOL * step
+        self._move_to(t + CORRECTION_TIME, sx - back * ux, sy - back * uy, RELAX_TIME)
+        self._waiting_contact = False
+        self._push_at = math.inf
+        self.pushing, self.frozen = False, True
+
     def _on_phase(self, t: float, phase: int, target: int, here: tuple[float, float],
                   tip: tuple[float, float]) -> None:
         ph = self.phases
         previous, self._last = self._last, (phase, target)
         if phase == ph["HOLD"] or (phase == ph["REACH"] and previous == (ph["HOLD"], target)):
             # on the target (or slipped out of the hold tolerance).  A helpful reach keeps its planned
-            # overshoot and correction.  A subject pushing through a wall stops once on the target and
-            # settles a little further in; if they slip out for long, they push back in a little.
+            # overshoot and correction; a subject pushing through a wall keeps pushing toward the centre
+            # (settling there, see _plan); once settled, if they slip out for long, they push back in a little.
             if not self._holding:
                 self._holding = True
                 kj = min(int(t * 1000.0 + 0.5), len(self._jx) - 1)
                 self._j0 = (self._jx[kj], self._jy[kj])        # the jitter starts from zero
-            if 0 <= target < len(self.helpful) and not self.helpful[target] and not self._settled:
-                self._settled = True
-                # the subject keeps the hand where it is (frozen correction) and moves it HOLD_MARGIN·(1 +
-                # K/K_h) further toward the target, so the tip settles HOLD_MARGIN deeper (force balance
-                # K_h Δh_rel = K Δp): once per target
-                tx, ty = self.targets[target]
-                px, py = tip
-                dist = math.hypot(tx - px, ty - py)
-                step = min(HOLD_MARGIN, dist) * (1.0 + self.task.K / HAND_STIFFNESS) / max(dist, 1e-9)
-                self._replan(t, *here)
-                sx, sy = here[0] + step * (tx - px), here[1] + step * (ty - py)
-                self._move_to(t, sx, sy, CORRECTION_TIME)
-                # … then eases off a little while holding (the penetration peaks early in the hold)
-                self._move_to(t + CORRECTION_TIME, sx - RELAX * step * (tx - px), sy - RELAX * step * (ty - py),
-                              RELAX_TIME)
-                self._waiting_contact = False
-                self._push_at = math.inf
-                self.pushing, self.frozen = False, True
-            elif 0 <= target < len(self.helpful) and not self.helpful[target]:
+            if 0 <= target < len(self.helpful) and not self.helpful[target] and self._settled:
                 # slipped out: if still out after SLIP_PATIENCE, a small push back in (see _plan)
                 self._slip_at = t + SLIP_PATIENCE if phase == ph["REACH"] else math.inf
             return
@@ -190,6 +194,11 @@ class TargetSubject(CorrectingHand):
             target = key[1]
             self.intent = 1 if (key[0] in (self.phases["REACH"], self.phases["HOLD"])
                                 and 0 <= target < len(self.helpful) and not self.helpful[target]) else -1
+        if self.pushing and not self._settled:         # pushing through a wall: on the centre yet?
+            tx, ty = self.targets[self._key[1]]
+            px, py = tip_xy(state)
+            if math.hypot(tx - px, ty - py) <= AIM_TOL:
+                self._settle(t, (tx, ty), (px, py))
         if t >= self._slip_at:                          # still out of the hold tolerance: push SLIP_STEP deeper
             self._slip_at = math.inf
             tx, ty = self.targets[self._key[1]]
@@ -221,10 +230,7 @@ class TargetSubject(CorrectingHand):
                 self._push_at = stop_t + self._hes
         elif t >= self._push_at:
             self._push_at = math.inf
-            if self._key[0] == self.phases["HOLD"]:
-                self.frozen = True
-            else:
-                self.pushing = True
+            self.pushing = True
         px, py = self._current(t)
         if self._holding:
             if k >= len(self._jx):

@@ -78,7 +78,7 @@ def test_target_flow_full_cycle():
     ph, el = drive(flow, tips)
     assert ph[9] == tf.CENTRE and ph[10] == tf.REACH and c.active == 0 and el[-1] == 0
     t = 0.015
-    flow.update(t, 0.0395, -0.03)                          # within 3 mm: HOLD
+    flow.update(t, 0.0395, -0.03)                          # within the hold tolerance: HOLD
     assert flow.phase == tf.HOLD
     flow.update(t + 0.3, 0.0395, -0.03)
     assert flow.phase == tf.HOLD
@@ -96,6 +96,33 @@ def test_target_flow_full_cycle():
     flow.update(1.7, *centre)
     assert flow.done and flow.phase == tf.DONE and c.active == -1 and flow.element == -1
     assert len(flow.reached) == 2
+
+
+def test_target_flow_hold_tolerance_is_tight_and_the_centre_tolerance_is_not():
+    """On a target = within DEFAULT_TARGET_TOL (1.2 mm) of it; back at the centre = within DEFAULT_TOL (3 mm)."""
+    assert tf.DEFAULT_TARGET_TOL < tf.DEFAULT_TOL
+    target = (0.02, 0.0)
+    flow = tf.TargetFlow(centre=(0, 0), targets=[target], hold_time=0.1)
+    flow.update(0.0, 0.0029, 0.0)                          # 2.9 mm from the centre: reached it
+    assert flow.phase == tf.REACH
+    for d in (2.0e-3, 1.3e-3, 1.21e-3):                    # outside the hold tolerance (but within 3 mm)
+        flow.update(0.01, target[0] - d, 0.0)
+        assert flow.phase == tf.REACH
+    flow.update(0.02, target[0] - 0.8e-3, 0.8e-3)          # 1.13 mm away: on the target
+    assert flow.phase == tf.HOLD
+    flow.update(0.03, target[0] + 1.25e-3, 0.0)            # out again: the hold clock restarts
+    assert flow.phase == tf.REACH
+    flow.update(0.04, target[0] + 1.19e-3, 0.0)
+    flow.update(0.13, target[0] + 1.19e-3, 0.0)            # 0.09 s < 0.1 s
+    assert flow.phase == tf.HOLD
+    flow.update(0.14, *target)
+    assert flow.phase == tf.RETURN
+    custom = tf.TargetFlow(centre=(0, 0), targets=[target], hold_tol=0.003)
+    custom.update(0.0, 0.0, 0.0)
+    custom.update(0.01, target[0] - 2.9e-3, 0.0)           # an explicit hold_tol still applies
+    assert custom.phase == tf.HOLD
+    with pytest.raises(ValueError, match="hold_tol"):
+        tf.TargetFlow(centre=(0, 0), targets=[target], hold_tol=0.0)
 
 
 def test_target_flow_order_and_errors():

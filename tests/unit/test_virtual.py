@@ -117,6 +117,7 @@ def test_target_intent_pushes_only_at_not_helpful_walls(target_trial):
         inside = (el == k) & (pen > 0)
         if not task.helpful[k]:
             assert inside.any() and pen[inside].max() > 0.5e-3                     # pushed through the wall
+            assert pen[inside].max() < task.spec.d_not_helpful + 0.5e-3              # … and stopped on the target
             assert (intent[inside] == 1).mean() > 0.5
         else:
             assert (intent[inside] == -1).all()                                      # contacts are unintentional

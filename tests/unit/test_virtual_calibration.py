@@ -57,6 +57,7 @@ def test_small_cohort_calibration_in_a_sensible_range():
         assert row["n_intentional"] >= 4 and row["n_unintentional"] >= 2, row
         assert 0.3 < row["APP_mm"] < 4.0 and 0.3 < row["ATP_s"] < 6.0, row
     assert 0.6 < table["path"]["APP_mm"] < 2.5                         # near the thesis's 1.28 mm
+    assert 0.4 < table["target"]["APP_mm"] < 1.2                       # near the thesis's 0.75 mm
     assert 0.5 <= table["path"]["auc_100ms"] < 0.97                    # informative, but far from perfect
     # the early force of the two classes overlaps: some intentional segment starts weaker than some
     # unintentional one at 100 ms, in both task kinds
