@@ -3,8 +3,9 @@
 A guidance tube (a gentle S-curve, r = 4 mm) and a wall (x > 45 mm forbidden) built directly from
 device/geometry + device/constraints; the page selects which one is enforced (`mode` "tube" | "wall": both
 at once would pull the tip back to the tube while it pushes on the wall).  The loop runs in its own
-process (spawned on start; device/loop.py RealTimeRunner inside it) so the web server can never stall it,
-not even through the GIL; shared memory carries the hand in and the state out.  The hand position comes from
+process (spawned on start by backend/runner/servo_process.py, device/loop.py RealTimeRunner inside it) so
+the web server can never stall it, not even through the GIL; shared memory carries the hand in and the state
+out.  The hand position comes from
 POST /api/demo/hand {x, y} (m) or the websocket /api/demo/ws, which also streams the live state
 (tip, hand, |f|, penetration, m, q, lag, misses) at ~30 Hz.  Open (no sign-in): it touches no stored data.
 
@@ -14,11 +15,9 @@ POST /api/demo/stop, POST /api/demo/mode {mode}, POST /api/demo/hand {x, y}, WS 
 from __future__ import annotations
 
 import asyncio
-import gc
 import json
 import math
 import threading
-import time
 from pathlib import Path
 from typing import Literal
 
@@ -29,7 +28,8 @@ from pydantic import BaseModel, Field, ValidationError
 
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.geometry import Polyline, Wall
-from device.loop import LoopState, RealTimeRunner, ServoLoop
+from backend.runner.servo_process import IN, ServoProcess, ServoSetup
+from device.loop import ServoLoop
 from device.omni import SimulatedOmni
 from device.recorder import Recorder
 from device.workspace import DEFAULT_WORKSPACE, Workspace
@@ -76,97 +76,25 @@ class DemoConstraint:
 
 
 MODES = ("tube", "wall")
-# shared-memory layout (float64): inputs written by the server, outputs by the servo process (seqlock)
-IN_FIELDS = ("hand_x", "hand_y", "mode", "stop")
-OUT_FIELDS = ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration", "xeq_x", "xeq_y", "fbx",
-              "fby", "fbz", "saturated", "lag", "steps", "samples", "misses", "m", "q", "dt_real", "lag_p99",
-              "lag_max", "lag_max_t", "rt_scheduled", "failed")
-IN = {n: i for i, n in enumerate(IN_FIELDS)}
-SEQ = len(IN_FIELDS)             # seqlock counter (odd while the servo process writes)
-READY = SEQ + 1                  # 1 once the servo thread runs
-OUT0 = SEQ + 2
-OUT = {n: OUT0 + i for i, n in enumerate(OUT_FIELDS)}
-SHARED_LEN = OUT0 + len(OUT_FIELDS)
-PUBLISH_EVERY = 5                # samples between state publications by the servo process (5 ms)
-FIGURES_EVERY = 200              # samples between real-time-figure publications (0.2 s)
+BUILDER = "backend.api.demo:build_demo_loop"
 
 
-class SharedHand:
-    """HandInput reading the hand position the server writes into shared memory (intent 0: mouse)."""
-
-    def __init__(self, shared):
-        self.shared = shared
-
-    def hand(self, t: float, state: LoopState) -> tuple[float, float, int]:
-        sh = self.shared
-        return sh[0], sh[1], 0
-
-
-def _publish(shared, st: LoopState, fig: dict | None) -> None:
-    shared[SEQ] += 1
-    vals = (st.t, st.x, st.y, st.z, st.hx, st.hy, st.fx, st.fy, st.f, st.penetration, st.xeq_x, st.xeq_y,
-            st.fbx, st.fby, st.fbz, st.saturated, st.lag, st.steps)
-    shared[OUT0:OUT0 + len(vals)] = vals
-    if fig is not None:
-        for k in ("samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t", "rt_scheduled"):
-            v = fig.get(k)
-            shared[OUT[k]] = math.nan if v is None else float(v)
-        shared[OUT["failed"]] = 1.0 if fig.get("error") else 0.0
-    shared[SEQ] += 1
-
-
-class PublishingRunner(RealTimeRunner):
-    """RealTimeRunner that, from the servo thread itself, publishes the state every 5 samples (figures every
-    200) and picks up mode changes and the stop flag: no second Python thread competes for the GIL."""
-
-    def __init__(self, loop: ServoLoop, shared, constraint: DemoConstraint):
-        import os
-
-        super().__init__(loop)
-        self.shared, self.constraint = shared, constraint
-        self._parent = os.getppid()
-
-    def _account(self, t_sim: float, t_cpu: float, lag: float) -> None:
-        super()._account(t_sim, t_cpu, lag)
-        n = self.n
-        if n % PUBLISH_EVERY:
-            return
-        sh = self.shared
-        mode = MODES[int(sh[IN["mode"]])]
-        if mode != self.constraint.mode:
-            self.constraint.set_mode(mode)
-        _publish(sh, self.loop.state, self.figures_unlocked() if n % FIGURES_EVERY == 0 else None)
-        if sh[IN["stop"]] != 0.0 or (n % 1000 == 0 and _orphaned(self._parent)):
-            self._stop.set()            # asked to stop, or the server died (even by SIGKILL)
-
-
-def _orphaned(parent_pid: int) -> bool:
-    import os
-
-    return os.getppid() != parent_pid
-
-
-def _servo_process(shared, workspace: dict) -> None:
-    """Servo process main: the demo loop in a PublishingRunner thread; this thread only waits for it."""
-    w = Workspace.from_dict(workspace)
+def build_demo_loop(shared, description: dict, hand) -> ServoSetup:
+    """Servo-process builder: the demo loop, the tip at rest under the hand; mode changes are polled."""
+    w = Workspace.from_dict(description["workspace"])
     constraint = DemoConstraint()
-    constraint.set_mode(MODES[int(shared[IN["mode"]])])
+    constraint.set_mode(MODES[int(shared[IN["select"]])])
     device = SimulatedOmni()
-    hx = min(max(shared[IN["hand_x"]], w.x_min), w.x_max)
-    hy = min(max(shared[IN["hand_y"]], w.y_min), w.y_max)
+    hx, hy = min(max(hand.x, w.x_min), w.x_max), min(max(hand.y, w.y_min), w.y_max)
     device.place_tip(hx, hy, w.z_plane)
-    loop = ServoLoop(device, constraint, Recorder(keep=False, chunk_samples=1000), SharedHand(shared), w)
-    runner = PublishingRunner(loop, shared, constraint)
-    gc.collect()
-    gc.freeze()                        # the start-up heap is never walked by the cyclic GC again
-    runner.start()
-    shared[READY] = 1.0
-    try:
-        runner._thread.join()          # blocked in C, without the GIL, until the stop flag is seen
-    finally:
-        runner.stop()
-        _publish(shared, loop.state, runner.figures())
-        shared[READY] = 0.0
+    loop = ServoLoop(device, constraint, Recorder(keep=False, chunk_samples=1000), hand, w)
+
+    def poll(sh) -> None:
+        mode = MODES[int(sh[IN["select"]])]
+        if mode != constraint.mode:
+            constraint.set_mode(mode)
+
+    return ServoSetup(loop, poll=poll)
 
 
 def _num(v):
@@ -176,44 +104,44 @@ def _num(v):
 
 
 class LiveDemo:
-    """One demo servo process per server, started on demand.
+    """One demo servo process per server, started on demand (backend/runner/servo_process.py).
 
     The loop runs in its own process (multiprocessing, spawn), not only its own thread: the web server's
     threads then never hold the servo loop's GIL, so a busy (or preempted) request handler cannot delay a
-    servo step.  Hand, mode and the stop flag go in, the loop state and real-time figures come out through
-    one shared float64 array (seqlock-consistent snapshots)."""
+    servo step.  Hand and mode go in, the loop state and real-time figures come out through one shared
+    float64 array (seqlock-consistent snapshots)."""
 
     def __init__(self, workspace: Workspace = DEFAULT_WORKSPACE):
-        import multiprocessing as mp
-
         self.workspace = workspace
         self.constraint = DemoConstraint()          # geometry for the page (the process builds its own)
-        self._ctx = mp.get_context("spawn")
-        self.shared = self._ctx.RawArray("d", SHARED_LEN)
         start = self.constraint.path.points[0]
-        self.set_hand(float(start[0]), float(start[1]))
-        self.process = None
+        self._hand = (float(start[0]), float(start[1]))
+        self.servo: ServoProcess | None = None
         self._guard = threading.Lock()
-        self._started = False
 
     @property
     def mode(self) -> str:
-        return MODES[int(self.shared[IN["mode"]])]
+        return self.constraint.mode
 
     def set_mode(self, mode: str) -> None:
-        self.shared[IN["mode"]] = float(MODES.index(mode))
         self.constraint.set_mode(mode)
+        servo = self.servo
+        if servo is not None:
+            servo.set_input("select", MODES.index(mode))
 
     def set_hand(self, x: float, y: float) -> None:
-        self.shared[IN["hand_x"]], self.shared[IN["hand_y"]] = float(x), float(y)
+        self._hand = (float(x), float(y))
+        servo = self.servo
+        if servo is not None:
+            servo.set_hand(x, y)
 
     @property
     def hand_xy(self) -> tuple[float, float]:
-        return self.shared[IN["hand_x"]], self.shared[IN["hand_y"]]
+        return self._hand
 
     @property
     def running(self) -> bool:
-        return self.process is not None and self.process.is_alive() and self.shared[READY] == 1.0
+        return self.servo is not None and self.servo.running
 
     def start(self, mode: str | None = None, timeout: float = 60.0) -> None:
         with self._guard:
@@ -221,47 +149,26 @@ class LiveDemo:
                 self.set_mode(mode)
             if self.running:
                 return
-            sh = self.shared
-            sh[IN["stop"]] = 0.0
-            sh[READY] = 0.0
-            sh[OUT0:SHARED_LEN] = [math.nan] * len(OUT_FIELDS)   # no figures until the process publishes
-            self.process = self._ctx.Process(target=_servo_process, args=(sh, self.workspace.to_dict()),
-                                             name="aclab-demo-servo", daemon=True)
-            self.process.start()
-            deadline = time.monotonic() + timeout
-            while sh[READY] != 1.0:
-                if not self.process.is_alive() or time.monotonic() > deadline:
-                    raise RuntimeError("the demo servo process did not start")
-                time.sleep(0.02)
-            self._started = True
+            servo = ServoProcess(name="aclab-demo-servo")
+            servo.set_hand(*self._hand)
+            servo.set_input("select", MODES.index(self.mode))
+            self.servo = servo
+            try:
+                servo.run(BUILDER, {"workspace": self.workspace.to_dict()}, timeout)
+            except RuntimeError as exc:
+                servo.stop()
+                raise RuntimeError("the demo servo process did not start") from exc
 
     def stop(self) -> None:
         with self._guard:
-            if self.process is None:
-                return
-            self.shared[IN["stop"]] = 1.0
-            self.process.join(5)
-            if self.process.is_alive():
-                self.process.terminate()
-                self.process.join(2)
-            self.process = None
-
-    def _read(self) -> dict:
-        sh = self.shared
-        for _ in range(100):
-            s1 = sh[SEQ]
-            if int(s1) % 2 == 0:
-                vals = sh[OUT0:SHARED_LEN]
-                if sh[SEQ] == s1:
-                    return dict(zip(OUT_FIELDS, vals))
-            time.sleep(0)
-        return dict(zip(OUT_FIELDS, sh[OUT0:SHARED_LEN]))
+            if self.servo is not None and self.servo.alive:
+                self.servo.stop()
 
     def snapshot(self) -> dict:
         out = {"running": self.running, "mode": self.mode, "hand_set": list(self.hand_xy)}
-        if not self._started:
+        if self.servo is None:
             return out
-        v = self._read()
+        v = self.servo.read()
         out.update({k: _num(v[k]) for k in ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration",
                                              "lag", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t")})
         out.update(xeq=[_num(v["xeq_x"]), _num(v["xeq_y"])], fb=_num(math.hypot(v["fbx"], v["fby"], v["fbz"])),
