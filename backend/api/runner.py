@@ -35,6 +35,7 @@ FRONTEND = Path(__file__).resolve().parent.parent.parent / "frontend"
 router = APIRouter(tags=["runner"])
 STATE_HZ = 100.0
 LIVE_HZ = 20.0
+SERVO_WARM_TIMEOUT = 60.0     # s the server start waits for the first servo process to warm up
 
 
 def _manager(app) -> SessionManager:
@@ -47,6 +48,13 @@ def _manager(app) -> SessionManager:
             db = app.state.db = Database(app.state.settings.database_url)
         mgr = app.state.runner = SessionManager(db)
     return mgr
+
+
+async def startup(app) -> None:
+    """Create the session manager and let its first servo process warm up (seconds of imports and compiled
+    kernels) before the server takes requests: the first trial then starts within milliseconds."""
+    mgr = await asyncio.to_thread(_manager, app)
+    await asyncio.to_thread(mgr.servo_pool.prime, SERVO_WARM_TIMEOUT)
 
 
 async def shutdown(app) -> None:

@@ -1,19 +1,25 @@
 """Builds the device side of one mouse trial from the contract modules of device/ (docs/contracts.md):
-SimulatedOmni with its tip placed at the start, the task's constraint, a Recorder whose sink is the
-runner's writer queue, the task flow, ServoLoop and RealTimeRunner.  Phase codes and names come from
-device/task_flow.py.
+SimulatedOmni with its tip placed at the start, the task's constraint, a Recorder, the task flow and
+ServoLoop.  Phase codes and names come from device/task_flow.py.
+
+`build_trial` is the servo-process builder (backend/runner/servo_process.py) of a mouse trial: it runs in
+the spawned child, rebuilds the task from its spec dict (seeded, so the same geometry as the server's), and
+records through the store's TrialWriter (the child's own engine) behind a ChunkWriter thread, so the servo
+thread never waits on SQLite.  Its `finish` hook drains the recorder and ends the trial row (status, m, q,
+dt_real).  `warm_up` runs once in every fresh servo process before it waits for its job: the first task
+build, constraint call and chunk encoding load compiled kernels, which takes seconds.
 """
 from __future__ import annotations
 
 from device import task_flow
 from device.constraints import GuidanceConstraint, RegionalConstraint
-from device.loop import RealTimeRunner, ServoLoop
+from device.loop import FixedHand, ServoLoop, run_fast
 from device.omni import SimulatedOmni
 from device.recorder import Recorder
 
 CHUNK_SAMPLES = 250   # 250 ms per stored chunk: a kill -9 loses < ~0.5 s
-
-
+BUILDER = "backend.runner.device_link:build_trial"
+WARM_UP = "backend.runner.device_link:warm_up"
 HOLD_PHASE = task_flow.HOLD
 
 
@@ -25,21 +31,76 @@ def is_hold_phase(code: int) -> bool:
     return code == HOLD_PHASE
 
 
+def start_point(task, kind: str, start_end: int = 0) -> tuple[float, float]:
+    """Where the trial starts: the chosen end of the path, or the target task's centre (m)."""
+    if kind == "path":
+        pts = task.path.points
+        return tuple(float(v) for v in (pts[0] if start_end == 0 else pts[-1]))
+    return tuple(float(v) for v in task.centre)
+
+
 def build(task, kind: str, workspace, hand, sink, start_end: int = 0):
-    """(loop, runner, flow, recorder) for one trial; the tip starts at rest on the start point/centre."""
+    """(loop, flow, recorder) for one trial; the tip starts at rest on the start point/centre."""
     device = SimulatedOmni()
     z = workspace.z_plane
     if kind == "path":
         constraint = GuidanceConstraint(task.path, task.tube_radius, task.K, task.D)
         flow = task_flow.PathFlow(task, start_end=start_end)
-        pts = task.path.points
-        sx, sy = (float(v) for v in (pts[0] if start_end == 0 else pts[-1]))
     else:
         constraint = RegionalConstraint(list(task.walls), task.K, task.D)
         flow = task_flow.TargetFlow(task, constraint)
-        sx, sy = (float(v) for v in task.centre)
+    sx, sy = start_point(task, kind, start_end)
     device.place_tip(sx, sy, z)
     device.set_hand(sx, sy, z)
     recorder = Recorder(sink=sink, chunk_samples=CHUNK_SAMPLES)
     loop = ServoLoop(device, constraint, recorder, hand, workspace, flow)
-    return loop, RealTimeRunner(loop), flow, recorder
+    return loop, flow, recorder
+
+
+def _task(kind: str, spec: dict, workspace):
+    from device.tasks import build_task, spec_from_dict
+
+    return build_task(spec_from_dict(kind, spec), workspace)
+
+
+def build_trial(shared, d: dict, hand):
+    """Servo-process builder. `d`: kind, spec, workspace (dict), start_end, database (URL), trial_id."""
+    from backend.db.engine import get_engine
+    from backend.db.samples import TrialWriter
+    from backend.runner.chunk_writer import ChunkWriter
+    from backend.runner.servo_process import ServoSetup
+    from device.workspace import Workspace
+
+    ws = Workspace.from_dict(d["workspace"])
+    task = _task(d["kind"], d["spec"], ws)
+    store = TrialWriter(get_engine(d["database"]), int(d["trial_id"]))
+    writer = ChunkWriter(store.write_chunk)
+    loop, flow, recorder = build(task, d["kind"], ws, hand, writer.put, int(d.get("start_end") or 0))
+
+    def finish(status: str, fig: dict) -> dict:
+        recorder.flush()
+        writer.close()
+        store.finish(status, m=fig.get("m"), q=fig.get("q"), dt_real=fig.get("dt_real"))
+        return {"written": writer.written, "write_failed": 1.0 if writer.error else 0.0}
+
+    return ServoSetup(loop, flow=flow, finish=finish)
+
+
+def warm_up() -> None:
+    """Load every compiled kernel a trial needs (task build, constraints, FOAW, FK, chunk encoding)."""
+    import numpy as np
+
+    from backend.db.samples import CHANNELS, encode_chunk
+    from device.tasks import DEFAULT_PROTOCOL, build_task
+    from device.workspace import DEFAULT_WORKSPACE
+
+    kinds = {}
+    for spec in DEFAULT_PROTOCOL:
+        kinds.setdefault(type(spec).__name__, spec)
+    for spec in kinds.values():
+        task = build_task(spec, DEFAULT_WORKSPACE)
+        kind = "path" if hasattr(task, "path") else "target"
+        sx, sy = start_point(task, kind)
+        loop, _, recorder = build(task, kind, DEFAULT_WORKSPACE, FixedHand(sx + 0.01, sy), None)
+        run_fast(loop, 300)
+        encode_chunk(np.asarray(recorder.to_array()[:, :len(CHANNELS)], dtype=np.float64))

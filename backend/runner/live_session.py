@@ -17,9 +17,10 @@ import threading
 import time
 from collections import deque
 
-from backend.runner import gc_guard, store_link
+from backend.runner import device_link, gc_guard, store_link
 from backend.runner.pointer_hand import PointerHand
 from backend.runner.projection import fit_camera
+from backend.runner.servo_process import WarmPool
 from backend.runner.trial_run import TrialRun
 
 log = logging.getLogger("aclab.runner")
@@ -42,8 +43,10 @@ class SessionError(RuntimeError):
 
 
 class LiveSession:
-    def __init__(self, db, rec: store_link.SessionRecord, build_task, view_factory=None):
+    def __init__(self, db, rec: store_link.SessionRecord, build_task, view_factory=None,
+                 servo_pool: WarmPool | None = None):
         self.db, self.rec = db, rec
+        self.servo_pool = servo_pool or WarmPool(device_link.WARM_UP)
         self.id = rec.id
         self.lock = threading.RLock()
         self.ws = store_link.load_workspace(db)
@@ -188,45 +191,47 @@ class LiveSession:
     # ---------------------------------------------------------------- trials
     def _start_trial(self, start_end: int | None) -> None:
         item = self.item
-        gc_guard.trial_starting()            # the one full collection happens before the trial's clock
+        servo = self.servo_pool.take()       # a warm servo process (a fresh spare starts warming)
+        gc_guard.trial_starting()            # the one full collection happens before the trial's row
         try:
             writer = store_link.open_trial(self.db, self.rec, item, start_end)
         except BaseException:
             gc_guard.trial_ended()
+            servo.stop()
             raise
+        trial = None
         try:
-            if item.kind == "path":
-                pts = self.task.path.points
-                sx, sy = (float(v) for v in (pts[0] if start_end == 0 else pts[-1]))
-            else:
-                sx, sy = (float(v) for v in self.task.centre)
-            self.hand.place(sx, sy)
-            self.trial = TrialRun(self.task, item.kind, self.ws, self.hand, writer.write_chunk,
-                                  start_end or 0)
+            self.hand.place(*device_link.start_point(self.task, item.kind, start_end or 0))
+            trial = TrialRun(servo, item.kind, item.spec, self.ws, self.hand, writer,
+                             store_link.database_url(self.db), start_end or 0)
             if self.view is not None and item.kind == "path":
                 self.view.show_path_task(self.task, chosen_start=start_end)
-            self.trial_writer = writer
             self.history.clear()
-            self.trial.start()
+            trial.start()
+            self.trial, self.trial_writer = trial, writer
             self.state = "running"
         except BaseException:
-            writer.finish("aborted")
+            if trial is not None:
+                trial.stop("aborted")
+            else:
+                servo.stop()
+                writer.finish("aborted")
             self.trial, self.trial_writer = None, None
             gc_guard.trial_ended()
             raise
 
     def _end_trial(self, status: str) -> None:
+        """Stop the running trial; the servo process ends its row (or we do, if it died)."""
         trial, writer = self.trial, self.trial_writer
         self.trial, self.trial_writer = None, None
         if trial is None:
             return
-        fig = trial.stop()
+        res = trial.stop(status)
         gc_guard.trial_ended()
-        m, q, dt = fig.get("m"), fig.get("q"), fig.get("dt_real")
-        writer.finish(status, m=m, q=q, dt_real=dt)
-        self.last_trial = {"id": writer.trial_id, "status": status, "n_samples": writer.n_samples,
-                           "figures": {k: float(v) for k, v in fig.items() if isinstance(v, (int, float))},
-                           "write_error": repr(trial.writer.error) if trial.writer.error else None}
+        status = res["status"]            # "completed" if the flow finished before the stop arrived
+        self.last_trial = {"id": writer.trial_id, "status": status, "n_samples": res["n_samples"],
+                           "figures": {k: float(v) for k, v in res["figures"].items() if isinstance(v, (int, float))},
+                           "write_error": trial.write_error}
         if status == "completed":
             self.completed.append(writer.trial_id)
             self.next_index += 1

@@ -2,14 +2,15 @@
 
 Sessions are loaded lazily from the store the first time the subject page or the operator touches them, so
 after a server restart a session that was running comes back at its checkpoint (the first unfinished
-trial) as soon as anyone opens it.
+trial) as soon as anyone opens it.  One WarmPool of servo processes serves every session's trials.
 """
 from __future__ import annotations
 
 import threading
 
-from backend.runner import store_link
+from backend.runner import device_link, store_link
 from backend.runner.live_session import LiveSession
+from backend.runner.servo_process import WarmPool
 
 
 def build_task(kind: str, spec: dict, workspace):
@@ -30,6 +31,8 @@ class SessionManager:
         self.with_view = with_view
         self._lock = threading.Lock()
         self.sessions: dict[int, LiveSession] = {}
+        self.servo_pool = WarmPool(device_link.WARM_UP, "aclab-trial-servo")
+        self.servo_pool.prime()          # the first trial starts within ms, not after the seconds of warm-up
 
     def get(self, session_id: int) -> LiveSession | None:
         with self._lock:
@@ -38,7 +41,8 @@ class SessionManager:
                 rec = store_link.load_session(self.db, session_id)
                 if rec is None:
                     return None
-                live = LiveSession(self.db, rec, build_task, make_view if self.with_view else None)
+                live = LiveSession(self.db, rec, build_task, make_view if self.with_view else None,
+                                   servo_pool=self.servo_pool)
                 self.sessions[session_id] = live
             return live
 
@@ -51,3 +55,4 @@ class SessionManager:
             sessions, self.sessions = list(self.sessions.values()), {}
         for s in sessions:
             s.close()
+        self.servo_pool.close()

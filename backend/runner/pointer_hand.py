@@ -1,8 +1,9 @@
 """Mouse-driven hand input: pointer samples from the subject's page feed the servo loop (a `HandInput`).
 
 The page batches coalesced pointer moves (already mapped to task-plane metres, see projection.py) and sends
-them over the pointer websocket; `PointerHand.push` stores them from the web thread, `hand()` is called by
-the 1 kHz servo step and returns the latest sample (zero-order hold: the lowest-latency choice; between two
+them over the pointer websocket; `PointerHand.push` stores them from the web thread and hands the latest one
+to `mirror` (during a trial: the servo process's shared memory, servo_process.ServoProcess.set_hand, read
+there by SharedHand); `hand()` (an in-process HandInput) returns the latest sample (zero-order hold: the lowest-latency choice; between two
 mouse samples ~4–16 ms apart the hand–stylus spring-damper already smooths the motion).  Samples are
 clamped to the workspace; non-finite or malformed samples are dropped.  Everything on the servo side is
 plain Python floats under one lock (no numpy on the 1 kHz path).
@@ -33,11 +34,13 @@ class PointerHand:
         self.received = 0
         self.dropped = 0
         self._arrivals: deque[float] = deque(maxlen=4096)   # server monotonic time of each sample
+        self.mirror = None             # (x, y, seq, client_t) -> None: where the latest sample also goes
 
     def place(self, x: float, y: float) -> None:
         """Put the hand at (x, y) (e.g. the chosen start point) regardless of the pointer."""
         with self._lock:
             self._x, self._y = self._clamp(x, y)
+            self._mirror()
 
     def push(self, samples: list) -> int:
         """Store a batch of [seq, t_client_ms, x, y] samples (oldest first); returns how many were kept."""
@@ -58,7 +61,21 @@ class PointerHand:
                 self._arrivals.append(now)
                 kept += 1
             self.received += kept
+            if kept:
+                self._mirror()
         return kept
+
+    def attach(self, mirror) -> None:
+        """Forward every new sample to `mirror` (None: stop), starting with the current one."""
+        with self._lock:
+            self.mirror = mirror
+            self._mirror()
+
+    def _mirror(self) -> None:
+        """Forward the latest sample (called with the lock held, so samples arrive in order)."""
+        mirror = self.mirror
+        if mirror is not None:
+            mirror(self._x, self._y, self._seq, self._client_t)
 
     def hand(self, t: float, state=None) -> tuple[float, float, int]:
         with self._lock:

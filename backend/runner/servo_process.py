@@ -159,6 +159,7 @@ def _child_main(shared, conn, warm_up: str | None) -> None:
     if warm_up:
         _resolve(warm_up)()
     gc.collect()
+    gc.freeze()                               # the start-up heap is never walked by the cyclic GC again
     shared[READY] = WARM
     try:
         builder, description = conn.recv()    # EOFError when the parent dies first
@@ -167,8 +168,8 @@ def _child_main(shared, conn, warm_up: str | None) -> None:
     hand = SharedHand(shared)
     setup = _resolve(builder)(shared, description, hand)
     runner = PublishingRunner(setup, shared, hand)
-    gc.collect()
-    gc.freeze()                               # the start-up heap is never walked by the cyclic GC again
+    gc.collect()                              # only what the builder made: the rest is frozen
+    gc.freeze()
     runner.start()
     try:
         runner._thread.join()                 # blocked in C, without the GIL, until the loop stops
@@ -285,10 +286,17 @@ class WarmPool:
         self._lock = threading.Lock()
         self._spare: ServoProcess | None = None
 
-    def prime(self) -> None:
+    def prime(self, wait: float | None = None) -> None:
+        """Start the spare warming (if there is none); with `wait`, block up to that many s until warm."""
         with self._lock:
             if self._spare is None or not self._spare.alive:
                 self._spare = ServoProcess(self.warm_up, self.name)
+            spare = self._spare
+        if wait:
+            try:
+                spare.wait_warm(wait)
+            except RuntimeError:
+                pass                           # take() tries again (and reports) when a trial needs one
 
     def take(self, timeout: float = 60.0) -> ServoProcess:
         """The warm spare (waiting for its warm-up if needed); a new spare starts warming at once."""

@@ -71,6 +71,11 @@ def save_checkpoint(db, session_id: int, checkpoint: dict, status: str | None = 
             sess.status = status
 
 
+def database_url(db) -> str:
+    """The store's URL, for a servo process that opens its own engine."""
+    return db.engine.url.render_as_string(hide_password=False)
+
+
 def open_trial(db, rec: SessionRecord, item: ProtocolItem, start_end: int | None) -> TrialWriter:
     params = {"protocol_index": rec.items.index(item), "start_end": start_end, "input": "mouse"}
     return TrialWriter.open(db.engine, task_id=item.task_id, source="mouse", subject_id=rec.subject_id,

@@ -1,89 +1,92 @@
-"""One mouse-driven trial: the simulated Omni's servo loop in real time, recorded into the store.
+"""One mouse-driven trial: the simulated Omni's servo loop in real time, in its own process, recorded into
+the store.
 
-Wiring (docs/contracts.md): PointerHand (HandInput) → ServoLoop(SimulatedOmni, constraint, Recorder, flow)
-run by RealTimeRunner in its own thread; Recorder's sink = ChunkWriter.put (a queue) → writer thread →
-the store's TrialWriter.  Nothing here runs inside the 1 kHz step except the Recorder sink (an enqueue)
-and PointerHand.hand (a locked read of four floats).
+Wiring (docs/contracts.md): the pointer websocket → PointerHand (validation, clamping, arrival rate) →
+mirrored into the servo process's shared memory → SharedHand (HandInput) → ServoLoop(SimulatedOmni,
+constraint, Recorder, flow) run by RealTimeRunner in a spawned process (backend/runner/servo_process.py,
+builder device_link.build_trial).  The child records through its own TrialWriter and ends the trial row;
+the server only opens the row and, should the child die without ending it, marks it.
 
-`snapshot()` turns the latest LoopState into a small dict for the view, the subject page and the console;
-it is called from those threads, never from the servo thread.
+`snapshot()` turns the latest published state (never the 1 kHz loop itself) into a small dict for the view,
+the subject page and the console.
 """
 from __future__ import annotations
 
-import threading
-import time
+import math
 
-from backend.runner.chunk_writer import ChunkWriter
+from backend.runner import device_link
 from backend.runner.pointer_hand import PointerHand
+from backend.runner.servo_process import FIGURE_FIELDS, ServoProcess, status_name
 from device.workspace import Workspace
 
 
+def _num(v: float):
+    return float(v) if math.isfinite(v) else None
+
 
 class TrialRun:
-    """A running trial; `done` turns True when the task flow reports DONE."""
+    """A running trial; `done` turns True when the task flow reports DONE (the child then ends the trial)."""
 
-    def __init__(self, task, kind: str, workspace: Workspace, hand: PointerHand, write_chunk,
-                 start_end: int = 0):
-        from backend.runner import device_link
-
-        self.kind = kind
-        self.task = task
-        self.ws = workspace
-        self.hand = hand
-        self.writer = ChunkWriter(write_chunk)
-        self.start_end = start_end
-        self.loop, self.runner, self.flow, self.recorder = device_link.build(
-            task, kind, workspace, hand, self.writer.put, start_end)
-        self._phase_since: dict = {}
-        self._stopped = threading.Event()
-        self.figures_cache: dict = {}
+    def __init__(self, servo: ServoProcess, kind: str, spec: dict, workspace: Workspace, hand: PointerHand,
+                 writer, database: str, start_end: int = 0):
+        self.servo, self.kind, self.hand, self.writer = servo, kind, hand, writer
+        self.description = {"kind": kind, "spec": dict(spec), "workspace": workspace.to_dict(),
+                            "start_end": int(start_end), "database": database, "trial_id": writer.trial_id}
+        self.result: dict | None = None
+        self.write_error: str | None = None
 
     def start(self) -> None:
-        self.runner.start()
+        """Hand over the hand input, start the loop; returns once it runs."""
+        self.hand.attach(self.servo.set_hand)
+        self.servo.run(device_link.BUILDER, self.description)
 
     @property
     def done(self) -> bool:
-        return bool(getattr(self.flow, "done", False))
+        return self.servo.read()["done"] == 1.0 or self.servo.ended
 
-    def stop(self) -> dict:
-        """Stop the loop, flush the recorder, drain the writer; returns the real-time figures."""
-        if self._stopped.is_set():
-            return self.figures_cache
-        self._stopped.set()
-        self.runner.stop()
-        self.recorder.flush()
-        self.writer.close()
-        try:
-            self.figures_cache = dict(self.runner.figures())
-        except Exception:  # too few samples for a fit
-            self.figures_cache = {}
-        return self.figures_cache
+    def stop(self, status: str) -> dict:
+        """Stop the loop (the child drains the recorder and ends the trial with `status`, or "completed" if
+        the flow was done); returns {status, figures, n_samples}.  A child that died without ending the
+        trial row leaves it to us."""
+        if self.result is not None:
+            return self.result
+        self.hand.attach(None)
+        out = self.servo.stop(status)
+        final = status_name(out["final_status"])
+        if final is None:
+            self.writer.finish(status)
+            final = status
+        if out["write_failed"] == 1.0 or not math.isfinite(out["written"]):
+            self.write_error = "the servo process could not store every chunk"
+        self.result = {"status": final, "figures": self._figures(out),
+                       "n_samples": int(out["written"]) if math.isfinite(out["written"]) else 0}
+        return self.result
+
+    @staticmethod
+    def _figures(v: dict) -> dict:
+        fig = {k: _num(v[k]) for k in FIGURE_FIELDS}
+        for k in ("samples", "misses"):
+            fig[k] = int(fig[k]) if fig[k] is not None else None
+        fig["rt_scheduled"] = v["rt_scheduled"] == 1.0
+        fig["error"] = "servo loop failed" if v["failed"] == 1.0 else None
+        return fig
 
     def figures(self) -> dict:
-        if self._stopped.is_set():
-            return self.figures_cache
-        try:
-            return dict(self.runner.figures())
-        except Exception:
-            return {}
+        """Real-time figures as last published (every 0.2 s)."""
+        if self.result is not None:
+            return self.result["figures"]
+        return self._figures(self.servo.read())
 
     def snapshot(self) -> dict:
-        st = self.loop.state
-        from backend.runner import device_link
-
-        phase = int(st.phase)
-        now = time.monotonic()
-        if self._phase_since.get("phase") != phase:
-            self._phase_since = {"phase": phase, "since": now}
-        hold = 0.0
-        if device_link.is_hold_phase(phase):
-            hold_s = float(getattr(self.flow, "hold_time", 3.0)) or 1.0
-            hold = min(1.0, (now - self._phase_since["since"]) / hold_s)
+        v = self.servo.read()
+        if not math.isfinite(v["t"]):
+            x, y = self.hand.position()
+            return {"x": x, "y": y, "hx": x, "hy": y, "f": 0.0, "pen": 0.0, "active_target": -1}
+        phase = int(v["phase"])
         return {
-            "t": float(st.t), "x": float(st.x), "y": float(st.y), "hx": float(st.hx), "hy": float(st.hy),
-            "f": float(st.f), "fx": float(st.fx), "fy": float(st.fy), "pen": float(st.penetration),
-            "phase": phase, "phase_name": device_link.phase_name(phase),
-            "active_target": int(getattr(self.flow, "active_target", -1)) if self.kind == "target" else -1,
-            "hold": hold, "lag": float(st.lag),
-            "ack_seq": self.hand.applied_seq, "ack_client_t": self.hand.applied_client_t,
+            "t": v["t"], "x": v["x"], "y": v["y"], "hx": v["hx"], "hy": v["hy"], "f": v["f"], "fx": v["fx"],
+            "fy": v["fy"], "pen": v["penetration"], "phase": phase, "phase_name": device_link.phase_name(phase),
+            "active_target": int(v["active_target"]) if self.kind == "target" else -1,
+            "hold": v["hold"], "lag": v["lag"],
+            "ack_seq": int(v["ack_seq"]), "ack_client_t": v["ack_client_t"],
         }
