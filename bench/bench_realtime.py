@@ -1,5 +1,5 @@
-"""Real-time mode under a serving web server: the live demo's RealTimeRunner (its own thread inside the
-real uvicorn server process) for --seconds while a websocket client streams the ~30 Hz state and sends a
+"""Real-time mode under a serving web server: the live demo's RealTimeRunner (in its servo process,
+backend/runner/servo_process.py, spawned by the real uvicorn server) for --seconds while a websocket client streams the ~30 Hz state and sends a
 hand position at 60 Hz (pushing into the wall, then weaving across the tube), and — unless --no-browser —
 the demo page is open in headless Chromium (it keeps its own websocket and draws every frame).
 Prints |m − 1| (goal < 1e-3), lag p99 and max (goal never > 10 ms) and deadline misses.
@@ -106,7 +106,7 @@ def main() -> None:
         page_f = page.evaluate("aclabDemo.state() && aclabDemo.state().steps") if page is not None else None
         httpx.post(base + "/api/demo/stop", timeout=30)
     m, p99, lmax = s["m"], s["lag_p99"], s["lag_max"]
-    print(f"real-time demo loop for {args.seconds:.0f} s inside the uvicorn server; websocket client "
+    print(f"real-time demo loop for {args.seconds:.0f} s in its servo process beside the uvicorn server; websocket client "
           f"{stats['frames']} state frames ({stats['frames'] / args.seconds:.1f} Hz), peak |f| "
           f"{stats['f_max']:.2f} N; Chromium page {'connected' if page_f else 'not used'}; "
           f"SCHED_FIFO {'on' if s.get('rt_scheduled') else 'not permitted'}")

@@ -200,6 +200,19 @@ class ServoLoop:
         st.done = flow is not None and flow.done
 
 
+def request_fifo(priority: int) -> bool:
+    """SCHED_FIFO at `priority` for the calling thread when the OS allows it (root/CAP_SYS_NICE on Linux)."""
+    import os
+
+    if not hasattr(os, "sched_setscheduler"):
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+        return True
+    except (OSError, ValueError):
+        return False
+
+
 def run_fast(loop: ServoLoop, n_steps: int | None = None,
              until: Callable[[LoopState], bool] | None = None, max_steps: int = 10_000_000) -> int:
     """Step without waiting, n_steps times or until `until(state)` (checked after each step); returns steps."""
@@ -278,18 +291,10 @@ class RealTimeRunner:
         self._thread = None
 
     def _try_realtime_priority(self) -> None:
-        """SCHED_FIFO for this thread when the OS allows it (root/CAP_SYS_NICE on Linux); else unchanged.
+        """SCHED_FIFO for this thread when the OS allows it (see request_fifo); else unchanged.
 
         The thread sleeps ~98 % of each period, and Linux RT throttling (95 %) bounds a runaway catch-up."""
-        import os
-
-        if self.rt_priority is None or not hasattr(os, "sched_setscheduler"):
-            return
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(self.rt_priority)))
-            self.rt_scheduled = True
-        except (OSError, ValueError):
-            self.rt_scheduled = False
+        self.rt_scheduled = self.rt_priority is not None and request_fifo(self.rt_priority)
 
     def _account(self, t_sim: float, t_cpu: float, lag: float) -> None:
         """Book one sample into the real-time fit, the lag histogram, lag max and the miss count."""

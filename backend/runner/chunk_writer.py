@@ -4,6 +4,9 @@ The Recorder calls its sink from the servo thread every `chunk_samples` samples;
 enqueues the chunk (never touches SQLite), and a daemon thread hands each chunk to the store in order.
 So a kill -9 loses at most the chunk being filled plus any chunk still queued (≤ ~0.5 s at 250-sample
 chunks), and the servo thread is never blocked on a database commit.
+In the servo process the writer thread is the only other Python thread: `rt_priority` makes it SCHED_FIFO
+too (below the servo thread), so it is never descheduled by the machine's ordinary load while it holds the
+GIL the servo thread waits for (priority inversion: measured as 100–300 ms servo lags on a loaded machine).
 """
 from __future__ import annotations
 
@@ -13,12 +16,16 @@ from typing import Callable
 
 import numpy as np
 
+from device.loop import request_fifo
+
 _STOP = object()
 
 
 class ChunkWriter:
-    def __init__(self, write: Callable[[np.ndarray], None], name: str = "aclab-writer"):
+    def __init__(self, write: Callable[[np.ndarray], None], name: str = "aclab-writer",
+                 rt_priority: int | None = None):
         self._write = write
+        self.rt_priority = rt_priority
         self._q: queue.Queue = queue.Queue()
         self.written = 0            # samples handed to the store
         self.error: BaseException | None = None
@@ -30,6 +37,8 @@ class ChunkWriter:
         self._q.put(np.array(chunk, dtype=np.float64, copy=True))
 
     def _run(self) -> None:
+        if self.rt_priority is not None:
+            request_fifo(self.rt_priority)
         while True:
             item = self._q.get()
             if item is _STOP:

@@ -18,6 +18,7 @@ from device.omni import SimulatedOmni
 from device.recorder import Recorder
 
 CHUNK_SAMPLES = 250   # 250 ms per stored chunk: a kill -9 loses < ~0.5 s
+WRITER_RT_PRIORITY = 5   # SCHED_FIFO of the child's chunk-writer thread, below the servo thread's 10
 BUILDER = "backend.runner.device_link:build_trial"
 WARM_UP = "backend.runner.device_link:warm_up"
 HOLD_PHASE = task_flow.HOLD
@@ -74,7 +75,7 @@ def build_trial(shared, d: dict, hand):
     ws = Workspace.from_dict(d["workspace"])
     task = _task(d["kind"], d["spec"], ws)
     store = TrialWriter(get_engine(d["database"]), int(d["trial_id"]))
-    writer = ChunkWriter(store.write_chunk)
+    writer = ChunkWriter(store.write_chunk, rt_priority=WRITER_RT_PRIORITY)
     loop, flow, recorder = build(task, d["kind"], ws, hand, writer.put, int(d.get("start_end") or 0))
 
     def finish(status: str, fig: dict) -> dict:
