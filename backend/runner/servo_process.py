@@ -267,10 +267,13 @@ class ServoProcess:
 
     def stop(self, status: str = "interrupted", timeout: float = 10.0) -> dict:
         """Ask the loop to stop (the child finishes with `status` unless the flow was done), wait, read."""
-        if self.started_job and self.shared[READY] != ENDED:
+        if not self.started_job:               # idle (maybe still warming up): nothing to finish
+            self._conn.close()
+            self.process.terminate()
+            self.process.join(2)
+            return self.read()
+        if self.shared[READY] != ENDED:
             self.shared[IN["stop"]] = status_code(status)
-        else:
-            self._conn.close()                 # idle: EOF ends it
         self.process.join(timeout)
         if self.process.is_alive():
             self.process.terminate()
