@@ -261,6 +261,11 @@ class LiveSession:
                         self.history.append((time.time(), trial.snapshot()))
                         if trial.done:
                             self._trial_finished()
+                        elif trial.failed:          # its servo process died: kept, to be re-run
+                            log.error("session %s: the servo process of trial %s died", self.id,
+                                      self.trial_writer.trial_id)
+                            self._end_trial("interrupted")
+                            self.state = "instructions"
                     elif self.state == "rest" and time.monotonic() >= self.rest_until:
                         self.state = "instructions"
             except Exception:  # never let the monitor die silently

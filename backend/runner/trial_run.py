@@ -42,7 +42,13 @@ class TrialRun:
 
     @property
     def done(self) -> bool:
-        return self.servo.read()["done"] == 1.0 or self.servo.ended
+        """The task flow reached DONE (published by the servo process)."""
+        return self.servo.read()["done"] == 1.0
+
+    @property
+    def failed(self) -> bool:
+        """The servo process ended without the flow being done (it crashed or was killed)."""
+        return self.servo.ended and not self.done
 
     def stop(self, status: str) -> dict:
         """Stop the loop (the child drains the recorder and ends the trial with `status`, or "completed" if

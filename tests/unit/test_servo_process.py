@@ -102,3 +102,28 @@ def test_the_servo_process_stops_when_its_parent_is_killed():
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+def test_a_killed_servo_process_is_ended_without_a_final_status_and_a_stop_request_is_obeyed():
+    from backend.api.demo import BUILDER
+    from backend.runner.trial_run import TrialRun
+
+    runs = []
+    for kill in (True, False):
+        servo = ServoProcess(name="kill-test")
+        servo.set_hand(-0.08, -0.035)
+        servo.run(BUILDER, {"workspace": DEFAULT_WORKSPACE.to_dict()}, 120)
+        assert servo.running and not servo.ended
+        if kill:
+            os.kill(servo.process.pid, signal.SIGKILL)
+            servo.process.join(5)
+            out = servo.read()
+        else:
+            out = servo.stop("aborted")
+        runs.append((servo.ended, out["final_status"], out["done"]))
+        trial = TrialRun.__new__(TrialRun)       # only the servo-state views of a trial
+        trial.servo = servo
+        assert trial.failed and not trial.done
+    (k_ended, k_final, _), (s_ended, s_final, s_done) = runs
+    assert k_ended and math.isnan(k_final)          # the parent must mark that trial itself
+    assert s_ended and s_final == 3.0 and s_done == 0.0   # "aborted" as asked, flow not done
