@@ -1,6 +1,6 @@
 import pytest
 
-from tests.support import chromium_page, live_server
+from tests.support import chromium_page, live_server, operator_client
 
 
 @pytest.fixture(scope="module")
@@ -15,3 +15,10 @@ def server(tmp_path_factory):
 def page():
     with chromium_page() as pg:
         yield pg
+
+
+@pytest.fixture(scope="module")
+def op(server):
+    """An httpx client signed in as the operator on the module's server."""
+    with operator_client(server.base_url) as c:
+        yield c

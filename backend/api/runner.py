@@ -138,24 +138,28 @@ def _ws_session(app, token: str, ws: WebSocket, role: str) -> int | None:
         return None
 
 
-@router.websocket("/s/{token}/view")
-async def subject_view_ws(ws: WebSocket, token: str):
-    sid = await asyncio.to_thread(_ws_session, ws.app, token, ws, "view")
+async def _ws_live(ws: WebSocket, token: str, role: str):
+    """The live session a websocket may reach, or None after closing it with 4403."""
+    sid = await asyncio.to_thread(_ws_session, ws.app, token, ws, role)
     if sid is None:
         await ws.close(code=4403)
-        return
-    live = await asyncio.to_thread(_live, ws.app, sid)
-    await relay(ws, live.view.port)
+        return None
+    return await asyncio.to_thread(_live, ws.app, sid)
+
+
+@router.websocket("/s/{token}/view")
+async def subject_view_ws(ws: WebSocket, token: str):
+    live = await _ws_live(ws, token, "view")
+    if live is not None:
+        await relay(ws, live.view.port)
 
 
 @router.websocket("/ws/s/{token}/pointer")
 async def pointer_ws(ws: WebSocket, token: str):
     """Only the session's subject drives the hand; the newest connection of that subject owns the input."""
-    sid = await asyncio.to_thread(_ws_session, ws.app, token, ws, "pointer")
-    if sid is None:
-        await ws.close(code=4403)
+    live = await _ws_live(ws, token, "pointer")
+    if live is None:
         return
-    live = await asyncio.to_thread(_live, ws.app, sid)
     await ws.accept()
     owner = object()
     live.pointer_owner = owner

@@ -2,19 +2,11 @@
 codes not names, 404/409."""
 from __future__ import annotations
 
-import pytest
 
 from backend.db.samples import write_trial
 from bench.store_synthetic import synthetic_trial
 from device.default_protocol import DEFAULT_PROTOCOL
 from device.tasks import spec_kind, spec_to_dict
-from tests.support import operator_client
-
-
-@pytest.fixture(scope="module")
-def op(server):
-    with operator_client(server.base_url) as c:
-        yield c
 
 
 def _loc(r):

@@ -11,13 +11,6 @@ import pytest
 import websockets
 
 from tests.api.test_runner_fixtures import make_session
-from tests.support import operator_client
-
-
-@pytest.fixture(scope="module")
-def op(server):
-    with operator_client(server.base_url) as c:
-        yield c
 
 
 @contextmanager

@@ -14,12 +14,6 @@ from tests.support import live_server, operator_client
 
 
 @pytest.fixture(scope="module")
-def op(server):
-    with operator_client(server.base_url) as c:
-        yield c
-
-
-@pytest.fixture(scope="module")
 def recorded(server, op):
     tasks = op.get("/api/tasks").json()
     path_id = next(t["id"] for t in tasks if t["kind"] == "path")

@@ -10,18 +10,11 @@ from backend.db.samples import write_trial
 from bench.store_synthetic import synthetic_trial
 from device.tasks import build_task, spec_from_dict, task_geometry_dict
 from device.workspace import DEFAULT_WORKSPACE
-from tests.support import operator_client
 
 PATH = {"start": [-0.06, -0.03, 0.0], "end": [0.06, -0.03, 0.0], "n_middle": 3, "scale": 0.008,
         "n_obstacles": 2, "obstacle_radius": 0.004, "tube_radius": 0.001, "K": 500.0, "D": 0.5, "seed": 11}
 TARGET = {"centre": [0.0, -0.0325], "n_targets": 4, "radius": 0.02, "d_helpful": 0.004,
           "d_not_helpful": 0.005, "K": 400.0, "D": 0.4, "seed": 12}
-
-
-@pytest.fixture(scope="module")
-def op(server):
-    with operator_client(server.base_url) as c:
-        yield c
 
 
 def _loc(r):
