@@ -1,51 +1,29 @@
 """Operator and subject authentication.
 
-Passwords: hashlib.scrypt (n=2^14, r=8, p=1), 16-byte random salt, stored "scrypt$n$r$p$salt$hash" (hex).
+Passwords: backend/passwords.py (scrypt; `hash_password`, `verify_password` re-exported here).
 Sign-in: a random token in an http-only cookie; the database keeps only its sha256 (table auth_tokens),
 so logout and expiry are server-side.  Two cookies, so an operator can open a subject link in the same
 browser: `aclab_operator` (role operator) and `aclab_subject` (role subject, bound to one session).
-Dependencies: `require_operator` (401 without sign-in, 403 for a subject) and `require_subject_session`
-(the session of the {token} path parameter, 404 if unknown).
+The FastAPI dependencies built on these (`require_operator`, `require_subject_session`) are in
+backend/api/deps.py.
 """
 from __future__ import annotations
 
 import hashlib
-import hmac
 import secrets
 from datetime import datetime, timedelta, timezone
 
-from fastapi import Depends, HTTPException, Request, Response
+from fastapi import Request, Response
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
-from backend.db import get_db_session
 from backend.db.models import AuthToken, Operator, SubjectSession, utcnow
+from backend.passwords import hash_password, verify_password
 
 OPERATOR_COOKIE = "aclab_operator"
 SUBJECT_COOKIE = "aclab_subject"
 OPERATOR_TTL = timedelta(hours=12)
 SUBJECT_TTL = timedelta(days=7)
-_N, _R, _P = 2 ** 14, 8, 1
-
-
-def hash_password(password: str) -> str:
-    if not password:
-        raise ValueError("password: must not be empty")
-    salt = secrets.token_bytes(16)
-    digest = hashlib.scrypt(password.encode(), salt=salt, n=_N, r=_R, p=_P, dklen=32)
-    return f"scrypt${_N}${_R}${_P}${salt.hex()}${digest.hex()}"
-
-
-def verify_password(password: str, stored: str) -> bool:
-    try:
-        scheme, n, r, p, salt, digest = stored.split("$")
-        if scheme != "scrypt":
-            return False
-        got = hashlib.scrypt(password.encode(), salt=bytes.fromhex(salt), n=int(n), r=int(r), p=int(p),
-                             dklen=len(digest) // 2)
-    except (ValueError, TypeError):
-        return False
-    return hmac.compare_digest(got.hex(), digest)
 
 
 def _token_hash(token: str) -> str:
@@ -112,20 +90,5 @@ def subject_token_row(s: Session, request: Request) -> AuthToken | None:
     return _lookup(s, request.cookies.get(SUBJECT_COOKIE), "subject")
 
 
-def require_operator(request: Request, s: Session = Depends(get_db_session)) -> None:
-    if is_operator(s, request):
-        return
-    if subject_token_row(s, request) is not None:
-        raise HTTPException(403, "operator sign-in required (this browser holds a subject session)")
-    raise HTTPException(401, "operator sign-in required", headers={"WWW-Authenticate": "Cookie"})
-
-
-def require_subject_session(token: str, s: Session = Depends(get_db_session)) -> SubjectSession:
-    """The session a subject link /s/{token} names (404 if unknown).  The link's token is the capability:
-    it reaches that one session and nothing else; a browser that opens another link switches to that
-    session (a shared lab computer serves one subject after another), and no subject-side endpoint takes
-    a session id, so a subject cannot address a session whose token it was not given."""
-    sess = s.scalar(select(SubjectSession).where(SubjectSession.token == token))
-    if sess is None:
-        raise HTTPException(404, "unknown session link")
-    return sess
+__all__ = ["OPERATOR_COOKIE", "SUBJECT_COOKIE", "hash_password", "verify_password", "check_operator_password",
+           "sign_in_operator", "grant_subject_cookie", "sign_out", "is_operator", "subject_token_row"]

@@ -4,12 +4,14 @@ In the spirit of scikit-learn estimators: `fit(training segments)` returns self;
 times)` gives one score per time t (s after the segment start), higher = more intentional, causal: the
 score at t uses only `force[: round(t·1000)]` (at least one sample; beyond the segment end, the whole
 segment).  `save(path)` writes one .npz file (or into a binary file object) (arrays + a JSON header, no pickle) and `load(path)` reads it
-back — `models.registry.load` dispatches on the stored classifier name.  `metadata` holds the dataset,
+back — `models.registry.load` dispatches on the stored classifier name (so base never imports the registry).  `metadata` holds the dataset,
 seed, hyper-parameters and library versions.
 """
 from __future__ import annotations
 
+import hashlib
 import json
+from importlib.metadata import version
 from pathlib import Path
 from typing import Protocol, Sequence, runtime_checkable
 
@@ -30,8 +32,6 @@ class Classifier(Protocol):
 
 def library_versions() -> dict[str, str]:
     """Installed distribution versions (importlib.metadata: pywt's own __version__ lags its wheel)."""
-    from importlib.metadata import version
-
     dists = {"numpy": "numpy", "torch": "torch", "hmmlearn": "hmmlearn", "pywt": "PyWavelets",
              "sklearn": "scikit-learn"}
     return {key: version(dist) for key, dist in dists.items()}
@@ -49,8 +49,6 @@ def prefix_lengths(times: np.ndarray, n_samples: int) -> np.ndarray:
 
 def training_digest(segments: Sequence[Segment]) -> str:
     """SHA-1 of the sorted segment keys and labels: identifies the exact training set of a fitted model."""
-    import hashlib
-
     text = "\n".join(sorted(f"{s.key}:{s.label}" for s in segments))
     return hashlib.sha1(text.encode()).hexdigest()
 
@@ -110,17 +108,25 @@ class BaseClassifier:
 
     @classmethod
     def load(cls, path) -> "BaseClassifier":
-        with np.load(path if hasattr(path, "read") else Path(path), allow_pickle=False) as z:
-            header = json.loads(str(z["header"]))
-            arrays = {k[2:]: z[k] for k in z.files if k.startswith("s_")}
-        if cls.name != "base" and header["name"] != cls.name:
+        """Read a saved classifier of this class (`models.registry.load` reads one of any class)."""
+        header, arrays = read_saved(path)
+        if header["name"] != cls.name:
             raise ValueError(f"path: holds a {header['name']!r} model, not {cls.name!r}")
-        if cls.name == "base":
-            from models.registry import get
+        return cls.from_saved(header, arrays)
 
-            cls = get(header["name"])
+    @classmethod
+    def from_saved(cls, header: dict, arrays: dict[str, np.ndarray]) -> "BaseClassifier":
+        """The fitted classifier of a saved header and state (see `read_saved`)."""
         obj = cls(**header["params"])
         obj.metadata = header["metadata"]
         obj._set_state(arrays)
         obj.fitted = True
         return obj
+
+
+def read_saved(path) -> tuple[dict, dict[str, np.ndarray]]:
+    """(JSON header, state arrays) of a file written by `BaseClassifier.save` (a path or binary file object)."""
+    with np.load(path if hasattr(path, "read") else Path(path), allow_pickle=False) as z:
+        header = json.loads(str(z["header"]))
+        arrays = {k[2:]: z[k] for k in z.files if k.startswith("s_")}
+    return header, arrays

@@ -4,7 +4,7 @@
 """
 from __future__ import annotations
 
-from models.base import BaseClassifier
+from models.base import BaseClassifier, read_saved
 from models.baseline import ForceBaseline
 from models.hmm import HMMClassifier
 from models.nets import SpNN, StNN
@@ -40,4 +40,6 @@ def create(name: str, **params) -> BaseClassifier:
 
 
 def load(path) -> BaseClassifier:
-    return BaseClassifier.load(path)
+    """A saved classifier of any registered class (a path or binary file object)."""
+    header, arrays = read_saved(path)
+    return get(header["name"]).from_saved(header, arrays)

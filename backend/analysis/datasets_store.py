@@ -14,6 +14,7 @@ from backend.analysis.segments_store import load_segments
 from backend.db.engine import get_engine
 from backend.db.models import Dataset as DatasetRow
 from backend.db.models import DatasetSegment, FittedModel
+from models import registry
 from models.base import BaseClassifier
 from models.datasets import Dataset
 from models.segments import Segment
@@ -67,4 +68,4 @@ def load_fitted_model(database, model_id: int) -> BaseClassifier:
         if row is None or row.data is None:
             raise KeyError(f"model_id: no stored model {model_id}")
         blob = row.data
-    return BaseClassifier.load(io.BytesIO(blob))
+    return registry.load(io.BytesIO(blob))

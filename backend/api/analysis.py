@@ -10,20 +10,25 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi import APIRouter, Depends, HTTPException, Query
 from fastapi.responses import FileResponse, HTMLResponse
 from pydantic import BaseModel, Field, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.analysis import evaluation_store, reports, training
-from backend.auth import require_operator
-from backend.db import get_db_session
+from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
+from backend.config import Settings
+from backend.db import Database
 from backend.db.models import Dataset, Evaluation, FittedModel, Report, Subject, Trial
+from backend.jobs import JobManager
+from models.evaluation import confusion_at
+from models import registry
+from models.report.html import rebase
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
-ClassifierName = Literal["hmm", "stnn", "spnn", "baseline"]
+ClassifierName = Literal[tuple(registry.names())]  # type: ignore[valid-type]  # the registered classifiers
 
 
 class DatasetIn(BaseModel):
@@ -56,10 +61,8 @@ class TrainingIn(BaseModel):
     @field_validator("params")
     @classmethod
     def _known_params(cls, v: dict) -> dict:
-        from models.registry import get
-
         for name, over in v.items():
-            known = set(getattr(get(name), "defaults", dict)())
+            known = set(getattr(registry.get(name), "defaults", dict)())
             unknown = sorted(set(over) - known)
             if unknown:
                 raise ValueError(f"{name}: unknown hyper-parameter(s) {', '.join(unknown)}; "
@@ -78,10 +81,6 @@ class ReportIn(BaseModel):
     title: str = Field("aclab study", min_length=1, max_length=200)
 
 
-def _ctx(request: Request) -> tuple[str, str]:
-    return request.app.state.db.url, str(request.app.state.settings.data_dir)
-
-
 def _unprocessable(field: str, msg: str) -> HTTPException:
     return HTTPException(422, [{"loc": ["body", field], "msg": msg, "type": "value_error"}])
 
@@ -92,8 +91,8 @@ def _job_out(job) -> dict:
     return d
 
 
-def _submit(request: Request, kind: str, fn, **kw) -> dict:
-    job = request.app.state.jobs.submit(kind, fn, **kw)
+def _submit(jobs: JobManager, kind: str, fn, **kw) -> dict:
+    job = jobs.submit(kind, fn, **kw)
     return {"job_id": job.id, "job": _job_out(job)}
 
 
@@ -112,14 +111,14 @@ def options(s: Session = Depends(get_db_session)) -> dict:
 
 # ------------------------------------------------------------------ datasets
 @router.post("/api/datasets", status_code=202)
-def create_datasets(body: DatasetIn, request: Request) -> dict:
-    url, _ = _ctx(request)
+def create_datasets(body: DatasetIn, db: Database = Depends(get_db), jobs: JobManager = Depends(get_jobs)) -> dict:
+    url = db.url
     flt = training.TrialFilter(None if body.task_kind == "both" else body.task_kind, body.subjects, body.source,
                                body.trial_ids)
     if not training.select_trials(url, flt):
         field = "trial_ids" if body.trial_ids else ("subjects" if body.subjects else "task_kind")
         raise _unprocessable(field, "no completed trials match these filters")
-    return _submit(request, "dataset", training.build_datasets, database_url=url, filters=flt.to_dict(),
+    return _submit(jobs, "dataset", training.build_datasets, database_url=url, filters=flt.to_dict(),
                    method=body.method, seed=body.seed, name=body.name, margin=body.label_margin)
 
 
@@ -144,16 +143,17 @@ def get_dataset(dataset_id: int, s: Session = Depends(get_db_session)) -> dict:
 
 # ------------------------------------------------------------------ training, models, evaluations
 @router.post("/api/training", status_code=202)
-def start_training(body: TrainingIn, request: Request, s: Session = Depends(get_db_session)) -> dict:
+def start_training(body: TrainingIn, s: Session = Depends(get_db_session), db: Database = Depends(get_db),
+                   jobs: JobManager = Depends(get_jobs)) -> dict:
     _get(s, Dataset, body.dataset_id, "dataset")
-    url, _ = _ctx(request)
-    return _submit(request, "training", training.train, database_url=url, dataset_id=body.dataset_id,
+    url = db.url
+    return _submit(jobs, "training", training.train, database_url=url, dataset_id=body.dataset_id,
                    classifiers=list(body.classifiers), mode=body.mode, seed=body.seed, params=body.params)
 
 
 @router.get("/api/jobs/{job_id}")
-def get_job(job_id: str, request: Request) -> dict:
-    job = request.app.state.jobs.get(job_id)
+def get_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
+    job = jobs.get(job_id)
     if job is None:
         raise HTTPException(404, f"no job {job_id}")
     return _job_out(job)
@@ -174,11 +174,12 @@ def get_model(model_id: int, s: Session = Depends(get_db_session)) -> dict:
 
 
 @router.post("/api/evaluations", status_code=202)
-def start_evaluation(body: EvaluationIn, request: Request, s: Session = Depends(get_db_session)) -> dict:
+def start_evaluation(body: EvaluationIn, s: Session = Depends(get_db_session), db: Database = Depends(get_db),
+                     jobs: JobManager = Depends(get_jobs)) -> dict:
     for mid in body.model_ids:
         _get(s, FittedModel, mid, "model")
-    url, _ = _ctx(request)
-    return _submit(request, "evaluation", evaluation_store.evaluate_models, database_url=url,
+    url = db.url
+    return _submit(jobs, "evaluation", evaluation_store.evaluate_models, database_url=url,
                    model_ids=list(body.model_ids), t_max=body.t_max, step=body.step)
 
 
@@ -205,8 +206,6 @@ def evaluation_confusion(evaluation_id: int, t: float = Query(..., gt=0, descrip
                          s: Session = Depends(get_db_session)) -> dict:
     """Confusion matrix [[TN, FP], [FN, TP]] at the grid time nearest `t`, for an explicit threshold or the
     specificity-first threshold Γ(t) of `sp_level` (one of the evaluated levels)."""
-    from models.evaluation import confusion_at
-
     row = _get(s, Evaluation, evaluation_id, "evaluation")
     e, scores, labels, _ = evaluation_store.unpack(row.data)
     if not e.times[0] - 1e-9 <= t <= e.times[-1] + 1e-9:
@@ -230,14 +229,15 @@ def evaluation_confusion(evaluation_id: int, t: float = Query(..., gt=0, descrip
 
 # ------------------------------------------------------------------ reports
 @router.post("/api/reports", status_code=202)
-def start_report(body: ReportIn, request: Request, s: Session = Depends(get_db_session)) -> dict:
+def start_report(body: ReportIn, s: Session = Depends(get_db_session), db: Database = Depends(get_db), jobs: JobManager = Depends(get_jobs),
+                 settings: Settings = Depends(get_settings)) -> dict:
     for did in body.dataset_ids:
         _get(s, Dataset, did, "dataset")
         if not s.scalar(select(func.count()).select_from(FittedModel).where(FittedModel.dataset_id == did)):
             raise _unprocessable("dataset_ids", f"dataset {did} has no trained models; train it first")
-    url, data_dir = _ctx(request)
+    url, data_dir = db.url, str(settings.data_dir)
     rid = reports.create_report_row(url, body.dataset_ids, body.title)
-    out = _submit(request, "report", reports.build_report, database_url=url, data_dir=data_dir, report_id=rid,
+    out = _submit(jobs, "report", reports.build_report, database_url=url, data_dir=data_dir, report_id=rid,
                   dataset_ids=list(body.dataset_ids), title=body.title)
     return {**out, "report_id": rid}
 
@@ -256,12 +256,12 @@ def list_reports(s: Session = Depends(get_db_session)) -> list[dict]:
     return [_report_info(r) for r in s.scalars(select(Report).order_by(Report.id))]
 
 
-def _report_file(request: Request, s: Session, report_id: int, name: str) -> Path:
+def _report_file(settings: Settings, s: Session, report_id: int, name: str) -> Path:
     row = _get(s, Report, report_id, "report")
     if (row.meta or {}).get("status") != "done":
         raise HTTPException(404, f"report {report_id} is not ready (status {(row.meta or {}).get('status')})")
     stored = ((row.meta or {}).get("files") or {}).get("folder")
-    folder = Path(stored or reports.report_folder(request.app.state.settings.data_dir, report_id)).resolve()
+    folder = Path(stored or reports.report_folder(settings.data_dir, report_id)).resolve()
     path = (folder / name).resolve()
     if folder not in path.parents or not path.is_file():
         raise HTTPException(404, f"report {report_id} has no file {name}")
@@ -273,27 +273,29 @@ def report_json(report_id: int, s: Session = Depends(get_db_session)) -> dict:
     return _report_info(_get(s, Report, report_id, "report"))
 
 
-@router.get("/api/reports/{report_id:int}.zip")
-def report_zip(report_id: int, request: Request, s: Session = Depends(get_db_session)):
-    return FileResponse(_report_file(request, s, report_id, "report.zip"), media_type="application/zip",
+@router.get("/api/reports/{report_id:int}.zip", response_class=FileResponse)
+def report_zip(report_id: int, s: Session = Depends(get_db_session),
+               settings: Settings = Depends(get_settings)):
+    return FileResponse(_report_file(settings, s, report_id, "report.zip"), media_type="application/zip",
                         filename=f"aclab-report-{report_id}.zip")
 
 
-@router.get("/api/reports/{report_id:int}.pdf")
-def report_pdf(report_id: int, request: Request, s: Session = Depends(get_db_session)):
-    return FileResponse(_report_file(request, s, report_id, "report.pdf"), media_type="application/pdf",
+@router.get("/api/reports/{report_id:int}.pdf", response_class=FileResponse)
+def report_pdf(report_id: int, s: Session = Depends(get_db_session),
+               settings: Settings = Depends(get_settings)):
+    return FileResponse(_report_file(settings, s, report_id, "report.pdf"), media_type="application/pdf",
                         filename=f"aclab-report-{report_id}.pdf")
 
 
 @router.get("/api/reports/{report_id:int}", response_class=HTMLResponse)
 @router.get("/api/reports/{report_id:int}/", response_class=HTMLResponse, include_in_schema=False)
-def report_html(report_id: int, request: Request, s: Session = Depends(get_db_session)):
-    from models.report.html import rebase
-
-    page = _report_file(request, s, report_id, "index.html").read_text(encoding="utf-8")
+def report_html(report_id: int, s: Session = Depends(get_db_session),
+                settings: Settings = Depends(get_settings)):
+    page = _report_file(settings, s, report_id, "index.html").read_text(encoding="utf-8")
     return HTMLResponse(rebase(page, f"/api/reports/{report_id}/"))
 
 
-@router.get("/api/reports/{report_id:int}/{name:path}")
-def report_file(report_id: int, name: str, request: Request, s: Session = Depends(get_db_session)):
-    return FileResponse(_report_file(request, s, report_id, name))
+@router.get("/api/reports/{report_id:int}/{name:path}", response_class=FileResponse)
+def report_file(report_id: int, name: str, s: Session = Depends(get_db_session),
+                settings: Settings = Depends(get_settings)):
+    return FileResponse(_report_file(settings, s, report_id, name))

@@ -7,7 +7,7 @@ from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from sqlalchemy.orm import Session
 
 from backend import auth
-from backend.db import get_db_session
+from backend.api.deps import get_db_session
 from backend.schemas import LoginIn, MeOut
 
 router = APIRouter(prefix="/api/auth", tags=["auth"])

@@ -1,11 +1,7 @@
 """Live device demo (make run): the simulated Omni in a real-time servo loop, driven from a web page.
 
-A guidance tube (a gentle S-curve, r = 4 mm) and a wall (x > 45 mm forbidden) built directly from
-device/geometry + device/constraints; the page selects which one is enforced (`mode` "tube" | "wall": both
-at once would pull the tip back to the tube while it pushes on the wall).  The loop runs in its own
-process (spawned on start by backend/runner/servo_process.py, device/loop.py RealTimeRunner inside it) so
-the web server can never stall it, not even through the GIL; shared memory carries the hand in and the state
-out.  The hand position comes from
+The demo itself (tube or wall, the servo process) is backend/runner/demo.py; these are its routes, which
+select the mode (`"tube"` | `"wall"`).  The hand position comes from
 POST /api/demo/hand {x, y} (m) or the websocket /api/demo/ws, which also streams the live state
 (tip, hand, |f|, penetration, m, q, lag, misses) at ~30 Hz.  Open (no sign-in): it touches no stored data.
 
@@ -16,176 +12,18 @@ from __future__ import annotations
 
 import asyncio
 import json
-import math
-import threading
 from pathlib import Path
-from typing import Literal
 
-import numpy as np
-from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Depends, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field, ValidationError
 
-from device.constraints import GuidanceConstraint, RegionalConstraint
-from device.geometry import Polyline, Wall
-from backend.runner.servo_process import IN, ServoProcess, ServoSetup
-from device.loop import ServoLoop
-from device.omni import SimulatedOmni
-from device.recorder import Recorder
-from device.workspace import DEFAULT_WORKSPACE, Workspace
+from backend.api.deps import demo_of, get_demo
+from backend.runner.demo import HAND_RANGE, LiveDemo, Mode
 
 FRONTEND = Path(__file__).resolve().parent.parent.parent / "frontend"
 router = APIRouter(tags=["demo"])
-
-TUBE_RADIUS = 0.004          # m
-TUBE_K, TUBE_D = 800.0, 0.5  # N/m, N·s/m
-WALL_X = 0.045               # m, forbidden region x > WALL_X
-WALL_K, WALL_D = 800.0, 0.5
 STREAM_PERIOD = 1 / 30       # s
-HAND_RANGE = 0.25            # m, accepted |x|, |y| (clamped to the workspace by the loop)
-Mode = Literal["tube", "wall"]
-
-
-def demo_path() -> np.ndarray:
-    """Dense S-curve from (−80, −35) mm to (20, −35) mm, 0.2 mm spacing."""
-    x = np.linspace(-0.080, 0.020, 501)
-    y = -0.035 + 0.012 * np.sin(2 * np.pi * (x + 0.080) / 0.100)
-    return np.column_stack([x, y])
-
-
-class DemoConstraint:
-    """The demo's tube or wall, whichever `mode` selects (the loop calls force() per sample)."""
-
-    def __init__(self) -> None:
-        self.path = Polyline(demo_path())
-        self.wall = Wall(WALL_X, 0.0, 1.0, 0.0)
-        self.tube = GuidanceConstraint(self.path, TUBE_RADIUS, TUBE_K, TUBE_D)
-        self.regional = RegionalConstraint([self.wall], WALL_K, WALL_D)
-        self.regional.active = 0
-        self.mode: str = "tube"
-        self._active = self.tube
-        for c in (self.tube, self.regional):   # first calls load numba kernels: do it now, not mid-run
-            c.force(0.0, -0.035, 0.0, 0.0)
-
-    def set_mode(self, mode: str) -> None:
-        self._active = self.tube if mode == "tube" else self.regional
-        self.mode = mode
-
-    def force(self, x, y, vx, vy):
-        return self._active.force(x, y, vx, vy)
-
-
-MODES = ("tube", "wall")
-BUILDER = "backend.api.demo:build_demo_loop"
-
-
-def build_demo_loop(shared, description: dict, hand) -> ServoSetup:
-    """Servo-process builder: the demo loop, the tip at rest under the hand; mode changes are polled."""
-    w = Workspace.from_dict(description["workspace"])
-    constraint = DemoConstraint()
-    constraint.set_mode(MODES[int(shared[IN["select"]])])
-    device = SimulatedOmni()
-    hx, hy = min(max(hand.x, w.x_min), w.x_max), min(max(hand.y, w.y_min), w.y_max)
-    device.place_tip(hx, hy, w.z_plane)
-    loop = ServoLoop(device, constraint, Recorder(keep=False, chunk_samples=1000), hand, w)
-
-    def poll(sh) -> None:
-        mode = MODES[int(sh[IN["select"]])]
-        if mode != constraint.mode:
-            constraint.set_mode(mode)
-
-    return ServoSetup(loop, poll=poll)
-
-
-def _num(v):
-    """JSON-safe float (NaN/inf → None)."""
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
-class LiveDemo:
-    """One demo servo process per server, started on demand (backend/runner/servo_process.py).
-
-    The loop runs in its own process (multiprocessing, spawn), not only its own thread: the web server's
-    threads then never hold the servo loop's GIL, so a busy (or preempted) request handler cannot delay a
-    servo step.  Hand and mode go in, the loop state and real-time figures come out through one shared
-    float64 array (seqlock-consistent snapshots)."""
-
-    def __init__(self, workspace: Workspace = DEFAULT_WORKSPACE):
-        self.workspace = workspace
-        self.constraint = DemoConstraint()          # geometry for the page (the process builds its own)
-        start = self.constraint.path.points[0]
-        self._hand = (float(start[0]), float(start[1]))
-        self.servo: ServoProcess | None = None
-        self._guard = threading.Lock()
-
-    @property
-    def mode(self) -> str:
-        return self.constraint.mode
-
-    def set_mode(self, mode: str) -> None:
-        self.constraint.set_mode(mode)
-        servo = self.servo
-        if servo is not None:
-            servo.set_input("select", MODES.index(mode))
-
-    def set_hand(self, x: float, y: float) -> None:
-        self._hand = (float(x), float(y))
-        servo = self.servo
-        if servo is not None:
-            servo.set_hand(x, y)
-
-    @property
-    def hand_xy(self) -> tuple[float, float]:
-        return self._hand
-
-    @property
-    def running(self) -> bool:
-        return self.servo is not None and self.servo.running
-
-    def start(self, mode: str | None = None, timeout: float = 60.0) -> None:
-        with self._guard:
-            if mode:
-                self.set_mode(mode)
-            if self.running:
-                return
-            servo = ServoProcess(name="aclab-demo-servo")
-            servo.set_hand(*self._hand)
-            servo.set_input("select", MODES.index(self.mode))
-            self.servo = servo
-            try:
-                servo.run(BUILDER, {"workspace": self.workspace.to_dict()}, timeout)
-            except RuntimeError as exc:
-                servo.stop()
-                raise RuntimeError("the demo servo process did not start") from exc
-
-    def stop(self) -> None:
-        with self._guard:
-            if self.servo is not None and self.servo.alive:
-                self.servo.stop()
-
-    def snapshot(self) -> dict:
-        out = {"running": self.running, "mode": self.mode, "hand_set": list(self.hand_xy)}
-        if self.servo is None:
-            return out
-        v = self.servo.read()
-        out.update({k: _num(v[k]) for k in ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration",
-                                             "lag", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t")})
-        out.update(xeq=[_num(v["xeq_x"]), _num(v["xeq_y"])], fb=_num(math.hypot(v["fbx"], v["fby"], v["fbz"])),
-                   saturated=int(v["saturated"]) if v["saturated"] == v["saturated"] else 0,
-                   steps=int(v["steps"]) if v["steps"] == v["steps"] else 0,
-                   samples=None if math.isnan(v["samples"]) else int(v["samples"]),
-                   misses=None if math.isnan(v["misses"]) else int(v["misses"]),
-                   rt_scheduled=bool(v["rt_scheduled"] == 1.0), error="servo loop failed" if v["failed"] == 1.0 else None)
-        return out
-
-    def geometry(self) -> dict:
-        pts = self.constraint.path.points
-        w = self.constraint.wall
-        return {"path": pts[::5].tolist() + [pts[-1].tolist()], "tube_radius": TUBE_RADIUS,
-                "wall": {"px": w.px, "py": w.py, "nx": w.nx, "ny": w.ny},
-                "K": {"tube": TUBE_K, "wall": WALL_K}, "workspace": self.workspace.to_dict(),
-                "modes": list(MODES)}
 
 
 class StartIn(BaseModel):
@@ -201,52 +39,41 @@ class HandIn(BaseModel):
     y: float = Field(ge=-HAND_RANGE, le=HAND_RANGE, allow_inf_nan=False, description="hand y (m)")
 
 
-def get_demo(app) -> LiveDemo:
-    demo = getattr(app.state, "demo", None)
-    if demo is None:
-        demo = app.state.demo = LiveDemo()
-    return demo
-
-
 @router.get("/demo", include_in_schema=False)
 def demo_page() -> FileResponse:
     return FileResponse(FRONTEND / "demo.html", headers={"Cache-Control": "no-store"})
 
 
 @router.get("/api/demo/geometry")
-def geometry(request: Request) -> dict:
-    return get_demo(request.app).geometry()
+def geometry(demo: LiveDemo = Depends(get_demo)) -> dict:
+    return demo.geometry()
 
 
 @router.get("/api/demo/state")
-def state(request: Request) -> dict:
-    return get_demo(request.app).snapshot()
+def state(demo: LiveDemo = Depends(get_demo)) -> dict:
+    return demo.snapshot()
 
 
 @router.post("/api/demo/start")
-def start(request: Request, body: StartIn | None = None) -> dict:
-    demo = get_demo(request.app)
+def start(body: StartIn | None = None, demo: LiveDemo = Depends(get_demo)) -> dict:
     demo.start(body.mode if body else None)
     return demo.snapshot()
 
 
 @router.post("/api/demo/stop")
-def stop(request: Request) -> dict:
-    demo = get_demo(request.app)
+def stop(demo: LiveDemo = Depends(get_demo)) -> dict:
     demo.stop()
     return demo.snapshot()
 
 
 @router.post("/api/demo/mode")
-def set_mode(request: Request, body: ModeIn) -> dict:
-    demo = get_demo(request.app)
+def set_mode(body: ModeIn, demo: LiveDemo = Depends(get_demo)) -> dict:
     demo.set_mode(body.mode)
     return demo.snapshot()
 
 
 @router.post("/api/demo/hand")
-def set_hand(request: Request, body: HandIn) -> dict:
-    demo = get_demo(request.app)
+def set_hand(body: HandIn, demo: LiveDemo = Depends(get_demo)) -> dict:
     demo.set_hand(body.x, body.y)
     return {"hand_set": list(demo.hand_xy), "running": demo.running}
 
@@ -283,9 +110,8 @@ async def handle_message(demo: LiveDemo, text: str) -> dict | None:
 
 
 @router.websocket("/api/demo/ws")
-async def demo_ws(ws: WebSocket) -> None:
+async def demo_ws(ws: WebSocket, demo: LiveDemo = Depends(get_demo)) -> None:
     await ws.accept()
-    demo = get_demo(ws.app)
 
     async def receive() -> None:
         while True:
@@ -307,6 +133,5 @@ async def demo_ws(ws: WebSocket) -> None:
 
 
 async def shutdown(app) -> None:
-    demo = getattr(app.state, "demo", None)
-    if demo is not None:
-        demo.stop()
+    if getattr(app.state, "demo", None) is not None:
+        demo_of(app).stop()

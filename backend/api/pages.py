@@ -11,7 +11,7 @@ from fastapi.responses import FileResponse, RedirectResponse
 from sqlalchemy.orm import Session
 
 from backend.auth import is_operator
-from backend.db import get_db_session
+from backend.api.deps import get_db_session
 
 PAGES = Path(__file__).resolve().parent.parent.parent / "frontend" / "pages"
 router = APIRouter(include_in_schema=False)

@@ -5,8 +5,7 @@ from fastapi import APIRouter, Depends, HTTPException, Response
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.auth import require_operator
-from backend.db import get_db_session
+from backend.api.deps import get_db_session, require_operator
 from backend.db.models import Protocol, ProtocolTask, SubjectSession, Task
 from backend.schemas import ProtocolIn, ProtocolOut, field_error
 

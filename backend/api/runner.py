@@ -24,8 +24,9 @@ from fastapi.responses import FileResponse, HTMLResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import select
 
-from backend.auth import grant_subject_cookie, is_operator, require_operator, require_subject_session, subject_token_row
-from backend.db import get_db_session
+from backend.api.deps import (get_db_session, get_session_manager, require_operator, require_subject_session,
+                              session_manager_of)
+from backend.auth import grant_subject_cookie, is_operator, subject_token_row
 from backend.db.models import SubjectSession
 from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
@@ -38,22 +39,10 @@ LIVE_HZ = 20.0
 SERVO_WARM_TIMEOUT = 60.0     # s the server start waits for the first servo process to warm up
 
 
-def _manager(app) -> SessionManager:
-    mgr = getattr(app.state, "runner", None)
-    if mgr is None:
-        db = getattr(app.state, "db", None)
-        if db is None:  # the store stage normally sets app.state.db in its startup
-            from backend.db import Database
-
-            db = app.state.db = Database(app.state.settings.database_url)
-        mgr = app.state.runner = SessionManager(db)
-    return mgr
-
-
 async def startup(app) -> None:
     """Create the session manager and let its first servo process warm up (seconds of imports and compiled
     kernels) before the server takes requests: the first trial then starts within milliseconds."""
-    mgr = await asyncio.to_thread(_manager, app)
+    mgr = await asyncio.to_thread(session_manager_of, app)
     await asyncio.to_thread(mgr.servo_pool.prime, SERVO_WARM_TIMEOUT)
 
 
@@ -63,8 +52,8 @@ async def shutdown(app) -> None:
         await asyncio.to_thread(mgr.close)
 
 
-def _live(app, session_id: int) -> LiveSession:
-    live = _manager(app).get(session_id)
+def _live(mgr: SessionManager, session_id: int) -> LiveSession:
+    live = mgr.get(session_id)
     if live is None:
         raise HTTPException(404, f"session_id: no session {session_id}")
     return live
@@ -98,16 +87,17 @@ def _viser_index() -> str:
 
 
 @router.get("/api/s/{token}/state")
-async def subject_state(request: Request, aspect: float = 1.0, sess=Depends(require_subject_session)) -> dict:
+async def subject_state(aspect: float = 1.0, sess=Depends(require_subject_session),
+                        mgr: SessionManager = Depends(get_session_manager)) -> dict:
     if not (0.05 < aspect < 20):
         raise HTTPException(422, [{"loc": ["query", "aspect"], "msg": "must be a width/height ratio in (0.05, 20)"}])
-    live = await asyncio.to_thread(_live, request.app, sess.id)
+    live = await asyncio.to_thread(_live, mgr, sess.id)
     return {**live.public_state(), **live.scene_info(aspect), "view_host": os.environ.get("ACLAB_VIEW_HOST") or None}
 
 
 @router.post("/api/s/{token}/begin")
-async def subject_begin(request: Request, sess=Depends(require_subject_session)) -> dict:
-    live = await asyncio.to_thread(_live, request.app, sess.id)
+async def subject_begin(sess=Depends(require_subject_session), mgr: SessionManager = Depends(get_session_manager)) -> dict:
+    live = await asyncio.to_thread(_live, mgr, sess.id)
     await _act(live.begin)
     return live.public_state()
 
@@ -117,15 +107,16 @@ class StartEnd(BaseModel):
 
 
 @router.post("/api/s/{token}/start-end")
-async def subject_start_end(body: StartEnd, request: Request, sess=Depends(require_subject_session)) -> dict:
-    live = await asyncio.to_thread(_live, request.app, sess.id)
+async def subject_start_end(body: StartEnd, sess=Depends(require_subject_session),
+                            mgr: SessionManager = Depends(get_session_manager)) -> dict:
+    live = await asyncio.to_thread(_live, mgr, sess.id)
     await _act(live.choose_start, body.end)
     return live.public_state()
 
 
 def _ws_session(app, token: str, ws: WebSocket, role: str) -> int | None:
     """Session id if this websocket's cookies allow it: the subject of that session (or an operator)."""
-    db = _manager(app).db
+    db = session_manager_of(app).db
     with db.session() as s:
         sid = s.scalar(select(SubjectSession.id).where(SubjectSession.token == token))
         if sid is None:
@@ -144,7 +135,7 @@ async def _ws_live(ws: WebSocket, token: str, role: str):
     if sid is None:
         await ws.close(code=4403)
         return None
-    return await asyncio.to_thread(_live, ws.app, sid)
+    return await asyncio.to_thread(_live, session_manager_of(ws.app), sid)
 
 
 @router.websocket("/s/{token}/view")
@@ -208,23 +199,24 @@ async def live_sessions(request: Request) -> list[dict]:
 
 
 @router.get("/api/runner/sessions/{session_id}", dependencies=[Depends(require_operator)])
-async def live_session(session_id: int, request: Request) -> dict:
-    live = await asyncio.to_thread(_live, request.app, session_id)
+async def live_session(session_id: int, mgr: SessionManager = Depends(get_session_manager)) -> dict:
+    live = await asyncio.to_thread(_live, mgr, session_id)
     d = live.public_state()
     d.update(subject=live.rec.subject_code, protocol=live.rec.protocol_name, token=live.rec.token)
     return d
 
 
 @router.post("/api/sessions/{session_id}/start", dependencies=[Depends(require_operator)])
-async def op_start(session_id: int, request: Request, body: StartBody | None = None) -> dict:
-    live = await asyncio.to_thread(_live, request.app, session_id)
+async def op_start(session_id: int, body: StartBody | None = None,
+                   mgr: SessionManager = Depends(get_session_manager)) -> dict:
+    live = await asyncio.to_thread(_live, mgr, session_id)
     await _act(live.start, body.rest_s if body else None)
     return live.public_state()
 
 
 def _op_action(name: str):
-    async def action(session_id: int, request: Request) -> dict:
-        live = await asyncio.to_thread(_live, request.app, session_id)
+    async def action(session_id: int, mgr: SessionManager = Depends(get_session_manager)) -> dict:
+        live = await asyncio.to_thread(_live, mgr, session_id)
         await _act(getattr(live, name.replace("-", "_")))
         return live.public_state()
 
@@ -238,7 +230,7 @@ for _name in ("pause", "resume", "abort", "skip-rest"):
 
 
 def _ws_operator(app, ws: WebSocket) -> bool:
-    with _manager(app).db.session() as s:
+    with session_manager_of(app).db.session() as s:
         return is_operator(s, ws)
 
 
@@ -247,7 +239,7 @@ async def live_ws(ws: WebSocket, session_id: int):
     if not await asyncio.to_thread(_ws_operator, ws.app, ws):
         await ws.close(code=4403)
         return
-    live = await asyncio.to_thread(_manager(ws.app).get, session_id)
+    live = await asyncio.to_thread(session_manager_of(ws.app).get, session_id)
     if live is None:
         await ws.close(code=4404)
         return

@@ -1,7 +1,7 @@
 """/api/sessions: a subject running a protocol.  POST gives the subject's link /s/{token}; the token is the
 only key a subject holds.  GET /api/s/{token}/session is the subject-side view of its own session (it
 also gives the browser the subject cookie); the runner stage adds the other /api/s/{token}/... endpoints
-with `backend.auth.require_subject_session`."""
+with `backend.require_subject_session`."""
 from __future__ import annotations
 
 import secrets
@@ -11,12 +11,12 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend import auth
-from backend.db import get_db_session
+from backend.api.deps import get_db_session, require_operator, require_subject_session
 from backend.db.models import Protocol, Subject, SubjectSession
 from backend.schemas import SessionIn, SessionOut, SubjectSessionOut, field_error
 
 router = APIRouter(tags=["sessions"])
-operator = [Depends(auth.require_operator)]
+operator = [Depends(require_operator)]
 
 
 def session_out(x: SubjectSession) -> SessionOut:
@@ -55,7 +55,7 @@ def get_session(session_id: int, s: Session = Depends(get_db_session)):
 
 @router.get("/api/s/{token}/session", response_model=SubjectSessionOut)
 def subject_view(request: Request, response: Response,
-                 x: SubjectSession = Depends(auth.require_subject_session),
+                 x: SubjectSession = Depends(require_subject_session),
                  s: Session = Depends(get_db_session)):
     own = auth.subject_token_row(s, request)
     if not auth.is_operator(s, request) and (own is None or own.session_id != x.id):

@@ -11,14 +11,16 @@ from __future__ import annotations
 
 import os
 
-from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi import APIRouter, Depends, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.auth import require_operator
-from backend.db import get_db_session
+from backend.api.deps import get_db_session, get_jobs, get_settings, require_operator
+from backend.cohorts import cohort_job
+from backend.config import Settings
 from backend.db.models import Protocol, Trial
+from backend.jobs import JobManager
 from backend.schemas import field_error
 
 router = APIRouter(prefix="/api/simulate", tags=["simulate"], dependencies=[Depends(require_operator)])
@@ -34,31 +36,30 @@ class SimulateIn(BaseModel):
     workers: int = Field(2, ge=1, le=64, description="worker processes")
 
 
-def _submit(request_app, subjects: int, seed: int, protocol_id: int | None, workers: int):
-    from backend.cohorts import cohort_job
-
-    return request_app.state.jobs.submit("cohort", cohort_job, database_url=request_app.state.settings.database_url,
-                                         subjects=subjects, seed=seed, protocol_id=protocol_id, workers=workers)
+def _submit(jobs: JobManager, settings: Settings, subjects: int, seed: int, protocol_id: int | None, workers: int):
+    return jobs.submit("cohort", cohort_job, database_url=settings.database_url,
+                       subjects=subjects, seed=seed, protocol_id=protocol_id, workers=workers)
 
 
 @router.post("", status_code=202)
-def start(body: SimulateIn, request: Request, s: Session = Depends(get_db_session)) -> dict:
+def start(body: SimulateIn, s: Session = Depends(get_db_session), jobs: JobManager = Depends(get_jobs),
+          settings: Settings = Depends(get_settings)) -> dict:
     if body.protocol_id is not None and s.get(Protocol, body.protocol_id) is None:
         raise field_error(["body", "protocol_id"], f"no protocol {body.protocol_id}")
-    job = _submit(request.app, body.subjects, body.seed, body.protocol_id, body.workers)
+    job = _submit(jobs, settings, body.subjects, body.seed, body.protocol_id, body.workers)
     return {"job": job.id, "status": job.status}
 
 
 @router.get("")
-def jobs(request: Request) -> list[dict]:
+def list_jobs(jobs: JobManager = Depends(get_jobs)) -> list[dict]:
     """Every cohort job of this server process, newest first."""
-    out = [j.to_dict() for j in request.app.state.jobs.jobs.values() if j.kind == "cohort"]
+    out = [j.to_dict() for j in jobs.jobs.values() if j.kind == "cohort"]
     return sorted(out, key=lambda j: -j["created"])
 
 
 @router.get("/{job_id}")
-def status(job_id: str, request: Request) -> dict:
-    job = request.app.state.jobs.get(job_id)
+def status(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
+    job = jobs.get(job_id)
     if job is None or job.kind != "cohort":
         raise HTTPException(404, f"no simulation job {job_id}")
     return job.to_dict()
@@ -70,6 +71,7 @@ async def startup(app) -> None:
     with app.state.db.session() as s:
         if s.scalar(select(Trial.id).limit(1)) is not None:
             return
-    job = _submit(app, DEFAULT_COHORT["subjects"], DEFAULT_COHORT["seed"], None, os.cpu_count() or 2)
+    job = _submit(app.state.jobs, app.state.settings, DEFAULT_COHORT["subjects"], DEFAULT_COHORT["seed"], None,
+                  os.cpu_count() or 2)
     app.state.auto_cohort_job = job.id
     print(f"aclab: empty store — generating the default virtual cohort in the background (job {job.id})")

@@ -14,10 +14,9 @@ from fastapi import APIRouter, Depends, HTTPException, Response
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.api.workspace import current_workspace
-from backend.auth import require_operator
-from backend.db import get_db_session
+from backend.api.deps import get_db_session, require_operator
 from backend.db.models import Protocol, ProtocolTask, Task, Trial
+from backend.design import current_workspace
 from backend.schemas import GeometryOut, TaskIn, TaskOut, TaskPreviewIn, field_error, loc_of
 from device.tasks import TaskValidationError, build_task, spec_from_dict, spec_to_dict, task_geometry_dict
 from device.workspace import Workspace
@@ -41,17 +40,6 @@ def build_from_body(kind: str, spec: dict, ws: Workspace) -> tuple[dict, dict]:
     except TaskValidationError as exc:
         raise field_error(_loc(exc.field), exc.reason, "value_error.task") from None
     return spec_to_dict(parsed), task_geometry_dict(task)
-
-
-def tasks_outside(s: Session, ws: Workspace) -> list[dict]:
-    """Saved tasks that fail validation against workspace `ws`, with the field and reason."""
-    bad = []
-    for t in s.scalars(select(Task).order_by(Task.id)):
-        try:
-            build_task(spec_from_dict(t.kind, t.spec), ws)
-        except TaskValidationError as exc:
-            bad.append({"id": t.id, "name": t.name, "field": exc.field, "reason": exc.reason})
-    return bad
 
 
 def _get(s: Session, task_id: int) -> Task:

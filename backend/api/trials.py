@@ -9,8 +9,8 @@ from fastapi.responses import StreamingResponse
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.auth import require_operator
-from backend.db import get_db_session
+from backend.api.deps import get_db, get_db_session, require_operator
+from backend.db import Database
 from backend.db.models import Subject, Trial
 from backend.db.samples import iter_csv, trial_npz
 from backend.schemas import TrialDetail, TrialOut
@@ -55,17 +55,17 @@ def get_trial(trial_id: int, s: Session = Depends(get_db_session)):
                        channels=[tuple(c) for c in t.channels])
 
 
-@router.get("/{trial_id}/samples.csv")
-def samples_csv(trial_id: int, request: Request, s: Session = Depends(get_db_session)):
+@router.get("/{trial_id}/samples.csv", response_class=StreamingResponse)
+def samples_csv(trial_id: int, s: Session = Depends(get_db_session), db: Database = Depends(get_db)):
     _row(s, trial_id)
-    return StreamingResponse(iter_csv(request.app.state.db, trial_id), media_type="text/csv",
+    return StreamingResponse(iter_csv(db, trial_id), media_type="text/csv",
                              headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.csv"'})
 
 
-@router.get("/{trial_id}/samples.npz")
-def samples_npz(trial_id: int, request: Request, s: Session = Depends(get_db_session)):
+@router.get("/{trial_id}/samples.npz", response_class=Response)
+def samples_npz(trial_id: int, s: Session = Depends(get_db_session), db: Database = Depends(get_db)):
     _row(s, trial_id)
-    return Response(trial_npz(request.app.state.db, trial_id), media_type="application/octet-stream",
+    return Response(trial_npz(db, trial_id), media_type="application/octet-stream",
                     headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.npz"'})
 
 

@@ -4,29 +4,12 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends
 from sqlalchemy.orm import Session
 
-from backend.auth import require_operator
-from backend.db import get_db_session
-from backend.db.bootstrap import ensure_defaults
-from backend.db.models import WorkspaceSettings
+from backend.api.deps import get_db_session, require_operator
+from backend.design import current_workspace, tasks_outside, workspace_row
 from backend.schemas import WorkspaceIO, WorkspaceSaved, field_error, loc_of
 from device.workspace import Workspace, WorkspaceError
 
 router = APIRouter(prefix="/api/workspace", tags=["workspace"], dependencies=[Depends(require_operator)])
-FIELDS = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max", "tau_max")
-
-
-def workspace_row(s: Session) -> WorkspaceSettings:
-    row = s.get(WorkspaceSettings, 1)
-    if row is None:
-        ensure_defaults(s)
-        s.commit()
-        row = s.get(WorkspaceSettings, 1)
-    return row
-
-
-def current_workspace(s: Session) -> Workspace:
-    row = workspace_row(s)
-    return Workspace.from_dict({k: getattr(row, k) for k in FIELDS})
 
 
 def parse_workspace(d: dict, loc_prefix: tuple = ("body",)) -> Workspace:
@@ -48,6 +31,4 @@ def put_workspace(body: WorkspaceIO, s: Session = Depends(get_db_session)) -> di
     for k, v in ws.to_dict().items():
         setattr(row, k, v)
     s.commit()
-    from backend.api.tasks import tasks_outside
-
     return {**ws.to_dict(), "tasks_outside": tasks_outside(s, ws)}

@@ -2,21 +2,19 @@
 operator (from a password), and trials a dead process left "running" marked "interrupted"."""
 from __future__ import annotations
 
-import logging
-
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
 from backend.db.models import Operator, Protocol, ProtocolTask, Task, Trial, WorkspaceSettings, utcnow
+from backend.passwords import hash_password
+from device.tasks import DEFAULT_PROTOCOL, spec_kind, spec_to_dict
+from device.workspace import DEFAULT_WORKSPACE
 
 DEFAULT_PROTOCOL_NAME = "thesis-default"
-log = logging.getLogger("aclab.db")
 
 
 def ensure_defaults(s: Session) -> bool:
     """Create the workspace row and load the default protocol (20 tasks) once; True if loaded now."""
-    from device.workspace import DEFAULT_WORKSPACE
-
     ws = s.get(WorkspaceSettings, 1)
     if ws is None:
         d = DEFAULT_WORKSPACE.to_dict()
@@ -24,11 +22,6 @@ def ensure_defaults(s: Session) -> bool:
         s.add(ws)
         s.flush()
     if ws.defaults_loaded:
-        return False
-    try:
-        from device.tasks import DEFAULT_PROTOCOL, spec_kind, spec_to_dict
-    except ImportError as exc:  # the task stage has not shipped its default protocol yet: retry next start
-        log.warning("default protocol not available yet (%s)", exc)
         return False
     if s.scalar(select(Protocol).where(Protocol.name == DEFAULT_PROTOCOL_NAME)) is None:
         proto = Protocol(name=DEFAULT_PROTOCOL_NAME)
@@ -48,8 +41,6 @@ def ensure_defaults(s: Session) -> bool:
 
 def ensure_operator(s: Session, password: str, name: str = "operator") -> bool:
     """Create the operator with `password` if no operator exists yet; True if created."""
-    from backend.auth import hash_password
-
     if s.scalar(select(Operator.id).limit(1)) is not None:
         return False
     s.add(Operator(name=name, password_hash=hash_password(password)))
@@ -58,8 +49,6 @@ def ensure_operator(s: Session, password: str, name: str = "operator") -> bool:
 
 def set_operator_password(s: Session, password: str, name: str = "operator") -> bool:
     """Create operator `name` or replace its password; True if created."""
-    from backend.auth import hash_password
-
     op = s.scalar(select(Operator).where(Operator.name == name))
     if op is None:
         s.add(Operator(name=name, password_hash=hash_password(password)))

@@ -14,6 +14,9 @@ from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
+from backend.db.bootstrap import ensure_defaults, ensure_operator, mark_interrupted
+from backend.db.migrate import upgrade_to_head
+
 _ENGINES: dict[tuple[int, str], Engine] = {}
 _LOCK = threading.Lock()
 
@@ -67,15 +70,11 @@ class Database:
         return self.sessionmaker()
 
     def upgrade(self) -> None:
-        from backend.db.migrate import upgrade_to_head
-
         upgrade_to_head(self.engine)
 
     def startup(self, operator_password: str | None = None) -> dict:
         """Migrate to head, load the defaults once, create the operator from a password if none exists,
         and mark trials left "running" by a previous process as "interrupted"."""
-        from backend.db.bootstrap import ensure_defaults, ensure_operator, mark_interrupted
-
         self.upgrade()
         with self.session() as s, s.begin():
             loaded = ensure_defaults(s)

@@ -8,7 +8,7 @@ import pytest
 
 from device.hand import HAND_STIFFNESS
 
-WALL_X, WALL_K = 0.045, 800.0     # backend/api/demo.py
+WALL_X, WALL_K = 0.045, 800.0     # backend/runner/demo.py
 
 
 def wait_state(base, pred, timeout=10.0):
