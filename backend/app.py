@@ -19,6 +19,7 @@ from swagger_ui_bundle import swagger_ui_path
 from backend.config import Settings, get_settings
 from backend.db import Database
 from backend.jobs import JobManager
+from backend.schemas import HealthOut
 
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 
@@ -56,18 +57,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.db = Database(settings.database_url)
 
-    @app.get("/docs", include_in_schema=False)
+    @app.get("/docs", include_in_schema=False, response_class=HTMLResponse)
     def docs() -> HTMLResponse:  # Swagger UI from the swagger-ui-bundle package: no CDN
         return get_swagger_ui_html(openapi_url=app.openapi_url, title="aclab — API",
                                    swagger_js_url="/docs-assets/swagger-ui-bundle.js",
                                    swagger_css_url="/docs-assets/swagger-ui.css",
                                    swagger_favicon_url="/docs-assets/favicon-32x32.png")
 
-    @app.get("/api/health")
+    @app.get("/api/health", response_model=HealthOut)
     def health() -> dict:
         return {"status": "ok", "service": "aclab"}
 
-    @app.get("/", include_in_schema=False)
+    @app.get("/", include_in_schema=False, response_class=FileResponse)
     def index() -> FileResponse:
         return FileResponse(FRONTEND / "index.html")
 

@@ -22,6 +22,8 @@ from backend.config import Settings
 from backend.db import Database
 from backend.db.models import Dataset, Evaluation, FittedModel, Report, Subject, Trial
 from backend.jobs import JobManager
+from backend.schemas import (ConfusionOut, DatasetDetail, DatasetOut, EvaluationOut, JobOut, JobStarted, ModelDetail,
+                             ModelOut, OptionsOut, ReportOut, ReportStarted)
 from models.evaluation import confusion_at
 from models import registry
 from models.report.html import rebase
@@ -96,7 +98,7 @@ def _submit(jobs: JobManager, kind: str, fn, **kw) -> dict:
     return {"job_id": job.id, "job": _job_out(job)}
 
 
-@router.get("/api/analysis/options")
+@router.get("/api/analysis/options", response_model=OptionsOut)
 def options(s: Session = Depends(get_db_session)) -> dict:
     """What the analysis page offers: subject codes, sources and completed trials per task kind."""
     rows = s.execute(select(Trial.source, Trial.task_snapshot, Subject.code)
@@ -110,7 +112,7 @@ def options(s: Session = Depends(get_db_session)) -> dict:
 
 
 # ------------------------------------------------------------------ datasets
-@router.post("/api/datasets", status_code=202)
+@router.post("/api/datasets", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
 def create_datasets(body: DatasetIn, db: Database = Depends(get_db), jobs: JobManager = Depends(get_jobs)) -> dict:
     url = db.url
     flt = training.TrialFilter(None if body.task_kind == "both" else body.task_kind, body.subjects, body.source,
@@ -122,7 +124,7 @@ def create_datasets(body: DatasetIn, db: Database = Depends(get_db), jobs: JobMa
                    method=body.method, seed=body.seed, name=body.name, margin=body.label_margin)
 
 
-@router.get("/api/datasets")
+@router.get("/api/datasets", response_model=list[DatasetOut], response_model_exclude_unset=True)
 def list_datasets(s: Session = Depends(get_db_session)) -> list[dict]:
     return [training.dataset_info(r) for r in s.scalars(select(Dataset).order_by(Dataset.id))]
 
@@ -134,7 +136,7 @@ def _get(s: Session, model, oid: int, what: str):
     return row
 
 
-@router.get("/api/datasets/{dataset_id}")
+@router.get("/api/datasets/{dataset_id}", response_model=DatasetDetail, response_model_exclude_unset=True)
 def get_dataset(dataset_id: int, s: Session = Depends(get_db_session)) -> dict:
     row = _get(s, Dataset, dataset_id, "dataset")
     n_models = s.scalar(select(func.count()).select_from(FittedModel).where(FittedModel.dataset_id == row.id))
@@ -142,7 +144,7 @@ def get_dataset(dataset_id: int, s: Session = Depends(get_db_session)) -> dict:
 
 
 # ------------------------------------------------------------------ training, models, evaluations
-@router.post("/api/training", status_code=202)
+@router.post("/api/training", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
 def start_training(body: TrainingIn, s: Session = Depends(get_db_session), db: Database = Depends(get_db),
                    jobs: JobManager = Depends(get_jobs)) -> dict:
     _get(s, Dataset, body.dataset_id, "dataset")
@@ -151,7 +153,7 @@ def start_training(body: TrainingIn, s: Session = Depends(get_db_session), db: D
                    classifiers=list(body.classifiers), mode=body.mode, seed=body.seed, params=body.params)
 
 
-@router.get("/api/jobs/{job_id}")
+@router.get("/api/jobs/{job_id}", response_model=JobOut, response_model_exclude_unset=True)
 def get_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
     job = jobs.get(job_id)
     if job is None:
@@ -159,7 +161,7 @@ def get_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
     return _job_out(job)
 
 
-@router.get("/api/models")
+@router.get("/api/models", response_model=list[ModelOut], response_model_exclude_unset=True)
 def list_models(dataset_id: int | None = None, s: Session = Depends(get_db_session)) -> list[dict]:
     q = select(FittedModel).order_by(FittedModel.id)
     if dataset_id is not None:
@@ -167,13 +169,13 @@ def list_models(dataset_id: int | None = None, s: Session = Depends(get_db_sessi
     return [training.model_info(r) for r in s.scalars(q)]
 
 
-@router.get("/api/models/{model_id}")
+@router.get("/api/models/{model_id}", response_model=ModelDetail, response_model_exclude_unset=True)
 def get_model(model_id: int, s: Session = Depends(get_db_session)) -> dict:
     row = _get(s, FittedModel, model_id, "model")
     return {**training.model_info(row), "metadata": row.meta or {}}
 
 
-@router.post("/api/evaluations", status_code=202)
+@router.post("/api/evaluations", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
 def start_evaluation(body: EvaluationIn, s: Session = Depends(get_db_session), db: Database = Depends(get_db),
                      jobs: JobManager = Depends(get_jobs)) -> dict:
     for mid in body.model_ids:
@@ -183,7 +185,7 @@ def start_evaluation(body: EvaluationIn, s: Session = Depends(get_db_session), d
                    model_ids=list(body.model_ids), t_max=body.t_max, step=body.step)
 
 
-@router.get("/api/evaluations")
+@router.get("/api/evaluations", response_model=list[EvaluationOut], response_model_exclude_unset=True)
 def list_evaluations(model_id: int | None = None, dataset_id: int | None = None,
                      s: Session = Depends(get_db_session)) -> list[dict]:
     q = select(Evaluation).order_by(Evaluation.id)
@@ -194,12 +196,12 @@ def list_evaluations(model_id: int | None = None, dataset_id: int | None = None,
     return [evaluation_store.evaluation_info(r) for r in s.scalars(q)]
 
 
-@router.get("/api/evaluations/{evaluation_id}")
+@router.get("/api/evaluations/{evaluation_id}", response_model=EvaluationOut, response_model_exclude_unset=True)
 def get_evaluation(evaluation_id: int, s: Session = Depends(get_db_session)) -> dict:
     return evaluation_store.evaluation_info(_get(s, Evaluation, evaluation_id, "evaluation"))
 
 
-@router.get("/api/evaluations/{evaluation_id}/confusion")
+@router.get("/api/evaluations/{evaluation_id}/confusion", response_model=ConfusionOut)
 def evaluation_confusion(evaluation_id: int, t: float = Query(..., gt=0, description="s after violation start"),
                          threshold: float | None = None,
                          sp_level: float | None = Query(None, gt=0, le=1, description="use Γ(t) of this level"),
@@ -228,7 +230,7 @@ def evaluation_confusion(evaluation_id: int, t: float = Query(..., gt=0, descrip
 
 
 # ------------------------------------------------------------------ reports
-@router.post("/api/reports", status_code=202)
+@router.post("/api/reports", status_code=202, response_model=ReportStarted, response_model_exclude_unset=True)
 def start_report(body: ReportIn, s: Session = Depends(get_db_session), db: Database = Depends(get_db), jobs: JobManager = Depends(get_jobs),
                  settings: Settings = Depends(get_settings)) -> dict:
     for did in body.dataset_ids:
@@ -251,7 +253,7 @@ def _report_info(row: Report) -> dict:
             "pdf": f"/api/reports/{row.id}.pdf"}
 
 
-@router.get("/api/reports")
+@router.get("/api/reports", response_model=list[ReportOut], response_model_exclude_unset=True)
 def list_reports(s: Session = Depends(get_db_session)) -> list[dict]:
     return [_report_info(r) for r in s.scalars(select(Report).order_by(Report.id))]
 
@@ -268,7 +270,7 @@ def _report_file(settings: Settings, s: Session, report_id: int, name: str) -> P
     return path
 
 
-@router.get("/api/reports/{report_id:int}.json")
+@router.get("/api/reports/{report_id:int}.json", response_model=ReportOut, response_model_exclude_unset=True)
 def report_json(report_id: int, s: Session = Depends(get_db_session)) -> dict:
     return _report_info(_get(s, Report, report_id, "report"))
 

@@ -8,7 +8,7 @@ from sqlalchemy.orm import Session
 
 from backend import auth
 from backend.api.deps import get_db_session
-from backend.schemas import LoginIn, MeOut
+from backend.schemas import LoginIn, MeOut, SignedOut
 
 router = APIRouter(prefix="/api/auth", tags=["auth"])
 
@@ -21,7 +21,7 @@ def login(body: LoginIn, response: Response, s: Session = Depends(get_db_session
     return MeOut(role="operator")
 
 
-@router.post("/logout")
+@router.post("/logout", response_model=SignedOut)
 def logout(request: Request, response: Response, s: Session = Depends(get_db_session)) -> dict:
     auth.sign_out(s, request, response)
     return {"signed_out": True}

@@ -20,6 +20,7 @@ from pydantic import BaseModel, Field, ValidationError
 
 from backend.api.deps import demo_of, get_demo
 from backend.runner.demo import HAND_RANGE, LiveDemo, Mode
+from backend.schemas import DemoGeometryOut, DemoHandOut, DemoStateOut
 
 FRONTEND = Path(__file__).resolve().parent.parent.parent / "frontend"
 router = APIRouter(tags=["demo"])
@@ -39,40 +40,40 @@ class HandIn(BaseModel):
     y: float = Field(ge=-HAND_RANGE, le=HAND_RANGE, allow_inf_nan=False, description="hand y (m)")
 
 
-@router.get("/demo", include_in_schema=False)
+@router.get("/demo", include_in_schema=False, response_class=FileResponse)
 def demo_page() -> FileResponse:
     return FileResponse(FRONTEND / "demo.html", headers={"Cache-Control": "no-store"})
 
 
-@router.get("/api/demo/geometry")
+@router.get("/api/demo/geometry", response_model=DemoGeometryOut, response_model_exclude_unset=True)
 def geometry(demo: LiveDemo = Depends(get_demo)) -> dict:
     return demo.geometry()
 
 
-@router.get("/api/demo/state")
+@router.get("/api/demo/state", response_model=DemoStateOut, response_model_exclude_unset=True)
 def state(demo: LiveDemo = Depends(get_demo)) -> dict:
     return demo.snapshot()
 
 
-@router.post("/api/demo/start")
+@router.post("/api/demo/start", response_model=DemoStateOut, response_model_exclude_unset=True)
 def start(body: StartIn | None = None, demo: LiveDemo = Depends(get_demo)) -> dict:
     demo.start(body.mode if body else None)
     return demo.snapshot()
 
 
-@router.post("/api/demo/stop")
+@router.post("/api/demo/stop", response_model=DemoStateOut, response_model_exclude_unset=True)
 def stop(demo: LiveDemo = Depends(get_demo)) -> dict:
     demo.stop()
     return demo.snapshot()
 
 
-@router.post("/api/demo/mode")
+@router.post("/api/demo/mode", response_model=DemoStateOut, response_model_exclude_unset=True)
 def set_mode(body: ModeIn, demo: LiveDemo = Depends(get_demo)) -> dict:
     demo.set_mode(body.mode)
     return demo.snapshot()
 
 
-@router.post("/api/demo/hand")
+@router.post("/api/demo/hand", response_model=DemoHandOut, response_model_exclude_unset=True)
 def set_hand(body: HandIn, demo: LiveDemo = Depends(get_demo)) -> dict:
     demo.set_hand(body.x, body.y)
     return {"hand_set": list(demo.hand_xy), "running": demo.running}

@@ -18,12 +18,12 @@ router = APIRouter(include_in_schema=False)
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 
 
-@router.get("/login")
+@router.get("/login", response_class=FileResponse)
 def login_page() -> FileResponse:
     return FileResponse(PAGES / "login.html", headers={"Cache-Control": "no-store"})
 
 
-@router.get("/ui/{name}")
+@router.get("/ui/{name}", response_class=FileResponse)
 def operator_page(name: str, request: Request, s: Session = Depends(get_db_session)):
     if not _NAME.match(name) or not (PAGES / f"{name}.html").is_file() or name == "login":
         raise HTTPException(404, f"no page {name!r}")

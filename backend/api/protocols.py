@@ -70,7 +70,7 @@ def update_protocol(protocol_id: int, body: ProtocolIn, s: Session = Depends(get
     return _out(p)
 
 
-@router.delete("/{protocol_id}", status_code=204)
+@router.delete("/{protocol_id}", status_code=204, response_class=Response)
 def delete_protocol(protocol_id: int, s: Session = Depends(get_db_session)):
     p = _get(s, protocol_id)
     n = s.scalar(select(func.count(SubjectSession.id)).where(SubjectSession.protocol_id == protocol_id))

@@ -31,6 +31,7 @@ from backend.db.models import SubjectSession
 from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
 from backend.runner.viser_proxy import VISER_INDEX, relay
+from backend.schemas import LiveSessionOut, SessionStateOut, SubjectStateOut
 
 FRONTEND = Path(__file__).resolve().parent.parent.parent / "frontend"
 router = APIRouter(tags=["runner"])
@@ -67,7 +68,7 @@ async def _act(fn, *args):
 
 
 # ---------------------------------------------------------------- subject
-@router.get("/s/{token}", include_in_schema=False)
+@router.get("/s/{token}", include_in_schema=False, response_class=FileResponse)
 def subject_page(request: Request, sess=Depends(require_subject_session), s=Depends(get_db_session)):
     own = subject_token_row(s, request)
     resp = FileResponse(FRONTEND / "subject.html", headers={"Cache-Control": "no-store"})
@@ -76,7 +77,7 @@ def subject_page(request: Request, sess=Depends(require_subject_session), s=Depe
     return resp
 
 
-@router.get("/s/{token}/view/", include_in_schema=False)
+@router.get("/s/{token}/view/", include_in_schema=False, response_class=HTMLResponse)
 def subject_view(sess=Depends(require_subject_session)):
     return HTMLResponse(_viser_index())
 
@@ -86,7 +87,7 @@ def _viser_index() -> str:
     return VISER_INDEX.read_text(encoding="utf-8")
 
 
-@router.get("/api/s/{token}/state")
+@router.get("/api/s/{token}/state", response_model=SubjectStateOut, response_model_exclude_unset=True)
 async def subject_state(aspect: float = 1.0, sess=Depends(require_subject_session),
                         mgr: SessionManager = Depends(get_session_manager)) -> dict:
     if not (0.05 < aspect < 20):
@@ -95,7 +96,7 @@ async def subject_state(aspect: float = 1.0, sess=Depends(require_subject_sessio
     return {**live.public_state(), **live.scene_info(aspect), "view_host": os.environ.get("ACLAB_VIEW_HOST") or None}
 
 
-@router.post("/api/s/{token}/begin")
+@router.post("/api/s/{token}/begin", response_model=SessionStateOut, response_model_exclude_unset=True)
 async def subject_begin(sess=Depends(require_subject_session), mgr: SessionManager = Depends(get_session_manager)) -> dict:
     live = await asyncio.to_thread(_live, mgr, sess.id)
     await _act(live.begin)
@@ -106,7 +107,7 @@ class StartEnd(BaseModel):
     end: int = Field(..., ge=0, le=1, description="0 = the path's first end, 1 = its last end")
 
 
-@router.post("/api/s/{token}/start-end")
+@router.post("/api/s/{token}/start-end", response_model=SessionStateOut, response_model_exclude_unset=True)
 async def subject_start_end(body: StartEnd, sess=Depends(require_subject_session),
                             mgr: SessionManager = Depends(get_session_manager)) -> dict:
     live = await asyncio.to_thread(_live, mgr, sess.id)
@@ -187,7 +188,8 @@ class StartBody(BaseModel):
     rest_s: float | None = Field(None, ge=0, le=3600, description="rest between the blocks, s (default 300)")
 
 
-@router.get("/api/runner/sessions", dependencies=[Depends(require_operator)])
+@router.get("/api/runner/sessions", dependencies=[Depends(require_operator)], response_model=list[LiveSessionOut],
+            response_model_exclude_unset=True)
 async def live_sessions(request: Request) -> list[dict]:
     mgr = _manager(request.app)
     out = []
@@ -198,7 +200,8 @@ async def live_sessions(request: Request) -> list[dict]:
     return out
 
 
-@router.get("/api/runner/sessions/{session_id}", dependencies=[Depends(require_operator)])
+@router.get("/api/runner/sessions/{session_id}", dependencies=[Depends(require_operator)], response_model=LiveSessionOut,
+            response_model_exclude_unset=True)
 async def live_session(session_id: int, mgr: SessionManager = Depends(get_session_manager)) -> dict:
     live = await asyncio.to_thread(_live, mgr, session_id)
     d = live.public_state()
@@ -206,7 +209,8 @@ async def live_session(session_id: int, mgr: SessionManager = Depends(get_sessio
     return d
 
 
-@router.post("/api/sessions/{session_id}/start", dependencies=[Depends(require_operator)])
+@router.post("/api/sessions/{session_id}/start", dependencies=[Depends(require_operator)], response_model=SessionStateOut,
+             response_model_exclude_unset=True)
 async def op_start(session_id: int, body: StartBody | None = None,
                    mgr: SessionManager = Depends(get_session_manager)) -> dict:
     live = await asyncio.to_thread(_live, mgr, session_id)
@@ -222,7 +226,8 @@ def _op_action(name: str):
 
     action.__name__ = f"op_{name.replace('-', '_')}"
     router.add_api_route(f"/api/sessions/{{session_id}}/{name}", action, methods=["POST"],
-                         dependencies=[Depends(require_operator)])
+                         dependencies=[Depends(require_operator)], response_model=SessionStateOut,
+                         response_model_exclude_unset=True)
 
 
 for _name in ("pause", "resume", "abort", "skip-rest"):

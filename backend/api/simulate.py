@@ -21,7 +21,7 @@ from backend.cohorts import cohort_job
 from backend.config import Settings
 from backend.db.models import Protocol, Trial
 from backend.jobs import JobManager
-from backend.schemas import field_error
+from backend.schemas import CohortJobStarted, JobOut, field_error
 
 router = APIRouter(prefix="/api/simulate", tags=["simulate"], dependencies=[Depends(require_operator)])
 
@@ -41,7 +41,7 @@ def _submit(jobs: JobManager, settings: Settings, subjects: int, seed: int, prot
                        subjects=subjects, seed=seed, protocol_id=protocol_id, workers=workers)
 
 
-@router.post("", status_code=202)
+@router.post("", status_code=202, response_model=CohortJobStarted)
 def start(body: SimulateIn, s: Session = Depends(get_db_session), jobs: JobManager = Depends(get_jobs),
           settings: Settings = Depends(get_settings)) -> dict:
     if body.protocol_id is not None and s.get(Protocol, body.protocol_id) is None:
@@ -50,14 +50,14 @@ def start(body: SimulateIn, s: Session = Depends(get_db_session), jobs: JobManag
     return {"job": job.id, "status": job.status}
 
 
-@router.get("")
+@router.get("", response_model=list[JobOut], response_model_exclude_unset=True)
 def list_jobs(jobs: JobManager = Depends(get_jobs)) -> list[dict]:
     """Every cohort job of this server process, newest first."""
     out = [j.to_dict() for j in jobs.jobs.values() if j.kind == "cohort"]
     return sorted(out, key=lambda j: -j["created"])
 
 
-@router.get("/{job_id}")
+@router.get("/{job_id}", response_model=JobOut, response_model_exclude_unset=True)
 def status(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
     job = jobs.get(job_id)
     if job is None or job.kind != "cohort":

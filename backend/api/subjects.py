@@ -55,7 +55,7 @@ def update_subject(subject_id: int, body: SubjectIn, s: Session = Depends(get_db
     return sub
 
 
-@router.delete("/{subject_id}", status_code=204)
+@router.delete("/{subject_id}", status_code=204, response_class=Response)
 def delete_subject(subject_id: int, s: Session = Depends(get_db_session)):
     sub = _get(s, subject_id)
     n_trials = s.scalar(select(func.count(Trial.id)).where(Trial.subject_id == subject_id))

@@ -96,7 +96,7 @@ def update_task(task_id: int, body: TaskIn, s: Session = Depends(get_db_session)
     return _out(t, geometry)
 
 
-@router.delete("/{task_id}", status_code=204)
+@router.delete("/{task_id}", status_code=204, response_class=Response)
 def delete_task(task_id: int, s: Session = Depends(get_db_session)):
     t = _get(s, task_id)
     n_trials = s.scalar(select(func.count(Trial.id)).where(Trial.task_id == task_id))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
+from fastapi import APIRouter, Depends, HTTPException, Query, Response
 from fastapi.responses import StreamingResponse
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -69,7 +69,7 @@ def samples_npz(trial_id: int, s: Session = Depends(get_db_session), db: Databas
                     headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.npz"'})
 
 
-@router.delete("/{trial_id}", status_code=204)
+@router.delete("/{trial_id}", status_code=204, response_class=Response)
 def delete_trial(trial_id: int, s: Session = Depends(get_db_session)):
     t, _ = _row(s, trial_id)
     if t.status == "running":

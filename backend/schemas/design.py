@@ -1,29 +1,15 @@
-"""Pydantic schemas of the HTTP service (docs/contracts.md "SERVICE CONTRACT"), SI units in every body,
-and `field_error`, which raises FastAPI's own 422 shape {"detail": [{"loc", "msg", "type"}]} for errors
-found after parsing (task/workspace validation, unknown ids in a body)."""
+"""Schemas of the design side of the service: sign-in, workspace, tasks, protocols, subjects, sessions,
+trials (SI units in every body)."""
 from __future__ import annotations
 
 from datetime import datetime
 from typing import Any, Literal
 
-from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from backend.schemas.common import In as _In
+
 TaskKind = Literal["path", "target"]
-
-
-def loc_of(field: str) -> list[str | int]:
-    """"tau_max.0" → ["tau_max", 0]."""
-    return [int(p) if p.isdigit() else p for p in str(field).split(".") if p != ""]
-
-
-def field_error(loc: list[str | int], msg: str, type_: str = "value_error") -> RequestValidationError:
-    """A RequestValidationError (HTTP 422) naming `loc`; raise it from an endpoint."""
-    return RequestValidationError([{"loc": tuple(loc), "msg": msg, "type": type_}])
-
-
-class _In(BaseModel):
-    model_config = ConfigDict(extra="forbid")
 
 
 # ---------------------------------------------------------------- auth

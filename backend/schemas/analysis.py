@@ -1,0 +1,90 @@
+"""Schemas of the analysis side: datasets, fitted models, evaluations, reports and their jobs."""
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import ConfigDict
+
+from backend.schemas.common import JobOut, Out
+
+
+class OptionsOut(Out):
+    subjects: list[str]
+    sources: list[str]
+    trials: dict[str | None, int]
+    classifiers: list[str]
+    modes: list[str]
+
+
+class JobStarted(Out):
+    job_id: str
+    job: JobOut
+
+
+class ReportStarted(JobStarted):
+    report_id: int
+
+
+class DatasetOut(Out):
+    id: int
+    name: str | None
+    kind: str | None
+    method: str | None = None
+    seed: int | None = None
+    sizes: dict[str, Any] = {}
+    filters: dict[str, Any] = {}
+    n_trials: int = 0
+    labeller: Any = None
+    created_at: str | None = None
+
+
+class DatasetDetail(DatasetOut):
+    n_models: int
+
+
+class ModelOut(Out):
+    id: int
+    name: str | None
+    dataset_id: int | None
+    mode: Any = None
+    seed: Any = None
+    params: dict[str, Any] = {}
+    n_train: int | None = None
+    dataset_kind: Any = None
+    versions: dict[str, Any] = {}
+    created_at: str | None = None
+
+
+class ModelDetail(ModelOut):
+    metadata: dict[str, Any]
+
+
+class EvaluationOut(Out):
+    """The stored evaluation summary: ids and time, plus the summary keys of models/evaluation."""
+    model_config = ConfigDict(extra="allow", protected_namespaces=())
+    id: int
+    model_id: int | None
+    dataset_id: int | None
+    created_at: str | None = None
+
+
+class ConfusionOut(Out):
+    t: float
+    threshold: float
+    matrix: list[list[int]]
+    se: float
+    sp: float
+    rule: str
+
+
+class ReportOut(Out):
+    id: int
+    title: str | None
+    status: str | None = None
+    error: str | None = None
+    dataset_ids: list[int] = []
+    headline: Any = None
+    created_at: str | None = None
+    html: str
+    zip: str
+    pdf: str

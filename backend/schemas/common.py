@@ -1,0 +1,52 @@
+"""Shared pieces of the service schemas: `field_error`, which raises FastAPI's own 422 shape
+{"detail": [{"loc", "msg", "type"}]} for errors found after parsing (task/workspace validation, unknown ids in
+a body), and the strict input base (unknown fields are an error)."""
+from __future__ import annotations
+
+from fastapi.exceptions import RequestValidationError
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+def loc_of(field: str) -> list[str | int]:
+    """"tau_max.0" → ["tau_max", 0]."""
+    return [int(p) if p.isdigit() else p for p in str(field).split(".") if p != ""]
+
+
+def field_error(loc: list[str | int], msg: str, type_: str = "value_error") -> RequestValidationError:
+    """A RequestValidationError (HTTP 422) naming `loc`; raise it from an endpoint."""
+    return RequestValidationError([{"loc": tuple(loc), "msg": msg, "type": type_}])
+
+
+class In(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Out(BaseModel):
+    """Base of the response bodies built from plain dicts (routes declare `response_model_exclude_unset`, so
+    a key the dict leaves out stays out of the JSON)."""
+    model_config = ConfigDict(protected_namespaces=())
+
+
+class JobOut(Out):
+    """A background job (backend/jobs.py Job)."""
+    id: str
+    kind: str
+    status: Literal["queued", "running", "done", "failed"]
+    progress: float
+    message: str
+    result: Any = None
+    error: str | None = None
+    created: float
+    finished: float | None = None
+    error_message: str | None = Field(None, description="first line of `error` (analysis jobs)")
+
+
+class HealthOut(Out):
+    status: str
+    service: str
+
+
+class SignedOut(Out):
+    signed_out: bool
