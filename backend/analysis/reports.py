@@ -4,8 +4,10 @@ evaluations — evaluating what is missing), then models.report.write_report int
 for `aclab analyse` and bench/bench_chain.py."""
 from __future__ import annotations
 
+import multiprocessing as mp
 import subprocess
 import time
+from concurrent.futures import ProcessPoolExecutor
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Sequence
@@ -15,12 +17,25 @@ from sqlalchemy.orm import Session
 
 from backend.analysis.datasets_store import load_fitted_model
 from backend.analysis.evaluation_store import evaluate_models, latest_evaluation, unpack
-from backend.analysis.training import (DEFAULT_CLASSIFIERS, AnalysisError, Progress, _noop, build_datasets,
-                                       latest_models, load_dataset, model_info, train)
+from backend.analysis.training import (
+    DEFAULT_CLASSIFIERS,
+    AnalysisError,
+    Progress,
+    _noop,
+    build_datasets,
+    latest_models,
+    load_dataset,
+    model_info,
+    train,
+)
 from backend.db.engine import get_engine
 from backend.db.models import Report
+from backend.db.samples import read_trial
+from device import tasks as T
 from models.evaluation import confusion_entries
-from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions, write_report
+from models.labels import agreement
+from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, headline_table, library_versions, write_report
+from models.segments import channel_index, force_modulus, penetration_peaks
 
 DISPLAY_DECIMATION = 10        # example trial traces at 100 Hz in the report (the store keeps 1 kHz)
 
@@ -32,10 +47,6 @@ def _median_segment(segs, label):
 
 def example_trial(database_url: str, trial_ids: Sequence[int], segments) -> ExampleTrial | None:
     """The trial with the most segments of both classes, its tip trace, |f|(t), segments and geometry."""
-    from backend.db.samples import read_trial
-    from device import tasks as T
-    from models.segments import channel_index, force_modulus
-
     by_trial: dict[int, list] = {}
     for s in segments:
         by_trial.setdefault(s.trial_id, []).append(s)
@@ -60,9 +71,6 @@ def example_trial(database_url: str, trial_ids: Sequence[int], segments) -> Exam
 def task_study(database_url: str, dataset_id: int, cache: dict, progress: Progress = _noop,
                span: tuple[float, float] = (0.0, 1.0), t_max: float = 4.0) -> tuple[TaskStudy, list[dict]]:
     """A TaskStudy for one dataset from its newest model of each classifier (evaluated if needed)."""
-    from models.labels import agreement
-    from models.segments import penetration_peaks
-
     rows = latest_models(database_url, dataset_id)
     if not rows:
         raise AnalysisError("dataset_ids", f"dataset {dataset_id} has no trained models; train it first")
@@ -143,8 +151,6 @@ def build_report(progress: Progress, database_url: str, data_dir: str, report_id
             row = s.get(Report, int(report_id))
             row.meta = {**(row.meta or {}), "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
         raise
-    from models.report import headline_table
-
     head = headline_table(study)
     with Session(engine) as s, s.begin():
         row = s.get(Report, int(report_id))
@@ -189,9 +195,6 @@ def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 
     jobs = [(database_url, did, name, mode, seed, params) for did in ids for name in classifiers]
     t = time.perf_counter()
     if workers > 1:   # independent fits: one spawned process each, `workers` at a time
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
-
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
             done = []
             for k, r in enumerate(ex.map(_train_one, jobs)):

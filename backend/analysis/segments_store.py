@@ -15,6 +15,7 @@ from sqlalchemy.orm import Session
 
 from backend.db.engine import get_engine
 from backend.db.models import SegmentRow
+from backend.db.samples import read_trial
 from models.labels import LabelSettings, geometry_from_meta, label_segments
 from models.segments import Segment, segments_from_trial
 
@@ -55,8 +56,6 @@ def save_segments(database, segments: Sequence[Segment], settings: LabelSettings
 
 def segment_trial(database, trial_id: int, settings: LabelSettings = LabelSettings()) -> list[Segment]:
     """Cut, label and store the segments of a stored trial, replacing any stored before."""
-    from backend.db.samples import read_trial
-
     samples, meta = read_trial(database, trial_id)
     meta = {**meta, "subject": meta.get("subject_code") or ""}
     segs = segments_from_trial(samples, meta)

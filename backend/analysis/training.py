@@ -17,9 +17,17 @@ from typing import Callable, Sequence
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from backend.analysis import datasets_store
+from backend.analysis.datasets_store import save_dataset, save_fitted_model
+from backend.analysis.segments_store import load_segments, save_segments
 from backend.db.engine import get_engine
 from backend.db.models import Dataset as DatasetRow
 from backend.db.models import FittedModel, Subject, Trial
+from backend.db.samples import read_trial
+from models.datasets import make_dataset
+from models.labels import LabelSettings, geometry_from_meta, label_segments
+from models.registry import create
+from models.segments import segments_from_trial
 
 TASK_KINDS = ("path", "target")
 SOURCES = ("mouse", "virtual", "device")
@@ -76,11 +84,6 @@ def select_trials(database, flt: TrialFilter) -> dict[str, list[int]]:
 
 def trial_segments(database, trial_id: int, settings) -> list:
     """Labelled, stored segments of one trial for these labeller settings (cut and stored if needed)."""
-    from backend.analysis.segments_store import load_segments, save_segments
-    from backend.db.samples import read_trial
-    from models.labels import geometry_from_meta, label_segments
-    from models.segments import segments_from_trial
-
     wanted = settings.to_dict()
     stored = [seg for seg in load_segments(database, trial_ids=[trial_id])
               if seg.extra.get("labeller") == wanted]
@@ -95,8 +98,6 @@ def trial_segments(database, trial_id: int, settings) -> list:
 
 
 def label_settings(margin: float | None):
-    from models.labels import LabelSettings
-
     return LabelSettings() if margin is None else LabelSettings(margin=margin)
 
 
@@ -117,9 +118,6 @@ def _sizes(segs) -> dict:
 def build_datasets(progress: Progress, database_url: str, filters: dict, method: str = "random", seed: int = 0,
                    name: str = "", margin: float | None = None) -> dict:
     """Job: segments of the selected trials → one dataset per task kind (stratified or by-subject split)."""
-    from backend.analysis.datasets_store import save_dataset
-    from models.datasets import make_dataset
-
     flt = TrialFilter(**filters)
     by_kind = select_trials(database_url, flt)
     if not by_kind:
@@ -160,8 +158,6 @@ def dataset_info(row: DatasetRow) -> dict:
 def load_dataset(database, dataset_id: int, progress: Progress = _noop,
                  span: tuple[float, float] = (0.0, 1.0)) -> tuple[dict, list, list]:
     """(dataset info, training segments, validation segments) of a stored dataset."""
-    from backend.analysis import datasets_store
-
     with Session(get_engine(database)) as s:
         row = s.get(DatasetRow, int(dataset_id))
         if row is None:
@@ -191,9 +187,6 @@ def train(progress: Progress, database_url: str, dataset_id: int, classifiers: S
     own message (e.g. "segments: training needs both classes (got 0 intentional, …)").
     `cache` (dataset id → load_dataset result) avoids re-deriving segments within one process; `params`
     ({classifier: {hyper-parameter: value}}) overrides the classifiers' defaults."""
-    from backend.analysis.datasets_store import save_fitted_model
-    from models.registry import create
-
     progress(0.0, "loading dataset")
     cache = {} if cache is None else cache
     if dataset_id not in cache:
