@@ -1,26 +1,32 @@
-"""The `aclab` command.  Each sub-command lives in its own module of this package and is listed in
-COMMAND_MODULES; a module exposes `register(subparsers)` which adds its parser with `func` set."""
+"""The `aclab` command.  The sub-commands' parsers are in backend/cli/parsers.py; each names its
+implementation as "module:function" (backend/cli/serve.py, db.py, simulate.py, calibrate.py, analyse.py).
+
+Deliberately lazy import, the only one in backend/ outside the servo process: `main` imports a command's
+module only when that command runs (importlib below), so `aclab --help` and `aclab init-db` start without
+loading the web service, torch or matplotlib that the other commands need.
+"""
 from __future__ import annotations
 
 import argparse
 import importlib
 import sys
 
-COMMAND_MODULES = ["backend.cli.serve", "backend.cli.db", "backend.cli.simulate", "backend.cli.calibrate",
-                   "backend.cli.analyse"]
+from backend.cli.parsers import COMMANDS
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="aclab", description="Active Constraint Lab")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    for add in COMMANDS:
+        add(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.func(args) or 0)
+    module, _, name = args.func.partition(":")
+    run = getattr(importlib.import_module(module), name)   # the lazy import (see the module docstring)
+    return int(run(args) or 0)
 
 
 if __name__ == "__main__":

@@ -6,24 +6,10 @@ import argparse
 import sys
 import time
 
-
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("analyse", help="run segments → datasets → training → evaluation → report on the store")
-    p.add_argument("--seed", type=int, default=0, help="seed of the dataset split and of the classifiers (default 0)")
-    p.add_argument("--out", default=None,
-                   help="folder for the report files (default <data dir>/reports/<report id>)")
-    p.add_argument("--mode", choices=("whole", "prefixes"), default="whole",
-                   help="net training vectors: whole segments (thesis) or prefixes (default whole)")
-    p.add_argument("--method", choices=("random", "subject"), default="random",
-                   help="dataset split: stratified random halves or by subject (default random)")
-    p.add_argument("--source", choices=("mouse", "virtual", "device"), default=None,
-                   help="only trials of this source (default all)")
-    p.add_argument("--classifiers", default="hmm,stnn,spnn,baseline",
-                   help="comma-separated classifier names (default hmm,stnn,spnn,baseline)")
-    p.add_argument("--title", default="aclab study", help="report title")
-    p.add_argument("--workers", type=int, default=1,
-                   help="processes fitting the (dataset, classifier) pairs in parallel (default 1)")
-    p.set_defaults(func=run)
+from backend.analysis.reports import run_chain
+from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
+from backend.config import get_settings
+from backend.db import Database
 
 
 def _progress():
@@ -37,11 +23,6 @@ def _progress():
 
 
 def run(args: argparse.Namespace) -> int:
-    from backend.analysis.reports import run_chain
-    from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
-    from backend.config import get_settings
-    from backend.db import Database
-
     names = [c.strip() for c in args.classifiers.split(",") if c.strip()]
     unknown = [c for c in names if c not in DEFAULT_CLASSIFIERS]
     if not names or unknown:

@@ -7,25 +7,14 @@ import argparse
 import itertools
 import json
 import sys
+from concurrent.futures import ProcessPoolExecutor
 
-
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("calibrate", help="print the calibration table of a virtual cohort")
-    p.add_argument("--cohort", type=int, default=None, help="id of a stored cohort")
-    p.add_argument("--subjects", type=int, default=12, help="simulate this many subjects (no --cohort)")
-    p.add_argument("--seed", type=int, default=1, help="seed of the simulated cohort (no --cohort)")
-    p.add_argument("--workers", type=int, default=2, help="worker processes when simulating")
-    p.add_argument("--json", action="store_true", help="print the table as JSON")
-    p.set_defaults(func=run)
+from backend.cohorts import CohortError, calibration, format_calibration, stored_trials
+from backend.config import get_settings
+from device.virtual.cohort import simulate_cohort
 
 
 def run(args: argparse.Namespace) -> int:
-    from concurrent.futures import ProcessPoolExecutor
-
-    from backend.cohorts import CohortError, calibration, format_calibration, stored_trials
-    from backend.config import get_settings
-    from device.virtual.cohort import simulate_cohort
-
     if args.cohort is not None:
         try:
             trials = stored_trials(get_settings().database_url, args.cohort)

@@ -13,31 +13,17 @@ import getpass
 import os
 import sys
 
-DEV_PASSWORD = "aclab-dev"
-
-
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("init-db", help="create/upgrade the database and load the default protocol once")
-    p.add_argument("--dev-operator", action="store_true",
-                   help=f"if no operator exists, create one with ACLAB_OPERATOR_PASSWORD or {DEV_PASSWORD!r} "
-                        "(local development only)")
-    p.set_defaults(func=init_db)
-    p = sub.add_parser("create-operator", help="set the operator password (stored scrypt-hashed)")
-    p.add_argument("--name", default="operator", help="operator name (default: operator)")
-    p.add_argument("--password-stdin", action="store_true", help="read the password from standard input")
-    p.set_defaults(func=create_operator)
+from backend.cli.parsers import DEV_PASSWORD
+from backend.config import get_settings
+from backend.db import Database
+from backend.db.bootstrap import ensure_operator, has_operator, set_operator_password
 
 
 def _database():
-    from backend.config import get_settings
-    from backend.db import Database
-
     return Database(get_settings().database_url)
 
 
 def init_db(args: argparse.Namespace) -> int:
-    from backend.db.bootstrap import ensure_operator, has_operator
-
     db = _database()
     env_pw = os.environ.get("ACLAB_OPERATOR_PASSWORD") or None
     report = db.startup(env_pw)
@@ -57,8 +43,6 @@ def init_db(args: argparse.Namespace) -> int:
 
 
 def create_operator(args: argparse.Namespace) -> int:
-    from backend.db.bootstrap import set_operator_password
-
     if args.password_stdin:
         password = sys.stdin.readline().rstrip("\r\n")
     else:

@@ -3,20 +3,13 @@ from __future__ import annotations
 
 import argparse
 
+import uvicorn
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("serve", help="start the lab service (FastAPI under uvicorn)")
-    p.add_argument("--host", default=None, help="listen address (default ACLAB_HOST or 127.0.0.1)")
-    p.add_argument("--port", type=int, default=None, help="port (default ACLAB_PORT or 8000)")
-    p.set_defaults(func=run)
+from backend.app import create_app
+from backend.config import get_settings
 
 
 def run(args: argparse.Namespace) -> int:
-    import uvicorn
-
-    from backend.app import create_app
-    from backend.config import get_settings
-
     settings = get_settings()
     host = args.host or settings.host
     port = args.port or settings.port

@@ -4,23 +4,14 @@ from __future__ import annotations
 import argparse
 import sys
 
+from tqdm import tqdm
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("simulate", help="simulate a virtual cohort and store its trials")
-    p.add_argument("--subjects", type=int, default=12, help="number of virtual subjects (default 12)")
-    p.add_argument("--seed", type=int, default=1, help="cohort seed (default 1): same seed, same cohort")
-    p.add_argument("--protocol", default="thesis-default", help="protocol name or id (default thesis-default)")
-    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    p.set_defaults(func=run)
+from backend.cohorts import CohortError, run_cohort
+from backend.config import get_settings
+from backend.db.engine import Database
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from backend.cohorts import CohortError, run_cohort
-    from backend.config import get_settings
-    from backend.db.engine import Database
-
     for name, ok, reason in (("workers", args.workers >= 1, "must be at least 1"),
                              ("subjects", 1 <= args.subjects <= 200, "must be an integer from 1 to 200"),
                              ("seed", args.seed >= 0, "must be a non-negative integer")):

@@ -1,0 +1,68 @@
+"""The parsers of the `aclab` sub-commands (argparse only, so building them is instant).  Each sets
+`func` to its implementation as "module:function"; backend/cli/__init__.py imports that module only when the
+command runs."""
+from __future__ import annotations
+
+import argparse
+
+DEV_PASSWORD = "aclab-dev"
+
+
+def serve(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("serve", help="start the lab service (FastAPI under uvicorn)")
+    p.add_argument("--host", default=None, help="listen address (default ACLAB_HOST or 127.0.0.1)")
+    p.add_argument("--port", type=int, default=None, help="port (default ACLAB_PORT or 8000)")
+    p.set_defaults(func="backend.cli.serve:run")
+
+
+def db(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("init-db", help="create/upgrade the database and load the default protocol once")
+    p.add_argument("--dev-operator", action="store_true",
+                   help=f"if no operator exists, create one with ACLAB_OPERATOR_PASSWORD or {DEV_PASSWORD!r} "
+                        "(local development only)")
+    p.set_defaults(func="backend.cli.db:init_db")
+    p = sub.add_parser("create-operator", help="set the operator password (stored scrypt-hashed)")
+    p.add_argument("--name", default="operator", help="operator name (default: operator)")
+    p.add_argument("--password-stdin", action="store_true", help="read the password from standard input")
+    p.set_defaults(func="backend.cli.db:create_operator")
+
+
+def simulate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="simulate a virtual cohort and store its trials")
+    p.add_argument("--subjects", type=int, default=12, help="number of virtual subjects (default 12)")
+    p.add_argument("--seed", type=int, default=1, help="cohort seed (default 1): same seed, same cohort")
+    p.add_argument("--protocol", default="thesis-default", help="protocol name or id (default thesis-default)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    p.set_defaults(func="backend.cli.simulate:run")
+
+
+def calibrate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("calibrate", help="print the calibration table of a virtual cohort")
+    p.add_argument("--cohort", type=int, default=None, help="id of a stored cohort")
+    p.add_argument("--subjects", type=int, default=12, help="simulate this many subjects (no --cohort)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the simulated cohort (no --cohort)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes when simulating")
+    p.add_argument("--json", action="store_true", help="print the table as JSON")
+    p.set_defaults(func="backend.cli.calibrate:run")
+
+
+def analyse(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("analyse", help="run segments → datasets → training → evaluation → report on the store")
+    p.add_argument("--seed", type=int, default=0, help="seed of the dataset split and of the classifiers (default 0)")
+    p.add_argument("--out", default=None,
+                   help="folder for the report files (default <data dir>/reports/<report id>)")
+    p.add_argument("--mode", choices=("whole", "prefixes"), default="whole",
+                   help="net training vectors: whole segments (thesis) or prefixes (default whole)")
+    p.add_argument("--method", choices=("random", "subject"), default="random",
+                   help="dataset split: stratified random halves or by subject (default random)")
+    p.add_argument("--source", choices=("mouse", "virtual", "device"), default=None,
+                   help="only trials of this source (default all)")
+    p.add_argument("--classifiers", default="hmm,stnn,spnn,baseline",
+                   help="comma-separated classifier names (default hmm,stnn,spnn,baseline)")
+    p.add_argument("--title", default="aclab study", help="report title")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes fitting the (dataset, classifier) pairs in parallel (default 1)")
+    p.set_defaults(func="backend.cli.analyse:run")
+
+
+COMMANDS = [serve, db, simulate, calibrate, analyse]
