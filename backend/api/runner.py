@@ -190,8 +190,7 @@ class StartBody(BaseModel):
 
 @router.get("/api/runner/sessions", dependencies=[Depends(require_operator)], response_model=list[LiveSessionOut],
             response_model_exclude_unset=True)
-async def live_sessions(request: Request) -> list[dict]:
-    mgr = _manager(request.app)
+async def live_sessions(mgr: SessionManager = Depends(get_session_manager)) -> list[dict]:
     out = []
     for live in mgr.live():
         d = live.public_state()
