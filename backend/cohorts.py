@@ -22,12 +22,12 @@ from sqlalchemy import select
 from backend.db.engine import Database
 from backend.db.models import Cohort, Protocol, Subject, Task, Trial
 from backend.db.samples import read_trial, write_trials
+from device.contract import DEFAULT_PROTOCOL_NAME, FS, T
 from device.tasks import spec_from_dict
 from device.virtual.cohort import simulate_cohort
 from device.virtual.params import POPULATION_VERSION
 from models.segments import penetration_peaks, segments_from_trial
 
-DEFAULT_PROTOCOL_NAME = "thesis-default"
 THESIS = {"path": {"APP_mm": 1.28, "ATP_s": 1.1}, "target": {"APP_mm": 0.75, "ATP_s": 2.03}}
 TOLERANCE = 0.30
 EARLY_T = 0.100   # s
@@ -104,7 +104,7 @@ def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol:
             pending.append(dict(samples=samples, task_id=tasks[j][0], source="virtual",
                                 status="completed" if meta["completed"] else "aborted",
                                 subject_id=subject_ids[subj.index], params=params, cohort_id=cohort_id,
-                                m=m, q=q, dt_real=None if m is None else m * 1e-3))
+                                m=m, q=q, dt_real=None if m is None else m * T))
             done += 1
             if j == len(tasks) - 1:               # one transaction per subject
                 trial_ids += write_trials(db.engine, pending)
@@ -157,7 +157,7 @@ def stored_trials(database_url: str, cohort_id: int) -> Iterable[tuple[np.ndarra
 
 def early_force(segment, t: float = EARLY_T) -> float:
     """The current force at time t after the segment start (the last sample if the segment is shorter)."""
-    k = int(round(t * 1000.0))
+    k = int(round(t * FS))
     return float(segment.force[min(k, len(segment.force)) - 1])
 
 

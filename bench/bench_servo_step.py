@@ -20,7 +20,8 @@ from device.loop import ServoLoop  # noqa: E402
 from device.omni import SimulatedOmni  # noqa: E402
 from device.recorder import COL, Recorder  # noqa: E402
 from device.task_flow import PathFlow  # noqa: E402
-from device.tasks import DEFAULT_PROTOCOL, DEFAULT_WORKSPACE, PathTaskSpec, build_task  # noqa: E402
+from device.default_protocol import DEFAULT_PROTOCOL  # noqa: E402
+from device.tasks import DEFAULT_WORKSPACE, PathTaskSpec, build_task  # noqa: E402
 
 perf_ns = time.perf_counter_ns
 

@@ -8,7 +8,10 @@ protocol everywhere, forever.
 """
 from __future__ import annotations
 
+from device.contract import DEFAULT_PROTOCOL_NAME
 from device.tasks import PathTaskSpec, TargetTaskSpec
+
+__all__ = ["DEFAULT_PROTOCOL", "DEFAULT_PROTOCOL_NAME", "DEFAULT_PATH_TASKS", "DEFAULT_TARGET_TASKS", "DEFAULT_TASK_NAMES"]
 
 MM = 1e-3
 CENTRE_Y = -32.5 * MM
@@ -59,7 +62,6 @@ DEFAULT_TARGET_TASKS = [
     for n, R, dh, dnh, k, seed in _TARGETS
 ]
 DEFAULT_PROTOCOL: list[PathTaskSpec | TargetTaskSpec] = DEFAULT_PATH_TASKS + DEFAULT_TARGET_TASKS
-DEFAULT_PROTOCOL_NAME = "thesis-default"
 DEFAULT_TASK_NAMES: list[str] = (
     [f"path {i + 1:02d}: {p[4]} obstacles R{p[5]} mm, r {p[6]} mm" for i, p in enumerate(_PATHS)]
     + [f"target {i + 1:02d}: {t[0]} targets R{t[1]} mm, K {t[4]} N/mm" for i, t in enumerate(_TARGETS)]

@@ -29,6 +29,8 @@ import math
 import numpy as np
 from numba import njit
 
+from device.contract import T as SAMPLE_T
+
 
 @njit(cache=True)
 def _foaw_axis(buf, base, n_min, n_max, d, T, first_failure):
@@ -132,7 +134,7 @@ def _check_params(n_min: int, n_max: int, d: float, T: float, dims: int) -> None
 class FOAW:
     """Per-axis FOAW velocity estimator for the 1 kHz loop (Eq. 2.11 window choice, Eq. 2.13 slope)."""
 
-    def __init__(self, n_min: int = 50, n_max: int = 100, d: float = 6e-4, T: float = 1e-3, dims: int = 3,
+    def __init__(self, n_min: int = 50, n_max: int = 100, d: float = 6e-4, T: float = SAMPLE_T, dims: int = 3,
                  first_failure: bool = False):
         _check_params(n_min, n_max, d, T, dims)
         self.n_min, self.n_max, self.d, self.T, self.dims = int(n_min), int(n_max), float(d), float(T), int(dims)
@@ -203,7 +205,7 @@ def foaw_naive(history: np.ndarray, n_min: int, n_max: int, d: float, T: float, 
 class FiniteDifference:
     """Backward finite difference v = (y_k − y_{k−1}) / T (Eq. 2.9), same interface as FOAW."""
 
-    def __init__(self, T: float = 1e-3, dims: int = 3):
+    def __init__(self, T: float = SAMPLE_T, dims: int = 3):
         _check_params(1, 1, 0.0, T, dims)
         self.T, self.dims = float(T), int(dims)
         self._prev: tuple[float, ...] | None = None

@@ -27,11 +27,13 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+from device.contract import T
+from device.foaw import FOAW
 from device.realtime import RealTimeFit
 from device.recorder import Recorder
 from device.workspace import Workspace
 
-T_SERVO = 1e-3            # s
+T_SERVO = T               # s (device/contract.py)
 BOUNDARY_STIFFNESS = 2000.0  # N/m, workspace boundary spring (ASSUMED; ≈ the Omni's max stiffness)
 HAND_LIMIT = 1.0          # m: |hand| beyond this (or NaN/inf) is not a hand position: released
 
@@ -91,8 +93,6 @@ class ServoLoop:
     def __init__(self, device, constraint, recorder: Recorder, hand: HandInput, workspace: Workspace,
                  flow: TaskFlow | None = None, velocity=None, dt: float = T_SERVO,
                  boundary_stiffness: float = BOUNDARY_STIFFNESS):
-        from device.foaw import FOAW
-
         self.device = device
         self.constraint = constraint
         self.recorder = recorder

@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 
+from device.contract import T as SAMPLE_T
+
 
 def fit_realtime(t_sim: np.ndarray, t_real: np.ndarray) -> tuple[float, float]:
     """(m, q) of t_real = m·t_sim + q by least squares (Eq. 2.28)."""
@@ -35,7 +37,7 @@ def fit_realtime(t_sim: np.ndarray, t_real: np.ndarray) -> tuple[float, float]:
 class RealTimeFit:
     """Incremental Eq. 2.28 fit: add(t_sim, t_real) per sample; m, q, dt_real = m·T (NaN until 2 samples)."""
 
-    def __init__(self, T: float = 1e-3):
+    def __init__(self, T: float = SAMPLE_T):
         if not (math.isfinite(T) and T > 0.0):
             raise ValueError(f"T: sampling period must be finite and > 0 s, got {T!r}")
         self.T = float(T)

@@ -1,4 +1,4 @@
-"""Sample channels (docs/contracts.md, 3-analysis.md "Recording", Eq. 2.70–2.71) and a chunked recorder.
+"""A chunked recorder of the sample channels (declared in device/contract.py; Eq. 2.70–2.71).
 
 One float64 row per servo sample.  The Recorder fills a preallocated chunk row by row (no allocation per
 sample); each full chunk is copied into the in-memory list and handed to the sink (the store writes it as
@@ -10,28 +10,15 @@ from typing import Callable
 
 import numpy as np
 
-CHANNELS: list[tuple[str, str]] = [
-    ("t_sim", "s"), ("t_cpu", "s"),
-    ("q0", "rad"), ("q1", "rad"), ("q2", "rad"),
-    ("x", "m"), ("y", "m"), ("z", "m"),
-    ("vx", "m/s"), ("vy", "m/s"), ("vz", "m/s"),
-    ("hx", "m"), ("hy", "m"), ("hz", "m"),
-    ("fx", "N"), ("fy", "N"), ("fz", "N"),
-    ("fbx", "N"), ("fby", "N"), ("fbz", "N"),
-    ("tau_cmd0", "N·m"), ("tau_cmd1", "N·m"), ("tau_cmd2", "N·m"),
-    ("tau0", "N·m"), ("tau1", "N·m"), ("tau2", "N·m"),
-    ("saturated", "1"),
-    ("penetration", "m"), ("element", "1"), ("xeq_x", "m"), ("xeq_y", "m"), ("intent", "1"), ("phase", "1"),
-]
-CHANNEL_NAMES: list[str] = [c[0] for c in CHANNELS]
-N_CHANNELS = len(CHANNELS)
-COL: dict[str, int] = {name: i for i, name in enumerate(CHANNEL_NAMES)}
+from device.contract import CHANNEL_NAMES, CHANNELS, CHUNK_SAMPLES, COL, N_CHANNELS
+
+__all__ = ["CHANNELS", "CHANNEL_NAMES", "N_CHANNELS", "COL", "Recorder"]
 
 
 class Recorder:
     """Chunked in-memory sample buffer; `sink(chunk)` gets each full (chunk_samples, N_CHANNELS) array."""
 
-    def __init__(self, sink: Callable[[np.ndarray], None] | None = None, chunk_samples: int = 250,
+    def __init__(self, sink: Callable[[np.ndarray], None] | None = None, chunk_samples: int = CHUNK_SAMPLES,
                  keep: bool = True):
         """keep=False: chunks go to the sink only (bounded memory for endless runs such as the live demo);
         to_array() then returns just the unflushed tail."""

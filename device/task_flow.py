@@ -24,17 +24,12 @@ import math
 
 import numpy as np
 
-NONE = 0      # no flow (free demo)
-START = 1
-FOLLOW = 2
-CENTRE = 3
-REACH = 4
-HOLD = 5
-RETURN = 6
-DONE = 7
+from device.contract import Phase
 
-PHASE_LABELS = {NONE: "none", START: "start", FOLLOW: "follow", CENTRE: "centre", REACH: "reach",
-                HOLD: "hold", RETURN: "return", DONE: "done"}
+# the phase codes of device/contract.py Phase, as plain ints (compared once per servo sample)
+NONE, START, FOLLOW, CENTRE, REACH, HOLD, RETURN, DONE = (int(p) for p in Phase)
+
+PHASE_LABELS = {int(p): p.label for p in Phase}
 
 DEFAULT_TOL = 0.003          # m: "the tip reached a point" (path start/end, the target task's centre)
 DEFAULT_TARGET_TOL = 0.0012  # m: "the tip is on the target" (reach/hold of a target-reaching task)
@@ -141,7 +136,7 @@ class TargetFlow:
 
     def _set_active(self, k: int) -> None:
         self.active_target = self.element = k
-        if self.constraint is not None and hasattr(self.constraint, "active"):
+        if self.constraint is not None:      # a RegionalConstraint (or anything with `active`)
             self.constraint.active = k
 
     def _near(self, x, y, p, tol2) -> bool:

@@ -22,10 +22,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from typing import ClassVar
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from device.contract import TaskKind
 from device.geometry import Polyline, Wall
 from device.task_validation import (TaskValidationError, check_count, check_inside, check_number, check_point,
                                     check_seed, mm, outside_bound)
@@ -34,7 +36,7 @@ from device.workspace import DEFAULT_WORKSPACE, Workspace
 __all__ = [
     "PathTaskSpec", "TargetTaskSpec", "PathTask", "TargetTask", "TaskValidationError", "build_path_task",
     "build_target_task", "build_task", "path_spline", "task_geometry_dict", "spec_to_dict", "spec_from_dict",
-    "spec_kind", "DEFAULT_PROTOCOL", "DEFAULT_WORKSPACE", "PATH_SPACING",
+    "spec_kind", "DEFAULT_WORKSPACE", "PATH_SPACING",
 ]
 
 PATH_SPACING = 1e-4          # m, dense path spacing upper bound (0.1 mm)
@@ -46,6 +48,7 @@ MAX_D = 20.0                 # N·s/m
 
 @dataclass
 class PathTaskSpec:
+    kind: ClassVar[TaskKind] = TaskKind.PATH
     start: tuple[float, float, float] = (-0.070, -0.035, 0.0)
     end: tuple[float, float, float] = (0.070, -0.035, 0.0)
     n_middle: int = 3
@@ -60,6 +63,7 @@ class PathTaskSpec:
 
 @dataclass
 class TargetTaskSpec:
+    kind: ClassVar[TaskKind] = TaskKind.TARGET
     centre: tuple[float, float] = (0.0, -0.0325)
     n_targets: int = 4
     radius: float = 0.025
@@ -72,6 +76,7 @@ class TargetTaskSpec:
 
 @dataclass
 class PathTask:
+    kind: ClassVar[TaskKind] = TaskKind.PATH
     spec: PathTaskSpec
     control_points: np.ndarray        # (n_middle + 2, 2): start, scattered middle points, end
     path: Polyline                    # dense, ≤ PATH_SPACING apart
@@ -89,6 +94,7 @@ class PathTask:
 
 @dataclass
 class TargetTask:
+    kind: ClassVar[TaskKind] = TaskKind.TARGET
     spec: TargetTaskSpec
     centre: np.ndarray                # (2,)
     targets: np.ndarray               # (n, 2)
@@ -257,19 +263,22 @@ def _clip_interval(ws: Workspace, p: np.ndarray, t: np.ndarray, half: np.ndarray
 
 
 # ---------------------------------------------------------------- dispatch, dicts
-def spec_kind(spec) -> str:
-    if isinstance(spec, PathTaskSpec):
-        return "path"
-    if isinstance(spec, TargetTaskSpec):
-        return "target"
+def spec_kind(spec) -> TaskKind:
+    """The task kind of a spec (its class's `kind`); TypeError for anything that is not a spec."""
+    if isinstance(spec, (PathTaskSpec, TargetTaskSpec)):
+        return spec.kind
     raise TypeError(f"not a task spec: {type(spec).__name__}")
 
 
 def build_task(spec, workspace: Workspace = DEFAULT_WORKSPACE):
-    return (build_path_task if spec_kind(spec) == "path" else build_target_task)(spec, workspace)
+    if isinstance(spec, PathTaskSpec):
+        return build_path_task(spec, workspace)
+    if isinstance(spec, TargetTaskSpec):
+        return build_target_task(spec, workspace)
+    raise TypeError(f"not a task spec: {type(spec).__name__}")
 
 
-_SPECS = {"path": PathTaskSpec, "target": TargetTaskSpec}
+_SPECS = {TaskKind.PATH: PathTaskSpec, TaskKind.TARGET: TargetTaskSpec}
 _POINTS = {"start": 3, "end": 3, "centre": 2}
 _INTS = {"n_middle", "n_obstacles", "n_targets", "seed"}
 
@@ -318,7 +327,7 @@ def task_geometry_dict(task) -> dict:
     """Drawable geometry (SI, lists) for the API and the pages (docs/contracts.md)."""
     if isinstance(task, PathTask):
         s = task.spec
-        return {"kind": "path", "control_points": task.control_points.tolist(),
+        return {"kind": TaskKind.PATH.value, "control_points": task.control_points.tolist(),
                 "path": task.path.points.tolist(), "obstacles": task.obstacles.tolist(),
                 "obstacle_radius": task.obstacle_radius, "tube_radius": task.tube_radius,
                 "start": [float(v) for v in s.start], "end": [float(v) for v in s.end],
@@ -327,14 +336,7 @@ def task_geometry_dict(task) -> dict:
         walls = [{"a": seg[0].tolist(), "b": seg[1].tolist(), "normal": nrm.tolist(), "helpful": bool(h),
                   "target": k} for k, (seg, nrm, h) in enumerate(zip(task.wall_segments, task.normals,
                                                                       task.helpful))]
-        return {"kind": "target", "centre": task.centre.tolist(), "targets": task.targets.tolist(),
+        return {"kind": TaskKind.TARGET.value, "centre": task.centre.tolist(), "targets": task.targets.tolist(),
                 "walls": walls, "radius": float(task.spec.radius)}
     raise TypeError(f"not a task: {type(task).__name__}")
 
-
-def __getattr__(name: str):
-    if name == "DEFAULT_PROTOCOL":  # lazy: device/default_protocol.py imports the spec classes from here
-        from device.default_protocol import DEFAULT_PROTOCOL
-
-        return DEFAULT_PROTOCOL
-    raise AttributeError(name)

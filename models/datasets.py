@@ -15,6 +15,7 @@ from typing import Sequence
 import numpy as np
 from sklearn.model_selection import GroupShuffleSplit, train_test_split
 
+from device.contract import TASK_KINDS
 from models.segments import Segment
 
 METHODS = ("random", "subject")
@@ -56,7 +57,7 @@ class Dataset:
 
 
 def _check(segments: Sequence[Segment], kind: str, train_fraction: float) -> list[Segment]:
-    if kind not in ("path", "target"):
+    if kind not in TASK_KINDS:
         raise ValueError(f"kind: must be 'path' or 'target', got {kind!r}")
     if not 0 < train_fraction < 1:
         raise ValueError("train_fraction: must be in (0, 1)")

@@ -26,6 +26,8 @@ from typing import Sequence
 import numpy as np
 from scipy.stats import rankdata
 
+from device.contract import FS
+
 SP_LEVELS: tuple[float, ...] = (0.80, 0.90, 0.95, 0.975, 0.99)
 SE_TARGET = 0.90
 ROC_TIMES: tuple[float, ...] = (0.1, 0.25, 0.5, 1.0, 2.0)
@@ -116,7 +118,7 @@ def confusion_at(scores_t: np.ndarray, labels: np.ndarray, threshold: float) -> 
                      [np.sum(pos & ~called), np.sum(pos & called)]], dtype=int)
 
 
-def penetration_at_times(penetration: np.ndarray, times: np.ndarray, fs: float = 1000.0) -> np.ndarray:
+def penetration_at_times(penetration: np.ndarray, times: np.ndarray, fs: float = FS) -> np.ndarray:
     """Penetration (m) of one segment at each time after its start: sample round(t·fs) − 1; 0 after the
     segment ended (the tip is back inside the constraint)."""
     idx = np.round(np.asarray(times) * fs).astype(int) - 1

@@ -32,6 +32,7 @@ from typing import Any, Sequence
 import numpy as np
 from sklearn.metrics import accuracy_score, cohen_kappa_score, confusion_matrix
 
+from device.contract import TaskKind
 from models.segments import Segment
 
 
@@ -63,7 +64,7 @@ class TaskGeometry:
 
     @classmethod
     def from_task(cls, task: Any) -> "TaskGeometry":
-        if hasattr(task, "obstacles"):
+        if TaskKind(task.kind) is TaskKind.PATH:
             return cls("path", obstacles=np.asarray(task.obstacles, float).reshape(-1, 2),
                        obstacle_radius=float(task.obstacle_radius))
         walls = np.array([[w.px, w.py, w.nx, w.ny] for w in task.walls], float).reshape(-1, 4)
@@ -119,7 +120,7 @@ def label_target(tip: np.ndarray, element: np.ndarray, geometry: TaskGeometry,
 
 
 def label_segment(seg: Segment, geometry: TaskGeometry, settings: LabelSettings = LabelSettings()) -> int:
-    if seg.task_kind == "path":
+    if seg.task_kind == TaskKind.PATH:
         return label_path(seg.tip, geometry, settings)
     return label_target(seg.tip, seg.element, geometry, settings)
 

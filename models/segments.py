@@ -13,24 +13,16 @@ from typing import Sequence
 
 import numpy as np
 
-FS = 1000.0  # Hz, servo rate
-GAP_SAMPLES = 50  # the 50 ms rule at 1 kHz
+from device import contract
+from device.contract import TASK_KINDS
 
-# Channel order from docs/contracts.md; device.recorder.CHANNELS is the source of truth when present.
-_CONTRACT_CHANNELS = [
-    "t_sim", "t_cpu", "q0", "q1", "q2", "x", "y", "z", "vx", "vy", "vz", "hx", "hy", "hz",
-    "fx", "fy", "fz", "fbx", "fby", "fbz", "tau_cmd0", "tau_cmd1", "tau_cmd2", "tau0", "tau1", "tau2",
-    "saturated", "penetration", "element", "xeq_x", "xeq_y", "intent", "phase",
-]
+FS = contract.FS  # Hz, servo rate
+GAP_SAMPLES = 50  # the 50 ms rule at 1 kHz
 
 
 def channel_names() -> list[str]:
-    """Names of the recorded channels, in column order (device.recorder.CHANNELS if it exists)."""
-    try:
-        from device.recorder import CHANNELS
-    except ImportError:
-        return list(_CONTRACT_CHANNELS)
-    return [c[0] if isinstance(c, (tuple, list)) else str(c) for c in CHANNELS]
+    """Names of the recorded channels, in column order (device/contract.py)."""
+    return list(contract.CHANNEL_NAMES)
 
 
 def channel_index() -> dict[str, int]:
@@ -115,7 +107,7 @@ def segments_from_trial(samples: np.ndarray, meta: dict, gap: int = GAP_SAMPLES)
     if samples.ndim != 2 or samples.shape[1] != len(idx):
         raise ValueError(f"samples: expected shape (N, {len(idx)}), got {samples.shape}")
     kind = meta.get("task_kind") or meta.get("kind")
-    if kind not in ("path", "target"):
+    if kind not in TASK_KINDS:
         raise ValueError(f"meta.task_kind: must be 'path' or 'target', got {kind!r}")
     trial_id = int(meta.get("trial_id", meta.get("id", 0)) or 0)
     subject = str(meta.get("subject") or meta.get("subject_code") or "")

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 
+from device.contract import DEFAULT_PROTOCOL_NAME
+
 DEV_PASSWORD = "aclab-dev"
 
 
@@ -31,7 +33,8 @@ def simulate(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="simulate a virtual cohort and store its trials")
     p.add_argument("--subjects", type=int, default=12, help="number of virtual subjects (default 12)")
     p.add_argument("--seed", type=int, default=1, help="cohort seed (default 1): same seed, same cohort")
-    p.add_argument("--protocol", default="thesis-default", help="protocol name or id (default thesis-default)")
+    p.add_argument("--protocol", default=DEFAULT_PROTOCOL_NAME,
+                   help=f"protocol name or id (default {DEFAULT_PROTOCOL_NAME})")
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     p.set_defaults(func="backend.cli.simulate:run")
 

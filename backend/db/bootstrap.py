@@ -7,10 +7,10 @@ from sqlalchemy.orm import Session
 
 from backend.db.models import Operator, Protocol, ProtocolTask, Task, Trial, WorkspaceSettings, utcnow
 from backend.passwords import hash_password
-from device.tasks import DEFAULT_PROTOCOL, spec_kind, spec_to_dict
+from device.contract import DEFAULT_PROTOCOL_NAME, TaskKind
+from device.default_protocol import DEFAULT_PROTOCOL
+from device.tasks import spec_kind, spec_to_dict
 from device.workspace import DEFAULT_WORKSPACE
-
-DEFAULT_PROTOCOL_NAME = "thesis-default"
 
 
 def ensure_defaults(s: Session) -> bool:
@@ -25,12 +25,12 @@ def ensure_defaults(s: Session) -> bool:
         return False
     if s.scalar(select(Protocol).where(Protocol.name == DEFAULT_PROTOCOL_NAME)) is None:
         proto = Protocol(name=DEFAULT_PROTOCOL_NAME)
-        counters = {"path": 0, "target": 0}
+        counters = {k: 0 for k in TaskKind}
         for pos, spec in enumerate(DEFAULT_PROTOCOL):
             kind = spec_kind(spec)
             counters[kind] += 1
-            label = "Path-following" if kind == "path" else "Target-reaching"
-            task = Task(kind=kind, name=f"{label} {counters[kind]:02d}", spec=spec_to_dict(spec))
+            label = "Path-following" if kind is TaskKind.PATH else "Target-reaching"
+            task = Task(kind=kind.value, name=f"{label} {counters[kind]:02d}", spec=spec_to_dict(spec))
             s.add(task)
             s.flush()
             proto.items.append(ProtocolTask(position=pos, task_id=task.id))

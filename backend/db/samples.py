@@ -32,18 +32,11 @@ from sqlalchemy.orm import Session as OrmSession
 from backend.db.engine import get_engine
 from backend.db.models import (TRIAL_SOURCES, TRIAL_STATUSES, SampleChunk, Subject, Task, Trial,
                                WorkspaceSettings, utcnow)
+from device import contract
 
-try:
-    from device.recorder import CHANNELS as _CHANNELS
-except ImportError:  # device/recorder.py not there yet: mirror the contract's list (docs/contracts.md)
-    _CHANNELS = [(n, u) for n, u in (s.split(":") for s in (
-        "t_sim:s t_cpu:s q0:rad q1:rad q2:rad x:m y:m z:m vx:m/s vy:m/s vz:m/s hx:m hy:m hz:m fx:N fy:N fz:N "
-        "fbx:N fby:N fbz:N tau_cmd0:N·m tau_cmd1:N·m tau_cmd2:N·m tau0:N·m tau1:N·m tau2:N·m saturated:1 "
-        "penetration:m element:1 xeq_x:m xeq_y:m intent:1 phase:1").split())]
-
-CHANNELS: list[tuple[str, str]] = [(str(n), str(u)) for n, u in _CHANNELS]
+CHANNELS: list[tuple[str, str]] = list(contract.CHANNELS)
 CHANNEL_NAMES = [n for n, _ in CHANNELS]
-CHUNK_SAMPLES = 250
+CHUNK_SAMPLES = contract.CHUNK_SAMPLES
 DEFAULT_ENCODING = "f64-shuffle-zstd3"
 N_TIME = 2                     # t_sim, t_cpu: always float64
 
@@ -192,7 +185,7 @@ class TrialWriter:
 
         w = TrialWriter.open(db_url, task_id=3, subject_id=1, source="mouse")
         w.write_chunk(rows)            # (n, len(CHANNELS)) float64, committed at once
-        w.finish("completed", m=1.0, q=0.0, dt_real=1e-3)
+        w.finish("completed", m=1.0, q=0.0, dt_real=contract.T)
     """
 
     def __init__(self, engine: Engine, trial_id: int, encoding: str = DEFAULT_ENCODING):

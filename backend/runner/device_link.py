@@ -11,13 +11,22 @@ build, constraint call and chunk encoding load compiled kernels, which takes sec
 """
 from __future__ import annotations
 
+import numpy as np
+
+from backend.db.engine import get_engine
+from backend.db.samples import TrialWriter, encode_chunk
+from backend.runner.chunk_writer import ChunkWriter
+from backend.runner.servo_process import ServoSetup
 from device import task_flow
 from device.constraints import GuidanceConstraint, RegionalConstraint
+from device.contract import CHUNK_SAMPLES
+from device.default_protocol import DEFAULT_PROTOCOL
 from device.loop import FixedHand, ServoLoop, run_fast
 from device.omni import SimulatedOmni
 from device.recorder import Recorder
+from device.tasks import PathTask, build_task, spec_from_dict
+from device.workspace import DEFAULT_WORKSPACE, Workspace
 
-CHUNK_SAMPLES = 250   # 250 ms per stored chunk: a kill -9 loses < ~0.5 s
 WRITER_RT_PRIORITY = 5   # SCHED_FIFO of the child's chunk-writer thread, below the servo thread's 10
 BUILDER = "backend.runner.device_link:build_trial"
 WARM_UP = "backend.runner.device_link:warm_up"
@@ -32,25 +41,25 @@ def is_hold_phase(code: int) -> bool:
     return code == HOLD_PHASE
 
 
-def start_point(task, kind: str, start_end: int = 0) -> tuple[float, float]:
+def start_point(task, start_end: int = 0) -> tuple[float, float]:
     """Where the trial starts: the chosen end of the path, or the target task's centre (m)."""
-    if kind == "path":
+    if isinstance(task, PathTask):
         pts = task.path.points
         return tuple(float(v) for v in (pts[0] if start_end == 0 else pts[-1]))
     return tuple(float(v) for v in task.centre)
 
 
-def build(task, kind: str, workspace, hand, sink, start_end: int = 0):
+def build(task, workspace, hand, sink, start_end: int = 0):
     """(loop, flow, recorder) for one trial; the tip starts at rest on the start point/centre."""
     device = SimulatedOmni()
     z = workspace.z_plane
-    if kind == "path":
+    if isinstance(task, PathTask):
         constraint = GuidanceConstraint(task.path, task.tube_radius, task.K, task.D)
         flow = task_flow.PathFlow(task, start_end=start_end)
     else:
         constraint = RegionalConstraint(list(task.walls), task.K, task.D)
         flow = task_flow.TargetFlow(task, constraint)
-    sx, sy = start_point(task, kind, start_end)
+    sx, sy = start_point(task, start_end)
     device.place_tip(sx, sy, z)
     device.set_hand(sx, sy, z)
     recorder = Recorder(sink=sink, chunk_samples=CHUNK_SAMPLES)
@@ -59,24 +68,16 @@ def build(task, kind: str, workspace, hand, sink, start_end: int = 0):
 
 
 def _task(kind: str, spec: dict, workspace):
-    from device.tasks import build_task, spec_from_dict
-
     return build_task(spec_from_dict(kind, spec), workspace)
 
 
 def build_trial(shared, d: dict, hand):
     """Servo-process builder. `d`: kind, spec, workspace (dict), start_end, database (URL), trial_id."""
-    from backend.db.engine import get_engine
-    from backend.db.samples import TrialWriter
-    from backend.runner.chunk_writer import ChunkWriter
-    from backend.runner.servo_process import ServoSetup
-    from device.workspace import Workspace
-
     ws = Workspace.from_dict(d["workspace"])
     task = _task(d["kind"], d["spec"], ws)
     store = TrialWriter(get_engine(d["database"]), int(d["trial_id"]))
     writer = ChunkWriter(store.write_chunk, rt_priority=WRITER_RT_PRIORITY)
-    loop, flow, recorder = build(task, d["kind"], ws, hand, writer.put, int(d.get("start_end") or 0))
+    loop, flow, recorder = build(task, ws, hand, writer.put, int(d.get("start_end") or 0))
 
     def finish(status: str, fig: dict) -> dict:
         recorder.flush()
@@ -89,19 +90,12 @@ def build_trial(shared, d: dict, hand):
 
 def warm_up() -> None:
     """Load every compiled kernel a trial needs (task build, constraints, FOAW, FK, chunk encoding)."""
-    import numpy as np
-
-    from backend.db.samples import CHANNELS, encode_chunk
-    from device.tasks import DEFAULT_PROTOCOL, build_task
-    from device.workspace import DEFAULT_WORKSPACE
-
     kinds = {}
     for spec in DEFAULT_PROTOCOL:
         kinds.setdefault(type(spec).__name__, spec)
     for spec in kinds.values():
         task = build_task(spec, DEFAULT_WORKSPACE)
-        kind = "path" if hasattr(task, "path") else "target"
-        sx, sy = start_point(task, kind)
-        loop, _, recorder = build(task, kind, DEFAULT_WORKSPACE, FixedHand(sx + 0.01, sy), None)
+        sx, sy = start_point(task)
+        loop, _, recorder = build(task, DEFAULT_WORKSPACE, FixedHand(sx + 0.01, sy), None)
         run_fast(loop, 300)
-        encode_chunk(np.asarray(recorder.to_array()[:, :len(CHANNELS)], dtype=np.float64))
+        encode_chunk(np.asarray(recorder.to_array(), dtype=np.float64))

@@ -22,17 +22,20 @@ from backend.runner.pointer_hand import PointerHand
 from backend.runner.projection import fit_camera
 from backend.runner.servo_process import WarmPool
 from backend.runner.trial_run import TrialRun
+from device.contract import SessionState as S
+from device.contract import TaskKind
+from device.tasks import PathTask, TargetTask
 
 log = logging.getLogger("aclab.runner")
 DEFAULT_REST_S = float(os.environ.get("ACLAB_REST_S", "300"))
 MONITOR_HZ = 50.0
 
 INSTRUCTIONS = {
-    "path": ("Path-following. Follow the displayed trajectory as accurately as possible, relying on both "
+    TaskKind.PATH: ("Path-following. Follow the displayed trajectory as accurately as possible, relying on both "
              "visual and haptic feedback. Circumvent the circular obstacles externally, on either side, "
              "without entering their inner area. Time is not important. Click either end of the path to "
              "start there; the trial ends at the opposite end."),
-    "target": ("Target-reaching. Place the pointer on the blue centre. A target turns green: reach it, stop "
+    TaskKind.TARGET: ("Target-reaching. Place the pointer on the blue centre. A target turns green: reach it, stop "
                "on it as accurately as possible and wait about 3 s (the bar shows the hold), then return "
                "to the centre. The next target turns green; the task ends when every target is reached."),
 }
@@ -57,13 +60,13 @@ class LiveSession:
         self.interrupted = list(cp.get("interrupted", []))
         self.rest_s = float(cp.get("rest_s", DEFAULT_REST_S))
         if rec.status == "completed" or self.next_index >= len(rec.items):
-            self.state = "completed"
+            self.state = S.COMPLETED
         elif rec.status == "aborted":
-            self.state = "aborted"
+            self.state = S.ABORTED
         elif rec.status == "running":
-            self.state = "instructions"      # resumed after a restart, at the first unfinished trial
+            self.state = S.INSTRUCTIONS      # resumed after a restart, at the first unfinished trial
         else:
-            self.state = "waiting"
+            self.state = S.WAITING
         self.paused_from: str | None = None
         self.rest_until = 0.0
         self.rest_left = 0.0
@@ -96,7 +99,7 @@ class LiveSession:
         item = self.item
         self.task = self.build_task(item.kind, item.spec, self.ws) if item else None
         if self.view is not None and self.task is not None:
-            if item.kind == "path":
+            if isinstance(self.task, PathTask):
                 self.view.show_path_task(self.task)
             else:
                 self.view.show_target_task(self.task)
@@ -119,60 +122,60 @@ class LiveSession:
         with self.lock:
             if rest_s is not None:
                 self.rest_s = float(rest_s)
-            if self.state != "waiting":
+            if self.state != S.WAITING:
                 raise SessionError(f"cannot start: the session is {self.state}")
-            self.state = "instructions"
+            self.state = S.INSTRUCTIONS
             self._checkpoint("running")
 
     def pause(self) -> None:
         with self.lock:
-            if self.state in ("waiting", "paused", "completed", "aborted"):
+            if self.state in (S.WAITING, S.PAUSED, S.COMPLETED, S.ABORTED):
                 raise SessionError(f"cannot pause: the session is {self.state}")
-            if self.state == "running":
+            if self.state == S.RUNNING:
                 self._end_trial("interrupted")
-                self.paused_from = "instructions"
+                self.paused_from = S.INSTRUCTIONS
             else:
                 self.paused_from = self.state
-                if self.state == "rest":
+                if self.state == S.REST:
                     self.rest_left = max(0.0, self.rest_until - time.monotonic())
-            self.state = "paused"
+            self.state = S.PAUSED
 
     def resume(self) -> None:
         with self.lock:
-            if self.state != "paused":
+            if self.state != S.PAUSED:
                 raise SessionError(f"cannot resume: the session is {self.state}")
-            self.state = self.paused_from or "instructions"
-            if self.state == "rest":
+            self.state = self.paused_from or S.INSTRUCTIONS
+            if self.state == S.REST:
                 self.rest_until = time.monotonic() + self.rest_left
 
     def abort(self) -> None:
         with self.lock:
-            if self.state in ("completed", "aborted"):
+            if self.state in (S.COMPLETED, S.ABORTED):
                 raise SessionError(f"cannot abort: the session is {self.state}")
-            if self.state == "running":
+            if self.state == S.RUNNING:
                 self._end_trial("aborted")
-            self.state = "aborted"
+            self.state = S.ABORTED
             self._checkpoint("aborted")
 
     def skip_rest(self) -> None:
         with self.lock:
-            if self.state != "rest" and not (self.state == "paused" and self.paused_from == "rest"):
+            if self.state != S.REST and not (self.state == S.PAUSED and self.paused_from == S.REST):
                 raise SessionError(f"cannot skip the rest: the session is {self.state}")
-            self.state = "instructions"
+            self.state = S.INSTRUCTIONS
 
     # ---------------------------------------------------------------- subject actions
     def begin(self) -> None:
         with self.lock:
-            if self.state != "instructions":
+            if self.state != S.INSTRUCTIONS:
                 raise SessionError(f"cannot begin: the session is {self.state}")
-            if self.item.kind == "path":
-                self.state = "choose_start"
+            if isinstance(self.task, PathTask):
+                self.state = S.CHOOSE_START
             else:
                 self._start_trial(None)
 
     def choose_start(self, end: int) -> None:
         with self.lock:
-            if self.state != "choose_start":
+            if self.state != S.CHOOSE_START:
                 raise SessionError(f"cannot choose a start: the session is {self.state}")
             if end not in (0, 1):
                 raise ValueError("end: must be 0 (first end of the path) or 1 (last end)")
@@ -184,9 +187,9 @@ class LiveSession:
             if owner is not self.pointer_owner:
                 return
             self.pointer_owner = None
-            if self.state == "running":
+            if self.state == S.RUNNING:
                 self._end_trial("interrupted")
-                self.state = "instructions"
+                self.state = S.INSTRUCTIONS
 
     # ---------------------------------------------------------------- trials
     def _start_trial(self, start_end: int | None) -> None:
@@ -201,15 +204,15 @@ class LiveSession:
             raise
         trial = None
         try:
-            self.hand.place(*device_link.start_point(self.task, item.kind, start_end or 0))
+            self.hand.place(*device_link.start_point(self.task, start_end or 0))
             trial = TrialRun(servo, item.kind, item.spec, self.ws, self.hand, writer,
                              store_link.database_url(self.db), start_end or 0)
-            if self.view is not None and item.kind == "path":
+            if self.view is not None and isinstance(self.task, PathTask):
                 self.view.show_path_task(self.task, chosen_start=start_end)
             self.history.clear()
             trial.start()
             self.trial, self.trial_writer = trial, writer
-            self.state = "running"
+            self.state = S.RUNNING
         except BaseException:
             if trial is not None:
                 trial.stop("aborted")
@@ -242,13 +245,13 @@ class LiveSession:
     def _trial_finished(self) -> None:
         self._end_trial("completed")
         if self.next_index >= len(self.rec.items):
-            self.state = "completed"
+            self.state = S.COMPLETED
             self._checkpoint("completed")
         elif self.rec.items[self.next_index].kind != self.rec.items[self.next_index - 1].kind:
-            self.state = "rest"
+            self.state = S.REST
             self.rest_until = time.monotonic() + self.rest_s
         else:
-            self.state = "instructions"
+            self.state = S.INSTRUCTIONS
         self._prepare_item()
 
     def _watch(self) -> None:
@@ -257,7 +260,7 @@ class LiveSession:
             try:
                 with self.lock:
                     trial = self.trial
-                    if self.state == "running" and trial is not None:
+                    if self.state == S.RUNNING and trial is not None:
                         self.history.append((time.time(), trial.snapshot()))
                         if trial.done:
                             self._trial_finished()
@@ -265,9 +268,9 @@ class LiveSession:
                             log.error("session %s: the servo process of trial %s died", self.id,
                                       self.trial_writer.trial_id)
                             self._end_trial("interrupted")
-                            self.state = "instructions"
-                    elif self.state == "rest" and time.monotonic() >= self.rest_until:
-                        self.state = "instructions"
+                            self.state = S.INSTRUCTIONS
+                    elif self.state == S.REST and time.monotonic() >= self.rest_until:
+                        self.state = S.INSTRUCTIONS
             except Exception:  # never let the monitor die silently
                 log.exception("session %s monitor", self.id)
 
@@ -285,17 +288,17 @@ class LiveSession:
         d = {"session_id": self.id, "state": self.state, "progress": self.block_position(),
              "kind": item.kind if item else None, "task_name": item.name if item else None,
              "instructions": INSTRUCTIONS.get(item.kind) if item and self._first_of_block() else None,
-             "rest_left": (max(0.0, self.rest_until - time.monotonic()) if self.state == "rest"
-                           else self.rest_left if self.paused_from == "rest" and self.state == "paused"
+             "rest_left": (max(0.0, self.rest_until - time.monotonic()) if self.state == S.REST
+                           else self.rest_left if self.paused_from == S.REST and self.state == S.PAUSED
                            else 0.0),
              "rest_s": self.rest_s, "completed": len(self.completed), "interrupted": len(self.interrupted),
              "last_trial": self.last_trial,
              "trial_id": tw.trial_id if tw is not None else None}
         task = self.task
-        if task is not None and hasattr(task, "path"):
+        if isinstance(task, PathTask):
             pts = task.path.points
             d["ends"] = [[float(pts[0][0]), float(pts[0][1])], [float(pts[-1][0]), float(pts[-1][1])]]
-        if task is not None and hasattr(task, "centre"):
+        if isinstance(task, TargetTask):
             d["centre"] = [float(v) for v in task.centre]
         return d
 
@@ -306,9 +309,9 @@ class LiveSession:
     def close(self) -> None:
         self._stop.set()
         with self.lock:
-            if self.state == "running":
+            if self.state == S.RUNNING:
                 self._end_trial("interrupted")
-                self.state = "instructions"
+                self.state = S.INSTRUCTIONS
         self._monitor.join(2.0)
         if self.view is not None:
             self.view.close()

@@ -17,6 +17,7 @@ import math
 from backend.runner import device_link
 from backend.runner.pointer_hand import PointerHand
 from backend.runner.servo_process import FIGURE_FIELDS, ServoProcess, status_name
+from device.contract import TaskKind
 from device.workspace import Workspace
 
 
@@ -29,7 +30,7 @@ class TrialRun:
 
     def __init__(self, servo: ServoProcess, kind: str, spec: dict, workspace: Workspace, hand: PointerHand,
                  writer, database: str, start_end: int = 0):
-        self.servo, self.kind, self.hand, self.writer = servo, kind, hand, writer
+        self.servo, self.kind, self.hand, self.writer = servo, TaskKind(kind), hand, writer
         self.description = {"kind": kind, "spec": dict(spec), "workspace": workspace.to_dict(),
                             "start_end": int(start_end), "database": database, "trial_id": writer.trial_id}
         self.result: dict | None = None
@@ -92,7 +93,7 @@ class TrialRun:
         return {
             "t": v["t"], "x": v["x"], "y": v["y"], "hx": v["hx"], "hy": v["hy"], "f": v["f"], "fx": v["fx"],
             "fy": v["fy"], "pen": v["penetration"], "phase": phase, "phase_name": device_link.phase_name(phase),
-            "active_target": int(v["active_target"]) if self.kind == "target" else -1,
+            "active_target": int(v["active_target"]) if self.kind is TaskKind.TARGET else -1,
             "hold": v["hold"], "lag": v["lag"],
             "ack_seq": int(v["ack_seq"]), "ack_client_t": v["ack_client_t"],
         }

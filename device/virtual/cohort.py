@@ -17,18 +17,19 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
+from device import task_flow as _flows
+from device.constraints import GuidanceConstraint, RegionalConstraint
+from device.contract import FS, T
+from device.default_protocol import DEFAULT_PROTOCOL
 from device.loop import ServoLoop, run_fast
 from device.omni import SimulatedOmni
 from device.recorder import Recorder
-from device.tasks import build_task, spec_from_dict, spec_kind, spec_to_dict
+from device.tasks import PathTask, build_task, spec_from_dict, spec_kind, spec_to_dict
 from device.virtual.params import (DEFAULT_POPULATION, POPULATION_VERSION, Population, SubjectParams,
                                    draw_subjects, trial_seed)
 from device.virtual.path_subject import PathSubject
 from device.virtual.target_subject import TargetSubject
 from device.workspace import DEFAULT_WORKSPACE, Workspace
-
-from device.constraints import GuidanceConstraint, RegionalConstraint
-from device import task_flow as _flows
 
 TARGET_TIME_PER_TARGET = 20.0   # s, cap on a target-reaching trial per target (a stuck flow ends "incomplete")
 PATH_EXTRA_TIME = 10.0          # s, cap beyond the subject's planned path duration
@@ -38,7 +39,6 @@ PHASES = {name: getattr(_flows, name) for name in ("START", "FOLLOW", "CENTRE", 
 
 
 def _default_protocol() -> list:
-    from device.tasks import DEFAULT_PROTOCOL
     return list(DEFAULT_PROTOCOL)
 
 
@@ -56,7 +56,7 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
     device = SimulatedOmni()
     recorder = Recorder()
     z = ws.z_plane
-    if kind == "path":
+    if isinstance(task, PathTask):
         constraint = GuidanceConstraint(task.path, task.tube_radius, task.K, task.D)
         hand = PathSubject(task, subject, rng, subject.path_push_force)
         flow = _flows.PathFlow(task, start_end=0 if hand.forward else 1)
@@ -72,7 +72,7 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
     device.place_tip(start[0], start[1], z)
     loop = ServoLoop(device, constraint, recorder, hand, ws, flow=flow)
     t0, c0 = time.perf_counter(), time.process_time()
-    run_fast(loop, until=lambda st: st.done, max_steps=int(max_t * 1000))
+    run_fast(loop, until=lambda st: st.done, max_steps=int(max_t * FS))
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     samples = recorder.to_array()
     meta = {
@@ -80,9 +80,9 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
         "task_index": int(task_index), "task_kind": kind, "task_spec": spec_to_dict(spec),
         "seed": int(cohort_seed), "population_version": POPULATION_VERSION, "params": subject.to_dict(),
         "completed": bool(flow.done), "n_samples": int(len(samples)),
-        "duration": float(len(samples) * 1e-3), "wall_time": wall, "cpu_time": cpu,
+        "duration": float(len(samples) * T), "wall_time": wall, "cpu_time": cpu,
     }
-    if kind == "path":
+    if isinstance(task, PathTask):
         meta["forward"] = hand.forward
     return samples, meta
 

@@ -17,7 +17,8 @@ import math
 import numpy as np
 from scipy import signal
 
-T = 1e-3  # s, servo period
+from device.contract import FS, T
+
 
 
 def ou_noise(rng: np.random.Generator, n: int, sigma: float, tau: float, dims: int = 2) -> np.ndarray:
@@ -101,7 +102,7 @@ class CorrectingHand:
         raise NotImplementedError
 
     def hand(self, t: float, state) -> tuple[float, float, int]:
-        k = int(t * 1000.0 + 0.5)
+        k = int(t * FS + 0.5)
         px, py = self._plan(k, t, state)
         if self.pushing:
             x, y = tip_xy(state)

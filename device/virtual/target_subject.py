@@ -23,7 +23,8 @@ import math
 
 import numpy as np
 
-from device.virtual.motion import T, CorrectingHand, force_xy, min_jerk, ou_noise, tip_xy, tremor
+from device.contract import FS, T
+from device.virtual.motion import CorrectingHand, force_xy, min_jerk, ou_noise, tip_xy, tremor
 from device.hand import HAND_STIFFNESS
 from device.virtual.params import SubjectParams
 
@@ -136,7 +137,7 @@ class TargetSubject(CorrectingHand):
             # (settling there, see _plan); once settled, if they slip out for long, they push back in a little.
             if not self._holding:
                 self._holding = True
-                kj = min(int(t * 1000.0 + 0.5), len(self._jx) - 1)
+                kj = min(int(t * FS + 0.5), len(self._jx) - 1)
                 self._j0 = (self._jx[kj], self._jy[kj])        # the jitter starts from zero
             if 0 <= target < len(self.helpful) and not self.helpful[target] and self._settled:
                 # slipped out: if still out after SLIP_PATIENCE, a small push back in (see _plan)

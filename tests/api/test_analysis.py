@@ -81,7 +81,8 @@ def write_synthetic_store(database_url: str, subjects=SUBJECTS, trials_per_kind:
     from backend.db.engine import get_engine
     from backend.db.models import Subject
     from backend.db.samples import write_trials
-    from device.tasks import DEFAULT_PROTOCOL, build_task, spec_kind, spec_to_dict
+    from device.default_protocol import DEFAULT_PROTOCOL
+    from device.tasks import build_task, spec_kind, spec_to_dict
 
     rng = np.random.default_rng(seed)
     specs = {"path": [s for s in DEFAULT_PROTOCOL if spec_kind(s) == "path"][:trials_per_kind],

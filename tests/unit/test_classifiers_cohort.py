@@ -38,7 +38,7 @@ def test_synthetic_segments_separate_better_at_1s(name):
 
 @pytest.fixture(scope="module")
 def cohort_segments():
-    from device.tasks import DEFAULT_PROTOCOL
+    from device.default_protocol import DEFAULT_PROTOCOL
     from device.virtual.cohort import simulate_cohort
 
     segs = []

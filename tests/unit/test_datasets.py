@@ -82,7 +82,7 @@ def test_store_round_trip_segments_dataset_model(tmp_path):
     from backend.analysis.segments_store import load_segments, segment_trial
     from backend.db import Database
     from backend.db.samples import write_trial
-    from device.tasks import DEFAULT_PROTOCOL
+    from device.default_protocol import DEFAULT_PROTOCOL
     from device.virtual.cohort import simulate_trial
     from device.virtual.params import draw_subjects
     from models.baseline import ForceBaseline

@@ -40,7 +40,7 @@ def wall(px, py, nx, ny):
 
 # centre (0, 0); target 0 at (+50 mm, 0) behind a not-helpful wall at x = 45 mm (forbidden x > 45 mm);
 # target 1 at (0, +50 mm) with a helpful wall 3 mm beyond it (forbidden y > 53 mm).
-TARGET_TASK = SimpleNamespace(targets=np.array([[0.05, 0.0], [0.0, 0.05]]),
+TARGET_TASK = SimpleNamespace(kind="target", targets=np.array([[0.05, 0.0], [0.0, 0.05]]),
                               walls=[wall(0.045, 0.0, 1.0, 0.0), wall(0.0, 0.053, 0.0, 1.0)],
                               helpful=np.array([False, True]))
 TARGET = TaskGeometry.from_task(TARGET_TASK)

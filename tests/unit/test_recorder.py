@@ -9,7 +9,7 @@ CONTRACT = ("t_sim t_cpu q0 q1 q2 x y z vx vy vz hx hy hz fx fy fz fbx fby fbz t
 
 
 def test_channels_are_the_contract():
-    assert CHANNEL_NAMES == CONTRACT
+    assert list(CHANNEL_NAMES) == CONTRACT
     assert dict(CHANNELS)["tau0"] == "N·m" and dict(CHANNELS)["penetration"] == "m"
     assert COL["phase"] == N_CHANNELS - 1
 

@@ -138,10 +138,11 @@ def test_target_flow_order_and_errors():
 
 
 def test_flows_accept_task_objects():
-    from device.tasks import DEFAULT_PROTOCOL, DEFAULT_WORKSPACE, build_task
+    from device.default_protocol import DEFAULT_PROTOCOL
+    from device.tasks import DEFAULT_WORKSPACE, PathTaskSpec, TargetTaskSpec, build_task
 
-    path_spec = next(s for s in DEFAULT_PROTOCOL if hasattr(s, "n_obstacles"))
-    target_spec = next(s for s in DEFAULT_PROTOCOL if hasattr(s, "n_targets"))
+    path_spec = next(s for s in DEFAULT_PROTOCOL if isinstance(s, PathTaskSpec))
+    target_spec = next(s for s in DEFAULT_PROTOCOL if isinstance(s, TargetTaskSpec))
     pt = build_task(path_spec, DEFAULT_WORKSPACE)
     flow = tf.PathFlow(pt, start_end=1)
     assert flow.ends[0] == tuple(pt.path.points[0]) and len(flow._obstacles) == len(pt.obstacles)

@@ -9,8 +9,8 @@ import pytest
 from scipy.integrate import quad
 from scipy.stats import binom
 
-from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_TARGET_TASKS, DEFAULT_TASK_NAMES
-from device.tasks import (DEFAULT_PROTOCOL, PATH_SPACING, PathTaskSpec, TargetTaskSpec, TaskValidationError,
+from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_PROTOCOL, DEFAULT_TARGET_TASKS, DEFAULT_TASK_NAMES
+from device.tasks import (PATH_SPACING, PathTaskSpec, TargetTaskSpec, TaskValidationError,
                           build_path_task, build_target_task, build_task, spec_from_dict, spec_to_dict,
                           task_geometry_dict)
 from device.workspace import DEFAULT_WORKSPACE, Workspace
