@@ -7,6 +7,7 @@ A job function is a module-level callable `fn(progress, **kwargs) -> result` (pi
 from __future__ import annotations
 
 import multiprocessing as mp
+import queue
 import threading
 import time
 import traceback
@@ -95,7 +96,7 @@ class JobManager:
         while not self._stop.is_set():
             try:
                 job_id, what, payload = self._queue.get(timeout=0.2)
-            except Exception:
+            except queue.Empty:
                 self._reap()
                 continue
             job = self.jobs.get(job_id)

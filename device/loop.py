@@ -15,12 +15,17 @@ Safety decisions (reference 2-device-control.md):
 Runners: `run_fast` (no waiting; virtual subjects) and `RealTimeRunner` (own thread; 1 kHz against
 time.perf_counter; when late it runs the due steps back to back, so simulated time stays locked to real
 time; counts deadline misses; lag p99/max; real-time block m, q by device/realtime.py, Eq. 2.25–2.29).
-The runner thread asks for SCHED_FIFO when the OS permits (see RealTimeRunner) and lowers the interpreter's
-GIL switch interval to 0.5 ms so a busy web-server thread hands the GIL over quickly.
+The runner thread asks for SCHED_FIFO when the OS permits (see RealTimeRunner) and, while it runs, lowers
+the interpreter's GIL switch interval to 0.5 ms so a busy thread hands the GIL over quickly (restored by
+stop(): no process-wide change outlives the runner).  `on_step(runner)` is the runner's one extension
+hook, called from the servo thread after each sample is booked (e.g. to publish state); returning True
+stops the loop.
 """
 from __future__ import annotations
 
 import math
+import os
+import sys
 import threading
 import time
 from typing import Callable, Protocol
@@ -202,9 +207,7 @@ class ServoLoop:
 
 def request_fifo(priority: int) -> bool:
     """SCHED_FIFO at `priority` for the calling thread when the OS allows it (root/CAP_SYS_NICE on Linux)."""
-    import os
-
-    if not hasattr(os, "sched_setscheduler"):
+    if not hasattr(os, "sched_setscheduler"):   # not Linux: no such scheduler call
         return False
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
@@ -243,14 +246,18 @@ class RealTimeRunner:
     real-time block by device/realtime.py RealTimeFit (incremental Eq. 2.28), lag max exactly and lag p99
     from a histogram of LAG_BIN = 10 µs bins (reported as the upper edge of the p99 bin).
     `lock` is held around each step so other threads can change the hand input/constraint consistently.
+    `on_step(runner) -> bool`, if given, runs in the servo thread after every booked sample, with `lock`
+    held (it may read `figures_unlocked()`); True stops the loop.
     """
 
     LAG_BIN = 1e-5
     LAG_BINS = 5000          # 0 … 50 ms; later lags fall in the last bin (lag_max stays exact)
 
     def __init__(self, loop: ServoLoop, lock: threading.Lock | None = None,
-                 switch_interval: float | None = 5e-4, rt_priority: int | None = 10):
+                 switch_interval: float | None = 5e-4, rt_priority: int | None = 10,
+                 on_step: Callable[["RealTimeRunner"], bool] | None = None):
         self.loop = loop
+        self.on_step = on_step
         self.dt = loop.dt
         self.lock = lock or threading.Lock()
         self.switch_interval = switch_interval
@@ -265,6 +272,7 @@ class RealTimeRunner:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
+        self._saved_switch: float | None = None    # the interpreter's switch interval before start()
 
     @property
     def running(self) -> bool:
@@ -273,10 +281,9 @@ class RealTimeRunner:
     def start(self) -> None:
         if self.running:
             return
-        import sys
-
         if self.switch_interval is not None and sys.getswitchinterval() > self.switch_interval:
-            sys.setswitchinterval(self.switch_interval)  # GIL hand-over ≤ 0.5 ms: the web server cannot stall us
+            self._saved_switch = sys.getswitchinterval()
+            sys.setswitchinterval(self.switch_interval)  # GIL hand-over ≤ 0.5 ms while the loop runs
         # first calls load compiled (numba) kernels, which takes milliseconds: warm up before the clock runs
         x, y, _ = self.loop.device.read_tip()
         self.loop.constraint.force(x, y, 0.0, 0.0)
@@ -285,10 +292,20 @@ class RealTimeRunner:
         self._thread.start()
 
     def stop(self, timeout: float = 2.0) -> None:
+        """Stop the loop, wait for the thread, restore the interpreter's switch interval."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout)
         self._thread = None
+        if self._saved_switch is not None:
+            sys.setswitchinterval(self._saved_switch)
+            self._saved_switch = None
+
+    def join(self, timeout: float | None = None) -> None:
+        """Wait until the loop stops by itself (on_step returned True, or the loop failed)."""
+        thread = self._thread
+        if thread is not None:
+            thread.join(timeout)
 
     def _try_realtime_priority(self) -> None:
         """SCHED_FIFO for this thread when the OS allows it (see request_fifo); else unchanged.
@@ -309,7 +326,7 @@ class RealTimeRunner:
 
     def _run(self) -> None:
         self._try_realtime_priority()
-        loop, dt, lock, account = self.loop, self.dt, self.lock, self._account
+        loop, dt, lock, account, on_step = self.loop, self.dt, self.lock, self._account, self.on_step
         perf, sleep = time.perf_counter, time.sleep
         t0 = perf()
         k = 0
@@ -325,6 +342,8 @@ class RealTimeRunner:
                     st = loop.state
                     st.lag = now - due
                     account(st.t, st.t_cpu, now - due)
+                    if on_step is not None and on_step(self):
+                        break
                 k += 1
         except BaseException as exc:  # surfaced by figures()/the demo instead of dying silently
             self.error = exc
@@ -335,7 +354,7 @@ class RealTimeRunner:
             return self.figures_unlocked()
 
     def figures_unlocked(self) -> dict:
-        """figures() for code already holding `lock` (e.g. an _account override in the servo thread)."""
+        """figures() for code already holding `lock` (e.g. an on_step hook in the servo thread)."""
         n, m = self.n, self.fit.m
         out = {"samples": n, "misses": self.misses, "m": None, "q": None, "dt_real": None, "lag_p99": None,
                "lag_max": None, "lag_max_t": self.lag_max_t, "rt_scheduled": self.rt_scheduled,

@@ -6,15 +6,18 @@ imports, optionally runs a warm-up function (first numba/pinocchio calls are slo
 one job `(builder, description)`: `builder` is "module:function", `description` a picklable dict (task spec,
 workspace, start, trial id …).  The builder returns a `ServoSetup` (the ServoLoop, its task flow, a `poll`
 called with the shared array every publication, a `finish(status, figures)` called once after the loop
-stopped).  The child runs device/loop.py RealTimeRunner (SCHED_FIFO where allowed) in a `PublishingRunner`,
-which from the servo thread itself, every PUBLISH_EVERY samples:
+stopped).  The child runs device/loop.py RealTimeRunner (SCHED_FIFO where allowed) with a `Publisher` as its
+`on_step` hook, which from the servo thread itself, every PUBLISH_EVERY samples:
   * publishes the latest LoopState, the flow state (phase, active target, hold progress, done) and the hand
     sample's acknowledgement — real-time figures every FIGURES_EVERY samples — into one shared float64 array
     under a seqlock (counter odd while writing; readers retry until they see the same even count twice);
   * stops when the parent asks (`stop` input = status code), when the flow is done, or when the parent died
     (os.getppid() changed: even a SIGKILLed server leaves no orphan loop running).
 The hand comes in through the same array (written by the server's pointer/demo handlers, own seqlock).
-While idle the child blocks on the pipe, which reports EOF when the parent dies.
+The array's layout is declared once, as the structured dtype LAYOUT (one named float64 per field; SLOT
+gives each field's index).  While idle the child blocks on the pipe, which reports EOF when the parent
+dies; an exception in the child (warm-up, builder, loop, finish) goes back over the same pipe as its
+formatted traceback and the parent logs it (`collect_errors`, called by stop and by a failed wait).
 One job per process: after it the child exits (the next trial takes a fresh, already warm process from
 `WarmPool`).
 """
@@ -22,35 +25,46 @@ from __future__ import annotations
 
 import gc
 import importlib
+import logging
 import math
+import multiprocessing as mp
 import os
 import threading
 import time
+import traceback
 from dataclasses import dataclass
 from typing import Callable
 
-from device.loop import LoopState, RealTimeRunner, ServoLoop
-from device.task_flow import HOLD
+import numpy as np
 
-# shared-memory layout (float64) ------------------------------------------------------------------------
+from device.contract import Phase
+from device.loop import LoopState, RealTimeRunner, ServoLoop
+
+log = logging.getLogger("aclab.servo")
+
+# shared-memory layout: one float64 record, declared once --------------------------------------------------
 IN_FIELDS = ("hand_lock", "hand_x", "hand_y", "hand_seq", "hand_client_t", "select", "stop")
-OUT_FIELDS = ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration", "xeq_x", "xeq_y", "fbx", "fby",
-              "fbz", "saturated", "lag", "steps", "phase", "element", "active_target", "hold", "done",
-              "ack_seq", "ack_client_t",
-              "samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t", "rt_scheduled",
-              "failed", "written", "write_failed", "final_status")
+STATE_FIELDS = ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration", "xeq_x", "xeq_y", "fbx", "fby",
+                "fbz", "saturated", "lag", "steps", "phase", "element", "active_target", "hold", "done",
+                "ack_seq", "ack_client_t")   # published every PUBLISH_EVERY samples, in this order
 FIGURE_FIELDS = ("samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t", "rt_scheduled")
-IN = {n: i for i, n in enumerate(IN_FIELDS)}
-SEQ = len(IN_FIELDS)             # output seqlock counter (odd while the servo process writes)
-READY = SEQ + 1                  # 0 starting, 0.5 warm and waiting for a job, 1 loop running, 2 ended
-OUT0 = SEQ + 2
-OUT = {n: OUT0 + i for i, n in enumerate(OUT_FIELDS)}
-SHARED_LEN = OUT0 + len(OUT_FIELDS)
-N_STATE = OUT["ack_client_t"] - OUT0 + 1      # fields published every PUBLISH_EVERY samples
+OUT_FIELDS = (*STATE_FIELDS, *FIGURE_FIELDS, "failed", "written", "write_failed", "final_status")
+# seq: output seqlock counter (odd while the servo process writes); ready: 0 starting, 0.5 warm and waiting
+# for a job, 1 loop running, 2 ended
+LAYOUT = np.dtype([(name, np.float64) for name in (*IN_FIELDS, "seq", "ready", *OUT_FIELDS)])
+SLOT: dict[str, int] = {name: LAYOUT.fields[name][1] // 8 for name in LAYOUT.names}   # float64 index
+IN = {n: SLOT[n] for n in IN_FIELDS}
+OUT = {n: SLOT[n] for n in OUT_FIELDS}
+SEQ, READY, OUT0 = SLOT["seq"], SLOT["ready"], SLOT[OUT_FIELDS[0]]
+SHARED_LEN = len(LAYOUT.names)
+N_STATE = len(STATE_FIELDS)
+HAND_LOCK, HAND_X, HAND_Y, HAND_SEQ, HAND_CLIENT_T = (SLOT[n] for n in IN_FIELDS[:5])
+assert SLOT[STATE_FIELDS[-1]] == OUT0 + N_STATE - 1 and LAYOUT.itemsize == 8 * SHARED_LEN
 PUBLISH_EVERY = 5                # samples between state publications (5 ms)
 FIGURES_EVERY = 200              # samples between real-time-figure publications (0.2 s)
 WARM, RUNNING, ENDED = 0.5, 1.0, 2.0
 STATUSES = ("completed", "interrupted", "aborted")   # stop / final_status codes 1, 2, 3
+MAX_TRACEBACK = 32_000           # characters of a child traceback carried to the parent
 
 
 def status_code(status: str) -> float:
@@ -59,6 +73,10 @@ def status_code(status: str) -> float:
 
 def status_name(code: float) -> str | None:
     return STATUSES[int(code) - 1] if code == code and 1 <= code <= len(STATUSES) else None
+
+
+class ServoChildError(RuntimeError):
+    """An exception raised in the servo process; its text is the child's formatted traceback."""
 
 
 @dataclass
@@ -79,15 +97,15 @@ class SharedHand:
 
     def __init__(self, shared):
         self.shared = shared
-        self.x, self.y = shared[IN["hand_x"]], shared[IN["hand_y"]]
-        self.seq, self.client_t = shared[IN["hand_seq"]], shared[IN["hand_client_t"]]
+        self.x, self.y = shared[HAND_X], shared[HAND_Y]
+        self.seq, self.client_t = shared[HAND_SEQ], shared[HAND_CLIENT_T]
 
     def hand(self, t: float, state: LoopState) -> tuple[float, float, int]:
         sh = self.shared
-        lock = sh[0]
+        lock = sh[HAND_LOCK]
         if int(lock) % 2 == 0:
-            x, y, seq, ct = sh[1], sh[2], sh[3], sh[4]
-            if sh[0] == lock:
+            x, y, seq, ct = sh[HAND_X], sh[HAND_Y], sh[HAND_SEQ], sh[HAND_CLIENT_T]
+            if sh[HAND_LOCK] == lock:
                 self.x, self.y, self.seq, self.client_t = x, y, seq, ct
         return self.x, self.y, 0
 
@@ -105,48 +123,47 @@ def _publish(shared, st: LoopState, flow_state: tuple, ack: tuple, fig: dict | N
     shared[SEQ] += 1
 
 
-class PublishingRunner(RealTimeRunner):
-    """RealTimeRunner that publishes from the servo thread itself (no second Python thread competes for the
-    GIL on the loop's behalf) and stops on the stop input, on the flow's DONE, or when the parent died."""
+class Publisher:
+    """The servo process's RealTimeRunner `on_step` hook: publishes from the servo thread itself (no second
+    Python thread competes for the GIL on the loop's behalf) and stops the loop on the stop input, on the
+    flow's DONE, or when the parent died."""
 
     def __init__(self, setup: ServoSetup, shared, hand: SharedHand):
-        super().__init__(setup.loop)
         self.setup, self.shared, self.hand = setup, shared, hand
         self._parent = os.getppid()
         self._phase, self._phase_since = -1, 0.0
         self.orphaned = False
 
-    def flow_state(self) -> tuple[float, float, float, float, float]:
+    def flow_state(self, st: LoopState) -> tuple[float, float, float, float, float]:
         """(phase, element, active target, hold progress 0…1, done) of the latest sample."""
-        st, flow = self.loop.state, self.setup.flow
+        flow = self.setup.flow
         if st.phase != self._phase:
             self._phase, self._phase_since = st.phase, st.t
         hold = 0.0
-        if flow is not None and st.phase == HOLD:
+        if flow is not None and st.phase == Phase.HOLD:
             hold_s = float(getattr(flow, "hold_time", 3.0)) or 1.0
             hold = min(1.0, (st.t - self._phase_since) / hold_s)
         active = float(getattr(flow, "active_target", -1)) if flow is not None else -1.0
         return float(st.phase), float(st.element), active, hold, 1.0 if st.done else 0.0
 
-    def publish(self, fig: dict | None) -> None:
-        _publish(self.shared, self.loop.state, self.flow_state(), (self.hand.seq, self.hand.client_t), fig)
+    def publish(self, st: LoopState, fig: dict | None) -> None:
+        _publish(self.shared, st, self.flow_state(st), (self.hand.seq, self.hand.client_t), fig)
 
-    def _account(self, t_sim: float, t_cpu: float, lag: float) -> None:
-        super()._account(t_sim, t_cpu, lag)
-        n = self.n
+    def on_step(self, runner: RealTimeRunner) -> bool:
+        n = runner.n
         if n % PUBLISH_EVERY:
-            return
+            return False
         sh = self.shared
         if self.setup.poll is not None:
             self.setup.poll(sh)
-        self.publish(self.figures_unlocked() if n % FIGURES_EVERY == 0 else None)
+        st = runner.loop.state
+        self.publish(st, runner.figures_unlocked() if n % FIGURES_EVERY == 0 else None)
         if n == PUBLISH_EVERY:
             sh[READY] = RUNNING
         if os.getppid() != self._parent:
             self.orphaned = True
-            self._stop.set()                 # the server died (even by SIGKILL): stop within 5 ms
-        elif sh[IN["stop"]] != 0.0 or self.loop.state.done:
-            self._stop.set()
+            return True                      # the server died (even by SIGKILL): stop within 5 ms
+        return sh[IN["stop"]] != 0.0 or st.done
 
 
 def _resolve(ref: str) -> Callable:
@@ -154,38 +171,43 @@ def _resolve(ref: str) -> Callable:
     return getattr(importlib.import_module(module), name)
 
 
-def _child_main(shared, conn, warm_up: str | None) -> None:
-    """Servo process main: warm up, wait for one job, run it to its end, finish it, publish, exit."""
-    if warm_up:
-        _resolve(warm_up)()
-    gc.collect()
-    gc.freeze()                               # the start-up heap is never walked by the cyclic GC again
-    shared[READY] = WARM
+def _report(conn, where: str, exc: BaseException | None = None) -> None:
+    """Send `exc` (default: the exception being handled) as its formatted traceback to the parent, which
+    logs it (ServoProcess.collect_errors)."""
+    tb = "".join(traceback.format_exception(exc)) if exc is not None else traceback.format_exc()
+    text = f"{where}:\n{tb}"[-MAX_TRACEBACK:]
     try:
-        builder, description = conn.recv()    # EOFError when the parent dies first
-    except (EOFError, OSError):
-        return
+        conn.send(("error", text))
+    except (OSError, ValueError):            # the parent is gone: nobody to tell
+        pass
+
+
+def _run_job(shared, conn, builder: str, description: dict) -> None:
     hand = SharedHand(shared)
     setup = _resolve(builder)(shared, description, hand)
-    runner = PublishingRunner(setup, shared, hand)
+    publisher = Publisher(setup, shared, hand)
+    runner = RealTimeRunner(setup.loop, on_step=publisher.on_step)
     gc.collect()                              # only what the builder made: the rest is frozen
     gc.freeze()
     runner.start()
     try:
-        runner._thread.join()                 # blocked in C, without the GIL, until the loop stops
+        runner.join()                         # blocked in C, without the GIL, until the loop stops
     finally:
         runner.stop()
         fig = runner.figures()
+        if runner.error is not None:
+            _report(conn, "servo loop", runner.error)
         status = ("completed" if setup.loop.state.done else
                   status_name(shared[IN["stop"]]) or "interrupted")
         extra = {}
         if setup.finish is not None:
             try:
                 extra = setup.finish(status, fig) or {}
-            except Exception:                 # the parent marks the trial when final_status stays unset
+            except Exception:                 # the parent logs it and ends the trial row itself
+                _report(conn, f"finish({status!r})")
                 extra = {"write_failed": 1.0}
                 status = None
-        runner.publish(fig)
+        publisher.publish(setup.loop.state, fig)
         for k, v in extra.items():
             shared[OUT[k]] = float(v)
         if status is not None:
@@ -193,13 +215,33 @@ def _child_main(shared, conn, warm_up: str | None) -> None:
         shared[READY] = ENDED
 
 
+def _child_main(shared, conn, warm_up: str | None) -> None:
+    """Servo process main: warm up, wait for one job, run it to its end, finish it, publish, exit."""
+    try:
+        if warm_up:
+            _resolve(warm_up)()
+    except Exception:
+        _report(conn, f"warm-up {warm_up}")
+        raise
+    gc.collect()
+    gc.freeze()                               # the start-up heap is never walked by the cyclic GC again
+    shared[READY] = WARM
+    try:
+        builder, description = conn.recv()    # EOFError when the parent dies first
+    except (EOFError, OSError):
+        return
+    try:
+        _run_job(shared, conn, builder, description)
+    except Exception:
+        _report(conn, f"job {builder}")
+        raise
+
+
 # parent side --------------------------------------------------------------------------------------------
 class ServoProcess:
     """Parent-side handle of one servo process: spawn, hand in, one job, snapshots out, stop."""
 
     def __init__(self, warm_up: str | None = None, name: str = "aclab-servo"):
-        import multiprocessing as mp
-
         ctx = mp.get_context("spawn")
         self.shared = ctx.RawArray("d", SHARED_LEN)
         self.shared[OUT0:SHARED_LEN] = [math.nan] * len(OUT_FIELDS)   # nothing published yet
@@ -210,6 +252,22 @@ class ServoProcess:
         self.process.start()
         child.close()                          # only the child holds its end: EOF there when we die
         self.started_job = False
+        self.child_errors: list[str] = []
+
+    def collect_errors(self) -> list[str]:
+        """Log (with the child's traceback) every error the child reported since the last call."""
+        new = []
+        try:
+            while self._conn.poll():
+                kind, text = self._conn.recv()
+                if kind == "error":
+                    new.append(str(text))
+        except (EOFError, OSError):
+            pass                               # the child closed its end (it exited)
+        for text in new:
+            log.error("servo process %s failed", self.process.name, exc_info=ServoChildError(text))
+        self.child_errors.extend(new)
+        return new
 
     @property
     def alive(self) -> bool:
@@ -234,6 +292,7 @@ class ServoProcess:
         deadline = time.monotonic() + timeout
         while not pred():
             if not self.alive or time.monotonic() > deadline:
+                self.collect_errors()
                 raise RuntimeError(f"servo process {self.process.name}: {what}")
             time.sleep(0.002)
 
@@ -246,9 +305,10 @@ class ServoProcess:
     def set_hand(self, x: float, y: float, seq: float = -1.0, client_t: float = 0.0) -> None:
         sh = self.shared
         with self._hand_lock:
-            sh[0] += 1
-            sh[1], sh[2], sh[3], sh[4] = float(x), float(y), float(seq), float(client_t)
-            sh[0] += 1
+            sh[HAND_LOCK] += 1
+            sh[HAND_X], sh[HAND_Y] = float(x), float(y)
+            sh[HAND_SEQ], sh[HAND_CLIENT_T] = float(seq), float(client_t)
+            sh[HAND_LOCK] += 1
 
     def set_input(self, name: str, value: float) -> None:
         self.shared[IN[name]] = float(value)
@@ -268,6 +328,7 @@ class ServoProcess:
     def stop(self, status: str = "interrupted", timeout: float = 10.0) -> dict:
         """Ask the loop to stop (the child finishes with `status` unless the flow was done), wait, read."""
         if not self.started_job:               # idle (maybe still warming up): nothing to finish
+            self.collect_errors()
             self._conn.close()
             self.process.terminate()
             self.process.join(2)
@@ -278,6 +339,7 @@ class ServoProcess:
         if self.process.is_alive():
             self.process.terminate()
             self.process.join(2)
+        self.collect_errors()
         return self.read()
 
 

@@ -289,3 +289,23 @@ def test_nan_tip_reading_gives_zero_force_and_does_not_poison_the_velocity():
     assert np.all(a[bad][:, COL["tau0"]:COL["tau2"] + 1] == 0) and np.all(a[bad][:, COL["fx"]] == 0)
     assert np.all(np.isfinite(a[~bad][:, COL["vx"]:COL["vz"] + 1]))    # FOAW history stayed clean
     assert np.abs(a[~bad][:, COL["fx"]]).max() > 0.4                    # the wall still acts (tip 1 mm in)
+
+
+def test_realtime_runner_restores_the_switch_interval_and_stops_on_its_hook():
+    import sys
+
+    before = sys.getswitchinterval()
+    assert before > 5e-4                     # the interpreter's default (5 ms) unless something leaked
+    calls = []
+
+    def on_step(runner):
+        calls.append(runner.n)
+        return runner.n >= 50                # stop after 50 booked samples
+
+    runner = RealTimeRunner(wall_loop(500.0, FixedHand(0.0, -0.01)), on_step=on_step)
+    runner.start()
+    assert sys.getswitchinterval() == 5e-4   # lowered while the loop runs
+    runner.join(5.0)
+    assert not runner.running and calls == list(range(1, 51)) and runner.n == 50
+    runner.stop()
+    assert sys.getswitchinterval() == before and runner.figures()["error"] is None

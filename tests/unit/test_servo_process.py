@@ -127,3 +127,26 @@ def test_a_killed_servo_process_is_ended_without_a_final_status_and_a_stop_reque
     (k_ended, k_final, _), (s_ended, s_final, s_done) = runs
     assert k_ended and math.isnan(k_final)          # the parent must mark that trial itself
     assert s_ended and s_final == 3.0 and s_done == 0.0   # "aborted" as asked, flow not done
+
+
+def test_an_exception_in_the_child_reaches_the_parents_log_with_its_traceback(caplog):
+    from tests.unit.servo_builders import FAILING
+
+    servo = ServoProcess(None, "test-servo-fail")
+    try:
+        servo.wait_warm(60)
+        servo.run(FAILING, {"marker": "marker-6d1f"})
+        time.sleep(0.05)
+        with caplog.at_level("ERROR", logger="aclab.servo"):
+            out = servo.stop("interrupted")
+    finally:
+        if servo.alive:
+            servo.stop()
+    # the child neither ended the trial nor pretended to: the status stays unset for the parent to handle
+    assert math.isnan(out["final_status"]) and out["write_failed"] == 1.0
+    errors = [r for r in caplog.records if r.name == "aclab.servo" and r.levelname == "ERROR"]
+    assert len(errors) == 1 and errors[0].exc_info is not None
+    text = caplog.text
+    assert "Traceback (most recent call last)" in text and "servo_builders.py" in text
+    assert "in finish" in text and "DiskOnFire: cannot end the trial row (interrupted): marker-6d1f" in text
+    assert servo.child_errors and "marker-6d1f" in servo.child_errors[0]
