@@ -24,7 +24,6 @@ against it to 1e-8.
 from __future__ import annotations
 
 import copy
-import logging
 import math
 import numbers
 import warnings
@@ -122,17 +121,14 @@ def _initial_parameters(X: np.ndarray, n_states: int, seed: int, restart: int, m
 
 def _em(model: GaussianHMM, X: np.ndarray, lengths: list[int]) -> float | None:
     """Run hmmlearn's EM; the final training log-likelihood, or None when the fit degenerated."""
-    log = logging.getLogger("hmmlearn.base")
-    level = log.level
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        log.setLevel(logging.ERROR)   # "Model is not converging" (EM stalls at tol): expected, not news
+        # log(0) of an emptied state ("invalid value encountered in log"): such a fit is refused below as
+        # degenerate.  Only this category, only here; hmmlearn's logger is left as the application set it.
+        warnings.simplefilter("ignore", RuntimeWarning)
         try:
             model.fit(X, lengths)
         except (ValueError, np.linalg.LinAlgError):
             return None
-        finally:
-            log.setLevel(level)
     finite = all(np.all(np.isfinite(a)) for a in (model.startprob_, model.transmat_, model.means_,
                                                     model.covars_))
     ll = model.monitor_.history[-1] if model.monitor_.history else -np.inf

@@ -116,3 +116,28 @@ def test_classifier_can_pick_its_state_counts_by_bic():
         assert bic[str(chosen)] == min(bic.values()) and len(clf._p[cls][2]) == chosen
     with pytest.raises(ValueError, match="n_states"):
         HMMClassifier(n_states=0)
+
+
+
+def test_fit_leaves_logger_levels_alone_and_filters_only_runtime_warnings(monkeypatch):
+    import logging
+    import warnings
+
+    log = logging.getLogger("hmmlearn.base")
+    seen = []
+    real_fit = GaussianHMM.fit
+
+    def spy(self, X, lengths=None):       # what hmmlearn's EM sees while it runs
+        seen.append((log.getEffectiveLevel(), warnings.filters[0][:3:2]))
+        return real_fit(self, X, lengths)
+
+    monkeypatch.setattr(GaussianHMM, "fit", spy)
+    log.setLevel(logging.INFO)
+    filters = list(warnings.filters)
+    try:
+        HMMClassifier(**{**FAST, "max_buffers": 60, "n_iter": 10}).fit(synthetic_segments(8, seed=4))
+    finally:
+        log.setLevel(logging.NOTSET)
+    assert seen and all(level == logging.INFO for level, _ in seen)        # never raised to ERROR
+    assert all(f == ("ignore", RuntimeWarning) for _, f in seen)          # one category, not every warning
+    assert warnings.filters == filters                                    # restored after the fit
