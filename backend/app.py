@@ -6,7 +6,6 @@ may also expose `async def startup(app)` / `async def shutdown(app)` for its wor
 from __future__ import annotations
 
 import importlib
-import os
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -34,13 +33,14 @@ ROUTER_MODULES: list[str] = [
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
+    """The application; `settings` default to the environment's, read here once (SettingsError if bad)."""
     settings = settings or get_settings()
     modules = [importlib.import_module(name) for name in ROUTER_MODULES]
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         # the store first: migrate to head, defaults once, operator from the env, "running" → "interrupted"
-        app.state.db.startup(os.environ.get("ACLAB_OPERATOR_PASSWORD") or None)
+        app.state.db.startup(settings.password)
         app.state.jobs = JobManager()
         for m in modules:
             if hasattr(m, "startup"):

@@ -54,7 +54,7 @@ def session_manager_of(app) -> SessionManager:
         with _CREATE:
             mgr = getattr(app.state, "runner", None)
             if mgr is None:
-                mgr = app.state.runner = SessionManager(app.state.db)
+                mgr = app.state.runner = SessionManager(app.state.db, rest_s=app.state.settings.rest_s)
     return mgr
 
 

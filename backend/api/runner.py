@@ -15,7 +15,6 @@ from __future__ import annotations
 import asyncio
 import functools
 import json
-import os
 import time
 from pathlib import Path
 
@@ -24,8 +23,9 @@ from fastapi.responses import FileResponse, HTMLResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import select
 
-from backend.api.deps import (get_db_session, get_session_manager, require_operator, require_subject_session,
+from backend.api.deps import (get_db_session, get_settings, get_session_manager, require_operator, require_subject_session,
                               session_manager_of)
+from backend.config import Settings
 from backend.auth import grant_subject_cookie, is_operator, subject_token_row
 from backend.db.models import SubjectSession
 from backend.runner.live_session import LiveSession, SessionError
@@ -89,11 +89,12 @@ def _viser_index() -> str:
 
 @router.get("/api/s/{token}/state", response_model=SubjectStateOut, response_model_exclude_unset=True)
 async def subject_state(aspect: float = 1.0, sess=Depends(require_subject_session),
-                        mgr: SessionManager = Depends(get_session_manager)) -> dict:
+                        mgr: SessionManager = Depends(get_session_manager),
+                        settings: Settings = Depends(get_settings)) -> dict:
     if not (0.05 < aspect < 20):
         raise HTTPException(422, [{"loc": ["query", "aspect"], "msg": "must be a width/height ratio in (0.05, 20)"}])
     live = await asyncio.to_thread(_live, mgr, sess.id)
-    return {**live.public_state(), **live.scene_info(aspect), "view_host": os.environ.get("ACLAB_VIEW_HOST") or None}
+    return {**live.public_state(), **live.scene_info(aspect), "view_host": settings.view_host}
 
 
 @router.post("/api/s/{token}/begin", response_model=SessionStateOut, response_model_exclude_unset=True)

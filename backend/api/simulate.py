@@ -66,7 +66,7 @@ def status(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
 
 
 async def startup(app) -> None:
-    if os.environ.get("ACLAB_AUTO_COHORT") != "1":
+    if not app.state.settings.auto_cohort:
         return
     with app.state.db.session() as s:
         if s.scalar(select(Trial.id).limit(1)) is not None:

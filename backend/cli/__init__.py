@@ -12,6 +12,7 @@ import importlib
 import sys
 
 from backend.cli.parsers import COMMANDS
+from backend.config import SettingsError, get_settings
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,7 +24,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Parse the command line, read the settings from the environment once, run the command with them
+    (`args.settings`); a bad environment variable is a start-up error naming it (exit code 2)."""
     args = build_parser().parse_args(argv)
+    try:
+        args.settings = get_settings()
+    except SettingsError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     module, _, name = args.func.partition(":")
     run = getattr(importlib.import_module(module), name)   # the lazy import (see the module docstring)
     return int(run(args) or 0)

@@ -8,7 +8,6 @@ import time
 
 from backend.analysis.reports import run_chain
 from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
-from backend.config import get_settings
 from backend.db import Database
 
 
@@ -32,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     if args.workers < 1:
         print("aclab analyse: --workers: must be at least 1", file=sys.stderr)
         return 2
-    settings = get_settings()
+    settings = args.settings
     db = Database(settings.database_url)
     db.upgrade()
     t0 = time.perf_counter()

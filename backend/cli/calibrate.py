@@ -10,14 +10,13 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 
 from backend.cohorts import CohortError, calibration, format_calibration, stored_trials
-from backend.config import get_settings
 from device.virtual.cohort import simulate_cohort
 
 
 def run(args: argparse.Namespace) -> int:
     if args.cohort is not None:
         try:
-            trials = stored_trials(get_settings().database_url, args.cohort)
+            trials = stored_trials(args.settings.database_url, args.cohort)
             first = next(trials)
         except CohortError as exc:
             print(f"aclab calibrate: --cohort: {exc.reason}", file=sys.stderr)

@@ -10,23 +10,20 @@ from __future__ import annotations
 
 import argparse
 import getpass
-import os
 import sys
 
 from backend.cli.parsers import DEV_PASSWORD
-from backend.config import get_settings
 from backend.db import Database
 from backend.db.bootstrap import ensure_operator, has_operator, set_operator_password
 
 
-def _database():
-    return Database(get_settings().database_url)
+def _database(settings):
+    return Database(settings.database_url)
 
 
 def init_db(args: argparse.Namespace) -> int:
-    db = _database()
-    env_pw = os.environ.get("ACLAB_OPERATOR_PASSWORD") or None
-    report = db.startup(env_pw)
+    db = _database(args.settings)
+    report = db.startup(args.settings.password)
     print(f"aclab: database ready at {db.url}"
           + (" (default workspace and protocol loaded)" if report["defaults_loaded"] else ""))
     if report["operator_created"]:
@@ -53,7 +50,7 @@ def create_operator(args: argparse.Namespace) -> int:
     if len(password) < 6:
         print("aclab: password: must have at least 6 characters", file=sys.stderr)
         return 2
-    db = _database()
+    db = _database(args.settings)
     db.upgrade()
     with db.session() as s, s.begin():
         created = set_operator_password(s, password, args.name)

@@ -6,11 +6,10 @@ import argparse
 import uvicorn
 
 from backend.app import create_app
-from backend.config import get_settings
 
 
 def run(args: argparse.Namespace) -> int:
-    settings = get_settings()
+    settings = args.settings
     host = args.host or settings.host
     port = args.port or settings.port
     print(f"aclab: serving on http://{host}:{port}/")

@@ -7,7 +7,6 @@ import sys
 from tqdm import tqdm
 
 from backend.cohorts import CohortError, run_cohort
-from backend.config import get_settings
 from backend.db.engine import Database
 
 
@@ -18,7 +17,7 @@ def run(args: argparse.Namespace) -> int:
         if not ok:
             print(f"aclab simulate: --{name}: {reason}", file=sys.stderr)
             return 2
-    settings = get_settings()
+    settings = args.settings
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     Database(settings.database_url).startup()
     bar = tqdm(total=1.0, unit="cohort", bar_format="{l_bar}{bar}| {postfix} [{elapsed}<{remaining}]")

@@ -12,7 +12,6 @@ finish — operator pause, the subject's page closing or reloading, a server res
 from __future__ import annotations
 
 import logging
-import os
 import threading
 import time
 from collections import deque
@@ -27,7 +26,7 @@ from device.contract import TaskKind
 from device.tasks import PathTask, TargetTask
 
 log = logging.getLogger("aclab.runner")
-DEFAULT_REST_S = float(os.environ.get("ACLAB_REST_S", "300"))
+DEFAULT_REST_S = 300.0          # s between the blocks (ACLAB_REST_S, backend/config.py, overrides it)
 MONITOR_HZ = 50.0
 
 INSTRUCTIONS = {
@@ -47,7 +46,7 @@ class SessionError(RuntimeError):
 
 class LiveSession:
     def __init__(self, db, rec: store_link.SessionRecord, build_task, view_factory=None,
-                 servo_pool: WarmPool | None = None):
+                 servo_pool: WarmPool | None = None, rest_s: float = DEFAULT_REST_S):
         self.db, self.rec = db, rec
         self.servo_pool = servo_pool or WarmPool(device_link.WARM_UP)
         self.id = rec.id
@@ -58,7 +57,7 @@ class LiveSession:
         self.next_index = int(cp.get("next_index", 0))
         self.completed = list(cp.get("completed", []))
         self.interrupted = list(cp.get("interrupted", []))
-        self.rest_s = float(cp.get("rest_s", DEFAULT_REST_S))
+        self.rest_s = float(cp.get("rest_s", rest_s))
         if rec.status == "completed" or self.next_index >= len(rec.items):
             self.state = S.COMPLETED
         elif rec.status == "aborted":

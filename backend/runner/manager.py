@@ -9,25 +9,25 @@ from __future__ import annotations
 import threading
 
 from backend.runner import device_link, store_link
-from backend.runner.live_session import LiveSession
+from backend.runner.live_session import DEFAULT_REST_S, LiveSession
 from backend.runner.servo_process import WarmPool
+from backend.runner.task_view import TaskView
+from device.tasks import build_task as _build
+from device.tasks import spec_from_dict
 
 
 def build_task(kind: str, spec: dict, workspace):
-    from device.tasks import build_task as _build, spec_from_dict
-
     return _build(spec_from_dict(kind, spec), workspace)
 
 
 def make_view(session: LiveSession):
-    from backend.runner.task_view import TaskView
-
     return TaskView(session.ws, session.snapshot)
 
 
 class SessionManager:
-    def __init__(self, db, with_view: bool = True):
+    def __init__(self, db, with_view: bool = True, rest_s: float = DEFAULT_REST_S):
         self.db = db
+        self.rest_s = float(rest_s)       # the rest between blocks of a session that has not set its own
         self.with_view = with_view
         self._lock = threading.Lock()
         self.sessions: dict[int, LiveSession] = {}
@@ -42,7 +42,7 @@ class SessionManager:
                 if rec is None:
                     return None
                 live = LiveSession(self.db, rec, build_task, make_view if self.with_view else None,
-                                   servo_pool=self.servo_pool)
+                                   servo_pool=self.servo_pool, rest_s=self.rest_s)
                 self.sessions[session_id] = live
             return live
 
