@@ -29,6 +29,7 @@ ROUTER_MODULES: list[str] = [
     "backend.api.simulate",
     "backend.api.analysis",
     "backend.api.demo",
+    "backend.api.contract",
 ]
 
 

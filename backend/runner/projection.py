@@ -8,8 +8,10 @@ parallel to the task plane, a pinhole camera maps the task plane to the screen *
     half_h = distance · tan(fov_y / 2),  half_w = half_h · aspect
     x = cx + (2u/W − 1) · half_w,        y = cy + (1 − 2v/H) · half_h      (u, v pixels, origin top-left)
 
-The same maths is written in frontend/static/subject.js (`screenToPlane`); tests check both against a
-full view × projection matrix (three.js conventions) and against each other.
+The page does the mapping itself (frontend/static/subject.js `fitCamera`, `screenToPlane`: the pointer
+events are there) with the constants above, which it reads from GET /api/contract (backend/api/contract.py)
+— one source of truth; tests check both against a full view × projection matrix (three.js conventions)
+and against each other.
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ from device.workspace import Workspace
 
 CAMERA_DISTANCE = 0.5     # m from the task plane (any value works: fov scales with it)
 VIEW_MARGIN = 0.08        # fraction of the workspace half-extent added on each side
+START_PICK_RADIUS = 0.010  # m: a click this close to a path end starts the trial there (the subject page)
 
 
 @dataclass(frozen=True)

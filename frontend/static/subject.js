@@ -1,11 +1,12 @@
 // aclab subject page: viser task view (iframe, no input) + pointer overlay + protocol HUD.
 // The projection maths mirrors backend/runner/projection.py (fitCamera, screenToPlane): a head-on camera on
 // +z, vertical fov so the workspace (plus margin) fills the view; the task plane maps linearly to the screen.
+// Its constants, the session states and the task kinds come from GET /api/contract (never a copy here).
 "use strict";
 
-const CAMERA_DISTANCE = 0.5, VIEW_MARGIN = 0.08, START_PICK_RADIUS = 0.010;   // m
+let CONTRACT = null, ST = null, KIND = null;   // set by init() from /api/contract before anything renders
 
-function fitCamera(ws, aspect, distance = CAMERA_DISTANCE, margin = VIEW_MARGIN) {
+function fitCamera(ws, aspect, distance = CONTRACT.camera.distance, margin = CONTRACT.camera.margin) {
   const hw = 0.5 * (ws.x_max - ws.x_min) * (1 + margin);
   const hh = 0.5 * (ws.y_max - ws.y_min) * (1 + margin);
   const halfH = Math.max(hh, hw / aspect);
@@ -47,24 +48,24 @@ function render(s) {
   if (!s) return;
   aclab.state = s;
   const p = s.progress || {};
-  const block = p.block === "path" ? "path-following" : p.block === "target" ? "target-reaching" : "";
-  $("progress").textContent = s.state === "completed" ? "All tasks done" : `Task ${p.k} of ${p.n} (${block})`;
+  const block = p.block === KIND.PATH ? "path-following" : p.block === KIND.TARGET ? "target-reaching" : "";
+  $("progress").textContent = s.state === ST.COMPLETED ? "All tasks done" : `Task ${p.k} of ${p.n} (${block})`;
   const panel = $("panel"), begin = $("begin"), prompt = $("prompt");
   panel.hidden = true; begin.hidden = true; prompt.hidden = true;
   const show = (title, text, extra = "", withBegin = false) => {
     panel.hidden = false; $("panel-title").textContent = title; $("panel-text").textContent = text || "";
     $("panel-extra").textContent = extra; begin.hidden = !withBegin;
   };
-  if (s.state === "waiting") show("Please wait", "The operator will start the session.");
-  else if (s.state === "instructions")
+  if (s.state === ST.WAITING) show("Please wait", "The operator will start the session.");
+  else if (s.state === ST.INSTRUCTIONS)
     show(`Task ${p.k} of ${p.n}`, s.instructions || `Next ${block} task.`,
          s.last_trial && s.last_trial.status !== "completed" ? "The previous attempt was interrupted; this task starts again." : "", true);
-  else if (s.state === "choose_start") { prompt.hidden = false; prompt.textContent = "Click either end of the path to start there."; }
-  else if (s.state === "rest") show("Rest", "Take a break. The target-reaching tasks follow.", `${Math.ceil(s.rest_left)} s left`);
-  else if (s.state === "paused") show("Paused", "The operator paused the session. Please wait.");
-  else if (s.state === "completed") show("Thank you", "The session is complete.");
-  else if (s.state === "aborted") show("Stopped", "The operator stopped the session.");
-  $("hold").hidden = !(s.state === "running" && s.kind === "target");
+  else if (s.state === ST.CHOOSE_START) { prompt.hidden = false; prompt.textContent = "Click either end of the path to start there."; }
+  else if (s.state === ST.REST) show("Rest", "Take a break. The target-reaching tasks follow.", `${Math.ceil(s.rest_left)} s left`);
+  else if (s.state === ST.PAUSED) show("Paused", "The operator paused the session. Please wait.");
+  else if (s.state === ST.COMPLETED) show("Thank you", "The session is complete.");
+  else if (s.state === ST.ABORTED) show("Stopped", "The operator stopped the session.");
+  $("hold").hidden = !(s.state === ST.RUNNING && s.kind === KIND.TARGET);
   document.body.dataset.state = s.state;
   if (lastState !== s.state) { lastState = s.state; document.body.dataset.trialIndex = p.index; }
 }
@@ -102,17 +103,21 @@ overlay.addEventListener("pointermove", (e) => {
 
 overlay.addEventListener("pointerdown", (e) => {
   const s = aclab.state;
-  if (!s || s.state !== "choose_start" || !s.ends) return;
+  if (!s || s.state !== ST.CHOOSE_START || !s.ends) return;
   const [x, y] = toPlane(e, camera());
   const d = s.ends.map(([ex, ey]) => Math.hypot(ex - x, ey - y));
   const k = d[0] <= d[1] ? 0 : 1;
-  if (d[k] <= START_PICK_RADIUS) post("start-end", { end: k });
+  if (d[k] <= CONTRACT.camera.start_pick_radius) post("start-end", { end: k });
   else { $("prompt").hidden = false; $("prompt").textContent = "Click closer to one end of the path."; }
 });
 
 $("begin").addEventListener("click", () => post("begin"));
 
 async function init() {
+  const c = await fetch("/api/contract");
+  if (!c.ok) { $("progress").textContent = `The lab service did not answer (${c.status}).`; return; }
+  CONTRACT = aclab.contract = await c.json();
+  ST = CONTRACT.session_states; KIND = CONTRACT.task_kinds;
   const r = await fetch(`/api/s/${encodeURIComponent(token)}/state?aspect=${innerWidth / innerHeight}`);
   if (!r.ok) { $("progress").textContent = `This link is not valid (${r.status}).`; return; }
   const s = await r.json();

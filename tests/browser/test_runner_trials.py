@@ -10,7 +10,8 @@ from datetime import datetime
 import numpy as np
 import pytest
 
-from backend.runner.projection import fit_camera, plane_to_screen, screen_to_plane
+from backend.runner.projection import (CAMERA_DISTANCE, START_PICK_RADIUS, VIEW_MARGIN, fit_camera, plane_to_screen,
+                                       screen_to_plane)
 from device.recorder import COL
 from device.tasks import build_target_task, spec_from_dict
 from device.workspace import Workspace
@@ -78,6 +79,13 @@ def test_js_and_python_projection_agree(srv):
                            f"{VIEW[0]}/{VIEW[1]}); return aclab.screenToPlane(u, v, {VIEW[0]}, {VIEW[1]}, c); }})", pts)
         for (u, v), got in zip(pts, js):
             assert got == pytest.approx(screen_to_plane(u, v, VIEW[0], VIEW[1], subj.cam), abs=1e-12)
+        # the page's constants are the server's (GET /api/contract), and so is its whole camera
+        assert page.evaluate("aclab.contract.camera") == {
+            "distance": CAMERA_DISTANCE, "margin": VIEW_MARGIN, "start_pick_radius": START_PICK_RADIUS}
+        cam = page.evaluate(f"aclab.fitCamera(aclab.workspace, {VIEW[0]}/{VIEW[1]})")
+        for k, v in subj.cam.to_dict().items():
+            if k in cam:
+                assert cam[k] == pytest.approx(v, abs=1e-15), k
 
 
 def test_path_trial_completes_records_duration_samples_and_pushing_out_of_the_tube_gives_force(srv):
