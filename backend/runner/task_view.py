@@ -54,7 +54,7 @@ class TaskView:
     """A viser server showing one session's current task; `snapshot()` supplies the latest loop state."""
 
     def __init__(self, workspace: Workspace, snapshot: Callable[[], dict | None]):
-        import viser
+        import viser  # lazy on purpose: viser (a web server of its own) loads only when a session shows a view
 
         self.ws = workspace
         self.z = workspace.z_plane
