@@ -1,6 +1,6 @@
 """A 1 kHz servo loop in its own process, so the web server (and its GIL) can never stall it.
 
-Used by the live demo (backend/api/demo.py) and the mouse trials (trial_run.py).  The parent creates a
+Used by the live demo (backend/runner/demo.py) and the mouse trials (trial_run.py).  The parent creates a
 `ServoProcess` (multiprocessing *spawn* context: a fresh interpreter, no inherited threads or locks); the child
 imports, optionally runs a warm-up function (first numba/pinocchio calls are slow), then waits on a pipe for
 one job `(builder, description)`: `builder` is "module:function", `description` a picklable dict (task spec,

@@ -83,7 +83,7 @@ def test_the_servo_process_stops_when_its_parent_is_killed():
         if __name__ == "__main__":
             servo = ServoProcess(name="orphan-test")
             servo.set_hand(-0.08, -0.035)
-            servo.run("backend.api.demo:build_demo_loop", {"workspace": __import__(
+            servo.run("backend.runner.demo:build_demo_loop", {"workspace": __import__(
                 "device.workspace", fromlist=["x"]).DEFAULT_WORKSPACE.to_dict()}, 120)
             print(servo.process.pid, flush=True)
             time.sleep(120)
@@ -105,7 +105,7 @@ def test_the_servo_process_stops_when_its_parent_is_killed():
 
 
 def test_a_killed_servo_process_is_ended_without_a_final_status_and_a_stop_request_is_obeyed():
-    from backend.api.demo import BUILDER
+    from backend.runner.demo import BUILDER
     from backend.runner.trial_run import TrialRun
 
     runs = []
