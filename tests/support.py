@@ -43,7 +43,7 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
                             env=env, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
     base = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 180   # generous: a loaded 2-core machine needs ~60 s
         while True:
             if proc.poll() is not None:
                 raise RuntimeError("server exited: " + (data_dir / "server.log").read_text()[-3000:])
