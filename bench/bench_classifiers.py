@@ -109,9 +109,9 @@ def online_costs(models: dict, segs: list[Segment]) -> None:
     st_torch_us = per_call_us(lambda: stnn.predict_features(x7), 5_000)
 
     buf = np.ascontiguousarray(f[1000:1050])
-    pi, pu = hmm._p["int"], hmm._p["unint"]
+    pi, pu = hmm.arrays_["int"], hmm.arrays_["unint"]
     hmm_fast_us = per_call_us(lambda: (forward_loglik(buf, *pi), forward_loglik(buf, *pu)), 5_000)
-    mi, mu = hmm.models["int"], hmm.models["unint"]
+    mi, mu = hmm.models_["int"], hmm.models_["unint"]
     b2 = buf.reshape(-1, 1)
     hmm_lib_us = per_call_us(lambda: (mi.score(b2), mu.score(b2)), 500)
 

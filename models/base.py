@@ -9,6 +9,7 @@ seed, hyper-parameters and library versions.
 """
 from __future__ import annotations
 
+import inspect
 import json
 from pathlib import Path
 from typing import Protocol, Sequence, runtime_checkable
@@ -16,6 +17,10 @@ from typing import Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from models.segments import FS, Segment
+
+# Model file layout: one .npz with `header` (JSON: name, format, params, metadata) and `s_<key>` arrays.
+# Format 1 is the only layout so far; files written before the `format` field existed are format 1.
+FORMAT_VERSION = 1
 
 
 @runtime_checkable
@@ -65,15 +70,101 @@ def split_by_label(segments: Sequence[Segment]) -> tuple[list[Segment], list[Seg
 
 
 class BaseClassifier:
-    """Shared plumbing: hyper-parameters, metadata, save/load.  Subclasses set `name`, implement
-    `fit`, `score_over_time`, `_get_state() -> dict[str, np.ndarray]` and `_set_state(arrays)`."""
+    """Shared plumbing of the classifiers, in the scikit-learn estimator style.
+
+    Subclasses set `name`, take their hyper-parameters as explicit keyword arguments of `__init__`
+    (stored unchanged under the same attribute names, then `_validate_params()`), and implement `fit`,
+    `score_over_time`, `_get_state() -> dict[str, np.ndarray]` and `_set_state(arrays)`.  Attributes
+    learnt by `fit` (or restored by `load`) end with an underscore; `metadata` records the dataset,
+    seed, hyper-parameters and library versions.
+    """
 
     name = "base"
 
-    def __init__(self, **params):
-        self.params = dict(params)
-        self.metadata: dict = {"classifier": self.name, "params": dict(params)}
-        self.fitted = False
+    def __init__(self) -> None:
+        self._validate_params()
+        self.metadata: dict = {"classifier": self.name, "params": self.get_params()}
+
+    @classmethod
+    def param_names(cls) -> list[str]:
+        """The hyper-parameter names: the keyword arguments of the constructor.
+
+        Returns
+        -------
+        list of str
+        """
+        sig = inspect.signature(cls.__init__)
+        return [p.name for p in sig.parameters.values() if p.name != "self"
+                and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
+
+    @classmethod
+    def defaults(cls) -> dict:
+        """The default hyper-parameters (those of an instance built without arguments).
+
+        Returns
+        -------
+        dict
+            Hyper-parameter name to default value.
+        """
+        return cls().get_params()
+
+    def get_params(self, deep: bool = True) -> dict:
+        """The hyper-parameters (scikit-learn `get_params`).
+
+        Parameters
+        ----------
+        deep : bool
+            Accepted for scikit-learn compatibility; the classifiers hold no nested estimators.
+
+        Returns
+        -------
+        dict
+            Hyper-parameter name to value.
+        """
+        return {k: getattr(self, k) for k in self.param_names()}
+
+    @property
+    def params(self) -> dict:
+        """The hyper-parameters as a dict (read-only view of `get_params()`)."""
+        return self.get_params()
+
+    def set_params(self, **params) -> "BaseClassifier":
+        """Change hyper-parameters (scikit-learn `set_params`); an unknown name is a ValueError.
+
+        Parameters
+        ----------
+        **params
+            Hyper-parameter name to new value; each name must be one of `param_names()`.
+
+        Returns
+        -------
+        BaseClassifier
+            self.
+        """
+        known = self.param_names()
+        unknown = sorted(set(params) - set(known))
+        if unknown:
+            raise ValueError(f"{self.name}: unknown hyper-parameter(s) {', '.join(unknown)}; "
+                             f"known: {', '.join(known) or 'none'}")
+        old = self.get_params()
+        for k, v in params.items():
+            setattr(self, k, v)
+        try:
+            self._validate_params()
+        except (TypeError, ValueError):
+            for k, v in old.items():
+                setattr(self, k, v)
+            raise
+        self.metadata["params"] = self.get_params()
+        return self
+
+    def _validate_params(self) -> None:
+        """Check (and normalise) the hyper-parameter attributes; raise ValueError naming the field."""
+
+    @property
+    def is_fitted(self) -> bool:
+        """True once `fit` (or `load`) has set the fitted attributes."""
+        return hasattr(self, "n_train_")
 
     def _fitted_metadata(self, segments: Sequence[Segment], **extra) -> None:
         self.metadata.update({
@@ -81,7 +172,7 @@ class BaseClassifier:
             "n_train": len(segments), "n_intentional": sum(s.label == 1 for s in segments),
             "n_unintentional": sum(s.label == -1 for s in segments),
             "train_digest": training_digest(segments), **extra})
-        self.fitted = True
+        self.n_train_ = len(segments)
 
     def set_dataset(self, dataset_id, seed=None) -> None:
         self.metadata["dataset"] = dataset_id
@@ -89,7 +180,7 @@ class BaseClassifier:
             self.metadata["dataset_seed"] = seed
 
     def _check_fitted(self) -> None:
-        if not self.fitted:
+        if not self.is_fitted:
             raise RuntimeError(f"{self.name}: not fitted")
 
     def _get_state(self) -> dict[str, np.ndarray]:
@@ -100,7 +191,8 @@ class BaseClassifier:
 
     def save(self, path) -> None:
         self._check_fitted()
-        header = json.dumps({"name": self.name, "params": self.params, "metadata": self.metadata})
+        header = json.dumps({"name": self.name, "format": FORMAT_VERSION, "params": self.get_params(),
+                             "metadata": self.metadata})
         arrays = {f"s_{k}": np.asarray(v) for k, v in self._get_state().items()}
         if hasattr(path, "write"):          # a binary file object (e.g. io.BytesIO for the store)
             np.savez(path, header=np.array(header), **arrays)
@@ -119,8 +211,11 @@ class BaseClassifier:
             from models.registry import get
 
             cls = get(header["name"])
+        if header.get("format", 1) > FORMAT_VERSION:   # files before the field was added are format 1
+            raise ValueError(f"path: model file format {header['format']} is newer than this aclab "
+                             f"reads ({FORMAT_VERSION})")
         obj = cls(**header["params"])
         obj.metadata = header["metadata"]
         obj._set_state(arrays)
-        obj.fitted = True
+        obj.n_train_ = int(obj.metadata.get("n_train", 0))
         return obj

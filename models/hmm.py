@@ -181,7 +181,7 @@ def select_states_bic(segments: Sequence[Segment], candidates: Sequence[int] = r
                       buffer: int = 50, step: int = 35, seed: int = 0, max_buffers: int = 1000,
                       **fit_params) -> tuple[int, dict[int, float]]:
     """State count with the lowest BIC (hmmlearn `bic`) on the segments' buffers → (best, {n: BIC})."""
-    params = {**HMMClassifier.defaults(), **fit_params}
+    params = {**HMMClassifier().get_params(), **fit_params}
     buffers = _subsample(class_buffers(segments, buffer, step), max_buffers, seed)
     X = np.concatenate(buffers).reshape(-1, 1)
     lengths = [len(b) for b in buffers]
@@ -193,30 +193,76 @@ def select_states_bic(segments: Sequence[Segment], candidates: Sequence[int] = r
 
 
 class HMMClassifier(BaseClassifier):
+    """Two Gaussian HMMs on the force f̄, one per class; score = φ_int − φ_unint (signed Eq. 2.86).
+
+    Parameters
+    ----------
+    n_states : int or "bic"
+        Hidden states per HMM (thesis: 9), or "bic" to let each HMM take the count with the lowest
+        BIC among `bic_candidates`.
+    buffer : int
+        Samples in the sliding decision buffer (50 = 50 ms at 1 kHz).
+    step : int
+        Samples between decisions (35 = 35 ms).
+    min_covar : float
+        Floor of each state's variance, N².
+    n_iter : int
+        EM iterations in all (restart plus refinement).
+    n_iter_restart : int
+        EM iterations of each restart.
+    tol : float
+        EM convergence tolerance on the log-likelihood.
+    n_restarts : int
+        EM restarts; the best training log-likelihood wins.
+    seed : int
+        Seed of the starts, the bootstrap and the buffer subsample.
+    max_buffers : int
+        Training buffers per class at most (randomly chosen, seeded).
+    bic_candidates : sequence of int
+        State counts tried when `n_states="bic"`.
+
+    Attributes
+    ----------
+    models_ : dict of str to GaussianHMM
+        The fitted HMM of each class ("int", "unint").
+    arrays_ : dict of str to tuple of ndarray
+        Per class (log start probabilities, transition matrix, means, variances) for `forward_loglik`.
+    n_states_ : dict of str to int
+        The state count of each fitted HMM.
+    """
+
     name = "hmm"
 
-    @staticmethod
-    def defaults() -> dict:
-        return {"n_states": 9, "buffer": 50, "step": 35, "min_covar": 1e-4, "n_iter": 40, "n_iter_restart": 10,
-                "tol": 1e-2, "n_restarts": 3, "seed": 0, "max_buffers": 600,
-                "bic_candidates": [3, 5, 7, 9, 11]}
+    def __init__(self, *, n_states: int | str = 9, buffer: int = 50, step: int = 35, min_covar: float = 1e-4,
+                 n_iter: int = 40, n_iter_restart: int = 10, tol: float = 1e-2, n_restarts: int = 3,
+                 seed: int = 0, max_buffers: int = 600, bic_candidates: Sequence[int] = (3, 5, 7, 9, 11)):
+        self.n_states = n_states
+        self.buffer = buffer
+        self.step = step
+        self.min_covar = min_covar
+        self.n_iter = n_iter
+        self.n_iter_restart = n_iter_restart
+        self.tol = tol
+        self.n_restarts = n_restarts
+        self.seed = seed
+        self.max_buffers = max_buffers
+        self.bic_candidates = bic_candidates
+        super().__init__()
 
-    def __init__(self, **params):
-        params = {**self.defaults(), **params}
-        if params["n_states"] != "bic" and not (isinstance(params["n_states"], numbers.Integral)
-                                             and params["n_states"] >= 1):
+    def _validate_params(self) -> None:
+        if self.n_states != "bic" and not (isinstance(self.n_states, numbers.Integral) and self.n_states >= 1):
             raise ValueError("n_states: must be a positive integer or \"bic\"")
-        if params["n_states"] != "bic":
-            params["n_states"] = int(params["n_states"])
-        params["bic_candidates"] = [int(v) for v in params["bic_candidates"]]
-        super().__init__(**params)
-        self.models: dict[str, GaussianHMM] = {}
-        self._p: dict[str, tuple[np.ndarray, ...]] = {}
+        if self.n_states != "bic":
+            self.n_states = int(self.n_states)
+        self.bic_candidates = [int(v) for v in self.bic_candidates]
 
     def fit(self, segments: Sequence[Segment]) -> "HMMClassifier":
-        p = self.params
+        p = self.get_params()
         pos, neg = split_by_label(segments)
-        ll, states, bic = {}, {}, {}
+        ll: dict[str, float] = {}
+        states: dict[str, int] = {}
+        bic: dict[str, dict[int, float]] = {}
+        self.models_, self.arrays_ = {}, {}
         fit_params = {k: p[k] for k in ("min_covar", "n_iter", "n_iter_restart", "tol", "n_restarts")}
         for cls, segs, off in (("int", pos, 0), ("unint", neg, 1000)):
             n_states = p["n_states"]
@@ -225,9 +271,10 @@ class HMMClassifier(BaseClassifier):
                                                        p["seed"] + off, p["max_buffers"], **fit_params)
             buffers = _subsample(class_buffers(segs, p["buffer"], p["step"]), p["max_buffers"], p["seed"] + off)
             model, ll[cls] = _fit_one(buffers, int(n_states), p["seed"] + off, p)
-            self.models[cls] = model
-            self._p[cls] = self._arrays(model)
+            self.models_[cls] = model
+            self.arrays_[cls] = self._arrays(model)
             states[cls] = int(n_states)
+        self.n_states_ = states
         self._fitted_metadata(segments, train_loglik=ll, n_states_fitted=states,
                               bic={c: {str(k): v for k, v in b.items()} for c, b in bic.items()})
         return self
@@ -240,23 +287,62 @@ class HMMClassifier(BaseClassifier):
                 np.asarray(m.covars_, float).reshape(len(m.startprob_), -1)[:, 0].copy())
 
     def loglik(self, cls: str, buffer: np.ndarray) -> float:
-        return float(forward_loglik(np.ascontiguousarray(buffer, float), *self._p[cls]))
+        """Log-likelihood φ of a force buffer under one class's HMM (thesis Eq. 2.85).
+
+        Parameters
+        ----------
+        cls : {"int", "unint"}
+            Which HMM.
+        buffer : ndarray
+            Force samples f̄, N.
+
+        Returns
+        -------
+        float
+        """
+        return float(forward_loglik(np.ascontiguousarray(buffer, float), *self.arrays_[cls]))
 
     def decision_score(self, buffer: np.ndarray) -> float:
+        """Signed decision score φ_int − φ_unint of one buffer (Eq. 2.86 without the absolute value).
+
+        Parameters
+        ----------
+        buffer : ndarray
+            Force samples f̄, N.
+
+        Returns
+        -------
+        float
+            Positive when the intentional HMM explains the buffer better.
+        """
         return self.loglik("int", buffer) - self.loglik("unint", buffer)
 
     def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray:
+        """The decision score held since the last decision at each time t.
+
+        Parameters
+        ----------
+        segment : Segment
+            The violation segment.
+        times : ndarray
+            Times after the segment start, s.
+
+        Returns
+        -------
+        ndarray
+            One score per time, higher = more intentional.
+        """
         self._check_fitted()
         f = np.ascontiguousarray(segment.force, float)
-        d = decision_lengths(prefix_lengths(times, len(f)), len(f), self.params["step"])
-        b = self.params["buffer"]
+        d = decision_lengths(prefix_lengths(times, len(f)), len(f), self.step)
+        b = self.buffer
         cache = {int(e): self.decision_score(f[max(0, e - b):e]) for e in np.unique(d)}
         return np.array([cache[int(e)] for e in d])
 
     def to_hmmlearn(self, cls: str) -> GaussianHMM:
         """A GaussianHMM carrying the stored parameters (e.g. after `load`)."""
-        log_start, trans, means, var = self._p[cls]
-        m = GaussianHMM(n_components=len(means), covariance_type="diag", min_covar=self.params["min_covar"])
+        log_start, trans, means, var = self.arrays_[cls]
+        m = GaussianHMM(n_components=len(means), covariance_type="diag", min_covar=self.min_covar)
         m.n_features = 1
         m.startprob_, m.transmat_ = np.exp(log_start), trans
         m.means_, m.covars_ = means.reshape(-1, 1), var.reshape(-1, 1)
@@ -264,10 +350,11 @@ class HMMClassifier(BaseClassifier):
 
     def _get_state(self) -> dict[str, np.ndarray]:
         names = ("log_start", "trans", "means", "var")
-        return {f"{c}_{n}": a for c, arrs in self._p.items() for n, a in zip(names, arrs)}
+        return {f"{c}_{n}": a for c, arrs in self.arrays_.items() for n, a in zip(names, arrs)}
 
     def _set_state(self, arrays: dict[str, np.ndarray]) -> None:
         names = ("log_start", "trans", "means", "var")
-        self._p = {c: tuple(np.ascontiguousarray(arrays[f"{c}_{n}"], float) for n in names)
-                   for c in ("int", "unint")}
-        self.models = {c: self.to_hmmlearn(c) for c in ("int", "unint")}
+        self.arrays_ = {c: tuple(np.ascontiguousarray(arrays[f"{c}_{n}"], float) for n in names)
+                        for c in ("int", "unint")}
+        self.models_ = {c: self.to_hmmlearn(c) for c in ("int", "unint")}
+        self.n_states_ = {c: len(self.arrays_[c][2]) for c in ("int", "unint")}

@@ -192,8 +192,14 @@ def train(progress: Progress, database_url: str, dataset_id: int, classifiers: S
     `cache` (dataset id → load_dataset result) avoids re-deriving segments within one process; `params`
     ({classifier: {hyper-parameter: value}}) overrides the classifiers' defaults."""
     from backend.analysis.datasets_store import save_fitted_model
-    from models.registry import create
+    from models.registry import create, get
 
+    for name in classifiers:                 # an unknown hyper-parameter is an error, before any work
+        known = get(name).param_names()
+        unknown = sorted(set((params or {}).get(name) or {}) - set(known))
+        if unknown:
+            raise AnalysisError(f"params.{name}.{unknown[0]}", f"unknown hyper-parameter of {name}; "
+                                f"known: {', '.join(known) or 'none'}")
     progress(0.0, "loading dataset")
     cache = {} if cache is None else cache
     if dataset_id not in cache:
@@ -204,7 +210,7 @@ def train(progress: Progress, database_url: str, dataset_id: int, classifiers: S
         progress(0.2 + 0.8 * i / len(classifiers), f"training {name} on {len(train_segs)} segments")
         try:
             model = create(name, **classifier_params(name, mode, seed, params))
-        except TypeError as exc:
+        except (TypeError, ValueError) as exc:
             raise AnalysisError(f"params.{name}", str(exc)) from None
         model.set_dataset(dataset_id, info.get("seed"))
         model.fit(train_segs)

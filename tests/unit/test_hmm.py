@@ -20,7 +20,7 @@ def test_fast_forward_equals_hmmlearn_score(fitted):
     clf, segs = fitted
     f = segs[0].force
     for cls in ("int", "unint"):
-        model = clf.models[cls]
+        model = clf.models_[cls]
         for a, b in [(0, 1), (0, 17), (100, 150), (600, 650), (1200, 1250)]:
             buf = f[a:b]
             ref = model.score(buf.reshape(-1, 1))
@@ -52,8 +52,8 @@ def test_score_is_signed_difference_of_the_sliding_buffer(fitted):
     s = clf.score_over_time(seg, times)
     assert s[0] == s[1]                                      # held between decisions
     f = seg.force
-    assert s[2] == pytest.approx(clf.models["int"].score(f[440:490].reshape(-1, 1))
-                                 - clf.models["unint"].score(f[440:490].reshape(-1, 1)), abs=1e-8)
+    assert s[2] == pytest.approx(clf.models_["int"].score(f[440:490].reshape(-1, 1))
+                                 - clf.models_["unint"].score(f[440:490].reshape(-1, 1)), abs=1e-8)
     assert s[3] == s[2]                                      # 520 ms → last decision at 490 ms
     assert s[4] == pytest.approx(clf.decision_score(f[-50:]))   # beyond the end: whole segment
 
@@ -77,7 +77,7 @@ def test_save_load_round_trip(fitted, tmp_path):
     for seg in segs[:4]:
         np.testing.assert_array_equal(again.score_over_time(seg, times), clf.score_over_time(seg, times))
     buf = segs[1].force[:50].reshape(-1, 1)
-    assert again.models["int"].score(buf) == pytest.approx(clf.models["int"].score(buf), rel=1e-12)
+    assert again.models_["int"].score(buf) == pytest.approx(clf.models_["int"].score(buf), rel=1e-12)
     assert again.metadata["params"]["n_states"] == 4 and "hmmlearn" in again.metadata["versions"]
 
 
@@ -86,7 +86,7 @@ def test_fit_is_reproducible_and_needs_both_classes():
     quick = {**FAST, "max_buffers": 60, "n_iter": 10}
     a = HMMClassifier(**quick, seed=3).fit(segs)
     b = HMMClassifier(**quick, seed=3).fit(segs)
-    for x, y in zip(a._p["int"], b._p["int"]):
+    for x, y in zip(a.arrays_["int"], b.arrays_["int"]):
         np.testing.assert_array_equal(x, y)
     with pytest.raises(ValueError, match="both classes"):
         HMMClassifier(**quick).fit([s for s in segs if s.label == 1])
@@ -113,6 +113,6 @@ def test_classifier_can_pick_its_state_counts_by_bic():
     for cls in ("int", "unint"):
         bic = clf.metadata["bic"][cls]
         chosen = clf.metadata["n_states_fitted"][cls]
-        assert bic[str(chosen)] == min(bic.values()) and len(clf._p[cls][2]) == chosen
+        assert bic[str(chosen)] == min(bic.values()) and len(clf.arrays_[cls][2]) == chosen
     with pytest.raises(ValueError, match="n_states"):
         HMMClassifier(n_states=0)

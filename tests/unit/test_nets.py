@@ -89,13 +89,13 @@ def test_scores_are_the_net_on_prefix_features_and_causal(segs):
     seg = segs[1]
     x = prefix_features(seg.force)[299]
     with torch.no_grad():
-        ref = clf.net(torch.from_numpy((x - clf.x_mean) / clf.x_std)[None]).item()
+        ref = clf.net_(torch.from_numpy((x - clf.x_mean_) / clf.x_std_)[None]).item()
     assert clf.score_over_time(seg, np.array([0.3]))[0] == pytest.approx(ref, rel=1e-12)
     assert clf.predict_one(x) == pytest.approx(ref, rel=1e-12)            # numpy online path = torch
     sp = SpNN(seed=0, epochs=20).fit(segs)
     with torch.no_grad():
-        xr = (wavelet_energy(seg.force[:300]) - sp.x_mean) / sp.x_std
-        assert sp.score_over_time(seg, np.array([0.3]))[0] == pytest.approx(sp.net(torch.from_numpy(xr)[None]).item())
+        xr = (wavelet_energy(seg.force[:300]) - sp.x_mean_) / sp.x_std_
+        assert sp.score_over_time(seg, np.array([0.3]))[0] == pytest.approx(sp.net_(torch.from_numpy(xr)[None]).item())
     changed = Segment(**{**seg.__dict__, "force": seg.force.copy()})
     changed.force[300:] *= 3
     t = np.array([0.05, 0.2, 0.3])
@@ -106,8 +106,8 @@ def test_scores_are_the_net_on_prefix_features_and_causal(segs):
 def test_normalisation_uses_training_vectors_only(segs):
     clf = StNN(seed=0, epochs=5, holdout=0.0).fit(segs[:20])
     feats = np.array([prefix_features(s.force)[-1] for s in segs[:20]])
-    np.testing.assert_allclose(clf.x_mean, feats.mean(axis=0), rtol=1e-12)
-    np.testing.assert_allclose(clf.x_std, feats.std(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(clf.x_mean_, feats.mean(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(clf.x_std_, feats.std(axis=0), rtol=1e-12)
 
 
 def test_bad_parameters_are_named():
