@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+from collections.abc import Callable, Iterable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
-from typing import Callable, Iterable
 
 import numpy as np
 from sklearn.metrics import roc_auc_score, roc_curve

@@ -40,9 +40,9 @@ def main() -> int:
                        stdout=subprocess.DEVNULL)
         print(f"cohort: {args.subjects} subjects simulated in {time.perf_counter() - t:.1f} s (not in the goal)")
 
+    import models.report  # noqa: F401  (import cost outside the timings)
     from backend.analysis.reports import run_chain
     from backend.db import Database
-    import models.report  # noqa: F401  (import cost outside the timings)
 
     Database(url).upgrade()
     out = run_chain(lambda f, m="": None, url, str(data), seed=args.seed, mode=args.mode, workers=args.workers,

@@ -85,7 +85,7 @@ def main() -> None:
     n_tasks = len(DEFAULT_PROTOCOL)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as ex:
-        for subj, _task, samples, meta in simulate_cohort(args.subjects, args.seed, executor=ex):
+        for _subj, _task, samples, meta in simulate_cohort(args.subjects, args.seed, executor=ex):
             metas.append(meta)
             pending.append(dict(samples=samples, source="virtual", params={"seed": args.seed},
                                 task_snapshot={"kind": meta["task_kind"], "spec": meta["task_spec"]}))

@@ -20,8 +20,15 @@ from sqlalchemy import select  # noqa: E402
 
 from backend.db import Database  # noqa: E402
 from backend.db.models import Task  # noqa: E402
-from backend.db.samples import (CHUNK_SAMPLES, DEFAULT_ENCODING, TrialWriter, decode_chunk,  # noqa: E402
-                                encode_chunk, read_samples, write_trials)
+from backend.db.samples import (  # noqa: E402
+    CHUNK_SAMPLES,
+    DEFAULT_ENCODING,
+    TrialWriter,
+    decode_chunk,
+    encode_chunk,
+    read_samples,
+    write_trials,
+)
 from bench.store_synthetic import synthetic_trial  # noqa: E402
 
 RATE = 1000.0                     # samples/s of one trial
@@ -91,7 +98,7 @@ def main() -> None:
         n_trials = 8
         t0 = time.perf_counter()
         ids = []
-        for k in range(n_trials):
+        for _ in range(n_trials):
             w = TrialWriter.open(db.url, task_id=task_id, source="virtual")
             for i in range(0, N_MIN, CHUNK_SAMPLES):
                 w.write_chunk(a[i:i + CHUNK_SAMPLES])

@@ -144,7 +144,7 @@ class FOAW:
         self._sample = np.zeros(self.dims)
         self._v = np.zeros(self.dims)
         if self.dims == 3:
-            self.update = self._update3  # the loop's case: floats in, tuple out, no array glue
+            self.update = self._update3  # type: ignore[method-assign,assignment]  # the loop's case: floats in, tuple out, no array glue
         self.update((0.0,) * self.dims)  # compile / warm the kernel now, not at the first servo step
         self._st[4] = 0
 
@@ -219,4 +219,4 @@ class FiniteDifference:
             self.reset(sample)
         prev, inv_T = self._prev, 1.0 / self.T
         self._prev = tuple(sample)
-        return tuple([(s - p) * inv_T for s, p in zip(sample, prev)])
+        return tuple([(s - p) * inv_T for s, p in zip(sample, prev)])  # type: ignore[arg-type]  # set by reset

@@ -175,8 +175,8 @@ def _build_boxes(points: np.ndarray, nseg: int) -> tuple[np.ndarray, int]:
                            axis=1)
     levels = [level]
     while len(level) > 1:
-        l, r = level[0::2], level[1::2]
-        level = np.concatenate([np.minimum(l[:, :2], r[:, :2]), np.maximum(l[:, 2:], r[:, 2:])], axis=1)
+        left, right = level[0::2], level[1::2]
+        level = np.concatenate([np.minimum(left[:, :2], right[:, :2]), np.maximum(left[:, 2:], right[:, 2:])], axis=1)
         levels.append(level)
     return np.ascontiguousarray(np.concatenate(levels[::-1])), n_leaves2 - 1
 

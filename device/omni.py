@@ -46,7 +46,9 @@ def load_model() -> pin.Model:
     """Pinocchio model of device/omni.urdf with armature set and gravity off."""
     model = pin.buildModelFromUrdf(str(URDF_PATH))
     arm = ET.parse(URDF_PATH).getroot().find("aclab_armature")
-    model.armature[:] = [float(arm.get(n)) for n in ("waist", "shoulder", "elbow")]
+    if arm is None:
+        raise ValueError(f"{URDF_PATH.name}: has no <aclab_armature> element")
+    model.armature[:] = [float(arm.attrib[n]) for n in ("waist", "shoulder", "elbow")]
     model.gravity.linear[:] = 0.0
     return model
 
@@ -211,7 +213,8 @@ class SimulatedOmni:
         qa = np.asarray(q, dtype=float)
         pin.framesForwardKinematics(self.model, self.data, qa)
         self._stamp = -1
-        return tuple(float(c) for c in self.data.oMf[self.fid].translation)
+        x, y, z = self.data.oMf[self.fid].translation
+        return float(x), float(y), float(z)
 
     def jacobian_at(self, q) -> np.ndarray:
         """3×3 translational Jacobian (LOCAL_WORLD_ALIGNED) at q, via pinocchio."""

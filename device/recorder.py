@@ -6,7 +6,7 @@ one row); flush() hands over the partial chunk.
 """
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

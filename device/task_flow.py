@@ -97,7 +97,7 @@ class PathFlow:
                     self.phase, self.enforce, self.t_follow = FOLLOW, True, t
                     break
         elif self.phase == FOLLOW:
-            ex, ey = self.ends[1 - self.start_end]
+            ex, ey = self.ends[1 - self.start_end]  # type: ignore[operator]  # FOLLOW: start_end is set
             if (x - ex) ** 2 + (y - ey) ** 2 <= self._end_tol2:
                 self.phase, self.enforce, self.done, self.t_done = DONE, False, True, t
 

@@ -27,8 +27,16 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from device.geometry import Polyline, Wall
-from device.task_validation import (TaskValidationError, check_count, check_inside, check_number, check_point,
-                                    check_seed, mm, outside_bound)
+from device.task_validation import (
+    TaskValidationError,
+    check_count,
+    check_inside,
+    check_number,
+    check_point,
+    check_seed,
+    mm,
+    outside_bound,
+)
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 __all__ = [

@@ -63,7 +63,7 @@ class Workspace:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Workspace":
+    def from_dict(cls, d: dict) -> Workspace:
         d = dict(d)
         if "tau_max" in d:
             d["tau_max"] = tuple(d["tau_max"])

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import inspect
 import json
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Protocol, Sequence, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -28,7 +29,7 @@ class Classifier(Protocol):
     name: str
     metadata: dict
 
-    def fit(self, segments: Sequence[Segment]) -> "Classifier": ...
+    def fit(self, segments: Sequence[Segment]) -> Classifier: ...
     def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray: ...
     def save(self, path) -> None: ...
 
@@ -128,7 +129,7 @@ class BaseClassifier:
         """The hyper-parameters as a dict (read-only view of `get_params()`)."""
         return self.get_params()
 
-    def set_params(self, **params) -> "BaseClassifier":
+    def set_params(self, **params) -> BaseClassifier:
         """Change hyper-parameters (scikit-learn `set_params`); an unknown name is a ValueError.
 
         Parameters
@@ -195,13 +196,13 @@ class BaseClassifier:
                              "metadata": self.metadata})
         arrays = {f"s_{k}": np.asarray(v) for k, v in self._get_state().items()}
         if hasattr(path, "write"):          # a binary file object (e.g. io.BytesIO for the store)
-            np.savez(path, header=np.array(header), **arrays)
+            np.savez(path, header=np.array(header), **arrays)  # type: ignore[arg-type]  # numpy stub: **kwds vs allow_pickle
             return
         with open(Path(path), "wb") as fh:
-            np.savez(fh, header=np.array(header), **arrays)
+            np.savez(fh, header=np.array(header), **arrays)  # type: ignore[arg-type]  # numpy stub: **kwds vs allow_pickle
 
     @classmethod
-    def load(cls, path) -> "BaseClassifier":
+    def load(cls, path) -> BaseClassifier:
         with np.load(path if hasattr(path, "read") else Path(path), allow_pickle=False) as z:
             header = json.loads(str(z["header"]))
             arrays = {k[2:]: z[k] for k in z.files if k.startswith("s_")}

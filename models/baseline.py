@@ -4,7 +4,7 @@ It shows how far a single threshold on the force goes, so anyone can see whether
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -15,7 +15,7 @@ from models.segments import Segment
 class ForceBaseline(BaseClassifier):
     name = "baseline"
 
-    def fit(self, segments: Sequence[Segment]) -> "ForceBaseline":
+    def fit(self, segments: Sequence[Segment]) -> ForceBaseline:
         self._fitted_metadata(segments)
         return self
 

@@ -9,8 +9,8 @@ method, and round-trips through JSON so that every result can be traced and re-r
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Sequence
 
 import numpy as np
 from sklearn.model_selection import GroupShuffleSplit, train_test_split
@@ -39,11 +39,11 @@ class Dataset:
         return json.dumps(self.to_dict(), sort_keys=True)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Dataset":
+    def from_dict(cls, d: dict) -> Dataset:
         return cls(**d)
 
     @classmethod
-    def from_json(cls, text: str) -> "Dataset":
+    def from_json(cls, text: str) -> Dataset:
         return cls.from_dict(json.loads(text))
 
     def select(self, segments: Sequence[Segment]) -> tuple[list[Segment], list[Segment]]:

@@ -20,8 +20,8 @@ equal to the trapezoidal area under that curve.  Penetration at t after a segmen
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Sequence
 
 import numpy as np
 from scipy.stats import rankdata
@@ -191,7 +191,7 @@ class ClassifierEvaluation:
                 "mean_penetration_pos": self.mean_penetration_pos.tolist(), "extra": self.extra}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ClassifierEvaluation":
+    def from_dict(cls, d: dict) -> ClassifierEvaluation:
         roc = {float(r["t"]): (np.array(r["fpr"]), np.array(r["tpr"]),
                                np.array([np.inf if x is None else x for x in r["thresholds"]]))
                for r in d["roc"]}

@@ -28,7 +28,7 @@ import logging
 import math
 import numbers
 import warnings
-from typing import Sequence
+from collections.abc import Sequence
 
 import numba
 import numpy as np
@@ -189,7 +189,7 @@ def select_states_bic(segments: Sequence[Segment], candidates: Sequence[int] = r
     for n in candidates:
         model, _ = _fit_one(buffers, int(n), seed, params)
         bic[int(n)] = float(model.bic(X, lengths))
-    return min(bic, key=bic.get), bic
+    return min(bic, key=bic.__getitem__), bic
 
 
 class HMMClassifier(BaseClassifier):
@@ -256,7 +256,7 @@ class HMMClassifier(BaseClassifier):
             self.n_states = int(self.n_states)
         self.bic_candidates = [int(v) for v in self.bic_candidates]
 
-    def fit(self, segments: Sequence[Segment]) -> "HMMClassifier":
+    def fit(self, segments: Sequence[Segment]) -> HMMClassifier:
         p = self.get_params()
         pos, neg = split_by_label(segments)
         ll: dict[str, float] = {}

@@ -26,8 +26,9 @@ compares it with the automatic label (accuracy, confusion, Cohen's κ via scikit
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from sklearn.metrics import accuracy_score, cohen_kappa_score, confusion_matrix
@@ -35,8 +36,8 @@ from sklearn.metrics import accuracy_score, cohen_kappa_score, confusion_matrix
 from models.segments import Segment
 
 
-@dataclass
-class LabelSettings:
+@dataclass(frozen=True)
+class LabelSettings:                # frozen: a default instance in a signature is shared safely
     margin: float = 4e-3            # m, path-following: obstacle radius + margin
     reach_fraction: float = 0.1     # target-reaching: fraction of the wall→target depth the tip must reach
 
@@ -62,7 +63,7 @@ class TaskGeometry:
     helpful: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))    # (n,)
 
     @classmethod
-    def from_task(cls, task: Any) -> "TaskGeometry":
+    def from_task(cls, task: Any) -> TaskGeometry:
         if hasattr(task, "obstacles"):
             return cls("path", obstacles=np.asarray(task.obstacles, float).reshape(-1, 2),
                        obstacle_radius=float(task.obstacle_radius))
@@ -84,12 +85,14 @@ def geometry_from_meta(meta: dict) -> TaskGeometry:
     spec_dict = meta.get("task_spec") or (meta.get("task_snapshot") or {}).get("spec")
     if spec_dict is None:
         raise ValueError("meta.task_spec: the trial has no task spec to label against")
+    if kind is None:
+        raise ValueError("meta.task_kind: the trial has no task kind to label against")
     ws = meta.get("workspace") or (meta.get("task_snapshot") or {}).get("workspace")
     workspace = Workspace.from_dict(ws) if isinstance(ws, dict) else (ws or DEFAULT_WORKSPACE)
     return TaskGeometry.from_task(build_task(spec_from_dict(kind, spec_dict), workspace))
 
 
-def label_path(tip: np.ndarray, geometry: TaskGeometry, settings: LabelSettings = LabelSettings()) -> int:
+def label_path(tip: np.ndarray | None, geometry: TaskGeometry, settings: LabelSettings = LabelSettings()) -> int:
     if len(geometry.obstacles) == 0 or tip is None or len(tip) == 0:
         return -1
     d = np.linalg.norm(tip[:, None, :] - geometry.obstacles[None, :, :], axis=2)
@@ -105,7 +108,7 @@ def active_target(element: np.ndarray | None) -> int:
     return int(np.bincount(e).argmax()) if len(e) else -1
 
 
-def label_target(tip: np.ndarray, element: np.ndarray, geometry: TaskGeometry,
+def label_target(tip: np.ndarray | None, element: np.ndarray | None, geometry: TaskGeometry,
                  settings: LabelSettings = LabelSettings()) -> int:
     k = active_target(element)
     if k < 0 or k >= len(geometry.targets) or bool(geometry.helpful[k]) or tip is None or len(tip) == 0:

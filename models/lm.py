@@ -66,7 +66,7 @@ def levenberg_marquardt(model: torch.nn.Module, X: torch.Tensor, y: torch.Tensor
     theta = flat_parameters(model).clone()
     eye = torch.eye(len(theta), dtype=theta.dtype)
     use_val = X_val is not None and y_val is not None and len(y_val) > 0
-    if use_val:
+    if use_val and y_val is not None:
         y_val = y_val.reshape(-1)
     res = LMResult(epochs=0, stop_reason="epochs")
     with torch.no_grad():

@@ -14,7 +14,7 @@ Scoring over time: the net's output on the features of the prefix force[: round(
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -125,7 +125,7 @@ class _FeatureNet(BaseClassifier):
             y.append(np.full(len(feats), float(s.label)))
         return np.concatenate(X), np.concatenate(y)
 
-    def fit(self, segments: Sequence[Segment]) -> "_FeatureNet":
+    def fit(self, segments: Sequence[Segment]) -> _FeatureNet:
         """Train the net on the segments' feature vectors (z-scored, early stopping on the held back).
 
         Parameters
@@ -156,7 +156,7 @@ class _FeatureNet(BaseClassifier):
         Xt, yt = self._tensor(X), torch.from_numpy(y)
         Xv, yv = (self._tensor(hx), torch.from_numpy(hy)) if held else (None, None)
         self.net_ = seeded_net(self.n_inputs, int(p["n_hidden"]), int(p["seed"]))
-        self._np_weights = None
+        self._np_weights: tuple[np.ndarray, ...] | None = None
         res = levenberg_marquardt(self.net_, Xt, yt, Xv, yv, mu=p["mu"], epochs=p["epochs"],
                                   max_fail=p["max_fail"])
         self.training_ = res
@@ -220,7 +220,7 @@ class _FeatureNet(BaseClassifier):
         return {"theta": flat_parameters(self.net_).numpy(), "x_mean": self.x_mean_, "x_std": self.x_std_}
 
     def _set_state(self, arrays: dict[str, np.ndarray]) -> None:
-        self.net_ = seeded_net(self.n_inputs, int(self.n_hidden), int(self.seed))
+        self.net_ = seeded_net(self.n_inputs, int(self.n_hidden or self.default_hidden), int(self.seed))
         set_flat_parameters(self.net_, torch.from_numpy(np.asarray(arrays["theta"], float)))
         self._np_weights = None
         self.x_mean_, self.x_std_ = np.asarray(arrays["x_mean"], float), np.asarray(arrays["x_std"], float)

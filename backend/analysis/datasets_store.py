@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import io
 
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.analysis.segments_store import load_segments

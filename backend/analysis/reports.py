@@ -6,17 +6,26 @@ from __future__ import annotations
 
 import subprocess
 import time
-from datetime import datetime, timezone
+from collections.abc import Sequence
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 from sqlalchemy.orm import Session
 
 from backend.analysis.datasets_store import load_fitted_model
 from backend.analysis.evaluation_store import evaluate_models, latest_evaluation, unpack
-from backend.analysis.training import (DEFAULT_CLASSIFIERS, AnalysisError, Progress, _noop, build_datasets,
-                                       latest_models, load_dataset, model_info, train)
+from backend.analysis.training import (
+    DEFAULT_CLASSIFIERS,
+    AnalysisError,
+    Progress,
+    _noop,
+    build_datasets,
+    latest_models,
+    load_dataset,
+    model_info,
+    train,
+)
 from backend.db.engine import get_engine
 from backend.db.models import Report
 from models.evaluation import confusion_entries
@@ -114,7 +123,7 @@ def assemble_study(database_url: str, dataset_ids: Sequence[int], title: str, ca
     tasks.sort(key=lambda t: t.task_kind)
     modes = sorted({m["mode"] for m in models if m.get("mode")})
     grid = tasks[0].evaluations[0].times if tasks and tasks[0].evaluations else np.array([0.0])
-    repro = {"created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    repro = {"created": datetime.now(UTC).isoformat(timespec="seconds"),
              "training mode (nets)": ", ".join(modes) or "n/a",
              "evaluation grid": f"{grid[0]:.3f}–{grid[-1]:.3f} s, {len(grid)} times (35 ms + ROC times)",
              "decision rule": "intentional iff score > Γ(t); Γ = lowest threshold with Sp(t) ≥ level",

@@ -7,7 +7,7 @@ Row: trial_id, start, end, t_start, t_end, label, truth; `meta` = subject, task 
 from __future__ import annotations
 
 import io
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from sqlalchemy import delete, select

@@ -11,8 +11,8 @@ half and stored through datasets_store.save_fitted_model.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session

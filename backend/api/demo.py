@@ -26,9 +26,9 @@ from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field, ValidationError
 
+from backend.runner.servo_process import IN, ServoProcess, ServoSetup
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.geometry import Polyline, Wall
-from backend.runner.servo_process import IN, ServoProcess, ServoSetup
 from device.loop import ServoLoop
 from device.omni import SimulatedOmni
 from device.recorder import Recorder

@@ -41,7 +41,7 @@ def make_engine(url: str) -> Engine:
     return engine
 
 
-def get_engine(url_or_engine: "str | Engine | Database") -> Engine:
+def get_engine(url_or_engine: str | Engine | Database) -> Engine:
     """The cached engine of this process for a URL (or the engine itself / a Database's engine)."""
     if isinstance(url_or_engine, Engine):
         return url_or_engine

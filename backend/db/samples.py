@@ -30,8 +30,16 @@ from sqlalchemy import Engine, insert, select, update
 from sqlalchemy.orm import Session as OrmSession
 
 from backend.db.engine import get_engine
-from backend.db.models import (TRIAL_SOURCES, TRIAL_STATUSES, SampleChunk, Subject, Task, Trial,
-                               WorkspaceSettings, utcnow)
+from backend.db.models import (
+    TRIAL_SOURCES,
+    TRIAL_STATUSES,
+    SampleChunk,
+    Subject,
+    Task,
+    Trial,
+    WorkspaceSettings,
+    utcnow,
+)
 
 try:
     from device.recorder import CHANNELS as _CHANNELS
@@ -206,7 +214,7 @@ class TrialWriter:
     @classmethod
     def open(cls, database, *, task_id: int | None = None, source: str, subject_id: int | None = None,
              session_id: int | None = None, params: dict | None = None, task_snapshot: dict | None = None,
-             cohort_id: int | None = None, encoding: str = DEFAULT_ENCODING) -> "TrialWriter":
+             cohort_id: int | None = None, encoding: str = DEFAULT_ENCODING) -> TrialWriter:
         """Insert the trial row (status "running"); `database` is a URL, an Engine or a Database."""
         engine = get_engine(database)
         with engine.begin() as conn:
@@ -245,7 +253,7 @@ class TrialWriter:
             conn.execute(update(Trial).where(Trial.id == self.trial_id).values(**vals))
         self.finished = True
 
-    def __enter__(self) -> "TrialWriter":
+    def __enter__(self) -> TrialWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -14,7 +14,8 @@ from backend.runner.servo_process import WarmPool
 
 
 def build_task(kind: str, spec: dict, workspace):
-    from device.tasks import build_task as _build, spec_from_dict
+    from device.tasks import build_task as _build
+    from device.tasks import spec_from_dict
 
     return _build(spec_from_dict(kind, spec), workspace)
 

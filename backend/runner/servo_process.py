@@ -26,8 +26,8 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from device.loop import LoopState, RealTimeRunner, ServoLoop
 from device.task_flow import HOLD

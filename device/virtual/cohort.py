@@ -12,23 +12,28 @@ from __future__ import annotations
 import os
 import time
 from collections import deque
+from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
-from typing import Iterator, Sequence
 
 import numpy as np
 
+from device import task_flow as _flows
+from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.loop import ServoLoop, run_fast
 from device.omni import SimulatedOmni
 from device.recorder import Recorder
 from device.tasks import build_task, spec_from_dict, spec_kind, spec_to_dict
-from device.virtual.params import (DEFAULT_POPULATION, POPULATION_VERSION, Population, SubjectParams,
-                                   draw_subjects, trial_seed)
+from device.virtual.params import (
+    DEFAULT_POPULATION,
+    POPULATION_VERSION,
+    Population,
+    SubjectParams,
+    draw_subjects,
+    trial_seed,
+)
 from device.virtual.path_subject import PathSubject
 from device.virtual.target_subject import TargetSubject
 from device.workspace import DEFAULT_WORKSPACE, Workspace
-
-from device.constraints import GuidanceConstraint, RegionalConstraint
-from device import task_flow as _flows
 
 TARGET_TIME_PER_TARGET = 20.0   # s, cap on a target-reaching trial per target (a stuck flow ends "incomplete")
 PATH_EXTRA_TIME = 10.0          # s, cap beyond the subject's planned path duration

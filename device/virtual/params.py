@@ -52,7 +52,7 @@ class SubjectParams:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "SubjectParams":
+    def from_dict(cls, d: dict) -> SubjectParams:
         names = {f.name for f in fields(cls)}
         return cls(**{k: v for k, v in d.items() if k in names})
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
 
-from device.virtual.motion import T, CorrectingHand, ou_noise, tremor
+from device.virtual.motion import CorrectingHand, T, ou_noise, tremor
 from device.virtual.params import SubjectParams
 
 START_PAUSE = 0.3      # s, still at the start before moving

@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
-from device.virtual.motion import T, CorrectingHand, force_xy, min_jerk, ou_noise, tip_xy, tremor
 from device.hand import HAND_STIFFNESS
+from device.virtual.motion import CorrectingHand, T, force_xy, min_jerk, ou_noise, tip_xy, tremor
 from device.virtual.params import SubjectParams
 
 REF_REACH = 0.040       # m, reach distance at which a reach lasts `reach_time`

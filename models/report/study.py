@@ -34,7 +34,7 @@ class ExampleTrial:
                 "geometry": self.geometry}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ExampleTrial":
+    def from_dict(cls, d: dict) -> ExampleTrial:
         return cls(int(d["trial_id"]), np.array(d["t"]), np.array(d["x"]), np.array(d["y"]),
                    np.array(d["force"]), [tuple(s) for s in d["segments"]], dict(d.get("geometry", {})))
 
@@ -52,7 +52,7 @@ class ScoreTrace:
                 "times": self.times.tolist(), "scores": self.scores.tolist()}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ScoreTrace":
+    def from_dict(cls, d: dict) -> ScoreTrace:
         return cls(d["classifier"], int(d["label"]), d["segment"], np.array(d["times"]), np.array(d["scores"]))
 
 
@@ -80,7 +80,7 @@ class TaskStudy:
                 "confusion": self.confusion}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "TaskStudy":
+    def from_dict(cls, d: dict) -> TaskStudy:
         return cls(d["task_kind"], d["dataset"], [ClassifierEvaluation.from_dict(e) for e in d["evaluations"]],
                    float(d["app"]), float(d["atp"]),
                    ExampleTrial.from_dict(d["example_trial"]) if d.get("example_trial") else None,
@@ -99,7 +99,7 @@ class Study:
                 "reproducibility": self.reproducibility}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Study":
+    def from_dict(cls, d: dict) -> Study:
         return cls(d["title"], [TaskStudy.from_dict(t) for t in d["tasks"]], dict(d["reproducibility"]))
 
 

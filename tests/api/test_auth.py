@@ -7,9 +7,8 @@ import sqlite3
 import httpx
 import pytest
 
-from tests.support import OPERATOR_PASSWORD, operator_client
-
 from backend.auth import hash_password, verify_password
+from tests.support import OPERATOR_PASSWORD, operator_client
 
 # every operator endpoint of the store/service routers, with a body where one is needed
 OPERATOR_ENDPOINTS = [

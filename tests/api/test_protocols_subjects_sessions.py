@@ -2,7 +2,6 @@
 codes not names, 404/409."""
 from __future__ import annotations
 
-
 from backend.db.samples import write_trial
 from bench.store_synthetic import synthetic_trial
 from device.default_protocol import DEFAULT_PROTOCOL

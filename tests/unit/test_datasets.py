@@ -10,8 +10,8 @@ def cohort(n_pos=23, n_neg=57, subjects=6, kind="path", seed=1):
     labels = [1] * n_pos + [-1] * n_neg
     rng.shuffle(labels)
     return [Segment(trial_id=100 + i // 5, subject=f"S{i % subjects:02d}", task_kind=kind, start=i * 10,
-                    end=i * 10 + 5, t_start=0, t_end=0, force=np.ones(5), penetration=np.zeros(5), label=l)
-            for i, l in enumerate(labels)]
+                    end=i * 10 + 5, t_start=0, t_end=0, force=np.ones(5), penetration=np.zeros(5), label=lab)
+            for i, lab in enumerate(labels)]
 
 
 def counts(keys, segs):

@@ -1,8 +1,14 @@
 import numpy as np
 import pytest
 
-from models.features import (IncrementalStats, prefix_features, statistical_features, wavelet_band_energies,
-                             wavelet_energy, wavelet_level)
+from models.features import (
+    IncrementalStats,
+    prefix_features,
+    statistical_features,
+    wavelet_band_energies,
+    wavelet_energy,
+    wavelet_level,
+)
 
 
 def force_signal(n=1500, seed=0):

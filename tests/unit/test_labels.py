@@ -3,8 +3,15 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from models.labels import (LabelSettings, TaskGeometry, active_target, agreement, label_path, label_segments,
-                           label_target)
+from models.labels import (
+    LabelSettings,
+    TaskGeometry,
+    active_target,
+    agreement,
+    label_path,
+    label_segments,
+    label_target,
+)
 from models.segments import Segment
 
 R_O = 5e-3
@@ -83,7 +90,7 @@ def test_label_segments_sets_labels_in_place():
 def test_agreement_matches_cohen_kappa_formula():
     truth = [1, 1, 1, 1, -1, -1, -1, -1, -1, -1]
     label = [1, 1, 1, -1, -1, -1, -1, -1, 1, 1]
-    segs = [Segment(1, "S", "path", 0, 1, 0, 0, np.ones(1), np.zeros(1), l, t) for t, l in zip(truth, label)]
+    segs = [Segment(1, "S", "path", 0, 1, 0, 0, np.ones(1), np.zeros(1), lab, t) for t, lab in zip(truth, label)]
     segs.append(Segment(2, "M", "path", 0, 1, 0, 0, np.ones(1), np.zeros(1), 1, None))  # no truth: skipped
     a = agreement(segs)
     assert a["n"] == 10

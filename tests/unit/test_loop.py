@@ -9,14 +9,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from device import task_flow as tf
+from device.constraints import RegionalConstraint
+from device.geometry import Wall
 from device.hand import HAND_STIFFNESS
 from device.loop import BOUNDARY_STIFFNESS, FixedHand, RealTimeRunner, ServoLoop, run_fast
 from device.omni import SimulatedOmni
 from device.recorder import COL, Recorder
 from device.workspace import DEFAULT_WORKSPACE as W
-
-from device.constraints import RegionalConstraint
-from device.geometry import Wall
 
 
 class Out:

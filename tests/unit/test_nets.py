@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 import torch
 
+from models.features import prefix_features, wavelet_energy
 from models.lm import flat_parameters, levenberg_marquardt
 from models.nets import SpNN, StNN, TanhNet, seeded_net
-from models.features import prefix_features, wavelet_energy
 from models.registry import load
 from models.segments import Segment
 from tests.unit.synthetic_segments import synthetic_segments

@@ -38,7 +38,8 @@ def test_jacobian_matches_central_differences(omni):
         J = omni.jacobian_at(q)
         Jfd = np.empty((3, 3))
         for i in range(3):
-            dq = np.zeros(3); dq[i] = h
+            dq = np.zeros(3)
+            dq[i] = h
             Jfd[:, i] = (np.array(omni.fk(q + dq)) - np.array(omni.fk(q - dq))) / (2 * h)
         assert np.allclose(J, Jfd, atol=1e-6)
 
@@ -113,7 +114,8 @@ def test_free_push_accelerates_as_f_over_apparent_mass():
     o.advance(dt)
     d = o.model.createData()
     q = np.array(CALIBRATION_Q)
-    M = pin.crba(o.model, d, q); M = np.triu(M) + np.triu(M, 1).T
+    M = pin.crba(o.model, d, q)
+    M = np.triu(M) + np.triu(M, 1).T
     J = o.jacobian_at(q)
     xdd = J @ np.linalg.solve(M, J.T @ np.array(F))
     v_tip = J @ np.array(o.v)

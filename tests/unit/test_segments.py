@@ -1,8 +1,16 @@
 import numpy as np
 import pytest
 
-from models.segments import (Segment, channel_index, channel_names, force_modulus, majority_intent,
-                             penetration_peaks, segment_force, segments_from_trial)
+from models.segments import (
+    Segment,
+    channel_index,
+    channel_names,
+    force_modulus,
+    majority_intent,
+    penetration_peaks,
+    segment_force,
+    segments_from_trial,
+)
 
 
 def bursts(*spec):
@@ -86,9 +94,12 @@ def seg_with(pen, label):
 
 
 def test_penetration_peaks_over_intentional_segments_only():
-    a = np.zeros(1000); a[300] = 2e-3          # peak 2 mm at 0.300 s
-    b = np.zeros(2000); b[1100] = 1e-3         # peak 1 mm at 1.100 s
-    c = np.zeros(500); c[10] = 9e-3            # unintentional: ignored
+    a = np.zeros(1000)
+    a[300] = 2e-3                              # peak 2 mm at 0.300 s
+    b = np.zeros(2000)
+    b[1100] = 1e-3                             # peak 1 mm at 1.100 s
+    c = np.zeros(500)
+    c[10] = 9e-3                               # unintentional: ignored
     app, atp = penetration_peaks([seg_with(a, 1), seg_with(b, 1), seg_with(c, -1)])
     assert app == pytest.approx(1.5e-3)
     assert atp == pytest.approx(0.7)

@@ -14,8 +14,18 @@ from sqlalchemy import inspect, select, text
 from backend.db import Database
 from backend.db.migrate import current_revision, downgrade, head_revision, upgrade_to_head
 from backend.db.models import Base, SampleChunk, Task, Trial
-from backend.db.samples import (CHANNELS, TrialWriter, csv_header, decode_chunk, encode_chunk, iter_csv,
-                                read_trial, trial_npz, write_trial, write_trials)
+from backend.db.samples import (
+    CHANNELS,
+    TrialWriter,
+    csv_header,
+    decode_chunk,
+    encode_chunk,
+    iter_csv,
+    read_trial,
+    trial_npz,
+    write_trial,
+    write_trials,
+)
 from bench.store_synthetic import synthetic_trial
 from tests.support import ROOT
 

@@ -10,9 +10,19 @@ from scipy.integrate import quad
 from scipy.stats import binom
 
 from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_TARGET_TASKS, DEFAULT_TASK_NAMES
-from device.tasks import (DEFAULT_PROTOCOL, PATH_SPACING, PathTaskSpec, TargetTaskSpec, TaskValidationError,
-                          build_path_task, build_target_task, build_task, spec_from_dict, spec_to_dict,
-                          task_geometry_dict)
+from device.tasks import (
+    DEFAULT_PROTOCOL,
+    PATH_SPACING,
+    PathTaskSpec,
+    TargetTaskSpec,
+    TaskValidationError,
+    build_path_task,
+    build_target_task,
+    build_task,
+    spec_from_dict,
+    spec_to_dict,
+    task_geometry_dict,
+)
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 MM = 1e-3
@@ -127,7 +137,7 @@ def test_targets_on_the_circle_at_equal_angles(n):
 def test_walls_before_or_beyond_the_target_at_the_set_distances():
     task = build_target_task(TARGET)
     centre = np.array(TARGET.centre)
-    for k, (tgt, wall, seg, normal, helpful) in enumerate(
+    for tgt, wall, seg, normal, helpful in (
             zip(task.targets, task.walls, task.wall_segments, task.normals, task.helpful)):
         u = (tgt - centre) / TARGET.radius
         assert np.allclose(normal, u, atol=1e-15)                          # away from the centre

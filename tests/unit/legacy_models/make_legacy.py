@@ -1,7 +1,9 @@
 """Saved with the code path before the estimator refactor (commit 1d9890b); kept to test that old models still load."""
 import json
 from pathlib import Path
+
 import numpy as np
+
 from models.registry import create
 from tests.unit.synthetic_segments import synthetic_segments
 
