@@ -6,7 +6,7 @@ the store's bulk writer, in the parent process (one writer; one transaction per 
 `cohort_job` is the same as a backend/jobs.py job function (progress through the queue).
 `calibration` computes APP/ATP of intentional segments (models.segments, ground-truth intent), counts per
 class and the single-threshold baseline on the current force at 100 ms (AUC, best balanced accuracy),
-beside the thesis's figures (reference 4-thesis-results.md) with ±30 % flags.
+beside the thesis's figures (models/thesis.py) with ±30 % flags.
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Hand–stylus coupling: the input a mouse or a virtual subject drives (reference 2-device-control.md).
+"""Hand–stylus coupling: the input a mouse or a virtual subject drives (docs/method.md §2).
 
 The subject moves a *hand position* h in the task plane; the hand pulls the tool tip p through a
 spring-damper,  F_h = K_h (h − p) − D_h ṗ  (damper to ground: the hand/arm impedance damps the stylus; using

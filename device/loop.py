@@ -5,7 +5,7 @@ closest point + constraint force (Eq. 2.16–2.19) → workspace boundary spring
 saturation (whole vector scaled, direction kept) → integrate the dynamics (device.advance) → one sample.
 Python floats only on this path (no tiny numpy arrays); the recorder writes into a preallocated chunk.
 
-Safety decisions (reference 2-device-control.md):
+Safety decisions (docs/method.md §2):
 * the boundary spring  fb = −K_B·(excess beyond the box) per axis (K_B = 2000 N/m) is computed here,
   commanded through the motors with the constraint force (so it is saturated too) and recorded apart
   (fbx, fby, fbz), never in f;

@@ -1,4 +1,4 @@
-"""Sample channels (docs/contracts.md, 3-analysis.md "Recording", Eq. 2.70–2.71) and a chunked recorder.
+"""Sample channels (docs/contracts.md, docs/method.md §5, Eq. 2.70–2.71) and a chunked recorder.
 
 One float64 row per servo sample.  The Recorder fills a preallocated chunk row by row (no allocation per
 sample); each full chunk is copied into the in-memory list and handed to the sink (the store writes it as

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-# Peak joint torque of the Omni ≈ 3.3 N × 0.133 m ≈ 0.44 N·m (reference 2-device-control.md). Assumed limit.
+# Peak joint torque of the Omni ≈ 3.3 N × 0.133 m ≈ 0.44 N·m. Assumed limit.
 MOTOR_TORQUE_LIMIT = 0.44
 
 

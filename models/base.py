@@ -1,9 +1,9 @@
-"""The classifier interface (docs/contracts.md, reference note "Classifiers — one interface").
+"""The classifier interface (docs/contracts.md; docs/method.md §7).
 
 In the spirit of scikit-learn estimators: `fit(training segments)` returns self; `score_over_time(segment,
 times)` gives one score per time t (s after the segment start), higher = more intentional, causal: the
 score at t uses only `force[: round(t·1000)]` (at least one sample; beyond the segment end, the whole
-segment).  `save(path)` writes one .npz file (or into a binary file object) (arrays + a JSON header, no pickle) and `load(path)` reads it
+segment).  `save(path)` writes one .npz file or binary file object (arrays + a JSON header, no pickle); `load(path)` reads it
 back — `models.registry.load` dispatches on the stored classifier name.  `metadata` holds the dataset,
 seed, hyper-parameters and library versions.
 """

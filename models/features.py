@@ -2,7 +2,7 @@
 
 Statistical (Eq. 2.49–2.55), order STAT_NAMES = μ, σ², IV, E, MV, WL, AAC:
   μ = Σp/N, σ² unbiased (N−1), IV = Σp, E = Σp², MV = max p, WL = Σ|p_{n+1} − p_n|, AAC = WL/(N−1).
-  Decision (reference note): AAC uses N−1 in both the batch (Eq. 2.55) and incremental (Eq. 2.81 writes
+  Decision (docs/method.md §6): AAC uses N−1 in both the batch (Eq. 2.55) and incremental (Eq. 2.81 writes
   WL/N) forms.  For N = 1, σ² and AAC are defined as 0 (no spread, no change yet).
   - `statistical_features(p)`: batch, numpy.
   - `IncrementalStats`: O(1) per sample (Eq. 2.74–2.81).  σ² uses Welford's update instead of Eq. 2.78's

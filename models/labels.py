@@ -1,5 +1,5 @@
 """Automatic labelling of segments from the tip position and the task geometry — never from the force
-(thesis §2.4 "Automatic labelling"; reference note 3-analysis.md).
+(thesis §2.4 "Automatic labelling"; docs/method.md §5).
 
 Path-following: +1 (intentional) iff during the segment the tip comes within R_o + `margin` of an obstacle
 centre — the subject is circumventing that obstacle, pushing against the guidance tube.  Default margin

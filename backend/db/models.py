@@ -1,4 +1,4 @@
-"""SQLAlchemy 2.x ORM models of the aclab store (issue 3 §2; reference 3-analysis.md "Recording").
+"""SQLAlchemy 2.x ORM models of the aclab store (issue 3 §2; docs/contracts.md).
 
 Portable column types only (JSON, LargeBinary, DateTime) so that DATABASE_URL may point at PostgreSQL.
 The tables of later stages (cohorts, segments, datasets, dataset_segments, fitted_models, evaluations,

@@ -1,4 +1,4 @@
-"""The sample store: a trial's 1 kHz rows as chunked columnar blobs (reference 3-analysis.md "Recording").
+"""The sample store: a trial's 1 kHz rows as chunked columnar blobs (docs/method.md §5, docs/contracts.md).
 
 Each chunk (~250 samples = 250 ms) is one row of table `samples`, committed as it arrives, so a crash
 loses at most the chunk not yet handed over; the trial's n_samples is updated in the same transaction.
