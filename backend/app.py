@@ -8,7 +8,6 @@ from __future__ import annotations
 import importlib
 import os
 from contextlib import asynccontextmanager
-from pathlib import Path
 
 from fastapi import FastAPI
 from fastapi.openapi.docs import get_swagger_ui_html
@@ -16,11 +15,12 @@ from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 from swagger_ui_bundle import swagger_ui_path
 
+import frontend
 from backend.config import Settings, get_settings
 from backend.db import Database
 from backend.jobs import JobManager
 
-FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
+FRONTEND = frontend.root()
 
 ROUTER_MODULES: list[str] = [
     "backend.api.auth", "backend.api.workspace", "backend.api.tasks", "backend.api.protocols",

@@ -18,7 +18,6 @@ import asyncio
 import json
 import math
 import threading
-from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -26,6 +25,7 @@ from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field, ValidationError
 
+import frontend
 from backend.runner.servo_process import IN, ServoProcess, ServoSetup
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.geometry import Polyline, Wall
@@ -34,7 +34,7 @@ from device.omni import SimulatedOmni
 from device.recorder import Recorder
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
-FRONTEND = Path(__file__).resolve().parent.parent.parent / "frontend"
+FRONTEND = frontend.root()
 router = APIRouter(tags=["demo"])
 
 TUBE_RADIUS = 0.004          # m

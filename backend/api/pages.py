@@ -3,17 +3,17 @@ redirects to /login?next=/ui/{name}; GET /login serves the sign-in page."""
 from __future__ import annotations
 
 import re
-from pathlib import Path
 from urllib.parse import quote
 
 from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import FileResponse, RedirectResponse
 from sqlalchemy.orm import Session
 
+import frontend
 from backend.auth import is_operator
 from backend.db import get_db_session
 
-PAGES = Path(__file__).resolve().parent.parent.parent / "frontend" / "pages"
+PAGES = frontend.root() / "pages"
 router = APIRouter(include_in_schema=False)
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 

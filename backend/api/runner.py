@@ -17,13 +17,13 @@ import functools
 import json
 import os
 import time
-from pathlib import Path
 
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import select
 
+import frontend
 from backend.auth import grant_subject_cookie, is_operator, require_operator, require_subject_session, subject_token_row
 from backend.db import get_db_session
 from backend.db.models import SubjectSession
@@ -31,7 +31,7 @@ from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
 from backend.runner.viser_proxy import VISER_INDEX, relay
 
-FRONTEND = Path(__file__).resolve().parent.parent.parent / "frontend"
+FRONTEND = frontend.root()
 router = APIRouter(tags=["runner"])
 STATE_HZ = 100.0
 LIVE_HZ = 20.0
