@@ -6,16 +6,17 @@ STAMP  := $(VENV)/.installed-stamp
 HOST   ?= 127.0.0.1
 PORT   ?= 8000
 
-.PHONY: run test setup chromium db bench clean
+.PHONY: run test setup chromium db bench clean lock
 
 $(PY):
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "aclab needs Python 3.11 ($(PYTHON)) on PATH"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 
-# Re-install only when pyproject.toml changes (or the venv is new).
-$(STAMP): pyproject.toml | $(PY)
+# Re-install only when pyproject.toml or constraints.txt changes (or the venv is new).  The versions come
+# from constraints.txt (the lock), generated from the pins in pyproject.toml by `make lock`.
+$(STAMP): pyproject.toml constraints.txt | $(PY)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q -c constraints.txt -e '.[test]'
 	touch $@
 
 setup: $(STAMP)
@@ -38,6 +39,12 @@ test: setup chromium
 
 bench: setup
 	@for f in bench/bench_*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
+
+# After changing a pin in pyproject.toml: install from the pins alone, then write the lock from what got installed.
+lock: | $(PY)
+	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m backend.lock
+	touch $(STAMP)
 
 clean:
 	rm -rf $(VENV) .pytest_cache
