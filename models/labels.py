@@ -33,7 +33,9 @@ from typing import Any
 import numpy as np
 from sklearn.metrics import accuracy_score, cohen_kappa_score, confusion_matrix
 
-from models.segments import Segment
+from device.tasks import DEFAULT_WORKSPACE, build_task, spec_from_dict
+from device.workspace import Workspace
+from models.segments import Segment, segments_from_trial
 
 
 @dataclass(frozen=True)
@@ -78,9 +80,6 @@ def geometry_from_meta(meta: dict) -> TaskGeometry:
     the workspace stored with the trial's task snapshot when there is one."""
     if meta.get("task") is not None:
         return TaskGeometry.from_task(meta["task"])
-    from device.tasks import DEFAULT_WORKSPACE, build_task, spec_from_dict  # another stage's module
-    from device.workspace import Workspace
-
     kind = meta.get("task_kind") or meta.get("kind")
     spec_dict = meta.get("task_spec") or (meta.get("task_snapshot") or {}).get("spec")
     if spec_dict is None:
@@ -153,7 +152,5 @@ def labelled_segments(samples: np.ndarray, meta: dict, task: Any = None,
                       settings: LabelSettings = LabelSettings()) -> list[Segment]:
     """Segments of one trial with automatic labels (and truth where recorded); `task` = the built task
     (else rebuilt from `meta["task_spec"]`)."""
-    from models.segments import segments_from_trial
-
     geometry = TaskGeometry.from_task(task) if task is not None else geometry_from_meta(meta)
     return label_segments(segments_from_trial(samples, meta), geometry, settings)
