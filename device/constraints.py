@@ -36,7 +36,24 @@ class ConstraintOutput:
 
 
 class Constraint(Protocol):
-    def force(self, x: float, y: float, vx: float, vy: float) -> ConstraintOutput: ...
+    """What the servo loop asks of a constraint, once per sample."""
+
+    def force(self, x: float, y: float, vx: float, vy: float) -> ConstraintOutput:
+        """The constraint force on the tip (Eq. 2.16–2.19).
+
+        Parameters
+        ----------
+        x, y : float
+            Tip position in the task plane, m.
+        vx, vy : float
+            Tip velocity (FOAW), m/s.
+
+        Returns
+        -------
+        ConstraintOutput
+            Force (N), signed penetration (m, > 0 violating) and the closest point x_eq.
+        """
+        ...
 
 
 def _gain(name: str, value: float) -> float:

@@ -130,7 +130,22 @@ def _check_params(n_min: int, n_max: int, d: float, T: float, dims: int) -> None
 
 
 class FOAW:
-    """Per-axis FOAW velocity estimator for the 1 kHz loop (Eq. 2.11 window choice, Eq. 2.13 slope)."""
+    """Per-axis FOAW velocity estimator for the 1 kHz loop (Eq. 2.11 window choice, Eq. 2.13 slope).
+
+    Parameters
+    ----------
+    n_min, n_max : int
+        Window bounds in samples (thesis: 50, 100).
+    d : float
+        Noise bound of the position samples, m (thesis: 0.6 mm).
+    T : float
+        Sampling period, s.
+    dims : int
+        Number of axes.
+    first_failure : bool
+        False (default): the longest passing window (Eq. 2.11).  True: stop at the first failing window
+        (the step list under Eq. 2.12).  Both readings are explained in docs/method.md §3.
+    """
 
     def __init__(self, n_min: int = 50, n_max: int = 100, d: float = 6e-4, T: float = 1e-3, dims: int = 3,
                  first_failure: bool = False):
@@ -159,7 +174,18 @@ class FOAW:
             self._st[4] = 1
 
     def update(self, sample: tuple[float, ...]) -> tuple[float, ...]:
-        """Push one position sample (m); return the velocity per axis (m/s)."""
+        """Push one position sample and estimate the velocity (Eq. 2.13).
+
+        Parameters
+        ----------
+        sample : tuple of float
+            Position per axis, m.
+
+        Returns
+        -------
+        tuple of float
+            Velocity per axis, m/s.
+        """
         s = self._sample
         for a in range(self.dims):
             s[a] = sample[a]

@@ -34,7 +34,18 @@ _WAVELET = pywt.Wavelet(WAVELET)        # built once: pywt re-creates it from th
 
 
 def statistical_features(p: np.ndarray) -> np.ndarray:
-    """Batch Eq. 2.49–2.55 on the whole buffer p (N ≥ 1) → (7,)."""
+    """The seven statistical features of a force buffer, batch form (Eq. 2.49–2.55).
+
+    Parameters
+    ----------
+    p : ndarray, shape (N,)
+        Force modulus f̄, N; N ≥ 1.
+
+    Returns
+    -------
+    ndarray, shape (7,)
+        μ, σ² (unbiased; 0 for N = 1), IV, E, MV, WL, AAC = WL/(N−1) (0 for N = 1), in STAT_NAMES order.
+    """
     p = np.asarray(p, dtype=float)
     n = len(p)
     if n == 0:
@@ -83,7 +94,18 @@ class IncrementalStats:
 
 
 def prefix_features(p: np.ndarray) -> np.ndarray:
-    """Row k = statistical_features(p[:k+1]) for every prefix, vectorised → (N, 7)."""
+    """The statistical features of every prefix at once, from cumulative sums (Eq. 2.49–2.55).
+
+    Parameters
+    ----------
+    p : ndarray, shape (N,)
+        Force modulus f̄, N.
+
+    Returns
+    -------
+    ndarray, shape (N, 7)
+        Row k equals `statistical_features(p[:k + 1])`.
+    """
     p = np.asarray(p, dtype=float)
     n = len(p)
     if n == 0:
@@ -105,7 +127,20 @@ def wavelet_level(n: int, levels: int = WAVELET_LEVELS) -> int:
 
 
 def wavelet_band_energies(p: np.ndarray, levels: int = WAVELET_LEVELS) -> np.ndarray:
-    """Energies (levels + 1,) of cD1…cD_levels then cA at the deepest level used (missing bands 0)."""
+    """Band energies of a db1 periodization decomposition (Eq. 2.67–2.69).
+
+    Parameters
+    ----------
+    p : ndarray, shape (N,)
+        Force modulus f̄, N; N ≥ 1.
+    levels : int
+        Decomposition depth asked for (9); a shorter buffer uses the deepest level it allows.
+
+    Returns
+    -------
+    ndarray, shape (levels + 1,)
+        Energies of cD1…cD_levels, then of the approximation at the deepest level used; missing bands 0.
+    """
     p = np.asarray(p, dtype=float)
     if len(p) == 0:
         raise ValueError("force: empty buffer")
@@ -122,12 +157,38 @@ def wavelet_band_energies(p: np.ndarray, levels: int = WAVELET_LEVELS) -> np.nda
 
 
 def wavelet_energy(p: np.ndarray, levels: int = WAVELET_LEVELS) -> np.ndarray:
-    """Eq. 2.83: E_k% = 100·E_k/E_0 with E_0 = E_cA + Σ E_cD (Eq. 2.68) → (levels + 1,)."""
+    """Wavelet-energy percentages E_k% = 100·E_k/E_0, E_0 = E_cA + Σ E_cD (Eq. 2.83, 2.68).
+
+    Parameters
+    ----------
+    p : ndarray, shape (N,)
+        Force modulus f̄, N; N ≥ 1.
+    levels : int
+        Decomposition depth (9).
+
+    Returns
+    -------
+    ndarray, shape (levels + 1,)
+        Percentages of cD1…cD_levels then cA; they sum to 100 (all 0 for an all-zero buffer).
+    """
     e = wavelet_band_energies(p, levels)
     total = e.sum()
     return 100.0 * e / total if total > 0 else np.zeros_like(e)
 
 
 def wavelet_prefix_features(p: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """wavelet_energy(p[:n]) for each n in `lengths` → (len(lengths), 10)."""
+    """Wavelet-energy percentages of several prefixes (Eq. 2.83).
+
+    Parameters
+    ----------
+    p : ndarray, shape (N,)
+        Force modulus f̄, N.
+    lengths : ndarray of int
+        Prefix lengths n, 1 ≤ n ≤ N.
+
+    Returns
+    -------
+    ndarray, shape (len(lengths), 10)
+        Row i equals `wavelet_energy(p[:lengths[i]])`.
+    """
     return np.array([wavelet_energy(p[: int(n)]) for n in lengths]).reshape(-1, WAVELET_LEVELS + 1)

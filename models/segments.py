@@ -73,7 +73,22 @@ class Segment:
 
 
 def segment_force(fbar: np.ndarray, gap: int = GAP_SAMPLES, threshold: float = 0.0) -> list[tuple[int, int]]:
-    """(start, end) index pairs (end exclusive) of f̄ > threshold runs, merged across gaps < `gap` zeros."""
+    """Segments of a force signal: runs of f̄ > threshold merged across short gaps (Eq. 2.72–2.73).
+
+    Parameters
+    ----------
+    fbar : ndarray, shape (N,)
+        Force modulus f̄, N.
+    gap : int
+        Runs separated by fewer than `gap` zero samples are one segment (50 = the 50 ms rule).
+    threshold : float
+        Force above which a sample is in contact, N.
+
+    Returns
+    -------
+    list of (int, int)
+        (start, end) sample indices, end exclusive.
+    """
     if gap < 1:
         raise ValueError("gap: must be at least 1 sample")
     active = np.asarray(fbar, dtype=float) > threshold
@@ -95,7 +110,18 @@ def segment_force(fbar: np.ndarray, gap: int = GAP_SAMPLES, threshold: float = 0
 
 
 def force_modulus(samples: np.ndarray) -> np.ndarray:
-    """Eq. 2.71: f̄ = sqrt(fx² + fy²) from the constraint force channels (never fb*)."""
+    """The force modulus f̄ = √(fx² + fy²) of the constraint force, never the boundary spring (Eq. 2.71).
+
+    Parameters
+    ----------
+    samples : ndarray, shape (N, C)
+        A trial's samples in the channel order of `channel_names()`.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        f̄, N.
+    """
     idx = channel_index()
     return np.hypot(samples[:, idx["fx"]], samples[:, idx["fy"]])
 
@@ -109,7 +135,22 @@ def majority_intent(intent: np.ndarray | None) -> int | None:
 
 
 def segments_from_trial(samples: np.ndarray, meta: dict, gap: int = GAP_SAMPLES) -> list[Segment]:
-    """Cut a trial's (N, C) sample array into segments; `meta` gives trial id, task kind, subject."""
+    """Cut a trial into force segments (Eq. 2.70–2.73).
+
+    Parameters
+    ----------
+    samples : ndarray, shape (N, C)
+        The trial's samples in the channel order of `channel_names()`.
+    meta : dict
+        The trial's id, task kind and subject.
+    gap : int
+        The merging gap in samples (the 50 ms rule).
+
+    Returns
+    -------
+    list of Segment
+        Unlabelled segments (label 0) with force, penetration, tip and element samples.
+    """
     samples = np.asarray(samples, dtype=float)
     idx = channel_index()
     if samples.ndim != 2 or samples.shape[1] != len(idx):
@@ -136,8 +177,20 @@ def segments_from_trial(samples: np.ndarray, meta: dict, gap: int = GAP_SAMPLES)
 
 
 def penetration_peaks(segments: Sequence[Segment], use_truth: bool = False) -> tuple[float, float]:
-    """(APP m, ATP s): mean over intentional segments of the peak penetration and of the time from the
-    segment start to that peak (thesis Table 3.1/3.5).  NaN when there is no intentional segment."""
+    """Average penetration peak and average time to it over the intentional segments (Tables 3.1, 3.5).
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        Labelled segments.
+    use_truth : bool
+        Select intentional segments by recorded intent instead of by label.
+
+    Returns
+    -------
+    (float, float)
+        (APP in m, ATP in s); NaN when there is no intentional segment.
+    """
     peaks, times = [], []
     for seg in segments:
         lab = seg.truth if use_truth else seg.label
