@@ -29,8 +29,38 @@ class Classifier(Protocol):
     name: str
     metadata: dict
 
-    def fit(self, segments: Sequence[Segment]) -> Classifier: ...
-    def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray: ...
+    def fit(self, segments: Sequence[Segment]) -> Classifier:
+        """Learn from labelled training segments (both classes).
+
+        Parameters
+        ----------
+        segments : sequence of Segment
+            Training segments, label +1 (intentional) or −1 (unintentional).
+
+        Returns
+        -------
+        Classifier
+            self, fitted.
+        """
+        ...
+
+    def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray:
+        """Causal scores of one segment: the score at t uses only force[: round(t·1000)].
+
+        Parameters
+        ----------
+        segment : Segment
+            The violation segment.
+        times : ndarray
+            Times after the segment start, s (beyond the segment end: the whole segment).
+
+        Returns
+        -------
+        ndarray
+            One score per time, higher = more intentional.
+        """
+        ...
+
     def save(self, path) -> None: ...
 
 

@@ -318,20 +318,7 @@ class HMMClassifier(BaseClassifier):
         return self.loglik("int", buffer) - self.loglik("unint", buffer)
 
     def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray:
-        """The decision score held since the last decision at each time t.
-
-        Parameters
-        ----------
-        segment : Segment
-            The violation segment.
-        times : ndarray
-            Times after the segment start, s.
-
-        Returns
-        -------
-        ndarray
-            One score per time, higher = more intentional.
-        """
+        """The decision score held since the last decision at each time t (see `Classifier.score_over_time`)."""
         self._check_fitted()
         f = np.ascontiguousarray(segment.force, float)
         d = decision_lengths(prefix_lengths(times, len(f)), len(f), self.step)

@@ -196,20 +196,8 @@ class _FeatureNet(BaseClassifier):
         return float(np.tanh(w[2] @ np.tanh(w[0] @ z + w[1]) + w[3])[0])
 
     def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray:
-        """The net's output on the features of the prefix force[: round(t·1000)] at each time t.
-
-        Parameters
-        ----------
-        segment : Segment
-            The violation segment.
-        times : ndarray
-            Times after the segment start, s.
-
-        Returns
-        -------
-        ndarray
-            One score in [−1, 1] per time, higher = more intentional.
-        """
+        """The net's output in [−1, 1] on the features of the prefix force[: round(t·1000)] at each time t
+        (see `Classifier.score_over_time`)."""
         self._check_fitted()
         f = np.asarray(segment.force, float)
         n = prefix_lengths(times, len(f))
