@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import importlib
 from contextlib import asynccontextmanager
-from pathlib import Path
 
 from fastapi import FastAPI
 from fastapi.openapi.docs import get_swagger_ui_html
@@ -15,12 +14,13 @@ from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 from swagger_ui_bundle import swagger_ui_path
 
+import frontend
 from backend.config import Settings, get_settings
 from backend.db import Database
 from backend.jobs import JobManager
 from backend.schemas import HealthOut
 
-FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
+FRONTEND = frontend.root()
 
 ROUTER_MODULES: list[str] = [
     "backend.api.auth", "backend.api.workspace", "backend.api.tasks", "backend.api.protocols",

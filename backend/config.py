@@ -62,7 +62,7 @@ class Settings(BaseSettings):
         return v
 
     @model_validator(mode="after")
-    def _default_database(self) -> "Settings":
+    def _default_database(self) -> Settings:
         if not self.database_url:   # the SQLite file in the data folder
             object.__setattr__(self, "database_url", f"sqlite:///{self.data_dir / 'aclab.db'}")
         return self

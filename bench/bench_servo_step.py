@@ -15,12 +15,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from device.constraints import GuidanceConstraint  # noqa: E402
+from device.default_protocol import DEFAULT_PROTOCOL  # noqa: E402
 from device.foaw import FOAW  # noqa: E402
 from device.loop import ServoLoop  # noqa: E402
 from device.omni import SimulatedOmni  # noqa: E402
 from device.recorder import COL, Recorder  # noqa: E402
 from device.task_flow import PathFlow  # noqa: E402
-from device.default_protocol import DEFAULT_PROTOCOL  # noqa: E402
 from device.tasks import DEFAULT_WORKSPACE, PathTaskSpec, build_task  # noqa: E402
 
 perf_ns = time.perf_counter_ns

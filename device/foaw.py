@@ -132,7 +132,22 @@ def _check_params(n_min: int, n_max: int, d: float, T: float, dims: int) -> None
 
 
 class FOAW:
-    """Per-axis FOAW velocity estimator for the 1 kHz loop (Eq. 2.11 window choice, Eq. 2.13 slope)."""
+    """Per-axis FOAW velocity estimator for the 1 kHz loop (Eq. 2.11 window choice, Eq. 2.13 slope).
+
+    Parameters
+    ----------
+    n_min, n_max : int
+        Window bounds in samples (thesis: 50, 100).
+    d : float
+        Noise bound of the position samples, m (thesis: 0.6 mm).
+    T : float
+        Sampling period, s.
+    dims : int
+        Number of axes.
+    first_failure : bool
+        False (default): the longest passing window (Eq. 2.11).  True: stop at the first failing window
+        (the step list under Eq. 2.12).  Both readings are explained in docs/method.md §3.
+    """
 
     def __init__(self, n_min: int = 50, n_max: int = 100, d: float = 6e-4, T: float = SAMPLE_T, dims: int = 3,
                  first_failure: bool = False):
@@ -146,7 +161,7 @@ class FOAW:
         self._sample = np.zeros(self.dims)
         self._v = np.zeros(self.dims)
         if self.dims == 3:
-            self.update = self._update3  # the loop's case: floats in, tuple out, no array glue
+            self.update = self._update3  # type: ignore[method-assign,assignment]  # the loop's case: floats in, tuple out, no array glue
         self.update((0.0,) * self.dims)  # compile / warm the kernel now, not at the first servo step
         self._st[4] = 0
 
@@ -161,7 +176,18 @@ class FOAW:
             self._st[4] = 1
 
     def update(self, sample: tuple[float, ...]) -> tuple[float, ...]:
-        """Push one position sample (m); return the velocity per axis (m/s)."""
+        """Push one position sample and estimate the velocity (Eq. 2.13).
+
+        Parameters
+        ----------
+        sample : tuple of float
+            Position per axis, m.
+
+        Returns
+        -------
+        tuple of float
+            Velocity per axis, m/s.
+        """
         s = self._sample
         for a in range(self.dims):
             s[a] = sample[a]
@@ -221,4 +247,4 @@ class FiniteDifference:
             self.reset(sample)
         prev, inv_T = self._prev, 1.0 / self.T
         self._prev = tuple(sample)
-        return tuple([(s - p) * inv_T for s, p in zip(sample, prev)])
+        return tuple([(s - p) * inv_T for s, p in zip(sample, prev)])  # type: ignore[arg-type]  # set by reset

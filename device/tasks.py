@@ -29,8 +29,16 @@ from scipy.interpolate import CubicSpline
 
 from device.contract import TaskKind
 from device.geometry import Polyline, Wall
-from device.task_validation import (TaskValidationError, check_count, check_inside, check_number, check_point,
-                                    check_seed, mm, outside_bound)
+from device.task_validation import (
+    TaskValidationError,
+    check_count,
+    check_inside,
+    check_number,
+    check_point,
+    check_seed,
+    mm,
+    outside_bound,
+)
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 __all__ = [
@@ -298,7 +306,7 @@ def spec_from_dict(kind: str, d: dict):
         raise TaskValidationError("kind", 'must be "path" or "target"')
     if not isinstance(d, dict):
         raise TaskValidationError("spec", "must be an object")
-    cls = _SPECS[kind]
+    cls = _SPECS[TaskKind(kind)]
     names = [f.name for f in fields(cls)]
     for key in d:
         if key not in names:

@@ -7,10 +7,10 @@ from __future__ import annotations
 import multiprocessing as mp
 import subprocess
 import time
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 from sqlalchemy.orm import Session
@@ -122,7 +122,7 @@ def assemble_study(database_url: str, dataset_ids: Sequence[int], title: str, ca
     tasks.sort(key=lambda t: t.task_kind)
     modes = sorted({m["mode"] for m in models if m.get("mode")})
     grid = tasks[0].evaluations[0].times if tasks and tasks[0].evaluations else np.array([0.0])
-    repro = {"created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    repro = {"created": datetime.now(UTC).isoformat(timespec="seconds"),
              "training mode (nets)": ", ".join(modes) or "n/a",
              "evaluation grid": f"{grid[0]:.3f}–{grid[-1]:.3f} s, {len(grid)} times (35 ms + ROC times)",
              "decision rule": "intentional iff score > Γ(t); Γ = lowest threshold with Sp(t) ≥ level",

@@ -11,8 +11,8 @@ half and stored through datasets_store.save_fitted_model.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -26,7 +26,7 @@ from backend.db.models import FittedModel, Subject, Trial
 from backend.db.samples import read_trial
 from models.datasets import make_dataset
 from models.labels import LabelSettings, geometry_from_meta, label_segments
-from models.registry import create
+from models.registry import create, get
 from models.segments import segments_from_trial
 
 TASK_KINDS = ("path", "target")
@@ -187,6 +187,12 @@ def train(progress: Progress, database_url: str, dataset_id: int, classifiers: S
     own message (e.g. "segments: training needs both classes (got 0 intentional, …)").
     `cache` (dataset id → load_dataset result) avoids re-deriving segments within one process; `params`
     ({classifier: {hyper-parameter: value}}) overrides the classifiers' defaults."""
+    for name in classifiers:                 # an unknown hyper-parameter is an error, before any work
+        known = get(name).param_names()
+        unknown = sorted(set((params or {}).get(name) or {}) - set(known))
+        if unknown:
+            raise AnalysisError(f"params.{name}.{unknown[0]}", f"unknown hyper-parameter of {name}; "
+                                f"known: {', '.join(known) or 'none'}")
     progress(0.0, "loading dataset")
     cache = {} if cache is None else cache
     if dataset_id not in cache:
@@ -197,7 +203,7 @@ def train(progress: Progress, database_url: str, dataset_id: int, classifiers: S
         progress(0.2 + 0.8 * i / len(classifiers), f"training {name} on {len(train_segs)} segments")
         try:
             model = create(name, **classifier_params(name, mode, seed, params))
-        except TypeError as exc:
+        except (TypeError, ValueError) as exc:
             raise AnalysisError(f"params.{name}", str(exc)) from None
         model.set_dataset(dataset_id, info.get("seed"))
         model.fit(train_segs)

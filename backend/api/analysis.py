@@ -22,10 +22,21 @@ from backend.config import Settings
 from backend.db import Database
 from backend.db.models import Dataset, Evaluation, FittedModel, Report, Subject, Trial
 from backend.jobs import JobManager
-from backend.schemas import (ConfusionOut, DatasetDetail, DatasetOut, EvaluationOut, JobOut, JobStarted, ModelDetail,
-                             ModelOut, OptionsOut, ReportOut, ReportStarted)
-from models.evaluation import confusion_at
+from backend.schemas import (
+    ConfusionOut,
+    DatasetDetail,
+    DatasetOut,
+    EvaluationOut,
+    JobOut,
+    JobStarted,
+    ModelDetail,
+    ModelOut,
+    OptionsOut,
+    ReportOut,
+    ReportStarted,
+)
 from models import registry
+from models.evaluation import confusion_at
 from models.report.html import rebase
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])

@@ -12,17 +12,17 @@ from __future__ import annotations
 
 import asyncio
 import json
-from pathlib import Path
 
 from fastapi import APIRouter, Depends, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field, ValidationError
 
+import frontend
 from backend.api.deps import demo_of, get_demo
 from backend.runner.demo import HAND_RANGE, LiveDemo, Mode
 from backend.schemas import DemoGeometryOut, DemoHandOut, DemoStateOut
 
-FRONTEND = Path(__file__).resolve().parent.parent.parent / "frontend"
+FRONTEND = frontend.root()
 router = APIRouter(tags=["demo"])
 STREAM_PERIOD = 1 / 30       # s
 

@@ -16,24 +16,30 @@ import asyncio
 import functools
 import json
 import time
-from pathlib import Path
 
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import select
 
-from backend.api.deps import (get_db_session, get_settings, get_session_manager, require_operator, require_subject_session,
-                              session_manager_of)
-from backend.config import Settings
+import frontend
+from backend.api.deps import (
+    get_db_session,
+    get_session_manager,
+    get_settings,
+    require_operator,
+    require_subject_session,
+    session_manager_of,
+)
 from backend.auth import grant_subject_cookie, is_operator, subject_token_row
+from backend.config import Settings
 from backend.db.models import SubjectSession
 from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
 from backend.runner.viser_proxy import VISER_INDEX, relay
 from backend.schemas import LiveSessionOut, SessionStateOut, SubjectStateOut
 
-FRONTEND = Path(__file__).resolve().parent.parent.parent / "frontend"
+FRONTEND = frontend.root()
 router = APIRouter(tags=["runner"])
 STATE_HZ = 100.0
 LIVE_HZ = 20.0

@@ -1,4 +1,4 @@
-"""The sample store: a trial's 1 kHz rows as chunked columnar blobs (reference 3-analysis.md "Recording").
+"""The sample store: a trial's 1 kHz rows as chunked columnar blobs (docs/method.md §5, docs/contracts.md).
 
 Each chunk (~250 samples = 250 ms) is one row of table `samples`, committed as it arrives, so a crash
 loses at most the chunk not yet handed over; the trial's n_samples is updated in the same transaction.
@@ -30,8 +30,16 @@ from sqlalchemy import Engine, insert, select, update
 from sqlalchemy.orm import Session as OrmSession
 
 from backend.db.engine import get_engine
-from backend.db.models import (TRIAL_SOURCES, TRIAL_STATUSES, SampleChunk, Subject, Task, Trial,
-                               WorkspaceSettings, utcnow)
+from backend.db.models import (
+    TRIAL_SOURCES,
+    TRIAL_STATUSES,
+    SampleChunk,
+    Subject,
+    Task,
+    Trial,
+    WorkspaceSettings,
+    utcnow,
+)
 from device import contract
 
 CHANNELS: list[tuple[str, str]] = list(contract.CHANNELS)
@@ -199,7 +207,7 @@ class TrialWriter:
     @classmethod
     def open(cls, database, *, task_id: int | None = None, source: str, subject_id: int | None = None,
              session_id: int | None = None, params: dict | None = None, task_snapshot: dict | None = None,
-             cohort_id: int | None = None, encoding: str = DEFAULT_ENCODING) -> "TrialWriter":
+             cohort_id: int | None = None, encoding: str = DEFAULT_ENCODING) -> TrialWriter:
         """Insert the trial row (status "running"); `database` is a URL, an Engine or a Database."""
         engine = get_engine(database)
         with engine.begin() as conn:
@@ -238,7 +246,7 @@ class TrialWriter:
             conn.execute(update(Trial).where(Trial.id == self.trial_id).values(**vals))
         self.finished = True
 
-    def __enter__(self) -> "TrialWriter":
+    def __enter__(self) -> TrialWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -3,9 +3,9 @@
 a body), and the strict input base (unknown fields are an error)."""
 from __future__ import annotations
 
-from fastapi.exceptions import RequestValidationError
 from typing import Any, Literal
 
+from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, ConfigDict, Field
 
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 import os
 import time
 from collections import deque
+from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
-from typing import Iterator, Sequence
 
 import numpy as np
 
@@ -25,8 +25,14 @@ from device.loop import ServoLoop, run_fast
 from device.omni import SimulatedOmni
 from device.recorder import Recorder
 from device.tasks import PathTask, build_task, spec_from_dict, spec_kind, spec_to_dict
-from device.virtual.params import (DEFAULT_POPULATION, POPULATION_VERSION, Population, SubjectParams,
-                                   draw_subjects, trial_seed)
+from device.virtual.params import (
+    DEFAULT_POPULATION,
+    POPULATION_VERSION,
+    Population,
+    SubjectParams,
+    draw_subjects,
+    trial_seed,
+)
 from device.virtual.path_subject import PathSubject
 from device.virtual.target_subject import TargetSubject
 from device.workspace import DEFAULT_WORKSPACE, Workspace

@@ -20,7 +20,6 @@ from scipy import signal
 from device.contract import FS, T
 
 
-
 def ou_noise(rng: np.random.Generator, n: int, sigma: float, tau: float, dims: int = 2) -> np.ndarray:
     """(n, dims) stationary Ornstein–Uhlenbeck samples at 1 kHz (exact discretisation)."""
     a = float(np.exp(-T / max(tau, 1e-6)))

@@ -10,8 +10,14 @@ from datetime import datetime
 import numpy as np
 import pytest
 
-from backend.runner.projection import (CAMERA_DISTANCE, START_PICK_RADIUS, VIEW_MARGIN, fit_camera, plane_to_screen,
-                                       screen_to_plane)
+from backend.runner.projection import (
+    CAMERA_DISTANCE,
+    START_PICK_RADIUS,
+    VIEW_MARGIN,
+    fit_camera,
+    plane_to_screen,
+    screen_to_plane,
+)
 from device.recorder import COL
 from device.tasks import build_target_task, spec_from_dict
 from device.workspace import Workspace
