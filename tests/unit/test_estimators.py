@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from backend.analysis.training import AnalysisError, train
-from models.base import FORMAT_VERSION, BaseClassifier
+from models.base import FORMAT_VERSION
 from models.registry import CLASSIFIERS, create, load
 from tests.unit.synthetic_segments import synthetic_segments
 
