@@ -26,13 +26,15 @@ from device.omni import SimulatedOmni
 from device.recorder import Recorder
 from device.tasks import PathTask, build_task, spec_from_dict, spec_kind, spec_to_dict
 from device.virtual.params import (
-    DEFAULT_POPULATION,
+    DEFAULT_PRESET,
     POPULATION_VERSION,
     Population,
     SubjectParams,
     draw_subjects,
+    event_seed,
     trial_seed,
 )
+from device.virtual.params import population as preset_population
 from device.virtual.path_subject import PathSubject
 from device.virtual.target_subject import TargetSubject
 from device.workspace import DEFAULT_WORKSPACE, Workspace
@@ -59,12 +61,13 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
     kind = spec_kind(spec)
     task = build_task(spec, ws)
     rng = np.random.default_rng(trial_seed(cohort_seed, subject.index, task_index))
+    events = np.random.default_rng(event_seed(cohort_seed, subject.index, task_index))
     device = SimulatedOmni()
     recorder = Recorder()
     z = ws.z_plane
     if isinstance(task, PathTask):
         constraint = GuidanceConstraint(task.path, task.tube_radius, task.K, task.D)
-        hand = PathSubject(task, subject, rng, subject.path_push_force)
+        hand = PathSubject(task, subject, rng, subject.path_push_force, events)
         flow = _flows.PathFlow(task, start_end=0 if hand.forward else 1)
         start = hand.start_point
         max_t = hand.duration + PATH_EXTRA_TIME
@@ -74,7 +77,7 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
         offset = rng.normal(0.0, 3e-3, 2)
         start = (float(task.centre[0] + offset[0]), float(task.centre[1] + offset[1]))
         max_t = TARGET_TIME_PER_TARGET * len(task.targets) + 10.0
-        hand = TargetSubject(task, subject, rng, flow, PHASES, start, max_t)
+        hand = TargetSubject(task, subject, rng, flow, PHASES, start, max_t, events)
     device.place_tip(start[0], start[1], z)
     loop = ServoLoop(device, constraint, recorder, hand, ws, flow=flow)
     t0, c0 = time.perf_counter(), time.process_time()
@@ -98,16 +101,19 @@ def _unit(args: tuple) -> tuple[np.ndarray, dict]:
 
 
 def simulate_cohort(n_subjects: int, seed: int, specs: Sequence | None = None, executor: Executor | None = None,
-                    population: Population = DEFAULT_POPULATION, workspace: Workspace | None = None,
+                    population: Population | str = DEFAULT_PRESET, workspace: Workspace | None = None,
                     max_pending: int = 16) -> Iterator[tuple[SubjectParams, object, np.ndarray, dict]]:
     """Yield (subject_params, task, samples (N, C), meta) for every subject × spec, in that order.
 
     `executor`: any concurrent.futures-style executor (`submit(fn, *args) -> future`); default a
-    ProcessPoolExecutor with os.cpu_count() workers (created and shut down here).  At most `max_pending`
+    ProcessPoolExecutor with os.cpu_count() workers (created and shut down here).  `population`: a preset
+    name of device.virtual.params.PRESETS (default "novice") or a Population.  At most `max_pending`
     trials are in flight at once, so memory stays bounded whatever the cohort size.
     """
     specs = list(specs) if specs is not None else _default_protocol()
     ws = workspace or DEFAULT_WORKSPACE
+    if isinstance(population, str):
+        population = preset_population(population)
     subjects = draw_subjects(n_subjects, seed, population)
     tasks = [build_task(s, ws) for s in specs]
     shipped = [(spec_kind(s), spec_to_dict(s)) for s in specs]

@@ -6,15 +6,24 @@ same streams `SeedSequence(cohort_seed).spawn(...)` would give, but addressable 
 simulated alone in any worker process.
 
 Population distributions (log-normal for positive scale quantities, uniform for bounded ones) are the
-calibration knobs of `aclab calibrate`; all values SI (m, s).
+calibration knobs of `aclab calibrate`; all values SI (m, s).  Three presets (`PRESETS`):
+- `easy`: the first subject model (fixed 0.2 s reflex and 0.12 s contact reaction, no human mechanisms);
+  kept bit for bit for regression — its draws and trials are those of population version 1;
+- `novice` (the default): non-expert people as the thesis's 12 subjects — variable per-event reaction
+  times, leaning on helpful walls, drift during holds, corner-cutting and overshoot after detours, probing
+  touches, slow build-up, pauses and aborted pushes (see target_subject.py / path_subject.py);
+- `expert`: the same mechanisms, rarer and quicker (surgeons: the thesis's future work).
+The human-behaviour fields come last in SubjectParams, so the earlier draws of every subject are the same
+under every preset; a trial's per-event draws of those mechanisms come from their own stream
+(`event_seed`), so `easy` trials consume exactly the random numbers they always did.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
-POPULATION_VERSION = 1
+POPULATION_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -47,6 +56,22 @@ class SubjectParams:
     hold_jitter: float         # m, RMS of the slow jitter while holding on the target
     hesitation: float          # s, pause at a not-helpful wall before pushing through it
     wall_caution: float        # probability that a reach toward a not-helpful wall ends gently on it
+    # human mechanisms (defaults: off, the `easy` behaviour).  Per-event times are log-normal around these
+    event_spread: float = 0.0      # log-space std of every per-event reaction time below
+    reflex_time: float = 0.20      # s, helpful wall felt → corrective movement
+    contact_reaction: float = 0.12  # s, not-helpful wall felt → the hand stops
+    lean_prob: float = 0.0         # per helpful reach whose overshoot touches the wall: rest on it as a stop …
+    lean_time: float = 0.0         # s … for this long (median) before going back to the target
+    hold_drift_prob: float = 0.0   # per helpful hold: the hand drifts slowly into the helpful wall …
+    hold_drift_speed: float = 0.0  # m/s … at this speed, corrected a reaction time after the wall is felt
+    probe_prob: float = 0.0        # per not-helpful reach: a light probing touch and back before pushing
+    pause_prob: float = 0.0        # per push: one pause inside it …
+    pause_time: float = 0.0        # s … of this length (median)
+    abort_prob: float = 0.0        # per push: give up part-way, back off (intent −1), then try again
+    push_build: float = 1.0        # × the push's duration (slow force build-up)
+    momentum: float = 0.0          # fraction of the reflex time the hand keeps going after a helpful wall is hit
+    corner_preview: float = 0.0    # s, path: the plan follows the path averaged over speed × this (cuts corners)
+    detour_overshoot: float = 0.0  # path: after a detour the plan swings this × the detour height to the far side
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -87,8 +112,25 @@ class Population:
     hold_jitter: tuple[float, float] = (0.12e-3, 0.3)
     hesitation: tuple[float, float] = (0.5, 0.4)
     wall_caution: tuple[float, float] = (0.5, 1.0)
+    event_spread: tuple[float, float] = (0.0, 0.0)
+    reflex_time: tuple[float, float] = (0.20, 0.0)
+    contact_reaction: tuple[float, float] = (0.12, 0.0)
+    lean_prob: tuple[float, float] = (0.0, 0.0)
+    lean_time: tuple[float, float] = (0.0, 0.0)
+    hold_drift_prob: tuple[float, float] = (0.0, 0.0)
+    hold_drift_speed: tuple[float, float] = (0.0, 0.0)
+    probe_prob: tuple[float, float] = (0.0, 0.0)
+    pause_prob: tuple[float, float] = (0.0, 0.0)
+    pause_time: tuple[float, float] = (0.0, 0.0)
+    abort_prob: tuple[float, float] = (0.0, 0.0)
+    push_build: tuple[float, float] = (1.0, 0.0)
+    momentum: tuple[float, float] = (0.0, 0.0)
+    corner_preview: tuple[float, float] = (0.0, 0.0)
+    detour_overshoot: tuple[float, float] = (0.0, 0.0)
 
-    UNIFORM = ("tremor_freq", "detour_speed", "detour_width", "left_bias", "forward_bias", "wall_caution")
+    UNIFORM = ("tremor_freq", "detour_speed", "detour_width", "left_bias", "forward_bias", "wall_caution",
+               "event_spread", "lean_prob", "hold_drift_prob", "probe_prob", "pause_prob", "abort_prob",
+               "momentum", "detour_overshoot")
 
     def draw(self, rng: np.random.Generator, index: int, code: str | None = None) -> SubjectParams:
         values = {}
@@ -100,7 +142,35 @@ class Population:
         return SubjectParams(code=code or f"V{index + 1:02d}", index=index, **values)
 
 
-DEFAULT_POPULATION = Population()
+    def to_dict(self) -> dict:
+        return {k: list(v) for k, v in asdict(self).items()}
+
+
+EASY = Population()
+# non-expert people (the thesis's 12 subjects); see the module docstring and README "Calibration"
+NOVICE = replace(
+    EASY, correction_tau=(0.8, 0.35), wall_push_force=(0.45, 0.4), path_push_force=(0.8, 0.35),
+    drift_sigma=(0.5e-3, 0.35), drift_tau=(0.9, 0.35), overshoot=(4.0e-3, 0.35), wall_caution=(0.2, 0.9),
+    event_spread=(0.45, 0.65), reflex_time=(0.25, 0.25), contact_reaction=(0.15, 0.25),
+    lean_prob=(0.3, 0.7), lean_time=(0.7, 0.35), hold_drift_prob=(0.05, 0.25), hold_drift_speed=(1.5e-3, 0.3),
+    probe_prob=(0.15, 0.45), pause_prob=(0.1, 0.4), pause_time=(0.4, 0.3), abort_prob=(0.05, 0.2),
+    push_build=(1.4, 0.25), momentum=(0.4, 1.0), corner_preview=(1.2, 0.3), detour_overshoot=(0.15, 0.4))
+EXPERT = replace(
+    NOVICE, correction_tau=(0.5, 0.2), wall_push_force=(0.5, 0.25), drift_sigma=(0.35e-3, 0.25),
+    drift_tau=(0.6, 0.25), overshoot=(3.0e-3, 0.25), wall_caution=(0.6, 1.0), event_spread=(0.25, 0.4),
+    reflex_time=(0.18, 0.15), contact_reaction=(0.11, 0.15), lean_prob=(0.05, 0.2), lean_time=(0.4, 0.3),
+    hold_drift_prob=(0.0, 0.05), probe_prob=(0.1, 0.3), pause_prob=(0.0, 0.1), abort_prob=(0.0, 0.05),
+    push_build=(1.0, 0.15), momentum=(0.2, 0.6), corner_preview=(0.6, 0.3), detour_overshoot=(0.05, 0.2))
+PRESETS = {"novice": NOVICE, "expert": EXPERT, "easy": EASY}
+DEFAULT_PRESET = "novice"
+DEFAULT_POPULATION = PRESETS[DEFAULT_PRESET]
+
+
+def population(preset: str) -> Population:
+    """The population of a preset name (ValueError naming the field otherwise)."""
+    if preset not in PRESETS:
+        raise ValueError(f"preset: must be one of {', '.join(PRESETS)}, got {preset!r}")
+    return PRESETS[preset]
 
 
 def subject_seed(cohort_seed: int, subject: int) -> np.random.SeedSequence:
@@ -109,6 +179,11 @@ def subject_seed(cohort_seed: int, subject: int) -> np.random.SeedSequence:
 
 def trial_seed(cohort_seed: int, subject: int, trial: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(int(cohort_seed), spawn_key=(int(subject), 1, int(trial)))
+
+
+def event_seed(cohort_seed: int, subject: int, trial: int) -> np.random.SeedSequence:
+    """The stream of a trial's per-event draws of the human mechanisms (separate from `trial_seed`)."""
+    return np.random.SeedSequence(int(cohort_seed), spawn_key=(int(subject), 2, int(trial)))
 
 
 def draw_subjects(n_subjects: int, seed: int, population: Population = DEFAULT_POPULATION,

@@ -11,11 +11,19 @@ The whole intended tip trajectory is precomputed per trial in numpy (1 kHz table
 - tremor on the hand.
 `intent` is +1 where the planned detour is more than INTENT_FRACTION·r off the path (the subject means to
 leave the tube), −1 elsewhere.
+
+Human mechanisms (off in the `easy` preset):
+- corner-cutting at speed: the plan follows the path averaged over the arc window speed × `corner_preview`
+  (a centred moving average: on a bend of radius ρ it runs ≈ w²/(24ρ) inside the bend), so on curves the tip
+  slides along the inner tube wall (long, weak, unintentional contacts, longer at speed);
+- overshoot after a detour: on the way back the plan swings through the path to the far side by
+  `detour_overshoot` × the detour height (a half sine over the next detour half-length; unintentional).
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
+from scipy.ndimage import uniform_filter1d
 
 from device.contract import T
 from device.virtual.motion import CorrectingHand, ou_noise, tremor
@@ -26,12 +34,14 @@ END_OVERRUN = 0.003    # m, the plan continues this far past the end point
 END_HOLD = 1.0         # s, still at the end afterwards (the flow normally ends the trial before)
 RAMP = 0.004           # m of arc over which the speed ramps up from 25 %
 INTENT_FRACTION = 0.5  # the subject means to leave the tube once the planned detour exceeds this × r
+CUT_STEP = 1e-4        # m, arc step of the averaged (corner-cutting) path
 
 
 class PathSubject(CorrectingHand):
     """HandInput for a PathTask.  `forward` True: from the path's first point to its last."""
 
-    def __init__(self, task, params: SubjectParams, rng: np.random.Generator, push_force: float):
+    def __init__(self, task, params: SubjectParams, rng: np.random.Generator, push_force: float,
+                 events: np.random.Generator | None = None):
         self.task = task
         self.params = params
         self.forward = bool(rng.random() < params.forward_bias)
@@ -61,7 +71,10 @@ class PathSubject(CorrectingHand):
         t = np.arange(n) * T
         arc = np.interp(t - START_PAUSE, t_of_s, s)               # clamps to 0 before, s_end after
 
-        base, tangent = _along(pts, s_pts, arc)
+        if params.corner_preview > 0.0:
+            base, tangent = _cut_corners(pts, s_pts, arc, params.speed * params.corner_preview)
+        else:
+            base, tangent = _along(pts, s_pts, arc)
         normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)   # left of the direction of travel
         lateral = ou_noise(rng, n, params.drift_sigma, params.drift_tau, dims=1)[:, 0]
         lateral[:n_start] = lateral[n_start]                          # still at the start
@@ -74,6 +87,9 @@ class PathSubject(CorrectingHand):
             bump = amp * np.cos(0.5 * np.pi * u[w]) ** 2
             lateral[w] += side * bump
             in_detour[np.flatnonzero(w)[bump > INTENT_FRACTION * r]] = True
+            if params.detour_overshoot > 0.0:             # the swing through to the far side on the way back
+                after = (u >= 1.0) & (u < 2.0)
+                lateral[after] -= side * params.detour_overshoot * amp * np.sin(np.pi * (u[after] - 1.0))
         plan = base + lateral[:, None] * normal
         self.plan = plan
         self.in_detour = in_detour
@@ -105,3 +121,19 @@ def _along(pts: np.ndarray, s_pts: np.ndarray, arc: np.ndarray) -> tuple[np.ndar
     i = np.clip(np.searchsorted(s_pts, arc, side="right") - 1, 0, len(pts) - 2)
     frac = (arc - s_pts[i])[:, None]
     return pts[i] + tang[i] * frac, tang[i]
+
+
+def _cut_corners(pts: np.ndarray, s_pts: np.ndarray, arc: np.ndarray, window: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points and unit tangents of the path averaged over `window` m of arc (centred moving average,
+    scipy.ndimage.uniform_filter1d; straight continuation past the ends), at arc positions `arc`."""
+    half = 0.5 * window
+    grid = np.arange(-half - CUT_STEP, float(s_pts[-1]) + half + 2 * CUT_STEP, CUT_STEP)
+    p, _ = _along(pts, s_pts, grid)
+    size = max(1, int(round(window / CUT_STEP)) | 1)
+    smooth = uniform_filter1d(p, size=size, axis=0, mode="nearest")
+    d = np.gradient(smooth, axis=0)
+    tang = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-15)[:, None]
+    x = np.interp(arc, grid, smooth[:, 0]), np.interp(arc, grid, smooth[:, 1])
+    tx, ty = np.interp(arc, grid, tang[:, 0]), np.interp(arc, grid, tang[:, 1])
+    norm = np.maximum(np.hypot(tx, ty), 1e-15)
+    return np.stack(x, axis=1), np.stack([tx / norm, ty / norm], axis=1)

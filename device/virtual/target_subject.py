@@ -16,6 +16,22 @@ phase change it plans minimum-jerk movements (Flash & Hogan) after a reaction pa
   pushing until on the centre even if the flow's HOLD began earlier); RETURN: back to the centre.
 `intent` is +1 during REACH/HOLD of a not-helpful target (the subject means to enter the forbidden region),
 −1 otherwise.  All random draws are made at construction (per-reach tables), so a trial is reproducible.
+
+Human mechanisms (SubjectParams' last fields; off in the `easy` preset; per-event tables from the trial's
+`events` stream; every reaction time log-normal around the subject's median with spread `event_spread`):
+- momentum hit: on touching a helpful wall the hand keeps going along its reach for `momentum` × the
+  reflex time before the correction (strong, brief);
+- leaning (prob. `lean_prob` per such hit): the subject then rests on the helpful wall as a stop, lightly
+  (hand LEAN_DEPTH past it), for ~`lean_time`, before going back to the target (long, weak, unintentional);
+- drift while holding (prob. `hold_drift_prob` per helpful hold): the hand creeps at `hold_drift_speed`
+  into the helpful wall and is corrected a reaction time after the wall is felt (the hold restarts);
+- probing touch (prob. `probe_prob` per not-helpful reach): the wall is felt, the hand backs off
+  PROBE_BACK, then approaches gently and pushes (a short contact before the intentional one; intent +1:
+  the subject is after the target throughout);
+- slow build-up: the push lasts `push_build` × its easy duration; a pause (prob. `pause_prob`) holds the
+  push still for ~`pause_time` part-way;
+- aborted push (prob. `abort_prob`): part-way the subject gives up (intent −1 from that sample), backs off
+  out of the wall, waits, and tries again with a gentle approach (intent +1 again).
 """
 from __future__ import annotations
 
@@ -42,13 +58,18 @@ SLIP_PATIENCE = 0.4     # s … for this long (shorter slips come back with the 
 REFLEX = 0.20           # s, from feeling a helpful wall to the corrective movement
 APPROACH_DEPTH = 0.4e-3  # m, a careful reach ends this far (hand) past a not-helpful wall: a gentle touch
 ESCALATION = 0.7        # s: a subject who cannot get onto the target pushes harder, +100 % every 0.7 s
+LEAN_DEPTH = 0.5e-3     # m, a leaning hand rests this far past the helpful wall (≈ 0.1 N at K = 0.5 N/mm) …
+LEAN_MOVE = 0.3         # s … reached in this time from where the momentum hit left it
+PROBE_BACK = 1.0e-3     # m, a probing (or giving-up) hand backs off this far out of the wall …
+BACK_TIME = 0.4         # s … in this time
+INF = math.inf
 
 
 class TargetSubject(CorrectingHand):
     """HandInput for a TargetTask; `flow` exposes `phase` and `element` (the active target; device/task_flow.py)."""
 
     def __init__(self, task, params: SubjectParams, rng: np.random.Generator, flow, phases: dict,
-                 start_xy: tuple[float, float], max_duration: float):
+                 start_xy: tuple[float, float], max_duration: float, events: np.random.Generator | None = None):
         self.task = task
         self.params = params
         self.flow = flow
@@ -66,6 +87,23 @@ class TargetSubject(CorrectingHand):
         self._reaction = (params.reaction_time * np.exp(0.3 * rng.standard_normal(m))).tolist()
         self._hesitation = (params.hesitation * np.exp(0.4 * rng.standard_normal(m))).tolist()
         self._careful = (rng.random(m) < params.wall_caution).tolist()
+        ev = events if events is not None else np.random.default_rng(0)
+        e = params.event_spread
+
+        def per_event(median: float) -> list:
+            return (median * np.exp(e * ev.standard_normal(m))).tolist()
+
+        def chance(p: float) -> list:
+            return (ev.random(m) < p).tolist()
+
+        self._reflex_t, self._contact_t = per_event(params.reflex_time), per_event(params.contact_reaction)
+        self._lean, self._lean_t = chance(params.lean_prob), per_event(params.lean_time)
+        self._drift, self._drift_start = chance(params.hold_drift_prob), ev.uniform(0.3, 2.0, m).tolist()
+        self._drift_t = per_event(params.reaction_time)
+        self._probe, self._pause, self._pause_t = chance(params.probe_prob), chance(params.pause_prob), \
+            per_event(params.pause_time)
+        self._pause_at, self._abort, self._abort_at = ev.uniform(0.2, 0.7, m).tolist(), \
+            chance(params.abort_prob), ev.uniform(0.3, 0.8, m).tolist()
         jitter = ou_noise(rng, n, params.hold_jitter, 0.3)
         self._jx, self._jy = jitter[:, 0].tolist(), jitter[:, 1].tolist()
         super().__init__(tremor(rng, n, params.tremor_amp, params.tremor_freq), params.correction_tau,
@@ -83,6 +121,14 @@ class TargetSubject(CorrectingHand):
         self._j0 = (0.0, 0.0)
         self._slip_at = math.inf
         self._last = None
+        self._i = 0
+        self._timers()
+
+    def _timers(self) -> None:
+        """Reset the human mechanisms' pending events (on every new phase)."""
+        self._drift_at = self._pause_start = self._resume_at = self._abort_t = self._retry_at = INF
+        self._wait_at = self._push_end = INF
+        self._drift_watch = self._probe_pending = self._may_abort = False
 
     # -- movement planning --------------------------------------------------------------------------
     def _move_to(self, t0: float, x1: float, y1: float, duration: float) -> None:
@@ -127,6 +173,79 @@ class TargetSubject(CorrectingHand):
         self._push_at = math.inf
         self.pushing, self.frozen = False, True
 
+    # -- human mechanisms (see the module docstring) ----------------------------------------------------
+    def _wall_depth(self, x: float, y: float) -> tuple[float, float, float]:
+        """(depth past the active wall, its normal x, y) of a point (normal into the forbidden side)."""
+        k = self._key[1]
+        (wx, wy), (nx, ny) = self.wall_points[k], self.normals[k]
+        return (x - wx) * nx + (y - wy) * ny, nx, ny
+
+    def _on_helpful_wall(self, t: float, reflex: float, lean: bool) -> None:
+        """The helpful wall is felt: the hand keeps going (momentum × reflex), optionally leans on the wall
+        for a while, then moves back to the target."""
+        tx, ty = self.targets[self._key[1]]
+        ahead = self._current(t + self.params.momentum * reflex)
+        here = self._current(t)
+        self._replan(t, *here)
+        self._move_to(t, *ahead, reflex)
+        t1 = t + reflex
+        if lean:
+            d, nx, ny = self._wall_depth(*ahead)
+            lx, ly = ahead[0] - (d - LEAN_DEPTH) * nx, ahead[1] - (d - LEAN_DEPTH) * ny
+            self._move_to(t1, lx, ly, LEAN_MOVE)
+            self._move_to(t1 + LEAN_MOVE, lx, ly, self._lean_t[self._i])
+            t1 += LEAN_MOVE + self._lean_t[self._i]
+        self._move_to(t1, tx, ty, CORRECTION_TIME)
+
+    def _start_drift(self, t: float) -> None:
+        here = self._current(t)
+        d, nx, ny = self._wall_depth(*here)
+        dist = -d + 1.0e-3                                  # to 1 mm (hand) past the wall
+        self._replan(t, *here)
+        self._move_to(t, here[0] + dist * nx, here[1] + dist * ny, dist / max(self.params.hold_drift_speed, 1e-4))
+        self._drift_watch = True
+
+    def _back_off(self, t0: float, wait: float) -> None:
+        """From the end of the current plan: back out of the wall by PROBE_BACK, wait, approach gently
+        (to APPROACH_DEPTH past the wall) and watch for the wall again."""
+        x, y = self._moves[-1][4:6] if self._moves else self._pos
+        d, nx, ny = self._wall_depth(x, y)
+        out = d + PROBE_BACK
+        self._move_to(t0, x - out * nx, y - out * ny, BACK_TIME)
+        d2 = d - APPROACH_DEPTH
+        self._move_to(t0 + BACK_TIME + wait, x - d2 * nx, y - d2 * ny, 0.6 * self.params.reach_time)
+        self._wait_at = t0 + BACK_TIME + wait
+        self._push_at = self._push_end = INF
+
+    def _push_events(self, t: float) -> None:
+        """Pause and give-up events inside a push (not once settled on the target)."""
+        if t >= self._pause_start:
+            self._pause_start = INF
+            here = self._current(t)
+            pause = self._pause_t[self._i]
+            self._replan(t, *here)
+            self._move_to(t, *here, pause)
+            self._move_to(t + pause, *self._target_xy, max(self._push_end - t, CORRECTION_TIME))
+            self._push_end = t + pause + max(self._push_end - t, CORRECTION_TIME)
+            self.pushing, self.frozen = False, True
+            self._resume_at = t + pause
+        if t >= self._resume_at:
+            self._resume_at = INF
+            self.pushing, self.frozen = True, False
+        if t >= self._abort_t and not self._settled:
+            self._abort_t = self._pause_start = self._resume_at = INF
+            self.pushing, self.frozen = False, False
+            self.intent = -1
+            here = self._current(t)
+            react = self._contact_t[self._i]
+            self._replan(t, *here)
+            self._move_to(t, *here, react)
+            self._back_off(t + react, 2.0 * self._hes)
+            self._retry_at = self._wait_at
+        if t >= self._retry_at:                          # trying again: intent +1, gentle approach, push
+            self._retry_at = INF
+            self.intent = 1
+
     def _on_phase(self, t: float, phase: int, target: int, here: tuple[float, float],
                   tip: tuple[float, float]) -> None:
         ph = self.phases
@@ -139,6 +258,9 @@ class TargetSubject(CorrectingHand):
                 self._holding = True
                 kj = min(int(t * FS + 0.5), len(self._jx) - 1)
                 self._j0 = (self._jx[kj], self._jy[kj])        # the jitter starts from zero
+                if 0 <= target < len(self.helpful) and self.helpful[target] and self._drift[self._i]:
+                    self._drift_at = t + self._drift_start[self._i]
+                self._abort_t = self._pause_start = INF     # on the target: no more giving up or pausing
             if 0 <= target < len(self.helpful) and not self.helpful[target] and self._settled:
                 # slipped out: if still out after SLIP_PATIENCE, a small push back in (see _plan)
                 self._slip_at = t + SLIP_PATIENCE if phase == ph["REACH"] else math.inf
@@ -152,7 +274,8 @@ class TargetSubject(CorrectingHand):
         self._reflex = False
         self._settled = False
         self._slip_at = math.inf
-        i = min(self._count, MAX_REACHES - 1)
+        self._timers()
+        i = self._i = min(self._count, MAX_REACHES - 1)
         if phase == ph["REACH"] and 0 <= target < len(self.targets):
             self._count += 1
             cx, cy = self.centre
@@ -177,8 +300,9 @@ class TargetSubject(CorrectingHand):
                 self._move_to(t0, gx, gy, d)
                 self._target_xy = (tx, ty)
                 self._waiting_contact = True
-                self._push_time = PUSH_TIME * self.params.reach_time * self._duration[i]
+                self._push_time = PUSH_TIME * self.params.reach_time * self._duration[i] * self.params.push_build
                 self._hes = self._hesitation[i]
+                self._probe_pending, self._may_abort = self._probe[i], self._abort[i]
         elif phase in (ph["RETURN"], ph["CENTRE"]):
             cx, cy = self.centre
             self._move_to(t + self._reaction[i], cx, cy,
@@ -211,27 +335,47 @@ class TargetSubject(CorrectingHand):
             self._move_to(t, here[0] + step * (tx - px), here[1] + step * (ty - py), CORRECTION_TIME)
         if self._reflex:
             fx, fy = force_xy(state)
-            if fx != 0.0 or fy != 0.0:                  # touched the helpful wall: correct back at once
+            if fx != 0.0 or fy != 0.0:                  # touched the helpful wall: correct back after a reflex
                 self._reflex = False
-                tx, ty = self.targets[self._key[1]]
-                here = self._current(t)
-                self._replan(t, *here)
-                self._move_to(t, *self._current(t + REFLEX), REFLEX)
-                self._move_to(t + REFLEX, tx, ty, CORRECTION_TIME)
+                self._on_helpful_wall(t, self._reflex_t[self._i], self._lean[self._i])
+        if t >= self._drift_at:                         # holding: the hand creeps toward the helpful wall
+            self._drift_at = INF
+            self._start_drift(t)
+        if self._drift_watch:
+            fx, fy = force_xy(state)
+            if fx != 0.0 or fy != 0.0:
+                self._drift_watch = False
+                self._on_helpful_wall(t, self._drift_t[self._i], False)
+        if t >= self._wait_at:                          # backed off: the next touch of the wall counts again
+            self._wait_at = INF
+            self._waiting_contact = True
+        self._push_events(t)
         if self._waiting_contact:
             fx, fy = force_xy(state)
             if fx != 0.0 or fy != 0.0:                  # the wall is felt: stop, hesitate, push through
                 self._waiting_contact = False
-                stop_t = t + CONTACT_REACTION
+                react = self._contact_t[self._i]
+                stop_t = t + react
                 sx, sy = self._current(stop_t)
                 tx, ty = self._target_xy
                 self._replan(t, *self._current(t))
-                self._move_to(t, sx, sy, CONTACT_REACTION)
-                self._move_to(stop_t + self._hes, tx, ty, self._push_time)
-                self._push_at = stop_t + self._hes
+                self._move_to(t, sx, sy, react)
+                if self._probe_pending:                 # a probing touch: back off, then a gentle approach
+                    self._probe_pending = False
+                    self._back_off(stop_t, self._hes)
+                else:
+                    self._move_to(stop_t + self._hes, tx, ty, self._push_time)
+                    self._push_at = stop_t + self._hes
+                    self._push_end = self._push_at + self._push_time
         elif t >= self._push_at:
             self._push_at = math.inf
             self.pushing = True
+            i = self._i
+            if self._pause[i]:
+                self._pause_start = t + self._pause_at[i] * self._push_time
+            if self._may_abort:
+                self._may_abort = False
+                self._abort_t = t + self._abort_at[i] * self._push_time
         px, py = self._current(t)
         if self._holding:
             if k >= len(self._jx):
