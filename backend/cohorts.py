@@ -4,33 +4,27 @@
 stores every trial like any other (source "virtual", params = model parameters + seed + cohort id) through
 the store's bulk writer, in the parent process (one writer; one transaction per subject's trials).
 `cohort_job` is the same as a backend/jobs.py job function (progress through the queue).
-`calibration` computes APP/ATP of intentional segments (models.segments, ground-truth intent), counts per
-class and the single-threshold baseline on the current force at 100 ms (AUC, best balanced accuracy),
-beside the thesis's figures (models/thesis.py) with ±30 % flags.
+A cohort is simulated with a population preset (device.virtual.params.PRESETS: novice (default), expert,
+easy); the cohort row records the preset and its population parameters, every trial its preset.
+The calibration table of a cohort is backend/calibration.py (`aclab calibrate`).
 """
 from __future__ import annotations
 
-import math
 import multiprocessing
 from collections.abc import Callable, Iterable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 import numpy as np
-from sklearn.metrics import roc_auc_score, roc_curve
 from sqlalchemy import select
 
 from backend.db.engine import Database
 from backend.db.models import Cohort, Protocol, Subject, Task, Trial
 from backend.db.samples import read_trial, write_trials
-from device.contract import DEFAULT_PROTOCOL_NAME, FS, T
+from device.contract import DEFAULT_PROTOCOL_NAME, T
 from device.tasks import spec_from_dict
 from device.virtual.cohort import simulate_cohort
-from device.virtual.params import POPULATION_VERSION
-from models.segments import penetration_peaks, segments_from_trial
+from device.virtual.params import DEFAULT_PRESET, POPULATION_VERSION, PRESETS
 
-THESIS = {"path": {"APP_mm": 1.28, "ATP_s": 1.1}, "target": {"APP_mm": 0.75, "ATP_s": 2.03}}
-TOLERANCE = 0.30
-EARLY_T = 0.100   # s
 
 
 class CohortError(ValueError):
@@ -65,18 +59,21 @@ def _realtime_fit(samples: np.ndarray) -> tuple[float | None, float | None]:
 
 def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol: int | str | None = None,
                workers: int = 2, executor: Executor | None = None, name: str | None = None,
-               progress: Callable[[float, str], None] | None = None) -> dict:
-    """Simulate and store a cohort; returns {cohort_id, trials, subjects, protocol_id, seed}."""
+               progress: Callable[[float, str], None] | None = None, preset: str = DEFAULT_PRESET) -> dict:
+    """Simulate and store a cohort; returns {cohort_id, trials, subjects, protocol_id, seed, preset}."""
     if not isinstance(n_subjects, int) or not 1 <= n_subjects <= 200:
         raise CohortError("subjects", "must be an integer from 1 to 200")
     if not isinstance(seed, int) or seed < 0:
         raise CohortError("seed", "must be a non-negative integer")
+    if preset not in PRESETS:
+        raise CohortError("preset", f"must be one of {', '.join(PRESETS)}, got {preset!r}")
     db = Database(database_url)
     protocol_id, tasks = protocol_tasks(db, protocol)
     with db.session() as s, s.begin():
         cohort = Cohort(name=name or f"virtual cohort seed {seed}", params={
             "n_subjects": n_subjects, "seed": seed, "protocol_id": protocol_id,
-            "population_version": POPULATION_VERSION, "status": "running"})
+            "population_version": POPULATION_VERSION, "preset": preset,
+            "population": PRESETS[preset].to_dict(), "status": "running"})
         s.add(cohort)
         s.flush()
         cohort_id = cohort.id
@@ -93,12 +90,13 @@ def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol:
     trial_ids: list[int] = []
     done = 0
     try:
-        for subj, _task, samples, meta in simulate_cohort(n_subjects, seed, [sp for _, sp in tasks], ex):
+        for subj, _task, samples, meta in simulate_cohort(n_subjects, seed, [sp for _, sp in tasks], ex,
+                                                       population=preset):
             j = meta["task_index"]
             m, q = _realtime_fit(samples)
             params = {"model": meta["params"], "seed": seed, "cohort_id": cohort_id, "task_index": j,
-                      "population_version": POPULATION_VERSION, "completed": meta["completed"],
-                      "wall_time": meta["wall_time"]}
+                      "population_version": POPULATION_VERSION, "preset": preset, "completed": meta["completed"],
+                      "wall_time": meta["wall_time"], "cpu_time": meta["cpu_time"]}
             if "forward" in meta:
                 params["forward"] = meta["forward"]
             pending.append(dict(samples=samples, task_id=tasks[j][0], source="virtual",
@@ -120,7 +118,7 @@ def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol:
         c = s.get(Cohort, cohort_id)
         c.params = {**c.params, "status": "done", "n_trials": len(trial_ids)}
     return {"cohort_id": cohort_id, "trials": len(trial_ids), "subjects": n_subjects,
-            "protocol_id": protocol_id, "seed": seed}
+            "protocol_id": protocol_id, "seed": seed, "preset": preset}
 
 
 class SerialExecutor(Executor):
@@ -135,12 +133,13 @@ class SerialExecutor(Executor):
         return fut
 
 
-def cohort_job(progress, database_url: str, subjects: int, seed: int, protocol_id=None, workers: int = 2) -> dict:
+def cohort_job(progress, database_url: str, subjects: int, seed: int, protocol_id=None, workers: int = 2,
+               preset: str = DEFAULT_PRESET) -> dict:
     """backend/jobs.py job function.  Job processes are daemonic and may not start a process pool, so the
     trials run one after another in the job's process there (the web server is never blocked either way)."""
     executor = SerialExecutor() if multiprocessing.current_process().daemon or workers <= 1 else None
     return run_cohort(database_url, subjects, seed, protocol_id, workers=workers, executor=executor,
-                      progress=progress)
+                      progress=progress, preset=preset)
 
 
 def stored_trials(database_url: str, cohort_id: int) -> Iterable[tuple[np.ndarray, dict]]:
@@ -153,51 +152,3 @@ def stored_trials(database_url: str, cohort_id: int) -> Iterable[tuple[np.ndarra
     for tid in ids:
         samples, meta = read_trial(db.engine, tid)
         yield samples, dict(meta, trial_id=tid)
-
-
-def early_force(segment, t: float = EARLY_T) -> float:
-    """The current force at time t after the segment start (the last sample if the segment is shorter)."""
-    k = int(round(t * FS))
-    return float(segment.force[min(k, len(segment.force)) - 1])
-
-
-def calibration(trials: Iterable[tuple[np.ndarray, dict]]) -> dict:
-    """Calibration table per task kind from (samples, meta) pairs (meta needs task_kind)."""
-    by_kind: dict[str, list] = {"path": [], "target": []}
-    for samples, meta in trials:
-        kind = meta.get("task_kind")
-        for seg in segments_from_trial(samples, meta):
-            if seg.truth is not None and seg.n > 0:
-                by_kind.setdefault(kind, []).append(seg)
-    table = {}
-    for kind, segs in by_kind.items():
-        app, atp = penetration_peaks(segs, use_truth=True)
-        y = np.array([seg.truth == 1 for seg in segs], dtype=bool)
-        f = np.array([early_force(seg) for seg in segs], dtype=float)
-        row = {"n_intentional": int(y.sum()), "n_unintentional": int((~y).sum()),
-               "APP_mm": app * 1e3, "ATP_s": atp, "auc_100ms": math.nan, "balanced_accuracy_100ms": math.nan}
-        if 0 < y.sum() < len(y):
-            row["auc_100ms"] = float(roc_auc_score(y, f))
-            fpr, tpr, _ = roc_curve(y, f)
-            row["balanced_accuracy_100ms"] = float(np.max((tpr + 1.0 - fpr) / 2.0))
-        ref = THESIS.get(kind)
-        if ref:
-            row["thesis_APP_mm"], row["thesis_ATP_s"] = ref["APP_mm"], ref["ATP_s"]
-            row["APP_ok"] = bool(abs(row["APP_mm"] / ref["APP_mm"] - 1.0) <= TOLERANCE)
-            row["ATP_ok"] = bool(abs(row["ATP_s"] / ref["ATP_s"] - 1.0) <= TOLERANCE)
-        table[kind] = row
-    return table
-
-
-def format_calibration(table: dict) -> str:
-    lines = [f"{'task':7} {'APP mm':>8} {'thesis':>7} {'ok':>3} {'ATP s':>7} {'thesis':>7} {'ok':>3} "
-             f"{'n int':>6} {'n unint':>7} {'AUC@100ms':>9} {'bal.acc':>7}"]
-    for kind, r in table.items():
-        ok = lambda v: "yes" if v else "NO"  # noqa: E731
-        lines.append(f"{kind:7} {r['APP_mm']:8.3f} {r.get('thesis_APP_mm', math.nan):7.2f} {ok(r.get('APP_ok')):>3} "
-                     f"{r['ATP_s']:7.3f} {r.get('thesis_ATP_s', math.nan):7.2f} {ok(r.get('ATP_ok')):>3} "
-                     f"{r['n_intentional']:6d} {r['n_unintentional']:7d} {r['auc_100ms']:9.3f} "
-                     f"{r['balanced_accuracy_100ms']:7.3f}")
-    lines.append(f"(intentional = ground-truth intent; within ±{TOLERANCE:.0%} of the thesis's human figures;"
-                 f" AUC / best balanced accuracy of one threshold on the current force at {EARLY_T * 1000:.0f} ms)")
-    return "\n".join(lines)

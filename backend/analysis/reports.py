@@ -108,6 +108,20 @@ def _git_commit() -> str:
         return "unknown"
 
 
+def cohort_presets(database_url: str, trial_ids: Sequence[int]) -> list[dict]:
+    """The virtual cohorts behind these trials: id, seed, subjects and the population preset each used."""
+    from sqlalchemy import select
+
+    from backend.db.models import Cohort, Trial
+
+    ids = [int(i) for i in trial_ids or []]
+    with Session(get_engine(database_url)) as s:
+        cohort_ids = sorted({c for c in s.scalars(select(Trial.cohort_id).where(Trial.id.in_(ids))) if c})
+        return [{"cohort": c.id, "preset": c.params.get("preset", "easy (population version 1)"),
+                 "seed": c.params.get("seed"), "subjects": c.params.get("n_subjects")}
+                for c in s.scalars(select(Cohort).where(Cohort.id.in_(cohort_ids)).order_by(Cohort.id))]
+
+
 def assemble_study(database_url: str, dataset_ids: Sequence[int], title: str, cache: dict | None = None,
                    progress: Progress = _noop) -> Study:
     cache = {} if cache is None else cache
@@ -126,6 +140,8 @@ def assemble_study(database_url: str, dataset_ids: Sequence[int], title: str, ca
              "training mode (nets)": ", ".join(modes) or "n/a",
              "evaluation grid": f"{grid[0]:.3f}–{grid[-1]:.3f} s, {len(grid)} times (35 ms + ROC times)",
              "decision rule": "intentional iff score > Γ(t); Γ = lowest threshold with Sp(t) ≥ level",
+             "virtual cohorts (population preset)": cohort_presets(
+                 database_url, sorted({i for d in datasets for i in (d.get("trial_ids") or [])})) or "none",
              "datasets": datasets,
              "models": [{k: m.get(k) for k in ("id", "name", "dataset_kind", "dataset_id", "mode", "seed", "params",
                                             "evaluation_id", "versions")} for m in models],

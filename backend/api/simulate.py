@@ -1,15 +1,17 @@
 """/api/simulate: start a virtual cohort as a background job and follow its progress.
 
-POST /api/simulate {subjects, seed, protocol_id?, workers?} → {job, status}; GET /api/simulate/{job} → the
+POST /api/simulate {subjects, seed, protocol_id?, workers?, preset?} → {job, status} (preset: the population
+of device.virtual.params.PRESETS, default "novice"; anything else is a 422 naming body.preset); GET /api/simulate/{job} → the
 job (status queued|running|done|failed, progress 0…1, message, result {cohort_id, trials, …}, error);
 GET /api/simulate → this server's cohort jobs, newest first.
 On server start with ACLAB_AUTO_COHORT=1 (the Makefile's `run` sets it) and no trial in the store, the
-default cohort (12 subjects, seed 1, thesis-default) is generated in a background job so the analysis
+default cohort (12 subjects, seed 1, thesis-default, the default preset "novice") is generated in a background job so the analysis
 pages have data on a fresh install.
 """
 from __future__ import annotations
 
 import os
+from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
@@ -22,10 +24,11 @@ from backend.config import Settings
 from backend.db.models import Protocol, Trial
 from backend.jobs import JobManager
 from backend.schemas import CohortJobStarted, JobOut, field_error
+from device.virtual.params import PRESETS
 
 router = APIRouter(prefix="/api/simulate", tags=["simulate"], dependencies=[Depends(require_operator)])
 
-DEFAULT_COHORT = {"subjects": 12, "seed": 1}
+DEFAULT_COHORT = {"subjects": 12, "seed": 1, "preset": "novice"}
 
 
 class SimulateIn(BaseModel):
@@ -34,11 +37,14 @@ class SimulateIn(BaseModel):
     seed: int = Field(1, ge=0, le=2**63 - 1, description="cohort seed")
     protocol_id: int | None = Field(None, description="protocol id (default: thesis-default)")
     workers: int = Field(2, ge=1, le=64, description="worker processes")
+    preset: Literal[tuple(PRESETS)] = Field(  # type: ignore[valid-type]  # one of PRESETS
+        "novice", description="population preset of the subjects")
 
 
-def _submit(jobs: JobManager, settings: Settings, subjects: int, seed: int, protocol_id: int | None, workers: int):
+def _submit(jobs: JobManager, settings: Settings, subjects: int, seed: int, protocol_id: int | None, workers: int,
+            preset: str):
     return jobs.submit("cohort", cohort_job, database_url=settings.database_url,
-                       subjects=subjects, seed=seed, protocol_id=protocol_id, workers=workers)
+                       subjects=subjects, seed=seed, protocol_id=protocol_id, workers=workers, preset=preset)
 
 
 @router.post("", status_code=202, response_model=CohortJobStarted)
@@ -46,7 +52,7 @@ def start(body: SimulateIn, s: Session = Depends(get_db_session), jobs: JobManag
           settings: Settings = Depends(get_settings)) -> dict:
     if body.protocol_id is not None and s.get(Protocol, body.protocol_id) is None:
         raise field_error(["body", "protocol_id"], f"no protocol {body.protocol_id}")
-    job = _submit(jobs, settings, body.subjects, body.seed, body.protocol_id, body.workers)
+    job = _submit(jobs, settings, body.subjects, body.seed, body.protocol_id, body.workers, body.preset)
     return {"job": job.id, "status": job.status}
 
 
@@ -72,6 +78,6 @@ async def startup(app) -> None:
         if s.scalar(select(Trial.id).limit(1)) is not None:
             return
     job = _submit(app.state.jobs, app.state.settings, DEFAULT_COHORT["subjects"], DEFAULT_COHORT["seed"], None,
-                  os.cpu_count() or 2)
+                  os.cpu_count() or 2, DEFAULT_COHORT["preset"])
     app.state.auto_cohort_job = job.id
     print(f"aclab: empty store — generating the default virtual cohort in the background (job {job.id})")

@@ -36,6 +36,8 @@ def simulate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--protocol", default=DEFAULT_PROTOCOL_NAME,
                    help=f"protocol name or id (default {DEFAULT_PROTOCOL_NAME})")
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--preset", default="novice", help="population preset: novice (default), expert, or easy "
+                                                      "(the first, easier subject model, for regression)")
     p.set_defaults(func="backend.cli.simulate:run")
 
 
@@ -44,7 +46,10 @@ def calibrate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cohort", type=int, default=None, help="id of a stored cohort")
     p.add_argument("--subjects", type=int, default=12, help="simulate this many subjects (no --cohort)")
     p.add_argument("--seed", type=int, default=1, help="seed of the simulated cohort (no --cohort)")
+    p.add_argument("--preset", default=None, help="population preset of the simulated cohort: novice (default), "
+                                                  "expert or easy (no --cohort)")
     p.add_argument("--workers", type=int, default=2, help="worker processes when simulating")
+    p.add_argument("--bootstrap", type=int, default=200, help="bootstrap rounds over subjects (default 200)")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.set_defaults(func="backend.cli.calibrate:run")
 

@@ -8,12 +8,15 @@ from tqdm import tqdm
 
 from backend.cohorts import CohortError, run_cohort
 from backend.db.engine import Database
+from device.virtual.params import PRESETS
 
 
 def run(args: argparse.Namespace) -> int:
     for name, ok, reason in (("workers", args.workers >= 1, "must be at least 1"),
                              ("subjects", 1 <= args.subjects <= 200, "must be an integer from 1 to 200"),
-                             ("seed", args.seed >= 0, "must be a non-negative integer")):
+                             ("seed", args.seed >= 0, "must be a non-negative integer"),
+                             ("preset", args.preset in PRESETS,
+                              f"must be one of {', '.join(PRESETS)}, got {args.preset!r}")):
         if not ok:
             print(f"aclab simulate: --{name}: {reason}", file=sys.stderr)
             return 2
@@ -29,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         out = run_cohort(settings.database_url, args.subjects, args.seed, args.protocol, workers=args.workers,
-                         progress=progress)
+                         progress=progress, preset=args.preset)
     except CohortError as exc:
         bar.close()
         print(f"aclab simulate: --{'subjects' if exc.field == 'subjects' else exc.field.split('_')[0]}: "
@@ -37,5 +40,5 @@ def run(args: argparse.Namespace) -> int:
         return 2
     bar.close()
     print(f"cohort {out['cohort_id']}: {out['trials']} trials of {out['subjects']} virtual subjects "
-          f"(seed {out['seed']}, protocol {out['protocol_id']})")
+          f"(seed {out['seed']}, protocol {out['protocol_id']}, preset {out['preset']})")
     return 0

@@ -112,6 +112,7 @@ def simulate_cohort(n_subjects: int, seed: int, specs: Sequence | None = None, e
     """
     specs = list(specs) if specs is not None else _default_protocol()
     ws = workspace or DEFAULT_WORKSPACE
+    preset = population if isinstance(population, str) else None
     if isinstance(population, str):
         population = preset_population(population)
     subjects = draw_subjects(n_subjects, seed, population)
@@ -132,6 +133,7 @@ def simulate_cohort(n_subjects: int, seed: int, specs: Sequence | None = None, e
         while pending:
             u, fut = pending.popleft()
             samples, meta = fut.result()
+            meta["preset"] = preset
             nxt = next(queue, None)
             if nxt is not None:
                 pending.append((nxt, ex.submit(_unit, nxt)))

@@ -1,0 +1,195 @@
+"""The calibration table of a virtual cohort against what people do (issue "human-like virtual subjects").
+
+Every row is measured per task kind against the recorded ground-truth intent (majority of the `intent`
+channel over a segment, models.segments), with a 95 % bootstrap interval over subjects (subjects resampled
+with replacement, BOOTSTRAP rounds, seed BOOTSTRAP_SEED) and a target:
+
+- APP / ATP of intentional segments within ±20 % of the thesis (1.28 mm / 1.1 s path; 0.75 mm / 2.03 s target);
+- share of unintentional segments still in contact at 0.5 s (≥ 20 %) and at 1 s (≥ 10 %);
+- AUC of the current force at 100 ms among segments still in contact then (≤ 0.70: early force alone is weak);
+- AUC of the total segment duration (≤ 0.85: duration alone does not give the class away);
+- automatic labeller (models.labels) vs truth: agreement ≥ 90 %, Cohen's κ ≥ 0.8;
+- still learnable: the best of three simple scores at 1 s in the active convention (only segments still in
+  contact at 1 s, each scored on its first second) — the force at 1 s, the penetration at 1 s and a
+  logistic regression on eight first-second features, out-of-fold over subjects (GroupKFold) — AUC ≥ 0.85.
+  A local stand-in until the evaluation module's active convention lands; the best-of-three is slightly
+  optimistic (a maximum over three);
+- cohort speed: simulated seconds per CPU second of the trials (≥ 60× real time per core).
+ROC AUCs are scikit-learn's roc_auc_score; κ is cohen_kappa_score.
+"""
+from __future__ import annotations
+
+import math
+from typing import Iterable
+
+import numpy as np
+from sklearn.linear_model import LogisticRegression
+from sklearn.metrics import cohen_kappa_score, roc_auc_score
+from sklearn.model_selection import GroupKFold
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from models.labels import labelled_segments
+from models.segments import penetration_peaks
+
+THESIS = {"path": {"APP_mm": 1.28, "ATP_s": 1.1}, "target": {"APP_mm": 0.75, "ATP_s": 2.03}}
+BOOTSTRAP, BOOTSTRAP_SEED = 200, 0
+SPEED_TARGET = 60.0
+# (row key, description, comparison, target; "±" = within 20 % of the thesis's figure)
+ROWS = [
+    ("APP_mm", "APP mm (intentional)", "±", 0.20),
+    ("ATP_s", "ATP s (intentional)", "±", 0.20),
+    ("unint_in_contact_0.5s", "unintentional still in contact at 0.5 s", ">=", 0.20),
+    ("unint_in_contact_1s", "unintentional still in contact at 1 s", ">=", 0.10),
+    ("force_auc_100ms", "force AUC at 100 ms (in contact then)", "<=", 0.70),
+    ("duration_auc", "total-duration AUC", "<=", 0.85),
+    ("labeller_agreement", "labeller vs truth: agreement", ">=", 0.90),
+    ("labeller_kappa", "labeller vs truth: kappa", ">=", 0.80),
+    ("best_auc_1s", "best simple score AUC at 1 s (active)", ">=", 0.85),
+]
+
+
+def _auc(y: np.ndarray, s: np.ndarray) -> float:
+    return float(roc_auc_score(y, s)) if 0 < y.sum() < len(y) else math.nan
+
+
+def _at(x: np.ndarray, t: float) -> float:
+    return float(x[min(int(round(t * 1000.0)), len(x)) - 1])
+
+
+def _features(seg) -> list[float]:
+    f, p = seg.force[:1000], seg.penetration[:1000]
+    return [_at(f, 0.1), _at(f, 0.25), _at(f, 0.5), _at(f, 1.0), float(f.mean()), float(f.max()),
+            _at(p, 1.0), float(p.max())]
+
+
+def segment_table(segs: list) -> dict:
+    """Per-segment arrays the rows are computed from (one entry per segment with a truth)."""
+    segs = [s for s in segs if s.truth is not None and s.n > 0]
+    return {
+        "subject": np.array([s.subject for s in segs]),
+        "y": np.array([s.truth == 1 for s in segs], dtype=bool),
+        "label": np.array([s.label for s in segs]), "truth": np.array([s.truth for s in segs]),
+        "n": np.array([s.n for s in segs]), "f100": np.array([_at(s.force, 0.1) for s in segs]),
+        "f1s": np.array([_at(s.force, 1.0) for s in segs]), "p1s": np.array([_at(s.penetration, 1.0) for s in segs]),
+        "feat": np.array([_features(s) for s in segs]).reshape(len(segs), 8),
+        "segs": segs,
+    }
+
+
+def _oof_scores(tab: dict) -> np.ndarray:
+    """Out-of-fold logistic-regression scores at 1 s (GroupKFold over subjects) for segments ≥ 1 s long."""
+    out = np.full(len(tab["y"]), np.nan)
+    live = tab["n"] >= 1000
+    X, y, g = tab["feat"][live], tab["y"][live], tab["subject"][live]
+    k = min(5, len(set(g.tolist())))
+    if k < 2 or not 0 < y.sum() < len(y):
+        return out
+    scores = np.full(len(y), np.nan)
+    for tr, te in GroupKFold(n_splits=k).split(X, y, g):
+        if 0 < y[tr].sum() < len(tr):
+            model = make_pipeline(StandardScaler(), LogisticRegression(max_iter=1000)).fit(X[tr], y[tr])
+            scores[te] = model.decision_function(X[te])
+    out[np.flatnonzero(live)] = scores
+    return out
+
+
+def rows_of(tab: dict, idx: np.ndarray) -> dict:
+    """Every row's value on the segments `idx` of a segment table."""
+    y, n = tab["y"][idx], tab["n"][idx]
+    segs = [tab["segs"][i] for i in idx]
+    app, atp = penetration_peaks(segs, use_truth=True) if len(segs) else (math.nan, math.nan)
+    un = n[~y]
+    live1 = n >= 1000
+    live100 = n >= 100
+    truth, label = tab["truth"][idx], tab["label"][idx]
+    kappa = float(cohen_kappa_score(truth, label)) if len(set(truth.tolist()) | set(label.tolist())) > 1 \
+        else math.nan
+    oof = tab["oof"][idx]
+    ok = live1 & np.isfinite(oof)
+    best = np.nanmax([_auc(y[live1], tab["f1s"][idx][live1]), _auc(y[live1], tab["p1s"][idx][live1]),
+                      _auc(y[ok], oof[ok]) if ok.any() else math.nan] + [-math.inf])
+    return {
+        "APP_mm": app * 1e3, "ATP_s": atp,
+        "unint_in_contact_0.5s": float(np.mean(un >= 500)) if len(un) else math.nan,
+        "unint_in_contact_1s": float(np.mean(un >= 1000)) if len(un) else math.nan,
+        "force_auc_100ms": _auc(y[live100], tab["f100"][idx][live100]),
+        "duration_auc": _auc(y, n.astype(float)),
+        "labeller_agreement": float(np.mean(truth == label)) if len(idx) else math.nan,
+        "labeller_kappa": kappa, "best_auc_1s": float(best) if math.isfinite(best) else math.nan,
+    }
+
+
+def _passes(key: str, cmp: str, target: float, value: float, kind: str) -> bool:
+    if not math.isfinite(value):
+        return False
+    if cmp == "±":
+        return abs(value / THESIS[kind][key] - 1.0) <= target
+    return value >= target if cmp == ">=" else value <= target
+
+
+def calibrate(trials: Iterable[tuple[np.ndarray, dict]], preset: str | None = None,
+              bootstrap: int = BOOTSTRAP, seed: int = BOOTSTRAP_SEED) -> dict:
+    """The calibration table {"preset", "kinds": {kind: {row: {value, lo, hi, target, pass}}}, "speed"}."""
+    by_kind: dict[str, list] = {"path": [], "target": []}
+    sim_s = cpu_s = 0.0
+    for samples, meta in trials:
+        by_kind.setdefault(meta.get("task_kind"), []).extend(labelled_segments(samples, meta))
+        stored = meta.get("params") if isinstance(meta.get("params"), dict) else {}
+        cpu = meta.get("cpu_time") or stored.get("cpu_time")        # fresh trials / stored trials
+        if cpu:
+            sim_s, cpu_s = sim_s + len(samples) * 1e-3, cpu_s + float(cpu)
+        found = meta.get("preset") or stored.get("preset")
+        preset = preset or (found if isinstance(found, str) else None)
+    rng = np.random.default_rng(seed)
+    out = {"preset": preset, "bootstrap": {"rounds": int(bootstrap), "seed": int(seed), "over": "subjects"},
+           "kinds": {}}
+    for kind, segs in by_kind.items():
+        tab = segment_table(segs)
+        tab["oof"] = _oof_scores(tab)
+        subjects = sorted(set(tab["subject"].tolist()))
+        members = {s: np.flatnonzero(tab["subject"] == s) for s in subjects}
+        value = rows_of(tab, np.arange(len(tab["y"])))
+        boots = []
+        for _ in range(int(bootstrap) if len(subjects) > 1 else 0):
+            pick = rng.choice(len(subjects), len(subjects), replace=True)
+            boots.append(rows_of(tab, np.concatenate([members[subjects[i]] for i in pick])))
+        table = {"n_intentional": int(tab["y"].sum()), "n_unintentional": int((~tab["y"]).sum()),
+                 "n_subjects": len(subjects)}
+        for key, _desc, cmp, target in ROWS:
+            b = np.array([r[key] for r in boots], dtype=float)
+            b = b[np.isfinite(b)]
+            lo, hi = (float(np.percentile(b, 2.5)), float(np.percentile(b, 97.5))) if len(b) else (math.nan,) * 2
+            tgt = {"cmp": cmp, "value": THESIS[kind][key] if cmp == "±" else target,
+                   "tolerance": target if cmp == "±" else None}
+            table[key] = {"value": value[key], "lo": lo, "hi": hi, "target": tgt,
+                          "pass": _passes(key, cmp, target, value[key], kind)}
+        out["kinds"][kind] = table
+    x = sim_s / cpu_s if cpu_s > 0 else math.nan
+    out["speed"] = {"x_real_time_per_core": x, "target": SPEED_TARGET, "pass": bool(x >= SPEED_TARGET)}
+    return out
+
+
+def _target_text(t: dict) -> str:
+    if t["cmp"] == "±":
+        return f"{t['value']:g} ± {t['tolerance']:.0%}"
+    return f"{'≥' if t['cmp'] == '>=' else '≤'} {t['value']:g}"
+
+
+def format_calibrate(cal: dict) -> str:
+    """Plain-text table: row, task, value [95 % interval], target, PASS/FAIL."""
+    lines = [f"preset: {cal.get('preset') or '?'}   (95 % bootstrap interval over subjects, "
+             f"{cal['bootstrap']['rounds']} rounds, seed {cal['bootstrap']['seed']})",
+             f"{'row':42} {'task':7} {'value':>7} {'interval':>17} {'target':>12}  result"]
+    for key, desc, _cmp, _t in ROWS:
+        for kind, tab in cal["kinds"].items():
+            r = tab[key]
+            lines.append(f"{desc:42} {kind:7} {r['value']:7.3f} [{r['lo']:7.3f}, {r['hi']:7.3f}] "
+                         f"{_target_text(r['target']):>12}  {'PASS' if r['pass'] else 'FAIL'}")
+    sp = cal["speed"]
+    lines.append(f"{'cohort speed (x real time per core)':42} {'both':7} {sp['x_real_time_per_core']:7.1f} "
+                 f"{'':19} {'≥ ' + format(sp['target'], 'g'):>12}  {'PASS' if sp['pass'] else 'FAIL'}")
+    counts = ", ".join(f"{k}: {t['n_intentional']} intentional / {t['n_unintentional']} unintentional "
+                       f"segments, {t['n_subjects']} subjects" for k, t in cal["kinds"].items())
+    lines.append(counts)
+    return "\n".join(lines)
