@@ -150,11 +150,11 @@ EASY = Population()
 # non-expert people (the thesis's 12 subjects); see the module docstring and README "Calibration"
 NOVICE = replace(
     EASY, correction_tau=(1.0, 0.35), wall_push_force=(0.45, 0.3), path_push_force=(0.8, 0.35),
-    drift_sigma=(0.55e-3, 0.35), drift_tau=(1.4, 0.35), overshoot=(4.0e-3, 0.35), wall_caution=(0.2, 0.9),
+    drift_sigma=(0.55e-3, 0.35), drift_tau=(2.0, 0.35), overshoot=(4.0e-3, 0.35), wall_caution=(0.2, 0.9),
     event_spread=(0.45, 0.65), reflex_time=(0.25, 0.25), contact_reaction=(0.15, 0.25),
     lean_prob=(0.3, 0.7), lean_time=(1.0, 0.4), hold_drift_prob=(0.05, 0.25), hold_drift_speed=(1.5e-3, 0.3),
     probe_prob=(0.03, 0.25), pause_prob=(0.1, 0.4), pause_time=(0.4, 0.3), abort_prob=(0.03, 0.12),
-    push_build=(1.4, 0.25), momentum=(0.2, 0.7), corner_preview=(2.4, 0.3), detour_overshoot=(0.15, 0.5))
+    push_build=(1.4, 0.25), momentum=(0.2, 0.7), corner_preview=(1.3, 0.3), detour_overshoot=(0.3, 0.6))
 EXPERT = replace(
     NOVICE, correction_tau=(0.5, 0.2), wall_push_force=(0.5, 0.25), drift_sigma=(0.35e-3, 0.25),
     drift_tau=(0.6, 0.25), overshoot=(3.0e-3, 0.25), wall_caution=(0.6, 1.0), event_spread=(0.25, 0.4),

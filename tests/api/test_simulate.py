@@ -39,7 +39,10 @@ def test_requires_operator(client):
 
 @pytest.mark.parametrize("body, field", [({"subjects": 0, "seed": 1}, "subjects"),
                                          ({"subjects": 2, "seed": -3}, "seed"),
-                                         ({"subjects": 1, "seed": 1, "protocol_id": 99999}, "protocol_id")])
+                                         ({"subjects": 1, "seed": 1, "protocol_id": 99999}, "protocol_id"),
+                                         ({"subjects": 1, "seed": 1, "preset": "surgeon"}, "preset"),
+                                         ({"subjects": 1, "seed": 1, "preset": 3}, "preset"),
+                                         ({"subjects": 1, "seed": 1, "preset": "x" * 100_000}, "preset")])
 def test_bad_input_names_the_field(client, body, field):
     r = client.post("/api/simulate", json=body)
     assert r.status_code == 422
@@ -53,7 +56,8 @@ def test_unknown_job_is_404(client):
 @pytest.mark.slow
 def test_virtual_trial_is_stored_and_read_back_like_any_trial(client):
     pid = _small_protocol(client)
-    r = client.post("/api/simulate", json={"subjects": 1, "seed": 5, "protocol_id": pid})
+    r = client.post("/api/simulate", json={"subjects": 1, "seed": 5, "protocol_id": pid,
+                                                "preset": "easy"})
     assert r.status_code == 202, r.text
     job = r.json()["job"]
     seen = []
@@ -67,12 +71,13 @@ def test_virtual_trial_is_stored_and_read_back_like_any_trial(client):
     assert st["status"] == "done", st
     assert seen == sorted(seen) and st["progress"] == 1.0
     cohort = st["result"]["cohort_id"]
+    assert st["result"]["preset"] == "easy"
     trials = [t for t in client.get("/api/trials", params={"source": "virtual"}).json() if t["cohort_id"] == cohort]
     assert len(trials) == 2 and {t["task_kind"] for t in trials} == {"path", "target"}
     for t in trials:
         detail = client.get(f"/api/trials/{t['id']}").json()
         assert detail["params"]["seed"] == 5 and detail["params"]["cohort_id"] == cohort
-        assert detail["params"]["model"]["speed"] > 0
+        assert detail["params"]["model"]["speed"] > 0 and detail["params"]["preset"] == "easy"
         npz = np.load(io.BytesIO(client.get(f"/api/trials/{t['id']}/samples.npz").content))
         arr = npz[npz.files[0]] if "samples" not in npz.files else npz["samples"]
         assert arr.shape == (detail["n_samples"], len(CHANNEL_NAMES))

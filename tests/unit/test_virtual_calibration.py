@@ -1,68 +1,65 @@
-"""The calibration table: exact on hand-built trials, sensible on a small virtual cohort."""
+"""The calibration table: exact on hand-built segments, the targets' loosened bounds on a small novice cohort."""
 from __future__ import annotations
+
+import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
+from sklearn.metrics import roc_auc_score
 
-from backend.cohorts import calibration, early_force
+from backend.calibration import ROWS, _passes, calibrate, format_calibrate, rows_of, segment_table
 from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_TARGET_TASKS
-from device.recorder import COL, N_CHANNELS
 from device.virtual.cohort import simulate_cohort
-from models.segments import segments_from_trial
+from models.segments import Segment
 
 
-def _trial(kind: str, bumps: list[tuple[int, int, float, float, int]], n: int = 6000) -> tuple[np.ndarray, dict]:
-    """Samples with rectangular-ish force bumps (start, length, peak force N, peak penetration m, intent)."""
-    a = np.zeros((n, N_CHANNELS))
-    a[:, COL["t_sim"]] = np.arange(n) * 1e-3
-    a[:, COL["intent"]] = -1
-    for s, L, f, p, it in bumps:
-        shape = np.sin(np.linspace(0, np.pi, L + 2)[1:-1])      # > 0 inside, peak at the middle
-        a[s:s + L, COL["fx"]] = f * shape
-        a[s:s + L, COL["penetration"]] = p * shape
-        a[s:s + L, COL["intent"]] = it
-    return a, {"task_kind": kind, "trial_id": 1}
+def _seg(subject: str, n: int, peak_f: float, peak_p: float, truth: int, label: int) -> Segment:
+    shape = np.sin(np.linspace(0, np.pi, n + 2)[1:-1])               # > 0 inside, peak at the middle
+    return Segment(trial_id=1, subject=subject, task_kind="path", start=0, end=n, t_start=0.0, t_end=n * 1e-3,
+                   force=peak_f * shape, penetration=peak_p * shape, truth=truth, label=label)
 
 
-def test_calibration_is_exact_on_constructed_segments():
-    trials = [_trial("path", [(100, 2001, 2.0, 1.8e-3, 1), (3000, 1001, 0.5, 0.2e-3, -1), (4500, 401, 0.1, 0.1e-3, -1)])]
-    row = calibration(trials)["path"]
-    assert row["n_intentional"] == 1 and row["n_unintentional"] == 2
-    assert row["APP_mm"] == pytest.approx(1.8, rel=1e-6)
-    assert row["ATP_s"] == pytest.approx(1.0, abs=1e-3)                # peak at the middle of 2001 samples
-    assert row["APP_ok"] is False                                      # |1.8/1.28 − 1| = 41 % > 30 %
-    assert row["ATP_ok"] is True
-    # one threshold at 100 ms separates these perfectly: the intentional bump is largest at 100 ms
-    assert row["auc_100ms"] == 1.0 and row["balanced_accuracy_100ms"] == 1.0
-
-
-def test_early_force_uses_the_last_sample_of_short_segments():
-    class S:
-        force = np.arange(1.0, 41.0)
-    assert early_force(S(), 0.1) == 40.0
-    S.force = np.arange(1.0, 301.0)
-    assert early_force(S(), 0.1) == 100.0
+def test_rows_are_exact_on_constructed_segments():
+    segs = [_seg("A", 2001, 2.0, 1.8e-3, 1, 1), _seg("A", 1201, 0.5, 0.2e-3, -1, -1),
+            _seg("B", 601, 0.1, 0.1e-3, -1, 1), _seg("B", 81, 0.3, 0.1e-3, -1, -1), _seg("B", 3001, 1.0, 1.0e-3, 1, 1)]
+    tab = segment_table(segs)
+    tab["oof"] = np.full(len(segs), np.nan)
+    r = rows_of(tab, np.arange(len(segs)))
+    assert r["APP_mm"] == pytest.approx((1.8 + 1.0) / 2)
+    assert r["ATP_s"] == pytest.approx((1.0 + 1.5) / 2, abs=2e-3)       # peaks at the middles
+    assert r["unint_in_contact_0.5s"] == pytest.approx(2 / 3)          # 1201 and 601 of (1201, 601, 81) samples
+    assert r["unint_in_contact_1s"] == pytest.approx(1 / 3)
+    y = np.array([1, 0, 0, 1])                                         # the 81-sample segment is gone at 100 ms
+    f100 = [s.force[99] for s in (segs[0], segs[1], segs[2], segs[4])]
+    assert r["force_auc_100ms"] == pytest.approx(roc_auc_score(y, f100))
+    assert r["duration_auc"] == 1.0                                    # both intentional outlast the others
+    assert r["labeller_agreement"] == pytest.approx(4 / 5)
+    # the active convention at 1 s: segments 0, 1 and 4 (≥ 1000 samples); force at 1 s ranks them
+    assert r["best_auc_1s"] == 1.0
+    assert _passes("APP_mm", "±", 0.2, 1.28 * 1.19, "path") and not _passes("APP_mm", "±", 0.2, 1.28 * 1.21, "path")
+    assert _passes("x", ">=", 0.2, 0.2, "path") and not _passes("x", "<=", 0.7, 0.71, "path")
+    assert not _passes("x", ">=", 0.2, math.nan, "path")
 
 
 @pytest.mark.slow
-def test_small_cohort_calibration_in_a_sensible_range():
-    specs = DEFAULT_PATH_TASKS[:3] + DEFAULT_TARGET_TASKS[3:5]
-    from concurrent.futures import ThreadPoolExecutor
+def test_small_novice_cohort_meets_the_targets_loosened():
+    """4 subjects × 2 + 2 tasks of the default novice preset.  Bounds loosened by a factor 2 on each margin
+    (shares halved, AUC ceilings moved halfway to 1, APP/ATP ±40 %, labeller 80 % / κ 0.6)."""
+    specs = DEFAULT_PATH_TASKS[1:3] + DEFAULT_TARGET_TASKS[1:3]
     with ThreadPoolExecutor(max_workers=1) as ex:
-        trials = [(a, m) for _, _, a, m in simulate_cohort(2, 3, specs, ex)]
-    assert all(m["completed"] for _, m in trials)
-    table = calibration(trials)
-    for kind in ("path", "target"):
-        row = table[kind]
-        assert row["n_intentional"] >= 4 and row["n_unintentional"] >= 2, row
-        assert 0.3 < row["APP_mm"] < 4.0 and 0.3 < row["ATP_s"] < 6.0, row
-    assert 0.6 < table["path"]["APP_mm"] < 2.5                         # near the thesis's 1.28 mm
-    assert 0.4 < table["target"]["APP_mm"] < 1.2                       # near the thesis's 0.75 mm
-    assert 0.5 <= table["path"]["auc_100ms"] < 0.97                    # informative, but far from perfect
-    # the early force of the two classes overlaps: some intentional segment starts weaker than some
-    # unintentional one at 100 ms, in both task kinds
-    for kind in ("path", "target"):
-        segs = [s for a, m in trials if m["task_kind"] == kind for s in segments_from_trial(a, m)]
-        f_int = [early_force(s) for s in segs if s.truth == 1]
-        f_un = [early_force(s) for s in segs if s.truth == -1]
-        assert min(f_int) < max(f_un), kind
+        trials = [(a, m) for _, _, a, m in simulate_cohort(4, 2, specs, ex)]
+    assert all(m["completed"] and m["preset"] == "novice" for _, m in trials)
+    cal = calibrate(trials, bootstrap=20)
+    assert cal["preset"] == "novice"
+    loose = {"unint_in_contact_0.5s": (">=", 0.10), "unint_in_contact_1s": (">=", 0.05),
+             "force_auc_100ms": ("<=", 0.85), "duration_auc": ("<=", 0.925), "labeller_agreement": (">=", 0.80),
+             "labeller_kappa": (">=", 0.6), "best_auc_1s": (">=", 0.70)}
+    for kind, tab in cal["kinds"].items():
+        for key, (cmp, bound) in loose.items():
+            assert _passes(key, cmp, bound, tab[key]["value"], kind), (kind, key, tab[key])
+            assert tab[key]["lo"] <= tab[key]["value"] + 1e-9 or not math.isfinite(tab[key]["lo"])
+        for key in ("APP_mm", "ATP_s"):
+            assert _passes(key, "±", 0.4, tab[key]["value"], kind), (kind, key, tab[key])
+    text = format_calibrate(cal)
+    assert text.count("PASS") + text.count("FAIL") == 2 * len(ROWS) + 1 and "preset: novice" in text

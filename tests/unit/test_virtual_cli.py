@@ -8,9 +8,11 @@ import sys
 
 import pytest
 
-from backend.cohorts import calibration, stored_trials
+from backend.calibration import calibrate
+from backend.cohorts import stored_trials
 from backend.db.engine import Database
-from backend.db.models import Protocol, ProtocolTask, Task, Trial
+from backend.db.models import Cohort, Protocol, ProtocolTask, Task, Trial
+from device.virtual.params import EXPERT
 from tests.support import ROOT
 
 
@@ -26,6 +28,10 @@ def test_bad_arguments_name_the_option(tmp_path):
     assert r.returncode == 2 and "--subjects" in r.stderr
     r = _aclab(tmp_path, "simulate", "--subjects", "1", "--protocol", "no-such-protocol")
     assert r.returncode == 2 and "--protocol" in r.stderr and "no-such-protocol" in r.stderr
+    r = _aclab(tmp_path, "simulate", "--subjects", "1", "--preset", "surgeon")
+    assert r.returncode == 2 and "--preset" in r.stderr and "novice" in r.stderr
+    r = _aclab(tmp_path, "calibrate", "--preset", "surgeon")
+    assert r.returncode == 2 and "--preset" in r.stderr
 
 
 @pytest.mark.slow
@@ -39,19 +45,25 @@ def test_simulate_stores_a_cohort_and_calibrate_reads_it_back(tmp_path):
         p = Protocol(name="tiny")
         p.items = [ProtocolTask(position=0, task_id=path.id), ProtocolTask(position=1, task_id=target.id)]
         s.add(p)
-    r = _aclab(tmp_path, "simulate", "--subjects", "2", "--seed", "4", "--protocol", "tiny", "--workers", "2")
+    r = _aclab(tmp_path, "simulate", "--subjects", "2", "--seed", "4", "--protocol", "tiny", "--workers", "2",
+               "--preset", "expert")
     assert r.returncode == 0, r.stderr
-    assert "cohort 1: 4 trials of 2 virtual subjects" in r.stdout
+    assert "cohort 1: 4 trials of 2 virtual subjects" in r.stdout and "preset expert" in r.stdout
     with db.session() as s:
         trials = s.query(Trial).filter_by(cohort_id=1).order_by(Trial.id).all()
         assert [t.source for t in trials] == ["virtual"] * 4 and all(t.status == "completed" for t in trials)
         assert [t.params["task_index"] for t in trials] == [0, 1, 0, 1]
         assert {t.params["seed"] for t in trials} == {4} and trials[0].params["model"] != trials[2].params["model"]
+        assert {t.params["preset"] for t in trials} == {"expert"}
+        cohort = s.get(Cohort, 1)                       # the store keeps the preset and its population
+        assert cohort.params["preset"] == "expert" and cohort.params["population"] == EXPERT.to_dict()
     r = _aclab(tmp_path, "calibrate", "--cohort", "1", "--json")
     assert r.returncode == 0, r.stderr
     printed = json.loads(r.stdout)
-    direct = calibration(stored_trials(url, 1))
+    direct = calibrate(stored_trials(url, 1), bootstrap=200)
+    assert printed["preset"] == direct["preset"] == "expert" and printed["settings"]["cohort"] == 1
     for kind in ("path", "target"):
-        assert printed[kind]["n_intentional"] == direct[kind]["n_intentional"] > 0
-        assert printed[kind]["APP_mm"] == pytest.approx(direct[kind]["APP_mm"])
-    assert "APP mm" in _aclab(tmp_path, "calibrate", "--cohort", "1").stdout
+        assert printed["kinds"][kind]["n_intentional"] == direct["kinds"][kind]["n_intentional"] > 0
+        assert printed["kinds"][kind]["APP_mm"]["value"] == pytest.approx(direct["kinds"][kind]["APP_mm"]["value"])
+    text = _aclab(tmp_path, "calibrate", "--cohort", "1").stdout
+    assert "APP mm" in text and "preset: expert" in text and ("PASS" in text or "FAIL" in text)
