@@ -7,7 +7,10 @@ core (goal ≥ 60× per core), the per-trial split of the servo step vs the virt
 store the whole cohort through the store's bulk writer into a fresh SQLite file (one writer in the parent,
 one transaction per subject) — the three candidates for "what dominates".
 
-    .venv/bin/python bench/bench_cohort.py [--subjects 12] [--workers 2] [--seed 1]
+    .venv/bin/python bench/bench_cohort.py [--subjects 12] [--workers 2] [--seed 1] [--preset novice]
+                                           [--profile-only]   (only the per-preset hand-model profile)
+
+The profile is printed for every preset side by side (easy = the first subject model, novice, expert).
 """
 from __future__ import annotations
 
@@ -24,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_PROTOCOL, DEFAULT_TARGET_TASKS  # noqa: E402
 from device.virtual import cohort as cohort_mod  # noqa: E402
 from device.virtual.cohort import simulate_cohort, simulate_trial  # noqa: E402
-from device.virtual.params import draw_subjects  # noqa: E402
+from device.virtual.params import PRESETS, draw_subjects  # noqa: E402
 
 
 class TimedHand:
@@ -46,9 +49,9 @@ class TimedHand:
         return out
 
 
-def hand_share(spec, task_index: int) -> tuple[float, float, int]:
+def hand_share(spec, task_index: int, preset: str = "novice") -> tuple[float, float, int]:
     """(loop seconds, hand seconds, steps) of one trial with the hand timed."""
-    subject = draw_subjects(1, 1)[0]
+    subject = draw_subjects(1, 1, PRESETS[preset])[0]
     timed: list[TimedHand] = []
     original = cohort_mod.ServoLoop
 
@@ -70,7 +73,21 @@ def main() -> None:
     ap.add_argument("--subjects", type=int, default=12)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--preset", default="novice", choices=list(PRESETS))
+    ap.add_argument("--profile-only", action="store_true")
     args = ap.parse_args()
+    print(f"preset {args.preset}; load: {os.getloadavg()[0]:.2f} (1-min average) on {os.cpu_count()} cores")
+    if not args.profile_only:
+        run_cohort_bench(args)
+    for kind, spec, j in (("path", DEFAULT_PATH_TASKS[0], 0), ("target", DEFAULT_TARGET_TASKS[0], 10)):
+        for preset in PRESETS:
+            loop_s, hand_s, n = hand_share(spec, j, preset)
+            print(f"profile {kind:6} trial, {preset:6}: {loop_s / n * 1e6:6.1f} µs/step total, hand model "
+                  f"{hand_s / n * 1e6:5.2f} µs/step ({hand_s / loop_s:5.1%}), servo step (device, FOAW, closest "
+                  f"point, force, recorder) {(loop_s - hand_s) / n * 1e6:6.1f} µs/step")
+
+
+def run_cohort_bench(args) -> None:
 
     # warm the numba caches / imports in this process first (the workers do the same on their first trial)
     simulate_trial(draw_subjects(1, 1)[0], DEFAULT_PATH_TASKS[5], 1, 5)
@@ -85,7 +102,8 @@ def main() -> None:
     n_tasks = len(DEFAULT_PROTOCOL)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as ex:
-        for _subj, _task, samples, meta in simulate_cohort(args.subjects, args.seed, executor=ex):
+        for _subj, _task, samples, meta in simulate_cohort(args.subjects, args.seed, executor=ex,
+                                                           population=args.preset):
             metas.append(meta)
             pending.append(dict(samples=samples, source="virtual", params={"seed": args.seed},
                                 task_snapshot={"kind": meta["task_kind"], "spec": meta["task_spec"]}))
@@ -119,11 +137,6 @@ def main() -> None:
     print(f"store writes (parent, one transaction per subject): {store_s:.2f} s for {steps} samples "
           f"({steps / store_s / 1e6:.2f} M samples/s), {size / 1e6:.1f} MB   = {store_s / wall:.1%} of the wall time")
 
-    for kind, spec, j in (("path", DEFAULT_PATH_TASKS[0], 0), ("target", DEFAULT_TARGET_TASKS[0], 10)):
-        loop_s, hand_s, n = hand_share(spec, j)
-        print(f"profile {kind:6} trial: {loop_s / n * 1e6:6.1f} µs/step total, hand model "
-              f"{hand_s / n * 1e6:5.2f} µs/step ({hand_s / loop_s:5.1%}), servo step (device, FOAW, closest "
-              f"point, force, recorder) {(loop_s - hand_s) / n * 1e6:6.1f} µs/step")
 
 
 if __name__ == "__main__":

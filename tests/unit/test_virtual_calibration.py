@@ -63,3 +63,15 @@ def test_small_novice_cohort_meets_the_targets_loosened():
             assert _passes(key, "±", 0.4, tab[key]["value"], kind), (kind, key, tab[key])
     text = format_calibrate(cal)
     assert text.count("PASS") + text.count("FAIL") == 2 * len(ROWS) + 1 and "preset: novice" in text
+
+
+def test_readme_calibration_table_is_rendered_from_the_committed_json():
+    import importlib.util
+
+    from tests.support import ROOT
+
+    path = ROOT / "docs" / "calibration" / "render_readme.py"
+    spec = importlib.util.spec_from_file_location("render_readme", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--check"]) == 0, "README calibration table is stale: run docs/calibration/render_readme.py"
