@@ -13,6 +13,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.analysis.datasets_store import load_fitted_model
@@ -29,7 +30,7 @@ from backend.analysis.training import (
     train,
 )
 from backend.db.engine import get_engine
-from backend.db.models import Report
+from backend.db.models import Cohort, Report, Trial
 from backend.db.samples import read_trial
 from device import tasks as T
 from models.evaluation import confusion_entries
@@ -110,10 +111,6 @@ def _git_commit() -> str:
 
 def cohort_presets(database_url: str, trial_ids: Sequence[int]) -> list[dict]:
     """The virtual cohorts behind these trials: id, seed, subjects and the population preset each used."""
-    from sqlalchemy import select
-
-    from backend.db.models import Cohort, Trial
-
     ids = [int(i) for i in trial_ids or []]
     with Session(get_engine(database_url)) as s:
         cohort_ids = sorted({c for c in s.scalars(select(Trial.cohort_id).where(Trial.id.in_(ids))) if c})
