@@ -6,13 +6,14 @@ may also expose `async def startup(app)` / `async def shutdown(app)` for its wor
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from contextlib import asynccontextmanager
+from pathlib import Path
 
 from fastapi import FastAPI
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
-from swagger_ui_bundle import swagger_ui_path
 
 import frontend
 from backend.config import Settings, get_settings
@@ -21,13 +22,15 @@ from backend.jobs import JobManager
 from backend.schemas import HealthOut
 
 FRONTEND = frontend.root()
+# Swagger UI 5 (renders OpenAPI 3.1) as shipped in the fastapi-offline package
+SWAGGER_UI_DIR = Path(importlib.util.find_spec("fastapi_offline").origin).parent / "static"
 
 ROUTER_MODULES: list[str] = [
     "backend.api.auth", "backend.api.workspace", "backend.api.tasks", "backend.api.protocols",
     "backend.api.subjects", "backend.api.sessions", "backend.api.trials", "backend.api.pages",
     "backend.api.runner",
     "backend.api.simulate",
-    "backend.api.analysis",
+    "backend.api.analysis", "backend.api.datasets",
     "backend.api.demo",
     "backend.api.contract",
 ]
@@ -59,11 +62,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.db = Database(settings.database_url)
 
     @app.get("/docs", include_in_schema=False, response_class=HTMLResponse)
-    def docs() -> HTMLResponse:  # Swagger UI from the swagger-ui-bundle package: no CDN
+    def docs() -> HTMLResponse:  # Swagger UI 5 from the fastapi-offline package: no CDN
         return get_swagger_ui_html(openapi_url=app.openapi_url, title="aclab — API",
                                    swagger_js_url="/docs-assets/swagger-ui-bundle.js",
                                    swagger_css_url="/docs-assets/swagger-ui.css",
-                                   swagger_favicon_url="/docs-assets/favicon-32x32.png")
+                                   swagger_favicon_url="/docs-assets/favicon.png")
 
     @app.get("/api/health", response_model=HealthOut)
     def health() -> dict:
@@ -76,5 +79,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for m in modules:
         app.include_router(m.router)
     app.mount("/static", StaticFiles(directory=FRONTEND / "static"), name="static")
-    app.mount("/docs-assets", StaticFiles(directory=swagger_ui_path), name="docs-assets")
+    app.mount("/docs-assets", StaticFiles(directory=SWAGGER_UI_DIR), name="docs-assets")
     return app

@@ -74,6 +74,7 @@ class SessionState(StrEnum):
     PAUSED = "paused"              # by the operator
     COMPLETED = "completed"
     ABORTED = "aborted"
+    REVOKED = "revoked"            # its link was revoked: nothing more runs
 
 
 def contract_dict() -> dict:

@@ -116,7 +116,7 @@ def _sizes(segs) -> dict:
 
 
 def build_datasets(progress: Progress, database_url: str, filters: dict, method: str = "random", seed: int = 0,
-                   name: str = "", margin: float | None = None) -> dict:
+                   name: str | dict[str, str] = "", margin: float | None = None) -> dict:
     """Job: segments of the selected trials → one dataset per task kind (stratified or by-subject split)."""
     flt = TrialFilter(**filters)
     by_kind = select_trials(database_url, flt)
@@ -136,7 +136,8 @@ def build_datasets(progress: Progress, database_url: str, filters: dict, method:
         by_key = {s.key: s for s in segs}
         sizes = {"train": _sizes([by_key[k] for k in ds.train]),
                  "validation": _sizes([by_key[k] for k in ds.validation])}
-        did = save_dataset(database_url, ds, name or f"{kind} {method} seed {seed}")
+        label = name.get(kind) if isinstance(name, dict) else name     # the API passes unique names per kind
+        did = save_dataset(database_url, ds, label or f"{kind} {method} seed {seed}")
         with Session(get_engine(database_url)) as s, s.begin():
             row = s.get(DatasetRow, did)
             row.meta = {**row.meta, "trial_ids": ids, "filters": flt.to_dict(), "sizes": sizes, "method": method,

@@ -7,10 +7,11 @@ GET /api/jobs/{id}.  Validation → 422 naming the field; unknown ids → 404.  
 """
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from typing import Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Query
+from fastapi import APIRouter, Depends, HTTPException, Query, Response
 from fastapi.responses import FileResponse, HTMLResponse
 from pydantic import BaseModel, Field, field_validator
 from sqlalchemy import func, select
@@ -42,17 +43,6 @@ from models.report.html import rebase
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
 ClassifierName = Literal[tuple(registry.names())]  # type: ignore[valid-type]  # the registered classifiers
-
-
-class DatasetIn(BaseModel):
-    task_kind: Literal["path", "target", "both"] = "both"
-    subjects: list[str] | None = Field(None, description="subject codes; null = all")
-    source: Literal["mouse", "virtual", "device"] | None = None
-    trial_ids: list[int] | None = None
-    method: Literal["random", "subject"] = "random"
-    seed: int = Field(0, ge=0, le=2**31 - 1)
-    name: str = Field("", max_length=200)
-    label_margin: float | None = Field(None, ge=0.0, le=0.02, description="labeller margin, m")
 
 
 class TrainingIn(BaseModel):
@@ -123,18 +113,6 @@ def options(s: Session = Depends(get_db_session)) -> dict:
 
 
 # ------------------------------------------------------------------ datasets
-@router.post("/api/datasets", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
-def create_datasets(body: DatasetIn, db: Database = Depends(get_db), jobs: JobManager = Depends(get_jobs)) -> dict:
-    url = db.url
-    flt = training.TrialFilter(None if body.task_kind == "both" else body.task_kind, body.subjects, body.source,
-                               body.trial_ids)
-    if not training.select_trials(url, flt):
-        field = "trial_ids" if body.trial_ids else ("subjects" if body.subjects else "task_kind")
-        raise _unprocessable(field, "no completed trials match these filters")
-    return _submit(jobs, "dataset", training.build_datasets, database_url=url, filters=flt.to_dict(),
-                   method=body.method, seed=body.seed, name=body.name, margin=body.label_margin)
-
-
 @router.get("/api/datasets", response_model=list[DatasetOut], response_model_exclude_unset=True)
 def list_datasets(s: Session = Depends(get_db_session)) -> list[dict]:
     return [training.dataset_info(r) for r in s.scalars(select(Dataset).order_by(Dataset.id))]
@@ -267,6 +245,22 @@ def _report_info(row: Report) -> dict:
 @router.get("/api/reports", response_model=list[ReportOut], response_model_exclude_unset=True)
 def list_reports(s: Session = Depends(get_db_session)) -> list[dict]:
     return [_report_info(r) for r in s.scalars(select(Report).order_by(Report.id))]
+
+
+@router.delete("/api/reports/{report_id:int}", status_code=204, response_class=Response)
+def delete_report(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings),
+                  jobs: JobManager = Depends(get_jobs)):
+    """A report's row and its folder of files (409 while it is being built)."""
+    row = _get(s, Report, report_id, "report")
+    building = any(j.kind == "report" and j.status in ("queued", "running") for j in jobs.jobs.values())
+    if (row.meta or {}).get("status") == "building" and building:
+        raise HTTPException(409, f"report {report_id} is still being built")
+    folder = Path(((row.meta or {}).get("files") or {}).get("folder")
+                  or reports.report_folder(settings.data_dir, report_id))
+    s.delete(row)
+    s.commit()
+    shutil.rmtree(folder, ignore_errors=True)
+    return Response(status_code=204)
 
 
 def _report_file(settings: Settings, s: Session, report_id: int, name: str) -> Path:

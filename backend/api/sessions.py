@@ -1,31 +1,50 @@
-"""/api/sessions: a subject running a protocol.  POST gives the subject's link /s/{token}; the token is the
-only key a subject holds.  GET /api/s/{token}/session is the subject-side view of its own session (it
+"""/api/sessions: a subject running a protocol.  POST gives the subject's link /s/{token} (`link`) and its
+absolute URL on this server (`url`); the token is the only key a subject holds.  POST
+/api/sessions/{id}/revoke ends the link: the live session is closed (a running trial ends as interrupted),
+the token is replaced by one nobody holds (the old link answers 404), the subject cookies of the session
+are deleted and the status becomes "revoked".  GET /api/sessions/{id}/qr.svg is the URL as a QR code
+(segno, rendered here: no CDN).  GET /api/s/{token}/session is the subject-side view of its own session (it
 also gives the browser the subject cookie); the runner stage adds the other /api/s/{token}/... endpoints
 with `backend.require_subject_session`."""
 from __future__ import annotations
 
+import io
 import secrets
 
+import segno
+
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
-from sqlalchemy import select
+from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
 from backend import auth
-from backend.api.deps import get_db_session, require_operator, require_subject_session
-from backend.db.models import Protocol, Subject, SubjectSession
+from backend.api.deps import get_db_session, get_session_manager, require_operator, require_subject_session
+from backend.db.models import AuthToken, Protocol, Subject, SubjectSession
+from backend.runner.manager import SessionManager
 from backend.schemas import SessionIn, SessionOut, SubjectSessionOut, field_error
 
 router = APIRouter(tags=["sessions"])
 operator = [Depends(require_operator)]
 
 
-def session_out(x: SubjectSession) -> SessionOut:
-    return SessionOut(id=x.id, subject_id=x.subject_id, protocol_id=x.protocol_id, token=x.token,
-                      link=f"/s/{x.token}", status=x.status, position=x.position, created_at=x.created_at)
+def session_out(x: SubjectSession, request: Request | None = None) -> SessionOut:
+    revoked = x.status == "revoked"
+    link = None if revoked else f"/s/{x.token}"
+    url = None if revoked or request is None else str(request.base_url).rstrip("/") + link
+    return SessionOut(id=x.id, subject_id=x.subject_id, protocol_id=x.protocol_id,
+                      token=None if revoked else x.token, link=link, url=url, status=x.status,
+                      position=x.position, created_at=x.created_at)
+
+
+def _get(s: Session, session_id: int) -> SubjectSession:
+    x = s.get(SubjectSession, session_id)
+    if x is None:
+        raise HTTPException(404, f"no session {session_id}")
+    return x
 
 
 @router.post("/api/sessions", response_model=SessionOut, status_code=201, dependencies=operator)
-def create_session(body: SessionIn, s: Session = Depends(get_db_session)):
+def create_session(body: SessionIn, request: Request, s: Session = Depends(get_db_session)):
     if s.get(Subject, body.subject_id) is None:
         raise field_error(["body", "subject_id"], f"no subject {body.subject_id}")
     if s.get(Protocol, body.protocol_id) is None:
@@ -34,23 +53,51 @@ def create_session(body: SessionIn, s: Session = Depends(get_db_session)):
                        token=secrets.token_urlsafe(24), status="created", position={"next_index": 0})
     s.add(x)
     s.commit()
-    return session_out(x)
+    return session_out(x, request)
 
 
 @router.get("/api/sessions", response_model=list[SessionOut], dependencies=operator)
-def list_sessions(subject_id: int | None = None, s: Session = Depends(get_db_session)):
+def list_sessions(request: Request, subject_id: int | None = None, s: Session = Depends(get_db_session)):
     q = select(SubjectSession).order_by(SubjectSession.id)
     if subject_id is not None:
         q = q.where(SubjectSession.subject_id == subject_id)
-    return [session_out(x) for x in s.scalars(q)]
+    return [session_out(x, request) for x in s.scalars(q)]
 
 
 @router.get("/api/sessions/{session_id}", response_model=SessionOut, dependencies=operator)
-def get_session(session_id: int, s: Session = Depends(get_db_session)):
-    x = s.get(SubjectSession, session_id)
-    if x is None:
-        raise HTTPException(404, f"no session {session_id}")
-    return session_out(x)
+def get_session(session_id: int, request: Request, s: Session = Depends(get_db_session)):
+    return session_out(_get(s, session_id), request)
+
+
+@router.post("/api/sessions/{session_id}/revoke", response_model=SessionOut, dependencies=operator)
+def revoke_session(session_id: int, request: Request, s: Session = Depends(get_db_session),
+                   runner: SessionManager = Depends(get_session_manager)):
+    """End the session's link for good (409 if it is already revoked)."""
+    x = _get(s, session_id)
+    if x.status == "revoked":
+        raise HTTPException(409, f"session {session_id} is already revoked")
+    runner.drop(session_id)               # may write the checkpoint: reread the row after it
+    s.expire_all()
+    x = _get(s, session_id)
+    x.token = "revoked-" + secrets.token_urlsafe(24)
+    x.status = "revoked"
+    s.execute(delete(AuthToken).where(AuthToken.session_id == session_id)
+              .execution_options(synchronize_session=False))
+    s.commit()
+    return session_out(x, request)
+
+
+@router.get("/api/sessions/{session_id}/qr.svg", dependencies=operator,
+            response_class=Response, responses={200: {"content": {"image/svg+xml": {}}}})
+def session_qr(session_id: int, request: Request, s: Session = Depends(get_db_session)) -> Response:
+    """The subject link's absolute URL as a QR code (SVG), for a second screen or a phone."""
+    out = session_out(_get(s, session_id), request)
+    if out.url is None:
+        raise HTTPException(404, f"session {session_id} is revoked: it has no link")
+    buf = io.BytesIO()
+    segno.make(out.url, error="m").save(buf, kind="svg", scale=4, border=2, xmldecl=False,
+                                        title=f"aclab session {session_id}")
+    return Response(buf.getvalue(), media_type="image/svg+xml", headers={"Cache-Control": "no-store"})
 
 
 @router.get("/api/s/{token}/session", response_model=SubjectSessionOut)

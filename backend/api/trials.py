@@ -1,19 +1,29 @@
 """/api/trials: recorded trials (metadata incl. the task snapshot and the real-time block m, q, ΔT_real)
-and their samples as CSV (one row per sample, header "name [unit]") or .npz."""
+and their samples as CSV (one row per sample, header "name [unit]") or .npz.
+
+The list filters by task kind, task, subject, session, source and status and pages with limit/offset; the
+total number of matches is in the X-Total-Count header.  GET /api/trials/{id}/trace is a decimated view of
+the traces the trial page plots (|f|, penetration, tip and hand) with the task geometry rebuilt from the
+trial's own task snapshot (so a task edited later does not change an old trial's picture)."""
 from __future__ import annotations
 
 from typing import Literal
 
+import numpy as np
+
 from fastapi import APIRouter, Depends, HTTPException, Query, Response
 from fastapi.responses import StreamingResponse
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.api.deps import get_db, get_db_session, require_operator
 from backend.db import Database
 from backend.db.models import Subject, Trial
-from backend.db.samples import iter_csv, trial_npz
-from backend.schemas import TrialDetail, TrialOut
+from backend.db.samples import iter_csv, read_samples, trial_npz
+from backend.schemas import TrialDetail, TrialOut, TrialTraceOut
+from device.recorder import COL
+from device.tasks import build_task, spec_from_dict, task_geometry_dict
+from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[Depends(require_operator)])
 
@@ -34,17 +44,20 @@ def _fields(t: Trial, code: str | None) -> dict:
 
 
 @router.get("", response_model=list[TrialOut])
-def list_trials(task_kind: Literal["path", "target"] | None = None, subject_id: int | None = None,
+def list_trials(response: Response, task_kind: Literal["path", "target"] | None = None,
+                task_id: int | None = Query(None, ge=1), subject_id: int | None = Query(None, ge=1),
                 source: Literal["mouse", "virtual", "device"] | None = None,
                 status: Literal["running", "completed", "interrupted", "aborted"] | None = None,
-                session_id: int | None = None, limit: int = Query(1000, ge=1, le=100000),
-                offset: int = Query(0, ge=0), s: Session = Depends(get_db_session)):
+                session_id: int | None = Query(None, ge=1), limit: int = Query(1000, ge=1, le=100000),
+                offset: int = Query(0, ge=0, le=2**62), s: Session = Depends(get_db_session)):
     q = select(Trial, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id)
-    for col, val in ((Trial.task_kind, task_kind), (Trial.subject_id, subject_id), (Trial.source, source),
-                     (Trial.status, status), (Trial.session_id, session_id)):
+    n = select(func.count(Trial.id))
+    for col, val in ((Trial.task_kind, task_kind), (Trial.task_id, task_id), (Trial.subject_id, subject_id),
+                     (Trial.source, source), (Trial.status, status), (Trial.session_id, session_id)):
         if val is not None:
-            q = q.where(col == val)
+            q, n = q.where(col == val), n.where(col == val)
     rows = s.execute(q.order_by(Trial.id).limit(limit).offset(offset)).all()
+    response.headers["X-Total-Count"] = str(s.scalar(n))
     return [TrialOut(**_fields(t, code)) for t, code in rows]
 
 
@@ -53,6 +66,34 @@ def get_trial(trial_id: int, s: Session = Depends(get_db_session)):
     t, code = _row(s, trial_id)
     return TrialDetail(**_fields(t, code), task_snapshot=t.task_snapshot,
                        channels=[tuple(c) for c in t.channels])
+
+
+def _geometry(snapshot: dict) -> tuple[dict | None, dict]:
+    """The task geometry of a trial's snapshot and the workspace it was recorded in (SI)."""
+    try:
+        ws = Workspace.from_dict(snapshot["workspace"]) if snapshot.get("workspace") else DEFAULT_WORKSPACE
+    except (ValueError, TypeError, KeyError):
+        ws = DEFAULT_WORKSPACE
+    try:
+        geometry = task_geometry_dict(build_task(spec_from_dict(snapshot["kind"], dict(snapshot["spec"])), ws))
+    except (ValueError, TypeError, KeyError):
+        geometry = None                 # an imported trial may carry a snapshot this version cannot rebuild
+    return geometry, ws.to_dict()
+
+
+@router.get("/{trial_id}/trace", response_model=TrialTraceOut)
+def trace(trial_id: int, points: int = Query(2000, ge=10, le=20000), s: Session = Depends(get_db_session),
+          db: Database = Depends(get_db)):
+    """Every k-th sample (k = ceil(N / points)) of t [s], |f| [N], penetration, x, y, hx, hy [m]."""
+    t, _ = _row(s, trial_id)
+    a = read_samples(db, trial_id)
+    step = max(1, -(-len(a) // points))
+    a = a[::step]
+    f = np.linalg.norm(a[:, [COL["fx"], COL["fy"], COL["fz"]]], axis=1) if len(a) else np.empty(0)
+    geometry, ws = _geometry(t.task_snapshot or {})
+    col = {k: a[:, COL[k]].tolist() for k in ("x", "y", "hx", "hy", "penetration")}
+    return TrialTraceOut(trial_id=trial_id, step=step, n_samples=int(t.n_samples), t=a[:, COL["t_sim"]].tolist(),
+                         f=f.tolist(), geometry=geometry, workspace=ws, **col)
 
 
 @router.get("/{trial_id}/samples.csv", response_class=StreamingResponse)

@@ -60,8 +60,8 @@ class LiveSession:
         self.rest_s = float(cp.get("rest_s", rest_s))
         if rec.status == "completed" or self.next_index >= len(rec.items):
             self.state = S.COMPLETED
-        elif rec.status == "aborted":
-            self.state = S.ABORTED
+        elif rec.status in (S.ABORTED, S.REVOKED):
+            self.state = S(rec.status)       # a revoked session's link no longer works: nothing more runs
         elif rec.status == "running":
             self.state = S.INSTRUCTIONS      # resumed after a restart, at the first unfinished trial
         else:
@@ -128,7 +128,7 @@ class LiveSession:
 
     def pause(self) -> None:
         with self.lock:
-            if self.state in (S.WAITING, S.PAUSED, S.COMPLETED, S.ABORTED):
+            if self.state in (S.WAITING, S.PAUSED, S.COMPLETED, S.ABORTED, S.REVOKED):
                 raise SessionError(f"cannot pause: the session is {self.state}")
             if self.state == S.RUNNING:
                 self._end_trial("interrupted")
@@ -149,7 +149,7 @@ class LiveSession:
 
     def abort(self) -> None:
         with self.lock:
-            if self.state in (S.COMPLETED, S.ABORTED):
+            if self.state in (S.COMPLETED, S.ABORTED, S.REVOKED):
                 raise SessionError(f"cannot abort: the session is {self.state}")
             if self.state == S.RUNNING:
                 self._end_trial("aborted")

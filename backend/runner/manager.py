@@ -46,6 +46,13 @@ class SessionManager:
                 self.sessions[session_id] = live
             return live
 
+    def drop(self, session_id: int) -> None:
+        """Close and forget a session's live state (a running trial ends as interrupted)."""
+        with self._lock:
+            live = self.sessions.pop(session_id, None)
+        if live is not None:
+            live.close()
+
     def live(self) -> list[LiveSession]:
         with self._lock:
             return list(self.sessions.values())

@@ -123,8 +123,9 @@ class SessionOut(BaseModel):
     id: int
     subject_id: int
     protocol_id: int
-    token: str
-    link: str
+    token: str | None = Field(description="the subject's capability; null once revoked")
+    link: str | None = Field(description="/s/{token}; null once revoked")
+    url: str | None = Field(None, description="the link's absolute URL on this server; null once revoked")
     status: str
     position: dict[str, Any]
     created_at: datetime
@@ -162,3 +163,20 @@ class TrialOut(BaseModel):
 class TrialDetail(TrialOut):
     task_snapshot: dict[str, Any]
     channels: list[tuple[str, str]]
+
+
+class TrialTraceOut(BaseModel):
+    """Decimated traces of one trial (SI) and its task geometry from the trial's snapshot."""
+    trial_id: int
+    step: int = Field(description="every step-th sample of the 1 kHz record")
+    n_samples: int
+    t: list[float] = Field(description="s")
+    f: list[float] = Field(description="|f|, N")
+    penetration: list[float] = Field(description="m")
+    x: list[float] = Field(description="tip, m")
+    y: list[float]
+    hx: list[float] = Field(description="hand, m")
+    hy: list[float]
+    geometry: dict[str, Any] | None = Field(description="device/tasks.py task_geometry_dict; null if the "
+                                                        "snapshot cannot be rebuilt")
+    workspace: dict[str, Any]

@@ -6,14 +6,6 @@
   const $ = id => document.getElementById(id);
   const A = ACLAB;
 
-  function addNavLink() {
-    const nav = $("nav");
-    if (!nav || nav.querySelector('a[href="/ui/analysis"]')) return;
-    const a = document.createElement("a");
-    a.href = "/ui/analysis"; a.textContent = "Analysis"; a.className = "current";
-    nav.appendChild(a);
-  }
-
   /** Poll a job until done/failed, driving a <progress> and its message; resolves with the job. */
   async function follow(jobId, bar, msg) {
     msg.classList.remove("error");
@@ -178,7 +170,6 @@
   }
 
   document.addEventListener("DOMContentLoaded", async () => {
-    addNavLink();
     $("dataset-form").addEventListener("submit", buildDataset);
     $("training-form").addEventListener("submit", train);
     $("report-form").addEventListener("submit", buildReport);

@@ -26,10 +26,13 @@ async function refresh() {
     tr.dataset.id = s.id;
     if (s.id === selected) tr.className = "selected";
     const prog = l ? `${l.progress.block || ""} ${l.progress.k}/${l.progress.n}` : `next ${s.position.next_index}`;
-    tr.innerHTML = `<td>${s.id}</td><td>${l ? l.subject : s.subject_id}</td><td>${l ? l.protocol : s.protocol_id}</td>` +
-      `<td class="state">${l ? l.state : s.status}</td><td>${prog}</td><td><a href="${s.link}" target="_blank">${s.link}</a></td>` +
-      `<td><button type="button" class="select">watch</button></td>`;
-    tr.querySelector(".select").onclick = () => select(s.id);
+    for (const [v, cls] of [[s.id], [l ? l.subject : s.subject_id], [l ? l.protocol : s.protocol_id], [l ? l.state : s.status, "state"], [prog]]) {
+      const td = document.createElement("td"); td.textContent = v; if (cls) td.className = cls; tr.appendChild(td);
+    }
+    const link = document.createElement("td"); AclabLinks.linkCell(link, s); tr.appendChild(link);
+    const btn = document.createElement("button"); btn.type = "button"; btn.className = "select"; btn.textContent = "watch";
+    btn.onclick = () => select(s.id);
+    const td = document.createElement("td"); td.appendChild(btn); tr.appendChild(td);
     tbody.appendChild(tr);
   }
 }
@@ -104,5 +107,6 @@ async function act(name) {
   refresh();
 }
 for (const name of ["start", "pause", "resume", "skip-rest", "abort"]) $(`btn-${name}`).onclick = () => act(name);
-refresh();
+const wanted = Number(new URLSearchParams(location.search).get("session"));
+if (wanted) select(wanted); else refresh();
 setInterval(refresh, 3000);

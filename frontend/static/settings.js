@@ -140,25 +140,7 @@ const ACLAB = (() => {
     return false;
   }
 
-  const PAGES = [["/ui/workspace", "Workspace"], ["/ui/path", "Path-following"], ["/ui/target", "Target-reaching"],
-                 ["/ui/tasks", "Protocol tasks"], ["/ui/subjects", "Subjects"]];
-
-  function nav() {
-    const el = document.getElementById("nav");
-    if (!el) return;
-    el.innerHTML = "";
-    const home = document.createElement("a"); home.href = "/"; home.textContent = "Home"; el.appendChild(home);
-    for (const [href, label] of PAGES) {
-      const a = document.createElement("a");
-      a.href = href; a.textContent = label;
-      if (location.pathname === href) a.className = "current";
-      el.appendChild(a);
-    }
-  }
-
   function query(name) { return new URLSearchParams(location.search).get(name); }
-
-  document.addEventListener("DOMContentLoaded", nav);
 
   /** Workspace in SI for the previews; falls back to the thesis bounds when the API has none. */
   async function workspace() {

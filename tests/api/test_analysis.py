@@ -225,29 +225,17 @@ def test_report_files(api, chain):
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "t"]
 
 
-@pytest.mark.slow
-def test_training_without_intentional_segments_fails_clearly(api):
-    client, _, _ = api
-    # labeller margin 0: the detours run at R_o + 0.5 mm, so no path segment is labelled intentional
-    r = client.post("/api/datasets", json={"task_kind": "path", "subjects": ["S01", "S02"], "label_margin": 0.0})
-    assert r.status_code == 202, r.text
-    job = wait_job(client, r.json()["job_id"])
-    assert job["status"] == "done", job["error"]
-    d = job["result"]["datasets"][0]
-    assert d["sizes"]["train"]["intentional"] == d["sizes"]["validation"]["intentional"] == 0
-    r = client.post("/api/training", json={"dataset_id": d["id"], "classifiers": ["stnn"]})
-    job = wait_job(client, r.json()["job_id"])
-    assert job["status"] == "failed"
-    assert "training needs both classes (got 0 intentional" in job["error_message"]
-    assert client.get("/api/models", params={"dataset_id": d["id"]}).json() == []
+# A selection without intentional segments is now refused when the dataset is built (422 naming the
+# field): tests/api/test_operator_day.py::test_a_dataset_that_cannot_train_is_refused_at_build_time.
 
 
 def test_bad_requests_are_422_with_the_field(api):
     client, _, _ = api
-    cases = [("/api/datasets", {"task_kind": "circle"}, ["body", "task_kind"]),
-             ("/api/datasets", {"seed": -1}, ["body", "seed"]),
-             ("/api/datasets", {"subjects": ["nobody"]}, ["body", "subjects"]),
-             ("/api/datasets", {"label_margin": 1.0}, ["body", "label_margin"]),
+    cases = [("/api/datasets", {"task_kind": "circle", "source": "virtual"}, ["body", "task_kind"]),
+             ("/api/datasets", {"seed": -1, "source": "virtual"}, ["body", "seed"]),
+             ("/api/datasets", {"subjects": ["nobody"], "source": "virtual"}, ["body", "subjects"]),
+             ("/api/datasets", {"label_margin": 1.0, "source": "virtual"}, ["body", "label_margin"]),
+             ("/api/datasets", {"task_kind": "path"}, ["body", "source"]),
              ("/api/training", {"dataset_id": 1, "classifiers": ["svm"]}, ["body", "classifiers", 0]),
              ("/api/training", {"dataset_id": 1, "classifiers": []}, ["body", "classifiers"]),
              ("/api/training", {"dataset_id": 1, "mode": "all"}, ["body", "mode"]),
