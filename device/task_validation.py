@@ -20,12 +20,18 @@ class TaskValidationError(ValueError):
         self.reason = reason
 
 
-def check_number(spec, name: str, lo: float, hi: float, lo_open: bool = True) -> float:
+# how a bound is quoted: the SI unit of the spec → (factor, the unit the settings pages show)
+SHOWN_AS = {"m": (1e3, "mm"), "N/m": (1e-3, "N/mm"), "N·s/m": (1.0, "N·s/m")}
+
+
+def check_number(spec, name: str, lo: float, hi: float, lo_open: bool = True, unit: str = "m") -> float:
+    """A finite number in (lo, hi] (or [lo, hi]); the reason quotes the bounds in the pages' unit."""
     v = getattr(spec, name)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise TaskValidationError(name, "must be a finite number")
     if (v <= lo if lo_open else v < lo) or v > hi:
-        raise TaskValidationError(name, f"must be {'>' if lo_open else '≥'} {lo:g} and ≤ {hi:g} (SI units)")
+        k, shown = SHOWN_AS[unit]
+        raise TaskValidationError(name, f"must be {'>' if lo_open else '≥'} {lo * k:g} and ≤ {hi * k:g} {shown}")
     return float(v)
 
 

@@ -165,8 +165,8 @@ def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE
     n_obst = check_count(spec, "n_obstacles", 0, MAX_COUNT)
     r_obst = check_number(spec, "obstacle_radius", 0.0, MAX_LENGTH)
     r_tube = check_number(spec, "tube_radius", 0.0, MAX_LENGTH)
-    K = check_number(spec, "K", 0.0, MAX_K)
-    D = check_number(spec, "D", 0.0, MAX_D, lo_open=False)
+    K = check_number(spec, "K", 0.0, MAX_K, unit="N/m")
+    D = check_number(spec, "D", 0.0, MAX_D, lo_open=False, unit="N·s/m")
     seed = check_seed(spec)
     a, b = start[:2], end[:2]
     if np.hypot(*(b - a)) < 10 * PATH_SPACING + 2 * r_tube:
@@ -229,8 +229,8 @@ def build_target_task(spec: TargetTaskSpec, workspace: Workspace = DEFAULT_WORKS
     R = check_number(spec, "radius", 0.0, MAX_LENGTH)
     d_h = check_number(spec, "d_helpful", 0.0, MAX_LENGTH)
     d_nh = check_number(spec, "d_not_helpful", 0.0, MAX_LENGTH)
-    K = check_number(spec, "K", 0.0, MAX_K)
-    D = check_number(spec, "D", 0.0, MAX_D, lo_open=False)
+    K = check_number(spec, "K", 0.0, MAX_K, unit="N/m")
+    D = check_number(spec, "D", 0.0, MAX_D, lo_open=False, unit="N·s/m")
     seed = check_seed(spec)
     if d_nh >= R:
         raise TaskValidationError("d_not_helpful", f"must be smaller than the radius ({mm(R)}) so the centre "

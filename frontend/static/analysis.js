@@ -26,7 +26,7 @@
     A.clearErrors(form);
     const r = await A.api("POST", url, body);
     if (r.ok) return r;
-    if (r.status === 422 && r.data) {
+    if ((r.status === 422 || r.status === 409) && r.data && Array.isArray(r.data.detail)) {
       A.showErrors(form, A.detailErrors(r.data.detail));
       A.status("Please correct the highlighted fields.", true);
     } else {
@@ -34,6 +34,20 @@
       A.status(`Request failed (HTTP ${r.status}) ${typeof d === "string" ? d : JSON.stringify(d || "")}`, true);
     }
     return null;
+  }
+
+  /** A cell with a Delete button: confirm, DELETE `url`, then `reload`; a refusal goes to the status line. */
+  function deleteCell(what, url, reload) {
+    const td = document.createElement("td"), b = document.createElement("button");
+    b.type = "button"; b.className = "delete"; b.textContent = "Delete";
+    b.addEventListener("click", async () => {
+      if (!confirm(`Delete ${what}? This cannot be undone.`)) return;
+      const r = await A.api("DELETE", url);
+      if (r.ok) { A.status(`Deleted ${what}.`, false); await reload(); }
+      else A.status(`Not deleted (HTTP ${r.status}): ${typeof (r.data && r.data.detail) === "string" ? r.data.detail : JSON.stringify(r.data)}`, true);
+    });
+    td.appendChild(b);
+    return td;
   }
 
   function intOrRaw(v) { return /^-?\d+$/.test(v.trim()) ? parseInt(v, 10) : v; }
@@ -68,6 +82,8 @@
         <td>${va.intentional ?? "?"} / ${va.unintentional ?? "?"}</td><td class="models">${count[d.id] || 0}</td>`;
       row.children[2].textContent = d.name;
       row.querySelector("input").checked = checked.has(d.id);
+      row.appendChild(deleteCell(`dataset ${d.id} (${d.name}) and its ${count[d.id] || 0} trained model(s)`,
+                                 `/api/datasets/${d.id}`, () => loadDatasets()));
       body.appendChild(row);
     }
   }
@@ -90,6 +106,7 @@
       } else if (rep.error) {
         row.children[3].textContent = rep.error;
       }
+      row.appendChild(deleteCell(`report ${rep.id} (${rep.title}) and its files`, `/api/reports/${rep.id}`, loadReports));
       body.appendChild(row);
     }
   }
@@ -118,10 +135,14 @@
     const body = { task_kind: $("task_kind").value, method: $("method").value, seed: intOrRaw($("dataset-seed").value),
                    name: $("dataset-name").value };
     if (subjects.length) body.subjects = subjects;
-    if ($("source").value) body.source = $("source").value;
+    if ($("source").value) body.source = $("source").value;     // required: the API names it when missing
     if (margin) body.label_margin = isNaN(+margin) ? margin : A.toSI(+margin, "mm");
     const r = await submit($("dataset-form"), "/api/datasets", body);
-    if (!r) return;
+    if (!r) {
+      const span = document.querySelector('#dataset-form [data-error-for="source"]');
+      if (!body.source && span) span.textContent = "pick where the trials come from (sources are never mixed)";
+      return;
+    }
     const job = await follow(r.data.job_id, $("dataset-progress"), $("dataset-message"));
     if (job && job.status === "done") {
       const ids = job.result.datasets.map(d => d.id);

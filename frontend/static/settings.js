@@ -88,6 +88,29 @@ const ACLAB = (() => {
     return general;
   }
 
+  /** Clear the error of the field `key` (its span and its inputs' highlight): the user is fixing it. */
+  function clearFieldError(root, key) {
+    const parts = key.split(".");
+    for (let n = parts.length; n > 0; n--) {
+      const k = parts.slice(0, n).join(".");
+      const span = root.querySelector(`[data-error-for="${k}"]`);
+      if (span) {
+        span.textContent = "";
+        root.querySelectorAll(`[data-key="${k}"], [data-key^="${k}."]`).forEach(el => el.classList.remove("invalid"));
+        return;
+      }
+    }
+  }
+
+  // editing a field clears its stale error (a new Plot/Save checks it again)
+  for (const type of ["input", "change"]) {
+    document.addEventListener(type, ev => {
+      const el = ev.target.closest && ev.target.closest("[data-key]");
+      const form = el && el.closest("form");
+      if (form) clearFieldError(form, el.dataset.key);
+    });
+  }
+
   function showErrors(root, errors) { Object.entries(errors).forEach(([k, m]) => showError(root, k, m)); }
 
   /** Map FastAPI's 422 detail to field keys: the loc without its leading "body" ("spec.start", "x_min"). */
@@ -150,8 +173,8 @@ const ACLAB = (() => {
 
   /**
    * The path-following / target-reaching editor (Fig. 2.7, 2.9): pick a task, edit it in mm, "Plot" previews
-   * without saving (POST /api/tasks/preview), "Update" saves the picked task (PUT, or POST when new),
-   * "Save" stores the form as a new task (POST).  opts: {kind, defaults: {name, spec}, describe(geometry)}.
+   * without saving (POST /api/tasks/preview), "Update" saves the picked task (PUT; disabled when none is
+   * picked), "Save as new" stores the form as a new task (POST).  opts: {kind, defaults: {name, spec}, describe(geometry)}.
    */
   async function taskEditor(opts) {
     const form = document.getElementById("task-form");
@@ -181,9 +204,10 @@ const ACLAB = (() => {
     }
 
     async function pick(id) {
-      clearErrors(form);
+      begin(form);                        // another task: no stale error or status
       if (!id) {
         current = null;
+        document.getElementById("update").disabled = true;   // "Update" saves this task; none is picked
         fillForm(form, opts.defaults);
         await plot();
         return;
@@ -191,6 +215,7 @@ const ACLAB = (() => {
       const r = await api("GET", `/api/tasks/${id}`);
       if (!report(form, r)) return;
       current = r.data.id;
+      document.getElementById("update").disabled = false;
       fillForm(form, { name: r.data.name, spec: r.data.spec });
       history.replaceState(null, "", `${location.pathname}?id=${current}`);
       if (r.data.geometry) draw(r.data.geometry); else await plot();
@@ -220,6 +245,7 @@ const ACLAB = (() => {
       const r = asNew || current === null ? await api("POST", "/api/tasks", b) : await api("PUT", `/api/tasks/${current}`, b);
       if (!report(form, r)) return;
       current = r.data.id ?? current;
+      document.getElementById("update").disabled = false;
       await refreshList(current);
       history.replaceState(null, "", `${location.pathname}?id=${current}`);
       if (r.data.geometry) draw(r.data.geometry); else await preview(b);
@@ -241,5 +267,5 @@ const ACLAB = (() => {
   }
 
   return { toSI, fromSI, formatValue, fillForm, readForm, clearErrors, showError, showErrors, detailErrors, api,
-           items, status, report, query, workspace, taskEditor, begin };
+           items, status, report, query, workspace, taskEditor, begin, clearFieldError };
 })();

@@ -1,0 +1,86 @@
+/* aclab trial page: the trial's record, its traces over time (|f|, penetration, tip and hand x/y; from
+ * GET /api/trials/{id}/trace, decimated by the server), the tip's path over the task geometry rebuilt from
+ * the trial's own snapshot, and the raw samples as CSV/NPZ.  Hand-written SVG; textContent only. */
+"use strict";
+
+(() => {
+  const $ = id => document.getElementById(id);
+  const A = ACLAB;
+  const NS = "http://www.w3.org/2000/svg";
+
+  function node(tag, attrs, parent) {
+    const e = document.createElementNS(NS, tag);
+    for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+    if (parent) parent.appendChild(e);
+    return e;
+  }
+
+  /** A line chart of series [{y: [...], color, dashed}] over t (s) with a y label and its range. */
+  function chart(svg, t, series, label) {
+    svg.textContent = "";
+    const W = svg.clientWidth || 700, H = svg.clientHeight || 150, L = 64, R = 8, T = 8, B = 22;
+    svg.setAttribute("viewBox", `0 0 ${W} ${H}`);
+    let lo = Infinity, hi = -Infinity;
+    for (const s of series) for (const v of s.y) { if (v < lo) lo = v; if (v > hi) hi = v; }
+    if (!isFinite(lo)) { lo = 0; hi = 1; }
+    if (hi - lo < 1e-9) { hi += 0.5; lo -= 0.5; }
+    const t0 = t.length ? t[0] : 0, t1 = t.length ? t[t.length - 1] : 1;
+    const X = v => L + (v - t0) / ((t1 - t0) || 1) * (W - L - R), Y = v => H - B - (v - lo) / (hi - lo) * (H - T - B);
+    node("rect", { x: L, y: T, width: W - L - R, height: H - T - B, fill: "none", stroke: "#ccd" }, svg);
+    const text = (x, y, s, anchor) => { node("text", { x, y, "font-size": 11, fill: "#333", "text-anchor": anchor || "start",
+                                                      "font-family": "system-ui, sans-serif" }, svg).textContent = s; };
+    text(4, T + 11, label); text(L - 4, T + 24, hi.toPrecision(3), "end"); text(L - 4, H - B, lo.toPrecision(3), "end");
+    text(L, H - 6, `${t0.toFixed(1)} s`); text(W - R, H - 6, `${t1.toFixed(1)} s`, "end");
+    for (const s of series) {
+      const d = s.y.map((v, i) => `${i ? "L" : "M"}${X(t[i]).toFixed(1)},${Y(v).toFixed(1)}`).join("");
+      node("path", { d, fill: "none", stroke: s.color, "stroke-width": 1.2, "stroke-dasharray": s.dashed ? "5 3" : "none",
+                     class: "series" }, svg);
+    }
+  }
+
+  function metaRow(tbody, k, v) {
+    const tr = document.createElement("tr");
+    const th = document.createElement("th"); th.textContent = k;
+    const td = document.createElement("td"); td.textContent = v ?? "—";
+    tr.append(th, td); tbody.appendChild(tr);
+  }
+
+  async function main() {
+    const id = Number(A.query("id"));
+    if (!Number.isInteger(id) || id < 1) { A.status("No trial given: open one from the trials page.", true); return; }
+    $("trial-id").textContent = `#${id}`;
+    const [d, tr] = await Promise.all([A.api("GET", `/api/trials/${id}`), A.api("GET", `/api/trials/${id}/trace`)]);
+    if (!d.ok) { A.status(d.status === 404 ? `There is no trial #${id}.` : `Could not load trial #${id} (HTTP ${d.status}).`, true); return; }
+    const t = d.data, snap = t.task_snapshot || {};
+    $("trial-summary").textContent = `${snap.name || t.task_kind} — ${t.subject_code || "no subject"}, ${t.source}, ${t.status}`;
+    $("dl-csv").href = `/api/trials/${id}/samples.csv`;
+    $("dl-npz").href = `/api/trials/${id}/samples.npz`;
+    const tbody = $("meta").querySelector("tbody");
+    const dur = t.ended_at && t.started_at ? ((new Date(t.ended_at) - new Date(t.started_at)) / 1000).toFixed(1) + " s" : null;
+    for (const [k, v] of [["subject", t.subject_code], ["task", `${snap.name || ""} (${t.task_kind})`], ["task id", t.task_id],
+                          ["session", t.session_id], ["cohort", t.cohort_id], ["source", t.source], ["status", t.status],
+                          ["started (UTC)", (t.started_at || "").replace("T", " ").slice(0, 19)], ["wall time", dur],
+                          ["samples (1 kHz)", t.n_samples], ["m (real-time block)", t.m == null ? null : t.m.toFixed(6)],
+                          ["q", t.q == null ? null : t.q.toFixed(6)],
+                          ["ΔT real [ms]", t.dt_real == null ? null : (1e3 * t.dt_real).toFixed(3)],
+                          ["parameters", Object.keys(t.params || {}).length ? JSON.stringify(t.params) : null]])
+      metaRow(tbody, k, v);
+    if (!tr.ok) { A.status(`Could not load the traces (HTTP ${tr.status}).`, true); return; }
+    const g = tr.data, mm = a => a.map(v => v * 1e3);
+    chart($("plot-force"), g.t, [{ y: g.f, color: "#c22" }], "|f| [N]");
+    chart($("plot-pen"), g.t, [{ y: mm(g.penetration), color: "#22c" }], "penetration [mm]");
+    chart($("plot-x"), g.t, [{ y: mm(g.x), color: "#080" }, { y: mm(g.hx), color: "#080", dashed: true }], "x [mm]");
+    chart($("plot-y"), g.t, [{ y: mm(g.y), color: "#a60" }, { y: mm(g.hy), color: "#a60", dashed: true }], "y [mm]");
+    $("trace-info").textContent = `${g.t.length} points shown (every ${g.step}. of ${g.n_samples} samples); the downloads hold every sample.`;
+    const svg = $("task-plot");
+    TaskPlot.draw(svg, g.geometry, g.workspace);
+    const pts = (xs, ys) => xs.map((x, i) => `${(x * 1e3).toFixed(2)},${(-ys[i] * 1e3).toFixed(2)}`).join(" ");
+    node("polyline", { points: pts(g.hx, g.hy), fill: "none", stroke: "#999", "stroke-dasharray": "2 1.5",
+                       "vector-effect": "non-scaling-stroke", class: "hand-path" }, svg);
+    node("polyline", { points: pts(g.x, g.y), fill: "none", stroke: "#6a1b9a", "stroke-width": 1.5,
+                       "vector-effect": "non-scaling-stroke", class: "tip-path" }, svg);
+    if (!g.geometry) A.status("The task of this trial could not be rebuilt from its snapshot: the path is drawn alone.", true);
+  }
+
+  document.addEventListener("DOMContentLoaded", main);
+})();

@@ -1,0 +1,123 @@
+/* aclab trials page: filters (subject, task, type, source, status) kept in the address, pages of 50 from
+ * GET /api/trials (X-Total-Count), and the "generate a virtual cohort" form (POST /api/simulate) with
+ * live progress.  The preset field appears only when the API's SimulateIn schema has one.  Data is
+ * inserted with textContent only. */
+"use strict";
+
+(() => {
+  const $ = id => document.getElementById(id);
+  const A = ACLAB;
+  const PAGE = 50;
+  let offset = Number(A.query("offset")) || 0, total = 0;
+  const subjects = {}, tasks = {};
+
+  function option(sel, value, text) {
+    const o = document.createElement("option"); o.value = String(value); o.textContent = text; sel.appendChild(o);
+  }
+
+  function params() {
+    const p = new URLSearchParams();
+    for (const el of document.querySelectorAll("#filters [data-param]")) if (el.value) p.set(el.dataset.param, el.value);
+    return p;
+  }
+
+  async function loadChoices() {
+    const [su, ta, pr] = await Promise.all([A.api("GET", "/api/subjects"), A.api("GET", "/api/tasks"),
+                                            A.api("GET", "/api/protocols")]);
+    for (const s of A.items(su.data)) { subjects[s.id] = s.code; option($("f-subject"), s.id, s.code); }
+    for (const t of A.items(ta.data)) { tasks[t.id] = t.name; option($("f-task"), t.id, `#${t.id} ${t.name}`); }
+    for (const p of A.items(pr.data)) option($("c-protocol"), p.id, p.name);
+    const q = new URLSearchParams(location.search);      // filters from the address (back/forward, links)
+    for (const el of document.querySelectorAll("#filters [data-param]")) if (q.get(el.dataset.param)) el.value = q.get(el.dataset.param);
+  }
+
+  function cell(tr, text, cls) {
+    const td = document.createElement("td"); td.textContent = text ?? ""; if (cls) td.className = cls; tr.appendChild(td);
+    return td;
+  }
+
+  async function load() {
+    const p = params();
+    p.set("limit", PAGE); p.set("offset", offset);
+    const r = await fetch(`/api/trials?${p}`, { credentials: "same-origin" });
+    if (r.status === 401) { location.href = "/login?next=" + encodeURIComponent(location.pathname + location.search); return; }
+    const data = await r.json().catch(() => null);
+    if (!r.ok) { A.status(`Could not list trials (HTTP ${r.status}): ${JSON.stringify(data && data.detail)}`, true); return; }
+    total = Number(r.headers.get("X-Total-Count") || data.length);
+    const view = params(); if (offset) view.set("offset", offset);
+    history.replaceState(null, "", `${location.pathname}${view.toString() ? "?" + view : ""}`);
+    const tbody = document.querySelector("#trials tbody");
+    tbody.textContent = "";
+    for (const t of data) {
+      const tr = document.createElement("tr");
+      tr.dataset.id = t.id;
+      const a = document.createElement("a"); a.href = `/ui/trial?id=${t.id}`; a.textContent = `#${t.id}`;
+      cell(tr, "").appendChild(a);
+      cell(tr, t.subject_code || (t.subject_id ? `#${t.subject_id}` : "—"));
+      cell(tr, t.task_id ? (tasks[t.task_id] || `#${t.task_id}`) : "—");
+      cell(tr, t.task_kind); cell(tr, t.source); cell(tr, t.status, "status-" + t.status);
+      cell(tr, (t.started_at || "").replace("T", " ").slice(0, 19));
+      cell(tr, (t.n_samples / 1000).toFixed(1), "num");
+      cell(tr, t.m == null ? "—" : t.m.toFixed(4), "num");
+      tbody.appendChild(tr);
+    }
+    const first = total ? offset + 1 : 0, last = Math.min(offset + PAGE, total);
+    $("page-info").textContent = total ? `trials ${first}–${last} of ${total}` : "no trials match";
+    $("prev").disabled = offset === 0;
+    $("next").disabled = offset + PAGE >= total;
+  }
+
+  /** The cohort form: the preset select only when POST /api/simulate advertises a preset field. */
+  async function setupPreset() {
+    const r = await fetch("/openapi.json");
+    if (!r.ok) return;
+    const spec = await r.json();
+    const schema = (spec.components && spec.components.schemas && spec.components.schemas.SimulateIn) || {};
+    const preset = (schema.properties || {}).preset;
+    if (!preset) return;
+    const values = preset.enum || ((preset.anyOf || []).find(x => x.enum) || {}).enum ||
+                   (preset.$ref ? ((spec.components.schemas[preset.$ref.split("/").pop()] || {}).enum) : null) || [];
+    if (!values.length) return;
+    for (const v of values) option($("c-preset"), v, v);
+    if (preset.default) $("c-preset").value = preset.default;
+    $("preset-field").hidden = false;
+  }
+
+  function intOrRaw(v) { return /^\s*-?\d+\s*$/.test(v) ? parseInt(v, 10) : v; }
+
+  async function generate(ev) {
+    ev.preventDefault();
+    const form = $("cohort-form"), bar = $("cohort-progress"), msg = $("cohort-message");
+    A.begin(form);
+    const body = { subjects: intOrRaw($("c-subjects").value), seed: intOrRaw($("c-seed").value) };
+    if ($("c-protocol").value) body.protocol_id = Number($("c-protocol").value);
+    if (!$("preset-field").hidden) body.preset = $("c-preset").value;
+    const r = await A.api("POST", "/api/simulate", body);
+    if (!A.report(form, r)) return;
+    $("generate").disabled = true;
+    msg.classList.remove("error");
+    try {
+      for (;;) {
+        const j = await A.api("GET", `/api/simulate/${r.data.job}`);
+        if (!j.ok) { msg.textContent = `job ${r.data.job}: HTTP ${j.status}`; msg.classList.add("error"); return; }
+        bar.value = j.data.progress;
+        msg.textContent = j.data.status === "failed" ? `failed: ${(j.data.error || "").split("\n")[0]}`
+                                                     : `${Math.round(100 * j.data.progress)} % ${j.data.message || j.data.status}`;
+        if (j.data.status === "failed") { msg.classList.add("error"); return; }
+        if (j.data.status === "done") { const res = j.data.result || {};
+          A.status(`Cohort ${res.cohort_id ?? ""} generated: ${res.trials ?? "?"} trials.`, false); await load(); return; }
+        await new Promise(res => setTimeout(res, 500));
+      }
+    } finally { $("generate").disabled = false; }
+  }
+
+  for (const el of document.querySelectorAll("#filters [data-param]")) el.addEventListener("change", () => { offset = 0; load(); });
+  $("prev").addEventListener("click", () => { offset = Math.max(0, offset - PAGE); load(); });
+  $("next").addEventListener("click", () => { offset += PAGE; load(); });
+  for (const id of ["c-subjects", "c-seed"]) $(id).addEventListener("input", () => A.clearErrors($("cohort-form")));
+  $("cohort-form").addEventListener("submit", generate);
+  document.addEventListener("DOMContentLoaded", async () => {
+    await loadChoices();
+    await Promise.all([load(), setupPreset()]);
+  });
+})();
