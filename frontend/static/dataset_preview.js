@@ -7,7 +7,7 @@
   const $ = id => document.getElementById(id);
   const A = ACLAB;
   const KIND = { path: "path-following", target: "target-reaching" };
-  let timer = null, seq = 0;
+  let timer = null, seq = 0, last = null;
 
   function body() {
     const b = { task_kind: $("task_kind").value, source: $("source").value, method: $("method").value };
@@ -46,6 +46,9 @@
 
   async function preview() {
     const form = $("dataset-form");
+    const key = JSON.stringify(body());
+    if (key === last) return;                  // e.g. the "change" of a field left without editing it
+    last = key;
     A.clearErrors(form);                       // a stale error goes as soon as the form changes
     if (!$("source").value) { $("dataset-preview").textContent = "Pick a source to see the segments per class."; return; }
     const mine = ++seq;
