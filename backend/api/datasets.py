@@ -17,7 +17,7 @@ from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.db import Database
 from backend.db.models import Dataset, Evaluation, FittedModel, Report, Subject
 from backend.jobs import JobManager
-from backend.schemas import JobStarted
+from backend.schemas import DatasetPreviewOut, JobStarted
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
@@ -60,7 +60,7 @@ def _preview(body: DatasetPreviewIn, url: str, s: Session) -> dict:
             "can_train": not found}
 
 
-@router.post("/api/datasets/preview")
+@router.post("/api/datasets/preview", response_model=DatasetPreviewOut)
 def preview_datasets(body: DatasetPreviewIn, db: Database = Depends(get_db),
                      s: Session = Depends(get_db_session)) -> dict:
     """Counts per class per task kind of the trials a dataset request selects, before anything is built

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 from backend.schemas.common import JobOut, Out
 
@@ -88,3 +88,26 @@ class ReportOut(Out):
     html: str
     zip: str
     pdf: str
+
+
+# ---------------------------------------------------------------- dataset preview
+class KindCounts(BaseModel):
+    trials: int
+    segments: int
+    intentional: int
+    unintentional: int
+    subjects: int
+
+
+class FieldProblem(BaseModel):
+    """One reason a selection cannot train, in FastAPI's 422 item shape."""
+    loc: list[str | int]
+    msg: str
+    type: str
+
+
+class DatasetPreviewOut(BaseModel):
+    kinds: dict[str, KindCounts] = Field(description="per task kind the request selects")
+    min_per_class: int = Field(description="segments of each class a task kind needs")
+    problems: list[FieldProblem]
+    can_train: bool

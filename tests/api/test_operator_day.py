@@ -157,6 +157,12 @@ def test_a_dataset_that_cannot_train_is_refused_at_build_time(api):
     assert r.status_code == 422 and _locs(r) == [["body", "method"]]
     r = client.post("/api/datasets", json={"source": "virtual", "subjects": ["nobody"]})
     assert r.status_code == 422 and _locs(r) == [["body", "subjects"]]
+    for hostile, loc in (({"source": "virtual", "subjects": ["S01"] * 10001}, ["body", "subjects"]),
+                         ({"source": "virtual", "trial_ids": list(range(100001))}, ["body", "trial_ids"]),
+                         ({"source": "virtual", "label_margin": "1e999"}, ["body", "label_margin"]),
+                         ({"source": "virtual", "unknown": 1}, ["body", "unknown"])):
+        r = client.post("/api/datasets/preview", json=hostile)
+        assert r.status_code == 422 and loc in _locs(r), (loc, r.text[:300])
     assert client.get("/api/datasets").json() == []
 
 
