@@ -16,6 +16,7 @@ from tests.support import OPERATOR_PASSWORD, chromium_page, live_server, operato
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 VIEW = (1400, 900)
+LOADED_MACHINE_MS = 90_000          # waits on a machine shared by several test runs (load ~15 on 2 cores)
 PAGES = ["/", "/ui/workspace", "/ui/path", "/ui/target", "/ui/tasks", "/ui/subjects", "/ui/sessions",
          "/ui/console", "/ui/trials", "/ui/analysis", "/demo", "/docs"]
 OPERATOR_PAGES = [p for p in PAGES if p != "/docs"] + ["/ui/trial?id=1"]
@@ -37,6 +38,7 @@ def test_from_the_start_page_to_the_first_instruction(day):
     proc, _ = day
     base = proc.base_url
     with chromium_page(VIEW) as page:
+        page.set_default_timeout(LOADED_MACHINE_MS)
         page.context.grant_permissions(["clipboard-read", "clipboard-write"], origin=base)
         page.goto(base + "/")
         _nav_ready(page)
@@ -97,6 +99,7 @@ def test_revoking_from_the_sessions_page_ends_the_link(day):
     proc, _ = day
     base = proc.base_url
     with chromium_page(VIEW) as page:
+        page.set_default_timeout(LOADED_MACHINE_MS)
         operator_login(page, base)
         page.goto(base + "/ui/sessions")
         page.wait_for_selector("#subject option:nth-child(2)", state="attached")
@@ -115,6 +118,7 @@ def test_revoking_from_the_sessions_page_ends_the_link(day):
 def test_docs_render_the_operations(day):
     proc, _ = day
     with chromium_page(VIEW) as page:
+        page.set_default_timeout(LOADED_MACHINE_MS)
         page.goto(proc.base_url + "/docs")
         page.wait_for_selector(".opblock-summary-description", timeout=60_000)
         assert "Unable to render" not in page.inner_text("body")
@@ -127,6 +131,7 @@ def test_every_operator_page_has_the_header_and_sign_out_works(day):
     proc, _ = day
     base = proc.base_url
     with chromium_page(VIEW) as page:
+        page.set_default_timeout(LOADED_MACHINE_MS)
         operator_login(page, base)
         for path in OPERATOR_PAGES:
             page.goto(base + path)
@@ -149,6 +154,7 @@ def test_trials_page_filters_and_a_trial_page_plots_and_downloads(day, tmp_path)
     proc, store = day
     base = proc.base_url
     with chromium_page(VIEW) as page:
+        page.set_default_timeout(LOADED_MACHINE_MS)
         operator_login(page, base)
         page.goto(base + "/ui/trials")
         page.wait_for_function("document.getElementById('page-info').textContent.includes('of 56')")
@@ -197,6 +203,7 @@ def test_a_dataset_that_cannot_train_is_refused_with_the_reason_next_to_the_form
     proc, _ = day
     base = proc.base_url
     with chromium_page(VIEW) as page:
+        page.set_default_timeout(LOADED_MACHINE_MS)
         operator_login(page, base)
         page.goto(base + "/ui/analysis")
         page.wait_for_selector("#subjects option", state="attached")
@@ -220,3 +227,35 @@ def test_a_dataset_that_cannot_train_is_refused_with_the_reason_next_to_the_form
         page.wait_for_function("document.getElementById('preview-verdict') && "
                                "document.getElementById('preview-verdict').className === 'status ok'")
         assert msg.inner_text() == ""                 # the stale error went with the change
+
+
+def test_forms_quote_mm_name_saves_alike_and_drop_stale_errors(day):
+    proc, _ = day
+    base = proc.base_url
+    with chromium_page(VIEW) as page:
+        page.set_default_timeout(LOADED_MACHINE_MS)
+        operator_login(page, base)
+        for path in ("/ui/path", "/ui/target"):
+            page.goto(base + path)
+            page.wait_for_function("document.getElementById('task-picker').value !== ''")
+            assert page.inner_text("#update") == "Update" and page.inner_text("#save") == "Save as new", path
+            page.select_option("#task-picker", "")                    # a new task: nothing to update
+            assert page.is_disabled("#update"), path
+        page.goto(base + "/ui/path")
+        page.wait_for_function("document.getElementById('task-picker').value !== ''")
+        err = "#task-form [data-error-for='spec.obstacle_radius']"
+        page.fill("#obstacle_radius", "-2")
+        page.click("#plot")
+        page.wait_for_function(f"document.querySelector(\"{err}\").textContent.length > 0")
+        assert page.inner_text(err) == "must be > 0 and ≤ 100 mm"            # the form's unit, not SI
+        page.fill("#obstacle_radius", "3")                                   # fixed: the stale error goes
+        assert page.inner_text(err) == "" and "invalid" not in (page.get_attribute("#obstacle_radius", "class") or "")
+        page.fill("#K", "9")
+        page.click("#plot")
+        page.wait_for_function("document.querySelector(\"#task-form [data-error-for='spec.K']\").textContent")
+        assert page.inner_text("#task-form [data-error-for='spec.K']") == "must be > 0 and ≤ 3 N/mm"
+        other = page.locator("#task-picker option").nth(2).get_attribute("value")
+        page.select_option("#task-picker", other)                            # another task: no stale error
+        page.wait_for_function("document.getElementById('status').textContent.includes('loaded')")
+        assert page.inner_text("#task-form [data-error-for='spec.K']") == ""
+        screenshot(page, "day-path-form")
