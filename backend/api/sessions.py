@@ -12,7 +12,6 @@ import io
 import secrets
 
 import segno
-
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
