@@ -1,10 +1,15 @@
 """Whole analysis chain on the default 12-subject virtual cohort: wall time per stage
-(segments → datasets → training → evaluation → report; goal ≤ 120 s for everything after the cohort exists)
-and the headline table (t_min per classifier and Sp level, both task kinds) beside the thesis's.
+(segments → datasets → training → evaluation → report; goal ≤ 120 s for everything after the cohort exists),
+the repeats (split + training + evaluation, R seeds × random and by-subject splits, in parallel processes;
+goal ≤ 8 min for R = 5), the cluster bootstrap, and headline.json — the file the README's tables are
+rendered from (bench/render_readme.py).
 
     .venv/bin/python bench/bench_chain.py                 # simulates the cohort into a temp store first
     .venv/bin/python bench/bench_chain.py --data DIR      # reuse a data folder that already holds a cohort
-Options: --subjects N (12), --seed S (1), --workers W (training processes, 2), --mode whole|prefixes.
+    .venv/bin/python bench/bench_chain.py --data DIR --write   # also copy headline.json to bench/results/
+Options: --subjects N (12), --seed S (cohort seed, 1), --split-seed S (the report's split, 0),
+--workers W (processes, 2), --mode whole|prefixes|both (both: the repeats train the nets both ways),
+--repeats R (5), --boot B (1000).
 """
 from __future__ import annotations
 
@@ -26,7 +31,12 @@ def main() -> int:
     ap.add_argument("--subjects", type=int, default=12)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--mode", choices=("whole", "prefixes"), default="whole")
+    ap.add_argument("--split-seed", type=int, default=0, help="split (and init) seed of the report's chain")
+    ap.add_argument("--mode", choices=("whole", "prefixes", "both"), default="both")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--boot", type=int, default=1000)
+    ap.add_argument("--classifiers", default="hmm,stnn,spnn,baseline,contact_time")
+    ap.add_argument("--write", action="store_true", help="copy headline.json to bench/results/headline.json")
     args = ap.parse_args()
 
     data = Path(args.data) if args.data else Path(tempfile.mkdtemp(prefix="aclab-bench-chain-"))
@@ -44,18 +54,29 @@ def main() -> int:
     from backend.analysis.reports import run_chain
     from backend.db import Database
 
+    from backend.cli.analyse import repeat_specs
+
     Database(url).upgrade()
-    out = run_chain(lambda f, m="": None, url, str(data), seed=args.seed, mode=args.mode, workers=args.workers,
-                    title=f"bench: {args.subjects}-subject cohort, seed {args.seed}")
+    names = args.classifiers.split(",")
+    cmd = "python bench/bench_chain.py " + " ".join(sys.argv[1:])
+    out = run_chain(lambda f, m="": None, url, str(data), seed=args.split_seed,
+                    mode="whole" if args.mode == "both" else args.mode, workers=args.workers, classifiers=names,
+                    title=f"bench: {args.subjects}-subject cohort seed {args.seed}, split seed {args.split_seed}",
+                    repeats=args.repeats, n_boot=args.boot, repeat_specs=repeat_specs(names, args.mode),
+                    command=cmd, cohort={"seed": args.seed, "subjects": args.subjects})
     tm = out["timings"]
     print(f"\nstage wall times (s), {args.workers} training worker(s), nets mode {args.mode}:")
-    for k in ("segments", "split", "reload segments", "training wall", "evaluation", "report", "total"):
-        print(f"  {k:18s} {tm[k]:8.2f}")
+    for k in ("segments", "split", "reload segments", "training wall", "evaluation", "repeats", "report", "total"):
+        if k in tm:
+            print(f"  {k:18s} {tm[k]:8.2f}")
     print("  training per classifier (sum over both datasets, s): "
           + ", ".join(f"{k[9:]} {v:.1f}" for k, v in tm.items() if k.startswith("training ")
                       and k not in ("training wall", "training cpu-sum")))
-    goal = tm["total"]
-    print(f"  after the cohort: {goal:.1f} s (goal ≤ 120 s: {'met' if goal <= 120 else 'NOT met'})")
+    goal = tm["total"] - tm.get("repeats", 0.0)
+    print(f"  chain after the cohort (without the repeats): {goal:.1f} s (goal ≤ 120 s: {'met' if goal <= 120 else 'NOT met'})")
+    if "repeats" in tm:
+        print(f"  repeats: {args.repeats} × 2 splits in {tm['repeats']:.1f} s (goal ≤ 480 s: "
+              f"{'met' if tm['repeats'] <= 480 else 'NOT met'}); load average {os.getloadavg()}")
     for d in out["datasets"]:
         s = d["sizes"]
         print(f"dataset {d['kind']}: train {s['train']['intentional']} int + {s['train']['unintentional']} unint, "
@@ -69,6 +90,21 @@ def main() -> int:
     for r in rows:
         print("  " + " | ".join(c.ljust(w) for c, w in zip(r, widths)))
     print(f"\nreport: {out['files']['html']}")
+    if out["files"].get("headline"):
+        import json
+
+        from backend.cohorts import calibration, stored_trials
+
+        path = Path(out["files"]["headline"])
+        head = json.loads(path.read_text())
+        head["calibration"] = calibration(stored_trials(url, 1))
+        path.write_text(json.dumps(head, indent=1, allow_nan=False) + "\n")
+        print(f"headline: {path}")
+        if args.write:
+            dest = ROOT / "bench" / "results" / "headline.json"
+            dest.parent.mkdir(exist_ok=True)
+            dest.write_text(path.read_text())
+            print(f"written: {dest.relative_to(ROOT)} (render the README with python bench/render_readme.py)")
     return 0
 
 

@@ -23,3 +23,19 @@ class ForceBaseline(BaseClassifier):
         self._check_fitted()
         n = prefix_lengths(times, segment.n)
         return np.asarray(segment.force, dtype=float)[n - 1]
+
+
+class ContactTimeBaseline(BaseClassifier):
+    """Trivial baseline with no force information: the score at t is the contact time so far, min(t, T_seg)
+    in s.  In the active convention every segment still in contact at t has the same score, so its AUC is
+    exactly 0.5 there: whatever it wins elsewhere comes from "the contact has ended", not from intent."""
+
+    name = "contact_time"
+
+    def fit(self, segments: Sequence[Segment]) -> ContactTimeBaseline:
+        self._fitted_metadata(segments)
+        return self
+
+    def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray:
+        self._check_fitted()
+        return prefix_lengths(times, segment.n) / 1000.0

@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 from models.base import BaseClassifier, read_saved
-from models.baseline import ForceBaseline
+from models.baseline import ContactTimeBaseline, ForceBaseline
 from models.hmm import HMMClassifier
 from models.nets import SpNN, StNN
 
@@ -20,7 +20,7 @@ def register(cls: type[BaseClassifier]) -> type[BaseClassifier]:
     return cls
 
 
-for _cls in (ForceBaseline, HMMClassifier, StNN, SpNN):
+for _cls in (ForceBaseline, ContactTimeBaseline, HMMClassifier, StNN, SpNN):
     register(_cls)
 
 

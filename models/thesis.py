@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 SP_LEVELS = (0.80, 0.90, 0.95, 0.975, 0.99)
 CLASSIFIERS = ("HMM", "StNN", "SpNN")
-_DISPLAY = {"hmm": "HMM", "stnn": "StNN", "spnn": "SpNN", "baseline": "baseline"}
+_DISPLAY = {"hmm": "HMM", "stnn": "StNN", "spnn": "SpNN", "baseline": "baseline", "contact_time": "contact time"}
 
 
 def display_name(name: str) -> str:

@@ -70,7 +70,8 @@ def example_trial(database_url: str, trial_ids: Sequence[int], segments) -> Exam
 
 
 def task_study(database_url: str, dataset_id: int, cache: dict, progress: Progress = _noop,
-               span: tuple[float, float] = (0.0, 1.0), t_max: float = 4.0) -> tuple[TaskStudy, list[dict]]:
+               span: tuple[float, float] = (0.0, 1.0), t_max: float = 4.0, n_boot: int = 1000,
+               boot_seed: int = 0) -> tuple[TaskStudy, list[dict]]:
     """A TaskStudy for one dataset from its newest model of each classifier (evaluated if needed)."""
     rows = latest_models(database_url, dataset_id)
     if not rows:
@@ -78,7 +79,7 @@ def task_study(database_url: str, dataset_id: int, cache: dict, progress: Progre
     if dataset_id not in cache:
         cache[dataset_id] = load_dataset(database_url, dataset_id)
     info, train_segs, validation = cache[dataset_id]
-    evaluations, traces, confusion, models_meta = [], [], [], []
+    evaluations, traces, confusion, models_meta, all_scores = [], [], [], [], []
     examples = [s for s in (_median_segment(validation, 1), _median_segment(validation, -1)) if s is not None]
     for i, row in enumerate(rows):
         progress(span[0] + (span[1] - span[0]) * i / len(rows), f"{info['kind']}: {row.name}")
@@ -86,8 +87,11 @@ def task_study(database_url: str, dataset_id: int, cache: dict, progress: Progre
         if ev_row is None:
             evaluate_models(_noop, database_url, [row.id], t_max=t_max, cache=cache)
             ev_row = latest_evaluation(database_url, row.id)
-        e, scores, labels, _keys = unpack(ev_row.data)
+        e, scores, labels, keys = unpack(ev_row.data)
+        if keys != [seg.key for seg in validation]:
+            raise AnalysisError("dataset_ids", f"evaluation {ev_row.id} was scored on other segments")
         evaluations.append(e)
+        all_scores.append(scores)
         confusion += confusion_entries(e, scores, labels)
         model = load_fitted_model(database_url, row.id)
         for seg in examples:
@@ -98,7 +102,18 @@ def task_study(database_url: str, dataset_id: int, cache: dict, progress: Progre
     return TaskStudy(info["kind"], {**info, "sizes": info.get("sizes", {})}, evaluations,
                      float(np.nan_to_num(app)), float(np.nan_to_num(atp)),
                      example_trial(database_url, info["trial_ids"], train_segs + validation), traces,
-                     agreement(train_segs + validation), confusion), models_meta
+                     agreement(train_segs + validation), confusion,
+                     conventions_analysis(evaluations, all_scores, validation, n_boot, boot_seed)), models_meta
+
+
+def conventions_analysis(evaluations, scores: list[np.ndarray], validation, n_boot: int = 1000,
+                         boot_seed: int = 0) -> dict:
+    """models.evaluation.summary.analyse_set of one validation set (all classifiers' scores)."""
+    from models.evaluation.repeats import evaluation_set
+    from models.evaluation.summary import analyse_set
+
+    es = evaluation_set([e.name for e in evaluations], scores, validation, evaluations[0].times)
+    return analyse_set(es, n_boot, boot_seed)
 
 
 def _git_commit() -> str:
@@ -120,12 +135,13 @@ def cohort_presets(database_url: str, trial_ids: Sequence[int]) -> list[dict]:
 
 
 def assemble_study(database_url: str, dataset_ids: Sequence[int], title: str, cache: dict | None = None,
-                   progress: Progress = _noop) -> Study:
+                   progress: Progress = _noop, n_boot: int = 1000, boot_seed: int = 0) -> Study:
     cache = {} if cache is None else cache
     tasks, models, datasets = [], [], []
     for n, did in enumerate(dataset_ids):
         ts, mm = task_study(database_url, int(did), cache, progress,
-                            (0.8 * n / len(dataset_ids), 0.8 * (n + 1) / len(dataset_ids)))
+                            (0.8 * n / len(dataset_ids), 0.8 * (n + 1) / len(dataset_ids)),
+                            n_boot=n_boot, boot_seed=boot_seed)
         tasks.append(ts)
         models += mm
         datasets.append({k: ts.dataset.get(k) for k in ("id", "name", "kind", "method", "seed", "filters",
@@ -139,6 +155,7 @@ def assemble_study(database_url: str, dataset_ids: Sequence[int], title: str, ca
              "decision rule": "intentional iff score > Γ(t); Γ = lowest threshold with Sp(t) ≥ level",
              "virtual cohorts (population preset)": cohort_presets(
                  database_url, sorted({i for d in datasets for i in (d.get("trial_ids") or [])})) or "none",
+             "bootstrap": f"cluster bootstrap over subjects, B = {n_boot}, seed {boot_seed}, percentile 95 %",
              "datasets": datasets,
              "models": [{k: m.get(k) for k in ("id", "name", "dataset_kind", "dataset_id", "mode", "seed", "params",
                                             "evaluation_id", "versions")} for m in models],
@@ -151,12 +168,31 @@ def report_folder(data_dir: str | Path, report_id: int) -> Path:
 
 
 def build_report(progress: Progress, database_url: str, data_dir: str, report_id: int,
-                 dataset_ids: Sequence[int], title: str, cache: dict | None = None, out: str | None = None) -> dict:
+                 dataset_ids: Sequence[int], title: str, cache: dict | None = None, out: str | None = None,
+                 n_boot: int = 1000, boot_seed: int = 0, repeats: dict | None = None, repeats_n: int = 0,
+                 methods: Sequence[str] = ("random", "subject")) -> dict:
     """Job: assemble the study and write the report files (into `out`, default <data dir>/reports/<id>);
-    the Report row's meta gets status, files (with the folder) and the headline table."""
+    the Report row's meta gets status, files (with the folder) and the headline table.  `repeats_n` > 0
+    (the analysis page) first repeats split + training + evaluation on the datasets' trials and writes
+    headline.json beside the report."""
     engine = get_engine(database_url)
+    rep = None
     try:
-        study = assemble_study(database_url, dataset_ids, title, cache, progress)
+        if repeats_n:
+            from backend.analysis.repeats import run_repeats
+
+            cache = {} if cache is None else cache
+            trial_ids = sorted({t for did in dataset_ids
+                                for t in (cache.get(did) or cache.setdefault(did, load_dataset(database_url, did)))[0]
+                                ["trial_ids"]})
+            rep = run_repeats(lambda f, m="": progress(0.5 * f, m), database_url, repeats_n, methods,
+                              DEFAULT_CLASSIFIERS, workers=1, filters={"trial_ids": trial_ids}, n_boot=n_boot,
+                              boot_seed=boot_seed)
+            repeats = {"R": repeats_n, "methods": list(methods), "runs": rep["runs"]}
+            progress = (lambda p: lambda f, m="": p(0.5 + 0.5 * f, m))(progress)
+        study = assemble_study(database_url, dataset_ids, title, cache, progress, n_boot, boot_seed)
+        if repeats:
+            study.reproducibility["repeats"] = repeats
         progress(0.85, "writing HTML, PDF, CSV and ZIP")
         files = write_report(study, Path(out) if out else report_folder(data_dir, report_id))
     except BaseException as exc:
@@ -164,6 +200,12 @@ def build_report(progress: Progress, database_url: str, data_dir: str, report_id
             row = s.get(Report, int(report_id))
             row.meta = {**(row.meta or {}), "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
         raise
+    if rep is not None:
+        from backend.analysis.headline import write_headline
+
+        files.headline = write_headline(files.folder / "headline.json", rep, cache, dataset_ids, seed=0,
+                                        mode="whole", repeats=repeats_n, methods=methods, n_boot=n_boot,
+                                        boot_seed=boot_seed, command=f"analysis page: repeats {repeats_n}")
     head = headline_table(study)
     with Session(engine) as s, s.begin():
         row = s.get(Report, int(report_id))
@@ -192,9 +234,13 @@ def _train_one(job: tuple, cache: dict | None = None) -> tuple[str, list[int], f
 def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 0, mode: str = "whole",
               method: str = "random", classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
               filters: dict | None = None, title: str = "aclab study", params: dict | None = None,
-              out: str | None = None, workers: int = 1) -> dict:
+              out: str | None = None, workers: int = 1, repeats: int = 0,
+              methods: Sequence[str] = ("random", "subject"), n_boot: int = 1000, boot_seed: int = 0,
+              repeat_specs: Sequence[str] | None = None, command: str = "", cohort: dict | None = None) -> dict:
     """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage.
-    `workers` > 1 fits the (dataset, classifier) pairs in that many spawned processes."""
+    `workers` > 1 fits the (dataset, classifier) pairs in that many spawned processes.  `repeats` > 0 also
+    repeats split + training + evaluation with seeds 0..repeats−1 for each of `methods` (in `workers`
+    processes) and writes headline.json beside the report (backend.analysis.headline)."""
     timings: dict[str, float] = {}
     cache: dict = {}
     t0 = time.perf_counter()
@@ -228,11 +274,27 @@ def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 
     t = time.perf_counter()
     evaluate_models(lambda f, m="": progress(0.65 + 0.15 * f, m), database_url, model_ids, cache=cache)
     timings["evaluation"] = time.perf_counter() - t
+    rep = None
+    if repeats > 0:
+        from backend.analysis.repeats import run_repeats
+
+        t = time.perf_counter()
+        rep = run_repeats(lambda f, m="": progress(0.8 + 0.1 * f, m), database_url, repeats, methods,
+                          list(repeat_specs or classifiers), mode, workers, filters, n_boot, boot_seed)
+        timings["repeats"] = time.perf_counter() - t
     t = time.perf_counter()
     rid = create_report_row(database_url, ids, title)
-    files = build_report(lambda f, m="": progress(0.8 + 0.2 * f, m), database_url, data_dir, rid, ids, title,
-                         cache, out)
+    summary = None if rep is None else {"R": repeats, "methods": list(methods), "runs": rep["runs"]}
+    files = build_report(lambda f, m="": progress(0.9 + 0.1 * f, m), database_url, data_dir, rid, ids, title,
+                         cache, out, n_boot, boot_seed, summary)
     timings["report"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
+    if rep is not None:
+        from backend.analysis.headline import write_headline
+
+        files["headline"] = str(write_headline(Path(files["folder"]) / "headline.json", rep, cache, ids, seed=seed,
+                                               mode=mode, repeats=repeats, methods=methods, n_boot=n_boot,
+                                               boot_seed=boot_seed, command=command, cohort=cohort,
+                                               timings=timings))
     return {"datasets": built["datasets"], "model_ids": model_ids, "report_id": rid, "files": files,
             "timings": timings}

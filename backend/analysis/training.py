@@ -33,7 +33,8 @@ TASK_KINDS = ("path", "target")
 SOURCES = ("mouse", "virtual", "device")
 MODES = ("whole", "prefixes")
 NET_CLASSIFIERS = ("stnn", "spnn")
-DEFAULT_CLASSIFIERS = ("hmm", "stnn", "spnn", "baseline")
+DEFAULT_CLASSIFIERS = ("hmm", "stnn", "spnn", "baseline", "contact_time")
+BASELINE_CLASSIFIERS = ("baseline", "contact_time")
 
 Progress = Callable[[float, str], None]
 
@@ -176,7 +177,7 @@ def load_dataset(database, dataset_id: int, progress: Progress = _noop,
 
 def classifier_params(name: str, mode: str, seed: int, overrides: dict | None = None) -> dict:
     """Hyper-parameters of one classifier: the seed, the nets' training mode, then explicit overrides."""
-    params = {"seed": int(seed)} if name != "baseline" else {}
+    params = {"seed": int(seed)} if name not in BASELINE_CLASSIFIERS else {}
     if name in NET_CLASSIFIERS:
         params["mode"] = mode
     return {**params, **((overrides or {}).get(name) or {})}

@@ -82,6 +82,8 @@ class EvaluationIn(BaseModel):
 class ReportIn(BaseModel):
     dataset_ids: list[int] = Field(min_length=1, max_length=2)
     title: str = Field("aclab study", min_length=1, max_length=200)
+    repeats: int = Field(0, ge=0, le=20, description="repeat split + training + evaluation with seeds 0..R-1")
+    methods: list[Literal["random", "subject", "loso"]] = Field(["random", "subject"], min_length=1, max_length=3)
 
 
 def _unprocessable(field: str, msg: str) -> HTTPException:
@@ -229,7 +231,8 @@ def start_report(body: ReportIn, s: Session = Depends(get_db_session), db: Datab
     url, data_dir = db.url, str(settings.data_dir)
     rid = reports.create_report_row(url, body.dataset_ids, body.title)
     out = _submit(jobs, "report", reports.build_report, database_url=url, data_dir=data_dir, report_id=rid,
-                  dataset_ids=list(body.dataset_ids), title=body.title)
+                  dataset_ids=list(body.dataset_ids), title=body.title, repeats_n=body.repeats,
+                  methods=list(dict.fromkeys(body.methods)))
     return {**out, "report_id": rid}
 
 

@@ -11,6 +11,17 @@ from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
 from backend.db import Database
 
 
+def repeat_specs(names: list[str], mode: str) -> list[str]:
+    """Classifier specs of the repeats: with mode "both" each net twice ("stnn:whole", "stnn:prefixes")."""
+    out = []
+    for n in names:
+        if n in ("stnn", "spnn"):
+            out += [f"{n}:whole", f"{n}:prefixes"] if mode == "both" else [n]
+        else:
+            out.append(n)
+    return out
+
+
 def _progress():
     last = [-1.0]
 
@@ -31,15 +42,30 @@ def run(args: argparse.Namespace) -> int:
     if args.workers < 1:
         print("aclab analyse: --workers: must be at least 1", file=sys.stderr)
         return 2
+    if args.repeats < 0 or args.repeats > 100:
+        print("aclab analyse: --repeats: must be between 0 and 100", file=sys.stderr)
+        return 2
+    if args.boot < 0 or args.boot > 100_000:
+        print("aclab analyse: --boot: must be between 0 and 100000", file=sys.stderr)
+        return 2
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    bad = [m for m in methods if m not in ("random", "subject", "loso")]
+    if not methods or bad:
+        print(f"aclab analyse: --methods: unknown {', '.join(bad) or '(none given)'}; choose from random, subject, "
+              "loso", file=sys.stderr)
+        return 2
+    specs = repeat_specs(names, args.mode)
+    mode = "whole" if args.mode == "both" else args.mode
     settings = args.settings
     db = Database(settings.database_url)
     db.upgrade()
     t0 = time.perf_counter()
     try:
-        out = run_chain(_progress(), db.url, str(settings.data_dir), seed=args.seed, mode=args.mode,
+        out = run_chain(_progress(), db.url, str(settings.data_dir), seed=args.seed, mode=mode,
                         method=args.method, classifiers=names,
                         filters={"source": args.source} if args.source else {}, title=args.title, out=args.out,
-                        workers=args.workers)
+                        workers=args.workers, repeats=args.repeats, methods=methods, n_boot=args.boot,
+                        boot_seed=args.boot_seed, repeat_specs=specs, command="aclab " + " ".join(sys.argv[1:]))
     except AnalysisError as exc:
         print(f"aclab analyse: {exc}", file=sys.stderr)
         return 1
@@ -58,4 +84,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"  PDF  {files['pdf']}")
     print(f"  ZIP  {files['zip']}")
     print(f"  CSV  {files['folder']}/csv/ ({len(files['csv'])} files)")
+    if files.get("headline"):
+        print(f"  headline {files['headline']}")
     return 0

@@ -59,17 +59,27 @@ def analyse(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the dataset split and of the classifiers (default 0)")
     p.add_argument("--out", default=None,
                    help="folder for the report files (default <data dir>/reports/<report id>)")
-    p.add_argument("--mode", choices=("whole", "prefixes"), default="whole",
-                   help="net training vectors: whole segments (thesis) or prefixes (default whole)")
+    p.add_argument("--mode", choices=("whole", "prefixes", "both"), default="whole",
+                   help="net training vectors: whole segments (thesis) or prefixes (default whole); both = the "
+                        "repeats train the nets both ways side by side (the report's single split uses whole)")
     p.add_argument("--method", choices=("random", "subject"), default="random",
                    help="dataset split: stratified random halves or by subject (default random)")
     p.add_argument("--source", choices=("mouse", "virtual", "device"), default=None,
                    help="only trials of this source (default all)")
-    p.add_argument("--classifiers", default="hmm,stnn,spnn,baseline",
-                   help="comma-separated classifier names (default hmm,stnn,spnn,baseline)")
+    p.add_argument("--classifiers", default="hmm,stnn,spnn,baseline,contact_time",
+                   help="comma-separated classifier names (default hmm,stnn,spnn,baseline,contact_time)")
     p.add_argument("--title", default="aclab study", help="report title")
+    p.add_argument("--repeats", type=int, default=5,
+                   help="repeat split + training + evaluation with seeds 0..R-1 for each --methods (default 5; "
+                        "0 = the single split only); writes headline.json beside the report")
+    p.add_argument("--methods", default="random,subject",
+                   help="split methods of the repeats: random, subject, loso (leave-one-subject-out; one repeat "
+                        "per subject) (default random,subject)")
+    p.add_argument("--boot", type=int, default=1000,
+                   help="cluster-bootstrap resamples over subjects within a split (default 1000; 0 = none)")
+    p.add_argument("--boot-seed", type=int, default=0, help="seed of the bootstrap (default 0)")
     p.add_argument("--workers", type=int, default=1,
-                   help="processes fitting the (dataset, classifier) pairs in parallel (default 1)")
+                   help="processes fitting the (dataset, classifier) pairs and the repeats in parallel (default 1)")
     p.set_defaults(func="backend.cli.analyse:run")
 
 

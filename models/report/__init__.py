@@ -15,6 +15,7 @@ from pathlib import Path
 
 from models.report.figures import all_figures
 from models.report.html import render_html, section_ids
+from models.report.online import online_figures, online_tables, survival_table
 from models.report.study import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions
 from models.report.tables import Table, all_tables, curve_tables, headline_table
 
@@ -32,10 +33,12 @@ class ReportFiles:
     zip: Path
     csv: list[Path]
     pdf_pages: int
+    headline: Path | None = None        # headline.json, when the analysis had repeats
 
     def to_dict(self) -> dict:
         return {"folder": str(self.folder), "html": str(self.html), "pdf": str(self.pdf), "zip": str(self.zip),
-                "csv": [p.name for p in self.csv], "pdf_pages": self.pdf_pages}
+                "csv": [p.name for p in self.csv], "pdf_pages": self.pdf_pages,
+                **({"headline": str(self.headline)} if self.headline else {})}
 
 
 def _write_plotly_js(folder: Path) -> Path:
@@ -66,7 +69,7 @@ def _write_pdf(study: Study, tables: list[Table], figures, path: Path) -> int:
             for f in figures:
                 if f.section.startswith(k + "-"):
                     pdf.savefig(to_matplotlib(f))
-            for s in ("tmin", "roc", "confusion", "findings"):
+            for s in ("conventions", "trigger", "active", "tmin", "roc", "confusion", "comparisons", "findings"):
                 if by_section.get(f"{k}-{s}"):
                     pdf.savefig(table_to_matplotlib(by_section[f"{k}-{s}"], task.title))
         pdf.savefig(table_to_matplotlib(by_section.get("reproducibility", []), "Reproducibility"))
@@ -78,6 +81,11 @@ def write_report(study: Study, folder: str | Path) -> ReportFiles:
     folder = Path(folder)
     (folder / "csv").mkdir(parents=True, exist_ok=True)
     tables, curves, figures = all_tables(study), curve_tables(study), all_figures(study)
+    for task in study.tasks:        # the three conventions with intervals, where the study has them
+        tables += online_tables(task)
+        figures += online_figures(task)
+        if task.analysis:
+            curves.append(survival_table(task))
     csv_paths = []
     for t in tables + curves:
         p = folder / "csv" / f"{t.key}.csv"

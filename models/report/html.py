@@ -11,11 +11,14 @@ from models.report.render import to_plotly
 from models.report.study import Study
 from models.report.tables import Table
 
-TASK_SECTIONS = [("dataset", "Dataset sizes"), ("app", "Average penetration peak and time peak"),
+TASK_SECTIONS = [("conventions", "What the figures mean"), ("dataset", "Dataset sizes"), ("app", "Average penetration peak and time peak"),
                  ("labeller", "Labeller against ground truth"), ("example", "Example trial"),
                  ("scores", "Score traces"), ("roc", "ROC curves"), ("auc", "AUC over time"),
-                 ("sensitivity", "Sensitivity profiles"), ("tmin", "Time–penetration tables"),
-                 ("confusion", "Confusion matrices"), ("findings", "The thesis's findings on this run")]
+                 ("sensitivity", "Sensitivity profiles (thesis convention)"),
+                 ("survival", "Survival curves and the active convention"), ("active", "Active convention: AUC"),
+                 ("trigger", "Online trigger (the headline convention)"), ("tmin", "Time–penetration tables"),
+                 ("confusion", "Confusion matrices"),
+                 ("comparisons", "Baselines and paired comparisons"), ("findings", "The thesis's findings on this run")]
 
 CSS = """body{font-family:system-ui,sans-serif;margin:1.5em;max-width:1300px;color:#222}
 table{border-collapse:collapse;margin:.5em 0 1.2em}td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}

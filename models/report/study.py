@@ -67,6 +67,7 @@ class TaskStudy:
     score_traces: list[ScoreTrace] = field(default_factory=list)
     labeller: dict | None = None          # models.labels.agreement: n, accuracy, kappa, confusion
     confusion: list[dict] = field(default_factory=list)   # {classifier, t, sp_level, threshold, matrix}
+    analysis: dict = field(default_factory=dict)          # backend.analysis.reports.conventions_analysis
 
     @property
     def title(self) -> str:
@@ -77,7 +78,7 @@ class TaskStudy:
                 "evaluations": [e.to_dict() for e in self.evaluations], "app": self.app, "atp": self.atp,
                 "example_trial": self.example_trial.to_dict() if self.example_trial else None,
                 "score_traces": [s.to_dict() for s in self.score_traces], "labeller": self.labeller,
-                "confusion": self.confusion}
+                "confusion": self.confusion, "analysis": self.analysis}
 
     @classmethod
     def from_dict(cls, d: dict) -> TaskStudy:
@@ -85,7 +86,7 @@ class TaskStudy:
                    float(d["app"]), float(d["atp"]),
                    ExampleTrial.from_dict(d["example_trial"]) if d.get("example_trial") else None,
                    [ScoreTrace.from_dict(s) for s in d.get("score_traces", [])], d.get("labeller"),
-                   list(d.get("confusion", [])))
+                   list(d.get("confusion", [])), dict(d.get("analysis") or {}))
 
 
 @dataclass

@@ -127,11 +127,10 @@ def findings_table(task: TaskStudy) -> Table:
         a0, a1 = auc_at(e, 0.1), auc_at(e, 1.0)
         rows.append([f"{e.name}: AUC grows with time (AUC 0.1 s → 1 s)", f"{a0:.3f} → {a1:.3f}",
                      "yes" if a1 > a0 else "no"])
-    for e in task.evaluations:
+    for e in task.evaluations:   # nested thresholds: it cannot fail, so it is no evidence
         ts = [r.t if r.reached else float("inf") for r in e.tmin]
         rows.append([f"{e.name}: a higher Sp delays the profile (t_min non-decreasing in Sp)",
-                     ", ".join("never" if t == float("inf") else f"{t:.3f}" for t in ts),
-                     "yes" if all(b >= a for a, b in zip(ts, ts[1:])) else "no"])
+                     ", ".join("never" if t == float("inf") else f"{t:.3f}" for t in ts), "by construction"])
     if all(n in by for n in ("StNN", "HMM", "SpNN")):
         i = list(by["HMM"].levels).index(0.9) if 0.9 in by["HMM"].levels else 0
 
@@ -187,7 +186,9 @@ def all_tables(study: Study) -> list[Table]:
     for task in study.tasks:
         out += [dataset_table(task), app_atp_table(task)]
         out += [tmin_table(task, e) for e in task.evaluations]
-        out += [auc_table(task), confusion_table(task), labeller_table(task), findings_table(task)]
+        out += [auc_table(task), confusion_table(task), labeller_table(task)]
+        if not task.analysis:      # else the findings come with the intervals (models.report.online)
+            out.append(findings_table(task))
     out.append(reproducibility_table(study))
     return out
 

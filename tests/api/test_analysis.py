@@ -8,6 +8,7 @@ touch helpful ones lightly (unintentional).
 """
 from __future__ import annotations
 
+import json
 import io
 import time
 import zipfile
@@ -212,7 +213,7 @@ def test_report_files(api, chain):
     info = client.get(f"/api/reports/{rid}.json").json()
     assert info["status"] == "done" and len(info["headline"]["rows"]) == 10
     evals = client.get("/api/evaluations").json()
-    assert len(evals) == 8 and all(0.0 <= e["auc"]["1"] <= 1.0 for e in evals)
+    assert len(evals) == 10 and all(0.0 <= e["auc"]["1"] <= 1.0 for e in evals)   # 2 datasets × 5 classifiers
     # confusion at Γ(1 s) of Sp 90 %: the achieved Sp is at least the level, counts add up to the dataset
     ev = evals[0]
     c = client.get(f"/api/evaluations/{ev['id']}/confusion", params={"t": 1.0, "sp_level": 0.9}).json()
@@ -242,7 +243,10 @@ def test_bad_requests_are_422_with_the_field(api):
              ("/api/training", {"dataset_id": 1, "params": {"hmm": {"n_statez": 3}}}, ["body", "params"]),
              ("/api/training", {}, ["body", "dataset_id"]),
              ("/api/evaluations", {"model_ids": []}, ["body", "model_ids"]),
-             ("/api/reports", {"dataset_ids": []}, ["body", "dataset_ids"])]
+             ("/api/reports", {"dataset_ids": []}, ["body", "dataset_ids"]),
+             ("/api/reports", {"dataset_ids": [1], "repeats": 999}, ["body", "repeats"]),
+             ("/api/reports", {"dataset_ids": [1], "repeats": -1}, ["body", "repeats"]),
+             ("/api/reports", {"dataset_ids": [1], "methods": ["kfold"]}, ["body", "methods", 0])]
     for url, body, loc in cases:
         r = client.post(url, json=body)
         assert r.status_code == 422, (url, body, r.text)
@@ -284,9 +288,17 @@ def test_cli_analyse_prints_where_the_report_is(tmp_path):
     bad = subprocess.run(cmd + ["--classifiers", "svm"], env=env, cwd=ROOT, capture_output=True, text=True)
     assert bad.returncode == 2 and "--classifiers: unknown svm" in bad.stderr
     out = tmp_path / "out"
-    ok = subprocess.run(cmd + ["--seed", "4", "--classifiers", "stnn,baseline", "--out", str(out)], env=env,
-                        cwd=ROOT, capture_output=True, text=True, timeout=600)
+    bad = subprocess.run(cmd + ["--methods", "kfold"], env=env, cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2 and "--methods: unknown kfold" in bad.stderr
+    ok = subprocess.run(cmd + ["--seed", "4", "--classifiers", "stnn,baseline,contact_time", "--out", str(out),
+                               "--repeats", "2", "--methods", "random", "--boot", "50"], env=env,
+                        cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert ok.returncode == 0, ok.stderr[-2000:]
+    head = json.loads((out / "headline.json").read_text())
+    assert head["seeds"]["split"] == [0, 1] and head["convention"] == "trigger" and "--repeats 2" in head["command"]
+    sec = head["results"]["path"]["random"]
+    assert sec["n_repeats"] == 2 and sec["names"] == ["StNN", "baseline", "contact time"]
+    assert {f["classifier"] for f in sec["flags"]} == {"StNN"} and sec["bootstrap"]["B"] == 50
     assert f"HTML {out / 'index.html'}" in ok.stdout and f"ZIP  {out / 'report.zip'}" in ok.stdout
     with zipfile.ZipFile(out / "report.zip") as z:
         assert z.testzip() is None and "csv/path_tmin_stnn.csv" in z.namelist()

@@ -12,23 +12,26 @@ import pytest
 
 from models import evaluation as ev
 from models import thesis
+from models.evaluation.bootstrap import EvaluationSet
+from models.evaluation.summary import analyse_set
 from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions, section_ids, write_report
 
-NAMES = ("HMM", "StNN", "SpNN", "baseline")
+NAMES = ("HMM", "StNN", "SpNN", "baseline", "contact time")
 
 
-def synthetic_task(kind: str, seed: int) -> TaskStudy:
+def synthetic_task(kind: str, seed: int, with_analysis: bool = True) -> TaskStudy:
     rng = np.random.default_rng(seed)
     times = ev.default_times(2.0)
     n_pos, n_neg = 30, 40
     labels = np.r_[np.ones(n_pos, int), -np.ones(n_neg, int)]
     pen = np.vstack([np.tile(1e-3 * np.minimum(times / 1.0, 1.0), (n_pos, 1)), np.zeros((n_neg, len(times)))])
-    evals, traces, conf = [], [], []
+    evals, traces, conf, all_scores = [], [], [], []
     for k, name in enumerate(NAMES):
         gain = 3.0 / (k + 1)
         scores = rng.normal(size=(n_pos + n_neg, len(times))) + gain * times * (labels[:, None] == 1)
         e = ev.evaluate_scores(name, scores, labels, times, pen, atp=1.1)
         evals.append(e)
+        all_scores.append(scores)
         conf += ev.confusion_entries(e, scores, labels)
         traces += [ScoreTrace(name, 1, "seg 0", times, scores[0]), ScoreTrace(name, -1, "seg 40", times, scores[40])]
     t = np.arange(0, 3.0, 1e-3)
@@ -43,12 +46,15 @@ def synthetic_task(kind: str, seed: int) -> TaskStudy:
     return TaskStudy(kind, {"id": seed, "split": "random", "seed": seed,
                             "sizes": {"train": {"intentional": 31, "unintentional": 41},
                                       "validation": {"intentional": n_pos, "unintentional": n_neg}}},
-                     evals, 1.0e-3, 1.1, ex, traces, agreement, conf)
+                     evals, 1.0e-3, 1.1, ex, traces, agreement, conf,
+                     {} if not with_analysis else analyse_set(EvaluationSet(list(NAMES), all_scores, labels,
+                                               np.r_[np.full(n_pos, 1800), rng.integers(100, 700, n_neg)], pen,
+                                               np.arange(n_pos + n_neg) % 6, times), n_boot=50))
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    study = Study("synthetic study", [synthetic_task("path", 1), synthetic_task("target", 2)],
+    study = Study("synthetic study", [synthetic_task("path", 1), synthetic_task("target", 2, with_analysis=False)],
                   {"seed": 5, "training_mode": "prefixes", "versions": library_versions()})
     return study, write_report(study, tmp_path_factory.mktemp("report"))
 
@@ -112,8 +118,9 @@ def test_pdf_opens_and_has_all_pages(report):
     data = files.pdf.read_bytes()
     assert data.startswith(b"%PDF-1.") and data.rstrip().endswith(b"%%EOF")
     n_pages = len(re.findall(rb"/Type\s*/Page\b(?!s)", data))
-    # headline + reproducibility + per task: first tables, 5 figures, tmin/roc/confusion/findings tables
-    assert n_pages == files.pdf_pages == 2 + 2 * (1 + 5 + 4)
+    # headline + reproducibility + per task: first tables, 5 figures, tmin/roc/confusion/findings tables;
+    # with the conventions analysis (path) 2 more figures and conventions/trigger/active/comparisons tables
+    assert n_pages == files.pdf_pages == 2 + (1 + 7 + 8) + (1 + 5 + 4)
 
 
 def test_zip_opens_with_expected_members(report):
@@ -135,20 +142,47 @@ def test_headline_table_rows(report):
     assert rows[1][:2] == ["path", "80 %"] and rows[1][3] == "0.284 (0.48)"
     # HMM, StNN, SpNN with their thesis columns; the baseline has none
     assert rows[0][2:] == ["HMM s (mm)", "HMM thesis s (mm)", "StNN s (mm)", "StNN thesis s (mm)", "SpNN s (mm)",
-                           "SpNN thesis s (mm)", "baseline s (mm)"]
+                           "SpNN thesis s (mm)", "baseline s (mm)", "contact time s (mm)"]
 
 
 def test_findings_table_checks_the_thesis_statements(report):
     study, files = report
-    rows = _read_csv(files, "path_findings")[1:]
+    rows = _read_csv(files, "target_findings")[1:]      # without the conventions analysis: point values
     # synthetic scores: gain · t separates the classes more with time for every classifier
     grows = [r for r in rows if "AUC grows" in r[0]]
     assert len(grows) == len(NAMES) and all(r[2] == "yes" for r in grows)
-    e = study.tasks[0].evaluations[0]
+    assert {r[2] for r in rows if "higher Sp" in r[0]} == {"by construction"}
+    e = study.tasks[1].evaluations[0]
     a0, a1 = e.auc[np.argmin(abs(e.times - 0.1))], e.auc[np.argmin(abs(e.times - 1.0))]
     assert grows[0][1] == f"{a0:.3f} → {a1:.3f}"
     order = [r for r in rows if r[0].startswith("fastest")]
     assert len(order) == 1 and order[0][2] in ("yes", "no")
+
+
+def test_conventions_sections_from_the_analysis(report):
+    study, files = report
+    page = files.html.read_text()
+    for key in ("path_conventions", "path_trigger", "path_active_auc", "path_comparisons", "path_baseline_flags"):
+        assert f'id="table-{key}"' in page, key
+    assert 'id="fig-path_survival"' in page and 'id="fig-path_trigger"' in page
+    conv = _read_csv(files, "path_conventions")
+    assert [r[0] for r in conv[1:4]] == ["thesis", "active", "trigger"]
+    trig = _read_csv(files, "path_trigger")
+    assert trig[0][:5] == ["classifier", "Sp level", "t_min s", "t_min lo", "t_min hi"]
+    for r in trig[1:]:                       # numeric columns: numbers or empty (never formatted text)
+        assert all(c == "" or float(c) == float(c) for c in r[1:])
+    rows = _read_csv(files, "path_findings")[1:]
+    status = {r[0]: r[-1] for r in rows}
+    assert all(v == "by construction" for k, v in status.items() if "higher Sp" in k)
+    assert set(status.values()) <= {"holds", "fails", "undecided", "by construction"}
+    grow = next(r for r in rows if r[0] == "HMM: AUC grows with time (active AUC 0.25 s − 0.1 s > 0)")
+    act = next(a for a in study.tasks[0].analysis["active"] if a["name"] == "HMM")
+    j = [int(np.argmin(np.abs(np.asarray(act["times"]) - t))) for t in (0.25, 0.1)]
+    assert float(grow[1]) == pytest.approx(act["auc"][j[0]] - act["auc"][j[1]], abs=1e-12)
+    lo, hi = float(grow[2]), float(grow[3])
+    assert grow[-1] == ("holds" if lo > 0 else "fails" if hi < 0 else "undecided")
+    surv = _read_csv(files, "path_curve_survival")
+    assert float(surv[1][1]) == 1.0 and float(surv[-1][1]) == 0.0      # intentional contacts last 1.8 s
 
 
 def test_rebase_moves_relative_links_only():

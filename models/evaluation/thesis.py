@@ -1,4 +1,4 @@
-"""Evaluation over time (thesis §2.4, Eq. 2.84–2.85, Fig. 2.35; Tables 3.1–3.8).
+"""The "thesis" convention: evaluation over time (thesis §2.4, Eq. 2.84–2.85, Fig. 2.35; Tables 3.1–3.8).
 
 Input: a score matrix S (n_segments, n_times) from ``Classifier.score_over_time`` on a grid of times after
 violation start, labels ±1 (+1 intentional = positive) and the penetration depth of every segment at every

@@ -1,0 +1,120 @@
+"""Intervals within one split: a cluster bootstrap over subjects (scipy.stats.bootstrap on subject ids).
+
+Segments of one subject are correlated, so resampling segments would understate the spread.  We resample
+*subjects* with replacement (scipy's `bootstrap` draws the subject ids; the statistic gathers each drawn
+subject's segments, duplicates included) and take percentile intervals.  The statistic is one vector of
+every figure of every classifier plus every paired difference, so all intervals come from the same
+resamples.  Figures per classifier (models.evaluation.trigger / .active):
+
+    tmin[level]     trigger t_min, s; "never" is censored at CENSOR_T (one grid step past the last time)
+    latency[level]  trigger median detection latency, s (censored the same way)
+    false_alarm[level]
+    auc[t]          active-convention AUC at the ROC times (NaN = too few in contact)
+    auc_gain        auc[0.25 s] − auc[0.1 s] (later ROC times have too few unintentional contacts left)
+and per ordered pair (a, b): d_tmin[level] = tmin_a − tmin_b, d_auc[t] = auc_a − auc_b.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from itertools import combinations
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy.stats import bootstrap
+
+from models.evaluation.active import MIN_ACTIVE, active_mask
+from models.evaluation.thesis import ROC_TIMES, SP_LEVELS, auc_over_time
+from models.evaluation.trigger import running_max, trigger_figures
+
+B_DEFAULT = 1000
+
+
+def cluster_bootstrap(statistic: Callable[[np.ndarray], np.ndarray], clusters: Sequence, n_resamples: int = B_DEFAULT,
+                      seed: int = 0, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(point, lo, hi) of `statistic(segment indices)` by resampling whole clusters (percentile interval).
+    Pass one cluster per segment (np.arange(n)) for the ordinary segment bootstrap."""
+    _, inv = np.unique(np.asarray(clusters), return_inverse=True)
+    members = [np.flatnonzero(inv == k) for k in range(inv.max() + 1)]
+
+    def stat(ids):
+        return statistic(np.concatenate([members[int(c)] for c in ids]))
+
+    point = np.asarray(statistic(np.arange(len(inv))), dtype=float)
+    with warnings.catch_warnings():    # degenerate or NaN figures ("too few") give NaN bounds, not errors
+        warnings.simplefilter("ignore")
+        res = bootstrap((np.arange(len(members)),), stat, vectorized=False, n_resamples=int(n_resamples),
+                        method="percentile", confidence_level=confidence, random_state=np.random.default_rng(seed))
+    return point, np.asarray(res.confidence_interval.low, float), np.asarray(res.confidence_interval.high, float)
+
+
+@dataclass
+class EvaluationSet:
+    """All classifiers' scores on one validation set, prepared for fast resampling."""
+    names: list[str]
+    scores: list[np.ndarray]          # (n, n_t) each
+    labels: np.ndarray                # (n,) ±1
+    lengths: np.ndarray               # (n,) samples
+    penetration: np.ndarray           # (n, n_t) m
+    subjects: np.ndarray              # (n,) cluster ids
+    times: np.ndarray
+    levels: tuple[float, ...] = SP_LEVELS
+    roc_times: tuple[float, ...] = ROC_TIMES
+    min_active: int = MIN_ACTIVE
+    _r: list = field(default_factory=list, repr=False)
+
+    def __post_init__(self):
+        self.times = np.asarray(self.times, float)
+        self.active = active_mask(self.lengths, self.times)
+        self._r = [running_max(s, self.active) for s in self.scores]
+        self.roc_cols = [int(np.argmin(np.abs(self.times - t))) for t in self.roc_times]
+        step = float(np.min(np.diff(self.times))) if len(self.times) > 1 else 0.035
+        self.censor_t = float(self.times[-1] + step)
+
+    def keys(self) -> list[tuple]:
+        """What each entry of `figures` is: (classifier or "a|b", figure, level or time or None)."""
+        per = [("tmin", lv) for lv in self.levels] + [("latency", lv) for lv in self.levels] \
+            + [("false_alarm", lv) for lv in self.levels] + [("auc", t) for t in self.roc_times] \
+            + [("auc_gain", None)]
+        out = [(n, f, x) for n in self.names for f, x in per]
+        for a, b in combinations(self.names, 2):
+            out += [(f"{a}|{b}", "d_tmin", lv) for lv in self.levels]
+            out += [(f"{a}|{b}", "d_auc", t) for t in self.roc_times]
+        return out
+
+    def _one(self, k: int, idx: np.ndarray) -> np.ndarray:
+        lab = self.labels[idx]
+        pos = lab == 1
+        L = len(self.levels)
+        if pos.sum() == 0 or (~pos).sum() == 0:
+            return np.full(3 * L + len(self.roc_times) + 1, np.nan)
+        r = self._r[k][idx]
+        f = trigger_figures(r[pos], r[~pos, -1], self.times, self.penetration[idx][pos], self.levels)
+        tmin = np.array([self.censor_t if t is None else t for t in f["tmin"]])
+        lat = np.minimum(np.quantile(f["latency"], 0.5, axis=1, method="inverted_cdf"), self.censor_t)
+        s, act = self.scores[k][idx], self.active[idx]
+        auc = np.full(len(self.roc_cols), np.nan)
+        for i, j in enumerate(self.roc_cols):
+            m = act[:, j]
+            if (m & pos).sum() >= self.min_active and (m & ~pos).sum() >= self.min_active:
+                auc[i] = auc_over_time(s[m, j], lab[m])[0]
+        gain = auc[self.roc_times.index(0.25)] - auc[self.roc_times.index(0.1)] \
+            if 0.25 in self.roc_times and 0.1 in self.roc_times else np.nan
+        return np.r_[tmin, lat, f["false_alarm"], auc, gain]
+
+    def figures(self, idx: np.ndarray) -> np.ndarray:
+        per = [self._one(k, idx) for k in range(len(self.names))]
+        L, T = len(self.levels), len(self.roc_times)
+        diffs = []
+        for a, b in combinations(range(len(self.names)), 2):
+            diffs += [per[a][:L] - per[b][:L], per[a][3 * L:3 * L + T] - per[b][3 * L:3 * L + T]]
+        return np.concatenate(per + diffs)
+
+
+def bootstrap_set(es: EvaluationSet, n_resamples: int = B_DEFAULT, seed: int = 0) -> list[dict]:
+    """Every figure of `es` with its cluster-bootstrap (over subjects) 95 % interval, as JSON rows
+    {"who", "figure", "at", "value", "lo", "hi"}."""
+    point, lo, hi = cluster_bootstrap(es.figures, es.subjects, n_resamples, seed)
+    f = lambda x: None if not np.isfinite(x) else float(x)   # noqa: E731
+    return [{"who": w, "figure": fig, "at": at, "value": f(p), "lo": f(a), "hi": f(b)}
+            for (w, fig, at), p, a, b in zip(es.keys(), point, lo, hi)]

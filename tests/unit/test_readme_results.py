@@ -1,0 +1,33 @@
+"""The README's result tables are exactly what bench/render_readme.py renders from the committed
+bench/results/headline.json (never copied by hand)."""
+from __future__ import annotations
+
+import copy
+import importlib.util
+import json
+
+from tests.support import ROOT
+
+
+def _renderer():
+    spec = importlib.util.spec_from_file_location("render_readme", ROOT / "bench" / "render_readme.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_readme_tables_equal_the_rendering_of_the_committed_headline():
+    r = _renderer()
+    head = json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
+    block = r.render(head)
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert readme.count(r.BEGIN) == 1 and readme.count(r.END) == 1
+    assert readme[readme.index(r.BEGIN):readme.index(r.END) + len(r.END)] == block
+    # the rendering follows the file: change one figure and the block changes
+    changed = copy.deepcopy(head)
+    kind = sorted(changed["results"])[0]
+    row = next(x for x in changed["results"][kind]["random"]["figures"] if x["figure"] == "tmin")
+    row["value"] = 0.123456
+    assert "0.123" in r.render(changed) and r.render(changed) != block
+    # the seeds and the command are in the block
+    assert head["command"] in block and f"Cohort seed {head['seeds']['cohort']['seed']}" in block
