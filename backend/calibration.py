@@ -20,7 +20,7 @@ ROC AUCs are scikit-learn's roc_auc_score; κ is cohen_kappa_score.
 from __future__ import annotations
 
 import math
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 from sklearn.linear_model import LogisticRegression

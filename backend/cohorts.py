@@ -26,7 +26,6 @@ from device.virtual.cohort import simulate_cohort
 from device.virtual.params import DEFAULT_PRESET, POPULATION_VERSION, PRESETS
 
 
-
 class CohortError(ValueError):
     def __init__(self, field: str, reason: str):
         super().__init__(f"{field}: {reason}")

@@ -52,9 +52,8 @@ def main() -> int:
 
     import models.report  # noqa: F401  (import cost outside the timings)
     from backend.analysis.reports import run_chain
-    from backend.db import Database
-
     from backend.cli.analyse import repeat_specs
+    from backend.db import Database
 
     Database(url).upgrade()
     names = args.classifiers.split(",")

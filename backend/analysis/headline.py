@@ -11,9 +11,9 @@ from __future__ import annotations
 import json
 import os
 import platform
-from datetime import datetime, timezone
+from collections.abc import Sequence
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Sequence
 
 from backend.analysis.repeats import clean
 
@@ -52,7 +52,7 @@ def build_headline(rep: dict, cache: dict, dataset_ids: Sequence[int], *, seed: 
             info, train, validation = cache[did]
             labeller[info["kind"]] = agreement(train + validation)
     return clean({
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "command": command, "convention": "trigger",
         "seeds": {"cohort": cohort, "split": list(range(repeats)), "init": list(range(repeats)),
                   "report split seed": seed, "bootstrap": {"B": n_boot, "seed": boot_seed, "split seed": 0}},

@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 import multiprocessing as mp
 import time
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from typing import Sequence
 
-from backend.analysis.training import Progress, TrialFilter, _noop, segments_of_trials, select_trials
+from backend.analysis.training import Progress, TrialFilter, segments_of_trials, select_trials
 
 _SEGMENTS: dict | None = None
 

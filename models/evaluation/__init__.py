@@ -11,12 +11,29 @@ models.evaluation.bootstrap gives intervals by a cluster bootstrap over subjects
 the paired comparisons, the baseline flags and the qualitative findings; models.evaluation.repeats the
 mean and 95 % interval over repeated splits and seeds.
 """
-from models.evaluation.thesis import *  # noqa: F401,F403
-from models.evaluation.thesis import (ROC_TIMES, SE_TARGET, SP_LEVELS, GRID_STEP, ClassifierEvaluation,  # noqa: F401
-                                      TminRow, _check, auc_over_time, confusion_at, confusion_entries,
-                                      default_times, evaluate_classifier, evaluate_scores, penetration_at_times,
-                                      rates_at, roc_curve_at, score_matrix, specificity_thresholds, tmin_rows)
 from models.evaluation.active import MIN_ACTIVE, ActiveEvaluation, active_auc, active_mask, evaluate_active, survival  # noqa: F401,E501
+from models.evaluation.thesis import *  # noqa: F401,F403
+from models.evaluation.thesis import (  # noqa: F401
+                                      GRID_STEP,
+                                      ROC_TIMES,
+                                      SE_TARGET,
+                                      SP_LEVELS,
+                                      ClassifierEvaluation,
+                                      TminRow,
+                                      _check,
+                                      auc_over_time,
+                                      confusion_at,
+                                      confusion_entries,
+                                      default_times,
+                                      evaluate_classifier,
+                                      evaluate_scores,
+                                      penetration_at_times,
+                                      rates_at,
+                                      roc_curve_at,
+                                      score_matrix,
+                                      specificity_thresholds,
+                                      tmin_rows,
+)
 from models.evaluation.trigger import TriggerEvaluation, evaluate_trigger, event_threshold, running_max  # noqa: F401
 
 CONVENTIONS = {

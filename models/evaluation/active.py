@@ -64,7 +64,7 @@ class ActiveEvaluation:
                 "min_active": self.min_active}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ActiveEvaluation":
+    def from_dict(cls, d: dict) -> ActiveEvaluation:
         return cls(d["name"], np.array(d["times"], float),
                    np.array([np.nan if a is None else a for a in d["auc"]], float),
                    np.array(d["n_pos"]), np.array(d["n_neg"]), int(d.get("min_active", MIN_ACTIVE)))

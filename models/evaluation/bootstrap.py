@@ -16,9 +16,9 @@ and per ordered pair (a, b): d_tmin[level] = tmin_a − tmin_b, d_auc[t] = auc_a
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
-from typing import Callable, Sequence
 
 import numpy as np
 from scipy.stats import bootstrap

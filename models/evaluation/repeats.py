@@ -12,7 +12,7 @@ is the thesis's spelling with the mode in brackets when one is given.
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from scipy import stats

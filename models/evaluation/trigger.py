@@ -15,8 +15,8 @@ t_min = first t with Se(t) > 90 % (None if never), and the mean penetration of i
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -76,7 +76,7 @@ class TriggerEvaluation:
                 "n_pos": self.n_pos, "n_neg": self.n_neg}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "TriggerEvaluation":
+    def from_dict(cls, d: dict) -> TriggerEvaluation:
         arr = lambda a, fill: np.array([fill if x is None else x for x in a], float)   # noqa: E731
         return cls(d["name"], np.array(d["times"], float), tuple(d["levels"]), arr(d["thresholds"], -np.inf),
                    np.array(d["false_alarm"], float),

@@ -8,8 +8,8 @@ touch helpful ones lightly (unintentional).
 """
 from __future__ import annotations
 
-import json
 import io
+import json
 import time
 import zipfile
 

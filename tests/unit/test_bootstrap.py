@@ -35,7 +35,7 @@ def test_cluster_bootstrap_covers_the_known_auc_and_is_wider_than_a_segment_boot
     for rep in range(n_rep):
         rng = np.random.default_rng(1000 + rep)
         s, labels, subj = _subject_problem(rng)
-        stat = lambda idx: ev.auc_over_time(s[idx], labels[idx])   # noqa: E731
+        stat = lambda idx, s=s, labels=labels: ev.auc_over_time(s[idx], labels[idx])   # noqa: E731
         _, lo, hi = cluster_bootstrap(stat, subj, n_resamples=300, seed=rep)
         cover += bool(lo[0] <= truth <= hi[0])
         if rep < 10:
