@@ -20,6 +20,7 @@ from backend.config import Settings, get_settings
 from backend.db import Database
 from backend.jobs import JobManager
 from backend.schemas import HealthOut
+from backend import security
 
 FRONTEND = frontend.root()
 # Swagger UI 5 (renders OpenAPI 3.1) as shipped in the fastapi-offline package
@@ -60,6 +61,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app = FastAPI(title="aclab", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None)
     app.state.settings = settings
     app.state.db = Database(settings.database_url)
+    security.install(app)
 
     @app.get("/docs", include_in_schema=False, response_class=HTMLResponse)
     def docs() -> HTMLResponse:  # Swagger UI 5 from the fastapi-offline package: no CDN
@@ -69,7 +71,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                                    swagger_favicon_url="/docs-assets/favicon.png")
 
     @app.get("/api/health", response_model=HealthOut)
-    def health() -> dict:
+    async def health() -> dict:  # async and store-free: it answers even when every worker thread is busy
         return {"status": "ok", "service": "aclab"}
 
     @app.get("/", include_in_schema=False, response_class=FileResponse)

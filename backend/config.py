@@ -10,10 +10,20 @@ ACLAB_OPERATOR_PASSWORD  creates the operator on a store without one (never over
 ACLAB_REST_S             rest between the path-following and target-reaching blocks, s (default 300)
 ACLAB_VIEW_HOST          host name the subject page loads the task view from (default: the loopback alias)
 ACLAB_AUTO_COHORT        1: generate the default virtual cohort on an empty store at start-up (default 0)
+Hardening (docs/security.md):
+ACLAB_MAX_BODY_BYTES     request-body limit, bytes (default 1 MiB)
+ACLAB_DB_WAIT_S          wait for a free database slot before 503 (default 10 s)
+ACLAB_MAX_QUEUED_JOBS    jobs waiting before 429 (default 8)
+ACLAB_JOB_MEMORY_MB      address-space limit per job process (default 6144 MiB)
+ACLAB_SUBJECT_LINK_DAYS  life of a subject link (default 30 days)
+ACLAB_HTTPS              1: Secure cookies (default 0)
+ACLAB_TRUSTED_ORIGINS    extra origins allowed to post, comma-separated (default: only the server's own)
+ACLAB_LOGIN_FAILURES     wrong passwords per client before the 429 back-off (default 5)
 """
 from __future__ import annotations
 
 import math
+from datetime import timedelta
 from pathlib import Path
 
 from pydantic import AliasChoices, Field, SecretStr, ValidationError, field_validator, model_validator
@@ -43,6 +53,14 @@ class Settings(BaseSettings):
     rest_s: float = _env("ACLAB_REST_S", "rest_s", 300.0, ge=0.0, le=86400.0)
     view_host: str | None = _env("ACLAB_VIEW_HOST", "view_host", None)
     auto_cohort: bool = _env("ACLAB_AUTO_COHORT", "auto_cohort", False)
+    max_body_bytes: int = _env("ACLAB_MAX_BODY_BYTES", "max_body_bytes", 1 << 20, ge=1024, le=1 << 31)
+    db_wait_s: float = _env("ACLAB_DB_WAIT_S", "db_wait_s", 10.0, gt=0.0, le=600.0)
+    max_queued_jobs: int = _env("ACLAB_MAX_QUEUED_JOBS", "max_queued_jobs", 8, ge=0, le=1000)
+    job_memory_mb: int = _env("ACLAB_JOB_MEMORY_MB", "job_memory_mb", 6144, ge=256, le=1 << 20)
+    subject_link_days: float = _env("ACLAB_SUBJECT_LINK_DAYS", "subject_link_days", 30.0, gt=0.0, le=3650.0)
+    https: bool = _env("ACLAB_HTTPS", "https", False)
+    trusted_origins: str = _env("ACLAB_TRUSTED_ORIGINS", "trusted_origins", "")
+    login_failures: int = _env("ACLAB_LOGIN_FAILURES", "login_failures", 5, ge=1, le=1000)
 
     @field_validator("data_dir")
     @classmethod
@@ -66,6 +84,15 @@ class Settings(BaseSettings):
         if not self.database_url:   # the SQLite file in the data folder
             object.__setattr__(self, "database_url", f"sqlite:///{self.data_dir / 'aclab.db'}")
         return self
+
+    @property
+    def trusted(self) -> tuple[str, ...]:
+        """ACLAB_TRUSTED_ORIGINS as a tuple of origins."""
+        return tuple(o.strip() for o in self.trusted_origins.split(",") if o.strip())
+
+    @property
+    def link_ttl(self) -> timedelta:
+        return timedelta(days=self.subject_link_days)
 
     @property
     def password(self) -> str | None:

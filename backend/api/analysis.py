@@ -271,6 +271,8 @@ def _report_file(settings: Settings, s: Session, report_id: int, name: str) -> P
     if (row.meta or {}).get("status") != "done":
         raise HTTPException(404, f"report {report_id} is not ready (status {(row.meta or {}).get('status')})")
     stored = ((row.meta or {}).get("files") or {}).get("folder")
+    if "\x00" in name:
+        raise HTTPException(404, f"report {report_id} has no such file")
     folder = Path(stored or reports.report_folder(settings.data_dir, report_id)).resolve()
     path = (folder / name).resolve()
     if folder not in path.parents or not path.is_file():

@@ -9,8 +9,9 @@ they serve HTTP routes and websockets alike.  Sign-in checks (`require_operator`
 """
 from __future__ import annotations
 
+import asyncio
 import threading
-from collections.abc import Iterator
+from collections.abc import AsyncIterator
 
 from fastapi import Depends, HTTPException
 from fastapi.requests import HTTPConnection
@@ -37,10 +38,29 @@ def get_db(conn: HTTPConnection) -> Database:
     return conn.app.state.db
 
 
-def get_db_session(db: Database = Depends(get_db)) -> Iterator[Session]:
-    """An ORM session on the app's database, closed after the response."""
-    with db.session() as s:
-        yield s
+async def get_db_session(conn: HTTPConnection) -> AsyncIterator[Session]:
+    """An ORM session on the app's database, closed after the response.
+
+    Async on purpose (issue 14): the session is opened and closed on the event loop, never in a worker
+    thread, and at most `Database.gate_size` requests hold one at a time (the connection pool is larger),
+    so worker threads and pooled connections can never wait for each other.  A request that finds no free
+    slot within `settings.db_wait_s` is answered 503 + Retry-After instead of freezing."""
+    db: Database = conn.app.state.db
+    gate = db.gate()
+    wait = getattr(getattr(conn.app.state, "settings", None), "db_wait_s", 10.0)
+    try:
+        await asyncio.wait_for(gate.acquire(), wait)
+    except TimeoutError:
+        raise HTTPException(503, "the server is busy (no database connection free); retry shortly",
+                            headers={"Retry-After": "1"}) from None
+    try:
+        s = db.session()
+        try:
+            yield s
+        finally:
+            s.close()
+    finally:
+        gate.release()
 
 
 def get_jobs(conn: HTTPConnection) -> JobManager:

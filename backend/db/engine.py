@@ -30,10 +30,18 @@ def _sqlite_pragmas(dbapi_conn, _record) -> None:
     cur.close()
 
 
+POOL_SIZE = int(os.environ.get("ACLAB_DB_POOL_SIZE", "20"))
+POOL_OVERFLOW = 10          # beyond the gate: runner threads and websockets that open sessions directly
+POOL_TIMEOUT_S = 3.0        # never the 30 s default: a starved pool answers 503 (backend/security/errors.py)
+
+
 def make_engine(url: str) -> Engine:
-    """A new engine for `url`; creates the folder of a SQLite file if needed."""
+    """A new engine for `url`; creates the folder of a SQLite file if needed.  File databases get a queue
+    pool of POOL_SIZE + POOL_OVERFLOW connections with a short timeout."""
     u = make_url(url)
     kwargs: dict = {}
+    if u.get_backend_name() == "sqlite" and u.database and u.database != ":memory:":
+        kwargs.update(pool_size=POOL_SIZE, max_overflow=POOL_OVERFLOW, pool_timeout=POOL_TIMEOUT_S)
     if u.get_backend_name() == "sqlite":
         if u.database and u.database != ":memory:":
             Path(u.database).parent.mkdir(parents=True, exist_ok=True)
@@ -65,6 +73,16 @@ class Database:
         self.url = str(url)
         self.engine = get_engine(self.url)
         self.sessionmaker = sessionmaker(self.engine, expire_on_commit=False)
+        self.gate_size = POOL_SIZE
+        self._gate = None
+
+    def gate(self):
+        """The asyncio semaphore bounding the requests that hold a session (created in the running loop)."""
+        import asyncio
+
+        if self._gate is None:
+            self._gate = asyncio.Semaphore(self.gate_size)
+        return self._gate
 
     def session(self) -> Session:
         return self.sessionmaker()

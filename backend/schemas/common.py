@@ -11,7 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 def loc_of(field: str) -> list[str | int]:
     """"tau_max.0" → ["tau_max", 0]."""
-    return [int(p) if p.isdigit() else p for p in str(field).split(".") if p != ""]
+    return [int(p) if p.isascii() and p.isdigit() else p for p in str(field).split(".") if p != ""]
 
 
 def field_error(loc: list[str | int], msg: str, type_: str = "value_error") -> RequestValidationError:

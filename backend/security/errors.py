@@ -1,0 +1,85 @@
+"""Error rendering that cannot fail: 422 bodies without NaN/Infinity (invalid JSON), lone surrogates or
+huge echoed inputs; database pool exhaustion → 503 + Retry-After; integers the database cannot hold and
+strings it cannot encode → 422 instead of a 500."""
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse, Response
+from sqlalchemy.exc import TimeoutError as PoolTimeout
+
+MAX_ECHO = 200          # characters of an offending input a 422 may echo (longer inputs are left out)
+RETRY_AFTER_S = 1
+
+
+def _finite(v: Any) -> Any:
+    """JSON-safe copy: non-finite floats become strings, containers are walked (depth-limited)."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else repr(v)
+    if isinstance(v, dict):
+        return {str(k): _finite(x) for k, x in list(v.items())[:50]}
+    if isinstance(v, (list, tuple)):
+        return [_finite(x) for x in list(v)[:50]]
+    if isinstance(v, (str, int, bool)) or v is None:
+        return v
+    return str(v)
+
+
+def _short_input(v: Any) -> tuple[bool, Any]:
+    """(keep, value): an input is echoed only when its JSON text is short."""
+    try:
+        text = json.dumps(_finite(v), ensure_ascii=True, allow_nan=False)
+    except (TypeError, ValueError, RecursionError):
+        return False, None
+    return (len(text) <= MAX_ECHO), _finite(v)
+
+
+def safe_errors(errors: list[dict]) -> list[dict]:
+    out = []
+    for e in list(errors)[:50]:
+        d = {"loc": [p if isinstance(p, int) else str(p) for p in e.get("loc", ())],
+             "msg": str(e.get("msg", ""))[:1000], "type": str(e.get("type", "value_error"))}
+        if "input" in e:
+            keep, val = _short_input(e["input"])
+            if keep:
+                d["input"] = val
+        if e.get("ctx"):
+            d["ctx"] = {str(k): str(x)[:200] for k, x in e["ctx"].items()}
+        out.append(d)
+    return out
+
+
+def json_response(status: int, content: Any, headers: dict | None = None) -> Response:
+    """ASCII-escaped JSON (a lone surrogate cannot break the UTF-8 encoding), never NaN."""
+    body = json.dumps(_finite(content), ensure_ascii=True, allow_nan=False, separators=(",", ":"))
+    return Response(body, status_code=status, media_type="application/json", headers=headers)
+
+
+async def _validation(_request: Request, exc: RequestValidationError) -> Response:
+    return json_response(422, {"detail": safe_errors(exc.errors())})
+
+
+async def _pool_timeout(_request: Request, _exc: Exception) -> Response:
+    return json_response(503, {"detail": "the server is busy (no database connection free); retry shortly"},
+                         headers={"Retry-After": str(RETRY_AFTER_S)})
+
+
+async def _overflow(_request: Request, exc: Exception) -> Response:
+    return json_response(422, {"detail": [{"loc": ["request"], "type": "int_out_of_range",
+                                           "msg": f"a number is out of the storable range ({str(exc)[:120]})"}]})
+
+
+async def _unencodable(_request: Request, exc: UnicodeError) -> Response:
+    return json_response(422, {"detail": [{"loc": ["request"], "type": "string_unicode",
+                                           "msg": "text must be valid Unicode (no lone surrogates)"}]})
+
+
+def install_handlers(app: FastAPI) -> None:
+    app.add_exception_handler(RequestValidationError, _validation)
+    app.add_exception_handler(PoolTimeout, _pool_timeout)
+    app.add_exception_handler(OverflowError, _overflow)
+    app.add_exception_handler(UnicodeEncodeError, _unencodable)
