@@ -46,7 +46,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI):
         # the store first: migrate to head, defaults once, operator from the env, "running" → "interrupted"
         app.state.db.startup(settings.password)
-        app.state.jobs = JobManager()
+        app.state.jobs = JobManager(max_queued=settings.max_queued_jobs, memory_mb=settings.job_memory_mb)
         for m in modules:
             if hasattr(m, "startup"):
                 await m.startup(app)

@@ -21,6 +21,7 @@ from backend.analysis import evaluation_store, reports, training
 from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
 from backend.config import Settings
 from backend.db import Database
+from backend.analysis.hyperparams import TrainingParams
 from backend.db.models import Dataset, Evaluation, FittedModel, Report, Subject, Trial
 from backend.jobs import JobManager
 from backend.schemas import (
@@ -51,25 +52,15 @@ class TrainingIn(BaseModel):
                                               min_length=1)
     mode: Literal["whole", "prefixes"] = "whole"
     seed: int = Field(0, ge=0, le=2**31 - 1)
-    params: dict[ClassifierName, dict[str, int | float | str | bool]] = Field(
-        default_factory=dict, description="hyper-parameter overrides per classifier, e.g. {\"hmm\": {\"n_states\": 5}}")
+    params: TrainingParams = Field(default_factory=TrainingParams,
+                                   description="bounded hyper-parameter overrides per classifier, "
+                                               "e.g. {\"hmm\": {\"n_states\": 5}}")
 
     @field_validator("classifiers")
     @classmethod
     def _unique(cls, v: list[str]) -> list[str]:
         if len(set(v)) != len(v):
             raise ValueError("each classifier at most once")
-        return v
-
-    @field_validator("params")
-    @classmethod
-    def _known_params(cls, v: dict) -> dict:
-        for name, over in v.items():
-            known = set(getattr(registry.get(name), "defaults", dict)())
-            unknown = sorted(set(over) - known)
-            if unknown:
-                raise ValueError(f"{name}: unknown hyper-parameter(s) {', '.join(unknown)}; "
-                                 f"known: {', '.join(sorted(known)) or 'none'}")
         return v
 
 
@@ -141,7 +132,7 @@ def start_training(body: TrainingIn, s: Session = Depends(get_db_session), db: D
     _get(s, Dataset, body.dataset_id, "dataset")
     url = db.url
     return _submit(jobs, "training", training.train, database_url=url, dataset_id=body.dataset_id,
-                   classifiers=list(body.classifiers), mode=body.mode, seed=body.seed, params=body.params)
+                   classifiers=list(body.classifiers), mode=body.mode, seed=body.seed, params=body.params.overrides())
 
 
 @router.get("/api/jobs/{job_id}", response_model=JobOut, response_model_exclude_unset=True)
@@ -149,6 +140,18 @@ def get_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
     job = jobs.get(job_id)
     if job is None:
         raise HTTPException(404, f"no job {job_id}")
+    return _job_out(job)
+
+
+@router.post("/api/jobs/{job_id}/cancel", response_model=JobOut, response_model_exclude_unset=True,
+             responses={404: {"description": "no such job"}, 409: {"description": "the job is already over"}})
+def cancel_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
+    """Cancel a queued job, or stop a running one (its process is terminated); 409 if already over."""
+    job = jobs.get(job_id)
+    if job is None:
+        raise HTTPException(404, f"no job {job_id}")
+    if not jobs.cancel(job_id):
+        raise HTTPException(409, f"job {job_id} is already {job.status}")
     return _job_out(job)
 
 

@@ -33,7 +33,7 @@ class JobOut(Out):
     """A background job (backend/jobs.py Job)."""
     id: str
     kind: str
-    status: Literal["queued", "running", "done", "failed"]
+    status: Literal["queued", "running", "done", "failed", "cancelled"]
     progress: float
     message: str
     result: Any = None

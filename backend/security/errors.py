@@ -78,7 +78,14 @@ async def _unencodable(_request: Request, exc: UnicodeError) -> Response:
                                            "msg": "text must be valid Unicode (no lone surrogates)"}]})
 
 
+async def _queue_full(_request: Request, exc: Exception) -> Response:
+    return json_response(429, {"detail": str(exc)}, headers={"Retry-After": "10"})
+
+
 def install_handlers(app: FastAPI) -> None:
+    from backend.jobs import JobQueueFull
+
+    app.add_exception_handler(JobQueueFull, _queue_full)
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(PoolTimeout, _pool_timeout)
     app.add_exception_handler(OverflowError, _overflow)

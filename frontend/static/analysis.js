@@ -6,18 +6,38 @@
   const $ = id => document.getElementById(id);
   const A = ACLAB;
 
-  /** Poll a job until done/failed, driving a <progress> and its message; resolves with the job. */
+  /** A "Cancel" button after `msg` that cancels job `jobId` (POST /api/jobs/{id}/cancel); returns it. */
+  function cancelButton(jobId, msg) {
+    const b = document.createElement("button");
+    b.type = "button"; b.className = "job-cancel"; b.textContent = "Cancel";
+    b.addEventListener("click", async () => {
+      b.disabled = true;
+      const r = await A.api("POST", `/api/jobs/${encodeURIComponent(jobId)}/cancel`);
+      if (!r.ok) { b.disabled = false; A.status(`Cancel failed (HTTP ${r.status})`, true); }
+    });
+    msg.after(b);
+    return b;
+  }
+
+  /** Poll a job until done/failed/cancelled, driving a <progress>, its message and a Cancel button;
+   *  resolves with the job. */
   async function follow(jobId, bar, msg) {
     msg.classList.remove("error");
-    for (;;) {
-      const r = await A.api("GET", `/api/jobs/${jobId}`);
-      if (!r.ok) { msg.textContent = `job ${jobId}: HTTP ${r.status}`; msg.classList.add("error"); return null; }
-      const j = r.data;
-      bar.value = j.progress;
-      msg.textContent = j.status === "failed" ? `failed: ${j.error_message}` : `${Math.round(100 * j.progress)} % ${j.message || j.status}`;
-      if (j.status === "failed") { msg.classList.add("error"); return j; }
-      if (j.status === "done") return j;
-      await new Promise(res => setTimeout(res, 300));
+    const cancel = cancelButton(jobId, msg);
+    try {
+      for (;;) {
+        const r = await A.api("GET", `/api/jobs/${jobId}`);
+        if (!r.ok) { msg.textContent = `job ${jobId}: HTTP ${r.status}`; msg.classList.add("error"); return null; }
+        const j = r.data;
+        bar.value = j.progress;
+        msg.textContent = j.status === "failed" ? `failed: ${j.error_message}`
+          : j.status === "cancelled" ? "cancelled" : `${Math.round(100 * j.progress)} % ${j.message || j.status}`;
+        if (j.status === "failed" || j.status === "cancelled") { msg.classList.add("error"); return j; }
+        if (j.status === "done") return j;
+        await new Promise(res => setTimeout(res, 300));
+      }
+    } finally {
+      cancel.remove();
     }
   }
 
@@ -50,6 +70,11 @@
     return td;
   }
 
+  /** Append one <td> per value to `row`, each filled with textContent (never markup). */
+  function cells(row, values) {
+    for (const v of values) { const td = document.createElement("td"); td.textContent = String(v); row.appendChild(td); }
+  }
+
   function intOrRaw(v) { return /^-?\d+$/.test(v.trim()) ? parseInt(v, 10) : v; }
 
   async function loadOptions() {
@@ -76,11 +101,13 @@
       const s = d.sizes || {}, tr = s.train || {}, va = s.validation || {};
       const row = document.createElement("tr");
       row.dataset.id = d.id;
-      row.innerHTML = `<td><input type="checkbox" value="${d.id}" aria-label="use dataset ${d.id}"></td>
-        <td>${d.id}</td><td></td><td>${d.kind}</td><td>${d.method || ""} / ${d.seed ?? ""}</td>
-        <td>${tr.intentional ?? "?"} / ${tr.unintentional ?? "?"}</td>
-        <td>${va.intentional ?? "?"} / ${va.unintentional ?? "?"}</td><td class="models">${count[d.id] || 0}</td>`;
-      row.children[2].textContent = d.name;
+      const box = document.createElement("input");
+      box.type = "checkbox"; box.value = d.id; box.setAttribute("aria-label", `use dataset ${d.id}`);
+      const first = document.createElement("td"); first.appendChild(box); row.appendChild(first);
+      cells(row, [d.id, d.name, d.kind, `${d.method || ""} / ${d.seed ?? ""}`,
+                  `${tr.intentional ?? "?"} / ${tr.unintentional ?? "?"}`,
+                  `${va.intentional ?? "?"} / ${va.unintentional ?? "?"}`, count[d.id] || 0]);
+      row.lastChild.className = "models";
       row.querySelector("input").checked = checked.has(d.id);
       row.appendChild(deleteCell(`dataset ${d.id} (${d.name}) and its ${count[d.id] || 0} trained model(s)`,
                                  `/api/datasets/${d.id}`, () => loadDatasets()));
@@ -99,10 +126,15 @@
     body.innerHTML = "";
     for (const rep of r.data) {
       const row = document.createElement("tr");
-      row.innerHTML = `<td>${rep.id}</td><td></td><td>${rep.status || ""}</td><td class="links"></td>`;
-      row.children[1].textContent = rep.title;
+      cells(row, [rep.id, rep.title, rep.status || "", ""]);
+      row.children[3].className = "links";
       if (rep.status === "done") {
-        row.children[3].innerHTML = `<a href="${rep.html}" target="_blank">HTML</a><a href="${rep.zip}" download>ZIP</a><a href="${rep.pdf}" download>PDF</a>`;
+        for (const [label, href, dl] of [["HTML", rep.html, false], ["ZIP", rep.zip, true], ["PDF", rep.pdf, true]]) {
+          const a = document.createElement("a");
+          a.href = href; a.textContent = label;
+          if (dl) a.setAttribute("download", ""); else a.target = "_blank";
+          row.children[3].appendChild(a);
+        }
       } else if (rep.error) {
         row.children[3].textContent = rep.error;
       }
@@ -114,7 +146,7 @@
   function showHeadline(info) {
     const h = info.headline;
     const el = $("headline");
-    if (!h) { el.innerHTML = "<p>No headline.</p>"; return; }
+    if (!h) { const p = document.createElement("p"); p.textContent = "No headline."; el.replaceChildren(p); return; }
     const table = document.createElement("table");
     table.className = "headline"; table.id = "headline-table";
     const head = document.createElement("tr");
