@@ -21,6 +21,7 @@ from backend.db import Database
 from backend.jobs import JobManager
 from backend.schemas import HealthOut
 from backend import security
+import backend.security.logs  # noqa: F401  (security.logs.install in the lifespan)
 
 FRONTEND = frontend.root()
 # Swagger UI 5 (renders OpenAPI 3.1) as shipped in the fastapi-offline package
@@ -44,6 +45,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        security.logs.install()
         # the store first: migrate to head, defaults once, operator from the env, "running" → "interrupted"
         app.state.db.startup(settings.password)
         app.state.jobs = JobManager(max_queued=settings.max_queued_jobs, memory_mb=settings.job_memory_mb)

@@ -1,9 +1,12 @@
 """Operator and subject authentication.
 
-Passwords: backend/passwords.py (scrypt; `hash_password`, `verify_password` re-exported here).
-Sign-in: a random token in an http-only cookie; the database keeps only its sha256 (table auth_tokens),
-so logout and expiry are server-side.  Two cookies, so an operator can open a subject link in the same
-browser: `aclab_operator` (role operator) and `aclab_subject` (role subject, bound to one session).
+Passwords: backend/passwords.py (scrypt, at least MIN_PASSWORD characters; re-exported here).
+Operator sign-in: a random token in an http-only, SameSite=Strict cookie (Secure when ACLAB_HTTPS=1); the
+database keeps only its sha256 (table auth_tokens), so logout, expiry and revocation are server-side; a
+password change revokes every operator sign-in (backend/db/bootstrap.py).
+Subject: the `aclab_subject` cookie holds the session's link token itself (the link is the capability),
+so opening a link writes nothing to the database; a link expires (`sessions.link_expires_at`, default
+ACLAB_SUBJECT_LINK_DAYS, set at creation) and revoking it (a new token) also ends every browser that held the old one.
 The FastAPI dependencies built on these (`require_operator`, `require_subject_session`) are in
 backend/api/deps.py.
 """
@@ -11,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import secrets
+from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
 
 from fastapi import Request, Response
@@ -50,26 +54,36 @@ def check_operator_password(s: Session, password: str) -> Operator | None:
     return None
 
 
-def _issue(s: Session, response: Response, role: str, cookie: str, ttl: timedelta,
-           session_id: int | None = None) -> str:
+DEFAULT_LINK_TTL = timedelta(days=30)   # for links made before sessions.link_expires_at existed
+
+
+def sign_in_operator(s: Session, response: Response, secure: bool = False) -> None:
+    """`secure`: settings.https (ACLAB_HTTPS) — the cookie then travels over https only."""
     token = secrets.token_urlsafe(32)
     s.execute(delete(AuthToken).where(AuthToken.expires_at < utcnow())        # forget expired sign-ins
               .execution_options(synchronize_session=False))
-    s.add(AuthToken(token_hash=_token_hash(token), role=role, session_id=session_id,
-                    expires_at=utcnow() + ttl))
+    s.add(AuthToken(token_hash=_token_hash(token), role="operator", expires_at=utcnow() + OPERATOR_TTL))
     s.commit()
-    response.set_cookie(cookie, token, max_age=int(ttl.total_seconds()), httponly=True, samesite="lax",
-                        path="/")
-    return token
+    response.set_cookie(OPERATOR_COOKIE, token, max_age=int(OPERATOR_TTL.total_seconds()), httponly=True,
+                        samesite="strict", secure=secure, path="/")
 
 
-def sign_in_operator(s: Session, response: Response) -> None:
-    _issue(s, response, "operator", OPERATOR_COOKIE, OPERATOR_TTL)
+def link_expired(session: SubjectSession) -> bool:
+    expires = session.link_expires_at or (session.created_at + DEFAULT_LINK_TTL)
+    return _aware(expires) < utcnow()
 
 
-def grant_subject_cookie(s: Session, response: Response, session: SubjectSession) -> None:
-    """Give this browser the subject role for `session` (for the runner's /s/{token} page)."""
-    _issue(s, response, "subject", SUBJECT_COOKIE, SUBJECT_TTL, session_id=session.id)
+def grant_subject_cookie(s: Session, response: Response, session: SubjectSession, secure: bool = False) -> None:
+    """Give this browser the subject role for `session` (for the runner's /s/{token} page): the cookie is
+    the link token itself, so nothing is written.  SameSite=Lax: the link is opened from elsewhere."""
+    response.set_cookie(SUBJECT_COOKIE, session.token, max_age=int(SUBJECT_TTL.total_seconds()), httponly=True,
+                        samesite="lax", secure=secure, path="/")
+
+
+@dataclass(frozen=True)
+class SubjectGrant:
+    """What the subject cookie proves: this browser holds the link of session `session_id`."""
+    session_id: int
 
 
 def sign_out(s: Session, request: Request, response: Response) -> None:
@@ -86,9 +100,16 @@ def is_operator(s: Session, request: Request) -> bool:
     return _lookup(s, request.cookies.get(OPERATOR_COOKIE), "operator") is not None
 
 
-def subject_token_row(s: Session, request: Request) -> AuthToken | None:
-    return _lookup(s, request.cookies.get(SUBJECT_COOKIE), "subject")
+def subject_token_row(s: Session, request: Request) -> SubjectGrant | None:
+    token = request.cookies.get(SUBJECT_COOKIE)
+    if not token:
+        return None
+    sess = s.scalar(select(SubjectSession).where(SubjectSession.token == token))
+    if sess is None or link_expired(sess):
+        return None
+    return SubjectGrant(sess.id)
 
 
 __all__ = ["OPERATOR_COOKIE", "SUBJECT_COOKIE", "hash_password", "verify_password", "check_operator_password",
-           "sign_in_operator", "grant_subject_cookie", "sign_out", "is_operator", "subject_token_row"]
+           "sign_in_operator", "grant_subject_cookie", "sign_out", "is_operator", "subject_token_row",
+           "link_expired", "SubjectGrant"]

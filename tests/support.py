@@ -18,7 +18,7 @@ CHROMIUM_ARGS = [
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]
 ARTIFACTS = ROOT / "test-artifacts"
-OPERATOR_PASSWORD = "aclab-test"      # live_server sets ACLAB_OPERATOR_PASSWORD to this unless told otherwise
+OPERATOR_PASSWORD = "aclab-test-password"    # live_server sets ACLAB_OPERATOR_PASSWORD to this unless told otherwise
 
 
 def free_port() -> int:

@@ -3,21 +3,36 @@
 runs first in backend/app.py's lifespan.)"""
 from __future__ import annotations
 
+import math
+
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from sqlalchemy.orm import Session
 
 from backend import auth
-from backend.api.deps import get_db_session
+from backend.api.deps import get_db_session, get_login_throttle, get_settings
+from backend.config import Settings
 from backend.schemas import LoginIn, MeOut, SignedOut
+from backend.security.ratelimit import LoginThrottle
 
 router = APIRouter(prefix="/api/auth", tags=["auth"])
 
 
-@router.post("/login", response_model=MeOut)
-def login(body: LoginIn, response: Response, s: Session = Depends(get_db_session)) -> MeOut:
+@router.post("/login", response_model=MeOut,
+             responses={401: {"description": "wrong password"},
+                        429: {"description": "too many wrong passwords from this client: wait Retry-After s"}})
+def login(body: LoginIn, request: Request, response: Response, s: Session = Depends(get_db_session),
+          throttle: LoginThrottle = Depends(get_login_throttle),
+          settings: Settings = Depends(get_settings)) -> MeOut:
+    client = request.client.host if request.client else "?"
+    wait = throttle.wait_s(client)
+    if wait > 0:
+        raise HTTPException(429, f"too many wrong passwords: try again in {math.ceil(wait)} s",
+                            headers={"Retry-After": str(math.ceil(wait))})
     if auth.check_operator_password(s, body.password) is None:
+        throttle.failed(client)
         raise HTTPException(401, "wrong password")
-    auth.sign_in_operator(s, response)
+    throttle.succeeded(client)
+    auth.sign_in_operator(s, response, secure=settings.https)
     return MeOut(role="operator")
 
 

@@ -25,6 +25,7 @@ from backend.db.models import SubjectSession
 from backend.jobs import JobManager
 from backend.runner.demo import LiveDemo
 from backend.runner.manager import SessionManager
+from backend.security.ratelimit import LoginThrottle
 
 _CREATE = threading.Lock()      # one session manager / demo per app, even under concurrent first requests
 
@@ -98,6 +99,18 @@ def get_demo(conn: HTTPConnection) -> LiveDemo:
 
 
 # ---------------------------------------------------------------- sign-in
+def get_login_throttle(conn: HTTPConnection) -> LoginThrottle:
+    """The app's sign-in back-off (backend/security/ratelimit.py), created on first use."""
+    t = getattr(conn.app.state, "login_throttle", None)
+    if t is None:
+        with _CREATE:
+            t = getattr(conn.app.state, "login_throttle", None)
+            if t is None:
+                free = getattr(conn.app.state.settings, "login_failures", 5)
+                t = conn.app.state.login_throttle = LoginThrottle(free=free)
+    return t
+
+
 def require_operator(conn: HTTPConnection, s: Session = Depends(get_db_session)) -> None:
     """401 without an operator sign-in, 403 for a browser that holds only a subject session."""
     if auth.is_operator(s, conn):
@@ -115,4 +128,6 @@ def require_subject_session(token: str, s: Session = Depends(get_db_session)) ->
     sess = s.scalar(select(SubjectSession).where(SubjectSession.token == token))
     if sess is None:
         raise HTTPException(404, "unknown session link")
+    if auth.link_expired(sess):
+        raise HTTPException(404, "this session link has expired; ask the operator for a new one")
     return sess

@@ -75,11 +75,12 @@ async def _act(fn, *args):
 
 # ---------------------------------------------------------------- subject
 @router.get("/s/{token}", include_in_schema=False, response_class=FileResponse)
-def subject_page(request: Request, sess=Depends(require_subject_session), s=Depends(get_db_session)):
+def subject_page(request: Request, sess=Depends(require_subject_session), s=Depends(get_db_session),
+                 settings=Depends(get_settings)):
     own = subject_token_row(s, request)
     resp = FileResponse(FRONTEND / "subject.html", headers={"Cache-Control": "no-store"})
     if own is None or own.session_id != sess.id:
-        grant_subject_cookie(s, resp, sess)
+        grant_subject_cookie(s, resp, sess, secure=settings.https)
     return resp
 
 

@@ -17,8 +17,10 @@ from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
 from backend import auth
-from backend.api.deps import get_db_session, get_session_manager, require_operator, require_subject_session
-from backend.db.models import AuthToken, Protocol, Subject, SubjectSession
+from backend.api.deps import (get_db_session, get_session_manager, get_settings, require_operator,
+                              require_subject_session)
+from backend.config import Settings
+from backend.db.models import AuthToken, Protocol, Subject, SubjectSession, utcnow
 from backend.runner.manager import SessionManager
 from backend.schemas import SessionIn, SessionOut, SubjectSessionOut, field_error
 
@@ -32,7 +34,8 @@ def session_out(x: SubjectSession, request: Request | None = None) -> SessionOut
     url = None if revoked or request is None else str(request.base_url).rstrip("/") + link
     return SessionOut(id=x.id, subject_id=x.subject_id, protocol_id=x.protocol_id,
                       token=None if revoked else x.token, link=link, url=url, status=x.status,
-                      position=x.position, created_at=x.created_at)
+                      position=x.position, created_at=x.created_at,
+                      link_expires_at=x.link_expires_at or (x.created_at + auth.DEFAULT_LINK_TTL))
 
 
 def _get(s: Session, session_id: int) -> SubjectSession:
@@ -43,13 +46,15 @@ def _get(s: Session, session_id: int) -> SubjectSession:
 
 
 @router.post("/api/sessions", response_model=SessionOut, status_code=201, dependencies=operator)
-def create_session(body: SessionIn, request: Request, s: Session = Depends(get_db_session)):
+def create_session(body: SessionIn, request: Request, s: Session = Depends(get_db_session),
+                   settings: Settings = Depends(get_settings)):
     if s.get(Subject, body.subject_id) is None:
         raise field_error(["body", "subject_id"], f"no subject {body.subject_id}")
     if s.get(Protocol, body.protocol_id) is None:
         raise field_error(["body", "protocol_id"], f"no protocol {body.protocol_id}")
     x = SubjectSession(subject_id=body.subject_id, protocol_id=body.protocol_id,
-                       token=secrets.token_urlsafe(24), status="created", position={"next_index": 0})
+                       token=secrets.token_urlsafe(24), status="created", position={"next_index": 0},
+                       link_expires_at=utcnow() + settings.link_ttl)
     s.add(x)
     s.commit()
     return session_out(x, request)
@@ -102,10 +107,10 @@ def session_qr(session_id: int, request: Request, s: Session = Depends(get_db_se
 @router.get("/api/s/{token}/session", response_model=SubjectSessionOut)
 def subject_view(request: Request, response: Response,
                  x: SubjectSession = Depends(require_subject_session),
-                 s: Session = Depends(get_db_session)):
+                 s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
     own = auth.subject_token_row(s, request)
     if not auth.is_operator(s, request) and (own is None or own.session_id != x.id):
-        auth.grant_subject_cookie(s, response, x)        # this browser now serves this session's subject
+        auth.grant_subject_cookie(s, response, x, secure=settings.https)   # this browser now serves the subject
     p = s.get(Protocol, x.protocol_id)
     return SubjectSessionOut(session_id=x.id, status=x.status, position=x.position, protocol_name=p.name,
                              n_tasks=len(p.items))

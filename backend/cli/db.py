@@ -15,6 +15,7 @@ import sys
 from backend.cli.parsers import DEV_PASSWORD
 from backend.db import Database
 from backend.db.bootstrap import ensure_operator, has_operator, set_operator_password
+from backend.passwords import password_problem
 
 
 def _database(settings):
@@ -23,7 +24,11 @@ def _database(settings):
 
 def init_db(args: argparse.Namespace) -> int:
     db = _database(args.settings)
-    report = db.startup(args.settings.password)
+    try:
+        report = db.startup(args.settings.password)
+    except ValueError as exc:
+        print(f"aclab: {exc}", file=sys.stderr)
+        return 2
     print(f"aclab: database ready at {db.url}"
           + (" (default workspace and protocol loaded)" if report["defaults_loaded"] else ""))
     if report["operator_created"]:
@@ -47,12 +52,14 @@ def create_operator(args: argparse.Namespace) -> int:
         if getpass.getpass("repeat: ") != password:
             print("aclab: password: the two entries differ", file=sys.stderr)
             return 2
-    if len(password) < 6:
-        print("aclab: password: must have at least 6 characters", file=sys.stderr)
+    problem = password_problem(password)
+    if problem:
+        print(f"aclab: password: {problem}", file=sys.stderr)
         return 2
     db = _database(args.settings)
     db.upgrade()
     with db.session() as s, s.begin():
         created = set_operator_password(s, password, args.name)
-    print(f"aclab: operator {args.name!r} {'created' if created else 'password changed'}")
+    print(f"aclab: operator {args.name!r} "
+          f"{'created' if created else 'password changed (every existing sign-in is signed out)'}")
     return 0

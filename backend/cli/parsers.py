@@ -7,7 +7,7 @@ import argparse
 
 from device.contract import DEFAULT_PROTOCOL_NAME
 
-DEV_PASSWORD = "aclab-dev"
+DEV_PASSWORD = "aclab-dev-password"       # ≥ 12 characters; `aclab serve` refuses it off loopback
 
 
 def serve(sub: argparse._SubParsersAction) -> None:
@@ -83,4 +83,13 @@ def analyse(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func="backend.cli.analyse:run")
 
 
-COMMANDS = [serve, db, simulate, calibrate, analyse]
+def backup(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("backup", help="copy the whole database to PATH (consistent while the server runs)")
+    p.add_argument("path", help="the backup file to write")
+    p.set_defaults(func="backend.cli.backup:backup_cmd")
+    p = sub.add_parser("restore", help="replace the database with the backup at PATH (server stopped)")
+    p.add_argument("path", help="a file written by `aclab backup`")
+    p.set_defaults(func="backend.cli.backup:restore_cmd")
+
+
+COMMANDS = [serve, db, simulate, calibrate, analyse, backup]

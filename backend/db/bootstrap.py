@@ -2,10 +2,10 @@
 operator (from a password), and trials a dead process left "running" marked "interrupted"."""
 from __future__ import annotations
 
-from sqlalchemy import select, update
+from sqlalchemy import delete, select, update
 from sqlalchemy.orm import Session
 
-from backend.db.models import Operator, Protocol, ProtocolTask, Task, Trial, WorkspaceSettings, utcnow
+from backend.db.models import AuthToken, Operator, Protocol, ProtocolTask, Task, Trial, WorkspaceSettings, utcnow
 from backend.passwords import hash_password
 from device.contract import DEFAULT_PROTOCOL_NAME, TaskKind
 from device.default_protocol import DEFAULT_PROTOCOL
@@ -43,7 +43,11 @@ def ensure_operator(s: Session, password: str, name: str = "operator") -> bool:
     """Create the operator with `password` if no operator exists yet; True if created."""
     if s.scalar(select(Operator.id).limit(1)) is not None:
         return False
-    s.add(Operator(name=name, password_hash=hash_password(password)))
+    try:
+        digest = hash_password(password)
+    except ValueError as exc:
+        raise ValueError(f"ACLAB_OPERATOR_PASSWORD / operator {exc}") from None
+    s.add(Operator(name=name, password_hash=digest))
     return True
 
 
@@ -54,7 +58,15 @@ def set_operator_password(s: Session, password: str, name: str = "operator") -> 
         s.add(Operator(name=name, password_hash=hash_password(password)))
         return True
     op.password_hash = hash_password(password)
+    revoke_operator_sign_ins(s)          # a changed password ends every existing sign-in
     return False
+
+
+def revoke_operator_sign_ins(s: Session) -> int:
+    """End every operator sign-in (after a password change); returns how many."""
+    res = s.execute(delete(AuthToken).where(AuthToken.role == "operator")
+                    .execution_options(synchronize_session=False))
+    return res.rowcount or 0
 
 
 def has_operator(s: Session) -> bool:

@@ -144,6 +144,7 @@ class SubjectSession(Base):
     position: Mapped[dict[str, Any]] = mapped_column(JSON, default=lambda: {"next_index": 0})
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+    link_expires_at: Mapped[datetime | None] = mapped_column(nullable=True)   # None: created_at + link TTL
 
 
 class Cohort(Base):

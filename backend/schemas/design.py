@@ -129,6 +129,7 @@ class SessionOut(BaseModel):
     status: str
     position: dict[str, Any]
     created_at: datetime
+    link_expires_at: datetime | None = Field(None, description="after this the link answers 404")
 
 
 class SubjectSessionOut(BaseModel):

@@ -26,10 +26,10 @@ OPERATOR_ENDPOINTS = [
 
 
 def test_password_hash_is_salted_scrypt():
-    a, b = hash_password("secret-1"), hash_password("secret-1")
+    a, b = hash_password("secret-one-12"), hash_password("secret-one-12")
     assert a != b and a.startswith("scrypt$16384$8$1$")
-    assert verify_password("secret-1", a) and verify_password("secret-1", b)
-    assert not verify_password("secret-2", a) and not verify_password("secret-1", "garbage")
+    assert verify_password("secret-one-12", a) and verify_password("secret-one-12", b)
+    assert not verify_password("secret-two-12", a) and not verify_password("secret-one-12", "garbage")
 
 
 def test_operator_password_is_stored_hashed(server):
@@ -49,7 +49,7 @@ def test_login_wrong_password_then_right_sets_http_only_cookie_and_logout_ends_i
         r = c.post("/api/auth/login", json={"password": OPERATOR_PASSWORD})
         assert r.status_code == 200 and r.json() == {"role": "operator", "session_id": None}
         cookie = r.headers["set-cookie"]
-        assert "aclab_operator=" in cookie and "HttpOnly" in cookie and "samesite=lax" in cookie.lower()
+        assert "aclab_operator=" in cookie and "HttpOnly" in cookie and "samesite=strict" in cookie.lower()
         token = c.cookies["aclab_operator"]
         assert c.get("/api/auth/me").json()["role"] == "operator"
         assert c.get("/api/workspace").status_code == 200
@@ -165,11 +165,11 @@ def test_cli_init_db_and_create_operator_then_sign_in(tmp_path):
 
 def test_cli_dev_operator_on_a_fresh_database(tmp_path):
     r = _cli(["init-db", "--dev-operator"], tmp_path)
-    assert r.returncode == 0 and "sign in with the development password 'aclab-dev'" in r.stdout
+    assert r.returncode == 0 and "sign in with the development password 'aclab-dev-password'" in r.stdout
     con = sqlite3.connect(tmp_path / "aclab.db")
     (stored,) = con.execute("SELECT password_hash FROM operators").fetchone()
     con.close()
-    assert verify_password("aclab-dev", stored)
+    assert verify_password("aclab-dev-password", stored)
 
 
 def test_expired_tokens_are_refused_and_forgotten_at_the_next_sign_in(tmp_path):

@@ -14,37 +14,52 @@ WALL_X, WALL_K = 0.045, 800.0     # backend/runner/demo.py
 def wait_state(base, pred, timeout=10.0):
     deadline = time.monotonic() + timeout
     while True:
-        s = httpx.get(base + "/api/demo/state").json()
+        s = base.get("/api/demo/state").json()
         if pred(s) or time.monotonic() > deadline:
             return s
         time.sleep(0.05)
 
 
 @pytest.fixture()
-def demo(server):
+def demo(op):
+    """The operator's client (the demo needs the operator, issue 14)."""
+    yield op
+    op.post("/api/demo/stop", timeout=30)
+
+
+def test_the_demo_needs_the_operator(server):
     base = server.base_url
-    yield base
-    httpx.post(base + "/api/demo/stop", timeout=30)
+    assert httpx.get(base + "/api/demo/state").status_code == 401
+    assert httpx.post(base + "/api/demo/start", json={"mode": "wall"}).status_code == 401
+    assert httpx.post(base + "/api/demo/hand", json={"x": 0.0, "y": 0.0}).status_code == 401
+    r = httpx.get(base + "/demo")
+    assert r.status_code == 303 and r.headers["location"].startswith("/login")
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    with pytest.raises(InvalidStatus) as refused:          # closed before accept: the handshake is refused
+        connect(base.replace("http", "ws") + "/api/demo/ws")
+    assert refused.value.response.status_code == 403
 
 
 def test_page_and_geometry(demo):
-    r = httpx.get(demo + "/demo")
+    r = demo.get("/demo")
     assert r.status_code == 200 and "/static/demo.js" in r.text
-    assert httpx.get(demo + "/static/demo.js").status_code == 200
-    g = httpx.get(demo + "/api/demo/geometry").json()
+    assert demo.get("/static/demo.js").status_code == 200
+    g = demo.get("/api/demo/geometry").json()
     assert g["wall"]["px"] == WALL_X and g["tube_radius"] == 0.004 and len(g["path"]) > 50
 
 
 def test_push_into_wall_gives_the_balanced_force(demo):
-    assert httpx.post(demo + "/api/demo/hand", json={"x": 0.030, "y": -0.03}).status_code == 200
-    s = httpx.post(demo + "/api/demo/start", json={"mode": "wall"}, timeout=60).json()
+    assert demo.post("/api/demo/hand", json={"x": 0.030, "y": -0.03}).status_code == 200
+    s = demo.post("/api/demo/start", json={"mode": "wall"}, timeout=60).json()
     assert s["running"] and s["mode"] == "wall"
     s = wait_state(demo, lambda s: s.get("x") is not None and abs(s["x"] - 0.030) < 5e-4)
     assert s["f"] == 0.0 and s["penetration"] < 0                 # clear of the wall: no force
     h = 0.050
-    httpx.post(demo + "/api/demo/hand", json={"x": h, "y": -0.03})
+    demo.post("/api/demo/hand", json={"x": h, "y": -0.03})
     time.sleep(1.5)
-    s = httpx.get(demo + "/api/demo/state").json()
+    s = demo.get("/api/demo/state").json()
     predicted = HAND_STIFFNESS * (h - WALL_X) / (HAND_STIFFNESS + WALL_K)   # K_h (h − p) = K·pen
     assert s["penetration"] == pytest.approx(predicted, abs=1.5e-4)
     assert s["f"] == pytest.approx(WALL_K * predicted, rel=0.1) and s["f"] > 0.5
@@ -55,19 +70,21 @@ def test_push_into_wall_gives_the_balanced_force(demo):
 
 
 def test_hand_validation_names_the_field(demo):
-    r = httpx.post(demo + "/api/demo/hand", json={"x": 1.0, "y": 0.0})
+    r = demo.post("/api/demo/hand", json={"x": 1.0, "y": 0.0})
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "x"]
-    r = httpx.post(demo + "/api/demo/hand", json={"x": 0.0})
+    r = demo.post("/api/demo/hand", json={"x": 0.0})
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "y"]
-    r = httpx.post(demo + "/api/demo/start", json={"mode": "spiral"}, timeout=60)
+    r = demo.post("/api/demo/start", json={"mode": "spiral"}, timeout=60)
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "mode"]
 
 
 def test_websocket_streams_state_and_takes_the_hand(demo):
     from websockets.sync.client import connect
 
-    httpx.post(demo + "/api/demo/start", json={"mode": "tube"}, timeout=60)
-    with connect(demo.replace("http", "ws") + "/api/demo/ws") as ws:
+    demo.post("/api/demo/start", json={"mode": "tube"}, timeout=60)
+    cookie = "; ".join(f"{k}={v}" for k, v in demo.cookies.items())
+    with connect(str(demo.base_url).rstrip("/").replace("http", "ws") + "/api/demo/ws",
+                 additional_headers={"Cookie": cookie}) as ws:
         ws.send(json.dumps({"x": -0.02, "y": -0.03}))
         t0, states = time.monotonic(), []
         while time.monotonic() - t0 < 1.0:
@@ -84,13 +101,16 @@ def test_websocket_streams_state_and_takes_the_hand(demo):
                 err = msg["error"]
                 break
         assert err is not None and err["field"] == "x"
-    s = httpx.post(demo + "/api/demo/stop", timeout=30).json()
+    s = demo.post("/api/demo/stop", timeout=30).json()
     assert not s["running"]
 
 
 @pytest.mark.browser
-def test_demo_page_mouse_pushes_into_wall(demo, page):
-    page.goto(demo + "/demo")
+def test_demo_page_mouse_pushes_into_wall(demo, page, server):
+    from tests.support import operator_login
+
+    operator_login(page, server.base_url)
+    page.goto(server.base_url + "/demo")
     page.wait_for_function("window.aclabDemo && window.aclabDemo.ready")
     page.check("input[name=mode][value=wall]")
     page.click("#start")

@@ -11,7 +11,7 @@ import pytest
 from device.recorder import CHANNEL_NAMES
 from tests.support import live_server
 
-PASSWORD = "aclab-test"
+PASSWORD = "aclab-test-password"
 
 
 @pytest.fixture(scope="module")
