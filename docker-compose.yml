@@ -6,8 +6,9 @@ services:
       - "127.0.0.1:8000:8000"
     environment:
       ACLAB_DATA_DIR: /data
-      # Set the operator password on first start (stored hashed in the database).
-      ACLAB_OPERATOR_PASSWORD: ${ACLAB_OPERATOR_PASSWORD:-change-me}
+      # The operator password for the first start (stored hashed; at least 12 characters). There is no
+      # default: `ACLAB_OPERATOR_PASSWORD=... docker compose up` (or an .env file), else compose refuses.
+      ACLAB_OPERATOR_PASSWORD: ${ACLAB_OPERATOR_PASSWORD:?set ACLAB_OPERATOR_PASSWORD (at least 12 characters)}
     volumes:
       - aclab-data:/data
     restart: unless-stopped

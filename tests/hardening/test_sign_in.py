@@ -1,0 +1,161 @@
+"""Issue 14, sign-in and links: no rate limit (50 wrong logins in 3.7 s), 1-character passwords, the dev
+password served on 0.0.0.0, cookies surviving a password change, a row per anonymous GET /s/{token},
+tokens in the access log, links that never expire."""
+from __future__ import annotations
+
+import sqlite3
+import subprocess
+import sys
+
+
+import httpx
+import pytest
+
+from tests.support import OPERATOR_PASSWORD, ROOT, live_server, operator_client
+
+
+def _cli(args, data_dir, stdin=None, env_extra=None, timeout=120):
+    import os
+
+    env = dict(os.environ, ACLAB_DATA_DIR=str(data_dir))
+    env.pop("ACLAB_OPERATOR_PASSWORD", None)
+    env.pop("DATABASE_URL", None)
+    env.update(env_extra or {})
+    return subprocess.run([sys.executable, "-m", "backend.cli", *args], env=env, cwd=ROOT, input=stdin,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_wrong_passwords_back_off_with_429_per_client():
+    from backend.security.ratelimit import LoginThrottle
+
+    now = [0.0]
+    t = LoginThrottle(free=5, clock=lambda: now[0])
+    for _ in range(5):
+        assert t.wait_s("a") == 0
+        t.failed("a")
+    assert t.wait_s("a") == pytest.approx(1.0) and t.wait_s("b") == 0      # another client is unaffected
+    now[0] += 1.0
+    t.failed("a")
+    assert t.wait_s("a") == pytest.approx(2.0)                             # doubles
+    t.succeeded("a")
+    assert t.wait_s("a") == 0
+
+
+def test_login_flood_is_throttled_and_the_right_password_waits_too(server):
+    codes = [httpx.post(server.base_url + "/api/auth/login", json={"password": f"guess-{i}"}).status_code
+             for i in range(12)]
+    assert codes[:5] == [401] * 5 and codes.count(429) >= 6, codes
+    r = httpx.post(server.base_url + "/api/auth/login", json={"password": OPERATOR_PASSWORD})
+    assert r.status_code == 429 and int(r.headers["retry-after"]) >= 1 and "try again" in r.json()["detail"]
+
+
+def test_password_policy_cli_and_env(tmp_path):
+    r = _cli(["create-operator", "--password-stdin"], tmp_path, stdin=" " * 6 + "\n")
+    assert r.returncode == 2 and "at least 12 characters" in r.stderr
+    r = _cli(["create-operator", "--password-stdin"], tmp_path, stdin="x\n")
+    assert r.returncode == 2 and "at least 12 characters" in r.stderr
+    r = _cli(["init-db"], tmp_path / "env", env_extra={"ACLAB_OPERATOR_PASSWORD": "x"})
+    assert r.returncode == 2 and "ACLAB_OPERATOR_PASSWORD" in r.stderr and "12 characters" in r.stderr
+    r = _cli(["serve", "--port", "1"], tmp_path / "env2", env_extra={"ACLAB_OPERATOR_PASSWORD": "short"})
+    assert r.returncode == 2 and "12 characters" in r.stderr
+
+
+def test_dev_password_refused_off_loopback(tmp_path):
+    from backend.cli.db import DEV_PASSWORD
+
+    assert len(DEV_PASSWORD) >= 12
+    assert _cli(["init-db", "--dev-operator"], tmp_path).returncode == 0
+    r = _cli(["serve", "--host", "0.0.0.0", "--port", "1"], tmp_path)
+    assert r.returncode == 2 and "development password" in r.stderr and "0.0.0.0" in r.stderr
+
+
+def test_docker_compose_has_no_default_password():
+    text = (ROOT / "docker-compose.yml").read_text()
+    assert "change-me" not in text and ":?" in text        # compose refuses to start without a password
+
+
+def test_password_change_revokes_every_sign_in(server):
+    c1 = operator_client(server.base_url)
+    assert c1.get("/api/workspace").status_code == 200
+    new = "a-brand-new-password"
+    r = _cli(["create-operator", "--password-stdin"], server.data_dir, stdin=new + "\n")
+    assert r.returncode == 0, r.stderr
+    assert c1.get("/api/workspace").status_code == 401          # the old cookie is dead
+    c2 = operator_client(server.base_url, password=new)
+    assert c2.get("/api/workspace").status_code == 200
+    r = _cli(["create-operator", "--password-stdin"], server.data_dir, stdin=OPERATOR_PASSWORD + "\n")
+    assert r.returncode == 0 and c2.get("/api/workspace").status_code == 401
+    c1.close(), c2.close()
+
+
+def _count_tokens(db_file) -> int:
+    con = sqlite3.connect(db_file)
+    try:
+        return con.execute("SELECT COUNT(*) FROM auth_tokens").fetchone()[0]
+    finally:
+        con.close()
+
+
+def _session(op) -> dict:
+    subj = op.post("/api/subjects", json={"code": f"S-link-{id(op) % 9999}-{len(op.get('/api/sessions').json())}"})
+    assert subj.status_code == 201, subj.text
+    r = op.post("/api/sessions", json={"subject_id": subj.json()["id"], "protocol_id": 1})
+    assert r.status_code == 201, r.text
+    return r.json()
+
+
+def test_anonymous_link_opens_write_no_rows_and_tokens_stay_out_of_the_log(op, server):
+    sess = _session(op)
+    db_file = server.data_dir / "aclab.db"
+    before = _count_tokens(db_file)
+    for _ in range(20):
+        assert httpx.get(server.base_url + f"/api/s/{sess['token']}/session").status_code == 200
+    r = httpx.get(server.base_url + sess["link"])
+    assert r.status_code == 200 and "aclab_subject=" in r.headers["set-cookie"]
+    assert _count_tokens(db_file) == before
+    with httpx.Client(base_url=server.base_url) as c:             # the cookie still works as a subject grant
+        c.get(sess["link"])
+        assert c.get("/api/auth/me").json() == {"role": "subject", "session_id": sess["id"]}
+    log = (server.data_dir / "server.log").read_text(errors="replace")
+    assert "/api/s/" in log and sess["token"] not in log
+
+
+def test_links_expire_and_can_be_revoked(op, server):
+    sess = _session(op)
+    url = server.base_url + f"/api/s/{sess['token']}/session"
+    with httpx.Client() as subject:
+        assert subject.get(url).status_code == 200
+        r = op.post(f"/api/sessions/{sess['id']}/revoke-link")
+        assert r.status_code == 200 and r.json()["token"] != sess["token"]
+        assert subject.get(url).status_code == 404                            # the old link is dead
+        assert subject.get(server.base_url + "/api/auth/me").status_code == 401  # and so is its cookie
+        new_url = server.base_url + f"/api/s/{r.json()['token']}/session"
+        assert subject.get(new_url).status_code == 200
+    con = sqlite3.connect(server.data_dir / "aclab.db")
+    con.execute("UPDATE sessions SET link_expires_at = '2000-01-01 00:00:00' WHERE id = ?", (sess["id"],))
+    con.commit()
+    con.close()
+    r = httpx.get(new_url)
+    assert r.status_code == 404 and "expired" in r.json()["detail"]
+    assert op.post(f"/api/sessions/{2 ** 40}/revoke-link").status_code == 404
+
+
+def test_secure_cookies_when_configured_for_https(tmp_path, monkeypatch):
+    from fastapi import Response
+
+    from backend import auth
+    from backend.db import Database
+
+    db = Database(f"sqlite:///{tmp_path / 'https.db'}")
+    db.startup()
+    monkeypatch.setenv("ACLAB_HTTPS", "1")
+    resp = Response()
+    with db.session() as s:
+        auth.sign_in_operator(s, resp)
+    cookie = resp.headers["set-cookie"].lower()
+    assert "secure" in cookie and "samesite=strict" in cookie and "httponly" in cookie
+    monkeypatch.delenv("ACLAB_HTTPS")
+    resp = Response()
+    with db.session() as s:
+        auth.sign_in_operator(s, resp)
+    assert "secure" not in resp.headers["set-cookie"].lower()
