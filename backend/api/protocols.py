@@ -6,6 +6,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.api.deps import get_db_session, require_operator
+from backend.db.guards import protocol_delete_refusal
 from backend.db.models import Protocol, ProtocolTask, SubjectSession, Task
 from backend.schemas import ProtocolIn, ProtocolOut, field_error
 
@@ -73,6 +74,9 @@ def update_protocol(protocol_id: int, body: ProtocolIn, s: Session = Depends(get
 @router.delete("/{protocol_id}", status_code=204, response_class=Response)
 def delete_protocol(protocol_id: int, s: Session = Depends(get_db_session)):
     p = _get(s, protocol_id)
+    refusal = protocol_delete_refusal(p)
+    if refusal:
+        raise HTTPException(409, refusal)
     n = s.scalar(select(func.count(SubjectSession.id)).where(SubjectSession.protocol_id == protocol_id))
     if n:
         raise HTTPException(409, f"protocol {protocol_id} is used by {n} session(s)")

@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session
 
 from backend.api.deps import get_db, get_db_session, require_operator
 from backend.db import Database
+from backend.db.guards import trial_delete_refusal
 from backend.db.models import Subject, Trial
 from backend.db.samples import iter_csv, read_samples, trial_npz
 from backend.schemas import TrialDetail, TrialOut, TrialTraceOut
@@ -114,6 +115,9 @@ def delete_trial(trial_id: int, s: Session = Depends(get_db_session)):
     t, _ = _row(s, trial_id)
     if t.status == "running":
         raise HTTPException(409, f"trial {trial_id} is still running")
+    refusal = trial_delete_refusal(s, trial_id)
+    if refusal:
+        raise HTTPException(409, refusal)
     s.delete(t)
     s.commit()
     return Response(status_code=204)

@@ -1,0 +1,109 @@
+"""Issue 14, data safety: deleting a trial shrank a trained dataset (123 → 105 segments), the default
+protocol could be deleted, and there was no backup of the whole store."""
+from __future__ import annotations
+
+import sqlite3
+import subprocess
+import sys
+import time
+
+
+import pytest
+
+from backend.db.samples import write_trial
+from bench.store_synthetic import synthetic_trial
+from tests.hardening.live import PointerDriver, start_live_trial
+from tests.support import ROOT
+
+
+def _dataset_with_trial(db_file, trial_id: int, name: str) -> int:
+    con = sqlite3.connect(db_file)
+    try:
+        cur = con.execute("INSERT INTO datasets (name, kind, meta, created_at) VALUES (?, 'path', '{}', "
+                          "CURRENT_TIMESTAMP)", (name,))
+        did = cur.lastrowid
+        sid = con.execute("INSERT INTO segments (trial_id, start, \"end\", t_start, t_end, meta, created_at) "
+                          "VALUES (?, 0, 10, 0, 0.01, '{}', CURRENT_TIMESTAMP)",
+                          (trial_id,)).lastrowid
+        con.execute("INSERT INTO dataset_segments (dataset_id, segment_id, part) VALUES (?, ?, 'train')", (did, sid))
+        con.commit()
+        return did
+    finally:
+        con.close()
+
+
+def test_a_trial_a_dataset_uses_cannot_be_deleted(op, server):
+    task = next(t["id"] for t in op.get("/api/tasks").json() if t["kind"] == "path")
+    tid = write_trial(server.database_url, synthetic_trial(300, seed=1), task_id=task, source="virtual")
+    free = write_trial(server.database_url, synthetic_trial(300, seed=2), task_id=task, source="virtual")
+    did = _dataset_with_trial(server.data_dir / "aclab.db", tid, "kept-set")
+    r = op.delete(f"/api/trials/{tid}")
+    assert r.status_code == 409 and f"{did} (kept-set)" in r.json()["detail"]
+    assert op.get(f"/api/trials/{tid}").status_code == 200
+    con = sqlite3.connect(server.data_dir / "aclab.db")
+    assert con.execute("SELECT COUNT(*) FROM dataset_segments WHERE dataset_id = ?", (did,)).fetchone()[0] == 1
+    con.close()
+    assert op.delete(f"/api/trials/{free}").status_code == 204           # an unused trial still goes
+
+
+def test_the_default_protocol_cannot_be_deleted(op):
+    default = next(p for p in op.get("/api/protocols").json() if p["name"] == "thesis-default")
+    r = op.delete(f"/api/protocols/{default['id']}")
+    assert r.status_code == 409 and "default protocol" in r.json()["detail"]
+    assert op.get(f"/api/protocols/{default['id']}").status_code == 200
+
+
+def _cli(args, data_dir):
+    import os
+
+    env = dict(os.environ, ACLAB_DATA_DIR=str(data_dir))
+    env.pop("DATABASE_URL", None)
+    env.pop("ACLAB_OPERATOR_PASSWORD", None)
+    return subprocess.run([sys.executable, "-m", "backend.cli", *args], env=env, cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+
+
+def _chunks(db_file, trial_id) -> list[tuple[int, bytes]]:
+    con = sqlite3.connect(db_file)
+    try:
+        return con.execute("SELECT chunk, data FROM samples WHERE trial_id = ? ORDER BY chunk", (trial_id,)).fetchall()
+    finally:
+        con.close()
+
+
+@pytest.mark.slow
+def test_backup_during_a_live_trial_restores_intact(op, server, tmp_path):
+    live = start_live_trial(server.base_url, op)
+    db_file = server.data_dir / "aclab.db"
+    with PointerDriver(server.base_url, live) as drive:
+        time.sleep(1.5)
+        before = len(_chunks(db_file, live["trial_id"]))
+        r = _cli(["backup", str(tmp_path / "b" / "copy.db")], server.data_dir)
+        assert r.returncode == 0 and "integrity ok" in r.stdout, r.stderr
+        time.sleep(0.5)
+        assert drive.error is None and drive.sent > 100
+    backup = tmp_path / "b" / "copy.db"
+    con = sqlite3.connect(backup)
+    assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    con.close()
+    copied = _chunks(backup, live["trial_id"])
+    assert before > 0 and len(copied) >= before                          # every chunk committed before it
+    assert [c for c, _ in copied] == list(range(len(copied)))            # a prefix, no gap
+    now = dict(_chunks(db_file, live["trial_id"]))
+    assert all(now[c] == blob for c, blob in copied)                     # byte for byte what the server wrote
+    # restore into a fresh data folder: the same store
+    target = tmp_path / "restored"
+    r = _cli(["restore", str(backup)], target)
+    assert r.returncode == 0, r.stderr
+    assert _chunks(target / "aclab.db", live["trial_id"]) == copied
+    con = sqlite3.connect(target / "aclab.db")
+    assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    n_trials = con.execute("SELECT COUNT(*) FROM trials").fetchone()[0]
+    con.close()
+    assert n_trials >= 1
+    bad = tmp_path / "garbage.db"
+    bad.write_bytes(b"not a database" * 100)
+    r = _cli(["restore", str(bad)], tmp_path / "other")
+    assert r.returncode == 2 and "restore" in r.stderr
+    live["subject"].close()
+
