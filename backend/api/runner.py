@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import functools
 import json
+import math
 import time
 
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
@@ -38,6 +39,7 @@ from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
 from backend.runner.viser_proxy import VISER_INDEX, relay
 from backend.schemas import LiveSessionOut, SessionStateOut, SubjectStateOut
+from backend.security.ws_guard import FLOOD_PAUSE_S, FrameGuard
 
 FRONTEND = frontend.root()
 router = APIRouter(tags=["runner"])
@@ -163,6 +165,7 @@ async def pointer_ws(ws: WebSocket, token: str):
     await ws.accept()
     owner = object()
     live.pointer_owner = owner
+    guard = FrameGuard()
 
     async def send_state() -> None:
         period, k, last = 1.0 / STATE_HZ, 0, None
@@ -171,6 +174,7 @@ async def pointer_ws(ws: WebSocket, token: str):
             msg = {"type": "tip", **snap, "owner": live.pointer_owner is owner}
             if k % 10 == 0 or live.state != last:
                 msg["session"] = live.public_state()
+                msg["frames"] = guard.counts
                 last = live.state
             await ws.send_text(json.dumps(msg))
             k += 1
@@ -179,11 +183,22 @@ async def pointer_ws(ws: WebSocket, token: str):
     sender = asyncio.create_task(send_state())
     try:
         while True:
-            m = json.loads(await ws.receive_text())
+            raw = await ws.receive()
+            if raw["type"] == "websocket.disconnect":
+                break
+            m, throttled = guard.take(raw)           # size, rate and shape checks (backend/security/ws_guard.py)
+            if m is None:
+                if throttled:
+                    await asyncio.sleep(FLOOD_PAUSE_S)
+                continue
             if m.get("type") == "pointer" and live.pointer_owner is owner and isinstance(m.get("samples"), list):
-                live.hand.push(m["samples"])
+                try:
+                    live.hand.push(m["samples"])
+                except (OverflowError, TypeError, ValueError):   # e.g. a seq of 1e400: the batch is dropped
+                    guard.counts["malformed"] += 1
             elif m.get("type") == "ping":
-                await ws.send_text(json.dumps({"type": "pong", "t": m.get("t"), "server_t": time.time()}))
+                t = m.get("t") if isinstance(m.get("t"), (int, float)) and math.isfinite(m.get("t")) else None
+                await ws.send_text(json.dumps({"type": "pong", "t": t, "server_t": time.time()}))
     except (WebSocketDisconnect, RuntimeError, ValueError):
         pass
     finally:

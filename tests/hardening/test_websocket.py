@@ -1,0 +1,137 @@
+"""Issue 14, the pointer websocket: a 13.4 MB frame blocked all HTTP for 1.28 s, a flood of 23 903
+messages/s pushed /api/health p99 to 1.5 s, one malformed frame closed the socket and interrupted the trial."""
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+import time
+
+import httpx
+import numpy as np
+import pytest
+import websockets
+
+from backend.security.ws_guard import FrameGuard
+from tests.hardening.live import pointer_url, start_live_trial
+
+pytestmark = pytest.mark.slow
+
+
+def test_frame_guard_counts_each_reason():
+    g = FrameGuard(max_bytes=100, rate=1000, burst=3)
+    assert g.take({"text": '{"type": "ping"}'})[0] == {"type": "ping"}
+    assert g.take({"bytes": b"\x00"}) == (None, False)
+    assert g.take({"text": "x" * 101}) == (None, False)
+    assert g.take({"text": "{"}) == (None, False)
+    assert g.take({"text": '{"samples": 3}'}) == (None, False)
+    pauses = [g.take({"text": "{}"})[1] for _ in range(30)]
+    assert g.counts["rate_limited"] >= 20 and g.counts["too_large"] == 1 and g.counts["malformed"] == 3
+    assert 1 <= sum(pauses) <= 4                   # the reader yields once per FLOOD_EVERY dropped frames
+
+
+class HealthProbe:
+    """Sequential GET /api/health from a thread; latencies in s."""
+
+    def __init__(self, base):
+        self.base, self.lat, self._stop = base, [], threading.Event()
+        self._t = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        with httpx.Client(base_url=self.base, timeout=30) as c:
+            while not self._stop.is_set():
+                t0 = time.perf_counter()
+                assert c.get("/api/health").status_code == 200
+                self.lat.append(time.perf_counter() - t0)
+                time.sleep(0.01)
+
+    def __enter__(self):
+        self._t.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._t.join(30)
+
+
+async def _flood(url, cookie, seconds):
+    """Flood one pointer socket with small frames, some malformed and oversized, then check it lives."""
+    sent = 0
+    async with websockets.connect(url, additional_headers={"Cookie": cookie}, max_size=None) as w:
+        for bad in ["{", "[]", '{"type": "pointer", "samples": "x"}', b"\x00\x01", "x" * 200_000,
+                    '{"type": "pointer", "samples": [["a", null, 1, 2], [1e400, 0, 0]]}']:
+            await w.send(bad)
+        t_end = time.monotonic() + seconds
+        frame = json.dumps({"type": "pointer", "samples": [[10 ** 9, 0.0, -0.02, -0.03]]})
+        while time.monotonic() < t_end:
+            for _ in range(200):
+                await w.send(frame)
+            sent += 200
+            await asyncio.sleep(0)
+        # the frames still in the socket buffers drain first, and a ping arriving while the bucket is
+        # empty is dropped like any other frame: ping every 0.5 s until one is answered
+        frames, pong = None, False
+        deadline = time.monotonic() + 60
+
+        async def pinger():
+            while True:
+                await w.send(json.dumps({"type": "ping", "t": 7}))
+                await asyncio.sleep(0.5)
+
+        task = asyncio.create_task(pinger())
+        try:
+            while time.monotonic() < deadline and not (pong and frames):
+                m = json.loads(await asyncio.wait_for(w.recv(), 60))
+                pong = pong or (m.get("type") == "pong" and m["t"] == 7)
+                frames = m.get("frames") or frames
+        finally:
+            task.cancel()
+        return sent, pong, frames
+
+
+def test_flood_malformed_and_oversized_frames_leave_socket_trial_and_http_alive(op, server):
+    live = start_live_trial(server.base_url, op)
+    url = pointer_url(server.base_url, live["sess"]["token"])
+    with HealthProbe(server.base_url) as probe:
+        time.sleep(1.0)
+        base_p99 = float(np.percentile(probe.lat, 99)) if probe.lat else 0.0
+        n0 = len(probe.lat)
+        t0 = time.monotonic()
+        sent, pong, frames = asyncio.run(_flood(url, live["cookie"], 5.0))
+        drained_s = time.monotonic() - t0 - 6.0
+        during = probe.lat[n0:]
+    p99 = float(np.percentile(during, 99))
+    print(f"flood: {sent} frames in 5 s ({sent / 5:.0f}/s); counts {frames}; /api/health p99 {1e3 * p99:.1f} ms "
+          f"during (before {1e3 * base_p99:.1f} ms, {len(during)} probes); pong {drained_s:.1f} s after the flood")
+    assert pong, "the socket must live on"
+    assert frames["malformed"] >= 4 and frames["too_large"] >= 1 and frames["rate_limited"] > 0
+    assert frames["accepted"] < sent                       # most of the flood was dropped unparsed
+    assert p99 < 0.5, f"/api/health p99 {p99:.3f} s during the flood"
+    st = live["subject"].get(f"/api/s/{live['sess']['token']}/state").json()
+    assert st["state"] == "running"                                          # the trial lives on
+    assert op.get(f"/api/trials/{live['trial_id']}").json()["status"] == "running"
+
+
+def test_a_13_mb_frame_is_refused_without_blocking_http(op, server):
+    live = start_live_trial(server.base_url, op)
+    token, cookie = live["sess"]["token"], live["cookie"]
+    with HealthProbe(server.base_url) as probe:
+        time.sleep(0.5)
+        n0 = len(probe.lat)
+
+        async def big():
+            async with websockets.connect(pointer_url(server.base_url, token),
+                                          additional_headers={"Cookie": cookie}, max_size=None) as w:
+                await w.send("[" + "1," * (13_400_000 // 2) + "1]")
+                try:
+                    await asyncio.wait_for(w.recv(), 10)
+                    await asyncio.wait_for(w.wait_closed(), 10)
+                except websockets.ConnectionClosed:
+                    pass
+                return w.close_code
+
+        code = asyncio.run(big())
+        time.sleep(0.5)
+        during = probe.lat[n0:]
+    assert code == 1009                                    # message too big: closed before it is buffered
+    assert max(during) < 0.5, f"/api/health max {max(during):.3f} s while the 13 MB frame arrived"
