@@ -43,8 +43,8 @@ class HandIn(BaseModel):
     y: float = Field(ge=-HAND_RANGE, le=HAND_RANGE, allow_inf_nan=False, description="hand y (m)")
 
 
-@router.get("/demo", include_in_schema=False, response_model=None)
-def demo_page(request: Request, s=Depends(get_db_session)) -> FileResponse | RedirectResponse:
+@router.get("/demo", include_in_schema=False, response_class=FileResponse)
+def demo_page(request: Request, s=Depends(get_db_session)):
     if not auth.is_operator(s, request):
         return RedirectResponse("/login?next=/demo", status_code=303)
     return FileResponse(FRONTEND / "demo.html", headers={"Cache-Control": "no-store"})
