@@ -13,6 +13,9 @@ def install(app: FastAPI) -> None:
     from backend.security.headers import OriginCheckMiddleware, SecurityHeadersMiddleware
 
     install_handlers(app)
+    from backend.security import openapi
+
+    openapi.install(app)
     s = app.state.settings
     app.add_middleware(BodyLimitMiddleware, default_limit=limit_of(s, "max_body_bytes", 1 << 20))
     app.add_middleware(OriginCheckMiddleware, trusted=tuple(getattr(s, "trusted_origins", ()) or ()))
