@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 import schemathesis
-from hypothesis import HealthCheck, Phase, seed, settings
+from hypothesis import HealthCheck, Phase, given, seed, settings
 from schemathesis.checks import (content_type_conformance, not_a_server_error, response_schema_conformance,
                                  status_code_conformance)
 
@@ -32,12 +32,26 @@ def api(server):
     return schema
 
 
-schema = schemathesis.pytest.from_fixture("api")
+def test_api_conforms_and_never_answers_5xx(api):
+    """One bounded hypothesis run per operation (schemathesis' pytest plugin does not support pytest 9);
+    every failure is collected and reported together."""
+    failures, n_ops, n_cases = [], 0, [0]
+    for result in api.get_all_operations():
+        op = result.ok()
+        n_ops += 1
 
+        @given(case=op.as_strategy())
+        @seed(14)
+        @settings(max_examples=MAX_EXAMPLES, deadline=None, derandomize=True, database=None,
+                  phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck))
+        def run(case):
+            n_cases[0] += 1
+            case.call_and_validate(headers={"Cookie": api.cookie}, checks=CHECKS, timeout=60)
 
-@schema.parametrize()
-@seed(14)
-@settings(max_examples=MAX_EXAMPLES, deadline=None, derandomize=True, phases=[Phase.explicit, Phase.generate],
-          suppress_health_check=list(HealthCheck))
-def test_api_conforms_and_never_answers_5xx(case, api):
-    case.call_and_validate(headers={"Cookie": api.cookie}, checks=CHECKS, timeout=60)
+        try:
+            run()
+        except Exception as exc:  # collected: one report for every operation
+            failures.append(f"{op.label}: {str(exc)[:1500]}")
+    print(f"schemathesis: {n_ops} operations, {n_cases[0]} cases, {len(failures)} failing operations")
+    assert n_ops > 40
+    assert not failures, "\n\n".join(failures)
