@@ -15,13 +15,13 @@ from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
+import backend.security.logs  # noqa: F401  (security.logs.install in the lifespan)
 import frontend
+from backend import security
 from backend.config import Settings, get_settings
 from backend.db import Database
 from backend.jobs import JobManager
 from backend.schemas import HealthOut
-from backend import security
-import backend.security.logs  # noqa: F401  (security.logs.install in the lifespan)
 
 FRONTEND = frontend.root()
 # Swagger UI 5 (renders OpenAPI 3.1) as shipped in the fastapi-offline package

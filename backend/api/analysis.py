@@ -18,10 +18,10 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.analysis import evaluation_store, reports, training
+from backend.analysis.hyperparams import TrainingParams
 from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
 from backend.config import Settings
 from backend.db import Database
-from backend.analysis.hyperparams import TrainingParams
 from backend.db.models import Dataset, Evaluation, FittedModel, Report, Subject, Trial
 from backend.jobs import JobManager
 from backend.schemas import (

@@ -18,6 +18,7 @@ from fastapi import APIRouter, Depends, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, RedirectResponse
 from pydantic import BaseModel, Field, ValidationError
 
+import frontend
 from backend import auth
 from backend.api.deps import demo_of, get_db, get_db_session, get_demo, require_operator
 from backend.db import Database

@@ -18,8 +18,8 @@ from sqlalchemy.engine import make_url
 from backend.config import get_settings
 
 
-def _database_file() -> Path:
-    u = make_url(get_settings().database_url)
+def _database_file(settings=None) -> Path:
+    u = make_url((settings or get_settings()).database_url)
     if u.get_backend_name() != "sqlite" or not u.database or u.database == ":memory:":
         raise SystemExit("aclab: backup/restore handle a SQLite file database only")
     return Path(u.database)
@@ -76,7 +76,7 @@ def restore(backup_file: Path, dest: Path) -> None:
 
 
 def backup_cmd(args: argparse.Namespace) -> int:
-    src = _database_file()
+    src = _database_file(getattr(args, "settings", None))
     if not src.is_file():
         print(f"aclab: no database at {src}", file=sys.stderr)
         return 2
@@ -90,7 +90,7 @@ def backup_cmd(args: argparse.Namespace) -> int:
 
 
 def restore_cmd(args: argparse.Namespace) -> int:
-    dest = _database_file()
+    dest = _database_file(getattr(args, "settings", None))
     try:
         restore(Path(args.path), dest)
     except (RuntimeError, OSError, sqlite3.Error) as exc:

@@ -30,7 +30,7 @@ def _sqlite_pragmas(dbapi_conn, _record) -> None:
     cur.close()
 
 
-POOL_SIZE = int(os.environ.get("ACLAB_DB_POOL_SIZE", "20"))
+POOL_SIZE = 20             # requests holding a session at once (the gate) = pooled connections
 POOL_OVERFLOW = 10          # beyond the gate: runner threads and websockets that open sessions directly
 POOL_TIMEOUT_S = 3.0        # never the 30 s default: a starved pool answers 503 (backend/security/errors.py)
 

@@ -17,10 +17,6 @@ def install(app: FastAPI) -> None:
 
     openapi.install(app)
     s = app.state.settings
-    app.add_middleware(BodyLimitMiddleware, default_limit=limit_of(s, "max_body_bytes", 1 << 20))
-    app.add_middleware(OriginCheckMiddleware, trusted=tuple(getattr(s, "trusted_origins", ()) or ()))
-    app.add_middleware(SecurityHeadersMiddleware)
-
-
-def limit_of(settings, name: str, default):
-    return getattr(settings, name, None) or default
+    app.add_middleware(BodyLimitMiddleware, default_limit=s.max_body_bytes)
+    app.add_middleware(OriginCheckMiddleware, trusted=s.trusted)
+    app.add_middleware(SecurityHeadersMiddleware, view_host=s.view_host)

@@ -9,7 +9,7 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse, Response
+from fastapi.responses import Response
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 
 MAX_ECHO = 200          # characters of an offending input a 422 may echo (longer inputs are left out)

@@ -14,7 +14,6 @@ it may be framed by this server's own host names only.
 from __future__ import annotations
 
 import json
-import os
 import re
 from urllib.parse import urlsplit
 
@@ -81,20 +80,19 @@ class OriginCheckMiddleware:
         await self.app(scope, receive, send)
 
 
-def frame_ancestors(scope) -> str:
+def frame_ancestors(scope, view_host: str | None = None) -> str:
     """The origins that may frame the subject's task view: this host under its loopback aliases and
     ACLAB_VIEW_HOST, same scheme and port."""
     host = (_header(scope, b"host") or "").lower()
     port = host.rsplit(":", 1)[1] if ":" in host and not host.endswith("]") else ""
-    names = set(LOOPBACK_ALIASES) | {host.rsplit(":", 1)[0]} | (
-        {os.environ["ACLAB_VIEW_HOST"]} if os.environ.get("ACLAB_VIEW_HOST") else set())
+    names = set(LOOPBACK_ALIASES) | {host.rsplit(":", 1)[0]} | ({view_host} if view_host else set())
     scheme = scope.get("scheme", "http")
     return " ".join(["'self'"] + sorted(f"{scheme}://{n}{':' + port if port else ''}" for n in names if n))
 
 
 class SecurityHeadersMiddleware:
-    def __init__(self, app):
-        self.app = app
+    def __init__(self, app, view_host: str | None = None):
+        self.app, self.view_host = app, view_host
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
@@ -102,7 +100,7 @@ class SecurityHeadersMiddleware:
         framed = bool(VIEW_PATH.match(scope.get("path", "")))
         extra = [(b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"no-referrer")]
         if framed:
-            extra.append((b"content-security-policy", f"frame-ancestors {frame_ancestors(scope)}".encode()))
+            extra.append((b"content-security-policy", f"frame-ancestors {frame_ancestors(scope, self.view_host)}".encode()))
         else:
             extra += [(b"x-frame-options", b"SAMEORIGIN"), (b"content-security-policy", b"frame-ancestors 'self'")]
 

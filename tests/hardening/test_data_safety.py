@@ -7,7 +7,6 @@ import subprocess
 import sys
 import time
 
-
 import pytest
 
 from backend.db.samples import write_trial

@@ -7,11 +7,10 @@ import sqlite3
 import subprocess
 import sys
 
-
 import httpx
 import pytest
 
-from tests.support import OPERATOR_PASSWORD, ROOT, live_server, operator_client
+from tests.support import OPERATOR_PASSWORD, ROOT, operator_client
 
 
 def _cli(args, data_dir, stdin=None, env_extra=None, timeout=120):
@@ -140,22 +139,19 @@ def test_links_expire_and_can_be_revoked(op, server):
     assert op.post(f"/api/sessions/{2 ** 40}/revoke-link").status_code == 404
 
 
-def test_secure_cookies_when_configured_for_https(tmp_path, monkeypatch):
+def test_secure_cookies_when_configured_for_https(tmp_path):
     from fastapi import Response
 
     from backend import auth
+    from backend.config import get_settings
     from backend.db import Database
 
+    assert get_settings(https="1").https and not get_settings().https       # ACLAB_HTTPS=1
     db = Database(f"sqlite:///{tmp_path / 'https.db'}")
     db.startup()
-    monkeypatch.setenv("ACLAB_HTTPS", "1")
-    resp = Response()
-    with db.session() as s:
-        auth.sign_in_operator(s, resp)
-    cookie = resp.headers["set-cookie"].lower()
-    assert "secure" in cookie and "samesite=strict" in cookie and "httponly" in cookie
-    monkeypatch.delenv("ACLAB_HTTPS")
-    resp = Response()
-    with db.session() as s:
-        auth.sign_in_operator(s, resp)
-    assert "secure" not in resp.headers["set-cookie"].lower()
+    for secure in (True, False):
+        resp = Response()
+        with db.session() as s:
+            auth.sign_in_operator(s, resp, secure=secure)
+        cookie = resp.headers["set-cookie"].lower()
+        assert ("secure" in cookie) == secure and "samesite=strict" in cookie and "httponly" in cookie
