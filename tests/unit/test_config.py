@@ -13,7 +13,8 @@ from backend.config import Settings, SettingsError, get_settings
 
 ROOT = Path(__file__).resolve().parents[2]
 VARS = ("ACLAB_DATA_DIR", "DATABASE_URL", "ACLAB_HOST", "ACLAB_PORT", "ACLAB_OPERATOR_PASSWORD", "ACLAB_REST_S",
-        "ACLAB_VIEW_HOST", "ACLAB_AUTO_COHORT")
+        "ACLAB_VIEW_HOST", "ACLAB_AUTO_COHORT", "ACLAB_MAX_BODY_BYTES", "ACLAB_DB_WAIT_S", "ACLAB_MAX_QUEUED_JOBS",
+        "ACLAB_JOB_MEMORY_MB", "ACLAB_SUBJECT_LINK_DAYS", "ACLAB_HTTPS", "ACLAB_TRUSTED_ORIGINS", "ACLAB_LOGIN_FAILURES")
 
 
 @pytest.fixture
@@ -50,6 +51,8 @@ def test_every_variable_is_read(clean_env, tmp_path):
     ("ACLAB_PORT", "abc", "valid integer"), ("ACLAB_PORT", "70000", "less than or equal to 65535"),
     ("ACLAB_REST_S", "-1", "greater than or equal to 0"), ("ACLAB_REST_S", "soon", "valid number"),
     ("ACLAB_AUTO_COHORT", "maybe", "valid boolean"),
+    ("ACLAB_MAX_BODY_BYTES", "10", "greater than or equal to 1024"), ("ACLAB_HTTPS", "perhaps", "valid boolean"),
+    ("ACLAB_JOB_MEMORY_MB", "1", "greater than or equal to 256"),
 ])
 def test_a_bad_value_is_an_error_naming_the_variable(clean_env, var, value, reason):
     clean_env.setenv(var, value)
