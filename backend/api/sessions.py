@@ -17,8 +17,13 @@ from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
 from backend import auth
-from backend.api.deps import (get_db_session, get_session_manager, get_settings, require_operator,
-                              require_subject_session)
+from backend.api.deps import (
+    get_db_session,
+    get_session_manager,
+    get_settings,
+    require_operator,
+    require_subject_session,
+)
 from backend.config import Settings
 from backend.db.models import AuthToken, Protocol, Subject, SubjectSession, utcnow
 from backend.runner.manager import SessionManager

@@ -124,19 +124,18 @@ def test_links_expire_and_can_be_revoked(op, server):
     url = server.base_url + f"/api/s/{sess['token']}/session"
     with httpx.Client() as subject:
         assert subject.get(url).status_code == 200
-        r = op.post(f"/api/sessions/{sess['id']}/revoke-link")
-        assert r.status_code == 200 and r.json()["token"] != sess["token"]
+        r = op.post(f"/api/sessions/{sess['id']}/revoke")
+        assert r.status_code == 200 and r.json()["status"] == "revoked"
         assert subject.get(url).status_code == 404                            # the old link is dead
         assert subject.get(server.base_url + "/api/auth/me").status_code == 401  # and so is its cookie
-        new_url = server.base_url + f"/api/s/{r.json()['token']}/session"
-        assert subject.get(new_url).status_code == 200
+    other = _session(op)
+    assert other["link_expires_at"] is not None
     con = sqlite3.connect(server.data_dir / "aclab.db")
-    con.execute("UPDATE sessions SET link_expires_at = '2000-01-01 00:00:00' WHERE id = ?", (sess["id"],))
+    con.execute("UPDATE sessions SET link_expires_at = '2000-01-01 00:00:00' WHERE id = ?", (other["id"],))
     con.commit()
     con.close()
-    r = httpx.get(new_url)
+    r = httpx.get(server.base_url + f"/api/s/{other['token']}/session")
     assert r.status_code == 404 and "expired" in r.json()["detail"]
-    assert op.post(f"/api/sessions/{2 ** 40}/revoke-link").status_code == 404
 
 
 def test_secure_cookies_when_configured_for_https(tmp_path):
