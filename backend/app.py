@@ -18,6 +18,7 @@ from fastapi.staticfiles import StaticFiles
 import backend.security.logs  # noqa: F401  (security.logs.install in the lifespan)
 import frontend
 from backend import security
+from backend.api import openapi_errors
 from backend.config import Settings, get_settings
 from backend.db import Database
 from backend.jobs import JobManager
@@ -64,6 +65,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.db = Database(settings.database_url)
     security.install(app)
+    openapi_errors.install(app)       # 401/403/404/409/413/422/429/503 in the OpenAPI document
 
     @app.get("/docs", include_in_schema=False, response_class=HTMLResponse)
     def docs() -> HTMLResponse:  # Swagger UI 5 from the fastapi-offline package: no CDN

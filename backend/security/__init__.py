@@ -13,9 +13,6 @@ def install(app: FastAPI) -> None:
     from backend.security.headers import OriginCheckMiddleware, SecurityHeadersMiddleware
 
     install_handlers(app)
-    from backend.security import openapi
-
-    openapi.install(app)
     s = app.state.settings
     app.add_middleware(BodyLimitMiddleware, default_limit=s.max_body_bytes)
     app.add_middleware(OriginCheckMiddleware, trusted=s.trusted)
