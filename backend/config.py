@@ -19,6 +19,12 @@ ACLAB_SUBJECT_LINK_DAYS  life of a subject link (default 30 days)
 ACLAB_HTTPS              1: Secure cookies (default 0)
 ACLAB_TRUSTED_ORIGINS    extra origins allowed to post, comma-separated (default: only the server's own)
 ACLAB_LOGIN_FAILURES     wrong passwords per client before the 429 back-off (default 5)
+Live trials (backend/runner):
+ACLAB_INPUT_GAP_S        no pointer update for longer than this holds the hand target still (default 0.1 s)
+ACLAB_HAND_SPEED_MAX     the hand target never moves faster than this (default 0.5 m/s)
+ACLAB_TRIAL_LEASE_S      lease of a live trial in the database, renewed every quarter of it (default 15 s)
+ACLAB_SESSION_IDLE_S     a live session untouched (no trial, no subject page) this long is released (default 600 s)
+ACLAB_MAX_LIVE_SESSIONS  live sessions (viser view, threads, port) at once on one server (default 8)
 """
 from __future__ import annotations
 
@@ -61,6 +67,11 @@ class Settings(BaseSettings):
     https: bool = _env("ACLAB_HTTPS", "https", False)
     trusted_origins: str = _env("ACLAB_TRUSTED_ORIGINS", "trusted_origins", "")
     login_failures: int = _env("ACLAB_LOGIN_FAILURES", "login_failures", 5, ge=1, le=1000)
+    input_gap_s: float = _env("ACLAB_INPUT_GAP_S", "input_gap_s", 0.1, gt=0.0, le=10.0)
+    hand_speed_max: float = _env("ACLAB_HAND_SPEED_MAX", "hand_speed_max", 0.5, gt=0.0, le=10.0)
+    trial_lease_s: float = _env("ACLAB_TRIAL_LEASE_S", "trial_lease_s", 15.0, ge=1.0, le=3600.0)
+    session_idle_s: float = _env("ACLAB_SESSION_IDLE_S", "session_idle_s", 600.0, gt=0.0, le=86400.0)
+    max_live_sessions: int = _env("ACLAB_MAX_LIVE_SESSIONS", "max_live_sessions", 8, ge=1, le=1000)
 
     @field_validator("data_dir")
     @classmethod
@@ -72,7 +83,7 @@ class Settings(BaseSettings):
     def _empty_is_unset(cls, v):
         return None if v == "" else v
 
-    @field_validator("rest_s")
+    @field_validator("rest_s", "input_gap_s", "hand_speed_max", "trial_lease_s", "session_idle_s")
     @classmethod
     def _finite(cls, v: float) -> float:
         if not math.isfinite(v):

@@ -10,7 +10,13 @@ Figures printed:
   * input rate reaching the loop: distinct hand positions per second in the recorded 1 kHz samples, and
     the server's pointer-sample arrival rate — goal ≥ 100 Hz;
   * the loop's real-time block over the trial: |m − 1| (goal < 1e-3), lag p99 / max (goal max ≤ 10 ms),
-    deadline misses.
+    deadline misses;
+  * input health (issue 13): in two more trials of --seconds each — Playwright page.mouse.move paced at 60
+    moves/s, and in-page PointerEvents at 250 Hz — the distinct pointer updates per second that reached
+    the servo loop (median, 5th percentile) and the longest gap, from each trial's stored quality record
+    (backend/runner/input_health.py; the page also sends its resting position every 20 ms), with the
+    machine's load average over that trial — goal p5 ≥ 50 Hz and no gap > 100 ms with in-page events on an
+    idle machine.
 Usage: .venv/bin/python bench/bench_latency.py [--seconds 10] [--jumps 30]
 """
 from __future__ import annotations
@@ -99,6 +105,52 @@ def headless_trial(base: str, op, seconds: float) -> dict:
     return op.get(f"/api/runner/sessions/{sess['id']}").json()["last_trial"]["figures"]
 
 
+def paced_moves(page, px, centre, seconds, hz):
+    """Playwright mouse moves at `hz` per second on 3 mm circles at 1.5 Hz; returns the moves made."""
+    cx, cy = centre
+    t0, n = time.monotonic(), 0
+    while (t := time.monotonic() - t0) < seconds:
+        a = 2 * math.pi * 1.5 * t
+        page.mouse.move(*px(cx + 0.003 * math.cos(a), cy + 0.003 * math.sin(a)))
+        n += 1
+        delay = t0 + n / hz - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+    return n
+
+
+def input_health_trial(page, base, op, mode: str, seconds: float) -> dict:
+    """One trial driven by `mode` ("playwright-60" | "in-page"), paused at the end; its quality record."""
+    sess = make_session(op, kinds=("path",), path_spec=LONG_PATH)
+    op.post(f"/api/sessions/{sess['id']}/start", json={"rest_s": 1}).raise_for_status()
+    page.goto(base + sess["link"])
+    page.wait_for_function("window.aclab && aclab.epoch > 0 && document.body.dataset.state === 'instructions'",
+                           timeout=30000)
+    ws = Workspace.from_dict(page.evaluate("aclab.workspace"))
+    cam = fit_camera(ws, VIEW[0] / VIEW[1])
+    px = lambda x, y: plane_to_screen(x, y, *VIEW, cam)  # noqa: E731
+    x0, y0 = LONG_PATH["start"][:2]
+    page.click("#begin")
+    page.wait_for_function("document.body.dataset.state === 'choose_start'")
+    page.mouse.move(*px(x0, y0))
+    page.mouse.down()
+    page.mouse.up()
+    page.wait_for_function("document.body.dataset.state === 'running'")
+    load0 = os.getloadavg()[0]
+    if mode == "playwright-60":
+        moves = paced_moves(page, px, (x0 + 0.01, y0), seconds, 60.0)
+    else:
+        u, v = px(x0 + 0.01, y0)
+        page.evaluate(GENERATOR, [u, v, px(x0 + 0.013, y0)[0] - u, 250, seconds])
+        moves = int(seconds * 250)
+    load1 = os.getloadavg()[0]
+    op.post(f"/api/sessions/{sess['id']}/pause").raise_for_status()
+    tid = op.get(f"/api/runner/sessions/{sess['id']}").json()["last_trial"]["id"]
+    op.post(f"/api/sessions/{sess['id']}/abort").raise_for_status()
+    q = op.get(f"/api/trials/{tid}").json()["quality"] or {}
+    return {"mode": mode, "moves": moves, "load": (load0, load1), "quality": q}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=10.0, help="duration of continuous pointer motion")
@@ -162,6 +214,7 @@ def main() -> int:
                 # end the trial (pause keeps it as interrupted) and read what the loop recorded
                 op.post(f"/api/sessions/{sess['id']}/pause").raise_for_status()
                 last = op.get(f"/api/runner/sessions/{sess['id']}").json()["last_trial"]
+                health = [input_health_trial(page, base, op, mode, args.seconds) for mode in ("playwright-60", "in-page")]
             trial = op.get(f"/api/trials/{last['id']}").json()
             r = op.get(f"/api/trials/{last['id']}/samples.npz")
             a = np.load(io.BytesIO(r.content))["samples"]
@@ -190,6 +243,13 @@ def main() -> int:
           f"(goal < 1e-3)  ΔT_real = {1e3 * trial['dt_real']:.5f} ms")
     print(f"  lag p99 {1e3 * fig['lag_p99']:.3f} ms  max {1e3 * fig['lag_max']:.3f} ms at t = {fig.get('lag_max_t', float('nan')):.2f} s"
           f" (goal ≤ 10 ms)  deadline misses {int(fig['misses'])} of {len(a)}  SCHED_FIFO: {bool(fig.get('rt_scheduled'))}")
+    for h in health:
+        i = h["quality"].get("input") or {}
+        p5, gap = i.get("rate_p5_hz"), i.get("longest_gap_s")
+        print(f"  input health [{h['mode']}] {h['moves']} moves in {args.seconds:.0f} s, load {h['load'][0]:.1f} → {h['load'][1]:.1f}: "
+              f"distinct updates reaching the loop median {i.get('rate_median_hz')} Hz, p5 {p5} Hz, longest gap "
+              f"{1e3 * gap if gap is not None else float('nan'):.0f} ms, holds {i.get('holds')}, rate-limited jumps "
+              f"{i.get('jumps')}, flags {h['quality'].get('flags')}   (goal p5 ≥ 50 Hz, no gap > 100 ms, in-page, idle machine)")
     print(f"  same stack, no browser on the cores (Python pointer client, {int(bare['samples'])} samples): "
           f"|m − 1| = {abs(bare['m'] - 1):.2e}  lag p99 {1e3 * bare['lag_p99']:.3f} ms  max {1e3 * bare['lag_max']:.3f} ms"
           f"  misses {int(bare['misses'])}")

@@ -1,6 +1,8 @@
 """Datasets from trial filters and classifier training, as background jobs (backend/jobs.py).
 
-Trial selection: completed trials filtered by task kind, subject codes, source and/or explicit ids.
+Trial selection: completed trials filtered by task kind, subject codes, source and/or explicit ids;
+trials whose input-quality record carries a flag (trials.flagged) are left out unless the filter says
+`include_flagged` — the dataset records that choice and the ids it left out.
 Segments: backend.analysis.segments_store — a trial's stored segments are reused when they were labelled
 with the same labeller settings; otherwise the trial is cut and labelled again and the new segments are
 stored beside the old ones (never deleting segments an older dataset refers to).
@@ -53,21 +55,28 @@ class TrialFilter:
     subjects: Sequence[str] | None = None   # subject codes
     source: str | None = None
     trial_ids: Sequence[int] | None = None
+    include_flagged: bool = False
 
     def to_dict(self) -> dict:
         return {"task_kind": self.task_kind, "subjects": list(self.subjects) if self.subjects else None,
-                "source": self.source, "trial_ids": list(self.trial_ids) if self.trial_ids else None}
+                "source": self.source, "trial_ids": list(self.trial_ids) if self.trial_ids else None,
+                "include_flagged": bool(self.include_flagged)}
 
 
 def _noop(fraction: float, message: str = "") -> None:
     pass
 
 
-def select_trials(database, flt: TrialFilter) -> dict[str, list[int]]:
-    """Completed trials matching the filter, by task kind: {"path": [ids], "target": [ids]}."""
+def select_trials(database, flt: TrialFilter, flagged: bool | None = None) -> dict[str, list[int]]:
+    """Completed trials matching the filter, by task kind: {"path": [ids], "target": [ids]}; flagged
+    trials only with `include_flagged` (`flagged` = True/False: only those, whatever the filter says)."""
     with Session(get_engine(database)) as s:
         q = select(Trial.id, Trial.task_snapshot, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id) \
             .where(Trial.status == "completed").order_by(Trial.id)
+        if flagged is not None:
+            q = q.where(Trial.flagged.is_(flagged))
+        elif not flt.include_flagged:
+            q = q.where(Trial.flagged.is_(False))
         if flt.source:
             q = q.where(Trial.source == flt.source)
         if flt.trial_ids:
@@ -121,6 +130,7 @@ def build_datasets(progress: Progress, database_url: str, filters: dict, method:
     """Job: segments of the selected trials → one dataset per task kind (stratified or by-subject split)."""
     flt = TrialFilter(**filters)
     by_kind = select_trials(database_url, flt)
+    left_out = {} if flt.include_flagged else select_trials(database_url, flt, flagged=True)
     if not by_kind:
         raise AnalysisError("filters", "no completed trials match the filters")
     created, timings = [], {"segments": 0.0, "split": 0.0}
@@ -142,7 +152,8 @@ def build_datasets(progress: Progress, database_url: str, filters: dict, method:
         with Session(get_engine(database_url)) as s, s.begin():
             row = s.get(DatasetRow, did)
             row.meta = {**row.meta, "trial_ids": ids, "filters": flt.to_dict(), "sizes": sizes, "method": method,
-                        "seed": seed, "label_margin": margin}
+                        "seed": seed, "label_margin": margin, "include_flagged": bool(flt.include_flagged),
+                        "flagged_excluded": [] if flt.include_flagged else left_out.get(kind, [])}
         created.append({"id": did, "kind": kind, "sizes": sizes})
         timings["split"] += time.perf_counter() - t1
     progress(1.0, f"{len(created)} dataset(s) built")
@@ -153,6 +164,8 @@ def dataset_info(row: DatasetRow) -> dict:
     m = row.meta or {}
     return {"id": row.id, "name": row.name, "kind": row.kind, "method": m.get("method"), "seed": m.get("seed"),
             "sizes": m.get("sizes", {}), "filters": m.get("filters", {}), "n_trials": len(m.get("trial_ids", [])),
+            "include_flagged": bool(m.get("include_flagged", False)),
+            "flagged_excluded": m.get("flagged_excluded", []),
             "labeller": (m.get("dataset") or {}).get("params", {}).get("labeller"),
             "created_at": row.created_at.isoformat() if row.created_at else None}
 

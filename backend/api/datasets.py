@@ -31,6 +31,8 @@ class DatasetPreviewIn(BaseModel):
     trial_ids: list[int] | None = Field(None, max_length=100000)
     method: Literal["random", "subject"] = "random"
     label_margin: float | None = Field(None, ge=0.0, le=0.02, description="labeller margin, m")
+    include_flagged: bool = Field(False, description="also use trials whose input-quality record carries a "
+                                                     "flag (left out by default); the dataset records the choice")
 
 
 class DatasetIn(DatasetPreviewIn):
@@ -42,7 +44,7 @@ class DatasetIn(DatasetPreviewIn):
 def _filter(body: DatasetPreviewIn) -> tuple[training.TrialFilter, str]:
     """The trial filter of a request and the field that chose the trials (blamed when they are too few)."""
     flt = training.TrialFilter(None if body.task_kind == "both" else body.task_kind, body.subjects, body.source,
-                               body.trial_ids)
+                               body.trial_ids, body.include_flagged)
     return flt, "trial_ids" if body.trial_ids else ("subjects" if body.subjects else "source")
 
 
@@ -54,10 +56,17 @@ def _preview(body: DatasetPreviewIn, url: str, s: Session) -> dict:
         if unknown:
             raise _unprocessable("subjects", f"no subject {unknown[0]!r}")
     by_kind = dataset_check.counts(url, flt, body.label_margin)
-    found = [{"loc": ["body", f], "msg": m, "type": "value_error"}
-             for f, m in dataset_check.problems(by_kind, body.method, field)]
+    flagged = {} if body.include_flagged else training.select_trials(url, flt, flagged=True)
+    found = []
+    for f, m in dataset_check.problems(by_kind, body.method, field):
+        kind = next((k for k, c in by_kind.items() if c["trials"] == 0 and k in flagged), None)
+        if f == "task_kind" and kind:           # only flagged trials match: say so, and how to use them
+            f, m = "include_flagged", (f"the {len(flagged[kind])} matching {dataset_check.KIND_NAMES[kind]} trial(s) "
+                                       "are flagged by their input-quality record and left out; include flagged "
+                                       "trials to use them")
+        found.append({"loc": ["body", f], "msg": m, "type": "value_error"})
     return {"kinds": by_kind, "min_per_class": dataset_check.MIN_PER_CLASS, "problems": found,
-            "can_train": not found}
+            "can_train": not found, "flagged_left_out": sum(map(len, flagged.values()))}
 
 
 @router.post("/api/datasets/preview", response_model=DatasetPreviewOut)

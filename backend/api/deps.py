@@ -75,7 +75,7 @@ def session_manager_of(app) -> SessionManager:
         with _CREATE:
             mgr = getattr(app.state, "runner", None)
             if mgr is None:
-                mgr = app.state.runner = SessionManager(app.state.db, rest_s=app.state.settings.rest_s)
+                mgr = app.state.runner = SessionManager(app.state.db, settings=app.state.settings)
     return mgr
 
 

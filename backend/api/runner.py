@@ -62,7 +62,10 @@ async def shutdown(app) -> None:
 
 
 def _live(mgr: SessionManager, session_id: int) -> LiveSession:
-    live = mgr.get(session_id)
+    try:
+        live = mgr.get(session_id)
+    except SessionError as exc:            # too many live sessions on this server
+        raise HTTPException(409, str(exc)) from exc
     if live is None:
         raise HTTPException(404, f"session_id: no session {session_id}")
     return live
@@ -91,9 +94,15 @@ def subject_view(sess=Depends(require_subject_session)):
     return HTMLResponse(_viser_index())
 
 
+# The subject sees the task only: viser's own overlays (its control panel with "Connected", and notifications
+# such as the software-WebGL warning) are hidden by a style injected into the client's page.
+HIDE_VISER_OVERLAYS = ("<style>.mantine-Notifications-root, .mantine-Paper-root { display: none !important; }"
+                       "</style>")
+
+
 @functools.cache
 def _viser_index() -> str:
-    return VISER_INDEX.read_text(encoding="utf-8")
+    return VISER_INDEX.read_text(encoding="utf-8").replace("<head>", "<head>" + HIDE_VISER_OVERLAYS, 1)
 
 
 @router.get("/api/s/{token}/state", response_model=SubjectStateOut, response_model_exclude_unset=True)
@@ -146,14 +155,21 @@ async def _ws_live(ws: WebSocket, token: str, role: str):
     if sid is None:
         await ws.close(code=4403)
         return None
-    return await asyncio.to_thread(_live, session_manager_of(ws.app), sid)
+    try:
+        return await asyncio.to_thread(_live, session_manager_of(ws.app), sid)
+    except HTTPException as exc:                # too many live sessions: say so in the close reason
+        await ws.close(code=4409, reason=str(exc.detail)[:120])
+        return None
 
 
 @router.websocket("/s/{token}/view")
 async def subject_view_ws(ws: WebSocket, token: str):
     live = await _ws_live(ws, token, "view")
-    if live is not None:
-        await relay(ws, live.view.port)
+    view = live.view if live is not None else None
+    if view is not None:
+        await relay(ws, view.port)
+    elif live is not None:
+        await ws.close(code=4404)          # a finished session has no view any more
 
 
 @router.websocket("/ws/s/{token}/pointer")
@@ -166,6 +182,8 @@ async def pointer_ws(ws: WebSocket, token: str):
     owner = object()
     live.pointer_owner = owner
     guard = FrameGuard()
+    epoch = live.hand.new_epoch()          # this connection's samples start a new sequence
+    await ws.send_text(json.dumps({"type": "hello", "epoch": epoch}))
 
     async def send_state() -> None:
         period, k, last = 1.0 / STATE_HZ, 0, None
@@ -186,6 +204,7 @@ async def pointer_ws(ws: WebSocket, token: str):
             raw = await ws.receive()
             if raw["type"] == "websocket.disconnect":
                 break
+            live.touch()
             m, throttled = guard.take(raw)           # size, rate and shape checks (backend/security/ws_guard.py)
             if m is None:
                 if throttled:
@@ -193,7 +212,7 @@ async def pointer_ws(ws: WebSocket, token: str):
                 continue
             if m.get("type") == "pointer" and live.pointer_owner is owner and isinstance(m.get("samples"), list):
                 try:
-                    live.hand.push(m["samples"])
+                    live.hand.push(m["samples"], epoch)
                 except (OverflowError, TypeError, ValueError):   # e.g. a seq of 1e400: the batch is dropped
                     guard.counts["malformed"] += 1
             elif m.get("type") == "ping":
@@ -266,7 +285,11 @@ async def live_ws(ws: WebSocket, session_id: int):
     if not await asyncio.to_thread(_ws_operator, ws.app, ws):
         await ws.close(code=4403)
         return
-    live = await asyncio.to_thread(session_manager_of(ws.app).get, session_id)
+    try:
+        live = await asyncio.to_thread(session_manager_of(ws.app).get, session_id)
+    except SessionError as exc:
+        await ws.close(code=4409, reason=str(exc)[:120])
+        return
     if live is None:
         await ws.close(code=4404)
         return
@@ -279,7 +302,7 @@ async def live_ws(ws: WebSocket, session_id: int):
                 sent_t = rows[-1][0]
             msg = {"type": "live", "session": live.public_state(),
                    "samples": [[round(t, 4), s["f"], s["pen"], s["x"], s["y"], s["hx"], s["hy"]] for t, s in rows],
-                   "hand_rate_hz": live.hand.rate_hz()}
+                   "hand_rate_hz": live.hand.rate_hz(), "input": live.live_input()}
             trial = live.trial
             if trial is not None and k % 10 == 0:
                 msg["health"] = await asyncio.to_thread(trial.figures)

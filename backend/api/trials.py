@@ -40,7 +40,7 @@ def _fields(t: Trial, code: str | None) -> dict:
     return dict(id=t.id, task_id=t.task_id, task_kind=t.task_kind, subject_id=t.subject_id, subject_code=code,
                 session_id=t.session_id, cohort_id=t.cohort_id, source=t.source, status=t.status,
                 started_at=t.started_at, ended_at=t.ended_at, m=t.m, q=t.q, dt_real=t.dt_real,
-                n_samples=t.n_samples, params=t.params)
+                n_samples=t.n_samples, params=t.params, quality=t.quality, flagged=bool(t.flagged))
 
 
 @router.get("", response_model=list[TrialOut])
@@ -48,12 +48,13 @@ def list_trials(response: Response, task_kind: Literal["path", "target"] | None 
                 task_id: int | None = Query(None, ge=1), subject_id: int | None = Query(None, ge=1),
                 source: Literal["mouse", "virtual", "device"] | None = None,
                 status: Literal["running", "completed", "interrupted", "aborted"] | None = None,
-                session_id: int | None = Query(None, ge=1), limit: int = Query(1000, ge=1, le=100000),
+                session_id: int | None = Query(None, ge=1), flagged: bool | None = None, limit: int = Query(1000, ge=1, le=100000),
                 offset: int = Query(0, ge=0, le=2**62), s: Session = Depends(get_db_session)):
     q = select(Trial, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id)
     n = select(func.count(Trial.id))
     for col, val in ((Trial.task_kind, task_kind), (Trial.task_id, task_id), (Trial.subject_id, subject_id),
-                     (Trial.source, source), (Trial.status, status), (Trial.session_id, session_id)):
+                     (Trial.source, source), (Trial.status, status), (Trial.session_id, session_id),
+                     (Trial.flagged, flagged)):
         if val is not None:
             q, n = q.where(col == val), n.where(col == val)
     rows = s.execute(q.order_by(Trial.id).limit(limit).offset(offset)).all()

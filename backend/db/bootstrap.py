@@ -1,8 +1,10 @@
 """What a new or restarted database needs: the default workspace and protocol (loaded once), the first
-operator (from a password), and trials a dead process left "running" marked "interrupted"."""
+operator (from a password), and trials a dead process left "running" marked "interrupted" — only those
+whose lease expired (or that never had one): a live trial of another server on the same database, whose
+lease that server keeps renewing, is left alone (so `aclab init-db` while a server runs is harmless)."""
 from __future__ import annotations
 
-from sqlalchemy import delete, select, update
+from sqlalchemy import delete, or_, select, update
 from sqlalchemy.orm import Session
 
 from backend.db.models import AuthToken, Operator, Protocol, ProtocolTask, Task, Trial, WorkspaceSettings, utcnow
@@ -73,8 +75,13 @@ def has_operator(s: Session) -> bool:
     return s.scalar(select(Operator.id).limit(1)) is not None
 
 
-def mark_interrupted(s: Session) -> int:
-    """Trials still "running" belong to a process that is gone: mark them "interrupted"; return count."""
-    res = s.execute(update(Trial).where(Trial.status == "running")
-                    .values(status="interrupted", ended_at=utcnow()))
+def mark_interrupted(s: Session, session_id: int | None = None) -> int:
+    """Trials still "running" without a live lease belong to a process that is gone: mark them
+    "interrupted" (of one session, or all); return count."""
+    now = utcnow()
+    q = update(Trial).where(Trial.status == "running",
+                            or_(Trial.lease_until.is_(None), Trial.lease_until < now))
+    if session_id is not None:
+        q = q.where(Trial.session_id == session_id)
+    res = s.execute(q.values(status="interrupted", ended_at=now))
     return res.rowcount or 0

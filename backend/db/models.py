@@ -15,12 +15,15 @@ from sqlalchemy import (
     DateTime,
     Float,
     ForeignKey,
+    Index,
     Integer,
     LargeBinary,
     String,
     Text,
     TypeDecorator,
     UniqueConstraint,
+    false,
+    text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
@@ -156,8 +159,18 @@ class Cohort(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
+LIVE_TRIAL_WHERE = text("status = 'running' AND session_id IS NOT NULL")
+
+
 class Trial(Base):
+    """A recorded trial.  A live trial holds a lease (`lease_owner` = the server instance running it,
+    `lease_until` renewed by it); a start-up marks "interrupted" only running trials whose lease expired.
+    At most one running trial per session: a unique partial index (SQLite and PostgreSQL both have them).
+    `quality` is the input-quality record of a mouse trial (backend/runner/input_health.py); `flagged`
+    is True when that record carries a flag (such trials stay out of new datasets unless included)."""
     __tablename__ = "trials"
+    __table_args__ = (Index("ux_trials_live_session", "session_id", unique=True,
+                            sqlite_where=LIVE_TRIAL_WHERE, postgresql_where=LIVE_TRIAL_WHERE),)
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     task_id: Mapped[int | None] = mapped_column(ForeignKey("tasks.id", ondelete="RESTRICT"), index=True,
                                                 nullable=True)
@@ -179,6 +192,10 @@ class Trial(Base):
     params: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)   # virtual model params, seed, cohort
     n_samples: Mapped[int] = mapped_column(Integer, default=0)
     channels: Mapped[list[Any]] = mapped_column(JSON)                    # [[name, unit], ...] as recorded
+    lease_owner: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    lease_until: Mapped[datetime | None] = mapped_column(nullable=True)
+    quality: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
+    flagged: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
 
 
 class SampleChunk(Base):

@@ -207,13 +207,17 @@ class TrialWriter:
     @classmethod
     def open(cls, database, *, task_id: int | None = None, source: str, subject_id: int | None = None,
              session_id: int | None = None, params: dict | None = None, task_snapshot: dict | None = None,
-             cohort_id: int | None = None, encoding: str = DEFAULT_ENCODING) -> TrialWriter:
-        """Insert the trial row (status "running"); `database` is a URL, an Engine or a Database."""
+             cohort_id: int | None = None, encoding: str = DEFAULT_ENCODING,
+             lease: tuple[str, object] | None = None) -> TrialWriter:
+        """Insert the trial row (status "running"); `database` is a URL, an Engine or a Database;
+        `lease` = (owner, until) of a live trial (backend/runner/store_link.py)."""
         engine = get_engine(database)
         with engine.begin() as conn:
             vals = _trial_values(conn, task_id=task_id, subject_id=subject_id, session_id=session_id,
                                  source=source, params=params, task_snapshot=task_snapshot,
                                  cohort_id=cohort_id, status="running")
+            if lease is not None:
+                vals.update(lease_owner=lease[0], lease_until=lease[1])
             trial_id = conn.execute(insert(Trial).values(**vals).returning(Trial.id)).scalar_one()
         return cls(engine, trial_id, encoding)
 
@@ -236,12 +240,15 @@ class TrialWriter:
     __call__ = write_chunk
 
     def finish(self, status: str = "completed", m: float | None = None, q: float | None = None,
-               dt_real: float | None = None, params: dict | None = None) -> None:
+               dt_real: float | None = None, params: dict | None = None, quality: dict | None = None) -> None:
+        """End the trial; `quality` = its input-quality record (flagged when the record has flags)."""
         if status not in TRIAL_STATUSES or status == "running":
             raise ValueError("status: must be completed, interrupted or aborted")
         vals = dict(status=status, ended_at=utcnow(), m=m, q=q, dt_real=dt_real)
         if params is not None:
             vals["params"] = params
+        if quality is not None:
+            vals.update(quality=quality, flagged=bool(quality.get("flags")))
         with self.engine.begin() as conn:
             conn.execute(update(Trial).where(Trial.id == self.trial_id).values(**vals))
         self.finished = True

@@ -5,8 +5,9 @@ ServoLoop.  Phase codes and names come from device/task_flow.py.
 `build_trial` is the servo-process builder (backend/runner/servo_process.py) of a mouse trial: it runs in
 the spawned child, rebuilds the task from its spec dict (seeded, so the same geometry as the server's), and
 records through the store's TrialWriter (the child's own engine) behind a ChunkWriter thread, so the servo
-thread never waits on SQLite.  Its `finish` hook drains the recorder and ends the trial row (status, m, q,
-dt_real).  `warm_up` runs once in every fresh servo process before it waits for its job: the first task
+thread never waits on SQLite.  The loop reads the pointer through input_health.GuardedHand (hold on gaps,
+bounded hand speed).  Its `finish` hook drains the recorder and ends the trial row (status, m, q, dt_real,
+the input-quality record).  `warm_up` runs once in every fresh servo process before it waits for its job: the first task
 build, constraint call and chunk encoding load compiled kernels, which takes seconds.
 """
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 from backend.db.engine import get_engine
 from backend.db.samples import TrialWriter, encode_chunk
 from backend.runner.chunk_writer import ChunkWriter
+from backend.runner.input_health import GuardedHand
 from backend.runner.servo_process import ServoSetup
 from device import task_flow
 from device.constraints import GuidanceConstraint, RegionalConstraint
@@ -77,12 +79,16 @@ def build_trial(shared, d: dict, hand):
     task = _task(d["kind"], d["spec"], ws)
     store = TrialWriter(get_engine(d["database"]), int(d["trial_id"]))
     writer = ChunkWriter(store.write_chunk, rt_priority=WRITER_RT_PRIORITY)
-    loop, flow, recorder = build(task, ws, hand, writer.put, int(d.get("start_end") or 0))
+    start_end = int(d.get("start_end") or 0)
+    guard = GuardedHand(hand, gap_s=float(d.get("input_gap_s", 0.1)), v_max=float(d.get("hand_speed_max", 0.5)),
+                        start=start_point(task, start_end))
+    loop, flow, recorder = build(task, ws, guard, writer.put, start_end)
 
     def finish(status: str, fig: dict) -> dict:
         recorder.flush()
         writer.close()
-        store.finish(status, m=fig.get("m"), q=fig.get("q"), dt_real=fig.get("dt_real"))
+        store.finish(status, m=fig.get("m"), q=fig.get("q"), dt_real=fig.get("dt_real"),
+                     quality=guard.record(loop.state.t, fig))
         return {"written": writer.written, "write_failed": 1.0 if writer.error else 0.0}
 
     return ServoSetup(loop, flow=flow, finish=finish)

@@ -6,8 +6,9 @@ instructions … ; between the path-following and target-reaching blocks a `rest
 the operator may cut short; paused (operator) ; completed ; aborted.
 
 Checkpoints are written at trial boundaries only (store_link.save_checkpoint).  A trial that does not
-finish — operator pause, the subject's page closing or reloading, a server restart — is kept, marked
-"interrupted", and the session goes back to the instructions of that same trial, which is re-run.
+finish is kept with its samples and the reason (trial params "end_reason"), and the session goes back to
+the instructions of that same trial, which is re-run: an operator pause ends it as "aborted"; the
+subject's page closing or reloading, its servo process dying, or a server shutdown as "interrupted".
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import threading
 import time
 from collections import deque
 
+from backend.config import Settings
 from backend.runner import device_link, gc_guard, store_link
 from backend.runner.pointer_hand import PointerHand
 from backend.runner.projection import fit_camera
@@ -28,15 +30,22 @@ from device.tasks import PathTask, TargetTask
 log = logging.getLogger("aclab.runner")
 DEFAULT_REST_S = 300.0          # s between the blocks (ACLAB_REST_S, backend/config.py, overrides it)
 MONITOR_HZ = 50.0
+FINISHED_GRACE_S = 5.0        # a completed/aborted session is released this long after its last use
+FINISHED = (S.COMPLETED, S.ABORTED)
+DEFAULT_SETTINGS = Settings.model_construct()      # field defaults, no environment (tests build sessions bare)
 
 INSTRUCTIONS = {
-    TaskKind.PATH: ("Path-following. Follow the displayed trajectory as accurately as possible, relying on both "
-             "visual and haptic feedback. Circumvent the circular obstacles externally, on either side, "
-             "without entering their inner area. Time is not important. Click either end of the path to "
-             "start there; the trial ends at the opposite end."),
-    TaskKind.TARGET: ("Target-reaching. Place the pointer on the blue centre. A target turns green: reach it, stop "
-               "on it as accurately as possible and wait about 3 s (the bar shows the hold), then return "
-               "to the centre. The next target turns green; the task ends when every target is reached."),
+    TaskKind.PATH: ("Path-following. Your mouse holds the hand (grey ring); the tip (pink dot) is pulled toward it "
+             "by a spring. Keep the tip inside the blue band along the path, as accurately as you can. Near "
+             "the band's edge the tip is pulled back toward the path; push harder to leave the band (the "
+             "orange line from tip to hand grows with the force). Go around the brown discs on either "
+             "side, never through them. Time is not important. Click either end of the path to start "
+             "there; the trial ends at the opposite end."),
+    TaskKind.TARGET: ("Target-reaching. Your mouse holds the hand (grey ring); the tip (pink dot) is pulled toward it "
+               "by a spring. Move the tip onto the blue centre. A target turns green: reach it, stop on it "
+               "as accurately as you can and wait about 3 s (the bar shows the hold), then return to the "
+               "centre. A dark wall may stand before a target: the tip is pushed back at the wall; push "
+               "harder to go through it. The task ends when every target is reached."),
 }
 
 
@@ -46,8 +55,12 @@ class SessionError(RuntimeError):
 
 class LiveSession:
     def __init__(self, db, rec: store_link.SessionRecord, build_task, view_factory=None,
-                 servo_pool: WarmPool | None = None, rest_s: float = DEFAULT_REST_S):
+                 servo_pool: WarmPool | None = None, rest_s: float = DEFAULT_REST_S, lease_owner: str = "local",
+                 settings: Settings | None = None):
         self.db, self.rec = db, rec
+        self.settings = settings or DEFAULT_SETTINGS
+        self.lease_owner = lease_owner
+        self.last_touch = time.monotonic()
         self.servo_pool = servo_pool or WarmPool(device_link.WARM_UP)
         self.id = rec.id
         self.lock = threading.RLock()
@@ -71,16 +84,37 @@ class LiveSession:
         self.rest_left = 0.0
         self.trial: TrialRun | None = None
         self.trial_writer = None
-        self.last_trial: dict | None = None
+        self.last_trial: dict | None = rec.last_trial
         self.hand = PointerHand(self.ws)
         self.pointer_owner: object | None = None   # the one websocket whose input drives the hand
         self.history: deque = deque(maxlen=3000)   # (t_wall, snapshot) for the console's strip chart
+        self.input_gap_max = 0.0                   # longest pointer silence at the server in this trial, s
         self.task = None
         self.view = view_factory(self) if view_factory else None
         self._stop = threading.Event()
         self._monitor = threading.Thread(target=self._watch, name=f"aclab-session-{self.id}", daemon=True)
-        self._monitor.start()
+        if not self.finished:
+            self._monitor.start()
         self._prepare_item()
+
+    # ---------------------------------------------------------------- life time (manager.py releases)
+    @property
+    def finished(self) -> bool:
+        return self.state in FINISHED
+
+    def touch(self) -> None:
+        self.last_touch = time.monotonic()
+
+    def idle_for(self) -> float:
+        """Seconds since anyone used this session (0 while a trial runs or, unfinished, a page drives it)."""
+        if not self.finished and (self.state == S.RUNNING or self.pointer_owner is not None):
+            return 0.0
+        return time.monotonic() - self.last_touch
+
+    def releasable(self) -> bool:
+        """Finished or aborted and untouched for FINISHED_GRACE_S, or idle for the configured time."""
+        limit = FINISHED_GRACE_S if self.finished else self.settings.session_idle_s
+        return self.idle_for() >= limit
 
     # ---------------------------------------------------------------- helpers
     @property
@@ -131,7 +165,7 @@ class LiveSession:
             if self.state in (S.WAITING, S.PAUSED, S.COMPLETED, S.ABORTED, S.REVOKED):
                 raise SessionError(f"cannot pause: the session is {self.state}")
             if self.state == S.RUNNING:
-                self._end_trial("interrupted")
+                self._end_trial("aborted", "paused by the operator")
                 self.paused_from = S.INSTRUCTIONS
             else:
                 self.paused_from = self.state
@@ -152,7 +186,7 @@ class LiveSession:
             if self.state in (S.COMPLETED, S.ABORTED, S.REVOKED):
                 raise SessionError(f"cannot abort: the session is {self.state}")
             if self.state == S.RUNNING:
-                self._end_trial("aborted")
+                self._end_trial("aborted", "the operator aborted the session")
             self.state = S.ABORTED
             self._checkpoint("aborted")
 
@@ -186,8 +220,9 @@ class LiveSession:
             if owner is not self.pointer_owner:
                 return
             self.pointer_owner = None
+            self.touch()
             if self.state == S.RUNNING:
-                self._end_trial("interrupted")
+                self._end_trial("interrupted", "the subject's page closed or reloaded")
                 self.state = S.INSTRUCTIONS
 
     # ---------------------------------------------------------------- trials
@@ -196,19 +231,24 @@ class LiveSession:
         servo = self.servo_pool.take()       # a warm servo process (a fresh spare starts warming)
         gc_guard.trial_starting()            # the one full collection happens before the trial's row
         try:
-            writer = store_link.open_trial(self.db, self.rec, item, start_end)
-        except BaseException:
+            writer = store_link.open_trial(self.db, self.rec, item, start_end, self.lease_owner,
+                                           self.settings.trial_lease_s)
+        except BaseException as exc:
             gc_guard.trial_ended()
             servo.stop()
+            if isinstance(exc, store_link.LiveTrialConflict):
+                raise SessionError(str(exc)) from exc
             raise
         trial = None
         try:
             self.hand.place(*device_link.start_point(self.task, start_end or 0))
             trial = TrialRun(servo, item.kind, item.spec, self.ws, self.hand, writer,
-                             store_link.database_url(self.db), start_end or 0)
+                             store_link.database_url(self.db), start_end or 0,
+                             input_gap_s=self.settings.input_gap_s, hand_speed_max=self.settings.hand_speed_max)
             if self.view is not None and isinstance(self.task, PathTask):
                 self.view.show_path_task(self.task, chosen_start=start_end)
             self.history.clear()
+            self.input_gap_max = 0.0
             trial.start()
             self.trial, self.trial_writer = trial, writer
             self.state = S.RUNNING
@@ -218,12 +258,14 @@ class LiveSession:
             else:
                 servo.stop()
                 writer.finish("aborted")
+            store_link.end_note(self.db, writer.trial_id, "the trial could not start")
             self.trial, self.trial_writer = None, None
             gc_guard.trial_ended()
             raise
 
-    def _end_trial(self, status: str) -> None:
-        """Stop the running trial; the servo process ends its row (or we do, if it died)."""
+    def _end_trial(self, status: str, reason: str | None = None) -> None:
+        """Stop the running trial; the servo process ends its row (or we do, if it died); an unfinished
+        trial keeps its samples and `reason`."""
         trial, writer = self.trial, self.trial_writer
         self.trial, self.trial_writer = None, None
         if trial is None:
@@ -231,9 +273,17 @@ class LiveSession:
         res = trial.stop(status)
         gc_guard.trial_ended()
         status = res["status"]            # "completed" if the flow finished before the stop arrived
+        log.info("session %s: trial %s ended %s%s", self.id, writer.trial_id, status,
+                 f" ({reason})" if status != "completed" and reason else "")
+        if status != "completed" and reason:
+            store_link.end_note(self.db, writer.trial_id, reason)
+        reconnects = self.hand.reconnects - trial.description["reconnects_at_start"]
+        if reconnects > 0:
+            store_link.add_reconnects(self.db, writer.trial_id, reconnects)
         self.last_trial = {"id": writer.trial_id, "status": status, "n_samples": res["n_samples"],
                            "figures": {k: float(v) for k, v in res["figures"].items() if isinstance(v, (int, float))},
-                           "write_error": trial.write_error}
+                           "write_error": trial.write_error, "reason": reason if status != "completed" else None,
+                           "quality": store_link.trial_quality(self.db, writer.trial_id)}
         if status == "completed":
             self.completed.append(writer.trial_id)
             self.next_index += 1
@@ -261,12 +311,13 @@ class LiveSession:
                     trial = self.trial
                     if self.state == S.RUNNING and trial is not None:
                         self.history.append((time.time(), trial.snapshot()))
+                        self.input_gap_max = max(self.input_gap_max, min(self.hand.last_gap(), trial.age()))
                         if trial.done:
                             self._trial_finished()
                         elif trial.failed:          # its servo process died: kept, to be re-run
                             log.error("session %s: the servo process of trial %s died", self.id,
                                       self.trial_writer.trial_id)
-                            self._end_trial("interrupted")
+                            self._end_trial("interrupted", "its servo process died")
                             self.state = S.INSTRUCTIONS
                     elif self.state == S.REST and time.monotonic() >= self.rest_until:
                         self.state = S.INSTRUCTIONS
@@ -274,6 +325,17 @@ class LiveSession:
                 log.exception("session %s monitor", self.id)
 
     # ---------------------------------------------------------------- views of the state
+    def live_input(self) -> dict:
+        """Input quality of the running trial as the server sees it (the stored record comes from the
+        servo process at the end): pointer samples/s over the last second, longest gap, reconnects."""
+        trial = self.trial
+        if trial is None:
+            return {}
+        gap = min(self.hand.last_gap(), trial.age())
+        return {"rate_hz": self.hand.rate_hz(), "longest_gap_s": max(self.input_gap_max, gap),
+                "gap_now_s": gap, "reconnects": self.hand.reconnects - trial.description["reconnects_at_start"],
+                "gap_limit_s": self.settings.input_gap_s}
+
     def snapshot(self) -> dict | None:
         trial = self.trial
         if trial is not None:
@@ -309,8 +371,10 @@ class LiveSession:
         self._stop.set()
         with self.lock:
             if self.state == S.RUNNING:
-                self._end_trial("interrupted")
+                self._end_trial("interrupted", "the server shut down")
                 self.state = S.INSTRUCTIONS
-        self._monitor.join(2.0)
+        if self._monitor.is_alive():
+            self._monitor.join(2.0)
         if self.view is not None:
             self.view.close()
+            self.view = None

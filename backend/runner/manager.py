@@ -3,17 +3,34 @@
 Sessions are loaded lazily from the store the first time the subject page or the operator touches them, so
 after a server restart a session that was running comes back at its checkpoint (the first unfinished
 trial) as soon as anyone opens it.  One WarmPool of servo processes serves every session's trials.
+
+Housekeeping (one thread, every `HOUSEKEEPING_S`): renews the database leases of this server's running
+trials (every quarter of the lease), ends trials of any server whose lease expired, and releases sessions
+(their viser server, threads and port) that are finished or aborted, or idle — no trial, no subject page,
+untouched — for `session_idle_s`.  At most `max_live_sessions` sessions are live at once: past that,
+`get` raises TooManySessions (→ HTTP 409) after releasing what it can.
 """
 from __future__ import annotations
 
+import logging
 import threading
+import time
+import uuid
 
+from backend.config import Settings
 from backend.runner import device_link, store_link
-from backend.runner.live_session import DEFAULT_REST_S, LiveSession
+from backend.runner.live_session import DEFAULT_SETTINGS, LiveSession, SessionError
 from backend.runner.servo_process import WarmPool
 from backend.runner.task_view import TaskView
 from device.tasks import build_task as _build
 from device.tasks import spec_from_dict
+
+log = logging.getLogger("aclab.runner")
+HOUSEKEEPING_S = 0.5
+
+
+class TooManySessions(SessionError):
+    """The server already runs its maximum number of live sessions."""
 
 
 def build_task(kind: str, spec: dict, workspace):
@@ -25,25 +42,44 @@ def make_view(session: LiveSession):
 
 
 class SessionManager:
-    def __init__(self, db, with_view: bool = True, rest_s: float = DEFAULT_REST_S):
+    def __init__(self, db, with_view: bool = True, settings: Settings | None = None):
         self.db = db
-        self.rest_s = float(rest_s)       # the rest between blocks of a session that has not set its own
         self.with_view = with_view
+        self.settings = settings or DEFAULT_SETTINGS
+        self.owner = f"{uuid.uuid4().hex[:12]}"          # this server instance, as lease owner
         self._lock = threading.Lock()
         self.sessions: dict[int, LiveSession] = {}
+        self.released = 0
         self.servo_pool = WarmPool(device_link.WARM_UP, "aclab-trial-servo")
         self.servo_pool.prime()          # the first trial starts within ms, not after the seconds of warm-up
+        self._stop = threading.Event()
+        self._keeper = threading.Thread(target=self._housekeeping, name="aclab-sessions", daemon=True)
+        self._keeper.start()
 
     def get(self, session_id: int) -> LiveSession | None:
         with self._lock:
             live = self.sessions.get(session_id)
-            if live is None:
-                rec = store_link.load_session(self.db, session_id)
-                if rec is None:
-                    return None
-                live = LiveSession(self.db, rec, build_task, make_view if self.with_view else None,
-                                   servo_pool=self.servo_pool, rest_s=self.rest_s)
-                self.sessions[session_id] = live
+            if live is not None:
+                live.touch()
+                return live
+        rec = store_link.load_session(self.db, session_id)
+        if rec is None:
+            return None
+        finished = rec.status in ("completed", "aborted")        # sessions.status of a finished session
+        if not finished and self.live_count() >= self.settings.max_live_sessions:
+            self.release_idle()
+        with self._lock:
+            live = self.sessions.get(session_id)
+            if live is not None:
+                return live
+            if not finished and sum(not s.finished for s in self.sessions.values()) >= self.settings.max_live_sessions:
+                raise TooManySessions(
+                    f"session_id: this server already runs {self.settings.max_live_sessions} live sessions "
+                    "(ACLAB_MAX_LIVE_SESSIONS); finish or abort one, or wait until an idle one is released")
+            live = LiveSession(self.db, rec, build_task, make_view if self.with_view and not finished else None,
+                               servo_pool=self.servo_pool, rest_s=self.settings.rest_s, lease_owner=self.owner,
+                               settings=self.settings)
+            self.sessions[session_id] = live
             return live
 
     def drop(self, session_id: int) -> None:
@@ -57,7 +93,45 @@ class SessionManager:
         with self._lock:
             return list(self.sessions.values())
 
+    def live_count(self) -> int:
+        with self._lock:
+            return sum(not s.finished for s in self.sessions.values())
+
+    # ---------------------------------------------------------------- housekeeping
+    def release(self, session_id: int) -> None:
+        with self._lock:
+            live = self.sessions.pop(session_id, None)
+        if live is not None:
+            live.close()
+            self.released += 1
+
+    def release_idle(self) -> int:
+        """Release finished/aborted sessions (after a short grace) and those idle ≥ session_idle_s."""
+        ids = [s.id for s in self.live() if s.releasable()]
+        for sid in ids:
+            self.release(sid)
+        return len(ids)
+
+    def _housekeeping(self) -> None:
+        lease_s = self.settings.trial_lease_s
+        next_renew = 0.0
+        while not self._stop.wait(HOUSEKEEPING_S):
+            try:
+                now = time.monotonic()
+                if now >= next_renew:
+                    next_renew = now + lease_s / 4
+                    ids = [s.trial_writer.trial_id for s in self.live() if s.trial_writer is not None]
+                    store_link.renew_leases(self.db, ids, self.owner, lease_s)
+                    n = store_link.reap_expired(self.db)
+                    if n:
+                        log.warning("%d trial(s) whose lease expired marked interrupted", n)
+                self.release_idle()
+            except Exception:  # never let housekeeping die silently
+                log.exception("session housekeeping")
+
     def close(self) -> None:
+        self._stop.set()
+        self._keeper.join(2.0)
         with self._lock:
             sessions, self.sessions = list(self.sessions.values()), {}
         for s in sessions:

@@ -1,6 +1,11 @@
 """What the trial runner reads from and writes to the store (backend/db): the session with its protocol,
 the workspace, the checkpoint, and one TrialWriter per trial.
 
+Leases (docs in backend/db/models.py Trial): `open_trial` inserts the trial row with this server's lease;
+`renew_leases` extends it while the trial runs; `reap_expired` ends trials whose lease ran out (their
+server is gone).  The unique partial index on (session_id) of running trials refuses a second live trial
+of a session, on this server or another one (→ LiveTrialConflict).
+
 Checkpoint (sessions.position, JSON), written at trial boundaries only:
     {"next_index": k, "completed": [trial ids], "interrupted": [trial ids], "rest_s": float}
 `next_index` is the first protocol item without a completed trial; a restart resumes there.
@@ -8,10 +13,13 @@ Checkpoint (sessions.position, JSON), written at trial boundaries only:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from datetime import timedelta
 
-from sqlalchemy import select
+from sqlalchemy import select, update
+from sqlalchemy.exc import IntegrityError
 
-from backend.db.models import Protocol, Subject, SubjectSession, Task, WorkspaceSettings
+from backend.db.bootstrap import mark_interrupted
+from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial, WorkspaceSettings, utcnow
 from backend.db.samples import TrialWriter
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
@@ -35,6 +43,7 @@ class SessionRecord:
     protocol_name: str
     items: list[ProtocolItem]
     checkpoint: dict = field(default_factory=dict)
+    last_trial: dict | None = None       # the session's newest trial (what the console shows last)
 
 
 def load_session(db, session_id: int) -> SessionRecord | None:
@@ -46,8 +55,18 @@ def load_session(db, session_id: int) -> SessionRecord | None:
         proto = s.get(Protocol, sess.protocol_id)
         tasks = {t.id: t for t in s.scalars(select(Task).where(Task.id.in_(proto.task_ids)))}
         items = [ProtocolItem(tid, tasks[tid].kind, tasks[tid].name, dict(tasks[tid].spec)) for tid in proto.task_ids]
+        last = s.scalar(select(Trial).where(Trial.session_id == sess.id).order_by(Trial.id.desc()).limit(1))
         return SessionRecord(sess.id, sess.token, sess.status, sess.subject_id, subj.code if subj else "?",
-                             proto.id, proto.name, items, dict(sess.position or {}))
+                             proto.id, proto.name, items, dict(sess.position or {}),
+                             _trial_summary(last) if last is not None else None)
+
+
+def _trial_summary(t: Trial) -> dict:
+    figures = {k: v for k, v in (("m", t.m), ("q", t.q), ("dt_real", t.dt_real)) if v is not None}
+    loop = (t.quality or {}).get("loop") or {}
+    figures.update({k: float(v) for k, v in loop.items() if isinstance(v, (int, float))})
+    return {"id": t.id, "status": t.status, "n_samples": t.n_samples, "figures": figures, "write_error": None,
+            "reason": (t.params or {}).get("end_reason"), "quality": t.quality}
 
 
 def session_id_for_token(db, token: str) -> int | None:
@@ -76,7 +95,66 @@ def database_url(db) -> str:
     return db.engine.url.render_as_string(hide_password=False)
 
 
-def open_trial(db, rec: SessionRecord, item: ProtocolItem, start_end: int | None) -> TrialWriter:
+class LiveTrialConflict(RuntimeError):
+    """The session already has a live trial (this server's or another's)."""
+
+
+def open_trial(db, rec: SessionRecord, item: ProtocolItem, start_end: int | None, lease_owner: str,
+               lease_s: float) -> TrialWriter:
+    """Insert the trial row with this server's lease; a session's running trial whose lease expired is
+    ended as interrupted first; a live one refuses the new trial (LiveTrialConflict)."""
     params = {"protocol_index": rec.items.index(item), "start_end": start_end, "input": "mouse"}
-    return TrialWriter.open(db.engine, task_id=item.task_id, source="mouse", subject_id=rec.subject_id,
-                            session_id=rec.id, params=params)
+    with db.session() as s, s.begin():
+        mark_interrupted(s, rec.id)
+    try:
+        w = TrialWriter.open(db.engine, task_id=item.task_id, source="mouse", subject_id=rec.subject_id,
+                             session_id=rec.id, params=params,
+                             lease=(lease_owner, utcnow() + timedelta(seconds=lease_s)))
+    except IntegrityError as exc:
+        with db.session() as s:
+            other = s.scalar(select(Trial).where(Trial.session_id == rec.id, Trial.status == "running"))
+        until = other.lease_until.isoformat(timespec="seconds") if other and other.lease_until else "?"
+        raise LiveTrialConflict(f"session {rec.id} already has a live trial ({other.id if other else '?'}, "
+                                f"lease until {until}); at most one trial per session runs at a time") from exc
+    return w
+
+
+def renew_leases(db, trial_ids: list[int], owner: str, lease_s: float) -> int:
+    """Extend the leases of this server's running trials to now + lease_s; returns how many."""
+    if not trial_ids:
+        return 0
+    q = update(Trial).where(Trial.id.in_(trial_ids), Trial.status == "running", Trial.lease_owner == owner)
+    with db.session() as s, s.begin():
+        res = s.execute(q.values(lease_owner=owner, lease_until=utcnow() + timedelta(seconds=lease_s)))
+        return res.rowcount or 0
+
+
+def end_note(db, trial_id: int, reason: str) -> None:
+    """Record why an unfinished trial ended (trial params "end_reason")."""
+    with db.session() as s, s.begin():
+        t = s.get(Trial, trial_id)
+        if t is not None:
+            t.params = {**(t.params or {}), "end_reason": reason}
+
+
+def add_reconnects(db, trial_id: int, n: int) -> None:
+    """The page reconnected `n` times during the trial (known to the server, not the servo process)."""
+    from backend.runner.input_health import flags_of
+
+    with db.session() as s, s.begin():
+        t = s.get(Trial, trial_id)
+        if t is not None:
+            q = {**(t.quality or {}), "reconnects": int(n)}
+            q["flags"] = flags_of(q)
+            t.quality, t.flagged = q, bool(q["flags"])
+
+
+def trial_quality(db, trial_id: int) -> dict | None:
+    with db.session() as s:
+        return s.scalar(select(Trial.quality).where(Trial.id == trial_id))
+
+
+def reap_expired(db) -> int:
+    """End running trials whose lease expired (their server died) as interrupted."""
+    with db.session() as s, s.begin():
+        return mark_interrupted(s)

@@ -3,16 +3,18 @@
 One `ViserServer` per live session, bound to 127.0.0.1 on an ephemeral port and reached by the subject only
 through FastAPI (viser_proxy.py), so the subject needs one URL on one port.  The scene is drawn from the
 same geometry objects the controller uses: the dense polyline is sent as line segments (viser's spline
-primitive re-samples coarsely), tube edges are the polyline offset by ±r along its normals, obstacles and
-targets are circles, the active wall a line with a hatch on its forbidden side.
+primitive re-samples coarsely); the tube is a light-blue band (a mesh between the polyline offset by ±r
+along its normals) with its edges drawn; obstacles are filled brown discs with an outline; targets are
+spheres; the active wall a thick dark line with a hatch on its forbidden side.  The hand marker and the
+force cue are drawn by the subject page itself (frontend/static/subject.js) from the state stream.
 
 Camera: on every client camera message the server re-imposes the head-on camera of projection.fit_camera
 for that client's aspect (position on +z, look-at the workspace centre, +y up, min = max orbit distance);
 in the subject page the viser iframe also gets no pointer or keyboard input at all (an overlay captures the
 pointer), so the subject cannot orbit, zoom or fly.
 
-Updates: `TaskView.run()` is a separate thread that copies the latest loop snapshot into the tip/hand
-markers at ~60 Hz; nothing here is ever called from inside the 1 kHz servo step.
+Updates: `TaskView.run()` is a separate thread that copies the latest loop snapshot into the tip marker
+(and the active target's colour) at ~60 Hz; nothing here is ever called from inside the 1 kHz servo step.
 """
 from __future__ import annotations
 
@@ -27,7 +29,8 @@ from backend.runner.projection import fit_camera
 from device.workspace import Workspace
 
 BLUE, RED, GREEN, GREY = (40, 90, 220), (215, 40, 40), (30, 170, 60), (150, 150, 150)
-PATH, TUBE, OBST, TIP, HAND = (30, 30, 30), (120, 160, 220), (200, 120, 40), (230, 20, 120), (180, 180, 180)
+PATH, TUBE, OBST, OBST_EDGE, TIP = (30, 30, 30), (120, 160, 220), (150, 95, 50), (100, 60, 30), (230, 20, 120)
+TUBE_OPACITY = 0.35
 VIEW_HZ = 60.0
 
 
@@ -43,6 +46,24 @@ def offset_polyline(points: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarra
     d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
     n = np.column_stack([-d[:, 1], d[:, 0]])
     return points + r * n, points - r * n
+
+
+def band_mesh(left: np.ndarray, right: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (2M, 3) and triangles (2(M−1), 3) of the strip between two (M, 2) edges."""
+    m = len(left)
+    verts = np.column_stack([np.vstack([left, right]), np.full(2 * m, z)])
+    i = np.arange(m - 1)
+    faces = np.concatenate([np.column_stack([i, i + 1, m + i]), np.column_stack([i + 1, m + i + 1, m + i])])
+    return verts.astype(np.float32), faces.astype(np.uint32)
+
+
+def disc_mesh(cx: float, cy: float, radius: float, z: float, n: int = 48) -> tuple[np.ndarray, np.ndarray]:
+    """A filled disc: a centre vertex and n rim vertices, n triangles."""
+    a = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+    verts = np.vstack([[cx, cy, z], np.column_stack([cx + radius * np.cos(a), cy + radius * np.sin(a), np.full(n, z)])])
+    i = np.arange(n)
+    faces = np.column_stack([np.zeros(n, dtype=int), 1 + i, 1 + (i + 1) % n])
+    return verts.astype(np.float32), faces.astype(np.uint32)
 
 
 def circle_points(cx: float, cy: float, radius: float, n: int = 64) -> np.ndarray:
@@ -76,7 +97,6 @@ class TaskView:
         self.server.on_client_connect(self._on_connect)
         self._draw_workspace()
         self.tip = self._sphere("/tip", 0.0022, TIP, (0, 0, self.z + 0.002))
-        self.hand = self._sphere("/hand", 0.0015, HAND, (0, 0, self.z + 0.001), opacity=0.45)
         self._thread = threading.Thread(target=self.run, name="aclab-view", daemon=True)
         self._thread.start()
 
@@ -113,6 +133,11 @@ class TaskView:
         self._add(name, self.server.scene.add_line_segments(name, polyline_segments(pts, self.z), colors=color,
                                                             thickness=width, thickness_units="screen"))
 
+    def _mesh(self, name: str, verts: np.ndarray, faces: np.ndarray, color, opacity: float | None = None) -> None:
+        self._add(name, self.server.scene.add_mesh_simple(name, verts, faces, color=color, opacity=opacity,
+                                                          side="double", flat_shading=True, cast_shadow=False,
+                                                          receive_shadow=False))
+
     def _draw_workspace(self) -> None:
         ws = self.ws
         box = np.array([[ws.x_min, ws.y_min], [ws.x_max, ws.y_min], [ws.x_max, ws.y_max], [ws.x_min, ws.y_max],
@@ -132,10 +157,13 @@ class TaskView:
             pts = np.asarray(task.path.points, dtype=float)
             self._lines("/task/path", pts, PATH, 2.0)
             left, right = offset_polyline(pts, float(task.tube_radius))
+            self._mesh("/task/tube", *band_mesh(left, right, self.z - 0.0005), TUBE, TUBE_OPACITY)
             self._lines("/task/tube_l", left, TUBE, 1.5)
             self._lines("/task/tube_r", right, TUBE, 1.5)
             for i, (ox, oy) in enumerate(np.asarray(task.obstacles, dtype=float).reshape(-1, 2)):
-                self._lines(f"/task/obstacle{i}", circle_points(ox, oy, float(task.obstacle_radius)), OBST, 2.5)
+                r_o = float(task.obstacle_radius)
+                self._mesh(f"/task/obstacle{i}_disc", *disc_mesh(ox, oy, r_o, self.z - 0.0003), OBST)
+                self._lines(f"/task/obstacle{i}", circle_points(ox, oy, r_o), OBST_EDGE, 2.5)
             for k, (px, py) in enumerate((pts[0], pts[-1])):
                 color = GREEN if chosen_start == k else (BLUE if chosen_start is None else RED)
                 self._add(f"/task/end{k}", self._sphere(f"/task/end{k}", 0.003, color, (float(px), float(py), self.z)))
@@ -164,7 +192,7 @@ class TaskView:
             tx, ty = -ny, nx
             half = 0.025
             line = np.array([[px - half * tx, py - half * ty], [px + half * tx, py + half * ty]])
-            self._lines(name, line, (20, 20, 20), 3.0)
+            self._lines(name, line, (20, 20, 20), 4.0)
             hatch = [[(px + s * tx, py + s * ty), (px + s * tx + 0.004 * nx, py + s * ty + 0.004 * ny)]
                      for s in np.linspace(-half, half, 11)]
             hp = np.array([[[a[0], a[1], self.z], [b[0], b[1], self.z]] for a, b in hatch])
@@ -185,16 +213,14 @@ class TaskView:
         while not self._stop.is_set():
             snap = self.snapshot()
             if snap is not None:
-                key = (round(snap["x"], 5), round(snap["y"], 5), round(snap["hx"], 5), round(snap["hy"], 5),
-                       int(snap.get("active_target", -1)))
+                key = (round(snap["x"], 5), round(snap["y"], 5), int(snap.get("active_target", -1)))
                 if key != last:          # only changes are sent: an idle view costs the client no renders
                     last = key
                     with self._lock:
                         with self.server.atomic():
                             self.tip.position = (snap["x"], snap["y"], self.z + 0.002)
-                            self.hand.position = (snap["hx"], snap["hy"], self.z + 0.001)
                             if self._targets:
-                                self._show_active_target(key[4])
+                                self._show_active_target(key[2])
                     self.frames += 1
             nxt += period
             delay = nxt - time.monotonic()

@@ -13,9 +13,10 @@ the subject page and the console.
 from __future__ import annotations
 
 import math
+import time
 
 from backend.runner import device_link
-from backend.runner.pointer_hand import PointerHand
+from backend.runner.pointer_hand import PointerHand, split_ack
 from backend.runner.servo_process import FIGURE_FIELDS, ServoProcess, status_name
 from device.contract import TaskKind
 from device.workspace import Workspace
@@ -29,10 +30,13 @@ class TrialRun:
     """A running trial; `done` turns True when the task flow reports DONE (the child then ends the trial)."""
 
     def __init__(self, servo: ServoProcess, kind: str, spec: dict, workspace: Workspace, hand: PointerHand,
-                 writer, database: str, start_end: int = 0):
+                 writer, database: str, start_end: int = 0, input_gap_s: float = 0.1,
+                 hand_speed_max: float = 0.5):
         self.servo, self.kind, self.hand, self.writer = servo, TaskKind(kind), hand, writer
         self.description = {"kind": kind, "spec": dict(spec), "workspace": workspace.to_dict(),
-                            "start_end": int(start_end), "database": database, "trial_id": writer.trial_id}
+                            "start_end": int(start_end), "database": database, "trial_id": writer.trial_id,
+                            "input_gap_s": float(input_gap_s), "hand_speed_max": float(hand_speed_max),
+                            "reconnects_at_start": hand.reconnects}
         self.result: dict | None = None
         self.write_error: str | None = None
 
@@ -40,6 +44,11 @@ class TrialRun:
         """Hand over the hand input, start the loop; returns once it runs."""
         self.hand.attach(self.servo.set_hand)
         self.servo.run(device_link.BUILDER, self.description)
+        self.t_start = time.monotonic()
+
+    def age(self) -> float:
+        """Seconds since the loop started."""
+        return time.monotonic() - getattr(self, "t_start", time.monotonic())
 
     @property
     def done(self) -> bool:
@@ -90,10 +99,11 @@ class TrialRun:
             x, y = self.hand.position()
             return {"x": x, "y": y, "hx": x, "hy": y, "f": 0.0, "pen": 0.0, "active_target": -1}
         phase = int(v["phase"])
+        ack_epoch, ack_seq = split_ack(v["ack_seq"])
         return {
             "t": v["t"], "x": v["x"], "y": v["y"], "hx": v["hx"], "hy": v["hy"], "f": v["f"], "fx": v["fx"],
             "fy": v["fy"], "pen": v["penetration"], "phase": phase, "phase_name": device_link.phase_name(phase),
             "active_target": int(v["active_target"]) if self.kind is TaskKind.TARGET else -1,
             "hold": v["hold"], "lag": v["lag"],
-            "ack_seq": int(v["ack_seq"]), "ack_client_t": v["ack_client_t"],
+            "ack_epoch": ack_epoch, "ack_seq": ack_seq, "ack_client_t": v["ack_client_t"],
         }

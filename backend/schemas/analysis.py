@@ -35,6 +35,8 @@ class DatasetOut(Out):
     filters: dict[str, Any] = {}
     n_trials: int = 0
     labeller: Any = None
+    include_flagged: bool = False           # the operator's choice: trials flagged by input quality included
+    flagged_excluded: list[int] = []        # flagged trials the filter matched but the dataset left out
     created_at: str | None = None
 
 
@@ -111,3 +113,4 @@ class DatasetPreviewOut(BaseModel):
     min_per_class: int = Field(description="segments of each class a task kind needs")
     problems: list[FieldProblem]
     can_train: bool
+    flagged_left_out: int = Field(0, description="flagged trials the selection matched but leaves out")

@@ -159,6 +159,10 @@ class TrialOut(BaseModel):
     dt_real: float | None
     n_samples: int
     params: dict[str, Any]
+    quality: dict[str, Any] | None = Field(None, description="input-quality record of a mouse trial "
+                                           "(backend/runner/input_health.py): input rates, gaps, jumps, loop, flags")
+    flagged: bool = Field(False, description="the quality record carries a flag: left out of new datasets "
+                                             "unless include_flagged")
 
 
 class TrialDetail(TrialOut):

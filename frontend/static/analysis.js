@@ -104,7 +104,10 @@
       const box = document.createElement("input");
       box.type = "checkbox"; box.value = d.id; box.setAttribute("aria-label", `use dataset ${d.id}`);
       const first = document.createElement("td"); first.appendChild(box); row.appendChild(first);
-      cells(row, [d.id, d.name, d.kind, `${d.method || ""} / ${d.seed ?? ""}`,
+      const nOut = (d.flagged_excluded || []).length;
+      const name = d.name + (d.include_flagged ? " (flagged trials included)"
+                             : nOut ? ` (${nOut} flagged trial${nOut > 1 ? "s" : ""} left out)` : "");
+      cells(row, [d.id, name, d.kind, `${d.method || ""} / ${d.seed ?? ""}`,
                   `${tr.intentional ?? "?"} / ${tr.unintentional ?? "?"}`,
                   `${va.intentional ?? "?"} / ${va.unintentional ?? "?"}`, count[d.id] || 0]);
       row.lastChild.className = "models";
@@ -169,6 +172,7 @@
     if (subjects.length) body.subjects = subjects;
     if ($("source").value) body.source = $("source").value;     // required: the API names it when missing
     if (margin) body.label_margin = isNaN(+margin) ? margin : A.toSI(+margin, "mm");
+    body.include_flagged = $("include_flagged").checked;
     const r = await submit($("dataset-form"), "/api/datasets", body);
     if (!r) {
       const span = document.querySelector('#dataset-form [data-error-for="source"]');

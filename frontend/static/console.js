@@ -58,10 +58,29 @@ function select(id) {
       $("h-miss").textContent = `misses ${m.health.misses}`;
     }
     $("h-rate").textContent = `hand input ${m.hand_rate_hz.toFixed(0)} Hz`;
+    const inp = m.input || {};
+    $("q-live").textContent = inp.rate_hz == null ? "" :
+      `input now: ${inp.rate_hz.toFixed(0)} updates/s, longest gap ${(1e3 * inp.longest_gap_s).toFixed(0)} ms ` +
+      `(hold beyond ${(1e3 * inp.gap_limit_s).toFixed(0)} ms), reconnects ${inp.reconnects}`;
+    $("q-live").className = inp.longest_gap_s > inp.gap_limit_s ? "flagged" : "";
+    $("q-last").textContent = qualityText(s.last_trial);
+    $("q-last").className = s.last_trial && s.last_trial.quality && (s.last_trial.quality.flags || []).length ? "flagged" : "";
     $("h-trial").textContent = s.trial_id ? `trial ${s.trial_id}` : "";
     draw();
   };
   refresh();
+}
+
+// the stored quality record of the session's last trial (backend/runner/input_health.py)
+function qualityText(t) {
+  if (!t) return "";
+  const q = t.quality, head = `last trial ${t.id}: ${t.status}${t.reason ? ` (${t.reason})` : ""}`;
+  if (!q || !q.input) return head;
+  const i = q.input, l = q.loop || {}, f = (v, d = 0) => (v == null ? "—" : (+v).toFixed(d));
+  return `${head} · input median ${f(i.rate_median_hz)}/s, p5 ${f(i.rate_p5_hz)}/s · longest gap ` +
+    `${f(1e3 * i.longest_gap_s)} ms · holds ${i.holds} · rate-limited jumps ${i.jumps} · loop misses ${f(l.misses)}, ` +
+    `max lag ${f(1e3 * (l.lag_max || 0), 1)} ms · reconnects ${q.reconnects || 0} · flags: ` +
+    `${(q.flags || []).join(", ") || "none"}`;
 }
 
 // strip chart: |f| (N), penetration (mm), x and y of tip (solid) and hand (dashed) in mm
@@ -98,9 +117,23 @@ function draw() {
   });
 }
 
+// Pause (and Abort) during a trial end it: the operator is told what is kept and what will be re-run
+function confirmText(name) {
+  const s = window.aclabConsole.last && window.aclabConsole.last.session;
+  if (!s || s.state !== "running" || !["pause", "abort"].includes(name)) return null;
+  const p = s.progress || {}, task = `task ${(p.index ?? 0) + 1} of ${p.total ?? p.n}`;
+  return name === "pause"
+    ? `Pause now? The running trial ${s.trial_id} (${task}) stops here: it is kept as "aborted" with its samples, ` +
+      `and ${task} is re-run from its start when you resume.`
+    : `Abort the session? The running trial ${s.trial_id} (${task}) is kept as "aborted" with its samples; ` +
+      `the session ends and nothing is re-run.`;
+}
+
 async function act(name) {
   if (selected == null) return;
   $("action-error").textContent = "";
+  const ask = confirmText(name);
+  if (ask && !window.confirm(ask)) return;
   const body = name === "start" ? { rest_s: Number($("rest-s").value) } : undefined;
   try { await api("POST", `/api/sessions/${selected}/${name}`, body); }
   catch (e) { $("action-error").textContent = e.message; }

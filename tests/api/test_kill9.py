@@ -1,5 +1,5 @@
-"""kill -9 of the server mid-trial: after a restart the trial is marked interrupted, its samples reach to at
-most ~1 s before the kill, the database passes PRAGMA integrity_check, and the session resumes there."""
+"""kill -9 of the server mid-trial: after a restart (once its lease expired) the trial is marked interrupted,
+its samples reach to at most ~1 s before the kill, the database passes PRAGMA integrity_check, and the session resumes there."""
 from __future__ import annotations
 
 import asyncio
@@ -62,7 +62,10 @@ def test_kill9_mid_trial_keeps_samples_up_to_one_second_before_and_the_database_
     con.close()
     with live_server(data) as proc:
         with operator_client(proc.base_url) as op:
-            t = op.get(f"/api/trials/{trial_id}").json()
+            # the dead server's lease runs out (ACLAB_TRIAL_LEASE_S, 15 s) and the new one ends the trial
+            deadline = time.monotonic() + 40
+            while (t := op.get(f"/api/trials/{trial_id}").json())["status"] == "running" and time.monotonic() < deadline:
+                time.sleep(0.5)
             assert t["status"] == "interrupted"
             a = read_samples(f"sqlite:///{db_path}", trial_id)
             assert len(a) == t["n_samples"] > 0

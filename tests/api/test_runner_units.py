@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from backend.runner.chunk_writer import ChunkWriter
-from backend.runner.pointer_hand import PointerHand
+from backend.runner.pointer_hand import EPOCH_SPAN, PointerHand, split_ack
 from backend.runner.projection import fit_camera, plane_to_screen, screen_to_plane
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
@@ -74,6 +74,23 @@ def test_pointer_hand_holds_latest_sample_clamps_and_drops_bad_input():
     assert kept == 3 and hand.dropped == 3
     assert hand.hand(0.001) == (ws.x_max, ws.y_min, 0)          # clamped to the workspace box
     assert hand.applied_seq == 3 and hand.applied_client_t == 5.0
+
+
+def test_a_new_epoch_restarts_the_sequence_and_drops_the_old_connections_samples():
+    hand = PointerHand(Workspace(), start=(0.0, -0.03))
+    acks = []
+    hand.attach(lambda x, y, ack, tc: acks.append((x, y, ack)))
+    e1 = hand.new_epoch()
+    assert hand.push([[i, float(i), 0.001 * i, -0.03] for i in range(1000)], e1) == 1000
+    e2 = hand.new_epoch()                                       # the page reloaded: it counts from 0 again
+    assert e2 == e1 + 1 and hand.reconnects == 1
+    assert hand.push([[0, 0.0, 0.02, -0.02]], e2) == 1          # seq 0 < 999 of the old epoch: taken
+    assert hand.position() == pytest.approx((0.02, -0.02))
+    assert hand.push([[1000, 1.0, -0.05, -0.05]], e1) == 0      # a late frame of the old connection: dropped
+    assert hand.position() == pytest.approx((0.02, -0.02))
+    assert split_ack(acks[-1][2]) == (e2, 0) and acks[-1][2] == e2 * EPOCH_SPAN
+    assert hand.push([[EPOCH_SPAN, 2.0, 0.0, -0.03], [-5, 2.0, 0.0, -0.03]], e2) == 0   # out-of-range seq
+    assert split_ack(-1.0) == (-1, -1)
 
 
 def test_pointer_hand_rate_counts_samples_in_the_window():

@@ -66,9 +66,18 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
                 for (let i = 0; i < d.length; i += 4) if (d[i] > 150 && d[i + 1] < 80 && d[i + 2] < 80) n++;
                 return n; })()""")
             assert red > 50
+            assert "updates/s" in page.inner_text("#q-live")                       # live input quality
             screenshot(page, "runner-console")
+            asked = []
+            page.once("dialog", lambda d: (asked.append(d.message), d.dismiss()))
+            page.click("#btn-pause")                                  # dismissed: nothing happens
+            time.sleep(0.5)
+            assert page.inner_text("#sel-state") == "running"
+            page.once("dialog", lambda d: (asked.append(d.message), d.accept()))
             page.click("#btn-pause")
             page.wait_for_function("document.getElementById('sel-state').textContent === 'paused'")
+            assert len(asked) == 2 and "aborted" in asked[0] and "re-run" in asked[0] and "task 1 of 2" in asked[0]
+            page.wait_for_function("document.getElementById('q-last').textContent.includes('paused by the operator')")
         finally:
             stop.set()
             pusher.join(5)
@@ -80,5 +89,6 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
         page.wait_for_function("document.getElementById('action-error').textContent.includes('aborted')")
     with operator_client(base) as op:
         trials = [t for t in op.get("/api/trials").json() if t.get("session_id") == sess["id"]]
-        assert [t["status"] for t in trials] == ["interrupted"]     # the paused trial is kept, marked
+        assert [t["status"] for t in trials] == ["aborted"]         # the paused trial is kept, marked
+        assert trials[0]["params"]["end_reason"] == "paused by the operator" and trials[0]["n_samples"] > 0
         assert op.get(f"/api/sessions/{sess['id']}").json()["status"] == "aborted"

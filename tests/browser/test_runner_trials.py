@@ -42,7 +42,8 @@ class Subject:
     def __init__(self, page, base, sess):
         self.page, self.base, self.sess = page, base, sess
         page.goto(base + sess["link"])
-        page.wait_for_function("window.aclab && aclab.ws && aclab.ws.readyState === 1", timeout=20000)
+        page.wait_for_function("window.aclab && aclab.ws && aclab.ws.readyState === 1 && aclab.epoch > 0",
+                               timeout=20000)
         self.ws = Workspace.from_dict(page.evaluate("aclab.workspace"))
         self.cam = fit_camera(self.ws, VIEW[0] / VIEW[1])
 
@@ -189,7 +190,7 @@ def test_target_trial_with_hold_and_return_completes(srv):
         assert a[:, COL["penetration"]].max() > 0.003
 
 
-def test_reload_mid_trial_interrupts_it_and_resumes_at_the_same_trial(srv):
+def test_reload_mid_trial_interrupts_it_resumes_at_the_same_trial_and_the_new_page_drives_it(srv):
     op = srv.op
     sess = make_session(op, kinds=("path", "path", "path"))
     assert op.post(f"/api/sessions/{sess['id']}/start", json={"rest_s": 1}).status_code == 200
@@ -207,13 +208,32 @@ def test_reload_mid_trial_interrupts_it_and_resumes_at_the_same_trial(srv):
             if k == 0:
                 subj.glide((x0, y0), (x1, y1), 1.5)
         subj.glide((x0, y0), (0.5 * (x0 + x1), y0), 0.5)
+        sent_before = page.evaluate("aclab.sent")
+        assert sent_before > 100                          # the old page's sequence reached well beyond 100
         page.reload()
-        page.wait_for_function("window.aclab && aclab.ws && aclab.ws.readyState === 1", timeout=20000)
+        page.wait_for_function("window.aclab && aclab.ws && aclab.ws.readyState === 1 && aclab.epoch > 0",
+                               timeout=20000)
         subj.wait_state("instructions")
         assert "Task 2 of 3" in page.inner_text("#progress")
         assert "interrupted" in page.inner_text("#panel")
+        # the re-run trial is driven by the reloaded page (its sequence starts at 0 again, in a new epoch)
+        page.click("#begin")
+        subj.wait_state("choose_start")
+        subj.move(x0, y0)
+        page.mouse.down()
+        page.mouse.up()
+        subj.wait_state("running")
+        goal = (x0 + 0.01, y0 + 0.001)
+        subj.glide((x0, y0), goal, 0.5)
+        page.wait_for_function(f"aclab.tip && Math.abs(aclab.tip.hx - {goal[0]}) < 2e-4 && "
+                               f"Math.abs(aclab.tip.hy - {goal[1]}) < 2e-4", timeout=10000)
+        tip = subj.tip()
+        assert tip["ack_epoch"] == page.evaluate("aclab.epoch") and tip["ack_seq"] < sent_before
+        assert math.hypot(tip["x"] - goal[0], tip["y"] - goal[1]) < 0.003   # the tip followed the hand
+        op.post(f"/api/sessions/{sess['id']}/pause")
     live = op.get(f"/api/runner/sessions/{sess['id']}").json()
-    assert live["progress"]["index"] == 1 and live["completed"] == 1 and live["interrupted"] == 1
+    assert live["progress"]["index"] == 1 and live["completed"] == 1 and live["interrupted"] == 2
     trials = [t for t in op.get("/api/trials").json() if t.get("session_id") == sess["id"]]
-    assert sorted(t["status"] for t in trials) == ["completed", "interrupted"]
+    assert [t["status"] for t in trials] == ["completed", "interrupted", "aborted"]   # reload, then our pause
+    assert trials[1]["params"]["end_reason"] == "the subject's page closed or reloaded"
     assert op.get(f"/api/sessions/{sess['id']}").json()["position"]["next_index"] == 1
