@@ -222,7 +222,7 @@ def test_reload_mid_trial_interrupts_it_resumes_at_the_same_trial_and_the_new_pa
         subj.move(x0, y0)
         page.mouse.down()
         page.mouse.up()
-        subj.wait_state("running")
+        subj.wait_state("running", timeout=120000)        # a third servo process may still be warming up
         goal = (x0 + 0.01, y0 + 0.001)
         subj.glide((x0, y0), goal, 0.5)
         page.wait_for_function(f"aclab.tip && Math.abs(aclab.tip.hx - {goal[0]}) < 2e-4 && "
