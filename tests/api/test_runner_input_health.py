@@ -51,7 +51,7 @@ def test_a_5_s_gap_then_an_80_mm_jump_holds_then_moves_at_the_bounded_speed():
     feed = Feed()
     v_max, dt = 0.5, 1e-3
     g = GuardedHand(feed, gap_s=0.1, v_max=v_max, start=(-0.04, -0.03))
-    a = run(g, feed, 0.0, 1.0, every=0.01, path=lambda t: (-0.04, -0.03))
+    run(g, feed, 0.0, 1.0, every=0.01, path=lambda t: (-0.04, -0.03))
     # the pointer goes silent for 5 s, meanwhile the stale inner sample changes (a late frame): held
     b = run(g, feed, 1.0, 6.0)
     feed.x = 0.0

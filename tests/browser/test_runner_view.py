@@ -129,7 +129,7 @@ def test_subject_sees_hand_marker_force_cue_whole_session_progress_no_viser_over
         page.click("#begin")
         subj.wait_state("choose_start")
         # a wrong click's message stays while the state stream keeps arriving, until the next click
-        (x0, y0, _), (x1, y1, _) = PATH_SPEC["start"], PATH_SPEC["end"]
+        (x0, y0, _), (x1, _, _) = PATH_SPEC["start"], PATH_SPEC["end"]
         subj.move(0.5 * (x0 + x1), y0 + 0.02)
         page.mouse.down()
         page.mouse.up()

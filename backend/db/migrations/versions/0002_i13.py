@@ -7,15 +7,15 @@ Create Date: 2026-12-17 15:40:00
 Before the unique partial index is made, a session's older duplicate "running" trials (left by the bug
 this fixes) are marked "interrupted": only its newest running trial stays live.
 """
-from typing import Sequence, Union
+from collections.abc import Sequence
 
 import sqlalchemy as sa
 from alembic import op
 
 revision: str = '0002_i13'
-down_revision: Union[str, None] = '0001'
-branch_labels: Union[str, Sequence[str], None] = None
-depends_on: Union[str, Sequence[str], None] = None
+down_revision: str | None = '0001'
+branch_labels: str | Sequence[str] | None = None
+depends_on: str | Sequence[str] | None = None
 
 LIVE = sa.text("status = 'running' AND session_id IS NOT NULL")
 
