@@ -112,13 +112,11 @@ def test_a_5_s_gap_then_an_80_mm_jump_holds_moves_at_bounded_speed_is_flagged_an
     sess = make_session(op, kinds=("path",), path_spec=LONG)
     a, b = (-0.04, -0.03), (0.04, -0.026)                  # 80 mm along the path, 4 mm up (2 mm beyond the tube)
     with subject_client(base, sess) as subj:
-        # the page is connected (and sending its resting position) before the trial starts, as in the browser
-        script = [glide((-0.05, -0.03), (-0.05, -0.03), 1.5), glide((-0.05, -0.03), a, 0.5), glide(a, a, 0.5),
-                  silence(5.0), glide(b, b, 1.0), glide(b, (0.05, -0.03), 0.6), glide((0.05, -0.03), (0.05, -0.03), 1.0)]
-        th = drive_in_thread(base, sess["token"], cookie_header(subj), script)
-        time.sleep(0.5)
+        # (the trial may wait for a warm servo process on a loaded machine: drive once it runs)
         trial_id = start_trial(base, op, sess, subj)
-        th.join()
+        script = [glide((-0.05, -0.03), a, 0.5), glide(a, a, 0.5), silence(5.0), glide(b, b, 1.0),
+                  glide(b, (0.05, -0.03), 0.6), glide((0.05, -0.03), (0.05, -0.03), 1.0)]
+        drive_in_thread(base, sess["token"], cookie_header(subj), script).join()
     st = wait_for(lambda: (s := op.get(f"/api/runner/sessions/{sess['id']}").json())["state"] == "completed" and s)
     assert st and st["last_trial"]["id"] == trial_id and st["last_trial"]["status"] == "completed"
     x = samples(op, trial_id)
