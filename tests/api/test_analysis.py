@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from sqlalchemy.orm import Session
 
+from backend.analysis.training import DEFAULT_CLASSIFIERS
 from tests.support import live_server, operator_client
 
 SUBJECTS = ("S01", "S02", "S03", "S04")
@@ -181,12 +182,12 @@ def test_training_job_progress_and_models(api, chain):
     datasets, trained, _, _ = chain
     for did, job in trained.items():
         assert job["status"] == "done", job["error"]
-        assert job["progress"] == 1.0 and len(job["result"]["model_ids"]) == 4
+        assert job["progress"] == 1.0 and len(job["result"]["model_ids"]) == len(DEFAULT_CLASSIFIERS)
         # progress only grows, and the server kept answering while the job trained in its own process
         assert job["seen_progress"] == sorted(job["seen_progress"])
         assert job["health_latency"] and max(job["health_latency"]) < 1.0
         models = client.get("/api/models", params={"dataset_id": did}).json()
-        assert sorted(m["name"] for m in models) == ["baseline", "hmm", "spnn", "stnn"]
+        assert sorted(m["name"] for m in models) == sorted(DEFAULT_CLASSIFIERS)   # both baselines included
         assert all(m["mode"] == "prefixes" for m in models if m["name"] in ("stnn", "spnn"))
 
 
