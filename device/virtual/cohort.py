@@ -19,7 +19,7 @@ import numpy as np
 
 from device import task_flow as _flows
 from device.constraints import GuidanceConstraint, RegionalConstraint
-from device.contract import FS, T
+from device.contract import COL, FS, T
 from device.default_protocol import DEFAULT_PROTOCOL
 from device.loop import ServoLoop, run_fast
 from device.omni import SimulatedOmni
@@ -51,8 +51,14 @@ def _default_protocol() -> list:
 
 
 def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_index: int,
-                   workspace: Workspace | dict | None = None) -> tuple[np.ndarray, dict]:
-    """One trial of one virtual subject: (samples (N, len(CHANNELS)), meta dict)."""
+                   workspace: Workspace | dict | None = None, engine: str = "fast") -> tuple[np.ndarray, dict]:
+    """One trial of one virtual subject: (samples (N, len(CHANNELS)), meta dict).
+
+    engine "fast": path trials run in the compiled kernel (device/fast, same samples as the reference to
+    1e-9); target trials keep the Python loop (the target subject's event-driven planning is not compiled).
+    engine "reference": everything through device/loop.py ServoLoop."""
+    if engine not in ("fast", "reference"):
+        raise ValueError(f"engine: must be 'fast' or 'reference', got {engine!r}")
     if isinstance(subject, dict):
         subject = SubjectParams.from_dict(subject)
     if isinstance(spec, tuple):                      # (kind, dict) as shipped to workers
@@ -79,17 +85,24 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
         max_t = TARGET_TIME_PER_TARGET * len(task.targets) + 10.0
         hand = TargetSubject(task, subject, rng, flow, PHASES, start, max_t, events)
     device.place_tip(start[0], start[1], z)
-    loop = ServoLoop(device, constraint, recorder, hand, ws, flow=flow)
+    compiled = engine == "fast" and isinstance(task, PathTask)
     t0, c0 = time.perf_counter(), time.process_time()
-    run_fast(loop, until=lambda st: st.done, max_steps=int(max_t * FS))
+    if compiled:
+        from device.fast.runner import FastLoop, HandPlan
+        samples = FastLoop(device, constraint, flow, HandPlan.from_path_subject(hand), ws).run(int(max_t * FS))
+        flow.done = bool(len(samples)) and samples[-1, COL["phase"]] == _flows.DONE
+    else:
+        loop = ServoLoop(device, constraint, recorder, hand, ws, flow=flow)
+        run_fast(loop, until=lambda st: st.done, max_steps=int(max_t * FS))
+        samples = recorder.to_array()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    samples = recorder.to_array()
     meta = {
         "source": "virtual", "subject": subject.code, "subject_index": subject.index,
         "task_index": int(task_index), "task_kind": kind, "task_spec": spec_to_dict(spec),
         "seed": int(cohort_seed), "population_version": POPULATION_VERSION, "params": subject.to_dict(),
         "completed": bool(flow.done), "n_samples": int(len(samples)),
         "duration": float(len(samples) * T), "wall_time": wall, "cpu_time": cpu,
+        "engine": "compiled" if compiled else "python",
     }
     if isinstance(task, PathTask):
         meta["forward"] = hand.forward

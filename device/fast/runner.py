@@ -1,0 +1,174 @@
+"""Python side of the compiled step: pack the reference objects into the kernel's arrays and run a trial.
+
+`FastLoop` is built from the SAME objects as device/loop.py ServoLoop (a SimulatedOmni, the task's
+constraint, its flow, the workspace) plus a `HandPlan` — the per-sample hand as arrays and the
+CorrectingHand law's constants — and produces the same samples (tests/unit/test_fast_step.py, to 1e-9).
+It reads the objects' settings once at construction (some are private attributes of device/ classes: this
+package is their compiled twin) and copies what the kernel mutates (the polyline index, the FOAW state).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from device.constraints import GuidanceConstraint, RegionalConstraint
+from device.contract import CHUNK_SAMPLES, N_CHANNELS, T
+from device.fast import kernel as K
+from device.foaw import FOAW
+from device.task_flow import PathFlow, TargetFlow
+
+
+@lru_cache(maxsize=1)
+def _chain() -> tuple[np.ndarray, np.ndarray]:
+    from device.fast.kinematics import chain_params
+    from device.omni import load_model
+    return chain_params(load_model())
+
+
+@dataclass
+class HandPlan:
+    """The hand input as arrays (device/virtual/motion.py CorrectingHand over a precomputed plan):
+    hand = plan + correction + tremor; the correction integrates the tip error where `push` is true
+    (effort-limited, Eq. of CorrectingHand) and leaks away elsewhere.  A plan with no push and zero tremor
+    is a replayed hand (hand = plan exactly)."""
+
+    px: np.ndarray
+    py: np.ndarray
+    push: np.ndarray          # bool per sample
+    intent: np.ndarray        # int per sample (+1 / −1 / 0)
+    tremor: np.ndarray        # (n, 2) m
+    correction_tau: float = 1.0
+    push_force: float = 0.0
+    effort_stiffness: float = math.inf
+    leak_tau: float = 0.25
+    escalation: float = math.inf
+    yield_gain: float = T / (0.1 * 400.0)   # CorrectingHand: T / (TAU_YIELD · K_YIELD)
+
+    @classmethod
+    def replay(cls, hx, hy, intent=None) -> HandPlan:
+        hx, hy = np.asarray(hx, dtype=float), np.asarray(hy, dtype=float)
+        it = np.zeros(len(hx), dtype=np.int64) if intent is None else np.asarray(intent, dtype=np.int64)
+        return cls(hx, hy, np.zeros(len(hx), dtype=np.bool_), it, np.zeros((len(hx), 2)))
+
+    @classmethod
+    def from_path_subject(cls, subject) -> HandPlan:
+        """device/virtual/path_subject.py PathSubject: its plan table, detour flags (push, intent ±1)."""
+        push = np.asarray(subject._push, dtype=np.bool_)
+        return cls.from_correcting_hand(subject, subject._px, subject._py, push, np.where(push, 1, -1))
+
+    @classmethod
+    def from_correcting_hand(cls, hand, px, py, push, intent) -> HandPlan:
+        """The plan arrays of a subject plus the law's constants of its CorrectingHand instance."""
+        return cls(np.asarray(px, dtype=float), np.asarray(py, dtype=float), np.asarray(push, dtype=np.bool_),
+                   np.asarray(intent, dtype=np.int64), np.column_stack([hand._tx, hand._ty]),
+                   correction_tau=T / hand._gain, push_force=hand._fmax, effort_stiffness=hand._keff,
+                   leak_tau=T / (1.0 - hand._leak) if hand._leak < 1.0 else math.inf,
+                   escalation=T / hand._esc if hand._esc > 0 else math.inf, yield_gain=hand._yield)
+
+
+class FastLoop:
+    """The compiled servo loop over one trial: run() → samples (N, N_CHANNELS), same as ServoLoop's."""
+
+    def __init__(self, device, constraint, flow, hand: HandPlan, workspace, velocity: FOAW | None = None,
+                 boundary_stiffness: float | None = None):
+        from device.loop import BOUNDARY_STIFFNESS
+        P, TIP = _chain()
+        if not np.allclose(P[:, 28], device.model.armature, rtol=0, atol=0):
+            raise ValueError("device: its model differs from device/omni.urdf's (the kernel's chain)")
+        self.P, self.TIP = P, TIP
+        cfg = np.zeros(K.N_CFG)
+        ws = workspace
+        cfg[K.C_DT] = T
+        cfg[K.C_KB] = BOUNDARY_STIFFNESS if boundary_stiffness is None else boundary_stiffness
+        cfg[K.C_X0:K.C_Z1 + 1] = (ws.x_min, ws.x_max, ws.y_min, ws.y_max, ws.z_min, ws.z_max)
+        cfg[K.C_ZP] = ws.z_plane
+        cfg[K.C_TM:K.C_TM + 3] = ws.tau_max
+        cfg[K.C_HK], cfg[K.C_HD] = device.hand_coupling.K, device.hand_coupling.D
+        cfg[K.C_RES] = device.res
+        from device.omni import CALIBRATION_Q
+        cfg[K.C_CAL:K.C_CAL + 3] = CALIBRATION_Q
+        fs = np.zeros(K.N_FS)
+        is_ = np.zeros(K.N_IS, dtype=np.int64)
+        fs[K.F_Q:K.F_Q + 3] = device.q
+        fs[K.F_V:K.F_V + 3] = device.v
+        is_[K.I_FRESH] = 1
+        is_[K.I_ELEMENT] = is_[K.I_ACTIVE] = -1
+        dummy2 = np.zeros((1, 2))
+        self.geo = np.zeros((1, 5))
+        self.walls = np.zeros((0, 4))
+        self.ends, self.obstacles, self.centre, self.targets = dummy2, np.zeros((0, 2)), np.zeros(2), dummy2
+        self.order = np.zeros(1, dtype=np.int64)
+        if isinstance(flow, PathFlow) and isinstance(constraint, GuidanceConstraint):
+            cfg[K.C_KIND] = K.KIND_PATH
+            cfg[K.C_R], cfg[K.C_K], cfg[K.C_D] = constraint.r, constraint.K, constraint.D
+            self.geo = constraint.path._geo.copy()
+            fs[K.F_QX], fs[K.F_QY] = constraint._q
+            self.ends = np.array(flow.ends, dtype=float)
+            self.obstacles = np.array(flow._obstacles, dtype=float).reshape(-1, 2)
+            cfg[K.C_TOL2], cfg[K.C_END2], cfg[K.C_REACH2] = flow._tol2, flow._end_tol2, flow._reach2
+            is_[K.I_PHASE], is_[K.I_ENFORCE] = flow.phase, int(flow.enforce)
+            is_[K.I_START_END] = -1 if flow.start_end is None else flow.start_end
+        elif isinstance(flow, TargetFlow) and isinstance(constraint, RegionalConstraint):
+            cfg[K.C_KIND] = K.KIND_TARGET
+            cfg[K.C_K], cfg[K.C_D] = constraint.K, constraint.D
+            self.walls = np.array([(w.px, w.py, w.nx, w.ny) for w in constraint.walls], dtype=float).reshape(-1, 4)
+            self.centre = np.array(flow.centre, dtype=float)
+            self.targets = np.array(flow.targets, dtype=float)
+            self.order = np.array(flow.order, dtype=np.int64)
+            cfg[K.C_TOL2], cfg[K.C_HOLD2], cfg[K.C_HOLDT] = flow._tol2, flow._hold_tol2, flow.hold_time
+            is_[K.I_PHASE], is_[K.I_ENFORCE] = flow.phase, int(flow.enforce)
+            is_[K.I_TI], is_[K.I_ACTIVE], is_[K.I_ELEMENT] = flow._i, flow.active_target, flow.element
+        else:
+            raise TypeError("flow/constraint: a PathFlow with a GuidanceConstraint or a TargetFlow with a "
+                            "RegionalConstraint")
+        h = hand
+        cfg[K.C_GAIN] = T / h.correction_tau
+        cfg[K.C_YIELD] = h.yield_gain
+        cfg[K.C_LEAK] = 1.0 - T / h.leak_tau
+        cfg[K.C_FMAX], cfg[K.C_KEFF], cfg[K.C_ESC] = h.push_force, h.effort_stiffness, T / h.escalation
+        self.cfg, self.fs, self.is_ = cfg, fs, is_
+        self.hand = h
+        self._h = (np.ascontiguousarray(h.px, dtype=float), np.ascontiguousarray(h.py, dtype=float),
+                   np.ascontiguousarray(h.push, dtype=np.bool_), np.ascontiguousarray(h.intent, dtype=np.int64),
+                   np.ascontiguousarray(h.tremor[:, 0]), np.ascontiguousarray(h.tremor[:, 1]))
+        v = velocity or FOAW()
+        self.buf, self.st, self.par = v._buf.copy(), v._st.copy(), v._par.copy()
+        self.work = np.zeros((24, 12))
+        self.wall_time = 0.0
+
+    @property
+    def done(self) -> bool:
+        return bool(self.is_[K.I_DONE])
+
+    @property
+    def steps(self) -> int:
+        return int(self.is_[K.I_K])
+
+    def run_chunk(self, out: np.ndarray) -> int:
+        """Up to len(out) samples into out (rows); returns how many ran (fewer when the flow is done)."""
+        if self.done:
+            return 0
+        w0 = time.perf_counter()
+        n = K.run_chunk(len(out), self.fs, self.is_, self.cfg, self.P, self.TIP, self.geo, self.walls,
+                        self.ends, self.obstacles, self.centre, self.targets, self.order, *self._h,
+                        self.buf, self.st, self.par, self.work, out)
+        w1 = time.perf_counter()
+        # t_cpu: the kernel has no clock; the chunk's wall time is spread evenly over its samples
+        out[:n, 1] = self.wall_time + (w1 - w0) * np.arange(n) / max(n, 1)
+        self.wall_time += w1 - w0
+        return n
+
+    def run(self, max_steps: int, chunk: int = 40 * CHUNK_SAMPLES) -> np.ndarray:
+        """Run until the flow is done or max_steps samples; returns all samples (N, N_CHANNELS)."""
+        parts = []
+        left = int(max_steps)
+        while left > 0 and not self.done:
+            out = np.empty((min(chunk, left), N_CHANNELS))
+            n = self.run_chunk(out)
+            parts.append(out[:n])
+            left -= n
+        return np.concatenate(parts) if parts else np.empty((0, N_CHANNELS))
