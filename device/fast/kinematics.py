@@ -12,8 +12,8 @@ pass over the three bodies (Featherstone, Rigid Body Dynamics Algorithms, §5.3,
               a_{o,i} = a_{o,i−1} + α_{i−1} × r_i + ω_{i−1} × (ω_{i−1} × r_i),   a_{c,i} likewise;
     backward: f_i = m_i a_{c,i} + f_{i+1},  n_i = I_i α_i + ω_i × I_i ω_i + c_i × m_i a_{c,i} + n_{i+1} + r_{i+1} × f_{i+1},
               τ_i = z_i · n_i (+ armature_i q̈_i).
-Forward dynamics (what `aba` returns, gravity off):  M(q) q̈ = τ − b(q, q̇),  M's columns from the pass
-with q̇ = 0, q̈ = e_j, b from the pass with q̈ = 0; the 3×3 SPD system solved by Cholesky.
+Forward dynamics (what `aba` returns, gravity off):  M(q) q̈ = τ − b(q, q̇), b from the pass with q̈ = 0,
+M from the bodies' Jacobians (`_mass_matrix`); the 3×3 SPD system solved by Cholesky.
 Layout of `P` (float64, 3 × NP, one row per joint): see the _R.. offsets below; `TIP` (12,): R (9), p (3).
 """
 from __future__ import annotations
@@ -62,38 +62,40 @@ def chain_params(model) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, inline="always")
-def _matmul(A, B, out):
-    for r in range(3):
-        for c in range(3):
-            out[3 * r + c] = A[3 * r] * B[c] + A[3 * r + 1] * B[3 + c] + A[3 * r + 2] * B[6 + c]
+def _mul(a, b):
+    """3×3 product of row-major 9-tuples."""
+    return (a[0] * b[0] + a[1] * b[3] + a[2] * b[6], a[0] * b[1] + a[1] * b[4] + a[2] * b[7],
+            a[0] * b[2] + a[1] * b[5] + a[2] * b[8],
+            a[3] * b[0] + a[4] * b[3] + a[5] * b[6], a[3] * b[1] + a[4] * b[4] + a[5] * b[7],
+            a[3] * b[2] + a[4] * b[5] + a[5] * b[8],
+            a[6] * b[0] + a[7] * b[3] + a[8] * b[6], a[6] * b[1] + a[7] * b[4] + a[8] * b[7],
+            a[6] * b[2] + a[7] * b[5] + a[8] * b[8])
 
 
 @njit(cache=True)
 def _frames(P, q, R, o):
-    """World rotations R (3, 9) and origins o (3, 3) of the three joint frames at q."""
-    Rp = np.empty(9)
-    Rq = np.empty(9)
-    prevR = np.empty(9)
-    prevR[:] = 0.0
-    prevR[0] = prevR[4] = prevR[8] = 1.0
+    """World rotations R (3, 9) and origins o (3, 3) of the three joint frames at q (no allocation)."""
+    prev = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
     px = py = pz = 0.0
     for i in range(3):
         # origin: o_i = o_{i−1} + R_{i−1} p_i
         a0, a1, a2 = P[i, _PP], P[i, _PP + 1], P[i, _PP + 2]
-        px, py, pz = (px + prevR[0] * a0 + prevR[1] * a1 + prevR[2] * a2,
-                      py + prevR[3] * a0 + prevR[4] * a1 + prevR[5] * a2,
-                      pz + prevR[6] * a0 + prevR[7] * a1 + prevR[8] * a2)
+        px, py, pz = (px + prev[0] * a0 + prev[1] * a1 + prev[2] * a2,
+                      py + prev[3] * a0 + prev[4] * a1 + prev[5] * a2,
+                      pz + prev[6] * a0 + prev[7] * a1 + prev[8] * a2)
         o[i, 0], o[i, 1], o[i, 2] = px, py, pz
         # rotation about the joint axis (Rodrigues)
         ux, uy, uz = P[i, _AX], P[i, _AX + 1], P[i, _AX + 2]
         c, s = math.cos(q[i]), math.sin(q[i])
         t = 1.0 - c
-        Rq[0], Rq[1], Rq[2] = c + ux * ux * t, ux * uy * t - uz * s, ux * uz * t + uy * s
-        Rq[3], Rq[4], Rq[5] = uy * ux * t + uz * s, c + uy * uy * t, uy * uz * t - ux * s
-        Rq[6], Rq[7], Rq[8] = uz * ux * t - uy * s, uz * uy * t + ux * s, c + uz * uz * t
-        _matmul(prevR, P[i, _RP:_RP + 9], Rp)
-        _matmul(Rp, Rq, R[i])
-        prevR[:] = R[i]
+        rq = (c + ux * ux * t, ux * uy * t - uz * s, ux * uz * t + uy * s,
+              uy * ux * t + uz * s, c + uy * uy * t, uy * uz * t - ux * s,
+              uz * ux * t - uy * s, uz * uy * t + ux * s, c + uz * uz * t)
+        rp = (P[i, _RP], P[i, _RP + 1], P[i, _RP + 2], P[i, _RP + 3], P[i, _RP + 4], P[i, _RP + 5],
+              P[i, _RP + 6], P[i, _RP + 7], P[i, _RP + 8])
+        prev = _mul(_mul(prev, rp), rq)
+        for k in range(9):
+            R[i, k] = prev[k]
 
 
 @njit(cache=True)
@@ -198,20 +200,62 @@ def _rnea(P, R, o, v, a, tau, W):
 
 
 @njit(cache=True)
+def _mass_matrix(P, R, o, M):
+    """M(q) = Σ_i m_i J_{c,i}^T J_{c,i} + J_{ω,i}^T (R_i I_i R_i^T) J_{ω,i} + diag(armature)
+    (J_{ω,i} column j = z_j, J_{c,i} column j = z_j × (c_i − o_j), for j ≤ i)."""
+    for a in range(3):
+        for b in range(3):
+            M[a, b] = 0.0
+        M[a, a] = P[a, _ARM]
+    for i in range(3):
+        Ri = R[i]
+        c0, c1, c2 = P[i, _COM], P[i, _COM + 1], P[i, _COM + 2]
+        cx = o[i, 0] + Ri[0] * c0 + Ri[1] * c1 + Ri[2] * c2
+        cy = o[i, 1] + Ri[3] * c0 + Ri[4] * c1 + Ri[5] * c2
+        cz = o[i, 2] + Ri[6] * c0 + Ri[7] * c1 + Ri[8] * c2
+        m = P[i, _MASS]
+        In = P[i, _INER:_INER + 9]
+        for j in range(i + 1):
+            Rj = R[j]
+            ux, uy, uz = P[j, _AX], P[j, _AX + 1], P[j, _AX + 2]
+            zjx = Rj[0] * ux + Rj[1] * uy + Rj[2] * uz
+            zjy = Rj[3] * ux + Rj[4] * uy + Rj[5] * uz
+            zjz = Rj[6] * ux + Rj[7] * uy + Rj[8] * uz
+            dx, dy, dz = cx - o[j, 0], cy - o[j, 1], cz - o[j, 2]
+            vjx, vjy, vjz = zjy * dz - zjz * dy, zjz * dx - zjx * dz, zjx * dy - zjy * dx
+            # z_j in body i's frame, then I z_j
+            bjx = Ri[0] * zjx + Ri[3] * zjy + Ri[6] * zjz
+            bjy = Ri[1] * zjx + Ri[4] * zjy + Ri[7] * zjz
+            bjz = Ri[2] * zjx + Ri[5] * zjy + Ri[8] * zjz
+            for k in range(j + 1):
+                Rk = R[k]
+                ux, uy, uz = P[k, _AX], P[k, _AX + 1], P[k, _AX + 2]
+                zkx = Rk[0] * ux + Rk[1] * uy + Rk[2] * uz
+                zky = Rk[3] * ux + Rk[4] * uy + Rk[5] * uz
+                zkz = Rk[6] * ux + Rk[7] * uy + Rk[8] * uz
+                ex, ey, ez = cx - o[k, 0], cy - o[k, 1], cz - o[k, 2]
+                vkx, vky, vkz = zky * ez - zkz * ey, zkz * ex - zkx * ez, zkx * ey - zky * ex
+                bkx = Ri[0] * zkx + Ri[3] * zky + Ri[6] * zkz
+                bky = Ri[1] * zkx + Ri[4] * zky + Ri[7] * zkz
+                bkz = Ri[2] * zkx + Ri[5] * zky + Ri[8] * zkz
+                val = (m * (vjx * vkx + vjy * vky + vjz * vkz)
+                       + bjx * (In[0] * bkx + In[1] * bky + In[2] * bkz)
+                       + bjy * (In[3] * bkx + In[4] * bky + In[5] * bkz)
+                       + bjz * (In[6] * bkx + In[7] * bky + In[8] * bkz))
+                M[j, k] += val
+                if k != j:
+                    M[k, j] += val
+
+
+@njit(cache=True)
 def forward_dynamics(P, q, v, tau, R, o, W, S, acc):
     """q̈ = M(q)^{-1} (τ − b(q, q̇)) with armature on M's diagonal (= pinocchio.aba, gravity off).
     R (3, 9), o (3, 3), W (3, 12), S (7, 3) are work arrays (no allocation); q̈ is written into acc (3,)."""
     _frames(P, q, R, o)
-    z3, e, col, b, M = S[0], S[1], S[2], S[3], S[4:7]
+    z3, b, M = S[0], S[3], S[4:7]
     z3[:] = 0.0
     _rnea(P, R, o, v, z3, b, W)
-    for j in range(3):
-        e[:] = 0.0
-        e[j] = 1.0
-        _rnea(P, R, o, z3, e, col, W)
-        for i in range(3):
-            M[i, j] = col[i]
-        M[j, j] += P[j, _ARM]
+    _mass_matrix(P, R, o, M)
     # Cholesky of the SPD 3×3 mass matrix, then two triangular solves
     l00 = math.sqrt(M[0, 0])
     l10 = M[1, 0] / l00
