@@ -1,7 +1,11 @@
 """Servo-step cost in fast mode: the full ServoLoop.step (encoders → FK + J → FOAW → hand → task flow →
 closest point on the task's dense path + guidance force → boundary spring → J^T F → saturation → aba +
-semi-implicit Euler → recording), per-step median and p99 (µs), × real time (goal ≥ 60× per core, i.e.
-≤ 16.7 µs per step), and a breakdown: each component timed on the same inputs in the same run.
+semi-implicit Euler → recording), per-step median and p99 (µs), × real time, and a breakdown: each
+component timed on the same inputs in the same run.  Beside it, in the same run on the same hand input,
+the compiled fast step (device/fast: the whole step in one numba kernel over a chunk of samples):
+µs per step (CPU time of this thread), × real time (goal ≥ 500× per core, ≤ 2 µs per step), the ratio
+to the Python step, the kernel's start-up (loading the cached compiled code) and the largest difference
+between the two steps' samples (they must agree to 1e-9).
 Run: .venv/bin/python bench/bench_servo_step.py [--steps N]
 """
 from __future__ import annotations
@@ -66,8 +70,9 @@ def main() -> None:
     dev = SimulatedOmni()
     dev.place_tip(float(pts[0, 0]), float(pts[0, 1]), DEFAULT_WORKSPACE.z_plane)
     constraint = GuidanceConstraint(task.path, task.tube_radius, task.K, task.D)
-    flow = PathFlow(task, start_end=0)
+    flow = PathFlow(task, start_end=0, end_tol=1e-12)   # the bench runs on past the path's end
     hand = WeavingHand(pts, 2 * n + warm + 10)
+    q_start = tuple(dev.q)
     loop = ServoLoop(dev, constraint, Recorder(), hand, DEFAULT_WORKSPACE, flow=flow)
     for _ in range(warm):
         loop.step()
@@ -130,6 +135,32 @@ def main() -> None:
     print(f"  batch of {n} steps: {wall_us:6.2f} µs/step wall clock, {cpu_us:6.2f} µs/step CPU (this thread)")
     print(f"  × real time: {1000.0 / cpu_us:6.1f}× per core (CPU time), {1000.0 / wall_us:6.1f}× wall clock, "
           f"{1000.0 / med:6.1f}× at the median step   (goal ≥ 60×, ≤ 16.7 µs/step)")
+    # ---- the compiled fast step on the same task and hand input -----------------------------------
+    from device.fast.runner import FastLoop, HandPlan
+
+    def fast_loop():
+        d = SimulatedOmni()
+        d.reset(q_start)
+        return FastLoop(d, GuidanceConstraint(task.path, task.tube_radius, task.K, task.D),
+                        PathFlow(task, start_end=0, end_tol=1e-12), HandPlan.replay(hand.x, hand.y, -np.ones(len(hand.x))),
+                        DEFAULT_WORKSPACE)
+
+    s0 = time.perf_counter()
+    fl = fast_loop()
+    fl.run_chunk(np.empty((1, rec.shape[1])))          # first call: loads the cached compiled kernel
+    startup = time.perf_counter() - s0
+    fl = fast_loop()
+    out = np.empty((2 * n + warm, rec.shape[1]))
+    c0 = time.thread_time()
+    got = fl.run_chunk(out)
+    fast_us = (time.thread_time() - c0) / got * 1e6
+    ref_all = loop.recorder.to_array()
+    cols = [i for i in range(ref_all.shape[1]) if i != COL["t_cpu"]]
+    diff = float(np.nanmax(np.abs(out[:got][:, cols] - ref_all[:got][:, cols])))
+    print(f"  compiled fast step (device/fast): {got} steps in one kernel call: {fast_us:6.3f} µs/step CPU "
+          f"(this thread) = {1000.0 / fast_us:7.1f}× real time per core (goal ≥ 500×, ≤ 2 µs/step); "
+          f"{cpu_us / fast_us:5.1f}× faster than the Python step; start-up (cached kernel load) "
+          f"{startup * 1e3:6.1f} ms; max |fast − Python| over the samples {diff:.1e} (must be ≤ 1e-9)")
     print("  breakdown (median µs per call, same inputs, same run):")
     total = 0.0
     for name, us in parts.items():
