@@ -200,9 +200,10 @@ def _rnea(P, R, o, v, a, tau, W):
 
 
 @njit(cache=True)
-def _mass_matrix(P, R, o, M):
+def _mass_matrix(P, R, o, W, M):
     """M(q) = Σ_i m_i J_{c,i}^T J_{c,i} + J_{ω,i}^T (R_i I_i R_i^T) J_{ω,i} + diag(armature)
-    (J_{ω,i} column j = z_j, J_{c,i} column j = z_j × (c_i − o_j), for j ≤ i)."""
+    (J_{ω,i} column j = z_j, J_{c,i} column j = z_j × (c_i − o_j), for j ≤ i); the world axes z_j are
+    W[j, 6:9], left there by `_rnea`."""
     for a in range(3):
         for b in range(3):
             M[a, b] = 0.0
@@ -216,32 +217,20 @@ def _mass_matrix(P, R, o, M):
         m = P[i, _MASS]
         In = P[i, _INER:_INER + 9]
         for j in range(i + 1):
-            Rj = R[j]
-            ux, uy, uz = P[j, _AX], P[j, _AX + 1], P[j, _AX + 2]
-            zjx = Rj[0] * ux + Rj[1] * uy + Rj[2] * uz
-            zjy = Rj[3] * ux + Rj[4] * uy + Rj[5] * uz
-            zjz = Rj[6] * ux + Rj[7] * uy + Rj[8] * uz
+            zx, zy, zz = W[j, 6], W[j, 7], W[j, 8]
             dx, dy, dz = cx - o[j, 0], cy - o[j, 1], cz - o[j, 2]
-            vjx, vjy, vjz = zjy * dz - zjz * dy, zjz * dx - zjx * dz, zjx * dy - zjy * dx
-            # z_j in body i's frame, then I z_j
-            bjx = Ri[0] * zjx + Ri[3] * zjy + Ri[6] * zjz
-            bjy = Ri[1] * zjx + Ri[4] * zjy + Ri[7] * zjz
-            bjz = Ri[2] * zjx + Ri[5] * zjy + Ri[8] * zjz
+            # scratch: W[j, 9:12] = z_j × (c_i − o_j), W[j, 0:3] = z_j in body i's frame
+            W[j, 9], W[j, 10], W[j, 11] = zy * dz - zz * dy, zz * dx - zx * dz, zx * dy - zy * dx
+            ax_ = Ri[0] * zx + Ri[3] * zy + Ri[6] * zz
+            ay = Ri[1] * zx + Ri[4] * zy + Ri[7] * zz
+            az = Ri[2] * zx + Ri[5] * zy + Ri[8] * zz
+            W[j, 0], W[j, 1], W[j, 2] = ax_, ay, az
+        for j in range(i + 1):
             for k in range(j + 1):
-                Rk = R[k]
-                ux, uy, uz = P[k, _AX], P[k, _AX + 1], P[k, _AX + 2]
-                zkx = Rk[0] * ux + Rk[1] * uy + Rk[2] * uz
-                zky = Rk[3] * ux + Rk[4] * uy + Rk[5] * uz
-                zkz = Rk[6] * ux + Rk[7] * uy + Rk[8] * uz
-                ex, ey, ez = cx - o[k, 0], cy - o[k, 1], cz - o[k, 2]
-                vkx, vky, vkz = zky * ez - zkz * ey, zkz * ex - zkx * ez, zkx * ey - zky * ex
-                bkx = Ri[0] * zkx + Ri[3] * zky + Ri[6] * zkz
-                bky = Ri[1] * zkx + Ri[4] * zky + Ri[7] * zkz
-                bkz = Ri[2] * zkx + Ri[5] * zky + Ri[8] * zkz
-                val = (m * (vjx * vkx + vjy * vky + vjz * vkz)
-                       + bjx * (In[0] * bkx + In[1] * bky + In[2] * bkz)
-                       + bjy * (In[3] * bkx + In[4] * bky + In[5] * bkz)
-                       + bjz * (In[6] * bkx + In[7] * bky + In[8] * bkz))
+                val = (m * (W[j, 9] * W[k, 9] + W[j, 10] * W[k, 10] + W[j, 11] * W[k, 11])
+                       + W[j, 0] * (In[0] * W[k, 0] + In[1] * W[k, 1] + In[2] * W[k, 2])
+                       + W[j, 1] * (In[3] * W[k, 0] + In[4] * W[k, 1] + In[5] * W[k, 2])
+                       + W[j, 2] * (In[6] * W[k, 0] + In[7] * W[k, 1] + In[8] * W[k, 2]))
                 M[j, k] += val
                 if k != j:
                     M[k, j] += val
@@ -255,7 +244,7 @@ def forward_dynamics(P, q, v, tau, R, o, W, S, acc):
     z3, b, M = S[0], S[3], S[4:7]
     z3[:] = 0.0
     _rnea(P, R, o, v, z3, b, W)
-    _mass_matrix(P, R, o, M)
+    _mass_matrix(P, R, o, W, M)
     # Cholesky of the SPD 3×3 mass matrix, then two triangular solves
     l00 = math.sqrt(M[0, 0])
     l10 = M[1, 0] / l00
