@@ -25,6 +25,7 @@ from device.loop import ServoLoop, run_fast
 from device.omni import SimulatedOmni
 from device.recorder import Recorder
 from device.tasks import PathTask, build_task, spec_from_dict, spec_kind, spec_to_dict
+from device.virtual.motion import CorrectingHand
 from device.virtual.params import (
     DEFAULT_PRESET,
     POPULATION_VERSION,
@@ -85,7 +86,9 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
         max_t = TARGET_TIME_PER_TARGET * len(task.targets) + 10.0
         hand = TargetSubject(task, subject, rng, flow, PHASES, start, max_t, events)
     device.place_tip(start[0], start[1], z)
-    compiled = engine == "fast" and isinstance(task, PathTask)
+    # the kernel mirrors CorrectingHand.hand and PathSubject._plan: a subclass overriding either runs in Python
+    compiled = (engine == "fast" and isinstance(task, PathTask) and type(hand).hand is CorrectingHand.hand
+                and type(hand)._plan is PathSubject._plan)
     t0, c0 = time.perf_counter(), time.process_time()
     if compiled:
         from device.fast.runner import FastLoop, HandPlan

@@ -158,3 +158,8 @@ def test_saturation_keeps_direction_on_the_compiled_step(ix, iy, dx, dy):
         assert row[COL["saturated"]] == 1 and np.allclose(tau, cmd / s, rtol=1e-12, atol=0)
     else:
         assert row[COL["saturated"]] == 0 and np.array_equal(tau, cmd)
+
+
+def test_unknown_engine_is_refused_by_name(subject):
+    with pytest.raises(ValueError, match="engine"):
+        simulate_trial(subject, DEFAULT_PATH_TASKS[0], 16, 0, engine="turbo")
