@@ -30,7 +30,7 @@ from models.evaluation.trigger import running_max, trigger_figures
 B_DEFAULT = 1000
 
 
-def cluster_bootstrap(statistic: Callable[[np.ndarray], np.ndarray], clusters: Sequence, n_resamples: int = B_DEFAULT,
+def cluster_bootstrap(statistic: Callable[[np.ndarray], np.ndarray], clusters: Sequence | np.ndarray, n_resamples: int = B_DEFAULT,
                       seed: int = 0, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(point, lo, hi) of `statistic(segment indices)` by resampling whole clusters (percentile interval).
     Pass one cluster per segment (np.arange(n)) for the ordinary segment bootstrap."""

@@ -37,7 +37,7 @@ def make_classifier(spec: str, seed: int, default_mode: str = "whole"):
     from models.registry import create
 
     name, _, mode = spec.partition(":")
-    params = {} if name in ("baseline", "contact_time") else {"seed": int(seed)}
+    params: dict[str, object] = {} if name in ("baseline", "contact_time") else {"seed": int(seed)}
     if name in NETS:
         params["mode"] = mode or default_mode
     return create(name, **params)
@@ -131,7 +131,7 @@ def aggregate(results: list[dict]) -> dict:
     f = lambda x: None if not np.isfinite(x) else float(x)   # noqa: E731
     rows = [{"who": w, "figure": fig, "at": at, "value": f(m), "lo": f(a), "hi": f(b), "n": int(k)}
             for (w, fig, at), m, a, b, k in zip(keys, mean, lo, hi, n)]
-    cur = {}
+    cur: dict[str, dict] = {}
     for name in done[0]["curves"]:
         cur[name] = {}
         for c in done[0]["curves"][name]:
