@@ -25,6 +25,7 @@ ACLAB_HAND_SPEED_MAX     the hand target never moves faster than this (default 0
 ACLAB_TRIAL_LEASE_S      lease of a live trial in the database, renewed every quarter of it (default 15 s)
 ACLAB_SESSION_IDLE_S     a live session untouched (no trial, no subject page) this long is released (default 600 s)
 ACLAB_MAX_LIVE_SESSIONS  live sessions (viser view, threads, port) at once on one server (default 8)
+ACLAB_MAX_TRIAL_S        a live or virtual trial running longer is ended (default 600 s)
 """
 from __future__ import annotations
 
@@ -72,6 +73,7 @@ class Settings(BaseSettings):
     trial_lease_s: float = _env("ACLAB_TRIAL_LEASE_S", "trial_lease_s", 15.0, ge=1.0, le=3600.0)
     session_idle_s: float = _env("ACLAB_SESSION_IDLE_S", "session_idle_s", 600.0, gt=0.0, le=86400.0)
     max_live_sessions: int = _env("ACLAB_MAX_LIVE_SESSIONS", "max_live_sessions", 8, ge=1, le=1000)
+    max_trial_s: float = _env("ACLAB_MAX_TRIAL_S", "max_trial_s", 600.0, gt=0.0, le=86400.0)
 
     @field_validator("data_dir")
     @classmethod
@@ -83,7 +85,8 @@ class Settings(BaseSettings):
     def _empty_is_unset(cls, v):
         return None if v == "" else v
 
-    @field_validator("rest_s", "input_gap_s", "hand_speed_max", "trial_lease_s", "session_idle_s")
+    @field_validator("rest_s", "input_gap_s", "hand_speed_max", "trial_lease_s", "session_idle_s",
+                     "max_trial_s")
     @classmethod
     def _finite(cls, v: float) -> float:
         if not math.isfinite(v):

@@ -7,7 +7,8 @@ the operator may cut short; paused (operator) ; completed ; aborted.
 
 Checkpoints are written at trial boundaries only (store_link.save_checkpoint).  A trial that does not
 finish is kept with its samples and the reason (trial params "end_reason"), and the session goes back to
-the instructions of that same trial, which is re-run: an operator pause ends it as "aborted"; the
+the instructions of that same trial, which is re-run: an operator pause, or the trial outlasting
+ACLAB_MAX_TRIAL_S ("max trial length"), ends it as "aborted"; the
 subject's page closing or reloading, its servo process dying, or a server shutdown as "interrupted".
 """
 from __future__ import annotations
@@ -314,6 +315,9 @@ class LiveSession:
                         self.input_gap_max = max(self.input_gap_max, min(self.hand.last_gap(), trial.age()))
                         if trial.done:
                             self._trial_finished()
+                        elif trial.age() > self.settings.max_trial_s:    # ACLAB_MAX_TRIAL_S: kept, re-run
+                            self._end_trial("aborted", f"max trial length ({self.settings.max_trial_s:g} s)")
+                            self.state = S.INSTRUCTIONS
                         elif trial.failed:          # its servo process died: kept, to be re-run
                             log.error("session %s: the servo process of trial %s died", self.id,
                                       self.trial_writer.trial_id)

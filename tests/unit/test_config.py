@@ -53,6 +53,7 @@ def test_every_variable_is_read(clean_env, tmp_path):
     ("ACLAB_AUTO_COHORT", "maybe", "valid boolean"),
     ("ACLAB_MAX_BODY_BYTES", "10", "greater than or equal to 1024"), ("ACLAB_HTTPS", "perhaps", "valid boolean"),
     ("ACLAB_JOB_MEMORY_MB", "1", "greater than or equal to 256"),
+    ("ACLAB_MAX_TRIAL_S", "0", "greater than 0"), ("ACLAB_MAX_TRIAL_S", "nan", "less than or equal to 86400"),
 ])
 def test_a_bad_value_is_an_error_naming_the_variable(clean_env, var, value, reason):
     clean_env.setenv(var, value)
