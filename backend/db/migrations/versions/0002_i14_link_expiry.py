@@ -1,7 +1,7 @@
 """Subject links expire: sessions.link_expires_at (NULL = created_at + ACLAB_SUBJECT_LINK_DAYS).
 
 Revision ID: 0002_i14
-Revises: 0001
+Revises: 0002_i13
 """
 from collections.abc import Sequence
 
@@ -9,7 +9,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision: str = "0002_i14"
-down_revision: str | None = "0001"
+down_revision: str | None = "0002_i13"
 branch_labels: str | Sequence[str] | None = None
 depends_on: str | Sequence[str] | None = None
 
