@@ -58,7 +58,8 @@ def _realtime_fit(samples: np.ndarray) -> tuple[float | None, float | None]:
 
 def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol: int | str | None = None,
                workers: int = 2, executor: Executor | None = None, name: str | None = None,
-               progress: Callable[[float, str], None] | None = None, preset: str = DEFAULT_PRESET) -> dict:
+               progress: Callable[[float, str], None] | None = None, preset: str = DEFAULT_PRESET,
+               max_trial_s: float | None = None) -> dict:
     """Simulate and store a cohort; returns {cohort_id, trials, subjects, protocol_id, seed, preset}."""
     if not isinstance(n_subjects, int) or not 1 <= n_subjects <= 200:
         raise CohortError("subjects", "must be an integer from 1 to 200")
@@ -72,7 +73,8 @@ def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol:
         cohort = Cohort(name=name or f"virtual cohort seed {seed}", params={
             "n_subjects": n_subjects, "seed": seed, "protocol_id": protocol_id,
             "population_version": POPULATION_VERSION, "preset": preset,
-            "population": PRESETS[preset].to_dict(), "status": "running"})
+            "population": PRESETS[preset].to_dict(), "status": "running",
+            "max_trial_s": max_trial_s})
         s.add(cohort)
         s.flush()
         cohort_id = cohort.id
@@ -90,7 +92,7 @@ def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol:
     done = 0
     try:
         for subj, _task, samples, meta in simulate_cohort(n_subjects, seed, [sp for _, sp in tasks], ex,
-                                                       population=preset):
+                                                       population=preset, max_trial_s=max_trial_s):
             j = meta["task_index"]
             m, q = _realtime_fit(samples)
             params = {"model": meta["params"], "seed": seed, "cohort_id": cohort_id, "task_index": j,
@@ -98,6 +100,8 @@ def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol:
                       "wall_time": meta["wall_time"], "cpu_time": meta["cpu_time"]}
             if "forward" in meta:
                 params["forward"] = meta["forward"]
+            if "end_reason" in meta:
+                params["end_reason"] = meta["end_reason"]
             pending.append(dict(samples=samples, task_id=tasks[j][0], source="virtual",
                                 status="completed" if meta["completed"] else "aborted",
                                 subject_id=subject_ids[subj.index], params=params, cohort_id=cohort_id,
@@ -133,12 +137,12 @@ class SerialExecutor(Executor):
 
 
 def cohort_job(progress, database_url: str, subjects: int, seed: int, protocol_id=None, workers: int = 2,
-               preset: str = DEFAULT_PRESET) -> dict:
+               preset: str = DEFAULT_PRESET, max_trial_s: float | None = None) -> dict:
     """backend/jobs.py job function.  Job processes are daemonic and may not start a process pool, so the
     trials run one after another in the job's process there (the web server is never blocked either way)."""
     executor = SerialExecutor() if multiprocessing.current_process().daemon or workers <= 1 else None
     return run_cohort(database_url, subjects, seed, protocol_id, workers=workers, executor=executor,
-                      progress=progress, preset=preset)
+                      progress=progress, preset=preset, max_trial_s=max_trial_s)
 
 
 def stored_trials(database_url: str, cohort_id: int) -> Iterable[tuple[np.ndarray, dict]]:

@@ -44,7 +44,8 @@ class SimulateIn(BaseModel):
 def _submit(jobs: JobManager, settings: Settings, subjects: int, seed: int, protocol_id: int | None, workers: int,
             preset: str):
     return jobs.submit("cohort", cohort_job, database_url=settings.database_url,
-                       subjects=subjects, seed=seed, protocol_id=protocol_id, workers=workers, preset=preset)
+                       subjects=subjects, seed=seed, protocol_id=protocol_id, workers=workers, preset=preset,
+                       max_trial_s=settings.max_trial_s)
 
 
 @router.post("", status_code=202, response_model=CohortJobStarted)

@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         out = run_cohort(settings.database_url, args.subjects, args.seed, args.protocol, workers=args.workers,
-                         progress=progress, preset=args.preset)
+                         progress=progress, preset=args.preset, max_trial_s=settings.max_trial_s)
     except CohortError as exc:
         bar.close()
         print(f"aclab simulate: --{'subjects' if exc.field == 'subjects' else exc.field.split('_')[0]}: "

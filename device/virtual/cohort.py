@@ -42,6 +42,8 @@ from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 TARGET_TIME_PER_TARGET = 20.0   # s, cap on a target-reaching trial per target (a stuck flow ends "incomplete")
 PATH_EXTRA_TIME = 10.0          # s, cap beyond the subject's planned path duration
+# Either cap is further limited by `max_trial_s` (the service passes ACLAB_MAX_TRIAL_S, the same cap as for
+# live trials); a trial stopped by it ends incomplete with meta["end_reason"] "max trial length (… s)".
 
 
 PHASES = {name: getattr(_flows, name) for name in ("START", "FOLLOW", "CENTRE", "REACH", "HOLD", "RETURN", "DONE")}
@@ -52,8 +54,10 @@ def _default_protocol() -> list:
 
 
 def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_index: int,
-                   workspace: Workspace | dict | None = None, engine: str = "fast") -> tuple[np.ndarray, dict]:
-    """One trial of one virtual subject: (samples (N, len(CHANNELS)), meta dict).
+                   workspace: Workspace | dict | None = None, engine: str = "fast",
+                   max_trial_s: float | None = None) -> tuple[np.ndarray, dict]:
+    """One trial of one virtual subject: (samples (N, len(CHANNELS)), meta dict), at most `max_trial_s`
+    of simulated time (None: the per-kind caps above only).
 
     engine "fast": path trials run in the compiled kernel (device/fast, same samples as the reference to
     1e-9); target trials keep the Python loop (the target subject's event-driven planning is not compiled).
@@ -77,14 +81,15 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
         hand = PathSubject(task, subject, rng, subject.path_push_force, events)
         flow = _flows.PathFlow(task, start_end=0 if hand.forward else 1)
         start = hand.start_point
-        max_t = hand.duration + PATH_EXTRA_TIME
+        max_t = _capped(hand.duration + PATH_EXTRA_TIME, max_trial_s)
     else:
         constraint = RegionalConstraint(list(task.walls), task.K, task.D)
         flow = _flows.TargetFlow(task, constraint)
         offset = rng.normal(0.0, 3e-3, 2)
         start = (float(task.centre[0] + offset[0]), float(task.centre[1] + offset[1]))
-        max_t = TARGET_TIME_PER_TARGET * len(task.targets) + 10.0
-        hand = TargetSubject(task, subject, rng, flow, PHASES, start, max_t, events)
+        planned_t = TARGET_TIME_PER_TARGET * len(task.targets) + 10.0
+        hand = TargetSubject(task, subject, rng, flow, PHASES, start, planned_t, events)
+        max_t = _capped(planned_t, max_trial_s)   # the subject plans as ever; the cap only cuts the trial short
     device.place_tip(start[0], start[1], z)
     # the kernel mirrors CorrectingHand.hand and PathSubject._plan: a subclass overriding either runs in Python
     compiled = (engine == "fast" and isinstance(task, PathTask) and type(hand).hand is CorrectingHand.hand
@@ -109,7 +114,17 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
     }
     if isinstance(task, PathTask):
         meta["forward"] = hand.forward
+    if not flow.done and max_trial_s is not None and max_t == max_trial_s:
+        meta["end_reason"] = f"max trial length ({max_trial_s:g} s)"
     return samples, meta
+
+
+def _capped(max_t: float, max_trial_s: float | None) -> float:
+    if max_trial_s is None:
+        return max_t
+    if not max_trial_s > 0:
+        raise ValueError(f"max_trial_s: must be > 0 s, got {max_trial_s!r}")
+    return min(max_t, float(max_trial_s))
 
 
 def _unit(args: tuple) -> tuple[np.ndarray, dict]:
@@ -118,13 +133,14 @@ def _unit(args: tuple) -> tuple[np.ndarray, dict]:
 
 def simulate_cohort(n_subjects: int, seed: int, specs: Sequence | None = None, executor: Executor | None = None,
                     population: Population | str = DEFAULT_PRESET, workspace: Workspace | None = None,
-                    max_pending: int = 16) -> Iterator[tuple[SubjectParams, object, np.ndarray, dict]]:
+                    max_pending: int = 16, max_trial_s: float | None = None) -> Iterator[tuple[SubjectParams, object, np.ndarray, dict]]:
     """Yield (subject_params, task, samples (N, C), meta) for every subject × spec, in that order.
 
     `executor`: any concurrent.futures-style executor (`submit(fn, *args) -> future`); default a
     ProcessPoolExecutor with os.cpu_count() workers (created and shut down here).  `population`: a preset
     name of device.virtual.params.PRESETS (default "novice") or a Population.  At most `max_pending`
-    trials are in flight at once, so memory stays bounded whatever the cohort size.
+    trials are in flight at once, so memory stays bounded whatever the cohort size.  `max_trial_s`: no
+    trial runs longer (simulated time).
     """
     specs = list(specs) if specs is not None else _default_protocol()
     ws = workspace or DEFAULT_WORKSPACE
@@ -134,7 +150,7 @@ def simulate_cohort(n_subjects: int, seed: int, specs: Sequence | None = None, e
     subjects = draw_subjects(n_subjects, seed, population)
     tasks = [build_task(s, ws) for s in specs]
     shipped = [(spec_kind(s), spec_to_dict(s)) for s in specs]
-    units = [(subj.to_dict(), shipped[j], int(seed), j, ws.to_dict())
+    units = [(subj.to_dict(), shipped[j], int(seed), j, ws.to_dict(), "fast", max_trial_s)
              for subj in subjects for j in range(len(specs))]
     own = executor is None
     ex = executor or ProcessPoolExecutor(max_workers=os.cpu_count())
