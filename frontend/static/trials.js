@@ -1,4 +1,4 @@
-/* aclab trials page: filters (subject, task, type, source, status) kept in the address, pages of 50 from
+/* aclab trials page: filters (subject, task, type, source, status, input-quality flag) kept in the address, pages of 50 from
  * GET /api/trials (X-Total-Count), and the "generate a virtual cohort" form (POST /api/simulate) with
  * live progress.  The preset field appears only when the API's SimulateIn schema has one.  Data is
  * inserted with textContent only. */
@@ -59,6 +59,8 @@
       cell(tr, (t.started_at || "").replace("T", " ").slice(0, 19));
       cell(tr, (t.n_samples / 1000).toFixed(1), "num");
       cell(tr, t.m == null ? "—" : t.m.toFixed(4), "num");
+      const flags = (t.quality && t.quality.flags) || [];       // the flags of the trial's input-quality record
+      cell(tr, flags.length ? flags.join(", ") : (t.flagged ? "flagged" : ""), "flags");
       tbody.appendChild(tr);
     }
     const first = total ? offset + 1 : 0, last = Math.min(offset + PAGE, total);
