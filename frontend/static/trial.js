@@ -1,6 +1,7 @@
 /* aclab trial page: the trial's record, its traces over time (|f|, penetration, tip and hand x/y; from
  * GET /api/trials/{id}/trace, decimated by the server), the tip's path over the task geometry rebuilt from
- * the trial's own snapshot, and the raw samples as CSV/NPZ.  Hand-written SVG; textContent only. */
+ * the trial's own snapshot, the input-quality record of a mouse trial (backend/runner/input_health.py) and the
+ * raw samples as CSV/NPZ.  Hand-written SVG; textContent only. */
 "use strict";
 
 (() => {
@@ -45,6 +46,30 @@
     tr.append(th, td); tbody.appendChild(tr);
   }
 
+  const fix = (v, n, scale = 1) => (v == null ? null : (scale * v).toFixed(n));
+
+  /** The trial's input-quality record as a table; trials recorded without one (virtual) say so. */
+  function quality(t) {
+    const q = t.quality, tbody = $("quality").querySelector("tbody");
+    if (!q) {
+      $("quality-info").textContent = t.source === "virtual"
+        ? "Virtual trials have no input-quality record: their hand is simulated, not a pointer."
+        : "This trial has no input-quality record.";
+      $("quality").hidden = true;
+      return;
+    }
+    const inp = q.input || {}, loop = q.loop || {}, flags = q.flags || [];
+    $("quality-info").textContent = flags.length ? "Flagged: left out of new datasets unless flagged trials are included."
+                                                 : "No flags.";
+    for (const [k, v] of [["distinct input updates/s, median", fix(inp.rate_median_hz, 1)],
+                          ["distinct input updates/s, 5th percentile", fix(inp.rate_p5_hz, 1)],
+                          ["longest input gap [ms]", fix(inp.longest_gap_s, 1, 1e3)],
+                          ["holds", inp.holds], ["rate-limited jumps", inp.jumps],
+                          ["servo loop misses", fix(loop.misses, 0)], ["servo loop max lag [ms]", fix(loop.lag_max, 2, 1e3)],
+                          ["reconnects", q.reconnects], ["flags", flags.length ? flags.join(", ") : "none"]])
+      metaRow(tbody, k, v);
+  }
+
   async function main() {
     const id = Number(A.query("id"));
     if (!Number.isInteger(id) || id < 1) { A.status("No trial given: open one from the trials page.", true); return; }
@@ -65,6 +90,7 @@
                           ["ΔT real [ms]", t.dt_real == null ? null : (1e3 * t.dt_real).toFixed(3)],
                           ["parameters", Object.keys(t.params || {}).length ? JSON.stringify(t.params) : null]])
       metaRow(tbody, k, v);
+    quality(t);
     if (!tr.ok) { A.status(`Could not load the traces (HTTP ${tr.status}).`, true); return; }
     const g = tr.data, mm = a => a.map(v => v * 1e3);
     chart($("plot-force"), g.t, [{ y: g.f, color: "#c22" }], "|f| [N]");
