@@ -36,15 +36,30 @@ def test_synthetic_segments_separate_better_at_1s(name):
     assert auc_1s > auc_100ms and auc_1s > 0.9
 
 
-@pytest.fixture(scope="module")
-def cohort_segments():
+# AUC at 1 s each classifier must exceed per preset: `easy` (the first, force-separable model) as before; the
+# human-like `novice` default is harder by design (issue 12: long accidental contacts, slow onsets), so its bound
+# is lower — the classifiers must still learn and improve with time on it.
+AUC_1S_BOUND = {"easy": 0.85, "novice": 0.7}
+
+
+@pytest.fixture(scope="module", params=sorted(AUC_1S_BOUND))
+def cohort_segments(request):
     from device.default_protocol import DEFAULT_PROTOCOL
     from device.virtual.cohort import simulate_cohort
 
     segs = []
-    for i, (_, task, samples, meta) in enumerate(simulate_cohort(3, 0, specs=DEFAULT_PROTOCOL[0:3])):
+    cohort = simulate_cohort(3, 0, specs=DEFAULT_PROTOCOL[0:3], population=request.param)
+    for i, (_, task, samples, meta) in enumerate(cohort):
         segs += labelled_segments(samples, {**meta, "trial_id": i}, task)
-    return segs
+    return PresetSegments(segs, request.param)
+
+
+class PresetSegments(list):
+    """The labelled segments of one preset's cohort (a list that knows its preset)."""
+
+    def __init__(self, segs, preset: str):
+        super().__init__(segs)
+        self.preset = preset
 
 
 @pytest.mark.slow
@@ -64,4 +79,4 @@ def test_virtual_cohort_separates_better_at_1s(name, cohort_segments):
         assert auc_1s == 1.0
     else:
         assert auc_1s > auc_100ms
-    assert auc_1s > 0.85
+    assert auc_1s > AUC_1S_BOUND[cohort_segments.preset]
