@@ -12,10 +12,12 @@ with replacement, BOOTSTRAP rounds, seed BOOTSTRAP_SEED) and a target:
 - still learnable: the best of three simple scores at 1 s in the active convention (only segments still in
   contact at 1 s, each scored on its first second) — the force at 1 s, the penetration at 1 s and a
   logistic regression on eight first-second features, out-of-fold over subjects (GroupKFold) — AUC ≥ 0.85.
-  A local stand-in until the evaluation module's active convention lands; the best-of-three is slightly
-  optimistic (a maximum over three);
+  "In contact" and the AUC are models.evaluation.active's (active_mask, active_auc), with a minimum of one
+  segment per class (the interval over subjects shows how little a small sample says); the best-of-three
+  is slightly optimistic (a maximum over three);
 - cohort speed: simulated seconds per CPU second of the trials (≥ 60× real time per core).
-ROC AUCs are scikit-learn's roc_auc_score; κ is cohen_kappa_score.
+The other ROC AUCs are scikit-learn's roc_auc_score; κ is cohen_kappa_score; the thesis's APP/ATP are
+models.thesis.APP_ATP.
 """
 from __future__ import annotations
 
@@ -29,10 +31,13 @@ from sklearn.model_selection import GroupKFold
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
+from models.evaluation.active import active_auc, active_mask
 from models.labels import labelled_segments
 from models.segments import penetration_peaks
+from models.thesis import APP_ATP
 
-THESIS = {"path": {"APP_mm": 1.28, "ATP_s": 1.1}, "target": {"APP_mm": 0.75, "ATP_s": 2.03}}
+THESIS = {k: {"APP_mm": round(app * 1e3, 9), "ATP_s": atp} for k, (app, atp) in APP_ATP.items()}
+ACTIVE_AT = 1.0          # s: the "still learnable" row's time (active convention)
 BOOTSTRAP, BOOTSTRAP_SEED = 200, 0
 SPEED_TARGET = 60.0
 # (row key, description, comparison, target; "±" = within 20 % of the thesis's figure)
@@ -51,6 +56,14 @@ ROWS = [
 
 def _auc(y: np.ndarray, s: np.ndarray) -> float:
     return float(roc_auc_score(y, s)) if 0 < y.sum() < len(y) else math.nan
+
+
+def _active_auc(y: np.ndarray, n: np.ndarray, s: np.ndarray) -> float:
+    """AUC at ACTIVE_AT over the segments still in contact then (models.evaluation.active), NaN-scored
+    segments left out; NaN when a class has none."""
+    ok = active_mask(n, np.array([ACTIVE_AT]))[:, 0] & np.isfinite(s)
+    auc, _, _ = active_auc(s[ok, None], np.where(y[ok], 1, -1), np.ones((int(ok.sum()), 1), bool), min_active=1)
+    return float(auc[0])
 
 
 def _at(x: np.ndarray, t: float) -> float:
@@ -80,7 +93,7 @@ def segment_table(segs: list) -> dict:
 def _oof_scores(tab: dict) -> np.ndarray:
     """Out-of-fold logistic-regression scores at 1 s (GroupKFold over subjects) for segments ≥ 1 s long."""
     out = np.full(len(tab["y"]), np.nan)
-    live = tab["n"] >= 1000
+    live = active_mask(tab["n"], np.array([ACTIVE_AT]))[:, 0]
     X, y, g = tab["feat"][live], tab["y"][live], tab["subject"][live]
     k = min(5, len(set(g.tolist())))
     if k < 2 or not 0 < y.sum() < len(y):
@@ -100,15 +113,11 @@ def rows_of(tab: dict, idx: np.ndarray) -> dict:
     segs = [tab["segs"][i] for i in idx]
     app, atp = penetration_peaks(segs, use_truth=True) if len(segs) else (math.nan, math.nan)
     un = n[~y]
-    live1 = n >= 1000
     live100 = n >= 100
     truth, label = tab["truth"][idx], tab["label"][idx]
     kappa = float(cohen_kappa_score(truth, label)) if len(set(truth.tolist()) | set(label.tolist())) > 1 \
         else math.nan
-    oof = tab["oof"][idx]
-    ok = live1 & np.isfinite(oof)
-    best = np.nanmax([_auc(y[live1], tab["f1s"][idx][live1]), _auc(y[live1], tab["p1s"][idx][live1]),
-                      _auc(y[ok], oof[ok]) if ok.any() else math.nan] + [-math.inf])
+    best = np.nanmax([_active_auc(y, n, tab[k][idx]) for k in ("f1s", "p1s", "oof")] + [-math.inf])
     return {
         "APP_mm": app * 1e3, "ATP_s": atp,
         "unint_in_contact_0.5s": float(np.mean(un >= 500)) if len(un) else math.nan,
