@@ -1,9 +1,10 @@
 """Report assembly: `write_report(study, folder)` writes
 
     index.html        interactive plotly figures (plotly.min.js copied beside it — no CDN) and all tables
-    report.pdf        the same figures and tables through matplotlib's PdfPages
-    csv/<key>.csv     every table and every curve
+    report.pdf        the same figures and tables on uniform A4 landscape pages (models.report.pdf)
+    csv/<key>.csv     every table (numeric columns) and every curve
     study.json        the study data (rebuild the report with `Study.from_dict`)
+    reproducibility.json  the raw reproducibility record (the HTML shows it as tables)
     report.zip        all of the above
 """
 from __future__ import annotations
@@ -16,6 +17,8 @@ from pathlib import Path
 from models.report.figures import all_figures
 from models.report.html import render_html, section_ids
 from models.report.online import online_figures, online_tables, survival_table
+from models.report.repro import RAW_JSON, raw_json, repro_tables
+from models.report.repro import SECTION as REPRO_SECTION
 from models.report.study import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions
 from models.report.tables import Table, all_tables, curve_tables, headline_table
 
@@ -50,30 +53,23 @@ def _write_plotly_js(folder: Path) -> Path:
 
 
 def _write_pdf(study: Study, tables: list[Table], figures, path: Path) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    from matplotlib.backends.backend_pdf import PdfPages
-
-    from models.report.render import table_to_matplotlib, to_matplotlib
+    from models.report.pdf import table_pages, write_pages
+    from models.report.render import to_matplotlib
 
     by_section: dict[str, list[Table]] = {}
     for t in tables:
         by_section.setdefault(t.section, []).append(t)
-    with PdfPages(path, metadata={"Title": study.title, "Creator": "aclab"}) as pdf:
-        pdf.savefig(table_to_matplotlib(by_section.get("headline", []), study.title))
-        for task in study.tasks:
-            k = task.task_kind
-            first = [t for s in ("dataset", "app", "labeller") for t in by_section.get(f"{k}-{s}", [])]
-            pdf.savefig(table_to_matplotlib(first, task.title))
-            for f in figures:
-                if f.section.startswith(k + "-"):
-                    pdf.savefig(to_matplotlib(f))
-            for s in ("conventions", "trigger", "active", "tmin", "roc", "confusion", "comparisons", "findings"):
-                if by_section.get(f"{k}-{s}"):
-                    pdf.savefig(table_to_matplotlib(by_section[f"{k}-{s}"], task.title))
-        pdf.savefig(table_to_matplotlib(by_section.get("reproducibility", []), "Reproducibility"))
-        return pdf.get_pagecount()
+    pages = table_pages(by_section.get("headline", []), study.title)
+    for task in study.tasks:
+        k = task.task_kind
+        pages += table_pages([t for s in ("dataset", "app", "labeller") for t in by_section.get(f"{k}-{s}", [])],
+                             task.title)
+        pages += [to_matplotlib(f) for f in figures if f.section.startswith(k + "-")]
+        for s in ("conventions", "trigger", "active", "tmin", "roc", "confusion", "comparisons", "findings"):
+            if by_section.get(f"{k}-{s}"):
+                pages += table_pages(by_section[f"{k}-{s}"], task.title)
+    pages += table_pages(by_section.get(REPRO_SECTION, []), "Reproducibility")
+    return write_pages(path, pages, study.title)
 
 
 def write_report(study: Study, folder: str | Path) -> ReportFiles:
@@ -86,20 +82,22 @@ def write_report(study: Study, folder: str | Path) -> ReportFiles:
         figures += online_figures(task)
         if task.analysis:
             curves.append(survival_table(task))
+    tables += repro_tables(study.reproducibility)
     csv_paths = []
     for t in tables + curves:
         p = folder / "csv" / f"{t.key}.csv"
         p.write_text(t.to_csv(), encoding="utf-8")
         csv_paths.append(p)
-    (folder / "study.json").write_text(json.dumps(study.to_dict()), encoding="utf-8")
+    (folder / "study.json").write_text(json.dumps(study.to_dict(), ensure_ascii=False), encoding="utf-8")
+    (folder / RAW_JSON).write_text(raw_json(study.reproducibility), encoding="utf-8")
     _write_plotly_js(folder)
     pdf = folder / "report.pdf"
     pages = _write_pdf(study, tables, figures, pdf)
     html_path = folder / "index.html"
     html_path.write_text(render_html(study, tables, curves, figures,
-                                     ["report.pdf", "report.zip", "study.json"]), encoding="utf-8")
+                                     ["report.pdf", "report.zip", "study.json", RAW_JSON]), encoding="utf-8")
     zpath = folder / "report.zip"
     with zipfile.ZipFile(zpath, "w", compression=zipfile.ZIP_DEFLATED) as z:
-        for p in [html_path, folder / PLOTLY_JS, pdf, folder / "study.json", *csv_paths]:
+        for p in [html_path, folder / PLOTLY_JS, pdf, folder / "study.json", folder / RAW_JSON, *csv_paths]:
             z.write(p, p.relative_to(folder).as_posix())
     return ReportFiles(folder, html_path, pdf, zpath, csv_paths, pages)

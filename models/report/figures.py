@@ -45,6 +45,7 @@ class Figure:
     section: str
     panels: list[Panel]
     ncols: int = 2
+    caption: str = ""          # under the figure (HTML and PDF), e.g. the segment counts over time
 
 
 def _tube_edges(path: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
@@ -134,11 +135,34 @@ def sensitivity_figure(task: TaskStudy) -> Figure:
                   f"{task.task_kind}-sensitivity", panels)
 
 
+COUNT_TIMES = (0.1, 0.25, 0.5, 1.0, 2.0)
+
+
+def counts_caption(task: TaskStudy) -> str:
+    """Segments of each class still in contact at the ROC times (the survival counts of the validation set),
+    or the validation totals when the study has no contact durations."""
+    s = (task.analysis or {}).get("survival")
+    if not s or not s.get("times"):
+        e = task.evaluations[0] if task.evaluations else None
+        return ("" if e is None else f"Validation segments: {e.n_pos} intentional, {e.n_neg} unintentional "
+                "(an ended segment keeps its final score in the thesis convention).")
+    times = np.asarray(s["times"], float)
+    idx = [int(np.argmin(np.abs(times - t))) for t in COUNT_TIMES]
+    at = " / ".join(f"{times[j]:g}" for j in idx)
+    n_i = " / ".join(str(s["n_intentional"][j]) for j in idx)
+    n_u = " / ".join(str(s["n_unintentional"][j]) for j in idx)
+    return (f"Segments still in contact at t = {at} s: intentional {n_i}; unintentional {n_u} "
+            f"(of {s['n_intentional'][0]} and {s['n_unintentional'][0]} at the first time).")
+
+
 def all_figures(study: Study) -> list[Figure]:
     out = []
     for task in study.tasks:
+        caption = counts_caption(task)
         for f in (example_trial_figure(task), score_trace_figure(task), roc_figure(task), auc_figure(task),
                   sensitivity_figure(task)):
             if f is not None:
+                if f.key.endswith(("_roc", "_auc", "_sensitivity")):
+                    f.caption = caption
                 out.append(f)
     return out

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import html
-import json
 import re
 
 from models.report.figures import Figure
 from models.report.render import to_plotly
+from models.report.repro import RAW_JSON
 from models.report.study import Study
-from models.report.tables import Table
+from models.report.tables import Table, display
 
 TASK_SECTIONS = [("conventions", "What the figures mean"), ("dataset", "Dataset sizes"), ("app", "Average penetration peak and time peak"),
                  ("labeller", "Labeller against ground truth"), ("example", "Example trial"),
@@ -23,7 +23,7 @@ TASK_SECTIONS = [("conventions", "What the figures mean"), ("dataset", "Dataset 
 CSS = """body{font-family:system-ui,sans-serif;margin:1.5em;max-width:1300px;color:#222}
 table{border-collapse:collapse;margin:.5em 0 1.2em}td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}
 th{background:#f2f2f2}h2{border-bottom:2px solid #333;margin-top:2em}.csv{font-size:12px}
-.plot{width:100%;min-height:300px}nav a{margin-right:1em}"""
+.plot{width:100%;min-height:300px}nav a{margin-right:1em}.caption{font-size:13px;color:#444;margin:.2em 0 1em}"""
 
 
 def rebase(page: str, prefix: str) -> str:
@@ -41,15 +41,16 @@ def section_ids(study: Study) -> list[str]:
 
 def _table_html(t: Table) -> str:
     head = "".join(f"<th>{html.escape(str(h))}</th>" for h in t.header)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in t.rows)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(display(c))}</td>" for c in r) + "</tr>" for r in t.rows)
     return (f'<h4>{html.escape(t.title)}</h4><table id="table-{t.key}"><thead><tr>{head}</tr></thead>'
             f'<tbody>{body}</tbody></table><a class="csv" href="csv/{t.key}.csv">{t.key}.csv</a>')
 
 
 def _figure_html(f: Figure) -> str:
     spec = to_plotly(f).to_json()
+    caption = f'<p class="caption">{html.escape(f.caption)}</p>' if f.caption else ""
     return (f'<div class="plot" id="fig-{f.key}"></div><script>(function(){{var s={spec};'
-            f'Plotly.newPlot("fig-{f.key}",s.data,s.layout,{{responsive:true}});}})();</script>')
+            f'Plotly.newPlot("fig-{f.key}",s.data,s.layout,{{responsive:true}});}})();</script>{caption}')
 
 
 def render_html(study: Study, tables: list[Table], curves: list[Table], figures: list[Figure],
@@ -74,7 +75,8 @@ def render_html(study: Study, tables: list[Table], curves: list[Table], figures:
             parts.append(f'<section id="{sid}"><h3>{html.escape(title)}</h3>{content}</section>')
     parts.append('<section id="reproducibility"><h2>Reproducibility</h2>'
                  + "".join(by_section.get("reproducibility", []))
-                 + f"<pre>{html.escape(json.dumps(study.reproducibility, indent=1, sort_keys=True))}</pre></section>")
+                 + f'<p>The raw record: <a id="raw-json" href="{RAW_JSON}" download>{RAW_JSON}</a> '
+                 "(UTF-8 JSON).</p></section>")
     links = "".join(f'<li><a href="{html.escape(n)}">{html.escape(n)}</a></li>' for n in files)
     parts.append(f'<section id="downloads"><h2>Downloads</h2><ul>{links}</ul></section>')
     return ('<!doctype html><html lang="en"><head><meta charset="utf-8">'

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from models.report.figures import COLOURS, LABEL_COLOURS, Figure, Panel, Trace
+from models.report.figures import COLOURS, LABEL_COLOURS, Figure, Panel, Trace, counts_caption
 from models.report.study import TaskStudy
 from models.report.tables import Table
 
@@ -132,7 +132,8 @@ def online_figures(task: TaskStudy) -> list[Figure]:
                                   f"Sp ≥ {100 * lv:g} % (false alarms {100 * tr['false_alarm'][i]:.1f} %)",
                                   COLOURS[i % len(COLOURS)]))
         se.append(p)
-    k = task.task_kind
+    k, caption = task.task_kind, counts_caption(task)
     return [Figure(f"{k}_survival", f"{task.title}: survival curves and the active convention", f"{k}-survival",
-                   [surv, auc]),
-            Figure(f"{k}_trigger", f"{task.title}: online trigger, Se(t) at event-level Sp", f"{k}-trigger", se)]
+                   [surv, auc], caption=caption),
+            Figure(f"{k}_trigger", f"{task.title}: online trigger, Se(t) at event-level Sp", f"{k}-trigger", se,
+                   caption=caption)]

@@ -6,7 +6,6 @@ import math
 import numpy as np
 
 from models.report.figures import Figure
-from models.report.tables import Table
 
 
 def to_plotly(fig: Figure):
@@ -47,14 +46,15 @@ def to_plotly(fig: Figure):
 
 
 def to_matplotlib(fig: Figure):
-    """A matplotlib Figure (A4 landscape-ish) with one axes per panel."""
-    from matplotlib.figure import Figure as MplFigure
+    """A matplotlib Figure on an A4 landscape page (fixed size and margins) with one axes per panel and the
+    figure's caption under it."""
     from matplotlib.patches import Circle
+
+    from models.report.pdf import add_caption, new_page
 
     ncols = min(fig.ncols, len(fig.panels))
     nrows = math.ceil(len(fig.panels) / ncols)
-    out = MplFigure(figsize=(11.7, max(3.6 * nrows + 0.8, 4.5)))
-    out.suptitle(fig.title)
+    out = new_page(fig.title)
     axes = out.subplots(nrows, ncols, squeeze=False)
     for k, ax in enumerate(axes.flat):
         if k >= len(fig.panels):
@@ -78,28 +78,9 @@ def to_matplotlib(fig: Figure):
             ax.set_aspect("equal", adjustable="datalim")
         if any(tr.name for tr in p.traces):
             ax.legend(fontsize=6, loc="best")
-    # fixed margins: tight_layout measured every tick label and was most of the PDF's cost
-    out.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=1 - 0.6 / out.get_figheight(),
-                        hspace=0.45, wspace=0.22)
-    return out
-
-
-def table_to_matplotlib(tables: list[Table], title: str):
-    """One PDF page holding a few tables (matplotlib's table artist)."""
-    from matplotlib.figure import Figure as MplFigure
-
-    heights = [len(t.rows) + 2 for t in tables]
-    out = MplFigure(figsize=(11.7, max(2.0, 0.28 * sum(heights) + 0.8 * len(tables) + 0.6)))
-    out.suptitle(title)
-    axes = out.subplots(len(tables), 1, squeeze=False, gridspec_kw={"height_ratios": heights})
-    for ax, t in zip(axes[:, 0], tables):
-        ax.axis("off")
-        ax.set_title(t.title, fontsize=8, loc="left")
-        if t.rows:
-            tab = ax.table(cellText=[[str(c) for c in r] for r in t.rows], colLabels=t.header, loc="upper center",
-                           cellLoc="center")
-            tab.auto_set_font_size(False)
-            tab.set_fontsize(6.5)
-        else:
-            ax.text(0.0, 0.5, "(none)", fontsize=7)
+    # fixed margins (tight_layout measured every tick label and was most of the PDF's cost); room for the
+    # caption at the bottom when there is one
+    out.subplots_adjust(left=0.07, right=0.98, bottom=0.17 if fig.caption else 0.08, top=0.88,
+                        hspace=0.55, wspace=0.22)
+    add_caption(out, fig.caption)
     return out

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from dataclasses import dataclass
 
 from models import thesis
@@ -25,13 +24,44 @@ class Table:
     header: list[str]
     rows: list[list]
     section: str             # HTML section id it belongs to
+    csv_header: list[str] | None = None    # the CSV's own numeric columns (value, flag …), when the display
+    csv_rows: list[list] | None = None     # rows hold formatted text ("0.350* (0.66)", "80 %")
 
     def to_csv(self) -> str:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow(self.header)
-        w.writerows(self.rows)
+        w.writerow(self.csv_header if self.csv_header is not None else self.header)
+        w.writerows(["" if c is None else c for c in r]
+                    for r in (self.csv_rows if self.csv_rows is not None else self.rows))
         return buf.getvalue()
+
+
+def display(c) -> str:
+    """A cell as shown in the HTML and the PDF: floats to 4 significant digits, None empty."""
+    if c is None:
+        return ""
+    if isinstance(c, float):
+        return f"{c:.4g}"
+    return str(c)
+
+
+def _num(x, digits: int = 6):
+    """A CSV number (rounded, no formatting) or None (empty) when missing / not finite."""
+    if x is None:
+        return None
+    x = float(x)
+    return round(x, digits) if x == x and abs(x) != float("inf") else None
+
+
+def _tmin_csv(task_kind: str, sp_level: float, name: str, source: str, r) -> list:
+    """One long-format CSV row of a t_min result: numbers and 0/1 flags only."""
+    se = getattr(r, "se", None)
+    reached = getattr(r, "reached", se is None)
+    return [task_kind, sp_level, name, source, _num(r.t, 4), _num(r.penetration * MM, 4), _num(se, 4),
+            int(bool(reached)), int(bool(r.marked))]
+
+
+TMIN_CSV = ["task", "sp_level", "classifier", "source", "t_s", "penetration_mm", "se", "reached", "marked"]
 
 
 def _pct(x: float) -> str:
@@ -44,9 +74,13 @@ def tmin_table(task: TaskStudy, evaluation) -> Table:
     ref_title = f" (cf. thesis Table {num})" if num else ""
     header = ["Sp level", "t_min s (this run)", "penetration mm (this run)", "Se at t_min", "before ATP",
               "thesis t s (human)", "thesis mm (human)"]
-    rows = []
+    rows, data = [], []
     for r in evaluation.tmin:
         ref = thesis.reference_row(task.task_kind, evaluation.name, r.sp_level)
+        data.append(_tmin_csv(task.task_kind, r.sp_level, evaluation.name, "this run", r)
+                    + [int(r.before_atp) if r.reached and r.before_atp is not None else None,
+                       _num(ref.t, 4) if ref else None, _num(ref.penetration * MM, 4) if ref else None,
+                       int(ref.marked) if ref else None])
         pen = f"{r.penetration * MM:.3f}" + ("*" if r.marked else "")
         rows.append([_pct(r.sp_level), r.label(), pen, f"{100 * r.se:.1f} %",
                      "—" if r.before_atp is None or not r.reached else ("yes" if r.before_atp else "no"),
@@ -54,7 +88,8 @@ def tmin_table(task: TaskStudy, evaluation) -> Table:
                      (f"{ref.penetration * MM:.3g}" + ("*" if ref.marked else "")) if ref else "—"])
     return Table(f"{task.task_kind}_tmin_{evaluation.name.lower()}",
                  f"{task.title} — {evaluation.name}: time and penetration at Se > 90 %{ref_title}",
-                 header, rows, f"{task.task_kind}-tmin")
+                 header, rows, f"{task.task_kind}-tmin",
+                 TMIN_CSV + ["before_atp", "thesis_t_s", "thesis_penetration_mm", "thesis_marked"], data)
 
 
 def app_atp_table(task: TaskStudy) -> Table:
@@ -64,7 +99,9 @@ def app_atp_table(task: TaskStudy) -> Table:
                  f"{thesis.APP_TABLES.get(task.task_kind, '?')})",
                  ["quantity", "this run", "thesis (human)"],
                  [["APP mm", f"{task.app * MM:.3f}", f"{ref_app * MM:.2f}"],
-                  ["ATP s", f"{task.atp:.3f}", f"{ref_atp:.2f}"]], f"{task.task_kind}-app")
+                  ["ATP s", f"{task.atp:.3f}", f"{ref_atp:.2f}"]], f"{task.task_kind}-app",
+                 ["quantity", "this_run", "thesis"], [["APP_mm", _num(task.app * MM), _num(ref_app * MM)],
+                                                      ["ATP_s", _num(task.atp), _num(ref_atp)]])
 
 
 def dataset_table(task: TaskStudy) -> Table:
@@ -94,6 +131,9 @@ def auc_table(task: TaskStudy) -> Table:
 
 def labeller_table(task: TaskStudy) -> Table:
     a = task.labeller
+    data = [["n", a["n"]], ["accuracy", _num(a["accuracy"])], ["kappa", _num(a["kappa"])]] + \
+        [[f"truth_{t}_label_{lab}", a["confusion"][i][j]] for i, t in enumerate((-1, 1))
+         for j, lab in enumerate((-1, 1))] if a and a.get("n") else [["n", 0]]
     if not a or not a.get("n"):
         rows = [["segments with ground truth", 0], ["agreement", "no ground truth (no virtual subjects)"]]
     else:
@@ -103,16 +143,19 @@ def labeller_table(task: TaskStudy) -> Table:
                 ["truth −1 → label −1 / +1", f"{cm[0][0]} / {cm[0][1]}"],
                 ["truth +1 → label −1 / +1", f"{cm[1][0]} / {cm[1][1]}"]]
     return Table(f"{task.task_kind}_labeller", f"{task.title} — automatic labels against ground truth",
-                 ["quantity", "value"], rows, f"{task.task_kind}-labeller")
+                 ["quantity", "value"], rows, f"{task.task_kind}-labeller", ["quantity", "value"], data)
 
 
 def confusion_table(task: TaskStudy) -> Table:
     rows = [[c["classifier"], f"{c['t']:g}", _pct(c["sp_level"]), f"{c['threshold']:.4g}",
              c["matrix"][0][0], c["matrix"][0][1], c["matrix"][1][0], c["matrix"][1][1]]
             for c in task.confusion]
+    data = [[c["classifier"], _num(c["t"]), c["sp_level"], _num(c["threshold"], 9), c["matrix"][0][0],
+             c["matrix"][0][1], c["matrix"][1][0], c["matrix"][1][1]] for c in task.confusion]
     return Table(f"{task.task_kind}_confusion", f"{task.title} — confusion matrices (intentional iff score > Γ)",
                  ["classifier", "t s", "Sp level", "Γ", "TN", "FP", "FN", "TP"], rows,
-                 f"{task.task_kind}-confusion")
+                 f"{task.task_kind}-confusion", ["classifier", "t_s", "sp_level", "threshold", "TN", "FP", "FN", "TP"],
+                 data)
 
 
 def findings_table(task: TaskStudy) -> Table:
@@ -157,6 +200,7 @@ def headline_table(study: Study) -> Table:
                for n in names}
     for n in names:
         header += [f"{n} s (mm)"] + ([f"{n} thesis s (mm)"] if has_ref[n] else [])
+    data = []
     for task in study.tasks:
         by_name = {e.name: e for e in task.evaluations}
         for i, level in enumerate(thesis.SP_LEVELS):
@@ -165,23 +209,20 @@ def headline_table(study: Study) -> Table:
                 e = by_name.get(n)
                 r = e.tmin[i] if e is not None and i < len(e.tmin) else None
                 row.append(f"{r.label()} ({r.penetration * MM:.2f})" if r else "—")
+                if r:
+                    data.append(_tmin_csv(task.task_kind, level, n, "this run", r))
                 if has_ref[n]:
                     ref = thesis.reference_row(task.task_kind, n, level)
                     row.append(f"{ref.label()} ({ref.penetration * MM:.2f})" if ref else "—")
+                    if ref:
+                        data.append(_tmin_csv(task.task_kind, level, n, "thesis", ref))
             rows.append(row)
     return Table("headline_tmin", "Headline: t_min at Se > 90 % per classifier and Sp level (* = not met)",
-                 header, rows, "headline")
-
-
-def reproducibility_table(study: Study) -> Table:
-    rows = []
-    for k, v in study.reproducibility.items():
-        rows.append([k, v if isinstance(v, (str, int, float)) else json.dumps(v, sort_keys=True)])
-    return Table("reproducibility", "Reproducibility: seeds, settings, versions", ["item", "value"], rows,
-                 "reproducibility")
+                 header, rows, "headline", TMIN_CSV, data)
 
 
 def all_tables(study: Study) -> list[Table]:
+    """Every table but the reproducibility ones (models.report.repro)."""
     out = [headline_table(study)]
     for task in study.tasks:
         out += [dataset_table(task), app_atp_table(task)]
@@ -189,7 +230,6 @@ def all_tables(study: Study) -> list[Table]:
         out += [auc_table(task), confusion_table(task), labeller_table(task)]
         if not task.analysis:      # else the findings come with the intervals (models.report.online)
             out.append(findings_table(task))
-    out.append(reproducibility_table(study))
     return out
 
 

@@ -15,6 +15,8 @@ from models import thesis
 from models.evaluation.bootstrap import EvaluationSet
 from models.evaluation.summary import analyse_set
 from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions, section_ids, write_report
+from models.report.online import online_tables
+from models.report.tables import display, headline_table
 
 NAMES = ("HMM", "StNN", "SpNN", "baseline", "contact time")
 
@@ -55,7 +57,9 @@ def synthetic_task(kind: str, seed: int, with_analysis: bool = True) -> TaskStud
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     study = Study("synthetic study", [synthetic_task("path", 1), synthetic_task("target", 2, with_analysis=False)],
-                  {"seed": 5, "training_mode": "prefixes", "versions": library_versions()})
+                  {"seed": 5, "training_mode": "prefixes", "decision rule": "intentional iff score > Γ(t)",
+                   "versions": library_versions(),
+                   "datasets": [{"id": 1, "trial_ids": list(range(1, 241)), "filters": {"source": "virtual"}}]})
     return study, write_report(study, tmp_path_factory.mktemp("report"))
 
 
@@ -80,21 +84,33 @@ def _read_csv(files, key):
         return list(csv.reader(fh))
 
 
+def _numeric(cell: str) -> bool:
+    if cell == "":
+        return True
+    float(cell)                      # raises on formatted text ("0.350 (0.66)", "80 %", "0.875*")
+    return True
+
+
 def test_tmin_csv_has_this_run_and_thesis_columns(report):
     study, files = report
     for task in study.tasks:
         for e in task.evaluations:
             rows = _read_csv(files, f"{task.task_kind}_tmin_{e.name.lower()}")
-            assert rows[0][0] == "Sp level" and len(rows) == 1 + len(thesis.SP_LEVELS)
+            assert rows[0][:9] == ["task", "sp_level", "classifier", "source", "t_s", "penetration_mm", "se",
+                                   "reached", "marked"] and len(rows) == 1 + len(thesis.SP_LEVELS)
             for r, trow, level in zip(rows[1:], e.tmin, thesis.SP_LEVELS):
-                assert r[1] == trow.label()
+                assert float(r[1]) == level and float(r[4]) == pytest.approx(trow.t, abs=1e-4)
+                assert float(r[5]) == pytest.approx(trow.penetration * 1e3, abs=1e-4)
+                assert (r[7], r[8]) == (str(int(trow.reached)), str(int(trow.marked)))
                 ref = thesis.reference_row(task.task_kind, e.name, level)
-                assert r[5] == (ref.label() if ref else "—")
-    # thesis Table 3.4's last row as the reference column
-    rows = _read_csv(files, "path_tmin_spnn")
-    assert rows[-1][5] == "3.580* (Se = 86.6 %)"
+                assert r[10] == (f"{ref.t:g}" if ref else "")
+                assert all(_numeric(c) for c in r[4:])
+    # thesis Table 3.4's last row as the reference columns: 3.580 s, 0.11 mm, marked
+    last = _read_csv(files, "path_tmin_spnn")[-1]
+    assert (float(last[10]), float(last[11]), last[12]) == (3.58, 0.11, "1")
     app = _read_csv(files, "target_app_atp")
-    assert app[1][2] == "0.75" and app[2][2] == "2.03"
+    assert app[1][0] == "APP_mm" and float(app[1][1]) == pytest.approx(study.tasks[1].app * 1e3)
+    assert float(app[1][2]) == 0.75 and float(app[2][2]) == 2.03
 
 
 def test_curve_csvs_hold_every_point(report):
@@ -113,14 +129,43 @@ def test_curve_csvs_hold_every_point(report):
     assert sizes[-1] == ["total", "61", "81", "142"]
 
 
-def test_pdf_opens_and_has_all_pages(report):
+def _pdf_text(files) -> tuple[list, str]:
+    from pypdf import PdfReader
+
+    reader = PdfReader(files.pdf)
+    text = "\n".join(p.extract_text() for p in reader.pages)
+    return reader.pages, " ".join(text.split())          # wrapped cells: line breaks become spaces
+
+
+def test_pdf_pages_are_uniform_a4(report):
     study, files = report
     data = files.pdf.read_bytes()
     assert data.startswith(b"%PDF-1.") and data.rstrip().endswith(b"%%EOF")
-    n_pages = len(re.findall(rb"/Type\s*/Page\b(?!s)", data))
+    pages, _ = _pdf_text(files)
+    sizes = {(round(float(p.mediabox.width), 2), round(float(p.mediabox.height), 2)) for p in pages}
+    assert sizes == {(841.68, 595.44)}                     # A4 landscape (297 × 210 mm) on every page
     # headline + reproducibility + per task: first tables, 5 figures, tmin/roc/confusion/findings tables;
-    # with the conventions analysis (path) 2 more figures and conventions/trigger/active/comparisons tables
-    assert n_pages == files.pdf_pages == 2 + (1 + 7 + 8) + (1 + 5 + 4)
+    # with the conventions analysis (path) 2 more figures and conventions/trigger/active/comparisons tables;
+    # long tables continue on further pages, so at least that many
+    assert len(pages) == files.pdf_pages >= 2 + (1 + 7 + 8) + (1 + 5 + 4)
+
+
+def test_pdf_text_holds_every_headline_cell_in_full(report):
+    study, files = report
+    _, text = _pdf_text(files)
+    head = headline_table(study)
+    long_cells = [c for r in head.rows for c in r if len(str(c)) > 18]
+    assert long_cells, "the synthetic study has long headline cells (e.g. '1.575* (Se = 83.3 %) (1.00)')"
+    for row in head.rows:
+        for c in row:
+            assert " ".join(str(c).split()) in text, c
+    for h in head.header:
+        assert h in text, h
+    # and the long tables too: every cell of the trigger table (14 columns), formatted as displayed
+    trig = next(t for t in online_tables(study.tasks[0]) if t.key == "path_trigger")
+    for row in trig.rows:
+        for c in row:
+            assert display(c) in text, c
 
 
 def test_zip_opens_with_expected_members(report):
@@ -137,12 +182,24 @@ def test_zip_opens_with_expected_members(report):
 
 def test_headline_table_rows(report):
     study, files = report
-    rows = _read_csv(files, "headline_tmin")
-    assert len(rows) == 1 + 2 * len(thesis.SP_LEVELS)
-    assert rows[1][:2] == ["path", "80 %"] and rows[1][3] == "0.284 (0.48)"
+    head = headline_table(study)
+    assert len(head.rows) == 2 * len(thesis.SP_LEVELS)
+    assert head.rows[0][:2] == ["path", "80 %"] and head.rows[0][3] == "0.284 (0.48)"
     # HMM, StNN, SpNN with their thesis columns; the baseline has none
-    assert rows[0][2:] == ["HMM s (mm)", "HMM thesis s (mm)", "StNN s (mm)", "StNN thesis s (mm)", "SpNN s (mm)",
-                           "SpNN thesis s (mm)", "baseline s (mm)", "contact time s (mm)"]
+    assert head.header[2:] == ["HMM s (mm)", "HMM thesis s (mm)", "StNN s (mm)", "StNN thesis s (mm)", "SpNN s (mm)",
+                               "SpNN thesis s (mm)", "baseline s (mm)", "contact time s (mm)"]
+    # the CSV: one row per (task, Sp level, classifier, source) with numbers and 0/1 flags, never text
+    rows = _read_csv(files, "headline_tmin")
+    assert rows[0] == ["task", "sp_level", "classifier", "source", "t_s", "penetration_mm", "se", "reached",
+                       "marked"]
+    assert len(rows) - 1 == 2 * len(thesis.SP_LEVELS) * (len(NAMES) + 3)
+    for r in rows[1:]:
+        assert all(_numeric(c) for c in (r[1], *r[4:])) and r[7] in ("0", "1") and r[8] in ("0", "1")
+    thesis_row = next(r for r in rows if r[:4] == ["path", "0.8", "HMM", "thesis"])
+    assert (float(thesis_row[4]), float(thesis_row[5])) == (0.284, 0.48)
+    e = study.tasks[1].evaluations[2]                      # target SpNN, this run
+    mine = next(r for r in rows if r[:4] == ["target", "0.99", e.name, "this run"])
+    assert float(mine[4]) == pytest.approx(e.tmin[-1].t, abs=1e-4) and mine[8] == str(int(e.tmin[-1].marked))
 
 
 def test_findings_table_checks_the_thesis_statements(report):
@@ -183,6 +240,38 @@ def test_conventions_sections_from_the_analysis(report):
     assert grow[-1] == ("holds" if lo > 0 else "fails" if hi < 0 else "undecided")
     surv = _read_csv(files, "path_curve_survival")
     assert float(surv[1][1]) == 1.0 and float(surv[-1][1]) == 0.0      # intentional contacts last 1.8 s
+
+
+def test_reproducibility_section_is_tables_with_a_raw_json_download(report):
+    study, files = report
+    page = files.html.read_text(encoding="utf-8")
+    sec = page[page.index('<section id="reproducibility">'):]
+    sec = sec[:sec.index("</section>")]
+    assert "<pre" not in sec and sec.count("<table") >= 3        # settings, versions, datasets
+    assert 'id="table-reproducibility_versions"' in sec and "<td>numpy</td>" in sec
+    assert "\\u" not in sec and "Γ(t)" in sec                      # no JSON escapes: Γ is itself
+    assert "1–240 (240 ids)" in sec                               # long id lists as ranges
+    assert re.search(r'<a id="raw-json" href="reproducibility.json" download>', sec)
+    raw = (files.folder / "reproducibility.json").read_text(encoding="utf-8")
+    assert "\\u" not in raw and json.loads(raw) == study.reproducibility
+    with zipfile.ZipFile(files.zip) as z:
+        assert "reproducibility.json" in z.namelist()
+
+
+def test_figure_captions_count_the_segments_in_contact(report):
+    study, files = report
+    page = files.html.read_text(encoding="utf-8")
+    s = study.tasks[0].analysis["survival"]
+    times = np.asarray(s["times"])
+    j = [int(np.argmin(np.abs(times - t))) for t in (0.1, 0.25, 0.5, 1.0, 2.0)]
+    counts = (f"intentional {' / '.join(str(s['n_intentional'][i]) for i in j)}; "
+              f"unintentional {' / '.join(str(s['n_unintentional'][i]) for i in j)}")
+    assert s["n_unintentional"][j[-1]] == 0 < s["n_unintentional"][j[0]]   # the counts change over time
+    for key in ("path_roc", "path_auc", "path_sensitivity", "path_survival", "path_trigger"):
+        fig = page[page.index(f'id="fig-{key}"'):]
+        assert counts in fig[:fig.index("</p>")], key
+    _, text = _pdf_text(files)
+    assert counts in text
 
 
 def test_rebase_moves_relative_links_only():
