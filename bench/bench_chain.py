@@ -54,12 +54,13 @@ def main() -> int:
     from backend.analysis.reports import run_chain
     from backend.cli.analyse import repeat_specs
     from backend.db import Database
+    from models.net_modes import DEFAULT_MODE
 
     Database(url).upgrade()
     names = args.classifiers.split(",")
     cmd = "python bench/bench_chain.py " + " ".join(sys.argv[1:])
     out = run_chain(lambda f, m="": None, url, str(data), seed=args.split_seed,
-                    mode="whole" if args.mode == "both" else args.mode, workers=args.workers, classifiers=names,
+                    mode=DEFAULT_MODE if args.mode == "both" else args.mode, workers=args.workers, classifiers=names,
                     title=f"bench: {args.subjects}-subject cohort seed {args.seed}, split seed {args.split_seed}",
                     repeats=args.repeats, n_boot=args.boot, repeat_specs=repeat_specs(names, args.mode),
                     command=cmd, cohort={"seed": args.seed, "subjects": args.subjects})

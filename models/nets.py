@@ -23,9 +23,9 @@ from sklearn.model_selection import train_test_split
 from models.base import BaseClassifier, prefix_lengths, split_by_label
 from models.features import prefix_features, wavelet_prefix_features
 from models.lm import flat_parameters, levenberg_marquardt, set_flat_parameters
+from models.net_modes import DEFAULT_MODE, MODES  # noqa: F401  (MODES: re-exported)
 from models.segments import Segment
 
-MODES = ("whole", "prefixes")
 DEFAULT_PREFIX_MS = (35, 50, 75, 100, 150, 250, 400, 600, 1000, 1500, 2000, 3000)
 
 
@@ -85,7 +85,7 @@ class _FeatureNet(BaseClassifier):
     n_inputs = 0
     default_hidden = 0
 
-    def __init__(self, *, n_hidden: int | None = None, mode: str = "whole",
+    def __init__(self, *, n_hidden: int | None = None, mode: str = DEFAULT_MODE,
                  prefix_ms: Sequence[int] = DEFAULT_PREFIX_MS, holdout: float = 0.15, seed: int = 0,
                  epochs: int = 200, max_fail: int = 6, mu: float = 1e-3):
         self.n_hidden = n_hidden

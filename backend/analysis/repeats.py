@@ -12,7 +12,7 @@ import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 
-from backend.analysis.training import Progress, TrialFilter, segments_of_trials, select_trials
+from backend.analysis.training import DEFAULT_MODE, Progress, TrialFilter, segments_of_trials, select_trials
 
 _SEGMENTS: dict | None = None
 
@@ -50,7 +50,7 @@ def clean(x):
 
 
 def run_repeats(progress: Progress, database_url: str, repeats: int = 5, methods: Sequence[str] = ("random", "subject"),
-                specs: Sequence[str] = ("hmm", "stnn", "spnn", "baseline", "contact_time"), mode: str = "whole",
+                specs: Sequence[str] = ("hmm", "stnn", "spnn", "baseline", "contact_time"), mode: str = DEFAULT_MODE,
                 workers: int = 2, filters: dict | None = None, n_boot: int = 1000, boot_seed: int = 0) -> dict:
     """All repeats of every (kind, method); returns {"by": {kind: {method: aggregate}}, "runs": [...], timings}.
     For loso the repeats are the subjects (one fold each; `repeats` is ignored)."""

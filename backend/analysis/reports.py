@@ -20,6 +20,7 @@ from backend.analysis.datasets_store import load_fitted_model
 from backend.analysis.evaluation_store import evaluate_models, latest_evaluation, unpack
 from backend.analysis.training import (
     DEFAULT_CLASSIFIERS,
+    DEFAULT_MODE,
     AnalysisError,
     Progress,
     _noop,
@@ -204,7 +205,7 @@ def build_report(progress: Progress, database_url: str, data_dir: str, report_id
         from backend.analysis.headline import write_headline
 
         files.headline = write_headline(files.folder / "headline.json", rep, cache, dataset_ids, seed=0,
-                                        mode="whole", repeats=repeats_n, methods=methods, n_boot=n_boot,
+                                        mode=DEFAULT_MODE, repeats=repeats_n, methods=methods, n_boot=n_boot,
                                         boot_seed=boot_seed, command=f"analysis page: repeats {repeats_n}")
     head = headline_table(study)
     with Session(engine) as s, s.begin():
@@ -231,7 +232,7 @@ def _train_one(job: tuple, cache: dict | None = None) -> tuple[str, list[int], f
     return name, out["model_ids"], time.perf_counter() - t
 
 
-def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 0, mode: str = "whole",
+def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 0, mode: str = DEFAULT_MODE,
               method: str = "random", classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
               filters: dict | None = None, title: str = "aclab study", params: dict | None = None,
               out: str | None = None, workers: int = 1, repeats: int = 0,

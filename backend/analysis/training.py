@@ -28,12 +28,15 @@ from backend.db.models import FittedModel, Subject, Trial
 from backend.db.samples import read_trial
 from models.datasets import make_dataset
 from models.labels import LabelSettings, geometry_from_meta, label_segments
+from models.net_modes import DEFAULT_MODE as NET_DEFAULT_MODE
+from models.net_modes import MODES as NET_MODES
 from models.registry import create, get
 from models.segments import segments_from_trial
 
 TASK_KINDS = ("path", "target")
 SOURCES = ("mouse", "virtual", "device")
-MODES = ("whole", "prefixes")
+MODES = NET_MODES
+DEFAULT_MODE = NET_DEFAULT_MODE
 NET_CLASSIFIERS = ("stnn", "spnn")
 DEFAULT_CLASSIFIERS = ("hmm", "stnn", "spnn", "baseline", "contact_time")
 BASELINE_CLASSIFIERS = ("baseline", "contact_time")
@@ -197,7 +200,7 @@ def classifier_params(name: str, mode: str, seed: int, overrides: dict | None = 
 
 
 def train(progress: Progress, database_url: str, dataset_id: int, classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
-          mode: str = "whole", seed: int = 0, cache: dict | None = None, params: dict | None = None) -> dict:
+          mode: str = DEFAULT_MODE, seed: int = 0, cache: dict | None = None, params: dict | None = None) -> dict:
     """Job: fit each classifier on the dataset's training half; store them. Fails with the classifier's
     own message (e.g. "segments: training needs both classes (got 0 intentional, …)").
     `cache` (dataset id → load_dataset result) avoids re-deriving segments within one process; `params`

@@ -50,7 +50,7 @@ class TrainingIn(BaseModel):
     dataset_id: int
     classifiers: list[ClassifierName] = Field(default_factory=lambda: list(training.DEFAULT_CLASSIFIERS),
                                               min_length=1)
-    mode: Literal["whole", "prefixes"] = "whole"
+    mode: Literal["whole", "prefixes"] = training.DEFAULT_MODE
     seed: int = Field(0, ge=0, le=2**31 - 1)
     params: TrainingParams = Field(default_factory=TrainingParams,
                                    description="bounded hyper-parameter overrides per classifier, "
@@ -102,7 +102,8 @@ def options(s: Session = Depends(get_db_session)) -> dict:
         k = (snap or {}).get("kind")
         counts[k] = counts.get(k, 0) + 1
     return {"subjects": sorted({c for _, _, c in rows if c}), "sources": sorted({r for r, _, _ in rows}),
-            "trials": counts, "classifiers": list(training.DEFAULT_CLASSIFIERS), "modes": list(training.MODES)}
+            "trials": counts, "classifiers": list(training.DEFAULT_CLASSIFIERS), "modes": list(training.MODES),
+            "default_mode": training.DEFAULT_MODE}
 
 
 # ------------------------------------------------------------------ datasets

@@ -9,6 +9,7 @@ import time
 from backend.analysis.reports import run_chain
 from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
 from backend.db import Database
+from models.net_modes import DEFAULT_MODE
 
 
 def repeat_specs(names: list[str], mode: str) -> list[str]:
@@ -55,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
               "loso", file=sys.stderr)
         return 2
     specs = repeat_specs(names, args.mode)
-    mode = "whole" if args.mode == "both" else args.mode
+    mode = DEFAULT_MODE if args.mode == "both" else args.mode
     settings = args.settings
     db = Database(settings.database_url)
     db.upgrade()

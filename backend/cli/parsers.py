@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 
 from device.contract import DEFAULT_PROTOCOL_NAME
+from models.net_modes import DEFAULT_MODE
 
 DEV_PASSWORD = "aclab-dev-password"       # ≥ 12 characters; `aclab serve` refuses it off loopback
 
@@ -59,9 +60,10 @@ def analyse(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the dataset split and of the classifiers (default 0)")
     p.add_argument("--out", default=None,
                    help="folder for the report files (default <data dir>/reports/<report id>)")
-    p.add_argument("--mode", choices=("whole", "prefixes", "both"), default="whole",
-                   help="net training vectors: whole segments (thesis) or prefixes (default whole); both = the "
-                        "repeats train the nets both ways side by side (the report's single split uses whole)")
+    p.add_argument("--mode", choices=("whole", "prefixes", "both"), default=DEFAULT_MODE,
+                   help=f"net training vectors: whole segments (thesis) or prefixes (default {DEFAULT_MODE}, as "
+                        "measured); both = the repeats train the nets both ways side by side (the report's single "
+                        f"split uses {DEFAULT_MODE})")
     p.add_argument("--method", choices=("random", "subject"), default="random",
                    help="dataset split: stratified random halves or by subject (default random)")
     p.add_argument("--source", choices=("mouse", "virtual", "device"), default=None,

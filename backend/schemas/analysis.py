@@ -14,6 +14,7 @@ class OptionsOut(Out):
     trials: dict[str | None, int]
     classifiers: list[str]
     modes: list[str]
+    default_mode: str
 
 
 class JobStarted(Out):

@@ -21,6 +21,7 @@ from models.evaluation.active import active_mask, evaluate_active
 from models.evaluation.bootstrap import EvaluationSet, bootstrap_set
 from models.evaluation.thesis import auc_over_time, default_times, penetration_at_times, score_matrix
 from models.evaluation.trigger import evaluate_trigger
+from models.net_modes import DEFAULT_MODE
 
 METHODS = ("random", "subject", "loso")
 NETS = ("stnn", "spnn")
@@ -33,7 +34,7 @@ def spec_name(spec: str) -> str:
     return display_name(name) + (f" ({mode})" if mode else "")
 
 
-def make_classifier(spec: str, seed: int, default_mode: str = "whole"):
+def make_classifier(spec: str, seed: int, default_mode: str = DEFAULT_MODE):
     from models.registry import create
 
     name, _, mode = spec.partition(":")
@@ -80,7 +81,7 @@ def curves(es: EvaluationSet) -> dict:
 
 
 def run_repeat(segments: Sequence, kind: str, method: str, seed: int, specs: Sequence[str],
-               default_mode: str = "whole", times: np.ndarray | None = None, n_boot: int = 0,
+               default_mode: str = DEFAULT_MODE, times: np.ndarray | None = None, n_boot: int = 0,
                boot_seed: int = 0) -> dict:
     """One repeat for one task kind; `n_boot` > 0 adds the cluster bootstrap of this split."""
     times = default_times() if times is None else np.asarray(times, float)

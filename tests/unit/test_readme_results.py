@@ -29,5 +29,18 @@ def test_readme_tables_equal_the_rendering_of_the_committed_headline():
     row = next(x for x in changed["results"][kind]["random"]["figures"] if x["figure"] == "tmin")
     row["value"] = 0.123456
     assert "0.123" in r.render(changed) and r.render(changed) != block
-    # the seeds and the command are in the block
+    # the seeds and the command are in the block, and the repeats actually run (never a hand-typed number)
     assert head["command"] in block and f"Cohort seed {head['seeds']['cohort']['seed']}" in block
+    n = min(sec["n_repeats"] for by in head["results"].values() for sec in by.values())
+    assert r.n_repeats(head) == n and f"**{n} repeats** per split method" in block
+
+
+def test_readme_benchmark_row_of_the_repeats_is_rendered_from_the_headline():
+    r = _renderer()
+    head = json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    bench = r.render_bench(head)
+    assert readme[readme.index(r.BENCH_BEGIN):readme.index(r.BENCH_END) + len(r.BENCH_END)] == bench
+    assert f"**{head['timings']['repeats']:.0f} s** wall" in bench and head["command"] in bench
+    assert ", ".join(f"{x:.1f}" for x in head["machine"]["load"]) in bench
+
