@@ -91,14 +91,9 @@ def main() -> int:
         print("  " + " | ".join(c.ljust(w) for c, w in zip(r, widths)))
     print(f"\nreport: {out['files']['html']}")
     if out["files"].get("headline"):
-        import json
-
-        from backend.cohorts import calibration, stored_trials
-
+        # the cohort's calibration table is docs/calibration/<preset>.json (aclab calibrate), rendered into
+        # the README's calibration section; headline.json holds the analysis only
         path = Path(out["files"]["headline"])
-        head = json.loads(path.read_text())
-        head["calibration"] = calibration(stored_trials(url, 1))
-        path.write_text(json.dumps(head, indent=1, allow_nan=False) + "\n")
         print(f"headline: {path}")
         if args.write:
             dest = ROOT / "bench" / "results" / "headline.json"

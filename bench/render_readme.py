@@ -30,7 +30,7 @@ GOAL_REPEATS, GOAL_SECONDS = 5, 480.0          # issue "trustworthy answers": --
 ALL_CLASSIFIERS = ("HMM", "StNN", "SpNN", "baseline", "contact time")
 LEVELS = (0.8, 0.9, 0.95, 0.975, 0.99)
 METHOD_TITLES = {"random": "random stratified split", "subject": "by-subject split", "loso": "leave-one-subject-out"}
-NEVER = 4.03          # censored t_min (never reached) sits one grid step past 4 s
+NEVER = 4.03          # censored t_min (never reached) sits one grid step past the grid's end (set per file)
 
 
 def _f(r: dict | None, digits: int = 3, unit: str = "") -> str:
@@ -124,7 +124,18 @@ def render_bench(h: dict) -> str:
                       "", BENCH_END])
 
 
+def censored_value(h: dict) -> float:
+    """The t_min a repeat gets when Se never exceeded 90 %: one grid step past the last time, i.e. the largest
+    t_min in the file when that lies past 3.9 s (the grid ends near 4 s); else nothing in the file is censored."""
+    vals = [r["value"] for by in h["results"].values() for sec in by.values() for r in sec["figures"]
+            if r["figure"] == "tmin" and r["value"] is not None]
+    top = max(vals, default=0.0)
+    return top if top > 3.9 else float("inf")
+
+
 def render(h: dict) -> str:
+    global NEVER
+    NEVER = censored_value(h) - 1e-9
     res = h["results"]
     kinds = sorted(res)
     methods = [m for m in ("random", "subject", "loso") if any(m in res[k] for k in kinds)]
@@ -142,7 +153,8 @@ def render(h: dict) -> str:
               f"{seeds['cohort']['seed']} ({seeds['cohort']['subjects']} subjects); split and initialisation seeds "
               f"{', '.join(map(str, seeds['split']))}; convention: **{h['convention']}**. Figures are the mean with "
               f"the {h['settings']['interval over repeats']} over the repeats; † = in some repeat Se never exceeded "
-              "90 % by 4 s (that repeat counts as 4.035 s); \"never\" = in no repeat.", ""]
+              + (f"90 % by the grid's end (that repeat counts as {NEVER + 1e-9:.3f} s)" if NEVER < float("inf") else
+               "90 % by the grid's end (none here)") + "; \"never\" = in no repeat.", ""]
     for m in methods:
         lines += [f"**t_min s at Se > 90 % (trigger convention), {METHOD_TITLES[m]}, "
                   f"{res[kinds[0]][m]['n_repeats']} repeats**", ""]

@@ -44,3 +44,25 @@ def test_readme_benchmark_row_of_the_repeats_is_rendered_from_the_headline():
     assert f"**{head['timings']['repeats']:.0f} s** wall" in bench and head["command"] in bench
     assert ", ".join(f"{x:.1f}" for x in head["machine"]["load"]) in bench
 
+
+def test_nets_default_mode_is_the_measured_decision():
+    """The code's default training mode of the nets is what the committed measurement decides."""
+    from models.nets import DEFAULT_MODE, MODES  # the nets' own default (models.net_modes)
+
+    r = _renderer()
+    head = json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
+    d = r.nets_decision(head)
+    assert d["pairs"] > 0, "the committed headline measures whole against prefixes (--mode both)"
+    assert DEFAULT_MODE == d["default"] and set(MODES) == {"whole", "prefixes"}
+    # the decision follows the figures: every pair whole slower (interval above 0) → prefixes; below → whole
+    for sign, verdict, mode in ((1, "slower", "prefixes"), (-1, "faster", "whole")):
+        made = copy.deepcopy(head)
+        for by in made["results"].values():
+            for sec in by.values():
+                for c in sec["comparisons"]:
+                    if c["a"].endswith("(whole)") and c["figure"] == "t_min" and c["at"] == 0.9:
+                        c.update(value=sign * 0.5, lo=sign * 0.1 if sign > 0 else -0.9,
+                                 hi=0.9 if sign > 0 else -0.1, verdict=verdict)
+        assert r.nets_decision(made)["mode"] == mode
+    if d["mode"] == "undecided":
+        assert "**Nets' default training mode: undecided**" in r.render(head)
