@@ -115,9 +115,10 @@ def render_bench(h: dict) -> str:
            f"**{t:.0f} s** wall for {r} repeats × {len(methods)} splits × {len(h['results'])} tasks "
            f"({len(names)} classifiers: {', '.join(names)}), load average {load} at the end, "
            f"{h['machine']['cpus']} cores")
-    met = ("—" if t is None else "yes" if t <= GOAL_SECONDS and r >= GOAL_REPEATS
-           else f"no: {r} of {GOAL_REPEATS} repeats" + (f", {t:.0f} s" if t > GOAL_SECONDS else "")
-           + ("" if set(ALL_CLASSIFIERS) <= {n.split(' (')[0] for n in names} else ", not every classifier"))
+    every = set(ALL_CLASSIFIERS) <= {n.split(" (")[0] for n in names}
+    short = ([f"{r} of {GOAL_REPEATS} repeats"] if r < GOAL_REPEATS else []) + \
+        ([f"{t:.0f} s"] if t is not None and t > GOAL_SECONDS else []) + ([] if every else ["not every classifier"])
+    met = "—" if t is None else "yes" if not short else "no: " + ", ".join(short)
     return "\n".join([BENCH_BEGIN, "", "| target | command | figure | goal | met |", "| --- | --- | --- | --- | --- |",
                       f"| repeats (split + training + evaluation per seed), {h['machine']['cpus']} processes | "
                       f"`{h['command']}` | {fig} | {GOAL_REPEATS} repeats ≤ {GOAL_SECONDS / 60:g} min | {met} |",
