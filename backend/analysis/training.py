@@ -24,7 +24,7 @@ from backend.analysis.datasets_store import save_dataset, save_fitted_model
 from backend.analysis.segments_store import load_segments, save_segments
 from backend.db.engine import get_engine
 from backend.db.models import Dataset as DatasetRow
-from backend.db.models import FittedModel, Subject, Trial
+from backend.db.models import TRIAL_SOURCES, FittedModel, Subject, Trial
 from backend.db.samples import read_trial
 from models.datasets import make_dataset
 from models.labels import LabelSettings, geometry_from_meta, label_segments
@@ -34,7 +34,7 @@ from models.registry import create, get
 from models.segments import segments_from_trial
 
 TASK_KINDS = ("path", "target")
-SOURCES = ("mouse", "virtual", "device")
+SOURCES = TRIAL_SOURCES
 MODES = NET_MODES
 DEFAULT_MODE = NET_DEFAULT_MODE
 NET_CLASSIFIERS = ("stnn", "spnn")

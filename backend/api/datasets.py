@@ -26,7 +26,7 @@ class DatasetPreviewIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     task_kind: Literal["path", "target", "both"] = "both"
     subjects: list[str] | None = Field(None, max_length=10000, description="subject codes; null = all")
-    source: Literal["mouse", "virtual", "device"] = Field(
+    source: Literal["mouse", "virtual", "device", "imported"] = Field(
         description="where the trials come from (required: sources are never mixed in one dataset)")
     trial_ids: list[int] | None = Field(None, max_length=100000)
     method: Literal["random", "subject"] = "random"

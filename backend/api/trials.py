@@ -46,7 +46,7 @@ def _fields(t: Trial, code: str | None) -> dict:
 @router.get("", response_model=list[TrialOut])
 def list_trials(response: Response, task_kind: Literal["path", "target"] | None = None,
                 task_id: int | None = Query(None, ge=1), subject_id: int | None = Query(None, ge=1),
-                source: Literal["mouse", "virtual", "device"] | None = None,
+                source: Literal["mouse", "virtual", "device", "imported"] | None = None,
                 status: Literal["running", "completed", "interrupted", "aborted"] | None = None,
                 session_id: int | None = Query(None, ge=1), flagged: bool | None = None, limit: int = Query(1000, ge=1, le=100000),
                 offset: int = Query(0, ge=0, le=2**62), s: Session = Depends(get_db_session)):

@@ -66,7 +66,7 @@ def analyse(sub: argparse._SubParsersAction) -> None:
                         f"split uses {DEFAULT_MODE})")
     p.add_argument("--method", choices=("random", "subject"), default="random",
                    help="dataset split: stratified random halves or by subject (default random)")
-    p.add_argument("--source", choices=("mouse", "virtual", "device"), default=None,
+    p.add_argument("--source", choices=("mouse", "virtual", "device", "imported"), default=None,
                    help="only trials of this source (default all)")
     p.add_argument("--classifiers", default="hmm,stnn,spnn,baseline,contact_time",
                    help="comma-separated classifier names (default hmm,stnn,spnn,baseline,contact_time)")
@@ -94,4 +94,17 @@ def backup(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func="backend.cli.backup:restore_cmd")
 
 
-COMMANDS = [serve, db, simulate, calibrate, analyse, backup]
+def interchange(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("export", help="write a study folder of Parquet trial files with a checksummed manifest")
+    sel = p.add_mutually_exclusive_group(required=True)
+    sel.add_argument("--protocol", default=None, help="the finished trials of this protocol's tasks (name or id)")
+    sel.add_argument("--cohort", type=int, default=None, help="the trials of this cohort (id)")
+    sel.add_argument("--trials", default=None, help="comma-separated trial ids")
+    p.add_argument("--out", required=True, help="the study folder to write (new or empty)")
+    p.set_defaults(func="backend.cli.interchange:export")
+    p = sub.add_parser("import", help="import a study folder, its zip, or one Parquet trial file")
+    p.add_argument("path", help="study folder, .zip or .parquet file")
+    p.set_defaults(func="backend.cli.interchange:import_")
+
+
+COMMANDS = [serve, db, simulate, calibrate, analyse, backup, interchange]

@@ -27,7 +27,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
-TRIAL_SOURCES = ("mouse", "virtual", "device")
+TRIAL_SOURCES = ("mouse", "virtual", "device", "imported")   # imported: aclab import (backend/interchange)
 TRIAL_STATUSES = ("running", "completed", "interrupted", "aborted")
 SESSION_STATUSES = ("created", "running", "completed", "aborted")
 HANDEDNESS = ("left", "right", "ambidextrous")
@@ -182,7 +182,7 @@ class Trial(Base):
                                                    index=True, nullable=True)
     cohort_id: Mapped[int | None] = mapped_column(ForeignKey("cohorts.id", ondelete="SET NULL"),
                                                   index=True, nullable=True)
-    source: Mapped[str] = mapped_column(String(16), index=True)         # mouse | virtual | device
+    source: Mapped[str] = mapped_column(String(16), index=True)         # mouse | virtual | device | imported
     status: Mapped[str] = mapped_column(String(16), index=True, default="running")
     started_at: Mapped[datetime] = mapped_column(default=utcnow)
     ended_at: Mapped[datetime | None] = mapped_column(nullable=True)

@@ -282,29 +282,33 @@ def write_trial(database, samples: np.ndarray, *, task_id: int | None = None, so
 def write_trials(database, trials: Iterable[dict], chunk_samples: int = CHUNK_SAMPLES,
                  encoding: str = DEFAULT_ENCODING) -> list[int]:
     """Store many whole trials (dicts of write_trial's keywords) in one transaction (a virtual cohort)."""
-    engine = get_engine(database)
-    ids: list[int] = []
     snapshots: dict[int, dict] = {}
-    with engine.begin() as conn:
-        for t in trials:
-            t = dict(t)
-            a = _check_rows(t.pop("samples"), len(CHANNELS))
-            m, q, dt_real = t.pop("m", None), t.pop("q", None), t.pop("dt_real", None)
-            tid = t.get("task_id")
-            if t.get("task_snapshot") is None and tid is not None:
-                if tid not in snapshots:
-                    snapshots[tid] = _task_snapshot(conn, tid)
-                t["task_snapshot"] = snapshots[tid]
-            vals = _trial_values(conn, **{k: t.get(k) for k in (
-                "task_id", "subject_id", "session_id", "params", "task_snapshot", "cohort_id")},
-                source=t.get("source", "virtual"), status=t.get("status", "completed"))
-            vals.update(n_samples=len(a), ended_at=utcnow(), m=m, q=q, dt_real=dt_real)
-            trial_id = conn.execute(insert(Trial).values(**vals).returning(Trial.id)).scalar_one()
-            rows = _chunk_rows(trial_id, a, chunk_samples, encoding)
-            if rows:
-                conn.execute(insert(SampleChunk), rows)
-            ids.append(trial_id)
-    return ids
+    with get_engine(database).begin() as conn:
+        return [insert_trial(conn, chunk_samples=chunk_samples, encoding=encoding, snapshots=snapshots, **t)
+                for t in trials]
+
+
+def insert_trial(conn, samples: np.ndarray, *, chunk_samples: int = CHUNK_SAMPLES,
+                 encoding: str = DEFAULT_ENCODING, snapshots: dict[int, dict] | None = None, **t) -> int:
+    """Insert one whole trial (row + chunks) on an open connection, inside the caller's transaction (so an
+    importer can create its subject in the same one); keywords as write_trial; returns the trial id."""
+    a = _check_rows(samples, len(CHANNELS))
+    m, q, dt_real = t.pop("m", None), t.pop("q", None), t.pop("dt_real", None)
+    tid = t.get("task_id")
+    if t.get("task_snapshot") is None and tid is not None:
+        snapshots = {} if snapshots is None else snapshots
+        if tid not in snapshots:
+            snapshots[tid] = _task_snapshot(conn, tid)
+        t["task_snapshot"] = snapshots[tid]
+    vals = _trial_values(conn, **{k: t.get(k) for k in (
+        "task_id", "subject_id", "session_id", "params", "task_snapshot", "cohort_id")},
+        source=t.get("source", "virtual"), status=t.get("status", "completed"))
+    vals.update(n_samples=len(a), ended_at=utcnow(), m=m, q=q, dt_real=dt_real)
+    trial_id = conn.execute(insert(Trial).values(**vals).returning(Trial.id)).scalar_one()
+    rows = _chunk_rows(trial_id, a, chunk_samples, encoding)
+    if rows:
+        conn.execute(insert(SampleChunk), rows)
+    return trial_id
 
 
 # ---------------------------------------------------------------- reading
