@@ -22,3 +22,20 @@ def op(server):
     """An httpx client signed in as the operator on the module's server."""
     with operator_client(server.base_url) as c:
         yield c
+
+
+@pytest.fixture(scope="session")
+def pg():
+    """A real PostgreSQL server for the whole test session (tests/pg.py), started on first use."""
+    from tests.pg import postgres_server
+
+    with postgres_server() as server:
+        yield server
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def store_url(request, tmp_path):
+    """A fresh, empty store URL: a SQLite file, and a new database on the test PostgreSQL server."""
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'store.db'}"
+    return request.getfixturevalue("pg").new_database()

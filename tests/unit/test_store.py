@@ -33,10 +33,15 @@ C = len(CHANNELS)
 
 
 @pytest.fixture()
-def db(tmp_path):
-    d = Database(f"sqlite:///{tmp_path / 'store.db'}")
+def db(store_url):
+    """A started store on each backend: a SQLite file and a PostgreSQL database (tests/pg.py)."""
+    d = Database(store_url)
     d.startup()
     return d
+
+
+def _sqlite(db) -> bool:
+    return db.engine.dialect.name == "sqlite"
 
 
 def _task_id(db) -> int:
@@ -44,8 +49,8 @@ def _task_id(db) -> int:
         return s.scalar(select(Task.id).where(Task.kind == "path").order_by(Task.id))
 
 
-def test_migrations_from_empty_database_create_every_table_and_roundtrip(tmp_path):
-    d = Database(f"sqlite:///{tmp_path / 'empty.db'}")
+def test_migrations_from_empty_database_create_every_table_and_roundtrip(store_url):
+    d = Database(store_url)
     assert inspect(d.engine).get_table_names() == []
     upgrade_to_head(d.engine)
     tables = set(inspect(d.engine).get_table_names())
@@ -61,9 +66,12 @@ def test_migrations_from_empty_database_create_every_table_and_roundtrip(tmp_pat
 
 def test_startup_loads_defaults_once_and_sets_wal(db):
     with db.session() as s:
-        assert s.scalar(text("PRAGMA journal_mode")) == "wal"
-        assert s.scalar(text("PRAGMA synchronous")) == 1          # NORMAL
-        assert s.scalar(text("PRAGMA foreign_keys")) == 1
+        if _sqlite(db):
+            assert s.scalar(text("PRAGMA journal_mode")) == "wal"
+            assert s.scalar(text("PRAGMA synchronous")) == 1          # NORMAL
+            assert s.scalar(text("PRAGMA foreign_keys")) == 1
+        else:
+            assert s.scalar(text("SELECT current_setting('server_version_num')::int")) >= 150000
         n_tasks = len(s.scalars(select(Task)).all())
     assert n_tasks == 20
     again = db.startup()
@@ -153,7 +161,8 @@ def test_crashed_writer_process_leaves_committed_chunks_and_startup_marks_interr
     fresh = Database(db.url)                 # as a new server process would
     with fresh.session() as s:
         assert s.get(Trial, trial_id).status == "running"
-        assert s.scalar(text("PRAGMA integrity_check")) == "ok"
+        if _sqlite(db):
+            assert s.scalar(text("PRAGMA integrity_check")) == "ok"
     report = fresh.startup()
     assert report["interrupted"] == 1
     out, meta = read_trial(fresh, trial_id)
