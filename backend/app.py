@@ -36,6 +36,7 @@ ROUTER_MODULES: list[str] = [
     "backend.api.analysis", "backend.api.datasets",
     "backend.api.demo",
     "backend.api.contract",
+    "backend.api.interchange",
 ]
 
 

@@ -26,6 +26,7 @@ ACLAB_TRIAL_LEASE_S      lease of a live trial in the database, renewed every qu
 ACLAB_SESSION_IDLE_S     a live session untouched (no trial, no subject page) this long is released (default 600 s)
 ACLAB_MAX_LIVE_SESSIONS  live sessions (viser view, threads, port) at once on one server (default 8)
 ACLAB_MAX_TRIAL_S        a live or virtual trial running longer is ended (default 600 s)
+ACLAB_IMPORT_MAX_MB      largest study upload POST /api/interchange/import accepts, MB (default 512)
 """
 from __future__ import annotations
 
@@ -74,6 +75,7 @@ class Settings(BaseSettings):
     session_idle_s: float = _env("ACLAB_SESSION_IDLE_S", "session_idle_s", 600.0, gt=0.0, le=86400.0)
     max_live_sessions: int = _env("ACLAB_MAX_LIVE_SESSIONS", "max_live_sessions", 8, ge=1, le=1000)
     max_trial_s: float = _env("ACLAB_MAX_TRIAL_S", "max_trial_s", 600.0, gt=0.0, le=86400.0)
+    import_max_mb: float = _env("ACLAB_IMPORT_MAX_MB", "import_max_mb", 512.0, gt=0.0, le=65536.0)
 
     @field_validator("data_dir")
     @classmethod

@@ -6,4 +6,5 @@ from backend.schemas.analysis import *  # noqa: F401,F403
 from backend.schemas.common import *  # noqa: F401,F403
 from backend.schemas.common import field_error, loc_of  # noqa: F401
 from backend.schemas.design import *  # noqa: F401,F403
+from backend.schemas.interchange import *  # noqa: F401,F403
 from backend.schemas.runner import *  # noqa: F401,F403

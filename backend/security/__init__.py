@@ -14,6 +14,7 @@ def install(app: FastAPI) -> None:
 
     install_handlers(app)
     s = app.state.settings
-    app.add_middleware(BodyLimitMiddleware, default_limit=s.max_body_bytes)
+    app.add_middleware(BodyLimitMiddleware, default_limit=s.max_body_bytes,
+                       larger={"/api/interchange/import": int(s.import_max_mb * 1e6)})   # study uploads
     app.add_middleware(OriginCheckMiddleware, trusted=s.trusted)
     app.add_middleware(SecurityHeadersMiddleware, view_host=s.view_host)

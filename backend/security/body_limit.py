@@ -3,7 +3,7 @@
 A declared Content-Length above the limit is answered 413 at once; a streamed (chunked) body is counted as
 it arrives and cut off with 413 once it passes the limit, so a 200 MB post never lives in the server's
 memory.  The default limit is 1 MiB (ACLAB_MAX_BODY_BYTES); `larger` names path prefixes that need more
-(none of aclab's endpoints takes an upload today)."""
+(the study upload POST /api/interchange/import: ACLAB_IMPORT_MAX_MB)."""
 from __future__ import annotations
 
 import json
