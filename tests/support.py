@@ -57,7 +57,8 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
             time.sleep(0.1)
         proc.base_url = base  # type: ignore[attr-defined]
         proc.data_dir = Path(data_dir)  # type: ignore[attr-defined]
-        proc.database_url = f"sqlite:///{Path(data_dir).resolve() / 'aclab.db'}"  # type: ignore[attr-defined]
+        proc.database_url = env.get("DATABASE_URL") or \
+            f"sqlite:///{Path(data_dir).resolve() / 'aclab.db'}"  # type: ignore[attr-defined]
         yield proc
     finally:
         if proc.poll() is None:

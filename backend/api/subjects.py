@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException, Response
 from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from backend.api.deps import get_db_session, require_operator
@@ -36,7 +37,11 @@ def create_subject(body: SubjectIn, s: Session = Depends(get_db_session)):
     _unique_code(s, body.code)
     sub = Subject(**body.model_dump())
     s.add(sub)
-    s.commit()
+    try:
+        s.commit()
+    except IntegrityError:          # the same code created at the same moment by another request or server
+        s.rollback()
+        raise field_error(["body", "code"], f"subject code {body.code!r} is taken") from None
     return sub
 
 

@@ -1,0 +1,117 @@
+"""Two lab servers on one real PostgreSQL database (tests/pg.py), as a multi-station lab runs them.
+
+Both serve at the same time: concurrent cohort jobs record trials through their own job processes, the same
+subject code sent to both at once is created once (the other gets a 422 naming the field, never a 5xx),
+each sees what the other stored; datasets → training → report run as jobs split over the two servers; a
+study exported by one is imported by the other, bit for bit.  (Live sessions with trial leases are the
+trial-integrity branch's; they were not on main when this was written, so sessions are recorded here by
+the cohort jobs, the path every virtual trial takes.)
+"""
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+import zipfile
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from backend.db.samples import read_trial
+from tests.api.test_analysis import FAST_HMM, wait_job, write_synthetic_store
+from tests.support import ROOT, live_server, operator_client
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def lab(pg, tmp_path_factory):
+    url = pg.new_database("lab")
+    env = {"DATABASE_URL": url}
+    a_dir, b_dir = tmp_path_factory.mktemp("station-a"), tmp_path_factory.mktemp("station-b")
+    subprocess.run([sys.executable, "-m", "backend.cli", "init-db"], cwd=ROOT, check=True, capture_output=True,
+                   env={**__import__("os").environ, "ACLAB_DATA_DIR": str(a_dir), **env})
+    with live_server(a_dir, extra_env=env, init=False) as a, live_server(b_dir, extra_env=env, init=False) as b, \
+            operator_client(a.base_url) as ca, operator_client(b.base_url) as cb:
+        yield url, ca, cb
+
+
+def _protocol(c, name: str) -> int:
+    tasks = c.get("/api/tasks").json()
+    pick = [next(t for t in tasks if t["kind"] == "path")["id"]]
+    r = c.post("/api/protocols", json={"name": name, "task_ids": pick})
+    assert r.status_code in (200, 201), r.text
+    return r.json()["id"]
+
+
+def _wait_cohort(c, job: str) -> dict:
+    import time
+
+    deadline = time.monotonic() + 400
+    while time.monotonic() < deadline:
+        st = c.get(f"/api/simulate/{job}").json()
+        if st["status"] in ("done", "failed"):
+            return st
+        time.sleep(0.5)
+    raise TimeoutError(job)
+
+
+def test_two_servers_record_at_the_same_time_without_interfering(lab):
+    url, ca, cb = lab
+    assert ca.get("/api/health").status_code == cb.get("/api/health").status_code == 200
+    pa, pb = _protocol(ca, "station-a"), _protocol(cb, "station-b")
+    ja = ca.post("/api/simulate", json={"subjects": 1, "seed": 11, "protocol_id": pa, "workers": 1}).json()["job"]
+    jb = cb.post("/api/simulate", json={"subjects": 1, "seed": 12, "protocol_id": pb, "workers": 1}).json()["job"]
+    with ThreadPoolExecutor(8) as ex:        # meanwhile: the same new subject code at both stations at once
+        codes = list(ex.map(lambda c: c.post("/api/subjects", json={"code": "PG-RACE"}), [ca, cb] * 4))
+    assert sorted(r.status_code for r in codes) == [201] + [422] * 7, [r.text for r in codes]
+    assert all(r.json()["detail"][0]["loc"] == ["body", "code"] for r in codes if r.status_code == 422)
+    sa, sb = _wait_cohort(ca, ja), _wait_cohort(cb, jb)
+    assert sa["status"] == sb["status"] == "done", (sa, sb)
+    ca_trials = {t["id"]: t for t in ca.get("/api/trials").json()}
+    cb_trials = {t["id"]: t for t in cb.get("/api/trials").json()}
+    assert ca_trials.keys() == cb_trials.keys()                  # one store: each sees the other's trials
+    by_cohort = {c: [t for t in ca_trials.values() if t["cohort_id"] == c]
+                 for c in (sa["result"]["cohort_id"], sb["result"]["cohort_id"])}
+    assert len(set(by_cohort)) == 2 and all(len(v) == 1 for v in by_cohort.values())
+    for (t,) in by_cohort.values():
+        samples, meta = read_trial(url, t["id"])
+        assert meta["status"] == "completed" and samples.shape[0] == t["n_samples"] > 1000
+        assert np.all(np.diff(samples[:, 0]) > 0)                # every chunk in its place
+
+
+def test_datasets_training_and_report_as_jobs_split_over_two_servers(lab):
+    url, ca, cb = lab
+    write_synthetic_store(url, subjects=("PG1", "PG2", "PG3", "PG4"))
+    r = ca.post("/api/datasets", json={"task_kind": "path", "source": "virtual", "seed": 3,
+                                       "subjects": ["PG1", "PG2", "PG3", "PG4"]})
+    assert r.status_code == 202, r.text
+    job = wait_job(ca, r.json()["job_id"])
+    assert job["status"] == "done", job.get("error")
+    (d,) = job["result"]["datasets"]
+    r = cb.post("/api/training", json={"dataset_id": d["id"], "classifiers": ["baseline", "stnn"], "seed": 1,
+                                       "params": FAST_HMM})
+    assert r.status_code == 202, r.text
+    assert wait_job(cb, r.json()["job_id"])["status"] == "done"
+    assert len([m for m in ca.get("/api/models").json() if m["dataset_id"] == d["id"]]) == 2
+    r = ca.post("/api/reports", json={"dataset_ids": [d["id"]], "title": "PG study"})
+    assert r.status_code == 202, r.text
+    assert wait_job(ca, r.json()["job_id"], timeout=400)["status"] == "done"
+    rid = r.json()["report_id"]
+    assert cb.get(f"/api/reports/{rid}.json").json()["title"] == "PG study"
+    z = ca.get(f"/api/reports/{rid}.zip")
+    assert z.status_code == 200 and any(n.endswith(".html") for n in zipfile.ZipFile(io.BytesIO(z.content)).namelist())
+
+
+def test_study_exported_by_one_station_imports_at_the_other(lab):
+    url, ca, cb = lab
+    ids = [t["id"] for t in ca.get("/api/trials", params={"source": "virtual"}).json()][:3]
+    r = ca.get("/api/interchange/export", params={"trial_ids": ",".join(map(str, ids))})
+    assert r.status_code == 200
+    out = cb.post("/api/interchange/import", files={"file": ("s.zip", r.content)}).json()
+    assert out["trials"] == 3
+    for orig, new in zip(ids, out["trial_ids"]):
+        a, _ = read_trial(url, orig)
+        b, meta = read_trial(url, new)
+        assert np.array_equal(a.view(np.uint64), b.view(np.uint64)) and meta["source"] == "imported"
