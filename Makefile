@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 HOST   ?= 127.0.0.1
 PORT   ?= 8000
 
-.PHONY: run test setup chromium db bench clean lock
+.PHONY: run test setup chromium postgres db bench clean lock
 
 $(PY):
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "aclab needs Python 3.11 ($(PYTHON)) on PATH"; exit 1; }
@@ -27,6 +27,13 @@ chromium:
 	  echo "installing Debian's chromium for the browser tests"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; }
 
+# The store tests also run against a real PostgreSQL server they start themselves (tests/pg.py):
+# Debian's postgresql package provides initdb / pg_ctl under /usr/lib/postgresql/*/bin.
+postgres:
+	@ls /usr/lib/postgresql/*/bin/pg_ctl >/dev/null 2>&1 || { \
+	  echo "installing Debian's postgresql for the PostgreSQL tests"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql >/dev/null; }
+
 # On 127.0.0.1 a fresh install gets an operator (ACLAB_OPERATOR_PASSWORD or the printed dev password).
 db: setup
 	$(VENV)/bin/aclab init-db $(if $(filter 127.0.0.1 localhost,$(HOST)),--dev-operator,)
@@ -34,7 +41,7 @@ db: setup
 run: setup db
 	ACLAB_AUTO_COHORT=1 $(VENV)/bin/aclab serve --host $(HOST) --port $(PORT)
 
-test: setup chromium
+test: setup chromium postgres
 	$(PY) -m pytest
 
 bench: setup
