@@ -23,8 +23,8 @@ from backend.analysis import datasets_store
 from backend.analysis.datasets_store import save_dataset, save_fitted_model
 from backend.analysis.segments_store import load_segments, save_segments
 from backend.db.engine import get_engine
-from backend.db.models import Dataset as DatasetRow
 from backend.db.models import TRIAL_SOURCES, FittedModel, Subject, Trial
+from backend.db.models import Dataset as DatasetRow
 from backend.db.samples import read_trial
 from models.datasets import make_dataset
 from models.labels import LabelSettings, geometry_from_meta, label_segments

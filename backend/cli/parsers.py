@@ -37,6 +37,10 @@ def simulate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--protocol", default=DEFAULT_PROTOCOL_NAME,
                    help=f"protocol name or id (default {DEFAULT_PROTOCOL_NAME})")
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--scheduler", default=None,
+                   help="run the trials on this Dask scheduler (tcp://HOST:PORT) instead of a local process pool")
+    p.add_argument("--dask", action="store_true",
+                   help="run the trials on a local Dask cluster of --workers processes (127.0.0.1 only)")
     p.add_argument("--preset", default="novice", help="population preset: novice (default), expert, or easy "
                                                       "(the first, easier subject model, for regression)")
     p.set_defaults(func="backend.cli.simulate:run")

@@ -3,11 +3,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from contextlib import nullcontext
 
 from tqdm import tqdm
 
 from backend.cohorts import CohortError, run_cohort
 from backend.db.engine import Database
+from backend.engine import dask_executor
 from device.virtual.params import PRESETS
 
 
@@ -30,9 +32,19 @@ def run(args: argparse.Namespace) -> int:
         bar.set_postfix_str(message)
         bar.refresh()
 
+    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://", "inproc://")):
+        print("aclab simulate: --scheduler: must be a Dask scheduler address like tcp://HOST:PORT", file=sys.stderr)
+        return 2
+    engine = dask_executor(args.scheduler, args.workers) if (args.scheduler or args.dask) else nullcontext(None)
     try:
-        out = run_cohort(settings.database_url, args.subjects, args.seed, args.protocol, workers=args.workers,
-                         progress=progress, preset=args.preset, max_trial_s=settings.max_trial_s)
+        with engine as executor:
+            out = run_cohort(settings.database_url, args.subjects, args.seed, args.protocol, workers=args.workers,
+                             executor=executor, progress=progress, preset=args.preset,
+                             max_trial_s=settings.max_trial_s)
+    except OSError as exc:                   # the scheduler cannot be reached
+        bar.close()
+        print(f"aclab simulate: --scheduler: {exc}", file=sys.stderr)
+        return 2
     except CohortError as exc:
         bar.close()
         print(f"aclab simulate: --{'subjects' if exc.field == 'subjects' else exc.field.split('_')[0]}: "

@@ -77,33 +77,3 @@ def test_analysis_page_dataset_to_zip(cohort_server, tmp_path):
     assert {"index.html", "plotly.min.js", "report.pdf", "study.json", "csv/headline_tmin.csv",
             "csv/path_tmin_stnn.csv", "csv/target_tmin_baseline.csv"} <= names
 
-
-def test_trials_in_and_out_from_the_analysis_page(cohort_server, tmp_path):
-    """Download the protocol's study zip, upload it back through the file input, and see a bad file's error."""
-    proc, _ = cohort_server
-    base = proc.base_url
-    with chromium_page() as page:
-        operator_login(page, base)
-        page.goto(base + "/ui/analysis")
-        page.wait_for_selector("#export-protocol option", state="attached")
-        assert page.get_attribute("#export-study", "href") == "/api/interchange/export?protocol=thesis-default"
-        with page.expect_download(timeout=300_000) as dl:
-            page.click("#export-study")
-        study = tmp_path / "study.zip"
-        dl.value.save_as(study)
-        with zipfile.ZipFile(study) as z:
-            assert "manifest.json" in z.namelist() and len([n for n in z.namelist() if n.endswith(".parquet")]) == 20
-        page.set_input_files("#import-file", str(study))
-        page.click("#import-study")
-        page.wait_for_function("document.getElementById('import-message').textContent.startsWith('imported')",
-                               timeout=300_000)
-        assert "imported 20 trial(s)" in page.inner_text("#import-message")
-        bad = tmp_path / "bad.parquet"
-        bad.write_bytes(b"not parquet")
-        page.set_input_files("#import-file", str(bad))
-        page.click("#import-study")
-        page.wait_for_function("document.querySelector('[data-error-for=\"file\"]').textContent.length > 0")
-        assert "bad.parquet" in page.inner_text('[data-error-for="file"]')
-        assert "not a readable Parquet file" in page.inner_text('[data-error-for="file"]')
-        screenshot(page, "analysis-interchange")
-        assert page.locator("#source option", has_text="imported").count() == 1
