@@ -94,7 +94,7 @@ def test_upload_over_the_limit_is_413_before_parsing(tmp_path):
     with live_server(tmp_path, extra_env={"ACLAB_IMPORT_MAX_MB": "0.01"}) as srv, \
             operator_client(srv.base_url) as c:
         r = c.post("/api/interchange/import", files={"file": ("big.zip", b"\x00" * 20_000)})
-        assert r.status_code == 413 and "ACLAB_IMPORT_MAX_MB" in r.json()["detail"]
+        assert r.status_code == 413 and "limit 10000 bytes" in r.json()["detail"]   # ACLAB_IMPORT_MAX_MB=0.01
         def chunks():
             yield b"--x\r\n"
         r = c.post("/api/interchange/import", content=chunks(),
