@@ -9,7 +9,7 @@ is stored (backend/interchange/importer.py checks every file before writing any)
 from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
-from starlette.concurrency import run_in_threadpool
+from fastapi.concurrency import run_in_threadpool
 
 from backend.api.deps import get_db, get_settings, require_operator
 from backend.config import Settings
