@@ -3,6 +3,7 @@
 Each router lives in its own module listed in ROUTER_MODULES and exposes `router` (an APIRouter); a module
 may also expose `async def startup(app)` / `async def shutdown(app)` for its workers.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -29,11 +30,18 @@ FRONTEND = frontend.root()
 SWAGGER_UI_DIR = Path(importlib.util.find_spec("fastapi_offline").origin).parent / "static"
 
 ROUTER_MODULES: list[str] = [
-    "backend.api.auth", "backend.api.workspace", "backend.api.tasks", "backend.api.protocols",
-    "backend.api.subjects", "backend.api.sessions", "backend.api.trials", "backend.api.pages",
+    "backend.api.auth",
+    "backend.api.workspace",
+    "backend.api.tasks",
+    "backend.api.protocols",
+    "backend.api.subjects",
+    "backend.api.sessions",
+    "backend.api.trials",
+    "backend.api.pages",
     "backend.api.runner",
     "backend.api.simulate",
-    "backend.api.analysis", "backend.api.datasets",
+    "backend.api.analysis",
+    "backend.api.datasets",
     "backend.api.demo",
     "backend.api.contract",
     "backend.api.interchange",
@@ -66,14 +74,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.db = Database(settings.database_url)
     security.install(app)
-    openapi_errors.install(app)       # 401/403/404/409/413/422/429/503 in the OpenAPI document
+    openapi_errors.install(app)  # 401/403/404/409/413/422/429/503 in the OpenAPI document
 
     @app.get("/docs", include_in_schema=False, response_class=HTMLResponse)
     def docs() -> HTMLResponse:  # Swagger UI 5 from the fastapi-offline package: no CDN
-        return get_swagger_ui_html(openapi_url=app.openapi_url, title="aclab — API",
-                                   swagger_js_url="/docs-assets/swagger-ui-bundle.js",
-                                   swagger_css_url="/docs-assets/swagger-ui.css",
-                                   swagger_favicon_url="/docs-assets/favicon.png")
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url,
+            title="aclab — API",
+            swagger_js_url="/docs-assets/swagger-ui-bundle.js",
+            swagger_css_url="/docs-assets/swagger-ui.css",
+            swagger_favicon_url="/docs-assets/favicon.png",
+        )
 
     @app.get("/api/health", response_model=HealthOut)
     async def health() -> dict:  # async and store-free: it answers even when every worker thread is busy

@@ -10,6 +10,7 @@ ACLAB_SUBJECT_LINK_DAYS, set at creation) and revoking it (a new token) also end
 The FastAPI dependencies built on these (`require_operator`, `require_subject_session`) are in
 backend/api/deps.py.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -54,18 +55,28 @@ def check_operator_password(s: Session, password: str) -> Operator | None:
     return None
 
 
-DEFAULT_LINK_TTL = timedelta(days=30)   # for links made before sessions.link_expires_at existed
+DEFAULT_LINK_TTL = timedelta(days=30)  # for links made before sessions.link_expires_at existed
 
 
 def sign_in_operator(s: Session, response: Response, secure: bool = False) -> None:
     """`secure`: settings.https (ACLAB_HTTPS) — the cookie then travels over https only."""
     token = secrets.token_urlsafe(32)
-    s.execute(delete(AuthToken).where(AuthToken.expires_at < utcnow())        # forget expired sign-ins
-              .execution_options(synchronize_session=False))
+    s.execute(
+        delete(AuthToken)
+        .where(AuthToken.expires_at < utcnow())  # forget expired sign-ins
+        .execution_options(synchronize_session=False)
+    )
     s.add(AuthToken(token_hash=_token_hash(token), role="operator", expires_at=utcnow() + OPERATOR_TTL))
     s.commit()
-    response.set_cookie(OPERATOR_COOKIE, token, max_age=int(OPERATOR_TTL.total_seconds()), httponly=True,
-                        samesite="strict", secure=secure, path="/")
+    response.set_cookie(
+        OPERATOR_COOKIE,
+        token,
+        max_age=int(OPERATOR_TTL.total_seconds()),
+        httponly=True,
+        samesite="strict",
+        secure=secure,
+        path="/",
+    )
 
 
 def link_expired(session: SubjectSession) -> bool:
@@ -76,13 +87,21 @@ def link_expired(session: SubjectSession) -> bool:
 def grant_subject_cookie(s: Session, response: Response, session: SubjectSession, secure: bool = False) -> None:
     """Give this browser the subject role for `session` (for the runner's /s/{token} page): the cookie is
     the link token itself, so nothing is written.  SameSite=Lax: the link is opened from elsewhere."""
-    response.set_cookie(SUBJECT_COOKIE, session.token, max_age=int(SUBJECT_TTL.total_seconds()), httponly=True,
-                        samesite="lax", secure=secure, path="/")
+    response.set_cookie(
+        SUBJECT_COOKIE,
+        session.token,
+        max_age=int(SUBJECT_TTL.total_seconds()),
+        httponly=True,
+        samesite="lax",
+        secure=secure,
+        path="/",
+    )
 
 
 @dataclass(frozen=True)
 class SubjectGrant:
     """What the subject cookie proves: this browser holds the link of session `session_id`."""
+
     session_id: int
 
 
@@ -90,8 +109,11 @@ def sign_out(s: Session, request: Request, response: Response) -> None:
     for cookie in (OPERATOR_COOKIE, SUBJECT_COOKIE):
         token = request.cookies.get(cookie)
         if token:
-            s.execute(delete(AuthToken).where(AuthToken.token_hash == _token_hash(token))
-                      .execution_options(synchronize_session=False))
+            s.execute(
+                delete(AuthToken)
+                .where(AuthToken.token_hash == _token_hash(token))
+                .execution_options(synchronize_session=False)
+            )
         response.delete_cookie(cookie, path="/")
     s.commit()
 
@@ -110,6 +132,17 @@ def subject_token_row(s: Session, request: Request) -> SubjectGrant | None:
     return SubjectGrant(sess.id)
 
 
-__all__ = ["OPERATOR_COOKIE", "SUBJECT_COOKIE", "hash_password", "verify_password", "check_operator_password",
-           "sign_in_operator", "grant_subject_cookie", "sign_out", "is_operator", "subject_token_row",
-           "link_expired", "SubjectGrant"]
+__all__ = [
+    "OPERATOR_COOKIE",
+    "SUBJECT_COOKIE",
+    "hash_password",
+    "verify_password",
+    "check_operator_password",
+    "sign_in_operator",
+    "grant_subject_cookie",
+    "sign_out",
+    "is_operator",
+    "subject_token_row",
+    "link_expired",
+    "SubjectGrant",
+]

@@ -19,6 +19,7 @@ with replacement, BOOTSTRAP rounds, seed BOOTSTRAP_SEED) and a target:
 The other ROC AUCs are scikit-learn's roc_auc_score; κ is cohen_kappa_score; the thesis's APP/ATP are
 models.thesis.APP_ATP.
 """
+
 from __future__ import annotations
 
 import math
@@ -37,7 +38,7 @@ from models.segments import penetration_peaks
 from models.thesis import APP_ATP
 
 THESIS = {k: {"APP_mm": round(app * 1e3, 9), "ATP_s": atp} for k, (app, atp) in APP_ATP.items()}
-ACTIVE_AT = 1.0          # s: the "still learnable" row's time (active convention)
+ACTIVE_AT = 1.0  # s: the "still learnable" row's time (active convention)
 BOOTSTRAP, BOOTSTRAP_SEED = 200, 0
 SPEED_TARGET = 60.0
 # (row key, description, comparison, target; "±" = within 20 % of the thesis's figure)
@@ -72,8 +73,16 @@ def _at(x: np.ndarray, t: float) -> float:
 
 def _features(seg) -> list[float]:
     f, p = seg.force[:1000], seg.penetration[:1000]
-    return [_at(f, 0.1), _at(f, 0.25), _at(f, 0.5), _at(f, 1.0), float(f.mean()), float(f.max()),
-            _at(p, 1.0), float(p.max())]
+    return [
+        _at(f, 0.1),
+        _at(f, 0.25),
+        _at(f, 0.5),
+        _at(f, 1.0),
+        float(f.mean()),
+        float(f.max()),
+        _at(p, 1.0),
+        float(p.max()),
+    ]
 
 
 def segment_table(segs: list) -> dict:
@@ -82,9 +91,12 @@ def segment_table(segs: list) -> dict:
     return {
         "subject": np.array([s.subject for s in segs]),
         "y": np.array([s.truth == 1 for s in segs], dtype=bool),
-        "label": np.array([s.label for s in segs]), "truth": np.array([s.truth for s in segs]),
-        "n": np.array([s.n for s in segs]), "f100": np.array([_at(s.force, 0.1) for s in segs]),
-        "f1s": np.array([_at(s.force, 1.0) for s in segs]), "p1s": np.array([_at(s.penetration, 1.0) for s in segs]),
+        "label": np.array([s.label for s in segs]),
+        "truth": np.array([s.truth for s in segs]),
+        "n": np.array([s.n for s in segs]),
+        "f100": np.array([_at(s.force, 0.1) for s in segs]),
+        "f1s": np.array([_at(s.force, 1.0) for s in segs]),
+        "p1s": np.array([_at(s.penetration, 1.0) for s in segs]),
         "feat": np.array([_features(s) for s in segs]).reshape(len(segs), 8),
         "segs": segs,
     }
@@ -115,17 +127,18 @@ def rows_of(tab: dict, idx: np.ndarray) -> dict:
     un = n[~y]
     live100 = n >= 100
     truth, label = tab["truth"][idx], tab["label"][idx]
-    kappa = float(cohen_kappa_score(truth, label)) if len(set(truth.tolist()) | set(label.tolist())) > 1 \
-        else math.nan
+    kappa = float(cohen_kappa_score(truth, label)) if len(set(truth.tolist()) | set(label.tolist())) > 1 else math.nan
     best = np.nanmax([_active_auc(y, n, tab[k][idx]) for k in ("f1s", "p1s", "oof")] + [-math.inf])
     return {
-        "APP_mm": app * 1e3, "ATP_s": atp,
+        "APP_mm": app * 1e3,
+        "ATP_s": atp,
         "unint_in_contact_0.5s": float(np.mean(un >= 500)) if len(un) else math.nan,
         "unint_in_contact_1s": float(np.mean(un >= 1000)) if len(un) else math.nan,
         "force_auc_100ms": _auc(y[live100], tab["f100"][idx][live100]),
         "duration_auc": _auc(y, n.astype(float)),
         "labeller_agreement": float(np.mean(truth == label)) if len(idx) else math.nan,
-        "labeller_kappa": kappa, "best_auc_1s": float(best) if math.isfinite(best) else math.nan,
+        "labeller_kappa": kappa,
+        "best_auc_1s": float(best) if math.isfinite(best) else math.nan,
     }
 
 
@@ -137,22 +150,29 @@ def _passes(key: str, cmp: str, target: float, value: float, kind: str) -> bool:
     return value >= target if cmp == ">=" else value <= target
 
 
-def calibrate(trials: Iterable[tuple[np.ndarray, dict]], preset: str | None = None,
-              bootstrap: int = BOOTSTRAP, seed: int = BOOTSTRAP_SEED) -> dict:
+def calibrate(
+    trials: Iterable[tuple[np.ndarray, dict]],
+    preset: str | None = None,
+    bootstrap: int = BOOTSTRAP,
+    seed: int = BOOTSTRAP_SEED,
+) -> dict:
     """The calibration table {"preset", "kinds": {kind: {row: {value, lo, hi, target, pass}}}, "speed"}."""
     by_kind: dict[str, list] = {"path": [], "target": []}
     sim_s = cpu_s = 0.0
     for samples, meta in trials:
         by_kind.setdefault(meta.get("task_kind"), []).extend(labelled_segments(samples, meta))
         stored = meta.get("params") if isinstance(meta.get("params"), dict) else {}
-        cpu = meta.get("cpu_time") or stored.get("cpu_time")        # fresh trials / stored trials
+        cpu = meta.get("cpu_time") or stored.get("cpu_time")  # fresh trials / stored trials
         if cpu:
             sim_s, cpu_s = sim_s + len(samples) * 1e-3, cpu_s + float(cpu)
         found = meta.get("preset") or stored.get("preset")
         preset = preset or (found if isinstance(found, str) else None)
     rng = np.random.default_rng(seed)
-    out = {"preset": preset, "bootstrap": {"rounds": int(bootstrap), "seed": int(seed), "over": "subjects"},
-           "kinds": {}}
+    out = {
+        "preset": preset,
+        "bootstrap": {"rounds": int(bootstrap), "seed": int(seed), "over": "subjects"},
+        "kinds": {},
+    }
     for kind, segs in by_kind.items():
         tab = segment_table(segs)
         tab["oof"] = _oof_scores(tab)
@@ -163,16 +183,27 @@ def calibrate(trials: Iterable[tuple[np.ndarray, dict]], preset: str | None = No
         for _ in range(int(bootstrap) if len(subjects) > 1 else 0):
             pick = rng.choice(len(subjects), len(subjects), replace=True)
             boots.append(rows_of(tab, np.concatenate([members[subjects[i]] for i in pick])))
-        table = {"n_intentional": int(tab["y"].sum()), "n_unintentional": int((~tab["y"]).sum()),
-                 "n_subjects": len(subjects)}
+        table = {
+            "n_intentional": int(tab["y"].sum()),
+            "n_unintentional": int((~tab["y"]).sum()),
+            "n_subjects": len(subjects),
+        }
         for key, _desc, cmp, target in ROWS:
             b = np.array([r[key] for r in boots], dtype=float)
             b = b[np.isfinite(b)]
             lo, hi = (float(np.percentile(b, 2.5)), float(np.percentile(b, 97.5))) if len(b) else (math.nan,) * 2
-            tgt = {"cmp": cmp, "value": THESIS[kind][key] if cmp == "±" else target,
-                   "tolerance": target if cmp == "±" else None}
-            table[key] = {"value": value[key], "lo": lo, "hi": hi, "target": tgt,
-                          "pass": _passes(key, cmp, target, value[key], kind)}
+            tgt = {
+                "cmp": cmp,
+                "value": THESIS[kind][key] if cmp == "±" else target,
+                "tolerance": target if cmp == "±" else None,
+            }
+            table[key] = {
+                "value": value[key],
+                "lo": lo,
+                "hi": hi,
+                "target": tgt,
+                "pass": _passes(key, cmp, target, value[key], kind),
+            }
         out["kinds"][kind] = table
     x = sim_s / cpu_s if cpu_s > 0 else math.nan
     out["speed"] = {"x_real_time_per_core": x, "target": SPEED_TARGET, "pass": bool(x >= SPEED_TARGET)}
@@ -187,18 +218,27 @@ def _target_text(t: dict) -> str:
 
 def format_calibrate(cal: dict) -> str:
     """Plain-text table: row, task, value [95 % interval], target, PASS/FAIL."""
-    lines = [f"preset: {cal.get('preset') or '?'}   (95 % bootstrap interval over subjects, "
-             f"{cal['bootstrap']['rounds']} rounds, seed {cal['bootstrap']['seed']})",
-             f"{'row':42} {'task':7} {'value':>7} {'interval':>17} {'target':>12}  result"]
+    lines = [
+        f"preset: {cal.get('preset') or '?'}   (95 % bootstrap interval over subjects, "
+        f"{cal['bootstrap']['rounds']} rounds, seed {cal['bootstrap']['seed']})",
+        f"{'row':42} {'task':7} {'value':>7} {'interval':>17} {'target':>12}  result",
+    ]
     for key, desc, _cmp, _t in ROWS:
         for kind, tab in cal["kinds"].items():
             r = tab[key]
-            lines.append(f"{desc:42} {kind:7} {r['value']:7.3f} [{r['lo']:7.3f}, {r['hi']:7.3f}] "
-                         f"{_target_text(r['target']):>12}  {'PASS' if r['pass'] else 'FAIL'}")
+            lines.append(
+                f"{desc:42} {kind:7} {r['value']:7.3f} [{r['lo']:7.3f}, {r['hi']:7.3f}] "
+                f"{_target_text(r['target']):>12}  {'PASS' if r['pass'] else 'FAIL'}"
+            )
     sp = cal["speed"]
-    lines.append(f"{'cohort speed (x real time per core)':42} {'both':7} {sp['x_real_time_per_core']:7.1f} "
-                 f"{'':19} {'≥ ' + format(sp['target'], 'g'):>12}  {'PASS' if sp['pass'] else 'FAIL'}")
-    counts = ", ".join(f"{k}: {t['n_intentional']} intentional / {t['n_unintentional']} unintentional "
-                       f"segments, {t['n_subjects']} subjects" for k, t in cal["kinds"].items())
+    lines.append(
+        f"{'cohort speed (x real time per core)':42} {'both':7} {sp['x_real_time_per_core']:7.1f} "
+        f"{'':19} {'≥ ' + format(sp['target'], 'g'):>12}  {'PASS' if sp['pass'] else 'FAIL'}"
+    )
+    counts = ", ".join(
+        f"{k}: {t['n_intentional']} intentional / {t['n_unintentional']} unintentional "
+        f"segments, {t['n_subjects']} subjects"
+        for k, t in cal["kinds"].items()
+    )
     lines.append(counts)
     return "\n".join(lines)

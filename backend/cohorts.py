@@ -8,6 +8,7 @@ A cohort is simulated with a population preset (device.virtual.params.PRESETS: n
 easy); the cohort row records the preset and its population parameters, every trial its preset.
 The calibration table of a cohort is backend/calibration.py (`aclab calibrate`).
 """
+
 from __future__ import annotations
 
 import multiprocessing
@@ -56,10 +57,18 @@ def _realtime_fit(samples: np.ndarray) -> tuple[float | None, float | None]:
     return float(m), float(q)
 
 
-def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol: int | str | None = None,
-               workers: int = 2, executor: Executor | None = None, name: str | None = None,
-               progress: Callable[[float, str], None] | None = None, preset: str = DEFAULT_PRESET,
-               max_trial_s: float | None = None) -> dict:
+def run_cohort(
+    database_url: str,
+    n_subjects: int = 12,
+    seed: int = 1,
+    protocol: int | str | None = None,
+    workers: int = 2,
+    executor: Executor | None = None,
+    name: str | None = None,
+    progress: Callable[[float, str], None] | None = None,
+    preset: str = DEFAULT_PRESET,
+    max_trial_s: float | None = None,
+) -> dict:
     """Simulate and store a cohort; returns {cohort_id, trials, subjects, protocol_id, seed, preset}."""
     if not isinstance(n_subjects, int) or not 1 <= n_subjects <= 200:
         raise CohortError("subjects", "must be an integer from 1 to 200")
@@ -70,11 +79,19 @@ def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol:
     db = Database(database_url)
     protocol_id, tasks = protocol_tasks(db, protocol)
     with db.session() as s, s.begin():
-        cohort = Cohort(name=name or f"virtual cohort seed {seed}", params={
-            "n_subjects": n_subjects, "seed": seed, "protocol_id": protocol_id,
-            "population_version": POPULATION_VERSION, "preset": preset,
-            "population": PRESETS[preset].to_dict(), "status": "running",
-            "max_trial_s": max_trial_s})
+        cohort = Cohort(
+            name=name or f"virtual cohort seed {seed}",
+            params={
+                "n_subjects": n_subjects,
+                "seed": seed,
+                "protocol_id": protocol_id,
+                "population_version": POPULATION_VERSION,
+                "preset": preset,
+                "population": PRESETS[preset].to_dict(),
+                "status": "running",
+                "max_trial_s": max_trial_s,
+            },
+        )
         s.add(cohort)
         s.flush()
         cohort_id = cohort.id
@@ -91,23 +108,42 @@ def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol:
     trial_ids: list[int] = []
     done = 0
     try:
-        for subj, _task, samples, meta in simulate_cohort(n_subjects, seed, [sp for _, sp in tasks], ex,
-                                                       population=preset, max_trial_s=max_trial_s):
+        for subj, _task, samples, meta in simulate_cohort(
+            n_subjects, seed, [sp for _, sp in tasks], ex, population=preset, max_trial_s=max_trial_s
+        ):
             j = meta["task_index"]
             m, q = _realtime_fit(samples)
-            params = {"model": meta["params"], "seed": seed, "cohort_id": cohort_id, "task_index": j,
-                      "population_version": POPULATION_VERSION, "preset": preset, "completed": meta["completed"],
-                      "wall_time": meta["wall_time"], "cpu_time": meta["cpu_time"]}
+            params = {
+                "model": meta["params"],
+                "seed": seed,
+                "cohort_id": cohort_id,
+                "task_index": j,
+                "population_version": POPULATION_VERSION,
+                "preset": preset,
+                "completed": meta["completed"],
+                "wall_time": meta["wall_time"],
+                "cpu_time": meta["cpu_time"],
+            }
             if "forward" in meta:
                 params["forward"] = meta["forward"]
             if "end_reason" in meta:
                 params["end_reason"] = meta["end_reason"]
-            pending.append(dict(samples=samples, task_id=tasks[j][0], source="virtual",
-                                status="completed" if meta["completed"] else "aborted",
-                                subject_id=subject_ids[subj.index], params=params, cohort_id=cohort_id,
-                                m=m, q=q, dt_real=None if m is None else m * T))
+            pending.append(
+                dict(
+                    samples=samples,
+                    task_id=tasks[j][0],
+                    source="virtual",
+                    status="completed" if meta["completed"] else "aborted",
+                    subject_id=subject_ids[subj.index],
+                    params=params,
+                    cohort_id=cohort_id,
+                    m=m,
+                    q=q,
+                    dt_real=None if m is None else m * T,
+                )
+            )
             done += 1
-            if j == len(tasks) - 1:               # one transaction per subject
+            if j == len(tasks) - 1:  # one transaction per subject
                 trial_ids += write_trials(db.engine, pending)
                 pending = []
             if progress is not None:
@@ -120,8 +156,14 @@ def run_cohort(database_url: str, n_subjects: int = 12, seed: int = 1, protocol:
     with db.session() as s, s.begin():
         c = s.get(Cohort, cohort_id)
         c.params = {**c.params, "status": "done", "n_trials": len(trial_ids)}
-    return {"cohort_id": cohort_id, "trials": len(trial_ids), "subjects": n_subjects,
-            "protocol_id": protocol_id, "seed": seed, "preset": preset}
+    return {
+        "cohort_id": cohort_id,
+        "trials": len(trial_ids),
+        "subjects": n_subjects,
+        "protocol_id": protocol_id,
+        "seed": seed,
+        "preset": preset,
+    }
 
 
 class SerialExecutor(Executor):
@@ -136,13 +178,30 @@ class SerialExecutor(Executor):
         return fut
 
 
-def cohort_job(progress, database_url: str, subjects: int, seed: int, protocol_id=None, workers: int = 2,
-               preset: str = DEFAULT_PRESET, max_trial_s: float | None = None) -> dict:
+def cohort_job(
+    progress,
+    database_url: str,
+    subjects: int,
+    seed: int,
+    protocol_id=None,
+    workers: int = 2,
+    preset: str = DEFAULT_PRESET,
+    max_trial_s: float | None = None,
+) -> dict:
     """backend/jobs.py job function.  Job processes are daemonic and may not start a process pool, so the
     trials run one after another in the job's process there (the web server is never blocked either way)."""
     executor = SerialExecutor() if multiprocessing.current_process().daemon or workers <= 1 else None
-    return run_cohort(database_url, subjects, seed, protocol_id, workers=workers, executor=executor,
-                      progress=progress, preset=preset, max_trial_s=max_trial_s)
+    return run_cohort(
+        database_url,
+        subjects,
+        seed,
+        protocol_id,
+        workers=workers,
+        executor=executor,
+        progress=progress,
+        preset=preset,
+        max_trial_s=max_trial_s,
+    )
 
 
 def stored_trials(database_url: str, cohort_id: int) -> Iterable[tuple[np.ndarray, dict]]:

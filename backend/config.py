@@ -28,6 +28,7 @@ ACLAB_MAX_LIVE_SESSIONS  live sessions (viser view, threads, port) at once on on
 ACLAB_MAX_TRIAL_S        a live or virtual trial running longer is ended (default 600 s)
 ACLAB_IMPORT_MAX_MB      largest study upload POST /api/interchange/import accepts, MB (default 512)
 """
+
 from __future__ import annotations
 
 import math
@@ -50,8 +51,9 @@ class SettingsError(ValueError):
 
 
 class Settings(BaseSettings):
-    model_config = SettingsConfigDict(frozen=True, extra="ignore", case_sensitive=True,
-                                      populate_by_name=True, env_ignore_empty=True)  # VAR= is unset
+    model_config = SettingsConfigDict(
+        frozen=True, extra="ignore", case_sensitive=True, populate_by_name=True, env_ignore_empty=True
+    )  # VAR= is unset
 
     data_dir: Path = _env("ACLAB_DATA_DIR", "data_dir", Path("data"))
     database_url: str = _env("DATABASE_URL", "database_url", "")
@@ -87,8 +89,7 @@ class Settings(BaseSettings):
     def _empty_is_unset(cls, v):
         return None if v == "" else v
 
-    @field_validator("rest_s", "input_gap_s", "hand_speed_max", "trial_lease_s", "session_idle_s",
-                     "max_trial_s")
+    @field_validator("rest_s", "input_gap_s", "hand_speed_max", "trial_lease_s", "session_idle_s", "max_trial_s")
     @classmethod
     def _finite(cls, v: float) -> float:
         if not math.isfinite(v):
@@ -97,7 +98,7 @@ class Settings(BaseSettings):
 
     @model_validator(mode="after")
     def _default_database(self) -> Settings:
-        if not self.database_url:   # the SQLite file in the data folder
+        if not self.database_url:  # the SQLite file in the data folder
             object.__setattr__(self, "database_url", f"sqlite:///{self.data_dir / 'aclab.db'}")
         return self
 
@@ -127,6 +128,6 @@ def get_settings(**overrides) -> Settings:
         lines = []
         for err in exc.errors():
             field = str(err["loc"][0]) if err["loc"] else "?"
-            var = _ENV_NAME.get(field, field)           # a keyword override is reported by its variable too
+            var = _ENV_NAME.get(field, field)  # a keyword override is reported by its variable too
             lines.append(f"{var}={err.get('input')!r}: {err['msg']}")
         raise SettingsError("aclab: bad setting — " + "; ".join(lines)) from None

@@ -1,5 +1,6 @@
 """Task design against the stored workspace (thesis Fig. 2.6): the one workspace row, the current
 Workspace, and the saved tasks a workspace no longer fits.  Used by the workspace and task routers."""
+
 from __future__ import annotations
 
 from sqlalchemy import select

@@ -6,6 +6,7 @@ with `scheduler` ("tcp://HOST:PORT") it connects to a running Dask scheduler; wi
 LocalCluster of `workers` single-threaded worker processes on 127.0.0.1 only (no dashboard).  Each trial is a
 pure function of (subject, task, seed), so the engine changes where a trial runs, never its samples.
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterator
@@ -21,6 +22,14 @@ def dask_executor(scheduler: str | None = None, workers: int = 2) -> Iterator[Ex
         with Client(scheduler, timeout="30s") as client:
             yield client.get_executor()
         return
-    with LocalCluster(n_workers=max(1, int(workers)), threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+    with (
+        LocalCluster(
+            n_workers=max(1, int(workers)),
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
         yield client.get_executor()

@@ -9,6 +9,7 @@ be cancelled (`cancel`: a queued one is dropped, a running one's process termina
 process runs under an address-space limit (`memory_mb`, resource.RLIMIT_AS set in the child before the
 job starts) so a runaway job fails with a clear message instead of taking the machine's memory.
 """
+
 from __future__ import annotations
 
 import multiprocessing as mp
@@ -28,7 +29,7 @@ _CTX = mp.get_context("spawn")
 class Job:
     id: str
     kind: str
-    status: str = "queued"          # queued | running | done | failed | cancelled
+    status: str = "queued"  # queued | running | done | failed | cancelled
     progress: float = 0.0
     message: str = ""
     result: Any = None
@@ -45,15 +46,17 @@ class JobQueueFull(RuntimeError):
 
 
 def memory_message(memory_mb: int) -> str:
-    return (f"MemoryError: the job exceeded its memory limit of {memory_mb} MiB (ACLAB_JOB_MEMORY_MB); "
-            "choose smaller hyper-parameters or a smaller dataset")
+    return (
+        f"MemoryError: the job exceeded its memory limit of {memory_mb} MiB (ACLAB_JOB_MEMORY_MB); "
+        "choose smaller hyper-parameters or a smaller dataset"
+    )
 
 
 def _limit_memory(memory_mb: int | None) -> None:
     if memory_mb:
         import resource
 
-        limit = int(memory_mb) * 2 ** 20
+        limit = int(memory_mb) * 2**20
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
 
@@ -92,8 +95,10 @@ class JobManager:
         job = Job(id=uuid.uuid4().hex[:12], kind=kind)
         with self._lock:
             if len(self._pending) >= self.max_queued:
-                raise JobQueueFull(f"{len(self._pending)} jobs are already waiting (limit {self.max_queued}); "
-                                   "wait for one to finish or cancel one")
+                raise JobQueueFull(
+                    f"{len(self._pending)} jobs are already waiting (limit {self.max_queued}); "
+                    "wait for one to finish or cancel one"
+                )
             self.jobs[job.id] = job
             self._pending.append((job.id, fn, kwargs))
             self._start_pending()
@@ -167,8 +172,11 @@ class JobManager:
                     del self._procs[job_id]
                     job = self.jobs[job_id]
                     if job.status in ("queued", "running") and self._queue.empty():
-                        why = (memory_message(self.memory_mb) if self.memory_mb and p.exitcode in (-6, -9, -11)
-                               else f"job process exited with code {p.exitcode}")
+                        why = (
+                            memory_message(self.memory_mb)
+                            if self.memory_mb and p.exitcode in (-6, -9, -11)
+                            else f"job process exited with code {p.exitcode}"
+                        )
                         job.status, job.error = "failed", why
                         job.finished = time.time()
             self._start_pending()

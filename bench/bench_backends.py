@@ -5,6 +5,7 @@ fsync off — so its write figure is an upper bound for a durable server; SQLite
 
     .venv/bin/python bench/bench_backends.py [--trials 4]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,7 +41,7 @@ def measure(url: str, a: np.ndarray, n_trials: int) -> tuple[float, float]:
     for _ in range(n_trials):
         w = TrialWriter.open(url, task_id=task_id, source="virtual")
         for i in range(0, N_MIN, CHUNK_SAMPLES):
-            w.write_chunk(a[i:i + CHUNK_SAMPLES])
+            w.write_chunk(a[i : i + CHUNK_SAMPLES])
         w.finish("completed")
         ids.append(w.trial_id)
     rate = n_trials * N_MIN / (time.perf_counter() - t0)
@@ -59,18 +60,24 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=4, help="60 s trials written per backend (default 4)")
     args = ap.parse_args()
     a = synthetic_trial(N_MIN, seed=1)
-    print(f"load before: {os.getloadavg()[0]:.1f} (1 min), {os.cpu_count()} CPUs; {args.trials} trials x 60 s, "
-          f"commit per {CHUNK_SAMPLES}-sample chunk")
+    print(
+        f"load before: {os.getloadavg()[0]:.1f} (1 min), {os.cpu_count()} CPUs; {args.trials} trials x 60 s, "
+        f"commit per {CHUNK_SAMPLES}-sample chunk"
+    )
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        rows.append(("SQLite (WAL, synchronous=NORMAL)", *measure(f"sqlite:///{Path(tmp) / 'bench.db'}", a, args.trials)))
+        rows.append(
+            ("SQLite (WAL, synchronous=NORMAL)", *measure(f"sqlite:///{Path(tmp) / 'bench.db'}", a, args.trials))
+        )
     with postgres_server() as pg:
         rows.append(("PostgreSQL 15 (local, fsync off)", *measure(pg.new_database("bench"), a, args.trials)))
     print(f"  {'backend':34s} {'write samples/s':>16s} {'x 1 kHz':>8s} {'read 60 s ms':>13s}")
     for name, rate, ms in rows:
         print(f"  {name:34s} {rate:16,.0f} {rate / 1000:8.0f} {ms:13.1f}")
-    print(f"PostgreSQL / SQLite: write {rows[1][1] / rows[0][1]:.2f}x, read time {rows[1][2] / rows[0][2]:.2f}x; "
-          f"load after: {os.getloadavg()[0]:.1f}")
+    print(
+        f"PostgreSQL / SQLite: write {rows[1][1] / rows[0][1]:.2f}x, read time {rows[1][2] / rows[0][2]:.2f}x; "
+        f"load after: {os.getloadavg()[0]:.1f}"
+    )
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ times models.evaluation.bootstrap.bootstrap_set (every figure and every paired d
 
     .venv/bin/python bench/bench_bootstrap.py [--B 1000] [--classifiers 5]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,18 +33,26 @@ def main() -> int:
     labels = np.r_[np.ones(204, int), -np.ones(214, int)]
     lengths = np.where(labels == 1, rng.integers(500, 4000, len(labels)), rng.integers(60, 600, len(labels)))
     subjects = rng.integers(0, 12, len(labels))
-    names = ["HMM", "StNN", "SpNN", "baseline", "contact time", "StNN (prefixes)", "SpNN (prefixes)"][:args.classifiers]
-    scores = [rng.normal(size=(len(labels), len(times))) + (k + 1) * 0.5 * times * (labels[:, None] == 1)
-              for k in range(len(names))]
+    names = ["HMM", "StNN", "SpNN", "baseline", "contact time", "StNN (prefixes)", "SpNN (prefixes)"][
+        : args.classifiers
+    ]
+    scores = [
+        rng.normal(size=(len(labels), len(times))) + (k + 1) * 0.5 * times * (labels[:, None] == 1)
+        for k in range(len(names))
+    ]
     pen = np.zeros((len(labels), len(times)))
     es = EvaluationSet(names, scores, labels, lengths, pen, subjects, times)
     t0, c0 = time.perf_counter(), time.process_time()
     rows = bootstrap_set(es, args.B, seed=0)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    print(f"cluster bootstrap: B = {args.B}, {len(names)} classifiers, {len(labels)} segments, {len(times)} times, "
-          f"{len(rows)} figures with intervals")
-    print(f"  wall {wall:.1f} s, CPU {cpu:.1f} s (goal ≤ 20 s: {'met' if wall <= 20 else 'NOT met'}); "
-          f"load average {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
+    print(
+        f"cluster bootstrap: B = {args.B}, {len(names)} classifiers, {len(labels)} segments, {len(times)} times, "
+        f"{len(rows)} figures with intervals"
+    )
+    print(
+        f"  wall {wall:.1f} s, CPU {cpu:.1f} s (goal ≤ 20 s: {'met' if wall <= 20 else 'NOT met'}); "
+        f"load average {', '.join(f'{x:.1f}' for x in os.getloadavg())}"
+    )
     return 0
 
 

@@ -11,6 +11,7 @@ Options: --subjects N (12), --seed S (cohort seed, 1), --split-seed S (the repor
 --workers W (processes, 2), --mode whole|prefixes|both (both: the repeats train the nets both ways),
 --repeats R (5), --boot B (1000).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -45,9 +46,24 @@ def main() -> int:
         env = dict(os.environ, ACLAB_DATA_DIR=str(data))
         env.pop("DATABASE_URL", None)
         t = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "backend.cli", "simulate", "--subjects", str(args.subjects),
-                        "--seed", str(args.seed), "--workers", str(args.workers)], env=env, cwd=ROOT, check=True,
-                       stdout=subprocess.DEVNULL)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "backend.cli",
+                "simulate",
+                "--subjects",
+                str(args.subjects),
+                "--seed",
+                str(args.seed),
+                "--workers",
+                str(args.workers),
+            ],
+            env=env,
+            cwd=ROOT,
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
         print(f"cohort: {args.subjects} subjects simulated in {time.perf_counter() - t:.1f} s (not in the goal)")
 
     import models.report  # noqa: F401  (import cost outside the timings)
@@ -59,28 +75,49 @@ def main() -> int:
     Database(url).upgrade()
     names = args.classifiers.split(",")
     cmd = "python bench/bench_chain.py " + " ".join(sys.argv[1:])
-    out = run_chain(lambda f, m="": None, url, str(data), seed=args.split_seed,
-                    mode=DEFAULT_MODE if args.mode == "both" else args.mode, workers=args.workers, classifiers=names,
-                    title=f"bench: {args.subjects}-subject cohort seed {args.seed}, split seed {args.split_seed}",
-                    repeats=args.repeats, n_boot=args.boot, repeat_specs=repeat_specs(names, args.mode),
-                    command=cmd, cohort={"seed": args.seed, "subjects": args.subjects})
+    out = run_chain(
+        lambda f, m="": None,
+        url,
+        str(data),
+        seed=args.split_seed,
+        mode=DEFAULT_MODE if args.mode == "both" else args.mode,
+        workers=args.workers,
+        classifiers=names,
+        title=f"bench: {args.subjects}-subject cohort seed {args.seed}, split seed {args.split_seed}",
+        repeats=args.repeats,
+        n_boot=args.boot,
+        repeat_specs=repeat_specs(names, args.mode),
+        command=cmd,
+        cohort={"seed": args.seed, "subjects": args.subjects},
+    )
     tm = out["timings"]
     print(f"\nstage wall times (s), {args.workers} training worker(s), nets mode {args.mode}:")
     for k in ("segments", "split", "reload segments", "training wall", "evaluation", "repeats", "report", "total"):
         if k in tm:
             print(f"  {k:18s} {tm[k]:8.2f}")
-    print("  training per classifier (sum over both datasets, s): "
-          + ", ".join(f"{k[9:]} {v:.1f}" for k, v in tm.items() if k.startswith("training ")
-                      and k not in ("training wall", "training cpu-sum")))
+    print(
+        "  training per classifier (sum over both datasets, s): "
+        + ", ".join(
+            f"{k[9:]} {v:.1f}"
+            for k, v in tm.items()
+            if k.startswith("training ") and k not in ("training wall", "training cpu-sum")
+        )
+    )
     goal = tm["total"] - tm.get("repeats", 0.0)
-    print(f"  chain after the cohort (without the repeats): {goal:.1f} s (goal ≤ 120 s: {'met' if goal <= 120 else 'NOT met'})")
+    print(
+        f"  chain after the cohort (without the repeats): {goal:.1f} s (goal ≤ 120 s: {'met' if goal <= 120 else 'NOT met'})"
+    )
     if "repeats" in tm:
-        print(f"  repeats: {args.repeats} × 2 splits in {tm['repeats']:.1f} s (goal ≤ 480 s: "
-              f"{'met' if tm['repeats'] <= 480 else 'NOT met'}); load average {os.getloadavg()}")
+        print(
+            f"  repeats: {args.repeats} × 2 splits in {tm['repeats']:.1f} s (goal ≤ 480 s: "
+            f"{'met' if tm['repeats'] <= 480 else 'NOT met'}); load average {os.getloadavg()}"
+        )
     for d in out["datasets"]:
         s = d["sizes"]
-        print(f"dataset {d['kind']}: train {s['train']['intentional']} int + {s['train']['unintentional']} unint, "
-              f"validation {s['validation']['intentional']} int + {s['validation']['unintentional']} unint")
+        print(
+            f"dataset {d['kind']}: train {s['train']['intentional']} int + {s['train']['unintentional']} unint, "
+            f"validation {s['validation']['intentional']} int + {s['validation']['unintentional']} unint"
+        )
 
     import csv
 

@@ -7,6 +7,7 @@ SpNN wavelet energy + forward), against the 1 kHz loop's 1000 µs budget.
 
 All figures in one run, side by side (e.g. the numba HMM forward next to hmmlearn's `score`).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -26,8 +27,14 @@ from models.registry import create  # noqa: E402
 from models.segments import Segment, penetration_peaks  # noqa: E402
 
 TIMES = (0.1, 0.25, 0.5, 1.0, 2.0)
-CONFIGS = [("baseline", {}), ("hmm", {}), ("stnn", {"mode": "whole"}), ("stnn", {"mode": "prefixes"}),
-           ("spnn", {"mode": "whole"}), ("spnn", {"mode": "prefixes"})]
+CONFIGS = [
+    ("baseline", {}),
+    ("hmm", {}),
+    ("stnn", {"mode": "whole"}),
+    ("stnn", {"mode": "prefixes"}),
+    ("spnn", {"mode": "whole"}),
+    ("spnn", {"mode": "prefixes"}),
+]
 
 
 def cohort_segments(n_subjects: int, seed: int, cache: Path | None) -> tuple[list[Segment], dict]:
@@ -45,9 +52,13 @@ def cohort_segments(n_subjects: int, seed: int, cache: Path | None) -> tuple[lis
         segs += labelled_segments(samples, {**meta, "trial_id": i}, task)
         n_trials += 1
         n_samples += len(samples)
-    info = {"subjects": n_subjects, "trials": n_trials, "samples": n_samples,
-            "simulate_and_segment_s": time.perf_counter() - t0,
-            "agreement": {k: agreement([s for s in segs if s.task_kind == k]) for k in ("path", "target")}}
+    info = {
+        "subjects": n_subjects,
+        "trials": n_trials,
+        "samples": n_samples,
+        "simulate_and_segment_s": time.perf_counter() - t0,
+        "agreement": {k: agreement([s for s in segs if s.task_kind == k]) for k in ("path", "target")},
+    }
     if cache:
         keep = ("trial_id", "subject", "task_kind", "start", "end", "t_start", "t_end", "label", "truth")
         meta = {"segs": [{k: getattr(s, k) for k in keep} for s in segs], "info": info}
@@ -75,8 +86,10 @@ def training_and_auc(segs: list[Segment]) -> dict:
         train, val = make_dataset(ks, kind, seed=0).select(ks)
         y = np.array([s.label for s in val])
         app, atp = penetration_peaks(ks)
-        print(f"\n{kind}: {len(ks)} segments ({sum(s.label == 1 for s in ks)} intentional), train {len(train)}"
-              f" / validation {len(val)}; APP {app * 1e3:.2f} mm, ATP {atp:.2f} s")
+        print(
+            f"\n{kind}: {len(ks)} segments ({sum(s.label == 1 for s in ks)} intentional), train {len(train)}"
+            f" / validation {len(val)}; APP {app * 1e3:.2f} mm, ATP {atp:.2f} s"
+        )
         print(f"  {'classifier':18s} {'fit s':>7s}  " + "  ".join(f"AUC@{t:g}s" for t in TIMES))
         for name, params in CONFIGS:
             t0 = time.perf_counter()
@@ -126,8 +139,10 @@ def online_costs(models: dict, segs: list[Segment]) -> None:
     print(f"  StNN forward, numpy (online path)                 {st_np_us:8.2f}   {st_np_us:8.2f}")
     print(f"  StNN forward, torch (batch path, 1 row)           {st_torch_us:8.2f}   {st_torch_us:8.2f}")
     print(f"  HMM decision, 2 numba forwards on 50 samples      {hmm_fast_us:8.2f}   {hmm_fast_us / 35:8.2f}")
-    print(f"  HMM decision, 2 hmmlearn score() on 50 samples    {hmm_lib_us:8.2f}   {hmm_lib_us / 35:8.2f}"
-          f"   (numba ×{hmm_lib_us / hmm_fast_us:.0f} faster)")
+    print(
+        f"  HMM decision, 2 hmmlearn score() on 50 samples    {hmm_lib_us:8.2f}   {hmm_lib_us / 35:8.2f}"
+        f"   (numba ×{hmm_lib_us / hmm_fast_us:.0f} faster)"
+    )
     for n, us in sp.items():
         print(f"  SpNN decision, wavelet + forward, {n:4d}-sample prefix {us:8.2f}   {us / 35:8.2f}")
     worst = stat_us + st_np_us + hmm_fast_us + sp[4000]
@@ -141,11 +156,15 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", type=Path, default=None, help="npz of the cohort's segments (reused if present)")
     args = ap.parse_args(argv)
     segs, info = cohort_segments(args.subjects, args.seed, args.cache)
-    print(f"cohort: {info['subjects']} subjects, {info['trials']} trials, {info['samples']} samples, "
-          f"simulated + segmented in {info['simulate_and_segment_s']:.0f} s")
+    print(
+        f"cohort: {info['subjects']} subjects, {info['trials']} trials, {info['samples']} samples, "
+        f"simulated + segmented in {info['simulate_and_segment_s']:.0f} s"
+    )
     for k, a in info["agreement"].items():
-        print(f"  labeller vs truth, {k}: n {a['n']}, accuracy {a['accuracy']:.3f}, κ {a['kappa']:.3f}, "
-              f"confusion {a['confusion']}")
+        print(
+            f"  labeller vs truth, {k}: n {a['n']}, accuracy {a['accuracy']:.3f}, κ {a['kappa']:.3f}, "
+            f"confusion {a['confusion']}"
+        )
     models = training_and_auc(segs)
     online_costs(models, segs)
     return 0

@@ -8,6 +8,7 @@ Path: a smooth 3-turn spiral filling a workspace-sized box (≈ 1 m long), M sam
 Timings: best batch mean of several (see per_call_us).  Exactness is checked by tests/unit/test_geometry.py.
 Run: .venv/bin/python bench/bench_closest_point.py
 """
+
 from __future__ import annotations
 
 import sys
@@ -41,7 +42,7 @@ def per_call_us(fn, pts: np.ndarray, batch: int, reps: int) -> float:
     best = float("inf")
     for r in range(reps):
         i0 = (r * batch) % max(1, len(xs) - batch)
-        bx, by = xs[i0: i0 + batch], ys[i0: i0 + batch]
+        bx, by = xs[i0 : i0 + batch], ys[i0 : i0 + batch]
         t0 = time.perf_counter()
         for x, y in zip(bx, by):
             fn(x, y)
@@ -51,8 +52,10 @@ def per_call_us(fn, pts: np.ndarray, batch: int, reps: int) -> float:
 
 def main() -> None:
     rng = np.random.default_rng(0)
-    print(f"{'M':>7} {'build ms':>9} {'brute µs':>9} {'ours track µs':>14} {'ours rand µs':>13} "
-          f"{'ratio track':>12} {'ratio rand':>11}")
+    print(
+        f"{'M':>7} {'build ms':>9} {'brute µs':>9} {'ours track µs':>14} {'ours rand µs':>13} "
+        f"{'ratio track':>12} {'ratio rand':>11}"
+    )
     Polyline(spiral(100))  # load/compile the kernel outside the timings
     for M in (1_000, 10_000, 100_000):
         pts = spiral(M)
@@ -64,8 +67,10 @@ def main() -> None:
         brute = per_call_us(poly.closest_bruteforce, track, 200 if M <= 10_000 else 50, 20)
         ours_t = per_call_us(poly.closest, track, 1000, 40)
         ours_r = per_call_us(poly.closest, rand, 1000, 40)
-        print(f"{M:>7} {build_ms:>9.1f} {brute:>9.2f} {ours_t:>14.3f} {ours_r:>13.3f} "
-              f"{brute / ours_t:>11.0f}× {brute / ours_r:>10.0f}×")
+        print(
+            f"{M:>7} {build_ms:>9.1f} {brute:>9.2f} {ours_t:>14.3f} {ours_r:>13.3f} "
+            f"{brute / ours_t:>11.0f}× {brute / ours_r:>10.0f}×"
+        )
 
     # the force laws as the loop calls them (guidance includes its closest-point query), M = 10k
     pts = spiral(10_000)
@@ -76,8 +81,10 @@ def main() -> None:
     t_g = per_call_us(lambda x, y: guidance.force(x, y, 0.05, 0.0), track, 1000, 40)
     t_r = per_call_us(lambda x, y: regional.force(x, y, 0.05, 0.0), track, 1000, 40)
     t_0 = per_call_us(lambda x, y: None, track, 1000, 40)  # the lambda's own cost, subtracted
-    print(f"GuidanceConstraint.force (closest + Eq. 2.16–2.18), M = 10k: {t_g - t_0:.3f} µs; "
-          f"RegionalConstraint.force (Eq. 2.19): {t_r - t_0:.3f} µs")
+    print(
+        f"GuidanceConstraint.force (closest + Eq. 2.16–2.18), M = 10k: {t_g - t_0:.3f} µs; "
+        f"RegionalConstraint.force (Eq. 2.19): {t_r - t_0:.3f} µs"
+    )
 
 
 if __name__ == "__main__":

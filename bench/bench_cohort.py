@@ -12,6 +12,7 @@ one transaction per subject) — the three candidates for "what dominates".
 
 The profile is printed for every preset side by side (easy = the first subject model, novice, expert).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -82,9 +83,11 @@ def main() -> None:
     for kind, spec, j in (("path", DEFAULT_PATH_TASKS[0], 0), ("target", DEFAULT_TARGET_TASKS[0], 10)):
         for preset in PRESETS:
             loop_s, hand_s, n = hand_share(spec, j, preset)
-            print(f"profile {kind:6} trial, {preset:6}: {loop_s / n * 1e6:6.1f} µs/step total, hand model "
-                  f"{hand_s / n * 1e6:5.2f} µs/step ({hand_s / loop_s:5.1%}), servo step (device, FOAW, closest "
-                  f"point, force, recorder) {(loop_s - hand_s) / n * 1e6:6.1f} µs/step")
+            print(
+                f"profile {kind:6} trial, {preset:6}: {loop_s / n * 1e6:6.1f} µs/step total, hand model "
+                f"{hand_s / n * 1e6:5.2f} µs/step ({hand_s / loop_s:5.1%}), servo step (device, FOAW, closest "
+                f"point, force, recorder) {(loop_s - hand_s) / n * 1e6:6.1f} µs/step"
+            )
 
 
 def run_cohort_bench(args) -> None:
@@ -102,11 +105,18 @@ def run_cohort_bench(args) -> None:
     n_tasks = len(DEFAULT_PROTOCOL)
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as ex:
-        for _subj, _task, samples, meta in simulate_cohort(args.subjects, args.seed, executor=ex,
-                                                           population=args.preset):
+        for _subj, _task, samples, meta in simulate_cohort(
+            args.subjects, args.seed, executor=ex, population=args.preset
+        ):
             metas.append(meta)
-            pending.append(dict(samples=samples, source="virtual", params={"seed": args.seed},
-                                task_snapshot={"kind": meta["task_kind"], "spec": meta["task_spec"]}))
+            pending.append(
+                dict(
+                    samples=samples,
+                    source="virtual",
+                    params={"seed": args.seed},
+                    task_snapshot={"kind": meta["task_kind"], "spec": meta["task_spec"]},
+                )
+            )
             if meta["task_index"] == n_tasks - 1:  # like backend/cohorts.py: one transaction per subject
                 w0 = time.perf_counter()
                 write_trials(db.engine, pending)
@@ -119,24 +129,35 @@ def run_cohort_bench(args) -> None:
     in_worker = sum(m["wall_time"] for m in metas)
     cpu = sum(m["cpu_time"] for m in metas)
     steps = sum(m["n_samples"] for m in metas)
-    print(f"cohort: {args.subjects} subjects × 20 trials = {len(metas)} trials, {steps} servo steps, "
-          f"{sim:.0f} s simulated ({sum(not m['completed'] for m in metas)} incomplete)")
-    print(f"wall time with {args.workers} workers, storing as it goes: {wall:.1f} s   (goal ≤ 60 s on 2 cores)"
-          f"   os.cpu_count() = {os.cpu_count()}")
-    print(f"× real time overall: {sim / wall:.1f}×   per core (sim / (wall × workers)): "
-          f"{sim / (wall * args.workers):.1f}×   per core from in-worker loop time: {sim / in_worker:.1f}×   "
-          f"(goal ≥ 60× per core)")
-    print(f"CPU time in the workers: {cpu:.1f} s → {sim / cpu:.1f}× real time per CPU-second "
-          f"({cpu / steps * 1e6:.1f} µs CPU per servo step; wall {in_worker / steps * 1e6:.1f} µs — the gap is "
-          f"time the workers were descheduled by other load);  projected wall on {args.workers} idle cores: "
-          f"{cpu / args.workers:.1f} s")
+    print(
+        f"cohort: {args.subjects} subjects × 20 trials = {len(metas)} trials, {steps} servo steps, "
+        f"{sim:.0f} s simulated ({sum(not m['completed'] for m in metas)} incomplete)"
+    )
+    print(
+        f"wall time with {args.workers} workers, storing as it goes: {wall:.1f} s   (goal ≤ 60 s on 2 cores)"
+        f"   os.cpu_count() = {os.cpu_count()}"
+    )
+    print(
+        f"× real time overall: {sim / wall:.1f}×   per core (sim / (wall × workers)): "
+        f"{sim / (wall * args.workers):.1f}×   per core from in-worker loop time: {sim / in_worker:.1f}×   "
+        f"(goal ≥ 60× per core)"
+    )
+    print(
+        f"CPU time in the workers: {cpu:.1f} s → {sim / cpu:.1f}× real time per CPU-second "
+        f"({cpu / steps * 1e6:.1f} µs CPU per servo step; wall {in_worker / steps * 1e6:.1f} µs — the gap is "
+        f"time the workers were descheduled by other load);  projected wall on {args.workers} idle cores: "
+        f"{cpu / args.workers:.1f} s"
+    )
     for m in metas:
         if not m["completed"]:
-            print(f"  incomplete: subject {m['subject']} task {m['task_index']} ({m['task_kind']}) "
-                  f"stopped at the {m['duration']:.0f} s cap")
-    print(f"store writes (parent, one transaction per subject): {store_s:.2f} s for {steps} samples "
-          f"({steps / store_s / 1e6:.2f} M samples/s), {size / 1e6:.1f} MB   = {store_s / wall:.1%} of the wall time")
-
+            print(
+                f"  incomplete: subject {m['subject']} task {m['task_index']} ({m['task_kind']}) "
+                f"stopped at the {m['duration']:.0f} s cap"
+            )
+    print(
+        f"store writes (parent, one transaction per subject): {store_s:.2f} s for {steps} samples "
+        f"({steps / store_s / 1e6:.2f} M samples/s), {size / 1e6:.1f} MB   = {store_s / wall:.1%} of the wall time"
+    )
 
 
 if __name__ == "__main__":

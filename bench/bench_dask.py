@@ -3,6 +3,7 @@
 
     .venv/bin/python bench/bench_dask.py [--subjects 48] [--tasks 20] [--workers 2]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -26,8 +27,10 @@ from device.virtual.cohort import simulate_cohort  # noqa: E402
 
 def run(n: int, specs, ex) -> tuple[float, list[str]]:
     t0 = time.perf_counter()
-    hashes = [hashlib.sha256(np.delete(a, COL["t_cpu"], axis=1).tobytes()).hexdigest()
-              for _, _, a, _ in simulate_cohort(n, 1, specs, ex)]
+    hashes = [
+        hashlib.sha256(np.delete(a, COL["t_cpu"], axis=1).tobytes()).hexdigest()
+        for _, _, a, _ in simulate_cohort(n, 1, specs, ex)
+    ]
     return time.perf_counter() - t0, hashes
 
 
@@ -37,9 +40,11 @@ def main() -> None:
     ap.add_argument("--tasks", type=int, default=20)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    specs = list(DEFAULT_PROTOCOL)[:args.tasks]
-    print(f"{args.subjects} subjects x {len(specs)} tasks, seed 1, {args.workers} workers; "
-          f"load {os.getloadavg()[0]:.1f}, {os.cpu_count()} CPUs")
+    specs = list(DEFAULT_PROTOCOL)[: args.tasks]
+    print(
+        f"{args.subjects} subjects x {len(specs)} tasks, seed 1, {args.workers} workers; "
+        f"load {os.getloadavg()[0]:.1f}, {os.cpu_count()} CPUs"
+    )
     with ProcessPoolExecutor(args.workers) as ex:
         t_pool, h_pool = run(args.subjects, specs, ex)
     print(f"  local process pool: {t_pool:.1f} s wall")
@@ -47,8 +52,10 @@ def main() -> None:
     with dask_executor(workers=args.workers) as ex:
         t_start = time.perf_counter() - t0
         t_dask, h_dask = run(args.subjects, specs, ex)
-    print(f"  Dask LocalCluster:  {t_dask:.1f} s wall (+ {t_start:.1f} s cluster start); "
-          f"ratio {t_dask / t_pool:.2f}x; same trial hashes: {h_dask == h_pool}; load {os.getloadavg()[0]:.1f}")
+    print(
+        f"  Dask LocalCluster:  {t_dask:.1f} s wall (+ {t_start:.1f} s cluster start); "
+        f"ratio {t_dask / t_pool:.2f}x; same trial hashes: {h_dask == h_pool}; load {os.getloadavg()[0]:.1f}"
+    )
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ O(n²) `foaw_naive` (window-by-window numpy check, as the thesis would write it)
 Also the velocity RMS error on the same signal (slow 3-D sinusoid + uniform noise |c| ≤ d = 0.6 mm).
 Timings: best batch mean (see best_batch_us).  Run: .venv/bin/python bench/bench_foaw.py
 """
+
 from __future__ import annotations
 
 import sys
@@ -42,6 +43,7 @@ def run_estimator(est, ys: np.ndarray) -> tuple[float, np.ndarray]:
 
     def step(k):
         out[k] = est.update(rows[k])
+
     return best_batch_us(step, len(rows), 1000), np.array(out)
 
 
@@ -50,9 +52,10 @@ def run_naive(ys: np.ndarray) -> tuple[float, np.ndarray]:
     out = np.empty_like(ys)
 
     def step(k):
-        h = hist[k: k + N_MAX + 1]
+        h = hist[k : k + N_MAX + 1]
         for a in range(3):
             out[k, a] = foaw_naive(h[:, a], N_MIN, N_MAX, D, T)
+
     return best_batch_us(step, len(ys), 50), out
 
 
@@ -68,7 +71,7 @@ def main() -> None:
     skip = N_MAX + 1
 
     def rms(vh):
-        return float(np.sqrt(np.mean((vh[skip:] - v[skip: len(vh)]) ** 2))) * 1e3
+        return float(np.sqrt(np.mean((vh[skip:] - v[skip : len(vh)]) ** 2))) * 1e3
 
     print(f"{'estimator (3 axes)':<26} {'µs/sample':>10} {'× ours':>8} {'RMS err mm/s':>13}")
     print(f"{'FOAW aclab (numba)':<26} {t_ours:>10.2f} {1.0:>8.2f} {rms(v_ours):>13.2f}")

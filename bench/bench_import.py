@@ -6,6 +6,7 @@ passes: every file checked before any is written, then one transaction per trial
 
 --tasks N uses the first N tasks of the default protocol (20 = the whole protocol).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -41,7 +42,7 @@ def main() -> None:
         with db.session() as s, s.begin():
             full = s.query(Protocol).filter_by(name=DEFAULT_PROTOCOL_NAME).one()
             p = Protocol(name="bench")
-            p.items = [ProtocolTask(position=k, task_id=t) for k, t in enumerate(full.task_ids[:args.tasks])]
+            p.items = [ProtocolTask(position=k, task_id=t) for k, t in enumerate(full.task_ids[: args.tasks])]
             s.add(p)
         t0 = time.perf_counter()
         run_cohort(src, args.subjects, args.seed, "bench", workers=args.workers)
@@ -58,8 +59,10 @@ def main() -> None:
         out = import_path(dest, tmp / "study")
         t_imp = time.perf_counter() - t0
         assert out["samples"] == n
-    print(f"study: {args.subjects} subjects x {args.tasks} tasks = {manifest['n_trials']} trials, {n:,} samples, "
-          f"{mb:.1f} MB of Parquet (seed {args.seed}; simulated in {t_sim:.0f} s, not timed below)")
+    print(
+        f"study: {args.subjects} subjects x {args.tasks} tasks = {manifest['n_trials']} trials, {n:,} samples, "
+        f"{mb:.1f} MB of Parquet (seed {args.seed}; simulated in {t_sim:.0f} s, not timed below)"
+    )
     print(f"export: {t_exp:.1f} s = {n / t_exp:,.0f} samples/s")
     print(f"import: {t_imp:.1f} s = {n / t_imp:,.0f} samples/s (check pass + write pass, SQLite)")
     print(f"load: {load:.1f} at the import start, {os.getloadavg()[0]:.1f} after; {os.cpu_count()} CPUs")

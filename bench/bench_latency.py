@@ -19,6 +19,7 @@ Figures printed:
     idle machine.
 Usage: .venv/bin/python bench/bench_latency.py [--seconds 10] [--jumps 30]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -42,8 +43,18 @@ from tests.api.test_runner_fixtures import make_session  # noqa: E402
 from tests.support import chromium_page, live_server, operator_client  # noqa: E402
 
 VIEW = (1280, 900)
-LONG_PATH = dict(start=[-0.07, -0.03, 0.0], end=[0.07, -0.03, 0.0], n_middle=1, scale=0.0, n_obstacles=0,
-                 obstacle_radius=0.004, tube_radius=0.002, K=500.0, D=0.5, seed=1)
+LONG_PATH = dict(
+    start=[-0.07, -0.03, 0.0],
+    end=[0.07, -0.03, 0.0],
+    n_middle=1,
+    scale=0.0,
+    n_obstacles=0,
+    obstacle_radius=0.004,
+    tube_radius=0.002,
+    K=500.0,
+    D=0.5,
+    seed=1,
+)
 
 GENERATOR = """([cx, cy, r, hz, seconds]) => new Promise((resolve) => {
   const ov = document.getElementById('overlay'), t0 = performance.now();
@@ -84,9 +95,11 @@ def headless_trial(base: str, op, seconds: float) -> dict:
     async def drive():
         url = base.replace("http://", "ws://") + f"/ws/s/{sess['token']}/pointer"
         async with websockets.connect(url, additional_headers={"Cookie": cookie}) as w:
+
             async def drain():
                 while True:
                     await w.recv()
+
             reader = asyncio.create_task(drain())
             t0 = time.monotonic()
             seq = 0
@@ -99,7 +112,7 @@ def headless_trial(base: str, op, seconds: float) -> dict:
             op.post(f"/api/sessions/{sess['id']}/pause").raise_for_status()
             reader.cancel()
 
-    th = threading.Thread(target=lambda: asyncio.run(drive()))   # Playwright's loop owns this thread's asyncio
+    th = threading.Thread(target=lambda: asyncio.run(drive()))  # Playwright's loop owns this thread's asyncio
     th.start()
     th.join()
     return op.get(f"/api/runner/sessions/{sess['id']}").json()["last_trial"]["figures"]
@@ -124,8 +137,9 @@ def input_health_trial(page, base, op, mode: str, seconds: float) -> dict:
     sess = make_session(op, kinds=("path",), path_spec=LONG_PATH)
     op.post(f"/api/sessions/{sess['id']}/start", json={"rest_s": 1}).raise_for_status()
     page.goto(base + sess["link"])
-    page.wait_for_function("window.aclab && aclab.epoch > 0 && document.body.dataset.state === 'instructions'",
-                           timeout=30000)
+    page.wait_for_function(
+        "window.aclab && aclab.epoch > 0 && document.body.dataset.state === 'instructions'", timeout=30000
+    )
     ws = Workspace.from_dict(page.evaluate("aclab.workspace"))
     cam = fit_camera(ws, VIEW[0] / VIEW[1])
     px = lambda x, y: plane_to_screen(x, y, *VIEW, cam)  # noqa: E731
@@ -176,7 +190,7 @@ def main() -> int:
                 page.mouse.down()
                 page.mouse.up()
                 page.wait_for_function("document.body.dataset.state === 'running'")
-                t_run = time.monotonic()                 # ≈ trial start (t_sim = 0)
+                t_run = time.monotonic()  # ≈ trial start (t_sim = 0)
                 # 1a) Playwright mouse (CDP input, frame-aligned): small circles r = 3 mm at 1.5 Hz
                 cx, cy = x0 + 0.01, y0
                 phases = {}
@@ -190,14 +204,18 @@ def main() -> int:
                             a = 2 * math.pi * 1.5 * t
                             page.mouse.move(*px(cx + 0.003 * math.cos(a), cy + 0.003 * math.sin(a)))
                             moves += 1
-                    else:   # 1b) PointerEvents dispatched inside the page at 250 Hz (setInterval 4 ms)
+                    else:  # 1b) PointerEvents dispatched inside the page at 250 Hz (setInterval 4 ms)
                         u, v = px(cx, cy)
                         r_px = px(cx + 0.003, cy)[0] - u
                         page.evaluate(GENERATOR, [u, v, r_px, 250, args.seconds])
                     t1 = time.monotonic()
-                    phases[mode] = dict(t0=t0 - t_run, t1=t1 - t_run, moves=moves,
-                                        lat=page.evaluate("aclab.latency.slice()"),
-                                        sent=page.evaluate("aclab.sent") - sent0)
+                    phases[mode] = dict(
+                        t0=t0 - t_run,
+                        t1=t1 - t_run,
+                        moves=moves,
+                        lat=page.evaluate("aclab.latency.slice()"),
+                        sent=page.evaluate("aclab.sent") - sent0,
+                    )
                     time.sleep(0.3)
                 # 2) step latency: hold still, jump 6 mm, wait for the tip to move
                 page.evaluate(STEP_HOOK)
@@ -205,16 +223,20 @@ def main() -> int:
                     ax, ay = (cx, cy) if k % 2 == 0 else (cx + 0.006, cy)
                     bx, by = (cx + 0.006, cy) if k % 2 == 0 else (cx, cy)
                     page.mouse.move(*px(ax, ay))
-                    time.sleep(0.4)                                     # settle
+                    time.sleep(0.4)  # settle
                     tip = page.evaluate("aclab.tip")
-                    page.evaluate(f"window.stepProbe = {{x0: {tip['x']}, y0: {tip['y']}, t0: performance.now(), done: false}}")
+                    page.evaluate(
+                        f"window.stepProbe = {{x0: {tip['x']}, y0: {tip['y']}, t0: performance.now(), done: false}}"
+                    )
                     page.mouse.move(*px(bx, by))
                     time.sleep(0.3)
                 steps = page.evaluate("window.stepLog")
                 # end the trial (pause keeps it as interrupted) and read what the loop recorded
                 op.post(f"/api/sessions/{sess['id']}/pause").raise_for_status()
                 last = op.get(f"/api/runner/sessions/{sess['id']}").json()["last_trial"]
-                health = [input_health_trial(page, base, op, mode, args.seconds) for mode in ("playwright-60", "in-page")]
+                health = [
+                    input_health_trial(page, base, op, mode, args.seconds) for mode in ("playwright-60", "in-page")
+                ]
             trial = op.get(f"/api/trials/{last['id']}").json()
             r = op.get(f"/api/trials/{last['id']}/samples.npz")
             a = np.load(io.BytesIO(r.content))["samples"]
@@ -233,26 +255,40 @@ def main() -> int:
         loop_rate = len(inner) / max(1e-9, dur - 1.0)
         how = f"{ph['moves']} page.mouse.move calls" if mode == "playwright" else "PointerEvent every 4 ms"
         print(f"  [{mode}] {dur:.1f} s of motion, {how}, {ph['sent']} samples sent ({ph['sent'] / dur:.0f}/s)")
-        print(f"    pipeline latency (event → state at page): n={len(lat)}  p50 {pct(lat, 50):.1f} ms  "
-              f"p95 {pct(lat, 95):.1f} ms  max {max(lat) if lat else float('nan'):.1f} ms   (goal p95 ≤ 50 ms)")
-        print(f"    input rate reaching the loop: {loop_rate:.0f} Hz distinct hand positions in the 1 kHz samples"
-              f"   (goal ≥ 100 Hz)")
-    print(f"  step latency (6 mm jump → tip moved ≥ 0.1 mm at page): n={len(steps)}  p50 {pct(steps, 50):.1f} ms  "
-          f"p95 {pct(steps, 95):.1f} ms")
-    print(f"  real-time block over the trial ({len(a)} samples): m = {trial['m']:.7f}  |m − 1| = {abs(trial['m'] - 1):.2e} "
-          f"(goal < 1e-3)  ΔT_real = {1e3 * trial['dt_real']:.5f} ms")
-    print(f"  lag p99 {1e3 * fig['lag_p99']:.3f} ms  max {1e3 * fig['lag_max']:.3f} ms at t = {fig.get('lag_max_t', float('nan')):.2f} s"
-          f" (goal ≤ 10 ms)  deadline misses {int(fig['misses'])} of {len(a)}  SCHED_FIFO: {bool(fig.get('rt_scheduled'))}")
+        print(
+            f"    pipeline latency (event → state at page): n={len(lat)}  p50 {pct(lat, 50):.1f} ms  "
+            f"p95 {pct(lat, 95):.1f} ms  max {max(lat) if lat else float('nan'):.1f} ms   (goal p95 ≤ 50 ms)"
+        )
+        print(
+            f"    input rate reaching the loop: {loop_rate:.0f} Hz distinct hand positions in the 1 kHz samples"
+            f"   (goal ≥ 100 Hz)"
+        )
+    print(
+        f"  step latency (6 mm jump → tip moved ≥ 0.1 mm at page): n={len(steps)}  p50 {pct(steps, 50):.1f} ms  "
+        f"p95 {pct(steps, 95):.1f} ms"
+    )
+    print(
+        f"  real-time block over the trial ({len(a)} samples): m = {trial['m']:.7f}  |m − 1| = {abs(trial['m'] - 1):.2e} "
+        f"(goal < 1e-3)  ΔT_real = {1e3 * trial['dt_real']:.5f} ms"
+    )
+    print(
+        f"  lag p99 {1e3 * fig['lag_p99']:.3f} ms  max {1e3 * fig['lag_max']:.3f} ms at t = {fig.get('lag_max_t', float('nan')):.2f} s"
+        f" (goal ≤ 10 ms)  deadline misses {int(fig['misses'])} of {len(a)}  SCHED_FIFO: {bool(fig.get('rt_scheduled'))}"
+    )
     for h in health:
         i = h["quality"].get("input") or {}
         p5, gap = i.get("rate_p5_hz"), i.get("longest_gap_s")
-        print(f"  input health [{h['mode']}] {h['moves']} moves in {args.seconds:.0f} s, load {h['load'][0]:.1f} → {h['load'][1]:.1f}: "
-              f"distinct updates reaching the loop median {i.get('rate_median_hz')} Hz, p5 {p5} Hz, longest gap "
-              f"{1e3 * gap if gap is not None else float('nan'):.0f} ms, holds {i.get('holds')}, rate-limited jumps "
-              f"{i.get('jumps')}, flags {h['quality'].get('flags')}   (goal p5 ≥ 50 Hz, no gap > 100 ms, in-page, idle machine)")
-    print(f"  same stack, no browser on the cores (Python pointer client, {int(bare['samples'])} samples): "
-          f"|m − 1| = {abs(bare['m'] - 1):.2e}  lag p99 {1e3 * bare['lag_p99']:.3f} ms  max {1e3 * bare['lag_max']:.3f} ms"
-          f"  misses {int(bare['misses'])}")
+        print(
+            f"  input health [{h['mode']}] {h['moves']} moves in {args.seconds:.0f} s, load {h['load'][0]:.1f} → {h['load'][1]:.1f}: "
+            f"distinct updates reaching the loop median {i.get('rate_median_hz')} Hz, p5 {p5} Hz, longest gap "
+            f"{1e3 * gap if gap is not None else float('nan'):.0f} ms, holds {i.get('holds')}, rate-limited jumps "
+            f"{i.get('jumps')}, flags {h['quality'].get('flags')}   (goal p5 ≥ 50 Hz, no gap > 100 ms, in-page, idle machine)"
+        )
+    print(
+        f"  same stack, no browser on the cores (Python pointer client, {int(bare['samples'])} samples): "
+        f"|m − 1| = {abs(bare['m'] - 1):.2e}  lag p99 {1e3 * bare['lag_p99']:.3f} ms  max {1e3 * bare['lag_max']:.3f} ms"
+        f"  misses {int(bare['misses'])}"
+    )
     return 0
 
 

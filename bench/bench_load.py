@@ -4,6 +4,7 @@ the operator, /api/s/{token}/session as a fresh browser), with the live trial's 
 servo process's published figures) measured over each level, and the machine load.
 Usage: .venv/bin/python bench/bench_load.py [--seconds 20] [--levels 10,50,200] [--json out.json]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,24 +36,37 @@ def main() -> int:
         base = proc.base_url
         with operator_client(base) as op:
             for clients in levels:
-                live = start_live_trial(base, op)         # a fresh trial per level: its lag_max covers it
+                live = start_live_trial(base, op)  # a fresh trial per level: its lag_max covers it
                 with PointerDriver(base, live):
                     load_before = os.getloadavg()[0]
                     res = run_load(base, dict(op.cookies), live["sess"]["token"], clients, args.seconds)
                     health = servo_health(base, cookie_of(op), live["sess"]["id"])
                 op.post(f"/api/sessions/{live['sess']['id']}/abort")
                 live["subject"].close()
-                row = {**res.summary(), "servo_lag_max_ms": round(1e3 * health["lag_max"], 2),
-                       "servo_lag_p99_ms": round(1e3 * health["lag_p99"], 2), "servo_misses": health["misses"],
-                       "loadavg_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)]}
+                row = {
+                    **res.summary(),
+                    "servo_lag_max_ms": round(1e3 * health["lag_max"], 2),
+                    "servo_lag_p99_ms": round(1e3 * health["lag_p99"], 2),
+                    "servo_misses": health["misses"],
+                    "loadavg_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
+                }
                 rows.append(row)
-                print(f"{clients:4d} clients: {row['rps']:8.1f} req/s  p50 {row['p50_ms']:8.1f} ms  "
-                      f"p99 {row['p99_ms']:8.1f} ms  5xx {res.server_errors}  timeouts {res.timeouts}  "
-                      f"errors {res.errors}  servo lag max {row['servo_lag_max_ms']:.2f} ms  "
-                      f"load {row['loadavg_1min']}", flush=True)
+                print(
+                    f"{clients:4d} clients: {row['rps']:8.1f} req/s  p50 {row['p50_ms']:8.1f} ms  "
+                    f"p99 {row['p99_ms']:8.1f} ms  5xx {res.server_errors}  timeouts {res.timeouts}  "
+                    f"errors {res.errors}  servo lag max {row['servo_lag_max_ms']:.2f} ms  "
+                    f"load {row['loadavg_1min']}",
+                    flush=True,
+                )
                 time.sleep(1.0)
-    out = {"bench": "bench_load", "seconds": args.seconds, "levels": levels, "cpus": os.cpu_count(),
-           "python": platform.python_version(), "rows": rows}
+    out = {
+        "bench": "bench_load",
+        "seconds": args.seconds,
+        "levels": levels,
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "rows": rows,
+    }
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
     return 0

@@ -5,6 +5,7 @@ the demo page is open in headless Chromium (it keeps its own websocket and draws
 Prints |m − 1| (goal < 1e-3), lag p99 and max (goal never > 10 ms) and deadline misses.
 Run: .venv/bin/python bench/bench_realtime.py [--seconds 60] [--no-browser]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -96,7 +97,7 @@ def main() -> None:
             if early is None and time.monotonic() - t0 > 3:
                 early = httpx.get(base + "/api/demo/state").json()
             if page is not None:
-                page.wait_for_timeout(500)         # let the page run its event loop (draw, websocket)
+                page.wait_for_timeout(500)  # let the page run its event loop (draw, websocket)
             else:
                 time.sleep(0.5)
         stop.set()
@@ -106,21 +107,31 @@ def main() -> None:
         page_f = page.evaluate("aclabDemo.state() && aclabDemo.state().steps") if page is not None else None
         httpx.post(base + "/api/demo/stop", timeout=30)
     m, p99, lmax = s["m"], s["lag_p99"], s["lag_max"]
-    print(f"real-time demo loop for {args.seconds:.0f} s in its servo process beside the uvicorn server; websocket client "
-          f"{stats['frames']} state frames ({stats['frames'] / args.seconds:.1f} Hz), peak |f| "
-          f"{stats['f_max']:.2f} N; Chromium page {'connected' if page_f else 'not used'}; "
-          f"SCHED_FIFO {'on' if s.get('rt_scheduled') else 'not permitted'}")
+    print(
+        f"real-time demo loop for {args.seconds:.0f} s in its servo process beside the uvicorn server; websocket client "
+        f"{stats['frames']} state frames ({stats['frames'] / args.seconds:.1f} Hz), peak |f| "
+        f"{stats['f_max']:.2f} N; Chromium page {'connected' if page_f else 'not used'}; "
+        f"SCHED_FIFO {'on' if s.get('rt_scheduled') else 'not permitted'}"
+    )
     print(f"  samples {s['samples']}  (expected ≈ {args.seconds * 1000:.0f})")
-    print(f"  m = {m:.7f}   |m − 1| = {abs(m - 1):.2e}   (goal < 1e-3)   q = {s['q'] * 1e3:.3f} ms   "
-          f"ΔT_real = {s['dt_real'] * 1e3:.5f} ms")
-    print(f"  lag p99 = {p99 * 1e3:.3f} ms   max = {lmax * 1e3:.3f} ms at t = {s['lag_max_t']:.3f} s   "
-          f"(goal never > 10 ms)")
-    print(f"  machine: load average {load0} at start, hypervisor steal {steal1 - steal0} jiffies "
-          f"({(steal1 - steal0) / max(total1 - total0, 1):.2%} of CPU time) during the run")
+    print(
+        f"  m = {m:.7f}   |m − 1| = {abs(m - 1):.2e}   (goal < 1e-3)   q = {s['q'] * 1e3:.3f} ms   "
+        f"ΔT_real = {s['dt_real'] * 1e3:.5f} ms"
+    )
+    print(
+        f"  lag p99 = {p99 * 1e3:.3f} ms   max = {lmax * 1e3:.3f} ms at t = {s['lag_max_t']:.3f} s   "
+        f"(goal never > 10 ms)"
+    )
+    print(
+        f"  machine: load average {load0} at start, hypervisor steal {steal1 - steal0} jiffies "
+        f"({(steal1 - steal0) / max(total1 - total0, 1):.2%} of CPU time) during the run"
+    )
     if early:
         print(f"  (first 3 s: lag max {early['lag_max'] * 1e3:.3f} ms, misses {early['misses']})")
-    print(f"  deadline misses (step started > 1 ms late) = {s['misses']}  "
-          f"({s['misses'] / max(s['samples'], 1):.3%} of samples)")
+    print(
+        f"  deadline misses (step started > 1 ms late) = {s['misses']}  "
+        f"({s['misses'] / max(s['samples'], 1):.3%} of samples)"
+    )
 
 
 if __name__ == "__main__":

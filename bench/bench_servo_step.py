@@ -8,6 +8,7 @@ to the Python step, the kernel's start-up (loading the cached compiled code) and
 between the two steps' samples (they must agree to 1e-9).
 Run: .venv/bin/python bench/bench_servo_step.py [--steps N]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -70,7 +71,7 @@ def main() -> None:
     dev = SimulatedOmni()
     dev.place_tip(float(pts[0, 0]), float(pts[0, 1]), DEFAULT_WORKSPACE.z_plane)
     constraint = GuidanceConstraint(task.path, task.tube_radius, task.K, task.D)
-    flow = PathFlow(task, start_end=0, end_tol=1e-12)   # the bench runs on past the path's end
+    flow = PathFlow(task, start_end=0, end_tol=1e-12)  # the bench runs on past the path's end
     hand = WeavingHand(pts, 2 * n + warm + 10)
     q_start = tuple(dev.q)
     loop = ServoLoop(dev, constraint, Recorder(), hand, DEFAULT_WORKSPACE, flow=flow)
@@ -94,7 +95,7 @@ def main() -> None:
     probe = SimulatedOmni()
 
     def fk_jacobian():
-        probe._stamp = -1          # invalidate the per-state cache: a fresh encoder read + FK + J
+        probe._stamp = -1  # invalidate the per-state cache: a fresh encoder read + FK + J
         probe.sample()
 
     def read_and_advance(tau):
@@ -119,35 +120,45 @@ def main() -> None:
         "recorder append": time_calls(rec2.append, [(row,)] * k),
     }
     # advance alone = (read + advance) − read, medians
-    parts["torques + aba + Euler (advance)"] = (parts["torques + aba + Euler (advance)"]
-                                                - float(np.median(parts["encoders + FK + Jacobian (pinocchio)"])))
+    parts["torques + aba + Euler (advance)"] = parts["torques + aba + Euler (advance)"] - float(
+        np.median(parts["encoders + FK + Jacobian (pinocchio)"])
+    )
     # batch figures: wall clock and this thread's CPU time over the same number of steps
     w0, c0 = time.perf_counter(), time.thread_time()
     for _ in range(n):
         loop.step()
     wall_us, cpu_us = (time.perf_counter() - w0) / n * 1e6, (time.thread_time() - c0) / n * 1e6
     med = float(np.median(step_us))
-    print(f"servo step, fast mode: {n} steps on the default protocol's first path task "
-          f"(dense path M = {len(pts)} points, tube r = {task.tube_radius * 1e3:.1f} mm, "
-          f"K = {task.K:.0f} N/m); tip outside the tube {outside:.0%} of samples, saturated {sat:.0%}")
-    print(f"  full step  median {med:6.2f} µs   p99 {np.percentile(step_us, 99):6.2f} µs   "
-          f"mean {step_us.mean():6.2f} µs")
+    print(
+        f"servo step, fast mode: {n} steps on the default protocol's first path task "
+        f"(dense path M = {len(pts)} points, tube r = {task.tube_radius * 1e3:.1f} mm, "
+        f"K = {task.K:.0f} N/m); tip outside the tube {outside:.0%} of samples, saturated {sat:.0%}"
+    )
+    print(
+        f"  full step  median {med:6.2f} µs   p99 {np.percentile(step_us, 99):6.2f} µs   mean {step_us.mean():6.2f} µs"
+    )
     print(f"  batch of {n} steps: {wall_us:6.2f} µs/step wall clock, {cpu_us:6.2f} µs/step CPU (this thread)")
-    print(f"  × real time: {1000.0 / cpu_us:6.1f}× per core (CPU time), {1000.0 / wall_us:6.1f}× wall clock, "
-          f"{1000.0 / med:6.1f}× at the median step   (goal ≥ 60×, ≤ 16.7 µs/step)")
+    print(
+        f"  × real time: {1000.0 / cpu_us:6.1f}× per core (CPU time), {1000.0 / wall_us:6.1f}× wall clock, "
+        f"{1000.0 / med:6.1f}× at the median step   (goal ≥ 60×, ≤ 16.7 µs/step)"
+    )
     # ---- the compiled fast step on the same task and hand input -----------------------------------
     from device.fast.runner import FastLoop, HandPlan
 
     def fast_loop():
         d = SimulatedOmni()
         d.reset(q_start)
-        return FastLoop(d, GuidanceConstraint(task.path, task.tube_radius, task.K, task.D),
-                        PathFlow(task, start_end=0, end_tol=1e-12), HandPlan.replay(hand.x, hand.y, -np.ones(len(hand.x))),
-                        DEFAULT_WORKSPACE)
+        return FastLoop(
+            d,
+            GuidanceConstraint(task.path, task.tube_radius, task.K, task.D),
+            PathFlow(task, start_end=0, end_tol=1e-12),
+            HandPlan.replay(hand.x, hand.y, -np.ones(len(hand.x))),
+            DEFAULT_WORKSPACE,
+        )
 
     s0 = time.perf_counter()
     fl = fast_loop()
-    fl.run_chunk(np.empty((1, rec.shape[1])))          # first call: loads the cached compiled kernel
+    fl.run_chunk(np.empty((1, rec.shape[1])))  # first call: loads the cached compiled kernel
     startup = time.perf_counter() - s0
     fl = fast_loop()
     out = np.empty((2 * n + warm, rec.shape[1]))
@@ -157,10 +168,12 @@ def main() -> None:
     ref_all = loop.recorder.to_array()
     cols = [i for i in range(ref_all.shape[1]) if i != COL["t_cpu"]]
     diff = float(np.nanmax(np.abs(out[:got][:, cols] - ref_all[:got][:, cols])))
-    print(f"  compiled fast step (device/fast): {got} steps in one kernel call: {fast_us:6.3f} µs/step CPU "
-          f"(this thread) = {1000.0 / fast_us:7.1f}× real time per core (goal ≥ 500×, ≤ 2 µs/step); "
-          f"{cpu_us / fast_us:5.1f}× faster than the Python step; start-up (cached kernel load) "
-          f"{startup * 1e3:6.1f} ms; max |fast − Python| over the samples {diff:.1e} (must be ≤ 1e-9)")
+    print(
+        f"  compiled fast step (device/fast): {got} steps in one kernel call: {fast_us:6.3f} µs/step CPU "
+        f"(this thread) = {1000.0 / fast_us:7.1f}× real time per core (goal ≥ 500×, ≤ 2 µs/step); "
+        f"{cpu_us / fast_us:5.1f}× faster than the Python step; start-up (cached kernel load) "
+        f"{startup * 1e3:6.1f} ms; max |fast − Python| over the samples {diff:.1e} (must be ≤ 1e-9)"
+    )
     print("  breakdown (median µs per call, same inputs, same run):")
     total = 0.0
     for name, us in parts.items():

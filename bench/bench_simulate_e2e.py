@@ -7,6 +7,7 @@ back from the SQLite file the run wrote (a fresh temporary data folder).  Prints
 
     .venv/bin/python bench/bench_simulate_e2e.py [--subjects 4] [--workers 1] [--seed 1] [--preset novice]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -32,8 +33,20 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="aclab-e2e-") as tmp:
         env = {**os.environ, "ACLAB_DATA_DIR": tmp}
         env.pop("DATABASE_URL", None)
-        cmd = [sys.executable, "-m", "backend.cli", "simulate", "--subjects", str(a.subjects),
-               "--workers", str(a.workers), "--seed", str(a.seed), "--preset", a.preset]
+        cmd = [
+            sys.executable,
+            "-m",
+            "backend.cli",
+            "simulate",
+            "--subjects",
+            str(a.subjects),
+            "--workers",
+            str(a.workers),
+            "--seed",
+            str(a.seed),
+            "--preset",
+            a.preset,
+        ]
         load0 = os.getloadavg()
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         w0 = time.perf_counter()
@@ -45,10 +58,14 @@ def main() -> None:
         with sqlite3.connect(Path(tmp) / "aclab.db") as con:
             n_trials, n_samples = con.execute("SELECT COUNT(*), SUM(n_samples) FROM trials").fetchone()
     sim = n_samples * 1e-3
-    print(f"aclab simulate --subjects {a.subjects} --workers {a.workers} --seed {a.seed} --preset {a.preset}: "
-          f"{n_trials} trials, {sim:.1f} s simulated")
+    print(
+        f"aclab simulate --subjects {a.subjects} --workers {a.workers} --seed {a.seed} --preset {a.preset}: "
+        f"{n_trials} trials, {sim:.1f} s simulated"
+    )
     print(f"  wall {wall:6.1f} s   CPU (whole process tree, start-up included) {cpu:6.1f} s")
-    print(f"  × real time per CPU second: {sim / cpu:6.1f}×   (goal ≥ 200×)   × real time wall clock: {sim / wall:6.1f}×")
+    print(
+        f"  × real time per CPU second: {sim / cpu:6.1f}×   (goal ≥ 200×)   × real time wall clock: {sim / wall:6.1f}×"
+    )
     print(f"  load average (1 min) before {load0[0]:.1f}, after {load1[0]:.1f} on {os.cpu_count()} cores")
 
 

@@ -4,6 +4,7 @@ by side in the same run, the chunk encodings the choice was made from.
 
     .venv/bin/python bench/bench_store.py
 """
+
 from __future__ import annotations
 
 import statistics
@@ -31,8 +32,8 @@ from backend.db.samples import (  # noqa: E402
 )
 from bench.store_synthetic import synthetic_trial  # noqa: E402
 
-RATE = 1000.0                     # samples/s of one trial
-N_MIN = 60_000                    # one trial-minute
+RATE = 1000.0  # samples/s of one trial
+N_MIN = 60_000  # one trial-minute
 ENCODINGS = ["f64", "f64-zlib1", "f64-shuffle-zlib1", "f64-shuffle-zstd3", "f32-shuffle-zstd3"]
 
 
@@ -52,13 +53,17 @@ def _db_bytes(folder: Path) -> int:
 def encodings_table(a: np.ndarray, title: str) -> None:
     print(f"chunk encodings, {title} ({CHUNK_SAMPLES}-sample chunks, {a.shape[1]} channels; * = chosen)")
     print(f"  {'encoding':20s} {'MB/trial-min':>12s} {'encode ms':>10s} {'decode ms':>10s}  exact")
-    chunks = [a[i:i + CHUNK_SAMPLES] for i in range(0, len(a), CHUNK_SAMPLES)]
+    chunks = [a[i : i + CHUNK_SAMPLES] for i in range(0, len(a), CHUNK_SAMPLES)]
     for enc in ENCODINGS:
         blobs = [encode_chunk(c, enc) for c in chunks]
         enc_ms = _median_ms(lambda: [encode_chunk(c, enc) for c in chunks], 3)
         dec_ms = _median_ms(lambda: [decode_chunk(b, len(c), a.shape[1], enc) for b, c in zip(blobs, chunks)], 3)
         back = np.concatenate([decode_chunk(b, len(c), a.shape[1], enc) for b, c in zip(blobs, chunks)])
-        mark = "bitwise" if np.array_equal(back, a) else f"max rel {np.max(np.abs(back - a) / np.maximum(np.abs(a), 1e-300)):.1e}"
+        mark = (
+            "bitwise"
+            if np.array_equal(back, a)
+            else f"max rel {np.max(np.abs(back - a) / np.maximum(np.abs(a), 1e-300)):.1e}"
+        )
         star = " *" if enc == DEFAULT_ENCODING else ""
         print(f"  {enc + star:20s} {sum(map(len, blobs)) / 1e6:12.2f} {enc_ms:10.1f} {dec_ms:10.1f}  {mark}")
 
@@ -83,9 +88,10 @@ def main() -> None:
     if sim is not None:
         n = len(sim)
         reps = -(-N_MIN // n)
-        encodings_table(np.concatenate([sim] * reps)[:N_MIN] if n < N_MIN else sim[:N_MIN],
-                        f"a virtual subject's path trial through the simulated Omni ({n / 1e3:.1f} s, "
-                        "repeated to one minute)")
+        encodings_table(
+            np.concatenate([sim] * reps)[:N_MIN] if n < N_MIN else sim[:N_MIN],
+            f"a virtual subject's path trial through the simulated Omni ({n / 1e3:.1f} s, repeated to one minute)",
+        )
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         db = Database(f"sqlite:///{folder / 'bench.db'}")
@@ -101,30 +107,36 @@ def main() -> None:
         for _ in range(n_trials):
             w = TrialWriter.open(db.url, task_id=task_id, source="virtual")
             for i in range(0, N_MIN, CHUNK_SAMPLES):
-                w.write_chunk(a[i:i + CHUNK_SAMPLES])
+                w.write_chunk(a[i : i + CHUNK_SAMPLES])
             w.finish("completed", m=1.0, q=0.0, dt_real=1e-3)
             ids.append(w.trial_id)
         dt = time.perf_counter() - t0
         rate = n_trials * N_MIN / dt
         commits = n_trials * N_MIN / CHUNK_SAMPLES
         print(f"\nincremental write ({DEFAULT_ENCODING}, WAL, synchronous=NORMAL, one commit per chunk):")
-        print(f"  {rate:,.0f} samples/s = {rate / RATE:.0f}x one 1 kHz trial (goal >= 50x); "
-              f"{commits / dt:,.0f} commits/s; {1e3 * dt / commits:.2f} ms per chunk")
-        with db.engine.connect() as conn:               # checkpoint so the main file holds everything
+        print(
+            f"  {rate:,.0f} samples/s = {rate / RATE:.0f}x one 1 kHz trial (goal >= 50x); "
+            f"{commits / dt:,.0f} commits/s; {1e3 * dt / commits:.2f} ms per chunk"
+        )
+        with db.engine.connect() as conn:  # checkpoint so the main file holds everything
             conn.exec_driver_sql("PRAGMA wal_checkpoint(TRUNCATE)")
         per_min = (_db_bytes(folder) - base) / n_trials
-        print(f"  database bytes per trial-minute: {per_min / 1e6:.2f} MB "
-              f"(raw float64 would be {N_MIN * a.shape[1] * 8 / 1e6:.2f} MB)")
+        print(
+            f"  database bytes per trial-minute: {per_min / 1e6:.2f} MB "
+            f"(raw float64 would be {N_MIN * a.shape[1] * 8 / 1e6:.2f} MB)"
+        )
 
         # bulk write (virtual cohorts): whole trials in one transaction
         t0 = time.perf_counter()
         write_trials(db, [dict(samples=a, task_id=task_id, source="virtual") for _ in range(4)])
         dt = time.perf_counter() - t0
-        print(f"bulk write (4 trials, one transaction): {4 * N_MIN / dt:,.0f} samples/s = "
-              f"{4 * N_MIN / dt / RATE:.0f}x real time")
+        print(
+            f"bulk write (4 trials, one transaction): {4 * N_MIN / dt:,.0f} samples/s = "
+            f"{4 * N_MIN / dt / RATE:.0f}x real time"
+        )
 
         # read back a 60 s trial
-        read_samples(db.url, ids[0])                   # warm the engine
+        read_samples(db.url, ids[0])  # warm the engine
         ms = _median_ms(lambda: read_samples(db.url, ids[-1]), 15)
         assert np.array_equal(read_samples(db.url, ids[-1]), a)
         print(f"read one 60 s trial back ((60000, 33) float64): median {ms:.1f} ms (goal <= 50 ms)")

@@ -2,6 +2,7 @@
 previous one is answered, for `seconds`, on a mix of /api/health (anonymous), /api/tasks (operator) and
 /api/s/{token}/session (the subject link, cookie-less as a fresh browser) — shared by the load test in the
 suite and bench/bench_load.py."""
+
 from __future__ import annotations
 
 import asyncio
@@ -10,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-TIMEOUT_S = 30.0          # the old failure mode: a 30 s freeze, then 500
+TIMEOUT_S = 30.0  # the old failure mode: a 30 s freeze, then 500
 
 
 @dataclass
@@ -33,11 +34,19 @@ class LoadResult:
 
     def summary(self) -> dict:
         lat = np.array(self.latencies) if self.latencies else np.zeros(1)
-        return {"clients": self.clients, "seconds": self.seconds, "requests": self.n,
-                "rps": round(self.n / self.seconds, 1), "p50_ms": round(1e3 * float(np.percentile(lat, 50)), 1),
-                "p99_ms": round(1e3 * float(np.percentile(lat, 99)), 1),
-                "max_ms": round(1e3 * float(lat.max()), 1), "status": dict(sorted(self.status.items())),
-                "timeouts": self.timeouts, "errors": self.errors, "error_kinds": self.error_kinds}
+        return {
+            "clients": self.clients,
+            "seconds": self.seconds,
+            "requests": self.n,
+            "rps": round(self.n / self.seconds, 1),
+            "p50_ms": round(1e3 * float(np.percentile(lat, 50)), 1),
+            "p99_ms": round(1e3 * float(np.percentile(lat, 99)), 1),
+            "max_ms": round(1e3 * float(lat.max()), 1),
+            "status": dict(sorted(self.status.items())),
+            "timeouts": self.timeouts,
+            "errors": self.errors,
+            "error_kinds": self.error_kinds,
+        }
 
 
 class _Conn:

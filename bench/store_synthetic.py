@@ -1,6 +1,7 @@
 """Synthetic but recording-like 1 kHz trial rows (for bench_store.py and tests/unit/test_store.py):
 smooth joint/tip/hand trajectories with encoder quantisation and FOAW-like velocity noise, force bursts
 that are exactly zero between contacts, integer codes for element/intent/phase, a CPU clock with jitter."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,7 +16,7 @@ def synthetic_trial(n: int, seed: int = 0) -> np.ndarray:
     col = {name: i for i, name in enumerate(CHANNEL_NAMES)}
     a[:, col["t_sim"]] = t
     a[:, col["t_cpu"]] = 1234.5 + t + np.cumsum(rng.normal(0, 2e-6, n))
-    enc = 2 * np.pi / 15000                                       # encoder quantum (rad)
+    enc = 2 * np.pi / 15000  # encoder quantum (rad)
     for k in range(3):
         q = 0.3 * np.sin(2 * np.pi * (0.2 + 0.05 * k) * t + k)
         a[:, col[f"q{k}"]] = np.round(q / enc) * enc
@@ -27,7 +28,7 @@ def synthetic_trial(n: int, seed: int = 0) -> np.ndarray:
     a[:, col["vy"]] = grad(y) + rng.normal(0, 1e-3, n)
     a[:, col["vz"]] = rng.normal(0, 1e-4, n)
     a[:, col["hx"]], a[:, col["hy"]], a[:, col["hz"]] = x + 1e-3, y - 1e-3, 0.0
-    contact = (np.sin(2 * np.pi * 0.5 * t) > 0.6)
+    contact = np.sin(2 * np.pi * 0.5 * t) > 0.6
     pen = np.where(contact, 1e-3 * (np.sin(2 * np.pi * 0.5 * t) - 0.6), 0.0)
     a[:, col["fx"]] = 500 * pen * 0.8
     a[:, col["fy"]] = -500 * pen * 0.6

@@ -16,6 +16,7 @@ recorded interaction force).  Positive K (attractive behaviour, Fig. 2.13); ẋ_
 penetration > 0 for both kinds.  A NaN/inf position or velocity gives zero force (and penetration 0,
 x_eq = the last valid one): never a wild force.  Python floats only: called per sample from the 1 kHz loop.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,12 +28,12 @@ from device.geometry import Polyline, Wall
 
 @dataclass(slots=True)
 class ConstraintOutput:
-    fx: float           # N, constraint force on the tip (task plane)
+    fx: float  # N, constraint force on the tip (task plane)
     fy: float
-    qx: float           # m, x_eq: closest point of the constraint geometry
+    qx: float  # m, x_eq: closest point of the constraint geometry
     qy: float
     penetration: float  # m, signed: > 0 when the constraint is violated
-    element: int        # guidance: nearest obstacle (−1, set by the caller); regional: active wall (−1 none)
+    element: int  # guidance: nearest obstacle (−1, set by the caller); regional: active wall (−1 none)
 
 
 class Constraint(Protocol):
@@ -89,8 +90,7 @@ class GuidanceConstraint:
             return ConstraintOutput(0.0, 0.0, qx, qy, pen, self.element)
         # x − x_eq − r π = (d − r) π  with π = (x − x_eq)/d
         k = self.K * pen / d
-        return ConstraintOutput(-k * (x - qx) - self.D * vx, -k * (y - qy) - self.D * vy, qx, qy, pen,
-                                self.element)
+        return ConstraintOutput(-k * (x - qx) - self.D * vx, -k * (y - qy) - self.D * vy, qx, qy, pen, self.element)
 
 
 class RegionalConstraint:

@@ -9,27 +9,50 @@ every page takes these facts from here.
 
 Plain data only (no numpy, no I/O): cheap to import anywhere, including the 1 kHz servo process.
 """
+
 from __future__ import annotations
 
 from enum import IntEnum, StrEnum
 
-FS = 1000.0                # Hz, servo sampling rate (1 kHz)
-T = 1.0 / FS               # s, servo sample period (== 1e-3 exactly in float64)
-CHUNK_SAMPLES = 250        # samples per stored chunk (250 ms: a kill -9 loses < ~0.5 s)
+FS = 1000.0  # Hz, servo sampling rate (1 kHz)
+T = 1.0 / FS  # s, servo sample period (== 1e-3 exactly in float64)
+CHUNK_SAMPLES = 250  # samples per stored chunk (250 ms: a kill -9 loses < ~0.5 s)
 DEFAULT_PROTOCOL_NAME = "thesis-default"
 
 CHANNELS: tuple[tuple[str, str], ...] = (
-    ("t_sim", "s"), ("t_cpu", "s"),
-    ("q0", "rad"), ("q1", "rad"), ("q2", "rad"),
-    ("x", "m"), ("y", "m"), ("z", "m"),
-    ("vx", "m/s"), ("vy", "m/s"), ("vz", "m/s"),
-    ("hx", "m"), ("hy", "m"), ("hz", "m"),
-    ("fx", "N"), ("fy", "N"), ("fz", "N"),
-    ("fbx", "N"), ("fby", "N"), ("fbz", "N"),
-    ("tau_cmd0", "N·m"), ("tau_cmd1", "N·m"), ("tau_cmd2", "N·m"),
-    ("tau0", "N·m"), ("tau1", "N·m"), ("tau2", "N·m"),
+    ("t_sim", "s"),
+    ("t_cpu", "s"),
+    ("q0", "rad"),
+    ("q1", "rad"),
+    ("q2", "rad"),
+    ("x", "m"),
+    ("y", "m"),
+    ("z", "m"),
+    ("vx", "m/s"),
+    ("vy", "m/s"),
+    ("vz", "m/s"),
+    ("hx", "m"),
+    ("hy", "m"),
+    ("hz", "m"),
+    ("fx", "N"),
+    ("fy", "N"),
+    ("fz", "N"),
+    ("fbx", "N"),
+    ("fby", "N"),
+    ("fbz", "N"),
+    ("tau_cmd0", "N·m"),
+    ("tau_cmd1", "N·m"),
+    ("tau_cmd2", "N·m"),
+    ("tau0", "N·m"),
+    ("tau1", "N·m"),
+    ("tau2", "N·m"),
     ("saturated", "1"),
-    ("penetration", "m"), ("element", "1"), ("xeq_x", "m"), ("xeq_y", "m"), ("intent", "1"), ("phase", "1"),
+    ("penetration", "m"),
+    ("element", "1"),
+    ("xeq_x", "m"),
+    ("xeq_y", "m"),
+    ("intent", "1"),
+    ("phase", "1"),
 )
 CHANNEL_NAMES: tuple[str, ...] = tuple(name for name, _ in CHANNELS)
 N_CHANNELS = len(CHANNELS)
@@ -39,8 +62,8 @@ COL: dict[str, int] = {name: i for i, name in enumerate(CHANNEL_NAMES)}
 class TaskKind(StrEnum):
     """The two task designs (thesis §2.2.1.1); the value is what the store and the API carry."""
 
-    PATH = "path"          # path-following
-    TARGET = "target"      # target-reaching
+    PATH = "path"  # path-following
+    TARGET = "target"  # target-reaching
 
 
 TASK_KINDS: frozenset[str] = frozenset(k.value for k in TaskKind)
@@ -49,13 +72,13 @@ TASK_KINDS: frozenset[str] = frozenset(k.value for k in TaskKind)
 class Phase(IntEnum):
     """Task-flow phase codes (device/task_flow.py), recorded in the `phase` channel."""
 
-    NONE = 0               # no flow (free demo)
-    START = 1              # path: bring the pointer to the chosen start end
-    FOLLOW = 2             # path: guidance constraint enforced
-    CENTRE = 3             # target: go to the centre
-    REACH = 4              # target: reach the active target
-    HOLD = 5               # target: hold on it
-    RETURN = 6             # target: back to the centre
+    NONE = 0  # no flow (free demo)
+    START = 1  # path: bring the pointer to the chosen start end
+    FOLLOW = 2  # path: guidance constraint enforced
+    CENTRE = 3  # target: go to the centre
+    REACH = 4  # target: reach the active target
+    HOLD = 5  # target: hold on it
+    RETURN = 6  # target: back to the centre
     DONE = 7
 
     @property
@@ -66,21 +89,24 @@ class Phase(IntEnum):
 class SessionState(StrEnum):
     """States of a running session (backend/runner/live_session.py)."""
 
-    WAITING = "waiting"            # the operator has not started it
+    WAITING = "waiting"  # the operator has not started it
     INSTRUCTIONS = "instructions"  # before each trial
     CHOOSE_START = "choose_start"  # path-following: the subject clicks either end
-    RUNNING = "running"            # a trial runs
-    REST = "rest"                  # between the blocks
-    PAUSED = "paused"              # by the operator
+    RUNNING = "running"  # a trial runs
+    REST = "rest"  # between the blocks
+    PAUSED = "paused"  # by the operator
     COMPLETED = "completed"
     ABORTED = "aborted"
-    REVOKED = "revoked"            # its link was revoked: nothing more runs
+    REVOKED = "revoked"  # its link was revoked: nothing more runs
 
 
 def contract_dict() -> dict:
     """The contract as JSON-ready data (served by GET /api/contract)."""
     return {
-        "T": T, "fs": FS, "chunk_samples": CHUNK_SAMPLES, "default_protocol": DEFAULT_PROTOCOL_NAME,
+        "T": T,
+        "fs": FS,
+        "chunk_samples": CHUNK_SAMPLES,
+        "default_protocol": DEFAULT_PROTOCOL_NAME,
         "channels": [{"name": n, "unit": u} for n, u in CHANNELS],
         "task_kinds": {k.name: k.value for k in TaskKind},
         "phases": {p.name: int(p) for p in Phase},

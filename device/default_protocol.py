@@ -6,12 +6,19 @@ points scattered by 6–15 mm), tube width r (0.5–2 mm); target-reaching — n
 centre–target distance R (15–32 mm), constraint strength K (0.3–1.5 N/mm).  Seeds fixed: the same
 protocol everywhere, forever.
 """
+
 from __future__ import annotations
 
 from device.contract import DEFAULT_PROTOCOL_NAME
 from device.tasks import PathTaskSpec, TargetTaskSpec
 
-__all__ = ["DEFAULT_PROTOCOL", "DEFAULT_PROTOCOL_NAME", "DEFAULT_PATH_TASKS", "DEFAULT_TARGET_TASKS", "DEFAULT_TASK_NAMES"]
+__all__ = [
+    "DEFAULT_PROTOCOL",
+    "DEFAULT_PROTOCOL_NAME",
+    "DEFAULT_PATH_TASKS",
+    "DEFAULT_TARGET_TASKS",
+    "DEFAULT_TASK_NAMES",
+]
 
 MM = 1e-3
 CENTRE_Y = -32.5 * MM
@@ -47,22 +54,38 @@ _TARGETS = [
     (7, 28, 4, 0.8, 1.0, 210),
 ]
 
-PATH_DAMPING = 0.5     # N·s/m
-TARGET_DAMPING = 0.5   # N·s/m
+PATH_DAMPING = 0.5  # N·s/m
+TARGET_DAMPING = 0.5  # N·s/m
 
 DEFAULT_PATH_TASKS = [
-    PathTaskSpec(start=(sx * MM, sy * MM, 0.0), end=(ex * MM, ey * MM, 0.0), n_middle=nm, scale=s * MM,
-                 n_obstacles=no, obstacle_radius=ro * MM, tube_radius=r * MM, K=k * 1e3, D=PATH_DAMPING,
-                 seed=seed)
+    PathTaskSpec(
+        start=(sx * MM, sy * MM, 0.0),
+        end=(ex * MM, ey * MM, 0.0),
+        n_middle=nm,
+        scale=s * MM,
+        n_obstacles=no,
+        obstacle_radius=ro * MM,
+        tube_radius=r * MM,
+        K=k * 1e3,
+        D=PATH_DAMPING,
+        seed=seed,
+    )
     for (sx, sy), (ex, ey), nm, s, no, ro, r, k, seed in _PATHS
 ]
 DEFAULT_TARGET_TASKS = [
-    TargetTaskSpec(centre=(0.0, CENTRE_Y), n_targets=n, radius=R * MM, d_helpful=dh * MM,
-                   d_not_helpful=dnh * MM, K=k * 1e3, D=TARGET_DAMPING, seed=seed)
+    TargetTaskSpec(
+        centre=(0.0, CENTRE_Y),
+        n_targets=n,
+        radius=R * MM,
+        d_helpful=dh * MM,
+        d_not_helpful=dnh * MM,
+        K=k * 1e3,
+        D=TARGET_DAMPING,
+        seed=seed,
+    )
     for n, R, dh, dnh, k, seed in _TARGETS
 ]
 DEFAULT_PROTOCOL: list[PathTaskSpec | TargetTaskSpec] = DEFAULT_PATH_TASKS + DEFAULT_TARGET_TASKS
-DEFAULT_TASK_NAMES: list[str] = (
-    [f"path {i + 1:02d}: {p[4]} obstacles R{p[5]} mm, r {p[6]} mm" for i, p in enumerate(_PATHS)]
-    + [f"target {i + 1:02d}: {t[0]} targets R{t[1]} mm, K {t[4]} N/mm" for i, t in enumerate(_TARGETS)]
-)
+DEFAULT_TASK_NAMES: list[str] = [
+    f"path {i + 1:02d}: {p[4]} obstacles R{p[5]} mm, r {p[6]} mm" for i, p in enumerate(_PATHS)
+] + [f"target {i + 1:02d}: {t[0]} targets R{t[1]} mm, K {t[4]} N/mm" for i, t in enumerate(_TARGETS)]

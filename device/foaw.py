@@ -22,6 +22,7 @@ the weights n − 2i sum to zero, and avoids cancellation).  Once the bounds cro
 pass, so the pass stops early.  The history is a doubled ring buffer (each sample written at p and p+L)
 so the window is one contiguous run; the kernel is numba, compiled/warmed at construction.
 """
+
 from __future__ import annotations
 
 import math
@@ -104,8 +105,11 @@ def _push_axis(buf, st, par, a, head, x):
 @njit(cache=True)
 def _update3(buf, st, par, x0, x1, x2):
     head = _advance(buf, st)
-    v = (_push_axis(buf, st, par, 0, head, x0), _push_axis(buf, st, par, 1, head, x1),
-         _push_axis(buf, st, par, 2, head, x2))
+    v = (
+        _push_axis(buf, st, par, 0, head, x0),
+        _push_axis(buf, st, par, 1, head, x1),
+        _push_axis(buf, st, par, 2, head, x2),
+    )
     st[4] = 1
     return v
 
@@ -149,8 +153,15 @@ class FOAW:
         (the step list under Eq. 2.12).  Both readings are explained in docs/method.md §3.
     """
 
-    def __init__(self, n_min: int = 50, n_max: int = 100, d: float = 6e-4, T: float = SAMPLE_T, dims: int = 3,
-                 first_failure: bool = False):
+    def __init__(
+        self,
+        n_min: int = 50,
+        n_max: int = 100,
+        d: float = 6e-4,
+        T: float = SAMPLE_T,
+        dims: int = 3,
+        first_failure: bool = False,
+    ):
         _check_params(n_min, n_max, d, T, dims)
         self.n_min, self.n_max, self.d, self.T, self.dims = int(n_min), int(n_max), float(d), float(T), int(dims)
         self.first_failure = bool(first_failure)
@@ -203,8 +214,16 @@ class FOAW:
         return tuple(self._st[_ST_WINDOWS:].tolist())
 
 
-def foaw_naive(history: np.ndarray, n_min: int, n_max: int, d: float, T: float, *,
-               first_failure: bool = False, return_window: bool = False):
+def foaw_naive(
+    history: np.ndarray,
+    n_min: int,
+    n_max: int,
+    d: float,
+    T: float,
+    *,
+    first_failure: bool = False,
+    return_window: bool = False,
+):
     """Direct O(n²) FOAW on `history` (oldest first, history[-1] = y_k, at least n_max+1 samples).
 
     Checks Eq. 2.11 window by window with numpy and returns the Eq. 2.13 slope (and the window if

@@ -22,6 +22,7 @@ cKDTree indexes points, not segments, and costs ~10 µs per call from Python).  
 (no `nogil`), so the traversal stack kept inside the index array is safe when threads share a Polyline
 (they then share the warm-start hint too: still exact, only slower).
 """
+
 from __future__ import annotations
 
 import math
@@ -167,12 +168,13 @@ def _build_boxes(points: np.ndarray, nseg: int) -> tuple[np.ndarray, int]:
     """Implicit heap of boxes (xmin, ymin, xmax, ymax); returns (boxes, index of the first leaf)."""
     n_leaves = -(-nseg // LEAF)
     n_leaves2 = 1 << max(0, (n_leaves - 1).bit_length())
-    a, b = points[:nseg], points[1: nseg + 1]
+    a, b = points[:nseg], points[1 : nseg + 1]
     lo = np.full((n_leaves2 * LEAF, 2), np.inf)
     hi = np.full((n_leaves2 * LEAF, 2), -np.inf)
     lo[:nseg], hi[:nseg] = np.minimum(a, b), np.maximum(a, b)
-    level = np.concatenate([lo.reshape(n_leaves2, LEAF, 2).min(axis=1), hi.reshape(n_leaves2, LEAF, 2).max(axis=1)],
-                           axis=1)
+    level = np.concatenate(
+        [lo.reshape(n_leaves2, LEAF, 2).min(axis=1), hi.reshape(n_leaves2, LEAF, 2).max(axis=1)], axis=1
+    )
     levels = [level]
     while len(level) > 1:
         left, right = level[0::2], level[1::2]
@@ -206,8 +208,8 @@ class Polyline:
         hdr = clr_row + n_leaves * CLR_W // 5
         self._geo = np.zeros((hdr + 2, 5))
         self._geo[:nseg] = seg
-        self._geo[nseg: nseg + len(box), :4] = box
-        self._geo[clr_row: hdr] = clr.reshape(-1, 5)
+        self._geo[nseg : nseg + len(box), :4] = box
+        self._geo[clr_row:hdr] = clr.reshape(-1, 5)
         self._geo[hdr] = (-1, first_leaf, nseg, len(box), clr_row)
         self._geo[hdr + 1, 0] = depth
         self._hint = (hdr, 0)

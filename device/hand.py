@@ -14,12 +14,13 @@ The servo loop (device/loop.py) clamps the hand input to the workspace box, so a
 off the canvas, a virtual subject's bug) cannot pull the tip out with a huge unsaturated hand force, and
 treats a NaN/inf hand as released.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 HAND_STIFFNESS = 400.0  # N/m  (ASSUMED)
-HAND_DAMPING = 5.0      # N·s/m (ASSUMED)
+HAND_DAMPING = 5.0  # N·s/m (ASSUMED)
 
 
 @dataclass

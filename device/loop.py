@@ -21,6 +21,7 @@ stop(): no process-wide change outlives the runner).  `on_step(runner)` is the r
 hook, called from the servo thread after each sample is booked (e.g. to publish state); returning True
 stops the loop.
 """
+
 from __future__ import annotations
 
 import math
@@ -39,17 +40,44 @@ from device.realtime import RealTimeFit
 from device.recorder import Recorder
 from device.workspace import Workspace
 
-T_SERVO = T               # s (device/contract.py)
+T_SERVO = T  # s (device/contract.py)
 BOUNDARY_STIFFNESS = 2000.0  # N/m, workspace boundary spring (ASSUMED; ≈ the Omni's max stiffness)
-HAND_LIMIT = 1.0          # m: |hand| beyond this (or NaN/inf) is not a hand position: released
+HAND_LIMIT = 1.0  # m: |hand| beyond this (or NaN/inf) is not a hand position: released
 
 
 class LoopState:
     """The latest sample, readable by hand inputs (virtual subjects), the task view and the demo."""
 
-    __slots__ = ("t", "t_cpu", "q", "x", "y", "z", "vx", "vy", "vz", "hx", "hy", "hz", "fx", "fy",
-                 "fbx", "fby", "fbz", "f", "penetration", "element", "xeq_x", "xeq_y", "intent", "phase",
-                 "saturated", "steps", "lag", "done")
+    __slots__ = (
+        "t",
+        "t_cpu",
+        "q",
+        "x",
+        "y",
+        "z",
+        "vx",
+        "vy",
+        "vz",
+        "hx",
+        "hy",
+        "hz",
+        "fx",
+        "fy",
+        "fbx",
+        "fby",
+        "fbz",
+        "f",
+        "penetration",
+        "element",
+        "xeq_x",
+        "xeq_y",
+        "intent",
+        "phase",
+        "saturated",
+        "steps",
+        "lag",
+        "done",
+    )
 
     def __init__(self) -> None:
         self.t = self.t_cpu = self.lag = 0.0
@@ -96,9 +124,18 @@ class FixedHand:
 class ServoLoop:
     """One 1 kHz servo step over a HapticDevice, a constraint, a hand input and an optional task flow."""
 
-    def __init__(self, device, constraint, recorder: Recorder, hand: HandInput, workspace: Workspace,
-                 flow: TaskFlow | None = None, velocity=None, dt: float = T_SERVO,
-                 boundary_stiffness: float = BOUNDARY_STIFFNESS):
+    def __init__(
+        self,
+        device,
+        constraint,
+        recorder: Recorder,
+        hand: HandInput,
+        workspace: Workspace,
+        flow: TaskFlow | None = None,
+        velocity=None,
+        dt: float = T_SERVO,
+        boundary_stiffness: float = BOUNDARY_STIFFNESS,
+    ):
         self.device = device
         self.constraint = constraint
         self.recorder = recorder
@@ -110,8 +147,14 @@ class ServoLoop:
         self.k_b = float(boundary_stiffness)
         self.state = LoopState()
         self._tau_max = tuple(float(t) for t in workspace.tau_max)
-        self._box = (workspace.x_min, workspace.x_max, workspace.y_min, workspace.y_max,
-                     workspace.z_min, workspace.z_max)
+        self._box = (
+            workspace.x_min,
+            workspace.x_max,
+            workspace.y_min,
+            workspace.y_max,
+            workspace.z_min,
+            workspace.z_max,
+        )
         self._z_plane = workspace.z_plane
         self._sample = getattr(device, "sample", None) or self._sample_protocol
         # simulated devices take the hand input; on a real device the hand holds the stylus itself
@@ -142,17 +185,17 @@ class ServoLoop:
         (q0, q1, q2), (x, y, z), J = self._sample()
         if math.isfinite(x + y + z):
             if self._fresh:
-                self.velocity.reset((x, y, z))   # start-up fill with the first sample (no spike)
+                self.velocity.reset((x, y, z))  # start-up fill with the first sample (no spike)
                 self._fresh = False
             vx, vy, vz = self.velocity.update((x, y, z))
-        else:                                    # a bad reading never enters the velocity history
+        else:  # a bad reading never enters the velocity history
             vx = vy = vz = math.nan
         st.t, st.x, st.y, st.z, st.vx, st.vy, st.vz = t, x, y, z, vx, vy, vz
 
         hx, hy, intent = self.hand.hand(t, st)
         x0, x1, y0, y1, z0, z1 = self._box
         hand_ok = -HAND_LIMIT < hx < HAND_LIMIT and -HAND_LIMIT < hy < HAND_LIMIT  # False for NaN/inf
-        if hand_ok:   # clamp to the workspace box (see device/hand.py)
+        if hand_ok:  # clamp to the workspace box (see device/hand.py)
             hx = x0 if hx < x0 else (x1 if hx > x1 else hx)
             hy = y0 if hy < y0 else (y1 if hy > y1 else hy)
             hz = self._z_plane
@@ -193,9 +236,43 @@ class ServoLoop:
 
         phase = flow.phase if flow is not None else 0
         t_cpu = now - self.t0_cpu
-        self.recorder.append((t, t_cpu, q0, q1, q2, x, y, z, vx, vy, vz, hx, hy, hz, fx, fy, 0.0,
-                              fbx, fby, fbz, c0, c1, c2, a0, a1, a2, float(sat), pen, float(element),
-                              qx, qy, float(intent), float(phase)))
+        self.recorder.append(
+            (
+                t,
+                t_cpu,
+                q0,
+                q1,
+                q2,
+                x,
+                y,
+                z,
+                vx,
+                vy,
+                vz,
+                hx,
+                hy,
+                hz,
+                fx,
+                fy,
+                0.0,
+                fbx,
+                fby,
+                fbz,
+                c0,
+                c1,
+                c2,
+                a0,
+                a1,
+                a2,
+                float(sat),
+                pen,
+                float(element),
+                qx,
+                qy,
+                float(intent),
+                float(phase),
+            )
+        )
         st.t_cpu, st.q, st.hx, st.hy, st.hz = t_cpu, (q0, q1, q2), hx, hy, hz
         st.fx, st.fy, st.fbx, st.fby, st.fbz = fx, fy, fbx, fby, fbz
         st.f = math.sqrt(fx * fx + fy * fy)
@@ -208,7 +285,7 @@ class ServoLoop:
 
 def request_fifo(priority: int) -> bool:
     """SCHED_FIFO at `priority` for the calling thread when the OS allows it (root/CAP_SYS_NICE on Linux)."""
-    if not hasattr(os, "sched_setscheduler"):   # not Linux: no such scheduler call
+    if not hasattr(os, "sched_setscheduler"):  # not Linux: no such scheduler call
         return False
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
@@ -217,8 +294,12 @@ def request_fifo(priority: int) -> bool:
         return False
 
 
-def run_fast(loop: ServoLoop, n_steps: int | None = None,
-             until: Callable[[LoopState], bool] | None = None, max_steps: int = 10_000_000) -> int:
+def run_fast(
+    loop: ServoLoop,
+    n_steps: int | None = None,
+    until: Callable[[LoopState], bool] | None = None,
+    max_steps: int = 10_000_000,
+) -> int:
     """Step without waiting, n_steps times or until `until(state)` (checked after each step); returns steps."""
     if n_steps is None and until is None:
         raise ValueError("n_steps or until: give at least one")
@@ -252,11 +333,16 @@ class RealTimeRunner:
     """
 
     LAG_BIN = 1e-5
-    LAG_BINS = 5000          # 0 … 50 ms; later lags fall in the last bin (lag_max stays exact)
+    LAG_BINS = 5000  # 0 … 50 ms; later lags fall in the last bin (lag_max stays exact)
 
-    def __init__(self, loop: ServoLoop, lock: threading.Lock | None = None,
-                 switch_interval: float | None = 5e-4, rt_priority: int | None = 10,
-                 on_step: Callable[[RealTimeRunner], bool] | None = None):
+    def __init__(
+        self,
+        loop: ServoLoop,
+        lock: threading.Lock | None = None,
+        switch_interval: float | None = 5e-4,
+        rt_priority: int | None = 10,
+        on_step: Callable[[RealTimeRunner], bool] | None = None,
+    ):
         self.loop = loop
         self.on_step = on_step
         self.dt = loop.dt
@@ -267,13 +353,13 @@ class RealTimeRunner:
         self.fit = RealTimeFit(self.dt)
         self.lag_hist = np.zeros(self.LAG_BINS, dtype=np.int64)
         self.lag_max = 0.0
-        self.lag_max_t = 0.0     # simulated time of the worst lag (s)
+        self.lag_max_t = 0.0  # simulated time of the worst lag (s)
         self.n = 0
         self.misses = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
-        self._saved_switch: float | None = None    # the interpreter's switch interval before start()
+        self._saved_switch: float | None = None  # the interpreter's switch interval before start()
 
     @property
     def running(self) -> bool:
@@ -357,11 +443,25 @@ class RealTimeRunner:
     def figures_unlocked(self) -> dict:
         """figures() for code already holding `lock` (e.g. an on_step hook in the servo thread)."""
         n, m = self.n, self.fit.m
-        out = {"samples": n, "misses": self.misses, "m": None, "q": None, "dt_real": None, "lag_p99": None,
-               "lag_max": None, "lag_max_t": self.lag_max_t, "rt_scheduled": self.rt_scheduled,
-               "error": repr(self.error) if self.error else None}
+        out = {
+            "samples": n,
+            "misses": self.misses,
+            "m": None,
+            "q": None,
+            "dt_real": None,
+            "lag_p99": None,
+            "lag_max": None,
+            "lag_max_t": self.lag_max_t,
+            "rt_scheduled": self.rt_scheduled,
+            "error": repr(self.error) if self.error else None,
+        }
         if n >= 2 and math.isfinite(m):
             b = int(np.searchsorted(np.cumsum(self.lag_hist), 0.99 * n))
-            out.update(m=m, q=self.fit.q, dt_real=m * self.dt,
-                       lag_p99=min((b + 1) * self.LAG_BIN, self.lag_max), lag_max=self.lag_max)
+            out.update(
+                m=m,
+                q=self.fit.q,
+                dt_real=m * self.dt,
+                lag_p99=min((b + 1) * self.LAG_BIN, self.lag_max),
+                lag_max=self.lag_max,
+            )
         return out

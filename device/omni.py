@@ -18,6 +18,7 @@
   through J(q_read)^T (relative error ~2e-4).  Documented approximation.
 * Inverse kinematics: closed form (the arm is a yaw joint + a planar 2-link arm), `ik(x, y, z)`.
 """
+
 from __future__ import annotations
 
 import math
@@ -30,10 +31,10 @@ import pinocchio as pin
 from device.hand import HandCoupling
 
 URDF_PATH = Path(__file__).with_name("omni.urdf")
-ENCODER_RESOLUTION = 4.1e-4                 # rad per count (ASSUMED to match the 0.055 mm public figure)
-CALIBRATION_Q = (0.0, 1.15, -0.30)          # rad: the tip is at the device-frame origin (see omni.urdf)
-UPPER_ARM = 0.134                           # m, sourced
-FOREARM = 0.1325                            # m, sourced
+ENCODER_RESOLUTION = 4.1e-4  # rad per count (ASSUMED to match the 0.055 mm public figure)
+CALIBRATION_Q = (0.0, 1.15, -0.30)  # rad: the tip is at the device-frame origin (see omni.urdf)
+UPPER_ARM = 0.134  # m, sourced
+FOREARM = 0.1325  # m, sourced
 TIP_FRAME = "tip"
 _LWA = pin.LOCAL_WORLD_ALIGNED
 
@@ -65,8 +66,12 @@ def _stop(q: float, v: float, lo: float, hi: float) -> tuple[float, float]:
 class SimulatedOmni:
     """Simulated Omni: encoders, FK/Jacobian, torque input, hand spring-damper, aba + semi-implicit Euler."""
 
-    def __init__(self, q0: tuple[float, float, float] = CALIBRATION_Q, hand: HandCoupling | None = None,
-                 encoder_resolution: float = ENCODER_RESOLUTION):
+    def __init__(
+        self,
+        q0: tuple[float, float, float] = CALIBRATION_Q,
+        hand: HandCoupling | None = None,
+        encoder_resolution: float = ENCODER_RESOLUTION,
+    ):
         self.model = load_model()
         self.data = self.model.createData()
         self.fid = self.model.getFrameId(TIP_FRAME)
@@ -90,7 +95,7 @@ class SimulatedOmni:
         self.tau = (0.0, 0.0, 0.0)
         self.hand_pos: tuple[float, float, float] | None = None
         self.t = 0.0
-        self._stamp = -1          # kinematics cache valid for state number _stamp
+        self._stamp = -1  # kinematics cache valid for state number _stamp
         self._state_no = 0
 
     def place_tip(self, x: float, y: float, z: float) -> None:
@@ -153,8 +158,9 @@ class SimulatedOmni:
     def command_force(self, f) -> None:
         J = self.jacobian_flat()
         fx, fy, fz = f
-        self.command_torques((J[0] * fx + J[3] * fy + J[6] * fz, J[1] * fx + J[4] * fy + J[7] * fz,
-                              J[2] * fx + J[5] * fy + J[8] * fz))
+        self.command_torques(
+            (J[0] * fx + J[3] * fy + J[6] * fz, J[1] * fx + J[4] * fy + J[7] * fz, J[2] * fx + J[5] * fy + J[8] * fz)
+        )
 
     def true_tip_and_velocity(self) -> tuple[float, float, float, float, float, float]:
         """Unquantised tip position (first order from the read pose) and tip velocity J q̇ (m, m/s)."""
@@ -163,10 +169,14 @@ class SimulatedOmni:
         J, qr, q, v = self._J, self._q_read, self.q, self.v
         d0, d1, d2 = q[0] - qr[0], q[1] - qr[1], q[2] - qr[2]
         t = self._tip
-        return (t[0] + J[0] * d0 + J[1] * d1 + J[2] * d2, t[1] + J[3] * d0 + J[4] * d1 + J[5] * d2,
-                t[2] + J[6] * d0 + J[7] * d1 + J[8] * d2,
-                J[0] * v[0] + J[1] * v[1] + J[2] * v[2], J[3] * v[0] + J[4] * v[1] + J[5] * v[2],
-                J[6] * v[0] + J[7] * v[1] + J[8] * v[2])
+        return (
+            t[0] + J[0] * d0 + J[1] * d1 + J[2] * d2,
+            t[1] + J[3] * d0 + J[4] * d1 + J[5] * d2,
+            t[2] + J[6] * d0 + J[7] * d1 + J[8] * d2,
+            J[0] * v[0] + J[1] * v[1] + J[2] * v[2],
+            J[3] * v[0] + J[4] * v[1] + J[5] * v[2],
+            J[6] * v[0] + J[7] * v[1] + J[8] * v[2],
+        )
 
     def advance(self, dt: float) -> None:
         if self._stamp != self._state_no:
@@ -178,7 +188,7 @@ class SimulatedOmni:
         t0 -= b[0] * v0
         t1 -= b[1] * v1
         t2 -= b[2] * v2
-        if self.hand_pos is not None:   # hand spring-damper F_h = K_h (h − p) − D_h ṗ, external J^T F_h
+        if self.hand_pos is not None:  # hand spring-damper F_h = K_h (h − p) − D_h ṗ, external J^T F_h
             px, py, pz, pvx, pvy, pvz = self.true_tip_and_velocity()
             hx, hy, hz = self.hand_pos
             K, D = self.hand_coupling.K, self.hand_coupling.D
@@ -237,6 +247,8 @@ class SimulatedOmni:
         q = (q0, q1, q2)
         for i, name in enumerate(("waist", "shoulder", "elbow")):
             if not self.lower[i] <= q[i] <= self.upper[i]:
-                raise IKError(f"tip ({x:.4f}, {y:.4f}, {z:.4f}) m needs {name} = {q[i]:.3f} rad, outside "
-                              f"[{self.lower[i]}, {self.upper[i]}]")
+                raise IKError(
+                    f"tip ({x:.4f}, {y:.4f}, {z:.4f}) m needs {name} = {q[i]:.3f} rad, outside "
+                    f"[{self.lower[i]}, {self.upper[i]}]"
+                )
         return q

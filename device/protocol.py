@@ -3,6 +3,7 @@
 `device/omni.py: SimulatedOmni` implements it; a driver for a real Omni (OpenHaptics HDAPI) could implement
 the same six methods without touching the loop, the constraints or the task flow.
 """
+
 from __future__ import annotations
 
 from typing import Protocol, runtime_checkable

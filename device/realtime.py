@@ -7,6 +7,7 @@ numpy's lstsq instead of forming (AᵀA)⁻¹Aᵀb of Eq. 2.26); the real sampli
 `RealTimeFit` is the O(1)-per-sample version for the servo loop: running means and co-moments updated
 Welford-style (no large sums that cancel over a long trial), giving the same m, q as the batch fit.
 """
+
 from __future__ import annotations
 
 import math
@@ -45,9 +46,9 @@ class RealTimeFit:
 
     def reset(self) -> None:
         self.n = 0
-        self._x0 = self._y0 = 0.0          # first sample (offsets keep the moments small)
-        self._mx = self._my = 0.0          # running means of the offset clocks
-        self._cxx = self._cxy = 0.0        # co-moments Σ(x − x̄)², Σ(x − x̄)(y − ȳ)
+        self._x0 = self._y0 = 0.0  # first sample (offsets keep the moments small)
+        self._mx = self._my = 0.0  # running means of the offset clocks
+        self._cxx = self._cxy = 0.0  # co-moments Σ(x − x̄)², Σ(x − x̄)(y − ȳ)
 
     def add(self, t_sim: float, t_real: float) -> None:
         if self.n == 0:

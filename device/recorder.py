@@ -4,6 +4,7 @@ One float64 row per servo sample.  The Recorder fills a preallocated chunk row b
 sample); each full chunk is copied into the in-memory list and handed to the sink (the store writes it as
 one row); flush() hands over the partial chunk.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -18,8 +19,9 @@ __all__ = ["CHANNELS", "CHANNEL_NAMES", "N_CHANNELS", "COL", "Recorder"]
 class Recorder:
     """Chunked in-memory sample buffer; `sink(chunk)` gets each full (chunk_samples, N_CHANNELS) array."""
 
-    def __init__(self, sink: Callable[[np.ndarray], None] | None = None, chunk_samples: int = CHUNK_SAMPLES,
-                 keep: bool = True):
+    def __init__(
+        self, sink: Callable[[np.ndarray], None] | None = None, chunk_samples: int = CHUNK_SAMPLES, keep: bool = True
+    ):
         """keep=False: chunks go to the sink only (bounded memory for endless runs such as the live demo);
         to_array() then returns just the unflushed tail."""
         if int(chunk_samples) < 1:

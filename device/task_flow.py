@@ -18,6 +18,7 @@ and the tip position; they expose `phase` (an int code, recorded in the `phase` 
 Work per sample is O(1) (PathFlow: O(number of obstacles), a handful).  Both accept the task objects of
 device/tasks.py or plain arrays.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,10 +32,10 @@ NONE, START, FOLLOW, CENTRE, REACH, HOLD, RETURN, DONE = (int(p) for p in Phase)
 
 PHASE_LABELS = {int(p): p.label for p in Phase}
 
-DEFAULT_TOL = 0.003          # m: "the tip reached a point" (path start/end, the target task's centre)
+DEFAULT_TOL = 0.003  # m: "the tip reached a point" (path start/end, the target task's centre)
 DEFAULT_TARGET_TOL = 0.0012  # m: "the tip is on the target" (reach/hold of a target-reaching task)
 DEFAULT_ELEMENT_RANGE = 0.010  # m beyond the obstacle radius within which an obstacle is "the element"
-DEFAULT_HOLD_TIME = 3.0      # s on the target (thesis: ~3 s)
+DEFAULT_HOLD_TIME = 3.0  # s on the target (thesis: ~3 s)
 
 
 def _pair(p) -> tuple[float, float]:
@@ -45,9 +46,18 @@ class PathFlow:
     """START → FOLLOW → DONE.  start_end: 0 (first path point), 1 (last) or None (whichever end the tip
     reaches first is the start)."""
 
-    def __init__(self, task=None, *, points=None, obstacles=None, obstacle_radius: float | None = None,
-                 start_end: int | None = 0, tol: float = DEFAULT_TOL, end_tol: float | None = None,
-                 element_range: float = DEFAULT_ELEMENT_RANGE):
+    def __init__(
+        self,
+        task=None,
+        *,
+        points=None,
+        obstacles=None,
+        obstacle_radius: float | None = None,
+        start_end: int | None = 0,
+        tol: float = DEFAULT_TOL,
+        end_tol: float | None = None,
+        element_range: float = DEFAULT_ELEMENT_RANGE,
+    ):
         if task is not None:
             points = task.path.points
             obstacles = task.obstacles if obstacles is None else obstacles
@@ -85,7 +95,7 @@ class PathFlow:
         if self._obstacles:
             self.element = self.nearest_obstacle(x, y)
         if self.phase == START:
-            for end in ((0, 1) if self.start_end is None else (self.start_end,)):
+            for end in (0, 1) if self.start_end is None else (self.start_end,):
                 ex, ey = self.ends[end]
                 if (x - ex) ** 2 + (y - ey) ** 2 <= self._tol2:
                     self.start_end = end
@@ -100,8 +110,18 @@ class PathFlow:
 class TargetFlow:
     """CENTRE → (REACH → HOLD → RETURN) per target → DONE; sets `constraint.active` to the active wall."""
 
-    def __init__(self, task=None, constraint=None, *, centre=None, targets=None, tol: float = DEFAULT_TOL,
-                 hold_tol: float | None = DEFAULT_TARGET_TOL, hold_time: float = DEFAULT_HOLD_TIME, order=None):
+    def __init__(
+        self,
+        task=None,
+        constraint=None,
+        *,
+        centre=None,
+        targets=None,
+        tol: float = DEFAULT_TOL,
+        hold_tol: float | None = DEFAULT_TARGET_TOL,
+        hold_time: float = DEFAULT_HOLD_TIME,
+        order=None,
+    ):
         if task is not None:
             centre = task.centre if centre is None else centre
             targets = task.targets if targets is None else targets
@@ -127,16 +147,16 @@ class TargetFlow:
         self.phase = CENTRE
         self.enforce = True
         self.done = False
-        self._i = -1               # position in self.order
+        self._i = -1  # position in self.order
         self.active_target = -1
         self.element = -1
         self._hold_since = 0.0
-        self.reached: list[float] = []   # sim time each hold completed
+        self.reached: list[float] = []  # sim time each hold completed
         self._set_active(-1)
 
     def _set_active(self, k: int) -> None:
         self.active_target = self.element = k
-        if self.constraint is not None:      # a RegionalConstraint (or anything with `active`)
+        if self.constraint is not None:  # a RegionalConstraint (or anything with `active`)
             self.constraint.active = k
 
     def _near(self, x, y, p, tol2) -> bool:

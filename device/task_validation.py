@@ -2,6 +2,7 @@
 
 Reasons quote lengths in millimetres, as the settings pages show them.
 """
+
 from __future__ import annotations
 
 import math

@@ -18,6 +18,7 @@ the forbidden region, away from the centre.
 Hand-written here: only the validation and the arc-length inversion (a dense cumulative-chord table read
 with ``np.interp``); interpolation is scipy's.
 """
+
 from __future__ import annotations
 
 import math
@@ -42,16 +43,28 @@ from device.task_validation import (
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 __all__ = [
-    "PathTaskSpec", "TargetTaskSpec", "PathTask", "TargetTask", "TaskValidationError", "build_path_task",
-    "build_target_task", "build_task", "path_spline", "task_geometry_dict", "spec_to_dict", "spec_from_dict",
-    "spec_kind", "DEFAULT_WORKSPACE", "PATH_SPACING",
+    "PathTaskSpec",
+    "TargetTaskSpec",
+    "PathTask",
+    "TargetTask",
+    "TaskValidationError",
+    "build_path_task",
+    "build_target_task",
+    "build_task",
+    "path_spline",
+    "task_geometry_dict",
+    "spec_to_dict",
+    "spec_from_dict",
+    "spec_kind",
+    "DEFAULT_WORKSPACE",
+    "PATH_SPACING",
 ]
 
-PATH_SPACING = 1e-4          # m, dense path spacing upper bound (0.1 mm)
-MAX_COUNT = 20               # middle points, obstacles, targets
-MAX_LENGTH = 0.1             # m, upper bound for scale, radii and wall distances
-MAX_K = 3000.0               # N/m (3 N/mm; the Omni renders ≈ 1–2 N/mm)
-MAX_D = 20.0                 # N·s/m
+PATH_SPACING = 1e-4  # m, dense path spacing upper bound (0.1 mm)
+MAX_COUNT = 20  # middle points, obstacles, targets
+MAX_LENGTH = 0.1  # m, upper bound for scale, radii and wall distances
+MAX_K = 3000.0  # N/m (3 N/mm; the Omni renders ≈ 1–2 N/mm)
+MAX_D = 20.0  # N·s/m
 
 
 @dataclass
@@ -86,33 +99,33 @@ class TargetTaskSpec:
 class PathTask:
     kind: ClassVar[TaskKind] = TaskKind.PATH
     spec: PathTaskSpec
-    control_points: np.ndarray        # (n_middle + 2, 2): start, scattered middle points, end
-    path: Polyline                    # dense, ≤ PATH_SPACING apart
-    obstacles: np.ndarray             # (n_o, 2) centres
+    control_points: np.ndarray  # (n_middle + 2, 2): start, scattered middle points, end
+    path: Polyline  # dense, ≤ PATH_SPACING apart
+    obstacles: np.ndarray  # (n_o, 2) centres
     obstacle_radius: float
     tube_radius: float
     K: float
     D: float
-    length: float                     # m, arc length of the spline
-    spline: CubicSpline               # chord-length parameter → (x, y)
-    knots: np.ndarray                 # (n_middle + 2,) cumulative chord length of the control points
-    arclength: np.ndarray             # (M,) arc length of each dense point
-    obstacle_arclength: np.ndarray    # (n_o,) s_k = k L / (n_o + 1)
+    length: float  # m, arc length of the spline
+    spline: CubicSpline  # chord-length parameter → (x, y)
+    knots: np.ndarray  # (n_middle + 2,) cumulative chord length of the control points
+    arclength: np.ndarray  # (M,) arc length of each dense point
+    obstacle_arclength: np.ndarray  # (n_o,) s_k = k L / (n_o + 1)
 
 
 @dataclass
 class TargetTask:
     kind: ClassVar[TaskKind] = TaskKind.TARGET
     spec: TargetTaskSpec
-    centre: np.ndarray                # (2,)
-    targets: np.ndarray               # (n, 2)
-    walls: list                       # list[Wall], one per target
-    helpful: np.ndarray               # (n,) bool
+    centre: np.ndarray  # (2,)
+    targets: np.ndarray  # (n, 2)
+    walls: list  # list[Wall], one per target
+    helpful: np.ndarray  # (n,) bool
     K: float
     D: float
-    wall_points: np.ndarray           # (n, 2) foot of the wall on the centre→target ray
-    normals: np.ndarray               # (n, 2) unit, into the forbidden region (away from the centre)
-    wall_segments: np.ndarray         # (n, 2, 2) drawable finite segment of each wall line
+    wall_points: np.ndarray  # (n, 2) foot of the wall on the centre→target ray
+    normals: np.ndarray  # (n, 2) unit, into the forbidden region (away from the centre)
+    wall_segments: np.ndarray  # (n, 2, 2) drawable finite segment of each wall line
 
 
 # ---------------------------------------------------------------- path-following
@@ -158,8 +171,9 @@ def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE
     for name, p in (("start", start), ("end", end)):
         check_inside(ws, name, f"the {name} point", p[0], p[1])
         if not ws.z_min <= p[2] <= ws.z_max:
-            raise TaskValidationError(name, f"z = {mm(p[2])} is outside the workspace z bounds "
-                                            f"[{mm(ws.z_min)}, {mm(ws.z_max)}]")
+            raise TaskValidationError(
+                name, f"z = {mm(p[2])} is outside the workspace z bounds [{mm(ws.z_min)}, {mm(ws.z_max)}]"
+            )
     n_middle = check_count(spec, "n_middle", 0, MAX_COUNT)
     scale = check_number(spec, "scale", 0.0, MAX_LENGTH, lo_open=False)
     n_obst = check_count(spec, "n_obstacles", 0, MAX_COUNT)
@@ -172,8 +186,10 @@ def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE
     if np.hypot(*(b - a)) < 10 * PATH_SPACING + 2 * r_tube:
         raise TaskValidationError("end", f"must be at least {mm(10 * PATH_SPACING + 2 * r_tube)} from the start")
     if n_obst and r_obst <= r_tube:
-        raise TaskValidationError("obstacle_radius", f"must be larger than the tube radius ({mm(r_tube)}), "
-                                                     "else an obstacle can be passed inside the tube")
+        raise TaskValidationError(
+            "obstacle_radius",
+            f"must be larger than the tube radius ({mm(r_tube)}), else an obstacle can be passed inside the tube",
+        )
 
     rng = np.random.default_rng(seed)
     frac = np.arange(1, n_middle + 1) / (n_middle + 1)
@@ -188,15 +204,19 @@ def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE
 
     # the path with its tube inside the workspace (names the end point, else the scattered shape)
     x, y = dense[:, 0], dense[:, 1]
-    bad = np.flatnonzero((x - r_tube < ws.x_min) | (x + r_tube > ws.x_max)
-                         | (y - r_tube < ws.y_min) | (y + r_tube > ws.y_max))
+    bad = np.flatnonzero(
+        (x - r_tube < ws.x_min) | (x + r_tube > ws.x_max) | (y - r_tube < ws.y_min) | (y + r_tube > ws.y_max)
+    )
     if bad.size:
         i = len(dense) - 1 if bad[-1] == len(dense) - 1 and bad[0] != 0 else int(bad[0])
         field = "start" if i == 0 else "end" if i == len(dense) - 1 else "scale"
         what = f"the {field} point" if field != "scale" else "the scattered path"
-        raise TaskValidationError(field, f"{what} at ({mm(x[i])}, {mm(y[i])}) with the {mm(r_tube)} tube "
-                                         f"leaves the workspace: {outside_bound(ws, x[i], y[i], r_tube)}"
-                                  + ("; lower the scale or change the seed" if field == "scale" else ""))
+        raise TaskValidationError(
+            field,
+            f"{what} at ({mm(x[i])}, {mm(y[i])}) with the {mm(r_tube)} tube "
+            f"leaves the workspace: {outside_bound(ws, x[i], y[i], r_tube)}"
+            + ("; lower the scale or change the seed" if field == "scale" else ""),
+        )
 
     s_obst = np.arange(1, n_obst + 1) * length / (n_obst + 1)
     centres = spline(np.interp(s_obst, s_tab, t_tab)).reshape(n_obst, 2)
@@ -205,18 +225,36 @@ def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE
         for name, p in (("start", a), ("end", b)):
             gap = math.hypot(cx - p[0], cy - p[1])
             if gap < r_obst + r_tube:
-                raise TaskValidationError("obstacle_radius", f"obstacle {k + 1} covers the {name} point "
-                                          f"({mm(gap)} away, radius {mm(r_obst)} + tube {mm(r_tube)}); "
-                                          "use fewer or smaller obstacles")
+                raise TaskValidationError(
+                    "obstacle_radius",
+                    f"obstacle {k + 1} covers the {name} point "
+                    f"({mm(gap)} away, radius {mm(r_obst)} + tube {mm(r_tube)}); "
+                    "use fewer or smaller obstacles",
+                )
         for j in range(k):
             gap = math.hypot(cx - centres[j, 0], cy - centres[j, 1])
             if gap < 2 * r_obst:
-                raise TaskValidationError("obstacle_radius", f"obstacles {j + 1} and {k + 1} overlap (centres "
-                                          f"{mm(gap)} apart < 2 R_o = {mm(2 * r_obst)}); "
-                                          "use fewer or smaller obstacles")
-    return PathTask(spec=spec, control_points=control, path=Polyline(dense), obstacles=centres,
-                    obstacle_radius=r_obst, tube_radius=r_tube, K=K, D=D, length=length, spline=spline,
-                    knots=knots, arclength=arcs, obstacle_arclength=s_obst)
+                raise TaskValidationError(
+                    "obstacle_radius",
+                    f"obstacles {j + 1} and {k + 1} overlap (centres "
+                    f"{mm(gap)} apart < 2 R_o = {mm(2 * r_obst)}); "
+                    "use fewer or smaller obstacles",
+                )
+    return PathTask(
+        spec=spec,
+        control_points=control,
+        path=Polyline(dense),
+        obstacles=centres,
+        obstacle_radius=r_obst,
+        tube_radius=r_tube,
+        K=K,
+        D=D,
+        length=length,
+        spline=spline,
+        knots=knots,
+        arclength=arcs,
+        obstacle_arclength=s_obst,
+    )
 
 
 # ---------------------------------------------------------------- target-reaching
@@ -233,8 +271,10 @@ def build_target_task(spec: TargetTaskSpec, workspace: Workspace = DEFAULT_WORKS
     D = check_number(spec, "D", 0.0, MAX_D, lo_open=False, unit="N·s/m")
     seed = check_seed(spec)
     if d_nh >= R:
-        raise TaskValidationError("d_not_helpful", f"must be smaller than the radius ({mm(R)}) so the centre "
-                                                   "stays outside the forbidden region")
+        raise TaskValidationError(
+            "d_not_helpful",
+            f"must be smaller than the radius ({mm(R)}) so the centre stays outside the forbidden region",
+        )
     if n > 1 and 2 * R * math.sin(math.pi / n) < 2e-3:
         raise TaskValidationError("n_targets", "targets closer than 2 mm to each other; use fewer or a larger radius")
 
@@ -251,11 +291,20 @@ def build_target_task(spec: TargetTaskSpec, workspace: Workspace = DEFAULT_WORKS
     for k in range(n):
         check_inside(ws, "radius", f"target {k + 1}", *targets[k])
         field = "d_helpful" if helpful[k] else "d_not_helpful"
-        check_inside(ws, field, f"the {'helpful' if helpful[k] else 'not-helpful'} wall of target {k + 1}",
-                      *feet[k])
+        check_inside(ws, field, f"the {'helpful' if helpful[k] else 'not-helpful'} wall of target {k + 1}", *feet[k])
     walls = [Wall(float(p[0]), float(p[1]), float(v[0]), float(v[1])) for p, v in zip(feet, u)]
-    return TargetTask(spec=spec, centre=centre, targets=targets, walls=walls, helpful=helpful, K=K, D=D,
-                      wall_points=feet, normals=u, wall_segments=segments)
+    return TargetTask(
+        spec=spec,
+        centre=centre,
+        targets=targets,
+        walls=walls,
+        helpful=helpful,
+        K=K,
+        D=D,
+        wall_points=feet,
+        normals=u,
+        wall_segments=segments,
+    )
 
 
 def _clip_interval(ws: Workspace, p: np.ndarray, t: np.ndarray, half: np.ndarray):
@@ -317,8 +366,11 @@ def spec_from_dict(kind: str, d: dict):
             raise TaskValidationError(name, "is required")
         v = d[name]
         if name in _POINTS:
-            if not isinstance(v, (list, tuple)) or len(v) != _POINTS[name] or not all(
-                    isinstance(c, (int, float)) and not isinstance(c, bool) for c in v):
+            if (
+                not isinstance(v, (list, tuple))
+                or len(v) != _POINTS[name]
+                or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)
+            ):
                 raise TaskValidationError(name, f"must be a list of {_POINTS[name]} numbers (m)")
             v = tuple(float(c) for c in v)
         elif name in _INTS:
@@ -335,16 +387,27 @@ def task_geometry_dict(task) -> dict:
     """Drawable geometry (SI, lists) for the API and the pages (docs/contracts.md)."""
     if isinstance(task, PathTask):
         s = task.spec
-        return {"kind": TaskKind.PATH.value, "control_points": task.control_points.tolist(),
-                "path": task.path.points.tolist(), "obstacles": task.obstacles.tolist(),
-                "obstacle_radius": task.obstacle_radius, "tube_radius": task.tube_radius,
-                "start": [float(v) for v in s.start], "end": [float(v) for v in s.end],
-                "length": task.length}
+        return {
+            "kind": TaskKind.PATH.value,
+            "control_points": task.control_points.tolist(),
+            "path": task.path.points.tolist(),
+            "obstacles": task.obstacles.tolist(),
+            "obstacle_radius": task.obstacle_radius,
+            "tube_radius": task.tube_radius,
+            "start": [float(v) for v in s.start],
+            "end": [float(v) for v in s.end],
+            "length": task.length,
+        }
     if isinstance(task, TargetTask):
-        walls = [{"a": seg[0].tolist(), "b": seg[1].tolist(), "normal": nrm.tolist(), "helpful": bool(h),
-                  "target": k} for k, (seg, nrm, h) in enumerate(zip(task.wall_segments, task.normals,
-                                                                      task.helpful))]
-        return {"kind": TaskKind.TARGET.value, "centre": task.centre.tolist(), "targets": task.targets.tolist(),
-                "walls": walls, "radius": float(task.spec.radius)}
+        walls = [
+            {"a": seg[0].tolist(), "b": seg[1].tolist(), "normal": nrm.tolist(), "helpful": bool(h), "target": k}
+            for k, (seg, nrm, h) in enumerate(zip(task.wall_segments, task.normals, task.helpful))
+        ]
+        return {
+            "kind": TaskKind.TARGET.value,
+            "centre": task.centre.tolist(),
+            "targets": task.targets.tolist(),
+            "walls": walls,
+            "radius": float(task.spec.radius),
+        }
     raise TypeError(f"not a task: {type(task).__name__}")
-

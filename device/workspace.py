@@ -3,6 +3,7 @@
 All values SI (m, N·m).  The task plane is the x–y plane of the device frame at z = z_plane, the centre of
 the z bounds.  Thesis bounds used with subjects: x ∈ (−90, +90) mm, y ∈ (−70, +5) mm.
 """
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass

@@ -2,6 +2,7 @@
 
 `root()` is where the backend serves them from, whether aclab is installed editable or from a wheel.
 """
+
 from __future__ import annotations
 
 from importlib.resources import files

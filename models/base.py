@@ -7,6 +7,7 @@ segment).  `save(path)` writes one .npz file (or into a binary file object) (arr
 back — `models.registry.load` dispatches on the stored classifier name (so base never imports the registry).  `metadata` holds the dataset,
 seed, hyper-parameters and library versions.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -68,8 +69,13 @@ class Classifier(Protocol):
 
 def library_versions() -> dict[str, str]:
     """Installed distribution versions (importlib.metadata: pywt's own __version__ lags its wheel)."""
-    dists = {"numpy": "numpy", "torch": "torch", "hmmlearn": "hmmlearn", "pywt": "PyWavelets",
-             "sklearn": "scikit-learn"}
+    dists = {
+        "numpy": "numpy",
+        "torch": "torch",
+        "hmmlearn": "hmmlearn",
+        "pywt": "PyWavelets",
+        "sklearn": "scikit-learn",
+    }
     return {key: version(dist) for key, dist in dists.items()}
 
 
@@ -93,8 +99,9 @@ def split_by_label(segments: Sequence[Segment]) -> tuple[list[Segment], list[Seg
     pos = [s for s in segments if s.label == 1]
     neg = [s for s in segments if s.label == -1]
     if not pos or not neg:
-        raise ValueError(f"segments: training needs both classes (got {len(pos)} intentional, "
-                         f"{len(neg)} unintentional)")
+        raise ValueError(
+            f"segments: training needs both classes (got {len(pos)} intentional, {len(neg)} unintentional)"
+        )
     return pos, neg
 
 
@@ -123,8 +130,11 @@ class BaseClassifier:
         list of str
         """
         sig = inspect.signature(cls.__init__)
-        return [p.name for p in sig.parameters.values() if p.name != "self"
-                and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
+        return [
+            p.name
+            for p in sig.parameters.values()
+            if p.name != "self" and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+        ]
 
     @classmethod
     def defaults(cls) -> dict:
@@ -173,8 +183,9 @@ class BaseClassifier:
         known = self.param_names()
         unknown = sorted(set(params) - set(known))
         if unknown:
-            raise ValueError(f"{self.name}: unknown hyper-parameter(s) {', '.join(unknown)}; "
-                             f"known: {', '.join(known) or 'none'}")
+            raise ValueError(
+                f"{self.name}: unknown hyper-parameter(s) {', '.join(unknown)}; known: {', '.join(known) or 'none'}"
+            )
         old = self.get_params()
         for k, v in params.items():
             setattr(self, k, v)
@@ -196,11 +207,18 @@ class BaseClassifier:
         return hasattr(self, "n_train_")
 
     def _fitted_metadata(self, segments: Sequence[Segment], **extra) -> None:
-        self.metadata.update({
-            "classifier": self.name, "params": dict(self.params), "versions": library_versions(),
-            "n_train": len(segments), "n_intentional": sum(s.label == 1 for s in segments),
-            "n_unintentional": sum(s.label == -1 for s in segments),
-            "train_digest": training_digest(segments), **extra})
+        self.metadata.update(
+            {
+                "classifier": self.name,
+                "params": dict(self.params),
+                "versions": library_versions(),
+                "n_train": len(segments),
+                "n_intentional": sum(s.label == 1 for s in segments),
+                "n_unintentional": sum(s.label == -1 for s in segments),
+                "train_digest": training_digest(segments),
+                **extra,
+            }
+        )
         self.n_train_ = len(segments)
 
     def set_dataset(self, dataset_id, seed=None) -> None:
@@ -220,10 +238,11 @@ class BaseClassifier:
 
     def save(self, path) -> None:
         self._check_fitted()
-        header = json.dumps({"name": self.name, "format": FORMAT_VERSION, "params": self.get_params(),
-                             "metadata": self.metadata})
+        header = json.dumps(
+            {"name": self.name, "format": FORMAT_VERSION, "params": self.get_params(), "metadata": self.metadata}
+        )
         arrays = {f"s_{k}": np.asarray(v) for k, v in self._get_state().items()}
-        if hasattr(path, "write"):          # a binary file object (e.g. io.BytesIO for the store)
+        if hasattr(path, "write"):  # a binary file object (e.g. io.BytesIO for the store)
             np.savez(path, header=np.array(header), **arrays)  # type: ignore[arg-type]  # numpy stub: **kwds vs allow_pickle
             return
         with open(Path(path), "wb") as fh:
@@ -240,9 +259,10 @@ class BaseClassifier:
     @classmethod
     def from_saved(cls, header: dict, arrays: dict[str, np.ndarray]) -> BaseClassifier:
         """The fitted classifier of a saved header and state (see `read_saved`)."""
-        if header.get("format", 1) > FORMAT_VERSION:   # files before the field was added are format 1
-            raise ValueError(f"path: model file format {header['format']} is newer than this aclab "
-                             f"reads ({FORMAT_VERSION})")
+        if header.get("format", 1) > FORMAT_VERSION:  # files before the field was added are format 1
+            raise ValueError(
+                f"path: model file format {header['format']} is newer than this aclab reads ({FORMAT_VERSION})"
+            )
         obj = cls(**header["params"])
         obj.metadata = header["metadata"]
         obj._set_state(arrays)

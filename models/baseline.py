@@ -2,6 +2,7 @@
 
 It shows how far a single threshold on the force goes, so anyone can see whether a data set is trivial.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence

@@ -6,6 +6,7 @@ intentional and unintentional segments divide evenly: with the two task kinds, t
 both sides.  A `Dataset` records which segments (by `Segment.key`), the split, the seed, the kind and the
 method, and round-trips through JSON so that every result can be traced and re-run.
 """
+
 from __future__ import annotations
 
 import json
@@ -23,15 +24,15 @@ METHODS = ("random", "subject")
 
 @dataclass
 class Dataset:
-    kind: str                               # "path" | "target"
-    method: str                             # "random" | "subject"
+    kind: str  # "path" | "target"
+    method: str  # "random" | "subject"
     seed: int
-    train: list[str]                        # Segment.key of the training segments
-    validation: list[str]                   # Segment.key of the validation segments
+    train: list[str]  # Segment.key of the training segments
+    validation: list[str]  # Segment.key of the validation segments
     train_fraction: float = 0.5
     name: str = ""
     id: int | None = None
-    params: dict = field(default_factory=dict)   # e.g. labeller settings used
+    params: dict = field(default_factory=dict)  # e.g. labeller settings used
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -69,32 +70,38 @@ def _check(segments: Sequence[Segment], kind: str, train_fraction: float) -> lis
     return segs
 
 
-def split_random(segments: Sequence[Segment], kind: str, seed: int = 0,
-                 train_fraction: float = 0.5) -> Dataset:
+def split_random(segments: Sequence[Segment], kind: str, seed: int = 0, train_fraction: float = 0.5) -> Dataset:
     segs = _check(segments, kind, train_fraction)
     keys = [s.key for s in segs]
     labels = np.array([s.label for s in segs])
     counts = np.unique(labels, return_counts=True)[1]
     stratify = labels if len(counts) == 2 and counts.min() >= 2 else None
     tr, va = train_test_split(keys, train_size=train_fraction, stratify=stratify, random_state=seed)
-    return Dataset(kind=kind, method="random", seed=seed, train=list(tr), validation=list(va),
-                   train_fraction=train_fraction)
+    return Dataset(
+        kind=kind, method="random", seed=seed, train=list(tr), validation=list(va), train_fraction=train_fraction
+    )
 
 
-def split_by_subject(segments: Sequence[Segment], kind: str, seed: int = 0,
-                     train_fraction: float = 0.5) -> Dataset:
+def split_by_subject(segments: Sequence[Segment], kind: str, seed: int = 0, train_fraction: float = 0.5) -> Dataset:
     segs = _check(segments, kind, train_fraction)
     subjects = np.array([s.subject for s in segs])
     if len(set(subjects)) < 2:
         raise ValueError("segments: a split by subject needs at least 2 subjects")
     gss = GroupShuffleSplit(n_splits=1, train_size=train_fraction, random_state=seed)
     tr, va = next(gss.split(np.zeros(len(segs)), groups=subjects))
-    return Dataset(kind=kind, method="subject", seed=seed, train=[segs[i].key for i in tr],
-                   validation=[segs[i].key for i in va], train_fraction=train_fraction)
+    return Dataset(
+        kind=kind,
+        method="subject",
+        seed=seed,
+        train=[segs[i].key for i in tr],
+        validation=[segs[i].key for i in va],
+        train_fraction=train_fraction,
+    )
 
 
-def make_dataset(segments: Sequence[Segment], kind: str, method: str = "random", seed: int = 0,
-                 train_fraction: float = 0.5) -> Dataset:
+def make_dataset(
+    segments: Sequence[Segment], kind: str, method: str = "random", seed: int = 0, train_fraction: float = 0.5
+) -> Dataset:
     if method == "random":
         return split_random(segments, kind, seed, train_fraction)
     if method == "subject":

@@ -18,6 +18,7 @@ periodization extends it by repeating its last sample, which adds that sample's 
 *defined* as E_cA + Σ E_cD (Eq. 2.68), and the percentages always sum to 100.  When N is a multiple of
 2^level every level is even and E_0 = Σ p² (Eq. 2.67) holds exactly (tested to 1e-9).
 """
+
 from __future__ import annotations
 
 import math
@@ -30,7 +31,7 @@ WAVELET_LEVELS = 9
 WAVELET_NAMES = tuple(f"cD{k}" for k in range(1, WAVELET_LEVELS + 1)) + (f"cA{WAVELET_LEVELS}",)
 WAVELET = "db1"
 WAVELET_MODE = "periodization"
-_WAVELET = pywt.Wavelet(WAVELET)        # built once: pywt re-creates it from the name on every call
+_WAVELET = pywt.Wavelet(WAVELET)  # built once: pywt re-creates it from the name on every call
 
 
 def statistical_features(p: np.ndarray) -> np.ndarray:
@@ -51,8 +52,9 @@ def statistical_features(p: np.ndarray) -> np.ndarray:
     if n == 0:
         raise ValueError("force: empty buffer")
     wl = float(np.abs(np.diff(p)).sum())
-    return np.array([p.mean(), p.var(ddof=1) if n > 1 else 0.0, p.sum(), np.dot(p, p), p.max(), wl,
-                     wl / (n - 1) if n > 1 else 0.0])
+    return np.array(
+        [p.mean(), p.var(ddof=1) if n > 1 else 0.0, p.sum(), np.dot(p, p), p.max(), wl, wl / (n - 1) if n > 1 else 0.0]
+    )
 
 
 class IncrementalStats:
@@ -74,22 +76,22 @@ class IncrementalStats:
         self.n += 1
         n = self.n
         delta = s - self.mean
-        self.mean += delta / n                       # Eq. 2.75 ((N−1)μ + s)/N, rearranged
-        self.m2 += delta * (s - self.mean)           # Welford: Σ(p − μ)²
-        self.iv += s                                 # Eq. 2.76
-        self.energy += s * s                         # Eq. 2.77
-        if s > self.max:                             # Eq. 2.79
+        self.mean += delta / n  # Eq. 2.75 ((N−1)μ + s)/N, rearranged
+        self.m2 += delta * (s - self.mean)  # Welford: Σ(p − μ)²
+        self.iv += s  # Eq. 2.76
+        self.energy += s * s  # Eq. 2.77
+        if s > self.max:  # Eq. 2.79
             self.max = s
         if n > 1:
-            self.wl += abs(s - self.last)            # Eq. 2.80
+            self.wl += abs(s - self.last)  # Eq. 2.80
         self.last = s
 
     def values(self) -> tuple[float, ...]:
         n = self.n
         if n == 0:
             raise ValueError("force: no sample yet")
-        var = self.m2 / (n - 1) if n > 1 else 0.0    # Eq. 2.78
-        aac = self.wl / (n - 1) if n > 1 else 0.0    # Eq. 2.81 with N−1 (decision)
+        var = self.m2 / (n - 1) if n > 1 else 0.0  # Eq. 2.78
+        aac = self.wl / (n - 1) if n > 1 else 0.0  # Eq. 2.81 with N−1 (decision)
         return (self.mean, var, self.iv, self.energy, self.max, self.wl, aac)
 
 
@@ -149,7 +151,7 @@ def wavelet_band_energies(p: np.ndarray, levels: int = WAVELET_LEVELS) -> np.nda
     if level == 0:
         out[levels] = float(np.dot(p, p))
         return out
-    coeffs = pywt.wavedec(p, _WAVELET, mode=WAVELET_MODE, level=level)   # [cA_L, cD_L, …, cD1]
+    coeffs = pywt.wavedec(p, _WAVELET, mode=WAVELET_MODE, level=level)  # [cA_L, cD_L, …, cD1]
     out[levels] = float(np.dot(coeffs[0], coeffs[0]))
     for k, c in enumerate(reversed(coeffs[1:]), start=1):
         out[k - 1] = float(np.dot(c, c))

@@ -21,6 +21,7 @@ hand-written numba forward recursion (per-step log scaling: emissions in log spa
 then the scaled linear recursion) — ~20× cheaper than a call to hmmlearn's `score`, and tested
 against it to 1e-8.
 """
+
 from __future__ import annotations
 
 import copy
@@ -95,7 +96,7 @@ def decision_buffers(force: np.ndarray, buffer: int = 50, step: int = 35) -> lis
     """The buffers the scorer decides on over a whole segment (used as training observations)."""
     n = len(force)
     ends = sorted(set(range(step, n + 1, step)) | {n})
-    return [force[max(0, e - buffer):e] for e in ends]
+    return [force[max(0, e - buffer) : e] for e in ends]
 
 
 def _initial_parameters(X: np.ndarray, n_states: int, seed: int, restart: int, min_covar: float):
@@ -129,8 +130,7 @@ def _em(model: GaussianHMM, X: np.ndarray, lengths: list[int]) -> float | None:
             model.fit(X, lengths)
         except (ValueError, np.linalg.LinAlgError):
             return None
-    finite = all(np.all(np.isfinite(a)) for a in (model.startprob_, model.transmat_, model.means_,
-                                                    model.covars_))
+    finite = all(np.all(np.isfinite(a)) for a in (model.startprob_, model.transmat_, model.means_, model.covars_))
     ll = model.monitor_.history[-1] if model.monitor_.history else -np.inf
     return float(ll) if finite and np.isfinite(ll) else None
 
@@ -143,11 +143,20 @@ def _fit_one(buffers: list[np.ndarray], n_states: int, seed: int, params: dict) 
     short = min(params.get("n_iter_restart", 10), params["n_iter"])
     best, best_ll = None, -np.inf
     for r in range(params["n_restarts"]):
-        model = GaussianHMM(n_components=n_states, covariance_type="diag", min_covar=params["min_covar"],
-                            n_iter=short, tol=params["tol"], random_state=seed + r,
-                            params="stmc", init_params="", implementation="log")
+        model = GaussianHMM(
+            n_components=n_states,
+            covariance_type="diag",
+            min_covar=params["min_covar"],
+            n_iter=short,
+            tol=params["tol"],
+            random_state=seed + r,
+            params="stmc",
+            init_params="",
+            implementation="log",
+        )
         model.startprob_, model.transmat_, model.means_, model.covars_ = _initial_parameters(
-            X, n_states, seed, r, params["min_covar"])
+            X, n_states, seed, r, params["min_covar"]
+        )
         ll = _em(model, X, lengths)
         if ll is not None and ll > best_ll:
             best, best_ll = model, ll
@@ -173,9 +182,15 @@ def class_buffers(segments: Sequence[Segment], buffer: int, step: int) -> list[n
     return [b for s in segments for b in decision_buffers(np.asarray(s.force, float), buffer, step)]
 
 
-def select_states_bic(segments: Sequence[Segment], candidates: Sequence[int] = range(2, 13),
-                      buffer: int = 50, step: int = 35, seed: int = 0, max_buffers: int = 1000,
-                      **fit_params) -> tuple[int, dict[int, float]]:
+def select_states_bic(
+    segments: Sequence[Segment],
+    candidates: Sequence[int] = range(2, 13),
+    buffer: int = 50,
+    step: int = 35,
+    seed: int = 0,
+    max_buffers: int = 1000,
+    **fit_params,
+) -> tuple[int, dict[int, float]]:
     """State count with the lowest BIC (hmmlearn `bic`) on the segments' buffers → (best, {n: BIC})."""
     params = {**HMMClassifier().get_params(), **fit_params}
     buffers = _subsample(class_buffers(segments, buffer, step), max_buffers, seed)
@@ -229,9 +244,21 @@ class HMMClassifier(BaseClassifier):
 
     name = "hmm"
 
-    def __init__(self, *, n_states: int | str = 9, buffer: int = 50, step: int = 35, min_covar: float = 1e-4,
-                 n_iter: int = 40, n_iter_restart: int = 10, tol: float = 1e-2, n_restarts: int = 3,
-                 seed: int = 0, max_buffers: int = 600, bic_candidates: Sequence[int] = (3, 5, 7, 9, 11)):
+    def __init__(
+        self,
+        *,
+        n_states: int | str = 9,
+        buffer: int = 50,
+        step: int = 35,
+        min_covar: float = 1e-4,
+        n_iter: int = 40,
+        n_iter_restart: int = 10,
+        tol: float = 1e-2,
+        n_restarts: int = 3,
+        seed: int = 0,
+        max_buffers: int = 600,
+        bic_candidates: Sequence[int] = (3, 5, 7, 9, 11),
+    ):
         self.n_states = n_states
         self.buffer = buffer
         self.step = step
@@ -247,7 +274,7 @@ class HMMClassifier(BaseClassifier):
 
     def _validate_params(self) -> None:
         if self.n_states != "bic" and not (isinstance(self.n_states, numbers.Integral) and self.n_states >= 1):
-            raise ValueError("n_states: must be a positive integer or \"bic\"")
+            raise ValueError('n_states: must be a positive integer or "bic"')
         if self.n_states != "bic":
             self.n_states = int(self.n_states)
         self.bic_candidates = [int(v) for v in self.bic_candidates]
@@ -262,25 +289,34 @@ class HMMClassifier(BaseClassifier):
         fit_params = {k: p[k] for k in ("min_covar", "n_iter", "n_iter_restart", "tol", "n_restarts")}
         for cls, segs, off in (("int", pos, 0), ("unint", neg, 1000)):
             n_states = p["n_states"]
-            if n_states == "bic":      # each HMM gets the state count with the lowest BIC on its buffers
-                n_states, bic[cls] = select_states_bic(segs, p["bic_candidates"], p["buffer"], p["step"],
-                                                       p["seed"] + off, p["max_buffers"], **fit_params)
+            if n_states == "bic":  # each HMM gets the state count with the lowest BIC on its buffers
+                n_states, bic[cls] = select_states_bic(
+                    segs, p["bic_candidates"], p["buffer"], p["step"], p["seed"] + off, p["max_buffers"], **fit_params
+                )
             buffers = _subsample(class_buffers(segs, p["buffer"], p["step"]), p["max_buffers"], p["seed"] + off)
             model, ll[cls] = _fit_one(buffers, int(n_states), p["seed"] + off, p)
             self.models_[cls] = model
             self.arrays_[cls] = self._arrays(model)
             states[cls] = int(n_states)
         self.n_states_ = states
-        self._fitted_metadata(segments, train_loglik=ll, n_states_fitted=states,
-                              bic={c: {str(k): v for k, v in b.items()} for c, b in bic.items()})
+        self._fitted_metadata(
+            segments,
+            train_loglik=ll,
+            n_states_fitted=states,
+            bic={c: {str(k): v for k, v in b.items()} for c, b in bic.items()},
+        )
         return self
 
     @staticmethod
     def _arrays(m: GaussianHMM) -> tuple[np.ndarray, ...]:
         with np.errstate(divide="ignore"):
             log_start = np.log(m.startprob_)
-        return (log_start, np.ascontiguousarray(m.transmat_, float), m.means_[:, 0].astype(float).copy(),
-                np.asarray(m.covars_, float).reshape(len(m.startprob_), -1)[:, 0].copy())
+        return (
+            log_start,
+            np.ascontiguousarray(m.transmat_, float),
+            m.means_[:, 0].astype(float).copy(),
+            np.asarray(m.covars_, float).reshape(len(m.startprob_), -1)[:, 0].copy(),
+        )
 
     def loglik(self, cls: str, buffer: np.ndarray) -> float:
         """Log-likelihood φ of a force buffer under one class's HMM (thesis Eq. 2.85).
@@ -319,7 +355,7 @@ class HMMClassifier(BaseClassifier):
         f = np.ascontiguousarray(segment.force, float)
         d = decision_lengths(prefix_lengths(times, len(f)), len(f), self.step)
         b = self.buffer
-        cache = {int(e): self.decision_score(f[max(0, e - b):e]) for e in np.unique(d)}
+        cache = {int(e): self.decision_score(f[max(0, e - b) : e]) for e in np.unique(d)}
         return np.array([cache[int(e)] for e in d])
 
     def to_hmmlearn(self, cls: str) -> GaussianHMM:
@@ -337,7 +373,8 @@ class HMMClassifier(BaseClassifier):
 
     def _set_state(self, arrays: dict[str, np.ndarray]) -> None:
         names = ("log_start", "trans", "means", "var")
-        self.arrays_ = {c: tuple(np.ascontiguousarray(arrays[f"{c}_{n}"], float) for n in names)
-                        for c in ("int", "unint")}
+        self.arrays_ = {
+            c: tuple(np.ascontiguousarray(arrays[f"{c}_{n}"], float) for n in names) for c in ("int", "unint")
+        }
         self.models_ = {c: self.to_hmmlearn(c) for c in ("int", "unint")}
         self.n_states_ = {c: len(self.arrays_[c][2]) for c in ("int", "unint")}

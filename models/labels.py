@@ -24,6 +24,7 @@ the default tasks) — beyond a graze, below any real push.
 Ground truth (virtual subjects) is the majority of the `intent` channel (models.segments); `agreement`
 compares it with the automatic label (accuracy, confusion, Cohen's κ via scikit-learn).
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -40,9 +41,9 @@ from models.segments import Segment, segments_from_trial
 
 
 @dataclass(frozen=True)
-class LabelSettings:                # frozen: a default instance in a signature is shared safely
-    margin: float = 4e-3            # m, path-following: obstacle radius + margin
-    reach_fraction: float = 0.1     # target-reaching: fraction of the wall→target depth the tip must reach
+class LabelSettings:  # frozen: a default instance in a signature is shared safely
+    margin: float = 4e-3  # m, path-following: obstacle radius + margin
+    reach_fraction: float = 0.1  # target-reaching: fraction of the wall→target depth the tip must reach
 
     def __post_init__(self):
         if not (self.margin >= 0):
@@ -58,21 +59,28 @@ class LabelSettings:                # frozen: a default instance in a signature 
 class TaskGeometry:
     """What the labeller needs of a task (duck-typed from device.tasks.PathTask / TargetTask)."""
 
-    kind: str                                              # "path" | "target"
-    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))   # (n_o, 2) m
-    obstacle_radius: float = 0.0                           # m
-    targets: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))     # (n, 2) m
-    walls: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))       # (n, 4): px, py, nx, ny
-    helpful: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))    # (n,)
+    kind: str  # "path" | "target"
+    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (n_o, 2) m
+    obstacle_radius: float = 0.0  # m
+    targets: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # (n, 2) m
+    walls: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  # (n, 4): px, py, nx, ny
+    helpful: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # (n,)
 
     @classmethod
     def from_task(cls, task: Any) -> TaskGeometry:
         if TaskKind(task.kind) is TaskKind.PATH:
-            return cls("path", obstacles=np.asarray(task.obstacles, float).reshape(-1, 2),
-                       obstacle_radius=float(task.obstacle_radius))
+            return cls(
+                "path",
+                obstacles=np.asarray(task.obstacles, float).reshape(-1, 2),
+                obstacle_radius=float(task.obstacle_radius),
+            )
         walls = np.array([[w.px, w.py, w.nx, w.ny] for w in task.walls], float).reshape(-1, 4)
-        return cls("target", targets=np.asarray(task.targets, float).reshape(-1, 2), walls=walls,
-                   helpful=np.asarray(task.helpful, bool))
+        return cls(
+            "target",
+            targets=np.asarray(task.targets, float).reshape(-1, 2),
+            walls=walls,
+            helpful=np.asarray(task.helpful, bool),
+        )
 
 
 def geometry_from_meta(meta: dict) -> TaskGeometry:
@@ -108,8 +116,12 @@ def active_target(element: np.ndarray | None) -> int:
     return int(np.bincount(e).argmax()) if len(e) else -1
 
 
-def label_target(tip: np.ndarray | None, element: np.ndarray | None, geometry: TaskGeometry,
-                 settings: LabelSettings = LabelSettings()) -> int:
+def label_target(
+    tip: np.ndarray | None,
+    element: np.ndarray | None,
+    geometry: TaskGeometry,
+    settings: LabelSettings = LabelSettings(),
+) -> int:
     k = active_target(element)
     if k < 0 or k >= len(geometry.targets) or bool(geometry.helpful[k]) or tip is None or len(tip) == 0:
         return -1
@@ -127,8 +139,9 @@ def label_segment(seg: Segment, geometry: TaskGeometry, settings: LabelSettings 
     return label_target(seg.tip, seg.element, geometry, settings)
 
 
-def label_segments(segments: Sequence[Segment], geometry: TaskGeometry,
-                   settings: LabelSettings = LabelSettings()) -> list[Segment]:
+def label_segments(
+    segments: Sequence[Segment], geometry: TaskGeometry, settings: LabelSettings = LabelSettings()
+) -> list[Segment]:
     """Set `label` on every segment (in place) and return them."""
     for seg in segments:
         seg.label = label_segment(seg, geometry, settings)
@@ -145,12 +158,17 @@ def agreement(segments: Sequence[Segment]) -> dict:
     cm = confusion_matrix(truth, label, labels=[-1, 1])
     one_class = len(set(truth.tolist()) | set(label.tolist())) < 2
     kappa = float("nan") if one_class else float(cohen_kappa_score(truth, label))
-    return {"n": int(len(pairs)), "accuracy": float(accuracy_score(truth, label)), "kappa": kappa,
-            "confusion": cm.tolist()}
+    return {
+        "n": int(len(pairs)),
+        "accuracy": float(accuracy_score(truth, label)),
+        "kappa": kappa,
+        "confusion": cm.tolist(),
+    }
 
 
-def labelled_segments(samples: np.ndarray, meta: dict, task: Any = None,
-                      settings: LabelSettings = LabelSettings()) -> list[Segment]:
+def labelled_segments(
+    samples: np.ndarray, meta: dict, task: Any = None, settings: LabelSettings = LabelSettings()
+) -> list[Segment]:
     """Segments of one trial with automatic labels (and truth where recorded); `task` = the built task
     (else rebuilt from `meta["task_spec"]`)."""
     geometry = TaskGeometry.from_task(task) if task is not None else geometry_from_meta(meta)

@@ -7,6 +7,7 @@ after one that does not, stop above `mu_max`.  Early stopping as trainlm's valid
 `max_fail` (6) consecutive epochs without a new best loss on the held-back set and return the best
 parameters.  Deterministic: no randomness inside (seed the initial weights).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -33,15 +34,26 @@ def set_flat_parameters(model: torch.nn.Module, theta: torch.Tensor) -> None:
     with torch.no_grad():
         i = 0
         for p in model.parameters():
-            p.copy_(theta[i:i + p.numel()].view_as(p))
+            p.copy_(theta[i : i + p.numel()].view_as(p))
             i += p.numel()
 
 
-def levenberg_marquardt(model: torch.nn.Module, X: torch.Tensor, y: torch.Tensor,
-                        X_val: torch.Tensor | None = None, y_val: torch.Tensor | None = None, *,
-                        mu: float = 1e-3, mu_dec: float = 0.1, mu_inc: float = 10.0, mu_max: float = 1e10,
-                        epochs: int = 200, max_fail: int = 6, min_grad: float = 1e-7,
-                        goal: float = 0.0) -> LMResult:
+def levenberg_marquardt(
+    model: torch.nn.Module,
+    X: torch.Tensor,
+    y: torch.Tensor,
+    X_val: torch.Tensor | None = None,
+    y_val: torch.Tensor | None = None,
+    *,
+    mu: float = 1e-3,
+    mu_dec: float = 0.1,
+    mu_inc: float = 10.0,
+    mu_max: float = 1e10,
+    epochs: int = 200,
+    max_fail: int = 6,
+    min_grad: float = 1e-7,
+    goal: float = 0.0,
+) -> LMResult:
     """Fit `model` (output (n, 1) or (n,)) to targets y in place; returns the training history."""
     names = [n for n, _ in model.named_parameters()]
     shapes = [p.shape for _, p in model.named_parameters()]
@@ -78,7 +90,7 @@ def levenberg_marquardt(model: torch.nn.Module, X: torch.Tensor, y: torch.Tensor
             res.val_mse.append(best_val)
         for epoch in range(1, epochs + 1):
             e = y - predict(theta, X)
-            J = jacobian(theta, X)                      # (n, P) = ∂ŷ/∂θ
+            J = jacobian(theta, X)  # (n, P) = ∂ŷ/∂θ
             g = J.T @ e
             if float(g.norm()) < min_grad:
                 res.stop_reason = "min_grad"

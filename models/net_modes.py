@@ -5,5 +5,6 @@ DEFAULT_MODE is decided by measurement: `bench/bench_chain.py --mode both` pairs
 repeats into bench/results/headline.json; bench/render_readme.py states the decision in the README and
 tests/unit/test_readme_results.py checks that this default is it.
 """
+
 MODES = ("whole", "prefixes")
 DEFAULT_MODE = "whole"

@@ -12,6 +12,7 @@ side).  Inputs are z-scored with the statistics of the training vectors only.  W
 U(±1/√fan_in) from a seeded torch.Generator; the nets run in float64.
 Scoring over time: the net's output on the features of the prefix force[: round(t·1000)].
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -44,7 +45,7 @@ def seeded_net(n_in: int, n_hidden: int, seed: int) -> TanhNet:
     gen = torch.Generator().manual_seed(int(seed))
     with torch.no_grad():
         for layer in (net.hidden, net.out):
-            bound = 1.0 / layer.in_features ** 0.5
+            bound = 1.0 / layer.in_features**0.5
             torch.nn.init.uniform_(layer.weight, -bound, bound, generator=gen)
             torch.nn.init.uniform_(layer.bias, -bound, bound, generator=gen)
     return net
@@ -85,9 +86,18 @@ class _FeatureNet(BaseClassifier):
     n_inputs = 0
     default_hidden = 0
 
-    def __init__(self, *, n_hidden: int | None = None, mode: str = DEFAULT_MODE,
-                 prefix_ms: Sequence[int] = DEFAULT_PREFIX_MS, holdout: float = 0.15, seed: int = 0,
-                 epochs: int = 200, max_fail: int = 6, mu: float = 1e-3):
+    def __init__(
+        self,
+        *,
+        n_hidden: int | None = None,
+        mode: str = DEFAULT_MODE,
+        prefix_ms: Sequence[int] = DEFAULT_PREFIX_MS,
+        holdout: float = 0.15,
+        seed: int = 0,
+        epochs: int = 200,
+        max_fail: int = 6,
+        mu: float = 1e-3,
+    ):
         self.n_hidden = n_hidden
         self.mode = mode
         self.prefix_ms = prefix_ms
@@ -145,11 +155,10 @@ class _FeatureNet(BaseClassifier):
         fit_segs = segs
         if p["holdout"] > 0 and len(segs) >= 10:
             stratify = labels if min(labels.count(1), labels.count(-1)) >= 2 else None
-            fit_segs, held = train_test_split(segs, test_size=p["holdout"], stratify=stratify,
-                                              random_state=p["seed"])
+            fit_segs, held = train_test_split(segs, test_size=p["holdout"], stratify=stratify, random_state=p["seed"])
         X, y = self._vectors(fit_segs)
         hx, hy = self._vectors(held) if held else (np.zeros((0, self.n_inputs)), np.zeros(0))
-        all_X = np.concatenate([X, hx])              # the training set (fit part + held back) only
+        all_X = np.concatenate([X, hx])  # the training set (fit part + held back) only
         self.x_mean_ = all_X.mean(axis=0)
         std = all_X.std(axis=0)
         self.x_std_ = np.where(std > 0, std, 1.0)
@@ -157,13 +166,18 @@ class _FeatureNet(BaseClassifier):
         Xv, yv = (self._tensor(hx), torch.from_numpy(hy)) if held else (None, None)
         self.net_ = seeded_net(self.n_inputs, int(p["n_hidden"]), int(p["seed"]))
         self._np_weights: tuple[np.ndarray, ...] | None = None
-        res = levenberg_marquardt(self.net_, Xt, yt, Xv, yv, mu=p["mu"], epochs=p["epochs"],
-                                  max_fail=p["max_fail"])
+        res = levenberg_marquardt(self.net_, Xt, yt, Xv, yv, mu=p["mu"], epochs=p["epochs"], max_fail=p["max_fail"])
         self.training_ = res
-        self._fitted_metadata(segments, n_vectors=int(len(X) + (len(Xv) if Xv is not None else 0)),
-                              n_held_back=len(held), epochs=res.epochs, best_epoch=res.best_epoch,
-                              stop_reason=res.stop_reason, final_train_mse=res.train_mse[-1],
-                              final_val_mse=res.val_mse[-1] if res.val_mse else None)
+        self._fitted_metadata(
+            segments,
+            n_vectors=int(len(X) + (len(Xv) if Xv is not None else 0)),
+            n_held_back=len(held),
+            epochs=res.epochs,
+            best_epoch=res.best_epoch,
+            stop_reason=res.stop_reason,
+            final_train_mse=res.train_mse[-1],
+            final_val_mse=res.val_mse[-1] if res.val_mse else None,
+        )
         return self
 
     def _tensor(self, X: np.ndarray) -> torch.Tensor:
@@ -189,9 +203,10 @@ class _FeatureNet(BaseClassifier):
         """The net on one raw feature vector with numpy (the online path: no torch call overhead)."""
         w = getattr(self, "_np_weights", None)
         if w is None:
-            w = self._np_weights = tuple(p.detach().numpy().copy() for p in
-                                         (self.net_.hidden.weight, self.net_.hidden.bias,
-                                          self.net_.out.weight, self.net_.out.bias))
+            w = self._np_weights = tuple(
+                p.detach().numpy().copy()
+                for p in (self.net_.hidden.weight, self.net_.hidden.bias, self.net_.out.weight, self.net_.out.bias)
+            )
         z = (np.asarray(x, float) - self.x_mean_) / self.x_std_
         return float(np.tanh(w[2] @ np.tanh(w[0] @ z + w[1]) + w[3])[0])
 
@@ -216,6 +231,7 @@ class _FeatureNet(BaseClassifier):
 
 class StNN(_FeatureNet):
     """Statistical-feature net, 7 → 15 tanh → 1 tanh."""
+
     name = "stnn"
     n_inputs = 7
     default_hidden = 15
@@ -226,6 +242,7 @@ class StNN(_FeatureNet):
 
 class SpNN(_FeatureNet):
     """Wavelet-energy net, 10 → 30 tanh → 1 tanh."""
+
     name = "spnn"
     n_inputs = 10
     default_hidden = 30

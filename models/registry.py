@@ -2,6 +2,7 @@
 
 `create(name, **params)` builds an unfitted classifier; `load(path)` reads a saved one whatever its kind.
 """
+
 from __future__ import annotations
 
 from models.base import BaseClassifier, read_saved

@@ -6,6 +6,7 @@ fewer than `gap` = 50 zero samples (50 ms at 1 kHz) are one segment (Eq. 2.73, t
 starts after ≥ 50 ms of zeros and ends when ≥ 50 ms of zeros follow).  Hand-written: it is a run-length
 pass over a boolean mask in numpy.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -35,19 +36,19 @@ class Segment:
 
     trial_id: int
     subject: str
-    task_kind: str                      # "path" | "target"
-    start: int                          # sample index into the trial (inclusive)
-    end: int                            # sample index into the trial (exclusive)
-    t_start: float                      # s
-    t_end: float                        # s
-    force: np.ndarray                   # f̄ samples (N), 1 kHz
-    penetration: np.ndarray             # m
-    label: int = 0                      # +1 intentional, −1 unintentional (models.labels); 0 = not yet
-    truth: int | None = None            # ground-truth intent (virtual subjects) or None
-    tip: np.ndarray | None = None       # (N, 2) tip x, y in m — for the labeller
-    element: np.ndarray | None = None   # (N,) nearest obstacle / active target index
-    intent: np.ndarray | None = None    # (N,) recorded intent channel (+1/−1/0)
-    id: int | None = None               # store id once persisted
+    task_kind: str  # "path" | "target"
+    start: int  # sample index into the trial (inclusive)
+    end: int  # sample index into the trial (exclusive)
+    t_start: float  # s
+    t_end: float  # s
+    force: np.ndarray  # f̄ samples (N), 1 kHz
+    penetration: np.ndarray  # m
+    label: int = 0  # +1 intentional, −1 unintentional (models.labels); 0 = not yet
+    truth: int | None = None  # ground-truth intent (virtual subjects) or None
+    tip: np.ndarray | None = None  # (N, 2) tip x, y in m — for the labeller
+    element: np.ndarray | None = None  # (N,) nearest obstacle / active target index
+    intent: np.ndarray | None = None  # (N,) recorded intent channel (+1/−1/0)
+    id: int | None = None  # store id once persisted
     extra: dict = field(default_factory=dict)
 
     @property
@@ -92,7 +93,7 @@ def segment_force(fbar: np.ndarray, gap: int = GAP_SAMPLES, threshold: float = 0
     merged: list[tuple[int, int]] = []
     cur_s, cur_e = int(starts[0]), int(ends[0])
     for s, e in zip(starts[1:], ends[1:]):
-        if s - cur_e < gap:          # fewer than `gap` zeros between runs: the same interaction
+        if s - cur_e < gap:  # fewer than `gap` zeros between runs: the same interaction
             cur_e = int(e)
         else:
             merged.append((cur_s, cur_e))
@@ -157,14 +158,23 @@ def segments_from_trial(samples: np.ndarray, meta: dict, gap: int = GAP_SAMPLES)
     out = []
     for s, e in segment_force(fbar, gap=gap):
         intent = samples[s:e, idx["intent"]].copy()
-        out.append(Segment(
-            trial_id=trial_id, subject=subject, task_kind=kind, start=s, end=e,
-            t_start=float(t[s]), t_end=float(t[e - 1]),
-            force=fbar[s:e].copy(), penetration=samples[s:e, idx["penetration"]].copy(),
-            tip=samples[s:e][:, [idx["x"], idx["y"]]].copy(),
-            element=samples[s:e, idx["element"]].copy(), intent=intent,
-            truth=majority_intent(intent),
-        ))
+        out.append(
+            Segment(
+                trial_id=trial_id,
+                subject=subject,
+                task_kind=kind,
+                start=s,
+                end=e,
+                t_start=float(t[s]),
+                t_end=float(t[e - 1]),
+                force=fbar[s:e].copy(),
+                penetration=samples[s:e, idx["penetration"]].copy(),
+                tip=samples[s:e][:, [idx["x"], idx["y"]]].copy(),
+                element=samples[s:e, idx["element"]].copy(),
+                intent=intent,
+                truth=majority_intent(intent),
+            )
+        )
     return out
 
 

@@ -5,6 +5,7 @@ folder, a free loopback port, trust authentication on 127.0.0.1 only, fsync off 
 PostgreSQL refuses to run as root: as root, initdb and the server run as the `postgres` system user (the
 package creates it) and the folder is handed to that user.
 """
+
 from __future__ import annotations
 
 import glob
@@ -35,6 +36,7 @@ def _as_postgres():
     def drop() -> None:
         os.setgid(pw.pw_gid)
         os.setuid(pw.pw_uid)
+
     return drop
 
 
@@ -69,14 +71,28 @@ def postgres_server():
         os.chown(folder, pw.pw_uid, pw.pw_gid)
     port = free_port()
     run = dict(preexec_fn=pre, capture_output=True, text=True, timeout=120)
-    r = subprocess.run([str(bindir / "initdb"), "-D", str(data), "-U", "aclab", "--auth=trust", "-E", "UTF8",
-                        "--no-sync", "--locale=C.UTF-8"], **run)
+    r = subprocess.run(
+        [
+            str(bindir / "initdb"),
+            "-D",
+            str(data),
+            "-U",
+            "aclab",
+            "--auth=trust",
+            "-E",
+            "UTF8",
+            "--no-sync",
+            "--locale=C.UTF-8",
+        ],
+        **run,
+    )
     if r.returncode != 0:
         shutil.rmtree(folder, ignore_errors=True)
         raise RuntimeError(f"initdb failed: {r.stderr[-2000:]}")
     opts = f"-p {port} -k {folder} -c listen_addresses=127.0.0.1 -c fsync=off -c max_connections=200"
-    r = subprocess.run([str(bindir / "pg_ctl"), "-D", str(data), "-l", str(log), "-o", opts, "-w", "-t", "60",
-                        "start"], **run)
+    r = subprocess.run(
+        [str(bindir / "pg_ctl"), "-D", str(data), "-l", str(log), "-o", opts, "-w", "-t", "60", "start"], **run
+    )
     if r.returncode != 0:
         text = log.read_text() if log.exists() else ""
         shutil.rmtree(folder, ignore_errors=True)

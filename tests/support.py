@@ -1,4 +1,5 @@
 """Shared test helpers: a real uvicorn server in a subprocess, and headless Debian Chromium."""
+
 from __future__ import annotations
 
 import os
@@ -14,11 +15,16 @@ import httpx
 ROOT = Path(__file__).resolve().parent.parent
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
-    "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
 ]
 ARTIFACTS = ROOT / "test-artifacts"
-OPERATOR_PASSWORD = "aclab-test-password"    # live_server sets ACLAB_OPERATOR_PASSWORD to this unless told otherwise
+OPERATOR_PASSWORD = "aclab-test-password"  # live_server sets ACLAB_OPERATOR_PASSWORD to this unless told otherwise
 
 
 def free_port() -> int:
@@ -31,19 +37,26 @@ def free_port() -> int:
 def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: bool = True):
     """Start `aclab serve` in its own process on a free port with its own data folder; yield base URL."""
     port = free_port()
-    env = dict(os.environ, ACLAB_DATA_DIR=str(data_dir), PYTHONUNBUFFERED="1",
-               ACLAB_OPERATOR_PASSWORD=OPERATOR_PASSWORD)
+    env = dict(
+        os.environ, ACLAB_DATA_DIR=str(data_dir), PYTHONUNBUFFERED="1", ACLAB_OPERATOR_PASSWORD=OPERATOR_PASSWORD
+    )
     env.pop("DATABASE_URL", None)
     env.update(extra_env or {})
     if init and _has_command("init-db"):
-        subprocess.run([sys.executable, "-m", "backend.cli", "init-db"], env=env, cwd=ROOT, check=True,
-                       capture_output=True)
+        subprocess.run(
+            [sys.executable, "-m", "backend.cli", "init-db"], env=env, cwd=ROOT, check=True, capture_output=True
+        )
     log = open(data_dir / "server.log", "wb")
-    proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(port)],
-                            env=env, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "backend.cli", "serve", "--port", str(port)],
+        env=env,
+        cwd=ROOT,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
     base = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 180   # generous: a loaded 2-core machine needs ~60 s
+        deadline = time.monotonic() + 180  # generous: a loaded 2-core machine needs ~60 s
         while True:
             if proc.poll() is not None:
                 raise RuntimeError("server exited: " + (data_dir / "server.log").read_text()[-3000:])
@@ -57,8 +70,7 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
             time.sleep(0.1)
         proc.base_url = base  # type: ignore[attr-defined]
         proc.data_dir = Path(data_dir)  # type: ignore[attr-defined]
-        proc.database_url = env.get("DATABASE_URL") or \
-            f"sqlite:///{Path(data_dir).resolve() / 'aclab.db'}"  # type: ignore[attr-defined]
+        proc.database_url = env.get("DATABASE_URL") or f"sqlite:///{Path(data_dir).resolve() / 'aclab.db'}"  # type: ignore[attr-defined]
         yield proc
     finally:
         if proc.poll() is None:
@@ -71,7 +83,7 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
 
 
 class _SignedInClient(httpx.Client):
-    def __enter__(self):          # already in use (it signed in): `with` only closes it at the end
+    def __enter__(self):  # already in use (it signed in): `with` only closes it at the end
         return self
 
 
@@ -107,8 +119,7 @@ def chromium_page(viewport=(1280, 900)):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
         try:
-            ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]},
-                                      accept_downloads=True)
+            ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, accept_downloads=True)
             yield ctx.new_page()
         finally:
             browser.close()

@@ -8,6 +8,7 @@ segments.  Both halves of the stratified split then hold at least 2 of each clas
 both classes (every classifier fits one model per class), the validation half needs both for an ROC curve.
 A split by subject also needs at least 2 subjects (one side each).
 """
+
 from __future__ import annotations
 
 from backend.analysis.training import TrialFilter, label_settings, select_trials, trial_segments
@@ -25,10 +26,13 @@ def counts(database, flt: TrialFilter, margin: float | None) -> dict:
     for kind in kinds:
         ids = by_kind.get(kind, [])
         segs = [seg for tid in ids for seg in trial_segments(database, tid, settings)]
-        out[kind] = {"trials": len(ids), "segments": len(segs),
-                     "intentional": sum(seg.label == 1 for seg in segs),
-                     "unintentional": sum(seg.label == -1 for seg in segs),
-                     "subjects": len({seg.subject for seg in segs})}
+        out[kind] = {
+            "trials": len(ids),
+            "segments": len(segs),
+            "intentional": sum(seg.label == 1 for seg in segs),
+            "unintentional": sum(seg.label == -1 for seg in segs),
+            "subjects": len({seg.subject for seg in segs}),
+        }
     return out
 
 
@@ -39,15 +43,21 @@ def problems(by_kind: dict, method: str, selection_field: str = "source") -> lis
     for kind, c in by_kind.items():
         name = KIND_NAMES[kind]
         if c["trials"] == 0:
-            out.append(("task_kind", f"no completed {name} trials match; pick the other task type or other "
-                                     "subjects/source"))
+            out.append(
+                ("task_kind", f"no completed {name} trials match; pick the other task type or other subjects/source")
+            )
             continue
         short = [f"{c[k]} {k}" for k in ("intentional", "unintentional") if c[k] < MIN_PER_CLASS]
         if short:
-            out.append((selection_field,
-                        f"the {name} trials hold {', '.join(short)} segment(s); a dataset that trains needs "
-                        f"≥ {MIN_PER_CLASS} of each class"))
+            out.append(
+                (
+                    selection_field,
+                    f"the {name} trials hold {', '.join(short)} segment(s); a dataset that trains needs "
+                    f"≥ {MIN_PER_CLASS} of each class",
+                )
+            )
         elif method == "subject" and c["subjects"] < 2:
-            out.append(("method", f"the {name} segments come from {c['subjects']} subject(s); a split by "
-                                  "subject needs ≥ 2"))
+            out.append(
+                ("method", f"the {name} segments come from {c['subjects']} subject(s); a split by subject needs ≥ 2")
+            )
     return out

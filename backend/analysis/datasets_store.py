@@ -3,6 +3,7 @@ JSON in `meta`) plus one `dataset_segments` row per segment (part "train" | "val
 classifier becomes a `fitted_models` row (`data` = the .npz bytes of `save`, `meta` = its metadata).
 The segments must be stored first (backend.analysis.segments_store): dataset keys are segment ids.
 """
+
 from __future__ import annotations
 
 import io
@@ -26,12 +27,20 @@ def save_dataset(database, dataset: Dataset, name: str = "") -> int:
     if not all(str(k).isdigit() for k in keys):
         raise ValueError("dataset: segment keys must be store ids (save the segments first)")
     with Session(get_engine(database)) as s, s.begin():
-        row = DatasetRow(name=name or dataset.name or f"{dataset.kind} {dataset.method} seed {dataset.seed}",
-                         kind=dataset.kind, meta={"dataset": dataset.to_dict()})
+        row = DatasetRow(
+            name=name or dataset.name or f"{dataset.kind} {dataset.method} seed {dataset.seed}",
+            kind=dataset.kind,
+            meta={"dataset": dataset.to_dict()},
+        )
         s.add(row)
         s.flush()
-        s.add_all([DatasetSegment(dataset_id=row.id, segment_id=int(k), part=part)
-                   for part, ks in zip(PARTS, (dataset.train, dataset.validation)) for k in ks])
+        s.add_all(
+            [
+                DatasetSegment(dataset_id=row.id, segment_id=int(k), part=part)
+                for part, ks in zip(PARTS, (dataset.train, dataset.validation))
+                for k in ks
+            ]
+        )
         dataset.id = row.id
         return row.id
 
@@ -54,8 +63,7 @@ def save_fitted_model(database, clf: BaseClassifier, dataset_id: int | None = No
     clf.save(buf)
     blob = buf.getvalue()
     with Session(get_engine(database)) as s, s.begin():
-        row = FittedModel(dataset_id=dataset_id, name=name or clf.name, kind=clf.name, meta=clf.metadata,
-                          data=blob)
+        row = FittedModel(dataset_id=dataset_id, name=name or clf.name, kind=clf.name, meta=clf.metadata, data=blob)
         s.add(row)
         s.flush()
         return row.id

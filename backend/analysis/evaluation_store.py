@@ -4,6 +4,7 @@
 confusion matrices and the report can be rebuilt without scoring again); `meta` a summary (classifier,
 AUC at the ROC times, t_min rows) for listings.
 """
+
 from __future__ import annotations
 
 import io
@@ -23,26 +24,51 @@ from models.evaluation import ClassifierEvaluation, default_times, evaluate_clas
 
 def _pack(e: ClassifierEvaluation, scores: np.ndarray, labels: np.ndarray, keys: Sequence[str]) -> bytes:
     buf = io.BytesIO()
-    np.savez_compressed(buf, evaluation=np.array(json.dumps(e.to_dict())), scores=scores, labels=labels,
-                        keys=np.array(list(keys)))
+    np.savez_compressed(
+        buf, evaluation=np.array(json.dumps(e.to_dict())), scores=scores, labels=labels, keys=np.array(list(keys))
+    )
     return buf.getvalue()
 
 
 def unpack(data: bytes) -> tuple[ClassifierEvaluation, np.ndarray, np.ndarray, list[str]]:
     with np.load(io.BytesIO(data), allow_pickle=False) as z:
-        return (ClassifierEvaluation.from_dict(json.loads(str(z["evaluation"]))), z["scores"], z["labels"],
-                [str(k) for k in z["keys"]])
+        return (
+            ClassifierEvaluation.from_dict(json.loads(str(z["evaluation"]))),
+            z["scores"],
+            z["labels"],
+            [str(k) for k in z["keys"]],
+        )
 
 
 def summary(e: ClassifierEvaluation) -> dict:
     auc = {f"{t:g}": float(e.auc[int(np.argmin(np.abs(e.times - t)))]) for t in e.roc}
-    return {"classifier": e.name, "auc": auc, "n_pos": e.n_pos, "n_neg": e.n_neg,
-            "tmin": [{"sp_level": r.sp_level, "t": r.t, "se": r.se, "penetration": r.penetration,
-                      "reached": r.reached, "marked": r.marked} for r in e.tmin]}
+    return {
+        "classifier": e.name,
+        "auc": auc,
+        "n_pos": e.n_pos,
+        "n_neg": e.n_neg,
+        "tmin": [
+            {
+                "sp_level": r.sp_level,
+                "t": r.t,
+                "se": r.se,
+                "penetration": r.penetration,
+                "reached": r.reached,
+                "marked": r.marked,
+            }
+            for r in e.tmin
+        ],
+    }
 
 
-def evaluate_models(progress: Progress, database_url: str, model_ids: Sequence[int], t_max: float = 4.0,
-                    step: float = 0.035, cache: dict | None = None) -> dict:
+def evaluate_models(
+    progress: Progress,
+    database_url: str,
+    model_ids: Sequence[int],
+    t_max: float = 4.0,
+    step: float = 0.035,
+    cache: dict | None = None,
+) -> dict:
     """Job: score each model's dataset validation half on the time grid and store the evaluation.
     `cache` (dataset id → loaded dataset) lets a caller that already loaded a dataset pass it on."""
     times = default_times(t_max, step)
@@ -62,9 +88,12 @@ def evaluate_models(progress: Progress, database_url: str, model_ids: Sequence[i
         e, scores = evaluate_classifier(model, validation, times)
         labels = np.array([s.label for s in validation])
         with Session(get_engine(database_url)) as s, s.begin():
-            ev = Evaluation(model_id=int(mid), dataset_id=dataset_id,
-                            meta={**summary(e), "t_max": t_max, "step": step, "model": name},
-                            data=_pack(e, scores, labels, [seg.key for seg in validation]))
+            ev = Evaluation(
+                model_id=int(mid),
+                dataset_id=dataset_id,
+                meta={**summary(e), "t_max": t_max, "step": step, "model": name},
+                data=_pack(e, scores, labels, [seg.key for seg in validation]),
+            )
             s.add(ev)
             s.flush()
             out.append(ev.id)
@@ -73,11 +102,17 @@ def evaluate_models(progress: Progress, database_url: str, model_ids: Sequence[i
 
 
 def evaluation_info(row: Evaluation) -> dict:
-    return {"id": row.id, "model_id": row.model_id, "dataset_id": row.dataset_id, **(row.meta or {}),
-            "created_at": row.created_at.isoformat() if row.created_at else None}
+    return {
+        "id": row.id,
+        "model_id": row.model_id,
+        "dataset_id": row.dataset_id,
+        **(row.meta or {}),
+        "created_at": row.created_at.isoformat() if row.created_at else None,
+    }
 
 
 def latest_evaluation(database, model_id: int) -> Evaluation | None:
     with Session(get_engine(database)) as s:
-        return s.scalars(select(Evaluation).where(Evaluation.model_id == int(model_id))
-                         .order_by(Evaluation.id.desc()).limit(1)).first()
+        return s.scalars(
+            select(Evaluation).where(Evaluation.model_id == int(model_id)).order_by(Evaluation.id.desc()).limit(1)
+        ).first()

@@ -1,6 +1,7 @@
 """Bounded hyper-parameter overrides of POST /api/training, one model per classifier (issue 14: a request
 must not be able to make a job allocate gigabytes or run for days).  The bounds are the OpenAPI schema;
 anything unset keeps the classifier's default (models/*.py `defaults()`)."""
+
 from __future__ import annotations
 
 from typing import Annotated, Literal
@@ -23,7 +24,7 @@ class _Params(BaseModel):
 
 
 class HmmParams(_Params):
-    n_states: States | Literal["bic"] | None = Field(None, description=f"states per HMM (1…{MAX_HMM_STATES}) or \"bic\"")
+    n_states: States | Literal["bic"] | None = Field(None, description=f'states per HMM (1…{MAX_HMM_STATES}) or "bic"')
     buffer: int | None = Field(None, ge=2, le=2000, description="samples per observation buffer")
     step: int | None = Field(None, ge=1, le=2000, description="samples between buffers")
     min_covar: float | None = Field(None, gt=0, le=1.0)
@@ -33,8 +34,9 @@ class HmmParams(_Params):
     n_restarts: int | None = Field(None, ge=1, le=MAX_RESTARTS)
     seed: int | None = Field(None, ge=0, le=2**31 - 1)
     max_buffers: int | None = Field(None, ge=1, le=20000)
-    bic_candidates: list[States] | None = Field(None, min_length=1, max_length=10,
-                                             description=f"state counts to compare by BIC (each 1…{MAX_HMM_STATES})")
+    bic_candidates: list[States] | None = Field(
+        None, min_length=1, max_length=10, description=f"state counts to compare by BIC (each 1…{MAX_HMM_STATES})"
+    )
 
 
 class NetParams(_Params):

@@ -4,6 +4,7 @@ The segments of the selected trials are cut and labelled once (stored; backend.a
 worker process reads them back once, then runs models.evaluation.repeats.run_repeat for its (kind, method,
 seed) jobs.  The first repeat of each method also carries the cluster bootstrap over subjects of its split.
 """
+
 from __future__ import annotations
 
 import math
@@ -49,15 +50,24 @@ def clean(x):
     return x
 
 
-def run_repeats(progress: Progress, database_url: str, repeats: int = 5, methods: Sequence[str] = ("random", "subject"),
-                specs: Sequence[str] = ("hmm", "stnn", "spnn", "baseline", "contact_time"), mode: str = DEFAULT_MODE,
-                workers: int = 2, filters: dict | None = None, n_boot: int = 1000, boot_seed: int = 0) -> dict:
+def run_repeats(
+    progress: Progress,
+    database_url: str,
+    repeats: int = 5,
+    methods: Sequence[str] = ("random", "subject"),
+    specs: Sequence[str] = ("hmm", "stnn", "spnn", "baseline", "contact_time"),
+    mode: str = DEFAULT_MODE,
+    workers: int = 2,
+    filters: dict | None = None,
+    n_boot: int = 1000,
+    boot_seed: int = 0,
+) -> dict:
     """All repeats of every (kind, method); returns {"by": {kind: {method: aggregate}}, "runs": [...], timings}.
     For loso the repeats are the subjects (one fold each; `repeats` is ignored)."""
     from models.evaluation.repeats import aggregate
 
     t0 = time.perf_counter()
-    segs = load_segments(database_url, filters)      # cut/label/store once, before the workers read them
+    segs = load_segments(database_url, filters)  # cut/label/store once, before the workers read them
     if not segs:
         raise ValueError("filters: no completed trials match the filters")
     jobs = []
@@ -69,8 +79,9 @@ def run_repeats(progress: Progress, database_url: str, repeats: int = 5, methods
     t1 = time.perf_counter()
     results = []
     if workers > 1:
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init,
-                                 initargs=(database_url, filters)) as ex:
+        with ProcessPoolExecutor(
+            workers, mp_context=mp.get_context("spawn"), initializer=_init, initargs=(database_url, filters)
+        ) as ex:
             for k, r in enumerate(ex.map(_job, jobs)):
                 results.append(r)
                 progress((k + 1) / len(jobs), f"repeat {r['kind']} {r['method']} seed {r['seed']}")
@@ -86,11 +97,28 @@ def run_repeats(progress: Progress, database_url: str, repeats: int = 5, methods
             rs = [r for r in results if r["kind"] == kind and r["method"] == method]
             agg = aggregate(rs)
             boot = next((r["bootstrap"] for r in rs if "bootstrap" in r), None)
-            agg.update({"bootstrap": boot,
-                        "sizes": [{"seed": r["seed"], "n_train": r.get("n_train"), "n_pos": r.get("n_pos"),
-                                   "n_neg": r.get("n_neg")} for r in rs]})
+            agg.update(
+                {
+                    "bootstrap": boot,
+                    "sizes": [
+                        {
+                            "seed": r["seed"],
+                            "n_train": r.get("n_train"),
+                            "n_pos": r.get("n_pos"),
+                            "n_neg": r.get("n_neg"),
+                        }
+                        for r in rs
+                    ],
+                }
+            )
             by.setdefault(kind, {})[method] = agg
     runs = [{k: r.get(k) for k in ("kind", "method", "seed", "init_seed", "seconds", "skipped")} for r in results]
-    return {"by": clean(by), "runs": runs,
-            "timings": {"segments": t1 - t0, "repeats wall": time.perf_counter() - t1,
-                        "repeats cpu-sum": sum(r["seconds"] for r in results)}}
+    return {
+        "by": clean(by),
+        "runs": runs,
+        "timings": {
+            "segments": t1 - t0,
+            "repeats wall": time.perf_counter() - t1,
+            "repeats cpu-sum": sum(r["seconds"] for r in results),
+        },
+    }

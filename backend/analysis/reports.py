@@ -2,6 +2,7 @@
 evaluations — evaluating what is missing), then models.report.write_report into <data dir>/reports/<id>/.
 `run_chain` runs the whole chain (segments → datasets → training → evaluation → report) in one process,
 for `aclab analyse` and bench/bench_chain.py."""
+
 from __future__ import annotations
 
 import multiprocessing as mp
@@ -39,7 +40,7 @@ from models.labels import agreement
 from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, headline_table, library_versions, write_report
 from models.segments import channel_index, force_modulus, penetration_peaks
 
-DISPLAY_DECIMATION = 10        # example trial traces at 100 Hz in the report (the store keeps 1 kHz)
+DISPLAY_DECIMATION = 10  # example trial traces at 100 Hz in the report (the store keeps 1 kHz)
 
 
 def _median_segment(segs, label):
@@ -65,14 +66,27 @@ def example_trial(database_url: str, trial_ids: Sequence[int], segments) -> Exam
     except Exception as exc:  # a trial whose task no longer builds: the trace is still worth showing
         geometry = {"error": f"{type(exc).__name__}: {exc}"}
     segs = sorted(by_trial[best], key=lambda s: s.start)
-    return ExampleTrial(best, samples[::d, idx["t_sim"]].copy(), samples[::d, idx["x"]].copy(),
-                        samples[::d, idx["y"]].copy(), force_modulus(samples)[::d].copy(),
-                        [(s.t_start, s.t_end, int(s.label)) for s in segs], geometry)
+    return ExampleTrial(
+        best,
+        samples[::d, idx["t_sim"]].copy(),
+        samples[::d, idx["x"]].copy(),
+        samples[::d, idx["y"]].copy(),
+        force_modulus(samples)[::d].copy(),
+        [(s.t_start, s.t_end, int(s.label)) for s in segs],
+        geometry,
+    )
 
 
-def task_study(database_url: str, dataset_id: int, cache: dict, progress: Progress = _noop,
-               span: tuple[float, float] = (0.0, 1.0), t_max: float = 4.0, n_boot: int = 1000,
-               boot_seed: int = 0) -> tuple[TaskStudy, list[dict]]:
+def task_study(
+    database_url: str,
+    dataset_id: int,
+    cache: dict,
+    progress: Progress = _noop,
+    span: tuple[float, float] = (0.0, 1.0),
+    t_max: float = 4.0,
+    n_boot: int = 1000,
+    boot_seed: int = 0,
+) -> tuple[TaskStudy, list[dict]]:
     """A TaskStudy for one dataset from its newest model of each classifier (evaluated if needed)."""
     rows = latest_models(database_url, dataset_id)
     if not rows:
@@ -96,19 +110,34 @@ def task_study(database_url: str, dataset_id: int, cache: dict, progress: Progre
         confusion += confusion_entries(e, scores, labels)
         model = load_fitted_model(database_url, row.id)
         for seg in examples:
-            traces.append(ScoreTrace(e.name, int(seg.label), f"trial {seg.trial_id} @ {seg.t_start:.2f} s",
-                                     e.times, np.asarray(model.score_over_time(seg, e.times), float)))
+            traces.append(
+                ScoreTrace(
+                    e.name,
+                    int(seg.label),
+                    f"trial {seg.trial_id} @ {seg.t_start:.2f} s",
+                    e.times,
+                    np.asarray(model.score_over_time(seg, e.times), float),
+                )
+            )
         models_meta.append({**model_info(row), "evaluation_id": ev_row.id})
     app, atp = penetration_peaks(validation)
-    return TaskStudy(info["kind"], {**info, "sizes": info.get("sizes", {})}, evaluations,
-                     float(np.nan_to_num(app)), float(np.nan_to_num(atp)),
-                     example_trial(database_url, info["trial_ids"], train_segs + validation), traces,
-                     agreement(train_segs + validation), confusion,
-                     conventions_analysis(evaluations, all_scores, validation, n_boot, boot_seed)), models_meta
+    return TaskStudy(
+        info["kind"],
+        {**info, "sizes": info.get("sizes", {})},
+        evaluations,
+        float(np.nan_to_num(app)),
+        float(np.nan_to_num(atp)),
+        example_trial(database_url, info["trial_ids"], train_segs + validation),
+        traces,
+        agreement(train_segs + validation),
+        confusion,
+        conventions_analysis(evaluations, all_scores, validation, n_boot, boot_seed),
+    ), models_meta
 
 
-def conventions_analysis(evaluations, scores: list[np.ndarray], validation, n_boot: int = 1000,
-                         boot_seed: int = 0) -> dict:
+def conventions_analysis(
+    evaluations, scores: list[np.ndarray], validation, n_boot: int = 1000, boot_seed: int = 0
+) -> dict:
     """models.evaluation.summary.analyse_set of one validation set (all classifiers' scores)."""
     from models.evaluation.repeats import evaluation_set
     from models.evaluation.summary import analyse_set
@@ -119,8 +148,16 @@ def conventions_analysis(evaluations, scores: list[np.ndarray], validation, n_bo
 
 def _git_commit() -> str:
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
-                              cwd=Path(__file__).resolve().parent).stdout.strip() or "unknown"
+        return (
+            subprocess.run(
+                ["git", "rev-parse", "HEAD"],
+                capture_output=True,
+                text=True,
+                timeout=5,
+                cwd=Path(__file__).resolve().parent,
+            ).stdout.strip()
+            or "unknown"
+        )
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 
@@ -130,37 +167,80 @@ def cohort_presets(database_url: str, trial_ids: Sequence[int]) -> list[dict]:
     ids = [int(i) for i in trial_ids or []]
     with Session(get_engine(database_url)) as s:
         cohort_ids = sorted({c for c in s.scalars(select(Trial.cohort_id).where(Trial.id.in_(ids))) if c})
-        return [{"cohort": c.id, "preset": c.params.get("preset", "easy (population version 1)"),
-                 "seed": c.params.get("seed"), "subjects": c.params.get("n_subjects")}
-                for c in s.scalars(select(Cohort).where(Cohort.id.in_(cohort_ids)).order_by(Cohort.id))]
+        return [
+            {
+                "cohort": c.id,
+                "preset": c.params.get("preset", "easy (population version 1)"),
+                "seed": c.params.get("seed"),
+                "subjects": c.params.get("n_subjects"),
+            }
+            for c in s.scalars(select(Cohort).where(Cohort.id.in_(cohort_ids)).order_by(Cohort.id))
+        ]
 
 
-def assemble_study(database_url: str, dataset_ids: Sequence[int], title: str, cache: dict | None = None,
-                   progress: Progress = _noop, n_boot: int = 1000, boot_seed: int = 0) -> Study:
+def assemble_study(
+    database_url: str,
+    dataset_ids: Sequence[int],
+    title: str,
+    cache: dict | None = None,
+    progress: Progress = _noop,
+    n_boot: int = 1000,
+    boot_seed: int = 0,
+) -> Study:
     cache = {} if cache is None else cache
     tasks, models, datasets = [], [], []
     for n, did in enumerate(dataset_ids):
-        ts, mm = task_study(database_url, int(did), cache, progress,
-                            (0.8 * n / len(dataset_ids), 0.8 * (n + 1) / len(dataset_ids)),
-                            n_boot=n_boot, boot_seed=boot_seed)
+        ts, mm = task_study(
+            database_url,
+            int(did),
+            cache,
+            progress,
+            (0.8 * n / len(dataset_ids), 0.8 * (n + 1) / len(dataset_ids)),
+            n_boot=n_boot,
+            boot_seed=boot_seed,
+        )
         tasks.append(ts)
         models += mm
-        datasets.append({k: ts.dataset.get(k) for k in ("id", "name", "kind", "method", "seed", "filters",
-                                                          "labeller", "n_trials", "trial_ids")})
+        datasets.append(
+            {
+                k: ts.dataset.get(k)
+                for k in ("id", "name", "kind", "method", "seed", "filters", "labeller", "n_trials", "trial_ids")
+            }
+        )
     tasks.sort(key=lambda t: t.task_kind)
     modes = sorted({m["mode"] for m in models if m.get("mode")})
     grid = tasks[0].evaluations[0].times if tasks and tasks[0].evaluations else np.array([0.0])
-    repro = {"created": datetime.now(UTC).isoformat(timespec="seconds"),
-             "training mode (nets)": ", ".join(modes) or "n/a",
-             "evaluation grid": f"{grid[0]:.3f}–{grid[-1]:.3f} s, {len(grid)} times (35 ms + ROC times)",
-             "decision rule": "intentional iff score > Γ(t); Γ = lowest threshold with Sp(t) ≥ level",
-             "virtual cohorts (population preset)": cohort_presets(
-                 database_url, sorted({i for d in datasets for i in (d.get("trial_ids") or [])})) or "none",
-             "bootstrap": f"cluster bootstrap over subjects, B = {n_boot}, seed {boot_seed}, percentile 95 %",
-             "datasets": datasets,
-             "models": [{k: m.get(k) for k in ("id", "name", "dataset_kind", "dataset_id", "mode", "seed", "params",
-                                            "evaluation_id", "versions")} for m in models],
-             "versions": library_versions(), "git commit": _git_commit()}
+    repro = {
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "training mode (nets)": ", ".join(modes) or "n/a",
+        "evaluation grid": f"{grid[0]:.3f}–{grid[-1]:.3f} s, {len(grid)} times (35 ms + ROC times)",
+        "decision rule": "intentional iff score > Γ(t); Γ = lowest threshold with Sp(t) ≥ level",
+        "virtual cohorts (population preset)": cohort_presets(
+            database_url, sorted({i for d in datasets for i in (d.get("trial_ids") or [])})
+        )
+        or "none",
+        "bootstrap": f"cluster bootstrap over subjects, B = {n_boot}, seed {boot_seed}, percentile 95 %",
+        "datasets": datasets,
+        "models": [
+            {
+                k: m.get(k)
+                for k in (
+                    "id",
+                    "name",
+                    "dataset_kind",
+                    "dataset_id",
+                    "mode",
+                    "seed",
+                    "params",
+                    "evaluation_id",
+                    "versions",
+                )
+            }
+            for m in models
+        ],
+        "versions": library_versions(),
+        "git commit": _git_commit(),
+    }
     return Study(title, tasks, repro)
 
 
@@ -168,10 +248,21 @@ def report_folder(data_dir: str | Path, report_id: int) -> Path:
     return Path(data_dir) / "reports" / str(int(report_id))
 
 
-def build_report(progress: Progress, database_url: str, data_dir: str, report_id: int,
-                 dataset_ids: Sequence[int], title: str, cache: dict | None = None, out: str | None = None,
-                 n_boot: int = 1000, boot_seed: int = 0, repeats: dict | None = None, repeats_n: int = 0,
-                 methods: Sequence[str] = ("random", "subject")) -> dict:
+def build_report(
+    progress: Progress,
+    database_url: str,
+    data_dir: str,
+    report_id: int,
+    dataset_ids: Sequence[int],
+    title: str,
+    cache: dict | None = None,
+    out: str | None = None,
+    n_boot: int = 1000,
+    boot_seed: int = 0,
+    repeats: dict | None = None,
+    repeats_n: int = 0,
+    methods: Sequence[str] = ("random", "subject"),
+) -> dict:
     """Job: assemble the study and write the report files (into `out`, default <data dir>/reports/<id>);
     the Report row's meta gets status, files (with the folder) and the headline table.  `repeats_n` > 0
     (the analysis page) first repeats split + training + evaluation on the datasets' trials and writes
@@ -183,12 +274,24 @@ def build_report(progress: Progress, database_url: str, data_dir: str, report_id
             from backend.analysis.repeats import run_repeats
 
             cache = {} if cache is None else cache
-            trial_ids = sorted({t for did in dataset_ids
-                                for t in (cache.get(did) or cache.setdefault(did, load_dataset(database_url, did)))[0]
-                                ["trial_ids"]})
-            rep = run_repeats(lambda f, m="": progress(0.5 * f, m), database_url, repeats_n, methods,
-                              DEFAULT_CLASSIFIERS, workers=1, filters={"trial_ids": trial_ids}, n_boot=n_boot,
-                              boot_seed=boot_seed)
+            trial_ids = sorted(
+                {
+                    t
+                    for did in dataset_ids
+                    for t in (cache.get(did) or cache.setdefault(did, load_dataset(database_url, did)))[0]["trial_ids"]
+                }
+            )
+            rep = run_repeats(
+                lambda f, m="": progress(0.5 * f, m),
+                database_url,
+                repeats_n,
+                methods,
+                DEFAULT_CLASSIFIERS,
+                workers=1,
+                filters={"trial_ids": trial_ids},
+                n_boot=n_boot,
+                boot_seed=boot_seed,
+            )
             repeats = {"R": repeats_n, "methods": list(methods), "runs": rep["runs"]}
             progress = (lambda p: lambda f, m="": p(0.5 + 0.5 * f, m))(progress)
         study = assemble_study(database_url, dataset_ids, title, cache, progress, n_boot, boot_seed)
@@ -204,14 +307,28 @@ def build_report(progress: Progress, database_url: str, data_dir: str, report_id
     if rep is not None:
         from backend.analysis.headline import write_headline
 
-        files.headline = write_headline(files.folder / "headline.json", rep, cache, dataset_ids, seed=0,
-                                        mode=DEFAULT_MODE, repeats=repeats_n, methods=methods, n_boot=n_boot,
-                                        boot_seed=boot_seed, command=f"analysis page: repeats {repeats_n}")
+        files.headline = write_headline(
+            files.folder / "headline.json",
+            rep,
+            cache,
+            dataset_ids,
+            seed=0,
+            mode=DEFAULT_MODE,
+            repeats=repeats_n,
+            methods=methods,
+            n_boot=n_boot,
+            boot_seed=boot_seed,
+            command=f"analysis page: repeats {repeats_n}",
+        )
     head = headline_table(study)
     with Session(engine) as s, s.begin():
         row = s.get(Report, int(report_id))
-        row.meta = {**(row.meta or {}), "status": "done", "files": files.to_dict(),
-                    "headline": {"header": head.header, "rows": head.rows}}
+        row.meta = {
+            **(row.meta or {}),
+            "status": "done",
+            "files": files.to_dict(),
+            "headline": {"header": head.header, "rows": head.rows},
+        }
     progress(1.0, "report written")
     return {"report_id": int(report_id), **files.to_dict()}
 
@@ -232,12 +349,27 @@ def _train_one(job: tuple, cache: dict | None = None) -> tuple[str, list[int], f
     return name, out["model_ids"], time.perf_counter() - t
 
 
-def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 0, mode: str = DEFAULT_MODE,
-              method: str = "random", classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
-              filters: dict | None = None, title: str = "aclab study", params: dict | None = None,
-              out: str | None = None, workers: int = 1, repeats: int = 0,
-              methods: Sequence[str] = ("random", "subject"), n_boot: int = 1000, boot_seed: int = 0,
-              repeat_specs: Sequence[str] | None = None, command: str = "", cohort: dict | None = None) -> dict:
+def run_chain(
+    progress: Progress,
+    database_url: str,
+    data_dir: str,
+    seed: int = 0,
+    mode: str = DEFAULT_MODE,
+    method: str = "random",
+    classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
+    filters: dict | None = None,
+    title: str = "aclab study",
+    params: dict | None = None,
+    out: str | None = None,
+    workers: int = 1,
+    repeats: int = 0,
+    methods: Sequence[str] = ("random", "subject"),
+    n_boot: int = 1000,
+    boot_seed: int = 0,
+    repeat_specs: Sequence[str] | None = None,
+    command: str = "",
+    cohort: dict | None = None,
+) -> dict:
     """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage.
     `workers` > 1 fits the (dataset, classifier) pairs in that many spawned processes.  `repeats` > 0 also
     repeats split + training + evaluation with seeds 0..repeats−1 for each of `methods` (in `workers`
@@ -249,12 +381,12 @@ def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 
     timings.update(built["timings"])
     ids = [d["id"] for d in built["datasets"]]
     t1 = time.perf_counter()
-    for did in ids:   # derive the segments once per dataset for the later stages
+    for did in ids:  # derive the segments once per dataset for the later stages
         cache[did] = load_dataset(database_url, did)
     timings["reload segments"] = time.perf_counter() - t1
     jobs = [(database_url, did, name, mode, seed, params) for did in ids for name in classifiers]
     t = time.perf_counter()
-    if workers > 1:   # independent fits: one spawned process each, `workers` at a time
+    if workers > 1:  # independent fits: one spawned process each, `workers` at a time
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
             done = []
             for k, r in enumerate(ex.map(_train_one, jobs)):
@@ -280,22 +412,55 @@ def run_chain(progress: Progress, database_url: str, data_dir: str, seed: int = 
         from backend.analysis.repeats import run_repeats
 
         t = time.perf_counter()
-        rep = run_repeats(lambda f, m="": progress(0.8 + 0.1 * f, m), database_url, repeats, methods,
-                          list(repeat_specs or classifiers), mode, workers, filters, n_boot, boot_seed)
+        rep = run_repeats(
+            lambda f, m="": progress(0.8 + 0.1 * f, m),
+            database_url,
+            repeats,
+            methods,
+            list(repeat_specs or classifiers),
+            mode,
+            workers,
+            filters,
+            n_boot,
+            boot_seed,
+        )
         timings["repeats"] = time.perf_counter() - t
     t = time.perf_counter()
     rid = create_report_row(database_url, ids, title)
     summary = None if rep is None else {"R": repeats, "methods": list(methods), "runs": rep["runs"]}
-    files = build_report(lambda f, m="": progress(0.9 + 0.1 * f, m), database_url, data_dir, rid, ids, title,
-                         cache, out, n_boot, boot_seed, summary)
+    files = build_report(
+        lambda f, m="": progress(0.9 + 0.1 * f, m),
+        database_url,
+        data_dir,
+        rid,
+        ids,
+        title,
+        cache,
+        out,
+        n_boot,
+        boot_seed,
+        summary,
+    )
     timings["report"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     if rep is not None:
         from backend.analysis.headline import write_headline
 
-        files["headline"] = str(write_headline(Path(files["folder"]) / "headline.json", rep, cache, ids, seed=seed,
-                                               mode=mode, repeats=repeats, methods=methods, n_boot=n_boot,
-                                               boot_seed=boot_seed, command=command, cohort=cohort,
-                                               timings=timings))
-    return {"datasets": built["datasets"], "model_ids": model_ids, "report_id": rid, "files": files,
-            "timings": timings}
+        files["headline"] = str(
+            write_headline(
+                Path(files["folder"]) / "headline.json",
+                rep,
+                cache,
+                ids,
+                seed=seed,
+                mode=mode,
+                repeats=repeats,
+                methods=methods,
+                n_boot=n_boot,
+                boot_seed=boot_seed,
+                command=command,
+                cohort=cohort,
+                timings=timings,
+            )
+        )
+    return {"datasets": built["datasets"], "model_ids": model_ids, "report_id": rid, "files": files, "timings": timings}

@@ -4,6 +4,7 @@ models.labels, written with their samples, read back as `models.segments.Segment
 Row: trial_id, start, end, t_start, t_end, label, truth; `meta` = subject, task kind, labeller settings;
 `data` = an .npz (no pickle) of the per-sample arrays force, penetration, tip, element, intent.
 """
+
 from __future__ import annotations
 
 import io
@@ -32,19 +33,38 @@ def _unpack(row: SegmentRow) -> Segment:
     with np.load(io.BytesIO(row.data), allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     meta = row.meta or {}
-    return Segment(trial_id=row.trial_id, subject=meta.get("subject", ""), task_kind=meta.get("task_kind", ""),
-                   start=row.start, end=row.end, t_start=row.t_start, t_end=row.t_end,
-                   label=row.label if row.label is not None else 0, truth=row.truth, id=row.id,
-                   extra={"labeller": meta.get("labeller", {})}, **{k: arrays.get(k) for k in ARRAYS})
+    return Segment(
+        trial_id=row.trial_id,
+        subject=meta.get("subject", ""),
+        task_kind=meta.get("task_kind", ""),
+        start=row.start,
+        end=row.end,
+        t_start=row.t_start,
+        t_end=row.t_end,
+        label=row.label if row.label is not None else 0,
+        truth=row.truth,
+        id=row.id,
+        extra={"labeller": meta.get("labeller", {})},
+        **{k: arrays.get(k) for k in ARRAYS},
+    )
 
 
 def save_segments(database, segments: Sequence[Segment], settings: LabelSettings | None = None) -> list[int]:
     """Insert the segments (one transaction); sets and returns their ids."""
-    rows = [SegmentRow(trial_id=s.trial_id, start=s.start, end=s.end, t_start=s.t_start, t_end=s.t_end,
-                       label=s.label, truth=s.truth, data=_pack(s),
-                       meta={"subject": s.subject, "task_kind": s.task_kind,
-                             "labeller": settings.to_dict() if settings else {}})
-            for s in segments]
+    rows = [
+        SegmentRow(
+            trial_id=s.trial_id,
+            start=s.start,
+            end=s.end,
+            t_start=s.t_start,
+            t_end=s.t_end,
+            label=s.label,
+            truth=s.truth,
+            data=_pack(s),
+            meta={"subject": s.subject, "task_kind": s.task_kind, "labeller": settings.to_dict() if settings else {}},
+        )
+        for s in segments
+    ]
     with Session(get_engine(database)) as s, s.begin():
         s.add_all(rows)
         s.flush()
@@ -67,8 +87,7 @@ def segment_trial(database, trial_id: int, settings: LabelSettings = LabelSettin
     return segs
 
 
-def load_segments(database, ids: Sequence[int] | None = None,
-                  trial_ids: Sequence[int] | None = None) -> list[Segment]:
+def load_segments(database, ids: Sequence[int] | None = None, trial_ids: Sequence[int] | None = None) -> list[Segment]:
     """Stored segments by id (in the order given) or by trial (in trial, start order)."""
     q = select(SegmentRow)
     if ids is not None:

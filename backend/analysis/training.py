@@ -10,6 +10,7 @@ Datasets: backend.analysis.datasets_store; this module adds to the row's `meta` 
 sizes and labeller margin.  Training: each requested classifier (models.registry) is fitted on the training
 half and stored through datasets_store.save_fitted_model.
 """
+
 from __future__ import annotations
 
 import time
@@ -54,16 +55,20 @@ class AnalysisError(ValueError):
 
 @dataclass
 class TrialFilter:
-    task_kind: str | None = None            # None = both kinds
-    subjects: Sequence[str] | None = None   # subject codes
+    task_kind: str | None = None  # None = both kinds
+    subjects: Sequence[str] | None = None  # subject codes
     source: str | None = None
     trial_ids: Sequence[int] | None = None
     include_flagged: bool = False
 
     def to_dict(self) -> dict:
-        return {"task_kind": self.task_kind, "subjects": list(self.subjects) if self.subjects else None,
-                "source": self.source, "trial_ids": list(self.trial_ids) if self.trial_ids else None,
-                "include_flagged": bool(self.include_flagged)}
+        return {
+            "task_kind": self.task_kind,
+            "subjects": list(self.subjects) if self.subjects else None,
+            "source": self.source,
+            "trial_ids": list(self.trial_ids) if self.trial_ids else None,
+            "include_flagged": bool(self.include_flagged),
+        }
 
 
 def _noop(fraction: float, message: str = "") -> None:
@@ -74,8 +79,12 @@ def select_trials(database, flt: TrialFilter, flagged: bool | None = None) -> di
     """Completed trials matching the filter, by task kind: {"path": [ids], "target": [ids]}; flagged
     trials only with `include_flagged` (`flagged` = True/False: only those, whatever the filter says)."""
     with Session(get_engine(database)) as s:
-        q = select(Trial.id, Trial.task_snapshot, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id) \
-            .where(Trial.status == "completed").order_by(Trial.id)
+        q = (
+            select(Trial.id, Trial.task_snapshot, Subject.code)
+            .outerjoin(Subject, Subject.id == Trial.subject_id)
+            .where(Trial.status == "completed")
+            .order_by(Trial.id)
+        )
         if flagged is not None:
             q = q.where(Trial.flagged.is_(flagged))
         elif not flt.include_flagged:
@@ -98,8 +107,7 @@ def select_trials(database, flt: TrialFilter, flagged: bool | None = None) -> di
 def trial_segments(database, trial_id: int, settings) -> list:
     """Labelled, stored segments of one trial for these labeller settings (cut and stored if needed)."""
     wanted = settings.to_dict()
-    stored = [seg for seg in load_segments(database, trial_ids=[trial_id])
-              if seg.extra.get("labeller") == wanted]
+    stored = [seg for seg in load_segments(database, trial_ids=[trial_id]) if seg.extra.get("labeller") == wanted]
     if stored:
         return stored
     samples, meta = read_trial(database, trial_id)
@@ -114,8 +122,13 @@ def label_settings(margin: float | None):
     return LabelSettings() if margin is None else LabelSettings(margin=margin)
 
 
-def segments_of_trials(database, trial_ids: Sequence[int], margin: float | None = None,
-                       progress: Progress = _noop, span: tuple[float, float] = (0.0, 1.0)) -> list:
+def segments_of_trials(
+    database,
+    trial_ids: Sequence[int],
+    margin: float | None = None,
+    progress: Progress = _noop,
+    span: tuple[float, float] = (0.0, 1.0),
+) -> list:
     settings = label_settings(margin)
     out = []
     for i, tid in enumerate(trial_ids):
@@ -128,8 +141,15 @@ def _sizes(segs) -> dict:
     return {"intentional": sum(s.label == 1 for s in segs), "unintentional": sum(s.label == -1 for s in segs)}
 
 
-def build_datasets(progress: Progress, database_url: str, filters: dict, method: str = "random", seed: int = 0,
-                   name: str | dict[str, str] = "", margin: float | None = None) -> dict:
+def build_datasets(
+    progress: Progress,
+    database_url: str,
+    filters: dict,
+    method: str = "random",
+    seed: int = 0,
+    name: str | dict[str, str] = "",
+    margin: float | None = None,
+) -> dict:
     """Job: segments of the selected trials → one dataset per task kind (stratified or by-subject split)."""
     flt = TrialFilter(**filters)
     by_kind = select_trials(database_url, flt)
@@ -148,15 +168,25 @@ def build_datasets(progress: Progress, database_url: str, filters: dict, method:
         ds = make_dataset(segs, kind, method, seed)
         ds.params = {"labeller": label_settings(margin).to_dict()}
         by_key = {s.key: s for s in segs}
-        sizes = {"train": _sizes([by_key[k] for k in ds.train]),
-                 "validation": _sizes([by_key[k] for k in ds.validation])}
-        label = name.get(kind) if isinstance(name, dict) else name     # the API passes unique names per kind
+        sizes = {
+            "train": _sizes([by_key[k] for k in ds.train]),
+            "validation": _sizes([by_key[k] for k in ds.validation]),
+        }
+        label = name.get(kind) if isinstance(name, dict) else name  # the API passes unique names per kind
         did = save_dataset(database_url, ds, label or f"{kind} {method} seed {seed}")
         with Session(get_engine(database_url)) as s, s.begin():
             row = s.get(DatasetRow, did)
-            row.meta = {**row.meta, "trial_ids": ids, "filters": flt.to_dict(), "sizes": sizes, "method": method,
-                        "seed": seed, "label_margin": margin, "include_flagged": bool(flt.include_flagged),
-                        "flagged_excluded": [] if flt.include_flagged else left_out.get(kind, [])}
+            row.meta = {
+                **row.meta,
+                "trial_ids": ids,
+                "filters": flt.to_dict(),
+                "sizes": sizes,
+                "method": method,
+                "seed": seed,
+                "label_margin": margin,
+                "include_flagged": bool(flt.include_flagged),
+                "flagged_excluded": [] if flt.include_flagged else left_out.get(kind, []),
+            }
         created.append({"id": did, "kind": kind, "sizes": sizes})
         timings["split"] += time.perf_counter() - t1
     progress(1.0, f"{len(created)} dataset(s) built")
@@ -165,16 +195,25 @@ def build_datasets(progress: Progress, database_url: str, filters: dict, method:
 
 def dataset_info(row: DatasetRow) -> dict:
     m = row.meta or {}
-    return {"id": row.id, "name": row.name, "kind": row.kind, "method": m.get("method"), "seed": m.get("seed"),
-            "sizes": m.get("sizes", {}), "filters": m.get("filters", {}), "n_trials": len(m.get("trial_ids", [])),
-            "include_flagged": bool(m.get("include_flagged", False)),
-            "flagged_excluded": m.get("flagged_excluded", []),
-            "labeller": (m.get("dataset") or {}).get("params", {}).get("labeller"),
-            "created_at": row.created_at.isoformat() if row.created_at else None}
+    return {
+        "id": row.id,
+        "name": row.name,
+        "kind": row.kind,
+        "method": m.get("method"),
+        "seed": m.get("seed"),
+        "sizes": m.get("sizes", {}),
+        "filters": m.get("filters", {}),
+        "n_trials": len(m.get("trial_ids", [])),
+        "include_flagged": bool(m.get("include_flagged", False)),
+        "flagged_excluded": m.get("flagged_excluded", []),
+        "labeller": (m.get("dataset") or {}).get("params", {}).get("labeller"),
+        "created_at": row.created_at.isoformat() if row.created_at else None,
+    }
 
 
-def load_dataset(database, dataset_id: int, progress: Progress = _noop,
-                 span: tuple[float, float] = (0.0, 1.0)) -> tuple[dict, list, list]:
+def load_dataset(
+    database, dataset_id: int, progress: Progress = _noop, span: tuple[float, float] = (0.0, 1.0)
+) -> tuple[dict, list, list]:
     """(dataset info, training segments, validation segments) of a stored dataset."""
     with Session(get_engine(database)) as s:
         row = s.get(DatasetRow, int(dataset_id))
@@ -199,18 +238,27 @@ def classifier_params(name: str, mode: str, seed: int, overrides: dict | None = 
     return {**params, **((overrides or {}).get(name) or {})}
 
 
-def train(progress: Progress, database_url: str, dataset_id: int, classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
-          mode: str = DEFAULT_MODE, seed: int = 0, cache: dict | None = None, params: dict | None = None) -> dict:
+def train(
+    progress: Progress,
+    database_url: str,
+    dataset_id: int,
+    classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
+    mode: str = DEFAULT_MODE,
+    seed: int = 0,
+    cache: dict | None = None,
+    params: dict | None = None,
+) -> dict:
     """Job: fit each classifier on the dataset's training half; store them. Fails with the classifier's
     own message (e.g. "segments: training needs both classes (got 0 intentional, …)").
     `cache` (dataset id → load_dataset result) avoids re-deriving segments within one process; `params`
     ({classifier: {hyper-parameter: value}}) overrides the classifiers' defaults."""
-    for name in classifiers:                 # an unknown hyper-parameter is an error, before any work
+    for name in classifiers:  # an unknown hyper-parameter is an error, before any work
         known = get(name).param_names()
         unknown = sorted(set((params or {}).get(name) or {}) - set(known))
         if unknown:
-            raise AnalysisError(f"params.{name}.{unknown[0]}", f"unknown hyper-parameter of {name}; "
-                                f"known: {', '.join(known) or 'none'}")
+            raise AnalysisError(
+                f"params.{name}.{unknown[0]}", f"unknown hyper-parameter of {name}; known: {', '.join(known) or 'none'}"
+            )
     progress(0.0, "loading dataset")
     cache = {} if cache is None else cache
     if dataset_id not in cache:
@@ -232,19 +280,28 @@ def train(progress: Progress, database_url: str, dataset_id: int, classifiers: S
 
 
 def model_info(row: FittedModel) -> dict:
-    md = row.meta or {}                       # the classifier's metadata (datasets_store.save_fitted_model)
+    md = row.meta or {}  # the classifier's metadata (datasets_store.save_fitted_model)
     params = md.get("params", {})
-    return {"id": row.id, "name": row.name, "dataset_id": row.dataset_id, "mode": params.get("mode"),
-            "seed": params.get("seed"), "params": params, "n_train": md.get("n_train"),
-            "dataset_kind": md.get("dataset_kind"), "versions": md.get("versions", {}),
-            "created_at": row.created_at.isoformat() if row.created_at else None}
+    return {
+        "id": row.id,
+        "name": row.name,
+        "dataset_id": row.dataset_id,
+        "mode": params.get("mode"),
+        "seed": params.get("seed"),
+        "params": params,
+        "n_train": md.get("n_train"),
+        "dataset_kind": md.get("dataset_kind"),
+        "versions": md.get("versions", {}),
+        "created_at": row.created_at.isoformat() if row.created_at else None,
+    }
 
 
 def latest_models(database, dataset_id: int) -> list[FittedModel]:
     """The newest fitted model of each classifier name for a dataset, in DEFAULT_CLASSIFIERS order."""
     with Session(get_engine(database)) as s:
-        rows = s.scalars(select(FittedModel).where(FittedModel.dataset_id == int(dataset_id))
-                         .order_by(FittedModel.id.desc())).all()
+        rows = s.scalars(
+            select(FittedModel).where(FittedModel.dataset_id == int(dataset_id)).order_by(FittedModel.id.desc())
+        ).all()
     newest: dict[str, FittedModel] = {}
     for r in rows:
         newest.setdefault(r.name, r)

@@ -5,6 +5,7 @@ GET /api/jobs/{id}.  Validation → 422 naming the field; unknown ids → 404.  
 <data dir>/reports/<id>/: GET /api/reports/{id} (HTML, its relative links rewritten to /api/reports/{id}/…),
 /api/reports/{id}.zip, /api/reports/{id}.pdf, /api/reports/{id}/csv/<key>.csv, /api/reports/{id}/<file>.
 """
+
 from __future__ import annotations
 
 import shutil
@@ -48,13 +49,13 @@ ClassifierName = Literal[tuple(registry.names())]  # type: ignore[valid-type]  #
 
 class TrainingIn(BaseModel):
     dataset_id: int
-    classifiers: list[ClassifierName] = Field(default_factory=lambda: list(training.DEFAULT_CLASSIFIERS),
-                                              min_length=1)
+    classifiers: list[ClassifierName] = Field(default_factory=lambda: list(training.DEFAULT_CLASSIFIERS), min_length=1)
     mode: Literal["whole", "prefixes"] = training.DEFAULT_MODE
     seed: int = Field(0, ge=0, le=2**31 - 1)
-    params: TrainingParams = Field(default_factory=TrainingParams,
-                                   description="bounded hyper-parameter overrides per classifier, "
-                                               "e.g. {\"hmm\": {\"n_states\": 5}}")
+    params: TrainingParams = Field(
+        default_factory=TrainingParams,
+        description='bounded hyper-parameter overrides per classifier, e.g. {"hmm": {"n_states": 5}}',
+    )
 
     @field_validator("classifiers")
     @classmethod
@@ -95,15 +96,23 @@ def _submit(jobs: JobManager, kind: str, fn, **kw) -> dict:
 @router.get("/api/analysis/options", response_model=OptionsOut)
 def options(s: Session = Depends(get_db_session)) -> dict:
     """What the analysis page offers: subject codes, sources and completed trials per task kind."""
-    rows = s.execute(select(Trial.source, Trial.task_snapshot, Subject.code)
-                     .outerjoin(Subject, Subject.id == Trial.subject_id).where(Trial.status == "completed")).all()
+    rows = s.execute(
+        select(Trial.source, Trial.task_snapshot, Subject.code)
+        .outerjoin(Subject, Subject.id == Trial.subject_id)
+        .where(Trial.status == "completed")
+    ).all()
     counts: dict[str, int] = {}
     for _src, snap, _code in rows:
         k = (snap or {}).get("kind")
         counts[k] = counts.get(k, 0) + 1
-    return {"subjects": sorted({c for _, _, c in rows if c}), "sources": sorted({r for r, _, _ in rows}),
-            "trials": counts, "classifiers": list(training.DEFAULT_CLASSIFIERS), "modes": list(training.MODES),
-            "default_mode": training.DEFAULT_MODE}
+    return {
+        "subjects": sorted({c for _, _, c in rows if c}),
+        "sources": sorted({r for r, _, _ in rows}),
+        "trials": counts,
+        "classifiers": list(training.DEFAULT_CLASSIFIERS),
+        "modes": list(training.MODES),
+        "default_mode": training.DEFAULT_MODE,
+    }
 
 
 # ------------------------------------------------------------------ datasets
@@ -128,12 +137,25 @@ def get_dataset(dataset_id: int, s: Session = Depends(get_db_session)) -> dict:
 
 # ------------------------------------------------------------------ training, models, evaluations
 @router.post("/api/training", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
-def start_training(body: TrainingIn, s: Session = Depends(get_db_session), db: Database = Depends(get_db),
-                   jobs: JobManager = Depends(get_jobs)) -> dict:
+def start_training(
+    body: TrainingIn,
+    s: Session = Depends(get_db_session),
+    db: Database = Depends(get_db),
+    jobs: JobManager = Depends(get_jobs),
+) -> dict:
     _get(s, Dataset, body.dataset_id, "dataset")
     url = db.url
-    return _submit(jobs, "training", training.train, database_url=url, dataset_id=body.dataset_id,
-                   classifiers=list(body.classifiers), mode=body.mode, seed=body.seed, params=body.params.overrides())
+    return _submit(
+        jobs,
+        "training",
+        training.train,
+        database_url=url,
+        dataset_id=body.dataset_id,
+        classifiers=list(body.classifiers),
+        mode=body.mode,
+        seed=body.seed,
+        params=body.params.overrides(),
+    )
 
 
 @router.get("/api/jobs/{job_id}", response_model=JobOut, response_model_exclude_unset=True)
@@ -144,8 +166,12 @@ def get_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
     return _job_out(job)
 
 
-@router.post("/api/jobs/{job_id}/cancel", response_model=JobOut, response_model_exclude_unset=True,
-             responses={404: {"description": "no such job"}, 409: {"description": "the job is already over"}})
+@router.post(
+    "/api/jobs/{job_id}/cancel",
+    response_model=JobOut,
+    response_model_exclude_unset=True,
+    responses={404: {"description": "no such job"}, 409: {"description": "the job is already over"}},
+)
 def cancel_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
     """Cancel a queued job, or stop a running one (its process is terminated); 409 if already over."""
     job = jobs.get(job_id)
@@ -171,18 +197,30 @@ def get_model(model_id: int, s: Session = Depends(get_db_session)) -> dict:
 
 
 @router.post("/api/evaluations", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
-def start_evaluation(body: EvaluationIn, s: Session = Depends(get_db_session), db: Database = Depends(get_db),
-                     jobs: JobManager = Depends(get_jobs)) -> dict:
+def start_evaluation(
+    body: EvaluationIn,
+    s: Session = Depends(get_db_session),
+    db: Database = Depends(get_db),
+    jobs: JobManager = Depends(get_jobs),
+) -> dict:
     for mid in body.model_ids:
         _get(s, FittedModel, mid, "model")
     url = db.url
-    return _submit(jobs, "evaluation", evaluation_store.evaluate_models, database_url=url,
-                   model_ids=list(body.model_ids), t_max=body.t_max, step=body.step)
+    return _submit(
+        jobs,
+        "evaluation",
+        evaluation_store.evaluate_models,
+        database_url=url,
+        model_ids=list(body.model_ids),
+        t_max=body.t_max,
+        step=body.step,
+    )
 
 
 @router.get("/api/evaluations", response_model=list[EvaluationOut], response_model_exclude_unset=True)
-def list_evaluations(model_id: int | None = None, dataset_id: int | None = None,
-                     s: Session = Depends(get_db_session)) -> list[dict]:
+def list_evaluations(
+    model_id: int | None = None, dataset_id: int | None = None, s: Session = Depends(get_db_session)
+) -> list[dict]:
     q = select(Evaluation).order_by(Evaluation.id)
     if model_id is not None:
         q = q.where(Evaluation.model_id == model_id)
@@ -197,56 +235,98 @@ def get_evaluation(evaluation_id: int, s: Session = Depends(get_db_session)) -> 
 
 
 @router.get("/api/evaluations/{evaluation_id}/confusion", response_model=ConfusionOut)
-def evaluation_confusion(evaluation_id: int, t: float = Query(..., gt=0, description="s after violation start"),
-                         threshold: float | None = None,
-                         sp_level: float | None = Query(None, gt=0, le=1, description="use Γ(t) of this level"),
-                         s: Session = Depends(get_db_session)) -> dict:
+def evaluation_confusion(
+    evaluation_id: int,
+    t: float = Query(..., gt=0, description="s after violation start"),
+    threshold: float | None = None,
+    sp_level: float | None = Query(None, gt=0, le=1, description="use Γ(t) of this level"),
+    s: Session = Depends(get_db_session),
+) -> dict:
     """Confusion matrix [[TN, FP], [FN, TP]] at the grid time nearest `t`, for an explicit threshold or the
     specificity-first threshold Γ(t) of `sp_level` (one of the evaluated levels)."""
     row = _get(s, Evaluation, evaluation_id, "evaluation")
     e, scores, labels, _ = evaluation_store.unpack(row.data)
     if not e.times[0] - 1e-9 <= t <= e.times[-1] + 1e-9:
-        raise HTTPException(422, [{"loc": ["query", "t"], "msg": f"must lie in [{e.times[0]:g}, {e.times[-1]:g}] s",
-                                   "type": "value_error"}])
+        raise HTTPException(
+            422,
+            [{"loc": ["query", "t"], "msg": f"must lie in [{e.times[0]:g}, {e.times[-1]:g}] s", "type": "value_error"}],
+        )
     j = int(abs(e.times - t).argmin())
     if (threshold is None) == (sp_level is None):
-        raise HTTPException(422, [{"loc": ["query", "threshold"], "msg": "give exactly one of threshold, sp_level",
-                                   "type": "value_error"}])
+        raise HTTPException(
+            422,
+            [{"loc": ["query", "threshold"], "msg": "give exactly one of threshold, sp_level", "type": "value_error"}],
+        )
     if sp_level is not None:
         matches = [i for i, lv in enumerate(e.levels) if abs(lv - sp_level) < 1e-9]
         if not matches:
-            raise HTTPException(422, [{"loc": ["query", "sp_level"], "type": "value_error",
-                                       "msg": f"not an evaluated level; choose from {list(e.levels)}"}])
+            raise HTTPException(
+                422,
+                [
+                    {
+                        "loc": ["query", "sp_level"],
+                        "type": "value_error",
+                        "msg": f"not an evaluated level; choose from {list(e.levels)}",
+                    }
+                ],
+            )
         threshold = float(e.thresholds[matches[0], j])
     cm = confusion_at(scores[:, j], labels, threshold)
     (tn, fp), (fn, tp) = cm.tolist()
-    return {"t": float(e.times[j]), "threshold": threshold, "matrix": cm.tolist(),
-            "se": tp / (tp + fn), "sp": tn / (tn + fp), "rule": "intentional iff score > threshold"}
+    return {
+        "t": float(e.times[j]),
+        "threshold": threshold,
+        "matrix": cm.tolist(),
+        "se": tp / (tp + fn),
+        "sp": tn / (tn + fp),
+        "rule": "intentional iff score > threshold",
+    }
 
 
 # ------------------------------------------------------------------ reports
 @router.post("/api/reports", status_code=202, response_model=ReportStarted, response_model_exclude_unset=True)
-def start_report(body: ReportIn, s: Session = Depends(get_db_session), db: Database = Depends(get_db), jobs: JobManager = Depends(get_jobs),
-                 settings: Settings = Depends(get_settings)) -> dict:
+def start_report(
+    body: ReportIn,
+    s: Session = Depends(get_db_session),
+    db: Database = Depends(get_db),
+    jobs: JobManager = Depends(get_jobs),
+    settings: Settings = Depends(get_settings),
+) -> dict:
     for did in body.dataset_ids:
         _get(s, Dataset, did, "dataset")
         if not s.scalar(select(func.count()).select_from(FittedModel).where(FittedModel.dataset_id == did)):
             raise _unprocessable("dataset_ids", f"dataset {did} has no trained models; train it first")
     url, data_dir = db.url, str(settings.data_dir)
     rid = reports.create_report_row(url, body.dataset_ids, body.title)
-    out = _submit(jobs, "report", reports.build_report, database_url=url, data_dir=data_dir, report_id=rid,
-                  dataset_ids=list(body.dataset_ids), title=body.title, repeats_n=body.repeats,
-                  methods=list(dict.fromkeys(body.methods)))
+    out = _submit(
+        jobs,
+        "report",
+        reports.build_report,
+        database_url=url,
+        data_dir=data_dir,
+        report_id=rid,
+        dataset_ids=list(body.dataset_ids),
+        title=body.title,
+        repeats_n=body.repeats,
+        methods=list(dict.fromkeys(body.methods)),
+    )
     return {**out, "report_id": rid}
 
 
 def _report_info(row: Report) -> dict:
     m = row.meta or {}
-    return {"id": row.id, "title": row.title, "status": m.get("status"), "error": m.get("error"),
-            "dataset_ids": m.get("dataset_ids", []), "headline": m.get("headline"),
-            "created_at": row.created_at.isoformat() if row.created_at else None,
-            "html": f"/api/reports/{row.id}", "zip": f"/api/reports/{row.id}.zip",
-            "pdf": f"/api/reports/{row.id}.pdf"}
+    return {
+        "id": row.id,
+        "title": row.title,
+        "status": m.get("status"),
+        "error": m.get("error"),
+        "dataset_ids": m.get("dataset_ids", []),
+        "headline": m.get("headline"),
+        "created_at": row.created_at.isoformat() if row.created_at else None,
+        "html": f"/api/reports/{row.id}",
+        "zip": f"/api/reports/{row.id}.zip",
+        "pdf": f"/api/reports/{row.id}.pdf",
+    }
 
 
 @router.get("/api/reports", response_model=list[ReportOut], response_model_exclude_unset=True)
@@ -255,15 +335,20 @@ def list_reports(s: Session = Depends(get_db_session)) -> list[dict]:
 
 
 @router.delete("/api/reports/{report_id:int}", status_code=204, response_class=Response)
-def delete_report(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings),
-                  jobs: JobManager = Depends(get_jobs)):
+def delete_report(
+    report_id: int,
+    s: Session = Depends(get_db_session),
+    settings: Settings = Depends(get_settings),
+    jobs: JobManager = Depends(get_jobs),
+):
     """A report's row and its folder of files (409 while it is being built)."""
     row = _get(s, Report, report_id, "report")
     building = any(j.kind == "report" and j.status in ("queued", "running") for j in jobs.jobs.values())
     if (row.meta or {}).get("status") == "building" and building:
         raise HTTPException(409, f"report {report_id} is still being built")
-    folder = Path(((row.meta or {}).get("files") or {}).get("folder")
-                  or reports.report_folder(settings.data_dir, report_id))
+    folder = Path(
+        ((row.meta or {}).get("files") or {}).get("folder") or reports.report_folder(settings.data_dir, report_id)
+    )
     s.delete(row)
     s.commit()
     shutil.rmtree(folder, ignore_errors=True)
@@ -290,28 +375,32 @@ def report_json(report_id: int, s: Session = Depends(get_db_session)) -> dict:
 
 
 @router.get("/api/reports/{report_id:int}.zip", response_class=FileResponse)
-def report_zip(report_id: int, s: Session = Depends(get_db_session),
-               settings: Settings = Depends(get_settings)):
-    return FileResponse(_report_file(settings, s, report_id, "report.zip"), media_type="application/zip",
-                        filename=f"aclab-report-{report_id}.zip")
+def report_zip(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
+    return FileResponse(
+        _report_file(settings, s, report_id, "report.zip"),
+        media_type="application/zip",
+        filename=f"aclab-report-{report_id}.zip",
+    )
 
 
 @router.get("/api/reports/{report_id:int}.pdf", response_class=FileResponse)
-def report_pdf(report_id: int, s: Session = Depends(get_db_session),
-               settings: Settings = Depends(get_settings)):
-    return FileResponse(_report_file(settings, s, report_id, "report.pdf"), media_type="application/pdf",
-                        filename=f"aclab-report-{report_id}.pdf")
+def report_pdf(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
+    return FileResponse(
+        _report_file(settings, s, report_id, "report.pdf"),
+        media_type="application/pdf",
+        filename=f"aclab-report-{report_id}.pdf",
+    )
 
 
 @router.get("/api/reports/{report_id:int}", response_class=HTMLResponse)
 @router.get("/api/reports/{report_id:int}/", response_class=HTMLResponse, include_in_schema=False)
-def report_html(report_id: int, s: Session = Depends(get_db_session),
-                settings: Settings = Depends(get_settings)):
+def report_html(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
     page = _report_file(settings, s, report_id, "index.html").read_text(encoding="utf-8")
     return HTMLResponse(rebase(page, f"/api/reports/{report_id}/"))
 
 
 @router.get("/api/reports/{report_id:int}/{name:path}", response_class=FileResponse)
-def report_file(report_id: int, name: str, s: Session = Depends(get_db_session),
-                settings: Settings = Depends(get_settings)):
+def report_file(
+    report_id: int, name: str, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)
+):
     return FileResponse(_report_file(settings, s, report_id, name))

@@ -1,6 +1,7 @@
 """/api/auth: operator sign-in with the password (http-only cookie), sign-out, and who am I.
 (The store's start-up — migrations, defaults, operator from ACLAB_OPERATOR_PASSWORD, interrupted trials —
 runs first in backend/app.py's lifespan.)"""
+
 from __future__ import annotations
 
 import math
@@ -17,17 +18,30 @@ from backend.security.ratelimit import LoginThrottle
 router = APIRouter(prefix="/api/auth", tags=["auth"])
 
 
-@router.post("/login", response_model=MeOut,
-             responses={401: {"description": "wrong password"},
-                        429: {"description": "too many wrong passwords from this client: wait Retry-After s"}})
-def login(body: LoginIn, request: Request, response: Response, s: Session = Depends(get_db_session),
-          throttle: LoginThrottle = Depends(get_login_throttle),
-          settings: Settings = Depends(get_settings)) -> MeOut:
+@router.post(
+    "/login",
+    response_model=MeOut,
+    responses={
+        401: {"description": "wrong password"},
+        429: {"description": "too many wrong passwords from this client: wait Retry-After s"},
+    },
+)
+def login(
+    body: LoginIn,
+    request: Request,
+    response: Response,
+    s: Session = Depends(get_db_session),
+    throttle: LoginThrottle = Depends(get_login_throttle),
+    settings: Settings = Depends(get_settings),
+) -> MeOut:
     client = request.client.host if request.client else "?"
     wait = throttle.wait_s(client)
     if wait > 0:
-        raise HTTPException(429, f"too many wrong passwords: try again in {math.ceil(wait)} s",
-                            headers={"Retry-After": str(math.ceil(wait))})
+        raise HTTPException(
+            429,
+            f"too many wrong passwords: try again in {math.ceil(wait)} s",
+            headers={"Retry-After": str(math.ceil(wait))},
+        )
     if auth.check_operator_password(s, body.password) is None:
         throttle.failed(client)
         raise HTTPException(401, "wrong password")

@@ -3,6 +3,7 @@
 
 Public (the subject page has no operator session) and constant for the life of the server.
 """
+
 from __future__ import annotations
 
 from fastapi import APIRouter
@@ -37,8 +38,10 @@ class Contract(BaseModel):
     camera: CameraParameters
 
 
-CONTRACT = Contract(**contract_dict(), camera=CameraParameters(distance=CAMERA_DISTANCE, margin=VIEW_MARGIN,
-                                                                start_pick_radius=START_PICK_RADIUS))
+CONTRACT = Contract(
+    **contract_dict(),
+    camera=CameraParameters(distance=CAMERA_DISTANCE, margin=VIEW_MARGIN, start_pick_radius=START_PICK_RADIUS),
+)
 
 
 @router.get("/api/contract", response_model=Contract)

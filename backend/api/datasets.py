@@ -2,6 +2,7 @@
 datasets (refused with 422 naming the field when the selection cannot train, 409 when the name is taken)
 and delete one with its models.  Listing and reading datasets, training and reports: backend/api/analysis.py.
 """
+
 from __future__ import annotations
 
 from typing import Literal
@@ -27,12 +28,16 @@ class DatasetPreviewIn(BaseModel):
     task_kind: Literal["path", "target", "both"] = "both"
     subjects: list[str] | None = Field(None, max_length=10000, description="subject codes; null = all")
     source: Literal["mouse", "virtual", "device", "imported"] = Field(
-        description="where the trials come from (required: sources are never mixed in one dataset)")
+        description="where the trials come from (required: sources are never mixed in one dataset)"
+    )
     trial_ids: list[int] | None = Field(None, max_length=100000)
     method: Literal["random", "subject"] = "random"
     label_margin: float | None = Field(None, ge=0.0, le=0.02, description="labeller margin, m")
-    include_flagged: bool = Field(False, description="also use trials whose input-quality record carries a "
-                                                     "flag (left out by default); the dataset records the choice")
+    include_flagged: bool = Field(
+        False,
+        description="also use trials whose input-quality record carries a "
+        "flag (left out by default); the dataset records the choice",
+    )
 
 
 class DatasetIn(DatasetPreviewIn):
@@ -40,11 +45,15 @@ class DatasetIn(DatasetPreviewIn):
     name: str = Field("", max_length=200, description="unique among datasets; empty = a generated name")
 
 
-
 def _filter(body: DatasetPreviewIn) -> tuple[training.TrialFilter, str]:
     """The trial filter of a request and the field that chose the trials (blamed when they are too few)."""
-    flt = training.TrialFilter(None if body.task_kind == "both" else body.task_kind, body.subjects, body.source,
-                               body.trial_ids, body.include_flagged)
+    flt = training.TrialFilter(
+        None if body.task_kind == "both" else body.task_kind,
+        body.subjects,
+        body.source,
+        body.trial_ids,
+        body.include_flagged,
+    )
     return flt, "trial_ids" if body.trial_ids else ("subjects" if body.subjects else "source")
 
 
@@ -60,18 +69,29 @@ def _preview(body: DatasetPreviewIn, url: str, s: Session) -> dict:
     found = []
     for f, m in dataset_check.problems(by_kind, body.method, field):
         kind = next((k for k, c in by_kind.items() if c["trials"] == 0 and k in flagged), None)
-        if f == "task_kind" and kind:           # only flagged trials match: say so, and how to use them
-            f, m = "include_flagged", (f"the {len(flagged[kind])} matching {dataset_check.KIND_NAMES[kind]} trial(s) "
-                                       "are flagged by their input-quality record and left out; include flagged "
-                                       "trials to use them")
+        if f == "task_kind" and kind:  # only flagged trials match: say so, and how to use them
+            f, m = (
+                "include_flagged",
+                (
+                    f"the {len(flagged[kind])} matching {dataset_check.KIND_NAMES[kind]} trial(s) "
+                    "are flagged by their input-quality record and left out; include flagged "
+                    "trials to use them"
+                ),
+            )
         found.append({"loc": ["body", f], "msg": m, "type": "value_error"})
-    return {"kinds": by_kind, "min_per_class": dataset_check.MIN_PER_CLASS, "problems": found,
-            "can_train": not found, "flagged_left_out": sum(map(len, flagged.values()))}
+    return {
+        "kinds": by_kind,
+        "min_per_class": dataset_check.MIN_PER_CLASS,
+        "problems": found,
+        "can_train": not found,
+        "flagged_left_out": sum(map(len, flagged.values())),
+    }
 
 
 @router.post("/api/datasets/preview", response_model=DatasetPreviewOut)
-def preview_datasets(body: DatasetPreviewIn, db: Database = Depends(get_db),
-                     s: Session = Depends(get_db_session)) -> dict:
+def preview_datasets(
+    body: DatasetPreviewIn, db: Database = Depends(get_db), s: Session = Depends(get_db_session)
+) -> dict:
     """Counts per class per task kind of the trials a dataset request selects, before anything is built
     (segments are cut once per trial and reused by the build); `problems` say why it could not train."""
     return _preview(body, db.url, s)
@@ -86,8 +106,16 @@ def _names(s: Session, body: DatasetIn, kinds: list[str]) -> dict[str, str]:
         names = {k: base if len(kinds) == 1 else f"{base}, {k}" for k in kinds}
         clash = [n for n in names.values() if n in taken]
         if clash:
-            raise HTTPException(409, [{"loc": ["body", "name"], "type": "value_error",
-                                       "msg": f"a dataset named {clash[0]!r} exists; pick another name"}])
+            raise HTTPException(
+                409,
+                [
+                    {
+                        "loc": ["body", "name"],
+                        "type": "value_error",
+                        "msg": f"a dataset named {clash[0]!r} exists; pick another name",
+                    }
+                ],
+            )
         return names
     out = {}
     for k in kinds:
@@ -100,8 +128,12 @@ def _names(s: Session, body: DatasetIn, kinds: list[str]) -> dict[str, str]:
 
 
 @router.post("/api/datasets", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
-def create_datasets(body: DatasetIn, s: Session = Depends(get_db_session), db: Database = Depends(get_db),
-                    jobs: JobManager = Depends(get_jobs)) -> dict:
+def create_datasets(
+    body: DatasetIn,
+    s: Session = Depends(get_db_session),
+    db: Database = Depends(get_db),
+    jobs: JobManager = Depends(get_jobs),
+) -> dict:
     """Build one dataset per task kind; refused (422, the field and the reason) when the selection cannot
     train — a task kind without trials, fewer than dataset_check.MIN_PER_CLASS segments of a class, one
     subject for a split by subject — and 409 when the name is taken."""
@@ -111,8 +143,17 @@ def create_datasets(body: DatasetIn, s: Session = Depends(get_db_session), db: D
         raise HTTPException(422, check["problems"])
     names = _names(s, body, list(check["kinds"]))
     flt, _ = _filter(body)
-    return _submit(jobs, "dataset", training.build_datasets, database_url=url, filters=flt.to_dict(),
-                   method=body.method, seed=body.seed, name=names, margin=body.label_margin)
+    return _submit(
+        jobs,
+        "dataset",
+        training.build_datasets,
+        database_url=url,
+        filters=flt.to_dict(),
+        method=body.method,
+        seed=body.seed,
+        name=names,
+        margin=body.label_margin,
+    )
 
 
 @router.delete("/api/datasets/{dataset_id}", status_code=204, response_class=Response)
@@ -121,8 +162,9 @@ def delete_dataset(dataset_id: int, s: Session = Depends(get_db_session)):
     row = _get(s, Dataset, dataset_id, "dataset")
     using = [r.id for r in s.scalars(select(Report)) if dataset_id in ((r.meta or {}).get("dataset_ids") or [])]
     if using:
-        raise HTTPException(409, f"dataset {dataset_id} is used by report(s) {', '.join(map(str, using))}; "
-                                 "delete those first")
+        raise HTTPException(
+            409, f"dataset {dataset_id} is used by report(s) {', '.join(map(str, using))}; delete those first"
+        )
     model_ids = list(s.scalars(select(FittedModel.id).where(FittedModel.dataset_id == dataset_id)))
     if model_ids:
         s.execute(delete(Evaluation).where(Evaluation.model_id.in_(model_ids)))

@@ -9,6 +9,7 @@ the page redirects to /login, the API answers 401/403, the websocket is refused 
 Routes: GET /demo (the page), GET /api/demo/geometry, GET /api/demo/state, POST /api/demo/start {mode},
 POST /api/demo/stop, POST /api/demo/mode {mode}, POST /api/demo/hand {x, y}, WS /api/demo/ws.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -28,7 +29,7 @@ from backend.schemas import DemoGeometryOut, DemoHandOut, DemoStateOut
 FRONTEND = frontend.root()
 router = APIRouter(tags=["demo"])
 operator = [Depends(require_operator)]
-STREAM_PERIOD = 1 / 30       # s
+STREAM_PERIOD = 1 / 30  # s
 
 
 class StartIn(BaseModel):
@@ -51,7 +52,9 @@ def demo_page(request: Request, s=Depends(get_db_session)):
     return FileResponse(FRONTEND / "demo.html", headers={"Cache-Control": "no-store"})
 
 
-@router.get("/api/demo/geometry", response_model=DemoGeometryOut, dependencies=operator, response_model_exclude_unset=True)
+@router.get(
+    "/api/demo/geometry", response_model=DemoGeometryOut, dependencies=operator, response_model_exclude_unset=True
+)
 def geometry(demo: LiveDemo = Depends(get_demo)) -> dict:
     return demo.geometry()
 
@@ -124,7 +127,7 @@ def _ws_operator(db: Database, ws: WebSocket) -> bool:
 @router.websocket("/api/demo/ws")
 async def demo_ws(ws: WebSocket, demo: LiveDemo = Depends(get_demo), db: Database = Depends(get_db)) -> None:
     if not await asyncio.to_thread(_ws_operator, db, ws):
-        await ws.close(code=4403)                          # before accept: the handshake is refused (403)
+        await ws.close(code=4403)  # before accept: the handshake is refused (403)
         return
     await ws.accept()
 

@@ -7,6 +7,7 @@ The app factory (backend/app.py) puts the services on `app.state`: `settings` (b
 they serve HTTP routes and websockets alike.  Sign-in checks (`require_operator`,
 `require_subject_session`) build on backend/auth.py, which knows cookies and tokens but no dependency.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -27,7 +28,7 @@ from backend.runner.demo import LiveDemo
 from backend.runner.manager import SessionManager
 from backend.security.ratelimit import LoginThrottle
 
-_CREATE = threading.Lock()      # one session manager / demo per app, even under concurrent first requests
+_CREATE = threading.Lock()  # one session manager / demo per app, even under concurrent first requests
 
 
 # ---------------------------------------------------------------- services on app.state
@@ -52,8 +53,9 @@ async def get_db_session(conn: HTTPConnection) -> AsyncIterator[Session]:
     try:
         await asyncio.wait_for(gate.acquire(), wait)
     except TimeoutError:
-        raise HTTPException(503, "the server is busy (no database connection free); retry shortly",
-                            headers={"Retry-After": "1"}) from None
+        raise HTTPException(
+            503, "the server is busy (no database connection free); retry shortly", headers={"Retry-After": "1"}
+        ) from None
     try:
         s = db.session()
         try:

@@ -6,6 +6,7 @@ stored.  The upload must declare its Content-Length and stay within ACLAB_IMPORT
 before any of it is parsed); a bad file is a 422 whose message names the file, column and row, and nothing
 is stored (backend/interchange/importer.py checks every file before writing any).
 """
+
 from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
@@ -21,17 +22,35 @@ from backend.schemas import ImportOut, field_error
 
 router = APIRouter(prefix="/api/interchange", tags=["interchange"], dependencies=[Depends(require_operator)])
 
-_UPLOAD_DOC = {"requestBody": {"required": True, "content": {"multipart/form-data": {"schema": {
-    "type": "object", "required": ["file"],
-    "properties": {"file": {"type": "string", "format": "binary",
-                            "description": "a study .zip (aclab export) or one .parquet trial file"}}}}}}}
+_UPLOAD_DOC = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "required": ["file"],
+                    "properties": {
+                        "file": {
+                            "type": "string",
+                            "format": "binary",
+                            "description": "a study .zip (aclab export) or one .parquet trial file",
+                        }
+                    },
+                }
+            }
+        },
+    }
+}
 
 
 @router.get("/export", response_class=Response)
-def export(protocol: str | None = Query(None, max_length=200, description="protocol name or id"),
-           cohort: int | None = Query(None, ge=1), trial_ids: str | None = Query(None, max_length=100_000,
-                                                                               description="comma-separated ids"),
-           db: Database = Depends(get_db)):
+def export(
+    protocol: str | None = Query(None, max_length=200, description="protocol name or id"),
+    cohort: int | None = Query(None, ge=1),
+    trial_ids: str | None = Query(None, max_length=100_000, description="comma-separated ids"),
+    db: Database = Depends(get_db),
+):
     ids = None
     if trial_ids is not None:
         try:
@@ -43,25 +62,28 @@ def export(protocol: str | None = Query(None, max_length=200, description="proto
     except InterchangeError as exc:
         loc = {"protocol": "protocol", "trial_ids": "trial_ids"}.get(exc.column or "", "selection")
         raise field_error(["query", loc], exc.reason) from None
-    return Response(data, media_type="application/zip",
-                    headers={"Content-Disposition": 'attachment; filename="aclab-study.zip"'})
+    return Response(
+        data, media_type="application/zip", headers={"Content-Disposition": 'attachment; filename="aclab-study.zip"'}
+    )
 
 
 @router.post("/import", response_model=ImportOut, openapi_extra=_UPLOAD_DOC)
-async def import_study(request: Request, db: Database = Depends(get_db),
-                       settings: Settings = Depends(get_settings)) -> dict:
+async def import_study(
+    request: Request, db: Database = Depends(get_db), settings: Settings = Depends(get_settings)
+) -> dict:
     limit = int(settings.import_max_mb * 1e6)
     length = request.headers.get("content-length")
     if length is None or not length.isdigit():
         raise HTTPException(411, "the upload must declare its Content-Length")
     if int(length) > limit:
-        raise HTTPException(413, f"upload of {int(length)} bytes exceeds ACLAB_IMPORT_MAX_MB "
-                                 f"({settings.import_max_mb:g} MB)")
+        raise HTTPException(
+            413, f"upload of {int(length)} bytes exceeds ACLAB_IMPORT_MAX_MB ({settings.import_max_mb:g} MB)"
+        )
     if not request.headers.get("content-type", "").startswith("multipart/form-data"):
         raise field_error(["body", "file"], "send the file as multipart/form-data (field 'file')")
     try:
         form = await request.form(max_files=1, max_fields=4)
-    except Exception as exc:            # starlette's MultiPartException / a malformed body  # noqa: BLE001
+    except Exception as exc:  # starlette's MultiPartException / a malformed body  # noqa: BLE001
         raise field_error(["body", "file"], f"malformed multipart body ({exc})") from None
     upload = form.get("file")
     if upload is None or isinstance(upload, str):

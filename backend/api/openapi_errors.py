@@ -3,6 +3,7 @@ each with the body {"detail": …}: 401/403 on operator routes (require_operator
 a resource, 409 on state-changing operations (a conflict with what is stored), 413 where a body is
 taken, 422 everywhere (validation, with FastAPI's HTTPValidationError shape), 429 on sign-in and on the
 operations that queue a job, 503 + Retry-After where the store is used (no free connection)."""
+
 from __future__ import annotations
 
 from fastapi import FastAPI
@@ -12,8 +13,14 @@ from fastapi.routing import APIRoute
 from backend.api.deps import get_db_session, require_operator
 
 ERROR = {"$ref": "#/components/schemas/ErrorOut"}
-QUEUES_A_JOB = {("post", "/api/simulate"), ("post", "/api/datasets"), ("post", "/api/training"),
-                ("post", "/api/evaluations"), ("post", "/api/reports"), ("post", "/api/auth/login")}
+QUEUES_A_JOB = {
+    ("post", "/api/simulate"),
+    ("post", "/api/datasets"),
+    ("post", "/api/training"),
+    ("post", "/api/evaluations"),
+    ("post", "/api/reports"),
+    ("post", "/api/auth/login"),
+}
 
 
 def _calls(dependant) -> set:
@@ -40,8 +47,11 @@ def _resp(description: str) -> dict:
 
 def document_errors(app: FastAPI, spec: dict) -> dict:
     spec.setdefault("components", {}).setdefault("schemas", {})["ErrorOut"] = {
-        "title": "ErrorOut", "type": "object", "required": ["detail"],
-        "properties": {"detail": {"description": "a message, or a list of {loc, msg, type} (422)"}}}
+        "title": "ErrorOut",
+        "type": "object",
+        "required": ["detail"],
+        "properties": {"detail": {"description": "a message, or a list of {loc, msg, type} (422)"}},
+    }
     for prefix, route in _routes(app.routes):
         if not isinstance(route, APIRoute) or not route.include_in_schema:
             continue
@@ -62,28 +72,51 @@ def document_errors(app: FastAPI, spec: dict) -> dict:
                 r.setdefault("409", _resp("conflicts with the stored state"))
             if "requestBody" in op:
                 r.setdefault("413", _resp("request body too large"))
-            r.setdefault("422", {"description": "Validation Error", "content": {"application/json": {
-                "schema": {"$ref": "#/components/schemas/HTTPValidationError"}}}})
+            r.setdefault(
+                "422",
+                {
+                    "description": "Validation Error",
+                    "content": {"application/json": {"schema": {"$ref": "#/components/schemas/HTTPValidationError"}}},
+                },
+            )
             if (method.lower(), path) in QUEUES_A_JOB:
                 r.setdefault("429", _resp("too many jobs waiting / too many wrong passwords (Retry-After)"))
             if get_db_session in calls:
                 r.setdefault("503", _resp("no database connection free (Retry-After)"))
-    spec["components"]["schemas"].setdefault("HTTPValidationError", {
-        "title": "HTTPValidationError", "type": "object",
-        "properties": {"detail": {"title": "Detail", "type": "array",
-                                  "items": {"$ref": "#/components/schemas/ValidationError"}}}})
-    spec["components"]["schemas"].setdefault("ValidationError", {
-        "title": "ValidationError", "type": "object", "required": ["loc", "msg", "type"],
-        "properties": {"loc": {"type": "array", "items": {"anyOf": [{"type": "string"}, {"type": "integer"}]}},
-                       "msg": {"type": "string"}, "type": {"type": "string"}}})
+    spec["components"]["schemas"].setdefault(
+        "HTTPValidationError",
+        {
+            "title": "HTTPValidationError",
+            "type": "object",
+            "properties": {
+                "detail": {
+                    "title": "Detail",
+                    "type": "array",
+                    "items": {"$ref": "#/components/schemas/ValidationError"},
+                }
+            },
+        },
+    )
+    spec["components"]["schemas"].setdefault(
+        "ValidationError",
+        {
+            "title": "ValidationError",
+            "type": "object",
+            "required": ["loc", "msg", "type"],
+            "properties": {
+                "loc": {"type": "array", "items": {"anyOf": [{"type": "string"}, {"type": "integer"}]}},
+                "msg": {"type": "string"},
+                "type": {"type": "string"},
+            },
+        },
+    )
     return spec
 
 
 def install(app: FastAPI) -> None:
     def openapi() -> dict:
         if app.openapi_schema is None:
-            spec = get_openapi(title=app.title, version=app.version, routes=app.routes,
-                               description=app.description)
+            spec = get_openapi(title=app.title, version=app.version, routes=app.routes, description=app.description)
             app.openapi_schema = document_errors(app, spec)
         return app.openapi_schema
 

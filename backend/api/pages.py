@@ -1,5 +1,6 @@
 """Operator pages: GET /ui/{name} serves frontend/pages/{name}.html to a signed-in operator, otherwise
 redirects to /login?next=/ui/{name}; GET /login serves the sign-in page."""
+
 from __future__ import annotations
 
 import re

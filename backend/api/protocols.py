@@ -1,4 +1,5 @@
 """/api/protocols: ordered task lists {name, task_ids}; unknown task ids → 422 ["body", "task_ids", i]."""
+
 from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException, Response
@@ -14,8 +15,7 @@ router = APIRouter(prefix="/api/protocols", tags=["protocols"], dependencies=[De
 
 
 def _out(p: Protocol) -> ProtocolOut:
-    return ProtocolOut(id=p.id, name=p.name, task_ids=p.task_ids, created_at=p.created_at,
-                       updated_at=p.updated_at)
+    return ProtocolOut(id=p.id, name=p.name, task_ids=p.task_ids, created_at=p.created_at, updated_at=p.updated_at)
 
 
 def _get(s: Session, protocol_id: int) -> Protocol:
@@ -65,7 +65,7 @@ def update_protocol(protocol_id: int, body: ProtocolIn, s: Session = Depends(get
     _check(s, body, own_id=p.id)
     p.name = body.name
     p.items = []
-    s.flush()                      # drop the old positions before inserting the new order
+    s.flush()  # drop the old positions before inserting the new order
     _set_items(p, body.task_ids)
     s.commit()
     return _out(p)

@@ -10,6 +10,7 @@ never delay the page's pointer capture; watching the view needs only the link, d
 Operator (`require_operator`): GET /api/runner/sessions, POST /api/sessions/{id}/start|pause|resume|abort|
 skip-rest, WS /ws/sessions/{id}/live (strip-chart data and loop health at 20 Hz).
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -45,7 +46,7 @@ FRONTEND = frontend.root()
 router = APIRouter(tags=["runner"])
 STATE_HZ = 100.0
 LIVE_HZ = 20.0
-SERVO_WARM_TIMEOUT = 60.0     # s the server start waits for the first servo process to warm up
+SERVO_WARM_TIMEOUT = 60.0  # s the server start waits for the first servo process to warm up
 
 
 async def startup(app) -> None:
@@ -64,7 +65,7 @@ async def shutdown(app) -> None:
 def _live(mgr: SessionManager, session_id: int) -> LiveSession:
     try:
         live = mgr.get(session_id)
-    except SessionError as exc:            # too many live sessions on this server
+    except SessionError as exc:  # too many live sessions on this server
         raise HTTPException(409, str(exc)) from exc
     if live is None:
         raise HTTPException(404, f"session_id: no session {session_id}")
@@ -80,8 +81,9 @@ async def _act(fn, *args):
 
 # ---------------------------------------------------------------- subject
 @router.get("/s/{token}", include_in_schema=False, response_class=FileResponse)
-def subject_page(request: Request, sess=Depends(require_subject_session), s=Depends(get_db_session),
-                 settings=Depends(get_settings)):
+def subject_page(
+    request: Request, sess=Depends(require_subject_session), s=Depends(get_db_session), settings=Depends(get_settings)
+):
     own = subject_token_row(s, request)
     resp = FileResponse(FRONTEND / "subject.html", headers={"Cache-Control": "no-store"})
     if own is None or own.session_id != sess.id:
@@ -96,8 +98,7 @@ def subject_view(sess=Depends(require_subject_session)):
 
 # The subject sees the task only: viser's own overlays (its control panel with "Connected", and notifications
 # such as the software-WebGL warning) are hidden by a style injected into the client's page.
-HIDE_VISER_OVERLAYS = ("<style>.mantine-Notifications-root, .mantine-Paper-root { display: none !important; }"
-                       "</style>")
+HIDE_VISER_OVERLAYS = "<style>.mantine-Notifications-root, .mantine-Paper-root { display: none !important; }</style>"
 
 
 @functools.cache
@@ -106,9 +107,12 @@ def _viser_index() -> str:
 
 
 @router.get("/api/s/{token}/state", response_model=SubjectStateOut, response_model_exclude_unset=True)
-async def subject_state(aspect: float = 1.0, sess=Depends(require_subject_session),
-                        mgr: SessionManager = Depends(get_session_manager),
-                        settings: Settings = Depends(get_settings)) -> dict:
+async def subject_state(
+    aspect: float = 1.0,
+    sess=Depends(require_subject_session),
+    mgr: SessionManager = Depends(get_session_manager),
+    settings: Settings = Depends(get_settings),
+) -> dict:
     if not (0.05 < aspect < 20):
         raise HTTPException(422, [{"loc": ["query", "aspect"], "msg": "must be a width/height ratio in (0.05, 20)"}])
     live = await asyncio.to_thread(_live, mgr, sess.id)
@@ -116,7 +120,9 @@ async def subject_state(aspect: float = 1.0, sess=Depends(require_subject_sessio
 
 
 @router.post("/api/s/{token}/begin", response_model=SessionStateOut, response_model_exclude_unset=True)
-async def subject_begin(sess=Depends(require_subject_session), mgr: SessionManager = Depends(get_session_manager)) -> dict:
+async def subject_begin(
+    sess=Depends(require_subject_session), mgr: SessionManager = Depends(get_session_manager)
+) -> dict:
     live = await asyncio.to_thread(_live, mgr, sess.id)
     await _act(live.begin)
     return live.public_state()
@@ -127,8 +133,9 @@ class StartEnd(BaseModel):
 
 
 @router.post("/api/s/{token}/start-end", response_model=SessionStateOut, response_model_exclude_unset=True)
-async def subject_start_end(body: StartEnd, sess=Depends(require_subject_session),
-                            mgr: SessionManager = Depends(get_session_manager)) -> dict:
+async def subject_start_end(
+    body: StartEnd, sess=Depends(require_subject_session), mgr: SessionManager = Depends(get_session_manager)
+) -> dict:
     live = await asyncio.to_thread(_live, mgr, sess.id)
     await _act(live.choose_start, body.end)
     return live.public_state()
@@ -145,7 +152,7 @@ def _ws_session(app, token: str, ws: WebSocket, role: str) -> int | None:
         if own is not None and own.session_id == sid:
             return sid
         if role == "view" and (own is None or is_operator(s, ws)):
-            return sid          # watching needs only the link (as require_subject_session); driving needs the cookie
+            return sid  # watching needs only the link (as require_subject_session); driving needs the cookie
         return None
 
 
@@ -157,7 +164,7 @@ async def _ws_live(ws: WebSocket, token: str, role: str):
         return None
     try:
         return await asyncio.to_thread(_live, session_manager_of(ws.app), sid)
-    except HTTPException as exc:                # too many live sessions: say so in the close reason
+    except HTTPException as exc:  # too many live sessions: say so in the close reason
         await ws.close(code=4409, reason=str(exc.detail)[:120])
         return None
 
@@ -169,7 +176,7 @@ async def subject_view_ws(ws: WebSocket, token: str):
     if view is not None:
         await relay(ws, view.port)
     elif live is not None:
-        await ws.close(code=4404)          # a finished session has no view any more
+        await ws.close(code=4404)  # a finished session has no view any more
 
 
 @router.websocket("/ws/s/{token}/pointer")
@@ -182,7 +189,7 @@ async def pointer_ws(ws: WebSocket, token: str):
     owner = object()
     live.pointer_owner = owner
     guard = FrameGuard()
-    epoch = live.hand.new_epoch()          # this connection's samples start a new sequence
+    epoch = live.hand.new_epoch()  # this connection's samples start a new sequence
     await ws.send_text(json.dumps({"type": "hello", "epoch": epoch}))
 
     async def send_state() -> None:
@@ -205,7 +212,7 @@ async def pointer_ws(ws: WebSocket, token: str):
             if raw["type"] == "websocket.disconnect":
                 break
             live.touch()
-            m, throttled = guard.take(raw)           # size, rate and shape checks (backend/security/ws_guard.py)
+            m, throttled = guard.take(raw)  # size, rate and shape checks (backend/security/ws_guard.py)
             if m is None:
                 if throttled:
                     await asyncio.sleep(FLOOD_PAUSE_S)
@@ -213,7 +220,7 @@ async def pointer_ws(ws: WebSocket, token: str):
             if m.get("type") == "pointer" and live.pointer_owner is owner and isinstance(m.get("samples"), list):
                 try:
                     live.hand.push(m["samples"], epoch)
-                except (OverflowError, TypeError, ValueError):   # e.g. a seq of 1e400: the batch is dropped
+                except (OverflowError, TypeError, ValueError):  # e.g. a seq of 1e400: the batch is dropped
                     guard.counts["malformed"] += 1
             elif m.get("type") == "ping":
                 t = m.get("t") if isinstance(m.get("t"), (int, float)) and math.isfinite(m.get("t")) else None
@@ -230,8 +237,12 @@ class StartBody(BaseModel):
     rest_s: float | None = Field(None, ge=0, le=3600, description="rest between the blocks, s (default 300)")
 
 
-@router.get("/api/runner/sessions", dependencies=[Depends(require_operator)], response_model=list[LiveSessionOut],
-            response_model_exclude_unset=True)
+@router.get(
+    "/api/runner/sessions",
+    dependencies=[Depends(require_operator)],
+    response_model=list[LiveSessionOut],
+    response_model_exclude_unset=True,
+)
 async def live_sessions(mgr: SessionManager = Depends(get_session_manager)) -> list[dict]:
     out = []
     for live in mgr.live():
@@ -241,8 +252,12 @@ async def live_sessions(mgr: SessionManager = Depends(get_session_manager)) -> l
     return out
 
 
-@router.get("/api/runner/sessions/{session_id}", dependencies=[Depends(require_operator)], response_model=LiveSessionOut,
-            response_model_exclude_unset=True)
+@router.get(
+    "/api/runner/sessions/{session_id}",
+    dependencies=[Depends(require_operator)],
+    response_model=LiveSessionOut,
+    response_model_exclude_unset=True,
+)
 async def live_session(session_id: int, mgr: SessionManager = Depends(get_session_manager)) -> dict:
     live = await asyncio.to_thread(_live, mgr, session_id)
     d = live.public_state()
@@ -250,10 +265,15 @@ async def live_session(session_id: int, mgr: SessionManager = Depends(get_sessio
     return d
 
 
-@router.post("/api/sessions/{session_id}/start", dependencies=[Depends(require_operator)], response_model=SessionStateOut,
-             response_model_exclude_unset=True)
-async def op_start(session_id: int, body: StartBody | None = None,
-                   mgr: SessionManager = Depends(get_session_manager)) -> dict:
+@router.post(
+    "/api/sessions/{session_id}/start",
+    dependencies=[Depends(require_operator)],
+    response_model=SessionStateOut,
+    response_model_exclude_unset=True,
+)
+async def op_start(
+    session_id: int, body: StartBody | None = None, mgr: SessionManager = Depends(get_session_manager)
+) -> dict:
     live = await asyncio.to_thread(_live, mgr, session_id)
     await _act(live.start, body.rest_s if body else None)
     return live.public_state()
@@ -266,9 +286,14 @@ def _op_action(name: str):
         return live.public_state()
 
     action.__name__ = f"op_{name.replace('-', '_')}"
-    router.add_api_route(f"/api/sessions/{{session_id}}/{name}", action, methods=["POST"],
-                         dependencies=[Depends(require_operator)], response_model=SessionStateOut,
-                         response_model_exclude_unset=True)
+    router.add_api_route(
+        f"/api/sessions/{{session_id}}/{name}",
+        action,
+        methods=["POST"],
+        dependencies=[Depends(require_operator)],
+        response_model=SessionStateOut,
+        response_model_exclude_unset=True,
+    )
 
 
 for _name in ("pause", "resume", "abort", "skip-rest"):
@@ -300,9 +325,13 @@ async def live_ws(ws: WebSocket, session_id: int):
             rows = [(t, s) for t, s in list(live.history) if t > sent_t]
             if rows:
                 sent_t = rows[-1][0]
-            msg = {"type": "live", "session": live.public_state(),
-                   "samples": [[round(t, 4), s["f"], s["pen"], s["x"], s["y"], s["hx"], s["hy"]] for t, s in rows],
-                   "hand_rate_hz": live.hand.rate_hz(), "input": live.live_input()}
+            msg = {
+                "type": "live",
+                "session": live.public_state(),
+                "samples": [[round(t, 4), s["f"], s["pen"], s["x"], s["y"], s["hx"], s["hy"]] for t, s in rows],
+                "hand_rate_hz": live.hand.rate_hz(),
+                "input": live.live_input(),
+            }
             trial = live.trial
             if trial is not None and k % 10 == 0:
                 msg["health"] = await asyncio.to_thread(trial.figures)

@@ -6,6 +6,7 @@ are deleted and the status becomes "revoked".  GET /api/sessions/{id}/qr.svg is 
 (segno, rendered here: no CDN).  GET /api/s/{token}/session is the subject-side view of its own session (it
 also gives the browser the subject cookie); the runner stage adds the other /api/s/{token}/... endpoints
 with `backend.require_subject_session`."""
+
 from __future__ import annotations
 
 import io
@@ -37,10 +38,18 @@ def session_out(x: SubjectSession, request: Request | None = None) -> SessionOut
     revoked = x.status == "revoked"
     link = None if revoked else f"/s/{x.token}"
     url = None if revoked or request is None else str(request.base_url).rstrip("/") + link
-    return SessionOut(id=x.id, subject_id=x.subject_id, protocol_id=x.protocol_id,
-                      token=None if revoked else x.token, link=link, url=url, status=x.status,
-                      position=x.position, created_at=x.created_at,
-                      link_expires_at=x.link_expires_at or (x.created_at + auth.DEFAULT_LINK_TTL))
+    return SessionOut(
+        id=x.id,
+        subject_id=x.subject_id,
+        protocol_id=x.protocol_id,
+        token=None if revoked else x.token,
+        link=link,
+        url=url,
+        status=x.status,
+        position=x.position,
+        created_at=x.created_at,
+        link_expires_at=x.link_expires_at or (x.created_at + auth.DEFAULT_LINK_TTL),
+    )
 
 
 def _get(s: Session, session_id: int) -> SubjectSession:
@@ -51,15 +60,21 @@ def _get(s: Session, session_id: int) -> SubjectSession:
 
 
 @router.post("/api/sessions", response_model=SessionOut, status_code=201, dependencies=operator)
-def create_session(body: SessionIn, request: Request, s: Session = Depends(get_db_session),
-                   settings: Settings = Depends(get_settings)):
+def create_session(
+    body: SessionIn, request: Request, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)
+):
     if s.get(Subject, body.subject_id) is None:
         raise field_error(["body", "subject_id"], f"no subject {body.subject_id}")
     if s.get(Protocol, body.protocol_id) is None:
         raise field_error(["body", "protocol_id"], f"no protocol {body.protocol_id}")
-    x = SubjectSession(subject_id=body.subject_id, protocol_id=body.protocol_id,
-                       token=secrets.token_urlsafe(24), status="created", position={"next_index": 0},
-                       link_expires_at=utcnow() + settings.link_ttl)
+    x = SubjectSession(
+        subject_id=body.subject_id,
+        protocol_id=body.protocol_id,
+        token=secrets.token_urlsafe(24),
+        status="created",
+        position={"next_index": 0},
+        link_expires_at=utcnow() + settings.link_ttl,
+    )
     s.add(x)
     s.commit()
     return session_out(x, request)
@@ -79,43 +94,56 @@ def get_session(session_id: int, request: Request, s: Session = Depends(get_db_s
 
 
 @router.post("/api/sessions/{session_id}/revoke", response_model=SessionOut, dependencies=operator)
-def revoke_session(session_id: int, request: Request, s: Session = Depends(get_db_session),
-                   runner: SessionManager = Depends(get_session_manager)):
+def revoke_session(
+    session_id: int,
+    request: Request,
+    s: Session = Depends(get_db_session),
+    runner: SessionManager = Depends(get_session_manager),
+):
     """End the session's link for good (409 if it is already revoked)."""
     x = _get(s, session_id)
     if x.status == "revoked":
         raise HTTPException(409, f"session {session_id} is already revoked")
-    runner.drop(session_id)               # may write the checkpoint: reread the row after it
+    runner.drop(session_id)  # may write the checkpoint: reread the row after it
     s.expire_all()
     x = _get(s, session_id)
     x.token = "revoked-" + secrets.token_urlsafe(24)
     x.status = "revoked"
-    s.execute(delete(AuthToken).where(AuthToken.session_id == session_id)
-              .execution_options(synchronize_session=False))
+    s.execute(delete(AuthToken).where(AuthToken.session_id == session_id).execution_options(synchronize_session=False))
     s.commit()
     return session_out(x, request)
 
 
-@router.get("/api/sessions/{session_id}/qr.svg", dependencies=operator,
-            response_class=Response, responses={200: {"content": {"image/svg+xml": {}}}})
+@router.get(
+    "/api/sessions/{session_id}/qr.svg",
+    dependencies=operator,
+    response_class=Response,
+    responses={200: {"content": {"image/svg+xml": {}}}},
+)
 def session_qr(session_id: int, request: Request, s: Session = Depends(get_db_session)) -> Response:
     """The subject link's absolute URL as a QR code (SVG), for a second screen or a phone."""
     out = session_out(_get(s, session_id), request)
     if out.url is None:
         raise HTTPException(404, f"session {session_id} is revoked: it has no link")
     buf = io.BytesIO()
-    segno.make(out.url, error="m").save(buf, kind="svg", scale=4, border=2, xmldecl=False,
-                                        title=f"aclab session {session_id}")
+    segno.make(out.url, error="m").save(
+        buf, kind="svg", scale=4, border=2, xmldecl=False, title=f"aclab session {session_id}"
+    )
     return Response(buf.getvalue(), media_type="image/svg+xml", headers={"Cache-Control": "no-store"})
 
 
 @router.get("/api/s/{token}/session", response_model=SubjectSessionOut)
-def subject_view(request: Request, response: Response,
-                 x: SubjectSession = Depends(require_subject_session),
-                 s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
+def subject_view(
+    request: Request,
+    response: Response,
+    x: SubjectSession = Depends(require_subject_session),
+    s: Session = Depends(get_db_session),
+    settings: Settings = Depends(get_settings),
+):
     own = auth.subject_token_row(s, request)
     if not auth.is_operator(s, request) and (own is None or own.session_id != x.id):
-        auth.grant_subject_cookie(s, response, x, secure=settings.https)   # this browser now serves the subject
+        auth.grant_subject_cookie(s, response, x, secure=settings.https)  # this browser now serves the subject
     p = s.get(Protocol, x.protocol_id)
-    return SubjectSessionOut(session_id=x.id, status=x.status, position=x.position, protocol_name=p.name,
-                             n_tasks=len(p.items))
+    return SubjectSessionOut(
+        session_id=x.id, status=x.status, position=x.position, protocol_name=p.name, n_tasks=len(p.items)
+    )

@@ -8,6 +8,7 @@ On server start with ACLAB_AUTO_COHORT=1 (the Makefile's `run` sets it) and no t
 default cohort (12 subjects, seed 1, thesis-default, the default preset "novice") is generated in a background job so the analysis
 pages have data on a fresh install.
 """
+
 from __future__ import annotations
 
 import os
@@ -38,19 +39,33 @@ class SimulateIn(BaseModel):
     protocol_id: int | None = Field(None, description="protocol id (default: thesis-default)")
     workers: int = Field(2, ge=1, le=64, description="worker processes")
     preset: Literal[tuple(PRESETS)] = Field(  # type: ignore[valid-type]  # one of PRESETS
-        "novice", description="population preset of the subjects")
+        "novice", description="population preset of the subjects"
+    )
 
 
-def _submit(jobs: JobManager, settings: Settings, subjects: int, seed: int, protocol_id: int | None, workers: int,
-            preset: str):
-    return jobs.submit("cohort", cohort_job, database_url=settings.database_url,
-                       subjects=subjects, seed=seed, protocol_id=protocol_id, workers=workers, preset=preset,
-                       max_trial_s=settings.max_trial_s)
+def _submit(
+    jobs: JobManager, settings: Settings, subjects: int, seed: int, protocol_id: int | None, workers: int, preset: str
+):
+    return jobs.submit(
+        "cohort",
+        cohort_job,
+        database_url=settings.database_url,
+        subjects=subjects,
+        seed=seed,
+        protocol_id=protocol_id,
+        workers=workers,
+        preset=preset,
+        max_trial_s=settings.max_trial_s,
+    )
 
 
 @router.post("", status_code=202, response_model=CohortJobStarted)
-def start(body: SimulateIn, s: Session = Depends(get_db_session), jobs: JobManager = Depends(get_jobs),
-          settings: Settings = Depends(get_settings)) -> dict:
+def start(
+    body: SimulateIn,
+    s: Session = Depends(get_db_session),
+    jobs: JobManager = Depends(get_jobs),
+    settings: Settings = Depends(get_settings),
+) -> dict:
     if body.protocol_id is not None and s.get(Protocol, body.protocol_id) is None:
         raise field_error(["body", "protocol_id"], f"no protocol {body.protocol_id}")
     job = _submit(jobs, settings, body.subjects, body.seed, body.protocol_id, body.workers, body.preset)
@@ -78,7 +93,14 @@ async def startup(app) -> None:
     with app.state.db.session() as s:
         if s.scalar(select(Trial.id).limit(1)) is not None:
             return
-    job = _submit(app.state.jobs, app.state.settings, DEFAULT_COHORT["subjects"], DEFAULT_COHORT["seed"], None,
-                  os.cpu_count() or 2, DEFAULT_COHORT["preset"])
+    job = _submit(
+        app.state.jobs,
+        app.state.settings,
+        DEFAULT_COHORT["subjects"],
+        DEFAULT_COHORT["seed"],
+        None,
+        os.cpu_count() or 2,
+        DEFAULT_COHORT["preset"],
+    )
     app.state.auto_cohort_job = job.id
     print(f"aclab: empty store — generating the default virtual cohort in the background (job {job.id})")

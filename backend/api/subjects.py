@@ -1,5 +1,6 @@
 """/api/subjects: CRUD of subjects — a code, optional age band, handedness and notes; never a name
 (unknown fields such as "name" are refused with 422)."""
+
 from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException, Response
@@ -39,7 +40,7 @@ def create_subject(body: SubjectIn, s: Session = Depends(get_db_session)):
     s.add(sub)
     try:
         s.commit()
-    except IntegrityError:          # the same code created at the same moment by another request or server
+    except IntegrityError:  # the same code created at the same moment by another request or server
         s.rollback()
         raise field_error(["body", "code"], f"subject code {body.code!r} is taken") from None
     return sub

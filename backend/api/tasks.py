@@ -5,6 +5,7 @@ TaskValidationError(field, reason) → 422 at ["body", "spec", field].  A spec w
 seed, stored with the task so the geometry never changes.  Deleting a task that trials or a protocol use
 → 409 (trials keep a snapshot of their task, but the row is the link back to the design).
 """
+
 from __future__ import annotations
 
 import secrets
@@ -33,7 +34,7 @@ def _loc(field: str) -> list:
 def build_from_body(kind: str, spec: dict, ws: Workspace) -> tuple[dict, dict]:
     """(normalised spec dict, geometry dict) or a 422 naming the spec field."""
     spec = dict(spec)
-    spec.setdefault("seed", secrets.randbelow(2 ** 31))
+    spec.setdefault("seed", secrets.randbelow(2**31))
     try:
         parsed = spec_from_dict(kind, spec)
         task = build_task(parsed, ws)
@@ -50,8 +51,15 @@ def _get(s: Session, task_id: int) -> Task:
 
 
 def _out(t: Task, geometry: dict | None = None) -> TaskOut:
-    return TaskOut(id=t.id, kind=t.kind, name=t.name, spec=t.spec, created_at=t.created_at,
-                   updated_at=t.updated_at, geometry=geometry)
+    return TaskOut(
+        id=t.id,
+        kind=t.kind,
+        name=t.name,
+        spec=t.spec,
+        created_at=t.created_at,
+        updated_at=t.updated_at,
+        geometry=geometry,
+    )
 
 
 @router.get("", response_model=list[TaskOut])
@@ -102,8 +110,7 @@ def delete_task(task_id: int, s: Session = Depends(get_db_session)):
     n_trials = s.scalar(select(func.count(Trial.id)).where(Trial.task_id == task_id))
     if n_trials:
         raise HTTPException(409, f"task {task_id} is used by {n_trials} trial(s); it cannot be deleted")
-    protos = s.scalars(select(Protocol.name).join(ProtocolTask).where(ProtocolTask.task_id == task_id)
-                       .distinct()).all()
+    protos = s.scalars(select(Protocol.name).join(ProtocolTask).where(ProtocolTask.task_id == task_id).distinct()).all()
     if protos:
         raise HTTPException(409, f"task {task_id} is in protocol(s) {', '.join(protos)}; remove it there first")
     s.delete(t)

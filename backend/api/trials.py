@@ -5,6 +5,7 @@ The list filters by task kind, task, subject, session, source and status and pag
 total number of matches is in the X-Total-Count header.  GET /api/trials/{id}/trace is a decimated view of
 the traces the trial page plots (|f|, penetration, tip and hand) with the task geometry rebuilt from the
 trial's own task snapshot (so a task edited later does not change an old trial's picture)."""
+
 from __future__ import annotations
 
 from typing import Literal
@@ -29,32 +30,62 @@ router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[Depends(
 
 
 def _row(s: Session, trial_id: int) -> tuple[Trial, str | None]:
-    row = s.execute(select(Trial, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id)
-                    .where(Trial.id == trial_id)).first()
+    row = s.execute(
+        select(Trial, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id).where(Trial.id == trial_id)
+    ).first()
     if row is None:
         raise HTTPException(404, f"no trial {trial_id}")
     return row[0], row[1]
 
 
 def _fields(t: Trial, code: str | None) -> dict:
-    return dict(id=t.id, task_id=t.task_id, task_kind=t.task_kind, subject_id=t.subject_id, subject_code=code,
-                session_id=t.session_id, cohort_id=t.cohort_id, source=t.source, status=t.status,
-                started_at=t.started_at, ended_at=t.ended_at, m=t.m, q=t.q, dt_real=t.dt_real,
-                n_samples=t.n_samples, params=t.params, quality=t.quality, flagged=bool(t.flagged))
+    return dict(
+        id=t.id,
+        task_id=t.task_id,
+        task_kind=t.task_kind,
+        subject_id=t.subject_id,
+        subject_code=code,
+        session_id=t.session_id,
+        cohort_id=t.cohort_id,
+        source=t.source,
+        status=t.status,
+        started_at=t.started_at,
+        ended_at=t.ended_at,
+        m=t.m,
+        q=t.q,
+        dt_real=t.dt_real,
+        n_samples=t.n_samples,
+        params=t.params,
+        quality=t.quality,
+        flagged=bool(t.flagged),
+    )
 
 
 @router.get("", response_model=list[TrialOut])
-def list_trials(response: Response, task_kind: Literal["path", "target"] | None = None,
-                task_id: int | None = Query(None, ge=1), subject_id: int | None = Query(None, ge=1),
-                source: Literal["mouse", "virtual", "device", "imported"] | None = None,
-                status: Literal["running", "completed", "interrupted", "aborted"] | None = None,
-                session_id: int | None = Query(None, ge=1), flagged: bool | None = None, limit: int = Query(1000, ge=1, le=100000),
-                offset: int = Query(0, ge=0, le=2**62), s: Session = Depends(get_db_session)):
+def list_trials(
+    response: Response,
+    task_kind: Literal["path", "target"] | None = None,
+    task_id: int | None = Query(None, ge=1),
+    subject_id: int | None = Query(None, ge=1),
+    source: Literal["mouse", "virtual", "device", "imported"] | None = None,
+    status: Literal["running", "completed", "interrupted", "aborted"] | None = None,
+    session_id: int | None = Query(None, ge=1),
+    flagged: bool | None = None,
+    limit: int = Query(1000, ge=1, le=100000),
+    offset: int = Query(0, ge=0, le=2**62),
+    s: Session = Depends(get_db_session),
+):
     q = select(Trial, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id)
     n = select(func.count(Trial.id))
-    for col, val in ((Trial.task_kind, task_kind), (Trial.task_id, task_id), (Trial.subject_id, subject_id),
-                     (Trial.source, source), (Trial.status, status), (Trial.session_id, session_id),
-                     (Trial.flagged, flagged)):
+    for col, val in (
+        (Trial.task_kind, task_kind),
+        (Trial.task_id, task_id),
+        (Trial.subject_id, subject_id),
+        (Trial.source, source),
+        (Trial.status, status),
+        (Trial.session_id, session_id),
+        (Trial.flagged, flagged),
+    ):
         if val is not None:
             q, n = q.where(col == val), n.where(col == val)
     rows = s.execute(q.order_by(Trial.id).limit(limit).offset(offset)).all()
@@ -65,8 +96,7 @@ def list_trials(response: Response, task_kind: Literal["path", "target"] | None 
 @router.get("/{trial_id}", response_model=TrialDetail)
 def get_trial(trial_id: int, s: Session = Depends(get_db_session)):
     t, code = _row(s, trial_id)
-    return TrialDetail(**_fields(t, code), task_snapshot=t.task_snapshot,
-                       channels=[tuple(c) for c in t.channels])
+    return TrialDetail(**_fields(t, code), task_snapshot=t.task_snapshot, channels=[tuple(c) for c in t.channels])
 
 
 def _geometry(snapshot: dict) -> tuple[dict | None, dict]:
@@ -78,13 +108,17 @@ def _geometry(snapshot: dict) -> tuple[dict | None, dict]:
     try:
         geometry = task_geometry_dict(build_task(spec_from_dict(snapshot["kind"], dict(snapshot["spec"])), ws))
     except (ValueError, TypeError, KeyError):
-        geometry = None                 # an imported trial may carry a snapshot this version cannot rebuild
+        geometry = None  # an imported trial may carry a snapshot this version cannot rebuild
     return geometry, ws.to_dict()
 
 
 @router.get("/{trial_id}/trace", response_model=TrialTraceOut)
-def trace(trial_id: int, points: int = Query(2000, ge=10, le=20000), s: Session = Depends(get_db_session),
-          db: Database = Depends(get_db)):
+def trace(
+    trial_id: int,
+    points: int = Query(2000, ge=10, le=20000),
+    s: Session = Depends(get_db_session),
+    db: Database = Depends(get_db),
+):
     """Every k-th sample (k = ceil(N / points)) of t [s], |f| [N], penetration, x, y, hx, hy [m]."""
     t, _ = _row(s, trial_id)
     a = read_samples(db, trial_id)
@@ -93,22 +127,36 @@ def trace(trial_id: int, points: int = Query(2000, ge=10, le=20000), s: Session 
     f = np.linalg.norm(a[:, [COL["fx"], COL["fy"], COL["fz"]]], axis=1) if len(a) else np.empty(0)
     geometry, ws = _geometry(t.task_snapshot or {})
     col = {k: a[:, COL[k]].tolist() for k in ("x", "y", "hx", "hy", "penetration")}
-    return TrialTraceOut(trial_id=trial_id, step=step, n_samples=int(t.n_samples), t=a[:, COL["t_sim"]].tolist(),
-                         f=f.tolist(), geometry=geometry, workspace=ws, **col)
+    return TrialTraceOut(
+        trial_id=trial_id,
+        step=step,
+        n_samples=int(t.n_samples),
+        t=a[:, COL["t_sim"]].tolist(),
+        f=f.tolist(),
+        geometry=geometry,
+        workspace=ws,
+        **col,
+    )
 
 
 @router.get("/{trial_id}/samples.csv", response_class=StreamingResponse)
 def samples_csv(trial_id: int, s: Session = Depends(get_db_session), db: Database = Depends(get_db)):
     _row(s, trial_id)
-    return StreamingResponse(iter_csv(db, trial_id), media_type="text/csv",
-                             headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.csv"'})
+    return StreamingResponse(
+        iter_csv(db, trial_id),
+        media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.csv"'},
+    )
 
 
 @router.get("/{trial_id}/samples.npz", response_class=Response)
 def samples_npz(trial_id: int, s: Session = Depends(get_db_session), db: Database = Depends(get_db)):
     _row(s, trial_id)
-    return Response(trial_npz(db, trial_id), media_type="application/octet-stream",
-                    headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.npz"'})
+    return Response(
+        trial_npz(db, trial_id),
+        media_type="application/octet-stream",
+        headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.npz"'},
+    )
 
 
 @router.delete("/{trial_id}", status_code=204, response_class=Response)

@@ -1,4 +1,5 @@
 """/api/workspace: the one workspace row (thesis Fig. 2.6), SI units; WorkspaceError → 422 ["body", field]."""
+
 from __future__ import annotations
 
 from fastapi import APIRouter, Depends

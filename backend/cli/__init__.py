@@ -5,6 +5,7 @@ Deliberately lazy import, the only one in backend/ outside the servo process: `m
 module only when that command runs (importlib below), so `aclab --help` and `aclab init-db` start without
 loading the web service, torch or matplotlib that the other commands need.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
         print(exc, file=sys.stderr)
         return 2
     module, _, name = args.func.partition(":")
-    run = getattr(importlib.import_module(module), name)   # the lazy import (see the module docstring)
+    run = getattr(importlib.import_module(module), name)  # the lazy import (see the module docstring)
     return int(run(args) or 0)
 
 

@@ -1,5 +1,6 @@
 """`aclab analyse`: the whole analysis chain on the store — segments → datasets (one per task kind) →
 training (HMM, StNN, SpNN, force baseline) → evaluation over time → report — and where the report is."""
+
 from __future__ import annotations
 
 import argparse
@@ -30,6 +31,7 @@ def _progress():
         if fraction - last[0] >= 0.05 or fraction >= 1.0:
             last[0] = fraction
             print(f"  {100 * fraction:5.1f} %  {message}", file=sys.stderr, flush=True)
+
     return report
 
 
@@ -37,8 +39,11 @@ def run(args: argparse.Namespace) -> int:
     names = [c.strip() for c in args.classifiers.split(",") if c.strip()]
     unknown = [c for c in names if c not in DEFAULT_CLASSIFIERS]
     if not names or unknown:
-        print(f"aclab analyse: --classifiers: unknown {', '.join(unknown) or '(none given)'}; "
-              f"choose from {', '.join(DEFAULT_CLASSIFIERS)}", file=sys.stderr)
+        print(
+            f"aclab analyse: --classifiers: unknown {', '.join(unknown) or '(none given)'}; "
+            f"choose from {', '.join(DEFAULT_CLASSIFIERS)}",
+            file=sys.stderr,
+        )
         return 2
     if args.workers < 1:
         print("aclab analyse: --workers: must be at least 1", file=sys.stderr)
@@ -52,8 +57,10 @@ def run(args: argparse.Namespace) -> int:
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     bad = [m for m in methods if m not in ("random", "subject", "loso")]
     if not methods or bad:
-        print(f"aclab analyse: --methods: unknown {', '.join(bad) or '(none given)'}; choose from random, subject, "
-              "loso", file=sys.stderr)
+        print(
+            f"aclab analyse: --methods: unknown {', '.join(bad) or '(none given)'}; choose from random, subject, loso",
+            file=sys.stderr,
+        )
         return 2
     specs = repeat_specs(names, args.mode)
     mode = DEFAULT_MODE if args.mode == "both" else args.mode
@@ -62,23 +69,39 @@ def run(args: argparse.Namespace) -> int:
     db.upgrade()
     t0 = time.perf_counter()
     try:
-        out = run_chain(_progress(), db.url, str(settings.data_dir), seed=args.seed, mode=mode,
-                        method=args.method, classifiers=names,
-                        filters={"source": args.source} if args.source else {}, title=args.title, out=args.out,
-                        workers=args.workers, repeats=args.repeats, methods=methods, n_boot=args.boot,
-                        boot_seed=args.boot_seed, repeat_specs=specs, command="aclab " + " ".join(sys.argv[1:]))
+        out = run_chain(
+            _progress(),
+            db.url,
+            str(settings.data_dir),
+            seed=args.seed,
+            mode=mode,
+            method=args.method,
+            classifiers=names,
+            filters={"source": args.source} if args.source else {},
+            title=args.title,
+            out=args.out,
+            workers=args.workers,
+            repeats=args.repeats,
+            methods=methods,
+            n_boot=args.boot,
+            boot_seed=args.boot_seed,
+            repeat_specs=specs,
+            command="aclab " + " ".join(sys.argv[1:]),
+        )
     except AnalysisError as exc:
         print(f"aclab analyse: {exc}", file=sys.stderr)
         return 1
-    except ValueError as exc:   # e.g. a dataset without intentional segments cannot be trained
+    except ValueError as exc:  # e.g. a dataset without intentional segments cannot be trained
         print(f"aclab analyse: {exc}", file=sys.stderr)
         return 1
     files = out["files"]
     for d in out["datasets"]:
         s = d["sizes"]
-        print(f"dataset {d['id']} ({d['kind']}): train {s['train']['intentional']}+{s['train']['unintentional']}, "
-              f"validation {s['validation']['intentional']}+{s['validation']['unintentional']} "
-              "(intentional+unintentional)")
+        print(
+            f"dataset {d['id']} ({d['kind']}): train {s['train']['intentional']}+{s['train']['unintentional']}, "
+            f"validation {s['validation']['intentional']}+{s['validation']['unintentional']} "
+            "(intentional+unintentional)"
+        )
     print("stage times: " + ", ".join(f"{k} {v:.1f} s" for k, v in out["timings"].items()))
     print(f"report {out['report_id']} in {time.perf_counter() - t0:.1f} s:")
     print(f"  HTML {files['html']}")

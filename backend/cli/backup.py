@@ -6,6 +6,7 @@ carry on; pages changed during the copy make SQLite restart it, so what is copie
 then checked with PRAGMA integrity_check.  restore checks the file the same way and copies it over the
 configured database with the same API — stop the server first (it refuses while one is writing).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -42,8 +43,8 @@ def backup(src: Path, dest: Path) -> None:
     source = sqlite3.connect(src, timeout=30)
     target = sqlite3.connect(tmp)
     try:
-        source.backup(target, pages=1024, sleep=0.005)     # in steps: the writer is never held for long
-        target.execute("PRAGMA journal_mode=DELETE")       # a self-contained single file
+        source.backup(target, pages=1024, sleep=0.005)  # in steps: the writer is never held for long
+        target.execute("PRAGMA journal_mode=DELETE")  # a self-contained single file
     finally:
         target.close()
         source.close()
@@ -65,7 +66,7 @@ def restore(backup_file: Path, dest: Path) -> None:
     dest.parent.mkdir(parents=True, exist_ok=True)
     target = sqlite3.connect(dest, timeout=1)
     try:
-        target.execute("BEGIN IMMEDIATE")                  # fails at once if a server is writing
+        target.execute("BEGIN IMMEDIATE")  # fails at once if a server is writing
         target.rollback()
         source.backup(target)
     except sqlite3.OperationalError as exc:

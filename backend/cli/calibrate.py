@@ -1,6 +1,7 @@
 """`aclab calibrate`: the calibration table of a stored cohort (--cohort ID) or of a fresh in-memory one
 (--subjects N --seed S --preset P): every row of backend/calibration.py with its value, a bootstrap
 interval over subjects, the target and PASS/FAIL (--json: the same as JSON, with the settings)."""
+
 from __future__ import annotations
 
 import argparse
@@ -44,10 +45,15 @@ def run(args: argparse.Namespace) -> int:
             return _fail("subjects", "must be at least 1")
         if args.workers < 1:
             return _fail("workers", "must be at least 1")
-        with ProcessPoolExecutor(max_workers=args.workers) as ex:   # streamed: samples are not kept
-            table = calibrate(((samples, meta) for _, _, samples, meta in
-                               simulate_cohort(args.subjects, args.seed, executor=ex, population=preset)),
-                              preset=preset, bootstrap=args.bootstrap)
+        with ProcessPoolExecutor(max_workers=args.workers) as ex:  # streamed: samples are not kept
+            table = calibrate(
+                (
+                    (samples, meta)
+                    for _, _, samples, meta in simulate_cohort(args.subjects, args.seed, executor=ex, population=preset)
+                ),
+                preset=preset,
+                bootstrap=args.bootstrap,
+            )
         settings.update(subjects=args.subjects, seed=args.seed, preset=preset, workers=args.workers)
     table["settings"] = settings
     print(json.dumps(table, indent=2) if args.json else format_calibrate(table))

@@ -6,6 +6,7 @@ With --dev-operator (the Makefile's `run` on 127.0.0.1) and still no operator, i
 default dev password and prints how to sign in.
 create-operator: set (or reset) an operator's password, typed twice or read from stdin.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,16 +30,20 @@ def init_db(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"aclab: {exc}", file=sys.stderr)
         return 2
-    print(f"aclab: database ready at {db.url}"
-          + (" (default workspace and protocol loaded)" if report["defaults_loaded"] else ""))
+    print(
+        f"aclab: database ready at {db.url}"
+        + (" (default workspace and protocol loaded)" if report["defaults_loaded"] else "")
+    )
     if report["operator_created"]:
         print("aclab: operator created from ACLAB_OPERATOR_PASSWORD")
     with db.session() as s, s.begin():
         if not has_operator(s):
             if args.dev_operator:
                 ensure_operator(s, DEV_PASSWORD)
-                print(f"aclab: sign in with the development password {DEV_PASSWORD!r} "
-                      "(change it with `aclab create-operator`)")
+                print(
+                    f"aclab: sign in with the development password {DEV_PASSWORD!r} "
+                    "(change it with `aclab create-operator`)"
+                )
             else:
                 print("aclab: no operator yet: run `aclab create-operator` or set ACLAB_OPERATOR_PASSWORD")
     return 0
@@ -60,6 +65,8 @@ def create_operator(args: argparse.Namespace) -> int:
     db.upgrade()
     with db.session() as s, s.begin():
         created = set_operator_password(s, password, args.name)
-    print(f"aclab: operator {args.name!r} "
-          f"{'created' if created else 'password changed (every existing sign-in is signed out)'}")
+    print(
+        f"aclab: operator {args.name!r} "
+        f"{'created' if created else 'password changed (every existing sign-in is signed out)'}"
+    )
     return 0

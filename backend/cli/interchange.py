@@ -1,4 +1,5 @@
 """`aclab export` and `aclab import`: study folders of Parquet trial files (docs/interchange.md)."""
+
 from __future__ import annotations
 
 import argparse
@@ -17,13 +18,16 @@ def export(args: argparse.Namespace) -> int:
     Database(settings.database_url).upgrade()
     ids = [int(x) for x in args.trials.split(",") if x.strip()] if args.trials else None
     try:
-        manifest = export_study(settings.database_url, Path(args.out), protocol=args.protocol,
-                                cohort=args.cohort, trial_ids=ids)
+        manifest = export_study(
+            settings.database_url, Path(args.out), protocol=args.protocol, cohort=args.cohort, trial_ids=ids
+        )
     except InterchangeError as exc:
         print(f"aclab export: {exc}", file=sys.stderr)
         return 2
-    print(f"exported {manifest['n_trials']} trials to {args.out} (manifest.json: {len(manifest['files'])} files "
-          f"with sha256)")
+    print(
+        f"exported {manifest['n_trials']} trials to {args.out} (manifest.json: {len(manifest['files'])} files "
+        f"with sha256)"
+    )
     return 0
 
 
@@ -39,6 +43,8 @@ def import_(args: argparse.Namespace) -> int:
         return 2
     dt = time.perf_counter() - t0
     derived = ", ".join(out["derived"]) or "none"
-    print(f"imported {out['trials']} trials ({out['samples']} samples, {dt:.1f} s) as source 'imported'; "
-          f"first id {out['trial_ids'][0]}; channels derived: {derived}")
+    print(
+        f"imported {out['trials']} trials ({out['samples']} samples, {dt:.1f} s) as source 'imported'; "
+        f"first id {out['trial_ids'][0]}; channels derived: {derived}"
+    )
     return 0

@@ -1,6 +1,7 @@
 """The parsers of the `aclab` sub-commands (argparse only, so building them is instant).  Each sets
 `func` to its implementation as "module:function"; backend/cli/__init__.py imports that module only when the
 command runs."""
+
 from __future__ import annotations
 
 import argparse
@@ -8,7 +9,7 @@ import argparse
 from device.contract import DEFAULT_PROTOCOL_NAME
 from models.net_modes import DEFAULT_MODE
 
-DEV_PASSWORD = "aclab-dev-password"       # ≥ 12 characters; `aclab serve` refuses it off loopback
+DEV_PASSWORD = "aclab-dev-password"  # ≥ 12 characters; `aclab serve` refuses it off loopback
 
 
 def serve(sub: argparse._SubParsersAction) -> None:
@@ -20,9 +21,12 @@ def serve(sub: argparse._SubParsersAction) -> None:
 
 def db(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("init-db", help="create/upgrade the database and load the default protocol once")
-    p.add_argument("--dev-operator", action="store_true",
-                   help=f"if no operator exists, create one with ACLAB_OPERATOR_PASSWORD or {DEV_PASSWORD!r} "
-                        "(local development only)")
+    p.add_argument(
+        "--dev-operator",
+        action="store_true",
+        help=f"if no operator exists, create one with ACLAB_OPERATOR_PASSWORD or {DEV_PASSWORD!r} "
+        "(local development only)",
+    )
     p.set_defaults(func="backend.cli.db:init_db")
     p = sub.add_parser("create-operator", help="set the operator password (stored scrypt-hashed)")
     p.add_argument("--name", default="operator", help="operator name (default: operator)")
@@ -34,15 +38,25 @@ def simulate(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="simulate a virtual cohort and store its trials")
     p.add_argument("--subjects", type=int, default=12, help="number of virtual subjects (default 12)")
     p.add_argument("--seed", type=int, default=1, help="cohort seed (default 1): same seed, same cohort")
-    p.add_argument("--protocol", default=DEFAULT_PROTOCOL_NAME,
-                   help=f"protocol name or id (default {DEFAULT_PROTOCOL_NAME})")
+    p.add_argument(
+        "--protocol", default=DEFAULT_PROTOCOL_NAME, help=f"protocol name or id (default {DEFAULT_PROTOCOL_NAME})"
+    )
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    p.add_argument("--scheduler", default=None,
-                   help="run the trials on this Dask scheduler (tcp://HOST:PORT) instead of a local process pool")
-    p.add_argument("--dask", action="store_true",
-                   help="run the trials on a local Dask cluster of --workers processes (127.0.0.1 only)")
-    p.add_argument("--preset", default="novice", help="population preset: novice (default), expert, or easy "
-                                                      "(the first, easier subject model, for regression)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="run the trials on this Dask scheduler (tcp://HOST:PORT) instead of a local process pool",
+    )
+    p.add_argument(
+        "--dask",
+        action="store_true",
+        help="run the trials on a local Dask cluster of --workers processes (127.0.0.1 only)",
+    )
+    p.add_argument(
+        "--preset",
+        default="novice",
+        help="population preset: novice (default), expert, or easy (the first, easier subject model, for regression)",
+    )
     p.set_defaults(func="backend.cli.simulate:run")
 
 
@@ -51,8 +65,11 @@ def calibrate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--cohort", type=int, default=None, help="id of a stored cohort")
     p.add_argument("--subjects", type=int, default=12, help="simulate this many subjects (no --cohort)")
     p.add_argument("--seed", type=int, default=1, help="seed of the simulated cohort (no --cohort)")
-    p.add_argument("--preset", default=None, help="population preset of the simulated cohort: novice (default), "
-                                                  "expert or easy (no --cohort)")
+    p.add_argument(
+        "--preset",
+        default=None,
+        help="population preset of the simulated cohort: novice (default), expert or easy (no --cohort)",
+    )
     p.add_argument("--workers", type=int, default=2, help="worker processes when simulating")
     p.add_argument("--bootstrap", type=int, default=200, help="bootstrap rounds over subjects (default 200)")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
@@ -62,30 +79,59 @@ def calibrate(sub: argparse._SubParsersAction) -> None:
 def analyse(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("analyse", help="run segments → datasets → training → evaluation → report on the store")
     p.add_argument("--seed", type=int, default=0, help="seed of the dataset split and of the classifiers (default 0)")
-    p.add_argument("--out", default=None,
-                   help="folder for the report files (default <data dir>/reports/<report id>)")
-    p.add_argument("--mode", choices=("whole", "prefixes", "both"), default=DEFAULT_MODE,
-                   help=f"net training vectors: whole segments (thesis) or prefixes (default {DEFAULT_MODE}, as "
-                        "measured); both = the repeats train the nets both ways side by side (the report's single "
-                        f"split uses {DEFAULT_MODE})")
-    p.add_argument("--method", choices=("random", "subject"), default="random",
-                   help="dataset split: stratified random halves or by subject (default random)")
-    p.add_argument("--source", choices=("mouse", "virtual", "device", "imported"), default=None,
-                   help="only trials of this source (default all)")
-    p.add_argument("--classifiers", default="hmm,stnn,spnn,baseline,contact_time",
-                   help="comma-separated classifier names (default hmm,stnn,spnn,baseline,contact_time)")
+    p.add_argument("--out", default=None, help="folder for the report files (default <data dir>/reports/<report id>)")
+    p.add_argument(
+        "--mode",
+        choices=("whole", "prefixes", "both"),
+        default=DEFAULT_MODE,
+        help=f"net training vectors: whole segments (thesis) or prefixes (default {DEFAULT_MODE}, as "
+        "measured); both = the repeats train the nets both ways side by side (the report's single "
+        f"split uses {DEFAULT_MODE})",
+    )
+    p.add_argument(
+        "--method",
+        choices=("random", "subject"),
+        default="random",
+        help="dataset split: stratified random halves or by subject (default random)",
+    )
+    p.add_argument(
+        "--source",
+        choices=("mouse", "virtual", "device", "imported"),
+        default=None,
+        help="only trials of this source (default all)",
+    )
+    p.add_argument(
+        "--classifiers",
+        default="hmm,stnn,spnn,baseline,contact_time",
+        help="comma-separated classifier names (default hmm,stnn,spnn,baseline,contact_time)",
+    )
     p.add_argument("--title", default="aclab study", help="report title")
-    p.add_argument("--repeats", type=int, default=5,
-                   help="repeat split + training + evaluation with seeds 0..R-1 for each --methods (default 5; "
-                        "0 = the single split only); writes headline.json beside the report")
-    p.add_argument("--methods", default="random,subject",
-                   help="split methods of the repeats: random, subject, loso (leave-one-subject-out; one repeat "
-                        "per subject) (default random,subject)")
-    p.add_argument("--boot", type=int, default=1000,
-                   help="cluster-bootstrap resamples over subjects within a split (default 1000; 0 = none)")
+    p.add_argument(
+        "--repeats",
+        type=int,
+        default=5,
+        help="repeat split + training + evaluation with seeds 0..R-1 for each --methods (default 5; "
+        "0 = the single split only); writes headline.json beside the report",
+    )
+    p.add_argument(
+        "--methods",
+        default="random,subject",
+        help="split methods of the repeats: random, subject, loso (leave-one-subject-out; one repeat "
+        "per subject) (default random,subject)",
+    )
+    p.add_argument(
+        "--boot",
+        type=int,
+        default=1000,
+        help="cluster-bootstrap resamples over subjects within a split (default 1000; 0 = none)",
+    )
     p.add_argument("--boot-seed", type=int, default=0, help="seed of the bootstrap (default 0)")
-    p.add_argument("--workers", type=int, default=1,
-                   help="processes fitting the (dataset, classifier) pairs and the repeats in parallel (default 1)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="processes fitting the (dataset, classifier) pairs and the repeats in parallel (default 1)",
+    )
     p.set_defaults(func="backend.cli.analyse:run")
 
 

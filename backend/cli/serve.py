@@ -1,4 +1,5 @@
 """`aclab serve`: run the lab service under uvicorn."""
+
 from __future__ import annotations
 
 import argparse
@@ -14,7 +15,7 @@ from backend.db.models import Operator
 from backend.passwords import verify_password
 
 LOOPBACK = {"127.0.0.1", "localhost", "::1"}
-WS_MAX_BYTES = 1 << 20      # uvicorn closes a websocket whose message is larger (1009) before it is buffered
+WS_MAX_BYTES = 1 << 20  # uvicorn closes a websocket whose message is larger (1009) before it is buffered
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,6 +43,8 @@ def refusal(database_url: str, host: str, password: str | None) -> str | None:
         return None
     with db.session() as s:
         if any(verify_password(DEV_PASSWORD, h) for h in s.scalars(select(Operator.password_hash))):
-            return (f"refusing to serve on {host}: the operator still has the development password; "
-                    "set a real one with `aclab create-operator` (or serve on 127.0.0.1)")
+            return (
+                f"refusing to serve on {host}: the operator still has the development password; "
+                "set a real one with `aclab create-operator` (or serve on 127.0.0.1)"
+            )
     return None

@@ -1,4 +1,5 @@
 """`aclab simulate`: run a virtual cohort through the servo loop and store its trials (progress bar)."""
+
 from __future__ import annotations
 
 import argparse
@@ -14,11 +15,12 @@ from device.virtual.params import PRESETS
 
 
 def run(args: argparse.Namespace) -> int:
-    for name, ok, reason in (("workers", args.workers >= 1, "must be at least 1"),
-                             ("subjects", 1 <= args.subjects <= 200, "must be an integer from 1 to 200"),
-                             ("seed", args.seed >= 0, "must be a non-negative integer"),
-                             ("preset", args.preset in PRESETS,
-                              f"must be one of {', '.join(PRESETS)}, got {args.preset!r}")):
+    for name, ok, reason in (
+        ("workers", args.workers >= 1, "must be at least 1"),
+        ("subjects", 1 <= args.subjects <= 200, "must be an integer from 1 to 200"),
+        ("seed", args.seed >= 0, "must be a non-negative integer"),
+        ("preset", args.preset in PRESETS, f"must be one of {', '.join(PRESETS)}, got {args.preset!r}"),
+    ):
         if not ok:
             print(f"aclab simulate: --{name}: {reason}", file=sys.stderr)
             return 2
@@ -38,19 +40,31 @@ def run(args: argparse.Namespace) -> int:
     engine = dask_executor(args.scheduler, args.workers) if (args.scheduler or args.dask) else nullcontext(None)
     try:
         with engine as executor:
-            out = run_cohort(settings.database_url, args.subjects, args.seed, args.protocol, workers=args.workers,
-                             executor=executor, progress=progress, preset=args.preset,
-                             max_trial_s=settings.max_trial_s)
-    except OSError as exc:                   # the scheduler cannot be reached
+            out = run_cohort(
+                settings.database_url,
+                args.subjects,
+                args.seed,
+                args.protocol,
+                workers=args.workers,
+                executor=executor,
+                progress=progress,
+                preset=args.preset,
+                max_trial_s=settings.max_trial_s,
+            )
+    except OSError as exc:  # the scheduler cannot be reached
         bar.close()
         print(f"aclab simulate: --scheduler: {exc}", file=sys.stderr)
         return 2
     except CohortError as exc:
         bar.close()
-        print(f"aclab simulate: --{'subjects' if exc.field == 'subjects' else exc.field.split('_')[0]}: "
-              f"{exc.reason}", file=sys.stderr)
+        print(
+            f"aclab simulate: --{'subjects' if exc.field == 'subjects' else exc.field.split('_')[0]}: {exc.reason}",
+            file=sys.stderr,
+        )
         return 2
     bar.close()
-    print(f"cohort {out['cohort_id']}: {out['trials']} trials of {out['subjects']} virtual subjects "
-          f"(seed {out['seed']}, protocol {out['protocol_id']}, preset {out['preset']})")
+    print(
+        f"cohort {out['cohort_id']}: {out['trials']} trials of {out['subjects']} virtual subjects "
+        f"(seed {out['seed']}, protocol {out['protocol_id']}, preset {out['preset']})"
+    )
     return 0

@@ -2,6 +2,7 @@
 operator (from a password), and trials a dead process left "running" marked "interrupted" — only those
 whose lease expired (or that never had one): a live trial of another server on the same database, whose
 lease that server keeps renewing, is left alone (so `aclab init-db` while a server runs is harmless)."""
+
 from __future__ import annotations
 
 from sqlalchemy import delete, or_, select, update
@@ -60,14 +61,13 @@ def set_operator_password(s: Session, password: str, name: str = "operator") -> 
         s.add(Operator(name=name, password_hash=hash_password(password)))
         return True
     op.password_hash = hash_password(password)
-    revoke_operator_sign_ins(s)          # a changed password ends every existing sign-in
+    revoke_operator_sign_ins(s)  # a changed password ends every existing sign-in
     return False
 
 
 def revoke_operator_sign_ins(s: Session) -> int:
     """End every operator sign-in (after a password change); returns how many."""
-    res = s.execute(delete(AuthToken).where(AuthToken.role == "operator")
-                    .execution_options(synchronize_session=False))
+    res = s.execute(delete(AuthToken).where(AuthToken.role == "operator").execution_options(synchronize_session=False))
     return res.rowcount or 0
 
 
@@ -79,8 +79,7 @@ def mark_interrupted(s: Session, session_id: int | None = None) -> int:
     """Trials still "running" without a live lease belong to a process that is gone: mark them
     "interrupted" (of one session, or all); return count."""
     now = utcnow()
-    q = update(Trial).where(Trial.status == "running",
-                            or_(Trial.lease_until.is_(None), Trial.lease_until < now))
+    q = update(Trial).where(Trial.status == "running", or_(Trial.lease_until.is_(None), Trial.lease_until < now))
     if session_id is not None:
         q = q.where(Trial.session_id == session_id)
     res = s.execute(q.values(status="interrupted", ended_at=now))

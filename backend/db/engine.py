@@ -4,6 +4,7 @@ in its connect hook (the only SQLite-specific SQL in aclab); every other backend
 `get_engine(url)` caches one engine per URL *per process*, so a spawned worker process that writes a trial
 opens its own engine simply by passing the URL.
 """
+
 from __future__ import annotations
 
 import os
@@ -30,9 +31,9 @@ def _sqlite_pragmas(dbapi_conn, _record) -> None:
     cur.close()
 
 
-POOL_SIZE = 20             # requests holding a session at once (the gate) = pooled connections
-POOL_OVERFLOW = 10          # beyond the gate: runner threads and websockets that open sessions directly
-POOL_TIMEOUT_S = 3.0        # never the 30 s default: a starved pool answers 503 (backend/security/errors.py)
+POOL_SIZE = 20  # requests holding a session at once (the gate) = pooled connections
+POOL_OVERFLOW = 10  # beyond the gate: runner threads and websockets that open sessions directly
+POOL_TIMEOUT_S = 3.0  # never the 30 s default: a starved pool answers 503 (backend/security/errors.py)
 
 
 def make_engine(url: str) -> Engine:

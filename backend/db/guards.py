@@ -2,6 +2,7 @@
 segments; instead a trial that a dataset uses cannot be deleted (409 naming the datasets), so a trained
 dataset, its models and its report always describe the segments still in the store.  The default
 protocol (thesis-default) cannot be deleted either: the default simulate and a fresh set-up rely on it."""
+
 from __future__ import annotations
 
 from sqlalchemy import select
@@ -13,9 +14,14 @@ from backend.db.models import Dataset, DatasetSegment, Protocol, SegmentRow
 
 def datasets_using_trial(s: Session, trial_id: int) -> list[tuple[int, str]]:
     """(id, name) of every dataset holding a segment of trial `trial_id`."""
-    q = (select(Dataset.id, Dataset.name).join(DatasetSegment, DatasetSegment.dataset_id == Dataset.id)
-         .join(SegmentRow, SegmentRow.id == DatasetSegment.segment_id).where(SegmentRow.trial_id == trial_id)
-         .distinct().order_by(Dataset.id))
+    q = (
+        select(Dataset.id, Dataset.name)
+        .join(DatasetSegment, DatasetSegment.dataset_id == Dataset.id)
+        .join(SegmentRow, SegmentRow.id == DatasetSegment.segment_id)
+        .where(SegmentRow.trial_id == trial_id)
+        .distinct()
+        .order_by(Dataset.id)
+    )
     return [(i, n) for i, n in s.execute(q)]
 
 

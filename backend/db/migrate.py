@@ -1,4 +1,5 @@
 """Run the Alembic migrations through the Alembic API with the alembic.ini packaged next to this file."""
+
 from __future__ import annotations
 
 from pathlib import Path

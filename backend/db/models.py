@@ -4,6 +4,7 @@ Portable column types only (JSON, LargeBinary, DateTime) so that DATABASE_URL ma
 The tables of later stages (cohorts, segments, datasets, dataset_segments, fitted_models, evaluations,
 reports) are generic: a name/kind, a JSON column, a blob, a creation time and their foreign keys.
 """
+
 from __future__ import annotations
 
 from datetime import UTC, datetime
@@ -27,7 +28,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
-TRIAL_SOURCES = ("mouse", "virtual", "device", "imported")   # imported: aclab import (backend/interchange)
+TRIAL_SOURCES = ("mouse", "virtual", "device", "imported")  # imported: aclab import (backend/interchange)
 TRIAL_STATUSES = ("running", "completed", "interrupted", "aborted")
 SESSION_STATUSES = ("created", "running", "completed", "aborted")
 HANDEDNESS = ("left", "right", "ambidextrous")
@@ -39,6 +40,7 @@ def utcnow() -> datetime:
 
 class UTCDateTime(TypeDecorator):
     """Timezone-aware UTC datetimes on every backend (SQLite hands back naive values)."""
+
     impl = DateTime(timezone=True)
     cache_ok = True
 
@@ -59,6 +61,7 @@ class Base(DeclarativeBase):
 
 class WorkspaceSettings(Base):
     """The one workspace row (thesis Fig. 2.6), SI units."""
+
     __tablename__ = "workspace_settings"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     x_min: Mapped[float] = mapped_column(Float)
@@ -68,16 +71,16 @@ class WorkspaceSettings(Base):
     z_min: Mapped[float] = mapped_column(Float)
     z_max: Mapped[float] = mapped_column(Float)
     tau_max: Mapped[list[Any]] = mapped_column(JSON)
-    defaults_loaded: Mapped[bool] = mapped_column(Boolean, default=False)   # default protocol loaded once
+    defaults_loaded: Mapped[bool] = mapped_column(Boolean, default=False)  # default protocol loaded once
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
 
 
 class Task(Base):
     __tablename__ = "tasks"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    kind: Mapped[str] = mapped_column(String(16), index=True)          # "path" | "target"
+    kind: Mapped[str] = mapped_column(String(16), index=True)  # "path" | "target"
     name: Mapped[str] = mapped_column(String(200))
-    spec: Mapped[dict[str, Any]] = mapped_column(JSON)                  # SI units, seed inside
+    spec: Mapped[dict[str, Any]] = mapped_column(JSON)  # SI units, seed inside
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
 
@@ -89,7 +92,8 @@ class Protocol(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
     items: Mapped[list[ProtocolTask]] = relationship(
-        order_by="ProtocolTask.position", cascade="all, delete-orphan", lazy="selectin")
+        order_by="ProtocolTask.position", cascade="all, delete-orphan", lazy="selectin"
+    )
 
     @property
     def task_ids(self) -> list[int]:
@@ -107,6 +111,7 @@ class ProtocolTask(Base):
 
 class Subject(Base):
     """A subject is a code, never a name."""
+
     __tablename__ = "subjects"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     code: Mapped[str] = mapped_column(String(64), unique=True)
@@ -126,18 +131,19 @@ class Operator(Base):
 
 class AuthToken(Base):
     """A signed-in browser: sha256 of the cookie value, its role and (for subjects) its session."""
+
     __tablename__ = "auth_tokens"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     token_hash: Mapped[str] = mapped_column(String(64), unique=True)
-    role: Mapped[str] = mapped_column(String(16))                       # "operator" | "subject"
-    session_id: Mapped[int | None] = mapped_column(ForeignKey("sessions.id", ondelete="CASCADE"),
-                                                   nullable=True)
+    role: Mapped[str] = mapped_column(String(16))  # "operator" | "subject"
+    session_id: Mapped[int | None] = mapped_column(ForeignKey("sessions.id", ondelete="CASCADE"), nullable=True)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     expires_at: Mapped[datetime] = mapped_column()
 
 
 class SubjectSession(Base):
     """A subject running a protocol; `position` is the checkpoint {"next_index": k, ...}."""
+
     __tablename__ = "sessions"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     subject_id: Mapped[int] = mapped_column(ForeignKey("subjects.id", ondelete="RESTRICT"), index=True)
@@ -147,7 +153,7 @@ class SubjectSession(Base):
     position: Mapped[dict[str, Any]] = mapped_column(JSON, default=lambda: {"next_index": 0})
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
-    link_expires_at: Mapped[datetime | None] = mapped_column(nullable=True)   # None: created_at + link TTL
+    link_expires_at: Mapped[datetime | None] = mapped_column(nullable=True)  # None: created_at + link TTL
 
 
 class Cohort(Base):
@@ -168,30 +174,40 @@ class Trial(Base):
     At most one running trial per session: a unique partial index (SQLite and PostgreSQL both have them).
     `quality` is the input-quality record of a mouse trial (backend/runner/input_health.py); `flagged`
     is True when that record carries a flag (such trials stay out of new datasets unless included)."""
+
     __tablename__ = "trials"
-    __table_args__ = (Index("ux_trials_live_session", "session_id", unique=True,
-                            sqlite_where=LIVE_TRIAL_WHERE, postgresql_where=LIVE_TRIAL_WHERE),)
+    __table_args__ = (
+        Index(
+            "ux_trials_live_session",
+            "session_id",
+            unique=True,
+            sqlite_where=LIVE_TRIAL_WHERE,
+            postgresql_where=LIVE_TRIAL_WHERE,
+        ),
+    )
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    task_id: Mapped[int | None] = mapped_column(ForeignKey("tasks.id", ondelete="RESTRICT"), index=True,
-                                                nullable=True)
-    task_kind: Mapped[str] = mapped_column(String(16), index=True)      # snapshot's kind, for filtering
-    task_snapshot: Mapped[dict[str, Any]] = mapped_column(JSON)         # {kind, spec, name, workspace}
-    subject_id: Mapped[int | None] = mapped_column(ForeignKey("subjects.id", ondelete="RESTRICT"),
-                                                   index=True, nullable=True)
-    session_id: Mapped[int | None] = mapped_column(ForeignKey("sessions.id", ondelete="SET NULL"),
-                                                   index=True, nullable=True)
-    cohort_id: Mapped[int | None] = mapped_column(ForeignKey("cohorts.id", ondelete="SET NULL"),
-                                                  index=True, nullable=True)
-    source: Mapped[str] = mapped_column(String(16), index=True)         # mouse | virtual | device | imported
+    task_id: Mapped[int | None] = mapped_column(ForeignKey("tasks.id", ondelete="RESTRICT"), index=True, nullable=True)
+    task_kind: Mapped[str] = mapped_column(String(16), index=True)  # snapshot's kind, for filtering
+    task_snapshot: Mapped[dict[str, Any]] = mapped_column(JSON)  # {kind, spec, name, workspace}
+    subject_id: Mapped[int | None] = mapped_column(
+        ForeignKey("subjects.id", ondelete="RESTRICT"), index=True, nullable=True
+    )
+    session_id: Mapped[int | None] = mapped_column(
+        ForeignKey("sessions.id", ondelete="SET NULL"), index=True, nullable=True
+    )
+    cohort_id: Mapped[int | None] = mapped_column(
+        ForeignKey("cohorts.id", ondelete="SET NULL"), index=True, nullable=True
+    )
+    source: Mapped[str] = mapped_column(String(16), index=True)  # mouse | virtual | device | imported
     status: Mapped[str] = mapped_column(String(16), index=True, default="running")
     started_at: Mapped[datetime] = mapped_column(default=utcnow)
     ended_at: Mapped[datetime | None] = mapped_column(nullable=True)
-    m: Mapped[float | None] = mapped_column(Float, nullable=True)       # real-time block, Eq. 2.25-2.29
+    m: Mapped[float | None] = mapped_column(Float, nullable=True)  # real-time block, Eq. 2.25-2.29
     q: Mapped[float | None] = mapped_column(Float, nullable=True)
     dt_real: Mapped[float | None] = mapped_column(Float, nullable=True)
-    params: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)   # virtual model params, seed, cohort
+    params: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)  # virtual model params, seed, cohort
     n_samples: Mapped[int] = mapped_column(Integer, default=0)
-    channels: Mapped[list[Any]] = mapped_column(JSON)                    # [[name, unit], ...] as recorded
+    channels: Mapped[list[Any]] = mapped_column(JSON)  # [[name, unit], ...] as recorded
     lease_owner: Mapped[str | None] = mapped_column(String(64), nullable=True)
     lease_until: Mapped[datetime | None] = mapped_column(nullable=True)
     quality: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
@@ -200,6 +216,7 @@ class Trial(Base):
 
 class SampleChunk(Base):
     """One chunk of a trial's samples: a columnar blob (see backend/db/samples.py for the encoding)."""
+
     __tablename__ = "samples"
     __table_args__ = (UniqueConstraint("trial_id", "chunk"),)
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
@@ -242,14 +259,15 @@ class DatasetSegment(Base):
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     dataset_id: Mapped[int] = mapped_column(ForeignKey("datasets.id", ondelete="CASCADE"), index=True)
     segment_id: Mapped[int] = mapped_column(ForeignKey("segments.id", ondelete="CASCADE"), index=True)
-    part: Mapped[str] = mapped_column(String(32))                       # e.g. "train" | "validation"
+    part: Mapped[str] = mapped_column(String(32))  # e.g. "train" | "validation"
 
 
 class FittedModel(Base):
     __tablename__ = "fitted_models"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    dataset_id: Mapped[int | None] = mapped_column(ForeignKey("datasets.id", ondelete="SET NULL"),
-                                                   index=True, nullable=True)
+    dataset_id: Mapped[int | None] = mapped_column(
+        ForeignKey("datasets.id", ondelete="SET NULL"), index=True, nullable=True
+    )
     name: Mapped[str] = mapped_column(String(200))
     kind: Mapped[str | None] = mapped_column(String(32), nullable=True)
     meta: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
@@ -260,10 +278,12 @@ class FittedModel(Base):
 class Evaluation(Base):
     __tablename__ = "evaluations"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    model_id: Mapped[int | None] = mapped_column(ForeignKey("fitted_models.id", ondelete="CASCADE"),
-                                                 index=True, nullable=True)
-    dataset_id: Mapped[int | None] = mapped_column(ForeignKey("datasets.id", ondelete="SET NULL"),
-                                                   index=True, nullable=True)
+    model_id: Mapped[int | None] = mapped_column(
+        ForeignKey("fitted_models.id", ondelete="CASCADE"), index=True, nullable=True
+    )
+    dataset_id: Mapped[int | None] = mapped_column(
+        ForeignKey("datasets.id", ondelete="SET NULL"), index=True, nullable=True
+    )
     meta: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     data: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
@@ -272,8 +292,9 @@ class Evaluation(Base):
 class Report(Base):
     __tablename__ = "reports"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    evaluation_id: Mapped[int | None] = mapped_column(ForeignKey("evaluations.id", ondelete="SET NULL"),
-                                                      index=True, nullable=True)
+    evaluation_id: Mapped[int | None] = mapped_column(
+        ForeignKey("evaluations.id", ondelete="SET NULL"), index=True, nullable=True
+    )
     title: Mapped[str] = mapped_column(String(200))
     meta: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     data: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)

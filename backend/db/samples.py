@@ -16,6 +16,7 @@ Encoding (column `encoding`, so other encodings stay readable), chosen with benc
 or a worker process (pass the database URL: each process gets its own engine).  `write_trial` stores a
 whole trial in one transaction (virtual cohorts).  `read_trial` returns (N, C) float64 + metadata.
 """
+
 from __future__ import annotations
 
 import io
@@ -46,15 +47,15 @@ CHANNELS: list[tuple[str, str]] = list(contract.CHANNELS)
 CHANNEL_NAMES = [n for n, _ in CHANNELS]
 CHUNK_SAMPLES = contract.CHUNK_SAMPLES
 DEFAULT_ENCODING = "f64-shuffle-zstd3"
-N_TIME = 2                     # t_sim, t_cpu: always float64
+N_TIME = 2  # t_sim, t_cpu: always float64
 
 
 # ---------------------------------------------------------------- encoding
-_LOCAL = threading.local()          # zstd (de)compressor objects are not thread-safe: one set per thread
+_LOCAL = threading.local()  # zstd (de)compressor objects are not thread-safe: one set per thread
 
 
 def _codec(encoding: str) -> tuple[str, bool, str | None]:
-    """"f64-shuffle-zstd3" → ("f64", True, "zstd3"): precision, byte shuffle, compressor."""
+    """ "f64-shuffle-zstd3" → ("f64", True, "zstd3"): precision, byte shuffle, compressor."""
     parts = encoding.split("-")
     prec, shuffle = parts[0], "shuffle" in parts[1:]
     comp = next((p for p in parts[1:] if p != "shuffle"), None)
@@ -105,7 +106,7 @@ def _pack(cols: np.ndarray, shuffle: bool) -> bytes:
     raw = np.ascontiguousarray(cols).view(np.uint8).ravel()
     if not shuffle:
         return raw.tobytes()
-    if cols.itemsize != 8:           # float32 variant: numpy's strided transpose is fast enough there
+    if cols.itemsize != 8:  # float32 variant: numpy's strided transpose is fast enough there
         return np.ascontiguousarray(raw.reshape(-1, cols.itemsize).T).tobytes()
     out = np.empty_like(raw)
     _shuffle8(raw, out)
@@ -171,29 +172,40 @@ def _task_snapshot(conn, task_id: int | None) -> dict:
     snap = {"kind": row.kind, "spec": row.spec, "name": row.name}
     ws = conn.execute(select(WorkspaceSettings).where(WorkspaceSettings.id == 1)).first()
     if ws is not None:
-        snap["workspace"] = {k: getattr(ws, k) for k in
-                             ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max", "tau_max")}
+        snap["workspace"] = {
+            k: getattr(ws, k) for k in ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max", "tau_max")
+        }
     return snap
 
 
-def _trial_values(conn, *, task_id, subject_id, session_id, source, params, task_snapshot, cohort_id,
-                  status) -> dict:
+def _trial_values(conn, *, task_id, subject_id, session_id, source, params, task_snapshot, cohort_id, status) -> dict:
     if source not in TRIAL_SOURCES:
         raise ValueError(f"source: must be one of {', '.join(TRIAL_SOURCES)}")
     if status not in TRIAL_STATUSES:
         raise ValueError(f"status: must be one of {', '.join(TRIAL_STATUSES)}")
     snap = task_snapshot if task_snapshot is not None else _task_snapshot(conn, task_id)
-    return dict(task_id=task_id, task_snapshot=snap, task_kind=str(snap.get("kind")), subject_id=subject_id, session_id=session_id,
-                cohort_id=cohort_id, source=source, status=status, started_at=utcnow(), params=params or {},
-                n_samples=0, channels=[list(ch) for ch in CHANNELS])
+    return dict(
+        task_id=task_id,
+        task_snapshot=snap,
+        task_kind=str(snap.get("kind")),
+        subject_id=subject_id,
+        session_id=session_id,
+        cohort_id=cohort_id,
+        source=source,
+        status=status,
+        started_at=utcnow(),
+        params=params or {},
+        n_samples=0,
+        channels=[list(ch) for ch in CHANNELS],
+    )
 
 
 class TrialWriter:
     """Incremental writer of one trial; usable as `Recorder(sink=writer)`.
 
-        w = TrialWriter.open(db_url, task_id=3, subject_id=1, source="mouse")
-        w.write_chunk(rows)            # (n, len(CHANNELS)) float64, committed at once
-        w.finish("completed", m=1.0, q=0.0, dt_real=contract.T)
+    w = TrialWriter.open(db_url, task_id=3, subject_id=1, source="mouse")
+    w.write_chunk(rows)            # (n, len(CHANNELS)) float64, committed at once
+    w.finish("completed", m=1.0, q=0.0, dt_real=contract.T)
     """
 
     def __init__(self, engine: Engine, trial_id: int, encoding: str = DEFAULT_ENCODING):
@@ -205,17 +217,35 @@ class TrialWriter:
         self.finished = False
 
     @classmethod
-    def open(cls, database, *, task_id: int | None = None, source: str, subject_id: int | None = None,
-             session_id: int | None = None, params: dict | None = None, task_snapshot: dict | None = None,
-             cohort_id: int | None = None, encoding: str = DEFAULT_ENCODING,
-             lease: tuple[str, object] | None = None) -> TrialWriter:
+    def open(
+        cls,
+        database,
+        *,
+        task_id: int | None = None,
+        source: str,
+        subject_id: int | None = None,
+        session_id: int | None = None,
+        params: dict | None = None,
+        task_snapshot: dict | None = None,
+        cohort_id: int | None = None,
+        encoding: str = DEFAULT_ENCODING,
+        lease: tuple[str, object] | None = None,
+    ) -> TrialWriter:
         """Insert the trial row (status "running"); `database` is a URL, an Engine or a Database;
         `lease` = (owner, until) of a live trial (backend/runner/store_link.py)."""
         engine = get_engine(database)
         with engine.begin() as conn:
-            vals = _trial_values(conn, task_id=task_id, subject_id=subject_id, session_id=session_id,
-                                 source=source, params=params, task_snapshot=task_snapshot,
-                                 cohort_id=cohort_id, status="running")
+            vals = _trial_values(
+                conn,
+                task_id=task_id,
+                subject_id=subject_id,
+                session_id=session_id,
+                source=source,
+                params=params,
+                task_snapshot=task_snapshot,
+                cohort_id=cohort_id,
+                status="running",
+            )
             if lease is not None:
                 vals.update(lease_owner=lease[0], lease_until=lease[1])
             trial_id = conn.execute(insert(Trial).values(**vals).returning(Trial.id)).scalar_one()
@@ -229,18 +259,31 @@ class TrialWriter:
         if len(a) == 0:
             return
         with self.engine.begin() as conn:
-            conn.execute(insert(SampleChunk).values(
-                trial_id=self.trial_id, chunk=self.chunks, n=len(a), t_first=float(a[0, 0]),
-                encoding=self.encoding, data=encode_chunk(a, self.encoding)))
-            conn.execute(update(Trial).where(Trial.id == self.trial_id)
-                         .values(n_samples=self.n_samples + len(a)))
+            conn.execute(
+                insert(SampleChunk).values(
+                    trial_id=self.trial_id,
+                    chunk=self.chunks,
+                    n=len(a),
+                    t_first=float(a[0, 0]),
+                    encoding=self.encoding,
+                    data=encode_chunk(a, self.encoding),
+                )
+            )
+            conn.execute(update(Trial).where(Trial.id == self.trial_id).values(n_samples=self.n_samples + len(a)))
         self.chunks += 1
         self.n_samples += len(a)
 
     __call__ = write_chunk
 
-    def finish(self, status: str = "completed", m: float | None = None, q: float | None = None,
-               dt_real: float | None = None, params: dict | None = None, quality: dict | None = None) -> None:
+    def finish(
+        self,
+        status: str = "completed",
+        m: float | None = None,
+        q: float | None = None,
+        dt_real: float | None = None,
+        params: dict | None = None,
+        quality: dict | None = None,
+    ) -> None:
         """End the trial; `quality` = its input-quality record (flagged when the record has flags)."""
         if status not in TRIAL_STATUSES or status == "running":
             raise ValueError("status: must be completed, interrupted or aborted")
@@ -262,34 +305,81 @@ class TrialWriter:
 
 
 def _chunk_rows(trial_id: int, a: np.ndarray, chunk_samples: int, encoding: str) -> list[dict]:
-    return [dict(trial_id=trial_id, chunk=k, n=len(part), t_first=float(part[0, 0]), encoding=encoding,
-                 data=encode_chunk(part, encoding))
-            for k, part in enumerate(a[i:i + chunk_samples] for i in range(0, len(a), chunk_samples))]
+    return [
+        dict(
+            trial_id=trial_id,
+            chunk=k,
+            n=len(part),
+            t_first=float(part[0, 0]),
+            encoding=encoding,
+            data=encode_chunk(part, encoding),
+        )
+        for k, part in enumerate(a[i : i + chunk_samples] for i in range(0, len(a), chunk_samples))
+    ]
 
 
-def write_trial(database, samples: np.ndarray, *, task_id: int | None = None, source: str = "virtual",
-                status: str = "completed", subject_id: int | None = None, session_id: int | None = None,
-                params: dict | None = None, task_snapshot: dict | None = None, cohort_id: int | None = None,
-                m: float | None = None, q: float | None = None, dt_real: float | None = None,
-                chunk_samples: int = CHUNK_SAMPLES, encoding: str = DEFAULT_ENCODING) -> int:
+def write_trial(
+    database,
+    samples: np.ndarray,
+    *,
+    task_id: int | None = None,
+    source: str = "virtual",
+    status: str = "completed",
+    subject_id: int | None = None,
+    session_id: int | None = None,
+    params: dict | None = None,
+    task_snapshot: dict | None = None,
+    cohort_id: int | None = None,
+    m: float | None = None,
+    q: float | None = None,
+    dt_real: float | None = None,
+    chunk_samples: int = CHUNK_SAMPLES,
+    encoding: str = DEFAULT_ENCODING,
+) -> int:
     """Store a whole trial (row + chunks) in one transaction; returns its id."""
-    return write_trials(database, [dict(samples=samples, task_id=task_id, source=source, status=status,
-                                        subject_id=subject_id, session_id=session_id, params=params,
-                                        task_snapshot=task_snapshot, cohort_id=cohort_id, m=m, q=q,
-                                        dt_real=dt_real)], chunk_samples, encoding)[0]
+    return write_trials(
+        database,
+        [
+            dict(
+                samples=samples,
+                task_id=task_id,
+                source=source,
+                status=status,
+                subject_id=subject_id,
+                session_id=session_id,
+                params=params,
+                task_snapshot=task_snapshot,
+                cohort_id=cohort_id,
+                m=m,
+                q=q,
+                dt_real=dt_real,
+            )
+        ],
+        chunk_samples,
+        encoding,
+    )[0]
 
 
-def write_trials(database, trials: Iterable[dict], chunk_samples: int = CHUNK_SAMPLES,
-                 encoding: str = DEFAULT_ENCODING) -> list[int]:
+def write_trials(
+    database, trials: Iterable[dict], chunk_samples: int = CHUNK_SAMPLES, encoding: str = DEFAULT_ENCODING
+) -> list[int]:
     """Store many whole trials (dicts of write_trial's keywords) in one transaction (a virtual cohort)."""
     snapshots: dict[int, dict] = {}
     with get_engine(database).begin() as conn:
-        return [insert_trial(conn, chunk_samples=chunk_samples, encoding=encoding, snapshots=snapshots, **t)
-                for t in trials]
+        return [
+            insert_trial(conn, chunk_samples=chunk_samples, encoding=encoding, snapshots=snapshots, **t) for t in trials
+        ]
 
 
-def insert_trial(conn, samples: np.ndarray, *, chunk_samples: int = CHUNK_SAMPLES,
-                 encoding: str = DEFAULT_ENCODING, snapshots: dict[int, dict] | None = None, **t) -> int:
+def insert_trial(
+    conn,
+    samples: np.ndarray,
+    *,
+    chunk_samples: int = CHUNK_SAMPLES,
+    encoding: str = DEFAULT_ENCODING,
+    snapshots: dict[int, dict] | None = None,
+    **t,
+) -> int:
     """Insert one whole trial (row + chunks) on an open connection, inside the caller's transaction (so an
     importer can create its subject in the same one); keywords as write_trial; returns the trial id."""
     a = _check_rows(samples, len(CHANNELS))
@@ -300,9 +390,12 @@ def insert_trial(conn, samples: np.ndarray, *, chunk_samples: int = CHUNK_SAMPLE
         if tid not in snapshots:
             snapshots[tid] = _task_snapshot(conn, tid)
         t["task_snapshot"] = snapshots[tid]
-    vals = _trial_values(conn, **{k: t.get(k) for k in (
-        "task_id", "subject_id", "session_id", "params", "task_snapshot", "cohort_id")},
-        source=t.get("source", "virtual"), status=t.get("status", "completed"))
+    vals = _trial_values(
+        conn,
+        **{k: t.get(k) for k in ("task_id", "subject_id", "session_id", "params", "task_snapshot", "cohort_id")},
+        source=t.get("source", "virtual"),
+        status=t.get("status", "completed"),
+    )
     vals.update(n_samples=len(a), ended_at=utcnow(), m=m, q=q, dt_real=dt_real)
     trial_id = conn.execute(insert(Trial).values(**vals).returning(Trial.id)).scalar_one()
     rows = _chunk_rows(trial_id, a, chunk_samples, encoding)
@@ -319,15 +412,18 @@ def read_samples(database, trial_id: int) -> np.ndarray:
     out = np.empty((len(CHANNELS), sum(r[0] for r in rows)))
     s = 0
     for n, enc, data in rows:
-        decode_into(out[:, s:s + n], data, enc)
+        decode_into(out[:, s : s + n], data, enc)
         s += n
     return out.T
 
 
 def _chunk_rows_of(database, trial_id: int) -> list:
     with get_engine(database).connect() as conn:
-        return conn.execute(select(SampleChunk.n, SampleChunk.encoding, SampleChunk.data)
-                            .where(SampleChunk.trial_id == trial_id).order_by(SampleChunk.chunk)).all()
+        return conn.execute(
+            select(SampleChunk.n, SampleChunk.encoding, SampleChunk.data)
+            .where(SampleChunk.trial_id == trial_id)
+            .order_by(SampleChunk.chunk)
+        ).all()
 
 
 def iter_sample_chunks(database, trial_id: int) -> Iterator[np.ndarray]:
@@ -339,17 +435,33 @@ def iter_sample_chunks(database, trial_id: int) -> Iterator[np.ndarray]:
 def trial_metadata(database, trial_id: int) -> dict:
     """The contract's metadata dict: trial id, task kind/spec, subject code, source, status, m, q, ..."""
     with OrmSession(get_engine(database)) as s:
-        row = s.execute(select(Trial, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id)
-                        .where(Trial.id == trial_id)).first()
+        row = s.execute(
+            select(Trial, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id).where(Trial.id == trial_id)
+        ).first()
     if row is None:
         raise KeyError(f"trial_id: no trial {trial_id}")
     t, code = row
-    return {"trial_id": t.id, "task_id": t.task_id, "task_kind": t.task_snapshot.get("kind"),
-            "task_spec": t.task_snapshot.get("spec"), "task_snapshot": t.task_snapshot,
-            "subject_id": t.subject_id, "subject_code": code, "session_id": t.session_id,
-            "cohort_id": t.cohort_id, "source": t.source, "status": t.status, "started_at": t.started_at,
-            "ended_at": t.ended_at, "m": t.m, "q": t.q, "dt_real": t.dt_real, "params": t.params,
-            "n_samples": t.n_samples, "channels": [tuple(ch) for ch in t.channels]}
+    return {
+        "trial_id": t.id,
+        "task_id": t.task_id,
+        "task_kind": t.task_snapshot.get("kind"),
+        "task_spec": t.task_snapshot.get("spec"),
+        "task_snapshot": t.task_snapshot,
+        "subject_id": t.subject_id,
+        "subject_code": code,
+        "session_id": t.session_id,
+        "cohort_id": t.cohort_id,
+        "source": t.source,
+        "status": t.status,
+        "started_at": t.started_at,
+        "ended_at": t.ended_at,
+        "m": t.m,
+        "q": t.q,
+        "dt_real": t.dt_real,
+        "params": t.params,
+        "n_samples": t.n_samples,
+        "channels": [tuple(ch) for ch in t.channels],
+    }
 
 
 def read_trial(database, trial_id: int) -> tuple[np.ndarray, dict]:
@@ -376,6 +488,11 @@ def trial_npz(database, trial_id: int) -> bytes:
     """An .npz with `samples` (N, C), `channels` and `units` (strings)."""
     samples, meta = read_trial(database, trial_id)
     buf = io.BytesIO()
-    np.savez(buf, samples=samples, channels=np.array([n for n, _ in meta["channels"]]),
-             units=np.array([u for _, u in meta["channels"]]), trial_id=np.array(trial_id))
+    np.savez(
+        buf,
+        samples=samples,
+        channels=np.array([n for n, _ in meta["channels"]]),
+        units=np.array([u for _, u in meta["channels"]]),
+        trial_id=np.array(trial_id),
+    )
     return buf.getvalue()

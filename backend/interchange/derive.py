@@ -12,6 +12,7 @@ A channel present in the file is used as it is (bit for bit).  An absent one is:
   constant   intent = 0 (ground truth unknown), phase = 0 (no recorded task flow), saturated = 0.
   absent     everything else (q0–q2, z, vz, hx–hz, fz, fbx–fbz, tau_cmd0–2, tau0–2): NaN.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -40,16 +41,19 @@ def _geometry(kind: str, spec: dict, snapshot: dict, x: np.ndarray, y: np.ndarra
     task = build_task(built, ws) if ws is not None else build_task(built)
     if kind == contract.TaskKind.PATH:
         q, _, d = task.path.closest_many(x, y)
-        return {"penetration": d - task.tube_radius, "xeq_x": q[:, 0], "xeq_y": q[:, 1],
-                "element": np.full(len(x), -1.0)}
+        return {
+            "penetration": d - task.tube_radius,
+            "xeq_x": q[:, 0],
+            "xeq_y": q[:, 1],
+            "element": np.full(len(x), -1.0),
+        }
     p = np.array([[w.px, w.py] for w in task.walls])
     nrm = np.array([[w.nx, w.ny] for w in task.walls])
     depth = (x[:, None] - p[None, :, 0]) * nrm[None, :, 0] + (y[:, None] - p[None, :, 1]) * nrm[None, :, 1]
     k = np.argmax(depth, axis=1)
     rows = np.arange(len(x))
     pen = depth[rows, k]
-    return {"penetration": pen, "xeq_x": x - pen * nrm[k, 0], "xeq_y": y - pen * nrm[k, 1],
-            "element": k.astype(float)}
+    return {"penetration": pen, "xeq_x": x - pen * nrm[k, 0], "xeq_y": y - pen * nrm[k, 1], "element": k.astype(float)}
 
 
 def full_samples(cols: dict[str, np.ndarray], snapshot: dict) -> tuple[np.ndarray, list[str]]:

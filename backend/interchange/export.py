@@ -7,6 +7,7 @@
 
 Trials still running are left out.  `study_zip` packs the same files into a zip (the API's download).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -28,15 +29,19 @@ STUDY_FORMAT = "aclab-study"
 
 
 def _protocol(s: Session, protocol: int | str) -> Protocol:
-    p = (s.get(Protocol, int(protocol)) if isinstance(protocol, int) or str(protocol).isdigit()
-         else s.scalar(select(Protocol).where(Protocol.name == protocol)))
+    p = (
+        s.get(Protocol, int(protocol))
+        if isinstance(protocol, int) or str(protocol).isdigit()
+        else s.scalar(select(Protocol).where(Protocol.name == protocol))
+    )
     if p is None:
         raise InterchangeError("export", f"no protocol {protocol!r}", "protocol")
     return p
 
 
-def select_trials(database, *, protocol: int | str | None = None, cohort: int | None = None,
-                  trial_ids: list[int] | None = None) -> tuple[list[Trial], Protocol | None]:
+def select_trials(
+    database, *, protocol: int | str | None = None, cohort: int | None = None, trial_ids: list[int] | None = None
+) -> tuple[list[Trial], Protocol | None]:
     """The finished trials of a protocol's tasks, of a cohort, or by id (exactly one selection)."""
     if sum(v is not None for v in (protocol, cohort, trial_ids)) != 1:
         raise InterchangeError("export", "give exactly one of protocol, cohort, trial ids", "selection")
@@ -71,11 +76,23 @@ def _trial_meta(s: Session, t: Trial, codes: dict[int, str], proto: Protocol | N
     if p is not None:
         ids = p.task_ids
         protocol = {"name": p.name, "position": ids.index(t.task_id) if t.task_id in ids else None}
-    return {"channels": t.channels, "task": t.task_snapshot, "subject_code": codes.get(t.subject_id),
-            "protocol": protocol,
-            "trial": {"id": t.id, "source": t.source, "status": t.status, "m": t.m, "q": t.q,
-                      "dt_real": t.dt_real, "params": t.params, "started_at": t.started_at,
-                      "ended_at": t.ended_at}}
+    return {
+        "channels": t.channels,
+        "task": t.task_snapshot,
+        "subject_code": codes.get(t.subject_id),
+        "protocol": protocol,
+        "trial": {
+            "id": t.id,
+            "source": t.source,
+            "status": t.status,
+            "m": t.m,
+            "q": t.q,
+            "dt_real": t.dt_real,
+            "params": t.params,
+            "started_at": t.started_at,
+            "ended_at": t.ended_at,
+        },
+    }
 
 
 def iter_study(database, **selection):
@@ -90,10 +107,13 @@ def iter_study(database, **selection):
         tasks = s.scalars(select(Task).where(Task.id.in_(task_ids))).all()
         by_id = {t.id: t for t in tasks}
         docs = {
-            "tasks.json": [{"id": i, "kind": by_id[i].kind, "name": by_id[i].name, "spec": by_id[i].spec}
-                           for i in task_ids if i in by_id],
-            "subjects.json": [{"code": x.code, "age_band": x.age_band, "handedness": x.handedness}
-                              for x in subjects]}
+            "tasks.json": [
+                {"id": i, "kind": by_id[i].kind, "name": by_id[i].name, "spec": by_id[i].spec}
+                for i in task_ids
+                if i in by_id
+            ],
+            "subjects.json": [{"code": x.code, "age_band": x.age_band, "handedness": x.handedness} for x in subjects],
+        }
         for path, doc in docs.items():
             data = json.dumps(doc, indent=1).encode()
             files.append(_entry(path, data))
@@ -103,10 +123,15 @@ def iter_study(database, **selection):
             data = trial_bytes(read_samples(database, t.id), _trial_meta(s, t, codes, proto))
             files.append(_entry(path, data, trial_id=t.id, samples=t.n_samples, subject_code=codes.get(t.subject_id)))
             yield path, data
-    manifest = {"format": STUDY_FORMAT, "format_version": FORMAT_VERSION,
-                "created_at": datetime.now(UTC).isoformat(),
-                "selection": {k: v for k, v in selection.items() if v is not None},
-                "protocol": proto.name if proto is not None else None, "n_trials": len(trials), "files": files}
+    manifest = {
+        "format": STUDY_FORMAT,
+        "format_version": FORMAT_VERSION,
+        "created_at": datetime.now(UTC).isoformat(),
+        "selection": {k: v for k, v in selection.items() if v is not None},
+        "protocol": proto.name if proto is not None else None,
+        "n_trials": len(trials),
+        "files": files,
+    }
     yield "manifest.json", json.dumps(manifest, indent=1).encode()
 
 
@@ -132,4 +157,3 @@ def study_zip(database, **selection) -> bytes:
         for path, data in iter_study(database, **selection):
             z.writestr(path, data)
     return buf.getvalue()
-

@@ -8,6 +8,7 @@ source "imported", the task snapshot of the file, the task id of a stored task w
 spec (else none), and params = the file's params plus `import` = {file, sha256, original trial id,
 channels derived}.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -26,7 +27,7 @@ from backend.interchange.derive import full_samples
 from backend.interchange.export import STUDY_FORMAT
 from backend.interchange.trial_file import FORMAT_VERSION, InterchangeError, read_trial_file
 
-Item = tuple[str, Callable[[], bytes]]          # (file name in the study, reader of its bytes)
+Item = tuple[str, Callable[[], bytes]]  # (file name in the study, reader of its bytes)
 
 
 def _manifest(items: dict[str, Callable[[], bytes]], where: str) -> list[dict]:
@@ -34,13 +35,19 @@ def _manifest(items: dict[str, Callable[[], bytes]], where: str) -> list[dict]:
         doc = json.loads(items["manifest.json"]())
     except ValueError as exc:
         raise InterchangeError(f"{where}/manifest.json", f"not JSON ({exc})") from None
-    if not isinstance(doc, dict) or doc.get("format") != STUDY_FORMAT or not isinstance(
-            doc.get("format_version"), int) or doc["format_version"] > FORMAT_VERSION:
-        raise InterchangeError(f"{where}/manifest.json", f"not an {STUDY_FORMAT} manifest of version "
-                                                         f"≤ {FORMAT_VERSION}")
+    if (
+        not isinstance(doc, dict)
+        or doc.get("format") != STUDY_FORMAT
+        or not isinstance(doc.get("format_version"), int)
+        or doc["format_version"] > FORMAT_VERSION
+    ):
+        raise InterchangeError(
+            f"{where}/manifest.json", f"not an {STUDY_FORMAT} manifest of version ≤ {FORMAT_VERSION}"
+        )
     files = doc.get("files")
-    if not isinstance(files, list) or not all(isinstance(f, dict) and isinstance(f.get("path"), str)
-                                              and isinstance(f.get("sha256"), str) for f in files):
+    if not isinstance(files, list) or not all(
+        isinstance(f, dict) and isinstance(f.get("path"), str) and isinstance(f.get("sha256"), str) for f in files
+    ):
         raise InterchangeError(f"{where}/manifest.json", "files: must be a list of {path, sha256}")
     return files
 
@@ -48,7 +55,7 @@ def _manifest(items: dict[str, Callable[[], bytes]], where: str) -> list[dict]:
 def _study_items(items: dict[str, Callable[[], bytes]], where: str) -> tuple[list[Item], dict[str, dict]]:
     """The trial files of a study (checksums verified against the manifest) and its subjects by code."""
     subjects: dict[str, dict] = {}
-    if "manifest.json" not in items:          # a bare folder of trial files
+    if "manifest.json" not in items:  # a bare folder of trial files
         return [(n, r) for n, r in sorted(items.items()) if n.endswith(".parquet")], subjects
     trials: list[Item] = []
     for f in _manifest(items, where):
@@ -87,11 +94,11 @@ def zip_items(data: bytes, where: str = "upload.zip") -> tuple[list[Item], dict[
     except zipfile.BadZipFile as exc:
         raise InterchangeError(where, f"not a zip archive ({exc})") from None
     prefix = ""
-    if "manifest.json" not in names:          # a zip of the study folder itself
+    if "manifest.json" not in names:  # a zip of the study folder itself
         tops = {n.split("/", 1)[0] for n in names}
         if len(tops) == 1 and f"{next(iter(tops))}/manifest.json" in names:
             prefix = next(iter(tops)) + "/"
-    items = {n[len(prefix):]: (lambda n=n: z.read(n)) for n in names if n.startswith(prefix)}
+    items = {n[len(prefix) :]: (lambda n=n: z.read(n)) for n in names if n.startswith(prefix)}
     return _study_items(items, where)
 
 
@@ -108,9 +115,15 @@ def _subject_id(conn, code: str | None, info: dict) -> int | None:
     sid = conn.execute(select(Subject.id).where(Subject.code == code)).scalar()
     if sid is None:
         age, hand = info.get("age_band"), info.get("handedness")
-        sid = conn.execute(insert(Subject).values(
-            code=code, age_band=age if isinstance(age, str) and len(age) <= 32 else None,
-            handedness=hand if hand in ("left", "right", "ambidextrous") else None).returning(Subject.id)).scalar_one()
+        sid = conn.execute(
+            insert(Subject)
+            .values(
+                code=code,
+                age_band=age if isinstance(age, str) and len(age) <= 32 else None,
+                handedness=hand if hand in ("left", "right", "ambidextrous") else None,
+            )
+            .returning(Subject.id)
+        ).scalar_one()
     return sid
 
 
@@ -119,37 +132,54 @@ def _load(name: str, read: Callable[[], bytes]):
     cols, doc = read_trial_file(data, name)
     try:
         samples, filled = full_samples(cols, doc["task"])
-    except (ValueError, TypeError, KeyError) as exc:      # a task spec the geometry refuses
+    except (ValueError, TypeError, KeyError) as exc:  # a task spec the geometry refuses
         raise InterchangeError(name, f"metadata task: {exc}") from None
     return data, samples, filled, doc
 
 
-def import_items(database, items: list[Item], subjects: dict[str, dict] | None = None,
-                 progress: Callable[[float, str], None] | None = None) -> dict:
+def import_items(
+    database,
+    items: list[Item],
+    subjects: dict[str, dict] | None = None,
+    progress: Callable[[float, str], None] | None = None,
+) -> dict:
     """Check every file, then store each trial in its own transaction; returns ids and counts."""
     if not items:
         raise InterchangeError("import", "no trial file (*.parquet) found")
-    for k, (name, read) in enumerate(items):            # pass 1: nothing is written unless all files pass
+    for k, (name, read) in enumerate(items):  # pass 1: nothing is written unless all files pass
         _load(name, read)
         if progress:
             progress(0.5 * (k + 1) / len(items), f"checked {name}")
     engine = get_engine(database)
     ids, n_samples, derived = [], 0, set()
     tasks: dict = {}
-    for k, (name, read) in enumerate(items):            # pass 2: one transaction per trial
+    for k, (name, read) in enumerate(items):  # pass 2: one transaction per trial
         data, samples, filled, doc = _load(name, read)
         meta = doc.get("trial") or {}
         params = dict(meta.get("params") or {}) if isinstance(meta.get("params"), dict) else {}
-        params["import"] = {"file": name, "sha256": hashlib.sha256(data).hexdigest(),
-                            "original_trial_id": meta.get("id"), "derived": filled,
-                            "protocol": doc.get("protocol")}
+        params["import"] = {
+            "file": name,
+            "sha256": hashlib.sha256(data).hexdigest(),
+            "original_trial_id": meta.get("id"),
+            "derived": filled,
+            "protocol": doc.get("protocol"),
+        }
         status = meta.get("status") if meta.get("status") in ("completed", "interrupted", "aborted") else "completed"
         with engine.begin() as conn:
             code = doc.get("subject_code")
-            tid = insert_trial(conn, samples, source="imported", status=status, task_snapshot=doc["task"],
-                               task_id=_task_id(conn, tasks, doc["task"]), params=params,
-                               subject_id=_subject_id(conn, code, (subjects or {}).get(code or "", {})),
-                               m=meta.get("m"), q=meta.get("q"), dt_real=meta.get("dt_real"))
+            tid = insert_trial(
+                conn,
+                samples,
+                source="imported",
+                status=status,
+                task_snapshot=doc["task"],
+                task_id=_task_id(conn, tasks, doc["task"]),
+                params=params,
+                subject_id=_subject_id(conn, code, (subjects or {}).get(code or "", {})),
+                m=meta.get("m"),
+                q=meta.get("q"),
+                dt_real=meta.get("dt_real"),
+            )
         ids.append(tid)
         n_samples += len(samples)
         derived.update(filled)

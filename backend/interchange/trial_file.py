@@ -16,6 +16,7 @@ rate other than 1 kHz are each an `InterchangeError` naming the file, the column
 Files made elsewhere need only the minimal channel set (REQUIRED); backend/interchange/derive.py fills in
 the rest.  A unit may be given in the field metadata or in the column name ("x [m]").
 """
+
 from __future__ import annotations
 
 import io
@@ -33,9 +34,9 @@ FORMAT = "aclab-trial"
 FORMAT_VERSION = 1
 META_KEY = b"aclab.trial"
 UNITS = dict(contract.CHANNELS)
-REQUIRED = ("t_sim", "x", "y", "fx", "fy")               # the minimal channel set of a foreign recording
-ALIASES = {"t": "t_sim", "time": "t_sim"}                # other names accepted for the time column
-RATE_TOLERANCE = 0.01                                    # a step may differ from T by 1 % (clock jitter)
+REQUIRED = ("t_sim", "x", "y", "fx", "fy")  # the minimal channel set of a foreign recording
+ALIASES = {"t": "t_sim", "time": "t_sim"}  # other names accepted for the time column
+RATE_TOLERANCE = 0.01  # a step may differ from T by 1 % (clock jitter)
 
 
 class InterchangeError(ValueError):
@@ -54,10 +55,16 @@ def trial_table(samples: np.ndarray, meta: dict) -> pa.Table:
     if samples.ndim != 2 or samples.shape[1] != len(channels):
         raise ValueError(f"samples: expected shape (n, {len(channels)}), got {samples.shape}")
     fields = [pa.field(n, pa.float64(), nullable=False, metadata={b"unit": u.encode()}) for n, u in channels]
-    doc = {"format": FORMAT, "format_version": FORMAT_VERSION, "fs": contract.FS,
-           "channels": [list(c) for c in channels], "task": meta["task"],
-           "subject_code": meta.get("subject_code"), "protocol": meta.get("protocol"),
-           "trial": meta.get("trial") or {}}
+    doc = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "fs": contract.FS,
+        "channels": [list(c) for c in channels],
+        "task": meta["task"],
+        "subject_code": meta.get("subject_code"),
+        "protocol": meta.get("protocol"),
+        "trial": meta.get("trial") or {},
+    }
     schema = pa.schema(fields, metadata={META_KEY: json.dumps(doc, default=str).encode()})
     return pa.Table.from_arrays([pa.array(samples[:, i]) for i in range(len(channels))], schema=schema)
 
@@ -76,7 +83,7 @@ def trial_bytes(samples: np.ndarray, meta: dict) -> bytes:
 
 def _column_name_and_unit(field: pa.Field) -> tuple[str, str | None]:
     name, unit = field.name.strip(), None
-    if name.endswith("]") and " [" in name:                      # "x [m]"
+    if name.endswith("]") and " [" in name:  # "x [m]"
         name, _, unit = name[:-1].partition(" [")
     md = field.metadata or {}
     if b"unit" in md:
@@ -96,11 +103,17 @@ def _metadata(table: pa.Table, file: str) -> dict:
         raise InterchangeError(file, "aclab.trial metadata must be a JSON object")
     version = doc.get("format_version")
     if doc.get("format") != FORMAT or not isinstance(version, int) or version > FORMAT_VERSION:
-        raise InterchangeError(file, f"not an aclab trial file of format version ≤ {FORMAT_VERSION} "
-                                     f"(format {doc.get('format')!r}, version {version!r})")
+        raise InterchangeError(
+            file,
+            f"not an aclab trial file of format version ≤ {FORMAT_VERSION} "
+            f"(format {doc.get('format')!r}, version {version!r})",
+        )
     task = doc.get("task")
-    if not isinstance(task, dict) or task.get("kind") not in contract.TASK_KINDS or not isinstance(
-            task.get("spec"), dict):
+    if (
+        not isinstance(task, dict)
+        or task.get("kind") not in contract.TASK_KINDS
+        or not isinstance(task.get("spec"), dict)
+    ):
         raise InterchangeError(file, "metadata task: needs kind 'path' or 'target' and a spec object")
     code = doc.get("subject_code")
     if code is not None and (not isinstance(code, str) or not 0 < len(code) <= 64):
@@ -119,8 +132,9 @@ def _columns(table: pa.Table, file: str) -> dict[str, np.ndarray]:
         if name in cols:
             raise InterchangeError(file, "channel given twice", field.name)
         if unit is None:
-            raise InterchangeError(file, f"no unit (field metadata 'unit' or a name like '{name} [{UNITS[name]}]')",
-                                   field.name)
+            raise InterchangeError(
+                file, f"no unit (field metadata 'unit' or a name like '{name} [{UNITS[name]}]')", field.name
+            )
         if unit != UNITS[name]:
             raise InterchangeError(file, f"unit {unit!r}, expected {UNITS[name]!r} (SI)", field.name)
         col = table.column(i)
@@ -149,13 +163,15 @@ def check_samples(cols: dict[str, np.ndarray], file: str) -> None:
     back = np.flatnonzero(dt <= 0)
     if len(back):
         k = int(back[0]) + 1
-        raise InterchangeError(file, f"time not increasing ({cols['t_sim'][k]!r} s after "
-                                     f"{cols['t_sim'][k - 1]!r} s)", "t_sim", k)
+        raise InterchangeError(
+            file, f"time not increasing ({cols['t_sim'][k]!r} s after {cols['t_sim'][k - 1]!r} s)", "t_sim", k
+        )
     off = np.flatnonzero(np.abs(dt - contract.T) > RATE_TOLERANCE * contract.T)
     if len(off):
         k = int(off[0]) + 1
-        raise InterchangeError(file, f"sample step {dt[k - 1]:.6g} s, expected {contract.T:g} s "
-                                     f"({contract.FS:g} Hz sampling)", "t_sim", k)
+        raise InterchangeError(
+            file, f"sample step {dt[k - 1]:.6g} s, expected {contract.T:g} s ({contract.FS:g} Hz sampling)", "t_sim", k
+        )
 
 
 def read_trial_file(source: Path | bytes, name: str | None = None) -> tuple[dict[str, np.ndarray], dict]:

@@ -8,6 +8,7 @@ In the servo process the writer thread is the only other Python thread: `rt_prio
 too (below the servo thread), so it is never descheduled by the machine's ordinary load while it holds the
 GIL the servo thread waits for (priority inversion: measured as 100–300 ms servo lags on a loaded machine).
 """
+
 from __future__ import annotations
 
 import queue
@@ -22,12 +23,11 @@ _STOP = object()
 
 
 class ChunkWriter:
-    def __init__(self, write: Callable[[np.ndarray], None], name: str = "aclab-writer",
-                 rt_priority: int | None = None):
+    def __init__(self, write: Callable[[np.ndarray], None], name: str = "aclab-writer", rt_priority: int | None = None):
         self._write = write
         self.rt_priority = rt_priority
         self._q: queue.Queue = queue.Queue()
-        self.written = 0            # samples handed to the store
+        self.written = 0  # samples handed to the store
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()

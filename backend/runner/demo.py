@@ -7,6 +7,7 @@ would pull the tip back to the tube while it pushes on the wall).  The loop runs
 on start by backend/runner/servo_process.py, device/loop.py RealTimeRunner inside it) so the web server can
 never stall it, not even through the GIL; shared memory carries the hand and mode in and the state out.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,11 +24,11 @@ from device.omni import SimulatedOmni
 from device.recorder import Recorder
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
-TUBE_RADIUS = 0.004          # m
+TUBE_RADIUS = 0.004  # m
 TUBE_K, TUBE_D = 800.0, 0.5  # N/m, N·s/m
-WALL_X = 0.045               # m, forbidden region x > WALL_X
+WALL_X = 0.045  # m, forbidden region x > WALL_X
 WALL_K, WALL_D = 800.0, 0.5
-HAND_RANGE = 0.25            # m, accepted |x|, |y| (clamped to the workspace by the loop)
+HAND_RANGE = 0.25  # m, accepted |x|, |y| (clamped to the workspace by the loop)
 Mode = Literal["tube", "wall"]
 
 
@@ -49,7 +50,7 @@ class DemoConstraint:
         self.regional.active = 0
         self.mode: str = "tube"
         self._active = self.tube
-        for c in (self.tube, self.regional):   # first calls load numba kernels: do it now, not mid-run
+        for c in (self.tube, self.regional):  # first calls load numba kernels: do it now, not mid-run
             c.force(0.0, -0.035, 0.0, 0.0)
 
     def set_mode(self, mode: str) -> None:
@@ -98,7 +99,7 @@ class LiveDemo:
 
     def __init__(self, workspace: Workspace = DEFAULT_WORKSPACE):
         self.workspace = workspace
-        self.constraint = DemoConstraint()          # geometry for the page (the process builds its own)
+        self.constraint = DemoConstraint()  # geometry for the page (the process builds its own)
         start = self.constraint.path.points[0]
         self._hand = (float(start[0]), float(start[1]))
         self.servo: ServoProcess | None = None
@@ -154,20 +155,50 @@ class LiveDemo:
         if self.servo is None:
             return out
         v = self.servo.read()
-        out.update({k: _num(v[k]) for k in ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration",
-                                             "lag", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t")})
-        out.update(xeq=[_num(v["xeq_x"]), _num(v["xeq_y"])], fb=_num(math.hypot(v["fbx"], v["fby"], v["fbz"])),
-                   saturated=int(v["saturated"]) if v["saturated"] == v["saturated"] else 0,
-                   steps=int(v["steps"]) if v["steps"] == v["steps"] else 0,
-                   samples=None if math.isnan(v["samples"]) else int(v["samples"]),
-                   misses=None if math.isnan(v["misses"]) else int(v["misses"]),
-                   rt_scheduled=bool(v["rt_scheduled"] == 1.0), error="servo loop failed" if v["failed"] == 1.0 else None)
+        out.update(
+            {
+                k: _num(v[k])
+                for k in (
+                    "t",
+                    "x",
+                    "y",
+                    "z",
+                    "hx",
+                    "hy",
+                    "fx",
+                    "fy",
+                    "f",
+                    "penetration",
+                    "lag",
+                    "m",
+                    "q",
+                    "dt_real",
+                    "lag_p99",
+                    "lag_max",
+                    "lag_max_t",
+                )
+            }
+        )
+        out.update(
+            xeq=[_num(v["xeq_x"]), _num(v["xeq_y"])],
+            fb=_num(math.hypot(v["fbx"], v["fby"], v["fbz"])),
+            saturated=int(v["saturated"]) if v["saturated"] == v["saturated"] else 0,
+            steps=int(v["steps"]) if v["steps"] == v["steps"] else 0,
+            samples=None if math.isnan(v["samples"]) else int(v["samples"]),
+            misses=None if math.isnan(v["misses"]) else int(v["misses"]),
+            rt_scheduled=bool(v["rt_scheduled"] == 1.0),
+            error="servo loop failed" if v["failed"] == 1.0 else None,
+        )
         return out
 
     def geometry(self) -> dict:
         pts = self.constraint.path.points
         w = self.constraint.wall
-        return {"path": pts[::5].tolist() + [pts[-1].tolist()], "tube_radius": TUBE_RADIUS,
-                "wall": {"px": w.px, "py": w.py, "nx": w.nx, "ny": w.ny},
-                "K": {"tube": TUBE_K, "wall": WALL_K}, "workspace": self.workspace.to_dict(),
-                "modes": list(MODES)}
+        return {
+            "path": pts[::5].tolist() + [pts[-1].tolist()],
+            "tube_radius": TUBE_RADIUS,
+            "wall": {"px": w.px, "py": w.py, "nx": w.nx, "ny": w.ny},
+            "K": {"tube": TUBE_K, "wall": WALL_K},
+            "workspace": self.workspace.to_dict(),
+            "modes": list(MODES),
+        }

@@ -10,6 +10,7 @@ bounded hand speed).  Its `finish` hook drains the recorder and ends the trial r
 the input-quality record).  `warm_up` runs once in every fresh servo process before it waits for its job: the first task
 build, constraint call and chunk encoding load compiled kernels, which takes seconds.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -29,7 +30,7 @@ from device.recorder import Recorder
 from device.tasks import PathTask, build_task, spec_from_dict
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
-WRITER_RT_PRIORITY = 5   # SCHED_FIFO of the child's chunk-writer thread, below the servo thread's 10
+WRITER_RT_PRIORITY = 5  # SCHED_FIFO of the child's chunk-writer thread, below the servo thread's 10
 BUILDER = "backend.runner.device_link:build_trial"
 WARM_UP = "backend.runner.device_link:warm_up"
 HOLD_PHASE = task_flow.HOLD
@@ -80,15 +81,20 @@ def build_trial(shared, d: dict, hand):
     store = TrialWriter(get_engine(d["database"]), int(d["trial_id"]))
     writer = ChunkWriter(store.write_chunk, rt_priority=WRITER_RT_PRIORITY)
     start_end = int(d.get("start_end") or 0)
-    guard = GuardedHand(hand, gap_s=float(d.get("input_gap_s", 0.1)), v_max=float(d.get("hand_speed_max", 0.5)),
-                        start=start_point(task, start_end))
+    guard = GuardedHand(
+        hand,
+        gap_s=float(d.get("input_gap_s", 0.1)),
+        v_max=float(d.get("hand_speed_max", 0.5)),
+        start=start_point(task, start_end),
+    )
     loop, flow, recorder = build(task, ws, guard, writer.put, start_end)
 
     def finish(status: str, fig: dict) -> dict:
         recorder.flush()
         writer.close()
-        store.finish(status, m=fig.get("m"), q=fig.get("q"), dt_real=fig.get("dt_real"),
-                     quality=guard.record(loop.state.t, fig))
+        store.finish(
+            status, m=fig.get("m"), q=fig.get("q"), dt_real=fig.get("dt_real"), quality=guard.record(loop.state.t, fig)
+        )
         return {"written": writer.written, "write_failed": 1.0 if writer.error else 0.0}
 
     return ServoSetup(loop, flow=flow, finish=finish)

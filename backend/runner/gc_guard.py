@@ -8,6 +8,7 @@ collect once (before the trial's row is opened) and `gc.freeze()` everything tha
 collections only scan objects allocated during the trial.  When no trial is running any more,
 `gc.unfreeze()` gives the frozen objects back to the collector.
 """
+
 from __future__ import annotations
 
 import gc

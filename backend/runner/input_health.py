@@ -17,14 +17,15 @@ distinct updates/s median and 5th percentile over the trial's whole seconds, lon
 rate-limited jumps with their events, the loop's misses and max lag, and the flags (FLAG_RULES) that keep
 the trial out of new datasets unless the operator includes it.  Plain floats only on the servo path.
 """
+
 from __future__ import annotations
 
 import math
 
-JUMP_M = 0.005                 # a limited episode covering ≥ 5 mm is a rate-limited jump (event + flag)
-MIN_RATE_HZ = 20.0             # p5 of distinct updates/s below this: flag "low_rate"
-LOOP_LAG_FLAG_S = 0.05         # a servo step ≥ 50 ms late: flag "loop_lag"
-MAX_EVENTS = 200               # events kept per trial (counts stay exact beyond)
+JUMP_M = 0.005  # a limited episode covering ≥ 5 mm is a rate-limited jump (event + flag)
+MIN_RATE_HZ = 20.0  # p5 of distinct updates/s below this: flag "low_rate"
+LOOP_LAG_FLAG_S = 0.05  # a servo step ≥ 50 ms late: flag "loop_lag"
+MAX_EVENTS = 200  # events kept per trial (counts stay exact beyond)
 FLAG_RULES = {
     "input_gap": "no pointer update for longer than the gap: the hand target was held",
     "jump": "the pointer jumped ≥ 5 mm: the hand target was moved there at the bounded speed",
@@ -48,18 +49,19 @@ def percentile(values: list[float], q: float) -> float:
 class GuardedHand:
     """HandInput: the inner hand's latest sample, held through gaps and approached at ≤ v_max."""
 
-    def __init__(self, inner, gap_s: float = 0.1, v_max: float = 0.5, dt: float = 1e-3,
-                 start: tuple[float, float] | None = None):
+    def __init__(
+        self, inner, gap_s: float = 0.1, v_max: float = 0.5, dt: float = 1e-3, start: tuple[float, float] | None = None
+    ):
         if not (gap_s > 0 and v_max > 0 and dt > 0):
             raise ValueError("gap_s, v_max, dt: must be > 0")
         self.inner, self.gap_s, self.v_max, self.dt = inner, float(gap_s), float(v_max), float(dt)
         self.step_max = self.v_max * self.dt
         self.tx, self.ty = start if start is not None else (math.nan, math.nan)
         self._seq = getattr(inner, "seq", None)
-        self._last_t = 0.0              # trial time of the latest distinct update (the start counts as one)
+        self._last_t = 0.0  # trial time of the latest distinct update (the start counts as one)
         self.holding = False
-        self._limit_t0 = -1.0           # start of the current limited episode (-1: none)
-        self._limit_d = 0.0             # largest distance left to cover in it
+        self._limit_t0 = -1.0  # start of the current limited episode (-1: none)
+        self._limit_d = 0.0  # largest distance left to cover in it
         self.updates = 0
         self.longest_gap = 0.0
         self.holds = 0
@@ -72,27 +74,32 @@ class GuardedHand:
     def hand(self, t: float, state) -> tuple[float, float, int]:
         x, y, intent = self.inner.hand(t, state)
         sec = int(t)
-        while sec > self._second:           # close the finished second(s)
+        while sec > self._second:  # close the finished second(s)
             self.per_second.append(self._count)
             self._count = 0
             self._second += 1
         seq = getattr(self.inner, "seq", None)
-        if seq != self._seq:                # a distinct update
+        if seq != self._seq:  # a distinct update
             self._seq = seq
             gap = t - self._last_t
             if gap > self.longest_gap:
                 self.longest_gap = gap
             if self.holding:
                 self.holding = False
-                self._event({"kind": "hold", "t": round(self._last_t + self.gap_s, 4),
-                             "duration": round(t - self._last_t - self.gap_s, 4)})
+                self._event(
+                    {
+                        "kind": "hold",
+                        "t": round(self._last_t + self.gap_s, 4),
+                        "duration": round(t - self._last_t - self.gap_s, 4),
+                    }
+                )
             self._last_t = t
             self.updates += 1
             self._count += 1
         elif not self.holding and t - self._last_t > self.gap_s:
             self.holding = True
             self.holds += 1
-        if self.tx != self.tx:              # first sample (NaN start): take it as it is
+        if self.tx != self.tx:  # first sample (NaN start): take it as it is
             self.tx, self.ty = x, y
             return x, y, intent
         if self.holding or not (x == x and y == y):
@@ -116,8 +123,14 @@ class GuardedHand:
     def _end_limit(self, t: float) -> None:
         if self._limit_d >= JUMP_M:
             self.jumps += 1
-            self._event({"kind": "rate_limit", "t": round(self._limit_t0, 4), "distance": round(self._limit_d, 5),
-                         "duration": round(t - self._limit_t0, 4)})
+            self._event(
+                {
+                    "kind": "rate_limit",
+                    "t": round(self._limit_t0, 4),
+                    "distance": round(self._limit_d, 5),
+                    "duration": round(t - self._limit_t0, 4),
+                }
+            )
         self._limit_t0, self._limit_d = -1.0, 0.0
 
     def _event(self, ev: dict) -> None:
@@ -144,16 +157,35 @@ class GuardedHand:
             self._end_limit(t_end)
         if self.holding:
             self.holding = False
-            self._event({"kind": "hold", "t": round(self._last_t + self.gap_s, 4),
-                         "duration": round(t_end - self._last_t - self.gap_s, 4), "open": True})
+            self._event(
+                {
+                    "kind": "hold",
+                    "t": round(self._last_t + self.gap_s, 4),
+                    "duration": round(t_end - self._last_t - self.gap_s, 4),
+                    "open": True,
+                }
+            )
         self.longest_gap = max(self.longest_gap, t_end - self._last_t)
         med, p5 = self.rates(t_end)
-        loop = {k: (float(v) if isinstance(v, (int, float)) and v is not None else None)
-                for k, v in (loop or {}).items() if k in ("samples", "misses", "lag_max", "lag_p99")}
-        rec = {"input": {"updates": self.updates, "rate_median_hz": _num(med), "rate_p5_hz": _num(p5),
-                         "longest_gap_s": round(self.longest_gap, 4), "holds": self.holds, "jumps": self.jumps},
-               "loop": loop, "reconnects": int(reconnects), "events": self.events,
-               "settings": {"gap_s": self.gap_s, "v_max": self.v_max}}
+        loop = {
+            k: (float(v) if isinstance(v, (int, float)) and v is not None else None)
+            for k, v in (loop or {}).items()
+            if k in ("samples", "misses", "lag_max", "lag_p99")
+        }
+        rec = {
+            "input": {
+                "updates": self.updates,
+                "rate_median_hz": _num(med),
+                "rate_p5_hz": _num(p5),
+                "longest_gap_s": round(self.longest_gap, 4),
+                "holds": self.holds,
+                "jumps": self.jumps,
+            },
+            "loop": loop,
+            "reconnects": int(reconnects),
+            "events": self.events,
+            "settings": {"gap_s": self.gap_s, "v_max": self.v_max},
+        }
         rec["flags"] = flags_of(rec)
         return rec
 

@@ -11,6 +11,7 @@ the instructions of that same trial, which is re-run: an operator pause, or the 
 ACLAB_MAX_TRIAL_S ("max trial length"), ends it as "aborted"; the
 subject's page closing or reloading, its servo process dying, or a server shutdown as "interrupted".
 """
+
 from __future__ import annotations
 
 import logging
@@ -29,24 +30,28 @@ from device.contract import TaskKind
 from device.tasks import PathTask, TargetTask
 
 log = logging.getLogger("aclab.runner")
-DEFAULT_REST_S = 300.0          # s between the blocks (ACLAB_REST_S, backend/config.py, overrides it)
+DEFAULT_REST_S = 300.0  # s between the blocks (ACLAB_REST_S, backend/config.py, overrides it)
 MONITOR_HZ = 50.0
-FINISHED_GRACE_S = 5.0        # a completed/aborted session is released this long after its last use
+FINISHED_GRACE_S = 5.0  # a completed/aborted session is released this long after its last use
 FINISHED = (S.COMPLETED, S.ABORTED)
-DEFAULT_SETTINGS = Settings.model_construct()      # field defaults, no environment (tests build sessions bare)
+DEFAULT_SETTINGS = Settings.model_construct()  # field defaults, no environment (tests build sessions bare)
 
 INSTRUCTIONS = {
-    TaskKind.PATH: ("Path-following. Your mouse holds the hand (grey ring); the tip (pink dot) is pulled toward it "
-             "by a spring. Keep the tip inside the blue band along the path, as accurately as you can. Near "
-             "the band's edge the tip is pulled back toward the path; push harder to leave the band (the "
-             "orange line from tip to hand grows with the force). Go around the brown discs on either "
-             "side, never through them. Time is not important. Click either end of the path to start "
-             "there; the trial ends at the opposite end."),
-    TaskKind.TARGET: ("Target-reaching. Your mouse holds the hand (grey ring); the tip (pink dot) is pulled toward it "
-               "by a spring. Move the tip onto the blue centre. A target turns green: reach it, stop on it "
-               "as accurately as you can and wait about 3 s (the bar shows the hold), then return to the "
-               "centre. A dark wall may stand before a target: the tip is pushed back at the wall; push "
-               "harder to go through it. The task ends when every target is reached."),
+    TaskKind.PATH: (
+        "Path-following. Your mouse holds the hand (grey ring); the tip (pink dot) is pulled toward it "
+        "by a spring. Keep the tip inside the blue band along the path, as accurately as you can. Near "
+        "the band's edge the tip is pulled back toward the path; push harder to leave the band (the "
+        "orange line from tip to hand grows with the force). Go around the brown discs on either "
+        "side, never through them. Time is not important. Click either end of the path to start "
+        "there; the trial ends at the opposite end."
+    ),
+    TaskKind.TARGET: (
+        "Target-reaching. Your mouse holds the hand (grey ring); the tip (pink dot) is pulled toward it "
+        "by a spring. Move the tip onto the blue centre. A target turns green: reach it, stop on it "
+        "as accurately as you can and wait about 3 s (the bar shows the hold), then return to the "
+        "centre. A dark wall may stand before a target: the tip is pushed back at the wall; push "
+        "harder to go through it. The task ends when every target is reached."
+    ),
 }
 
 
@@ -55,9 +60,17 @@ class SessionError(RuntimeError):
 
 
 class LiveSession:
-    def __init__(self, db, rec: store_link.SessionRecord, build_task, view_factory=None,
-                 servo_pool: WarmPool | None = None, rest_s: float = DEFAULT_REST_S, lease_owner: str = "local",
-                 settings: Settings | None = None):
+    def __init__(
+        self,
+        db,
+        rec: store_link.SessionRecord,
+        build_task,
+        view_factory=None,
+        servo_pool: WarmPool | None = None,
+        rest_s: float = DEFAULT_REST_S,
+        lease_owner: str = "local",
+        settings: Settings | None = None,
+    ):
         self.db, self.rec = db, rec
         self.settings = settings or DEFAULT_SETTINGS
         self.lease_owner = lease_owner
@@ -66,7 +79,7 @@ class LiveSession:
         self.id = rec.id
         self.lock = threading.RLock()
         self.ws = store_link.load_workspace(db)
-        self.build_task = build_task            # (kind, spec dict, workspace) -> task geometry
+        self.build_task = build_task  # (kind, spec dict, workspace) -> task geometry
         cp = rec.checkpoint
         self.next_index = int(cp.get("next_index", 0))
         self.completed = list(cp.get("completed", []))
@@ -75,9 +88,9 @@ class LiveSession:
         if rec.status == "completed" or self.next_index >= len(rec.items):
             self.state = S.COMPLETED
         elif rec.status in (S.ABORTED, S.REVOKED):
-            self.state = S(rec.status)       # a revoked session's link no longer works: nothing more runs
+            self.state = S(rec.status)  # a revoked session's link no longer works: nothing more runs
         elif rec.status == "running":
-            self.state = S.INSTRUCTIONS      # resumed after a restart, at the first unfinished trial
+            self.state = S.INSTRUCTIONS  # resumed after a restart, at the first unfinished trial
         else:
             self.state = S.WAITING
         self.paused_from: str | None = None
@@ -87,9 +100,9 @@ class LiveSession:
         self.trial_writer = None
         self.last_trial: dict | None = rec.last_trial
         self.hand = PointerHand(self.ws)
-        self.pointer_owner: object | None = None   # the one websocket whose input drives the hand
-        self.history: deque = deque(maxlen=3000)   # (t_wall, snapshot) for the console's strip chart
-        self.input_gap_max = 0.0                   # longest pointer silence at the server in this trial, s
+        self.pointer_owner: object | None = None  # the one websocket whose input drives the hand
+        self.history: deque = deque(maxlen=3000)  # (t_wall, snapshot) for the console's strip chart
+        self.input_gap_max = 0.0  # longest pointer silence at the server in this trial, s
         self.task = None
         self.view = view_factory(self) if view_factory else None
         self._stop = threading.Event()
@@ -124,9 +137,17 @@ class LiveSession:
         return items[self.next_index] if self.next_index < len(items) else None
 
     def _checkpoint(self, status: str | None = None) -> None:
-        store_link.save_checkpoint(self.db, self.id, {
-            "next_index": self.next_index, "completed": self.completed, "interrupted": self.interrupted,
-            "rest_s": self.rest_s}, status)
+        store_link.save_checkpoint(
+            self.db,
+            self.id,
+            {
+                "next_index": self.next_index,
+                "completed": self.completed,
+                "interrupted": self.interrupted,
+                "rest_s": self.rest_s,
+            },
+            status,
+        )
 
     def _prepare_item(self) -> None:
         """Build the geometry of the current item and show it (no trial running yet)."""
@@ -144,8 +165,13 @@ class LiveSession:
         if item is None:
             return {"k": len(self.rec.items), "n": len(self.rec.items), "block": None, "index": self.next_index}
         same = [i for i, it in enumerate(self.rec.items) if it.kind == item.kind]
-        return {"k": same.index(self.next_index) + 1, "n": len(same), "block": item.kind,
-                "index": self.next_index, "total": len(self.rec.items)}
+        return {
+            "k": same.index(self.next_index) + 1,
+            "n": len(same),
+            "block": item.kind,
+            "index": self.next_index,
+            "total": len(self.rec.items),
+        }
 
     def _first_of_block(self) -> bool:
         i = self.next_index
@@ -229,11 +255,12 @@ class LiveSession:
     # ---------------------------------------------------------------- trials
     def _start_trial(self, start_end: int | None) -> None:
         item = self.item
-        servo = self.servo_pool.take()       # a warm servo process (a fresh spare starts warming)
-        gc_guard.trial_starting()            # the one full collection happens before the trial's row
+        servo = self.servo_pool.take()  # a warm servo process (a fresh spare starts warming)
+        gc_guard.trial_starting()  # the one full collection happens before the trial's row
         try:
-            writer = store_link.open_trial(self.db, self.rec, item, start_end, self.lease_owner,
-                                           self.settings.trial_lease_s)
+            writer = store_link.open_trial(
+                self.db, self.rec, item, start_end, self.lease_owner, self.settings.trial_lease_s
+            )
         except BaseException as exc:
             gc_guard.trial_ended()
             servo.stop()
@@ -243,9 +270,18 @@ class LiveSession:
         trial = None
         try:
             self.hand.place(*device_link.start_point(self.task, start_end or 0))
-            trial = TrialRun(servo, item.kind, item.spec, self.ws, self.hand, writer,
-                             store_link.database_url(self.db), start_end or 0,
-                             input_gap_s=self.settings.input_gap_s, hand_speed_max=self.settings.hand_speed_max)
+            trial = TrialRun(
+                servo,
+                item.kind,
+                item.spec,
+                self.ws,
+                self.hand,
+                writer,
+                store_link.database_url(self.db),
+                start_end or 0,
+                input_gap_s=self.settings.input_gap_s,
+                hand_speed_max=self.settings.hand_speed_max,
+            )
             if self.view is not None and isinstance(self.task, PathTask):
                 self.view.show_path_task(self.task, chosen_start=start_end)
             self.history.clear()
@@ -273,18 +309,28 @@ class LiveSession:
             return
         res = trial.stop(status)
         gc_guard.trial_ended()
-        status = res["status"]            # "completed" if the flow finished before the stop arrived
-        log.info("session %s: trial %s ended %s%s", self.id, writer.trial_id, status,
-                 f" ({reason})" if status != "completed" and reason else "")
+        status = res["status"]  # "completed" if the flow finished before the stop arrived
+        log.info(
+            "session %s: trial %s ended %s%s",
+            self.id,
+            writer.trial_id,
+            status,
+            f" ({reason})" if status != "completed" and reason else "",
+        )
         if status != "completed" and reason:
             store_link.end_note(self.db, writer.trial_id, reason)
         reconnects = self.hand.reconnects - trial.description["reconnects_at_start"]
         if reconnects > 0:
             store_link.add_reconnects(self.db, writer.trial_id, reconnects)
-        self.last_trial = {"id": writer.trial_id, "status": status, "n_samples": res["n_samples"],
-                           "figures": {k: float(v) for k, v in res["figures"].items() if isinstance(v, (int, float))},
-                           "write_error": trial.write_error, "reason": reason if status != "completed" else None,
-                           "quality": store_link.trial_quality(self.db, writer.trial_id)}
+        self.last_trial = {
+            "id": writer.trial_id,
+            "status": status,
+            "n_samples": res["n_samples"],
+            "figures": {k: float(v) for k, v in res["figures"].items() if isinstance(v, (int, float))},
+            "write_error": trial.write_error,
+            "reason": reason if status != "completed" else None,
+            "quality": store_link.trial_quality(self.db, writer.trial_id),
+        }
         if status == "completed":
             self.completed.append(writer.trial_id)
             self.next_index += 1
@@ -315,12 +361,13 @@ class LiveSession:
                         self.input_gap_max = max(self.input_gap_max, min(self.hand.last_gap(), trial.age()))
                         if trial.done:
                             self._trial_finished()
-                        elif trial.age() > self.settings.max_trial_s:    # ACLAB_MAX_TRIAL_S: kept, re-run
+                        elif trial.age() > self.settings.max_trial_s:  # ACLAB_MAX_TRIAL_S: kept, re-run
                             self._end_trial("aborted", f"max trial length ({self.settings.max_trial_s:g} s)")
                             self.state = S.INSTRUCTIONS
-                        elif trial.failed:          # its servo process died: kept, to be re-run
-                            log.error("session %s: the servo process of trial %s died", self.id,
-                                      self.trial_writer.trial_id)
+                        elif trial.failed:  # its servo process died: kept, to be re-run
+                            log.error(
+                                "session %s: the servo process of trial %s died", self.id, self.trial_writer.trial_id
+                            )
                             self._end_trial("interrupted", "its servo process died")
                             self.state = S.INSTRUCTIONS
                     elif self.state == S.REST and time.monotonic() >= self.rest_until:
@@ -336,9 +383,13 @@ class LiveSession:
         if trial is None:
             return {}
         gap = min(self.hand.last_gap(), trial.age())
-        return {"rate_hz": self.hand.rate_hz(), "longest_gap_s": max(self.input_gap_max, gap),
-                "gap_now_s": gap, "reconnects": self.hand.reconnects - trial.description["reconnects_at_start"],
-                "gap_limit_s": self.settings.input_gap_s}
+        return {
+            "rate_hz": self.hand.rate_hz(),
+            "longest_gap_s": max(self.input_gap_max, gap),
+            "gap_now_s": gap,
+            "reconnects": self.hand.reconnects - trial.description["reconnects_at_start"],
+            "gap_limit_s": self.settings.input_gap_s,
+        }
 
     def snapshot(self) -> dict | None:
         trial = self.trial
@@ -350,15 +401,26 @@ class LiveSession:
     def public_state(self) -> dict:
         """Read without the lock (plain attribute reads): safe to call from the event loop at 20–100 Hz."""
         item, tw = self.item, self.trial_writer
-        d = {"session_id": self.id, "state": self.state, "progress": self.block_position(),
-             "kind": item.kind if item else None, "task_name": item.name if item else None,
-             "instructions": INSTRUCTIONS.get(item.kind) if item and self._first_of_block() else None,
-             "rest_left": (max(0.0, self.rest_until - time.monotonic()) if self.state == S.REST
-                           else self.rest_left if self.paused_from == S.REST and self.state == S.PAUSED
-                           else 0.0),
-             "rest_s": self.rest_s, "completed": len(self.completed), "interrupted": len(self.interrupted),
-             "last_trial": self.last_trial,
-             "trial_id": tw.trial_id if tw is not None else None}
+        d = {
+            "session_id": self.id,
+            "state": self.state,
+            "progress": self.block_position(),
+            "kind": item.kind if item else None,
+            "task_name": item.name if item else None,
+            "instructions": INSTRUCTIONS.get(item.kind) if item and self._first_of_block() else None,
+            "rest_left": (
+                max(0.0, self.rest_until - time.monotonic())
+                if self.state == S.REST
+                else self.rest_left
+                if self.paused_from == S.REST and self.state == S.PAUSED
+                else 0.0
+            ),
+            "rest_s": self.rest_s,
+            "completed": len(self.completed),
+            "interrupted": len(self.interrupted),
+            "last_trial": self.last_trial,
+            "trial_id": tw.trial_id if tw is not None else None,
+        }
         task = self.task
         if isinstance(task, PathTask):
             pts = task.path.points

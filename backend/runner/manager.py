@@ -10,6 +10,7 @@ trials (every quarter of the lease), ends trials of any server whose lease expir
 untouched — for `session_idle_s`.  At most `max_live_sessions` sessions are live at once: past that,
 `get` raises TooManySessions (→ HTTP 409) after releasing what it can.
 """
+
 from __future__ import annotations
 
 import logging
@@ -46,12 +47,12 @@ class SessionManager:
         self.db = db
         self.with_view = with_view
         self.settings = settings or DEFAULT_SETTINGS
-        self.owner = f"{uuid.uuid4().hex[:12]}"          # this server instance, as lease owner
+        self.owner = f"{uuid.uuid4().hex[:12]}"  # this server instance, as lease owner
         self._lock = threading.Lock()
         self.sessions: dict[int, LiveSession] = {}
         self.released = 0
         self.servo_pool = WarmPool(device_link.WARM_UP, "aclab-trial-servo")
-        self.servo_pool.prime()          # the first trial starts within ms, not after the seconds of warm-up
+        self.servo_pool.prime()  # the first trial starts within ms, not after the seconds of warm-up
         self._stop = threading.Event()
         self._keeper = threading.Thread(target=self._housekeeping, name="aclab-sessions", daemon=True)
         self._keeper.start()
@@ -65,7 +66,7 @@ class SessionManager:
         rec = store_link.load_session(self.db, session_id)
         if rec is None:
             return None
-        finished = rec.status in ("completed", "aborted")        # sessions.status of a finished session
+        finished = rec.status in ("completed", "aborted")  # sessions.status of a finished session
         if not finished and self.live_count() >= self.settings.max_live_sessions:
             self.release_idle()
         with self._lock:
@@ -75,10 +76,18 @@ class SessionManager:
             if not finished and sum(not s.finished for s in self.sessions.values()) >= self.settings.max_live_sessions:
                 raise TooManySessions(
                     f"session_id: this server already runs {self.settings.max_live_sessions} live sessions "
-                    "(ACLAB_MAX_LIVE_SESSIONS); finish or abort one, or wait until an idle one is released")
-            live = LiveSession(self.db, rec, build_task, make_view if self.with_view and not finished else None,
-                               servo_pool=self.servo_pool, rest_s=self.settings.rest_s, lease_owner=self.owner,
-                               settings=self.settings)
+                    "(ACLAB_MAX_LIVE_SESSIONS); finish or abort one, or wait until an idle one is released"
+                )
+            live = LiveSession(
+                self.db,
+                rec,
+                build_task,
+                make_view if self.with_view and not finished else None,
+                servo_pool=self.servo_pool,
+                rest_s=self.settings.rest_s,
+                lease_owner=self.owner,
+                settings=self.settings,
+            )
             self.sessions[session_id] = live
             return live
 

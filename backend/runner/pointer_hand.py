@@ -13,6 +13,7 @@ websocket); the page numbers its samples from 0 again, so the hand accepts, per 
 newer than the last one it took; samples of any older epoch are dropped.  What the servo loop acknowledges
 is `epoch * EPOCH_SPAN + seq` (one float64, exact), split again by `split_ack`.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,7 +23,7 @@ from collections import deque
 
 from device.workspace import Workspace
 
-EPOCH_SPAN = 2 ** 32           # sequence numbers per epoch; the combined ack stays exact in a float64
+EPOCH_SPAN = 2**32  # sequence numbers per epoch; the combined ack stays exact in a float64
 
 
 def split_ack(ack: float) -> tuple[int, int]:
@@ -38,20 +39,23 @@ class PointerHand:
 
     def __init__(self, workspace: Workspace, start: tuple[float, float] | None = None):
         self.ws = workspace
-        x0, y0 = start if start is not None else (0.5 * (workspace.x_min + workspace.x_max),
-                                                  0.5 * (workspace.y_min + workspace.y_max))
+        x0, y0 = (
+            start
+            if start is not None
+            else (0.5 * (workspace.x_min + workspace.x_max), 0.5 * (workspace.y_min + workspace.y_max))
+        )
         self._lock = threading.Lock()
         self._x, self._y = float(x0), float(y0)
-        self.epoch = 0                 # the current connection's epoch (0: none yet)
-        self.reconnects = 0            # epochs started after the first one
-        self._seq = -1                 # client sequence number of the latest sample (in this epoch)
-        self._client_t = 0.0           # client timestamp (ms, performance.now) of the latest sample
-        self.applied_seq = -1          # sequence number the servo loop last used
+        self.epoch = 0  # the current connection's epoch (0: none yet)
+        self.reconnects = 0  # epochs started after the first one
+        self._seq = -1  # client sequence number of the latest sample (in this epoch)
+        self._client_t = 0.0  # client timestamp (ms, performance.now) of the latest sample
+        self.applied_seq = -1  # sequence number the servo loop last used
         self.applied_client_t = 0.0
         self.received = 0
         self.dropped = 0
-        self._arrivals: deque[float] = deque(maxlen=4096)   # server monotonic time of each sample
-        self.mirror = None             # (x, y, seq, client_t) -> None: where the latest sample also goes
+        self._arrivals: deque[float] = deque(maxlen=4096)  # server monotonic time of each sample
+        self.mirror = None  # (x, y, seq, client_t) -> None: where the latest sample also goes
 
     def place(self, x: float, y: float) -> None:
         """Put the hand at (x, y) (e.g. the chosen start point) regardless of the pointer."""
@@ -83,8 +87,10 @@ class PointerHand:
                 except (TypeError, ValueError, IndexError):
                     self.dropped += 1
                     continue
-                if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(tc)) or not \
-                        self._seq < seq < EPOCH_SPAN:
+                if (
+                    not (math.isfinite(x) and math.isfinite(y) and math.isfinite(tc))
+                    or not self._seq < seq < EPOCH_SPAN
+                ):
                     self.dropped += 1
                     continue
                 self._x, self._y = self._clamp(x, y)

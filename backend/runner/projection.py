@@ -13,6 +13,7 @@ events are there) with the constants above, which it reads from GET /api/contrac
 — one source of truth; tests check both against a full view × projection matrix (three.js conventions)
 and against each other.
 """
+
 from __future__ import annotations
 
 import math
@@ -20,8 +21,8 @@ from dataclasses import asdict, dataclass
 
 from device.workspace import Workspace
 
-CAMERA_DISTANCE = 0.5     # m from the task plane (any value works: fov scales with it)
-VIEW_MARGIN = 0.08        # fraction of the workspace half-extent added on each side
+CAMERA_DISTANCE = 0.5  # m from the task plane (any value works: fov scales with it)
+VIEW_MARGIN = 0.08  # fraction of the workspace half-extent added on each side
 START_PICK_RADIUS = 0.010  # m: a click this close to a path end starts the trial there (the subject page)
 
 
@@ -62,8 +63,9 @@ class CameraSpec:
         return d
 
 
-def fit_camera(ws: Workspace, aspect: float, distance: float = CAMERA_DISTANCE,
-               margin: float = VIEW_MARGIN) -> CameraSpec:
+def fit_camera(
+    ws: Workspace, aspect: float, distance: float = CAMERA_DISTANCE, margin: float = VIEW_MARGIN
+) -> CameraSpec:
     """Camera whose view just contains the workspace rectangle (plus margin) for a viewport of `aspect`."""
     if not (aspect > 0 and math.isfinite(aspect)):
         raise ValueError(f"aspect: must be a positive finite width/height ratio, got {aspect!r}")
@@ -71,8 +73,9 @@ def fit_camera(ws: Workspace, aspect: float, distance: float = CAMERA_DISTANCE,
     hh = 0.5 * (ws.y_max - ws.y_min) * (1 + margin)
     half_h = max(hh, hw / aspect)
     fov = 2.0 * math.atan(half_h / distance)
-    return CameraSpec(0.5 * (ws.x_min + ws.x_max), 0.5 * (ws.y_min + ws.y_max), ws.z_plane, distance, fov,
-                      float(aspect))
+    return CameraSpec(
+        0.5 * (ws.x_min + ws.x_max), 0.5 * (ws.y_min + ws.y_max), ws.z_plane, distance, fov, float(aspect)
+    )
 
 
 def screen_to_plane(u: float, v: float, width: float, height: float, cam: CameraSpec) -> tuple[float, float]:

@@ -21,6 +21,7 @@ formatted traceback and the parent logs it (`collect_errors`, called by stop and
 One job per process: after it the child exits (the next trial takes a fresh, already warm process from
 `WarmPool`).
 """
+
 from __future__ import annotations
 
 import gc
@@ -44,15 +45,39 @@ log = logging.getLogger("aclab.servo")
 
 # shared-memory layout: one float64 record, declared once --------------------------------------------------
 IN_FIELDS = ("hand_lock", "hand_x", "hand_y", "hand_seq", "hand_client_t", "select", "stop")
-STATE_FIELDS = ("t", "x", "y", "z", "hx", "hy", "fx", "fy", "f", "penetration", "xeq_x", "xeq_y", "fbx", "fby",
-                "fbz", "saturated", "lag", "steps", "phase", "element", "active_target", "hold", "done",
-                "ack_seq", "ack_client_t")   # published every PUBLISH_EVERY samples, in this order
+STATE_FIELDS = (
+    "t",
+    "x",
+    "y",
+    "z",
+    "hx",
+    "hy",
+    "fx",
+    "fy",
+    "f",
+    "penetration",
+    "xeq_x",
+    "xeq_y",
+    "fbx",
+    "fby",
+    "fbz",
+    "saturated",
+    "lag",
+    "steps",
+    "phase",
+    "element",
+    "active_target",
+    "hold",
+    "done",
+    "ack_seq",
+    "ack_client_t",
+)  # published every PUBLISH_EVERY samples, in this order
 FIGURE_FIELDS = ("samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t", "rt_scheduled")
 OUT_FIELDS = (*STATE_FIELDS, *FIGURE_FIELDS, "failed", "written", "write_failed", "final_status")
 # seq: output seqlock counter (odd while the servo process writes); ready: 0 starting, 0.5 warm and waiting
 # for a job, 1 loop running, 2 ended
 LAYOUT = np.dtype([(name, np.float64) for name in (*IN_FIELDS, "seq", "ready", *OUT_FIELDS)])
-SLOT: dict[str, int] = {name: LAYOUT.fields[name][1] // 8 for name in LAYOUT.names}   # float64 index
+SLOT: dict[str, int] = {name: LAYOUT.fields[name][1] // 8 for name in LAYOUT.names}  # float64 index
 IN = {n: SLOT[n] for n in IN_FIELDS}
 OUT = {n: SLOT[n] for n in OUT_FIELDS}
 SEQ, READY, OUT0 = SLOT["seq"], SLOT["ready"], SLOT[OUT_FIELDS[0]]
@@ -60,11 +85,11 @@ SHARED_LEN = len(LAYOUT.names)
 N_STATE = len(STATE_FIELDS)
 HAND_LOCK, HAND_X, HAND_Y, HAND_SEQ, HAND_CLIENT_T = (SLOT[n] for n in IN_FIELDS[:5])
 assert SLOT[STATE_FIELDS[-1]] == OUT0 + N_STATE - 1 and LAYOUT.itemsize == 8 * SHARED_LEN
-PUBLISH_EVERY = 5                # samples between state publications (5 ms)
-FIGURES_EVERY = 200              # samples between real-time-figure publications (0.2 s)
+PUBLISH_EVERY = 5  # samples between state publications (5 ms)
+FIGURES_EVERY = 200  # samples between real-time-figure publications (0.2 s)
 WARM, RUNNING, ENDED = 0.5, 1.0, 2.0
-STATUSES = ("completed", "interrupted", "aborted")   # stop / final_status codes 1, 2, 3
-MAX_TRACEBACK = 32_000           # characters of a child traceback carried to the parent
+STATUSES = ("completed", "interrupted", "aborted")  # stop / final_status codes 1, 2, 3
+MAX_TRACEBACK = 32_000  # characters of a child traceback carried to the parent
 
 
 def status_code(status: str) -> float:
@@ -82,10 +107,11 @@ class ServoChildError(RuntimeError):
 @dataclass
 class ServoSetup:
     """What a builder returns: the loop to run and the child-side hooks."""
+
     loop: ServoLoop
     flow: object | None = None
-    poll: Callable[[object], None] | None = None               # (shared) → None, every publication
-    finish: Callable[[str, dict], dict] | None = None          # (status, figures) → extra outputs
+    poll: Callable[[object], None] | None = None  # (shared) → None, every publication
+    finish: Callable[[str, dict], dict] | None = None  # (status, figures) → extra outputs
 
 
 # child side ---------------------------------------------------------------------------------------------
@@ -112,9 +138,28 @@ class SharedHand:
 
 def _publish(shared, st: LoopState, flow_state: tuple, ack: tuple, fig: dict | None) -> None:
     shared[SEQ] += 1
-    shared[OUT0:OUT0 + N_STATE] = (st.t, st.x, st.y, st.z, st.hx, st.hy, st.fx, st.fy, st.f, st.penetration,
-                                   st.xeq_x, st.xeq_y, st.fbx, st.fby, st.fbz, st.saturated, st.lag, st.steps,
-                                   *flow_state, *ack)
+    shared[OUT0 : OUT0 + N_STATE] = (
+        st.t,
+        st.x,
+        st.y,
+        st.z,
+        st.hx,
+        st.hy,
+        st.fx,
+        st.fy,
+        st.f,
+        st.penetration,
+        st.xeq_x,
+        st.xeq_y,
+        st.fbx,
+        st.fby,
+        st.fbz,
+        st.saturated,
+        st.lag,
+        st.steps,
+        *flow_state,
+        *ack,
+    )
     if fig is not None:
         for k in FIGURE_FIELDS:
             v = fig.get(k)
@@ -162,7 +207,7 @@ class Publisher:
             sh[READY] = RUNNING
         if os.getppid() != self._parent:
             self.orphaned = True
-            return True                      # the server died (even by SIGKILL): stop within 5 ms
+            return True  # the server died (even by SIGKILL): stop within 5 ms
         return sh[IN["stop"]] != 0.0 or st.done
 
 
@@ -178,7 +223,7 @@ def _report(conn, where: str, exc: BaseException | None = None) -> None:
     text = f"{where}:\n{tb}"[-MAX_TRACEBACK:]
     try:
         conn.send(("error", text))
-    except (OSError, ValueError):            # the parent is gone: nobody to tell
+    except (OSError, ValueError):  # the parent is gone: nobody to tell
         pass
 
 
@@ -187,23 +232,22 @@ def _run_job(shared, conn, builder: str, description: dict) -> None:
     setup = _resolve(builder)(shared, description, hand)
     publisher = Publisher(setup, shared, hand)
     runner = RealTimeRunner(setup.loop, on_step=publisher.on_step)
-    gc.collect()                              # only what the builder made: the rest is frozen
+    gc.collect()  # only what the builder made: the rest is frozen
     gc.freeze()
     runner.start()
     try:
-        runner.join()                         # blocked in C, without the GIL, until the loop stops
+        runner.join()  # blocked in C, without the GIL, until the loop stops
     finally:
         runner.stop()
         fig = runner.figures()
         if runner.error is not None:
             _report(conn, "servo loop", runner.error)
-        status = ("completed" if setup.loop.state.done else
-                  status_name(shared[IN["stop"]]) or "interrupted")
+        status = "completed" if setup.loop.state.done else status_name(shared[IN["stop"]]) or "interrupted"
         extra = {}
         if setup.finish is not None:
             try:
                 extra = setup.finish(status, fig) or {}
-            except Exception:                 # the parent logs it and ends the trial row itself
+            except Exception:  # the parent logs it and ends the trial row itself
                 _report(conn, f"finish({status!r})")
                 extra = {"write_failed": 1.0}
                 status = None
@@ -224,10 +268,10 @@ def _child_main(shared, conn, warm_up: str | None) -> None:
         _report(conn, f"warm-up {warm_up}")
         raise
     gc.collect()
-    gc.freeze()                               # the start-up heap is never walked by the cyclic GC again
+    gc.freeze()  # the start-up heap is never walked by the cyclic GC again
     shared[READY] = WARM
     try:
-        builder, description = conn.recv()    # EOFError when the parent dies first
+        builder, description = conn.recv()  # EOFError when the parent dies first
     except (EOFError, OSError):
         return
     try:
@@ -244,13 +288,12 @@ class ServoProcess:
     def __init__(self, warm_up: str | None = None, name: str = "aclab-servo"):
         ctx = mp.get_context("spawn")
         self.shared = ctx.RawArray("d", SHARED_LEN)
-        self.shared[OUT0:SHARED_LEN] = [math.nan] * len(OUT_FIELDS)   # nothing published yet
+        self.shared[OUT0:SHARED_LEN] = [math.nan] * len(OUT_FIELDS)  # nothing published yet
         self._hand_lock = threading.Lock()
         self._conn, child = ctx.Pipe()
-        self.process = ctx.Process(target=_child_main, args=(self.shared, child, warm_up), name=name,
-                                   daemon=True)
+        self.process = ctx.Process(target=_child_main, args=(self.shared, child, warm_up), name=name, daemon=True)
         self.process.start()
-        child.close()                          # only the child holds its end: EOF there when we die
+        child.close()  # only the child holds its end: EOF there when we die
         self.started_job = False
         self.child_errors: list[str] = []
 
@@ -263,7 +306,7 @@ class ServoProcess:
                 if kind == "error":
                     new.append(str(text))
         except (EOFError, OSError):
-            pass                               # the child closed its end (it exited)
+            pass  # the child closed its end (it exited)
         for text in new:
             log.error("servo process %s failed", self.process.name, exc_info=ServoChildError(text))
         self.child_errors.extend(new)
@@ -327,7 +370,7 @@ class ServoProcess:
 
     def stop(self, status: str = "interrupted", timeout: float = 10.0) -> dict:
         """Ask the loop to stop (the child finishes with `status` unless the flow was done), wait, read."""
-        if not self.started_job:               # idle (maybe still warming up): nothing to finish
+        if not self.started_job:  # idle (maybe still warming up): nothing to finish
             self.collect_errors()
             self._conn.close()
             self.process.terminate()
@@ -361,7 +404,7 @@ class WarmPool:
             try:
                 spare.wait_warm(wait)
             except RuntimeError:
-                pass                           # take() tries again (and reports) when a trial needs one
+                pass  # take() tries again (and reports) when a trial needs one
 
     def take(self, timeout: float = 60.0) -> ServoProcess:
         """The warm spare (waiting for its warm-up if needed); a new spare starts warming at once."""

@@ -10,6 +10,7 @@ Checkpoint (sessions.position, JSON), written at trial boundaries only:
     {"next_index": k, "completed": [trial ids], "interrupted": [trial ids], "rest_s": float}
 `next_index` is the first protocol item without a completed trial; a restart resumes there.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -27,7 +28,7 @@ from device.workspace import DEFAULT_WORKSPACE, Workspace
 @dataclass
 class ProtocolItem:
     task_id: int
-    kind: str            # "path" | "target"
+    kind: str  # "path" | "target"
     name: str
     spec: dict
 
@@ -43,7 +44,7 @@ class SessionRecord:
     protocol_name: str
     items: list[ProtocolItem]
     checkpoint: dict = field(default_factory=dict)
-    last_trial: dict | None = None       # the session's newest trial (what the console shows last)
+    last_trial: dict | None = None  # the session's newest trial (what the console shows last)
 
 
 def load_session(db, session_id: int) -> SessionRecord | None:
@@ -56,17 +57,33 @@ def load_session(db, session_id: int) -> SessionRecord | None:
         tasks = {t.id: t for t in s.scalars(select(Task).where(Task.id.in_(proto.task_ids)))}
         items = [ProtocolItem(tid, tasks[tid].kind, tasks[tid].name, dict(tasks[tid].spec)) for tid in proto.task_ids]
         last = s.scalar(select(Trial).where(Trial.session_id == sess.id).order_by(Trial.id.desc()).limit(1))
-        return SessionRecord(sess.id, sess.token, sess.status, sess.subject_id, subj.code if subj else "?",
-                             proto.id, proto.name, items, dict(sess.position or {}),
-                             _trial_summary(last) if last is not None else None)
+        return SessionRecord(
+            sess.id,
+            sess.token,
+            sess.status,
+            sess.subject_id,
+            subj.code if subj else "?",
+            proto.id,
+            proto.name,
+            items,
+            dict(sess.position or {}),
+            _trial_summary(last) if last is not None else None,
+        )
 
 
 def _trial_summary(t: Trial) -> dict:
     figures = {k: v for k, v in (("m", t.m), ("q", t.q), ("dt_real", t.dt_real)) if v is not None}
     loop = (t.quality or {}).get("loop") or {}
     figures.update({k: float(v) for k, v in loop.items() if isinstance(v, (int, float))})
-    return {"id": t.id, "status": t.status, "n_samples": t.n_samples, "figures": figures, "write_error": None,
-            "reason": (t.params or {}).get("end_reason"), "quality": t.quality}
+    return {
+        "id": t.id,
+        "status": t.status,
+        "n_samples": t.n_samples,
+        "figures": figures,
+        "write_error": None,
+        "reason": (t.params or {}).get("end_reason"),
+        "quality": t.quality,
+    }
 
 
 def session_id_for_token(db, token: str) -> int | None:
@@ -99,23 +116,32 @@ class LiveTrialConflict(RuntimeError):
     """The session already has a live trial (this server's or another's)."""
 
 
-def open_trial(db, rec: SessionRecord, item: ProtocolItem, start_end: int | None, lease_owner: str,
-               lease_s: float) -> TrialWriter:
+def open_trial(
+    db, rec: SessionRecord, item: ProtocolItem, start_end: int | None, lease_owner: str, lease_s: float
+) -> TrialWriter:
     """Insert the trial row with this server's lease; a session's running trial whose lease expired is
     ended as interrupted first; a live one refuses the new trial (LiveTrialConflict)."""
     params = {"protocol_index": rec.items.index(item), "start_end": start_end, "input": "mouse"}
     with db.session() as s, s.begin():
         mark_interrupted(s, rec.id)
     try:
-        w = TrialWriter.open(db.engine, task_id=item.task_id, source="mouse", subject_id=rec.subject_id,
-                             session_id=rec.id, params=params,
-                             lease=(lease_owner, utcnow() + timedelta(seconds=lease_s)))
+        w = TrialWriter.open(
+            db.engine,
+            task_id=item.task_id,
+            source="mouse",
+            subject_id=rec.subject_id,
+            session_id=rec.id,
+            params=params,
+            lease=(lease_owner, utcnow() + timedelta(seconds=lease_s)),
+        )
     except IntegrityError as exc:
         with db.session() as s:
             other = s.scalar(select(Trial).where(Trial.session_id == rec.id, Trial.status == "running"))
         until = other.lease_until.isoformat(timespec="seconds") if other and other.lease_until else "?"
-        raise LiveTrialConflict(f"session {rec.id} already has a live trial ({other.id if other else '?'}, "
-                                f"lease until {until}); at most one trial per session runs at a time") from exc
+        raise LiveTrialConflict(
+            f"session {rec.id} already has a live trial ({other.id if other else '?'}, "
+            f"lease until {until}); at most one trial per session runs at a time"
+        ) from exc
     return w
 
 

@@ -16,6 +16,7 @@ pointer), so the subject cannot orbit, zoom or fly.
 Updates: `TaskView.run()` is a separate thread that copies the latest loop snapshot into the tip marker
 (and the active target's colour) at ~60 Hz; nothing here is ever called from inside the 1 kHz servo step.
 """
+
 from __future__ import annotations
 
 import math
@@ -86,7 +87,7 @@ class TaskView:
         # floating (over the canvas, so the canvas fills the iframe exactly like the pointer overlay), minimised
         self.server.gui.configure_theme(show_logo=False, show_share_button=False)
         self.server.gui.main_panel.minimize()
-        self.server.scene.configure_default_lights(cast_shadow=False)   # a flat 2-D scene: no shadow passes
+        self.server.scene.configure_default_lights(cast_shadow=False)  # a flat 2-D scene: no shadow passes
         self._lock = threading.Lock()
         self._handles: dict[str, object] = {}
         self._targets: list = []
@@ -108,8 +109,11 @@ class TaskView:
     def _fix_camera(self, camera) -> None:
         aspect = camera.aspect if camera.aspect and camera.aspect > 0 else 1.0
         cam = fit_camera(self.ws, aspect)
-        if (np.allclose(camera.position, cam.position, atol=1e-6) and np.allclose(camera.look_at, cam.look_at, atol=1e-6)
-                and abs(camera.fov - cam.fov_y) < 1e-6):
+        if (
+            np.allclose(camera.position, cam.position, atol=1e-6)
+            and np.allclose(camera.look_at, cam.look_at, atol=1e-6)
+            and abs(camera.fov - cam.fov_y) < 1e-6
+        ):
             return
         camera.up_direction = cam.up
         camera.min_orbit_distance = cam.distance
@@ -126,22 +130,52 @@ class TaskView:
         self._handles[name] = handle
 
     def _sphere(self, name: str, radius: float, color, position, **kw):
-        return self.server.scene.add_icosphere(name, radius=radius, color=color, position=position,
-                                               subdivisions=2, cast_shadow=False, receive_shadow=False, **kw)
+        return self.server.scene.add_icosphere(
+            name,
+            radius=radius,
+            color=color,
+            position=position,
+            subdivisions=2,
+            cast_shadow=False,
+            receive_shadow=False,
+            **kw,
+        )
 
     def _lines(self, name: str, pts: np.ndarray, color, width: float = 2.0) -> None:
-        self._add(name, self.server.scene.add_line_segments(name, polyline_segments(pts, self.z), colors=color,
-                                                            thickness=width, thickness_units="screen"))
+        self._add(
+            name,
+            self.server.scene.add_line_segments(
+                name, polyline_segments(pts, self.z), colors=color, thickness=width, thickness_units="screen"
+            ),
+        )
 
     def _mesh(self, name: str, verts: np.ndarray, faces: np.ndarray, color, opacity: float | None = None) -> None:
-        self._add(name, self.server.scene.add_mesh_simple(name, verts, faces, color=color, opacity=opacity,
-                                                          side="double", flat_shading=True, cast_shadow=False,
-                                                          receive_shadow=False))
+        self._add(
+            name,
+            self.server.scene.add_mesh_simple(
+                name,
+                verts,
+                faces,
+                color=color,
+                opacity=opacity,
+                side="double",
+                flat_shading=True,
+                cast_shadow=False,
+                receive_shadow=False,
+            ),
+        )
 
     def _draw_workspace(self) -> None:
         ws = self.ws
-        box = np.array([[ws.x_min, ws.y_min], [ws.x_max, ws.y_min], [ws.x_max, ws.y_max], [ws.x_min, ws.y_max],
-                        [ws.x_min, ws.y_min]])
+        box = np.array(
+            [
+                [ws.x_min, ws.y_min],
+                [ws.x_max, ws.y_min],
+                [ws.x_max, ws.y_max],
+                [ws.x_min, ws.y_max],
+                [ws.x_min, ws.y_min],
+            ]
+        )
         self._lines("/workspace", box, GREY, 1.0)
 
     def clear_task(self) -> None:
@@ -193,11 +227,17 @@ class TaskView:
             half = 0.025
             line = np.array([[px - half * tx, py - half * ty], [px + half * tx, py + half * ty]])
             self._lines(name, line, (20, 20, 20), 4.0)
-            hatch = [[(px + s * tx, py + s * ty), (px + s * tx + 0.004 * nx, py + s * ty + 0.004 * ny)]
-                     for s in np.linspace(-half, half, 11)]
+            hatch = [
+                [(px + s * tx, py + s * ty), (px + s * tx + 0.004 * nx, py + s * ty + 0.004 * ny)]
+                for s in np.linspace(-half, half, 11)
+            ]
             hp = np.array([[[a[0], a[1], self.z], [b[0], b[1], self.z]] for a, b in hatch])
-            self._add(name + "_hatch", self.server.scene.add_line_segments(name + "_hatch", hp, colors=(90, 90, 90),
-                                                                           thickness=1.0, thickness_units="screen"))
+            self._add(
+                name + "_hatch",
+                self.server.scene.add_line_segments(
+                    name + "_hatch", hp, colors=(90, 90, 90), thickness=1.0, thickness_units="screen"
+                ),
+            )
         else:
             for n in (name, name + "_hatch"):
                 old = self._handles.pop(n, None)
@@ -214,7 +254,7 @@ class TaskView:
             snap = self.snapshot()
             if snap is not None:
                 key = (round(snap["x"], 5), round(snap["y"], 5), int(snap.get("active_target", -1)))
-                if key != last:          # only changes are sent: an idle view costs the client no renders
+                if key != last:  # only changes are sent: an idle view costs the client no renders
                     last = key
                     with self._lock:
                         with self.server.atomic():

@@ -10,6 +10,7 @@ the server only opens the row and, should the child die without ending it, marks
 `snapshot()` turns the latest published state (never the 1 kHz loop itself) into a small dict for the view,
 the subject page and the console.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,14 +30,31 @@ def _num(v: float):
 class TrialRun:
     """A running trial; `done` turns True when the task flow reports DONE (the child then ends the trial)."""
 
-    def __init__(self, servo: ServoProcess, kind: str, spec: dict, workspace: Workspace, hand: PointerHand,
-                 writer, database: str, start_end: int = 0, input_gap_s: float = 0.1,
-                 hand_speed_max: float = 0.5):
+    def __init__(
+        self,
+        servo: ServoProcess,
+        kind: str,
+        spec: dict,
+        workspace: Workspace,
+        hand: PointerHand,
+        writer,
+        database: str,
+        start_end: int = 0,
+        input_gap_s: float = 0.1,
+        hand_speed_max: float = 0.5,
+    ):
         self.servo, self.kind, self.hand, self.writer = servo, TaskKind(kind), hand, writer
-        self.description = {"kind": kind, "spec": dict(spec), "workspace": workspace.to_dict(),
-                            "start_end": int(start_end), "database": database, "trial_id": writer.trial_id,
-                            "input_gap_s": float(input_gap_s), "hand_speed_max": float(hand_speed_max),
-                            "reconnects_at_start": hand.reconnects}
+        self.description = {
+            "kind": kind,
+            "spec": dict(spec),
+            "workspace": workspace.to_dict(),
+            "start_end": int(start_end),
+            "database": database,
+            "trial_id": writer.trial_id,
+            "input_gap_s": float(input_gap_s),
+            "hand_speed_max": float(hand_speed_max),
+            "reconnects_at_start": hand.reconnects,
+        }
         self.result: dict | None = None
         self.write_error: str | None = None
 
@@ -74,8 +92,11 @@ class TrialRun:
             final = status
         if out["write_failed"] == 1.0 or not math.isfinite(out["written"]):
             self.write_error = "the servo process could not store every chunk"
-        self.result = {"status": final, "figures": self._figures(out),
-                       "n_samples": int(out["written"]) if math.isfinite(out["written"]) else 0}
+        self.result = {
+            "status": final,
+            "figures": self._figures(out),
+            "n_samples": int(out["written"]) if math.isfinite(out["written"]) else 0,
+        }
         return self.result
 
     @staticmethod
@@ -101,9 +122,21 @@ class TrialRun:
         phase = int(v["phase"])
         ack_epoch, ack_seq = split_ack(v["ack_seq"])
         return {
-            "t": v["t"], "x": v["x"], "y": v["y"], "hx": v["hx"], "hy": v["hy"], "f": v["f"], "fx": v["fx"],
-            "fy": v["fy"], "pen": v["penetration"], "phase": phase, "phase_name": device_link.phase_name(phase),
+            "t": v["t"],
+            "x": v["x"],
+            "y": v["y"],
+            "hx": v["hx"],
+            "hy": v["hy"],
+            "f": v["f"],
+            "fx": v["fx"],
+            "fy": v["fy"],
+            "pen": v["penetration"],
+            "phase": phase,
+            "phase_name": device_link.phase_name(phase),
             "active_target": int(v["active_target"]) if self.kind is TaskKind.TARGET else -1,
-            "hold": v["hold"], "lag": v["lag"],
-            "ack_epoch": ack_epoch, "ack_seq": ack_seq, "ack_client_t": v["ack_client_t"],
+            "hold": v["hold"],
+            "lag": v["lag"],
+            "ack_epoch": ack_epoch,
+            "ack_seq": ack_seq,
+            "ack_client_t": v["ack_client_t"],
         }

@@ -6,6 +6,7 @@ page's own URL (`location.href` → ws://…, query and trailing slash dropped).
 at `/s/{token}/view` is relayed byte for byte to the session's ViserServer on 127.0.0.1:<ephemeral port>,
 keeping viser's "viser-v…" subprotocol.  The session token in the path gates both.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -21,8 +22,9 @@ async def relay(ws: WebSocket, port: int) -> None:
     """Accept `ws` and pump messages both ways between it and ws://127.0.0.1:port until either side closes."""
     offered = [p.strip() for p in ws.headers.get("sec-websocket-protocol", "").split(",") if p.strip()]
     sub = next((p for p in offered if p.startswith("viser-v")), None)
-    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[sub] if sub else None,
-                                  max_size=None, compression=None, open_timeout=5) as upstream:
+    async with websockets.connect(
+        f"ws://127.0.0.1:{port}", subprotocols=[sub] if sub else None, max_size=None, compression=None, open_timeout=5
+    ) as upstream:
         await ws.accept(subprotocol=sub)
 
         async def down() -> None:

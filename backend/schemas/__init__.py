@@ -2,6 +2,7 @@
 by area: common (errors, jobs), design (workspace, tasks, protocols, subjects, sessions, trials), runner
 (live sessions, demo), analysis (datasets, models, evaluations, reports).  Every route declares one of these
 as its response model (tests/unit/test_architecture.py)."""
+
 from backend.schemas.analysis import *  # noqa: F401,F403
 from backend.schemas.common import *  # noqa: F401,F403
 from backend.schemas.common import field_error, loc_of  # noqa: F401

@@ -1,4 +1,5 @@
 """Schemas of the analysis side: datasets, fitted models, evaluations, reports and their jobs."""
+
 from __future__ import annotations
 
 from typing import Any
@@ -36,8 +37,8 @@ class DatasetOut(Out):
     filters: dict[str, Any] = {}
     n_trials: int = 0
     labeller: Any = None
-    include_flagged: bool = False           # the operator's choice: trials flagged by input quality included
-    flagged_excluded: list[int] = []        # flagged trials the filter matched but the dataset left out
+    include_flagged: bool = False  # the operator's choice: trials flagged by input quality included
+    flagged_excluded: list[int] = []  # flagged trials the filter matched but the dataset left out
     created_at: str | None = None
 
 
@@ -64,6 +65,7 @@ class ModelDetail(ModelOut):
 
 class EvaluationOut(Out):
     """The stored evaluation summary: ids and time, plus the summary keys of models/evaluation."""
+
     model_config = ConfigDict(extra="allow", protected_namespaces=())
     id: int
     model_id: int | None
@@ -104,6 +106,7 @@ class KindCounts(BaseModel):
 
 class FieldProblem(BaseModel):
     """One reason a selection cannot train, in FastAPI's 422 item shape."""
+
     loc: list[str | int]
     msg: str
     type: str

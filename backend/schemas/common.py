@@ -1,6 +1,7 @@
 """Shared pieces of the service schemas: `field_error`, which raises FastAPI's own 422 shape
 {"detail": [{"loc", "msg", "type"}]} for errors found after parsing (task/workspace validation, unknown ids in
 a body), and the strict input base (unknown fields are an error)."""
+
 from __future__ import annotations
 
 from typing import Any, Literal
@@ -10,7 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 
 def loc_of(field: str) -> list[str | int]:
-    """"tau_max.0" → ["tau_max", 0]."""
+    """ "tau_max.0" → ["tau_max", 0]."""
     return [int(p) if p.isascii() and p.isdigit() else p for p in str(field).split(".") if p != ""]
 
 
@@ -26,11 +27,13 @@ class In(BaseModel):
 class Out(BaseModel):
     """Base of the response bodies built from plain dicts (routes declare `response_model_exclude_unset`, so
     a key the dict leaves out stays out of the JSON)."""
+
     model_config = ConfigDict(protected_namespaces=())
 
 
 class JobOut(Out):
     """A background job (backend/jobs.py Job)."""
+
     id: str
     kind: str
     status: Literal["queued", "running", "done", "failed", "cancelled"]

@@ -1,5 +1,6 @@
 """Schemas of the design side of the service: sign-in, workspace, tasks, protocols, subjects, sessions,
 trials (SI units in every body)."""
+
 from __future__ import annotations
 
 from datetime import datetime
@@ -42,16 +43,19 @@ class TaskOutside(BaseModel):
 
 class WorkspaceSaved(WorkspaceIO):
     model_config = ConfigDict(extra="ignore")
-    tasks_outside: list[TaskOutside] = Field(default_factory=list,
-                                             description="saved tasks that no longer fit these bounds")
+    tasks_outside: list[TaskOutside] = Field(
+        default_factory=list, description="saved tasks that no longer fit these bounds"
+    )
 
 
 # ---------------------------------------------------------------- tasks
 class TaskPreviewIn(_In):
     kind: TaskKind
-    spec: dict[str, Any] = Field(description="path: start, end, n_middle, scale, n_obstacles, obstacle_radius, "
-                                             "tube_radius, K, D, seed; target: centre, n_targets, radius, "
-                                             "d_helpful, d_not_helpful, K, D, seed (SI units)")
+    spec: dict[str, Any] = Field(
+        description="path: start, end, n_middle, scale, n_obstacles, obstacle_radius, "
+        "tube_radius, K, D, seed; target: centre, n_targets, radius, "
+        "d_helpful, d_not_helpful, K, D, seed (SI units)"
+    )
 
 
 class TaskIn(TaskPreviewIn):
@@ -97,8 +101,12 @@ class ProtocolOut(BaseModel):
 
 # ---------------------------------------------------------------- subjects (a code, never a name)
 class SubjectIn(_In):
-    code: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$",
-                      description="pseudonymous code (letters, digits, _ . -); never a name")
+    code: str = Field(
+        min_length=1,
+        max_length=64,
+        pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$",
+        description="pseudonymous code (letters, digits, _ . -); never a name",
+    )
     age_band: str | None = Field(default=None, max_length=32, description='e.g. "20-30"')
     handedness: Literal["left", "right", "ambidextrous"] | None = None
     notes: str | None = Field(default=None, max_length=2000)
@@ -134,6 +142,7 @@ class SessionOut(BaseModel):
 
 class SubjectSessionOut(BaseModel):
     """What a subject's browser may learn about its own session."""
+
     session_id: int
     status: str
     position: dict[str, Any]
@@ -159,10 +168,14 @@ class TrialOut(BaseModel):
     dt_real: float | None
     n_samples: int
     params: dict[str, Any]
-    quality: dict[str, Any] | None = Field(None, description="input-quality record of a mouse trial "
-                                           "(backend/runner/input_health.py): input rates, gaps, jumps, loop, flags")
-    flagged: bool = Field(False, description="the quality record carries a flag: left out of new datasets "
-                                             "unless include_flagged")
+    quality: dict[str, Any] | None = Field(
+        None,
+        description="input-quality record of a mouse trial "
+        "(backend/runner/input_health.py): input rates, gaps, jumps, loop, flags",
+    )
+    flagged: bool = Field(
+        False, description="the quality record carries a flag: left out of new datasets unless include_flagged"
+    )
 
 
 class TrialDetail(TrialOut):
@@ -172,6 +185,7 @@ class TrialDetail(TrialOut):
 
 class TrialTraceOut(BaseModel):
     """Decimated traces of one trial (SI) and its task geometry from the trial's snapshot."""
+
     trial_id: int
     step: int = Field(description="every step-th sample of the 1 kHz record")
     n_samples: int
@@ -182,6 +196,7 @@ class TrialTraceOut(BaseModel):
     y: list[float]
     hx: list[float] = Field(description="hand, m")
     hy: list[float]
-    geometry: dict[str, Any] | None = Field(description="device/tasks.py task_geometry_dict; null if the "
-                                                        "snapshot cannot be rebuilt")
+    geometry: dict[str, Any] | None = Field(
+        description="device/tasks.py task_geometry_dict; null if the snapshot cannot be rebuilt"
+    )
     workspace: dict[str, Any]

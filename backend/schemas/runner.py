@@ -1,4 +1,5 @@
 """Schemas of the trial runner (a live session's state) and the live device demo (SI units)."""
+
 from __future__ import annotations
 
 from typing import Any

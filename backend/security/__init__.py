@@ -1,6 +1,7 @@
 """Service hardening wired into the app by `install(app)`: request-body limit, CSRF origin check, security
 headers (ASGI middleware), safe error rendering (422 / 413 / 503 never crash or echo huge input), and the
 small in-memory rate limiters of sign-in and the pointer websocket."""
+
 from __future__ import annotations
 
 from fastapi import FastAPI
@@ -14,7 +15,10 @@ def install(app: FastAPI) -> None:
 
     install_handlers(app)
     s = app.state.settings
-    app.add_middleware(BodyLimitMiddleware, default_limit=s.max_body_bytes,
-                       larger={"/api/interchange/import": int(s.import_max_mb * 1e6)})   # study uploads
+    app.add_middleware(
+        BodyLimitMiddleware,
+        default_limit=s.max_body_bytes,
+        larger={"/api/interchange/import": int(s.import_max_mb * 1e6)},
+    )  # study uploads
     app.add_middleware(OriginCheckMiddleware, trusted=s.trusted)
     app.add_middleware(SecurityHeadersMiddleware, view_host=s.view_host)

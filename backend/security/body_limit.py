@@ -4,6 +4,7 @@ A declared Content-Length above the limit is answered 413 at once; a streamed (c
 it arrives and cut off with 413 once it passes the limit, so a 200 MB post never lives in the server's
 memory.  The default limit is 1 MiB (ACLAB_MAX_BODY_BYTES); `larger` names path prefixes that need more
 (the study upload POST /api/interchange/import: ACLAB_IMPORT_MAX_MB)."""
+
 from __future__ import annotations
 
 import json
@@ -20,9 +21,15 @@ class _TooLarge(HTTPException):
 
 def _413(limit: int) -> tuple[dict, dict]:
     body = json.dumps({"detail": f"request body too large (limit {limit} bytes)"}).encode()
-    start = {"type": "http.response.start", "status": 413,
-             "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
-                         (b"connection", b"close")]}
+    start = {
+        "type": "http.response.start",
+        "status": 413,
+        "headers": [
+            (b"content-type", b"application/json"),
+            (b"content-length", str(len(body)).encode()),
+            (b"connection", b"close"),
+        ],
+    }
     return start, {"type": "http.response.body", "body": body}
 
 

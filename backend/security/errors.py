@@ -1,6 +1,7 @@
 """Error rendering that cannot fail: 422 bodies without NaN/Infinity (invalid JSON), lone surrogates or
 huge echoed inputs; database pool exhaustion → 503 + Retry-After; integers the database cannot hold and
 strings it cannot encode → 422 instead of a 500."""
+
 from __future__ import annotations
 
 import json
@@ -12,7 +13,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 
-MAX_ECHO = 200          # characters of an offending input a 422 may echo (longer inputs are left out)
+MAX_ECHO = 200  # characters of an offending input a 422 may echo (longer inputs are left out)
 RETRY_AFTER_S = 1
 
 
@@ -41,8 +42,11 @@ def _short_input(v: Any) -> tuple[bool, Any]:
 def safe_errors(errors: list[dict]) -> list[dict]:
     out = []
     for e in list(errors)[:50]:
-        d = {"loc": [p if isinstance(p, int) else str(p) for p in e.get("loc", ())],
-             "msg": str(e.get("msg", ""))[:1000], "type": str(e.get("type", "value_error"))}
+        d = {
+            "loc": [p if isinstance(p, int) else str(p) for p in e.get("loc", ())],
+            "msg": str(e.get("msg", ""))[:1000],
+            "type": str(e.get("type", "value_error")),
+        }
         if "input" in e:
             keep, val = _short_input(e["input"])
             if keep:
@@ -64,18 +68,37 @@ async def _validation(_request: Request, exc: RequestValidationError) -> Respons
 
 
 async def _pool_timeout(_request: Request, _exc: Exception) -> Response:
-    return json_response(503, {"detail": "the server is busy (no database connection free); retry shortly"},
-                         headers={"Retry-After": str(RETRY_AFTER_S)})
+    return json_response(
+        503,
+        {"detail": "the server is busy (no database connection free); retry shortly"},
+        headers={"Retry-After": str(RETRY_AFTER_S)},
+    )
 
 
 async def _overflow(_request: Request, exc: Exception) -> Response:
-    return json_response(422, {"detail": [{"loc": ["request"], "type": "int_out_of_range",
-                                           "msg": f"a number is out of the storable range ({str(exc)[:120]})"}]})
+    return json_response(
+        422,
+        {
+            "detail": [
+                {
+                    "loc": ["request"],
+                    "type": "int_out_of_range",
+                    "msg": f"a number is out of the storable range ({str(exc)[:120]})",
+                }
+            ]
+        },
+    )
 
 
 async def _unencodable(_request: Request, exc: UnicodeError) -> Response:
-    return json_response(422, {"detail": [{"loc": ["request"], "type": "string_unicode",
-                                           "msg": "text must be valid Unicode (no lone surrogates)"}]})
+    return json_response(
+        422,
+        {
+            "detail": [
+                {"loc": ["request"], "type": "string_unicode", "msg": "text must be valid Unicode (no lone surrogates)"}
+            ]
+        },
+    )
 
 
 async def _queue_full(_request: Request, exc: Exception) -> Response:

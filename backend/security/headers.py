@@ -11,6 +11,7 @@ SecurityHeadersMiddleware: X-Content-Type-Options: nosniff, Referrer-Policy: no-
 (/s/{token}/view/…), which the subject page frames from the loopback alias host (see backend/api/runner.py):
 it may be framed by this server's own host names only.
 """
+
 from __future__ import annotations
 
 import json
@@ -70,11 +71,20 @@ class OriginCheckMiddleware:
                 if kind == "websocket":
                     await send({"type": "websocket.close", "code": 4403, "reason": "cross-origin"})
                     return
-                body = json.dumps({"detail": f"cross-origin request refused (Origin {origin[:100]!r} is not "
-                                             "this server)"}, ensure_ascii=True).encode()
-                await send({"type": "http.response.start", "status": 403,
-                            "headers": [(b"content-type", b"application/json"),
-                                        (b"content-length", str(len(body)).encode())]})
+                body = json.dumps(
+                    {"detail": f"cross-origin request refused (Origin {origin[:100]!r} is not this server)"},
+                    ensure_ascii=True,
+                ).encode()
+                await send(
+                    {
+                        "type": "http.response.start",
+                        "status": 403,
+                        "headers": [
+                            (b"content-type", b"application/json"),
+                            (b"content-length", str(len(body)).encode()),
+                        ],
+                    }
+                )
                 await send({"type": "http.response.body", "body": body})
                 return
         await self.app(scope, receive, send)
@@ -100,7 +110,9 @@ class SecurityHeadersMiddleware:
         framed = bool(VIEW_PATH.match(scope.get("path", "")))
         extra = [(b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"no-referrer")]
         if framed:
-            extra.append((b"content-security-policy", f"frame-ancestors {frame_ancestors(scope, self.view_host)}".encode()))
+            extra.append(
+                (b"content-security-policy", f"frame-ancestors {frame_ancestors(scope, self.view_host)}".encode())
+            )
         else:
             extra += [(b"x-frame-options", b"SAMEORIGIN"), (b"content-security-policy", b"frame-ancestors 'self'")]
 

@@ -1,5 +1,6 @@
 """Access-log redaction: subject link tokens (/s/{token}…, /api/s/{token}…, /ws/s/{token}…) never reach the
 log; the path keeps its shape with the token replaced by "…"."""
+
 from __future__ import annotations
 
 import logging

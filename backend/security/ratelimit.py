@@ -6,6 +6,7 @@ Retry-After; a right password clears the client's record.  scrypt makes each att
 so the back-off also bounds what a guesser can make the server compute.
 TokenBucket: `rate` messages per second with bursts of `burst`; `take()` is False past it.
 """
+
 from __future__ import annotations
 
 import threading
@@ -15,7 +16,7 @@ import time
 class LoginThrottle:
     def __init__(self, free: int = 5, max_wait_s: float = 300.0, clock=time.monotonic):
         self.free, self.max_wait_s, self.clock = int(free), float(max_wait_s), clock
-        self._fail: dict[str, tuple[int, float]] = {}      # client → (failures, time of the last one)
+        self._fail: dict[str, tuple[int, float]] = {}  # client → (failures, time of the last one)
         self._lock = threading.Lock()
 
     def wait_s(self, client: str) -> float:
@@ -30,7 +31,7 @@ class LoginThrottle:
         with self._lock:
             n, _ = self._fail.get(client, (0, 0.0))
             self._fail[client] = (n + 1, self.clock())
-            if len(self._fail) > 10_000:                   # bounded memory: forget the oldest records
+            if len(self._fail) > 10_000:  # bounded memory: forget the oldest records
                 for k in sorted(self._fail, key=lambda c: self._fail[c][1])[:5_000]:
                     del self._fail[k]
 

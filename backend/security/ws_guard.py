@@ -10,6 +10,7 @@
 - each drop is counted by reason (`counts`, sent to the subject's page in its state messages); the socket
   and the trial live on.  Parsing a ≤ 64 KiB frame takes well under a millisecond.
 """
+
 from __future__ import annotations
 
 import json
@@ -17,7 +18,7 @@ import json
 from backend.security.ratelimit import TokenBucket
 
 MAX_FRAME_BYTES = 64 * 1024
-MAX_SAMPLES = 256            # samples of one pointer batch kept (the rest dropped)
+MAX_SAMPLES = 256  # samples of one pointer batch kept (the rest dropped)
 RATE_HZ = 500.0
 BURST = 250.0
 FLOOD_PAUSE_S = 0.001
@@ -34,7 +35,7 @@ class FrameGuard:
         """(parsed object or None, pause): `pause` asks the reader to yield FLOOD_PAUSE_S (a flood)."""
         text = message.get("text")
         if text is None:
-            self.counts["malformed"] += 1           # binary frame
+            self.counts["malformed"] += 1  # binary frame
             return None, False
         if len(text) > self.max_bytes:
             self.counts["too_large"] += 1

@@ -14,6 +14,7 @@ State lives in arrays (so a trial can be run in chunks): FS float state, IS int 
 offsets are the names below.  t_cpu cannot be read inside the kernel: the caller fills that column.
 Hand-written: the per-sample glue of the loop has no library equivalent.
 """
+
 from __future__ import annotations
 
 import math
@@ -33,9 +34,37 @@ N_FS = 14
 I_K, I_FRESH, I_PHASE, I_ENFORCE, I_DONE, I_ELEMENT, I_START_END, I_TI, I_ACTIVE = range(9)
 N_IS = 9
 # CFG: settings
-(C_DT, C_KB, C_X0, C_X1, C_Y0, C_Y1, C_Z0, C_Z1, C_ZP, C_TM, C_HK, C_HD, C_RES, C_CAL, C_R, C_K, C_D,
- C_TOL2, C_END2, C_REACH2, C_HOLD2, C_HOLDT, C_GAIN, C_YIELD, C_LEAK, C_FMAX, C_KEFF, C_ESC, C_KIND) = (
-    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 12, 13, 14, 15, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
+(
+    C_DT,
+    C_KB,
+    C_X0,
+    C_X1,
+    C_Y0,
+    C_Y1,
+    C_Z0,
+    C_Z1,
+    C_ZP,
+    C_TM,
+    C_HK,
+    C_HD,
+    C_RES,
+    C_CAL,
+    C_R,
+    C_K,
+    C_D,
+    C_TOL2,
+    C_END2,
+    C_REACH2,
+    C_HOLD2,
+    C_HOLDT,
+    C_GAIN,
+    C_YIELD,
+    C_LEAK,
+    C_FMAX,
+    C_KEFF,
+    C_ESC,
+    C_KIND,
+) = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 12, 13, 14, 15, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
 N_CFG = 33
 KIND_PATH, KIND_TARGET = 0, 1
 # phase codes (device/contract.py Phase)
@@ -132,8 +161,32 @@ def _hand(fs, cfg, k, x, y, px_, py_, push, tx, ty):
 
 
 @njit(cache=True)
-def run_chunk(n_steps, fs, is_, cfg, P, TIP, geo, walls, ends, obstacles, centre, targets, order,
-              px_, py_, push, intent_, tx, ty, buf, st, par, work, out):
+def run_chunk(
+    n_steps,
+    fs,
+    is_,
+    cfg,
+    P,
+    TIP,
+    geo,
+    walls,
+    ends,
+    obstacles,
+    centre,
+    targets,
+    order,
+    px_,
+    py_,
+    push,
+    intent_,
+    tx,
+    ty,
+    buf,
+    st,
+    par,
+    work,
+    out,
+):
     """Run up to n_steps samples (stops after the sample where the flow is done); rows into out[0:n].
     Returns the number of samples run.  work: float64 (24, 12) scratch."""
     R = work[0:3, 0:9]

@@ -16,6 +16,7 @@ Forward dynamics (what `aba` returns, gravity off):  M(q) q̈ = τ − b(q, q̇)
 M from the bodies' Jacobians (`_mass_matrix`); the 3×3 SPD system solved by Cholesky.
 Layout of `P` (float64, 3 × NP, one row per joint): see the _R.. offsets below; `TIP` (12,): R (9), p (3).
 """
+
 from __future__ import annotations
 
 import math
@@ -44,12 +45,12 @@ def chain_params(model) -> tuple[np.ndarray, np.ndarray]:
             raise ValueError(f"model: joint {model.names[i + 1]} is {short}, expected a revolute joint")
         M = model.jointPlacements[i + 1]
         inert = model.inertias[i + 1]
-        P[i, _RP:_RP + 9] = np.asarray(M.rotation).ravel()
-        P[i, _PP:_PP + 3] = M.translation
-        P[i, _AX:_AX + 3] = axis / np.linalg.norm(axis)
+        P[i, _RP : _RP + 9] = np.asarray(M.rotation).ravel()
+        P[i, _PP : _PP + 3] = M.translation
+        P[i, _AX : _AX + 3] = axis / np.linalg.norm(axis)
         P[i, _MASS] = inert.mass
-        P[i, _COM:_COM + 3] = inert.lever
-        P[i, _INER:_INER + 9] = np.asarray(inert.inertia).ravel()
+        P[i, _COM : _COM + 3] = inert.lever
+        P[i, _INER : _INER + 9] = np.asarray(inert.inertia).ravel()
         P[i, _ARM] = model.armature[i]
         P[i, _DAMP] = model.damping[i]
         P[i, _LO] = model.lowerPositionLimit[i]
@@ -64,12 +65,17 @@ def chain_params(model) -> tuple[np.ndarray, np.ndarray]:
 @njit(cache=True, inline="always")
 def _mul(a, b):
     """3×3 product of row-major 9-tuples."""
-    return (a[0] * b[0] + a[1] * b[3] + a[2] * b[6], a[0] * b[1] + a[1] * b[4] + a[2] * b[7],
-            a[0] * b[2] + a[1] * b[5] + a[2] * b[8],
-            a[3] * b[0] + a[4] * b[3] + a[5] * b[6], a[3] * b[1] + a[4] * b[4] + a[5] * b[7],
-            a[3] * b[2] + a[4] * b[5] + a[5] * b[8],
-            a[6] * b[0] + a[7] * b[3] + a[8] * b[6], a[6] * b[1] + a[7] * b[4] + a[8] * b[7],
-            a[6] * b[2] + a[7] * b[5] + a[8] * b[8])
+    return (
+        a[0] * b[0] + a[1] * b[3] + a[2] * b[6],
+        a[0] * b[1] + a[1] * b[4] + a[2] * b[7],
+        a[0] * b[2] + a[1] * b[5] + a[2] * b[8],
+        a[3] * b[0] + a[4] * b[3] + a[5] * b[6],
+        a[3] * b[1] + a[4] * b[4] + a[5] * b[7],
+        a[3] * b[2] + a[4] * b[5] + a[5] * b[8],
+        a[6] * b[0] + a[7] * b[3] + a[8] * b[6],
+        a[6] * b[1] + a[7] * b[4] + a[8] * b[7],
+        a[6] * b[2] + a[7] * b[5] + a[8] * b[8],
+    )
 
 
 @njit(cache=True)
@@ -80,19 +86,38 @@ def _frames(P, q, R, o):
     for i in range(3):
         # origin: o_i = o_{i−1} + R_{i−1} p_i
         a0, a1, a2 = P[i, _PP], P[i, _PP + 1], P[i, _PP + 2]
-        px, py, pz = (px + prev[0] * a0 + prev[1] * a1 + prev[2] * a2,
-                      py + prev[3] * a0 + prev[4] * a1 + prev[5] * a2,
-                      pz + prev[6] * a0 + prev[7] * a1 + prev[8] * a2)
+        px, py, pz = (
+            px + prev[0] * a0 + prev[1] * a1 + prev[2] * a2,
+            py + prev[3] * a0 + prev[4] * a1 + prev[5] * a2,
+            pz + prev[6] * a0 + prev[7] * a1 + prev[8] * a2,
+        )
         o[i, 0], o[i, 1], o[i, 2] = px, py, pz
         # rotation about the joint axis (Rodrigues)
         ux, uy, uz = P[i, _AX], P[i, _AX + 1], P[i, _AX + 2]
         c, s = math.cos(q[i]), math.sin(q[i])
         t = 1.0 - c
-        rq = (c + ux * ux * t, ux * uy * t - uz * s, ux * uz * t + uy * s,
-              uy * ux * t + uz * s, c + uy * uy * t, uy * uz * t - ux * s,
-              uz * ux * t - uy * s, uz * uy * t + ux * s, c + uz * uz * t)
-        rp = (P[i, _RP], P[i, _RP + 1], P[i, _RP + 2], P[i, _RP + 3], P[i, _RP + 4], P[i, _RP + 5],
-              P[i, _RP + 6], P[i, _RP + 7], P[i, _RP + 8])
+        rq = (
+            c + ux * ux * t,
+            ux * uy * t - uz * s,
+            ux * uz * t + uy * s,
+            uy * ux * t + uz * s,
+            c + uy * uy * t,
+            uy * uz * t - ux * s,
+            uz * ux * t - uy * s,
+            uz * uy * t + ux * s,
+            c + uz * uz * t,
+        )
+        rp = (
+            P[i, _RP],
+            P[i, _RP + 1],
+            P[i, _RP + 2],
+            P[i, _RP + 3],
+            P[i, _RP + 4],
+            P[i, _RP + 5],
+            P[i, _RP + 6],
+            P[i, _RP + 7],
+            P[i, _RP + 8],
+        )
         prev = _mul(_mul(prev, rp), rq)
         for k in range(9):
             R[i, k] = prev[k]
@@ -108,7 +133,7 @@ def fk_jacobian(P, TIP, q, R, o, J):
     x = o[2, 0] + R2[0] * a0 + R2[1] * a1 + R2[2] * a2
     y = o[2, 1] + R2[3] * a0 + R2[4] * a1 + R2[5] * a2
     z = o[2, 2] + R2[6] * a0 + R2[7] * a1 + R2[8] * a2
-    for j in range(3):   # column j = z_j × (p − o_j)
+    for j in range(3):  # column j = z_j × (p − o_j)
         Rj = R[j]
         ux, uy, uz = P[j, _AX], P[j, _AX + 1], P[j, _AX + 2]
         zx = Rj[0] * ux + Rj[1] * uy + Rj[2] * uz
@@ -124,10 +149,10 @@ def fk_jacobian(P, TIP, q, R, o, J):
 @njit(cache=True)
 def _rnea(P, R, o, v, a, tau, W):
     """τ = M(q) a + b(q, v) (no armature, gravity off) for the frames R, o; W (3, 12) work rows."""
-    wx = wy = wz = 0.0          # ω_{i−1}
-    ax_ = ay = az = 0.0         # α_{i−1}
-    lx = ly = lz = 0.0          # linear acceleration of o_{i−1}
-    qx = qy = qz = 0.0          # o_{i−1}
+    wx = wy = wz = 0.0  # ω_{i−1}
+    ax_ = ay = az = 0.0  # α_{i−1}
+    lx = ly = lz = 0.0  # linear acceleration of o_{i−1}
+    qx = qy = qz = 0.0  # o_{i−1}
     for i in range(3):
         Ri = R[i]
         ux, uy, uz = P[i, _AX], P[i, _AX + 1], P[i, _AX + 2]
@@ -165,7 +190,7 @@ def _rnea(P, R, o, v, a, tau, W):
         gx = Ri[0] * wx + Ri[3] * wy + Ri[6] * wz
         gy = Ri[1] * wx + Ri[4] * wy + Ri[7] * wz
         gz = Ri[2] * wx + Ri[5] * wy + Ri[8] * wz
-        In = P[i, _INER:_INER + 9]
+        In = P[i, _INER : _INER + 9]
         Ia0 = In[0] * bx + In[1] * by + In[2] * bz
         Ia1 = In[3] * bx + In[4] * by + In[5] * bz
         Ia2 = In[6] * bx + In[7] * by + In[8] * bz
@@ -179,13 +204,13 @@ def _rnea(P, R, o, v, a, tau, W):
         Iwy = Ri[3] * Iw0 + Ri[4] * Iw1 + Ri[5] * Iw2
         Iwz = Ri[6] * Iw0 + Ri[7] * Iw1 + Ri[8] * Iw2
         W[i, 0], W[i, 1], W[i, 2] = Fx, Fy, Fz
-        W[i, 3] = Iax + wy * Iwz - wz * Iwy + sy * Fz - sz * Fy      # moment about o_i
+        W[i, 3] = Iax + wy * Iwz - wz * Iwy + sy * Fz - sz * Fy  # moment about o_i
         W[i, 4] = Iay + wz * Iwx - wx * Iwz + sz * Fx - sx * Fz
         W[i, 5] = Iaz + wx * Iwy - wy * Iwx + sx * Fy - sy * Fx
         W[i, 6], W[i, 7], W[i, 8] = zx, zy, zz
     fx = fy = fz = nx = ny = nz = 0.0
     for i in range(2, -1, -1):
-        if i < 2:   # moment of the child's force about o_i
+        if i < 2:  # moment of the child's force about o_i
             rx, ry, rz = o[i + 1, 0] - o[i, 0], o[i + 1, 1] - o[i, 1], o[i + 1, 2] - o[i, 2]
             nx += ry * fz - rz * fy
             ny += rz * fx - rx * fz
@@ -215,7 +240,7 @@ def _mass_matrix(P, R, o, W, M):
         cy = o[i, 1] + Ri[3] * c0 + Ri[4] * c1 + Ri[5] * c2
         cz = o[i, 2] + Ri[6] * c0 + Ri[7] * c1 + Ri[8] * c2
         m = P[i, _MASS]
-        In = P[i, _INER:_INER + 9]
+        In = P[i, _INER : _INER + 9]
         for j in range(i + 1):
             zx, zy, zz = W[j, 6], W[j, 7], W[j, 8]
             dx, dy, dz = cx - o[j, 0], cy - o[j, 1], cz - o[j, 2]
@@ -227,10 +252,12 @@ def _mass_matrix(P, R, o, W, M):
             W[j, 0], W[j, 1], W[j, 2] = ax_, ay, az
         for j in range(i + 1):
             for k in range(j + 1):
-                val = (m * (W[j, 9] * W[k, 9] + W[j, 10] * W[k, 10] + W[j, 11] * W[k, 11])
-                       + W[j, 0] * (In[0] * W[k, 0] + In[1] * W[k, 1] + In[2] * W[k, 2])
-                       + W[j, 1] * (In[3] * W[k, 0] + In[4] * W[k, 1] + In[5] * W[k, 2])
-                       + W[j, 2] * (In[6] * W[k, 0] + In[7] * W[k, 1] + In[8] * W[k, 2]))
+                val = (
+                    m * (W[j, 9] * W[k, 9] + W[j, 10] * W[k, 10] + W[j, 11] * W[k, 11])
+                    + W[j, 0] * (In[0] * W[k, 0] + In[1] * W[k, 1] + In[2] * W[k, 2])
+                    + W[j, 1] * (In[3] * W[k, 0] + In[4] * W[k, 1] + In[5] * W[k, 2])
+                    + W[j, 2] * (In[6] * W[k, 0] + In[7] * W[k, 1] + In[8] * W[k, 2])
+                )
                 M[j, k] += val
                 if k != j:
                     M[k, j] += val

@@ -6,6 +6,7 @@ CorrectingHand law's constants — and produces the same samples (tests/unit/tes
 It reads the objects' settings once at construction (some are private attributes of device/ classes: this
 package is their compiled twin) and copies what the kernel mutates (the polyline index, the FOAW state).
 """
+
 from __future__ import annotations
 
 import math
@@ -26,6 +27,7 @@ from device.task_flow import PathFlow, TargetFlow
 def _chain() -> tuple[np.ndarray, np.ndarray]:
     from device.fast.kinematics import chain_params
     from device.omni import load_model
+
     return chain_params(load_model())
 
 
@@ -38,15 +40,15 @@ class HandPlan:
 
     px: np.ndarray
     py: np.ndarray
-    push: np.ndarray          # bool per sample
-    intent: np.ndarray        # int per sample (+1 / −1 / 0)
-    tremor: np.ndarray        # (n, 2) m
+    push: np.ndarray  # bool per sample
+    intent: np.ndarray  # int per sample (+1 / −1 / 0)
+    tremor: np.ndarray  # (n, 2) m
     correction_tau: float = 1.0
     push_force: float = 0.0
     effort_stiffness: float = math.inf
     leak_tau: float = 0.25
     escalation: float = math.inf
-    yield_gain: float = T / (0.1 * 400.0)   # CorrectingHand: T / (TAU_YIELD · K_YIELD)
+    yield_gain: float = T / (0.1 * 400.0)  # CorrectingHand: T / (TAU_YIELD · K_YIELD)
 
     @classmethod
     def replay(cls, hx, hy, intent=None) -> HandPlan:
@@ -63,19 +65,36 @@ class HandPlan:
     @classmethod
     def from_correcting_hand(cls, hand, px, py, push, intent) -> HandPlan:
         """The plan arrays of a subject plus the law's constants of its CorrectingHand instance."""
-        return cls(np.asarray(px, dtype=float), np.asarray(py, dtype=float), np.asarray(push, dtype=np.bool_),
-                   np.asarray(intent, dtype=np.int64), np.column_stack([hand._tx, hand._ty]),
-                   correction_tau=T / hand._gain, push_force=hand._fmax, effort_stiffness=hand._keff,
-                   leak_tau=T / (1.0 - hand._leak) if hand._leak < 1.0 else math.inf,
-                   escalation=T / hand._esc if hand._esc > 0 else math.inf, yield_gain=hand._yield)
+        return cls(
+            np.asarray(px, dtype=float),
+            np.asarray(py, dtype=float),
+            np.asarray(push, dtype=np.bool_),
+            np.asarray(intent, dtype=np.int64),
+            np.column_stack([hand._tx, hand._ty]),
+            correction_tau=T / hand._gain,
+            push_force=hand._fmax,
+            effort_stiffness=hand._keff,
+            leak_tau=T / (1.0 - hand._leak) if hand._leak < 1.0 else math.inf,
+            escalation=T / hand._esc if hand._esc > 0 else math.inf,
+            yield_gain=hand._yield,
+        )
 
 
 class FastLoop:
     """The compiled servo loop over one trial: run() → samples (N, N_CHANNELS), same as ServoLoop's."""
 
-    def __init__(self, device, constraint, flow, hand: HandPlan, workspace, velocity: FOAW | None = None,
-                 boundary_stiffness: float | None = None):
+    def __init__(
+        self,
+        device,
+        constraint,
+        flow,
+        hand: HandPlan,
+        workspace,
+        velocity: FOAW | None = None,
+        boundary_stiffness: float | None = None,
+    ):
         from device.loop import BOUNDARY_STIFFNESS
+
         P, TIP = _chain()
         if not np.allclose(P[:, 28], device.model.armature, rtol=0, atol=0):
             raise ValueError("device: its model differs from device/omni.urdf's (the kernel's chain)")
@@ -84,17 +103,18 @@ class FastLoop:
         ws = workspace
         cfg[K.C_DT] = T
         cfg[K.C_KB] = BOUNDARY_STIFFNESS if boundary_stiffness is None else boundary_stiffness
-        cfg[K.C_X0:K.C_Z1 + 1] = (ws.x_min, ws.x_max, ws.y_min, ws.y_max, ws.z_min, ws.z_max)
+        cfg[K.C_X0 : K.C_Z1 + 1] = (ws.x_min, ws.x_max, ws.y_min, ws.y_max, ws.z_min, ws.z_max)
         cfg[K.C_ZP] = ws.z_plane
-        cfg[K.C_TM:K.C_TM + 3] = ws.tau_max
+        cfg[K.C_TM : K.C_TM + 3] = ws.tau_max
         cfg[K.C_HK], cfg[K.C_HD] = device.hand_coupling.K, device.hand_coupling.D
         cfg[K.C_RES] = device.res
         from device.omni import CALIBRATION_Q
-        cfg[K.C_CAL:K.C_CAL + 3] = CALIBRATION_Q
+
+        cfg[K.C_CAL : K.C_CAL + 3] = CALIBRATION_Q
         fs = np.zeros(K.N_FS)
         is_ = np.zeros(K.N_IS, dtype=np.int64)
-        fs[K.F_Q:K.F_Q + 3] = device.q
-        fs[K.F_V:K.F_V + 3] = device.v
+        fs[K.F_Q : K.F_Q + 3] = device.q
+        fs[K.F_V : K.F_V + 3] = device.v
         is_[K.I_FRESH] = 1
         is_[K.I_ELEMENT] = is_[K.I_ACTIVE] = -1
         dummy2 = np.zeros((1, 2))
@@ -123,8 +143,9 @@ class FastLoop:
             is_[K.I_PHASE], is_[K.I_ENFORCE] = flow.phase, int(flow.enforce)
             is_[K.I_TI], is_[K.I_ACTIVE], is_[K.I_ELEMENT] = flow._i, flow.active_target, flow.element
         else:
-            raise TypeError("flow/constraint: a PathFlow with a GuidanceConstraint or a TargetFlow with a "
-                            "RegionalConstraint")
+            raise TypeError(
+                "flow/constraint: a PathFlow with a GuidanceConstraint or a TargetFlow with a RegionalConstraint"
+            )
         h = hand
         cfg[K.C_GAIN] = T / h.correction_tau
         cfg[K.C_YIELD] = h.yield_gain
@@ -132,9 +153,14 @@ class FastLoop:
         cfg[K.C_FMAX], cfg[K.C_KEFF], cfg[K.C_ESC] = h.push_force, h.effort_stiffness, T / h.escalation
         self.cfg, self.fs, self.is_ = cfg, fs, is_
         self.hand = h
-        self._h = (np.ascontiguousarray(h.px, dtype=float), np.ascontiguousarray(h.py, dtype=float),
-                   np.ascontiguousarray(h.push, dtype=np.bool_), np.ascontiguousarray(h.intent, dtype=np.int64),
-                   np.ascontiguousarray(h.tremor[:, 0]), np.ascontiguousarray(h.tremor[:, 1]))
+        self._h = (
+            np.ascontiguousarray(h.px, dtype=float),
+            np.ascontiguousarray(h.py, dtype=float),
+            np.ascontiguousarray(h.push, dtype=np.bool_),
+            np.ascontiguousarray(h.intent, dtype=np.int64),
+            np.ascontiguousarray(h.tremor[:, 0]),
+            np.ascontiguousarray(h.tremor[:, 1]),
+        )
         v = velocity or FOAW()
         self.buf, self.st, self.par = v._buf.copy(), v._st.copy(), v._par.copy()
         self.work = np.zeros((24, 12))
@@ -153,9 +179,27 @@ class FastLoop:
         if self.done:
             return 0
         w0 = time.perf_counter()
-        n = K.run_chunk(len(out), self.fs, self.is_, self.cfg, self.P, self.TIP, self.geo, self.walls,
-                        self.ends, self.obstacles, self.centre, self.targets, self.order, *self._h,
-                        self.buf, self.st, self.par, self.work, out)
+        n = K.run_chunk(
+            len(out),
+            self.fs,
+            self.is_,
+            self.cfg,
+            self.P,
+            self.TIP,
+            self.geo,
+            self.walls,
+            self.ends,
+            self.obstacles,
+            self.centre,
+            self.targets,
+            self.order,
+            *self._h,
+            self.buf,
+            self.st,
+            self.par,
+            self.work,
+            out,
+        )
         w1 = time.perf_counter()
         # t_cpu: the kernel has no clock; the chunk's wall time is spread evenly over its samples
         out[:n, 1] = self.wall_time + (w1 - w0) * np.arange(n) / max(n, 1)

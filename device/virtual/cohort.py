@@ -7,6 +7,7 @@ picklable values (subject parameters, task spec dict, cohort seed, indices), so 
 same `submit`) can run it; `simulate_cohort` submits all units and yields the results in (subject, task)
 order whatever the completion order.
 """
+
 from __future__ import annotations
 
 import os
@@ -40,8 +41,8 @@ from device.virtual.path_subject import PathSubject
 from device.virtual.target_subject import TargetSubject
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
-TARGET_TIME_PER_TARGET = 20.0   # s, cap on a target-reaching trial per target (a stuck flow ends "incomplete")
-PATH_EXTRA_TIME = 10.0          # s, cap beyond the subject's planned path duration
+TARGET_TIME_PER_TARGET = 20.0  # s, cap on a target-reaching trial per target (a stuck flow ends "incomplete")
+PATH_EXTRA_TIME = 10.0  # s, cap beyond the subject's planned path duration
 # Either cap is further limited by `max_trial_s` (the service passes ACLAB_MAX_TRIAL_S, the same cap as for
 # live trials); a trial stopped by it ends incomplete with meta["end_reason"] "max trial length (… s)".
 
@@ -53,9 +54,15 @@ def _default_protocol() -> list:
     return list(DEFAULT_PROTOCOL)
 
 
-def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_index: int,
-                   workspace: Workspace | dict | None = None, engine: str = "fast",
-                   max_trial_s: float | None = None) -> tuple[np.ndarray, dict]:
+def simulate_trial(
+    subject: SubjectParams | dict,
+    spec,
+    cohort_seed: int,
+    task_index: int,
+    workspace: Workspace | dict | None = None,
+    engine: str = "fast",
+    max_trial_s: float | None = None,
+) -> tuple[np.ndarray, dict]:
     """One trial of one virtual subject: (samples (N, len(CHANNELS)), meta dict), at most `max_trial_s`
     of simulated time (None: the per-kind caps above only).
 
@@ -66,7 +73,7 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
         raise ValueError(f"engine: must be 'fast' or 'reference', got {engine!r}")
     if isinstance(subject, dict):
         subject = SubjectParams.from_dict(subject)
-    if isinstance(spec, tuple):                      # (kind, dict) as shipped to workers
+    if isinstance(spec, tuple):  # (kind, dict) as shipped to workers
         spec = spec_from_dict(*spec)
     ws = Workspace.from_dict(workspace) if isinstance(workspace, dict) else (workspace or DEFAULT_WORKSPACE)
     kind = spec_kind(spec)
@@ -89,14 +96,19 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
         start = (float(task.centre[0] + offset[0]), float(task.centre[1] + offset[1]))
         planned_t = TARGET_TIME_PER_TARGET * len(task.targets) + 10.0
         hand = TargetSubject(task, subject, rng, flow, PHASES, start, planned_t, events)
-        max_t = _capped(planned_t, max_trial_s)   # the subject plans as ever; the cap only cuts the trial short
+        max_t = _capped(planned_t, max_trial_s)  # the subject plans as ever; the cap only cuts the trial short
     device.place_tip(start[0], start[1], z)
     # the kernel mirrors CorrectingHand.hand and PathSubject._plan: a subclass overriding either runs in Python
-    compiled = (engine == "fast" and isinstance(task, PathTask) and type(hand).hand is CorrectingHand.hand
-                and type(hand)._plan is PathSubject._plan)
+    compiled = (
+        engine == "fast"
+        and isinstance(task, PathTask)
+        and type(hand).hand is CorrectingHand.hand
+        and type(hand)._plan is PathSubject._plan
+    )
     t0, c0 = time.perf_counter(), time.process_time()
     if compiled:
         from device.fast.runner import FastLoop, HandPlan
+
         samples = FastLoop(device, constraint, flow, HandPlan.from_path_subject(hand), ws).run(int(max_t * FS))
         flow.done = bool(len(samples)) and samples[-1, COL["phase"]] == _flows.DONE
     else:
@@ -105,11 +117,20 @@ def simulate_trial(subject: SubjectParams | dict, spec, cohort_seed: int, task_i
         samples = recorder.to_array()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     meta = {
-        "source": "virtual", "subject": subject.code, "subject_index": subject.index,
-        "task_index": int(task_index), "task_kind": kind, "task_spec": spec_to_dict(spec),
-        "seed": int(cohort_seed), "population_version": POPULATION_VERSION, "params": subject.to_dict(),
-        "completed": bool(flow.done), "n_samples": int(len(samples)),
-        "duration": float(len(samples) * T), "wall_time": wall, "cpu_time": cpu,
+        "source": "virtual",
+        "subject": subject.code,
+        "subject_index": subject.index,
+        "task_index": int(task_index),
+        "task_kind": kind,
+        "task_spec": spec_to_dict(spec),
+        "seed": int(cohort_seed),
+        "population_version": POPULATION_VERSION,
+        "params": subject.to_dict(),
+        "completed": bool(flow.done),
+        "n_samples": int(len(samples)),
+        "duration": float(len(samples) * T),
+        "wall_time": wall,
+        "cpu_time": cpu,
         "engine": "compiled" if compiled else "python",
     }
     if isinstance(task, PathTask):
@@ -131,9 +152,16 @@ def _unit(args: tuple) -> tuple[np.ndarray, dict]:
     return simulate_trial(*args)
 
 
-def simulate_cohort(n_subjects: int, seed: int, specs: Sequence | None = None, executor: Executor | None = None,
-                    population: Population | str = DEFAULT_PRESET, workspace: Workspace | None = None,
-                    max_pending: int = 16, max_trial_s: float | None = None) -> Iterator[tuple[SubjectParams, object, np.ndarray, dict]]:
+def simulate_cohort(
+    n_subjects: int,
+    seed: int,
+    specs: Sequence | None = None,
+    executor: Executor | None = None,
+    population: Population | str = DEFAULT_PRESET,
+    workspace: Workspace | None = None,
+    max_pending: int = 16,
+    max_trial_s: float | None = None,
+) -> Iterator[tuple[SubjectParams, object, np.ndarray, dict]]:
     """Yield (subject_params, task, samples (N, C), meta) for every subject × spec, in that order.
 
     `executor`: any concurrent.futures-style executor (`submit(fn, *args) -> future`); default a
@@ -150,15 +178,18 @@ def simulate_cohort(n_subjects: int, seed: int, specs: Sequence | None = None, e
     subjects = draw_subjects(n_subjects, seed, population)
     tasks = [build_task(s, ws) for s in specs]
     shipped = [(spec_kind(s), spec_to_dict(s)) for s in specs]
-    units = [(subj.to_dict(), shipped[j], int(seed), j, ws.to_dict(), "fast", max_trial_s)
-             for subj in subjects for j in range(len(specs))]
+    units = [
+        (subj.to_dict(), shipped[j], int(seed), j, ws.to_dict(), "fast", max_trial_s)
+        for subj in subjects
+        for j in range(len(specs))
+    ]
     own = executor is None
     ex = executor or ProcessPoolExecutor(max_workers=os.cpu_count())
     window = max(1, int(max_pending))
     pending: deque = deque()
     try:
         queue = iter(units)
-        for u in queue:                       # keep at most `window` trials in flight (bounded memory)
+        for u in queue:  # keep at most `window` trials in flight (bounded memory)
             pending.append((u, ex.submit(_unit, u)))
             if len(pending) >= window:
                 break

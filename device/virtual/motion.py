@@ -10,6 +10,7 @@
   away otherwise, plus tremor.  Hand-written (a few float operations per servo sample); no library models
   a human's hand.
 """
+
 from __future__ import annotations
 
 import math
@@ -24,7 +25,7 @@ def ou_noise(rng: np.random.Generator, n: int, sigma: float, tau: float, dims: i
     """(n, dims) stationary Ornstein–Uhlenbeck samples at 1 kHz (exact discretisation)."""
     a = float(np.exp(-T / max(tau, 1e-6)))
     w = rng.standard_normal((n, dims)) * sigma * np.sqrt(1.0 - a * a)
-    w[0] = rng.standard_normal(dims) * sigma          # start in the stationary distribution
+    w[0] = rng.standard_normal(dims) * sigma  # start in the stationary distribution
     return signal.lfilter([1.0], [1.0, -a], w, axis=0)
 
 
@@ -32,7 +33,7 @@ def tremor(rng: np.random.Generator, n: int, rms: float, freq: float, dims: int 
     """(n, dims) band-limited tremor (freq ± 1.5 Hz) with the given RMS per axis."""
     pad = 2000
     sos = signal.butter(2, [max(freq - 1.5, 0.5), freq + 1.5], btype="bandpass", fs=1.0 / T, output="sos")
-    x = signal.sosfiltfilt(sos, rng.standard_normal((n + 2 * pad, dims)), axis=0)[pad:pad + n]
+    x = signal.sosfiltfilt(sos, rng.standard_normal((n + 2 * pad, dims)), axis=0)[pad : pad + n]
     return x * (rms / max(float(np.sqrt(np.mean(x * x))), 1e-30))
 
 
@@ -48,7 +49,7 @@ def min_jerk(tau: float) -> float:
 
 def min_jerk_array(tau: np.ndarray) -> np.ndarray:
     tau = np.clip(tau, 0.0, 1.0)
-    return tau ** 3 * (10.0 + tau * (-15.0 + 6.0 * tau))
+    return tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
 
 
 def tip_xy(state) -> tuple[float, float]:
@@ -76,11 +77,18 @@ class CorrectingHand:
     constraint.
     """
 
-    K_YIELD = 400.0   # N/m, hand gives way by (excess force)/K_YIELD … (≈ the hand coupling stiffness)
-    TAU_YIELD = 0.1   # s  … within this time constant
+    K_YIELD = 400.0  # N/m, hand gives way by (excess force)/K_YIELD … (≈ the hand coupling stiffness)
+    TAU_YIELD = 0.1  # s  … within this time constant
 
-    def __init__(self, tremor_xy: np.ndarray, correction_tau: float, push_force: float,
-                 effort_stiffness: float, leak_tau: float = 0.25, escalation: float = math.inf):
+    def __init__(
+        self,
+        tremor_xy: np.ndarray,
+        correction_tau: float,
+        push_force: float,
+        effort_stiffness: float,
+        leak_tau: float = 0.25,
+        escalation: float = math.inf,
+    ):
         self._tx = tremor_xy[:, 0].tolist()
         self._ty = tremor_xy[:, 1].tolist()
         self._n = len(self._tx)
@@ -94,7 +102,7 @@ class CorrectingHand:
         self.cx = 0.0
         self.cy = 0.0
         self.pushing = False
-        self.frozen = False       # not pushing and frozen: the hand keeps its correction (holding a push)
+        self.frozen = False  # not pushing and frozen: the hand keeps its correction (holding a push)
         self.intent = -1
 
     def _plan(self, k: int, t: float, state) -> tuple[float, float]:  # pragma: no cover - abstract
@@ -106,7 +114,7 @@ class CorrectingHand:
         if self.pushing:
             x, y = tip_xy(state)
             ex, ey = px - x, py - y
-            if ex == ex and ey == ey:                   # NaN guard
+            if ex == ex and ey == ey:  # NaN guard
                 fx, fy = force_xy(state)
                 f = math.sqrt(fx * fx + fy * fy)
                 f_des = self._fmax

@@ -17,6 +17,7 @@ The human-behaviour fields come last in SubjectParams, so the earlier draws of e
 under every preset; a trial's per-event draws of those mechanisms come from their own stream
 (`event_seed`), so `easy` trials consume exactly the random numbers they always did.
 """
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields, replace
@@ -33,44 +34,44 @@ class SubjectParams:
     code: str
     index: int
     # motor noise (both tasks)
-    tremor_amp: float          # m, RMS per axis of the 8–12 Hz physiological tremor (tens of µm)
-    tremor_freq: float         # Hz
-    drift_sigma: float         # m, stationary std of the Ornstein–Uhlenbeck wander (fraction of a mm)
-    drift_tau: float           # s, correlation time of the wander
-    correction_tau: float      # s, time constant of the visual correction that pushes against a constraint
-    path_push_force: float     # N, the largest guidance force the subject pushes against in a detour
-    wall_push_force: float     # N, the largest wall force the subject pushes against to reach a target
-    effort_stiffness: float    # N/m, detour effort per metre the tip still is from where the subject wants it
+    tremor_amp: float  # m, RMS per axis of the 8–12 Hz physiological tremor (tens of µm)
+    tremor_freq: float  # Hz
+    drift_sigma: float  # m, stationary std of the Ornstein–Uhlenbeck wander (fraction of a mm)
+    drift_tau: float  # s, correlation time of the wander
+    correction_tau: float  # s, time constant of the visual correction that pushes against a constraint
+    path_push_force: float  # N, the largest guidance force the subject pushes against in a detour
+    wall_push_force: float  # N, the largest wall force the subject pushes against to reach a target
+    effort_stiffness: float  # N/m, detour effort per metre the tip still is from where the subject wants it
     # path-following
-    speed: float               # m/s, tracking speed along the path
-    detour_speed: float        # fraction of `speed` kept while circumventing an obstacle
-    detour_clearance: float    # m, margin beyond the obstacle radius the tip aims for
-    detour_width: float        # half-length of the detour along the path, in obstacle radii
-    left_bias: float           # probability of passing an obstacle on the left of the direction of travel
-    forward_bias: float        # probability of choosing the path's "start" end as the start
+    speed: float  # m/s, tracking speed along the path
+    detour_speed: float  # fraction of `speed` kept while circumventing an obstacle
+    detour_clearance: float  # m, margin beyond the obstacle radius the tip aims for
+    detour_width: float  # half-length of the detour along the path, in obstacle radii
+    left_bias: float  # probability of passing an obstacle on the left of the direction of travel
+    forward_bias: float  # probability of choosing the path's "start" end as the start
     # target-reaching
-    reach_time: float          # s, minimum-jerk centre→target duration for a 40 mm reach
-    return_time: float         # s, target→centre duration factor (× reach_time)
-    reaction_time: float       # s, pause before each movement
-    overshoot: float           # m, median distance a reach overshoots the target (then corrected)
-    hold_jitter: float         # m, RMS of the slow jitter while holding on the target
-    hesitation: float          # s, pause at a not-helpful wall before pushing through it
-    wall_caution: float        # probability that a reach toward a not-helpful wall ends gently on it
+    reach_time: float  # s, minimum-jerk centre→target duration for a 40 mm reach
+    return_time: float  # s, target→centre duration factor (× reach_time)
+    reaction_time: float  # s, pause before each movement
+    overshoot: float  # m, median distance a reach overshoots the target (then corrected)
+    hold_jitter: float  # m, RMS of the slow jitter while holding on the target
+    hesitation: float  # s, pause at a not-helpful wall before pushing through it
+    wall_caution: float  # probability that a reach toward a not-helpful wall ends gently on it
     # human mechanisms (defaults: off, the `easy` behaviour).  Per-event times are log-normal around these
-    event_spread: float = 0.0      # log-space std of every per-event reaction time below
-    reflex_time: float = 0.20      # s, helpful wall felt → corrective movement
+    event_spread: float = 0.0  # log-space std of every per-event reaction time below
+    reflex_time: float = 0.20  # s, helpful wall felt → corrective movement
     contact_reaction: float = 0.12  # s, not-helpful wall felt → the hand stops
-    lean_prob: float = 0.0         # per helpful reach whose overshoot touches the wall: rest on it as a stop …
-    lean_time: float = 0.0         # s … for this long (median) before going back to the target
-    hold_drift_prob: float = 0.0   # per helpful hold: the hand drifts slowly into the helpful wall …
+    lean_prob: float = 0.0  # per helpful reach whose overshoot touches the wall: rest on it as a stop …
+    lean_time: float = 0.0  # s … for this long (median) before going back to the target
+    hold_drift_prob: float = 0.0  # per helpful hold: the hand drifts slowly into the helpful wall …
     hold_drift_speed: float = 0.0  # m/s … at this speed, corrected a reaction time after the wall is felt
-    probe_prob: float = 0.0        # per not-helpful reach: a light probing touch and back before pushing
-    pause_prob: float = 0.0        # per push: one pause inside it …
-    pause_time: float = 0.0        # s … of this length (median)
-    abort_prob: float = 0.0        # per push: give up part-way, back off (intent −1), then try again
-    push_build: float = 1.0        # × the push's duration (slow force build-up)
-    momentum: float = 0.0          # fraction of the reflex time the hand keeps going after a helpful wall is hit
-    corner_preview: float = 0.0    # s, path: the plan follows the path averaged over speed × this (cuts corners)
+    probe_prob: float = 0.0  # per not-helpful reach: a light probing touch and back before pushing
+    pause_prob: float = 0.0  # per push: one pause inside it …
+    pause_time: float = 0.0  # s … of this length (median)
+    abort_prob: float = 0.0  # per push: give up part-way, back off (intent −1), then try again
+    push_build: float = 1.0  # × the push's duration (slow force build-up)
+    momentum: float = 0.0  # fraction of the reflex time the hand keeps going after a helpful wall is hit
+    corner_preview: float = 0.0  # s, path: the plan follows the path averaged over speed × this (cuts corners)
     detour_overshoot: float = 0.0  # path: after a detour the plan swings this × the detour height to the far side
 
     def to_dict(self) -> dict:
@@ -128,9 +129,22 @@ class Population:
     corner_preview: tuple[float, float] = (0.0, 0.0)
     detour_overshoot: tuple[float, float] = (0.0, 0.0)
 
-    UNIFORM = ("tremor_freq", "detour_speed", "detour_width", "left_bias", "forward_bias", "wall_caution",
-               "event_spread", "lean_prob", "hold_drift_prob", "probe_prob", "pause_prob", "abort_prob",
-               "momentum", "detour_overshoot")
+    UNIFORM = (
+        "tremor_freq",
+        "detour_speed",
+        "detour_width",
+        "left_bias",
+        "forward_bias",
+        "wall_caution",
+        "event_spread",
+        "lean_prob",
+        "hold_drift_prob",
+        "probe_prob",
+        "pause_prob",
+        "abort_prob",
+        "momentum",
+        "detour_overshoot",
+    )
 
     def draw(self, rng: np.random.Generator, index: int, code: str | None = None) -> SubjectParams:
         values = {}
@@ -141,7 +155,6 @@ class Population:
             values[f.name] = float(rng.uniform(a, b)) if f.name in self.UNIFORM else _lognormal(rng, a, b)
         return SubjectParams(code=code or f"V{index + 1:02d}", index=index, **values)
 
-
     def to_dict(self) -> dict:
         return {k: list(v) for k, v in asdict(self).items()}
 
@@ -149,18 +162,52 @@ class Population:
 EASY = Population()
 # non-expert people (the thesis's 12 subjects); see the module docstring and README "Calibration"
 NOVICE = replace(
-    EASY, correction_tau=(1.0, 0.35), wall_push_force=(0.45, 0.3), path_push_force=(0.8, 0.35),
-    drift_sigma=(0.55e-3, 0.35), drift_tau=(2.0, 0.35), overshoot=(4.0e-3, 0.35), wall_caution=(0.2, 0.9),
-    event_spread=(0.45, 0.65), reflex_time=(0.25, 0.25), contact_reaction=(0.15, 0.25),
-    lean_prob=(0.3, 0.7), lean_time=(1.0, 0.4), hold_drift_prob=(0.05, 0.25), hold_drift_speed=(1.5e-3, 0.3),
-    probe_prob=(0.03, 0.25), pause_prob=(0.1, 0.4), pause_time=(0.4, 0.3), abort_prob=(0.03, 0.12),
-    push_build=(1.4, 0.25), momentum=(0.2, 0.7), corner_preview=(1.3, 0.3), detour_overshoot=(0.3, 0.6))
+    EASY,
+    correction_tau=(1.0, 0.35),
+    wall_push_force=(0.45, 0.3),
+    path_push_force=(0.8, 0.35),
+    drift_sigma=(0.55e-3, 0.35),
+    drift_tau=(2.0, 0.35),
+    overshoot=(4.0e-3, 0.35),
+    wall_caution=(0.2, 0.9),
+    event_spread=(0.45, 0.65),
+    reflex_time=(0.25, 0.25),
+    contact_reaction=(0.15, 0.25),
+    lean_prob=(0.3, 0.7),
+    lean_time=(1.0, 0.4),
+    hold_drift_prob=(0.05, 0.25),
+    hold_drift_speed=(1.5e-3, 0.3),
+    probe_prob=(0.03, 0.25),
+    pause_prob=(0.1, 0.4),
+    pause_time=(0.4, 0.3),
+    abort_prob=(0.03, 0.12),
+    push_build=(1.4, 0.25),
+    momentum=(0.2, 0.7),
+    corner_preview=(1.3, 0.3),
+    detour_overshoot=(0.3, 0.6),
+)
 EXPERT = replace(
-    NOVICE, correction_tau=(0.5, 0.2), wall_push_force=(0.5, 0.25), drift_sigma=(0.35e-3, 0.25),
-    drift_tau=(0.6, 0.25), overshoot=(3.0e-3, 0.25), wall_caution=(0.6, 1.0), event_spread=(0.25, 0.4),
-    reflex_time=(0.18, 0.15), contact_reaction=(0.11, 0.15), lean_prob=(0.05, 0.2), lean_time=(0.4, 0.3),
-    hold_drift_prob=(0.0, 0.05), probe_prob=(0.1, 0.3), pause_prob=(0.0, 0.1), abort_prob=(0.0, 0.05),
-    push_build=(1.0, 0.15), momentum=(0.2, 0.6), corner_preview=(0.6, 0.3), detour_overshoot=(0.05, 0.2))
+    NOVICE,
+    correction_tau=(0.5, 0.2),
+    wall_push_force=(0.5, 0.25),
+    drift_sigma=(0.35e-3, 0.25),
+    drift_tau=(0.6, 0.25),
+    overshoot=(3.0e-3, 0.25),
+    wall_caution=(0.6, 1.0),
+    event_spread=(0.25, 0.4),
+    reflex_time=(0.18, 0.15),
+    contact_reaction=(0.11, 0.15),
+    lean_prob=(0.05, 0.2),
+    lean_time=(0.4, 0.3),
+    hold_drift_prob=(0.0, 0.05),
+    probe_prob=(0.1, 0.3),
+    pause_prob=(0.0, 0.1),
+    abort_prob=(0.0, 0.05),
+    push_build=(1.0, 0.15),
+    momentum=(0.2, 0.6),
+    corner_preview=(0.6, 0.3),
+    detour_overshoot=(0.05, 0.2),
+)
 PRESETS = {"novice": NOVICE, "expert": EXPERT, "easy": EASY}
 DEFAULT_PRESET = "novice"
 DEFAULT_POPULATION = PRESETS[DEFAULT_PRESET]
@@ -186,10 +233,13 @@ def event_seed(cohort_seed: int, subject: int, trial: int) -> np.random.SeedSequ
     return np.random.SeedSequence(int(cohort_seed), spawn_key=(int(subject), 2, int(trial)))
 
 
-def draw_subjects(n_subjects: int, seed: int, population: Population = DEFAULT_POPULATION,
-                  prefix: str = "V") -> list[SubjectParams]:
+def draw_subjects(
+    n_subjects: int, seed: int, population: Population = DEFAULT_POPULATION, prefix: str = "V"
+) -> list[SubjectParams]:
     """The cohort's people: subject i drawn from its own stream (independent of n_subjects)."""
     if int(n_subjects) < 1:
         raise ValueError("subjects: must be at least 1")
-    return [population.draw(np.random.default_rng(subject_seed(seed, i)), i, f"{prefix}{i + 1:02d}")
-            for i in range(int(n_subjects))]
+    return [
+        population.draw(np.random.default_rng(subject_seed(seed, i)), i, f"{prefix}{i + 1:02d}")
+        for i in range(int(n_subjects))
+    ]

@@ -19,6 +19,7 @@ Human mechanisms (off in the `easy` preset):
 - overshoot after a detour: on the way back the plan swings through the path to the far side by
   `detour_overshoot` × the detour height (a half sine over the next detour half-length; unintentional).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -29,19 +30,25 @@ from device.contract import T
 from device.virtual.motion import CorrectingHand, ou_noise, tremor
 from device.virtual.params import SubjectParams
 
-START_PAUSE = 0.3      # s, still at the start before moving
-END_OVERRUN = 0.003    # m, the plan continues this far past the end point
-END_HOLD = 1.0         # s, still at the end afterwards (the flow normally ends the trial before)
-RAMP = 0.004           # m of arc over which the speed ramps up from 25 %
+START_PAUSE = 0.3  # s, still at the start before moving
+END_OVERRUN = 0.003  # m, the plan continues this far past the end point
+END_HOLD = 1.0  # s, still at the end afterwards (the flow normally ends the trial before)
+RAMP = 0.004  # m of arc over which the speed ramps up from 25 %
 INTENT_FRACTION = 0.5  # the subject means to leave the tube once the planned detour exceeds this × r
-CUT_STEP = 1e-4        # m, arc step of the averaged (corner-cutting) path
+CUT_STEP = 1e-4  # m, arc step of the averaged (corner-cutting) path
 
 
 class PathSubject(CorrectingHand):
     """HandInput for a PathTask.  `forward` True: from the path's first point to its last."""
 
-    def __init__(self, task, params: SubjectParams, rng: np.random.Generator, push_force: float,
-                 events: np.random.Generator | None = None):
+    def __init__(
+        self,
+        task,
+        params: SubjectParams,
+        rng: np.random.Generator,
+        push_force: float,
+        events: np.random.Generator | None = None,
+    ):
         self.task = task
         self.params = params
         self.forward = bool(rng.random() < params.forward_bias)
@@ -69,15 +76,15 @@ class PathSubject(CorrectingHand):
         n_start, n_end = int(START_PAUSE / T), int(END_HOLD / T)
         n = n_start + n_move + n_end
         t = np.arange(n) * T
-        arc = np.interp(t - START_PAUSE, t_of_s, s)               # clamps to 0 before, s_end after
+        arc = np.interp(t - START_PAUSE, t_of_s, s)  # clamps to 0 before, s_end after
 
         if params.corner_preview > 0.0:
             base, tangent = _cut_corners(pts, s_pts, arc, params.speed * params.corner_preview)
         else:
             base, tangent = _along(pts, s_pts, arc)
-        normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)   # left of the direction of travel
+        normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)  # left of the direction of travel
         lateral = ou_noise(rng, n, params.drift_sigma, params.drift_tau, dims=1)[:, 0]
-        lateral[:n_start] = lateral[n_start]                          # still at the start
+        lateral[:n_start] = lateral[n_start]  # still at the start
         in_detour = np.zeros(n, dtype=bool)
         amp = R_o + params.detour_clearance
         r = float(task.tube_radius)
@@ -87,7 +94,7 @@ class PathSubject(CorrectingHand):
             bump = amp * np.cos(0.5 * np.pi * u[w]) ** 2
             lateral[w] += side * bump
             in_detour[np.flatnonzero(w)[bump > INTENT_FRACTION * r]] = True
-            if params.detour_overshoot > 0.0:             # the swing through to the far side on the way back
+            if params.detour_overshoot > 0.0:  # the swing through to the far side on the way back
                 after = (u >= 1.0) & (u < 2.0)
                 lateral[after] -= side * params.detour_overshoot * amp * np.sin(np.pi * (u[after] - 1.0))
         plan = base + lateral[:, None] * normal
@@ -100,8 +107,12 @@ class PathSubject(CorrectingHand):
         self._len = n
         self.start_point = (float(pts[0, 0]), float(pts[0, 1]))
         self.end_point = (float(pts[-1, 0]), float(pts[-1, 1]))
-        super().__init__(tremor(rng, n, params.tremor_amp, params.tremor_freq), params.correction_tau,
-                         push_force=push_force, effort_stiffness=params.effort_stiffness)
+        super().__init__(
+            tremor(rng, n, params.tremor_amp, params.tremor_freq),
+            params.correction_tau,
+            push_force=push_force,
+            effort_stiffness=params.effort_stiffness,
+        )
 
     def _plan(self, k: int, t: float, state) -> tuple[float, float]:
         if k >= self._len:

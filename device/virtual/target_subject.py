@@ -33,6 +33,7 @@ Human mechanisms (SubjectParams' last fields; off in the `easy` preset; per-even
 - aborted push (prob. `abort_prob`): part-way the subject gives up (intent −1 from that sample), backs off
   out of the wall, waits, and tries again with a gentle approach (intent +1 again).
 """
+
 from __future__ import annotations
 
 import math
@@ -44,32 +45,41 @@ from device.hand import HAND_STIFFNESS
 from device.virtual.motion import CorrectingHand, force_xy, min_jerk, ou_noise, tip_xy, tremor
 from device.virtual.params import SubjectParams
 
-REF_REACH = 0.040       # m, reach distance at which a reach lasts `reach_time`
+REF_REACH = 0.040  # m, reach distance at which a reach lasts `reach_time`
 CORRECTION_TIME = 0.35  # s, corrective sub-movement after an overshoot
 CONTACT_REACTION = 0.12  # s, the hand keeps going this long after the wall is first felt
-PUSH_TIME = 1.0         # s, duration of the push from the wall to the target (× subject's reach_time)
+PUSH_TIME = 1.0  # s, duration of the push from the wall to the target (× subject's reach_time)
 MAX_REACHES = 64
 OVERSHOOT_SPREAD = 0.25  # log-normal spread of the overshoot from reach to reach
-AIM_TOL = 0.25e-3       # m, a pushing subject judges the tip on the target centre within this, then settles
-RELAX = 0.6             # fraction of the settling step given back while holding …
-RELAX_TIME = 3.0        # s … over this time
-SLIP_STEP = 0.3e-3      # m, how much deeper a subject pushes after slipping out of the hold tolerance …
-SLIP_PATIENCE = 0.4     # s … for this long (shorter slips come back with the jitter)
-REFLEX = 0.20           # s, from feeling a helpful wall to the corrective movement
+AIM_TOL = 0.25e-3  # m, a pushing subject judges the tip on the target centre within this, then settles
+RELAX = 0.6  # fraction of the settling step given back while holding …
+RELAX_TIME = 3.0  # s … over this time
+SLIP_STEP = 0.3e-3  # m, how much deeper a subject pushes after slipping out of the hold tolerance …
+SLIP_PATIENCE = 0.4  # s … for this long (shorter slips come back with the jitter)
+REFLEX = 0.20  # s, from feeling a helpful wall to the corrective movement
 APPROACH_DEPTH = 0.4e-3  # m, a careful reach ends this far (hand) past a not-helpful wall: a gentle touch
-ESCALATION = 0.7        # s: a subject who cannot get onto the target pushes harder, +100 % every 0.7 s
-LEAN_DEPTH = 0.5e-3     # m, a leaning hand rests this far past the helpful wall (≈ 0.1 N at K = 0.5 N/mm) …
-LEAN_MOVE = 0.3         # s … reached in this time from where the momentum hit left it
-PROBE_BACK = 1.0e-3     # m, a probing (or giving-up) hand backs off this far out of the wall …
-BACK_TIME = 0.4         # s … in this time
+ESCALATION = 0.7  # s: a subject who cannot get onto the target pushes harder, +100 % every 0.7 s
+LEAN_DEPTH = 0.5e-3  # m, a leaning hand rests this far past the helpful wall (≈ 0.1 N at K = 0.5 N/mm) …
+LEAN_MOVE = 0.3  # s … reached in this time from where the momentum hit left it
+PROBE_BACK = 1.0e-3  # m, a probing (or giving-up) hand backs off this far out of the wall …
+BACK_TIME = 0.4  # s … in this time
 INF = math.inf
 
 
 class TargetSubject(CorrectingHand):
     """HandInput for a TargetTask; `flow` exposes `phase` and `element` (the active target; device/task_flow.py)."""
 
-    def __init__(self, task, params: SubjectParams, rng: np.random.Generator, flow, phases: dict,
-                 start_xy: tuple[float, float], max_duration: float, events: np.random.Generator | None = None):
+    def __init__(
+        self,
+        task,
+        params: SubjectParams,
+        rng: np.random.Generator,
+        flow,
+        phases: dict,
+        start_xy: tuple[float, float],
+        max_duration: float,
+        events: np.random.Generator | None = None,
+    ):
         self.task = task
         self.params = params
         self.flow = flow
@@ -100,16 +110,26 @@ class TargetSubject(CorrectingHand):
         self._lean, self._lean_t = chance(params.lean_prob), per_event(params.lean_time)
         self._drift, self._drift_start = chance(params.hold_drift_prob), ev.uniform(0.3, 2.0, m).tolist()
         self._drift_t = per_event(params.reaction_time)
-        self._probe, self._pause, self._pause_t = chance(params.probe_prob), chance(params.pause_prob), \
-            per_event(params.pause_time)
-        self._pause_at, self._abort, self._abort_at = ev.uniform(0.2, 0.7, m).tolist(), \
-            chance(params.abort_prob), ev.uniform(0.3, 0.8, m).tolist()
+        self._probe, self._pause, self._pause_t = (
+            chance(params.probe_prob),
+            chance(params.pause_prob),
+            per_event(params.pause_time),
+        )
+        self._pause_at, self._abort, self._abort_at = (
+            ev.uniform(0.2, 0.7, m).tolist(),
+            chance(params.abort_prob),
+            ev.uniform(0.3, 0.8, m).tolist(),
+        )
         jitter = ou_noise(rng, n, params.hold_jitter, 0.3)
         self._jx, self._jy = jitter[:, 0].tolist(), jitter[:, 1].tolist()
-        super().__init__(tremor(rng, n, params.tremor_amp, params.tremor_freq), params.correction_tau,
-                         push_force=params.wall_push_force, effort_stiffness=math.inf,
-                         escalation=ESCALATION)
-        self._moves: list[tuple[float, float, float, float, float, float]] = []   # t0, dur, x0, y0, x1, y1
+        super().__init__(
+            tremor(rng, n, params.tremor_amp, params.tremor_freq),
+            params.correction_tau,
+            push_force=params.wall_push_force,
+            effort_stiffness=math.inf,
+            escalation=ESCALATION,
+        )
+        self._moves: list[tuple[float, float, float, float, float, float]] = []  # t0, dur, x0, y0, x1, y1
         self._pos = (float(start_xy[0]), float(start_xy[1]))
         self._key = None
         self._count = 0
@@ -200,7 +220,7 @@ class TargetSubject(CorrectingHand):
     def _start_drift(self, t: float) -> None:
         here = self._current(t)
         d, nx, ny = self._wall_depth(*here)
-        dist = -d + 1.0e-3                                  # to 1 mm (hand) past the wall
+        dist = -d + 1.0e-3  # to 1 mm (hand) past the wall
         self._replan(t, *here)
         self._move_to(t, here[0] + dist * nx, here[1] + dist * ny, dist / max(self.params.hold_drift_speed, 1e-4))
         self._drift_watch = True
@@ -242,12 +262,11 @@ class TargetSubject(CorrectingHand):
             self._move_to(t, *here, react)
             self._back_off(t + react, 2.0 * self._hes)
             self._retry_at = self._wait_at
-        if t >= self._retry_at:                          # trying again: intent +1, gentle approach, push
+        if t >= self._retry_at:  # trying again: intent +1, gentle approach, push
             self._retry_at = INF
             self.intent = 1
 
-    def _on_phase(self, t: float, phase: int, target: int, here: tuple[float, float],
-                  tip: tuple[float, float]) -> None:
+    def _on_phase(self, t: float, phase: int, target: int, here: tuple[float, float], tip: tuple[float, float]) -> None:
         ph = self.phases
         previous, self._last = self._last, (phase, target)
         if phase == ph["HOLD"] or (phase == ph["REACH"] and previous == (ph["HOLD"], target)):
@@ -257,10 +276,10 @@ class TargetSubject(CorrectingHand):
             if not self._holding:
                 self._holding = True
                 kj = min(int(t * FS + 0.5), len(self._jx) - 1)
-                self._j0 = (self._jx[kj], self._jy[kj])        # the jitter starts from zero
+                self._j0 = (self._jx[kj], self._jy[kj])  # the jitter starts from zero
                 if 0 <= target < len(self.helpful) and self.helpful[target] and self._drift[self._i]:
                     self._drift_at = t + self._drift_start[self._i]
-                self._abort_t = self._pause_start = INF     # on the target: no more giving up or pausing
+                self._abort_t = self._pause_start = INF  # on the target: no more giving up or pausing
             if 0 <= target < len(self.helpful) and not self.helpful[target] and self._settled:
                 # slipped out: if still out after SLIP_PATIENCE, a small push back in (see _plan)
                 self._slip_at = t + SLIP_PATIENCE if phase == ph["REACH"] else math.inf
@@ -295,7 +314,7 @@ class TargetSubject(CorrectingHand):
                     wx, wy = self.wall_points[target]
                     gx, gy = wx + APPROACH_DEPTH * nx, wy + APPROACH_DEPTH * ny
                 else:
-                    gx, gy = tx, ty                     # a reach straight at the target that hits the wall
+                    gx, gy = tx, ty  # a reach straight at the target that hits the wall
                 d = self._reach_duration(*here, gx, gy, self._duration[i])
                 self._move_to(t0, gx, gy, d)
                 self._target_xy = (tx, ty)
@@ -305,8 +324,12 @@ class TargetSubject(CorrectingHand):
                 self._probe_pending, self._may_abort = self._probe[i], self._abort[i]
         elif phase in (ph["RETURN"], ph["CENTRE"]):
             cx, cy = self.centre
-            self._move_to(t + self._reaction[i], cx, cy,
-                          self._reach_duration(*here, cx, cy, self._duration[i] * self.params.return_time))
+            self._move_to(
+                t + self._reaction[i],
+                cx,
+                cy,
+                self._reach_duration(*here, cx, cy, self._duration[i] * self.params.return_time),
+            )
         # DONE / anything else: stay where the plan is
 
     def _plan(self, k: int, t: float, state) -> tuple[float, float]:
@@ -317,14 +340,21 @@ class TargetSubject(CorrectingHand):
             self._key = key
             self._on_phase(t, key[0], key[1], here, tip_xy(state))
             target = key[1]
-            self.intent = 1 if (key[0] in (self.phases["REACH"], self.phases["HOLD"])
-                                and 0 <= target < len(self.helpful) and not self.helpful[target]) else -1
-        if self.pushing and not self._settled:         # pushing through a wall: on the centre yet?
+            self.intent = (
+                1
+                if (
+                    key[0] in (self.phases["REACH"], self.phases["HOLD"])
+                    and 0 <= target < len(self.helpful)
+                    and not self.helpful[target]
+                )
+                else -1
+            )
+        if self.pushing and not self._settled:  # pushing through a wall: on the centre yet?
             tx, ty = self.targets[self._key[1]]
             px, py = tip_xy(state)
             if math.hypot(tx - px, ty - py) <= AIM_TOL:
                 self._settle(t, (tx, ty), (px, py))
-        if t >= self._slip_at:                          # still out of the hold tolerance: push SLIP_STEP deeper
+        if t >= self._slip_at:  # still out of the hold tolerance: push SLIP_STEP deeper
             self._slip_at = math.inf
             tx, ty = self.targets[self._key[1]]
             px, py = tip_xy(state)
@@ -335,10 +365,10 @@ class TargetSubject(CorrectingHand):
             self._move_to(t, here[0] + step * (tx - px), here[1] + step * (ty - py), CORRECTION_TIME)
         if self._reflex:
             fx, fy = force_xy(state)
-            if fx != 0.0 or fy != 0.0:                  # touched the helpful wall: correct back after a reflex
+            if fx != 0.0 or fy != 0.0:  # touched the helpful wall: correct back after a reflex
                 self._reflex = False
                 self._on_helpful_wall(t, self._reflex_t[self._i], self._lean[self._i])
-        if t >= self._drift_at:                         # holding: the hand creeps toward the helpful wall
+        if t >= self._drift_at:  # holding: the hand creeps toward the helpful wall
             self._drift_at = INF
             self._start_drift(t)
         if self._drift_watch:
@@ -346,13 +376,13 @@ class TargetSubject(CorrectingHand):
             if fx != 0.0 or fy != 0.0:
                 self._drift_watch = False
                 self._on_helpful_wall(t, self._drift_t[self._i], False)
-        if t >= self._wait_at:                          # backed off: the next touch of the wall counts again
+        if t >= self._wait_at:  # backed off: the next touch of the wall counts again
             self._wait_at = INF
             self._waiting_contact = True
         self._push_events(t)
         if self._waiting_contact:
             fx, fy = force_xy(state)
-            if fx != 0.0 or fy != 0.0:                  # the wall is felt: stop, hesitate, push through
+            if fx != 0.0 or fy != 0.0:  # the wall is felt: stop, hesitate, push through
                 self._waiting_contact = False
                 react = self._contact_t[self._i]
                 stop_t = t + react
@@ -360,7 +390,7 @@ class TargetSubject(CorrectingHand):
                 tx, ty = self._target_xy
                 self._replan(t, *self._current(t))
                 self._move_to(t, sx, sy, react)
-                if self._probe_pending:                 # a probing touch: back off, then a gentle approach
+                if self._probe_pending:  # a probing touch: back off, then a gentle approach
                     self._probe_pending = False
                     self._back_off(stop_t, self._hes)
                 else:

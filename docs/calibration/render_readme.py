@@ -7,6 +7,7 @@
 
 The table has every row for the default preset (novice) and the value with its PASS/FAIL for the others.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -19,12 +20,17 @@ HERE = Path(__file__).resolve().parent
 README = HERE.parent.parent / "README.md"
 BEGIN, END = "<!-- calibration:begin (docs/calibration/render_readme.py) -->", "<!-- calibration:end -->"
 PRESETS = ("novice", "expert", "easy")
-ROWS = [("APP_mm", "APP mm (intentional)"), ("ATP_s", "ATP s (intentional)"),
-        ("unint_in_contact_0.5s", "unintentional still in contact at 0.5 s"),
-        ("unint_in_contact_1s", "unintentional still in contact at 1 s"),
-        ("force_auc_100ms", "force AUC at 100 ms (among contacts still in contact)"),
-        ("duration_auc", "total-duration AUC"), ("labeller_agreement", "labeller vs truth: agreement"),
-        ("labeller_kappa", "labeller vs truth: κ"), ("best_auc_1s", "best simple score AUC at 1 s (active convention)")]
+ROWS = [
+    ("APP_mm", "APP mm (intentional)"),
+    ("ATP_s", "ATP s (intentional)"),
+    ("unint_in_contact_0.5s", "unintentional still in contact at 0.5 s"),
+    ("unint_in_contact_1s", "unintentional still in contact at 1 s"),
+    ("force_auc_100ms", "force AUC at 100 ms (among contacts still in contact)"),
+    ("duration_auc", "total-duration AUC"),
+    ("labeller_agreement", "labeller vs truth: agreement"),
+    ("labeller_kappa", "labeller vs truth: κ"),
+    ("best_auc_1s", "best simple score AUC at 1 s (active convention)"),
+]
 KIND = {"path": "path-following", "target": "target-reaching"}
 
 
@@ -40,33 +46,48 @@ def _target(t: dict) -> str:
 
 def _settings(cal: dict) -> str:
     s = cal.get("settings", {})
-    return (f"`aclab calibrate --subjects {s.get('subjects')} --seed {s.get('seed')} --preset {cal.get('preset')} "
-            f"--json` ({cal['bootstrap']['rounds']} bootstrap rounds over subjects, seed {cal['bootstrap']['seed']})")
+    return (
+        f"`aclab calibrate --subjects {s.get('subjects')} --seed {s.get('seed')} --preset {cal.get('preset')} "
+        f"--json` ({cal['bootstrap']['rounds']} bootstrap rounds over subjects, seed {cal['bootstrap']['seed']})"
+    )
 
 
 def render(cals: dict) -> str:
     main = cals["novice"]
     others = [p for p in PRESETS[1:] if p in cals]
     head = ["figure", "task", "novice (default) [95 % interval]", "target", "result"] + others
-    lines = [f"Produced by {_settings(main)}" + "".join(f"; {p}: {_settings(cals[p])}" for p in others) + ".", "",
-             "| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    lines = [
+        f"Produced by {_settings(main)}" + "".join(f"; {p}: {_settings(cals[p])}" for p in others) + ".",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + " --- |" * len(head),
+    ]
     for key, desc in ROWS:
         for kind in ("path", "target"):
             r = main["kinds"][kind][key]
-            cells = [desc, KIND[kind], f"{_num(r['value'])} [{_num(r['lo'])}, {_num(r['hi'])}]", _target(r["target"]),
-                     "PASS" if r["pass"] else "**FAIL**"]
+            cells = [
+                desc,
+                KIND[kind],
+                f"{_num(r['value'])} [{_num(r['lo'])}, {_num(r['hi'])}]",
+                _target(r["target"]),
+                "PASS" if r["pass"] else "**FAIL**",
+            ]
             for p in others:
                 o = cals[p]["kinds"][kind][key]
                 cells.append(f"{_num(o['value'])} {'PASS' if o['pass'] else 'FAIL'}")
             lines.append("| " + " | ".join(cells) + " |")
     sp = [main["speed"]] + [cals[p]["speed"] for p in others]
-    lines.append("| cohort speed, × real time per core (CPU time of the trials) | both | "
-                 f"{_num(sp[0]['x_real_time_per_core'], 1)} | ≥ {sp[0]['target']:g} | "
-                 f"{'PASS' if sp[0]['pass'] else '**FAIL**'} | "
-                 + " | ".join(f"{_num(s['x_real_time_per_core'], 1)} {'PASS' if s['pass'] else 'FAIL'}" for s in sp[1:])
-                 + " |")
-    counts = "; ".join(f"{KIND[k]} {t['n_intentional']} intentional / {t['n_unintentional']} unintentional"
-                       for k, t in main["kinds"].items())
+    lines.append(
+        "| cohort speed, × real time per core (CPU time of the trials) | both | "
+        f"{_num(sp[0]['x_real_time_per_core'], 1)} | ≥ {sp[0]['target']:g} | "
+        f"{'PASS' if sp[0]['pass'] else '**FAIL**'} | "
+        + " | ".join(f"{_num(s['x_real_time_per_core'], 1)} {'PASS' if s['pass'] else 'FAIL'}" for s in sp[1:])
+        + " |"
+    )
+    counts = "; ".join(
+        f"{KIND[k]} {t['n_intentional']} intentional / {t['n_unintentional']} unintentional"
+        for k, t in main["kinds"].items()
+    )
     lines += ["", f"Segments (novice): {counts}."]
     return "\n".join(lines)
 

@@ -11,37 +11,38 @@ models.evaluation.bootstrap gives intervals by a cluster bootstrap over subjects
 the paired comparisons, the baseline flags and the qualitative findings; models.evaluation.repeats the
 mean and 95 % interval over repeated splits and seeds.
 """
+
 from models.evaluation.active import MIN_ACTIVE, ActiveEvaluation, active_auc, active_mask, evaluate_active, survival  # noqa: F401,E501
 from models.evaluation.thesis import *  # noqa: F401,F403
 from models.evaluation.thesis import (  # noqa: F401
-                                      GRID_STEP,
-                                      ROC_TIMES,
-                                      SE_TARGET,
-                                      SP_LEVELS,
-                                      ClassifierEvaluation,
-                                      TminRow,
-                                      _check,
-                                      auc_over_time,
-                                      confusion_at,
-                                      confusion_entries,
-                                      default_times,
-                                      evaluate_classifier,
-                                      evaluate_scores,
-                                      penetration_at_times,
-                                      rates_at,
-                                      roc_curve_at,
-                                      score_matrix,
-                                      specificity_thresholds,
-                                      tmin_rows,
+    GRID_STEP,
+    ROC_TIMES,
+    SE_TARGET,
+    SP_LEVELS,
+    ClassifierEvaluation,
+    TminRow,
+    _check,
+    auc_over_time,
+    confusion_at,
+    confusion_entries,
+    default_times,
+    evaluate_classifier,
+    evaluate_scores,
+    penetration_at_times,
+    rates_at,
+    roc_curve_at,
+    score_matrix,
+    specificity_thresholds,
+    tmin_rows,
 )
 from models.evaluation.trigger import TriggerEvaluation, evaluate_trigger, event_threshold, running_max  # noqa: F401
 
 CONVENTIONS = {
     "thesis": "ROC at each time over all segments, an ended segment keeping its final score (as in the thesis; "
-              "late specificity is then decided by contacts that have already ended).",
+    "late specificity is then decided by contacts that have already ended).",
     "active": "ROC at each time over the segments still in contact then, with the count of each class still in "
-              f"contact (fewer than {MIN_ACTIVE} of a class: too few, no figure).",
+    f"contact (fewer than {MIN_ACTIVE} of a class: too few, no figure).",
     "trigger": "online: a segment is flagged at the first time its score exceeds Γ during contact, with Γ set so "
-               "that at most 1 − Sp of the unintentional segments are ever flagged; Se(t) is the share of "
-               "intentional segments flagged by t (the headline convention).",
+    "that at most 1 − Sp of the unintentional segments are ever flagged; Se(t) is the share of "
+    "intentional segments flagged by t (the headline convention).",
 }

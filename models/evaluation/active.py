@@ -6,6 +6,7 @@ score and stays in the ROC, so late specificity is decided by "the contact has e
 With fewer than MIN_ACTIVE segments of either class left, a figure is "too few" (NaN), never a number
 computed from a handful of segments.  The AUC is the Mann–Whitney statistic of models.evaluation.thesis.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -15,7 +16,7 @@ import numpy as np
 from models.evaluation.thesis import auc_over_time
 
 FS = 1000.0
-MIN_ACTIVE = 10     # segments of each class still in contact below which a figure is "too few"
+MIN_ACTIVE = 10  # segments of each class still in contact below which a figure is "too few"
 
 
 def active_mask(lengths: np.ndarray, times: np.ndarray, fs: float = FS) -> np.ndarray:
@@ -28,14 +29,18 @@ def survival(lengths: np.ndarray, labels: np.ndarray, times: np.ndarray) -> dict
     """Share (and count) of each class still in contact at every time: the survival curves."""
     a = active_mask(lengths, times)
     pos = np.asarray(labels) == 1
-    return {"times": np.asarray(times, float).tolist(),
-            "intentional": a[pos].mean(axis=0).tolist(), "unintentional": a[~pos].mean(axis=0).tolist(),
-            "n_intentional": a[pos].sum(axis=0).astype(int).tolist(),
-            "n_unintentional": a[~pos].sum(axis=0).astype(int).tolist()}
+    return {
+        "times": np.asarray(times, float).tolist(),
+        "intentional": a[pos].mean(axis=0).tolist(),
+        "unintentional": a[~pos].mean(axis=0).tolist(),
+        "n_intentional": a[pos].sum(axis=0).astype(int).tolist(),
+        "n_unintentional": a[~pos].sum(axis=0).astype(int).tolist(),
+    }
 
 
-def active_auc(scores: np.ndarray, labels: np.ndarray, active: np.ndarray,
-               min_active: int = MIN_ACTIVE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def active_auc(
+    scores: np.ndarray, labels: np.ndarray, active: np.ndarray, min_active: int = MIN_ACTIVE
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """AUC at each time over the active segments: (auc with NaN where too few, n_pos active, n_neg active)."""
     s = np.asarray(scores, dtype=float)
     pos = np.asarray(labels) == 1
@@ -52,26 +57,41 @@ def active_auc(scores: np.ndarray, labels: np.ndarray, active: np.ndarray,
 class ActiveEvaluation:
     name: str
     times: np.ndarray
-    auc: np.ndarray            # NaN = too few segments of a class still in contact
-    n_pos: np.ndarray          # intentional segments in contact at each t
-    n_neg: np.ndarray          # unintentional segments in contact at each t
+    auc: np.ndarray  # NaN = too few segments of a class still in contact
+    n_pos: np.ndarray  # intentional segments in contact at each t
+    n_neg: np.ndarray  # unintentional segments in contact at each t
     min_active: int = MIN_ACTIVE
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "times": self.times.tolist(),
-                "auc": [None if not np.isfinite(a) else float(a) for a in self.auc],
-                "n_pos": self.n_pos.astype(int).tolist(), "n_neg": self.n_neg.astype(int).tolist(),
-                "min_active": self.min_active}
+        return {
+            "name": self.name,
+            "times": self.times.tolist(),
+            "auc": [None if not np.isfinite(a) else float(a) for a in self.auc],
+            "n_pos": self.n_pos.astype(int).tolist(),
+            "n_neg": self.n_neg.astype(int).tolist(),
+            "min_active": self.min_active,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> ActiveEvaluation:
-        return cls(d["name"], np.array(d["times"], float),
-                   np.array([np.nan if a is None else a for a in d["auc"]], float),
-                   np.array(d["n_pos"]), np.array(d["n_neg"]), int(d.get("min_active", MIN_ACTIVE)))
+        return cls(
+            d["name"],
+            np.array(d["times"], float),
+            np.array([np.nan if a is None else a for a in d["auc"]], float),
+            np.array(d["n_pos"]),
+            np.array(d["n_neg"]),
+            int(d.get("min_active", MIN_ACTIVE)),
+        )
 
 
-def evaluate_active(name: str, scores: np.ndarray, labels: np.ndarray, times: np.ndarray,
-                    lengths: np.ndarray, min_active: int = MIN_ACTIVE) -> ActiveEvaluation:
+def evaluate_active(
+    name: str,
+    scores: np.ndarray,
+    labels: np.ndarray,
+    times: np.ndarray,
+    lengths: np.ndarray,
+    min_active: int = MIN_ACTIVE,
+) -> ActiveEvaluation:
     times = np.asarray(times, dtype=float)
     auc, n_pos, n_neg = active_auc(scores, labels, active_mask(lengths, times), min_active)
     return ActiveEvaluation(name, times, auc, n_pos, n_neg, min_active)

@@ -13,6 +13,7 @@ resamples.  Figures per classifier (models.evaluation.trigger / .active):
     auc_gain        auc[0.25 s] − auc[0.1 s] (later ROC times have too few unintentional contacts left)
 and per ordered pair (a, b): d_tmin[level] = tmin_a − tmin_b, d_auc[t] = auc_a − auc_b.
 """
+
 from __future__ import annotations
 
 import warnings
@@ -30,8 +31,13 @@ from models.evaluation.trigger import running_max, trigger_figures
 B_DEFAULT = 1000
 
 
-def cluster_bootstrap(statistic: Callable[[np.ndarray], np.ndarray], clusters: Sequence | np.ndarray, n_resamples: int = B_DEFAULT,
-                      seed: int = 0, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def cluster_bootstrap(
+    statistic: Callable[[np.ndarray], np.ndarray],
+    clusters: Sequence | np.ndarray,
+    n_resamples: int = B_DEFAULT,
+    seed: int = 0,
+    confidence: float = 0.95,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(point, lo, hi) of `statistic(segment indices)` by resampling whole clusters (percentile interval).
     Pass one cluster per segment (np.arange(n)) for the ordinary segment bootstrap."""
     _, inv = np.unique(np.asarray(clusters), return_inverse=True)
@@ -41,22 +47,30 @@ def cluster_bootstrap(statistic: Callable[[np.ndarray], np.ndarray], clusters: S
         return statistic(np.concatenate([members[int(c)] for c in ids]))
 
     point = np.asarray(statistic(np.arange(len(inv))), dtype=float)
-    with warnings.catch_warnings():    # degenerate or NaN figures ("too few") give NaN bounds, not errors
+    with warnings.catch_warnings():  # degenerate or NaN figures ("too few") give NaN bounds, not errors
         warnings.simplefilter("ignore")
-        res = bootstrap((np.arange(len(members)),), stat, vectorized=False, n_resamples=int(n_resamples),
-                        method="percentile", confidence_level=confidence, random_state=np.random.default_rng(seed))
+        res = bootstrap(
+            (np.arange(len(members)),),
+            stat,
+            vectorized=False,
+            n_resamples=int(n_resamples),
+            method="percentile",
+            confidence_level=confidence,
+            random_state=np.random.default_rng(seed),
+        )
     return point, np.asarray(res.confidence_interval.low, float), np.asarray(res.confidence_interval.high, float)
 
 
 @dataclass
 class EvaluationSet:
     """All classifiers' scores on one validation set, prepared for fast resampling."""
+
     names: list[str]
-    scores: list[np.ndarray]          # (n, n_t) each
-    labels: np.ndarray                # (n,) ±1
-    lengths: np.ndarray               # (n,) samples
-    penetration: np.ndarray           # (n, n_t) m
-    subjects: np.ndarray              # (n,) cluster ids
+    scores: list[np.ndarray]  # (n, n_t) each
+    labels: np.ndarray  # (n,) ±1
+    lengths: np.ndarray  # (n,) samples
+    penetration: np.ndarray  # (n, n_t) m
+    subjects: np.ndarray  # (n,) cluster ids
     times: np.ndarray
     levels: tuple[float, ...] = SP_LEVELS
     roc_times: tuple[float, ...] = ROC_TIMES
@@ -73,9 +87,13 @@ class EvaluationSet:
 
     def keys(self) -> list[tuple]:
         """What each entry of `figures` is: (classifier or "a|b", figure, level or time or None)."""
-        per = [("tmin", lv) for lv in self.levels] + [("latency", lv) for lv in self.levels] \
-            + [("false_alarm", lv) for lv in self.levels] + [("auc", t) for t in self.roc_times] \
+        per = (
+            [("tmin", lv) for lv in self.levels]
+            + [("latency", lv) for lv in self.levels]
+            + [("false_alarm", lv) for lv in self.levels]
+            + [("auc", t) for t in self.roc_times]
             + [("auc_gain", None)]
+        )
         out = [(n, f, x) for n in self.names for f, x in per]
         for a, b in combinations(self.names, 2):
             out += [(f"{a}|{b}", "d_tmin", lv) for lv in self.levels]
@@ -98,8 +116,11 @@ class EvaluationSet:
             m = act[:, j]
             if (m & pos).sum() >= self.min_active and (m & ~pos).sum() >= self.min_active:
                 auc[i] = auc_over_time(s[m, j], lab[m])[0]
-        gain = auc[self.roc_times.index(0.25)] - auc[self.roc_times.index(0.1)] \
-            if 0.25 in self.roc_times and 0.1 in self.roc_times else np.nan
+        gain = (
+            auc[self.roc_times.index(0.25)] - auc[self.roc_times.index(0.1)]
+            if 0.25 in self.roc_times and 0.1 in self.roc_times
+            else np.nan
+        )
         return np.r_[tmin, lat, f["false_alarm"], auc, gain]
 
     def figures(self, idx: np.ndarray) -> np.ndarray:
@@ -107,7 +128,7 @@ class EvaluationSet:
         L, T = len(self.levels), len(self.roc_times)
         diffs = []
         for a, b in combinations(range(len(self.names)), 2):
-            diffs += [per[a][:L] - per[b][:L], per[a][3 * L:3 * L + T] - per[b][3 * L:3 * L + T]]
+            diffs += [per[a][:L] - per[b][:L], per[a][3 * L : 3 * L + T] - per[b][3 * L : 3 * L + T]]
         return np.concatenate(per + diffs)
 
 
@@ -115,6 +136,8 @@ def bootstrap_set(es: EvaluationSet, n_resamples: int = B_DEFAULT, seed: int = 0
     """Every figure of `es` with its cluster-bootstrap (over subjects) 95 % interval, as JSON rows
     {"who", "figure", "at", "value", "lo", "hi"}."""
     point, lo, hi = cluster_bootstrap(es.figures, es.subjects, n_resamples, seed)
-    f = lambda x: None if not np.isfinite(x) else float(x)   # noqa: E731
-    return [{"who": w, "figure": fig, "at": at, "value": f(p), "lo": f(a), "hi": f(b)}
-            for (w, fig, at), p, a, b in zip(es.keys(), point, lo, hi)]
+    f = lambda x: None if not np.isfinite(x) else float(x)  # noqa: E731
+    return [
+        {"who": w, "figure": fig, "at": at, "value": f(p), "lo": f(a), "hi": f(b)}
+        for (w, fig, at), p, a, b in zip(es.keys(), point, lo, hi)
+    ]

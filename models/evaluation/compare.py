@@ -8,11 +8,12 @@ every classifier that does not beat both baselines is flagged.  "A higher Sp del
 by construction (Γ grows with the Sp level, so Se(t) can only fall) and is reported as such, not as a
 finding.
 """
+
 from __future__ import annotations
 
 from itertools import combinations
 
-BASELINES = ("baseline", "contact time")          # display names of the two trivial references
+BASELINES = ("baseline", "contact time")  # display names of the two trivial references
 HEADLINE_LEVEL = 0.9
 
 
@@ -55,12 +56,32 @@ def paired_comparisons(rows: list[dict], names: list[str], levels, roc_times) ->
     for a, b in combinations(names, 2):
         for lv in levels:
             r, _ = _diff(ix, a, b, "d_tmin", lv)
-            out.append({"a": a, "b": b, "figure": "t_min", "at": lv, "value": r and r["value"],
-                        "lo": r and r["lo"], "hi": r and r["hi"], "verdict": verdict_tmin(ix, a, b, lv)})
+            out.append(
+                {
+                    "a": a,
+                    "b": b,
+                    "figure": "t_min",
+                    "at": lv,
+                    "value": r and r["value"],
+                    "lo": r and r["lo"],
+                    "hi": r and r["hi"],
+                    "verdict": verdict_tmin(ix, a, b, lv),
+                }
+            )
         for t in roc_times:
             r, _ = _diff(ix, a, b, "d_auc", t)
-            out.append({"a": a, "b": b, "figure": "AUC", "at": t, "value": r and r["value"],
-                        "lo": r and r["lo"], "hi": r and r["hi"], "verdict": verdict_auc(ix, a, b, t)})
+            out.append(
+                {
+                    "a": a,
+                    "b": b,
+                    "figure": "AUC",
+                    "at": t,
+                    "value": r and r["value"],
+                    "lo": r and r["lo"],
+                    "hi": r and r["hi"],
+                    "verdict": verdict_auc(ix, a, b, t),
+                }
+            )
     return out
 
 
@@ -72,8 +93,14 @@ def baseline_flags(rows: list[dict], names: list[str], level: float = HEADLINE_L
         if n in BASELINES:
             continue
         v = {b: verdict_tmin(ix, n, b, level) for b in present}
-        out.append({"classifier": n, "sp_level": level, "against": v,
-                    "flagged": not present or any(x != "faster" for x in v.values())})
+        out.append(
+            {
+                "classifier": n,
+                "sp_level": level,
+                "against": v,
+                "flagged": not present or any(x != "faster" for x in v.values()),
+            }
+        )
     return out
 
 
@@ -83,22 +110,49 @@ def findings(rows: list[dict], names: list[str], level: float = HEADLINE_LEVEL) 
     for n in names:
         r = ix.get((n, "auc_gain", None))
         s = side(r["lo"], r["hi"]) if r else 0
-        out.append({"finding": f"{n}: AUC grows with time (active AUC 0.25 s − 0.1 s > 0)",
-                    "value": r and r["value"], "lo": r and r["lo"], "hi": r and r["hi"],
-                    "status": {1: "holds", -1: "fails", 0: "undecided"}[s]})
+        out.append(
+            {
+                "finding": f"{n}: AUC grows with time (active AUC 0.25 s − 0.1 s > 0)",
+                "value": r and r["value"],
+                "lo": r and r["lo"],
+                "hi": r and r["hi"],
+                "status": {1: "holds", -1: "fails", 0: "undecided"}[s],
+            }
+        )
     for n in names:
-        out.append({"finding": f"{n}: a higher Sp delays the profile", "value": None, "lo": None, "hi": None,
-                    "status": "by construction"})
+        out.append(
+            {
+                "finding": f"{n}: a higher Sp delays the profile",
+                "value": None,
+                "lo": None,
+                "hi": None,
+                "status": "by construction",
+            }
+        )
     if all(n in names for n in ("StNN", "HMM", "SpNN")):
         v = [verdict_tmin(ix, "StNN", "HMM", level), verdict_tmin(ix, "HMM", "SpNN", level)]
         status = "holds" if v == ["faster", "faster"] else ("fails" if "slower" in v else "undecided")
-        out.append({"finding": f"fastest at Sp {100 * level:g} %: StNN, then HMM, then SpNN (thesis)",
-                    "value": None, "lo": None, "hi": None, "status": status,
-                    "detail": f"StNN vs HMM {v[0]}, HMM vs SpNN {v[1]}"})
+        out.append(
+            {
+                "finding": f"fastest at Sp {100 * level:g} %: StNN, then HMM, then SpNN (thesis)",
+                "value": None,
+                "lo": None,
+                "hi": None,
+                "status": status,
+                "detail": f"StNN vs HMM {v[0]}, HMM vs SpNN {v[1]}",
+            }
+        )
     for f in baseline_flags(rows, names, level):
-        out.append({"finding": f"{f['classifier']} beats both trivial baselines (t_min at Sp {100 * level:g} %)",
-                    "value": None, "lo": None, "hi": None,
-                    "status": "fails" if f["flagged"] and "slower" in f["against"].values()
-                    else ("holds" if not f["flagged"] else "undecided"),
-                    "detail": ", ".join(f"vs {b}: {x}" for b, x in f["against"].items())})
+        out.append(
+            {
+                "finding": f"{f['classifier']} beats both trivial baselines (t_min at Sp {100 * level:g} %)",
+                "value": None,
+                "lo": None,
+                "hi": None,
+                "status": "fails"
+                if f["flagged"] and "slower" in f["against"].values()
+                else ("holds" if not f["flagged"] else "undecided"),
+                "detail": ", ".join(f"vs {b}: {x}" for b, x in f["against"].items()),
+            }
+        )
     return out

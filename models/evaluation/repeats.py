@@ -10,6 +10,7 @@ t-interval of that mean (scipy.stats.t), with the number of repeats it rests on.
 A classifier spec is a registry name with an optional net mode, "stnn" or "stnn:prefixes"; its display name
 is the thesis's spelling with the mode in brackets when one is given.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -59,8 +60,9 @@ def split(segments: Sequence, kind: str, method: str, seed: int) -> tuple[list, 
     return ds.select(segments)
 
 
-def evaluation_set(names: list[str], scores: list[np.ndarray], validation: Sequence,
-                   times: np.ndarray) -> EvaluationSet:
+def evaluation_set(
+    names: list[str], scores: list[np.ndarray], validation: Sequence, times: np.ndarray
+) -> EvaluationSet:
     labels = np.array([s.label for s in validation])
     lengths = np.array([s.n for s in validation])
     pen = np.vstack([penetration_at_times(s.penetration, times) for s in validation])
@@ -72,17 +74,27 @@ def curves(es: EvaluationSet) -> dict:
     out = {}
     for n, s in zip(es.names, es.scores):
         tr = evaluate_trigger(n, s, es.labels, es.times, es.lengths, es.penetration, es.levels)
-        out[n] = {"auc_thesis": auc_over_time(s, es.labels).tolist(),
-                  "auc_active": evaluate_active(n, s, es.labels, es.times, es.lengths).auc.tolist(),
-                  "se_trigger": tr.sensitivity.tolist(),
-                  "latency_p90": np.minimum(tr.latency_p90, es.censor_t).tolist(),
-                  "penetration": [np.nan if p is None else p for p in tr.penetration]}
+        out[n] = {
+            "auc_thesis": auc_over_time(s, es.labels).tolist(),
+            "auc_active": evaluate_active(n, s, es.labels, es.times, es.lengths).auc.tolist(),
+            "se_trigger": tr.sensitivity.tolist(),
+            "latency_p90": np.minimum(tr.latency_p90, es.censor_t).tolist(),
+            "penetration": [np.nan if p is None else p for p in tr.penetration],
+        }
     return out
 
 
-def run_repeat(segments: Sequence, kind: str, method: str, seed: int, specs: Sequence[str],
-               default_mode: str = DEFAULT_MODE, times: np.ndarray | None = None, n_boot: int = 0,
-               boot_seed: int = 0) -> dict:
+def run_repeat(
+    segments: Sequence,
+    kind: str,
+    method: str,
+    seed: int,
+    specs: Sequence[str],
+    default_mode: str = DEFAULT_MODE,
+    times: np.ndarray | None = None,
+    n_boot: int = 0,
+    boot_seed: int = 0,
+) -> dict:
     """One repeat for one task kind; `n_boot` > 0 adds the cluster bootstrap of this split."""
     times = default_times() if times is None else np.asarray(times, float)
     segs = [s for s in segments if s.task_kind == kind]
@@ -97,18 +109,30 @@ def run_repeat(segments: Sequence, kind: str, method: str, seed: int, specs: Seq
         scores.append(score_matrix(model, validation, times))
     es = evaluation_set(names, scores, validation, times)
     idx = np.arange(len(validation))
-    out = {"kind": kind, "method": method, "seed": seed, "init_seed": seed, "names": names,
-           "keys": [list(k) for k in es.keys()], "point": es.figures(idx).tolist(), "curves": curves(es),
-           "times": times.tolist(), "n_train": len(train), "n_validation": len(validation),
-           "n_pos": int((labels == 1).sum()), "n_neg": int((labels == -1).sum()),
-           "survival_active": active_mask(es.lengths, times).mean(axis=0).tolist()}
+    out = {
+        "kind": kind,
+        "method": method,
+        "seed": seed,
+        "init_seed": seed,
+        "names": names,
+        "keys": [list(k) for k in es.keys()],
+        "point": es.figures(idx).tolist(),
+        "curves": curves(es),
+        "times": times.tolist(),
+        "n_train": len(train),
+        "n_validation": len(validation),
+        "n_pos": int((labels == 1).sum()),
+        "n_neg": int((labels == -1).sum()),
+        "survival_active": active_mask(es.lengths, times).mean(axis=0).tolist(),
+    }
     if n_boot:
-        out["bootstrap"] = {"B": int(n_boot), "seed": int(boot_seed),
-                            "rows": bootstrap_set(es, n_boot, boot_seed)}
+        out["bootstrap"] = {"B": int(n_boot), "seed": int(boot_seed), "rows": bootstrap_set(es, n_boot, boot_seed)}
     return out
 
 
-def mean_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def mean_interval(
+    values: np.ndarray, confidence: float = 0.95
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per column of values (repeats × figures): (mean, lo, hi, n) — t-interval of the mean over the finite
     repeats (lo = hi = mean with one repeat; NaN with none)."""
     v = np.asarray(values, float)
@@ -117,7 +141,9 @@ def mean_interval(values: np.ndarray, confidence: float = 0.95) -> tuple[np.ndar
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = np.where(n > 0, np.nansum(np.where(ok, v, 0), axis=0) / np.maximum(n, 1), np.nan)
         sd = np.sqrt(np.nansum(np.where(ok, (v - mean) ** 2, 0), axis=0) / np.maximum(n - 1, 1))
-        half = np.where(n > 1, stats.t.ppf(0.5 + confidence / 2, np.maximum(n - 1, 1)) * sd / np.sqrt(np.maximum(n, 1)), 0.0)
+        half = np.where(
+            n > 1, stats.t.ppf(0.5 + confidence / 2, np.maximum(n - 1, 1)) * sd / np.sqrt(np.maximum(n, 1)), 0.0
+        )
     return mean, mean - half, mean + half, n
 
 
@@ -129,9 +155,11 @@ def aggregate(results: list[dict]) -> dict:
         return {"n_repeats": 0, "rows": [], "curves": {}}
     keys = [tuple(k) for k in done[0]["keys"]]
     mean, lo, hi, n = mean_interval(np.array([r["point"] for r in done]))
-    f = lambda x: None if not np.isfinite(x) else float(x)   # noqa: E731
-    rows = [{"who": w, "figure": fig, "at": at, "value": f(m), "lo": f(a), "hi": f(b), "n": int(k)}
-            for (w, fig, at), m, a, b, k in zip(keys, mean, lo, hi, n)]
+    f = lambda x: None if not np.isfinite(x) else float(x)  # noqa: E731
+    rows = [
+        {"who": w, "figure": fig, "at": at, "value": f(m), "lo": f(a), "hi": f(b), "n": int(k)}
+        for (w, fig, at), m, a, b, k in zip(keys, mean, lo, hi, n)
+    ]
     cur: dict[str, dict] = {}
     for name in done[0]["curves"]:
         cur[name] = {}
@@ -139,6 +167,12 @@ def aggregate(results: list[dict]) -> dict:
             m, a, b, _ = mean_interval(np.array([np.asarray(r["curves"][name][c], float).ravel() for r in done]))
             shape = np.asarray(done[0]["curves"][name][c]).shape
             cur[name][c] = {k: np.round(v.reshape(shape), 6).tolist() for k, v in (("mean", m), ("lo", a), ("hi", b))}
-    return {"n_repeats": len(done), "seeds": [r["seed"] for r in done], "rows": rows, "curves": cur,
-            "names": done[0]["names"], "times": done[0]["times"],
-            "skipped": [r["seed"] for r in results if "point" not in r]}
+    return {
+        "n_repeats": len(done),
+        "seeds": [r["seed"] for r in done],
+        "rows": rows,
+        "curves": cur,
+        "names": done[0]["names"],
+        "times": done[0]["times"],
+        "skipped": [r["seed"] for r in results if "point" not in r],
+    }

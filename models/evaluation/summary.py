@@ -1,4 +1,5 @@
 """One validation set in all three conventions, with intervals: the `analysis` of a report's task section."""
+
 from __future__ import annotations
 
 from models.evaluation.active import evaluate_active, survival
@@ -13,12 +14,19 @@ def analyse_set(es: EvaluationSet, n_boot: int = B_DEFAULT, boot_seed: int = 0) 
     from models.evaluation import CONVENTIONS
 
     rows = bootstrap_set(es, n_boot, boot_seed) if n_boot else []
-    return {"conventions": CONVENTIONS, "survival": survival(es.lengths, es.labels, es.times),
-            "active": [evaluate_active(n, s, es.labels, es.times, es.lengths, es.min_active).to_dict()
-                       for n, s in zip(es.names, es.scores)],
-            "trigger": [evaluate_trigger(n, s, es.labels, es.times, es.lengths, es.penetration, es.levels).to_dict()
-                        for n, s in zip(es.names, es.scores)],
-            "bootstrap": {"B": int(n_boot), "seed": int(boot_seed), "clusters": "subjects", "rows": rows},
-            "comparisons": paired_comparisons(rows, es.names, es.levels, es.roc_times) if rows else [],
-            "flags": baseline_flags(rows, es.names) if rows else [],
-            "findings": findings(rows, es.names) if rows else []}
+    return {
+        "conventions": CONVENTIONS,
+        "survival": survival(es.lengths, es.labels, es.times),
+        "active": [
+            evaluate_active(n, s, es.labels, es.times, es.lengths, es.min_active).to_dict()
+            for n, s in zip(es.names, es.scores)
+        ],
+        "trigger": [
+            evaluate_trigger(n, s, es.labels, es.times, es.lengths, es.penetration, es.levels).to_dict()
+            for n, s in zip(es.names, es.scores)
+        ],
+        "bootstrap": {"B": int(n_boot), "seed": int(boot_seed), "clusters": "subjects", "rows": rows},
+        "comparisons": paired_comparisons(rows, es.names, es.levels, es.roc_times) if rows else [],
+        "flags": baseline_flags(rows, es.names) if rows else [],
+        "findings": findings(rows, es.names) if rows else [],
+    }

@@ -17,6 +17,7 @@ points and thresholds of ``sklearn.metrics.roc_curve(drop_intermediate=False)``,
 the threshold search.  The AUC at every time at once is the Mann–Whitney statistic from scipy's mid-ranks,
 equal to the trapezoidal area under that curve.  Penetration at t after a segment ended counts as 0.
 """
+
 from __future__ import annotations
 
 import math
@@ -85,8 +86,7 @@ def auc_over_time(scores: np.ndarray, labels: np.ndarray) -> np.ndarray:
     return (ranks[pos].sum(axis=0) - n_pos * (n_pos + 1) / 2.0) / (n_pos * n_neg)
 
 
-def specificity_thresholds(scores: np.ndarray, labels: np.ndarray,
-                           levels: Sequence[float] = SP_LEVELS) -> np.ndarray:
+def specificity_thresholds(scores: np.ndarray, labels: np.ndarray, levels: Sequence[float] = SP_LEVELS) -> np.ndarray:
     """Γ[level, t]: the lowest threshold with Sp(t) ≥ level under "intentional iff score > Γ"."""
     s, pos = _check(scores, labels)
     neg_sorted = np.sort(s[~pos], axis=0)
@@ -114,8 +114,9 @@ def confusion_at(scores_t: np.ndarray, labels: np.ndarray, threshold: float) -> 
     """Confusion matrix [[TN, FP], [FN, TP]] (rows truth −1/+1, columns decision −1/+1) at one time."""
     s, pos = _check(scores_t, labels)
     called = s[:, 0] > threshold
-    return np.array([[np.sum(~pos & ~called), np.sum(~pos & called)],
-                     [np.sum(pos & ~called), np.sum(pos & called)]], dtype=int)
+    return np.array(
+        [[np.sum(~pos & ~called), np.sum(~pos & called)], [np.sum(pos & ~called), np.sum(pos & called)]], dtype=int
+    )
 
 
 def penetration_at_times(penetration: np.ndarray, times: np.ndarray, fs: float = FS) -> np.ndarray:
@@ -131,13 +132,14 @@ def penetration_at_times(penetration: np.ndarray, times: np.ndarray, fs: float =
 @dataclass
 class TminRow:
     """One row of Tables 3.2–3.8."""
+
     sp_level: float
-    reached: bool            # Se(t) > 90 % somewhere on the grid
-    t: float                 # t_min (s) if reached, else the first time of the asymptotic (maximum) Se
-    se: float                # Se at t
-    penetration: float       # mean penetration (m) of intentional segments at t
+    reached: bool  # Se(t) > 90 % somewhere on the grid
+    t: float  # t_min (s) if reached, else the first time of the asymptotic (maximum) Se
+    se: float  # Se at t
+    penetration: float  # mean penetration (m) of intentional segments at t
     before_atp: bool | None  # t < ATP (rising phase); None when ATP unknown
-    marked: bool             # the thesis's *: not reached, or reached only after the peak
+    marked: bool  # the thesis's *: not reached, or reached only after the peak
 
     def label(self) -> str:
         star = "*" if self.marked else ""
@@ -145,9 +147,14 @@ class TminRow:
         return f"{self.t:.3f}{star}{extra}"
 
 
-def tmin_rows(times: np.ndarray, sensitivity: np.ndarray, mean_pen_pos: np.ndarray,
-              levels: Sequence[float] = SP_LEVELS, atp: float | None = None,
-              target: float = SE_TARGET) -> list[TminRow]:
+def tmin_rows(
+    times: np.ndarray,
+    sensitivity: np.ndarray,
+    mean_pen_pos: np.ndarray,
+    levels: Sequence[float] = SP_LEVELS,
+    atp: float | None = None,
+    target: float = SE_TARGET,
+) -> list[TminRow]:
     rows = []
     for i, level in enumerate(levels):
         se = sensitivity[i]
@@ -155,26 +162,36 @@ def tmin_rows(times: np.ndarray, sensitivity: np.ndarray, mean_pen_pos: np.ndarr
         reached = hit.size > 0
         j = int(hit[0]) if reached else int(np.argmax(se))
         before = None if atp is None else bool(times[j] < atp)
-        rows.append(TminRow(float(level), reached, float(times[j]), float(se[j]), float(mean_pen_pos[j]),
-                            before, (not reached) or before is False))
+        rows.append(
+            TminRow(
+                float(level),
+                reached,
+                float(times[j]),
+                float(se[j]),
+                float(mean_pen_pos[j]),
+                before,
+                (not reached) or before is False,
+            )
+        )
     return rows
 
 
 @dataclass
 class ClassifierEvaluation:
     """Everything the reports need for one classifier on one validation set."""
+
     name: str
-    times: np.ndarray                  # (n_t,) s
-    auc: np.ndarray                    # (n_t,)
+    times: np.ndarray  # (n_t,) s
+    auc: np.ndarray  # (n_t,)
     levels: tuple[float, ...]
-    thresholds: np.ndarray             # (n_levels, n_t)
-    sensitivity: np.ndarray            # (n_levels, n_t)
-    specificity: np.ndarray            # (n_levels, n_t) achieved (≥ level)
+    thresholds: np.ndarray  # (n_levels, n_t)
+    sensitivity: np.ndarray  # (n_levels, n_t)
+    specificity: np.ndarray  # (n_levels, n_t) achieved (≥ level)
     tmin: list[TminRow]
-    roc: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]]   # t → (fpr, tpr, thresholds)
+    roc: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]]  # t → (fpr, tpr, thresholds)
     n_pos: int
     n_neg: int
-    mean_penetration_pos: np.ndarray   # (n_t,) m
+    mean_penetration_pos: np.ndarray  # (n_t,) m
     extra: dict = field(default_factory=dict)
 
     def confusion(self, scores: np.ndarray, labels: np.ndarray, t: float, threshold: float) -> np.ndarray:
@@ -182,30 +199,67 @@ class ClassifierEvaluation:
         return confusion_at(scores[:, j], labels, threshold)
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "times": self.times.tolist(), "auc": self.auc.tolist(),
-                "levels": list(self.levels), "thresholds": self.thresholds.tolist(),
-                "sensitivity": self.sensitivity.tolist(), "specificity": self.specificity.tolist(),
-                "tmin": [asdict(r) for r in self.tmin],
-                "roc": [{"t": t, "fpr": f.tolist(), "tpr": p.tolist(),
-                         "thresholds": [None if not np.isfinite(x) else float(x) for x in th]}
-                        for t, (f, p, th) in self.roc.items()],
-                "n_pos": self.n_pos, "n_neg": self.n_neg,
-                "mean_penetration_pos": self.mean_penetration_pos.tolist(), "extra": self.extra}
+        return {
+            "name": self.name,
+            "times": self.times.tolist(),
+            "auc": self.auc.tolist(),
+            "levels": list(self.levels),
+            "thresholds": self.thresholds.tolist(),
+            "sensitivity": self.sensitivity.tolist(),
+            "specificity": self.specificity.tolist(),
+            "tmin": [asdict(r) for r in self.tmin],
+            "roc": [
+                {
+                    "t": t,
+                    "fpr": f.tolist(),
+                    "tpr": p.tolist(),
+                    "thresholds": [None if not np.isfinite(x) else float(x) for x in th],
+                }
+                for t, (f, p, th) in self.roc.items()
+            ],
+            "n_pos": self.n_pos,
+            "n_neg": self.n_neg,
+            "mean_penetration_pos": self.mean_penetration_pos.tolist(),
+            "extra": self.extra,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> ClassifierEvaluation:
-        roc = {float(r["t"]): (np.array(r["fpr"]), np.array(r["tpr"]),
-                               np.array([np.inf if x is None else x for x in r["thresholds"]]))
-               for r in d["roc"]}
-        return cls(d["name"], np.array(d["times"]), np.array(d["auc"]), tuple(d["levels"]),
-                   np.array(d["thresholds"]), np.array(d["sensitivity"]), np.array(d["specificity"]),
-                   [TminRow(**r) for r in d["tmin"]], roc, int(d["n_pos"]), int(d["n_neg"]),
-                   np.array(d["mean_penetration_pos"]), dict(d.get("extra", {})))
+        roc = {
+            float(r["t"]): (
+                np.array(r["fpr"]),
+                np.array(r["tpr"]),
+                np.array([np.inf if x is None else x for x in r["thresholds"]]),
+            )
+            for r in d["roc"]
+        }
+        return cls(
+            d["name"],
+            np.array(d["times"]),
+            np.array(d["auc"]),
+            tuple(d["levels"]),
+            np.array(d["thresholds"]),
+            np.array(d["sensitivity"]),
+            np.array(d["specificity"]),
+            [TminRow(**r) for r in d["tmin"]],
+            roc,
+            int(d["n_pos"]),
+            int(d["n_neg"]),
+            np.array(d["mean_penetration_pos"]),
+            dict(d.get("extra", {})),
+        )
 
 
-def evaluate_scores(name: str, scores: np.ndarray, labels: np.ndarray, times: np.ndarray,
-                    penetration: np.ndarray, levels: Sequence[float] = SP_LEVELS,
-                    roc_times: Sequence[float] = ROC_TIMES, atp: float | None = None) -> ClassifierEvaluation:
+def evaluate_scores(
+    name: str,
+    scores: np.ndarray,
+    labels: np.ndarray,
+    times: np.ndarray,
+    penetration: np.ndarray,
+    levels: Sequence[float] = SP_LEVELS,
+    roc_times: Sequence[float] = ROC_TIMES,
+    atp: float | None = None,
+) -> ClassifierEvaluation:
     """Evaluate one classifier's score matrix. `penetration` is (n_segments, n_times) in m."""
     s, pos = _check(scores, labels)
     times = np.asarray(times, dtype=float)
@@ -222,9 +276,20 @@ def evaluate_scores(name: str, scores: np.ndarray, labels: np.ndarray, times: np
         j = int(np.argmin(np.abs(times - t)))
         if abs(times[j] - t) < 1e-6:
             roc[float(t)] = roc_curve_at(s[:, j], labels)
-    return ClassifierEvaluation(name, times, auc_over_time(s, labels), tuple(levels), thresholds, se, sp,
-                                tmin_rows(times, se, mean_pen, levels, atp), roc, int(pos.sum()),
-                                int((~pos).sum()), mean_pen)
+    return ClassifierEvaluation(
+        name,
+        times,
+        auc_over_time(s, labels),
+        tuple(levels),
+        thresholds,
+        se,
+        sp,
+        tmin_rows(times, se, mean_pen, levels, atp),
+        roc,
+        int(pos.sum()),
+        int((~pos).sum()),
+        mean_pen,
+    )
 
 
 def score_matrix(classifier, segments: Sequence, times: np.ndarray) -> np.ndarray:
@@ -232,8 +297,9 @@ def score_matrix(classifier, segments: Sequence, times: np.ndarray) -> np.ndarra
     return np.vstack([np.asarray(classifier.score_over_time(seg, times), dtype=float) for seg in segments])
 
 
-def evaluate_classifier(classifier, segments: Sequence, times: np.ndarray | None = None,
-                        atp: float | None = None, **kw) -> tuple[ClassifierEvaluation, np.ndarray]:
+def evaluate_classifier(
+    classifier, segments: Sequence, times: np.ndarray | None = None, atp: float | None = None, **kw
+) -> tuple[ClassifierEvaluation, np.ndarray]:
     """Score the validation `segments` with `classifier` and evaluate; returns (evaluation, scores).
     ATP defaults to that of the validation segments (models.segments.penetration_peaks)."""
     from models.segments import penetration_peaks
@@ -249,8 +315,13 @@ def evaluate_classifier(classifier, segments: Sequence, times: np.ndarray | None
     return evaluate_scores(display_name(classifier.name), scores, labels, times, pen, atp=atp, **kw), scores
 
 
-def confusion_entries(evaluation: ClassifierEvaluation, scores: np.ndarray, labels: np.ndarray,
-                      times: Sequence[float] = (0.5, 1.0), levels: Sequence[float] = (0.90, 0.99)) -> list[dict]:
+def confusion_entries(
+    evaluation: ClassifierEvaluation,
+    scores: np.ndarray,
+    labels: np.ndarray,
+    times: Sequence[float] = (0.5, 1.0),
+    levels: Sequence[float] = (0.90, 0.99),
+) -> list[dict]:
     """Confusion matrices at chosen times, each at the specificity-first threshold Γ(t) of chosen levels."""
     out = []
     for t in times:
@@ -258,7 +329,13 @@ def confusion_entries(evaluation: ClassifierEvaluation, scores: np.ndarray, labe
         for level in levels:
             i = int(np.argmin(np.abs(np.asarray(evaluation.levels) - level)))
             th = float(evaluation.thresholds[i, j])
-            out.append({"classifier": evaluation.name, "t": float(evaluation.times[j]),
-                        "sp_level": float(evaluation.levels[i]), "threshold": th,
-                        "matrix": confusion_at(scores[:, j], labels, th).tolist()})
+            out.append(
+                {
+                    "classifier": evaluation.name,
+                    "t": float(evaluation.times[j]),
+                    "sp_level": float(evaluation.levels[i]),
+                    "threshold": th,
+                    "matrix": confusion_at(scores[:, j], labels, th).tolist(),
+                }
+            )
     return out

@@ -12,6 +12,7 @@ each intentional segment (∞ if never flagged; median and p90 are the empirical
 so the median is the first t with Se(t) ≥ 50 %), Se(t) = share of intentional segments flagged by t,
 t_min = first t with Se(t) > 90 % (None if never), and the mean penetration of intentional segments then.
 """
+
 from __future__ import annotations
 
 import math
@@ -49,12 +50,12 @@ class TriggerEvaluation:
     name: str
     times: np.ndarray
     levels: tuple[float, ...]
-    thresholds: np.ndarray       # (L,) Γ per Sp level
-    false_alarm: np.ndarray      # (L,) share of unintentional segments ever flagged
-    latency: np.ndarray          # (L, N⁺) s, inf = never flagged during contact
-    sensitivity: np.ndarray      # (L, n_t) Se(t) cumulative
-    tmin: list                   # (L,) first t with Se(t) > 90 %, None if never
-    penetration: list            # (L,) mean penetration (m) of intentional segments at t_min, None if never
+    thresholds: np.ndarray  # (L,) Γ per Sp level
+    false_alarm: np.ndarray  # (L,) share of unintentional segments ever flagged
+    latency: np.ndarray  # (L, N⁺) s, inf = never flagged during contact
+    sensitivity: np.ndarray  # (L, n_t) Se(t) cumulative
+    tmin: list  # (L,) first t with Se(t) > 90 %, None if never
+    penetration: list  # (L,) mean penetration (m) of intentional segments at t_min, None if never
     n_pos: int
     n_neg: int
 
@@ -67,31 +68,54 @@ class TriggerEvaluation:
         return np.quantile(self.latency, 0.9, axis=1, method="inverted_cdf")
 
     def to_dict(self) -> dict:
-        fin = lambda a: [None if not np.isfinite(x) else float(x) for x in np.ravel(a)]   # noqa: E731
-        return {"name": self.name, "times": self.times.tolist(), "levels": list(self.levels),
-                "thresholds": fin(self.thresholds), "false_alarm": self.false_alarm.tolist(),
-                "latency": [fin(r) for r in self.latency], "sensitivity": self.sensitivity.tolist(),
-                "tmin": list(self.tmin), "penetration": list(self.penetration),
-                "latency_median": fin(self.latency_median), "latency_p90": fin(self.latency_p90),
-                "n_pos": self.n_pos, "n_neg": self.n_neg}
+        fin = lambda a: [None if not np.isfinite(x) else float(x) for x in np.ravel(a)]  # noqa: E731
+        return {
+            "name": self.name,
+            "times": self.times.tolist(),
+            "levels": list(self.levels),
+            "thresholds": fin(self.thresholds),
+            "false_alarm": self.false_alarm.tolist(),
+            "latency": [fin(r) for r in self.latency],
+            "sensitivity": self.sensitivity.tolist(),
+            "tmin": list(self.tmin),
+            "penetration": list(self.penetration),
+            "latency_median": fin(self.latency_median),
+            "latency_p90": fin(self.latency_p90),
+            "n_pos": self.n_pos,
+            "n_neg": self.n_neg,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> TriggerEvaluation:
-        arr = lambda a, fill: np.array([fill if x is None else x for x in a], float)   # noqa: E731
-        return cls(d["name"], np.array(d["times"], float), tuple(d["levels"]), arr(d["thresholds"], -np.inf),
-                   np.array(d["false_alarm"], float),
-                   np.array([arr(r, np.inf) for r in d["latency"]]).reshape(len(d["levels"]), -1),
-                   np.array(d["sensitivity"], float), list(d["tmin"]), list(d["penetration"]),
-                   int(d["n_pos"]), int(d["n_neg"]))
+        arr = lambda a, fill: np.array([fill if x is None else x for x in a], float)  # noqa: E731
+        return cls(
+            d["name"],
+            np.array(d["times"], float),
+            tuple(d["levels"]),
+            arr(d["thresholds"], -np.inf),
+            np.array(d["false_alarm"], float),
+            np.array([arr(r, np.inf) for r in d["latency"]]).reshape(len(d["levels"]), -1),
+            np.array(d["sensitivity"], float),
+            list(d["tmin"]),
+            list(d["penetration"]),
+            int(d["n_pos"]),
+            int(d["n_neg"]),
+        )
 
 
-def trigger_figures(r_pos: np.ndarray, neg_max: np.ndarray, times: np.ndarray, pen_pos: np.ndarray,
-                    levels: Sequence[float] = SP_LEVELS, target: float = SE_TARGET) -> dict:
+def trigger_figures(
+    r_pos: np.ndarray,
+    neg_max: np.ndarray,
+    times: np.ndarray,
+    pen_pos: np.ndarray,
+    levels: Sequence[float] = SP_LEVELS,
+    target: float = SE_TARGET,
+) -> dict:
     """The trigger figures from precomputed running maxima (fast: used inside the bootstrap)."""
     L = len(levels)
     th = np.array([event_threshold(neg_max, lv) for lv in levels])
     fa = (neg_max[None, :] > th[:, None]).mean(axis=1)
-    flagged = r_pos[None, :, :] > th[:, None, None]                  # (L, N⁺, n_t)
+    flagged = r_pos[None, :, :] > th[:, None, None]  # (L, N⁺, n_t)
     se = flagged.mean(axis=1)
     first = np.stack([first_index(flagged[i]) for i in range(L)]) if r_pos.shape[0] else np.zeros((L, 0), int)
     latency = np.where(first >= 0, times[np.clip(first, 0, None)], np.inf)
@@ -100,13 +124,25 @@ def trigger_figures(r_pos: np.ndarray, neg_max: np.ndarray, times: np.ndarray, p
         hit = np.flatnonzero(se[i] > target)
         tmin.append(float(times[hit[0]]) if hit.size else None)
         pen.append(float(pen_pos[:, hit[0]].mean()) if hit.size else None)
-    return {"thresholds": th, "false_alarm": fa, "latency": latency, "sensitivity": se, "tmin": tmin,
-            "penetration": pen}
+    return {
+        "thresholds": th,
+        "false_alarm": fa,
+        "latency": latency,
+        "sensitivity": se,
+        "tmin": tmin,
+        "penetration": pen,
+    }
 
 
-def evaluate_trigger(name: str, scores: np.ndarray, labels: np.ndarray, times: np.ndarray,
-                     lengths: np.ndarray, penetration: np.ndarray,
-                     levels: Sequence[float] = SP_LEVELS) -> TriggerEvaluation:
+def evaluate_trigger(
+    name: str,
+    scores: np.ndarray,
+    labels: np.ndarray,
+    times: np.ndarray,
+    lengths: np.ndarray,
+    penetration: np.ndarray,
+    levels: Sequence[float] = SP_LEVELS,
+) -> TriggerEvaluation:
     """Trigger evaluation of one score matrix (n_segments, n_times); `lengths` in samples."""
     times = np.asarray(times, dtype=float)
     s = np.asarray(scores, dtype=float)
@@ -117,5 +153,16 @@ def evaluate_trigger(name: str, scores: np.ndarray, labels: np.ndarray, times: n
         raise ValueError("labels: both intentional (+1) and unintentional (-1) segments are needed")
     r = running_max(s, active_mask(lengths, times))
     f = trigger_figures(r[pos], r[~pos, -1], times, np.asarray(penetration, float)[pos], levels)
-    return TriggerEvaluation(name, times, tuple(levels), f["thresholds"], f["false_alarm"], f["latency"],
-                             f["sensitivity"], f["tmin"], f["penetration"], int(pos.sum()), int((~pos).sum()))
+    return TriggerEvaluation(
+        name,
+        times,
+        tuple(levels),
+        f["thresholds"],
+        f["false_alarm"],
+        f["latency"],
+        f["sensitivity"],
+        f["tmin"],
+        f["penetration"],
+        int(pos.sum()),
+        int((~pos).sum()),
+    )

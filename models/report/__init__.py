@@ -1,12 +1,13 @@
 """Report assembly: `write_report(study, folder)` writes
 
-    index.html        interactive plotly figures (plotly.min.js copied beside it — no CDN) and all tables
-    report.pdf        the same figures and tables on uniform A4 landscape pages (models.report.pdf)
-    csv/<key>.csv     every table (numeric columns) and every curve
-    study.json        the study data (rebuild the report with `Study.from_dict`)
-    reproducibility.json  the raw reproducibility record (the HTML shows it as tables)
-    report.zip        all of the above
+index.html        interactive plotly figures (plotly.min.js copied beside it — no CDN) and all tables
+report.pdf        the same figures and tables on uniform A4 landscape pages (models.report.pdf)
+csv/<key>.csv     every table (numeric columns) and every curve
+study.json        the study data (rebuild the report with `Study.from_dict`)
+reproducibility.json  the raw reproducibility record (the HTML shows it as tables)
+report.zip        all of the above
 """
+
 from __future__ import annotations
 
 import json
@@ -22,8 +23,18 @@ from models.report.repro import SECTION as REPRO_SECTION
 from models.report.study import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions
 from models.report.tables import Table, all_tables, curve_tables, headline_table
 
-__all__ = ["write_report", "ReportFiles", "Study", "TaskStudy", "ExampleTrial", "ScoreTrace",
-           "library_versions", "headline_table", "section_ids", "Table"]
+__all__ = [
+    "write_report",
+    "ReportFiles",
+    "Study",
+    "TaskStudy",
+    "ExampleTrial",
+    "ScoreTrace",
+    "library_versions",
+    "headline_table",
+    "section_ids",
+    "Table",
+]
 
 PLOTLY_JS = "plotly.min.js"
 
@@ -36,12 +47,18 @@ class ReportFiles:
     zip: Path
     csv: list[Path]
     pdf_pages: int
-    headline: Path | None = None        # headline.json, when the analysis had repeats
+    headline: Path | None = None  # headline.json, when the analysis had repeats
 
     def to_dict(self) -> dict:
-        return {"folder": str(self.folder), "html": str(self.html), "pdf": str(self.pdf), "zip": str(self.zip),
-                "csv": [p.name for p in self.csv], "pdf_pages": self.pdf_pages,
-                **({"headline": str(self.headline)} if self.headline else {})}
+        return {
+            "folder": str(self.folder),
+            "html": str(self.html),
+            "pdf": str(self.pdf),
+            "zip": str(self.zip),
+            "csv": [p.name for p in self.csv],
+            "pdf_pages": self.pdf_pages,
+            **({"headline": str(self.headline)} if self.headline else {}),
+        }
 
 
 def _write_plotly_js(folder: Path) -> Path:
@@ -62,8 +79,9 @@ def _write_pdf(study: Study, tables: list[Table], figures, path: Path) -> int:
     pages = table_pages(by_section.get("headline", []), study.title)
     for task in study.tasks:
         k = task.task_kind
-        pages += table_pages([t for s in ("dataset", "app", "labeller") for t in by_section.get(f"{k}-{s}", [])],
-                             task.title)
+        pages += table_pages(
+            [t for s in ("dataset", "app", "labeller") for t in by_section.get(f"{k}-{s}", [])], task.title
+        )
         pages += [to_matplotlib(f) for f in figures if f.section.startswith(k + "-")]
         for s in ("conventions", "trigger", "active", "tmin", "roc", "confusion", "comparisons", "findings"):
             if by_section.get(f"{k}-{s}"):
@@ -77,7 +95,7 @@ def write_report(study: Study, folder: str | Path) -> ReportFiles:
     folder = Path(folder)
     (folder / "csv").mkdir(parents=True, exist_ok=True)
     tables, curves, figures = all_tables(study), curve_tables(study), all_figures(study)
-    for task in study.tasks:        # the three conventions with intervals, where the study has them
+    for task in study.tasks:  # the three conventions with intervals, where the study has them
         tables += online_tables(task)
         figures += online_figures(task)
         if task.analysis:
@@ -94,8 +112,10 @@ def write_report(study: Study, folder: str | Path) -> ReportFiles:
     pdf = folder / "report.pdf"
     pages = _write_pdf(study, tables, figures, pdf)
     html_path = folder / "index.html"
-    html_path.write_text(render_html(study, tables, curves, figures,
-                                     ["report.pdf", "report.zip", "study.json", RAW_JSON]), encoding="utf-8")
+    html_path.write_text(
+        render_html(study, tables, curves, figures, ["report.pdf", "report.zip", "study.json", RAW_JSON]),
+        encoding="utf-8",
+    )
     zpath = folder / "report.zip"
     with zipfile.ZipFile(zpath, "w", compression=zipfile.ZIP_DEFLATED) as z:
         for p in [html_path, folder / PLOTLY_JS, pdf, folder / "study.json", folder / RAW_JSON, *csv_paths]:

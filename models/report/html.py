@@ -1,5 +1,6 @@
 """The HTML page of a report: sections per task kind, interactive plotly figures loaded from a local
 `plotly.min.js` next to the page (no CDN), tables with links to their CSV files."""
+
 from __future__ import annotations
 
 import html
@@ -11,14 +12,24 @@ from models.report.repro import RAW_JSON
 from models.report.study import Study
 from models.report.tables import Table, display
 
-TASK_SECTIONS = [("conventions", "What the figures mean"), ("dataset", "Dataset sizes"), ("app", "Average penetration peak and time peak"),
-                 ("labeller", "Labeller against ground truth"), ("example", "Example trial"),
-                 ("scores", "Score traces"), ("roc", "ROC curves"), ("auc", "AUC over time"),
-                 ("sensitivity", "Sensitivity profiles (thesis convention)"),
-                 ("survival", "Survival curves and the active convention"), ("active", "Active convention: AUC"),
-                 ("trigger", "Online trigger (the headline convention)"), ("tmin", "Time–penetration tables"),
-                 ("confusion", "Confusion matrices"),
-                 ("comparisons", "Baselines and paired comparisons"), ("findings", "The thesis's findings on this run")]
+TASK_SECTIONS = [
+    ("conventions", "What the figures mean"),
+    ("dataset", "Dataset sizes"),
+    ("app", "Average penetration peak and time peak"),
+    ("labeller", "Labeller against ground truth"),
+    ("example", "Example trial"),
+    ("scores", "Score traces"),
+    ("roc", "ROC curves"),
+    ("auc", "AUC over time"),
+    ("sensitivity", "Sensitivity profiles (thesis convention)"),
+    ("survival", "Survival curves and the active convention"),
+    ("active", "Active convention: AUC"),
+    ("trigger", "Online trigger (the headline convention)"),
+    ("tmin", "Time–penetration tables"),
+    ("confusion", "Confusion matrices"),
+    ("comparisons", "Baselines and paired comparisons"),
+    ("findings", "The thesis's findings on this run"),
+]
 
 CSS = """body{font-family:system-ui,sans-serif;margin:1.5em;max-width:1300px;color:#222}
 table{border-collapse:collapse;margin:.5em 0 1.2em}td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}
@@ -42,19 +53,22 @@ def section_ids(study: Study) -> list[str]:
 def _table_html(t: Table) -> str:
     head = "".join(f"<th>{html.escape(str(h))}</th>" for h in t.header)
     body = "".join("<tr>" + "".join(f"<td>{html.escape(display(c))}</td>" for c in r) + "</tr>" for r in t.rows)
-    return (f'<h4>{html.escape(t.title)}</h4><table id="table-{t.key}"><thead><tr>{head}</tr></thead>'
-            f'<tbody>{body}</tbody></table><a class="csv" href="csv/{t.key}.csv">{t.key}.csv</a>')
+    return (
+        f'<h4>{html.escape(t.title)}</h4><table id="table-{t.key}"><thead><tr>{head}</tr></thead>'
+        f'<tbody>{body}</tbody></table><a class="csv" href="csv/{t.key}.csv">{t.key}.csv</a>'
+    )
 
 
 def _figure_html(f: Figure) -> str:
     spec = to_plotly(f).to_json()
     caption = f'<p class="caption">{html.escape(f.caption)}</p>' if f.caption else ""
-    return (f'<div class="plot" id="fig-{f.key}"></div><script>(function(){{var s={spec};'
-            f'Plotly.newPlot("fig-{f.key}",s.data,s.layout,{{responsive:true}});}})();</script>{caption}')
+    return (
+        f'<div class="plot" id="fig-{f.key}"></div><script>(function(){{var s={spec};'
+        f'Plotly.newPlot("fig-{f.key}",s.data,s.layout,{{responsive:true}});}})();</script>{caption}'
+    )
 
 
-def render_html(study: Study, tables: list[Table], curves: list[Table], figures: list[Figure],
-                files: list[str]) -> str:
+def render_html(study: Study, tables: list[Table], curves: list[Table], figures: list[Figure], files: list[str]) -> str:
     by_section: dict[str, list[str]] = {}
     for t in tables:
         by_section.setdefault(t.section, []).append(_table_html(t))
@@ -62,10 +76,14 @@ def render_html(study: Study, tables: list[Table], curves: list[Table], figures:
         by_section.setdefault(f.section, []).append(_figure_html(f))
     for c in curves:
         by_section.setdefault(c.section, []).append(
-            f'<a class="csv" href="csv/{c.key}.csv">{c.key}.csv ({len(c.rows)} rows)</a> ')
-    parts = [f"<h1>{html.escape(study.title)}</h1>", "<nav>" + "".join(
-        f'<a href="#{t.task_kind}-dataset">{html.escape(t.title)}</a>' for t in study.tasks)
-        + '<a href="#reproducibility">Reproducibility</a><a href="#downloads">Downloads</a></nav>']
+            f'<a class="csv" href="csv/{c.key}.csv">{c.key}.csv ({len(c.rows)} rows)</a> '
+        )
+    parts = [
+        f"<h1>{html.escape(study.title)}</h1>",
+        "<nav>"
+        + "".join(f'<a href="#{t.task_kind}-dataset">{html.escape(t.title)}</a>' for t in study.tasks)
+        + '<a href="#reproducibility">Reproducibility</a><a href="#downloads">Downloads</a></nav>',
+    ]
     parts.append('<section id="headline"><h2>Headline</h2>' + "".join(by_section.get("headline", [])) + "</section>")
     for task in study.tasks:
         parts.append(f"<h2>{html.escape(task.title)}</h2>")
@@ -73,12 +91,16 @@ def render_html(study: Study, tables: list[Table], curves: list[Table], figures:
             sid = f"{task.task_kind}-{key}"
             content = "".join(by_section.get(sid, [])) or "<p>(no data)</p>"
             parts.append(f'<section id="{sid}"><h3>{html.escape(title)}</h3>{content}</section>')
-    parts.append('<section id="reproducibility"><h2>Reproducibility</h2>'
-                 + "".join(by_section.get("reproducibility", []))
-                 + f'<p>The raw record: <a id="raw-json" href="{RAW_JSON}" download>{RAW_JSON}</a> '
-                 "(UTF-8 JSON).</p></section>")
+    parts.append(
+        '<section id="reproducibility"><h2>Reproducibility</h2>'
+        + "".join(by_section.get("reproducibility", []))
+        + f'<p>The raw record: <a id="raw-json" href="{RAW_JSON}" download>{RAW_JSON}</a> '
+        "(UTF-8 JSON).</p></section>"
+    )
     links = "".join(f'<li><a href="{html.escape(n)}">{html.escape(n)}</a></li>' for n in files)
     parts.append(f'<section id="downloads"><h2>Downloads</h2><ul>{links}</ul></section>')
-    return ('<!doctype html><html lang="en"><head><meta charset="utf-8">'
-            f"<title>{html.escape(study.title)}</title><style>{CSS}</style>"
-            '<script src="plotly.min.js"></script></head><body>' + "\n".join(parts) + "</body></html>")
+    return (
+        '<!doctype html><html lang="en"><head><meta charset="utf-8">'
+        f"<title>{html.escape(study.title)}</title><style>{CSS}</style>"
+        '<script src="plotly.min.js"></script></head><body>' + "\n".join(parts) + "</body></html>"
+    )

@@ -5,6 +5,7 @@ layout (column widths by content, water-filled to the page width).
 
 Fonts are embedded as TrueType (pdf.fonttype 42) so the text can be extracted and searched.
 """
+
 from __future__ import annotations
 
 import textwrap
@@ -12,13 +13,13 @@ from pathlib import Path
 
 from models.report.tables import Table, display
 
-A4_LANDSCAPE = (11.69, 8.27)          # inches (297 × 210 mm)
-PT = 72.0                             # points per inch
-MARGIN = 36.0                         # pt
-FONT = 6.8                            # pt, table cells
-CHAR = 0.62 * FONT                    # pt, a generous mean glyph width of DejaVu Sans at FONT
-LINE = 1.25 * FONT                    # pt, line pitch in a cell
-PAD = 3.0                             # pt, cell padding
+A4_LANDSCAPE = (11.69, 8.27)  # inches (297 × 210 mm)
+PT = 72.0  # points per inch
+MARGIN = 36.0  # pt
+FONT = 6.8  # pt, table cells
+CHAR = 0.62 * FONT  # pt, a generous mean glyph width of DejaVu Sans at FONT
+LINE = 1.25 * FONT  # pt, line pitch in a cell
+PAD = 3.0  # pt, cell padding
 MIN_CHARS = 6
 
 
@@ -28,8 +29,16 @@ def new_page(title: str = ""):
 
     fig = MplFigure(figsize=A4_LANDSCAPE)
     if title:
-        fig.text(MARGIN / (A4_LANDSCAPE[0] * PT), 1 - 24 / (A4_LANDSCAPE[1] * PT), title, fontsize=11,
-                 fontweight="bold", va="top", ha="left", parse_math=False)
+        fig.text(
+            MARGIN / (A4_LANDSCAPE[0] * PT),
+            1 - 24 / (A4_LANDSCAPE[1] * PT),
+            title,
+            fontsize=11,
+            fontweight="bold",
+            va="top",
+            ha="left",
+            parse_math=False,
+        )
     return fig
 
 
@@ -41,7 +50,7 @@ def column_chars(header: list[str], rows: list[list[str]], total: int) -> list[i
     if sum(nat) <= total:
         return nat
     lo, hi = MIN_CHARS, max(nat)
-    while lo < hi:                    # largest cap with sum(min(n, cap)) ≤ total
+    while lo < hi:  # largest cap with sum(min(n, cap)) ≤ total
         cap = (lo + hi + 1) // 2
         if sum(min(n, cap) for n in nat) <= total:
             lo = cap
@@ -69,7 +78,7 @@ class _Pages:
     def _new(self, first: bool = False):
         self.fig = new_page(self.title if first else f"{self.title} (continued)")
         self.pages.append(self.fig)
-        self.y = self.h - 48.0        # pt from the bottom
+        self.y = self.h - 48.0  # pt from the bottom
 
     def _text(self, x: float, y: float, s: str, **kw):
         self.fig.text(x / self.w, y / self.h, s, va="top", ha="left", parse_math=False, **kw)
@@ -77,8 +86,11 @@ class _Pages:
     def _rule(self, y: float, x0: float, x1: float, lw: float = 0.4, color: str = "#999999"):
         from matplotlib.lines import Line2D
 
-        self.fig.add_artist(Line2D([x0 / self.w, x1 / self.w], [y / self.h, y / self.h], lw=lw, color=color,
-                                   transform=self.fig.transFigure))
+        self.fig.add_artist(
+            Line2D(
+                [x0 / self.w, x1 / self.w], [y / self.h, y / self.h], lw=lw, color=color, transform=self.fig.transFigure
+            )
+        )
 
     def table(self, t: Table):
         width = self.w - 2 * MARGIN
@@ -88,7 +100,7 @@ class _Pages:
         xs = [MARGIN]
         for c in chars:
             xs.append(xs[-1] + c * CHAR)
-        head = [wrap(h, c - 2) for h, c in zip(header, chars)]     # bold: a little wider
+        head = [wrap(h, c - 2) for h, c in zip(header, chars)]  # bold: a little wider
         body = [[wrap(v, c - 1) for v, c in zip(r, chars)] for r in cells]
         h_head = max(len(x) for x in head) * LINE + 2 * PAD
 
@@ -97,7 +109,7 @@ class _Pages:
 
         title = wrap(t.title, int(width / (0.62 * 8.5)))
         title_h = 11.0 * len(title) + 5.0
-        first = (rowh(body[0]) if body else LINE + 2 * PAD)
+        first = rowh(body[0]) if body else LINE + 2 * PAD
         if self.y - title_h - h_head - first < MARGIN:
             self._new()
         self._text(MARGIN, self.y, "\n".join(title), fontsize=8.5, fontweight="bold", linespacing=1.2)
@@ -110,8 +122,14 @@ class _Pages:
             h = rowh(r)
             if self.y - h < MARGIN:
                 self._new()
-                self._text(MARGIN, self.y, "\n".join(title[:-1] + [title[-1] + " (continued)"]), fontsize=8.5,
-                           fontweight="bold", linespacing=1.2)
+                self._text(
+                    MARGIN,
+                    self.y,
+                    "\n".join(title[:-1] + [title[-1] + " (continued)"]),
+                    fontsize=8.5,
+                    fontweight="bold",
+                    linespacing=1.2,
+                )
                 self.y -= title_h
                 self._header(head, xs, h_head)
             for x, lines in zip(xs, r):
@@ -140,8 +158,15 @@ def add_caption(fig, caption: str, bottom: float = 0.055):
     """The caption under a figure page, wrapped to the page width."""
     if caption:
         chars = int((A4_LANDSCAPE[0] * PT - 2 * MARGIN) / (0.55 * 8.0))
-        fig.text(MARGIN / (A4_LANDSCAPE[0] * PT), bottom, "\n".join(wrap(caption, chars)), fontsize=8,
-                 va="top", ha="left", parse_math=False)
+        fig.text(
+            MARGIN / (A4_LANDSCAPE[0] * PT),
+            bottom,
+            "\n".join(wrap(caption, chars)),
+            fontsize=8,
+            va="top",
+            ha="left",
+            parse_math=False,
+        )
 
 
 def write_pages(path: Path, pages: list, title: str) -> int:
@@ -156,5 +181,5 @@ def write_pages(path: Path, pages: list, title: str) -> int:
         for fig in pages:
             if tuple(fig.get_size_inches()) != A4_LANDSCAPE:
                 raise ValueError(f"a PDF page is {fig.get_size_inches()} in, not A4 landscape")
-            pdf.savefig(fig)          # no bbox_inches="tight": the page keeps its size
+            pdf.savefig(fig)  # no bbox_inches="tight": the page keeps its size
         return pdf.get_pagecount()

@@ -1,4 +1,5 @@
 """Renderers of the neutral figure specs: plotly (interactive HTML) and matplotlib (PDF pages)."""
+
 from __future__ import annotations
 
 import math
@@ -15,8 +16,13 @@ def to_plotly(fig: Figure):
 
     ncols = min(fig.ncols, len(fig.panels))
     nrows = math.ceil(len(fig.panels) / ncols)
-    out = make_subplots(rows=nrows, cols=ncols, subplot_titles=[p.title for p in fig.panels],
-                        horizontal_spacing=0.08, vertical_spacing=0.12 if nrows > 1 else 0.1)
+    out = make_subplots(
+        rows=nrows,
+        cols=ncols,
+        subplot_titles=[p.title for p in fig.panels],
+        horizontal_spacing=0.08,
+        vertical_spacing=0.12 if nrows > 1 else 0.1,
+    )
     shown: set[str] = set()
     for k, p in enumerate(fig.panels):
         row, col = k // ncols + 1, k % ncols + 1
@@ -24,15 +30,24 @@ def to_plotly(fig: Figure):
             line = {"color": tr.color, "dash": "dash" if tr.dash else "solid"}
             legend = bool(tr.name) and tr.name not in shown
             shown.add(tr.name)
-            out.add_trace(go.Scatter(x=np.asarray(tr.x).tolist(), y=np.asarray(tr.y).tolist(), name=tr.name,
-                                     mode="markers" if tr.markers else "lines", line=line,
-                                     marker={"color": tr.color, "size": 8}, showlegend=legend,
-                                     legendgroup=tr.name), row=row, col=col)
+            out.add_trace(
+                go.Scatter(
+                    x=np.asarray(tr.x).tolist(),
+                    y=np.asarray(tr.y).tolist(),
+                    name=tr.name,
+                    mode="markers" if tr.markers else "lines",
+                    line=line,
+                    marker={"color": tr.color, "size": 8},
+                    showlegend=legend,
+                    legendgroup=tr.name,
+                ),
+                row=row,
+                col=col,
+            )
         for x0, x1, c in p.spans:
             out.add_vrect(x0=x0, x1=x1, fillcolor=c, opacity=0.18, line_width=0, row=row, col=col)
         for cx, cy, r, c in p.circles:
-            out.add_shape(type="circle", x0=cx - r, y0=cy - r, x1=cx + r, y1=cy + r, line_color=c,
-                          row=row, col=col)
+            out.add_shape(type="circle", x0=cx - r, y0=cy - r, x1=cx + r, y1=cy + r, line_color=c, row=row, col=col)
         out.update_xaxes(title_text=p.xlabel, row=row, col=col)
         out.update_yaxes(title_text=p.ylabel, row=row, col=col)
         if p.ylim:
@@ -40,8 +55,9 @@ def to_plotly(fig: Figure):
         if p.equal_aspect:
             axis = "x" if k == 0 else f"x{k + 1}"
             out.update_yaxes(scaleanchor=axis, scaleratio=1, row=row, col=col)
-    out.update_layout(title=fig.title, height=360 * nrows + 80, margin={"l": 60, "r": 20, "t": 80, "b": 50},
-                      template="plotly_white")
+    out.update_layout(
+        title=fig.title, height=360 * nrows + 80, margin={"l": 60, "r": 20, "t": 80, "b": 50}, template="plotly_white"
+    )
     return out
 
 
@@ -80,7 +96,6 @@ def to_matplotlib(fig: Figure):
             ax.legend(fontsize=6, loc="best")
     # fixed margins (tight_layout measured every tick label and was most of the PDF's cost); room for the
     # caption at the bottom when there is one
-    out.subplots_adjust(left=0.07, right=0.98, bottom=0.17 if fig.caption else 0.08, top=0.88,
-                        hspace=0.55, wspace=0.22)
+    out.subplots_adjust(left=0.07, right=0.98, bottom=0.17 if fig.caption else 0.08, top=0.88, hspace=0.55, wspace=0.22)
     add_caption(out, fig.caption)
     return out

@@ -4,6 +4,7 @@ instead of raw JSON; the raw record goes beside the report as reproducibility.js
 Nested records are laid out by shape: scalars of a level in one item/value table, a dict of scalars as its
 own table, a list of records as a table with one column per field; long id lists are shown as ranges.
 """
+
 from __future__ import annotations
 
 import json
@@ -56,14 +57,14 @@ def _slug(s: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in s.lower()).strip("_")
 
 
-def repro_tables(repro: dict, title: str = "Reproducibility: settings and seeds",
-                 key: str = "reproducibility") -> list[Table]:
+def repro_tables(
+    repro: dict, title: str = "Reproducibility: settings and seeds", key: str = "reproducibility"
+) -> list[Table]:
     """Tables of a reproducibility record: this level's scalars (and short lists) first, then one table per
     dict of scalars or list of records, recursively."""
     rows, nested = [], []
     for k, v in repro.items():
-        if _is_scalar(v) or (isinstance(v, list) and not _is_records(v)) or \
-                (isinstance(v, dict) and not v):
+        if _is_scalar(v) or (isinstance(v, list) and not _is_records(v)) or (isinstance(v, dict) and not v):
             rows.append([k, cell(v)])
         else:
             nested.append((k, v))

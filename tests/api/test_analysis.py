@@ -6,6 +6,7 @@ obstacle (long force bump, tip at R_o + 0.5 mm → labelled intentional) and tou
 weak bumps → unintentional); target-reaching trials push through not-helpful walls (intentional) and
 touch helpful ones lightly (unintentional).
 """
+
 from __future__ import annotations
 
 import io
@@ -21,7 +22,7 @@ from backend.analysis.training import DEFAULT_CLASSIFIERS
 from tests.support import live_server, operator_client
 
 SUBJECTS = ("S01", "S02", "S03", "S04")
-FAST_HMM = {"hmm": {"n_states": 5, "n_restarts": 1, "n_iter": 15, "max_buffers": 400}}   # keeps the test fast
+FAST_HMM = {"hmm": {"n_states": 5, "n_restarts": 1, "n_iter": 15, "max_buffers": 400}}  # keeps the test fast
 
 
 def _bump(n: int, amp: float, rise: float, rng) -> np.ndarray:
@@ -35,16 +36,19 @@ def _trial(kind: str, task, rng) -> np.ndarray:
     from models.segments import channel_index
 
     idx = channel_index()
-    events = []   # (sample start, n, amp, rise, tip (x, y), intent, element)
+    events = []  # (sample start, n, amp, rise, tip (x, y), intent, element)
     t = 0.5
     if kind == "path":
         for c in task.obstacles:
             d = rng.uniform(1.2, 2.2)
-            events.append((t, d, rng.uniform(1.0, 2.0), rng.uniform(0.35, 0.6),
-                           (c[0], c[1] + task.obstacle_radius + 5e-4), 1, -1))
+            events.append(
+                (t, d, rng.uniform(1.0, 2.0), rng.uniform(0.35, 0.6), (c[0], c[1] + task.obstacle_radius + 5e-4), 1, -1)
+            )
             t += d + rng.uniform(0.4, 0.8)
-        far = task.path.points[np.linalg.norm(task.path.points[:, None] - task.obstacles[None], axis=2).min(1)
-                               > task.obstacle_radius + 8e-3]
+        far = task.path.points[
+            np.linalg.norm(task.path.points[:, None] - task.obstacles[None], axis=2).min(1)
+            > task.obstacle_radius + 8e-3
+        ]
         for _ in range(4):
             d = rng.uniform(0.15, 0.9)
             p = far[rng.integers(len(far))]
@@ -70,11 +74,11 @@ def _trial(kind: str, task, rng) -> np.ndarray:
     for t0, d, amp, rise, tip, intent, element in events:
         s, n = int(t0 * 1000), int(d * 1000)
         f = _bump(n, amp, rise, rng)
-        a[s:s + n, idx["fx"]] = f
-        a[s:s + n, idx["penetration"]] = f / task.K
-        a[s:s + n, idx["x"]], a[s:s + n, idx["y"]] = tip
-        a[s:s + n, idx["intent"]] = intent
-        a[s:s + n, idx["element"]] = element
+        a[s : s + n, idx["fx"]] = f
+        a[s : s + n, idx["penetration"]] = f / task.K
+        a[s : s + n, idx["x"]], a[s : s + n, idx["y"]] = tip
+        a[s : s + n, idx["intent"]] = intent
+        a[s : s + n, idx["element"]] = element
     return a
 
 
@@ -87,8 +91,10 @@ def write_synthetic_store(database_url: str, subjects=SUBJECTS, trials_per_kind:
     from device.tasks import build_task, spec_kind, spec_to_dict
 
     rng = np.random.default_rng(seed)
-    specs = {"path": [s for s in DEFAULT_PROTOCOL if spec_kind(s) == "path"][:trials_per_kind],
-             "target": [s for s in DEFAULT_PROTOCOL if spec_kind(s) == "target"][:trials_per_kind]}
+    specs = {
+        "path": [s for s in DEFAULT_PROTOCOL if spec_kind(s) == "path"][:trials_per_kind],
+        "target": [s for s in DEFAULT_PROTOCOL if spec_kind(s) == "target"][:trials_per_kind],
+    }
     with Session(get_engine(database_url)) as s, s.begin():
         rows = [Subject(code=c) for c in subjects]
         s.add_all(rows)
@@ -102,9 +108,15 @@ def write_synthetic_store(database_url: str, subjects=SUBJECTS, trials_per_kind:
                 n_int = len(task.obstacles) if kind == "path" else int(np.sum(~task.helpful))
                 expected[kind]["intentional"] += n_int
                 expected[kind]["unintentional"] += 4 if kind == "path" else 2 * int(np.sum(task.helpful))
-                trials.append(dict(samples=_trial(kind, task, rng), source="virtual", subject_id=subject_ids[code],
-                                   task_snapshot={"kind": kind, "spec": spec_to_dict(spec), "name": kind},
-                                   params={"synthetic": True, "seed": seed}))
+                trials.append(
+                    dict(
+                        samples=_trial(kind, task, rng),
+                        source="virtual",
+                        subject_id=subject_ids[code],
+                        task_snapshot={"kind": kind, "spec": spec_to_dict(spec), "name": kind},
+                        params={"synthetic": True, "seed": seed},
+                    )
+                )
     return {"trial_ids": write_trials(database_url, trials), "subject_ids": subject_ids, "expected": expected}
 
 
@@ -149,8 +161,9 @@ def chain(api):
     datasets = job["result"]["datasets"]
     trained = {}
     for d in datasets:
-        r = client.post("/api/training", json={"dataset_id": d["id"], "mode": "prefixes", "seed": 1,
-                                               "params": FAST_HMM})
+        r = client.post(
+            "/api/training", json={"dataset_id": d["id"], "mode": "prefixes", "seed": 1, "params": FAST_HMM}
+        )
         assert r.status_code == 202, r.text
         trained[d["id"]] = wait_job(client, r.json()["job_id"])
     r = client.post("/api/reports", json={"dataset_ids": [d["id"] for d in datasets], "title": "API study"})
@@ -187,7 +200,7 @@ def test_training_job_progress_and_models(api, chain):
         assert job["seen_progress"] == sorted(job["seen_progress"])
         assert job["health_latency"] and max(job["health_latency"]) < 1.0
         models = client.get("/api/models", params={"dataset_id": did}).json()
-        assert sorted(m["name"] for m in models) == sorted(DEFAULT_CLASSIFIERS)   # both baselines included
+        assert sorted(m["name"] for m in models) == sorted(DEFAULT_CLASSIFIERS)  # both baselines included
         assert all(m["mode"] == "prefixes" for m in models if m["name"] in ("stnn", "spnn"))
 
 
@@ -214,7 +227,7 @@ def test_report_files(api, chain):
     info = client.get(f"/api/reports/{rid}.json").json()
     assert info["status"] == "done" and len(info["headline"]["rows"]) == 10
     evals = client.get("/api/evaluations").json()
-    assert len(evals) == 10 and all(0.0 <= e["auc"]["1"] <= 1.0 for e in evals)   # 2 datasets × 5 classifiers
+    assert len(evals) == 10 and all(0.0 <= e["auc"]["1"] <= 1.0 for e in evals)  # 2 datasets × 5 classifiers
     # confusion at Γ(1 s) of Sp 90 %: the achieved Sp is at least the level, counts add up to the dataset
     ev = evals[0]
     c = client.get(f"/api/evaluations/{ev['id']}/confusion", params={"t": 1.0, "sp_level": 0.9}).json()
@@ -233,22 +246,23 @@ def test_report_files(api, chain):
 
 def test_bad_requests_are_422_with_the_field(api):
     client, _, _ = api
-    cases = [("/api/datasets", {"task_kind": "circle", "source": "virtual"}, ["body", "task_kind"]),
-             ("/api/datasets", {"seed": -1, "source": "virtual"}, ["body", "seed"]),
-             ("/api/datasets", {"subjects": ["nobody"], "source": "virtual"}, ["body", "subjects"]),
-             ("/api/datasets", {"label_margin": 1.0, "source": "virtual"}, ["body", "label_margin"]),
-             ("/api/datasets", {"task_kind": "path"}, ["body", "source"]),
-             ("/api/training", {"dataset_id": 1, "classifiers": ["svm"]}, ["body", "classifiers", 0]),
-             ("/api/training", {"dataset_id": 1, "classifiers": []}, ["body", "classifiers"]),
-             ("/api/training", {"dataset_id": 1, "mode": "all"}, ["body", "mode"]),
-             ("/api/training", {"dataset_id": 1, "params": {"hmm": {"n_statez": 3}}},
-              ["body", "params", "hmm", "n_statez"]),
-             ("/api/training", {}, ["body", "dataset_id"]),
-             ("/api/evaluations", {"model_ids": []}, ["body", "model_ids"]),
-             ("/api/reports", {"dataset_ids": []}, ["body", "dataset_ids"]),
-             ("/api/reports", {"dataset_ids": [1], "repeats": 999}, ["body", "repeats"]),
-             ("/api/reports", {"dataset_ids": [1], "repeats": -1}, ["body", "repeats"]),
-             ("/api/reports", {"dataset_ids": [1], "methods": ["kfold"]}, ["body", "methods", 0])]
+    cases = [
+        ("/api/datasets", {"task_kind": "circle", "source": "virtual"}, ["body", "task_kind"]),
+        ("/api/datasets", {"seed": -1, "source": "virtual"}, ["body", "seed"]),
+        ("/api/datasets", {"subjects": ["nobody"], "source": "virtual"}, ["body", "subjects"]),
+        ("/api/datasets", {"label_margin": 1.0, "source": "virtual"}, ["body", "label_margin"]),
+        ("/api/datasets", {"task_kind": "path"}, ["body", "source"]),
+        ("/api/training", {"dataset_id": 1, "classifiers": ["svm"]}, ["body", "classifiers", 0]),
+        ("/api/training", {"dataset_id": 1, "classifiers": []}, ["body", "classifiers"]),
+        ("/api/training", {"dataset_id": 1, "mode": "all"}, ["body", "mode"]),
+        ("/api/training", {"dataset_id": 1, "params": {"hmm": {"n_statez": 3}}}, ["body", "params", "hmm", "n_statez"]),
+        ("/api/training", {}, ["body", "dataset_id"]),
+        ("/api/evaluations", {"model_ids": []}, ["body", "model_ids"]),
+        ("/api/reports", {"dataset_ids": []}, ["body", "dataset_ids"]),
+        ("/api/reports", {"dataset_ids": [1], "repeats": 999}, ["body", "repeats"]),
+        ("/api/reports", {"dataset_ids": [1], "repeats": -1}, ["body", "repeats"]),
+        ("/api/reports", {"dataset_ids": [1], "methods": ["kfold"]}, ["body", "methods", 0]),
+    ]
     for url, body, loc in cases:
         r = client.post(url, json=body)
         assert r.status_code == 422, (url, body, r.text)
@@ -257,11 +271,22 @@ def test_bad_requests_are_422_with_the_field(api):
 
 def test_unknown_ids_are_404(api):
     client, _, _ = api
-    for url in ("/api/datasets/9999", "/api/jobs/nope", "/api/models/9999", "/api/evaluations/9999",
-                "/api/reports/9999", "/api/reports/9999.zip", "/api/reports/9999.pdf", "/api/reports/9999/csv/x.csv"):
+    for url in (
+        "/api/datasets/9999",
+        "/api/jobs/nope",
+        "/api/models/9999",
+        "/api/evaluations/9999",
+        "/api/reports/9999",
+        "/api/reports/9999.zip",
+        "/api/reports/9999.pdf",
+        "/api/reports/9999/csv/x.csv",
+    ):
         assert client.get(url).status_code == 404, url
-    for url, body in (("/api/training", {"dataset_id": 9999}), ("/api/evaluations", {"model_ids": [9999]}),
-                      ("/api/reports", {"dataset_ids": [9999]})):
+    for url, body in (
+        ("/api/training", {"dataset_id": 9999}),
+        ("/api/evaluations", {"model_ids": [9999]}),
+        ("/api/reports", {"dataset_ids": [9999]}),
+    ):
         assert client.post(url, json=body).status_code == 404, url
 
 
@@ -292,9 +317,28 @@ def test_cli_analyse_prints_where_the_report_is(tmp_path):
     out = tmp_path / "out"
     bad = subprocess.run(cmd + ["--methods", "kfold"], env=env, cwd=ROOT, capture_output=True, text=True)
     assert bad.returncode == 2 and "--methods: unknown kfold" in bad.stderr
-    ok = subprocess.run(cmd + ["--seed", "4", "--classifiers", "stnn,baseline,contact_time", "--out", str(out),
-                               "--repeats", "2", "--methods", "random", "--boot", "50"], env=env,
-                        cwd=ROOT, capture_output=True, text=True, timeout=900)
+    ok = subprocess.run(
+        cmd
+        + [
+            "--seed",
+            "4",
+            "--classifiers",
+            "stnn,baseline,contact_time",
+            "--out",
+            str(out),
+            "--repeats",
+            "2",
+            "--methods",
+            "random",
+            "--boot",
+            "50",
+        ],
+        env=env,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert ok.returncode == 0, ok.stderr[-2000:]
     head = json.loads((out / "headline.json").read_text())
     assert head["seeds"]["split"] == [0, 1] and head["convention"] == "trigger" and "--repeats 2" in head["command"]

@@ -1,5 +1,6 @@
 """Auth against a real server: operator password (hashed), cookies, every operator endpoint guarded,
 subject links scoped to one session, pages redirect to sign-in."""
+
 from __future__ import annotations
 
 import sqlite3
@@ -12,16 +13,32 @@ from tests.support import OPERATOR_PASSWORD, operator_client
 
 # every operator endpoint of the store/service routers, with a body where one is needed
 OPERATOR_ENDPOINTS = [
-    ("GET", "/api/workspace"), ("PUT", "/api/workspace"),
-    ("GET", "/api/tasks"), ("POST", "/api/tasks"), ("POST", "/api/tasks/preview"), ("GET", "/api/tasks/1"),
-    ("PUT", "/api/tasks/1"), ("DELETE", "/api/tasks/1"),
-    ("GET", "/api/protocols"), ("POST", "/api/protocols"), ("GET", "/api/protocols/1"),
-    ("PUT", "/api/protocols/1"), ("DELETE", "/api/protocols/1"),
-    ("GET", "/api/subjects"), ("POST", "/api/subjects"), ("GET", "/api/subjects/1"),
-    ("PUT", "/api/subjects/1"), ("DELETE", "/api/subjects/1"),
-    ("GET", "/api/sessions"), ("POST", "/api/sessions"), ("GET", "/api/sessions/1"),
-    ("GET", "/api/trials"), ("GET", "/api/trials/1"), ("GET", "/api/trials/1/samples.csv"),
-    ("GET", "/api/trials/1/samples.npz"), ("DELETE", "/api/trials/1"),
+    ("GET", "/api/workspace"),
+    ("PUT", "/api/workspace"),
+    ("GET", "/api/tasks"),
+    ("POST", "/api/tasks"),
+    ("POST", "/api/tasks/preview"),
+    ("GET", "/api/tasks/1"),
+    ("PUT", "/api/tasks/1"),
+    ("DELETE", "/api/tasks/1"),
+    ("GET", "/api/protocols"),
+    ("POST", "/api/protocols"),
+    ("GET", "/api/protocols/1"),
+    ("PUT", "/api/protocols/1"),
+    ("DELETE", "/api/protocols/1"),
+    ("GET", "/api/subjects"),
+    ("POST", "/api/subjects"),
+    ("GET", "/api/subjects/1"),
+    ("PUT", "/api/subjects/1"),
+    ("DELETE", "/api/subjects/1"),
+    ("GET", "/api/sessions"),
+    ("POST", "/api/sessions"),
+    ("GET", "/api/sessions/1"),
+    ("GET", "/api/trials"),
+    ("GET", "/api/trials/1"),
+    ("GET", "/api/trials/1/samples.csv"),
+    ("GET", "/api/trials/1/samples.npz"),
+    ("DELETE", "/api/trials/1"),
 ]
 
 
@@ -67,8 +84,7 @@ def test_every_operator_endpoint_needs_the_operator(server, method, path):
     assert r.status_code == 401
 
 
-OPERATOR_PREFIXES = ("/api/workspace", "/api/tasks", "/api/protocols", "/api/subjects", "/api/sessions",
-                     "/api/trials")
+OPERATOR_PREFIXES = ("/api/workspace", "/api/tasks", "/api/protocols", "/api/subjects", "/api/sessions", "/api/trials")
 
 
 def test_openapi_operator_routes_are_all_guarded(server):
@@ -76,8 +92,12 @@ def test_openapi_operator_routes_are_all_guarded(server):
     import re
 
     paths = httpx.get(server.base_url + "/openapi.json").json()["paths"]
-    routes = [(m.upper(), re.sub(r"\{[^}]+\}", "1", p)) for p, ops in paths.items()
-              if p.startswith(OPERATOR_PREFIXES) for m in ops]
+    routes = [
+        (m.upper(), re.sub(r"\{[^}]+\}", "1", p))
+        for p, ops in paths.items()
+        if p.startswith(OPERATOR_PREFIXES)
+        for m in ops
+    ]
     assert set(OPERATOR_ENDPOINTS) <= set(routes)
     for method, path in routes:
         r = httpx.request(method, server.base_url + path, json={})
@@ -92,16 +112,16 @@ def test_subject_link_reaches_only_its_own_session(server):
         a = op.post("/api/sessions", json={"subject_id": s1, "protocol_id": protocol}).json()
         b = op.post("/api/sessions", json={"subject_id": s2, "protocol_id": protocol}).json()
         assert a["link"] == f"/s/{a['token']}" and a["token"] != b["token"]
-        assert op.get(f"/api/s/{b['token']}/session").status_code == 200      # the operator may look
-        assert op.get("/api/auth/me").json()["role"] == "operator"           # and stays the operator
+        assert op.get(f"/api/s/{b['token']}/session").status_code == 200  # the operator may look
+        assert op.get("/api/auth/me").json()["role"] == "operator"  # and stays the operator
     with httpx.Client(base_url=server.base_url) as subj:
         r = subj.get(f"/api/s/{a['token']}/session")
         assert r.status_code == 200 and r.json()["session_id"] == a["id"] and r.json()["n_tasks"] == 20
-        assert b["token"] not in r.text and "token" not in r.json()          # learns no other link
+        assert b["token"] not in r.text and "token" not in r.json()  # learns no other link
         assert "aclab_subject" in subj.cookies
         assert subj.get("/api/auth/me").json() == {"role": "subject", "session_id": a["id"]}
         assert subj.get("/api/s/not-a-token/session").status_code == 404
-        for method, path in OPERATOR_ENDPOINTS:                              # e.g. /api/sessions/{b}
+        for method, path in OPERATOR_ENDPOINTS:  # e.g. /api/sessions/{b}
             r = subj.request(method, path, json={})
             assert r.status_code == 403, (method, path, r.status_code)
         assert subj.get(f"/api/sessions/{b['id']}").status_code == 403
@@ -140,8 +160,15 @@ def _cli(args, data_dir, stdin=None, env_extra=None):
     env.pop("ACLAB_OPERATOR_PASSWORD", None)
     env.pop("DATABASE_URL", None)
     env.update(env_extra or {})
-    return subprocess.run([sys.executable, "-m", "backend.cli", *args], env=env, cwd=ROOT, input=stdin,
-                          capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "backend.cli", *args],
+        env=env,
+        cwd=ROOT,
+        input=stdin,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 @pytest.mark.slow
@@ -155,12 +182,11 @@ def test_cli_init_db_and_create_operator_then_sign_in(tmp_path):
     assert r.returncode == 2 and "password" in r.stderr
     r = _cli(["create-operator", "--password-stdin"], tmp_path, stdin="cli-secret-1\n")
     assert r.returncode == 0 and "created" in r.stdout
-    r = _cli(["init-db", "--dev-operator"], tmp_path)        # an operator exists: no dev password
+    r = _cli(["init-db", "--dev-operator"], tmp_path)  # an operator exists: no dev password
     assert r.returncode == 0 and "sign in with" not in r.stdout and "loaded" not in r.stdout
     with live_server(tmp_path, extra_env={"ACLAB_OPERATOR_PASSWORD": "ignored-env"}, init=False) as proc:
         assert httpx.post(proc.base_url + "/api/auth/login", json={"password": "ignored-env"}).status_code == 401
-        assert httpx.post(proc.base_url + "/api/auth/login",
-                          json={"password": "cli-secret-1"}).status_code == 200
+        assert httpx.post(proc.base_url + "/api/auth/login", json={"password": "cli-secret-1"}).status_code == 200
 
 
 def test_cli_dev_operator_on_a_fresh_database(tmp_path):
@@ -185,14 +211,14 @@ def test_expired_tokens_are_refused_and_forgotten_at_the_next_sign_in(tmp_path):
     db = Database(f"sqlite:///{tmp_path / 'tok.db'}")
     db.startup()
     with db.session() as s:
-        s.add(AuthToken(token_hash=auth._token_hash("old"), role="operator",
-                        expires_at=utcnow() - timedelta(seconds=1)))
-        s.add(AuthToken(token_hash=auth._token_hash("live"), role="operator",
-                        expires_at=utcnow() + timedelta(hours=1)))
+        s.add(
+            AuthToken(token_hash=auth._token_hash("old"), role="operator", expires_at=utcnow() - timedelta(seconds=1))
+        )
+        s.add(AuthToken(token_hash=auth._token_hash("live"), role="operator", expires_at=utcnow() + timedelta(hours=1)))
         s.commit()
         assert auth._lookup(s, "old", "operator") is None
         assert auth._lookup(s, "live", "operator") is not None
-        assert auth._lookup(s, "live", "subject") is None            # a role is not interchangeable
+        assert auth._lookup(s, "live", "subject") is None  # a role is not interchangeable
         auth.sign_in_operator(s, Response())
         hashes = set(s.scalars(select(AuthToken.token_hash)))
     assert auth._token_hash("old") not in hashes and auth._token_hash("live") in hashes and len(hashes) == 2

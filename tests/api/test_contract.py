@@ -1,5 +1,6 @@
 """GET /api/contract serves device/contract.py and the camera constants of backend/runner/projection.py; the
 subject page takes them from there (no hand copy of states, kinds or camera constants in its script)."""
+
 from __future__ import annotations
 
 import re
@@ -15,7 +16,7 @@ SUBJECT_JS = Path(__file__).resolve().parents[2] / "frontend" / "static" / "subj
 
 
 def test_contract_endpoint_is_the_contract_module(server):
-    r = httpx.get(server.base_url + "/api/contract")          # public: the subject page has no operator
+    r = httpx.get(server.base_url + "/api/contract")  # public: the subject page has no operator
     assert r.status_code == 200
     c = r.json()
     assert [(ch["name"], ch["unit"]) for ch in c["channels"]] == list(CHANNELS)
@@ -24,17 +25,20 @@ def test_contract_endpoint_is_the_contract_module(server):
     assert c["session_states"] == {s.name: s.value for s in SessionState}
     assert c["task_kinds"] == {"PATH": "path", "TARGET": "target"} == {k.name: k.value for k in TaskKind}
     assert c["default_protocol"] == contract.DEFAULT_PROTOCOL_NAME
-    assert c["camera"] == {"distance": projection.CAMERA_DISTANCE, "margin": projection.VIEW_MARGIN,
-                           "start_pick_radius": projection.START_PICK_RADIUS}
+    assert c["camera"] == {
+        "distance": projection.CAMERA_DISTANCE,
+        "margin": projection.VIEW_MARGIN,
+        "start_pick_radius": projection.START_PICK_RADIUS,
+    }
     assert httpx.post(server.base_url + "/api/contract").status_code == 405
 
 
 def test_the_subject_page_has_no_copy_of_the_contract():
     js = SUBJECT_JS.read_text(encoding="utf-8")
-    code = "\n".join(line.split("//")[0] for line in js.splitlines())     # comments aside
-    assert not re.findall(r'\.state\s*[!=]==\s*"', code)                   # states come from ST
-    assert not re.findall(r'(kind|block)\s*[!=]==\s*"', code)               # kinds come from KIND
+    code = "\n".join(line.split("//")[0] for line in js.splitlines())  # comments aside
+    assert not re.findall(r'\.state\s*[!=]==\s*"', code)  # states come from ST
+    assert not re.findall(r'(kind|block)\s*[!=]==\s*"', code)  # kinds come from KIND
     assert "ST = CONTRACT.session_states" in code and "KIND = CONTRACT.task_kinds" in code
-    assert not re.search(r"(CAMERA_DISTANCE|VIEW_MARGIN|START_PICK_RADIUS)\s*=", code)   # no own constants
+    assert not re.search(r"(CAMERA_DISTANCE|VIEW_MARGIN|START_PICK_RADIUS)\s*=", code)  # no own constants
     for name in ("distance", "margin", "start_pick_radius"):
         assert f"CONTRACT.camera.{name}" in code

@@ -1,5 +1,6 @@
 """Live demo against a real uvicorn server: start, push the hand into the wall, read the force the
 balance predicts; validation errors name the field; the websocket streams state; the page works."""
+
 import json
 import time
 
@@ -8,7 +9,7 @@ import pytest
 
 from device.hand import HAND_STIFFNESS
 
-WALL_X, WALL_K = 0.045, 800.0     # backend/runner/demo.py
+WALL_X, WALL_K = 0.045, 800.0  # backend/runner/demo.py
 
 
 def wait_state(base, pred, timeout=10.0):
@@ -37,7 +38,7 @@ def test_the_demo_needs_the_operator(server):
     from websockets.exceptions import InvalidStatus
     from websockets.sync.client import connect
 
-    with pytest.raises(InvalidStatus) as refused:          # closed before accept: the handshake is refused
+    with pytest.raises(InvalidStatus) as refused:  # closed before accept: the handshake is refused
         connect(base.replace("http", "ws") + "/api/demo/ws")
     assert refused.value.response.status_code == 403
 
@@ -55,15 +56,15 @@ def test_push_into_wall_gives_the_balanced_force(demo):
     s = demo.post("/api/demo/start", json={"mode": "wall"}, timeout=60).json()
     assert s["running"] and s["mode"] == "wall"
     s = wait_state(demo, lambda s: s.get("x") is not None and abs(s["x"] - 0.030) < 5e-4)
-    assert s["f"] == 0.0 and s["penetration"] < 0                 # clear of the wall: no force
+    assert s["f"] == 0.0 and s["penetration"] < 0  # clear of the wall: no force
     h = 0.050
     demo.post("/api/demo/hand", json={"x": h, "y": -0.03})
     time.sleep(1.5)
     s = demo.get("/api/demo/state").json()
-    predicted = HAND_STIFFNESS * (h - WALL_X) / (HAND_STIFFNESS + WALL_K)   # K_h (h − p) = K·pen
+    predicted = HAND_STIFFNESS * (h - WALL_X) / (HAND_STIFFNESS + WALL_K)  # K_h (h − p) = K·pen
     assert s["penetration"] == pytest.approx(predicted, abs=1.5e-4)
     assert s["f"] == pytest.approx(WALL_K * predicted, rel=0.1) and s["f"] > 0.5
-    assert s["fx"] < 0                                             # restoring: pushes back out of the wall
+    assert s["fx"] < 0  # restoring: pushes back out of the wall
     s = wait_state(demo, lambda s: s.get("m") is not None)
     assert abs(s["m"] - 1) < 0.01 and s["samples"] > 1000
     assert s["lag_max"] is not None and s["error"] is None
@@ -83,14 +84,15 @@ def test_websocket_streams_state_and_takes_the_hand(demo):
 
     demo.post("/api/demo/start", json={"mode": "tube"}, timeout=60)
     cookie = "; ".join(f"{k}={v}" for k, v in demo.cookies.items())
-    with connect(str(demo.base_url).rstrip("/").replace("http", "ws") + "/api/demo/ws",
-                 additional_headers={"Cookie": cookie}) as ws:
+    with connect(
+        str(demo.base_url).rstrip("/").replace("http", "ws") + "/api/demo/ws", additional_headers={"Cookie": cookie}
+    ) as ws:
         ws.send(json.dumps({"x": -0.02, "y": -0.03}))
         t0, states = time.monotonic(), []
         while time.monotonic() - t0 < 1.0:
             msg = json.loads(ws.recv(timeout=2))
             states.append(msg["state"])
-        assert 15 <= len(states) <= 45                              # ~30 Hz
+        assert 15 <= len(states) <= 45  # ~30 Hz
         assert states[-1]["hand_set"] == [-0.02, -0.03] and states[-1]["mode"] == "tube"
         assert states[-1]["t"] > states[0]["t"]
         ws.send(json.dumps({"x": "left", "y": 0.0}))

@@ -1,5 +1,6 @@
 """/api/interchange against a real server: export as a zip download, multipart import (round trip exact),
 the upload limit, and bad / hostile uploads (4xx naming the field, nothing stored)."""
+
 from __future__ import annotations
 
 import io
@@ -22,8 +23,16 @@ def stored(server, op):
     tasks = op.get("/api/tasks").json()
     path_id = next(t["id"] for t in tasks if t["kind"] == "path")
     subj = op.post("/api/subjects", json={"code": "IX-1"}).json()["id"]
-    ids = [write_trial(server.database_url, synthetic_trial(1300 + 100 * k, seed=k), task_id=path_id,
-                       source="mouse", subject_id=subj) for k in range(2)]
+    ids = [
+        write_trial(
+            server.database_url,
+            synthetic_trial(1300 + 100 * k, seed=k),
+            task_id=path_id,
+            source="mouse",
+            subject_id=subj,
+        )
+        for k in range(2)
+    ]
     return ids
 
 
@@ -38,7 +47,8 @@ def test_export_zip_then_import_round_trips_exactly(server, op, stored):
     z = zipfile.ZipFile(io.BytesIO(r.content))
     manifest = json.loads(z.read("manifest.json"))
     assert manifest["n_trials"] == 2 and {f["path"] for f in manifest["files"]} >= {
-        f"trials/trial-{i:06d}.parquet" for i in stored}
+        f"trials/trial-{i:06d}.parquet" for i in stored
+    }
     before = _count(op)
     up = op.post("/api/interchange/import", files={"file": ("study.zip", r.content, "application/zip")})
     assert up.status_code == 200, up.text
@@ -59,25 +69,42 @@ def test_bad_selection_and_bad_files_are_422_naming_the_field(op, stored):
     r = op.get("/api/interchange/export")
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "selection"]
     before = _count(op)
-    bad = pa.table({"time [s]": np.arange(10) * 1e-3, "x [mm]": np.zeros(10), "y [m]": np.zeros(10),
-                    "fx [N]": np.zeros(10), "fy [N]": np.zeros(10)})
+    bad = pa.table(
+        {
+            "time [s]": np.arange(10) * 1e-3,
+            "x [mm]": np.zeros(10),
+            "y [m]": np.zeros(10),
+            "fx [N]": np.zeros(10),
+            "fy [N]": np.zeros(10),
+        }
+    )
     task = op.get("/api/tasks").json()[0]
-    bad = bad.replace_schema_metadata({b"aclab.trial": json.dumps({
-        "format": "aclab-trial", "format_version": 1, "task": {"kind": task["kind"], "spec": task["spec"]}}).encode()})
+    bad = bad.replace_schema_metadata(
+        {
+            b"aclab.trial": json.dumps(
+                {"format": "aclab-trial", "format_version": 1, "task": {"kind": task["kind"], "spec": task["spec"]}}
+            ).encode()
+        }
+    )
     buf = io.BytesIO()
     pq.write_table(bad, buf)
-    for name, data, words in [("ext.parquet", buf.getvalue(), "ext.parquet, column 'x [mm]'"),
-                              ("junk.zip", b"not a zip", "not a zip archive"),
-                              ("notes.txt", b"hello", "must be a .zip study or a .parquet"),
-                              ("huge-name" * 50 + ".parquet", b"\x00" * 1000, "not a readable Parquet")]:
+    for name, data, words in [
+        ("ext.parquet", buf.getvalue(), "ext.parquet, column 'x [mm]'"),
+        ("junk.zip", b"not a zip", "not a zip archive"),
+        ("notes.txt", b"hello", "must be a .zip study or a .parquet"),
+        ("huge-name" * 50 + ".parquet", b"\x00" * 1000, "not a readable Parquet"),
+    ]:
         r = op.post("/api/interchange/import", files={"file": (name, data)})
         assert r.status_code == 422, (name, r.text)
         d = r.json()["detail"][0]
         assert d["loc"] == ["body", "file"] and words in d["msg"], d
     r = op.post("/api/interchange/import", data={"other": "1"})
     assert r.status_code == 422
-    r = op.post("/api/interchange/import", content=b"--x\r\ngarbage", headers={
-        "content-type": "multipart/form-data; boundary=x"})
+    r = op.post(
+        "/api/interchange/import",
+        content=b"--x\r\ngarbage",
+        headers={"content-type": "multipart/form-data; boundary=x"},
+    )
     assert r.status_code == 422
     r = op.post("/api/interchange/import", json={"file": "x"})
     assert r.status_code == 422
@@ -91,12 +118,14 @@ def test_import_requires_the_operator(server):
 
 
 def test_upload_over_the_limit_is_413_before_parsing(tmp_path):
-    with live_server(tmp_path, extra_env={"ACLAB_IMPORT_MAX_MB": "0.01"}) as srv, \
-            operator_client(srv.base_url) as c:
+    with live_server(tmp_path, extra_env={"ACLAB_IMPORT_MAX_MB": "0.01"}) as srv, operator_client(srv.base_url) as c:
         r = c.post("/api/interchange/import", files={"file": ("big.zip", b"\x00" * 20_000)})
-        assert r.status_code == 413 and "limit 10000 bytes" in r.json()["detail"]   # ACLAB_IMPORT_MAX_MB=0.01
+        assert r.status_code == 413 and "limit 10000 bytes" in r.json()["detail"]  # ACLAB_IMPORT_MAX_MB=0.01
+
         def chunks():
             yield b"--x\r\n"
-        r = c.post("/api/interchange/import", content=chunks(),
-                   headers={"content-type": "multipart/form-data; boundary=x"})
+
+        r = c.post(
+            "/api/interchange/import", content=chunks(), headers={"content-type": "multipart/form-data; boundary=x"}
+        )
         assert r.status_code == 411

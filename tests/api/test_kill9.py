@@ -1,5 +1,6 @@
 """kill -9 of the server mid-trial: after a restart (once its lease expired) the trial is marked interrupted,
 its samples reach to at most ~1 s before the kill, the database passes PRAGMA integrity_check, and the session resumes there."""
+
 from __future__ import annotations
 
 import asyncio
@@ -48,7 +49,7 @@ def test_kill9_mid_trial_keeps_samples_up_to_one_second_before_and_the_database_
         with httpx.Client(base_url=base, timeout=30) as subj:
             subj.get(sess["link"])
             subj.post(f"/api/s/{sess['token']}/begin")
-            started = time.monotonic()                 # before the loop starts: `ran` can only be too long
+            started = time.monotonic()  # before the loop starts: `ran` can only be too long
             r = subj.post(f"/api/s/{sess['token']}/start-end", json={"end": 0})
             assert r.json()["state"] == "running"
             trial_id = r.json()["trial_id"]
@@ -64,14 +65,18 @@ def test_kill9_mid_trial_keeps_samples_up_to_one_second_before_and_the_database_
         with operator_client(proc.base_url) as op:
             # the dead server's lease runs out (ACLAB_TRIAL_LEASE_S, 15 s) and the new one ends the trial
             deadline = time.monotonic() + 40
-            while (t := op.get(f"/api/trials/{trial_id}").json())["status"] == "running" and time.monotonic() < deadline:
+            while (t := op.get(f"/api/trials/{trial_id}").json())[
+                "status"
+            ] == "running" and time.monotonic() < deadline:
                 time.sleep(0.5)
             assert t["status"] == "interrupted"
             a = read_samples(f"sqlite:///{db_path}", trial_id)
             assert len(a) == t["n_samples"] > 0
-            print(f"kill -9 at trial age {ran:.3f} s; last stored sample t_sim = {a[-1, COL['t_sim']]:.3f} s "
-                  f"({len(a)} samples)")
-            assert a[-1, COL["t_sim"]] >= ran - 1.0            # at most ~1 s lost
-            assert a[-1, COL["t_sim"]] <= ran                  # and nothing invented
+            print(
+                f"kill -9 at trial age {ran:.3f} s; last stored sample t_sim = {a[-1, COL['t_sim']]:.3f} s "
+                f"({len(a)} samples)"
+            )
+            assert a[-1, COL["t_sim"]] >= ran - 1.0  # at most ~1 s lost
+            assert a[-1, COL["t_sim"]] <= ran  # and nothing invented
             st = op.get(f"/api/runner/sessions/{sess['id']}").json()
-            assert st["state"] == "instructions" and st["progress"]["index"] == 0   # resumes at that trial
+            assert st["state"] == "instructions" and st["progress"]["index"] == 0  # resumes at that trial

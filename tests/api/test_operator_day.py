@@ -1,6 +1,7 @@
 """The endpoints behind the operator's pages (issue 15), against a real server and SQLite file: session links
 (absolute URL, QR code, revoke → 404), trial filters and pagination, a trial's traces, dataset preview and
 build-time refusal (422 naming the field), unique dataset names (409), dataset and report deletion."""
+
 from __future__ import annotations
 
 import httpx
@@ -38,8 +39,13 @@ def test_session_has_absolute_url_and_qr_code(api):
     # the QR code encodes the URL: segno's own matrix of the URL is the one drawn
     import segno
 
-    assert segno.make(s["url"], error="m").svg_inline(scale=4, border=2, title=f"aclab session {s['id']}") \
-        .split("<path", 1)[1].strip() == qr.text.split("<path", 1)[1].strip()
+    assert (
+        segno.make(s["url"], error="m")
+        .svg_inline(scale=4, border=2, title=f"aclab session {s['id']}")
+        .split("<path", 1)[1]
+        .strip()
+        == qr.text.split("<path", 1)[1].strip()
+    )
     assert client.get("/api/sessions/999999/qr.svg").status_code == 404
 
 
@@ -49,7 +55,7 @@ def test_revoke_ends_the_link(api):
     subject = client.post("/api/subjects", json={"code": "DAY-2"}).json()["id"]
     s = client.post("/api/sessions", json={"subject_id": subject, "protocol_id": protocol}).json()
     with httpx.Client(base_url=proc.base_url) as subj:
-        assert subj.get(f"/api/s/{s['token']}/session").status_code == 200        # works, grants the cookie
+        assert subj.get(f"/api/s/{s['token']}/session").status_code == 200  # works, grants the cookie
         assert subj.get("/api/auth/me").json()["session_id"] == s["id"]
         r = client.post(f"/api/sessions/{s['id']}/revoke")
         assert r.status_code == 200, r.text
@@ -57,11 +63,11 @@ def test_revoke_ends_the_link(api):
         assert out["status"] == "revoked" and out["token"] is None and out["link"] is None and out["url"] is None
         assert subj.get(f"/api/s/{s['token']}/session").status_code == 404
         assert subj.get(s["link"]).status_code == 404
-        assert subj.get("/api/auth/me").status_code == 401                        # its subject cookie is gone
+        assert subj.get("/api/auth/me").status_code == 401  # its subject cookie is gone
     assert client.post(f"/api/sessions/{s['id']}/revoke").status_code == 409
     assert client.post("/api/sessions/999999/revoke").status_code == 404
     assert client.get(f"/api/sessions/{s['id']}/qr.svg").status_code == 404
-    assert client.post(f"/api/sessions/{s['id']}/start", json={}).status_code == 409   # nothing more runs
+    assert client.post(f"/api/sessions/{s['id']}/start", json={}).status_code == 409  # nothing more runs
     listed = {x["id"]: x for x in client.get("/api/sessions").json()}
     assert listed[s["id"]]["status"] == "revoked"
 
@@ -77,16 +83,21 @@ def test_trial_filters_and_pages(api):
     assert {(t["subject_id"], t["task_kind"]) for t in r.json()} == {(sid, "target")}
     assert client.get("/api/trials", params={"source": "mouse"}).headers["x-total-count"] == "0"
     task_id_none = client.get("/api/trials", params={"task_id": 5})
-    assert task_id_none.status_code == 200 and task_id_none.json() == []     # synthetic trials have no task row
+    assert task_id_none.status_code == 200 and task_id_none.json() == []  # synthetic trials have no task row
     page1 = client.get("/api/trials", params={"limit": 5, "offset": 0})
     page4 = client.get("/api/trials", params={"limit": 5, "offset": 15})
     assert page1.headers["x-total-count"] == page4.headers["x-total-count"] == "16"
     assert [t["id"] for t in page1.json()] == [t["id"] for t in all_[:5]]
     assert [t["id"] for t in page4.json()] == [all_[15]["id"]]
-    for params, loc in (({"source": "imported!"}, ["query", "source"]), ({"status": "done"}, ["query", "status"]),
-                        ({"subject_id": "x"}, ["query", "subject_id"]), ({"subject_id": 0}, ["query", "subject_id"]),
-                        ({"limit": 0}, ["query", "limit"]), ({"offset": -1}, ["query", "offset"]),
-                        ({"task_kind": "circle"}, ["query", "task_kind"])):
+    for params, loc in (
+        ({"source": "imported!"}, ["query", "source"]),
+        ({"status": "done"}, ["query", "status"]),
+        ({"subject_id": "x"}, ["query", "subject_id"]),
+        ({"subject_id": 0}, ["query", "subject_id"]),
+        ({"limit": 0}, ["query", "limit"]),
+        ({"offset": -1}, ["query", "offset"]),
+        ({"task_kind": "circle"}, ["query", "task_kind"]),
+    ):
         r = client.get("/api/trials", params=params)
         assert r.status_code == 422 and loc in _locs(r), (params, r.text)
 
@@ -104,7 +115,7 @@ def test_trial_trace_matches_the_samples(api):
     assert tr["step"] == -(-n // 500) and len(tr["t"]) == len(range(0, n, tr["step"]))
     csv = client.get(f"/api/trials/{tid}/samples.csv").text.splitlines()
     header = csv[0].split(",")
-    rows = np.array([[float(v) for v in line.split(",")] for line in csv[1::tr["step"]]])
+    rows = np.array([[float(v) for v in line.split(",")] for line in csv[1 :: tr["step"]]])
     col = {h.split(" [")[0]: i for i, h in enumerate(header)}
     f = np.linalg.norm(rows[:, [col["fx"], col["fy"], col["fz"]]], axis=1)
     assert np.allclose(tr["f"], f) and np.allclose(tr["x"], rows[:, col["x"]])
@@ -128,7 +139,7 @@ def test_preview_counts_per_class_per_kind(api):
         assert got["intentional"] == store["expected"][kind]["intentional"]
         assert got["unintentional"] == store["expected"][kind]["unintentional"]
     assert p["can_train"] and p["problems"] == []
-    assert client.get("/api/datasets").json() == []                                 # nothing was built
+    assert client.get("/api/datasets").json() == []  # nothing was built
 
 
 def test_source_is_required_and_never_mixed(api):
@@ -137,7 +148,7 @@ def test_source_is_required_and_never_mixed(api):
     assert r.status_code == 422 and ["body", "source"] in _locs(r)
     r = client.post("/api/datasets", json={"task_kind": "path", "source": "any"})
     assert r.status_code == 422 and ["body", "source"] in _locs(r)
-    r = client.post("/api/datasets", json={"task_kind": "path", "source": "mouse"})   # no mouse trials
+    r = client.post("/api/datasets", json={"task_kind": "path", "source": "mouse"})  # no mouse trials
     assert r.status_code == 422 and ["body", "task_kind"] in _locs(r)
     assert "no completed path-following trials" in r.json()["detail"][0]["msg"]
 
@@ -152,15 +163,18 @@ def test_a_dataset_that_cannot_train_is_refused_at_build_time(api):
     assert r.status_code == 422, r.text
     (d,) = r.json()["detail"]
     assert d["loc"] == ["body", "subjects"] and "0 intentional" in d["msg"] and "≥ 4 of each class" in d["msg"]
-    r = client.post("/api/datasets", json={"task_kind": "path", "source": "virtual", "subjects": ["S01"],
-                                           "method": "subject"})
+    r = client.post(
+        "/api/datasets", json={"task_kind": "path", "source": "virtual", "subjects": ["S01"], "method": "subject"}
+    )
     assert r.status_code == 422 and _locs(r) == [["body", "method"]]
     r = client.post("/api/datasets", json={"source": "virtual", "subjects": ["nobody"]})
     assert r.status_code == 422 and _locs(r) == [["body", "subjects"]]
-    for hostile, loc in (({"source": "virtual", "subjects": ["S01"] * 10001}, ["body", "subjects"]),
-                         ({"source": "virtual", "trial_ids": list(range(100001))}, ["body", "trial_ids"]),
-                         ({"source": "virtual", "label_margin": "1e999"}, ["body", "label_margin"]),
-                         ({"source": "virtual", "unknown": 1}, ["body", "unknown"])):
+    for hostile, loc in (
+        ({"source": "virtual", "subjects": ["S01"] * 10001}, ["body", "subjects"]),
+        ({"source": "virtual", "trial_ids": list(range(100001))}, ["body", "trial_ids"]),
+        ({"source": "virtual", "label_margin": "1e999"}, ["body", "label_margin"]),
+        ({"source": "virtual", "unknown": 1}, ["body", "unknown"]),
+    ):
         r = client.post("/api/datasets/preview", json=hostile)
         assert r.status_code == 422 and loc in _locs(r), (loc, r.text[:300])
     assert client.get("/api/datasets").json() == []
@@ -179,7 +193,7 @@ def test_names_are_unique_and_datasets_delete(api):
     assert client.get(f"/api/datasets/{d['id']}").json()["name"] == "pilot"
     r = client.post("/api/datasets", json=body)
     assert r.status_code == 409 and _locs(r) == [["body", "name"]]
-    r = client.post("/api/datasets", json={**body, "task_kind": "both"})            # "pilot, path" is free
+    r = client.post("/api/datasets", json={**body, "task_kind": "both"})  # "pilot, path" is free
     assert r.status_code == 202
     job = wait_job(client, r.json()["job_id"])
     names = sorted(client.get(f"/api/datasets/{x['id']}").json()["name"] for x in job["result"]["datasets"])

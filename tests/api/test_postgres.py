@@ -7,6 +7,7 @@ study exported by one is imported by the other, bit for bit.  (Live sessions wit
 trial-integrity branch's; they were not on main when this was written, so sessions are recorded here by
 the cohort jobs, the path every virtual trial takes.)
 """
+
 from __future__ import annotations
 
 import io
@@ -30,10 +31,19 @@ def lab(pg, tmp_path_factory):
     url = pg.new_database("lab")
     env = {"DATABASE_URL": url}
     a_dir, b_dir = tmp_path_factory.mktemp("station-a"), tmp_path_factory.mktemp("station-b")
-    subprocess.run([sys.executable, "-m", "backend.cli", "init-db"], cwd=ROOT, check=True, capture_output=True,
-                   env={**__import__("os").environ, "ACLAB_DATA_DIR": str(a_dir), **env})
-    with live_server(a_dir, extra_env=env, init=False) as a, live_server(b_dir, extra_env=env, init=False) as b, \
-            operator_client(a.base_url) as ca, operator_client(b.base_url) as cb:
+    subprocess.run(
+        [sys.executable, "-m", "backend.cli", "init-db"],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        env={**__import__("os").environ, "ACLAB_DATA_DIR": str(a_dir), **env},
+    )
+    with (
+        live_server(a_dir, extra_env=env, init=False) as a,
+        live_server(b_dir, extra_env=env, init=False) as b,
+        operator_client(a.base_url) as ca,
+        operator_client(b.base_url) as cb,
+    ):
         yield url, ca, cb
 
 
@@ -63,7 +73,7 @@ def test_two_servers_record_at_the_same_time_without_interfering(lab):
     pa, pb = _protocol(ca, "station-a"), _protocol(cb, "station-b")
     ja = ca.post("/api/simulate", json={"subjects": 1, "seed": 11, "protocol_id": pa, "workers": 1}).json()["job"]
     jb = cb.post("/api/simulate", json={"subjects": 1, "seed": 12, "protocol_id": pb, "workers": 1}).json()["job"]
-    with ThreadPoolExecutor(8) as ex:        # meanwhile: the same new subject code at both stations at once
+    with ThreadPoolExecutor(8) as ex:  # meanwhile: the same new subject code at both stations at once
         codes = list(ex.map(lambda c: c.post("/api/subjects", json={"code": "PG-RACE"}), [ca, cb] * 4))
     assert sorted(r.status_code for r in codes) == [201] + [422] * 7, [r.text for r in codes]
     assert all(r.json()["detail"][0]["loc"] == ["body", "code"] for r in codes if r.status_code == 422)
@@ -71,27 +81,33 @@ def test_two_servers_record_at_the_same_time_without_interfering(lab):
     assert sa["status"] == sb["status"] == "done", (sa, sb)
     ca_trials = {t["id"]: t for t in ca.get("/api/trials").json()}
     cb_trials = {t["id"]: t for t in cb.get("/api/trials").json()}
-    assert ca_trials.keys() == cb_trials.keys()                  # one store: each sees the other's trials
-    by_cohort = {c: [t for t in ca_trials.values() if t["cohort_id"] == c]
-                 for c in (sa["result"]["cohort_id"], sb["result"]["cohort_id"])}
+    assert ca_trials.keys() == cb_trials.keys()  # one store: each sees the other's trials
+    by_cohort = {
+        c: [t for t in ca_trials.values() if t["cohort_id"] == c]
+        for c in (sa["result"]["cohort_id"], sb["result"]["cohort_id"])
+    }
     assert len(set(by_cohort)) == 2 and all(len(v) == 1 for v in by_cohort.values())
     for (t,) in by_cohort.values():
         samples, meta = read_trial(url, t["id"])
         assert meta["status"] == "completed" and samples.shape[0] == t["n_samples"] > 1000
-        assert np.all(np.diff(samples[:, 0]) > 0)                # every chunk in its place
+        assert np.all(np.diff(samples[:, 0]) > 0)  # every chunk in its place
 
 
 def test_datasets_training_and_report_as_jobs_split_over_two_servers(lab):
     url, ca, cb = lab
     write_synthetic_store(url, subjects=("PG1", "PG2", "PG3", "PG4"))
-    r = ca.post("/api/datasets", json={"task_kind": "path", "source": "virtual", "seed": 3,
-                                       "subjects": ["PG1", "PG2", "PG3", "PG4"]})
+    r = ca.post(
+        "/api/datasets",
+        json={"task_kind": "path", "source": "virtual", "seed": 3, "subjects": ["PG1", "PG2", "PG3", "PG4"]},
+    )
     assert r.status_code == 202, r.text
     job = wait_job(ca, r.json()["job_id"])
     assert job["status"] == "done", job.get("error")
     (d,) = job["result"]["datasets"]
-    r = cb.post("/api/training", json={"dataset_id": d["id"], "classifiers": ["baseline", "stnn"], "seed": 1,
-                                       "params": FAST_HMM})
+    r = cb.post(
+        "/api/training",
+        json={"dataset_id": d["id"], "classifiers": ["baseline", "stnn"], "seed": 1, "params": FAST_HMM},
+    )
     assert r.status_code == 202, r.text
     assert wait_job(cb, r.json()["job_id"])["status"] == "done"
     assert len([m for m in ca.get("/api/models").json() if m["dataset_id"] == d["id"]]) == 2

@@ -1,5 +1,6 @@
 """Protocols, subjects and sessions against a real server: CRUD, the default protocol, 422 field paths,
 codes not names, 404/409."""
+
 from __future__ import annotations
 
 from backend.db.samples import write_trial
@@ -31,8 +32,11 @@ def test_protocol_crud_keeps_order_and_refuses_unknown_tasks(op):
     p2 = op.put(f"/api/protocols/{p['id']}", json={"name": "short-2", "task_ids": order[::-1] + [ids[5]]})
     assert p2.status_code == 200 and p2.json()["task_ids"] == order[::-1] + [ids[5]]
     assert op.get(f"/api/protocols/{p['id']}").json()["name"] == "short-2"
-    assert _loc(op.post("/api/protocols", json={"name": "bad", "task_ids": [ids[0], 999999]})) == \
-        ["body", "task_ids", 1]
+    assert _loc(op.post("/api/protocols", json={"name": "bad", "task_ids": [ids[0], 999999]})) == [
+        "body",
+        "task_ids",
+        1,
+    ]
     assert _loc(op.post("/api/protocols", json={"name": "short-2", "task_ids": []})) == ["body", "name"]
     assert _loc(op.post("/api/protocols", json={"name": "x", "task_ids": ["a"]})) == ["body", "task_ids", 0]
     assert op.get(f"/api/protocols/{p['id']}").json()["task_ids"] == order[::-1] + [ids[5]]
@@ -41,14 +45,15 @@ def test_protocol_crud_keeps_order_and_refuses_unknown_tasks(op):
 
 
 def test_subject_crud_code_only(op):
-    r = op.post("/api/subjects", json={"code": "S01", "age_band": "20-30", "handedness": "right",
-                                       "notes": "elbow on the table"})
+    r = op.post(
+        "/api/subjects", json={"code": "S01", "age_band": "20-30", "handedness": "right", "notes": "elbow on the table"}
+    )
     assert r.status_code == 201
     s = r.json()
     assert (s["code"], s["handedness"], s["age_band"]) == ("S01", "right", "20-30")
     assert op.get(f"/api/subjects/{s['id']}").json()["notes"] == "elbow on the table"
     assert _loc(op.post("/api/subjects", json={"code": "S02", "name": "Mario Rossi"})) == ["body", "name"]
-    assert _loc(op.post("/api/subjects", json={"code": "S01"})) == ["body", "code"]           # taken
+    assert _loc(op.post("/api/subjects", json={"code": "S01"})) == ["body", "code"]  # taken
     assert _loc(op.post("/api/subjects", json={"code": "has space"})) == ["body", "code"]
     assert _loc(op.post("/api/subjects", json={"code": "S03", "handedness": "both"})) == ["body", "handedness"]
     u = op.put(f"/api/subjects/{s['id']}", json={"code": "S01", "handedness": "left"}).json()
@@ -70,15 +75,20 @@ def test_sessions_create_list_and_protect_their_subject_and_protocol(op, server)
     assert len(x["token"]) >= 24
     assert op.get(f"/api/sessions/{x['id']}").json()["token"] == x["token"]
     assert [y["id"] for y in op.get("/api/sessions", params={"subject_id": subj["id"]}).json()] == [x["id"]]
-    assert _loc(op.post("/api/sessions", json={"subject_id": 999999, "protocol_id": proto["id"]})) == \
-        ["body", "subject_id"]
-    assert _loc(op.post("/api/sessions", json={"subject_id": subj["id"], "protocol_id": 999999})) == \
-        ["body", "protocol_id"]
+    assert _loc(op.post("/api/sessions", json={"subject_id": 999999, "protocol_id": proto["id"]})) == [
+        "body",
+        "subject_id",
+    ]
+    assert _loc(op.post("/api/sessions", json={"subject_id": subj["id"], "protocol_id": 999999})) == [
+        "body",
+        "protocol_id",
+    ]
     assert op.get("/api/sessions/999999").status_code == 404
-    assert op.delete(f"/api/subjects/{subj['id']}").status_code == 409      # has a session
-    assert op.delete(f"/api/protocols/{proto['id']}").status_code == 409    # used by a session
+    assert op.delete(f"/api/subjects/{subj['id']}").status_code == 409  # has a session
+    assert op.delete(f"/api/protocols/{proto['id']}").status_code == 409  # used by a session
     other = op.post("/api/subjects", json={"code": "TRIAL-1"}).json()
-    write_trial(server.database_url, synthetic_trial(20), task_id=proto["task_ids"][0], source="mouse",
-                subject_id=other["id"])
+    write_trial(
+        server.database_url, synthetic_trial(20), task_id=proto["task_ids"][0], source="mouse", subject_id=other["id"]
+    )
     r = op.delete(f"/api/subjects/{other['id']}")
     assert r.status_code == 409 and "1 trial" in r.json()["detail"]

@@ -1,4 +1,5 @@
 """Runner endpoints against a real server: role scoping, the pointer websocket, bad input, operator flow."""
+
 from __future__ import annotations
 
 import asyncio
@@ -16,7 +17,7 @@ from tests.api.test_runner_fixtures import make_session
 @contextmanager
 def subject_client(base, sess):
     with httpx.Client(base_url=base, timeout=30) as c:
-        assert c.get(sess["link"]).status_code == 200      # the page grants this browser the subject cookie
+        assert c.get(sess["link"]).status_code == 200  # the page grants this browser the subject cookie
         yield c
 
 
@@ -41,8 +42,12 @@ def test_subject_link_cannot_reach_operator_endpoints_or_another_session(server,
     base = server.base_url
     a, b = make_session(op, kinds=("path",)), make_session(op, kinds=("path",))
     with subject_client(base, a) as subj:
-        for method, path in [("GET", "/api/runner/sessions"), ("POST", f"/api/sessions/{a['id']}/start"),
-                             ("POST", f"/api/sessions/{a['id']}/abort"), ("GET", f"/api/runner/sessions/{a['id']}")]:
+        for method, path in [
+            ("GET", "/api/runner/sessions"),
+            ("POST", f"/api/sessions/{a['id']}/start"),
+            ("POST", f"/api/sessions/{a['id']}/abort"),
+            ("GET", f"/api/runner/sessions/{a['id']}"),
+        ]:
             assert subj.request(method, path).status_code == 403, path
         r = subj.get("/ui/console", follow_redirects=False)
         assert r.status_code in (303, 307) and "/login" in r.headers["location"]
@@ -80,6 +85,7 @@ def test_bad_input_is_422_with_the_field_and_wrong_state_is_409(server, op):
 
 async def _drive(base, sess, subject_cookie, operator_cookie, target):
     """The subject holds the pointer at `target` while the operator's live socket listens."""
+
     async def subject():
         url = ws_url(base, f"/ws/s/{sess['token']}/pointer")
         async with websockets.connect(url, additional_headers={"Cookie": subject_cookie}) as w:
@@ -109,20 +115,21 @@ def test_pointer_samples_drive_the_hand_and_the_operator_live_stream_shows_force
     with subject_client(base, sess) as subj:
         subj.post(f"/api/s/{sess['token']}/begin")
         assert subj.post(f"/api/s/{sess['token']}/start-end", json={"end": 0}).json()["state"] == "running"
-        target = (-0.015, -0.024)        # 6 mm above the path: 4 mm beyond the 2 mm tube
+        target = (-0.015, -0.024)  # 6 mm above the path: 4 mm beyond the 2 mm tube
         seen, live = asyncio.run(_drive(base, sess, cookie_header(subj), cookie_header(op), target))
     last = seen[-1]
     assert last["hx"] == pytest.approx(target[0]) and last["hy"] == pytest.approx(target[1])
     assert last["ack_seq"] == 19 and last["ack_client_t"] == pytest.approx(1019.0) and last["owner"] is True
-    assert last["f"] > 0.2 and last["pen"] > 5e-4 and last["y"] < target[1]    # held back toward the path
+    assert last["f"] > 0.2 and last["pen"] > 5e-4 and last["y"] < target[1]  # held back toward the path
     rows = [r for m in live for r in m["samples"]]
-    assert rows and max(r[1] for r in rows) > 0.2                               # |f| column of the chart
+    assert rows and max(r[1] for r in rows) > 0.2  # |f| column of the chart
     health = [m["health"] for m in live if "health" in m and m["health"].get("m")]
     assert health and abs(health[-1]["m"] - 1) < 0.05 and health[-1]["samples"] > 100
     # the subject's socket closed: the unfinished trial was interrupted and will be re-run
-    deadline = time.monotonic() + 10                   # the server notices the closed socket asynchronously
-    while (st := op.get(f"/api/runner/sessions/{sess['id']}").json())["state"] == "running" \
-            and time.monotonic() < deadline:
+    deadline = time.monotonic() + 10  # the server notices the closed socket asynchronously
+    while (st := op.get(f"/api/runner/sessions/{sess['id']}").json())[
+        "state"
+    ] == "running" and time.monotonic() < deadline:
         time.sleep(0.1)
     assert st["state"] == "instructions" and st["interrupted"] == 1 and st["last_trial"]["status"] == "interrupted"
     assert op.get(f"/api/trials/{st['last_trial']['id']}").json()["status"] == "interrupted"

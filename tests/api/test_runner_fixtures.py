@@ -1,13 +1,25 @@
 """Shared set-up for the runner's API, browser and kill -9 tests (no tests here): short custom tasks, a
 protocol, a subject and a session, made through the real API as the operator."""
+
 from __future__ import annotations
 
 import uuid
 
-PATH_SPEC = dict(start=[-0.02, -0.03, 0.0], end=[0.02, -0.03, 0.0], n_middle=1, scale=0.0, n_obstacles=0,
-                 obstacle_radius=0.004, tube_radius=0.002, K=500.0, D=0.5, seed=1)
-TARGET_SPEC = dict(centre=[0.0, -0.0325], n_targets=2, radius=0.015, d_helpful=0.004, d_not_helpful=0.004,
-                   K=500.0, D=0.5, seed=3)
+PATH_SPEC = dict(
+    start=[-0.02, -0.03, 0.0],
+    end=[0.02, -0.03, 0.0],
+    n_middle=1,
+    scale=0.0,
+    n_obstacles=0,
+    obstacle_radius=0.004,
+    tube_radius=0.002,
+    K=500.0,
+    D=0.5,
+    seed=1,
+)
+TARGET_SPEC = dict(
+    centre=[0.0, -0.0325], n_targets=2, radius=0.015, d_helpful=0.004, d_not_helpful=0.004, K=500.0, D=0.5, seed=3
+)
 
 
 def make_session(op, kinds=("path", "target"), path_spec=None, target_spec=None) -> dict:

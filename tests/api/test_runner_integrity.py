@@ -1,6 +1,7 @@
 """Trial integrity against real servers on a real SQLite file (issue 13 §4, the parts without a browser):
 an input gap then a jump (hold, bounded speed, force bound, flag, left out of datasets), pause keeps an
 aborted trial that resume re-runs, a second server on the same database, and the release of sessions."""
+
 from __future__ import annotations
 
 import asyncio
@@ -25,14 +26,26 @@ from tests.api.test_runner_api import cookie_header, subject_client, ws_url
 from tests.api.test_runner_fixtures import make_session
 from tests.support import live_server, operator_client
 
-LONG = dict(start=[-0.05, -0.03, 0.0], end=[0.05, -0.03, 0.0], n_middle=1, scale=0.0, n_obstacles=0,
-            obstacle_radius=0.004, tube_radius=0.002, K=500.0, D=0.5, seed=1)
-V_MAX = 0.5            # m/s, the default ACLAB_HAND_SPEED_MAX
+LONG = dict(
+    start=[-0.05, -0.03, 0.0],
+    end=[0.05, -0.03, 0.0],
+    n_middle=1,
+    scale=0.0,
+    n_obstacles=0,
+    obstacle_radius=0.004,
+    tube_radius=0.002,
+    K=500.0,
+    D=0.5,
+    seed=1,
+)
+V_MAX = 0.5  # m/s, the default ACLAB_HAND_SPEED_MAX
 
 
 def glide(a, b, duration):
-    return duration, lambda t: (a[0] + (b[0] - a[0]) * min(1.0, t / duration),
-                                a[1] + (b[1] - a[1]) * min(1.0, t / duration))
+    return duration, lambda t: (
+        a[0] + (b[0] - a[0]) * min(1.0, t / duration),
+        a[1] + (b[1] - a[1]) * min(1.0, t / duration),
+    )
 
 
 def silence(duration):
@@ -42,11 +55,12 @@ def silence(duration):
 async def drive(base, token, cookie, script, hz=100.0, stop: threading.Event | None = None):
     """Send the script's positions over the pointer websocket at `hz` (None: send nothing) until the
     script ends or `stop` is set."""
-    async with websockets.connect(ws_url(base, f"/ws/s/{token}/pointer"),
-                                  additional_headers={"Cookie": cookie}) as w:
+    async with websockets.connect(ws_url(base, f"/ws/s/{token}/pointer"), additional_headers={"Cookie": cookie}) as w:
+
         async def drain():
             while True:
                 await w.recv()
+
         reader = asyncio.create_task(drain())
         seq = 0
         for duration, at in script:
@@ -101,7 +115,7 @@ def max_force_reference(a, b, v_max):
     loop, flow, rec = build(task, DEFAULT_WORKSPACE, Ramp(), None, 0)
     loop.device.place_tip(a[0], a[1], DEFAULT_WORKSPACE.z_plane)
     loop.device.set_hand(a[0], a[1], DEFAULT_WORKSPACE.z_plane)
-    flow.phase, flow.enforce, flow.start_end = 2, True, 0          # following the path, as in the trial
+    flow.phase, flow.enforce, flow.start_end = 2, True, 0  # following the path, as in the trial
     run_fast(loop, 800)
     r = rec.to_array()
     return float(np.hypot(r[:, COL["fx"]], r[:, COL["fy"]]).max())
@@ -110,19 +124,25 @@ def max_force_reference(a, b, v_max):
 def test_a_5_s_gap_then_an_80_mm_jump_holds_moves_at_bounded_speed_is_flagged_and_left_out(server, op):
     base = server.base_url
     sess = make_session(op, kinds=("path",), path_spec=LONG)
-    a, b = (-0.04, -0.03), (0.04, -0.026)                  # 80 mm along the path, 4 mm up (2 mm beyond the tube)
+    a, b = (-0.04, -0.03), (0.04, -0.026)  # 80 mm along the path, 4 mm up (2 mm beyond the tube)
     with subject_client(base, sess) as subj:
         # (the trial may wait for a warm servo process on a loaded machine: drive once it runs)
         trial_id = start_trial(base, op, sess, subj)
-        script = [glide((-0.05, -0.03), a, 0.5), glide(a, a, 0.5), silence(5.0), glide(b, b, 1.0),
-                  glide(b, (0.05, -0.03), 0.6), glide((0.05, -0.03), (0.05, -0.03), 1.0)]
+        script = [
+            glide((-0.05, -0.03), a, 0.5),
+            glide(a, a, 0.5),
+            silence(5.0),
+            glide(b, b, 1.0),
+            glide(b, (0.05, -0.03), 0.6),
+            glide((0.05, -0.03), (0.05, -0.03), 1.0),
+        ]
         drive_in_thread(base, sess["token"], cookie_header(subj), script).join()
     st = wait_for(lambda: (s := op.get(f"/api/runner/sessions/{sess['id']}").json())["state"] == "completed" and s)
     assert st and st["last_trial"]["id"] == trial_id and st["last_trial"]["status"] == "completed"
     x = samples(op, trial_id)
     t, hx, hy = x[:, COL["t_sim"]], x[:, COL["hx"]], x[:, COL["hy"]]
     step = np.hypot(np.diff(hx), np.diff(hy))
-    assert step.max() <= V_MAX * 1e-3 + 1e-9                       # the hand target never jumped
+    assert step.max() <= V_MAX * 1e-3 + 1e-9  # the hand target never jumped
     # the gap: the hand target held still at a for ~5 s (the pointer was silent)
     still = np.flatnonzero(step == 0)
     runs = np.split(still, np.flatnonzero(np.diff(still) > 1) + 1)
@@ -130,7 +150,7 @@ def test_a_5_s_gap_then_an_80_mm_jump_holds_moves_at_bounded_speed_is_flagged_an
     assert len(longest) * 1e-3 > 4.5 and abs(hx[longest[0]] - a[0]) < 1e-3
     # then it moved to b at the bounded speed: ≈ 0.08 m / 0.5 m/s = 160 ms of steps of exactly v_max·dt
     after = longest[-1] + 1
-    moving = step[after:after + 400]
+    moving = step[after : after + 400]
     n_full = int(np.sum(np.isclose(moving, V_MAX * 1e-3, rtol=1e-6)))
     assert n_full == pytest.approx(math.dist(a, b) / (V_MAX * 1e-3), abs=3)
     # the recorded force stays below what that speed allows (an independent simulation of the ramp); a jump
@@ -139,7 +159,7 @@ def test_a_5_s_gap_then_an_80_mm_jump_holds_moves_at_bounded_speed_is_flagged_an
     f_ramp, f_jump = max_force_reference(a, b, V_MAX), max_force_reference(a, b, None)
     bound = 1.2 * f_ramp + 0.05
     assert f_jump > bound
-    assert f[after:after + 800].max() <= bound, (f[after:after + 800].max(), f_ramp, f_jump)
+    assert f[after : after + 800].max() <= bound, (f[after : after + 800].max(), f_ramp, f_jump)
     # the quality record: stored with the trial, listed in the API, flagged
     tr = op.get(f"/api/trials/{trial_id}").json()
     q = tr["quality"]
@@ -148,7 +168,7 @@ def test_a_5_s_gap_then_an_80_mm_jump_holds_moves_at_bounded_speed_is_flagged_an
     assert q["input"]["longest_gap_s"] > 4.5 and q["input"]["holds"] >= 1 and q["input"]["jumps"] >= 1, q
     hold = max((e for e in q["events"] if e["kind"] == "hold"), key=lambda e: e["duration"])
     jump = max((e for e in q["events"] if e["kind"] == "rate_limit"), key=lambda e: e["distance"])
-    assert hold["duration"] == pytest.approx(5.0 - 0.1, abs=0.2)     # 5 s of silence, held after the 0.1 s gap
+    assert hold["duration"] == pytest.approx(5.0 - 0.1, abs=0.2)  # 5 s of silence, held after the 0.1 s gap
     assert jump["distance"] == pytest.approx(math.dist(a, b), abs=2e-3)
     assert jump["t"] == pytest.approx(t[after], abs=0.01) and hold["t"] < jump["t"]
     assert q["loop"]["samples"] == tr["n_samples"] == len(x) and q["settings"] == {"gap_s": 0.1, "v_max": V_MAX}
@@ -161,7 +181,7 @@ def test_a_5_s_gap_then_an_80_mm_jump_holds_moves_at_bounded_speed_is_flagged_an
     r = op.post("/api/datasets/preview", json=body).json()
     assert r["kinds"]["path"]["trials"] == 0 and r["flagged_left_out"] == 1
     r = op.post("/api/datasets/preview", json={**body, "include_flagged": True}).json()
-    assert r["kinds"]["path"]["trials"] == 1 and r["flagged_left_out"] == 0     # included when asked
+    assert r["kinds"]["path"]["trials"] == 1 and r["flagged_left_out"] == 0  # included when asked
 
 
 def test_pause_keeps_the_trial_as_aborted_with_its_samples_and_resume_reruns_it(server, op):
@@ -180,7 +200,7 @@ def test_pause_keeps_the_trial_as_aborted_with_its_samples_and_resume_reruns_it(
         assert tr["status"] == "aborted" and tr["params"]["end_reason"] == "paused by the operator"
         assert tr["n_samples"] > 800 and len(samples(op, trial_id)) == tr["n_samples"]
         st = op.post(f"/api/sessions/{sess['id']}/resume").json()
-        assert st["state"] == "instructions" and st["progress"]["index"] == 0        # the same task again
+        assert st["state"] == "instructions" and st["progress"]["index"] == 0  # the same task again
         assert subj.post(f"/api/s/{sess['token']}/begin").status_code == 200
         r = subj.post(f"/api/s/{sess['token']}/start-end", json={"end": 0}).json()
         assert r["state"] == "running" and r["trial_id"] != trial_id
@@ -195,7 +215,7 @@ def test_a_second_server_on_the_same_database_leaves_the_live_trial_alone_and_re
     with subject_client(base, sess) as subj:
         trial_id = start_trial(base, op, sess, subj)
         cookie = cookie_header(subj)
-        stop = threading.Event()                          # the subject keeps driving until the end of the test
+        stop = threading.Event()  # the subject keeps driving until the end of the test
         th = drive_in_thread(base, sess["token"], cookie, [glide((-0.02, -0.03), (-0.015, -0.03), 600.0)], stop)
         try:
             # `aclab init-db` and a whole second server start on the same data folder while the trial runs
@@ -211,9 +231,9 @@ def test_a_second_server_on_the_same_database_leaves_the_live_trial_alone_and_re
                         assert r.status_code == 409 and "live trial" in r.json()["detail"]
                 time.sleep(1.0)
                 tr = op.get(f"/api/trials/{trial_id}").json()
-                assert tr["status"] == "running" and tr["n_samples"] > n0       # still recording
+                assert tr["status"] == "running" and tr["n_samples"] > n0  # still recording
                 running = op.get("/api/trials", params={"session_id": sess["id"], "status": "running"}).json()
-                assert [t["id"] for t in running] == [trial_id]                   # one live trial, not two
+                assert [t["id"] for t in running] == [trial_id]  # one live trial, not two
         finally:
             assert op.post(f"/api/sessions/{sess['id']}/abort").status_code == 200
             stop.set()
@@ -237,7 +257,7 @@ def _threads_and_listening_ports(pid: int) -> tuple[int, int]:
         with open(f"/proc/{pid}/net/{table}") as fh:
             for line in fh.readlines()[1:]:
                 cols = line.split()
-                if cols[3] == "0A" and cols[9] in inodes:       # state LISTEN, owned by the process
+                if cols[3] == "0A" and cols[9] in inodes:  # state LISTEN, owned by the process
                     listening += 1
     return threads, listening
 
@@ -251,22 +271,29 @@ def test_sessions_release_their_threads_and_ports_and_a_bounded_number_is_live(t
             sess = make_session(op, kinds=("path",))
             with subject_client(base, sess) as subj:
                 start_trial(base, op, sess, subj)
-                drive_in_thread(base, sess["token"], cookie_header(subj),
-                                [glide((-0.02, -0.03), (-0.019, -0.03), 0.3)]).join()
+                drive_in_thread(
+                    base, sess["token"], cookie_header(subj), [glide((-0.02, -0.03), (-0.019, -0.03), 0.3)]
+                ).join()
             assert op.post(f"/api/sessions/{sess['id']}/abort").status_code == 200
             return sess
 
-        run_one()                                           # warm every lazily made pool once
-        time.sleep(7.0)                                     # the finished session is released after ~5 s
+        run_one()  # warm every lazily made pool once
+        time.sleep(7.0)  # the finished session is released after ~5 s
         base_threads, base_ports = _threads_and_listening_ports(proc.pid)
         peak = (0, 0)
         for _ in range(20):
             run_one()
             peak = max(peak, _threads_and_listening_ports(proc.pid))
-        settled = wait_for(lambda: (c := _threads_and_listening_ports(proc.pid))[0] <= base_threads + 4
-                           and c[1] <= base_ports + 1 and c, timeout=40)
+        settled = wait_for(
+            lambda: (
+                (c := _threads_and_listening_ports(proc.pid))[0] <= base_threads + 4 and c[1] <= base_ports + 1 and c
+            ),
+            timeout=40,
+        )
         now = _threads_and_listening_ports(proc.pid)
-        print(f"threads {base_threads} → peak {peak[0]} → {now[0]}; listening ports {base_ports} → {peak[1]} → {now[1]}")
+        print(
+            f"threads {base_threads} → peak {peak[0]} → {now[0]}; listening ports {base_ports} → {peak[1]} → {now[1]}"
+        )
         assert settled, (base_threads, base_ports, now)
         # at most 3 live sessions: a 4th is refused with a clear message (none of them finished)
         made = [make_session(op, kinds=("path",)) for _ in range(4)]
@@ -274,5 +301,5 @@ def test_sessions_release_their_threads_and_ports_and_a_bounded_number_is_live(t
             assert op.get(f"/api/runner/sessions/{s['id']}").status_code == 200
         r = op.get(f"/api/runner/sessions/{made[3]['id']}")
         assert r.status_code == 409 and "3 live sessions" in r.json()["detail"]
-        assert op.post(f"/api/sessions/{made[0]['id']}/abort").status_code == 200     # finish one: room again
+        assert op.post(f"/api/sessions/{made[0]['id']}/abort").status_code == 200  # finish one: room again
         assert wait_for(lambda: op.get(f"/api/runner/sessions/{made[3]['id']}").status_code == 200, timeout=20)

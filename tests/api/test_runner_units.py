@@ -1,4 +1,5 @@
 """Runner pieces without a server: the camera/projection maths, the pointer hand, the writer thread."""
+
 import math
 import threading
 import time
@@ -29,8 +30,14 @@ def look_at_view(eye, target, up):
 
 def perspective(fov_y, aspect, near=0.01, far=10.0):
     f = 1.0 / math.tan(fov_y / 2)
-    return np.array([[f / aspect, 0, 0, 0], [0, f, 0, 0],
-                     [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)], [0, 0, -1, 0]])
+    return np.array(
+        [
+            [f / aspect, 0, 0, 0],
+            [0, f, 0, 0],
+            [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)],
+            [0, 0, -1, 0],
+        ]
+    )
 
 
 @pytest.mark.parametrize("w,h", [(1280, 900), (800, 800), (600, 1000)])
@@ -69,10 +76,18 @@ def test_pointer_hand_holds_latest_sample_clamps_and_drops_bad_input():
     ws = Workspace()
     hand = PointerHand(ws, start=(0.0, -0.03))
     assert hand.hand(0.0) == (0.0, -0.03, 0)
-    kept = hand.push([[0, 1.0, 0.01, -0.02], [1, 2.0, 0.02, -0.025], [1, 3.0, 0.5, 0.5],  # repeated seq
-                      [2, 4.0, float("nan"), 0.0], ["x"], [3, 5.0, 1.0, -1.0]])
+    kept = hand.push(
+        [
+            [0, 1.0, 0.01, -0.02],
+            [1, 2.0, 0.02, -0.025],
+            [1, 3.0, 0.5, 0.5],  # repeated seq
+            [2, 4.0, float("nan"), 0.0],
+            ["x"],
+            [3, 5.0, 1.0, -1.0],
+        ]
+    )
     assert kept == 3 and hand.dropped == 3
-    assert hand.hand(0.001) == (ws.x_max, ws.y_min, 0)          # clamped to the workspace box
+    assert hand.hand(0.001) == (ws.x_max, ws.y_min, 0)  # clamped to the workspace box
     assert hand.applied_seq == 3 and hand.applied_client_t == 5.0
 
 
@@ -82,14 +97,14 @@ def test_a_new_epoch_restarts_the_sequence_and_drops_the_old_connections_samples
     hand.attach(lambda x, y, ack, tc: acks.append((x, y, ack)))
     e1 = hand.new_epoch()
     assert hand.push([[i, float(i), 0.001 * i, -0.03] for i in range(1000)], e1) == 1000
-    e2 = hand.new_epoch()                                       # the page reloaded: it counts from 0 again
+    e2 = hand.new_epoch()  # the page reloaded: it counts from 0 again
     assert e2 == e1 + 1 and hand.reconnects == 1
-    assert hand.push([[0, 0.0, 0.02, -0.02]], e2) == 1          # seq 0 < 999 of the old epoch: taken
+    assert hand.push([[0, 0.0, 0.02, -0.02]], e2) == 1  # seq 0 < 999 of the old epoch: taken
     assert hand.position() == pytest.approx((0.02, -0.02))
-    assert hand.push([[1000, 1.0, -0.05, -0.05]], e1) == 0      # a late frame of the old connection: dropped
+    assert hand.push([[1000, 1.0, -0.05, -0.05]], e1) == 0  # a late frame of the old connection: dropped
     assert hand.position() == pytest.approx((0.02, -0.02))
     assert split_ack(acks[-1][2]) == (e2, 0) and acks[-1][2] == e2 * EPOCH_SPAN
-    assert hand.push([[EPOCH_SPAN, 2.0, 0.0, -0.03], [-5, 2.0, 0.0, -0.03]], e2) == 0   # out-of-range seq
+    assert hand.push([[EPOCH_SPAN, 2.0, 0.0, -0.03], [-5, 2.0, 0.0, -0.03]], e2) == 0  # out-of-range seq
     assert split_ack(-1.0) == (-1, -1)
 
 
@@ -110,7 +125,7 @@ def test_chunk_writer_never_blocks_the_producer_and_writes_in_order():
     t0 = time.perf_counter()
     for k in range(20):
         w.put(np.full((250, 3), float(k)))
-    assert time.perf_counter() - t0 < 0.05          # enqueue only, while the writer is stuck
+    assert time.perf_counter() - t0 < 0.05  # enqueue only, while the writer is stuck
     gate.set()
     w.close()
     assert got == [float(k) for k in range(20)] and w.written == 20 * 250

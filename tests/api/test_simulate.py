@@ -1,4 +1,5 @@
 """POST /api/simulate against a real uvicorn server: a virtual trial stored and read back like any trial."""
+
 from __future__ import annotations
 
 import io
@@ -37,12 +38,17 @@ def test_requires_operator(client):
         assert anon.post("/api/simulate", json={"subjects": 1, "seed": 1}).status_code == 401
 
 
-@pytest.mark.parametrize("body, field", [({"subjects": 0, "seed": 1}, "subjects"),
-                                         ({"subjects": 2, "seed": -3}, "seed"),
-                                         ({"subjects": 1, "seed": 1, "protocol_id": 99999}, "protocol_id"),
-                                         ({"subjects": 1, "seed": 1, "preset": "surgeon"}, "preset"),
-                                         ({"subjects": 1, "seed": 1, "preset": 3}, "preset"),
-                                         ({"subjects": 1, "seed": 1, "preset": "x" * 100_000}, "preset")])
+@pytest.mark.parametrize(
+    "body, field",
+    [
+        ({"subjects": 0, "seed": 1}, "subjects"),
+        ({"subjects": 2, "seed": -3}, "seed"),
+        ({"subjects": 1, "seed": 1, "protocol_id": 99999}, "protocol_id"),
+        ({"subjects": 1, "seed": 1, "preset": "surgeon"}, "preset"),
+        ({"subjects": 1, "seed": 1, "preset": 3}, "preset"),
+        ({"subjects": 1, "seed": 1, "preset": "x" * 100_000}, "preset"),
+    ],
+)
 def test_bad_input_names_the_field(client, body, field):
     r = client.post("/api/simulate", json=body)
     assert r.status_code == 422
@@ -56,8 +62,7 @@ def test_unknown_job_is_404(client):
 @pytest.mark.slow
 def test_virtual_trial_is_stored_and_read_back_like_any_trial(client):
     pid = _small_protocol(client)
-    r = client.post("/api/simulate", json={"subjects": 1, "seed": 5, "protocol_id": pid,
-                                                "preset": "easy"})
+    r = client.post("/api/simulate", json={"subjects": 1, "seed": 5, "protocol_id": pid, "preset": "easy"})
     assert r.status_code == 202, r.text
     job = r.json()["job"]
     seen = []
@@ -82,7 +87,7 @@ def test_virtual_trial_is_stored_and_read_back_like_any_trial(client):
         arr = npz[npz.files[0]] if "samples" not in npz.files else npz["samples"]
         assert arr.shape == (detail["n_samples"], len(CHANNEL_NAMES))
         intent = arr[:, CHANNEL_NAMES.index("intent")]
-        assert set(np.unique(intent)) <= {-1.0, 1.0} and (intent == 1).any()   # ground truth recorded
+        assert set(np.unique(intent)) <= {-1.0, 1.0} and (intent == 1).any()  # ground truth recorded
         csv = client.get(f"/api/trials/{t['id']}/samples.csv").text.splitlines()
         assert len(csv) == detail["n_samples"] + 1 and csv[0].startswith("t_sim [s]")
 
@@ -97,7 +102,9 @@ def test_fresh_store_starts_the_default_cohort_when_asked(tmp_path):
         assert c.get(f"/api/simulate/{jobs[0]['id']}").json()["kind"] == "cohort"
     off = tmp_path / "off"
     off.mkdir()
-    with live_server(off, extra_env={"ACLAB_OPERATOR_PASSWORD": PASSWORD}) as proc, \
-            httpx.Client(base_url=proc.base_url, timeout=30) as c:       # without the variable: no job
+    with (
+        live_server(off, extra_env={"ACLAB_OPERATOR_PASSWORD": PASSWORD}) as proc,
+        httpx.Client(base_url=proc.base_url, timeout=30) as c,
+    ):  # without the variable: no job
         assert c.post("/api/auth/login", json={"password": PASSWORD}).status_code == 200
         assert c.get("/api/simulate").json() == []

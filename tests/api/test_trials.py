@@ -1,5 +1,6 @@
 """Trials against a real server: list filters, metadata with the task snapshot and m/q/ΔT_real, CSV and
 npz downloads, and a trial left running by a crashed writer is "interrupted" after a server restart."""
+
 from __future__ import annotations
 
 import csv
@@ -22,10 +23,12 @@ def recorded(server, op):
     url = server.database_url
     a = synthetic_trial(1100, seed=5)
     ids = {
-        "mouse": write_trial(url, a, task_id=path_id, source="mouse", subject_id=subj, m=1.0005, q=-0.0012,
-                             dt_real=1e-3),
-        "virtual": write_trial(url, synthetic_trial(300, seed=6), task_id=target_id, source="virtual",
-                               params={"model": "lqr", "seed": 3}),
+        "mouse": write_trial(
+            url, a, task_id=path_id, source="mouse", subject_id=subj, m=1.0005, q=-0.0012, dt_real=1e-3
+        ),
+        "virtual": write_trial(
+            url, synthetic_trial(300, seed=6), task_id=target_id, source="virtual", params={"model": "lqr", "seed": 3}
+        ),
     }
     w = TrialWriter.open(url, task_id=target_id, source="mouse", subject_id=subj)
     w.write_chunk(a[:250])
@@ -38,21 +41,21 @@ def test_list_and_filters(op, recorded):
     ids, _, subj = recorded
     everything = {t["id"] for t in op.get("/api/trials").json()}
     assert set(ids.values()) <= everything
+
     def q(**p):
         return [t["id"] for t in op.get("/api/trials", params=p).json()]
+
     assert ids["virtual"] in q(source="virtual") and ids["mouse"] not in q(source="virtual")
     assert ids["mouse"] in q(task_kind="path") and ids["virtual"] not in q(task_kind="path")
     assert set(q(subject_id=subj)) == {ids["mouse"], ids["aborted"]}
     assert q(status="aborted", subject_id=subj) == [ids["aborted"]]
-    assert op.get("/api/trials", params={"source": "keyboard"}).json()["detail"][0]["loc"] == \
-        ["query", "source"]
+    assert op.get("/api/trials", params={"source": "keyboard"}).json()["detail"][0]["loc"] == ["query", "source"]
 
 
 def test_detail_has_snapshot_and_realtime_block(op, recorded):
     ids, _, _ = recorded
     t = op.get(f"/api/trials/{ids['mouse']}").json()
-    assert (t["m"], t["q"], t["dt_real"], t["n_samples"], t["status"]) == (1.0005, -0.0012, 1e-3, 1100,
-                                                                          "completed")
+    assert (t["m"], t["q"], t["dt_real"], t["n_samples"], t["status"]) == (1.0005, -0.0012, 1e-3, 1100, "completed")
     assert t["subject_code"] == "TR-1" and t["task_kind"] == "path"
     assert t["task_snapshot"]["kind"] == "path" and "tube_radius" in t["task_snapshot"]["spec"]
     assert [tuple(c) for c in t["channels"]] == CHANNELS

@@ -1,5 +1,6 @@
 """Workspace and tasks against a real server and SQLite file: CRUD, preview without saving, 422 with the
 field path (a point outside the workspace names the point and the bound), 404, 409."""
+
 from __future__ import annotations
 
 import json
@@ -11,10 +12,28 @@ from bench.store_synthetic import synthetic_trial
 from device.tasks import build_task, spec_from_dict, task_geometry_dict
 from device.workspace import DEFAULT_WORKSPACE
 
-PATH = {"start": [-0.06, -0.03, 0.0], "end": [0.06, -0.03, 0.0], "n_middle": 3, "scale": 0.008,
-        "n_obstacles": 2, "obstacle_radius": 0.004, "tube_radius": 0.001, "K": 500.0, "D": 0.5, "seed": 11}
-TARGET = {"centre": [0.0, -0.0325], "n_targets": 4, "radius": 0.02, "d_helpful": 0.004,
-          "d_not_helpful": 0.005, "K": 400.0, "D": 0.4, "seed": 12}
+PATH = {
+    "start": [-0.06, -0.03, 0.0],
+    "end": [0.06, -0.03, 0.0],
+    "n_middle": 3,
+    "scale": 0.008,
+    "n_obstacles": 2,
+    "obstacle_radius": 0.004,
+    "tube_radius": 0.001,
+    "K": 500.0,
+    "D": 0.5,
+    "seed": 11,
+}
+TARGET = {
+    "centre": [0.0, -0.0325],
+    "n_targets": 4,
+    "radius": 0.02,
+    "d_helpful": 0.004,
+    "d_not_helpful": 0.005,
+    "K": 400.0,
+    "D": 0.4,
+    "seed": 12,
+}
 
 
 def _loc(r):
@@ -33,10 +52,9 @@ def test_workspace_get_put_and_field_errors(op):
     loc, msg = _loc(op.put("/api/workspace", json={**new, "tau_max": [0.3, 5.0, 0.3]}))
     assert loc == ["body", "tau_max", 1] and "motor limit" in msg
     assert _loc(op.put("/api/workspace", json={**new, "y_min": "low"}))[0] == ["body", "y_min"]
-    assert _loc(op.put("/api/workspace", json={k: v for k, v in new.items() if k != "z_max"}))[0] == \
-        ["body", "z_max"]
-    assert op.get("/api/workspace").json() == new                       # bad input stored nothing
-    shrunk = op.put("/api/workspace", json={**new, "x_min": -0.085})     # saved tasks that no longer fit
+    assert _loc(op.put("/api/workspace", json={k: v for k, v in new.items() if k != "z_max"}))[0] == ["body", "z_max"]
+    assert op.get("/api/workspace").json() == new  # bad input stored nothing
+    shrunk = op.put("/api/workspace", json={**new, "x_min": -0.085})  # saved tasks that no longer fit
     outside = shrunk.json()["tasks_outside"]
     assert shrunk.status_code == 200 and outside and all(o["field"] in ("start", "end") for o in outside)
     assert all("x_min" in o["reason"] for o in outside)
@@ -49,7 +67,7 @@ def test_preview_gives_the_geometry_of_device_tasks_without_saving(op):
         r = op.post("/api/tasks/preview", json={"kind": kind, "spec": spec})
         assert r.status_code == 200, r.text
         expected = task_geometry_dict(build_task(spec_from_dict(kind, spec), DEFAULT_WORKSPACE))
-        assert r.json()["geometry"] == json.loads(json.dumps(expected))      # JSON floats are exact
+        assert r.json()["geometry"] == json.loads(json.dumps(expected))  # JSON floats are exact
         assert r.json()["spec"] == spec
     assert len(op.get("/api/tasks").json()) == n_before
 
@@ -61,8 +79,9 @@ def test_task_crud_and_kind_filter(op):
     assert t["name"] == "my path" and t["spec"] == PATH and t["geometry"]["kind"] == "path"
     got = op.get(f"/api/tasks/{t['id']}").json()
     assert got["spec"] == PATH and got["geometry"]["path"] == t["geometry"]["path"]
-    upd = op.put(f"/api/tasks/{t['id']}", json={"kind": "path", "name": "renamed",
-                                                 "spec": {**PATH, "tube_radius": 0.002}}).json()
+    upd = op.put(
+        f"/api/tasks/{t['id']}", json={"kind": "path", "name": "renamed", "spec": {**PATH, "tube_radius": 0.002}}
+    ).json()
     assert upd["name"] == "renamed" and upd["geometry"]["tube_radius"] == 0.002
     kinds = {x["kind"] for x in op.get("/api/tasks", params={"kind": "target"}).json()}
     assert kinds == {"target"}
@@ -82,34 +101,39 @@ def test_a_spec_without_seed_gets_one_stored_so_the_geometry_never_changes(op):
     op.delete(f"/api/tasks/{t['id']}")
 
 
-@pytest.mark.parametrize("kind,change,loc,words", [
-    ("path", {"tube_radius": -0.001}, ["body", "spec", "tube_radius"], ""),
-    ("path", {"obstacle_radius": "big"}, ["body", "spec", "obstacle_radius"], "number"),
-    ("path", {"end": [0.2, -0.03, 0.0]}, ["body", "spec", "end"], "x_max"),
-    ("path", {"start": [-0.06, -0.2, 0.0]}, ["body", "spec", "start"], "y_min"),
-    ("path", {"n_middle": 2.5}, ["body", "spec", "n_middle"], "whole"),
-    ("path", {"colour": "red"}, ["body", "spec", "colour"], "unknown"),
-    ("target", {"radius": 0.3}, ["body", "spec", "radius"], ""),
-    ("target", {"n_targets": 0}, ["body", "spec", "n_targets"], ""),
-])
+@pytest.mark.parametrize(
+    "kind,change,loc,words",
+    [
+        ("path", {"tube_radius": -0.001}, ["body", "spec", "tube_radius"], ""),
+        ("path", {"obstacle_radius": "big"}, ["body", "spec", "obstacle_radius"], "number"),
+        ("path", {"end": [0.2, -0.03, 0.0]}, ["body", "spec", "end"], "x_max"),
+        ("path", {"start": [-0.06, -0.2, 0.0]}, ["body", "spec", "start"], "y_min"),
+        ("path", {"n_middle": 2.5}, ["body", "spec", "n_middle"], "whole"),
+        ("path", {"colour": "red"}, ["body", "spec", "colour"], "unknown"),
+        ("target", {"radius": 0.3}, ["body", "spec", "radius"], ""),
+        ("target", {"n_targets": 0}, ["body", "spec", "n_targets"], ""),
+    ],
+)
 def test_bad_specs_are_422_naming_the_field(op, kind, change, loc, words):
     spec = {**(PATH if kind == "path" else TARGET), **change}
     for path in ("/api/tasks", "/api/tasks/preview"):
-        got_loc, msg = _loc(op.post(path, json={"kind": kind, "name": "bad", "spec": spec}
-                                     if path == "/api/tasks" else {"kind": kind, "spec": spec}))
+        got_loc, msg = _loc(
+            op.post(
+                path,
+                json={"kind": kind, "name": "bad", "spec": spec}
+                if path == "/api/tasks"
+                else {"kind": kind, "spec": spec},
+            )
+        )
         assert got_loc == loc and words in msg
 
 
 def test_missing_spec_field_and_bad_kind_and_name(op):
     spec = {k: v for k, v in PATH.items() if k != "K"}
-    assert _loc(op.post("/api/tasks", json={"kind": "path", "name": "x", "spec": spec}))[0] == \
-        ["body", "spec", "K"]
-    assert _loc(op.post("/api/tasks", json={"kind": "spiral", "name": "x", "spec": PATH}))[0] == \
-        ["body", "kind"]
-    assert _loc(op.post("/api/tasks", json={"kind": "path", "name": "  ", "spec": PATH}))[0] == \
-        ["body", "name"]
-    assert _loc(op.post("/api/tasks", json={"kind": "path", "name": "x", "spec": [1, 2]}))[0] == \
-        ["body", "spec"]
+    assert _loc(op.post("/api/tasks", json={"kind": "path", "name": "x", "spec": spec}))[0] == ["body", "spec", "K"]
+    assert _loc(op.post("/api/tasks", json={"kind": "spiral", "name": "x", "spec": PATH}))[0] == ["body", "kind"]
+    assert _loc(op.post("/api/tasks", json={"kind": "path", "name": "  ", "spec": PATH}))[0] == ["body", "name"]
+    assert _loc(op.post("/api/tasks", json={"kind": "path", "name": "x", "spec": [1, 2]}))[0] == ["body", "spec"]
 
 
 def test_deleting_a_task_used_by_a_trial_or_protocol_is_409(op, server):

@@ -1,5 +1,6 @@
 """The analysis page from trials to a downloaded ZIP, in Debian's Chromium against a real server whose store
 holds a small virtual cohort made by `aclab simulate` (the real servo loop and virtual subjects)."""
+
 from __future__ import annotations
 
 import os
@@ -19,8 +20,14 @@ def cohort_server(tmp_path_factory):
     data = tmp_path_factory.mktemp("aclab-analysis-page")
     env = dict(os.environ, ACLAB_DATA_DIR=str(data))
     env.pop("DATABASE_URL", None)
-    subprocess.run([sys.executable, "-m", "backend.cli", "simulate", "--subjects", "1", "--seed", "3",
-                    "--workers", "1"], env=env, cwd=ROOT, check=True, capture_output=True, timeout=600)
+    subprocess.run(
+        [sys.executable, "-m", "backend.cli", "simulate", "--subjects", "1", "--seed", "3", "--workers", "1"],
+        env=env,
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        timeout=600,
+    )
     with live_server(data) as proc:
         yield proc, data
 
@@ -55,16 +62,17 @@ def test_analysis_page_dataset_to_zip(cohort_server, tmp_path):
         page.uncheck('input[name="classifier"][value="spnn"]')
         page.click("#train")
         page.wait_for_function("document.getElementById('train-progress').value > 0", timeout=120_000)
-        page.wait_for_function("document.getElementById('status').textContent.includes('Training done')",
-                               timeout=300_000)
+        page.wait_for_function(
+            "document.getElementById('status').textContent.includes('Training done')", timeout=300_000
+        )
         assert page.locator("#datasets tbody td.models").all_inner_texts() == ["2", "2"]
 
         page.fill("#report-title", "browser study")
         page.click("#build-report")
         page.wait_for_selector("#report-links:not([hidden])", timeout=300_000)
-        assert page.locator("#headline-table tr").count() == 11          # header + 5 levels × 2 kinds
+        assert page.locator("#headline-table tr").count() == 11  # header + 5 levels × 2 kinds
         frame = page.frame_locator("#report-frame")
-        frame.locator("#fig-path_roc .main-svg").first.wait_for(timeout=60_000)   # plotly drew (local JS)
+        frame.locator("#fig-path_roc .main-svg").first.wait_for(timeout=60_000)  # plotly drew (local JS)
         screenshot(page, "analysis_page")
 
         with page.expect_download() as dl:
@@ -74,6 +82,12 @@ def test_analysis_page_dataset_to_zip(cohort_server, tmp_path):
     with zipfile.ZipFile(path) as z:
         assert z.testzip() is None
         names = set(z.namelist())
-    assert {"index.html", "plotly.min.js", "report.pdf", "study.json", "csv/headline_tmin.csv",
-            "csv/path_tmin_stnn.csv", "csv/target_tmin_baseline.csv"} <= names
-
+    assert {
+        "index.html",
+        "plotly.min.js",
+        "report.pdf",
+        "study.json",
+        "csv/headline_tmin.csv",
+        "csv/path_tmin_stnn.csv",
+        "csv/target_tmin_baseline.csv",
+    } <= names

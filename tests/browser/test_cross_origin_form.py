@@ -2,6 +2,7 @@
 is signed in in the same Chromium.  Same site (the port does not count), so the SameSite=Strict operator
 cookie rides along; only the Origin check (backend/security/headers.py) stands between the page and a live
 session.  The same post from a lab page succeeds, so the 403 is the check and nothing else."""
+
 from __future__ import annotations
 
 import functools
@@ -41,7 +42,8 @@ def test_a_cross_origin_form_cannot_abort_a_live_session(server, op, hostile_sit
     abort_url = f"{base}/api/sessions/{sid}/abort"
     (folder / "evil.html").write_text(
         f'<html><body><form id="f" method="post" action="{abort_url}"></form>'
-        '<script>document.getElementById("f").submit()</script></body></html>')
+        '<script>document.getElementById("f").submit()</script></body></html>'
+    )
     with chromium_page() as page:
         operator_login(page, base)
         cookie = next(c for c in page.context.cookies(base) if c["name"] == OPERATOR_COOKIE)
@@ -50,9 +52,9 @@ def test_a_cross_origin_form_cannot_abort_a_live_session(server, op, hostile_sit
             page.goto(evil + "/evil.html")
         resp = got.value
         sent = resp.request.all_headers()
-        assert sent.get("origin") == evil and OPERATOR_COOKIE in sent.get("cookie", "")   # the cookie did ride
+        assert sent.get("origin") == evil and OPERATOR_COOKIE in sent.get("cookie", "")  # the cookie did ride
         assert resp.status == 403 and "cross-origin" in resp.json()["detail"]
-        assert op.get(f"/api/runner/sessions/{sid}").json()["state"] == "instructions"    # not aborted
+        assert op.get(f"/api/runner/sessions/{sid}").json()["state"] == "instructions"  # not aborted
         # the same body-less post from the lab's own page (same origin, same cookie) does abort it
         page.goto(base + "/ui/console")
         status = page.evaluate(f"fetch({abort_url!r}, {{method: 'POST'}}).then(r => r.status)")

@@ -1,5 +1,6 @@
 """The sign-in page in headless Chromium: an operator page redirects to /login, a wrong password shows
 the error next to the field, the right one lands on the page asked for."""
+
 from __future__ import annotations
 
 import pytest
@@ -23,7 +24,7 @@ def test_sign_in_flow(server, page):
     page.wait_for_url(server.base_url + "/ui/tasks")
     cookies = {c["name"]: c for c in page.context.cookies()}
     assert cookies["aclab_operator"]["httpOnly"] is True
-    assert page.evaluate("document.cookie").find("aclab_operator") == -1   # not readable from scripts
+    assert page.evaluate("document.cookie").find("aclab_operator") == -1  # not readable from scripts
 
 
 def test_next_parameter_cannot_leave_the_site(server, page):

@@ -3,6 +3,7 @@ sign in, a subject, a session, its copied link opened in a second browser contex
 instruction; /docs renders the OpenAPI 3.1 spec; every operator page has the one header and sign-out works;
 the trials page filters and pages, a trial page plots and downloads; a dataset that cannot train is refused
 at build time with the reason next to the form.  Screenshots go to test-artifacts/."""
+
 from __future__ import annotations
 
 import io
@@ -16,9 +17,21 @@ from tests.support import OPERATOR_PASSWORD, chromium_page, live_server, operato
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 VIEW = (1400, 900)
-LOADED_MACHINE_MS = 90_000          # waits on a machine shared by several test runs (load ~15 on 2 cores)
-PAGES = ["/", "/ui/workspace", "/ui/path", "/ui/target", "/ui/tasks", "/ui/subjects", "/ui/sessions",
-         "/ui/console", "/ui/trials", "/ui/analysis", "/demo", "/docs"]
+LOADED_MACHINE_MS = 90_000  # waits on a machine shared by several test runs (load ~15 on 2 cores)
+PAGES = [
+    "/",
+    "/ui/workspace",
+    "/ui/path",
+    "/ui/target",
+    "/ui/tasks",
+    "/ui/subjects",
+    "/ui/sessions",
+    "/ui/console",
+    "/ui/trials",
+    "/ui/analysis",
+    "/demo",
+    "/docs",
+]
 OPERATOR_PAGES = [p for p in PAGES if p != "/docs"] + ["/ui/trial?id=1"]
 
 
@@ -26,7 +39,7 @@ OPERATOR_PAGES = [p for p in PAGES if p != "/docs"] + ["/ui/trial?id=1"]
 def day(tmp_path_factory):
     data = tmp_path_factory.mktemp("aclab-day-browser")
     with live_server(data) as proc:
-        store = write_synthetic_store(proc.database_url, trials_per_kind=7)      # 56 trials: two pages
+        store = write_synthetic_store(proc.database_url, trials_per_kind=7)  # 56 trials: two pages
         yield proc, store
 
 
@@ -63,8 +76,8 @@ def test_from_the_start_page_to_the_first_instruction(day):
         page.click("#create-session")
         page.wait_for_selector("#link-panel:not([hidden])")
         url = page.inner_text("#link-url a")
-        assert url.startswith(base + "/s/") and len(url) > len(base) + 20          # absolute, not "/s/…"
-        page.wait_for_function("document.getElementById('link-qr').naturalWidth > 0")   # the QR code loaded
+        assert url.startswith(base + "/s/") and len(url) > len(base) + 20  # absolute, not "/s/…"
+        page.wait_for_function("document.getElementById('link-qr').naturalWidth > 0")  # the QR code loaded
         assert "waiting" in page.inner_text("#link-state") or "created" in page.inner_text("#link-state")
         page.click("#link-url button.copy")
         page.wait_for_function("document.querySelector('#link-url button.copy').dataset.copied")
@@ -78,10 +91,10 @@ def test_from_the_start_page_to_the_first_instruction(day):
         subject.wait_for_function("document.body.dataset.state === 'waiting'", timeout=60_000)
         assert subject.inner_text("#panel-title") == "Please wait"
 
-        page.click("#link-console")                       # the operator starts it from the console
+        page.click("#link-console")  # the operator starts it from the console
         page.wait_for_function("document.getElementById('sel-state').textContent === 'waiting'", timeout=30_000)
         row = page.locator("#sessions tbody tr.selected")
-        assert url in row.inner_text()                    # the console shows the absolute link too
+        assert url in row.inner_text()  # the console shows the absolute link too
         page.fill("#rest-s", "1")
         page.click("#btn-start")
         subject.wait_for_function("document.body.dataset.state === 'instructions'", timeout=30_000)
@@ -140,7 +153,7 @@ def test_every_operator_page_has_the_header_and_sign_out_works(day):
             assert hrefs == PAGES, path
             assert page.inner_text("#signed-in") == "Signed in as operator", path
             assert page.locator("nav#nav a.current").count() == 1, path
-            assert page.locator("nav").count() == 1, path                       # one header, no leftovers
+            assert page.locator("nav").count() == 1, path  # one header, no leftovers
         page.goto(base + "/ui/trials")
         _nav_ready(page)
         page.click("#sign-out")
@@ -180,8 +193,8 @@ def test_trials_page_filters_and_a_trial_page_plots_and_downloads(day, tmp_path)
         tid = int(first.inner_text().lstrip("#"))
         first.click()
         page.wait_for_selector("#task-plot polyline.tip-path")
-        assert page.locator("svg.trace path.series").count() == 6                 # |f|, pen, x tip/hand, y tip/hand
-        assert page.locator("#task-plot line.wall").count() > 0                    # the target task's walls
+        assert page.locator("svg.trace path.series").count() == 6  # |f|, pen, x tip/hand, y tip/hand
+        assert page.locator("#task-plot line.wall").count() > 0  # the target task's walls
         pts = page.get_attribute("#task-plot polyline.tip-path", "points").split()
         assert len(pts) > 100
         assert page.locator("#meta").inner_text().count("S02") == 1
@@ -207,10 +220,10 @@ def test_a_dataset_that_cannot_train_is_refused_with_the_reason_next_to_the_form
         operator_login(page, base)
         page.goto(base + "/ui/analysis")
         page.wait_for_selector("#subjects option", state="attached")
-        assert page.locator("#source option[value='']").inner_text().startswith("— pick")   # no "any"
+        assert page.locator("#source option[value='']").inner_text().startswith("— pick")  # no "any"
         page.select_option("#task_kind", "path")
         page.select_option("#subjects", ["S01", "S02"])
-        page.fill("#label_margin", "0")              # the detours run at R_o + 0.5 mm: none is intentional
+        page.fill("#label_margin", "0")  # the detours run at R_o + 0.5 mm: none is intentional
         page.select_option("#source", "virtual")
         page.wait_for_selector("#preview-table tr[data-kind='path']")
         row = page.locator("#preview-table tr[data-kind='path'] td").all_inner_texts()
@@ -223,10 +236,12 @@ def test_a_dataset_that_cannot_train_is_refused_with_the_reason_next_to_the_form
         assert "0 intentional" in msg.inner_text() and "≥ 4 of each class" in msg.inner_text()
         assert page.locator("#datasets tbody tr").count() == 0
         screenshot(page, "day-analysis-refused")
-        page.fill("#label_margin", "")                # the default labeller: the preview says it can train
-        page.wait_for_function("document.getElementById('preview-verdict') && "
-                               "document.getElementById('preview-verdict').className === 'status ok'")
-        assert msg.inner_text() == ""                 # the stale error went with the change
+        page.fill("#label_margin", "")  # the default labeller: the preview says it can train
+        page.wait_for_function(
+            "document.getElementById('preview-verdict') && "
+            "document.getElementById('preview-verdict').className === 'status ok'"
+        )
+        assert msg.inner_text() == ""  # the stale error went with the change
 
 
 def test_forms_quote_mm_name_saves_alike_and_drop_stale_errors(day):
@@ -239,23 +254,23 @@ def test_forms_quote_mm_name_saves_alike_and_drop_stale_errors(day):
             page.goto(base + path)
             page.wait_for_function("document.getElementById('task-picker').value !== ''")
             assert page.inner_text("#update") == "Update" and page.inner_text("#save") == "Save as new", path
-            page.select_option("#task-picker", "")                    # a new task: nothing to update
+            page.select_option("#task-picker", "")  # a new task: nothing to update
             assert page.is_disabled("#update"), path
         page.goto(base + "/ui/path")
         page.wait_for_function("document.getElementById('task-picker').value !== ''")
         err = "#task-form [data-error-for='spec.obstacle_radius']"
         page.fill("#obstacle_radius", "-2")
         page.click("#plot")
-        page.wait_for_function(f"document.querySelector(\"{err}\").textContent.length > 0")
-        assert page.inner_text(err) == "must be > 0 and ≤ 100 mm"            # the form's unit, not SI
-        page.fill("#obstacle_radius", "3")                                   # fixed: the stale error goes
+        page.wait_for_function(f'document.querySelector("{err}").textContent.length > 0')
+        assert page.inner_text(err) == "must be > 0 and ≤ 100 mm"  # the form's unit, not SI
+        page.fill("#obstacle_radius", "3")  # fixed: the stale error goes
         assert page.inner_text(err) == "" and "invalid" not in (page.get_attribute("#obstacle_radius", "class") or "")
         page.fill("#K", "9")
         page.click("#plot")
         page.wait_for_function("document.querySelector(\"#task-form [data-error-for='spec.K']\").textContent")
         assert page.inner_text("#task-form [data-error-for='spec.K']") == "must be > 0 and ≤ 3 N/mm"
         other = page.locator("#task-picker option").nth(2).get_attribute("value")
-        page.select_option("#task-picker", other)                            # another task: no stale error
+        page.select_option("#task-picker", other)  # another task: no stale error
         page.wait_for_function("document.getElementById('status').textContent.includes('loaded')")
         assert page.inner_text("#task-form [data-error-for='spec.K']") == ""
         screenshot(page, "day-path-form")

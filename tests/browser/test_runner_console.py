@@ -1,4 +1,5 @@
 """The operator console: live sessions, the strip chart of a running trial, loop health, and the buttons."""
+
 from __future__ import annotations
 
 import asyncio
@@ -51,26 +52,29 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
         pusher.start()
         try:
             page.wait_for_function("document.getElementById('sel-state').textContent === 'running'")
-            page.wait_for_function("document.getElementById('h-m').textContent.startsWith('m 0.99') || "
-                                   "document.getElementById('h-m').textContent.startsWith('m 1.00')", timeout=15000)
+            page.wait_for_function(
+                "document.getElementById('h-m').textContent.startsWith('m 0.99') || "
+                "document.getElementById('h-m').textContent.startsWith('m 1.00')",
+                timeout=15000,
+            )
             time.sleep(1.5)
             samples = page.evaluate("aclabConsole.samples()")
-            assert len(samples) > 30 and max(r[1] for r in samples) > 0.2          # |f| seen live
-            assert max(r[2] for r in samples) > 5e-4                               # penetration
+            assert len(samples) > 30 and max(r[1] for r in samples) > 0.2  # |f| seen live
+            assert max(r[2] for r in samples) > 5e-4  # penetration
             assert "misses" in page.inner_text("#h-miss") and "Hz" in page.inner_text("#h-rate")
             rate = float(page.inner_text("#h-rate").split()[2])
-            assert rate > 60                                                        # ~125 Hz pushed
+            assert rate > 60  # ~125 Hz pushed
             # the chart has drawn: the |f| pane (top quarter) contains red strokes
             red = page.evaluate("""(() => { const c = document.getElementById('chart'), g = c.getContext('2d');
                 const d = g.getImageData(70, 0, c.width - 80, c.height / 4).data; let n = 0;
                 for (let i = 0; i < d.length; i += 4) if (d[i] > 150 && d[i + 1] < 80 && d[i + 2] < 80) n++;
                 return n; })()""")
             assert red > 50
-            assert "updates/s" in page.inner_text("#q-live")                       # live input quality
+            assert "updates/s" in page.inner_text("#q-live")  # live input quality
             screenshot(page, "runner-console")
             asked = []
             page.once("dialog", lambda d: (asked.append(d.message), d.dismiss()))
-            page.click("#btn-pause")                                  # dismissed: nothing happens
+            page.click("#btn-pause")  # dismissed: nothing happens
             time.sleep(0.5)
             assert page.inner_text("#sel-state") == "running"
             page.once("dialog", lambda d: (asked.append(d.message), d.accept()))
@@ -85,10 +89,10 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
         page.wait_for_function("document.getElementById('sel-state').textContent === 'instructions'")
         page.click("#btn-abort")
         page.wait_for_function("document.getElementById('sel-state').textContent === 'aborted'")
-        page.click("#btn-resume")                                  # not allowed any more: error shown
+        page.click("#btn-resume")  # not allowed any more: error shown
         page.wait_for_function("document.getElementById('action-error').textContent.includes('aborted')")
     with operator_client(base) as op:
         trials = [t for t in op.get("/api/trials").json() if t.get("session_id") == sess["id"]]
-        assert [t["status"] for t in trials] == ["aborted"]         # the paused trial is kept, marked
+        assert [t["status"] for t in trials] == ["aborted"]  # the paused trial is kept, marked
         assert trials[0]["params"]["end_reason"] == "paused by the operator" and trials[0]["n_samples"] > 0
         assert op.get(f"/api/sessions/{sess['id']}").json()["status"] == "aborted"

@@ -1,4 +1,5 @@
 """The viser task view in the subject page: rendered where the server's camera says, and not movable."""
+
 from __future__ import annotations
 
 import io
@@ -42,12 +43,19 @@ def test_view_draws_the_workspace_where_the_projection_maps_it_and_ignores_orbit
         page.wait_for_function("window.aclab && aclab.workspace", timeout=20000)
         ws = Workspace.from_dict(page.evaluate("aclab.workspace"))
         cam = fit_camera(ws, VIEW[0] / VIEW[1])
-        (u0, v0), (u1, v1) = plane_to_screen(ws.x_min, ws.y_max, *VIEW, cam), plane_to_screen(ws.x_max, ws.y_min, *VIEW, cam)
-        u_col, v_row = 200, int(v1) - 40          # a column and a row through the rectangle, clear of the panel
-        edges = lambda rows, cols: ([any(abs(r - w) < 3 for r in rows) for w in (u0, u1)]  # noqa: E731
-                                    + [any(abs(c - w) < 3 for c in cols) for w in (v0, v1)])
+        (u0, v0), (u1, v1) = (
+            plane_to_screen(ws.x_min, ws.y_max, *VIEW, cam),
+            plane_to_screen(ws.x_max, ws.y_min, *VIEW, cam),
+        )
+        u_col, v_row = 200, int(v1) - 40  # a column and a row through the rectangle, clear of the panel
+
+        def edges(rows, cols):
+            return [any(abs(r - w) < 3 for r in rows) for w in (u0, u1)] + [
+                any(abs(c - w) < 3 for c in cols) for w in (v0, v1)
+            ]
+
         deadline = time.monotonic() + 60
-        while True:                                # wait for viser to connect and draw (slow in SwiftShader)
+        while True:  # wait for viser to connect and draw (slow in SwiftShader)
             rows, cols = workspace_edges(grab(page), u_col, v_row)
             if all(edges(rows, cols)) or time.monotonic() > deadline:
                 break
@@ -82,14 +90,14 @@ def rgb(page) -> np.ndarray:
 def cue_pixels(img: np.ndarray, box) -> int:
     """Pixels of the force cue's colour (255, 140, 0) inside box (u0, v0, u1, v1)."""
     u0, v0, u1, v1 = (int(round(b)) for b in box)
-    sub = img[max(0, v0):v1, max(0, u0):u1]
+    sub = img[max(0, v0) : v1, max(0, u0) : u1]
     r, g, b = sub[..., 0], sub[..., 1], sub[..., 2]
     return int(np.sum((r > 225) & (g > 110) & (g < 170) & (b < 60)))
 
 
 def ring_pixels(img: np.ndarray, centre, r_px: float) -> int:
     """Grey (90, 90, 90) pixels of the hand ring on its circle."""
-    v, u = np.mgrid[0:img.shape[0], 0:img.shape[1]]
+    v, u = np.mgrid[0 : img.shape[0], 0 : img.shape[1]]
     on = np.abs(np.hypot(u - centre[0], v - centre[1]) - r_px) < 2.5
     grey = np.all(np.abs(img - 90) < 30, axis=-1)
     return int(np.sum(on & grey))
@@ -112,14 +120,16 @@ def test_subject_sees_hand_marker_force_cue_whole_session_progress_no_viser_over
         assert not (box["x"] <= cu <= box["x"] + box["width"] and box["y"] <= cv <= box["y"] + box["height"])
         subj = Subject(page, server.base_url, sess)
         subj.wait_state("instructions")
-        assert "Task 1 of 2" in page.inner_text("#progress")          # over the session (per block: 1 of 1)
+        assert "Task 1 of 2" in page.inner_text("#progress")  # over the session (per block: 1 of 1)
         text = page.inner_text("#panel")
         assert "haptic" not in text and "spring" in text and "push harder" in text
         box = page.locator("#panel").bounding_box()
         for x, y in page.evaluate("aclab.state.ends"):
             u, v = subj.px(x, y)
-            assert not (box["x"] - 20 <= u <= box["x"] + box["width"] + 20
-                        and box["y"] - 20 <= v <= box["y"] + box["height"] + 20), ("dialog covers an end", u, v, box)
+            assert not (
+                box["x"] - 20 <= u <= box["x"] + box["width"] + 20
+                and box["y"] - 20 <= v <= box["y"] + box["height"] + 20
+            ), ("dialog covers an end", u, v, box)
         # viser's own overlays (the "Connected" panel, the software-WebGL warning) are hidden in the view
         view = next(f for f in page.frames if "/view/" in f.url)
         view.wait_for_function("document.querySelector('canvas') !== null", timeout=60000)
@@ -146,7 +156,7 @@ def test_subject_sees_hand_marker_force_cue_whole_session_progress_no_viser_over
         time.sleep(0.8)
         inside = rgb(page)
         cue_in = page.evaluate("aclab.cue")
-        subj.glide((xm, y0), (xm, y0 + 0.006), 0.3)                    # 4 mm beyond the 2 mm tube
+        subj.glide((xm, y0), (xm, y0 + 0.006), 0.3)  # 4 mm beyond the 2 mm tube
         page.wait_for_function("aclab.cue && aclab.cue.f > 0.3", timeout=10000)
         time.sleep(0.5)
         cue = page.evaluate("aclab.cue")
@@ -155,7 +165,7 @@ def test_subject_sees_hand_marker_force_cue_whole_session_progress_no_viser_over
     (tu, tv), (hu, hv) = cue["tip"], cue["hand"]
     box = (min(tu, hu) - 12, min(tv, hv) - 12, max(tu, hu) + 12, max(tv, hv) + 12)
     assert cue["shown"] and not cue_in["shown"]
-    assert cue_pixels(pushed, box) >= 20                                  # the cue is on screen while pushing
-    assert cue_pixels(inside, (0, 0, VIEW[0], VIEW[1])) < 5               # and not while inside the tube
-    r_px = max(6.0, subj.px(0.003, 0.0)[0] - subj.px(0.0, 0.0)[0])     # HAND_RING_M = 3 mm on screen
-    assert ring_pixels(pushed, (hu, hv), r_px) >= 30                      # the hand marker (grey ring)
+    assert cue_pixels(pushed, box) >= 20  # the cue is on screen while pushing
+    assert cue_pixels(inside, (0, 0, VIEW[0], VIEW[1])) < 5  # and not while inside the tube
+    r_px = max(6.0, subj.px(0.003, 0.0)[0] - subj.px(0.0, 0.0)[0])  # HAND_RING_M = 3 mm on screen
+    assert ring_pixels(pushed, (hu, hv), r_px) >= 30  # the hand marker (grey ring)

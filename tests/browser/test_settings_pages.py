@@ -1,4 +1,5 @@
 """Settings pages in headless Chromium against a real server and SQLite file: fill, Plot, save, reload, errors."""
+
 from __future__ import annotations
 
 import pytest
@@ -41,7 +42,7 @@ def _status(page, words):
 def _error_for(page, key):
     loc = page.locator(f'[data-error-for="{key}"]')
     loc.wait_for()
-    page.wait_for_function("k => document.querySelector(`[data-error-for=\"${k}\"]`).textContent.length > 0", arg=key)
+    page.wait_for_function('k => document.querySelector(`[data-error-for="${k}"]`).textContent.length > 0', arg=key)
     return loc.text_content()
 
 
@@ -61,16 +62,16 @@ def test_workspace_page(page, base):
     # a default path task reaches x = ±85 mm: the page lists what no longer fits
     assert "no longer fit" in page.text_content("#status")
     stored = page.request.get(base + "/api/workspace").json()
-    assert stored["x_max"] == pytest.approx(0.08) and stored["tau_max"][1] == pytest.approx(0.3)   # SI
+    assert stored["x_max"] == pytest.approx(0.08) and stored["tau_max"][1] == pytest.approx(0.3)  # SI
     page.reload()
     page.wait_for_function("document.getElementById('x_max').value !== ''")
     assert page.input_value("#x_max") == "80" and page.input_value("#tau1") == "0.3"
-    page.fill("#tau2", "5")                                   # above the motor limit: the server refuses
+    page.fill("#tau2", "5")  # above the motor limit: the server refuses
     page.click("#save")
     assert "motor limit" in _error_for(page, "tau_max.2")
     assert "invalid" in page.get_attribute("#tau2", "class")
     page.fill("#tau2", "0.35")
-    page.fill("#z_min", "abc")                                # not a number: refused before sending
+    page.fill("#z_min", "abc")  # not a number: refused before sending
     page.click("#save")
     assert "number" in _error_for(page, "z_min")
     screenshot(page, "settings-workspace")
@@ -82,7 +83,7 @@ def test_workspace_page(page, base):
 
 def test_path_page(page, base):
     _open(page, base + "/ui/path", "document.querySelectorAll('#preview circle.obstacle').length > 0")
-    assert page.locator("#task-picker option").count() >= 11           # new + the 10 default path tasks
+    assert page.locator("#task-picker option").count() >= 11  # new + the 10 default path tasks
     n0 = page.locator("#preview circle.obstacle").count()
     assert n0 == int(page.input_value("#n_obstacles"))
     path0 = page.get_attribute("#preview polyline.path", "points")
@@ -94,7 +95,7 @@ def test_path_page(page, base):
     assert page.get_attribute("#preview polyline.path", "points") != path0
     assert float(page.get_attribute("#preview circle.obstacle", "r")) == pytest.approx(3.0)
     task_id = page.url.split("id=")[1]
-    assert page.request.get(f"{base}/api/tasks/{task_id}").json()["spec"]["seed"] != 4242   # Plot did not save
+    assert page.request.get(f"{base}/api/tasks/{task_id}").json()["spec"]["seed"] != 4242  # Plot did not save
     page.click("#update")
     _status(page, " saved.")
     page.reload()
@@ -102,8 +103,8 @@ def test_path_page(page, base):
     assert page.input_value("#n_obstacles") == str(n0 + 2) and page.input_value("#obstacle_radius") == "3"
     assert page.input_value("#seed") == "4242"
     saved = page.request.get(f"{base}/api/tasks/{task_id}").json()["spec"]
-    assert saved["obstacle_radius"] == pytest.approx(3e-3) and saved["n_obstacles"] == n0 + 2   # stored in SI
-    page.fill("#end-x", "120")                                  # outside x_max = 90 mm
+    assert saved["obstacle_radius"] == pytest.approx(3e-3) and saved["n_obstacles"] == n0 + 2  # stored in SI
+    page.fill("#end-x", "120")  # outside x_max = 90 mm
     page.click("#plot")
     msg = _error_for(page, "spec.end")
     assert "x_max" in msg and "end" in msg
@@ -113,7 +114,7 @@ def test_path_page(page, base):
 
 def test_target_page(page, base):
     _open(page, base + "/ui/target", "document.querySelectorAll('#preview circle.target').length > 0")
-    page.select_option("#task-picker", "")                     # a new task from the page's defaults
+    page.select_option("#task-picker", "")  # a new task from the page's defaults
     page.wait_for_function("document.getElementById('n_targets').value === '4'")
     page.fill("#name", "browser target task")
     page.fill("#n_targets", "7")
@@ -124,7 +125,7 @@ def test_target_page(page, base):
     assert page.locator("#preview line.wall").count() == 7
     assert page.locator("#preview polygon.forbidden").count() == 7
     helpful = page.locator("#preview line.wall.helpful").count()
-    assert 0 < helpful < 7                                       # seed 11 draws both kinds: drawn differently
+    assert 0 < helpful < 7  # seed 11 draws both kinds: drawn differently
     assert page.get_attribute("#preview line.wall.not-helpful", "stroke-dasharray") not in ("", None)
     page.click("#save")
     _status(page, " saved.")
@@ -134,7 +135,7 @@ def test_target_page(page, base):
     assert page.input_value("#name") == "browser target task"
     assert page.input_value("#n_targets") == "7" and page.input_value("#radius") == "28"
     page.wait_for_function("document.querySelectorAll('#preview circle.target').length === 7")
-    page.fill("#d_not_helpful", "30")                           # ≥ R: the centre would be forbidden
+    page.fill("#d_not_helpful", "30")  # ≥ R: the centre would be forbidden
     page.click("#update")
     assert "radius" in _error_for(page, "spec.d_not_helpful")
     screenshot(page, "settings-target")
@@ -185,7 +186,7 @@ def test_subjects_page(page, base):
     _status(page, "updated")
     page.wait_for_function("document.querySelector('#subjects tbody tr').textContent.includes('second visit')")
     page.click("#clear")
-    page.fill("#code", "John Smith")                             # a name, not a code: the server refuses
+    page.fill("#code", "John Smith")  # a name, not a code: the server refuses
     page.click("#create")
     assert _error_for(page, "code")
     assert page.locator("#subjects tbody tr").count() == 1

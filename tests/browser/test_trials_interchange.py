@@ -1,5 +1,6 @@
 """Import/export on the trials page, in Debian's Chromium against a real server whose store holds one virtual
 subject's run of the default protocol (made by `aclab simulate`)."""
+
 from __future__ import annotations
 
 import zipfile
@@ -29,8 +30,9 @@ def test_trials_page_exports_and_imports_a_study(cohort_server, tmp_path):  # no
             assert "manifest.json" in z.namelist() and len([n for n in z.namelist() if n.endswith(".parquet")]) == 20
         page.set_input_files("#import-file", str(study))
         page.click("#import-study")
-        page.wait_for_function("document.getElementById('import-message').textContent.startsWith('imported')",
-                               timeout=300_000)
+        page.wait_for_function(
+            "document.getElementById('import-message').textContent.startsWith('imported')", timeout=300_000
+        )
         assert "imported 20 trial(s)" in page.inner_text("#import-message")
         bad = tmp_path / "bad.parquet"
         bad.write_bytes(b"not parquet")

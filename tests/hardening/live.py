@@ -1,5 +1,6 @@
 """A live trial on a real server for the hardening tests: a session started by the operator, the subject's
 client in it, a pointer websocket driving the hand, and the servo process's published figures."""
+
 from __future__ import annotations
 
 import asyncio

@@ -1,4 +1,5 @@
 """Issue 14, bad input: each case answered 500 (or echoed megabytes) before the hardening; now 4xx."""
+
 from __future__ import annotations
 
 import json
@@ -10,20 +11,24 @@ from pathlib import Path
 import httpx
 import pytest
 
-BIG = 2 ** 63
+BIG = 2**63
 
 
 def _raw(op, method, url, text):
-    return op.request(method, url, content=text.encode("utf-8", "surrogatepass"),
-                      headers={"content-type": "application/json"})
+    return op.request(
+        method, url, content=text.encode("utf-8", "surrogatepass"), headers={"content-type": "application/json"}
+    )
 
 
 @pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity", "1e400"])
 def test_non_finite_numbers_in_an_invalid_field_422_also_anonymous(server, literal):
-    r = httpx.post(server.base_url + "/api/auth/login", content=f'{{"password": {literal}}}',
-                   headers={"content-type": "application/json"})
+    r = httpx.post(
+        server.base_url + "/api/auth/login",
+        content=f'{{"password": {literal}}}',
+        headers={"content-type": "application/json"},
+    )
     assert r.status_code == 422, r.text
-    body = json.loads(r.text)                       # strict JSON: no NaN literal in the answer
+    body = json.loads(r.text)  # strict JSON: no NaN literal in the answer
     assert body["detail"][0]["loc"] == ["body", "password"] and body["detail"][0]["type"]
 
 
@@ -38,9 +43,20 @@ def test_lone_surrogate_422_and_nothing_stored(op):
     assert all(x["code"] != "S-sur" for x in op.get("/api/subjects").json())
 
 
-@pytest.mark.parametrize("url", [f"/api/trials/{BIG}", f"/api/sessions/{BIG}", f"/api/tasks/{BIG}",
-                                 f"/api/subjects/{BIG}", f"/api/protocols/{BIG}", f"/api/trials?offset={BIG}",
-                                 f"/api/trials?subject_id={BIG}", f"/api/datasets/{BIG}", f"/api/models/{BIG}"])
+@pytest.mark.parametrize(
+    "url",
+    [
+        f"/api/trials/{BIG}",
+        f"/api/sessions/{BIG}",
+        f"/api/tasks/{BIG}",
+        f"/api/subjects/{BIG}",
+        f"/api/protocols/{BIG}",
+        f"/api/trials?offset={BIG}",
+        f"/api/trials?subject_id={BIG}",
+        f"/api/datasets/{BIG}",
+        f"/api/models/{BIG}",
+    ],
+)
 def test_integers_beyond_int64_in_ids_and_queries(op, url):
     r = op.get(url)
     assert r.status_code in (404, 422), (url, r.status_code, r.text)
@@ -68,9 +84,10 @@ def test_nul_byte_in_a_report_file_name_404(op, server, tmp_path):
     (folder / "index.html").write_text("<p>x</p>")
     eng = create_engine(server.database_url)
     with eng.begin() as c:
-        rid = c.execute(text("INSERT INTO reports (title, meta, created_at) VALUES ('t', :m, CURRENT_TIMESTAMP) "
-                             "RETURNING id"), {"m": json.dumps({"status": "done", "files": {"folder": str(folder)}})}
-                        ).scalar()
+        rid = c.execute(
+            text("INSERT INTO reports (title, meta, created_at) VALUES ('t', :m, CURRENT_TIMESTAMP) RETURNING id"),
+            {"m": json.dumps({"status": "done", "files": {"folder": str(folder)}})},
+        ).scalar()
     eng.dispose()
     assert op.get(f"/api/reports/{rid}/index.html").status_code == 200
     assert op.get(f"/api/reports/{rid}/a%00b").status_code == 404
@@ -129,9 +146,9 @@ def _post_streamed(base_url: str, path: str, total: int, declare: bool) -> tuple
 @pytest.mark.parametrize("path", ["/api/auth/login", "/api/demo/hand"])
 def test_200_mb_body_413_without_the_server_growing(server, path, declare):
     before = _peak_rss_kb(server.pid)
-    answer, sent = _post_streamed(server.base_url, path, 200 * 2 ** 20, declare)
+    answer, sent = _post_streamed(server.base_url, path, 200 * 2**20, declare)
     assert answer.startswith(b"HTTP/1.1 413"), answer[:200]
-    assert sent < 200 * 2 ** 20 or declare      # a streamed body is cut off, never read to the end
+    assert sent < 200 * 2**20 or declare  # a streamed body is cut off, never read to the end
     grown_mb = (_peak_rss_kb(server.pid) - before) / 1024
     assert grown_mb < 40, f"server peak RSS grew {grown_mb:.0f} MB"
     assert httpx.get(server.base_url + "/api/health").status_code == 200

@@ -1,5 +1,6 @@
 """Issue 14, data safety: deleting a trial shrank a trained dataset (123 → 105 segments), the default
 protocol could be deleted, and there was no backup of the whole store."""
+
 from __future__ import annotations
 
 import sqlite3
@@ -18,12 +19,15 @@ from tests.support import ROOT
 def _dataset_with_trial(db_file, trial_id: int, name: str) -> int:
     con = sqlite3.connect(db_file)
     try:
-        cur = con.execute("INSERT INTO datasets (name, kind, meta, created_at) VALUES (?, 'path', '{}', "
-                          "CURRENT_TIMESTAMP)", (name,))
+        cur = con.execute(
+            "INSERT INTO datasets (name, kind, meta, created_at) VALUES (?, 'path', '{}', CURRENT_TIMESTAMP)", (name,)
+        )
         did = cur.lastrowid
-        sid = con.execute("INSERT INTO segments (trial_id, start, \"end\", t_start, t_end, meta, created_at) "
-                          "VALUES (?, 0, 10, 0, 0.01, '{}', CURRENT_TIMESTAMP)",
-                          (trial_id,)).lastrowid
+        sid = con.execute(
+            'INSERT INTO segments (trial_id, start, "end", t_start, t_end, meta, created_at) '
+            "VALUES (?, 0, 10, 0, 0.01, '{}', CURRENT_TIMESTAMP)",
+            (trial_id,),
+        ).lastrowid
         con.execute("INSERT INTO dataset_segments (dataset_id, segment_id, part) VALUES (?, ?, 'train')", (did, sid))
         con.commit()
         return did
@@ -42,7 +46,7 @@ def test_a_trial_a_dataset_uses_cannot_be_deleted(op, server):
     con = sqlite3.connect(server.data_dir / "aclab.db")
     assert con.execute("SELECT COUNT(*) FROM dataset_segments WHERE dataset_id = ?", (did,)).fetchone()[0] == 1
     con.close()
-    assert op.delete(f"/api/trials/{free}").status_code == 204           # an unused trial still goes
+    assert op.delete(f"/api/trials/{free}").status_code == 204  # an unused trial still goes
 
 
 def test_the_default_protocol_cannot_be_deleted(op):
@@ -58,8 +62,9 @@ def _cli(args, data_dir):
     env = dict(os.environ, ACLAB_DATA_DIR=str(data_dir))
     env.pop("DATABASE_URL", None)
     env.pop("ACLAB_OPERATOR_PASSWORD", None)
-    return subprocess.run([sys.executable, "-m", "backend.cli", *args], env=env, cwd=ROOT, capture_output=True,
-                          text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "backend.cli", *args], env=env, cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
 
 
 def _chunks(db_file, trial_id) -> list[tuple[int, bytes]]:
@@ -86,10 +91,10 @@ def test_backup_during_a_live_trial_restores_intact(op, server, tmp_path):
     assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     con.close()
     copied = _chunks(backup, live["trial_id"])
-    assert before > 0 and len(copied) >= before                          # every chunk committed before it
-    assert [c for c, _ in copied] == list(range(len(copied)))            # a prefix, no gap
+    assert before > 0 and len(copied) >= before  # every chunk committed before it
+    assert [c for c, _ in copied] == list(range(len(copied)))  # a prefix, no gap
     now = dict(_chunks(db_file, live["trial_id"]))
-    assert all(now[c] == blob for c, blob in copied)                     # byte for byte what the server wrote
+    assert all(now[c] == blob for c, blob in copied)  # byte for byte what the server wrote
     # restore into a fresh data folder: the same store
     target = tmp_path / "restored"
     r = _cli(["restore", str(backup)], target)
@@ -105,4 +110,3 @@ def test_backup_during_a_live_trial_restores_intact(op, server, tmp_path):
     r = _cli(["restore", str(bad)], tmp_path / "other")
     assert r.returncode == 2 and "restore" in r.stderr
     live["subject"].close()
-

@@ -1,5 +1,6 @@
 """Issue 14, unbounded work: n_states=10^9 was accepted (a job reached 4.2 GB), jobs could not be cancelled
 and the queue had no bound (292 jobs queued in 150 s)."""
+
 from __future__ import annotations
 
 import time
@@ -24,8 +25,8 @@ def test_a_job_past_its_memory_limit_fails_with_a_clear_message():
         done = jm.wait(job.id, timeout=60)
         assert done.status == "failed"
         assert "memory limit of 400 MiB" in done.error and "ACLAB_JOB_MEMORY_MB" in done.error
-        ok = jm.wait(jm.submit("hog", jobfns.hog, mb=50).id, timeout=60)     # a modest job still runs
-        assert ok.status == "done" and ok.result == 50 * 2 ** 20
+        ok = jm.wait(jm.submit("hog", jobfns.hog, mb=50).id, timeout=60)  # a modest job still runs
+        assert ok.status == "done" and ok.result == 50 * 2**20
     finally:
         jm.shutdown()
 
@@ -42,9 +43,9 @@ def test_queue_bound_and_cancel_queued_and_running():
         _until(lambda: running.status == "running")
         proc = jm._procs[running.id]
         assert jm.cancel(running.id) and running.status == "cancelled"
-        assert not proc.is_alive()                       # the running job's process is gone
-        assert not jm.cancel(running.id)                 # twice: already over
-        assert jm.wait(q1.id, timeout=60).status == "done"   # the next queued job starts
+        assert not proc.is_alive()  # the running job's process is gone
+        assert not jm.cancel(running.id)  # twice: already over
+        assert jm.wait(q1.id, timeout=60).status == "done"  # the next queued job starts
         time.sleep(0.5)
         assert running.status == "cancelled" and q2.status == "cancelled"
     finally:
@@ -52,15 +53,17 @@ def test_queue_bound_and_cancel_queued_and_running():
 
 
 def test_huge_hyper_parameters_are_422_naming_the_field(op):
-    cases = [({"hmm": {"n_states": 10 ** 9}}, ["body", "params", "hmm", "n_states"]),
-             ({"hmm": {"n_restarts": 1000}}, ["body", "params", "hmm", "n_restarts"]),
-             ({"stnn": {"n_hidden": 100000}}, ["body", "params", "stnn", "n_hidden"]),
-             ({"spnn": {"epochs": 10 ** 7}}, ["body", "params", "spnn", "epochs"]),
-             ({"hmm": {"bic_candidates": [3, 5000]}}, ["body", "params", "hmm", "bic_candidates", 1])]
+    cases = [
+        ({"hmm": {"n_states": 10**9}}, ["body", "params", "hmm", "n_states"]),
+        ({"hmm": {"n_restarts": 1000}}, ["body", "params", "hmm", "n_restarts"]),
+        ({"stnn": {"n_hidden": 100000}}, ["body", "params", "stnn", "n_hidden"]),
+        ({"spnn": {"epochs": 10**7}}, ["body", "params", "spnn", "epochs"]),
+        ({"hmm": {"bic_candidates": [3, 5000]}}, ["body", "params", "hmm", "bic_candidates", 1]),
+    ]
     for params, loc in cases:
         r = op.post("/api/training", json={"dataset_id": 1, "params": params})
         assert r.status_code == 422, r.text
-        assert any(d["loc"][:len(loc)] == loc for d in r.json()["detail"]), (loc, r.json())
+        assert any(d["loc"][: len(loc)] == loc for d in r.json()["detail"]), (loc, r.json())
     schema = op.get("/openapi.json").json()["components"]["schemas"]
     assert schema["HmmParams"]["properties"]["n_states"]["anyOf"][0]["maximum"] == 30
 
@@ -82,5 +85,5 @@ def test_api_queue_bound_429_and_cancel(op):
     for jid in jobs:
         assert op.get(f"/api/jobs/{jid}").json()["status"] in ("cancelled", "done")
     assert op.post("/api/jobs/nope/cancel").status_code == 404
-    assert op.post("/api/simulate", json={"subjects": 1, "seed": 1}).status_code == 202   # room again
+    assert op.post("/api/simulate", json={"subjects": 1, "seed": 1}).status_code == 202  # room again
     op.post(f"/api/jobs/{op.get('/api/simulate').json()[0]['id']}/cancel")

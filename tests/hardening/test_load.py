@@ -3,6 +3,7 @@ for 30 s, then 500; 200 clients on /api/health + /api/tasks for 20 s gave 163 re
 89 timeouts.  Now: 200 clients for 20 s on health / tasks / subject session against real uvicorn + SQLite
 give no 5xx and no timeout, while a live trial's servo loop keeps its max lag ≤ 10 ms (the servo
 process's own published figures)."""
+
 from __future__ import annotations
 
 import json
@@ -22,10 +23,12 @@ def test_200_clients_for_20_s_no_5xx_no_timeout_and_the_servo_loop_keeps_time(op
         res = run_load(server.base_url, dict(op.cookies), live["sess"]["token"], clients=200, seconds=20.0)
         health = servo_health(server.base_url, cookie_of(op), live["sess"]["id"])
     s = res.summary()
-    print(f"load: {json.dumps(s)}; servo lag_max {1e3 * health['lag_max']:.2f} ms, p99 "
-          f"{1e3 * health['lag_p99']:.2f} ms, misses {health['misses']}; loadavg {os.getloadavg()}")
+    print(
+        f"load: {json.dumps(s)}; servo lag_max {1e3 * health['lag_max']:.2f} ms, p99 "
+        f"{1e3 * health['lag_p99']:.2f} ms, misses {health['misses']}; loadavg {os.getloadavg()}"
+    )
     assert drive.error is None
     assert res.server_errors == 0 and res.timeouts == 0 and res.errors == 0, s
     assert set(res.status) <= {200}, s
-    assert res.n > 200                                     # every client was answered, repeatedly
+    assert res.n > 200  # every client was answered, repeatedly
     assert health["lag_max"] <= 0.010, health

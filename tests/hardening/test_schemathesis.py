@@ -5,6 +5,7 @@ response_schema_conformance (bodies match their documented schema).  Bounded: a 
 MAX_EXAMPLES per operation, no shrinking.  Left out: POST /api/auth/logout (it would end the signed-in
 run) and the operations that start background work (cohorts, datasets, training, evaluations, reports,
 the demo's servo process) — their validation is covered by tests/hardening/test_jobs.py."""
+
 from __future__ import annotations
 
 import pytest
@@ -46,8 +47,14 @@ def test_api_conforms_and_never_answers_5xx(api):
 
         @given(case=op.as_strategy())
         @seed(14)
-        @settings(max_examples=MAX_EXAMPLES, deadline=None, derandomize=True, database=None,
-                  phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck))
+        @settings(
+            max_examples=MAX_EXAMPLES,
+            deadline=None,
+            derandomize=True,
+            database=None,
+            phases=[Phase.explicit, Phase.generate],
+            suppress_health_check=list(HealthCheck),
+        )
         def run(case):
             n_cases[0] += 1
             case.call_and_validate(headers={"Cookie": api.cookie}, checks=CHECKS, timeout=60)

@@ -1,6 +1,7 @@
 """Issue 14, sign-in and links: no rate limit (50 wrong logins in 3.7 s), 1-character passwords, the dev
 password served on 0.0.0.0, cookies surviving a password change, a row per anonymous GET /s/{token},
 tokens in the access log, links that never expire."""
+
 from __future__ import annotations
 
 import sqlite3
@@ -20,8 +21,15 @@ def _cli(args, data_dir, stdin=None, env_extra=None, timeout=120):
     env.pop("ACLAB_OPERATOR_PASSWORD", None)
     env.pop("DATABASE_URL", None)
     env.update(env_extra or {})
-    return subprocess.run([sys.executable, "-m", "backend.cli", *args], env=env, cwd=ROOT, input=stdin,
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "backend.cli", *args],
+        env=env,
+        cwd=ROOT,
+        input=stdin,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def test_wrong_passwords_back_off_with_429_per_client():
@@ -32,17 +40,18 @@ def test_wrong_passwords_back_off_with_429_per_client():
     for _ in range(5):
         assert t.wait_s("a") == 0
         t.failed("a")
-    assert t.wait_s("a") == pytest.approx(1.0) and t.wait_s("b") == 0      # another client is unaffected
+    assert t.wait_s("a") == pytest.approx(1.0) and t.wait_s("b") == 0  # another client is unaffected
     now[0] += 1.0
     t.failed("a")
-    assert t.wait_s("a") == pytest.approx(2.0)                             # doubles
+    assert t.wait_s("a") == pytest.approx(2.0)  # doubles
     t.succeeded("a")
     assert t.wait_s("a") == 0
 
 
 def test_login_flood_is_throttled_and_the_right_password_waits_too(server):
-    codes = [httpx.post(server.base_url + "/api/auth/login", json={"password": f"guess-{i}"}).status_code
-             for i in range(12)]
+    codes = [
+        httpx.post(server.base_url + "/api/auth/login", json={"password": f"guess-{i}"}).status_code for i in range(12)
+    ]
     assert codes[:5] == [401] * 5 and codes.count(429) >= 6, codes
     r = httpx.post(server.base_url + "/api/auth/login", json={"password": OPERATOR_PASSWORD})
     assert r.status_code == 429 and int(r.headers["retry-after"]) >= 1 and "try again" in r.json()["detail"]
@@ -70,7 +79,7 @@ def test_dev_password_refused_off_loopback(tmp_path):
 
 def test_docker_compose_has_no_default_password():
     text = (ROOT / "docker-compose.yml").read_text()
-    assert "change-me" not in text and ":?" in text        # compose refuses to start without a password
+    assert "change-me" not in text and ":?" in text  # compose refuses to start without a password
 
 
 def test_password_change_revokes_every_sign_in(server):
@@ -79,7 +88,7 @@ def test_password_change_revokes_every_sign_in(server):
     new = "a-brand-new-password"
     r = _cli(["create-operator", "--password-stdin"], server.data_dir, stdin=new + "\n")
     assert r.returncode == 0, r.stderr
-    assert c1.get("/api/workspace").status_code == 401          # the old cookie is dead
+    assert c1.get("/api/workspace").status_code == 401  # the old cookie is dead
     c2 = operator_client(server.base_url, password=new)
     assert c2.get("/api/workspace").status_code == 200
     r = _cli(["create-operator", "--password-stdin"], server.data_dir, stdin=OPERATOR_PASSWORD + "\n")
@@ -112,7 +121,7 @@ def test_anonymous_link_opens_write_no_rows_and_tokens_stay_out_of_the_log(op, s
     r = httpx.get(server.base_url + sess["link"])
     assert r.status_code == 200 and "aclab_subject=" in r.headers["set-cookie"]
     assert _count_tokens(db_file) == before
-    with httpx.Client(base_url=server.base_url) as c:             # the cookie still works as a subject grant
+    with httpx.Client(base_url=server.base_url) as c:  # the cookie still works as a subject grant
         c.get(sess["link"])
         assert c.get("/api/auth/me").json() == {"role": "subject", "session_id": sess["id"]}
     log = (server.data_dir / "server.log").read_text(errors="replace")
@@ -126,7 +135,7 @@ def test_links_expire_and_can_be_revoked(op, server):
         assert subject.get(url).status_code == 200
         r = op.post(f"/api/sessions/{sess['id']}/revoke")
         assert r.status_code == 200 and r.json()["status"] == "revoked"
-        assert subject.get(url).status_code == 404                            # the old link is dead
+        assert subject.get(url).status_code == 404  # the old link is dead
         assert subject.get(server.base_url + "/api/auth/me").status_code == 401  # and so is its cookie
     other = _session(op)
     assert other["link_expires_at"] is not None
@@ -145,7 +154,7 @@ def test_secure_cookies_when_configured_for_https(tmp_path):
     from backend.config import get_settings
     from backend.db import Database
 
-    assert get_settings(https="1").https and not get_settings().https       # ACLAB_HTTPS=1
+    assert get_settings(https="1").https and not get_settings().https  # ACLAB_HTTPS=1
     db = Database(f"sqlite:///{tmp_path / 'https.db'}")
     db.startup()
     for secure in (True, False):

@@ -1,5 +1,6 @@
 """Issue 14, the pointer websocket: a 13.4 MB frame blocked all HTTP for 1.28 s, a flood of 23 903
 messages/s pushed /api/health p99 to 1.5 s, one malformed frame closed the socket and interrupted the trial."""
+
 from __future__ import annotations
 
 import asyncio
@@ -27,7 +28,7 @@ def test_frame_guard_counts_each_reason():
     assert g.take({"text": '{"samples": 3}'}) == (None, False)
     pauses = [g.take({"text": "{}"})[1] for _ in range(30)]
     assert g.counts["rate_limited"] >= 20 and g.counts["too_large"] == 1 and g.counts["malformed"] == 3
-    assert 1 <= sum(pauses) <= 4                   # the reader yields once per FLOOD_EVERY dropped frames
+    assert 1 <= sum(pauses) <= 4  # the reader yields once per FLOOD_EVERY dropped frames
 
 
 class HealthProbe:
@@ -58,11 +59,17 @@ async def _flood(url, cookie, seconds):
     """Flood one pointer socket with small frames, some malformed and oversized, then check it lives."""
     sent = 0
     async with websockets.connect(url, additional_headers={"Cookie": cookie}, max_size=None) as w:
-        for bad in ["{", "[]", '{"type": "pointer", "samples": "x"}', b"\x00\x01", "x" * 200_000,
-                    '{"type": "pointer", "samples": [["a", null, 1, 2], [1e400, 0, 0]]}']:
+        for bad in [
+            "{",
+            "[]",
+            '{"type": "pointer", "samples": "x"}',
+            b"\x00\x01",
+            "x" * 200_000,
+            '{"type": "pointer", "samples": [["a", null, 1, 2], [1e400, 0, 0]]}',
+        ]:
             await w.send(bad)
         t_end = time.monotonic() + seconds
-        frame = json.dumps({"type": "pointer", "samples": [[10 ** 9, 0.0, -0.02, -0.03]]})
+        frame = json.dumps({"type": "pointer", "samples": [[10**9, 0.0, -0.02, -0.03]]})
         while time.monotonic() < t_end:
             for _ in range(200):
                 await w.send(frame)
@@ -101,14 +108,16 @@ def test_flood_malformed_and_oversized_frames_leave_socket_trial_and_http_alive(
         drained_s = time.monotonic() - t0 - 6.0
         during = probe.lat[n0:]
     p99 = float(np.percentile(during, 99))
-    print(f"flood: {sent} frames in 5 s ({sent / 5:.0f}/s); counts {frames}; /api/health p99 {1e3 * p99:.1f} ms "
-          f"during (before {1e3 * base_p99:.1f} ms, {len(during)} probes); pong {drained_s:.1f} s after the flood")
+    print(
+        f"flood: {sent} frames in 5 s ({sent / 5:.0f}/s); counts {frames}; /api/health p99 {1e3 * p99:.1f} ms "
+        f"during (before {1e3 * base_p99:.1f} ms, {len(during)} probes); pong {drained_s:.1f} s after the flood"
+    )
     assert pong, "the socket must live on"
     assert frames["malformed"] >= 4 and frames["too_large"] >= 1 and frames["rate_limited"] > 0
-    assert frames["accepted"] < sent                       # most of the flood was dropped unparsed
+    assert frames["accepted"] < sent  # most of the flood was dropped unparsed
     assert p99 < 0.5, f"/api/health p99 {p99:.3f} s during the flood"
     st = live["subject"].get(f"/api/s/{live['sess']['token']}/state").json()
-    assert st["state"] == "running"                                          # the trial lives on
+    assert st["state"] == "running"  # the trial lives on
     assert op.get(f"/api/trials/{live['trial_id']}").json()["status"] == "running"
 
 
@@ -120,8 +129,9 @@ def test_a_13_mb_frame_is_refused_without_blocking_http(op, server):
         n0 = len(probe.lat)
 
         async def big():
-            async with websockets.connect(pointer_url(server.base_url, token),
-                                          additional_headers={"Cookie": cookie}, max_size=None) as w:
+            async with websockets.connect(
+                pointer_url(server.base_url, token), additional_headers={"Cookie": cookie}, max_size=None
+            ) as w:
                 await w.send("[" + "1," * (13_400_000 // 2) + "1]")
                 try:
                     await asyncio.wait_for(w.recv(), 10)
@@ -133,5 +143,5 @@ def test_a_13_mb_frame_is_refused_without_blocking_http(op, server):
         code = asyncio.run(big())
         time.sleep(0.5)
         during = probe.lat[n0:]
-    assert code == 1009                                    # message too big: closed before it is buffered
+    assert code == 1009  # message too big: closed before it is buffered
     assert max(during) < 0.5, f"/api/health max {max(during):.3f} s while the 13 MB frame arrived"

@@ -1,4 +1,5 @@
 """Servo-process builders for tests (imported by the spawned child by name, "module:function")."""
+
 from __future__ import annotations
 
 from backend.runner.servo_process import ServoSetup

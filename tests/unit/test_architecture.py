@@ -1,5 +1,6 @@
 """The architecture holds: import-linter's contracts (pyproject.toml: layers backend → models → device, no
 import cycles among the modules of each package) and a response model on every API route."""
+
 from __future__ import annotations
 
 import subprocess
@@ -48,9 +49,12 @@ def test_every_api_route_declares_a_response_model(tmp_path, monkeypatch):
     monkeypatch.setenv("DATABASE_URL", f"sqlite:///{tmp_path / 'a.db'}")
     app = create_app()
     api = [(p, r) for p, r in _routes(app.routes) if isinstance(r, APIRoute)]
-    assert len(api) > 60        # the walk reached the included routers
-    bad = [f"{sorted(r.methods)} {p}{r.path}" for p, r in api
-           if not _is_schema(r.response_model) and isinstance(r.response_class, DefaultPlaceholder)]
+    assert len(api) > 60  # the walk reached the included routers
+    bad = [
+        f"{sorted(r.methods)} {p}{r.path}"
+        for p, r in api
+        if not _is_schema(r.response_model) and isinstance(r.response_class, DefaultPlaceholder)
+    ]
     assert bad == [], "routes without a response model: " + ", ".join(bad)
     json_routes = [r for _, r in api if isinstance(r.response_class, DefaultPlaceholder)]
     assert len(json_routes) >= 50 and all(_is_schema(r.response_model) for r in json_routes)

@@ -1,5 +1,6 @@
 """Cluster bootstrap over subjects (models.evaluation.bootstrap) and the verdicts built on it
 (models.evaluation.compare)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -25,7 +26,7 @@ def _subject_problem(rng):
 
 def _true_auc():
     """P(S⁺ > S⁻): every (intentional, unintentional) pair differs by N(δ, σv² + 2σe²)."""
-    return norm.cdf(DELTA / np.sqrt(SV ** 2 + 2 * SE_ ** 2))
+    return norm.cdf(DELTA / np.sqrt(SV**2 + 2 * SE_**2))
 
 
 @pytest.mark.slow
@@ -35,7 +36,7 @@ def test_cluster_bootstrap_covers_the_known_auc_and_is_wider_than_a_segment_boot
     for rep in range(n_rep):
         rng = np.random.default_rng(1000 + rep)
         s, labels, subj = _subject_problem(rng)
-        stat = lambda idx, s=s, labels=labels: ev.auc_over_time(s[idx], labels[idx])   # noqa: E731
+        stat = lambda idx, s=s, labels=labels: ev.auc_over_time(s[idx], labels[idx])  # noqa: E731
         _, lo, hi = cluster_bootstrap(stat, subj, n_resamples=300, seed=rep)
         cover += bool(lo[0] <= truth <= hi[0])
         if rep < 10:
@@ -69,8 +70,9 @@ def test_paired_verdicts_and_findings():
     assert {c["verdict"] for c in t} == {"faster"}
     assert all(c["hi"] < 0 for c in t)
     # identical classifiers: never decided
-    same = EvaluationSet(["a", "b"], [es.scores[0], es.scores[0].copy()], es.labels, es.lengths, es.penetration,
-                         es.subjects, es.times)
+    same = EvaluationSet(
+        ["a", "b"], [es.scores[0], es.scores[0].copy()], es.labels, es.lengths, es.penetration, es.subjects, es.times
+    )
     rows2 = bootstrap_set(same, n_resamples=200, seed=1)
     assert {c["verdict"] for c in paired_comparisons(rows2, same.names, same.levels, same.roc_times)} == {"undecided"}
     f = findings(rows, es.names)
@@ -79,12 +81,26 @@ def test_paired_verdicts_and_findings():
 
 def test_baseline_flags():
     es = _two_classifier_set()
-    es2 = EvaluationSet(["HMM", "baseline", "contact time"], [es.scores[1], es.scores[0], es.scores[0]], es.labels,
-                        es.lengths, es.penetration, es.subjects, es.times)
+    es2 = EvaluationSet(
+        ["HMM", "baseline", "contact time"],
+        [es.scores[1], es.scores[0], es.scores[0]],
+        es.labels,
+        es.lengths,
+        es.penetration,
+        es.subjects,
+        es.times,
+    )
     rows = bootstrap_set(es2, n_resamples=200, seed=2)
     (flag,) = baseline_flags(rows, es2.names)
     assert flag["flagged"] and flag["against"] == {"baseline": "slower", "contact time": "slower"}
-    es3 = EvaluationSet(["HMM", "baseline", "contact time"], [es.scores[0], es.scores[1], es.scores[1]], es.labels,
-                        es.lengths, es.penetration, es.subjects, es.times)
+    es3 = EvaluationSet(
+        ["HMM", "baseline", "contact time"],
+        [es.scores[0], es.scores[1], es.scores[1]],
+        es.labels,
+        es.lengths,
+        es.penetration,
+        es.subjects,
+        es.times,
+    )
     (flag,) = baseline_flags(bootstrap_set(es3, n_resamples=200, seed=2), es3.names)
     assert not flag["flagged"]

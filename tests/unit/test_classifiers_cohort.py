@@ -1,5 +1,6 @@
 """End to end: segments → labels → dataset → each classifier; the scores separate the classes better at
 1 s than at 100 ms (ROC AUC, sklearn) — on synthetic segments and on a small real virtual cohort."""
+
 import numpy as np
 import pytest
 from sklearn.metrics import roc_auc_score

@@ -1,4 +1,5 @@
 """Constraint force laws (Eq. 2.16–2.19): zero inside, the formula outside, always restoring, NaN-safe."""
+
 import math
 
 import numpy as np
@@ -87,8 +88,10 @@ def test_regional_matches_eq_2_19_on_the_active_wall_only(x, y, vx, vy, active):
         assert rest.fx * w.nx + rest.fy * w.ny < 0
 
 
-@pytest.mark.parametrize("bad", [(math.nan, 0.0, 0.0, 0.0), (0.0, math.inf, 0.0, 0.0),
-                                 (0.05, 0.05, math.nan, 0.0), (0.05, 0.05, 0.0, -math.inf)])
+@pytest.mark.parametrize(
+    "bad",
+    [(math.nan, 0.0, 0.0, 0.0), (0.0, math.inf, 0.0, 0.0), (0.05, 0.05, math.nan, 0.0), (0.05, 0.05, 0.0, -math.inf)],
+)
 def test_non_finite_input_gives_zero_force(bad):
     g = guidance()
     g.force(0.0, 0.05, 0.0, 0.0)

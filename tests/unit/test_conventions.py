@@ -1,5 +1,6 @@
 """The three evaluation conventions (models.evaluation.thesis/active/trigger) on constructed segments with
 answers worked by hand, the trigger against a brute-force loop, and the contact-time baseline."""
+
 from __future__ import annotations
 
 import math
@@ -35,7 +36,7 @@ def _col(t):
 def test_thesis_convention_by_hand():
     scores, labels, _, _ = _constructed()
     auc = ev.auc_over_time(scores, labels)
-    assert auc[_col(1.0)] == 1.0                      # every intentional score 2 > every frozen 0…0.9
+    assert auc[_col(1.0)] == 1.0  # every intentional score 2 > every frozen 0…0.9
     # 0.5 s: five intentional at 2 (50 wins), five at 0 tie with the negative at 0 (5 × 0.5) → 52.5 / 100
     assert auc[_col(0.5)] == pytest.approx(0.525, abs=1e-12)
 
@@ -44,10 +45,10 @@ def test_active_convention_by_hand():
     scores, labels, lengths, _ = _constructed()
     a = ev.evaluate_active("x", scores, labels, TIMES, lengths)
     j1, j01 = _col(1.0), _col(0.1)
-    assert a.n_neg[j1] == 0 and a.n_pos[j1] == 10 and math.isnan(a.auc[j1])     # no negatives left: marked
+    assert a.n_neg[j1] == 0 and a.n_pos[j1] == 10 and math.isnan(a.auc[j1])  # no negatives left: marked
     # 0.1 s: all 20 in contact; only the intentional with τ = 0.1 is at 2 (10 wins), 9 tie with the 0 (4.5)
     assert a.n_neg[j01] == 10 and a.auc[j01] == pytest.approx(14.5 / 100, abs=1e-12)
-    assert math.isnan(a.auc[_col(0.21)])             # 0.21 s > 0.2 s: the unintentional contacts have ended
+    assert math.isnan(a.auc[_col(0.21)])  # 0.21 s > 0.2 s: the unintentional contacts have ended
     surv = ev.survival(lengths, labels, TIMES)
     assert surv["unintentional"][_col(0.175)] == 1.0 and surv["unintentional"][_col(0.21)] == 0.0
     assert surv["intentional"][_col(2.0)] == 1.0 and surv["intentional"][-1] == 0.0
@@ -66,9 +67,9 @@ def test_trigger_convention_by_hand():
     expected = [0.1, 0.21, 0.315, 0.42, 0.5, 0.63, 0.7, 0.805, 0.91, 1.0]
     for i in range(5):
         np.testing.assert_allclose(np.sort(tr.latency[i]), expected, atol=1e-12)
-    np.testing.assert_allclose(tr.latency_median, 0.5)       # 5th of 10 (inverted CDF)
-    np.testing.assert_allclose(tr.latency_p90, 0.91)         # 9th of 10
-    assert tr.tmin == [1.0] * 5                              # Se > 90 % only once all 10 are flagged
+    np.testing.assert_allclose(tr.latency_median, 0.5)  # 5th of 10 (inverted CDF)
+    np.testing.assert_allclose(tr.latency_p90, 0.91)  # 9th of 10
+    assert tr.tmin == [1.0] * 5  # Se > 90 % only once all 10 are flagged
     assert tr.penetration == pytest.approx([1e-3] * 5)
     assert tr.sensitivity[0, _col(0.5)] == 0.5
     back = ev.TriggerEvaluation.from_dict(tr.to_dict())
@@ -129,8 +130,7 @@ def test_contact_time_baseline_is_chance_while_active_but_not_in_the_thesis_conv
     a = ev.evaluate_active("contact time", scores, labels, TIMES, lengths)
     ok = np.isfinite(a.auc)
     assert ok.sum() >= 5
-    np.testing.assert_array_equal(a.auc[ok], 0.5)            # every active segment has the same contact time
+    np.testing.assert_array_equal(a.auc[ok], 0.5)  # every active segment has the same contact time
     # in the thesis convention the ended (short, unintentional) segments freeze low: near-perfect "AUC"
     assert ev.auc_over_time(scores, labels)[_col(1.0)] > 0.95
-    assert np.allclose(model.score_over_time(segs[0], np.array([0.1, 0.5])),
-                       np.minimum([0.1, 0.5], segs[0].n / 1000))
+    assert np.allclose(model.score_over_time(segs[0], np.array([0.1, 0.5])), np.minimum([0.1, 0.5], segs[0].n / 1000))

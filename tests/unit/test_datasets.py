@@ -9,9 +9,21 @@ def cohort(n_pos=23, n_neg=57, subjects=6, kind="path", seed=1):
     rng = np.random.default_rng(seed)
     labels = [1] * n_pos + [-1] * n_neg
     rng.shuffle(labels)
-    return [Segment(trial_id=100 + i // 5, subject=f"S{i % subjects:02d}", task_kind=kind, start=i * 10,
-                    end=i * 10 + 5, t_start=0, t_end=0, force=np.ones(5), penetration=np.zeros(5), label=lab)
-            for i, lab in enumerate(labels)]
+    return [
+        Segment(
+            trial_id=100 + i // 5,
+            subject=f"S{i % subjects:02d}",
+            task_kind=kind,
+            start=i * 10,
+            end=i * 10 + 5,
+            t_start=0,
+            t_end=0,
+            force=np.ones(5),
+            penetration=np.zeros(5),
+            label=lab,
+        )
+        for i, lab in enumerate(labels)
+    ]
 
 
 def counts(keys, segs):
@@ -97,7 +109,7 @@ def test_store_round_trip_segments_dataset_model(tmp_path):
     direct = labelled_segments(samples, {**meta, "trial_id": trial_id})
     assert [(s.start, s.end, s.label, s.truth) for s in segs] == [(s.start, s.end, s.label, s.truth) for s in direct]
     assert {s.label for s in segs} == {-1, 1} and all(s.id is not None for s in segs)
-    again = segment_trial(db, trial_id)                       # re-segmenting replaces, never duplicates
+    again = segment_trial(db, trial_id)  # re-segmenting replaces, never duplicates
     assert len(load_segments(db, trial_ids=[trial_id])) == len(again)
     stored = load_segments(db, ids=[s.id for s in again])
     np.testing.assert_array_equal(stored[0].force, direct[0].force)

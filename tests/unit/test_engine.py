@@ -1,6 +1,7 @@
 """Dask distributed as the cohort engine: a LocalCluster of worker processes on 127.0.0.1 gives the same
 trials (same hashes of every simulated channel) as the local executor, in the same order; `aclab simulate
 --scheduler` refuses a bad address with a message naming the option."""
+
 from __future__ import annotations
 
 import os
@@ -28,8 +29,8 @@ def test_local_dask_cluster_gives_the_local_executors_trials():
     local = _run(SerialExecutor())
     with dask_executor(workers=2) as ex:
         workers = ex._client.scheduler_info()["workers"]
-        assert len(workers) == 2 and all(w.startswith("tcp://127.0.0.1:") for w in workers)   # loopback only
-        pids = ex._client.run(os.getpid)                   # two worker processes, neither this one
+        assert len(workers) == 2 and all(w.startswith("tcp://127.0.0.1:") for w in workers)  # loopback only
+        pids = ex._client.run(os.getpid)  # two worker processes, neither this one
         assert len(set(pids.values())) == 2 and os.getpid() not in pids.values()
         distributed = _run(ex)
     assert distributed == local and len(local) == 4
@@ -38,6 +39,12 @@ def test_local_dask_cluster_gives_the_local_executors_trials():
 def test_simulate_refuses_a_bad_scheduler_address(tmp_path):
     env = dict(os.environ, ACLAB_DATA_DIR=str(tmp_path))
     env.pop("DATABASE_URL", None)
-    r = subprocess.run([sys.executable, "-m", "backend.cli", "simulate", "--subjects", "1", "--scheduler",
-                        "http://example"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "backend.cli", "simulate", "--subjects", "1", "--scheduler", "http://example"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 2 and "--scheduler" in r.stderr

@@ -2,6 +2,7 @@
 error naming it), get_params/set_params, fitted attributes with a trailing underscore, and models saved by
 the code before this interface (tests/unit/legacy_models, written at commit 1d9890b) still load and score
 exactly as they did."""
+
 import io
 import json
 from pathlib import Path
@@ -15,8 +16,12 @@ from models.registry import CLASSIFIERS, create, load
 from tests.unit.synthetic_segments import synthetic_segments
 
 LEGACY = Path(__file__).parent / "legacy_models"
-SMALL = {"baseline": {}, "hmm": dict(n_states=3, n_restarts=1, n_iter=5, max_buffers=60),
-         "stnn": dict(epochs=10), "spnn": dict(epochs=10, mode="prefixes")}
+SMALL = {
+    "baseline": {},
+    "hmm": dict(n_states=3, n_restarts=1, n_iter=5, max_buffers=60),
+    "stnn": dict(epochs=10),
+    "spnn": dict(epochs=10, mode="prefixes"),
+}
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +53,7 @@ def test_set_params_changes_checks_and_rolls_back():
         clf.set_params(n_statez=3)
     with pytest.raises(ValueError, match="n_states"):
         clf.set_params(n_states=0, seed=9)
-    assert (clf.n_states, clf.seed) == (6, 2)          # a rejected change leaves the old values
+    assert (clf.n_states, clf.seed) == (6, 2)  # a rejected change leaves the old values
     net = create("stnn")
     with pytest.raises(ValueError, match="mode"):
         net.set_params(mode="halves")
@@ -59,7 +64,7 @@ def test_set_params_changes_checks_and_rolls_back():
 def test_fitted_attributes_end_with_underscore(name, segments):
     clf = create(name, **SMALL[name])
     public = {k for k in vars(clf) if not k.startswith("_")}
-    assert public == set(clf.param_names()) | {"metadata"}    # __init__ stores only hyper-parameters
+    assert public == set(clf.param_names()) | {"metadata"}  # __init__ stores only hyper-parameters
     assert not clf.is_fitted
     with pytest.raises(RuntimeError, match="not fitted"):
         clf.score_over_time(segments[0], np.array([0.1]))
@@ -96,10 +101,10 @@ def test_saved_files_carry_the_format_and_a_newer_one_is_refused(segments):
     np.savez(newer, header=np.array(json.dumps(header)), **arrays)
     newer.seek(0)
     with pytest.raises(ValueError, match="format"):
-        load(newer)                       # the registry dispatches on the name, then the format is checked
+        load(newer)  # the registry dispatches on the name, then the format is checked
 
 
 def test_training_job_names_an_unknown_hyper_parameter():
-    with pytest.raises(AnalysisError) as err:           # refused before the database is touched
+    with pytest.raises(AnalysisError) as err:  # refused before the database is touched
         train(lambda *a: None, "sqlite:///nonexistent-never-opened.db", 1, ["hmm"], params={"hmm": {"n_statez": 3}})
     assert err.value.field == "params.hmm.n_statez" and "n_states" in err.value.reason

@@ -1,4 +1,5 @@
 """models/evaluation.py on constructed scores with known ROC, thresholds and t_min; sklearn agreement."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -38,7 +39,7 @@ def test_known_roc_perfect_chance_and_inverted():
     fpr, tpr, _ = ev.roc_curve_at(perfect[:, 0], labels)
     np.testing.assert_allclose(fpr, [0, 0, 0, 0.5, 1])
     np.testing.assert_allclose(tpr, [0, 0.5, 1, 1, 1])
-    fpr, tpr, _ = ev.roc_curve_at(perfect[:, 1], labels)   # all tied: one step to (1, 1)
+    fpr, tpr, _ = ev.roc_curve_at(perfect[:, 1], labels)  # all tied: one step to (1, 1)
     np.testing.assert_allclose(fpr, [0, 1])
     np.testing.assert_allclose(tpr, [0, 1])
 
@@ -80,13 +81,22 @@ def test_thresholds_match_brute_force_search():
 
 def test_tmin_rows_reached_not_reached_and_rising_phase():
     times = np.array([0.1, 0.2, 0.3, 0.4, 0.5])
-    se = np.array([[0.5, 0.91, 0.95, 0.99, 1.0],      # reached at 0.2 (before ATP 0.35)
-                   [0.5, 0.8, 0.9, 0.92, 0.95],       # 0.9 is not > 0.9 → reached at 0.4 (after ATP)
-                   [0.1, 0.3, 0.6, 0.85, 0.85]])      # never: asymptote 0.85 first at 0.4
+    se = np.array(
+        [
+            [0.5, 0.91, 0.95, 0.99, 1.0],  # reached at 0.2 (before ATP 0.35)
+            [0.5, 0.8, 0.9, 0.92, 0.95],  # 0.9 is not > 0.9 → reached at 0.4 (after ATP)
+            [0.1, 0.3, 0.6, 0.85, 0.85],
+        ]
+    )  # never: asymptote 0.85 first at 0.4
     pen = np.array([1e-4, 2e-4, 3e-4, 4e-4, 5e-4])
     rows = ev.tmin_rows(times, se, pen, levels=(0.8, 0.9, 0.95), atp=0.35)
-    assert (rows[0].reached, rows[0].t, rows[0].penetration, rows[0].before_atp, rows[0].marked) == \
-        (True, 0.2, 2e-4, True, False)
+    assert (rows[0].reached, rows[0].t, rows[0].penetration, rows[0].before_atp, rows[0].marked) == (
+        True,
+        0.2,
+        2e-4,
+        True,
+        False,
+    )
     assert (rows[1].reached, rows[1].t, rows[1].before_atp, rows[1].marked) == (True, 0.4, False, True)
     assert (rows[2].reached, rows[2].t, rows[2].se, rows[2].marked) == (False, 0.4, 0.85, True)
     assert rows[2].label() == "0.400* (Se = 85.0 %)"
@@ -123,8 +133,7 @@ def test_confusion_matches_sklearn():
 
 def test_penetration_at_times():
     p1 = np.array([0.0, 1.0, 3.0, 2.0]) * 1e-3
-    np.testing.assert_allclose(ev.penetration_at_times(p1, np.array([0.001, 0.003, 0.004, 0.01])),
-                               [0, 3e-3, 2e-3, 0])
+    np.testing.assert_allclose(ev.penetration_at_times(p1, np.array([0.001, 0.003, 0.004, 0.01])), [0, 3e-3, 2e-3, 0])
 
 
 def test_bad_input_names_the_field():
@@ -152,8 +161,7 @@ def test_evaluate_classifier_through_the_interface_with_the_force_baseline():
     K, n = 500.0, 2000
     i = np.arange(1, n + 1) / 1000.0
     segs = [Segment(1, "S", "path", 0, n, 0.0, n / 1000, a * i, a * i / K, 1) for a in range(1, 11)]
-    segs += [Segment(2, "S", "path", 0, n, 0.0, n / 1000, np.full(n, 0.3), np.full(n, 0.3 / K), -1)
-             for _ in range(12)]
+    segs += [Segment(2, "S", "path", 0, n, 0.0, n / 1000, np.full(n, 0.3), np.full(n, 0.3 / K), -1) for _ in range(12)]
     clf = ForceBaseline().fit(segs)
     e, scores = ev.evaluate_classifier(clf, segs, ev.default_times(1.0), atp=2.0)
     assert e.name == "baseline" and scores.shape == (22, len(e.times))
@@ -161,5 +169,5 @@ def test_evaluate_classifier_through_the_interface_with_the_force_baseline():
     for row in e.tmin:
         assert row.reached and row.t == pytest.approx(0.315)
         assert row.penetration == pytest.approx(5.5 * 0.315 / K)
-    j = int(np.flatnonzero(np.isclose(e.times, 0.105))[0])   # ramps with a > 0.3/0.105 = 2.86: a = 3..10
+    j = int(np.flatnonzero(np.isclose(e.times, 0.105))[0])  # ramps with a > 0.3/0.105 = 2.86: a = 3..10
     assert e.sensitivity[0, j] == pytest.approx(0.8)

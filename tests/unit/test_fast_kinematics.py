@@ -1,5 +1,6 @@
 """device/fast/kinematics.py against Pinocchio (the model's source): FK, the LOCAL_WORLD_ALIGNED
 translational Jacobian and aba equal to 1e-12 at thousands of random configurations inside the joint ranges."""
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -50,8 +51,8 @@ def test_forward_dynamics_equals_aba(model):
     rng = np.random.default_rng(17)
     worst = 0.0
     for q in _configs(model, rng, N):
-        v = rng.uniform(-10.0, 10.0, 3)        # rad/s, beyond what a hand moves the arm
-        tau = rng.uniform(-0.44, 0.44, 3)      # N·m, up to the motor limit
+        v = rng.uniform(-10.0, 10.0, 3)  # rad/s, beyond what a hand moves the arm
+        tau = rng.uniform(-0.44, 0.44, 3)  # N·m, up to the motor limit
         ref = pin.aba(model, data, q, v, tau)
         forward_dynamics(P, q, v, tau, R, o, W, S, acc)
         worst = max(worst, float(np.max(np.abs(acc - ref) / np.maximum(1.0, np.abs(ref)))))
@@ -67,5 +68,5 @@ def test_forward_dynamics_inverts_rnea_with_velocity(model):
     for q in _configs(model, rng, 200):
         v, tau = rng.uniform(-5, 5, 3), rng.uniform(-0.3, 0.3, 3)
         forward_dynamics(P, q, v, tau, R, o, W, S, acc)
-        back = pin.rnea(model, data, q, v, acc)     # pinocchio 4 rnea includes the armature
+        back = pin.rnea(model, data, q, v, acc)  # pinocchio 4 rnea includes the armature
         assert np.allclose(back, tau, rtol=0, atol=1e-12)

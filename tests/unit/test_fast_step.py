@@ -1,6 +1,7 @@
 """The compiled servo step (device/fast) against the reference Python loop (device/loop.py ServoLoop):
 whole trials of both task kinds equal to 1e-9, and the loop's safety properties (saturation keeps the
 direction, NaN hand releases it, boundary spring recorded apart) hold on the compiled step too."""
+
 from __future__ import annotations
 
 import math
@@ -23,7 +24,7 @@ from device.virtual.cohort import simulate_trial
 from device.virtual.params import draw_subjects, trial_seed
 from device.workspace import DEFAULT_WORKSPACE as W
 
-STABLE = [i for i in range(len(COL)) if i != COL["t_cpu"]]   # t_cpu is the only non-simulated channel
+STABLE = [i for i in range(len(COL)) if i != COL["t_cpu"]]  # t_cpu is the only non-simulated channel
 
 
 class Replay:
@@ -59,7 +60,7 @@ def test_path_trial_with_the_virtual_subject_equals_the_reference(subject, j):
     _assert_same(fast, ref)
     assert np.any(fast[:, COL["penetration"]] > 0) and np.any(fast[:, COL["intent"]] == 1)  # detours happen
     again, _ = simulate_trial(subject, DEFAULT_PATH_TASKS[j], 16, j, engine="fast")
-    assert np.array_equal(again[:, STABLE], fast[:, STABLE])                               # deterministic
+    assert np.array_equal(again[:, STABLE], fast[:, STABLE])  # deterministic
 
 
 def _target_trial(hx, hy, intent, spec, start, fast):
@@ -93,7 +94,7 @@ def test_target_trial_replayed_equals_the_reference(subject):
     _assert_same(fast, ref)
     _assert_same(fast, orig)
     phases = set(fast[:, COL["phase"]].astype(int).tolist())
-    assert {tf.REACH, tf.HOLD, tf.RETURN, tf.DONE} <= phases      # (CENTRE is left at the first sample)
+    assert {tf.REACH, tf.HOLD, tf.RETURN, tf.DONE} <= phases  # (CENTRE is left at the first sample)
     assert np.any(fast[:, COL["penetration"]] > 0)
 
 
@@ -118,7 +119,7 @@ def test_nan_hand_releases_and_zeroes_force_on_the_compiled_step():
     assert np.all(a[bad][:, force_cols] == 0.0)
     assert np.all(np.isnan(a[bad][:, COL["hx"]]))
     assert np.all(np.isfinite(a[~bad]))
-    assert np.abs(a[t < 0.5][:, COL["fx"]]).max() > 0.0         # the wall was hit before the NaN window
+    assert np.abs(a[t < 0.5][:, COL["fx"]]).max() > 0.0  # the wall was hit before the NaN window
 
 
 def test_boundary_spring_on_the_compiled_step():
@@ -147,10 +148,10 @@ def test_saturation_keeps_direction_on_the_compiled_step(ix, iy, dx, dy):
     dev = SimulatedOmni()
     dev.place_tip(x, y, W.z_plane)
     row = FastLoop(dev, con, flow, HandPlan.replay([x + 1e-3 * dx / 1e3], [y + 1e-3 * dy / 1e3]), W).run(1)[0]
-    cmd, tau = row[COL["tau_cmd0"]:COL["tau_cmd2"] + 1], row[COL["tau0"]:COL["tau2"] + 1]
+    cmd, tau = row[COL["tau_cmd0"] : COL["tau_cmd2"] + 1], row[COL["tau0"] : COL["tau2"] + 1]
     lim = np.array(W.tau_max)
     assert np.all(np.abs(tau) <= lim * (1 + 1e-12))
-    J = dev.jacobian_at(row[COL["q0"]:COL["q2"] + 1])
+    J = dev.jacobian_at(row[COL["q0"] : COL["q2"] + 1])
     F = np.array([row[COL["fx"]] + row[COL["fbx"]], row[COL["fy"]] + row[COL["fby"]], row[COL["fbz"]]])
     assert np.allclose(cmd, J.T @ F, rtol=1e-9, atol=1e-12)
     s = np.max(np.abs(cmd) / lim)

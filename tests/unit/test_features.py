@@ -53,7 +53,7 @@ def test_prefix_features_constant_signal_has_zero_variance():
 def test_wavelet_energy_conserved_when_length_divisible(n):
     p = force_signal(n, seed=n)
     e = wavelet_band_energies(p)
-    assert e.sum() == pytest.approx(float(np.dot(p, p)), rel=1e-9)   # Eq. 2.67 = Eq. 2.68
+    assert e.sum() == pytest.approx(float(np.dot(p, p)), rel=1e-9)  # Eq. 2.67 = Eq. 2.68
     pct = wavelet_energy(p)
     assert pct.sum() == pytest.approx(100.0, rel=1e-12)
 

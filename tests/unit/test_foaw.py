@@ -1,4 +1,5 @@
 """FOAW (Eq. 2.11 window choice + Eq. 2.13 least-squares slope) against closed forms and direct evaluation."""
+
 import math
 
 import numpy as np
@@ -78,7 +79,7 @@ def test_sinusoid_with_bounded_noise_within_derived_bound():
     assert np.all(errs <= np.array(bounds))
     assert errs.max() < 0.06  # with n ≥ 50 the bound itself stays below 6 cm/s
     fd, _ = run(FiniteDifference(dims=1), y[1:, None])
-    rms_foaw = np.sqrt(np.mean(errs ** 2))
+    rms_foaw = np.sqrt(np.mean(errs**2))
     rms_fd = np.sqrt(np.mean((fd[k0:, 0] - v_true[k0:]) ** 2))
     assert rms_foaw < rms_fd / 20
 
@@ -118,11 +119,11 @@ def test_incremental_equals_direct_evaluation_every_sample(first_failure):
     hist = np.concatenate([np.full(100, y[0]), y])  # the start-up fill
     windows = set()
     for k in range(1, N):
-        h = hist[k: k + 101]  # y_{k-100} .. y_k
+        h = hist[k : k + 101]  # y_{k-100} .. y_k
         v_ref, n_ref = foaw_naive(h, 50, 100, D, T, first_failure=first_failure, return_window=True)
         assert ns[k - 1, 0] == n_ref, k
         assert vs[k - 1, 0] == pytest.approx(v_ref, rel=1e-9, abs=1e-12)
-        slope = np.polyfit(np.arange(n_ref + 1) * T, h[-(n_ref + 1):], 1)[0]
+        slope = np.polyfit(np.arange(n_ref + 1) * T, h[-(n_ref + 1) :], 1)[0]
         assert vs[k - 1, 0] == pytest.approx(slope, rel=1e-9, abs=1e-9)
         windows.add(n_ref)
     assert 50 in windows and 100 in windows and len(windows) > 10  # the signal exercised the range
@@ -133,7 +134,7 @@ def test_axes_are_independent_and_match_single_axis():
     ys = np.cumsum(rng.normal(0, 2e-5, (600, 3)), axis=0) + rng.uniform(-D, D, (600, 3))
     v3, n3 = run(FOAW(dims=3), ys)
     for a in range(3):
-        v1, n1 = run(FOAW(dims=1), ys[:, a: a + 1])
+        v1, n1 = run(FOAW(dims=1), ys[:, a : a + 1])
         np.testing.assert_array_equal(v3[:, a], v1[:, 0])
         np.testing.assert_array_equal(n3[:, a], n1[:, 0])
 
@@ -144,8 +145,10 @@ def test_finite_difference_is_backward_difference():
     np.testing.assert_allclose(vs, [[0.0, 0.0], [1.0, -500.0], [2.0, 0.0]])
 
 
-@pytest.mark.parametrize("kwargs, field", [({"n_min": 0}, "n_min"), ({"n_max": 10}, "n_max"),
-                                           ({"d": -1.0}, "d"), ({"T": 0.0}, "T"), ({"d": math.nan}, "d")])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [({"n_min": 0}, "n_min"), ({"n_max": 10}, "n_max"), ({"d": -1.0}, "d"), ({"T": 0.0}, "T"), ({"d": math.nan}, "d")],
+)
 def test_bad_parameters_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=f"^{field}:"):
         FOAW(**kwargs)

@@ -1,4 +1,5 @@
 """Exact closest point on a polyline (Eq. 2.14–2.15) against exhaustive projection and closed forms; walls."""
+
 import math
 
 import numpy as np
@@ -60,8 +61,13 @@ def test_hairpin_warm_start_switches_to_the_closer_arm():
     """Arms 2 mm apart: the previous answer's arm stops being the closest as the tip crosses over."""
     x = np.linspace(0.0, 0.05, 500)
     turn = 0.001 * np.column_stack([np.sin(np.linspace(0, np.pi, 40)), 1 - np.cos(np.linspace(0, np.pi, 40))])
-    pts = np.vstack([np.column_stack([x, np.zeros_like(x)]), [0.05, 0.0] + turn[1:-1],
-                     np.column_stack([x[::-1], np.full_like(x, 0.002)])])
+    pts = np.vstack(
+        [
+            np.column_stack([x, np.zeros_like(x)]),
+            [0.05, 0.0] + turn[1:-1],
+            np.column_stack([x[::-1], np.full_like(x, 0.002)]),
+        ]
+    )
     poly = Polyline(pts)
     t = np.linspace(0.0, 1.0, 1500)
     cross = np.column_stack([0.01 + 0.035 * t, -0.001 + 0.004 * np.sin(np.pi * t * 3) ** 2])  # over and back

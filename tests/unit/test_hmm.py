@@ -34,7 +34,7 @@ def test_forward_handles_far_outliers_like_hmmlearn():
     m.transmat_ = np.array([[0.9, 0.1], [0.2, 0.8]])
     m.means_ = np.array([[0.0], [1.0]])
     m.covars_ = np.array([[1e-4], [1e-4]])
-    x = np.array([0.0, 30.0, 1.0, 0.5])         # 30 N: log-emissions of about −4.5e6
+    x = np.array([0.0, 30.0, 1.0, 0.5])  # 30 N: log-emissions of about −4.5e6
     ref = m.score(x.reshape(-1, 1))
     got = forward_loglik(x, np.log(m.startprob_), m.transmat_, m.means_[:, 0], np.array([1e-4, 1e-4]))
     assert got == pytest.approx(ref, rel=1e-12)
@@ -50,12 +50,14 @@ def test_score_is_signed_difference_of_the_sliding_buffer(fitted):
     seg = segs[0]
     times = np.array([0.036, 0.069, 0.49, 0.52, 9.0])
     s = clf.score_over_time(seg, times)
-    assert s[0] == s[1]                                      # held between decisions
+    assert s[0] == s[1]  # held between decisions
     f = seg.force
-    assert s[2] == pytest.approx(clf.models_["int"].score(f[440:490].reshape(-1, 1))
-                                 - clf.models_["unint"].score(f[440:490].reshape(-1, 1)), abs=1e-8)
-    assert s[3] == s[2]                                      # 520 ms → last decision at 490 ms
-    assert s[4] == pytest.approx(clf.decision_score(f[-50:]))   # beyond the end: whole segment
+    assert s[2] == pytest.approx(
+        clf.models_["int"].score(f[440:490].reshape(-1, 1)) - clf.models_["unint"].score(f[440:490].reshape(-1, 1)),
+        abs=1e-8,
+    )
+    assert s[3] == s[2]  # 520 ms → last decision at 490 ms
+    assert s[4] == pytest.approx(clf.decision_score(f[-50:]))  # beyond the end: whole segment
 
 
 def test_score_is_causal(fitted):
@@ -118,7 +120,6 @@ def test_classifier_can_pick_its_state_counts_by_bic():
         HMMClassifier(n_states=0)
 
 
-
 def test_fit_leaves_logger_levels_alone_and_filters_only_runtime_warnings(monkeypatch):
     import logging
     import warnings
@@ -127,7 +128,7 @@ def test_fit_leaves_logger_levels_alone_and_filters_only_runtime_warnings(monkey
     seen = []
     real_fit = GaussianHMM.fit
 
-    def spy(self, X, lengths=None):       # what hmmlearn's EM sees while it runs
+    def spy(self, X, lengths=None):  # what hmmlearn's EM sees while it runs
         seen.append((log.getEffectiveLevel(), warnings.filters[0][:3:2]))
         return real_fit(self, X, lengths)
 
@@ -138,6 +139,6 @@ def test_fit_leaves_logger_levels_alone_and_filters_only_runtime_warnings(monkey
         HMMClassifier(**{**FAST, "max_buffers": 60, "n_iter": 10}).fit(synthetic_segments(8, seed=4))
     finally:
         log.setLevel(logging.NOTSET)
-    assert seen and all(level == logging.INFO for level, _ in seen)        # never raised to ERROR
-    assert all(f == ("ignore", RuntimeWarning) for _, f in seen)          # one category, not every warning
-    assert warnings.filters == filters                                    # restored after the fit
+    assert seen and all(level == logging.INFO for level, _ in seen)  # never raised to ERROR
+    assert all(f == ("ignore", RuntimeWarning) for _, f in seen)  # one category, not every warning
+    assert warnings.filters == filters  # restored after the fit

@@ -1,6 +1,7 @@
 """Open data in and out: the Parquet trial file, `aclab export` / `aclab import` (docs/interchange.md).
 
 One small virtual cohort (2 subjects x 2 tasks) is simulated per module; every test reads it or its export."""
+
 from __future__ import annotations
 
 import hashlib
@@ -70,8 +71,9 @@ def test_export_writes_tasks_subjects_trials_and_a_manifest_with_checksums(sourc
     assert [s["code"] for s in json.loads((study / "subjects.json").read_text())] == ["C1-V01", "C1-V02"]
     table = pq.read_table(study / "trials" / "trial-000001.parquet")
     assert table.column_names == list(contract.CHANNEL_NAMES)
-    assert [table.schema.field(n).metadata[b"unit"].decode() for n in table.column_names] == \
-        [u for _, u in contract.CHANNELS]
+    assert [table.schema.field(n).metadata[b"unit"].decode() for n in table.column_names] == [
+        u for _, u in contract.CHANNELS
+    ]
     doc = json.loads(table.schema.metadata[b"aclab.trial"])
     assert doc["format_version"] == 1 and doc["subject_code"] == "C1-V01"
     assert doc["protocol"] == {"name": "tiny", "position": 0} and doc["task"]["kind"] == "path"
@@ -84,13 +86,13 @@ def test_round_trip_is_exact(source, tmp_path):
     for orig, new in zip([1, 2, 3, 4], out["trial_ids"]):
         a, ma = read_trial(source["url"], orig)
         b, mb = read_trial(dest, new)
-        assert a.shape == b.shape and np.array_equal(a.view(np.uint64), b.view(np.uint64))   # bit for bit
+        assert a.shape == b.shape and np.array_equal(a.view(np.uint64), b.view(np.uint64))  # bit for bit
         assert mb["task_snapshot"] == ma["task_snapshot"] and mb["subject_code"] == ma["subject_code"]
         assert mb["source"] == "imported" and mb["status"] == ma["status"]
         assert (mb["m"], mb["q"], mb["dt_real"]) == (ma["m"], ma["q"], ma["dt_real"])
         assert mb["params"]["model"] == ma["params"]["model"]
         assert mb["params"]["import"]["original_trial_id"] == orig
-        assert mb["task_id"] is not None          # the default protocol's task with the same spec
+        assert mb["task_id"] is not None  # the default protocol's task with the same spec
 
 
 def test_study_zip_imports_like_the_folder(source, tmp_path):
@@ -127,25 +129,26 @@ def _minimal(source, trial_id: int, tmp_path, names=("t_sim", "x", "y", "fx", "f
 
 def test_minimal_foreign_recording_is_completed_from_the_task_geometry(source, tmp_path):
     dest = _fresh(tmp_path)
-    path_file, orig = _minimal(source, 1, tmp_path)          # trial 1: the path task
+    path_file, orig = _minimal(source, 1, tmp_path)  # trial 1: the path task
     out = import_path(dest, path_file)
     b, meta = read_trial(dest, out["trial_ids"][0])
     assert meta["subject_code"] == "EXT-01" and set(out["derived"]) >= {"penetration", "vx", "vy", "t_cpu"}
     col = contract.COL
     for n in ("t_sim", "x", "y", "fx", "fy"):
         assert np.array_equal(b[:, col[n]], orig[:, col[n]])
-    follow = orig[:, col["phase"]] == contract.Phase.FOLLOW   # the servo loop enforced the tube there
+    follow = orig[:, col["phase"]] == contract.Phase.FOLLOW  # the servo loop enforced the tube there
     assert follow.sum() > 1000
     np.testing.assert_allclose(b[follow, col["penetration"]], orig[follow, col["penetration"]], atol=1e-12)
     np.testing.assert_allclose(b[:, col["vx"]], np.gradient(orig[:, col["x"]], orig[:, col["t_sim"]]))
     assert np.isnan(b[:, col["q0"]]).all() and (b[:, col["intent"]] == 0).all()
     # the force alone decides the segments: the same cuts as the original trial
     orig_segs = segments_of_trials(source["url"], [1])
-    assert [(s.start, s.end) for s in segments_of_trials(dest, out["trial_ids"])] == \
-        [(s.start, s.end) for s in orig_segs]
-    target_file, torig = _minimal(source, 2, tmp_path)       # trial 2: the target task
+    assert [(s.start, s.end) for s in segments_of_trials(dest, out["trial_ids"])] == [
+        (s.start, s.end) for s in orig_segs
+    ]
+    target_file, torig = _minimal(source, 2, tmp_path)  # trial 2: the target task
     tb, _ = read_trial(dest, import_path(dest, target_file)["trial_ids"][0])
-    inside = torig[:, col["penetration"]] > 0                 # pushing into the active wall
+    inside = torig[:, col["penetration"]] > 0  # pushing into the active wall
     assert inside.sum() > 100
     assert np.array_equal(tb[inside, col["element"]], torig[inside, col["element"]])
     np.testing.assert_allclose(tb[inside, col["penetration"]], torig[inside, col["penetration"]], atol=1e-12)
@@ -154,16 +157,20 @@ def test_minimal_foreign_recording_is_completed_from_the_task_geometry(source, t
 def _set(name, row, value):
     def mutate(cols):
         cols[name][row] = value
+
     return mutate
 
 
-@pytest.mark.parametrize("kwargs, column, row, words", [
-    ({"units": {"x": "mm"}}, "x [mm]", None, "unit 'mm', expected 'm'"),
-    ({"names": ("t_sim", "x", "y", "fx")}, "fy", None, "required channel missing"),
-    ({"mutate": _set("t_sim", 500, 0.1)}, "t_sim", 500, "time not increasing"),
-    ({"mutate": lambda c: c.__setitem__("t_sim", c["t_sim"] * 2)}, "t_sim", 1, "expected 0.001 s"),
-    ({"mutate": _set("fx", 77, np.nan)}, "fx", 77, "not a finite number"),
-])
+@pytest.mark.parametrize(
+    "kwargs, column, row, words",
+    [
+        ({"units": {"x": "mm"}}, "x [mm]", None, "unit 'mm', expected 'm'"),
+        ({"names": ("t_sim", "x", "y", "fx")}, "fy", None, "required channel missing"),
+        ({"mutate": _set("t_sim", 500, 0.1)}, "t_sim", 500, "time not increasing"),
+        ({"mutate": lambda c: c.__setitem__("t_sim", c["t_sim"] * 2)}, "t_sim", 1, "expected 0.001 s"),
+        ({"mutate": _set("fx", 77, np.nan)}, "fx", 77, "not a finite number"),
+    ],
+)
 def test_bad_foreign_files_name_file_column_and_row_and_store_nothing(source, tmp_path, kwargs, column, row, words):
     dest = _fresh(tmp_path)
     path, _ = _minimal(source, 1, tmp_path, **kwargs)
@@ -207,13 +214,24 @@ def test_garbage_file_and_missing_metadata_are_refused(source, tmp_path):
 
 def test_cli_export_and_import(source, tmp_path):
     env = dict(os.environ, ACLAB_DATA_DIR=str(tmp_path / "data"), DATABASE_URL=source["url"])
-    run = lambda *a: subprocess.run([sys.executable, "-m", "backend.cli", *a], cwd=ROOT, env=env,  # noqa: E731
-                                    capture_output=True, text=True, timeout=300)
+
+    def run(*a):
+        return subprocess.run(
+            [sys.executable, "-m", "backend.cli", *a],
+            cwd=ROOT,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+
     r = run("export", "--trials", "1,3", "--out", str(tmp_path / "s2"))
     assert r.returncode == 0, r.stderr
     assert "exported 2 trials" in r.stdout
-    assert sorted(p.name for p in (tmp_path / "s2" / "trials").iterdir()) == ["trial-000001.parquet",
-                                                                            "trial-000003.parquet"]
+    assert sorted(p.name for p in (tmp_path / "s2" / "trials").iterdir()) == [
+        "trial-000001.parquet",
+        "trial-000003.parquet",
+    ]
     r = run("export", "--protocol", "no-such", "--out", str(tmp_path / "s3"))
     assert r.returncode == 2 and "no-such" in r.stderr and "protocol" in r.stderr
     env["DATABASE_URL"] = _fresh(tmp_path, "cli")

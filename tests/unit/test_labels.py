@@ -25,10 +25,10 @@ def pass_by(closest, n=200):
 
 
 def test_path_intentional_iff_within_radius_plus_margin():
-    assert label_path(pass_by(R_O + 3.5e-3), PATH) == 1          # default margin 4 mm
+    assert label_path(pass_by(R_O + 3.5e-3), PATH) == 1  # default margin 4 mm
     assert label_path(pass_by(R_O + 4.5e-3), PATH) == -1
     assert label_path(pass_by(R_O + 4.5e-3), PATH, LabelSettings(margin=5e-3)) == 1
-    assert label_path(pass_by(R_O - 3e-3), PATH) == 1            # cutting into the circle: still a detour
+    assert label_path(pass_by(R_O - 3e-3), PATH) == 1  # cutting into the circle: still a detour
     # near the second obstacle only
     tip = pass_by(R_O + 1e-3) + [0.05, 0.0]
     assert label_path(tip, PATH) == 1
@@ -47,9 +47,12 @@ def wall(px, py, nx, ny):
 
 # centre (0, 0); target 0 at (+50 mm, 0) behind a not-helpful wall at x = 45 mm (forbidden x > 45 mm);
 # target 1 at (0, +50 mm) with a helpful wall 3 mm beyond it (forbidden y > 53 mm).
-TARGET_TASK = SimpleNamespace(kind="target", targets=np.array([[0.05, 0.0], [0.0, 0.05]]),
-                              walls=[wall(0.045, 0.0, 1.0, 0.0), wall(0.0, 0.053, 0.0, 1.0)],
-                              helpful=np.array([False, True]))
+TARGET_TASK = SimpleNamespace(
+    kind="target",
+    targets=np.array([[0.05, 0.0], [0.0, 0.05]]),
+    walls=[wall(0.045, 0.0, 1.0, 0.0), wall(0.0, 0.053, 0.0, 1.0)],
+    helpful=np.array([False, True]),
+)
 TARGET = TaskGeometry.from_task(TARGET_TASK)
 
 
@@ -61,9 +64,9 @@ def reach(to_x, n=300):
 def test_target_pushing_through_a_not_helpful_wall_is_intentional():
     elem0 = np.zeros(300)
     assert TARGET.kind == "target"
-    assert label_target(reach(0.050), elem0, TARGET) == 1             # reaches the target (depth 5 mm)
-    assert label_target(reach(0.0465), elem0, TARGET) == 1            # 1.5 mm ≥ 0.1 · 5 mm: going toward it
-    assert label_target(reach(0.0453), elem0, TARGET) == -1           # graze, 0.3 mm < 0.5 mm
+    assert label_target(reach(0.050), elem0, TARGET) == 1  # reaches the target (depth 5 mm)
+    assert label_target(reach(0.0465), elem0, TARGET) == 1  # 1.5 mm ≥ 0.1 · 5 mm: going toward it
+    assert label_target(reach(0.0453), elem0, TARGET) == -1  # graze, 0.3 mm < 0.5 mm
     assert label_target(reach(0.0465), elem0, TARGET, LabelSettings(reach_fraction=0.5)) == -1
     assert label_target(reach(0.0453), elem0, TARGET, LabelSettings(reach_fraction=0.05)) == 1
 
@@ -94,9 +97,9 @@ def test_agreement_matches_cohen_kappa_formula():
     segs.append(Segment(2, "M", "path", 0, 1, 0, 0, np.ones(1), np.zeros(1), 1, None))  # no truth: skipped
     a = agreement(segs)
     assert a["n"] == 10
-    assert a["confusion"] == [[4, 2], [1, 3]]       # rows truth (−1, +1), columns label
+    assert a["confusion"] == [[4, 2], [1, 3]]  # rows truth (−1, +1), columns label
     po = 0.7
-    pe = (6 / 10) * (5 / 10) + (4 / 10) * (5 / 10)   # truth −1: 6, label −1: 5
+    pe = (6 / 10) * (5 / 10) + (4 / 10) * (5 / 10)  # truth −1: 6, label −1: 5
     assert a["accuracy"] == pytest.approx(po)
     assert a["kappa"] == pytest.approx((po - pe) / (1 - pe))
     assert agreement(segs[-1:])["n"] == 0

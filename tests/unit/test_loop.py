@@ -1,5 +1,6 @@
 """ServoLoop: force balance against a wall, determinism, NaN safety, saturation property, boundary spring,
 task-flow channels, real-time runner."""
+
 import math
 import time
 
@@ -56,10 +57,10 @@ def test_steady_push_settles_at_force_balance(K):
     loop.device.place_tip(0.0, -0.01, 0.0)
     run_fast(loop, 3000)
     a = loop.recorder.to_array()[-500:]
-    predicted = HAND_STIFFNESS * (h - w) / (HAND_STIFFNESS + K)      # K_h (h − p) = K·penetration
+    predicted = HAND_STIFFNESS * (h - w) / (HAND_STIFFNESS + K)  # K_h (h − p) = K·penetration
     pen = a[:, COL["penetration"]]
-    assert np.ptp(pen) < 1e-4                                        # settled (≤ ~1 encoder step of chatter)
-    assert pen.mean() == pytest.approx(predicted, abs=8e-5)          # within ~1 encoder step at the tip
+    assert np.ptp(pen) < 1e-4  # settled (≤ ~1 encoder step of chatter)
+    assert pen.mean() == pytest.approx(predicted, abs=8e-5)  # within ~1 encoder step at the tip
     f = np.hypot(a[:, COL["fx"]], a[:, COL["fy"]])
     assert f.mean() == pytest.approx(K * predicted, rel=0.06)
     assert a[:, COL["saturated"]].max() == 0
@@ -74,7 +75,7 @@ def test_fast_loop_is_deterministic_bitwise():
         runs.append(loop.recorder.to_array())
     cols = [i for i in range(runs[0].shape[1]) if i != COL["t_cpu"]]
     assert np.array_equal(runs[0][:, cols], runs[1][:, cols])
-    assert np.abs(runs[0][:, COL["fx"]]).max() > 0.1                   # the script does hit the wall
+    assert np.abs(runs[0][:, COL["fx"]]).max() > 0.1  # the script does hit the wall
 
 
 def test_nan_hand_gives_zero_force_and_finite_state():
@@ -88,7 +89,7 @@ def test_nan_hand_gives_zero_force_and_finite_state():
     assert np.all(np.isnan(a[bad][:, COL["hx"]]))
     good = a[~bad]
     assert np.all(np.isfinite(good))
-    assert np.all(np.isfinite(a[:, COL["x"]:COL["vz"] + 1]))
+    assert np.all(np.isfinite(a[:, COL["x"] : COL["vz"] + 1]))
     assert np.abs(a[t < 0.5][:, COL["fx"]]).max() > 0.0
 
 
@@ -100,7 +101,7 @@ def test_absurd_hand_is_clamped_or_released():
     loop = ServoLoop(SimulatedOmni(), FixedForce(), Recorder(), FixedHand(1e9, math.inf), W)
     run_fast(loop, 50)
     a = loop.recorder.to_array()
-    assert np.all(a[:, COL["tau0"]:COL["tau2"] + 1] == 0) and np.all(np.isfinite(a[:, COL["x"]]))
+    assert np.all(a[:, COL["tau0"] : COL["tau2"] + 1] == 0) and np.all(np.isfinite(a[:, COL["x"]]))
 
 
 _sat_loop = ServoLoop(SimulatedOmni(), FixedForce(), Recorder(chunk_samples=64), FixedHand(0.0, 0.0), W)
@@ -118,18 +119,18 @@ def test_commanded_torque_never_exceeds_limit_and_keeps_direction(fx, fy, ix, iy
     loop.hand.x, loop.hand.y = x, y
     loop.step()
     row = loop.recorder.last()
-    cmd = row[COL["tau_cmd0"]:COL["tau_cmd2"] + 1]
-    tau = row[COL["tau0"]:COL["tau2"] + 1]
+    cmd = row[COL["tau_cmd0"] : COL["tau_cmd2"] + 1]
+    tau = row[COL["tau0"] : COL["tau2"] + 1]
     lim = np.array(W.tau_max)
     assert np.all(np.abs(tau) <= lim * (1 + 1e-12))
     # J^T F before saturation, from the device's Jacobian at the read joints
-    J = np.array(loop.device.jacobian_at(row[COL["q0"]:COL["q2"] + 1]))
+    J = np.array(loop.device.jacobian_at(row[COL["q0"] : COL["q2"] + 1]))
     F = np.array([row[COL["fx"]] + row[COL["fbx"]], row[COL["fy"]] + row[COL["fby"]], row[COL["fbz"]]])
     assert np.allclose(cmd, J.T @ F, rtol=1e-9, atol=1e-12)
     s = np.max(np.abs(cmd) / lim)
     if s > 1:
         assert row[COL["saturated"]] == 1
-        assert np.allclose(tau, cmd / s, rtol=1e-12, atol=0)           # same direction, scaled
+        assert np.allclose(tau, cmd / s, rtol=1e-12, atol=0)  # same direction, scaled
         assert np.max(np.abs(tau) / lim) == pytest.approx(1.0, rel=1e-12)
     else:
         assert row[COL["saturated"]] == 0 and np.array_equal(tau, cmd)
@@ -143,19 +144,19 @@ def test_boundary_spring_recorded_apart_from_constraint_force():
     assert row[COL["x"]] > W.x_max
     assert row[COL["fbx"]] == pytest.approx(-BOUNDARY_STIFFNESS * (row[COL["x"]] - W.x_max), rel=1e-12)
     assert row[COL["fx"]] == 0.0 and row[COL["fby"]] == 0.0
-    run_fast(loop, 1500)                                      # pushed back inside by spring + hand
+    run_fast(loop, 1500)  # pushed back inside by spring + hand
     assert loop.state.x <= W.x_max + 2e-4
 
 
 def test_flow_sets_phase_element_and_enforcement():
     pts = np.column_stack([np.linspace(-0.05, 0.05, 101), np.full(101, -0.03)])
     flow = tf.PathFlow(points=pts, obstacles=[(0.0, -0.03)], obstacle_radius=0.005, start_end=0)
-    wall = RegionalConstraint([Wall(0.0, 0.0, 0.0, 1.0)], 500.0, 0.0)   # y > 0 forbidden
+    wall = RegionalConstraint([Wall(0.0, 0.0, 0.0, 1.0)], 500.0, 0.0)  # y > 0 forbidden
     wall.active = 0
     loop = ServoLoop(SimulatedOmni(), wall, Recorder(), FixedHand(-0.05, -0.03), W, flow=flow)
-    loop.device.place_tip(-0.05, 0.01, 0.0)                   # start inside the forbidden side, far from start
+    loop.device.place_tip(-0.05, 0.01, 0.0)  # start inside the forbidden side, far from start
     run_fast(loop, 1)
-    assert loop.state.phase == tf.START and loop.state.fy == 0.0      # START: no constraint force
+    assert loop.state.phase == tf.START and loop.state.fy == 0.0  # START: no constraint force
     n = run_fast(loop, until=lambda s: s.phase == tf.FOLLOW, max_steps=3000)
     assert n < 3000
     loop.hand.x = 0.06
@@ -194,7 +195,7 @@ def test_realtime_figures_from_known_lags():
     rng = np.random.default_rng(5)
     n = 20000
     lags = rng.exponential(2e-4, n)
-    lags[::500] = 0.004                                     # 40 late steps (> 1 ms)
+    lags[::500] = 0.004  # 40 late steps (> 1 ms)
     t_sim = np.arange(n) * 1e-3
     t_cpu = 1.0002 * t_sim + 0.003 + lags
     for a, b, c in zip(t_sim, t_cpu, lags):
@@ -242,9 +243,9 @@ def test_loop_runs_on_any_haptic_device():
     loop = ServoLoop(dev, ff, Recorder(), FixedHand(0.0, 0.0), W)
     run_fast(loop, 20)
     row = loop.recorder.last()
-    J = dev._o.jacobian_at(row[COL["q0"]:COL["q2"] + 1])          # at the joints read for that sample
-    assert np.allclose(row[COL["tau0"]:COL["tau2"] + 1], J.T @ np.array([0.5, -0.2, 0.0]), rtol=1e-12)
-    assert dev._o.hand_pos is None                 # no hand spring on a device without set_hand
+    J = dev._o.jacobian_at(row[COL["q0"] : COL["q2"] + 1])  # at the joints read for that sample
+    assert np.allclose(row[COL["tau0"] : COL["tau2"] + 1], J.T @ np.array([0.5, -0.2, 0.0]), rtol=1e-12)
+    assert dev._o.hand_pos is None  # no hand spring on a device without set_hand
 
 
 def test_saturated_push_balances_the_unsaturated_hand():
@@ -256,14 +257,14 @@ def test_saturated_push_balances_the_unsaturated_hand():
     run_fast(loop, 4000)
     row = loop.recorder.last()
     assert row[COL["saturated"]] == 1
-    J = loop.device.jacobian_at(row[COL["q0"]:COL["q2"] + 1])
-    f_motor = np.linalg.solve(J.T, row[COL["tau0"]:COL["tau2"] + 1])
+    J = loop.device.jacobian_at(row[COL["q0"] : COL["q2"] + 1])
+    f_motor = np.linalg.solve(J.T, row[COL["tau0"] : COL["tau2"] + 1])
     p = np.array(loop.device.fk(loop.device.q))
     f_hand = HAND_STIFFNESS * (np.array([h, hy, W.z_plane]) - p)
-    assert np.allclose(f_hand + f_motor, 0.0, atol=0.05)             # N; static balance
-    assert abs(f_motor[0]) < 1500.0 * row[COL["penetration"]] * 0.9   # applied < commanded: saturated
+    assert np.allclose(f_hand + f_motor, 0.0, atol=0.05)  # N; static balance
+    assert abs(f_motor[0]) < 1500.0 * row[COL["penetration"]] * 0.9  # applied < commanded: saturated
     unsaturated = HAND_STIFFNESS * (h - 0.02) / (HAND_STIFFNESS + 1500.0)
-    assert row[COL["penetration"]] > unsaturated + 1e-3              # so the tip goes deeper than K alone allows
+    assert row[COL["penetration"]] > unsaturated + 1e-3  # so the tip goes deeper than K alone allows
 
 
 def test_nan_tip_reading_gives_zero_force_and_does_not_poison_the_velocity():
@@ -277,33 +278,34 @@ def test_nan_tip_reading_gives_zero_force_and_does_not_poison_the_velocity():
             return (math.nan, 0.0, 0.0) if 300 <= self.k < 310 else self._o.read_tip()
 
     dev = GlitchyDevice()
-    loop = ServoLoop(dev, RegionalConstraint([Wall(-0.001, 0.0, 1.0, 0.0)], 500.0, 1.0), Recorder(),
-                     FixedHand(0.0, 0.0), W)
+    loop = ServoLoop(
+        dev, RegionalConstraint([Wall(-0.001, 0.0, 1.0, 0.0)], 500.0, 1.0), Recorder(), FixedHand(0.0, 0.0), W
+    )
     loop.constraint.active = 0
     dev._o.command_torques((0.0, 0.0, 0.0))
     run_fast(loop, 600)
     a = loop.recorder.to_array()
     bad = np.isnan(a[:, COL["x"]])
     assert bad.sum() == 10
-    assert np.all(a[bad][:, COL["tau0"]:COL["tau2"] + 1] == 0) and np.all(a[bad][:, COL["fx"]] == 0)
-    assert np.all(np.isfinite(a[~bad][:, COL["vx"]:COL["vz"] + 1]))    # FOAW history stayed clean
-    assert np.abs(a[~bad][:, COL["fx"]]).max() > 0.4                    # the wall still acts (tip 1 mm in)
+    assert np.all(a[bad][:, COL["tau0"] : COL["tau2"] + 1] == 0) and np.all(a[bad][:, COL["fx"]] == 0)
+    assert np.all(np.isfinite(a[~bad][:, COL["vx"] : COL["vz"] + 1]))  # FOAW history stayed clean
+    assert np.abs(a[~bad][:, COL["fx"]]).max() > 0.4  # the wall still acts (tip 1 mm in)
 
 
 def test_realtime_runner_restores_the_switch_interval_and_stops_on_its_hook():
     import sys
 
     before = sys.getswitchinterval()
-    assert before > 5e-4                     # the interpreter's default (5 ms) unless something leaked
+    assert before > 5e-4  # the interpreter's default (5 ms) unless something leaked
     calls = []
 
     def on_step(runner):
         calls.append(runner.n)
-        return runner.n >= 50                # stop after 50 booked samples
+        return runner.n >= 50  # stop after 50 booked samples
 
     runner = RealTimeRunner(wall_loop(500.0, FixedHand(0.0, -0.01)), on_step=on_step)
     runner.start()
-    assert sys.getswitchinterval() == 5e-4   # lowered while the loop runs
+    assert sys.getswitchinterval() == 5e-4  # lowered while the loop runs
     runner.join(5.0)
     assert not runner.running and calls == list(range(1, 51)) and runner.n == 50
     runner.stop()

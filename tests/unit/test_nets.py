@@ -12,8 +12,12 @@ from tests.unit.synthetic_segments import synthetic_segments
 
 def blobs(n=60, seed=0):
     g = torch.Generator().manual_seed(seed)
-    X = torch.cat([torch.randn(n, 2, generator=g, dtype=torch.float64) + 2.0,
-                   torch.randn(n, 2, generator=g, dtype=torch.float64) - 2.0])
+    X = torch.cat(
+        [
+            torch.randn(n, 2, generator=g, dtype=torch.float64) + 2.0,
+            torch.randn(n, 2, generator=g, dtype=torch.float64) - 2.0,
+        ]
+    )
     y = torch.cat([torch.ones(n, dtype=torch.float64), -torch.ones(n, dtype=torch.float64)])
     return X, y
 
@@ -25,7 +29,7 @@ def test_lm_drives_the_loss_down_on_a_separable_problem_and_reproduces_bitwise()
     results = [levenberg_marquardt(net, X, y, Xv, yv, epochs=60) for net in nets]
     r = results[0]
     assert r.train_mse[-1] < 0.1 * r.train_mse[0]
-    assert all(b <= a for a, b in zip(r.train_mse, r.train_mse[1:]))       # LM only accepts descents
+    assert all(b <= a for a, b in zip(r.train_mse, r.train_mse[1:]))  # LM only accepts descents
     with torch.no_grad():
         assert torch.all(torch.sign(nets[0](X).reshape(-1)) == y)
     assert torch.equal(flat_parameters(nets[0]), flat_parameters(nets[1]))
@@ -39,8 +43,11 @@ def test_one_lm_step_on_a_linear_model_is_the_least_squares_solution():
     # For ŷ = Xw + b the residual is linear: one step with μ → 0 is the Gauss–Newton = least-squares solve.
     g = torch.Generator().manual_seed(3)
     X = torch.randn(40, 3, generator=g, dtype=torch.float64)
-    y = X @ torch.tensor([1.5, -2.0, 0.3], dtype=torch.float64) + 0.7 + 0.1 * torch.randn(40, generator=g,
-                                                                                             dtype=torch.float64)
+    y = (
+        X @ torch.tensor([1.5, -2.0, 0.3], dtype=torch.float64)
+        + 0.7
+        + 0.1 * torch.randn(40, generator=g, dtype=torch.float64)
+    )
     lin = torch.nn.Linear(3, 1, dtype=torch.float64)
     levenberg_marquardt(lin, X, y, mu=1e-12, epochs=1)
     A = np.column_stack([X.numpy(), np.ones(40)])
@@ -52,7 +59,7 @@ def test_early_stopping_returns_the_best_validation_parameters():
     X, y = blobs(15)
     g = torch.Generator().manual_seed(5)
     Xv = torch.randn(30, 2, generator=g, dtype=torch.float64)
-    yv = torch.sign(torch.randn(30, generator=g, dtype=torch.float64))     # noise labels: val gets worse
+    yv = torch.sign(torch.randn(30, generator=g, dtype=torch.float64))  # noise labels: val gets worse
     net = seeded_net(2, 20, seed=0)
     r = levenberg_marquardt(net, X, y, Xv, yv, epochs=200, max_fail=6)
     with torch.no_grad():
@@ -91,7 +98,7 @@ def test_scores_are_the_net_on_prefix_features_and_causal(segs):
     with torch.no_grad():
         ref = clf.net_(torch.from_numpy((x - clf.x_mean_) / clf.x_std_)[None]).item()
     assert clf.score_over_time(seg, np.array([0.3]))[0] == pytest.approx(ref, rel=1e-12)
-    assert clf.predict_one(x) == pytest.approx(ref, rel=1e-12)            # numpy online path = torch
+    assert clf.predict_one(x) == pytest.approx(ref, rel=1e-12)  # numpy online path = torch
     sp = SpNN(seed=0, epochs=20).fit(segs)
     with torch.no_grad():
         xr = (wavelet_energy(seg.force[:300]) - sp.x_mean_) / sp.x_std_

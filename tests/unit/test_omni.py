@@ -1,4 +1,5 @@
 """SimulatedOmni: kinematics against finite differences / virtual work, encoders, IK, dynamics sanity."""
+
 import math
 
 import numpy as np
@@ -62,7 +63,7 @@ def test_workspace_box_reachable_without_singularity(omni):
         margin = min(min(q[i] - omni.lower[i], omni.upper[i] - q[i]) for i in range(3))
         assert margin > 0.2, (p, q)
         sv = np.linalg.svd(omni.jacobian_at(q), compute_uv=False)
-        assert sv.min() > 0.07, (p, sv)          # m/rad: far from singular
+        assert sv.min() > 0.07, (p, sv)  # m/rad: far from singular
 
 
 def test_ik_rejects_unreachable(omni):
@@ -76,7 +77,7 @@ def test_encoder_resolution_at_tip(omni):
     omni.reset()
     J = omni.jacobian_at(CALIBRATION_Q)
     step = np.linalg.norm(J, axis=0) * ENCODER_RESOLUTION
-    assert step[2] == pytest.approx(FOREARM * ENCODER_RESOLUTION, rel=1e-9)   # forearm radius
+    assert step[2] == pytest.approx(FOREARM * ENCODER_RESOLUTION, rel=1e-9)  # forearm radius
     assert step[2] == pytest.approx(0.055e-3, rel=0.05)
     # a half count below one step reads unchanged, a bit past half a count reads one count
     omni.reset((CALIBRATION_Q[0], CALIBRATION_Q[1], CALIBRATION_Q[2] + 0.49 * ENCODER_RESOLUTION))
@@ -144,9 +145,11 @@ def test_joint_limits_are_hard_stops():
 
 def test_urdf_carries_the_sourced_geometry_and_ranges(omni):
     m = omni.model
-    assert np.allclose(m.lowerPositionLimit, [-0.98, 0.0, -0.81]) and np.allclose(m.upperPositionLimit, [0.98, 1.75, 1.25])
-    assert m.jointPlacements[2].translation[1] == pytest.approx(0.125)        # shoulder above the base
-    assert np.linalg.norm(m.jointPlacements[3].translation) == pytest.approx(0.134)   # upper arm
+    assert np.allclose(m.lowerPositionLimit, [-0.98, 0.0, -0.81]) and np.allclose(
+        m.upperPositionLimit, [0.98, 1.75, 1.25]
+    )
+    assert m.jointPlacements[2].translation[1] == pytest.approx(0.125)  # shoulder above the base
+    assert np.linalg.norm(m.jointPlacements[3].translation) == pytest.approx(0.134)  # upper arm
     tip = m.frames[omni.fid].placement.translation
-    assert np.linalg.norm(tip) == pytest.approx(0.1325)                        # forearm to gimbal centre
+    assert np.linalg.norm(tip) == pytest.approx(0.1325)  # forearm to gimbal centre
     assert np.allclose(m.effortLimit, 0.44) and np.all(m.armature > 0) and np.allclose(m.gravity.linear, 0)

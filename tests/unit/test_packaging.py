@@ -5,6 +5,7 @@ byte for byte, and Python started outside the repository (cwd = a temp dir) with
 ahead of site-packages imports `frontend`, `backend.app` and the page routers from the wheel, finds the
 pages through importlib.resources, and the app built from the wheel answers GET / and GET /static/... with
 the wheel's files.  It does not install into a fresh venv (the dependencies come from the shared venv)."""
+
 import json
 import os
 import subprocess
@@ -37,13 +38,20 @@ print(json.dumps({
 @pytest.mark.slow
 def test_wheel_carries_and_serves_the_frontend(tmp_path):
     wheels = tmp_path / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", str(ROOT),
-                    "-w", str(wheels)], cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", str(ROOT), "-w", str(wheels)],
+        cwd=tmp_path,
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
     (wheel,) = wheels.glob("aclab-*.whl")
-    tracked = subprocess.run(["git", "ls-files", "frontend"], cwd=ROOT, capture_output=True, text=True,
-                             check=True).stdout.split()
-    assert any(n.startswith("frontend/pages/") for n in tracked) and any(n.startswith("frontend/static/")
-                                                                        for n in tracked)
+    tracked = subprocess.run(
+        ["git", "ls-files", "frontend"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert any(n.startswith("frontend/pages/") for n in tracked) and any(
+        n.startswith("frontend/static/") for n in tracked
+    )
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
         missing = [n for n in tracked if n not in names]
@@ -54,8 +62,9 @@ def test_wheel_carries_and_serves_the_frontend(tmp_path):
 
     env = {**os.environ, "PYTHONPATH": str(unpacked), "ACLAB_DATA_DIR": str(tmp_path / "data")}
     env.pop("DATABASE_URL", None)
-    out = subprocess.run([sys.executable, "-c", PROBE], cwd=tmp_path, env=env, capture_output=True, text=True,
-                         timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-c", PROBE], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300
+    )
     assert out.returncode == 0, out.stderr
     got = json.loads(out.stdout.strip().splitlines()[-1])
     base = unpacked / "frontend"

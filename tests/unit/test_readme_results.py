@@ -1,5 +1,6 @@
 """The README's result tables are exactly what bench/render_readme.py renders from the committed
 bench/results/headline.json (never copied by hand)."""
+
 from __future__ import annotations
 
 import copy
@@ -22,7 +23,7 @@ def test_readme_tables_equal_the_rendering_of_the_committed_headline():
     block = r.render(head)
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     assert readme.count(r.BEGIN) == 1 and readme.count(r.END) == 1
-    assert readme[readme.index(r.BEGIN):readme.index(r.END) + len(r.END)] == block
+    assert readme[readme.index(r.BEGIN) : readme.index(r.END) + len(r.END)] == block
     # the rendering follows the file: change one figure and the block changes
     changed = copy.deepcopy(head)
     kind = sorted(changed["results"])[0]
@@ -40,7 +41,7 @@ def test_readme_benchmark_row_of_the_repeats_is_rendered_from_the_headline():
     head = json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     bench = r.render_bench(head)
-    assert readme[readme.index(r.BENCH_BEGIN):readme.index(r.BENCH_END) + len(r.BENCH_END)] == bench
+    assert readme[readme.index(r.BENCH_BEGIN) : readme.index(r.BENCH_END) + len(r.BENCH_END)] == bench
     assert f"**{head['timings']['repeats']:.0f} s** wall" in bench and head["command"] in bench
     assert ", ".join(f"{x:.1f}" for x in head["machine"]["load"]) in bench
 
@@ -61,8 +62,12 @@ def test_nets_default_mode_is_the_measured_decision():
             for sec in by.values():
                 for c in sec["comparisons"]:
                     if c["a"].endswith("(whole)") and c["figure"] == "t_min" and c["at"] == 0.9:
-                        c.update(value=sign * 0.5, lo=sign * 0.1 if sign > 0 else -0.9,
-                                 hi=0.9 if sign > 0 else -0.1, verdict=verdict)
+                        c.update(
+                            value=sign * 0.5,
+                            lo=sign * 0.1 if sign > 0 else -0.9,
+                            hi=0.9 if sign > 0 else -0.1,
+                            verdict=verdict,
+                        )
         assert r.nets_decision(made)["mode"] == mode
     if d["mode"] == "undecided":
         assert "**Nets' default training mode: undecided**" in r.render(head)

@@ -1,4 +1,5 @@
 """Real-time block (Eq. 2.25–2.29): recover known m, q from noisy clocks; incremental equals batch."""
+
 import math
 
 import numpy as np

@@ -1,11 +1,14 @@
 """Recorder: channel list of the contract, chunks concatenate to the full array, flush semantics."""
+
 import numpy as np
 import pytest
 
 from device.recorder import CHANNEL_NAMES, CHANNELS, COL, N_CHANNELS, Recorder
 
-CONTRACT = ("t_sim t_cpu q0 q1 q2 x y z vx vy vz hx hy hz fx fy fz fbx fby fbz tau_cmd0 tau_cmd1 tau_cmd2 "
-            "tau0 tau1 tau2 saturated penetration element xeq_x xeq_y intent phase").split()
+CONTRACT = (
+    "t_sim t_cpu q0 q1 q2 x y z vx vy vz hx hy hz fx fy fz fbx fby fbz tau_cmd0 tau_cmd1 tau_cmd2 "
+    "tau0 tau1 tau2 saturated penetration element xeq_x xeq_y intent phase"
+).split()
 
 
 def test_channels_are_the_contract():
@@ -24,11 +27,11 @@ def test_chunks_concatenate_to_the_same_array(chunk):
         rec.append(tuple(r))
     assert all(c.shape == (chunk, N_CHANNELS) for c in got)
     assert len(got) == 1003 // chunk
-    assert np.array_equal(rec.to_array(), rows)          # includes the unflushed tail
+    assert np.array_equal(rec.to_array(), rows)  # includes the unflushed tail
     rec.flush()
     assert np.array_equal(np.concatenate(got), rows)
     assert np.array_equal(rec.last(), rows[-1])
-    rec.flush()                                           # nothing pending: no empty chunk
+    rec.flush()  # nothing pending: no empty chunk
     assert sum(len(c) for c in got) == 1003
 
 

@@ -1,5 +1,6 @@
 """models.evaluation.repeats: one repeat per (kind, method, seed), leave-one-subject-out folds, and the
 mean with its 95 % t-interval over repeats (against scipy.stats.t.interval computed here)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -14,7 +15,7 @@ SPECS = ("baseline", "contact_time")
 
 @pytest.fixture(scope="module")
 def segs():
-    return synthetic_segments(24, seed=5, n_subjects=3)   # odd: every subject has both classes
+    return synthetic_segments(24, seed=5, n_subjects=3)  # odd: every subject has both classes
 
 
 def test_repeat_splits_and_records_its_seeds(segs):
@@ -22,12 +23,13 @@ def test_repeat_splits_and_records_its_seeds(segs):
     b = rp.run_repeat(segs, "path", "random", 4, SPECS, n_boot=0)
     assert a["seed"] == a["init_seed"] == 3 and a["names"] == ["baseline", "contact time"]
     assert a["n_train"] + a["n_validation"] == len(segs) and a["point"] != b["point"]
-    np.testing.assert_array_equal(a["point"], rp.run_repeat(segs, "path", "random", 3, SPECS)["point"])   # reproducible
+    np.testing.assert_array_equal(a["point"], rp.run_repeat(segs, "path", "random", 3, SPECS)["point"])  # reproducible
     keys = [tuple(k) for k in a["keys"]]
     assert ("baseline|contact time", "d_tmin", 0.9) in keys and len(keys) == len(a["point"])
     tm = dict(zip(keys, a["point"]))
     assert tm[("baseline|contact time", "d_tmin", 0.9)] == pytest.approx(
-        tm[("baseline", "tmin", 0.9)] - tm[("contact time", "tmin", 0.9)])
+        tm[("baseline", "tmin", 0.9)] - tm[("contact time", "tmin", 0.9)]
+    )
 
 
 def test_leave_one_subject_out_holds_out_exactly_one_subject(segs):

@@ -1,5 +1,6 @@
 """models/report on a small synthetic study: every section and table present, CSVs parse and carry the
 thesis's reference columns, the PDF and ZIP open."""
+
 from __future__ import annotations
 
 import csv
@@ -37,29 +38,81 @@ def synthetic_task(kind: str, seed: int, with_analysis: bool = True) -> TaskStud
         conf += ev.confusion_entries(e, scores, labels)
         traces += [ScoreTrace(name, 1, "seg 0", times, scores[0]), ScoreTrace(name, -1, "seg 40", times, scores[40])]
     t = np.arange(0, 3.0, 1e-3)
-    geometry = ({"path": [[0, 0], [0.05, 0.01], [0.1, 0.0]], "tube_radius": 0.003, "obstacles": [[0.05, 0.01]],
-                 "obstacle_radius": 0.006} if kind == "path" else
-                {"centre": [0, 0], "targets": [[0.04, 0], [0, 0.04]],
-                 "walls": [{"a": [0.03, -0.01], "b": [0.03, 0.01], "helpful": False},
-                           {"a": [-0.01, 0.05], "b": [0.01, 0.05], "helpful": True}]})
-    ex = ExampleTrial(7, t, 0.1 * t / 3, 0.002 * np.sin(t), np.clip(np.sin(3 * t), 0, None),
-                      [(0.0, 1.05, 1), (2.1, 3.0, -1)], geometry)
+    geometry = (
+        {
+            "path": [[0, 0], [0.05, 0.01], [0.1, 0.0]],
+            "tube_radius": 0.003,
+            "obstacles": [[0.05, 0.01]],
+            "obstacle_radius": 0.006,
+        }
+        if kind == "path"
+        else {
+            "centre": [0, 0],
+            "targets": [[0.04, 0], [0, 0.04]],
+            "walls": [
+                {"a": [0.03, -0.01], "b": [0.03, 0.01], "helpful": False},
+                {"a": [-0.01, 0.05], "b": [0.01, 0.05], "helpful": True},
+            ],
+        }
+    )
+    ex = ExampleTrial(
+        7,
+        t,
+        0.1 * t / 3,
+        0.002 * np.sin(t),
+        np.clip(np.sin(3 * t), 0, None),
+        [(0.0, 1.05, 1), (2.1, 3.0, -1)],
+        geometry,
+    )
     agreement = {"n": 68, "accuracy": 0.95, "kappa": 0.9, "confusion": [[38, 2], [1, 27]]}
-    return TaskStudy(kind, {"id": seed, "split": "random", "seed": seed,
-                            "sizes": {"train": {"intentional": 31, "unintentional": 41},
-                                      "validation": {"intentional": n_pos, "unintentional": n_neg}}},
-                     evals, 1.0e-3, 1.1, ex, traces, agreement, conf,
-                     {} if not with_analysis else analyse_set(EvaluationSet(list(NAMES), all_scores, labels,
-                                               np.r_[np.full(n_pos, 1800), rng.integers(100, 700, n_neg)], pen,
-                                               np.arange(n_pos + n_neg) % 6, times), n_boot=50))
+    return TaskStudy(
+        kind,
+        {
+            "id": seed,
+            "split": "random",
+            "seed": seed,
+            "sizes": {
+                "train": {"intentional": 31, "unintentional": 41},
+                "validation": {"intentional": n_pos, "unintentional": n_neg},
+            },
+        },
+        evals,
+        1.0e-3,
+        1.1,
+        ex,
+        traces,
+        agreement,
+        conf,
+        {}
+        if not with_analysis
+        else analyse_set(
+            EvaluationSet(
+                list(NAMES),
+                all_scores,
+                labels,
+                np.r_[np.full(n_pos, 1800), rng.integers(100, 700, n_neg)],
+                pen,
+                np.arange(n_pos + n_neg) % 6,
+                times,
+            ),
+            n_boot=50,
+        ),
+    )
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    study = Study("synthetic study", [synthetic_task("path", 1), synthetic_task("target", 2, with_analysis=False)],
-                  {"seed": 5, "training_mode": "prefixes", "decision rule": "intentional iff score > Γ(t)",
-                   "versions": library_versions(),
-                   "datasets": [{"id": 1, "trial_ids": list(range(1, 241)), "filters": {"source": "virtual"}}]})
+    study = Study(
+        "synthetic study",
+        [synthetic_task("path", 1), synthetic_task("target", 2, with_analysis=False)],
+        {
+            "seed": 5,
+            "training_mode": "prefixes",
+            "decision rule": "intentional iff score > Γ(t)",
+            "versions": library_versions(),
+            "datasets": [{"id": 1, "trial_ids": list(range(1, 241)), "filters": {"source": "virtual"}}],
+        },
+    )
     return study, write_report(study, tmp_path_factory.mktemp("report"))
 
 
@@ -87,7 +140,7 @@ def _read_csv(files, key):
 def _numeric(cell: str) -> bool:
     if cell == "":
         return True
-    float(cell)                      # raises on formatted text ("0.350 (0.66)", "80 %", "0.875*")
+    float(cell)  # raises on formatted text ("0.350 (0.66)", "80 %", "0.875*")
     return True
 
 
@@ -96,8 +149,17 @@ def test_tmin_csv_has_this_run_and_thesis_columns(report):
     for task in study.tasks:
         for e in task.evaluations:
             rows = _read_csv(files, f"{task.task_kind}_tmin_{e.name.lower()}")
-            assert rows[0][:9] == ["task", "sp_level", "classifier", "source", "t_s", "penetration_mm", "se",
-                                   "reached", "marked"] and len(rows) == 1 + len(thesis.SP_LEVELS)
+            assert rows[0][:9] == [
+                "task",
+                "sp_level",
+                "classifier",
+                "source",
+                "t_s",
+                "penetration_mm",
+                "se",
+                "reached",
+                "marked",
+            ] and len(rows) == 1 + len(thesis.SP_LEVELS)
             for r, trow, level in zip(rows[1:], e.tmin, thesis.SP_LEVELS):
                 assert float(r[1]) == level and float(r[4]) == pytest.approx(trow.t, abs=1e-4)
                 assert float(r[5]) == pytest.approx(trow.penetration * 1e3, abs=1e-4)
@@ -134,7 +196,7 @@ def _pdf_text(files) -> tuple[list, str]:
 
     reader = PdfReader(files.pdf)
     text = "\n".join(p.extract_text() for p in reader.pages)
-    return reader.pages, " ".join(text.split())          # wrapped cells: line breaks become spaces
+    return reader.pages, " ".join(text.split())  # wrapped cells: line breaks become spaces
 
 
 def test_pdf_pages_are_uniform_a4(report):
@@ -143,7 +205,7 @@ def test_pdf_pages_are_uniform_a4(report):
     assert data.startswith(b"%PDF-1.") and data.rstrip().endswith(b"%%EOF")
     pages, _ = _pdf_text(files)
     sizes = {(round(float(p.mediabox.width), 2), round(float(p.mediabox.height), 2)) for p in pages}
-    assert sizes == {(841.68, 595.44)}                     # A4 landscape (297 × 210 mm) on every page
+    assert sizes == {(841.68, 595.44)}  # A4 landscape (297 × 210 mm) on every page
     # headline + reproducibility + per task: first tables, 5 figures, tmin/roc/confusion/findings tables;
     # with the conventions analysis (path) 2 more figures and conventions/trigger/active/comparisons tables;
     # long tables continue on further pages, so at least that many
@@ -186,25 +248,32 @@ def test_headline_table_rows(report):
     assert len(head.rows) == 2 * len(thesis.SP_LEVELS)
     assert head.rows[0][:2] == ["path", "80 %"] and head.rows[0][3] == "0.284 (0.48)"
     # HMM, StNN, SpNN with their thesis columns; the baseline has none
-    assert head.header[2:] == ["HMM s (mm)", "HMM thesis s (mm)", "StNN s (mm)", "StNN thesis s (mm)", "SpNN s (mm)",
-                               "SpNN thesis s (mm)", "baseline s (mm)", "contact time s (mm)"]
+    assert head.header[2:] == [
+        "HMM s (mm)",
+        "HMM thesis s (mm)",
+        "StNN s (mm)",
+        "StNN thesis s (mm)",
+        "SpNN s (mm)",
+        "SpNN thesis s (mm)",
+        "baseline s (mm)",
+        "contact time s (mm)",
+    ]
     # the CSV: one row per (task, Sp level, classifier, source) with numbers and 0/1 flags, never text
     rows = _read_csv(files, "headline_tmin")
-    assert rows[0] == ["task", "sp_level", "classifier", "source", "t_s", "penetration_mm", "se", "reached",
-                       "marked"]
+    assert rows[0] == ["task", "sp_level", "classifier", "source", "t_s", "penetration_mm", "se", "reached", "marked"]
     assert len(rows) - 1 == 2 * len(thesis.SP_LEVELS) * (len(NAMES) + 3)
     for r in rows[1:]:
         assert all(_numeric(c) for c in (r[1], *r[4:])) and r[7] in ("0", "1") and r[8] in ("0", "1")
     thesis_row = next(r for r in rows if r[:4] == ["path", "0.8", "HMM", "thesis"])
     assert (float(thesis_row[4]), float(thesis_row[5])) == (0.284, 0.48)
-    e = study.tasks[1].evaluations[2]                      # target SpNN, this run
+    e = study.tasks[1].evaluations[2]  # target SpNN, this run
     mine = next(r for r in rows if r[:4] == ["target", "0.99", e.name, "this run"])
     assert float(mine[4]) == pytest.approx(e.tmin[-1].t, abs=1e-4) and mine[8] == str(int(e.tmin[-1].marked))
 
 
 def test_findings_table_checks_the_thesis_statements(report):
     study, files = report
-    rows = _read_csv(files, "target_findings")[1:]      # without the conventions analysis: point values
+    rows = _read_csv(files, "target_findings")[1:]  # without the conventions analysis: point values
     # synthetic scores: gain · t separates the classes more with time for every classifier
     grows = [r for r in rows if "AUC grows" in r[0]]
     assert len(grows) == len(NAMES) and all(r[2] == "yes" for r in grows)
@@ -226,7 +295,7 @@ def test_conventions_sections_from_the_analysis(report):
     assert [r[0] for r in conv[1:4]] == ["thesis", "active", "trigger"]
     trig = _read_csv(files, "path_trigger")
     assert trig[0][:5] == ["classifier", "Sp level", "t_min s", "t_min lo", "t_min hi"]
-    for r in trig[1:]:                       # numeric columns: numbers or empty (never formatted text)
+    for r in trig[1:]:  # numeric columns: numbers or empty (never formatted text)
         assert all(c == "" or float(c) == float(c) for c in r[1:])
     rows = _read_csv(files, "path_findings")[1:]
     status = {r[0]: r[-1] for r in rows}
@@ -239,18 +308,18 @@ def test_conventions_sections_from_the_analysis(report):
     lo, hi = float(grow[2]), float(grow[3])
     assert grow[-1] == ("holds" if lo > 0 else "fails" if hi < 0 else "undecided")
     surv = _read_csv(files, "path_curve_survival")
-    assert float(surv[1][1]) == 1.0 and float(surv[-1][1]) == 0.0      # intentional contacts last 1.8 s
+    assert float(surv[1][1]) == 1.0 and float(surv[-1][1]) == 0.0  # intentional contacts last 1.8 s
 
 
 def test_reproducibility_section_is_tables_with_a_raw_json_download(report):
     study, files = report
     page = files.html.read_text(encoding="utf-8")
-    sec = page[page.index('<section id="reproducibility">'):]
-    sec = sec[:sec.index("</section>")]
-    assert "<pre" not in sec and sec.count("<table") >= 3        # settings, versions, datasets
+    sec = page[page.index('<section id="reproducibility">') :]
+    sec = sec[: sec.index("</section>")]
+    assert "<pre" not in sec and sec.count("<table") >= 3  # settings, versions, datasets
     assert 'id="table-reproducibility_versions"' in sec and "<td>numpy</td>" in sec
-    assert "\\u" not in sec and "Γ(t)" in sec                      # no JSON escapes: Γ is itself
-    assert "1–240 (240 ids)" in sec                               # long id lists as ranges
+    assert "\\u" not in sec and "Γ(t)" in sec  # no JSON escapes: Γ is itself
+    assert "1–240 (240 ids)" in sec  # long id lists as ranges
     assert re.search(r'<a id="raw-json" href="reproducibility.json" download>', sec)
     raw = (files.folder / "reproducibility.json").read_text(encoding="utf-8")
     assert "\\u" not in raw and json.loads(raw) == study.reproducibility
@@ -264,12 +333,14 @@ def test_figure_captions_count_the_segments_in_contact(report):
     s = study.tasks[0].analysis["survival"]
     times = np.asarray(s["times"])
     j = [int(np.argmin(np.abs(times - t))) for t in (0.1, 0.25, 0.5, 1.0, 2.0)]
-    counts = (f"intentional {' / '.join(str(s['n_intentional'][i]) for i in j)}; "
-              f"unintentional {' / '.join(str(s['n_unintentional'][i]) for i in j)}")
-    assert s["n_unintentional"][j[-1]] == 0 < s["n_unintentional"][j[0]]   # the counts change over time
+    counts = (
+        f"intentional {' / '.join(str(s['n_intentional'][i]) for i in j)}; "
+        f"unintentional {' / '.join(str(s['n_unintentional'][i]) for i in j)}"
+    )
+    assert s["n_unintentional"][j[-1]] == 0 < s["n_unintentional"][j[0]]  # the counts change over time
     for key in ("path_roc", "path_auc", "path_sensitivity", "path_survival", "path_trigger"):
-        fig = page[page.index(f'id="fig-{key}"'):]
-        assert counts in fig[:fig.index("</p>")], key
+        fig = page[page.index(f'id="fig-{key}"') :]
+        assert counts in fig[: fig.index("</p>")], key
     _, text = _pdf_text(files)
     assert counts in text
 
@@ -278,6 +349,8 @@ def test_rebase_moves_relative_links_only():
     from models.report.html import rebase
 
     page = '<script src="plotly.min.js"></script><a href="csv/a.csv">a</a><a href="#x">x</a><a href="/abs">b</a>'
-    assert rebase(page, "/api/reports/3/") == ('<script src="/api/reports/3/plotly.min.js"></script>'
-                                              '<a href="/api/reports/3/csv/a.csv">a</a><a href="#x">x</a>'
-                                              '<a href="/abs">b</a>')
+    assert rebase(page, "/api/reports/3/") == (
+        '<script src="/api/reports/3/plotly.min.js"></script>'
+        '<a href="/api/reports/3/csv/a.csv">a</a><a href="#x">x</a>'
+        '<a href="/abs">b</a>'
+    )

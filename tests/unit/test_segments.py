@@ -56,7 +56,7 @@ def test_segments_from_trial_uses_constraint_force_only():
     # constraint force: 3-4-5 triangle → f̄ = 5 on [200, 300)
     s[200:300, idx["fx"]] = 3.0
     s[200:300, idx["fy"]] = -4.0
-    s[200:300, idx["fz"]] = 7.0          # z is not part of f̄ (Eq. 2.71)
+    s[200:300, idx["fz"]] = 7.0  # z is not part of f̄ (Eq. 2.71)
     s[200:300, idx["penetration"]] = np.linspace(0, 1e-3, 100)
     s[200:300, idx["intent"]] = 1
     s[200:300, idx["x"]] = 0.01
@@ -95,11 +95,11 @@ def seg_with(pen, label):
 
 def test_penetration_peaks_over_intentional_segments_only():
     a = np.zeros(1000)
-    a[300] = 2e-3                              # peak 2 mm at 0.300 s
+    a[300] = 2e-3  # peak 2 mm at 0.300 s
     b = np.zeros(2000)
-    b[1100] = 1e-3                             # peak 1 mm at 1.100 s
+    b[1100] = 1e-3  # peak 1 mm at 1.100 s
     c = np.zeros(500)
-    c[10] = 9e-3                               # unintentional: ignored
+    c[10] = 9e-3  # unintentional: ignored
     app, atp = penetration_peaks([seg_with(a, 1), seg_with(b, 1), seg_with(c, -1)])
     assert app == pytest.approx(1.5e-3)
     assert atp == pytest.approx(0.7)

@@ -1,6 +1,7 @@
 """The servo-loop process (backend/runner/servo_process.py) without a web server: a whole mouse-trial job
 recorded by the child into a real SQLite store, consistent seqlock snapshots, the hand's acknowledgement,
 and the child stopping by itself when its parent is SIGKILLed."""
+
 from __future__ import annotations
 
 import math
@@ -37,11 +38,20 @@ def test_trial_job_runs_to_done_records_every_sample_and_ends_its_row(tmp_path):
     try:
         servo.wait_warm(120)
         servo.set_hand(x0, y0, seq=0, client_t=0.0)
-        servo.run(device_link.BUILDER, {"kind": "path", "spec": PATH_SPEC, "workspace": DEFAULT_WORKSPACE.to_dict(),
-                                        "start_end": 0, "database": url, "trial_id": writer.trial_id})
+        servo.run(
+            device_link.BUILDER,
+            {
+                "kind": "path",
+                "spec": PATH_SPEC,
+                "workspace": DEFAULT_WORKSPACE.to_dict(),
+                "start_end": 0,
+                "database": url,
+                "trial_id": writer.trial_id,
+            },
+        )
         snaps, t0 = [], time.monotonic()
         while not servo.ended and time.monotonic() < t0 + 30:
-            seq = min(1000, int(1000 * (time.monotonic() - t0)))   # the pointer glides to the far end in 1 s
+            seq = min(1000, int(1000 * (time.monotonic() - t0)))  # the pointer glides to the far end in 1 s
             servo.set_hand(x0 + seq / 1000 * (x1 - x0), y0, seq=seq, client_t=0.5 * seq)
             snaps.append(servo.read())
             time.sleep(0.001)
@@ -49,7 +59,7 @@ def test_trial_job_runs_to_done_records_every_sample_and_ends_its_row(tmp_path):
     finally:
         if servo.alive:
             servo.stop()
-    assert out["done"] == 1.0 and out["phase"] == DONE and out["final_status"] == 1.0      # ended by itself
+    assert out["done"] == 1.0 and out["phase"] == DONE and out["final_status"] == 1.0  # ended by itself
     # every snapshot is one publication, never two half-publications: |f| = hypot(fx, fy) exactly
     live = [s for s in snaps if math.isfinite(s["t"])]
     assert len(live) > 50
@@ -57,14 +67,16 @@ def test_trial_job_runs_to_done_records_every_sample_and_ends_its_row(tmp_path):
     # the acknowledged sample is the one the step used (hx), and hand samples are never torn either
     hx_of = lambda seq: x0 + min(1.0, seq / 1000) * (x1 - x0)  # noqa: E731
     assert out["ack_seq"] > 800 and out["hx"] == pytest.approx(hx_of(out["ack_seq"]), abs=1e-12)
-    assert all(s["ack_client_t"] == 0.5 * s["ack_seq"] and s["hx"] == pytest.approx(hx_of(s["ack_seq"]), abs=1e-12)
-               for s in live)
+    assert all(
+        s["ack_client_t"] == 0.5 * s["ack_seq"] and s["hx"] == pytest.approx(hx_of(s["ack_seq"]), abs=1e-12)
+        for s in live
+    )
     a, meta = read_trial(url, writer.trial_id)
     n = len(a)
     assert meta["status"] == "completed" and n == int(out["written"]) == int(out["samples"]) > 100
-    assert np.allclose(a[:, COL["t_sim"]], np.arange(n) * 1e-3)                            # no gap, no repeat
+    assert np.allclose(a[:, COL["t_sim"]], np.arange(n) * 1e-3)  # no gap, no repeat
     assert np.all(np.diff(a[:, COL["hx"]]) >= 0) and a[-1, COL["hx"]] == out["hx"]
-    assert math.hypot(a[-1, COL["x"]] - x1, a[-1, COL["y"]] - y1) < 0.004                 # at the end
+    assert math.hypot(a[-1, COL["x"]] - x1, a[-1, COL["y"]] - y1) < 0.004  # at the end
     assert abs(meta["m"] - 1) < 0.05 and meta["dt_real"] == pytest.approx(meta["m"] * 1e-3)
 
 
@@ -88,17 +100,22 @@ def test_the_servo_process_stops_when_its_parent_is_killed():
             print(servo.process.pid, flush=True)
             time.sleep(120)
     """)
-    parent = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, stdout=subprocess.PIPE, text=True,
-                              env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    parent = subprocess.Popen(
+        [sys.executable, "-c", script],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+    )
     try:
         child = int(parent.stdout.readline())
-        assert _state(child) not in (None, "Z")             # the loop runs
+        assert _state(child) not in (None, "Z")  # the loop runs
         os.kill(parent.pid, signal.SIGKILL)
         parent.wait(10)
         deadline = time.monotonic() + 5
         while _state(child) not in (None, "Z") and time.monotonic() < deadline:
             time.sleep(0.01)
-        assert _state(child) in (None, "Z")                 # it noticed within milliseconds and exited
+        assert _state(child) in (None, "Z")  # it noticed within milliseconds and exited
     finally:
         if parent.poll() is None:
             parent.kill()
@@ -121,12 +138,12 @@ def test_a_killed_servo_process_is_ended_without_a_final_status_and_a_stop_reque
         else:
             out = servo.stop("aborted")
         runs.append((servo.ended, out["final_status"], out["done"]))
-        trial = TrialRun.__new__(TrialRun)       # only the servo-state views of a trial
+        trial = TrialRun.__new__(TrialRun)  # only the servo-state views of a trial
         trial.servo = servo
         assert trial.failed and not trial.done
     (k_ended, k_final, _), (s_ended, s_final, s_done) = runs
-    assert k_ended and math.isnan(k_final)          # the parent must mark that trial itself
-    assert s_ended and s_final == 3.0 and s_done == 0.0   # "aborted" as asked, flow not done
+    assert k_ended and math.isnan(k_final)  # the parent must mark that trial itself
+    assert s_ended and s_final == 3.0 and s_done == 0.0  # "aborted" as asked, flow not done
 
 
 def test_an_exception_in_the_child_reaches_the_parents_log_with_its_traceback(caplog):

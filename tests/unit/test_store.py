@@ -1,5 +1,6 @@
 """The store: migrations from an empty database, chunk encodings, the incremental writer (including a
 crashed writer process), bulk writes, CSV/npz export."""
+
 from __future__ import annotations
 
 import io
@@ -55,8 +56,17 @@ def test_migrations_from_empty_database_create_every_table_and_roundtrip(store_u
     upgrade_to_head(d.engine)
     tables = set(inspect(d.engine).get_table_names())
     assert set(Base.metadata.tables) <= tables
-    assert {"samples", "trials", "cohorts", "segments", "datasets", "dataset_segments", "fitted_models",
-            "evaluations", "reports"} <= tables
+    assert {
+        "samples",
+        "trials",
+        "cohorts",
+        "segments",
+        "datasets",
+        "dataset_segments",
+        "fitted_models",
+        "evaluations",
+        "reports",
+    } <= tables
     assert current_revision(d.engine) == head_revision()
     downgrade(d.engine, "base")
     assert set(inspect(d.engine).get_table_names()) <= {"alembic_version"}
@@ -68,7 +78,7 @@ def test_startup_loads_defaults_once_and_sets_wal(db):
     with db.session() as s:
         if _sqlite(db):
             assert s.scalar(text("PRAGMA journal_mode")) == "wal"
-            assert s.scalar(text("PRAGMA synchronous")) == 1          # NORMAL
+            assert s.scalar(text("PRAGMA synchronous")) == 1  # NORMAL
             assert s.scalar(text("PRAGMA foreign_keys")) == 1
         else:
             assert s.scalar(text("SELECT current_setting('server_version_num')::int")) >= 150000
@@ -83,10 +93,10 @@ def test_startup_loads_defaults_once_and_sets_wal(db):
 @pytest.mark.parametrize("encoding", ["f64", "f64-shuffle", "f64-zlib1", "f64-shuffle-zstd3"])
 def test_lossless_encodings_roundtrip_bitwise(encoding):
     a = synthetic_trial(317, seed=3)
-    a[5, 14] = np.nan          # odd values survive too
+    a[5, 14] = np.nan  # odd values survive too
     a[6, 15] = -0.0
     out = decode_chunk(encode_chunk(a, encoding), len(a), C, encoding)
-    assert np.array_equal(out.view(np.uint64), a.view(np.uint64))      # bit patterns, NaN and -0.0 included
+    assert np.array_equal(out.view(np.uint64), a.view(np.uint64))  # bit patterns, NaN and -0.0 included
 
 
 def test_float32_encoding_keeps_times_exact_and_the_rest_to_float32_precision():
@@ -94,7 +104,7 @@ def test_float32_encoding_keeps_times_exact_and_the_rest_to_float32_precision():
     out = decode_chunk(encode_chunk(a, "f32-shuffle-zstd3"), len(a), C, "f32-shuffle-zstd3")
     assert np.array_equal(out[:, :2], a[:, :2])
     np.testing.assert_array_equal(out[:, 2:], a[:, 2:].astype(np.float32).astype(np.float64))
-    assert not np.array_equal(out[:, 2:], a[:, 2:])                # it really is lossy beyond float32
+    assert not np.array_equal(out[:, 2:], a[:, 2:])  # it really is lossy beyond float32
 
 
 def test_unknown_encoding_and_bad_shape_are_refused(db):
@@ -112,8 +122,8 @@ def test_writer_commits_each_chunk_and_reads_back(db):
     tid = _task_id(db)
     w = TrialWriter.open(db.url, task_id=tid, source="mouse", params={"note": "x"})
     for i in range(0, len(a), 250):
-        w.write_chunk(a[i:i + 250])
-        with db.session() as s:            # visible to another connection right after each chunk
+        w.write_chunk(a[i : i + 250])
+        with db.session() as s:  # visible to another connection right after each chunk
             assert s.get(Trial, w.trial_id).n_samples == min(i + 250, len(a))
     w.finish("completed", m=1.001, q=-0.002, dt_real=1.2e-3)
     out, meta = read_trial(db.url, w.trial_id)
@@ -121,8 +131,9 @@ def test_writer_commits_each_chunk_and_reads_back(db):
     assert meta["status"] == "completed" and meta["n_samples"] == 1234 and meta["task_kind"] == "path"
     assert (meta["m"], meta["q"], meta["dt_real"]) == (1.001, -0.002, 1.2e-3)
     with db.session() as s:
-        chunks = s.scalars(select(SampleChunk).where(SampleChunk.trial_id == w.trial_id)
-                           .order_by(SampleChunk.chunk)).all()
+        chunks = s.scalars(
+            select(SampleChunk).where(SampleChunk.trial_id == w.trial_id).order_by(SampleChunk.chunk)
+        ).all()
         assert [c.n for c in chunks] == [250, 250, 250, 250, 234]
         assert [c.t_first for c in chunks] == [a[i, 0] for i in range(0, 1234, 250)]
 
@@ -158,7 +169,7 @@ def test_crashed_writer_process_leaves_committed_chunks_and_startup_marks_interr
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == -9, proc.stderr
     trial_id = int(proc.stdout.split()[0])
-    fresh = Database(db.url)                 # as a new server process would
+    fresh = Database(db.url)  # as a new server process would
     with fresh.session() as s:
         assert s.get(Trial, trial_id).status == "running"
         if _sqlite(db):
@@ -173,13 +184,14 @@ def test_crashed_writer_process_leaves_committed_chunks_and_startup_marks_interr
 def test_bulk_write_of_a_cohort_in_one_transaction(db):
     tid = _task_id(db)
     arrays = [synthetic_trial(n, seed=n) for n in (0, 1, 777, 2500)]
-    ids = write_trials(db, [dict(samples=a, task_id=tid, source="virtual", params={"seed": k})
-                            for k, a in enumerate(arrays)])
+    ids = write_trials(
+        db, [dict(samples=a, task_id=tid, source="virtual", params={"seed": k}) for k, a in enumerate(arrays)]
+    )
     for k, (i, a) in enumerate(zip(ids, arrays)):
         out, meta = read_trial(db, i)
         assert out.shape == (len(a), C) and np.array_equal(out, a)
         assert meta["params"] == {"seed": k} and meta["status"] == "completed"
-    with pytest.raises(ValueError, match="task_id"):       # one bad trial → nothing of the batch stored
+    with pytest.raises(ValueError, match="task_id"):  # one bad trial → nothing of the batch stored
         write_trials(db, [dict(samples=arrays[2], task_id=tid), dict(samples=arrays[2], task_id=999999)])
     with db.session() as s:
         assert len(s.scalars(select(Trial)).all()) == 4
@@ -194,7 +206,7 @@ def test_csv_has_one_row_per_sample_and_named_columns_with_units(db):
     assert "tau_cmd0 [N·m]" in lines[0].split(",") and "vx [m/s]" in lines[0].split(",")
     assert len(lines) == 1 + 600
     back = np.loadtxt(io.StringIO(text_), delimiter=",", skiprows=1)
-    assert np.array_equal(back, a)                           # %.17g is exact for float64
+    assert np.array_equal(back, a)  # %.17g is exact for float64
     npz = np.load(io.BytesIO(trial_npz(db, trial)))
     assert np.array_equal(npz["samples"], a) and list(npz["channels"]) == [n for n, _ in CHANNELS]
 
@@ -208,7 +220,7 @@ def test_trial_writer_as_the_device_recorder_sink(db):
     for row in rows:
         rec.append(tuple(float(v) for v in row))
         if len(rec.to_array()) == 500:
-            assert read_trial(db, w.trial_id)[1]["n_samples"] == 500     # two full chunks already stored
+            assert read_trial(db, w.trial_id)[1]["n_samples"] == 500  # two full chunks already stored
     rec.flush()
     w.finish("completed")
     out, meta = read_trial(db, w.trial_id)
@@ -235,7 +247,7 @@ def test_numba_byte_shuffle_matches_the_numpy_transpose_definition():
     from backend.db.samples import _pack, _unpack
 
     cols = np.ascontiguousarray(synthetic_trial(123, seed=8).T)
-    ref = np.ascontiguousarray(cols.view(np.uint8).reshape(-1, 8).T).tobytes()   # byte k of every value
+    ref = np.ascontiguousarray(cols.view(np.uint8).reshape(-1, 8).T).tobytes()  # byte k of every value
     assert _pack(cols, True) == ref
     back = _unpack(np.frombuffer(ref, dtype=np.uint8), "<f8", True)
     assert np.array_equal(back.view(np.uint64), cols.ravel().view(np.uint64))

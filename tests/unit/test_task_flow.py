@@ -1,4 +1,5 @@
 """Task flows on scripted tip paths: phases, element, active wall, timings."""
+
 import numpy as np
 import pytest
 
@@ -74,22 +75,22 @@ def test_target_flow_full_cycle():
     c = ActiveHolder()
     flow = tf.TargetFlow(centre=centre, targets=targets, constraint=c, hold_time=0.5)
     assert c.active == -1 and flow.phase == tf.CENTRE
-    tips = [(0.0, -0.02)] * 10 + [centre] * 5            # reach the centre: REACH target 0
+    tips = [(0.0, -0.02)] * 10 + [centre] * 5  # reach the centre: REACH target 0
     ph, el = drive(flow, tips)
     assert ph[9] == tf.CENTRE and ph[10] == tf.REACH and c.active == 0 and el[-1] == 0
     t = 0.015
-    flow.update(t, 0.0395, -0.03)                          # within the hold tolerance: HOLD
+    flow.update(t, 0.0395, -0.03)  # within the hold tolerance: HOLD
     assert flow.phase == tf.HOLD
     flow.update(t + 0.3, 0.0395, -0.03)
     assert flow.phase == tf.HOLD
-    flow.update(t + 0.31, 0.045, -0.03)                    # left the tolerance: back to REACH
+    flow.update(t + 0.31, 0.045, -0.03)  # left the tolerance: back to REACH
     assert flow.phase == tf.REACH
     flow.update(t + 0.32, 0.04, -0.03)
-    flow.update(t + 0.81, 0.04, -0.03)                     # 0.49 s < 0.5 s: still HOLD
+    flow.update(t + 0.81, 0.04, -0.03)  # 0.49 s < 0.5 s: still HOLD
     assert flow.phase == tf.HOLD
-    flow.update(t + 0.83, 0.04, -0.03)                     # ≥ 0.5 s: RETURN, wall still active
+    flow.update(t + 0.83, 0.04, -0.03)  # ≥ 0.5 s: RETURN, wall still active
     assert flow.phase == tf.RETURN and c.active == 0
-    flow.update(t + 0.9, *centre)                          # back at centre: next target
+    flow.update(t + 0.9, *centre)  # back at centre: next target
     assert flow.phase == tf.REACH and c.active == 1 and flow.active_target == 1
     flow.update(1.0, 0.0, 0.0)
     flow.update(1.6, 0.0, 0.0)
@@ -103,23 +104,23 @@ def test_target_flow_hold_tolerance_is_tight_and_the_centre_tolerance_is_not():
     assert tf.DEFAULT_TARGET_TOL < tf.DEFAULT_TOL
     target = (0.02, 0.0)
     flow = tf.TargetFlow(centre=(0, 0), targets=[target], hold_time=0.1)
-    flow.update(0.0, 0.0029, 0.0)                          # 2.9 mm from the centre: reached it
+    flow.update(0.0, 0.0029, 0.0)  # 2.9 mm from the centre: reached it
     assert flow.phase == tf.REACH
-    for d in (2.0e-3, 1.3e-3, 1.21e-3):                    # outside the hold tolerance (but within 3 mm)
+    for d in (2.0e-3, 1.3e-3, 1.21e-3):  # outside the hold tolerance (but within 3 mm)
         flow.update(0.01, target[0] - d, 0.0)
         assert flow.phase == tf.REACH
-    flow.update(0.02, target[0] - 0.8e-3, 0.8e-3)          # 1.13 mm away: on the target
+    flow.update(0.02, target[0] - 0.8e-3, 0.8e-3)  # 1.13 mm away: on the target
     assert flow.phase == tf.HOLD
-    flow.update(0.03, target[0] + 1.25e-3, 0.0)            # out again: the hold clock restarts
+    flow.update(0.03, target[0] + 1.25e-3, 0.0)  # out again: the hold clock restarts
     assert flow.phase == tf.REACH
     flow.update(0.04, target[0] + 1.19e-3, 0.0)
-    flow.update(0.13, target[0] + 1.19e-3, 0.0)            # 0.09 s < 0.1 s
+    flow.update(0.13, target[0] + 1.19e-3, 0.0)  # 0.09 s < 0.1 s
     assert flow.phase == tf.HOLD
     flow.update(0.14, *target)
     assert flow.phase == tf.RETURN
     custom = tf.TargetFlow(centre=(0, 0), targets=[target], hold_tol=0.003)
     custom.update(0.0, 0.0, 0.0)
-    custom.update(0.01, target[0] - 2.9e-3, 0.0)           # an explicit hold_tol still applies
+    custom.update(0.01, target[0] - 2.9e-3, 0.0)  # an explicit hold_tol still applies
     assert custom.phase == tf.HOLD
     with pytest.raises(ValueError, match="hold_tol"):
         tf.TargetFlow(centre=(0, 0), targets=[target], hold_tol=0.0)

@@ -1,4 +1,5 @@
 """Task design geometry (device/tasks.py) against closed forms, scipy references and the thesis's rules."""
+
 from __future__ import annotations
 
 import math
@@ -25,10 +26,21 @@ from device.tasks import (
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 MM = 1e-3
-PATH = PathTaskSpec(start=(-0.07, -0.035, 0.0), end=(0.07, -0.03, 0.0), n_middle=4, scale=0.01, n_obstacles=3,
-                    obstacle_radius=0.005, tube_radius=0.001, K=500.0, D=0.5, seed=7)
-TARGET = TargetTaskSpec(centre=(0.0, -0.0325), n_targets=6, radius=0.025, d_helpful=0.004, d_not_helpful=0.006,
-                        K=800.0, D=0.5, seed=3)
+PATH = PathTaskSpec(
+    start=(-0.07, -0.035, 0.0),
+    end=(0.07, -0.03, 0.0),
+    n_middle=4,
+    scale=0.01,
+    n_obstacles=3,
+    obstacle_radius=0.005,
+    tube_radius=0.001,
+    K=500.0,
+    D=0.5,
+    seed=7,
+)
+TARGET = TargetTaskSpec(
+    centre=(0.0, -0.0325), n_targets=6, radius=0.025, d_helpful=0.004, d_not_helpful=0.006, K=800.0, D=0.5, seed=3
+)
 
 
 def _arc_length(spline, a, b):
@@ -60,7 +72,7 @@ def test_middle_points_scattered_uniformly_around_equal_spacing():
     assert np.all(np.abs(offset) <= PATH.scale)
     assert np.allclose(task.control_points[0], a) and np.allclose(task.control_points[-1], b)
     expected = np.random.default_rng(PATH.seed).uniform(-PATH.scale, PATH.scale, size=(4, 2))
-    assert np.allclose(offset, expected, rtol=0, atol=1e-15)     # U(−s, +s) per coordinate, from the seed
+    assert np.allclose(offset, expected, rtol=0, atol=1e-15)  # U(−s, +s) per coordinate, from the seed
 
 
 def test_spline_passes_through_its_points_with_chord_length_parameter():
@@ -93,7 +105,7 @@ def test_obstacles_lie_on_the_path_at_equal_arc_lengths(n_obstacles):
     for k, c in enumerate(task.obstacles, start=1):
         s_true = k * task.length / (n_obstacles + 1)
         dist, i = _polyline_distance(dense, c)
-        assert dist < 1e-7                                       # on the path (chord sagitta << 1 µm)
+        assert dist < 1e-7  # on the path (chord sagitta << 1 µm)
         assert task.arclength[i] == pytest.approx(s_true, abs=PATH_SPACING)
         assert task.obstacle_arclength[k - 1] == pytest.approx(s_true, rel=1e-12)
         # independent: arc length integrated on the spline (scipy quad) up to the obstacle's parameter
@@ -136,11 +148,12 @@ def test_targets_on_the_circle_at_equal_angles(n):
 def test_walls_before_or_beyond_the_target_at_the_set_distances():
     task = build_target_task(TARGET)
     centre = np.array(TARGET.centre)
-    for tgt, wall, seg, normal, helpful in (
-            zip(task.targets, task.walls, task.wall_segments, task.normals, task.helpful)):
+    for tgt, wall, seg, normal, helpful in zip(
+        task.targets, task.walls, task.wall_segments, task.normals, task.helpful
+    ):
         u = (tgt - centre) / TARGET.radius
-        assert np.allclose(normal, u, atol=1e-15)                          # away from the centre
-        assert abs(np.dot(seg[1] - seg[0], u)) < 1e-15                     # perpendicular to centre→target
+        assert np.allclose(normal, u, atol=1e-15)  # away from the centre
+        assert abs(np.dot(seg[1] - seg[0], u)) < 1e-15  # perpendicular to centre→target
         d_target = _point_line_distance(tgt, *seg)
         d_centre = _point_line_distance(centre, *seg)
         want = TARGET.d_helpful if helpful else TARGET.d_not_helpful
@@ -159,7 +172,7 @@ def test_helpful_share_is_half_over_many_seeds():
     lo, hi = binom.ppf(0.0005, trials, 0.5), binom.ppf(0.9995, trials, 0.5)
     assert lo <= helpful <= hi
     mixed = [build_target_task(replace(TARGET, n_targets=n, seed=s)).helpful for s in range(20)]
-    assert len({tuple(h) for h in mixed}) > 10                     # the seed really changes the draw
+    assert len({tuple(h) for h in mixed}) > 10  # the seed really changes the draw
 
 
 def test_geometry_dict_shapes():
@@ -168,8 +181,17 @@ def test_geometry_dict_shapes():
     assert {"a", "b", "normal", "helpful", "target"} <= set(g["walls"][0])
     assert [w["target"] for w in g["walls"]] == list(range(6))
     p = task_geometry_dict(build_path_task(PATH))
-    assert set(p) == {"kind", "control_points", "path", "obstacles", "obstacle_radius", "tube_radius", "start",
-                      "end", "length"}
+    assert set(p) == {
+        "kind",
+        "control_points",
+        "path",
+        "obstacles",
+        "obstacle_radius",
+        "tube_radius",
+        "start",
+        "end",
+        "length",
+    }
     for w in g["walls"]:  # drawable segments stay inside the workspace rectangle
         for x, y in (w["a"], w["b"]):
             assert DEFAULT_WORKSPACE.contains(x, y, tol=1e-12)
@@ -204,7 +226,7 @@ BAD_PATH = [
     (dict(end=(0.095, -0.03, 0.0)), "end", "x_max"),
     (dict(start=(-0.07, -0.075, 0.0)), "start", "y_min"),
     (dict(start=(-0.07, -0.03, 0.04)), "start", "z"),
-    (dict(end=(0.07, 0.0045, 0.0)), "end", "y_max"),               # point inside, its tube is not
+    (dict(end=(0.07, 0.0045, 0.0)), "end", "y_max"),  # point inside, its tube is not
     (dict(scale=0.05, seed=1), "scale", "workspace"),
     (dict(n_middle=-1), "n_middle", "between"),
     (dict(n_middle=2.5), "n_middle", "whole"),
@@ -213,8 +235,11 @@ BAD_PATH = [
     (dict(obstacle_radius=0.0), "obstacle_radius", ">"),
     (dict(obstacle_radius=0.0005), "obstacle_radius", "tube"),
     (dict(n_obstacles=12, obstacle_radius=0.008), "obstacle_radius", "overlap"),
-    (dict(n_obstacles=1, obstacle_radius=0.025, start=(-0.02, -0.035, 0.0), end=(0.02, -0.035, 0.0), n_middle=0),
-     "obstacle_radius", "start"),
+    (
+        dict(n_obstacles=1, obstacle_radius=0.025, start=(-0.02, -0.035, 0.0), end=(0.02, -0.035, 0.0), n_middle=0),
+        "obstacle_radius",
+        "start",
+    ),
     (dict(tube_radius=-1.0), "tube_radius", ">"),
     (dict(K=0.0), "K", ">"),
     (dict(K=float("nan")), "K", "finite"),
@@ -254,7 +279,7 @@ def test_target_validation_names_the_field(change, field, words):
 def test_helpful_wall_outside_the_workspace_names_d_helpful():
     spec = replace(TARGET, n_targets=4, radius=0.03, d_helpful=0.009, seed=0)
     task = build_target_task(replace(spec, d_helpful=0.001))
-    assert task.helpful[1] or task.helpful[3]                 # a wall on the ±y axis is helpful for this seed
+    assert task.helpful[1] or task.helpful[3]  # a wall on the ±y axis is helpful for this seed
     with pytest.raises(TaskValidationError) as e:
         build_target_task(spec)
     assert e.value.field == "d_helpful" and "wall" in e.value.reason
@@ -267,14 +292,17 @@ def test_smaller_workspace_refuses_a_default_task():
     assert e.value.field == "start" and "x_min" in e.value.reason
 
 
-@pytest.mark.parametrize("kind,d,field", [
-    ("path", {**spec_to_dict(PATH), "colour": 1}, "colour"),
-    ("path", {k: v for k, v in spec_to_dict(PATH).items() if k != "scale"}, "scale"),
-    ("path", {**spec_to_dict(PATH), "start": [0, 0]}, "start"),
-    ("path", {**spec_to_dict(PATH), "n_middle": "3"}, "n_middle"),
-    ("target", {**spec_to_dict(TARGET), "radius": True}, "radius"),
-    ("circle", {}, "kind"),
-])
+@pytest.mark.parametrize(
+    "kind,d,field",
+    [
+        ("path", {**spec_to_dict(PATH), "colour": 1}, "colour"),
+        ("path", {k: v for k, v in spec_to_dict(PATH).items() if k != "scale"}, "scale"),
+        ("path", {**spec_to_dict(PATH), "start": [0, 0]}, "start"),
+        ("path", {**spec_to_dict(PATH), "n_middle": "3"}, "n_middle"),
+        ("target", {**spec_to_dict(TARGET), "radius": True}, "radius"),
+        ("circle", {}, "kind"),
+    ],
+)
 def test_spec_from_dict_names_the_field(kind, d, field):
     with pytest.raises(TaskValidationError) as e:
         spec_from_dict(kind, d)

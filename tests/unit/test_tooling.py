@@ -1,12 +1,11 @@
 """The repository's own checks, run as tests so `make test` enforces them: ruff lint (config in
 pyproject.toml), ruff format (enabled after the one-time format commit), mypy on device/ and models/, and no
 tracked file refers to a path outside the repository."""
+
 import subprocess
 import sys
 import tomllib
 from pathlib import Path
-
-import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
@@ -21,20 +20,18 @@ def test_ruff_lint():
     assert r.returncode == 0, r.stdout + r.stderr
 
 
-@pytest.mark.skip(reason="enabled after the one-time format commit")
 def test_ruff_format():
     r = _run(str(BIN / "ruff"), "format", "--check", ".")
     assert r.returncode == 0, r.stdout + r.stderr
 
 
 def test_mypy_device_and_models():
-    r = _run(str(BIN / "mypy"))                   # files and options: [tool.mypy] in pyproject.toml
+    r = _run(str(BIN / "mypy"))  # files and options: [tool.mypy] in pyproject.toml
     assert r.returncode == 0, r.stdout + r.stderr
     assert "device" in " ".join(_mypy_files()) and "models" in " ".join(_mypy_files())
 
 
 def _mypy_files() -> list[str]:
-
 
     return tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mypy"]["files"]
 
@@ -51,7 +48,7 @@ def test_no_tracked_file_refers_outside_the_repository():
             continue
         try:
             text = path.read_text(encoding="utf-8")
-        except UnicodeDecodeError:                 # binary fixtures (.npz)
+        except UnicodeDecodeError:  # binary fixtures (.npz)
             continue
         for no, line in enumerate(text.splitlines(), 1):
             hits += [f"{name}:{no}: {line.strip()}" for s in OUTSIDE if s in line]
@@ -65,7 +62,7 @@ def _pins() -> dict[str, str]:
     out = {}
     for text in project["dependencies"] + project["optional-dependencies"]["test"]:
         req = Requirement(text)
-        (spec,) = req.specifier                        # every direct dependency is pinned exactly
+        (spec,) = req.specifier  # every direct dependency is pinned exactly
         assert spec.operator == "==", text
         out[req.name.lower().replace("_", "-")] = spec.version
     return out
@@ -79,8 +76,15 @@ def _lock() -> dict[str, str]:
 def test_every_directly_imported_package_is_pinned():
     import ast
 
-    dist_of = {"PIL": "pillow", "pinocchio": "pin", "pywt": "pywavelets", "sklearn": "scikit-learn",
-               "sqlalchemy": "sqlalchemy", "swagger_ui_bundle": "swagger-ui-bundle", "yaml": "pyyaml"}
+    dist_of = {
+        "PIL": "pillow",
+        "pinocchio": "pin",
+        "pywt": "pywavelets",
+        "sklearn": "scikit-learn",
+        "sqlalchemy": "sqlalchemy",
+        "swagger_ui_bundle": "swagger-ui-bundle",
+        "yaml": "pyyaml",
+    }
     local = {"backend", "device", "models", "tests", "bench", "frontend"}
     imported = set()
     for folder in local:
@@ -100,7 +104,7 @@ def test_constraints_match_the_pins_and_the_closure():
     from backend.lock import closure, roots
 
     pins, lock = _pins(), _lock()
-    assert {k: lock.get(k) for k in pins} == pins       # the lock agrees with every pin
+    assert {k: lock.get(k) for k in pins} == pins  # the lock agrees with every pin
     assert lock["torch"] == "2.13.0" and not [k for k in lock if k.startswith("nvidia")]
     assert "aclab" not in lock
     expected = closure(roots())

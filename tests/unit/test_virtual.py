@@ -1,4 +1,5 @@
 """Virtual subjects: reproducibility, motor-noise building blocks, intent ground truth against the geometry."""
+
 from __future__ import annotations
 
 import hashlib
@@ -21,7 +22,7 @@ def _hash(a: np.ndarray) -> str:
 
 
 def _stable(a: np.ndarray) -> np.ndarray:
-    return np.delete(a, COL["t_cpu"], axis=1)      # the CPU clock is the only non-simulated channel
+    return np.delete(a, COL["t_cpu"], axis=1)  # the CPU clock is the only non-simulated channel
 
 
 @pytest.fixture(scope="module")
@@ -42,9 +43,9 @@ def target_trial(subject):
 def test_population_is_reproducible_and_per_subject_streams_are_independent():
     a, b = draw_subjects(5, 3), draw_subjects(5, 3)
     assert a == b
-    assert draw_subjects(2, 3) == a[:2]                    # subject i does not depend on the cohort size
+    assert draw_subjects(2, 3) == a[:2]  # subject i does not depend on the cohort size
     assert draw_subjects(5, 4)[0] != a[0]
-    assert len({s.speed for s in a}) == 5                  # five different people
+    assert len({s.speed for s in a}) == 5  # five different people
     with pytest.raises(ValueError, match="subjects"):
         draw_subjects(0, 1)
 
@@ -61,15 +62,15 @@ def test_min_jerk_closed_form():
     s = min_jerk_array(tau)
     assert s[0] == 0 and s[-1] == 1 and abs(min_jerk(0.5) - 0.5) < 1e-15
     v = np.gradient(s, tau)
-    assert abs(v[0]) < 1e-4 and abs(v[-1]) < 1e-4 and abs(v.max() - 1.875) < 1e-4   # peak speed 15/8
-    assert np.allclose(s + s[::-1], 1.0)                   # symmetric profile
+    assert abs(v[0]) < 1e-4 and abs(v[-1]) < 1e-4 and abs(v.max() - 1.875) < 1e-4  # peak speed 15/8
+    assert np.allclose(s + s[::-1], 1.0)  # symmetric profile
 
 
 def test_ou_noise_stationary_std_and_correlation_time():
     rng = np.random.default_rng(0)
     x = ou_noise(rng, 400_000, 0.5e-3, 0.2, dims=1)[:, 0]
     assert abs(x.std() / 0.5e-3 - 1) < 0.1
-    lag = 200                                               # autocorrelation at τ is e^-1
+    lag = 200  # autocorrelation at τ is e^-1
     r = np.corrcoef(x[:-lag], x[lag:])[0, 1]
     assert abs(r - np.exp(-1)) < 0.06
 
@@ -77,7 +78,7 @@ def test_ou_noise_stationary_std_and_correlation_time():
 def test_tremor_rms_and_band():
     rng = np.random.default_rng(1)
     x = tremor(rng, 20_000, 30e-6, 10.0, dims=2)
-    assert np.allclose(np.sqrt((x ** 2).mean(axis=0)), 30e-6, rtol=0.05)
+    assert np.allclose(np.sqrt((x**2).mean(axis=0)), 30e-6, rtol=0.05)
     f, p = signal.welch(x[:, 0], fs=1000.0, nperseg=4096)
     assert 8.0 <= f[np.argmax(p)] <= 12.0
 
@@ -87,8 +88,9 @@ def test_path_intent_agrees_with_geometry(path_trial):
     task = build_path_task(DEFAULT_PATH_TASKS[0])
     assert meta["completed"] and meta["source"] == "virtual"
     tip = a[:, [COL["x"], COL["y"]]]
-    d = np.min(np.hypot(tip[:, None, 0] - task.obstacles[None, :, 0], tip[:, None, 1] - task.obstacles[None, :, 1]),
-               axis=1)
+    d = np.min(
+        np.hypot(tip[:, None, 0] - task.obstacles[None, :, 0], tip[:, None, 1] - task.obstacles[None, :, 1]), axis=1
+    )
     intent = a[:, COL["intent"]]
     p = meta["params"]
     # intentional samples only near an obstacle (within the detour's reach along the path)
@@ -112,17 +114,17 @@ def test_target_intent_pushes_only_at_not_helpful_walls(target_trial):
     active = el >= 0
     not_helpful = np.zeros(len(a), bool)
     not_helpful[active] = ~task.helpful[el[active]]
-    assert (intent[intent == 1] == 1).all() and np.all(not_helpful[intent == 1])   # +1 only for not-helpful
+    assert (intent[intent == 1] == 1).all() and np.all(not_helpful[intent == 1])  # +1 only for not-helpful
     for k in range(len(task.targets)):
         inside = (el == k) & (pen > 0)
         if not task.helpful[k]:
-            assert inside.any() and pen[inside].max() > 0.5e-3                     # pushed through the wall
-            assert pen[inside].max() < task.spec.d_not_helpful + 0.5e-3              # … and stopped on the target
+            assert inside.any() and pen[inside].max() > 0.5e-3  # pushed through the wall
+            assert pen[inside].max() < task.spec.d_not_helpful + 0.5e-3  # … and stopped on the target
             assert (intent[inside] == 1).mean() > 0.5
         else:
-            assert (intent[inside] == -1).all()                                      # contacts are unintentional
+            assert (intent[inside] == -1).all()  # contacts are unintentional
             if inside.any():
-                assert pen[inside].max() < 1.5e-3                                    # light touches
+                assert pen[inside].max() < 1.5e-3  # light touches
 
 
 def test_cohort_order_and_executor_independence():

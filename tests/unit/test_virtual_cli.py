@@ -1,4 +1,5 @@
 """`aclab simulate` and `aclab calibrate --cohort` as a user runs them (subprocess, real SQLite file)."""
+
 from __future__ import annotations
 
 import json
@@ -19,8 +20,9 @@ from tests.support import ROOT
 def _aclab(data_dir, *args) -> subprocess.CompletedProcess:
     env = dict(os.environ, ACLAB_DATA_DIR=str(data_dir))
     env.pop("DATABASE_URL", None)
-    return subprocess.run([sys.executable, "-m", "backend.cli", *args], cwd=ROOT, env=env, capture_output=True,
-                          text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "backend.cli", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600
+    )
 
 
 def test_bad_arguments_name_the_option(tmp_path):
@@ -39,14 +41,26 @@ def test_simulate_stores_a_cohort_and_calibrate_reads_it_back(tmp_path):
     url = f"sqlite:///{tmp_path / 'aclab.db'}"
     db = Database(url)
     db.startup()
-    with db.session() as s, s.begin():                       # a two-task protocol keeps the test short
+    with db.session() as s, s.begin():  # a two-task protocol keeps the test short
         path = s.query(Task).filter_by(kind="path").order_by(Task.id).first()
         target = s.query(Task).filter_by(kind="target").order_by(Task.id).offset(4).first()
         p = Protocol(name="tiny")
         p.items = [ProtocolTask(position=0, task_id=path.id), ProtocolTask(position=1, task_id=target.id)]
         s.add(p)
-    r = _aclab(tmp_path, "simulate", "--subjects", "2", "--seed", "4", "--protocol", "tiny", "--workers", "2",
-               "--preset", "expert")
+    r = _aclab(
+        tmp_path,
+        "simulate",
+        "--subjects",
+        "2",
+        "--seed",
+        "4",
+        "--protocol",
+        "tiny",
+        "--workers",
+        "2",
+        "--preset",
+        "expert",
+    )
     assert r.returncode == 0, r.stderr
     assert "cohort 1: 4 trials of 2 virtual subjects" in r.stdout and "preset expert" in r.stdout
     with db.session() as s:
@@ -55,7 +69,7 @@ def test_simulate_stores_a_cohort_and_calibrate_reads_it_back(tmp_path):
         assert [t.params["task_index"] for t in trials] == [0, 1, 0, 1]
         assert {t.params["seed"] for t in trials} == {4} and trials[0].params["model"] != trials[2].params["model"]
         assert {t.params["preset"] for t in trials} == {"expert"}
-        cohort = s.get(Cohort, 1)                       # the store keeps the preset and its population
+        cohort = s.get(Cohort, 1)  # the store keeps the preset and its population
         assert cohort.params["preset"] == "expert" and cohort.params["population"] == EXPERT.to_dict()
     r = _aclab(tmp_path, "calibrate", "--cohort", "1", "--json")
     assert r.returncode == 0, r.stderr

@@ -1,6 +1,7 @@
 """Human mechanisms of the virtual subjects, one at a time on the default tasks (each switched on in an `easy`
 subject and compared with the same subject without it), the intent channel against the geometry with every
 mechanism on, and the presets (seeded, distinct, `easy` = the first model bit for bit)."""
+
 from __future__ import annotations
 
 import hashlib
@@ -16,8 +17,8 @@ from device.virtual.cohort import simulate_trial
 from device.virtual.params import EASY, EXPERT, NOVICE, PRESETS, draw_subjects, population
 from models.segments import segments_from_trial
 
-TARGET = DEFAULT_TARGET_TASKS[0]            # 3 targets, helpful walls 4 mm beyond, not-helpful 0.8 mm before
-PATH = DEFAULT_PATH_TASKS[2]          # 4 bends, tube r 0.8 mm, 4 obstacles
+TARGET = DEFAULT_TARGET_TASKS[0]  # 3 targets, helpful walls 4 mm beyond, not-helpful 0.8 mm before
+PATH = DEFAULT_PATH_TASKS[2]  # 4 bends, tube r 0.8 mm, 4 obstacles
 OFF = dict(overshoot=1.0e-3, wall_caution=0.0, probe_prob=0.0, abort_prob=0.0, pause_prob=0.0, lean_prob=0.0)
 
 
@@ -45,7 +46,7 @@ def test_leaning_on_a_helpful_wall_gives_a_long_unintentional_contact():
     _, plain, task = _target(lean_prob=0.0, **hits)
     _, leaning, _ = _target(lean_prob=1.0, **hits)
     at_helpful = lambda segs: [s for s in segs if _element(s) >= 0 and task.helpful[_element(s)]]  # noqa: E731
-    assert at_helpful(plain) and max(s.duration for s in at_helpful(plain)) < 0.5      # momentum hits: brief
+    assert at_helpful(plain) and max(s.duration for s in at_helpful(plain)) < 0.5  # momentum hits: brief
     long = [s for s in at_helpful(leaning) if s.duration >= 0.5]
     assert len(long) >= int(task.helpful.sum()) and all(s.truth == -1 for s in at_helpful(leaning))
     # a lean is lighter than the hit that preceded it: the force late in the contact is below its peak
@@ -56,29 +57,34 @@ def test_drift_while_holding_runs_into_the_helpful_wall_and_is_corrected():
     _, still, task = _target(**OFF)
     _, drift, _ = _target(**dict(OFF, hold_drift_prob=1.0, hold_drift_speed=2e-3))
     helpful = lambda segs: [s for s in segs if _element(s) >= 0 and task.helpful[_element(s)]]  # noqa: E731
-    assert helpful(still) == []                                          # small overshoots never touch
+    assert helpful(still) == []  # small overshoots never touch
     hits = helpful(drift)
     assert len(hits) >= int(task.helpful.sum()) and all(s.truth == -1 for s in hits)
-    assert all(0.1 < s.duration < 3.0 for s in hits)                     # felt, then corrected
+    assert all(0.1 < s.duration < 3.0 for s in hits)  # felt, then corrected
 
 
 def test_a_probing_touch_comes_before_the_intentional_push():
     for probe, first_short in ((0.0, False), (1.0, True)):
         _, segs, task = _target(**dict(OFF, probe_prob=probe))
         for k in np.flatnonzero(~task.helpful):
-            at_k = [s for s in segs if _element(s) == k and s.duration > 0.06]    # not the tremor's flickers
-            assert at_k and at_k[-1].truth == 1 and max(s.duration for s in at_k) >= 3.0   # push + 3 s hold
+            at_k = [s for s in segs if _element(s) == k and s.duration > 0.06]  # not the tremor's flickers
+            assert at_k and at_k[-1].truth == 1 and max(s.duration for s in at_k) >= 3.0  # push + 3 s hold
             assert (at_k[0].duration < 1.0) == first_short, (probe, [s.duration for s in at_k])
-            assert all(s.truth == 1 for s in at_k)                   # the subject is after the target throughout
+            assert all(s.truth == 1 for s in at_k)  # the subject is after the target throughout
 
 
 def test_an_aborted_push_changes_intent_inside_its_segment_then_retries():
     a, segs, task = _target(**dict(OFF, abort_prob=1.0))
     for k in np.flatnonzero(~task.helpful):
         at_k = [s for s in segs if _element(s) == k]
-        changed = [s for s in at_k if (s.intent == 1).any() and (s.intent == -1).any()
-                   and np.flatnonzero(s.intent == 1)[0] < np.flatnonzero(s.intent == -1)[0]]
-        assert changed, k                                            # pushing (+1), then giving up (−1)
+        changed = [
+            s
+            for s in at_k
+            if (s.intent == 1).any()
+            and (s.intent == -1).any()
+            and np.flatnonzero(s.intent == 1)[0] < np.flatnonzero(s.intent == -1)[0]
+        ]
+        assert changed, k  # pushing (+1), then giving up (−1)
         after = [s for s in at_k if s.start > changed[0].start]
         assert any(s.truth == 1 and s.duration >= 3.0 for s in after)  # the retry reaches and holds the target
 
@@ -87,7 +93,8 @@ def test_pauses_and_slow_build_up_delay_the_push():
     def t_peak(**kw):
         _, segs, task = _target(**dict(OFF, **kw))
         return np.mean([int(np.argmax(s.penetration)) for s in segs if s.truth == 1 and s.duration >= 3.0])
-    assert t_peak(push_build=2.0, pause_prob=1.0, pause_time=0.8) > t_peak() + 300   # ≥ 0.3 s later on average
+
+    assert t_peak(push_build=2.0, pause_prob=1.0, pause_time=0.8) > t_peak() + 300  # ≥ 0.3 s later on average
 
 
 def _path(**kw):
@@ -98,17 +105,18 @@ def _path(**kw):
 
 def _near_obstacle(a, task) -> np.ndarray:
     tip = a[:, [COL["x"], COL["y"]]]
-    return np.min(np.hypot(tip[:, None, 0] - task.obstacles[None, :, 0], tip[:, None, 1] - task.obstacles[None, :, 1]),
-                  axis=1)
+    return np.min(
+        np.hypot(tip[:, None, 0] - task.obstacles[None, :, 0], tip[:, None, 1] - task.obstacles[None, :, 1]), axis=1
+    )
 
 
 def test_corner_cutting_slides_along_the_tube_wall():
-    still = dict(drift_sigma=1e-6)                                  # no wander: only the bends matter
+    still = dict(drift_sigma=1e-6)  # no wander: only the bends matter
     _, plain, _ = _path(corner_preview=0.0, **still)
-    _, cut, _ = _path(corner_preview=2.0, **still)                 # a fast, anticipating subject
+    _, cut, _ = _path(corner_preview=2.0, **still)  # a fast, anticipating subject
     un = lambda segs: [s.duration for s in segs if s.truth == -1]  # noqa: E731
-    assert sum(un(plain)) < 0.3                                     # on the path, the tube is never touched
-    assert sum(un(cut)) > 1.0 and max(un(cut)) >= 0.5               # cutting the bends: long slides
+    assert sum(un(plain)) < 0.3  # on the path, the tube is never touched
+    assert sum(un(cut)) > 1.0 and max(un(cut)) >= 0.5  # cutting the bends: long slides
 
 
 def test_overshoot_after_a_detour_exits_the_far_side_unintentionally():
@@ -119,15 +127,29 @@ def test_overshoot_after_a_detour_exits_the_far_side_unintentionally():
         zone = (d > task.obstacle_radius + 4e-3) & (d < (2 * p + 1) * task.obstacle_radius)
         hit = zone & (a[:, COL["penetration"]] > 0)
         return int(hit.sum()), a[hit, COL["intent"]]
+
     n0, _ = after_detour(detour_overshoot=0.0)
     n1, intent = after_detour(detour_overshoot=0.6)
     assert n1 > n0 + 300 and (intent == -1).mean() > 0.9
 
 
 def test_intent_agrees_with_the_geometry_with_every_mechanism_on():
-    on = dict(event_spread=0.5, lean_prob=1.0, lean_time=1.0, momentum=0.7, overshoot=5e-3, hold_drift_prob=0.5,
-              hold_drift_speed=1.5e-3, probe_prob=0.5, pause_prob=0.5, pause_time=0.5, abort_prob=0.5,
-              push_build=1.5, corner_preview=2.5, detour_overshoot=0.3)
+    on = dict(
+        event_spread=0.5,
+        lean_prob=1.0,
+        lean_time=1.0,
+        momentum=0.7,
+        overshoot=5e-3,
+        hold_drift_prob=0.5,
+        hold_drift_speed=1.5e-3,
+        probe_prob=0.5,
+        pause_prob=0.5,
+        pause_time=0.5,
+        abort_prob=0.5,
+        push_build=1.5,
+        corner_preview=2.5,
+        detour_overshoot=0.3,
+    )
     a, _, task = _target(**on)
     el = a[:, COL["element"]].astype(int)
     intent = a[:, COL["intent"]]
@@ -146,7 +168,7 @@ def test_presets_are_seeded_distinct_and_easy_is_the_first_model():
         population("surgeon")
     # the earlier fields of every subject are the same under every preset; the mechanisms differ
     e, n, x = (draw_subjects(3, 9, p)[2] for p in (EASY, NOVICE, EXPERT))
-    assert e.speed == n.speed and e.correction_tau != n.correction_tau   # same stream, other distributions
+    assert e.speed == n.speed and e.correction_tau != n.correction_tau  # same stream, other distributions
     assert e.lean_prob == 0.0 < x.lean_prob + n.lean_prob and e.reflex_time == 0.2 and e.event_spread == 0.0
     spec = DEFAULT_PROTOCOL[12]
     runs = {p: simulate_trial(draw_subjects(1, 4, PRESETS[p])[0], spec, 4, 12)[0] for p in ("novice", "expert")}

@@ -3,6 +3,7 @@
 Revision ID: 0002_i14
 Revises: 0002_i13
 """
+
 from collections.abc import Sequence
 
 import sqlalchemy as sa
