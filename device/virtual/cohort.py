@@ -83,6 +83,9 @@ def simulate_trial(
     device = SimulatedOmni()
     recorder = Recorder()
     z = ws.z_plane
+    constraint: GuidanceConstraint | RegionalConstraint
+    flow: _flows.PathFlow | _flows.TargetFlow
+    hand: PathSubject | TargetSubject
     if isinstance(task, PathTask):
         constraint = GuidanceConstraint(task.path, task.tube_radius, task.K, task.D)
         hand = PathSubject(task, subject, rng, subject.path_push_force, events)
@@ -133,7 +136,7 @@ def simulate_trial(
         "cpu_time": cpu,
         "engine": "compiled" if compiled else "python",
     }
-    if isinstance(task, PathTask):
+    if isinstance(hand, PathSubject):
         meta["forward"] = hand.forward
     if not flow.done and max_trial_s is not None and max_t == max_trial_s:
         meta["end_reason"] = f"max trial length ({max_trial_s:g} s)"

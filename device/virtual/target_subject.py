@@ -37,6 +37,7 @@ Human mechanisms (SubjectParams' last fields; off in the `easy` preset; per-even
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -131,7 +132,7 @@ class TargetSubject(CorrectingHand):
         )
         self._moves: list[tuple[float, float, float, float, float, float]] = []  # t0, dur, x0, y0, x1, y1
         self._pos = (float(start_xy[0]), float(start_xy[1]))
-        self._key = None
+        self._key: Any = None
         self._count = 0
         self._waiting_contact = False
         self._holding = False
@@ -140,7 +141,7 @@ class TargetSubject(CorrectingHand):
         self._settled = False
         self._j0 = (0.0, 0.0)
         self._slip_at = math.inf
-        self._last = None
+        self._last: Any = None
         self._i = 0
         self._timers()
 

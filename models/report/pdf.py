@@ -71,7 +71,8 @@ class _Pages:
     """Flows titled tables down A4 pages."""
 
     def __init__(self, title: str):
-        self.title, self.pages = title, []
+        self.title = title
+        self.pages: list = []
         self.w, self.h = A4_LANDSCAPE[0] * PT, A4_LANDSCAPE[1] * PT
         self._new(first=True)
 

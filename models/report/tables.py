@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 from dataclasses import dataclass
+from typing import Any
 
 from models import thesis
 from models.report.study import Study, TaskStudy
@@ -143,7 +144,7 @@ def app_atp_table(task: TaskStudy) -> Table:
 
 def dataset_table(task: TaskStudy) -> Table:
     sizes = task.dataset.get("sizes", {})
-    rows = []
+    rows: list[list[Any]] = []
     for part in ("train", "validation"):
         s = sizes.get(part, {})
         n_i, n_u = int(s.get("intentional", 0)), int(s.get("unintentional", 0))
@@ -189,7 +190,10 @@ def labeller_table(task: TaskStudy) -> Table:
         else [["n", 0]]
     )
     if not a or not a.get("n"):
-        rows = [["segments with ground truth", 0], ["agreement", "no ground truth (no virtual subjects)"]]
+        rows: list[list[Any]] = [
+            ["segments with ground truth", 0],
+            ["agreement", "no ground truth (no virtual subjects)"],
+        ]
     else:
         cm = a["confusion"]
         rows = [
@@ -313,8 +317,8 @@ def headline_table(study: Study) -> Table:
         for i, level in enumerate(thesis.SP_LEVELS):
             row = [task.task_kind, _pct(level)]
             for n in names:
-                e = by_name.get(n)
-                r = e.tmin[i] if e is not None and i < len(e.tmin) else None
+                found = by_name.get(n)
+                r = found.tmin[i] if found is not None and i < len(found.tmin) else None
                 row.append(f"{r.label()} ({r.penetration * MM:.2f})" if r else "—")
                 if r:
                     data.append(_tmin_csv(task.task_kind, level, n, "this run", r))
