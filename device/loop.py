@@ -94,35 +94,125 @@ class LoopState:
         self.done = False
 
     def as_dict(self) -> dict:
+        """Return the sample as a plain dict.
+
+        Returns
+        -------
+        dict
+            One entry per slot (t, t_cpu in s; positions in m; velocities in m/s; forces in N; ...).
+        """
         return {k: getattr(self, k) for k in self.__slots__}
 
 
 class HandInput(Protocol):
+    """A source of the hand position (a virtual subject, a fixed hand, a recorded path)."""
+
     def hand(self, t: float, state: LoopState) -> tuple[float, float, int]:
-        """(hx, hy, intent) in m; intent +1 intentional / −1 unintentional / 0 unknown."""
+        """Return the hand position and the intent label at simulated time `t`.
+
+        Parameters
+        ----------
+        t : float
+            Simulated time (s).
+        state : LoopState
+            The latest sample.
+
+        Returns
+        -------
+        tuple of (float, float, int)
+            (hx, hy, intent): hand position (m); intent +1 intentional / −1 unintentional / 0 unknown.
+        """
 
 
 class TaskFlow(Protocol):
+    """The task's phase machine as the servo loop sees it (device/tasks.py).
+
+    Attributes
+    ----------
+    phase : int
+        Current task phase.
+    element : int
+        Index of the active constraint element (−1: none).
+    enforce : bool
+        Whether the constraint force is applied in this phase.
+    done : bool
+        True once the task has finished.
+    """
+
     phase: int
     element: int
     enforce: bool
     done: bool
 
-    def update(self, t: float, x: float, y: float) -> None: ...
+    def update(self, t: float, x: float, y: float) -> None:
+        """Advance the phase machine with the tip position.
+
+        Parameters
+        ----------
+        t : float
+            Simulated time (s).
+        x, y : float
+            Tip position (m).
+        """
+        ...
 
 
 class FixedHand:
-    """A hand held at one point (tests, benches)."""
+    """A hand held at one point (tests, benches).
+
+    Parameters
+    ----------
+    x, y : float
+        Hand position (m).
+    intent : int, optional
+        Intent label: +1 intentional, −1 unintentional, 0 unknown (default).
+    """
 
     def __init__(self, x: float, y: float, intent: int = 0):
         self.x, self.y, self.intent = x, y, intent
 
     def hand(self, t: float, state: LoopState) -> tuple[float, float, int]:
+        """Return the fixed hand position.
+
+        Parameters
+        ----------
+        t : float
+            Simulated time (s); unused.
+        state : LoopState
+            The latest sample; unused.
+
+        Returns
+        -------
+        tuple of (float, float, int)
+            (x, y, intent): position (m) and intent label.
+        """
         return self.x, self.y, self.intent
 
 
 class ServoLoop:
-    """One 1 kHz servo step over a HapticDevice, a constraint, a hand input and an optional task flow."""
+    """One 1 kHz servo step over a HapticDevice, a constraint, a hand input and an optional task flow.
+
+    Parameters
+    ----------
+    device : HapticDevice
+        The (real or simulated) device; its optional `sample()` and `set_hand()` are used when present.
+    constraint : Constraint
+        Gives the constraint force (Eq. 2.16–2.19) via `force(x, y, vx, vy)`.
+    recorder : Recorder
+        Receives one row per sample.
+    hand : HandInput
+        Source of the hand position (m) and intent.
+    workspace : Workspace
+        Workspace box (m), plane height z_plane (m) and torque limits tau_max (N·m).
+    flow : TaskFlow, optional
+        Task phase machine; without it the constraint is always enforced.
+    velocity : FOAW, optional
+        Velocity estimator (Eq. 2.13); default `FOAW()`.
+    dt : float, optional
+        Servo period (s); default T_SERVO = 1 ms.
+    boundary_stiffness : float, optional
+        Workspace boundary spring K_B (N/m); default 2000.
+    """
 
     def __init__(
         self,
@@ -164,7 +254,10 @@ class ServoLoop:
         self.t0_cpu: float | None = None
 
     def reset_clock(self) -> None:
-        """Restart simulated time at 0 (the next step is sample 0) and re-seed the velocity filter."""
+        """Restart simulated time at 0 (the next step is sample 0) and re-seed the velocity filter.
+
+        The loop state is replaced by a fresh `LoopState`.
+        """
         self._k = 0
         self.t0_cpu = None
         self._fresh = True
@@ -177,6 +270,12 @@ class ServoLoop:
         return dev.read_joints(), dev.read_tip(), (*Jr[0], *Jr[1], *Jr[2])
 
     def step(self) -> None:
+        """Run one servo step (thesis Fig. 2.4) and record one sample.
+
+        Encoders → FK (tip, J) → FOAW velocity (Eq. 2.13) → hand input → task flow → closest point and
+        constraint force (Eq. 2.16–2.19) → boundary spring → τ = Jᵀ F (Eq. 2.24) → saturation (the whole
+        vector scaled, direction kept) → device dynamics over `dt`. Updates `state` and appends to the recorder.
+        """
         now = time.perf_counter()
         if self.t0_cpu is None:
             self.t0_cpu = now
@@ -284,7 +383,18 @@ class ServoLoop:
 
 
 def request_fifo(priority: int) -> bool:
-    """SCHED_FIFO at `priority` for the calling thread when the OS allows it (root/CAP_SYS_NICE on Linux)."""
+    """Ask for SCHED_FIFO at `priority` for the calling thread when the OS allows it.
+
+    Parameters
+    ----------
+    priority : int
+        Real-time priority (Linux: 1–99; needs root or CAP_SYS_NICE).
+
+    Returns
+    -------
+    bool
+        True when the scheduler was changed, False otherwise (not Linux, not permitted, bad value).
+    """
     if not hasattr(os, "sched_setscheduler"):  # not Linux: no such scheduler call
         return False
     try:
@@ -300,7 +410,29 @@ def run_fast(
     until: Callable[[LoopState], bool] | None = None,
     max_steps: int = 10_000_000,
 ) -> int:
-    """Step without waiting, n_steps times or until `until(state)` (checked after each step); returns steps."""
+    """Step without waiting, `n_steps` times or until `until(state)` (checked after each step).
+
+    Parameters
+    ----------
+    loop : ServoLoop
+        The loop to step.
+    n_steps : int, optional
+        Number of steps; if None, step until `until` or `max_steps`.
+    until : callable, optional
+        `until(state) -> bool`, checked after each step; True stops.
+    max_steps : int, optional
+        Upper bound on steps when `n_steps` is None (default 10 000 000).
+
+    Returns
+    -------
+    int
+        Number of steps run.
+
+    Raises
+    ------
+    ValueError
+        If neither `n_steps` nor `until` is given.
+    """
     if n_steps is None and until is None:
         raise ValueError("n_steps or until: give at least one")
     limit = max_steps if n_steps is None else int(n_steps)
@@ -330,6 +462,19 @@ class RealTimeRunner:
     `lock` is held around each step so other threads can change the hand input/constraint consistently.
     `on_step(runner) -> bool`, if given, runs in the servo thread after every booked sample, with `lock`
     held (it may read `figures_unlocked()`); True stops the loop.
+
+    Parameters
+    ----------
+    loop : ServoLoop
+        The loop to run; its `dt` (s) is the period.
+    lock : threading.Lock, optional
+        Lock held around each step; a new one by default.
+    switch_interval : float or None, optional
+        GIL switch interval (s) while running, default 5e-4; None leaves it unchanged.
+    rt_priority : int or None, optional
+        SCHED_FIFO priority to ask for (default 10); None: do not ask.
+    on_step : callable, optional
+        `on_step(runner) -> bool`, called after each booked sample; True stops the loop.
     """
 
     LAG_BIN = 1e-5
@@ -363,9 +508,14 @@ class RealTimeRunner:
 
     @property
     def running(self) -> bool:
+        """bool: True while the servo thread is alive."""
         return self._thread is not None and self._thread.is_alive()
 
     def start(self) -> None:
+        """Start the servo thread (no-op when already running).
+
+        Lowers the GIL switch interval, warms up the device and constraint kernels, then starts the clock.
+        """
         if self.running:
             return
         if self.switch_interval is not None and sys.getswitchinterval() > self.switch_interval:
@@ -379,7 +529,13 @@ class RealTimeRunner:
         self._thread.start()
 
     def stop(self, timeout: float = 2.0) -> None:
-        """Stop the loop, wait for the thread, restore the interpreter's switch interval."""
+        """Stop the loop, wait for the thread, restore the interpreter's switch interval.
+
+        Parameters
+        ----------
+        timeout : float, optional
+            Longest wait for the thread (s); default 2.
+        """
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout)
@@ -389,7 +545,13 @@ class RealTimeRunner:
             self._saved_switch = None
 
     def join(self, timeout: float | None = None) -> None:
-        """Wait until the loop stops by itself (on_step returned True, or the loop failed)."""
+        """Wait until the loop stops by itself (on_step returned True, or the loop failed).
+
+        Parameters
+        ----------
+        timeout : float or None, optional
+            Longest wait (s); None waits forever.
+        """
         thread = self._thread
         if thread is not None:
             thread.join(timeout)
@@ -436,12 +598,26 @@ class RealTimeRunner:
             self.error = exc
 
     def figures(self) -> dict:
-        """Real-time block since start: m, q (t_real = m t_sim + q), dt_real = m·dt, lag p99/max (s), misses."""
+        """Return the real-time block since start (Eq. 2.25–2.29), taking `lock`.
+
+        Returns
+        -------
+        dict
+            samples, misses; m (dimensionless) and q (s) of t_real = m·t_sim + q; dt_real = m·dt (s);
+            lag_p99, lag_max, lag_max_t (s); rt_scheduled; error (repr or None). m, q, dt_real and the
+            lags are None before two samples.
+        """
         with self.lock:
             return self.figures_unlocked()
 
     def figures_unlocked(self) -> dict:
-        """figures() for code already holding `lock` (e.g. an on_step hook in the servo thread)."""
+        """Return `figures()` for code already holding `lock` (e.g. an on_step hook in the servo thread).
+
+        Returns
+        -------
+        dict
+            As `figures()`.
+        """
         n, m = self.n, self.fit.m
         out = {
             "samples": n,

@@ -44,7 +44,18 @@ class IKError(ValueError):
 
 
 def load_model() -> pin.Model:
-    """Pinocchio model of device/omni.urdf with armature set and gravity off."""
+    """Load the Pinocchio model of device/omni.urdf with armature set and gravity off.
+
+    Returns
+    -------
+    pinocchio.Model
+        The 3-joint arm (waist, shoulder, elbow); armature (kg·m²) from <aclab_armature>, gravity 0 m/s².
+
+    Raises
+    ------
+    ValueError
+        If the URDF has no <aclab_armature> element.
+    """
     model = pin.buildModelFromUrdf(str(URDF_PATH))
     arm = ET.parse(URDF_PATH).getroot().find("aclab_armature")
     if arm is None:
@@ -64,7 +75,17 @@ def _stop(q: float, v: float, lo: float, hi: float) -> tuple[float, float]:
 
 
 class SimulatedOmni:
-    """Simulated Omni: encoders, FK/Jacobian, torque input, hand spring-damper, aba + semi-implicit Euler."""
+    """Simulated Omni: encoders, FK/Jacobian, torque input, hand spring-damper, aba + semi-implicit Euler.
+
+    Parameters
+    ----------
+    q0 : tuple of float, optional
+        Initial joint angles (rad); default the calibration pose CALIBRATION_Q.
+    hand : HandCoupling, optional
+        Hand spring-damper (K in N/m, D in N·s/m); default `HandCoupling()`.
+    encoder_resolution : float, optional
+        Encoder step (rad per count); default 4.1e-4.
+    """
 
     def __init__(
         self,
@@ -90,6 +111,15 @@ class SimulatedOmni:
 
     # ---- state -------------------------------------------------------------------------------------------
     def reset(self, q: tuple[float, float, float] = CALIBRATION_Q, v=(0.0, 0.0, 0.0)) -> None:
+        """Set the joint state, zero torque and time, release the hand.
+
+        Parameters
+        ----------
+        q : tuple of float, optional
+            Joint angles (rad); default CALIBRATION_Q.
+        v : tuple of float, optional
+            Joint velocities (rad/s); default zero.
+        """
         self.q = [float(q[0]), float(q[1]), float(q[2])]
         self.v = [float(v[0]), float(v[1]), float(v[2])]
         self.tau = (0.0, 0.0, 0.0)
@@ -99,11 +129,28 @@ class SimulatedOmni:
         self._state_no = 0
 
     def place_tip(self, x: float, y: float, z: float) -> None:
-        """Put the tip at (x, y, z) at rest (start of a trial)."""
+        """Put the tip at (x, y, z) at rest (start of a trial).
+
+        Parameters
+        ----------
+        x, y, z : float
+            Tip position in the device frame (m).
+
+        Raises
+        ------
+        IKError
+            If the position is not reachable within the joint limits.
+        """
         self.reset(self.ik(x, y, z))
 
     def set_hand(self, hx: float, hy: float, hz: float) -> None:
-        """Hand position (m) for the following advance() calls; NaN/inf releases the hand (no hand force)."""
+        """Set the hand position for the following advance() calls.
+
+        Parameters
+        ----------
+        hx, hy, hz : float
+            Hand position (m); NaN/inf releases the hand (no hand force).
+        """
         if math.isfinite(hx) and math.isfinite(hy) and math.isfinite(hz):
             self.hand_pos = (hx, hy, hz)
         else:
@@ -125,30 +172,46 @@ class SimulatedOmni:
         self._stamp = self._state_no
 
     def sample(self) -> tuple[tuple[float, float, float], tuple[float, float, float], list[float]]:
-        """(read joints, read tip, Jacobian as 9 floats row-major) in one call: the loop's fast path."""
+        """Return the read joints, read tip and Jacobian in one call: the loop's fast path.
+
+        Returns
+        -------
+        tuple
+            (q_read in rad, tip in m, J as 9 floats row-major in m/rad).
+        """
         if self._stamp != self._state_no:
             self._kinematics()
         return self._q_read, self._tip, self._J
 
     def read_joints(self) -> tuple[float, float, float]:
+        """Return the encoder-quantised joint angles (rad)."""
         self._kinematics()
         return self._q_read
 
     def read_tip(self) -> tuple[float, float, float]:
+        """Return the tip position (m) at the read joint angles."""
         self._kinematics()
         return self._tip
 
     def jacobian(self) -> tuple[tuple[float, ...], ...]:
+        """Return the 3×3 translational Jacobian (m/rad) at the read joints, as three rows."""
         self._kinematics()
         J = self._J
         return (J[0:3], J[3:6], J[6:9])
 
     def jacobian_flat(self) -> tuple[float, ...]:
-        """The same Jacobian as 9 floats, row-major (no tuple-of-tuples on the 1 kHz path)."""
+        """Return the Jacobian as 9 floats, row-major (m/rad; no tuple-of-tuples on the 1 kHz path)."""
         self._kinematics()
         return self._J
 
     def command_torques(self, tau) -> None:
+        """Set the motor torques for the next advance().
+
+        Parameters
+        ----------
+        tau : sequence of float
+            Joint torques (N·m); any NaN/inf commands zero torque.
+        """
         t0, t1, t2 = float(tau[0]), float(tau[1]), float(tau[2])
         if math.isfinite(t0) and math.isfinite(t1) and math.isfinite(t2):
             self.tau = (t0, t1, t2)
@@ -156,6 +219,13 @@ class SimulatedOmni:
             self.tau = (0.0, 0.0, 0.0)
 
     def command_force(self, f) -> None:
+        """Command a tip force through τ = Jᵀ F (Eq. 2.24), unsaturated.
+
+        Parameters
+        ----------
+        f : sequence of float
+            Tip force (fx, fy, fz) (N).
+        """
         J = self.jacobian_flat()
         fx, fy, fz = f
         self.command_torques(
@@ -163,7 +233,15 @@ class SimulatedOmni:
         )
 
     def true_tip_and_velocity(self) -> tuple[float, float, float, float, float, float]:
-        """Unquantised tip position (first order from the read pose) and tip velocity J q̇ (m, m/s)."""
+        """Return the unquantised tip position and the tip velocity J q̇.
+
+        The position is taken to first order from the read pose.
+
+        Returns
+        -------
+        tuple of float
+            (x, y, z) in m, then (vx, vy, vz) in m/s.
+        """
         if self._stamp != self._state_no:
             self._kinematics()
         J, qr, q, v = self._J, self._q_read, self.q, self.v
@@ -179,6 +257,13 @@ class SimulatedOmni:
         )
 
     def advance(self, dt: float) -> None:
+        """Integrate M(q) q̈ = τ + Jᵀ F_hand − b q̇ over one step (aba, semi-implicit Euler, hard stops).
+
+        Parameters
+        ----------
+        dt : float
+            Time step (s).
+        """
         if self._stamp != self._state_no:
             self._kinematics()
         J = self._J
@@ -219,7 +304,18 @@ class SimulatedOmni:
 
     # ---- kinematics helpers ------------------------------------------------------------------------------------
     def fk(self, q) -> tuple[float, float, float]:
-        """Tip position (m) of joint angles q (no quantisation), via pinocchio."""
+        """Return the tip position of joint angles q (no quantisation), via pinocchio.
+
+        Parameters
+        ----------
+        q : sequence of float
+            Joint angles (rad).
+
+        Returns
+        -------
+        tuple of float
+            Tip position (x, y, z) (m).
+        """
         qa = np.asarray(q, dtype=float)
         pin.framesForwardKinematics(self.model, self.data, qa)
         self._stamp = -1
@@ -227,13 +323,40 @@ class SimulatedOmni:
         return float(x), float(y), float(z)
 
     def jacobian_at(self, q) -> np.ndarray:
-        """3×3 translational Jacobian (LOCAL_WORLD_ALIGNED) at q, via pinocchio."""
+        """Return the 3×3 translational Jacobian (LOCAL_WORLD_ALIGNED) at q, via pinocchio.
+
+        Parameters
+        ----------
+        q : sequence of float
+            Joint angles (rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (3, 3), m/rad.
+        """
         J = pin.computeFrameJacobian(self.model, self.data, np.asarray(q, dtype=float), self.fid, _LWA)
         self._stamp = -1
         return np.array(J[:3])
 
     def ik(self, x: float, y: float, z: float) -> tuple[float, float, float]:
-        """Closed-form inverse kinematics (yaw + planar 2-link arm); raises IKError outside the limits."""
+        """Closed-form inverse kinematics (yaw + planar 2-link arm).
+
+        Parameters
+        ----------
+        x, y, z : float
+            Tip position in the device frame (m).
+
+        Returns
+        -------
+        tuple of float
+            Joint angles (waist, shoulder, elbow) (rad).
+
+        Raises
+        ------
+        IKError
+            If the position is out of reach or needs a joint outside its limits.
+        """
         wx, wy, wz = self._waist
         xb, yb, zb = x - wx, y - wy - self._shoulder_h, z - wz
         q0 = math.atan2(xb, zb)
