@@ -184,7 +184,20 @@ def _build_boxes(points: np.ndarray, nseg: int) -> tuple[np.ndarray, int]:
 
 
 class Polyline:
-    """Dense path through `points` (M, 2) in m; segment i joins points[i] and points[i+1]."""
+    """Dense path through `points`; segment i joins points[i] and points[i+1].
+
+    Builds the bounding-volume hierarchy and clearance table used by `closest` (Eq. 2.14–2.15, exact).
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        Shape (M, 2), M ≥ 2, finite coordinates (m).
+
+    Raises
+    ------
+    ValueError
+        If `points` is not an (M, 2) array with M ≥ 2 or has non-finite values.
+    """
 
     def __init__(self, points: np.ndarray):
         p = np.ascontiguousarray(points, dtype=float)
@@ -217,11 +230,43 @@ class Polyline:
         self._geo[self._hint] = -1
 
     def closest(self, x: float, y: float) -> tuple[float, float, int, float]:
-        """Exact closest point on the polyline: (qx, qy, segment_index, distance); NaN input → NaNs, −1."""
+        """Return the exact closest point on the polyline (Eq. 2.14–2.15, on the segments, not the samples).
+
+        Parameters
+        ----------
+        x, y : float
+            Query point (m).
+
+        Returns
+        -------
+        tuple of (float, float, int, float)
+            (qx, qy, segment_index, distance): closest point (m), its segment, distance (m).
+            NaN/inf input gives (NaN, NaN, −1, NaN).
+        """
         return _closest_kernel(x, y, self._geo)
 
     def closest_many(self, xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Vectorised `closest` for finite point arrays: (q (N, 2), segment (N,), distance (N,))."""
+        """Vectorised `closest` for finite point arrays.
+
+        Parameters
+        ----------
+        xs, ys : numpy.ndarray
+            Query coordinates (m), same length N, finite.
+
+        Returns
+        -------
+        q : numpy.ndarray
+            Shape (N, 2), closest points (m).
+        segment : numpy.ndarray
+            Shape (N,), int64 segment indices.
+        distance : numpy.ndarray
+            Shape (N,), distances (m).
+
+        Raises
+        ------
+        ValueError
+            If the arrays differ in length or hold non-finite values.
+        """
         xs = np.ascontiguousarray(xs, dtype=float).ravel()
         ys = np.ascontiguousarray(ys, dtype=float).ravel()
         if xs.shape != ys.shape or not (np.all(np.isfinite(xs)) and np.all(np.isfinite(ys))):
@@ -231,19 +276,43 @@ class Polyline:
         return q, s, d
 
     def closest_bruteforce(self, x: float, y: float) -> tuple[float, float, int, float]:
-        """The thesis's method: nearest stored sample over all M points (numpy); (px, py, sample index, d)."""
+        """Return the nearest stored sample over all M points: the thesis's method (Eq. 2.14), O(M) in numpy.
+
+        Parameters
+        ----------
+        x, y : float
+            Query point (m).
+
+        Returns
+        -------
+        tuple of (float, float, int, float)
+            (px, py, sample_index, distance): nearest sample (m), its index, distance (m).
+        """
         d2 = (self.points[:, 0] - x) ** 2 + (self.points[:, 1] - y) ** 2
         i = int(np.argmin(d2))
         return float(self.points[i, 0]), float(self.points[i, 1]), i, math.sqrt(float(d2[i]))
 
     @property
     def length(self) -> float:
-        """Arc length (m)."""
+        """float: Arc length of the polyline (m)."""
         return float(np.sum(np.hypot(self._geo[: self.n_segments, 2], self._geo[: self.n_segments, 3])))
 
 
 class Wall:
-    """Straight wall line through (px, py); the forbidden half-plane lies on the side of the normal."""
+    """Straight wall line through (px, py); the forbidden half-plane lies on the side of the normal.
+
+    Parameters
+    ----------
+    px, py : float
+        A point on the wall line (m).
+    nx, ny : float
+        Normal pointing into the forbidden region (any non-zero length; stored normalised).
+
+    Raises
+    ------
+    ValueError
+        If a value is not finite or the normal is zero.
+    """
 
     def __init__(self, px: float, py: float, nx: float, ny: float):
         vals = {"px": px, "py": py, "nx": nx, "ny": ny}
@@ -257,11 +326,33 @@ class Wall:
         self.nx, self.ny = float(nx) / norm, float(ny) / norm  # unit normal INTO the forbidden region
 
     def depth(self, x: float, y: float) -> float:
-        """Signed distance along the normal: > 0 inside the forbidden region (m)."""
+        """Return the signed distance along the normal (penetration depth, Eq. 2.19).
+
+        Parameters
+        ----------
+        x, y : float
+            Point (m).
+
+        Returns
+        -------
+        float
+            Signed distance (m); > 0 inside the forbidden region.
+        """
         return (x - self.px) * self.nx + (y - self.py) * self.ny
 
     def project(self, x: float, y: float) -> tuple[float, float]:
-        """Orthogonal projection onto the wall line."""
+        """Return the orthogonal projection onto the wall line (x_eq of Eq. 2.19).
+
+        Parameters
+        ----------
+        x, y : float
+            Point (m).
+
+        Returns
+        -------
+        tuple of float
+            Projected point (m).
+        """
         d = (x - self.px) * self.nx + (y - self.py) * self.ny
         return x - d * self.nx, y - d * self.ny
 

@@ -17,13 +17,27 @@ __all__ = ["CHANNELS", "CHANNEL_NAMES", "N_CHANNELS", "COL", "Recorder"]
 
 
 class Recorder:
-    """Chunked in-memory sample buffer; `sink(chunk)` gets each full (chunk_samples, N_CHANNELS) array."""
+    """Chunked in-memory sample buffer; `sink(chunk)` gets each full (chunk_samples, N_CHANNELS) array.
+
+    Parameters
+    ----------
+    sink : callable, optional
+        `sink(chunk)` receives each full chunk, a float64 array of shape (chunk_samples, N_CHANNELS).
+    chunk_samples : int, optional
+        Rows per chunk (≥ 1); default CHUNK_SAMPLES.
+    keep : bool, optional
+        True (default) keeps every chunk in memory. False: chunks go to the sink only (bounded memory for
+        endless runs such as the live demo); to_array() then returns just the unflushed tail.
+
+    Raises
+    ------
+    ValueError
+        If `chunk_samples` < 1.
+    """
 
     def __init__(
         self, sink: Callable[[np.ndarray], None] | None = None, chunk_samples: int = CHUNK_SAMPLES, keep: bool = True
     ):
-        """keep=False: chunks go to the sink only (bounded memory for endless runs such as the live demo);
-        to_array() then returns just the unflushed tail."""
         if int(chunk_samples) < 1:
             raise ValueError("chunk_samples: must be >= 1")
         self.sink = sink
@@ -36,7 +50,13 @@ class Recorder:
         self.n_samples = 0
 
     def append(self, row: tuple[float, ...]) -> None:
-        """One sample; len(row) == N_CHANNELS."""
+        """Record one sample.
+
+        Parameters
+        ----------
+        row : tuple of float
+            One value per channel, len(row) == N_CHANNELS, in the units of device/contract.py.
+        """
         self._buf[self._n] = row
         self._n += 1
         self.n_samples += 1
@@ -58,14 +78,26 @@ class Recorder:
             self._emit()
 
     def to_array(self) -> np.ndarray:
-        """(N, N_CHANNELS): everything recorded so far, including the unflushed partial chunk."""
+        """Return everything recorded so far, including the unflushed partial chunk.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N, N_CHANNELS), float64 (only the unflushed tail when keep=False).
+        """
         parts = self._chunks + ([self._buf[: self._n].copy()] if self._n else [])
         if not parts:
             return np.empty((0, N_CHANNELS))
         return np.concatenate(parts)
 
     def last(self) -> np.ndarray | None:
-        """The most recent row (a view), or None before the first sample."""
+        """Return the most recent row.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            Shape (N_CHANNELS,), a view; None before the first sample.
+        """
         if self._n:
             return self._buf[self._n - 1]
         return self._last
