@@ -25,7 +25,15 @@ HAND_DAMPING = 5.0  # N·s/m (ASSUMED)
 
 @dataclass
 class HandCoupling:
-    """K_h (N/m) and D_h (N·s/m); SimulatedOmni.advance applies F_h = K_h (h − p) − D_h ṗ per sample."""
+    """Hand–stylus spring-damper; SimulatedOmni.advance applies F_h = K_h (h − p) − D_h ṗ per sample.
+
+    Parameters
+    ----------
+    K : float, optional
+        Hand stiffness K_h (N/m); default 400.
+    D : float, optional
+        Hand damping D_h to ground (N·s/m); default 5.
+    """
 
     K: float = HAND_STIFFNESS
     D: float = HAND_DAMPING

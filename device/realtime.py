@@ -18,7 +18,27 @@ from device.contract import T as SAMPLE_T
 
 
 def fit_realtime(t_sim: np.ndarray, t_real: np.ndarray) -> tuple[float, float]:
-    """(m, q) of t_real = m·t_sim + q by least squares (Eq. 2.28)."""
+    """Fit t_real = m·t_sim + q by least squares (Eq. 2.27–2.28).
+
+    Parameters
+    ----------
+    t_sim : numpy.ndarray
+        Simulated clock per sample (s); at least two distinct values, finite.
+    t_real : numpy.ndarray
+        CPU clock per sample (s), same length, finite.
+
+    Returns
+    -------
+    m : float
+        Slope (dimensionless; 1 = real time, > 1 slower).
+    q : float
+        Offset (s).
+
+    Raises
+    ------
+    ValueError
+        On different lengths, fewer than two samples, non-finite values or a constant `t_sim`.
+    """
     x = np.asarray(t_sim, dtype=float).ravel()
     y = np.asarray(t_real, dtype=float).ravel()
     if x.shape != y.shape:
@@ -36,7 +56,18 @@ def fit_realtime(t_sim: np.ndarray, t_real: np.ndarray) -> tuple[float, float]:
 
 
 class RealTimeFit:
-    """Incremental Eq. 2.28 fit: add(t_sim, t_real) per sample; m, q, dt_real = m·T (NaN until 2 samples)."""
+    """Incremental Eq. 2.28 fit: add(t_sim, t_real) per sample; m, q, dt_real = m·T (NaN until 2 samples).
+
+    Parameters
+    ----------
+    T : float, optional
+        Simulated sampling period ΔT_sim (s), finite and > 0; default the servo period.
+
+    Raises
+    ------
+    ValueError
+        If `T` is not finite and positive.
+    """
 
     def __init__(self, T: float = SAMPLE_T):
         if not (math.isfinite(T) and T > 0.0):
@@ -45,12 +76,22 @@ class RealTimeFit:
         self.reset()
 
     def reset(self) -> None:
+        """Forget all samples."""
         self.n = 0
         self._x0 = self._y0 = 0.0  # first sample (offsets keep the moments small)
         self._mx = self._my = 0.0  # running means of the offset clocks
         self._cxx = self._cxy = 0.0  # co-moments Σ(x − x̄)², Σ(x − x̄)(y − ȳ)
 
     def add(self, t_sim: float, t_real: float) -> None:
+        """Add one sample (Welford-style update of means and co-moments).
+
+        Parameters
+        ----------
+        t_sim : float
+            Simulated time (s).
+        t_real : float
+            CPU time (s).
+        """
         if self.n == 0:
             self._x0, self._y0 = t_sim, t_real
         x, y = t_sim - self._x0, t_real - self._y0
@@ -63,14 +104,16 @@ class RealTimeFit:
 
     @property
     def m(self) -> float:
+        """float: Slope m of t_real = m·t_sim + q (dimensionless); NaN before two distinct samples."""
         return self._cxy / self._cxx if self._cxx > 0.0 else math.nan
 
     @property
     def q(self) -> float:
+        """float: Offset q of t_real = m·t_sim + q (s); NaN before two distinct samples."""
         m = self.m
         return self._y0 + self._my - m * self._mx - m * self._x0
 
     @property
     def dt_real(self) -> float:
-        """Real sampling interval ΔT_real = m·ΔT_sim (Eq. 2.29), s."""
+        """float: Real sampling interval ΔT_real = m·ΔT_sim (Eq. 2.29), s."""
         return self.m * self.T

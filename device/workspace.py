@@ -13,7 +13,15 @@ MOTOR_TORQUE_LIMIT = 0.44
 
 
 class WorkspaceError(ValueError):
-    """A workspace setting is invalid; `field` names it, `reason` says why."""
+    """A workspace setting is invalid; `field` names it, `reason` says why.
+
+    Parameters
+    ----------
+    field : str
+        Name of the invalid setting (e.g. "x_max", "tau_max.1").
+    reason : str
+        Why it is invalid.
+    """
 
     def __init__(self, field: str, reason: str):
         super().__init__(f"{field}: {reason}")
@@ -23,6 +31,27 @@ class WorkspaceError(ValueError):
 
 @dataclass(frozen=True)
 class Workspace:
+    """Workspace settings (thesis Fig. 2.6): six position bounds and three maximum joint torques.
+
+    Validated on construction.
+
+    Parameters
+    ----------
+    x_min, x_max : float, optional
+        x bounds (m); default ±0.090.
+    y_min, y_max : float, optional
+        y bounds (m); default −0.070, +0.005.
+    z_min, z_max : float, optional
+        z bounds (m); default ±0.030.
+    tau_max : tuple of float, optional
+        Maximum torque per actuated joint (N·m), each in (0, MOTOR_TORQUE_LIMIT]; default 0.35 each.
+
+    Raises
+    ------
+    WorkspaceError
+        If a setting is invalid (see `validate`).
+    """
+
     x_min: float = -0.090
     x_max: float = 0.090
     y_min: float = -0.070
@@ -36,9 +65,18 @@ class Workspace:
 
     @property
     def z_plane(self) -> float:
+        """float: Height of the task plane, the centre of the z bounds (m)."""
         return 0.5 * (self.z_min + self.z_max)
 
     def validate(self) -> None:
+        """Check the settings.
+
+        Raises
+        ------
+        WorkspaceError
+            If a bound is not a finite number within ±250 mm, a min is not below its max, or `tau_max`
+            does not hold three torques in (0, MOTOR_TORQUE_LIMIT] N·m.
+        """
         for axis in "xyz":
             lo, hi = getattr(self, f"{axis}_min"), getattr(self, f"{axis}_max")
             for name, v in ((f"{axis}_min", lo), (f"{axis}_max", hi)):
@@ -53,18 +91,47 @@ class Workspace:
                 raise WorkspaceError(f"tau_max.{i}", f"must be > 0 and ≤ the motor limit {MOTOR_TORQUE_LIMIT} N·m")
 
     def contains(self, x: float, y: float, z: float | None = None, tol: float = 0.0) -> bool:
+        """Tell whether a point lies inside the box.
+
+        Parameters
+        ----------
+        x, y : float
+            Position (m).
+        z : float, optional
+            Height (m); None checks x and y only.
+        tol : float, optional
+            Margin added to every bound (m); default 0.
+
+        Returns
+        -------
+        bool
+            True inside the (widened) box.
+        """
         ok = self.x_min - tol <= x <= self.x_max + tol and self.y_min - tol <= y <= self.y_max + tol
         if z is not None:
             ok = ok and self.z_min - tol <= z <= self.z_max + tol
         return ok
 
     def to_dict(self) -> dict:
+        """Return the settings as a JSON-friendly dict (tau_max as a list)."""
         d = asdict(self)
         d["tau_max"] = list(self.tau_max)
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> Workspace:
+        """Build a Workspace from a dict as written by `to_dict`.
+
+        Parameters
+        ----------
+        d : dict
+            Field values (m, N·m); missing fields take their defaults.
+
+        Returns
+        -------
+        Workspace
+            The validated workspace.
+        """
         d = dict(d)
         if "tau_max" in d:
             d["tau_max"] = tuple(d["tau_max"])
