@@ -69,6 +69,30 @@ MAX_D = 20.0  # N·s/m
 
 @dataclass
 class PathTaskSpec:
+    """Settings of a path-following task (thesis Fig. 2.7–2.8), SI units.
+
+    Parameters
+    ----------
+    start, end : tuple of float
+        Path end points (x, y, z) (m), inside the workspace.
+    n_middle : int
+        Middle points equally spaced on start→end (0–20).
+    scale : float
+        Scatter of each middle-point coordinate, U(−scale, +scale) (m).
+    n_obstacles : int
+        Circular obstacles centred on the path at s_k = k L / (n_o + 1) (0–20).
+    obstacle_radius : float
+        Obstacle radius R_o (m); larger than `tube_radius`.
+    tube_radius : float
+        Guidance tube radius r (m; Eq. 2.3).
+    K : float
+        Constraint stiffness (N/m).
+    D : float
+        Constraint damping (N·s/m).
+    seed : int
+        Seed of the random draws.
+    """
+
     kind: ClassVar[TaskKind] = TaskKind.PATH
     start: tuple[float, float, float] = (-0.070, -0.035, 0.0)
     end: tuple[float, float, float] = (0.070, -0.035, 0.0)
@@ -84,6 +108,28 @@ class PathTaskSpec:
 
 @dataclass
 class TargetTaskSpec:
+    """Settings of a target-reaching task (thesis Fig. 2.9, Eq. 2.6), SI units.
+
+    Parameters
+    ----------
+    centre : tuple of float
+        Centre (x, y) (m).
+    n_targets : int
+        Targets on the circle at α_k = k·2π/n (1–20).
+    radius : float
+        Circle radius R (m).
+    d_helpful : float
+        Distance of a helpful wall beyond its target (m).
+    d_not_helpful : float
+        Distance of a not-helpful wall before its target (m); smaller than `radius`.
+    K : float
+        Constraint stiffness (N/m).
+    D : float
+        Constraint damping (N·s/m).
+    seed : int
+        Seed of the helpful/not-helpful draw (50 % each).
+    """
+
     kind: ClassVar[TaskKind] = TaskKind.TARGET
     centre: tuple[float, float] = (0.0, -0.0325)
     n_targets: int = 4
@@ -97,6 +143,8 @@ class TargetTaskSpec:
 
 @dataclass
 class PathTask:
+    """A built path-following task: the spec plus its geometry (see the field comments; m, N/m, N·s/m)."""
+
     kind: ClassVar[TaskKind] = TaskKind.PATH
     spec: PathTaskSpec
     control_points: np.ndarray  # (n_middle + 2, 2): start, scattered middle points, end
@@ -115,6 +163,8 @@ class PathTask:
 
 @dataclass
 class TargetTask:
+    """A built target-reaching task: the spec plus targets and walls (see the field comments; m, N/m, N·s/m)."""
+
     kind: ClassVar[TaskKind] = TaskKind.TARGET
     spec: TargetTaskSpec
     centre: np.ndarray  # (2,)
@@ -130,7 +180,20 @@ class TargetTask:
 
 # ---------------------------------------------------------------- path-following
 def path_spline(control_points: np.ndarray) -> tuple[CubicSpline, np.ndarray]:
-    """Interpolating cubic spline through the control points, cumulative chord-length parameter (Fig. 2.8)."""
+    """Interpolating cubic spline through the control points, cumulative chord-length parameter (Fig. 2.8).
+
+    Parameters
+    ----------
+    control_points : numpy.ndarray
+        Shape (P, 2), points (m) in path order.
+
+    Returns
+    -------
+    spline : scipy.interpolate.CubicSpline
+        Not-a-knot spline, chord-length parameter (m) → (x, y) (m).
+    knots : numpy.ndarray
+        Shape (P,), cumulative chord length of the control points (m).
+    """
     chords = np.hypot(*np.diff(control_points, axis=0).T)
     knots = np.concatenate([[0.0], np.cumsum(chords)])
     return CubicSpline(knots, control_points, axis=0), knots
@@ -165,7 +228,25 @@ def _discretise(spline: CubicSpline, knots: np.ndarray, spacing: float):
 
 
 def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE) -> PathTask:
-    """Path-following task from its settings (Fig. 2.7–2.8); raises TaskValidationError(field, reason)."""
+    """Build a path-following task from its settings (Fig. 2.7–2.8).
+
+    Parameters
+    ----------
+    spec : PathTaskSpec
+        The settings.
+    workspace : Workspace, optional
+        The box the path, tube and obstacles must fit in; default DEFAULT_WORKSPACE.
+
+    Returns
+    -------
+    PathTask
+        Control points, dense polyline (≤ PATH_SPACING = 0.1 mm apart), obstacles, length (m).
+
+    Raises
+    ------
+    TaskValidationError
+        With `field` and `reason` for an invalid or unplaceable setting.
+    """
     ws = workspace
     start, end = check_point(spec, "start", 3), check_point(spec, "end", 3)
     for name, p in (("start", start), ("end", end)):
@@ -259,7 +340,25 @@ def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE
 
 # ---------------------------------------------------------------- target-reaching
 def build_target_task(spec: TargetTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE) -> TargetTask:
-    """Target-reaching task (Fig. 2.9, Eq. 2.6); raises TaskValidationError(field, reason)."""
+    """Build a target-reaching task from its settings (Fig. 2.9, Eq. 2.6).
+
+    Parameters
+    ----------
+    spec : TargetTaskSpec
+        The settings.
+    workspace : Workspace, optional
+        The box targets and walls must fit in; default DEFAULT_WORKSPACE.
+
+    Returns
+    -------
+    TargetTask
+        Targets, walls (normals into the forbidden region), helpful flags, drawable wall segments (m).
+
+    Raises
+    ------
+    TaskValidationError
+        With `field` and `reason` for an invalid or unplaceable setting.
+    """
     ws = workspace
     centre = check_point(spec, "centre", 2)
     check_inside(ws, "centre", "the centre", *centre)
@@ -321,13 +420,50 @@ def _clip_interval(ws: Workspace, p: np.ndarray, t: np.ndarray, half: np.ndarray
 
 # ---------------------------------------------------------------- dispatch, dicts
 def spec_kind(spec) -> TaskKind:
-    """The task kind of a spec (its class's `kind`); TypeError for anything that is not a spec."""
+    """Return the task kind of a spec (its class's `kind`).
+
+    Parameters
+    ----------
+    spec : PathTaskSpec or TargetTaskSpec
+        The spec.
+
+    Returns
+    -------
+    TaskKind
+        PATH or TARGET.
+
+    Raises
+    ------
+    TypeError
+        For anything that is not a spec.
+    """
     if isinstance(spec, (PathTaskSpec, TargetTaskSpec)):
         return spec.kind
     raise TypeError(f"not a task spec: {type(spec).__name__}")
 
 
 def build_task(spec, workspace: Workspace = DEFAULT_WORKSPACE):
+    """Build the task of either kind (`build_path_task` or `build_target_task`).
+
+    Parameters
+    ----------
+    spec : PathTaskSpec or TargetTaskSpec
+        The settings.
+    workspace : Workspace, optional
+        Default DEFAULT_WORKSPACE.
+
+    Returns
+    -------
+    PathTask or TargetTask
+        The built task.
+
+    Raises
+    ------
+    TaskValidationError
+        For invalid settings.
+    TypeError
+        For anything that is not a spec.
+    """
     if isinstance(spec, PathTaskSpec):
         return build_path_task(spec, workspace)
     if isinstance(spec, TargetTaskSpec):
@@ -341,7 +477,18 @@ _INTS = {"n_middle", "n_obstacles", "n_targets", "seed"}
 
 
 def spec_to_dict(spec) -> dict:
-    """JSON-ready dict (lists for points), SI units."""
+    """Return a spec as a JSON-ready dict.
+
+    Parameters
+    ----------
+    spec : PathTaskSpec or TargetTaskSpec
+        The spec.
+
+    Returns
+    -------
+    dict
+        Every field, SI units, points as lists.
+    """
     d = asdict(spec)
     for k in _POINTS:
         if k in d:
@@ -350,7 +497,25 @@ def spec_to_dict(spec) -> dict:
 
 
 def spec_from_dict(kind: str, d: dict):
-    """Spec from a JSON dict; every field required, unknown fields refused (TaskValidationError)."""
+    """Build a spec from a JSON dict; every field required, unknown fields refused.
+
+    Parameters
+    ----------
+    kind : str
+        "path" or "target".
+    d : dict
+        Field values, SI units (points as lists of numbers in m).
+
+    Returns
+    -------
+    PathTaskSpec or TargetTaskSpec
+        The spec (not yet validated against a workspace; see `build_task`).
+
+    Raises
+    ------
+    TaskValidationError
+        For an unknown kind, a missing or unknown field, or a value of the wrong type.
+    """
     if kind not in _SPECS:
         raise TaskValidationError("kind", 'must be "path" or "target"')
     if not isinstance(d, dict):
@@ -384,7 +549,23 @@ def spec_from_dict(kind: str, d: dict):
 
 
 def task_geometry_dict(task) -> dict:
-    """Drawable geometry (SI, lists) for the API and the pages (docs/contracts.md)."""
+    """Return the drawable geometry for the API and the pages (docs/contracts.md).
+
+    Parameters
+    ----------
+    task : PathTask or TargetTask
+        A built task.
+
+    Returns
+    -------
+    dict
+        "kind" plus the geometry as lists, SI units (m).
+
+    Raises
+    ------
+    TypeError
+        For anything that is not a task.
+    """
     if isinstance(task, PathTask):
         s = task.spec
         return {
