@@ -24,6 +24,28 @@ METHODS = ("random", "subject")
 
 @dataclass
 class Dataset:
+    """A training/validation split of one task kind's segments, by `Segment.key`; round-trips through JSON.
+
+    Parameters
+    ----------
+    kind : str
+        "path" or "target".
+    method : str
+        "random" (stratified by label) or "subject" (whole subjects on each side).
+    seed : int
+        Seed of the split.
+    train, validation : list of str
+        `Segment.key` of the training / validation segments.
+    train_fraction : float, optional
+        Share of segments (or subjects) in training; default 0.5.
+    name : str, optional
+        Display name.
+    id : int or None, optional
+        Store id once saved.
+    params : dict, optional
+        Extra settings used (e.g. the labeller's).
+    """
+
     kind: str  # "path" | "target"
     method: str  # "random" | "subject"
     seed: int
@@ -35,21 +57,61 @@ class Dataset:
     params: dict = field(default_factory=dict)  # e.g. labeller settings used
 
     def to_dict(self) -> dict:
+        """Return every field as a plain dict."""
         return asdict(self)
 
     def to_json(self) -> str:
+        """Return the dataset as JSON (sorted keys)."""
         return json.dumps(self.to_dict(), sort_keys=True)
 
     @classmethod
     def from_dict(cls, d: dict) -> Dataset:
+        """Build a Dataset from `to_dict` output.
+
+        Parameters
+        ----------
+        d : dict
+            Field values.
+
+        Returns
+        -------
+        Dataset
+        """
         return cls(**d)
 
     @classmethod
     def from_json(cls, text: str) -> Dataset:
+        """Build a Dataset from `to_json` output.
+
+        Parameters
+        ----------
+        text : str
+            JSON text.
+
+        Returns
+        -------
+        Dataset
+        """
         return cls.from_dict(json.loads(text))
 
     def select(self, segments: Sequence[Segment]) -> tuple[list[Segment], list[Segment]]:
-        """(training, validation) segments of this dataset, in the stored order."""
+        """Return the training and validation segments of this dataset, in the stored order.
+
+        Parameters
+        ----------
+        segments : sequence of Segment
+            A pool holding at least every segment the dataset names.
+
+        Returns
+        -------
+        tuple of (list of Segment, list of Segment)
+            (training, validation).
+
+        Raises
+        ------
+        KeyError
+            If a named segment is missing from the pool.
+        """
         by_key = {s.key: s for s in segments}
         missing = [k for k in self.train + self.validation if k not in by_key]
         if missing:
@@ -71,6 +133,28 @@ def _check(segments: Sequence[Segment], kind: str, train_fraction: float) -> lis
 
 
 def split_random(segments: Sequence[Segment], kind: str, seed: int = 0, train_fraction: float = 0.5) -> Dataset:
+    """Split one kind's segments at random, stratified by label when both labels have ≥ 2 segments.
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        Labelled (±1) segments; only those of `kind` are used (at least 2).
+    kind : str
+        "path" or "target".
+    seed : int, optional
+        Seed of the split; default 0.
+    train_fraction : float, optional
+        Share in training, in (0, 1); default 0.5.
+
+    Returns
+    -------
+    Dataset
+
+    Raises
+    ------
+    ValueError
+        For a bad kind or fraction, fewer than 2 segments, unlabelled segments.
+    """
     segs = _check(segments, kind, train_fraction)
     keys = [s.key for s in segs]
     labels = np.array([s.label for s in segs])
@@ -83,6 +167,28 @@ def split_random(segments: Sequence[Segment], kind: str, seed: int = 0, train_fr
 
 
 def split_by_subject(segments: Sequence[Segment], kind: str, seed: int = 0, train_fraction: float = 0.5) -> Dataset:
+    """Split one kind's segments by subject: no subject's segments on both sides (GroupShuffleSplit).
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        Labelled (±1) segments; only those of `kind` are used (at least 2).
+    kind : str
+        "path" or "target".
+    seed : int, optional
+        Seed of the split; default 0.
+    train_fraction : float, optional
+        Share in training, in (0, 1); default 0.5.
+
+    Returns
+    -------
+    Dataset
+
+    Raises
+    ------
+    ValueError
+        For a bad kind or fraction, fewer than 2 segments, unlabelled segments, or fewer than 2 subjects.
+    """
     segs = _check(segments, kind, train_fraction)
     subjects = np.array([s.subject for s in segs])
     if len(set(subjects)) < 2:
@@ -102,6 +208,30 @@ def split_by_subject(segments: Sequence[Segment], kind: str, seed: int = 0, trai
 def make_dataset(
     segments: Sequence[Segment], kind: str, method: str = "random", seed: int = 0, train_fraction: float = 0.5
 ) -> Dataset:
+    """Split one kind's segments by `method` ("random" or "subject").
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        Labelled (±1) segments.
+    kind : str
+        "path" or "target".
+    method : str, optional
+        "random" (default, `split_random`) or "subject" (`split_by_subject`).
+    seed : int, optional
+        Seed of the split; default 0.
+    train_fraction : float, optional
+        Share in training, in (0, 1); default 0.5.
+
+    Returns
+    -------
+    Dataset
+
+    Raises
+    ------
+    ValueError
+        For an unknown method, or as the split functions.
+    """
     if method == "random":
         return split_random(segments, kind, seed, train_fraction)
     if method == "subject":
@@ -110,6 +240,21 @@ def make_dataset(
 
 
 def make_datasets(segments: Sequence[Segment], method: str = "random", seed: int = 0) -> dict[str, Dataset]:
-    """One dataset per task kind present: {"path": …, "target": …} (the thesis's four sets)."""
+    """Make one dataset per task kind present (with both methods: the thesis's four sets).
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        Labelled (±1) segments of any kinds.
+    method : str, optional
+        "random" (default) or "subject".
+    seed : int, optional
+        Seed of the splits; default 0.
+
+    Returns
+    -------
+    dict of str to Dataset
+        {"path": …, "target": …} for the kinds present.
+    """
     kinds = sorted({s.task_kind for s in segments})
     return {k: make_dataset(segments, k, method, seed) for k in kinds}

@@ -42,6 +42,22 @@ from models.segments import Segment, segments_from_trial
 
 @dataclass(frozen=True)
 class LabelSettings:  # frozen: a default instance in a signature is shared safely
+    """Settings of the automatic labeller (docs/method.md §5).
+
+    Parameters
+    ----------
+    margin : float, optional
+        Path-following: intentional iff the tip comes within R_o + margin of an obstacle centre (m, ≥ 0);
+        default 4e-3.
+    reach_fraction : float, optional
+        Target-reaching: fraction of the wall→target depth the tip must reach, in (0, 1]; default 0.1.
+
+    Raises
+    ------
+    ValueError
+        If a setting is out of range.
+    """
+
     margin: float = 4e-3  # m, path-following: obstacle radius + margin
     reach_fraction: float = 0.1  # target-reaching: fraction of the wall→target depth the tip must reach
 
@@ -52,6 +68,7 @@ class LabelSettings:  # frozen: a default instance in a signature is shared safe
             raise ValueError("reach_fraction: must be in (0, 1]")
 
     def to_dict(self) -> dict:
+        """Return the settings as a plain dict."""
         return asdict(self)
 
 
@@ -68,6 +85,17 @@ class TaskGeometry:
 
     @classmethod
     def from_task(cls, task: Any) -> TaskGeometry:
+        """Extract the labeller's geometry from a built task.
+
+        Parameters
+        ----------
+        task : PathTask or TargetTask
+            Any object with their attributes (kind, obstacles, obstacle_radius / targets, walls, helpful).
+
+        Returns
+        -------
+        TaskGeometry
+        """
         if TaskKind(task.kind) is TaskKind.PATH:
             return cls(
                 "path",
@@ -84,9 +112,26 @@ class TaskGeometry:
 
 
 def geometry_from_meta(meta: dict) -> TaskGeometry:
-    """Task geometry of a stored trial: `meta["task"]` (a built task) or the spec dict rebuilt through
-    device.tasks (its build functions are pure and seeded, so the same spec gives the same geometry), in
-    the workspace stored with the trial's task snapshot when there is one."""
+    """Return the task geometry of a stored trial.
+
+    Taken from `meta["task"]` (a built task) or the spec dict rebuilt through device.tasks (its build
+    functions are pure and seeded, so the same spec gives the same geometry), in the workspace stored with
+    the trial's task snapshot when there is one.
+
+    Parameters
+    ----------
+    meta : dict
+        Trial metadata: "task", or "task_spec"/"task_snapshot" with "task_kind"/"kind" (and "workspace").
+
+    Returns
+    -------
+    TaskGeometry
+
+    Raises
+    ------
+    ValueError
+        If the metadata has no task spec or no task kind.
+    """
     if meta.get("task") is not None:
         return TaskGeometry.from_task(meta["task"])
     kind = meta.get("task_kind") or meta.get("kind")
@@ -101,6 +146,22 @@ def geometry_from_meta(meta: dict) -> TaskGeometry:
 
 
 def label_path(tip: np.ndarray | None, geometry: TaskGeometry, settings: LabelSettings = LabelSettings()) -> int:
+    """Label a path-following segment: +1 iff the tip comes within R_o + margin of an obstacle centre.
+
+    Parameters
+    ----------
+    tip : numpy.ndarray or None
+        Shape (N, 2), tip positions over the segment (m).
+    geometry : TaskGeometry
+        Obstacles (m) and their radius R_o (m).
+    settings : LabelSettings, optional
+        The margin (m).
+
+    Returns
+    -------
+    int
+        +1 intentional, −1 unintentional (also for no tip or no obstacles).
+    """
     if len(geometry.obstacles) == 0 or tip is None or len(tip) == 0:
         return -1
     d = np.linalg.norm(tip[:, None, :] - geometry.obstacles[None, :, :], axis=2)
@@ -108,7 +169,18 @@ def label_path(tip: np.ndarray | None, geometry: TaskGeometry, settings: LabelSe
 
 
 def active_target(element: np.ndarray | None) -> int:
-    """Most frequent non-negative element index over the segment, −1 if none."""
+    """Return the most frequent non-negative element index over the segment.
+
+    Parameters
+    ----------
+    element : numpy.ndarray or None
+        The `element` channel over the segment.
+
+    Returns
+    -------
+    int
+        The active target, −1 if none.
+    """
     if element is None:
         return -1
     e = np.asarray(element)
@@ -122,6 +194,26 @@ def label_target(
     geometry: TaskGeometry,
     settings: LabelSettings = LabelSettings(),
 ) -> int:
+    """Label a target-reaching segment: +1 iff the active target has a not-helpful wall and the tip goes toward it.
+
+    "Goes toward": its depth past the wall reaches `reach_fraction` of the target's own depth.
+
+    Parameters
+    ----------
+    tip : numpy.ndarray or None
+        Shape (N, 2), tip positions over the segment (m).
+    element : numpy.ndarray or None
+        The `element` channel over the segment (active target index, −1 none).
+    geometry : TaskGeometry
+        Targets, walls (px, py, nx, ny in m) and helpful flags.
+    settings : LabelSettings, optional
+        The reach fraction.
+
+    Returns
+    -------
+    int
+        +1 intentional, −1 otherwise.
+    """
     k = active_target(element)
     if k < 0 or k >= len(geometry.targets) or bool(geometry.helpful[k]) or tip is None or len(tip) == 0:
         return -1
@@ -134,6 +226,22 @@ def label_target(
 
 
 def label_segment(seg: Segment, geometry: TaskGeometry, settings: LabelSettings = LabelSettings()) -> int:
+    """Label one segment by its task kind (`label_path` or `label_target`).
+
+    Parameters
+    ----------
+    seg : Segment
+        The segment (its tip and element channels).
+    geometry : TaskGeometry
+        The task's geometry.
+    settings : LabelSettings, optional
+        Labeller settings.
+
+    Returns
+    -------
+    int
+        +1 intentional, −1 unintentional.
+    """
     if seg.task_kind == TaskKind.PATH:
         return label_path(seg.tip, geometry, settings)
     return label_target(seg.tip, seg.element, geometry, settings)
@@ -142,15 +250,42 @@ def label_segment(seg: Segment, geometry: TaskGeometry, settings: LabelSettings 
 def label_segments(
     segments: Sequence[Segment], geometry: TaskGeometry, settings: LabelSettings = LabelSettings()
 ) -> list[Segment]:
-    """Set `label` on every segment (in place) and return them."""
+    """Set `label` on every segment (in place) and return them.
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        Segments of one trial.
+    geometry : TaskGeometry
+        The task's geometry.
+    settings : LabelSettings, optional
+        Labeller settings.
+
+    Returns
+    -------
+    list of Segment
+        The same segment objects, labelled.
+    """
     for seg in segments:
         seg.label = label_segment(seg, geometry, settings)
     return list(segments)
 
 
 def agreement(segments: Sequence[Segment]) -> dict:
-    """Automatic label vs ground truth over segments that have a truth.  confusion[i][j] counts truth i,
-    label j with order (−1, +1) (rows observations, columns predictions, as thesis Table 2.2)."""
+    """Compare the automatic label with the ground truth over segments that have a truth.
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        Labelled segments; those with `truth` None are skipped.
+
+    Returns
+    -------
+    dict
+        n, accuracy, kappa (Cohen's κ; NaN with one class or no pairs) and confusion, where
+        confusion[i][j] counts truth i, label j with order (−1, +1) (rows observations, columns
+        predictions, as thesis Table 2.2).
+    """
     pairs = [(s.truth, s.label) for s in segments if s.truth is not None]
     if not pairs:
         return {"n": 0, "accuracy": float("nan"), "kappa": float("nan"), "confusion": [[0, 0], [0, 0]]}
@@ -169,7 +304,22 @@ def agreement(segments: Sequence[Segment]) -> dict:
 def labelled_segments(
     samples: np.ndarray, meta: dict, task: Any = None, settings: LabelSettings = LabelSettings()
 ) -> list[Segment]:
-    """Segments of one trial with automatic labels (and truth where recorded); `task` = the built task
-    (else rebuilt from `meta["task_spec"]`)."""
+    """Return the segments of one trial with automatic labels (and truth where recorded).
+
+    Parameters
+    ----------
+    samples : numpy.ndarray
+        The trial's samples, shape (N, N_CHANNELS).
+    meta : dict
+        Trial metadata (see `geometry_from_meta`).
+    task : PathTask or TargetTask, optional
+        The built task; else rebuilt from `meta["task_spec"]`.
+    settings : LabelSettings, optional
+        Labeller settings.
+
+    Returns
+    -------
+    list of Segment
+    """
     geometry = TaskGeometry.from_task(task) if task is not None else geometry_from_meta(meta)
     return label_segments(segments_from_trial(samples, meta), geometry, settings)
