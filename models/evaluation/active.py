@@ -20,13 +20,43 @@ MIN_ACTIVE = 10  # segments of each class still in contact below which a figure 
 
 
 def active_mask(lengths: np.ndarray, times: np.ndarray, fs: float = FS) -> np.ndarray:
-    """(n_segments, n_times) bool: segment i (lengths[i] samples) is still in contact at times[j]."""
+    """Tell which segments are still in contact at each time: round(t·fs) ≤ n.
+
+    Parameters
+    ----------
+    lengths : numpy.ndarray
+        Shape (n_segments,), segment lengths (samples).
+    times : numpy.ndarray
+        Shape (n_times,), times after segment start (s).
+    fs : float, optional
+        Sampling rate (Hz); default 1000.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n_segments, n_times), bool: segment i is in contact at times[j].
+    """
     need = np.rint(np.asarray(times, dtype=float) * fs).astype(np.int64)
     return need[None, :] <= np.asarray(lengths, dtype=np.int64)[:, None]
 
 
 def survival(lengths: np.ndarray, labels: np.ndarray, times: np.ndarray) -> dict:
-    """Share (and count) of each class still in contact at every time: the survival curves."""
+    """Return the share (and count) of each class still in contact at every time: the survival curves.
+
+    Parameters
+    ----------
+    lengths : numpy.ndarray
+        Shape (n,), segment lengths (samples at 1 kHz).
+    labels : numpy.ndarray
+        Shape (n,), ±1.
+    times : numpy.ndarray
+        Times after segment start (s).
+
+    Returns
+    -------
+    dict
+        times (s), intentional and unintentional shares, n_intentional and n_unintentional counts (lists).
+    """
     a = active_mask(lengths, times)
     pos = np.asarray(labels) == 1
     return {
@@ -41,7 +71,26 @@ def survival(lengths: np.ndarray, labels: np.ndarray, times: np.ndarray) -> dict
 def active_auc(
     scores: np.ndarray, labels: np.ndarray, active: np.ndarray, min_active: int = MIN_ACTIVE
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """AUC at each time over the active segments: (auc with NaN where too few, n_pos active, n_neg active)."""
+    """Return the AUC at each time over the active segments (Mann–Whitney, Eq. 2.84).
+
+    Parameters
+    ----------
+    scores : numpy.ndarray
+        Shape (n, n_t), classifier scores.
+    labels : numpy.ndarray
+        Shape (n,), ±1.
+    active : numpy.ndarray
+        Shape (n, n_t), bool, from `active_mask`.
+    min_active : int, optional
+        Fewest active segments of each class for a figure; default MIN_ACTIVE = 10.
+
+    Returns
+    -------
+    auc : numpy.ndarray
+        Shape (n_t,), NaN where too few.
+    n_pos, n_neg : numpy.ndarray
+        Shape (n_t,), active intentional / unintentional counts.
+    """
     s = np.asarray(scores, dtype=float)
     pos = np.asarray(labels) == 1
     n_pos = (active & pos[:, None]).sum(axis=0)
@@ -55,6 +104,22 @@ def active_auc(
 
 @dataclass
 class ActiveEvaluation:
+    """One classifier's evaluation in the active convention.
+
+    Parameters
+    ----------
+    name : str
+        Classifier name.
+    times : numpy.ndarray
+        Times after segment start (s).
+    auc : numpy.ndarray
+        AUC at each time; NaN = too few segments of a class still in contact.
+    n_pos, n_neg : numpy.ndarray
+        Intentional / unintentional segments in contact at each time.
+    min_active : int, optional
+        The "too few" threshold used; default MIN_ACTIVE.
+    """
+
     name: str
     times: np.ndarray
     auc: np.ndarray  # NaN = too few segments of a class still in contact
@@ -63,6 +128,7 @@ class ActiveEvaluation:
     min_active: int = MIN_ACTIVE
 
     def to_dict(self) -> dict:
+        """Return a JSON-ready dict (NaN AUCs as None)."""
         return {
             "name": self.name,
             "times": self.times.tolist(),
@@ -74,6 +140,17 @@ class ActiveEvaluation:
 
     @classmethod
     def from_dict(cls, d: dict) -> ActiveEvaluation:
+        """Build an ActiveEvaluation from `to_dict` output.
+
+        Parameters
+        ----------
+        d : dict
+            As written by `to_dict`.
+
+        Returns
+        -------
+        ActiveEvaluation
+        """
         return cls(
             d["name"],
             np.array(d["times"], float),
@@ -92,6 +169,27 @@ def evaluate_active(
     lengths: np.ndarray,
     min_active: int = MIN_ACTIVE,
 ) -> ActiveEvaluation:
+    """Evaluate one classifier in the active convention.
+
+    Parameters
+    ----------
+    name : str
+        Classifier name.
+    scores : numpy.ndarray
+        Shape (n, n_t), scores at `times`.
+    labels : numpy.ndarray
+        Shape (n,), ±1.
+    times : numpy.ndarray
+        Shape (n_t,), times after segment start (s).
+    lengths : numpy.ndarray
+        Shape (n,), segment lengths (samples).
+    min_active : int, optional
+        Fewest active segments of each class for a figure; default MIN_ACTIVE.
+
+    Returns
+    -------
+    ActiveEvaluation
+    """
     times = np.asarray(times, dtype=float)
     auc, n_pos, n_neg = active_auc(scores, labels, active_mask(lengths, times), min_active)
     return ActiveEvaluation(name, times, auc, n_pos, n_neg, min_active)

@@ -38,8 +38,28 @@ def cluster_bootstrap(
     seed: int = 0,
     confidence: float = 0.95,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(point, lo, hi) of `statistic(segment indices)` by resampling whole clusters (percentile interval).
-    Pass one cluster per segment (np.arange(n)) for the ordinary segment bootstrap."""
+    """Percentile interval of `statistic(segment indices)` by resampling whole clusters.
+
+    Pass one cluster per segment (np.arange(n)) for the ordinary segment bootstrap.
+
+    Parameters
+    ----------
+    statistic : callable
+        `statistic(indices) -> array`: figures of the segments at `indices` (duplicates included).
+    clusters : array_like
+        Shape (n,), cluster id of each segment (e.g. the subject).
+    n_resamples : int, optional
+        Bootstrap resamples; default 1000.
+    seed : int, optional
+        Seed of the resampling; default 0.
+    confidence : float, optional
+        Confidence level; default 0.95.
+
+    Returns
+    -------
+    point, lo, hi : numpy.ndarray
+        The statistic on all segments and the interval bounds (NaN for degenerate figures).
+    """
     _, inv = np.unique(np.asarray(clusters), return_inverse=True)
     members = [np.flatnonzero(inv == k) for k in range(inv.max() + 1)]
 
@@ -63,7 +83,31 @@ def cluster_bootstrap(
 
 @dataclass
 class EvaluationSet:
-    """All classifiers' scores on one validation set, prepared for fast resampling."""
+    """All classifiers' scores on one validation set, prepared for fast resampling.
+
+    Parameters
+    ----------
+    names : list of str
+        Classifier names.
+    scores : list of numpy.ndarray
+        One (n, n_t) score matrix per classifier.
+    labels : numpy.ndarray
+        Shape (n,), ±1.
+    lengths : numpy.ndarray
+        Shape (n,), segment lengths (samples).
+    penetration : numpy.ndarray
+        Shape (n, n_t), penetration (m).
+    subjects : numpy.ndarray
+        Shape (n,), cluster ids.
+    times : numpy.ndarray
+        Shape (n_t,), times after segment start (s).
+    levels : tuple of float, optional
+        Specificity levels; default SP_LEVELS.
+    roc_times : tuple of float, optional
+        ROC times (s); default ROC_TIMES.
+    min_active : int, optional
+        "Too few" threshold; default MIN_ACTIVE.
+    """
 
     names: list[str]
     scores: list[np.ndarray]  # (n, n_t) each
@@ -86,7 +130,13 @@ class EvaluationSet:
         self.censor_t = float(self.times[-1] + step)
 
     def keys(self) -> list[tuple]:
-        """What each entry of `figures` is: (classifier or "a|b", figure, level or time or None)."""
+        """Return what each entry of `figures` is.
+
+        Returns
+        -------
+        list of tuple
+            (classifier or "a|b", figure, level or time (s) or None), in the order of `figures`.
+        """
         per = (
             [("tmin", lv) for lv in self.levels]
             + [("latency", lv) for lv in self.levels]
@@ -124,6 +174,18 @@ class EvaluationSet:
         return np.r_[tmin, lat, f["false_alarm"], auc, gain]
 
     def figures(self, idx: np.ndarray) -> np.ndarray:
+        """Compute every figure (see the module docstring) on the segments at `idx`.
+
+        Parameters
+        ----------
+        idx : numpy.ndarray
+            Segment indices (duplicates allowed).
+
+        Returns
+        -------
+        numpy.ndarray
+            One value per entry of `keys()` (times in s).
+        """
         per = [self._one(k, idx) for k in range(len(self.names))]
         L, T = len(self.levels), len(self.roc_times)
         diffs = []
@@ -133,8 +195,22 @@ class EvaluationSet:
 
 
 def bootstrap_set(es: EvaluationSet, n_resamples: int = B_DEFAULT, seed: int = 0) -> list[dict]:
-    """Every figure of `es` with its cluster-bootstrap (over subjects) 95 % interval, as JSON rows
-    {"who", "figure", "at", "value", "lo", "hi"}."""
+    """Return every figure of `es` with its cluster-bootstrap (over subjects) 95 % interval.
+
+    Parameters
+    ----------
+    es : EvaluationSet
+        The validation set.
+    n_resamples : int, optional
+        Bootstrap resamples; default 1000.
+    seed : int, optional
+        Seed; default 0.
+
+    Returns
+    -------
+    list of dict
+        JSON rows {"who", "figure", "at", "value", "lo", "hi"} (None for non-finite values).
+    """
     point, lo, hi = cluster_bootstrap(es.figures, es.subjects, n_resamples, seed)
     f = lambda x: None if not np.isfinite(x) else float(x)  # noqa: E731
     return [

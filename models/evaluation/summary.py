@@ -9,8 +9,25 @@ from models.evaluation.trigger import evaluate_trigger
 
 
 def analyse_set(es: EvaluationSet, n_boot: int = B_DEFAULT, boot_seed: int = 0) -> dict:
-    """Survival curves, active and trigger evaluations of every classifier, the cluster bootstrap over
-    subjects of every figure, paired comparisons, baseline flags and findings (all JSON)."""
+    """Analyse one validation set in all three conventions, with intervals.
+
+    Survival curves, active and trigger evaluations of every classifier, the cluster bootstrap over
+    subjects of every figure, paired comparisons, baseline flags and findings.
+
+    Parameters
+    ----------
+    es : EvaluationSet
+        The validation set.
+    n_boot : int, optional
+        Bootstrap resamples (0: no bootstrap, comparisons, flags or findings); default 1000.
+    boot_seed : int, optional
+        Bootstrap seed; default 0.
+
+    Returns
+    -------
+    dict
+        JSON-ready analysis: conventions, survival, active, trigger, bootstrap, comparisons, flags, findings.
+    """
     from models.evaluation import CONVENTIONS
 
     rows = bootstrap_set(es, n_boot, boot_seed) if n_boot else []
