@@ -18,11 +18,34 @@ HEADLINE_LEVEL = 0.9
 
 
 def index(rows: list[dict]) -> dict:
+    """Index figure rows by (who, figure, at).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows {"who", "figure", "at", "value", "lo", "hi"} of `bootstrap_set` or `repeats.aggregate`.
+
+    Returns
+    -------
+    dict
+        {(who, figure, at): row}.
+    """
     return {(r["who"], r["figure"], r["at"]): r for r in rows}
 
 
 def side(lo, hi) -> int:
-    """+1 if the interval lies above 0, −1 below, 0 otherwise (or unknown)."""
+    """Tell on which side of 0 an interval lies.
+
+    Parameters
+    ----------
+    lo, hi : float or None
+        Interval bounds; None = unknown.
+
+    Returns
+    -------
+    int
+        +1 if the interval lies above 0, −1 below, 0 otherwise (or unknown).
+    """
     if lo is None or hi is None:
         return 0
     return 1 if lo > 0 else (-1 if hi < 0 else 0)
@@ -38,20 +61,68 @@ def _diff(ix: dict, a: str, b: str, fig: str, at) -> tuple[dict | None, int]:
 
 
 def verdict_tmin(ix: dict, a: str, b: str, level: float) -> str:
+    """Compare the trigger t_min of `a` and `b` at one Sp level by the interval of t_min_a − t_min_b.
+
+    Parameters
+    ----------
+    ix : dict
+        Rows indexed by `index`.
+    a, b : str
+        Classifier display names.
+    level : float
+        Specificity level (e.g. 0.9).
+
+    Returns
+    -------
+    str
+        "faster", "slower" or "undecided" (also when the pair is missing).
+    """
     r, sgn = _diff(ix, a, b, "d_tmin", level)
     s = 0 if r is None else sgn * side(r["lo"], r["hi"])
     return {-1: "faster", 1: "slower", 0: "undecided"}[s]
 
 
 def verdict_auc(ix: dict, a: str, b: str, t: float) -> str:
+    """Compare the active AUC of `a` and `b` at one ROC time by the interval of AUC_a − AUC_b.
+
+    Parameters
+    ----------
+    ix : dict
+        Rows indexed by `index`.
+    a, b : str
+        Classifier display names.
+    t : float
+        ROC time (s).
+
+    Returns
+    -------
+    str
+        "higher", "lower" or "undecided" (also when the pair is missing).
+    """
     r, sgn = _diff(ix, a, b, "d_auc", t)
     s = 0 if r is None else sgn * side(r["lo"], r["hi"])
     return {1: "higher", -1: "lower", 0: "undecided"}[s]
 
 
 def paired_comparisons(rows: list[dict], names: list[str], levels, roc_times) -> list[dict]:
-    """For every pair: the difference in t_min (each Sp level) and AUC (each ROC time) with its interval
-    and verdict."""
+    """For every pair: the difference in t_min (each Sp level) and AUC (each ROC time) with interval and verdict.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows {"who", "figure", "at", "value", "lo", "hi"} of `bootstrap_set` or `repeats.aggregate`.
+    names : list of str
+        Classifier display names.
+    levels : sequence of float
+        Specificity levels.
+    roc_times : sequence of float
+        ROC times (s).
+
+    Returns
+    -------
+    list of dict
+        {"a", "b", "figure" ("t_min" in s or "AUC"), "at", "value", "lo", "hi", "verdict"}.
+    """
     ix, out = index(rows), []
     for a, b in combinations(names, 2):
         for lv in levels:
@@ -86,7 +157,23 @@ def paired_comparisons(rows: list[dict], names: list[str], levels, roc_times) ->
 
 
 def baseline_flags(rows: list[dict], names: list[str], level: float = HEADLINE_LEVEL) -> list[dict]:
-    """For every non-baseline classifier: its verdict against each baseline and whether it is flagged."""
+    """For every non-baseline classifier: its verdict against each baseline and whether it is flagged.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows {"who", "figure", "at", "value", "lo", "hi"} of `bootstrap_set` or `repeats.aggregate`.
+    names : list of str
+        Classifier display names (baselines included).
+    level : float, optional
+        Specificity level of the trigger t_min; default 0.9.
+
+    Returns
+    -------
+    list of dict
+        {"classifier", "sp_level", "against": {baseline: verdict}, "flagged"}; flagged unless "faster"
+        than every baseline present.
+    """
     ix, out = index(rows), []
     present = [b for b in BASELINES if b in names]
     for n in names:
@@ -105,7 +192,22 @@ def baseline_flags(rows: list[dict], names: list[str], level: float = HEADLINE_L
 
 
 def findings(rows: list[dict], names: list[str], level: float = HEADLINE_LEVEL) -> list[dict]:
-    """The thesis's qualitative findings marked holds / fails / undecided (or by construction)."""
+    """Return the thesis's qualitative findings marked holds / fails / undecided (or by construction).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows {"who", "figure", "at", "value", "lo", "hi"} of `bootstrap_set` or `repeats.aggregate`.
+    names : list of str
+        Classifier display names.
+    level : float, optional
+        Specificity level of the t_min comparisons; default 0.9.
+
+    Returns
+    -------
+    list of dict
+        {"finding", "value", "lo", "hi", "status"} (and "detail" for the comparisons).
+    """
     ix, out = index(rows), []
     for n in names:
         r = ix.get((n, "auc_gain", None))

@@ -29,6 +29,18 @@ NETS = ("stnn", "spnn")
 
 
 def spec_name(spec: str) -> str:
+    """Return the display name of a classifier spec: thesis spelling, mode in brackets.
+
+    Parameters
+    ----------
+    spec : str
+        Registry name with an optional net mode, e.g. "stnn" or "stnn:prefixes".
+
+    Returns
+    -------
+    str
+        E.g. "StNN (prefixes)".
+    """
     from models.thesis import display_name
 
     name, _, mode = spec.partition(":")
@@ -36,6 +48,22 @@ def spec_name(spec: str) -> str:
 
 
 def make_classifier(spec: str, seed: int, default_mode: str = DEFAULT_MODE):
+    """Create an unfitted classifier from a spec (models.registry).
+
+    Parameters
+    ----------
+    spec : str
+        Registry name with an optional net mode, "name[:mode]".
+    seed : int
+        Initialisation seed (not passed to the two baselines).
+    default_mode : str, optional
+        Net mode when the spec gives none (StNN/SpNN only).
+
+    Returns
+    -------
+    Classifier
+        The new classifier.
+    """
     from models.registry import create
 
     name, _, mode = spec.partition(":")
@@ -46,8 +74,32 @@ def make_classifier(spec: str, seed: int, default_mode: str = DEFAULT_MODE):
 
 
 def split(segments: Sequence, kind: str, method: str, seed: int) -> tuple[list, list]:
-    """(training, validation) segments: models.datasets for random/subject; fold `seed` of
-    leave-one-subject-out (sorted subject codes) for loso."""
+    """Split segments into training and validation.
+
+    models.datasets for "random"/"subject"; fold `seed` of leave-one-subject-out (sorted subject codes)
+    for "loso".
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        Labelled segments.
+    kind : str
+        "path" or "target".
+    method : str
+        "random", "subject" or "loso".
+    seed : int
+        Split seed, or the fold index for "loso".
+
+    Returns
+    -------
+    tuple of (list, list)
+        (training, validation) segments.
+
+    Raises
+    ------
+    ValueError
+        For a loso fold out of range (or as models.datasets.make_dataset).
+    """
     from models.datasets import make_dataset
 
     if method == "loso":
@@ -63,6 +115,23 @@ def split(segments: Sequence, kind: str, method: str, seed: int) -> tuple[list, 
 def evaluation_set(
     names: list[str], scores: list[np.ndarray], validation: Sequence, times: np.ndarray
 ) -> EvaluationSet:
+    """Build the EvaluationSet of scored validation segments.
+
+    Parameters
+    ----------
+    names : list of str
+        Classifier display names.
+    scores : list of numpy.ndarray
+        One (n, n_t) score matrix per classifier.
+    validation : sequence of Segment
+        The validation segments (label, n, penetration, subject).
+    times : numpy.ndarray
+        Shape (n_t,), times after segment start (s).
+
+    Returns
+    -------
+    EvaluationSet
+    """
     labels = np.array([s.label for s in validation])
     lengths = np.array([s.n for s in validation])
     pen = np.vstack([penetration_at_times(s.penetration, times) for s in validation])
@@ -70,7 +139,19 @@ def evaluation_set(
 
 
 def curves(es: EvaluationSet) -> dict:
-    """Per classifier: thesis AUC(t), active AUC(t), trigger Se(t) per level (all on es.times)."""
+    """Return the curves of every classifier on es.times.
+
+    Parameters
+    ----------
+    es : EvaluationSet
+        The scored validation set.
+
+    Returns
+    -------
+    dict
+        {name: {"auc_thesis", "auc_active", "se_trigger" (per level), "latency_p90" (s),
+        "penetration" (m)}}.
+    """
     out = {}
     for n, s in zip(es.names, es.scores):
         tr = evaluate_trigger(n, s, es.labels, es.times, es.lengths, es.penetration, es.levels)
@@ -95,7 +176,35 @@ def run_repeat(
     n_boot: int = 0,
     boot_seed: int = 0,
 ) -> dict:
-    """One repeat for one task kind; `n_boot` > 0 adds the cluster bootstrap of this split."""
+    """Run one repeat for one task kind: split, fit every classifier, score and evaluate.
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        Labelled segments (other kinds are ignored).
+    kind : str
+        "path" or "target".
+    method : str
+        "random", "subject" or "loso".
+    seed : int
+        Split seed (fold for loso) and initialisation seed.
+    specs : sequence of str
+        Classifier specs, "name[:mode]".
+    default_mode : str, optional
+        Net mode for specs without one.
+    times : numpy.ndarray, optional
+        Evaluation times (s); default `default_times()`.
+    n_boot : int, optional
+        > 0 adds the cluster bootstrap of this split with that many resamples; default 0.
+    boot_seed : int, optional
+        Bootstrap seed; default 0.
+
+    Returns
+    -------
+    dict
+        kind, method, seed, names, keys, point (figure vector), curves, times, counts (and bootstrap);
+        or {"kind", "method", "seed", "skipped"} when a class is missing on one side.
+    """
     times = default_times() if times is None else np.asarray(times, float)
     segs = [s for s in segments if s.task_kind == kind]
     train, validation = split(segs, kind, method, seed)
@@ -133,8 +242,20 @@ def run_repeat(
 def mean_interval(
     values: np.ndarray, confidence: float = 0.95
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per column of values (repeats × figures): (mean, lo, hi, n) — t-interval of the mean over the finite
-    repeats (lo = hi = mean with one repeat; NaN with none)."""
+    """Return the mean and its t-interval per column, over the finite repeats.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        Shape (repeats, figures).
+    confidence : float, optional
+        Confidence level; default 0.95.
+
+    Returns
+    -------
+    mean, lo, hi, n : numpy.ndarray
+        Per column; lo = hi = mean with one repeat, NaN with none; n = finite repeats.
+    """
     v = np.asarray(values, float)
     ok = np.isfinite(v)
     n = ok.sum(axis=0)
@@ -148,8 +269,19 @@ def mean_interval(
 
 
 def aggregate(results: list[dict]) -> dict:
-    """Mean and 95 % interval over the repeats of one (kind, method): figure rows (the shape
-    models.evaluation.compare reads) and curves {classifier: {curve: {"mean", "lo", "hi"}}}."""
+    """Return the mean and 95 % interval over the repeats of one (kind, method).
+
+    Parameters
+    ----------
+    results : list of dict
+        `run_repeat` outputs (skipped repeats are listed, not averaged).
+
+    Returns
+    -------
+    dict
+        n_repeats, seeds, rows (the shape models.evaluation.compare reads, with n), curves
+        {classifier: {curve: {"mean", "lo", "hi"}}}, names, times, skipped.
+    """
     done = [r for r in results if "point" in r]
     if not done:
         return {"n_repeats": 0, "rows": [], "curves": {}}
