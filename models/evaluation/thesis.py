@@ -36,8 +36,29 @@ GRID_STEP = 0.035
 
 
 def default_times(t_max: float = 4.0, step: float = GRID_STEP, extra: Sequence[float] = ROC_TIMES) -> np.ndarray:
-    """The evaluation grid: every `step` s after violation start up to `t_max`, plus the ROC times, in ms
-    resolution (a score at t uses force[: round(t·1000)])."""
+    """Return the evaluation grid: every `step` after violation start up to `t_max`, plus the ROC times.
+
+    Times are in ms resolution (a score at t uses force[: round(t·1000)]).
+
+    Parameters
+    ----------
+    t_max : float, optional
+        Last grid time (s); default 4.
+    step : float, optional
+        Grid step (s), 0 < step ≤ t_max; default GRID_STEP = 0.035.
+    extra : sequence of float, optional
+        Times added (s) when ≤ t_max; default ROC_TIMES.
+
+    Returns
+    -------
+    numpy.ndarray
+        Sorted unique times (s).
+
+    Raises
+    ------
+    ValueError
+        If not 0 < step ≤ t_max.
+    """
     if not (0 < step <= t_max):
         raise ValueError(f"step: must satisfy 0 < step <= t_max, got step={step}, t_max={t_max}")
     n = int(math.floor(t_max / step + 1e-9))
@@ -63,8 +84,29 @@ def _check(scores: np.ndarray, labels: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 def roc_curve_at(scores: np.ndarray, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """ROC of one score vector: (fpr, tpr, thresholds), thresholds decreasing from +inf, one point per
-    distinct score — a point (fpr, tpr) is the rule "intentional iff score ≥ threshold"."""
+    """Return the ROC of one score vector (Eq. 2.84).
+
+    One point per distinct score; a point (fpr, tpr) is the rule "intentional iff score ≥ threshold".
+
+    Parameters
+    ----------
+    scores : numpy.ndarray
+        Shape (n_segments,), finite.
+    labels : numpy.ndarray
+        Shape (n_segments,), ±1; both classes needed.
+
+    Returns
+    -------
+    fpr, tpr : numpy.ndarray
+        False / true positive rates, from 0.
+    thresholds : numpy.ndarray
+        Decreasing from +inf.
+
+    Raises
+    ------
+    ValueError
+        For a bad shape, labels other than ±1, non-finite scores or a missing class.
+    """
     s, pos = _check(scores, labels)
     s = s[:, 0]
     order = np.argsort(-s, kind="mergesort")
@@ -79,7 +121,25 @@ def roc_curve_at(scores: np.ndarray, labels: np.ndarray) -> tuple[np.ndarray, np
 
 
 def auc_over_time(scores: np.ndarray, labels: np.ndarray) -> np.ndarray:
-    """AUC at every time (column): Mann–Whitney U / (N⁺N⁻) with mid-ranks for ties."""
+    """Return the AUC at every time (column): Mann–Whitney U / (N⁺N⁻) with mid-ranks for ties.
+
+    Parameters
+    ----------
+    scores : numpy.ndarray
+        Shape (n_segments, n_times) (or (n_segments,) for one time), finite.
+    labels : numpy.ndarray
+        Shape (n_segments,), ±1 (+1 intentional = positive); both classes needed.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n_times,), AUC in [0, 1].
+
+    Raises
+    ------
+    ValueError
+        For a bad shape, labels other than ±1, non-finite scores or a missing class.
+    """
     s, pos = _check(scores, labels)
     ranks = rankdata(s, axis=0)
     n_pos, n_neg = pos.sum(), (~pos).sum()
@@ -87,7 +147,27 @@ def auc_over_time(scores: np.ndarray, labels: np.ndarray) -> np.ndarray:
 
 
 def specificity_thresholds(scores: np.ndarray, labels: np.ndarray, levels: Sequence[float] = SP_LEVELS) -> np.ndarray:
-    """Γ[level, t]: the lowest threshold with Sp(t) ≥ level under "intentional iff score > Γ"."""
+    """Return Γ[level, t]: the lowest threshold with Sp(t) ≥ level under "intentional iff score > Γ".
+
+    Parameters
+    ----------
+    scores : numpy.ndarray
+        Shape (n_segments, n_times) (or (n_segments,) for one time), finite.
+    labels : numpy.ndarray
+        Shape (n_segments,), ±1 (+1 intentional = positive); both classes needed.
+    levels : sequence of float, optional
+        Specificity levels in (0, 1]; default SP_LEVELS.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n_levels, n_times), the ⌈level·N⁻⌉-th smallest negative score per time.
+
+    Raises
+    ------
+    ValueError
+        For a bad shape, labels other than ±1, non-finite scores or a missing class., or a level outside (0, 1].
+    """
     s, pos = _check(scores, labels)
     neg_sorted = np.sort(s[~pos], axis=0)
     n_neg = neg_sorted.shape[0]
@@ -101,7 +181,27 @@ def specificity_thresholds(scores: np.ndarray, labels: np.ndarray, levels: Seque
 
 
 def rates_at(scores: np.ndarray, labels: np.ndarray, thresholds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(Se, Sp) for thresholds broadcast against the time columns: shape (n_levels, n_times)."""
+    """Return sensitivity and specificity for thresholds broadcast against the time columns.
+
+    Parameters
+    ----------
+    scores : numpy.ndarray
+        Shape (n_segments, n_times) (or (n_segments,) for one time), finite.
+    labels : numpy.ndarray
+        Shape (n_segments,), ±1 (+1 intentional = positive); both classes needed.
+    thresholds : numpy.ndarray
+        Shape (n_levels, n_times) (or broadcastable), Γ.
+
+    Returns
+    -------
+    se, sp : numpy.ndarray
+        Shape (n_levels, n_times).
+
+    Raises
+    ------
+    ValueError
+        For a bad shape, labels other than ±1, non-finite scores or a missing class.
+    """
     s, pos = _check(scores, labels)
     th = np.atleast_2d(thresholds)
     called = s[None, :, :] > th[:, None, :]
@@ -111,7 +211,27 @@ def rates_at(scores: np.ndarray, labels: np.ndarray, thresholds: np.ndarray) -> 
 
 
 def confusion_at(scores_t: np.ndarray, labels: np.ndarray, threshold: float) -> np.ndarray:
-    """Confusion matrix [[TN, FP], [FN, TP]] (rows truth −1/+1, columns decision −1/+1) at one time."""
+    """Return the confusion matrix at one time (thesis Table 2.2 layout).
+
+    Parameters
+    ----------
+    scores_t : numpy.ndarray
+        Shape (n_segments,), scores at that time.
+    labels : numpy.ndarray
+        Shape (n_segments,), ±1.
+    threshold : float
+        Γ: intentional iff score > Γ.
+
+    Returns
+    -------
+    numpy.ndarray
+        [[TN, FP], [FN, TP]] (rows truth −1/+1, columns decision −1/+1), int.
+
+    Raises
+    ------
+    ValueError
+        For a bad shape, labels other than ±1, non-finite scores or a missing class.
+    """
     s, pos = _check(scores_t, labels)
     called = s[:, 0] > threshold
     return np.array(
@@ -120,8 +240,24 @@ def confusion_at(scores_t: np.ndarray, labels: np.ndarray, threshold: float) -> 
 
 
 def penetration_at_times(penetration: np.ndarray, times: np.ndarray, fs: float = FS) -> np.ndarray:
-    """Penetration (m) of one segment at each time after its start: sample round(t·fs) − 1; 0 after the
-    segment ended (the tip is back inside the constraint)."""
+    """Return the penetration of one segment at each time after its start: sample round(t·fs) − 1.
+
+    0 after the segment ended (the tip is back inside the constraint).
+
+    Parameters
+    ----------
+    penetration : numpy.ndarray
+        The segment's penetration channel (m).
+    times : numpy.ndarray
+        Times after segment start (s).
+    fs : float, optional
+        Sampling rate (Hz); default FS = 1000.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n_times,), penetration (m).
+    """
     idx = np.round(np.asarray(times) * fs).astype(int) - 1
     out = np.zeros(len(idx))
     ok = (idx >= 0) & (idx < len(penetration))
@@ -131,7 +267,7 @@ def penetration_at_times(penetration: np.ndarray, times: np.ndarray, fs: float =
 
 @dataclass
 class TminRow:
-    """One row of Tables 3.2–3.8."""
+    """One row of Tables 3.2–3.8 (see the field comments; t in s, penetration in m)."""
 
     sp_level: float
     reached: bool  # Se(t) > 90 % somewhere on the grid
@@ -142,6 +278,7 @@ class TminRow:
     marked: bool  # the thesis's *: not reached, or reached only after the peak
 
     def label(self) -> str:
+        """Return the table cell text: t_min (s) with the thesis's * and the Se when not reached."""
         star = "*" if self.marked else ""
         extra = "" if self.reached else f" (Se = {100 * self.se:.1f} %)"
         return f"{self.t:.3f}{star}{extra}"
@@ -155,6 +292,27 @@ def tmin_rows(
     atp: float | None = None,
     target: float = SE_TARGET,
 ) -> list[TminRow]:
+    """Return the t_min rows of Tables 3.2–3.8, one per Sp level.
+
+    Parameters
+    ----------
+    times : numpy.ndarray
+        Shape (n_t,), grid times (s).
+    sensitivity : numpy.ndarray
+        Shape (n_levels, n_t), Se(t) per level.
+    mean_pen_pos : numpy.ndarray
+        Shape (n_t,), mean penetration of intentional segments (m).
+    levels : sequence of float, optional
+        Specificity levels; default SP_LEVELS.
+    atp : float or None, optional
+        Average time to peak (s); None if unknown.
+    target : float, optional
+        Se to exceed; default SE_TARGET = 0.9.
+
+    Returns
+    -------
+    list of TminRow
+    """
     rows = []
     for i, level in enumerate(levels):
         se = sensitivity[i]
@@ -178,7 +336,7 @@ def tmin_rows(
 
 @dataclass
 class ClassifierEvaluation:
-    """Everything the reports need for one classifier on one validation set."""
+    """Everything the reports need for one classifier on one validation set (see the field comments)."""
 
     name: str
     times: np.ndarray  # (n_t,) s
@@ -195,10 +353,29 @@ class ClassifierEvaluation:
     extra: dict = field(default_factory=dict)
 
     def confusion(self, scores: np.ndarray, labels: np.ndarray, t: float, threshold: float) -> np.ndarray:
+        """Return the confusion matrix at the grid time nearest `t` (see `confusion_at`).
+
+        Parameters
+        ----------
+        scores : numpy.ndarray
+            Shape (n_segments, n_t), on `self.times`.
+        labels : numpy.ndarray
+            Shape (n_segments,), ±1.
+        t : float
+            Time (s).
+        threshold : float
+            Γ.
+
+        Returns
+        -------
+        numpy.ndarray
+            [[TN, FP], [FN, TP]].
+        """
         j = int(np.argmin(np.abs(self.times - t)))
         return confusion_at(scores[:, j], labels, threshold)
 
     def to_dict(self) -> dict:
+        """Return a JSON-ready dict (infinite ROC thresholds as None)."""
         return {
             "name": self.name,
             "times": self.times.tolist(),
@@ -225,6 +402,17 @@ class ClassifierEvaluation:
 
     @classmethod
     def from_dict(cls, d: dict) -> ClassifierEvaluation:
+        """Build a ClassifierEvaluation from `to_dict` output.
+
+        Parameters
+        ----------
+        d : dict
+            As written by `to_dict`.
+
+        Returns
+        -------
+        ClassifierEvaluation
+        """
         roc = {
             float(r["t"]): (
                 np.array(r["fpr"]),
@@ -260,7 +448,36 @@ def evaluate_scores(
     roc_times: Sequence[float] = ROC_TIMES,
     atp: float | None = None,
 ) -> ClassifierEvaluation:
-    """Evaluate one classifier's score matrix. `penetration` is (n_segments, n_times) in m."""
+    """Evaluate one classifier's score matrix in the thesis convention.
+
+    Parameters
+    ----------
+    name : str
+        Classifier display name.
+    scores : numpy.ndarray
+        Shape (n_segments, n_times) (or (n_segments,) for one time), finite.
+    labels : numpy.ndarray
+        Shape (n_segments,), ±1 (+1 intentional = positive); both classes needed.
+    times : numpy.ndarray
+        Shape (n_times,), grid times (s).
+    penetration : numpy.ndarray
+        Shape (n_segments, n_times), penetration (m).
+    levels : sequence of float, optional
+        Specificity levels; default SP_LEVELS.
+    roc_times : sequence of float, optional
+        Times (s) of the stored ROC curves (those on the grid); default ROC_TIMES.
+    atp : float or None, optional
+        Average time to peak (s) for the t_min rows.
+
+    Returns
+    -------
+    ClassifierEvaluation
+
+    Raises
+    ------
+    ValueError
+        For a bad shape, labels other than ±1, non-finite scores or a missing class., or times/penetration not matching the scores.
+    """
     s, pos = _check(scores, labels)
     times = np.asarray(times, dtype=float)
     if s.shape[1] != times.shape[0]:
@@ -293,15 +510,50 @@ def evaluate_scores(
 
 
 def score_matrix(classifier, segments: Sequence, times: np.ndarray) -> np.ndarray:
-    """(n_segments, n_times) scores through the Classifier interface (causal score_over_time)."""
+    """Return the score matrix through the Classifier interface (causal score_over_time).
+
+    Parameters
+    ----------
+    classifier : Classifier
+        A fitted classifier.
+    segments : sequence of Segment
+        Segments to score.
+    times : numpy.ndarray
+        Times after segment start (s).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n_segments, n_times).
+    """
     return np.vstack([np.asarray(classifier.score_over_time(seg, times), dtype=float) for seg in segments])
 
 
 def evaluate_classifier(
     classifier, segments: Sequence, times: np.ndarray | None = None, atp: float | None = None, **kw
 ) -> tuple[ClassifierEvaluation, np.ndarray]:
-    """Score the validation `segments` with `classifier` and evaluate; returns (evaluation, scores).
-    ATP defaults to that of the validation segments (models.segments.penetration_peaks)."""
+    """Score the validation `segments` with `classifier` and evaluate in the thesis convention.
+
+    Parameters
+    ----------
+    classifier : Classifier
+        A fitted classifier.
+    segments : sequence of Segment
+        Labelled validation segments.
+    times : numpy.ndarray, optional
+        Grid times (s); default `default_times()`.
+    atp : float or None, optional
+        Average time to peak (s); default that of the validation segments
+        (models.segments.penetration_peaks).
+    **kw
+        Passed to `evaluate_scores` (levels, roc_times).
+
+    Returns
+    -------
+    evaluation : ClassifierEvaluation
+    scores : numpy.ndarray
+        Shape (n_segments, n_times).
+    """
     from models.segments import penetration_peaks
     from models.thesis import display_name
 
@@ -322,7 +574,26 @@ def confusion_entries(
     times: Sequence[float] = (0.5, 1.0),
     levels: Sequence[float] = (0.90, 0.99),
 ) -> list[dict]:
-    """Confusion matrices at chosen times, each at the specificity-first threshold Γ(t) of chosen levels."""
+    """Return confusion matrices at chosen times, each at the specificity-first threshold Γ(t) of chosen levels.
+
+    Parameters
+    ----------
+    evaluation : ClassifierEvaluation
+        The evaluation giving Γ.
+    scores : numpy.ndarray
+        Shape (n_segments, n_t), on `evaluation.times`.
+    labels : numpy.ndarray
+        Shape (n_segments,), ±1.
+    times : sequence of float, optional
+        Times (s), nearest grid time used; default (0.5, 1.0).
+    levels : sequence of float, optional
+        Specificity levels, nearest evaluated level used; default (0.90, 0.99).
+
+    Returns
+    -------
+    list of dict
+        {"classifier", "t", "sp_level", "threshold", "matrix"}.
+    """
     out = []
     for t in times:
         j = int(np.argmin(np.abs(evaluation.times - t)))

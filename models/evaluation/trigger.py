@@ -26,12 +26,43 @@ from models.evaluation.thesis import SE_TARGET, SP_LEVELS
 
 
 def running_max(scores: np.ndarray, active: np.ndarray) -> np.ndarray:
-    """R[i, j] = max of scores[i, :j+1] over the columns where segment i is active (−∞ before any)."""
+    """Return R[i, j] = max of scores[i, :j+1] over the columns where segment i is active (−∞ before any).
+
+    Parameters
+    ----------
+    scores : numpy.ndarray
+        Shape (n, n_t).
+    active : numpy.ndarray
+        Shape (n, n_t), bool, from `active_mask`.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n, n_t), running maxima.
+    """
     return np.maximum.accumulate(np.where(active, np.asarray(scores, float), -np.inf), axis=1)
 
 
 def event_threshold(neg_max: np.ndarray, level: float) -> float:
-    """Lowest Γ with share(neg_max > Γ) ≤ 1 − level: the ⌈level·N⁻⌉-th smallest unintentional maximum."""
+    """Return the lowest Γ with share(neg_max > Γ) ≤ 1 − level: the ⌈level·N⁻⌉-th smallest maximum.
+
+    Parameters
+    ----------
+    neg_max : numpy.ndarray
+        Shape (N⁻,), event maxima of the unintentional segments.
+    level : float
+        Specificity level in (0, 1].
+
+    Returns
+    -------
+    float
+        Γ.
+
+    Raises
+    ------
+    ValueError
+        If `level` is outside (0, 1].
+    """
     if not 0.0 < level <= 1.0:
         raise ValueError(f"levels: specificity level must be in (0, 1], got {level}")
     s = np.sort(np.asarray(neg_max, float))
@@ -40,13 +71,38 @@ def event_threshold(neg_max: np.ndarray, level: float) -> float:
 
 
 def first_index(flag: np.ndarray) -> np.ndarray:
-    """Per row, the first column where `flag` is true; −1 where never."""
+    """Return, per row, the first column where `flag` is true.
+
+    Parameters
+    ----------
+    flag : numpy.ndarray
+        Shape (n, n_t), bool.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n,), column index, −1 where never.
+    """
     hit = flag.any(axis=1)
     return np.where(hit, flag.argmax(axis=1), -1)
 
 
 @dataclass
 class TriggerEvaluation:
+    """One classifier's evaluation in the trigger convention (see the field comments; times in s).
+
+    Attributes
+    ----------
+    name : str
+        Classifier name.
+    times : numpy.ndarray
+        Grid times (s).
+    levels : tuple of float
+        Specificity levels.
+    n_pos, n_neg : int
+        Intentional / unintentional segment counts.
+    """
+
     name: str
     times: np.ndarray
     levels: tuple[float, ...]
@@ -61,13 +117,16 @@ class TriggerEvaluation:
 
     @property
     def latency_median(self) -> np.ndarray:
+        """numpy.ndarray: Median detection latency per level (s, inverted-CDF; inf = never)."""
         return np.quantile(self.latency, 0.5, axis=1, method="inverted_cdf")
 
     @property
     def latency_p90(self) -> np.ndarray:
+        """numpy.ndarray: 90th-percentile detection latency per level (s, inverted-CDF; inf = never)."""
         return np.quantile(self.latency, 0.9, axis=1, method="inverted_cdf")
 
     def to_dict(self) -> dict:
+        """Return a JSON-ready dict (non-finite values as None)."""
         fin = lambda a: [None if not np.isfinite(x) else float(x) for x in np.ravel(a)]  # noqa: E731
         return {
             "name": self.name,
@@ -87,6 +146,17 @@ class TriggerEvaluation:
 
     @classmethod
     def from_dict(cls, d: dict) -> TriggerEvaluation:
+        """Build a TriggerEvaluation from `to_dict` output.
+
+        Parameters
+        ----------
+        d : dict
+            As written by `to_dict`.
+
+        Returns
+        -------
+        TriggerEvaluation
+        """
         arr = lambda a, fill: np.array([fill if x is None else x for x in a], float)  # noqa: E731
         return cls(
             d["name"],
@@ -111,7 +181,29 @@ def trigger_figures(
     levels: Sequence[float] = SP_LEVELS,
     target: float = SE_TARGET,
 ) -> dict:
-    """The trigger figures from precomputed running maxima (fast: used inside the bootstrap)."""
+    """Compute the trigger figures from precomputed running maxima (fast: used inside the bootstrap).
+
+    Parameters
+    ----------
+    r_pos : numpy.ndarray
+        Shape (N⁺, n_t), running maxima of the intentional segments.
+    neg_max : numpy.ndarray
+        Shape (N⁻,), event maxima of the unintentional segments.
+    times : numpy.ndarray
+        Shape (n_t,), grid times (s).
+    pen_pos : numpy.ndarray
+        Shape (N⁺, n_t), penetration of the intentional segments (m).
+    levels : sequence of float, optional
+        Specificity levels; default SP_LEVELS.
+    target : float, optional
+        Se to exceed for t_min; default SE_TARGET = 0.9.
+
+    Returns
+    -------
+    dict
+        thresholds (L,), false_alarm (L,), latency (L, N⁺) s, sensitivity (L, n_t), tmin (s or None),
+        penetration (m or None).
+    """
     L = len(levels)
     th = np.array([event_threshold(neg_max, lv) for lv in levels])
     fa = (neg_max[None, :] > th[:, None]).mean(axis=1)
@@ -143,7 +235,34 @@ def evaluate_trigger(
     penetration: np.ndarray,
     levels: Sequence[float] = SP_LEVELS,
 ) -> TriggerEvaluation:
-    """Trigger evaluation of one score matrix (n_segments, n_times); `lengths` in samples."""
+    """Evaluate one score matrix in the trigger convention.
+
+    Parameters
+    ----------
+    name : str
+        Classifier name.
+    scores : numpy.ndarray
+        Shape (n_segments, n_times).
+    labels : numpy.ndarray
+        Shape (n_segments,), ±1; both classes needed.
+    times : numpy.ndarray
+        Shape (n_times,), grid times (s).
+    lengths : numpy.ndarray
+        Shape (n_segments,), segment lengths (samples).
+    penetration : numpy.ndarray
+        Shape (n_segments, n_times), penetration (m).
+    levels : sequence of float, optional
+        Specificity levels; default SP_LEVELS.
+
+    Returns
+    -------
+    TriggerEvaluation
+
+    Raises
+    ------
+    ValueError
+        For a score shape not (n_segments, n_times) or a missing class.
+    """
     times = np.asarray(times, dtype=float)
     s = np.asarray(scores, dtype=float)
     pos = np.asarray(labels) == 1
