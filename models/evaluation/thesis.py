@@ -166,7 +166,7 @@ def specificity_thresholds(scores: np.ndarray, labels: np.ndarray, levels: Seque
     Raises
     ------
     ValueError
-        For a bad shape, labels other than ±1, non-finite scores or a missing class., or a level outside (0, 1].
+        For a bad shape, labels other than ±1, non-finite scores or a missing class, or a level outside (0, 1].
     """
     s, pos = _check(scores, labels)
     neg_sorted = np.sort(s[~pos], axis=0)
@@ -476,7 +476,8 @@ def evaluate_scores(
     Raises
     ------
     ValueError
-        For a bad shape, labels other than ±1, non-finite scores or a missing class., or times/penetration not matching the scores.
+        For a bad shape, labels other than ±1, non-finite scores or a missing class, or times/penetration
+        not matching the scores.
     """
     s, pos = _check(scores, labels)
     times = np.asarray(times, dtype=float)
