@@ -187,8 +187,45 @@ def run_chunk(
     work,
     out,
 ):
-    """Run up to n_steps samples (stops after the sample where the flow is done); rows into out[0:n].
-    Returns the number of samples run.  work: float64 (24, 12) scratch."""
+    """Run up to n_steps servo samples (stops after the sample where the flow is done); rows into out[0:n].
+
+    Parameters
+    ----------
+    n_steps : int
+        Most samples to run.
+    fs, is_, cfg : numpy.ndarray
+        Float state (N_FS,), int state (N_IS,) and settings (N_CFG,) at the offsets above (SI units);
+        `fs` and `is_` are updated in place.
+    P, TIP : numpy.ndarray
+        The chain's parameters (3, NP) and tip frame (12,) (device/fast/kinematics.py chain_params).
+    geo : numpy.ndarray
+        The path's Polyline index (device/geometry.py layout); mutated (warm-start hint).
+    walls : numpy.ndarray
+        Shape (n, 4), walls (px, py, nx, ny) (m).
+    ends, obstacles, centre, targets : numpy.ndarray
+        Task flow geometry (m).
+    order : numpy.ndarray
+        Target visiting order (int64).
+    px_, py_ : numpy.ndarray
+        Planned hand per sample (m).
+    push : numpy.ndarray
+        bool per sample: the correction integrates the tip error.
+    intent_ : numpy.ndarray
+        int per sample (+1 / −1 / 0).
+    tx, ty : numpy.ndarray
+        Tremor per sample (m).
+    buf, st, par : numpy.ndarray
+        FOAW state and parameters (device/foaw.py), updated in place.
+    work : numpy.ndarray
+        float64 (24, 12) scratch.
+    out : numpy.ndarray
+        (≥ n_steps, N_CHANNELS) rows; the t_cpu column is left to the caller.
+
+    Returns
+    -------
+    int
+        Number of samples run.
+    """
     R = work[0:3, 0:9]
     o = work[3:6, 0:3]
     W = work[6:9, :]

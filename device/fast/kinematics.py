@@ -30,7 +30,26 @@ NP = 32
 
 
 def chain_params(model) -> tuple[np.ndarray, np.ndarray]:
-    """(P (3, NP), TIP (12,)) from a Pinocchio model of a serial 3-revolute-joint chain with a tip frame."""
+    """Read the chain's parameters from a Pinocchio model of a serial 3-revolute-joint chain with a tip frame.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        E.g. device.omni.load_model().
+
+    Returns
+    -------
+    P : numpy.ndarray
+        Shape (3, NP), one row per joint: placement, axis, mass (kg), CoM (m), inertia (kg·m²),
+        armature, damping, limits (rad).
+    TIP : numpy.ndarray
+        Shape (12,), the tip frame's rotation (9) and translation (3, m) in the last joint's frame.
+
+    Raises
+    ------
+    ValueError
+        If the model is not a serial chain of three revolute joints with the tip on the last one.
+    """
     if model.njoints != 4 or list(model.parents) != [0, 0, 1, 2]:
         raise ValueError("model: expected a serial chain of three joints")
     P = np.zeros((3, NP))
@@ -125,8 +144,24 @@ def _frames(P, q, R, o):
 
 @njit(cache=True)
 def fk_jacobian(P, TIP, q, R, o, J):
-    """Tip position (x, y, z) and the translational Jacobian J (9,) row-major (LOCAL_WORLD_ALIGNED).
-    R (3, 9), o (3, 3) are work arrays (left holding the joint frames)."""
+    """Compute the tip position and the translational Jacobian (LOCAL_WORLD_ALIGNED).
+
+    Parameters
+    ----------
+    P, TIP : numpy.ndarray
+        From `chain_params`.
+    q : numpy.ndarray
+        Shape (3,), joint angles (rad).
+    R, o : numpy.ndarray
+        Work arrays (3, 9) and (3, 3), left holding the joint frames.
+    J : numpy.ndarray
+        Shape (9,), receives the Jacobian row-major (m/rad).
+
+    Returns
+    -------
+    tuple of float
+        Tip position (x, y, z) (m).
+    """
     _frames(P, q, R, o)
     R2 = R[2]
     a0, a1, a2 = TIP[9], TIP[10], TIP[11]
@@ -265,8 +300,19 @@ def _mass_matrix(P, R, o, W, M):
 
 @njit(cache=True)
 def forward_dynamics(P, q, v, tau, R, o, W, S, acc):
-    """q̈ = M(q)^{-1} (τ − b(q, q̇)) with armature on M's diagonal (= pinocchio.aba, gravity off).
-    R (3, 9), o (3, 3), W (3, 12), S (7, 3) are work arrays (no allocation); q̈ is written into acc (3,)."""
+    """Compute q̈ = M(q)⁻¹ (τ − b(q, q̇)) with armature on M's diagonal (= pinocchio.aba, gravity off).
+
+    Parameters
+    ----------
+    P : numpy.ndarray
+        From `chain_params`.
+    q, v, tau : numpy.ndarray
+        Shape (3,): joint angles (rad), velocities (rad/s), torques (N·m).
+    R, o, W, S : numpy.ndarray
+        Work arrays (3, 9), (3, 3), (3, 12), (7, 3) (no allocation).
+    acc : numpy.ndarray
+        Shape (3,), receives q̈ (rad/s²).
+    """
     _frames(P, q, R, o)
     z3, b, M = S[0], S[3], S[4:7]
     z3[:] = 0.0

@@ -33,10 +33,35 @@ def _chain() -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class HandPlan:
-    """The hand input as arrays (device/virtual/motion.py CorrectingHand over a precomputed plan):
+    """The hand input as arrays (device/virtual/motion.py CorrectingHand over a precomputed plan).
+
     hand = plan + correction + tremor; the correction integrates the tip error where `push` is true
     (effort-limited, Eq. of CorrectingHand) and leaks away elsewhere.  A plan with no push and zero tremor
-    is a replayed hand (hand = plan exactly)."""
+    is a replayed hand (hand = plan exactly).
+
+    Parameters
+    ----------
+    px, py : numpy.ndarray
+        Planned hand per sample (m).
+    push : numpy.ndarray
+        bool per sample.
+    intent : numpy.ndarray
+        int per sample (+1 / −1 / 0).
+    tremor : numpy.ndarray
+        Shape (n, 2), tremor per sample (m).
+    correction_tau : float, optional
+        Correction time constant (s); default 1.
+    push_force : float, optional
+        Push force limit (N); default 0.
+    effort_stiffness : float, optional
+        Effort stiffness (N/m); default inf.
+    leak_tau : float, optional
+        Leak time constant of the correction outside pushes (s); default 0.25.
+    escalation : float, optional
+        Escalation time constant (s); default inf.
+    yield_gain : float, optional
+        Yield gain per sample (m/N); default T / (0.1 s · 400 N/m).
+    """
 
     px: np.ndarray
     py: np.ndarray
@@ -52,19 +77,58 @@ class HandPlan:
 
     @classmethod
     def replay(cls, hx, hy, intent=None) -> HandPlan:
+        """Make a replayed hand (no push, no tremor: hand = plan exactly).
+
+        Parameters
+        ----------
+        hx, hy : array_like
+            Hand per sample (m).
+        intent : array_like, optional
+            int per sample; default 0.
+
+        Returns
+        -------
+        HandPlan
+        """
         hx, hy = np.asarray(hx, dtype=float), np.asarray(hy, dtype=float)
         it = np.zeros(len(hx), dtype=np.int64) if intent is None else np.asarray(intent, dtype=np.int64)
         return cls(hx, hy, np.zeros(len(hx), dtype=np.bool_), it, np.zeros((len(hx), 2)))
 
     @classmethod
     def from_path_subject(cls, subject) -> HandPlan:
-        """device/virtual/path_subject.py PathSubject: its plan table, detour flags (push, intent ±1)."""
+        """Make the plan of a device/virtual/path_subject.py PathSubject: its plan table and detour flags.
+
+        Parameters
+        ----------
+        subject : PathSubject
+            The subject (push = detour, intent ±1).
+
+        Returns
+        -------
+        HandPlan
+        """
         push = np.asarray(subject._push, dtype=np.bool_)
         return cls.from_correcting_hand(subject, subject._px, subject._py, push, np.where(push, 1, -1))
 
     @classmethod
     def from_correcting_hand(cls, hand, px, py, push, intent) -> HandPlan:
-        """The plan arrays of a subject plus the law's constants of its CorrectingHand instance."""
+        """Make a plan from a subject's plan arrays plus the law's constants of its CorrectingHand instance.
+
+        Parameters
+        ----------
+        hand : CorrectingHand
+            The subject (its gains and tremor are read).
+        px, py : array_like
+            Planned hand per sample (m).
+        push : array_like
+            bool per sample.
+        intent : array_like
+            int per sample.
+
+        Returns
+        -------
+        HandPlan
+        """
         return cls(
             np.asarray(px, dtype=float),
             np.asarray(py, dtype=float),
@@ -81,7 +145,32 @@ class HandPlan:
 
 
 class FastLoop:
-    """The compiled servo loop over one trial: run() → samples (N, N_CHANNELS), same as ServoLoop's."""
+    """The compiled servo loop over one trial: run() → samples (N, N_CHANNELS), same as ServoLoop's.
+
+    Parameters
+    ----------
+    device : SimulatedOmni
+        Its state, encoder resolution and hand coupling are read.
+    constraint : GuidanceConstraint or RegionalConstraint
+        Matching the flow.
+    flow : PathFlow or TargetFlow
+        The task flow (its current phase is read).
+    hand : HandPlan
+        The hand input.
+    workspace : Workspace
+        Box (m), plane and torque limits (N·m).
+    velocity : FOAW, optional
+        Velocity estimator (Eq. 2.13) whose state is copied; default `FOAW()`.
+    boundary_stiffness : float, optional
+        K_B (N/m); default device.loop.BOUNDARY_STIFFNESS.
+
+    Raises
+    ------
+    ValueError
+        If the device's model differs from device/omni.urdf's.
+    TypeError
+        For a flow/constraint pair other than PathFlow + GuidanceConstraint or TargetFlow + RegionalConstraint.
+    """
 
     def __init__(
         self,
@@ -168,14 +257,27 @@ class FastLoop:
 
     @property
     def done(self) -> bool:
+        """bool: True once the task flow is done."""
         return bool(self.is_[K.I_DONE])
 
     @property
     def steps(self) -> int:
+        """int: Samples run so far."""
         return int(self.is_[K.I_K])
 
     def run_chunk(self, out: np.ndarray) -> int:
-        """Up to len(out) samples into out (rows); returns how many ran (fewer when the flow is done)."""
+        """Run up to len(out) samples into out (rows); t_cpu is the chunk's wall time spread evenly.
+
+        Parameters
+        ----------
+        out : numpy.ndarray
+            Shape (n, N_CHANNELS), float64.
+
+        Returns
+        -------
+        int
+            Samples run (fewer when the flow is done; 0 if already done).
+        """
         if self.done:
             return 0
         w0 = time.perf_counter()
@@ -207,7 +309,20 @@ class FastLoop:
         return n
 
     def run(self, max_steps: int, chunk: int = 40 * CHUNK_SAMPLES) -> np.ndarray:
-        """Run until the flow is done or max_steps samples; returns all samples (N, N_CHANNELS)."""
+        """Run until the flow is done or max_steps samples.
+
+        Parameters
+        ----------
+        max_steps : int
+            Most samples.
+        chunk : int, optional
+            Samples per kernel call; default 40 · CHUNK_SAMPLES.
+
+        Returns
+        -------
+        numpy.ndarray
+            All samples, shape (N, N_CHANNELS).
+        """
         parts = []
         left = int(max_steps)
         while left > 0 and not self.done:
