@@ -63,12 +63,41 @@ def simulate_trial(
     engine: str = "fast",
     max_trial_s: float | None = None,
 ) -> tuple[np.ndarray, dict]:
-    """One trial of one virtual subject: (samples (N, len(CHANNELS)), meta dict), at most `max_trial_s`
-    of simulated time (None: the per-kind caps above only).
+    """Simulate one trial of one virtual subject.
 
     engine "fast": path trials run in the compiled kernel (device/fast, same samples as the reference to
     1e-9); target trials keep the Python loop (the target subject's event-driven planning is not compiled).
-    engine "reference": everything through device/loop.py ServoLoop."""
+    engine "reference": everything through device/loop.py ServoLoop.
+
+    Parameters
+    ----------
+    subject : SubjectParams or dict
+        The subject (a dict as from `SubjectParams.to_dict`).
+    spec : PathTaskSpec or TargetTaskSpec or tuple
+        The task spec, or (kind, dict) as shipped to workers.
+    cohort_seed : int
+        Cohort seed (with the subject and task index it seeds the trial's draws).
+    task_index : int
+        Index of the task in the protocol.
+    workspace : Workspace or dict or None, optional
+        Default DEFAULT_WORKSPACE.
+    engine : str, optional
+        "fast" (default) or "reference".
+    max_trial_s : float or None, optional
+        Longest simulated time (s, > 0); None: the per-kind caps above only.
+
+    Returns
+    -------
+    samples : numpy.ndarray
+        Shape (N, len(CHANNELS)).
+    meta : dict
+        Trial metadata (subject, task spec, seed, completed, n_samples, duration in s, wall/cpu time, engine, …).
+
+    Raises
+    ------
+    ValueError
+        For an unknown engine or max_trial_s ≤ 0.
+    """
     if engine not in ("fast", "reference"):
         raise ValueError(f"engine: must be 'fast' or 'reference', got {engine!r}")
     if isinstance(subject, dict):
@@ -167,11 +196,30 @@ def simulate_cohort(
 ) -> Iterator[tuple[SubjectParams, object, np.ndarray, dict]]:
     """Yield (subject_params, task, samples (N, C), meta) for every subject × spec, in that order.
 
-    `executor`: any concurrent.futures-style executor (`submit(fn, *args) -> future`); default a
-    ProcessPoolExecutor with os.cpu_count() workers (created and shut down here).  `population`: a preset
-    name of device.virtual.params.PRESETS (default "novice") or a Population.  At most `max_pending`
-    trials are in flight at once, so memory stays bounded whatever the cohort size.  `max_trial_s`: no
-    trial runs longer (simulated time).
+    Parameters
+    ----------
+    n_subjects : int
+        Subjects to draw.
+    seed : int
+        Cohort seed.
+    specs : sequence of task specs, optional
+        The protocol; default DEFAULT_PROTOCOL.
+    executor : Executor, optional
+        Any concurrent.futures-style executor (`submit(fn, *args) -> future`); default a
+        ProcessPoolExecutor with os.cpu_count() workers (created and shut down here).
+    population : Population or str, optional
+        A preset name of device.virtual.params.PRESETS (default "novice") or a Population.
+    workspace : Workspace, optional
+        Default DEFAULT_WORKSPACE.
+    max_pending : int, optional
+        Most trials in flight at once, so memory stays bounded whatever the cohort size; default 16.
+    max_trial_s : float or None, optional
+        No trial runs longer (simulated time, s).
+
+    Yields
+    ------
+    tuple
+        (SubjectParams, built task, samples (N, C) array, meta dict).
     """
     specs = list(specs) if specs is not None else _default_protocol()
     ws = workspace or DEFAULT_WORKSPACE

@@ -22,7 +22,26 @@ from device.contract import FS, T
 
 
 def ou_noise(rng: np.random.Generator, n: int, sigma: float, tau: float, dims: int = 2) -> np.ndarray:
-    """(n, dims) stationary Ornstein–Uhlenbeck samples at 1 kHz (exact discretisation)."""
+    """Draw stationary Ornstein–Uhlenbeck samples at 1 kHz (exact discretisation).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Source of the draws.
+    n : int
+        Samples.
+    sigma : float
+        Stationary standard deviation (in the unit of the output, e.g. m).
+    tau : float
+        Correlation time (s).
+    dims : int, optional
+        Columns; default 2.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n, dims).
+    """
     a = float(np.exp(-T / max(tau, 1e-6)))
     w = rng.standard_normal((n, dims)) * sigma * np.sqrt(1.0 - a * a)
     w[0] = rng.standard_normal(dims) * sigma  # start in the stationary distribution
@@ -30,7 +49,26 @@ def ou_noise(rng: np.random.Generator, n: int, sigma: float, tau: float, dims: i
 
 
 def tremor(rng: np.random.Generator, n: int, rms: float, freq: float, dims: int = 2) -> np.ndarray:
-    """(n, dims) band-limited tremor (freq ± 1.5 Hz) with the given RMS per axis."""
+    """Draw band-limited tremor (freq ± 1.5 Hz) with the given RMS per axis, at 1 kHz.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Source of the draws.
+    n : int
+        Samples.
+    rms : float
+        RMS per axis (m).
+    freq : float
+        Centre frequency (Hz).
+    dims : int, optional
+        Columns; default 2.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n, dims) (m).
+    """
     pad = 2000
     sos = signal.butter(2, [max(freq - 1.5, 0.5), freq + 1.5], btype="bandpass", fs=1.0 / T, output="sos")
     x = signal.sosfiltfilt(sos, rng.standard_normal((n + 2 * pad, dims)), axis=0)[pad : pad + n]
@@ -38,7 +76,18 @@ def tremor(rng: np.random.Generator, n: int, rms: float, freq: float, dims: int 
 
 
 def min_jerk(tau: float) -> float:
-    """Normalised minimum-jerk position at normalised time tau (clipped to [0, 1])."""
+    """Return the normalised minimum-jerk position 10τ³ − 15τ⁴ + 6τ⁵.
+
+    Parameters
+    ----------
+    tau : float
+        Normalised time, clipped to [0, 1].
+
+    Returns
+    -------
+    float
+        Position in [0, 1].
+    """
     if tau <= 0.0:
         return 0.0
     if tau >= 1.0:
@@ -48,17 +97,51 @@ def min_jerk(tau: float) -> float:
 
 
 def min_jerk_array(tau: np.ndarray) -> np.ndarray:
+    """Vectorised `min_jerk`.
+
+    Parameters
+    ----------
+    tau : numpy.ndarray
+        Normalised times, clipped to [0, 1].
+
+    Returns
+    -------
+    numpy.ndarray
+        Positions in [0, 1].
+    """
     tau = np.clip(tau, 0.0, 1.0)
     return tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))
 
 
 def tip_xy(state) -> tuple[float, float]:
-    """The tip position (x, y) from the loop's state (device/loop.py LoopState)."""
+    """Return the tip position from the loop's state.
+
+    Parameters
+    ----------
+    state : LoopState
+        device/loop.py LoopState.
+
+    Returns
+    -------
+    tuple of float
+        (x, y) (m).
+    """
     return state.x, state.y
 
 
 def force_xy(state) -> tuple[float, float]:
-    """The constraint force the subject feels (N), from the loop's state."""
+    """Return the constraint force the subject feels, from the loop's state.
+
+    Parameters
+    ----------
+    state : LoopState
+        device/loop.py LoopState.
+
+    Returns
+    -------
+    tuple of float
+        (fx, fy) (N).
+    """
     return state.fx, state.fy
 
 
@@ -75,6 +158,21 @@ class CorrectingHand:
     When `frozen` the correction is kept as it is (the subject holds the push they needed);
     when neither, the correction decays, c ← c (1 − T/τ_leak): an operator does not fight a helpful
     constraint.
+
+    Parameters
+    ----------
+    tremor_xy : numpy.ndarray
+        Shape (n, 2), tremor per sample (m).
+    correction_tau : float
+        Correction time constant τ_c (s).
+    push_force : float
+        Comfortable push force (N).
+    effort_stiffness : float
+        k_effort (N/m); inf: always push_force.
+    leak_tau : float, optional
+        τ_leak (s); default 0.25.
+    escalation : float, optional
+        Escalation time (s); default inf (never).
     """
 
     K_YIELD = 400.0  # N/m, hand gives way by (excess force)/K_YIELD … (≈ the hand coupling stiffness)
@@ -109,6 +207,20 @@ class CorrectingHand:
         raise NotImplementedError
 
     def hand(self, t: float, state) -> tuple[float, float, int]:
+        """Return the hand position: plan + correction + tremor (the HandInput protocol).
+
+        Parameters
+        ----------
+        t : float
+            Simulated time (s).
+        state : LoopState
+            The latest sample (tip in m, force in N).
+
+        Returns
+        -------
+        tuple of (float, float, int)
+            (hx, hy) (m) and the intent label (+1 / −1).
+        """
         k = int(t * FS + 0.5)
         px, py = self._plan(k, t, state)
         if self.pushing:
