@@ -29,7 +29,18 @@ POPULATION_VERSION = 2
 
 @dataclass(frozen=True)
 class SubjectParams:
-    """One virtual person.  Units: m, s, Hz; gains dimensionless."""
+    """One virtual person.  Units: m, s, Hz; gains dimensionless.
+
+    Parameters
+    ----------
+    code : str
+        Subject code, e.g. "V01".
+    index : int
+        Subject index in the cohort (0-based).
+    **fields : float
+        Motor noise, path-following, target-reaching and human-mechanism parameters: one field each,
+        unit and meaning in the comment beside it.
+    """
 
     code: str
     index: int
@@ -75,10 +86,22 @@ class SubjectParams:
     detour_overshoot: float = 0.0  # path: after a detour the plan swings this × the detour height to the far side
 
     def to_dict(self) -> dict:
+        """Return every field as a plain dict."""
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> SubjectParams:
+        """Build a SubjectParams from a dict, ignoring unknown keys (older/newer versions).
+
+        Parameters
+        ----------
+        d : dict
+            Field values.
+
+        Returns
+        -------
+        SubjectParams
+        """
         names = {f.name for f in fields(cls)}
         return cls(**{k: v for k, v in d.items() if k in names})
 
@@ -90,7 +113,14 @@ def _lognormal(rng: np.random.Generator, median: float, spread: float) -> float:
 
 @dataclass(frozen=True)
 class Population:
-    """Distributions of SubjectParams across people (medians and log-spreads / ranges)."""
+    """Distributions of SubjectParams across people (medians and log-spreads / ranges).
+
+    Parameters
+    ----------
+    **fields : tuple of float
+        One pair per SubjectParams field: (median, log-space std) of a log-normal, or (low, high) of a
+        uniform for the names in `UNIFORM`; medians and bounds in the field's unit.
+    """
 
     tremor_amp: tuple[float, float] = (25e-6, 0.3)
     tremor_freq: tuple[float, float] = (8.0, 12.0)
@@ -147,6 +177,21 @@ class Population:
     )
 
     def draw(self, rng: np.random.Generator, index: int, code: str | None = None) -> SubjectParams:
+        """Draw one person.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The subject's stream.
+        index : int
+            Subject index.
+        code : str, optional
+            Subject code; default "V{index + 1:02d}".
+
+        Returns
+        -------
+        SubjectParams
+        """
         values = {}
         for f in fields(SubjectParams):
             if f.name in ("code", "index"):
@@ -156,6 +201,7 @@ class Population:
         return SubjectParams(code=code or f"V{index + 1:02d}", index=index, **values)
 
     def to_dict(self) -> dict:
+        """Return the distributions as a dict of [a, b] lists."""
         return {k: list(v) for k, v in asdict(self).items()}
 
 
@@ -214,29 +260,107 @@ DEFAULT_POPULATION = PRESETS[DEFAULT_PRESET]
 
 
 def population(preset: str) -> Population:
-    """The population of a preset name (ValueError naming the field otherwise)."""
+    """Return the population of a preset name.
+
+    Parameters
+    ----------
+    preset : str
+        "novice", "expert" or "easy".
+
+    Returns
+    -------
+    Population
+
+    Raises
+    ------
+    ValueError
+        For an unknown preset (naming the field).
+    """
     if preset not in PRESETS:
         raise ValueError(f"preset: must be one of {', '.join(PRESETS)}, got {preset!r}")
     return PRESETS[preset]
 
 
 def subject_seed(cohort_seed: int, subject: int) -> np.random.SeedSequence:
+    """Return the stream of a subject's parameter draws.
+
+    Parameters
+    ----------
+    cohort_seed : int
+        Cohort seed.
+    subject : int
+        Subject index.
+
+    Returns
+    -------
+    numpy.random.SeedSequence
+    """
     return np.random.SeedSequence(int(cohort_seed), spawn_key=(int(subject), 0))
 
 
 def trial_seed(cohort_seed: int, subject: int, trial: int) -> np.random.SeedSequence:
+    """Return the stream of a trial's draws (plan, tremor, noise).
+
+    Parameters
+    ----------
+    cohort_seed : int
+        Cohort seed.
+    subject : int
+        Subject index.
+    trial : int
+        Task index.
+
+    Returns
+    -------
+    numpy.random.SeedSequence
+    """
     return np.random.SeedSequence(int(cohort_seed), spawn_key=(int(subject), 1, int(trial)))
 
 
 def event_seed(cohort_seed: int, subject: int, trial: int) -> np.random.SeedSequence:
-    """The stream of a trial's per-event draws of the human mechanisms (separate from `trial_seed`)."""
+    """Return the stream of a trial's per-event draws of the human mechanisms (separate from `trial_seed`).
+
+    Parameters
+    ----------
+    cohort_seed : int
+        Cohort seed.
+    subject : int
+        Subject index.
+    trial : int
+        Task index.
+
+    Returns
+    -------
+    numpy.random.SeedSequence
+    """
     return np.random.SeedSequence(int(cohort_seed), spawn_key=(int(subject), 2, int(trial)))
 
 
 def draw_subjects(
     n_subjects: int, seed: int, population: Population = DEFAULT_POPULATION, prefix: str = "V"
 ) -> list[SubjectParams]:
-    """The cohort's people: subject i drawn from its own stream (independent of n_subjects)."""
+    """Draw the cohort's people: subject i from its own stream (independent of n_subjects).
+
+    Parameters
+    ----------
+    n_subjects : int
+        Subjects (≥ 1).
+    seed : int
+        Cohort seed.
+    population : Population, optional
+        Default the "novice" preset.
+    prefix : str, optional
+        Code prefix; default "V".
+
+    Returns
+    -------
+    list of SubjectParams
+
+    Raises
+    ------
+    ValueError
+        If n_subjects < 1.
+    """
     if int(n_subjects) < 1:
         raise ValueError("subjects: must be at least 1")
     return [
