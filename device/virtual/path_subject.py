@@ -39,7 +39,24 @@ CUT_STEP = 1e-4  # m, arc step of the averaged (corner-cutting) path
 
 
 class PathSubject(CorrectingHand):
-    """HandInput for a PathTask.  `forward` True: from the path's first point to its last."""
+    """HandInput for a PathTask.  `forward` True: from the path's first point to its last.
+
+    The whole plan (speed profile, lateral drift, detours around the obstacles) is drawn at construction;
+    the hand then follows it through the CorrectingHand law, pushing (intent +1) inside planned detours.
+
+    Parameters
+    ----------
+    task : PathTask
+        The task (path, arc lengths, obstacles in m).
+    params : SubjectParams
+        The person.
+    rng : numpy.random.Generator
+        The trial's stream (direction, sides, drift, tremor).
+    push_force : float
+        Comfortable push force against the guidance (N).
+    events : numpy.random.Generator, optional
+        The trial's per-event stream; accepted for a signature common with TargetSubject, not used.
+    """
 
     def __init__(
         self,

@@ -68,7 +68,30 @@ INF = math.inf
 
 
 class TargetSubject(CorrectingHand):
-    """HandInput for a TargetTask; `flow` exposes `phase` and `element` (the active target; device/task_flow.py)."""
+    """HandInput for a TargetTask; `flow` exposes `phase` and `element` (the active target; device/task_flow.py).
+
+    Plans minimum-jerk reaches on every phase change of the flow and pushes (intent +1) through
+    not-helpful walls; the per-reach and per-event random tables are drawn at construction.
+
+    Parameters
+    ----------
+    task : TargetTask
+        The task (centre, targets, walls in m).
+    params : SubjectParams
+        The person.
+    rng : numpy.random.Generator
+        The trial's stream (per-reach tables, hold jitter, tremor).
+    flow : TargetFlow
+        The task flow whose phase and element drive the plan.
+    phases : dict
+        Phase codes by name (START, CENTRE, REACH, HOLD, RETURN, DONE, …).
+    start_xy : tuple of float
+        Start position (m).
+    max_duration : float
+        Longest trial the tables cover (s).
+    events : numpy.random.Generator, optional
+        The per-event stream of the human mechanisms; default a fixed-seed generator.
+    """
 
     def __init__(
         self,
