@@ -222,7 +222,7 @@ def test_report_files(api, chain):
     z = zipfile.ZipFile(io.BytesIO(client.get(f"/api/reports/{rid}.zip").content))
     assert z.testzip() is None and "csv/path_tmin_hmm.csv" in z.namelist()
     csv = client.get(f"/api/reports/{rid}/csv/target_tmin_stnn.csv")
-    assert csv.status_code == 200 and csv.text.startswith("Sp level,")
+    assert csv.status_code == 200 and csv.text.startswith("task,sp_level,classifier,")  # numeric long form
     assert csv.text == z.read("csv/target_tmin_stnn.csv").decode()
     info = client.get(f"/api/reports/{rid}.json").json()
     assert info["status"] == "done" and len(info["headline"]["rows"]) == 10
