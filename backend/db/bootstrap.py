@@ -75,12 +75,16 @@ def has_operator(s: Session) -> bool:
     return s.scalar(select(Operator.id).limit(1)) is not None
 
 
-def mark_interrupted(s: Session, session_id: int | None = None) -> int:
+def mark_interrupted(s: Session, session_id: int | None = None, alive_owner: str | None = None) -> int:
     """Trials still "running" without a live lease belong to a process that is gone: mark them
-    "interrupted" (of one session, or all); return count."""
+    "interrupted" (of one session, or all); return count.  `alive_owner`: the calling server's own lease
+    owner — its trials are alive while it runs them (a late renewal under load must not end them; a dead
+    servo process of its own is ended by the session monitor)."""
     now = utcnow()
     q = update(Trial).where(Trial.status == "running", or_(Trial.lease_until.is_(None), Trial.lease_until < now))
     if session_id is not None:
         q = q.where(Trial.session_id == session_id)
+    if alive_owner is not None:
+        q = q.where(or_(Trial.lease_owner.is_(None), Trial.lease_owner != alive_owner))
     res = s.execute(q.values(status="interrupted", ended_at=now))
     return res.rowcount or 0

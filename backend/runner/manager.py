@@ -131,7 +131,7 @@ class SessionManager:
                     next_renew = now + lease_s / 4
                     ids = [s.trial_writer.trial_id for s in self.live() if s.trial_writer is not None]
                     store_link.renew_leases(self.db, ids, self.owner, lease_s)
-                    n = store_link.reap_expired(self.db)
+                    n = store_link.reap_expired(self.db, own_owner=self.owner)
                     if n:
                         log.warning("%d trial(s) whose lease expired marked interrupted", n)
                 self.release_idle()

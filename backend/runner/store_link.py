@@ -180,7 +180,8 @@ def trial_quality(db, trial_id: int) -> dict | None:
         return s.scalar(select(Trial.quality).where(Trial.id == trial_id))
 
 
-def reap_expired(db) -> int:
-    """End running trials whose lease expired (their server died) as interrupted."""
+def reap_expired(db, own_owner: str | None = None) -> int:
+    """End running trials whose lease expired (their server died) as interrupted — never this server's own
+    (`own_owner`), which it is still running even if a renewal came late."""
     with db.session() as s, s.begin():
-        return mark_interrupted(s)
+        return mark_interrupted(s, alive_owner=own_owner)

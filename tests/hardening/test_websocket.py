@@ -55,8 +55,10 @@ class HealthProbe:
         self._t.join(30)
 
 
-async def _flood(url, cookie, seconds):
-    """Flood one pointer socket with small frames, some malformed and oversized, then check it lives."""
+async def _flood(url, cookie, seconds, while_open=None):
+    """Flood one pointer socket with small frames, some malformed and oversized, then check it lives.
+    `while_open()` is called once the socket answered, before it closes (closing the subject's only pointer
+    socket is the page going away, which interrupts the trial by design: issue 13)."""
     sent = 0
     async with websockets.connect(url, additional_headers={"Cookie": cookie}, max_size=None) as w:
         for bad in [
@@ -93,7 +95,8 @@ async def _flood(url, cookie, seconds):
                 frames = m.get("frames") or frames
         finally:
             task.cancel()
-        return sent, pong, frames
+        seen = await asyncio.to_thread(while_open) if while_open is not None else None
+    return sent, pong, frames, seen
 
 
 def test_flood_malformed_and_oversized_frames_leave_socket_trial_and_http_alive(op, server):
@@ -104,7 +107,12 @@ def test_flood_malformed_and_oversized_frames_leave_socket_trial_and_http_alive(
         base_p99 = float(np.percentile(probe.lat, 99)) if probe.lat else 0.0
         n0 = len(probe.lat)
         t0 = time.monotonic()
-        sent, pong, frames = asyncio.run(_flood(url, live["cookie"], 5.0))
+
+        def states():
+            st = live["subject"].get(f"/api/s/{live['sess']['token']}/state").json()["state"]
+            return st, op.get(f"/api/trials/{live['trial_id']}").json()["status"]
+
+        sent, pong, frames, seen = asyncio.run(_flood(url, live["cookie"], 5.0, states))
         drained_s = time.monotonic() - t0 - 6.0
         during = probe.lat[n0:]
     p99 = float(np.percentile(during, 99))
@@ -116,9 +124,7 @@ def test_flood_malformed_and_oversized_frames_leave_socket_trial_and_http_alive(
     assert frames["malformed"] >= 4 and frames["too_large"] >= 1 and frames["rate_limited"] > 0
     assert frames["accepted"] < sent  # most of the flood was dropped unparsed
     assert p99 < 0.5, f"/api/health p99 {p99:.3f} s during the flood"
-    st = live["subject"].get(f"/api/s/{live['sess']['token']}/state").json()
-    assert st["state"] == "running"  # the trial lives on
-    assert op.get(f"/api/trials/{live['trial_id']}").json()["status"] == "running"
+    assert seen == ("running", "running")  # the session and its trial live on through the flood
 
 
 def test_a_13_mb_frame_is_refused_without_blocking_http(op, server):
@@ -133,9 +139,10 @@ def test_a_13_mb_frame_is_refused_without_blocking_http(op, server):
                 pointer_url(server.base_url, token), additional_headers={"Cookie": cookie}, max_size=None
             ) as w:
                 await w.send("[" + "1," * (13_400_000 // 2) + "1]")
-                try:
-                    await asyncio.wait_for(w.recv(), 10)
-                    await asyncio.wait_for(w.wait_closed(), 10)
+                try:  # messages sent before the close (the page's "hello") are read until it comes
+                    async with asyncio.timeout(30):
+                        while True:
+                            await w.recv()
                 except websockets.ConnectionClosed:
                     pass
                 return w.close_code
