@@ -60,6 +60,7 @@ def test_analysis_page_dataset_to_zip(cohort_server, tmp_path):
         # train StNN and the baseline on both (quick), watching the progress bar move
         page.uncheck('input[name="classifier"][value="hmm"]')
         page.uncheck('input[name="classifier"][value="spnn"]')
+        page.uncheck('input[name="classifier"][value="contact_time"]')
         page.click("#train")
         page.wait_for_function("document.getElementById('train-progress').value > 0", timeout=120_000)
         page.wait_for_function(
