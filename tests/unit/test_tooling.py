@@ -36,7 +36,7 @@ def _mypy_files() -> list[str]:
     return tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mypy"]["files"]
 
 
-OUTSIDE = ("../shared", "/work/")
+OUTSIDE = ("../" + "shared", "/" + "work/")  # built from parts, so this file does not name them itself
 
 
 def test_no_tracked_file_refers_outside_the_repository():
