@@ -19,7 +19,6 @@ the rest.  A unit may be given in the field metadata or in the column name ("x [
 
 from __future__ import annotations
 
-import io
 import json
 import math
 from pathlib import Path
@@ -69,16 +68,18 @@ def trial_table(samples: np.ndarray, meta: dict) -> pa.Table:
     return pa.Table.from_arrays([pa.array(samples[:, i]) for i in range(len(channels))], schema=schema)
 
 
-def write_trial_file(path: Path | io.BytesIO, samples: np.ndarray, meta: dict) -> None:
+def write_trial_file(path: Path | pa.NativeFile, samples: np.ndarray, meta: dict) -> None:
     """Write one trial file (zstd-compressed Parquet; float64 values are stored bit for bit)."""
     pq.write_table(trial_table(samples, meta), path, compression="zstd")
 
 
 def trial_bytes(samples: np.ndarray, meta: dict) -> bytes:
-    """One trial file's bytes."""
-    buf = io.BytesIO()
+    """One trial file's bytes.  Arrow's own in-memory streams, not io.BytesIO: pyarrow 26 with a Python
+    file object and its thread pool aborts the interpreter at exit about half the time ("terminate called
+    without an active exception"; tests/unit/test_interchange.py::test_cli_export_and_import)."""
+    buf = pa.BufferOutputStream()
     write_trial_file(buf, samples, meta)
-    return buf.getvalue()
+    return buf.getvalue().to_pybytes()
 
 
 def _column_name_and_unit(field: pa.Field) -> tuple[str, str | None]:
@@ -178,7 +179,7 @@ def read_trial_file(source: Path | bytes, name: str | None = None) -> tuple[dict
     """(checked columns by channel name, the aclab.trial metadata) of one file (a path or its bytes)."""
     file = name or (str(source) if isinstance(source, Path) else "upload")
     try:
-        table = pq.read_table(io.BytesIO(source) if isinstance(source, bytes) else source)
+        table = pq.read_table(pa.BufferReader(source) if isinstance(source, bytes) else source)  # see trial_bytes
     except (pa.ArrowException, OSError) as exc:
         raise InterchangeError(file, f"not a readable Parquet file ({exc})") from None
     doc = _metadata(table, file)
