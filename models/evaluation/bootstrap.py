@@ -58,7 +58,9 @@ def cluster_bootstrap(
     Returns
     -------
     point, lo, hi : numpy.ndarray
-        The statistic on all segments and the interval bounds (NaN for degenerate figures).
+        The statistic on all segments and the interval bounds (NaN for degenerate figures, and all NaN
+        when there is only one cluster: resampling one subject says nothing about the spread over
+        subjects).
     """
     _, inv = np.unique(np.asarray(clusters), return_inverse=True)
     members = [np.flatnonzero(inv == k) for k in range(inv.max() + 1)]
@@ -67,6 +69,9 @@ def cluster_bootstrap(
         return statistic(np.concatenate([members[int(c)] for c in ids]))
 
     point = np.asarray(statistic(np.arange(len(inv))), dtype=float)
+    if len(members) < 2:
+        nan = np.full_like(point, np.nan)
+        return point, nan, nan.copy()
     with warnings.catch_warnings():  # degenerate or NaN figures ("too few") give NaN bounds, not errors
         warnings.simplefilter("ignore")
         res = bootstrap(

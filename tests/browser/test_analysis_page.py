@@ -70,7 +70,12 @@ def test_analysis_page_dataset_to_zip(cohort_server, tmp_path):
 
         page.fill("#report-title", "browser study")
         page.click("#build-report")
-        page.wait_for_selector("#report-links:not([hidden])", timeout=300_000)
+        page.wait_for_function(  # done (links shown) or failed (the message says so): no 5-minute wait on a failure
+            "!document.getElementById('report-links').hidden"
+            " || document.getElementById('report-message').classList.contains('error')",
+            timeout=300_000,
+        )
+        assert "failed" not in page.inner_text("#report-message"), page.inner_text("#report-message")
         assert page.locator("#headline-table tr").count() == 11  # header + 5 levels × 2 kinds
         frame = page.frame_locator("#report-frame")
         frame.locator("#fig-path_roc .main-svg").first.wait_for(timeout=60_000)  # plotly drew (local JS)

@@ -104,3 +104,18 @@ def test_baseline_flags():
     )
     (flag,) = baseline_flags(bootstrap_set(es3, n_resamples=200, seed=2), es3.names)
     assert not flag["flagged"]
+
+
+def test_one_subject_gives_the_figures_without_intervals_or_verdicts():
+    """A dataset of one subject (the analysis page allows it): resampling one cluster says nothing about
+    the spread over subjects, so every interval is empty and no paired comparison is decided."""
+    es = _two_classifier_set()
+    one = EvaluationSet(
+        es.names, es.scores, es.labels, es.lengths, es.penetration, np.zeros_like(es.subjects), es.times
+    )
+    rows = bootstrap_set(one, n_resamples=200, seed=1)
+    both = bootstrap_set(es, n_resamples=200, seed=1)
+    assert [r["value"] for r in rows] == [r["value"] for r in both]  # the point figures do not depend on clusters
+    assert all(r["lo"] is None and r["hi"] is None for r in rows)
+    comp = paired_comparisons(rows, one.names, one.levels, one.roc_times)
+    assert comp and {c["verdict"] for c in comp} == {"undecided"}
