@@ -220,11 +220,11 @@
     $("view-report").href = `/api/reports/${id}`;
     $("download-zip").href = `/api/reports/${id}.zip`;
     $("download-pdf").href = `/api/reports/${id}.pdf`;
-    $("report-links").hidden = false;
-    const frame = $("report-frame");
-    frame.src = `/api/reports/${id}`; frame.hidden = false;
     const info = await A.api("GET", `/api/reports/${id}.json`);
     if (info.ok) showHeadline(info.data);
+    $("report-links").hidden = false;           // after the headline: the page is complete when the links show
+    const frame = $("report-frame");
+    frame.src = `/api/reports/${id}`; frame.hidden = false;
     A.status(`Report ${id} ready.`, false);
   }
 
