@@ -19,7 +19,7 @@ from backend.db.engine import get_engine
 from backend.db.samples import TrialWriter, encode_chunk
 from backend.runner.chunk_writer import ChunkWriter
 from backend.runner.input_health import GuardedHand
-from backend.runner.servo_process import ServoSetup
+from backend.runner.servo_process import INPUT_FIGURES, ServoSetup
 from device import task_flow
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.contract import CHUNK_SAMPLES
@@ -97,7 +97,10 @@ def build_trial(shared, d: dict, hand):
         )
         return {"written": writer.written, "write_failed": 1.0 if writer.error else 0.0}
 
-    return ServoSetup(loop, flow=flow, finish=finish)
+    def figures(t: float) -> dict:
+        return dict(zip(INPUT_FIGURES, guard.live(t), strict=True))
+
+    return ServoSetup(loop, flow=flow, finish=finish, figures=figures)
 
 
 def warm_up() -> None:

@@ -9,7 +9,8 @@ called with the shared array every publication, a `finish(status, figures)` call
 stopped).  The child runs device/loop.py RealTimeRunner (SCHED_FIFO where allowed) with a `Publisher` as its
 `on_step` hook, which from the servo thread itself, every PUBLISH_EVERY samples:
   * publishes the latest LoopState, the flow state (phase, active target, hold progress, done) and the hand
-    sample's acknowledgement — real-time figures every FIGURES_EVERY samples — into one shared float64 array
+    sample's acknowledgement — real-time figures (the loop's, and the builder's own such as the trial's
+    input health) every FIGURES_EVERY samples — into one shared float64 array
     under a seqlock (counter odd while writing; readers retry until they see the same even count twice);
   * stops when the parent asks (`stop` input = status code), when the flow is done, or when the parent died
     (os.getppid() changed: even a SIGKILLed server leaves no orphan loop running).
@@ -72,7 +73,10 @@ STATE_FIELDS = (
     "ack_seq",
     "ack_client_t",
 )  # published every PUBLISH_EVERY samples, in this order
-FIGURE_FIELDS = ("samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t", "rt_scheduled")
+LOOP_FIGURES = ("samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t", "rt_scheduled")
+# the trial's input health as the servo process itself measures it (input_health.GuardedHand.live), live
+INPUT_FIGURES = ("in_rate_median", "in_rate_p5", "in_gap_max", "in_holds", "in_jumps")
+FIGURE_FIELDS = (*LOOP_FIGURES, *INPUT_FIGURES)
 OUT_FIELDS = (*STATE_FIELDS, *FIGURE_FIELDS, "failed", "written", "write_failed", "final_status")
 # seq: output seqlock counter (odd while the servo process writes); ready: 0 starting, 0.5 warm and waiting
 # for a job, 1 loop running, 2 ended
@@ -112,6 +116,7 @@ class ServoSetup:
     flow: object | None = None
     poll: Callable[[object], None] | None = None  # (shared) → None, every publication
     finish: Callable[[str, dict], dict] | None = None  # (status, figures) → extra outputs
+    figures: Callable[[float], dict] | None = None  # (t) → figures of the builder's own (INPUT_FIGURES)
 
 
 # child side ---------------------------------------------------------------------------------------------
@@ -192,6 +197,8 @@ class Publisher:
         return float(st.phase), float(st.element), active, hold, 1.0 if st.done else 0.0
 
     def publish(self, st: LoopState, fig: dict | None) -> None:
+        if fig is not None and self.setup.figures is not None:
+            fig = {**fig, **self.setup.figures(st.t)}
         _publish(self.shared, st, self.flow_state(st), (self.hand.seq, self.hand.client_t), fig)
 
     def on_step(self, runner: RealTimeRunner) -> bool:

@@ -102,7 +102,7 @@ class TrialRun:
     @staticmethod
     def _figures(v: dict) -> dict:
         fig = {k: _num(v[k]) for k in FIGURE_FIELDS}
-        for k in ("samples", "misses"):
+        for k in ("samples", "misses", "in_holds", "in_jumps"):
             fig[k] = int(fig[k]) if fig[k] is not None else None
         fig["rt_scheduled"] = v["rt_scheduled"] == 1.0
         fig["error"] = "servo loop failed" if v["failed"] == 1.0 else None

@@ -63,6 +63,15 @@ function select(id) {
       `input now: ${inp.rate_hz.toFixed(0)} updates/s, longest gap ${(1e3 * inp.longest_gap_s).toFixed(0)} ms ` +
       `(hold beyond ${(1e3 * inp.gap_limit_s).toFixed(0)} ms), reconnects ${inp.reconnects}`;
     $("q-live").className = inp.longest_gap_s > inp.gap_limit_s ? "flagged" : "";
+    const h = m.health;  // the servo process's own input figures (every 2 s): what the loop actually got
+    if (h && h.in_rate_median != null) {
+      $("q-servo").textContent = `servo loop got: median ${h.in_rate_median.toFixed(0)} updates/s, ` +
+        `p5 ${h.in_rate_p5.toFixed(0)}/s, longest gap ${(1e3 * h.in_gap_max).toFixed(0)} ms, holds ${h.in_holds}, ` +
+        `rate-limited jumps ${h.in_jumps}`;
+      $("q-servo").className = h.in_gap_max > inp.gap_limit_s || h.in_jumps > 0 ? "flagged" : "";
+    } else if (!s.trial_id) {
+      $("q-servo").textContent = "";
+    }
     $("q-last").textContent = qualityText(s.last_trial);
     $("q-last").className = s.last_trial && s.last_trial.quality && (s.last_trial.quality.flags || []).length ? "flagged" : "";
     $("h-trial").textContent = s.trial_id ? `trial ${s.trial_id}` : "";

@@ -73,6 +73,19 @@ async def drive(base, token, cookie, script, hz=100.0, stop: threading.Event | N
         reader.cancel()
 
 
+async def live_health(base, sess, cookie, duration) -> list[dict]:
+    """The 'health' figures of the console's live stream over `duration` s."""
+    out, t_end = [], time.monotonic() + duration
+    async with websockets.connect(
+        ws_url(base, f"/ws/sessions/{sess['id']}/live"), additional_headers={"Cookie": cookie}
+    ) as w:
+        while time.monotonic() < t_end:
+            m = json.loads(await asyncio.wait_for(w.recv(), timeout=5))
+            if "health" in m:
+                out.append(m["health"])
+    return out
+
+
 def drive_in_thread(base, token, cookie, script, stop=None):
     th = threading.Thread(target=lambda: asyncio.run(drive(base, token, cookie, script, stop=stop)))
     th.start()
@@ -136,7 +149,17 @@ def test_a_5_s_gap_then_an_80_mm_jump_holds_moves_at_bounded_speed_is_flagged_an
             glide(b, (0.05, -0.03), 0.6),
             glide((0.05, -0.03), (0.05, -0.03), 1.0),
         ]
-        drive_in_thread(base, sess["token"], cookie_header(subj), script).join()
+        t_drive = time.monotonic()
+        th = drive_in_thread(base, sess["token"], cookie_header(subj), script)
+        time.sleep(max(0.0, t_drive + 0.5 + 0.5 + 3.0 - time.monotonic()))  # 3 s into the silence
+        healths = asyncio.run(live_health(base, sess, cookie_header(op), 1.6))
+        th.join()
+    # the servo process publishes its own input figures live (not only at the end): mid-silence it has
+    # held the hand and its running gap is already seconds long
+    servo = [h for h in healths if h.get("in_gap_max") is not None]
+    assert servo, healths
+    assert max(h["in_gap_max"] for h in servo) > 2.5 and servo[-1]["in_holds"] >= 1, servo[-1]
+    assert servo[-1]["in_rate_p5"] <= servo[-1]["in_rate_median"]
     st = wait_for(lambda: (s := op.get(f"/api/runner/sessions/{sess['id']}").json())["state"] == "completed" and s)
     assert st and st["last_trial"]["id"] == trial_id and st["last_trial"]["status"] == "completed"
     x = samples(op, trial_id)

@@ -71,6 +71,10 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
                 return n; })()""")
             assert red > 50
             assert "updates/s" in page.inner_text("#q-live")  # live input quality
+            # and what the servo loop itself got (published by the servo process, ~125 updates/s pushed)
+            page.wait_for_function("document.getElementById('q-servo').textContent.includes('servo loop got')")
+            servo = page.inner_text("#q-servo")
+            assert float(servo.split("median ")[1].split()[0]) > 20 and "rate-limited jumps" in servo, servo
             screenshot(page, "runner-console")
             asked = []
             page.once("dialog", lambda d: (asked.append(d.message), d.dismiss()))
