@@ -34,8 +34,12 @@ def free_port() -> int:
 
 
 @contextmanager
-def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: bool = True):
-    """Start `aclab serve` in its own process on a free port with its own data folder; yield base URL."""
+def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: bool = False):
+    """Start `aclab serve` in its own process on a free port with its own data folder; yield base URL.
+
+    The server's own start-up migrates the store, loads the defaults and creates the operator from the
+    environment (Database.startup), as `aclab init-db` would; `init=True` runs `aclab init-db` first anyway
+    (what `make run` does)."""
     port = free_port()
     env = dict(
         os.environ, ACLAB_DATA_DIR=str(data_dir), PYTHONUNBUFFERED="1", ACLAB_OPERATOR_PASSWORD=OPERATOR_PASSWORD

@@ -46,14 +46,13 @@ FRONTEND = frontend.root()
 router = APIRouter(tags=["runner"])
 STATE_HZ = 100.0
 LIVE_HZ = 20.0
-SERVO_WARM_TIMEOUT = 60.0  # s the server start waits for the first servo process to warm up
 
 
 async def startup(app) -> None:
-    """Create the session manager and let its first servo process warm up (seconds of imports and compiled
-    kernels) before the server takes requests: the first trial then starts within milliseconds."""
-    mgr = await asyncio.to_thread(session_manager_of, app)
-    await asyncio.to_thread(mgr.servo_pool.prime, SERVO_WARM_TIMEOUT)
+    """Create the session manager and start its first servo process warming up (seconds of imports and
+    compiled kernels) in the background: the server takes requests at once, /api/health says `servo:
+    "warming"` until the spare is warm, and a trial started before that waits for it (WarmPool.take)."""
+    await asyncio.to_thread(session_manager_of, app)  # its WarmPool starts the spare warming
 
 
 async def shutdown(app) -> None:

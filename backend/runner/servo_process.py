@@ -413,6 +413,11 @@ class WarmPool:
             except RuntimeError:
                 pass  # take() tries again (and reports) when a trial needs one
 
+    def ready(self) -> bool:
+        """Whether a warm spare is waiting (a trial would start within milliseconds)."""
+        spare = self._spare
+        return spare is not None and spare.alive and spare.warm
+
     def take(self, timeout: float = 60.0) -> ServoProcess:
         """The warm spare (waiting for its warm-up if needed); a new spare starts warming at once."""
         with self._lock:

@@ -49,6 +49,10 @@ class JobOut(Out):
 class HealthOut(Out):
     status: str
     service: str
+    servo: Literal["warm", "warming"] = Field(
+        description='"warm": a servo process is ready, a trial starts within milliseconds; "warming": the next '
+        "trial waits for one to finish its warm-up (seconds after the server starts)"
+    )
 
 
 class SignedOut(Out):
