@@ -124,35 +124,15 @@ def paired_comparisons(rows: list[dict], names: list[str], levels, roc_times) ->
         {"a", "b", "figure" ("t_min" in s or "AUC"), "at", "value", "lo", "hi", "verdict"}.
     """
     ix, out = index(rows), []
+
+    def row(a, b, figure, diff_key, at, verdict):
+        r, _ = _diff(ix, a, b, diff_key, at)
+        v = {k: r and r[k] for k in ("value", "lo", "hi")}
+        return {"a": a, "b": b, "figure": figure, "at": at, **v, "verdict": verdict(ix, a, b, at)}
+
     for a, b in combinations(names, 2):
-        for lv in levels:
-            r, _ = _diff(ix, a, b, "d_tmin", lv)
-            out.append(
-                {
-                    "a": a,
-                    "b": b,
-                    "figure": "t_min",
-                    "at": lv,
-                    "value": r and r["value"],
-                    "lo": r and r["lo"],
-                    "hi": r and r["hi"],
-                    "verdict": verdict_tmin(ix, a, b, lv),
-                }
-            )
-        for t in roc_times:
-            r, _ = _diff(ix, a, b, "d_auc", t)
-            out.append(
-                {
-                    "a": a,
-                    "b": b,
-                    "figure": "AUC",
-                    "at": t,
-                    "value": r and r["value"],
-                    "lo": r and r["lo"],
-                    "hi": r and r["hi"],
-                    "verdict": verdict_auc(ix, a, b, t),
-                }
-            )
+        out += [row(a, b, "t_min", "d_tmin", lv, verdict_tmin) for lv in levels]
+        out += [row(a, b, "AUC", "d_auc", t, verdict_auc) for t in roc_times]
     return out
 
 
