@@ -45,7 +45,7 @@ def test_analysis_page_dataset_to_zip(cohort_server, tmp_path):
         # a bad seed shows the error next to its field and builds nothing
         page.fill("#dataset-seed", "-4")
         page.click("#build-dataset")
-        page.wait_for_function("document.querySelector('[data-error-for=\"seed\"]').textContent.length > 0")
+        page.wait_for_function("document.querySelector('[data-error-for=\"seed\"]')?.textContent.length > 0")
         assert page.locator("#datasets tbody tr").count() == 0
 
         page.fill("#dataset-seed", "5")
@@ -62,9 +62,9 @@ def test_analysis_page_dataset_to_zip(cohort_server, tmp_path):
         page.uncheck('input[name="classifier"][value="spnn"]')
         page.uncheck('input[name="classifier"][value="contact_time"]')
         page.click("#train")
-        page.wait_for_function("document.getElementById('train-progress').value > 0", timeout=120_000)
+        page.wait_for_function("document.getElementById('train-progress')?.value > 0", timeout=120_000)
         page.wait_for_function(
-            "document.getElementById('status').textContent.includes('Training done')", timeout=300_000
+            "document.getElementById('status')?.textContent.includes('Training done')", timeout=300_000
         )
         assert page.locator("#datasets tbody td.models").all_inner_texts() == ["2", "2"]
 

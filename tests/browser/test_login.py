@@ -15,7 +15,7 @@ def test_sign_in_flow(server, page):
     assert "/login?next=/ui/tasks" in page.url
     page.fill("#password", "wrong-password")
     page.click("#sign-in")
-    page.wait_for_function("document.getElementById('password-error').textContent.length > 0")
+    page.wait_for_function("document.getElementById('password-error')?.textContent.length > 0")
     assert page.text_content("#password-error") == "wrong password"
     assert "invalid" in page.get_attribute("#password", "class")
     screenshot(page, "login-error")

@@ -68,7 +68,7 @@ def test_from_the_start_page_to_the_first_instruction(day):
         page.wait_for_selector("#code")
         page.fill("#code", "P07")
         page.click("#create")
-        page.wait_for_function("document.querySelector('#subjects tbody').textContent.includes('P07')")
+        page.wait_for_function("document.querySelector('#subjects tbody')?.textContent.includes('P07')")
 
         page.click("nav#nav a[href='/ui/sessions']")
         page.wait_for_selector("#subject option:has-text('P07')", state="attached")
@@ -77,10 +77,10 @@ def test_from_the_start_page_to_the_first_instruction(day):
         page.wait_for_selector("#link-panel:not([hidden])")
         url = page.inner_text("#link-url a")
         assert url.startswith(base + "/s/") and len(url) > len(base) + 20  # absolute, not "/s/…"
-        page.wait_for_function("document.getElementById('link-qr').naturalWidth > 0")  # the QR code loaded
+        page.wait_for_function("document.getElementById('link-qr')?.naturalWidth > 0")  # the QR code loaded
         assert "waiting" in page.inner_text("#link-state") or "created" in page.inner_text("#link-state")
         page.click("#link-url button.copy")
-        page.wait_for_function("document.querySelector('#link-url button.copy').dataset.copied")
+        page.wait_for_function("document.querySelector('#link-url button.copy')?.dataset.copied")
         copied = page.evaluate("navigator.clipboard.readText()")
         assert copied == url
         screenshot(page, "day-sessions")
@@ -92,7 +92,7 @@ def test_from_the_start_page_to_the_first_instruction(day):
         assert subject.inner_text("#panel-title") == "Please wait"
 
         page.click("#link-console")  # the operator starts it from the console
-        page.wait_for_function("document.getElementById('sel-state').textContent === 'waiting'", timeout=30_000)
+        page.wait_for_function("document.getElementById('sel-state')?.textContent === 'waiting'", timeout=30_000)
         row = page.locator("#sessions tbody tr.selected")
         assert url in row.inner_text()  # the console shows the absolute link too
         page.fill("#rest-s", "1")
@@ -104,7 +104,7 @@ def test_from_the_start_page_to_the_first_instruction(day):
         screenshot(subject, "day-subject-first-instruction")
         screenshot(page, "day-console")
         page.click("#btn-abort")
-        page.wait_for_function("document.getElementById('sel-state').textContent === 'aborted'")
+        page.wait_for_function("document.getElementById('sel-state')?.textContent === 'aborted'")
         subject_ctx.close()
 
 
@@ -123,7 +123,7 @@ def test_revoking_from_the_sessions_page_ends_the_link(day):
         assert page.request.get(url).status == 200
         page.once("dialog", lambda d: d.accept())
         page.click("#revoke")
-        page.wait_for_function("document.getElementById('link-state').textContent === 'revoked'")
+        page.wait_for_function("document.getElementById('link-state')?.textContent === 'revoked'")
         assert page.inner_text("#link-url") == "— (revoked)" and page.is_hidden("#link-qr")
         assert page.request.get(url).status == 404
 
@@ -170,23 +170,23 @@ def test_trials_page_filters_and_a_trial_page_plots_and_downloads(day, tmp_path)
         page.set_default_timeout(LOADED_MACHINE_MS)
         operator_login(page, base)
         page.goto(base + "/ui/trials")
-        page.wait_for_function("document.getElementById('page-info').textContent.includes('of 56')")
+        page.wait_for_function("document.getElementById('page-info')?.textContent.includes('of 56')")
         assert page.locator("#trials tbody tr").count() == 50
         page.click("#next")
-        page.wait_for_function("document.getElementById('page-info').textContent === 'trials 51–56 of 56'")
+        page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 51–56 of 56'")
         assert page.locator("#trials tbody tr").count() == 6
         page.select_option("#f-subject", label="S02")
-        page.wait_for_function("document.getElementById('page-info').textContent === 'trials 1–14 of 14'")
+        page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–14 of 14'")
         page.select_option("#f-kind", "target")
-        page.wait_for_function("document.getElementById('page-info').textContent === 'trials 1–7 of 7'")
+        page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–7 of 7'")
         cells = page.locator("#trials tbody tr td:nth-child(2)").all_inner_texts()
         kinds = page.locator("#trials tbody tr td:nth-child(4)").all_inner_texts()
         assert set(cells) == {"S02"} and set(kinds) == {"target"}
         assert "subject_id=" in page.url and "task_kind=target" in page.url
         page.select_option("#f-source", "mouse")
-        page.wait_for_function("document.getElementById('page-info').textContent === 'no trials match'")
+        page.wait_for_function("document.getElementById('page-info')?.textContent === 'no trials match'")
         page.select_option("#f-source", "virtual")
-        page.wait_for_function("document.getElementById('page-info').textContent === 'trials 1–7 of 7'")
+        page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–7 of 7'")
         screenshot(page, "day-trials")
 
         first = page.locator("#trials tbody tr a").first
@@ -232,7 +232,7 @@ def test_a_dataset_that_cannot_train_is_refused_with_the_reason_next_to_the_form
             page.click("#build-dataset")
         assert resp.value.status == 422
         msg = page.locator("#dataset-form [data-error-for='subjects']")
-        page.wait_for_function("document.querySelector(\"#dataset-form [data-error-for='subjects']\").textContent")
+        page.wait_for_function("document.querySelector(\"#dataset-form [data-error-for='subjects']\")?.textContent")
         assert "0 intentional" in msg.inner_text() and "≥ 4 of each class" in msg.inner_text()
         assert page.locator("#datasets tbody tr").count() == 0
         screenshot(page, "day-analysis-refused")
@@ -261,16 +261,16 @@ def test_forms_quote_mm_name_saves_alike_and_drop_stale_errors(day):
         err = "#task-form [data-error-for='spec.obstacle_radius']"
         page.fill("#obstacle_radius", "-2")
         page.click("#plot")
-        page.wait_for_function(f'document.querySelector("{err}").textContent.length > 0')
+        page.wait_for_function(f'document.querySelector("{err}")?.textContent.length > 0')
         assert page.inner_text(err) == "must be > 0 and ≤ 100 mm"  # the form's unit, not SI
         page.fill("#obstacle_radius", "3")  # fixed: the stale error goes
         assert page.inner_text(err) == "" and "invalid" not in (page.get_attribute("#obstacle_radius", "class") or "")
         page.fill("#K", "9")
         page.click("#plot")
-        page.wait_for_function("document.querySelector(\"#task-form [data-error-for='spec.K']\").textContent")
+        page.wait_for_function("document.querySelector(\"#task-form [data-error-for='spec.K']\")?.textContent")
         assert page.inner_text("#task-form [data-error-for='spec.K']") == "must be > 0 and ≤ 3 N/mm"
         other = page.locator("#task-picker option").nth(2).get_attribute("value")
         page.select_option("#task-picker", other)  # another task: no stale error
-        page.wait_for_function("document.getElementById('status').textContent.includes('loaded')")
+        page.wait_for_function("document.getElementById('status')?.textContent.includes('loaded')")
         assert page.inner_text("#task-form [data-error-for='spec.K']") == ""
         screenshot(page, "day-path-form")

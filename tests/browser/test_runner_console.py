@@ -42,7 +42,7 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
         row.locator("button.select").click()
         page.fill("#rest-s", "1")
         page.click("#btn-start")
-        page.wait_for_function("document.getElementById('sel-state').textContent === 'instructions'")
+        page.wait_for_function("document.getElementById('sel-state')?.textContent === 'instructions'")
         # the subject starts a trial and pushes 4 mm beyond the tube edge
         subj.get(sess["link"])
         subj.post(f"/api/s/{sess['token']}/begin")
@@ -51,10 +51,10 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
         pusher = threading.Thread(target=hold_pointer, args=(base, sess, cookie, (-0.015, -0.024), stop))
         pusher.start()
         try:
-            page.wait_for_function("document.getElementById('sel-state').textContent === 'running'")
+            page.wait_for_function("document.getElementById('sel-state')?.textContent === 'running'")
             page.wait_for_function(
-                "document.getElementById('h-m').textContent.startsWith('m 0.99') || "
-                "document.getElementById('h-m').textContent.startsWith('m 1.00')",
+                "document.getElementById('h-m')?.textContent.startsWith('m 0.99') || "
+                "document.getElementById('h-m')?.textContent.startsWith('m 1.00')",
                 timeout=15000,
             )
             time.sleep(1.5)
@@ -72,7 +72,7 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
             assert red > 50
             assert "updates/s" in page.inner_text("#q-live")  # live input quality
             # and what the servo loop itself got (published by the servo process, ~125 updates/s pushed)
-            page.wait_for_function("document.getElementById('q-servo').textContent.includes('servo loop got')")
+            page.wait_for_function("document.getElementById('q-servo')?.textContent.includes('servo loop got')")
             servo = page.inner_text("#q-servo")
             assert float(servo.split("median ")[1].split()[0]) > 20 and "rate-limited jumps" in servo, servo
             screenshot(page, "runner-console")
@@ -83,18 +83,18 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
             assert page.inner_text("#sel-state") == "running"
             page.once("dialog", lambda d: (asked.append(d.message), d.accept()))
             page.click("#btn-pause")
-            page.wait_for_function("document.getElementById('sel-state').textContent === 'paused'")
+            page.wait_for_function("document.getElementById('sel-state')?.textContent === 'paused'")
             assert len(asked) == 2 and "aborted" in asked[0] and "re-run" in asked[0] and "task 1 of 2" in asked[0]
-            page.wait_for_function("document.getElementById('q-last').textContent.includes('paused by the operator')")
+            page.wait_for_function("document.getElementById('q-last')?.textContent.includes('paused by the operator')")
         finally:
             stop.set()
             pusher.join(5)
         page.click("#btn-resume")
-        page.wait_for_function("document.getElementById('sel-state').textContent === 'instructions'")
+        page.wait_for_function("document.getElementById('sel-state')?.textContent === 'instructions'")
         page.click("#btn-abort")
-        page.wait_for_function("document.getElementById('sel-state').textContent === 'aborted'")
+        page.wait_for_function("document.getElementById('sel-state')?.textContent === 'aborted'")
         page.click("#btn-resume")  # not allowed any more: error shown
-        page.wait_for_function("document.getElementById('action-error').textContent.includes('aborted')")
+        page.wait_for_function("document.getElementById('action-error')?.textContent.includes('aborted')")
     with operator_client(base) as op:
         trials = [t for t in op.get("/api/trials").json() if t.get("session_id") == sess["id"]]
         assert [t["status"] for t in trials] == ["aborted"]  # the paused trial is kept, marked

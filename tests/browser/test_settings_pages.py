@@ -36,7 +36,7 @@ def _open(page, url, ready):
 
 
 def _status(page, words):
-    page.wait_for_function("w => document.getElementById('status').textContent.includes(w)", arg=words)
+    page.wait_for_function("w => document.getElementById('status')?.textContent.includes(w)", arg=words)
 
 
 def _error_for(page, key):
@@ -115,7 +115,7 @@ def test_path_page(page, base):
 def test_target_page(page, base):
     _open(page, base + "/ui/target", "document.querySelectorAll('#preview circle.target').length > 0")
     page.select_option("#task-picker", "")  # a new task from the page's defaults
-    page.wait_for_function("document.getElementById('n_targets').value === '4'")
+    page.wait_for_function("document.getElementById('n_targets')?.value === '4'")
     page.fill("#name", "browser target task")
     page.fill("#n_targets", "7")
     page.fill("#radius", "28")
@@ -184,7 +184,7 @@ def test_subjects_page(page, base):
     page.fill("#notes", "second visit")
     page.click("#update")
     _status(page, "updated")
-    page.wait_for_function("document.querySelector('#subjects tbody tr').textContent.includes('second visit')")
+    page.wait_for_function("document.querySelector('#subjects tbody tr')?.textContent.includes('second visit')")
     page.click("#clear")
     page.fill("#code", "John Smith")  # a name, not a code: the server refuses
     page.click("#create")

@@ -67,9 +67,9 @@ def test_the_quality_filter_narrows_the_list_to_the_flagged_trials(store):
         page.set_default_timeout(LOADED_MACHINE_MS)
         operator_login(page, base)
         page.goto(base + "/ui/trials")
-        page.wait_for_function("document.getElementById('page-info').textContent === 'trials 1–16 of 16'")
+        page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–16 of 16'")
         page.select_option("#f-flagged", "true")
-        page.wait_for_function("document.getElementById('page-info').textContent === 'trials 1–2 of 2'")
+        page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–2 of 2'")
         rows = page.locator("#trials tbody tr")
         assert [int(r) for r in rows.evaluate_all("rs => rs.map(r => r.dataset.id)")] == flagged
         assert page.locator("#trials tbody td.flags").all_inner_texts() == [
@@ -78,18 +78,18 @@ def test_the_quality_filter_narrows_the_list_to_the_flagged_trials(store):
         assert "flagged=true" in page.url
         screenshot(page, "quality-trials-flagged")
         page.reload()  # the filter lives in the address
-        page.wait_for_function("document.getElementById('page-info').textContent === 'trials 1–2 of 2'")
+        page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–2 of 2'")
         assert page.input_value("#f-flagged") == "true"
         page.select_option("#f-flagged", "false")
-        page.wait_for_function("document.getElementById('page-info').textContent === 'trials 1–14 of 14'")
+        page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–14 of 14'")
         shown = [int(r) for r in rows.evaluate_all("rs => rs.map(r => r.dataset.id)")]
         assert shown == [t for t in ids if t not in flagged]
         assert set(page.locator("#trials tbody td.flags").all_inner_texts()) == {""}
         page.select_option("#f-source", "mouse")  # combined with another filter: the clean mouse trial
-        page.wait_for_function("document.getElementById('page-info').textContent === 'trials 1–1 of 1'")
+        page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–1 of 1'")
         assert rows.first.get_attribute("data-id") == str(ids[6])
         page.select_option("#f-flagged", "")
-        page.wait_for_function("document.getElementById('page-info').textContent === 'trials 1–3 of 3'")
+        page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–3 of 3'")
         assert "flagged=" not in page.url and "source=mouse" in page.url
 
 
@@ -131,6 +131,6 @@ def test_the_trial_page_shows_the_stored_quality_record(store):
         assert _quality_table(page)["flags"] == "none" and page.inner_text("#quality-info") == "No flags."
 
         page.goto(f"{base}/ui/trial?id={ids[0]}")  # a virtual trial has no record
-        page.wait_for_function("document.getElementById('quality-info').textContent.length > 0")
+        page.wait_for_function("document.getElementById('quality-info')?.textContent.length > 0")
         assert "Virtual trials have no input-quality record" in page.inner_text("#quality-info")
         assert page.locator("#quality tbody tr").count() == 0 and page.is_hidden("#quality")

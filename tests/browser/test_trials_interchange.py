@@ -31,14 +31,14 @@ def test_trials_page_exports_and_imports_a_study(cohort_server, tmp_path):  # no
         page.set_input_files("#import-file", str(study))
         page.click("#import-study")
         page.wait_for_function(
-            "document.getElementById('import-message').textContent.startsWith('imported')", timeout=300_000
+            "document.getElementById('import-message')?.textContent.startsWith('imported')", timeout=300_000
         )
         assert "imported 20 trial(s)" in page.inner_text("#import-message")
         bad = tmp_path / "bad.parquet"
         bad.write_bytes(b"not parquet")
         page.set_input_files("#import-file", str(bad))
         page.click("#import-study")
-        page.wait_for_function("document.querySelector('[data-error-for=\"file\"]').textContent.length > 0")
+        page.wait_for_function("document.querySelector('[data-error-for=\"file\"]')?.textContent.length > 0")
         assert "bad.parquet" in page.inner_text('[data-error-for="file"]')
         assert "not a readable Parquet file" in page.inner_text('[data-error-for="file"]')
         screenshot(page, "trials-interchange")
