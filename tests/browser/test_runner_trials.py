@@ -239,7 +239,9 @@ def test_reload_mid_trial_interrupts_it_resumes_at_the_same_trial_and_the_new_pa
             timeout=10000,
         )
         tip = subj.tip()
-        assert tip["ack_epoch"] == page.evaluate("aclab.epoch") and tip["ack_seq"] < sent_before
+        # the ack is of the new connection (its epoch) and in its own numbering from 0: at most what the new
+        # page has sent so far (a numbering continued from the old page's would be beyond that)
+        assert tip["ack_epoch"] == page.evaluate("aclab.epoch") and tip["ack_seq"] <= page.evaluate("aclab.sent")
         assert math.hypot(tip["x"] - goal[0], tip["y"] - goal[1]) < 0.003  # the tip followed the hand
         op.post(f"/api/sessions/{sess['id']}/pause")
     live = op.get(f"/api/runner/sessions/{sess['id']}").json()
