@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from device.loop import request_fifo
+from device.loop_runners import request_fifo
 
 _STOP = object()
 

@@ -4,7 +4,7 @@ wall (the web routes are backend/api/demo.py).
 A guidance tube (a gentle S-curve, r = 4 mm) and a wall (x > 45 mm forbidden) built directly from
 device/geometry + device/constraints; `mode` ("tube" | "wall") selects which one is enforced (both at once
 would pull the tip back to the tube while it pushes on the wall).  The loop runs in its own process (spawned
-on start by backend/runner/servo_process.py, device/loop.py RealTimeRunner inside it) so the web server can
+on start by backend/runner/servo_process.py, device/loop_runners.py RealTimeRunner inside it) so the web server can
 never stall it, not even through the GIL; shared memory carries the hand and mode in and the state out.
 """
 

@@ -24,7 +24,9 @@ from device import task_flow
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.contract import CHUNK_SAMPLES
 from device.default_protocol import DEFAULT_PROTOCOL
-from device.loop import FixedHand, ServoLoop, run_fast
+from device.loop import ServoLoop
+from device.loop_runners import run_fast
+from device.loop_state import FixedHand
 from device.omni import SimulatedOmni
 from device.recorder import Recorder
 from device.tasks import PathTask, build_task, spec_from_dict

@@ -6,7 +6,7 @@ imports, optionally runs a warm-up function (first numba/pinocchio calls are slo
 one job `(builder, description)`: `builder` is "module:function", `description` a picklable dict (task spec,
 workspace, start, trial id …).  The builder returns a `ServoSetup` (the ServoLoop, its task flow, a `poll`
 called with the shared array every publication, a `finish(status, figures)` called once after the loop
-stopped).  The child runs device/loop.py RealTimeRunner (SCHED_FIFO where allowed) with a `Publisher` as its
+stopped).  The child runs device/loop_runners.py RealTimeRunner (SCHED_FIFO where allowed) with a `Publisher` as its
 `on_step` hook, which from the servo thread itself, every PUBLISH_EVERY samples:
   * publishes the latest LoopState, the flow state (phase, active target, hold progress, done) and the hand
     sample's acknowledgement — real-time figures (the loop's, and the builder's own such as the trial's
@@ -40,7 +40,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from device.contract import Phase
-from device.loop import LoopState, RealTimeRunner, ServoLoop
+from device.loop import ServoLoop
+from device.loop_runners import RealTimeRunner
+from device.loop_state import LoopState
 
 log = logging.getLogger("aclab.servo")
 

@@ -1,4 +1,4 @@
-"""Virtual subjects: behaviour models that drive the servo loop's hand input (HandInput, device/loop.py).
+"""Virtual subjects: behaviour models that drive the servo loop's hand input (HandInput, device/loop_state.py).
 
 params.py       per-subject parameters, the population presets (novice default, expert, easy) they are drawn from (seeded)
 motion.py       OU wander, tremor, minimum jerk, the correcting hand (per-sample part)

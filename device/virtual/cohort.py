@@ -1,5 +1,5 @@
 """Whole cohorts of virtual subjects through the real servo loop (SimulatedOmni + constraint + recorder +
-task flow, device/loop.py `run_fast`), faster than real time and reproducible bit for bit from a seed.
+task flow, device/loop_runners.py `run_fast`), faster than real time and reproducible bit for bit from a seed.
 
 The unit of work is one trial (subject i, task j): `simulate_trial` rebuilds everything it needs from plain
 picklable values (subject parameters, task spec dict, cohort seed, indices), so any
@@ -22,7 +22,8 @@ from device import task_flow as _flows
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.contract import COL, FS, T
 from device.default_protocol import DEFAULT_PROTOCOL
-from device.loop import ServoLoop, run_fast
+from device.loop import ServoLoop
+from device.loop_runners import run_fast
 from device.omni import SimulatedOmni
 from device.recorder import Recorder
 from device.tasks import PathTask, build_task, spec_from_dict, spec_kind, spec_to_dict

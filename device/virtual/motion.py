@@ -119,7 +119,7 @@ def tip_xy(state) -> tuple[float, float]:
     Parameters
     ----------
     state : LoopState
-        device/loop.py LoopState.
+        device/loop_state.py LoopState.
 
     Returns
     -------
@@ -135,7 +135,7 @@ def force_xy(state) -> tuple[float, float]:
     Parameters
     ----------
     state : LoopState
-        device/loop.py LoopState.
+        device/loop_state.py LoopState.
 
     Returns
     -------

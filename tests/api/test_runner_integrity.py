@@ -18,7 +18,7 @@ import pytest
 import websockets
 
 from backend.runner.device_link import build
-from device.loop import run_fast
+from device.loop_runners import run_fast
 from device.recorder import COL
 from device.tasks import build_task, spec_from_dict
 from device.workspace import DEFAULT_WORKSPACE

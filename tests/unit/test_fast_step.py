@@ -16,7 +16,8 @@ from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_TARGET_TASKS
 from device.fast.runner import FastLoop, HandPlan
 from device.geometry import Wall
-from device.loop import BOUNDARY_STIFFNESS, ServoLoop, run_fast
+from device.loop import BOUNDARY_STIFFNESS, ServoLoop
+from device.loop_runners import run_fast
 from device.omni import SimulatedOmni
 from device.recorder import COL, Recorder
 from device.tasks import build_task

@@ -13,7 +13,9 @@ from device import task_flow as tf
 from device.constraints import RegionalConstraint
 from device.geometry import Wall
 from device.hand import HAND_STIFFNESS
-from device.loop import BOUNDARY_STIFFNESS, FixedHand, RealTimeRunner, ServoLoop, run_fast
+from device.loop import BOUNDARY_STIFFNESS, ServoLoop
+from device.loop_runners import RealTimeRunner, run_fast
+from device.loop_state import FixedHand
 from device.omni import SimulatedOmni
 from device.recorder import COL, Recorder
 from device.workspace import DEFAULT_WORKSPACE as W
