@@ -13,28 +13,27 @@ mean and 95 % interval over repeated splits and seeds.
 """
 
 from models.evaluation.active import MIN_ACTIVE, ActiveEvaluation, active_auc, active_mask, evaluate_active, survival  # noqa: F401,E501
+from models.evaluation.roc import (  # noqa: F401
+    SP_LEVELS,
+    _check,
+    auc_over_time,
+    confusion_at,
+    rates_at,
+    roc_curve_at,
+    specificity_thresholds,
+)
 from models.evaluation.thesis import *  # noqa: F401,F403
 from models.evaluation.thesis import (  # noqa: F401
     GRID_STEP,
     ROC_TIMES,
-    SE_TARGET,
-    SP_LEVELS,
-    ClassifierEvaluation,
-    TminRow,
-    _check,
-    auc_over_time,
-    confusion_at,
     confusion_entries,
     default_times,
     evaluate_classifier,
     evaluate_scores,
     penetration_at_times,
-    rates_at,
-    roc_curve_at,
     score_matrix,
-    specificity_thresholds,
-    tmin_rows,
 )
+from models.evaluation.thesis_result import SE_TARGET, ClassifierEvaluation, TminRow, tmin_rows  # noqa: F401
 from models.evaluation.trigger import TriggerEvaluation, evaluate_trigger, event_threshold, running_max  # noqa: F401
 
 CONVENTIONS = {

@@ -4,7 +4,7 @@ A segment of n samples is *in contact* (active) at time t after its start iff ro
 at t uses force samples of its own contact only.  In the thesis convention an ended segment keeps its final
 score and stays in the ROC, so late specificity is decided by "the contact has ended"; here it drops out.
 With fewer than MIN_ACTIVE segments of either class left, a figure is "too few" (NaN), never a number
-computed from a handful of segments.  The AUC is the Mann–Whitney statistic of models.evaluation.thesis.
+computed from a handful of segments.  The AUC is the Mann–Whitney statistic of models.evaluation.roc.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.evaluation.thesis import auc_over_time
+from models.evaluation.roc import auc_over_time
 
 FS = 1000.0
 MIN_ACTIVE = 10  # segments of each class still in contact below which a figure is "too few"

@@ -25,7 +25,8 @@ import numpy as np
 from scipy.stats import bootstrap
 
 from models.evaluation.active import MIN_ACTIVE, active_mask
-from models.evaluation.thesis import ROC_TIMES, SP_LEVELS, auc_over_time
+from models.evaluation.roc import SP_LEVELS, auc_over_time
+from models.evaluation.thesis import ROC_TIMES
 from models.evaluation.trigger import running_max, trigger_figures
 
 B_DEFAULT = 1000

@@ -20,7 +20,8 @@ from scipy import stats
 
 from models.evaluation.active import active_mask, evaluate_active
 from models.evaluation.bootstrap import EvaluationSet, bootstrap_set
-from models.evaluation.thesis import auc_over_time, default_times, penetration_at_times, score_matrix
+from models.evaluation.roc import auc_over_time
+from models.evaluation.thesis import default_times, penetration_at_times, score_matrix
 from models.evaluation.trigger import evaluate_trigger
 from models.net_modes import DEFAULT_MODE
 

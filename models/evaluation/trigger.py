@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from models.evaluation.active import active_mask
-from models.evaluation.thesis import SE_TARGET, SP_LEVELS
+from models.evaluation.roc import SP_LEVELS
+from models.evaluation.thesis_result import SE_TARGET
 
 
 def running_max(scores: np.ndarray, active: np.ndarray) -> np.ndarray:
