@@ -2,7 +2,7 @@
 
 `LoopState` is the latest sample, read by hand inputs (virtual subjects), the task view and the demo;
 `HandInput` is the source of the hand position and intent label; `TaskFlow` is the task's phase machine
-(device/tasks.py) as the loop sees it; `FixedHand` holds the hand at one point (tests, benches).
+(device/task_flow.py) as the loop sees it; `FixedHand` holds the hand at one point (tests, benches).
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ class HandInput(Protocol):
 
 
 class TaskFlow(Protocol):
-    """The task's phase machine as the servo loop sees it (device/tasks.py).
+    """The task's phase machine as the servo loop sees it (device/task_flow.py).
 
     Attributes
     ----------

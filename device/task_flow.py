@@ -16,7 +16,7 @@ and the tip position; they expose `phase` (an int code, recorded in the `phase` 
   `element` = `active_target` (−1 in CENTRE and DONE); the constraint's `active` wall is set to it.
 
 Work per sample is O(1) (PathFlow: O(number of obstacles), a handful).  Both accept the task objects of
-device/tasks.py or plain arrays.
+device/tasks/ or plain arrays.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Field checks for task specs (device/tasks.py): each failure raises TaskValidationError(field, reason).
+"""Field checks for task specs (device/tasks/): each failure raises TaskValidationError(field, reason).
 
 Reasons quote lengths in millimetres, as the settings pages show them.
 """

@@ -1,6 +1,6 @@
 /* aclab task preview — hand-written SVG drawing of a task geometry inside the workspace rectangle.
  *
- * TaskPlot.draw(svg, geometry, workspace): geometry is device/tasks.py task_geometry_dict (SI, m), the
+ * TaskPlot.draw(svg, geometry, workspace): geometry is device/tasks task_geometry_dict (SI, m), the
  * workspace is GET /api/workspace (m).  The drawing is in millimetres (viewBox units = mm, y up).
  * Path tasks (Fig. 2.7): tube band and edges (±r), path, obstacles, start (green) and end (red).
  * Target tasks (Fig. 2.9): centre (blue), targets (red), helpful walls (solid green) and not-helpful walls
