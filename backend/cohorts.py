@@ -20,7 +20,8 @@ from sqlalchemy import select
 
 from backend.db.engine import Database
 from backend.db.models import Cohort, Protocol, Subject, Task, Trial
-from backend.db.samples import read_trial, write_trials
+from backend.db.sample_writer import write_trials
+from backend.db.samples import read_trial
 from device.contract import DEFAULT_PROTOCOL_NAME, T
 from device.tasks import spec_from_dict
 from device.virtual.cohort import simulate_cohort

@@ -24,7 +24,8 @@ from sqlalchemy import select  # noqa: E402
 
 from backend.db import Database  # noqa: E402
 from backend.db.models import Task  # noqa: E402
-from backend.db.samples import CHUNK_SAMPLES, TrialWriter, read_samples  # noqa: E402
+from backend.db.sample_writer import TrialWriter  # noqa: E402
+from backend.db.samples import CHUNK_SAMPLES, read_samples  # noqa: E402
 from bench.store_synthetic import synthetic_trial  # noqa: E402
 from tests.pg import postgres_server  # noqa: E402
 

@@ -96,7 +96,7 @@ def run_cohort_bench(args) -> None:
     simulate_trial(draw_subjects(1, 1)[0], DEFAULT_PATH_TASKS[5], 1, 5)
 
     from backend.db.engine import Database
-    from backend.db.samples import write_trials
+    from backend.db.sample_writer import write_trials
 
     tmp = tempfile.TemporaryDirectory()
     db = Database(f"sqlite:///{tmp.name}/bench.db")

@@ -21,15 +21,9 @@ from sqlalchemy import select  # noqa: E402
 
 from backend.db import Database  # noqa: E402
 from backend.db.models import Task  # noqa: E402
-from backend.db.samples import (  # noqa: E402
-    CHUNK_SAMPLES,
-    DEFAULT_ENCODING,
-    TrialWriter,
-    decode_chunk,
-    encode_chunk,
-    read_samples,
-    write_trials,
-)
+from backend.db.sample_codec import DEFAULT_ENCODING, decode_chunk, encode_chunk  # noqa: E402
+from backend.db.sample_writer import TrialWriter, write_trials  # noqa: E402
+from backend.db.samples import CHUNK_SAMPLES, read_samples  # noqa: E402
 from bench.store_synthetic import synthetic_trial  # noqa: E402
 
 RATE = 1000.0  # samples/s of one trial

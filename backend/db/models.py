@@ -215,7 +215,7 @@ class Trial(Base):
 
 
 class SampleChunk(Base):
-    """One chunk of a trial's samples: a columnar blob (see backend/db/samples.py for the encoding)."""
+    """One chunk of a trial's samples: a columnar blob (see backend/db/sample_codec.py for the encoding)."""
 
     __tablename__ = "samples"
     __table_args__ = (UniqueConstraint("trial_id", "chunk"),)

@@ -22,7 +22,7 @@ from sqlalchemy import insert, select
 
 from backend.db.engine import get_engine
 from backend.db.models import Subject, Task
-from backend.db.samples import insert_trial
+from backend.db.sample_writer import insert_trial
 from backend.interchange.derive import full_samples
 from backend.interchange.export import STUDY_FORMAT
 from backend.interchange.trial_file import FORMAT_VERSION, InterchangeError, read_trial_file

@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from backend.db.engine import get_engine
-from backend.db.samples import TrialWriter, encode_chunk
+from backend.db.sample_codec import encode_chunk
+from backend.db.sample_writer import TrialWriter
 from backend.runner.chunk_writer import ChunkWriter
 from backend.runner.input_health import GuardedHand
 from backend.runner.servo_process import INPUT_FIGURES, ServoSetup

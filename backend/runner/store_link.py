@@ -21,7 +21,7 @@ from sqlalchemy.exc import IntegrityError
 
 from backend.db.bootstrap import mark_interrupted
 from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial, WorkspaceSettings, utcnow
-from backend.db.samples import TrialWriter
+from backend.db.sample_writer import TrialWriter
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 

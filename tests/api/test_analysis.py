@@ -83,10 +83,10 @@ def _trial(kind: str, task, rng) -> np.ndarray:
 
 
 def write_synthetic_store(database_url: str, subjects=SUBJECTS, trials_per_kind: int = 2, seed: int = 0) -> dict:
-    """Write a small synthetic study (subjects × kinds × trials) through backend.db.samples.write_trials."""
+    """Write a small synthetic study (subjects × kinds × trials) through backend.db.sample_writer.write_trials."""
     from backend.db.engine import get_engine
     from backend.db.models import Subject
-    from backend.db.samples import write_trials
+    from backend.db.sample_writer import write_trials
     from device.default_protocol import DEFAULT_PROTOCOL
     from device.tasks import build_task, spec_kind, spec_to_dict
 

@@ -13,7 +13,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from backend.db.samples import read_trial, write_trial
+from backend.db.sample_writer import write_trial
+from backend.db.samples import read_trial
 from bench.store_synthetic import synthetic_trial
 from tests.support import live_server, operator_client
 

@@ -3,7 +3,7 @@ codes not names, 404/409."""
 
 from __future__ import annotations
 
-from backend.db.samples import write_trial
+from backend.db.sample_writer import write_trial
 from bench.store_synthetic import synthetic_trial
 from device.default_protocol import DEFAULT_PROTOCOL
 from device.tasks import spec_kind, spec_to_dict

@@ -9,7 +9,8 @@ import io
 import numpy as np
 import pytest
 
-from backend.db.samples import CHANNELS, TrialWriter, write_trial
+from backend.db.sample_writer import TrialWriter, write_trial
+from backend.db.samples import CHANNELS
 from bench.store_synthetic import synthetic_trial
 from tests.support import live_server, operator_client
 

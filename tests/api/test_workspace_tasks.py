@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from backend.db.samples import write_trial
+from backend.db.sample_writer import write_trial
 from bench.store_synthetic import synthetic_trial
 from device.tasks import build_task, spec_from_dict, task_geometry_dict
 from device.workspace import DEFAULT_WORKSPACE

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from backend.db.samples import write_trial
+from backend.db.sample_writer import write_trial
 from bench.store_synthetic import synthetic_trial
 from tests.hardening.live import PointerDriver, start_live_trial
 from tests.support import ROOT

@@ -93,7 +93,7 @@ def test_store_round_trip_segments_dataset_model(tmp_path):
     from backend.analysis.datasets_store import load_dataset, load_fitted_model, save_dataset, save_fitted_model
     from backend.analysis.segments_store import load_segments, segment_trial
     from backend.db import Database
-    from backend.db.samples import write_trial
+    from backend.db.sample_writer import write_trial
     from device.default_protocol import DEFAULT_PROTOCOL
     from device.virtual.cohort import simulate_trial
     from device.virtual.params import draw_subjects

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from backend.db import Database
-from backend.db.samples import TrialWriter, read_trial
+from backend.db.sample_writer import TrialWriter
+from backend.db.samples import read_trial
 from backend.runner import device_link
 from backend.runner.servo_process import ServoProcess
 from device.recorder import COL

@@ -15,18 +15,9 @@ from sqlalchemy import inspect, select, text
 from backend.db import Database
 from backend.db.migrate import current_revision, downgrade, head_revision, upgrade_to_head
 from backend.db.models import Base, SampleChunk, Task, Trial
-from backend.db.samples import (
-    CHANNELS,
-    TrialWriter,
-    csv_header,
-    decode_chunk,
-    encode_chunk,
-    iter_csv,
-    read_trial,
-    trial_npz,
-    write_trial,
-    write_trials,
-)
+from backend.db.sample_codec import decode_chunk, encode_chunk
+from backend.db.sample_writer import TrialWriter, write_trial, write_trials
+from backend.db.samples import CHANNELS, csv_header, iter_csv, read_trial, trial_npz
 from bench.store_synthetic import synthetic_trial
 from tests.support import ROOT
 
@@ -153,7 +144,7 @@ def test_trial_keeps_its_task_snapshot_when_the_task_is_edited(db):
 CRASHING_WRITER = textwrap.dedent("""
     import os, signal, sys
     sys.path.insert(0, {root!r})
-    from backend.db.samples import TrialWriter
+    from backend.db.sample_writer import TrialWriter
     from bench.store_synthetic import synthetic_trial
     a = synthetic_trial(2000, seed=7)
     w = TrialWriter.open({url!r}, task_id={task_id}, source="virtual")
@@ -244,7 +235,7 @@ def test_migration_renders_for_postgresql_without_sqlite_only_sql():
 
 
 def test_numba_byte_shuffle_matches_the_numpy_transpose_definition():
-    from backend.db.samples import _pack, _unpack
+    from backend.db.sample_codec import _pack, _unpack
 
     cols = np.ascontiguousarray(synthetic_trial(123, seed=8).T)
     ref = np.ascontiguousarray(cols.view(np.uint8).reshape(-1, 8).T).tobytes()  # byte k of every value

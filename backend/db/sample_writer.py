@@ -1,0 +1,277 @@
+"""Writing trials into the sample store (docs/method.md §5, docs/contracts.md).
+
+Each chunk (~250 samples = 250 ms) is one row of table `samples`, committed as it arrives, so a crash
+loses at most the chunk not yet handed over; the trial's n_samples is updated in the same transaction.
+`TrialWriter` is the device Recorder's sink (open → write_chunk → finish); it works from a server thread
+or a worker process (pass the database URL: each process gets its own engine).  `write_trial` stores a
+whole trial in one transaction, `write_trials` many (virtual cohorts), `insert_trial` one inside the
+caller's transaction (the importer).  Chunks are encoded by backend/db/sample_codec.py.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+from sqlalchemy import Engine, insert, select, update
+
+from backend.db.engine import get_engine
+from backend.db.models import (
+    TRIAL_SOURCES,
+    TRIAL_STATUSES,
+    SampleChunk,
+    Task,
+    Trial,
+    WorkspaceSettings,
+    utcnow,
+)
+from backend.db.sample_codec import DEFAULT_ENCODING, encode_chunk
+from backend.db.samples import CHANNELS, CHUNK_SAMPLES
+
+
+def _check_rows(arr: np.ndarray, c: int) -> np.ndarray:
+    a = np.asarray(arr, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != c:
+        raise ValueError(f"samples: expected an array of shape (n, {c}), got {a.shape}")
+    return a
+
+
+def _task_snapshot(conn, task_id: int | None) -> dict:
+    if task_id is None:
+        raise ValueError("task_id: a trial needs a task (or an explicit task_snapshot)")
+    row = conn.execute(select(Task.kind, Task.spec, Task.name).where(Task.id == task_id)).first()
+    if row is None:
+        raise ValueError(f"task_id: no task {task_id}")
+    snap = {"kind": row.kind, "spec": row.spec, "name": row.name}
+    ws = conn.execute(select(WorkspaceSettings).where(WorkspaceSettings.id == 1)).first()
+    if ws is not None:
+        snap["workspace"] = {
+            k: getattr(ws, k) for k in ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max", "tau_max")
+        }
+    return snap
+
+
+def _trial_values(conn, *, task_id, subject_id, session_id, source, params, task_snapshot, cohort_id, status) -> dict:
+    if source not in TRIAL_SOURCES:
+        raise ValueError(f"source: must be one of {', '.join(TRIAL_SOURCES)}")
+    if status not in TRIAL_STATUSES:
+        raise ValueError(f"status: must be one of {', '.join(TRIAL_STATUSES)}")
+    snap = task_snapshot if task_snapshot is not None else _task_snapshot(conn, task_id)
+    return dict(
+        task_id=task_id,
+        task_snapshot=snap,
+        task_kind=str(snap.get("kind")),
+        subject_id=subject_id,
+        session_id=session_id,
+        cohort_id=cohort_id,
+        source=source,
+        status=status,
+        started_at=utcnow(),
+        params=params or {},
+        n_samples=0,
+        channels=[list(ch) for ch in CHANNELS],
+    )
+
+
+class TrialWriter:
+    """Incremental writer of one trial; usable as `Recorder(sink=writer)`.
+
+    w = TrialWriter.open(db_url, task_id=3, subject_id=1, source="mouse")
+    w.write_chunk(rows)            # (n, len(CHANNELS)) float64, committed at once
+    w.finish("completed", m=1.0, q=0.0, dt_real=contract.T)
+    """
+
+    def __init__(self, engine: Engine, trial_id: int, encoding: str = DEFAULT_ENCODING):
+        self.engine = engine
+        self.trial_id = trial_id
+        self.encoding = encoding
+        self.n_samples = 0
+        self.chunks = 0
+        self.finished = False
+
+    @classmethod
+    def open(
+        cls,
+        database,
+        *,
+        task_id: int | None = None,
+        source: str,
+        subject_id: int | None = None,
+        session_id: int | None = None,
+        params: dict | None = None,
+        task_snapshot: dict | None = None,
+        cohort_id: int | None = None,
+        encoding: str = DEFAULT_ENCODING,
+        lease: tuple[str, object] | None = None,
+    ) -> TrialWriter:
+        """Insert the trial row (status "running"); `database` is a URL, an Engine or a Database;
+        `lease` = (owner, until) of a live trial (backend/runner/store_link.py)."""
+        engine = get_engine(database)
+        with engine.begin() as conn:
+            vals = _trial_values(
+                conn,
+                task_id=task_id,
+                subject_id=subject_id,
+                session_id=session_id,
+                source=source,
+                params=params,
+                task_snapshot=task_snapshot,
+                cohort_id=cohort_id,
+                status="running",
+            )
+            if lease is not None:
+                vals.update(lease_owner=lease[0], lease_until=lease[1])
+            trial_id = conn.execute(insert(Trial).values(**vals).returning(Trial.id)).scalar_one()
+        return cls(engine, trial_id, encoding)
+
+    def write_chunk(self, rows: np.ndarray) -> None:
+        """Store one chunk and commit it (with the trial's new n_samples) in one transaction."""
+        if self.finished:
+            raise RuntimeError(f"trial {self.trial_id}: already finished")
+        a = _check_rows(rows, len(CHANNELS))
+        if len(a) == 0:
+            return
+        with self.engine.begin() as conn:
+            conn.execute(
+                insert(SampleChunk).values(
+                    trial_id=self.trial_id,
+                    chunk=self.chunks,
+                    n=len(a),
+                    t_first=float(a[0, 0]),
+                    encoding=self.encoding,
+                    data=encode_chunk(a, self.encoding),
+                )
+            )
+            conn.execute(update(Trial).where(Trial.id == self.trial_id).values(n_samples=self.n_samples + len(a)))
+        self.chunks += 1
+        self.n_samples += len(a)
+
+    __call__ = write_chunk
+
+    def finish(
+        self,
+        status: str = "completed",
+        m: float | None = None,
+        q: float | None = None,
+        dt_real: float | None = None,
+        params: dict | None = None,
+        quality: dict | None = None,
+    ) -> None:
+        """End the trial; `quality` = its input-quality record (flagged when the record has flags)."""
+        if status not in TRIAL_STATUSES or status == "running":
+            raise ValueError("status: must be completed, interrupted or aborted")
+        vals = dict(status=status, ended_at=utcnow(), m=m, q=q, dt_real=dt_real)
+        if params is not None:
+            vals["params"] = params
+        if quality is not None:
+            vals.update(quality=quality, flagged=bool(quality.get("flags")))
+        with self.engine.begin() as conn:
+            conn.execute(update(Trial).where(Trial.id == self.trial_id).values(**vals))
+        self.finished = True
+
+    def __enter__(self) -> TrialWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if not self.finished:
+            self.finish("aborted" if exc_type is not None else "completed")
+
+
+def _chunk_rows(trial_id: int, a: np.ndarray, chunk_samples: int, encoding: str) -> list[dict]:
+    return [
+        dict(
+            trial_id=trial_id,
+            chunk=k,
+            n=len(part),
+            t_first=float(part[0, 0]),
+            encoding=encoding,
+            data=encode_chunk(part, encoding),
+        )
+        for k, part in enumerate(a[i : i + chunk_samples] for i in range(0, len(a), chunk_samples))
+    ]
+
+
+def write_trial(
+    database,
+    samples: np.ndarray,
+    *,
+    task_id: int | None = None,
+    source: str = "virtual",
+    status: str = "completed",
+    subject_id: int | None = None,
+    session_id: int | None = None,
+    params: dict | None = None,
+    task_snapshot: dict | None = None,
+    cohort_id: int | None = None,
+    m: float | None = None,
+    q: float | None = None,
+    dt_real: float | None = None,
+    chunk_samples: int = CHUNK_SAMPLES,
+    encoding: str = DEFAULT_ENCODING,
+) -> int:
+    """Store a whole trial (row + chunks) in one transaction; returns its id."""
+    return write_trials(
+        database,
+        [
+            dict(
+                samples=samples,
+                task_id=task_id,
+                source=source,
+                status=status,
+                subject_id=subject_id,
+                session_id=session_id,
+                params=params,
+                task_snapshot=task_snapshot,
+                cohort_id=cohort_id,
+                m=m,
+                q=q,
+                dt_real=dt_real,
+            )
+        ],
+        chunk_samples,
+        encoding,
+    )[0]
+
+
+def write_trials(
+    database, trials: Iterable[dict], chunk_samples: int = CHUNK_SAMPLES, encoding: str = DEFAULT_ENCODING
+) -> list[int]:
+    """Store many whole trials (dicts of write_trial's keywords) in one transaction (a virtual cohort)."""
+    snapshots: dict[int, dict] = {}
+    with get_engine(database).begin() as conn:
+        return [
+            insert_trial(conn, chunk_samples=chunk_samples, encoding=encoding, snapshots=snapshots, **t) for t in trials
+        ]
+
+
+def insert_trial(
+    conn,
+    samples: np.ndarray,
+    *,
+    chunk_samples: int = CHUNK_SAMPLES,
+    encoding: str = DEFAULT_ENCODING,
+    snapshots: dict[int, dict] | None = None,
+    **t,
+) -> int:
+    """Insert one whole trial (row + chunks) on an open connection, inside the caller's transaction (so an
+    importer can create its subject in the same one); keywords as write_trial; returns the trial id."""
+    a = _check_rows(samples, len(CHANNELS))
+    m, q, dt_real = t.pop("m", None), t.pop("q", None), t.pop("dt_real", None)
+    tid = t.get("task_id")
+    if t.get("task_snapshot") is None and tid is not None:
+        snapshots = {} if snapshots is None else snapshots
+        if tid not in snapshots:
+            snapshots[tid] = _task_snapshot(conn, tid)
+        t["task_snapshot"] = snapshots[tid]
+    vals = _trial_values(
+        conn,
+        **{k: t.get(k) for k in ("task_id", "subject_id", "session_id", "params", "task_snapshot", "cohort_id")},
+        source=t.get("source", "virtual"),
+        status=t.get("status", "completed"),
+    )
+    vals.update(n_samples=len(a), ended_at=utcnow(), m=m, q=q, dt_real=dt_real)
+    trial_id = conn.execute(insert(Trial).values(**vals).returning(Trial.id)).scalar_one()
+    rows = _chunk_rows(trial_id, a, chunk_samples, encoding)
+    if rows:
+        conn.execute(insert(SampleChunk), rows)
+    return trial_id
