@@ -10,6 +10,8 @@ finish is kept with its samples and the reason (trial params "end_reason"), and 
 the instructions of that same trial, which is re-run: an operator pause, or the trial outlasting
 ACLAB_MAX_TRIAL_S ("max trial length"), ends it as "aborted"; the
 subject's page closing or reloading, its servo process dying, or a server shutdown as "interrupted".
+What the session shows of itself (instructions, progress, the polled state, live input quality):
+backend/runner/session_views.py.
 """
 
 from __future__ import annotations
@@ -22,12 +24,11 @@ from collections import deque
 from backend.config import Settings
 from backend.runner import device_link, gc_guard, store_link
 from backend.runner.pointer_hand import PointerHand
-from backend.runner.projection import fit_camera
 from backend.runner.servo_process import WarmPool
+from backend.runner.session_views import SessionViews
 from backend.runner.trial_run import TrialRun
 from device.contract import SessionState as S
-from device.contract import TaskKind
-from device.tasks import PathTask, TargetTask
+from device.tasks import PathTask
 
 log = logging.getLogger("aclab.runner")
 DEFAULT_REST_S = 300.0  # s between the blocks (ACLAB_REST_S, backend/config.py, overrides it)
@@ -36,30 +37,12 @@ FINISHED_GRACE_S = 5.0  # a completed/aborted session is released this long afte
 FINISHED = (S.COMPLETED, S.ABORTED)
 DEFAULT_SETTINGS = Settings.model_construct()  # field defaults, no environment (tests build sessions bare)
 
-INSTRUCTIONS = {
-    TaskKind.PATH: (
-        "Path-following. Your mouse holds the hand (grey ring); the tip (pink dot) is pulled toward it "
-        "by a spring. Keep the tip inside the blue band along the path, as accurately as you can. Near "
-        "the band's edge the tip is pulled back toward the path; push harder to leave the band (the "
-        "orange line from tip to hand grows with the force). Go around the brown discs on either "
-        "side, never through them. Time is not important. Click either end of the path to start "
-        "there; the trial ends at the opposite end."
-    ),
-    TaskKind.TARGET: (
-        "Target-reaching. Your mouse holds the hand (grey ring); the tip (pink dot) is pulled toward it "
-        "by a spring. Move the tip onto the blue centre. A target turns green: reach it, stop on it "
-        "as accurately as you can and wait about 3 s (the bar shows the hold), then return to the "
-        "centre. A dark wall may stand before a target: the tip is pushed back at the wall; push "
-        "harder to go through it. The task ends when every target is reached."
-    ),
-}
-
 
 class SessionError(RuntimeError):
     """An action that the session's current state does not allow (→ HTTP 409)."""
 
 
-class LiveSession:
+class LiveSession(SessionViews):
     def __init__(
         self,
         db,
@@ -131,11 +114,6 @@ class LiveSession:
         return self.idle_for() >= limit
 
     # ---------------------------------------------------------------- helpers
-    @property
-    def item(self) -> store_link.ProtocolItem | None:
-        items = self.rec.items
-        return items[self.next_index] if self.next_index < len(items) else None
-
     def _checkpoint(self, status: str | None = None) -> None:
         store_link.save_checkpoint(
             self.db,
@@ -158,24 +136,6 @@ class LiveSession:
                 self.view.show_path_task(self.task)
             else:
                 self.view.show_target_task(self.task)
-
-    def block_position(self) -> dict:
-        """Task k of n within the current block (path-following or target-reaching) and overall."""
-        item = self.item
-        if item is None:
-            return {"k": len(self.rec.items), "n": len(self.rec.items), "block": None, "index": self.next_index}
-        same = [i for i, it in enumerate(self.rec.items) if it.kind == item.kind]
-        return {
-            "k": same.index(self.next_index) + 1,
-            "n": len(same),
-            "block": item.kind,
-            "index": self.next_index,
-            "total": len(self.rec.items),
-        }
-
-    def _first_of_block(self) -> bool:
-        i = self.next_index
-        return i == 0 or self.rec.items[i - 1].kind != self.rec.items[i].kind
 
     # ---------------------------------------------------------------- operator actions
     def start(self, rest_s: float | None = None) -> None:
@@ -374,64 +334,6 @@ class LiveSession:
                         self.state = S.INSTRUCTIONS
             except Exception:  # never let the monitor die silently
                 log.exception("session %s monitor", self.id)
-
-    # ---------------------------------------------------------------- views of the state
-    def live_input(self) -> dict:
-        """Input quality of the running trial as the server sees it (the stored record comes from the
-        servo process at the end): pointer samples/s over the last second, longest gap, reconnects."""
-        trial = self.trial
-        if trial is None:
-            return {}
-        gap = min(self.hand.last_gap(), trial.age())
-        return {
-            "rate_hz": self.hand.rate_hz(),
-            "longest_gap_s": max(self.input_gap_max, gap),
-            "gap_now_s": gap,
-            "reconnects": self.hand.reconnects - trial.description["reconnects_at_start"],
-            "gap_limit_s": self.settings.input_gap_s,
-        }
-
-    def snapshot(self) -> dict | None:
-        trial = self.trial
-        if trial is not None:
-            return trial.snapshot()
-        hx, hy = self.hand.position()
-        return {"x": hx, "y": hy, "hx": hx, "hy": hy, "active_target": -1}
-
-    def public_state(self) -> dict:
-        """Read without the lock (plain attribute reads): safe to call from the event loop at 20–100 Hz."""
-        item, tw = self.item, self.trial_writer
-        d = {
-            "session_id": self.id,
-            "state": self.state,
-            "progress": self.block_position(),
-            "kind": item.kind if item else None,
-            "task_name": item.name if item else None,
-            "instructions": INSTRUCTIONS.get(item.kind) if item and self._first_of_block() else None,
-            "rest_left": (
-                max(0.0, self.rest_until - time.monotonic())
-                if self.state == S.REST
-                else self.rest_left
-                if self.paused_from == S.REST and self.state == S.PAUSED
-                else 0.0
-            ),
-            "rest_s": self.rest_s,
-            "completed": len(self.completed),
-            "interrupted": len(self.interrupted),
-            "last_trial": self.last_trial,
-            "trial_id": tw.trial_id if tw is not None else None,
-        }
-        task = self.task
-        if isinstance(task, PathTask):
-            pts = task.path.points
-            d["ends"] = [[float(pts[0][0]), float(pts[0][1])], [float(pts[-1][0]), float(pts[-1][1])]]
-        if isinstance(task, TargetTask):
-            d["centre"] = [float(v) for v in task.centre]
-        return d
-
-    def scene_info(self, aspect: float = 1.0) -> dict:
-        """The workspace and the server's camera for a viewport `aspect` (the page re-derives it)."""
-        return {"workspace": self.ws.to_dict(), "camera": fit_camera(self.ws, aspect).to_dict()}
 
     def close(self) -> None:
         self._stop.set()
