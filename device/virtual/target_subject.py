@@ -17,21 +17,9 @@ phase change it plans minimum-jerk movements (Flash & Hogan) after a reaction pa
 `intent` is +1 during REACH/HOLD of a not-helpful target (the subject means to enter the forbidden region),
 −1 otherwise.  All random draws are made at construction (per-reach tables), so a trial is reproducible.
 
-Human mechanisms (SubjectParams' last fields; off in the `easy` preset; per-event tables from the trial's
-`events` stream; every reaction time log-normal around the subject's median with spread `event_spread`):
-- momentum hit: on touching a helpful wall the hand keeps going along its reach for `momentum` × the
-  reflex time before the correction (strong, brief);
-- leaning (prob. `lean_prob` per such hit): the subject then rests on the helpful wall as a stop, lightly
-  (hand LEAN_DEPTH past it), for ~`lean_time`, before going back to the target (long, weak, unintentional);
-- drift while holding (prob. `hold_drift_prob` per helpful hold): the hand creeps at `hold_drift_speed`
-  into the helpful wall and is corrected a reaction time after the wall is felt (the hold restarts);
-- probing touch (prob. `probe_prob` per not-helpful reach): the wall is felt, the hand backs off
-  PROBE_BACK, then approaches gently and pushes (a short contact before the intentional one; intent +1:
-  the subject is after the target throughout);
-- slow build-up: the push lasts `push_build` × its easy duration; a pause (prob. `pause_prob`) holds the
-  push still for ~`pause_time` part-way;
-- aborted push (prob. `abort_prob`): part-way the subject gives up (intent −1 from that sample), backs off
-  out of the wall, waits, and tries again with a gentle approach (intent +1 again).
+Human mechanisms (momentum hits, leaning, drift while holding, probing touches, slow build-up, pauses,
+aborted pushes): device/virtual/target_mechanisms.py; the queue of minimum-jerk movements:
+device/virtual/min_jerk_plan.py.
 """
 
 from __future__ import annotations
@@ -43,11 +31,10 @@ import numpy as np
 
 from device.contract import FS, T
 from device.hand import HAND_STIFFNESS
-from device.virtual.motion import CorrectingHand, force_xy, min_jerk, ou_noise, tip_xy, tremor
+from device.virtual.motion import CorrectingHand, force_xy, ou_noise, tip_xy, tremor
 from device.virtual.params import SubjectParams
+from device.virtual.target_mechanisms import APPROACH_DEPTH, CORRECTION_TIME, INF, TargetMechanisms
 
-REF_REACH = 0.040  # m, reach distance at which a reach lasts `reach_time`
-CORRECTION_TIME = 0.35  # s, corrective sub-movement after an overshoot
 CONTACT_REACTION = 0.12  # s, the hand keeps going this long after the wall is first felt
 PUSH_TIME = 1.0  # s, duration of the push from the wall to the target (× subject's reach_time)
 MAX_REACHES = 64
@@ -58,16 +45,10 @@ RELAX_TIME = 3.0  # s … over this time
 SLIP_STEP = 0.3e-3  # m, how much deeper a subject pushes after slipping out of the hold tolerance …
 SLIP_PATIENCE = 0.4  # s … for this long (shorter slips come back with the jitter)
 REFLEX = 0.20  # s, from feeling a helpful wall to the corrective movement
-APPROACH_DEPTH = 0.4e-3  # m, a careful reach ends this far (hand) past a not-helpful wall: a gentle touch
 ESCALATION = 0.7  # s: a subject who cannot get onto the target pushes harder, +100 % every 0.7 s
-LEAN_DEPTH = 0.5e-3  # m, a leaning hand rests this far past the helpful wall (≈ 0.1 N at K = 0.5 N/mm) …
-LEAN_MOVE = 0.3  # s … reached in this time from where the momentum hit left it
-PROBE_BACK = 1.0e-3  # m, a probing (or giving-up) hand backs off this far out of the wall …
-BACK_TIME = 0.4  # s … in this time
-INF = math.inf
 
 
-class TargetSubject(CorrectingHand):
+class TargetSubject(TargetMechanisms, CorrectingHand):
     """HandInput for a TargetTask; `flow` exposes `phase` and `element` (the active target; device/task_flow.py).
 
     Plans minimum-jerk reaches on every phase change of the flow and pushes (intent +1) through
@@ -174,30 +155,6 @@ class TargetSubject(CorrectingHand):
         self._wait_at = self._push_end = INF
         self._drift_watch = self._probe_pending = self._may_abort = False
 
-    # -- movement planning --------------------------------------------------------------------------
-    def _move_to(self, t0: float, x1: float, y1: float, duration: float) -> None:
-        x0, y0 = self._moves[-1][4:6] if self._moves else self._pos
-        self._moves.append((t0, duration, x0, y0, x1, y1))
-
-    def _reach_duration(self, x0, y0, x1, y1, factor: float) -> float:
-        dist = math.hypot(x1 - x0, y1 - y0)
-        return max(0.25, factor * self.params.reach_time * math.sqrt(max(dist, 1e-4) / REF_REACH))
-
-    def _current(self, t: float) -> tuple[float, float]:
-        while len(self._moves) > 1 and t >= self._moves[1][0]:
-            m = self._moves.pop(0)
-            self._pos = (m[4], m[5])
-        if not self._moves:
-            return self._pos
-        t0, dur, x0, y0, x1, y1 = self._moves[0]
-        s = min_jerk((t - t0) / dur)
-        return x0 + (x1 - x0) * s, y0 + (y1 - y0) * s
-
-    def _replan(self, t: float, x: float, y: float) -> None:
-        """Drop the remaining movements and continue from the current planned point (x, y)."""
-        self._moves = []
-        self._pos = (x, y)
-
     def _settle(self, t: float, target: tuple[float, float], tip: tuple[float, float]) -> None:
         """On the centre: keep the hand's push (frozen correction), move the rest of the way to the centre
         (the hand moves dist·(1 + K/K_h) for the tip to move dist: force balance K_h Δh_rel = K Δp), then ease
@@ -216,79 +173,6 @@ class TargetSubject(CorrectingHand):
         self._waiting_contact = False
         self._push_at = math.inf
         self.pushing, self.frozen = False, True
-
-    # -- human mechanisms (see the module docstring) ----------------------------------------------------
-    def _wall_depth(self, x: float, y: float) -> tuple[float, float, float]:
-        """(depth past the active wall, its normal x, y) of a point (normal into the forbidden side)."""
-        k = self._key[1]
-        (wx, wy), (nx, ny) = self.wall_points[k], self.normals[k]
-        return (x - wx) * nx + (y - wy) * ny, nx, ny
-
-    def _on_helpful_wall(self, t: float, reflex: float, lean: bool) -> None:
-        """The helpful wall is felt: the hand keeps going (momentum × reflex), optionally leans on the wall
-        for a while, then moves back to the target."""
-        tx, ty = self.targets[self._key[1]]
-        ahead = self._current(t + self.params.momentum * reflex)
-        here = self._current(t)
-        self._replan(t, *here)
-        self._move_to(t, *ahead, reflex)
-        t1 = t + reflex
-        if lean:
-            d, nx, ny = self._wall_depth(*ahead)
-            lx, ly = ahead[0] - (d - LEAN_DEPTH) * nx, ahead[1] - (d - LEAN_DEPTH) * ny
-            self._move_to(t1, lx, ly, LEAN_MOVE)
-            self._move_to(t1 + LEAN_MOVE, lx, ly, self._lean_t[self._i])
-            t1 += LEAN_MOVE + self._lean_t[self._i]
-        self._move_to(t1, tx, ty, CORRECTION_TIME)
-
-    def _start_drift(self, t: float) -> None:
-        here = self._current(t)
-        d, nx, ny = self._wall_depth(*here)
-        dist = -d + 1.0e-3  # to 1 mm (hand) past the wall
-        self._replan(t, *here)
-        self._move_to(t, here[0] + dist * nx, here[1] + dist * ny, dist / max(self.params.hold_drift_speed, 1e-4))
-        self._drift_watch = True
-
-    def _back_off(self, t0: float, wait: float) -> None:
-        """From the end of the current plan: back out of the wall by PROBE_BACK, wait, approach gently
-        (to APPROACH_DEPTH past the wall) and watch for the wall again."""
-        x, y = self._moves[-1][4:6] if self._moves else self._pos
-        d, nx, ny = self._wall_depth(x, y)
-        out = d + PROBE_BACK
-        self._move_to(t0, x - out * nx, y - out * ny, BACK_TIME)
-        d2 = d - APPROACH_DEPTH
-        self._move_to(t0 + BACK_TIME + wait, x - d2 * nx, y - d2 * ny, 0.6 * self.params.reach_time)
-        self._wait_at = t0 + BACK_TIME + wait
-        self._push_at = self._push_end = INF
-
-    def _push_events(self, t: float) -> None:
-        """Pause and give-up events inside a push (not once settled on the target)."""
-        if t >= self._pause_start:
-            self._pause_start = INF
-            here = self._current(t)
-            pause = self._pause_t[self._i]
-            self._replan(t, *here)
-            self._move_to(t, *here, pause)
-            self._move_to(t + pause, *self._target_xy, max(self._push_end - t, CORRECTION_TIME))
-            self._push_end = t + pause + max(self._push_end - t, CORRECTION_TIME)
-            self.pushing, self.frozen = False, True
-            self._resume_at = t + pause
-        if t >= self._resume_at:
-            self._resume_at = INF
-            self.pushing, self.frozen = True, False
-        if t >= self._abort_t and not self._settled:
-            self._abort_t = self._pause_start = self._resume_at = INF
-            self.pushing, self.frozen = False, False
-            self.intent = -1
-            here = self._current(t)
-            react = self._contact_t[self._i]
-            self._replan(t, *here)
-            self._move_to(t, *here, react)
-            self._back_off(t + react, 2.0 * self._hes)
-            self._retry_at = self._wait_at
-        if t >= self._retry_at:  # trying again: intent +1, gentle approach, push
-            self._retry_at = INF
-            self.intent = 1
 
     def _on_phase(self, t: float, phase: int, target: int, here: tuple[float, float], tip: tuple[float, float]) -> None:
         ph = self.phases
