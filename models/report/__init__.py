@@ -15,13 +15,16 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from models.report.curves import curve_tables
 from models.report.figures import all_figures
 from models.report.html import render_html, section_ids
 from models.report.online import online_figures, online_tables, survival_table
 from models.report.repro import RAW_JSON, raw_json, repro_tables
 from models.report.repro import SECTION as REPRO_SECTION
 from models.report.study import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions
-from models.report.tables import Table, all_tables, curve_tables, headline_table
+from models.report.table import Table
+from models.report.tables import all_tables
+from models.report.tmin_tables import headline_table
 
 __all__ = [
     "write_report",

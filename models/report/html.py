@@ -10,7 +10,7 @@ from models.report.figures import Figure
 from models.report.render import to_plotly
 from models.report.repro import RAW_JSON
 from models.report.study import Study
-from models.report.tables import Table, display
+from models.report.table import Table, display
 
 TASK_SECTIONS = [
     ("conventions", "What the figures mean"),

@@ -9,7 +9,7 @@ import numpy as np
 
 from models.report.figures import COLOURS, LABEL_COLOURS, Figure, Panel, Trace, counts_caption
 from models.report.study import TaskStudy
-from models.report.tables import Table
+from models.report.table import Table
 
 MM = 1e3
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import textwrap
 from pathlib import Path
 
-from models.report.tables import Table, display
+from models.report.table import Table, display
 
 A4_LANDSCAPE = (11.69, 8.27)  # inches (297 × 210 mm)
 PT = 72.0  # points per inch

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 
-from models.report.tables import Table
+from models.report.table import Table
 
 SECTION = "reproducibility"
 RAW_JSON = "reproducibility.json"

@@ -17,7 +17,8 @@ from models.evaluation.bootstrap import EvaluationSet
 from models.evaluation.summary import analyse_set
 from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions, section_ids, write_report
 from models.report.online import online_tables
-from models.report.tables import display, headline_table
+from models.report.table import display
+from models.report.tmin_tables import headline_table
 
 NAMES = ("HMM", "StNN", "SpNN", "baseline", "contact time")
 
