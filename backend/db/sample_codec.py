@@ -22,11 +22,7 @@ import numpy as np
 import zstandard
 
 DEFAULT_ENCODING = "f64-shuffle-zstd3"
-
-
 N_TIME = 2  # t_sim, t_cpu: always float64
-
-
 _LOCAL = threading.local()  # zstd (de)compressor objects are not thread-safe: one set per thread
 
 

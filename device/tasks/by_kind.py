@@ -71,11 +71,7 @@ def build_task(spec, workspace: Workspace = DEFAULT_WORKSPACE):
 
 
 _SPECS = {TaskKind.PATH: PathTaskSpec, TaskKind.TARGET: TargetTaskSpec}
-
-
 _POINTS = {"start": 3, "end": 3, "centre": 2}
-
-
 _INTS = {"n_middle", "n_obstacles", "n_targets", "seed"}
 
 

@@ -17,17 +17,9 @@ from device.contract import TaskKind
 from device.geometry import Polyline
 
 PATH_SPACING = 1e-4  # m, dense path spacing upper bound (0.1 mm)
-
-
 MAX_COUNT = 20  # middle points, obstacles, targets
-
-
 MAX_LENGTH = 0.1  # m, upper bound for scale, radii and wall distances
-
-
 MAX_K = 3000.0  # N/m (3 N/mm; the Omni renders ≈ 1–2 N/mm)
-
-
 MAX_D = 20.0  # N·s/m
 
 
