@@ -16,7 +16,9 @@ from typing import Literal
 
 import numpy as np
 
-from backend.runner.servo_process import IN, ServoProcess, ServoSetup
+from backend.runner.servo_child import ServoSetup
+from backend.runner.servo_layout import IN
+from backend.runner.servo_process import ServoProcess
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.geometry import Polyline, Wall
 from device.loop import ServoLoop

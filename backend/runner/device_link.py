@@ -20,7 +20,8 @@ from backend.db.sample_codec import encode_chunk
 from backend.db.sample_writer import TrialWriter
 from backend.runner.chunk_writer import ChunkWriter
 from backend.runner.input_health import GuardedHand
-from backend.runner.servo_process import INPUT_FIGURES, ServoSetup
+from backend.runner.servo_child import ServoSetup
+from backend.runner.servo_layout import INPUT_FIGURES
 from device import task_flow
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.contract import CHUNK_SAMPLES

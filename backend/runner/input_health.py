@@ -1,7 +1,7 @@
 """Input health of a mouse trial, in the servo process: the hand target the loop may trust, and the
 trial's input-quality record.
 
-`GuardedHand` wraps the hand input the pointer feeds (servo_process.SharedHand: latest sample and its
+`GuardedHand` wraps the hand input the pointer feeds (servo_child.SharedHand: latest sample and its
 sequence number `seq`) and is what the ServoLoop reads, once per 1 kHz step:
   * a *distinct update* is a new sequence number (the page sends its position at ≥ 50 Hz even when the
     mouse rests, frontend/static/subject.js), counted per second of trial time;

@@ -1,296 +1,51 @@
 """A 1 kHz servo loop in its own process, so the web server (and its GIL) can never stall it.
 
 Used by the live demo (backend/runner/demo.py) and the mouse trials (trial_run.py).  The parent creates a
-`ServoProcess` (multiprocessing *spawn* context: a fresh interpreter, no inherited threads or locks); the child
-imports, optionally runs a warm-up function (first numba/pinocchio calls are slow), then waits on a pipe for
-one job `(builder, description)`: `builder` is "module:function", `description` a picklable dict (task spec,
-workspace, start, trial id …).  The builder returns a `ServoSetup` (the ServoLoop, its task flow, a `poll`
-called with the shared array every publication, a `finish(status, figures)` called once after the loop
-stopped).  The child runs device/loop_runners.py RealTimeRunner (SCHED_FIFO where allowed) with a `Publisher` as its
-`on_step` hook, which from the servo thread itself, every PUBLISH_EVERY samples:
-  * publishes the latest LoopState, the flow state (phase, active target, hold progress, done) and the hand
-    sample's acknowledgement — real-time figures (the loop's, and the builder's own such as the trial's
-    input health) every FIGURES_EVERY samples — into one shared float64 array
-    under a seqlock (counter odd while writing; readers retry until they see the same even count twice);
-  * stops when the parent asks (`stop` input = status code), when the flow is done, or when the parent died
-    (os.getppid() changed: even a SIGKILLed server leaves no orphan loop running).
-The hand comes in through the same array (written by the server's pointer/demo handlers, own seqlock).
-The array's layout is declared once, as the structured dtype LAYOUT (one named float64 per field; SLOT
-gives each field's index).  While idle the child blocks on the pipe, which reports EOF when the parent
-dies; an exception in the child (warm-up, builder, loop, finish) goes back over the same pipe as its
-formatted traceback and the parent logs it (`collect_errors`, called by stop and by a failed wait).
+`ServoProcess` (multiprocessing *spawn* context: a fresh interpreter, no inherited threads or locks) whose
+child (backend/runner/servo_child.py) warms up, then waits on a pipe for one job `(builder, description)`
+and runs it under RealTimeRunner; the parent hands the hand sample in and reads snapshots out through one
+shared float64 array (layout and seqlocks: backend/runner/servo_layout.py).  While idle the child blocks on
+the pipe, which reports EOF when the parent dies; an exception in the child (warm-up, builder, loop,
+finish) goes back over the same pipe as its formatted traceback and the parent logs it (`collect_errors`,
+called by stop and by a failed wait).
 One job per process: after it the child exits (the next trial takes a fresh, already warm process from
 `WarmPool`).
 """
 
 from __future__ import annotations
 
-import gc
-import importlib
 import logging
 import math
 import multiprocessing as mp
-import os
 import threading
 import time
-import traceback
-from collections.abc import Callable
-from dataclasses import dataclass
 
-import numpy as np
-
-from device.contract import Phase
-from device.loop import ServoLoop
-from device.loop_runners import RealTimeRunner
-from device.loop_state import LoopState
+from backend.runner.servo_child import _child_main
+from backend.runner.servo_layout import (
+    ENDED,
+    HAND_CLIENT_T,
+    HAND_LOCK,
+    HAND_SEQ,
+    HAND_X,
+    HAND_Y,
+    IN,
+    OUT0,
+    OUT_FIELDS,
+    READY,
+    RUNNING,
+    SEQ,
+    SHARED_LEN,
+    WARM,
+    status_code,
+)
 
 log = logging.getLogger("aclab.servo")
-
-# shared-memory layout: one float64 record, declared once --------------------------------------------------
-IN_FIELDS = ("hand_lock", "hand_x", "hand_y", "hand_seq", "hand_client_t", "select", "stop")
-STATE_FIELDS = (
-    "t",
-    "x",
-    "y",
-    "z",
-    "hx",
-    "hy",
-    "fx",
-    "fy",
-    "f",
-    "penetration",
-    "xeq_x",
-    "xeq_y",
-    "fbx",
-    "fby",
-    "fbz",
-    "saturated",
-    "lag",
-    "steps",
-    "phase",
-    "element",
-    "active_target",
-    "hold",
-    "done",
-    "ack_seq",
-    "ack_client_t",
-)  # published every PUBLISH_EVERY samples, in this order
-LOOP_FIGURES = ("samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t", "rt_scheduled")
-# the trial's input health as the servo process itself measures it (input_health.GuardedHand.live), live
-INPUT_FIGURES = ("in_rate_median", "in_rate_p5", "in_gap_max", "in_holds", "in_jumps")
-FIGURE_FIELDS = (*LOOP_FIGURES, *INPUT_FIGURES)
-OUT_FIELDS = (*STATE_FIELDS, *FIGURE_FIELDS, "failed", "written", "write_failed", "final_status")
-# seq: output seqlock counter (odd while the servo process writes); ready: 0 starting, 0.5 warm and waiting
-# for a job, 1 loop running, 2 ended
-LAYOUT = np.dtype([(name, np.float64) for name in (*IN_FIELDS, "seq", "ready", *OUT_FIELDS)])
-SLOT: dict[str, int] = {name: LAYOUT.fields[name][1] // 8 for name in LAYOUT.names}  # float64 index
-IN = {n: SLOT[n] for n in IN_FIELDS}
-OUT = {n: SLOT[n] for n in OUT_FIELDS}
-SEQ, READY, OUT0 = SLOT["seq"], SLOT["ready"], SLOT[OUT_FIELDS[0]]
-SHARED_LEN = len(LAYOUT.names)
-N_STATE = len(STATE_FIELDS)
-HAND_LOCK, HAND_X, HAND_Y, HAND_SEQ, HAND_CLIENT_T = (SLOT[n] for n in IN_FIELDS[:5])
-assert SLOT[STATE_FIELDS[-1]] == OUT0 + N_STATE - 1 and LAYOUT.itemsize == 8 * SHARED_LEN
-PUBLISH_EVERY = 5  # samples between state publications (5 ms)
-FIGURES_EVERY = 200  # samples between real-time-figure publications (0.2 s)
-WARM, RUNNING, ENDED = 0.5, 1.0, 2.0
-STATUSES = ("completed", "interrupted", "aborted")  # stop / final_status codes 1, 2, 3
-MAX_TRACEBACK = 32_000  # characters of a child traceback carried to the parent
-
-
-def status_code(status: str) -> float:
-    return float(STATUSES.index(status) + 1)
-
-
-def status_name(code: float) -> str | None:
-    return STATUSES[int(code) - 1] if code == code and 1 <= code <= len(STATUSES) else None
 
 
 class ServoChildError(RuntimeError):
     """An exception raised in the servo process; its text is the child's formatted traceback."""
 
 
-@dataclass
-class ServoSetup:
-    """What a builder returns: the loop to run and the child-side hooks."""
-
-    loop: ServoLoop
-    flow: object | None = None
-    poll: Callable[[object], None] | None = None  # (shared) → None, every publication
-    finish: Callable[[str, dict], dict] | None = None  # (status, figures) → extra outputs
-    figures: Callable[[float], dict] | None = None  # (t) → figures of the builder's own (INPUT_FIGURES)
-
-
-# child side ---------------------------------------------------------------------------------------------
-class SharedHand:
-    """HandInput reading the latest hand sample from shared memory (intent 0: a mouse or the demo page).
-
-    A torn read (the server writing meanwhile) keeps the previous sample; `seq`/`client_t` are the client's
-    sequence number and timestamp of the sample in use, published back as the acknowledgement."""
-
-    def __init__(self, shared):
-        self.shared = shared
-        self.x, self.y = shared[HAND_X], shared[HAND_Y]
-        self.seq, self.client_t = shared[HAND_SEQ], shared[HAND_CLIENT_T]
-
-    def hand(self, t: float, state: LoopState) -> tuple[float, float, int]:
-        sh = self.shared
-        lock = sh[HAND_LOCK]
-        if int(lock) % 2 == 0:
-            x, y, seq, ct = sh[HAND_X], sh[HAND_Y], sh[HAND_SEQ], sh[HAND_CLIENT_T]
-            if sh[HAND_LOCK] == lock:
-                self.x, self.y, self.seq, self.client_t = x, y, seq, ct
-        return self.x, self.y, 0
-
-
-def _publish(shared, st: LoopState, flow_state: tuple, ack: tuple, fig: dict | None) -> None:
-    shared[SEQ] += 1
-    shared[OUT0 : OUT0 + N_STATE] = (
-        st.t,
-        st.x,
-        st.y,
-        st.z,
-        st.hx,
-        st.hy,
-        st.fx,
-        st.fy,
-        st.f,
-        st.penetration,
-        st.xeq_x,
-        st.xeq_y,
-        st.fbx,
-        st.fby,
-        st.fbz,
-        st.saturated,
-        st.lag,
-        st.steps,
-        *flow_state,
-        *ack,
-    )
-    if fig is not None:
-        for k in FIGURE_FIELDS:
-            v = fig.get(k)
-            shared[OUT[k]] = math.nan if v is None else float(v)
-        shared[OUT["failed"]] = 1.0 if fig.get("error") else 0.0
-    shared[SEQ] += 1
-
-
-class Publisher:
-    """The servo process's RealTimeRunner `on_step` hook: publishes from the servo thread itself (no second
-    Python thread competes for the GIL on the loop's behalf) and stops the loop on the stop input, on the
-    flow's DONE, or when the parent died."""
-
-    def __init__(self, setup: ServoSetup, shared, hand: SharedHand):
-        self.setup, self.shared, self.hand = setup, shared, hand
-        self._parent = os.getppid()
-        self._phase, self._phase_since = -1, 0.0
-        self.orphaned = False
-
-    def flow_state(self, st: LoopState) -> tuple[float, float, float, float, float]:
-        """(phase, element, active target, hold progress 0…1, done) of the latest sample."""
-        flow = self.setup.flow
-        if st.phase != self._phase:
-            self._phase, self._phase_since = st.phase, st.t
-        hold = 0.0
-        if flow is not None and st.phase == Phase.HOLD:
-            hold_s = float(getattr(flow, "hold_time", 3.0)) or 1.0
-            hold = min(1.0, (st.t - self._phase_since) / hold_s)
-        active = float(getattr(flow, "active_target", -1)) if flow is not None else -1.0
-        return float(st.phase), float(st.element), active, hold, 1.0 if st.done else 0.0
-
-    def publish(self, st: LoopState, fig: dict | None) -> None:
-        if fig is not None and self.setup.figures is not None:
-            fig = {**fig, **self.setup.figures(st.t)}
-        _publish(self.shared, st, self.flow_state(st), (self.hand.seq, self.hand.client_t), fig)
-
-    def on_step(self, runner: RealTimeRunner) -> bool:
-        n = runner.n
-        if n % PUBLISH_EVERY:
-            return False
-        sh = self.shared
-        if self.setup.poll is not None:
-            self.setup.poll(sh)
-        st = runner.loop.state
-        self.publish(st, runner.figures_unlocked() if n % FIGURES_EVERY == 0 else None)
-        if n == PUBLISH_EVERY:
-            sh[READY] = RUNNING
-        if os.getppid() != self._parent:
-            self.orphaned = True
-            return True  # the server died (even by SIGKILL): stop within 5 ms
-        return sh[IN["stop"]] != 0.0 or st.done
-
-
-def _resolve(ref: str) -> Callable:
-    module, _, name = ref.partition(":")
-    return getattr(importlib.import_module(module), name)
-
-
-def _report(conn, where: str, exc: BaseException | None = None) -> None:
-    """Send `exc` (default: the exception being handled) as its formatted traceback to the parent, which
-    logs it (ServoProcess.collect_errors)."""
-    tb = "".join(traceback.format_exception(exc)) if exc is not None else traceback.format_exc()
-    text = f"{where}:\n{tb}"[-MAX_TRACEBACK:]
-    try:
-        conn.send(("error", text))
-    except (OSError, ValueError):  # the parent is gone: nobody to tell
-        pass
-
-
-def _run_job(shared, conn, builder: str, description: dict) -> None:
-    hand = SharedHand(shared)
-    setup = _resolve(builder)(shared, description, hand)
-    publisher = Publisher(setup, shared, hand)
-    runner = RealTimeRunner(setup.loop, on_step=publisher.on_step)
-    gc.collect()  # only what the builder made: the rest is frozen
-    gc.freeze()
-    runner.start()
-    try:
-        runner.join()  # blocked in C, without the GIL, until the loop stops
-    finally:
-        runner.stop()
-        fig = runner.figures()
-        if runner.error is not None:
-            _report(conn, "servo loop", runner.error)
-        status = "completed" if setup.loop.state.done else status_name(shared[IN["stop"]]) or "interrupted"
-        extra = {}
-        if setup.finish is not None:
-            try:
-                extra = setup.finish(status, fig) or {}
-            except Exception:  # the parent logs it and ends the trial row itself
-                _report(conn, f"finish({status!r})")
-                extra = {"write_failed": 1.0}
-                status = None
-        publisher.publish(setup.loop.state, fig)
-        for k, v in extra.items():
-            shared[OUT[k]] = float(v)
-        if status is not None:
-            shared[OUT["final_status"]] = status_code(status)
-        shared[READY] = ENDED
-
-
-def _child_main(shared, conn, warm_up: str | None) -> None:
-    """Servo process main: warm up, wait for one job, run it to its end, finish it, publish, exit."""
-    try:
-        if warm_up:
-            _resolve(warm_up)()
-    except Exception:
-        _report(conn, f"warm-up {warm_up}")
-        raise
-    gc.collect()
-    gc.freeze()  # the start-up heap is never walked by the cyclic GC again
-    shared[READY] = WARM
-    try:
-        builder, description = conn.recv()  # EOFError when the parent dies first
-    except (EOFError, OSError):
-        return
-    try:
-        _run_job(shared, conn, builder, description)
-    except Exception:
-        _report(conn, f"job {builder}")
-        raise
-
-
-# parent side --------------------------------------------------------------------------------------------
 class ServoProcess:
     """Parent-side handle of one servo process: spawn, hand in, one job, snapshots out, stop."""
 

@@ -18,7 +18,8 @@ import time
 
 from backend.runner import device_link
 from backend.runner.pointer_hand import PointerHand, split_ack
-from backend.runner.servo_process import FIGURE_FIELDS, ServoProcess, status_name
+from backend.runner.servo_layout import FIGURE_FIELDS, status_name
+from backend.runner.servo_process import ServoProcess
 from device.contract import TaskKind
 from device.workspace import Workspace
 

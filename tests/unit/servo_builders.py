@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from backend.runner.servo_process import ServoSetup
+from backend.runner.servo_child import ServoSetup
 from device.constraints import NoConstraint
 from device.loop import ServoLoop
 from device.omni import SimulatedOmni

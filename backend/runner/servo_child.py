@@ -1,0 +1,233 @@
+"""The child side of a servo process (backend/runner/servo_process.py): one job, run to its end.
+
+`_child_main` imports, optionally runs a warm-up function (first numba/pinocchio calls are slow), then waits
+on a pipe for one job `(builder, description)`: `builder` is "module:function", `description` a picklable
+dict (task spec, workspace, start, trial id …).  The builder returns a `ServoSetup` (the ServoLoop, its task
+flow, a `poll` called with the shared array every publication, a `finish(status, figures)` called once after
+the loop stopped).  The child runs device/loop_runners.py RealTimeRunner (SCHED_FIFO where allowed) with a
+`Publisher` as its `on_step` hook, which from the servo thread itself, every PUBLISH_EVERY samples:
+  * publishes the latest LoopState, the flow state (phase, active target, hold progress, done) and the hand
+    sample's acknowledgement — real-time figures (the loop's, and the builder's own such as the trial's
+    input health) every FIGURES_EVERY samples — into the shared array (backend/runner/servo_layout.py)
+    under its seqlock;
+  * stops when the parent asks (`stop` input = status code), when the flow is done, or when the parent died
+    (os.getppid() changed: even a SIGKILLed server leaves no orphan loop running).
+The hand comes in through the same array (`SharedHand`).  An exception in the child (warm-up, builder,
+loop, finish) goes back over the pipe as its formatted traceback (`_report`).
+"""
+
+from __future__ import annotations
+
+import gc
+import importlib
+import math
+import os
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from backend.runner.servo_layout import (
+    ENDED,
+    FIGURE_FIELDS,
+    FIGURES_EVERY,
+    HAND_CLIENT_T,
+    HAND_LOCK,
+    HAND_SEQ,
+    HAND_X,
+    HAND_Y,
+    IN,
+    MAX_TRACEBACK,
+    N_STATE,
+    OUT,
+    OUT0,
+    PUBLISH_EVERY,
+    READY,
+    RUNNING,
+    SEQ,
+    WARM,
+    status_code,
+    status_name,
+)
+from device.contract import Phase
+from device.loop import ServoLoop
+from device.loop_runners import RealTimeRunner
+from device.loop_state import LoopState
+
+
+@dataclass
+class ServoSetup:
+    """What a builder returns: the loop to run and the child-side hooks."""
+
+    loop: ServoLoop
+    flow: object | None = None
+    poll: Callable[[object], None] | None = None  # (shared) → None, every publication
+    finish: Callable[[str, dict], dict] | None = None  # (status, figures) → extra outputs
+    figures: Callable[[float], dict] | None = None  # (t) → figures of the builder's own (INPUT_FIGURES)
+
+
+class SharedHand:
+    """HandInput reading the latest hand sample from shared memory (intent 0: a mouse or the demo page).
+
+    A torn read (the server writing meanwhile) keeps the previous sample; `seq`/`client_t` are the client's
+    sequence number and timestamp of the sample in use, published back as the acknowledgement."""
+
+    def __init__(self, shared):
+        self.shared = shared
+        self.x, self.y = shared[HAND_X], shared[HAND_Y]
+        self.seq, self.client_t = shared[HAND_SEQ], shared[HAND_CLIENT_T]
+
+    def hand(self, t: float, state: LoopState) -> tuple[float, float, int]:
+        sh = self.shared
+        lock = sh[HAND_LOCK]
+        if int(lock) % 2 == 0:
+            x, y, seq, ct = sh[HAND_X], sh[HAND_Y], sh[HAND_SEQ], sh[HAND_CLIENT_T]
+            if sh[HAND_LOCK] == lock:
+                self.x, self.y, self.seq, self.client_t = x, y, seq, ct
+        return self.x, self.y, 0
+
+
+def _publish(shared, st: LoopState, flow_state: tuple, ack: tuple, fig: dict | None) -> None:
+    shared[SEQ] += 1
+    shared[OUT0 : OUT0 + N_STATE] = (
+        st.t,
+        st.x,
+        st.y,
+        st.z,
+        st.hx,
+        st.hy,
+        st.fx,
+        st.fy,
+        st.f,
+        st.penetration,
+        st.xeq_x,
+        st.xeq_y,
+        st.fbx,
+        st.fby,
+        st.fbz,
+        st.saturated,
+        st.lag,
+        st.steps,
+        *flow_state,
+        *ack,
+    )
+    if fig is not None:
+        for k in FIGURE_FIELDS:
+            v = fig.get(k)
+            shared[OUT[k]] = math.nan if v is None else float(v)
+        shared[OUT["failed"]] = 1.0 if fig.get("error") else 0.0
+    shared[SEQ] += 1
+
+
+class Publisher:
+    """The servo process's RealTimeRunner `on_step` hook: publishes from the servo thread itself (no second
+    Python thread competes for the GIL on the loop's behalf) and stops the loop on the stop input, on the
+    flow's DONE, or when the parent died."""
+
+    def __init__(self, setup: ServoSetup, shared, hand: SharedHand):
+        self.setup, self.shared, self.hand = setup, shared, hand
+        self._parent = os.getppid()
+        self._phase, self._phase_since = -1, 0.0
+        self.orphaned = False
+
+    def flow_state(self, st: LoopState) -> tuple[float, float, float, float, float]:
+        """(phase, element, active target, hold progress 0…1, done) of the latest sample."""
+        flow = self.setup.flow
+        if st.phase != self._phase:
+            self._phase, self._phase_since = st.phase, st.t
+        hold = 0.0
+        if flow is not None and st.phase == Phase.HOLD:
+            hold_s = float(getattr(flow, "hold_time", 3.0)) or 1.0
+            hold = min(1.0, (st.t - self._phase_since) / hold_s)
+        active = float(getattr(flow, "active_target", -1)) if flow is not None else -1.0
+        return float(st.phase), float(st.element), active, hold, 1.0 if st.done else 0.0
+
+    def publish(self, st: LoopState, fig: dict | None) -> None:
+        if fig is not None and self.setup.figures is not None:
+            fig = {**fig, **self.setup.figures(st.t)}
+        _publish(self.shared, st, self.flow_state(st), (self.hand.seq, self.hand.client_t), fig)
+
+    def on_step(self, runner: RealTimeRunner) -> bool:
+        n = runner.n
+        if n % PUBLISH_EVERY:
+            return False
+        sh = self.shared
+        if self.setup.poll is not None:
+            self.setup.poll(sh)
+        st = runner.loop.state
+        self.publish(st, runner.figures_unlocked() if n % FIGURES_EVERY == 0 else None)
+        if n == PUBLISH_EVERY:
+            sh[READY] = RUNNING
+        if os.getppid() != self._parent:
+            self.orphaned = True
+            return True  # the server died (even by SIGKILL): stop within 5 ms
+        return sh[IN["stop"]] != 0.0 or st.done
+
+
+def _resolve(ref: str) -> Callable:
+    module, _, name = ref.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def _report(conn, where: str, exc: BaseException | None = None) -> None:
+    """Send `exc` (default: the exception being handled) as its formatted traceback to the parent, which
+    logs it (ServoProcess.collect_errors)."""
+    tb = "".join(traceback.format_exception(exc)) if exc is not None else traceback.format_exc()
+    text = f"{where}:\n{tb}"[-MAX_TRACEBACK:]
+    try:
+        conn.send(("error", text))
+    except (OSError, ValueError):  # the parent is gone: nobody to tell
+        pass
+
+
+def _run_job(shared, conn, builder: str, description: dict) -> None:
+    hand = SharedHand(shared)
+    setup = _resolve(builder)(shared, description, hand)
+    publisher = Publisher(setup, shared, hand)
+    runner = RealTimeRunner(setup.loop, on_step=publisher.on_step)
+    gc.collect()  # only what the builder made: the rest is frozen
+    gc.freeze()
+    runner.start()
+    try:
+        runner.join()  # blocked in C, without the GIL, until the loop stops
+    finally:
+        runner.stop()
+        fig = runner.figures()
+        if runner.error is not None:
+            _report(conn, "servo loop", runner.error)
+        status = "completed" if setup.loop.state.done else status_name(shared[IN["stop"]]) or "interrupted"
+        extra = {}
+        if setup.finish is not None:
+            try:
+                extra = setup.finish(status, fig) or {}
+            except Exception:  # the parent logs it and ends the trial row itself
+                _report(conn, f"finish({status!r})")
+                extra = {"write_failed": 1.0}
+                status = None
+        publisher.publish(setup.loop.state, fig)
+        for k, v in extra.items():
+            shared[OUT[k]] = float(v)
+        if status is not None:
+            shared[OUT["final_status"]] = status_code(status)
+        shared[READY] = ENDED
+
+
+def _child_main(shared, conn, warm_up: str | None) -> None:
+    """Servo process main: warm up, wait for one job, run it to its end, finish it, publish, exit."""
+    try:
+        if warm_up:
+            _resolve(warm_up)()
+    except Exception:
+        _report(conn, f"warm-up {warm_up}")
+        raise
+    gc.collect()
+    gc.freeze()  # the start-up heap is never walked by the cyclic GC again
+    shared[READY] = WARM
+    try:
+        builder, description = conn.recv()  # EOFError when the parent dies first
+    except (EOFError, OSError):
+        return
+    try:
+        _run_job(shared, conn, builder, description)
+    except Exception:
+        _report(conn, f"job {builder}")
+        raise
