@@ -1,6 +1,6 @@
 """/api/tasks: CRUD of path-following and target-reaching tasks, and geometry preview without saving.
 
-Specs are validated and built by device/tasks.py (spec_from_dict → build_task → task_geometry_dict);
+Specs are validated and built by device/tasks/ (spec_from_dict → build_task → task_geometry_dict);
 TaskValidationError(field, reason) → 422 at ["body", "spec", field].  A spec without "seed" gets a random
 seed, stored with the task so the geometry never changes.  Deleting a task that trials or a protocol use
 → 409 (trials keep a snapshot of their task, but the row is the link back to the design).
