@@ -43,8 +43,13 @@ def import_(args: argparse.Namespace) -> int:
         return 2
     dt = time.perf_counter() - t0
     derived = ", ".join(out["derived"]) or "none"
+    first = f"first id {out['trial_ids'][0]}; " if out["trial_ids"] else ""
     print(
         f"imported {out['trials']} trials ({out['samples']} samples, {dt:.1f} s) as source 'imported'; "
-        f"first id {out['trial_ids'][0]}; channels derived: {derived}"
+        f"{first}channels derived: {derived}"
     )
+    if out["skipped"]:
+        print(f"skipped {len(out['skipped'])} file(s) whose samples are already stored (nothing duplicated):")
+        for s in out["skipped"]:
+            print(f"  {s['file']}: {s['reason']}")
     return 0

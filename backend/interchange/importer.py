@@ -6,7 +6,13 @@ with its sha256, then every trial file read and checked (trial_file.read_trial_f
 created by code if new, in the same one), so a failure leaves no partial trial.  Imported trials get
 source "imported", the task snapshot of the file, the task id of a stored task with the same kind and
 spec (else none), and params = the file's params plus `import` = {file, sha256, original trial id,
-channels derived}.
+channels derived, content_sha256}.
+
+Re-import: a trial whose samples are already in the store (same content hash, `content_hash`: sha256 of the
+completed (N, C) float64 samples — what would be stored) is skipped, never stored twice; so is a second file
+with the same samples within one import.  The result lists each skipped file with the stored trial it
+duplicates.  Candidates are the stored trials with the same sample count (read and hashed); a trial's samples
+are its content, whatever its source or metadata.
 """
 
 from __future__ import annotations
@@ -18,11 +24,13 @@ import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 from sqlalchemy import insert, select
 
 from backend.db.engine import get_engine
-from backend.db.models import Subject, Task
+from backend.db.models import Subject, Task, Trial
 from backend.db.sample_writer import insert_trial
+from backend.db.samples import read_samples
 from backend.interchange.derive import full_samples
 from backend.interchange.export import STUDY_FORMAT
 from backend.interchange.trial_file import FORMAT_VERSION, InterchangeError, read_trial_file
@@ -137,23 +145,52 @@ def _load(name: str, read: Callable[[], bytes]):
     return data, samples, filled, doc
 
 
+def content_hash(samples: np.ndarray) -> str:
+    """sha256 of a trial's samples: shape, then the float64 values bit for bit (little-endian, row-major)."""
+    a = np.ascontiguousarray(samples, dtype="<f8")
+    return hashlib.sha256(f"{a.shape[0]}x{a.shape[1]}:".encode() + a.tobytes()).hexdigest()
+
+
+def stored_duplicate(engine, samples: np.ndarray, digest: str) -> int | None:
+    """Id of a stored trial with exactly these samples (same content hash), else None."""
+    with engine.connect() as conn:
+        ids = list(conn.execute(select(Trial.id).where(Trial.n_samples == len(samples)).order_by(Trial.id)).scalars())
+    return next((tid for tid in ids if content_hash(read_samples(engine, tid)) == digest), None)
+
+
 def import_items(
     database,
     items: list[Item],
     subjects: dict[str, dict] | None = None,
     progress: Callable[[float, str], None] | None = None,
 ) -> dict:
-    """Check every file, then store each trial in its own transaction; returns ids and counts."""
+    """Check every file, then store each trial in its own transaction; returns ids and counts, and the
+    files skipped because their samples are already stored ({file, trial_id, reason})."""
     if not items:
         raise InterchangeError("import", "no trial file (*.parquet) found")
+    engine = get_engine(database)
+    digests: list[str] = []
+    skipped: list[dict] = []
+    skip: set[int] = set()
+    seen: dict[str, str] = {}
     for k, (name, read) in enumerate(items):  # pass 1: nothing is written unless all files pass
-        _load(name, read)
+        samples = _load(name, read)[1]
+        digest = content_hash(samples)
+        digests.append(digest)
+        if digest in seen:
+            skip.add(k)
+            skipped.append({"file": name, "trial_id": None, "reason": f"same samples as {seen[digest]} in this import"})
+        elif (tid := stored_duplicate(engine, samples, digest)) is not None:
+            skip.add(k)
+            skipped.append({"file": name, "trial_id": tid, "reason": f"already in the store as trial {tid}"})
+        seen.setdefault(digest, name)
         if progress:
             progress(0.5 * (k + 1) / len(items), f"checked {name}")
-    engine = get_engine(database)
     ids, n_samples, derived = [], 0, set()
     tasks: dict = {}
-    for k, (name, read) in enumerate(items):  # pass 2: one transaction per trial
+    for k, (name, read) in enumerate(items):  # pass 2: one transaction per new trial
+        if k in skip:
+            continue
         data, samples, filled, doc = _load(name, read)
         meta = doc.get("trial") or {}
         params = dict(meta.get("params") or {}) if isinstance(meta.get("params"), dict) else {}
@@ -163,6 +200,7 @@ def import_items(
             "original_trial_id": meta.get("id"),
             "derived": filled,
             "protocol": doc.get("protocol"),
+            "content_sha256": digests[k],
         }
         status = meta.get("status") if meta.get("status") in ("completed", "interrupted", "aborted") else "completed"
         with engine.begin() as conn:
@@ -185,7 +223,13 @@ def import_items(
         derived.update(filled)
         if progress:
             progress(0.5 + 0.5 * (k + 1) / len(items), f"imported {name} as trial {tid}")
-    return {"trial_ids": ids, "trials": len(ids), "samples": n_samples, "derived": sorted(derived)}
+    return {
+        "trial_ids": ids,
+        "trials": len(ids),
+        "samples": n_samples,
+        "derived": sorted(derived),
+        "skipped": skipped,
+    }
 
 
 def import_path(database, path: Path, progress=None) -> dict:

@@ -4,7 +4,15 @@ from __future__ import annotations
 
 from backend.schemas.common import Out
 
-__all__ = ["ImportOut"]
+__all__ = ["ImportOut", "SkippedFile"]
+
+
+class SkippedFile(Out):
+    """A file not imported because its samples are already stored (same content hash)."""
+
+    file: str
+    trial_id: int | None  # the stored trial it duplicates (None: a duplicate within the same upload)
+    reason: str
 
 
 class ImportOut(Out):
@@ -14,3 +22,4 @@ class ImportOut(Out):
     trial_ids: list[int]
     samples: int
     derived: list[str]
+    skipped: list[SkippedFile] = []

@@ -30,7 +30,12 @@
     const data = await r.json().catch(() => null);
     if (r.ok) {
       const derived = data.derived.length ? `; derived: ${data.derived.join(", ")}` : "";
-      msg.textContent = `imported ${data.trials} trial(s), ${data.samples} samples, as source "imported" (ids ${data.trial_ids.join(", ")})${derived}`;
+      const ids = data.trial_ids.length ? ` (ids ${data.trial_ids.join(", ")})` : "";
+      const skipped = data.skipped.length
+        ? `; skipped ${data.skipped.length} file(s) already in the store: ` +
+          data.skipped.map(s => `${s.file} (${s.reason})`).join(", ")
+        : "";
+      msg.textContent = `imported ${data.trials} trial(s), ${data.samples} samples, as source "imported"${ids}${derived}${skipped}`;
       return;
     }
     msg.textContent = "";

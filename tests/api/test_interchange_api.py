@@ -12,9 +12,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from sqlalchemy import select
 
+from backend.db.engine import Database
+from backend.db.models import Task
 from backend.db.sample_writer import write_trial
 from backend.db.samples import read_trial
+from backend.interchange.export import study_zip
 from bench.store_synthetic import synthetic_trial
 from tests.support import live_server, operator_client
 
@@ -41,25 +45,52 @@ def _count(op) -> int:
     return len(op.get("/api/trials").json())
 
 
-def test_export_zip_then_import_round_trips_exactly(server, op, stored):
+def test_export_zip_then_import_round_trips_exactly(server, op, tmp_path):
+    """Trials of another store (a temporary SQLite file of this test) exported as a zip, uploaded to the
+    server: stored bit for bit as source "imported"."""
+    other = f"sqlite:///{tmp_path / 'other-lab.db'}"
+    Database(other).startup()
+    with Database(other).session() as s:
+        path_id = s.scalar(select(Task.id).where(Task.kind == "path").order_by(Task.id))
+    orig = [
+        write_trial(other, synthetic_trial(1500 + 100 * k, seed=10 + k), task_id=path_id, source="mouse")
+        for k in range(2)
+    ]
+    data = study_zip(other, trial_ids=orig)
+    before = _count(op)
+    up = op.post("/api/interchange/import", files={"file": ("study.zip", data, "application/zip")})
+    assert up.status_code == 200, up.text
+    out = up.json()
+    assert out["trials"] == 2 and out["derived"] == [] and out["skipped"] == [] and _count(op) == before + 2
+    for o, new in zip(orig, out["trial_ids"]):
+        a, _ = read_trial(other, o)
+        b, mb = read_trial(server.database_url, new)
+        assert np.array_equal(a.view(np.uint64), b.view(np.uint64)) and mb["source"] == "imported"
+    assert {t["id"] for t in op.get("/api/trials", params={"source": "imported"}).json()} >= set(out["trial_ids"])
+
+
+def test_reimport_of_stored_trials_is_skipped_naming_each_file(server, op, stored):
+    """The server's own trials exported and uploaded back (zip and single file): nothing added, each file
+    listed with the stored trial it duplicates."""
     r = op.get("/api/interchange/export", params={"trial_ids": ",".join(map(str, stored))})
     assert r.status_code == 200 and r.headers["content-type"] == "application/zip"
     assert "attachment" in r.headers["content-disposition"]
     z = zipfile.ZipFile(io.BytesIO(r.content))
     manifest = json.loads(z.read("manifest.json"))
-    assert manifest["n_trials"] == 2 and {f["path"] for f in manifest["files"]} >= {
-        f"trials/trial-{i:06d}.parquet" for i in stored
-    }
+    names = [f"trials/trial-{i:06d}.parquet" for i in stored]
+    assert manifest["n_trials"] == 2 and {f["path"] for f in manifest["files"]} >= set(names)
     before = _count(op)
     up = op.post("/api/interchange/import", files={"file": ("study.zip", r.content, "application/zip")})
     assert up.status_code == 200, up.text
     out = up.json()
-    assert out["trials"] == 2 and out["derived"] == [] and _count(op) == before + 2
-    for orig, new in zip(stored, out["trial_ids"]):
-        a, _ = read_trial(server.database_url, orig)
-        b, mb = read_trial(server.database_url, new)
-        assert np.array_equal(a.view(np.uint64), b.view(np.uint64)) and mb["source"] == "imported"
-    assert {t["id"] for t in op.get("/api/trials", params={"source": "imported"}).json()} >= set(out["trial_ids"])
+    assert out["trials"] == 0 and out["trial_ids"] == [] and _count(op) == before
+    assert [(s["file"], s["trial_id"]) for s in out["skipped"]] == list(zip(names, stored))
+    one = op.post("/api/interchange/import", files={"file": ("again.parquet", z.read(names[1]))})
+    assert one.status_code == 200, one.text
+    assert one.json()["skipped"] == [
+        {"file": "again.parquet", "trial_id": stored[1], "reason": f"already in the store as trial {stored[1]}"}
+    ]
+    assert _count(op) == before
 
 
 def test_bad_selection_and_bad_files_are_422_naming_the_field(op, stored):

@@ -14,7 +14,8 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 
 def test_trials_page_exports_and_imports_a_study(cohort_server, tmp_path):  # noqa: F811
-    """Download the protocol's study zip, upload it back through the file input, and see a bad file's error."""
+    """Download the protocol's study zip, upload it back through the file input (every trial already stored:
+    skipped, each file named), and see a bad file's error."""
     proc, _ = cohort_server
     base = proc.base_url
     with chromium_page() as page:
@@ -33,7 +34,9 @@ def test_trials_page_exports_and_imports_a_study(cohort_server, tmp_path):  # no
         page.wait_for_function(
             "document.getElementById('import-message')?.textContent.startsWith('imported')", timeout=300_000
         )
-        assert "imported 20 trial(s)" in page.inner_text("#import-message")
+        text = page.inner_text("#import-message")  # the server's own trials: each already stored, skipped
+        assert "imported 0 trial(s)" in text and "skipped 20 file(s) already in the store" in text, text
+        assert "trials/trial-000001.parquet (already in the store as trial 1)" in text, text
         bad = tmp_path / "bad.parquet"
         bad.write_bytes(b"not parquet")
         page.set_input_files("#import-file", str(bad))

@@ -95,6 +95,38 @@ def test_round_trip_is_exact(source, tmp_path):
         assert mb["task_id"] is not None  # the default protocol's task with the same spec
 
 
+def test_reimport_skips_every_trial_already_stored_and_names_the_files(source, tmp_path):
+    """Same samples (content hash) = the same trial: a second import of a study, or an import back into the
+    store it came from, adds nothing and lists each skipped file with the stored trial it duplicates."""
+    dest = _fresh(tmp_path)
+    first = import_path(dest, source["study"])
+    assert first["trials"] == 4 and first["skipped"] == []
+    again = import_path(dest, source["study"])
+    assert again["trials"] == 0 and again["trial_ids"] == [] and _n_trials(dest) == 4
+    assert [s["file"] for s in again["skipped"]] == [f"trials/trial-{i:06d}.parquet" for i in (1, 2, 3, 4)]
+    assert [s["trial_id"] for s in again["skipped"]] == first["trial_ids"]
+    assert all(f"trial {t}" in s["reason"] for s, t in zip(again["skipped"], first["trial_ids"]))
+    back = import_path(source["url"], source["study"])  # into the source store: the originals are there
+    assert back["trials"] == 0 and [s["trial_id"] for s in back["skipped"]] == [1, 2, 3, 4]
+    assert _n_trials(source["url"]) == 4
+
+
+def test_a_duplicate_within_one_import_is_stored_once(source, tmp_path):
+    folder = tmp_path / "twice"
+    folder.mkdir()
+    for name in ("a.parquet", "b.parquet"):
+        shutil.copy(source["study"] / "trials" / "trial-000002.parquet", folder / name)
+    shutil.copy(source["study"] / "trials" / "trial-000003.parquet", folder / "c.parquet")
+    dest = _fresh(tmp_path)
+    out = import_path(dest, folder)
+    assert out["trials"] == 2 and _n_trials(dest) == 2
+    assert out["skipped"] == [
+        {"file": "b.parquet", "trial_id": None, "reason": "same samples as a.parquet in this import"}
+    ]
+    a, _ = read_trial(dest, out["trial_ids"][0])
+    assert np.array_equal(a.view(np.uint64), read_trial(source["url"], 2)[0].view(np.uint64))
+
+
 def test_study_zip_imports_like_the_folder(source, tmp_path):
     dest = _fresh(tmp_path)
     items, subjects = zip_items(study_zip(source["url"], cohort=1))
@@ -238,6 +270,12 @@ def test_cli_export_and_import(source, tmp_path):
     r = run("import", str(tmp_path / "s2"))
     assert r.returncode == 0, r.stderr
     assert "imported 2 trials" in r.stdout and _n_trials(env["DATABASE_URL"]) == 2
+    r = run("import", str(tmp_path / "s2"))  # again: skipped, each file named, nothing added
+    assert r.returncode == 0, r.stderr
+    assert "imported 0 trials" in r.stdout and "skipped 2 file(s)" in r.stdout
+    assert "trials/trial-000001.parquet: already in the store as trial 1" in r.stdout
+    assert "trials/trial-000003.parquet: already in the store as trial 2" in r.stdout
+    assert _n_trials(env["DATABASE_URL"]) == 2
     bad, _ = _minimal(source, 1, tmp_path, units={"fx": "kN"})
     r = run("import", str(bad))
     assert r.returncode == 2 and "column 'fx [kN]'" in r.stderr and str(bad) in r.stderr
