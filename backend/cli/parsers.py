@@ -157,4 +157,41 @@ def interchange(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func="backend.cli.interchange:import_")
 
 
-COMMANDS = [serve, db, simulate, calibrate, analyse, backup, interchange]
+def sweep(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="a cohort plus the analysis chain per point of a grid of task and population parameters; "
+        "a report of detection latency and AUC against each parameter",
+    )
+    p.add_argument(
+        "--tube-radius",
+        default=None,
+        help="tube radii of the path tasks, m, comma-separated (e.g. 0.0005,0.001; default: the protocol's own)",
+    )
+    p.add_argument(
+        "--stiffness",
+        default=None,
+        help="constraint stiffness K of every task, N/m, comma-separated (e.g. 300,800; default: the protocol's own)",
+    )
+    p.add_argument("--preset", default="novice", help="population presets, comma-separated (default novice)")
+    p.add_argument("--seeds", default="1", help="cohort seeds, comma-separated (default 1)")
+    p.add_argument("--subjects", type=int, default=6, help="virtual subjects per point (default 6)")
+    p.add_argument(
+        "--protocol", default=DEFAULT_PROTOCOL_NAME, help=f"protocol name or id (default {DEFAULT_PROTOCOL_NAME})"
+    )
+    p.add_argument(
+        "--classifiers",
+        default="baseline,contact_time,hmm",
+        help="classifiers fitted per point (default baseline,contact_time,hmm)",
+    )
+    p.add_argument("--method", choices=("random", "subject"), default="random", help="dataset split (default random)")
+    p.add_argument("--boot", type=int, default=200, help="cluster-bootstrap resamples over subjects (default 200)")
+    p.add_argument("--boot-seed", type=int, default=0, help="seed of the bootstrap (default 0)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes for the trials (default 2)")
+    p.add_argument("--dask", action="store_true", help="run the trials on a local Dask cluster of --workers processes")
+    p.add_argument("--out", default=None, help="report folder (default <data dir>/sweeps/<sweep id>)")
+    p.add_argument("--name", default="sweep", help="name of the sweep")
+    p.set_defaults(func="backend.cli.sweep:run")
+
+
+COMMANDS = [serve, db, simulate, calibrate, analyse, backup, interchange, sweep]

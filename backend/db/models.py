@@ -299,3 +299,33 @@ class Report(Base):
     meta: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     data: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class Sweep(Base):
+    """A sweep (`aclab sweep`, POST /api/sweeps): a grid of task and population parameters, one virtual cohort
+    plus the analysis chain per point (backend/sweeps.py).  `params`: the grid and settings (SI units);
+    `meta`: status, error, report files."""
+
+    __tablename__ = "sweeps"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    params: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    meta: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class SweepPoint(Base):
+    """One grid point of a sweep: its parameters (tube_radius m, stiffness N/m, preset, seed), its cohort,
+    status (pending | running | done | failed) and results (figures with intervals, dataset and model ids)."""
+
+    __tablename__ = "sweep_points"
+    __table_args__ = (UniqueConstraint("sweep_id", "position"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    sweep_id: Mapped[int] = mapped_column(ForeignKey("sweeps.id", ondelete="CASCADE"), index=True)
+    position: Mapped[int] = mapped_column(Integer)
+    params: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    cohort_id: Mapped[int | None] = mapped_column(
+        ForeignKey("cohorts.id", ondelete="SET NULL"), index=True, nullable=True
+    )
+    status: Mapped[str] = mapped_column(String(16), default="pending")
+    results: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)

@@ -1,0 +1,330 @@
+"""Sweeps (issue 18 §2): a grid of task and population parameters, one virtual cohort plus the analysis chain
+per grid point, results in the store (tables `sweeps`, `sweep_points`) and a sweep report.
+
+Grid (SI units): `tube_radius` (m, path tasks' tube r) × `stiffness` (N/m, every task's K) × `preset`
+(population of device.virtual.params.PRESETS) × `seeds` (cohort seeds).  A parameter left out (None) keeps
+the protocol's own values; a given list must not be empty.  Per point, in order:
+
+1. the protocol's tasks with the point's r and K, stored as tasks of a protocol "sweep <id> r … K …" (one
+   per (r, K) pair, shared by the presets and seeds);
+2. a cohort of `subjects` virtual subjects on it (backend.cohorts.run_cohort, through the executor given:
+   a process pool, Dask's, or serial in a job process);
+3. segments → one dataset per task kind (split `method`, the point's seed) → the `classifiers` fitted on the
+   training half → evaluation on the validation half (backend.analysis.training / evaluation_store);
+4. the figures with cluster-bootstrap intervals over subjects (backend.analysis.sweep_report.point_figures).
+
+A point whose analysis cannot run (e.g. a dataset without both classes) is stored "failed" with the reason;
+the sweep goes on.  `run_sweep` validates the whole grid (SweepError(field, reason)) before storing anything.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import multiprocessing
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor
+from dataclasses import asdict, dataclass, field, replace
+
+from sqlalchemy import select
+
+from backend.analysis.evaluation_store import evaluate_models
+from backend.analysis.sweep_report import point_figures
+from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError, _noop, build_datasets, train
+from backend.cohorts import CohortError, SerialExecutor, protocol_tasks, run_cohort
+from backend.db.engine import Database
+from backend.db.models import Protocol, ProtocolTask, Sweep, SweepPoint, Task, Trial
+from device.tasks import MAX_K, PathTaskSpec, TaskValidationError, build_task, spec_kind, spec_to_dict
+from device.virtual.params import PRESETS
+
+MAX_POINTS = 48  # grid points per sweep (each is a whole cohort plus its analysis)
+MAX_SUBJECTS = 50  # subjects per point
+TUBE_RADIUS_M = (1e-4, 0.01)  # m: the tube radii a sweep may ask for (0.1–10 mm)
+STIFFNESS_N_PER_M = (10.0, MAX_K)  # N/m
+SWEEP_CLASSIFIERS = ("baseline", "contact_time", "hmm")  # default: the two simple rules and the HMM
+MM = 1e3
+
+
+class SweepError(ValueError):
+    """A grid that cannot run; `field` names the input ("tube_radius.1", "preset.0", "points", …)."""
+
+    def __init__(self, field: str, reason: str):
+        super().__init__(f"{field}: {reason}")
+        self.field, self.reason = field, reason
+
+
+@dataclass
+class SweepGrid:
+    tube_radius: list[float] | None = None  # m
+    stiffness: list[float] | None = None  # N/m
+    preset: list[str] = field(default_factory=lambda: ["novice"])
+    seeds: list[int] = field(default_factory=lambda: [1])
+    subjects: int = 6
+    protocol: int | str | None = None  # id or name; default thesis-default
+    classifiers: list[str] = field(default_factory=lambda: list(SWEEP_CLASSIFIERS))
+    method: str = "random"
+    n_boot: int = 200
+    boot_seed: int = 0
+
+    def points(self) -> list[dict]:
+        """Every grid point as {tube_radius, stiffness, preset, seed} (None = the protocol's own value)."""
+        axes = (self.tube_radius or [None], self.stiffness or [None], self.preset, self.seeds)
+        return [dict(tube_radius=r, stiffness=k, preset=p, seed=s) for r, k, p, s in itertools.product(*axes)]
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _check_list(name: str, values, ok: Callable, reason: str) -> None:
+    if values is None:
+        return
+    if not isinstance(values, list) or not values:
+        raise SweepError(name, "must be a non-empty list (leave it out to keep the protocol's values)")
+    for i, v in enumerate(values):
+        if not ok(v):
+            raise SweepError(f"{name}.{i}", f"{reason}, got {v!r}")
+    if len(set(values)) != len(values):
+        raise SweepError(name, "values must be distinct")
+
+
+def _number_in(lo: float, hi: float) -> Callable:
+    return lambda v: isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and lo <= v <= hi
+
+
+def check_grid(grid: SweepGrid) -> None:
+    """Raise SweepError naming the first bad field (task geometry is checked by `point_specs`)."""
+    lo, hi = TUBE_RADIUS_M
+    _check_list("tube_radius", grid.tube_radius, _number_in(lo, hi), f"must be a radius from {lo} to {hi} m")
+    lo, hi = STIFFNESS_N_PER_M
+    _check_list("stiffness", grid.stiffness, _number_in(lo, hi), f"must be a stiffness from {lo:g} to {hi:g} N/m")
+    _check_list("preset", grid.preset, lambda v: v in PRESETS, f"must be one of {', '.join(PRESETS)}")
+    if grid.preset is None:
+        raise SweepError("preset", "must be a non-empty list")
+    ok_seed = lambda v: isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**63  # noqa: E731
+    _check_list("seeds", grid.seeds, ok_seed, "must be a non-negative integer")
+    if grid.seeds is None:
+        raise SweepError("seeds", "must be a non-empty list")
+    if not isinstance(grid.subjects, int) or not 2 <= grid.subjects <= MAX_SUBJECTS:
+        raise SweepError("subjects", f"must be an integer from 2 to {MAX_SUBJECTS} (intervals are over subjects)")
+    unknown = [c for c in grid.classifiers if c not in DEFAULT_CLASSIFIERS]
+    if not grid.classifiers or unknown:
+        raise SweepError(
+            "classifiers",
+            f"unknown {', '.join(unknown) or '(none given)'}; choose from {', '.join(DEFAULT_CLASSIFIERS)}",
+        )
+    if grid.method not in ("random", "subject"):
+        raise SweepError("method", "must be random or subject")
+    if not isinstance(grid.n_boot, int) or not 0 <= grid.n_boot <= 10_000:
+        raise SweepError("n_boot", "must be an integer from 0 to 10000")
+    n = len(grid.points())
+    if n > MAX_POINTS:
+        raise SweepError("points", f"the grid has {n} points; at most {MAX_POINTS} per sweep")
+
+
+def point_specs(specs: Sequence, tube_radius: float | None, stiffness: float | None) -> list:
+    """The protocol's specs with the point's tube radius (path tasks) and stiffness (all tasks)."""
+    out = []
+    for sp in specs:
+        if tube_radius is not None and isinstance(sp, PathTaskSpec):
+            sp = replace(sp, tube_radius=float(tube_radius))
+        if stiffness is not None:
+            sp = replace(sp, K=float(stiffness))
+        out.append(sp)
+    return out
+
+
+def _check_geometry(grid: SweepGrid, specs: Sequence, names: Sequence[str]) -> None:
+    """Every radius and every stiffness must build every task of the protocol (else SweepError naming it)."""
+    for axis, values in (("tube_radius", grid.tube_radius), ("stiffness", grid.stiffness)):
+        for i, v in enumerate(values or []):
+            args = (v, None) if axis == "tube_radius" else (None, v)
+            for sp, name in zip(point_specs(specs, *args), names):
+                try:
+                    build_task(sp)
+                except TaskValidationError as exc:
+                    raise SweepError(f"{axis}.{i}", f"task {name!r}: {exc.field}: {exc.reason}") from None
+
+
+def _label(r: float | None, k: float | None) -> str:
+    rr = "own r" if r is None else f"r {r * MM:g} mm"
+    kk = "own K" if k is None else f"K {k:g} N/m"
+    return f"{rr}, {kk}"
+
+
+def _protocol_for(db: Database, sweep_id: int, specs, names, r, k) -> int:
+    """The protocol of one (r, K) pair of a sweep (created on first use)."""
+    pname = f"sweep {sweep_id}: {_label(r, k)}"
+    with db.session() as s, s.begin():
+        p = s.scalar(select(Protocol).where(Protocol.name == pname))
+        if p is not None:
+            return p.id
+        tasks = []
+        for sp, name in zip(point_specs(specs, r, k), names):
+            t = Task(kind=str(spec_kind(sp)), name=f"{name} [{_label(r, k)}]"[:200], spec=spec_to_dict(sp))
+            s.add(t)
+            tasks.append(t)
+        s.flush()
+        p = Protocol(name=pname)
+        p.items = [ProtocolTask(position=i, task_id=t.id) for i, t in enumerate(tasks)]
+        s.add(p)
+        s.flush()
+        return p.id
+
+
+def create_sweep(database_url: str, grid: SweepGrid, name: str | None = None, command: str = "") -> int:
+    """Validate the grid and store the sweep with its pending points; returns the sweep id."""
+    check_grid(grid)
+    db = Database(database_url)
+    try:
+        protocol_id, tasks = protocol_tasks(db, grid.protocol)
+    except CohortError as exc:
+        raise SweepError("protocol", exc.reason) from None
+    with db.session() as s:
+        names = [s.get(Task, tid).name for tid, _ in tasks]
+    _check_geometry(grid, [sp for _, sp in tasks], names)
+    with db.session() as s, s.begin():
+        sw = Sweep(
+            name=name or "sweep",
+            params={**grid.to_dict(), "protocol_id": protocol_id, "command": command},
+            meta={"status": "pending"},
+        )
+        s.add(sw)
+        s.flush()
+        for i, pt in enumerate(grid.points()):
+            s.add(SweepPoint(sweep_id=sw.id, position=i, params=pt, status="pending", results={}))
+        return sw.id
+
+
+def _set_point(db: Database, point_id: int, **values) -> None:
+    with db.session() as s, s.begin():
+        row = s.get(SweepPoint, point_id)
+        for k, v in values.items():
+            setattr(row, k, v)
+
+
+def analyse_point(database_url: str, trial_ids: list[int], grid: SweepGrid, seed: int) -> dict:
+    """Segments → datasets → training → evaluation → figures with intervals, for one cohort's trials."""
+    built = build_datasets(_noop, database_url, {"trial_ids": trial_ids, "source": "virtual"}, grid.method, seed)
+    cache: dict = {}
+    kinds, model_ids = {}, []
+    for d in built["datasets"]:
+        mids = train(_noop, database_url, d["id"], grid.classifiers, seed=seed, cache=cache)["model_ids"]
+        evaluate_models(_noop, database_url, mids, cache=cache)
+        model_ids += mids
+        kinds[d["kind"]] = point_figures(database_url, d["id"], mids, cache, grid.n_boot, grid.boot_seed)
+    return {"dataset_ids": [d["id"] for d in built["datasets"]], "model_ids": model_ids, "kinds": kinds}
+
+
+def run_sweep(
+    database_url: str,
+    sweep_id: int,
+    executor: Executor | None = None,
+    workers: int = 1,
+    progress: Callable[[float, str], None] | None = None,
+    on_point: Callable[[dict], None] | None = None,
+    max_trial_s: float | None = None,
+) -> dict:
+    """Run every pending point of a stored sweep; `on_point(point)` after each (CLI / job progress)."""
+    db = Database(database_url)
+    with db.session() as s:
+        sw = s.get(Sweep, sweep_id)
+        if sw is None:
+            raise SweepError("sweep", f"no sweep {sweep_id}")
+        params = dict(sw.params)
+        points = [(p.id, p.position, dict(p.params)) for p in sw_points(s, sweep_id) if p.status != "done"]
+        n_all = len(sw_points(s, sweep_id))
+    grid = SweepGrid(**{k: v for k, v in params.items() if k in SweepGrid.__dataclass_fields__})
+    protocol_id, tasks = protocol_tasks(db, params["protocol_id"])
+    with db.session() as s:
+        names = [s.get(Task, tid).name for tid, _ in tasks]
+    specs = [sp for _, sp in tasks]
+    _set_sweep(db, sweep_id, status="running")
+    n_failed = 0
+    for n, (pid, pos, pt) in enumerate(points):
+        base, span = n / max(1, len(points)), 1 / max(1, len(points))
+        what = (
+            f"point {pos + 1}/{n_all} ({_label(pt['tube_radius'], pt['stiffness'])}, {pt['preset']}, seed {pt['seed']})"
+        )
+        _set_point(db, pid, status="running")
+        if progress:
+            progress(base, f"{what}: cohort")
+        proto = _protocol_for(db, sweep_id, specs, names, pt["tube_radius"], pt["stiffness"])
+        cohort = run_cohort(
+            database_url,
+            grid.subjects,
+            int(pt["seed"]),
+            proto,
+            workers=workers,
+            executor=executor,
+            name=f"sweep {sweep_id} point {pos + 1}",
+            progress=_scaled(progress, base, 0.7 * span, what),
+            preset=pt["preset"],
+            max_trial_s=max_trial_s,
+        )
+        _set_point(db, pid, cohort_id=cohort["cohort_id"])
+        with db.session() as s:
+            ids = list(s.scalars(select(Trial.id).where(Trial.cohort_id == cohort["cohort_id"]).order_by(Trial.id)))
+        if progress:
+            progress(base + 0.7 * span, f"{what}: analysis")
+        try:
+            results = {"trials": len(ids), **analyse_point(database_url, ids, grid, int(pt["seed"]))}
+            status = "done"
+        except (AnalysisError, ValueError) as exc:  # e.g. a dataset without intentional segments
+            results, status = {"trials": len(ids), "error": str(exc)}, "failed"
+            n_failed += 1
+        _set_point(db, pid, status=status, results=results)
+        if on_point:
+            on_point(
+                {
+                    "position": pos,
+                    "of": n_all,
+                    "params": pt,
+                    "status": status,
+                    "results": results,
+                    "cohort_id": cohort["cohort_id"],
+                    "label": what,
+                }
+            )
+        if progress:
+            progress(base + span, f"{what}: {status}")
+    _set_sweep(db, sweep_id, status="done", n_failed=n_failed)
+    return {"sweep_id": sweep_id, "points": n_all, "failed": n_failed}
+
+
+def _scaled(progress, base: float, span: float, what: str):
+    """The cohort's progress as a part of the sweep's, its message prefixed with the point."""
+    if progress is None:
+        return None
+    return lambda f, m="": progress(base + span * f, f"{what}: {m}")
+
+
+def sw_points(s, sweep_id: int) -> list[SweepPoint]:
+    return list(s.scalars(select(SweepPoint).where(SweepPoint.sweep_id == sweep_id).order_by(SweepPoint.position)))
+
+
+def _set_sweep(db: Database, sweep_id: int, **meta) -> None:
+    with db.session() as s, s.begin():
+        row = s.get(Sweep, sweep_id)
+        row.meta = {**(row.meta or {}), **meta}
+
+
+def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, max_trial_s: float | None = None) -> dict:
+    """backend/jobs.py job function: run the sweep (trials serially in the daemonic job process, like
+    cohort_job) and write its report; the message names the point running."""
+    from backend.analysis.sweep_report import write_sweep_report
+
+    executor = SerialExecutor() if multiprocessing.current_process().daemon else None
+    try:
+        out = run_sweep(
+            database_url,
+            sweep_id,
+            executor=executor,
+            progress=lambda f, m="": progress(0.95 * f, m),
+            max_trial_s=max_trial_s,
+        )
+    except BaseException as exc:
+        _set_sweep(Database(database_url), sweep_id, status="failed", error=f"{type(exc).__name__}: {exc}")
+        raise
+    files = write_sweep_report(database_url, sweep_id, data_dir)
+    progress(1.0, f"sweep {sweep_id}: {out['points']} points, {out['failed']} failed; report written")
+    return {**out, "files": files}

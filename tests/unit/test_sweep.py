@@ -1,0 +1,150 @@
+"""`aclab sweep` end to end on a temporary SQLite file (a 2-point grid × 3 virtual subjects × 3 short path
+tasks), the report's rows against the stored evaluations, and the grid checks (backend/sweeps.py)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from sqlalchemy import func, select
+
+from backend.analysis.evaluation_store import latest_evaluation, unpack
+from backend.analysis.sweep_report import SWEEP_LEVEL
+from backend.analysis.training import load_dataset
+from backend.db.engine import Database
+from backend.db.models import FittedModel, Protocol, ProtocolTask, Sweep, SweepPoint, Task, Trial
+from backend.sweeps import MAX_POINTS, SweepError, SweepGrid, create_sweep
+from models.evaluation import evaluate_trigger, penetration_at_times
+from tests.support import ROOT
+
+RADII = (0.0008, 0.0015)  # m
+
+
+def _store(tmp_path, name="sweep"):
+    url = f"sqlite:///{tmp_path / f'{name}.db'}"
+    db = Database(url)
+    db.startup()
+    with db.session() as s, s.begin():
+        tasks = s.scalars(select(Task).where(Task.kind == "path").order_by(Task.id)).all()[:3]
+        p = Protocol(name="tiny")
+        p.items = [ProtocolTask(position=i, task_id=t.id) for i, t in enumerate(tasks)]
+        s.add(p)
+    return url
+
+
+def _cli(url, data, *args):
+    env = dict(os.environ, DATABASE_URL=url, ACLAB_DATA_DIR=str(data))
+    return subprocess.run(
+        [sys.executable, "-m", "backend.cli", "sweep", *args],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sweep")
+    url = _store(tmp)
+    args = ["--protocol", "tiny", "--tube-radius", ",".join(map(str, RADII)), "--subjects", "3", "--workers", "1"]
+    r = _cli(url, tmp / "data", *args, "--classifiers", "baseline,contact_time", "--boot", "100")
+    assert r.returncode == 0, r.stderr + r.stdout
+    return {"url": url, "data": tmp / "data", "out": r.stdout, "tmp": tmp}
+
+
+def test_cli_prints_each_point_and_writes_one_row_per_point_and_classifier(swept):
+    out = swept["out"]
+    assert "sweep 1: 2 points × 3 subjects" in out
+    assert "point 1/2 (r 0.8 mm, own K, novice, seed 1): cohort 1, 9 trials, done" in out
+    assert "point 2/2 (r 1.5 mm, own K, novice, seed 1): cohort 2, 9 trials, done" in out
+    folder = swept["data"] / "sweeps" / "1"
+    rows = list(csv.DictReader((folder / "sweep.csv").open()))
+    assert [(r["point"], r["classifier"]) for r in rows] == [
+        ("1", "baseline"),
+        ("1", "contact_time"),
+        ("2", "baseline"),
+        ("2", "contact_time"),
+    ]
+    assert [float(r["tube_radius [m]"]) for r in rows[::2]] == list(RADII)
+    for r in rows:
+        assert r["task_kind"] == "path" and r["status"] == "done" and r["preset"] == "novice"
+        lat, lo, hi = float(r["latency [s]"]), float(r["latency_lo [s]"]), float(r["latency_hi [s]"])
+        assert 0 < lo <= lat <= hi  # a value with its interval over subjects
+    doc = json.loads((folder / "sweep.json").read_text())
+    assert len(doc["rows"]) == 4 and doc["sweep"]["params"]["tube_radius"] == list(RADII)
+    assert doc["sweep"]["meta"]["status"] == "done"
+    page = (folder / "sweep.html").read_text()
+    assert "Against tube radius" in page and "0.8 mm" in page and "1.5 mm" in page and page.count("<svg") == 2
+
+
+def test_results_are_in_the_store_and_the_radius_reached_the_trials(swept):
+    db = Database(swept["url"])
+    with db.session() as s:
+        sw = s.get(Sweep, 1)
+        assert sw.meta["status"] == "done" and sw.meta["files"]["csv"].endswith("sweep.csv")
+        points = s.scalars(select(SweepPoint).order_by(SweepPoint.position)).all()
+        assert [p.status for p in points] == ["done", "done"]
+        for p, r in zip(points, RADII):
+            assert p.params["tube_radius"] == r and p.cohort_id is not None
+            snaps = s.scalars(select(Trial.task_snapshot).where(Trial.cohort_id == p.cohort_id)).all()
+            assert len(snaps) == 9 and {t["spec"]["tube_radius"] for t in snaps} == {r}
+            assert set(p.results["kinds"]) == {"path"} and len(p.results["model_ids"]) == 2
+
+
+def test_latency_is_the_trigger_median_of_the_stored_evaluation(swept):
+    """The report's latency recomputed from the stored scores with models.evaluation.trigger's own
+    evaluate_trigger (the single-split path, not the bootstrap's)."""
+    url = swept["url"]
+    with Database(url).session() as s:
+        point = s.scalars(select(SweepPoint).where(SweepPoint.position == 0)).one()
+        mid = next(m for m in point.results["model_ids"] if s.get(FittedModel, m).name == "baseline")
+    _, _, val = load_dataset(url, point.results["dataset_ids"][0])
+    e, scores, labels, _ = unpack(latest_evaluation(url, mid).data)
+    pen = np.vstack([penetration_at_times(seg.penetration, e.times) for seg in val])
+    lengths = np.array([seg.n for seg in val])
+    trig = evaluate_trigger("baseline", scores, labels, e.times, lengths, pen, (SWEEP_LEVEL,))
+    censor = e.times[-1] + np.min(np.diff(e.times))
+    expected = min(float(np.quantile(trig.latency[0], 0.5, method="inverted_cdf")), censor)
+    got = point.results["kinds"]["path"]["classifiers"]["baseline"]["latency"]["value"]
+    assert got == pytest.approx(expected, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    "grid, field",
+    [
+        (dict(tube_radius=[]), "tube_radius"),
+        (dict(tube_radius=[0.001, 0.5]), "tube_radius.1"),
+        (dict(tube_radius=[0.009]), "tube_radius.0"),  # inside the range, but wider than the obstacles
+        (dict(stiffness=[0.0]), "stiffness.0"),
+        (dict(stiffness=[100.0, 100.0]), "stiffness"),
+        (dict(preset=["surgeon"]), "preset.0"),
+        (dict(preset=[]), "preset"),
+        (dict(seeds=[-1]), "seeds.0"),
+        (dict(subjects=1), "subjects"),
+        (dict(classifiers=["svm"]), "classifiers"),
+        (dict(seeds=list(range(MAX_POINTS + 1))), "points"),
+        (dict(protocol="no-such"), "protocol"),
+    ],
+)
+def test_bad_grids_name_the_field_and_store_nothing(tmp_path, grid, field):
+    url = _store(tmp_path, "bad")
+    with pytest.raises(SweepError) as err:
+        create_sweep(url, SweepGrid(**{"protocol": "tiny", **grid}))
+    assert err.value.field == field
+    with Database(url).session() as s:
+        assert s.scalar(select(func.count(Sweep.id))) == 0 and s.scalar(select(func.count(SweepPoint.id))) == 0
+
+
+def test_cli_refuses_a_bad_grid_naming_the_flag(tmp_path):
+    url = _store(tmp_path, "cli")
+    r = _cli(url, tmp_path / "data", "--protocol", "tiny", "--preset", "novice,surgeon")
+    assert r.returncode == 2 and "--preset (preset.1)" in r.stderr and "surgeon" in r.stderr
+    with Database(url).session() as s:
+        assert s.scalar(select(func.count(Sweep.id))) == 0
