@@ -45,6 +45,7 @@ ROUTER_MODULES: list[str] = [
     "backend.api.demo",
     "backend.api.contract",
     "backend.api.interchange",
+    "backend.api.sweeps",
 ]
 
 

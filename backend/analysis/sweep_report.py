@@ -215,7 +215,7 @@ def _svg(rows: list[dict], axis: str, unit: str, figure: str, label: str) -> str
     return "".join(out)
 
 
-def render_html(head: dict, rows: list[dict]) -> str:
+def render_html(head: dict, rows: list[dict], links: tuple[str, str] = ("sweep.csv", "sweep.json")) -> str:
     p = head["params"]
     title = f"Sweep {head['id']}: {head['name']}"
     parts = [
@@ -266,8 +266,7 @@ def render_html(head: dict, rows: list[dict]) -> str:
         ]
         parts.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>")
     parts.append(
-        "</tbody></table><p>Files: <a href='sweep.csv'>sweep.csv</a>, <a href='sweep.json'>sweep.json</a>"
-        "</p></body></html>"
+        f"</tbody></table><p>Files: <a href='{links[0]}'>CSV</a>, <a href='{links[1]}'>JSON</a></p></body></html>"
     )
     return "".join(parts)
 

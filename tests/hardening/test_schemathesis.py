@@ -3,7 +3,7 @@ requests gave 28 × 5xx on 7 operations).  Checks enabled: not_a_server_error (n
 status_code_conformance (every status is documented), content_type_conformance and
 response_schema_conformance (bodies match their documented schema).  Bounded: a fixed seed,
 MAX_EXAMPLES per operation, no shrinking.  Left out: POST /api/auth/logout (it would end the signed-in
-run) and the operations that start background work (cohorts, datasets, training, evaluations, reports,
+run) and the operations that start background work (cohorts, sweeps, datasets, training, evaluations, reports,
 the demo's servo process) — their validation is covered by tests/hardening/test_jobs.py."""
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from tests.support import operator_client
 
 MAX_EXAMPLES = 12
 CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance, response_schema_conformance]
-STARTS_WORK = r"^/api/(simulate|datasets|training|evaluations|reports|demo/start)$"
+STARTS_WORK = r"^/api/(simulate|sweeps|datasets|training|evaluations|reports|demo/start)$"
 
 pytestmark = pytest.mark.slow
 
