@@ -227,7 +227,9 @@ def render_html(head: dict, rows: list[dict], links: tuple[str, str] = ("sweep.c
         f"{html.escape(', '.join(p.get('classifiers') or []))}; split {html.escape(str(p.get('method')))} "
         f"(the point's seed); cluster bootstrap over subjects B = {p.get('n_boot')}, seed {p.get('boot_seed')}, "
         f"95 % percentile intervals. Latency: median detection latency of the online trigger at specificity "
-        f"{SWEEP_LEVEL:g}; AUC: active convention at {SWEEP_AUC_T:g} s. Command: "
+        f"{SWEEP_LEVEL:g} (a latency at the end of the evaluation grid, ≈ 4 s, means not detected: censored); "
+        f"AUC: active convention at {SWEEP_AUC_T:g} s (none: too few segments still in contact). "
+        "'own': the protocol's own value. Command: "
         f"<code>{html.escape(p.get('command') or 'API job')}</code></p>",
     ]
     varied = [(a, lab, u) for a, lab, u in AXES if len({r[f"{a} [{u}]" if u else a] for r in rows}) > 1]
@@ -253,8 +255,8 @@ def render_html(head: dict, rows: list[dict], links: tuple[str, str] = ("sweep.c
     for r in rows:
         cells = [
             r["point"],
-            _fmt(r["tube_radius [m]"], scale=1e3),
-            _fmt(r["stiffness [N/m]"]),
+            "own" if r["tube_radius [m]"] is None else _fmt(r["tube_radius [m]"], scale=1e3),
+            "own" if r["stiffness [N/m]"] is None else _fmt(r["stiffness [N/m]"]),
             r["preset"],
             r["seed"],
             r["status"],

@@ -8,7 +8,8 @@
   const PAGES = [
     ["/", "Home"], ["/ui/workspace", "Workspace"], ["/ui/path", "Path"], ["/ui/target", "Target"],
     ["/ui/tasks", "Tasks"], ["/ui/subjects", "Subjects"], ["/ui/sessions", "Sessions"],
-    ["/ui/console", "Console"], ["/ui/trials", "Trials"], ["/ui/analysis", "Analysis"], ["/demo", "Demo"],
+    ["/ui/console", "Console"], ["/ui/trials", "Trials"], ["/ui/analysis", "Analysis"], ["/ui/sweeps", "Sweeps"],
+    ["/demo", "Demo"],
     ["/docs", "API docs"],
   ];
   // pages reached from another one (the trial page from the trials list) mark their parent

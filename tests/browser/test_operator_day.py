@@ -29,6 +29,7 @@ PAGES = [
     "/ui/console",
     "/ui/trials",
     "/ui/analysis",
+    "/ui/sweeps",
     "/demo",
     "/docs",
 ]
