@@ -16,6 +16,7 @@ from sqlalchemy import func, select
 from backend.analysis.evaluation_store import latest_evaluation, unpack
 from backend.analysis.sweep_report import SWEEP_LEVEL
 from backend.analysis.training import load_dataset
+from backend.cli import main
 from backend.db.engine import Database
 from backend.db.models import FittedModel, Protocol, ProtocolTask, Sweep, SweepPoint, Task, Trial
 from backend.sweeps import MAX_POINTS, SweepError, SweepGrid, create_sweep
@@ -142,9 +143,19 @@ def test_bad_grids_name_the_field_and_store_nothing(tmp_path, grid, field):
         assert s.scalar(select(func.count(Sweep.id))) == 0 and s.scalar(select(func.count(SweepPoint.id))) == 0
 
 
-def test_cli_refuses_a_bad_grid_naming_the_flag(tmp_path):
+def test_cli_refuses_a_bad_grid_naming_the_flag(tmp_path, monkeypatch, capsys):
+    """In this process (`aclab` main with the environment of a temporary store): exit code 2, the flag and
+    the reason on stderr, nothing stored."""
     url = _store(tmp_path, "cli")
-    r = _cli(url, tmp_path / "data", "--protocol", "tiny", "--preset", "novice,surgeon")
-    assert r.returncode == 2 and "--preset (preset.1)" in r.stderr and "surgeon" in r.stderr
+    monkeypatch.setenv("DATABASE_URL", url)
+    monkeypatch.setenv("ACLAB_DATA_DIR", str(tmp_path / "data"))
+    for args, words in [
+        (["--preset", "novice,surgeon"], ["--preset (preset.1)", "surgeon"]),
+        (["--tube-radius", "1mm"], ["--tube-radius", "comma-separated numbers"]),
+        (["--stiffness", "100", "--seeds", ",".join(map(str, range(MAX_POINTS + 1)))], ["points", "at most 48"]),
+    ]:
+        assert main(["sweep", "--protocol", "tiny", *args]) == 2
+        err = capsys.readouterr().err
+        assert all(w in err for w in words), err
     with Database(url).session() as s:
         assert s.scalar(select(func.count(Sweep.id))) == 0
