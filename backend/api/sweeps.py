@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends, HTTPException
 from fastapi.responses import HTMLResponse, Response
-from sqlalchemy import func, select
+from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 
 from backend.analysis.sweep_report import render_html, sweep_csv, sweep_rows
@@ -20,7 +20,7 @@ from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, req
 from backend.config import Settings
 from backend.db import Database
 from backend.db.models import Protocol, Sweep, SweepPoint
-from backend.jobs import JobManager
+from backend.jobs import JobManager, JobQueueFull
 from backend.schemas import JobOut, SweepIn, SweepOut, SweepStarted, SweepSummary, field_error, loc_of
 from backend.sweeps import SweepError, SweepGrid, create_sweep, sw_points, sweep_job
 
@@ -42,19 +42,41 @@ def start(
         sweep_id = create_sweep(db.url, grid, body.name, command="POST /api/sweeps")
     except SweepError as exc:
         raise field_error(["body", *loc_of(exc.field)], exc.reason) from None
-    job = jobs.submit(
-        "sweep",
-        sweep_job,
-        database_url=db.url,
-        sweep_id=sweep_id,
-        data_dir=str(settings.data_dir),
-        max_trial_s=settings.max_trial_s,
-    )
+    try:
+        job = jobs.submit(
+            "sweep",
+            sweep_job,
+            database_url=db.url,
+            sweep_id=sweep_id,
+            data_dir=str(settings.data_dir),
+            max_trial_s=settings.max_trial_s,
+        )
+    except JobQueueFull:  # 429 (backend/security/errors.py): the sweep never started, so it is not kept
+        with db.session() as ds, ds.begin():
+            ds.execute(delete(SweepPoint).where(SweepPoint.sweep_id == sweep_id))
+            ds.execute(delete(Sweep).where(Sweep.id == sweep_id))
+        raise
+    with db.session() as ds, ds.begin():
+        row = ds.get(Sweep, sweep_id)
+        row.meta = {**(row.meta or {}), "job": job.id}
     return {"job": job.id, "status": job.status, "sweep_id": sweep_id, "points": len(grid.points())}
 
 
+def _status(meta: dict, jobs: JobManager) -> str | None:
+    """The stored status, unless the sweep's job ended without finishing it (cancelled, failed) or is not
+    known to this server any more (it stopped while the sweep ran): then that, or "interrupted"."""
+    status = meta.get("status")
+    if status in ("pending", "running") and meta.get("job"):
+        job = jobs.get(meta["job"])
+        if job is None:
+            return "interrupted"
+        if job.status in ("cancelled", "failed"):
+            return job.status
+    return status
+
+
 @router.get("", response_model=list[SweepSummary])
-def list_sweeps(s: Session = Depends(get_db_session)) -> list[dict]:
+def list_sweeps(s: Session = Depends(get_db_session), jobs: JobManager = Depends(get_jobs)) -> list[dict]:
     done = dict(
         s.execute(
             select(SweepPoint.sweep_id, func.count(SweepPoint.id))
@@ -67,7 +89,7 @@ def list_sweeps(s: Session = Depends(get_db_session)) -> list[dict]:
         {
             "id": sw.id,
             "name": sw.name,
-            "status": (sw.meta or {}).get("status"),
+            "status": _status(sw.meta or {}, jobs),
             "points": total.get(sw.id, 0),
             "done": done.get(sw.id, 0),
             "created_at": sw.created_at.isoformat() if sw.created_at else None,
@@ -92,8 +114,14 @@ def _rows(db: Database, sweep_id: int) -> tuple[dict, list[dict]]:
 
 
 @router.get("/{sweep_id}", response_model=SweepOut)
-def get_sweep(sweep_id: int, db: Database = Depends(get_db), s: Session = Depends(get_db_session)) -> dict:
+def get_sweep(
+    sweep_id: int,
+    db: Database = Depends(get_db),
+    s: Session = Depends(get_db_session),
+    jobs: JobManager = Depends(get_jobs),
+) -> dict:
     head, rows = _rows(db, sweep_id)
+    head["meta"]["status"] = _status(head["meta"], jobs)
     points = [
         {"position": p.position, "params": p.params, "cohort_id": p.cohort_id, "status": p.status, "results": p.results}
         for p in sw_points(s, sweep_id)

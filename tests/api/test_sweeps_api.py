@@ -119,3 +119,28 @@ def test_sweep_job_runs_every_point_and_stores_its_results(op, tiny):
     assert "Against stiffness" in page and "300 N/m" in page and "900 N/m" in page
     listed = op.get("/api/sweeps").json()
     assert listed[0]["id"] == sid and listed[0]["points"] == 2 and listed[0]["done"] == 2
+
+
+def test_a_full_queue_is_429_and_keeps_no_sweep_and_a_cancelled_sweep_says_so(op, tiny):
+    """Sweeps fill the job queue (one running, ACLAB_MAX_QUEUED_JOBS = 8 waiting): the next POST is a 429 and
+    its sweep is not kept; cancelling the jobs shows the sweeps as cancelled."""
+    before = {s["id"] for s in op.get("/api/sweeps").json()}
+    body = {"protocol_id": tiny, "seeds": [1], "subjects": 2, "classifiers": ["baseline"], "n_boot": 0}
+    started, refused = [], None
+    for _ in range(12):
+        r = op.post("/api/sweeps", json=body)
+        if r.status_code == 429:
+            refused = r
+            break
+        assert r.status_code == 202, r.text
+        started.append(r.json())
+    assert refused is not None and "limit" in refused.json()["detail"]
+    listed = {s["id"] for s in op.get("/api/sweeps").json()} - before
+    assert listed == {s["sweep_id"] for s in started}  # the refused sweep was not kept
+    for s in started:
+        assert op.post(f"/api/jobs/{s['job']}/cancel").status_code in (200, 409)
+    for s in started:
+        job = op.get(f"/api/sweeps/jobs/{s['job']}").json()["status"]
+        assert op.get(f"/api/sweeps/{s['sweep_id']}").json()["meta"]["status"] == (
+            "done" if job == "done" else "cancelled"
+        )
