@@ -3,7 +3,8 @@
 Both serve at the same time: concurrent cohort jobs record trials through their own job processes, the same
 subject code sent to both at once is created once (the other gets a 422 naming the field, never a 5xx),
 each sees what the other stored; datasets → training → report run as jobs split over the two servers; a
-study exported by one is imported by the other, bit for bit.  (Live sessions with trial leases are the
+study exported by one imports bit for bit into another lab's store, and at the other station (same
+database) it is recognised as already stored.  (Live sessions with trial leases are the
 trial-integrity branch's; they were not on main when this was written, so sessions are recorded here by
 the cohort jobs, the path every virtual trial takes.)
 """
@@ -19,7 +20,9 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
+from backend.db.engine import Database
 from backend.db.samples import read_trial
+from backend.interchange.importer import import_items, zip_items
 from tests.api.test_analysis import FAST_HMM, wait_job, write_synthetic_store
 from tests.support import ROOT, live_server, operator_client
 
@@ -120,14 +123,22 @@ def test_datasets_training_and_report_as_jobs_split_over_two_servers(lab):
     assert z.status_code == 200 and any(n.endswith(".html") for n in zipfile.ZipFile(io.BytesIO(z.content)).namelist())
 
 
-def test_study_exported_by_one_station_imports_at_the_other(lab):
+def test_study_exported_by_one_station_imports_elsewhere_and_is_a_duplicate_at_the_other(lab, tmp_path):
+    """A's export imports bit for bit into another lab's store (a SQLite file); at station B, on the same
+    PostgreSQL database, every trial is already stored: skipped, each file named, nothing added."""
     url, ca, cb = lab
     ids = [t["id"] for t in ca.get("/api/trials", params={"source": "virtual"}).json()][:3]
     r = ca.get("/api/interchange/export", params={"trial_ids": ",".join(map(str, ids))})
     assert r.status_code == 200
-    out = cb.post("/api/interchange/import", files={"file": ("s.zip", r.content)}).json()
-    assert out["trials"] == 3
+    other = f"sqlite:///{tmp_path / 'other-lab.db'}"
+    Database(other).startup()
+    out = import_items(other, *zip_items(r.content))
+    assert out["trials"] == 3 and out["skipped"] == []
     for orig, new in zip(ids, out["trial_ids"]):
         a, _ = read_trial(url, orig)
-        b, meta = read_trial(url, new)
+        b, meta = read_trial(other, new)
         assert np.array_equal(a.view(np.uint64), b.view(np.uint64)) and meta["source"] == "imported"
+    before = len(cb.get("/api/trials").json())
+    again = cb.post("/api/interchange/import", files={"file": ("s.zip", r.content)}).json()
+    assert again["trials"] == 0 and [s["trial_id"] for s in again["skipped"]] == ids
+    assert len(cb.get("/api/trials").json()) == before
