@@ -34,7 +34,8 @@ from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError, _noop,
 from backend.cohorts import CohortError, SerialExecutor, protocol_tasks, run_cohort
 from backend.db.engine import Database
 from backend.db.models import Protocol, ProtocolTask, Sweep, SweepPoint, Task, Trial
-from device.tasks import MAX_K, PathTaskSpec, TaskValidationError, build_task, spec_kind, spec_to_dict
+from device.tasks import PathTaskSpec, TaskValidationError, build_task, spec_kind, spec_to_dict
+from device.tasks.specs import MAX_K
 from device.virtual.params import PRESETS
 
 MAX_POINTS = 48  # grid points per sweep (each is a whole cohort plus its analysis)
