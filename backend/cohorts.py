@@ -11,7 +11,6 @@ The calibration table of a cohort is backend/calibration.py (`aclab calibrate`).
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Callable, Iterable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
@@ -189,10 +188,10 @@ def cohort_job(
     preset: str = DEFAULT_PRESET,
     max_trial_s: float | None = None,
 ) -> dict:
-    """backend/jobs.py job function.  Job processes are daemonic and may not start a process pool, so the
-    trials run one after another in the job's process there (the web server is never blocked either way)."""
-    executor = SerialExecutor() if multiprocessing.current_process().daemon or workers <= 1 else None
-    return run_cohort(
+    """backend/jobs.py job function: the subjects run in a process pool of `workers` processes inside the
+    job (one after another in the job's process for `workers` = 1); the result says how many ran."""
+    executor = SerialExecutor() if workers <= 1 else None
+    out = run_cohort(
         database_url,
         subjects,
         seed,
@@ -203,6 +202,7 @@ def cohort_job(
         preset=preset,
         max_trial_s=max_trial_s,
     )
+    return {**out, "workers": max(1, int(workers))}
 
 
 def stored_trials(database_url: str, cohort_id: int) -> Iterable[tuple[np.ndarray, dict]]:

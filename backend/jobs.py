@@ -8,12 +8,18 @@ Bounds (issue 14): at most `max_queued` jobs wait (`submit` raises JobQueueFull 
 be cancelled (`cancel`: a queued one is dropped, a running one's process terminated), and each job
 process runs under an address-space limit (`memory_mb`, resource.RLIMIT_AS set in the child before the
 job starts) so a runaway job fails with a clear message instead of taking the machine's memory.
+
+Job processes are not daemonic, so a job may run a process pool of its own (a cohort job with `workers`
+> 1 simulates its subjects in parallel).  Each job process leads its own process group (os.setpgid in the
+child), and cancel / shutdown signal the whole group: the job's pool workers end with it.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue
+import signal
 import threading
 import time
 import traceback
@@ -65,6 +71,7 @@ def _child(queue, job_id: str, fn: Callable, kwargs: dict, memory_mb: int | None
         queue.put((job_id, "progress", (float(fraction), str(message))))
 
     try:
+        os.setpgid(0, 0)  # its own process group: cancel ends the job's pool workers too (_end_group)
         _limit_memory(memory_mb)
         queue.put((job_id, "running", None))
         result = fn(progress, **kwargs)
@@ -73,6 +80,25 @@ def _child(queue, job_id: str, fn: Callable, kwargs: dict, memory_mb: int | None
         queue.put((job_id, "failed", memory_message(memory_mb or 0)))
     except BaseException as exc:  # the parent must learn of every failure
         queue.put((job_id, "failed", f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"))
+
+
+def _end_group(proc, grace: float = 5.0) -> None:
+    """Terminate a job process and every process of its group (SIGTERM, then SIGKILL after `grace` s)."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        if proc.pid is None:
+            return
+        try:
+            os.killpg(proc.pid, sig)
+        except (ProcessLookupError, PermissionError):  # the group is gone (or not ours yet: the child only
+            if proc.is_alive():  # just started): signal the process itself
+                (proc.terminate if sig == signal.SIGTERM else proc.kill)()
+        proc.join(grace)
+        if not proc.is_alive():
+            try:  # pool workers of a job that already ended
+                os.killpg(proc.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+            return
 
 
 class JobManager:
@@ -113,11 +139,8 @@ class JobManager:
             self._pending = [p for p in self._pending if p[0] != job_id]
             proc = self._procs.get(job_id)
             job.status, job.error, job.finished = "cancelled", "cancelled by the operator", time.time()
-        if proc is not None and proc.is_alive():
-            proc.terminate()
-            proc.join(5)
-            if proc.is_alive():
-                proc.kill()
+        if proc is not None:
+            _end_group(proc)
         return True
 
     def get(self, job_id: str) -> Job | None:
@@ -133,14 +156,15 @@ class JobManager:
 
     def shutdown(self) -> None:
         self._stop.set()
-        for p in self._procs.values():
-            if p.is_alive():
-                p.terminate()
+        with self._lock:
+            procs = list(self._procs.values())
+        for p in procs:
+            _end_group(p, grace=2.0)
 
     def _start_pending(self) -> None:
         while self._pending and sum(p.is_alive() for p in self._procs.values()) < self._max:
             job_id, fn, kwargs = self._pending.pop(0)
-            proc = _CTX.Process(target=_child, args=(self._queue, job_id, fn, kwargs, self.memory_mb), daemon=True)
+            proc = _CTX.Process(target=_child, args=(self._queue, job_id, fn, kwargs, self.memory_mb), daemon=False)
             proc.start()
             self._procs[job_id] = proc
 

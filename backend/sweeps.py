@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import multiprocessing
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from dataclasses import asdict, dataclass, field, replace
@@ -310,11 +309,11 @@ def _set_sweep(db: Database, sweep_id: int, **meta) -> None:
 
 
 def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, max_trial_s: float | None = None) -> dict:
-    """backend/jobs.py job function: run the sweep (trials serially in the daemonic job process, like
-    cohort_job) and write its report; the message names the point running."""
+    """backend/jobs.py job function: run the sweep (trials serially in the job's process) and write its
+    report; the message names the point running."""
     from backend.analysis.sweep_report import write_sweep_report
 
-    executor = SerialExecutor() if multiprocessing.current_process().daemon else None
+    executor = SerialExecutor()
     try:
         out = run_sweep(
             database_url,
