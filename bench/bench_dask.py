@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import os
+import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -41,6 +42,9 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     specs = list(DEFAULT_PROTOCOL)[: args.tasks]
+    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    print(f"$ python bench/bench_dask.py {' '.join(sys.argv[1:])}   # {stamp}, git {rev.strip()}")
     print(
         f"{args.subjects} subjects x {len(specs)} tasks, seed 1, {args.workers} workers; "
         f"load {os.getloadavg()[0]:.1f}, {os.cpu_count()} CPUs"

@@ -6,6 +6,9 @@ from __future__ import annotations
 import copy
 import importlib.util
 import json
+import re
+
+import pytest
 
 from tests.support import ROOT
 
@@ -71,3 +74,31 @@ def test_nets_default_mode_is_the_measured_decision():
         assert r.nets_decision(made)["mode"] == mode
     if d["mode"] == "undecided":
         assert "**Nets' default training mode: undecided**" in r.render(head)
+
+
+def _bench_rows():
+    spec = importlib.util.spec_from_file_location("render_bench_rows", ROOT / "bench" / "render_bench_rows.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_readme_bench_rows_are_rendered_from_the_committed_bench_outputs(tmp_path):
+    r = _bench_rows()
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = r.render(r.rows())
+    assert readme.count(r.BEGIN) == 1 and readme[readme.index(r.BEGIN) : readme.index(r.END) + len(r.END)] == block
+    # the rendering follows the files: a different compiled-step figure changes the row and its verdict …
+    for rel in r.SOURCES.values():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
+    step = tmp_path / r.SOURCES["servo_step"]
+    text = step.read_text(encoding="utf-8")
+    x = re.search(r"=\s+([\d.]+)× real time per core \(goal ≥ 500", text).group(1)
+    step.write_text(text.replace(f"{x}× real time per core (goal", "612.5× real time per core (goal"), encoding="utf-8")
+    fast = r.rows(tmp_path)[0]
+    assert "612.5× real time per core" in fast[2] and fast[4] == "yes"
+    # … and a file that lost a figure is an error, never a silently empty cell
+    step.write_text("nothing here\n", encoding="utf-8")
+    with pytest.raises(r.ShapeError, match="servo_step"):
+        r.rows(tmp_path)
