@@ -4,9 +4,8 @@ Both serve at the same time: concurrent cohort jobs record trials through their 
 subject code sent to both at once is created once (the other gets a 422 naming the field, never a 5xx),
 each sees what the other stored; datasets → training → report run as jobs split over the two servers; a
 study exported by one imports bit for bit into another lab's store, and at the other station (same
-database) it is recognised as already stored.  (Live sessions with trial leases are the
-trial-integrity branch's; they were not on main when this was written, so sessions are recorded here by
-the cohort jobs, the path every virtual trial takes.)
+database) it is recognised as already stored; live mouse trials run on both stations at once under their
+trial leases, and the one-live-trial index refuses a second trial on a session from the other station.
 """
 
 from __future__ import annotations
@@ -14,9 +13,12 @@ from __future__ import annotations
 import io
 import subprocess
 import sys
+import threading
+import time
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 
+import httpx
 import numpy as np
 import pytest
 
@@ -24,6 +26,9 @@ from backend.db.engine import Database
 from backend.db.samples import read_trial
 from backend.interchange.importer import import_items, zip_items
 from tests.api.test_analysis import FAST_HMM, wait_job, write_synthetic_store
+from tests.api.test_runner_api import cookie_header, subject_client
+from tests.api.test_runner_fixtures import make_session
+from tests.api.test_runner_integrity import drive_in_thread, glide, start_trial
 from tests.support import ROOT, live_server, operator_client
 
 pytestmark = pytest.mark.slow
@@ -59,8 +64,6 @@ def _protocol(c, name: str) -> int:
 
 
 def _wait_cohort(c, job: str) -> dict:
-    import time
-
     deadline = time.monotonic() + 400
     while time.monotonic() < deadline:
         st = c.get(f"/api/simulate/{job}").json()
@@ -142,3 +145,43 @@ def test_study_exported_by_one_station_imports_elsewhere_and_is_a_duplicate_at_t
     again = cb.post("/api/interchange/import", files={"file": ("s.zip", r.content)}).json()
     assert again["trials"] == 0 and [s["trial_id"] for s in again["skipped"]] == ids
     assert len(cb.get("/api/trials").json()) == before
+
+
+def test_live_sessions_on_both_servers_record_at_once_and_the_lease_index_refuses_a_second_trial(lab):
+    """A live mouse trial on each station at the same time (each server's servo process writes its own
+    trial and renews its own lease in the one PostgreSQL store); the other station cannot start a second
+    trial on a session that has a live one (the one-live-trial index, on PostgreSQL); both end as the
+    operator says, with their samples, and neither server's lease reaper touched the other's trial."""
+    url, ca, cb = lab
+    base_a, base_b = str(ca.base_url).rstrip("/"), str(cb.base_url).rstrip("/")
+    sa, sb = make_session(ca, kinds=("path",)), make_session(cb, kinds=("path",))
+    stop = threading.Event()
+    with subject_client(base_a, sa) as subj_a, subject_client(base_b, sb) as subj_b:
+        ta, tb = start_trial(base_a, ca, sa, subj_a), start_trial(base_b, cb, sb, subj_b)
+        script = [glide((-0.02, -0.03), (-0.015, -0.03), 600.0)]
+        threads = [
+            drive_in_thread(base_a, sa["token"], cookie_header(subj_a), script, stop),
+            drive_in_thread(base_b, sb["token"], cookie_header(subj_b), script, stop),
+        ]
+        try:
+            n0 = {t: ca.get(f"/api/trials/{t}").json()["n_samples"] for t in (ta, tb)}
+            # station B tries to start a second trial on station A's live session
+            with httpx.Client(base_url=base_b, timeout=30, cookies=subj_a.cookies) as other:
+                assert other.post(f"/api/s/{sa['token']}/begin").status_code == 200
+                r = other.post(f"/api/s/{sa['token']}/start-end", json={"end": 0})
+                assert r.status_code == 409 and "live trial" in r.json()["detail"], r.text
+            time.sleep(1.5)
+            for t in (ta, tb):  # both still recording, seen from either station
+                tr_a, tr_b = ca.get(f"/api/trials/{t}").json(), cb.get(f"/api/trials/{t}").json()
+                assert tr_a["status"] == tr_b["status"] == "running" and tr_a["n_samples"] > n0[t], tr_a
+        finally:
+            assert ca.post(f"/api/sessions/{sa['id']}/abort").status_code == 200
+            assert cb.post(f"/api/sessions/{sb['id']}/abort").status_code == 200
+            stop.set()
+            for th in threads:
+                th.join()
+    for t in (ta, tb):
+        tr = ca.get(f"/api/trials/{t}").json()
+        assert tr["status"] == "aborted" and tr["params"]["end_reason"] == "the operator aborted the session", tr
+        samples, _ = read_trial(url, t)
+        assert samples.shape[0] == tr["n_samples"] > 1000 and np.all(np.diff(samples[:, 0]) > 0)
