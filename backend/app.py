@@ -41,6 +41,7 @@ ROUTER_MODULES: list[str] = [
     "backend.api.runner",
     "backend.api.simulate",
     "backend.api.analysis",
+    "backend.api.reports",
     "backend.api.datasets",
     "backend.api.demo",
     "backend.api.contract",

@@ -67,7 +67,7 @@ def main() -> int:
         print(f"cohort: {args.subjects} subjects simulated in {time.perf_counter() - t:.1f} s (not in the goal)")
 
     import models.report  # noqa: F401  (import cost outside the timings)
-    from backend.analysis.reports import run_chain
+    from backend.analysis.chain import run_chain
     from backend.cli.analyse import repeat_specs
     from backend.db import Database
     from models.net_modes import DEFAULT_MODE

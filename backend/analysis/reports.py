@@ -1,15 +1,11 @@
 """Reports as background jobs: study assembly from the store (datasets, their newest fitted models, their
 evaluations — evaluating what is missing), then models.report.write_report into <data dir>/reports/<id>/.
-`run_chain` runs the whole chain (segments → datasets → training → evaluation → report) in one process,
-for `aclab analyse` and bench/bench_chain.py."""
+The whole chain in one call (segments → … → report) is backend/analysis/chain.py."""
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import subprocess
-import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -25,11 +21,9 @@ from backend.analysis.training import (
     AnalysisError,
     Progress,
     _noop,
-    build_datasets,
     latest_models,
     load_dataset,
     model_info,
-    train,
 )
 from backend.db.engine import get_engine
 from backend.db.models import Cohort, Report, Trial
@@ -339,128 +333,3 @@ def create_report_row(database_url: str, dataset_ids: Sequence[int], title: str)
         s.add(row)
         s.flush()
         return row.id
-
-
-def _train_one(job: tuple, cache: dict | None = None) -> tuple[str, list[int], float]:
-    """One (dataset, classifier) fit for run_chain: (classifier name, model ids, seconds)."""
-    database_url, did, name, mode, seed, params = job
-    t = time.perf_counter()
-    out = train(_noop, database_url, did, [name], mode, seed, cache, params)
-    return name, out["model_ids"], time.perf_counter() - t
-
-
-def run_chain(
-    progress: Progress,
-    database_url: str,
-    data_dir: str,
-    seed: int = 0,
-    mode: str = DEFAULT_MODE,
-    method: str = "random",
-    classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
-    filters: dict | None = None,
-    title: str = "aclab study",
-    params: dict | None = None,
-    out: str | None = None,
-    workers: int = 1,
-    repeats: int = 0,
-    methods: Sequence[str] = ("random", "subject"),
-    n_boot: int = 1000,
-    boot_seed: int = 0,
-    repeat_specs: Sequence[str] | None = None,
-    command: str = "",
-    cohort: dict | None = None,
-) -> dict:
-    """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage.
-    `workers` > 1 fits the (dataset, classifier) pairs in that many spawned processes.  `repeats` > 0 also
-    repeats split + training + evaluation with seeds 0..repeats−1 for each of `methods` (in `workers`
-    processes) and writes headline.json beside the report (backend.analysis.headline)."""
-    timings: dict[str, float] = {}
-    cache: dict = {}
-    t0 = time.perf_counter()
-    built = build_datasets(lambda f, m="": progress(0.15 * f, m), database_url, filters or {}, method, seed)
-    timings.update(built["timings"])
-    ids = [d["id"] for d in built["datasets"]]
-    t1 = time.perf_counter()
-    for did in ids:  # derive the segments once per dataset for the later stages
-        cache[did] = load_dataset(database_url, did)
-    timings["reload segments"] = time.perf_counter() - t1
-    jobs = [(database_url, did, name, mode, seed, params) for did in ids for name in classifiers]
-    t = time.perf_counter()
-    if workers > 1:  # independent fits: one spawned process each, `workers` at a time
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-            done = []
-            for k, r in enumerate(ex.map(_train_one, jobs)):
-                done.append(r)
-                progress(0.15 + 0.5 * (k + 1) / len(jobs), f"trained {r[0]}")
-    else:
-        done = []
-        for k, j in enumerate(jobs):
-            done.append(_train_one(j, cache))
-            progress(0.15 + 0.5 * (k + 1) / len(jobs), f"trained {j[2]}")
-    timings["training wall"] = time.perf_counter() - t
-    model_ids, t_train = [], {}
-    for name, mids, seconds in done:
-        model_ids += mids
-        t_train[name] = t_train.get(name, 0.0) + seconds
-    timings["training cpu-sum"] = sum(t_train.values())
-    timings.update({f"training {k}": v for k, v in t_train.items()})
-    t = time.perf_counter()
-    evaluate_models(lambda f, m="": progress(0.65 + 0.15 * f, m), database_url, model_ids, cache=cache)
-    timings["evaluation"] = time.perf_counter() - t
-    rep = None
-    if repeats > 0:
-        from backend.analysis.repeats import run_repeats
-
-        t = time.perf_counter()
-        rep = run_repeats(
-            lambda f, m="": progress(0.8 + 0.1 * f, m),
-            database_url,
-            repeats,
-            methods,
-            list(repeat_specs or classifiers),
-            mode,
-            workers,
-            filters,
-            n_boot,
-            boot_seed,
-        )
-        timings["repeats"] = time.perf_counter() - t
-    t = time.perf_counter()
-    rid = create_report_row(database_url, ids, title)
-    summary = None if rep is None else {"R": repeats, "methods": list(methods), "runs": rep["runs"]}
-    files = build_report(
-        lambda f, m="": progress(0.9 + 0.1 * f, m),
-        database_url,
-        data_dir,
-        rid,
-        ids,
-        title,
-        cache,
-        out,
-        n_boot,
-        boot_seed,
-        summary,
-    )
-    timings["report"] = time.perf_counter() - t
-    timings["total"] = time.perf_counter() - t0
-    if rep is not None:
-        from backend.analysis.headline import write_headline
-
-        files["headline"] = str(
-            write_headline(
-                Path(files["folder"]) / "headline.json",
-                rep,
-                cache,
-                ids,
-                seed=seed,
-                mode=mode,
-                repeats=repeats,
-                methods=methods,
-                n_boot=n_boot,
-                boot_seed=boot_seed,
-                command=command,
-                cohort=cohort,
-                timings=timings,
-            )
-        )
-    return {"datasets": built["datasets"], "model_ids": model_ids, "report_id": rid, "files": files, "timings": timings}

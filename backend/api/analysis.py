@@ -1,29 +1,23 @@
-"""Analysis endpoints: datasets from trial filters, training, evaluations, reports, job progress.
+"""Analysis endpoints: datasets, training, evaluations, job progress (reports: backend/api/reports.py).
 
 Long work runs as background jobs (backend/jobs.py, own processes): POST returns 202 with the job; poll
-GET /api/jobs/{id}.  Validation → 422 naming the field; unknown ids → 404.  Reports are served from
-<data dir>/reports/<id>/: GET /api/reports/{id} (HTML, its relative links rewritten to /api/reports/{id}/…),
-/api/reports/{id}.zip, /api/reports/{id}.pdf, /api/reports/{id}/csv/<key>.csv, /api/reports/{id}/<file>.
+GET /api/jobs/{id}.  Validation → 422 naming the field; unknown ids → 404.
 """
 
 from __future__ import annotations
 
-import shutil
-from pathlib import Path
 from typing import Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Query, Response
-from fastapi.responses import FileResponse, HTMLResponse
+from fastapi import APIRouter, Depends, HTTPException, Query
 from pydantic import BaseModel, Field, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.analysis import evaluation_store, reports, training
+from backend.analysis import evaluation_store, training
 from backend.analysis.hyperparams import TrainingParams
-from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
-from backend.config import Settings
+from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.db import Database
-from backend.db.models import Dataset, Evaluation, FittedModel, Report, Subject, Trial
+from backend.db.models import Dataset, Evaluation, FittedModel, Subject, Trial
 from backend.jobs import JobManager
 from backend.schemas import (
     ConfusionOut,
@@ -35,12 +29,9 @@ from backend.schemas import (
     ModelDetail,
     ModelOut,
     OptionsOut,
-    ReportOut,
-    ReportStarted,
 )
 from models import registry
 from models.evaluation import confusion_at
-from models.report.html import rebase
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
@@ -69,13 +60,6 @@ class EvaluationIn(BaseModel):
     model_ids: list[int] = Field(min_length=1)
     t_max: float = Field(4.0, gt=0.1, le=10.0, description="s")
     step: float = Field(0.035, ge=0.001, le=0.5, description="s")
-
-
-class ReportIn(BaseModel):
-    dataset_ids: list[int] = Field(min_length=1, max_length=2)
-    title: str = Field("aclab study", min_length=1, max_length=200)
-    repeats: int = Field(0, ge=0, le=20, description="repeat split + training + evaluation with seeds 0..R-1")
-    methods: list[Literal["random", "subject", "loso"]] = Field(["random", "subject"], min_length=1, max_length=3)
 
 
 def _unprocessable(field: str, msg: str) -> HTTPException:
@@ -284,123 +268,3 @@ def evaluation_confusion(
 
 
 # ------------------------------------------------------------------ reports
-@router.post("/api/reports", status_code=202, response_model=ReportStarted, response_model_exclude_unset=True)
-def start_report(
-    body: ReportIn,
-    s: Session = Depends(get_db_session),
-    db: Database = Depends(get_db),
-    jobs: JobManager = Depends(get_jobs),
-    settings: Settings = Depends(get_settings),
-) -> dict:
-    for did in body.dataset_ids:
-        _get(s, Dataset, did, "dataset")
-        if not s.scalar(select(func.count()).select_from(FittedModel).where(FittedModel.dataset_id == did)):
-            raise _unprocessable("dataset_ids", f"dataset {did} has no trained models; train it first")
-    url, data_dir = db.url, str(settings.data_dir)
-    rid = reports.create_report_row(url, body.dataset_ids, body.title)
-    out = _submit(
-        jobs,
-        "report",
-        reports.build_report,
-        database_url=url,
-        data_dir=data_dir,
-        report_id=rid,
-        dataset_ids=list(body.dataset_ids),
-        title=body.title,
-        repeats_n=body.repeats,
-        methods=list(dict.fromkeys(body.methods)),
-    )
-    return {**out, "report_id": rid}
-
-
-def _report_info(row: Report) -> dict:
-    m = row.meta or {}
-    return {
-        "id": row.id,
-        "title": row.title,
-        "status": m.get("status"),
-        "error": m.get("error"),
-        "dataset_ids": m.get("dataset_ids", []),
-        "headline": m.get("headline"),
-        "created_at": row.created_at.isoformat() if row.created_at else None,
-        "html": f"/api/reports/{row.id}",
-        "zip": f"/api/reports/{row.id}.zip",
-        "pdf": f"/api/reports/{row.id}.pdf",
-    }
-
-
-@router.get("/api/reports", response_model=list[ReportOut], response_model_exclude_unset=True)
-def list_reports(s: Session = Depends(get_db_session)) -> list[dict]:
-    return [_report_info(r) for r in s.scalars(select(Report).order_by(Report.id))]
-
-
-@router.delete("/api/reports/{report_id:int}", status_code=204, response_class=Response)
-def delete_report(
-    report_id: int,
-    s: Session = Depends(get_db_session),
-    settings: Settings = Depends(get_settings),
-    jobs: JobManager = Depends(get_jobs),
-):
-    """A report's row and its folder of files (409 while it is being built)."""
-    row = _get(s, Report, report_id, "report")
-    building = any(j.kind == "report" and j.status in ("queued", "running") for j in jobs.jobs.values())
-    if (row.meta or {}).get("status") == "building" and building:
-        raise HTTPException(409, f"report {report_id} is still being built")
-    folder = Path(
-        ((row.meta or {}).get("files") or {}).get("folder") or reports.report_folder(settings.data_dir, report_id)
-    )
-    s.delete(row)
-    s.commit()
-    shutil.rmtree(folder, ignore_errors=True)
-    return Response(status_code=204)
-
-
-def _report_file(settings: Settings, s: Session, report_id: int, name: str) -> Path:
-    row = _get(s, Report, report_id, "report")
-    if (row.meta or {}).get("status") != "done":
-        raise HTTPException(404, f"report {report_id} is not ready (status {(row.meta or {}).get('status')})")
-    stored = ((row.meta or {}).get("files") or {}).get("folder")
-    if "\x00" in name:
-        raise HTTPException(404, f"report {report_id} has no such file")
-    folder = Path(stored or reports.report_folder(settings.data_dir, report_id)).resolve()
-    path = (folder / name).resolve()
-    if folder not in path.parents or not path.is_file():
-        raise HTTPException(404, f"report {report_id} has no file {name}")
-    return path
-
-
-@router.get("/api/reports/{report_id:int}.json", response_model=ReportOut, response_model_exclude_unset=True)
-def report_json(report_id: int, s: Session = Depends(get_db_session)) -> dict:
-    return _report_info(_get(s, Report, report_id, "report"))
-
-
-@router.get("/api/reports/{report_id:int}.zip", response_class=FileResponse)
-def report_zip(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
-    return FileResponse(
-        _report_file(settings, s, report_id, "report.zip"),
-        media_type="application/zip",
-        filename=f"aclab-report-{report_id}.zip",
-    )
-
-
-@router.get("/api/reports/{report_id:int}.pdf", response_class=FileResponse)
-def report_pdf(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
-    return FileResponse(
-        _report_file(settings, s, report_id, "report.pdf"),
-        media_type="application/pdf",
-        filename=f"aclab-report-{report_id}.pdf",
-    )
-
-
-@router.get("/api/reports/{report_id:int}", response_class=HTMLResponse)
-@router.get("/api/reports/{report_id:int}/", response_class=HTMLResponse, include_in_schema=False)
-def report_html(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
-    page = _report_file(settings, s, report_id, "index.html").read_text(encoding="utf-8")
-    return HTMLResponse(rebase(page, f"/api/reports/{report_id}/"))
-
-
-@router.get("/api/reports/{report_id:int}/{name:path}", response_class=FileResponse)
-def report_file(
-    report_id: int, name: str, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)
-):
-    return FileResponse(_report_file(settings, s, report_id, name))

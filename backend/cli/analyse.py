@@ -7,7 +7,7 @@ import argparse
 import sys
 import time
 
-from backend.analysis.reports import run_chain
+from backend.analysis.chain import run_chain
 from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
 from backend.db import Database
 from models.net_modes import DEFAULT_MODE

@@ -1,0 +1,155 @@
+"""Report endpoints: POST /api/reports starts a report job (backend/analysis/reports.py); reports are
+served from <data dir>/reports/<id>/: GET /api/reports/{id} (HTML, its relative links rewritten to
+/api/reports/{id}/…), /api/reports/{id}.json, .zip, .pdf, /api/reports/{id}/csv/<key>.csv and
+/api/reports/{id}/<file>; DELETE removes a report and its files (409 while it is being built).
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+from typing import Literal
+
+from fastapi import APIRouter, Depends, HTTPException, Response
+from fastapi.responses import FileResponse, HTMLResponse
+from pydantic import BaseModel, Field
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.analysis import reports
+from backend.api.analysis import _get, _submit, _unprocessable
+from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
+from backend.config import Settings
+from backend.db import Database
+from backend.db.models import Dataset, FittedModel, Report
+from backend.jobs import JobManager
+from backend.schemas import ReportOut, ReportStarted
+from models.report.html import rebase
+
+router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
+
+
+class ReportIn(BaseModel):
+    dataset_ids: list[int] = Field(min_length=1, max_length=2)
+    title: str = Field("aclab study", min_length=1, max_length=200)
+    repeats: int = Field(0, ge=0, le=20, description="repeat split + training + evaluation with seeds 0..R-1")
+    methods: list[Literal["random", "subject", "loso"]] = Field(["random", "subject"], min_length=1, max_length=3)
+
+
+@router.post("/api/reports", status_code=202, response_model=ReportStarted, response_model_exclude_unset=True)
+def start_report(
+    body: ReportIn,
+    s: Session = Depends(get_db_session),
+    db: Database = Depends(get_db),
+    jobs: JobManager = Depends(get_jobs),
+    settings: Settings = Depends(get_settings),
+) -> dict:
+    for did in body.dataset_ids:
+        _get(s, Dataset, did, "dataset")
+        if not s.scalar(select(func.count()).select_from(FittedModel).where(FittedModel.dataset_id == did)):
+            raise _unprocessable("dataset_ids", f"dataset {did} has no trained models; train it first")
+    url, data_dir = db.url, str(settings.data_dir)
+    rid = reports.create_report_row(url, body.dataset_ids, body.title)
+    out = _submit(
+        jobs,
+        "report",
+        reports.build_report,
+        database_url=url,
+        data_dir=data_dir,
+        report_id=rid,
+        dataset_ids=list(body.dataset_ids),
+        title=body.title,
+        repeats_n=body.repeats,
+        methods=list(dict.fromkeys(body.methods)),
+    )
+    return {**out, "report_id": rid}
+
+
+def _report_info(row: Report) -> dict:
+    m = row.meta or {}
+    return {
+        "id": row.id,
+        "title": row.title,
+        "status": m.get("status"),
+        "error": m.get("error"),
+        "dataset_ids": m.get("dataset_ids", []),
+        "headline": m.get("headline"),
+        "created_at": row.created_at.isoformat() if row.created_at else None,
+        "html": f"/api/reports/{row.id}",
+        "zip": f"/api/reports/{row.id}.zip",
+        "pdf": f"/api/reports/{row.id}.pdf",
+    }
+
+
+@router.get("/api/reports", response_model=list[ReportOut], response_model_exclude_unset=True)
+def list_reports(s: Session = Depends(get_db_session)) -> list[dict]:
+    return [_report_info(r) for r in s.scalars(select(Report).order_by(Report.id))]
+
+
+@router.delete("/api/reports/{report_id:int}", status_code=204, response_class=Response)
+def delete_report(
+    report_id: int,
+    s: Session = Depends(get_db_session),
+    settings: Settings = Depends(get_settings),
+    jobs: JobManager = Depends(get_jobs),
+):
+    """A report's row and its folder of files (409 while it is being built)."""
+    row = _get(s, Report, report_id, "report")
+    building = any(j.kind == "report" and j.status in ("queued", "running") for j in jobs.jobs.values())
+    if (row.meta or {}).get("status") == "building" and building:
+        raise HTTPException(409, f"report {report_id} is still being built")
+    folder = Path(
+        ((row.meta or {}).get("files") or {}).get("folder") or reports.report_folder(settings.data_dir, report_id)
+    )
+    s.delete(row)
+    s.commit()
+    shutil.rmtree(folder, ignore_errors=True)
+    return Response(status_code=204)
+
+
+def _report_file(settings: Settings, s: Session, report_id: int, name: str) -> Path:
+    row = _get(s, Report, report_id, "report")
+    if (row.meta or {}).get("status") != "done":
+        raise HTTPException(404, f"report {report_id} is not ready (status {(row.meta or {}).get('status')})")
+    stored = ((row.meta or {}).get("files") or {}).get("folder")
+    if "\x00" in name:
+        raise HTTPException(404, f"report {report_id} has no such file")
+    folder = Path(stored or reports.report_folder(settings.data_dir, report_id)).resolve()
+    path = (folder / name).resolve()
+    if folder not in path.parents or not path.is_file():
+        raise HTTPException(404, f"report {report_id} has no file {name}")
+    return path
+
+
+@router.get("/api/reports/{report_id:int}.json", response_model=ReportOut, response_model_exclude_unset=True)
+def report_json(report_id: int, s: Session = Depends(get_db_session)) -> dict:
+    return _report_info(_get(s, Report, report_id, "report"))
+
+
+def _download(settings: Settings, s: Session, report_id: int, ext: str, media_type: str) -> FileResponse:
+    path = _report_file(settings, s, report_id, f"report.{ext}")
+    return FileResponse(path, media_type=media_type, filename=f"aclab-report-{report_id}.{ext}")
+
+
+@router.get("/api/reports/{report_id:int}.zip", response_class=FileResponse)
+def report_zip(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
+    return _download(settings, s, report_id, "zip", "application/zip")
+
+
+@router.get("/api/reports/{report_id:int}.pdf", response_class=FileResponse)
+def report_pdf(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
+    return _download(settings, s, report_id, "pdf", "application/pdf")
+
+
+@router.get("/api/reports/{report_id:int}", response_class=HTMLResponse)
+@router.get("/api/reports/{report_id:int}/", response_class=HTMLResponse, include_in_schema=False)
+def report_html(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
+    page = _report_file(settings, s, report_id, "index.html").read_text(encoding="utf-8")
+    return HTMLResponse(rebase(page, f"/api/reports/{report_id}/"))
+
+
+@router.get("/api/reports/{report_id:int}/{name:path}", response_class=FileResponse)
+def report_file(
+    report_id: int, name: str, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)
+):
+    return FileResponse(_report_file(settings, s, report_id, name))
