@@ -34,6 +34,7 @@ class ReportIn(BaseModel):
     title: str = Field("aclab study", min_length=1, max_length=200)
     repeats: int = Field(0, ge=0, le=20, description="repeat split + training + evaluation with seeds 0..R-1")
     methods: list[Literal["random", "subject", "loso"]] = Field(["random", "subject"], min_length=1, max_length=3)
+    boot: int = Field(1000, ge=100, le=10_000, description="cluster-bootstrap resamples (over subjects) per interval")
 
 
 @router.post("/api/reports", status_code=202, response_model=ReportStarted, response_model_exclude_unset=True)
@@ -60,6 +61,7 @@ def start_report(
         dataset_ids=list(body.dataset_ids),
         title=body.title,
         repeats_n=body.repeats,
+        n_boot=body.boot,
         methods=list(dict.fromkeys(body.methods)),
     )
     return {**out, "report_id": rid}

@@ -210,7 +210,8 @@
   async function buildReport(ev) {
     ev.preventDefault();
     const r = await submit($("report-form"), "/api/reports", { dataset_ids: selectedDatasets(), title: $("report-title").value,
-                                                               repeats: intOrRaw($("report-repeats").value) });
+                                                               repeats: intOrRaw($("report-repeats").value),
+                                                               boot: intOrRaw($("report-boot").value) });
     if (!r) return;
     $("report-links").hidden = true;
     const job = await follow(r.data.job_id, $("report-progress"), $("report-message"));

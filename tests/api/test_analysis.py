@@ -166,7 +166,9 @@ def chain(api):
         )
         assert r.status_code == 202, r.text
         trained[d["id"]] = wait_job(client, r.json()["job_id"])
-    r = client.post("/api/reports", json={"dataset_ids": [d["id"] for d in datasets], "title": "API study"})
+    r = client.post(
+        "/api/reports", json={"dataset_ids": [d["id"] for d in datasets], "title": "API study", "boot": 200}
+    )
     assert r.status_code == 202, r.text
     report_job = wait_job(client, r.json()["job_id"])
     return datasets, trained, r.json()["report_id"], report_job
@@ -214,6 +216,7 @@ def test_report_files(api, chain):
     for sid in ("headline", "path-tmin", "target-tmin", "path-roc", "target-sensitivity", "reproducibility"):
         assert f'id="{sid}"' in page.text
     assert f'<script src="/api/reports/{rid}/plotly.min.js">' in page.text
+    assert "cluster bootstrap over subjects, B = 200," in page.text  # the resamples asked for, recorded
     assert f'href="/api/reports/{rid}/csv/path_tmin_hmm.csv"' in page.text and 'href="#path-dataset"' in page.text
     js = client.get(f"/api/reports/{rid}/plotly.min.js")
     assert js.status_code == 200 and len(js.content) > 1_000_000
@@ -262,6 +265,8 @@ def test_bad_requests_are_422_with_the_field(api):
         ("/api/reports", {"dataset_ids": [1], "repeats": 999}, ["body", "repeats"]),
         ("/api/reports", {"dataset_ids": [1], "repeats": -1}, ["body", "repeats"]),
         ("/api/reports", {"dataset_ids": [1], "methods": ["kfold"]}, ["body", "methods", 0]),
+        ("/api/reports", {"dataset_ids": [1], "boot": 5}, ["body", "boot"]),
+        ("/api/reports", {"dataset_ids": [1], "boot": 10**9}, ["body", "boot"]),
     ]
     for url, body, loc in cases:
         r = client.post(url, json=body)

@@ -117,7 +117,7 @@ def test_datasets_training_and_report_as_jobs_split_over_two_servers(lab):
     assert r.status_code == 202, r.text
     assert wait_job(cb, r.json()["job_id"])["status"] == "done"
     assert len([m for m in ca.get("/api/models").json() if m["dataset_id"] == d["id"]]) == 2
-    r = ca.post("/api/reports", json={"dataset_ids": [d["id"]], "title": "PG study"})
+    r = ca.post("/api/reports", json={"dataset_ids": [d["id"]], "title": "PG study", "boot": 200})
     assert r.status_code == 202, r.text
     assert wait_job(ca, r.json()["job_id"], timeout=400)["status"] == "done"
     rid = r.json()["report_id"]

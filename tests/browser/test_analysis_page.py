@@ -69,6 +69,7 @@ def test_analysis_page_dataset_to_zip(cohort_server, tmp_path):
         assert page.locator("#datasets tbody td.models").all_inner_texts() == ["2", "2"]
 
         page.fill("#report-title", "browser study")
+        page.fill("#report-boot", "200")  # (fewer resamples than the default 1000: a quicker test)
         page.click("#build-report")
         page.wait_for_function(  # done (links shown) or failed (the message says so): no 5-minute wait on a failure
             "!document.getElementById('report-links').hidden"
