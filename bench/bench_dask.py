@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import os
-import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -21,6 +20,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from backend.engine import dask_executor  # noqa: E402
+from bench.header import header  # noqa: E402
 from device.contract import COL  # noqa: E402
 from device.default_protocol import DEFAULT_PROTOCOL  # noqa: E402
 from device.virtual.cohort import simulate_cohort  # noqa: E402
@@ -42,9 +42,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     specs = list(DEFAULT_PROTOCOL)[: args.tasks]
-    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout
-    stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    print(f"$ python bench/bench_dask.py {' '.join(sys.argv[1:])}   # {stamp}, git {rev.strip()}")
+    print(header())
     print(
         f"{args.subjects} subjects x {len(specs)} tasks, seed 1, {args.workers} workers; "
         f"load {os.getloadavg()[0]:.1f}, {os.cpu_count()} CPUs"

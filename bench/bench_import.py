@@ -24,6 +24,7 @@ from backend.db.engine import Database  # noqa: E402
 from backend.db.models import Protocol, ProtocolTask  # noqa: E402
 from backend.interchange.export import export_study  # noqa: E402
 from backend.interchange.importer import import_path  # noqa: E402
+from bench.header import header  # noqa: E402
 from device.contract import DEFAULT_PROTOCOL_NAME  # noqa: E402
 
 
@@ -59,12 +60,15 @@ def main() -> None:
         out = import_path(dest, tmp / "study")
         t_imp = time.perf_counter() - t0
         assert out["samples"] == n
+    print(header())
     print(
         f"study: {args.subjects} subjects x {args.tasks} tasks = {manifest['n_trials']} trials, {n:,} samples, "
         f"{mb:.1f} MB of Parquet (seed {args.seed}; simulated in {t_sim:.0f} s, not timed below)"
     )
     print(f"export: {t_exp:.1f} s = {n / t_exp:,.0f} samples/s")
-    print(f"import: {t_imp:.1f} s = {n / t_imp:,.0f} samples/s (check pass + write pass, SQLite)")
+    print(
+        f"import: {t_imp:.1f} s = {n / t_imp:,.0f} samples/s (check pass, duplicate check, one transaction per trial, SQLite)"
+    )
     print(f"load: {load:.1f} at the import start, {os.getloadavg()[0]:.1f} after; {os.cpu_count()} CPUs")
 
 

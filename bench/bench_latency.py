@@ -37,6 +37,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from backend.runner.projection import fit_camera, plane_to_screen  # noqa: E402
+from bench.header import header  # noqa: E402
 from device.recorder import COL  # noqa: E402
 from device.workspace import Workspace  # noqa: E402
 from tests.api.test_runner_fixtures import make_session  # noqa: E402
@@ -247,6 +248,7 @@ def main() -> int:
     hxy = a[:, [COL["hx"], COL["hy"]]]
     changes = t[np.flatnonzero(np.any(np.diff(hxy, axis=0) != 0, axis=1)) + 1]
     fig = last["figures"]
+    print(header())
     print("bench_latency — mouse → tip → screen on localhost, headless Chromium")
     print(f"  machine: {os.cpu_count()} cores, load average {load0[0]:.1f} at start, {os.getloadavg()[0]:.1f} at end")
     for mode, ph in phases.items():
@@ -284,6 +286,12 @@ def main() -> int:
             f"{1e3 * gap if gap is not None else float('nan'):.0f} ms, holds {i.get('holds')}, rate-limited jumps "
             f"{i.get('jumps')}, flags {h['quality'].get('flags')}   (goal p5 ≥ 50 Hz, no gap > 100 ms, in-page, idle machine)"
         )
+        holds = sorted((e for e in h["quality"].get("events", []) if e["kind"] == "hold"), key=lambda e: -e["duration"])
+        if holds:
+            print(
+                "    longest holds (trial time t, duration): "
+                + ", ".join(f"{e['t']:.2f} s for {e['duration']:.3f} s" for e in holds[:4])
+            )
     print(
         f"  same stack, no browser on the cores (Python pointer client, {int(bare['samples'])} samples): "
         f"|m − 1| = {abs(bare['m'] - 1):.2e}  lag p99 {1e3 * bare['lag_p99']:.3f} ms  max {1e3 * bare['lag_max']:.3f} ms"

@@ -12,6 +12,7 @@ committed under bench/results/ or docs/bench/:
     docs/bench/import.txt            python bench/bench_import.py --subjects 12 --tasks 2 > …
     docs/bench/dask.txt              python bench/bench_dask.py --subjects 48 --tasks 20 > …
     bench/results/bench_load.json    python bench/bench_load.py --json …
+    bench/results/latency.txt        python bench/bench_latency.py --jumps 10 > …   (four rows)
 
 A figure the parser cannot find is an error (the file changed shape): re-run the bench, never edit the block.
 """
@@ -35,6 +36,7 @@ SOURCES = {
     "import": "docs/bench/import.txt",
     "dask": "docs/bench/dask.txt",
     "load": "bench/results/bench_load.json",
+    "latency": "bench/results/latency.txt",
 }
 GOAL_FAST_X, GOAL_E2E_X, GOAL_LAG_MS = 500.0, 200.0, 10.0
 
@@ -116,14 +118,15 @@ def _import(text: str, src: str) -> list[str]:
     if study is None:
         raise ShapeError(f"{src}: no 'study:' line")
     imp = _num(r"import: [\d.]+ s = ([\d,]+) samples/s", text, src)
+    how = re.search(r"import: .*samples/s \((.+)\)", text)
     t_imp = _num(r"import: ([\d.]+) s", text, src)
     exp = _num(r"export: [\d.]+ s = ([\d,]+) samples/s", text, src)
     load = _num(r"load: ([\d.]+)", text, src)
     return [
         f"import of an exported study ({study.group(1)})",
         f"`python bench/bench_import.py --subjects 12 --tasks 2` (output: `{src}`)",
-        f"import **{imp:,.0f} samples/s** ({t_imp:g} s: check pass, duplicate check, one transaction per trial, "
-        f"SQLite); export {exp:,.0f} samples/s (load {load:g})",
+        f"import **{imp:,.0f} samples/s** ({t_imp:g} s: {how.group(1) if how else '?'}); export {exp:,.0f} "
+        f"samples/s (load {load:g})",
         "—",
         "—",
     ]
@@ -173,6 +176,80 @@ def _load(doc: dict, src: str) -> list[str]:
     ]
 
 
+def _latency(text: str, src: str) -> list[list[str]]:
+    """Four rows from one run of bench_latency.py: pipeline latency, input rate, input health, loop timing."""
+    load = _num(r"load average ([\d.]+) at start", text, src)
+    cmd = f"`python bench/bench_latency.py --jumps 10` (output: `{src}`)"
+
+    def mode(name: str) -> str:
+        m = re.search(r"\[" + re.escape(name) + r"\].*?(?=\n  \[|\n  step latency)", text, re.S)
+        if m is None:
+            raise ShapeError(f"{src}: no [{name}] block")
+        return m.group(0)
+
+    pw, ip = mode("playwright"), mode("in-page")
+    p95 = {k: _num(r"p95 ([\d.]+) ms", b, src) for k, b in (("pw", pw), ("ip", ip))}
+    rate = {k: _num(r"input rate reaching the loop: ([\d.]+) Hz", b, src) for k, b in (("pw", pw), ("ip", ip))}
+
+    def health(name: str) -> tuple[float, float, float, str]:
+        m = re.search(r"input health \[" + re.escape(name) + r"\](.*)", text)
+        if m is None:
+            raise ShapeError(f"{src}: no input health [{name}] line")
+        line = m.group(1)
+        return (
+            _num(r"median ([\d.]+) Hz", line, src),
+            _num(r"p5 ([\d.]+) Hz", line, src),
+            _num(r"longest gap ([\d.]+) ms", line, src),
+            re.search(r"load ([\d.]+ → [\d.]+)", line).group(1),  # type: ignore[union-attr]
+        )
+
+    hp, hi = health("playwright-60"), health("in-page")
+    dm = _num(r"\|m − 1\| = ([\d.e+-]+) \(goal", text, src)
+    lag99 = _num(r"lag p99 ([\d.]+) ms  max", text, src)
+    lagmax = _num(r"lag p99 [\d.]+ ms  max ([\d.]+) ms", text, src)
+    misses = _num(r"deadline misses (\d+) of", text, src)
+    n = _num(r"deadline misses \d+ of (\d+)", text, src)
+    bare = re.search(r"same stack, no browser.*", text)
+    if bare is None:
+        raise ShapeError(f"{src}: no 'same stack, no browser' line")
+    b_max = _num(r"max ([\d.]+) ms", bare.group(0), src)
+    b_miss = _num(r"misses (\d+)", bare.group(0), src)
+    ok_health = hi[1] >= 50 and hi[2] <= 100
+    return [
+        [
+            "mouse → tip → page latency, headless Chromium",
+            cmd,
+            f"load {load:g}: Playwright mouse p95 {p95['pw']:g} ms; in-page pointer events p95 {p95['ip']:g} ms",
+            "p95 ≤ 50 ms",
+            _yes(max(p95.values()) <= 50),
+        ],
+        [
+            "input rate reaching the loop (distinct hand positions in the 1 kHz samples)",
+            cmd,
+            f"in-page events {rate['ip']:g} Hz (Playwright's `mouse.move` is one round trip per frame: {rate['pw']:g} Hz)",
+            "≥ 100 Hz (in-page)",
+            _yes(rate["ip"] >= 100),
+        ],
+        [
+            "input health: distinct pointer updates reaching the loop and the longest gap (the trials' quality "
+            "records)",
+            cmd,
+            f"in-page events (load {hi[3]}): median {hi[0]:g} Hz, p5 {hi[1]:g} Hz, longest gap {hi[2]:g} ms; "
+            f"Playwright at 60 moves/s (load {hp[3]}): median {hp[0]:g} Hz, p5 {hp[1]:g} Hz, longest gap {hp[2]:g} ms",
+            "p5 ≥ 50 Hz, no gap > 100 ms (in-page, idle machine)",
+            _yes(ok_health) + ("" if load < 1.5 else f" (load {load:g}: not idle)"),
+        ],
+        [
+            "loop real time during a live browser trial (servo loop in its own process)",
+            cmd,
+            f"|m − 1| = {dm:g}; lag p99 {lag99:g} ms, max {lagmax:g} ms, {misses:g} misses of {n:g}; the same "
+            f"stack without the browser: max {b_max:g} ms, {b_miss:g} misses",
+            "|m − 1| < 1e-3; lag never > 10 ms",
+            f"m {_yes(dm < 1e-3)}; lag {_yes(lagmax <= GOAL_LAG_MS)} (without the browser: {_yes(b_max <= GOAL_LAG_MS)})",
+        ],
+    ]
+
+
 PARSERS = {
     "servo_step": _servo_step,
     "e2e": _e2e,
@@ -186,7 +263,12 @@ def rows(root: Path = ROOT) -> list[list[str]]:
     out = []
     for key, rel in SOURCES.items():
         text = (root / rel).read_text(encoding="utf-8")
-        out.append(_load(json.loads(text), rel) if key == "load" else PARSERS[key](text, rel))
+        if key == "load":
+            out.append(_load(json.loads(text), rel))
+        elif key == "latency":
+            out += _latency(text, rel)
+        else:
+            out.append(PARSERS[key](text, rel))
     return out
 
 

@@ -215,7 +215,7 @@ class LiveSession(SessionViews):
     # ---------------------------------------------------------------- trials
     def _start_trial(self, start_end: int | None) -> None:
         item = self.item
-        servo = self.servo_pool.take()  # a warm servo process (a fresh spare starts warming)
+        servo = self.servo_pool.take()  # a warm servo process (the next spare warms after this trial)
         gc_guard.trial_starting()  # the one full collection happens before the trial's row
         try:
             writer = store_link.open_trial(
@@ -224,6 +224,7 @@ class LiveSession(SessionViews):
         except BaseException as exc:
             gc_guard.trial_ended()
             servo.stop()
+            self.servo_pool.prime()
             if isinstance(exc, store_link.LiveTrialConflict):
                 raise SessionError(str(exc)) from exc
             raise
@@ -255,6 +256,7 @@ class LiveSession(SessionViews):
             else:
                 servo.stop()
                 writer.finish("aborted")
+            self.servo_pool.prime()
             store_link.end_note(self.db, writer.trial_id, "the trial could not start")
             self.trial, self.trial_writer = None, None
             gc_guard.trial_ended()
@@ -269,6 +271,7 @@ class LiveSession(SessionViews):
             return
         res = trial.stop(status)
         gc_guard.trial_ended()
+        self.servo_pool.prime()  # the next trial's servo process warms up now, not during this trial
         status = res["status"]  # "completed" if the flow finished before the stop arrived
         log.info(
             "session %s: trial %s ended %s%s",

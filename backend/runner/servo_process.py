@@ -176,10 +176,13 @@ class WarmPool:
         return spare is not None and spare.alive and spare.warm
 
     def take(self, timeout: float = 60.0) -> ServoProcess:
-        """The warm spare (waiting for its warm-up if needed); a new spare starts warming at once."""
+        """The warm spare (waiting for its warm-up if needed).  The next spare is not started here but by
+        the next `prime()` — the live session calls it when the trial ends — so the seconds of a fresh
+        interpreter's imports and kernel loads never compete with a running trial (and the subject's
+        page) for the cores."""
         with self._lock:
             proc = self._spare if self._spare is not None and self._spare.alive else None
-            self._spare = ServoProcess(self.warm_up, self.name)
+            self._spare = None
         if proc is None:
             proc = ServoProcess(self.warm_up, self.name)
         proc.wait_warm(timeout)

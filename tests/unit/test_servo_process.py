@@ -20,7 +20,7 @@ from backend.db import Database
 from backend.db.sample_writer import TrialWriter
 from backend.db.samples import read_trial
 from backend.runner import device_link
-from backend.runner.servo_process import ServoProcess
+from backend.runner.servo_process import ServoProcess, WarmPool
 from device.recorder import COL
 from device.task_flow import DONE
 from device.workspace import DEFAULT_WORKSPACE
@@ -168,3 +168,24 @@ def test_an_exception_in_the_child_reaches_the_parents_log_with_its_traceback(ca
     assert "Traceback (most recent call last)" in text and "servo_builders.py" in text
     assert "in finish" in text and "DiskOnFire: cannot end the trial row (interrupted): marker-6d1f" in text
     assert servo.child_errors and "marker-6d1f" in servo.child_errors[0]
+
+
+def test_the_pool_warms_the_next_servo_process_only_when_asked_after_a_trial_not_during_it():
+    """WarmPool.take hands over the warm spare and starts none (a warming interpreter would compete with the
+    running trial for the cores); prime() — called when the trial ends — warms the next one."""
+    pool = WarmPool(device_link.WARM_UP, "test-pool")
+    try:
+        pool.prime(wait=120)
+        assert pool.ready()
+        first = pool.take()
+        try:
+            assert first.warm and not pool.ready() and pool._spare is None  # nothing warming meanwhile
+            pool.prime(wait=120)
+            assert pool.ready() and pool._spare is not first
+        finally:
+            first.stop()
+        second = pool.take()
+        second.stop()
+        assert pool._spare is None
+    finally:
+        pool.close()
