@@ -34,12 +34,13 @@ def free_port() -> int:
 
 
 @contextmanager
-def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: bool = False):
+def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: bool = False, wait_servo: bool = True):
     """Start `aclab serve` in its own process on a free port with its own data folder; yield base URL.
 
     The server's own start-up migrates the store, loads the defaults and creates the operator from the
     environment (Database.startup), as `aclab init-db` would; `init=True` runs `aclab init-db` first anyway
-    (what `make run` does)."""
+    (what `make run` does).  The server answers before its first servo process is warm; with `wait_servo`
+    (default) this waits for /api/health to say `servo: "warm"` too."""
     port = free_port()
     env = dict(
         os.environ, ACLAB_DATA_DIR=str(data_dir), PYTHONUNBUFFERED="1", ACLAB_OPERATOR_PASSWORD=OPERATOR_PASSWORD
@@ -65,7 +66,10 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
             if proc.poll() is not None:
                 raise RuntimeError("server exited: " + (data_dir / "server.log").read_text()[-3000:])
             try:
-                if httpx.get(base + "/api/health", timeout=1).status_code == 200:
+                r = httpx.get(base + "/api/health", timeout=1)
+                # answering, and (unless asked not to wait) its first servo process warm, so a test's first
+                # trial starts at once as on a server that has been up a while
+                if r.status_code == 200 and (not wait_servo or r.json().get("servo", "warm") == "warm"):
                     break
             except httpx.HTTPError:
                 pass
