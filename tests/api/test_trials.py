@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import csv
 import io
+import time
+from datetime import timedelta
 
 import numpy as np
 import pytest
 
+from backend.db.models import utcnow
 from backend.db.sample_writer import TrialWriter, write_trial
 from backend.db.samples import CHANNELS
 from bench.store_synthetic import synthetic_trial
@@ -93,10 +96,15 @@ def test_running_trial_of_a_dead_writer_is_interrupted_after_restart(tmp_path):
     with live_server(tmp_path) as proc:
         with operator_client(proc.base_url) as c:
             task = c.get("/api/tasks").json()[0]["id"]
-        w = TrialWriter.open(proc.database_url, task_id=task, source="mouse")
+        # a live trial of another process, with a short lease (the running server's reaper leaves it alone
+        # while the lease holds: a lease-less running trial would be reaped at once)
+        w = TrialWriter.open(
+            proc.database_url, task_id=task, source="mouse", lease=("dead-writer", utcnow() + timedelta(seconds=4))
+        )
         w.write_chunk(synthetic_trial(500)[:250])
         with operator_client(proc.base_url) as c:
             assert c.get(f"/api/trials/{w.trial_id}").json()["status"] == "running"
+    time.sleep(4.5)  # the writer never renews its lease (it died): expired now
     # the writer never finishes; a new server process on the same database
     with live_server(tmp_path, init=False) as proc:
         with operator_client(proc.base_url) as c:
