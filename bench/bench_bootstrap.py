@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from bench.header import header  # noqa: E402
 
 
 def main() -> int:
@@ -28,6 +29,7 @@ def main() -> int:
     ap.add_argument("--B", type=int, default=1000)
     ap.add_argument("--classifiers", type=int, default=5)
     args = ap.parse_args()
+    print(header())
     rng = np.random.default_rng(0)
     times = default_times()
     labels = np.r_[np.ones(204, int), -np.ones(214, int)]

@@ -13,6 +13,7 @@ committed under bench/results/ or docs/bench/:
     docs/bench/dask.txt              python bench/bench_dask.py --subjects 48 --tasks 20 > …
     bench/results/bench_load.json    python bench/bench_load.py --json …
     bench/results/latency.txt        python bench/bench_latency.py --jumps 10 > …   (four rows)
+    bench/results/bootstrap.txt      python bench/bench_bootstrap.py > …
 
 A figure the parser cannot find is an error (the file changed shape): re-run the bench, never edit the block.
 """
@@ -37,6 +38,7 @@ SOURCES = {
     "dask": "docs/bench/dask.txt",
     "load": "bench/results/bench_load.json",
     "latency": "bench/results/latency.txt",
+    "bootstrap": "bench/results/bootstrap.txt",
 }
 GOAL_FAST_X, GOAL_E2E_X, GOAL_LAG_MS = 500.0, 200.0, 10.0
 
@@ -60,7 +62,7 @@ def _servo_step(text: str, src: str) -> list[str]:
     fast = _num(r"compiled fast step.*?([\d.]+) µs/step CPU", text, src)
     x = _num(r"=\s+([\d.]+)× real time per core \(goal ≥ 500", text, src)
     faster = _num(r"([\d.]+)× faster than the Python step", text, src)
-    py = _num(r"batch of \d+ steps: [\d.]+ µs/step wall clock,\s+([\d.]+) µs/step CPU", text, src)
+    py = _num(r"batch of \d+ steps:\s+[\d.]+ µs/step wall clock,\s+([\d.]+) µs/step CPU", text, src)
     start = _num(r"start-up \(cached kernel load\)\s+([\d.]+) ms", text, src)
     diff = _num(r"max \|fast − Python\| over the samples ([\d.e+-]+)", text, src)
     load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
@@ -234,6 +236,7 @@ def _latency(text: str, src: str) -> list[list[str]]:
             "input health: distinct pointer updates reaching the loop and the longest gap (the trials' quality "
             "records)",
             cmd,
+            f"machine load {load:g} when the bench started (then its own browser and server load the cores); "
             f"in-page events (load {hi[3]}): median {hi[0]:g} Hz, p5 {hi[1]:g} Hz, longest gap {hi[2]:g} ms; "
             f"Playwright at 60 moves/s (load {hp[3]}): median {hp[0]:g} Hz, p5 {hp[1]:g} Hz, longest gap {hp[2]:g} ms",
             "p5 ≥ 50 Hz, no gap > 100 ms (in-page, idle machine)",
@@ -250,12 +253,30 @@ def _latency(text: str, src: str) -> list[list[str]]:
     ]
 
 
+def _bootstrap(text: str, src: str) -> list[str]:
+    b = _num(r"B = (\d+),", text, src)
+    k = _num(r"B = \d+, (\d+) classifiers", text, src)
+    n = _num(r"classifiers, (\d+) segments", text, src)
+    nt = _num(r"segments, (\d+) times", text, src)
+    wall = _num(r"wall ([\d.]+) s", text, src)
+    cpu = _num(r"CPU ([\d.]+) s", text, src)
+    load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    return [
+        f"cluster bootstrap over subjects, B = {b:g}, {k:g} classifiers of one evaluation ({n:g} segments, {nt:g} times)",
+        f"`python bench/bench_bootstrap.py` (output: `{src}`)",
+        f"load {load:g}: wall **{wall:g} s**, CPU {cpu:g} s",
+        "≤ 20 s",
+        _yes(wall <= 20),
+    ]
+
+
 PARSERS = {
     "servo_step": _servo_step,
     "e2e": _e2e,
     "backends": _backends,
     "import": _import,
     "dask": _dask,
+    "bootstrap": _bootstrap,
 }
 
 
