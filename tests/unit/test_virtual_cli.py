@@ -10,6 +10,7 @@ import sys
 import pytest
 
 from backend.calibration import calibrate
+from backend.cli import main
 from backend.cohorts import stored_trials
 from backend.db.engine import Database
 from backend.db.models import Cohort, Protocol, ProtocolTask, Task, Trial
@@ -25,15 +26,30 @@ def _aclab(data_dir, *args) -> subprocess.CompletedProcess:
     )
 
 
-def test_bad_arguments_name_the_option(tmp_path):
-    r = _aclab(tmp_path, "simulate", "--subjects", "0")
-    assert r.returncode == 2 and "--subjects" in r.stderr
-    r = _aclab(tmp_path, "simulate", "--subjects", "1", "--protocol", "no-such-protocol")
-    assert r.returncode == 2 and "--protocol" in r.stderr and "no-such-protocol" in r.stderr
-    r = _aclab(tmp_path, "simulate", "--subjects", "1", "--preset", "surgeon")
-    assert r.returncode == 2 and "--preset" in r.stderr and "novice" in r.stderr
-    r = _aclab(tmp_path, "calibrate", "--preset", "surgeon")
-    assert r.returncode == 2 and "--preset" in r.stderr
+def _in_process(monkeypatch, capsys, data_dir, *args) -> tuple[int, str]:
+    """`aclab` main in this process with a temporary data folder: (exit code, stderr)."""
+    monkeypatch.setenv("ACLAB_DATA_DIR", str(data_dir))
+    monkeypatch.delenv("DATABASE_URL", raising=False)
+    try:
+        code = main(list(args))
+    except SystemExit as exc:  # argparse's own refusals
+        code = exc.code
+    return code, capsys.readouterr().err
+
+
+def test_bad_arguments_name_the_option(tmp_path, monkeypatch, capsys):
+    """In this process (a subprocess per refusal cost ~3 s of start-up each); the subprocess path is the
+    next test's."""
+    code, err = _in_process(monkeypatch, capsys, tmp_path, "simulate", "--subjects", "0")
+    assert code == 2 and "--subjects" in err
+    code, err = _in_process(
+        monkeypatch, capsys, tmp_path, "simulate", "--subjects", "1", "--protocol", "no-such-protocol"
+    )
+    assert code == 2 and "--protocol" in err and "no-such-protocol" in err
+    code, err = _in_process(monkeypatch, capsys, tmp_path, "simulate", "--subjects", "1", "--preset", "surgeon")
+    assert code == 2 and "--preset" in err and "novice" in err
+    code, err = _in_process(monkeypatch, capsys, tmp_path, "calibrate", "--preset", "surgeon")
+    assert code == 2 and "--preset" in err
 
 
 @pytest.mark.slow
