@@ -19,6 +19,7 @@ from device.contract import TASK_KINDS
 
 FS = contract.FS  # Hz, servo rate
 GAP_SAMPLES = 50  # the 50 ms rule at 1 kHz
+CONTACT_THRESHOLD = 0.0  # N: a sample is in contact when f̄ > this (Eq. 2.72)
 
 
 def channel_names() -> list[str]:
@@ -65,7 +66,36 @@ class Segment:
         return str(self.id) if self.id is not None else f"{self.trial_id}:{self.start}"
 
 
-def segment_force(fbar: np.ndarray, gap: int = GAP_SAMPLES, threshold: float = 0.0) -> list[tuple[int, int]]:
+def check_gap(gap: int) -> int:
+    """The merging gap as an int ≥ 1 (samples); ValueError naming `gap` otherwise."""
+    if int(gap) != gap or gap < 1:
+        raise ValueError(f"gap: must be a whole number of samples ≥ 1, got {gap!r}")
+    return int(gap)
+
+
+def joins(zeros: int, gap: int = GAP_SAMPLES) -> bool:
+    """The 50 ms rule (Eq. 2.73): a contact after `zeros` zero samples continues the previous interaction
+    iff zeros < gap.  The one statement of the rule: the offline cutter (`segment_force`) and the online
+    tracker (models.online.SegmentTracker) both decide with it.
+
+    Parameters
+    ----------
+    zeros : int
+        Zero samples since the last contact sample.
+    gap : int
+        The merging gap in samples (50 = the 50 ms rule at 1 kHz).
+
+    Returns
+    -------
+    bool
+        True when the next contact sample belongs to the same segment.
+    """
+    return zeros < gap
+
+
+def segment_force(
+    fbar: np.ndarray, gap: int = GAP_SAMPLES, threshold: float = CONTACT_THRESHOLD
+) -> list[tuple[int, int]]:
     """Segments of a force signal: runs of f̄ > threshold merged across short gaps (Eq. 2.72–2.73).
 
     Parameters
@@ -82,8 +112,7 @@ def segment_force(fbar: np.ndarray, gap: int = GAP_SAMPLES, threshold: float = 0
     list of (int, int)
         (start, end) sample indices, end exclusive.
     """
-    if gap < 1:
-        raise ValueError("gap: must be at least 1 sample")
+    gap = check_gap(gap)
     active = np.asarray(fbar, dtype=float) > threshold
     if not active.any():
         return []
@@ -93,7 +122,7 @@ def segment_force(fbar: np.ndarray, gap: int = GAP_SAMPLES, threshold: float = 0
     merged: list[tuple[int, int]] = []
     cur_s, cur_e = int(starts[0]), int(ends[0])
     for s, e in zip(starts[1:], ends[1:]):
-        if s - cur_e < gap:  # fewer than `gap` zeros between runs: the same interaction
+        if joins(int(s - cur_e), gap):  # fewer than `gap` zeros between runs: the same interaction
             cur_e = int(e)
         else:
             merged.append((cur_s, cur_e))
