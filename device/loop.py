@@ -1,8 +1,9 @@
 """The servo loop: one step function (thesis Fig. 2.4 control scheme).
 
 step():  read encoders → FK (tip, J) → FOAW velocity (Eq. 2.13) → hand input → task flow →
-closest point + constraint force (Eq. 2.16–2.19) → workspace boundary spring → τ = J^T F (Eq. 2.24) →
-saturation (whole vector scaled, direction kept) → integrate the dynamics (device.advance) → one sample.
+closest point + constraint force (Eq. 2.16–2.19) → [optional assist: scale of K and D] → workspace boundary
+spring → τ = J^T F (Eq. 2.24) → saturation (whole vector scaled, direction kept) → integrate the dynamics
+(device.advance) → one sample.
 Python floats only on this path (no tiny numpy arrays); the recorder writes into a preallocated chunk.
 
 Safety decisions (docs/method.md §2):
@@ -21,6 +22,7 @@ from __future__ import annotations
 import math
 import time
 
+from device.adaptation import Assist
 from device.contract import T
 from device.foaw import FOAW
 from device.loop_state import HandInput, LoopState, TaskFlow
@@ -55,6 +57,10 @@ class ServoLoop:
         Servo period (s); default T_SERVO = 1 ms.
     boundary_stiffness : float, optional
         Workspace boundary spring K_B (N/m); default 2000.
+    assist : Assist, optional
+        Adaptive-constraint hook (device/adaptation.py): its `scale(t, element, penetration)` multiplies the
+        constraint force (fx, fy) — K and D — before the boundary spring is added; `observe(row)` gets each
+        recorded row.  None (default): the step is unchanged, bit for bit.
     """
 
     def __init__(
@@ -68,6 +74,7 @@ class ServoLoop:
         velocity=None,
         dt: float = T_SERVO,
         boundary_stiffness: float = BOUNDARY_STIFFNESS,
+        assist: Assist | None = None,
     ):
         self.device = device
         self.constraint = constraint
@@ -79,6 +86,7 @@ class ServoLoop:
         self.dt = float(dt)
         self.k_b = float(boundary_stiffness)
         self.state = LoopState()
+        self.assist = assist
         self._tau_max = tuple(float(t) for t in workspace.tau_max)
         self._box = (
             workspace.x_min,
@@ -163,6 +171,11 @@ class ServoLoop:
         Fx, Fy, Fz = fx + fbx, fy + fby, fbz
         if not hand_ok or not math.isfinite(Fx + Fy + Fz + x + y + z + vx + vy):
             fx = fy = pen = fbx = fby = fbz = Fx = Fy = Fz = 0.0
+        assist = self.assist
+        if assist is not None:  # scale K and D of the constraint law only (never the boundary spring)
+            a = assist.scale(t, element, pen)
+            fx, fy = fx * a, fy * a
+            Fx, Fy = fx + fbx, fy + fby
 
         c0 = J[0] * Fx + J[3] * Fy + J[6] * Fz
         c1 = J[1] * Fx + J[4] * Fy + J[7] * Fz
@@ -178,43 +191,44 @@ class ServoLoop:
 
         phase = flow.phase if flow is not None else 0
         t_cpu = now - self.t0_cpu
-        self.recorder.append(
-            (
-                t,
-                t_cpu,
-                q0,
-                q1,
-                q2,
-                x,
-                y,
-                z,
-                vx,
-                vy,
-                vz,
-                hx,
-                hy,
-                hz,
-                fx,
-                fy,
-                0.0,
-                fbx,
-                fby,
-                fbz,
-                c0,
-                c1,
-                c2,
-                a0,
-                a1,
-                a2,
-                float(sat),
-                pen,
-                float(element),
-                qx,
-                qy,
-                float(intent),
-                float(phase),
-            )
+        row = (
+            t,
+            t_cpu,
+            q0,
+            q1,
+            q2,
+            x,
+            y,
+            z,
+            vx,
+            vy,
+            vz,
+            hx,
+            hy,
+            hz,
+            fx,
+            fy,
+            0.0,
+            fbx,
+            fby,
+            fbz,
+            c0,
+            c1,
+            c2,
+            a0,
+            a1,
+            a2,
+            float(sat),
+            pen,
+            float(element),
+            qx,
+            qy,
+            float(intent),
+            float(phase),
         )
+        self.recorder.append(row)
+        if assist is not None:
+            assist.observe(row)
         st.t_cpu, st.q, st.hx, st.hy, st.hz = t_cpu, (q0, q1, q2), hx, hy, hz
         st.fx, st.fy, st.fbx, st.fby, st.fbz = fx, fy, fbx, fby, fbz
         st.f = math.sqrt(fx * fx + fy * fy)

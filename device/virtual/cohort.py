@@ -19,6 +19,7 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 import numpy as np
 
 from device import task_flow as _flows
+from device.adaptation import Assist
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.contract import COL, FS, T
 from device.default_protocol import DEFAULT_PROTOCOL
@@ -63,6 +64,7 @@ def simulate_trial(
     workspace: Workspace | dict | None = None,
     engine: str = "fast",
     max_trial_s: float | None = None,
+    assist: Assist | None = None,
 ) -> tuple[np.ndarray, dict]:
     """Simulate one trial of one virtual subject.
 
@@ -86,6 +88,9 @@ def simulate_trial(
         "fast" (default) or "reference".
     max_trial_s : float or None, optional
         Longest simulated time (s, > 0); None: the per-kind caps above only.
+    assist : Assist or None, optional
+        Adaptive-constraint hook of the servo loop (device/adaptation.py); given, the trial runs in the
+        Python loop whatever the engine (the compiled kernel has no hook).
 
     Returns
     -------
@@ -134,6 +139,7 @@ def simulate_trial(
     # the kernel mirrors CorrectingHand.hand and PathSubject._plan: a subclass overriding either runs in Python
     compiled = (
         engine == "fast"
+        and assist is None
         and isinstance(task, PathTask)
         and type(hand).hand is CorrectingHand.hand
         and type(hand)._plan is PathSubject._plan
@@ -145,7 +151,7 @@ def simulate_trial(
         samples = FastLoop(device, constraint, flow, HandPlan.from_path_subject(hand), ws).run(int(max_t * FS))
         flow.done = bool(len(samples)) and samples[-1, COL["phase"]] == _flows.DONE
     else:
-        loop = ServoLoop(device, constraint, recorder, hand, ws, flow=flow)
+        loop = ServoLoop(device, constraint, recorder, hand, ws, flow=flow, assist=assist)
         run_fast(loop, until=lambda st: st.done, max_steps=int(max_t * FS))
         samples = recorder.to_array()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
