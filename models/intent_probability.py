@@ -24,10 +24,11 @@ from sklearn.isotonic import IsotonicRegression
 from sklearn.linear_model import LogisticRegression
 
 from models.base import Classifier
-from models.online import DECISION_PERIOD, instant_scores
+from models.online import instant_scores
+from models.online_settings import CALIBRATION_METHODS, DECISION_PERIOD
 from models.segments import Segment
 
-METHODS = ("isotonic", "platt")
+METHODS = CALIBRATION_METHODS
 PLATT_C = 1e4
 
 

@@ -29,10 +29,8 @@ import numpy as np
 
 from models.base import Classifier
 from models.evaluation.trigger import event_threshold, running_max
+from models.online_settings import DECISION_PERIOD, RULES
 from models.segments import CONTACT_THRESHOLD, FS, GAP_SAMPLES, Segment, check_gap, joins
-
-DECISION_PERIOD = 35  # samples (35 ms at 1 kHz): the evaluation grid step (models.evaluation GRID_STEP)
-RULES = ("revert", "latch")
 
 
 class SegmentTracker:

@@ -182,7 +182,7 @@ def summary(channels: dict[str, np.ndarray], t: np.ndarray) -> dict:
                 "t_start": float(t[idx[0]]),
                 "n_samples": int(idx.size),
                 "decided": bool(dec.size),
-                "first_decision": float(t[dec[0]] - t[idx[0]]) if dec.size else None,
+                "first_decision": round(float(t[dec[0]] - t[idx[0]]), 9) if dec.size else None,
                 "min_scale": float(channels["scale"][idx].min()),
             }
         )

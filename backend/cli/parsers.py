@@ -6,8 +6,11 @@ from __future__ import annotations
 
 import argparse
 
+from device.adaptation import POLICIES
 from device.contract import DEFAULT_PROTOCOL_NAME
 from models.net_modes import DEFAULT_MODE
+from models.online_settings import CALIBRATION_METHODS as METHODS
+from models.online_settings import DECISION_PERIOD, RULES
 
 DEV_PASSWORD = "aclab-dev-password"  # ≥ 12 characters; `aclab serve` refuses it off loopback
 
@@ -194,4 +197,29 @@ def sweep(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func="backend.cli.sweep:run")
 
 
-COMMANDS = [serve, db, simulate, calibrate, analyse, backup, interchange, sweep]
+def replay(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "replay",
+        help="re-run a stored trial through a fitted model and an adaptation policy: the score, decision and "
+        "assistance scale the adaptive constraint would have produced",
+    )
+    p.add_argument("--trial", type=int, required=True, help="id of the stored trial")
+    p.add_argument("--model", required=True, help="id of a stored fitted model, or a model file (.npz)")
+    p.add_argument("--policy", choices=POLICIES, default="yield", help="adaptation policy (default yield)")
+    p.add_argument("--sp", type=float, default=0.95, help="specificity level of Γ, in (0, 1] (default 0.95)")
+    p.add_argument("--gamma", type=float, default=None, help="Γ itself (default: from the model's validation set)")
+    p.add_argument(
+        "--period", type=int, default=DECISION_PERIOD, help=f"samples between decisions (default {DECISION_PERIOD})"
+    )
+    p.add_argument("--rule", choices=RULES, default="revert", help="decision rule (default revert)")
+    p.add_argument("--floor", type=float, default=None, help="yield/modulate: lowest scale of K and D (default 0.1)")
+    p.add_argument("--ramp", type=float, default=None, help="yield: time from 1 to the floor, s (default 0.1)")
+    p.add_argument("--restore", type=float, default=None, help="yield: time back to 1 after a revert, s (default 0.1)")
+    p.add_argument("--hard", default="", help="comma-separated element indices that never yield")
+    p.add_argument("--calibration", choices=METHODS, default="isotonic", help="modulate: p(score) by isotonic or platt")
+    p.add_argument("--csv", default=None, help="write t_sim, segment, score, decision, scale, p to this CSV file")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func="backend.cli.replay:run")
+
+
+COMMANDS = [serve, db, simulate, calibrate, analyse, backup, interchange, sweep, replay]

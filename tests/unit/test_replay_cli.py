@@ -1,0 +1,101 @@
+"""`aclab replay` in this process (backend.cli main) against a temporary SQLite store: the refusals (exit 2,
+the option named) and a replay whose CSV equals models.replay on the stored rows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from backend.analysis.datasets_store import save_fitted_model
+from backend.cli import main
+from backend.db.engine import Database
+from backend.db.sample_writer import write_trial
+from device.adaptation import YieldPolicy
+from device.default_protocol import DEFAULT_PROTOCOL
+from device.virtual.cohort import simulate_trial
+from device.virtual.params import draw_subjects, population
+from models.baseline import ForceBaseline
+from models.replay import replay
+from tests.unit.synthetic_segments import synthetic_segments
+
+
+def _model(kind: str | None) -> ForceBaseline:
+    model = ForceBaseline().fit(synthetic_segments(3, kind=kind or "path"))
+    if kind is not None:
+        model.metadata["dataset_kind"] = kind
+    return model
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("replay")
+    url = f"sqlite:///{tmp / 'aclab.db'}"
+    Database(url).startup()
+    subject = draw_subjects(1, 5, population("novice"))[0]
+    samples, meta = simulate_trial(subject, DEFAULT_PROTOCOL[0], 5, 0, max_trial_s=3.0)
+    trial = write_trial(url, samples, task_snapshot={"kind": "path", "spec": meta["task_spec"]})
+    ids = {kind: save_fitted_model(url, _model(kind)) for kind in ("path", "target")}
+    ids["unknown"] = save_fitted_model(url, _model(None))
+    return {"url": url, "tmp": tmp, "trial": trial, "models": ids, "samples": samples}
+
+
+@pytest.fixture
+def aclab(store, monkeypatch, capsys):
+    monkeypatch.setenv("DATABASE_URL", store["url"])
+    monkeypatch.setenv("ACLAB_DATA_DIR", str(store["tmp"] / "data"))
+
+    def run(*args):
+        code = main(["replay", "--trial", str(store["trial"]), *args])
+        out = capsys.readouterr()
+        return code, out.out, out.err
+
+    return run
+
+
+def test_refusals_exit_2_and_name_the_option(store, aclab, tmp_path, capsys):
+    m = store["models"]
+    bad_file = tmp_path / "model.npz"
+    bad_file.write_bytes(b"not a model")
+    for args, words in [
+        (["--model", "999"], ["--model:", "no fitted model 999"]),
+        (["--model", str(tmp_path / "missing.npz")], ["--model:", "neither a stored model id nor a model file"]),
+        (["--model", str(bad_file)], ["--model:", "cannot read the model file"]),
+        (["--model", str(m["target"]), "--gamma", "0.1"], ["--model:", "target segments", "path trial", "task kind"]),
+        (["--model", str(m["unknown"]), "--gamma", "0.1"], ["--model:", "task kind is unknown"]),
+        (["--model", str(m["path"])], ["--gamma:", "no stored validation set"]),
+        (["--model", str(m["path"]), "--policy", "modulate", "--gamma", "0.1"], ["--policy:", "modulate"]),
+        (["--model", str(m["path"]), "--sp", "1.5", "--gamma", "0.1"], ["--sp:", "(0, 1]"]),
+        (["--model", str(m["path"]), "--gamma", "0.1", "--floor", "0"], ["--floor:", "(0, 1]"]),
+        (["--model", str(m["path"]), "--policy", "none", "--ramp", "0.2"], ["--ramp:", "none policy"]),
+        (["--model", str(m["path"]), "--gamma", "0.1", "--hard", "a,b"], ["--hard:", "element indices"]),
+        (["--model", str(m["path"]), "--gamma", "0.1", "--period", "0"], ["--period:", "≥ 1"]),
+    ]:
+        code, out, err = aclab(*args)
+        assert code == 2, (args, err)
+        assert all(w in err for w in words), (args, err)
+        assert out == ""
+    assert main(["replay", "--trial", "4242", "--model", str(m["path"]), "--gamma", "0.1"]) == 2
+    assert "--trial: no trial 4242" in capsys.readouterr().err
+
+
+def test_a_replay_writes_the_channels_of_models_replay(store, aclab, tmp_path):
+    samples = store["samples"]
+    gamma = 0.05  # N: the force baseline's score is f̄
+    ref = replay(samples, _model("path"), YieldPolicy(floor=0.2, ramp=0.05), gamma)
+    assert ref["decision"].any() and ref["scale"].min() < 1.0
+    out_csv = tmp_path / "channels.csv"
+    args = ["--model", str(store["models"]["path"]), "--gamma", str(gamma), "--floor", "0.2", "--ramp", "0.05"]
+    code, out, err = aclab(*args, "--csv", str(out_csv))
+    assert code == 0, err
+    table = np.loadtxt(out_csv, delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(table[:, 0], samples[:, 0])
+    for j, name in enumerate(("segment", "score", "decision", "scale", "p"), start=1):
+        np.testing.assert_array_equal(table[:, j], ref[name], err_msg=name)
+    n_seg = len(np.unique(ref["segment"][ref["segment"] >= 0]))
+    assert f"{n_seg} segment(s)" in out and "policy yield" in out and "first decision" in out
+    # the same model as a file, the trial's own kind: accepted
+    path = tmp_path / "baseline.npz"
+    _model("path").save(path)
+    code, out, err = aclab("--model", str(path), "--gamma", str(gamma), "--policy", "none", "--json")
+    assert code == 0, err
+    assert '"policy": "none"' in out and '"task_kind": "path"' in out
