@@ -6,15 +6,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from backend.analysis.datasets_store import save_fitted_model
+from backend.analysis.datasets_store import load_dataset, save_dataset, save_fitted_model
+from backend.analysis.segments_store import segment_trial
 from backend.cli import main
 from backend.db.engine import Database
 from backend.db.sample_writer import write_trial
-from device.adaptation import YieldPolicy
+from device.adaptation import ModulatePolicy, YieldPolicy
 from device.default_protocol import DEFAULT_PROTOCOL
 from device.virtual.cohort import simulate_trial
 from device.virtual.params import draw_subjects, population
 from models.baseline import ForceBaseline
+from models.datasets import make_dataset
+from models.intent_probability import fit_calibrator
+from models.online import trigger_gamma
 from models.replay import replay
 from tests.unit.synthetic_segments import synthetic_segments
 
@@ -36,7 +40,18 @@ def store(tmp_path_factory):
     trial = write_trial(url, samples, task_snapshot={"kind": "path", "spec": meta["task_spec"]})
     ids = {kind: save_fitted_model(url, _model(kind)) for kind in ("path", "target")}
     ids["unknown"] = save_fitted_model(url, _model(None))
-    return {"url": url, "tmp": tmp, "trial": trial, "models": ids, "samples": samples}
+    # a model with a stored validation half: two whole trials → segments → dataset → force baseline
+    segs = segment_trial(url, trial)
+    for j in (1, 2):
+        full, fmeta = simulate_trial(subject, DEFAULT_PROTOCOL[j], 5, j)
+        segs += segment_trial(url, write_trial(url, full, task_snapshot={"kind": "path", "spec": fmeta["task_spec"]}))
+    ds_id = save_dataset(url, make_dataset(segs, "path", seed=0))
+    _, train, validation = load_dataset(url, ds_id)
+    clf = ForceBaseline().fit(train)
+    clf.set_dataset(ds_id)
+    clf.metadata["dataset_kind"] = "path"
+    ids["validated"] = save_fitted_model(url, clf, ds_id)
+    return {"url": url, "tmp": tmp, "trial": trial, "models": ids, "samples": samples, "validation": validation}
 
 
 @pytest.fixture
@@ -99,3 +114,22 @@ def test_a_replay_writes_the_channels_of_models_replay(store, aclab, tmp_path):
     code, out, err = aclab("--model", str(path), "--gamma", str(gamma), "--policy", "none", "--json")
     assert code == 0, err
     assert '"policy": "none"' in out and '"task_kind": "path"' in out
+
+
+def test_gamma_and_the_calibration_come_from_the_models_validation_half(store, aclab, tmp_path):
+    validation = store["validation"]
+    assert {s.label for s in validation} == {-1, 1}
+    model = _model("path")
+    gamma = trigger_gamma(model, validation, 0.9)
+    out_csv = tmp_path / "modulate.csv"
+    code, out, err = aclab(
+        "--model", str(store["models"]["validated"]), "--sp", "0.9", "--policy", "modulate", "--csv", str(out_csv)
+    )
+    assert code == 0, err
+    assert f"Γ = {gamma:.6g} (Sp 0.9)" in out
+    cal = fit_calibrator(model, validation, "isotonic")
+    ref = replay(store["samples"], model, ModulatePolicy(), gamma, calibrator=cal)
+    table = np.loadtxt(out_csv, delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(table[:, 4], ref["scale"])
+    np.testing.assert_array_equal(table[:, 5], ref["p"])
+    assert ref["scale"].min() < 1.0 and ref["p"].max() > 0.0
