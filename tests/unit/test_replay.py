@@ -119,6 +119,7 @@ def test_a_live_adaptive_trial_equals_its_replay(fixed_trial, policy):
     for name, values in live.items():
         assert np.array_equal(np.isnan(values), np.isnan(again[name])), name
         np.testing.assert_allclose(again[name], values, rtol=0, atol=1e-9, err_msg=name)
+        assert np.array_equal(again[name], values, equal_nan=True), name  # the same code: in fact bit for bit
     s = summary(again, live_samples[:, COL["t_sim"]])
     assert s["n_decided"] >= 1 and s["min_scale"] == again["scale"].min()
     first = [g["first_decision"] for g in s["segments"] if g["decided"]]
