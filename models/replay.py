@@ -76,7 +76,7 @@ class AdaptiveAssist:
     def observe(self, sample: Sequence[float]) -> None:
         """Feed row k to the scorer (see device.adaptation `Assist.observe`)."""
         fbar = math.hypot(sample[_FX], sample[_FY])
-        if self.scaled:
+        if self.scaled and self._s > 0.0:  # the policies keep s ≥ floor > 0; a zero scale leaves f̄ = 0
             fbar /= self._s
         seg, score, decision = self.scorer.update(fbar, sample[_PEN])
         self._decision = decision

@@ -51,10 +51,17 @@ def resolve_model(database, ref: str) -> tuple[BaseClassifier, str | None, int |
     return model, model.metadata.get("dataset_kind"), None
 
 
+# fields of models/device errors that are not options of their own: the validation set is the model's
+_OPTION_OF = {"levels": "sp", "segments": "model", "labels": "model", "scores": "model"}
+
+
 def _field_error(exc: ValueError) -> AnalysisError:
-    """A ValueError "field: reason" of models/device as an AnalysisError naming that field."""
+    """A ValueError "field: reason" of models/device as an AnalysisError naming the option it concerns."""
     field, _, reason = str(exc).partition(": ")
-    return AnalysisError(field if reason else "policy", reason or str(exc))
+    if not reason:
+        return AnalysisError("policy", str(exc))
+    option = _OPTION_OF.get(field, field)
+    return AnalysisError(option, reason if option == field else f"its validation set: {field}: {reason}")
 
 
 def replay_trial(

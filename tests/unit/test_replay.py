@@ -84,6 +84,21 @@ def test_the_assist_scales_the_constraint_law_only_never_the_boundary_spring():
     np.testing.assert_array_equal(rows[:, c["fbx"]], fb)
 
 
+def test_a_zero_scale_is_the_loop_without_the_constraint_boundary_spring_and_saturation_unchanged():
+    """s = 0 removes the constraint force and nothing else: the run equals one with the wall switched off
+    (every channel but the wall's own penetration, element and x_eq), boundary spring and torques included."""
+    scaled, _ = wall_run(assist=ConstantAssist(0.0))
+    wall = RegionalConstraint([Wall(0.085, 0.0, 1.0, 0.0)], 800.0, 1.5)  # active = −1: no force
+    loop = ServoLoop(SimulatedOmni(), wall, Recorder(), SweepHand(), W)
+    loop.device.place_tip(W.x_max + 0.01, -0.02, 0.0)
+    run_fast(loop, 2500)
+    free = loop.recorder.to_array()
+    same = [i for i in NOT_T_CPU if i not in (COL["penetration"], COL["element"], COL["xeq_x"], COL["xeq_y"])]
+    assert np.array_equal(scaled[:, same], free[:, same])
+    assert (scaled[:, COL["penetration"]] > 0).sum() > 100 and (free[:, COL["fbx"]] != 0).sum() >= 3
+    assert scaled[:, COL["saturated"]].any()
+
+
 SUBJECT = draw_subjects(1, 3, population("novice"))[0]
 
 
