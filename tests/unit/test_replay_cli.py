@@ -16,7 +16,7 @@ from device.default_protocol import DEFAULT_PROTOCOL
 from device.virtual.cohort import simulate_trial
 from device.virtual.params import draw_subjects, population
 from models.baseline import ForceBaseline
-from models.datasets import make_dataset
+from models.datasets import Dataset, make_dataset
 from models.intent_probability import fit_calibrator
 from models.online import trigger_gamma
 from models.replay import replay
@@ -51,6 +51,9 @@ def store(tmp_path_factory):
     clf.set_dataset(ds_id)
     clf.metadata["dataset_kind"] = "path"
     ids["validated"] = save_fitted_model(url, clf, ds_id)
+    only_pos = [g.key for g in segs if g.label == 1]  # a validation half without unintentional segments
+    one_class = save_dataset(url, Dataset("path", "random", 0, only_pos[:1], only_pos[1:]))
+    ids["one_class"] = save_fitted_model(url, _model("path"), one_class)
     return {"url": url, "tmp": tmp, "trial": trial, "models": ids, "samples": samples, "validation": validation}
 
 
@@ -84,6 +87,7 @@ def test_refusals_exit_2_and_name_the_option(store, aclab, tmp_path, capsys):
         (["--model", str(m["path"]), "--policy", "none", "--ramp", "0.2"], ["--ramp:", "none policy"]),
         (["--model", str(m["path"]), "--gamma", "0.1", "--hard", "a,b"], ["--hard:", "element indices"]),
         (["--model", str(m["path"]), "--gamma", "0.1", "--period", "0"], ["--period:", "≥ 1"]),
+        (["--model", str(m["one_class"]), "--sp", "0.9"], ["--model:", "validation set", "unintentional"]),
     ]:
         code, out, err = aclab(*args)
         assert code == 2, (args, err)
