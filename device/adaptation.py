@@ -127,7 +127,13 @@ def _hard(hard: Iterable[int]) -> frozenset[int]:
 
 
 class NoAdaptation:
-    """Policy "none": s = 1 always."""
+    """Policy "none": s = 1 always (the recogniser still runs and is recorded).
+
+    Parameters
+    ----------
+    hard : iterable of int, optional
+        Elements marked hard (kept for a uniform interface: nothing is scaled anyway).
+    """
 
     name = "none"
 
@@ -233,6 +239,11 @@ def make_policy(name: str, **params) -> NoAdaptation | YieldPolicy | ModulatePol
     Returns
     -------
     Policy
+
+    Raises
+    ------
+    ValueError
+        For an unknown policy or parameter, or a parameter out of range (the message names it).
     """
     classes = {"none": NoAdaptation, "yield": YieldPolicy, "modulate": ModulatePolicy}
     if name not in classes:
