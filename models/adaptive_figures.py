@@ -1,0 +1,162 @@
+"""The figures of the adaptive-vs-fixed experiment (models/adaptive_study.py; docs/method.md §9).
+
+Per trial, from its rows and the recogniser's channels (a segment is one `segment` id of the channels, the
+online SegmentTracker's; its truth is the majority of the recorded `intent` over its rows):
+
+    push        rows with intent = +1 and penetration > 0 (intentional violation): their f̄ = |(fx, fy)|, N
+    time        the trial's duration n·T, s (an incomplete trial counts at its cap; `incomplete` counts them)
+    accidental  each unintentional segment's peak penetration, m
+    false yield an unintentional segment with a decision (in the fixed block the decision does not act)
+    latency     first decision of an intentional segment, s after its first row (undetected: left out)
+
+Per subject and block, pooled over the block's trials: push_mean = mean f̄ over all push rows, push_peak =
+mean over trials of the trial's largest push f̄, time = sum of durations, accidental_pen = mean peak
+penetration of the unintentional segments, false_yields = their decided count / trials, latency = mean.
+The comparison is paired per subject (adaptive − fixed); 95 % percentile intervals of a bootstrap over
+subjects (models.evaluation.bootstrap `cluster_bootstrap`, one cluster per subject).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from device.contract import COL, T
+from models.evaluation.bootstrap import cluster_bootstrap
+
+FIGURES = ("push_mean", "push_peak", "time", "accidental_pen", "false_yields", "latency")
+UNITS = {"push_mean": "N", "push_peak": "N", "time": "s", "accidental_pen": "m", "false_yields": "1/trial",
+         "latency": "s"}  # fmt: skip
+# Accidental contacts may get at most this much deeper under the adaptive constraint (upper bound of the
+# paired interval of accidental_pen): a fifth of the default tube radius (1 mm) and of the order of the
+# subjects' 0.1–0.3 mm lateral wander — a contact that deep is still well within the tube's wall margin.
+ACCIDENTAL_MARGIN = 0.2e-3  # m
+
+
+def segment_truths(channels: dict, samples: np.ndarray) -> list[tuple[np.ndarray, int]]:
+    """(row indices, truth ±1 by majority of intent, 0 on a tie) of each online segment of a trial."""
+    seg = np.asarray(channels["segment"])
+    intent = samples[:, COL["intent"]]
+    out = []
+    for sid in np.unique(seg[seg >= 0]):
+        idx = np.flatnonzero(seg == sid)
+        out.append((idx, int(np.sign(np.sum(np.sign(intent[idx]))))))
+    return out
+
+
+def trial_figures(samples: np.ndarray, channels: dict) -> dict:
+    """The per-trial quantities of the module docstring (lists, pooled later)."""
+    s = np.asarray(samples, dtype=float)
+    f = np.hypot(s[:, COL["fx"]], s[:, COL["fy"]])
+    pen = s[:, COL["penetration"]]
+    push = (s[:, COL["intent"]] == 1) & (pen > 0)
+    t = s[:, COL["t_sim"]]
+    dec = np.asarray(channels["decision"])
+    acc, fy, lat = [], 0, []
+    for idx, truth in segment_truths(channels, s):
+        decided = idx[dec[idx] == 1]
+        if truth == -1:
+            acc.append(float(pen[idx].max()))
+            fy += int(decided.size > 0)
+        elif truth == 1 and decided.size:
+            lat.append(float(t[decided[0]] - t[idx[0]]))
+    return {
+        "push_f": f[push],
+        "push_peak": float(f[push].max()) if push.any() else math.nan,
+        "time": len(s) * T,
+        "accidental": acc,
+        "false_yields": fy,
+        "latency": lat,
+    }
+
+
+def _mean(x) -> float:
+    x = np.asarray(x, dtype=float)
+    x = x[~np.isnan(x)]
+    return float(x.mean()) if x.size else math.nan
+
+
+def block_figures(per_trial: list[dict]) -> dict:
+    """Pool the trial quantities of one subject's block into the FIGURES (see the module docstring)."""
+    return {
+        "push_mean": _mean(np.concatenate([p["push_f"] for p in per_trial])),
+        "push_peak": _mean([p["push_peak"] for p in per_trial]),
+        "time": float(sum(p["time"] for p in per_trial)),
+        "accidental_pen": _mean([a for p in per_trial for a in p["accidental"]]),
+        "false_yields": sum(p["false_yields"] for p in per_trial) / len(per_trial),
+        "latency": _mean([x for p in per_trial for x in p["latency"]]),
+    }
+
+
+def subject_figures(study) -> dict[str, np.ndarray]:
+    """{block: array (n_subjects, len(FIGURES))} of an AdaptiveStudy."""
+    n = study.settings["subjects"]
+    out = {}
+    for block in ("fixed", "adaptive"):
+        rows = []
+        for i in range(n):
+            trials = [
+                trial_figures(tr.samples, tr.channels) for tr in study.trials if tr.subject == i and tr.block == block
+            ]
+            rows.append([block_figures(trials)[k] for k in FIGURES])
+        out[block] = np.asarray(rows, dtype=float)
+    return out
+
+
+def _num(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def compare(study, n_boot: int = 1000, boot_seed: int = 0) -> dict:
+    """The adaptive-vs-fixed comparison of an AdaptiveStudy, JSON-ready.
+
+    Parameters
+    ----------
+    study : AdaptiveStudy
+        As from models.adaptive_study `run_adaptive_study`.
+    n_boot : int, optional
+        Bootstrap resamples over subjects; default 1000.
+    boot_seed : int, optional
+        Seed of the bootstrap; default 0.
+
+    Returns
+    -------
+    dict
+        settings, orders, per_subject {block: {figure: [values]}}, figures {figure: {unit, fixed, adaptive,
+        difference}} with each {value, lo, hi}, incomplete {block: count}, margin (m) and the verdicts
+        push_lowered (the interval of push_mean's difference below 0) and accidental_within_margin.
+    """
+    per = subject_figures(study)
+    fx, ad = per["fixed"], per["adaptive"]
+    stacked = np.concatenate([fx, ad, ad - fx], axis=1)
+    m = len(FIGURES)
+
+    def stat(idx: np.ndarray) -> np.ndarray:
+        with np.errstate(all="ignore"):
+            return np.nanmean(stacked[idx], axis=0)
+
+    point, lo, hi = cluster_bootstrap(stat, np.arange(len(stacked)), n_boot, boot_seed)
+    figs: dict[str, dict] = {}
+    for k, name in enumerate(FIGURES):
+        cell = {}
+        for b, part in enumerate(("fixed", "adaptive", "difference")):
+            j = b * m + k
+            cell[part] = {"value": _num(point[j]), "lo": _num(lo[j]), "hi": _num(hi[j])}
+        figs[name] = {"unit": UNITS[name], **cell}
+    push_hi = figs["push_mean"]["difference"]["hi"]
+    pen_hi = figs["accidental_pen"]["difference"]["hi"]
+    incomplete = {
+        b: sum(not tr.meta["completed"] for tr in study.trials if tr.block == b) for b in ("fixed", "adaptive")
+    }
+    return {
+        "settings": study.settings,
+        "orders": list(study.orders),
+        "per_subject": {b: {name: [_num(v) for v in per[b][:, k]] for k, name in enumerate(FIGURES)} for b in per},
+        "figures": figs,
+        "incomplete": incomplete,
+        "bootstrap": {"B": int(n_boot), "seed": int(boot_seed), "confidence": 0.95},
+        "margin": ACCIDENTAL_MARGIN,
+        "push_lowered": push_hi is not None and push_hi < 0.0,
+        "accidental_within_margin": pen_hi is not None and pen_hi <= ACCIDENTAL_MARGIN,
+    }
