@@ -222,4 +222,28 @@ def replay(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func="backend.cli.replay:run")
 
 
-COMMANDS = [serve, db, simulate, calibrate, analyse, backup, interchange, sweep, replay]
+def adaptive_study(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "adaptive-study",
+        help="virtual subjects run the tasks with the fixed and the adaptive constraint (counterbalanced); "
+        "push force, time, accidental penetration, false yields and latency compared over subjects",
+    )
+    p.add_argument("--subjects", type=int, default=6, help="study subjects (default 6)")
+    p.add_argument("--seed", type=int, default=1, help="study seed (default 1)")
+    p.add_argument("--policy", choices=("yield", "modulate"), default="yield", help="adaptive policy (default yield)")
+    p.add_argument("--sp", type=float, default=0.9, help="specificity level of Γ, in (0, 1] (default 0.9)")
+    p.add_argument("--train-subjects", type=int, default=4, help="training-cohort subjects (default 4)")
+    p.add_argument("--model", default="baseline", help="classifier fitted on the training cohort (default baseline)")
+    p.add_argument("--preset", default="novice", help="population preset (default novice)")
+    p.add_argument("--tasks", default="0,10", help="indices of default-protocol tasks, comma-separated (default 0,10)")
+    p.add_argument("--floor", type=float, default=None, help="lowest scale of K and D (default 0.1)")
+    p.add_argument("--ramp", type=float, default=None, help="yield: time from 1 to the floor, s (default 0.1)")
+    p.add_argument("--restore", type=float, default=None, help="yield: time back to 1 after a revert, s (default 0.1)")
+    p.add_argument("--boot", type=int, default=1000, help="bootstrap resamples over subjects (default 1000)")
+    p.add_argument("--boot-seed", type=int, default=0, help="seed of the bootstrap (default 0)")
+    p.add_argument("--out", default=None, help="report folder (default <data dir>/adaptive/seed<seed>)")
+    p.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    p.set_defaults(func="backend.cli.adaptive_study:run")
+
+
+COMMANDS = [serve, db, simulate, calibrate, analyse, backup, interchange, sweep, replay, adaptive_study]
