@@ -153,6 +153,12 @@ def train_recognisers(
     out = {}
     for kind, segs in by_kind.items():
         train, val = split_by_subject(segs, kind, seed=int(seed)).select(segs)
+        for label, what in ((-1, "unintentional"), (1, "intentional")):
+            if not any(v.label == label for v in val) or not any(v.label == label for v in train):
+                raise ValueError(
+                    f"train_subjects: a half of the {n_train} training subjects has no {what} {kind} segments "
+                    "(more training subjects, or other tasks)"
+                )
         model: Classifier = registry.create(model_name)  # type: ignore[assignment]  # every registered class fits
         model = model.fit(train)
         cal = fit_calibrator(model, val, "isotonic", period) if policy == "modulate" else None
@@ -167,7 +173,7 @@ def run_adaptive_study(
     policy: str = "yield",
     sp: float = 0.9,
     seed: int = 1,
-    n_train: int = 4,
+    n_train: int = 6,
     population: Population | str = "novice",
     policy_params: dict | None = None,
     period: int = DECISION_PERIOD,

@@ -232,7 +232,7 @@ def adaptive_study(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=1, help="study seed (default 1)")
     p.add_argument("--policy", choices=("yield", "modulate"), default="yield", help="adaptive policy (default yield)")
     p.add_argument("--sp", type=float, default=0.9, help="specificity level of Γ, in (0, 1] (default 0.9)")
-    p.add_argument("--train-subjects", type=int, default=4, help="training-cohort subjects (default 4)")
+    p.add_argument("--train-subjects", type=int, default=6, help="training-cohort subjects (default 6)")
     p.add_argument("--model", default="baseline", help="classifier fitted on the training cohort (default baseline)")
     p.add_argument("--preset", default="novice", help="population preset (default novice)")
     p.add_argument("--tasks", default="0,10", help="indices of default-protocol tasks, comma-separated (default 0,10)")

@@ -172,3 +172,20 @@ def _cli(monkeypatch, capsys, tmp_path, *args) -> tuple[int, str]:
 def test_the_cli_refuses_bad_options(monkeypatch, capsys, tmp_path, args, flag):
     code, err = _cli(monkeypatch, capsys, tmp_path, *args)
     assert code == 2 and flag in err, err
+
+
+def test_the_cli_runs_a_tiny_study_and_writes_the_report(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "report"
+    args = ["--subjects", "2", "--train-subjects", "2", "--tasks", "5", "--boot", "20", "--out", str(out), "--json"]
+    code, _ = _cli(monkeypatch, capsys, tmp_path, *args)
+    assert code == 0
+    saved = json.loads((out / "adaptive.json").read_text())
+    assert saved["settings"]["subjects"] == 2 and saved["settings"]["tasks"] == ["path"]
+    assert sorted(saved["orders"]) == sorted(ORDERS)
+    assert (out / "csv" / "adaptive_subjects.csv").read_text().count("\n") == 1 + 2 * 2
+
+
+@pytest.mark.slow  # 8 training trials before the refusal
+def test_a_training_cohort_without_both_labels_is_refused_naming_the_option(monkeypatch, capsys, tmp_path):
+    code, err = _cli(monkeypatch, capsys, tmp_path, "--subjects", "2", "--train-subjects", "4", "--tasks", "0,10")
+    assert code == 2 and "--train-subjects" in err and "unintentional" in err
