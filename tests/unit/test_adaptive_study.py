@@ -12,6 +12,8 @@ import pytest
 from backend.cli import main
 from device.contract import COL, T
 from device.default_protocol import DEFAULT_PROTOCOL
+from device.virtual.cohort import simulate_trial
+from device.virtual.params import draw_subjects, population
 from models.adaptive_figures import ACCIDENTAL_MARGIN, FIGURES, compare, subject_figures
 from models.adaptive_study import ORDERS, assign_orders, run_adaptive_study
 from models.report.adaptive import write_report
@@ -189,3 +191,35 @@ def test_the_cli_runs_a_tiny_study_and_writes_the_report(monkeypatch, capsys, tm
 def test_a_training_cohort_without_both_labels_is_refused_naming_the_option(monkeypatch, capsys, tmp_path):
     code, err = _cli(monkeypatch, capsys, tmp_path, "--subjects", "2", "--train-subjects", "4", "--tasks", "0,10")
     assert code == 2 and "--train-subjects" in err and "unintentional" in err
+
+
+class ConstantScale:
+    """An assist that always scales the constraint by s (a wall yielded from the start)."""
+
+    def __init__(self, s):
+        self.s = s
+
+    def scale(self, t, element, penetration):
+        return self.s
+
+    def observe(self, sample):
+        pass
+
+
+def test_a_virtual_subject_pushes_less_hard_and_deeper_into_a_softer_wall():
+    """The push is regulated towards a planned tip position (CorrectingHand): at 30 % stiffness the
+    intentional push force falls and the tip goes deeper (the hand's displacement meets less resistance)."""
+    subj = draw_subjects(1, 3, population("novice"))[0]
+    rows = {
+        s: simulate_trial(subj, SPECS[0], 3, 0, assist=None if s == 1.0 else ConstantScale(s))[0] for s in (1.0, 0.3)
+    }
+    f, pen = {}, {}
+    for s, r in rows.items():
+        push = (r[:, COL["intent"]] == 1) & (r[:, COL["penetration"]] > 0)
+        assert push.sum() > 200
+        f[s] = float(np.hypot(r[push, COL["fx"]], r[push, COL["fy"]]).mean())
+        pen[s] = float(r[push, COL["penetration"]].max())
+    # between a force-defined push (same force whatever the wall) and a displacement-defined one (30 %):
+    # the effort k_effort·|plan − tip| falls as the tip gets closer to where the subject wants it
+    assert 0.3 * f[1.0] < f[0.3] < 0.8 * f[1.0]
+    assert pen[0.3] > pen[1.0]
