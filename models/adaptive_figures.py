@@ -35,7 +35,20 @@ ACCIDENTAL_MARGIN = 0.2e-3  # m
 
 
 def segment_truths(channels: dict, samples: np.ndarray) -> list[tuple[np.ndarray, int]]:
-    """(row indices, truth ±1 by majority of intent, 0 on a tie) of each online segment of a trial."""
+    """The online segments of a trial with their truth.
+
+    Parameters
+    ----------
+    channels : dict
+        The recogniser's channels (models.replay `AdaptiveAssist.channels`), `segment` needed.
+    samples : numpy.ndarray
+        Shape (N, N_CHANNELS), the trial's rows.
+
+    Returns
+    -------
+    list of (numpy.ndarray, int)
+        Row indices of each segment and its truth: the sign of the summed intent signs (±1, 0 on a tie).
+    """
     seg = np.asarray(channels["segment"])
     intent = samples[:, COL["intent"]]
     out = []
@@ -46,7 +59,21 @@ def segment_truths(channels: dict, samples: np.ndarray) -> list[tuple[np.ndarray
 
 
 def trial_figures(samples: np.ndarray, channels: dict) -> dict:
-    """The per-trial quantities of the module docstring (lists, pooled later)."""
+    """The per-trial quantities of the module docstring.
+
+    Parameters
+    ----------
+    samples : numpy.ndarray
+        Shape (N, N_CHANNELS), the trial's rows.
+    channels : dict
+        The recogniser's channels of the trial.
+
+    Returns
+    -------
+    dict
+        push_f (array of f̄ on the push rows, N), push_peak (N, NaN without push rows), time (s),
+        accidental (list of peak penetrations, m), false_yields (count), latency (list, s).
+    """
     s = np.asarray(samples, dtype=float)
     f = np.hypot(s[:, COL["fx"]], s[:, COL["fy"]])
     pen = s[:, COL["penetration"]]
@@ -78,7 +105,18 @@ def _mean(x) -> float:
 
 
 def block_figures(per_trial: list[dict]) -> dict:
-    """Pool the trial quantities of one subject's block into the FIGURES (see the module docstring)."""
+    """Pool the trial quantities of one subject's block into the FIGURES (see the module docstring).
+
+    Parameters
+    ----------
+    per_trial : list of dict
+        `trial_figures` of the block's trials (at least one).
+
+    Returns
+    -------
+    dict
+        One float per name of FIGURES (NaN when the block has nothing to measure).
+    """
     return {
         "push_mean": _mean(np.concatenate([p["push_f"] for p in per_trial])),
         "push_peak": _mean([p["push_peak"] for p in per_trial]),
@@ -90,7 +128,18 @@ def block_figures(per_trial: list[dict]) -> dict:
 
 
 def subject_figures(study) -> dict[str, np.ndarray]:
-    """{block: array (n_subjects, len(FIGURES))} of an AdaptiveStudy."""
+    """The block figures of every subject of a study.
+
+    Parameters
+    ----------
+    study : AdaptiveStudy
+        As from models.adaptive_study `run_adaptive_study`.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        {"fixed", "adaptive"}: shape (n_subjects, len(FIGURES)), columns in the order of FIGURES.
+    """
     n = study.settings["subjects"]
     out = {}
     for block in ("fixed", "adaptive"):
