@@ -73,7 +73,7 @@ def test_the_session_follows_each_subjects_order(study):
         assert [tr.position for tr in study.trials if tr.subject == i] == [0, 0, 1, 1]
 
 
-def test_same_seed_same_figures(result):
+def test_same_seed_same_figures():
     again = compare(run_adaptive_study(2, SPECS[:1], sp=0.9, seed=1, n_train=2), n_boot=50)
     twice = compare(run_adaptive_study(2, SPECS[:1], sp=0.9, seed=1, n_train=2), n_boot=50)
     assert json.dumps(again, sort_keys=True) == json.dumps(twice, sort_keys=True)
