@@ -14,6 +14,7 @@ committed under bench/results/ or docs/bench/:
     bench/results/bench_load.json    python bench/bench_load.py --json …
     bench/results/latency.txt        python bench/bench_latency.py --jumps 10 > …   (four rows)
     bench/results/bootstrap.txt      python bench/bench_bootstrap.py > …
+    bench/results/adaptive.txt       python bench/bench_adaptive.py > …      (two rows)
 
 A figure the parser cannot find is an error (the file changed shape): re-run the bench, never edit the block.
 """
@@ -39,6 +40,7 @@ SOURCES = {
     "load": "bench/results/bench_load.json",
     "latency": "bench/results/latency.txt",
     "bootstrap": "bench/results/bootstrap.txt",
+    "adaptive": "bench/results/adaptive.txt",
 }
 GOAL_FAST_X, GOAL_E2E_X, GOAL_LAG_MS = 500.0, 200.0, 10.0
 
@@ -270,6 +272,32 @@ def _bootstrap(text: str, src: str) -> list[str]:
     ]
 
 
+def _adaptive(text: str, src: str) -> list[list[str]]:
+    """Two rows from one run of bench_adaptive.py: the adaptive block's speed and the scorer + policy tick."""
+    load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    x = _num(r"adaptive block alone: .*?([\d.]+)× real time per CPU second", text, src)
+    p99 = _num(r"p99 ([\d.]+) µs", text, src)
+    mx = _num(r"p99 [\d.]+ µs, max ([\d.]+) µs", text, src)
+    med = _num(r"median ([\d.]+) µs", text, src)
+    cmd = f"`python bench/bench_adaptive.py` (output: `{src}`)"
+    return [
+        [
+            "virtual adaptive block (yield, force-baseline recogniser; Python servo loop with the assist hook)",
+            cmd,
+            f"load {load:g}: **{x:g}× real time per CPU second**",
+            "≥ 40× per core",
+            _yes(x >= 40),
+        ],
+        [
+            "online scorer + policy per servo step (AdaptiveAssist.scale + observe over whole adaptive trials)",
+            cmd,
+            f"load {load:g}: median {med:g} µs, **p99 {p99:g} µs**, max {mx:g} µs",
+            "p99 ≤ 200 µs",
+            _yes(p99 <= 200),
+        ],
+    ]
+
+
 PARSERS = {
     "servo_step": _servo_step,
     "e2e": _e2e,
@@ -288,6 +316,8 @@ def rows(root: Path = ROOT) -> list[list[str]]:
             out.append(_load(json.loads(text), rel))
         elif key == "latency":
             out += _latency(text, rel)
+        elif key == "adaptive":
+            out += _adaptive(text, rel)
         else:
             out.append(PARSERS[key](text, rel))
     return out
