@@ -88,6 +88,19 @@ class AdaptiveAssist:
         rows["scale"].append(self._s)
         rows["p"].append(self._p)
 
+    def latest(self) -> tuple[float, float, float, float]:
+        """(score, decision, scale, p) of the latest observed row (NaN, 0, 1, 0 before any row).
+
+        Returns
+        -------
+        tuple of float
+            What the live console shows (backend/runner/servo_layout.py ADAPTIVE_FIELDS).
+        """
+        r = self._rows
+        if not r["score"]:
+            return math.nan, 0.0, 1.0, 0.0
+        return float(r["score"][-1]), float(self._decision), float(self._s), float(self._p)
+
     def channels(self) -> dict[str, np.ndarray]:
         """The channels so far (see the module docstring).
 

@@ -64,6 +64,54 @@ def _field_error(exc: ValueError) -> AnalysisError:
     return AnalysisError(option, reason if option == field else f"its validation set: {field}: {reason}")
 
 
+def recogniser(
+    database,
+    model_ref: str,
+    kind: str,
+    policy: str = "yield",
+    sp: float = 0.95,
+    gamma: float | None = None,
+    period: int = DECISION_PERIOD,
+    calibration: str = "isotonic",
+    policy_params: dict | None = None,
+) -> dict:
+    """The parts of a recogniser for trials of task `kind`: {model, policy, gamma, calibrator, dataset_id}.
+
+    Γ (unless given) comes from the model's validation half at specificity `sp` (models.online
+    `trigger_gamma`), the calibrator ("modulate" only, else None) from the same segments.  Raises
+    AnalysisError (field, reason) for an unknown or unreadable model, a model of another or unknown task kind
+    (model), an Sp outside (0, 1] (sp), a model without a validation set and no Γ (gamma), "modulate" without
+    one (policy), bad policy parameters (their name).
+    """
+    model, model_kind, dataset_id = resolve_model(database, model_ref)
+    if model_kind is None:
+        raise AnalysisError("model", f"model {model_ref}: its task kind is unknown (no dataset_kind in its metadata)")
+    if model_kind != kind:
+        raise AnalysisError(
+            "model", f"model {model_ref} was trained on {model_kind} segments; this is a {kind} trial (task kind)"
+        )
+    if not 0.0 < sp <= 1.0:
+        raise AnalysisError("sp", f"specificity must be in (0, 1], got {sp}")
+    try:
+        pol = make_policy(policy, **(policy_params or {}))
+    except ValueError as exc:
+        raise _field_error(exc) from None
+    validation = None
+    if gamma is None or policy == "modulate":
+        if dataset_id is None:
+            need = "gamma" if gamma is None else "policy"
+            why = "give Γ" if gamma is None else "modulate calibrates p on it"
+            raise AnalysisError(need, f"model {model_ref} has no stored validation set ({why})")
+        _, _, validation = load_dataset(database, dataset_id)
+    try:
+        if gamma is None:
+            gamma = trigger_gamma(model, validation, sp, period)
+        calibrator = fit_calibrator(model, validation, calibration, period) if policy == "modulate" else None
+    except ValueError as exc:
+        raise _field_error(exc) from None
+    return {"model": model, "policy": pol, "gamma": float(gamma), "calibrator": calibrator, "dataset_id": dataset_id}
+
+
 def replay_trial(
     database,
     trial_id: int,
@@ -89,33 +137,11 @@ def replay_trial(
     kind = meta["task_kind"]
     if [name for name, _ in meta["channels"]] != CHANNEL_NAMES:
         raise AnalysisError("trial", f"trial {trial_id} was recorded with another channel layout")
-    model, model_kind, dataset_id = resolve_model(database, model_ref)
-    if model_kind is None:
-        raise AnalysisError("model", f"model {model_ref}: its task kind is unknown (no dataset_kind in its metadata)")
-    if model_kind != kind:
-        raise AnalysisError(
-            "model",
-            f"model {model_ref} was trained on {model_kind} segments; trial {trial_id} is a {kind} trial (task kind)",
-        )
-    if not 0.0 < sp <= 1.0:
-        raise AnalysisError("sp", f"specificity must be in (0, 1], got {sp}")
+    parts = recogniser(database, model_ref, kind, policy, sp, gamma, period, calibration, policy_params)
+    model, pol, gamma, dataset_id = parts["model"], parts["policy"], parts["gamma"], parts["dataset_id"]
     try:
-        pol = make_policy(policy, **(policy_params or {}))
-    except ValueError as exc:
-        raise _field_error(exc) from None
-    validation = None
-    if gamma is None or policy == "modulate":
-        if dataset_id is None:
-            need = "gamma" if gamma is None else "policy"
-            why = "give Γ" if gamma is None else "modulate calibrates p on it"
-            raise AnalysisError(need, f"model {model_ref} has no stored validation set ({why})")
-        _, _, validation = load_dataset(database, dataset_id)
-    try:
-        if gamma is None:
-            gamma = trigger_gamma(model, validation, sp, period)
-        calibrator = fit_calibrator(model, validation, calibration, period) if policy == "modulate" else None
         samples = read_samples(database, int(trial_id))
-        channels = replay(samples, model, pol, gamma, period, rule, calibrator, scaled=False, task_kind=kind)
+        channels = replay(samples, model, pol, gamma, period, rule, parts["calibrator"], scaled=False, task_kind=kind)
     except ValueError as exc:
         raise _field_error(exc) from None
     t = samples[:, COL["t_sim"]]

@@ -1,4 +1,8 @@
-"""/api/protocols: ordered task lists {name, task_ids}; unknown task ids → 422 ["body", "task_ids", i]."""
+"""/api/protocols: ordered task lists {name, task_ids}; unknown task ids → 422 ["body", "task_ids", i].
+
+/api/protocols/{id}/items/{position}/adaptive: PUT attaches live recognition to one item (schemas AdaptiveIn;
+checked and its Γ computed here, before any session: backend/runner/adaptive_link.py), DELETE clears it.
+A PUT of the protocol keeps an item's setting when the same task stays at the same position."""
 
 from __future__ import annotations
 
@@ -6,16 +10,26 @@ from fastapi import APIRouter, Depends, HTTPException, Response
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.api.deps import get_db_session, require_operator
+from backend.analysis.training import AnalysisError
+from backend.api.deps import get_db, get_db_session, require_operator
+from backend.db import Database
 from backend.db.guards import protocol_delete_refusal
 from backend.db.models import Protocol, ProtocolTask, SubjectSession, Task
-from backend.schemas import ProtocolIn, ProtocolOut, field_error
+from backend.runner.adaptive_link import check_setting
+from backend.schemas import AdaptiveIn, ProtocolIn, ProtocolOut, field_error, loc_of
 
 router = APIRouter(prefix="/api/protocols", tags=["protocols"], dependencies=[Depends(require_operator)])
 
 
 def _out(p: Protocol) -> ProtocolOut:
-    return ProtocolOut(id=p.id, name=p.name, task_ids=p.task_ids, created_at=p.created_at, updated_at=p.updated_at)
+    return ProtocolOut(
+        id=p.id,
+        name=p.name,
+        task_ids=p.task_ids,
+        adaptive=[it.adaptive for it in p.items],
+        created_at=p.created_at,
+        updated_at=p.updated_at,
+    )
 
 
 def _get(s: Session, protocol_id: int) -> Protocol:
@@ -35,8 +49,9 @@ def _check(s: Session, body: ProtocolIn, own_id: int | None = None) -> None:
         raise field_error(["body", "name"], f"a protocol named {body.name!r} exists already")
 
 
-def _set_items(p: Protocol, task_ids: list[int]) -> None:
-    p.items = [ProtocolTask(position=i, task_id=tid) for i, tid in enumerate(task_ids)]
+def _set_items(p: Protocol, task_ids: list[int], kept: dict | None = None) -> None:
+    kept = kept or {}
+    p.items = [ProtocolTask(position=i, task_id=tid, adaptive=kept.get((i, tid))) for i, tid in enumerate(task_ids)]
 
 
 @router.get("", response_model=list[ProtocolOut])
@@ -64,9 +79,10 @@ def update_protocol(protocol_id: int, body: ProtocolIn, s: Session = Depends(get
     p = _get(s, protocol_id)
     _check(s, body, own_id=p.id)
     p.name = body.name
+    kept = {(it.position, it.task_id): it.adaptive for it in p.items if it.adaptive}
     p.items = []
     s.flush()  # drop the old positions before inserting the new order
-    _set_items(p, body.task_ids)
+    _set_items(p, body.task_ids, kept)
     s.commit()
     return _out(p)
 
@@ -83,3 +99,39 @@ def delete_protocol(protocol_id: int, s: Session = Depends(get_db_session)):
     s.delete(p)
     s.commit()
     return Response(status_code=204)
+
+
+def _item(s: Session, protocol_id: int, position: int) -> ProtocolTask:
+    p = _get(s, protocol_id)
+    if not 0 <= position < len(p.items):
+        raise HTTPException(404, f"protocol {protocol_id} has no item {position} (it has {len(p.items)})")
+    return p.items[position]
+
+
+@router.put("/{protocol_id}/items/{position}/adaptive", response_model=ProtocolOut)
+def attach_adaptive(
+    protocol_id: int,
+    position: int,
+    body: AdaptiveIn,
+    s: Session = Depends(get_db_session),
+    db: Database = Depends(get_db),
+):
+    """Attach a model, Sp and policy to one item; 422 naming the field for an unknown model, one of another
+    task kind, or bad policy parameters."""
+    item = _item(s, protocol_id, position)
+    kind = s.get(Task, item.task_id).kind
+    try:
+        setting = check_setting(db, body.model_dump(), kind)
+    except AnalysisError as exc:
+        raise field_error(["body", *loc_of(exc.field)], exc.reason) from None
+    item.adaptive = setting
+    s.commit()
+    return _out(_get(s, protocol_id))
+
+
+@router.delete("/{protocol_id}/items/{position}/adaptive", response_model=ProtocolOut)
+def clear_adaptive(protocol_id: int, position: int, s: Session = Depends(get_db_session)):
+    """The item runs with the fixed constraint again."""
+    _item(s, protocol_id, position).adaptive = None
+    s.commit()
+    return _out(_get(s, protocol_id))

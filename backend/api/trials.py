@@ -18,10 +18,11 @@ from sqlalchemy.orm import Session
 
 from backend.api.deps import get_db, get_db_session, require_operator
 from backend.db import Database
+from backend.db.adaptive_store import read_channels
 from backend.db.guards import trial_delete_refusal
 from backend.db.models import Subject, Trial
 from backend.db.samples import iter_csv, read_samples, trial_npz
-from backend.schemas import TrialDetail, TrialOut, TrialTraceOut
+from backend.schemas import TrialAdaptiveOut, TrialDetail, TrialOut, TrialTraceOut
 from device.recorder import COL
 from device.tasks import build_task, spec_from_dict, task_geometry_dict
 from device.workspace import DEFAULT_WORKSPACE, Workspace
@@ -157,6 +158,19 @@ def samples_npz(trial_id: int, s: Session = Depends(get_db_session), db: Databas
         media_type="application/octet-stream",
         headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.npz"'},
     )
+
+
+@router.get("/{trial_id}/adaptive", response_model=TrialAdaptiveOut)
+def adaptive_channels(trial_id: int, s: Session = Depends(get_db_session), db: Database = Depends(get_db)):
+    """The recogniser's channels of a live adaptive trial (NaN scores as null); 404 for a fixed trial."""
+    t, _ = _row(s, trial_id)
+    stored = read_channels(db, trial_id)
+    if stored is None:
+        raise HTTPException(404, f"trial {trial_id} ran without live recognition (no adaptive channels)")
+    channels, _meta = stored
+    out = {k: [None if x != x else x for x in v.tolist()] for k, v in channels.items()}
+    n = len(next(iter(channels.values()))) if channels else 0
+    return {"trial_id": trial_id, "n": n, "settings": (t.params or {}).get("adaptive") or {}, "channels": out}
 
 
 @router.delete("/{trial_id}", status_code=204, response_class=Response)

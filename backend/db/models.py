@@ -107,6 +107,9 @@ class ProtocolTask(Base):
     protocol_id: Mapped[int] = mapped_column(ForeignKey("protocols.id", ondelete="CASCADE"), index=True)
     position: Mapped[int] = mapped_column(Integer)
     task_id: Mapped[int] = mapped_column(ForeignKey("tasks.id", ondelete="RESTRICT"), index=True)
+    # live recognition of this item (PUT /api/protocols/{id}/items/{position}/adaptive): model_id, sp, policy,
+    # policy_params, rule, period, calibration; None: the fixed constraint
+    adaptive: Mapped[dict[str, Any] | None] = mapped_column(JSON, nullable=True)
 
 
 class Subject(Base):
@@ -226,6 +229,20 @@ class SampleChunk(Base):
     t_first: Mapped[float] = mapped_column(Float)
     encoding: Mapped[str] = mapped_column(String(32))
     data: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+class TrialAdaptive(Base):
+    """The recogniser's per-sample channels of a live adaptive trial (models/replay.py CHANNELS: segment,
+    score, decision, scale, p), written by the servo process when the trial ends; `data` is an
+    np.savez_compressed archive (encoding "npz"), `meta` the settings it ran with (docs/contracts.md)."""
+
+    __tablename__ = "trial_adaptive"
+    trial_id: Mapped[int] = mapped_column(ForeignKey("trials.id", ondelete="CASCADE"), primary_key=True)
+    n: Mapped[int] = mapped_column(Integer)
+    encoding: Mapped[str] = mapped_column(String(32))
+    meta: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
 class SegmentRow(Base):

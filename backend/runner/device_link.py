@@ -56,8 +56,9 @@ def start_point(task, start_end: int = 0) -> tuple[float, float]:
     return tuple(float(v) for v in task.centre)
 
 
-def build(task, workspace, hand, sink, start_end: int = 0):
-    """(loop, flow, recorder) for one trial; the tip starts at rest on the start point/centre."""
+def build(task, workspace, hand, sink, start_end: int = 0, assist=None):
+    """(loop, flow, recorder) for one trial; the tip starts at rest on the start point/centre; `assist`:
+    device.adaptation Assist of an adaptive trial (backend/runner/adaptive_child.py), None for a fixed one."""
     device = SimulatedOmni()
     z = workspace.z_plane
     if isinstance(task, PathTask):
@@ -70,7 +71,7 @@ def build(task, workspace, hand, sink, start_end: int = 0):
     device.place_tip(sx, sy, z)
     device.set_hand(sx, sy, z)
     recorder = Recorder(sink=sink, chunk_samples=CHUNK_SAMPLES)
-    loop = ServoLoop(device, constraint, recorder, hand, workspace, flow)
+    loop = ServoLoop(device, constraint, recorder, hand, workspace, flow, assist=assist)
     return loop, flow, recorder
 
 
@@ -78,7 +79,7 @@ def _task(kind: str, spec: dict, workspace):
     return build_task(spec_from_dict(kind, spec), workspace)
 
 
-def build_trial(shared, d: dict, hand):
+def build_trial(shared, d: dict, hand, assist=None):
     """Servo-process builder. `d`: kind, spec, workspace (dict), start_end, database (URL), trial_id."""
     ws = Workspace.from_dict(d["workspace"])
     task = _task(d["kind"], d["spec"], ws)
@@ -91,7 +92,7 @@ def build_trial(shared, d: dict, hand):
         v_max=float(d.get("hand_speed_max", 0.5)),
         start=start_point(task, start_end),
     )
-    loop, flow, recorder = build(task, ws, guard, writer.put, start_end)
+    loop, flow, recorder = build(task, ws, guard, writer.put, start_end, assist)
 
     def finish(status: str, fig: dict) -> dict:
         recorder.flush()

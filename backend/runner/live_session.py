@@ -21,8 +21,9 @@ import threading
 import time
 from collections import deque
 
+from backend.analysis.training import AnalysisError
 from backend.config import Settings
-from backend.runner import device_link, gc_guard, store_link
+from backend.runner import adaptive_link, device_link, gc_guard, store_link
 from backend.runner.pointer_hand import PointerHand
 from backend.runner.servo_process import WarmPool
 from backend.runner.session_views import SessionViews
@@ -215,6 +216,12 @@ class LiveSession(SessionViews):
     # ---------------------------------------------------------------- trials
     def _start_trial(self, start_end: int | None) -> None:
         item = self.item
+        adaptive = None
+        if item.adaptive:  # the model's bytes, Γ, calibrator: refused here if the model went away
+            try:
+                adaptive = adaptive_link.job_of(self.db, item.adaptive, item.kind)
+            except AnalysisError as exc:
+                raise SessionError(f"protocol item {self.next_index}: {exc}") from exc
         servo = self.servo_pool.take()  # a warm servo process (the next spare warms after this trial)
         gc_guard.trial_starting()  # the one full collection happens before the trial's row
         try:
@@ -242,6 +249,7 @@ class LiveSession(SessionViews):
                 start_end or 0,
                 input_gap_s=self.settings.input_gap_s,
                 hand_speed_max=self.settings.hand_speed_max,
+                adaptive=adaptive,
             )
             if self.view is not None and isinstance(self.task, PathTask):
                 self.view.show_path_task(self.task, chosen_start=start_end)

@@ -27,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from backend.runner.servo_layout import (
+    ADAPTIVE_FIELDS,
     ENDED,
     FIGURE_FIELDS,
     FIGURES_EVERY,
@@ -63,6 +64,7 @@ class ServoSetup:
     poll: Callable[[object], None] | None = None  # (shared) → None, every publication
     finish: Callable[[str, dict], dict] | None = None  # (status, figures) → extra outputs
     figures: Callable[[float], dict] | None = None  # (t) → figures of the builder's own (INPUT_FIGURES)
+    live: Callable[[], tuple] | None = None  # () → values of ADAPTIVE_FIELDS, every publication
 
 
 class SharedHand:
@@ -86,7 +88,10 @@ class SharedHand:
         return self.x, self.y, 0
 
 
-def _publish(shared, st: LoopState, flow_state: tuple, ack: tuple, fig: dict | None) -> None:
+_ADAPTIVE_SLOTS = tuple(OUT[k] for k in ADAPTIVE_FIELDS)
+
+
+def _publish(shared, st: LoopState, flow_state: tuple, ack: tuple, fig: dict | None, live: tuple = ()) -> None:
     shared[SEQ] += 1
     shared[OUT0 : OUT0 + N_STATE] = (
         st.t,
@@ -115,6 +120,8 @@ def _publish(shared, st: LoopState, flow_state: tuple, ack: tuple, fig: dict | N
             v = fig.get(k)
             shared[OUT[k]] = math.nan if v is None else float(v)
         shared[OUT["failed"]] = 1.0 if fig.get("error") else 0.0
+    for slot, v in zip(_ADAPTIVE_SLOTS, live, strict=False):
+        shared[slot] = float(v)
     shared[SEQ] += 1
 
 
@@ -144,7 +151,8 @@ class Publisher:
     def publish(self, st: LoopState, fig: dict | None) -> None:
         if fig is not None and self.setup.figures is not None:
             fig = {**fig, **self.setup.figures(st.t)}
-        _publish(self.shared, st, self.flow_state(st), (self.hand.seq, self.hand.client_t), fig)
+        live = self.setup.live() if self.setup.live is not None else ()
+        _publish(self.shared, st, self.flow_state(st), (self.hand.seq, self.hand.client_t), fig, live)
 
     def on_step(self, runner: RealTimeRunner) -> bool:
         n = runner.n

@@ -44,7 +44,10 @@ LOOP_FIGURES = ("samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", 
 # the trial's input health as the servo process itself measures it (input_health.GuardedHand.live), live
 INPUT_FIGURES = ("in_rate_median", "in_rate_p5", "in_gap_max", "in_holds", "in_jumps")
 FIGURE_FIELDS = (*LOOP_FIGURES, *INPUT_FIGURES)
-OUT_FIELDS = (*STATE_FIELDS, *FIGURE_FIELDS, "failed", "written", "write_failed", "final_status")
+# an adaptive trial's recogniser after the latest sample (models/replay.py AdaptiveAssist.latest, then Γ),
+# published with the state; NaN in other trials
+ADAPTIVE_FIELDS = ("a_score", "a_decision", "a_scale", "a_p", "a_gamma")
+OUT_FIELDS = (*STATE_FIELDS, *FIGURE_FIELDS, *ADAPTIVE_FIELDS, "failed", "written", "write_failed", "final_status")
 # seq: output seqlock counter (odd while the servo process writes); ready: 0 starting, 0.5 warm and waiting
 # for a job, 1 loop running, 2 ended
 LAYOUT = np.dtype([(name, np.float64) for name in (*IN_FIELDS, "seq", "ready", *OUT_FIELDS)])

@@ -22,6 +22,7 @@ from sqlalchemy.exc import IntegrityError
 from backend.db.bootstrap import mark_interrupted
 from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial, WorkspaceSettings, utcnow
 from backend.db.sample_writer import TrialWriter
+from backend.runner.adaptive_link import trial_params
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 
@@ -31,6 +32,7 @@ class ProtocolItem:
     kind: str  # "path" | "target"
     name: str
     spec: dict
+    adaptive: dict | None = None  # the attached live recognition (backend/runner/adaptive_link.py), if any
 
 
 @dataclass
@@ -55,7 +57,12 @@ def load_session(db, session_id: int) -> SessionRecord | None:
         subj = s.get(Subject, sess.subject_id)
         proto = s.get(Protocol, sess.protocol_id)
         tasks = {t.id: t for t in s.scalars(select(Task).where(Task.id.in_(proto.task_ids)))}
-        items = [ProtocolItem(tid, tasks[tid].kind, tasks[tid].name, dict(tasks[tid].spec)) for tid in proto.task_ids]
+        items = [
+            ProtocolItem(
+                it.task_id, tasks[it.task_id].kind, tasks[it.task_id].name, dict(tasks[it.task_id].spec), it.adaptive
+            )
+            for it in proto.items
+        ]
         last = s.scalar(select(Trial).where(Trial.session_id == sess.id).order_by(Trial.id.desc()).limit(1))
         return SessionRecord(
             sess.id,
@@ -122,6 +129,8 @@ def open_trial(
     """Insert the trial row with this server's lease; a session's running trial whose lease expired is
     ended as interrupted first; a live one refuses the new trial (LiveTrialConflict)."""
     params = {"protocol_index": rec.items.index(item), "start_end": start_end, "input": "mouse"}
+    if item.adaptive:
+        params["adaptive"] = trial_params(item.adaptive)
     with db.session() as s, s.begin():
         mark_interrupted(s, rec.id)
     try:

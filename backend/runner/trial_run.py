@@ -17,8 +17,9 @@ import math
 import time
 
 from backend.runner import device_link
+from backend.runner.adaptive_child import BUILDER as ADAPTIVE_BUILDER
 from backend.runner.pointer_hand import PointerHand, split_ack
-from backend.runner.servo_layout import FIGURE_FIELDS, status_name
+from backend.runner.servo_layout import ADAPTIVE_FIELDS, FIGURE_FIELDS, status_name
 from backend.runner.servo_process import ServoProcess
 from device.contract import TaskKind
 from device.workspace import Workspace
@@ -43,6 +44,7 @@ class TrialRun:
         start_end: int = 0,
         input_gap_s: float = 0.1,
         hand_speed_max: float = 0.5,
+        adaptive: dict | None = None,
     ):
         self.servo, self.kind, self.hand, self.writer = servo, TaskKind(kind), hand, writer
         self.description = {
@@ -56,13 +58,17 @@ class TrialRun:
             "hand_speed_max": float(hand_speed_max),
             "reconnects_at_start": hand.reconnects,
         }
+        self.builder = device_link.BUILDER
+        if adaptive is not None:  # the job of adaptive_link.job_of: the child builds the recogniser
+            self.description["adaptive"] = adaptive
+            self.builder = ADAPTIVE_BUILDER
         self.result: dict | None = None
         self.write_error: str | None = None
 
     def start(self) -> None:
         """Hand over the hand input, start the loop; returns once it runs."""
         self.hand.attach(self.servo.set_hand)
-        self.servo.run(device_link.BUILDER, self.description)
+        self.servo.run(self.builder, self.description)
         self.t_start = time.monotonic()
 
     def age(self) -> float:
@@ -140,4 +146,19 @@ class TrialRun:
             "ack_epoch": ack_epoch,
             "ack_seq": ack_seq,
             "ack_client_t": v["ack_client_t"],
+            "adaptive": self._adaptive(v),
+        }
+
+    @staticmethod
+    def _adaptive(v: dict) -> dict | None:
+        """The recogniser's latest score, Γ, decision, scale and p (None in a fixed trial / before any)."""
+        if not math.isfinite(v["a_gamma"]) and not math.isinf(v["a_gamma"]):
+            return None
+        a = {k[2:]: v[k] for k in ADAPTIVE_FIELDS}
+        return {
+            "score": _num(a["score"]),
+            "gamma": a["gamma"] if math.isfinite(a["gamma"]) else None,
+            "decision": int(a["decision"]) if math.isfinite(a["decision"]) else 0,
+            "scale": _num(a["scale"]),
+            "p": _num(a["p"]),
         }

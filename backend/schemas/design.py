@@ -91,12 +91,38 @@ class ProtocolIn(_In):
     task_ids: list[int] = Field(description="ordered task ids")
 
 
+class AdaptiveIn(_In):
+    """Live recognition attached to one protocol item (docs/contracts.md "Adaptive protocol items")."""
+
+    model_id: int = Field(ge=1, description="a fitted model (fitted_models id) trained on the item's task kind")
+    sp: float = Field(0.95, gt=0.0, le=1.0, description="specificity level of Γ (the model's validation half)")
+    policy: Literal["none", "yield", "modulate"] = "yield"
+    policy_params: dict[str, Any] = Field(
+        default_factory=dict, description="device.adaptation parameters: floor, ramp (s), restore, hard (element ids)"
+    )
+    rule: Literal["revert", "latch"] = "revert"
+    period: int = Field(35, ge=1, le=1000, description="samples between decision instants")
+    calibration: Literal["isotonic", "platt"] = "isotonic"
+
+
 class ProtocolOut(BaseModel):
     id: int
     name: str
     task_ids: list[int]
+    adaptive: list[dict[str, Any] | None] = Field(
+        default_factory=list, description="per item: the attached live recognition (with its Γ) or null"
+    )
     created_at: datetime
     updated_at: datetime
+
+
+class TrialAdaptiveOut(BaseModel):
+    """GET /api/trials/{id}/adaptive: one value per recorded row in each channel (models/replay.py CHANNELS)."""
+
+    trial_id: int
+    n: int
+    settings: dict[str, Any] = Field(description="the trial's params.adaptive: model_id, sp, Γ, policy, …, scaled")
+    channels: dict[str, list[float | None]] = Field(description="segment, score (null: NaN), decision, scale, p")
 
 
 # ---------------------------------------------------------------- subjects (a code, never a name)
