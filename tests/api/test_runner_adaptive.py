@@ -1,0 +1,137 @@
+"""Live recognition in a mouse trial against a real server (issue 17 §1): a force-baseline model with a stored
+validation half is attached to a path item, a short trial pushes out of the tube, and the channels the servo
+process stored equal the offline replay of the trial's recorded rows (scaled=True) to 1e-9; the attach
+refusals (unknown model, another task kind, bad Sp / policy parameters) come before any session starts."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+
+import numpy as np
+import pytest
+import websockets
+
+from backend.analysis.datasets_store import load_dataset, save_dataset, save_fitted_model
+from backend.analysis.replay import resolve_model
+from backend.analysis.segments_store import segment_trial
+from backend.db.sample_writer import write_trial
+from backend.db.samples import read_samples
+from device.adaptation import make_policy
+from device.default_protocol import DEFAULT_PROTOCOL
+from device.virtual.cohort import simulate_trial
+from device.virtual.params import draw_subjects, population
+from models.baseline import ForceBaseline
+from models.datasets import make_dataset
+from models.replay import CHANNELS, replay
+from tests.api.test_runner_api import cookie_header, subject_client, ws_url
+from tests.api.test_runner_fixtures import make_session
+from tests.unit.synthetic_segments import synthetic_segments
+
+
+@pytest.fixture(scope="module")
+def models(server):
+    """Stored models in the server's store: a validated path force baseline, and a target one."""
+    url = server.database_url
+    subject = draw_subjects(1, 5, population("novice"))[0]
+    segs = []
+    for j in (0, 1):
+        samples, meta = simulate_trial(subject, DEFAULT_PROTOCOL[j], 5, j, max_trial_s=6.0)
+        segs += segment_trial(url, write_trial(url, samples, task_snapshot={"kind": "path", "spec": meta["task_spec"]}))
+    ds_id = save_dataset(url, make_dataset(segs, "path", seed=0))
+    _, train, _ = load_dataset(url, ds_id)
+    clf = ForceBaseline().fit(train)
+    clf.set_dataset(ds_id)
+    clf.metadata["dataset_kind"] = "path"
+    target = ForceBaseline().fit(synthetic_segments(3, kind="target"))
+    target.metadata["dataset_kind"] = "target"
+    return {"path": save_fitted_model(url, clf, ds_id), "target": save_fitted_model(url, target)}
+
+
+def _attach(op, sess, body, position=0):
+    return op.put(f"/api/protocols/{sess['protocol_id']}/items/{position}/adaptive", json=body)
+
+
+def _loc(r):
+    return r.json()["detail"][0]["loc"]
+
+
+def test_attach_refusals_name_the_field_before_any_session_starts(server, op, models):
+    sess = make_session(op, kinds=("path",))
+    r = _attach(op, sess, {"model_id": 999999})
+    assert r.status_code == 422 and _loc(r) == ["body", "model_id"] and "no fitted model 999999" in r.text
+    r = _attach(op, sess, {"model_id": models["target"]})
+    assert r.status_code == 422 and _loc(r) == ["body", "model_id"] and "target segments" in r.text
+    for body, loc in [
+        ({"model_id": models["path"], "sp": 1.5}, ["body", "sp"]),
+        ({"model_id": models["path"], "policy": "wobble"}, ["body", "policy"]),
+        ({"model_id": models["path"], "policy_params": {"floor": 2.0}}, ["body", "policy_params", "floor"]),
+        ({"model_id": models["path"], "colour": 1}, ["body", "colour"]),
+    ]:
+        r = _attach(op, sess, body)
+        assert r.status_code == 422 and _loc(r) == loc, (body, r.text)
+    assert _attach(op, sess, {"model_id": models["path"]}, position=3).status_code == 404
+    proto = op.get(f"/api/protocols/{sess['protocol_id']}").json()
+    assert proto["adaptive"] == [None]  # nothing was attached by a refused request
+    assert op.get(f"/api/sessions/{sess['id']}").json()["status"] == "created"
+
+
+async def _push(base, sess, cookie, target, seconds):
+    """The subject holds the pointer at `target` for `seconds`, then closes its socket (trial interrupted)."""
+    url = ws_url(base, f"/ws/s/{sess['token']}/pointer")
+    seen = []
+    async with websockets.connect(url, additional_headers={"Cookie": cookie}) as w:
+        t_end, seq = time.monotonic() + seconds, 0
+        while time.monotonic() < t_end:
+            await w.send(json.dumps({"type": "pointer", "samples": [[seq, 1000.0 + seq, *target]]}))
+            seq += 1
+            await asyncio.sleep(0.01)
+            try:
+                while True:
+                    m = json.loads(await asyncio.wait_for(w.recv(), 0.001))
+                    if m.get("type") == "tip":
+                        seen.append(m)
+            except TimeoutError:
+                pass
+    return seen
+
+
+def test_a_live_adaptive_trial_stores_channels_equal_to_its_replay(server, op, models):
+    sess = make_session(op, kinds=("path",))
+    body = {"model_id": models["path"], "sp": 0.9, "policy": "yield", "policy_params": {"floor": 0.2, "ramp": 0.05}}
+    r = _attach(op, sess, body)
+    assert r.status_code == 200, r.text
+    setting = r.json()["adaptive"][0]
+    assert setting["model_id"] == models["path"] and setting["gamma"] is not None, setting  # finite Γ
+    assert op.post(f"/api/sessions/{sess['id']}/start", json={"rest_s": 1}).status_code == 200
+    with subject_client(server.base_url, sess) as subj:
+        subj.post(f"/api/s/{sess['token']}/begin")
+        r = subj.post(f"/api/s/{sess['token']}/start-end", json={"end": 0})
+        assert r.status_code == 200 and r.json()["state"] == "running", r.text
+        asyncio.run(_push(server.base_url, sess, cookie_header(subj), (-0.015, -0.024), 2.0))
+    deadline = time.monotonic() + 20
+    while (st := op.get(f"/api/runner/sessions/{sess['id']}").json())["state"] == "running":
+        assert time.monotonic() < deadline, st
+        time.sleep(0.1)
+    trial_id = st["last_trial"]["id"]
+    trial = op.get(f"/api/trials/{trial_id}").json()
+    assert trial["params"]["adaptive"]["scaled"] is True and trial["params"]["adaptive"]["gamma"] == setting["gamma"]
+    r = op.get(f"/api/trials/{trial_id}/adaptive")
+    assert r.status_code == 200, r.text
+    live = r.json()
+    samples = read_samples(server.database_url, trial_id)
+    assert live["n"] == len(samples) > 500 and set(live["channels"]) == set(CHANNELS)
+    model, _, _ = resolve_model(server.database_url, str(models["path"]))
+    offline = replay(
+        samples, model, make_policy("yield", floor=0.2, ramp=0.05), setting["gamma"], scaled=True, task_kind="path"
+    )
+    for name in CHANNELS:
+        got = np.array([np.nan if v is None else v for v in live["channels"][name]], dtype=float)
+        np.testing.assert_allclose(got, offline[name].astype(float), rtol=0, atol=1e-9, err_msg=name)
+    assert (offline["segment"] >= 0).any()  # the push out of the tube is a contact segment
+    # a fixed trial has no channels
+    assert op.get(f"/api/trials/{trial_id}/adaptive").status_code == 200
+    fixed = op.get("/api/trials", params={"limit": 1000}).json()
+    other = next(t["id"] for t in fixed if t["id"] != trial_id and t["source"] != "mouse")
+    assert op.get(f"/api/trials/{other}/adaptive").status_code == 404
