@@ -330,6 +330,12 @@ async def live_ws(ws: WebSocket, session_id: int):
                 "samples": [[round(t, 4), s["f"], s["pen"], s["x"], s["y"], s["hx"], s["hy"]] for t, s in rows],
                 "hand_rate_hz": live.hand.rate_hz(),
                 "input": live.live_input(),
+                # an adaptive trial's recogniser per snapshot: [t, score, Γ, decision, scale] (null: NaN / ±inf)
+                "recognition": [
+                    [round(t, 4), a["score"], a["gamma"], a["decision"], a["scale"]]
+                    for t, a in ((t, s.get("adaptive")) for t, s in rows)
+                    if a
+                ],
             }
             trial = live.trial
             if trial is not None and k % 10 == 0:

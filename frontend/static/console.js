@@ -37,8 +37,31 @@ async function refresh() {
   }
 }
 
+// live recognition of an adaptive trial: the score against Γ now, and each decision as it happens
+let lastDecision = 0;
+const fmt = (v) => (v == null ? "—" : v.toFixed(3));
+function showRecognition(rows) {
+  if (!rows.length) return;
+  const list = $("r-decisions");
+  for (const [t, score, gamma, decision, scale] of rows) {
+    if (decision !== lastDecision) {
+      const li = document.createElement("li");
+      li.textContent = `${new Date(1e3 * t).toLocaleTimeString()}: ${decision ? "intentional — yield" : "reverted"} ` +
+        `(score ${fmt(score)} vs Γ ${fmt(gamma)}, scale ${fmt(scale)})`;
+      list.insertBefore(li, list.firstChild);
+      while (list.children.length > 20) list.removeChild(list.lastChild);
+      lastDecision = decision;
+    }
+  }
+  const [, score, gamma, decision, scale] = rows[rows.length - 1];
+  $("r-now").textContent = `recognition: score ${fmt(score)} vs Γ ${fmt(gamma)} — ` +
+    `${decision ? "intentional" : "not intentional"}, assistance scale ${fmt(scale)}`;
+  $("r-now").className = decision ? "flagged" : "";
+}
+
 function select(id) {
-  selected = id; samples = [];
+  selected = id; samples = []; lastDecision = 0;
+  $("r-now").textContent = ""; $("r-decisions").replaceChildren();
   $("detail").hidden = false; $("sel-id").textContent = id;
   if (liveWs) liveWs.close();
   const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws/sessions/${id}/live`);
@@ -75,6 +98,7 @@ function select(id) {
     $("q-last").textContent = qualityText(s.last_trial);
     $("q-last").className = s.last_trial && s.last_trial.quality && (s.last_trial.quality.flags || []).length ? "flagged" : "";
     $("h-trial").textContent = s.trial_id ? `trial ${s.trial_id}` : "";
+    showRecognition(m.recognition || []);
     draw();
   };
   refresh();

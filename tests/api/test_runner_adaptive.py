@@ -97,6 +97,18 @@ async def _push(base, sess, cookie, target, seconds):
     return seen
 
 
+async def _push_and_watch(base, sess, subject_cookie, operator_cookie):
+    """The push (4 mm beyond the 2 mm tube) while the operator's live socket listens."""
+
+    async def operator():
+        await asyncio.sleep(0.3)
+        url = ws_url(base, f"/ws/sessions/{sess['id']}/live")
+        async with websockets.connect(url, additional_headers={"Cookie": operator_cookie}) as w:
+            return [json.loads(await w.recv()) for _ in range(25)]
+
+    return await asyncio.gather(_push(base, sess, subject_cookie, (-0.015, -0.024), 2.0), operator())
+
+
 def test_a_live_adaptive_trial_stores_channels_equal_to_its_replay(server, op, models):
     sess = make_session(op, kinds=("path",))
     body = {"model_id": models["path"], "sp": 0.9, "policy": "yield", "policy_params": {"floor": 0.2, "ramp": 0.05}}
@@ -109,12 +121,16 @@ def test_a_live_adaptive_trial_stores_channels_equal_to_its_replay(server, op, m
         subj.post(f"/api/s/{sess['token']}/begin")
         r = subj.post(f"/api/s/{sess['token']}/start-end", json={"end": 0})
         assert r.status_code == 200 and r.json()["state"] == "running", r.text
-        asyncio.run(_push(server.base_url, sess, cookie_header(subj), (-0.015, -0.024), 2.0))
+        _, live_msgs = asyncio.run(_push_and_watch(server.base_url, sess, cookie_header(subj), cookie_header(op)))
     deadline = time.monotonic() + 20
     while (st := op.get(f"/api/runner/sessions/{sess['id']}").json())["state"] == "running":
         assert time.monotonic() < deadline, st
         time.sleep(0.1)
     trial_id = st["last_trial"]["id"]
+    # the console's live stream carries the recogniser: [t, score, Γ, decision, scale], Γ the attached one
+    rec = [row for m in live_msgs for row in m["recognition"]]
+    assert rec and all(row[2] == pytest.approx(setting["gamma"]) for row in rec)
+    assert any(row[3] == 1 for row in rec) and min(row[4] for row in rec) < 1.0
     trial = op.get(f"/api/trials/{trial_id}").json()
     assert trial["params"]["adaptive"]["scaled"] is True and trial["params"]["adaptive"]["gamma"] == setting["gamma"]
     r = op.get(f"/api/trials/{trial_id}/adaptive")
@@ -130,6 +146,8 @@ def test_a_live_adaptive_trial_stores_channels_equal_to_its_replay(server, op, m
         got = np.array([np.nan if v is None else v for v in live["channels"][name]], dtype=float)
         np.testing.assert_allclose(got, offline[name].astype(float), rtol=0, atol=1e-9, err_msg=name)
     assert (offline["segment"] >= 0).any()  # the push out of the tube is a contact segment
+    # the 4 mm push is decided intentional and the constraint yields: the rows really carry s·f₀
+    assert offline["decision"].any() and offline["scale"].min() < 0.5
     # a fixed trial has no channels
     assert op.get(f"/api/trials/{trial_id}/adaptive").status_code == 200
     fixed = op.get("/api/trials", params={"limit": 1000}).json()
