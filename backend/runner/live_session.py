@@ -145,6 +145,7 @@ class LiveSession(SessionViews):
                 self.rest_s = float(rest_s)
             if self.state != S.WAITING:
                 raise SessionError(f"cannot start: the session is {self.state}")
+            self._check_adaptive(range(self.next_index, len(self.rec.items)))
             self.state = S.INSTRUCTIONS
             self._checkpoint("running")
 
@@ -214,14 +215,23 @@ class LiveSession(SessionViews):
                 self.state = S.INSTRUCTIONS
 
     # ---------------------------------------------------------------- trials
+    def _check_adaptive(self, positions) -> dict[int, dict]:
+        """The servo jobs (adaptive_link.job_of) of the items at `positions` with live recognition, from the
+        store's current settings; SessionError naming the item and model_id when a model went away."""
+        store_link.refresh_adaptive(self.db, self.rec)
+        jobs = {}
+        for k in positions:
+            item = self.rec.items[k]
+            if item.adaptive:
+                try:
+                    jobs[k] = adaptive_link.job_of(self.db, item.adaptive, item.kind)
+                except AnalysisError as exc:
+                    raise SessionError(f"protocol item {k}: {exc}") from exc
+        return jobs
+
     def _start_trial(self, start_end: int | None) -> None:
         item = self.item
-        adaptive = None
-        if item.adaptive:  # the model's bytes, Γ, calibrator: refused here if the model went away
-            try:
-                adaptive = adaptive_link.job_of(self.db, item.adaptive, item.kind)
-            except AnalysisError as exc:
-                raise SessionError(f"protocol item {self.next_index}: {exc}") from exc
+        adaptive = self._check_adaptive([self.next_index]).get(self.next_index)
         servo = self.servo_pool.take()  # a warm servo process (the next spare warms after this trial)
         gc_guard.trial_starting()  # the one full collection happens before the trial's row
         try:

@@ -78,6 +78,15 @@ def load_session(db, session_id: int) -> SessionRecord | None:
         )
 
 
+def refresh_adaptive(db, rec: SessionRecord) -> None:
+    """Re-read the items' adaptive settings (the operator may attach or clear one while the session is live)."""
+    with db.session() as s:
+        proto = s.get(Protocol, rec.protocol_id)
+        settings = [it.adaptive for it in proto.items] if proto is not None else []
+    for item, setting in zip(rec.items, settings, strict=False):
+        item.adaptive = setting
+
+
 def _trial_summary(t: Trial) -> dict:
     figures = {k: v for k, v in (("m", t.m), ("q", t.q), ("dt_real", t.dt_real)) if v is not None}
     loop = (t.quality or {}).get("loop") or {}

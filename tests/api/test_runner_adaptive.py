@@ -12,10 +12,13 @@ import time
 import numpy as np
 import pytest
 import websockets
+from sqlalchemy.orm import Session
 
 from backend.analysis.datasets_store import load_dataset, save_dataset, save_fitted_model
 from backend.analysis.replay import resolve_model
 from backend.analysis.segments_store import segment_trial
+from backend.db.engine import get_engine
+from backend.db.models import FittedModel
 from backend.db.sample_writer import write_trial
 from backend.db.samples import read_samples
 from device.adaptation import make_policy
@@ -46,7 +49,7 @@ def models(server):
     clf.metadata["dataset_kind"] = "path"
     target = ForceBaseline().fit(synthetic_segments(3, kind="target"))
     target.metadata["dataset_kind"] = "target"
-    return {"path": save_fitted_model(url, clf, ds_id), "target": save_fitted_model(url, target)}
+    return {"path": save_fitted_model(url, clf, ds_id), "target": save_fitted_model(url, target), "dataset": ds_id}
 
 
 def _attach(op, sess, body, position=0):
@@ -75,6 +78,26 @@ def test_attach_refusals_name_the_field_before_any_session_starts(server, op, mo
     proto = op.get(f"/api/protocols/{sess['protocol_id']}").json()
     assert proto["adaptive"] == [None]  # nothing was attached by a refused request
     assert op.get(f"/api/sessions/{sess['id']}").json()["status"] == "created"
+
+
+def test_a_model_deleted_after_attaching_refuses_the_session_start(server, op, models):
+    """Attached, then gone from the store (no API deletes models: the store's own rows are removed): the
+    operator's start is refused with 409 naming the item and model_id, and the session stays unstarted."""
+    url = server.database_url
+    clf = ForceBaseline().fit(synthetic_segments(3, kind="path"))
+    clf.metadata["dataset_kind"] = "path"
+    clf.set_dataset(models["dataset"])
+    doomed = save_fitted_model(url, clf, models["dataset"])
+    sess = make_session(op, kinds=("path",))
+    assert _attach(op, sess, {"model_id": doomed}).status_code == 200
+    with Session(get_engine(url)) as s, s.begin():
+        s.delete(s.get(FittedModel, doomed))
+    r = op.post(f"/api/sessions/{sess['id']}/start", json={"rest_s": 1})
+    assert r.status_code == 409 and "protocol item 0" in r.text and f"model_id: no fitted model {doomed}" in r.text
+    assert op.get(f"/api/sessions/{sess['id']}").json()["status"] == "created"
+    assert op.delete(f"/api/protocols/{sess['protocol_id']}/items/0/adaptive").json()["adaptive"] == [None]
+    assert op.post(f"/api/sessions/{sess['id']}/start", json={"rest_s": 1}).status_code == 200  # fixed now
+    assert op.post(f"/api/sessions/{sess['id']}/abort").status_code == 200
 
 
 async def _push(base, sess, cookie, target, seconds):
