@@ -46,8 +46,11 @@ def build_adaptive_trial(shared, d: dict, hand):
         return (*assist.latest(), gamma)  # in ADAPTIVE_FIELDS order
 
     def finish(status: str, fig: dict) -> dict:
-        write_channels(get_engine(d["database"]), int(d["trial_id"]), assist.channels(), {"gamma": gamma})
-        return base_finish(status, fig) if base_finish is not None else {}
+        try:  # the channels first, so an ended trial row has them; the samples are flushed even if they fail
+            write_channels(get_engine(d["database"]), int(d["trial_id"]), assist.channels(), {"gamma": gamma})
+        finally:
+            out = base_finish(status, fig) if base_finish is not None else {}
+        return out
 
     setup.live, setup.finish = live, finish
     return setup
