@@ -10,6 +10,8 @@ child only unpickles and builds (backend/runner/adaptive_child.py), never fits a
 
 from __future__ import annotations
 
+import math
+
 from sqlalchemy.orm import Session
 
 from backend.analysis.replay import recogniser
@@ -20,6 +22,11 @@ from backend.db.models import Dataset, FittedModel
 # setting keys as the operator gives them (schemas AdaptiveIn) → AnalysisError fields of `recogniser`
 _FIELD = {"model": "model_id", "gamma": "model_id", "policy": "policy", "sp": "sp", "period": "period"}
 _FIELD.update(calibration="calibration", rule="rule")
+
+
+def _json_float(v: float) -> float | str:
+    """Γ as JSON every store accepts: a number, or "inf"/"-inf" (PostgreSQL's JSON has no Infinity)."""
+    return v if math.isfinite(v) else str(v)
 
 
 def check_setting(database, setting: dict, kind: str) -> dict:
@@ -47,7 +54,7 @@ def check_setting(database, setting: dict, kind: str) -> dict:
         **setting,
         "classifier": parts["model"].name,
         "dataset_id": parts["dataset_id"],
-        "gamma": parts["gamma"],
+        "gamma": _json_float(parts["gamma"]),
         "calibrator": cal.to_dict() if cal is not None else None,
     }
 
