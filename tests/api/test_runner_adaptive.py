@@ -14,20 +14,15 @@ import pytest
 import websockets
 from sqlalchemy.orm import Session
 
-from backend.analysis.datasets_store import load_dataset, save_dataset, save_fitted_model
+from backend.analysis.datasets_store import save_fitted_model
 from backend.analysis.replay import resolve_model
-from backend.analysis.segments_store import segment_trial
 from backend.db.engine import get_engine
 from backend.db.models import FittedModel
-from backend.db.sample_writer import write_trial
 from backend.db.samples import read_samples
 from device.adaptation import make_policy
-from device.default_protocol import DEFAULT_PROTOCOL
-from device.virtual.cohort import simulate_trial
-from device.virtual.params import draw_subjects, population
 from models.baseline import ForceBaseline
-from models.datasets import make_dataset
 from models.replay import CHANNELS, replay
+from tests.api.adaptive_fixtures import adaptive_models
 from tests.api.test_runner_api import cookie_header, subject_client, ws_url
 from tests.api.test_runner_fixtures import make_session
 from tests.unit.synthetic_segments import synthetic_segments
@@ -35,21 +30,7 @@ from tests.unit.synthetic_segments import synthetic_segments
 
 @pytest.fixture(scope="module")
 def models(server):
-    """Stored models in the server's store: a validated path force baseline, and a target one."""
-    url = server.database_url
-    subject = draw_subjects(1, 5, population("novice"))[0]
-    segs = []
-    for j in (0, 1):
-        samples, meta = simulate_trial(subject, DEFAULT_PROTOCOL[j], 5, j, max_trial_s=6.0)
-        segs += segment_trial(url, write_trial(url, samples, task_snapshot={"kind": "path", "spec": meta["task_spec"]}))
-    ds_id = save_dataset(url, make_dataset(segs, "path", seed=0))
-    _, train, _ = load_dataset(url, ds_id)
-    clf = ForceBaseline().fit(train)
-    clf.set_dataset(ds_id)
-    clf.metadata["dataset_kind"] = "path"
-    target = ForceBaseline().fit(synthetic_segments(3, kind="target"))
-    target.metadata["dataset_kind"] = "target"
-    return {"path": save_fitted_model(url, clf, ds_id), "target": save_fitted_model(url, target), "dataset": ds_id}
+    return adaptive_models(server.database_url)
 
 
 def _attach(op, sess, body, position=0):
