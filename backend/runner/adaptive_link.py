@@ -18,10 +18,10 @@ from backend.analysis.replay import recogniser
 from backend.analysis.training import AnalysisError
 from backend.db.engine import get_engine
 from backend.db.models import Dataset, FittedModel
+from models.online import OnlineScorer
 
 # setting keys as the operator gives them (schemas AdaptiveIn) → AnalysisError fields of `recogniser`
-_FIELD = {"model": "model_id", "gamma": "model_id", "policy": "policy", "sp": "sp", "period": "period"}
-_FIELD.update(calibration="calibration", rule="rule")
+_FIELD = {"model": "model_id", "gamma": "model_id"} | {k: k for k in ("policy", "sp", "period", "rule", "calibration")}
 
 
 def _json_float(v: float) -> float | str:
@@ -46,9 +46,10 @@ def check_setting(database, setting: dict, kind: str) -> dict:
             setting["calibration"],
             dict(setting.get("policy_params") or {}),
         )
-    except AnalysisError as exc:
-        field = _FIELD.get(exc.field, f"policy_params.{exc.field}")
-        raise AnalysisError(field, exc.reason) from None
+        OnlineScorer(parts["model"], parts["gamma"], int(setting["period"]), setting["rule"], kind)  # as the child will
+    except ValueError as exc:  # AnalysisError (field, reason), or the scorer's "field: reason"
+        name, reason = (exc.field, exc.reason) if isinstance(exc, AnalysisError) else str(exc).partition(": ")[::2]
+        raise AnalysisError(_FIELD.get(name, f"policy_params.{name}"), reason) from None
     cal = parts["calibrator"]
     return {
         **setting,

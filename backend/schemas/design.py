@@ -97,7 +97,7 @@ class AdaptiveIn(_In):
     model_id: int = Field(ge=1, description="a fitted model (fitted_models id) trained on the item's task kind")
     sp: float = Field(0.95, gt=0.0, le=1.0, description="specificity level of Γ (the model's validation half)")
     policy: Literal["none", "yield", "modulate"] = "yield"
-    policy_params: dict[str, Any] = Field(
+    policy_params: dict[str, float | list[float]] = Field(
         default_factory=dict, description="device.adaptation parameters: floor, ramp (s), restore, hard (element ids)"
     )
     rule: Literal["revert", "latch"] = "revert"

@@ -52,6 +52,8 @@ def test_attach_refusals_name_the_field_before_any_session_starts(server, op, mo
         ({"model_id": models["path"], "policy": "wobble"}, ["body", "policy"]),
         ({"model_id": models["path"], "policy_params": {"floor": 2.0}}, ["body", "policy_params", "floor"]),
         ({"model_id": models["path"], "colour": 1}, ["body", "colour"]),
+        ({"model_id": models["path"], "period": 0}, ["body", "period"]),
+        ({"model_id": models["path"], "policy_params": {"hard": [0.5]}}, ["body", "policy_params", "hard"]),
     ]:
         r = _attach(op, sess, body)
         assert r.status_code == 422 and _loc(r) == loc, (body, r.text)
