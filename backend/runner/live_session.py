@@ -21,8 +21,9 @@ import threading
 import time
 from collections import deque
 
+from backend.analysis.training import AnalysisError
 from backend.config import Settings
-from backend.runner import device_link, gc_guard, store_link
+from backend.runner import adaptive_link, device_link, gc_guard, store_link
 from backend.runner.pointer_hand import PointerHand
 from backend.runner.servo_process import WarmPool
 from backend.runner.session_views import SessionViews
@@ -144,6 +145,7 @@ class LiveSession(SessionViews):
                 self.rest_s = float(rest_s)
             if self.state != S.WAITING:
                 raise SessionError(f"cannot start: the session is {self.state}")
+            self._check_adaptive(range(self.next_index, len(self.rec.items)))
             self.state = S.INSTRUCTIONS
             self._checkpoint("running")
 
@@ -213,8 +215,23 @@ class LiveSession(SessionViews):
                 self.state = S.INSTRUCTIONS
 
     # ---------------------------------------------------------------- trials
+    def _check_adaptive(self, positions) -> dict[int, dict]:
+        """The servo jobs (adaptive_link.job_of) of the items at `positions` with live recognition, from the
+        store's current settings; SessionError naming the item and model_id when a model went away."""
+        store_link.refresh_adaptive(self.db, self.rec)
+        jobs = {}
+        for k in positions:
+            item = self.rec.items[k]
+            if item.adaptive:
+                try:
+                    jobs[k] = adaptive_link.job_of(self.db, item.adaptive, item.kind)
+                except AnalysisError as exc:
+                    raise SessionError(f"protocol item {k}: {exc}") from exc
+        return jobs
+
     def _start_trial(self, start_end: int | None) -> None:
         item = self.item
+        adaptive = self._check_adaptive([self.next_index]).get(self.next_index)
         servo = self.servo_pool.take()  # a warm servo process (the next spare warms after this trial)
         gc_guard.trial_starting()  # the one full collection happens before the trial's row
         try:
@@ -242,6 +259,7 @@ class LiveSession(SessionViews):
                 start_end or 0,
                 input_gap_s=self.settings.input_gap_s,
                 hand_speed_max=self.settings.hand_speed_max,
+                adaptive=adaptive,
             )
             if self.view is not None and isinstance(self.task, PathTask):
                 self.view.show_path_task(self.task, chosen_start=start_end)
