@@ -23,6 +23,7 @@ models.thesis.APP_ATP.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterable
 
 import numpy as np
@@ -206,7 +207,12 @@ def calibrate(
             }
         out["kinds"][kind] = table
     x = sim_s / cpu_s if cpu_s > 0 else math.nan
-    out["speed"] = {"x_real_time_per_core": x, "target": SPEED_TARGET, "pass": bool(x >= SPEED_TARGET)}
+    out["speed"] = {
+        "x_real_time_per_core": x,
+        "target": SPEED_TARGET,
+        "pass": bool(x >= SPEED_TARGET),
+        "load": [round(v, 2) for v in os.getloadavg()],  # the machine's load beside the timing (1, 5, 15 min)
+    }
     return out
 
 

@@ -34,6 +34,12 @@ ROWS = [
 KIND = {"path": "path-following", "target": "target-reaching"}
 
 
+def _load(speed: dict) -> str:
+    """' (load L)': the 1-minute load average when the cohort ran (outputs from before it was recorded: none)."""
+    load = speed.get("load")
+    return f" (load {load[0]:g})" if load else ""
+
+
 def _num(v: float, digits: int = 3) -> str:
     return "n/a" if v is None or not math.isfinite(v) else f"{v:.{digits}f}"
 
@@ -79,9 +85,11 @@ def render(cals: dict) -> str:
     sp = [main["speed"]] + [cals[p]["speed"] for p in others]
     lines.append(
         "| cohort speed, × real time per core (CPU time of the trials) | both | "
-        f"{_num(sp[0]['x_real_time_per_core'], 1)} | ≥ {sp[0]['target']:g} | "
+        f"{_num(sp[0]['x_real_time_per_core'], 1)}{_load(sp[0])} | ≥ {sp[0]['target']:g} | "
         f"{'PASS' if sp[0]['pass'] else '**FAIL**'} | "
-        + " | ".join(f"{_num(s['x_real_time_per_core'], 1)} {'PASS' if s['pass'] else 'FAIL'}" for s in sp[1:])
+        + " | ".join(
+            f"{_num(s['x_real_time_per_core'], 1)}{_load(s)} {'PASS' if s['pass'] else 'FAIL'}" for s in sp[1:]
+        )
         + " |"
     )
     counts = "; ".join(
