@@ -2,7 +2,8 @@
 
 `run_fast` steps with no waiting (virtual subjects).  `RealTimeRunner` (own thread; 1 kHz against
 time.perf_counter; when late it runs the due steps back to back, so simulated time stays locked to real
-time; counts deadline misses; lag p99/max; real-time block m, q by device/realtime.py, Eq. 2.25–2.29).
+time; counts deadline misses; lag p99/max; the servo step's own duration p50/p99/max; real-time block m, q
+by device/realtime.py, Eq. 2.25–2.29).
 The runner thread asks for SCHED_FIFO when the OS permits (`request_fifo`) and, while it runs, lowers
 the interpreter's GIL switch interval to 0.5 ms so a busy thread hands the GIL over quickly (restored by
 stop(): no process-wide change outlives the runner).  `on_step(runner)` is the runner's one extension
@@ -94,6 +95,12 @@ def run_fast(
     return done
 
 
+def _upper_quantile(hist: np.ndarray, q: float, width: float, maximum: float) -> float:
+    """The upper edge of the histogram bin holding the q-quantile (bins of `width` s from 0), at most `maximum`."""
+    b = int(np.searchsorted(np.cumsum(hist), q * int(hist.sum())))
+    return min((b + 1) * width, maximum)
+
+
 class RealTimeRunner:
     """Runs `loop.step` at 1 kHz against time.perf_counter in its own (daemon) thread.
 
@@ -102,7 +109,9 @@ class RealTimeRunner:
     step k) − (its due time); a deadline miss is a step that starts more than one period late.
     Figures cover the whole run at O(1) cost per sample (nothing big to copy while the loop runs): the
     real-time block by device/realtime.py RealTimeFit (incremental Eq. 2.28), lag max exactly and lag p99
-    from a histogram of LAG_BIN = 10 µs bins (reported as the upper edge of the p99 bin).
+    from a histogram of LAG_BIN = 10 µs bins (reported as the upper edge of the p99 bin); the duration of
+    each `loop.step()` call (perf_counter before and after it, the assist's scorer and policy included) the
+    same way, in STEP_BIN = 1 µs bins: step p50 / p99 (upper bin edges) and step max (exact).
     `lock` is held around each step so other threads can change the hand input/constraint consistently.
     `on_step(runner) -> bool`, if given, runs in the servo thread after every booked sample, with `lock`
     held (it may read `figures_unlocked()`); True stops the loop.
@@ -123,6 +132,8 @@ class RealTimeRunner:
 
     LAG_BIN = 1e-5
     LAG_BINS = 5000  # 0 … 50 ms; later lags fall in the last bin (lag_max stays exact)
+    STEP_BIN = 1e-6
+    STEP_BINS = 2000  # 0 … 2 ms; longer steps fall in the last bin (step_max stays exact)
 
     def __init__(
         self,
@@ -143,6 +154,8 @@ class RealTimeRunner:
         self.lag_hist = np.zeros(self.LAG_BINS, dtype=np.int64)
         self.lag_max = 0.0
         self.lag_max_t = 0.0  # simulated time of the worst lag (s)
+        self.step_hist = np.zeros(self.STEP_BINS, dtype=np.int64)
+        self.step_max = 0.0
         self.n = 0
         self.misses = 0
         self._stop = threading.Event()
@@ -217,9 +230,17 @@ class RealTimeRunner:
             self.misses += 1
         self.n += 1
 
+    def _account_step(self, duration: float) -> None:
+        """Book the duration (s) of one `loop.step()` call into the step histogram and step max."""
+        b = int(duration / self.STEP_BIN)
+        self.step_hist[b if b < self.STEP_BINS - 1 else self.STEP_BINS - 1] += 1
+        if duration > self.step_max:
+            self.step_max = duration
+
     def _run(self) -> None:
         self._try_realtime_priority()
         loop, dt, lock, account, on_step = self.loop, self.dt, self.lock, self._account, self.on_step
+        account_step = self._account_step
         perf, sleep = time.perf_counter, time.sleep
         t0 = perf()
         k = 0
@@ -231,7 +252,9 @@ class RealTimeRunner:
                     sleep(due - now)
                     continue
                 with lock:
+                    s0 = perf()
                     loop.step()
+                    account_step(perf() - s0)
                     st = loop.state
                     st.lag = now - due
                     account(st.t, st.t_cpu, now - due)
@@ -248,8 +271,9 @@ class RealTimeRunner:
         -------
         dict
             samples, misses; m (dimensionless) and q (s) of t_real = m·t_sim + q; dt_real = m·dt (s);
-            lag_p99, lag_max, lag_max_t (s); rt_scheduled; error (repr or None). m, q, dt_real and the
-            lags are None before two samples.
+            lag_p99, lag_max, lag_max_t (s); step_p50, step_p99, step_max (s, the duration of loop.step);
+            rt_scheduled; error (repr or None). m, q, dt_real, the lags and the steps are None before two
+            samples.
         """
         with self.lock:
             return self.figures_unlocked()
@@ -272,16 +296,23 @@ class RealTimeRunner:
             "lag_p99": None,
             "lag_max": None,
             "lag_max_t": self.lag_max_t,
+            "step_p50": None,
+            "step_p99": None,
+            "step_max": None,
             "rt_scheduled": self.rt_scheduled,
             "error": repr(self.error) if self.error else None,
         }
         if n >= 2 and math.isfinite(m):
-            b = int(np.searchsorted(np.cumsum(self.lag_hist), 0.99 * n))
             out.update(
                 m=m,
                 q=self.fit.q,
                 dt_real=m * self.dt,
-                lag_p99=min((b + 1) * self.LAG_BIN, self.lag_max),
+                lag_p99=_upper_quantile(self.lag_hist, 0.99, self.LAG_BIN, self.lag_max),
                 lag_max=self.lag_max,
             )
+            if self.step_hist.any():
+                h, b, top = self.step_hist, self.STEP_BIN, self.step_max
+                out.update(
+                    step_p50=_upper_quantile(h, 0.5, b, top), step_p99=_upper_quantile(h, 0.99, b, top), step_max=top
+                )
         return out

@@ -40,7 +40,20 @@ STATE_FIELDS = (
     "ack_seq",
     "ack_client_t",
 )  # published every PUBLISH_EVERY samples, in this order
-LOOP_FIGURES = ("samples", "misses", "m", "q", "dt_real", "lag_p99", "lag_max", "lag_max_t", "rt_scheduled")
+LOOP_FIGURES = (
+    "samples",
+    "misses",
+    "m",
+    "q",
+    "dt_real",
+    "lag_p99",
+    "lag_max",
+    "lag_max_t",
+    "step_p50",
+    "step_p99",
+    "step_max",
+    "rt_scheduled",
+)
 # the trial's input health as the servo process itself measures it (input_health.GuardedHand.live), live
 INPUT_FIGURES = ("in_rate_median", "in_rate_p5", "in_gap_max", "in_holds", "in_jumps")
 FIGURE_FIELDS = (*LOOP_FIGURES, *INPUT_FIGURES)

@@ -22,7 +22,7 @@ from backend.db.samples import read_samples
 from device.adaptation import make_policy
 from models.baseline import ForceBaseline
 from models.replay import CHANNELS, replay
-from tests.api.adaptive_fixtures import adaptive_models
+from tests.api.adaptive_fixtures import adaptive_models, drive_pointer
 from tests.api.test_runner_api import cookie_header, subject_client, ws_url
 from tests.api.test_runner_fixtures import make_session
 from tests.unit.synthetic_segments import synthetic_segments
@@ -83,26 +83,6 @@ def test_a_model_deleted_after_attaching_refuses_the_session_start(server, op, m
     assert op.post(f"/api/sessions/{sess['id']}/abort").status_code == 200
 
 
-async def _push(base, sess, cookie, target, seconds):
-    """The subject holds the pointer at `target` for `seconds`, then closes its socket (trial interrupted)."""
-    url = ws_url(base, f"/ws/s/{sess['token']}/pointer")
-    seen = []
-    async with websockets.connect(url, additional_headers={"Cookie": cookie}) as w:
-        t_end, seq = time.monotonic() + seconds, 0
-        while time.monotonic() < t_end:
-            await w.send(json.dumps({"type": "pointer", "samples": [[seq, 1000.0 + seq, *target]]}))
-            seq += 1
-            await asyncio.sleep(0.01)
-            try:
-                while True:
-                    m = json.loads(await asyncio.wait_for(w.recv(), 0.001))
-                    if m.get("type") == "tip":
-                        seen.append(m)
-            except TimeoutError:
-                pass
-    return seen
-
-
 async def _push_and_watch(base, sess, subject_cookie, operator_cookie):
     """The push (4 mm beyond the 2 mm tube) while the operator's live socket listens."""
 
@@ -112,7 +92,7 @@ async def _push_and_watch(base, sess, subject_cookie, operator_cookie):
         async with websockets.connect(url, additional_headers={"Cookie": operator_cookie}) as w:
             return [json.loads(await w.recv()) for _ in range(25)]
 
-    return await asyncio.gather(_push(base, sess, subject_cookie, (-0.015, -0.024), 2.0), operator())
+    return await asyncio.gather(drive_pointer(base, sess, subject_cookie, lambda t: (-0.015, -0.024), 2.0), operator())
 
 
 def test_a_live_adaptive_trial_stores_channels_equal_to_its_replay(server, op, models):

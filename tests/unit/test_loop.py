@@ -189,6 +189,8 @@ def test_realtime_runner_keeps_real_time():
     m, q = fit_realtime(a[:, COL["t_sim"]], a[:, COL["t_cpu"]])
     assert fig["m"] == pytest.approx(m, rel=1e-9) and fig["q"] == pytest.approx(q, abs=1e-9)
     assert fig["lag_max"] >= fig["lag_p99"] >= 0 and fig["misses"] <= fig["samples"]
+    assert fig["step_max"] >= fig["step_p99"] >= fig["step_p50"] > 0  # every step took some time
+    assert int(runner.step_hist.sum()) == fig["samples"]
 
 
 def test_realtime_figures_from_known_lags():
@@ -208,6 +210,22 @@ def test_realtime_figures_from_known_lags():
     assert fig["lag_max"] == lags.max()
     assert abs(fig["lag_p99"] - np.percentile(lags, 99)) <= RealTimeRunner.LAG_BIN
     assert fig["misses"] == int(np.sum(lags > 1e-3)) and fig["samples"] == n
+    assert fig["step_p50"] is None  # no step was timed
+
+
+def test_step_duration_figures_from_known_durations():
+    """Book synthetic step durations: p50 and p99 within one 1 µs bin, max exact, beyond the histogram too."""
+    runner = RealTimeRunner(wall_loop(500.0, FixedHand(0.0, -0.01)))
+    rng = np.random.default_rng(6)
+    steps = 20e-6 + rng.exponential(15e-6, 20000)
+    steps[::1000] = 0.003  # 20 steps longer than the histogram's 2 ms range
+    for k, d in enumerate(steps):
+        runner._account(k * 1e-3, k * 1e-3 + 1e-4, 1e-4)
+        runner._account_step(d)
+    fig = runner.figures()
+    assert fig["step_max"] == steps.max() == 0.003
+    for key, q in (("step_p50", 50), ("step_p99", 99)):
+        assert 0 <= fig[key] - np.percentile(steps, q) <= RealTimeRunner.STEP_BIN, key
 
 
 class ProtocolOnlyDevice:
