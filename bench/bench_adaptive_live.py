@@ -62,10 +62,10 @@ def replay_gap(url: str, trial_id: int, setting: dict, channels: dict) -> float:
 def line(name: str, fig: dict, extra: str = "") -> str:
     us = {k: 1e6 * fig[f"step_{k}"] for k in ("p50", "p99", "max")}
     return (
-        f"  [{name}] {fig['samples']} samples: servo step p50 {us['p50']:.0f} µs  p99 {us['p99']:.0f} µs  "
+        f"  [{name}] {int(fig['samples'])} samples: servo step p50 {us['p50']:.0f} µs  p99 {us['p99']:.0f} µs  "
         f"max {us['max']:.0f} µs (goal p99 ≤ 200 µs)  |m − 1| = {abs(fig['m'] - 1):.2e} (goal < 1e-3)  "
         f"lag p99 {1e3 * fig['lag_p99']:.3f} ms  max {1e3 * fig['lag_max']:.3f} ms (goal ≤ 10 ms)  "
-        f"misses {fig['misses']}  SCHED_FIFO: {bool(fig['rt_scheduled'])}{extra}"
+        f"misses {int(fig['misses'])}  SCHED_FIFO: {bool(fig['rt_scheduled'])}{extra}"
     )
 
 

@@ -15,6 +15,7 @@ committed under bench/results/ or docs/bench/:
     bench/results/latency.txt        python bench/bench_latency.py --jumps 10 > …   (four rows)
     bench/results/bootstrap.txt      python bench/bench_bootstrap.py > …
     bench/results/adaptive.txt       python bench/bench_adaptive.py > …      (two rows)
+    bench/results/adaptive_live.txt  python bench/bench_adaptive_live.py > … (two rows)
 
 A figure the parser cannot find is an error (the file changed shape): re-run the bench, never edit the block.
 """
@@ -41,6 +42,7 @@ SOURCES = {
     "latency": "bench/results/latency.txt",
     "bootstrap": "bench/results/bootstrap.txt",
     "adaptive": "bench/results/adaptive.txt",
+    "adaptive_live": "bench/results/adaptive_live.txt",
 }
 GOAL_FAST_X, GOAL_E2E_X, GOAL_LAG_MS = 500.0, 200.0, 10.0
 
@@ -298,6 +300,44 @@ def _adaptive(text: str, src: str) -> list[list[str]]:
     ]
 
 
+def _adaptive_live(text: str, src: str) -> list[list[str]]:
+    """Two rows from one run of bench_adaptive_live.py: the servo step inside the child, and m and the lag."""
+    load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    pattern = (
+        r"step p50 ([\d.]+) µs  p99 ([\d.]+) µs  max ([\d.]+) µs .*?\|m − 1\| = ([\d.e+-]+) .*?"
+        r"lag p99 [\d.]+ ms  max ([\d.]+) ms"
+    )
+    trials = {}
+    for name in ("fixed", "adaptive yield", "adaptive modulate"):
+        line = next((x for x in text.splitlines() if x.strip().startswith(f"[{name}]")), "")
+        m = re.search(pattern, line)
+        if m is None:
+            raise ShapeError(f"{src}: no [{name}] line with the step, m and lag figures (re-run the bench)")
+        trials[name] = dict(zip(("p50", "p99", "max", "m1", "lag"), map(float, m.groups()), strict=True))
+    ad = [trials["adaptive yield"], trials["adaptive modulate"]]
+    p99, m1, lag = max(t["p99"] for t in ad), max(t["m1"] for t in ad), max(t["lag"] for t in ad)
+    cmd = f"`python bench/bench_adaptive_live.py` (output: `{src}`)"
+    steps = "; ".join(
+        f"{n.split()[-1]} p50 {t['p50']:g} µs, **p99 {t['p99']:g} µs**, max {t['max']:g} µs" for n, t in trials.items()
+    )
+    return [
+        [
+            "servo step inside the live servo process with the scorer + policy (scripted hand, no browser)",
+            cmd,
+            f"load {load:g}: {steps}",
+            "p99 ≤ 200 µs",
+            _yes(p99 <= 200),
+        ],
+        [
+            "live adaptive trial's real-time block (yield and modulate, the worse of the two)",
+            cmd,
+            f"load {load:g}: **|m − 1| = {m1:.2e}**, **lag max {lag:g} ms**",
+            f"|m − 1| < 1e-3, lag ≤ {GOAL_LAG_MS:g} ms",
+            _yes(m1 < 1e-3 and lag <= GOAL_LAG_MS),
+        ],
+    ]
+
+
 PARSERS = {
     "servo_step": _servo_step,
     "e2e": _e2e,
@@ -318,6 +358,8 @@ def rows(root: Path = ROOT) -> list[list[str]]:
             out += _latency(text, rel)
         elif key == "adaptive":
             out += _adaptive(text, rel)
+        elif key == "adaptive_live":
+            out += _adaptive_live(text, rel)
         else:
             out.append(PARSERS[key](text, rel))
     return out

@@ -102,3 +102,26 @@ def test_readme_bench_rows_are_rendered_from_the_committed_bench_outputs(tmp_pat
     step.write_text("nothing here\n", encoding="utf-8")
     with pytest.raises(r.ShapeError, match="servo_step"):
         r.rows(tmp_path)
+
+
+def test_the_live_adaptive_rows_follow_their_bench_output(tmp_path):
+    """A live adaptive step p99 over 200 µs, or an |m − 1| over 1e-3, turns its row's verdict to no."""
+    r = _bench_rows()
+    for rel in r.SOURCES.values():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
+    live = tmp_path / r.SOURCES["adaptive_live"]
+    text = live.read_text(encoding="utf-8")
+    step, block = r.rows(tmp_path)[-2:]
+    assert "servo step inside the live servo process" in step[0] and "real-time block" in block[0]
+    lines = text.splitlines()
+    i = next(k for k, x in enumerate(lines) if x.strip().startswith("[adaptive modulate]"))
+    lines[i] = re.sub(r"p99 [\d.]+ µs", "p99 250 µs", lines[i], count=1)
+    lines[i] = re.sub(r"\|m − 1\| = [\d.e+-]+", "|m − 1| = 2.00e-03", lines[i])
+    live.write_text("\n".join(lines), encoding="utf-8")
+    step, block = r.rows(tmp_path)[-2:]
+    assert "modulate p50" in step[2] and "**p99 250 µs**" in step[2] and step[4] == "**no**"
+    assert "|m − 1| = 2.00e-03" in block[2] and block[4] == "**no**"
+    live.write_text(text.replace("[adaptive yield]", "[yield?]"), encoding="utf-8")
+    with pytest.raises(r.ShapeError, match="adaptive yield"):
+        r.rows(tmp_path)
