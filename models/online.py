@@ -42,11 +42,15 @@ class SegmentTracker:
         The merging gap in samples (default GAP_SAMPLES = 50, the 50 ms rule).
     threshold : float, optional
         Force above which a sample is in contact, N (default CONTACT_THRESHOLD = 0).
+    keep : bool, optional
+        True (default) keeps the (start, end) of every closed segment for `segments()`; False keeps only
+        their count (bounded memory for an endless stream).
     """
 
-    def __init__(self, gap: int = GAP_SAMPLES, threshold: float = CONTACT_THRESHOLD):
+    def __init__(self, gap: int = GAP_SAMPLES, threshold: float = CONTACT_THRESHOLD, keep: bool = True):
         self.gap = check_gap(gap)
         self.threshold = float(threshold)
+        self.keep = bool(keep)
         self.reset()
 
     def reset(self) -> None:
@@ -55,7 +59,8 @@ class SegmentTracker:
         self.current = -1  # id of the open segment, −1 when none
         self.start = 0  # sample index of the open segment's first sample
         self.end = 0  # one past its last contact sample
-        self.closed: list[tuple[int, int]] = []
+        self.n_closed = 0
+        self.closed: list[tuple[int, int]] = []  # only with keep
 
     def update(self, fbar: float) -> int:
         """Take the next sample's f̄ (N) and return the id of the segment open at it (−1: none).
@@ -75,7 +80,7 @@ class SegmentTracker:
         if fbar > self.threshold:
             if self.current < 0 or not joins(k - self.end, self.gap):
                 self._close()
-                self.current, self.start = len(self.closed), k
+                self.current, self.start = self.n_closed, k
             self.end = k + 1
             return self.current
         if self.current >= 0 and not joins(k + 1 - self.end, self.gap):  # the next contact could not join
@@ -84,11 +89,15 @@ class SegmentTracker:
 
     def _close(self) -> None:
         if self.current >= 0:
-            self.closed.append((self.start, self.end))
+            if self.keep:
+                self.closed.append((self.start, self.end))
+            self.n_closed += 1
             self.current = -1
 
     def segments(self) -> list[tuple[int, int]]:
         """(start, end) of every segment so far, end exclusive; the open one ends at its last contact sample.
+
+        With keep=False only the open segment (the closed ones were not kept).
 
         Returns
         -------
@@ -127,6 +136,8 @@ class OnlineScorer:
         Task kind written into the prefix segments ("path" or "target").
     gap : int, optional
         The merging gap in samples (default 50).
+    keep : bool, optional
+        The tracker's `keep` (default True); False for an endless stream.
     """
 
     def __init__(
@@ -137,6 +148,7 @@ class OnlineScorer:
         rule: str = "revert",
         task_kind: str = "path",
         gap: int = GAP_SAMPLES,
+        keep: bool = True,
     ):
         if math.isnan(gamma):
             raise ValueError("gamma: must be a number (−inf flags every scored instant), got NaN")
@@ -148,7 +160,7 @@ class OnlineScorer:
             raise ValueError(f"period: must be a multiple of the {model.name} decision step ({step}), got {period}")
         self.rule = check_rule(rule)
         self.task_kind = task_kind
-        self.tracker = SegmentTracker(gap)
+        self.tracker = SegmentTracker(gap, keep=keep)
         self.reset()
 
     def reset(self) -> None:

@@ -14,23 +14,27 @@ live run and its replay give the same channels (equal bit for bit; the tests hol
 
 Channels, one value per row k: `segment` (id, −1 outside), `score` (NaN outside or before the segment's
 first decision instant), `decision` (0/1, after row k), `scale` (applied at step k, from rows ≤ k−1),
-`p` (calibrated probability after row k; 0 without a calibrator).
+`p` (calibrated probability after row k; 0 without a calibrator).  They are held as device/recorder.py
+holds the samples: rows fill a preallocated chunk of CHUNK_SAMPLES (no allocation per sample); each full
+chunk is copied, kept (`keep`, default) and handed to `sink`; with keep=False (and the scorer's own
+keep=False) an endless stream holds one chunk, whatever its length.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from device.adaptation import Policy
-from device.contract import COL
+from device.contract import CHUNK_SAMPLES, COL
 from models.base import Classifier
 from models.intent_probability import IntentCalibrator
 from models.online import DECISION_PERIOD, OnlineScorer
 
 CHANNELS = ("segment", "score", "decision", "scale", "p")
+INT_CHANNELS = frozenset({"segment", "decision"})  # held as float64 (exact), returned as int64
 _T, _FX, _FY, _PEN, _EL = COL["t_sim"], COL["fx"], COL["fy"], COL["penetration"], COL["element"]
 
 
@@ -47,6 +51,18 @@ class AdaptiveAssist:
         Needed by "modulate" (p); optional otherwise (the `p` channel is then 0).
     scaled : bool, optional
         True (default, the live loop): the observed rows carry the scaled force f = s·f₀.
+    sink : callable, optional
+        `sink(chunk)` receives each full chunk (and the partial one on `flush`) as `channels()` gives them.
+    keep : bool, optional
+        True (default) keeps every chunk; False: chunks go to the sink only, `channels()` then returns just
+        the unflushed tail.
+    chunk_samples : int, optional
+        Rows per chunk (≥ 1); default CHUNK_SAMPLES.
+
+    Raises
+    ------
+    ValueError
+        If "modulate" comes without a calibrator, or `chunk_samples` < 1.
     """
 
     def __init__(
@@ -55,18 +71,27 @@ class AdaptiveAssist:
         policy: Policy,
         calibrator: IntentCalibrator | None = None,
         scaled: bool = True,
+        sink: Callable[[dict[str, np.ndarray]], None] | None = None,
+        keep: bool = True,
+        chunk_samples: int = CHUNK_SAMPLES,
     ):
         if policy.name == "modulate" and calibrator is None:
             raise ValueError("calibrator: the modulate policy needs a calibrated probability (IntentCalibrator)")
+        if int(chunk_samples) < 1:
+            raise ValueError(f"chunk_samples: must be >= 1, got {chunk_samples!r}")
         self.scorer, self.policy, self.calibrator, self.scaled = scorer, policy, calibrator, bool(scaled)
+        self.sink, self.keep, self.chunk_samples = sink, bool(keep), int(chunk_samples)
         self.reset()
 
     def reset(self) -> None:
         """Start a new stream: scorer and policy reset, channels emptied."""
         self.scorer.reset()
         self.policy.reset()
-        self._decision, self._p, self._s = 0, 0.0, 1.0
-        self._rows: dict[str, list] = {name: [] for name in CHANNELS}
+        self._decision, self._p, self._s, self._score = 0, 0.0, 1.0, math.nan
+        self._buf = np.empty((self.chunk_samples, len(CHANNELS)))  # one row per sample, CHANNELS order
+        self._n = 0
+        self._chunks: list[np.ndarray] = []
+        self.n_observed = 0
 
     def scale(self, t: float, element: int, penetration: float) -> float:
         """Scale of step k from the state after row k−1 (see device.adaptation `Assist.scale`)."""
@@ -79,14 +104,36 @@ class AdaptiveAssist:
         if self.scaled and self._s > 0.0:  # the policies keep s ≥ floor > 0; a zero scale leaves f̄ = 0
             fbar /= self._s
         seg, score, decision = self.scorer.update(fbar, sample[_PEN])
-        self._decision = decision
+        self._decision, self._score = decision, score
         self._p = self.calibrator(score) if self.calibrator is not None else 0.0
-        rows = self._rows
-        rows["segment"].append(seg)
-        rows["score"].append(score)
-        rows["decision"].append(decision)
-        rows["scale"].append(self._s)
-        rows["p"].append(self._p)
+        self._buf[self._n] = (seg, score, decision, self._s, self._p)
+        self._n += 1
+        self.n_observed += 1
+        if self._n == self.chunk_samples:
+            self._emit()
+
+    def _emit(self) -> None:
+        chunk = self._buf[: self._n].copy()
+        self._n = 0
+        if self.keep:
+            self._chunks.append(chunk)
+        if self.sink is not None:
+            self.sink(_as_channels(chunk))
+
+    def flush(self) -> None:
+        """Hand the partial chunk (if any) to the sink (kept too, with keep)."""
+        if self._n:
+            self._emit()
+
+    def held(self) -> int:
+        """Rows of channels held in memory (every row with keep; at most `chunk_samples` without).
+
+        Returns
+        -------
+        int
+            Kept rows plus the unflushed tail.
+        """
+        return sum(len(c) for c in self._chunks) + self._n
 
     def latest(self) -> tuple[float, float, float, float]:
         """(score, decision, scale, p) of the latest observed row (NaN, 0, 1, 0 before any row).
@@ -96,10 +143,9 @@ class AdaptiveAssist:
         tuple of float
             What the live console shows (backend/runner/servo_layout.py ADAPTIVE_FIELDS).
         """
-        r = self._rows
-        if not r["score"]:
+        if not self.n_observed:
             return math.nan, 0.0, 1.0, 0.0
-        return float(r["score"][-1]), float(self._decision), float(self._s), float(self._p)
+        return float(self._score), float(self._decision), float(self._s), float(self._p)
 
     def channels(self) -> dict[str, np.ndarray]:
         """The channels so far (see the module docstring).
@@ -107,16 +153,19 @@ class AdaptiveAssist:
         Returns
         -------
         dict of str to numpy.ndarray
-            segment (int64), score, decision (int64), scale, p — one value per observed row.
+            segment (int64), score, decision (int64), scale, p — one value per observed row (with
+            keep=False, per row not yet handed to the sink).
         """
-        r = self._rows
-        return {
-            "segment": np.asarray(r["segment"], dtype=np.int64),
-            "score": np.asarray(r["score"], dtype=float),
-            "decision": np.asarray(r["decision"], dtype=np.int64),
-            "scale": np.asarray(r["scale"], dtype=float),
-            "p": np.asarray(r["p"], dtype=float),
-        }
+        parts = [*self._chunks, self._buf[: self._n]]
+        return _as_channels(np.concatenate(parts) if len(parts) > 1 else parts[0].copy())
+
+
+def _as_channels(rows: np.ndarray) -> dict[str, np.ndarray]:
+    """Rows (n, len(CHANNELS)) as the channels dict (segment and decision as int64)."""
+    return {
+        name: rows[:, j].astype(np.int64) if name in INT_CHANNELS else rows[:, j].copy()
+        for j, name in enumerate(CHANNELS)
+    }
 
 
 def replay(
