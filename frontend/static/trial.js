@@ -1,7 +1,8 @@
 /* aclab trial page: the trial's record, its traces over time (|f|, penetration, tip and hand x/y; from
  * GET /api/trials/{id}/trace, decimated by the server), the tip's path over the task geometry rebuilt from
- * the trial's own snapshot, the input-quality record of a mouse trial (backend/runner/input_health.py) and the
- * raw samples as CSV/NPZ.  Hand-written SVG; textContent only. */
+ * the trial's own snapshot, the input-quality record of a mouse trial (backend/runner/input_health.py), the
+ * recogniser's channels of a live adaptive trial (GET /api/trials/{id}/adaptive: the score against Γ, the
+ * decisions, the assistance scale) and the raw samples as CSV/NPZ.  Hand-written SVG; textContent only. */
 "use strict";
 
 (() => {
@@ -16,13 +17,14 @@
     return e;
   }
 
-  /** A line chart of series [{y: [...], color, dashed}] over t (s) with a y label and its range. */
+  /** A line chart of series [{y: [...], color, dashed, cls}] over t (s) with a y label and its range; a null
+   *  value is a gap in its line. */
   function chart(svg, t, series, label) {
     svg.textContent = "";
     const W = svg.clientWidth || 700, H = svg.clientHeight || 150, L = 64, R = 8, T = 8, B = 22;
     svg.setAttribute("viewBox", `0 0 ${W} ${H}`);
     let lo = Infinity, hi = -Infinity;
-    for (const s of series) for (const v of s.y) { if (v < lo) lo = v; if (v > hi) hi = v; }
+    for (const s of series) for (const v of s.y) { if (v == null) continue; if (v < lo) lo = v; if (v > hi) hi = v; }
     if (!isFinite(lo)) { lo = 0; hi = 1; }
     if (hi - lo < 1e-9) { hi += 0.5; lo -= 0.5; }
     const t0 = t.length ? t[0] : 0, t1 = t.length ? t[t.length - 1] : 1;
@@ -33,9 +35,10 @@
     text(4, T + 11, label); text(L - 4, T + 24, hi.toPrecision(3), "end"); text(L - 4, H - B, lo.toPrecision(3), "end");
     text(L, H - 6, `${t0.toFixed(1)} s`); text(W - R, H - 6, `${t1.toFixed(1)} s`, "end");
     for (const s of series) {
-      const d = s.y.map((v, i) => `${i ? "L" : "M"}${X(t[i]).toFixed(1)},${Y(v).toFixed(1)}`).join("");
+      const d = s.y.map((v, i) => v == null ? ""
+        : `${i && s.y[i - 1] != null ? "L" : "M"}${X(t[i]).toFixed(1)},${Y(v).toFixed(1)}`).join("");
       node("path", { d, fill: "none", stroke: s.color, "stroke-width": 1.2, "stroke-dasharray": s.dashed ? "5 3" : "none",
-                     class: "series" }, svg);
+                     class: s.cls ? `series ${s.cls}` : "series" }, svg);
     }
   }
 
@@ -68,6 +71,44 @@
                           ["servo loop misses", fix(loop.misses, 0)], ["servo loop max lag [ms]", fix(loop.lag_max, 2, 1e3)],
                           ["reconnects", q.reconnects], ["flags", flags.length ? flags.join(", ") : "none"]])
       metaRow(tbody, k, v);
+  }
+
+  /** One value per trace point (rows i·step … (i+1)·step − 1 of a per-sample channel): reduced by `pick`
+   *  (Math.max, Math.min) over its rows, or the row i·step itself; null where the rows have no value. */
+  function perPoint(v, step, n, pick) {
+    const out = [];
+    for (let i = 0; i < n; i++) {
+      if (!pick) { out.push(v[i * step] ?? null); continue; }
+      const w = v.slice(i * step, (i + 1) * step).filter(x => x != null);
+      out.push(w.length ? pick(...w) : null);
+    }
+    return out;
+  }
+
+  /** The live recogniser's channels of an adaptive trial, on the trace's time points. */
+  async function adaptive(id, g) {
+    const r = await A.api("GET", `/api/trials/${id}/adaptive`);
+    if (!r.ok) { A.status(`Could not load the recogniser's channels (HTTP ${r.status}).`, true); return; }
+    const c = r.data.channels, set = r.data.settings || {}, n = g.t.length, step = g.step;
+    const gamma = typeof set.gamma === "number" ? set.gamma : null;
+    const segs = new Set(), decided = new Set();
+    c.segment.forEach((sid, k) => { if (sid >= 0) { segs.add(sid); if (c.decision[k] === 1) decided.add(sid); } });
+    const lowest = c.scale.reduce((a, b) => Math.min(a, b), 1);
+    $("adaptive-info").textContent = `model #${set.model_id} (${set.classifier || "?"}), Sp ${set.sp}, policy ${set.policy}, `
+      + `Γ ${gamma == null ? String(set.gamma) + " (every scored instant flags)" : gamma.toPrecision(4)}: `
+      + `contact segments ${segs.size}, decided intentional ${decided.size}, lowest scale ${lowest.toFixed(3)}.`;
+    const score = [{ y: perPoint(c.score, step, n), color: "#6a1b9a", cls: "score" }];
+    if (gamma != null) score.push({ y: g.t.map(() => gamma), color: "#c22", dashed: true, cls: "gamma" });
+    chart($("plot-score"), g.t, score, "score");
+    const assist = [{ y: perPoint(c.decision, step, n, Math.max), color: "#a60", cls: "decision" },
+                    { y: perPoint(c.scale, step, n, Math.min), color: "#080", cls: "scale" }];
+    const modulate = set.policy === "modulate";
+    if (modulate) assist.push({ y: perPoint(c.p, step, n, Math.max), color: "#22c", cls: "p" });
+    $("legend-p").hidden = !modulate;
+    chart($("plot-assist"), g.t, assist, "decision, s");
+    $("adaptive-trace-info").textContent = `${r.data.n} samples recorded; per point shown: the score at its first sample, `
+      + "the decision's maximum and the scale's lowest value over its samples.";
+    $("adaptive").hidden = false;
   }
 
   async function main() {
@@ -106,6 +147,7 @@
     node("polyline", { points: pts(g.x, g.y), fill: "none", stroke: "#6a1b9a", "stroke-width": 1.5,
                        "vector-effect": "non-scaling-stroke", class: "tip-path" }, svg);
     if (!g.geometry) A.status("The task of this trial could not be rebuilt from its snapshot: the path is drawn alone.", true);
+    if ((t.params || {}).adaptive) await adaptive(id, g);
   }
 
   document.addEventListener("DOMContentLoaded", main);
