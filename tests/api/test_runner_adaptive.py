@@ -1,6 +1,7 @@
 """Live recognition in a mouse trial against a real server (issue 17 §1): a force-baseline model with a stored
 validation half is attached to a path item, a short trial pushes out of the tube, and the channels the servo
-process stored equal the offline replay of the trial's recorded rows (scaled=True) to 1e-9; the attach
+process stored equal the offline replay of the trial's recorded rows (scaled=True) to 1e-9, under yield and
+under modulate (with the calibrator computed at attach time); the attach
 refusals (unknown model, another task kind, bad Sp / policy parameters) come before any session starts."""
 
 from __future__ import annotations
@@ -21,8 +22,9 @@ from backend.db.models import FittedModel
 from backend.db.samples import read_samples
 from device.adaptation import make_policy
 from models.baseline import ForceBaseline
+from models.intent_probability import IntentCalibrator
 from models.replay import CHANNELS, replay
-from tests.api.adaptive_fixtures import adaptive_models, drive_pointer
+from tests.api.adaptive_fixtures import adaptive_models, drive_pointer, run_live_trial
 from tests.api.test_runner_api import cookie_header, subject_client, ws_url
 from tests.api.test_runner_fixtures import make_session
 from tests.unit.synthetic_segments import synthetic_segments
@@ -139,3 +141,36 @@ def test_a_live_adaptive_trial_stores_channels_equal_to_its_replay(server, op, m
     fixed = op.get("/api/trials", params={"limit": 1000}).json()
     other = next(t["id"] for t in fixed if t["id"] != trial_id and t["source"] != "mouse")
     assert op.get(f"/api/trials/{other}/adaptive").status_code == 404
+
+
+def test_a_live_modulate_trial_stores_channels_equal_to_its_replay(server, op, models):
+    """policy modulate: the servo process scales by max(floor, 1 − p) with the calibrator computed when the
+    setting was attached; the stored channels (p included) equal the offline replay with that calibrator."""
+    body = {"model_id": models["path"], "sp": 0.9, "policy": "modulate", "policy_params": {"floor": 0.2}}
+    trial_id, setting, fig = run_live_trial(
+        server, op, body, lambda t: (-0.015, -0.030) if t < 0.5 else (-0.015, -0.024), 2.5
+    )
+    assert setting["calibrator"] is not None and fig["m"] is not None and abs(fig["m"] - 1) < 1e-2
+    live = op.get(f"/api/trials/{trial_id}/adaptive").json()
+    samples = read_samples(server.database_url, trial_id)
+    assert live["n"] == len(samples) > 1000 and live["settings"]["policy"] == "modulate"
+    model, _, _ = resolve_model(server.database_url, str(models["path"]))
+    cal = IntentCalibrator.from_dict(setting["calibrator"])
+    offline = replay(
+        samples,
+        model,
+        make_policy("modulate", floor=0.2),
+        setting["gamma"],
+        calibrator=cal,
+        scaled=True,
+        task_kind="path",
+    )
+    for name in CHANNELS:
+        got = np.array([np.nan if v is None else v for v in live["channels"][name]], dtype=float)
+        np.testing.assert_allclose(got, offline[name].astype(float), rtol=0, atol=1e-9, err_msg=name)
+    # modulate really scaled the constraint by 1 − p (floored), p being the calibrator's value of the score
+    scored = ~np.isnan(offline["score"])
+    assert scored.any() and offline["p"][scored].max() > 0.5 and offline["scale"].min() < 0.5
+    np.testing.assert_allclose(offline["p"][scored], [cal(s) for s in offline["score"][scored]], rtol=0, atol=0)
+    after = offline["scale"][1:][scored[:-1]]  # s of step k + 1 from the p after row k (held between instants)
+    np.testing.assert_allclose(after, np.maximum(0.2, 1 - offline["p"][:-1][scored[:-1]]), rtol=0, atol=1e-12)
