@@ -28,43 +28,19 @@ from device.foaw import _update3
 from device.geometry import _closest_kernel
 
 # FS: float state
-F_Q, F_V, F_FX, F_FY, F_CX, F_CY, F_PUSHED, F_QX, F_QY, F_HOLD = 0, 3, 6, 7, 8, 9, 10, 11, 12, 13
-N_FS = 14
+F_Q, F_V, F_FX, F_FY, F_CX, F_CY, F_PUSHED, F_QX, F_QY, F_HOLD, F_EVX, F_EVY = 0, 3, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15
+N_FS = 16
 # IS: int state
-I_K, I_FRESH, I_PHASE, I_ENFORCE, I_DONE, I_ELEMENT, I_START_END, I_TI, I_ACTIVE = range(9)
-N_IS = 9
-# CFG: settings
-(
-    C_DT,
-    C_KB,
-    C_X0,
-    C_X1,
-    C_Y0,
-    C_Y1,
-    C_Z0,
-    C_Z1,
-    C_ZP,
-    C_TM,
-    C_HK,
-    C_HD,
-    C_RES,
-    C_CAL,
-    C_R,
-    C_K,
-    C_D,
-    C_TOL2,
-    C_END2,
-    C_REACH2,
-    C_HOLD2,
-    C_HOLDT,
-    C_GAIN,
-    C_YIELD,
-    C_LEAK,
-    C_FMAX,
-    C_KEFF,
-    C_ESC,
-    C_KIND,
-) = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 12, 13, 14, 15, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
+I_K, I_FRESH, I_PHASE, I_ENFORCE, I_DONE, I_ELEMENT, I_START_END, I_TI, I_ACTIVE, I_EVENT = range(10)
+N_IS = 10
+# EV: the reactive hand's stop conditions (device/virtual/target_compiled.py; E_ON = 0: never stop)
+E_ON, E_SKIP, E_PH, E_EL, E_FORCE, E_AIM, E_AX, E_AY, E_TOL2, E_TIMER, E_HORIZON = range(11)
+N_EV = 11
+# CFG: settings (C_TM and C_CAL hold 3 slots each)
+C_DT, C_KB, C_X0, C_X1, C_Y0, C_Y1, C_Z0, C_Z1, C_ZP, C_TM = range(10)
+C_HK, C_HD, C_RES, C_CAL = range(12, 16)
+C_R, C_K, C_D, C_TOL2, C_END2, C_REACH2, C_HOLD2, C_HOLDT = range(18, 26)
+C_GAIN, C_YIELD, C_LEAK, C_FMAX, C_KEFF, C_ESC, C_KIND = range(26, 33)
 N_CFG = 33
 KIND_PATH, KIND_TARGET = 0, 1
 # phase codes (device/contract.py Phase)
@@ -131,11 +107,13 @@ def _target_flow(fs, is_, cfg, centre, targets, order, t, x, y):
 
 @njit(cache=True)
 def _hand(fs, cfg, k, x, y, px_, py_, push, tx, ty):
-    """device/virtual/motion.py CorrectingHand.hand over a precomputed plan (px, py, push per sample)."""
+    """device/virtual/motion.py CorrectingHand.hand over a precomputed plan (px, py, mode per sample;
+    mode 1 pushing, 0 neither (the correction leaks), 2 frozen (kept as it is))."""
     n = px_.shape[0]
     kk = k if k < n else n - 1
     px, py = px_[kk], py_[kk]
-    if push[kk]:
+    mode = push[kk]
+    if mode == 1:
         ex, ey = px - x, py - y
         if ex == ex and ey == ey:
             fx, fy = fs[F_FX], fs[F_FY]
@@ -152,12 +130,24 @@ def _hand(fs, cfg, k, x, y, px_, py_, push, tx, ty):
                 g = (1.0 - f_des / f) * cfg[C_YIELD]
                 fs[F_CX] += fx * g
                 fs[F_CY] += fy * g
-    else:
+    elif mode == 0:
         fs[F_PUSHED] = 0.0
         fs[F_CX] *= cfg[C_LEAK]
         fs[F_CY] *= cfg[C_LEAK]
     kt = k if k < tx.shape[0] else tx.shape[0] - 1
     return px + fs[F_CX] + tx[kt], py + fs[F_CY] + ty[kt]
+
+
+@njit(cache=True)
+def _event(ev, fs, is_, k, t, x, y):
+    """True when the reactive hand must look at this sample (device/virtual/target_compiled.py): the horizon
+    of its plan or its next timer is reached, the flow's phase/element changed, a watched force is felt, or
+    the tip is on the aimed point (a superset of the subject's own tests: a spurious stop is harmless)."""
+    if k >= ev[E_HORIZON] or t >= ev[E_TIMER] or is_[I_PHASE] != ev[E_PH] or is_[I_ELEMENT] != ev[E_EL]:
+        return True
+    if ev[E_FORCE] != 0.0 and (fs[F_FX] != 0.0 or fs[F_FY] != 0.0):
+        return True
+    return ev[E_AIM] != 0.0 and (x - ev[E_AX]) ** 2 + (y - ev[E_AY]) ** 2 <= ev[E_TOL2]
 
 
 @njit(cache=True)
@@ -185,6 +175,7 @@ def run_chunk(
     st,
     par,
     work,
+    ev,
     out,
 ):
     """Run up to n_steps servo samples (stops after the sample where the flow is done); rows into out[0:n].
@@ -209,7 +200,7 @@ def run_chunk(
     px_, py_ : numpy.ndarray
         Planned hand per sample (m).
     push : numpy.ndarray
-        bool per sample: the correction integrates the tip error.
+        int8 per sample: 1 the correction integrates the tip error, 0 it leaks, 2 it is kept.
     intent_ : numpy.ndarray
         int per sample (+1 / −1 / 0).
     tx, ty : numpy.ndarray
@@ -218,6 +209,9 @@ def run_chunk(
         FOAW state and parameters (device/foaw.py), updated in place.
     work : numpy.ndarray
         float64 (24, 12) scratch.
+    ev : numpy.ndarray
+        (N_EV,) stop conditions (E_ON = 0: none); on a stop the sample is not run, I_EVENT is set and the
+        tip is left in F_EVX, F_EVY; E_SKIP skips the test at the first sample (cleared).
     out : numpy.ndarray
         (≥ n_steps, N_CHANNELS) rows; the t_cpu column is left to the caller.
 
@@ -250,6 +244,13 @@ def run_chunk(
             c = cfg[C_CAL + i]
             qr[i] = c + np.rint((fs[F_Q + i] - c) / res) * res
         x, y, z = fk_jacobian(P, TIP, qr, R, o, J)
+        if ev[E_ON] != 0.0:
+            if ev[E_SKIP] != 0.0:
+                ev[E_SKIP] = 0.0
+            elif _event(ev, fs, is_, k, t, x, y):
+                fs[F_EVX], fs[F_EVY] = x, y
+                is_[I_EVENT] = 1
+                break
         # ---- FOAW velocity (start-up fill with the first sample)
         if math.isfinite(x + y + z):
             if is_[I_FRESH]:

@@ -44,7 +44,7 @@ class HandPlan:
     px, py : numpy.ndarray
         Planned hand per sample (m).
     push : numpy.ndarray
-        bool per sample.
+        Per sample: True/1 pushing, False/0 neither (the correction leaks), 2 frozen (kept); stored as int8.
     intent : numpy.ndarray
         int per sample (+1 / −1 / 0).
     tremor : numpy.ndarray
@@ -65,7 +65,7 @@ class HandPlan:
 
     px: np.ndarray
     py: np.ndarray
-    push: np.ndarray  # bool per sample
+    push: np.ndarray  # int8 per sample: 1 pushing, 0 leaking, 2 frozen
     intent: np.ndarray  # int per sample (+1 / −1 / 0)
     tremor: np.ndarray  # (n, 2) m
     correction_tau: float = 1.0
@@ -92,7 +92,7 @@ class HandPlan:
         """
         hx, hy = np.asarray(hx, dtype=float), np.asarray(hy, dtype=float)
         it = np.zeros(len(hx), dtype=np.int64) if intent is None else np.asarray(intent, dtype=np.int64)
-        return cls(hx, hy, np.zeros(len(hx), dtype=np.bool_), it, np.zeros((len(hx), 2)))
+        return cls(hx, hy, np.zeros(len(hx), dtype=np.int8), it, np.zeros((len(hx), 2)))
 
     @classmethod
     def from_path_subject(cls, subject) -> HandPlan:
@@ -121,7 +121,7 @@ class HandPlan:
         px, py : array_like
             Planned hand per sample (m).
         push : array_like
-            bool per sample.
+            Per sample: 1 pushing, 0 leaking, 2 frozen.
         intent : array_like
             int per sample.
 
@@ -132,7 +132,7 @@ class HandPlan:
         return cls(
             np.asarray(px, dtype=float),
             np.asarray(py, dtype=float),
-            np.asarray(push, dtype=np.bool_),
+            np.asarray(push, dtype=np.int8),
             np.asarray(intent, dtype=np.int64),
             np.column_stack([hand._tx, hand._ty]),
             correction_tau=T / hand._gain,
@@ -245,7 +245,7 @@ class FastLoop:
         self._h = (
             np.ascontiguousarray(h.px, dtype=float),
             np.ascontiguousarray(h.py, dtype=float),
-            np.ascontiguousarray(h.push, dtype=np.bool_),
+            np.ascontiguousarray(h.push, dtype=np.int8),
             np.ascontiguousarray(h.intent, dtype=np.int64),
             np.ascontiguousarray(h.tremor[:, 0]),
             np.ascontiguousarray(h.tremor[:, 1]),
@@ -253,6 +253,7 @@ class FastLoop:
         v = velocity or FOAW()
         self.buf, self.st, self.par = v._buf.copy(), v._st.copy(), v._par.copy()
         self.work = np.zeros((24, 12))
+        self.ev = np.zeros(K.N_EV)  # no stop conditions (device/virtual/target_compiled.py sets them)
         self.wall_time = 0.0
 
     @property
@@ -300,6 +301,7 @@ class FastLoop:
             self.st,
             self.par,
             self.work,
+            self.ev,
             out,
         )
         w1 = time.perf_counter()

@@ -136,19 +136,23 @@ def simulate_trial(
         hand = TargetSubject(task, subject, rng, flow, PHASES, start, planned_t, events)
         max_t = _capped(planned_t, max_trial_s)  # the subject plans as ever; the cap only cuts the trial short
     device.place_tip(start[0], start[1], z)
-    # the kernel mirrors CorrectingHand.hand and PathSubject._plan: a subclass overriding either runs in Python
+    # the kernel mirrors CorrectingHand.hand, PathSubject._plan and (between its reactions, which run in
+    # Python) TargetSubject._plan: a subclass overriding any of them runs in the Python loop
     compiled = (
         engine == "fast"
         and assist is None
-        and isinstance(task, PathTask)
         and type(hand).hand is CorrectingHand.hand
-        and type(hand)._plan is PathSubject._plan
+        and type(hand)._plan in (PathSubject._plan, TargetSubject._plan)
     )
     t0, c0 = time.perf_counter(), time.process_time()
     if compiled:
         from device.fast.runner import FastLoop, HandPlan
+        from device.virtual.target_compiled import ReactiveTargetLoop
 
-        samples = FastLoop(device, constraint, flow, HandPlan.from_path_subject(hand), ws).run(int(max_t * FS))
+        if isinstance(hand, PathSubject):
+            samples = FastLoop(device, constraint, flow, HandPlan.from_path_subject(hand), ws).run(int(max_t * FS))
+        else:
+            samples = ReactiveTargetLoop(device, constraint, flow, hand, ws).run(int(max_t * FS))
         flow.done = bool(len(samples)) and samples[-1, COL["phase"]] == _flows.DONE
     else:
         loop = ServoLoop(device, constraint, recorder, hand, ws, flow=flow, assist=assist)
