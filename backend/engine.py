@@ -13,11 +13,13 @@ from collections.abc import Iterator
 from concurrent.futures import Executor
 from contextlib import contextmanager
 
-from distributed import Client, LocalCluster
-
 
 @contextmanager
 def dask_executor(scheduler: str | None = None, workers: int = 2) -> Iterator[Executor]:
+    # distributed costs ≈ 0.3 s to import: loaded only when a Dask engine is asked for, not by every
+    # `aclab simulate` on the local pool (bench/bench_simulate_e2e.py counts start-up)
+    from distributed import Client, LocalCluster
+
     if scheduler is not None:
         with Client(scheduler, timeout="30s") as client:
             yield client.get_executor()

@@ -1,7 +1,7 @@
 """Bench: the default virtual cohort (12 subjects × 20 trials of the default protocol) through the real servo
 loop, and where the time goes.
 
-Prints: wall time with N workers (goal ≤ 60 s on 2 cores), simulated seconds, × real time overall and per
+Prints: wall time with N workers (goal ≤ 20 s on an idle 2-core machine), simulated seconds, × real time overall and per
 core (goal ≥ 60× per core), the per-trial split of the servo step vs the virtual subject's hand model
 (timed by wrapping HandInput.hand on one path and one target trial in this process), and the time to
 store the whole cohort through the store's bulk writer into a fresh SQLite file (one writer in the parent,
@@ -25,6 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from bench.header import header  # noqa: E402
 from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_PROTOCOL, DEFAULT_TARGET_TASKS  # noqa: E402
 from device.virtual import cohort as cohort_mod  # noqa: E402
 from device.virtual.cohort import simulate_cohort, simulate_trial  # noqa: E402
@@ -51,19 +52,20 @@ class TimedHand:
 
 
 def hand_share(spec, task_index: int, preset: str = "novice") -> tuple[float, float, int]:
-    """(loop seconds, hand seconds, steps) of one trial with the hand timed."""
+    """(loop seconds, hand seconds, steps) of one trial on the reference Python loop with the hand timed
+    (the compiled step has no per-sample hand call to time)."""
     subject = draw_subjects(1, 1, PRESETS[preset])[0]
     timed: list[TimedHand] = []
     original = cohort_mod.ServoLoop
 
-    def loop_with_timed_hand(device, constraint, recorder, hand, ws, flow=None):
+    def loop_with_timed_hand(device, constraint, recorder, hand, ws, flow=None, assist=None):
         th = TimedHand(hand)
         timed.append(th)
-        return original(device, constraint, recorder, th, ws, flow=flow)
+        return original(device, constraint, recorder, th, ws, flow=flow, assist=assist)
 
     cohort_mod.ServoLoop = loop_with_timed_hand
     try:
-        samples, meta = simulate_trial(subject, spec, 1, task_index)
+        samples, meta = simulate_trial(subject, spec, 1, task_index, engine="reference")
     finally:
         cohort_mod.ServoLoop = original
     return meta["wall_time"], timed[0].seconds, len(samples)
@@ -77,6 +79,7 @@ def main() -> None:
     ap.add_argument("--preset", default="novice", choices=list(PRESETS))
     ap.add_argument("--profile-only", action="store_true")
     args = ap.parse_args()
+    print(header())
     print(f"preset {args.preset}; load: {os.getloadavg()[0]:.2f} (1-min average) on {os.cpu_count()} cores")
     if not args.profile_only:
         run_cohort_bench(args)
@@ -84,7 +87,7 @@ def main() -> None:
         for preset in PRESETS:
             loop_s, hand_s, n = hand_share(spec, j, preset)
             print(
-                f"profile {kind:6} trial, {preset:6}: {loop_s / n * 1e6:6.1f} µs/step total, hand model "
+                f"profile {kind:6} trial, {preset:6} (reference Python loop): {loop_s / n * 1e6:6.1f} µs/step total, hand model "
                 f"{hand_s / n * 1e6:5.2f} µs/step ({hand_s / loop_s:5.1%}), servo step (device, FOAW, closest "
                 f"point, force, recorder) {(loop_s - hand_s) / n * 1e6:6.1f} µs/step"
             )
@@ -134,7 +137,7 @@ def run_cohort_bench(args) -> None:
         f"{sim:.0f} s simulated ({sum(not m['completed'] for m in metas)} incomplete)"
     )
     print(
-        f"wall time with {args.workers} workers, storing as it goes: {wall:.1f} s   (goal ≤ 60 s on 2 cores)"
+        f"wall time with {args.workers} workers, storing as it goes: {wall:.1f} s   (goal ≤ 20 s on an idle 2-core machine)"
         f"   os.cpu_count() = {os.cpu_count()}"
     )
     print(

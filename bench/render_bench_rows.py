@@ -8,6 +8,7 @@ committed under bench/results/ or docs/bench/:
 
     bench/results/servo_step.txt     python bench/bench_servo_step.py > …      (compiled fast step)
     bench/results/simulate_e2e.txt   python bench/bench_simulate_e2e.py > …    (end-to-end cohort)
+    bench/results/cohort.txt         python bench/bench_cohort.py > …          (the default cohort, 2 workers)
     docs/bench/backends.txt          python bench/bench_backends.py > …
     docs/bench/import.txt            python bench/bench_import.py --subjects 12 --tasks 2 > …
     docs/bench/dask.txt              python bench/bench_dask.py --subjects 48 --tasks 20 > …
@@ -34,6 +35,7 @@ END = "<!-- END bench-outputs -->"
 SOURCES = {
     "servo_step": "bench/results/servo_step.txt",
     "e2e": "bench/results/simulate_e2e.txt",
+    "cohort": "bench/results/cohort.txt",
     "backends": "docs/bench/backends.txt",
     "import": "docs/bench/import.txt",
     "dask": "docs/bench/dask.txt",
@@ -42,7 +44,7 @@ SOURCES = {
     "bootstrap": "bench/results/bootstrap.txt",
     "adaptive": "bench/results/adaptive.txt",
 }
-GOAL_FAST_X, GOAL_E2E_X, GOAL_LAG_MS = 500.0, 200.0, 10.0
+GOAL_FAST_X, GOAL_E2E_X, GOAL_LAG_MS, GOAL_COHORT_S = 500.0, 200.0, 10.0, 20.0
 
 
 class ShapeError(ValueError):
@@ -98,6 +100,25 @@ def _e2e(text: str, src: str) -> list[str]:
         f"CPU second** ({wall:g} s wall)",
         "≥ 200× per CPU second",
         _yes(x >= GOAL_E2E_X),
+    ]
+
+
+def _cohort(text: str, src: str) -> list[str]:
+    load = _num(r"load: ([\d.]+) \(1-min", text, src)
+    trials = _num(r"= (\d+) trials", text, src)
+    sim = _num(r"steps, (\d+) s simulated", text, src)
+    workers = _num(r"wall time with (\d+) workers", text, src)
+    wall = _num(r"storing as it goes: ([\d.]+) s", text, src)
+    cpu = _num(r"CPU time in the workers: ([\d.]+) s", text, src)
+    x = _num(r"→ ([\d.]+)× real time per CPU-second", text, src)
+    store = _num(r"store writes \(parent, one transaction per subject\): ([\d.]+) s", text, src)
+    return [
+        f"the default cohort ({trials:g} trials, {sim:g} s simulated) on {workers:g} workers, stored as it goes",
+        f"`python bench/bench_cohort.py` (output: `{src}`)",
+        f"load {load:g}: **{wall:g} s wall**; the workers' CPU {cpu:g} s = {x:g}× real time per CPU second; "
+        f"store writes in the parent {store:g} s",
+        f"≤ {GOAL_COHORT_S:g} s on an idle 2-core machine",
+        _yes(wall <= GOAL_COHORT_S),
     ]
 
 
@@ -301,6 +322,7 @@ def _adaptive(text: str, src: str) -> list[list[str]]:
 PARSERS = {
     "servo_step": _servo_step,
     "e2e": _e2e,
+    "cohort": _cohort,
     "backends": _backends,
     "import": _import,
     "dask": _dask,

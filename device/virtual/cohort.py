@@ -68,9 +68,10 @@ def simulate_trial(
 ) -> tuple[np.ndarray, dict]:
     """Simulate one trial of one virtual subject.
 
-    engine "fast": path trials run in the compiled kernel (device/fast, same samples as the reference to
-    1e-9); target trials keep the Python loop (the target subject's event-driven planning is not compiled).
-    engine "reference": everything through device/loop.py ServoLoop.
+    engine "fast": trials run in the compiled kernel (device/fast; target trials with the subject's reactions
+    in Python at the kernel's stops, device/virtual/target_compiled.py), the same samples as the reference to
+    1e-9; with an `assist` they keep the Python loop.  engine "reference": everything through
+    device/loop.py ServoLoop.
 
     Parameters
     ----------
