@@ -20,7 +20,9 @@ Both bounds are running max/min over j, so one pass j = 1..n_max decides every w
 Eq. 2.13 are accumulated in the same pass (taken relative to y_k, which leaves the slope unchanged since
 the weights n − 2i sum to zero, and avoids cancellation).  Once the bounds cross no longer window can
 pass, so the pass stops early.  The history is a doubled ring buffer (each sample written at p and p+L)
-so the window is one contiguous run; the kernel is numba, compiled/warmed at construction.
+so the window is one contiguous run; the kernel is numba, compiled/warmed at construction.  A shortcut
+comes first: a history within d/4 of y_k (a still axis, the plane's z) passes every window, and its sums
+need no bounds (`_foaw_axis`; the same result to the bit).
 """
 
 from __future__ import annotations
@@ -35,7 +37,31 @@ from device.contract import T as SAMPLE_T
 
 @njit(cache=True)
 def _foaw_axis(buf, base, n_min, n_max, d, T, first_failure):
-    """One axis: y_{k−j} = buf[base − j].  Returns (velocity, window)."""
+    """One axis: y_{k−j} = buf[base − j].  Returns (velocity, window).
+
+    Fast path first: when every |y_{k−j} − y_k| ≤ d/4 (j ≤ n_max) every window passes (the end-fit line's
+    bounds are (diff_j ∓ d)/j with |diff| ≤ d/4, so lo < −d/(4n) ≤ s_n ≤ d/(4n) < hi with a factor-3
+    margin) and the full pass below would pick n_max; its sums are accumulated in the same order, so the
+    result is the same to the bit.  Otherwise (leaving as soon as one sample is further) the full pass."""
+    yk = buf[base]
+    q = 0.25 * d
+    s0 = 0.0
+    s1 = 0.0
+    for n in range(1, n_max + 1):
+        e = buf[base - n] - yk
+        if abs(e) > q:
+            break
+        s0 += e
+        s1 += n * e
+    else:
+        n = n_max
+        return (n * s0 - 2.0 * s1) / (T * n * (n + 1) * (n + 2) / 6.0), n
+    return _foaw_full(buf, base, n_min, n_max, d, T, first_failure)
+
+
+@njit(cache=True)
+def _foaw_full(buf, base, n_min, n_max, d, T, first_failure):
+    """The full pass of `_foaw_axis` (the running bounds of the module docstring)."""
     yk = buf[base]
     lo = -math.inf
     hi = math.inf
