@@ -134,7 +134,7 @@ class HandPlan:
             np.asarray(py, dtype=float),
             np.asarray(push, dtype=np.int8),
             np.asarray(intent, dtype=np.int64),
-            np.column_stack([hand._tx, hand._ty]),
+            hand.tremor_xy,
             correction_tau=T / hand._gain,
             push_force=hand._fmax,
             effort_stiffness=hand._keff,

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import math
+from functools import cached_property
 
 import numpy as np
 from scipy import signal
@@ -187,9 +188,8 @@ class CorrectingHand:
         leak_tau: float = 0.25,
         escalation: float = math.inf,
     ):
-        self._tx = tremor_xy[:, 0].tolist()
-        self._ty = tremor_xy[:, 1].tolist()
-        self._n = len(self._tx)
+        self.tremor_xy = np.asarray(tremor_xy, dtype=float)
+        self._n = len(self.tremor_xy)
         self._gain = T / correction_tau
         self._yield = T / (self.TAU_YIELD * self.K_YIELD)
         self._leak = 1.0 - T / leak_tau
@@ -202,6 +202,17 @@ class CorrectingHand:
         self.pushing = False
         self.frozen = False  # not pushing and frozen: the hand keeps its correction (holding a push)
         self.intent = -1
+
+    @cached_property
+    def _tx(self) -> list:
+        """Tremor x per sample as a list (the per-sample Python path indexes lists fastest; made on first use,
+        so a trial on the compiled step, which takes `tremor_xy` as it is, never pays for it)."""
+        return self.tremor_xy[:, 0].tolist()
+
+    @cached_property
+    def _ty(self) -> list:
+        """Tremor y per sample as a list (see `_tx`)."""
+        return self.tremor_xy[:, 1].tolist()
 
     def _plan(self, k: int, t: float, state) -> tuple[float, float]:  # pragma: no cover - abstract
         raise NotImplementedError

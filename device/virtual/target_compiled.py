@@ -106,7 +106,7 @@ class ReactiveTargetLoop:
     """
 
     def __init__(self, device, constraint, flow, subject: TargetSubject, workspace):
-        n = len(subject._jx)
+        n = len(subject.jitter)
         plan = HandPlan.from_correcting_hand(
             subject, np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int8), np.full(n, subject.intent)
         )
@@ -115,7 +115,7 @@ class ReactiveTargetLoop:
         self.view = _FlowView(int(flow.phase), int(flow.element))
         subject.flow = self.view
         self._px, self._py, self._mode, self._intent = self.loop._h[:4]
-        self._jx, self._jy = np.asarray(subject._jx, dtype=float), np.asarray(subject._jy, dtype=float)
+        self._jx, self._jy = np.ascontiguousarray(subject.jitter[:, 0]), np.ascontiguousarray(subject.jitter[:, 1])
         self._state = LoopState()
         self.reactions = 0
         ev = self.loop.ev

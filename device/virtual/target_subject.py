@@ -125,8 +125,8 @@ class TargetSubject(TargetMechanisms, CorrectingHand):
             chance(params.abort_prob),
             ev.uniform(0.3, 0.8, m).tolist(),
         )
-        jitter = ou_noise(rng, n, params.hold_jitter, 0.3)
-        self._jx, self._jy = jitter[:, 0].tolist(), jitter[:, 1].tolist()
+        self.jitter = ou_noise(rng, n, params.hold_jitter, 0.3)  # (n, 2) m; lists for the per-sample path
+        self._jx, self._jy = self.jitter[:, 0].tolist(), self.jitter[:, 1].tolist()
         super().__init__(
             tremor(rng, n, params.tremor_amp, params.tremor_freq),
             params.correction_tau,
