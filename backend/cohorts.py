@@ -19,7 +19,7 @@ from sqlalchemy import select
 
 from backend.db.engine import Database
 from backend.db.models import Cohort, Protocol, Subject, Task, Trial
-from backend.db.sample_writer import write_trials
+from backend.db.sample_writer import EncodedSamples, encode_samples, write_trials
 from backend.db.samples import read_trial
 from device.contract import DEFAULT_PROTOCOL_NAME, T
 from device.tasks import spec_from_dict
@@ -55,6 +55,13 @@ def _realtime_fit(samples: np.ndarray) -> tuple[float | None, float | None]:
     step = max(1, len(samples) // 2000)
     m, q = np.polyfit(samples[::step, 0], samples[::step, 1], 1)
     return float(m), float(q)
+
+
+def store_ready(samples: np.ndarray, meta: dict) -> tuple[EncodedSamples, float | None, float | None]:
+    """simulate_cohort's `finish`, run in the worker: the store's encoded chunks and the real-time fit, so
+    only the compressed chunks cross to the parent (which inserts them)."""
+    m, q = _realtime_fit(samples)
+    return encode_samples(samples), m, q
 
 
 def run_cohort(
@@ -108,11 +115,16 @@ def run_cohort(
     trial_ids: list[int] = []
     done = 0
     try:
-        for subj, _task, samples, meta in simulate_cohort(
-            n_subjects, seed, [sp for _, sp in tasks], ex, population=preset, max_trial_s=max_trial_s
+        for subj, _task, (encoded, m, q), meta in simulate_cohort(
+            n_subjects,
+            seed,
+            [sp for _, sp in tasks],
+            ex,
+            population=preset,
+            max_trial_s=max_trial_s,
+            finish=store_ready,
         ):
             j = meta["task_index"]
-            m, q = _realtime_fit(samples)
             params = {
                 "model": meta["params"],
                 "seed": seed,
@@ -130,7 +142,7 @@ def run_cohort(
                 params["end_reason"] = meta["end_reason"]
             pending.append(
                 dict(
-                    samples=samples,
+                    samples=encoded,
                     task_id=tasks[j][0],
                     source="virtual",
                     status="completed" if meta["completed"] else "aborted",

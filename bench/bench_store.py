@@ -24,11 +24,12 @@ from backend.db.models import Task  # noqa: E402
 from backend.db.sample_codec import DEFAULT_ENCODING, decode_chunk, encode_chunk  # noqa: E402
 from backend.db.sample_writer import TrialWriter, write_trials  # noqa: E402
 from backend.db.samples import CHUNK_SAMPLES, read_samples  # noqa: E402
+from bench.header import header  # noqa: E402
 from bench.store_synthetic import synthetic_trial  # noqa: E402
 
 RATE = 1000.0  # samples/s of one trial
 N_MIN = 60_000  # one trial-minute
-ENCODINGS = ["f64", "f64-zlib1", "f64-shuffle-zlib1", "f64-shuffle-zstd3", "f32-shuffle-zstd3"]
+ENCODINGS = ["f64", "f64-zlib1", "f64-shuffle-zlib1", "f64-shuffle-zstd1", "f64-shuffle-zstd3", "f32-shuffle-zstd3"]
 
 
 def _median_ms(fn, reps: int) -> float:
@@ -76,6 +77,7 @@ def simulated_trial() -> np.ndarray | None:
 
 
 def main() -> None:
+    print(header())
     a = synthetic_trial(N_MIN, seed=1)
     encodings_table(a, "one synthetic 60 s trial (bench/store_synthetic.py)")
     sim = simulated_trial()

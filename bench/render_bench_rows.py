@@ -90,8 +90,11 @@ def _e2e(text: str, src: str) -> list[str]:
         raise ShapeError(f"{src}: no 'aclab simulate …:' line")
     n = _num(r": (\d+) trials", text, src)
     sim = _num(r"trials, ([\d.]+) s simulated", text, src)
-    wall = _num(r"wall\s+([\d.]+) s", text, src)
-    cpu = _num(r"start-up included\)\s+([\d.]+) s", text, src)
+    runs = re.findall(r"run \d+: .*?([\d.]+)× per CPU second", text)
+    median = re.search(r"median of (\d+): wall\s+([\d.]+) s .*?included\)\s+([\d.]+) s", text)
+    if median is None:
+        raise ShapeError(f"{src}: no 'median of N' line (re-run the bench)")
+    wall, cpu = float(median.group(2)), float(median.group(3))
     x = _num(r"per CPU second:\s+([\d.]+)×", text, src)
     before = _num(r"before ([\d.]+)", text, src)
     after = _num(r"after ([\d.]+)", text, src)
@@ -99,7 +102,7 @@ def _e2e(text: str, src: str) -> list[str]:
         f"end to end: `{cmd.group(1)}` (start-up, subjects, servo steps, store writes), CPU of the whole process tree",
         f"`python bench/bench_simulate_e2e.py` (output: `{src}`)",
         f"load {before:g}–{after:g}: {n:g} trials, {sim:g} s simulated in {cpu:g} s CPU = **{x:g}× real time per "
-        f"CPU second** ({wall:g} s wall)",
+        f"CPU second** ({wall:g} s wall), the median of {median.group(1)} runs ({', '.join(r + '×' for r in runs)})",
         "≥ 200× per CPU second",
         _yes(x >= GOAL_E2E_X),
     ]

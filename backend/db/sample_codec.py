@@ -1,10 +1,13 @@
 """Chunk encoding of the sample store (docs/method.md §5): (n, C) float64 rows ↔ one compressed blob.
 
-Encoding (column `encoding`, so other encodings stay readable), chosen with bench/bench_store.py:
-  "f64-shuffle-zstd3" (default): the chunk transposed to channel-major float64, its bytes shuffled (byte k
-  of every value together, HDF5/Blosc's shuffle filter) and compressed by zstandard level 3.  Lossless
-  (bitwise round-trip); ≈ 4.9 MB per trial-minute on a simulated-Omni trial (6.4 on the synthetic bench
-  trial) against 15.8 MB raw; zstd decodes ~5x faster than zlib at the same size.  "f32-shuffle-zstd3"
+Encoding (column `encoding`, so other encodings stay readable), chosen with bench/bench_store.py (output:
+bench/results/store.txt):
+  "f64-shuffle-zstd1" (default): the chunk transposed to channel-major float64, its bytes shuffled (byte k
+  of every value together, HDF5/Blosc's shuffle filter) and compressed by zstandard level 1.  Lossless
+  (bitwise round-trip); ≈ 5.5 MB per trial-minute on a simulated-Omni trial against 15.8 MB raw; zstd
+  decodes ~4x faster than zlib at the same size.  Level 3 (the default until virtual cohorts became
+  write-bound) is 4 % smaller and 30 % slower to encode: a cohort's parent process spends most of its CPU
+  encoding, so level 1 (stored cohorts at level 3 stay readable: the encoding is per chunk).  "f32-shuffle-zstd3"
   (times kept float64) halves the size again at float32 precision (rel. 6e-8) — available to callers
   (`encoding=`) but not the default: the analysis should see exactly what the servo loop computed.
   Also readable: "f64", "f64-shuffle", "f64-zlib1", "f64-shuffle-zlib1", "f32…" variants.
@@ -21,7 +24,7 @@ import numba
 import numpy as np
 import zstandard
 
-DEFAULT_ENCODING = "f64-shuffle-zstd3"
+DEFAULT_ENCODING = "f64-shuffle-zstd1"
 N_TIME = 2  # t_sim, t_cpu: always float64
 _LOCAL = threading.local()  # zstd (de)compressor objects are not thread-safe: one set per thread
 

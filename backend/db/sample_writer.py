@@ -11,6 +11,7 @@ caller's transaction (the importer).  Chunks are encoded by backend/db/sample_co
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 import numpy as np
 from sqlalchemy import Engine, insert, select, update
@@ -177,17 +178,30 @@ class TrialWriter:
             self.finish("aborted" if exc_type is not None else "completed")
 
 
-def _chunk_rows(trial_id: int, a: np.ndarray, chunk_samples: int, encoding: str) -> list[dict]:
+@dataclass(frozen=True)
+class EncodedSamples:
+    """A whole trial's samples cut into chunks and encoded (`encode_samples`): what a worker process hands
+    the writer instead of the raw array (a virtual cohort's workers encode, the parent only inserts)."""
+
+    n: int
+    chunks: tuple[tuple[int, float, bytes], ...]  # (samples, t of the first, blob) per chunk
+    encoding: str
+    chunk_samples: int
+
+
+def encode_samples(samples, chunk_samples: int = CHUNK_SAMPLES, encoding: str = DEFAULT_ENCODING) -> EncodedSamples:
+    """Cut (n, C) samples into chunks of `chunk_samples` and encode each (backend/db/sample_codec.py)."""
+    a = _check_rows(samples, len(CHANNELS))
+    parts = (a[i : i + chunk_samples] for i in range(0, len(a), chunk_samples))
+    return EncodedSamples(
+        len(a), tuple((len(p), float(p[0, 0]), encode_chunk(p, encoding)) for p in parts), encoding, chunk_samples
+    )
+
+
+def _chunk_rows(trial_id: int, enc: EncodedSamples) -> list[dict]:
     return [
-        dict(
-            trial_id=trial_id,
-            chunk=k,
-            n=len(part),
-            t_first=float(part[0, 0]),
-            encoding=encoding,
-            data=encode_chunk(part, encoding),
-        )
-        for k, part in enumerate(a[i : i + chunk_samples] for i in range(0, len(a), chunk_samples))
+        dict(trial_id=trial_id, chunk=k, n=n, t_first=t0, encoding=enc.encoding, data=blob)
+        for k, (n, t0, blob) in enumerate(enc.chunks)
     ]
 
 
@@ -254,8 +268,17 @@ def insert_trial(
     **t,
 ) -> int:
     """Insert one whole trial (row + chunks) on an open connection, inside the caller's transaction (so an
-    importer can create its subject in the same one); keywords as write_trial; returns the trial id."""
-    a = _check_rows(samples, len(CHANNELS))
+    importer can create its subject in the same one); keywords as write_trial; returns the trial id.
+    `samples` is an (n, C) array or an EncodedSamples made with the same chunk size and encoding."""
+    if isinstance(samples, EncodedSamples):
+        if (samples.encoding, samples.chunk_samples) != (encoding, chunk_samples):
+            raise ValueError(
+                f"samples: encoded as {samples.encoding!r} in chunks of {samples.chunk_samples}, "
+                f"the writer stores {encoding!r} in chunks of {chunk_samples}"
+            )
+        enc = samples
+    else:
+        enc = encode_samples(samples, chunk_samples, encoding)
     m, q, dt_real = t.pop("m", None), t.pop("q", None), t.pop("dt_real", None)
     tid = t.get("task_id")
     if t.get("task_snapshot") is None and tid is not None:
@@ -269,9 +292,9 @@ def insert_trial(
         source=t.get("source", "virtual"),
         status=t.get("status", "completed"),
     )
-    vals.update(n_samples=len(a), ended_at=utcnow(), m=m, q=q, dt_real=dt_real)
+    vals.update(n_samples=enc.n, ended_at=utcnow(), m=m, q=q, dt_real=dt_real)
     trial_id = conn.execute(insert(Trial).values(**vals).returning(Trial.id)).scalar_one()
-    rows = _chunk_rows(trial_id, a, chunk_samples, encoding)
+    rows = _chunk_rows(trial_id, enc)
     if rows:
         conn.execute(insert(SampleChunk), rows)
     return trial_id

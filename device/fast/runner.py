@@ -107,8 +107,8 @@ class HandPlan:
         -------
         HandPlan
         """
-        push = np.asarray(subject._push, dtype=np.bool_)
-        return cls.from_correcting_hand(subject, subject._px, subject._py, push, np.where(push, 1, -1))
+        push = np.asarray(subject.in_detour, dtype=np.bool_)
+        return cls.from_correcting_hand(subject, subject.plan[:, 0], subject.plan[:, 1], push, np.where(push, 1, -1))
 
     @classmethod
     def from_correcting_hand(cls, hand, px, py, push, intent) -> HandPlan:

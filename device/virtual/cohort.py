@@ -13,8 +13,9 @@ from __future__ import annotations
 import os
 import time
 from collections import deque
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
+from typing import Any
 
 import numpy as np
 
@@ -192,8 +193,10 @@ def _capped(max_t: float, max_trial_s: float | None) -> float:
     return min(max_t, float(max_trial_s))
 
 
-def _unit(args: tuple) -> tuple[np.ndarray, dict]:
-    return simulate_trial(*args)
+def _unit(args: tuple) -> tuple[Any, dict]:
+    *trial, finish = args
+    samples, meta = simulate_trial(*trial)
+    return (samples if finish is None else finish(samples, meta)), meta
 
 
 def simulate_cohort(
@@ -205,7 +208,8 @@ def simulate_cohort(
     workspace: Workspace | None = None,
     max_pending: int = 16,
     max_trial_s: float | None = None,
-) -> Iterator[tuple[SubjectParams, object, np.ndarray, dict]]:
+    finish: Callable[[np.ndarray, dict], Any] | None = None,
+) -> Iterator[tuple[SubjectParams, object, Any, dict]]:
     """Yield (subject_params, task, samples (N, C), meta) for every subject × spec, in that order.
 
     Parameters
@@ -227,11 +231,15 @@ def simulate_cohort(
         Most trials in flight at once, so memory stays bounded whatever the cohort size; default 16.
     max_trial_s : float or None, optional
         No trial runs longer (simulated time, s).
+    finish : callable, optional
+        `finish(samples, meta)`, run where the trial ran (a worker process), its result yielded in place of
+        the samples: e.g. the store's encoded chunks, so raw samples (264 B per sample) never cross the
+        process boundary.  Module-level (picklable).  Default None: the samples.
 
     Yields
     ------
     tuple
-        (SubjectParams, built task, samples (N, C) array, meta dict).
+        (SubjectParams, built task, samples (N, C) array or finish's result, meta dict).
     """
     specs = list(specs) if specs is not None else _default_protocol()
     ws = workspace or DEFAULT_WORKSPACE
@@ -242,7 +250,7 @@ def simulate_cohort(
     tasks = [build_task(s, ws) for s in specs]
     shipped = [(spec_kind(s), spec_to_dict(s)) for s in specs]
     units = [
-        (subj.to_dict(), shipped[j], int(seed), j, ws.to_dict(), "fast", max_trial_s)
+        (subj.to_dict(), shipped[j], int(seed), j, ws.to_dict(), "fast", max_trial_s, finish)
         for subj in subjects
         for j in range(len(specs))
     ]

@@ -22,6 +22,8 @@ Human mechanisms (off in the `easy` preset):
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
 from scipy.ndimage import uniform_filter1d
@@ -118,9 +120,6 @@ class PathSubject(CorrectingHand):
         self.plan = plan
         self.in_detour = in_detour
         self.duration = n * T
-        self._px = plan[:, 0].tolist()
-        self._py = plan[:, 1].tolist()
-        self._push = in_detour.tolist()
         self._len = n
         self.start_point = (float(pts[0, 0]), float(pts[0, 1]))
         self.end_point = (float(pts[-1, 0]), float(pts[-1, 1]))
@@ -130,6 +129,20 @@ class PathSubject(CorrectingHand):
             push_force=push_force,
             effort_stiffness=params.effort_stiffness,
         )
+
+    @cached_property
+    def _px(self) -> list:
+        """The plan as lists for the per-sample Python path (made on first use; the compiled step takes
+        `plan` and `in_detour` as they are)."""
+        return self.plan[:, 0].tolist()
+
+    @cached_property
+    def _py(self) -> list:
+        return self.plan[:, 1].tolist()
+
+    @cached_property
+    def _push(self) -> list:
+        return self.in_detour.tolist()
 
     def _plan(self, k: int, t: float, state) -> tuple[float, float]:
         if k >= self._len:

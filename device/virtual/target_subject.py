@@ -125,8 +125,7 @@ class TargetSubject(TargetMechanisms, CorrectingHand):
             chance(params.abort_prob),
             ev.uniform(0.3, 0.8, m).tolist(),
         )
-        self.jitter = ou_noise(rng, n, params.hold_jitter, 0.3)  # (n, 2) m; lists for the per-sample path
-        self._jx, self._jy = self.jitter[:, 0].tolist(), self.jitter[:, 1].tolist()
+        self.jitter = ou_noise(rng, n, params.hold_jitter, 0.3)  # (n, 2) m
         super().__init__(
             tremor(rng, n, params.tremor_amp, params.tremor_freq),
             params.correction_tau,
@@ -183,8 +182,8 @@ class TargetSubject(TargetMechanisms, CorrectingHand):
             # (settling there, see _plan); once settled, if they slip out for long, they push back in a little.
             if not self._holding:
                 self._holding = True
-                kj = min(int(t * FS + 0.5), len(self._jx) - 1)
-                self._j0 = (self._jx[kj], self._jy[kj])  # the jitter starts from zero
+                kj = min(int(t * FS + 0.5), len(self.jitter) - 1)
+                self._j0 = (float(self.jitter[kj, 0]), float(self.jitter[kj, 1]))  # the jitter starts from zero
                 if 0 <= target < len(self.helpful) and self.helpful[target] and self._drift[self._i]:
                     self._drift_at = t + self._drift_start[self._i]
                 self._abort_t = self._pause_start = INF  # on the target: no more giving up or pausing
@@ -316,8 +315,8 @@ class TargetSubject(TargetMechanisms, CorrectingHand):
                 self._abort_t = t + self._abort_at[i] * self._push_time
         px, py = self._current(t)
         if self._holding:
-            if k >= len(self._jx):
-                k = len(self._jx) - 1
-            px += self._jx[k] - self._j0[0]
-            py += self._jy[k] - self._j0[1]
+            if k >= len(self.jitter):
+                k = len(self.jitter) - 1
+            px += float(self.jitter[k, 0]) - self._j0[0]
+            py += float(self.jitter[k, 1]) - self._j0[1]
         return px, py
