@@ -16,7 +16,7 @@ from backend.db import Database
 from backend.db.migrate import current_revision, downgrade, head_revision, upgrade_to_head
 from backend.db.models import Base, SampleChunk, Task, Trial
 from backend.db.sample_codec import decode_chunk, encode_chunk
-from backend.db.sample_writer import TrialWriter, write_trial, write_trials
+from backend.db.sample_writer import TrialWriter, encode_samples, write_trial, write_trials
 from backend.db.samples import CHANNELS, csv_header, iter_csv, read_trial, trial_npz
 from bench.store_synthetic import synthetic_trial
 from tests.support import ROOT
@@ -186,6 +186,29 @@ def test_bulk_write_of_a_cohort_in_one_transaction(db):
         write_trials(db, [dict(samples=arrays[2], task_id=tid), dict(samples=arrays[2], task_id=999999)])
     with db.session() as s:
         assert len(s.scalars(select(Trial)).all()) == 4
+
+
+def test_pre_encoded_trials_store_the_same_samples_and_a_mismatch_is_refused(db):
+    """A worker's encode_samples result stores exactly what the raw array would (same chunks, bit for bit);
+    chunks encoded with another chunk size or encoding are refused naming `samples`, and nothing is stored."""
+    tid = _task_id(db)
+    a = synthetic_trial(1234, seed=5)
+    raw, pre = write_trials(db, [dict(samples=a, task_id=tid), dict(samples=encode_samples(a), task_id=tid)])
+    assert np.array_equal(read_trial(db, pre)[0], a) and read_trial(db, pre)[1]["n_samples"] == 1234
+    with db.session() as s:
+        blobs = [
+            [
+                c.data
+                for c in s.scalars(select(SampleChunk).where(SampleChunk.trial_id == i).order_by(SampleChunk.chunk))
+            ]
+            for i in (raw, pre)
+        ]
+    assert blobs[0] == blobs[1] and len(blobs[0]) == 5
+    for bad in (encode_samples(a, chunk_samples=100), encode_samples(a, encoding="f64-shuffle-zstd3")):
+        with pytest.raises(ValueError, match="samples: encoded as"):
+            write_trials(db, [dict(samples=a, task_id=tid), dict(samples=bad, task_id=tid)])
+    with db.session() as s:
+        assert len(s.scalars(select(Trial)).all()) == 2
 
 
 def test_csv_has_one_row_per_sample_and_named_columns_with_units(db):

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import hashlib
-from concurrent.futures import ThreadPoolExecutor
+import os
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -135,3 +136,21 @@ def test_cohort_order_and_executor_independence():
     subj = draw_subjects(2, 11)[1]
     a, _ = simulate_trial(subj, specs[1], 11, 1)
     assert out[3][2] == _hash(_stable(a))
+
+
+def _fingerprint(samples: np.ndarray, meta: dict) -> tuple[int, str, int]:
+    """A `finish` for simulate_cohort: module-level (picklable), run where the trial ran."""
+    return len(samples), _hash(_stable(samples)), os.getpid()
+
+
+def test_finish_runs_in_the_worker_and_replaces_the_samples():
+    """simulate_cohort(finish=f) yields f(samples, meta) computed in the worker process (so raw samples
+    need not cross to the parent), equal to f applied to the same trial here."""
+    specs = [DEFAULT_PATH_TASKS[5], DEFAULT_TARGET_TASKS[4]]
+    with ProcessPoolExecutor(max_workers=1) as ex:
+        out = [(s.index, m["task_index"], f) for s, _, f, m in simulate_cohort(1, 11, specs, ex, finish=_fingerprint)]
+    subj = draw_subjects(1, 11)[0]
+    for _, j, (n, h, pid) in out:
+        a, meta = simulate_trial(subj, specs[j], 11, j)
+        assert (n, h) == _fingerprint(a, meta)[:2]
+        assert pid != os.getpid()  # computed in the worker
