@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from device.contract import CHUNK_SAMPLES, N_CHANNELS, T
+from device.contract import CHUNK_SAMPLES, FS, N_CHANNELS, T
 from device.fast import kernel as K
 from device.fast.runner import FastLoop, HandPlan
 from device.loop_state import LoopState
@@ -131,7 +131,12 @@ class ReactiveTargetLoop:
         st = self._state
         st.t, st.x, st.y, st.fx, st.fy = t, float(fs[K.F_EVX]), float(fs[K.F_EVY]), float(fs[K.F_FX]), float(fs[K.F_FY])
         s._plan(k, t, st)
+        timer = min(
+            s._slip_at, s._drift_at, s._wait_at, s._pause_start, s._resume_at, s._abort_t, s._retry_at, s._push_at
+        )
         k1 = min(k + HORIZON, len(self._px))
+        if timer < k1 * T:  # the kernel stops at the timer anyway: fill the plan only that far (+2 samples)
+            k1 = max(k + 1, min(k1, int(timer * FS) + 2))
         moves = np.array(s._moves, dtype=float).reshape(-1, 6)
         j0x, j0y = s._j0
         fill_plan(moves, s._pos[0], s._pos[1], k, k1, T, s._holding, self._jx, self._jy, j0x, j0y, self._px, self._py)
@@ -145,9 +150,7 @@ class ReactiveTargetLoop:
         if aim:
             ev[K.E_AX], ev[K.E_AY] = s.targets[s._key[1]]
             ev[K.E_TOL2] = (AIM_TOL * AIM_SLACK) ** 2
-        ev[K.E_TIMER] = min(
-            s._slip_at, s._drift_at, s._wait_at, s._pause_start, s._resume_at, s._abort_t, s._retry_at, s._push_at
-        )
+        ev[K.E_TIMER] = timer
         is_[K.I_EVENT] = 0
         self.reactions += 1
 
