@@ -110,7 +110,8 @@ def run_cohort(
             subject_ids.append(subj.id)
     total = n_subjects * len(tasks)
     own = executor is None
-    ex = executor or ProcessPoolExecutor(max_workers=max(1, int(workers)))
+    # one worker: the trials run in this process, one after another (nothing to ship between processes)
+    ex = executor or (SerialExecutor() if int(workers) <= 1 else ProcessPoolExecutor(max_workers=int(workers)))
     pending: list[dict] = []
     trial_ids: list[int] = []
     done = 0
@@ -202,14 +203,12 @@ def cohort_job(
 ) -> dict:
     """backend/jobs.py job function: the subjects run in a process pool of `workers` processes inside the
     job (one after another in the job's process for `workers` = 1); the result says how many ran."""
-    executor = SerialExecutor() if workers <= 1 else None
     out = run_cohort(
         database_url,
         subjects,
         seed,
         protocol_id,
         workers=workers,
-        executor=executor,
         progress=progress,
         preset=preset,
         max_trial_s=max_trial_s,
