@@ -1,11 +1,10 @@
-"""Bench: the default virtual cohort (12 subjects × 20 trials of the default protocol) through the real servo
-loop, and where the time goes.
+"""Bench: the default virtual cohort (12 subjects × 20 trials of the default protocol) through the product's
+path (backend/cohorts.py run_cohort into a fresh SQLite file), and where the time goes.
 
-Prints: wall time with N workers (goal ≤ 20 s on an idle 2-core machine), simulated seconds, × real time overall and per
-core (goal ≥ 60× per core), the per-trial split of the servo step vs the virtual subject's hand model
-(timed by wrapping HandInput.hand on one path and one target trial in this process), and the time to
-store the whole cohort through the store's bulk writer into a fresh SQLite file (one writer in the parent,
-one transaction per subject) — the three candidates for "what dominates".
+Prints: wall time with N workers (goal ≤ 20 s on an idle 2-core machine), simulated seconds, × real time
+overall and per core, the workers' CPU time per servo step, the time the parent spends storing (the workers
+encode the chunks, the parent inserts them, one transaction per subject), and — on the reference Python loop —
+the per-trial split of the servo step vs the virtual subject's hand model (timed by wrapping HandInput.hand).
 
     .venv/bin/python bench/bench_cohort.py [--subjects 12] [--workers 2] [--seed 1] [--preset novice]
                                            [--profile-only]   (only the per-preset hand-model profile)
@@ -20,7 +19,6 @@ import os
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
@@ -28,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bench.header import header  # noqa: E402
 from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_PROTOCOL, DEFAULT_TARGET_TASKS  # noqa: E402
 from device.virtual import cohort as cohort_mod  # noqa: E402
-from device.virtual.cohort import simulate_cohort, simulate_trial  # noqa: E402
+from device.virtual.cohort import simulate_trial  # noqa: E402
 from device.virtual.params import PRESETS, draw_subjects  # noqa: E402
 
 
@@ -94,51 +92,52 @@ def main() -> None:
 
 
 def run_cohort_bench(args) -> None:
-
+    """The product's path: backend/cohorts.py run_cohort into a fresh SQLite file (the workers simulate and
+    encode, the parent inserts one transaction per subject), its store calls timed in the parent."""
     # warm the numba caches / imports in this process first (the workers do the same on their first trial)
     simulate_trial(draw_subjects(1, 1)[0], DEFAULT_PATH_TASKS[5], 1, 5)
 
+    from sqlalchemy import select
+
+    from backend import cohorts
     from backend.db.engine import Database
-    from backend.db.sample_writer import write_trials
+    from backend.db.models import Trial
 
     tmp = tempfile.TemporaryDirectory()
-    db = Database(f"sqlite:///{tmp.name}/bench.db")
-    db.upgrade()
-    metas, pending, store_s = [], [], 0.0
-    n_tasks = len(DEFAULT_PROTOCOL)
+    url = f"sqlite:///{tmp.name}/bench.db"
+    Database(url).startup()
+    store_s = [0.0]
+    write = cohorts.write_trials
+
+    def timed_write(*a, **kw):
+        w0 = time.perf_counter()
+        try:
+            return write(*a, **kw)
+        finally:
+            store_s[0] += time.perf_counter() - w0
+
+    cohorts.write_trials = timed_write
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.workers) as ex:
-        for _subj, _task, samples, meta in simulate_cohort(
-            args.subjects, args.seed, executor=ex, population=args.preset
-        ):
-            metas.append(meta)
-            pending.append(
-                dict(
-                    samples=samples,
-                    source="virtual",
-                    params={"seed": args.seed},
-                    task_snapshot={"kind": meta["task_kind"], "spec": meta["task_spec"]},
-                )
-            )
-            if meta["task_index"] == n_tasks - 1:  # like backend/cohorts.py: one transaction per subject
-                w0 = time.perf_counter()
-                write_trials(db.engine, pending)
-                store_s += time.perf_counter() - w0
-                pending = []
+    try:
+        out = cohorts.run_cohort(url, args.subjects, args.seed, workers=args.workers, preset=args.preset)
+    finally:
+        cohorts.write_trials = write
     wall = time.perf_counter() - t0
+    with Database(url).session() as s:
+        metas = [(t.n_samples, t.params) for t in s.scalars(select(Trial).where(Trial.cohort_id == out["cohort_id"]))]
     size = sum(p.stat().st_size for p in Path(tmp.name).glob("bench.db*"))
     tmp.cleanup()
-    sim = sum(m["duration"] for m in metas)
-    in_worker = sum(m["wall_time"] for m in metas)
-    cpu = sum(m["cpu_time"] for m in metas)
-    steps = sum(m["n_samples"] for m in metas)
+    steps = sum(n for n, _ in metas)
+    sim = steps * 1e-3
+    in_worker = sum(p["wall_time"] for _, p in metas)
+    cpu = sum(p["cpu_time"] for _, p in metas)
     print(
-        f"cohort: {args.subjects} subjects × 20 trials = {len(metas)} trials, {steps} servo steps, "
-        f"{sim:.0f} s simulated ({sum(not m['completed'] for m in metas)} incomplete)"
+        f"cohort: {args.subjects} subjects × {len(DEFAULT_PROTOCOL)} trials = {len(metas)} trials, {steps} servo "
+        f"steps, {sim:.0f} s simulated ({sum(not p['completed'] for _, p in metas)} incomplete)"
     )
     print(
-        f"wall time with {args.workers} workers, storing as it goes: {wall:.1f} s   (goal ≤ 20 s on an idle 2-core machine)"
-        f"   os.cpu_count() = {os.cpu_count()}"
+        f"wall time with {args.workers} workers, storing as it goes: {wall:.1f} s   (goal ≤ 20 s on an idle 2-core "
+        f"machine)   os.cpu_count() = {os.cpu_count()}"
     )
     print(
         f"× real time overall: {sim / wall:.1f}×   per core (sim / (wall × workers)): "
@@ -147,19 +146,14 @@ def run_cohort_bench(args) -> None:
     )
     print(
         f"CPU time in the workers: {cpu:.1f} s → {sim / cpu:.1f}× real time per CPU-second "
-        f"({cpu / steps * 1e6:.1f} µs CPU per servo step; wall {in_worker / steps * 1e6:.1f} µs — the gap is "
-        f"time the workers were descheduled by other load);  projected wall on {args.workers} idle cores: "
-        f"{cpu / args.workers:.1f} s"
+        f"({cpu / steps * 1e6:.1f} µs CPU per servo step, the trials' own time; encoding their chunks is not in it)"
     )
-    for m in metas:
-        if not m["completed"]:
-            print(
-                f"  incomplete: subject {m['subject']} task {m['task_index']} ({m['task_kind']}) "
-                f"stopped at the {m['duration']:.0f} s cap"
-            )
+    for _, p in metas:
+        if not p["completed"]:
+            print(f"  incomplete: task {p['task_index']} ({p.get('end_reason', 'its planned duration ran out')})")
     print(
-        f"store writes (parent, one transaction per subject): {store_s:.2f} s for {steps} samples "
-        f"({steps / store_s / 1e6:.2f} M samples/s), {size / 1e6:.1f} MB   = {store_s / wall:.1%} of the wall time"
+        f"store writes (parent, one transaction per subject, chunks encoded in the workers): {store_s[0]:.2f} s for "
+        f"{steps} samples, {size / 1e6:.1f} MB   = {store_s[0] / wall:.1%} of the wall time"
     )
 
 

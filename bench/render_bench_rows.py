@@ -116,12 +116,12 @@ def _cohort(text: str, src: str) -> list[str]:
     wall = _num(r"storing as it goes: ([\d.]+) s", text, src)
     cpu = _num(r"CPU time in the workers: ([\d.]+) s", text, src)
     x = _num(r"→ ([\d.]+)× real time per CPU-second", text, src)
-    store = _num(r"store writes \(parent, one transaction per subject\): ([\d.]+) s", text, src)
+    store = _num(r"store writes \(parent[^)]*\): ([\d.]+) s", text, src)
     return [
         f"the default cohort ({trials:g} trials, {sim:g} s simulated) on {workers:g} workers, stored as it goes",
         f"`python bench/bench_cohort.py` (output: `{src}`)",
         f"load {load:g}: **{wall:g} s wall**; the workers' CPU {cpu:g} s = {x:g}× real time per CPU second; "
-        f"store writes in the parent {store:g} s",
+        f"the parent's store writes {store:g} s (the workers encode the chunks)",
         f"≤ {GOAL_COHORT_S:g} s on an idle 2-core machine",
         _yes(wall <= GOAL_COHORT_S),
     ]
