@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from bench.header import header  # noqa: E402
 from device.constraints import GuidanceConstraint  # noqa: E402
 from device.default_protocol import DEFAULT_PROTOCOL  # noqa: E402
 from device.foaw import FOAW  # noqa: E402
@@ -64,6 +65,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=20000)
     n = ap.parse_args().steps
+    print(header())
     warm = 2000
     spec = next(s for s in DEFAULT_PROTOCOL if isinstance(s, PathTaskSpec))
     task = build_task(spec, DEFAULT_WORKSPACE)
