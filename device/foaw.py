@@ -21,8 +21,8 @@ Eq. 2.13 are accumulated in the same pass (taken relative to y_k, which leaves t
 the weights n − 2i sum to zero, and avoids cancellation).  Once the bounds cross no longer window can
 pass, so the pass stops early.  The history is a doubled ring buffer (each sample written at p and p+L)
 so the window is one contiguous run; the kernel is numba, compiled/warmed at construction.  A shortcut
-comes first: a history within d/4 of y_k (a still axis, the plane's z) passes every window, and its sums
-need no bounds (`_foaw_axis`; the same result to the bit).
+comes first: a history within 0.45·d of y_k (a still or slow axis, the plane's z) passes every window, and
+its sums need no bounds (`_foaw_axis`; the same result to the bit).
 """
 
 from __future__ import annotations
@@ -35,16 +35,21 @@ from numba import njit
 from device.contract import T as SAMPLE_T
 
 
+SHORTCUT = 0.45  # the fast path's bound as a fraction of d (any value < 1/2 is exact; see _foaw_axis)
+
+
 @njit(cache=True)
 def _foaw_axis(buf, base, n_min, n_max, d, T, first_failure):
     """One axis: y_{k−j} = buf[base − j].  Returns (velocity, window).
 
-    Fast path first: when every |y_{k−j} − y_k| ≤ d/4 (j ≤ n_max) every window passes (the end-fit line's
-    bounds are (diff_j ∓ d)/j with |diff| ≤ d/4, so lo < −d/(4n) ≤ s_n ≤ d/(4n) < hi with a factor-3
-    margin) and the full pass below would pick n_max; its sums are accumulated in the same order, so the
-    result is the same to the bit.  Otherwise (leaving as soon as one sample is further) the full pass."""
+    Fast path first: when every |diff_j| = |y_k − y_{k−j}| ≤ q = SHORTCUT·d (j ≤ n_max, SHORTCUT < 1/2) every
+    window passes and the full pass below would pick n_max: for j < n the bounds are
+    (diff_j − d)/j ≤ (q − d)/j ≤ (q − d)/n < −q/n ≤ s_n, and likewise s_n ≤ q/n < (d − q)/n ≤ (diff_j + d)/j,
+    with a margin of (d − 2q)/n (10 % of d/n: far beyond rounding), and lo < 0 < hi never cross.  Its sums are
+    accumulated in the same order, so the result is the same to the bit.  Otherwise (leaving as soon as one
+    sample is further) the full pass."""
     yk = buf[base]
-    q = 0.25 * d
+    q = SHORTCUT * d
     s0 = 0.0
     s1 = 0.0
     for n in range(1, n_max + 1):

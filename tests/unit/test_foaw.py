@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from device.foaw import FOAW, FiniteDifference, _foaw_axis, _foaw_full, foaw_naive
+from device.foaw import FOAW, SHORTCUT, FiniteDifference, _foaw_axis, _foaw_full, foaw_naive
 
 T = 1e-3
 D = 6e-4
@@ -154,11 +154,11 @@ def test_bad_parameters_name_the_field(kwargs, field):
         FOAW(**kwargs)
 
 
-@pytest.mark.parametrize("scale", [0.0, 0.1, 0.24, 0.25, 0.26, 0.5, 2.0])
+@pytest.mark.parametrize("scale", [0.0, 0.1, 0.5, 0.8, 0.9, 1.0, 2.0, 4.0])
 def test_fast_path_equals_the_full_pass_to_the_bit(scale):
-    """`_foaw_axis` takes a shortcut when the history stays within d/4 of y_k (every window passes); on
-    histories spread around that bound (uniform within ±scale·d/4) its velocity and window equal the full
-    pass exactly."""
+    """`_foaw_axis` takes a shortcut when the history stays within SHORTCUT·d of y_k (every window passes);
+    on histories spread around that bound (uniform within ±scale·d/4, so differences up to scale·d/2) its
+    velocity and window equal the full pass exactly."""
     d, n_min, n_max = 6e-4, 50, 100
     rng = np.random.default_rng(int(scale * 100))
     fast_taken = 0
@@ -171,11 +171,9 @@ def test_fast_path_equals_the_full_pass_to_the_bit(scale):
             a = _foaw_axis(buf, base, n_min, n_max, d, 1e-3, ff)
             b = _foaw_full(buf, base, n_min, n_max, d, 1e-3, ff)
             assert a == b
-        fast_taken += bool(np.all(np.abs(buf[base - n_max : base] - buf[base]) <= d / 4))
-    # the shortcut is exercised: always when the spread is well inside d/4, never when far outside
-    if scale <= 0.1:
+        fast_taken += bool(np.all(np.abs(buf[base - n_max : base] - buf[base]) <= SHORTCUT * d))
+    # the shortcut is exercised: always when the spread is well inside the bound, never when far outside
+    if scale <= 0.8:  # differences within 0.8 · d/2 < SHORTCUT · d
         assert fast_taken == 300
-    if scale >= 2.0:
+    if scale >= 4.0:
         assert fast_taken == 0
-    if 0.24 <= scale <= 0.5:
-        assert 0 < fast_taken

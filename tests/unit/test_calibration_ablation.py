@@ -1,0 +1,37 @@
+"""docs/calibration/ablation.py turns exactly one mechanism off per variant (its fields at the easy preset's
+values, every other field novice), and its groups cover every field where novice and easy differ."""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import fields
+
+from device.virtual.params import EASY, NOVICE
+from tests.support import ROOT
+
+
+def _ablation():
+    spec = importlib.util.spec_from_file_location("ablation", ROOT / "docs" / "calibration" / "ablation.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_each_variant_differs_from_novice_in_its_own_fields_only():
+    ab = _ablation()
+    out = ab.variants()
+    assert out[0][1] == NOVICE and len(out) == 1 + len(ab.MECHANISMS)
+    names = [f.name for f in fields(NOVICE)]
+    for (label, pop), (mech, own) in zip(out[1:], ab.MECHANISMS.items()):
+        assert mech in label
+        changed = {n for n in names if getattr(pop, n) != getattr(NOVICE, n)}
+        assert changed and changed <= set(own)  # a field equal in both presets stays as it is
+        assert all(getattr(pop, n) == getattr(EASY, n) for n in own)
+
+
+def test_the_groups_cover_every_field_where_novice_and_easy_differ():
+    ab = _ablation()
+    differ = {f.name for f in fields(NOVICE) if getattr(NOVICE, f.name) != getattr(EASY, f.name)}
+    grouped = [n for own in ab.MECHANISMS.values() for n in own]
+    assert len(grouped) == len(set(grouped))  # no field in two groups
+    assert differ == set(grouped) & differ and differ <= set(grouped)
