@@ -34,7 +34,6 @@ from numba import njit
 
 from device.contract import T as SAMPLE_T
 
-
 SHORTCUT = 0.45  # the fast path's bound as a fraction of d (any value < 1/2 is exact; see _foaw_axis)
 
 
