@@ -17,7 +17,7 @@ __all__ = ["CHANNELS", "CHANNEL_NAMES", "N_CHANNELS", "COL", "Recorder"]
 
 
 class Recorder:
-    """Chunked in-memory sample buffer; `sink(chunk)` gets each full (chunk_samples, N_CHANNELS) array.
+    """Chunked in-memory sample buffer; `sink(chunk)` gets each full (chunk_samples, width) array.
 
     Parameters
     ----------
@@ -28,22 +28,32 @@ class Recorder:
     keep : bool, optional
         True (default) keeps every chunk in memory. False: chunks go to the sink only (bounded memory for
         endless runs such as the live demo); to_array() then returns just the unflushed tail.
+    width : int, optional
+        Values per row; default N_CHANNELS (the sample channels).  Other row streams recorded beside the
+        samples use it too (models/replay.py: the assist's channels).
 
     Raises
     ------
     ValueError
-        If `chunk_samples` < 1.
+        If `chunk_samples` < 1 or `width` < 1.
     """
 
     def __init__(
-        self, sink: Callable[[np.ndarray], None] | None = None, chunk_samples: int = CHUNK_SAMPLES, keep: bool = True
+        self,
+        sink: Callable[[np.ndarray], None] | None = None,
+        chunk_samples: int = CHUNK_SAMPLES,
+        keep: bool = True,
+        width: int = N_CHANNELS,
     ):
         if int(chunk_samples) < 1:
             raise ValueError("chunk_samples: must be >= 1")
+        if int(width) < 1:
+            raise ValueError("width: must be >= 1")
         self.sink = sink
         self.keep = bool(keep)
         self.chunk_samples = int(chunk_samples)
-        self._buf = np.empty((self.chunk_samples, N_CHANNELS))
+        self.width = int(width)
+        self._buf = np.empty((self.chunk_samples, self.width))
         self._n = 0
         self._chunks: list[np.ndarray] = []
         self._last: np.ndarray | None = None
@@ -55,7 +65,7 @@ class Recorder:
         Parameters
         ----------
         row : tuple of float
-            One value per channel, len(row) == N_CHANNELS, in the units of device/contract.py.
+            One value per channel, len(row) == width (N_CHANNELS: in the units of device/contract.py).
         """
         self._buf[self._n] = row
         self._n += 1
@@ -83,12 +93,21 @@ class Recorder:
         Returns
         -------
         numpy.ndarray
-            Shape (N, N_CHANNELS), float64 (only the unflushed tail when keep=False).
+            Shape (N, width), float64 (only the unflushed tail when keep=False).
         """
         parts = self._chunks + ([self._buf[: self._n].copy()] if self._n else [])
         if not parts:
-            return np.empty((0, N_CHANNELS))
+            return np.empty((0, self.width))
         return np.concatenate(parts)
+
+    def held(self) -> int:
+        """Rows held in memory: every kept row plus the unflushed tail (at most chunk_samples without keep).
+
+        Returns
+        -------
+        int
+        """
+        return sum(len(c) for c in self._chunks) + self._n
 
     def last(self) -> np.ndarray | None:
         """Return the most recent row.
@@ -96,7 +115,7 @@ class Recorder:
         Returns
         -------
         numpy.ndarray or None
-            Shape (N_CHANNELS,), a view; None before the first sample.
+            Shape (width,), a view; None before the first sample.
         """
         if self._n:
             return self._buf[self._n - 1]

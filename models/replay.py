@@ -14,10 +14,10 @@ live run and its replay give the same channels (equal bit for bit; the tests hol
 
 Channels, one value per row k: `segment` (id, −1 outside), `score` (NaN outside or before the segment's
 first decision instant), `decision` (0/1, after row k), `scale` (applied at step k, from rows ≤ k−1),
-`p` (calibrated probability after row k; 0 without a calibrator).  They are held as device/recorder.py
-holds the samples: rows fill a preallocated chunk of CHUNK_SAMPLES (no allocation per sample); each full
-chunk is copied, kept (`keep`, default) and handed to `sink`; with keep=False (and the scorer's own
-keep=False) an endless stream holds one chunk, whatever its length.
+`p` (calibrated probability after row k; 0 without a calibrator).  They are held by a device/recorder.py
+Recorder of width 5, as the samples are: rows fill a preallocated chunk of CHUNK_SAMPLES (no allocation
+per sample); each full chunk is copied, kept (`keep`, default) and handed to `sink`; with keep=False (and
+the scorer's own keep=False) an endless stream holds one chunk, whatever its length.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ import numpy as np
 
 from device.adaptation import Policy
 from device.contract import CHUNK_SAMPLES, COL
+from device.recorder import Recorder
 from models.base import Classifier
 from models.intent_probability import IntentCalibrator
 from models.online import DECISION_PERIOD, OnlineScorer
@@ -88,9 +89,13 @@ class AdaptiveAssist:
         self.scorer.reset()
         self.policy.reset()
         self._decision, self._p, self._s, self._score = 0, 0.0, 1.0, math.nan
-        self._buf = np.empty((self.chunk_samples, len(CHANNELS)))  # one row per sample, CHANNELS order
-        self._n = 0
-        self._chunks: list[np.ndarray] = []
+        sink = self.sink
+        self._rows = Recorder(  # one row per sample, CHANNELS order
+            None if sink is None else (lambda chunk: sink(_as_channels(chunk))),
+            self.chunk_samples,
+            self.keep,
+            width=len(CHANNELS),
+        )
         self.n_observed = 0
 
     def scale(self, t: float, element: int, penetration: float) -> float:
@@ -106,24 +111,12 @@ class AdaptiveAssist:
         seg, score, decision = self.scorer.update(fbar, sample[_PEN])
         self._decision, self._score = decision, score
         self._p = self.calibrator(score) if self.calibrator is not None else 0.0
-        self._buf[self._n] = (seg, score, decision, self._s, self._p)
-        self._n += 1
+        self._rows.append((seg, score, decision, self._s, self._p))
         self.n_observed += 1
-        if self._n == self.chunk_samples:
-            self._emit()
-
-    def _emit(self) -> None:
-        chunk = self._buf[: self._n].copy()
-        self._n = 0
-        if self.keep:
-            self._chunks.append(chunk)
-        if self.sink is not None:
-            self.sink(_as_channels(chunk))
 
     def flush(self) -> None:
         """Hand the partial chunk (if any) to the sink (kept too, with keep)."""
-        if self._n:
-            self._emit()
+        self._rows.flush()
 
     def held(self) -> int:
         """Rows of channels held in memory (every row with keep; at most `chunk_samples` without).
@@ -133,7 +126,7 @@ class AdaptiveAssist:
         int
             Kept rows plus the unflushed tail.
         """
-        return sum(len(c) for c in self._chunks) + self._n
+        return self._rows.held()
 
     def latest(self) -> tuple[float, float, float, float]:
         """(score, decision, scale, p) of the latest observed row (NaN, 0, 1, 0 before any row).
@@ -156,8 +149,7 @@ class AdaptiveAssist:
             segment (int64), score, decision (int64), scale, p — one value per observed row (with
             keep=False, per row not yet handed to the sink).
         """
-        parts = [*self._chunks, self._buf[: self._n]]
-        return _as_channels(np.concatenate(parts) if len(parts) > 1 else parts[0].copy())
+        return _as_channels(self._rows.to_array())
 
 
 def _as_channels(rows: np.ndarray) -> dict[str, np.ndarray]:

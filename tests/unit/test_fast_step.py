@@ -24,8 +24,7 @@ from device.tasks import build_task
 from device.virtual.cohort import simulate_trial
 from device.virtual.params import draw_subjects, trial_seed
 from device.workspace import DEFAULT_WORKSPACE as W
-
-STABLE = [i for i in range(len(COL)) if i != COL["t_cpu"]]  # t_cpu is the only non-simulated channel
+from tests.same_samples import STABLE, assert_same_samples
 
 
 class Replay:
@@ -39,14 +38,6 @@ class Replay:
         return self.hx[k], self.hy[k], int(self.intent[k])
 
 
-def _assert_same(fast: np.ndarray, ref: np.ndarray) -> None:
-    assert fast.shape == ref.shape
-    a, b = fast[:, STABLE], ref[:, STABLE]
-    assert np.array_equal(np.isnan(a), np.isnan(b))
-    ok = ~np.isnan(a)
-    assert np.max(np.abs(a[ok] - b[ok])) <= 1e-9
-
-
 @pytest.fixture(scope="module")
 def subject():
     return draw_subjects(2, 16)[1]
@@ -58,7 +49,7 @@ def test_path_trial_with_the_virtual_subject_equals_the_reference(subject, j):
     ref, meta_r = simulate_trial(subject, DEFAULT_PATH_TASKS[j], 16, j, engine="reference")
     assert meta_f["engine"] == "compiled" and meta_r["engine"] == "python"
     assert meta_f["completed"] == meta_r["completed"] is True
-    _assert_same(fast, ref)
+    assert_same_samples(fast, ref)
     assert np.any(fast[:, COL["penetration"]] > 0) and np.any(fast[:, COL["intent"]] == 1)  # detours happen
     again, _ = simulate_trial(subject, DEFAULT_PATH_TASKS[j], 16, j, engine="fast")
     assert np.array_equal(again[:, STABLE], fast[:, STABLE])  # deterministic
@@ -92,8 +83,8 @@ def test_target_trial_replayed_equals_the_reference(subject):
     start = (float(centre[0] + offset[0]), float(centre[1] + offset[1]))
     fast = _target_trial(hx, hy, it, spec, start, True)
     ref = _target_trial(hx, hy, it, spec, start, False)
-    _assert_same(fast, ref)
-    _assert_same(fast, orig)
+    assert_same_samples(fast, ref)
+    assert_same_samples(fast, orig)
     phases = set(fast[:, COL["phase"]].astype(int).tolist())
     assert {tf.REACH, tf.HOLD, tf.RETURN, tf.DONE} <= phases  # (CENTRE is left at the first sample)
     assert np.any(fast[:, COL["penetration"]] > 0)

@@ -17,16 +17,7 @@ from device.virtual.cohort import simulate_trial
 from device.virtual.min_jerk_plan import MinJerkPlan
 from device.virtual.params import draw_subjects, population
 from device.virtual.target_compiled import fill_plan
-
-STABLE = [i for i in range(len(COL)) if i != COL["t_cpu"]]  # t_cpu is the only non-simulated channel
-
-
-def _assert_same(fast: np.ndarray, ref: np.ndarray) -> None:
-    assert fast.shape == ref.shape
-    a, b = fast[:, STABLE], ref[:, STABLE]
-    assert np.array_equal(np.isnan(a), np.isnan(b))
-    ok = ~np.isnan(a)
-    assert np.max(np.abs(a[ok] - b[ok])) <= 1e-9
+from tests.same_samples import assert_same_samples
 
 
 def _intent_flips(samples: np.ndarray) -> int:
@@ -47,7 +38,7 @@ def test_target_trial_with_the_virtual_subject_equals_the_reference(preset, who,
     ref, meta_r = simulate_trial(subject, spec, 16, 10 + j, engine="reference")
     assert meta_f["engine"] == "compiled" and meta_r["engine"] == "python"
     assert meta_f["completed"] == meta_r["completed"] is True
-    _assert_same(fast, ref)
+    assert_same_samples(fast, ref)
     assert np.any(fast[:, COL["penetration"]] > 0) and np.any(fast[:, COL["intent"]] == 1)
 
 
@@ -62,7 +53,7 @@ def test_the_human_mechanisms_run_on_the_compiled_step():
             n = _intent_flips(fast)
             if n:
                 ref, _ = simulate_trial(s, DEFAULT_TARGET_TASKS[j], 7, j, engine="reference")
-                _assert_same(fast, ref)
+                assert_same_samples(fast, ref)
             flips += n
     assert flips > 0
 
@@ -75,7 +66,7 @@ def test_extra_stops_change_nothing(monkeypatch):
     base, _ = simulate_trial(subject, spec, 16, 14, engine="fast")
     monkeypatch.setattr(reactive, "HORIZON", 7)
     often, _ = simulate_trial(subject, spec, 16, 14, engine="fast")
-    _assert_same(often, base)
+    assert_same_samples(often, base)
 
 
 class _Plan(MinJerkPlan):

@@ -62,3 +62,18 @@ def test_keep_false_bounds_memory_but_feeds_the_sink():
     assert np.array_equal(rec.last(), rows[-1])
     rec.flush()
     assert np.array_equal(np.concatenate(got), rows) and rec.n_samples == 25
+
+
+def test_a_recorder_of_another_width_chunks_the_same_way_and_refuses_a_bad_width():
+    """width= records rows of that many values (the assist's channels use 5), chunked like the samples;
+    held() counts kept rows plus the tail; width < 1 is refused naming the field."""
+    got = []
+    rec = Recorder(sink=got.append, chunk_samples=4, width=3)
+    rows = [(float(i), -float(i), 2.0 * i) for i in range(10)]
+    for r in rows:
+        rec.append(r)
+    assert [len(c) for c in got] == [4, 4] and all(c.shape[1] == 3 for c in got)
+    assert rec.held() == 10 and np.array_equal(rec.to_array(), np.array(rows))
+    assert Recorder(width=2).to_array().shape == (0, 2)
+    with pytest.raises(ValueError, match="width"):
+        Recorder(width=0)
