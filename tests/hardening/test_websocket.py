@@ -55,6 +55,9 @@ class HealthProbe:
         self._t.join(30)
 
 
+MAX_FLOOD = 50_000
+
+
 async def _flood(url, cookie, seconds, while_open=None):
     """Flood one pointer socket with small frames, some malformed and oversized, then check it lives.
     `while_open()` is called once the socket answered, before it closes (closing the subject's only pointer
@@ -72,7 +75,10 @@ async def _flood(url, cookie, seconds, while_open=None):
             await w.send(bad)
         t_end = time.monotonic() + seconds
         frame = json.dumps({"type": "pointer", "samples": [[10**9, 0.0, -0.02, -0.03]]})
-        while time.monotonic() < t_end:
+        # at most MAX_FLOOD frames (≥ 10 000/s, ten times the rate limit): the backlog left in the socket
+        # buffers must drain inside the server's keepalive timeout (uvicorn's 20 s) on a slow machine too —
+        # an unbounded 5 s flood left up to ≈ 10 MB queued ahead of the client's pong and the server closed
+        while time.monotonic() < t_end and sent < MAX_FLOOD:
             for _ in range(200):
                 await w.send(frame)
             sent += 200
@@ -117,7 +123,7 @@ def test_flood_malformed_and_oversized_frames_leave_socket_trial_and_http_alive(
         during = probe.lat[n0:]
     p99 = float(np.percentile(during, 99))
     print(
-        f"flood: {sent} frames in 5 s ({sent / 5:.0f}/s); counts {frames}; /api/health p99 {1e3 * p99:.1f} ms "
+        f"flood: {sent} frames in ≤ 5 s; counts {frames}; /api/health p99 {1e3 * p99:.1f} ms "
         f"during (before {1e3 * base_p99:.1f} ms, {len(during)} probes); pong {drained_s:.1f} s after the flood"
     )
     assert pong, "the socket must live on"
