@@ -10,11 +10,14 @@ order whatever the completion order.
 
 from __future__ import annotations
 
+import copy
+import json
 import os
 import time
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -55,6 +58,19 @@ PHASES = {name: getattr(_flows, name) for name in ("START", "FOLLOW", "CENTRE", 
 
 def _default_protocol() -> list:
     return list(DEFAULT_PROTOCOL)
+
+
+@lru_cache(maxsize=64)
+def _pristine_task(kind: str, spec_json: str, ws_json: str):
+    return build_task(spec_from_dict(kind, json.loads(spec_json)), Workspace.from_dict(json.loads(ws_json)))
+
+
+def task_for(spec, ws: Workspace):
+    """`build_task(spec, ws)`, built once per process for each (spec, workspace) and handed out as a deep copy
+    (a cohort runs every task once per subject; building a path task's index costs ~5 ms, copying it ~0.1 ms).
+    The copy is of a never-used task, so each trial starts from exactly what a fresh build gives."""
+    key = json.dumps(spec_to_dict(spec), sort_keys=True), json.dumps(ws.to_dict(), sort_keys=True)
+    return copy.deepcopy(_pristine_task(str(spec_kind(spec)), *key))
 
 
 def simulate_trial(
@@ -114,7 +130,7 @@ def simulate_trial(
         spec = spec_from_dict(*spec)
     ws = Workspace.from_dict(workspace) if isinstance(workspace, dict) else (workspace or DEFAULT_WORKSPACE)
     kind = spec_kind(spec)
-    task = build_task(spec, ws)
+    task = task_for(spec, ws)
     rng = np.random.default_rng(trial_seed(cohort_seed, subject.index, task_index))
     events = np.random.default_rng(event_seed(cohort_seed, subject.index, task_index))
     device = SimulatedOmni()
@@ -247,7 +263,7 @@ def simulate_cohort(
     if isinstance(population, str):
         population = preset_population(population)
     subjects = draw_subjects(n_subjects, seed, population)
-    tasks = [build_task(s, ws) for s in specs]
+    tasks = [task_for(s, ws) for s in specs]
     shipped = [(spec_kind(s), spec_to_dict(s)) for s in specs]
     units = [
         (subj.to_dict(), shipped[j], int(seed), j, ws.to_dict(), "fast", max_trial_s, finish)

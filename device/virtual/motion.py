@@ -14,7 +14,7 @@
 from __future__ import annotations
 
 import math
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 from scipy import signal
@@ -49,6 +49,15 @@ def ou_noise(rng: np.random.Generator, n: int, sigma: float, tau: float, dims: i
     return signal.lfilter([1.0], [1.0, -a], w, axis=0)
 
 
+@lru_cache(maxsize=256)
+def _bandpass(lo: float, hi: float) -> np.ndarray:
+    """2nd-order Butterworth band-pass [lo, hi] Hz at 1 kHz as second-order sections (designed once per
+    subject's tremor band: a cohort's trials reuse it)."""
+    sos = signal.butter(2, [lo, hi], btype="bandpass", fs=1.0 / T, output="sos")
+    sos.flags.writeable = False  # shared: callers take a copy
+    return sos
+
+
 def tremor(rng: np.random.Generator, n: int, rms: float, freq: float, dims: int = 2) -> np.ndarray:
     """Draw band-limited tremor (freq ± 1.5 Hz) with the given RMS per axis, at 1 kHz.
 
@@ -71,7 +80,7 @@ def tremor(rng: np.random.Generator, n: int, rms: float, freq: float, dims: int 
         Shape (n, dims) (m).
     """
     pad = 2000
-    sos = signal.butter(2, [max(freq - 1.5, 0.5), freq + 1.5], btype="bandpass", fs=1.0 / T, output="sos")
+    sos = _bandpass(max(freq - 1.5, 0.5), freq + 1.5).copy()  # scipy's filter wants a writeable array
     x = signal.sosfiltfilt(sos, rng.standard_normal((n + 2 * pad, dims)), axis=0)[pad : pad + n]
     return x * (rms / max(float(np.sqrt(np.mean(x * x))), 1e-30))
 

@@ -10,6 +10,7 @@ import textwrap
 
 import numpy as np
 import pytest
+import zstandard
 from sqlalchemy import inspect, select, text
 
 from backend.db import Database
@@ -88,6 +89,18 @@ def test_lossless_encodings_roundtrip_bitwise(encoding):
     a[6, 15] = -0.0
     out = decode_chunk(encode_chunk(a, encoding), len(a), C, encoding)
     assert np.array_equal(out.view(np.uint64), a.view(np.uint64))  # bit patterns, NaN and -0.0 included
+
+
+@pytest.mark.parametrize("encoding", ["f64-shuffle", "f64-shuffle-zstd1", "f64-shuffle-zstd3"])
+def test_shuffled_blobs_are_numpys_byte_transpose_of_the_channel_major_chunk(encoding):
+    """The shuffled float64 chunk format, against numpy's own transposes: channel-major, byte k of every value together."""
+    a = synthetic_trial(250, seed=5)
+    a[7, 3] = np.nan
+    ref = np.ascontiguousarray(a.T).view(np.uint8).reshape(-1, 8).T.tobytes()
+    if encoding.endswith("zstd1") or encoding.endswith("zstd3"):
+        ref = zstandard.ZstdCompressor(level=int(encoding[-1])).compress(ref)
+    assert encode_chunk(a, encoding) == ref
+    assert encode_chunk(a[10:130], encoding) != ref  # a different chunk gives different bytes
 
 
 def test_float32_encoding_keeps_times_exact_and_the_rest_to_float32_precision():

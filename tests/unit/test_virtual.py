@@ -13,9 +13,10 @@ from scipy import signal
 from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_TARGET_TASKS
 from device.recorder import COL
 from device.tasks import build_path_task, build_target_task
-from device.virtual.cohort import simulate_cohort, simulate_trial
+from device.virtual.cohort import simulate_cohort, simulate_trial, task_for
 from device.virtual.motion import min_jerk, min_jerk_array, ou_noise, tremor
 from device.virtual.params import draw_subjects
+from device.workspace import DEFAULT_WORKSPACE
 
 
 def _hash(a: np.ndarray) -> str:
@@ -82,6 +83,26 @@ def test_tremor_rms_and_band():
     assert np.allclose(np.sqrt((x**2).mean(axis=0)), 30e-6, rtol=0.05)
     f, p = signal.welch(x[:, 0], fs=1000.0, nperseg=4096)
     assert 8.0 <= f[np.argmax(p)] <= 12.0
+    for _ in range(2):  # the cached band-pass design is scipy's own, every time
+        sos = signal.butter(2, [8.5, 11.5], btype="bandpass", fs=1000.0, output="sos")
+        ref = signal.sosfiltfilt(sos, np.random.default_rng(2).standard_normal((5000 + 4000, 2)), axis=0)[2000:7000]
+        got = tremor(np.random.default_rng(2), 5000, 30e-6, 10.0)
+        np.testing.assert_array_equal(got, ref * (30e-6 / np.sqrt(np.mean(ref * ref))))
+
+
+def test_a_cohort_builds_each_task_once_and_hands_out_pristine_copies():
+    spec = DEFAULT_PATH_TASKS[0]
+    fresh = build_path_task(spec)
+    a, b = task_for(spec, DEFAULT_WORKSPACE), task_for(spec, DEFAULT_WORKSPACE)
+    assert a is not b and a.path is not b.path
+    np.testing.assert_array_equal(a.path._geo, fresh.path._geo)
+    a.path.closest(0.01, 0.02)  # a trial's queries move its own warm-start hint …
+    assert not np.array_equal(a.path._geo, fresh.path._geo)
+    np.testing.assert_array_equal(task_for(spec, DEFAULT_WORKSPACE).path._geo, fresh.path._geo)  # … not the next's
+    t = task_for(DEFAULT_TARGET_TASKS[0], DEFAULT_WORKSPACE)
+    ref = build_target_task(DEFAULT_TARGET_TASKS[0])
+    for name in ("targets", "wall_points", "normals", "helpful"):
+        np.testing.assert_array_equal(getattr(t, name), getattr(ref, name))
 
 
 def test_path_intent_agrees_with_geometry(path_trial):
