@@ -1,5 +1,6 @@
 """The virtual adaptive cohort (models/adaptive_study.py): × real time per CPU second, and the worst tick of
-the scorer + policy (models.replay AdaptiveAssist.scale + observe per servo step over whole adaptive trials).
+the scorer + policy (models.replay AdaptiveAssist.scale + observe per servo step over whole adaptive trials
+in the Python servo loop, the live one's; the study's adaptive trials run on the compiled engine).
 
 Goals (issue 17 §4): a virtual adaptive cohort ≥ 40× real time per core; scorer + policy ≤ 200 µs p99.
 × real time = simulated time of the trials / process CPU time (one process, one core): for the whole study
@@ -76,7 +77,8 @@ def main() -> None:
     for j, spec in enumerate(specs):  # one whole adaptive trial per task, subject 0, timed per step
         rec = study.recognisers[spec_kind(spec)]
         assist = TimedAssist(OnlineScorer(rec.model, rec.gamma, task_kind=spec_kind(spec)), make_policy("yield"))
-        simulate_trial(subj[0], spec, a.seed, j, assist=assist)
+        # the Python loop, as the live servo runs it (the compiled engine applies the policy in its kernel)
+        simulate_trial(subj[0], spec, a.seed, j, engine="reference", assist=assist)
         ticks += assist.ticks
     us = np.asarray(ticks) / 1e3
     print(f"scorer + policy per step ({us.size} steps): median {np.median(us):.1f} µs, p99 {np.percentile(us, 99):.1f} µs, "

@@ -115,14 +115,14 @@ def _adaptive(text: str, src: str) -> list[list[str]]:
     cmd = f"`python bench/bench_adaptive.py` (output: `{src}`)"
     return [
         [
-            "virtual adaptive block (yield, force-baseline recogniser; Python servo loop with the assist hook)",
+            "virtual adaptive block (yield, force-baseline recogniser; compiled step: the policy in the kernel, the recogniser in Python between kernel calls)",
             cmd,
             f"load {load:g}: **{x:g}× real time per CPU second**",
             "≥ 40× per core",
             _yes(x >= 40),
         ],
         [
-            "online scorer + policy per servo step (AdaptiveAssist.scale + observe over whole adaptive trials)",
+            "online scorer + policy per servo step (AdaptiveAssist.scale + observe over whole adaptive trials in the Python servo loop, as live)",
             cmd,
             f"load {load:g}: median {med:g} µs, **p99 {p99:g} µs**, max {mx:g} µs",
             "p99 ≤ 200 µs",

@@ -72,6 +72,48 @@ class Assist(Protocol):
         ...
 
 
+class CompiledAssist(Assist, Protocol):
+    """An assist whose scale is its `policy`'s, so the compiled step (device/fast/assisted.py) can apply the
+    policy itself and feed the recogniser between kernel calls.
+
+    Offering these methods promises that `scale(t, element, penetration)` is
+    `policy.scale(element, penetration, *recogniser_state())`.
+    """
+
+    policy: Policy
+
+    def steady_rows(self) -> int:
+        """Rows that may run on the recogniser's present state: only the last of them may change it.
+
+        Returns
+        -------
+        int
+            n ≥ 1; or 0 — no segment open: the state stays up to the first row with a force, inclusive.
+        """
+        ...
+
+    def recogniser_state(self) -> tuple[int, float]:
+        """(decision, p) after the last observed row: what the policy sees at the next step.
+
+        Returns
+        -------
+        tuple of (int, float)
+        """
+        ...
+
+    def observe_applied(self, sample: Sequence[float], scale: float) -> None:
+        """`observe(sample)` of a row whose scale the compiled step applied (in place of `scale`).
+
+        Parameters
+        ----------
+        sample : sequence of float
+            The row, len == N_CHANNELS.
+        scale : float
+            The scale applied to the row.
+        """
+        ...
+
+
 class Policy(Protocol):
     """An adaptation policy: the scale of a step from the recogniser's state and the step's geometry."""
 
@@ -224,6 +266,27 @@ class ModulatePolicy:
 
     def reset(self) -> None:
         """Stateless: nothing to reset."""
+
+
+def compiles(assist) -> bool:
+    """True when the compiled step (device/fast/assisted.py) can run `assist`: it offers the `CompiledAssist`
+    methods and its policy is exactly one of the classes above (a subclass may scale otherwise).
+
+    Parameters
+    ----------
+    assist : Assist or None
+        The trial's assist.
+
+    Returns
+    -------
+    bool
+    """
+    names = ("steady_rows", "recogniser_state", "observe_applied")
+    return all(hasattr(assist, n) for n in names) and type(getattr(assist, "policy", None)) in (
+        NoAdaptation,
+        YieldPolicy,
+        ModulatePolicy,
+    )
 
 
 def make_policy(name: str, **params) -> NoAdaptation | YieldPolicy | ModulatePolicy:

@@ -209,6 +209,27 @@ class OnlineScorer:
             self.decision = 1 if level > self.gamma else 0
         return seg, self.score, self.decision
 
+    def steady_rows(self) -> int:
+        """How many next rows keep (segment, score, decision) as they are, whatever the rows hold, but the last.
+
+        Inside a segment of m samples the state changes only at a decision instant (the next at m' = P, 2P, …
+        > m) or when the segment closes — at the earliest after `gap` zero samples following its last contact
+        (`joins`); a contact only delays the close, and no new segment opens while one is open.  Outside a
+        segment only a contact changes it.
+
+        Returns
+        -------
+        int
+            min(rows to the next instant, rows to the earliest close) ≥ 1 inside a segment; 0 outside one:
+            rows up to the first with f̄ > threshold run on the present state (that row's update may change it).
+        """
+        tr = self.tracker
+        if tr.current < 0:
+            return 0
+        to_instant = self.period - self._n % self.period
+        to_close = max(tr.k, tr.end + tr.gap - 1) - tr.k + 1  # zero row k closes once k + 1 − end ≥ gap
+        return min(to_instant, to_close)
+
     def _score_prefix(self, n: int) -> float:
         start = self.tracker.start
         prefix = Segment(

@@ -114,6 +114,38 @@ class AdaptiveAssist:
         self._rows.append((seg, score, decision, self._s, self._p))
         self.n_observed += 1
 
+    def observe_applied(self, sample: Sequence[float], scale: float) -> None:
+        """Feed row k whose scale the compiled step applied (device.adaptation `CompiledAssist`).
+
+        Parameters
+        ----------
+        sample : sequence of float
+            The row.
+        scale : float
+            The policy's scale of the row, as the kernel computed it (recorded, and un-scales the force).
+        """
+        self._s = scale
+        self.observe(sample)
+
+    def recogniser_state(self) -> tuple[int, float]:
+        """(decision, p) after the last row: the policy's input at the next step (0, 0 before any row).
+
+        Returns
+        -------
+        tuple of (int, float)
+        """
+        return self._decision, self._p
+
+    def steady_rows(self) -> int:
+        """Rows the recogniser's state is known to hold for (models.online `OnlineScorer.steady_rows`).
+
+        Returns
+        -------
+        int
+            n ≥ 1, or 0: no segment open (the state holds up to the first row with a force, inclusive).
+        """
+        return self.scorer.steady_rows()
+
     def flush(self) -> None:
         """Hand the partial chunk (if any) to the sink (kept too, with keep)."""
         self._rows.flush()

@@ -7,8 +7,9 @@ hand law of device/virtual/motion.py CorrectingHand (the reference path, kept as
   encoders (quantised joints) → FK + Jacobian (device/fast/kinematics.py) → FOAW (device/foaw.py kernel)
   → hand input (planned hand + visual correction + tremor, clamped to the box; NaN releases it)
   → task flow (PathFlow / TargetFlow) → closest point (device/geometry.py kernel) + guidance force, or the
-  active wall's force → boundary spring → J^T F → saturation (direction kept) → hand spring-damper on the
-  first-order tip → forward dynamics + semi-implicit Euler + hard joint stops → one recorded row.
+  active wall's force → [scaled by the assist's policy, device/fast/policy.py] → boundary spring → J^T F
+  → saturation (direction kept) → hand spring-damper on the first-order tip → forward dynamics
+  + semi-implicit Euler + hard joint stops → one recorded row.
 
 State lives in arrays (so a trial can be run in chunks): FS float state, IS int state, CFG settings; the
 offsets are the names below.  t_cpu cannot be read inside the kernel: the caller fills that column.
@@ -24,15 +25,17 @@ from numba import njit
 
 from device.contract import COL, FS
 from device.fast.kinematics import NP, fk_jacobian, forward_dynamics
+from device.fast.policy import P_OFF, policy_scale
 from device.foaw import _update3
 from device.geometry import _closest_kernel
 
 # FS: float state
 F_Q, F_V, F_FX, F_FY, F_CX, F_CY, F_PUSHED, F_QX, F_QY, F_HOLD, F_EVX, F_EVY = 0, 3, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15
-N_FS = 16
-# IS: int state
-I_K, I_FRESH, I_PHASE, I_ENFORCE, I_DONE, I_ELEMENT, I_START_END, I_TI, I_ACTIVE, I_EVENT = range(10)
-N_IS = 10
+F_S, F_DEC, F_P = 16, 17, 18  # the assist: yield's scale, decision and p after the previous row
+N_FS = 19
+# IS: int state (I_WATCH: end the chunk after the first row with a constraint force)
+I_K, I_FRESH, I_PHASE, I_ENFORCE, I_DONE, I_ELEMENT, I_START_END, I_TI, I_ACTIVE, I_EVENT, I_WATCH = range(11)
+N_IS = 11
 # EV: the reactive hand's stop conditions (device/virtual/target_compiled.py; E_ON = 0: never stop)
 E_ON, E_SKIP, E_PH, E_EL, E_FORCE, E_AIM, E_AX, E_AY, E_TOL2, E_TIMER, E_HORIZON = range(11)
 N_EV = 11
@@ -41,7 +44,8 @@ C_DT, C_KB, C_X0, C_X1, C_Y0, C_Y1, C_Z0, C_Z1, C_ZP, C_TM = range(10)
 C_HK, C_HD, C_RES, C_CAL = range(12, 16)
 C_R, C_K, C_D, C_TOL2, C_END2, C_REACH2, C_HOLD2, C_HOLDT = range(18, 26)
 C_GAIN, C_YIELD, C_LEAK, C_FMAX, C_KEFF, C_ESC, C_KIND = range(26, 33)
-N_CFG = 33
+C_POLICY, C_FLOOR, C_DOWN, C_UP = range(33, 37)  # the assist's policy (device/fast/policy.py; P_OFF: none)
+N_CFG = 37
 KIND_PATH, KIND_TARGET = 0, 1
 # phase codes (device/contract.py Phase)
 START, FOLLOW, CENTRE, REACH, HOLD, RETURN, DONE = 1, 2, 3, 4, 5, 6, 7
@@ -176,9 +180,12 @@ def run_chunk(
     par,
     work,
     ev,
+    hard,
+    scale_out,
     out,
 ):
-    """Run up to n_steps servo samples (stops after the sample where the flow is done); rows into out[0:n].
+    """Run up to n_steps servo samples (stops after the sample where the flow is done and, with I_WATCH, after
+    the first sample with a constraint force); rows into out[0:n].
 
     Parameters
     ----------
@@ -212,6 +219,10 @@ def run_chunk(
     ev : numpy.ndarray
         (N_EV,) stop conditions (E_ON = 0: none); on a stop the sample is not run, I_EVENT is set and the
         tip is left in F_EVX, F_EVY; E_SKIP skips the test at the first sample (cleared).
+    hard : numpy.ndarray
+        int8 mask of the policy's hard elements (device/fast/policy.py hard_mask).
+    scale_out : numpy.ndarray
+        (≥ n_steps,) the assist's scale of each row (written only with a policy, cfg[C_POLICY] ≠ P_OFF).
     out : numpy.ndarray
         (≥ n_steps, N_CHANNELS) rows; the t_cpu column is left to the caller.
 
@@ -235,6 +246,7 @@ def run_chunk(
     m0, m1, m2 = cfg[C_TM], cfg[C_TM + 1], cfg[C_TM + 2]
     res = cfg[C_RES]
     kind = int(cfg[C_KIND])
+    policy, floor, down, up = int(cfg[C_POLICY]), cfg[C_FLOOR], cfg[C_DOWN], cfg[C_UP]
     done = 0
     for row in range(n_steps):
         k = is_[I_K]
@@ -315,6 +327,11 @@ def run_chunk(
         Fx, Fy, Fz = fx + fbx, fy + fby, fbz
         if not hand_ok or not math.isfinite(Fx + Fy + Fz + x + y + z + vx + vy):
             fx = fy = pen = fbx = fby = fbz = Fx = Fy = Fz = 0.0
+        if policy != P_OFF:  # device/loop.py: the assist scales K and D of the constraint law only
+            sa = policy_scale(policy, floor, down, up, fs[F_S], hard, element, pen, fs[F_DEC], fs[F_P])
+            fs[F_S] = scale_out[row] = sa
+            fx, fy = fx * sa, fy * sa
+            Fx, Fy = fx + fbx, fy + fby
         c0 = J[0] * Fx + J[3] * Fy + J[6] * Fz
         c1 = J[1] * Fx + J[4] * Fy + J[7] * Fz
         c2 = J[2] * Fx + J[5] * Fy + J[8] * Fz
@@ -375,9 +392,9 @@ def run_chunk(
         fs[F_FX], fs[F_FY] = fx, fy
         is_[I_K] = k + 1
         done += 1
-        if is_[I_DONE]:
+        if is_[I_DONE] or (is_[I_WATCH] and (fx != 0.0 or fy != 0.0)):
             break
     return done
 
 
-assert N_CFG == C_KIND + 1 and NP == 32
+assert N_CFG == C_UP + 1 and NP == 32

@@ -17,8 +17,10 @@ from functools import lru_cache
 import numpy as np
 
 from device.constraints import GuidanceConstraint, RegionalConstraint
-from device.contract import CHUNK_SAMPLES, N_CHANNELS, T
+from device.contract import CHUNK_SAMPLES, T
 from device.fast import kernel as K
+from device.fast.assisted import run_rows
+from device.fast.policy import policy_settings
 from device.foaw import FOAW
 from device.task_flow import PathFlow, TargetFlow
 
@@ -254,7 +256,29 @@ class FastLoop:
         self.buf, self.st, self.par = v._buf.copy(), v._st.copy(), v._par.copy()
         self.work = np.zeros((24, 12))
         self.ev = np.zeros(K.N_EV)  # no stop conditions (device/virtual/target_compiled.py sets them)
+        self.hard = np.zeros(1, dtype=np.int8)  # no policy (cfg[C_POLICY] = P_OFF) until `use_policy`
+        self.scale_out = np.ones(0)
         self.wall_time = 0.0
+
+    def use_policy(self, policy) -> None:
+        """Apply an adaptation policy in the kernel from the next sample on (device/fast/policy.py).
+
+        Parameters
+        ----------
+        policy : NoAdaptation or YieldPolicy or ModulatePolicy
+            Its settings and yield's current scale are read; (decision, p) start at (0, 0).
+
+        Raises
+        ------
+        TypeError
+            For any other policy class.
+        """
+        packed = policy_settings(policy)
+        if packed is None:
+            raise TypeError(f"policy: the kernel knows NoAdaptation, YieldPolicy and ModulatePolicy, got {policy!r}")
+        kind, floor, down, up, s, self.hard = packed
+        self.cfg[K.C_POLICY], self.cfg[K.C_FLOOR], self.cfg[K.C_DOWN], self.cfg[K.C_UP] = kind, floor, down, up
+        self.fs[K.F_S], self.fs[K.F_DEC], self.fs[K.F_P] = s, 0.0, 0.0
 
     @property
     def done(self) -> bool:
@@ -281,6 +305,8 @@ class FastLoop:
         """
         if self.done:
             return 0
+        if len(self.scale_out) < len(out):
+            self.scale_out = np.ones(len(out))
         w0 = time.perf_counter()
         n = K.run_chunk(
             len(out),
@@ -302,6 +328,8 @@ class FastLoop:
             self.par,
             self.work,
             self.ev,
+            self.hard,
+            self.scale_out,
             out,
         )
         w1 = time.perf_counter()
@@ -310,7 +338,7 @@ class FastLoop:
         self.wall_time += w1 - w0
         return n
 
-    def run(self, max_steps: int, chunk: int = 40 * CHUNK_SAMPLES) -> np.ndarray:
+    def run(self, max_steps: int, chunk: int = 40 * CHUNK_SAMPLES, assist=None) -> np.ndarray:
         """Run until the flow is done or max_steps samples.
 
         Parameters
@@ -319,17 +347,12 @@ class FastLoop:
             Most samples.
         chunk : int, optional
             Samples per kernel call; default 40 · CHUNK_SAMPLES.
+        assist : CompiledAssist, optional
+            Adaptive assist (device/fast/assisted.py): its policy in the kernel, its recogniser fed each row.
 
         Returns
         -------
         numpy.ndarray
             All samples, shape (N, N_CHANNELS).
         """
-        parts = []
-        left = int(max_steps)
-        while left > 0 and not self.done:
-            out = np.empty((min(chunk, left), N_CHANNELS))
-            n = self.run_chunk(out)
-            parts.append(out[:n])
-            left -= n
-        return np.concatenate(parts) if parts else np.empty((0, N_CHANNELS))
+        return run_rows(self, self.run_chunk, max_steps, chunk, assist)

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from device import task_flow as _flows
-from device.adaptation import Assist
+from device.adaptation import Assist, compiles
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.contract import COL, FS, T
 from device.default_protocol import DEFAULT_PROTOCOL
@@ -87,8 +87,9 @@ def simulate_trial(
 
     engine "fast": trials run in the compiled kernel (device/fast; target trials with the subject's reactions
     in Python at the kernel's stops, device/virtual/target_compiled.py), the same samples as the reference to
-    1e-9; with an `assist` they keep the Python loop.  engine "reference": everything through
-    device/loop.py ServoLoop.
+    1e-9; an adaptive `assist` (device/adaptation.py CompiledAssist, e.g. models.replay AdaptiveAssist) has
+    its policy in the kernel and its recogniser fed between kernel calls (device/fast/assisted.py); any
+    other assist keeps the Python loop.  engine "reference": everything through device/loop.py ServoLoop.
 
     Parameters
     ----------
@@ -107,8 +108,8 @@ def simulate_trial(
     max_trial_s : float or None, optional
         Longest simulated time (s, > 0); None: the per-kind caps above only.
     assist : Assist or None, optional
-        Adaptive-constraint hook of the servo loop (device/adaptation.py); given, the trial runs in the
-        Python loop whatever the engine (the compiled kernel has no hook).
+        Adaptive-constraint hook of the servo loop (device/adaptation.py); compiled with engine "fast" when
+        `device.fast.assisted.compiles(assist)`, else in the Python loop.
 
     Returns
     -------
@@ -158,7 +159,7 @@ def simulate_trial(
     # Python) TargetSubject._plan: a subclass overriding any of them runs in the Python loop
     compiled = (
         engine == "fast"
-        and assist is None
+        and (assist is None or compiles(assist))
         and type(hand).hand is CorrectingHand.hand
         and type(hand)._plan in (PathSubject._plan, TargetSubject._plan)
     )
@@ -167,10 +168,12 @@ def simulate_trial(
         from device.fast.runner import FastLoop, HandPlan
         from device.virtual.target_compiled import ReactiveTargetLoop
 
-        if isinstance(hand, PathSubject):
-            samples = FastLoop(device, constraint, flow, HandPlan.from_path_subject(hand), ws).run(int(max_t * FS))
-        else:
-            samples = ReactiveTargetLoop(device, constraint, flow, hand, ws).run(int(max_t * FS))
+        fast = (
+            FastLoop(device, constraint, flow, HandPlan.from_path_subject(hand), ws)
+            if isinstance(hand, PathSubject)
+            else ReactiveTargetLoop(device, constraint, flow, hand, ws)
+        )
+        samples = fast.run(int(max_t * FS), assist=assist)
         flow.done = bool(len(samples)) and samples[-1, COL["phase"]] == _flows.DONE
     else:
         loop = ServoLoop(device, constraint, recorder, hand, ws, flow=flow, assist=assist)

@@ -19,8 +19,9 @@ import math
 import numpy as np
 from numba import njit
 
-from device.contract import CHUNK_SAMPLES, FS, N_CHANNELS, T
+from device.contract import CHUNK_SAMPLES, FS, T
 from device.fast import kernel as K
+from device.fast.assisted import run_rows
 from device.fast.runner import FastLoop, HandPlan
 from device.loop_state import LoopState
 from device.virtual.target_subject import AIM_TOL, TargetSubject
@@ -154,7 +155,14 @@ class ReactiveTargetLoop:
         is_[K.I_EVENT] = 0
         self.reactions += 1
 
-    def run(self, max_steps: int, chunk: int = 40 * CHUNK_SAMPLES) -> np.ndarray:
+    def _advance(self, out: np.ndarray) -> int:
+        """One kernel call into `out` (rows), after the subject's reaction when one is due."""
+        loop = self.loop
+        if loop.is_[K.I_EVENT] or loop.ev[K.E_HORIZON] <= loop.steps:
+            self._react()
+        return loop.run_chunk(out)
+
+    def run(self, max_steps: int, chunk: int = 40 * CHUNK_SAMPLES, assist=None) -> np.ndarray:
         """Run until the flow is done or max_steps samples.
 
         Parameters
@@ -163,17 +171,13 @@ class ReactiveTargetLoop:
             Most samples.
         chunk : int, optional
             Most samples per kernel call; default 40 · CHUNK_SAMPLES.
+        assist : CompiledAssist, optional
+            Adaptive assist (device/fast/assisted.py): its policy in the kernel, its recogniser fed each row;
+            its stops are the kernel calls' lengths and I_WATCH, apart from the subject's events.
 
         Returns
         -------
         numpy.ndarray
             All samples, shape (N, N_CHANNELS), as device/loop.py ServoLoop records them.
         """
-        loop = self.loop
-        out = np.empty((max(int(max_steps), 0), N_CHANNELS))
-        pos = 0
-        while pos < len(out) and not loop.done:
-            if loop.is_[K.I_EVENT] or loop.ev[K.E_HORIZON] <= loop.steps:
-                self._react()
-            pos += loop.run_chunk(out[pos : pos + chunk])
-        return out[:pos]
+        return run_rows(self.loop, self._advance, max_steps, chunk, assist)
