@@ -44,6 +44,7 @@ def _adaptive(engine: str, policy: str, j: int):
     assist = AdaptiveAssist(OnlineScorer(MODEL, GAMMA, task_kind=spec_kind(spec)), pol, _calibrator())
     subject = draw_subjects(2, 3, population("novice"))[0]
     samples, meta = simulate_trial(subject, spec, 3, j, engine=engine, assist=assist)
+    meta["policy_state"] = getattr(pol, "s", None)  # yield's scale after the trial
     return samples, assist.channels(), meta
 
 
@@ -60,6 +61,7 @@ def test_a_compiled_adaptive_trial_equals_the_python_loops(policy, j):
         ok = ~np.isnan(a)
         assert np.max(np.abs(a[ok] - b[ok])) <= 1e-9, name
     assert np.array_equal(ch_f["segment"], ch_r["segment"]) and np.array_equal(ch_f["decision"], ch_r["decision"])
+    assert meta_f["policy_state"] == meta_r["policy_state"]  # the Python policy left as the Python loop leaves it
     scale, el, pen = ch_f["scale"], fast[:, COL["element"]], fast[:, COL["penetration"]]
     assert scale.min() < 0.95 and np.any(ch_f["decision"] == 1)  # the policy really acted
     # the hard element is never scaled, where the policy would have scaled a soft one
@@ -78,6 +80,13 @@ def test_only_the_known_policies_compile():
     assert compiles(AdaptiveAssist(scorer, YieldPolicy())) and compiles(AdaptiveAssist(scorer, NoAdaptation()))
     assert not compiles(AdaptiveAssist(scorer, Sub())) and not compiles(None)
     assert policy_settings(Sub()) is None
+    subject = draw_subjects(1, 3, population("novice"))[0]
+    for assist, engine in (
+        (AdaptiveAssist(scorer, Sub()), "python"),
+        (AdaptiveAssist(scorer, YieldPolicy()), "compiled"),
+    ):
+        _, meta = simulate_trial(subject, DEFAULT_PROTOCOL[0], 3, 0, max_trial_s=0.2, assist=assist)
+        assert meta["engine"] == engine
     assert hard_mask([3, -1, -5]).tolist() == [1, 0, 0, 0, 1] and hard_mask([]).tolist() == [0]
 
 
