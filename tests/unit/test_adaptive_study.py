@@ -42,12 +42,27 @@ def test_the_adaptive_block_lowers_the_intentional_push_force(result):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="finding: false yields of the force baseline (≈0.6 per trial at Sp 0.9) on long accidental "
-    "contacts (leaning on a helpful wall, the path's end) let the hand's displacement sink the tip deeper: "
-    "+0.56 mm [0.11, 1.02] on this cohort, beyond the +0.2 mm margin",
+    reason="finding: the force baseline (the simplest rule) is not safe to adapt on — its false yields on long "
+    "accidental contacts (leaning on a helpful wall, the path's end) let the hand's displacement sink the tip "
+    "deeper, beyond the +0.2 mm margin, at every Sp and training size tried (docs/adaptive/findings.md); "
+    "the HMM recogniser below keeps the margin",
 )
 def test_accidental_penetration_does_not_grow_beyond_the_margin(result):
     assert result["figures"]["accidental_pen"]["difference"]["hi"] <= ACCIDENTAL_MARGIN
+
+
+@pytest.mark.slow
+def test_an_hmm_recogniser_lowers_the_push_force_and_keeps_accidental_contacts_within_the_margin():
+    """Issue 17's experiment on a small cohort (8 study subjects) with the thesis's parallel HMMs, Γ at Sp 0.9
+    taken on 12 validation subjects (a 24-subject training cohort): the paired interval of the mean
+    intentional push force lies below 0 and accidental contacts get at most 0.2 mm deeper."""
+    hmm = compare(run_adaptive_study(8, SPECS, model_name="hmm", policy="yield", sp=0.9, seed=1, n_train=24), 400)
+    push, pen = (hmm["figures"][k]["difference"] for k in ("push_mean", "accidental_pen"))
+    assert push["hi"] < 0.0, push
+    assert pen["hi"] <= ACCIDENTAL_MARGIN, pen
+    assert hmm["push_lowered"] is True and hmm["accidental_within_margin"] is True
+    fy = hmm["figures"]["false_yields"]["adaptive"]["value"]
+    assert fy < 0.25, fy  # far fewer false yields than the force baseline's ≈ 0.5 per trial
 
 
 def test_the_margin_verdict_follows_the_interval(result):
