@@ -2,7 +2,13 @@
 
 /api/protocols/{id}/items/{position}/adaptive: PUT attaches live recognition to one item (schemas AdaptiveIn;
 checked and its Γ computed here, before any session: backend/runner/adaptive_link.py), DELETE clears it.
-A PUT of the protocol keeps an item's setting when the same task stays at the same position."""
+A PUT of the protocol keeps an item's setting when the same task stays at the same position.
+
+/api/protocols/{id}/blocks: PUT {"counterbalance": true} makes the sessions created from then on run every
+item in a fixed and an adaptive block, in an order counterbalanced over subjects (backend/runner/blocks.py);
+{"counterbalance": false} or DELETE clears it.  It needs an item with live recognition (else 422 naming
+counterbalance) and is cleared with the last one (DELETE of the item's setting, or a PUT of the protocol
+that keeps none)."""
 
 from __future__ import annotations
 
@@ -15,8 +21,9 @@ from backend.api.deps import get_db, get_db_session, require_operator
 from backend.db import Database
 from backend.db.guards import protocol_delete_refusal
 from backend.db.models import Protocol, ProtocolTask, SubjectSession, Task
+from backend.runner import blocks
 from backend.runner.adaptive_link import check_setting
-from backend.schemas import AdaptiveIn, ProtocolIn, ProtocolOut, field_error, loc_of
+from backend.schemas import AdaptiveIn, BlocksIn, ProtocolIn, ProtocolOut, field_error, loc_of
 
 router = APIRouter(prefix="/api/protocols", tags=["protocols"], dependencies=[Depends(require_operator)])
 
@@ -27,6 +34,7 @@ def _out(p: Protocol) -> ProtocolOut:
         name=p.name,
         task_ids=p.task_ids,
         adaptive=[it.adaptive for it in p.items],
+        counterbalance=p.counterbalance,
         created_at=p.created_at,
         updated_at=p.updated_at,
     )
@@ -83,6 +91,7 @@ def update_protocol(protocol_id: int, body: ProtocolIn, s: Session = Depends(get
     p.items = []
     s.flush()  # drop the old positions before inserting the new order
     _set_items(p, body.task_ids, kept)
+    _keep_blocks(p)
     s.commit()
     return _out(p)
 
@@ -133,5 +142,36 @@ def attach_adaptive(
 def clear_adaptive(protocol_id: int, position: int, s: Session = Depends(get_db_session)):
     """The item runs with the fixed constraint again."""
     _item(s, protocol_id, position).adaptive = None
+    _keep_blocks(_get(s, protocol_id))
+    s.commit()
+    return _out(_get(s, protocol_id))
+
+
+def _keep_blocks(p: Protocol) -> None:
+    """Blocks compare fixed with adaptive: they go with the protocol's last item with live recognition."""
+    if not blocks.has_adaptive(p):
+        p.counterbalance = False
+
+
+@router.put("/{protocol_id}/blocks", response_model=ProtocolOut)
+def set_blocks(protocol_id: int, body: BlocksIn, s: Session = Depends(get_db_session)):
+    """Counterbalanced fixed/adaptive blocks for the sessions created from now on; 422 naming counterbalance
+    when no item has live recognition (nothing to compare)."""
+    p = _get(s, protocol_id)
+    if body.counterbalance and not blocks.has_adaptive(p):
+        raise field_error(
+            ["body", "counterbalance"],
+            f"protocol {protocol_id} has no item with live recognition: a fixed and an adaptive block would be "
+            f"the same (attach one with PUT /api/protocols/{protocol_id}/items/{{position}}/adaptive first)",
+        )
+    p.counterbalance = body.counterbalance
+    s.commit()
+    return _out(_get(s, protocol_id))
+
+
+@router.delete("/{protocol_id}/blocks", response_model=ProtocolOut)
+def clear_blocks(protocol_id: int, s: Session = Depends(get_db_session)):
+    """New sessions run the items once again (sessions created with blocks keep theirs)."""
+    _get(s, protocol_id).counterbalance = False
     s.commit()
     return _out(_get(s, protocol_id))

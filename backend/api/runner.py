@@ -243,12 +243,15 @@ class StartBody(BaseModel):
     response_model_exclude_unset=True,
 )
 async def live_sessions(mgr: SessionManager = Depends(get_session_manager)) -> list[dict]:
-    out = []
-    for live in mgr.live():
-        d = live.public_state()
-        d.update(subject=live.rec.subject_code, protocol=live.rec.protocol_name, token=live.rec.token)
-        out.append(d)
-    return out
+    return [_console_view(live) for live in mgr.live()]
+
+
+def _console_view(live: LiveSession) -> dict:
+    """The operator's view of a live session: its state, subject, protocol, link token and run of items."""
+    d = live.public_state()
+    d.update(subject=live.rec.subject_code, protocol=live.rec.protocol_name, token=live.rec.token)
+    d["items"] = live.run_items()
+    return d
 
 
 @router.get(
@@ -259,9 +262,7 @@ async def live_sessions(mgr: SessionManager = Depends(get_session_manager)) -> l
 )
 async def live_session(session_id: int, mgr: SessionManager = Depends(get_session_manager)) -> dict:
     live = await asyncio.to_thread(_live, mgr, session_id)
-    d = live.public_state()
-    d.update(subject=live.rec.subject_code, protocol=live.rec.protocol_name, token=live.rec.token)
-    return d
+    return _console_view(live)
 
 
 @router.post(

@@ -27,6 +27,7 @@ from backend.api.deps import (
 )
 from backend.config import Settings
 from backend.db.models import AuthToken, Protocol, Subject, SubjectSession, utcnow
+from backend.runner import blocks
 from backend.runner.manager import SessionManager
 from backend.schemas import SessionIn, SessionOut, SubjectSessionOut, field_error
 
@@ -49,6 +50,7 @@ def session_out(x: SubjectSession, request: Request | None = None) -> SessionOut
         position=x.position,
         created_at=x.created_at,
         link_expires_at=x.link_expires_at or (x.created_at + auth.DEFAULT_LINK_TTL),
+        block_order=x.block_order,
     )
 
 
@@ -65,7 +67,8 @@ def create_session(
 ):
     if s.get(Subject, body.subject_id) is None:
         raise field_error(["body", "subject_id"], f"no subject {body.subject_id}")
-    if s.get(Protocol, body.protocol_id) is None:
+    protocol = s.get(Protocol, body.protocol_id)
+    if protocol is None:
         raise field_error(["body", "protocol_id"], f"no protocol {body.protocol_id}")
     x = SubjectSession(
         subject_id=body.subject_id,
@@ -74,6 +77,7 @@ def create_session(
         status="created",
         position={"next_index": 0},
         link_expires_at=utcnow() + settings.link_ttl,
+        block_order=blocks.assign_order(s, body.subject_id, protocol),
     )
     s.add(x)
     s.commit()
@@ -145,5 +149,9 @@ def subject_view(
         auth.grant_subject_cookie(s, response, x, secure=settings.https)  # this browser now serves the subject
     p = s.get(Protocol, x.protocol_id)
     return SubjectSessionOut(
-        session_id=x.id, status=x.status, position=x.position, protocol_name=p.name, n_tasks=len(p.items)
+        session_id=x.id,
+        status=x.status,
+        position=x.position,
+        protocol_name=p.name,
+        n_tasks=len(p.items) * (2 if x.block_order else 1),
     )

@@ -89,6 +89,8 @@ class Protocol(Base):
     __tablename__ = "protocols"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     name: Mapped[str] = mapped_column(String(200), unique=True)
+    # counterbalanced fixed/adaptive blocks (PUT /api/protocols/{id}/blocks; backend/runner/blocks.py)
+    counterbalance: Mapped[bool] = mapped_column(Boolean, default=False, server_default=false())
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
     items: Mapped[list[ProtocolTask]] = relationship(
@@ -157,6 +159,8 @@ class SubjectSession(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
     link_expires_at: Mapped[datetime | None] = mapped_column(nullable=True)  # None: created_at + link TTL
+    # "fixed-adaptive" | "adaptive-fixed" when the protocol was counterbalanced at creation; None: items once
+    block_order: Mapped[str | None] = mapped_column(String(32), nullable=True)
 
 
 class Cohort(Base):

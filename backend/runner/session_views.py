@@ -105,6 +105,8 @@ class SessionViews:
             "interrupted": len(self.interrupted),
             "last_trial": self.last_trial,
             "trial_id": tw.trial_id if tw is not None else None,
+            "block_order": self.rec.block_order,
+            "block": item.block if item else None,
         }
         task = self.task
         if isinstance(task, PathTask):
@@ -113,6 +115,20 @@ class SessionViews:
         if isinstance(task, TargetTask):
             d["centre"] = [float(v) for v in task.centre]
         return d
+
+    def run_items(self) -> list[dict]:
+        """The session's run of items for the console: protocol position, task, kind, block, live recognition."""
+        return [
+            {
+                "position": it.position,
+                "task_id": it.task_id,
+                "name": it.name,
+                "kind": it.kind,
+                "block": it.block,
+                "adaptive": bool(it.adaptive),
+            }
+            for it in self.rec.items
+        ]
 
     def scene_info(self, aspect: float = 1.0) -> dict:
         """The workspace and the server's camera for a viewport `aspect` (the page re-derives it)."""

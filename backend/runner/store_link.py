@@ -22,6 +22,7 @@ from sqlalchemy.exc import IntegrityError
 from backend.db.bootstrap import mark_interrupted
 from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial, WorkspaceSettings, utcnow
 from backend.db.sample_writer import TrialWriter
+from backend.runner import blocks
 from backend.runner.adaptive_link import trial_params
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
@@ -33,6 +34,8 @@ class ProtocolItem:
     name: str
     spec: dict
     adaptive: dict | None = None  # the attached live recognition (backend/runner/adaptive_link.py), if any
+    position: int = 0  # its position in the protocol
+    block: str | None = None  # "fixed" | "adaptive" in a counterbalanced session (backend/runner/blocks.py)
 
 
 @dataclass
@@ -44,9 +47,10 @@ class SessionRecord:
     subject_code: str
     protocol_id: int
     protocol_name: str
-    items: list[ProtocolItem]
+    items: list[ProtocolItem]  # the session's run: the protocol's items, or both blocks of them
     checkpoint: dict = field(default_factory=dict)
     last_trial: dict | None = None  # the session's newest trial (what the console shows last)
+    block_order: str | None = None  # models.adaptive_study ORDERS; None: the protocol's items once
 
 
 def load_session(db, session_id: int) -> SessionRecord | None:
@@ -59,9 +63,14 @@ def load_session(db, session_id: int) -> SessionRecord | None:
         tasks = {t.id: t for t in s.scalars(select(Task).where(Task.id.in_(proto.task_ids)))}
         items = [
             ProtocolItem(
-                it.task_id, tasks[it.task_id].kind, tasks[it.task_id].name, dict(tasks[it.task_id].spec), it.adaptive
+                it.task_id,
+                tasks[it.task_id].kind,
+                tasks[it.task_id].name,
+                dict(tasks[it.task_id].spec),
+                it.adaptive,
+                position=i,
             )
-            for it in proto.items
+            for i, it in enumerate(proto.items)
         ]
         last = s.scalar(select(Trial).where(Trial.session_id == sess.id).order_by(Trial.id.desc()).limit(1))
         return SessionRecord(
@@ -72,19 +81,22 @@ def load_session(db, session_id: int) -> SessionRecord | None:
             subj.code if subj else "?",
             proto.id,
             proto.name,
-            items,
+            blocks.sequence(items, sess.block_order),
             dict(sess.position or {}),
             _trial_summary(last) if last is not None else None,
+            sess.block_order,
         )
 
 
 def refresh_adaptive(db, rec: SessionRecord) -> None:
-    """Re-read the items' adaptive settings (the operator may attach or clear one while the session is live)."""
+    """Re-read the items' adaptive settings (the operator may attach or clear one while the session is live);
+    the items of a fixed block stay without one."""
     with db.session() as s:
         proto = s.get(Protocol, rec.protocol_id)
         settings = [it.adaptive for it in proto.items] if proto is not None else []
-    for item, setting in zip(rec.items, settings, strict=False):
-        item.adaptive = setting
+    for item in rec.items:
+        if item.position < len(settings):
+            item.adaptive = None if item.block == "fixed" else settings[item.position]
 
 
 def _trial_summary(t: Trial) -> dict:
@@ -137,7 +149,9 @@ def open_trial(
 ) -> TrialWriter:
     """Insert the trial row with this server's lease; a session's running trial whose lease expired is
     ended as interrupted first; a live one refuses the new trial (LiveTrialConflict)."""
-    params = {"protocol_index": rec.items.index(item), "start_end": start_end, "input": "mouse"}
+    params = {"protocol_index": item.position, "start_end": start_end, "input": "mouse"}
+    if rec.block_order is not None:
+        params.update(block=item.block, block_order=rec.block_order)
     if item.adaptive:
         params["adaptive"] = trial_params(item.adaptive)
     with db.session() as s, s.begin():

@@ -6,7 +6,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator
 
 from backend.schemas.common import In as _In
 
@@ -105,6 +105,15 @@ class AdaptiveIn(_In):
     calibration: Literal["isotonic", "platt"] = "isotonic"
 
 
+class BlocksIn(_In):
+    """Counterbalanced fixed/adaptive blocks of a protocol (docs/contracts.md "Adaptive protocol items")."""
+
+    counterbalance: StrictBool = Field(
+        description="true: each session runs every item in a fixed and an adaptive block, the order "
+        "counterbalanced over subjects; false: the items once"
+    )
+
+
 class ProtocolOut(BaseModel):
     id: int
     name: str
@@ -112,6 +121,7 @@ class ProtocolOut(BaseModel):
     adaptive: list[dict[str, Any] | None] = Field(
         default_factory=list, description="per item: the attached live recognition (with its Γ) or null"
     )
+    counterbalance: bool = Field(False, description="sessions created now run counterbalanced fixed/adaptive blocks")
     created_at: datetime
     updated_at: datetime
 
@@ -164,6 +174,9 @@ class SessionOut(BaseModel):
     position: dict[str, Any]
     created_at: datetime
     link_expires_at: datetime | None = Field(None, description="after this the link answers 404")
+    block_order: str | None = Field(
+        None, description='"fixed-adaptive" | "adaptive-fixed" (protocol counterbalanced at creation); null: items once'
+    )
 
 
 class SubjectSessionOut(BaseModel):

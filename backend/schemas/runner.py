@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from pydantic import Field
+
 from backend.schemas.common import JobOut, Out
 
 
@@ -23,6 +25,10 @@ class SessionStateOut(Out):
     trial_id: int | None = None
     ends: list[list[float]] | None = None
     centre: list[float] | None = None
+    block_order: str | None = Field(None, description='"fixed-adaptive" | "adaptive-fixed"; null: no blocks')
+    block: str | None = Field(
+        None, description='the current item\'s block, "fixed" | "adaptive" (progress.block is its task kind)'
+    )
 
 
 class SubjectStateOut(SessionStateOut):
@@ -35,6 +41,9 @@ class LiveSessionOut(SessionStateOut):
     subject: str | None = None
     protocol: str | None = None
     token: str | None = None
+    items: list[dict[str, Any]] | None = Field(
+        None, description="the session's run of items: position (in the protocol), task_id, name, kind, block, adaptive"
+    )
 
 
 # ---------------------------------------------------------------- simulate
