@@ -1,5 +1,6 @@
 """/api/sessions: a subject running a protocol.  POST gives the subject's link /s/{token} (`link`) and its
-absolute URL on this server (`url`); the token is the only key a subject holds.  POST
+absolute URL on this server (`url`); the token is the only key a subject holds.  A session of a
+counterbalanced protocol gets its `block_order` here, for good (backend/runner/blocks.py).  POST
 /api/sessions/{id}/revoke ends the link: the live session is closed (a running trial ends as interrupted),
 the token is replaced by one nobody holds (the old link answers 404), the subject cookies of the session
 are deleted and the status becomes "revoked".  GET /api/sessions/{id}/qr.svg is the URL as a QR code
