@@ -25,7 +25,8 @@ async function refresh() {
     const tr = document.createElement("tr");
     tr.dataset.id = s.id;
     if (s.id === selected) tr.className = "selected";
-    const prog = l ? `${l.progress.block || ""} ${l.progress.k}/${l.progress.n}` : `next ${s.position.next_index}`;
+    const prog = (l ? `${l.progress.block || ""} ${l.progress.k}/${l.progress.n}` : `next ${s.position.next_index}`) +
+      (l && l.block ? ` ${l.block}` : "");
     for (const [v, cls] of [[s.id], [l ? l.subject : s.subject_id], [l ? l.protocol : s.protocol_id], [l ? l.state : s.status, "state"], [prog]]) {
       const td = document.createElement("td"); td.textContent = v; if (cls) td.className = cls; tr.appendChild(td);
     }
@@ -71,7 +72,9 @@ function select(id) {
     window.aclabConsole.last = m;
     const s = m.session;
     $("sel-state").textContent = s.state;
-    $("sel-progress").textContent = s.progress.block ? `${s.progress.block} task ${s.progress.k} of ${s.progress.n}` : "";
+    // progress.block is the task kind; s.block the fixed/adaptive block of a counterbalanced session
+    $("sel-progress").textContent = (s.progress.block ? `${s.progress.block} task ${s.progress.k} of ${s.progress.n}` : "") +
+      (s.block ? ` · ${s.block} block (order ${s.block_order})` : "");
     for (const row of m.samples) samples.push(row);
     const tEnd = samples.length ? samples[samples.length - 1][0] : 0;
     while (samples.length && samples[0][0] < tEnd - WINDOW_S) samples.shift();

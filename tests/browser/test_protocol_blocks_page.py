@@ -1,6 +1,7 @@
 """The protocol editor's "counterbalanced fixed/adaptive blocks" toggle (frontend/pages/tasks.html) in Debian's
 Chromium against a real server: on a protocol without live recognition the refusal's message shows next to
-the toggle and nothing is stored; on one with it the setting is stored, shown after a reload, and cleared."""
+the toggle and nothing is stored; on one with it the setting is stored, shown after a reload, and cleared;
+the console shows a new session's current block and order."""
 
 from __future__ import annotations
 
@@ -42,6 +43,15 @@ def test_the_blocks_toggle_stores_the_setting_and_shows_a_refusal(server, op):
         assert page.evaluate(ERROR) == ""
         assert op.get(f"/api/protocols/{adaptive}").json()["counterbalance"] is True
         screenshot(page, "protocol-blocks")
+        # a session created now has an order; the console shows its current block
+        r = op.post("/api/subjects", json={"code": f"blk{adaptive}"})
+        sess = op.post("/api/sessions", json={"subject_id": r.json()["id"], "protocol_id": adaptive}).json()
+        order = sess["block_order"]
+        page.goto(base + "/ui/console")
+        page.locator(f"#sessions tr[data-id='{sess['id']}'] button.select").click()
+        shown = f"{order.split('-')[0]} block (order {order})"
+        page.wait_for_function(f"document.getElementById('sel-progress').textContent.includes('{shown}')")
+        assert op.post(f"/api/sessions/{sess['id']}/abort").status_code == 200
         _open(page, base, adaptive)
         assert page.is_checked("#protocol-blocks")
         page.uncheck("#protocol-blocks")
