@@ -110,6 +110,7 @@ def test_four_subjects_get_balanced_orders_kept_by_later_sessions(server, op, mo
     assert rec.block_order == orders[0]
     assert [(it.position, it.block, bool(it.adaptive)) for it in rec.items] == _run(op, new[0]["id"])[1]
     assert op.get(f"/api/sessions/{new[0]['id']}").json()["block_order"] == orders[0]
+    assert op.get(f"/api/s/{new[0]['token']}/session").json()["n_tasks"] == 4  # the subject's view: both blocks
     assert op.post(f"/api/sessions/{new[0]['id']}/abort").status_code == 200
     # the setting follows the adaptive settings: kept by a PUT that keeps one, cleared with the last one
     tids = op.get(f"/api/protocols/{pid}").json()["task_ids"]
