@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from sqlalchemy import func, select
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from backend.db.models import Protocol, SubjectSession
@@ -23,6 +23,12 @@ def assign_order(s: Session, subject_id: int, protocol: Protocol) -> str | None:
     """The block order of a new session of `protocol` for `subject_id` (None: not counterbalanced)."""
     if not protocol.counterbalance:
         return None
+    # Take the write lock first (a no-op UPDATE of the protocol's row: SQLite's single writer, PostgreSQL's row
+    # lock), so concurrent creations count one after another and the orders stay balanced.
+    s.execute(
+        update(Protocol).where(Protocol.id == protocol.id).values(counterbalance=Protocol.counterbalance),
+        execution_options={"synchronize_session": False},
+    )
     mine = select(SubjectSession.block_order).where(
         SubjectSession.protocol_id == protocol.id,
         SubjectSession.subject_id == subject_id,

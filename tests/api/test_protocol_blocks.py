@@ -12,6 +12,7 @@ import asyncio
 import time
 import uuid
 from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
@@ -126,6 +127,20 @@ def test_four_subjects_get_balanced_orders_kept_by_later_sessions(server, op, mo
     assert op.delete(f"/api/protocols/{pid}/blocks").json()["counterbalance"] is False
     assert _new_session(op, pid)["block_order"] is None
     assert op.get(f"/api/sessions/{new[2]['id']}").json()["block_order"] == orders[2]  # existing ones keep it
+
+
+def test_sessions_created_at_the_same_time_still_get_balanced_orders(server, op, models):
+    pid = make_session(op, kinds=("path",))["protocol_id"]
+    _attach(op, pid, models)
+    assert _blocks(op, pid, {"counterbalance": True}).status_code == 200
+    subjects = [op.post("/api/subjects", json={"code": f"C{uuid.uuid4().hex[:8]}"}).json()["id"] for _ in range(6)]
+    with ThreadPoolExecutor(6) as ex:  # six creations racing: each counts the subjects before it under a lock
+        new = list(ex.map(lambda sid: _new_session(op, pid, subject_id=sid), subjects))
+    assert Counter(x["block_order"] for x in new) == {ORDERS[0]: 3, ORDERS[1]: 3}
+    by_id = [x["block_order"] for x in sorted(new, key=lambda x: x["id"])]
+    assert by_id == [ORDERS[(k + pid) % 2] for k in range(6)]  # the k-th created gets the k-th order
+    for x in new:
+        assert op.post(f"/api/sessions/{x['id']}/abort").status_code == 200
 
 
 def _trial(op, base, sess, hand, seconds):
