@@ -1,16 +1,23 @@
 """Classifier registry: name → class, so a fourth classifier is one `register` call away.
 
 `create(name, **params)` builds an unfitted classifier; `load(path)` reads a saved one whatever its kind.
+The built-in classes are registered by "module:Class" and imported on first `get`, so importing the
+registry (the web service and every `aclab` command do) does not load torch before a net is asked for.
 """
 
 from __future__ import annotations
 
-from models.base import BaseClassifier, read_saved
-from models.baseline import ContactTimeBaseline, ForceBaseline
-from models.hmm import HMMClassifier
-from models.nets import SpNN, StNN
+import importlib
 
-CLASSIFIERS: dict[str, type[BaseClassifier]] = {}
+from models.base import BaseClassifier, read_saved
+
+CLASSIFIERS: dict[str, type[BaseClassifier] | str] = {
+    "baseline": "models.baseline:ForceBaseline",
+    "contact_time": "models.baseline:ContactTimeBaseline",
+    "hmm": "models.hmm:HMMClassifier",
+    "stnn": "models.nets:StNN",
+    "spnn": "models.nets:SpNN",
+}
 
 
 def register(cls: type[BaseClassifier]) -> type[BaseClassifier]:
@@ -21,19 +28,19 @@ def register(cls: type[BaseClassifier]) -> type[BaseClassifier]:
     return cls
 
 
-for _cls in (ForceBaseline, ContactTimeBaseline, HMMClassifier, StNN, SpNN):
-    register(_cls)
-
-
 def names() -> list[str]:
     return list(CLASSIFIERS)
 
 
 def get(name: str) -> type[BaseClassifier]:
     try:
-        return CLASSIFIERS[name]
+        entry = CLASSIFIERS[name]
     except KeyError:
         raise ValueError(f"classifier: unknown {name!r}; known: {', '.join(CLASSIFIERS)}") from None
+    if isinstance(entry, str):  # a built-in not imported yet
+        module, _, attr = entry.partition(":")
+        entry = register(getattr(importlib.import_module(module), attr))
+    return entry
 
 
 def create(name: str, **params) -> BaseClassifier:
