@@ -304,7 +304,9 @@ def test_sessions_release_their_threads_and_ports_and_a_bounded_number_is_live(t
         time.sleep(7.0)  # the finished session is released after ~5 s
         base_threads, base_ports = _threads_and_listening_ports(proc.pid)
         peak = (0, 0)
-        for _ in range(20):  # each a session with a trial (a leak would grow with every one)
+        # each a session with a trial: a leak of even one thread or port per session would grow past the
+        # allowance below (+4 threads, +1 port) well before the tenth
+        for _ in range(10):
             run_one()
             peak = max(peak, _threads_and_listening_ports(proc.pid))
         settled = wait_for(
