@@ -20,6 +20,7 @@ from tests.api.test_runner_fixtures import make_session
 from tests.support import live_server, operator_client
 
 pytestmark = pytest.mark.slow
+LEASE = {"ACLAB_TRIAL_LEASE_S": "5"}  # a short lease (default 15 s): the restarted server need not wait long
 
 
 async def _push_then_kill(base, token, cookie, seconds, started, pid) -> float:
@@ -41,7 +42,7 @@ async def _push_then_kill(base, token, cookie, seconds, started, pid) -> float:
 def test_kill9_mid_trial_keeps_samples_up_to_one_second_before_and_the_database_intact(tmp_path):
     data = tmp_path / "data"
     data.mkdir()
-    with live_server(data) as proc:
+    with live_server(data, extra_env=LEASE) as proc:
         base = proc.base_url
         with operator_client(base) as op:
             sess = make_session(op, kinds=("path", "path"))
@@ -61,14 +62,14 @@ def test_kill9_mid_trial_keeps_samples_up_to_one_second_before_and_the_database_
     con = sqlite3.connect(db_path)
     assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     con.close()
-    with live_server(data) as proc:
+    with live_server(data, extra_env=LEASE) as proc:
         with operator_client(proc.base_url) as op:
-            # the dead server's lease runs out (ACLAB_TRIAL_LEASE_S, 15 s) and the new one ends the trial
+            # the dead server's lease runs out (ACLAB_TRIAL_LEASE_S, 5 s here) and the new one ends the trial
             deadline = time.monotonic() + 40
             while (t := op.get(f"/api/trials/{trial_id}").json())[
                 "status"
             ] == "running" and time.monotonic() < deadline:
-                time.sleep(0.5)
+                time.sleep(0.2)
             assert t["status"] == "interrupted"
             a = read_samples(f"sqlite:///{db_path}", trial_id)
             assert len(a) == t["n_samples"] > 0
