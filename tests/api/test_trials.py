@@ -93,7 +93,8 @@ def test_delete_trial(op, recorded):
 
 @pytest.mark.slow
 def test_running_trial_of_a_dead_writer_is_interrupted_after_restart(tmp_path):
-    with live_server(tmp_path) as proc:
+    # neither server runs a trial itself: no need to wait for their servo processes to warm up
+    with live_server(tmp_path, wait_servo=False) as proc:
         with operator_client(proc.base_url) as c:
             task = c.get("/api/tasks").json()[0]["id"]
         # a live trial of another process, with a short lease (the running server's reaper leaves it alone
@@ -106,7 +107,7 @@ def test_running_trial_of_a_dead_writer_is_interrupted_after_restart(tmp_path):
             assert c.get(f"/api/trials/{w.trial_id}").json()["status"] == "running"
     time.sleep(4.5)  # the writer never renews its lease (it died): expired now
     # the writer never finishes; a new server process on the same database
-    with live_server(tmp_path, init=False) as proc:
+    with live_server(tmp_path, init=False, wait_servo=False) as proc:
         with operator_client(proc.base_url) as c:
             t = c.get(f"/api/trials/{w.trial_id}").json()
     assert t["status"] == "interrupted" and t["n_samples"] == 250 and t["ended_at"] is not None
