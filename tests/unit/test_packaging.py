@@ -4,7 +4,8 @@ What this proves: the wheel that `pip install .` would install contains every tr
 byte for byte, and Python started outside the repository (cwd = a temp dir) with only the unpacked wheel
 ahead of site-packages imports `frontend`, `backend.app` and the page routers from the wheel, finds the
 pages through importlib.resources, and the app built from the wheel answers GET / and GET /static/... with
-the wheel's files.  It does not install into a fresh venv (the dependencies come from the shared venv)."""
+the wheel's files, without having loaded torch (seconds of every start-up).  It does not install into a
+fresh venv (the dependencies come from the shared venv)."""
 
 import json
 import os
@@ -31,7 +32,8 @@ print(json.dumps({
     "resources": str(files("frontend") / "pages" / "login.html"),
     "app_frontend": str(backend.app.FRONTEND), "pages": str(backend.api.pages.PAGES),
     "demo": str(backend.api.demo.FRONTEND), "runner": str(backend.api.runner.FRONTEND),
-    "index": [index.status_code, index.text], "css": [css.status_code, css.text]}))
+    "index": [index.status_code, index.text], "css": [css.status_code, css.text],
+    "torch": "torch" in sys.modules}))
 """
 
 
@@ -73,3 +75,4 @@ def test_wheel_carries_and_serves_the_frontend(tmp_path):
     assert Path(got["root"]) == base and Path(got["pages"]) == base / "pages"
     assert got["index"] == [200, (base / "index.html").read_text()]
     assert got["css"] == [200, (base / "static" / "aclab.css").read_text()]
+    assert got["torch"] is False  # the app is built without torch (models.registry imports the nets on first use)
