@@ -4,10 +4,13 @@ from tests.support import chromium_page, live_server, operator_client
 
 
 @pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    """A real uvicorn server process with a real SQLite file in a temp data folder (one per test module)."""
+def server(request, tmp_path_factory):
+    """A real uvicorn server process with a real SQLite file in a temp data folder (one per test module).
+
+    A module that runs no trial on it says so with `RUNS_TRIALS = False`: its tests start while the server's
+    first servo process is still warming up instead of waiting for it."""
     data = tmp_path_factory.mktemp("aclab-data")
-    with live_server(data) as proc:
+    with live_server(data, wait_servo=getattr(request.module, "RUNS_TRIALS", True)) as proc:
         yield proc
 
 

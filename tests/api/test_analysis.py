@@ -140,7 +140,7 @@ def wait_job(client, job_id: str, timeout: float = 240.0) -> dict:
 @pytest.fixture(scope="module")
 def api(tmp_path_factory):
     data = tmp_path_factory.mktemp("aclab-analysis")
-    with live_server(data) as proc:
+    with live_server(data, wait_servo=False) as proc:  # jobs only, no trial
         url = f"sqlite:///{data / 'aclab.db'}"
         store = write_synthetic_store(url)
         client = operator_client(proc.base_url)

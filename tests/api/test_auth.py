@@ -11,6 +11,8 @@ import pytest
 from backend.auth import hash_password, verify_password
 from tests.support import OPERATOR_PASSWORD, operator_client
 
+RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
+
 # every operator endpoint of the store/service routers, with a body where one is needed
 OPERATOR_ENDPOINTS = [
     ("GET", "/api/workspace"),
@@ -184,7 +186,9 @@ def test_cli_init_db_and_create_operator_then_sign_in(tmp_path):
     assert r.returncode == 0 and "created" in r.stdout
     r = _cli(["init-db", "--dev-operator"], tmp_path)  # an operator exists: no dev password
     assert r.returncode == 0 and "sign in with" not in r.stdout and "loaded" not in r.stdout
-    with live_server(tmp_path, extra_env={"ACLAB_OPERATOR_PASSWORD": "ignored-env"}, init=False) as proc:
+    with live_server(
+        tmp_path, extra_env={"ACLAB_OPERATOR_PASSWORD": "ignored-env"}, init=False, wait_servo=False
+    ) as proc:
         assert httpx.post(proc.base_url + "/api/auth/login", json={"password": "ignored-env"}).status_code == 401
         assert httpx.post(proc.base_url + "/api/auth/login", json={"password": "cli-secret-1"}).status_code == 200
 

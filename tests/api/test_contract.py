@@ -12,6 +12,8 @@ from backend.runner import projection
 from device import contract
 from device.contract import CHANNELS, Phase, SessionState, TaskKind
 
+RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
+
 SUBJECT_JS = Path(__file__).resolve().parents[2] / "frontend" / "static" / "subject.js"
 
 

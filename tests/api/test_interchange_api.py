@@ -22,6 +22,8 @@ from backend.interchange.export import study_zip
 from bench.store_synthetic import synthetic_trial
 from tests.support import live_server, operator_client
 
+RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
+
 
 @pytest.fixture(scope="module")
 def stored(server, op):
@@ -150,7 +152,8 @@ def test_import_requires_the_operator(server):
 
 
 def test_upload_over_the_limit_is_413_before_parsing(tmp_path):
-    with live_server(tmp_path, extra_env={"ACLAB_IMPORT_MAX_MB": "0.01"}) as srv, operator_client(srv.base_url) as c:
+    env = {"ACLAB_IMPORT_MAX_MB": "0.01"}
+    with live_server(tmp_path, extra_env=env, wait_servo=False) as srv, operator_client(srv.base_url) as c:
         r = c.post("/api/interchange/import", files={"file": ("big.zip", b"\x00" * 20_000)})
         assert r.status_code == 413 and "limit 10000 bytes" in r.json()["detail"]  # ACLAB_IMPORT_MAX_MB=0.01
 

@@ -62,7 +62,7 @@ def test_kill9_mid_trial_keeps_samples_up_to_one_second_before_and_the_database_
     con = sqlite3.connect(db_path)
     assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     con.close()
-    with live_server(data, extra_env=LEASE) as proc:
+    with live_server(data, extra_env=LEASE, wait_servo=False) as proc:  # (it runs no trial)
         with operator_client(proc.base_url) as op:
             # the dead server's lease runs out (ACLAB_TRIAL_LEASE_S, 5 s here) and the new one ends the trial
             deadline = time.monotonic() + 40

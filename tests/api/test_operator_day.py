@@ -15,7 +15,7 @@ from tests.support import live_server, operator_client
 @pytest.fixture(scope="module")
 def api(tmp_path_factory):
     data = tmp_path_factory.mktemp("aclab-day")
-    with live_server(data) as proc:
+    with live_server(data, wait_servo=False) as proc:  # no trial runs here
         store = write_synthetic_store(proc.database_url)
         with operator_client(proc.base_url) as client:
             yield client, store, proc

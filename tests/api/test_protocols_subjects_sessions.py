@@ -8,6 +8,8 @@ from bench.store_synthetic import synthetic_trial
 from device.default_protocol import DEFAULT_PROTOCOL
 from device.tasks import spec_kind, spec_to_dict
 
+RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
+
 
 def _loc(r):
     assert r.status_code == 422, r.text

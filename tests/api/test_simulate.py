@@ -18,7 +18,8 @@ PASSWORD = "aclab-test-password"
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     data = tmp_path_factory.mktemp("aclab-sim")
-    with live_server(data, extra_env={"ACLAB_OPERATOR_PASSWORD": PASSWORD}) as proc:
+    # virtual trials run in the cohort job's own process, not on the server's servo processes: no wait for them
+    with live_server(data, extra_env={"ACLAB_OPERATOR_PASSWORD": PASSWORD}, wait_servo=False) as proc:
         with httpx.Client(base_url=proc.base_url, timeout=30) as c:
             assert c.post("/api/auth/login", json={"password": PASSWORD}).status_code == 200
             yield c
@@ -95,7 +96,11 @@ def test_virtual_trial_is_stored_and_read_back_like_any_trial(client):
 def test_fresh_store_starts_the_default_cohort_when_asked(tmp_path):
     """ACLAB_AUTO_COHORT=1 (make run) on an empty store: a default-cohort job is running at once."""
     env = {"ACLAB_OPERATOR_PASSWORD": PASSWORD, "ACLAB_AUTO_COHORT": "1"}
-    with live_server(tmp_path, extra_env=env) as proc, httpx.Client(base_url=proc.base_url, timeout=30) as c:
+    # (neither server runs a trial: no waiting for their servo processes to warm up beside the cohort job)
+    with (
+        live_server(tmp_path, extra_env=env, wait_servo=False) as proc,
+        httpx.Client(base_url=proc.base_url, timeout=30) as c,
+    ):
         assert c.post("/api/auth/login", json={"password": PASSWORD}).status_code == 200
         jobs = c.get("/api/simulate").json()
         assert len(jobs) == 1 and jobs[0]["status"] in ("queued", "running")
@@ -103,7 +108,7 @@ def test_fresh_store_starts_the_default_cohort_when_asked(tmp_path):
     off = tmp_path / "off"
     off.mkdir()
     with (
-        live_server(off, extra_env={"ACLAB_OPERATOR_PASSWORD": PASSWORD}) as proc,
+        live_server(off, extra_env={"ACLAB_OPERATOR_PASSWORD": PASSWORD}, wait_servo=False) as proc,
         httpx.Client(base_url=proc.base_url, timeout=30) as c,
     ):  # without the variable: no job
         assert c.post("/api/auth/login", json={"password": PASSWORD}).status_code == 200

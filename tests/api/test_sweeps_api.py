@@ -13,6 +13,8 @@ import pytest
 
 from backend.sweeps import MAX_POINTS
 
+RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`): sweeps run as jobs
+
 
 @pytest.fixture(scope="module")
 def tiny(op) -> int:

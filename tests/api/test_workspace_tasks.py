@@ -12,6 +12,8 @@ from bench.store_synthetic import synthetic_trial
 from device.tasks import build_task, spec_from_dict, task_geometry_dict
 from device.workspace import DEFAULT_WORKSPACE
 
+RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
+
 PATH = {
     "start": [-0.06, -0.03, 0.0],
     "end": [0.06, -0.03, 0.0],

@@ -28,7 +28,7 @@ def cohort_server(tmp_path_factory):
         capture_output=True,
         timeout=600,
     )
-    with live_server(data) as proc:
+    with live_server(data, wait_servo=False) as proc:  # jobs only, no trial
         yield proc, data
 
 

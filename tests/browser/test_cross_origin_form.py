@@ -16,6 +16,7 @@ from tests.api.test_runner_fixtures import make_session
 from tests.support import chromium_page, free_port, operator_login
 
 pytestmark = pytest.mark.browser
+RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
 
 
 @pytest.fixture()

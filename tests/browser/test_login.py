@@ -7,6 +7,8 @@ import pytest
 
 from tests.support import OPERATOR_PASSWORD, screenshot
 
+RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
+
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 

@@ -13,7 +13,7 @@ PASSWORD = "browser-test-password"
 @pytest.fixture(scope="module")
 def base(tmp_path_factory):
     data = tmp_path_factory.mktemp("aclab-settings")
-    with live_server(data, extra_env={"ACLAB_OPERATOR_PASSWORD": PASSWORD}) as proc:
+    with live_server(data, extra_env={"ACLAB_OPERATOR_PASSWORD": PASSWORD}, wait_servo=False) as proc:  # no trial
         yield proc.base_url
 
 

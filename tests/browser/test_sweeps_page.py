@@ -12,7 +12,8 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 
 def test_sweeps_page_validates_then_runs_a_two_point_sweep(tmp_path):
-    with live_server(tmp_path) as proc, operator_client(proc.base_url) as op:
+    # the sweep runs as a job in its own process: no trial on the server's servo processes
+    with live_server(tmp_path, wait_servo=False) as proc, operator_client(proc.base_url) as op:
         ids = [t["id"] for t in op.get("/api/tasks").json() if t["kind"] == "path"][:3]
         assert op.post("/api/protocols", json={"name": "sweep-page", "task_ids": ids}).status_code in (200, 201)
         base = proc.base_url

@@ -10,6 +10,8 @@ import pytest
 from backend.jobs import JobManager, JobQueueFull
 from tests.hardening import jobfns
 
+RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
+
 
 def _until(pred, timeout=30.0):
     deadline = time.monotonic() + timeout

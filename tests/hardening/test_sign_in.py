@@ -13,6 +13,8 @@ import pytest
 
 from tests.support import OPERATOR_PASSWORD, ROOT, operator_client
 
+RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
+
 
 def _cli(args, data_dir, stdin=None, env_extra=None, timeout=120):
     import os
