@@ -60,13 +60,16 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
         stderr=subprocess.STDOUT,
     )
     base = f"http://127.0.0.1:{port}"
+    # one client for the polling: a new client per request (httpx.get) costs ~30 ms of CPU for its SSL
+    # context, taken from the starting server on a 2-core machine
+    poll = httpx.Client(timeout=1)
     try:
         deadline = time.monotonic() + 180  # generous: a loaded 2-core machine needs ~60 s
         while True:
             if proc.poll() is not None:
                 raise RuntimeError("server exited: " + (data_dir / "server.log").read_text()[-3000:])
             try:
-                r = httpx.get(base + "/api/health", timeout=1)
+                r = poll.get(base + "/api/health")
                 # answering, and (unless asked not to wait) its first servo process warm, so a test's first
                 # trial starts at once as on a server that has been up a while
                 if r.status_code == 200 and (not wait_servo or r.json().get("servo", "warm") == "warm"):
@@ -76,11 +79,13 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
             if time.monotonic() > deadline:
                 raise RuntimeError("server did not start: " + (data_dir / "server.log").read_text()[-3000:])
             time.sleep(0.1)
+        poll.close()
         proc.base_url = base  # type: ignore[attr-defined]
         proc.data_dir = Path(data_dir)  # type: ignore[attr-defined]
         proc.database_url = env.get("DATABASE_URL") or f"sqlite:///{Path(data_dir).resolve() / 'aclab.db'}"  # type: ignore[attr-defined]
         yield proc
     finally:
+        poll.close()
         if proc.poll() is None:
             proc.terminate()
             try:
