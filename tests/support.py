@@ -7,7 +7,8 @@ import socket
 import subprocess
 import sys
 import time
-from contextlib import contextmanager
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 import httpx
@@ -93,6 +94,13 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
             except subprocess.TimeoutExpired:
                 proc.kill()
         log.close()
+
+
+def start_together(stack: ExitStack, *servers):
+    """Enter several `live_server(...)` context managers on `stack` at once (their start-ups overlap: each
+    spends seconds importing); returns the servers in the order given.  The stack stops them all."""
+    with ThreadPoolExecutor(len(servers)) as pool:
+        return list(pool.map(stack.enter_context, servers))
 
 
 class _SignedInClient(httpx.Client):

@@ -17,6 +17,7 @@ import threading
 import time
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
 
 import httpx
 import numpy as np
@@ -29,7 +30,7 @@ from tests.api.test_analysis import FAST_HMM, wait_job, write_synthetic_store
 from tests.api.test_runner_api import cookie_header, subject_client
 from tests.api.test_runner_fixtures import make_session
 from tests.api.test_runner_integrity import drive_in_thread, glide, start_trial
-from tests.support import ROOT, live_server, operator_client
+from tests.support import OPERATOR_PASSWORD, ROOT, live_server, operator_client, start_together
 
 pytestmark = pytest.mark.slow
 
@@ -44,14 +45,19 @@ def lab(pg, tmp_path_factory):
         cwd=ROOT,
         check=True,
         capture_output=True,
-        env={**__import__("os").environ, "ACLAB_DATA_DIR": str(a_dir), **env},
+        # the operator is created here, once: the two servers below start at the same time
+        env={
+            **__import__("os").environ,
+            "ACLAB_DATA_DIR": str(a_dir),
+            "ACLAB_OPERATOR_PASSWORD": OPERATOR_PASSWORD,
+            **env,
+        },
     )
-    with (
-        live_server(a_dir, extra_env=env, init=False) as a,
-        live_server(b_dir, extra_env=env, init=False) as b,
-        operator_client(a.base_url) as ca,
-        operator_client(b.base_url) as cb,
-    ):
+    with ExitStack() as stack:
+        a, b = start_together(
+            stack, live_server(a_dir, extra_env=env, init=False), live_server(b_dir, extra_env=env, init=False)
+        )
+        ca, cb = stack.enter_context(operator_client(a.base_url)), stack.enter_context(operator_client(b.base_url))
         yield url, ca, cb
 
 
