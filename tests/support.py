@@ -132,18 +132,44 @@ def _has_command(name: str) -> bool:
     return name in sub.choices
 
 
+_MODULE_BROWSER: list = []  # the browser a test module shares (module_chromium), while that module runs
+
+
 @contextmanager
-def chromium_page(viewport=(1280, 900)):
-    """A fresh headless Chromium page (Debian's binary, driven by Playwright's Python package)."""
+def _launched():
+    """Debian's Chromium, headless, driven by Playwright's Python package; closed afterwards."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
         try:
-            ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, accept_downloads=True)
-            yield ctx.new_page()
+            yield browser
         finally:
             browser.close()
+
+
+@contextmanager
+def module_chromium():
+    """One Chromium for all pages of a test module (tests/browser/conftest.py `one_chromium`): chromium_page
+    opens each page in a fresh browser context (its own cookies and storage) instead of launching a browser.
+    Meanwhile asyncio.run() cannot be called on the main thread (Playwright's event loop is current there)."""
+    with _launched() as browser:
+        _MODULE_BROWSER.append(browser)
+        try:
+            yield browser
+        finally:
+            _MODULE_BROWSER.remove(browser)
+
+
+@contextmanager
+def chromium_page(viewport=(1280, 900)):
+    """A fresh headless Chromium page in a new browser context: of the module's browser if it shares one
+    (module_chromium), else of a browser launched for this page."""
+    with ExitStack() as stack:
+        browser = _MODULE_BROWSER[-1] if _MODULE_BROWSER else stack.enter_context(_launched())
+        ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, accept_downloads=True)
+        stack.callback(ctx.close)
+        yield ctx.new_page()
 
 
 def screenshot(page, name: str) -> Path:

@@ -9,7 +9,7 @@ from tests.support import OPERATOR_PASSWORD, screenshot
 
 RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
 
-pytestmark = [pytest.mark.browser, pytest.mark.slow]
+pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.usefixtures("one_chromium")]  # one browser launch
 
 
 def test_sign_in_flow(server, page):

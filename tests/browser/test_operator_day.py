@@ -14,7 +14,7 @@ import pytest
 from tests.api.test_analysis import write_synthetic_store
 from tests.support import OPERATOR_PASSWORD, chromium_page, live_server, operator_login, screenshot
 
-pytestmark = [pytest.mark.browser, pytest.mark.slow]
+pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.usefixtures("one_chromium")]  # one browser launch
 
 VIEW = (1400, 900)
 LOADED_MACHINE_MS = 90_000  # waits on a machine shared by several test runs (load ~15 on 2 cores)
@@ -67,6 +67,8 @@ def test_from_the_start_page_to_the_first_instruction(day):
 
         page.click("nav#nav a[href='/ui/subjects']")
         page.wait_for_selector("#code")
+        # the page's first list load ends by clearing the form: type once the stored subjects are listed
+        page.wait_for_selector("#subjects tbody tr")
         page.fill("#code", "P07")
         page.click("#create")
         page.wait_for_function("document.querySelector('#subjects tbody')?.textContent.includes('P07')")

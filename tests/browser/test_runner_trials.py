@@ -25,7 +25,7 @@ from device.workspace import Workspace
 from tests.api.test_runner_fixtures import PATH_SPEC, TARGET_SPEC, make_session
 from tests.support import chromium_page, live_server, operator_client, screenshot
 
-pytestmark = [pytest.mark.browser, pytest.mark.slow]
+pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.usefixtures("one_chromium")]  # one browser launch
 VIEW = (1280, 900)
 
 

@@ -15,7 +15,7 @@ from backend.runner.input_health import flags_of
 from tests.api.test_analysis import write_synthetic_store
 from tests.support import chromium_page, live_server, operator_login, screenshot
 
-pytestmark = [pytest.mark.browser, pytest.mark.slow]
+pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.usefixtures("one_chromium")]  # one browser launch
 
 VIEW = (1400, 900)
 LOADED_MACHINE_MS = 90_000
