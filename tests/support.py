@@ -7,7 +7,8 @@ import socket
 import subprocess
 import sys
 import time
-from contextlib import contextmanager
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 import httpx
@@ -60,13 +61,16 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
         stderr=subprocess.STDOUT,
     )
     base = f"http://127.0.0.1:{port}"
+    # one client for the polling: a new client per request (httpx.get) costs ~30 ms of CPU for its SSL
+    # context, taken from the starting server on a 2-core machine
+    poll = httpx.Client(timeout=1)
     try:
         deadline = time.monotonic() + 180  # generous: a loaded 2-core machine needs ~60 s
         while True:
             if proc.poll() is not None:
                 raise RuntimeError("server exited: " + (data_dir / "server.log").read_text()[-3000:])
             try:
-                r = httpx.get(base + "/api/health", timeout=1)
+                r = poll.get(base + "/api/health")
                 # answering, and (unless asked not to wait) its first servo process warm, so a test's first
                 # trial starts at once as on a server that has been up a while
                 if r.status_code == 200 and (not wait_servo or r.json().get("servo", "warm") == "warm"):
@@ -76,11 +80,13 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
             if time.monotonic() > deadline:
                 raise RuntimeError("server did not start: " + (data_dir / "server.log").read_text()[-3000:])
             time.sleep(0.1)
+        poll.close()
         proc.base_url = base  # type: ignore[attr-defined]
         proc.data_dir = Path(data_dir)  # type: ignore[attr-defined]
         proc.database_url = env.get("DATABASE_URL") or f"sqlite:///{Path(data_dir).resolve() / 'aclab.db'}"  # type: ignore[attr-defined]
         yield proc
     finally:
+        poll.close()
         if proc.poll() is None:
             proc.terminate()
             try:
@@ -88,6 +94,13 @@ def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: b
             except subprocess.TimeoutExpired:
                 proc.kill()
         log.close()
+
+
+def start_together(stack: ExitStack, *servers):
+    """Enter several `live_server(...)` context managers on `stack` at once (their start-ups overlap: each
+    spends seconds importing); returns the servers in the order given.  The stack stops them all."""
+    with ThreadPoolExecutor(len(servers)) as pool:
+        return list(pool.map(stack.enter_context, servers))
 
 
 class _SignedInClient(httpx.Client):
@@ -119,18 +132,44 @@ def _has_command(name: str) -> bool:
     return name in sub.choices
 
 
+_MODULE_BROWSER: list = []  # the browser a test module shares (module_chromium), while that module runs
+
+
 @contextmanager
-def chromium_page(viewport=(1280, 900)):
-    """A fresh headless Chromium page (Debian's binary, driven by Playwright's Python package)."""
+def _launched():
+    """Debian's Chromium, headless, driven by Playwright's Python package; closed afterwards."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
         try:
-            ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, accept_downloads=True)
-            yield ctx.new_page()
+            yield browser
         finally:
             browser.close()
+
+
+@contextmanager
+def module_chromium():
+    """One Chromium for all pages of a test module (tests/browser/conftest.py `one_chromium`): chromium_page
+    opens each page in a fresh browser context (its own cookies and storage) instead of launching a browser.
+    Meanwhile asyncio.run() cannot be called on the main thread (Playwright's event loop is current there)."""
+    with _launched() as browser:
+        _MODULE_BROWSER.append(browser)
+        try:
+            yield browser
+        finally:
+            _MODULE_BROWSER.remove(browser)
+
+
+@contextmanager
+def chromium_page(viewport=(1280, 900)):
+    """A fresh headless Chromium page in a new browser context: of the module's browser if it shares one
+    (module_chromium), else of a browser launched for this page."""
+    with ExitStack() as stack:
+        browser = _MODULE_BROWSER[-1] if _MODULE_BROWSER else stack.enter_context(_launched())
+        ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, accept_downloads=True)
+        stack.callback(ctx.close)
+        yield ctx.new_page()
 
 
 def screenshot(page, name: str) -> Path:
