@@ -196,3 +196,27 @@ def test_subjects_page(page, base):
     page.click("#delete")
     _status(page, "deleted")
     page.wait_for_function("document.querySelectorAll('#subjects tbody tr').length === 0")
+
+
+def test_subjects_page_keeps_what_was_typed_before_the_list_arrived(page, base):
+    """The first list load only fills the table: a code typed while the list is still on its way stays (it
+    used to be cleared by the load's reset of the form)."""
+    made = page.request.post(base + "/api/subjects", data={"code": "S76"})
+    assert made.status == 201, made.text()
+    held = []
+    page.route(
+        "**/api/subjects", lambda route: held.append(route) if route.request.method == "GET" else route.continue_()
+    )
+    try:
+        page.goto(base + "/ui/subjects")
+        page.wait_for_function("document.getElementById('code') !== null")
+        while not held:
+            page.wait_for_timeout(20)
+        page.fill("#code", "S77")
+        held[0].continue_()
+        page.wait_for_function("document.querySelector('#subjects tbody tr')?.textContent.includes('S76')")
+        assert page.input_value("#code") == "S77"
+        assert page.locator("#update").is_disabled()  # still a new subject, nothing selected
+    finally:
+        page.unroute("**/api/subjects")
+    assert page.request.delete(base + f"/api/subjects/{made.json()['id']}").status == 204
