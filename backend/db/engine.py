@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from backend.db.bootstrap import ensure_defaults, ensure_operator, mark_interrupted
 from backend.db.migrate import upgrade_to_head
+from backend.db.startup_lock import startup_lock
 
 _ENGINES: dict[tuple[int, str], Engine] = {}
 _LOCK = threading.Lock()
@@ -89,14 +90,18 @@ class Database:
         return self.sessionmaker()
 
     def upgrade(self) -> None:
-        upgrade_to_head(self.engine)
+        """Migrate to head, one process at a time per store (backend/db/startup_lock.py)."""
+        with startup_lock(self.engine):
+            upgrade_to_head(self.engine)
 
     def startup(self, operator_password: str | None = None) -> dict:
         """Migrate to head, load the defaults once, create the operator from a password if none exists,
-        and mark trials left "running" by a previous process as "interrupted"."""
-        self.upgrade()
-        with self.session() as s, s.begin():
-            loaded = ensure_defaults(s)
-            created = ensure_operator(s, operator_password) if operator_password else False
-            interrupted = mark_interrupted(s)
+        and mark trials left "running" by a previous process as "interrupted" — one start-up at a time per
+        store (backend/db/startup_lock.py), so processes starting together on an empty store do not race."""
+        with startup_lock(self.engine):
+            upgrade_to_head(self.engine)
+            with self.session() as s, s.begin():
+                loaded = ensure_defaults(s)
+                created = ensure_operator(s, operator_password) if operator_password else False
+                interrupted = mark_interrupted(s)
         return {"defaults_loaded": loaded, "operator_created": created, "interrupted": interrupted}
