@@ -18,6 +18,10 @@ with replacement, BOOTSTRAP rounds, seed BOOTSTRAP_SEED) and a target:
 - cohort speed: simulated seconds per CPU second of the trials (≥ 60× real time per core).
 The other ROC AUCs are scikit-learn's roc_auc_score; κ is cohen_kappa_score; the thesis's APP/ATP are
 models.thesis.APP_ATP.
+
+`intent_room` measures what the task leaves an accidental contact: the runs of the recorded intent channel
+(planned pushes, the gaps between two pushes, the stretches before the first and after the last), and the
+duration AUC of pushes against gaps — the AUC the duration row would have if every gap were one contact.
 """
 
 from __future__ import annotations
@@ -141,6 +145,36 @@ def rows_of(tab: dict, idx: np.ndarray) -> dict:
         "labeller_kappa": kappa,
         "best_auc_1s": float(best) if math.isfinite(best) else math.nan,
     }
+
+
+def intent_runs(intent: np.ndarray) -> dict[str, list[float]]:
+    """Durations (s) of the runs of an intent channel: "push" (+1), "gap" (−1 between two pushes) and
+    "edge" (−1 before the first push or after the last; the whole trial when there is no push)."""
+    x = np.sign(np.asarray(intent, dtype=float))
+    cut = np.concatenate([[0], np.flatnonzero(np.diff(x)) + 1, [len(x)]])
+    out: dict[str, list[float]] = {"push": [], "gap": [], "edge": []}
+    for i, (a, b) in enumerate(zip(cut[:-1], cut[1:])):
+        if b > a:
+            kind = "push" if x[a] > 0 else ("gap" if 0 < i < len(cut) - 2 else "edge")
+            out[kind].append((b - a) / 1000.0)
+    return out
+
+
+def intent_room(channels: Iterable[np.ndarray]) -> dict:
+    """Pooled intent runs of trials (`intent_runs`) with their quantiles and the push-vs-gap duration AUC."""
+    runs: dict[str, list[float]] = {"push": [], "gap": [], "edge": []}
+    for intent in channels:
+        for k, v in intent_runs(intent).items():
+            runs[k].extend(v)
+    out: dict = {}
+    for k, v in runs.items():
+        a = np.asarray(v)
+        q = np.percentile(a, [10, 50, 90]).tolist() if len(a) else [math.nan] * 3
+        share = float(np.mean(a >= 1.0)) if len(a) else math.nan
+        out[k] = {"n": len(a), "q10": q[0], "median": q[1], "q90": q[2], "share_ge_1s": share}
+    y = np.r_[np.ones(len(runs["push"])), np.zeros(len(runs["gap"]))]
+    out["push_vs_gap_duration_auc"] = _auc(y, np.r_[runs["push"], runs["gap"]])
+    return out
 
 
 def _passes(key: str, cmp: str, target: float, value: float, kind: str) -> bool:

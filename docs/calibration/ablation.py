@@ -57,6 +57,7 @@ COLUMNS = [
     ("target", "duration_auc", "target duration AUC", "{:.3f}"),
     ("path", "force_auc_100ms", "path force AUC 100 ms", "{:.3f}"),
     ("target", "force_auc_100ms", "target force AUC 100 ms", "{:.3f}"),
+    ("path", "labeller_kappa", "path labeller κ", "{:.3f}"),
     ("path", "best_auc_1s", "path best AUC 1 s", "{:.3f}"),
     ("target", "best_auc_1s", "target best AUC 1 s", "{:.3f}"),
 ]

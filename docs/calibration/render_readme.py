@@ -5,7 +5,9 @@
     .venv/bin/python docs/calibration/render_readme.py          # rewrites README.md between the markers
     .venv/bin/python docs/calibration/render_readme.py --check  # exit 1 if the README is out of date
 
-The table has every row for the default preset (novice) and the value with its PASS/FAIL for the others.
+The table has every row for the default preset (novice) and the value with its PASS/FAIL for the others;
+with seeds.json (docs/calibration/seeds.py) also how many novice cohorts of other seeds pass each row, and the
+room the default tasks leave an accidental contact.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ ROWS = [
     ("best_auc_1s", "best simple score AUC at 1 s (active convention)"),
 ]
 KIND = {"path": "path-following", "target": "target-reaching"}
+WHY_SHORT = {"path": "", "target": ": probes, bounces off the wall before a push, aborted starts"}
 
 
 def _load(speed: dict) -> str:
@@ -58,10 +61,61 @@ def _settings(cal: dict) -> str:
     )
 
 
-def render(cals: dict) -> str:
+def _over_seeds(seeds: dict, kind: str, key: str) -> str:
+    """'k/n (lo–hi)': how many seeds' cohorts pass the row, and the range of its values."""
+    rows = [s["kinds"][kind][key] for s in seeds["seeds"].values()]
+    vals = [r["value"] for r in rows if r["value"] is not None and math.isfinite(r["value"])]
+    span = f" ({_num(min(vals))}–{_num(max(vals))})" if vals else ""
+    return f"{sum(r['pass'] for r in rows)}/{len(rows)}{span}"
+
+
+def _room(seeds: dict) -> list[str]:
+    """The room lines: per task kind, the planned pushes and the stretches between two of them, pooled
+    over the seeds' cohorts (medians and 90th percentiles of the per-seed figures' ranges)."""
+    st = seeds["settings"]
+    out = [
+        "",
+        f"Over cohort seeds {', '.join(map(str, st['seeds']))} ({st['subjects']} novice subjects each; "
+        "`python docs/calibration/seeds.py`, header in docs/calibration/seeds.json): the column above counts "
+        "the cohorts that pass each row. What the default tasks leave an accidental contact, from the "
+        "recorded intent (runs of +1: planned pushes; runs of −1 between two pushes: gaps):",
+    ]
+    for kind in ("path", "target"):
+        rooms = [s["room"][kind] for s in seeds["seeds"].values()]
+
+        def span(part: str, key: str, rooms: list = rooms) -> str:
+            v = [r[part][key] for r in rooms]
+            return f"{min(v):.2f}–{max(v):.2f}"
+
+        auc = [r["push_vs_gap_duration_auc"] for r in rooms]
+        out.append(
+            f"- {KIND[kind]}: pushes last a median {span('push', 'median')} s; gaps a median "
+            f"{span('gap', 'median')} s (90th percentile {span('gap', 'q90')} s; "
+            f"{span('gap', 'share_ge_1s')} of them ≥ 1 s); if every gap were one whole accidental contact, "
+            f"the duration AUC of pushes against gaps would be {min(auc):.3f}–{max(auc):.3f}."
+        )
+    for kind in ("path", "target"):
+        parts = [s["app"][kind] for s in seeds["seeds"].values()]
+
+        def rng(key: str, digits: int = 3, parts: list = parts) -> str:
+            v = [p[key] for p in parts]
+            return f"{min(v):.{digits}f}–{max(v):.{digits}f}"
+
+        short = [p["n_short"] / max(p["n_short"] + p["n_long"], 1) for p in parts]
+        out.append(
+            f"- APP, {KIND[kind]}: {rng('app_long_mm')} mm over the intentional segments lasting ≥ 0.5 s; "
+            f"the shorter ones ({min(short):.0%}–{max(short):.0%} of them{WHY_SHORT[kind]}) peak at "
+            f"{rng('app_short_mm')} mm; over the automatic labels instead of the "
+            f"truth (as the thesis computed it) APP is {rng('app_by_label_mm')} mm."
+        )
+    return out
+
+
+def render(cals: dict, seeds: dict | None = None) -> str:
     main = cals["novice"]
     others = [p for p in PRESETS[1:] if p in cals]
-    head = ["figure", "task", "novice (default) [95 % interval]", "target", "result"] + others
+    over = [f"novice, seeds {'/'.join(map(str, seeds['settings']['seeds']))}: passes (range)"] if seeds else []
+    head = ["figure", "task", "novice (default) [95 % interval]", "target", "result"] + over + others
     lines = [
         f"Produced by {_settings(main)}" + "".join(f"; {p}: {_settings(cals[p])}" for p in others) + ".",
         "",
@@ -78,6 +132,8 @@ def render(cals: dict) -> str:
                 _target(r["target"]),
                 "PASS" if r["pass"] else "**FAIL**",
             ]
+            if seeds:
+                cells.append(_over_seeds(seeds, kind, key))
             for p in others:
                 o = cals[p]["kinds"][kind][key]
                 cells.append(f"{_num(o['value'])} {'PASS' if o['pass'] else 'FAIL'}")
@@ -87,6 +143,7 @@ def render(cals: dict) -> str:
         "| cohort speed, × real time per core (CPU time of the trials) | both | "
         f"{_num(sp[0]['x_real_time_per_core'], 1)}{_load(sp[0])} | ≥ {sp[0]['target']:g} | "
         f"{'PASS' if sp[0]['pass'] else '**FAIL**'} | "
+        + ("n/a | " if seeds else "")
         + " | ".join(
             f"{_num(s['x_real_time_per_core'], 1)}{_load(s)} {'PASS' if s['pass'] else 'FAIL'}" for s in sp[1:]
         )
@@ -97,6 +154,8 @@ def render(cals: dict) -> str:
         for k, t in main["kinds"].items()
     )
     lines += ["", f"Segments (novice): {counts}."]
+    if seeds:
+        lines += _room(seeds)
     return "\n".join(lines)
 
 
@@ -105,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", action="store_true", help="only check that the README is up to date")
     args = ap.parse_args(argv)
     cals = {p: json.loads((HERE / f"{p}.json").read_text()) for p in PRESETS if (HERE / f"{p}.json").exists()}
-    block = f"{BEGIN}\n{render(cals)}\n{END}"
+    seeds = json.loads((HERE / "seeds.json").read_text()) if (HERE / "seeds.json").exists() else None
+    block = f"{BEGIN}\n{render(cals, seeds)}\n{END}"
     text = README.read_text()
     i, j = text.index(BEGIN), text.index(END) + len(END)
     new = text[:i] + block + text[j:]

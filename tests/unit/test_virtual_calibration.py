@@ -9,7 +9,16 @@ import numpy as np
 import pytest
 from sklearn.metrics import roc_auc_score
 
-from backend.calibration import ROWS, _passes, calibrate, format_calibrate, rows_of, segment_table
+from backend.calibration import (
+    ROWS,
+    _passes,
+    calibrate,
+    format_calibrate,
+    intent_room,
+    intent_runs,
+    rows_of,
+    segment_table,
+)
 from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_TARGET_TASKS
 from device.virtual.cohort import simulate_cohort
 from models.segments import Segment
@@ -59,6 +68,23 @@ def test_rows_are_exact_on_constructed_segments():
     assert not _passes("x", ">=", 0.2, math.nan, "path")
 
 
+def test_intent_runs_and_room_on_constructed_channels():
+    """Runs of a constructed intent channel: 0.3 s edge, 1.2 s push, 0.4 s gap, 2.0 s push, 0.7 s edge; the
+    room's AUC of pushes against gaps equals scikit-learn's on the same durations."""
+    a = np.r_[-np.ones(300), np.ones(1200), -np.ones(400), np.ones(2000), -np.ones(700)]
+    runs = intent_runs(a)
+    assert runs == {"push": [1.2, 2.0], "gap": [0.4], "edge": [0.3, 0.7]}
+    assert intent_runs(-np.ones(50)) == {"push": [], "gap": [], "edge": [0.05]}
+    b = np.r_[np.ones(500), -np.ones(1500), np.ones(100)]  # a push first and last: the −1 run is a gap
+    assert intent_runs(b) == {"push": [0.5, 0.1], "gap": [1.5], "edge": []}
+    room = intent_room([a, b])
+    assert room["push"]["n"] == 4 and room["gap"]["n"] == 2 and room["edge"]["n"] == 2
+    assert room["gap"]["median"] == pytest.approx(np.median([0.4, 1.5])) and room["gap"]["share_ge_1s"] == 0.5
+    want = roc_auc_score([1, 1, 1, 1, 0, 0], [1.2, 2.0, 0.5, 0.1, 0.4, 1.5])
+    assert room["push_vs_gap_duration_auc"] == pytest.approx(want)
+    assert math.isnan(intent_room([-np.ones(10)])["push_vs_gap_duration_auc"])  # no push: undefined
+
+
 @pytest.mark.slow
 def test_small_novice_cohort_meets_the_targets_loosened():
     """4 subjects × 2 + 2 tasks of the default novice preset.  Bounds loosened by a factor 2 on each margin
@@ -105,3 +131,49 @@ def test_readme_calibration_table_is_rendered_from_the_committed_json():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     assert mod.main(["--check"]) == 0, "README calibration table is stale: run docs/calibration/render_readme.py"
+
+
+def _seeds_module():
+    import importlib.util
+
+    from tests.support import ROOT
+
+    spec = importlib.util.spec_from_file_location("seeds", ROOT / "docs" / "calibration" / "seeds.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod, ROOT
+
+
+def test_app_parts_split_short_intentional_segments_and_use_the_labels():
+    """docs/calibration/seeds.py app_parts on constructed segments: the mean peak of the intentional segments
+    ≥ 0.5 s and < 0.5 s (truth), and APP over the automatic labels, each a plain mean of the peaks."""
+    mod, _ = _seeds_module()
+    segs = [
+        _seg("a", 800, 1.0, 1.0e-3, 1, 1),
+        _seg("a", 600, 1.0, 0.6e-3, 1, -1),  # long, intentional, labelled unintentional
+        _seg("b", 200, 0.2, 0.2e-3, 1, 1),  # short intentional
+        _seg("b", 300, 0.1, 0.1e-3, -1, 1),  # unintentional, labelled intentional
+    ]
+    peak = [s.penetration.max() for s in segs]
+    got = mod.app_parts(segs)
+    assert got["n_long"] == 2 and got["n_short"] == 1
+    assert got["app_long_mm"] == pytest.approx(1e3 * (peak[0] + peak[1]) / 2)
+    assert got["app_short_mm"] == pytest.approx(1e3 * peak[2])
+    assert got["app_by_label_mm"] == pytest.approx(1e3 * (peak[0] + peak[2] + peak[3]) / 3)
+
+
+def test_committed_seed_study_agrees_with_the_committed_calibration():
+    """seeds.json's seed-1 cohort is novice.json's cohort (same seed, subjects, preset): every row's value is
+    the same, so the two committed outputs describe one set of trials."""
+    import json
+
+    _, root = _seeds_module()
+    seeds = json.loads((root / "docs" / "calibration" / "seeds.json").read_text())
+    novice = json.loads((root / "docs" / "calibration" / "novice.json").read_text())
+    assert seeds["settings"]["subjects"] == novice["settings"]["subjects"] and 1 in seeds["settings"]["seeds"]
+    one = seeds["seeds"]["1"]["kinds"]
+    for kind, tab in novice["kinds"].items():
+        for key, *_ in ROWS:
+            a, b = one[kind][key]["value"], tab[key]["value"]
+            assert a == b or (math.isnan(a) and math.isnan(b)), (kind, key)
+            assert one[kind][key]["pass"] == tab[key]["pass"]
