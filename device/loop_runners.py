@@ -26,6 +26,8 @@ from device.loop import ServoLoop
 from device.loop_state import LoopState
 from device.realtime import RealTimeFit
 
+SERVO_RT_PRIORITY = 10  # SCHED_FIFO priority of the servo thread (the chunk writer runs below it)
+
 
 def request_fifo(priority: int) -> bool:
     """Ask for SCHED_FIFO at `priority` for the calling thread when the OS allows it.
@@ -140,7 +142,7 @@ class RealTimeRunner:
         loop: ServoLoop,
         lock: threading.Lock | None = None,
         switch_interval: float | None = 5e-4,
-        rt_priority: int | None = 10,
+        rt_priority: int | None = SERVO_RT_PRIORITY,
         on_step: Callable[[RealTimeRunner], bool] | None = None,
     ):
         self.loop = loop
