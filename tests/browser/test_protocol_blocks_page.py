@@ -32,7 +32,8 @@ def test_the_blocks_toggle_stores_the_setting_and_shows_a_refusal(server, op):
         page.set_default_timeout(15000)
         operator_login(page, base)
         _open(page, base, plain)
-        page.check("#protocol-blocks")
+        # a click, not page.check(): the refusal can untick the box before Playwright looks at it again
+        page.click("#protocol-blocks")
         page.wait_for_function(f"{ERROR}.includes('no item with live recognition')")
         assert not page.is_checked("#protocol-blocks")
         assert op.get(f"/api/protocols/{plain}").json()["counterbalance"] is False
