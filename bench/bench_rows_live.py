@@ -17,11 +17,9 @@ def _load(doc: dict, src: str) -> list[str]:
         bad = sum(v for k, v in r["status"].items() if k.startswith("5")) + r["timeouts"] + r["errors"]
         clean &= bad == 0
         lag_ok &= r["servo_lag_max_ms"] <= GOAL_LAG_MS
-        probe = r.get("machine_late_max_ms")  # outputs from before the probes: not there
-        seen = f", idle probes' max {probe:g} ms" if probe is not None else ""
         parts.append(
             f"{r['clients']} clients: {r['rps']:g} req/s, p50 {r['p50_ms']:g} ms, p99 {r['p99_ms']:g} ms, servo lag "
-            f"max {r['servo_lag_max_ms']:g} ms{seen} (load {r['loadavg_1min'][0]:g}); {bad} × 5xx/timeouts/errors"
+            f"max {r['servo_lag_max_ms']:g} ms, idle probes' max {r['machine_late_max_ms']:g} ms (load {r['loadavg_1min'][0]:g}); {bad} × 5xx/timeouts/errors"
         )
     return [
         f"HTTP load with a live trial (health / tasks / subject session, closed loop, {doc['seconds']:g} s per level)",

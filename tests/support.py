@@ -28,6 +28,17 @@ ARTIFACTS = ROOT / "test-artifacts"
 OPERATOR_PASSWORD = "aclab-test-password"  # live_server sets ACLAB_OPERATOR_PASSWORD to this unless told otherwise
 
 
+def load_script(rel: str):
+    """Import a script of the repository that is not in a package (docs/…/x.py, bench/x.py) by its path."""
+    import importlib.util
+
+    path = ROOT / rel
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

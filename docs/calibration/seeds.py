@@ -8,8 +8,8 @@ spread is the interval here), `intent_room` of its recorded intent channels per 
 planned pushes last, how long the stretches between two pushes are, and the duration AUC of pushes against
 those gaps) and where APP comes from (`app_parts`: the intentional segments shorter than 0.5 s — probes,
 bounces before a push, aborted starts — apart from the rest, and APP over the automatic labels instead of
-the truth, as the thesis computed it from its labelled segments).  The JSON records the command, time, git revision, load and settings; render_readme.py puts it
-into the README's calibration section.
+the truth, as the thesis computed it from its labelled segments).  The JSON records the command, time,
+git revision, load and settings; render_readme.py puts it into the README's calibration section.
 """
 
 from __future__ import annotations

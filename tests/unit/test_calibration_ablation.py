@@ -3,18 +3,14 @@ values, every other field novice), and its groups cover every field where novice
 
 from __future__ import annotations
 
-import importlib.util
 from dataclasses import fields
 
 from device.virtual.params import EASY, NOVICE
-from tests.support import ROOT
+from tests.support import load_script
 
 
 def _ablation():
-    spec = importlib.util.spec_from_file_location("ablation", ROOT / "docs" / "calibration" / "ablation.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("docs/calibration/ablation.py")
 
 
 def test_each_variant_differs_from_novice_in_its_own_fields_only():

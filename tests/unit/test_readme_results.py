@@ -4,20 +4,16 @@ bench/results/headline.json (never copied by hand)."""
 from __future__ import annotations
 
 import copy
-import importlib.util
 import json
 import re
 
 import pytest
 
-from tests.support import ROOT
+from tests.support import ROOT, load_script
 
 
 def _renderer():
-    spec = importlib.util.spec_from_file_location("render_readme", ROOT / "bench" / "render_readme.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("bench/render_readme.py")
 
 
 def test_readme_tables_equal_the_rendering_of_the_committed_headline():
@@ -77,10 +73,7 @@ def test_nets_default_mode_is_the_measured_decision():
 
 
 def _bench_rows():
-    spec = importlib.util.spec_from_file_location("render_bench_rows", ROOT / "bench" / "render_bench_rows.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("bench/render_bench_rows.py")
 
 
 def test_readme_bench_rows_are_rendered_from_the_committed_bench_outputs(tmp_path):

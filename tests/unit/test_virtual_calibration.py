@@ -22,6 +22,7 @@ from backend.calibration import (
 from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_TARGET_TASKS
 from device.virtual.cohort import simulate_cohort
 from models.segments import Segment
+from tests.support import ROOT, load_script
 
 
 def _seg(subject: str, n: int, peak_f: float, peak_p: float, truth: int, label: int) -> Segment:
@@ -122,32 +123,14 @@ def test_small_novice_cohort_meets_the_targets_loosened():
 
 
 def test_readme_calibration_table_is_rendered_from_the_committed_json():
-    import importlib.util
-
-    from tests.support import ROOT
-
-    path = ROOT / "docs" / "calibration" / "render_readme.py"
-    spec = importlib.util.spec_from_file_location("render_readme", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("docs/calibration/render_readme.py")
     assert mod.main(["--check"]) == 0, "README calibration table is stale: run docs/calibration/render_readme.py"
-
-
-def _seeds_module():
-    import importlib.util
-
-    from tests.support import ROOT
-
-    spec = importlib.util.spec_from_file_location("seeds", ROOT / "docs" / "calibration" / "seeds.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod, ROOT
 
 
 def test_app_parts_split_short_intentional_segments_and_use_the_labels():
     """docs/calibration/seeds.py app_parts on constructed segments: the mean peak of the intentional segments
     ≥ 0.5 s and < 0.5 s (truth), and APP over the automatic labels, each a plain mean of the peaks."""
-    mod, _ = _seeds_module()
+    mod = load_script("docs/calibration/seeds.py")
     segs = [
         _seg("a", 800, 1.0, 1.0e-3, 1, 1),
         _seg("a", 600, 1.0, 0.6e-3, 1, -1),  # long, intentional, labelled unintentional
@@ -167,9 +150,8 @@ def test_committed_seed_study_agrees_with_the_committed_calibration():
     the same, so the two committed outputs describe one set of trials."""
     import json
 
-    _, root = _seeds_module()
-    seeds = json.loads((root / "docs" / "calibration" / "seeds.json").read_text())
-    novice = json.loads((root / "docs" / "calibration" / "novice.json").read_text())
+    seeds = json.loads((ROOT / "docs" / "calibration" / "seeds.json").read_text())
+    novice = json.loads((ROOT / "docs" / "calibration" / "novice.json").read_text())
     assert seeds["settings"]["subjects"] == novice["settings"]["subjects"] and 1 in seeds["settings"]["seeds"]
     one = seeds["seeds"]["1"]["kinds"]
     for kind, tab in novice["kinds"].items():
