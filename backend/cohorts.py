@@ -137,6 +137,8 @@ def run_cohort(
                 "wall_time": meta["wall_time"],
                 "cpu_time": meta["cpu_time"],
             }
+            if "params_at_trial" in meta:  # preset `learning`: the person after practice and fatigue
+                params["model_at_trial"] = meta["params_at_trial"]
             if "forward" in meta:
                 params["forward"] = meta["forward"]
             if "end_reason" in meta:

@@ -58,7 +58,8 @@ def simulate(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--preset",
         default="novice",
-        help="population preset: novice (default), expert, or easy (the first, easier subject model, for regression)",
+        help="population preset: novice (default), expert, easy (the first, easier subject model, for regression) "
+        "or learning (novice people who practise and tire over the session)",
     )
     p.set_defaults(func="backend.cli.simulate:run")
 
@@ -71,7 +72,7 @@ def calibrate(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--preset",
         default=None,
-        help="population preset of the simulated cohort: novice (default), expert or easy (no --cohort)",
+        help="population preset of the simulated cohort: novice (default), expert, easy or learning (no --cohort)",
     )
     p.add_argument("--workers", type=int, default=2, help="worker processes when simulating")
     p.add_argument("--bootstrap", type=int, default=200, help="bootstrap rounds over subjects (default 200)")

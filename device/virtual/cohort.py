@@ -44,6 +44,7 @@ from device.virtual.params import (
 )
 from device.virtual.params import population as preset_population
 from device.virtual.path_subject import PathSubject
+from device.virtual.practice import at_trial
 from device.virtual.target_subject import TargetSubject
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
@@ -100,7 +101,7 @@ def simulate_trial(
     cohort_seed : int
         Cohort seed (with the subject and task index it seeds the trial's draws).
     task_index : int
-        Index of the task in the protocol.
+        Index of the task in the protocol (also the trial's place in the session: practice and fatigue, `at_trial`).
     workspace : Workspace or dict or None, optional
         Default DEFAULT_WORKSPACE.
     engine : str, optional
@@ -116,7 +117,8 @@ def simulate_trial(
     samples : numpy.ndarray
         Shape (N, len(CHANNELS)).
     meta : dict
-        Trial metadata (subject, task spec, seed, completed, n_samples, duration in s, wall/cpu time, engine, …).
+        Trial metadata (subject, task spec, seed, completed, n_samples, duration in s, wall/cpu time, engine, …;
+        "params_at_trial" when practice or fatigue changed the person, `at_trial`).
 
     Raises
     ------
@@ -127,6 +129,7 @@ def simulate_trial(
         raise ValueError(f"engine: must be 'fast' or 'reference', got {engine!r}")
     if isinstance(subject, dict):
         subject = SubjectParams.from_dict(subject)
+    person = at_trial(subject, task_index)  # practice and fatigue (preset `learning`); else `subject` itself
     if isinstance(spec, tuple):  # (kind, dict) as shipped to workers
         spec = spec_from_dict(*spec)
     ws = Workspace.from_dict(workspace) if isinstance(workspace, dict) else (workspace or DEFAULT_WORKSPACE)
@@ -142,7 +145,7 @@ def simulate_trial(
     hand: PathSubject | TargetSubject
     if isinstance(task, PathTask):
         constraint = GuidanceConstraint(task.path, task.tube_radius, task.K, task.D)
-        hand = PathSubject(task, subject, rng, subject.path_push_force, events)
+        hand = PathSubject(task, person, rng, person.path_push_force, events)
         flow = _flows.PathFlow(task, start_end=0 if hand.forward else 1)
         start = hand.start_point
         max_t = _capped(hand.duration + PATH_EXTRA_TIME, max_trial_s)
@@ -152,7 +155,7 @@ def simulate_trial(
         offset = rng.normal(0.0, 3e-3, 2)
         start = (float(task.centre[0] + offset[0]), float(task.centre[1] + offset[1]))
         planned_t = TARGET_TIME_PER_TARGET * len(task.targets) + 10.0
-        hand = TargetSubject(task, subject, rng, flow, PHASES, start, planned_t, events)
+        hand = TargetSubject(task, person, rng, flow, PHASES, start, planned_t, events)
         max_t = _capped(planned_t, max_trial_s)  # the subject plans as ever; the cap only cuts the trial short
     device.place_tip(start[0], start[1], z)
     # the kernel mirrors CorrectingHand.hand, PathSubject._plan and (between its reactions, which run in
@@ -197,6 +200,8 @@ def simulate_trial(
         "cpu_time": cpu,
         "engine": "compiled" if compiled else "python",
     }
+    if person is not subject:  # "params" is the drawn person (what re-runs the trial), this who did it
+        meta["params_at_trial"] = person.to_dict()
     if isinstance(hand, PathSubject):
         meta["forward"] = hand.forward
     if not flow.done and max_trial_s is not None and max_t == max_trial_s:

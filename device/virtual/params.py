@@ -6,13 +6,15 @@ same streams `SeedSequence(cohort_seed).spawn(...)` would give, but addressable 
 simulated alone in any worker process.
 
 Population distributions (log-normal for positive scale quantities, uniform for bounded ones) are the
-calibration knobs of `aclab calibrate`; all values SI (m, s).  Three presets (`PRESETS`):
+calibration knobs of `aclab calibrate`; all values SI (m, s).  Four presets (`PRESETS`):
 - `easy`: the first subject model (fixed 0.2 s reflex and 0.12 s contact reaction, no human mechanisms);
   kept bit for bit for regression — its draws and trials are those of population version 1;
 - `novice` (the default): non-expert people as the thesis's 12 subjects — variable per-event reaction
   times, leaning on helpful walls, drift during holds, corner-cutting and overshoot after detours, probing
   touches, slow build-up, pauses and aborted pushes (see target_subject.py / path_subject.py);
-- `expert`: the same mechanisms, rarer and quicker (surgeons: the thesis's future work).
+- `expert`: the same mechanisms, rarer and quicker (surgeons: the thesis's future work);
+- `learning`: the novice people over a session — practice and fatigue change them from trial to trial
+  (`device.virtual.practice.at_trial`); the other presets are the same person in every trial.
 The human-behaviour fields come last in SubjectParams, so the earlier draws of every subject are the same
 under every preset; a trial's per-event draws of those mechanisms come from their own stream
 (`event_seed`), so `easy` trials consume exactly the random numbers they always did.
@@ -84,6 +86,9 @@ class SubjectParams:
     momentum: float = 0.0  # fraction of the reflex time the hand keeps going after a helpful wall is hit
     corner_preview: float = 0.0  # s, path: the plan follows the path averaged over speed × this (cuts corners)
     detour_overshoot: float = 0.0  # path: after a detour the plan swings this × the detour height to the far side
+    # over the session (defaults: off; see device/virtual/practice.py)
+    practice: float = 0.0  # power-law exponent of practice: trial j's times and slips × (j + 1)^−practice
+    fatigue: float = 0.0  # per trial: trial j's tremor, hold jitter and wander × (1 + fatigue · j)
 
     def to_dict(self) -> dict:
         """Return every field as a plain dict."""
@@ -158,6 +163,8 @@ class Population:
     momentum: tuple[float, float] = (0.0, 0.0)
     corner_preview: tuple[float, float] = (0.0, 0.0)
     detour_overshoot: tuple[float, float] = (0.0, 0.0)
+    practice: tuple[float, float] = (0.0, 0.0)
+    fatigue: tuple[float, float] = (0.0, 0.0)
 
     UNIFORM = (
         "tremor_freq",
@@ -174,6 +181,8 @@ class Population:
         "abort_prob",
         "momentum",
         "detour_overshoot",
+        "practice",
+        "fatigue",
     )
 
     def draw(self, rng: np.random.Generator, index: int, code: str | None = None) -> SubjectParams:
@@ -254,7 +263,9 @@ EXPERT = replace(
     corner_preview=(0.6, 0.3),
     detour_overshoot=(0.05, 0.2),
 )
-PRESETS = {"novice": NOVICE, "expert": EXPERT, "easy": EASY}
+# the novice people over a session: quicker and steadier with practice, shakier as they tire (practice.py)
+LEARNING = replace(NOVICE, practice=(0.05, 0.2), fatigue=(0.0, 0.02))
+PRESETS = {"novice": NOVICE, "expert": EXPERT, "easy": EASY, "learning": LEARNING}
 DEFAULT_PRESET = "novice"
 DEFAULT_POPULATION = PRESETS[DEFAULT_PRESET]
 
@@ -265,7 +276,7 @@ def population(preset: str) -> Population:
     Parameters
     ----------
     preset : str
-        "novice", "expert" or "easy".
+        "novice", "expert", "easy" or "learning".
 
     Returns
     -------

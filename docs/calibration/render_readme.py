@@ -1,7 +1,7 @@
 """Render the README's calibration section from the committed `aclab calibrate --json` outputs in this folder.
 
     .venv/bin/python -m backend.cli calibrate --subjects 12 --seed 1 --preset novice --json > docs/calibration/novice.json
-    (likewise expert.json, easy.json), then
+    (likewise expert.json, easy.json, learning.json with --subjects 4), then
     .venv/bin/python docs/calibration/render_readme.py          # rewrites README.md between the markers
     .venv/bin/python docs/calibration/render_readme.py --check  # exit 1 if the README is out of date
 
@@ -21,7 +21,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 README = HERE.parent.parent / "README.md"
 BEGIN, END = "<!-- calibration:begin (docs/calibration/render_readme.py) -->", "<!-- calibration:end -->"
-PRESETS = ("novice", "expert", "easy")
+PRESETS = ("novice", "expert", "easy", "learning")
 ROWS = [
     ("APP_mm", "APP mm (intentional)"),
     ("ATP_s", "ATP s (intentional)"),

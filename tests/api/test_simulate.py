@@ -63,7 +63,7 @@ def test_unknown_job_is_404(client):
 @pytest.mark.slow
 def test_virtual_trial_is_stored_and_read_back_like_any_trial(client):
     pid = _small_protocol(client)
-    r = client.post("/api/simulate", json={"subjects": 1, "seed": 5, "protocol_id": pid, "preset": "easy"})
+    r = client.post("/api/simulate", json={"subjects": 1, "seed": 5, "protocol_id": pid, "preset": "learning"})
     assert r.status_code == 202, r.text
     job = r.json()["job"]
     seen = []
@@ -77,13 +77,19 @@ def test_virtual_trial_is_stored_and_read_back_like_any_trial(client):
     assert st["status"] == "done", st
     assert seen == sorted(seen) and st["progress"] == 1.0
     cohort = st["result"]["cohort_id"]
-    assert st["result"]["preset"] == "easy"
+    assert st["result"]["preset"] == "learning"
     trials = [t for t in client.get("/api/trials", params={"source": "virtual"}).json() if t["cohort_id"] == cohort]
     assert len(trials) == 2 and {t["task_kind"] for t in trials} == {"path", "target"}
     for t in trials:
         detail = client.get(f"/api/trials/{t['id']}").json()
         assert detail["params"]["seed"] == 5 and detail["params"]["cohort_id"] == cohort
-        assert detail["params"]["model"]["speed"] > 0 and detail["params"]["preset"] == "easy"
+        params = detail["params"]
+        assert params["model"]["speed"] > 0 and params["preset"] == "learning"
+        if params["task_index"] == 0:  # the first trial is the drawn person; the second a practised one
+            assert "model_at_trial" not in params
+        else:
+            assert params["model_at_trial"]["reaction_time"] < params["model"]["reaction_time"]
+            assert params["model_at_trial"]["speed"] > params["model"]["speed"] > 0
         npz = np.load(io.BytesIO(client.get(f"/api/trials/{t['id']}/samples.npz").content))
         arr = npz[npz.files[0]] if "samples" not in npz.files else npz["samples"]
         assert arr.shape == (detail["n_samples"], len(CHANNEL_NAMES))

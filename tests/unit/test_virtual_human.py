@@ -163,7 +163,7 @@ def test_intent_agrees_with_the_geometry_with_every_mechanism_on():
 
 
 def test_presets_are_seeded_distinct_and_easy_is_the_first_model():
-    assert population("novice") is NOVICE and set(PRESETS) == {"novice", "expert", "easy"}
+    assert population("novice") is NOVICE and set(PRESETS) == {"novice", "expert", "easy", "learning"}
     with pytest.raises(ValueError, match="preset"):
         population("surgeon")
     # the earlier fields of every subject are the same under every preset; the mechanisms differ
