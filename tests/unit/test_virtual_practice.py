@@ -51,6 +51,10 @@ def test_learning_preset_is_the_novice_person_who_practises_and_tires():
         for name in ("novice", "expert", "easy")
         for p in draw_subjects(4, 9, PRESETS[name])
     )
+    # seeded: the same trial twice is the same samples; the novice person's trial 7 is another
+    runs = [simulate_trial(p, DEFAULT_TARGET_TASKS[3], 9, 7)[0] for p in (learning[1], learning[1], novice[1])]
+    stable = [np.delete(a, COL["t_cpu"], 1) for a in runs]
+    assert np.array_equal(stable[0], stable[1]) and not np.array_equal(stable[0], stable[2])
 
 
 def test_a_practised_person_is_quicker_and_a_tired_one_shakier_on_the_same_draws():
