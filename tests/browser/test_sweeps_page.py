@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import pytest
 
+from device.virtual.params import PRESETS
 from tests.support import chromium_page, live_server, operator_client, operator_login, screenshot
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
@@ -23,6 +24,8 @@ def test_sweeps_page_validates_then_runs_a_two_point_sweep(tmp_path):
             page.goto(base + "/ui/sweeps")
             page.wait_for_selector("#sweep-protocol option[value]", state="attached")
             page.select_option("#sweep-protocol", label="sweep-page")
+            offered = page.eval_on_selector_all("input[name=preset]", "els => els.map(e => e.value)")
+            assert sorted(offered) == sorted(PRESETS)  # a box for every population preset the API accepts
             page.fill("#sweep-radius", "1, wide")
             page.click("#start-sweep")
             assert '"wide" is not a number' in page.inner_text('[data-error-for="tube_radius"]')

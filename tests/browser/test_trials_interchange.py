@@ -1,5 +1,5 @@
-"""Import/export on the trials page, in Debian's Chromium against a real server whose store holds one virtual
-subject's run of the default protocol (made by `aclab simulate`)."""
+"""Import/export and the cohort form on the trials page, in Debian's Chromium against a real server whose store
+holds one virtual subject's run of the default protocol (made by `aclab simulate`)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import zipfile
 
 import pytest
 
+from device.virtual.params import DEFAULT_PRESET, PRESETS
 from tests.browser.test_analysis_page import cohort_server  # noqa: F401  (the module fixture)
-from tests.support import chromium_page, operator_login, screenshot
+from tests.support import chromium_page, operator_client, operator_login, screenshot
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -45,3 +46,38 @@ def test_trials_page_exports_and_imports_a_study(cohort_server, tmp_path):  # no
         assert "bad.parquet" in page.inner_text('[data-error-for="file"]')
         assert "not a readable Parquet file" in page.inner_text('[data-error-for="file"]')
         screenshot(page, "trials-interchange")
+
+
+def test_trials_page_generates_a_cohort_of_the_chosen_preset(cohort_server):  # noqa: F811
+    """The cohort form offers every preset the API accepts (novice first chosen), shows a bad subject count's
+    error beside the field with nothing stored, then generates one `learning` subject's run of a two-task
+    protocol and lists its trials."""
+    proc, _ = cohort_server
+    base = proc.base_url
+    with operator_client(base) as op:
+        tasks = op.get("/api/tasks").json()
+        pick = [next(t["id"] for t in tasks if t["kind"] == k) for k in ("path", "target")]
+        assert op.post("/api/protocols", json={"name": "form-cohort", "task_ids": pick}).status_code in (200, 201)
+        before = op.get("/api/trials", params={"source": "virtual"}).json()
+        with chromium_page() as page:
+            operator_login(page, base)
+            page.goto(base + "/ui/trials")
+            page.wait_for_selector("#preset-field:not([hidden])")
+            offered = page.eval_on_selector_all("#c-preset option", "els => els.map(e => e.value)")
+            assert sorted(offered) == sorted(PRESETS) and page.input_value("#c-preset") == DEFAULT_PRESET
+            page.select_option("#c-protocol", label="form-cohort")
+            page.fill("#c-subjects", "0")
+            page.click("#generate")
+            page.wait_for_function("document.querySelector('[data-error-for=\"subjects\"]')?.textContent.length > 0")
+            assert op.get("/api/trials", params={"source": "virtual"}).json() == before  # nothing stored
+            page.fill("#c-subjects", "1")
+            page.select_option("#c-preset", "learning")
+            page.click("#generate")
+            page.wait_for_function(
+                "/Cohort \\d+ generated: 2 trials/.test(document.getElementById('status').textContent)", timeout=300_000
+            )
+        made = [t for t in op.get("/api/trials", params={"source": "virtual"}).json() if t not in before]
+        assert len(made) == 2 and {t["task_kind"] for t in made} == {"path", "target"}
+        params = [op.get(f"/api/trials/{t['id']}").json()["params"] for t in made]
+        assert {p["preset"] for p in params} == {"learning"}
+        assert sorted("model_at_trial" in p for p in params) == [False, True]  # the second trial is practised
