@@ -142,6 +142,27 @@ def start_training(
     )
 
 
+JOB_LIST_MAX = 200  # newest first; a page never lists more
+
+
+@router.get("/api/jobs", response_model=list[JobOut], response_model_exclude_unset=True)
+def list_jobs(
+    kind: str | None = Query(None, max_length=40, description="only jobs of this kind (cohort, sweep, training, …)"),
+    active: bool = Query(False, description="only queued or running jobs"),
+    limit: int = Query(50, ge=1, le=JOB_LIST_MAX),
+    jobs: JobManager = Depends(get_jobs),
+) -> list[dict]:
+    """The jobs this lab knows of, newest first: what a page reattaches to after a reload, and what an operator
+    cancels (POST /api/jobs/{id}/cancel)."""
+    rows = [
+        j
+        for j in list(jobs.jobs.values())
+        if (kind is None or j.kind == kind) and (not active or j.status in ("queued", "running"))
+    ]
+    rows.sort(key=lambda j: j.created, reverse=True)
+    return [_job_out(j) for j in rows[:limit]]
+
+
 @router.get("/api/jobs/{job_id}", response_model=JobOut, response_model_exclude_unset=True)
 def get_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
     job = jobs.get(job_id)

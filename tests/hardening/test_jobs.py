@@ -87,5 +87,11 @@ def test_api_queue_bound_429_and_cancel(op):
     for jid in jobs:
         assert op.get(f"/api/jobs/{jid}").json()["status"] in ("cancelled", "done")
     assert op.post("/api/jobs/nope/cancel").status_code == 404
+    listed = op.get("/api/jobs", params={"kind": "cohort"}).json()
+    assert {j["id"] for j in listed} >= set(jobs)  # every job of the burst is listed …
+    assert [j["created"] for j in listed] == sorted((j["created"] for j in listed), reverse=True)  # newest first
+    assert not any(j["id"] in jobs for j in op.get("/api/jobs", params={"active": True}).json())  # … none active
+    assert op.get("/api/jobs", params={"kind": "sweep"}).json() == []
+    assert op.get("/api/jobs", params={"limit": 0}).status_code == 422
     assert op.post("/api/simulate", json={"subjects": 1, "seed": 1}).status_code == 202  # room again
     op.post(f"/api/jobs/{op.get('/api/simulate').json()[0]['id']}/cancel")
