@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 HOST   ?= 127.0.0.1
 PORT   ?= 8000
 
-.PHONY: run test setup chromium postgres db bench clean lock
+.PHONY: run test test-fast lint setup chromium postgres db bench clean lock
 
 $(PY):
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "aclab needs Python 3.11 ($(PYTHON)) on PATH"; exit 1; }
@@ -43,6 +43,16 @@ run: setup db
 
 test: setup chromium postgres
 	$(PY) -m pytest
+
+# The developer's short loops (CI runs the whole `make test`).
+test-fast: setup
+	$(PY) -m pytest tests/unit -m "not slow and not browser" -q
+
+lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
+	$(VENV)/bin/lint-imports
 
 bench: setup
 	@for f in bench/bench_*.py; do echo "== $$f"; $(PY) $$f || exit 1; done

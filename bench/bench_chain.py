@@ -1,7 +1,7 @@
 """Whole analysis chain on the default 12-subject virtual cohort: wall time per stage
 (segments → datasets → training → evaluation → report; goal ≤ 120 s for everything after the cohort exists),
 the repeats (split + training + evaluation, R seeds × random and by-subject splits, in parallel processes;
-goal ≤ 8 min for R = 5), the cluster bootstrap, and headline.json — the file the README's tables are
+goal ≤ 8 min for R = 5), the cluster bootstrap, and headline.json — the file the result tables (README, docs/results.md) are
 rendered from (bench/render_readme.py).
 
     .venv/bin/python bench/bench_chain.py                 # simulates the cohort into a temp store first
@@ -129,7 +129,7 @@ def main() -> int:
     print(f"\nreport: {out['files']['html']}")
     if out["files"].get("headline"):
         # the cohort's calibration table is docs/calibration/<preset>.json (aclab calibrate), rendered into
-        # the README's calibration section; headline.json holds the analysis only
+        # docs/calibration.md; headline.json holds the analysis only
         path = Path(out["files"]["headline"])
         print(f"headline: {path}")
         if args.write:

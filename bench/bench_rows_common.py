@@ -1,4 +1,4 @@
-"""What the README's bench rows share (bench/render_bench_rows.py): the goals, the parse helpers and the
+"""What docs/benchmarks.md's bench rows share (bench/render_bench_rows.py): the goals, the parse helpers and the
 error a changed bench output raises."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The README's bench rows of the live service (bench/render_bench_rows.py): HTTP load, latency and input
+"""docs/benchmarks.md's bench rows of the live service (bench/render_bench_rows.py): HTTP load, latency and input
 health, the adaptive benches."""
 
 from __future__ import annotations

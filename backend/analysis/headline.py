@@ -3,7 +3,7 @@
 It records every seed (cohort, split, initialisation, bootstrap), the command, the convention, and per task
 kind and split method: every figure as mean with the 95 % interval over repeats, the paired comparisons,
 baseline flags and findings over repeats, and the cluster-bootstrap intervals of the first split.  The
-labeller agreement (and, from bench/bench_chain.py, the calibration table) go in too, so the README renders
+labeller agreement (and, from bench/bench_chain.py, the calibration table) go in too, so docs/results.md renders
 every table from this one committed file (bench/render_readme.py).
 """
 

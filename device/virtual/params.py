@@ -215,7 +215,7 @@ class Population:
 
 
 EASY = Population()
-# non-expert people (the thesis's 12 subjects); see the module docstring and README "Calibration"
+# non-expert people (the thesis's 12 subjects); see the module docstring and docs/calibration.md
 NOVICE = replace(
     EASY,
     correction_tau=(1.0, 0.35),

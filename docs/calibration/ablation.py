@@ -89,7 +89,7 @@ def main() -> int:
     print(f"`{header()}`\n")
     print(
         f"Settings: {a.subjects} subjects, cohort seed {a.seed}, the default protocol; values on the whole cohort "
-        "(no bootstrap); ✗ = the novice target is missed (targets as in the README's calibration table).\n"
+        "(no bootstrap); ✗ = the novice target is missed (targets as in docs/calibration.md's table).\n"
     )
     print("| variant | " + " | ".join(c[2] for c in COLUMNS) + " |")
     print("| --- | " + " | ".join("---" for _ in COLUMNS) + " |")

@@ -1,9 +1,9 @@
-"""Render the README's calibration section from the committed `aclab calibrate --json` outputs in this folder.
+"""Render docs/calibration.md's calibration section from the committed `aclab calibrate --json` outputs in this folder.
 
     .venv/bin/python -m backend.cli calibrate --subjects 12 --seed 1 --preset novice --json > docs/calibration/novice.json
     (likewise expert.json, easy.json, learning.json with --subjects 4), then
-    .venv/bin/python docs/calibration/render_readme.py          # rewrites README.md between the markers
-    .venv/bin/python docs/calibration/render_readme.py --check  # exit 1 if the README is out of date
+    .venv/bin/python docs/calibration/render_readme.py          # rewrites docs/calibration.md between the markers
+    .venv/bin/python docs/calibration/render_readme.py --check  # exit 1 if docs/calibration.md is out of date
 
 The table has every row for the default preset (novice) and the value with its PASS/FAIL for the others;
 with seeds.json (docs/calibration/seeds.py) also how many novice cohorts of other seeds pass each row, and the
@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-README = HERE.parent.parent / "README.md"
+TARGET = HERE.parent / "calibration.md"  # docs/calibration.md
 BEGIN, END = "<!-- calibration:begin (docs/calibration/render_readme.py) -->", "<!-- calibration:end -->"
 PRESETS = ("novice", "expert", "easy", "learning")
 ROWS = [
@@ -161,17 +161,17 @@ def render(cals: dict, seeds: dict | None = None) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="only check that the README is up to date")
+    ap.add_argument("--check", action="store_true", help="only check that docs/calibration.md is up to date")
     args = ap.parse_args(argv)
     cals = {p: json.loads((HERE / f"{p}.json").read_text()) for p in PRESETS if (HERE / f"{p}.json").exists()}
     seeds = json.loads((HERE / "seeds.json").read_text()) if (HERE / "seeds.json").exists() else None
     block = f"{BEGIN}\n{render(cals, seeds)}\n{END}"
-    text = README.read_text()
+    text = TARGET.read_text()
     i, j = text.index(BEGIN), text.index(END) + len(END)
     new = text[:i] + block + text[j:]
     if args.check:
         return 0 if new == text else 1
-    README.write_text(new)
+    TARGET.write_text(new)
     return 0
 
 

@@ -85,7 +85,7 @@
     for (const code of r.data.subjects) {
       const o = document.createElement("option"); o.value = code; o.textContent = code; sel.appendChild(o);
     }
-    if (r.data.default_mode) $("mode").value = r.data.default_mode;   // the measured default (README)
+    if (r.data.default_mode) $("mode").value = r.data.default_mode;   // the measured default (docs/results.md)
     const t = r.data.trials;
     $("trial-counts").textContent = `completed trials: ${t.path || 0} path-following, ${t.target || 0} target-reaching`;
   }

@@ -1,5 +1,6 @@
-"""The README's result tables are exactly what bench/render_readme.py renders from the committed
-bench/results/headline.json (never copied by hand)."""
+"""The result tables (README's headline, docs/results.md, the repeats row of docs/benchmarks.md) are exactly what
+bench/render_readme.py renders from the committed bench/results/headline.json, and docs/benchmarks.md's rows
+what bench/render_bench_rows.py renders from the committed bench outputs (never copied by hand)."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ def test_readme_tables_equal_the_rendering_of_the_committed_headline():
     r = _renderer()
     head = json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
     block = r.render(head)
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    readme = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
     assert readme.count(r.BEGIN) == 1 and readme.count(r.END) == 1
     assert readme[readme.index(r.BEGIN) : readme.index(r.END) + len(r.END)] == block
     # the rendering follows the file: change one figure and the block changes
@@ -38,11 +39,40 @@ def test_readme_tables_equal_the_rendering_of_the_committed_headline():
 def test_readme_benchmark_row_of_the_repeats_is_rendered_from_the_headline():
     r = _renderer()
     head = json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    readme = (ROOT / "docs" / "benchmarks.md").read_text(encoding="utf-8")
     bench = r.render_bench(head)
     assert readme[readme.index(r.BENCH_BEGIN) : readme.index(r.BENCH_END) + len(r.BENCH_END)] == bench
     assert f"**{head['timings']['repeats']:.0f} s** wall" in bench and head["command"] in bench
     assert ", ".join(f"{x:.1f}" for x in head["machine"]["load"]) in bench
+
+
+def test_readme_headline_is_rendered_from_the_committed_headline():
+    r = _renderer()
+    head = json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    front = r.render_front(head)
+    assert readme.count(r.FRONT_BEGIN) == 1
+    assert readme[readme.index(r.FRONT_BEGIN) : readme.index(r.FRONT_END) + len(r.FRONT_END)] == front
+    assert head["command"] in front
+    changed = copy.deepcopy(head)  # the block follows the file
+    kind = sorted(changed["results"])[0]
+    method = "subject" if "subject" in changed["results"][kind] else "random"
+    row = next(x for x in changed["results"][kind][method]["figures"] if x["figure"] == "latency" and x["at"] == 0.9)
+    row.update(value=0.4321, lo=None, hi=None)
+    assert "0.432" in r.render_front(changed) and r.render_front(changed) != front
+    for path, text in r.renderings(head).items():  # every file the script writes is current
+        assert text == path.read_text(encoding="utf-8"), f"{path.name} is stale: run bench/render_readme.py"
+
+
+def test_readme_is_a_short_front_door():
+    """The README says what aclab is, the two commands and the headline, and points to docs/ for the rest:
+    every document it names exists."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(readme.splitlines()) <= 250
+    for cmd in ("make run", "make test", "make lint", "make test-fast"):
+        assert f"{cmd} " in readme or f"{cmd}\n" in readme or f"`{cmd}`" in readme, cmd
+    named = set(re.findall(r"`(docs/[\w/.-]+\.md)`", readme))
+    assert len(named) >= 10 and all((ROOT / p).is_file() for p in named), named
 
 
 def test_nets_default_mode_is_the_measured_decision():
@@ -78,7 +108,7 @@ def _bench_rows():
 
 def test_readme_bench_rows_are_rendered_from_the_committed_bench_outputs(tmp_path):
     r = _bench_rows()
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    readme = (ROOT / "docs" / "benchmarks.md").read_text(encoding="utf-8")
     block = r.render(r.rows())
     assert readme.count(r.BEGIN) == 1 and readme[readme.index(r.BEGIN) : readme.index(r.END) + len(r.END)] == block
     # the rendering follows the files: a different compiled-step figure changes the row and its verdict …

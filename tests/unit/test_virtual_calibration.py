@@ -90,7 +90,7 @@ def test_intent_runs_and_room_on_constructed_channels():
 def test_small_novice_cohort_meets_the_targets_loosened():
     """4 subjects × 2 + 2 tasks of the default novice preset.  Bounds loosened by a factor 2 on each margin
     (shares halved, AUC ceilings moved halfway to 1, APP/ATP ±40 %, labeller 80 % / κ 0.6).  Rows the full
-    12-subject cohort fails (README "Virtual subjects and their calibration") are not asserted: target APP,
+    12-subject cohort fails (docs/calibration.md) are not asserted: target APP,
     path duration AUC.  The duration AUC rests on rare events (probes, aborted pushes, long slides) and is
     too noisy on 4 subjects × 2 tasks to compare with its target (measured here: 0.99 target-reaching); it is
     only required to be below 1."""
@@ -124,7 +124,7 @@ def test_small_novice_cohort_meets_the_targets_loosened():
 
 def test_readme_calibration_table_is_rendered_from_the_committed_json():
     mod = load_script("docs/calibration/render_readme.py")
-    assert mod.main(["--check"]) == 0, "README calibration table is stale: run docs/calibration/render_readme.py"
+    assert mod.main(["--check"]) == 0, "docs/calibration.md table is stale: run docs/calibration/render_readme.py"
 
 
 def test_app_parts_split_short_intentional_segments_and_use_the_labels():
