@@ -1,15 +1,17 @@
-"""Whole analysis chain on the default 12-subject virtual cohort: wall time per stage
-(segments → datasets → training → evaluation → report; goal ≤ 120 s for everything after the cohort exists),
-the repeats (split + training + evaluation, R seeds × random and by-subject splits, in parallel processes;
-goal ≤ 8 min for R = 5), the cluster bootstrap, and headline.json — the file the result tables (README, docs/results.md) are
-rendered from (bench/render_readme.py).
+"""The replicated headline, cohorts included: simulate C fresh cohorts (12 novice subjects each), run the whole
+analysis chain (segments → datasets → training → evaluation → report) on the first, and the held-out protocol
+over all of them (backend/analysis/replication.py: by subject, Γ from other subjects, two-level cluster
+bootstrap over cohorts and subjects) into headline.json — the file docs/results.md and the README's headline
+are rendered from (bench/render_readme.py).  Goal: ≤ 20 min for 5 cohorts × 12 subjects with B = 1000 on
+2 cores, cohorts included.
 
-    .venv/bin/python bench/bench_chain.py                 # simulates the cohort into a temp store first
-    .venv/bin/python bench/bench_chain.py --data DIR      # reuse a data folder that already holds a cohort
-    .venv/bin/python bench/bench_chain.py --data DIR --write   # also copy headline.json to bench/results/
-Options: --subjects N (12), --seed S (cohort seed, 1), --split-seed S (the report's split, 0),
---workers W (processes, 2), --mode whole|prefixes|both (both: the repeats train the nets both ways),
---repeats R (5), --boot B (1000).
+    .venv/bin/python bench/bench_chain.py                       # 5 cohorts, seeds 101–105, into a temp store
+    .venv/bin/python bench/bench_chain.py --write               # also copy headline.json to bench/results/
+    .venv/bin/python bench/bench_chain.py --data DIR            # reuse (or fill) a data folder
+Options: --seeds 101,102,103,104,105 (cohort seeds: fresh, never used to tune anything), --subjects N (12),
+--preset P (novice), --split-seed S (0), --workers W (2), --mode whole|prefixes|both (both: the nets both
+ways, side by side), --boot B (1000).  --write refuses a tree with uncommitted changes (the file records the
+git revision it came from).
 """
 
 from __future__ import annotations
@@ -25,55 +27,82 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+GOAL_S = 20 * 60
+
+
+def simulate(data: Path, seeds: list[int], subjects: int, preset: str, workers: int) -> list[int]:
+    """Simulate the cohorts missing from the store; return the cohort ids of `seeds` (in order)."""
+    from sqlalchemy import select
+    from sqlalchemy.orm import Session
+
+    from backend.db import Database
+    from backend.db.engine import get_engine
+    from backend.db.models import Cohort
+
+    url = f"sqlite:///{data / 'aclab.db'}"
+    Database(url).upgrade()
+
+    def stored() -> dict:
+        with Session(get_engine(url)) as s:
+            rows = s.scalars(select(Cohort).order_by(Cohort.id))
+            return {(r.params.get("seed"), r.params.get("n_subjects"), r.params.get("preset")): r.id for r in rows}
+
+    have = stored()
+    env = dict(os.environ, ACLAB_DATA_DIR=str(data))
+    env.pop("DATABASE_URL", None)
+    for seed in seeds:
+        if (seed, subjects, preset) in have:
+            continue
+        cmd = ["simulate", "--subjects", str(subjects), "--seed", str(seed), "--preset", preset]
+        subprocess.run(
+            [sys.executable, "-m", "backend.cli", *cmd, "--workers", str(workers)],
+            env=env,
+            cwd=ROOT,
+            check=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    have = stored()
+    return [have[(s, subjects, preset)] for s in seeds]
+
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", default=None, help="data folder with an existing cohort (default: simulate one)")
+    ap.add_argument("--data", default=None, help="data folder (default: a new temporary one)")
+    ap.add_argument("--seeds", default="101,102,103,104,105", help="cohort seeds (comma-separated)")
     ap.add_argument("--subjects", type=int, default=12)
-    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--preset", default="novice")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--split-seed", type=int, default=0, help="split (and init) seed of the report's chain")
+    ap.add_argument("--split-seed", type=int, default=0, help="seed of the subject splits and initialisation")
     ap.add_argument("--mode", choices=("whole", "prefixes", "both"), default="both")
-    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--boot", type=int, default=1000)
     ap.add_argument("--classifiers", default="hmm,stnn,spnn,baseline,contact_time")
     ap.add_argument("--write", action="store_true", help="copy headline.json to bench/results/headline.json")
     args = ap.parse_args()
 
+    from backend.analysis.headline import git_revision, write_headline
+
+    if args.write and git_revision().endswith("+changes"):
+        print("--write: the work tree has uncommitted changes; commit first (the file records the revision)")
+        return 2
+    seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     data = Path(args.data) if args.data else Path(tempfile.mkdtemp(prefix="aclab-bench-chain-"))
-    url = f"sqlite:///{data / 'aclab.db'}"
-    if not args.data:
-        env = dict(os.environ, ACLAB_DATA_DIR=str(data))
-        env.pop("DATABASE_URL", None)
-        t = time.perf_counter()
-        subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "backend.cli",
-                "simulate",
-                "--subjects",
-                str(args.subjects),
-                "--seed",
-                str(args.seed),
-                "--workers",
-                str(args.workers),
-            ],
-            env=env,
-            cwd=ROOT,
-            check=True,
-            stdout=subprocess.DEVNULL,
-        )
-        print(f"cohort: {args.subjects} subjects simulated in {time.perf_counter() - t:.1f} s (not in the goal)")
+    data.mkdir(parents=True, exist_ok=True)
+    load_start = list(os.getloadavg())
+    t0 = time.perf_counter()
+    ids = simulate(data, seeds, args.subjects, args.preset, args.workers)
+    t_sim = time.perf_counter() - t0
+    print(f"cohorts: {len(seeds)} × {args.subjects} subjects ({args.preset}) in {t_sim:.1f} s (load {os.getloadavg()})")
 
     import models.report  # noqa: F401  (import cost outside the timings)
     from backend.analysis.chain import run_chain
+    from backend.analysis.replication import store_cohorts
     from backend.cli.analyse import repeat_specs
-    from backend.db import Database
     from models.net_modes import DEFAULT_MODE
 
-    Database(url).upgrade()
+    url = f"sqlite:///{data / 'aclab.db'}"
     names = args.classifiers.split(",")
+    first = store_cohorts(url, ids[:1])[0]["trials"]
     cmd = "python bench/bench_chain.py " + " ".join(sys.argv[1:])
     out = run_chain(
         lambda f, m="": None,
@@ -81,62 +110,42 @@ def main() -> int:
         str(data),
         seed=args.split_seed,
         mode=DEFAULT_MODE if args.mode == "both" else args.mode,
+        method="subject",
         workers=args.workers,
         classifiers=names,
-        title=f"bench: {args.subjects}-subject cohort seed {args.seed}, split seed {args.split_seed}",
-        repeats=args.repeats,
+        filters={"trial_ids": sorted(t for ts in first.values() for t in ts)},
+        title=f"bench: cohort seed {seeds[0]} ({args.subjects} subjects), by-subject split seed {args.split_seed}",
+        headline=True,
+        cohort_ids=ids,
         n_boot=args.boot,
-        repeat_specs=repeat_specs(names, args.mode),
+        headline_specs=repeat_specs(names, args.mode),
         command=cmd,
-        cohort={"seed": args.seed, "subjects": args.subjects},
     )
     tm = out["timings"]
-    print(f"\nstage wall times (s), {args.workers} training worker(s), nets mode {args.mode}:")
-    for k in ("segments", "split", "reload segments", "training wall", "evaluation", "repeats", "report", "total"):
+    total = time.perf_counter() - t0
+    print(f"\nstage wall times (s), {args.workers} worker(s), nets mode {args.mode}:")
+    print(f"  {'cohorts':24s} {t_sim:8.1f}")
+    for k in ("segments", "training wall", "evaluation", "report", "headline", "fits wall", "bootstrap wall"):
         if k in tm:
-            print(f"  {k:18s} {tm[k]:8.2f}")
+            print(f"  {k:24s} {tm[k]:8.1f}")
     print(
-        "  training per classifier (sum over both datasets, s): "
-        + ", ".join(
-            f"{k[9:]} {v:.1f}"
-            for k, v in tm.items()
-            if k.startswith("training ") and k not in ("training wall", "training cpu-sum")
-        )
+        f"  everything, cohorts included: {total:.1f} s (goal ≤ {GOAL_S} s for 5 cohorts × 12 subjects, "
+        f"B = 1000: {'met' if total <= GOAL_S else 'NOT met'}); load {load_start} at the start, "
+        f"{list(os.getloadavg())} at the end"
     )
-    goal = tm["total"] - tm.get("repeats", 0.0)
-    print(
-        f"  chain after the cohort (without the repeats): {goal:.1f} s (goal ≤ 120 s: {'met' if goal <= 120 else 'NOT met'})"
-    )
-    if "repeats" in tm:
-        print(
-            f"  repeats: {args.repeats} × 2 splits in {tm['repeats']:.1f} s (goal ≤ 480 s: "
-            f"{'met' if tm['repeats'] <= 480 else 'NOT met'}); load average {os.getloadavg()}"
-        )
-    for d in out["datasets"]:
-        s = d["sizes"]
-        print(
-            f"dataset {d['kind']}: train {s['train']['intentional']} int + {s['train']['unintentional']} unint, "
-            f"validation {s['validation']['intentional']} int + {s['validation']['unintentional']} unint"
-        )
+    path = Path(out["files"]["headline"])
+    import json
 
-    import csv
-
-    rows = list(csv.reader(open(Path(out["files"]["folder"]) / "csv" / "headline_tmin.csv")))
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    print("\nheadline: t_min s (penetration mm) at Se > 90 % — this cohort beside the thesis (human data); * = not met")
-    for r in rows:
-        print("  " + " | ".join(c.ljust(w) for c, w in zip(r, widths)))
-    print(f"\nreport: {out['files']['html']}")
-    if out["files"].get("headline"):
-        # the cohort's calibration table is docs/calibration/<preset>.json (aclab calibrate), rendered into
-        # docs/calibration.md; headline.json holds the analysis only
-        path = Path(out["files"]["headline"])
-        print(f"headline: {path}")
-        if args.write:
-            dest = ROOT / "bench" / "results" / "headline.json"
-            dest.parent.mkdir(exist_ok=True)
-            dest.write_text(path.read_text())
-            print(f"written: {dest.relative_to(ROOT)} (render the README with python bench/render_readme.py)")
+    head = json.loads(path.read_text())
+    head["timings"]["cohorts"] = t_sim
+    head["timings"]["total"] = total
+    head["machine"]["load_start"] = [round(x, 2) for x in load_start]
+    write_headline(path, head)
+    print(f"report: {out['files']['html']}\nheadline: {path}")
+    if args.write:
+        dest = ROOT / "bench" / "results" / "headline.json"
+        dest.write_text(path.read_text())
+        print(f"written: {dest.relative_to(ROOT)} (render with python bench/render_readme.py)")
     return 0
 
 

@@ -1,19 +1,21 @@
 """The whole analysis chain in one process, for `aclab analyse` and bench/bench_chain.py: segments →
-datasets → training (optionally in spawned processes) → evaluation → repeats with intervals → report
-(backend/analysis/reports.py) and headline.json (backend/analysis/headline.py), with the wall time of
+datasets → training (optionally in spawned processes) → evaluation → report (backend/analysis/reports.py)
+and, with `headline`, the held-out protocol replicated over the store's cohorts
+(backend/analysis/replication.py) into headline.json (backend/analysis/headline.py), with the wall time of
 every stage."""
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from backend.analysis.evaluation_store import evaluate_models
-from backend.analysis.headline import write_headline
-from backend.analysis.repeats import run_repeats
+from backend.analysis.headline import build_headline, write_headline
+from backend.analysis.replication import run_replication
 from backend.analysis.reports import build_report, create_report_row
 from backend.analysis.training import (
     DEFAULT_CLASSIFIERS,
@@ -47,18 +49,18 @@ def run_chain(
     params: dict | None = None,
     out: str | None = None,
     workers: int = 1,
-    repeats: int = 0,
-    methods: Sequence[str] = ("random", "subject"),
+    headline: bool = False,
+    cohort_ids: Sequence[int] | None = None,
     n_boot: int = 1000,
     boot_seed: int = 0,
-    repeat_specs: Sequence[str] | None = None,
+    headline_specs: Sequence[str] | None = None,
     command: str = "",
-    cohort: dict | None = None,
 ) -> dict:
     """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage.
-    `workers` > 1 fits the (dataset, classifier) pairs in that many spawned processes.  `repeats` > 0 also
-    repeats split + training + evaluation with seeds 0..repeats−1 for each of `methods` (in `workers`
-    processes) and writes headline.json beside the report (backend.analysis.headline)."""
+    `workers` > 1 fits the (dataset, classifier) pairs in that many spawned processes.  `headline` also runs
+    the held-out protocol over the store's cohorts (`cohort_ids`, default all; in `workers` processes) and
+    writes headline.json beside the report (backend.analysis.headline)."""
+    load_start = list(os.getloadavg())
     timings: dict[str, float] = {}
     cache: dict = {}
     t0 = time.perf_counter()
@@ -93,24 +95,24 @@ def run_chain(
     evaluate_models(lambda f, m="": progress(0.65 + 0.15 * f, m), database_url, model_ids, cache=cache)
     timings["evaluation"] = time.perf_counter() - t
     rep = None
-    if repeats > 0:
+    if headline:
         t = time.perf_counter()
-        rep = run_repeats(
+        rep = run_replication(
             lambda f, m="": progress(0.8 + 0.1 * f, m),
             database_url,
-            repeats,
-            methods,
-            list(repeat_specs or classifiers),
-            mode,
-            workers,
-            filters,
-            n_boot,
-            boot_seed,
+            list(headline_specs or classifiers),
+            cohort_ids=cohort_ids,
+            mode=mode,
+            workers=workers,
+            n_boot=n_boot,
+            boot_seed=boot_seed,
+            seed=seed,
+            filters={k: v for k, v in (filters or {}).items() if k == "include_flagged"},
         )
-        timings["repeats"] = time.perf_counter() - t
+        timings["headline"] = time.perf_counter() - t
     t = time.perf_counter()
     rid = create_report_row(database_url, ids, title)
-    summary = None if rep is None else {"R": repeats, "methods": list(methods), "runs": rep["runs"]}
+    summary = None if rep is None else {"cohorts": rep["cohorts"], "protocol": rep["protocol"]}
     files = build_report(
         lambda f, m="": progress(0.9 + 0.1 * f, m),
         database_url,
@@ -127,21 +129,6 @@ def run_chain(
     timings["report"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     if rep is not None:
-        files["headline"] = str(
-            write_headline(
-                Path(files["folder"]) / "headline.json",
-                rep,
-                cache,
-                ids,
-                seed=seed,
-                mode=mode,
-                repeats=repeats,
-                methods=methods,
-                n_boot=n_boot,
-                boot_seed=boot_seed,
-                command=command,
-                cohort=cohort,
-                timings=timings,
-            )
-        )
+        head = build_headline(rep, command=command, load_start=load_start, timings=timings)
+        files["headline"] = str(write_headline(Path(files["folder"]) / "headline.json", head))
     return {"datasets": built["datasets"], "model_ids": model_ids, "report_id": rid, "files": files, "timings": timings}

@@ -34,9 +34,10 @@ from models.evaluation.thesis_result import ClassifierEvaluation, tmin_rows
 
 ROC_TIMES: tuple[float, ...] = (0.1, 0.25, 0.5, 1.0, 2.0)
 GRID_STEP = 0.035
+T_MAX = 4.0  # s: the grid's end, and the cap of every latency figure ("never" counts as T_MAX)
 
 
-def default_times(t_max: float = 4.0, step: float = GRID_STEP, extra: Sequence[float] = ROC_TIMES) -> np.ndarray:
+def default_times(t_max: float = T_MAX, step: float = GRID_STEP, extra: Sequence[float] = ROC_TIMES) -> np.ndarray:
     """Return the evaluation grid: every `step` after violation start up to `t_max`, plus the ROC times.
 
     Times are in ms resolution (a score at t uses force[: round(t·1000)]).
