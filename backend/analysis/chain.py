@@ -14,7 +14,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from backend.analysis.evaluation_store import evaluate_models
-from backend.analysis.headline import build_headline, write_headline
+from backend.analysis.headline import build_headline, git_revision, write_headline
 from backend.analysis.replication import run_replication
 from backend.analysis.reports import build_report, create_report_row
 from backend.analysis.training import (
@@ -61,6 +61,7 @@ def run_chain(
     the held-out protocol over the store's cohorts (`cohort_ids`, default all; in `workers` processes) and
     writes headline.json beside the report (backend.analysis.headline)."""
     load_start = list(os.getloadavg())
+    revision = git_revision()  # of the code loaded now (spawned workers read the tree: checked again at the end)
     timings: dict[str, float] = {}
     cache: dict = {}
     t0 = time.perf_counter()
@@ -129,6 +130,9 @@ def run_chain(
     timings["report"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     if rep is not None:
-        head = build_headline(rep, command=command, load_start=load_start, timings=timings)
+        end = git_revision()
+        head = build_headline(
+            rep, command=command, load_start=load_start, timings=timings, revision=revision if end == revision else end
+        )
         files["headline"] = str(write_headline(Path(files["folder"]) / "headline.json", head))
     return {"datasets": built["datasets"], "model_ids": model_ids, "report_id": rid, "files": files, "timings": timings}

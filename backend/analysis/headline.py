@@ -77,7 +77,9 @@ def verdicts(results: dict) -> dict:
     return out
 
 
-def build_headline(rep: dict, *, command: str, load_start: list[float], timings: dict | None = None) -> dict:
+def build_headline(
+    rep: dict, *, command: str, load_start: list[float], timings: dict | None = None, revision: str | None = None
+) -> dict:
     """The headline.json dict of a replication (backend.analysis.replication.run_replication).
 
     Parameters
@@ -90,6 +92,8 @@ def build_headline(rep: dict, *, command: str, load_start: list[float], timings:
         os.getloadavg() when it started.
     timings : dict, optional
         Stage wall times (s) to record beside the replication's own.
+    revision : str, optional
+        The git revision of the run (default `git_revision()` now).
 
     Returns
     -------
@@ -102,7 +106,7 @@ def build_headline(rep: dict, *, command: str, load_start: list[float], timings:
         {
             "created": datetime.now(UTC).isoformat(timespec="seconds"),
             "command": command,
-            "revision": git_revision(),
+            "revision": revision or git_revision(),
             "preset": presets[0] if len(presets) == 1 else presets,
             "cohorts": rep["cohorts"],
             "protocol": rep["protocol"],
