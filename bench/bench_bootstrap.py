@@ -1,10 +1,12 @@
-"""Cluster bootstrap over subjects, B = 1000, for all classifiers of one evaluation (goal ≤ 20 s).
+"""The headline's bootstrap: the held-out figures of one task kind over C cohorts with the two-level cluster
+bootstrap (cohorts, then subjects within each calibration/test group), B = 1000 (goal ≤ 90 s on 2 cores).
 
-A validation set shaped like the default cohort's path-following one (204 + 214 segments of 12 subjects,
-the 119-time grid, five classifiers: HMM, StNN, SpNN and the two baselines), with synthetic scores; it
-times models.evaluation.bootstrap.bootstrap_set (every figure and every paired difference at once).
+Each cohort is shaped like a default novice cohort's held-out half of one task kind (6 subjects, 2 groups of 3
+that calibrate each other, ~210 + ~210 segments, the 119-time grid) with synthetic scores for seven
+recognisers; it times models.evaluation.heldout.evaluate_cohorts (every figure, every paired difference, the
+per-cohort intervals).  The headline runs four such evaluations (2 task kinds × truth/labels), two at a time.
 
-    .venv/bin/python bench/bench_bootstrap.py [--B 1000] [--classifiers 5]
+    .venv/bin/python bench/bench_bootstrap.py [--B 1000] [--cohorts 5] [--classifiers 7]
 """
 
 from __future__ import annotations
@@ -20,39 +22,49 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bench.header import header  # noqa: E402
 
+GOAL_S = 90.0
+NAMES = ["HMM", "StNN (whole)", "StNN (prefixes)", "SpNN (whole)", "SpNN (prefixes)", "baseline", "contact time"]
+
+
+def cohort(rng, names, times, name):
+    from models.evaluation.heldout import Cohort, ScoredPool
+
+    n = 420
+    labels = np.where(rng.random(n) < 0.5, 1, -1)
+    lengths = np.where(labels == 1, rng.integers(30, 4000, n), rng.integers(30, 1500, n))
+    subjects = np.array([f"S{k}" for k in rng.integers(0, 6, n)])
+    scores = [
+        rng.normal(size=(n, len(times))) + (k + 1) * 0.3 * times * (labels[:, None] == 1) for k in range(len(names))
+    ]
+    peak = rng.uniform(0, 1, n) * lengths / 1000
+    pool = ScoredPool(names, scores, labels, lengths, peak, subjects, times)
+    return Cohort(name, pool, [["S0", "S1", "S2"], ["S3", "S4", "S5"]], [(0, 1), (1, 0)])
+
 
 def main() -> int:
     from models.evaluation import default_times
-    from models.evaluation.bootstrap import EvaluationSet, bootstrap_set
+    from models.evaluation.heldout import evaluate_cohorts
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--B", type=int, default=1000)
-    ap.add_argument("--classifiers", type=int, default=5)
+    ap.add_argument("--cohorts", type=int, default=5)
+    ap.add_argument("--classifiers", type=int, default=7)
     args = ap.parse_args()
     print(header())
     rng = np.random.default_rng(0)
     times = default_times()
-    labels = np.r_[np.ones(204, int), -np.ones(214, int)]
-    lengths = np.where(labels == 1, rng.integers(500, 4000, len(labels)), rng.integers(60, 600, len(labels)))
-    subjects = rng.integers(0, 12, len(labels))
-    names = ["HMM", "StNN", "SpNN", "baseline", "contact time", "StNN (prefixes)", "SpNN (prefixes)"][
-        : args.classifiers
-    ]
-    scores = [
-        rng.normal(size=(len(labels), len(times))) + (k + 1) * 0.5 * times * (labels[:, None] == 1)
-        for k in range(len(names))
-    ]
-    pen = np.zeros((len(labels), len(times)))
-    es = EvaluationSet(names, scores, labels, lengths, pen, subjects, times)
+    names = NAMES[: args.classifiers]
+    cohorts = [cohort(rng, names, times, f"c{i}") for i in range(args.cohorts)]
     t0, c0 = time.perf_counter(), time.process_time()
-    rows = bootstrap_set(es, args.B, seed=0)
+    res = evaluate_cohorts(cohorts, n_boot=args.B, seed=0)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    n = sum(len(c.pool.labels) for c in cohorts)
     print(
-        f"cluster bootstrap: B = {args.B}, {len(names)} classifiers, {len(labels)} segments, {len(times)} times, "
-        f"{len(rows)} figures with intervals"
+        f"two-level cluster bootstrap: B = {args.B}, {len(names)} classifiers, {args.cohorts} cohorts, {n} segments, "
+        f"{len(times)} times, {len(res.keys)} figures with intervals"
     )
     print(
-        f"  wall {wall:.1f} s, CPU {cpu:.1f} s (goal ≤ 20 s: {'met' if wall <= 20 else 'NOT met'}); "
+        f"  wall {wall:.1f} s, CPU {cpu:.1f} s (goal ≤ {GOAL_S:g} s: {'met' if wall <= GOAL_S else 'NOT met'}); "
         f"load average {', '.join(f'{x:.1f}' for x in os.getloadavg())}"
     )
     return 0

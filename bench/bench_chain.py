@@ -1,6 +1,6 @@
 """The replicated headline, cohorts included: simulate C fresh cohorts (12 novice subjects each), run the whole
-analysis chain (segments → datasets → training → evaluation → report) on the first, and the held-out protocol
-over all of them (backend/analysis/replication.py: by subject, Γ from other subjects, two-level cluster
+analysis chain (segments → datasets → training → evaluation → report) on the first with --report, and the
+held-out protocol over all of them (backend/analysis/replication.py: by subject, Γ from other subjects, two-level cluster
 bootstrap over cohorts and subjects) into headline.json — the file docs/results.md and the README's headline
 are rendered from (bench/render_readme.py).  Goal: ≤ 20 min for 5 cohorts × 12 subjects with B = 1000 on
 2 cores, cohorts included.
@@ -10,7 +10,7 @@ are rendered from (bench/render_readme.py).  Goal: ≤ 20 min for 5 cohorts × 1
     .venv/bin/python bench/bench_chain.py --data DIR            # reuse (or fill) a data folder
 Options: --seeds 101,102,103,104,105 (cohort seeds: fresh, never used to tune anything), --subjects N (12),
 --preset P (novice), --split-seed S (0), --workers W (2), --mode whole|prefixes|both (both: the nets both
-ways, side by side), --boot B (1000).  --write refuses a tree with uncommitted changes (the file records the
+ways, side by side), --boot B (1000), --report (also the whole chain and report on the first cohort).  --write refuses a tree with uncommitted changes (the file records the
 git revision it came from).
 """
 
@@ -77,12 +77,14 @@ def main() -> int:
     ap.add_argument("--mode", choices=("whole", "prefixes", "both"), default="both")
     ap.add_argument("--boot", type=int, default=1000)
     ap.add_argument("--classifiers", default="hmm,stnn,spnn,baseline,contact_time")
+    ap.add_argument("--report", action="store_true", help="also run the whole chain and report on the first cohort")
     ap.add_argument("--write", action="store_true", help="copy headline.json to bench/results/headline.json")
     args = ap.parse_args()
 
     from backend.analysis.headline import git_revision, write_headline
 
-    if args.write and git_revision().endswith("+changes"):
+    rev = git_revision()  # of the code that runs (the headline records it; +changes if it moves meanwhile)
+    if args.write and rev.endswith("+changes"):
         print("--write: the work tree has uncommitted changes; commit first (the file records the revision)")
         return 2
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
@@ -94,38 +96,60 @@ def main() -> int:
     t_sim = time.perf_counter() - t0
     print(f"cohorts: {len(seeds)} × {args.subjects} subjects ({args.preset}) in {t_sim:.1f} s (load {os.getloadavg()})")
 
-    import models.report  # noqa: F401  (import cost outside the timings)
     from backend.analysis.chain import run_chain
-    from backend.analysis.replication import store_cohorts
+    from backend.analysis.headline import build_headline
+    from backend.analysis.replication import run_replication, store_cohorts
     from backend.cli.analyse import repeat_specs
     from models.net_modes import DEFAULT_MODE
 
     url = f"sqlite:///{data / 'aclab.db'}"
     names = args.classifiers.split(",")
-    first = store_cohorts(url, ids[:1])[0]["trials"]
+    specs = repeat_specs(names, args.mode)
+    mode = DEFAULT_MODE if args.mode == "both" else args.mode
     cmd = "python bench/bench_chain.py " + " ".join(sys.argv[1:])
-    out = run_chain(
-        lambda f, m="": None,
-        url,
-        str(data),
-        seed=args.split_seed,
-        mode=DEFAULT_MODE if args.mode == "both" else args.mode,
-        method="subject",
-        workers=args.workers,
-        classifiers=names,
-        filters={"trial_ids": sorted(t for ts in first.values() for t in ts)},
-        title=f"bench: cohort seed {seeds[0]} ({args.subjects} subjects), by-subject split seed {args.split_seed}",
-        headline=True,
-        cohort_ids=ids,
-        n_boot=args.boot,
-        headline_specs=repeat_specs(names, args.mode),
-        command=cmd,
-    )
+    if args.report:  # the whole chain on the first cohort too (segments → … → report), then the headline
+        import models.report  # noqa: F401  (import cost outside the timings)
+
+        first = store_cohorts(url, ids[:1])[0]["trials"]
+        out = run_chain(
+            lambda f, m="": None,
+            url,
+            str(data),
+            seed=args.split_seed,
+            mode=mode,
+            method="subject",
+            workers=args.workers,
+            classifiers=names,
+            filters={"trial_ids": sorted(t for ts in first.values() for t in ts)},
+            title=f"bench: cohort seed {seeds[0]} ({args.subjects} subjects), by-subject split seed {args.split_seed}",
+            headline=True,
+            cohort_ids=ids,
+            n_boot=args.boot,
+            headline_specs=specs,
+            command=cmd,
+        )
+        path = Path(out["files"]["headline"])
+        print(f"report: {out['files']['html']}")
+    else:
+        rep = run_replication(
+            lambda f, m="": None,
+            url,
+            specs,
+            cohort_ids=ids,
+            mode=mode,
+            workers=args.workers,
+            n_boot=args.boot,
+            seed=args.split_seed,
+        )
+        end = git_revision()
+        head = build_headline(rep, command=cmd, load_start=load_start, revision=rev if end == rev else end)
+        path = write_headline(data / "headline.json", head)
+        out = {"timings": head["timings"]}
     tm = out["timings"]
     total = time.perf_counter() - t0
     print(f"\nstage wall times (s), {args.workers} worker(s), nets mode {args.mode}:")
     print(f"  {'cohorts':24s} {t_sim:8.1f}")
-    for k in ("segments", "training wall", "evaluation", "report", "headline", "fits wall", "bootstrap wall"):
+    for k in ("segments", "training wall", "evaluation", "report", "headline segments", "fits wall", "bootstrap wall"):
         if k in tm:
             print(f"  {k:24s} {tm[k]:8.1f}")
     print(
@@ -133,7 +157,6 @@ def main() -> int:
         f"B = 1000: {'met' if total <= GOAL_S else 'NOT met'}); load {load_start} at the start, "
         f"{list(os.getloadavg())} at the end"
     )
-    path = Path(out["files"]["headline"])
     import json
 
     head = json.loads(path.read_text())
@@ -141,7 +164,7 @@ def main() -> int:
     head["timings"]["total"] = total
     head["machine"]["load_start"] = [round(x, 2) for x in load_start]
     write_headline(path, head)
-    print(f"report: {out['files']['html']}\nheadline: {path}")
+    print(f"headline: {path}")
     if args.write:
         dest = ROOT / "bench" / "results" / "headline.json"
         dest.write_text(path.read_text())

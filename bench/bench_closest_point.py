@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from bench.header import header  # noqa: E402
 from device.constraints import GuidanceConstraint, RegionalConstraint  # noqa: E402
 from device.geometry import Polyline, Wall  # noqa: E402
 
@@ -51,6 +52,7 @@ def per_call_us(fn, pts: np.ndarray, batch: int, reps: int) -> float:
 
 
 def main() -> None:
+    print(header())
     rng = np.random.default_rng(0)
     print(
         f"{'M':>7} {'build ms':>9} {'brute µs':>9} {'ours track µs':>14} {'ours rand µs':>13} "

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from bench.header import header  # noqa: E402
 from device.foaw import FOAW, FiniteDifference, foaw_naive  # noqa: E402
 
 T, D, N_MIN, N_MAX = 1e-3, 6e-4, 50, 100
@@ -60,6 +61,7 @@ def run_naive(ys: np.ndarray) -> tuple[float, np.ndarray]:
 
 
 def main() -> None:
+    print(header())
     rng = np.random.default_rng(0)
     ys, v = signal(20_000, rng)
     FOAW()  # compile/load the kernel outside the timings

@@ -15,11 +15,12 @@ from pathlib import Path
 
 from backend.analysis.evaluation_store import evaluate_models
 from backend.analysis.headline import build_headline, git_revision, write_headline
-from backend.analysis.replication import run_replication
+from backend.analysis.replication import run_replication as _replicate
 from backend.analysis.reports import build_report, create_report_row
 from backend.analysis.training import (
     DEFAULT_CLASSIFIERS,
     DEFAULT_MODE,
+    AnalysisError,
     Progress,
     _noop,
     build_datasets,
@@ -34,6 +35,16 @@ def _train_one(job: tuple, cache: dict | None = None) -> tuple[str, list[int], f
     t = time.perf_counter()
     out = train(_noop, database_url, did, [name], mode, seed, cache, params)
     return name, out["model_ids"], time.perf_counter() - t
+
+
+def _headline(progress, database_url: str, specs: list, cohort_ids, settings: dict, filters: dict):
+    """(replication, None), or (None, reason) when the store holds no virtual cohort and none was asked for."""
+    try:
+        return _replicate(progress, database_url, specs, cohort_ids=cohort_ids, filters=filters, **settings), None
+    except AnalysisError as exc:
+        if exc.field != "cohorts" or cohort_ids:
+            raise
+        return None, exc.reason  # a store without virtual cohorts: the report alone
 
 
 def run_chain(
@@ -95,20 +106,16 @@ def run_chain(
     t = time.perf_counter()
     evaluate_models(lambda f, m="": progress(0.65 + 0.15 * f, m), database_url, model_ids, cache=cache)
     timings["evaluation"] = time.perf_counter() - t
-    rep = None
+    rep, skipped = None, None
     if headline:
         t = time.perf_counter()
-        rep = run_replication(
+        rep, skipped = _headline(
             lambda f, m="": progress(0.8 + 0.1 * f, m),
             database_url,
             list(headline_specs or classifiers),
-            cohort_ids=cohort_ids,
-            mode=mode,
-            workers=workers,
-            n_boot=n_boot,
-            boot_seed=boot_seed,
-            seed=seed,
-            filters={k: v for k, v in (filters or {}).items() if k == "include_flagged"},
+            cohort_ids,
+            dict(mode=mode, workers=workers, n_boot=n_boot, boot_seed=boot_seed, seed=seed),
+            {k: v for k, v in (filters or {}).items() if k == "include_flagged"},
         )
         timings["headline"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -125,7 +132,7 @@ def run_chain(
         out,
         n_boot,
         boot_seed,
-        summary,
+        headline=summary,
     )
     timings["report"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
@@ -135,4 +142,11 @@ def run_chain(
             rep, command=command, load_start=load_start, timings=timings, revision=revision if end == revision else end
         )
         files["headline"] = str(write_headline(Path(files["folder"]) / "headline.json", head))
-    return {"datasets": built["datasets"], "model_ids": model_ids, "report_id": rid, "files": files, "timings": timings}
+    return {
+        "datasets": built["datasets"],
+        "model_ids": model_ids,
+        "report_id": rid,
+        "files": files,
+        "timings": timings,
+        "headline_skipped": skipped,
+    }

@@ -12,13 +12,24 @@ it (bench/render_readme.py).
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import subprocess
 from datetime import UTC, datetime
 from pathlib import Path
 
-from backend.analysis.repeats import clean
+
+def clean(x):
+    """JSON-safe copy: NaN and ±inf become None."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [clean(v) for v in x]
+    return x
+
 
 HEADLINE_AGAINST = ("truth", "labels")  # the headline's evaluation: the truth when the cohorts recorded it
 

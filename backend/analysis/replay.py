@@ -4,7 +4,9 @@ adaptive constraint would have done (`aclab replay`; docs/method.md "Online reco
 The model is a stored one (`fitted_models` id) or a model file (`BaseClassifier.save`).  It must have been
 trained on segments of the trial's task kind (`dataset_kind` in its metadata).  Γ comes from the model's
 validation half (its dataset) at the requested specificity, on the online decision instants
-(models.online `trigger_gamma`); the "modulate" calibration from the same segments.  A model file carries
+(models.online `trigger_gamma`); the "modulate" calibration from the same segments.  The operating point is
+held out: the replayed trial's own subject is left out of those segments (docs/method.md §8, "Held-out
+operating points"), so a trial of a validation subject is never replayed at a Γ chosen on its own contacts.  A model file carries
 no validation set here: it needs an explicit Γ, and cannot be used with "modulate".  Every refusal is an
 AnalysisError naming the field.
 """
@@ -74,11 +76,14 @@ def recogniser(
     period: int = DECISION_PERIOD,
     calibration: str = "isotonic",
     policy_params: dict | None = None,
+    exclude_subject: str | None = None,
 ) -> dict:
-    """The parts of a recogniser for trials of task `kind`: {model, policy, gamma, calibrator, dataset_id}.
+    """The parts of a recogniser for trials of task `kind`: {model, policy, gamma, calibrator, dataset_id,
+    calibration_subjects}.
 
     Γ (unless given) comes from the model's validation half at specificity `sp` (models.online
-    `trigger_gamma`), the calibrator ("modulate" only, else None) from the same segments.  Raises
+    `trigger_gamma`), the calibrator ("modulate" only, else None) from the same segments, leaving out the
+    segments of `exclude_subject` (the subject whose trial is replayed).  Raises
     AnalysisError (field, reason) for an unknown or unreadable model, a model of another or unknown task kind
     (model), an Sp outside (0, 1] (sp), a model without a validation set and no Γ (gamma), "modulate" without
     one (policy), bad policy parameters (their name).
@@ -103,13 +108,22 @@ def recogniser(
             why = "give Γ" if gamma is None else "modulate calibrates p on it"
             raise AnalysisError(need, f"model {model_ref} has no stored validation set ({why})")
         _, _, validation = load_dataset(database, dataset_id)
+        if exclude_subject:
+            validation = [v for v in validation if v.subject != exclude_subject]
     try:
         if gamma is None:
             gamma = trigger_gamma(model, validation, sp, period)
         calibrator = fit_calibrator(model, validation, calibration, period) if policy == "modulate" else None
     except ValueError as exc:
         raise _field_error(exc) from None
-    return {"model": model, "policy": pol, "gamma": float(gamma), "calibrator": calibrator, "dataset_id": dataset_id}
+    return {
+        "model": model,
+        "policy": pol,
+        "gamma": float(gamma),
+        "calibrator": calibrator,
+        "dataset_id": dataset_id,
+        "calibration_subjects": sorted({v.subject for v in validation}) if validation is not None else None,
+    }
 
 
 def replay_trial(
@@ -137,7 +151,9 @@ def replay_trial(
     kind = meta["task_kind"]
     if [name for name, _ in meta["channels"]] != CHANNEL_NAMES:
         raise AnalysisError("trial", f"trial {trial_id} was recorded with another channel layout")
-    parts = recogniser(database, model_ref, kind, policy, sp, gamma, period, calibration, policy_params)
+    parts = recogniser(
+        database, model_ref, kind, policy, sp, gamma, period, calibration, policy_params, meta.get("subject_code")
+    )
     model, pol, gamma, dataset_id = parts["model"], parts["policy"], parts["gamma"], parts["dataset_id"]
     try:
         samples = read_samples(database, int(trial_id))
@@ -149,6 +165,7 @@ def replay_trial(
         "trial_id": int(trial_id),
         "task_kind": kind,
         "model": {"ref": str(model_ref), "classifier": model.name, "dataset_id": dataset_id},
+        "calibration_subjects": parts["calibration_subjects"],
         "policy": pol.name,
         "policy_params": dict(policy_params or {}),
         "sp": float(sp),

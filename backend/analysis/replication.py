@@ -30,7 +30,7 @@ from backend.analysis.training import (
 )
 from backend.db.engine import get_engine
 from backend.db.models import Cohort as CohortRow
-from backend.db.models import Trial
+from backend.db.models import SweepPoint, Trial
 
 TRAIN_FRACTION = 0.5
 _SEGMENTS: dict | None = None  # worker: {(cohort index, kind): segments}
@@ -46,7 +46,7 @@ def store_cohorts(
     database_url : str
         The store.
     cohort_ids : sequence of int, optional
-        Only these cohorts (default every cohort with trials).
+        Only these cohorts (default every cohort with trials that is not a sweep's point).
     filters : dict, optional
         TrialFilter fields applied on top (e.g. include_flagged).
 
@@ -68,6 +68,9 @@ def store_cohorts(
             if missing:
                 raise AnalysisError("cohorts", f"no cohort {missing[0]} in the store")
             rows = [r for r in rows if r.id in set(map(int, cohort_ids))]
+        else:  # a sweep's cohorts vary the task or the population: never mixed in silently
+            swept = set(s.scalars(select(SweepPoint.cohort_id).where(SweepPoint.cohort_id.is_not(None))))
+            rows = [r for r in rows if r.id not in swept]
         trials = {r.id: [int(t) for t in s.scalars(select(Trial.id).where(Trial.cohort_id == r.id))] for r in rows}
     out = []
     for r in rows:
@@ -123,11 +126,14 @@ def _load(database_url: str, cohorts: list[dict]) -> dict:
 def _init(database_url: str, cohorts: list[dict]) -> None:
     global _SEGMENTS
     _SEGMENTS = _load(database_url, cohorts)
+    for segs in _SEGMENTS.values():  # the recognisers read force (and penetration) only: free the rest
+        for s in segs:
+            s.tip = s.element = s.intent = None
 
 
 def _fit_score(job: tuple) -> tuple:
     """Worker: fit one recogniser on a cohort's training subjects; score its held-out segments."""
-    from models.evaluation.repeats import make_classifier
+    from models.evaluation.specs import make_classifier
     from models.evaluation.thesis import default_times, score_matrix
 
     i, kind, spec, seed, mode = job
@@ -153,7 +159,7 @@ def _bootstrap(job: tuple) -> tuple:
 def _pools(segments: dict, cohorts: list[dict], scores: dict, specs: Sequence[str], seed: int) -> dict:
     """{(kind, against): [Cohort]} from the held-out segments and their scores."""
     from models.evaluation.heldout import AGAINST, ScoredPool, cross_calibrated, segment_arrays
-    from models.evaluation.repeats import spec_name
+    from models.evaluation.specs import spec_name
     from models.evaluation.thesis import default_times
 
     out: dict = {}
@@ -193,7 +199,7 @@ def run_replication(
     database_url : str
         The store.
     specs : sequence of str
-        Recogniser specs "name[:mode]" (models.evaluation.repeats).
+        Recogniser specs "name[:mode]" (models.evaluation.specs).
     cohort_ids : sequence of int, optional
         Cohorts to use (default every cohort with trials).
     mode : str, optional
@@ -272,7 +278,7 @@ def run_replication(
         "labeller": labeller,
         "fits": fits,
         "timings": {
-            "segments": t1 - t0,
+            "headline segments": t1 - t0,
             "fits wall": t2 - t1,
             "fits cpu-sum": sum(f["seconds"] for f in fits),
             "bootstrap wall": time.perf_counter() - t2,

@@ -17,7 +17,6 @@ from backend.analysis.datasets_store import load_fitted_model
 from backend.analysis.evaluation_store import evaluate_models, latest_evaluation, unpack
 from backend.analysis.training import (
     DEFAULT_CLASSIFIERS,
-    DEFAULT_MODE,
     AnalysisError,
     Progress,
     _noop,
@@ -132,12 +131,11 @@ def task_study(
 def conventions_analysis(
     evaluations, scores: list[np.ndarray], validation, n_boot: int = 1000, boot_seed: int = 0
 ) -> dict:
-    """models.evaluation.summary.analyse_set of one validation set (all classifiers' scores)."""
-    from models.evaluation.repeats import evaluation_set
-    from models.evaluation.summary import analyse_set
+    """models.evaluation.summary.analyse_heldout of one validation set (all classifiers' scores): Γ from one
+    half of the validation subjects, figures on the other half, and the reverse."""
+    from models.evaluation.summary import analyse_heldout
 
-    es = evaluation_set([e.name for e in evaluations], scores, validation, evaluations[0].times)
-    return analyse_set(es, n_boot, boot_seed)
+    return analyse_heldout([e.name for e in evaluations], scores, validation, evaluations[0].times, n_boot, boot_seed)
 
 
 def _git_commit() -> str:
@@ -208,7 +206,9 @@ def assemble_study(
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "training mode (nets)": ", ".join(modes) or "n/a",
         "evaluation grid": f"{grid[0]:.3f}–{grid[-1]:.3f} s, {len(grid)} times (35 ms + ROC times)",
-        "decision rule": "intentional iff score > Γ(t); Γ = lowest threshold with Sp(t) ≥ level",
+        "decision rule": "intentional iff score > Γ; thesis tables: Γ(t) = lowest threshold with Sp(t) ≥ level "
+        "on the scored segments; headline (trigger): Γ with at most 1 − Sp of other subjects' unintentional "
+        "segments ever flagged",
         "virtual cohorts (population preset)": cohort_presets(
             database_url, sorted({i for d in datasets for i in (d.get("trial_ids") or [])})
         )
@@ -253,44 +253,23 @@ def build_report(
     out: str | None = None,
     n_boot: int = 1000,
     boot_seed: int = 0,
-    repeats: dict | None = None,
-    repeats_n: int = 0,
-    methods: Sequence[str] = ("random", "subject"),
+    headline: dict | None = None,
+    replicate: bool = False,
 ) -> dict:
     """Job: assemble the study and write the report files (into `out`, default <data dir>/reports/<id>);
-    the Report row's meta gets status, files (with the folder) and the headline table.  `repeats_n` > 0
-    (the analysis page) first repeats split + training + evaluation on the datasets' trials and writes
-    headline.json beside the report."""
+    the Report row's meta gets status, files (with the folder) and the headline table.  `replicate` (the
+    analysis page) first runs the held-out protocol over the virtual cohorts behind the datasets' trials
+    (backend.analysis.replication) and writes headline.json beside the report; `headline` is the summary of
+    one already run (backend.analysis.chain)."""
     engine = get_engine(database_url)
-    rep = None
+    head_json = None
     try:
-        if repeats_n:
-            from backend.analysis.repeats import run_repeats
-
-            cache = {} if cache is None else cache
-            trial_ids = sorted(
-                {
-                    t
-                    for did in dataset_ids
-                    for t in (cache.get(did) or cache.setdefault(did, load_dataset(database_url, did)))[0]["trial_ids"]
-                }
-            )
-            rep = run_repeats(
-                lambda f, m="": progress(0.5 * f, m),
-                database_url,
-                repeats_n,
-                methods,
-                DEFAULT_CLASSIFIERS,
-                workers=1,
-                filters={"trial_ids": trial_ids},
-                n_boot=n_boot,
-                boot_seed=boot_seed,
-            )
-            repeats = {"R": repeats_n, "methods": list(methods), "runs": rep["runs"]}
+        if replicate:
+            head_json, headline = _replicate(progress, database_url, dataset_ids, cache, n_boot, boot_seed)
             progress = (lambda p: lambda f, m="": p(0.5 + 0.5 * f, m))(progress)
         study = assemble_study(database_url, dataset_ids, title, cache, progress, n_boot, boot_seed)
-        if repeats:
-            study.reproducibility["repeats"] = repeats
+        if headline:
+            study.reproducibility["replicated headline"] = headline
         progress(0.85, "writing HTML, PDF, CSV and ZIP")
         files = write_report(study, Path(out) if out else report_folder(data_dir, report_id))
     except BaseException as exc:
@@ -298,22 +277,10 @@ def build_report(
             row = s.get(Report, int(report_id))
             row.meta = {**(row.meta or {}), "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
         raise
-    if rep is not None:
+    if head_json is not None:
         from backend.analysis.headline import write_headline
 
-        files.headline = write_headline(
-            files.folder / "headline.json",
-            rep,
-            cache,
-            dataset_ids,
-            seed=0,
-            mode=DEFAULT_MODE,
-            repeats=repeats_n,
-            methods=methods,
-            n_boot=n_boot,
-            boot_seed=boot_seed,
-            command=f"analysis page: repeats {repeats_n}",
-        )
+        files.headline = write_headline(files.folder / "headline.json", head_json)
     head = headline_table(study)
     with Session(engine) as s, s.begin():
         row = s.get(Report, int(report_id))
@@ -321,10 +288,43 @@ def build_report(
             **(row.meta or {}),
             "status": "done",
             "files": files.to_dict(),
-            "headline": {"header": head.header, "rows": head.rows},
+            "headline": {"header": head.header, "rows": head.rows, "title": head.title},
         }
     progress(1.0, "report written")
     return {"report_id": int(report_id), **files.to_dict()}
+
+
+def _replicate(progress, database_url, dataset_ids, cache, n_boot, boot_seed) -> tuple[dict, dict]:
+    """The held-out protocol over the cohorts of the datasets' trials: (headline.json dict, its summary)."""
+    import os
+
+    from backend.analysis.headline import build_headline, git_revision
+    from backend.analysis.replication import run_replication
+
+    cache = {} if cache is None else cache
+    trial_ids = {
+        t
+        for did in dataset_ids
+        for t in (cache.get(did) or cache.setdefault(did, load_dataset(database_url, did)))[0]["trial_ids"]
+    }
+    with Session(get_engine(database_url)) as s:
+        cohort_ids = sorted({c for c in s.scalars(select(Trial.cohort_id).where(Trial.id.in_(trial_ids))) if c})
+    if not cohort_ids:
+        raise AnalysisError("replicate", "the datasets' trials come from no virtual cohort (nothing to replicate)")
+    load, rev = list(os.getloadavg()), git_revision()
+    rep = run_replication(
+        lambda f, m="": progress(0.5 * f, m),
+        database_url,
+        list(DEFAULT_CLASSIFIERS),
+        cohort_ids=cohort_ids,
+        workers=1,
+        n_boot=n_boot,
+        boot_seed=boot_seed,
+    )
+    head = build_headline(
+        rep, command="analysis page: replicate over the datasets' cohorts", load_start=load, revision=rev
+    )
+    return head, {"cohorts": rep["cohorts"], "protocol": rep["protocol"]}
 
 
 def create_report_row(database_url: str, dataset_ids: Sequence[int], title: str) -> int:

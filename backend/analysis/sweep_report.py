@@ -1,12 +1,15 @@
 """The figures of a sweep point and the sweep report (backend/sweeps.py).
 
-Per point, task kind and classifier, from the stored evaluation of its validation half
-(models.evaluation.bootstrap, cluster bootstrap over subjects, percentile 95 %):
+Per point, task kind and classifier, from the stored evaluation of its validation half at held-out operating
+points (models.evaluation.heldout: Γ chosen on one half of the validation subjects and applied to the other,
+and the reverse; cluster bootstrap over subjects, percentile 95 %):
 
-- `latency`: median detection latency of the online trigger at specificity SWEEP_LEVEL (s; a segment never
-  flagged is censored one grid step past the last time, as in the bootstrap module);
+- `latency`: Kaplan–Meier median detection latency of the online trigger at specificity SWEEP_LEVEL (s, capped
+  at 4 s, the grid's end);
+- `false_alarm`: the false-alarm share realised at that operating point (nominal 1 − SWEEP_LEVEL);
 - `auc`: AUC of the active convention at SWEEP_AUC_T after contact start (segments still in contact then;
   None when fewer than MIN_ACTIVE of a class remain).
+A point whose validation half holds a single subject has no held-out operating point: its figures are None.
 
 The report (`write_sweep_report`, into <data dir>/sweeps/<id>/): sweep.csv (one row per point × task kind ×
 classifier: the point's parameters in SI units, each figure with its interval), sweep.json (the same rows plus
@@ -20,7 +23,6 @@ import csv
 import html
 import io
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,12 +33,17 @@ from backend.analysis.evaluation_store import latest_evaluation, unpack
 from backend.analysis.training import load_dataset
 from backend.db.engine import get_engine
 from backend.db.models import FittedModel, Sweep, SweepPoint
-from models.evaluation.bootstrap import EvaluationSet, bootstrap_set
-from models.evaluation.repeats import evaluation_set
+from models.evaluation.heldout import ScoredPool, cross_calibrated, evaluate_cohorts, segment_arrays
 
 SWEEP_LEVEL = 0.90  # specificity of the trigger whose latency is reported
 SWEEP_AUC_T = 0.25  # s after contact start: the active-convention AUC reported
-FIGURES = (("latency", "detection latency (s)"), ("auc", f"AUC at {SWEEP_AUC_T:g} s (active)"))
+FIGURES = (
+    ("latency", "median detection latency (s)"),
+    ("false_alarm", f"realised false-alarm share (nominal {1 - SWEEP_LEVEL:.2g})"),
+    ("auc", f"AUC at {SWEEP_AUC_T:g} s (active)"),
+)
+_KEYS = {"latency": ("latency_median", SWEEP_LEVEL, None), "false_alarm": ("false_alarm", SWEEP_LEVEL, None)}
+_KEYS["auc"] = ("auc", None, SWEEP_AUC_T)
 AXES = (
     ("tube_radius", "tube radius", "m"),
     ("stiffness", "stiffness", "N/m"),
@@ -58,6 +65,9 @@ COLUMNS = [
     "latency [s]",
     "latency_lo [s]",
     "latency_hi [s]",
+    "false_alarm",
+    "false_alarm_lo",
+    "false_alarm_hi",
     "auc",
     "auc_lo",
     "auc_hi",
@@ -67,7 +77,8 @@ COLUMNS = [
 def point_figures(
     database_url: str, dataset_id: int, model_ids: list[int], cache: dict, n_boot: int, boot_seed: int
 ) -> dict:
-    """{n_validation, n_subjects, classifiers: {name: {latency: {value, lo, hi}, auc: {…}}}} of one dataset."""
+    """{n_validation, n_subjects, classifiers: {name: {latency | false_alarm | auc: {value, lo, hi}}}} of one
+    dataset (all None with a single validation subject)."""
     if dataset_id not in cache:
         cache[dataset_id] = load_dataset(database_url, dataset_id)
     _, _, validation = cache[dataset_id]
@@ -81,20 +92,15 @@ def point_figures(
         names.append(row.name)
         scores.append(sc)
         times = e.times
-    # only the level and the time reported (fewer figures to resample)
-    es: EvaluationSet = replace(
-        evaluation_set(names, scores, validation, times), levels=(SWEEP_LEVEL,), roc_times=(SWEEP_AUC_T,)
-    )
-    boot = bootstrap_set(es, n_boot, boot_seed) if n_boot else []
-    if not boot:  # no resampling: the point values alone
-        boot = [
-            {"who": w, "figure": f, "at": a, "value": _finite(v), "lo": None, "hi": None}
-            for (w, f, a), v in zip(es.keys(), es.figures(np.arange(len(es.labels))))
-        ]
     out: dict = {name: {} for name in names}
-    for r in boot:
-        if r["who"] in out and r["figure"] in ("latency", "auc"):
-            out[r["who"]][r["figure"]] = {"value": r["value"], "lo": r["lo"], "hi": r["hi"]}
+    if len({seg.subject for seg in validation}) >= 2:
+        pool = ScoredPool(names, scores, times=times, **segment_arrays(validation, "labels"))
+        res = evaluate_cohorts([cross_calibrated("point", pool)], levels=(SWEEP_LEVEL,), n_boot=n_boot, seed=boot_seed)
+        ix = {(r["who"], r["figure"], r["level"], r["at"]): r for r in res.rows()}
+        for name in names:
+            for fig, key in _KEYS.items():
+                r = ix.get((name, *key)) or {}
+                out[name][fig] = {k: r.get(k) for k in ("value", "lo", "hi")}
     return {
         "n_validation": len(validation),
         "n_subjects": len({seg.subject for seg in validation}),
@@ -102,10 +108,6 @@ def point_figures(
         "auc_t": SWEEP_AUC_T,
         "classifiers": out,
     }
-
-
-def _finite(x) -> float | None:
-    return float(x) if np.isfinite(x) else None
 
 
 def sweep_rows(database_url: str, sweep_id: int) -> tuple[dict, list[dict]]:
@@ -133,7 +135,7 @@ def sweep_rows(database_url: str, sweep_id: int) -> tuple[dict, list[dict]]:
             rows.append({**base, **{c: None for c in COLUMNS if c not in base}})
         for kind, fig in sorted(kinds.items()):
             for name, f in fig["classifiers"].items():
-                lat, auc = f.get("latency") or {}, f.get("auc") or {}
+                lat, auc, fa = f.get("latency") or {}, f.get("auc") or {}, f.get("false_alarm") or {}
                 rows.append(
                     {
                         **base,
@@ -143,6 +145,9 @@ def sweep_rows(database_url: str, sweep_id: int) -> tuple[dict, list[dict]]:
                         "latency [s]": lat.get("value"),
                         "latency_lo [s]": lat.get("lo"),
                         "latency_hi [s]": lat.get("hi"),
+                        "false_alarm": fa.get("value"),
+                        "false_alarm_lo": fa.get("lo"),
+                        "false_alarm_hi": fa.get("hi"),
                         "auc": auc.get("value"),
                         "auc_lo": auc.get("lo"),
                         "auc_hi": auc.get("hi"),
@@ -160,8 +165,12 @@ def _fmt(v, lo=None, hi=None, scale=1.0, digits=3) -> str:
 
 def _svg(rows: list[dict], axis: str, unit: str, figure: str, label: str) -> str:
     """Value with its interval against one parameter, one colour per (task kind, classifier)."""
-    col = {"latency": "latency [s]", "auc": "auc"}[figure]
-    lo_c, hi_c = {"latency": ("latency_lo [s]", "latency_hi [s]"), "auc": ("auc_lo", "auc_hi")}[figure]
+    col = {"latency": "latency [s]", "auc": "auc", "false_alarm": "false_alarm"}[figure]
+    lo_c, hi_c = {
+        "latency": ("latency_lo [s]", "latency_hi [s]"),
+        "auc": ("auc_lo", "auc_hi"),
+        "false_alarm": ("false_alarm_lo", "false_alarm_hi"),
+    }[figure]
     key = f"{axis} [{unit}]" if unit else axis
     xs = sorted({r[key] for r in rows if r[key] is not None}, key=lambda v: (isinstance(v, str), v))
     pts = [r for r in rows if r[col] is not None and r[key] is not None]

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
-from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Response
 from fastapi.responses import FileResponse, HTMLResponse
@@ -32,8 +31,11 @@ router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 class ReportIn(BaseModel):
     dataset_ids: list[int] = Field(min_length=1, max_length=2)
     title: str = Field("aclab study", min_length=1, max_length=200)
-    repeats: int = Field(0, ge=0, le=20, description="repeat split + training + evaluation with seeds 0..R-1")
-    methods: list[Literal["random", "subject", "loso"]] = Field(["random", "subject"], min_length=1, max_length=3)
+    replicate: bool = Field(
+        False,
+        description="also run the held-out protocol over the virtual cohorts behind the datasets' trials "
+        "(by subject, Γ from other subjects, intervals over cohorts and subjects) and write headline.json",
+    )
     boot: int = Field(1000, ge=100, le=10_000, description="cluster-bootstrap resamples (over subjects) per interval")
 
 
@@ -60,9 +62,8 @@ def start_report(
         report_id=rid,
         dataset_ids=list(body.dataset_ids),
         title=body.title,
-        repeats_n=body.repeats,
         n_boot=body.boot,
-        methods=list(dict.fromkeys(body.methods)),
+        replicate=body.replicate,
     )
     return {**out, "report_id": rid}
 

@@ -1,5 +1,6 @@
 """`aclab analyse`: the whole analysis chain on the store — segments → datasets (one per task kind) →
-training (HMM, StNN, SpNN, force baseline) → evaluation over time → report — and where the report is."""
+training (HMM, StNN, SpNN, force baseline, contact time) → evaluation over time → report — and, unless
+--no-headline, the held-out headline over the store's virtual cohorts (headline.json)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from models.net_modes import DEFAULT_MODE
 
 
 def repeat_specs(names: list[str], mode: str) -> list[str]:
-    """Classifier specs of the repeats: with mode "both" each net twice ("stnn:whole", "stnn:prefixes")."""
+    """Classifier specs of the headline: with mode "both" each net twice ("stnn:whole", "stnn:prefixes")."""
     out = []
     for n in names:
         if n in ("stnn", "spnn"):
@@ -48,19 +49,13 @@ def run(args: argparse.Namespace) -> int:
     if args.workers < 1:
         print("aclab analyse: --workers: must be at least 1", file=sys.stderr)
         return 2
-    if args.repeats < 0 or args.repeats > 100:
-        print("aclab analyse: --repeats: must be between 0 and 100", file=sys.stderr)
-        return 2
     if args.boot < 0 or args.boot > 100_000:
         print("aclab analyse: --boot: must be between 0 and 100000", file=sys.stderr)
         return 2
-    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    bad = [m for m in methods if m not in ("random", "subject", "loso")]
-    if not methods or bad:
-        print(
-            f"aclab analyse: --methods: unknown {', '.join(bad) or '(none given)'}; choose from random, subject, loso",
-            file=sys.stderr,
-        )
+    try:
+        cohorts = [int(c) for c in args.cohorts.split(",") if c.strip()]
+    except ValueError:
+        print(f"aclab analyse: --cohorts: comma-separated cohort ids, got {args.cohorts!r}", file=sys.stderr)
         return 2
     specs = repeat_specs(names, args.mode)
     mode = DEFAULT_MODE if args.mode == "both" else args.mode
@@ -81,11 +76,11 @@ def run(args: argparse.Namespace) -> int:
             title=args.title,
             out=args.out,
             workers=args.workers,
-            repeats=args.repeats,
-            methods=methods,
+            headline=args.headline,
+            cohort_ids=cohorts or None,
             n_boot=args.boot,
             boot_seed=args.boot_seed,
-            repeat_specs=specs,
+            headline_specs=specs,
             command="aclab " + " ".join(sys.argv[1:]),
         )
     except AnalysisError as exc:
@@ -110,4 +105,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"  CSV  {files['folder']}/csv/ ({len(files['csv'])} files)")
     if files.get("headline"):
         print(f"  headline {files['headline']}")
+    elif out.get("headline_skipped"):
+        print(f"  no headline: {out['headline_skipped']}")
     return 0

@@ -89,8 +89,8 @@ def analyse(sub: argparse._SubParsersAction) -> None:
         choices=("whole", "prefixes", "both"),
         default=DEFAULT_MODE,
         help=f"net training vectors: whole segments (thesis) or prefixes (default {DEFAULT_MODE}, as "
-        "measured); both = the repeats train the nets both ways side by side (the report's single "
-        f"split uses {DEFAULT_MODE})",
+        "measured); both = the headline trains the nets both ways side by side (the report's split uses "
+        f"{DEFAULT_MODE})",
     )
     p.add_argument(
         "--method",
@@ -111,30 +111,30 @@ def analyse(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--title", default="aclab study", help="report title")
     p.add_argument(
-        "--repeats",
-        type=int,
-        default=5,
-        help="repeat split + training + evaluation with seeds 0..R-1 for each --methods (default 5; "
-        "0 = the single split only); writes headline.json beside the report",
+        "--headline",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also run the held-out protocol over the store's virtual cohorts (each split by subject, operating "
+        "points from other subjects, intervals over cohorts and subjects) and write headline.json beside the "
+        "report (default on; --no-headline: the report only)",
     )
     p.add_argument(
-        "--methods",
-        default="random,subject",
-        help="split methods of the repeats: random, subject, loso (leave-one-subject-out; one repeat "
-        "per subject) (default random,subject)",
+        "--cohorts",
+        default="",
+        help="comma-separated cohort ids of the headline (default every cohort in the store)",
     )
     p.add_argument(
         "--boot",
         type=int,
         default=1000,
-        help="cluster-bootstrap resamples over subjects within a split (default 1000; 0 = none)",
+        help="bootstrap resamples of every interval (default 1000; 0 = none)",
     )
     p.add_argument("--boot-seed", type=int, default=0, help="seed of the bootstrap (default 0)")
     p.add_argument(
         "--workers",
         type=int,
         default=1,
-        help="processes fitting the (dataset, classifier) pairs and the repeats in parallel (default 1)",
+        help="processes fitting the (dataset, classifier) pairs and the headline's recognisers in parallel (default 1)",
     )
     p.set_defaults(func="backend.cli.analyse:run")
 

@@ -68,7 +68,18 @@ def run(args: argparse.Namespace) -> int:
     s = out["summary"]
     head = {
         k: out[k]
-        for k in ("trial_id", "task_kind", "model", "policy", "policy_params", "sp", "gamma", "period", "rule")
+        for k in (
+            "trial_id",
+            "task_kind",
+            "model",
+            "calibration_subjects",
+            "policy",
+            "policy_params",
+            "sp",
+            "gamma",
+            "period",
+            "rule",
+        )
     }
     if args.json:
         print(json.dumps({**head, "summary": s, "csv": args.csv}, indent=2))
@@ -78,6 +89,9 @@ def run(args: argparse.Namespace) -> int:
         f"policy {out['policy']}, Γ = {out['gamma']:.6g} (Sp {out['sp']:g}), decisions every {out['period']} ms, "
         f"rule {out['rule']}"
     )
+    cal = out.get("calibration_subjects")
+    if cal is not None:
+        print(f"Γ chosen on {len(cal)} subject(s) of the model's validation half, never the replayed trial's own")
     print(f"{s['n_segments']} segment(s), {s['n_decided']} with a decision; lowest scale {s['min_scale']:.3f}")
     for g in s["segments"]:
         first = "never" if g["first_decision"] is None else f"{1000 * g['first_decision']:.0f} ms"

@@ -153,6 +153,7 @@
     if (!h) { const p = document.createElement("p"); p.textContent = "No headline."; el.replaceChildren(p); return; }
     const table = document.createElement("table");
     table.className = "headline"; table.id = "headline-table";
+    if (h.title) { const cap = document.createElement("caption"); cap.textContent = h.title; table.appendChild(cap); }
     const head = document.createElement("tr");
     for (const c of h.header) { const th = document.createElement("th"); th.textContent = c; head.appendChild(th); }
     table.appendChild(head);
@@ -210,7 +211,7 @@
   async function buildReport(ev) {
     ev.preventDefault();
     const r = await submit($("report-form"), "/api/reports", { dataset_ids: selectedDatasets(), title: $("report-title").value,
-                                                               repeats: intOrRaw($("report-repeats").value),
+                                                               replicate: $("report-replicate").checked,
                                                                boot: intOrRaw($("report-boot").value) });
     if (!r) return;
     $("report-links").hidden = true;

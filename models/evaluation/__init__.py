@@ -7,9 +7,11 @@
 - trigger (models.evaluation.trigger) — online: a segment is flagged at the first t its score exceeds Γ,
   Γ chosen so that at most 1 − Sp of the unintentional segments are ever flagged (the default headline).
 
-models.evaluation.bootstrap gives intervals by a cluster bootstrap over subjects; models.evaluation.compare
-the paired comparisons, the baseline flags and the qualitative findings; models.evaluation.repeats the
-mean and 95 % interval over repeated splits and seeds.
+models.evaluation.heldout scores the trigger at held-out operating points (Γ from calibration subjects, the
+figures on other, test subjects) with Kaplan–Meier latency (latency.py) and intervals from a two-level cluster
+bootstrap over cohorts and subjects (cluster2.py); models.evaluation.verdicts the paired verdicts against the
+simple rules and the nets' training mode; models.evaluation.bootstrap a one-level cluster bootstrap over
+subjects; models.evaluation.specs the recogniser specs ("stnn:prefixes").
 """
 
 from models.evaluation.active import MIN_ACTIVE, ActiveEvaluation, active_auc, active_mask, evaluate_active, survival  # noqa: F401,E501
@@ -41,7 +43,9 @@ CONVENTIONS = {
     "late specificity is then decided by contacts that have already ended).",
     "active": "ROC at each time over the segments still in contact then, with the count of each class still in "
     f"contact (fewer than {MIN_ACTIVE} of a class: too few, no figure).",
-    "trigger": "online: a segment is flagged at the first time its score exceeds Γ during contact, with Γ set so "
-    "that at most 1 − Sp of the unintentional segments are ever flagged; Se(t) is the share of "
-    "intentional segments flagged by t (the headline convention).",
+    "trigger": "online: a segment is flagged at the first time its score exceeds Γ during contact, with Γ set on "
+    "calibration subjects so that at most 1 − Sp of their unintentional segments are ever flagged, and the "
+    "figures measured on other (test) subjects: the realised false-alarm share beside the nominal 1 − Sp, "
+    "Se(t) the share of intentional segments flagged by t, the detection latency by Kaplan–Meier (the headline "
+    "convention).",
 }

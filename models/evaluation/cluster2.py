@@ -91,17 +91,17 @@ def two_level_bootstrap(
     C = len(groups)
     if C == 0:
         raise ValueError("groups: at least one cohort is needed")
-    cohort_point = np.vstack([np.asarray(statistic(i, None), float) for i in range(C)])
+    cohort_point = np.vstack([np.asarray(statistic(i, None), dtype=np.float64) for i in range(C)])
     F = cohort_point.shape[1]
     rng = np.random.default_rng(seed)
     total = np.empty((int(n_boot), F))
     occ: list[list[np.ndarray]] = [[] for _ in range(C)]
     for b in range(int(n_boot)):
         acc = np.zeros(F)
-        for c in rng.integers(0, C, size=C):
-            draws = [rng.integers(0, n, size=n) for n in groups[c]]
-            v = np.asarray(statistic(int(c), draws), float)
-            occ[int(c)].append(v)
+        for c in rng.integers(0, C, size=C).tolist():
+            draws = [np.asarray(rng.integers(0, n, size=n)) for n in groups[c]]
+            v = np.asarray(statistic(c, draws), dtype=np.float64)
+            occ[c].append(v)
             acc += v
         total[b] = acc / C
     lo, hi = _interval(total, confidence)

@@ -146,7 +146,7 @@ class Cohort:
         by = {s: np.flatnonzero(self.pool.subjects == s) for s in seen}
         self.members = [[by[s] for s in g] for g in self.groups]  # segment indices per subject per group
 
-    def indices(self, draws: Sequence[Sequence[int]] | None = None) -> list[np.ndarray]:
+    def indices(self, draws: Sequence[Sequence[int] | np.ndarray] | None = None) -> list[np.ndarray]:
         """Segment indices of each group: all subjects, or the drawn subjects (positions in the group)."""
         out = []
         for g, mem in enumerate(self.members):
@@ -179,7 +179,7 @@ def figure_keys(names: Sequence[str], levels: Sequence[float]) -> list[tuple]:
 
 
 def _per_keys(levels) -> list[tuple]:
-    out = []
+    out: list[tuple] = []
     for lv in levels:
         for f in LEVEL_FIGURES:
             out += [(f, lv, t) for t in SE_TIMES] if f == "se" else [(f, lv, None)]
@@ -254,16 +254,18 @@ def _gain(aucs: np.ndarray) -> float:
 def _active_aucs(pool: ScoredPool, k: int, idx: np.ndarray) -> np.ndarray:
     """Active-convention AUC at the ROC times over the segments `idx` (NaN: too few still in contact).
 
-    The Mann–Whitney statistic in its pairwise form P(S⁺ > S⁻) + ½ P(S⁺ = S⁻), which for a few hundred
-    segments is quicker than ranking; equal to roc.auc_over_time (tests/unit/test_heldout.py).
+    The Mann–Whitney statistic P(S⁺ > S⁻) + ½ P(S⁺ = S⁻), counted with one sort of the negatives and two
+    binary searches per positive (quicker than ranking both for every draw); equal to roc.auc_over_time
+    (tests/unit/test_heldout.py).
     """
     s, lab, act = pool.scores[k][idx], pool.labels[idx], pool.active[idx]
     out = np.full(len(pool.roc_cols), np.nan)
     for i, j in enumerate(pool.roc_cols):
         p, n = s[act[:, j] & (lab == 1), j], s[act[:, j] & (lab == -1), j]
         if p.size >= MIN_ACTIVE and n.size >= MIN_ACTIVE:
-            d = p[:, None] - n[None, :]
-            out[i] = (d > 0).mean() + 0.5 * (d == 0).mean()
+            ns = np.sort(n)
+            below, upto = np.searchsorted(ns, p, "left"), np.searchsorted(ns, p, "right")
+            out[i] = (below.sum() + 0.5 * (upto - below).sum()) / (p.size * n.size)
     return out
 
 

@@ -1,49 +1,88 @@
-"""One validation set in all three conventions, with intervals: the `analysis` of a report's task section."""
+"""One validation set in all three conventions, with held-out operating points: the `analysis` of a report's
+task section (models.report.online)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+import numpy as np
+
 from models.evaluation.active import evaluate_active, survival
-from models.evaluation.bootstrap import B_DEFAULT, EvaluationSet, bootstrap_set
-from models.evaluation.compare import baseline_flags, findings, paired_comparisons
+from models.evaluation.bootstrap import B_DEFAULT
+from models.evaluation.heldout import ScoredPool, cross_calibrated, evaluate_cohorts, segment_arrays
+from models.evaluation.thesis import penetration_at_times
 from models.evaluation.trigger import evaluate_trigger
+from models.evaluation.verdicts import baseline_verdicts
+
+PROTOCOL = (
+    "Γ for each Sp level is chosen on one half of the validation subjects and applied to the other half, and "
+    "the reverse (models.evaluation.heldout): every validation subject is scored at an operating point chosen "
+    "on other subjects; the in-sample false-alarm share (Γ chosen on the scored segments) is shown only as a "
+    "diagnostic"
+)
 
 
-def analyse_set(es: EvaluationSet, n_boot: int = B_DEFAULT, boot_seed: int = 0) -> dict:
-    """Analyse one validation set in all three conventions, with intervals.
-
-    Survival curves, active and trigger evaluations of every classifier, the cluster bootstrap over
-    subjects of every figure, paired comparisons, baseline flags and findings.
+def analyse_heldout(
+    names: list[str],
+    scores: list[np.ndarray],
+    segments: Sequence,
+    times: np.ndarray,
+    n_boot: int = B_DEFAULT,
+    boot_seed: int = 0,
+    split_seed: int = 0,
+) -> dict:
+    """Analyse one validation set: survival, the active convention, the trigger at held-out operating points.
 
     Parameters
     ----------
-    es : EvaluationSet
-        The validation set.
+    names : list of str
+        Classifier names.
+    scores : list of numpy.ndarray
+        One (n, n_t) score matrix per classifier on `segments`.
+    segments : sequence of Segment
+        The validation segments.
+    times : numpy.ndarray
+        Grid (s).
     n_boot : int, optional
-        Bootstrap resamples (0: no bootstrap, comparisons, flags or findings); default 1000.
+        Bootstrap resamples (0: point values only); default 1000.
     boot_seed : int, optional
         Bootstrap seed; default 0.
+    split_seed : int, optional
+        Seed of the split of the validation subjects into the two calibrating halves; default 0.
 
     Returns
     -------
     dict
-        JSON-ready analysis: conventions, survival, active, trigger, bootstrap, comparisons, flags, findings.
+        JSON-ready: conventions, protocol, survival, active, insample (trigger with Γ on the scored set, a
+        diagnostic), heldout {"labels", and "truth" for virtual cohorts: HeldoutResult dicts}, verdicts.
     """
     from models.evaluation import CONVENTIONS
 
-    rows = bootstrap_set(es, n_boot, boot_seed) if n_boot else []
-    return {
+    times = np.asarray(times, float)
+    labels = np.array([s.label for s in segments])
+    lengths = np.array([s.n for s in segments])
+    pen = np.vstack([penetration_at_times(s.penetration, times) for s in segments])
+    out: dict = {
         "conventions": CONVENTIONS,
-        "survival": survival(es.lengths, es.labels, es.times),
-        "active": [
-            evaluate_active(n, s, es.labels, es.times, es.lengths, es.min_active).to_dict()
-            for n, s in zip(es.names, es.scores)
-        ],
-        "trigger": [
-            evaluate_trigger(n, s, es.labels, es.times, es.lengths, es.penetration, es.levels).to_dict()
-            for n, s in zip(es.names, es.scores)
-        ],
-        "bootstrap": {"B": int(n_boot), "seed": int(boot_seed), "clusters": "subjects", "rows": rows},
-        "comparisons": paired_comparisons(rows, es.names, es.levels, es.roc_times) if rows else [],
-        "flags": baseline_flags(rows, es.names) if rows else [],
-        "findings": findings(rows, es.names) if rows else [],
+        "protocol": PROTOCOL,
+        "survival": survival(lengths, labels, times),
+        "active": [evaluate_active(n, s, labels, times, lengths).to_dict() for n, s in zip(names, scores)],
+        "insample": [evaluate_trigger(n, s, labels, times, lengths, pen).to_dict() for n, s in zip(names, scores)],
+        "heldout": {},
+        "verdicts": [],
     }
+    if len({s.subject for s in segments}) < 2:
+        out["protocol"] = "one validation subject: no held-out operating point (the in-sample figures only)"
+        return out
+    for against in ("labels", "truth"):
+        if against == "truth" and any(s.truth not in (-1, 1) for s in segments):
+            continue
+        pool = ScoredPool(names, scores, times=times, **segment_arrays(segments, against))
+        try:
+            res = evaluate_cohorts([cross_calibrated("this split", pool, split_seed)], n_boot=n_boot, seed=boot_seed)
+        except ValueError:
+            continue
+        out["heldout"][against] = res.to_dict()
+    if "labels" in out["heldout"]:
+        out["verdicts"] = baseline_verdicts(out["heldout"]["labels"]["rows"], names)
+    return out

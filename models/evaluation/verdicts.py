@@ -188,6 +188,8 @@ def nets_mode(results: Mapping[str, Sequence[dict]], figure=PRIMARY) -> dict:
                     "hi": d["hi"],
                     "side": s,
                     "holds_in": holds_in(d, s),
+                    "slower_in": holds_in(d, 1),  # cohorts where whole is slower (own interval above 0)
+                    "faster_in": holds_in(d, -1),
                     "n_cohorts": len(d["cohorts"]),
                     "auc_025": auc and {k: auc[k] for k in ("value", "lo", "hi")},
                 }

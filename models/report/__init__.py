@@ -50,7 +50,7 @@ class ReportFiles:
     zip: Path
     csv: list[Path]
     pdf_pages: int
-    headline: Path | None = None  # headline.json, when the analysis had repeats
+    headline: Path | None = None  # headline.json, when the analysis replicated over cohorts
 
     def to_dict(self) -> dict:
         return {

@@ -1,7 +1,8 @@
-"""The report's sections on the three conventions (TaskStudy.analysis, built by
-backend.analysis.reports.conventions_analysis): the conventions in one sentence each, survival curves,
-the trigger convention with cluster-bootstrap intervals, the active convention with its counts, paired
-comparisons, the baseline flags and the findings.  CSV columns stay numeric (value, lo, hi)."""
+"""The report's sections on the conventions (TaskStudy.analysis, built by models.evaluation.summary.analyse_heldout):
+the conventions in one sentence each, survival curves, the online trigger at held-out operating points (Γ from
+one half of the validation subjects, figures on the other half, and the reverse) with cluster-bootstrap
+intervals, the in-sample diagnostic beside it, the active convention with its counts, paired comparisons, the
+verdicts against the two simple rules and the thesis's findings.  CSV columns stay numeric (value, lo, hi)."""
 
 from __future__ import annotations
 
@@ -11,27 +12,35 @@ from models.report.figures import COLOURS, LABEL_COLOURS, Figure, Panel, Trace, 
 from models.report.study import TaskStudy
 from models.report.table import Table
 
-MM = 1e3
+LEVEL = 0.9
+BASELINES = ("baseline", "contact time")
 
 
 def _n(x):
     return "" if x is None else x
 
 
-def _boot(task: TaskStudy) -> dict:
-    rows = (task.analysis.get("bootstrap") or {}).get("rows", [])
-    return {(r["who"], r["figure"], r["at"]): r for r in rows}
+def heldout_rows(task: TaskStudy, against: str = "labels") -> dict:
+    """The held-out figure rows of a task, indexed by (who, figure, level, at)."""
+    h = (task.analysis.get("heldout") or {}).get(against) or {}
+    return {(r["who"], r["figure"], r["level"], r["at"]): r for r in h.get("rows", [])}
+
+
+def _names(task: TaskStudy) -> list[str]:
+    return [a["name"] for a in task.analysis.get("active", [])]
 
 
 def conventions_table(task: TaskStudy) -> Table:
-    conv = task.analysis.get("conventions", {})
-    b = task.analysis.get("bootstrap") or {}
-    rows = [[k, v] for k, v in conv.items()]
+    a = task.analysis
+    b = ((a.get("heldout") or {}).get("labels") or {}).get("settings", {}).get("bootstrap", {})
+    rows = [[k, v] for k, v in a.get("conventions", {}).items()]
+    rows.append(["operating points", a.get("protocol", "")])
     rows.append(
         [
             "intervals",
-            f"95 % percentile intervals of a cluster bootstrap over subjects (B = {b.get('B')}, "
-            f"seed {b.get('seed')}); a verdict needs the whole interval on one side of 0",
+            f"95 % percentile intervals of a cluster bootstrap over subjects, calibration and test subjects "
+            f"resampled apart (B = {b.get('B')}, seed {b.get('seed')}); a verdict needs the whole interval on one "
+            "side of 0",
         ]
     )
     return Table(
@@ -43,51 +52,57 @@ def conventions_table(task: TaskStudy) -> Table:
     )
 
 
-def trigger_table(task: TaskStudy) -> Table:
-    ix = _boot(task)
+def _triple(r: dict | None) -> list:
+    r = r or {}
+    return [_n(r.get("value")), _n(r.get("lo")), _n(r.get("hi"))]
+
+
+def trigger_table(task: TaskStudy, against: str = "labels") -> Table:
+    ix = heldout_rows(task, against)
+    insample = {tr["name"]: tr for tr in task.analysis.get("insample", [])}
     rows = []
-    for tr in task.analysis.get("trigger", []):
-        n = tr["name"]
-        for i, lv in enumerate(tr["levels"]):
-            t, fa, lat = ix.get((n, "tmin", lv), {}), ix.get((n, "false_alarm", lv), {}), ix.get((n, "latency", lv), {})
-            pen = tr["penetration"][i]
+    for n in _names(task):
+        for i, lv in enumerate(
+            (task.analysis.get("heldout") or {}).get(against, {}).get("settings", {}).get("levels", [])
+        ):
+            ins = insample.get(n, {}).get("false_alarm", [None] * (i + 1))[i]
             rows.append(
-                [
-                    n,
-                    lv,
-                    _n(tr["tmin"][i]),
-                    _n(t.get("lo")),
-                    _n(t.get("hi")),
-                    "" if pen is None else round(pen * MM, 4),
-                    tr["false_alarm"][i],
-                    _n(fa.get("lo")),
-                    _n(fa.get("hi")),
-                    _n(tr["latency_median"][i]),
-                    _n(lat.get("lo")),
-                    _n(lat.get("hi")),
-                    _n(tr["latency_p90"][i]),
-                    _n(tr["thresholds"][i]),
-                ]
+                [n, lv, 1 - lv]
+                + _triple(ix.get((n, "false_alarm", lv, None)))
+                + [_n(ins)]
+                + _triple(ix.get((n, "latency_median", lv, None)))
+                + _triple(ix.get((n, "latency_rmst", lv, None)))
+                + _triple(ix.get((n, "se", lv, 0.5)))
+                + _triple(ix.get((n, "before_peak", lv, None)))
+                + [_n((ix.get((n, "tmin", lv, None)) or {}).get("value"))]
             )
+    what = "the automatic labels" if against == "labels" else "the recorded intent"
     return Table(
-        f"{task.task_kind}_trigger",
-        f"{task.title} — online trigger: t_min (Se > 90 %), false alarms, "
-        "detection latency (empty t_min = never; interval bounds at the grid end = censored)",
+        f"{task.task_kind}_trigger" + ("" if against == "labels" else "_truth"),
+        f"{task.title} — online trigger at held-out operating points, against {what}: realised false-alarm share "
+        "(nominal 1 − Sp; in-sample = Γ chosen on the scored segments, a diagnostic), detection latency "
+        "(Kaplan–Meier, capped at 4 s), Se at 0.5 s, share detected before the own penetration peak, t_min",
         [
             "classifier",
             "Sp level",
-            "t_min s",
-            "t_min lo",
-            "t_min hi",
-            "penetration mm at t_min",
-            "false-alarm share",
+            "nominal false alarms",
+            "false alarms",
             "fa lo",
             "fa hi",
+            "in-sample false alarms",
             "median latency s",
-            "latency lo",
-            "latency hi",
-            "p90 latency s",
-            "Γ",
+            "median lo",
+            "median hi",
+            "restricted mean latency s",
+            "rmst lo",
+            "rmst hi",
+            "Se at 0.5 s",
+            "se lo",
+            "se hi",
+            "before own peak",
+            "bp lo",
+            "bp hi",
+            "t_min s (4 = never)",
         ],
         rows,
         f"{task.task_kind}-trigger",
@@ -95,13 +110,13 @@ def trigger_table(task: TaskStudy) -> Table:
 
 
 def active_table(task: TaskStudy) -> Table:
-    ix = _boot(task)
+    ix = heldout_rows(task)
     rows = []
     for a in task.analysis.get("active", []):
         times = np.asarray(a["times"])
         for t in (0.1, 0.25, 0.5, 1.0, 2.0):
             j = int(np.argmin(np.abs(times - t)))
-            r = ix.get((a["name"], "auc", t), {})
+            r = ix.get((a["name"], "auc", None, t), {})
             rows.append([a["name"], t, _n(a["auc"][j]), _n(r.get("lo")), _n(r.get("hi")), a["n_pos"][j], a["n_neg"][j]])
     return Table(
         f"{task.task_kind}_active_auc",
@@ -114,33 +129,33 @@ def active_table(task: TaskStudy) -> Table:
 
 
 def comparisons_table(task: TaskStudy) -> Table:
-    rows = [
-        [c["a"], c["b"], c["figure"], c["at"], _n(c["value"]), _n(c["lo"]), _n(c["hi"]), c["verdict"]]
-        for c in task.analysis.get("comparisons", [])
-    ]
+    rows = []
+    for (who, fig, lv, at), r in heldout_rows(task).items():
+        if "|" in who:
+            a, b = who.split("|")
+            rows.append([a, b, fig, _n(lv), _n(at)] + _triple(r))
     return Table(
         f"{task.task_kind}_comparisons",
-        f"{task.title} — paired comparisons a − b (t_min: trigger; AUC: active), verdict from the bootstrap interval",
-        ["a", "b", "figure", "at", "a − b", "lo", "hi", "verdict"],
+        f"{task.title} — paired differences a − b at held-out operating points (Sp 90 %) and of the active AUC",
+        ["a", "b", "figure", "Sp level", "t s", "a − b", "lo", "hi"],
         rows,
         f"{task.task_kind}-comparisons",
     )
 
 
 def flags_table(task: TaskStudy) -> Table:
-    rows = [
-        [
-            f["classifier"],
-            f["sp_level"],
-            f["against"].get("baseline", ""),
-            f["against"].get("contact time", ""),
-            "flagged: does not beat both" if f["flagged"] else "beats both",
-        ]
-        for f in task.analysis.get("flags", [])
-    ]
+    rows = []
+    for f in task.analysis.get("verdicts", []):
+        v = [f["against"].get(b) for b in BASELINES]
+        rows.append(
+            [f["recogniser"], LEVEL]
+            + [x["verdict"] if x else "" for x in v]
+            + ["beats both" if f["beats_both"] else "flagged: does not beat both"]
+        )
     return Table(
         f"{task.task_kind}_baseline_flags",
-        f"{task.title} — every classifier against the two trivial baselines (t_min at Sp 90 %, trigger)",
+        f"{task.title} — every classifier against the two simple rules (restricted mean detection latency at "
+        "Sp 90 %, held-out operating points, paired)",
         ["classifier", "Sp level", "vs force now", "vs contact time so far", "verdict"],
         rows,
         f"{task.task_kind}-comparisons",
@@ -148,14 +163,18 @@ def flags_table(task: TaskStudy) -> Table:
 
 
 def analysis_findings_table(task: TaskStudy) -> Table:
-    rows = [
-        [f["finding"], _n(f.get("value")), _n(f.get("lo")), _n(f.get("hi")), f.get("detail", ""), f["status"]]
-        for f in task.analysis.get("findings", [])
-    ]
+    ix = heldout_rows(task)
+    rows = []
+    for n in _names(task):
+        r = ix.get((n, "auc_gain", None, None)) or {}
+        lo, hi = r.get("lo"), r.get("hi")
+        status = "undecided" if lo is None or hi is None else "holds" if lo > 0 else "fails" if hi < 0 else "undecided"
+        rows.append([f"{n}: AUC grows with time (active AUC 0.25 s − 0.1 s > 0)", *_triple(r), status])
+    rows.append(["a higher Sp delays the profile (Γ grows with Sp)", "", "", "", "by construction"])
     return Table(
         f"{task.task_kind}_findings",
         f"{task.title} — the thesis's qualitative findings on this run (holds / fails / undecided from the intervals)",
-        ["finding", "value", "lo", "hi", "detail", "status"],
+        ["finding", "value", "lo", "hi", "status"],
         rows,
         f"{task.task_kind}-findings",
     )
@@ -185,14 +204,36 @@ def survival_table(task: TaskStudy) -> Table:
 def online_tables(task: TaskStudy) -> list[Table]:
     if not task.analysis:
         return []
-    return [
-        conventions_table(task),
-        trigger_table(task),
-        active_table(task),
-        flags_table(task),
-        comparisons_table(task),
-        analysis_findings_table(task),
-    ]
+    out = [conventions_table(task)]
+    if task.analysis.get("heldout"):
+        out.append(trigger_table(task))
+        if "truth" in task.analysis["heldout"]:
+            out.append(trigger_table(task, "truth"))
+    out += [active_table(task)]
+    if task.analysis.get("heldout"):
+        out += [flags_table(task), comparisons_table(task), analysis_findings_table(task)]
+    return out
+
+
+def _se_panels(task: TaskStudy) -> list[Panel]:
+    h = (task.analysis.get("heldout") or {}).get("labels")
+    if not h:
+        return []
+    c = h["curves"]
+    t, ceiling, levels = np.asarray(c["times"]), np.asarray(c["ceiling"]), h["settings"]["levels"]
+    ix = heldout_rows(task)
+    out = []
+    for name, se in c["se"].items():
+        p = Panel(
+            f"{name}: share of intentional segments flagged by t", "t since violation start s", "Se(t)", ylim=(0, 1.02)
+        )
+        p.traces.append(Trace(t, ceiling, "ceiling: still in contact", "#7f7f7f", dash=True))
+        for i, lv in enumerate(levels):
+            fa = (ix.get((name, "false_alarm", lv, None)) or {}).get("value")
+            tail = "" if fa is None else f" (false alarms {100 * fa:.1f} % held out)"
+            p.traces.append(Trace(t, np.asarray(se[i]), f"Sp ≥ {100 * lv:g} %{tail}", COLOURS[i % len(COLOURS)]))
+        out.append(p)
+    return out
 
 
 def online_figures(task: TaskStudy) -> list[Figure]:
@@ -217,38 +258,25 @@ def online_figures(task: TaskStudy) -> list[Figure]:
     for i, e in enumerate(a["active"]):
         y = np.array([np.nan if v is None else v for v in e["auc"]], float)
         auc.traces.append(Trace(np.asarray(e["times"]), y, e["name"], COLOURS[i % len(COLOURS)]))
-    se = []
-    for tr in a["trigger"]:
-        p = Panel(
-            f"{tr['name']}: share of intentional segments flagged by t",
-            "t since violation start s",
-            "Se(t)",
-            ylim=(0, 1.02),
-        )
-        for i, lv in enumerate(tr["levels"]):
-            p.traces.append(
-                Trace(
-                    np.asarray(tr["times"]),
-                    np.asarray(tr["sensitivity"][i]),
-                    f"Sp ≥ {100 * lv:g} % (false alarms {100 * tr['false_alarm'][i]:.1f} %)",
-                    COLOURS[i % len(COLOURS)],
-                )
-            )
-        se.append(p)
     k, caption = task.task_kind, counts_caption(task)
-    return [
+    out = [
         Figure(
             f"{k}_survival",
             f"{task.title}: survival curves and the active convention",
             f"{k}-survival",
             [surv, auc],
             caption=caption,
-        ),
-        Figure(
-            f"{k}_trigger",
-            f"{task.title}: online trigger, Se(t) at event-level Sp",
-            f"{k}-trigger",
-            se,
-            caption=caption,
-        ),
+        )
     ]
+    se = _se_panels(task)
+    if se:
+        out.append(
+            Figure(
+                f"{k}_trigger",
+                f"{task.title}: online trigger at held-out operating points, Se(t) beside the ceiling",
+                f"{k}-trigger",
+                se,
+                caption=caption,
+            )
+        )
+    return out

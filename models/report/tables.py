@@ -13,7 +13,7 @@ from typing import Any
 from models import thesis
 from models.report.study import Study, TaskStudy
 from models.report.table import MM, Table, csv_num, pct
-from models.report.tmin_tables import headline_table, tmin_table
+from models.report.tmin_tables import headline_table, thesis_table, tmin_table
 
 
 def app_atp_table(task: TaskStudy) -> Table:
@@ -188,7 +188,7 @@ def findings_table(task: TaskStudy) -> Table:
 
 def all_tables(study: Study) -> list[Table]:
     """Every table but the reproducibility ones (models.report.repro)."""
-    out = [headline_table(study)]
+    out = [headline_table(study), thesis_table(study)]
     for task in study.tasks:
         out += [dataset_table(task), app_atp_table(task)]
         out += [tmin_table(task, e) for e in task.evaluations]

@@ -1,6 +1,8 @@
-"""The t_min tables of the report: per classifier Tables 3.2–3.8 (this run beside the thesis's human data)
-and the headline table (t_min per classifier and Sp level for both task kinds); long-format CSV rows of
-numbers and 0/1 flags (TMIN_CSV).
+"""The t_min tables of the report and its headline: per classifier Tables 3.2–3.8 (this run beside the
+thesis's human data, thesis convention), the thesis-convention summary table (`thesis_table`: t_min per
+classifier and Sp level for both task kinds, as the thesis computed it) and the report's headline
+(`headline_table`: the trigger convention at held-out operating points, from TaskStudy.analysis); long-format
+CSV rows of numbers and 0/1 flags.
 """
 
 from __future__ import annotations
@@ -78,8 +80,9 @@ def tmin_table(task: TaskStudy, evaluation) -> Table:
     )
 
 
-def headline_table(study: Study) -> Table:
-    """t_min (penetration) per classifier and Sp level for both task kinds, beside the thesis."""
+def thesis_table(study: Study) -> Table:
+    """The thesis convention: t_min (penetration) per classifier and Sp level for both task kinds, beside the
+    thesis's human-data figures (Tables 3.2–3.8)."""
     header, rows = ["task", "Sp level"], []
     names = []
     for task in study.tasks:
@@ -109,11 +112,83 @@ def headline_table(study: Study) -> Table:
                         data.append(_tmin_csv(task.task_kind, level, n, "thesis", ref))
             rows.append(row)
     return Table(
-        "headline_tmin",
-        "Headline: t_min at Se > 90 % per classifier and Sp level (* = not met)",
+        "thesis_tmin",
+        "Thesis convention (the thesis's Tables 3.2–3.8): t_min at Se > 90 % per classifier and Sp level, Γ(t) "
+        "chosen on the scored segments at each t, an ended segment keeping its score (* = not met)",
         header,
         rows,
         "headline",
         TMIN_CSV,
+        data,
+    )
+
+
+HEADLINE_CSV = [
+    "task",
+    "sp_level",
+    "classifier",
+    "against",
+    "median_latency_s",
+    "median_lo",
+    "median_hi",
+    "false_alarm",
+    "fa_lo",
+    "fa_hi",
+    "se_0.5s",
+    "se_lo",
+    "se_hi",
+]
+
+
+def _against(task: TaskStudy) -> str | None:
+    h = task.analysis.get("heldout") or {}
+    return "truth" if "truth" in h else "labels" if "labels" in h else None
+
+
+def headline_table(study: Study) -> Table:
+    """The headline, in the trigger convention at held-out operating points: per task, Sp level and classifier,
+    the median detection latency (Kaplan–Meier) with the false-alarm share realised on held-out subjects."""
+    names: list[str] = []
+    for task in study.tasks:
+        for e in task.evaluations:
+            if e.name not in names:
+                names.append(e.name)
+    header = ["task", "Sp level"] + [f"{n} median latency s (false alarms)" for n in names]
+    rows, data, which = [], [], set()
+    for task in study.tasks:
+        against = _against(task)
+        h = (task.analysis.get("heldout") or {}).get(against) if against else None
+        ix = {(r["who"], r["figure"], r["level"], r["at"]): r for r in (h or {}).get("rows", [])}
+        which.add(against or "none")
+        for level in thesis.SP_LEVELS:
+            row = [task.task_kind, pct(level)]
+            for n in names:
+                med, fa = ix.get((n, "latency_median", level, None)), ix.get((n, "false_alarm", level, None))
+                se = ix.get((n, "se", level, 0.5))
+                if not med or med["value"] is None or not fa or fa["value"] is None:
+                    row.append("—")
+                    continue
+                v = med["value"]
+                row.append(("≥ 4" if v >= 4.0 - 1e-9 else f"{v:.3f}") + f" ({fa['value']:.2f})")
+                data.append(
+                    [task.task_kind, level, n, against]
+                    + [csv_num(r.get(k), 4) if r else None for r in (med, fa, se) for k in ("value", "lo", "hi")]
+                )
+            rows.append(row)
+    scored = (
+        " and ".join(
+            sorted("the recorded intent" if w == "truth" else "the automatic labels" for w in which if w != "none")
+        )
+        or "nothing (one validation subject)"
+    )
+    return Table(
+        "headline_trigger",
+        "Headline (trigger convention, held-out operating points: Γ from other validation subjects than those "
+        f"scored; against {scored}): median detection latency s (Kaplan–Meier, ≥ 4 = never half detected) with "
+        "the realised false-alarm share",
+        header,
+        rows,
+        "headline",
+        HEADLINE_CSV,
         data,
     )

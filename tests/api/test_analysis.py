@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import time
 import zipfile
 
@@ -82,10 +83,13 @@ def _trial(kind: str, task, rng) -> np.ndarray:
     return a
 
 
-def write_synthetic_store(database_url: str, subjects=SUBJECTS, trials_per_kind: int = 2, seed: int = 0) -> dict:
-    """Write a small synthetic study (subjects × kinds × trials) through backend.db.sample_writer.write_trials."""
+def write_synthetic_store(
+    database_url: str, subjects=SUBJECTS, trials_per_kind: int = 2, seed: int = 0, cohorts: int = 0
+) -> dict:
+    """Write a small synthetic study (subjects × kinds × trials) through backend.db.sample_writer.write_trials;
+    with `cohorts` > 0 the subjects are dealt into that many cohort rows (seeds 0, 1, …), as a virtual cohort's."""
     from backend.db.engine import get_engine
-    from backend.db.models import Subject
+    from backend.db.models import Cohort, Subject
     from backend.db.sample_writer import write_trials
     from device.default_protocol import DEFAULT_PROTOCOL
     from device.tasks import build_task, spec_kind, spec_to_dict
@@ -100,6 +104,16 @@ def write_synthetic_store(database_url: str, subjects=SUBJECTS, trials_per_kind:
         s.add_all(rows)
         s.flush()
         subject_ids = {c: r.id for c, r in zip(subjects, rows)}
+        groups = [
+            Cohort(
+                name=f"synthetic {i}",
+                params={"seed": i, "n_subjects": len(subjects[i::cohorts]), "preset": "synthetic"},
+            )
+            for i in range(cohorts)
+        ]
+        s.add_all(groups)
+        s.flush()
+        cohort_of = {c: groups[i % cohorts].id for i, c in enumerate(subjects)} if cohorts else {}
     trials, expected = [], {k: {"intentional": 0, "unintentional": 0} for k in specs}
     for code in subjects:
         for kind, ss in specs.items():
@@ -115,6 +129,7 @@ def write_synthetic_store(database_url: str, subjects=SUBJECTS, trials_per_kind:
                         subject_id=subject_ids[code],
                         task_snapshot={"kind": kind, "spec": spec_to_dict(spec), "name": kind},
                         params={"synthetic": True, "seed": seed},
+                        cohort_id=cohort_of.get(code),
                     )
                 )
     return {"trial_ids": write_trials(database_url, trials), "subject_ids": subject_ids, "expected": expected}
@@ -262,9 +277,7 @@ def test_bad_requests_are_422_with_the_field(api):
         ("/api/training", {}, ["body", "dataset_id"]),
         ("/api/evaluations", {"model_ids": []}, ["body", "model_ids"]),
         ("/api/reports", {"dataset_ids": []}, ["body", "dataset_ids"]),
-        ("/api/reports", {"dataset_ids": [1], "repeats": 999}, ["body", "repeats"]),
-        ("/api/reports", {"dataset_ids": [1], "repeats": -1}, ["body", "repeats"]),
-        ("/api/reports", {"dataset_ids": [1], "methods": ["kfold"]}, ["body", "methods", 0]),
+        ("/api/reports", {"dataset_ids": [1], "replicate": "often"}, ["body", "replicate"]),
         ("/api/reports", {"dataset_ids": [1], "boot": 5}, ["body", "boot"]),
         ("/api/reports", {"dataset_ids": [1], "boot": 10**9}, ["body", "boot"]),
     ]
@@ -313,43 +326,27 @@ def test_cli_analyse_prints_where_the_report_is(tmp_path):
     from tests.support import ROOT
 
     Database(f"sqlite:///{tmp_path / 'aclab.db'}").startup(None)
-    write_synthetic_store(f"sqlite:///{tmp_path / 'aclab.db'}", subjects=("S01", "S02"), trials_per_kind=1)
+    six = ("S01", "S02", "S03", "S04", "S05", "S06")
+    write_synthetic_store(f"sqlite:///{tmp_path / 'aclab.db'}", subjects=six, trials_per_kind=1, cohorts=2)
     env = dict(os.environ, ACLAB_DATA_DIR=str(tmp_path))
     env.pop("DATABASE_URL", None)
     cmd = [sys.executable, "-m", "backend.cli", "analyse"]
     bad = subprocess.run(cmd + ["--classifiers", "svm"], env=env, cwd=ROOT, capture_output=True, text=True)
     assert bad.returncode == 2 and "--classifiers: unknown svm" in bad.stderr
     out = tmp_path / "out"
-    bad = subprocess.run(cmd + ["--methods", "kfold"], env=env, cwd=ROOT, capture_output=True, text=True)
-    assert bad.returncode == 2 and "--methods: unknown kfold" in bad.stderr
-    ok = subprocess.run(
-        cmd
-        + [
-            "--seed",
-            "4",
-            "--classifiers",
-            "stnn,baseline,contact_time",
-            "--out",
-            str(out),
-            "--repeats",
-            "2",
-            "--methods",
-            "random",
-            "--boot",
-            "50",
-        ],
-        env=env,
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    bad = subprocess.run(cmd + ["--cohorts", "1,x"], env=env, cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2 and "--cohorts: comma-separated cohort ids" in bad.stderr
+    args = ["--seed", "4", "--classifiers", "stnn,baseline,contact_time", "--out", str(out), "--boot", "50"]
+    ok = subprocess.run(cmd + args, env=env, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert ok.returncode == 0, ok.stderr[-2000:]
     head = json.loads((out / "headline.json").read_text())
-    assert head["seeds"]["split"] == [0, 1] and head["convention"] == "trigger" and "--repeats 2" in head["command"]
-    sec = head["results"]["path"]["random"]
-    assert sec["n_repeats"] == 2 and sec["names"] == ["StNN", "baseline", "contact time"]
-    assert {f["classifier"] for f in sec["flags"]} == {"StNN"} and sec["bootstrap"]["B"] == 50
+    assert [c["seed"] for c in head["cohorts"]] == [0, 1] and head["protocol"]["split_seed"] == 4
+    assert re.fullmatch(r"[0-9a-f]{7,40}(\+changes)?", head["revision"]) and "--boot 50" in head["command"]
+    assert head["bootstrap"]["B"] == 50 and len(head["machine"]["load_start"]) == 3
+    rows = head["results"]["path"][head["headline_against"]]["rows"]
+    fa = next(r for r in rows if (r["who"], r["figure"], r["level"]) == ("StNN", "false_alarm", 0.9))
+    assert len(fa["cohorts"]) == 2 and 0.0 <= fa["value"] <= 1.0
+    assert {v["recogniser"] for v in head["verdicts"][head["headline_against"]]["baselines"]["path"]} == {"StNN"}
     assert f"HTML {out / 'index.html'}" in ok.stdout and f"ZIP  {out / 'report.zip'}" in ok.stdout
     with zipfile.ZipFile(out / "report.zip") as z:
         assert z.testzip() is None and "csv/path_tmin_stnn.csv" in z.namelist()

@@ -94,7 +94,8 @@ def test_analysis_page_dataset_to_zip(cohort_server, tmp_path):
         "plotly.min.js",
         "report.pdf",
         "study.json",
-        "csv/headline_tmin.csv",
+        "csv/headline_trigger.csv",
+        "csv/thesis_tmin.csv",
         "csv/path_tmin_stnn.csv",
         "csv/target_tmin_baseline.csv",
     } <= names

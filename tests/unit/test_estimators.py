@@ -12,6 +12,7 @@ import pytest
 
 from backend.analysis.training import AnalysisError, train
 from models.base import FORMAT_VERSION
+from models.net_modes import DEFAULT_MODE
 from models.registry import CLASSIFIERS, create, load
 from tests.unit.synthetic_segments import synthetic_segments
 
@@ -57,7 +58,7 @@ def test_set_params_changes_checks_and_rolls_back():
     net = create("stnn")
     with pytest.raises(ValueError, match="mode"):
         net.set_params(mode="halves")
-    assert net.mode == "whole" and net.n_hidden == 15 and create("spnn").n_hidden == 30
+    assert net.mode == DEFAULT_MODE and net.n_hidden == 15 and create("spnn").n_hidden == 30
 
 
 @pytest.mark.parametrize("name", sorted(SMALL))

@@ -1,6 +1,6 @@
-"""The result tables (README's headline, docs/results.md, the repeats row of docs/benchmarks.md) are exactly what
-bench/render_readme.py renders from the committed bench/results/headline.json, and docs/benchmarks.md's rows
-what bench/render_bench_rows.py renders from the committed bench outputs (never copied by hand)."""
+"""The result tables (README's headline, docs/results.md, the headline's row of docs/benchmarks.md) are exactly
+what bench/render_readme.py renders from the committed bench/results/headline.json, and docs/benchmarks.md's
+rows what bench/render_bench_rows.py renders from the committed bench outputs (never copied by hand)."""
 
 from __future__ import annotations
 
@@ -17,51 +17,111 @@ def _renderer():
     return load_script("bench/render_readme.py")
 
 
-def test_readme_tables_equal_the_rendering_of_the_committed_headline():
-    r = _renderer()
-    head = json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
+def _head() -> dict:
+    return json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
+
+
+def _rows(head: dict, kind: str) -> list[dict]:
+    return head["results"][kind][head["headline_against"]]["rows"]
+
+
+def _find(rows, who, figure, level=None, at=None) -> dict:
+    return next(r for r in rows if (r["who"], r["figure"], r["level"], r["at"]) == (who, figure, level, at))
+
+
+def test_committed_headline_is_replicated_held_out_and_traceable():
+    """≥ 5 cohorts of 12 subjects with their seeds and preset, a by-subject protocol, B = 1000 two-level
+    intervals, a clean git revision, the load; against the truth and the labels; every interval in range."""
+    head = _head()
+    assert len(head["cohorts"]) >= 5 and all(c["subjects"] == 12 and c["seed"] is not None for c in head["cohorts"])
+    assert len({c["seed"] for c in head["cohorts"]}) == len(head["cohorts"]) and head["preset"] == "novice"
+    assert re.fullmatch(r"[0-9a-f]{7,40}", head["revision"]), head["revision"]
+    assert head["bootstrap"]["B"] >= 1000 and "cohorts, then subjects" in head["bootstrap"]["levels"]
+    assert "by subject" in head["protocol"]["split"] and head["headline_against"] == "truth"
+    assert len(head["machine"]["load_start"]) == 3 and len(head["machine"]["load_end"]) == 3
+    cap = head["results"]["path"]["truth"]["settings"]["cap"]
+    for kind, by in head["results"].items():
+        assert set(by) == {"truth", "labels"}, kind
+        for r in by["truth"]["rows"] + by["labels"]["rows"]:
+            top = cap if r["figure"].startswith(("latency", "tmin")) else 1.0
+            bottom = -top if "|" in r["who"] or r["figure"] == "auc_gain" else 0.0
+            for x in [r["value"], r["lo"], r["hi"], *r["cohorts"], *r["cohorts_lo"], *r["cohorts_hi"]]:
+                assert x is None or bottom - 1e-9 <= x <= top + 1e-9, r
+            assert len(r["cohorts"]) == len(head["cohorts"])
+
+
+def test_results_block_equals_the_rendering_and_follows_the_file():
+    r, head = _renderer(), _head()
     block = r.render(head)
-    readme = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
-    assert readme.count(r.BEGIN) == 1 and readme.count(r.END) == 1
-    assert readme[readme.index(r.BEGIN) : readme.index(r.END) + len(r.END)] == block
-    # the rendering follows the file: change one figure and the block changes
+    doc = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    assert doc.count(r.BEGIN) == 1 and doc[doc.index(r.BEGIN) : doc.index(r.END) + len(r.END)] == block
+    assert head["command"] in block and head["revision"] in block
+    assert all(str(c["seed"]) in block for c in head["cohorts"])
+    changed = copy.deepcopy(head)  # change one figure: the block changes with it
+    row = _find(_rows(changed, "path"), "baseline", "latency_rmst", 0.9)
+    row.update(value=0.123456, lo=0.1, hi=0.2)
+    assert "0.123 [0.100, 0.200]" in r.render(changed)
+
+
+def test_a_verdict_follows_its_interval():
+    """Make a recogniser's paired restricted-mean difference against both rules lie below 0 in every cohort:
+    the rendered verdict becomes "beats both", in every cohort."""
+    r, head = _renderer(), _head()
     changed = copy.deepcopy(head)
-    kind = sorted(changed["results"])[0]
-    row = next(x for x in changed["results"][kind]["random"]["figures"] if x["figure"] == "tmin")
-    row["value"] = 0.123456
-    assert "0.123" in r.render(changed) and r.render(changed) != block
-    # the seeds and the command are in the block, and the repeats actually run (never a hand-typed number)
-    assert head["command"] in block and f"Cohort seed {head['seeds']['cohort']['seed']}" in block
-    n = min(sec["n_repeats"] for by in head["results"].values() for sec in by.values())
-    assert r.n_repeats(head) == n and f"**{n} repeats** per split method" in block
+    kind = "target"
+    name = next(n for n in r.names(changed, kind) if n not in ("baseline", "contact time"))
+    n_c = len(head["cohorts"])
+    for b in ("baseline", "contact time"):
+        for row in _rows(changed, kind):
+            if row["figure"] == "latency_rmst" and row["level"] == 0.9 and row["who"] in (f"{name}|{b}", f"{b}|{name}"):
+                s = 1 if row["who"].startswith(name) else -1
+                row.update(value=-0.5 * s, lo=min(-0.9 * s, -0.1 * s), hi=max(-0.9 * s, -0.1 * s))
+                row.update(
+                    cohorts=[-0.5 * s] * n_c,
+                    cohorts_lo=[min(-0.9 * s, -0.1 * s)] * n_c,
+                    cohorts_hi=[max(-0.9 * s, -0.1 * s)] * n_c,
+                )
+    v = next(f for f in r.baseline_verdicts(changed, kind) if f["recogniser"] == name)
+    assert v["beats_both"] and v["holds_in"] == n_c
+    assert f"| {kind} | {name} |" in r.render_front(changed) and f"**yes** ({n_c}/{n_c})" in r.render_front(changed)
 
 
-def test_readme_benchmark_row_of_the_repeats_is_rendered_from_the_headline():
-    r = _renderer()
-    head = json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
-    readme = (ROOT / "docs" / "benchmarks.md").read_text(encoding="utf-8")
+def test_benchmark_row_of_the_headline_is_rendered_from_it():
+    r, head = _renderer(), _head()
+    doc = (ROOT / "docs" / "benchmarks.md").read_text(encoding="utf-8")
     bench = r.render_bench(head)
-    assert readme[readme.index(r.BENCH_BEGIN) : readme.index(r.BENCH_END) + len(r.BENCH_END)] == bench
-    assert f"**{head['timings']['repeats']:.0f} s** wall" in bench and head["command"] in bench
-    assert ", ".join(f"{x:.1f}" for x in head["machine"]["load"]) in bench
+    assert doc[doc.index(r.BENCH_BEGIN) : doc.index(r.BENCH_END) + len(r.BENCH_END)] == bench
+    assert f"**{head['timings']['total'] / 60:.1f} min** wall" in bench and head["command"] in bench
+    assert f"{head['machine']['load_start'][0]:.1f} → {head['machine']['load_end'][0]:.1f}" in bench
 
 
 def test_readme_headline_is_rendered_from_the_committed_headline():
-    r = _renderer()
-    head = json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
+    r, head = _renderer(), _head()
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     front = r.render_front(head)
     assert readme.count(r.FRONT_BEGIN) == 1
     assert readme[readme.index(r.FRONT_BEGIN) : readme.index(r.FRONT_END) + len(r.FRONT_END)] == front
-    assert head["command"] in front
-    changed = copy.deepcopy(head)  # the block follows the file
-    kind = sorted(changed["results"])[0]
-    method = "subject" if "subject" in changed["results"][kind] else "random"
-    row = next(x for x in changed["results"][kind][method]["figures"] if x["figure"] == "latency" and x["at"] == 0.9)
-    row.update(value=0.4321, lo=None, hi=None)
+    assert head["command"] in front and "recorded intent" in front and "Kaplan–Meier" in front
+    changed = copy.deepcopy(head)
+    _find(_rows(changed, "path"), "baseline", "latency_median", 0.9).update(value=0.4321, lo=None, hi=None)
     assert "0.432" in r.render_front(changed) and r.render_front(changed) != front
     for path, text in r.renderings(head).items():  # every file the script writes is current
         assert text == path.read_text(encoding="utf-8"), f"{path.name} is stale: run bench/render_readme.py"
+
+
+def test_no_figure_outside_a_rendered_block():
+    """Every sentence of the README and docs/results.md that quotes a result is rendered: outside the
+    generated blocks and code, no decimal figure (0.85, 1.2 s, 0.5 mm) and no 'AUC 0.x'."""
+    r = _renderer()
+    pattern = re.compile(r"(?<![\w.=])(?:0\.\d+|\d+\.\d+ ?(?:s|mm|ms|N)\b)")
+    for path, blocks in (("README.md", [(r.FRONT_BEGIN, r.FRONT_END)]), ("docs/results.md", [(r.BEGIN, r.END)])):
+        text = (ROOT / path).read_text(encoding="utf-8")
+        for begin, end in blocks:
+            text = text[: text.index(begin)] + text[text.index(end) + len(end) :]
+        text = re.sub(r"```.*?```", "", text, flags=re.S)
+        text = re.sub(r"`[^`]*`", "", text)
+        found = pattern.findall(text)
+        assert not found, f"{path}: figures typed outside a rendered block: {found}"
 
 
 def test_readme_is_a_short_front_door():
@@ -76,30 +136,31 @@ def test_readme_is_a_short_front_door():
 
 
 def test_nets_default_mode_is_the_measured_decision():
-    """The code's default training mode of the nets is what the committed measurement decides."""
+    """The code's default training mode of the nets is what the committed measurement decides, and the
+    decision follows the figures: whole slower in every pair (interval above 0) → prefixes; below → whole."""
     from models.nets import DEFAULT_MODE, MODES  # the nets' own default (models.net_modes)
 
-    r = _renderer()
-    head = json.loads((ROOT / "bench" / "results" / "headline.json").read_text(encoding="utf-8"))
+    r, head = _renderer(), _head()
     d = r.nets_decision(head)
-    assert d["pairs"] > 0, "the committed headline measures whole against prefixes (--mode both)"
+    assert len(d["pairs"]) == 4, "the committed headline measures whole against prefixes for both nets and tasks"
     assert DEFAULT_MODE == d["default"] and set(MODES) == {"whole", "prefixes"}
-    # the decision follows the figures: every pair whole slower (interval above 0) → prefixes; below → whole
-    for sign, verdict, mode in ((1, "slower", "prefixes"), (-1, "faster", "whole")):
+    for sign, mode in ((1, "prefixes"), (-1, "whole")):
         made = copy.deepcopy(head)
-        for by in made["results"].values():
-            for sec in by.values():
-                for c in sec["comparisons"]:
-                    if c["a"].endswith("(whole)") and c["figure"] == "t_min" and c["at"] == 0.9:
-                        c.update(
-                            value=sign * 0.5,
-                            lo=sign * 0.1 if sign > 0 else -0.9,
-                            hi=0.9 if sign > 0 else -0.1,
-                            verdict=verdict,
-                        )
+        for kind in made["results"]:
+            for row in _rows(made, kind):
+                if (
+                    row["figure"] == "latency_rmst"
+                    and row["level"] == 0.9
+                    and re.fullmatch(r"(StNN|SpNN) \(whole\)\|\1 \(prefixes\)", row["who"])
+                ):
+                    row.update(value=0.5 * sign, lo=min(0.1 * sign, 0.9 * sign), hi=max(0.1 * sign, 0.9 * sign))
         assert r.nets_decision(made)["mode"] == mode
-    if d["mode"] == "undecided":
-        assert "**Nets' default training mode: undecided**" in r.render(head)
+    text = r.render(head)
+    assert (
+        f"**Nets' default training mode: `{d['mode']}`**"
+        if d["mode"] != "undecided"
+        else "**Nets' default training mode: undecided**"
+    ) in text
 
 
 def _bench_rows():

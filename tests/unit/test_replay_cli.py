@@ -137,3 +137,43 @@ def test_gamma_and_the_calibration_come_from_the_models_validation_half(store, a
     np.testing.assert_array_equal(table[:, 4], ref["scale"])
     np.testing.assert_array_equal(table[:, 5], ref["p"])
     assert ref["scale"].min() < 1.0 and ref["p"].max() > 0.0
+
+
+def test_a_replayed_trial_is_never_its_own_calibration(tmp_path):
+    """Γ comes from the validation half without the replayed trial's subject: a trial of subject A of the
+    validation half is replayed at the Γ of the other subjects' contacts (held-out operating point)."""
+    from backend.analysis.replay import replay_trial
+    from backend.db.models import Subject
+
+    url = f"sqlite:///{tmp_path / 'aclab.db'}"
+    db = Database(url)
+    db.startup()
+    codes = ["A", "B"]
+    with db.session() as s, s.begin():
+        ids = {}
+        for c in codes:
+            row = Subject(code=c)
+            s.add(row)
+            s.flush()
+            ids[c] = row.id
+    segs, trials = [], {}
+    for k, c in enumerate(codes):
+        subject = draw_subjects(2, 11, population("novice"))[k]
+        for j in (0, 1):
+            samples, meta = simulate_trial(subject, DEFAULT_PROTOCOL[j], 11, j, max_trial_s=6.0)
+            tid = write_trial(
+                url, samples, subject_id=ids[c], task_snapshot={"kind": "path", "spec": meta["task_spec"]}
+            )
+            trials.setdefault(c, tid)
+            segs += segment_trial(url, tid)
+    ds_id = save_dataset(url, make_dataset(segs, "path", seed=0))
+    _, train, validation = load_dataset(url, ds_id)
+    assert {v.subject for v in validation} == {"A", "B"}
+    clf = ForceBaseline().fit(train)
+    clf.set_dataset(ds_id)
+    clf.metadata["dataset_kind"] = "path"
+    mid = save_fitted_model(url, clf, ds_id)
+    others = [v for v in validation if v.subject != "A"]
+    out = replay_trial(url, trials["A"], str(mid), policy="none", sp=0.8)
+    assert out["calibration_subjects"] == ["B"]
+    assert out["gamma"] == trigger_gamma(clf, others, 0.8) != trigger_gamma(clf, validation, 0.8)

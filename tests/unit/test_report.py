@@ -13,12 +13,12 @@ import pytest
 
 from models import evaluation as ev
 from models import thesis
-from models.evaluation.bootstrap import EvaluationSet
-from models.evaluation.summary import analyse_set
+from models.evaluation.summary import analyse_heldout
 from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, library_versions, section_ids, write_report
 from models.report.online import online_tables
 from models.report.table import display
-from models.report.tmin_tables import headline_table
+from models.report.tmin_tables import headline_table, thesis_table
+from models.segments import Segment
 
 NAMES = ("HMM", "StNN", "SpNN", "baseline", "contact time")
 
@@ -84,21 +84,18 @@ def synthetic_task(kind: str, seed: int, with_analysis: bool = True) -> TaskStud
         traces,
         agreement,
         conf,
-        {}
-        if not with_analysis
-        else analyse_set(
-            EvaluationSet(
-                list(NAMES),
-                all_scores,
-                labels,
-                np.r_[np.full(n_pos, 1800), rng.integers(100, 700, n_neg)],
-                pen,
-                np.arange(n_pos + n_neg) % 6,
-                times,
-            ),
-            n_boot=50,
-        ),
+        {} if not with_analysis else analyse_heldout(list(NAMES), all_scores, _segments(labels, rng), times, n_boot=50),
     )
+
+
+def _segments(labels: np.ndarray, rng) -> list[Segment]:
+    """Validation segments of 6 subjects: intentional ones last 1.8 s (peak at 1 s), the others 0.1–0.7 s."""
+    out = []
+    for i, lab in enumerate(labels):
+        n = 1800 if lab == 1 else int(rng.integers(100, 700))
+        pen = 1e-3 * np.minimum(np.arange(n) / 1000, 1.0) if lab == 1 else np.zeros(n)
+        out.append(Segment(i, f"S{i % 6}", "path", 0, n, 0.0, n / 1000, np.ones(n), pen, label=int(lab)))
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -216,15 +213,15 @@ def test_pdf_pages_are_uniform_a4(report):
 def test_pdf_text_holds_every_headline_cell_in_full(report):
     study, files = report
     _, text = _pdf_text(files)
-    head = headline_table(study)
-    long_cells = [c for r in head.rows for c in r if len(str(c)) > 18]
-    assert long_cells, "the synthetic study has long headline cells (e.g. '1.575* (Se = 83.3 %) (1.00)')"
-    for row in head.rows:
-        for c in row:
-            assert " ".join(str(c).split()) in text, c
-    for h in head.header:
-        assert h in text, h
-    # and the long tables too: every cell of the trigger table (14 columns), formatted as displayed
+    for head in (headline_table(study), thesis_table(study)):
+        for row in head.rows:
+            for c in row:
+                assert " ".join(str(c).split()) in text, c
+        for h in head.header:
+            assert " ".join(h.split()) in text, h
+    long_cells = [c for r in thesis_table(study).rows for c in r if len(str(c)) > 18]
+    assert long_cells, "the synthetic study has long thesis cells (e.g. '1.575* (Se = 83.3 %) (1.00)')"
+    # and the long tables too: every cell of the trigger table (20 columns), formatted as displayed
     trig = next(t for t in online_tables(study.tasks[0]) if t.key == "path_trigger")
     for row in trig.rows:
         for c in row:
@@ -240,12 +237,34 @@ def test_zip_opens_with_expected_members(report):
         assert {f"csv/{p.name}" for p in files.csv} <= names
         back = Study.from_dict(json.loads(z.read("study.json")))
     assert back.tasks[1].evaluations[2].tmin == study.tasks[1].evaluations[2].tmin
-    assert "csv/headline_tmin.csv" in names and "csv/target_curve_example_trial.csv" in names
+    assert {"csv/headline_trigger.csv", "csv/thesis_tmin.csv", "csv/target_curve_example_trial.csv"} <= names
 
 
-def test_headline_table_rows(report):
+def test_headline_table_is_the_trigger_convention_at_held_out_operating_points(report):
+    """The report's headline: per task and Sp level, each classifier's median latency with its realised
+    false-alarm share, from the held-out analysis (the task without one shows dashes), and its title says so."""
     study, files = report
     head = headline_table(study)
+    assert "trigger convention" in head.title and "held-out" in head.title and head.key == "headline_trigger"
+    assert len(head.rows) == 2 * len(thesis.SP_LEVELS) and head.header[2:] == [
+        f"{n} median latency s (false alarms)" for n in NAMES
+    ]
+    rows = {(r["who"], r["figure"], r["level"]): r for r in study.tasks[0].analysis["heldout"]["labels"]["rows"]}
+    med, fa = rows[("HMM", "latency_median", 0.9)]["value"], rows[("HMM", "false_alarm", 0.9)]["value"]
+    path90 = next(r for r in head.rows if r[:2] == ["path", "90 %"])
+    assert path90[2] == (f"{med:.3f}" if med < 4 else "≥ 4") + f" ({fa:.2f})"
+    assert all(c == "—" for r in head.rows if r[0] == "target" for c in r[2:])
+    csv_rows = _read_csv(files, "headline_trigger")
+    assert csv_rows[0][:5] == ["task", "sp_level", "classifier", "against", "median_latency_s"]
+    assert len(csv_rows) - 1 == len(thesis.SP_LEVELS) * len(NAMES)
+    for r in csv_rows[1:]:
+        assert r[0] == "path" and r[3] == "labels" and all(c == "" or _numeric(c) for c in (r[1], *r[4:]))
+
+
+def test_thesis_table_rows(report):
+    study, files = report
+    head = thesis_table(study)
+    assert head.title.startswith("Thesis convention") and head.key == "thesis_tmin"
     assert len(head.rows) == 2 * len(thesis.SP_LEVELS)
     assert head.rows[0][:2] == ["path", "80 %"] and head.rows[0][3] == "0.284 (0.48)"
     # HMM, StNN, SpNN with their thesis columns; the baseline has none
@@ -260,7 +279,7 @@ def test_headline_table_rows(report):
         "contact time s (mm)",
     ]
     # the CSV: one row per (task, Sp level, classifier, source) with numbers and 0/1 flags, never text
-    rows = _read_csv(files, "headline_tmin")
+    rows = _read_csv(files, "thesis_tmin")
     assert rows[0] == ["task", "sp_level", "classifier", "source", "t_s", "penetration_mm", "se", "reached", "marked"]
     assert len(rows) - 1 == 2 * len(thesis.SP_LEVELS) * (len(NAMES) + 3)
     for r in rows[1:]:
@@ -295,7 +314,7 @@ def test_conventions_sections_from_the_analysis(report):
     conv = _read_csv(files, "path_conventions")
     assert [r[0] for r in conv[1:4]] == ["thesis", "active", "trigger"]
     trig = _read_csv(files, "path_trigger")
-    assert trig[0][:5] == ["classifier", "Sp level", "t_min s", "t_min lo", "t_min hi"]
+    assert trig[0][:5] == ["classifier", "Sp level", "nominal false alarms", "false alarms", "fa lo"]
     for r in trig[1:]:  # numeric columns: numbers or empty (never formatted text)
         assert all(c == "" or float(c) == float(c) for c in r[1:])
     rows = _read_csv(files, "path_findings")[1:]
@@ -305,7 +324,7 @@ def test_conventions_sections_from_the_analysis(report):
     grow = next(r for r in rows if r[0] == "HMM: AUC grows with time (active AUC 0.25 s − 0.1 s > 0)")
     act = next(a for a in study.tasks[0].analysis["active"] if a["name"] == "HMM")
     j = [int(np.argmin(np.abs(np.asarray(act["times"]) - t))) for t in (0.25, 0.1)]
-    assert float(grow[1]) == pytest.approx(act["auc"][j[0]] - act["auc"][j[1]], abs=1e-12)
+    assert float(grow[1]) == pytest.approx(act["auc"][j[0]] - act["auc"][j[1]], abs=1e-6)  # rows keep 6 digits
     lo, hi = float(grow[2]), float(grow[3])
     assert grow[-1] == ("holds" if lo > 0 else "fails" if hi < 0 else "undecided")
     surv = _read_csv(files, "path_curve_survival")

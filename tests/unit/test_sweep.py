@@ -21,6 +21,7 @@ from backend.db.engine import Database
 from backend.db.models import FittedModel, Protocol, ProtocolTask, Sweep, SweepPoint, Task, Trial
 from backend.sweeps import MAX_POINTS, SweepError, SweepGrid, create_sweep
 from models.evaluation import evaluate_trigger, penetration_at_times
+from models.evaluation import heldout as ho
 from tests.support import ROOT
 
 RADII = (0.0008, 0.0015)  # m
@@ -77,12 +78,14 @@ def test_cli_prints_each_point_and_writes_one_row_per_point_and_classifier(swept
     for r in rows:
         assert r["task_kind"] == "path" and r["status"] == "done" and r["preset"] == "novice"
         lat, lo, hi = float(r["latency [s]"]), float(r["latency_lo [s]"]), float(r["latency_hi [s]"])
-        assert 0 < lo <= lat <= hi  # a value with its interval over subjects
+        assert 0 < lo <= lat <= hi <= 4.0  # a value with its interval over subjects, in the figure's range
+        fa, fa_lo, fa_hi = float(r["false_alarm"]), float(r["false_alarm_lo"]), float(r["false_alarm_hi"])
+        assert 0 <= fa_lo <= fa <= fa_hi <= 1
     doc = json.loads((folder / "sweep.json").read_text())
     assert len(doc["rows"]) == 4 and doc["sweep"]["params"]["tube_radius"] == list(RADII)
     assert doc["sweep"]["meta"]["status"] == "done"
     page = (folder / "sweep.html").read_text()
-    assert "Against tube radius" in page and "0.8 mm" in page and "1.5 mm" in page and page.count("<svg") == 2
+    assert "Against tube radius" in page and "0.8 mm" in page and "1.5 mm" in page and page.count("<svg") == 3
 
 
 def test_results_are_in_the_store_and_the_radius_reached_the_trials(swept):
@@ -99,22 +102,27 @@ def test_results_are_in_the_store_and_the_radius_reached_the_trials(swept):
             assert set(p.results["kinds"]) == {"path"} and len(p.results["model_ids"]) == 2
 
 
-def test_latency_is_the_trigger_median_of_the_stored_evaluation(swept):
-    """The report's latency recomputed from the stored scores with models.evaluation.trigger's own
-    evaluate_trigger (the single-split path, not the bootstrap's)."""
+def test_figures_are_held_out_operating_points_of_the_stored_evaluation(swept):
+    """The point's latency and false-alarm share are models.evaluation.heldout's on the stored scores: Γ from
+    one half of the validation subjects, scored on the other half, and the reverse (not the in-sample Γ)."""
     url = swept["url"]
     with Database(url).session() as s:
         point = s.scalars(select(SweepPoint).where(SweepPoint.position == 0)).one()
         mid = next(m for m in point.results["model_ids"] if s.get(FittedModel, m).name == "baseline")
     _, _, val = load_dataset(url, point.results["dataset_ids"][0])
     e, scores, labels, _ = unpack(latest_evaluation(url, mid).data)
+    assert len({seg.subject for seg in val}) >= 2
+    pool = ho.ScoredPool(["baseline"], [scores], times=e.times, **ho.segment_arrays(val, "labels"))
+    res = ho.evaluate_cohorts([ho.cross_calibrated("point", pool)], levels=(SWEEP_LEVEL,), n_boot=0)
+    ix = {(r["who"], r["figure"], r["level"]): r["value"] for r in res.rows()}
+    got = point.results["kinds"]["path"]["classifiers"]["baseline"]
+    assert got["latency"]["value"] == pytest.approx(ix[("baseline", "latency_median", SWEEP_LEVEL)], abs=1e-9)
+    assert got["false_alarm"]["value"] == pytest.approx(ix[("baseline", "false_alarm", SWEEP_LEVEL)], abs=1e-9)
+    assert 0.0 <= got["latency"]["lo"] <= got["latency"]["hi"] <= 4.0
+    # the in-sample share (Γ on the scored segments) is never above nominal; the held-out one may be
     pen = np.vstack([penetration_at_times(seg.penetration, e.times) for seg in val])
-    lengths = np.array([seg.n for seg in val])
-    trig = evaluate_trigger("baseline", scores, labels, e.times, lengths, pen, (SWEEP_LEVEL,))
-    censor = e.times[-1] + np.min(np.diff(e.times))
-    expected = min(float(np.quantile(trig.latency[0], 0.5, method="inverted_cdf")), censor)
-    got = point.results["kinds"]["path"]["classifiers"]["baseline"]["latency"]["value"]
-    assert got == pytest.approx(expected, abs=1e-12)
+    trig = evaluate_trigger("baseline", scores, labels, e.times, np.array([seg.n for seg in val]), pen, (SWEEP_LEVEL,))
+    assert trig.false_alarm[0] <= 1 - SWEEP_LEVEL + 1e-12
 
 
 @pytest.mark.parametrize(
