@@ -1,5 +1,6 @@
 """The headline's bootstrap: the held-out figures of one task kind over C cohorts with the two-level cluster
-bootstrap (cohorts, then subjects within each calibration/test group), B = 1000 (goal ≤ 90 s on 2 cores).
+bootstrap (cohorts, then subjects within each calibration/test group), B = 1000 (goal ≤ 60 s of CPU: the
+headline runs four such evaluations, two at a time, so its bootstrap takes about twice that on 2 idle cores).
 
 Each cohort is shaped like a default novice cohort's held-out half of one task kind (6 subjects, 2 groups of 3
 that calibrate each other, ~210 + ~210 segments, the 119-time grid) with synthetic scores for seven
@@ -22,7 +23,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bench.header import header  # noqa: E402
 
-GOAL_S = 90.0
+GOAL_CPU_S = 60.0
 NAMES = ["HMM", "StNN (whole)", "StNN (prefixes)", "SpNN (whole)", "SpNN (prefixes)", "baseline", "contact time"]
 
 
@@ -64,7 +65,7 @@ def main() -> int:
         f"{len(times)} times, {len(res.keys)} figures with intervals"
     )
     print(
-        f"  wall {wall:.1f} s, CPU {cpu:.1f} s (goal ≤ {GOAL_S:g} s: {'met' if wall <= GOAL_S else 'NOT met'}); "
+        f"  wall {wall:.1f} s, CPU {cpu:.1f} s (goal ≤ {GOAL_CPU_S:g} s CPU: {'met' if cpu <= GOAL_CPU_S else 'NOT met'}); "
         f"load average {', '.join(f'{x:.1f}' for x in os.getloadavg())}"
     )
     return 0

@@ -188,15 +188,15 @@ def _bootstrap(text: str, src: str) -> list[str]:
     nt = _num(r"segments, (\d+) times", text, src)
     wall = _num(r"wall ([\d.]+) s", text, src)
     cpu = _num(r"CPU ([\d.]+) s", text, src)
-    goal = _num(r"goal ≤ ([\d.]+) s", text, src)
+    goal = _num(r"goal ≤ ([\d.]+) s CPU", text, src)
     load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
     return [
         f"the headline's two-level cluster bootstrap (cohorts, then subjects), B = {b:g}, {k:g} classifiers of one "
         f"task kind over {c:g} cohorts ({n:g} held-out segments, {nt:g} times)",
         f"`python bench/bench_bootstrap.py` (output: `{src}`)",
         f"load {load:g}: wall **{wall:g} s**, CPU {cpu:g} s",
-        f"≤ {goal:g} s",
-        _yes(wall <= goal),
+        f"≤ {goal:g} s CPU",
+        _yes(cpu <= goal),
     ]
 
 
