@@ -26,6 +26,7 @@ from backend.db import Database  # noqa: E402
 from backend.db.models import Task  # noqa: E402
 from backend.db.sample_writer import TrialWriter  # noqa: E402
 from backend.db.samples import CHUNK_SAMPLES, read_samples  # noqa: E402
+from bench.header import header  # noqa: E402
 from bench.store_synthetic import synthetic_trial  # noqa: E402
 from tests.pg import postgres_server  # noqa: E402
 
@@ -61,6 +62,7 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=4, help="60 s trials written per backend (default 4)")
     args = ap.parse_args()
     a = synthetic_trial(N_MIN, seed=1)
+    print(header())
     print(
         f"load before: {os.getloadavg()[0]:.1f} (1 min), {os.cpu_count()} CPUs; {args.trials} trials x 60 s, "
         f"commit per {CHUNK_SAMPLES}-sample chunk"

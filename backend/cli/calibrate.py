@@ -56,5 +56,9 @@ def run(args: argparse.Namespace) -> int:
             )
         settings.update(subjects=args.subjects, seed=args.seed, preset=preset, workers=args.workers)
     table["settings"] = settings
+    if args.json:  # a committed table says what produced it (tests/unit/test_provenance.py)
+        from backend.analysis.headline import git_revision
+
+        table["revision"] = git_revision()
     print(json.dumps(table, indent=2) if args.json else format_calibrate(table))
     return 0

@@ -15,7 +15,16 @@ OUTPUTS = ("bench/results/*", "docs/bench/*", "docs/calibration/*.json", "docs/a
 REVISION = re.compile(r"\bgit[\s:=\"]+([0-9a-f]{7,40}(?:\+changes)?)")
 # outputs of other areas that still await a re-run from a clean tree by their owners (see the coordinator's
 # list): a file leaves this list as soon as it is clean — the test fails while a listed file is already clean
-PENDING: dict[str, str] = {}
+PENDING: dict[str, str] = {
+    "bench/results/bench_load.json": "bench_load.py (the load test's owner) records no revision; re-run it on a "
+    "quiet machine once it writes bench/header.py's header",
+    "docs/bench/import.txt": "bench_import (the interchange's owner) ran from a tree with changes; re-run it",
+    "docs/calibration/easy.json": "the calibration's owner re-runs `aclab calibrate --json` (it records the "
+    "revision now) with the changed novice behaviour",
+    "docs/calibration/expert.json": "as easy.json",
+    "docs/calibration/learning.json": "as easy.json",
+    "docs/calibration/novice.json": "as easy.json",
+}
 
 
 def committed_outputs() -> list[str]:
