@@ -111,7 +111,7 @@ def test_scores_are_the_net_on_prefix_features_and_causal(segs):
 
 
 def test_normalisation_uses_training_vectors_only(segs):
-    clf = StNN(seed=0, epochs=5, holdout=0.0).fit(segs[:20])
+    clf = StNN(seed=0, epochs=5, holdout=0.0, mode="whole").fit(segs[:20])  # one vector per whole segment
     feats = np.array([prefix_features(s.force)[-1] for s in segs[:20]])
     np.testing.assert_allclose(clf.x_mean_, feats.mean(axis=0), rtol=1e-12)
     np.testing.assert_allclose(clf.x_std_, feats.std(axis=0), rtol=1e-12)

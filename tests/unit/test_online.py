@@ -82,7 +82,7 @@ def _fitted_models():
         "baseline": ForceBaseline().fit(segs),
         "contact_time": ContactTimeBaseline().fit(segs),
         "hmm": hmm,
-        "stnn": StNN(epochs=3, n_hidden=3).fit(segs),
+        "stnn": StNN(epochs=3, n_hidden=3, mode="whole").fit(segs),  # a model whose latch leaves some instants 0
     }
 
 
