@@ -15,6 +15,10 @@
   rule "revert" (default, the safety rule) — decision = held score > Γ, so a false yield is reverted at
   the first instant the score falls to Γ or below; rule "latch" — decision = running max > Γ, kept until
   the segment ends (exactly the trigger convention's "flagged by t").  Outside a segment the decision is 0.
+* A model with a `stream()` (models/prefix_boost.py, models/hmm_sequential.py: O(1) per sample) is fed every
+  sample of the open segment (and, when its stream `needs_row`, the recorded row: the device signals) and
+  asked for its score at the instants; it keeps no prefix array.  Its score equals `score_over_time` of the
+  prefix bit for bit (tests/unit/test_online_streams.py).  Any other model is scored on a copy of the prefix.
 * `instant_scores` / `trigger_gamma`: Γ for a specificity level from a model's scores on validation
   segments at the same instants, with trigger.py's `running_max` and `event_threshold`: at most 1 − Sp of
   the unintentional validation segments are ever flagged online.
@@ -161,6 +165,8 @@ class OnlineScorer:
         self.rule = check_rule(rule)
         self.task_kind = task_kind
         self.tracker = SegmentTracker(gap, keep=keep)
+        stream = getattr(model, "stream", None)
+        self._stream = stream() if callable(stream) else None
         self.reset()
 
     def reset(self) -> None:
@@ -173,8 +179,10 @@ class OnlineScorer:
         self.score = math.nan
         self.peak = -math.inf
         self.decision = 0
+        if self._stream is not None:
+            self._stream.reset()
 
-    def update(self, fbar: float, penetration: float) -> tuple[int, float, int]:
+    def update(self, fbar: float, penetration: float, row=None) -> tuple[int, float, int]:
         """Take the next sample and return (segment id, score, decision) after it.
 
         Parameters
@@ -183,6 +191,8 @@ class OnlineScorer:
             Constraint-force modulus f̄ of the sample, N.
         penetration : float
             Penetration of the sample, m (kept in the prefix segments).
+        row : sequence of float, optional
+            The recorded row (device/contract.py order), for a stream that needs the device signals.
 
         Returns
         -------
@@ -193,17 +203,21 @@ class OnlineScorer:
         if seg != self._seg:
             self._seg, self._n = seg, 0
             self.score, self.peak, self.decision = math.nan, -math.inf, 0
+            if self._stream is not None:
+                self._stream.reset()
         if seg < 0:
             return seg, self.score, 0
-        n = self._n
-        if n == len(self._force):
-            self._force = np.concatenate([self._force, np.zeros(n)])
-            self._pen = np.concatenate([self._pen, np.zeros(n)])
-        self._force[n], self._pen[n] = fbar, penetration
-        n += 1
+        n = self._n + 1
         self._n = n
+        if self._stream is not None:
+            self._stream.push(fbar, penetration, row)
+        else:
+            if n > len(self._force):
+                self._force = np.concatenate([self._force, np.zeros(len(self._force))])
+                self._pen = np.concatenate([self._pen, np.zeros(len(self._pen))])
+            self._force[n - 1], self._pen[n - 1] = fbar, penetration
         if n % self.period == 0 and fbar > self.tracker.threshold:
-            self.score = self._score_prefix(n)
+            self.score = float(self._stream.score()) if self._stream is not None else self._score_prefix(n)
             self.peak = max(self.peak, self.score)
             level = self.score if self.rule == "revert" else self.peak
             self.decision = 1 if level > self.gamma else 0

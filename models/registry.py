@@ -17,6 +17,9 @@ CLASSIFIERS: dict[str, type[BaseClassifier] | str] = {
     "hmm": "models.hmm:HMMClassifier",
     "stnn": "models.nets:StNN",
     "spnn": "models.nets:SpNN",
+    "pboost": "models.prefix_boost:PrefixBoost",
+    "hmm_sprt": "models.hmm_sequential:SequentialHMM",
+    "teaser": "models.teaser:Teaser",
 }
 
 

@@ -108,7 +108,7 @@ class AdaptiveAssist:
         fbar = math.hypot(sample[_FX], sample[_FY])
         if self.scaled and self._s > 0.0:  # the policies keep s ≥ floor > 0; a zero scale leaves f̄ = 0
             fbar /= self._s
-        seg, score, decision = self.scorer.update(fbar, sample[_PEN])
+        seg, score, decision = self.scorer.update(fbar, sample[_PEN], sample)
         self._decision, self._score = decision, score
         self._p = self.calibrator(score) if self.calibrator is not None else 0.0
         self._rows.append((seg, score, decision, self._s, self._p))

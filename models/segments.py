@@ -16,6 +16,7 @@ import numpy as np
 
 from device import contract
 from device.contract import TASK_KINDS
+from models.device_signals import signals_of_rows
 
 FS = contract.FS  # Hz, servo rate
 GAP_SAMPLES = 50  # the 50 ms rule at 1 kHz
@@ -49,6 +50,7 @@ class Segment:
     tip: np.ndarray | None = None  # (N, 2) tip x, y in m — for the labeller
     element: np.ndarray | None = None  # (N,) nearest obstacle / active target index
     intent: np.ndarray | None = None  # (N,) recorded intent channel (+1/−1/0)
+    device: np.ndarray | None = None  # (N, 4) models.device_signals DEVICE_SIGNALS (what a real Omni measures)
     id: int | None = None  # store id once persisted
     extra: dict = field(default_factory=dict)
 
@@ -171,7 +173,7 @@ def segments_from_trial(samples: np.ndarray, meta: dict, gap: int = GAP_SAMPLES)
     Returns
     -------
     list of Segment
-        Unlabelled segments (label 0) with force, penetration, tip and element samples.
+        Unlabelled segments (label 0) with force, penetration, tip, element and device-signal samples.
     """
     samples = np.asarray(samples, dtype=float)
     idx = channel_index()
@@ -184,8 +186,10 @@ def segments_from_trial(samples: np.ndarray, meta: dict, gap: int = GAP_SAMPLES)
     subject = str(meta.get("subject") or meta.get("subject_code") or "")
     fbar = force_modulus(samples)
     t = samples[:, idx["t_sim"]]
+    cuts = segment_force(fbar, gap=gap)
+    device = signals_of_rows(samples) if cuts else None
     out = []
-    for s, e in segment_force(fbar, gap=gap):
+    for s, e in cuts:
         intent = samples[s:e, idx["intent"]].copy()
         out.append(
             Segment(
@@ -202,6 +206,7 @@ def segments_from_trial(samples: np.ndarray, meta: dict, gap: int = GAP_SAMPLES)
                 element=samples[s:e, idx["element"]].copy(),
                 intent=intent,
                 truth=majority_intent(intent),
+                device=device[s:e].copy(),  # type: ignore[index]  # cuts non-empty here
             )
         )
     return out

@@ -10,7 +10,16 @@ from dataclasses import dataclass
 
 SP_LEVELS = (0.80, 0.90, 0.95, 0.975, 0.99)
 CLASSIFIERS = ("HMM", "StNN", "SpNN")
-_DISPLAY = {"hmm": "HMM", "stnn": "StNN", "spnn": "SpNN", "baseline": "baseline", "contact_time": "contact time"}
+_DISPLAY = {
+    "hmm": "HMM",
+    "stnn": "StNN",
+    "spnn": "SpNN",
+    "baseline": "baseline",
+    "contact_time": "contact time",
+    "pboost": "PBoost",
+    "hmm_sprt": "HMM-SPRT",
+    "teaser": "TEASER",
+}
 
 
 def display_name(name: str) -> str:

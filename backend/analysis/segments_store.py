@@ -2,7 +2,8 @@
 models.labels, written with their samples, read back as `models.segments.Segment` (with `id` set).
 
 Row: trial_id, start, end, t_start, t_end, label, truth; `meta` = subject, task kind, labeller settings;
-`data` = an .npz (no pickle) of the per-sample arrays force, penetration, tip, element, intent.
+`data` = an .npz (no pickle) of the per-sample arrays force, penetration, tip, element, intent, device (the
+device signals of models.device_signals; absent in segments stored before they existed).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from backend.db.samples import read_trial
 from models.labels import LabelSettings, geometry_from_meta, label_segments
 from models.segments import Segment, segments_from_trial
 
-ARRAYS = ("force", "penetration", "tip", "element", "intent")
+ARRAYS = ("force", "penetration", "tip", "element", "intent", "device")
 
 
 def _pack(seg: Segment) -> bytes:
