@@ -183,6 +183,28 @@ class SequentialHMM(BaseClassifier):
         self._fitted_metadata(segments, statistic=self.statistic, hmm=self.hmm_.metadata)
         return self
 
+    @classmethod
+    def from_hmm(cls, hmm: HMMClassifier, statistic: str = "sprt") -> SequentialHMM:
+        """The sequential test on an already fitted HMM pair (no second fit: the same HMMs, another decision).
+
+        Parameters
+        ----------
+        hmm : HMMClassifier
+            Fitted.
+        statistic : {"sprt", "cusum"}
+
+        Returns
+        -------
+        SequentialHMM
+        """
+        hmm._check_fitted()
+        obj = cls(statistic=statistic, hmm=hmm.get_params())
+        obj.hmm_ = hmm
+        obj.metadata.update({k: v for k, v in hmm.metadata.items() if k not in ("classifier", "params")})
+        obj.metadata.update(statistic=statistic, hmm=hmm.metadata)
+        obj.n_train_ = hmm.n_train_
+        return obj
+
     def llr(self, force: np.ndarray) -> np.ndarray:
         """Cumulative log-likelihood ratio Λ_n, n = 1 … len(force) (nats).
 
