@@ -167,3 +167,35 @@ def _adaptive_live(text: str, src: str) -> list[list[str]]:
             _yes(m1 < 1e-3 and lag <= GOAL_LAG_MS),
         ],
     ]
+
+
+def _recognisers(text: str, src: str) -> list[list[str]]:
+    """Two rows from one run of bench_recognisers.py: training time per recogniser, live per-step cost."""
+    load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    fits = re.findall(r"fit (\S+)\s+(path|target)\s+(\d+) segments[^:]*: +([\d.]+) s CPU, +([\d.]+) s wall", text)
+    steps = re.findall(r"step (\S+)\s+scorer \+ policy \((\d+) steps\): median ([\d.]+) µs, p99 ([\d.]+) µs", text)
+    if not fits or not steps:
+        raise ShapeError(f"{src}: no 'fit …' or 'step …' lines (re-run the bench)")
+    worst: dict[str, float] = {}
+    for spec, _kind, _n, _cpu, wall in fits:
+        worst[spec] = max(worst.get(spec, 0.0), float(wall))
+    over = [s for s, w in worst.items() if w > 60]
+    p99 = {spec: float(p) for spec, _n, _med, p in steps}
+    new = [s for s in p99 if s.startswith(("pboost", "hmm_sprt"))]
+    cmd = f"`python bench/bench_recognisers.py` (output: `{src}`)"
+    return [
+        [
+            "training time per recogniser on the default 12-subject cohort (all segments of a kind, one process)",
+            cmd,
+            f"load {load:g}, the slower task kind's wall time: " + ", ".join(f"{s} {w:g} s" for s, w in worst.items()),
+            "≤ 60 s each on 2 cores",
+            _yes(not over) + (f" except {', '.join(over)}" if over else ""),
+        ],
+        [
+            "live scorer + policy per servo step with each recogniser (Python servo loop, yield, Γ at Sp 0.9)",
+            cmd,
+            f"load {load:g}, p99: " + ", ".join(f"{s} {p:g} µs" for s, p in p99.items()),
+            "p99 ≤ 50 µs (the new recognisers)",
+            _yes(all(p99[s] <= 50 for s in new)),
+        ],
+    ]

@@ -31,6 +31,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from device.contract import N_CHANNELS
 from models.base import Classifier
 from models.evaluation.trigger import event_threshold, running_max
 from models.online_settings import DECISION_PERIOD, RULES
@@ -222,6 +223,14 @@ class OnlineScorer:
             level = self.score if self.rule == "revert" else self.peak
             self.decision = 1 if level > self.gamma else 0
         return seg, self.score, self.decision
+
+    def warm_up(self) -> None:
+        """Score one dummy contact of one period (numba loads or compiles the model's kernels), then reset:
+        the live servo process calls it before its loop starts, so the first real contact does not pay it."""
+        row = [0.0] * N_CHANNELS
+        for _ in range(self.period):
+            self.update(0.1, 0.0, row)
+        self.reset()
 
     def steady_rows(self) -> int:
         """How many next rows keep (segment, score, decision) as they are, whatever the rows hold, but the last.

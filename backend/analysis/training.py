@@ -232,7 +232,8 @@ def load_dataset(
 
 def classifier_params(name: str, mode: str, seed: int, overrides: dict | None = None) -> dict:
     """Hyper-parameters of one classifier: the seed, the nets' training mode, then explicit overrides."""
-    params = {"seed": int(seed)} if name not in BASELINE_CLASSIFIERS else {}
+    takes_seed = name not in BASELINE_CLASSIFIERS and "seed" in get(name).param_names()  # hmm_sprt: its HMMs'
+    params = {"seed": int(seed)} if takes_seed else {}
     if name in NET_CLASSIFIERS:
         params["mode"] = mode
     return {**params, **((overrides or {}).get(name) or {})}

@@ -30,6 +30,7 @@ def make_assist(job: dict) -> AdaptiveAssist:
     """AdaptiveAssist (scaled=True) from the parent's plain job (adaptive_link `job_of`)."""
     model = registry.load(io.BytesIO(job["model"]))
     scorer = OnlineScorer(model, float(job["gamma"]), int(job["period"]), job["rule"], job["kind"])
+    scorer.warm_up()  # the model's compiled kernels load now, not at the first contact of the loop
     policy = make_policy(job["policy"], **job["policy_params"])
     cal = IntentCalibrator.from_dict(job["calibrator"]) if job.get("calibrator") else None
     return AdaptiveAssist(scorer, policy, cal, scaled=True)

@@ -61,9 +61,15 @@ def test_set_params_changes_checks_and_rolls_back():
     assert net.mode == DEFAULT_MODE and net.n_hidden == 15 and create("spnn").n_hidden == 30
 
 
-@pytest.mark.parametrize("name", sorted(SMALL))
+NEW = {  # issue 27's recognisers (no models saved by the old code)
+    "pboost": dict(max_iter=10, min_samples_leaf=10),
+    "hmm_sprt": dict(hmm=SMALL["hmm"]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SMALL) + sorted(NEW))
 def test_fitted_attributes_end_with_underscore(name, segments):
-    clf = create(name, **SMALL[name])
+    clf = create(name, **{**SMALL, **NEW}[name])
     public = {k for k in vars(clf) if not k.startswith("_")}
     assert public == set(clf.param_names()) | {"metadata"}  # __init__ stores only hyper-parameters
     assert not clf.is_fitted
