@@ -143,9 +143,9 @@ def wald_lines(wald: dict) -> list[str]:
            "|" + " --- |" * 6]  # fmt: skip
     for kind, levels in wald.items():
         for w in levels:
-            gam = [g for c in w["cohorts"] for g in c["gamma"]]
-            fa = [c["fa_at_A"] for c in w["cohorts"]]
-            se = [c["se1_at_A"] for c in w["cohorts"]]
+            gam = [g for c in w["cohorts"] for g in c["gamma"] if g is not None and g == g]
+            fa = [c["fa_at_A"] for c in w["cohorts"] if c["fa_at_A"] is not None]
+            se = [c["se1_at_A"] for c in w["cohorts"] if c["se1_at_A"] is not None]
             out.append(f"| {kind} | {w['level']} | {w['A']:.2f} | {min(gam):.1f} … {max(gam):.1f} | "
                        f"{min(fa):.2f} … {max(fa):.2f} | {min(se):.2f} … {max(se):.2f} |")  # fmt: skip
     return out

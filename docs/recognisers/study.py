@@ -203,6 +203,10 @@ def keep_row(r: dict) -> bool:
     return True
 
 
+def finite(x) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
 def wald(cohorts: list, name: str, levels=(0.9, 0.95), beta: float = 0.1) -> list[dict]:
     """Per level: Wald's A, the calibrated Γ of each fold, and the realised false-alarm share and Se at 1 s
     with Γ = A on the test contacts (pooled over the folds of each cohort)."""
@@ -217,12 +221,14 @@ def wald(cohorts: list, name: str, levels=(0.9, 0.95), beta: float = 0.1) -> lis
             pool, groups = c.pool, c.indices()
             k = pool.names.index(name)
             r, lab = pool._r[k], pool.labels
-            gam = [event_threshold(r[groups[a]][lab[groups[a]] == -1, -1], lv) for a, _ in c.folds]
+            cal = [r[groups[a]][lab[groups[a]] == -1, -1] for a, _ in c.folds]
+            gam = [event_threshold(x, lv) if x.size else float("nan") for x in cal]
             test = np.concatenate([groups[b] for _, b in c.folds])
             neg, pos = test[lab[test] == -1], test[lab[test] == 1]
             j1 = int(np.argmin(np.abs(pool.times - 1.0)))
-            per.append({"cohort": c.name, "gamma": [float(g) for g in gam],
-                        "fa_at_A": float((r[neg, -1] > A).mean()), "se1_at_A": float((r[pos, j1] > A).mean())})  # fmt: skip
+            per.append({"cohort": c.name, "gamma": [finite(g) for g in gam],
+                        "fa_at_A": finite((r[neg, -1] > A).mean() if neg.size else np.nan),
+                        "se1_at_A": finite((r[pos, j1] > A).mean() if pos.size else np.nan)})  # fmt: skip
         out.append({"level": lv, "beta": beta, "A": A, "cohorts": per})
     return out
 
@@ -238,9 +244,10 @@ def parse() -> argparse.Namespace:
     ap.add_argument("--learning", type=ints, default=[401, 402, 403])
     ap.add_argument("--subjects", type=int, default=12)
     ap.add_argument("--boot", type=int, default=1000)
-    ap.add_argument("--boot-parts", type=int, default=500, help="B of the signals and generalisation parts")
+    ap.add_argument("--boot-parts", type=int, default=1000, help="B of the signals and generalisation parts")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cache", type=Path, default=Path("/tmp/aclab-recognisers"))
+    ap.add_argument("--reuse-fits", action="store_true", help="take the fits of an earlier run from the cache")
     return ap.parse_args()
 
 
@@ -257,8 +264,12 @@ def main() -> int:
     with ProcessPoolExecutor(a.workers, mp_context=SPAWN) as ex:
         sims = list(ex.map(simulate, [(p, s, n, a.cache) for p, s in cohorts]))
         print(f"cohorts simulated: {time.time() - t_start:.0f} s", file=sys.stderr, flush=True)
-        jobs = fit_jobs(a, novice, by_pop, k)
-        fits = [f for part in ex.map(fit_job, jobs) for f in part]
+        saved = a.cache / f"fits-{'-'.join(map(str, a.seeds + a.expert + a.learning))}-{n}.pkl"
+        if a.reuse_fits and saved.exists():  # a crash after the fits does not cost them again
+            fits = pickle.loads(saved.read_bytes())
+        else:
+            fits = [f for part in ex.map(fit_job, fit_jobs(a, novice, by_pop, k)) for f in part]
+            saved.write_bytes(pickle.dumps(fits))
         print(f"fits done: {time.time() - t_start:.0f} s", file=sys.stderr, flush=True)
     scores = {(f["pop"], f["seed"], f["kind"], f["spec"], t): m for f in fits for t, m in f["scores"].items()}
     bjobs = boot_jobs(a, scores, novice, by_pop, k)
