@@ -28,9 +28,9 @@ from device.tasks import spec_kind
 from device.virtual.cohort import simulate_trial
 from device.virtual.params import Population, draw_subjects
 from device.virtual.params import population as preset_population
-from models import registry
 from models.base import Classifier
 from models.datasets import split_by_subject
+from models.evaluation.specs import make_classifier
 from models.intent_probability import IntentCalibrator, fit_calibrator
 from models.online import DECISION_PERIOD, OnlineScorer, trigger_gamma
 from models.replay import AdaptiveAssist, replay
@@ -159,7 +159,7 @@ def train_recognisers(
                     f"train_subjects: a half of the {n_train} training subjects has no {what} {kind} segments "
                     "(more training subjects, or other tasks)"
                 )
-        model: Classifier = registry.create(model_name)  # type: ignore[assignment]  # every registered class fits
+        model: Classifier = make_classifier(model_name, 0)  # a registry name, or "pboost:device" (specs.py)
         model = model.fit(train)
         cal = fit_calibrator(model, val, "isotonic", period) if policy == "modulate" else None
         out[kind] = Recogniser(model, trigger_gamma(model, val, sp, period), cal, len(train), len(val))

@@ -13,12 +13,14 @@ from device.default_protocol import DEFAULT_PROTOCOL
 from models import registry
 from models.adaptive_figures import compare
 from models.adaptive_study import run_adaptive_study
+from models.evaluation.specs import make_classifier
 from models.report.adaptive import write_report
 from models.report.table import MM
 
 # fields of the models' ValueErrors → the option that sets them
 FLAGS = {"subjects": "--subjects", "train_subjects": "--train-subjects", "sp": "--sp", "policy": "--policy",
-         "floor": "--floor", "ramp": "--ramp", "restore": "--restore", "specs": "--tasks", "preset": "--preset"}  # fmt: skip
+         "floor": "--floor", "ramp": "--ramp", "restore": "--restore", "specs": "--tasks", "preset": "--preset",
+         "feature_set": "--model", "statistic": "--model"}  # fmt: skip
 
 
 class OptionError(ValueError):
@@ -39,8 +41,12 @@ def _tasks(text: str) -> list:
 
 
 def _check(args: argparse.Namespace) -> dict:
-    if args.model not in registry.names():
+    if args.model.partition(":")[0] not in registry.names():  # a name, or name:variant ("pboost:device")
         raise OptionError("--model", f"one of {', '.join(registry.names())}, got {args.model!r}")
+    try:
+        make_classifier(args.model, 0)  # a bad variant is refused before any simulation
+    except (TypeError, ValueError) as exc:
+        raise OptionError("--model", str(exc)) from None
     if args.boot < 1:
         raise OptionError("--boot", f"at least 1 resample, got {args.boot}")
     params = {k: getattr(args, k) for k in ("floor", "ramp", "restore") if getattr(args, k) is not None}

@@ -178,6 +178,7 @@ def _cli(monkeypatch, capsys, tmp_path, *args) -> tuple[int, str]:
         (["--sp", "0"], "--sp"),
         (["--policy", "none"], "--policy"),
         (["--model", "oracle"], "--model"),
+        (["--model", "pboost:hand"], "--model"),
         (["--tasks", "0,99"], "--tasks"),
         (["--tasks", "a"], "--tasks"),
         (["--floor", "0"], "--floor"),
@@ -238,3 +239,22 @@ def test_a_virtual_subject_pushes_less_hard_and_deeper_into_a_softer_wall():
     # the effort k_effort·|plan − tip| falls as the tip gets closer to where the subject wants it
     assert 0.3 * f[1.0] < f[0.3] < 0.8 * f[1.0]
     assert pen[0.3] > pen[1.0]
+
+
+@pytest.mark.slow  # a small study with the device-set prefix boosting
+def test_a_device_set_recogniser_runs_in_the_adaptive_block_as_its_replay_does():
+    """The adaptive block runs on the compiled engine, the recogniser fed between kernel calls with each row:
+    its channels equal the offline replay of the recorded rows (scaled), so the live stream got the device
+    signals of every row as the replay does."""
+    from models.replay import replay
+
+    study = run_adaptive_study(2, [DEFAULT_PROTOCOL[5]], model_name="pboost:device", sp=0.9, seed=3, n_train=2)
+    rec = study.recognisers["path"]
+    assert rec.model.name == "pboost" and rec.model.feature_set == "device"
+    for tr in (t for t in study.trials if t.block == "adaptive"):
+        from device.adaptation import make_policy
+
+        again = replay(tr.samples, rec.model, make_policy("yield"), rec.gamma, scaled=True, task_kind="path")
+        for k in ("segment", "score", "decision", "scale"):
+            np.testing.assert_allclose(again[k], tr.channels[k], rtol=0, atol=1e-9, equal_nan=True)
+        assert np.isfinite(tr.channels["score"]).any()
