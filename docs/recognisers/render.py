@@ -159,7 +159,35 @@ def fit_lines(fits: list[dict]) -> list[str]:
     return [f"`{s}` {min(v):.1f}–{max(v):.1f} s" for s, v in by.items()]
 
 
-def render(doc: dict) -> str:
+def adaptive_lines(ad: dict) -> list[str]:
+    """One row per study of docs/recognisers/adaptive.json: the paired differences adaptive − fixed."""
+    st = ad["settings"]
+
+    def d(f: dict, k: float = 1.0, digits: int = 3) -> str:
+        x = f["difference"]
+        if x["value"] is None:
+            return "—"
+        ci = f" [{k * x['lo']:.{digits}f}, {k * x['hi']:.{digits}f}]" if x["lo"] is not None else ""
+        return f"{k * x['value']:+.{digits}f}{ci}"
+
+    def v(f: dict, part: str, digits: int = 2) -> str:
+        x = f[part]["value"]
+        return "—" if x is None else f"{x:.{digits}f}"
+
+    out = [f"Run: `{ad['header']}`; {st['subjects']} study subjects, {st['train_subjects']} training subjects, "
+           f"default-protocol tasks {st['tasks']}, policy {st['policy']}, B = {st['boot']}.", "",
+           "| recogniser | Sp | seed | Δ push mean (N) | Δ accidental penetration (mm) | false yields / trial "
+           "(adaptive) | latency (s, adaptive) | push lowered | accidental within +0.2 mm |",
+           "|" + " --- |" * 9]  # fmt: skip
+    for r in ad["studies"]:
+        f = r["figures"]
+        out.append(f"| {r['model']} | {r['sp']} | {r['seed']} | {d(f['push_mean'])} | {d(f['accidental_pen'], 1e3)} | "
+                   f"{v(f['false_yields'], 'adaptive')} | {v(f['latency'], 'adaptive')} | "
+                   f"{'yes' if r['push_lowered'] else 'no'} | {'yes' if r['accidental_within_margin'] else 'no'} |")  # fmt: skip
+    return out
+
+
+def render(doc: dict, adaptive: dict | None = None) -> str:
     r, st = doc["results"], doc["settings"]
     table, summary = goal(r["main"])
     met = [s["name"] for s in summary if s["met"]]
@@ -220,7 +248,10 @@ def render(doc: dict) -> str:
     lines += ["## The sequential test: calibrated Γ against Wald's bound", "",
               "Wald's A = log((1 − β)/α) assumes independent samples from the true models; the calibrated Γ is what",
               "held-out subjects need (nats of cumulative log-likelihood ratio).", "", *wald_lines(doc["wald"]), "",
-              "## Fit times (CPU s per fit, training half of a cohort)", "", "; ".join(fit_lines(doc["fits"])), ""]  # fmt: skip
+              "## Fit times (CPU s per fit, training half of a cohort; HMM-SPRT reuses the HMM pair of its cohort, so 0)", "", "; ".join(fit_lines(doc["fits"])), ""]  # fmt: skip
+    if adaptive is not None:
+        lines += ["## Adaptive findings with the new recogniser (docs/recognisers/adaptive.py)", "",
+                  *adaptive_lines(adaptive), ""]  # fmt: skip
     return "\n".join(lines)
 
 
@@ -229,7 +260,8 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=HERE / "study.json")
     ap.add_argument("--out", type=Path, default=HERE.parent / "recognisers.md")
     a = ap.parse_args()
-    a.out.write_text(render(json.loads(a.json.read_text())))
+    ad = a.json.with_name("adaptive.json")
+    a.out.write_text(render(json.loads(a.json.read_text()), json.loads(ad.read_text()) if ad.exists() else None))
     return 0
 
 
