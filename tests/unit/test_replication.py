@@ -73,3 +73,14 @@ def test_the_report_job_replicates_over_the_datasets_cohorts(store):
     fa = next(r for r in rows if (r["who"], r["figure"], r["level"]) == ("baseline", "false_alarm", 0.9))
     assert len(fa["cohorts"]) == 2 and all(x is None or 0 <= x <= 1 for x in fa["cohorts"])
     assert out["folder"].endswith(str(rid))
+
+
+def test_a_store_without_cohorts_gives_the_report_alone_unless_cohorts_were_asked(tmp_path):
+    from backend.analysis.chain import _headline
+
+    url = f"sqlite:///{tmp_path / 'empty.db'}"
+    Database(url).startup(None)
+    rep, why = _headline(lambda f, m="": None, url, ["baseline"], None, {"workers": 1, "n_boot": 0}, {})
+    assert rep is None and "no cohort" in why
+    with pytest.raises(AnalysisError, match="cohorts: no cohort 3"):
+        _headline(lambda f, m="": None, url, ["baseline"], [3], {"workers": 1, "n_boot": 0}, {})
