@@ -4,12 +4,13 @@ ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 \
     ACLAB_DATA_DIR=/data ACLAB_HOST=0.0.0.0 ACLAB_PORT=8000 \
     PIP_EXTRA_INDEX_URL=https://download.pytorch.org/whl/cpu
 WORKDIR /app
-COPY pyproject.toml README.md ./
+COPY pyproject.toml README.md constraints.txt ./
 COPY backend ./backend
 COPY device ./device
 COPY models ./models
 COPY frontend ./frontend
-RUN pip install --no-cache-dir -e . && useradd -m aclab && mkdir -p /data && chown aclab /data
+# the versions of the lock (constraints.txt, `make lock`), as `make setup` installs them
+RUN pip install --no-cache-dir -c constraints.txt -e . && useradd -m aclab && mkdir -p /data && chown aclab /data
 USER aclab
 VOLUME ["/data"]
 EXPOSE 8000

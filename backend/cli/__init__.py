@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import traceback
 
 from backend.cli.parsers import COMMANDS
 from backend.config import SettingsError, get_settings
@@ -35,7 +36,39 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     module, _, name = args.func.partition(":")
     run = getattr(importlib.import_module(module), name)  # the lazy import (see the module docstring)
-    return int(run(args) or 0)
+    try:
+        return int(run(args) or 0)
+    except Exception as exc:
+        message = store_failure(exc, args.settings.database_url)
+        if message is None:
+            raise
+        print(f"aclab {args.command}: {message}", file=sys.stderr)
+        return 1
+
+
+def store_failure(exc: Exception, database_url: str) -> str | None:
+    """A one-line message for an error of the store (unreachable, refused, unreadable URL), the URL shown
+    without its password; also any other error whose text would carry the password.  None: not such an error
+    (it propagates with its traceback)."""
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError, DBAPIError, NoSuchModuleError
+
+    from backend.db.engine import shown_url
+
+    try:
+        secret = make_url(database_url).password
+    except Exception:
+        secret = None
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    if secret:
+        text = text.replace(str(secret), "***")
+    if isinstance(exc, ArgumentError | NoSuchModuleError):
+        return f"DATABASE_URL ({shown_url(database_url)}) is not a database URL aclab can use: {text}"
+    if isinstance(exc, DBAPIError):
+        return f"the database at {shown_url(database_url)} cannot be used: {text}"
+    if secret and str(secret) in "".join(traceback.format_exception(exc)):
+        return f"{type(exc).__name__}: {text}"
+    return None
 
 
 if __name__ == "__main__":

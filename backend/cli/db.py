@@ -15,6 +15,7 @@ import sys
 
 from backend.cli.parsers import DEV_PASSWORD
 from backend.db import Database
+from backend.db.engine import shown_url
 from backend.db.bootstrap import ensure_operator, has_operator, set_operator_password
 from backend.passwords import password_problem
 
@@ -31,7 +32,7 @@ def init_db(args: argparse.Namespace) -> int:
         print(f"aclab: {exc}", file=sys.stderr)
         return 2
     print(
-        f"aclab: database ready at {db.url}"
+        f"aclab: database ready at {shown_url(db.url)}"
         + (" (default workspace and protocol loaded)" if report["defaults_loaded"] else "")
     )
     if report["operator_created"]:

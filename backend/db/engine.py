@@ -8,6 +8,7 @@ opens its own engine simply by passing the URL.
 from __future__ import annotations
 
 import os
+import re
 import threading
 from pathlib import Path
 
@@ -35,6 +36,14 @@ def _sqlite_pragmas(dbapi_conn, _record) -> None:
 POOL_SIZE = 20  # requests holding a session at once (the gate) = pooled connections
 POOL_OVERFLOW = 10  # beyond the gate: runner threads and websockets that open sessions directly
 POOL_TIMEOUT_S = 3.0  # never the 30 s default: a starved pool answers 503 (backend/security/errors.py)
+
+
+def shown_url(url: str) -> str:
+    """`url` fit to print or log: the password replaced by *** (never print a DATABASE_URL as given)."""
+    try:
+        return make_url(str(url)).render_as_string(hide_password=True)
+    except Exception:  # not a URL SQLAlchemy can parse: hide whatever sits between "user:" and "@"
+        return re.sub(r"(//[^:/@]*:)[^@/]*@", r"\1***@", str(url))
 
 
 def make_engine(url: str) -> Engine:
