@@ -15,8 +15,8 @@ import sys
 
 from backend.cli.parsers import DEV_PASSWORD
 from backend.db import Database
-from backend.db.engine import shown_url
 from backend.db.bootstrap import ensure_operator, has_operator, set_operator_password
+from backend.db.engine import shown_url
 from backend.passwords import password_problem
 
 

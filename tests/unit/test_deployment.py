@@ -66,7 +66,7 @@ def test_the_postgres_profile_refuses_to_start_without_its_password(tmp_path):
     cmd = yaml.safe_load(r.stdout)["services"]["aclab-pg"]["command"]
     assert cmd[:2] == ["sh", "-c"]
     script = cmd[2].replace("$$", "$")
-    (tmp_path / "aclab").write_text("#!/bin/sh\necho stand-in aclab \"$@\"\n")
+    (tmp_path / "aclab").write_text('#!/bin/sh\necho stand-in aclab "$@"\n')
     (tmp_path / "aclab").chmod(0o755)
     path = f"{tmp_path}:{os.environ['PATH']}"
     empty = subprocess.run(["sh", "-c", script], env={"PATH": path, "PGPASSWORD": ""}, capture_output=True, text=True)
