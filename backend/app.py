@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import uuid
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -22,6 +23,7 @@ from backend import security
 from backend.api import openapi_errors
 from backend.config import Settings, get_settings
 from backend.db import Database
+from backend.job_store import JobStore, default_station
 from backend.jobs import JobManager
 from backend.schemas import HealthOut
 
@@ -60,7 +62,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         security.logs.install()
         # the store first: migrate to head, defaults once, operator from the env, "running" → "interrupted"
         app.state.db.startup(settings.password)
-        app.state.jobs = JobManager(max_queued=settings.max_queued_jobs, memory_mb=settings.job_memory_mb)
+        # the lab's jobs in its store: listed, followed and cancelled from any station (backend/job_store.py)
+        station = settings.station or default_station(settings.data_dir)
+        store = JobStore(settings.database_url, station, owner=uuid.uuid4().hex[:12])
+        app.state.jobs = JobManager(max_queued=settings.max_queued_jobs, memory_mb=settings.job_memory_mb, store=store)
         for m in modules:
             if hasattr(m, "startup"):
                 await m.startup(app)

@@ -108,6 +108,8 @@ def run_cohort(
             s.add(subj)
             s.flush()
             subject_ids.append(subj.id)
+    if callable(getattr(progress, "about", None)):  # a job's progress (backend/jobs.py): the job's target
+        progress.about(cohort_id=cohort_id)
     total = n_subjects * len(tasks)
     own = executor is None
     # one worker: the trials run in this process, one after another (nothing to ship between processes)
@@ -165,6 +167,10 @@ def run_cohort(
                 progress(done / total, f"{done}/{total} trials")
         if pending:
             trial_ids += write_trials(db.engine, pending)
+    except BaseException as exc:  # never left "running": failed, or interrupted (Ctrl-C, SIGTERM, a cancel)
+        stopped = isinstance(exc, KeyboardInterrupt | SystemExit)
+        _settle(db, cohort_id, "interrupted" if stopped else "failed", len(trial_ids), f"{type(exc).__name__}: {exc}")
+        raise
     finally:
         if own:
             ex.shutdown(wait=True, cancel_futures=True)
@@ -179,6 +185,18 @@ def run_cohort(
         "seed": seed,
         "preset": preset,
     }
+
+
+def _settle(db: Database, cohort_id: int, status: str, n_trials: int, error: str) -> None:
+    """Mark a cohort that stopped early (its trials so far stay stored), unless something settled it first
+    (a cancelled job's station marks it "cancelled")."""
+    try:
+        with db.session() as s, s.begin():
+            c = s.get(Cohort, cohort_id)
+            if c is not None and (c.params or {}).get("status") == "running":
+                c.params = {**c.params, "status": status, "n_trials": n_trials, "error": error.splitlines()[0][:500]}
+    except Exception:  # the store itself failed: the original error is the one to report
+        pass
 
 
 class SerialExecutor(Executor):

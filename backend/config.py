@@ -10,6 +10,7 @@ ACLAB_OPERATOR_PASSWORD  creates the operator on a store without one (never over
 ACLAB_REST_S             rest between the path-following and target-reaching blocks, s (default 300)
 ACLAB_VIEW_HOST          host name the subject page loads the task view from (default: the loopback alias)
 ACLAB_AUTO_COHORT        1: generate the default virtual cohort on an empty store at start-up (default 0)
+ACLAB_STATION            this station's name in the lab's job list (default: host name + a hash of the data dir)
 Hardening (docs/security.md):
 ACLAB_MAX_BODY_BYTES     request-body limit, bytes (default 1 MiB)
 ACLAB_DB_WAIT_S          wait for a free database slot before 503 (default 10 s)
@@ -63,6 +64,7 @@ class Settings(BaseSettings):
     rest_s: float = _env("ACLAB_REST_S", "rest_s", 300.0, ge=0.0, le=86400.0)
     view_host: str | None = _env("ACLAB_VIEW_HOST", "view_host", None)
     auto_cohort: bool = _env("ACLAB_AUTO_COHORT", "auto_cohort", False)
+    station: str | None = _env("ACLAB_STATION", "station", None, min_length=1, max_length=120)
     max_body_bytes: int = _env("ACLAB_MAX_BODY_BYTES", "max_body_bytes", 1 << 20, ge=1024, le=1 << 31)
     db_wait_s: float = _env("ACLAB_DB_WAIT_S", "db_wait_s", 10.0, gt=0.0, le=600.0)
     max_queued_jobs: int = _env("ACLAB_MAX_QUEUED_JOBS", "max_queued_jobs", 8, ge=0, le=1000)

@@ -1,5 +1,6 @@
 """Reports as background jobs: study assembly from the store (datasets, their newest fitted models, their
-evaluations — evaluating what is missing), then models.report.write_report into <data dir>/reports/<id>/.
+evaluations — evaluating what is missing), then models.report.write_report into <data dir>/reports/<id>/, and
+every file of it into the store (backend/analysis/report_files.py), from where every station serves it.
 The whole chain in one call (segments → … → report) is backend/analysis/chain.py."""
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from sqlalchemy.orm import Session
 
 from backend.analysis.datasets_store import load_fitted_model
 from backend.analysis.evaluation_store import evaluate_models, latest_evaluation, unpack
+from backend.analysis.report_files import store_files
 from backend.analysis.training import (
     DEFAULT_CLASSIFIERS,
     DEFAULT_MODE,
@@ -315,12 +317,13 @@ def build_report(
             command=f"analysis page: repeats {repeats_n}",
         )
     head = headline_table(study)
+    stored = store_files(database_url, report_id, files.folder)  # every station serves it from the store
     with Session(engine) as s, s.begin():
         row = s.get(Report, int(report_id))
         row.meta = {
             **(row.meta or {}),
             "status": "done",
-            "files": files.to_dict(),
+            "files": {**files.to_dict(), "stored": len(stored)},
             "headline": {"header": head.header, "rows": head.rows},
         }
     progress(1.0, "report written")

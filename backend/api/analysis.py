@@ -67,8 +67,8 @@ def _unprocessable(field: str, msg: str) -> HTTPException:
 
 
 def _job_out(job) -> dict:
-    d = job.to_dict()
-    d["error_message"] = job.error.splitlines()[0] if job.error else None
+    d = job if isinstance(job, dict) else job.to_dict()
+    d["error_message"] = d["error"].splitlines()[0] if d.get("error") else None
     return d
 
 
@@ -152,20 +152,15 @@ def list_jobs(
     limit: int = Query(50, ge=1, le=JOB_LIST_MAX),
     jobs: JobManager = Depends(get_jobs),
 ) -> list[dict]:
-    """The jobs this lab knows of, newest first: what a page reattaches to after a reload, and what an operator
-    cancels (POST /api/jobs/{id}/cancel)."""
-    rows = [
-        j
-        for j in list(jobs.jobs.values())
-        if (kind is None or j.kind == kind) and (not active or j.status in ("queued", "running"))
-    ]
-    rows.sort(key=lambda j: j.created, reverse=True)
-    return [_job_out(j) for j in rows[:limit]]
+    """The lab's jobs — every station's, from the store — newest first: what a page reattaches to after a
+    reload, and what an operator cancels (POST /api/jobs/{id}/cancel).  `station` names the station running
+    each; a job whose station stopped is `interrupted`."""
+    return [_job_out(j) for j in jobs.listing(kind, active, limit)]
 
 
 @router.get("/api/jobs/{job_id}", response_model=JobOut, response_model_exclude_unset=True)
 def get_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
-    job = jobs.get(job_id)
+    job = jobs.info(job_id)
     if job is None:
         raise HTTPException(404, f"no job {job_id}")
     return _job_out(job)
@@ -178,12 +173,14 @@ def get_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
     responses={404: {"description": "no such job"}, 409: {"description": "the job is already over"}},
 )
 def cancel_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
-    """Cancel a queued job, or stop a running one (its process is terminated); 409 if already over."""
-    job = jobs.get(job_id)
-    if job is None:
+    """Cancel a queued job, or stop a running one (its process group is terminated) — at any station: a job
+    of another station is ended by that station, which reads the request within a second (this waits for it;
+    `cancel_requested` true and the status still running if it did not confirm in 10 s); 409 if already over."""
+    outcome, job = jobs.cancel_anywhere(job_id)
+    if outcome == "unknown":
         raise HTTPException(404, f"no job {job_id}")
-    if not jobs.cancel(job_id):
-        raise HTTPException(409, f"job {job_id} is already {job.status}")
+    if outcome == "over":
+        raise HTTPException(409, f"job {job_id} is already {job['status']}")
     return _job_out(job)
 
 

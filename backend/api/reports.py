@@ -1,7 +1,9 @@
 """Report endpoints: POST /api/reports starts a report job (backend/analysis/reports.py); reports are
-served from <data dir>/reports/<id>/: GET /api/reports/{id} (HTML, its relative links rewritten to
-/api/reports/{id}/…), /api/reports/{id}.json, .zip, .pdf, /api/reports/{id}/csv/<key>.csv and
-/api/reports/{id}/<file>; DELETE removes a report and its files (409 while it is being built).
+served from the store (backend/analysis/report_files.py), so every station serves every report — a report
+built before the files went into the store, from the folder it was written to: GET /api/reports/{id} (HTML,
+its relative links rewritten to /api/reports/{id}/…), /api/reports/{id}.json, .zip, .pdf,
+/api/reports/{id}/csv/<key>.csv and /api/reports/{id}/<file>; DELETE removes a report and its files (409
+while a job of any station builds it).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from pydantic import BaseModel, Field
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.analysis import reports
+from backend.analysis import report_files, reports
 from backend.api.analysis import _get, _submit, _unprocessable
 from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
 from backend.config import Settings
@@ -97,30 +99,38 @@ def delete_report(
 ):
     """A report's row and its folder of files (409 while it is being built)."""
     row = _get(s, Report, report_id, "report")
-    building = any(j.kind == "report" and j.status in ("queued", "running") for j in jobs.jobs.values())
+    building = any(j["target"].get("report_id") == report_id for j in jobs.listing("report", active=True, limit=200))
     if (row.meta or {}).get("status") == "building" and building:
         raise HTTPException(409, f"report {report_id} is still being built")
     folder = Path(
         ((row.meta or {}).get("files") or {}).get("folder") or reports.report_folder(settings.data_dir, report_id)
     )
     s.delete(row)
+    s.flush()
+    report_files.drop_unused_blobs(s)
     s.commit()
-    shutil.rmtree(folder, ignore_errors=True)
+    shutil.rmtree(folder, ignore_errors=True)  # this station's copy (another station's folder is its own)
     return Response(status_code=204)
 
 
-def _report_file(settings: Settings, s: Session, report_id: int, name: str) -> Path:
+def _report_file(settings: Settings, s: Session, report_id: int, name: str) -> Response:
+    """A report's file: from the store, or (a report from before the store kept them) its folder here."""
     row = _get(s, Report, report_id, "report")
     if (row.meta or {}).get("status") != "done":
         raise HTTPException(404, f"report {report_id} is not ready (status {(row.meta or {}).get('status')})")
-    stored = ((row.meta or {}).get("files") or {}).get("folder")
     if "\x00" in name:
         raise HTTPException(404, f"report {report_id} has no such file")
+    found = report_files.read_file(s, report_id, name)
+    if found is not None:
+        return Response(found[0], media_type=found[1])
+    if report_files.has_files(s, report_id):
+        raise HTTPException(404, f"report {report_id} has no file {name}")
+    stored = ((row.meta or {}).get("files") or {}).get("folder")
     folder = Path(stored or reports.report_folder(settings.data_dir, report_id)).resolve()
     path = (folder / name).resolve()
     if folder not in path.parents or not path.is_file():
         raise HTTPException(404, f"report {report_id} has no file {name}")
-    return path
+    return FileResponse(path)
 
 
 @router.get("/api/reports/{report_id:int}.json", response_model=ReportOut, response_model_exclude_unset=True)
@@ -128,9 +138,11 @@ def report_json(report_id: int, s: Session = Depends(get_db_session)) -> dict:
     return _report_info(_get(s, Report, report_id, "report"))
 
 
-def _download(settings: Settings, s: Session, report_id: int, ext: str, media_type: str) -> FileResponse:
-    path = _report_file(settings, s, report_id, f"report.{ext}")
-    return FileResponse(path, media_type=media_type, filename=f"aclab-report-{report_id}.{ext}")
+def _download(settings: Settings, s: Session, report_id: int, ext: str, media_type: str) -> Response:
+    out = _report_file(settings, s, report_id, f"report.{ext}")
+    out.headers["content-type"] = media_type
+    out.headers["content-disposition"] = f'attachment; filename="aclab-report-{report_id}.{ext}"'
+    return out
 
 
 @router.get("/api/reports/{report_id:int}.zip", response_class=FileResponse)
@@ -146,7 +158,8 @@ def report_pdf(report_id: int, s: Session = Depends(get_db_session), settings: S
 @router.get("/api/reports/{report_id:int}", response_class=HTMLResponse)
 @router.get("/api/reports/{report_id:int}/", response_class=HTMLResponse, include_in_schema=False)
 def report_html(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
-    page = _report_file(settings, s, report_id, "index.html").read_text(encoding="utf-8")
+    out = _report_file(settings, s, report_id, "index.html")
+    page = out.body.decode("utf-8") if not isinstance(out, FileResponse) else Path(out.path).read_text("utf-8")
     return HTMLResponse(rebase(page, f"/api/reports/{report_id}/"))
 
 
@@ -154,4 +167,4 @@ def report_html(report_id: int, s: Session = Depends(get_db_session), settings: 
 def report_file(
     report_id: int, name: str, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)
 ):
-    return FileResponse(_report_file(settings, s, report_id, name))
+    return _report_file(settings, s, report_id, name)

@@ -3,7 +3,7 @@
 POST /api/simulate {subjects, seed, protocol_id?, workers?, preset?} → {job, status} (preset: the population
 of device.virtual.params.PRESETS, default "novice"; anything else is a 422 naming body.preset); GET /api/simulate/{job} → the
 job (status queued|running|done|failed, progress 0…1, message, result {cohort_id, trials, …}, error);
-GET /api/simulate → this server's cohort jobs, newest first.
+GET /api/simulate → the lab's cohort jobs (every station's, from the store), newest first.
 On server start with ACLAB_AUTO_COHORT=1 (the Makefile's `run` sets it) and no trial in the store, the
 default cohort (12 subjects, seed 1, thesis-default, the default preset "novice") is generated in a background job so the analysis
 pages have data on a fresh install.
@@ -74,17 +74,16 @@ def start(
 
 @router.get("", response_model=list[JobOut], response_model_exclude_unset=True)
 def list_jobs(jobs: JobManager = Depends(get_jobs)) -> list[dict]:
-    """Every cohort job of this server process, newest first."""
-    out = [j.to_dict() for j in jobs.jobs.values() if j.kind == "cohort"]
-    return sorted(out, key=lambda j: -j["created"])
+    """The lab's cohort jobs (every station's), newest first (at most 200)."""
+    return jobs.listing("cohort", limit=200)
 
 
 @router.get("/{job_id}", response_model=JobOut, response_model_exclude_unset=True)
 def status(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
-    job = jobs.get(job_id)
-    if job is None or job.kind != "cohort":
+    job = jobs.info(job_id)
+    if job is None or job["kind"] != "cohort":
         raise HTTPException(404, f"no simulation job {job_id}")
-    return job.to_dict()
+    return job
 
 
 async def startup(app) -> None:

@@ -63,15 +63,15 @@ def start(
 
 
 def _status(meta: dict, jobs: JobManager) -> str | None:
-    """The stored status, unless the sweep's job ended without finishing it (cancelled, failed) or is not
-    known to this server any more (it stopped while the sweep ran): then that, or "interrupted"."""
+    """The stored status, unless the sweep's job (of any station) ended without finishing it (cancelled,
+    failed, interrupted) or is unknown to the lab's store: then that, or "interrupted"."""
     status = meta.get("status")
     if status in ("pending", "running") and meta.get("job"):
-        job = jobs.get(meta["job"])
+        job = jobs.info(meta["job"])
         if job is None:
             return "interrupted"
-        if job.status in ("cancelled", "failed"):
-            return job.status
+        if job["status"] in ("cancelled", "failed", "interrupted"):
+            return job["status"]
     return status
 
 
@@ -100,10 +100,10 @@ def list_sweeps(s: Session = Depends(get_db_session), jobs: JobManager = Depends
 
 @router.get("/jobs/{job_id}", response_model=JobOut, response_model_exclude_unset=True)
 def job_status(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
-    job = jobs.get(job_id)
-    if job is None or job.kind != "sweep":
+    job = jobs.info(job_id)
+    if job is None or job["kind"] != "sweep":
         raise HTTPException(404, f"no sweep job {job_id}")
-    return job.to_dict()
+    return job
 
 
 def _rows(db: Database, sweep_id: int) -> tuple[dict, list[dict]]:

@@ -350,3 +350,49 @@ class SweepPoint(Base):
     )
     status: Mapped[str] = mapped_column(String(16), default="pending")
     results: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+
+
+class JobRow(Base):
+    """A background job of any station (backend/jobs.py, backend/job_store.py): kind, status (queued | running
+    | done | failed | cancelled | interrupted), progress, result or error, what it works on (`target`: ids and
+    settings, never a URL), the station that runs it (`station`, its name; `owner`, the server process) and
+    its heartbeat on the database's clock.  Another station's cancel sets `cancel_by` (its name); the owner
+    ends the job.  `created` / `finished`: seconds since the epoch, on the database's clock."""
+
+    __tablename__ = "jobs"
+    id: Mapped[str] = mapped_column(String(32), primary_key=True)
+    kind: Mapped[str] = mapped_column(String(40), index=True)
+    status: Mapped[str] = mapped_column(String(16), index=True, default="queued")
+    progress: Mapped[float] = mapped_column(Float, default=0.0)
+    message: Mapped[str] = mapped_column(Text, default="")
+    result: Mapped[Any | None] = mapped_column(JSON, nullable=True)
+    error: Mapped[str | None] = mapped_column(Text, nullable=True)
+    target: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    station: Mapped[str] = mapped_column(String(200))
+    owner: Mapped[str] = mapped_column(String(64), index=True)
+    cancel_by: Mapped[str | None] = mapped_column(String(200), nullable=True)  # the station that asked to cancel
+    created: Mapped[float] = mapped_column(Float, index=True)
+    finished: Mapped[float | None] = mapped_column(Float, nullable=True)
+    heartbeat_at: Mapped[datetime | None] = mapped_column(nullable=True)
+
+
+class ReportBlob(Base):
+    """The bytes of a report file, stored once however many reports hold it (keyed by their sha256)."""
+
+    __tablename__ = "report_blobs"
+    sha256: Mapped[str] = mapped_column(String(64), primary_key=True)
+    size: Mapped[int] = mapped_column(Integer)
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+class ReportFile(Base):
+    """One file of a report (index.html, report.pdf, report.zip, csv/…, figures): its name inside the report
+    and its bytes (ReportBlob), so every station serves every report (backend/analysis/report_files.py)."""
+
+    __tablename__ = "report_files"
+    __table_args__ = (UniqueConstraint("report_id", "name"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    report_id: Mapped[int] = mapped_column(ForeignKey("reports.id", ondelete="CASCADE"), index=True)
+    name: Mapped[str] = mapped_column(String(500))
+    media_type: Mapped[str] = mapped_column(String(100))
+    sha256: Mapped[str] = mapped_column(ForeignKey("report_blobs.sha256", ondelete="RESTRICT"), index=True)

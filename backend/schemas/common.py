@@ -32,18 +32,24 @@ class Out(BaseModel):
 
 
 class JobOut(Out):
-    """A background job (backend/jobs.py Job)."""
+    """A background job of any station of the lab (backend/jobs.py Job, table `jobs`: backend/job_store.py)."""
 
     id: str
     kind: str
-    status: Literal["queued", "running", "done", "failed", "cancelled"]
+    status: Literal["queued", "running", "done", "failed", "cancelled", "interrupted"] = Field(
+        description="interrupted: the station running it stopped (restarted, or no heartbeat for 15 s)"
+    )
     progress: float
     message: str
     result: Any = None
     error: str | None = None
-    created: float
+    created: float = Field(description="s since the epoch, on the database's clock")
     finished: float | None = None
     error_message: str | None = Field(None, description="first line of `error` (analysis jobs)")
+    station: str | None = Field(None, description="the station (server) that runs the job (ACLAB_STATION)")
+    owner: str | None = Field(None, description="the server process that runs it")
+    target: dict[str, Any] = Field({}, description="what it works on: ids and settings (cohort_id, sweep_id, …)")
+    cancel_requested: bool = Field(False, description="a cancel was asked at another station; its owner ends it")
 
 
 class HealthOut(Out):
