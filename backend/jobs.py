@@ -96,11 +96,22 @@ def _terminated(signum, _frame) -> None:
     raise SystemExit(f"the job was stopped (signal {signum})")
 
 
-def _child(queue, job_id: str, fn: Callable, kwargs: dict, memory_mb: int | None = None) -> None:
+def _end_with_parent(parent: int, period: float = 1.0) -> None:
+    """A job outlives no server: when the parent is gone (killed: the job was re-parented), end the group."""
+    while True:
+        time.sleep(period)
+        if os.getppid() != parent:
+            os.killpg(os.getpgid(0), signal.SIGTERM)
+            return
+
+
+def _child(queue, job_id: str, fn: Callable, kwargs: dict, memory_mb: int | None = None, parent: int = 0) -> None:
     progress = JobProgress(queue, job_id)
     try:
         os.setpgid(0, 0)  # its own process group: cancel ends the job's pool workers too (_end_group)
         signal.signal(signal.SIGTERM, _terminated)  # unwinds: `finally` and `except` blocks of the job run
+        if parent:
+            threading.Thread(target=_end_with_parent, args=(parent,), daemon=True).start()
         _limit_memory(memory_mb)
         queue.put((job_id, "running", None))
         result = fn(progress, **kwargs)
@@ -254,7 +265,9 @@ class JobManager:
     def _start_pending(self) -> None:
         while self._pending and sum(p.is_alive() for p in self._procs.values()) < self._max:
             job_id, fn, kwargs = self._pending.pop(0)
-            proc = _CTX.Process(target=_child, args=(self._queue, job_id, fn, kwargs, self.memory_mb), daemon=False)
+            proc = _CTX.Process(
+                target=_child, args=(self._queue, job_id, fn, kwargs, self.memory_mb, os.getpid()), daemon=False
+            )
             proc.start()
             self._procs[job_id] = proc
 
