@@ -168,8 +168,9 @@ def run_cohort(
         if pending:
             trial_ids += write_trials(db.engine, pending)
     except BaseException as exc:  # never left "running": failed, or interrupted (Ctrl-C, SIGTERM, a cancel)
-        stopped = isinstance(exc, KeyboardInterrupt | SystemExit)
-        _settle(db, cohort_id, "interrupted" if stopped else "failed", len(trial_ids), f"{type(exc).__name__}: {exc}")
+        status = "interrupted" if isinstance(exc, KeyboardInterrupt | SystemExit) else "failed"
+        _settle(db, cohort_id, status, len(trial_ids), f"{type(exc).__name__}: {exc}")
+        exc.add_note(f"cohort {cohort_id} marked {status} with {len(trial_ids)} trials stored")
         raise
     finally:
         if own:

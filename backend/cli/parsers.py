@@ -37,6 +37,15 @@ def db(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func="backend.cli.db:create_operator")
 
 
+def _worker_timeout(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--worker-timeout",
+        type=float,
+        default=30.0,
+        help="with Dask: fail (and mark the work failed) after this many seconds without any worker (default 30)",
+    )
+
+
 def simulate(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="simulate a virtual cohort and store its trials")
     p.add_argument("--subjects", type=int, default=12, help="number of virtual subjects (default 12)")
@@ -55,6 +64,7 @@ def simulate(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="run the trials on a local Dask cluster of --workers processes (127.0.0.1 only)",
     )
+    _worker_timeout(p)
     p.add_argument(
         "--preset",
         default="novice",
@@ -191,8 +201,15 @@ def sweep(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=("random", "subject"), default="random", help="dataset split (default random)")
     p.add_argument("--boot", type=int, default=200, help="cluster-bootstrap resamples over subjects (default 200)")
     p.add_argument("--boot-seed", type=int, default=0, help="seed of the bootstrap (default 0)")
-    p.add_argument("--workers", type=int, default=2, help="worker processes for the trials (default 2)")
-    p.add_argument("--dask", action="store_true", help="run the trials on a local Dask cluster of --workers processes")
+    p.add_argument("--workers", type=int, default=2, help="worker processes running the points (default 2)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="run the points (cohort and analysis) on this Dask scheduler (tcp://HOST:PORT); its workers must "
+        "reach the store (DATABASE_URL)",
+    )
+    p.add_argument("--dask", action="store_true", help="run the points on a local Dask cluster of --workers processes")
+    _worker_timeout(p)
     p.add_argument("--out", default=None, help="report folder (default <data dir>/sweeps/<sweep id>)")
     p.add_argument("--name", default="sweep", help="name of the sweep")
     p.set_defaults(func="backend.cli.sweep:run")

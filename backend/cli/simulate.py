@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from contextlib import nullcontext
 
@@ -10,8 +11,17 @@ from tqdm import tqdm
 
 from backend.cohorts import CohortError, run_cohort
 from backend.db.engine import Database
-from backend.engine import dask_executor
+from backend.engine import DaskEngineError, dask_executor
 from device.virtual.params import PRESETS
+
+
+def _interrupt(signum, _frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _notes(exc: BaseException) -> str:
+    """The notes run_cohort adds to an error (which cohort it marked, and how)."""
+    return "".join(f"; {n}" for n in getattr(exc, "__notes__", []))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -20,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
         ("subjects", 1 <= args.subjects <= 200, "must be an integer from 1 to 200"),
         ("seed", args.seed >= 0, "must be a non-negative integer"),
         ("preset", args.preset in PRESETS, f"must be one of {', '.join(PRESETS)}, got {args.preset!r}"),
+        ("worker-timeout", 0 < args.worker_timeout <= 86400, "must be a number of seconds in (0, 86400]"),
     ):
         if not ok:
             print(f"aclab simulate: --{name}: {reason}", file=sys.stderr)
@@ -37,7 +48,12 @@ def run(args: argparse.Namespace) -> int:
     if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://", "inproc://")):
         print("aclab simulate: --scheduler: must be a Dask scheduler address like tcp://HOST:PORT", file=sys.stderr)
         return 2
-    engine = dask_executor(args.scheduler, args.workers) if (args.scheduler or args.dask) else nullcontext(None)
+    engine = (
+        dask_executor(args.scheduler, args.workers, args.worker_timeout)
+        if (args.scheduler or args.dask)
+        else nullcontext(None)
+    )
+    signal.signal(signal.SIGTERM, _interrupt)  # a `kill` ends it like Ctrl-C: the cohort is marked interrupted
     try:
         with engine as executor:
             out = run_cohort(
@@ -55,6 +71,14 @@ def run(args: argparse.Namespace) -> int:
         bar.close()
         print(f"aclab simulate: --scheduler: {exc}", file=sys.stderr)
         return 2
+    except DaskEngineError as exc:  # no worker left, or workers that differ from this process
+        bar.close()
+        print(f"aclab simulate: --scheduler: {exc}{_notes(exc)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt as exc:
+        bar.close()
+        print(f"aclab simulate: interrupted{_notes(exc)}", file=sys.stderr)
+        return 130
     except CohortError as exc:
         bar.close()
         print(
