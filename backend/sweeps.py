@@ -7,8 +7,9 @@ the protocol's own values; a given list must not be empty.  Per point, in order:
 
 1. the protocol's tasks with the point's r and K, stored as tasks of a protocol "sweep <id> r … K …" (one
    per (r, K) pair, shared by the presets and seeds);
-2. a cohort of `subjects` virtual subjects on it (backend.cohorts.run_cohort, through the executor given:
-   a process pool, Dask's, or serial in a job process);
+2. a cohort of `subjects` virtual subjects on it (backend.cohorts.run_cohort), simulated where the point
+   runs: with a process pool or Dask (`aclab sweep --workers`, `--dask`, `--scheduler`) whole points run in
+   parallel, each on one worker; serially in the job's process for a sweep started from the API;
 3. segments → one dataset per task kind (split `method`, the point's seed) → the `classifiers` fitted on the
    training half → evaluation on the validation half (backend.analysis.training / evaluation_store);
 4. the figures with cluster-bootstrap intervals over subjects (backend.analysis.sweep_report.point_figures).
@@ -21,9 +22,12 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Sequence
-from concurrent.futures import Executor
+import os
+import socket
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Executor, as_completed
 from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
 
 from sqlalchemy import select
 
@@ -224,7 +228,13 @@ def run_sweep(
     on_point: Callable[[dict], None] | None = None,
     max_trial_s: float | None = None,
 ) -> dict:
-    """Run every pending point of a stored sweep; `on_point(point)` after each (CLI / job progress)."""
+    """Run every pending point of a stored sweep; `on_point(point)` after each (CLI / job progress).
+
+    Without an executor (or with a SerialExecutor) the points run one after another in this process.  With a
+    process pool or a Dask executor every point runs whole where the executor puts it — its cohort simulated
+    there, then its analysis chain — so a sweep scales with the workers (as many points at once as workers);
+    each writes its rows into the store itself, so a Dask worker must reach the store (`store_probe`).  The
+    sweep is marked failed (or interrupted: Ctrl-C, SIGTERM, a cancelled job) on any error."""
     db = Database(database_url)
     with db.session() as s:
         sw = s.get(Sweep, sweep_id)
@@ -238,64 +248,128 @@ def run_sweep(
     with db.session() as s:
         names = [s.get(Task, tid).name for tid, _ in tasks]
     specs = [sp for _, sp in tasks]
+    protocols: dict = {}  # (r, K) → protocol, made here first: two points running at once never race for one
+    for _, _, pt in points:
+        key = (pt["tube_radius"], pt["stiffness"])
+        if key not in protocols:
+            protocols[key] = _protocol_for(db, sweep_id, specs, names, *key)
     _set_sweep(db, sweep_id, status="running")
+    units = [
+        (database_url, sweep_id, pid, pos, n_all, pt, protocols[(pt["tube_radius"], pt["stiffness"])], grid.to_dict())
+        for pid, pos, pt in points
+    ]
     n_failed = 0
-    for n, (pid, pos, pt) in enumerate(points):
-        base, span = n / max(1, len(points)), 1 / max(1, len(points))
-        what = (
-            f"point {pos + 1}/{n_all} ({_label(pt['tube_radius'], pt['stiffness'])}, {pt['preset']}, seed {pt['seed']})"
-        )
-        _set_point(db, pid, status="running")
-        if progress:
-            progress(base, f"{what}: cohort")
-        proto = _protocol_for(db, sweep_id, specs, names, pt["tube_radius"], pt["stiffness"])
-        cohort = run_cohort(
-            database_url,
-            grid.subjects,
-            int(pt["seed"]),
-            proto,
-            workers=workers,
-            executor=executor,
-            name=f"sweep {sweep_id} point {pos + 1}",
-            progress=_scaled(progress, base, 0.7 * span, what),
-            preset=pt["preset"],
-            max_trial_s=max_trial_s,
-        )
-        _set_point(db, pid, cohort_id=cohort["cohort_id"])
-        with db.session() as s:
-            ids = list(s.scalars(select(Trial.id).where(Trial.cohort_id == cohort["cohort_id"]).order_by(Trial.id)))
-        if progress:
-            progress(base + 0.7 * span, f"{what}: analysis")
-        try:
-            results = {"trials": len(ids), **analyse_point(database_url, ids, grid, int(pt["seed"]))}
-            status = "done"
-        except (AnalysisError, ValueError) as exc:  # e.g. a dataset without intentional segments
-            results, status = {"trials": len(ids), "error": str(exc)}, "failed"
-            n_failed += 1
-        _set_point(db, pid, status=status, results=results)
-        if on_point:
-            on_point(
-                {
-                    "position": pos,
-                    "of": n_all,
-                    "params": pt,
-                    "status": status,
-                    "results": results,
-                    "cohort_id": cohort["cohort_id"],
-                    "label": what,
-                }
-            )
-        if progress:
-            progress(base + span, f"{what}: {status}")
+    try:
+        for n, point in enumerate(_points(units, executor, progress, max_trial_s)):
+            n_failed += point["status"] != "done"
+            if on_point:
+                on_point(point)
+            if progress:
+                progress((n + 1) / max(1, len(units)), f"{point['label']}: {point['status']}")
+    except BaseException as exc:
+        status = "interrupted" if isinstance(exc, KeyboardInterrupt | SystemExit) else "failed"
+        _set_sweep(db, sweep_id, status=status, error=f"{type(exc).__name__}: {exc}".splitlines()[0][:500])
+        raise
     _set_sweep(db, sweep_id, status="done", n_failed=n_failed)
     return {"sweep_id": sweep_id, "points": n_all, "failed": n_failed}
 
 
-def _scaled(progress, base: float, span: float, what: str):
-    """The cohort's progress as a part of the sweep's, its message prefixed with the point."""
+def _points(units: list[tuple], executor: Executor | None, progress, max_trial_s: float | None) -> Iterator[dict]:
+    """Each point's outcome: run here one by one (with the cohort's progress), or on the executor as they
+    finish."""
+    if executor is None or isinstance(executor, SerialExecutor):
+        for n, unit in enumerate(units):
+            base, span = n / max(1, len(units)), 1 / max(1, len(units))
+            yield run_point(*unit, max_trial_s=max_trial_s, progress=_scaled(progress, base, 0.7 * span))
+        return
+    futures = [executor.submit(run_point, *unit, max_trial_s=max_trial_s) for unit in units]
+    try:
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        for fut in futures:
+            fut.cancel()
+
+
+def _what(pos: int, n_all: int, pt: dict) -> str:
+    return f"point {pos + 1}/{n_all} ({_label(pt['tube_radius'], pt['stiffness'])}, {pt['preset']}, seed {pt['seed']})"
+
+
+def run_point(
+    database_url: str,
+    sweep_id: int,
+    point_id: int,
+    pos: int,
+    n_all: int,
+    pt: dict,
+    protocol_id: int,
+    grid: dict,
+    max_trial_s: float | None = None,
+    progress: Callable[[float, str], None] | None = None,
+) -> dict:
+    """One grid point, wherever it runs: its cohort (simulated serially here), then the analysis chain on it;
+    the point's row says running, then done or failed (with the reason).  Module-level: a pool or Dask
+    worker runs it."""
+    db, what = Database(database_url), _what(pos, n_all, pt)
+    g = SweepGrid(**grid)
+    _set_point(db, point_id, status="running")
+    if progress:
+        progress(0.0, f"{what}: cohort")
+    cohort = run_cohort(
+        database_url,
+        g.subjects,
+        int(pt["seed"]),
+        protocol_id,
+        workers=1,
+        executor=SerialExecutor(),
+        name=f"sweep {sweep_id} point {pos + 1}",
+        progress=progress and (lambda f, m="": progress(f, f"{what}: {m}")),
+        preset=pt["preset"],
+        max_trial_s=max_trial_s,
+    )
+    _set_point(db, point_id, cohort_id=cohort["cohort_id"])
+    with db.session() as s:
+        ids = list(s.scalars(select(Trial.id).where(Trial.cohort_id == cohort["cohort_id"]).order_by(Trial.id)))
+    if progress:
+        progress(1.0, f"{what}: analysis")
+    try:
+        results = {"trials": len(ids), **analyse_point(database_url, ids, g, int(pt["seed"]))}
+        status = "done"
+    except (AnalysisError, ValueError) as exc:  # e.g. a dataset without intentional segments
+        results, status = {"trials": len(ids), "error": str(exc)}, "failed"
+    results["ran_on"] = {"host": socket.gethostname(), "pid": os.getpid()}  # the worker that ran the point
+    _set_point(db, point_id, status=status, results=results)
+    return {
+        "position": pos,
+        "of": n_all,
+        "params": pt,
+        "status": status,
+        "results": results,
+        "cohort_id": cohort["cohort_id"],
+        "label": what,
+    }
+
+
+def store_probe(database_url: str, sweep_id: int) -> str:
+    """Run on a Dask worker before a sweep's points go there: "ok" if it reaches the store holding the
+    sweep, else why not (a SQLite file that is not there, another store, a database it cannot open)."""
+    from sqlalchemy.engine import make_url
+
+    u = make_url(database_url)
+    if u.get_backend_name() == "sqlite" and not (u.database and Path(u.database).is_file()):
+        return f"no SQLite file {u.database} on this worker"
+    try:
+        with Database(database_url).session() as s:
+            return "ok" if s.get(Sweep, sweep_id) is not None else f"its store has no sweep {sweep_id} (another store)"
+    except Exception as exc:
+        return f"cannot open the store: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+
+
+def _scaled(progress, base: float, span: float):
+    """A point's progress as a part of the sweep's."""
     if progress is None:
         return None
-    return lambda f, m="": progress(base + span * f, f"{what}: {m}")
+    return lambda f, m="": progress(base + span * f, m)
 
 
 def sw_points(s, sweep_id: int) -> list[SweepPoint]:
@@ -313,18 +387,13 @@ def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, max_tri
     report; the message names the point running."""
     from backend.analysis.sweep_report import write_sweep_report
 
-    executor = SerialExecutor()
-    try:
-        out = run_sweep(
-            database_url,
-            sweep_id,
-            executor=executor,
-            progress=lambda f, m="": progress(0.95 * f, m),
-            max_trial_s=max_trial_s,
-        )
-    except BaseException as exc:
-        _set_sweep(Database(database_url), sweep_id, status="failed", error=f"{type(exc).__name__}: {exc}")
-        raise
+    out = run_sweep(  # marks the sweep failed or interrupted itself
+        database_url,
+        sweep_id,
+        executor=SerialExecutor(),
+        progress=lambda f, m="": progress(0.95 * f, m),
+        max_trial_s=max_trial_s,
+    )
     files = write_sweep_report(database_url, sweep_id, data_dir)
     progress(1.0, f"sweep {sweep_id}: {out['points']} points, {out['failed']} failed; report written")
     return {**out, "files": files}

@@ -1,18 +1,21 @@
 """`aclab sweep`: a virtual cohort plus the analysis chain per point of a parameter grid (backend/sweeps.py),
-one progress line per point, then the report files (backend/analysis/sweep_report.py)."""
+one progress line per point, then the report files (backend/analysis/sweep_report.py).  The points run in a
+pool of --workers processes, on a local Dask cluster (--dask) or a Dask scheduler (--scheduler), whole points
+at once (cohort and analysis), so a sweep scales with the workers."""
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import nullcontext
 
 from backend.analysis.sweep_report import write_sweep_report
-from backend.cohorts import SerialExecutor
-from backend.db.engine import Database
-from backend.engine import dask_executor
-from backend.sweeps import SweepError, SweepGrid, create_sweep, run_sweep
+from backend.db.engine import Database, shown_url
+from backend.db.models import Sweep
+from backend.engine import DaskEngine, DaskEngineError, dask_executor
+from backend.sweeps import SweepError, SweepGrid, create_sweep, run_sweep, store_probe
 
 FLAGS = {
     "tube_radius": "--tube-radius",
@@ -73,6 +76,12 @@ def run(args: argparse.Namespace) -> int:
         )
         if args.workers < 1:
             raise SweepError("workers", "must be at least 1")
+        if not 0 < args.worker_timeout <= 86400:
+            raise SweepError("worker_timeout", "must be a number of seconds in (0, 86400]")
+        if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://", "inproc://")):
+            raise SweepError(
+                "scheduler", f"must be a Dask scheduler address like tcp://HOST:PORT, got {args.scheduler!r}"
+            )
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         db = Database(settings.database_url)
         db.startup()
@@ -83,22 +92,60 @@ def run(args: argparse.Namespace) -> int:
         return 2
     n = len(grid.points())
     print(f"sweep {sweep_id}: {n} points × {grid.subjects} subjects (protocol {args.protocol})", flush=True)
-    if args.dask:
-        engine = dask_executor(None, args.workers)
-    elif args.workers > 1:
-        engine = ProcessPoolExecutor(max_workers=args.workers)
-    else:
-        engine = nullcontext(None)
-    with engine as executor:
-        out = run_sweep(
-            db.url,
-            sweep_id,
-            executor=executor or SerialExecutor(),
-            on_point=_print_point,
-            max_trial_s=settings.max_trial_s,
-        )
+    signal.signal(signal.SIGTERM, _interrupt)  # a `kill` ends it like Ctrl-C: the sweep is marked interrupted
+    try:
+        with _engine(args) as executor:
+            if isinstance(executor, DaskEngine):
+                _check_store(executor, db.url, sweep_id)
+            out = run_sweep(
+                db.url, sweep_id, executor=executor, on_point=_print_point, max_trial_s=settings.max_trial_s
+            )
+    except DaskEngineError as exc:  # no worker left, workers that differ, or that cannot reach the store
+        print(f"aclab sweep: {'--scheduler' if args.scheduler else '--dask'}: {exc}", file=sys.stderr)
+        _mark(db, sweep_id, exc)
+        return 1
+    except OSError as exc:  # the scheduler cannot be reached
+        print(f"aclab sweep: --scheduler: {exc}", file=sys.stderr)
+        _mark(db, sweep_id, exc)
+        return 2
+    except KeyboardInterrupt:
+        print(f"aclab sweep: interrupted; sweep {sweep_id} marked interrupted", file=sys.stderr)
+        return 130
     files = write_sweep_report(db.url, sweep_id, settings.data_dir, args.out)
     print(f"sweep {sweep_id}: {out['points']} points, {out['failed']} failed; report:")
     for k in ("html", "csv", "json"):
         print(f"  {k.upper():4} {files[k]}")
     return 0
+
+
+def _interrupt(signum, _frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _engine(args: argparse.Namespace):
+    """Where the points run: a Dask scheduler, a local Dask cluster, a pool of --workers processes, or here."""
+    if args.scheduler is not None:
+        return dask_executor(args.scheduler, args.workers, args.worker_timeout)
+    if args.dask:
+        return dask_executor(None, args.workers, args.worker_timeout)
+    return ProcessPoolExecutor(max_workers=args.workers) if args.workers > 1 else nullcontext(None)
+
+
+def _check_store(engine: DaskEngine, url: str, sweep_id: int) -> None:
+    """Every Dask worker must reach this store: the points write their rows there themselves."""
+    answers = engine.client.run(store_probe, url, sweep_id)
+    bad = {w: a for w, a in sorted(answers.items()) if a != "ok"}
+    if bad:
+        raise DaskEngineError(
+            f"the Dask workers must reach the store ({shown_url(url)}) to run the sweep's points: "
+            + "; ".join(f"worker {w}: {a}" for w, a in bad.items())
+            + " (use a PostgreSQL DATABASE_URL that every worker can reach)"
+        )
+
+
+def _mark(db: Database, sweep_id: int, exc: BaseException) -> None:
+    """A sweep that never ran a point (the engine refused it) is failed, with the reason."""
+    with db.session() as s, s.begin():
+        row = s.get(Sweep, sweep_id)
+        if row is not None and (row.meta or {}).get("status") in ("pending", "running"):
+            row.meta = {**(row.meta or {}), "status": "failed", "error": f"{type(exc).__name__}: {exc}"[:500]}

@@ -28,9 +28,9 @@ def _run(executor):
 def test_local_dask_cluster_gives_the_local_executors_trials():
     local = _run(SerialExecutor())
     with dask_executor(workers=2) as ex:
-        workers = ex._client.scheduler_info()["workers"]
+        workers = ex.client.scheduler_info()["workers"]
         assert len(workers) == 2 and all(w.startswith("tcp://127.0.0.1:") for w in workers)  # loopback only
-        pids = ex._client.run(os.getpid)  # two worker processes, neither this one
+        pids = ex.client.run(os.getpid)  # two worker processes, neither this one
         assert len(set(pids.values())) == 2 and os.getpid() not in pids.values()
         distributed = _run(ex)
     assert distributed == local and len(local) == 4

@@ -159,3 +159,48 @@ def test_cli_refuses_a_bad_grid_naming_the_flag(tmp_path, monkeypatch, capsys):
         assert all(w in err for w in words), err
     with Database(url).session() as s:
         assert s.scalar(select(func.count(Sweep.id))) == 0
+
+
+def _figures(url: str) -> list[tuple]:
+    """Each point's parameters and figures (latency and AUC with their intervals, per kind and classifier)."""
+    with Database(url).session() as s:
+        points = s.scalars(select(SweepPoint).order_by(SweepPoint.position)).all()
+        return [(p.params, p.status, json.dumps(p.results["kinds"], sort_keys=True)) for p in points]
+
+
+@pytest.mark.slow
+def test_on_a_dask_scheduler_the_points_run_whole_on_the_workers_with_the_serial_results(swept, tmp_path):
+    """`aclab sweep --scheduler`: the two points run at once, each whole (cohort and analysis) in its own
+    worker process, and store exactly the figures of the serial run (the module's `swept`)."""
+    from tests.unit.test_dask_engine import _cluster
+
+    url = _store(tmp_path)
+    args = ["--protocol", "tiny", "--tube-radius", ",".join(map(str, RADII)), "--subjects", "3"]
+    with _cluster(tmp_path, 2) as (address, _):
+        r = _cli(
+            url,
+            tmp_path / "data",
+            *args,
+            "--classifiers",
+            "baseline,contact_time",
+            "--boot",
+            "100",
+            "--scheduler",
+            address,
+        )
+    assert r.returncode == 0, r.stderr + r.stdout
+    assert _figures(url) == _figures(swept["url"])
+    with Database(url).session() as s:
+        ran = [p.results["ran_on"]["pid"] for p in s.scalars(select(SweepPoint).order_by(SweepPoint.position))]
+        serial = {p.results["ran_on"]["pid"] for p in Database(swept["url"]).session().scalars(select(SweepPoint))}
+    assert len(set(ran)) == 2 and not set(ran) & serial  # two worker processes, not the CLI's
+
+
+def test_the_store_probe_says_why_a_worker_cannot_run_the_points(swept, tmp_path):
+    from backend.sweeps import store_probe
+
+    assert store_probe(swept["url"], 1) == "ok"
+    assert store_probe(swept["url"], 999) == "its store has no sweep 999 (another store)"
+    missing = f"sqlite:///{tmp_path / 'not-here.db'}"
+    assert store_probe(missing, 1) == f"no SQLite file {tmp_path / 'not-here.db'} on this worker"
+    assert not (tmp_path / "not-here.db").exists()  # the probe created nothing
