@@ -22,9 +22,9 @@ sys.path.insert(0, str(ROOT))
 
 from sqlalchemy import select  # noqa: E402
 
-from bench.header import header  # noqa: E402
 from backend.db.engine import Database  # noqa: E402
 from backend.db.models import Protocol, ProtocolTask, SweepPoint, Task  # noqa: E402
+from bench.header import header  # noqa: E402
 
 ENGINES = {  # name → the CLI's engine flags
     "pool, 1 worker": ["--workers", "1"],
