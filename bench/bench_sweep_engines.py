@@ -2,8 +2,10 @@
 worker, on a pool of two, and on a 2-worker Dask LocalCluster, in one run (issue 29 §3).  Each engine gets a
 fresh SQLite store with the same protocol; the points' stored figures are compared across engines.
 
-    .venv/bin/python bench/bench_sweep_engines.py [--presets novice,expert] [--seeds 1,2] [--subjects 3]
-                                                   [--tasks 4] [--classifiers baseline,contact_time]
+    .venv/bin/python bench/bench_sweep_engines.py [--presets novice,expert] [--seeds 1,2,3,4] [--subjects 4]
+                                                   [--tasks 3] [--classifiers baseline,contact_time]
+
+The protocol is the default protocol's first --tasks path-following tasks (as tests/unit/test_sweep.py's).
 """
 
 from __future__ import annotations
@@ -34,16 +36,12 @@ ENGINES = {  # name → the CLI's engine flags
 
 
 def _store(folder: Path, n_tasks: int) -> str:
-    """A SQLite store with protocol "bench": the first n_tasks/2 path and target tasks of the default one."""
+    """A SQLite store with protocol "bench": the default protocol's first n_tasks path-following tasks."""
     url = f"sqlite:///{folder / 'aclab.db'}"
     db = Database(url)
     db.startup()
     with db.session() as s, s.begin():
-        half = max(1, n_tasks // 2)
-        tasks = [
-            *s.scalars(select(Task).where(Task.kind == "path").order_by(Task.id)).all()[:half],
-            *s.scalars(select(Task).where(Task.kind == "target").order_by(Task.id)).all()[:half],
-        ]
+        tasks = s.scalars(select(Task).where(Task.kind == "path").order_by(Task.id)).all()[:n_tasks]
         p = Protocol(name="bench")
         p.items = [ProtocolTask(position=i, task_id=t.id) for i, t in enumerate(tasks)]
         s.add(p)
@@ -75,16 +73,16 @@ def run(flags: list[str], args, folder: Path) -> tuple[float, list, str]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--presets", default="novice,expert")
-    ap.add_argument("--seeds", default="1,2")
-    ap.add_argument("--subjects", type=int, default=3)
-    ap.add_argument("--tasks", type=int, default=4, help="protocol: half path, half target tasks")
+    ap.add_argument("--seeds", default="1,2,3,4")
+    ap.add_argument("--subjects", type=int, default=4)
+    ap.add_argument("--tasks", type=int, default=3, help="path-following tasks of the protocol")
     ap.add_argument("--classifiers", default="baseline,contact_time")
     ap.add_argument("--boot", type=int, default=100)
     args = ap.parse_args()
     n_points = len(args.presets.split(",")) * len(args.seeds.split(","))
     print(header())
     print(
-        f"sweep: {n_points} points x {args.subjects} subjects x {args.tasks} tasks "
+        f"sweep: {n_points} points x {args.subjects} subjects x {args.tasks} path tasks "
         f"(presets {args.presets}, seeds {args.seeds}), classifiers {args.classifiers}, boot {args.boot}; "
         f"load {os.getloadavg()[0]:.1f}, {os.cpu_count()} CPUs"
     )
