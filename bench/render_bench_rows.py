@@ -12,6 +12,8 @@ committed under bench/results/ or docs/bench/:
     docs/bench/backends.txt          python bench/bench_backends.py > …
     docs/bench/import.txt            python bench/bench_import.py --subjects 12 --tasks 2 > …
     docs/bench/dask.txt              python bench/bench_dask.py --subjects 48 --tasks 20 > …
+    bench/results/sweep_engines.txt  python bench/bench_sweep_engines.py > …   (1 vs 2 workers, pool vs Dask)
+    bench/results/job_store.txt      python bench/bench_job_store.py > …      (the lab's jobs in the store)
     bench/results/bench_load.json    python bench/bench_load.py --json …
     bench/results/latency.txt        python bench/bench_latency.py --jumps 10 > …   (four rows)
     bench/results/bootstrap.txt      python bench/bench_bootstrap.py > …
@@ -45,6 +47,8 @@ SOURCES = {
     "backends": "docs/bench/backends.txt",
     "import": "docs/bench/import.txt",
     "dask": "docs/bench/dask.txt",
+    "sweep_engines": "bench/results/sweep_engines.txt",
+    "job_store": "bench/results/job_store.txt",
     "load": "bench/results/bench_load.json",
     "latency": "bench/results/latency.txt",
     "bootstrap": "bench/results/bootstrap.txt",
@@ -173,6 +177,49 @@ def _dask(text: str, src: str) -> list[str]:
     ]
 
 
+def _sweep_engines(text: str, src: str) -> list[str]:
+    what = re.search(r"^sweep: (\d+) points x (\d+) subjects x (\d+) path tasks", text, re.M)
+    if what is None:
+        raise ShapeError(f"{src}: no 'sweep: N points x S subjects x T path tasks' line")
+    one = _num(r"pool, 1 worker: ([\d.]+) s wall", text, src)
+    two = _num(r"pool, 2 workers: ([\d.]+) s wall", text, src)
+    dask = _num(r"Dask LocalCluster, 2 workers: ([\d.]+) s wall", text, src)
+    same = re.search(r"same figures on every engine: (True|False)", text)
+    load0 = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    load1 = _num(r"load ([\d.]+)\s*$", text.strip(), src)
+    n, subjects, tasks = (int(g) for g in what.groups())
+    ok = bool(same and same.group(1) == "True")
+    return [
+        f"a sweep end to end (`aclab sweep`: {n} points × {subjects} subjects × {tasks} path tasks, each point's "
+        "cohort and analysis chain, the report) on 1 worker, a pool of 2 and a 2-worker Dask LocalCluster",
+        f"`python bench/bench_sweep_engines.py` (output: `{src}`)",
+        f"1 worker {one:g} s, pool of 2 {two:g} s (**{one / two:.2f}×** faster), Dask {dask:g} s "
+        f"(**{dask / two:.2f}×** the pool's time, cluster start included); same figures on every engine: "
+        f"{'yes' if ok else '**no**'} (load {load0:g}–{load1:g} on 2 cores)",
+        "same figures; scales with workers on an idle machine",
+        _yes(ok) + " (figures); timing: see the load",
+    ]
+
+
+def _job_store(text: str, src: str) -> list[str]:
+    cells = []
+    for name in ("SQLite", "PostgreSQL 15 (local, fsync off)"):
+        line = re.search(rf"^  {re.escape(name)}: (.*)$", text, re.M)
+        if line is None:
+            raise ShapeError(f"{src}: no '{name}:' line")
+        cells.append(f"{name}: {line.group(1)}")
+    load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    cancel_max = max(float(x) for x in re.findall(r"max (\d+) ms", text))
+    return [
+        "the lab's jobs in the store: a job's insert, a progress write, the heartbeat tick, a listing, and a cancel "
+        "asked at another station until the owner confirms (a real job process ended)",
+        f"`python bench/bench_job_store.py` (output: `{src}`)",
+        "; ".join(cells) + f" (load {load:g})",
+        "a cancel from another station confirmed within the 10 s the API waits",
+        _yes(cancel_max <= 10_000),
+    ]
+
+
 def _bootstrap(text: str, src: str) -> list[str]:
     b = _num(r"B = (\d+),", text, src)
     k = _num(r"B = \d+, (\d+) classifiers", text, src)
@@ -197,6 +244,8 @@ PARSERS = {
     "backends": _backends,
     "import": _import,
     "dask": _dask,
+    "sweep_engines": _sweep_engines,
+    "job_store": _job_store,
     "bootstrap": _bootstrap,
 }
 

@@ -19,7 +19,7 @@
     return b;
   }
 
-  /** Poll a job until done/failed/cancelled, driving a <progress>, its message and a Cancel button;
+  /** Poll a job until done/failed/cancelled/interrupted, driving a <progress>, its message and a Cancel button;
    *  resolves with the job. */
   async function follow(jobId, bar, msg) {
     msg.classList.remove("error");
@@ -31,8 +31,9 @@
         const j = r.data;
         bar.value = j.progress;
         msg.textContent = j.status === "failed" ? `failed: ${j.error_message}`
-          : j.status === "cancelled" ? "cancelled" : `${Math.round(100 * j.progress)} % ${j.message || j.status}`;
-        if (j.status === "failed" || j.status === "cancelled") { msg.classList.add("error"); return j; }
+          : j.status === "cancelled" || j.status === "interrupted" ? `${j.status}: ${j.error_message || ""}`
+          : `${Math.round(100 * j.progress)} % ${j.message || j.status}`;
+        if (["failed", "cancelled", "interrupted"].includes(j.status)) { msg.classList.add("error"); return j; }
         if (j.status === "done") return j;
         await new Promise(res => setTimeout(res, 300));
       }

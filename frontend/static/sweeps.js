@@ -71,7 +71,7 @@
       bar.value = j.data.progress;
       msg.textContent = j.data.status === "failed" ? `failed: ${j.data.error_message || j.data.error}`
         : `${Math.round(100 * j.data.progress)} % ${j.data.message || j.data.status}`;
-      if (j.data.status === "failed" || j.data.status === "cancelled") { msg.classList.add("error"); return; }
+      if (["failed", "cancelled", "interrupted"].includes(j.data.status)) { msg.classList.add("error"); return; }
       if (j.data.status === "done") { const f = await A.api("GET", `/api/sweeps/${sweepId}`); if (f.ok) renderPoints(f.data); return; }
       await new Promise(res => setTimeout(res, 400));
     }

@@ -105,7 +105,7 @@
         bar.value = j.data.progress;
         msg.textContent = j.data.status === "failed" ? `failed: ${(j.data.error || "").split("\n")[0]}`
                                                      : `${Math.round(100 * j.data.progress)} % ${j.data.message || j.data.status}`;
-        if (j.data.status === "failed") { msg.classList.add("error"); return; }
+        if (["failed", "cancelled", "interrupted"].includes(j.data.status)) { msg.classList.add("error"); return; }
         if (j.data.status === "done") { const res = j.data.result || {};
           A.status(`Cohort ${res.cohort_id ?? ""} generated: ${res.trials ?? "?"} trials.`, false); await load(); return; }
         await new Promise(res => setTimeout(res, 500));
