@@ -2,8 +2,8 @@
 worker, on a pool of two, and on a 2-worker Dask LocalCluster, in one run (issue 29 §3).  Each engine gets a
 fresh SQLite store with the same protocol; the points' stored figures are compared across engines.
 
-    .venv/bin/python bench/bench_sweep_engines.py [--presets novice,expert] [--seeds 1,2,3,4] [--subjects 4]
-                                                   [--tasks 3] [--classifiers baseline,contact_time]
+    .venv/bin/python bench/bench_sweep_engines.py [--presets novice,expert] [--seeds 1,2] [--subjects 6]
+                                                   [--tasks 10] [--classifiers baseline,contact_time,hmm]
 
 The protocol is the default protocol's first --tasks path-following tasks (as tests/unit/test_sweep.py's).
 """
@@ -73,11 +73,11 @@ def run(flags: list[str], args, folder: Path) -> tuple[float, list, str]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--presets", default="novice,expert")
-    ap.add_argument("--seeds", default="1,2,3,4")
-    ap.add_argument("--subjects", type=int, default=4)
-    ap.add_argument("--tasks", type=int, default=3, help="path-following tasks of the protocol")
-    ap.add_argument("--classifiers", default="baseline,contact_time")
-    ap.add_argument("--boot", type=int, default=100)
+    ap.add_argument("--seeds", default="1,2")
+    ap.add_argument("--subjects", type=int, default=6)
+    ap.add_argument("--tasks", type=int, default=10, help="path-following tasks of the protocol")
+    ap.add_argument("--classifiers", default="baseline,contact_time,hmm", help="default: aclab sweep's")
+    ap.add_argument("--boot", type=int, default=200)
     args = ap.parse_args()
     n_points = len(args.presets.split(",")) * len(args.seeds.split(","))
     print(header())

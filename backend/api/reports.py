@@ -109,7 +109,8 @@ def delete_report(
     s.flush()
     report_files.drop_unused_blobs(s)
     s.commit()
-    shutil.rmtree(folder, ignore_errors=True)  # this station's copy (another station's folder is its own)
+    if folder.resolve().is_relative_to(Path(settings.data_dir).resolve()):  # this station's copy only
+        shutil.rmtree(folder, ignore_errors=True)
     return Response(status_code=204)
 
 
