@@ -22,14 +22,13 @@ import concurrent.futures as cf
 import functools
 import hashlib
 import importlib.metadata
+import re
 import threading
 import time
 from collections.abc import Iterator
 from concurrent.futures import Executor
 from contextlib import contextmanager
 from pathlib import Path
-
-from packaging.requirements import Requirement
 
 DASK_PACKAGES = ("dask", "distributed", "cloudpickle", "msgpack", "tornado", "toolz")
 
@@ -63,12 +62,14 @@ def code_fingerprint() -> str:
 
 
 def checked_packages() -> list[str]:
-    """Python, Dask's own packages and aclab's pinned runtime dependencies."""
+    """Dask's own packages and aclab's pinned runtime dependencies (its requirements without a marker: the
+    `test` extra's carry one)."""
     try:
-        pins = [Requirement(r) for r in importlib.metadata.requires("aclab") or []]
+        reqs = importlib.metadata.requires("aclab") or []
     except importlib.metadata.PackageNotFoundError:
-        pins = []
-    return sorted({*DASK_PACKAGES, *(r.name for r in pins if r.marker is None)})
+        reqs = []
+    names = [re.match(r"[A-Za-z0-9._-]+", r).group(0) for r in reqs if ";" not in r]
+    return sorted({*DASK_PACKAGES, *names})
 
 
 def _with_fingerprint(expected: str, fn, *args, **kwargs):

@@ -21,7 +21,6 @@ import time
 import zipfile
 from contextlib import ExitStack
 
-import psutil
 import pytest
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
@@ -65,21 +64,35 @@ def _until(pred, timeout: float, what: str):
     raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}")
 
 
+def _procs() -> dict[int, tuple[int, int, str]]:
+    """pid → (parent pid, process group, state) of every process, from /proc."""
+    out = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                state, ppid, pgrp = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()[:3]
+            except (OSError, ValueError):
+                continue
+            out[int(d)] = (int(ppid), int(pgrp), state)
+    return out
+
+
 def _job_processes(server) -> set[int]:
     """The server's job processes and their pool workers: every descendant in a group a descendant leads
     (each job process leads its own group, backend/jobs.py)."""
-    groups = {}
-    for p in psutil.Process(server.pid).children(recursive=True):
-        try:
-            groups[p.pid] = os.getpgid(p.pid)
-        except ProcessLookupError:
-            pass
-    leaders = {pid for pid, g in groups.items() if g == pid}
-    return {pid for pid, g in groups.items() if g in leaders}
+    table, found, todo = _procs(), set(), [server.pid]
+    while todo:
+        parent = todo.pop()
+        kids = [pid for pid, (ppid, _, _) in table.items() if ppid == parent]
+        found.update(kids)
+        todo += kids
+    leaders = {pid for pid in found if table[pid][1] == pid}
+    return {pid for pid in found if table[pid][1] in leaders}
 
 
 def _alive(pids) -> set[int]:
-    return {p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE}
+    table = _procs()
+    return {p for p in pids if p in table and table[p][2] != "Z"}
 
 
 def _cohort_status(url: str, cohort_id: int) -> str:
