@@ -12,8 +12,8 @@ password, nor a station's paths) is settled with it: a cohort, sweep or report l
 job that failed, was cancelled or interrupted takes that status too.
 
 Why not a library queue (docs/decisions.md "Jobs in the store"): procrastinate and pgqueuer need PostgreSQL
-(a one-station lab runs on SQLite), huey/rq/celery/dramatiq a broker (Redis, RabbitMQ) the lab does not run;
-none ends a job's process group or bounds its memory, which aclab's jobs need.  The table holds a few
+(a one-station lab runs on SQLite), huey/rq/celery/dramatiq a broker (Redis, RabbitMQ) the lab does not run,
+and a job would still need the JobManager's process group, memory limit and end-with-the-server around it.  The table holds a few
 hundred rows; its traffic is one UPDATE and one SELECT a second per station with jobs running.
 """
 
