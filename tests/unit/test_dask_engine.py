@@ -138,3 +138,22 @@ def test_version_differences_are_named_per_worker_and_package():
     )
     assert len(found) == 3 and all(f.startswith("worker tcp://w2:") for f in found), found
     assert any("numpy" in f and "1.0 there" in f for f in found) and any("Python" in f for f in found)
+
+
+def test_an_interrupted_simulate_marks_its_cohort_interrupted(tmp_path):
+    """SIGTERM (as `kill`, or Ctrl-C's SIGINT) mid-cohort: exit 130, the cohort row interrupted with the trials
+    it stored, never left running."""
+    url = _tiny_store(tmp_path, "interrupt")
+    proc = _simulate(url, tmp_path, "--subjects", "40", "--workers", "1")
+    deadline = time.monotonic() + 240
+    while _trials(url) < 2:
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted" in err, (out, err)
+    with Database(url).session() as s:
+        (cohort,) = s.scalars(select(Cohort)).all()
+        stored = s.scalar(select(func.count()).select_from(Trial).where(Trial.cohort_id == cohort.id))
+    assert cohort.params["status"] == "interrupted" and cohort.params["n_trials"] == stored >= 2
+    assert f"cohort {cohort.id} marked interrupted with {stored} trials stored" in err
