@@ -201,16 +201,23 @@ class JobManager:
 
     # ------------------------------------------------------------------ the lab's view (any station's jobs)
     def info(self, job_id: str) -> dict | None:
-        """A job of any station (from the store), or of this process without a store."""
-        if self.store is None:
-            job = self.jobs.get(job_id)
+        """A job of any station: this process's own from its memory (the freshest: the store gets progress
+        at most every FLUSH_S, later while the store is busy), any other from the store."""
+        job = self.jobs.get(job_id)
+        if job is not None or self.store is None:
             return None if job is None else job.to_dict()
         return self.store.get(job_id)
 
     def listing(self, kind: str | None = None, active: bool = False, limit: int = 50) -> list[dict]:
-        """Jobs newest first, of every station (store) or of this process."""
+        """Jobs newest first, of every station (store; this process's own from memory) or of this process."""
         if self.store is not None:
-            return self.store.list(kind, active, limit)
+            rows = self.store.list(kind, active, limit)
+            mine = {r["id"]: self.jobs[r["id"]].to_dict() for r in rows if r["id"] in self.jobs}
+            return [
+                mine.get(r["id"], r)
+                for r in rows
+                if not active or r["id"] not in mine or mine[r["id"]]["status"] in ("queued", "running")
+            ]
         rows = [
             j.to_dict()
             for j in list(self.jobs.values())
