@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 import numpy as np
-from sqlalchemy import select
+from sqlalchemy import func, select
 
 from backend.db.engine import Database
 from backend.db.models import Cohort, Protocol, Subject, Task, Trial
@@ -169,8 +169,8 @@ def run_cohort(
             trial_ids += write_trials(db.engine, pending)
     except BaseException as exc:  # never left "running": failed, or interrupted (Ctrl-C, SIGTERM, a cancel)
         status = "interrupted" if isinstance(exc, KeyboardInterrupt | SystemExit) else "failed"
-        _settle(db, cohort_id, status, len(trial_ids), f"{type(exc).__name__}: {exc}")
-        exc.add_note(f"cohort {cohort_id} marked {status} with {len(trial_ids)} trials stored")
+        stored = _settle(db, cohort_id, status, f"{type(exc).__name__}: {exc}")
+        exc.add_note(f"cohort {cohort_id} marked {status} with {stored} trials stored")
         raise
     finally:
         if own:
@@ -188,16 +188,19 @@ def run_cohort(
     }
 
 
-def _settle(db: Database, cohort_id: int, status: str, n_trials: int, error: str) -> None:
-    """Mark a cohort that stopped early (its trials so far stay stored), unless something settled it first
-    (a cancelled job's station marks it "cancelled")."""
+def _settle(db: Database, cohort_id: int, status: str, error: str) -> int | str:
+    """Mark a cohort that stopped early, unless something settled it first (a cancelled job's station marks
+    it "cancelled"); `n_trials`: the trials it stored (counted in the store: the stop may have come between a
+    commit and its bookkeeping).  Returns that count ("?" if the store itself failed)."""
     try:
         with db.session() as s, s.begin():
+            n = s.scalar(select(func.count()).select_from(Trial).where(Trial.cohort_id == cohort_id))
             c = s.get(Cohort, cohort_id)
             if c is not None and (c.params or {}).get("status") == "running":
-                c.params = {**c.params, "status": status, "n_trials": n_trials, "error": error.splitlines()[0][:500]}
+                c.params = {**c.params, "status": status, "n_trials": n, "error": error.splitlines()[0][:500]}
+            return n
     except Exception:  # the store itself failed: the original error is the one to report
-        pass
+        return "?"
 
 
 class SerialExecutor(Executor):

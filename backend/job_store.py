@@ -31,7 +31,7 @@ from sqlalchemy import func, select, type_coerce, update
 from sqlalchemy.orm import Session
 
 from backend.db.engine import get_engine
-from backend.db.models import Cohort, JobRow, Report, Sweep, UTCDateTime
+from backend.db.models import Cohort, JobRow, Report, Sweep, Trial, UTCDateTime
 
 ACTIVE = ("queued", "running")
 HEARTBEAT_S = 1.0  # the owner renews its jobs and reads cancel requests this often
@@ -117,7 +117,8 @@ def settle_targets(s: Session, rows: Iterable[JobRow]) -> None:
         t, why = row.target or {}, (row.error or row.status).splitlines()[0][:500]
         cohort = s.get(Cohort, t["cohort_id"]) if isinstance(t.get("cohort_id"), int) else None
         if cohort is not None and (cohort.params or {}).get("status") == "running":
-            cohort.params = {**cohort.params, "status": row.status, "error": why}
+            n = s.scalar(select(func.count()).select_from(Trial).where(Trial.cohort_id == cohort.id))
+            cohort.params = {**cohort.params, "status": row.status, "error": why, "n_trials": n}
         sweep = s.get(Sweep, t["sweep_id"]) if isinstance(t.get("sweep_id"), int) else None
         if sweep is not None and (sweep.meta or {}).get("status") in ("pending", "running"):
             sweep.meta = {**sweep.meta, "status": row.status, "error": why}
