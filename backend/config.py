@@ -27,6 +27,10 @@ ACLAB_SESSION_IDLE_S     a live session untouched (no trial, no subject page) th
 ACLAB_MAX_LIVE_SESSIONS  live sessions (viser view, threads, port) at once on one server (default 8)
 ACLAB_MAX_TRIAL_S        a live or virtual trial running longer is ended (default 600 s)
 ACLAB_IMPORT_MAX_MB      largest study upload POST /api/interchange/import accepts, MB (default 512)
+ACLAB_IMPORT_MAX_UNPACKED_MB  a study zip's members may unpack to at most this, MB (default 1024)
+ACLAB_IMPORT_MAX_ENTRIES entries of a study zip or folder (default 10000)
+ACLAB_IMPORT_MAX_ROWS    samples in one imported trial file (default 1000000: 16.7 min at 1 kHz)
+ACLAB_IMPORT_MAX_TOTAL_ROWS  samples in one import (default 20000000)
 """
 
 from __future__ import annotations
@@ -78,6 +82,14 @@ class Settings(BaseSettings):
     max_live_sessions: int = _env("ACLAB_MAX_LIVE_SESSIONS", "max_live_sessions", 8, ge=1, le=1000)
     max_trial_s: float = _env("ACLAB_MAX_TRIAL_S", "max_trial_s", 600.0, gt=0.0, le=86400.0)
     import_max_mb: float = _env("ACLAB_IMPORT_MAX_MB", "import_max_mb", 512.0, gt=0.0, le=65536.0)
+    import_max_unpacked_mb: float = _env(
+        "ACLAB_IMPORT_MAX_UNPACKED_MB", "import_max_unpacked_mb", 1024.0, gt=0.0, le=1 << 20
+    )
+    import_max_entries: int = _env("ACLAB_IMPORT_MAX_ENTRIES", "import_max_entries", 10_000, ge=1, le=1_000_000)
+    import_max_rows: int = _env("ACLAB_IMPORT_MAX_ROWS", "import_max_rows", 1_000_000, ge=2, le=100_000_000)
+    import_max_total_rows: int = _env(
+        "ACLAB_IMPORT_MAX_TOTAL_ROWS", "import_max_total_rows", 20_000_000, ge=2, le=1_000_000_000
+    )
 
     @field_validator("data_dir")
     @classmethod

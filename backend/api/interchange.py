@@ -4,7 +4,9 @@ GET  /api/interchange/export?protocol=P | cohort=C | trial_ids=1,2,3 → the stu
 POST /api/interchange/import (multipart, field `file`: a study .zip or one .parquet trial file) → what was
 stored.  The upload must declare its Content-Length and stay within ACLAB_IMPORT_MAX_MB (else 411/413,
 before any of it is parsed); a bad file is a 422 whose message names the file, column and row, and nothing
-is stored (backend/interchange/importer.py checks every file before writing any).
+is stored (backend/interchange/importer.py checks every file before writing any).  The upload is parsed,
+unpacked and checked in a worker thread, never on the event loop, within the caps of ACLAB_IMPORT_MAX_*
+(backend/interchange/limits.py).
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ from backend.api.deps import get_db, get_settings, require_operator
 from backend.config import Settings
 from backend.db import Database
 from backend.interchange.export import study_zip
-from backend.interchange.importer import import_items, zip_items
+from backend.interchange.importer import import_upload
+from backend.interchange.limits import ImportLimits
 from backend.interchange.trial_file import InterchangeError
 from backend.schemas import ImportOut, field_error
 
@@ -89,14 +92,9 @@ async def import_study(
     if upload is None or isinstance(upload, str):
         raise field_error(["body", "file"], "is required (a .zip study or a .parquet trial file)")
     name = upload.filename or "upload"
-    data = await upload.read()
     try:
-        if name.endswith(".zip"):
-            items, subjects = zip_items(data, name)
-        elif name.endswith(".parquet"):
-            items, subjects = [(name, lambda: data)], {}
-        else:
-            raise InterchangeError(name, "must be a .zip study or a .parquet trial file")
-        return await run_in_threadpool(import_items, db, items, subjects)
+        return await run_in_threadpool(import_upload, db, upload.file, name, ImportLimits.from_settings(settings))
     except InterchangeError as exc:
         raise field_error(["body", "file"], str(exc)) from None
+    finally:
+        await upload.close()

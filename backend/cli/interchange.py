@@ -10,6 +10,7 @@ from pathlib import Path
 from backend.db.engine import Database
 from backend.interchange.export import export_study
 from backend.interchange.importer import import_path
+from backend.interchange.limits import ImportLimits
 from backend.interchange.trial_file import InterchangeError
 
 
@@ -37,7 +38,7 @@ def import_(args: argparse.Namespace) -> int:
     Database(settings.database_url).upgrade()
     t0 = time.perf_counter()
     try:
-        out = import_path(settings.database_url, Path(args.path))
+        out = import_path(settings.database_url, Path(args.path), limits=ImportLimits.from_settings(settings))
     except InterchangeError as exc:
         print(f"aclab import: {exc}", file=sys.stderr)
         return 2
@@ -48,6 +49,8 @@ def import_(args: argparse.Namespace) -> int:
         f"imported {out['trials']} trials ({out['samples']} samples, {dt:.1f} s) as source 'imported'; "
         f"{first}channels derived: {derived}"
     )
+    for w in out["warnings"]:
+        print(f"warning: {w}", file=sys.stderr)
     if out["skipped"]:
         print(f"skipped {len(out['skipped'])} file(s) whose samples are already stored (nothing duplicated):")
         for s in out["skipped"]:

@@ -268,7 +268,8 @@ def insert_trial(
     **t,
 ) -> int:
     """Insert one whole trial (row + chunks) on an open connection, inside the caller's transaction (so an
-    importer can create its subject in the same one); keywords as write_trial; returns the trial id.
+    importer can create its subject in the same one); keywords as write_trial (plus `started_at`/`ended_at`:
+    the recording times of an imported trial); returns the trial id.
     `samples` is an (n, C) array or an EncodedSamples made with the same chunk size and encoding."""
     if isinstance(samples, EncodedSamples):
         if (samples.encoding, samples.chunk_samples) != (encoding, chunk_samples):
@@ -280,6 +281,7 @@ def insert_trial(
     else:
         enc = encode_samples(samples, chunk_samples, encoding)
     m, q, dt_real = t.pop("m", None), t.pop("q", None), t.pop("dt_real", None)
+    recorded = (t.pop("started_at", None), t.pop("ended_at", None))  # an import's original recording times
     tid = t.get("task_id")
     if t.get("task_snapshot") is None and tid is not None:
         snapshots = {} if snapshots is None else snapshots
@@ -293,6 +295,8 @@ def insert_trial(
         status=t.get("status", "completed"),
     )
     vals.update(n_samples=enc.n, ended_at=utcnow(), m=m, q=q, dt_real=dt_real)
+    if any(v is not None for v in recorded):
+        vals.update(started_at=recorded[0] or vals["started_at"], ended_at=recorded[1])
     trial_id = conn.execute(insert(Trial).values(**vals).returning(Trial.id)).scalar_one()
     rows = _chunk_rows(trial_id, enc)
     if rows:

@@ -23,9 +23,8 @@ from sqlalchemy.orm import Session
 from backend.db.engine import get_engine
 from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial
 from backend.db.samples import read_samples
+from backend.interchange.manifest import STUDY_FORMAT
 from backend.interchange.trial_file import FORMAT_VERSION, InterchangeError, trial_bytes
-
-STUDY_FORMAT = "aclab-study"
 
 
 def _protocol(s: Session, protocol: int | str) -> Protocol:

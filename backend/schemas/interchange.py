@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pydantic import Field
+
 from backend.schemas.common import Out
 
 __all__ = ["ImportOut", "SkippedFile"]
@@ -23,3 +25,6 @@ class ImportOut(Out):
     samples: int
     derived: list[str]
     skipped: list[SkippedFile] = []
+    warnings: list[str] = Field(
+        default_factory=list, description="files of the study not imported (outside the manifest), one line each"
+    )

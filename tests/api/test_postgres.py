@@ -25,7 +25,7 @@ import pytest
 
 from backend.db.engine import Database
 from backend.db.samples import read_trial
-from backend.interchange.importer import import_items, zip_items
+from backend.interchange.importer import import_upload
 from tests.api.test_analysis import FAST_HMM, wait_job, write_synthetic_store
 from tests.api.test_runner_api import cookie_header, subject_client
 from tests.api.test_runner_fixtures import make_session
@@ -141,7 +141,7 @@ def test_study_exported_by_one_station_imports_elsewhere_and_is_a_duplicate_at_t
     assert r.status_code == 200
     other = f"sqlite:///{tmp_path / 'other-lab.db'}"
     Database(other).startup()
-    out = import_items(other, *zip_items(r.content))
+    out = import_upload(other, io.BytesIO(r.content), "study.zip")
     assert out["trials"] == 3 and out["skipped"] == []
     for orig, new in zip(ids, out["trial_ids"]):
         a, _ = read_trial(url, orig)

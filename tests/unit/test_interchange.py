@@ -5,6 +5,7 @@ One small virtual cohort (2 subjects x 2 tasks) is simulated per module; every t
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
 import shutil
@@ -23,7 +24,7 @@ from backend.db.engine import Database
 from backend.db.models import Protocol, ProtocolTask, Task, Trial
 from backend.db.samples import read_trial
 from backend.interchange.export import export_study, study_zip
-from backend.interchange.importer import import_items, import_path, zip_items
+from backend.interchange.importer import import_path, import_upload
 from backend.interchange.trial_file import InterchangeError, read_trial_file
 from device import contract
 from tests.support import ROOT
@@ -129,8 +130,7 @@ def test_a_duplicate_within_one_import_is_stored_once(source, tmp_path):
 
 def test_study_zip_imports_like_the_folder(source, tmp_path):
     dest = _fresh(tmp_path)
-    items, subjects = zip_items(study_zip(source["url"], cohort=1))
-    out = import_items(dest, items, subjects)
+    out = import_upload(dest, io.BytesIO(study_zip(source["url"], cohort=1)), "study.zip")
     assert out["trials"] == 4 and out["samples"] == sum(read_trial(source["url"], i)[0].shape[0] for i in range(1, 5))
 
 
