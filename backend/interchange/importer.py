@@ -147,7 +147,10 @@ def _store(engine, t: _Loaded, digest: str, tasks: dict) -> int:
 
 
 def import_study(
-    database, study: StudyFiles, limits: ImportLimits | None = None, progress: Callable[[float, str], None] | None = None
+    database,
+    study: StudyFiles,
+    limits: ImportLimits | None = None,
+    progress: Callable[[float, str], None] | None = None,
 ) -> dict:
     """Check every file, then store each trial in its own transaction; returns ids and counts, the files
     skipped because their samples are already stored ({file, trial_id, reason}) and the warnings."""
