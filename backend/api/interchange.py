@@ -11,13 +11,17 @@ unpacked and checked in a worker thread, never on the event loop, within the cap
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
+import tempfile
+
+from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import StreamingResponse
+from starlette.background import BackgroundTask
 
 from backend.api.deps import get_db, get_settings, require_operator
 from backend.config import Settings
 from backend.db import Database
-from backend.interchange.export import study_zip
+from backend.interchange.export import write_study_zip
 from backend.interchange.importer import import_upload
 from backend.interchange.limits import ImportLimits
 from backend.interchange.trial_file import InterchangeError
@@ -47,7 +51,7 @@ _UPLOAD_DOC = {
 }
 
 
-@router.get("/export", response_class=Response)
+@router.get("/export", response_class=StreamingResponse)
 def export(
     protocol: str | None = Query(None, max_length=200, description="protocol name or id"),
     cohort: int | None = Query(None, ge=1),
@@ -60,13 +64,22 @@ def export(
             ids = [int(x) for x in trial_ids.split(",") if x.strip()]
         except ValueError:
             raise field_error(["query", "trial_ids"], "must be comma-separated whole numbers") from None
+    out = tempfile.SpooledTemporaryFile(max_size=64 << 20)  # a large study goes to disk, not memory
     try:
-        data = study_zip(db, protocol=protocol, cohort=cohort, trial_ids=ids)
-    except InterchangeError as exc:
+        write_study_zip(out, database=db, protocol=protocol, cohort=cohort, trial_ids=ids)
+    except BaseException as exc:
+        out.close()
+        if not isinstance(exc, InterchangeError):
+            raise
         loc = {"protocol": "protocol", "trial_ids": "trial_ids"}.get(exc.column or "", "selection")
         raise field_error(["query", loc], exc.reason) from None
-    return Response(
-        data, media_type="application/zip", headers={"Content-Disposition": 'attachment; filename="aclab-study.zip"'}
+    size = out.tell()
+    out.seek(0)
+    return StreamingResponse(
+        iter(lambda: out.read(1 << 20), b""),
+        media_type="application/zip",
+        headers={"Content-Disposition": 'attachment; filename="aclab-study.zip"', "Content-Length": str(size)},
+        background=BackgroundTask(out.close),
     )
 
 

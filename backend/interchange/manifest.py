@@ -84,3 +84,9 @@ def check_manifest(doc: object, where: str) -> dict:
         loc = ".".join(str(p) for p in err["loc"]) or "manifest"
         raise InterchangeError(where, f"{loc}: {err['msg']} (not an {STUDY_FORMAT} manifest of version ≤ 1?)") from None
     return m.model_dump(mode="json", exclude_none=True)
+
+
+if __name__ == "__main__":  # python -m backend.interchange.manifest > docs/manifest.schema.json
+    import json
+
+    print(json.dumps(manifest_schema(), indent=1))
