@@ -46,6 +46,7 @@ ROUTER_MODULES: list[str] = [
     "backend.api.demo",
     "backend.api.contract",
     "backend.api.interchange",
+    "backend.api.recordings",
     "backend.api.sweeps",
 ]
 

@@ -83,10 +83,9 @@ def export(
     )
 
 
-@router.post("/import", response_model=ImportOut, openapi_extra=_UPLOAD_DOC)
-async def import_study(
-    request: Request, db: Database = Depends(get_db), settings: Settings = Depends(get_settings)
-) -> dict:
+async def read_upload(request: Request, settings: Settings, max_fields: int = 4):
+    """The multipart form of an upload (its Content-Length declared and within ACLAB_IMPORT_MAX_MB, else
+    411/413 before any of it is parsed) and its `file` part."""
     limit = int(settings.import_max_mb * 1e6)
     length = request.headers.get("content-length")
     if length is None or not length.isdigit():
@@ -98,12 +97,20 @@ async def import_study(
     if not request.headers.get("content-type", "").startswith("multipart/form-data"):
         raise field_error(["body", "file"], "send the file as multipart/form-data (field 'file')")
     try:
-        form = await request.form(max_files=1, max_fields=4)
+        form = await request.form(max_files=1, max_fields=max_fields)
     except Exception as exc:  # starlette's MultiPartException / a malformed body  # noqa: BLE001
         raise field_error(["body", "file"], f"malformed multipart body ({exc})") from None
     upload = form.get("file")
     if upload is None or isinstance(upload, str):
-        raise field_error(["body", "file"], "is required (a .zip study or a .parquet trial file)")
+        raise field_error(["body", "file"], "is required (the file to import)")
+    return form, upload
+
+
+@router.post("/import", response_model=ImportOut, openapi_extra=_UPLOAD_DOC)
+async def import_study(
+    request: Request, db: Database = Depends(get_db), settings: Settings = Depends(get_settings)
+) -> dict:
+    _, upload = await read_upload(request, settings)
     name = upload.filename or "upload"
     try:
         return await run_in_threadpool(import_upload, db, upload.file, name, ImportLimits.from_settings(settings))

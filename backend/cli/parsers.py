@@ -159,6 +159,23 @@ def interchange(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("import", help="import a study folder, its zip, or one Parquet trial file")
     p.add_argument("path", help="study folder, .zip or .parquet file")
     p.set_defaults(func="backend.cli.interchange:import_")
+    p = sub.add_parser(
+        "import-recording",
+        help="a rig's recording (ROS bag or bag folder, .xdf, .csv) as a trial with source 'device'",
+    )
+    p.add_argument("path", help=".bag file, ROS 2 bag folder or its .zip, .xdf, .csv")
+    p.add_argument("--task", type=int, required=True, help="id of the aclab task the recording was made on")
+    p.add_argument("--subject", default=None, help="the subject's code")
+    p.add_argument("--format", choices=("bag", "xdf", "csv"), default=None, help="default: from the file name")
+    p.add_argument(
+        "--map",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a mapping field (docs/interchange.md), e.g. pose_topic=/touch/pose, position_unit=mm, "
+        "position_columns=px,py (repeatable)",
+    )
+    p.set_defaults(func="backend.cli.interchange:import_recording")
 
 
 def sweep(sub: argparse._SubParsersAction) -> None:

@@ -89,7 +89,7 @@ def parse_time(value: object, file: str, field: str) -> datetime | None:
         t = None
     if t is None:
         raise InterchangeError(file, f"metadata {field}: not an ISO 8601 time ({str(value)[:64]!r})")
-    return t if t.tzinfo is not None else t.replace(tzinfo=UTC)
+    return t.astimezone(UTC) if t.tzinfo is not None else t.replace(tzinfo=UTC)  # stored as UTC on every backend
 
 
 def recording_times(meta: dict, file: str) -> tuple[datetime | None, datetime | None]:

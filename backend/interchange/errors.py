@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import json
 
+SOURCES = ("topic", "stream", "column", "columns")
+
 
 class InterchangeError(ValueError):
     """A file that cannot be imported: `file`, `column`, `row` (None where they do not apply), `reason`."""
 
     def __init__(self, file: str, reason: str, column: str | None = None, row: int | None = None):
         self.file, self.column, self.row, self.reason = file, column, row, reason
-        where = "".join([f", column {column!r}" if column else "", f", row {row}" if row is not None else ""])
+        if column and column.split(" ", 1)[0] in SOURCES:  # a rig's "topic /x", "stream 'x'", "column 'x'"
+            where = f", {column}" + (f", sample {row}" if row is not None else "")
+        else:
+            where = "".join([f", column {column!r}" if column else "", f", row {row}" if row is not None else ""])
         super().__init__(f"{file}{where}: {reason}")
 
 

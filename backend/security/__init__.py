@@ -18,7 +18,7 @@ def install(app: FastAPI) -> None:
     app.add_middleware(
         BodyLimitMiddleware,
         default_limit=s.max_body_bytes,
-        larger={"/api/interchange/import": int(s.import_max_mb * 1e6)},
-    )  # study uploads
+        larger={p: int(s.import_max_mb * 1e6) for p in ("/api/interchange/import", "/api/interchange/recording")},
+    )  # study and rig-recording uploads
     app.add_middleware(OriginCheckMiddleware, trusted=s.trusted)
     app.add_middleware(SecurityHeadersMiddleware, view_host=s.view_host)

@@ -164,3 +164,54 @@ def test_upload_over_the_limit_is_413_before_parsing(tmp_path):
             "/api/interchange/import", content=chunks(), headers={"content-type": "multipart/form-data; boundary=x"}
         )
         assert r.status_code == 411
+
+
+def _still_csv(op) -> tuple[bytes, int]:
+    """A CSV of a tip resting at a path task's start for 2 s (no contact: nothing for the force check)."""
+    task = next(t for t in op.get("/api/tasks").json() if t["kind"] == "path")
+    x0, y0 = task["spec"]["start"][:2]
+    t = np.arange(2000) * 1e-3
+    rows = "\n".join(f"{float(ti)!r},{float(x0 + 1e-4 * np.sin(ti)) * 1000!r},{y0 * 1000!r},0.0,0.0" for ti in t)
+    return ("t,px,py,fx,fy\n" + rows + "\n").encode(), task["id"]
+
+
+def test_a_rig_recording_upload_is_stored_as_a_device_trial_and_bad_fields_are_named(op):
+    """POST /api/interchange/recording: a CSV with a column mapping → a trial with source "device" and its
+    provenance; a bad mapping field, a missing task and a bad column are each a 422 naming the field."""
+    data, task = _still_csv(op)
+    defaults = op.get("/api/interchange/recording/defaults").json()
+    assert defaults["bag"]["pose_topic"] == "/phantom/pose" and defaults["csv"]["time_column"] == "t"
+    mapping = {"position_columns": ["px", "py"], "position_unit": "mm"}
+    before = _count(op)
+    r = op.post(
+        "/api/interchange/recording",
+        files={"file": ("still.csv", data)},
+        data={"task_id": str(task), "mapping": json.dumps(mapping), "subject_code": "RIG-9"},
+    )
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["samples"] == 2000 and "penetration" in out["derived"] and _count(op) == before + 1
+    trial = op.get(f"/api/trials/{out['trial_id']}").json()
+    assert trial["source"] == "device" and trial["task_id"] == task
+    for fields, loc, words in [
+        (
+            {"task_id": str(task), "mapping": json.dumps({"position_unit": "km"})},
+            ["body", "mapping", "position_unit"],
+            "mm",
+        ),
+        ({"task_id": "999999", "mapping": json.dumps(mapping)}, ["body", "task_id"], "no task 999999"),
+        ({"mapping": json.dumps(mapping)}, ["body", "task_id"], "is required"),
+        ({"task_id": str(task)}, ["body", "file"], "column 'x'"),
+        (
+            {"task_id": str(task), "mapping": json.dumps(mapping), "subject_code": "<img>"},
+            ["body", "subject_code"],
+            "pattern",
+        ),
+    ]:
+        r = op.post("/api/interchange/recording", files={"file": ("still.csv", data)}, data=fields)
+        assert r.status_code == 422, (fields, r.text)
+        d = r.json()["detail"][0]
+        assert d["loc"] == loc and words in d["msg"], d
+    r = op.post("/api/interchange/recording", files={"file": ("notes.txt", b"x")}, data={"task_id": str(task)})
+    assert r.status_code == 422 and "not a recording aclab reads" in r.json()["detail"][0]["msg"]
+    assert _count(op) == before + 1
