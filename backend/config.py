@@ -26,6 +26,8 @@ ACLAB_TRIAL_LEASE_S      lease of a live trial in the database, renewed every qu
 ACLAB_SESSION_IDLE_S     a live session untouched (no trial, no subject page) this long is released (default 600 s)
 ACLAB_MAX_LIVE_SESSIONS  live sessions (viser view, threads, port) at once on one server (default 8)
 ACLAB_MAX_TRIAL_S        a live or virtual trial running longer is ended (default 600 s)
+ACLAB_LSL                1: every live trial streams its samples and events as LSL outlets (default 0)
+ACLAB_LSL_SCOPE          how far LSL discovery reaches: machine (default, loopback only), link, site
 ACLAB_IMPORT_MAX_MB      largest study upload POST /api/interchange/import accepts, MB (default 512)
 ACLAB_IMPORT_MAX_UNPACKED_MB  a study zip's members may unpack to at most this, MB (default 1024)
 ACLAB_IMPORT_MAX_ENTRIES entries of a study zip or folder (default 10000)
@@ -38,6 +40,7 @@ from __future__ import annotations
 import math
 from datetime import timedelta
 from pathlib import Path
+from typing import Literal
 
 from pydantic import AliasChoices, Field, SecretStr, ValidationError, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -81,6 +84,8 @@ class Settings(BaseSettings):
     session_idle_s: float = _env("ACLAB_SESSION_IDLE_S", "session_idle_s", 600.0, gt=0.0, le=86400.0)
     max_live_sessions: int = _env("ACLAB_MAX_LIVE_SESSIONS", "max_live_sessions", 8, ge=1, le=1000)
     max_trial_s: float = _env("ACLAB_MAX_TRIAL_S", "max_trial_s", 600.0, gt=0.0, le=86400.0)
+    lsl: bool = _env("ACLAB_LSL", "lsl", False)
+    lsl_scope: Literal["machine", "link", "site"] = _env("ACLAB_LSL_SCOPE", "lsl_scope", "machine")
     import_max_mb: float = _env("ACLAB_IMPORT_MAX_MB", "import_max_mb", 512.0, gt=0.0, le=65536.0)
     import_max_unpacked_mb: float = _env(
         "ACLAB_IMPORT_MAX_UNPACKED_MB", "import_max_unpacked_mb", 1024.0, gt=0.0, le=1 << 20

@@ -92,10 +92,28 @@ def build_trial(shared, d: dict, hand, assist=None):
         v_max=float(d.get("hand_speed_max", 0.5)),
         start=start_point(task, start_end),
     )
-    loop, flow, recorder = build(task, ws, guard, writer.put, start_end, assist)
+    lsl = None
+
+    def tee(chunk):  # with ACLAB_LSL the chunk goes to the LSL thread's queue too (O(1), no copy)
+        writer.put(chunk)
+        lsl.put(chunk)
+
+    loop, flow, recorder = build(task, ws, guard, tee if d.get("lsl") else writer.put, start_end, assist)
+    if d.get("lsl"):  # the chunks to the server's LSL outlet (backend/runner/lsl_forward.py)
+        from backend.runner import servo_child
+        from backend.runner.lsl_forward import Forwarder
+
+        lsl = Forwarder(servo_child.STREAM, loop)
+        if assist is not None:  # the recogniser's channels, chunk for chunk beside the samples
+            assist.sink = lsl.put_assist
+            assist.reset()
 
     def finish(status: str, fig: dict) -> dict:
         recorder.flush()
+        if lsl is not None:
+            if assist is not None:
+                assist.flush()
+            lsl.close(status)
         writer.close()
         store.finish(
             status, m=fig.get("m"), q=fig.get("q"), dt_real=fig.get("dt_real"), quality=guard.record(loop.state.t, fig)

@@ -23,7 +23,7 @@ from collections import deque
 
 from backend.analysis.training import AnalysisError
 from backend.config import Settings
-from backend.runner import adaptive_link, device_link, gc_guard, store_link
+from backend.runner import adaptive_link, device_link, gc_guard, lsl_link, store_link
 from backend.runner.pointer_hand import PointerHand
 from backend.runner.servo_process import WarmPool
 from backend.runner.session_views import SessionViews
@@ -89,6 +89,11 @@ class LiveSession(SessionViews):
         self.input_gap_max = 0.0  # longest pointer silence at the server in this trial, s
         self.task = None
         self.view = view_factory(self) if view_factory else None
+        self.lsl = None
+        if self.settings.lsl and not self.finished:
+            from backend.runner.lsl_outlet import SessionOutlet
+
+            self.lsl = SessionOutlet(self.settings, rec.id, rec.subject_code, rec.protocol_name)
         self._stop = threading.Event()
         self._monitor = threading.Thread(target=self._watch, name=f"aclab-session-{self.id}", daemon=True)
         if not self.finished:
@@ -260,11 +265,14 @@ class LiveSession(SessionViews):
                 input_gap_s=self.settings.input_gap_s,
                 hand_speed_max=self.settings.hand_speed_max,
                 adaptive=adaptive,
+                lsl=lsl_link.job(self.settings),
             )
             if self.view is not None and isinstance(self.task, PathTask):
                 self.view.show_path_task(self.task, chosen_start=start_end)
             self.history.clear()
             self.input_gap_max = 0.0
+            if self.lsl is not None:  # ACLAB_LSL: this session's outlet streams the trial (lsl_outlet.py)
+                self.lsl.follow(servo.stream, self._lsl_trial(writer.trial_id, item, adaptive is not None))
             trial.start()
             self.trial, self.trial_writer = trial, writer
             self.state = S.RUNNING
@@ -356,6 +364,10 @@ class LiveSession(SessionViews):
             except Exception:  # never let the monitor die silently
                 log.exception("session %s monitor", self.id)
 
+    def _lsl_trial(self, trial_id: int, item, adaptive: bool) -> dict:
+        return {"trial_id": trial_id, "task": item.name, "kind": item.kind, "position": item.position,
+                "block": item.block, "adaptive": adaptive, "subject_code": self.rec.subject_code}  # fmt: skip
+
     def close(self) -> None:
         self._stop.set()
         with self.lock:
@@ -364,6 +376,9 @@ class LiveSession(SessionViews):
                 self.state = S.INSTRUCTIONS
         if self._monitor.is_alive():
             self._monitor.join(2.0)
+        if self.lsl is not None:
+            self.lsl.close()
+            self.lsl = None
         if self.view is not None:
             self.view.close()
             self.view = None

@@ -219,8 +219,13 @@ def _run_job(shared, conn, builder: str, description: dict) -> None:
         shared[READY] = ENDED
 
 
-def _child_main(shared, conn, warm_up: str | None) -> None:
+STREAM = None  # the write end of ServoProcess.stream in this child (a builder may forward chunks on it)
+
+
+def _child_main(shared, conn, warm_up: str | None, stream=None) -> None:
     """Servo process main: warm up, wait for one job, run it to its end, finish it, publish, exit."""
+    global STREAM
+    STREAM = stream
     try:
         if warm_up:
             _resolve(warm_up)()

@@ -5,7 +5,8 @@ Used by the live demo (backend/runner/demo.py) and the mouse trials (trial_run.p
 child (backend/runner/servo_child.py) warms up, then waits on a pipe for one job `(builder, description)`
 and runs it under RealTimeRunner; the parent hands the hand sample in and reads snapshots out through one
 shared float64 array (layout and seqlocks: backend/runner/servo_layout.py).  While idle the child blocks on
-the pipe, which reports EOF when the parent dies; an exception in the child (warm-up, builder, loop,
+the pipe, which reports EOF when the parent dies (a second, one-way pipe, `stream`, carries the trial's
+sample chunks back when a builder forwards them: the LSL outlet); an exception in the child (warm-up, builder, loop,
 finish) goes back over the same pipe as its formatted traceback and the parent logs it (`collect_errors`,
 called by stop and by a failed wait).
 One job per process: after it the child exits (the next trial takes a fresh, already warm process from
@@ -55,9 +56,14 @@ class ServoProcess:
         self.shared[OUT0:SHARED_LEN] = [math.nan] * len(OUT_FIELDS)  # nothing published yet
         self._hand_lock = threading.Lock()
         self._conn, child = ctx.Pipe()
-        self.process = ctx.Process(target=_child_main, args=(self.shared, child, warm_up), name=name, daemon=True)
+        # one-way stream of the trial's chunks to this process (the LSL outlet, backend/runner/lsl_outlet.py)
+        self.stream, child_stream = ctx.Pipe(duplex=False)
+        self.process = ctx.Process(
+            target=_child_main, args=(self.shared, child, warm_up, child_stream), name=name, daemon=True
+        )
         self.process.start()
         child.close()  # only the child holds its end: EOF there when we die
+        child_stream.close()
         self.started_job = False
         self.child_errors: list[str] = []
 

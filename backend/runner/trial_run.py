@@ -45,6 +45,7 @@ class TrialRun:
         input_gap_s: float = 0.1,
         hand_speed_max: float = 0.5,
         adaptive: dict | None = None,
+        lsl: dict | None = None,
     ):
         self.servo, self.kind, self.hand, self.writer = servo, TaskKind(kind), hand, writer
         self.description = {
@@ -58,6 +59,8 @@ class TrialRun:
             "hand_speed_max": float(hand_speed_max),
             "reconnects_at_start": hand.reconnects,
         }
+        if lsl is not None:  # ACLAB_LSL: the child streams the samples as LSL outlets (backend/runner/lsl_outlet.py)
+            self.description["lsl"] = lsl
         self.builder = device_link.BUILDER
         if adaptive is not None:  # the job of adaptive_link.job_of: the child builds the recogniser
             self.description["adaptive"] = adaptive

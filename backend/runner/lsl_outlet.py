@@ -1,0 +1,144 @@
+"""The LSL outlet of a live session (docs/interchange.md "Live to LSL"): off by default, ACLAB_LSL=1 turns it
+on (backend/runner/lsl_link.py configures liblsl: loopback only unless ACLAB_LSL_SCOPE says otherwise).
+
+Two streams per live session, made when the session goes live (so LabRecorder can connect before the first
+trial and keeps one stream across the session's trials):
+  * `aclab-session-<id>` (type "Haptics", 1000 Hz nominal, double64, source id `aclab-<port>-session-<id>`):
+    one sample per servo sample, the channels CHANNELS — each with label, unit and type in the stream's
+    `desc/channels/channel`; the recogniser's score, decision, scale and p are NaN outside adaptive items;
+  * `aclab-session-<id>-markers` (type "Markers", irregular, string): one JSON object per event —
+    trial_start (trial id, task, kind, protocol position, adaptive), phase (each change of the `phase`
+    channel, with its name), decision (each change of the recogniser's decision, with the score),
+    trial_end (status, samples, chunks the servo process dropped for LSL — 0 unless the server stalled).
+The samples come from the servo process (backend/runner/lsl_forward.py: chunks, off its critical path)
+over its stream pipe; a thread here pushes them.  Each sample is stamped with the instant the servo
+computed it, in LSL's clock: t0_cpu + t_cpu + (local_clock − perf_counter), the two clocks compared once
+here (both CLOCK_MONOTONIC on Linux, so the difference is constant and system-wide).  A reader gets each
+sample within a chunk (≤ 250 ms) plus transport.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+
+import numpy as np
+
+from backend.runner import lsl_link
+from device.contract import CHANNELS, COL, Phase
+
+log = logging.getLogger("aclab.lsl")
+
+SAMPLE_CHANNELS = ("t_sim", "x", "y", "z", "hx", "hy", "fx", "fy", "penetration", "element", "phase")
+ADAPTIVE_CHANNELS = ("score", "decision", "scale", "p")
+KIND = {"t_sim": "time", "x": "position", "y": "position", "z": "position", "hx": "hand", "hy": "hand",
+        "fx": "force", "fy": "force", "penetration": "depth", "element": "code", "phase": "code"}  # fmt: skip
+UNITS = dict(CHANNELS)
+LABELS = [(n, UNITS[n], KIND[n]) for n in SAMPLE_CHANNELS] + [(n, "1", "recogniser") for n in ADAPTIVE_CHANNELS]
+_COLS = [COL[n] for n in SAMPLE_CHANNELS]
+
+
+def _phase_name(code: int) -> str:
+    try:
+        return Phase(code).label
+    except ValueError:
+        return str(code)
+
+
+class SessionOutlet:
+    """The two LSL streams of one live session; `follow(stream, trial)` streams one trial into them."""
+
+    def __init__(self, settings, session_id: int, subject_code: str, protocol: str):
+        lsl_link.configure(settings)  # before liblsl's first call in this process
+        import pylsl
+
+        self.pylsl = pylsl
+        self.name = f"aclab-session-{session_id}"
+        source = f"aclab-{settings.port}-session-{session_id}"
+        info = pylsl.StreamInfo(self.name, "Haptics", len(LABELS), 1000.0, pylsl.cf_double64, source)
+        chans = info.desc().append_child("channels")
+        for label, unit, kind in LABELS:
+            ch = chans.append_child("channel")
+            ch.append_child_value("label", label)
+            ch.append_child_value("unit", unit)
+            ch.append_child_value("type", kind)
+        meta = info.desc().append_child("aclab")
+        for k, v in (("session_id", session_id), ("subject_code", subject_code), ("protocol", protocol)):
+            meta.append_child_value(k, str(v))
+        self.samples = pylsl.StreamOutlet(info, max_buffered=60)
+        minfo = pylsl.StreamInfo(
+            self.name + "-markers", "Markers", 1, pylsl.IRREGULAR_RATE, pylsl.cf_string, source + "-m"
+        )
+        self.markers = pylsl.StreamOutlet(minfo, max_buffered=60)
+        self.offset = pylsl.local_clock() - time.perf_counter()
+        self._lock = threading.Lock()
+        self.threads: list[threading.Thread] = []
+
+    def follow(self, stream, trial: dict) -> threading.Thread:
+        """Read one trial's chunks from its servo process's stream pipe in a thread and push them."""
+        t = threading.Thread(target=self._follow, args=(stream, trial), name=f"{self.name}-lsl", daemon=True)
+        t.start()
+        self.threads.append(t)
+        return t
+
+    def _marker(self, ts: float, event: str, **fields) -> None:
+        self.markers.push_sample([json.dumps({"event": event, **fields})], ts)
+
+    def _follow(self, stream, trial: dict) -> None:
+        state = {"phase": None, "decision": 0, "started": False, "n": 0}
+        pending: list[tuple[float, np.ndarray]] = []
+        try:
+            while True:
+                msg = stream.recv()
+                if msg[0] == "end":
+                    for t0, chunk in pending:  # an adaptive trial's last rows without the recogniser's
+                        self._push(t0, chunk, None, trial, state)
+                    self._marker(self.pylsl.local_clock(), "trial_end", trial_id=trial["trial_id"], status=msg[1],
+                                 samples=state["n"], dropped_chunks=msg[2])  # fmt: skip
+                    return
+                kind, t0, item = msg
+                if kind == "s" and not trial.get("adaptive"):
+                    self._push(t0, item, None, trial, state)
+                elif kind == "s":
+                    pending.append((t0, item))
+                elif pending:
+                    self._push(*pending.pop(0), item, trial, state)
+        except (EOFError, OSError):  # the servo process ended without its last message (killed)
+            self._marker(
+                self.pylsl.local_clock(), "trial_end", trial_id=trial["trial_id"], status="lost", samples=state["n"]
+            )
+        except Exception:  # noqa: BLE001 — the stream is a copy for others: log it, the trial goes on
+            log.exception("LSL outlet %s: trial %s", self.name, trial.get("trial_id"))
+        finally:
+            stream.close()
+
+    def _push(self, t0: float, chunk: np.ndarray, assist: dict | None, trial: dict, state: dict) -> None:
+        ts = t0 + chunk[:, COL["t_cpu"]] + self.offset
+        n = len(chunk)
+        extra = np.full((n, len(ADAPTIVE_CHANNELS)), np.nan)
+        if assist is not None:
+            extra = np.column_stack([np.asarray(assist[c], dtype=float) for c in ADAPTIVE_CHANNELS])
+        with self._lock:  # one trial at a time per session; the lock only orders markers and samples
+            if not state["started"]:
+                state["started"] = True
+                self._marker(float(ts[0]), "trial_start", **trial)
+            phase = chunk[:, COL["phase"]]
+            first = state["phase"] is None or phase[0] != state["phase"]
+            for k in np.flatnonzero(np.r_[first, phase[1:] != phase[:-1]]):
+                self._marker(float(ts[k]), "phase", phase=_phase_name(int(phase[k])), t_sim=float(chunk[k, 0]))
+            state["phase"] = phase[-1]
+            if assist is not None:
+                dec = extra[:, 1]
+                for k in np.flatnonzero(np.diff(np.r_[state["decision"], dec]) != 0):
+                    self._marker(float(ts[k]), "decision", decision=int(dec[k]), score=float(extra[k, 0]),
+                                 t_sim=float(chunk[k, 0]))  # fmt: skip
+                state["decision"] = dec[-1]
+            self.samples.push_chunk(np.ascontiguousarray(np.column_stack([chunk[:, _COLS], extra])), ts.tolist())
+            state["n"] += n
+
+    def close(self, timeout: float = 5.0) -> None:
+        for t in self.threads:
+            t.join(timeout)
+        self.samples = self.markers = None  # liblsl destroys the outlets with their last reference
