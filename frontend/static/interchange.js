@@ -20,6 +20,7 @@
   }
 
   async function importStudy() {
+    if (window.aclabRecording && window.aclabRecording.active()) return window.aclabRecording.submit();  // a rig recording
     const input = $("import-file"), msg = $("import-message"), err = document.querySelector('[data-error-for="file"]');
     msg.textContent = ""; err.textContent = ""; msg.classList.remove("error");
     if (!input.files.length) { err.textContent = "choose a .zip or .parquet file first"; return; }

@@ -81,3 +81,60 @@ def test_trials_page_generates_a_cohort_of_the_chosen_preset(cohort_server):  # 
         params = [op.get(f"/api/trials/{t['id']}").json()["params"] for t in made]
         assert {p["preset"] for p in params} == {"learning"}
         assert sorted("model_at_trial" in p for p in params) == [False, True]  # the second trial is practised
+
+
+def test_trials_page_imports_a_ros_bag_and_a_csv_with_the_mapping_form(cohort_server, tmp_path):  # noqa: F811
+    """A stored path trial written as a Phantom Omni rig's ROS 1 bag: choosing the file switches the import box
+    to the bag mapping form prefilled with the omni_common topics; with the task picked it is stored as source
+    "device".  A CSV with its column mapping typed in the form imports too; a bad axis is shown beside its field."""
+    import numpy as np
+
+    from backend.db.samples import read_trial
+    from device.contract import COL
+    from tests.rig_files import write_bag, write_csv
+
+    proc, _ = cohort_server
+    base = proc.base_url
+    samples, meta = read_trial(proc.database_url, 1)
+    t = samples[:, COL["t_sim"]]
+    xyz = np.column_stack([samples[:, [COL["x"], COL["y"]]], np.zeros(len(t))])
+    fxyz = np.column_stack([samples[:, [COL["fx"], COL["fy"]]], np.zeros(len(t))])
+    bag = write_bag(
+        tmp_path / "omni.bag", {"/phantom/pose": ("pose", t, xyz), "/phantom/force_feedback": ("omni", t, fxyz)}
+    )
+    rows = np.column_stack([t, xyz[:, :2] * 1000, fxyz[:, :2]])[:5000]
+    csv = write_csv(tmp_path / "rig.csv", ["time", "px", "py", "Fx", "Fy"], rows)
+    with chromium_page() as page:
+        operator_login(page, base)
+        page.goto(base + "/ui/trials")
+        page.wait_for_selector("#rec-task option", state="attached")
+        assert page.is_hidden("#recording-mapping")
+        page.set_input_files("#import-file", str(bag))
+        assert page.input_value("#import-kind") == "bag" and page.is_visible("#recording-mapping")
+        assert page.input_value("#rec-pose_topic") == "/phantom/pose"
+        assert page.input_value("#rec-force_topic") == "/phantom/force_feedback" and page.is_hidden("#rec-time_column")
+        page.select_option("#rec-task", str(meta["task_id"]))
+        page.fill("#rec-subject", "RIG-B1")
+        page.click("#import-study")
+        page.wait_for_function("document.getElementById('import-message')?.textContent.startsWith('imported trial')")
+        text = page.inner_text("#import-message")
+        assert 'as source "device"' in text and f"{len(samples)} samples at 1 kHz" in text, text
+        assert "topic /phantom/pose" in text and "penetration" in text, text
+        page.set_input_files("#import-file", str(csv))
+        assert page.input_value("#import-kind") == "csv" and page.is_visible("#rec-time_column")
+        page.fill("#rec-time_column", "time")
+        page.fill("#rec-position_columns", "px, py")
+        page.fill("#rec-force_columns", "Fx, Fy")
+        page.select_option("#rec-position_unit", "mm")
+        page.fill("#rec-axes", "x, q, z")
+        page.click("#import-study")
+        page.wait_for_function("document.querySelector('[data-error-for=\"mapping.axes\"]')?.textContent.length > 0")
+        assert page.inner_text("#import-message") == ""
+        page.fill("#rec-axes", "x, y, z")
+        page.click("#import-study")
+        page.wait_for_function("document.getElementById('import-message')?.textContent.startsWith('imported trial')")
+        assert "5000 samples at 1 kHz" in page.inner_text("#import-message")
+        screenshot(page, "trials-recording-import")
+    with operator_client(base) as op:
+        device = op.get("/api/trials", params={"source": "device"}).json()
+        assert len(device) == 2 and {t["task_id"] for t in device} == {meta["task_id"]}
