@@ -75,8 +75,10 @@ def run_cohort(
     progress: Callable[[float, str], None] | None = None,
     preset: str = DEFAULT_PRESET,
     max_trial_s: float | None = None,
+    on_stored: Callable[[int, list[int]], None] | None = None,
 ) -> dict:
-    """Simulate and store a cohort; returns {cohort_id, trials, subjects, protocol_id, seed, preset}."""
+    """Simulate and store a cohort; returns {cohort_id, trials, subjects, protocol_id, seed, preset}.
+    `on_stored(cohort_id, trial ids)` is called after each subject's trials are stored (the LSL outlet)."""
     if not isinstance(n_subjects, int) or not 1 <= n_subjects <= 200:
         raise CohortError("subjects", "must be an integer from 1 to 200")
     if not isinstance(seed, int) or seed < 0:
@@ -159,12 +161,18 @@ def run_cohort(
             )
             done += 1
             if j == len(tasks) - 1:  # one transaction per subject
-                trial_ids += write_trials(db.engine, pending)
+                new = write_trials(db.engine, pending)
+                trial_ids += new
                 pending = []
+                if on_stored is not None:
+                    on_stored(cohort_id, new)
             if progress is not None:
                 progress(done / total, f"{done}/{total} trials")
         if pending:
-            trial_ids += write_trials(db.engine, pending)
+            new = write_trials(db.engine, pending)
+            trial_ids += new
+            if on_stored is not None:
+                on_stored(cohort_id, new)
     finally:
         if own:
             ex.shutdown(wait=True, cancel_futures=True)
@@ -202,20 +210,48 @@ def cohort_job(
     workers: int = 2,
     preset: str = DEFAULT_PRESET,
     max_trial_s: float | None = None,
+    lsl: dict | None = None,
 ) -> dict:
     """backend/jobs.py job function: the subjects run in a process pool of `workers` processes inside the
-    job (one after another in the job's process for `workers` = 1); the result says how many ran."""
-    out = run_cohort(
-        database_url,
-        subjects,
-        seed,
-        protocol_id,
-        workers=workers,
-        progress=progress,
-        preset=preset,
-        max_trial_s=max_trial_s,
-    )
+    job (one after another in the job's process for `workers` = 1); the result says how many ran.  `lsl`
+    (ACLAB_LSL=1: backend/runner/lsl_link.py cohort_job) streams every stored trial as it is stored."""
+    streamer = _CohortStream(database_url, lsl) if lsl else None
+    try:
+        out = run_cohort(
+            database_url,
+            subjects,
+            seed,
+            protocol_id,
+            workers=workers,
+            progress=progress,
+            preset=preset,
+            max_trial_s=max_trial_s,
+            on_stored=streamer,
+        )
+    finally:
+        if streamer is not None:
+            streamer.close()
     return {**out, "workers": max(1, int(workers))}
+
+
+class _CohortStream:
+    """run_cohort's `on_stored` with ACLAB_LSL: the outlet made when the job starts (a reader can connect
+    while the first subject is simulated); each stored trial, read back from the store, pushed to it."""
+
+    def __init__(self, database_url: str, lsl: dict):
+        from backend.runner.lsl_outlet import CohortOutlet
+
+        self.url, self.outlet = database_url, CohortOutlet(lsl)
+
+    def __call__(self, cohort_id: int, ids: list[int]) -> None:
+        for tid in ids:
+            samples, meta = read_trial(self.url, tid)
+            trial = {"cohort_id": cohort_id, "subject_code": meta["subject_code"],
+                     "kind": meta["task_snapshot"]["kind"], "status": meta["status"]}  # fmt: skip
+            self.outlet.push_trial(tid, samples, trial)
+
+    def close(self) -> None:
+        self.outlet.close()
 
 
 def stored_trials(database_url: str, cohort_id: int) -> Iterable[tuple[np.ndarray, dict]]:

@@ -24,6 +24,7 @@ from backend.cohorts import cohort_job
 from backend.config import Settings
 from backend.db.models import Protocol, Trial
 from backend.jobs import JobManager
+from backend.runner import lsl_link
 from backend.schemas import CohortJobStarted, JobOut, field_error
 from device.virtual.params import PRESETS
 
@@ -56,6 +57,7 @@ def _submit(
         workers=workers,
         preset=preset,
         max_trial_s=settings.max_trial_s,
+        lsl=lsl_link.cohort_job(settings),
     )
 
 

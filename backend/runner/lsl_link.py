@@ -48,3 +48,14 @@ def configure(settings) -> str:
 def job(settings) -> dict | None:
     """The "lsl" entry of a trial's servo job: forward the chunks (None when ACLAB_LSL is off)."""
     return {"forward": True} if settings.lsl else None
+
+
+def cohort_job(settings) -> dict | None:
+    """The `lsl` argument of a virtual cohort job (None when ACLAB_LSL is off): where liblsl's
+    configuration is and the server's port (the streams' source id)."""
+    if not settings.lsl:
+        return None
+    return {
+        "config": os.environ.get("LSLAPICFG") or config_file(settings.data_dir, settings.lsl_scope),
+        "port": settings.port,
+    }

@@ -27,12 +27,13 @@ import time
 import numpy as np
 
 from backend.runner import lsl_link
-from device.contract import CHANNELS, COL, Phase
+from backend.runner.lsl_forward import ASSIST_ORDER, unframe
+from device.contract import CHANNELS, COL, N_CHANNELS, Phase
 
 log = logging.getLogger("aclab.lsl")
 
 SAMPLE_CHANNELS = ("t_sim", "x", "y", "z", "hx", "hy", "fx", "fy", "penetration", "element", "phase")
-ADAPTIVE_CHANNELS = ("score", "decision", "scale", "p")
+ADAPTIVE_CHANNELS = ASSIST_ORDER  # score, decision, scale, p
 KIND = {"t_sim": "time", "x": "position", "y": "position", "z": "position", "hx": "hand", "hy": "hand",
         "fx": "force", "fy": "force", "penetration": "depth", "element": "code", "phase": "code"}  # fmt: skip
 UNITS = dict(CHANNELS)
@@ -91,17 +92,17 @@ class SessionOutlet:
         pending: list[tuple[float, np.ndarray]] = []
         try:
             while True:
-                msg = stream.recv()
-                if msg[0] == "end":
+                data = stream.recv_bytes()
+                kind, t0, item = unframe(data, N_CHANNELS if data[:1] == b"s" else len(ADAPTIVE_CHANNELS))
+                if kind == b"e":
                     for t0, chunk in pending:  # an adaptive trial's last rows without the recogniser's
                         self._push(t0, chunk, None, trial, state)
-                    self._marker(self.pylsl.local_clock(), "trial_end", trial_id=trial["trial_id"], status=msg[1],
-                                 samples=state["n"], dropped_chunks=msg[2])  # fmt: skip
+                    self._marker(self.pylsl.local_clock(), "trial_end", trial_id=trial["trial_id"],
+                                 status=item["status"], samples=state["n"], dropped_chunks=item["dropped"])  # fmt: skip
                     return
-                kind, t0, item = msg
-                if kind == "s" and not trial.get("adaptive"):
+                if kind == b"s" and not trial.get("adaptive"):
                     self._push(t0, item, None, trial, state)
-                elif kind == "s":
+                elif kind == b"s":
                     pending.append((t0, item))
                 elif pending:
                     self._push(*pending.pop(0), item, trial, state)
@@ -114,12 +115,10 @@ class SessionOutlet:
         finally:
             stream.close()
 
-    def _push(self, t0: float, chunk: np.ndarray, assist: dict | None, trial: dict, state: dict) -> None:
+    def _push(self, t0: float, chunk: np.ndarray, assist: np.ndarray | None, trial: dict, state: dict) -> None:
         ts = t0 + chunk[:, COL["t_cpu"]] + self.offset
         n = len(chunk)
-        extra = np.full((n, len(ADAPTIVE_CHANNELS)), np.nan)
-        if assist is not None:
-            extra = np.column_stack([np.asarray(assist[c], dtype=float) for c in ADAPTIVE_CHANNELS])
+        extra = np.full((n, len(ADAPTIVE_CHANNELS)), np.nan) if assist is None else assist
         with self._lock:  # one trial at a time per session; the lock only orders markers and samples
             if not state["started"]:
                 state["started"] = True
@@ -142,3 +141,66 @@ class SessionOutlet:
         for t in self.threads:
             t.join(timeout)
         self.samples = self.markers = None  # liblsl destroys the outlets with their last reference
+
+
+class CohortOutlet:
+    """The LSL streams of a virtual cohort job (ACLAB_LSL=1), made when the job starts: `aclab-virtual` (the
+    channels of a session's stream; source id `aclab-<port>-virtual-<job process id>`) and
+    `aclab-virtual-markers` (trial_start with the trial id, cohort, subject and task kind; phase; trial_end).
+    Virtual trials run faster than real time, so each stored trial is pushed at once, its samples stamped on a
+    virtual timeline: trial k starts at start_k = max(now, end of trial k−1 + GAP_S) in LSL's clock and sample i
+    is at start_k + t_sim_i (exactly 1 ms apart) — the simulation's own time, not the moments of computing.
+    The first push waits up to FIRST_WAIT_S for a reader (LabRecorder) to connect."""
+
+    GAP_S = 1.0
+    FIRST_WAIT_S = 5.0
+
+    def __init__(self, lsl: dict):
+        import os
+
+        os.environ.setdefault("LSLAPICFG", lsl["config"])
+        import pylsl
+
+        self.pylsl = pylsl
+        source = f"aclab-{lsl['port']}-virtual-{os.getpid()}"
+        info = pylsl.StreamInfo("aclab-virtual", "Haptics", len(LABELS), 1000.0, pylsl.cf_double64, source)
+        chans = info.desc().append_child("channels")
+        for label, unit, kind in LABELS:
+            ch = chans.append_child("channel")
+            ch.append_child_value("label", label)
+            ch.append_child_value("unit", unit)
+            ch.append_child_value("type", kind)
+        self.samples = pylsl.StreamOutlet(info, max_buffered=600)
+        minfo = pylsl.StreamInfo(
+            "aclab-virtual-markers", "Markers", 1, pylsl.IRREGULAR_RATE, pylsl.cf_string, source + "-m"
+        )
+        self.markers = pylsl.StreamOutlet(minfo, max_buffered=600)
+        self.end = -float("inf")
+
+    def push_trial(self, trial_id: int, samples: np.ndarray, trial: dict) -> None:
+        if self.end == -float("inf"):
+            self.samples.wait_for_consumers(self.FIRST_WAIT_S)
+        start = max(self.pylsl.local_clock(), self.end + self.GAP_S)
+        ts = start + samples[:, COL["t_sim"]]
+        marker = [json.dumps({"event": "trial_start", "trial_id": trial_id, **trial})]
+        self.markers.push_sample(marker, float(ts[0]))
+        phase = samples[:, COL["phase"]]
+        for k in np.flatnonzero(np.r_[True, phase[1:] != phase[:-1]]):
+            self.markers.push_sample(
+                [json.dumps({"event": "phase", "phase": _phase_name(int(phase[k]))})], float(ts[k])
+            )
+        values = np.column_stack([samples[:, _COLS], np.full((len(samples), len(ADAPTIVE_CHANNELS)), np.nan)])
+        for lo in range(0, len(values), 1000):
+            self.samples.push_chunk(np.ascontiguousarray(values[lo : lo + 1000]), ts[lo : lo + 1000].tolist())
+        end = json.dumps(
+            {"event": "trial_end", "trial_id": trial_id, "status": trial.get("status"), "samples": len(samples)}
+        )
+        self.markers.push_sample([end], float(ts[-1]))
+        self.end = float(ts[-1])
+
+    def close(self, linger_s: float = 2.0) -> None:
+        """Keep the outlets a moment so connected readers get the last chunks, then drop them."""
+        deadline = time.monotonic() + linger_s
+        while time.monotonic() < deadline and self.samples.have_consumers():
+            time.sleep(0.1)
+        self.samples = self.markers = None

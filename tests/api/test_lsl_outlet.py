@@ -13,7 +13,10 @@ import time
 
 import numpy as np
 import pytest
+from sqlalchemy import select
 
+from backend.db.engine import Database
+from backend.db.models import Trial
 from backend.db.samples import read_samples
 from backend.runner.lsl_link import config_file
 from backend.runner.lsl_outlet import ADAPTIVE_CHANNELS, SAMPLE_CHANNELS
@@ -43,9 +46,10 @@ def lsl_server(tmp_path_factory):
 class Puller:
     """An inlet's samples and a marker inlet's events, pulled in a thread until the trial_end marker."""
 
-    def __init__(self, pylsl, name: str):
-        found = pylsl.resolve_byprop("name", name, timeout=20)
-        marks = pylsl.resolve_byprop("name", name + "-markers", timeout=20)
+    def __init__(self, pylsl, name: str, until_ends: int = 1, wait_s: float = 20):
+        self.until_ends = until_ends
+        found = pylsl.resolve_byprop("name", name, timeout=wait_s)
+        marks = pylsl.resolve_byprop("name", name + "-markers", timeout=wait_s)
         assert found and marks, f"no LSL stream {name!r} on loopback"
         self.inlet = pylsl.StreamInlet(found[0], max_buflen=60, recover=False)
         self.minlet = pylsl.StreamInlet(marks[0], max_buflen=60, recover=False)
@@ -59,14 +63,17 @@ class Puller:
     def _run(self):
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
-            d, ts = self.inlet.pull_chunk(timeout=0.2, max_samples=5000)
+            try:
+                d, ts = self.inlet.pull_chunk(timeout=0.2, max_samples=5000)
+            except Exception:  # noqa: BLE001 — pylsl's LostError: the outlet is gone, everything is in
+                return
             if ts:
                 self.values.extend(d)
                 self.stamps.extend(ts)
                 self.arrivals.append((len(self.stamps), time.perf_counter()))
             m, mts = self.minlet.pull_chunk(timeout=0.0)
             self.markers.extend((json.loads(x[0]), t) for x, t in zip(m, mts))
-            if any(x["event"] == "trial_end" for x, _ in self.markers) and not ts:
+            if sum(x["event"] == "trial_end" for x, _ in self.markers) >= self.until_ends and not ts:
                 return
 
     def join(self):
@@ -163,6 +170,42 @@ def test_an_adaptive_trial_streams_the_recogniser_equal_to_its_stored_channels(l
     dec = got[:, k + 1]
     assert decisions and len(decisions) == int((np.diff(np.r_[0.0, dec]) != 0).sum())
     assert decisions[0]["decision"] == 1
+
+
+def test_a_virtual_cohort_streams_each_stored_trial_on_a_1_khz_timeline(lsl_server):
+    """POST /api/simulate with ACLAB_LSL=1: the job's `aclab-virtual` stream carries every stored trial's
+    samples (bit for bit) stamped start_k + t_sim (1 ms apart, trials back to back with a gap), and markers
+    name each trial."""
+    import pylsl
+
+    with operator_client(lsl_server.base_url) as op:
+        sess = make_session(op, kinds=("path", "target"))  # its protocol: two tasks
+        r = op.post("/api/simulate", json={"subjects": 1, "seed": 4, "protocol_id": sess["protocol_id"], "workers": 1})
+        assert r.status_code == 202, r.text
+        puller = Puller(pylsl, "aclab-virtual", until_ends=2, wait_s=90)  # the job's process starts first
+        job = r.json()["job"]
+        deadline = time.monotonic() + 300
+        while (st := op.get(f"/api/simulate/{job}").json())["status"] in ("queued", "running"):
+            assert time.monotonic() < deadline
+            time.sleep(0.5)
+        assert st["status"] == "done", st
+        puller.join()
+        cohort = st["result"]["cohort_id"]
+    starts = [m for m, _ in puller.markers if m["event"] == "trial_start"]
+    ids = [m["trial_id"] for m in starts]
+    with Database(lsl_server.database_url).session() as s:
+        assert ids == list(s.scalars(select(Trial.id).where(Trial.cohort_id == cohort).order_by(Trial.id)))
+    stored = [read_samples(lsl_server.database_url, i) for i in ids]
+    got, ts = np.array(puller.values), np.array(puller.stamps)
+    k = len(SAMPLE_CHANNELS)
+    assert len(got) == sum(len(a) for a in stored)
+    want = np.vstack([a[:, [COL[n] for n in SAMPLE_CHANNELS]] for a in stored])
+    assert np.array_equal(got[:, :k].view(np.uint64), want.view(np.uint64))
+    n0 = len(stored[0])
+    np.testing.assert_allclose(np.diff(ts[:n0]), 1e-3, atol=1e-9)  # the simulation's time, 1 kHz
+    assert ts[n0] - ts[n0 - 1] >= 1.0  # the next trial after a gap, never overlapping
+    assert len(ids) == 2 and {m["kind"] for m in starts} == {"path", "target"} and starts[0]["cohort_id"] == cohort
+    assert [m["event"] for m, _ in puller.markers].count("trial_end") == 2
 
 
 def test_the_outlet_is_off_by_default_and_confined_to_loopback(tmp_path):
