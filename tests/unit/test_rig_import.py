@@ -11,7 +11,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from backend.analysis.training import segments_of_trials
+from backend.analysis.training import _noop, build_datasets, segments_of_trials
 from backend.cohorts import run_cohort
 from backend.db.engine import Database
 from backend.db.models import Protocol, ProtocolTask, Task, Trial
@@ -96,6 +96,18 @@ def test_ros1_bag_with_the_omni_common_topics_round_trips(truth, tmp_path):
     assert abs(meta["started_at"].timestamp() - EPOCH) < 1e-3
     again = import_recording(dest, bag, "omni.bag", RigMapping(format="bag"), task_id=truth["path"]["task_id"])
     assert again["trial_id"] is None and again["skipped"] == out["trial_id"] and _n(dest) == 1
+    # the target trial too, then the analysis chain: datasets of both kinds, the originals' segments and labels
+    c = truth["target"]["samples"]
+    tc = c[:, COL["t_sim"]]
+    bag2 = write_bag(tmp_path / "omni2.bag", {"/phantom/pose": ("pose", tc, _xyz(c, XY)),
+                                              "/phantom/force_feedback": ("omni", tc, _xyz(c, FXY))})  # fmt: skip
+    second = import_recording(dest, bag2, "omni2.bag", RigMapping(format="bag"), task_id=truth["target"]["task_id"])
+    built = build_datasets(_noop, dest, {"source": "device"}, method="random", seed=0)
+    assert sorted(d["kind"] for d in built["datasets"]) == ["path", "target"]
+    new = segments_of_trials(dest, [out["trial_id"], second["trial_id"]])
+    orig = segments_of_trials(truth["url"], [truth["path"]["id"], truth["target"]["id"]])
+    assert [(x.start, x.end, x.label) for x in new] == [(x.start, x.end, x.label) for x in orig]
+    assert all(x.truth is None for x in new)  # a rig records no ground-truth intent
 
 
 def test_ros2_bag_zip_with_a_measured_wrench_in_mm_and_a_500_hz_sensor(truth, tmp_path):
