@@ -28,6 +28,7 @@ ACLAB_MAX_LIVE_SESSIONS  live sessions (viser view, threads, port) at once on on
 ACLAB_MAX_TRIAL_S        a live or virtual trial running longer is ended (default 600 s)
 ACLAB_LSL                1: every live trial streams its samples and events as LSL outlets (default 0)
 ACLAB_LSL_SCOPE          how far LSL discovery reaches: machine (default, loopback only), link, site
+LSLAPICFG                liblsl's own configuration file; when set it wins over the one aclab writes
 ACLAB_IMPORT_MAX_MB      largest study upload POST /api/interchange/import accepts, MB (default 512)
 ACLAB_IMPORT_MAX_UNPACKED_MB  a study zip's members may unpack to at most this, MB (default 1024)
 ACLAB_IMPORT_MAX_ENTRIES entries of a study zip or folder (default 10000)
@@ -38,6 +39,7 @@ ACLAB_IMPORT_MAX_TOTAL_ROWS  samples in one import (default 20000000)
 from __future__ import annotations
 
 import math
+import os
 from datetime import timedelta
 from pathlib import Path
 from typing import Literal
@@ -45,7 +47,7 @@ from typing import Literal
 from pydantic import AliasChoices, Field, SecretStr, ValidationError, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-__all__ = ["Settings", "SettingsError", "get_settings"]
+__all__ = ["Settings", "SettingsError", "export_env", "get_settings"]
 
 
 def _env(name: str, field: str, default, **constraints):
@@ -86,6 +88,7 @@ class Settings(BaseSettings):
     max_trial_s: float = _env("ACLAB_MAX_TRIAL_S", "max_trial_s", 600.0, gt=0.0, le=86400.0)
     lsl: bool = _env("ACLAB_LSL", "lsl", False)
     lsl_scope: Literal["machine", "link", "site"] = _env("ACLAB_LSL_SCOPE", "lsl_scope", "machine")
+    lsl_api_cfg: str | None = _env("LSLAPICFG", "lsl_api_cfg", None)
     import_max_mb: float = _env("ACLAB_IMPORT_MAX_MB", "import_max_mb", 512.0, gt=0.0, le=65536.0)
     import_max_unpacked_mb: float = _env(
         "ACLAB_IMPORT_MAX_UNPACKED_MB", "import_max_unpacked_mb", 1024.0, gt=0.0, le=1 << 20
@@ -148,3 +151,9 @@ def get_settings(**overrides) -> Settings:
             var = _ENV_NAME.get(field, field)  # a keyword override is reported by its variable too
             lines.append(f"{var}={err.get('input')!r}: {err['msg']}")
         raise SettingsError("aclab: bad setting — " + "; ".join(lines)) from None
+
+
+def export_env(name: str, value: str) -> None:
+    """Hand a setting to a C library that reads it from this process's environment (liblsl: LSLAPICFG),
+    unless the environment already has one — the one place besides Settings that touches the environment."""
+    os.environ.setdefault(name, value)

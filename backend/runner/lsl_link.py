@@ -10,8 +10,9 @@ server's liblsl at it — unless LSLAPICFG is set already, which then wins.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
+
+from backend.config import export_env
 
 CONFIG = """; written by aclab (backend/runner/lsl_link.py) from ACLAB_LSL_SCOPE
 [ports]
@@ -24,10 +25,10 @@ level = -2
 """
 
 
-def config_file(data_dir: Path, scope: str) -> str:
-    """The liblsl configuration for `scope` (its path), or the user's own LSLAPICFG."""
-    if os.environ.get("LSLAPICFG"):
-        return os.environ["LSLAPICFG"]
+def config_file(data_dir: Path, scope: str, own: str | None = None) -> str:
+    """The liblsl configuration for `scope` (its path), or the user's own (`own`: LSLAPICFG)."""
+    if own:
+        return own
     path = Path(data_dir) / "lsl_api.cfg"
     machine = "MachineAddresses = {127.0.0.1}" if scope == "machine" else ""
     text = CONFIG.format(scope=scope, machine=machine)
@@ -40,8 +41,8 @@ def config_file(data_dir: Path, scope: str) -> str:
 def configure(settings) -> str:
     """Point this process's liblsl at the configuration (before its first call; the servo processes need
     none: they only forward chunks to the server, which owns the outlets)."""
-    path = config_file(settings.data_dir, settings.lsl_scope)
-    os.environ.setdefault("LSLAPICFG", path)
+    path = config_file(settings.data_dir, settings.lsl_scope, settings.lsl_api_cfg)
+    export_env("LSLAPICFG", path)
     return path
 
 
@@ -56,6 +57,6 @@ def cohort_job(settings) -> dict | None:
     if not settings.lsl:
         return None
     return {
-        "config": os.environ.get("LSLAPICFG") or config_file(settings.data_dir, settings.lsl_scope),
+        "config": config_file(settings.data_dir, settings.lsl_scope, settings.lsl_api_cfg),
         "port": settings.port,
     }

@@ -23,9 +23,11 @@ import json
 import logging
 import threading
 import time
+from os import getpid
 
 import numpy as np
 
+from backend.config import export_env
 from backend.runner import lsl_link
 from backend.runner.lsl_forward import ASSIST_ORDER, unframe
 from device.contract import CHANNELS, COL, N_CHANNELS, Phase
@@ -156,13 +158,11 @@ class CohortOutlet:
     FIRST_WAIT_S = 5.0
 
     def __init__(self, lsl: dict):
-        import os
-
-        os.environ.setdefault("LSLAPICFG", lsl["config"])
+        export_env("LSLAPICFG", lsl["config"])  # this job process's liblsl, before its first call
         import pylsl
 
         self.pylsl = pylsl
-        source = f"aclab-{lsl['port']}-virtual-{os.getpid()}"
+        source = f"aclab-{lsl['port']}-virtual-{getpid()}"
         info = pylsl.StreamInfo("aclab-virtual", "Haptics", len(LABELS), 1000.0, pylsl.cf_double64, source)
         chans = info.desc().append_child("channels")
         for label, unit, kind in LABELS:
