@@ -50,6 +50,21 @@ def _phase_name(code: int) -> str:
         return str(code)
 
 
+def haptics_info(pylsl, name: str, source: str, meta: dict):
+    """The StreamInfo of a samples stream: LABELS with label, unit and type, and `meta` under desc/aclab."""
+    info = pylsl.StreamInfo(name, "Haptics", len(LABELS), 1000.0, pylsl.cf_double64, source)
+    chans = info.desc().append_child("channels")
+    for label, unit, kind in LABELS:
+        ch = chans.append_child("channel")
+        ch.append_child_value("label", label)
+        ch.append_child_value("unit", unit)
+        ch.append_child_value("type", kind)
+    aclab = info.desc().append_child("aclab")
+    for k, v in meta.items():
+        aclab.append_child_value(k, str(v))
+    return info
+
+
 class SessionOutlet:
     """The two LSL streams of one live session; `follow(stream, trial)` streams one trial into them."""
 
@@ -60,16 +75,8 @@ class SessionOutlet:
         self.pylsl = pylsl
         self.name = f"aclab-session-{session_id}"
         source = f"aclab-{settings.port}-session-{session_id}"
-        info = pylsl.StreamInfo(self.name, "Haptics", len(LABELS), 1000.0, pylsl.cf_double64, source)
-        chans = info.desc().append_child("channels")
-        for label, unit, kind in LABELS:
-            ch = chans.append_child("channel")
-            ch.append_child_value("label", label)
-            ch.append_child_value("unit", unit)
-            ch.append_child_value("type", kind)
-        meta = info.desc().append_child("aclab")
-        for k, v in (("session_id", session_id), ("subject_code", subject_code), ("protocol", protocol)):
-            meta.append_child_value(k, str(v))
+        meta = {"session_id": session_id, "subject_code": subject_code, "protocol": protocol}
+        info = haptics_info(pylsl, self.name, source, meta)
         self.samples = pylsl.StreamOutlet(info, max_buffered=60)
         minfo = pylsl.StreamInfo(
             self.name + "-markers", "Markers", 1, pylsl.IRREGULAR_RATE, pylsl.cf_string, source + "-m"
@@ -163,13 +170,7 @@ class CohortOutlet:
 
         self.pylsl = pylsl
         source = f"aclab-{lsl['port']}-virtual-{getpid()}"
-        info = pylsl.StreamInfo("aclab-virtual", "Haptics", len(LABELS), 1000.0, pylsl.cf_double64, source)
-        chans = info.desc().append_child("channels")
-        for label, unit, kind in LABELS:
-            ch = chans.append_child("channel")
-            ch.append_child_value("label", label)
-            ch.append_child_value("unit", unit)
-            ch.append_child_value("type", kind)
+        info = haptics_info(pylsl, "aclab-virtual", source, {"source": "virtual cohorts"})
         self.samples = pylsl.StreamOutlet(info, max_buffered=600)
         minfo = pylsl.StreamInfo(
             "aclab-virtual-markers", "Markers", 1, pylsl.IRREGULAR_RATE, pylsl.cf_string, source + "-m"

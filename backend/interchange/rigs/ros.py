@@ -54,35 +54,38 @@ def _stamp(msg, t_bag: int, t_ref: int) -> float:
     return (int(t_bag) - t_ref) * 1e-9
 
 
+def _messages(reader, conn, file: str, limit: int):
+    """(index, message, time in s since the bag's start) of one topic, at most `limit` of them."""
+    for k, (_, t_bag, raw) in enumerate(reader.messages(connections=[conn])):
+        if k >= limit:
+            raise InterchangeError(file, f"more than {limit} messages (the import's row limit)", f"topic {conn.topic}")
+        msg = reader.deserialize(raw, conn.msgtype)
+        yield k, msg, _stamp(msg, t_bag, reader.start_time)
+
+
 def _vectors(reader, conn, path: str, scale: float, file: str, limit: int) -> Stream:
     name = f"topic {conn.topic}"
     t, v = [], []
-    for k, (_, t_bag, raw) in enumerate(reader.messages(connections=[conn])):
-        if k >= limit:
-            raise InterchangeError(file, f"more than {limit} messages (the import's row limit)", name)
-        msg = reader.deserialize(raw, conn.msgtype)
+    for k, msg, stamp in _messages(reader, conn, file, limit):
         try:
             vec = _field(msg, path)
             v.append((vec.x, vec.y, vec.z))
         except AttributeError:
             raise InterchangeError(file, f"{conn.msgtype} has no vector field {path!r}", name, k) from None
-        t.append(_stamp(msg, t_bag, reader.start_time))
+        t.append(stamp)
     return Stream(name, np.array(t, dtype=float), np.array(v, dtype=float).reshape(-1, 3) * scale)
 
 
 def _joints(reader, conn, names: list[str], file: str, limit: int) -> Stream:
     name = f"topic {conn.topic}"
     t, q = [], []
-    for k, (_, t_bag, raw) in enumerate(reader.messages(connections=[conn])):
-        if k >= limit:
-            raise InterchangeError(file, f"more than {limit} messages (the import's row limit)", name)
-        msg = reader.deserialize(raw, conn.msgtype)
+    for k, msg, stamp in _messages(reader, conn, file, limit):
         have = list(msg.name)
         missing = [j for j in names if j not in have]
         if missing:
             raise InterchangeError(file, f"joint {missing[0]!r} not in the message (it has {have})", name, k)
         q.append([float(msg.position[have.index(j)]) for j in names])
-        t.append(_stamp(msg, t_bag, reader.start_time))
+        t.append(stamp)
     return Stream(name, np.array(t, dtype=float), np.array(q, dtype=float).reshape(-1, 3))
 
 
