@@ -1,6 +1,7 @@
 """Issue 24 §3, the import's bounded work, measured on a real `aclab serve`: for each hostile upload of the
 issue — a 1 MiB zip of 1 GiB of zeros, a 32 KiB zip whose manifest lists one 32 MiB member 64 times, a small
-Parquet file claiming 3 M rows, a deeply nested manifest — the answer (status, message), the time to it,
+Parquet file claiming 3 M rows, a deeply nested manifest — and a legal but heavy one (960 MB to unpack and
+hash) — the answer (status, message), the time to it,
 the server's peak-RSS growth (VmHWM from /proc), and the longest /api/health answer while it ran (polled every
 20 ms from another thread).  The issue measured on main 048c214: the repeated-member zip froze the server for
 24.5 s; the zip bomb took RSS 538 → 2,580 MB; the row bomb kept +893 MB; the nested manifest was a 500.
@@ -65,6 +66,23 @@ def repeated_member() -> bytes:
     return buf.getvalue()
 
 
+def heavy_but_within_the_caps() -> bytes:
+    """30 distinct 32 MiB members (960 MB unpacked, under the 1024 MB cap), each listed once: unpacked to disk
+    and hashed in the worker thread — real work, so the health probe shows whether the server stays free."""
+    files = [(f"trials/t{k:02d}.parquet", bytes([k]) * (32 * 2**20)) for k in range(30)]
+    manifest = {
+        "format": "aclab-study",
+        "format_version": 1,
+        "files": [{"path": p, "sha256": hashlib.sha256(d).hexdigest()} for p, d in files],
+    }
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("manifest.json", json.dumps(manifest))
+        for p, d in files:
+            z.writestr(p, d)
+    return buf.getvalue()
+
+
 def row_bomb(task: dict) -> bytes:
     z = pa.array(np.zeros(3_000_000))
     table = pa.table({"t_sim [s]": z, "x [m]": z, "y [m]": z, "fx [N]": z, "fy [N]": z})
@@ -121,6 +139,7 @@ def main() -> int:
         for name, data in (
             ("bomb.zip", zip_bomb()),
             ("repeat.zip", repeated_member()),
+            ("heavy.zip", heavy_but_within_the_caps()),
             ("rows.parquet", row_bomb(task)),
             ("nested.zip", nested()),
         ):
