@@ -133,5 +133,9 @@ def open_study(source: Path | BinaryIO, name: str | None = None, limits: ImportL
             yield StudyFiles([(where, source)])
         elif isinstance(source, Path) and not source.exists():
             raise InterchangeError(where, "no such file or folder")
+        elif where.lower().endswith((".bag", ".xdf", ".xdfz", ".csv")):
+            raise InterchangeError(
+                where, "a rig recording, not a study: import it with `aclab import-recording` or the recording form"
+            )
         else:
             raise InterchangeError(where, "must be a .zip study or a .parquet trial file")
