@@ -14,7 +14,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from sqlalchemy import Engine, insert, select, update
+from sqlalchemy import Engine, func, insert, select, update
 
 from backend.db.engine import get_engine
 from backend.db.models import (
@@ -127,25 +127,38 @@ class TrialWriter:
 
     def write_chunk(self, rows: np.ndarray) -> None:
         """Store one chunk and commit it (with the trial's new n_samples) in one transaction."""
+        a = _check_rows(rows, len(CHANNELS))
+        if len(a):
+            self.write_encoded([(len(a), float(a[0, 0]), encode_chunk(a, self.encoding))])
+
+    def write_encoded(self, chunks: list[tuple[int, float, bytes]]) -> None:
+        """Store already encoded chunks [(samples, t of the first, blob)] in order, in one transaction with the
+        trial's new n_samples (a writer catching up after the store was busy commits its backlog at once)."""
         if self.finished:
             raise RuntimeError(f"trial {self.trial_id}: already finished")
-        a = _check_rows(rows, len(CHANNELS))
-        if len(a) == 0:
+        if not chunks:
             return
+        rows = [
+            dict(trial_id=self.trial_id, chunk=self.chunks + k, n=n, t_first=t0, encoding=self.encoding, data=blob)
+            for k, (n, t0, blob) in enumerate(chunks)
+        ]
+        n_new = self.n_samples + sum(c[0] for c in chunks)
         with self.engine.begin() as conn:
-            conn.execute(
-                insert(SampleChunk).values(
-                    trial_id=self.trial_id,
-                    chunk=self.chunks,
-                    n=len(a),
-                    t_first=float(a[0, 0]),
-                    encoding=self.encoding,
-                    data=encode_chunk(a, self.encoding),
-                )
-            )
-            conn.execute(update(Trial).where(Trial.id == self.trial_id).values(n_samples=self.n_samples + len(a)))
-        self.chunks += 1
-        self.n_samples += len(a)
+            conn.execute(insert(SampleChunk), rows)
+            conn.execute(update(Trial).where(Trial.id == self.trial_id).values(n_samples=n_new))
+        self.chunks += len(chunks)
+        self.n_samples = n_new
+
+    def resync(self) -> float | None:
+        """Read back what the store holds of this trial (chunks, samples) after a write whose outcome is unknown
+        (its commit may have landed before the connection broke); returns the newest stored chunk's t_first."""
+        with self.engine.connect() as conn:
+            row = conn.execute(
+                select(func.count(SampleChunk.id), func.coalesce(func.sum(SampleChunk.n), 0), func.max(SampleChunk.t_first))
+                .where(SampleChunk.trial_id == self.trial_id)
+            ).one()
+        self.chunks, self.n_samples = int(row[0]), int(row[1])
+        return None if row[2] is None else float(row[2])
 
     __call__ = write_chunk
 
@@ -158,16 +171,21 @@ class TrialWriter:
         params: dict | None = None,
         quality: dict | None = None,
     ) -> None:
-        """End the trial; `quality` = its input-quality record (flagged when the record has flags)."""
+        """End the trial and clear its lease; `quality` = its input-quality record (flagged when the record has
+        flags).  The status is set only while the store still says "running": a trial the store already ended
+        (its lease expired and another station marked it interrupted) keeps that status — the store decides."""
         if status not in TRIAL_STATUSES or status == "running":
             raise ValueError("status: must be completed, interrupted or aborted")
-        vals = dict(status=status, ended_at=utcnow(), m=m, q=q, dt_real=dt_real)
+        vals = dict(m=m, q=q, dt_real=dt_real, lease_owner=None, lease_until=None)
         if params is not None:
             vals["params"] = params
         if quality is not None:
             vals.update(quality=quality, flagged=bool(quality.get("flags")))
+        mine = (Trial.id == self.trial_id) & (Trial.status == "running")
         with self.engine.begin() as conn:
-            conn.execute(update(Trial).where(Trial.id == self.trial_id).values(**vals))
+            ended = conn.execute(update(Trial).where(mine).values(status=status, ended_at=utcnow(), **vals)).rowcount
+            if not ended:
+                conn.execute(update(Trial).where(Trial.id == self.trial_id).values(**vals))
         self.finished = True
 
     def __enter__(self) -> TrialWriter:

@@ -13,15 +13,21 @@ build, constraint call and chunk encoding load compiled kernels, which takes sec
 
 from __future__ import annotations
 
+import json
+import time
+from pathlib import Path
+
 import numpy as np
 
 from backend.db.engine import get_engine
 from backend.db.sample_codec import encode_chunk
 from backend.db.sample_writer import TrialWriter
+from backend.db.store_errors import kind_of
 from backend.runner.chunk_writer import ChunkWriter
-from backend.runner.input_health import GuardedHand
+from backend.runner.input_health import GuardedHand, flags_of
 from backend.runner.servo_child import ServoSetup
-from backend.runner.servo_layout import INPUT_FIGURES
+from backend.runner.servo_layout import INPUT_FIGURES, STORE_FIGURES
+from backend.runner.spill import END, SUFFIX, SpillFile, store_name
 from device import task_flow
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.contract import CHUNK_SAMPLES
@@ -38,6 +44,8 @@ WRITER_RT_PRIORITY = 5  # SCHED_FIFO of the child's chunk-writer thread, below t
 BUILDER = "backend.runner.device_link:build_trial"
 WARM_UP = "backend.runner.device_link:warm_up"
 HOLD_PHASE = task_flow.HOLD
+DRAIN_S = 8.0  # at the trial's end, how long the writer keeps trying the store before it spills the rest
+FINISH_S = 4.0  # then how long the trial row's end is retried before it too goes to the spill file
 
 
 def phase_name(code: int) -> str:
@@ -80,11 +88,13 @@ def _task(kind: str, spec: dict, workspace):
 
 
 def build_trial(shared, d: dict, hand, assist=None):
-    """Servo-process builder. `d`: kind, spec, workspace (dict), start_end, database (URL), trial_id."""
+    """Servo-process builder. `d`: kind, spec, workspace (dict), start_end, database (URL), trial_id,
+    spill_dir (where the write path spills, backend/runner/spill.py; None: no spill file)."""
     ws = Workspace.from_dict(d["workspace"])
     task = _task(d["kind"], d["spec"], ws)
     store = TrialWriter(get_engine(d["database"]), int(d["trial_id"]))
-    writer = ChunkWriter(store.write_chunk, rt_priority=WRITER_RT_PRIORITY)
+    spill = _spill_of(d, store)
+    writer = ChunkWriter(store, spill, rt_priority=WRITER_RT_PRIORITY)
     start_end = int(d.get("start_end") or 0)
     guard = GuardedHand(
         hand,
@@ -96,16 +106,49 @@ def build_trial(shared, d: dict, hand, assist=None):
 
     def finish(status: str, fig: dict) -> dict:
         recorder.flush()
-        writer.close()
-        store.finish(
-            status, m=fig.get("m"), q=fig.get("q"), dt_real=fig.get("dt_real"), quality=guard.record(loop.state.t, fig)
-        )
-        return {"written": writer.written, "write_failed": 1.0 if writer.error else 0.0}
+        writer.close(DRAIN_S)
+        quality = guard.record(loop.state.t, fig)
+        quality["store"] = writer.status()
+        quality["flags"] = flags_of(quality)
+        end = dict(status=status, m=fig.get("m"), q=fig.get("q"), dt_real=fig.get("dt_real"), quality=quality)
+        try:
+            _finish_retrying(store, spill, end)
+        finally:
+            if spill is not None:
+                spill.close(keep=True)
+        return {"written": writer.written, "write_failed": 1.0 if writer.lost else 0.0}
 
     def figures(t: float) -> dict:
-        return dict(zip(INPUT_FIGURES, guard.live(t), strict=True))
+        st = (writer.backlog, writer.waiting_s(), writer.lost, writer.spilled, 1.0 if writer.full else 0.0)
+        return {**dict(zip(INPUT_FIGURES, guard.live(t), strict=True)), **dict(zip(STORE_FIGURES, st, strict=True))}
 
     return ServoSetup(loop, flow=flow, finish=finish, figures=figures)
+
+
+def _spill_of(d: dict, store: TrialWriter) -> SpillFile | None:
+    if not d.get("spill_dir"):
+        return None
+    path = Path(d["spill_dir"]) / f"trial-{store.trial_id}{SUFFIX}"
+    return SpillFile(path, store.trial_id, store.encoding, store_name(d["database"]))
+
+
+def _finish_retrying(store: TrialWriter, spill: SpillFile | None, end: dict) -> None:
+    """End the trial row, retrying for FINISH_S while the store refuses for a reason worth waiting on; then
+    leave the end in the spill file (replayed with the chunks) and raise, so the parent ends the row."""
+    deadline = time.monotonic() + FINISH_S
+    while True:
+        try:
+            store.finish(**end)
+            return
+        except Exception as exc:
+            if kind_of(exc) is None or time.monotonic() > deadline:
+                if spill is not None:
+                    try:
+                        spill.append(END, 0.0, 0, json.dumps(end).encode())
+                    except OSError:
+                        pass  # the disk is full there too: the parent ends the row once the store answers
+                raise
+            time.sleep(0.2)
 
 
 def warm_up() -> None:

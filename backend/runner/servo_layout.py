@@ -56,7 +56,10 @@ LOOP_FIGURES = (
 )
 # the trial's input health as the servo process itself measures it (input_health.GuardedHand.live), live
 INPUT_FIGURES = ("in_rate_median", "in_rate_p5", "in_gap_max", "in_holds", "in_jumps")
-FIGURE_FIELDS = (*LOOP_FIGURES, *INPUT_FIGURES)
+# the trial's write path (chunk_writer.ChunkWriter): samples not yet stored, how long the store has kept the
+# oldest write waiting (s), samples lost, samples that went through the spill file, the disk full (1.0)
+STORE_FIGURES = ("st_backlog", "st_wait", "st_lost", "st_spilled", "st_full")
+FIGURE_FIELDS = (*LOOP_FIGURES, *INPUT_FIGURES, *STORE_FIGURES)
 # an adaptive trial's recogniser after the latest sample (models/replay.py AdaptiveAssist.latest, then Γ),
 # published with the state; NaN in other trials
 ADAPTIVE_FIELDS = ("a_score", "a_decision", "a_scale", "a_p", "a_gamma")
