@@ -8,7 +8,8 @@ from __future__ import annotations
 from sqlalchemy import delete, or_, select, update
 from sqlalchemy.orm import Session
 
-from backend.db.models import AuthToken, Operator, Protocol, ProtocolTask, Task, Trial, WorkspaceSettings, utcnow
+from backend.db.clock import db_now
+from backend.db.models import AuthToken, Operator, Protocol, ProtocolTask, Task, Trial, WorkspaceSettings
 from backend.passwords import hash_password
 from device.contract import DEFAULT_PROTOCOL_NAME, TaskKind
 from device.default_protocol import DEFAULT_PROTOCOL
@@ -75,16 +76,27 @@ def has_operator(s: Session) -> bool:
     return s.scalar(select(Operator.id).limit(1)) is not None
 
 
+LEASE_EXPIRED = "its station stopped while it ran (the trial's lease expired)"
+NO_LEASE = "its server stopped before the trial ended"
+
+
 def mark_interrupted(s: Session, session_id: int | None = None, alive_owner: str | None = None) -> int:
     """Trials still "running" without a live lease belong to a process that is gone: mark them
-    "interrupted" (of one session, or all); return count.  `alive_owner`: the calling server's own lease
-    owner — its trials are alive while it runs them (a late renewal under load must not end them; a dead
-    servo process of its own is ended by the session monitor)."""
-    now = utcnow()
-    q = update(Trial).where(Trial.status == "running", or_(Trial.lease_until.is_(None), Trial.lease_until < now))
+    "interrupted" with an end reason and their lease columns cleared (of one session, or all); return count.
+    "Live" is judged on the database's clock (backend/db/clock.py), never this process's, so a station whose
+    clock runs fast cannot end another's trial.  `alive_owner`: the calling server's own lease owner — its
+    trials are alive while it runs them (a late renewal under load must not end them; a dead servo process
+    of its own is ended by the session monitor)."""
+    expired = [Trial.status == "running", or_(Trial.lease_until.is_(None), Trial.lease_until < db_now())]
     if session_id is not None:
-        q = q.where(Trial.session_id == session_id)
+        expired.append(Trial.session_id == session_id)
     if alive_owner is not None:
-        q = q.where(or_(Trial.lease_owner.is_(None), Trial.lease_owner != alive_owner))
-    res = s.execute(q.values(status="interrupted", ended_at=now))
-    return res.rowcount or 0
+        expired.append(or_(Trial.lease_owner.is_(None), Trial.lease_owner != alive_owner))
+    n = 0
+    for tid, params, owner in s.execute(select(Trial.id, Trial.params, Trial.lease_owner).where(*expired)).all():
+        params = dict(params or {})
+        params.setdefault("end_reason", LEASE_EXPIRED if owner else NO_LEASE)
+        q = update(Trial).where(Trial.id == tid, *expired)  # re-checked: a renewal meanwhile keeps it alive
+        vals = dict(status="interrupted", ended_at=db_now(), lease_owner=None, lease_until=None, params=params)
+        n += s.execute(q.values(**vals).execution_options(synchronize_session=False)).rowcount or 0
+    return n

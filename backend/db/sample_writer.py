@@ -154,8 +154,9 @@ class TrialWriter:
         (its commit may have landed before the connection broke); returns the newest stored chunk's t_first."""
         with self.engine.connect() as conn:
             row = conn.execute(
-                select(func.count(SampleChunk.id), func.coalesce(func.sum(SampleChunk.n), 0), func.max(SampleChunk.t_first))
-                .where(SampleChunk.trial_id == self.trial_id)
+                select(
+                    func.count(SampleChunk.id), func.coalesce(func.sum(SampleChunk.n), 0), func.max(SampleChunk.t_first)
+                ).where(SampleChunk.trial_id == self.trial_id)
             ).one()
         self.chunks, self.n_samples = int(row[0]), int(row[1])
         return None if row[2] is None else float(row[2])

@@ -29,7 +29,7 @@ def _sqlstate(orig) -> str | None:
 
 
 def kind_of(exc: BaseException) -> str | None:
-    """"full" | "busy" | "gone" | None (not worth retrying); see the module docstring."""
+    """ "full" | "busy" | "gone" | None (not worth retrying); see the module docstring."""
     if isinstance(exc, StoreRefused):
         return exc.kind
     if isinstance(exc, PoolTimeout):

@@ -32,7 +32,7 @@ FLAG_RULES = {
     "low_rate": f"5th percentile of distinct pointer updates below {MIN_RATE_HZ:.0f} per second",
     "loop_lag": f"a servo step started ≥ {1e3 * LOOP_LAG_FLAG_S:.0f} ms late",
     "reconnect": "the subject's page reconnected during the trial",
-    "samples_lost": "samples recorded by the loop never reached the store (quality record \"store\" says why)",
+    "samples_lost": 'samples recorded by the loop never reached the store (quality record "store" says why)',
     "samples_pending": "samples wait in the station's spill file for the store (replayed when it answers)",
 }
 

@@ -23,7 +23,9 @@ from collections import deque
 
 from backend.analysis.training import AnalysisError
 from backend.config import Settings
+from backend.db.store_errors import StoreRefused
 from backend.runner import adaptive_link, device_link, gc_guard, store_link
+from backend.runner.deferred import DeferredWrites
 from backend.runner.pointer_hand import PointerHand
 from backend.runner.servo_process import WarmPool
 from backend.runner.session_views import SessionViews
@@ -36,6 +38,9 @@ DEFAULT_REST_S = 300.0  # s between the blocks (ACLAB_REST_S, backend/config.py,
 MONITOR_HZ = 50.0
 FINISHED_GRACE_S = 5.0  # a completed/aborted session is released this long after its last use
 FINISHED = (S.COMPLETED, S.ABORTED)
+DISK_FULL = "the store's disk is full: recording stopped (samples stored up to then are kept)"
+ABORTED_ELSEWHERE = "the operator aborted the session at another station"
+LEASE_LOST = "the store gave this trial's lease up (another station ended it): recording stopped here"
 DEFAULT_SETTINGS = Settings.model_construct()  # field defaults, no environment (tests build sessions bare)
 
 
@@ -54,8 +59,12 @@ class LiveSession(SessionViews):
         rest_s: float = DEFAULT_REST_S,
         lease_owner: str = "local",
         settings: Settings | None = None,
+        deferred: DeferredWrites | None = None,
+        spill_dir: str | None = None,
     ):
         self.db, self.rec = db, rec
+        self.deferred = deferred if deferred is not None else DeferredWrites()  # the manager's: outlives us
+        self.spill_dir = spill_dir
         self.settings = settings or DEFAULT_SETTINGS
         self.lease_owner = lease_owner
         self.last_touch = time.monotonic()
@@ -128,6 +137,28 @@ class LiveSession(SessionViews):
             status,
         )
 
+    def _store(self, what: str, fn) -> None:
+        """A store write this session needs: made now, or (store busy, gone or full) kept and retried by the
+        manager's housekeeping until it lands."""
+        self.deferred.do(f"session {self.id}: {what}", fn)
+
+    def _raise_if_deferred(self) -> None:
+        """After an action: if its writes wait for the store, say so (→ 503/507 with the message)."""
+        refused = self.deferred.refused if len(self.deferred) else None
+        if refused is not None:
+            raise StoreRefused(
+                refused.kind, f"{refused}; done at this station, and written to the store when it answers"
+            )
+
+    def _check_here(self) -> None:
+        """SessionError when another station runs a live trial of this session (the store's lease says so)."""
+        other = store_link.running_elsewhere(self.db, self.id, self.lease_owner)
+        if other is not None:
+            raise SessionError(
+                f"session {self.id} runs its trial {other['trial_id']} at another station "
+                "(the store holds that station's lease): act there, or abort the session"
+            )
+
     def _prepare_item(self) -> None:
         """Build the geometry of the current item and show it (no trial running yet)."""
         item = self.item
@@ -146,13 +177,15 @@ class LiveSession(SessionViews):
             if self.state != S.WAITING:
                 raise SessionError(f"cannot start: the session is {self.state}")
             self._check_adaptive(range(self.next_index, len(self.rec.items)))
+            self._checkpoint("running")  # the store first: a refused write changes nothing here
             self.state = S.INSTRUCTIONS
-            self._checkpoint("running")
 
     def pause(self) -> None:
         with self.lock:
             if self.state in (S.WAITING, S.PAUSED, S.COMPLETED, S.ABORTED, S.REVOKED):
                 raise SessionError(f"cannot pause: the session is {self.state}")
+            if self.state != S.RUNNING:
+                self._check_here()
             if self.state == S.RUNNING:
                 self._end_trial("aborted", "paused by the operator")
                 self.paused_from = S.INSTRUCTIONS
@@ -161,11 +194,13 @@ class LiveSession(SessionViews):
                 if self.state == S.REST:
                     self.rest_left = max(0.0, self.rest_until - time.monotonic())
             self.state = S.PAUSED
+        self._raise_if_deferred()
 
     def resume(self) -> None:
         with self.lock:
             if self.state != S.PAUSED:
                 raise SessionError(f"cannot resume: the session is {self.state}")
+            self._check_here()
             self.state = self.paused_from or S.INSTRUCTIONS
             if self.state == S.REST:
                 self.rest_until = time.monotonic() + self.rest_left
@@ -177,7 +212,9 @@ class LiveSession(SessionViews):
             if self.state == S.RUNNING:
                 self._end_trial("aborted", "the operator aborted the session")
             self.state = S.ABORTED
-            self._checkpoint("aborted")
+            # the status only: a station not running the session must not write its stale checkpoint
+            self._store("abort the session", lambda: store_link.end_session(self.db, self.id, "aborted"))
+        self._raise_if_deferred()
 
     def skip_rest(self) -> None:
         with self.lock:
@@ -190,6 +227,7 @@ class LiveSession(SessionViews):
         with self.lock:
             if self.state != S.INSTRUCTIONS:
                 raise SessionError(f"cannot begin: the session is {self.state}")
+            self._check_here()
             if isinstance(self.task, PathTask):
                 self.state = S.CHOOSE_START
             else:
@@ -244,6 +282,9 @@ class LiveSession(SessionViews):
             self.servo_pool.prime()
             if isinstance(exc, store_link.LiveTrialConflict):
                 raise SessionError(str(exc)) from exc
+            if isinstance(exc, store_link.SessionEnded):
+                self._follow_status(exc.status)
+                raise SessionError(str(exc)) from exc
             raise
         trial = None
         try:
@@ -260,6 +301,7 @@ class LiveSession(SessionViews):
                 input_gap_s=self.settings.input_gap_s,
                 hand_speed_max=self.settings.hand_speed_max,
                 adaptive=adaptive,
+                spill_dir=self.spill_dir,
             )
             if self.view is not None and isinstance(self.task, PathTask):
                 self.view.show_path_task(self.task, chosen_start=start_end)
@@ -298,32 +340,42 @@ class LiveSession(SessionViews):
             status,
             f" ({reason})" if status != "completed" and reason else "",
         )
+        tid = writer.trial_id
+        if trial.unended:
+            self._store(f"end trial {tid}", lambda: writer.finish(trial.unended))
         if status != "completed" and reason:
-            store_link.end_note(self.db, writer.trial_id, reason)
+            self._store(f"end reason of trial {tid}", lambda: store_link.end_note(self.db, tid, reason))
         reconnects = self.hand.reconnects - trial.description["reconnects_at_start"]
         if reconnects > 0:
-            store_link.add_reconnects(self.db, writer.trial_id, reconnects)
+            self._store(f"reconnects of trial {tid}", lambda: store_link.add_reconnects(self.db, tid, reconnects))
         self.last_trial = {
-            "id": writer.trial_id,
+            "id": tid,
             "status": status,
             "n_samples": res["n_samples"],
             "figures": {k: float(v) for k, v in res["figures"].items() if isinstance(v, (int, float))},
             "write_error": trial.write_error,
             "reason": reason if status != "completed" else None,
-            "quality": store_link.trial_quality(self.db, writer.trial_id),
+            "quality": self._quality(tid),
         }
         if status == "completed":
-            self.completed.append(writer.trial_id)
+            self.completed.append(tid)
             self.next_index += 1
         else:
-            self.interrupted.append(writer.trial_id)
-        self._checkpoint()
+            self.interrupted.append(tid)
+        self._store("checkpoint", self._checkpoint)
+
+    def _quality(self, trial_id: int) -> dict | None:
+        try:
+            return store_link.trial_quality(self.db, trial_id)
+        except Exception:  # the store cannot be read now: the console shows the record once it can
+            log.warning("session %s: quality record of trial %s not readable now", self.id, trial_id)
+            return None
 
     def _trial_finished(self) -> None:
         self._end_trial("completed")
         if self.next_index >= len(self.rec.items):
             self.state = S.COMPLETED
-            self._checkpoint("completed")
+            self._store("session completed", lambda: self._checkpoint("completed"))
         elif self.rec.items[self.next_index].kind != self.rec.items[self.next_index - 1].kind:
             self.state = S.REST
             self.rest_until = time.monotonic() + self.rest_s
@@ -342,6 +394,9 @@ class LiveSession(SessionViews):
                         self.input_gap_max = max(self.input_gap_max, min(self.hand.last_gap(), trial.age()))
                         if trial.done:
                             self._trial_finished()
+                        elif trial.store_full:  # kept as far as it was stored; the reason says why
+                            self._end_trial("interrupted", DISK_FULL)
+                            self.state = S.INSTRUCTIONS
                         elif trial.age() > self.settings.max_trial_s:  # ACLAB_MAX_TRIAL_S: kept, re-run
                             self._end_trial("aborted", f"max trial length ({self.settings.max_trial_s:g} s)")
                             self.state = S.INSTRUCTIONS
@@ -355,6 +410,28 @@ class LiveSession(SessionViews):
                         self.state = S.INSTRUCTIONS
             except Exception:  # never let the monitor die silently
                 log.exception("session %s monitor", self.id)
+
+    # ---------------------------------------------------------------- the store decides (manager housekeeping)
+    def follow_store(self, status: str | None, trial_id: int | None = None) -> None:
+        """Act on what the store says: a session it ended (aborted, revoked or completed, maybe at another
+        station) ends here too, a running trial with it; trial `trial_id`, whose lease the store no longer
+        gives this station, stops recording here."""
+        with self.lock:
+            if status is not None:
+                self._follow_status(status)
+            trial = self.trial
+            if trial_id is not None and trial is not None and self.trial_writer.trial_id == trial_id and not trial.done:
+                log.warning("session %s: the store no longer gives trial %s to this station", self.id, trial_id)
+                self._end_trial("interrupted", LEASE_LOST)
+                self.state = S.INSTRUCTIONS
+
+    def _follow_status(self, status: str) -> None:
+        if status not in store_link.ENDED_STATUSES or self.finished or self.state == S.REVOKED:
+            return
+        log.info("session %s is %s in the store: ending it here", self.id, status)
+        if self.state == S.RUNNING:
+            self._end_trial("aborted", ABORTED_ELSEWHERE)
+        self.state = S(status) if status != "aborted" else S.ABORTED
 
     def close(self) -> None:
         self._stop.set()

@@ -4,10 +4,13 @@ Sessions are loaded lazily from the store the first time the subject page or the
 after a server restart a session that was running comes back at its checkpoint (the first unfinished
 trial) as soon as anyone opens it.  One WarmPool of servo processes serves every session's trials.
 
-Housekeeping (one thread, every `HOUSEKEEPING_S`): renews the database leases of this server's running
-trials (every quarter of the lease), ends trials of any server whose lease expired, and releases sessions
-(their viser server, threads and port) that are finished or aborted, or idle — no trial, no subject page,
-untouched — for `session_idle_s`.  At most `max_live_sessions` sessions are live at once: past that,
+Housekeeping (one thread, every `HOUSEKEEPING_S`): every quarter of the lease it renews the database leases
+of this server's running trials, follows the store (a session it says is aborted, revoked or completed ends
+here too; a trial whose lease it no longer gives this server stops recording here — store_link, live_session
+`follow_store`) and ends trials of any server whose lease expired; every tick it retries the store writes
+the store refused (deferred.py), every SPILL_EVERY_S it replays spill files no writer holds
+(spill_replay.py), and it releases sessions (their viser server, threads and port) that are finished or
+aborted, or idle — no trial, no subject page, untouched — for `session_idle_s`.  At most `max_live_sessions` sessions are live at once: past that,
 `get` raises TooManySessions (→ HTTP 409) after releasing what it can.
 """
 
@@ -20,14 +23,18 @@ import uuid
 
 from backend.config import Settings
 from backend.runner import device_link, store_link
+from backend.runner.deferred import DeferredWrites
 from backend.runner.live_session import DEFAULT_SETTINGS, LiveSession, SessionError
 from backend.runner.servo_process import WarmPool
+from backend.runner.spill import spill_dir
+from backend.runner.spill_replay import replay_dir
 from backend.runner.task_view import TaskView
 from device.tasks import build_task as _build
 from device.tasks import spec_from_dict
 
 log = logging.getLogger("aclab.runner")
 HOUSEKEEPING_S = 0.5
+SPILL_EVERY_S = 5.0
 
 
 class TooManySessions(SessionError):
@@ -51,6 +58,8 @@ class SessionManager:
         self._lock = threading.Lock()
         self.sessions: dict[int, LiveSession] = {}
         self.released = 0
+        self.deferred = DeferredWrites()  # store writes of any session, kept until the store takes them
+        self.spill_dir = str(spill_dir(db.url, self.settings.data_dir))
         self.servo_pool = WarmPool(device_link.WARM_UP, "aclab-trial-servo")
         self.servo_pool.prime()  # the first trial starts within ms, not after the seconds of warm-up
         self._stop = threading.Event()
@@ -87,6 +96,8 @@ class SessionManager:
                 rest_s=self.settings.rest_s,
                 lease_owner=self.owner,
                 settings=self.settings,
+                deferred=self.deferred,
+                spill_dir=self.spill_dir,
             )
             self.sessions[session_id] = live
             return live
@@ -123,20 +134,56 @@ class SessionManager:
 
     def _housekeeping(self) -> None:
         lease_s = self.settings.trial_lease_s
-        next_renew = 0.0
+        steps = [  # (step, every s): the lease step every quarter of the lease, the others as said
+            (self._follow_store, lease_s / 4),
+            (self._replay_spills, SPILL_EVERY_S),
+            (self._flush_and_release, 0.0),
+        ]
+        due = [0.0] * len(steps)
         while not self._stop.wait(HOUSEKEEPING_S):
-            try:
+            for i, (step, every) in enumerate(steps):
                 now = time.monotonic()
-                if now >= next_renew:
-                    next_renew = now + lease_s / 4
-                    ids = [s.trial_writer.trial_id for s in self.live() if s.trial_writer is not None]
-                    store_link.renew_leases(self.db, ids, self.owner, lease_s)
-                    n = store_link.reap_expired(self.db, own_owner=self.owner)
-                    if n:
-                        log.warning("%d trial(s) whose lease expired marked interrupted", n)
-                self.release_idle()
-            except Exception:  # never let housekeeping die silently
-                log.exception("session housekeeping")
+                if now < due[i]:
+                    continue
+                due[i] = now + every
+                try:
+                    step(lease_s)
+                except Exception as exc:  # never let housekeeping die silently
+                    self._log_failure(step.__name__, exc)
+
+    def _flush_and_release(self, _lease_s: float) -> None:
+        self.deferred.flush()
+        self.release_idle()
+
+    @staticmethod
+    def _log_failure(what: str, exc: Exception) -> None:
+        from backend.db.store_errors import kind_of
+
+        if kind_of(exc) is not None:  # the store refuses for now: said once per attempt, without a traceback
+            log.warning("session housekeeping (%s): %s", what, str(exc).splitlines()[0][:200])
+        else:
+            log.exception("session housekeeping (%s)", what)
+
+    def _follow_store(self, lease_s: float) -> None:
+        """Renew this server's leases, then make every live session follow what the store says (its status,
+        and whether it still holds its trial's lease), then end other servers' trials whose lease expired."""
+        live = self.live()
+        running = {s.trial_writer.trial_id: s for s in live if s.trial_writer is not None}
+        held = store_link.renew_leases(self.db, list(running), self.owner, lease_s)
+        statuses = store_link.session_statuses(self.db, [s.id for s in live if not s.finished])
+        for session in live:
+            status = statuses.get(session.id)
+            lost = next((t for t, s in running.items() if s is session and t not in held), None)
+            if lost is not None or (status in store_link.ENDED_STATUSES and not session.finished):
+                # a trial's end takes a moment (its servo process drains): not on this thread
+                threading.Thread(target=session.follow_store, args=(status, lost), daemon=True).start()
+        n = store_link.reap_expired(self.db, own_owner=self.owner)
+        if n:
+            log.warning("%d trial(s) whose lease expired marked interrupted", n)
+
+    def _replay_spills(self, _lease_s: float) -> None:
+        for done in replay_dir(self.db.url, self.spill_dir):
+            log.warning("trial %s: %s samples replayed from a spill file", done["trial_id"], done["samples"])
 
     def close(self) -> None:
         self._stop.set()

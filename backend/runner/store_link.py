@@ -1,10 +1,16 @@
 """What the trial runner reads from and writes to the store (backend/db): the session with its protocol,
 the workspace, the checkpoint, and one TrialWriter per trial.
 
-Leases (docs in backend/db/models.py Trial): `open_trial` inserts the trial row with this server's lease;
-`renew_leases` extends it while the trial runs; `reap_expired` ends trials whose lease ran out (their
-server is gone).  The unique partial index on (session_id) of running trials refuses a second live trial
-of a session, on this server or another one (→ LiveTrialConflict).
+Leases (docs in backend/db/models.py Trial, docs/recording.md): `open_trial` inserts the trial row with this
+server's lease; `renew_leases` extends it while the trial runs and says which trials the store still
+gives this server; `reap_expired` ends trials whose lease ran out (their server is gone).  Every lease time
+is the database's (backend/db/clock.py db_now), never this station's clock.  The unique partial index on
+(session_id) of running trials refuses a second live trial of a session, on this server or another one
+(→ LiveTrialConflict).  The session's status is the store's: `open_trial` refuses a trial in a session the
+store says is no longer running (→ SessionEnded), `session_statuses` is what housekeeping compares the
+live sessions with, `end_session` changes the status without touching the checkpoint (a station that is
+not running the session never writes its stale one), `running_elsewhere` names another station's live
+trial of a session.
 
 Checkpoint (sessions.position, JSON), written at trial boundaries only:
     {"next_index": k, "completed": [trial ids], "interrupted": [trial ids], "rest_s": float}
@@ -14,13 +20,13 @@ Checkpoint (sessions.position, JSON), written at trial boundaries only:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from datetime import timedelta
 
 from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 
 from backend.db.bootstrap import mark_interrupted
-from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial, WorkspaceSettings, utcnow
+from backend.db.clock import db_now
+from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial, WorkspaceSettings
 from backend.db.sample_writer import TrialWriter
 from backend.runner import blocks
 from backend.runner.adaptive_link import trial_params
@@ -144,6 +150,47 @@ class LiveTrialConflict(RuntimeError):
     """The session already has a live trial (this server's or another's)."""
 
 
+class SessionEnded(RuntimeError):
+    """The store says the session is no longer running (aborted, revoked or completed, maybe elsewhere)."""
+
+    def __init__(self, session_id: int, status: str):
+        self.status = status
+        super().__init__(f"session {session_id} is {status} in the store (maybe at another station): no new trial")
+
+
+ENDED_STATUSES = ("aborted", "revoked", "completed")
+
+
+def session_statuses(db, session_ids: list[int]) -> dict[int, str]:
+    """The store's status of each session (a session deleted meanwhile is missing)."""
+    if not session_ids:
+        return {}
+    with db.session() as s:
+        rows = s.execute(select(SubjectSession.id, SubjectSession.status).where(SubjectSession.id.in_(session_ids)))
+        return {i: st for i, st in rows}
+
+
+def end_session(db, session_id: int, status: str) -> bool:
+    """Set a session's status to `status` ("aborted" / "completed") unless the store already ended it;
+    the checkpoint is left as the station running the session wrote it.  True if changed now."""
+    q = update(SubjectSession).where(SubjectSession.id == session_id, SubjectSession.status.not_in(ENDED_STATUSES))
+    with db.session() as s, s.begin():
+        return bool(s.execute(q.values(status=status)).rowcount)
+
+
+def running_elsewhere(db, session_id: int, own_owner: str) -> dict | None:
+    """The session's running trial whose live lease another station holds: {trial_id, owner, lease_until}."""
+    q = select(Trial.id, Trial.lease_owner, Trial.lease_until).where(
+        Trial.session_id == session_id,
+        Trial.status == "running",
+        Trial.lease_owner != own_owner,
+        Trial.lease_until >= db_now(),
+    )
+    with db.session() as s:
+        row = s.execute(q).first()
+    return None if row is None else {"trial_id": row[0], "owner": row[1], "lease_until": row[2]}
+
+
 def open_trial(
     db, rec: SessionRecord, item: ProtocolItem, start_end: int | None, lease_owner: str, lease_s: float
 ) -> TrialWriter:
@@ -155,6 +202,9 @@ def open_trial(
     if item.adaptive:
         params["adaptive"] = trial_params(item.adaptive)
     with db.session() as s, s.begin():
+        status = s.scalar(select(SubjectSession.status).where(SubjectSession.id == rec.id))
+        if status != "running":
+            raise SessionEnded(rec.id, status or "deleted")
         mark_interrupted(s, rec.id)
     try:
         w = TrialWriter.open(
@@ -164,7 +214,7 @@ def open_trial(
             subject_id=rec.subject_id,
             session_id=rec.id,
             params=params,
-            lease=(lease_owner, utcnow() + timedelta(seconds=lease_s)),
+            lease=(lease_owner, db_now(lease_s)),
         )
     except IntegrityError as exc:
         with db.session() as s:
@@ -177,14 +227,16 @@ def open_trial(
     return w
 
 
-def renew_leases(db, trial_ids: list[int], owner: str, lease_s: float) -> int:
-    """Extend the leases of this server's running trials to now + lease_s; returns how many."""
+def renew_leases(db, trial_ids: list[int], owner: str, lease_s: float) -> set[int]:
+    """Extend the leases of this server's running trials to the database's now + lease_s; returns the ids
+    the store still gives this server (a trial missing from it was ended or taken: stop running it)."""
     if not trial_ids:
-        return 0
+        return set()
     q = update(Trial).where(Trial.id.in_(trial_ids), Trial.status == "running", Trial.lease_owner == owner)
     with db.session() as s, s.begin():
-        res = s.execute(q.values(lease_owner=owner, lease_until=utcnow() + timedelta(seconds=lease_s)))
-        return res.rowcount or 0
+        s.execute(q.values(lease_until=db_now(lease_s)).execution_options(synchronize_session=False))
+        held = select(Trial.id).where(Trial.id.in_(trial_ids), Trial.status == "running", Trial.lease_owner == owner)
+        return set(s.scalars(held))
 
 
 def end_note(db, trial_id: int, reason: str) -> None:

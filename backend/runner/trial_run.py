@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import time
 
+from backend.db.store_errors import kind_of
 from backend.runner import device_link
 from backend.runner.adaptive_child import BUILDER as ADAPTIVE_BUILDER
 from backend.runner.pointer_hand import PointerHand, split_ack
@@ -23,6 +24,8 @@ from backend.runner.servo_layout import ADAPTIVE_FIELDS, FIGURE_FIELDS, status_n
 from backend.runner.servo_process import ServoProcess
 from device.contract import TaskKind
 from device.workspace import Workspace
+
+STOP_TIMEOUT_S = device_link.DRAIN_S + device_link.FINISH_S + 15.0  # the child drains a slow store first
 
 
 def _num(v: float):
@@ -45,6 +48,7 @@ class TrialRun:
         input_gap_s: float = 0.1,
         hand_speed_max: float = 0.5,
         adaptive: dict | None = None,
+        spill_dir: str | None = None,
     ):
         self.servo, self.kind, self.hand, self.writer = servo, TaskKind(kind), hand, writer
         self.description = {
@@ -57,6 +61,7 @@ class TrialRun:
             "input_gap_s": float(input_gap_s),
             "hand_speed_max": float(hand_speed_max),
             "reconnects_at_start": hand.reconnects,
+            "spill_dir": spill_dir,  # where the child's write path spills (backend/runner/spill.py)
         }
         self.builder = device_link.BUILDER
         if adaptive is not None:  # the job of adaptive_link.job_of: the child builds the recogniser
@@ -64,6 +69,7 @@ class TrialRun:
             self.builder = ADAPTIVE_BUILDER
         self.result: dict | None = None
         self.write_error: str | None = None
+        self.unended: str | None = None  # the status the row still needs: neither the child nor we could end it
 
     def start(self) -> None:
         """Hand over the hand input, start the loop; returns once it runs."""
@@ -85,20 +91,33 @@ class TrialRun:
         """The servo process ended without the flow being done (it crashed or was killed)."""
         return self.servo.ended and not self.done
 
+    @property
+    def store_full(self) -> bool:
+        """The child's write path found the store's disk full (its latest published figures)."""
+        return self.servo.read()["st_full"] == 1.0
+
     def stop(self, status: str) -> dict:
         """Stop the loop (the child drains the recorder and ends the trial with `status`, or "completed" if
         the flow was done); returns {status, figures, n_samples}.  A child that died without ending the
-        trial row leaves it to us."""
+        trial row leaves it to us; if the store refuses that too, `unended` keeps the status for the caller
+        to write later (backend/runner/deferred.py)."""
         if self.result is not None:
             return self.result
         self.hand.attach(None)
-        out = self.servo.stop(status)
+        out = self.servo.stop(status, timeout=STOP_TIMEOUT_S)
         final = status_name(out["final_status"])
         if final is None:
-            self.writer.finish(status)
             final = status
+            try:
+                self.writer.finish(status)
+            except Exception as exc:
+                if kind_of(exc) is None:
+                    raise
+                self.unended = status
+        lost = out["st_lost"]
         if out["write_failed"] == 1.0 or not math.isfinite(out["written"]):
-            self.write_error = "the servo process could not store every chunk"
+            n = f"{int(lost)} samples" if math.isfinite(lost) and lost > 0 else "some samples"
+            self.write_error = f"{n} could not be stored (the trial's quality record says why)"
         self.result = {
             "status": final,
             "figures": self._figures(out),
@@ -109,7 +128,7 @@ class TrialRun:
     @staticmethod
     def _figures(v: dict) -> dict:
         fig = {k: _num(v[k]) for k in FIGURE_FIELDS}
-        for k in ("samples", "misses", "in_holds", "in_jumps"):
+        for k in ("samples", "misses", "in_holds", "in_jumps", "st_backlog", "st_lost", "st_spilled"):
             fig[k] = int(fig[k]) if fig[k] is not None else None
         fig["rt_scheduled"] = v["rt_scheduled"] == 1.0
         fig["error"] = "servo loop failed" if v["failed"] == 1.0 else None

@@ -1,5 +1,6 @@
 """Error rendering that cannot fail: 422 bodies without NaN/Infinity (invalid JSON), lone surrogates or
-huge echoed inputs; database pool exhaustion → 503 + Retry-After; integers the database cannot hold and
+huge echoed inputs; database pool exhaustion → 503 + Retry-After; a write the store refused → 507 (disk
+full) or 503 + Retry-After (busy, unreachable); integers the database cannot hold and
 strings it cannot encode → 422 instead of a 500."""
 
 from __future__ import annotations
@@ -11,7 +12,10 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
+
+from backend.db.store_errors import MESSAGES, StoreRefused, kind_of
 
 MAX_ECHO = 200  # characters of an offending input a 422 may echo (longer inputs are left out)
 RETRY_AFTER_S = 1
@@ -101,6 +105,18 @@ async def _unencodable(_request: Request, exc: UnicodeError) -> Response:
     )
 
 
+async def _store_refused(_request: Request, exc: Exception) -> Response:
+    """A write the store refused: 507 when its disk is full, 503 + Retry-After when it is busy or gone
+    (backend/db/store_errors.py); anything else stays a 500."""
+    kind = kind_of(exc)
+    if kind is None:
+        return json_response(500, {"detail": "internal error (the store failed; see the server log)"})
+    msg = str(exc) if isinstance(exc, StoreRefused) else MESSAGES[kind]
+    if kind == "full":
+        return json_response(507, {"detail": msg})
+    return json_response(503, {"detail": msg}, headers={"Retry-After": str(RETRY_AFTER_S)})
+
+
 async def _queue_full(_request: Request, exc: Exception) -> Response:
     return json_response(429, {"detail": str(exc)}, headers={"Retry-After": "10"})
 
@@ -111,5 +127,7 @@ def install_handlers(app: FastAPI) -> None:
     app.add_exception_handler(JobQueueFull, _queue_full)
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(PoolTimeout, _pool_timeout)
+    app.add_exception_handler(StoreRefused, _store_refused)
+    app.add_exception_handler(OperationalError, _store_refused)
     app.add_exception_handler(OverflowError, _overflow)
     app.add_exception_handler(UnicodeEncodeError, _unencodable)

@@ -5,7 +5,8 @@ subject code sent to both at once is created once (the other gets a 422 naming t
 each sees what the other stored; datasets → training → report run as jobs split over the two servers; a
 study exported by one imports bit for bit into another lab's store, and at the other station (same
 database) it is recognised as already stored; live mouse trials run on both stations at once under their
-trial leases, and the one-live-trial index refuses a second trial on a session from the other station.
+trial leases, and the other station refuses to act on a session whose live trial the store leases to the
+first.
 """
 
 from __future__ import annotations
@@ -156,7 +157,7 @@ def test_study_exported_by_one_station_imports_elsewhere_and_is_a_duplicate_at_t
 def test_live_sessions_on_both_servers_record_at_once_and_the_lease_index_refuses_a_second_trial(lab):
     """A live mouse trial on each station at the same time (each server's servo process writes its own
     trial and renews its own lease in the one PostgreSQL store); the other station cannot start a second
-    trial on a session that has a live one (the one-live-trial index, on PostgreSQL); both end as the
+    trial on a session that has a live one (the store's lease says whose it is); both end as the
     operator says, with their samples, and neither server's lease reaper touched the other's trial."""
     url, ca, cb = lab
     base_a, base_b = str(ca.base_url).rstrip("/"), str(cb.base_url).rstrip("/")
@@ -173,9 +174,8 @@ def test_live_sessions_on_both_servers_record_at_once_and_the_lease_index_refuse
             n0 = {t: ca.get(f"/api/trials/{t}").json()["n_samples"] for t in (ta, tb)}
             # station B tries to start a second trial on station A's live session
             with httpx.Client(base_url=base_b, timeout=30, cookies=subj_a.cookies) as other:
-                assert other.post(f"/api/s/{sa['token']}/begin").status_code == 200
-                r = other.post(f"/api/s/{sa['token']}/start-end", json={"end": 0})
-                assert r.status_code == 409 and "live trial" in r.json()["detail"], r.text
+                r = other.post(f"/api/s/{sa['token']}/begin")  # the store says A holds the trial's lease
+                assert r.status_code == 409 and "another station" in r.json()["detail"], r.text
             time.sleep(1.5)
             for t in (ta, tb):  # both still recording, seen from either station
                 tr_a, tr_b = ca.get(f"/api/trials/{t}").json(), cb.get(f"/api/trials/{t}").json()

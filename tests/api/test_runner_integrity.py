@@ -249,9 +249,10 @@ def test_a_second_server_on_the_same_database_leaves_the_live_trial_alone_and_re
                     assert tr["status"] == "running", (tr["params"], tr["ended_at"], tr["started_at"], tr["n_samples"])
                     with httpx.Client(base_url=second.base_url, timeout=30, cookies=subj.cookies) as subj2:
                         assert subj2.get(f"/api/s/{sess['token']}/state").json()["state"] == "instructions"
-                        assert subj2.post(f"/api/s/{sess['token']}/begin").status_code == 200
-                        r = subj2.post(f"/api/s/{sess['token']}/start-end", json={"end": 0})
-                        assert r.status_code == 409 and "live trial" in r.json()["detail"]
+                        # the store says the first server holds the trial's lease: the second does not act on it
+                        r = subj2.post(f"/api/s/{sess['token']}/begin")
+                        assert r.status_code == 409 and "another station" in r.json()["detail"], r.text
+                        assert op2.post(f"/api/sessions/{sess['id']}/pause").status_code == 409
                 time.sleep(1.0)
                 tr = op.get(f"/api/trials/{trial_id}").json()
                 assert tr["status"] == "running" and tr["n_samples"] > n0  # still recording

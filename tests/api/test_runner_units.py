@@ -1,13 +1,10 @@
-"""Runner pieces without a server: the camera/projection maths, the pointer hand, the writer thread."""
+"""Runner pieces without a server: the camera/projection maths, the pointer hand (the writer thread: tests/unit/test_chunk_writer.py)."""
 
 import math
-import threading
-import time
 
 import numpy as np
 import pytest
 
-from backend.runner.chunk_writer import ChunkWriter
 from backend.runner.pointer_hand import EPOCH_SPAN, PointerHand, split_ack
 from backend.runner.projection import fit_camera, plane_to_screen, screen_to_plane
 from device.workspace import DEFAULT_WORKSPACE, Workspace
@@ -112,20 +109,3 @@ def test_pointer_hand_rate_counts_samples_in_the_window():
     hand = PointerHand(Workspace())
     hand.push([[i, float(i), 0.0, -0.03] for i in range(120)])
     assert hand.rate_hz(1.0) == pytest.approx(120)
-
-
-def test_chunk_writer_never_blocks_the_producer_and_writes_in_order():
-    got, gate = [], threading.Event()
-
-    def slow_write(chunk):
-        gate.wait(5)
-        got.append(chunk[0, 0])
-
-    w = ChunkWriter(slow_write)
-    t0 = time.perf_counter()
-    for k in range(20):
-        w.put(np.full((250, 3), float(k)))
-    assert time.perf_counter() - t0 < 0.05  # enqueue only, while the writer is stuck
-    gate.set()
-    w.close()
-    assert got == [float(k) for k in range(20)] and w.written == 20 * 250

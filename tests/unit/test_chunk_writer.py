@@ -63,11 +63,16 @@ def _hold_lock(db_file, seconds: float) -> threading.Thread:
     return th
 
 
-def _feed(writer, samples, period_s=0.0):
+def _feed(writer, samples, period_s=0.0) -> float:
+    """Put the samples chunk by chunk (as the servo thread does); returns the longest put, s."""
+    longest = 0.0
     for i in range(0, len(samples), CHUNK):
+        t0 = time.perf_counter()
         writer.put(samples[i : i + CHUNK])
+        longest = max(longest, time.perf_counter() - t0)
         if period_s:
             time.sleep(period_s)
+    return longest
 
 
 def _spill(tmp_path, w, url):
@@ -82,8 +87,9 @@ def test_a_locked_store_queues_spills_beyond_the_memory_bound_and_loses_nothing(
     _feed(writer, x[: 4 * CHUNK])
     time.sleep(0.3)
     lock = _hold_lock(tmp_path / "store.db", 2.0)
-    _feed(writer, x[4 * CHUNK :], period_s=0.04)  # 36 chunks while the lock is held
+    longest_put = _feed(writer, x[4 * CHUNK :], period_s=0.04)  # 36 chunks while the lock is held
     spilled_while_locked = spill.pending
+    assert longest_put < 0.02  # the producer (the servo thread) only enqueues, whatever the store does
     lock.join()
     writer.close(drain_s=20)
     st = writer.status()
