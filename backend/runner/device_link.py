@@ -132,9 +132,18 @@ def _spill_of(d: dict, store: TrialWriter) -> SpillFile | None:
     return SpillFile(path, store.trial_id, store.encoding, store_name(d["database"]))
 
 
+class EndNotStored(RuntimeError):
+    """The store refused the trial row's end; `end` (TrialWriter.finish keywords) goes to the parent."""
+
+    def __init__(self, end: dict, cause: BaseException):
+        self.end = end
+        super().__init__(f"the trial's end was not stored: {cause}")
+
+
 def _finish_retrying(store: TrialWriter, spill: SpillFile | None, end: dict) -> None:
     """End the trial row, retrying for FINISH_S while the store refuses for a reason worth waiting on; then
-    leave the end in the spill file (replayed with the chunks) and raise, so the parent ends the row."""
+    leave the end in the spill file (replayed with the chunks) and raise EndNotStored, which hands the end to
+    the parent (it keeps retrying: backend/runner/deferred.py)."""
     deadline = time.monotonic() + FINISH_S
     while True:
         try:
@@ -147,7 +156,7 @@ def _finish_retrying(store: TrialWriter, spill: SpillFile | None, end: dict) -> 
                         spill.append(END, 0.0, 0, json.dumps(end).encode())
                     except OSError:
                         pass  # the disk is full there too: the parent ends the row once the store answers
-                raise
+                raise EndNotStored(end, exc) from exc
             time.sleep(0.2)
 
 

@@ -342,7 +342,7 @@ class LiveSession(SessionViews):
         )
         tid = writer.trial_id
         if trial.unended:
-            self._store(f"end trial {tid}", lambda: writer.finish(trial.unended))
+            self._store(f"end trial {tid}", lambda: writer.finish(**trial.unended))
         if status != "completed" and reason:
             self._store(f"end reason of trial {tid}", lambda: store_link.end_note(self.db, tid, reason))
         reconnects = self.hand.reconnects - trial.description["reconnects_at_start"]

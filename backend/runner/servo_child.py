@@ -13,7 +13,8 @@ the loop stopped).  The child runs device/loop_runners.py RealTimeRunner (SCHED_
   * stops when the parent asks (`stop` input = status code), when the flow is done, or when the parent died
     (os.getppid() changed: even a SIGKILLed server leaves no orphan loop running).
 The hand comes in through the same array (`SharedHand`).  An exception in the child (warm-up, builder,
-loop, finish) goes back over the pipe as its formatted traceback (`_report`).
+loop, finish) goes back over the pipe as its formatted traceback (`_report`); a `finish` whose exception
+carries `end` (the trial row's end the store refused, device_link) sends it too, as ("end", dict).
 """
 
 from __future__ import annotations
@@ -187,6 +188,15 @@ def _report(conn, where: str, exc: BaseException | None = None) -> None:
         pass
 
 
+def _send(conn, kind: str, payload) -> None:
+    if payload is None:
+        return
+    try:
+        conn.send((kind, payload))
+    except (OSError, ValueError):  # the parent is gone
+        pass
+
+
 def _run_job(shared, conn, builder: str, description: dict) -> None:
     hand = SharedHand(shared)
     setup = _resolve(builder)(shared, description, hand)
@@ -207,8 +217,9 @@ def _run_job(shared, conn, builder: str, description: dict) -> None:
         if setup.finish is not None:
             try:
                 extra = setup.finish(status, fig) or {}
-            except Exception:  # the parent logs it and ends the trial row itself
+            except Exception as exc:  # the parent logs it and ends the trial row itself
                 _report(conn, f"finish({status!r})")
+                _send(conn, "end", getattr(exc, "end", None))  # the end the store refused, for the parent
                 extra = {"write_failed": 1.0}
                 status = None
         publisher.publish(setup.loop.state, fig)

@@ -60,6 +60,7 @@ class ServoProcess:
         child.close()  # only the child holds its end: EOF there when we die
         self.started_job = False
         self.child_errors: list[str] = []
+        self.child_end: dict | None = None  # the trial row's end the child could not store (servo_child)
 
     def collect_errors(self) -> list[str]:
         """Log (with the child's traceback) every error the child reported since the last call."""
@@ -69,6 +70,8 @@ class ServoProcess:
                 kind, text = self._conn.recv()
                 if kind == "error":
                     new.append(str(text))
+                elif kind == "end" and isinstance(text, dict):
+                    self.child_end = text
         except (EOFError, OSError):
             pass  # the child closed its end (it exited)
         for text in new:

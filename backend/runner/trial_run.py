@@ -69,7 +69,7 @@ class TrialRun:
             self.builder = ADAPTIVE_BUILDER
         self.result: dict | None = None
         self.write_error: str | None = None
-        self.unended: str | None = None  # the status the row still needs: neither the child nor we could end it
+        self.unended: dict | None = None  # the row's end (finish keywords) that neither the child nor we stored
 
     def start(self) -> None:
         """Hand over the hand input, start the loop; returns once it runs."""
@@ -106,14 +106,15 @@ class TrialRun:
         self.hand.attach(None)
         out = self.servo.stop(status, timeout=STOP_TIMEOUT_S)
         final = status_name(out["final_status"])
-        if final is None:
-            final = status
+        if final is None:  # the child's own end (with its quality record), or just the status
+            end = dict(self.servo.child_end or {"status": status})
+            final = end["status"]
             try:
-                self.writer.finish(status)
+                self.writer.finish(**end)
             except Exception as exc:
                 if kind_of(exc) is None:
                     raise
-                self.unended = status
+                self.unended = end
         lost = out["st_lost"]
         if out["write_failed"] == 1.0 or not math.isfinite(out["written"]):
             n = f"{int(lost)} samples" if math.isfinite(lost) and lost > 0 else "some samples"

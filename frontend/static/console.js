@@ -98,6 +98,7 @@ function select(id) {
     } else if (!s.trial_id) {
       $("q-servo").textContent = "";
     }
+    storeLine(h, s);
     $("q-last").textContent = qualityText(s.last_trial);
     $("q-last").className = s.last_trial && s.last_trial.quality && (s.last_trial.quality.flags || []).length ? "flagged" : "";
     $("h-trial").textContent = s.trial_id ? `trial ${s.trial_id}` : "";
@@ -107,16 +108,39 @@ function select(id) {
   refresh();
 }
 
+// the trial's write path as the servo process publishes it (backend/runner/chunk_writer.py): quiet while the
+// store answers; says how long it has been waiting, what is queued or spilled, what was lost and a full disk
+function storeLine(h, s) {
+  const el = $("q-store");
+  if (!h || h.st_backlog == null) { if (!s.trial_id) { el.textContent = ""; el.className = ""; } return; }
+  const waiting = h.st_wait >= 1, bad = h.st_lost > 0 || h.st_full === 1;
+  el.textContent = !waiting && !bad && !h.st_spilled ? "" :
+    `store: ${h.st_full === 1 ? "DISK FULL, " : ""}${waiting ? `not answering for ${h.st_wait.toFixed(0)} s, ` : ""}` +
+    `${h.st_backlog} samples queued, ${h.st_spilled} spilled to disk, ${h.st_lost} lost`;
+  el.className = bad ? "flagged" : waiting ? "warning" : "";
+}
+
 // the stored quality record of the session's last trial (backend/runner/input_health.py)
 function qualityText(t) {
   if (!t) return "";
-  const q = t.quality, head = `last trial ${t.id}: ${t.status}${t.reason ? ` (${t.reason})` : ""}`;
+  const q = t.quality, head = `last trial ${t.id}: ${t.status}${t.reason ? ` (${t.reason})` : ""}` +
+    (t.write_error ? ` · ${t.write_error}` : "") + storeText(q && q.store);
   if (!q || !q.input) return head;
   const i = q.input, l = q.loop || {}, f = (v, d = 0) => (v == null ? "—" : (+v).toFixed(d));
   return `${head} · input median ${f(i.rate_median_hz)}/s, p5 ${f(i.rate_p5_hz)}/s · longest gap ` +
     `${f(1e3 * i.longest_gap_s)} ms · holds ${i.holds} · rate-limited jumps ${i.jumps} · loop misses ${f(l.misses)}, ` +
     `max lag ${f(1e3 * (l.lag_max || 0), 1)} ms · reconnects ${q.reconnects || 0} · flags: ` +
     `${(q.flags || []).join(", ") || "none"}`;
+}
+
+function storeText(st) {
+  if (!st) return "";
+  const parts = [];
+  if (st.lost_samples > 0) parts.push(`${st.lost_samples} samples LOST (${st.lost_reason})`);
+  if (st.pending_samples > 0) parts.push(`${st.pending_samples} samples wait in the spill file`);
+  if (st.replayed_samples > 0) parts.push(`${st.replayed_samples} samples replayed from the spill file`);
+  if (st.longest_wait_s >= 1) parts.push(`the store kept writes waiting up to ${st.longest_wait_s.toFixed(1)} s`);
+  return parts.length ? ` · store: ${parts.join(", ")}` : "";
 }
 
 // strip chart: |f| (N), penetration (mm), x and y of tip (solid) and hand (dashed) in mm

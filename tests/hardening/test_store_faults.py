@@ -1,0 +1,210 @@
+"""Faults of the store during a live trial, against real servers (issue 24 §1): SQLite's write lock held by
+another process for 15 s loses no sample (the write path waits, queues and catches up; the console's live
+stream says the store is not answering meanwhile); a full disk — a small tmpfs this test mounts and removes —
+ends the trial as interrupted with the reason, answers 507 with a message, counts the samples that could not
+be stored in the trial's quality record, and once space is freed the trial row and the operator's abort
+reach the store (nothing stays "running")."""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import json
+import os
+import subprocess
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from websockets.sync.client import connect
+
+from backend.runner.live_session import DISK_FULL
+from device.recorder import COL
+from tests.hardening.live import PointerDriver, cookie_of, start_live_trial
+from tests.support import live_server, operator_client
+
+pytestmark = pytest.mark.slow
+LOCK_S = 15.0
+
+
+def _samples(op, trial_id) -> np.ndarray:
+    import io
+
+    r = op.get(f"/api/trials/{trial_id}/samples.npz")
+    assert r.status_code == 200, r.text
+    return np.load(io.BytesIO(r.content))["samples"]
+
+
+def _wait(pred, timeout, every=0.25):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        v = pred()
+        if v:
+            return v
+        time.sleep(every)
+    return pred()
+
+
+class HealthWatch:
+    """The console's live stream (/ws/sessions/{id}/live) in a thread: every 'health' message it carries."""
+
+    def __init__(self, base, op, session_id):
+        self.url = base.replace("http://", "ws://") + f"/ws/sessions/{session_id}/live"
+        self.cookie, self.health, self._stop = cookie_of(op), [], threading.Event()
+        self._t = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        with connect(self.url, additional_headers={"Cookie": self.cookie}) as w:
+            while not self._stop.is_set():
+                with contextlib.suppress(TimeoutError):
+                    m = json.loads(w.recv(timeout=2))
+                    if m.get("health"):
+                        self.health.append((time.monotonic(), m["health"]))
+
+    def __enter__(self):
+        self._t.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._t.join(10)
+
+
+def _hold_write_lock(db_file: Path, seconds: float) -> subprocess.Popen:
+    """Another process takes SQLite's write lock (BEGIN IMMEDIATE) for `seconds`; prints "held" when it has it."""
+    code = (
+        "import sqlite3, sys, time\n"
+        f"c = sqlite3.connect({str(db_file)!r}, isolation_level=None, timeout=30)\n"
+        "c.execute('BEGIN IMMEDIATE'); print('held', flush=True)\n"
+        f"time.sleep({seconds}); c.execute('ROLLBACK'); print('released', flush=True)\n"
+    )
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "held"
+    return p
+
+
+def test_the_write_lock_held_15_s_during_a_live_trial_loses_no_sample(server, op):
+    live = start_live_trial(server.base_url, op)
+    tid, sid = live["trial_id"], live["sess"]["id"]
+    with PointerDriver(server.base_url, live) as drive, HealthWatch(server.base_url, op, sid) as watch:
+        time.sleep(1.5)
+        t_lock = time.monotonic()
+        holder = _hold_write_lock(server.data_dir / "aclab.db", LOCK_S)
+        holder.wait(LOCK_S + 30)
+        t_free = time.monotonic()
+        # caught up: the stored count moves again and the queue empties
+        assert _wait(lambda: (h := watch.health[-1][1]) and h["st_backlog"] < 500 and h["st_wait"] < 1, 60), (
+            watch.health[-1]
+        )
+        time.sleep(1.0)
+        assert drive.error is None
+        r = op.post(f"/api/sessions/{sid}/abort")  # while the subject still drives (a closed page interrupts)
+        assert r.status_code == 200, r.text
+    live["subject"].close()
+    # meanwhile the console said so: the store kept a write waiting for seconds, samples queued
+    during = [h for t, h in watch.health if t_lock + 3 < t < t_free]
+    assert during and max(h["st_wait"] for h in during) > LOCK_S - 5 and max(h["st_backlog"] for h in during) > 5000
+    assert all(not h["st_lost"] and not h["st_full"] for _, h in watch.health), [h for _, h in watch.health][-3:]
+    tr = op.get(f"/api/trials/{tid}").json()
+    assert tr["status"] == "aborted" and tr["params"]["end_reason"] == "the operator aborted the session"
+    x = _samples(op, tid)
+    t = x[:, COL["t_sim"]]
+    # every sample of the trial's duration at 1 kHz, none lost: as many rows as the loop ran steps, 1 ms apart
+    assert len(x) == tr["n_samples"] == tr["quality"]["loop"]["samples"], (len(x), tr["quality"])
+    assert np.allclose(np.diff(t), 1e-3) and round((t[-1] - t[0]) * 1e3) + 1 == len(x)
+    assert t[-1] - t[0] > LOCK_S + 1.5  # the trial ran through the whole lock
+    st = tr["quality"]["store"]
+    assert st["lost_samples"] == 0 and st["longest_wait_s"] > LOCK_S - 5 and st["retries"] >= 1, st
+    assert "samples_lost" not in tr["quality"]["flags"]
+    print(
+        f"\nlock held {LOCK_S:.0f} s: {len(x)} samples stored of {tr['quality']['loop']['samples']} recorded "
+        f"over {t[-1] - t[0]:.3f} s (expected {round((t[-1] - t[0]) * 1e3) + 1} at 1 kHz); longest store wait "
+        f"{st['longest_wait_s']:.1f} s; load {os.getloadavg()[0]:.1f}"
+    )
+
+
+# ---------------------------------------------------------------- a full disk
+@contextlib.contextmanager
+def small_tmpfs(size_mb: int):
+    """A tmpfs of `size_mb` MiB mounted on a fresh folder (root: the test machine and CI run as root), removed
+    afterwards.  Skipped where mounting is not allowed (an unprivileged sandbox)."""
+    folder = Path(tempfile.mkdtemp(prefix="aclab-full-"))
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size_mb}m", "tmpfs", str(folder)], capture_output=True)
+    if r.returncode != 0:
+        folder.rmdir()
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.decode().strip()}")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", "-l", str(folder)], check=False)
+        folder.rmdir()
+
+
+def _fill(folder: Path) -> Path:
+    """Write a file until the filesystem says ENOSPC; returns it (delete it to free the space)."""
+    filler = folder / "filler.bin"
+    block = os.urandom(1 << 16)
+    with open(filler, "wb") as f:
+        try:
+            while True:
+                f.write(block)
+                f.flush()
+        except OSError as exc:
+            assert exc.errno == errno.ENOSPC
+    with contextlib.suppress(OSError), open(filler, "ab") as f:  # the last partial block too
+        while True:
+            f.write(b"x" * 512)
+            f.flush()
+    return filler
+
+
+def test_a_full_disk_ends_the_trial_as_interrupted_answers_507_and_nothing_stays_running():
+    with small_tmpfs(48) as data, live_server(data) as srv, operator_client(srv.base_url) as op:
+        live = start_live_trial(srv.base_url, op)
+        tid, sid = live["trial_id"], live["sess"]["id"]
+        with PointerDriver(srv.base_url, live):
+            time.sleep(1.5)
+            filler = _fill(data)
+            # the write path finds the disk full: the trial ends as interrupted, the reason on the console
+            st = _wait(
+                lambda: (
+                    (s := op.get(f"/api/runner/sessions/{sid}").json())["last_trial"]
+                    and s["last_trial"]["id"] == tid
+                    and s
+                ),
+                90,
+            )
+            assert st and st["state"] == "instructions" and st["last_trial"]["status"] == "interrupted", st
+            assert st["last_trial"]["reason"] == DISK_FULL
+            # a write asked of the API meanwhile: 507 with a message, never a 500
+            r = op.post("/api/subjects", json={"code": "FULL-DISK-1"})
+            assert r.status_code == 507 and "disk is full" in r.json()["detail"], (r.status_code, r.text)
+            # the operator aborts: done at the station, and said to wait for the store
+            r = op.post(f"/api/sessions/{sid}/abort")
+            assert r.status_code in (200, 507), r.text
+            assert op.get(f"/api/runner/sessions/{sid}").json()["state"] == "aborted"
+        live["subject"].close()
+        filler.unlink()  # space is freed: the kept writes land
+        tr = _wait(
+            lambda: (t := op.get(f"/api/trials/{tid}").json())["status"] != "running" and t.get("quality") and t, 60
+        )
+        assert tr and tr["status"] == "interrupted" and tr["params"]["end_reason"] == DISK_FULL, tr
+        assert tr["lease_owner"] is None if "lease_owner" in tr else True
+        q = tr["quality"]
+        stored = len(_samples(op, tid))
+        # every sample the loop recorded is either stored or counted lost, with why
+        assert stored == tr["n_samples"] and q["loop"]["samples"] == stored + q["store"]["lost_samples"], q
+        if q["store"]["lost_samples"]:
+            assert "samples_lost" in q["flags"] and tr["flagged"] and q["store"]["lost_reason"]
+        sess = op.get(f"/api/sessions/{sid}").json()
+        assert sess["status"] == "aborted"
+        assert op.post("/api/subjects", json={"code": "FULL-DISK-2"}).status_code == 201
+        print(
+            f"\ndisk full: {stored} samples stored, {q['store']['lost_samples']} lost "
+            f"({q['store']['lost_reason']}); load {os.getloadavg()[0]:.1f}"
+        )
