@@ -22,6 +22,7 @@ from backend import security
 from backend.api import openapi_errors
 from backend.config import Settings, get_settings
 from backend.db import Database
+from backend.db.startup_lock import serving
 from backend.jobs import JobManager
 from backend.schemas import HealthOut
 
@@ -58,19 +59,20 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         security.logs.install()
-        # the store first: migrate to head, defaults once, operator from the env, "running" → "interrupted"
-        app.state.db.startup(settings.password)
-        app.state.jobs = JobManager(max_queued=settings.max_queued_jobs, memory_mb=settings.job_memory_mb)
-        for m in modules:
-            if hasattr(m, "startup"):
-                await m.startup(app)
-        try:
-            yield
-        finally:
-            for m in reversed(modules):
-                if hasattr(m, "shutdown"):
-                    await m.shutdown(app)
-            app.state.jobs.shutdown()
+        with serving(app.state.db.engine):  # held while serving: `aclab restore` refuses meanwhile
+            # the store first: migrate to head, defaults once, operator from the env, "running" → "interrupted"
+            app.state.db.startup(settings.password)
+            app.state.jobs = JobManager(max_queued=settings.max_queued_jobs, memory_mb=settings.job_memory_mb)
+            for m in modules:
+                if hasattr(m, "startup"):
+                    await m.startup(app)
+            try:
+                yield
+            finally:
+                for m in reversed(modules):
+                    if hasattr(m, "shutdown"):
+                        await m.shutdown(app)
+                app.state.jobs.shutdown()
 
     app = FastAPI(title="aclab", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None)
     app.state.settings = settings

@@ -43,3 +43,28 @@ def synthetic_trial(n: int, seed: int = 0) -> np.ndarray:
     a[:, col["intent"]] = np.where(contact, 1, 0)
     a[:, col["phase"]] = 2 + (t > (n - 1) * 1e-3 / 2)
     return a
+
+
+def fill_store(url: str, target_mb: float, seed: int = 0, trial_s: float = 60.0) -> int:
+    """Add virtual trials to the (started) store at `url` until its file holds ≥ `target_mb` MB of samples:
+    one synthetic trial is encoded once and stored again and again (a backup or restore test needs the bytes,
+    not distinct recordings); returns the number of trials added."""
+    from sqlalchemy import select
+
+    from backend.db import Database
+    from backend.db.models import Task
+    from backend.db.sample_writer import encode_samples, write_trials
+
+    db = Database(url)
+    with db.session() as s:
+        task = s.scalar(select(Task.id).where(Task.kind == "path").order_by(Task.id))
+    enc = encode_samples(synthetic_trial(int(trial_s * 1000), seed=seed))
+    per = sum(len(blob) for _n, _t, blob in enc.chunks) / 1e6
+    n = int(np.ceil(target_mb / per))
+    for start in range(0, n, 10):  # ten trials per transaction
+        batch = [
+            dict(samples=enc, task_id=task, source="virtual", params={"seed": seed, "copy": k})
+            for k in range(start, min(n, start + 10))
+        ]
+        write_trials(url, batch)
+    return n

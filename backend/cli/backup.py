@@ -1,10 +1,12 @@
 """`aclab backup PATH` and `aclab restore PATH`: the whole store in one SQLite file.
 
-backup uses SQLite's online backup API (sqlite3.Connection.backup): a consistent snapshot of the database
-as of one moment, taken while the server runs and trials are being written (readers and the writer
-carry on; pages changed during the copy make SQLite restart it, so what is copied is one committed state),
-then checked with PRAGMA integrity_check.  restore checks the file the same way and copies it over the
-configured database with the same API — stop the server first (it refuses while one is writing).
+backup is one statement, `VACUUM INTO` (docs/recording.md "Backups"): SQLite copies the database as of one
+committed state inside a single read transaction, so trials recording meanwhile neither wait for it (WAL:
+the writer carries on) nor restart it — the stepwise online backup API restarted on every chunk a live trial
+committed and finished only when recording stopped (150.9 s for a 370 MB store).  The copy is compacted,
+in rollback-journal mode (one self-contained file) and checked with PRAGMA integrity_check before it
+replaces `PATH`.  restore checks a backup the same way and copies it over the configured database; it
+refuses while any `aclab serve` holds the store (backend/db/startup_lock.py `serving`) or a writer is in it.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from pathlib import Path
 from sqlalchemy.engine import make_url
 
 from backend.config import get_settings
+from backend.db.startup_lock import no_server
 
 
 def _database_file(settings=None) -> Path:
@@ -35,19 +38,24 @@ def integrity(path: Path) -> str:
 
 
 def backup(src: Path, dest: Path) -> None:
-    """Online backup of `src` into a new file `dest` (a half-written dest never replaces a good one)."""
+    """Copy `src` into a new file `dest` in one pass (a half-written dest never replaces a good one)."""
     dest = Path(dest)
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = dest.with_name(dest.name + ".partial")
     tmp.unlink(missing_ok=True)
     source = sqlite3.connect(src, timeout=30)
+    try:
+        source.execute("VACUUM INTO ?", (str(tmp),))
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        source.close()
     target = sqlite3.connect(tmp)
     try:
-        source.backup(target, pages=1024, sleep=0.005)  # in steps: the writer is never held for long
-        target.execute("PRAGMA journal_mode=DELETE")  # a self-contained single file
+        target.execute("PRAGMA journal_mode=DELETE")  # a self-contained single file (VACUUM INTO's default too)
     finally:
         target.close()
-        source.close()
     check = integrity(tmp)
     if check != "ok":
         tmp.unlink(missing_ok=True)
@@ -62,18 +70,19 @@ def restore(backup_file: Path, dest: Path) -> None:
     check = integrity(backup_file)
     if check != "ok":
         raise RuntimeError(f"{backup_file} fails PRAGMA integrity_check: {check}")
-    source = sqlite3.connect(f"file:{backup_file}?mode=ro", uri=True)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    target = sqlite3.connect(dest, timeout=1)
-    try:
-        target.execute("BEGIN IMMEDIATE")  # fails at once if a server is writing
-        target.rollback()
-        source.backup(target)
-    except sqlite3.OperationalError as exc:
-        raise RuntimeError(f"{dest} is in use (stop the server first): {exc}") from None
-    finally:
-        target.close()
-        source.close()
+    with no_server(dest):
+        source = sqlite3.connect(f"file:{backup_file}?mode=ro", uri=True)
+        target = sqlite3.connect(dest, timeout=1)
+        try:
+            target.execute("BEGIN IMMEDIATE")  # fails at once if another process is writing
+            target.rollback()
+            source.backup(target)
+        except sqlite3.OperationalError as exc:
+            raise RuntimeError(f"{dest} is in use (stop every process using it first): {exc}") from None
+        finally:
+            target.close()
+            source.close()
 
 
 def backup_cmd(args: argparse.Namespace) -> int:

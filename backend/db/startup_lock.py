@@ -6,6 +6,11 @@ alembic_version already exists").
 PostgreSQL: a session-level advisory lock, held on a connection of its own while the start-up runs. SQLite
 file: an exclusive `flock` on `<database file>.startup.lock` beside it (the database file's own locks are
 SQLite's and stay untouched). An in-memory database is private to its process: nothing to share.
+
+`serving(engine)`: while `aclab serve` runs on a SQLite file it holds a *shared* flock on
+`<database file>.server.lock` (any number of servers at once); `no_server(path)` takes it exclusively without
+waiting, so `aclab restore` refuses while any server holds the store (ServerHoldsStore) and no server can
+start while a restore runs.
 """
 
 from __future__ import annotations
@@ -43,3 +48,46 @@ def startup_lock(engine: Engine) -> Iterator[None]:
                 fcntl.flock(f, fcntl.LOCK_UN)
     else:
         yield
+
+
+class ServerHoldsStore(RuntimeError):
+    """A server runs on the store (it holds `<database file>.server.lock`)."""
+
+
+def _server_lock_path(db_file: Path) -> Path:
+    return db_file.with_name(db_file.name + ".server.lock")
+
+
+@contextmanager
+def serving(engine: Engine) -> Iterator[None]:
+    """Hold the store's server lock (shared) for the duration of the block (SQLite files only)."""
+    url = engine.url
+    if url.get_backend_name() != "sqlite" or not url.database or url.database == ":memory:":
+        yield
+        return
+    path = Path(url.database)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(_server_lock_path(path), "a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ServerHoldsStore(f"{path} is being restored: start the server once the restore is done") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+@contextmanager
+def no_server(db_file: Path) -> Iterator[None]:
+    """Hold the server lock exclusively (no server may run meanwhile); RuntimeError if one runs now."""
+    db_file = Path(db_file)
+    with open(_server_lock_path(db_file), "a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ServerHoldsStore(f"a server is running on {db_file}: stop it before restoring") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)

@@ -3,6 +3,7 @@ protocol could be deleted, and there was no backup of the whole store."""
 
 from __future__ import annotations
 
+import os
 import sqlite3
 import subprocess
 import sys
@@ -10,10 +11,11 @@ import time
 
 import pytest
 
+from backend.db import Database
 from backend.db.sample_writer import write_trial
-from bench.store_synthetic import synthetic_trial
+from bench.store_synthetic import fill_store, synthetic_trial
 from tests.hardening.live import PointerDriver, start_live_trial
-from tests.support import ROOT
+from tests.support import ROOT, live_server, operator_client
 
 
 def _dataset_with_trial(db_file, trial_id: int, name: str) -> int:
@@ -95,6 +97,10 @@ def test_backup_during_a_live_trial_restores_intact(op, server, tmp_path):
     assert [c for c, _ in copied] == list(range(len(copied)))  # a prefix, no gap
     now = dict(_chunks(db_file, live["trial_id"]))
     assert all(now[c] == blob for c, blob in copied)  # byte for byte what the server wrote
+    # restore over the store the server is running on: refused, the store untouched
+    r = _cli(["restore", str(backup)], server.data_dir)
+    assert r.returncode == 2 and "a server is running" in r.stderr, (r.returncode, r.stderr)
+    assert dict(_chunks(db_file, live["trial_id"])).keys() >= now.keys()
     # restore into a fresh data folder: the same store
     target = tmp_path / "restored"
     r = _cli(["restore", str(backup)], target)
@@ -110,3 +116,39 @@ def test_backup_during_a_live_trial_restores_intact(op, server, tmp_path):
     r = _cli(["restore", str(bad)], tmp_path / "other")
     assert r.returncode == 2 and "restore" in r.stderr
     live["subject"].close()
+
+
+@pytest.mark.slow
+def test_a_backup_of_a_300_mb_store_during_a_live_trial_is_one_pass_and_finishes_while_it_records(tmp_path):
+    """The stepwise online backup restarted on every chunk a live trial committed (a 370 MB store: 150.9 s,
+    done only when recording stopped); VACUUM INTO copies one committed state in one pass: it finishes
+    while the trial still records, the trial goes on storing chunks meanwhile, and the copy is intact."""
+    data = tmp_path / "big"
+    data.mkdir()
+    url = f"sqlite:///{data / 'aclab.db'}"
+    Database(url).startup()
+    fill_store(url, 310)
+    size_mb = (data / "aclab.db").stat().st_size / 1e6
+    assert size_mb >= 300
+    with live_server(data) as srv, operator_client(srv.base_url) as op:
+        live = start_live_trial(srv.base_url, op)
+        tid = live["trial_id"]
+        with PointerDriver(srv.base_url, live) as drive:
+            time.sleep(1.0)
+            n0 = op.get(f"/api/trials/{tid}").json()["n_samples"]
+            t0 = time.monotonic()
+            r = _cli(["backup", str(tmp_path / "copy.db")], data)
+            took = time.monotonic() - t0
+            assert r.returncode == 0 and "integrity ok" in r.stdout, r.stderr
+            tr = op.get(f"/api/trials/{tid}").json()
+            # done while the trial records: it is still running and stored chunks during the backup
+            assert tr["status"] == "running" and tr["n_samples"] > n0, (tr["status"], tr["n_samples"], n0)
+            assert drive.error is None
+            assert op.post(f"/api/sessions/{live['sess']['id']}/abort").status_code == 200
+        live["subject"].close()
+    copied = _chunks(tmp_path / "copy.db", tid)
+    assert copied and [c for c, _ in copied] == list(range(len(copied)))
+    con = sqlite3.connect(tmp_path / "copy.db")
+    assert con.execute("SELECT COUNT(*) FROM trials WHERE source = 'virtual'").fetchone()[0] >= 48
+    con.close()
+    print(f"\nbackup of a {size_mb:.0f} MB store during a live trial: {took:.1f} s; load {os.getloadavg()[0]:.1f}")

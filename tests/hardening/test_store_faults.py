@@ -11,6 +11,7 @@ import contextlib
 import errno
 import json
 import os
+import sqlite3
 import subprocess
 import tempfile
 import threading
@@ -194,7 +195,9 @@ def test_a_full_disk_ends_the_trial_as_interrupted_answers_507_and_nothing_stays
             lambda: (t := op.get(f"/api/trials/{tid}").json())["status"] != "running" and t.get("quality") and t, 60
         )
         assert tr and tr["status"] == "interrupted" and tr["params"]["end_reason"] == DISK_FULL, tr
-        assert tr["lease_owner"] is None if "lease_owner" in tr else True
+        con = sqlite3.connect(f"file:{data / 'aclab.db'}?mode=ro", uri=True)
+        assert con.execute("SELECT lease_owner, lease_until FROM trials WHERE id = ?", (tid,)).fetchone() == (None, None)
+        con.close()
         q = tr["quality"]
         stored = len(_samples(op, tid))
         # every sample the loop recorded is either stored or counted lost, with why
