@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 HOST   ?= 127.0.0.1
 PORT   ?= 8000
 
-.PHONY: run test setup chromium postgres db bench clean lock
+.PHONY: run test setup chromium postgres faketime db bench clean lock
 
 $(PY):
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "aclab needs Python 3.11 ($(PYTHON)) on PATH"; exit 1; }
@@ -34,6 +34,13 @@ postgres:
 	  echo "installing Debian's postgresql for the PostgreSQL tests"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql >/dev/null; }
 
+# The multi-station tests run one station with a skewed clock (tests/api/test_stations.py): Debian's faketime
+# package provides libfaketime.
+faketime:
+	@ls /usr/lib/*/faketime/libfaketime.so.1 >/dev/null 2>&1 || { \
+	  echo "installing Debian's faketime for the multi-station tests"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq faketime >/dev/null; }
+
 # On 127.0.0.1 a fresh install gets an operator (ACLAB_OPERATOR_PASSWORD or the printed dev password).
 db: setup
 	$(VENV)/bin/aclab init-db $(if $(filter 127.0.0.1 localhost,$(HOST)),--dev-operator,)
@@ -41,7 +48,7 @@ db: setup
 run: setup db
 	ACLAB_AUTO_COHORT=1 $(VENV)/bin/aclab serve --host $(HOST) --port $(PORT)
 
-test: setup chromium postgres
+test: setup chromium postgres faketime
 	$(PY) -m pytest
 
 bench: setup

@@ -171,8 +171,9 @@ class TrialWriter:
         dt_real: float | None = None,
         params: dict | None = None,
         quality: dict | None = None,
+        end_reason: str | None = None,
     ) -> None:
-        """End the trial and clear its lease; `quality` = its input-quality record (flagged when the record has
+        """End the trial and clear its lease; `end_reason` is added to its params (why it did not complete); `quality` = its input-quality record (flagged when the record has
         flags).  The status is set only while the store still says "running": a trial the store already ended
         (its lease expired and another station marked it interrupted) keeps that status — the store decides."""
         if status not in TRIAL_STATUSES or status == "running":
@@ -184,6 +185,13 @@ class TrialWriter:
             vals.update(quality=quality, flagged=bool(quality.get("flags")))
         mine = (Trial.id == self.trial_id) & (Trial.status == "running")
         with self.engine.begin() as conn:
+            if end_reason is not None:
+                now = (
+                    params
+                    if params is not None
+                    else conn.execute(select(Trial.params).where(Trial.id == self.trial_id)).scalar()
+                )
+                vals["params"] = {**(now or {}), "end_reason": end_reason}
             ended = conn.execute(update(Trial).where(mine).values(status=status, ended_at=utcnow(), **vals)).rowcount
             if not ended:
                 conn.execute(update(Trial).where(Trial.id == self.trial_id).values(**vals))

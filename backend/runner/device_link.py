@@ -111,6 +111,8 @@ def build_trial(shared, d: dict, hand, assist=None):
         quality["store"] = writer.status()
         quality["flags"] = flags_of(quality)
         end = dict(status=status, m=fig.get("m"), q=fig.get("q"), dt_real=fig.get("dt_real"), quality=quality)
+        if fig.get("end_reason"):  # servo_child: the server died (ORPHANED)
+            end["end_reason"] = fig["end_reason"]
         try:
             _finish_retrying(store, spill, end)
         finally:

@@ -55,6 +55,8 @@ from device.loop import ServoLoop
 from device.loop_runners import RealTimeRunner
 from device.loop_state import LoopState
 
+ORPHANED = "its server stopped while it ran (the servo process found itself orphaned)"
+
 
 @dataclass
 class ServoSetup:
@@ -213,6 +215,8 @@ def _run_job(shared, conn, builder: str, description: dict) -> None:
         if runner.error is not None:
             _report(conn, "servo loop", runner.error)
         status = "completed" if setup.loop.state.done else status_name(shared[IN["stop"]]) or "interrupted"
+        if publisher.orphaned:  # the trial's end reason, for the builder's finish (the only non-figure key)
+            fig = {**fig, "end_reason": ORPHANED}
         extra = {}
         if setup.finish is not None:
             try:

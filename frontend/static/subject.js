@@ -115,11 +115,33 @@ function onTip(m) {
   }
 }
 
+// a station that cannot be reached STATION_GONE_TRIES times in a row (≈ 5 s) has stopped: the subject is told to
+// reopen the link (the operator gives one of another station; finished tasks are in the store), while the
+// page keeps trying in case this station comes back
+const STATION_GONE_TRIES = 5;
+let failedConnects = 0;
+
+function stationStopped() {
+  $("conn").textContent = "this station stopped — reopen your link";
+  document.body.dataset.station = "stopped";
+  $("panel").hidden = false; $("begin").hidden = true; $("prompt").hidden = true;
+  $("panel-title").textContent = "This station stopped";
+  $("panel-text").textContent = "The computer running your session stopped. Please reopen your link " +
+    "(ask the operator for one if it does not work); the tasks you finished are kept.";
+  $("panel-extra").textContent = "";
+}
+
 function connect() {
   const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws/s/${encodeURIComponent(token)}/pointer`);
+  let opened = false;
   aclab.ws = ws;
-  ws.onopen = () => { $("conn").textContent = "connected"; };
-  ws.onclose = () => { $("conn").textContent = "disconnected — retrying"; aclab.ws = null; epoch = 0; setTimeout(connect, 1000); };
+  ws.onopen = () => { opened = true; failedConnects = 0; delete document.body.dataset.station; $("conn").textContent = "connected"; };
+  ws.onclose = (ev) => {
+    aclab.ws = null; epoch = 0;
+    if (!opened && ev.code === 1006) failedConnects++;   // never reached (a server's refusal has a 4xxx code)
+    if (failedConnects >= STATION_GONE_TRIES) stationStopped(); else $("conn").textContent = "disconnected — retrying";
+    setTimeout(connect, 1000);
+  };
   ws.onmessage = (e) => {
     const m = JSON.parse(e.data);
     if (m.type === "tip") onTip(m);

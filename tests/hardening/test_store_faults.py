@@ -196,7 +196,10 @@ def test_a_full_disk_ends_the_trial_as_interrupted_answers_507_and_nothing_stays
         )
         assert tr and tr["status"] == "interrupted" and tr["params"]["end_reason"] == DISK_FULL, tr
         con = sqlite3.connect(f"file:{data / 'aclab.db'}?mode=ro", uri=True)
-        assert con.execute("SELECT lease_owner, lease_until FROM trials WHERE id = ?", (tid,)).fetchone() == (None, None)
+        assert con.execute("SELECT lease_owner, lease_until FROM trials WHERE id = ?", (tid,)).fetchone() == (
+            None,
+            None,
+        )
         con.close()
         q = tr["quality"]
         stored = len(_samples(op, tid))
