@@ -11,7 +11,8 @@ the instructions of that same trial, which is re-run: an operator pause, or the 
 ACLAB_MAX_TRIAL_S ("max trial length"), ends it as "aborted"; the
 subject's page closing or reloading, its servo process dying, or a server shutdown as "interrupted".
 What the session shows of itself (instructions, progress, the polled state, live input quality):
-backend/runner/session_views.py.
+backend/runner/session_views.py; what it takes from the store and owes it (deferred writes, another station's
+lease, the store's status): backend/runner/session_store.py.
 """
 
 from __future__ import annotations
@@ -23,11 +24,11 @@ from collections import deque
 
 from backend.analysis.training import AnalysisError
 from backend.config import Settings
-from backend.db.store_errors import StoreRefused
 from backend.runner import adaptive_link, device_link, gc_guard, store_link
 from backend.runner.deferred import DeferredWrites
 from backend.runner.pointer_hand import PointerHand
 from backend.runner.servo_process import WarmPool
+from backend.runner.session_store import DISK_FULL, SessionError, SessionStore
 from backend.runner.session_views import SessionViews
 from backend.runner.trial_run import TrialRun
 from device.contract import SessionState as S
@@ -38,17 +39,10 @@ DEFAULT_REST_S = 300.0  # s between the blocks (ACLAB_REST_S, backend/config.py,
 MONITOR_HZ = 50.0
 FINISHED_GRACE_S = 5.0  # a completed/aborted session is released this long after its last use
 FINISHED = (S.COMPLETED, S.ABORTED)
-DISK_FULL = "the store's disk is full: recording stopped (samples stored up to then are kept)"
-ABORTED_ELSEWHERE = "the operator aborted the session at another station"
-LEASE_LOST = "the store gave this trial's lease up (another station ended it): recording stopped here"
 DEFAULT_SETTINGS = Settings.model_construct()  # field defaults, no environment (tests build sessions bare)
 
 
-class SessionError(RuntimeError):
-    """An action that the session's current state does not allow (→ HTTP 409)."""
-
-
-class LiveSession(SessionViews):
+class LiveSession(SessionViews, SessionStore):
     def __init__(
         self,
         db,
@@ -136,28 +130,6 @@ class LiveSession(SessionViews):
             },
             status,
         )
-
-    def _store(self, what: str, fn) -> None:
-        """A store write this session needs: made now, or (store busy, gone or full) kept and retried by the
-        manager's housekeeping until it lands."""
-        self.deferred.do(f"session {self.id}: {what}", fn)
-
-    def _raise_if_deferred(self) -> None:
-        """After an action: if its writes wait for the store, say so (→ 503/507 with the message)."""
-        refused = self.deferred.refused if len(self.deferred) else None
-        if refused is not None:
-            raise StoreRefused(
-                refused.kind, f"{refused}; done at this station, and written to the store when it answers"
-            )
-
-    def _check_here(self) -> None:
-        """SessionError when another station runs a live trial of this session (the store's lease says so)."""
-        other = store_link.running_elsewhere(self.db, self.id, self.lease_owner)
-        if other is not None:
-            raise SessionError(
-                f"session {self.id} runs its trial {other['trial_id']} at another station "
-                "(the store holds that station's lease): act there, or abort the session"
-            )
 
     def _prepare_item(self) -> None:
         """Build the geometry of the current item and show it (no trial running yet)."""
@@ -410,28 +382,6 @@ class LiveSession(SessionViews):
                         self.state = S.INSTRUCTIONS
             except Exception:  # never let the monitor die silently
                 log.exception("session %s monitor", self.id)
-
-    # ---------------------------------------------------------------- the store decides (manager housekeeping)
-    def follow_store(self, status: str | None, trial_id: int | None = None) -> None:
-        """Act on what the store says: a session it ended (aborted, revoked or completed, maybe at another
-        station) ends here too, a running trial with it; trial `trial_id`, whose lease the store no longer
-        gives this station, stops recording here."""
-        with self.lock:
-            if status is not None:
-                self._follow_status(status)
-            trial = self.trial
-            if trial_id is not None and trial is not None and self.trial_writer.trial_id == trial_id and not trial.done:
-                log.warning("session %s: the store no longer gives trial %s to this station", self.id, trial_id)
-                self._end_trial("interrupted", LEASE_LOST)
-                self.state = S.INSTRUCTIONS
-
-    def _follow_status(self, status: str) -> None:
-        if status not in store_link.ENDED_STATUSES or self.finished or self.state == S.REVOKED:
-            return
-        log.info("session %s is %s in the store: ending it here", self.id, status)
-        if self.state == S.RUNNING:
-            self._end_trial("aborted", ABORTED_ELSEWHERE)
-        self.state = S(status) if status != "aborted" else S.ABORTED
 
     def close(self) -> None:
         self._stop.set()

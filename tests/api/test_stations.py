@@ -34,7 +34,7 @@ import pytest
 from sqlalchemy import create_engine, text
 
 from backend.db.bootstrap import LEASE_EXPIRED
-from backend.runner.live_session import ABORTED_ELSEWHERE
+from backend.runner.session_store import ABORTED_ELSEWHERE
 from tests.hardening.live import PointerDriver, start_live_trial
 from tests.support import OPERATOR_PASSWORD, ROOT, chromium_page, live_server, operator_client, start_together
 

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from websockets.sync.client import connect
 
-from backend.runner.live_session import DISK_FULL
+from backend.runner.session_store import DISK_FULL
 from device.recorder import COL
 from tests.hardening.live import PointerDriver, cookie_of, start_live_trial
 from tests.support import live_server, operator_client
