@@ -25,7 +25,8 @@ from backend.runner.servo_process import ServoProcess
 from device.contract import TaskKind
 from device.workspace import Workspace
 
-STOP_TIMEOUT_S = device_link.DRAIN_S + device_link.FINISH_S + 15.0  # the child drains a slow store first
+# the child drains a slow store first: its drain and finish, plus a write in flight in each (10 s busy timeout)
+STOP_TIMEOUT_S = device_link.DRAIN_S + device_link.FINISH_S + 30.0
 
 
 def _num(v: float):

@@ -1,5 +1,5 @@
 """Faults of the store during a live trial, against real servers (issue 24 §1): SQLite's write lock held by
-another process for 15 s loses no sample (the write path waits, queues and catches up; the console's live
+another process for 15 s — one slow write, inserting rows all the while — loses no sample (the write path waits, queues and catches up; the console's live
 stream says the store is not answering meanwhile); a full disk — a small tmpfs this test mounts and removes —
 ends the trial as interrupted with the reason, answers 507 with a message, counts the samples that could not
 be stored in the trial's quality record, and once space is freed the trial row and the operator's abort
@@ -74,13 +74,18 @@ class HealthWatch:
         self._t.join(10)
 
 
-def _hold_write_lock(db_file: Path, seconds: float) -> subprocess.Popen:
-    """Another process takes SQLite's write lock (BEGIN IMMEDIATE) for `seconds`; prints "held" when it has it."""
+def _slow_write(db_file: Path, seconds: float) -> subprocess.Popen:
+    """Another process makes one slow write: it takes SQLite's write lock (BEGIN IMMEDIATE), inserts 256 KB
+    cohort rows for `seconds` (a big import or save), then commits; prints "held" once it has the lock."""
     code = (
-        "import sqlite3, sys, time\n"
+        "import os, sqlite3, time\n"
         f"c = sqlite3.connect({str(db_file)!r}, isolation_level=None, timeout=30)\n"
         "c.execute('BEGIN IMMEDIATE'); print('held', flush=True)\n"
-        f"time.sleep({seconds}); c.execute('ROLLBACK'); print('released', flush=True)\n"
+        f"t_end = time.monotonic() + {seconds}\n"
+        "while time.monotonic() < t_end:\n"
+        "    c.execute(\"INSERT INTO cohorts (name, params, data, created_at) VALUES ('slow-write', '{}', ?, "
+        "CURRENT_TIMESTAMP)\", (os.urandom(1 << 18),)); time.sleep(0.02)\n"
+        "c.execute('COMMIT'); print('committed', flush=True)\n"
     )
     import sys
 
@@ -95,8 +100,8 @@ def test_the_write_lock_held_15_s_during_a_live_trial_loses_no_sample(server, op
     with PointerDriver(server.base_url, live) as drive, HealthWatch(server.base_url, op, sid) as watch:
         time.sleep(1.5)
         t_lock = time.monotonic()
-        holder = _hold_write_lock(server.data_dir / "aclab.db", LOCK_S)
-        holder.wait(LOCK_S + 30)
+        holder = _slow_write(server.data_dir / "aclab.db", LOCK_S)
+        assert holder.wait(LOCK_S + 60) == 0
         t_free = time.monotonic()
         # caught up: the stored count moves again and the queue empties
         assert _wait(lambda: (h := watch.health[-1][1]) and h["st_backlog"] < 500 and h["st_wait"] < 1, 60), (
