@@ -25,7 +25,7 @@ from websockets.sync.client import connect
 from backend.runner.session_store import DISK_FULL
 from device.recorder import COL
 from tests.hardening.live import PointerDriver, cookie_of, start_live_trial
-from tests.support import live_server, operator_client
+from tests.support import chromium_page, live_server, operator_client, operator_login
 
 pytestmark = pytest.mark.slow
 LOCK_S = 15.0
@@ -84,7 +84,7 @@ def _slow_write(db_file: Path, seconds: float) -> subprocess.Popen:
         f"t_end = time.monotonic() + {seconds}\n"
         "while time.monotonic() < t_end:\n"
         "    c.execute(\"INSERT INTO cohorts (name, params, data, created_at) VALUES ('slow-write', '{}', ?, "
-        "CURRENT_TIMESTAMP)\", (os.urandom(1 << 18),)); time.sleep(0.02)\n"
+        'CURRENT_TIMESTAMP)", (os.urandom(1 << 18),)); time.sleep(0.02)\n'
         "c.execute('COMMIT'); print('committed', flush=True)\n"
     )
     import sys
@@ -97,10 +97,24 @@ def _slow_write(db_file: Path, seconds: float) -> subprocess.Popen:
 def test_the_write_lock_held_15_s_during_a_live_trial_loses_no_sample(server, op):
     live = start_live_trial(server.base_url, op)
     tid, sid = live["trial_id"], live["sess"]["id"]
-    with PointerDriver(server.base_url, live) as drive, HealthWatch(server.base_url, op, sid) as watch:
-        time.sleep(1.5)
+    with (
+        PointerDriver(server.base_url, live) as drive,
+        HealthWatch(server.base_url, op, sid) as watch,
+        chromium_page((1400, 1000)) as page,
+    ):
+        operator_login(page, server.base_url)  # the console, watching the session (sign-in writes: before)
+        page.goto(server.base_url + "/ui/console")
+        page.locator(f"#sessions tr[data-id='{sid}'] button.select").click()
+        page.wait_for_function("document.getElementById('sel-state')?.textContent === 'running'")
+        time.sleep(1.0)
         t_lock = time.monotonic()
         holder = _slow_write(server.data_dir / "aclab.db", LOCK_S)
+        # the console says the store is not answering, with what is queued, while the write holds it
+        page.wait_for_function(
+            "document.getElementById('q-store').textContent.includes('store: not answering for')",
+            timeout=1e3 * LOCK_S,
+        )
+        store_line = page.text_content("#q-store")
         assert holder.wait(LOCK_S + 60) == 0
         t_free = time.monotonic()
         # caught up: the stored count moves again and the queue empties
@@ -111,6 +125,8 @@ def test_the_write_lock_held_15_s_during_a_live_trial_loses_no_sample(server, op
         assert drive.error is None
         r = op.post(f"/api/sessions/{sid}/abort")  # while the subject still drives (a closed page interrupts)
         assert r.status_code == 200, r.text
+        page.wait_for_function("document.getElementById('q-last').textContent.includes('kept writes waiting up to')")
+        assert "LOST" not in page.text_content("#q-last")
     live["subject"].close()
     # meanwhile the console said so: the store kept a write waiting for seconds, samples queued
     during = [h for t, h in watch.health if t_lock + 3 < t < t_free]
@@ -127,6 +143,7 @@ def test_the_write_lock_held_15_s_during_a_live_trial_loses_no_sample(server, op
     st = tr["quality"]["store"]
     assert st["lost_samples"] == 0 and st["longest_wait_s"] > LOCK_S - 5 and st["retries"] >= 1, st
     assert "samples_lost" not in tr["quality"]["flags"]
+    assert "samples queued" in store_line and "0 lost" in store_line, store_line
     print(
         f"\nlock held {LOCK_S:.0f} s: {len(x)} samples stored of {tr['quality']['loop']['samples']} recorded "
         f"over {t[-1] - t[0]:.3f} s (expected {round((t[-1] - t[0]) * 1e3) + 1} at 1 kHz); longest store wait "
@@ -152,20 +169,17 @@ def small_tmpfs(size_mb: int):
 
 
 def _fill(folder: Path) -> Path:
-    """Write a file until the filesystem says ENOSPC; returns it (delete it to free the space)."""
+    """Write a file until the filesystem says ENOSPC (unbuffered: every write reaches it, down to 512-byte
+    blocks for the last bit); returns it (delete it to free the space)."""
     filler = folder / "filler.bin"
-    block = os.urandom(1 << 16)
-    with open(filler, "wb") as f:
-        try:
-            while True:
-                f.write(block)
-                f.flush()
-        except OSError as exc:
-            assert exc.errno == errno.ENOSPC
-    with contextlib.suppress(OSError), open(filler, "ab") as f:  # the last partial block too
-        while True:
-            f.write(b"x" * 512)
-            f.flush()
+    with open(filler, "wb", buffering=0) as f:
+        for size in (1 << 16, 512):
+            block = os.urandom(size)
+            try:
+                while True:
+                    f.write(block)
+            except OSError as exc:
+                assert exc.errno == errno.ENOSPC
     return filler
 
 
