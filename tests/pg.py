@@ -13,12 +13,13 @@ import os
 import pwd
 import shutil
 import subprocess
+import sys
 import tempfile
 import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
-from tests.support import free_port
+from tests.support import OPERATOR_PASSWORD, ROOT, free_port
 
 
 def pg_bin() -> Path | None:
@@ -102,3 +103,11 @@ def postgres_server():
     finally:
         subprocess.run([str(bindir / "pg_ctl"), "-D", str(data), "-m", "immediate", "-w", "stop"], **run)
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def init_lab_database(url: str, data_dir: Path, extra_env: dict | None = None) -> None:
+    """`aclab init-db` on `url` with the test operator password, once, before several stations start on it
+    together (tests/api/test_postgres.py, test_stations.py)."""
+    env = {**os.environ, "ACLAB_DATA_DIR": str(data_dir), "ACLAB_OPERATOR_PASSWORD": OPERATOR_PASSWORD}
+    env.update({"DATABASE_URL": url, **(extra_env or {})})
+    subprocess.run([sys.executable, "-m", "backend.cli", "init-db"], cwd=ROOT, check=True, capture_output=True, env=env)

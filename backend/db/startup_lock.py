@@ -59,19 +59,13 @@ def _server_lock_path(db_file: Path) -> Path:
 
 
 @contextmanager
-def serving(engine: Engine) -> Iterator[None]:
-    """Hold the store's server lock (shared) for the duration of the block (SQLite files only)."""
-    url = engine.url
-    if url.get_backend_name() != "sqlite" or not url.database or url.database == ":memory:":
-        yield
-        return
-    path = Path(url.database)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(_server_lock_path(path), "a") as f:
+def _server_lock(db_file: Path, exclusive: bool, refusal: str) -> Iterator[None]:
+    db_file.parent.mkdir(parents=True, exist_ok=True)
+    with open(_server_lock_path(db_file), "a") as f:
         try:
-            fcntl.flock(f, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            fcntl.flock(f, (fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH) | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise ServerHoldsStore(f"{path} is being restored: start the server once the restore is done") from None
+            raise ServerHoldsStore(refusal) from None
         try:
             yield
         finally:
@@ -79,15 +73,20 @@ def serving(engine: Engine) -> Iterator[None]:
 
 
 @contextmanager
+def serving(engine: Engine) -> Iterator[None]:
+    """Hold the store's server lock (shared) for the duration of the block (SQLite files only)."""
+    url = engine.url
+    if url.get_backend_name() != "sqlite" or not url.database or url.database == ":memory:":
+        yield
+        return
+    path = Path(url.database)
+    with _server_lock(path, False, f"{path} is being restored: start the server once the restore is done"):
+        yield
+
+
+@contextmanager
 def no_server(db_file: Path) -> Iterator[None]:
-    """Hold the server lock exclusively (no server may run meanwhile); RuntimeError if one runs now."""
+    """Hold the server lock exclusively (no server may run meanwhile); ServerHoldsStore if one runs now."""
     db_file = Path(db_file)
-    with open(_server_lock_path(db_file), "a") as f:
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise ServerHoldsStore(f"a server is running on {db_file}: stop it before restoring") from None
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
+    with _server_lock(db_file, True, f"a server is running on {db_file}: stop it before restoring"):
+        yield

@@ -12,8 +12,6 @@ first.
 from __future__ import annotations
 
 import io
-import subprocess
-import sys
 import threading
 import time
 import zipfile
@@ -31,7 +29,8 @@ from tests.api.test_analysis import FAST_HMM, wait_job, write_synthetic_store
 from tests.api.test_runner_api import cookie_header, subject_client
 from tests.api.test_runner_fixtures import make_session
 from tests.api.test_runner_integrity import drive_in_thread, glide, start_trial
-from tests.support import OPERATOR_PASSWORD, ROOT, live_server, operator_client, start_together
+from tests.pg import init_lab_database
+from tests.support import live_server, operator_client, start_together
 
 pytestmark = pytest.mark.slow
 
@@ -41,19 +40,7 @@ def lab(pg, tmp_path_factory):
     url = pg.new_database("lab")
     env = {"DATABASE_URL": url}
     a_dir, b_dir = tmp_path_factory.mktemp("station-a"), tmp_path_factory.mktemp("station-b")
-    subprocess.run(
-        [sys.executable, "-m", "backend.cli", "init-db"],
-        cwd=ROOT,
-        check=True,
-        capture_output=True,
-        # the operator is created here, once: the two servers below start at the same time
-        env={
-            **__import__("os").environ,
-            "ACLAB_DATA_DIR": str(a_dir),
-            "ACLAB_OPERATOR_PASSWORD": OPERATOR_PASSWORD,
-            **env,
-        },
-    )
+    init_lab_database(url, a_dir)  # the operator is created here, once: the two servers below start together
     with ExitStack() as stack:
         a, b = start_together(
             stack, live_server(a_dir, extra_env=env, init=False), live_server(b_dir, extra_env=env, init=False)

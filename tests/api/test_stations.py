@@ -23,8 +23,6 @@ from __future__ import annotations
 import glob
 import os
 import signal
-import subprocess
-import sys
 import time
 from contextlib import ExitStack
 from email.utils import parsedate_to_datetime
@@ -35,8 +33,10 @@ from sqlalchemy import create_engine, text
 
 from backend.db.bootstrap import LEASE_EXPIRED
 from backend.runner.session_store import ABORTED_ELSEWHERE
+from tests.api.test_runner_integrity import wait_for
 from tests.hardening.live import PointerDriver, start_live_trial
-from tests.support import OPERATOR_PASSWORD, ROOT, chromium_page, live_server, operator_client, start_together
+from tests.pg import init_lab_database
+from tests.support import chromium_page, live_server, operator_client, start_together
 
 pytestmark = pytest.mark.slow
 LEASE_S = 8.0
@@ -56,29 +56,13 @@ def stations(pg, tmp_path_factory):
     env = {"DATABASE_URL": url, "ACLAB_TRIAL_LEASE_S": str(LEASE_S)}
     skewed = {**env, "LD_PRELOAD": _libfaketime(), "FAKETIME": SKEW, "FAKETIME_DONT_FAKE_MONOTONIC": "1"}
     a_dir, b_dir = tmp_path_factory.mktemp("station-a"), tmp_path_factory.mktemp("station-b")
-    subprocess.run(
-        [sys.executable, "-m", "backend.cli", "init-db"],
-        cwd=ROOT,
-        check=True,
-        capture_output=True,
-        env={**os.environ, "ACLAB_DATA_DIR": str(a_dir), "ACLAB_OPERATOR_PASSWORD": OPERATOR_PASSWORD, **env},
-    )
+    init_lab_database(url, a_dir, env)
     with ExitStack() as stack:
         a, b = start_together(
             stack, live_server(a_dir, extra_env=env, init=False), live_server(b_dir, extra_env=skewed, init=False)
         )
         ca, cb = stack.enter_context(operator_client(a.base_url)), stack.enter_context(operator_client(b.base_url))
         yield {"url": url, "a": a, "b": b, "ca": ca, "cb": cb}
-
-
-def _wait(pred, timeout, every=0.1):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(every)
-    return pred()
 
 
 def _station_clock_offset(base) -> float:
@@ -103,7 +87,9 @@ def test_a_station_with_a_fast_clock_leaves_the_others_trial_alone_and_its_abort
         # the operator aborts at B: the trial on A ends within a lease period
         t0 = time.monotonic()
         assert cb.post(f"/api/sessions/{sid}/abort").status_code == 200
-        st = _wait(lambda: (s := ca.get(f"/api/runner/sessions/{sid}").json())["state"] == "aborted" and s, 3 * LEASE_S)
+        st = wait_for(
+            lambda: (s := ca.get(f"/api/runner/sessions/{sid}").json())["state"] == "aborted" and s, 3 * LEASE_S
+        )
         took = time.monotonic() - t0
         assert st, ca.get(f"/api/runner/sessions/{sid}").json()
         assert drive.error is None
@@ -155,7 +141,7 @@ def test_a_station_that_dies_mid_trial_is_ended_by_the_other_and_its_subject_is_
         for pid in [*_descendants(a.pid), a.pid]:
             os.kill(pid, signal.SIGKILL)
         t_kill = time.monotonic()
-        tr = _wait(lambda: (t := cb.get(f"/api/trials/{tid}").json())["status"] != "running" and t, 4 * LEASE_S)
+        tr = wait_for(lambda: (t := cb.get(f"/api/trials/{tid}").json())["status"] != "running" and t, 4 * LEASE_S)
         took = time.monotonic() - t_kill
         assert tr and tr["status"] == "interrupted" and tr["params"]["end_reason"] == LEASE_EXPIRED, tr
         # the page at the dead station moves on instead of retrying forever

@@ -24,6 +24,7 @@ from websockets.sync.client import connect
 
 from backend.runner.session_store import DISK_FULL
 from device.recorder import COL
+from tests.api.test_runner_integrity import wait_for
 from tests.hardening.live import PointerDriver, cookie_of, start_live_trial
 from tests.support import chromium_page, live_server, operator_client, operator_login
 
@@ -37,16 +38,6 @@ def _samples(op, trial_id) -> np.ndarray:
     r = op.get(f"/api/trials/{trial_id}/samples.npz")
     assert r.status_code == 200, r.text
     return np.load(io.BytesIO(r.content))["samples"]
-
-
-def _wait(pred, timeout, every=0.25):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(every)
-    return pred()
 
 
 class HealthWatch:
@@ -118,7 +109,7 @@ def test_the_write_lock_held_15_s_during_a_live_trial_loses_no_sample(server, op
         assert holder.wait(LOCK_S + 60) == 0
         t_free = time.monotonic()
         # caught up: the stored count moves again and the queue empties
-        assert _wait(lambda: (h := watch.health[-1][1]) and h["st_backlog"] < 500 and h["st_wait"] < 1, 60), (
+        assert wait_for(lambda: (h := watch.health[-1][1]) and h["st_backlog"] < 500 and h["st_wait"] < 1, 60), (
             watch.health[-1]
         )
         time.sleep(1.0)
@@ -191,7 +182,7 @@ def test_a_full_disk_ends_the_trial_as_interrupted_answers_507_and_nothing_stays
             time.sleep(1.5)
             filler = _fill(data)
             # the write path finds the disk full: the trial ends as interrupted, the reason on the console
-            st = _wait(
+            st = wait_for(
                 lambda: (
                     (s := op.get(f"/api/runner/sessions/{sid}").json())["last_trial"]
                     and s["last_trial"]["id"] == tid
@@ -210,7 +201,7 @@ def test_a_full_disk_ends_the_trial_as_interrupted_answers_507_and_nothing_stays
             assert op.get(f"/api/runner/sessions/{sid}").json()["state"] == "aborted"
         live["subject"].close()
         filler.unlink()  # space is freed: the kept writes land
-        tr = _wait(
+        tr = wait_for(
             lambda: (t := op.get(f"/api/trials/{tid}").json())["status"] != "running" and t.get("quality") and t, 60
         )
         assert tr and tr["status"] == "interrupted" and tr["params"]["end_reason"] == DISK_FULL, tr
