@@ -141,7 +141,7 @@ def test_study_exported_by_one_station_imports_elsewhere_and_is_a_duplicate_at_t
     assert len(cb.get("/api/trials").json()) == before
 
 
-def test_live_sessions_on_both_servers_record_at_once_and_the_lease_index_refuses_a_second_trial(lab):
+def test_live_sessions_on_both_servers_record_at_once_and_neither_acts_on_the_others_leased_session(lab):
     """A live mouse trial on each station at the same time (each server's servo process writes its own
     trial and renews its own lease in the one PostgreSQL store); the other station cannot start a second
     trial on a session that has a live one (the store's lease says whose it is); both end as the
