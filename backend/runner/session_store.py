@@ -19,6 +19,11 @@ from device.contract import SessionState as S
 log = logging.getLogger("aclab.runner")
 DISK_FULL = "the store's disk is full: recording stopped (samples stored up to then are kept)"
 ABORTED_ELSEWHERE = "the operator aborted the session at another station"
+ENDED_ELSEWHERE = {  # why a trial running here ends when the store ended its session
+    "aborted": ABORTED_ELSEWHERE,
+    "revoked": "the operator revoked the session's link",
+    "completed": "the session was completed at another station",
+}
 LEASE_LOST = "the store gave this trial's lease up (another station ended it): recording stopped here"
 
 
@@ -69,5 +74,5 @@ class SessionStore:
             return
         log.info("session %s is %s in the store: ending it here", self.id, status)
         if self.state == S.RUNNING:
-            self._end_trial("aborted", ABORTED_ELSEWHERE)
+            self._end_trial("aborted", ENDED_ELSEWHERE[status])
         self.state = S(status)
