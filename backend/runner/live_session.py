@@ -148,6 +148,7 @@ class LiveSession(SessionViews, SessionStore):
                 self.rest_s = float(rest_s)
             if self.state != S.WAITING:
                 raise SessionError(f"cannot start: the session is {self.state}")
+            self._check_not_started_elsewhere()
             self._check_adaptive(range(self.next_index, len(self.rec.items)))
             self._checkpoint("running")  # the store first: a refused write changes nothing here
             self.state = S.INSTRUCTIONS

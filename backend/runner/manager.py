@@ -174,7 +174,8 @@ class SessionManager:
         for session in live:
             status = statuses.get(session.id)
             lost = next((t for t, s in running.items() if s is session and t not in held), None)
-            if lost is not None or (status in store_link.ENDED_STATUSES and not session.finished):
+            ended = status in store_link.ENDED_STATUSES and not session.finished and session.state != status
+            if lost is not None or ended:
                 # a trial's end takes a moment (its servo process drains): not on this thread
                 threading.Thread(target=session.follow_store, args=(status, lost), daemon=True).start()
         n = store_link.reap_expired(self.db, own_owner=self.owner)

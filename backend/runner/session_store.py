@@ -56,6 +56,15 @@ class SessionStore:
                 "(the store holds that station's lease): act there, or abort the session"
             )
 
+    def _check_not_started_elsewhere(self) -> None:
+        """SessionError when the store says the session is no longer waiting to start (another station
+        started or ended it after this one loaded it): this station's copy is stale and must not be written."""
+        status = store_link.session_statuses(self.db, [self.id]).get(self.id)
+        if status in store_link.ENDED_STATUSES:
+            self._follow_status(status)
+        if status != "created":
+            raise SessionError(f"session {self.id} is {status} in the store (started at another station?)")
+
     def follow_store(self, status: str | None, trial_id: int | None = None) -> None:
         """Act on what the store says: a session it ended (aborted, revoked or completed, maybe at another
         station) ends here too, a running trial with it; trial `trial_id`, whose lease the store no longer

@@ -33,6 +33,7 @@ from sqlalchemy import create_engine, text
 
 from backend.db.bootstrap import LEASE_EXPIRED
 from backend.runner.session_store import ABORTED_ELSEWHERE
+from tests.api.test_runner_fixtures import make_session
 from tests.api.test_runner_integrity import wait_for
 from tests.hardening.live import PointerDriver, start_live_trial
 from tests.pg import init_lab_database
@@ -106,6 +107,12 @@ def test_a_station_with_a_fast_clock_leaves_the_others_trial_alone_and_its_abort
     assert ca.get(f"/api/trials/{tid}").json()["n_samples"] == n_end
     running = ca.get("/api/trials", params={"session_id": sid, "status": "running"}).json()
     assert running == []
+    # a session B loaded before A started it: B's copy is stale, and B does not start it again
+    other = make_session(ca, kinds=("path",))
+    assert cb.get(f"/api/runner/sessions/{other['id']}").json()["state"] == "waiting"
+    assert ca.post(f"/api/sessions/{other['id']}/start", json={"rest_s": 1}).status_code == 200
+    r = cb.post(f"/api/sessions/{other['id']}/start", json={"rest_s": 1})
+    assert r.status_code == 409 and "running in the store" in r.json()["detail"], r.text
     print(f"\nabort on B reached A in {took:.2f} s (lease {LEASE_S:g} s); load {os.getloadavg()[0]:.1f}")
 
 
