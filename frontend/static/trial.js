@@ -69,8 +69,20 @@
                           ["longest input gap [ms]", fix(inp.longest_gap_s, 1, 1e3)],
                           ["holds", inp.holds], ["rate-limited jumps", inp.jumps],
                           ["servo loop misses", fix(loop.misses, 0)], ["servo loop max lag [ms]", fix(loop.lag_max, 2, 1e3)],
-                          ["reconnects", q.reconnects], ["flags", flags.length ? flags.join(", ") : "none"]])
+                          ["reconnects", q.reconnects], ...storeRows(q.store),
+                          ["flags", flags.length ? flags.join(", ") : "none"]])
       metaRow(tbody, k, v);
+  }
+
+  /** The write path's part of the record (backend/runner/chunk_writer.py): what reached the store, and why not. */
+  function storeRows(st) {
+    if (!st) return [];
+    const rows = [["samples lost before the store", st.lost_samples ?? 0]];
+    if (st.lost_samples) rows.push(["why lost", st.lost_reason]);
+    if (st.pending_samples) rows.push(["samples waiting in the spill file", st.pending_samples]);
+    if (st.replayed_samples) rows.push(["samples replayed from the spill file", st.replayed_samples]);
+    if (st.longest_wait_s != null) rows.push(["longest store wait [s]", fix(st.longest_wait_s, 1)]);
+    return rows;
   }
 
   /** One value per trace point (rows i·step … (i+1)·step − 1 of a per-sample channel): reduced by `pick`

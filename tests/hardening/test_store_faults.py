@@ -118,6 +118,13 @@ def test_the_write_lock_held_15_s_during_a_live_trial_loses_no_sample(server, op
         assert r.status_code == 200, r.text
         page.wait_for_function("document.getElementById('q-last').textContent.includes('kept writes waiting up to')")
         assert "LOST" not in page.text_content("#q-last")
+        page.goto(f"{server.base_url}/ui/trial?id={tid}")  # the trial's page shows the write path's record
+        page.wait_for_selector("#quality tbody tr")
+        rows = dict(
+            (r.locator("th, td").nth(0).inner_text(), r.locator("th, td").nth(1).inner_text())
+            for r in page.locator("#quality tbody tr").all()
+        )
+        assert rows["samples lost before the store"] == "0" and float(rows["longest store wait [s]"]) > LOCK_S - 5
     live["subject"].close()
     # meanwhile the console said so: the store kept a write waiting for seconds, samples queued
     during = [h for t, h in watch.health if t_lock + 3 < t < t_free]
