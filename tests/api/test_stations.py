@@ -116,6 +116,17 @@ def test_a_station_with_a_fast_clock_leaves_the_others_trial_alone_and_its_abort
     print(f"\nabort on B reached A in {took:.2f} s (lease {LEASE_S:g} s); load {os.getloadavg()[0]:.1f}")
 
 
+def _lease_row(url: str, trial_id: int) -> tuple:
+    """(lease_owner, lease_until, ended_at) of a trial, read from PostgreSQL itself."""
+    eng = create_engine(url)
+    try:
+        with eng.connect() as c:
+            q = text("SELECT lease_owner, lease_until, ended_at FROM trials WHERE id = :t")
+            return tuple(c.execute(q, {"t": trial_id}).one())
+    finally:
+        eng.dispose()
+
+
 def _descendants(pid: int) -> list[int]:
     kids = {}
     for d in os.listdir("/proc"):
@@ -144,6 +155,7 @@ def test_a_station_that_dies_mid_trial_is_ended_by_the_other_and_its_subject_is_
         page.wait_for_function("document.getElementById('conn').textContent === 'connected'", timeout=60_000)
         time.sleep(LEASE_S / 2)  # B's reaper passes over the live trial meanwhile
         assert cb.get(f"/api/trials/{tid}").json()["status"] == "running"
+        lease_before = _lease_row(stations["url"], tid)[1]  # A's lease as the store holds it before the kill
         # the station's machine stops: its servo process and its server at once, nothing ends the trial there
         for pid in [*_descendants(a.pid), a.pid]:
             os.kill(pid, signal.SIGKILL)
@@ -156,13 +168,11 @@ def test_a_station_that_dies_mid_trial_is_ended_by_the_other_and_its_subject_is_
         assert page.text_content("#conn") == "this station stopped — reopen your link"
         assert "reopen your link" in page.text_content("#panel-text")
     live["subject"].close()
-    eng = create_engine(stations["url"])
-    with eng.connect() as c:
-        row = c.execute(text("SELECT lease_owner, lease_until FROM trials WHERE id = :t"), {"t": tid}).one()
-    eng.dispose()
-    assert tuple(row) == (None, None)
-    # ended once the lease ran out on the database's clock (≥ 3/4 of it after the last renewal), not at once
-    assert 0.75 * LEASE_S - 0.5 <= took <= LEASE_S + LEASE_S / 4 + 5.0, f"{took:.2f} s (lease {LEASE_S} s)"
+    owner, until, ended = _lease_row(stations["url"], tid)
+    assert (owner, until) == (None, None)  # the lease columns are cleared
+    # ended once the lease ran out on the database's clock — not before, whatever B's clock says
+    assert ended >= lease_before, (ended, lease_before)
+    assert took <= LEASE_S + LEASE_S / 4 + 5.0, f"{took:.2f} s to end a dead station's trial (lease {LEASE_S} s)"
     # the same session resumes at station B, at the interrupted task
     with httpx.Client(base_url=cb.base_url, timeout=30) as subj:
         assert subj.get(sess["link"]).status_code == 200
