@@ -178,7 +178,8 @@ class TrialWriter:
         (its lease expired and another station marked it interrupted) keeps that status — the store decides."""
         if status not in TRIAL_STATUSES or status == "running":
             raise ValueError("status: must be completed, interrupted or aborted")
-        vals = dict(m=m, q=q, dt_real=dt_real, lease_owner=None, lease_until=None)
+        vals = {k: v for k, v in dict(m=m, q=q, dt_real=dt_real).items() if v is not None}  # a late end adds
+        vals.update(lease_owner=None, lease_until=None)  # figures, never erases them
         if params is not None:
             vals["params"] = params
         if quality is not None:

@@ -134,18 +134,30 @@ def _spill_of(d: dict, store: TrialWriter) -> SpillFile | None:
     return SpillFile(path, store.trial_id, store.encoding, store_name(d["database"]))
 
 
-class EndNotStored(RuntimeError):
-    """The store refused the trial row's end; `end` (TrialWriter.finish keywords) goes to the parent."""
+def _spill_end(spill: SpillFile | None, end: dict) -> bool:
+    """Leave the trial's end in the spill file, replayed after its chunks; False if there is none to take it."""
+    if spill is None:
+        return False
+    try:
+        spill.append(END, 0.0, 0, json.dumps(end).encode())
+        return True
+    except OSError:  # the disk is full there too
+        return False
 
-    def __init__(self, end: dict, cause: BaseException):
+
+class EndNotStored(RuntimeError):
+    """The store refused the trial row's end; `end` (TrialWriter.finish keywords, None when the spill file
+    holds it) goes to the parent, which then keeps retrying it (backend/runner/deferred.py)."""
+
+    def __init__(self, end: dict | None, cause: BaseException):
         self.end = end
         super().__init__(f"the trial's end was not stored: {cause}")
 
 
 def _finish_retrying(store: TrialWriter, spill: SpillFile | None, end: dict) -> None:
     """End the trial row, retrying for FINISH_S while the store refuses for a reason worth waiting on; then
-    leave the end in the spill file (replayed with the chunks) and raise EndNotStored, which hands the end to
-    the parent (it keeps retrying: backend/runner/deferred.py)."""
+    leave the end in the spill file (replayed with the chunks) or, where it cannot go, hand it to the parent
+    (EndNotStored).  One of the two writes it, never both: their order cannot matter."""
     deadline = time.monotonic() + FINISH_S
     while True:
         try:
@@ -153,12 +165,7 @@ def _finish_retrying(store: TrialWriter, spill: SpillFile | None, end: dict) -> 
             return
         except Exception as exc:
             if kind_of(exc) is None or time.monotonic() > deadline:
-                if spill is not None:
-                    try:
-                        spill.append(END, 0.0, 0, json.dumps(end).encode())
-                    except OSError:
-                        pass  # the disk is full there too: the parent ends the row once the store answers
-                raise EndNotStored(end, exc) from exc
+                raise EndNotStored(None if _spill_end(spill, end) else end, exc) from exc
             time.sleep(0.2)
 
 

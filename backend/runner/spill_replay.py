@@ -29,7 +29,8 @@ BATCH = 64
 
 
 def replay_file(database_url: str, path: Path) -> dict | None:
-    """Replay one spill file; returns {trial_id, samples, ended} or None (in use, or another store's)."""
+    """Replay one spill file; returns {trial_id, samples, ended} or None (in use, another store's, or its trial
+    not ended yet: kept for a later pass)."""
     path = Path(path)
     try:
         f = open(path, "r+b")
@@ -45,17 +46,22 @@ def replay_file(database_url: str, path: Path) -> dict | None:
             log.warning("spill file %s belongs to store %s, not this station's: left alone", path, header.get("store"))
             return None
         out = _replay(get_engine(database_url), header, records)
-        path.unlink(missing_ok=True)
+        if out is not None:
+            path.unlink(missing_ok=True)
         fcntl.flock(f, fcntl.LOCK_UN)
     return out
 
 
-def _replay(engine, header: dict, records: list) -> dict:
+def _replay(engine, header: dict, records: list) -> dict | None:
+    """None (file kept): the trial has no end yet, neither in the file nor in the store — its station (or
+    the lease) ends the row first, so the replayed quality record is the last word."""
     tid = int(header["trial_id"])
     with engine.connect() as conn:
-        exists = conn.execute(select(Trial.id).where(Trial.id == tid)).scalar() is not None
-    if not exists:  # the trial was deleted meanwhile: nothing to add to
+        status = conn.execute(select(Trial.status).where(Trial.id == tid)).scalar()
+    if status is None:  # the trial was deleted meanwhile: nothing to add to
         return {"trial_id": tid, "samples": 0, "ended": False}
+    if status == "running" and not any(kind == END for kind, *_ in records):
+        return None
     w = TrialWriter(engine, tid, header["encoding"])
     newest = w.resync()
     chunks = [(n, t, blob) for kind, t, n, blob in records if kind == CHUNK and (newest is None or t > newest)]

@@ -1,7 +1,8 @@
 """The live write path on a real SQLite file (backend/runner/chunk_writer.py, spill.py, spill_replay.py):
 a store whose write lock another connection holds makes the writer wait, queue, spill beyond its memory
 bound and replay in order — every sample lands, bit for bit; a writer that stops while the store still
-refuses leaves a spill file that a later replay puts in the store (a file its writer still holds is left alone; twice adds nothing); samples the store
+refuses leaves a spill file that a later replay puts in the store once the trial row is ended (a file its writer
+still holds is left alone; twice adds nothing); samples the store
 refuses for good are counted with the reason, never dropped silently."""
 
 from __future__ import annotations
@@ -45,8 +46,9 @@ def _store(tmp_path):
     return url, engine, w
 
 
-def _hold_lock(db_file, seconds: float) -> threading.Thread:
-    """Another connection takes the write lock (BEGIN IMMEDIATE) and keeps it for `seconds`."""
+def _hold_lock(db_file, seconds: float, until=None) -> threading.Thread:
+    """Another connection takes the write lock (BEGIN IMMEDIATE) and keeps it for `seconds`, and further until
+    `until()` is true (at most 60 s more: a loaded machine may be slow to get the writer refused)."""
     ready = threading.Event()
 
     def hold():
@@ -54,6 +56,9 @@ def _hold_lock(db_file, seconds: float) -> threading.Thread:
         con.execute("BEGIN IMMEDIATE")
         ready.set()
         time.sleep(seconds)
+        deadline = time.monotonic() + 60
+        while until is not None and not until() and time.monotonic() < deadline:
+            time.sleep(0.05)
         con.execute("ROLLBACK")
         con.close()
 
@@ -86,14 +91,16 @@ def test_a_locked_store_queues_spills_beyond_the_memory_bound_and_loses_nothing(
     writer = ChunkWriter(w, spill, memory_bytes=3 * CHUNK * len(CHANNELS) * 8)  # 3 chunks in memory at most
     _feed(writer, x[: 4 * CHUNK])
     time.sleep(0.3)
-    lock = _hold_lock(tmp_path / "store.db", 2.0)
+    fed = threading.Event()
+    lock = _hold_lock(tmp_path / "store.db", 2.0, until=lambda: fed.is_set() and spill.pending > 0)
     longest_put = _feed(writer, x[4 * CHUNK :], period_s=0.04)  # 36 chunks while the lock is held
-    spilled_while_locked = spill.pending
-    assert longest_put < 0.02  # the producer (the servo thread) only enqueues, whatever the store does
+    fed.set()
+    # the producer (the servo thread) only enqueues: a put never waits as long as one refused write (0.2 s)
+    assert longest_put < 0.1, longest_put
     lock.join()
     writer.close(drain_s=20)
     st = writer.status()
-    assert spilled_while_locked > 0 and st["spilled_samples"] > 0  # the spill file took the overflow
+    assert st["spilled_samples"] > 0  # the spill file took the overflow while the store was locked
     assert st["lost_samples"] == 0 and st["pending_samples"] == 0 and st["retries"] > 0
     assert st["longest_wait_s"] > 1.0  # the store kept a write waiting for most of the 2 s
     got, meta = read_trial(url, w.trial_id)
@@ -119,6 +126,8 @@ def test_a_writer_stopped_while_the_store_refuses_leaves_a_spill_file_that_repla
     assert header["trial_id"] == w.trial_id and sum(r[2] for r in records) == writer.status()["pending_samples"] > 0
     assert writer.status()["lost_samples"] == 0
     lock.join()
+    assert replay_dir(url, spill.path.parent) == [] and spill.path.exists()  # the row is not ended yet: waits
+    TrialWriter(engine, w.trial_id).finish("interrupted")  # as its station (or the lease reaper) ends it
     (done,) = replay_dir(url, spill.path.parent)
     assert done["trial_id"] == w.trial_id and done["samples"] == len(x) - writer.written
     got, meta = read_trial(url, w.trial_id)
@@ -141,6 +150,7 @@ def test_a_torn_spill_record_ends_the_replay_there_and_keeps_what_came_before(tm
     spill.close(keep=True)
     data = spill.path.read_bytes()
     spill.path.write_bytes(data[:-7])  # the process died while appending the third record
+    TrialWriter(_engine, w.trial_id).finish("interrupted")
     (done,) = replay_dir(url, spill.path.parent)
     got, _ = read_trial(url, w.trial_id)
     assert done["samples"] == 2 * CHUNK and np.array_equal(got, x[: 2 * CHUNK])
