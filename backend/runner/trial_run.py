@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import time
 
+from backend.db.store_errors import kind_of
 from backend.runner import device_link
 from backend.runner.adaptive_child import BUILDER as ADAPTIVE_BUILDER
 from backend.runner.pointer_hand import PointerHand, split_ack
@@ -23,6 +24,9 @@ from backend.runner.servo_layout import ADAPTIVE_FIELDS, FIGURE_FIELDS, status_n
 from backend.runner.servo_process import ServoProcess
 from device.contract import TaskKind
 from device.workspace import Workspace
+
+# the child drains a slow store first: its drain and finish, plus a write in flight in each (10 s busy timeout)
+STOP_TIMEOUT_S = device_link.DRAIN_S + device_link.FINISH_S + 30.0
 
 
 def _num(v: float):
@@ -46,6 +50,7 @@ class TrialRun:
         hand_speed_max: float = 0.5,
         adaptive: dict | None = None,
         lsl: dict | None = None,
+        spill_dir: str | None = None,
     ):
         self.servo, self.kind, self.hand, self.writer = servo, TaskKind(kind), hand, writer
         self.description = {
@@ -58,6 +63,7 @@ class TrialRun:
             "input_gap_s": float(input_gap_s),
             "hand_speed_max": float(hand_speed_max),
             "reconnects_at_start": hand.reconnects,
+            "spill_dir": spill_dir,  # where the child's write path spills (backend/runner/spill.py)
         }
         if lsl is not None:  # ACLAB_LSL: the child streams the samples as LSL outlets (backend/runner/lsl_outlet.py)
             self.description["lsl"] = lsl
@@ -67,6 +73,7 @@ class TrialRun:
             self.builder = ADAPTIVE_BUILDER
         self.result: dict | None = None
         self.write_error: str | None = None
+        self.unended: dict | None = None  # the row's end (finish keywords) that neither the child nor we stored
 
     def start(self) -> None:
         """Hand over the hand input, start the loop; returns once it runs."""
@@ -88,20 +95,34 @@ class TrialRun:
         """The servo process ended without the flow being done (it crashed or was killed)."""
         return self.servo.ended and not self.done
 
+    @property
+    def store_full(self) -> bool:
+        """The child's write path found the store's disk full (its latest published figures)."""
+        return self.servo.read()["st_full"] == 1.0
+
     def stop(self, status: str) -> dict:
         """Stop the loop (the child drains the recorder and ends the trial with `status`, or "completed" if
         the flow was done); returns {status, figures, n_samples}.  A child that died without ending the
-        trial row leaves it to us."""
+        trial row leaves it to us; if the store refuses that too, `unended` keeps the status for the caller
+        to write later (backend/runner/deferred.py)."""
         if self.result is not None:
             return self.result
         self.hand.attach(None)
-        out = self.servo.stop(status)
+        out = self.servo.stop(status, timeout=STOP_TIMEOUT_S)
         final = status_name(out["final_status"])
-        if final is None:
-            self.writer.finish(status)
-            final = status
+        if final is None:  # the child's own end (with its quality record), or just the status
+            end = dict(self.servo.child_end or {"status": status})
+            final = end["status"]
+            try:
+                self.writer.finish(**end)
+            except Exception as exc:
+                if kind_of(exc) is None:
+                    raise
+                self.unended = end
+        lost = out["st_lost"]
         if out["write_failed"] == 1.0 or not math.isfinite(out["written"]):
-            self.write_error = "the servo process could not store every chunk"
+            n = f"{int(lost)} samples" if math.isfinite(lost) and lost > 0 else "some samples"
+            self.write_error = f"{n} could not be stored (the trial's quality record says why)"
         self.result = {
             "status": final,
             "figures": self._figures(out),
@@ -112,7 +133,7 @@ class TrialRun:
     @staticmethod
     def _figures(v: dict) -> dict:
         fig = {k: _num(v[k]) for k in FIGURE_FIELDS}
-        for k in ("samples", "misses", "in_holds", "in_jumps"):
+        for k in ("samples", "misses", "in_holds", "in_jumps", "st_backlog", "st_lost", "st_spilled"):
             fig[k] = int(fig[k]) if fig[k] is not None else None
         fig["rt_scheduled"] = v["rt_scheduled"] == 1.0
         fig["error"] = "servo loop failed" if v["failed"] == 1.0 else None
