@@ -11,7 +11,8 @@ the instructions of that same trial, which is re-run: an operator pause, or the 
 ACLAB_MAX_TRIAL_S ("max trial length"), ends it as "aborted"; the
 subject's page closing or reloading, its servo process dying, or a server shutdown as "interrupted".
 What the session shows of itself (instructions, progress, the polled state, live input quality):
-backend/runner/session_views.py.
+backend/runner/session_views.py; what it takes from the store and owes it (deferred writes, another station's
+lease, the store's status): backend/runner/session_store.py.
 """
 
 from __future__ import annotations
@@ -24,8 +25,10 @@ from collections import deque
 from backend.analysis.training import AnalysisError
 from backend.config import Settings
 from backend.runner import adaptive_link, device_link, gc_guard, lsl_link, store_link
+from backend.runner.deferred import DeferredWrites
 from backend.runner.pointer_hand import PointerHand
 from backend.runner.servo_process import WarmPool
+from backend.runner.session_store import DISK_FULL, SessionError, SessionStore
 from backend.runner.session_views import SessionViews
 from backend.runner.trial_run import TrialRun
 from device.contract import SessionState as S
@@ -39,11 +42,7 @@ FINISHED = (S.COMPLETED, S.ABORTED)
 DEFAULT_SETTINGS = Settings.model_construct()  # field defaults, no environment (tests build sessions bare)
 
 
-class SessionError(RuntimeError):
-    """An action that the session's current state does not allow (→ HTTP 409)."""
-
-
-class LiveSession(SessionViews):
+class LiveSession(SessionViews, SessionStore):
     def __init__(
         self,
         db,
@@ -54,8 +53,12 @@ class LiveSession(SessionViews):
         rest_s: float = DEFAULT_REST_S,
         lease_owner: str = "local",
         settings: Settings | None = None,
+        deferred: DeferredWrites | None = None,
+        spill_dir: str | None = None,
     ):
         self.db, self.rec = db, rec
+        self.deferred = deferred if deferred is not None else DeferredWrites()  # the manager's: outlives us
+        self.spill_dir = spill_dir
         self.settings = settings or DEFAULT_SETTINGS
         self.lease_owner = lease_owner
         self.last_touch = time.monotonic()
@@ -150,14 +153,17 @@ class LiveSession(SessionViews):
                 self.rest_s = float(rest_s)
             if self.state != S.WAITING:
                 raise SessionError(f"cannot start: the session is {self.state}")
+            self._check_not_started_elsewhere()
             self._check_adaptive(range(self.next_index, len(self.rec.items)))
+            self._checkpoint("running")  # the store first: a refused write changes nothing here
             self.state = S.INSTRUCTIONS
-            self._checkpoint("running")
 
     def pause(self) -> None:
         with self.lock:
             if self.state in (S.WAITING, S.PAUSED, S.COMPLETED, S.ABORTED, S.REVOKED):
                 raise SessionError(f"cannot pause: the session is {self.state}")
+            if self.state != S.RUNNING:
+                self._check_here()
             if self.state == S.RUNNING:
                 self._end_trial("aborted", "paused by the operator")
                 self.paused_from = S.INSTRUCTIONS
@@ -166,11 +172,13 @@ class LiveSession(SessionViews):
                 if self.state == S.REST:
                     self.rest_left = max(0.0, self.rest_until - time.monotonic())
             self.state = S.PAUSED
+        self._raise_if_deferred()
 
     def resume(self) -> None:
         with self.lock:
             if self.state != S.PAUSED:
                 raise SessionError(f"cannot resume: the session is {self.state}")
+            self._check_here()
             self.state = self.paused_from or S.INSTRUCTIONS
             if self.state == S.REST:
                 self.rest_until = time.monotonic() + self.rest_left
@@ -182,7 +190,9 @@ class LiveSession(SessionViews):
             if self.state == S.RUNNING:
                 self._end_trial("aborted", "the operator aborted the session")
             self.state = S.ABORTED
-            self._checkpoint("aborted")
+            # the status only: a station not running the session must not write its stale checkpoint
+            self._store("abort the session", lambda: store_link.end_session(self.db, self.id, "aborted"))
+        self._raise_if_deferred()
 
     def skip_rest(self) -> None:
         with self.lock:
@@ -195,6 +205,7 @@ class LiveSession(SessionViews):
         with self.lock:
             if self.state != S.INSTRUCTIONS:
                 raise SessionError(f"cannot begin: the session is {self.state}")
+            self._check_here()
             if isinstance(self.task, PathTask):
                 self.state = S.CHOOSE_START
             else:
@@ -249,6 +260,9 @@ class LiveSession(SessionViews):
             self.servo_pool.prime()
             if isinstance(exc, store_link.LiveTrialConflict):
                 raise SessionError(str(exc)) from exc
+            if isinstance(exc, store_link.SessionEnded):
+                self._follow_status(exc.status)
+                raise SessionError(str(exc)) from exc
             raise
         trial = None
         try:
@@ -266,6 +280,7 @@ class LiveSession(SessionViews):
                 hand_speed_max=self.settings.hand_speed_max,
                 adaptive=adaptive,
                 lsl=lsl_link.job(self.settings),
+                spill_dir=self.spill_dir,
             )
             if self.view is not None and isinstance(self.task, PathTask):
                 self.view.show_path_task(self.task, chosen_start=start_end)
@@ -306,32 +321,42 @@ class LiveSession(SessionViews):
             status,
             f" ({reason})" if status != "completed" and reason else "",
         )
+        tid = writer.trial_id
+        if trial.unended:
+            self._store(f"end trial {tid}", lambda: writer.finish(**trial.unended))
         if status != "completed" and reason:
-            store_link.end_note(self.db, writer.trial_id, reason)
+            self._store(f"end reason of trial {tid}", lambda: store_link.end_note(self.db, tid, reason))
         reconnects = self.hand.reconnects - trial.description["reconnects_at_start"]
         if reconnects > 0:
-            store_link.add_reconnects(self.db, writer.trial_id, reconnects)
+            self._store(f"reconnects of trial {tid}", lambda: store_link.add_reconnects(self.db, tid, reconnects))
         self.last_trial = {
-            "id": writer.trial_id,
+            "id": tid,
             "status": status,
             "n_samples": res["n_samples"],
             "figures": {k: float(v) for k, v in res["figures"].items() if isinstance(v, (int, float))},
             "write_error": trial.write_error,
             "reason": reason if status != "completed" else None,
-            "quality": store_link.trial_quality(self.db, writer.trial_id),
+            "quality": self._quality(tid),
         }
         if status == "completed":
-            self.completed.append(writer.trial_id)
+            self.completed.append(tid)
             self.next_index += 1
         else:
-            self.interrupted.append(writer.trial_id)
-        self._checkpoint()
+            self.interrupted.append(tid)
+        self._store("checkpoint", self._checkpoint)
+
+    def _quality(self, trial_id: int) -> dict | None:
+        try:
+            return store_link.trial_quality(self.db, trial_id)
+        except Exception:  # the store cannot be read now: the console shows the record once it can
+            log.warning("session %s: quality record of trial %s not readable now", self.id, trial_id)
+            return None
 
     def _trial_finished(self) -> None:
         self._end_trial("completed")
         if self.next_index >= len(self.rec.items):
             self.state = S.COMPLETED
-            self._checkpoint("completed")
+            self._store("session completed", lambda: self._checkpoint("completed"))
         elif self.rec.items[self.next_index].kind != self.rec.items[self.next_index - 1].kind:
             self.state = S.REST
             self.rest_until = time.monotonic() + self.rest_s
@@ -350,6 +375,9 @@ class LiveSession(SessionViews):
                         self.input_gap_max = max(self.input_gap_max, min(self.hand.last_gap(), trial.age()))
                         if trial.done:
                             self._trial_finished()
+                        elif trial.store_full:  # kept as far as it was stored; the reason says why
+                            self._end_trial("interrupted", DISK_FULL)
+                            self.state = S.INSTRUCTIONS
                         elif trial.age() > self.settings.max_trial_s:  # ACLAB_MAX_TRIAL_S: kept, re-run
                             self._end_trial("aborted", f"max trial length ({self.settings.max_trial_s:g} s)")
                             self.state = S.INSTRUCTIONS
