@@ -17,6 +17,7 @@ git revision it came from).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -66,7 +67,7 @@ def simulate(data: Path, seeds: list[int], subjects: int, preset: str, workers: 
     return [have[(s, subjects, preset)] for s in seeds]
 
 
-def main() -> int:
+def _args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=None, help="data folder (default: a new temporary one)")
     ap.add_argument("--seeds", default="101,102,103,104,105", help="cohort seeds (comma-separated)")
@@ -79,8 +80,62 @@ def main() -> int:
     ap.add_argument("--classifiers", default="hmm,stnn,spnn,baseline,contact_time")
     ap.add_argument("--report", action="store_true", help="also run the whole chain and report on the first cohort")
     ap.add_argument("--write", action="store_true", help="copy headline.json to bench/results/headline.json")
-    args = ap.parse_args()
+    return ap.parse_args()
 
+
+def headline(args, data: Path, ids: list[int], seeds: list[int], load_start: list, rev: str) -> tuple[Path, dict]:
+    """The held-out headline over the cohorts `ids` (with --report: the whole chain on the first one too)."""
+    from backend.analysis.chain import run_chain
+    from backend.analysis.headline import build_headline, git_revision, write_headline
+    from backend.analysis.replication import run_replication, store_cohorts
+    from backend.cli.analyse import repeat_specs
+    from models.net_modes import DEFAULT_MODE
+
+    url = f"sqlite:///{data / 'aclab.db'}"
+    names = args.classifiers.split(",")
+    specs = repeat_specs(names, args.mode)
+    mode = DEFAULT_MODE if args.mode == "both" else args.mode
+    cmd = "python bench/bench_chain.py " + " ".join(sys.argv[1:])
+    if not args.report:
+        rep = run_replication(
+            lambda f, m="": None,
+            url,
+            specs,
+            cohort_ids=ids,
+            mode=mode,
+            workers=args.workers,
+            n_boot=args.boot,
+            seed=args.split_seed,
+        )
+        end = git_revision()
+        head = build_headline(rep, command=cmd, load_start=load_start, revision=rev if end == rev else end)
+        return write_headline(data / "headline.json", head), head["timings"]
+    import models.report  # noqa: F401  (import cost outside the timings)
+
+    first = store_cohorts(url, ids[:1])[0]["trials"]
+    out = run_chain(
+        lambda f, m="": None,
+        url,
+        str(data),
+        seed=args.split_seed,
+        mode=mode,
+        method="subject",
+        workers=args.workers,
+        classifiers=names,
+        filters={"trial_ids": sorted(t for ts in first.values() for t in ts)},
+        title=f"bench: cohort seed {seeds[0]} ({args.subjects} subjects), by-subject split seed {args.split_seed}",
+        headline=True,
+        cohort_ids=ids,
+        n_boot=args.boot,
+        headline_specs=specs,
+        command=cmd,
+    )
+    print(f"report: {out['files']['html']}")
+    return Path(out["files"]["headline"]), out["timings"]
+
+
+def main() -> int:
+    args = _args()
     from backend.analysis.headline import git_revision, write_headline
 
     rev = git_revision()  # of the code that runs (the headline records it; +changes if it moves meanwhile)
@@ -95,57 +150,7 @@ def main() -> int:
     ids = simulate(data, seeds, args.subjects, args.preset, args.workers)
     t_sim = time.perf_counter() - t0
     print(f"cohorts: {len(seeds)} × {args.subjects} subjects ({args.preset}) in {t_sim:.1f} s (load {os.getloadavg()})")
-
-    from backend.analysis.chain import run_chain
-    from backend.analysis.headline import build_headline
-    from backend.analysis.replication import run_replication, store_cohorts
-    from backend.cli.analyse import repeat_specs
-    from models.net_modes import DEFAULT_MODE
-
-    url = f"sqlite:///{data / 'aclab.db'}"
-    names = args.classifiers.split(",")
-    specs = repeat_specs(names, args.mode)
-    mode = DEFAULT_MODE if args.mode == "both" else args.mode
-    cmd = "python bench/bench_chain.py " + " ".join(sys.argv[1:])
-    if args.report:  # the whole chain on the first cohort too (segments → … → report), then the headline
-        import models.report  # noqa: F401  (import cost outside the timings)
-
-        first = store_cohorts(url, ids[:1])[0]["trials"]
-        out = run_chain(
-            lambda f, m="": None,
-            url,
-            str(data),
-            seed=args.split_seed,
-            mode=mode,
-            method="subject",
-            workers=args.workers,
-            classifiers=names,
-            filters={"trial_ids": sorted(t for ts in first.values() for t in ts)},
-            title=f"bench: cohort seed {seeds[0]} ({args.subjects} subjects), by-subject split seed {args.split_seed}",
-            headline=True,
-            cohort_ids=ids,
-            n_boot=args.boot,
-            headline_specs=specs,
-            command=cmd,
-        )
-        path = Path(out["files"]["headline"])
-        print(f"report: {out['files']['html']}")
-    else:
-        rep = run_replication(
-            lambda f, m="": None,
-            url,
-            specs,
-            cohort_ids=ids,
-            mode=mode,
-            workers=args.workers,
-            n_boot=args.boot,
-            seed=args.split_seed,
-        )
-        end = git_revision()
-        head = build_headline(rep, command=cmd, load_start=load_start, revision=rev if end == rev else end)
-        path = write_headline(data / "headline.json", head)
-        out = {"timings": head["timings"]}
-    tm = out["timings"]
+    path, tm = headline(args, data, ids, seeds, load_start, rev)
     total = time.perf_counter() - t0
     print(f"\nstage wall times (s), {args.workers} worker(s), nets mode {args.mode}:")
     print(f"  {'cohorts':24s} {t_sim:8.1f}")
@@ -157,11 +162,8 @@ def main() -> int:
         f"B = 1000: {'met' if total <= GOAL_S else 'NOT met'}); load {load_start} at the start, "
         f"{list(os.getloadavg())} at the end"
     )
-    import json
-
     head = json.loads(path.read_text())
-    head["timings"]["cohorts"] = t_sim
-    head["timings"]["total"] = total
+    head["timings"].update(cohorts=t_sim, total=total)
     head["machine"]["load_start"] = [round(x, 2) for x in load_start]
     write_headline(path, head)
     print(f"headline: {path}")

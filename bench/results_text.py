@@ -353,82 +353,70 @@ def _labeller(h: dict) -> list[str]:
     return _table(["task", "cohort", "segments", "agreement", "Cohen's κ"], rows)
 
 
-def results_lines(h: dict) -> list[str]:
-    """The lines of docs/results.md's block, between its markers."""
-    L = [""] + _intro(h)
-    L += (
-        [
+def _section(title: str, body: list[str]) -> list[str]:
+    return [title, "", *body, ""]
+
+
+def _figure_sections(h: dict) -> list[str]:
+    return (
+        _section(
             "**Operating points at Sp 90 % and detection latency** (Γ from the calibration subjects; latency by "
             "Kaplan–Meier over the contacts that end undetected):",
-            "",
-        ]
-        + _operating_table(h)
-        + [""]
-    )
-    L += (
-        [
+            _operating_table(h),
+        )
+        + _section(
             "**Sensitivity at fixed times at Sp 90 %**, beside the ceiling (share of intentional contacts still in "
             "contact, the most a detection during contact can reach then):",
-            "",
-        ]
-        + _se_table(h)
-        + [""]
-    )
-    L += _contacts_text(h)
-    L += (
-        [
-            "**Active AUC** (threshold-free; among the test contacts still in contact; too few = under 10 of a class "
-            "left):",
-            "",
-        ]
-        + _auc_table(h)
-        + [""]
-    )
-    L += (
-        [
+            _se_table(h),
+        )
+        + _contacts_text(h)
+        + _section(
+            "**Active AUC** (threshold-free; among the test contacts still in contact; too few = under 10 of a "
+            "class left):",
+            _auc_table(h),
+        )
+        + _section(
             "**Realised false-alarm share at every specificity level** (nominal 1 − Sp in the header), with the "
-            "in-sample diagnostic in brackets (Γ chosen on the scored contacts themselves: never above nominal, by "
-            "construction):",
-            "",
-        ]
-        + _levels_table(h)
-        + [""]
+            "in-sample diagnostic in brackets (Γ chosen on the scored contacts themselves: never above nominal, "
+            "by construction):",
+            _levels_table(h),
+        )
     )
-    L += (
-        [
+
+
+def _verdict_sections(h: dict) -> list[str]:
+    pos = [p for k in kinds(h) for p in positive_findings(h, k)]
+    holds = [f"- {p}" for p in pos] or ["- none: no recogniser's interval excludes a tie with a simple rule."]
+    return (
+        _section(
             "**Against the two simple rules** (paired difference of the restricted mean latency at Sp 90 %, s; "
             "negative = the recogniser is faster):",
-            "",
-        ]
-        + _baselines_table(h)
-        + [""]
-    )
-    pos = [p for k in kinds(h) for p in positive_findings(h, k)]
-    L += [
-        "**What holds** (every paired difference against a simple rule whose interval lies in the recogniser's "
-        "favour):",
-        "",
-    ]
-    L += [f"- {p}" for p in pos] if pos else ["- none: no recogniser's interval excludes a tie with both rules."]
-    L += [""] + _nets_text(h)
-    L += ["**The thesis's qualitative findings:**", ""] + _thesis_findings(h) + [""]
-    L += [
-        '**t_min at Se > 90 %** (the thesis\'s criterion, trigger convention, held-out Γ): "never" = in no '
-        "cohort; otherwise the mean over cohorts with the cohorts that never reach it counted at the cap:",
-        "",
-    ]
-    L += _tmin_table(h) + [""]
-    if h["headline_against"] == "truth" and all("labels" in h["results"][k] for k in kinds(h)):
-        L += (
-            [
-                "**Against the automatic labels** (the same models and operating-point protocol; what a lab with "
-                "people, who record no intent, would report):",
-                "",
-            ]
-            + _operating_table(h, "labels")
-            + [""]
+            _baselines_table(h),
         )
-        L += _auc_table(h, "labels") + [""]
+        + _section(
+            "**What holds** (every paired difference against a simple rule whose interval lies in the "
+            "recogniser's favour):",
+            holds,
+        )
+        + _nets_text(h)
+        + _section("**The thesis's qualitative findings:**", _thesis_findings(h))
+        + _section(
+            '**t_min at Se > 90 %** (the thesis\'s criterion, trigger convention, held-out Γ): "never" = in no '
+            "cohort; otherwise the mean over cohorts with the cohorts that never reach it counted at the cap:",
+            _tmin_table(h),
+        )
+    )
+
+
+def results_lines(h: dict) -> list[str]:
+    """The lines of docs/results.md's block, between its markers."""
+    L = [""] + _intro(h) + _figure_sections(h) + _verdict_sections(h)
+    if h["headline_against"] == "truth" and all("labels" in h["results"][k] for k in kinds(h)):
+        L += _section(
+            "**Against the automatic labels** (the same models and operating-point protocol; what a lab with "
+            "people, who record no intent, would report):",
+            _operating_table(h, "labels") + [""] + _auc_table(h, "labels"),
+        )
     if h.get("labeller"):
-        L += ["Automatic labels against the recorded intent (every segment of each cohort):", ""] + _labeller(h) + [""]
+        L += _section("Automatic labels against the recorded intent (every segment of each cohort):", _labeller(h))
     return L

@@ -33,6 +33,11 @@ from backend.db.models import Cohort as CohortRow
 from backend.db.models import SweepPoint, Trial
 
 TRAIN_FRACTION = 0.5
+PROTOCOL = (
+    "by subject within each cohort and task: half the subjects train, the other half is held out and split in "
+    "two groups that calibrate each other (Γ on one group, figures on the other, and the reverse), so every "
+    "held-out subject is tested once at an operating point from other subjects"
+)
 _SEGMENTS: dict | None = None  # worker: {(cohort index, kind): segments}
 
 
@@ -177,6 +182,41 @@ def _pools(segments: dict, cohorts: list[dict], scores: dict, specs: Sequence[st
     return out
 
 
+def _fit_all(progress, database_url: str, cohorts: list, segments: dict, specs: list, workers: int) -> list:
+    """Every (cohort, kind, spec) fit and scoring, in `workers` spawned processes (or here)."""
+    jobs = [(i, kind, sp, seed, mode) for (i, kind) in sorted(segments) for sp, seed, mode in specs]
+    done = []
+    if workers > 1:
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init, initargs=(database_url, cohorts)) as ex:
+            for k, r in enumerate(ex.map(_fit_score, jobs)):
+                done.append(r)
+                progress(0.8 * (k + 1) / len(jobs), f"cohort {cohorts[r[0]]['name']} {r[1]}: {r[2]} fitted")
+        return done
+    global _SEGMENTS
+    _SEGMENTS = segments
+    for k, j in enumerate(jobs):
+        done.append(_fit_score(j))
+        progress(0.8 * (k + 1) / len(jobs), f"cohort {cohorts[j[0]]['name']} {j[1]}: {j[2]} fitted")
+    return done
+
+
+def _bootstrap_all(pools: dict, n_boot: int, boot_seed: int, workers: int) -> tuple[dict, dict]:
+    """({kind: {against: result dict}}, {"kind against": seconds}) of every (kind, against) evaluation."""
+    jobs = [(kind, against, cs, n_boot, boot_seed) for (kind, against), cs in sorted(pools.items())]
+    if workers > 1:
+        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("spawn")) as ex:
+            outs = list(ex.map(_bootstrap, jobs))
+    else:
+        outs = [_bootstrap(j) for j in jobs]
+    results: dict = {}
+    seconds = {}
+    for kind, against, res, sec in outs:
+        results.setdefault(kind, {})[against] = res
+        seconds[f"{kind} {against}"] = sec
+    return results, seconds
+
+
 def run_replication(
     progress: Progress,
     database_url: str,
@@ -228,34 +268,11 @@ def run_replication(
     for segs in segments.values():
         split_subjects([s.subject for s in segs], seed)  # refuse too few subjects before any fit
     t1 = time.perf_counter()
-    jobs = [(i, kind, sp, seed, mode) for (i, kind) in sorted(segments) for sp in specs]
-    done = []
-    if workers > 1:
-        ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init, initargs=(database_url, cohorts)) as ex:
-            for k, r in enumerate(ex.map(_fit_score, jobs)):
-                done.append(r)
-                progress(0.8 * (k + 1) / len(jobs), f"cohort {cohorts[r[0]]['name']} {r[1]}: {r[2]} fitted")
-    else:
-        global _SEGMENTS
-        _SEGMENTS = segments
-        for k, j in enumerate(jobs):
-            done.append(_fit_score(j))
-            progress(0.8 * (k + 1) / len(jobs), f"cohort {cohorts[j[0]]['name']} {j[1]}: {j[2]} fitted")
+    done = _fit_all(progress, database_url, cohorts, segments, [(sp, seed, mode) for sp in specs], workers)
     t2 = time.perf_counter()
     scores = {(i, kind, sp): sc for i, kind, sp, sc, _ in done}
     pools = _pools(segments, cohorts, scores, specs, seed)
-    bjobs = [(kind, against, cs, n_boot, boot_seed) for (kind, against), cs in sorted(pools.items())]
-    results: dict = {}
-    boot_seconds = {}
-    if workers > 1:
-        with ProcessPoolExecutor(min(workers, len(bjobs)), mp_context=mp.get_context("spawn")) as ex:
-            outs = list(ex.map(_bootstrap, bjobs))
-    else:
-        outs = [_bootstrap(j) for j in bjobs]
-    for kind, against, res, sec in outs:
-        results.setdefault(kind, {})[against] = res
-        boot_seconds[f"{kind} {against}"] = sec
+    results, boot_seconds = _bootstrap_all(pools, n_boot, boot_seed, workers)
     progress(1.0, "bootstrap done")
     labeller = {
         kind: [agreement(segments[(i, kind)]) for i in range(len(cohorts)) if (i, kind) in segments]
@@ -265,9 +282,7 @@ def run_replication(
     return {
         "cohorts": [{k: c[k] for k in ("cohort_id", "name", "seed", "preset", "subjects")} for c in cohorts],
         "protocol": {
-            "split": "by subject within each cohort and task: half the subjects train, the other half is held "
-            "out and split in two groups that calibrate each other (Γ on one group, figures on the other, and "
-            "the reverse), so every held-out subject is tested once at an operating point from other subjects",
+            "split": PROTOCOL,
             "train_fraction": TRAIN_FRACTION,
             "split_seed": seed,
             "init_seed": seed,
