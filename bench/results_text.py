@@ -109,27 +109,29 @@ def nets_decision(h: dict) -> dict:
     return V.nets_mode({k: evaluation(h, k)["rows"] for k in kinds(h)})
 
 
-def positive_findings(h: dict, kind: str) -> list[str]:
-    """Every paired difference against a simple rule whose interval lies on the recogniser's side."""
+def positive_findings(h: dict, kind: str) -> list[list[str]]:
+    """Per recogniser and simple rule, every paired difference whose interval lies on the recogniser's side:
+    rows [task, recogniser, rule, "figure Δ [lo, hi] (k/C); …"] (rows without one are left out)."""
     x, out = ix(h, kind), []
     figs = [("latency_rmst", LEVEL, None, -1, "restricted mean latency", " s")]
     figs += [("se", LEVEL, t, 1, f"Se at {t:g} s", "") for t in evaluation(h, kind)["settings"]["se_times"]]
-    figs += [("before_peak", LEVEL, None, 1, "share detected before the own peak", "")]
-    figs += [("auc", None, t, 1, f"active AUC at {t:g} s", "") for t in evaluation(h, kind)["settings"]["roc_times"]]
+    figs += [("before_peak", LEVEL, None, 1, "before own peak", "")]
+    figs += [("auc", None, t, 1, f"AUC at {t:g} s", "") for t in evaluation(h, kind)["settings"]["roc_times"]]
     for n in names(h, kind):
         if n in V.BASELINES:
             continue
         for b in V.BASELINES:
+            cells = []
             for fig, lv, at, good, text, unit in figs:
                 d = V.difference(x, n, b, fig, lv, at)
                 if d is None or V.side(d["lo"], d["hi"]) != good:
                     continue
-                k = V.holds_in(d, good)
-                out.append(
-                    f"{kind}: **{n}** — {text} {'lower' if good < 0 else 'higher'} than {BASE_TEXT[b]}'s by "
-                    f"{abs(d['value']):.3f}{unit} [{min(abs(d['lo']), abs(d['hi'])):.3f}, "
-                    f"{max(abs(d['lo']), abs(d['hi'])):.3f}] (holds in {_holds(k, h)})"
+                cells.append(
+                    f"{text} {d['value']:+.3f}{unit} [{d['lo']:+.3f}, {d['hi']:+.3f}] "
+                    f"({V.holds_in(d, good)}/{n_cohorts(h)})"
                 )
+            if cells:
+                out.append([kind, n, BASE_TEXT[b], "; ".join(cells)])
     return out
 
 
@@ -386,7 +388,11 @@ def _figure_sections(h: dict) -> list[str]:
 
 def _verdict_sections(h: dict) -> list[str]:
     pos = [p for k in kinds(h) for p in positive_findings(h, k)]
-    holds = [f"- {p}" for p in pos] or ["- none: no recogniser's interval excludes a tie with a simple rule."]
+    holds = (
+        _table(["task", "recogniser", "against", "in the recogniser's favour: difference [interval] (cohorts)"], pos)
+        if pos
+        else ["None: no recogniser's interval excludes a tie with a simple rule."]
+    )
     return (
         _section(
             "**Against the two simple rules** (paired difference of the restricted mean latency at Sp 90 %, s; "
@@ -395,7 +401,8 @@ def _verdict_sections(h: dict) -> list[str]:
         )
         + _section(
             "**What holds** (every paired difference against a simple rule whose interval lies in the "
-            "recogniser's favour):",
+            "recogniser's favour: shorter restricted mean latency, higher Se at a fixed time, more contacts "
+            "detected before their own peak, higher active AUC; the cohorts whose own interval agrees):",
             holds,
         )
         + _nets_text(h)
