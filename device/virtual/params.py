@@ -26,7 +26,8 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
-POPULATION_VERSION = 2
+# 3: the novice and expert momentum hits shortened (0.2–0.7 → 0–0.3 and 0.2–0.6 → 0–0.25 of the reflex)
+POPULATION_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -237,7 +238,9 @@ NOVICE = replace(
     pause_time=(0.4, 0.3),
     abort_prob=(0.03, 0.12),
     push_build=(1.4, 0.25),
-    momentum=(0.2, 0.7),
+    # 0–30 % of the reflex (≤ ~75 ms of the reach at the median 0.25 s): the hand keeps going only until the
+    # reflexes stop it; 0.2–0.7 made accidental hits harder at 100 ms than deliberate pushes (docs/calibration.md)
+    momentum=(0.0, 0.3),
     corner_preview=(1.3, 0.3),
     detour_overshoot=(0.3, 0.6),
 )
@@ -259,7 +262,7 @@ EXPERT = replace(
     pause_prob=(0.0, 0.1),
     abort_prob=(0.0, 0.05),
     push_build=(1.0, 0.15),
-    momentum=(0.2, 0.6),
+    momentum=(0.0, 0.25),
     corner_preview=(0.6, 0.3),
     detour_overshoot=(0.05, 0.2),
 )

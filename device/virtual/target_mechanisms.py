@@ -3,7 +3,8 @@
 SubjectParams' last fields; off in the `easy` preset; per-event tables from the trial's `events` stream;
 every reaction time log-normal around the subject's median with spread `event_spread`:
 - momentum hit: on touching a helpful wall the hand keeps going along its reach for `momentum` × the
-  reflex time before the correction (strong, brief);
+  reflex time before the correction (brief; novice: up to 30 % of the reflex, tens of milliseconds of the
+  reach — about until the reflexes stop the hand, so not harder at 100 ms than a deliberate push's onset);
 - leaning (prob. `lean_prob` per such hit): the subject then rests on the helpful wall as a stop, lightly
   (hand LEAN_DEPTH past it), for ~`lean_time`, before going back to the target (long, weak, unintentional);
 - drift while holding (prob. `hold_drift_prob` per helpful hold): the hand creeps at `hold_drift_speed`
