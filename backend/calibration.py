@@ -2,12 +2,18 @@
 
 Every row is measured per task kind against the recorded ground-truth intent (majority of the `intent`
 channel over a segment, models.segments), with a 95 % bootstrap interval over subjects (subjects resampled
-with replacement, BOOTSTRAP rounds, seed BOOTSTRAP_SEED) and a target:
+with replacement, BOOTSTRAP rounds, seed BOOTSTRAP_SEED) and a target band.  The verdict looks at the
+interval, not the point (`verdict`): PASS when the whole interval lies inside the band, FAIL when it lies
+wholly outside, "undecided" when it straddles a bound (or there is no interval); `meets` says whether the
+point value lies inside.  backend/calibration_pool.py pools several cohorts (an interval over cohorts, then
+subjects).  Rows and their bands:
 
 - APP / ATP of intentional segments within ±20 % of the thesis (1.28 mm / 1.1 s path; 0.75 mm / 2.03 s target);
 - share of unintentional segments still in contact at 0.5 s (≥ 20 %) and at 1 s (≥ 10 %);
-- AUC of the current force at 100 ms among segments still in contact then (≤ 0.70: early force alone is weak);
-- AUC of the total segment duration (≤ 0.85: duration alone does not give the class away);
+- AUC of the current force at 100 ms among segments still in contact then within [0.35, 0.65] (the thesis saw
+  the 100 ms ROC on the diagonal: early force alone tells the classes apart neither way round);
+- AUC of the total segment duration within [0.15, 0.85] (duration alone does not give the class away, in
+  either direction: an AUC of 0.1 separates as well as 0.9);
 - automatic labeller (models.labels) vs truth: agreement ≥ 90 %, Cohen's κ ≥ 0.8;
 - still learnable: the best of three simple scores at 1 s in the active convention (only segments still in
   contact at 1 s, each scored on its first second) — the force at 1 s, the penetration at 1 s and a
@@ -39,21 +45,20 @@ from sklearn.preprocessing import StandardScaler
 
 from models.evaluation.active import active_auc, active_mask
 from models.labels import labelled_segments
-from models.segments import penetration_peaks
 from models.thesis import APP_ATP
 
 THESIS = {k: {"APP_mm": round(app * 1e3, 9), "ATP_s": atp} for k, (app, atp) in APP_ATP.items()}
 ACTIVE_AT = 1.0  # s: the "still learnable" row's time (active convention)
 BOOTSTRAP, BOOTSTRAP_SEED = 200, 0
 SPEED_TARGET = 60.0
-# (row key, description, comparison, target; "±" = within 20 % of the thesis's figure)
+# (row key, description, comparison, target; "±" = within 20 % of the thesis's figure, "within" = (lo, hi))
 ROWS = [
     ("APP_mm", "APP mm (intentional)", "±", 0.20),
     ("ATP_s", "ATP s (intentional)", "±", 0.20),
     ("unint_in_contact_0.5s", "unintentional still in contact at 0.5 s", ">=", 0.20),
     ("unint_in_contact_1s", "unintentional still in contact at 1 s", ">=", 0.10),
-    ("force_auc_100ms", "force AUC at 100 ms (in contact then)", "<=", 0.70),
-    ("duration_auc", "total-duration AUC", "<=", 0.85),
+    ("force_auc_100ms", "force AUC at 100 ms (in contact then)", "within", (0.35, 0.65)),
+    ("duration_auc", "total-duration AUC", "within", (0.15, 0.85)),
     ("labeller_agreement", "labeller vs truth: agreement", ">=", 0.90),
     ("labeller_kappa", "labeller vs truth: kappa", ">=", 0.80),
     ("best_auc_1s", "best simple score AUC at 1 s (active)", ">=", 0.85),
@@ -91,8 +96,10 @@ def _features(seg) -> list[float]:
 
 
 def segment_table(segs: list) -> dict:
-    """Per-segment arrays the rows are computed from (one entry per segment with a truth)."""
+    """Per-segment arrays the rows are computed from (one entry per segment with a truth): no sample array
+    is kept, so the tables of several cohorts fit in memory (backend/calibration_pool.py)."""
     segs = [s for s in segs if s.truth is not None and s.n > 0]
+    peak = [int(np.argmax(s.penetration)) for s in segs]  # models.segments.penetration_peaks, per segment
     return {
         "subject": np.array([s.subject for s in segs]),
         "y": np.array([s.truth == 1 for s in segs], dtype=bool),
@@ -103,7 +110,8 @@ def segment_table(segs: list) -> dict:
         "f1s": np.array([_at(s.force, 1.0) for s in segs]),
         "p1s": np.array([_at(s.penetration, 1.0) for s in segs]),
         "feat": np.array([_features(s) for s in segs]).reshape(len(segs), 8),
-        "segs": segs,
+        "peak_m": np.array([float(s.penetration[k]) for s, k in zip(segs, peak)]),
+        "peak_s": np.array([k / 1000.0 for k in peak]),
     }
 
 
@@ -127,8 +135,8 @@ def _oof_scores(tab: dict) -> np.ndarray:
 def rows_of(tab: dict, idx: np.ndarray) -> dict:
     """Every row's value on the segments `idx` of a segment table."""
     y, n = tab["y"][idx], tab["n"][idx]
-    segs = [tab["segs"][i] for i in idx]
-    app, atp = penetration_peaks(segs, use_truth=True) if len(segs) else (math.nan, math.nan)
+    # APP / ATP as models.segments.penetration_peaks(use_truth=True): means over the intentional segments
+    app, atp = (float(tab[k][idx][y].mean()) for k in ("peak_m", "peak_s")) if y.any() else (math.nan, math.nan)
     un = n[~y]
     live100 = n >= 100
     truth, label = tab["truth"][idx], tab["label"][idx]
@@ -177,21 +185,73 @@ def intent_room(channels: Iterable[np.ndarray]) -> dict:
     return out
 
 
-def _passes(key: str, cmp: str, target: float, value: float, kind: str) -> bool:
-    if not math.isfinite(value):
-        return False
+UNDECIDED = "undecided"
+
+
+def band(key: str, cmp: str, target, kind: str) -> tuple[float, float]:
+    """The target band [lo, hi] of a row (±inf on the open side of a one-sided target)."""
     if cmp == "±":
-        return abs(value / THESIS[kind][key] - 1.0) <= target
-    return value >= target if cmp == ">=" else value <= target
+        v = THESIS[kind][key]
+        return v * (1.0 - target), v * (1.0 + target)
+    if cmp == ">=":
+        return float(target), math.inf
+    if cmp == "<=":
+        return -math.inf, float(target)
+    return float(target[0]), float(target[1])
 
 
-def calibrate(
-    trials: Iterable[tuple[np.ndarray, dict]],
-    preset: str | None = None,
-    bootstrap: int = BOOTSTRAP,
-    seed: int = BOOTSTRAP_SEED,
-) -> dict:
-    """The calibration table {"preset", "kinds": {kind: {row: {value, lo, hi, target, pass}}}, "speed"}."""
+def meets(value: float, b: tuple[float, float]) -> bool:
+    """The point value lies inside the band."""
+    return math.isfinite(value) and b[0] <= value <= b[1]
+
+
+def verdict(lo: float, hi: float, b: tuple[float, float]) -> str:
+    """PASS when the interval [lo, hi] lies inside the band, FAIL when wholly outside, else UNDECIDED (also
+    without an interval: a point value alone decides nothing)."""
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return UNDECIDED
+    if b[0] <= lo and hi <= b[1]:
+        return "PASS"
+    return "FAIL" if hi < b[0] or lo > b[1] else UNDECIDED
+
+
+def _bound(x: float) -> float | None:
+    return x if math.isfinite(x) else None  # JSON has no infinity
+
+
+def percentile_interval(values: Iterable[float]) -> tuple[float, float]:
+    """95 % percentile interval of the finite bootstrap values (NaN, NaN when there are none)."""
+    b = np.asarray(list(values), dtype=float)
+    b = b[np.isfinite(b)]
+    return (float(np.percentile(b, 2.5)), float(np.percentile(b, 97.5))) if len(b) else (math.nan, math.nan)
+
+
+def row_cells(kind: str, value: dict, boots: list[dict]) -> dict:
+    """Every row of one task kind: {row: {value, lo, hi, target, band, meets, verdict}}."""
+    out = {}
+    for key, _desc, cmp, target in ROWS:
+        lo, hi = percentile_interval(r[key] for r in boots)
+        b = band(key, cmp, target, kind)
+        tgt = {
+            "cmp": cmp,
+            "value": THESIS[kind][key] if cmp == "±" else (list(target) if cmp == "within" else target),
+            "tolerance": target if cmp == "±" else None,
+        }
+        out[key] = {
+            "value": value[key],
+            "lo": lo,
+            "hi": hi,
+            "target": tgt,
+            "band": [_bound(b[0]), _bound(b[1])],
+            "meets": meets(value[key], b),
+            "verdict": verdict(lo, hi, b),
+        }
+    return out
+
+
+def cohort_tables(trials: Iterable[tuple[np.ndarray, dict]], preset: str | None = None) -> dict:
+    """One cohort's segment tables per task kind (with the out-of-fold scores), its preset and the CPU time
+    of its trials: {"preset", "tables": {kind: segment_table}, "sim_s", "cpu_s"}."""
     by_kind: dict[str, list] = {"path": [], "target": []}
     sim_s = cpu_s = 0.0
     for samples, meta in trials:
@@ -202,65 +262,72 @@ def calibrate(
             sim_s, cpu_s = sim_s + len(samples) * 1e-3, cpu_s + float(cpu)
         found = meta.get("preset") or stored.get("preset")
         preset = preset or (found if isinstance(found, str) else None)
-    rng = np.random.default_rng(seed)
-    out = {
-        "preset": preset,
-        "bootstrap": {"rounds": int(bootstrap), "seed": int(seed), "over": "subjects"},
-        "kinds": {},
-    }
+    tables = {}
     for kind, segs in by_kind.items():
-        tab = segment_table(segs)
+        tables[kind] = tab = segment_table(segs)
         tab["oof"] = _oof_scores(tab)
-        subjects = sorted(set(tab["subject"].tolist()))
-        members = {s: np.flatnonzero(tab["subject"] == s) for s in subjects}
-        value = rows_of(tab, np.arange(len(tab["y"])))
-        boots = []
-        for _ in range(int(bootstrap) if len(subjects) > 1 else 0):
-            pick = rng.choice(len(subjects), len(subjects), replace=True)
-            boots.append(rows_of(tab, np.concatenate([members[subjects[i]] for i in pick])))
-        table = {
-            "n_intentional": int(tab["y"].sum()),
-            "n_unintentional": int((~tab["y"]).sum()),
-            "n_subjects": len(subjects),
-        }
-        for key, _desc, cmp, target in ROWS:
-            b = np.array([r[key] for r in boots], dtype=float)
-            b = b[np.isfinite(b)]
-            lo, hi = (float(np.percentile(b, 2.5)), float(np.percentile(b, 97.5))) if len(b) else (math.nan,) * 2
-            tgt = {
-                "cmp": cmp,
-                "value": THESIS[kind][key] if cmp == "±" else target,
-                "tolerance": target if cmp == "±" else None,
-            }
-            table[key] = {
-                "value": value[key],
-                "lo": lo,
-                "hi": hi,
-                "target": tgt,
-                "pass": _passes(key, cmp, target, value[key], kind),
-            }
-        out["kinds"][kind] = table
+    return {"preset": preset, "tables": tables, "sim_s": sim_s, "cpu_s": cpu_s}
+
+
+def kind_table(tab: dict, kind: str, bootstrap: int, rng: np.random.Generator) -> dict:
+    """The rows of one task kind of one cohort with their intervals over subjects (`bootstrap` rounds)."""
+    subjects = sorted(set(tab["subject"].tolist()))
+    members = {s: np.flatnonzero(tab["subject"] == s) for s in subjects}
+    value = rows_of(tab, np.arange(len(tab["y"])))
+    boots = []
+    for _ in range(int(bootstrap) if len(subjects) > 1 else 0):
+        pick = rng.choice(len(subjects), len(subjects), replace=True)
+        boots.append(rows_of(tab, np.concatenate([members[subjects[i]] for i in pick])))
+    counts = {"n_intentional": int(tab["y"].sum()), "n_unintentional": int((~tab["y"]).sum())}
+    return {**counts, "n_subjects": len(subjects), **row_cells(kind, value, boots)}
+
+
+def speed_row(sim_s: float, cpu_s: float) -> dict:
+    """Cohort speed: simulated seconds per CPU second of the trials, with the machine's load (1, 5, 15 min)."""
     x = sim_s / cpu_s if cpu_s > 0 else math.nan
-    out["speed"] = {
+    ok = bool(x >= SPEED_TARGET)
+    return {
         "x_real_time_per_core": x,
         "target": SPEED_TARGET,
-        "pass": bool(x >= SPEED_TARGET),
-        "load": [round(v, 2) for v in os.getloadavg()],  # the machine's load beside the timing (1, 5, 15 min)
+        "pass": ok,
+        "verdict": "PASS" if ok else "FAIL",  # a benchmark figure: its point value decides
+        "load": [round(v, 2) for v in os.getloadavg()],
     }
-    return out
 
 
-def _target_text(t: dict) -> str:
+def calibrate(
+    trials: Iterable[tuple[np.ndarray, dict]],
+    preset: str | None = None,
+    bootstrap: int = BOOTSTRAP,
+    seed: int = BOOTSTRAP_SEED,
+) -> dict:
+    """The calibration table {"preset", "bootstrap", "kinds": {kind: {row: {value, lo, hi, target, band, meets,
+    verdict}}}, "speed"} of one cohort."""
+    ct = cohort_tables(trials, preset)
+    rng = np.random.default_rng(seed)
+    return {
+        "preset": ct["preset"],
+        "bootstrap": {"rounds": int(bootstrap), "seed": int(seed), "over": "subjects"},
+        "kinds": {kind: kind_table(tab, kind, bootstrap, rng) for kind, tab in ct["tables"].items()},
+        "speed": speed_row(ct["sim_s"], ct["cpu_s"]),
+    }
+
+
+def target_text(t: dict) -> str:
+    """The target of a row as text: "1.28 ± 20%", "≥ 0.2", "≤ 0.7", "0.35–0.65"."""
     if t["cmp"] == "±":
         return f"{t['value']:g} ± {t['tolerance']:.0%}"
+    if t["cmp"] == "within":
+        return f"{t['value'][0]:g}–{t['value'][1]:g}"
     return f"{'≥' if t['cmp'] == '>=' else '≤'} {t['value']:g}"
 
 
 def format_calibrate(cal: dict) -> str:
-    """Plain-text table: row, task, value [95 % interval], target, PASS/FAIL."""
+    """Plain-text table: row, task, value [95 % interval], target, verdict (PASS / FAIL / undecided)."""
     lines = [
         f"preset: {cal.get('preset') or '?'}   (95 % bootstrap interval over subjects, "
-        f"{cal['bootstrap']['rounds']} rounds, seed {cal['bootstrap']['seed']})",
+        f"{cal['bootstrap']['rounds']} rounds, seed {cal['bootstrap']['seed']}; PASS: the interval inside the "
+        "target, FAIL: wholly outside, undecided: across a bound)",
         f"{'row':42} {'task':7} {'value':>7} {'interval':>17} {'target':>12}  result",
     ]
     for key, desc, _cmp, _t in ROWS:
@@ -268,7 +335,7 @@ def format_calibrate(cal: dict) -> str:
             r = tab[key]
             lines.append(
                 f"{desc:42} {kind:7} {r['value']:7.3f} [{r['lo']:7.3f}, {r['hi']:7.3f}] "
-                f"{_target_text(r['target']):>12}  {'PASS' if r['pass'] else 'FAIL'}"
+                f"{target_text(r['target']):>12}  {r['verdict']}"
             )
     sp = cal["speed"]
     lines.append(

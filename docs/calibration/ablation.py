@@ -75,7 +75,7 @@ def row(table: dict) -> list[str]:
     cells = []
     for kind, key, _title, fmt in COLUMNS:
         r = table["kinds"][kind][key]
-        cells.append(fmt.format(r["value"]) + ("" if r["pass"] else " ✗"))
+        cells.append(fmt.format(r["value"]) + ("" if r["meets"] else " ✗"))
     return cells
 
 
@@ -89,7 +89,8 @@ def main() -> int:
     print(f"`{header()}`\n")
     print(
         f"Settings: {a.subjects} subjects, cohort seed {a.seed}, the default protocol; values on the whole cohort "
-        "(no bootstrap); ✗ = the novice target is missed (targets as in docs/calibration.md's table).\n"
+        "(no bootstrap); ✗ = the value lies outside the row's target (targets as in docs/calibration.md's table; "
+        "one cohort's point value, not a verdict).\n"
     )
     print("| variant | " + " | ".join(c[2] for c in COLUMNS) + " |")
     print("| --- | " + " | ".join("---" for _ in COLUMNS) + " |")

@@ -1,13 +1,15 @@
-"""Render docs/calibration.md's calibration section from the committed `aclab calibrate --json` outputs in this folder.
+"""Render docs/calibration.md's calibration section from the committed outputs in this folder.
 
+    .venv/bin/python docs/calibration/seeds.py > docs/calibration/seeds.json   # novice, seeds 1–5, pooled
     .venv/bin/python -m backend.cli calibrate --subjects 12 --seed 1 --preset novice --json > docs/calibration/novice.json
     (likewise expert.json, easy.json, learning.json with --subjects 4), then
     .venv/bin/python docs/calibration/render_readme.py          # rewrites docs/calibration.md between the markers
     .venv/bin/python docs/calibration/render_readme.py --check  # exit 1 if docs/calibration.md is out of date
 
-The table has every row for the default preset (novice) and the value with its PASS/FAIL for the others;
-with seeds.json (docs/calibration/seeds.py) also how many novice cohorts of other seeds pass each row, and the
-room the default tasks leave an accidental contact.
+The table gives every row for the default preset (novice) pooled over the cohorts of seeds.json (value, the
+two-level interval over cohorts then subjects, the verdict on that interval, and the counts over the
+cohorts), the seed-1 cohort alone (novice.json) and the value with its verdict for the other presets; then
+the room the default tasks leave an accidental contact.
 """
 
 from __future__ import annotations
@@ -43,14 +45,20 @@ def _load(speed: dict) -> str:
     return f" (load {load[0]:g})" if load else ""
 
 
-def _num(v: float, digits: int = 3) -> str:
+def _num(v: float | None, digits: int = 3) -> str:
     return "n/a" if v is None or not math.isfinite(v) else f"{v:.{digits}f}"
 
 
 def _target(t: dict) -> str:
     if t["cmp"] == "±":
         return f"{t['value']:g} ± {t['tolerance']:.0%}"
+    if t["cmp"] == "within":
+        return f"within [{t['value'][0]:g}, {t['value'][1]:g}]"
     return f"{'≥' if t['cmp'] == '>=' else '≤'} {t['value']:g}"
+
+
+def _verdict(v: str, bold: bool = True) -> str:
+    return f"**{v}**" if bold and v != "PASS" else v
 
 
 def _settings(cal: dict) -> str:
@@ -61,12 +69,11 @@ def _settings(cal: dict) -> str:
     )
 
 
-def _over_seeds(seeds: dict, kind: str, key: str) -> str:
-    """'k/n (lo–hi)': how many seeds' cohorts pass the row, and the range of its values."""
-    rows = [s["kinds"][kind][key] for s in seeds["seeds"].values()]
-    vals = [r["value"] for r in rows if r["value"] is not None and math.isfinite(r["value"])]
-    span = f" ({_num(min(vals))}–{_num(max(vals))})" if vals else ""
-    return f"{sum(r['pass'] for r in rows)}/{len(rows)}{span}"
+def _cohorts(c: dict) -> str:
+    """'k/n (lo–hi); p · u · f': cohorts whose point value holds, the range of the values, and how many
+    cohorts' own intervals pass, leave it undecided, fail."""
+    span = f" ({_num(c['range'][0])}–{_num(c['range'][1])})" if c["range"][0] is not None else ""
+    return f"{c['meets']}/{c['n']}{span}; {c['PASS']} · {c['undecided']} · {c['FAIL']}"
 
 
 def _room(seeds: dict) -> list[str]:
@@ -76,8 +83,9 @@ def _room(seeds: dict) -> list[str]:
     out = [
         "",
         f"Over cohort seeds {', '.join(map(str, st['seeds']))} ({st['subjects']} novice subjects each; "
-        "`python docs/calibration/seeds.py`, header in docs/calibration/seeds.json): the column above counts "
-        "the cohorts that pass each row. What the default tasks leave an accidental contact, from the "
+        '`python docs/calibration/seeds.py`, header in docs/calibration/seeds.json): the column "cohorts" '
+        "counts those whose value holds the target and those whose own interval passes, leaves the row "
+        "undecided or fails. What the default tasks leave an accidental contact, from the "
         "recorded intent (runs of +1: planned pushes; runs of −1 between two pushes: gaps):",
     ]
     for kind in ("path", "target"):
@@ -111,52 +119,62 @@ def _room(seeds: dict) -> list[str]:
     return out
 
 
-def render(cals: dict, seeds: dict | None = None) -> str:
-    main = cals["novice"]
+def render(cals: dict, seeds: dict) -> str:
+    pooled, one = seeds["pooled"], cals["novice"]
+    st = seeds["settings"]
     others = [p for p in PRESETS[1:] if p in cals]
-    over = [f"novice, seeds {'/'.join(map(str, seeds['settings']['seeds']))}: passes (range)"] if seeds else []
-    head = ["figure", "task", "novice (default) [95 % interval]", "target", "result"] + over + others
+    names = "/".join(map(str, st["seeds"]))
+    head = [
+        "figure",
+        "task",
+        "target",
+        f"novice, seeds {names} pooled [95 % interval]",
+        "result",
+        "cohorts: holds (range); own intervals PASS · undecided · FAIL",
+        "novice, seed 1 alone [95 % interval]",
+    ] + others
     lines = [
-        f"Produced by {_settings(main)}" + "".join(f"; {p}: {_settings(cals[p])}" for p in others) + ".",
+        f"Produced by `python docs/calibration/seeds.py --seeds {','.join(map(str, st['seeds']))} --subjects "
+        f"{st['subjects']} --preset {st['preset']}` (the pooled interval: {st['bootstrap']['rounds']} two-level "
+        f"bootstrap rounds, {st['bootstrap']['over']}, seed {st['bootstrap']['seed']}; each cohort's own: "
+        f"{st['cohort_bootstrap']['rounds']} rounds over its subjects); seed 1 alone: {_settings(one)}"
+        + "".join(f"; {p}: {_settings(cals[p])}" for p in others)
+        + ". A result looks at the interval: PASS when it lies inside the target, **FAIL** when it lies "
+        "wholly outside, **undecided** when it straddles a bound.",
         "",
         "| " + " | ".join(head) + " |",
         "|" + " --- |" * len(head),
     ]
     for key, desc in ROWS:
         for kind in ("path", "target"):
-            r = main["kinds"][kind][key]
+            r, o = pooled["kinds"][kind][key], one["kinds"][kind][key]
             cells = [
                 desc,
                 KIND[kind],
-                f"{_num(r['value'])} [{_num(r['lo'])}, {_num(r['hi'])}]",
                 _target(r["target"]),
-                "PASS" if r["pass"] else "**FAIL**",
+                f"{_num(r['value'])} [{_num(r['lo'])}, {_num(r['hi'])}]",
+                _verdict(r["verdict"]),
+                _cohorts(r["cohorts"]),
+                f"{_num(o['value'])} [{_num(o['lo'])}, {_num(o['hi'])}] {_verdict(o['verdict'], False)}",
             ]
-            if seeds:
-                cells.append(_over_seeds(seeds, kind, key))
             for p in others:
-                o = cals[p]["kinds"][kind][key]
-                cells.append(f"{_num(o['value'])} {'PASS' if o['pass'] else 'FAIL'}")
+                c = cals[p]["kinds"][kind][key]
+                cells.append(f"{_num(c['value'])} {c['verdict']}")
             lines.append("| " + " | ".join(cells) + " |")
-    sp = [main["speed"]] + [cals[p]["speed"] for p in others]
+    sp = [pooled["speed"], one["speed"]] + [cals[p]["speed"] for p in others]
     lines.append(
         "| cohort speed, × real time per core (CPU time of the trials) | both | "
-        f"{_num(sp[0]['x_real_time_per_core'], 1)}{_load(sp[0])} | ≥ {sp[0]['target']:g} | "
-        f"{'PASS' if sp[0]['pass'] else '**FAIL**'} | "
-        + ("n/a | " if seeds else "")
-        + " | ".join(
-            f"{_num(s['x_real_time_per_core'], 1)}{_load(s)} {'PASS' if s['pass'] else 'FAIL'}" for s in sp[1:]
-        )
+        f"≥ {sp[0]['target']:g} | {_num(sp[0]['x_real_time_per_core'], 1)}{_load(sp[0])} | "
+        f"{_verdict(sp[0]['verdict'])} | n/a | "
+        + " | ".join(f"{_num(s['x_real_time_per_core'], 1)}{_load(s)} {s['verdict']}" for s in sp[1:])
         + " |"
     )
     counts = "; ".join(
         f"{KIND[k]} {t['n_intentional']} intentional / {t['n_unintentional']} unintentional"
-        for k, t in main["kinds"].items()
+        for k, t in pooled["kinds"].items()
     )
-    lines += ["", f"Segments (novice): {counts}."]
-    if seeds:
-        lines += _room(seeds)
-    return "\n".join(lines)
+    lines += ["", f"Segments (novice, the {len(st['seeds'])} cohorts of {st['subjects']} subjects): {counts}."]
+    return "\n".join(lines + _room(seeds))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -164,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", action="store_true", help="only check that docs/calibration.md is up to date")
     args = ap.parse_args(argv)
     cals = {p: json.loads((HERE / f"{p}.json").read_text()) for p in PRESETS if (HERE / f"{p}.json").exists()}
-    seeds = json.loads((HERE / "seeds.json").read_text()) if (HERE / "seeds.json").exists() else None
+    seeds = json.loads((HERE / "seeds.json").read_text())
     block = f"{BEGIN}\n{render(cals, seeds)}\n{END}"
     text = TARGET.read_text()
     i, j = text.index(BEGIN), text.index(END) + len(END)

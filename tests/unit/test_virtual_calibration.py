@@ -11,17 +11,20 @@ from sklearn.metrics import roc_auc_score
 
 from backend.calibration import (
     ROWS,
-    _passes,
+    UNDECIDED,
+    band,
     calibrate,
     format_calibrate,
     intent_room,
     intent_runs,
+    meets,
     rows_of,
     segment_table,
+    verdict,
 )
 from device.default_protocol import DEFAULT_PATH_TASKS, DEFAULT_TARGET_TASKS
 from device.virtual.cohort import simulate_cohort
-from models.segments import Segment
+from models.segments import Segment, penetration_peaks
 from tests.support import ROOT, load_script
 
 
@@ -55,6 +58,8 @@ def test_rows_are_exact_on_constructed_segments():
     r = rows_of(tab, np.arange(len(segs)))
     assert r["APP_mm"] == pytest.approx((1.8 + 1.0) / 2)
     assert r["ATP_s"] == pytest.approx((1.0 + 1.5) / 2, abs=2e-3)  # peaks at the middles
+    app, atp = penetration_peaks(segs, use_truth=True)  # the thesis module's own figure
+    assert r["APP_mm"] == pytest.approx(app * 1e3, rel=1e-12) and r["ATP_s"] == pytest.approx(atp, rel=1e-12)
     assert r["unint_in_contact_0.5s"] == pytest.approx(2 / 3)  # 1201 and 601 of (1201, 601, 81) samples
     assert r["unint_in_contact_1s"] == pytest.approx(1 / 3)
     y = np.array([1, 0, 0, 1])  # the 81-sample segment is gone at 100 ms
@@ -64,9 +69,27 @@ def test_rows_are_exact_on_constructed_segments():
     assert r["labeller_agreement"] == pytest.approx(4 / 5)
     # the active convention at 1 s: segments 0, 1 and 4 (≥ 1000 samples); force at 1 s ranks them
     assert r["best_auc_1s"] == 1.0
-    assert _passes("APP_mm", "±", 0.2, 1.28 * 1.19, "path") and not _passes("APP_mm", "±", 0.2, 1.28 * 1.21, "path")
-    assert _passes("x", ">=", 0.2, 0.2, "path") and not _passes("x", "<=", 0.7, 0.71, "path")
-    assert not _passes("x", ">=", 0.2, math.nan, "path")
+    app_band = band("APP_mm", "±", 0.2, "path")
+    assert meets(1.28 * 1.19, app_band) and not meets(1.28 * 1.21, app_band)
+    assert meets(0.2, band("x", ">=", 0.2, "path")) and not meets(0.71, band("x", "<=", 0.7, "path"))
+    assert not meets(math.nan, band("x", ">=", 0.2, "path"))
+    assert band("force_auc_100ms", "within", (0.35, 0.65), "path") == (0.35, 0.65)
+
+
+def test_the_verdict_looks_at_the_interval_not_the_point():
+    """PASS when the interval lies inside the band, FAIL when wholly outside, undecided across a bound or
+    without an interval; two-sided, one-sided and ± bands alike."""
+    two = (0.35, 0.65)
+    assert verdict(0.40, 0.60, two) == "PASS"
+    assert verdict(0.20, 0.34, two) == "FAIL" and verdict(0.66, 0.90, two) == "FAIL"  # inverted or separable
+    assert verdict(0.30, 0.45, two) == UNDECIDED == verdict(0.55, 0.70, two) == verdict(0.2, 0.8, two)
+    assert verdict(math.nan, math.nan, two) == UNDECIDED  # a point alone decides nothing
+    at_least = band("x", ">=", 0.2, "path")
+    assert verdict(0.25, 0.4, at_least) == "PASS" and verdict(0.1, 0.19, at_least) == "FAIL"
+    assert verdict(0.15, 0.3, at_least) == UNDECIDED
+    app = band("APP_mm", "±", 0.2, "target")  # 0.75 mm ± 20 %: [0.6, 0.9]
+    assert verdict(0.61, 0.89, app) == "PASS" and verdict(0.52, 0.59, app) == "FAIL"
+    assert verdict(0.52, 0.62, app) == UNDECIDED
 
 
 def test_intent_runs_and_room_on_constructed_channels():
@@ -103,8 +126,8 @@ def test_small_novice_cohort_meets_the_targets_loosened():
     loose = {
         "unint_in_contact_0.5s": (">=", 0.10),
         "unint_in_contact_1s": (">=", 0.05),
-        "force_auc_100ms": ("<=", 0.85),
-        "duration_auc": ("<=", 0.9999),
+        "force_auc_100ms": ("within", (0.15, 0.85)),
+        "duration_auc": ("within", (0.0001, 0.9999)),
         "labeller_agreement": (">=", 0.80),
         "labeller_kappa": (">=", 0.6),
         "best_auc_1s": (">=", 0.70),
@@ -114,12 +137,14 @@ def test_small_novice_cohort_meets_the_targets_loosened():
     for kind, tab in cal["kinds"].items():
         rows = [(k, c, b) for k, (c, b) in loose.items()] + [("APP_mm", "±", 0.4), ("ATP_s", "±", 0.4)]
         for key, cmp, bound in rows:
-            if (kind, key) not in known_fail and not _passes(key, cmp, bound, tab[key]["value"], kind):
+            if (kind, key) not in known_fail and not meets(tab[key]["value"], band(key, cmp, bound, kind)):
                 bad.append((kind, key, round(tab[key]["value"], 3)))
             assert not tab[key]["lo"] > tab[key]["hi"]  # an interval, NaN only when undefined
     assert not bad, bad
     text = format_calibrate(cal)
-    assert text.count("PASS") + text.count("FAIL") == 2 * len(ROWS) + 1 and "preset: novice" in text
+    verdicts = [line.split()[-1] for line in text.splitlines()[2:-1]]
+    assert len(verdicts) == 2 * len(ROWS) + 1 and set(verdicts) <= {"PASS", "FAIL", UNDECIDED}
+    assert "preset: novice" in text
 
 
 def test_readme_calibration_table_is_rendered_from_the_committed_json():
@@ -145,17 +170,47 @@ def test_app_parts_split_short_intentional_segments_and_use_the_labels():
     assert got["app_by_label_mm"] == pytest.approx(1e3 * (peak[0] + peak[2] + peak[3]) / 3)
 
 
-def test_committed_seed_study_agrees_with_the_committed_calibration():
-    """seeds.json's seed-1 cohort is novice.json's cohort (same seed, subjects, preset): every row's value is
-    the same, so the two committed outputs describe one set of trials."""
+def _same(a, b) -> bool:
+    return a == b or (a is not None and b is not None and math.isnan(a) and math.isnan(b))
+
+
+def _committed(name: str) -> dict:
     import json
 
-    seeds = json.loads((ROOT / "docs" / "calibration" / "seeds.json").read_text())
-    novice = json.loads((ROOT / "docs" / "calibration" / "novice.json").read_text())
+    return json.loads((ROOT / "docs" / "calibration" / name).read_text())
+
+
+def test_committed_seed_study_agrees_with_the_committed_calibration():
+    """seeds.json's seed-1 cohort is novice.json's cohort (same seed, subjects, preset, bootstrap): every row's
+    value, interval and verdict is the same, so the two committed outputs describe one set of trials."""
+    seeds, novice = _committed("seeds.json"), _committed("novice.json")
     assert seeds["settings"]["subjects"] == novice["settings"]["subjects"] and 1 in seeds["settings"]["seeds"]
+    assert seeds["settings"]["cohort_bootstrap"] == {**novice["bootstrap"], "over": "subjects"}
     one = seeds["seeds"]["1"]["kinds"]
     for kind, tab in novice["kinds"].items():
         for key, *_ in ROWS:
-            a, b = one[kind][key]["value"], tab[key]["value"]
-            assert a == b or (math.isnan(a) and math.isnan(b)), (kind, key)
-            assert one[kind][key]["pass"] == tab[key]["pass"]
+            for f in ("value", "lo", "hi", "verdict", "meets"):
+                assert _same(one[kind][key][f], tab[key][f]), (kind, key, f)
+
+
+def test_every_committed_verdict_follows_its_interval_and_the_counts_its_cohorts():
+    """The committed outputs obey the rule they state: each verdict is `verdict` of its own interval and
+    band, and each pooled row's counts are those of the cohorts' own entries; ≥ 5 cohorts are pooled."""
+    seeds = _committed("seeds.json")
+    assert len(seeds["settings"]["seeds"]) >= 5 and seeds["settings"]["subjects"] == 12
+    tables = [seeds["pooled"]] + list(seeds["seeds"].values())
+    tables += [_committed(f"{p}.json") for p in ("novice", "expert", "easy", "learning")]
+    for t in tables:
+        for kind, rows in t["kinds"].items():
+            for key, *_ in ROWS:
+                r = rows[key]
+                b = tuple(math.inf * (1 if i else -1) if v is None else v for i, v in enumerate(r["band"]))
+                assert r["verdict"] == verdict(r["lo"], r["hi"], b), (kind, key)
+                assert r["meets"] == meets(r["value"], b)
+    for kind, rows in seeds["pooled"]["kinds"].items():
+        for key, *_ in ROWS:
+            own = [s["kinds"][kind][key] for s in seeds["seeds"].values()]
+            c = rows[key]["cohorts"]
+            assert c["n"] == len(own) and c["meets"] == sum(o["meets"] for o in own)
+            assert [c["PASS"], c["undecided"], c["FAIL"]] == [sum(o["verdict"] == v for o in own) for v in
+                                                              ("PASS", UNDECIDED, "FAIL")]  # fmt: skip

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from backend.calibration import calibrate
+from backend.calibration import ROWS, calibrate
 from backend.cli import main
 from backend.cohorts import stored_trials
 from backend.db.engine import Database
@@ -96,4 +96,6 @@ def test_simulate_stores_a_cohort_and_calibrate_reads_it_back(tmp_path):
         assert printed["kinds"][kind]["n_intentional"] == direct["kinds"][kind]["n_intentional"] > 0
         assert printed["kinds"][kind]["APP_mm"]["value"] == pytest.approx(direct["kinds"][kind]["APP_mm"]["value"])
     text = _aclab(tmp_path, "calibrate", "--cohort", "1").stdout
-    assert "APP mm" in text and "preset: expert" in text and ("PASS" in text or "FAIL" in text)
+    assert "APP mm" in text and "preset: expert" in text
+    rows = [line for line in text.splitlines() if line.split() and line.split()[-1] in ("PASS", "FAIL", "undecided")]
+    assert len(rows) == 2 * len(ROWS) + 1  # every row of both task kinds and the speed, each with its verdict
