@@ -10,8 +10,7 @@ the counts over the cohorts: in how many the row holds (point value inside the b
 own intervals pass, fail or leave it undecided.
 
 The out-of-fold logistic-regression scores of the "best simple score" row stay those of each cohort (fitted
-within a cohort, out-of-fold over its subjects).  Hand-written: the nested resampling is a few lines of numpy
-(scipy's `bootstrap` resamples one level).
+within a cohort, out-of-fold over its subjects).  The resampling is models/evaluation/two_level.py's.
 """
 
 from __future__ import annotations
@@ -21,6 +20,7 @@ import math
 import numpy as np
 
 from backend.calibration import ROWS, kind_table, row_cells, rows_of, speed_row
+from models.evaluation.two_level import members_from_ids, two_level_indices
 
 VERDICTS = ("PASS", "undecided", "FAIL")
 
@@ -38,23 +38,7 @@ def pool_tables(tables: list[dict]) -> dict:
 
 def members_of(tab: dict) -> list[list[np.ndarray]]:
     """Segment indices per cohort, then per subject of that cohort, of a pooled table."""
-    out = []
-    for c in np.unique(tab["cohort"]):
-        in_c = tab["cohort"] == c
-        out.append([np.flatnonzero(in_c & (tab["subject"] == s)) for s in sorted(set(tab["subject"][in_c]))])
-    return out
-
-
-def two_level_indices(rng: np.random.Generator, members: list[list[np.ndarray]]) -> np.ndarray:
-    """One two-level resample: len(members) cohorts drawn with replacement, then, in each drawn cohort, as
-    many subjects as it has, drawn with replacement; the drawn subjects' segment indices (repeats kept)."""
-    parts = []
-    for c in rng.integers(0, len(members), len(members)):
-        subjects = members[int(c)]
-        if not subjects:  # a cohort without segments of this kind
-            continue
-        parts.extend(subjects[int(s)] for s in rng.integers(0, len(subjects), len(subjects)))
-    return np.concatenate(parts) if parts else np.zeros(0, dtype=int)
+    return members_from_ids(tab["cohort"], tab["subject"])
 
 
 def _counts(per_cohort: list[dict], key: str) -> dict:

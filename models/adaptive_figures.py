@@ -13,17 +13,21 @@ Per subject and block, pooled over the block's trials: push_mean = mean f̄ over
 mean over trials of the trial's largest push f̄, time = sum of durations, accidental_pen = mean peak
 penetration of the unintentional segments, false_yields = their decided count / trials, latency = mean.
 The comparison is paired per subject (adaptive − fixed); 95 % percentile intervals of a bootstrap over
-subjects (models.evaluation.bootstrap `cluster_bootstrap`, one cluster per subject).
+subjects (models.evaluation.bootstrap `cluster_bootstrap`, one cluster per subject).  Several studies (one
+cohort each, other seeds) pool with `pooled_compare`: the same figures over all their subjects, with a
+two-level bootstrap — cohorts, then subjects (models.evaluation.two_level).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
 from device.contract import COL, T
 from models.evaluation.bootstrap import cluster_bootstrap
+from models.evaluation.two_level import two_level_bootstrap
 
 FIGURES = ("push_mean", "push_peak", "time", "accidental_pen", "false_yields", "latency")
 UNITS = {"push_mean": "N", "push_peak": "N", "time": "s", "accidental_pen": "m", "false_yields": "1/trial",
@@ -179,20 +183,13 @@ def compare(study, n_boot: int = 1000, boot_seed: int = 0) -> dict:
     per = subject_figures(study)
     fx, ad = per["fixed"], per["adaptive"]
     stacked = np.concatenate([fx, ad, ad - fx], axis=1)
-    m = len(FIGURES)
 
     def stat(idx: np.ndarray) -> np.ndarray:
         with np.errstate(all="ignore"):
             return np.nanmean(stacked[idx], axis=0)
 
     point, lo, hi = cluster_bootstrap(stat, np.arange(len(stacked)), n_boot, boot_seed)
-    figs: dict[str, dict] = {}
-    for k, name in enumerate(FIGURES):
-        cell = {}
-        for b, part in enumerate(("fixed", "adaptive", "difference")):
-            j = b * m + k
-            cell[part] = {"value": _num(point[j]), "lo": _num(lo[j]), "hi": _num(hi[j])}
-        figs[name] = {"unit": UNITS[name], **cell}
+    figs = _cells(point, lo, hi)
     push_hi = figs["push_mean"]["difference"]["hi"]
     pen_hi = figs["accidental_pen"]["difference"]["hi"]
     incomplete = {
@@ -208,4 +205,56 @@ def compare(study, n_boot: int = 1000, boot_seed: int = 0) -> dict:
         "margin": ACCIDENTAL_MARGIN,
         "push_lowered": push_hi is not None and push_hi < 0.0,
         "accidental_within_margin": pen_hi is not None and pen_hi <= ACCIDENTAL_MARGIN,
+    }
+
+
+def _cells(point: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> dict[str, dict]:
+    """{figure: {unit, fixed, adaptive, difference: {value, lo, hi}}} from stacked (fixed, adaptive, Δ) vectors."""
+    m = len(FIGURES)
+    figs: dict[str, dict] = {}
+    for k, name in enumerate(FIGURES):
+        cell = {}
+        for b, part in enumerate(("fixed", "adaptive", "difference")):
+            j = b * m + k
+            cell[part] = {"value": _num(point[j]), "lo": _num(lo[j]), "hi": _num(hi[j])}
+        figs[name] = {"unit": UNITS[name], **cell}
+    return figs
+
+
+def pooled_compare(per_study: list[dict[str, np.ndarray]], n_boot: int = 1000, boot_seed: int = 0) -> dict:
+    """The paired figures of several studies (cohorts) together.
+
+    Parameters
+    ----------
+    per_study : list of dict
+        `subject_figures` of each study ({"fixed", "adaptive"}: (n_subjects, len(FIGURES))).
+    n_boot : int, optional
+        Two-level resamples (cohorts, then subjects); default 1000.
+    boot_seed : int, optional
+        Seed; default 0.
+
+    Returns
+    -------
+    dict
+        figures {figure: {unit, fixed, adaptive, difference: {value, lo, hi}}} — each value the mean over all
+        the studies' subjects (NaN figures left out, as in `compare`) — and the bootstrap's settings.
+    """
+    if not per_study:
+        raise ValueError("per_study: at least one study")
+    stacked = np.concatenate([np.concatenate([p["fixed"], p["adaptive"], p["adaptive"] - p["fixed"]], axis=1)
+                              for p in per_study])  # fmt: skip
+    cohort = np.concatenate([np.full(len(p["fixed"]), c) for c, p in enumerate(per_study)])
+    subject = np.concatenate([np.arange(len(p["fixed"])) for p in per_study])
+
+    def stat(idx: np.ndarray) -> np.ndarray:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a figure no drawn subject has: NaN
+            return np.nanmean(stacked[idx], axis=0)
+
+    point, lo, hi = two_level_bootstrap(stat, cohort, subject, n_boot, boot_seed)
+    return {
+        "figures": _cells(point, lo, hi),
+        "bootstrap": {"B": int(n_boot), "seed": int(boot_seed), "confidence": 0.95, "over": "cohorts, then subjects"},
+        "n_studies": len(per_study),
+        "n_subjects": int(len(stacked)),
     }

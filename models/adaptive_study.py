@@ -32,7 +32,7 @@ from models import registry
 from models.base import Classifier
 from models.datasets import split_by_subject
 from models.intent_probability import IntentCalibrator, fit_calibrator
-from models.online import DECISION_PERIOD, OnlineScorer, trigger_gamma
+from models.online import DECISION_PERIOD, OnlineScorer, trigger_gammas
 from models.replay import AdaptiveAssist, replay
 from models.segments import Segment, segments_from_trial
 
@@ -51,6 +51,7 @@ class Recogniser:
     calibrator: IntentCalibrator | None = None
     n_train: int = 0
     n_validation: int = 0
+    sp: float | None = None  # the specificity level Γ was taken at
 
 
 @dataclass
@@ -136,10 +137,14 @@ def train_recognisers(
     -------
     dict of str to Recogniser
     """
-    if int(n_train) < 2:
-        raise ValueError(f"train_subjects: at least 2 (the split is by subject), got {n_train}")
-    if not 0.0 < sp <= 1.0:
-        raise ValueError(f"sp: specificity must be in (0, 1], got {sp}")
+    return fit_recognisers(specs, model_name, [sp], seed, n_train, population, policy, period, max_trial_s)[0]
+
+
+def training_segments(
+    specs: list, seed: int, n_train: int, population: Population | str = "novice", max_trial_s: float | None = None
+) -> dict[str, list[Segment]]:
+    """The training cohort's segments per task kind, labelled by their recorded intent: `n_train` people
+    (codes T01…) of cohort seed + TRAIN_SEED_OFFSET — other people than the study's (codes V01…, `seed`)."""
     tseed = int(seed) + TRAIN_SEED_OFFSET
     by_kind: dict[str, list[Segment]] = {}
     for subj in draw_subjects(n_train, tseed, _population(population), prefix="T"):
@@ -150,7 +155,35 @@ def train_recognisers(
                 if seg.truth in (-1, 1):
                     seg.label = int(seg.truth)
                     by_kind.setdefault(seg.task_kind, []).append(seg)
-    out = {}
+    return by_kind
+
+
+def fit_recognisers(
+    specs: list,
+    model_name: str,
+    sps: list[float],
+    seed: int,
+    n_train: int,
+    population: Population | str = "novice",
+    policy: str = "yield",
+    period: int = DECISION_PERIOD,
+    max_trial_s: float | None = None,
+) -> list[dict[str, Recogniser]]:
+    """`train_recognisers` at several specificity levels: one training cohort, one fit per task kind, Γ at
+    each level in `sps` from one scoring of the validation half.
+
+    Returns
+    -------
+    list of dict of str to Recogniser
+        One {kind: Recogniser} per level of `sps`, in its order.
+    """
+    if int(n_train) < 2:
+        raise ValueError(f"train_subjects: at least 2 (the split is by subject), got {n_train}")
+    for sp in sps:
+        if not 0.0 < sp <= 1.0:
+            raise ValueError(f"sp: specificity must be in (0, 1], got {sp}")
+    by_kind = training_segments(specs, seed, n_train, population, max_trial_s)
+    out: list[dict[str, Recogniser]] = [{} for _ in sps]
     for kind, segs in by_kind.items():
         train, val = split_by_subject(segs, kind, seed=int(seed)).select(segs)
         for label, what in ((-1, "unintentional"), (1, "intentional")):
@@ -162,7 +195,8 @@ def train_recognisers(
         model: Classifier = registry.create(model_name)  # type: ignore[assignment]  # every registered class fits
         model = model.fit(train)
         cal = fit_calibrator(model, val, "isotonic", period) if policy == "modulate" else None
-        out[kind] = Recogniser(model, trigger_gamma(model, val, sp, period), cal, len(train), len(val))
+        for recs, sp, gamma in zip(out, sps, trigger_gammas(model, val, sps, period)):
+            recs[kind] = Recogniser(model, gamma, cal, len(train), len(val), float(sp))
     return out
 
 
@@ -178,6 +212,7 @@ def run_adaptive_study(
     policy_params: dict | None = None,
     period: int = DECISION_PERIOD,
     max_trial_s: float | None = None,
+    recognisers: dict[str, Recogniser] | None = None,
 ) -> AdaptiveStudy:
     """Run the fixed and adaptive blocks of every study subject (see the module docstring).
 
@@ -191,6 +226,9 @@ def run_adaptive_study(
         As in `train_recognisers`; `policy` is the adaptive block's ("yield" or "modulate").
     policy_params : dict, optional
         Keyword arguments of device.adaptation `make_policy` (floor, ramp, restore, hard).
+    recognisers : dict of str to Recogniser, optional
+        Already fitted on the training cohort of (seed, n_train, population) at `sp` (`fit_recognisers`:
+        several Sp levels from one fit); default: fitted here.
 
     Returns
     -------
@@ -205,7 +243,11 @@ def run_adaptive_study(
         raise ValueError("specs: the task list is empty")
     params = dict(policy_params or {})
     make_policy(policy, **params)  # refuse bad parameters before any simulation
-    recs = train_recognisers(specs, model_name, sp, seed, n_train, population, policy, period, max_trial_s)
+    if recognisers is not None and any(r.sp != sp for r in recognisers.values()):
+        raise ValueError(f"sp: the recognisers were fitted at Sp {[r.sp for r in recognisers.values()]}, not {sp}")
+    recs = recognisers or train_recognisers(
+        specs, model_name, sp, seed, n_train, population, policy, period, max_trial_s
+    )
     missing = sorted({spec_kind(s) for s in specs} - set(recs))
     if missing:
         raise ValueError(f"specs: the training cohort gave no labelled {missing[0]} segments")

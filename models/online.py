@@ -326,8 +326,33 @@ def trigger_gamma(model: Classifier, segments: Sequence[Segment], level: float, 
     float
         Γ (−inf when the chosen unintentional segment is never scored).
     """
+    return trigger_gammas(model, segments, [level], period)[0]
+
+
+def trigger_gammas(
+    model: Classifier, segments: Sequence[Segment], levels: Sequence[float], period: int = DECISION_PERIOD
+) -> list[float]:
+    """`trigger_gamma` at several specificity levels from one scoring of the segments.
+
+    Parameters
+    ----------
+    model : Classifier
+        A fitted classifier.
+    segments : sequence of Segment
+        Labelled validation segments (label −1 needed).
+    levels : sequence of float
+        Specificity levels in (0, 1].
+    period : int, optional
+        Samples between instants (default 35).
+
+    Returns
+    -------
+    list of float
+        Γ per level, in the order of `levels`.
+    """
     neg = [s for s in segments if s.label == -1]
     if not neg:
         raise ValueError("segments: Γ needs unintentional (label −1) segments")
     _, scores, scored = instant_scores(model, neg, period)
-    return event_threshold(running_max(scores, scored)[:, -1], level)
+    peaks = running_max(scores, scored)[:, -1]
+    return [event_threshold(peaks, level) for level in levels]

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from backend.calibration import ROWS, kind_table, rows_of, segment_table
-from backend.calibration_pool import calibrate_cohorts, members_of, pool_tables, two_level_indices
+from backend.calibration_pool import calibrate_cohorts, members_of, pool_tables
+from models.evaluation.two_level import two_level_bootstrap, two_level_indices
 from tests.unit.test_virtual_calibration import _seg
 
 
@@ -44,6 +45,22 @@ def test_the_two_level_variance_of_a_mean_equals_its_closed_form():
     want = (np.mean((m - x.mean()) ** 2) + np.mean(x.var(axis=1)) / S) / C
     assert draws.var() == pytest.approx(want, rel=0.05)
     assert draws.mean() == pytest.approx(x.mean(), abs=4 * np.sqrt(want / 20000))
+
+
+def test_the_two_level_bootstrap_gives_the_point_and_a_percentile_interval_in_range():
+    rng = np.random.default_rng(1)
+    cohort = np.repeat(np.arange(4), 10)
+    subject = np.tile(np.repeat(np.arange(5), 2), 4)
+    x = rng.uniform(0.0, 1.0, 40)
+
+    def stat(idx):
+        return np.array([x[idx].mean(), np.nan])  # a second figure that is never defined
+
+    point, lo, hi = two_level_bootstrap(stat, cohort, subject, n_resamples=400, seed=2)
+    assert point[0] == pytest.approx(x.mean()) and 0.0 <= lo[0] < point[0] < hi[0] <= 1.0
+    assert np.isnan(point[1]) and np.isnan(lo[1]) and np.isnan(hi[1])
+    again = two_level_bootstrap(stat, cohort, subject, n_resamples=400, seed=2)
+    assert np.array_equal(again[1][:1], lo[:1]) and np.array_equal(again[2][:1], hi[:1])  # seeded
 
 
 def _cohort(seed: int, n_subjects: int) -> dict:
