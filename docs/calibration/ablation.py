@@ -4,6 +4,7 @@ to its easy value still consumes its random number, so every other parameter of 
 
     .venv/bin/python docs/calibration/ablation.py [--subjects 12] [--seed 1] [--workers 2] > docs/calibration/ablation.md
 
+The last rows put back earlier settings of the novice preset (FORMER), to show what changing them moved.
 Prints a Markdown page: the command, time, git revision and load, then one row per variant with the
 calibration figures that decide the novice table (values on the whole cohort; `aclab calibrate` gives the
 intervals).  Rows are computed by backend/calibration.py `calibrate`, exactly as `aclab calibrate` does.
@@ -63,11 +64,19 @@ COLUMNS = [
 ]
 
 
+# earlier novice settings, beside the ablation: what a change of the preset moved (docs/calibration.md)
+FORMER = {
+    "with the former momentum hits (0.2–0.7 of the reflex, population version 2)": {"momentum": (0.2, 0.7)},
+}
+
+
 def variants() -> list[tuple[str, Population]]:
-    """[(label, population)]: novice, then novice with each mechanism's fields at their easy values."""
+    """[(label, population)]: novice, novice with each mechanism's fields at their easy values, then novice
+    with each FORMER setting."""
     out = [("novice (every mechanism on)", NOVICE)]
     for name, fields in MECHANISMS.items():
         out.append((f"without {name}", replace(NOVICE, **{f: getattr(EASY, f) for f in fields})))
+    out += [(name, replace(NOVICE, **values)) for name, values in FORMER.items()]
     return out
 
 
