@@ -52,6 +52,7 @@ class Recogniser:
     n_train: int = 0
     n_validation: int = 0
     sp: float | None = None  # the specificity level Γ was taken at
+    n_validation_unintentional: int = 0  # the validation segments Γ is a quantile of (label −1)
 
 
 @dataclass
@@ -195,8 +196,9 @@ def fit_recognisers(
         model: Classifier = registry.create(model_name)  # type: ignore[assignment]  # every registered class fits
         model = model.fit(train)
         cal = fit_calibrator(model, val, "isotonic", period) if policy == "modulate" else None
+        n_neg = sum(v.label == -1 for v in val)
         for recs, sp, gamma in zip(out, sps, trigger_gammas(model, val, sps, period)):
-            recs[kind] = Recogniser(model, gamma, cal, len(train), len(val), float(sp))
+            recs[kind] = Recogniser(model, gamma, cal, len(train), len(val), float(sp), n_neg)
     return out
 
 
@@ -264,6 +266,9 @@ def run_adaptive_study(
         "population": population if isinstance(population, str) else "custom",
         "tasks": [str(spec_kind(s).value) for s in specs],
         "gamma": {str(getattr(k, "value", k)): r.gamma for k, r in recs.items()},
+        "validation_unintentional": {
+            str(getattr(k, "value", k)): r.n_validation_unintentional for k, r in recs.items()
+        },
     }
     study = AdaptiveStudy(settings, assign_orders(n_subjects, seed), recs)
     for subj in draw_subjects(n_subjects, int(seed), _population(population)):

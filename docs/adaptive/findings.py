@@ -56,6 +56,7 @@ def one(args: tuple) -> list[dict]:
                 "sp": sp,
                 "seed": seed,
                 "gamma": study.settings["gamma"],
+                "validation_unintentional": study.settings["validation_unintentional"],
                 "figures": res["figures"],
                 "push_lowered": res["push_lowered"],
                 "incomplete": res["incomplete"],

@@ -83,6 +83,76 @@ def _pareto_table(d: dict) -> list[str]:
     return out
 
 
+def _span(cells: list[dict], k: float = 1.0, digits: int = 3) -> str:
+    v = [k * c["value"] for c in cells if c["value"] is not None]
+    return f"{min(v):+.{digits}f} to {max(v):+.{digits}f}" if v else "—"
+
+
+def pareto_front(pooled: list[dict]) -> list[dict]:
+    """The pooled (recogniser, Sp) points no other point beats on both Δ push mean (lower) and Δ accidental
+    penetration (lower) — on point values; identical points (Sp levels with the same Γ) count once."""
+    pts = {}
+    for p in pooled:
+        f = p["figures"]
+        x, y = f["accidental_pen"]["difference"]["value"], f["push_mean"]["difference"]["value"]
+        if x is not None and y is not None:
+            pts.setdefault((p["model"], x, y), p)
+    front = []
+    for (_, x, y), p in pts.items():
+        if not any(x2 <= x and y2 <= y and (x2, y2) != (x, y) for (_, x2, y2) in pts):
+            front.append(p)
+    return front
+
+
+def _findings(d: dict) -> list[str]:
+    """Per recogniser: its figures over the Sp levels (pooled), and the Pareto front of the point values."""
+    sps = d["settings"]["sps"]
+    out = ["", "## What the figures say (rendered from the pooled rows above)", ""]
+    for model in d["settings"]["models"]:
+        rows = [p for p in d["pooled"] if p["model"] == model]
+        fig = [p["figures"] for p in rows]
+        push = [f["push_mean"]["difference"] for f in fig]
+        pen = [f["accidental_pen"]["difference"] for f in fig]
+        below = sum(c["hi"] is not None and c["hi"] < 0 for c in push)
+        above = sum(c["lo"] is not None and c["lo"] > 0 for c in pen)
+        n = len(rows[0]["seeds"]) if rows else 0
+        out.append(
+            f"- **{NAMES.get(model, model)}** over Sp {sps[0]:g}–{sps[-1]:g}: Δ push mean {_span(push)} N (interval "
+            f"below 0 at {below} of {len(rows)} levels; lowered in {min(p['push_lowered_in'] for p in rows)}–"
+            f"{max(p['push_lowered_in'] for p in rows)} of {n} cohorts per level); Δ accidental penetration "
+            f"{_span(pen, MM)} mm (interval above 0 at {above} of {len(rows)} levels; deeper in "
+            f"{min(p['deeper_in'] for p in rows)}–{max(p['deeper_in'] for p in rows)} of {n} cohorts per level); "
+            f"false yields {_span([f['false_yields']['adaptive'] for f in fig])} per trial; latency "
+            f"{_span([f['latency']['adaptive'] for f in fig], digits=2)} s."
+        )
+    same = [
+        f"{NAMES.get(m, m)} ({k} of {len(d['settings']['seeds'])} seeds)"
+        for m in d["settings"]["models"]
+        for k in [_same_gamma(d, m, sps[-2], sps[-1])]
+        if len(sps) > 1 and k
+    ]
+    if same:
+        n = [v for s in d["studies"] for v in s["validation_unintentional"].values()]
+        out.append(
+            f"- Sp {sps[-2]:g} and {sps[-1]:g} take the same Γ for {', '.join(same)}: Γ is the ⌈Sp·N⌉-th smallest "
+            f"maximum of the N unintentional validation segments of a task kind, and N is {min(n)}–{max(n)} here "
+            f"(12 validation subjects of 2 tasks), so every level above 1 − 1/N takes the largest."
+        )
+    front = ", ".join(f"{NAMES.get(p['model'], p['model'])} at Sp {p['sp']:g}" for p in pareto_front(d["pooled"]))
+    out.append(
+        f"- Pareto front of the point values (lighter pushes against shallower accidental contacts): {front}. "
+        "Every other point is beaten on both figures by one of these; the intervals of neighbouring points "
+        "overlap, so the front is a ranking of point values, not a verdict."
+    )
+    return out
+
+
+def _same_gamma(d: dict, model: str, a: float, b: float) -> int:
+    """Seeds in which Sp a and b gave the recogniser the same Γ on every task kind."""
+    g = {(s["sp"], s["seed"]): s["gamma"] for s in d["studies"] if s["model"] == model}
+    return sum(g.get((a, seed)) == g.get((b, seed)) for seed in d["settings"]["seeds"] if (a, seed) in g)
+
+
 def _study_table(d: dict) -> list[str]:
     out = [
         "",
@@ -104,18 +174,17 @@ def _study_table(d: dict) -> list[str]:
 
 
 def render_md(d: dict) -> str:
-    return "\n".join(_intro(d) + _pareto_table(d) + _study_table(d)) + "\n"
+    return "\n".join(_intro(d) + _pareto_table(d) + _findings(d) + _study_table(d)) + "\n"
 
 
-def render_svg(d: dict) -> str:
+def pareto_figure(d: dict):
     """Δ push mean (y) against Δ accidental penetration (x), one line per recogniser through its Sp levels,
-    95 % pooled intervals as error bars."""
+    95 % pooled intervals as error bars (a matplotlib Figure)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    plt.rcParams["svg.hashsalt"] = "aclab-adaptive-findings"  # stable ids: the file is checked for staleness
     fig, ax = plt.subplots(figsize=(7.0, 4.6))
     for model in d["settings"]["models"]:
         rows = [p for p in d["pooled"] if p["model"] == model]
@@ -138,6 +207,15 @@ def render_svg(d: dict) -> str:
     ax.set_title(f"Pooled over cohorts {', '.join(map(str, d['settings']['seeds']))} (95 % intervals)", fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()
+    return fig
+
+
+def render_svg(d: dict) -> str:
+    """The Pareto figure as SVG text, byte-stable (fixed hash salt, no date)."""
+    import matplotlib.pyplot as plt
+
+    plt.rcParams["svg.hashsalt"] = "aclab-adaptive-findings"  # stable ids: the file is checked for staleness
+    fig = pareto_figure(d)
     buf = io.StringIO()
     fig.savefig(buf, format="svg", metadata={"Date": None})
     plt.close(fig)

@@ -174,7 +174,22 @@ def render(cals: dict, seeds: dict) -> str:
         for k, t in pooled["kinds"].items()
     )
     lines += ["", f"Segments (novice, the {len(st['seeds'])} cohorts of {st['subjects']} subjects): {counts}."]
-    return "\n".join(lines + _room(seeds))
+    return "\n".join(lines + _misses(pooled) + _room(seeds))
+
+
+def _misses(pooled: dict) -> list[str]:
+    """The novice rows whose pooled interval does not pass, with their measurement."""
+    out = ["", "Novice rows not passed (pooled interval; the text below says why):"]
+    for key, desc in ROWS:
+        for kind in ("path", "target"):
+            r = pooled["kinds"][kind][key]
+            if r["verdict"] != "PASS":
+                c = r["cohorts"]
+                out.append(
+                    f"- {desc}, {KIND[kind]}: {_num(r['value'])} [{_num(r['lo'])}, {_num(r['hi'])}] against "
+                    f"{_target(r['target'])}: {r['verdict']}; the value holds in {c['meets']} of {c['n']} cohorts."
+                )
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

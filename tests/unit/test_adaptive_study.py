@@ -14,8 +14,16 @@ from device.contract import COL, T
 from device.default_protocol import DEFAULT_PROTOCOL
 from device.virtual.cohort import simulate_trial
 from device.virtual.params import draw_subjects, population
-from models.adaptive_figures import ACCIDENTAL_MARGIN, FIGURES, compare, subject_figures
-from models.adaptive_study import ORDERS, assign_orders, run_adaptive_study
+from models.adaptive_figures import ACCIDENTAL_MARGIN, FIGURES, compare, pooled_compare, subject_figures
+from models.adaptive_study import (
+    ORDERS,
+    TRAIN_SEED_OFFSET,
+    assign_orders,
+    fit_recognisers,
+    run_adaptive_study,
+    train_recognisers,
+    training_segments,
+)
 from models.report.adaptive import write_report
 
 SPECS = [DEFAULT_PROTOCOL[5], DEFAULT_PROTOCOL[10]]  # a 1-obstacle path, a 3-target reaching task
@@ -40,35 +48,102 @@ def test_the_adaptive_block_lowers_the_intentional_push_force(result):
     assert adaptive < 0.6 * fixed  # yielding to 10 % stiffness: the push falls by far more than noise
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="finding: the force baseline (the simplest rule) is not safe to adapt on — its false yields on long "
-    "accidental contacts (leaning on a helpful wall, the path's end) let the hand's displacement sink the tip "
-    "deeper, beyond the +0.2 mm margin, at every Sp and training size tried (docs/adaptive/findings.md); "
-    "the HMM recogniser below keeps the margin",
-)
-def test_accidental_penetration_does_not_grow_beyond_the_margin(result):
-    assert result["figures"]["accidental_pen"]["difference"]["hi"] <= ACCIDENTAL_MARGIN
+def test_the_force_baselines_false_yields_are_what_deepen_accidental_contacts(result):
+    """docs/adaptive/findings.md: under the force baseline accidental contacts get deeper (its pooled interval
+    lies above 0 at every Sp). The cause, per subject of the tiny cohort: a subject whose accidental contacts
+    were never yielded to keeps them as deep as under the fixed constraint; those with false yields get
+    them deeper on average."""
+    fy = np.array(result["per_subject"]["adaptive"]["false_yields"])
+    d = np.array(result["per_subject"]["adaptive"]["accidental_pen"]) - np.array(
+        result["per_subject"]["fixed"]["accidental_pen"]
+    )
+    assert (fy == 0).any() and (fy > 0).any()  # both kinds of subject in the cohort
+    assert np.all(np.abs(d[fy == 0]) < 0.02e-3)  # no false yield: as deep as when fixed
+    assert d[fy > 0].mean() > 0.1e-3  # false yields: deeper, by more than tremor
+    assert result["figures"]["accidental_pen"]["difference"]["value"] > 0.0
+
+
+@pytest.fixture(scope="module")
+def three():
+    """Issue 17's experiment on 8 study subjects of seed 1 (not a seed of docs/adaptive/findings.md) for the
+    three recognisers at Sp 0.9, Γ from 12 validation subjects of a 24-subject training cohort."""
+    return {
+        m: run_adaptive_study(8, SPECS, model_name=m, policy="yield", sp=0.9, seed=1, n_train=24)
+        for m in ("baseline", "stnn", "hmm")
+    }
 
 
 @pytest.mark.slow
-def test_an_hmm_recogniser_lowers_the_push_force_and_keeps_accidental_contacts_within_the_margin():
-    """Issue 17's experiment on a small cohort (8 study subjects) with the thesis's parallel HMMs, Γ at Sp 0.9
-    taken on 12 validation subjects (a 24-subject training cohort): the paired interval of the mean
-    intentional push force lies below 0 and accidental contacts get at most 0.2 mm deeper."""
-    hmm = compare(run_adaptive_study(8, SPECS, model_name="hmm", policy="yield", sp=0.9, seed=1, n_train=24), 400)
-    push, pen = (hmm["figures"][k]["difference"] for k in ("push_mean", "accidental_pen"))
-    assert push["hi"] < 0.0, push
-    assert pen["hi"] <= ACCIDENTAL_MARGIN, pen
-    assert hmm["push_lowered"] is True and hmm["accidental_within_margin"] is True
-    fy = hmm["figures"]["false_yields"]["adaptive"]["value"]
-    assert fy < 0.25, fy  # far fewer false yields than the force baseline's ≈ 0.5 per trial
+def test_every_recogniser_lowers_the_push_and_the_force_baseline_deepens_accidental_contacts_most(three):
+    """What the pooled findings over seeds 41–45 support, replicated on another cohort: each recogniser
+    lowers the mean intentional push force (interval below 0: 5 of 5 cohorts for each at Sp 0.9); the force
+    baseline makes accidental contacts deeper (interval above 0: 4 of 5 cohorts); the StNN and the HMMs
+    make them less deep than the baseline does on the same subjects (paired by subject; point value lower
+    in 5 of 5 cohorts for each)."""
+    res = {m: compare(st, 400) for m, st in three.items()}
+    for m, r in res.items():
+        assert r["figures"]["push_mean"]["difference"]["hi"] < 0.0, m
+        assert r["push_lowered"] is True
+    assert res["baseline"]["figures"]["accidental_pen"]["difference"]["lo"] > 0.0
+    per = {m: subject_figures(st) for m, st in three.items()}
+    k = FIGURES.index("accidental_pen")
+    deeper = {m: p["adaptive"][:, k] - p["fixed"][:, k] for m, p in per.items()}  # the same 8 people in each
+    for m in ("stnn", "hmm"):
+        assert np.nanmean(deeper["baseline"] - deeper[m]) > 0.0, m
 
 
 def test_the_margin_verdict_follows_the_interval(result):
     hi = result["figures"]["accidental_pen"]["difference"]["hi"]
     assert result["accidental_within_margin"] is (hi <= ACCIDENTAL_MARGIN)
     assert result["margin"] == ACCIDENTAL_MARGIN == 0.2e-3
+
+
+def test_gamma_comes_from_other_people_than_the_study_subjects(study):
+    """The recogniser is fitted, and Γ taken, on the training cohort (seed + TRAIN_SEED_OFFSET, codes T…):
+    no study subject (codes V…, the study seed) is among them, as people or as codes."""
+    assert TRAIN_SEED_OFFSET != 0 and study.settings["train_seed"] == study.settings["seed"] + TRAIN_SEED_OFFSET
+    segs = training_segments(SPECS[:1], study.settings["seed"], 2)
+    assert {s.subject for ss in segs.values() for s in ss} == {"T01", "T02"}
+
+    def person(p):
+        return tuple(v for k, v in p.to_dict().items() if k not in ("code", "index"))
+
+    scored = {person(p) for p in draw_subjects(4, study.settings["seed"], population("novice"))}
+    trained = {person(p) for p in draw_subjects(2, study.settings["train_seed"], population("novice"), prefix="T")}
+    assert not scored & trained
+    assert {tr.meta["subject"] for tr in study.trials} == {"V01", "V02", "V03", "V04"}
+
+
+def test_gamma_at_several_levels_from_one_fit_equals_one_fit_per_level():
+    sps = [0.8, 0.9, 0.99]
+    many = fit_recognisers(SPECS[:1], "baseline", sps, 1, 2)
+    for sp, recs in zip(sps, many):
+        one = train_recognisers(SPECS[:1], "baseline", sp, 1, 2)
+        assert {k: r.gamma for k, r in recs.items()} == {k: r.gamma for k, r in one.items()}
+        assert all(r.sp == sp for r in recs.values())
+    assert [m["path"].gamma for m in many] == sorted(m["path"].gamma for m in many)  # stricter Sp, higher Γ
+    with pytest.raises(ValueError, match="sp"):  # recognisers fitted at another level are refused
+        run_adaptive_study(2, SPECS[:1], sp=0.9, seed=1, n_train=2, recognisers=many[2])
+
+
+def test_pooled_figures_of_one_study_are_its_own_and_of_two_the_mean_over_all_subjects(study, result):
+    per = subject_figures(study)
+    one = pooled_compare([per], n_boot=50)
+    for name in FIGURES:
+        for part in ("fixed", "adaptive", "difference"):
+            assert one["figures"][name][part]["value"] == pytest.approx(
+                result["figures"][name][part]["value"], nan_ok=True
+            )
+    half = {b: v[:2] for b, v in per.items()}
+    rest = {b: v[2:] for b, v in per.items()}
+    two = pooled_compare([half, rest], n_boot=200)
+    assert two["n_studies"] == 2 and two["n_subjects"] == 4
+    for k, name in enumerate(FIGURES):
+        d = two["figures"][name]["difference"]
+        want = np.nanmean(per["adaptive"][:, k] - per["fixed"][:, k])
+        assert d["value"] == pytest.approx(want, nan_ok=True)
+        if d["lo"] is not None:
+            assert d["lo"] <= d["value"] <= d["hi"]
 
 
 def test_block_orders_are_balanced_and_seeded():
