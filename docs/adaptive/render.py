@@ -83,9 +83,13 @@ def _pareto_table(d: dict) -> list[str]:
     return out
 
 
-def _span(cells: list[dict], k: float = 1.0, digits: int = 3) -> str:
+def _span(cells: list[dict], k: float = 1.0, digits: int = 3, sign: str = "+") -> str:
     v = [k * c["value"] for c in cells if c["value"] is not None]
-    return f"{min(v):+.{digits}f} to {max(v):+.{digits}f}" if v else "—"
+    return f"{min(v):{sign}.{digits}f} to {max(v):{sign}.{digits}f}" if v else "—"
+
+
+def _range(counts: list[int]) -> str:
+    return f"{min(counts)}" if min(counts) == max(counts) else f"{min(counts)}–{max(counts)}"
 
 
 def pareto_front(pooled: list[dict]) -> list[dict]:
@@ -118,12 +122,11 @@ def _findings(d: dict) -> list[str]:
         n = len(rows[0]["seeds"]) if rows else 0
         out.append(
             f"- **{NAMES.get(model, model)}** over Sp {sps[0]:g}–{sps[-1]:g}: Δ push mean {_span(push)} N (interval "
-            f"below 0 at {below} of {len(rows)} levels; lowered in {min(p['push_lowered_in'] for p in rows)}–"
-            f"{max(p['push_lowered_in'] for p in rows)} of {n} cohorts per level); Δ accidental penetration "
-            f"{_span(pen, MM)} mm (interval above 0 at {above} of {len(rows)} levels; deeper in "
-            f"{min(p['deeper_in'] for p in rows)}–{max(p['deeper_in'] for p in rows)} of {n} cohorts per level); "
-            f"false yields {_span([f['false_yields']['adaptive'] for f in fig])} per trial; latency "
-            f"{_span([f['latency']['adaptive'] for f in fig], digits=2)} s."
+            f"below 0 at {below} of {len(rows)} levels; lowered in {_range([p['push_lowered_in'] for p in rows])} of "
+            f"{n} cohorts per level); Δ accidental penetration {_span(pen, MM)} mm (interval above 0 at {above} of "
+            f"{len(rows)} levels; deeper in {_range([p['deeper_in'] for p in rows])} of {n} cohorts per level); "
+            f"false yields {_span([f['false_yields']['adaptive'] for f in fig], sign='')} per trial; latency "
+            f"{_span([f['latency']['adaptive'] for f in fig], digits=2, sign='')} s."
         )
     same = [
         f"{NAMES.get(m, m)} ({k} of {len(d['settings']['seeds'])} seeds)"
@@ -197,8 +200,11 @@ def pareto_figure(d: dict):
         xerr = [[MM * (c["value"] - c["lo"]) for c in pen], [MM * (c["hi"] - c["value"]) for c in pen]]
         yerr = [[c["value"] - c["lo"] for c in push], [c["hi"] - c["value"] for c in push]]
         bars = ax.errorbar(x, y, xerr=xerr, yerr=yerr, marker="o", capsize=2, label=NAMES.get(model, model))
+        labels: dict[tuple[float, float], list[str]] = {}  # levels with the same Γ are one point
         for xi, yi, p in zip(x, y, rows):
-            ax.annotate(f"Sp {p['sp']:g}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7,
+            labels.setdefault((xi, yi), []).append(f"{p['sp']:g}")
+        for (xi, yi), sps in labels.items():
+            ax.annotate(f"Sp {' = '.join(sps)}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7,
                         color=bars[0].get_color())  # fmt: skip
     ax.axhline(0.0, color="0.6", lw=0.8)
     ax.axvline(0.0, color="0.6", lw=0.8)
