@@ -13,7 +13,8 @@ the loop stopped).  The child runs device/loop_runners.py RealTimeRunner (SCHED_
   * stops when the parent asks (`stop` input = status code), when the flow is done, or when the parent died
     (os.getppid() changed: even a SIGKILLed server leaves no orphan loop running).
 The hand comes in through the same array (`SharedHand`).  An exception in the child (warm-up, builder,
-loop, finish) goes back over the pipe as its formatted traceback (`_report`).
+loop, finish) goes back over the pipe as its formatted traceback (`_report`); a `finish` whose exception
+carries `end` (the trial row's end the store refused, device_link) sends it too, as ("end", dict).
 """
 
 from __future__ import annotations
@@ -53,6 +54,8 @@ from device.contract import Phase
 from device.loop import ServoLoop
 from device.loop_runners import RealTimeRunner
 from device.loop_state import LoopState
+
+ORPHANED = "its server stopped while it ran (the servo process found itself orphaned)"
 
 
 @dataclass
@@ -187,6 +190,15 @@ def _report(conn, where: str, exc: BaseException | None = None) -> None:
         pass
 
 
+def _send(conn, kind: str, payload) -> None:
+    if payload is None:
+        return
+    try:
+        conn.send((kind, payload))
+    except (OSError, ValueError):  # the parent is gone
+        pass
+
+
 def _run_job(shared, conn, builder: str, description: dict) -> None:
     hand = SharedHand(shared)
     setup = _resolve(builder)(shared, description, hand)
@@ -203,12 +215,15 @@ def _run_job(shared, conn, builder: str, description: dict) -> None:
         if runner.error is not None:
             _report(conn, "servo loop", runner.error)
         status = "completed" if setup.loop.state.done else status_name(shared[IN["stop"]]) or "interrupted"
+        if publisher.orphaned:  # the trial's end reason, for the builder's finish (the only non-figure key)
+            fig = {**fig, "end_reason": ORPHANED}
         extra = {}
         if setup.finish is not None:
             try:
                 extra = setup.finish(status, fig) or {}
-            except Exception:  # the parent logs it and ends the trial row itself
+            except Exception as exc:  # the parent logs it and ends the trial row itself
                 _report(conn, f"finish({status!r})")
+                _send(conn, "end", getattr(exc, "end", None))  # the end the store refused, for the parent
                 extra = {"write_failed": 1.0}
                 status = None
         publisher.publish(setup.loop.state, fig)
@@ -219,8 +234,13 @@ def _run_job(shared, conn, builder: str, description: dict) -> None:
         shared[READY] = ENDED
 
 
-def _child_main(shared, conn, warm_up: str | None) -> None:
+STREAM = None  # the write end of ServoProcess.stream in this child (a builder may forward chunks on it)
+
+
+def _child_main(shared, conn, warm_up: str | None, stream=None) -> None:
     """Servo process main: warm up, wait for one job, run it to its end, finish it, publish, exit."""
+    global STREAM
+    STREAM = stream
     try:
         if warm_up:
             _resolve(warm_up)()
