@@ -11,7 +11,7 @@ import pytest
 
 from tests.support import ROOT
 
-OUTPUTS = ("bench/results/*", "docs/bench/*", "docs/calibration/*.json", "docs/adaptive/*.md")
+OUTPUTS = ("bench/results/*", "docs/bench/*", "docs/calibration/*.json", "docs/adaptive/*.md", "docs/adaptive/*.json")
 REVISION = re.compile(r"\bgit[\s:=\"]+([0-9a-f]{7,40}(?:\+changes)?)")
 # outputs of other areas that still await a re-run from a clean tree by their owners (see the coordinator's
 # list): a file leaves this list as soon as it is clean — the test fails while a listed file is already clean
