@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 import numpy as np
-from sqlalchemy import select
+from sqlalchemy import func, select
 
 from backend.db.engine import Database
 from backend.db.models import Cohort, Protocol, Subject, Task, Trial
@@ -75,8 +75,10 @@ def run_cohort(
     progress: Callable[[float, str], None] | None = None,
     preset: str = DEFAULT_PRESET,
     max_trial_s: float | None = None,
+    on_stored: Callable[[int, list[int]], None] | None = None,
 ) -> dict:
-    """Simulate and store a cohort; returns {cohort_id, trials, subjects, protocol_id, seed, preset}."""
+    """Simulate and store a cohort; returns {cohort_id, trials, subjects, protocol_id, seed, preset}.
+    `on_stored(cohort_id, trial ids)` is called after each subject's trials are stored (the LSL outlet)."""
     if not isinstance(n_subjects, int) or not 1 <= n_subjects <= 200:
         raise CohortError("subjects", "must be an integer from 1 to 200")
     if not isinstance(seed, int) or seed < 0:
@@ -108,6 +110,8 @@ def run_cohort(
             s.add(subj)
             s.flush()
             subject_ids.append(subj.id)
+    if callable(getattr(progress, "about", None)):  # a job's progress (backend/jobs.py): the job's target
+        progress.about(cohort_id=cohort_id)
     total = n_subjects * len(tasks)
     own = executor is None
     # one worker: the trials run in this process, one after another (nothing to ship between processes)
@@ -159,12 +163,23 @@ def run_cohort(
             )
             done += 1
             if j == len(tasks) - 1:  # one transaction per subject
-                trial_ids += write_trials(db.engine, pending)
+                new = write_trials(db.engine, pending)
+                trial_ids += new
                 pending = []
+                if on_stored is not None:
+                    on_stored(cohort_id, new)
             if progress is not None:
                 progress(done / total, f"{done}/{total} trials")
         if pending:
-            trial_ids += write_trials(db.engine, pending)
+            new = write_trials(db.engine, pending)
+            trial_ids += new
+            if on_stored is not None:
+                on_stored(cohort_id, new)
+    except BaseException as exc:  # never left "running": failed, or interrupted (Ctrl-C, SIGTERM, a cancel)
+        status = "interrupted" if isinstance(exc, KeyboardInterrupt | SystemExit) else "failed"
+        stored = _settle(db, cohort_id, status, f"{type(exc).__name__}: {exc}")
+        exc.add_note(f"cohort {cohort_id} marked {status} with {stored} trials stored")
+        raise
     finally:
         if own:
             ex.shutdown(wait=True, cancel_futures=True)
@@ -179,6 +194,21 @@ def run_cohort(
         "seed": seed,
         "preset": preset,
     }
+
+
+def _settle(db: Database, cohort_id: int, status: str, error: str) -> int | str:
+    """Mark a cohort that stopped early, unless something settled it first (a cancelled job's station marks
+    it "cancelled"); `n_trials`: the trials it stored (counted in the store: the stop may have come between a
+    commit and its bookkeeping).  Returns that count ("?" if the store itself failed)."""
+    try:
+        with db.session() as s, s.begin():
+            n = s.scalar(select(func.count()).select_from(Trial).where(Trial.cohort_id == cohort_id))
+            c = s.get(Cohort, cohort_id)
+            if c is not None and (c.params or {}).get("status") == "running":
+                c.params = {**c.params, "status": status, "n_trials": n, "error": error.splitlines()[0][:500]}
+            return n
+    except Exception:  # the store itself failed: the original error is the one to report
+        return "?"
 
 
 class SerialExecutor(Executor):
@@ -202,20 +232,48 @@ def cohort_job(
     workers: int = 2,
     preset: str = DEFAULT_PRESET,
     max_trial_s: float | None = None,
+    lsl: dict | None = None,
 ) -> dict:
     """backend/jobs.py job function: the subjects run in a process pool of `workers` processes inside the
-    job (one after another in the job's process for `workers` = 1); the result says how many ran."""
-    out = run_cohort(
-        database_url,
-        subjects,
-        seed,
-        protocol_id,
-        workers=workers,
-        progress=progress,
-        preset=preset,
-        max_trial_s=max_trial_s,
-    )
+    job (one after another in the job's process for `workers` = 1); the result says how many ran.  `lsl`
+    (ACLAB_LSL=1: backend/runner/lsl_link.py cohort_job) streams every stored trial as it is stored."""
+    streamer = _CohortStream(database_url, lsl) if lsl else None
+    try:
+        out = run_cohort(
+            database_url,
+            subjects,
+            seed,
+            protocol_id,
+            workers=workers,
+            progress=progress,
+            preset=preset,
+            max_trial_s=max_trial_s,
+            on_stored=streamer,
+        )
+    finally:
+        if streamer is not None:
+            streamer.close()
     return {**out, "workers": max(1, int(workers))}
+
+
+class _CohortStream:
+    """run_cohort's `on_stored` with ACLAB_LSL: the outlet made when the job starts (a reader can connect
+    while the first subject is simulated); each stored trial, read back from the store, pushed to it."""
+
+    def __init__(self, database_url: str, lsl: dict):
+        from backend.runner.lsl_outlet import CohortOutlet
+
+        self.url, self.outlet = database_url, CohortOutlet(lsl)
+
+    def __call__(self, cohort_id: int, ids: list[int]) -> None:
+        for tid in ids:
+            samples, meta = read_trial(self.url, tid)
+            trial = {"cohort_id": cohort_id, "subject_code": meta["subject_code"],
+                     "kind": meta["task_snapshot"]["kind"], "status": meta["status"]}  # fmt: skip
+            self.outlet.push_trial(tid, samples, trial)
+
+    def close(self) -> None:
+        self.outlet.close()
 
 
 def stored_trials(database_url: str, cohort_id: int) -> Iterable[tuple[np.ndarray, dict]]:

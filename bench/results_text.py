@@ -109,27 +109,29 @@ def nets_decision(h: dict) -> dict:
     return V.nets_mode({k: evaluation(h, k)["rows"] for k in kinds(h)})
 
 
-def positive_findings(h: dict, kind: str) -> list[str]:
-    """Every paired difference against a simple rule whose interval lies on the recogniser's side."""
+def positive_findings(h: dict, kind: str) -> list[list[str]]:
+    """Per recogniser and simple rule, every paired difference whose interval lies on the recogniser's side:
+    rows [task, recogniser, rule, "figure Δ [lo, hi] (k/C); …"] (rows without one are left out)."""
     x, out = ix(h, kind), []
     figs = [("latency_rmst", LEVEL, None, -1, "restricted mean latency", " s")]
     figs += [("se", LEVEL, t, 1, f"Se at {t:g} s", "") for t in evaluation(h, kind)["settings"]["se_times"]]
-    figs += [("before_peak", LEVEL, None, 1, "share detected before the own peak", "")]
-    figs += [("auc", None, t, 1, f"active AUC at {t:g} s", "") for t in evaluation(h, kind)["settings"]["roc_times"]]
+    figs += [("before_peak", LEVEL, None, 1, "before own peak", "")]
+    figs += [("auc", None, t, 1, f"AUC at {t:g} s", "") for t in evaluation(h, kind)["settings"]["roc_times"]]
     for n in names(h, kind):
         if n in V.BASELINES:
             continue
         for b in V.BASELINES:
+            cells = []
             for fig, lv, at, good, text, unit in figs:
                 d = V.difference(x, n, b, fig, lv, at)
                 if d is None or V.side(d["lo"], d["hi"]) != good:
                     continue
-                k = V.holds_in(d, good)
-                out.append(
-                    f"{kind}: **{n}** — {text} {'lower' if good < 0 else 'higher'} than {BASE_TEXT[b]}'s by "
-                    f"{abs(d['value']):.3f}{unit} [{min(abs(d['lo']), abs(d['hi'])):.3f}, "
-                    f"{max(abs(d['lo']), abs(d['hi'])):.3f}] (holds in {_holds(k, h)})"
+                cells.append(
+                    f"{text} {d['value']:+.3f}{unit} [{d['lo']:+.3f}, {d['hi']:+.3f}] "
+                    f"({V.holds_in(d, good)}/{n_cohorts(h)})"
                 )
+            if cells:
+                out.append([kind, n, BASE_TEXT[b], "; ".join(cells)])
     return out
 
 
@@ -353,82 +355,75 @@ def _labeller(h: dict) -> list[str]:
     return _table(["task", "cohort", "segments", "agreement", "Cohen's κ"], rows)
 
 
-def results_lines(h: dict) -> list[str]:
-    """The lines of docs/results.md's block, between its markers."""
-    L = [""] + _intro(h)
-    L += (
-        [
+def _section(title: str, body: list[str]) -> list[str]:
+    return [title, "", *body, ""]
+
+
+def _figure_sections(h: dict) -> list[str]:
+    return (
+        _section(
             "**Operating points at Sp 90 % and detection latency** (Γ from the calibration subjects; latency by "
             "Kaplan–Meier over the contacts that end undetected):",
-            "",
-        ]
-        + _operating_table(h)
-        + [""]
-    )
-    L += (
-        [
+            _operating_table(h),
+        )
+        + _section(
             "**Sensitivity at fixed times at Sp 90 %**, beside the ceiling (share of intentional contacts still in "
             "contact, the most a detection during contact can reach then):",
-            "",
-        ]
-        + _se_table(h)
-        + [""]
-    )
-    L += _contacts_text(h)
-    L += (
-        [
-            "**Active AUC** (threshold-free; among the test contacts still in contact; too few = under 10 of a class "
-            "left):",
-            "",
-        ]
-        + _auc_table(h)
-        + [""]
-    )
-    L += (
-        [
+            _se_table(h),
+        )
+        + _contacts_text(h)
+        + _section(
+            "**Active AUC** (threshold-free; among the test contacts still in contact; too few = under 10 of a "
+            "class left):",
+            _auc_table(h),
+        )
+        + _section(
             "**Realised false-alarm share at every specificity level** (nominal 1 − Sp in the header), with the "
-            "in-sample diagnostic in brackets (Γ chosen on the scored contacts themselves: never above nominal, by "
-            "construction):",
-            "",
-        ]
-        + _levels_table(h)
-        + [""]
+            "in-sample diagnostic in brackets (Γ chosen on the scored contacts themselves: never above nominal, "
+            "by construction):",
+            _levels_table(h),
+        )
     )
-    L += (
-        [
+
+
+def _verdict_sections(h: dict) -> list[str]:
+    pos = [p for k in kinds(h) for p in positive_findings(h, k)]
+    holds = (
+        _table(["task", "recogniser", "against", "in the recogniser's favour: difference [interval] (cohorts)"], pos)
+        if pos
+        else ["None: no recogniser's interval excludes a tie with a simple rule."]
+    )
+    return (
+        _section(
             "**Against the two simple rules** (paired difference of the restricted mean latency at Sp 90 %, s; "
             "negative = the recogniser is faster):",
-            "",
-        ]
-        + _baselines_table(h)
-        + [""]
-    )
-    pos = [p for k in kinds(h) for p in positive_findings(h, k)]
-    L += [
-        "**What holds** (every paired difference against a simple rule whose interval lies in the recogniser's "
-        "favour):",
-        "",
-    ]
-    L += [f"- {p}" for p in pos] if pos else ["- none: no recogniser's interval excludes a tie with both rules."]
-    L += [""] + _nets_text(h)
-    L += ["**The thesis's qualitative findings:**", ""] + _thesis_findings(h) + [""]
-    L += [
-        '**t_min at Se > 90 %** (the thesis\'s criterion, trigger convention, held-out Γ): "never" = in no '
-        "cohort; otherwise the mean over cohorts with the cohorts that never reach it counted at the cap:",
-        "",
-    ]
-    L += _tmin_table(h) + [""]
-    if h["headline_against"] == "truth" and all("labels" in h["results"][k] for k in kinds(h)):
-        L += (
-            [
-                "**Against the automatic labels** (the same models and operating-point protocol; what a lab with "
-                "people, who record no intent, would report):",
-                "",
-            ]
-            + _operating_table(h, "labels")
-            + [""]
+            _baselines_table(h),
         )
-        L += _auc_table(h, "labels") + [""]
+        + _section(
+            "**What holds** (every paired difference against a simple rule whose interval lies in the "
+            "recogniser's favour: shorter restricted mean latency, higher Se at a fixed time, more contacts "
+            "detected before their own peak, higher active AUC; the cohorts whose own interval agrees):",
+            holds,
+        )
+        + _nets_text(h)
+        + _section("**The thesis's qualitative findings:**", _thesis_findings(h))
+        + _section(
+            '**t_min at Se > 90 %** (the thesis\'s criterion, trigger convention, held-out Γ): "never" = in no '
+            "cohort; otherwise the mean over cohorts with the cohorts that never reach it counted at the cap:",
+            _tmin_table(h),
+        )
+    )
+
+
+def results_lines(h: dict) -> list[str]:
+    """The lines of docs/results.md's block, between its markers."""
+    L = [""] + _intro(h) + _figure_sections(h) + _verdict_sections(h)
+    if h["headline_against"] == "truth" and all("labels" in h["results"][k] for k in kinds(h)):
+        L += _section(
+            "**Against the automatic labels** (the same models and operating-point protocol; what a lab with "
+            "people, who record no intent, would report):",
+            _operating_table(h, "labels") + [""] + _auc_table(h, "labels"),
+        )
     if h.get("labeller"):
-        L += ["Automatic labels against the recorded intent (every segment of each cohort):", ""] + _labeller(h) + [""]
+        L += _section("Automatic labels against the recorded intent (every segment of each cohort):", _labeller(h))
     return L
