@@ -1,5 +1,7 @@
-"""docs/recognisers.md from the committed docs/recognisers/study.json (docs/recognisers/study.py): every figure
-on the page is read from that file, none typed.
+"""docs/recognisers.md from the committed docs/recognisers/study.json (docs/recognisers/study.py) and, when present,
+docs/recognisers/adaptive.json (`docs/adaptive/findings.py --models M > docs/recognisers/adaptive.json`, the new
+recogniser over the adaptive findings' seeds) beside docs/adaptive/findings.json: every figure on the page is
+read from those files, none typed.
 
     .venv/bin/python docs/recognisers/render.py [--json docs/recognisers/study.json] [--out docs/recognisers.md]
 """
@@ -159,35 +161,33 @@ def fit_lines(fits: list[dict]) -> list[str]:
     return [f"`{s}` {min(v):.1f}–{max(v):.1f} s" for s, v in by.items()]
 
 
-def adaptive_lines(ad: dict) -> list[str]:
-    """One row per study of docs/recognisers/adaptive.json: the paired differences adaptive − fixed."""
-    st = ad["settings"]
+def adaptive_lines(mine: dict, theirs: dict) -> list[str]:
+    """Pooled adaptive − fixed figures (docs/adaptive/findings.py's JSON): the new recogniser's run beside the
+    committed docs/adaptive/findings.json's recognisers at the same Sp levels and seeds."""
+    sps = sorted({p["sp"] for p in mine["pooled"]})
+    rows = [p for p in theirs["pooled"] if p["sp"] in sps and p["seeds"] == mine["settings"]["seeds"]] + mine["pooled"]
 
-    def d(f: dict, k: float = 1.0, digits: int = 3) -> str:
-        x = f["difference"]
+    def d(f: dict, part: str = "difference", k: float = 1.0, digits: int = 3) -> str:
+        x = f[part]
         if x["value"] is None:
             return "—"
         ci = f" [{k * x['lo']:.{digits}f}, {k * x['hi']:.{digits}f}]" if x["lo"] is not None else ""
-        return f"{k * x['value']:+.{digits}f}{ci}"
+        return f"{k * x['value']:+.{digits}f}{ci}" if part == "difference" else f"{k * x['value']:.{digits}f}{ci}"
 
-    def v(f: dict, part: str, digits: int = 2) -> str:
-        x = f[part]["value"]
-        return "—" if x is None else f"{x:.{digits}f}"
-
-    out = [f"Run: `{ad['header']}`; {st['subjects']} study subjects, {st['train_subjects']} training subjects, "
-           f"default-protocol tasks {st['tasks']}, policy {st['policy']}, B = {st['boot']}.", "",
-           "| recogniser | Sp | seed | Δ push mean (N) | Δ accidental penetration (mm) | false yields / trial "
-           "(adaptive) | latency (s, adaptive) | push lowered | accidental within +0.2 mm |",
-           "|" + " --- |" * 9]  # fmt: skip
-    for r in ad["studies"]:
-        f = r["figures"]
-        out.append(f"| {r['model']} | {r['sp']} | {r['seed']} | {d(f['push_mean'])} | {d(f['accidental_pen'], 1e3)} | "
-                   f"{v(f['false_yields'], 'adaptive')} | {v(f['latency'], 'adaptive')} | "
-                   f"{'yes' if r['push_lowered'] else 'no'} | {'yes' if r['accidental_within_margin'] else 'no'} |")  # fmt: skip
+    out = [f"Runs: `{mine['header']}` (the new recogniser) beside `{theirs['header']}` (docs/adaptive/findings.json); "
+           f"{mine['settings']['subjects']} study subjects per cohort, seeds {mine['settings']['seeds']}, pooled over "
+           "cohorts then subjects.", "",
+           "| recogniser | Sp | Δ push mean (N) | Δ accidental penetration (mm) | false yields / trial (adaptive) | "
+           "latency (s, adaptive) | cohorts push lowered | cohorts deeper |", "|" + " --- |" * 8]  # fmt: skip
+    for p in sorted(rows, key=lambda r: (r["sp"], r["model"])):
+        f = p["figures"]
+        out.append(f"| {p['model']} | {p['sp']} | {d(f['push_mean'])} | {d(f['accidental_pen'], k=1e3)} | "
+                   f"{d(f['false_yields'], 'adaptive', digits=2)} | {d(f['latency'], 'adaptive', digits=2)} | "
+                   f"{p['push_lowered_in']}/{p['n_studies']} | {p['deeper_in']}/{p['n_studies']} |")  # fmt: skip
     return out
 
 
-def render(doc: dict, adaptive: dict | None = None) -> str:
+def render(doc: dict, adaptive: dict | None = None, findings: dict | None = None) -> str:
     r, st = doc["results"], doc["settings"]
     table, summary = goal(r["main"])
     met = [s["name"] for s in summary if s["met"]]
@@ -249,9 +249,9 @@ def render(doc: dict, adaptive: dict | None = None) -> str:
               "Wald's A = log((1 − β)/α) assumes independent samples from the true models; the calibrated Γ is what",
               "held-out subjects need (nats of cumulative log-likelihood ratio).", "", *wald_lines(doc["wald"]), "",
               "## Fit times (CPU s per fit, training half of a cohort; HMM-SPRT reuses the HMM pair of its cohort, so 0)", "", "; ".join(fit_lines(doc["fits"])), ""]  # fmt: skip
-    if adaptive is not None:
-        lines += ["## Adaptive findings with the new recogniser (docs/recognisers/adaptive.py)", "",
-                  *adaptive_lines(adaptive), ""]  # fmt: skip
+    if adaptive is not None and findings is not None:
+        lines += ["## Adaptive findings with the new recogniser (docs/adaptive/findings.py, the same seeds)", "",
+                  *adaptive_lines(adaptive, findings), ""]  # fmt: skip
     return "\n".join(lines)
 
 
@@ -260,8 +260,9 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=HERE / "study.json")
     ap.add_argument("--out", type=Path, default=HERE.parent / "recognisers.md")
     a = ap.parse_args()
-    ad = a.json.with_name("adaptive.json")
-    a.out.write_text(render(json.loads(a.json.read_text()), json.loads(ad.read_text()) if ad.exists() else None))
+    ad, fi = a.json.with_name("adaptive.json"), HERE.parent / "adaptive" / "findings.json"
+    extra = (json.loads(ad.read_text()), json.loads(fi.read_text())) if ad.exists() else (None, None)
+    a.out.write_text(render(json.loads(a.json.read_text()), *extra))
     return 0
 
 

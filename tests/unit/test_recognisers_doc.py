@@ -20,8 +20,9 @@ def _render():
 def test_the_page_is_the_rendering_of_the_committed_study():
     doc = json.loads((ROOT / "docs" / "recognisers" / "study.json").read_text())
     ad = ROOT / "docs" / "recognisers" / "adaptive.json"
-    adaptive = json.loads(ad.read_text()) if ad.exists() else None
-    assert (ROOT / "docs" / "recognisers.md").read_text() == _render().render(doc, adaptive)
+    fi = ROOT / "docs" / "adaptive" / "findings.json"
+    extra = (json.loads(ad.read_text()), json.loads(fi.read_text())) if ad.exists() else (None, None)
+    assert (ROOT / "docs" / "recognisers.md").read_text() == _render().render(doc, *extra)
     assert len(doc["settings"]["seeds"]["novice"]) >= 5 and doc["settings"]["subjects"] == 12
     assert "git " in doc["header"] and "+changes" not in doc["header"]
 
