@@ -72,3 +72,32 @@ def test_the_childs_assist_equals_the_replay_of_the_recorded_rows_and_survives_t
         np.testing.assert_array_equal(stored[name], live[name])
         assert stored[name].dtype == live[name].dtype
     assert read_channels(url, trial + 1) is None
+
+
+def test_a_streaming_recogniser_in_the_child_scores_the_live_rows_as_its_replay():
+    """Prefix boosting on the device set in the servo child: its stream takes each live row (the device signals)
+    and its channels equal the replay of the recorded rows."""
+    from models.prefix_boost import PrefixBoost
+    from tests.unit.test_prefix_boost import _with_device
+
+    model = PrefixBoost(feature_set="device", max_iter=30, min_samples_leaf=20).fit(_with_device(synthetic_segments(8)))
+    buf = io.BytesIO()
+    model.save(buf)
+    job = {"model": buf.getvalue(), "kind": "path", "gamma": -1e9, "calibrator": None, "policy": "yield",
+           "policy_params": {"floor": 0.2}, "rule": "revert", "period": 35}  # fmt: skip  # Γ: every instant flags
+    task = build_task(DEFAULT_PROTOCOL[0], DEFAULT_WORKSPACE)
+    sx, sy = device_link.start_point(task)
+    assist = make_assist(job)
+    assert assist.scorer._stream is not None and assist.n_observed == 0
+    loop, _, recorder = device_link.build(task, DEFAULT_WORKSPACE, FixedHand(sx, sy + 0.008), None, assist=assist)
+    run_fast(loop, 1500)
+    samples = np.asarray(recorder.to_array(), dtype=float)
+    live = assist.channels()
+    from device.adaptation import YieldPolicy
+
+    offline = replay(
+        samples, registry.load(io.BytesIO(job["model"])), YieldPolicy(floor=0.2), job["gamma"], scaled=True
+    )
+    assert np.isfinite(live["score"]).any() and live["scale"].min() < 0.99
+    for name in CHANNELS:
+        np.testing.assert_allclose(live[name], offline[name], rtol=0, atol=1e-9, err_msg=name, equal_nan=True)
