@@ -11,7 +11,14 @@ import pytest
 
 from tests.support import ROOT
 
-OUTPUTS = ("bench/results/*", "docs/bench/*", "docs/calibration/*.json", "docs/adaptive/*.md", "docs/adaptive/*.json")
+OUTPUTS = (
+    "bench/results/*",
+    "docs/bench/*",
+    "docs/calibration/*.json",
+    "docs/adaptive/*.md",
+    "docs/adaptive/*.json",
+    "docs/recognisers/*.json",
+)
 REVISION = re.compile(r"\bgit[\s:=\"]+([0-9a-f]{7,40}(?:\+changes)?)")
 # outputs of other areas that still await a re-run from a clean tree by their owners (see the coordinator's
 # list): a file leaves this list as soon as it is clean — the test fails while a listed file is already clean
