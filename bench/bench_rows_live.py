@@ -176,10 +176,11 @@ def _recognisers(text: str, src: str) -> list[list[str]]:
     steps = re.findall(r"step (\S+)\s+scorer \+ policy \((\d+) steps\): median ([\d.]+) µs, p99 ([\d.]+) µs", text)
     if not fits or not steps:
         raise ShapeError(f"{src}: no 'fit …' or 'step …' lines (re-run the bench)")
-    worst: dict[str, float] = {}
-    for spec, _kind, _n, _cpu, wall in fits:
-        worst[spec] = max(worst.get(spec, 0.0), float(wall))
-    over = [s for s, w in worst.items() if w > 60]
+    worst: dict[str, tuple[float, float]] = {}  # the slower kind's (CPU, wall)
+    for spec, _kind, _n, cpu, wall in fits:
+        if float(cpu) >= worst.get(spec, (-1.0, 0.0))[0]:
+            worst[spec] = (float(cpu), float(wall))
+    over = [s for s, (c, _w) in worst.items() if c > 60]
     p99 = {spec: float(p) for spec, _n, _med, p in steps}
     new = [s for s in p99 if s.startswith(("pboost", "hmm_sprt"))]
     cmd = f"`python bench/bench_recognisers.py` (output: `{src}`)"
@@ -187,8 +188,9 @@ def _recognisers(text: str, src: str) -> list[list[str]]:
         [
             "training time per recogniser on the default 12-subject cohort (all segments of a kind, one process)",
             cmd,
-            f"load {load:g}, the slower task kind's wall time: " + ", ".join(f"{s} {w:g} s" for s, w in worst.items()),
-            "≤ 60 s each on 2 cores",
+            f"load {load:g}, the slower task kind, CPU s (wall s): "
+            + ", ".join(f"{s} {c:g} ({w:g})" for s, (c, w) in worst.items()),
+            "≤ 60 s each on 2 cores (judged on the fit's CPU time: its wall time on an idle core, one process)",
             _yes(not over) + (f" except {', '.join(over)}" if over else ""),
         ],
         [
