@@ -46,6 +46,7 @@ MAX_SUBJECTS = 50  # subjects per point
 TUBE_RADIUS_M = (1e-4, 0.01)  # m: the tube radii a sweep may ask for (0.1–10 mm)
 STIFFNESS_N_PER_M = (10.0, MAX_K)  # N/m
 SWEEP_CLASSIFIERS = ("baseline", "contact_time", "hmm")  # default: the two simple rules and the HMM
+SWEEPABLE = (*DEFAULT_CLASSIFIERS, "pboost", "hmm_sprt")  # TEASER left out: ~40 s of fits per point and kind
 MM = 1e3
 
 
@@ -110,11 +111,11 @@ def check_grid(grid: SweepGrid) -> None:
         raise SweepError("seeds", "must be a non-empty list")
     if not isinstance(grid.subjects, int) or not 2 <= grid.subjects <= MAX_SUBJECTS:
         raise SweepError("subjects", f"must be an integer from 2 to {MAX_SUBJECTS} (intervals are over subjects)")
-    unknown = [c for c in grid.classifiers if c not in DEFAULT_CLASSIFIERS]
+    unknown = [c for c in grid.classifiers if c not in SWEEPABLE]
     if not grid.classifiers or unknown:
         raise SweepError(
             "classifiers",
-            f"unknown {', '.join(unknown) or '(none given)'}; choose from {', '.join(DEFAULT_CLASSIFIERS)}",
+            f"unknown {', '.join(unknown) or '(none given)'}; choose from {', '.join(SWEEPABLE)}",
         )
     if grid.method not in ("random", "subject"):
         raise SweepError("method", "must be random or subject")

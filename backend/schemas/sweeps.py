@@ -7,9 +7,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field
 
-from backend.analysis.training import DEFAULT_CLASSIFIERS
 from backend.schemas.common import In, Out
-from backend.sweeps import MAX_POINTS, MAX_SUBJECTS, STIFFNESS_N_PER_M, SWEEP_CLASSIFIERS, TUBE_RADIUS_M
+from backend.sweeps import MAX_POINTS, MAX_SUBJECTS, STIFFNESS_N_PER_M, SWEEP_CLASSIFIERS, SWEEPABLE, TUBE_RADIUS_M
 from device.virtual.params import PRESETS
 
 __all__ = ["SweepIn", "SweepStarted", "SweepSummary", "SweepPointOut", "SweepOut"]
@@ -36,8 +35,8 @@ class SweepIn(In):
     seeds: list[Seed] = Field([1], min_length=1, max_length=MAX_POINTS, description="cohort seeds")
     subjects: int = Field(6, ge=2, le=MAX_SUBJECTS, description="virtual subjects per point")
     protocol_id: int | None = Field(None, ge=1, description="protocol id (default: thesis-default)")
-    classifiers: list[Literal[tuple(DEFAULT_CLASSIFIERS)]] = Field(  # type: ignore[valid-type]
-        list(SWEEP_CLASSIFIERS), min_length=1, max_length=len(DEFAULT_CLASSIFIERS)
+    classifiers: list[Literal[tuple(SWEEPABLE)]] = Field(  # type: ignore[valid-type]
+        list(SWEEP_CLASSIFIERS), min_length=1, max_length=len(SWEEPABLE)
     )
     method: Literal["random", "subject"] = "random"
     n_boot: int = Field(200, ge=0, le=10_000, description="cluster-bootstrap resamples over subjects")
