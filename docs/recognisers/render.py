@@ -78,13 +78,14 @@ def goal(main: dict) -> tuple[list[str], list[dict]]:
                 n_ex += excludes_zero_below(d)
                 ok &= excludes_zero_below(d)
                 cells.append(f"{fmt(d, 2, True)} s ({holds(d)}/{len(d['cohorts_hi']) if d else 0})")
-        fas = []
+        fas, fa_hi = [], []
         for k in KINDS:
             fa = ix[k].get((n, "false_alarm", 0.9, None))
             ok &= fa is not None and fa["value"] is not None and fa["value"] <= 0.1 + NOMINAL_SLACK
             fas.append(fmt(fa, 3))
+            fa_hi.append(fa["hi"] if fa and fa.get("hi") is not None else None)
         out.append(f"| {n} | " + " | ".join(cells + fas) + f" | {'**met**' if ok else 'no'} |")
-        summary.append({"name": n, "met": ok, "excluded": n_ex})
+        summary.append({"name": n, "met": ok, "excluded": n_ex, "fa_hi": fa_hi})
     return out, summary
 
 
@@ -192,7 +193,11 @@ def render(doc: dict, adaptive: dict | None = None, findings: dict | None = None
     table, summary = goal(r["main"])
     met = [s["name"] for s in summary if s["met"]]
     close = max(summary, key=lambda s: s["excluded"])
-    verdict = (f"**Goal met by {', '.join(met)}.**" if met else
+    caveat = [f"{s['name']}: {', '.join(f'{h:.3f}' for h in s['fa_hi'] if h is not None)}" for s in summary
+              if s["met"] and any(h is not None and h > 0.1 + NOMINAL_SLACK for h in s["fa_hi"])]  # fmt: skip
+    verdict = (f"**Goal met by {', '.join(met)}** (on the point values of the realised false alarms; the upper ends "
+               f"of their intervals reach past 0.13 — {'; '.join(caveat)} — so the false-alarm part is not assured)."
+               if met and caveat else f"**Goal met by {', '.join(met)}.**" if met else
                f"**No recogniser meets the goal.** Closest: {close['name']} ({close['excluded']} of the 4 paired "
                "median-latency differences exclude 0).")  # fmt: skip
     seeds = st["seeds"]

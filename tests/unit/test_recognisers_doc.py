@@ -44,7 +44,7 @@ def _main(d_lo, d_hi, fa):
 def test_the_goal_needs_every_interval_below_zero_and_few_false_alarms():
     r = _render()
     _, s = r.goal(_main(-0.5, -0.1, 0.12))
-    assert s == [{"name": "X", "met": True, "excluded": 4}]
+    assert s == [{"name": "X", "met": True, "excluded": 4, "fa_hi": [0.15, 0.15]}]
     _, s = r.goal(_main(-0.5, 0.01, 0.12))  # an interval touching 0: not met
     assert s[0]["met"] is False and s[0]["excluded"] == 0
     _, s = r.goal(_main(-0.5, -0.1, 0.14))  # faster, but too many false alarms
