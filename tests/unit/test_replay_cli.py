@@ -177,3 +177,25 @@ def test_a_replayed_trial_is_never_its_own_calibration(tmp_path):
     out = replay_trial(url, trials["A"], str(mid), policy="none", sp=0.8)
     assert out["calibration_subjects"] == ["B"]
     assert out["gamma"] == trigger_gamma(clf, others, 0.8) != trigger_gamma(clf, validation, 0.8)
+
+
+def test_a_device_set_prefix_boosting_model_replays_from_its_file(store, aclab, tmp_path):
+    """`aclab replay` with issue 27's recogniser: fitted on stored segments (cut with their device signals), it
+    replays the trial's rows, device signals recomputed from each row, as models.replay does."""
+    from models.prefix_boost import PrefixBoost
+
+    segs = store["validation"]
+    assert all(s.device is not None and s.device.shape == (s.n, 4) for s in segs)  # the store keeps them
+    model = PrefixBoost(feature_set="device", max_iter=20, min_samples_leaf=5).fit(segs)
+    model.metadata["dataset_kind"] = "path"
+    path = tmp_path / "pboost.npz"
+    model.save(path)
+    gamma = -1e9  # every scored instant flags: decisions and scales to compare
+    out_csv = tmp_path / "pboost.csv"
+    code, out, err = aclab("--model", str(path), "--gamma", str(gamma), "--floor", "0.2", "--csv", str(out_csv))
+    assert code == 0, err
+    ref = replay(store["samples"], model, YieldPolicy(floor=0.2), gamma)
+    table = np.loadtxt(out_csv, delimiter=",", skiprows=1)
+    for j, name in enumerate(("segment", "score", "decision", "scale", "p"), start=1):
+        np.testing.assert_array_equal(table[:, j], ref[name], err_msg=name)
+    assert np.isfinite(ref["score"]).any() and ref["decision"].any()
