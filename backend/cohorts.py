@@ -21,6 +21,7 @@ from backend.db.engine import Database
 from backend.db.models import Cohort, Protocol, Subject, Task, Trial
 from backend.db.sample_writer import EncodedSamples, encode_samples, write_trials
 from backend.db.samples import read_trial
+from backend.limits import workers_problem
 from device.contract import DEFAULT_PROTOCOL_NAME, T
 from device.tasks import spec_from_dict
 from device.virtual.cohort import simulate_cohort
@@ -83,6 +84,8 @@ def run_cohort(
         raise CohortError("seed", "must be a non-negative integer")
     if preset not in PRESETS:
         raise CohortError("preset", f"must be one of {', '.join(PRESETS)}, got {preset!r}")
+    if executor is None and workers_problem(int(workers)):  # the API and the CLI refuse it first
+        raise CohortError("workers", workers_problem(int(workers)))
     db = Database(database_url)
     protocol_id, tasks = protocol_tasks(db, protocol)
     with db.session() as s, s.begin():

@@ -13,6 +13,8 @@ from collections.abc import Iterator
 from concurrent.futures import Executor
 from contextlib import contextmanager
 
+from backend.limits import max_workers
+
 
 @contextmanager
 def dask_executor(scheduler: str | None = None, workers: int = 2) -> Iterator[Executor]:
@@ -26,7 +28,7 @@ def dask_executor(scheduler: str | None = None, workers: int = 2) -> Iterator[Ex
         return
     with (
         LocalCluster(
-            n_workers=max(1, int(workers)),
+            n_workers=max(1, min(int(workers), max_workers())),  # never more than the CPUs (backend/limits.py)
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",

@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Query
-from pydantic import BaseModel, Field, field_validator
+from pydantic import Field, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
@@ -19,11 +19,14 @@ from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.db import Database
 from backend.db.models import Dataset, Evaluation, FittedModel, Subject, Trial
 from backend.jobs import JobManager
+from backend.limits import MAX_MODEL_IDS
 from backend.schemas import (
+    Body,
     ConfusionOut,
     DatasetDetail,
     DatasetOut,
     EvaluationOut,
+    IdList,
     JobOut,
     JobStarted,
     ModelDetail,
@@ -38,9 +41,11 @@ router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 ClassifierName = Literal[tuple(registry.names())]  # type: ignore[valid-type]  # the registered classifiers
 
 
-class TrainingIn(BaseModel):
+class TrainingIn(Body):
     dataset_id: int
-    classifiers: list[ClassifierName] = Field(default_factory=lambda: list(training.DEFAULT_CLASSIFIERS), min_length=1)
+    classifiers: list[ClassifierName] = Field(
+        default_factory=lambda: list(training.DEFAULT_CLASSIFIERS), min_length=1, max_length=len(registry.names())
+    )
     mode: Literal["whole", "prefixes"] = training.DEFAULT_MODE
     seed: int = Field(0, ge=0, le=2**31 - 1)
     params: TrainingParams = Field(
@@ -56,8 +61,8 @@ class TrainingIn(BaseModel):
         return v
 
 
-class EvaluationIn(BaseModel):
-    model_ids: list[int] = Field(min_length=1)
+class EvaluationIn(Body):
+    model_ids: IdList(MAX_MODEL_IDS, "model", min_items=1)  # type: ignore[valid-type]
     t_max: float = Field(4.0, gt=0.1, le=10.0, description="s")
     step: float = Field(0.035, ge=0.001, le=0.5, description="s")
 

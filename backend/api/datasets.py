@@ -1,14 +1,14 @@
 """/api/datasets (building side): preview the counts per class per task kind of a selection, build the
 datasets (refused with 422 naming the field when the selection cannot train, 409 when the name is taken)
-and delete one with its models.  Listing and reading datasets, training and reports: backend/api/analysis.py.
+and delete one (409 while it has trained models, unless asked to delete them with it).  Listing and reading datasets, training and reports: backend/api/analysis.py.
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Response
-from pydantic import BaseModel, ConfigDict, Field
+from fastapi import APIRouter, Depends, HTTPException, Query, Response
+from pydantic import ConfigDict, Field
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
@@ -18,19 +18,22 @@ from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.db import Database
 from backend.db.models import Dataset, Evaluation, FittedModel, Report, Subject
 from backend.jobs import JobManager
-from backend.schemas import DatasetPreviewOut, JobStarted
+from backend.limits import MAX_SUBJECT_CODES, MAX_TRIAL_IDS
+from backend.schemas import Body, DatasetPreviewOut, IdList, JobStarted
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
 
-class DatasetPreviewIn(BaseModel):
+class DatasetPreviewIn(Body):
     model_config = ConfigDict(extra="forbid")
     task_kind: Literal["path", "target", "both"] = "both"
-    subjects: list[str] | None = Field(None, max_length=10000, description="subject codes; null = all")
+    subjects: IdList(MAX_SUBJECT_CODES, "subject", item=str) | None = Field(  # type: ignore[valid-type]
+        None, description="subject codes; null = all"
+    )
     source: Literal["mouse", "virtual", "device", "imported"] = Field(
         description="where the trials come from (required: sources are never mixed in one dataset)"
     )
-    trial_ids: list[int] | None = Field(None, max_length=100000)
+    trial_ids: IdList(MAX_TRIAL_IDS, "trial") | None = None  # type: ignore[valid-type]
     method: Literal["random", "subject"] = "random"
     label_margin: float | None = Field(None, ge=0.0, le=0.02, description="labeller margin, m")
     include_flagged: bool = Field(
@@ -157,8 +160,13 @@ def create_datasets(
 
 
 @router.delete("/api/datasets/{dataset_id}", status_code=204, response_class=Response)
-def delete_dataset(dataset_id: int, s: Session = Depends(get_db_session)):
-    """A dataset with its fitted models and their evaluations (409 if a report uses it)."""
+def delete_dataset(
+    dataset_id: int,
+    with_models: bool = Query(False, description="also delete its trained models and their evaluations"),
+    s: Session = Depends(get_db_session),
+):
+    """A dataset; 409 if a report uses it, and 409 naming its trained models unless `with_models` says to
+    delete them (and their evaluations) with it."""
     row = _get(s, Dataset, dataset_id, "dataset")
     using = [r.id for r in s.scalars(select(Report)) if dataset_id in ((r.meta or {}).get("dataset_ids") or [])]
     if using:
@@ -166,6 +174,12 @@ def delete_dataset(dataset_id: int, s: Session = Depends(get_db_session)):
             409, f"dataset {dataset_id} is used by report(s) {', '.join(map(str, using))}; delete those first"
         )
     model_ids = list(s.scalars(select(FittedModel.id).where(FittedModel.dataset_id == dataset_id)))
+    if model_ids and not with_models:
+        raise HTTPException(
+            409,
+            f"dataset {dataset_id} has {len(model_ids)} trained model(s) ({', '.join(map(str, model_ids[:20]))}"
+            f"{', …' if len(model_ids) > 20 else ''}); delete it with ?with_models=true to remove them too",
+        )
     if model_ids:
         s.execute(delete(Evaluation).where(Evaluation.model_id.in_(model_ids)))
         s.execute(delete(FittedModel).where(FittedModel.id.in_(model_ids)))

@@ -17,14 +17,14 @@ import json
 
 from fastapi import APIRouter, Depends, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, RedirectResponse
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import Field, ValidationError
 
 import frontend
 from backend import auth
 from backend.api.deps import demo_of, get_db, get_db_session, get_demo, require_operator
 from backend.db import Database
 from backend.runner.demo import HAND_RANGE, LiveDemo, Mode
-from backend.schemas import DemoGeometryOut, DemoHandOut, DemoStateOut
+from backend.schemas import Body, DemoGeometryOut, DemoHandOut, DemoStateOut
 
 FRONTEND = frontend.root()
 router = APIRouter(tags=["demo"])
@@ -32,15 +32,15 @@ operator = [Depends(require_operator)]
 STREAM_PERIOD = 1 / 30  # s
 
 
-class StartIn(BaseModel):
+class StartIn(Body):
     mode: Mode | None = None
 
 
-class ModeIn(BaseModel):
+class ModeIn(Body):
     mode: Mode
 
 
-class HandIn(BaseModel):
+class HandIn(Body):
     x: float = Field(ge=-HAND_RANGE, le=HAND_RANGE, allow_inf_nan=False, description="hand x (m)")
     y: float = Field(ge=-HAND_RANGE, le=HAND_RANGE, allow_inf_nan=False, description="hand y (m)")
 

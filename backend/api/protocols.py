@@ -48,7 +48,7 @@ def _get(s: Session, protocol_id: int) -> Protocol:
 
 
 def _check(s: Session, body: ProtocolIn, own_id: int | None = None) -> None:
-    known = set(s.scalars(select(Task.id).where(Task.id.in_(body.task_ids))))
+    known = set(s.scalars(select(Task.id).where(Task.id.in_(set(body.task_ids)))))
     for i, tid in enumerate(body.task_ids):
         if tid not in known:
             raise field_error(["body", "task_ids", i], f"no task {tid}")

@@ -12,7 +12,7 @@ from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Response
 from fastapi.responses import FileResponse, HTMLResponse
-from pydantic import BaseModel, Field
+from pydantic import Field
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
@@ -23,14 +23,14 @@ from backend.config import Settings
 from backend.db import Database
 from backend.db.models import Dataset, FittedModel, Report
 from backend.jobs import JobManager
-from backend.schemas import ReportOut, ReportStarted
+from backend.schemas import Body, IdList, ReportOut, ReportStarted
 from models.report.html import rebase
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
 
-class ReportIn(BaseModel):
-    dataset_ids: list[int] = Field(min_length=1, max_length=2)
+class ReportIn(Body):
+    dataset_ids: IdList(2, "dataset", min_items=1)  # type: ignore[valid-type]
     title: str = Field("aclab study", min_length=1, max_length=200)
     repeats: int = Field(0, ge=0, le=20, description="repeat split + training + evaluation with seeds 0..R-1")
     methods: list[Literal["random", "subject", "loso"]] = Field(["random", "subject"], min_length=1, max_length=3)

@@ -15,7 +15,7 @@ import os
 from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -24,7 +24,8 @@ from backend.cohorts import cohort_job
 from backend.config import Settings
 from backend.db.models import Protocol, Trial
 from backend.jobs import JobManager
-from backend.schemas import CohortJobStarted, JobOut, field_error
+from backend.limits import max_workers
+from backend.schemas import Body, CohortJobStarted, JobOut, field_error
 from device.virtual.params import PRESETS
 
 router = APIRouter(prefix="/api/simulate", tags=["simulate"], dependencies=[Depends(require_operator)])
@@ -32,12 +33,14 @@ router = APIRouter(prefix="/api/simulate", tags=["simulate"], dependencies=[Depe
 DEFAULT_COHORT = {"subjects": 12, "seed": 1, "preset": "novice"}
 
 
-class SimulateIn(BaseModel):
+class SimulateIn(Body):
     model_config = ConfigDict(extra="forbid")
     subjects: int = Field(12, ge=1, le=200, description="number of virtual subjects")
     seed: int = Field(1, ge=0, le=2**63 - 1, description="cohort seed")
     protocol_id: int | None = Field(None, description="protocol id (default: thesis-default)")
-    workers: int = Field(2, ge=1, le=64, description="worker processes")
+    workers: int = Field(
+        min(2, max_workers()), ge=1, le=max_workers(), description="worker processes (at most the CPUs of this machine)"
+    )
     preset: Literal[tuple(PRESETS)] = Field(  # type: ignore[valid-type]  # one of PRESETS
         "novice", description="population preset of the subjects"
     )

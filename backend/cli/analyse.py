@@ -10,6 +10,7 @@ import time
 from backend.analysis.chain import run_chain
 from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
 from backend.db import Database
+from backend.limits import workers_problem
 from models.net_modes import DEFAULT_MODE
 
 
@@ -45,8 +46,8 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    if args.workers < 1:
-        print("aclab analyse: --workers: must be at least 1", file=sys.stderr)
+    if workers_problem(args.workers):
+        print(f"aclab analyse: --workers: {workers_problem(args.workers)}", file=sys.stderr)
         return 2
     if args.repeats < 0 or args.repeats > 100:
         print("aclab analyse: --repeats: must be between 0 and 100", file=sys.stderr)

@@ -12,6 +12,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from backend.calibration import calibrate, format_calibrate
 from backend.cohorts import CohortError, stored_trials
+from backend.limits import workers_problem
 from device.virtual.cohort import simulate_cohort
 from device.virtual.params import DEFAULT_PRESET, PRESETS
 
@@ -43,8 +44,8 @@ def run(args: argparse.Namespace) -> int:
             return _fail("preset", f"must be one of {', '.join(PRESETS)}, got {preset!r}")
         if args.subjects < 1:
             return _fail("subjects", "must be at least 1")
-        if args.workers < 1:
-            return _fail("workers", "must be at least 1")
+        if workers_problem(args.workers):
+            return _fail("workers", workers_problem(args.workers))
         with ProcessPoolExecutor(max_workers=args.workers) as ex:  # streamed: samples are not kept
             table = calibrate(
                 (

@@ -11,12 +11,13 @@ from tqdm import tqdm
 from backend.cohorts import CohortError, run_cohort
 from backend.db.engine import Database
 from backend.engine import dask_executor
+from backend.limits import workers_problem
 from device.virtual.params import PRESETS
 
 
 def run(args: argparse.Namespace) -> int:
     for name, ok, reason in (
-        ("workers", args.workers >= 1, "must be at least 1"),
+        ("workers", workers_problem(args.workers) is None or bool(args.scheduler), workers_problem(args.workers)),
         ("subjects", 1 <= args.subjects <= 200, "must be an integer from 1 to 200"),
         ("seed", args.seed >= 0, "must be a non-negative integer"),
         ("preset", args.preset in PRESETS, f"must be one of {', '.join(PRESETS)}, got {args.preset!r}"),

@@ -12,6 +12,7 @@ from backend.analysis.sweep_report import write_sweep_report
 from backend.cohorts import SerialExecutor
 from backend.db.engine import Database
 from backend.engine import dask_executor
+from backend.limits import workers_problem
 from backend.sweeps import SweepError, SweepGrid, create_sweep, run_sweep
 
 FLAGS = {
@@ -71,8 +72,8 @@ def run(args: argparse.Namespace) -> int:
             n_boot=args.boot,
             boot_seed=args.boot_seed,
         )
-        if args.workers < 1:
-            raise SweepError("workers", "must be at least 1")
+        if workers_problem(args.workers):
+            raise SweepError("workers", workers_problem(args.workers))
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         db = Database(settings.database_url)
         db.startup()

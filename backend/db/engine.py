@@ -1,5 +1,7 @@
 """Engines and sessions.  SQLite gets WAL journaling, synchronous=NORMAL, foreign keys and a busy timeout
-in its connect hook (the only SQLite-specific SQL in aclab); every other backend is used as is.
+in its connect hook (the only SQLite-specific SQL in aclab); PostgreSQL a lock timeout of the same length
+(a statement waiting longer for a lock fails, and the API answers 503 + Retry-After instead of hanging).
+Every engine refuses text holding a NUL character before a statement runs (backend/db/text_guard.py).
 
 `get_engine(url)` caches one engine per URL *per process*, so a spawned worker process that writes a trial
 opens its own engine simply by passing the URL.
@@ -18,9 +20,12 @@ from sqlalchemy.orm import Session, sessionmaker
 from backend.db.bootstrap import ensure_defaults, ensure_operator, mark_interrupted
 from backend.db.migrate import upgrade_to_head
 from backend.db.startup_lock import startup_lock
+from backend.db.text_guard import refuse_nul
 
 _ENGINES: dict[tuple[int, str], Engine] = {}
 _LOCK = threading.Lock()
+
+LOCK_WAIT_MS = 10_000  # longest wait for a lock: SQLite's busy timeout, PostgreSQL's lock_timeout
 
 
 def _sqlite_pragmas(dbapi_conn, _record) -> None:
@@ -28,7 +33,7 @@ def _sqlite_pragmas(dbapi_conn, _record) -> None:
     cur.execute("PRAGMA journal_mode=WAL")
     cur.execute("PRAGMA synchronous=NORMAL")
     cur.execute("PRAGMA foreign_keys=ON")
-    cur.execute("PRAGMA busy_timeout=10000")
+    cur.execute(f"PRAGMA busy_timeout={LOCK_WAIT_MS}")
     cur.close()
 
 
@@ -47,10 +52,13 @@ def make_engine(url: str) -> Engine:
     if u.get_backend_name() == "sqlite":
         if u.database and u.database != ":memory:":
             Path(u.database).parent.mkdir(parents=True, exist_ok=True)
-        kwargs["connect_args"] = {"check_same_thread": False, "timeout": 10}
+        kwargs["connect_args"] = {"check_same_thread": False, "timeout": LOCK_WAIT_MS / 1000}
+    elif u.get_backend_name() == "postgresql":
+        kwargs["connect_args"] = {"options": f"-c lock_timeout={LOCK_WAIT_MS}"}
     engine = create_engine(url, **kwargs)
     if u.get_backend_name() == "sqlite":
         event.listen(engine, "connect", _sqlite_pragmas)
+    event.listen(engine, "before_cursor_execute", refuse_nul)
     return engine
 
 

@@ -27,6 +27,7 @@ def startup_lock(engine: Engine) -> Iterator[None]:
     backend = url.get_backend_name()
     if backend == "postgresql":
         with engine.connect() as conn:
+            conn.execute(text("SET lock_timeout = 0"))  # wait as long as the other start-up takes (engine.py)
             conn.execute(text("SELECT pg_advisory_lock(:k)"), {"k": ADVISORY_KEY})
             try:
                 yield

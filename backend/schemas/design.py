@@ -4,10 +4,11 @@ trials (SI units in every body)."""
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator
 
+from backend.limits import MAX_POLICY_LIST, MAX_POLICY_PARAMS, MAX_PROTOCOL_ITEMS, MAX_SPEC_KEYS, MAX_TAU
 from backend.schemas.common import In as _In
 
 TaskKind = Literal["path", "target"]
@@ -31,7 +32,7 @@ class WorkspaceIO(_In):
     y_max: float
     z_min: float
     z_max: float
-    tau_max: list[float] = Field(description="maximum joint torques (N·m), one per actuated joint")
+    tau_max: list[float] = Field(max_length=MAX_TAU, description="maximum joint torques (N·m), one per actuated joint")
 
 
 class TaskOutside(BaseModel):
@@ -52,9 +53,10 @@ class WorkspaceSaved(WorkspaceIO):
 class TaskPreviewIn(_In):
     kind: TaskKind
     spec: dict[str, Any] = Field(
+        max_length=MAX_SPEC_KEYS,
         description="path: start, end, n_middle, scale, n_obstacles, obstacle_radius, "
         "tube_radius, K, D, seed; target: centre, n_targets, radius, "
-        "d_helpful, d_not_helpful, K, D, seed (SI units)"
+        "d_helpful, d_not_helpful, K, D, seed (SI units)",
     )
 
 
@@ -88,7 +90,9 @@ class GeometryOut(BaseModel):
 # ---------------------------------------------------------------- protocols
 class ProtocolIn(_In):
     name: str = Field(min_length=1, max_length=200)
-    task_ids: list[int] = Field(description="ordered task ids")
+    task_ids: list[int] = Field(
+        max_length=MAX_PROTOCOL_ITEMS, description="ordered task ids (a task may come back: a repeated trial)"
+    )
 
 
 class AdaptiveIn(_In):
@@ -97,8 +101,10 @@ class AdaptiveIn(_In):
     model_id: int = Field(ge=1, description="a fitted model (fitted_models id) trained on the item's task kind")
     sp: float = Field(0.95, gt=0.0, le=1.0, description="specificity level of Γ (the model's validation half)")
     policy: Literal["none", "yield", "modulate"] = "yield"
-    policy_params: dict[str, float | list[float]] = Field(
-        default_factory=dict, description="device.adaptation parameters: floor, ramp (s), restore, hard (element ids)"
+    policy_params: dict[str, float | Annotated[list[float], Field(max_length=MAX_POLICY_LIST)]] = Field(
+        default_factory=dict,
+        max_length=MAX_POLICY_PARAMS,
+        description="device.adaptation parameters: floor, ramp (s), restore, hard (element ids)",
     )
     rule: Literal["revert", "latch"] = "revert"
     period: int = Field(35, ge=1, le=1000, description="samples between decision instants")
@@ -219,7 +225,9 @@ class TrialOut(BaseModel):
 
 class TrialDetail(TrialOut):
     task_snapshot: dict[str, Any]
-    channels: list[tuple[str, str]]
+    channels: list[Annotated[list[str], Field(min_length=2, max_length=2)]] = Field(
+        description="[name, unit] per column"
+    )
 
 
 class TrialTraceOut(BaseModel):

@@ -55,6 +55,7 @@ class SweepSummary(Out):
     id: int
     name: str
     status: str | None = None
+    error: str | None = Field(None, description="why the sweep, or some of its points, failed")
     points: int
     done: int
     created_at: str | None = None

@@ -1,17 +1,26 @@
 """Error rendering that cannot fail: 422 bodies without NaN/Infinity (invalid JSON), lone surrogates or
-huge echoed inputs; database pool exhaustion → 503 + Retry-After; integers the database cannot hold and
-strings it cannot encode → 422 instead of a 500."""
+huge echoed inputs; database pool exhaustion and a busy store (SQLite's "database is locked", PostgreSQL's
+lock timeout) → 503 + Retry-After; integers the database cannot hold, strings it cannot encode, text with a
+NUL character and a JSON body nested too deeply to parse → 422 instead of a 500 or a 400."""
 
 from __future__ import annotations
 
 import json
+import logging
 import math
 from typing import Any
 
 from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
+from sqlalchemy.exc import OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from backend.db.text_guard import NulInText, store_busy
+
+log = logging.getLogger("aclab.errors")
 
 MAX_ECHO = 200  # characters of an offending input a 422 may echo (longer inputs are left out)
 RETRY_AFTER_S = 1
@@ -75,6 +84,32 @@ async def _pool_timeout(_request: Request, _exc: Exception) -> Response:
     )
 
 
+async def _store_error(request: Request, exc: OperationalError) -> Response:
+    """A busy store is a 503 the client may retry; any other driver failure stays a logged 500."""
+    if store_busy(exc):
+        return json_response(
+            503,
+            {"detail": "the store is busy (a write lock is held); retry shortly"},
+            headers={"Retry-After": str(RETRY_AFTER_S)},
+        )
+    log.error("store error on %s %s", request.method, request.url.path, exc_info=exc)
+    return json_response(500, {"detail": "internal error in the store"})
+
+
+async def _nul(_request: Request, exc: NulInText) -> Response:
+    return json_response(422, {"detail": [{"loc": ["request"], "type": "string_nul", "msg": str(exc)}]})
+
+
+async def _http(request: Request, exc: StarletteHTTPException) -> Response:
+    """FastAPI's own answer, except for a JSON body too deeply nested to parse (its 400 "There was an error
+    parsing the body" caused by a RecursionError): that is a 422 naming the body."""
+    if exc.status_code == 400 and isinstance(exc.__cause__, RecursionError):
+        return json_response(
+            422, {"detail": [{"loc": ["body"], "type": "json_too_deep", "msg": "the JSON body is nested too deeply"}]}
+        )
+    return await http_exception_handler(request, exc)
+
+
 async def _overflow(_request: Request, exc: Exception) -> Response:
     return json_response(
         422,
@@ -111,5 +146,8 @@ def install_handlers(app: FastAPI) -> None:
     app.add_exception_handler(JobQueueFull, _queue_full)
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(PoolTimeout, _pool_timeout)
+    app.add_exception_handler(OperationalError, _store_error)
+    app.add_exception_handler(NulInText, _nul)
+    app.add_exception_handler(StarletteHTTPException, _http)
     app.add_exception_handler(OverflowError, _overflow)
     app.add_exception_handler(UnicodeEncodeError, _unencodable)
