@@ -21,7 +21,7 @@ import time
 
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse
-from pydantic import BaseModel, Field
+from pydantic import Field
 from sqlalchemy import select
 
 import frontend
@@ -39,7 +39,7 @@ from backend.db.models import SubjectSession
 from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
 from backend.runner.viser_proxy import VISER_INDEX, relay
-from backend.schemas import LiveSessionOut, SessionStateOut, SubjectStateOut
+from backend.schemas import Body, LiveSessionOut, SessionStateOut, SubjectStateOut
 from backend.security.ws_guard import FLOOD_PAUSE_S, FrameGuard
 
 FRONTEND = frontend.root()
@@ -127,7 +127,7 @@ async def subject_begin(
     return live.public_state()
 
 
-class StartEnd(BaseModel):
+class StartEnd(Body):
     end: int = Field(..., ge=0, le=1, description="0 = the path's first end, 1 = its last end")
 
 
@@ -187,7 +187,7 @@ async def pointer_ws(ws: WebSocket, token: str):
     await ws.accept()
     owner = object()
     live.pointer_owner = owner
-    guard = FrameGuard()
+    guard = FrameGuard(counts=live.hand.frames)  # the session's counts: each trial's record keeps its share
     epoch = live.hand.new_epoch()  # this connection's samples start a new sequence
     await ws.send_text(json.dumps({"type": "hello", "epoch": epoch}))
 
@@ -232,7 +232,7 @@ async def pointer_ws(ws: WebSocket, token: str):
 
 
 # ---------------------------------------------------------------- operator
-class StartBody(BaseModel):
+class StartBody(Body):
     rest_s: float | None = Field(None, ge=0, le=3600, description="rest between the blocks, s (default 300)")
 
 
@@ -275,7 +275,7 @@ async def op_start(
     session_id: int, body: StartBody | None = None, mgr: SessionManager = Depends(get_session_manager)
 ) -> dict:
     live = await asyncio.to_thread(_live, mgr, session_id)
-    await _act(live.start, body.rest_s if body else None)
+    await _act(mgr.start, live, body.rest_s if body else None)  # the cap of live sessions applies here
     return live.public_state()
 
 

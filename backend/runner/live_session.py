@@ -88,17 +88,29 @@ class LiveSession(SessionViews):
         self.history: deque = deque(maxlen=3000)  # (t_wall, snapshot) for the console's strip chart
         self.input_gap_max = 0.0  # longest pointer silence at the server in this trial, s
         self.task = None
-        self.view = view_factory(self) if view_factory else None
+        self.view = None
+        self._view_factory = view_factory
+        self.active = False  # holds its task view (a viser server: threads, a port) and its monitor thread
         self._stop = threading.Event()
         self._monitor = threading.Thread(target=self._watch, name=f"aclab-session-{self.id}", daemon=True)
-        if not self.finished:
-            self._monitor.start()
+        if not self.finished and self.state != S.WAITING:
+            self._activate()
         self._prepare_item()
 
     # ---------------------------------------------------------------- life time (manager.py releases)
     @property
     def finished(self) -> bool:
         return self.state in FINISHED
+
+    def _activate(self) -> None:
+        """Take what a started session needs: its task view and its monitor thread.  A session nobody has
+        started (WAITING: a subject link opened, or not) holds neither (issue 24); `start` activates it."""
+        if self.active:
+            return
+        self.active = True
+        if self._view_factory is not None:
+            self.view = self._view_factory(self)
+        self._monitor.start()
 
     def touch(self) -> None:
         self.last_touch = time.monotonic()
@@ -146,6 +158,8 @@ class LiveSession(SessionViews):
             if self.state != S.WAITING:
                 raise SessionError(f"cannot start: the session is {self.state}")
             self._check_adaptive(range(self.next_index, len(self.rec.items)))
+            self._activate()
+            self._prepare_item()  # shows the item in the new view
             self.state = S.INSTRUCTIONS
             self._checkpoint("running")
 
@@ -301,8 +315,9 @@ class LiveSession(SessionViews):
         if status != "completed" and reason:
             store_link.end_note(self.db, writer.trial_id, reason)
         reconnects = self.hand.reconnects - trial.description["reconnects_at_start"]
-        if reconnects > 0:
-            store_link.add_reconnects(self.db, writer.trial_id, reconnects)
+        at_start = trial.description.get("frames_at_start", {})
+        frames = {k: n - at_start.get(k, 0) for k, n in self.hand.frames.items()}
+        store_link.add_server_record(self.db, writer.trial_id, reconnects=reconnects, frames=frames)
         self.last_trial = {
             "id": writer.trial_id,
             "status": status,

@@ -7,8 +7,11 @@ trial) as soon as anyone opens it.  One WarmPool of servo processes serves every
 Housekeeping (one thread, every `HOUSEKEEPING_S`): renews the database leases of this server's running
 trials (every quarter of the lease), ends trials of any server whose lease expired, and releases sessions
 (their viser server, threads and port) that are finished or aborted, or idle — no trial, no subject page,
-untouched — for `session_idle_s`.  At most `max_live_sessions` sessions are live at once: past that,
-`get` raises TooManySessions (→ HTTP 409) after releasing what it can.
+untouched — for `session_idle_s`.  At most `max_live_sessions` sessions are live at once — *active*: started,
+holding a task view and a monitor thread (LiveSession.active).  A session the operator has not started
+holds neither, so opening its link (or many links) takes nothing from the cap (issue 24: 8 opened links
+used to block new sessions for 10 min).  Past the cap, `start` — and `get` of a session stored as running
+(resumed after a restart) — raise TooManySessions (→ HTTP 409) after releasing what they can.
 """
 
 from __future__ import annotations
@@ -49,6 +52,7 @@ class SessionManager:
         self.settings = settings or DEFAULT_SETTINGS
         self.owner = f"{uuid.uuid4().hex[:12]}"  # this server instance, as lease owner
         self._lock = threading.Lock()
+        self._start_lock = threading.Lock()  # one start at a time: the cap cannot be passed by a race
         self.sessions: dict[int, LiveSession] = {}
         self.released = 0
         self.servo_pool = WarmPool(device_link.WARM_UP, "aclab-trial-servo")
@@ -66,23 +70,21 @@ class SessionManager:
         rec = store_link.load_session(self.db, session_id)
         if rec is None:
             return None
-        finished = rec.status in ("completed", "aborted")  # sessions.status of a finished session
-        if not finished and self.live_count() >= self.settings.max_live_sessions:
+        # a finished session and one nobody started (sessions.status "created") hold nothing: no cap
+        active = rec.status not in ("completed", "aborted", "revoked", "created")
+        if active and self.live_count() >= self.settings.max_live_sessions:
             self.release_idle()
         with self._lock:
             live = self.sessions.get(session_id)
             if live is not None:
                 return live
-            if not finished and sum(not s.finished for s in self.sessions.values()) >= self.settings.max_live_sessions:
-                raise TooManySessions(
-                    f"session_id: this server already runs {self.settings.max_live_sessions} live sessions "
-                    "(ACLAB_MAX_LIVE_SESSIONS); finish or abort one, or wait until an idle one is released"
-                )
+            if active and self._active() >= self.settings.max_live_sessions:
+                raise self._too_many()
             live = LiveSession(
                 self.db,
                 rec,
                 build_task,
-                make_view if self.with_view and not finished else None,
+                make_view if self.with_view else None,  # made when the session is started (LiveSession.active)
                 servo_pool=self.servo_pool,
                 rest_s=self.settings.rest_s,
                 lease_owner=self.owner,
@@ -90,6 +92,25 @@ class SessionManager:
             )
             self.sessions[session_id] = live
             return live
+
+    def start(self, live: LiveSession, rest_s: float | None = None) -> None:
+        """The operator starts `live`: it becomes active (its view and monitor) unless the cap is reached."""
+        with self._start_lock:
+            if not live.active and self.live_count() >= self.settings.max_live_sessions:
+                self.release_idle()
+                if self.live_count() >= self.settings.max_live_sessions:
+                    raise self._too_many()
+            live.start(rest_s)
+
+    def _too_many(self) -> TooManySessions:
+        return TooManySessions(
+            f"session_id: this server already runs {self.settings.max_live_sessions} live sessions "
+            "(ACLAB_MAX_LIVE_SESSIONS); finish or abort one, or wait until an idle one is released"
+        )
+
+    def _active(self) -> int:
+        """Started, unfinished sessions (call with the lock held)."""
+        return sum(s.active and not s.finished for s in self.sessions.values())
 
     def drop(self, session_id: int) -> None:
         """Close and forget a session's live state (a running trial ends as interrupted)."""
@@ -103,8 +124,9 @@ class SessionManager:
             return list(self.sessions.values())
 
     def live_count(self) -> int:
+        """Sessions counted against max_live_sessions: started and unfinished."""
         with self._lock:
-            return sum(not s.finished for s in self.sessions.values())
+            return self._active()
 
     # ---------------------------------------------------------------- housekeeping
     def release(self, session_id: int) -> None:

@@ -48,6 +48,7 @@ class PointerHand:
         self._x, self._y = float(x0), float(y0)
         self.epoch = 0  # the current connection's epoch (0: none yet)
         self.reconnects = 0  # epochs started after the first one
+        self.frames: dict[str, int] = {}  # pointer frames by outcome over all connections (ws_guard.FrameGuard)
         self._seq = -1  # client sequence number of the latest sample (in this epoch)
         self._client_t = 0.0  # client timestamp (ms, performance.now) of the latest sample
         self.applied_seq = -1  # sequence number the servo loop last used

@@ -195,14 +195,18 @@ def end_note(db, trial_id: int, reason: str) -> None:
             t.params = {**(t.params or {}), "end_reason": reason}
 
 
-def add_reconnects(db, trial_id: int, n: int) -> None:
-    """The page reconnected `n` times during the trial (known to the server, not the servo process)."""
+def add_server_record(db, trial_id: int, reconnects: int = 0, frames: dict | None = None) -> None:
+    """What the server, not the servo process, knows of the trial's input, added to its quality record:
+    how often the page reconnected, and the pointer frames by guard outcome ("frames": accepted, too_large,
+    rate_limited, malformed, too_deep; backend/security/ws_guard.py)."""
     from backend.runner.input_health import flags_of
 
     with db.session() as s, s.begin():
         t = s.get(Trial, trial_id)
         if t is not None:
-            q = {**(t.quality or {}), "reconnects": int(n)}
+            q = {**(t.quality or {}), "reconnects": int(reconnects)}
+            if frames is not None:
+                q["frames"] = {str(k): int(v) for k, v in frames.items()}
             q["flags"] = flags_of(q)
             t.quality, t.flagged = q, bool(q["flags"])
 

@@ -57,6 +57,7 @@ class TrialRun:
             "input_gap_s": float(input_gap_s),
             "hand_speed_max": float(hand_speed_max),
             "reconnects_at_start": hand.reconnects,
+            "frames_at_start": dict(getattr(hand, "frames", {})),
         }
         self.builder = device_link.BUILDER
         if adaptive is not None:  # the job of adaptive_link.job_of: the child builds the recogniser

@@ -98,6 +98,8 @@ function render(s) {
   $("hold").hidden = !(s.state === ST.RUNNING && s.kind === KIND.TARGET);
   placePanel(s);
   document.body.dataset.state = s.state;
+  // a session nobody has started has no task view yet (it holds nothing): connect the view once it starts
+  if (lastState === ST.WAITING && s.state !== ST.WAITING && $("view").src) $("view").src = $("view").src;
   if (lastState !== s.state) { lastState = s.state; document.body.dataset.trialIndex = p.index; }
 }
 
