@@ -7,6 +7,10 @@ password change revokes every operator sign-in (backend/db/bootstrap.py).
 Subject: the `aclab_subject` cookie holds the session's link token itself (the link is the capability),
 so opening a link writes nothing to the database; a link expires (`sessions.link_expires_at`, default
 ACLAB_SUBJECT_LINK_DAYS, set at creation) and revoking it (a new token) also ends every browser that held the old one.
+Device cookie (`aclab_device`, sent to /api/auth only): a browser that signed in once carries a random
+token (sha256 kept, role "device", DEVICE_TTL); its sign-in attempts are throttled by that token instead of
+by the client address, so other clients' wrong passwords from the same address (a shared NAT, a proxy)
+never lock it out (backend/api/auth.py; docs/security.md "Sign-in").  It proves nothing else.
 The FastAPI dependencies built on these (`require_operator`, `require_subject_session`) are in
 backend/api/deps.py.
 """
@@ -27,7 +31,9 @@ from backend.passwords import hash_password, verify_password
 
 OPERATOR_COOKIE = "aclab_operator"
 SUBJECT_COOKIE = "aclab_subject"
+DEVICE_COOKIE = "aclab_device"
 OPERATOR_TTL = timedelta(hours=12)
+DEVICE_TTL = timedelta(days=90)
 SUBJECT_TTL = timedelta(days=7)
 
 
@@ -76,6 +82,30 @@ def sign_in_operator(s: Session, response: Response, secure: bool = False) -> No
         samesite="strict",
         secure=secure,
         path="/",
+    )
+
+
+def known_device(s: Session, request: Request) -> str | None:
+    """The hash of this browser's valid device token (it signed in before), or None."""
+    row = _lookup(s, request.cookies.get(DEVICE_COOKIE), "device")
+    return row.token_hash if row is not None else None
+
+
+def remember_device(s: Session, request: Request, response: Response, secure: bool = False) -> None:
+    """After a right password: give this browser a device token unless it holds a valid one already."""
+    if known_device(s, request) is not None:
+        return
+    token = secrets.token_urlsafe(32)
+    s.add(AuthToken(token_hash=_token_hash(token), role="device", expires_at=utcnow() + DEVICE_TTL))
+    s.commit()
+    response.set_cookie(
+        DEVICE_COOKIE,
+        token,
+        max_age=int(DEVICE_TTL.total_seconds()),
+        httponly=True,
+        samesite="strict",
+        secure=secure,
+        path="/api/auth",
     )
 
 
@@ -134,6 +164,9 @@ def subject_token_row(s: Session, request: Request) -> SubjectGrant | None:
 
 __all__ = [
     "OPERATOR_COOKIE",
+    "DEVICE_COOKIE",
+    "known_device",
+    "remember_device",
     "SUBJECT_COOKIE",
     "hash_password",
     "verify_password",

@@ -19,6 +19,8 @@ ACLAB_SUBJECT_LINK_DAYS  life of a subject link (default 30 days)
 ACLAB_HTTPS              1: Secure cookies (default 0)
 ACLAB_TRUSTED_ORIGINS    extra origins allowed to post, comma-separated (default: only the server's own)
 ACLAB_LOGIN_FAILURES     wrong passwords per client before the 429 back-off (default 5)
+ACLAB_TRUSTED_PROXIES    addresses of reverse proxies whose X-Forwarded-For/-Proto are believed, comma-separated
+                         (IPs or CIDR ranges; default none: the client is the socket's peer, headers ignored)
 Live trials (backend/runner):
 ACLAB_INPUT_GAP_S        no pointer update for longer than this holds the hand target still (default 0.1 s)
 ACLAB_HAND_SPEED_MAX     the hand target never moves faster than this (default 0.5 m/s)
@@ -71,6 +73,7 @@ class Settings(BaseSettings):
     https: bool = _env("ACLAB_HTTPS", "https", False)
     trusted_origins: str = _env("ACLAB_TRUSTED_ORIGINS", "trusted_origins", "")
     login_failures: int = _env("ACLAB_LOGIN_FAILURES", "login_failures", 5, ge=1, le=1000)
+    trusted_proxies: str = _env("ACLAB_TRUSTED_PROXIES", "trusted_proxies", "")
     input_gap_s: float = _env("ACLAB_INPUT_GAP_S", "input_gap_s", 0.1, gt=0.0, le=10.0)
     hand_speed_max: float = _env("ACLAB_HAND_SPEED_MAX", "hand_speed_max", 0.5, gt=0.0, le=10.0)
     trial_lease_s: float = _env("ACLAB_TRIAL_LEASE_S", "trial_lease_s", 15.0, ge=1.0, le=3600.0)
@@ -89,6 +92,18 @@ class Settings(BaseSettings):
     def _empty_is_unset(cls, v):
         return None if v == "" else v
 
+    @field_validator("trusted_proxies")
+    @classmethod
+    def _addresses(cls, v: str) -> str:
+        import ipaddress
+
+        for part in (p.strip() for p in v.split(",") if p.strip()):
+            try:
+                ipaddress.ip_network(part, strict=False)
+            except ValueError:
+                raise ValueError(f"{part!r} is not an IP address or CIDR range") from None
+        return v
+
     @field_validator("rest_s", "input_gap_s", "hand_speed_max", "trial_lease_s", "session_idle_s", "max_trial_s")
     @classmethod
     def _finite(cls, v: float) -> float:
@@ -106,6 +121,11 @@ class Settings(BaseSettings):
     def trusted(self) -> tuple[str, ...]:
         """ACLAB_TRUSTED_ORIGINS as a tuple of origins."""
         return tuple(o.strip() for o in self.trusted_origins.split(",") if o.strip())
+
+    @property
+    def proxies(self) -> tuple[str, ...]:
+        """ACLAB_TRUSTED_PROXIES as a tuple of addresses (empty: proxy headers are not believed)."""
+        return tuple(p.strip() for p in self.trusted_proxies.split(",") if p.strip())
 
     @property
     def link_ttl(self) -> timedelta:

@@ -239,7 +239,7 @@ def run_sweep(
         names = [s.get(Task, tid).name for tid, _ in tasks]
     specs = [sp for _, sp in tasks]
     _set_sweep(db, sweep_id, status="running")
-    n_failed = 0
+    n_failed, first_error = 0, None
     for n, (pid, pos, pt) in enumerate(points):
         base, span = n / max(1, len(points)), 1 / max(1, len(points))
         what = (
@@ -272,6 +272,7 @@ def run_sweep(
         except (AnalysisError, ValueError) as exc:  # e.g. a dataset without intentional segments
             results, status = {"trials": len(ids), "error": str(exc)}, "failed"
             n_failed += 1
+            first_error = first_error or f"point {pos + 1}: {exc}"
         _set_point(db, pid, status=status, results=results)
         if on_point:
             on_point(
@@ -287,8 +288,15 @@ def run_sweep(
             )
         if progress:
             progress(base + span, f"{what}: {status}")
-    _set_sweep(db, sweep_id, status="done", n_failed=n_failed)
+    _set_sweep(db, sweep_id, **_outcome(len(points), n_failed, first_error))
     return {"sweep_id": sweep_id, "points": n_all, "failed": n_failed}
+
+
+def _outcome(n_run: int, n_failed: int, first_error: str | None) -> dict:
+    """The sweep's stored status: "failed" when every point run failed, else "done"; `error` says how many
+    points failed and why the first did (None when none did)."""
+    error = f"{n_failed} of {n_run} point(s) failed; {first_error}" if n_failed else None
+    return {"status": "failed" if n_run and n_failed == n_run else "done", "n_failed": n_failed, "error": error}
 
 
 def _scaled(progress, base: float, span: float, what: str):
@@ -308,6 +316,15 @@ def _set_sweep(db: Database, sweep_id: int, **meta) -> None:
         row.meta = {**(row.meta or {}), **meta}
 
 
+def _fail_sweep(db: Database, sweep_id: int, error: str) -> None:
+    """The sweep and the point it was running end as failed with `error`."""
+    with db.session() as s, s.begin():
+        for p in sw_points(s, sweep_id):
+            if p.status == "running":
+                p.status, p.results = "failed", {**(p.results or {}), "error": error}
+    _set_sweep(db, sweep_id, status="failed", error=error)
+
+
 def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, max_trial_s: float | None = None) -> dict:
     """backend/jobs.py job function: run the sweep (trials serially in the job's process) and write its
     report; the message names the point running."""
@@ -322,9 +339,9 @@ def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, max_tri
             progress=lambda f, m="": progress(0.95 * f, m),
             max_trial_s=max_trial_s,
         )
+        files = write_sweep_report(database_url, sweep_id, data_dir)
     except BaseException as exc:
-        _set_sweep(Database(database_url), sweep_id, status="failed", error=f"{type(exc).__name__}: {exc}")
+        _fail_sweep(Database(database_url), sweep_id, f"{type(exc).__name__}: {exc}")
         raise
-    files = write_sweep_report(database_url, sweep_id, data_dir)
     progress(1.0, f"sweep {sweep_id}: {out['points']} points, {out['failed']} failed; report written")
     return {**out, "files": files}

@@ -34,8 +34,8 @@ def login(
     throttle: LoginThrottle = Depends(get_login_throttle),
     settings: Settings = Depends(get_settings),
 ) -> MeOut:
-    client = request.client.host if request.client else "?"
-    wait = throttle.wait_s(client)
+    key = _throttle_key(s, request)
+    wait = throttle.begin(key)  # checks and counts in one step (backend/security/ratelimit.py)
     if wait > 0:
         raise HTTPException(
             429,
@@ -43,11 +43,22 @@ def login(
             headers={"Retry-After": str(math.ceil(wait))},
         )
     if auth.check_operator_password(s, body.password) is None:
-        throttle.failed(client)
+        throttle.failed(key)
         raise HTTPException(401, "wrong password")
-    throttle.succeeded(client)
+    throttle.succeeded(key)
     auth.sign_in_operator(s, response, secure=settings.https)
+    auth.remember_device(s, request, response, secure=settings.https)
     return MeOut(role="operator")
+
+
+def _throttle_key(s: Session, request: Request) -> str:
+    """Whose wrong passwords an attempt is counted with: a browser that signed in before (its device
+    cookie) is throttled on its own; any other attempt by the client address (the socket's peer, or the
+    forwarded one from a proxy named in ACLAB_TRUSTED_PROXIES)."""
+    device = auth.known_device(s, request)
+    if device is not None:
+        return "device:" + device
+    return "address:" + (request.client.host if request.client else "?")
 
 
 @router.post("/logout", response_model=SignedOut)

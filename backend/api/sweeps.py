@@ -62,17 +62,18 @@ def start(
     return {"job": job.id, "status": job.status, "sweep_id": sweep_id, "points": len(grid.points())}
 
 
-def _status(meta: dict, jobs: JobManager) -> str | None:
-    """The stored status, unless the sweep's job ended without finishing it (cancelled, failed) or is not
-    known to this server any more (it stopped while the sweep ran): then that, or "interrupted"."""
-    status = meta.get("status")
+def _status(meta: dict, jobs: JobManager) -> tuple[str | None, str | None]:
+    """(status, error): the stored ones, unless the sweep's job ended without finishing it (cancelled,
+    failed: the job's own error) or is not known to this server any more (it stopped while the sweep ran:
+    "interrupted")."""
+    status, error = meta.get("status"), meta.get("error")
     if status in ("pending", "running") and meta.get("job"):
         job = jobs.get(meta["job"])
         if job is None:
-            return "interrupted"
+            return "interrupted", error or "the server stopped while the sweep ran"
         if job.status in ("cancelled", "failed"):
-            return job.status
-    return status
+            return job.status, error or (job.error or job.status).splitlines()[0]
+    return status, error
 
 
 @router.get("", response_model=list[SweepSummary])
@@ -89,7 +90,7 @@ def list_sweeps(s: Session = Depends(get_db_session), jobs: JobManager = Depends
         {
             "id": sw.id,
             "name": sw.name,
-            "status": _status(sw.meta or {}, jobs),
+            **dict(zip(("status", "error"), _status(sw.meta or {}, jobs), strict=True)),
             "points": total.get(sw.id, 0),
             "done": done.get(sw.id, 0),
             "created_at": sw.created_at.isoformat() if sw.created_at else None,
@@ -121,7 +122,7 @@ def get_sweep(
     jobs: JobManager = Depends(get_jobs),
 ) -> dict:
     head, rows = _rows(db, sweep_id)
-    head["meta"]["status"] = _status(head["meta"], jobs)
+    head["meta"]["status"], head["meta"]["error"] = _status(head["meta"], jobs)
     points = [
         {"position": p.position, "params": p.params, "cohort_id": p.cohort_id, "status": p.status, "results": p.results}
         for p in sw_points(s, sweep_id)

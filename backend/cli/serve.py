@@ -27,8 +27,24 @@ def run(args: argparse.Namespace) -> int:
         print(f"aclab: {problem}", file=sys.stderr)
         return 2
     print(f"aclab: serving on http://{host}:{port}/")
-    uvicorn.run(create_app(settings), host=host, port=port, log_level="info", ws_max_size=WS_MAX_BYTES)
+    uvicorn.run(
+        create_app(settings),
+        host=host,
+        port=port,
+        log_level="info",
+        ws_max_size=WS_MAX_BYTES,
+        **proxy_options(settings),
+    )
     return 0
+
+
+def proxy_options(settings) -> dict:
+    """uvicorn's proxy-header handling: off unless ACLAB_TRUSTED_PROXIES names the proxies (uvicorn's own
+    default believes X-Forwarded-For from 127.0.0.1, so any local process could pose as another client and
+    skip the sign-in back-off)."""
+    if not settings.proxies:
+        return {"proxy_headers": False}
+    return {"proxy_headers": True, "forwarded_allow_ips": list(settings.proxies)}
 
 
 def refusal(database_url: str, host: str, password: str | None) -> str | None:

@@ -113,8 +113,9 @@
                   `${va.intentional ?? "?"} / ${va.unintentional ?? "?"}`, count[d.id] || 0]);
       row.lastChild.className = "models";
       row.querySelector("input").checked = checked.has(d.id);
+      // the dialog names the trained models, so confirming it deletes them too (else the server answers 409)
       row.appendChild(deleteCell(`dataset ${d.id} (${d.name}) and its ${count[d.id] || 0} trained model(s)`,
-                                 `/api/datasets/${d.id}`, () => loadDatasets()));
+                                 `/api/datasets/${d.id}?with_models=true`, () => loadDatasets()));
       body.appendChild(row);
     }
   }

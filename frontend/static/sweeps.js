@@ -31,7 +31,8 @@
   const shown = (v, scale) => v === null || v === undefined ? "own" : String(Number((v * scale).toPrecision(12)));
 
   function renderPoints(sw) {
-    $("sweep-title").textContent = `— sweep ${sw.id} (${sw.name}): ${sw.meta.status || ""}`;
+    $("sweep-title").textContent = `— sweep ${sw.id} (${sw.name}): ${sw.meta.status || ""}`
+      + (sw.meta.error ? ` — ${sw.meta.error}` : "");
     const body = $("sweep-points").querySelector("tbody");
     body.textContent = "";
     for (const p of sw.points) {

@@ -7,10 +7,12 @@ from __future__ import annotations
 import sqlite3
 import subprocess
 import sys
+import time
 
 import httpx
 import pytest
 
+from backend.security.ratelimit import LoginThrottle
 from tests.support import OPERATOR_PASSWORD, ROOT, operator_client
 
 RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
@@ -35,19 +37,41 @@ def _cli(args, data_dir, stdin=None, env_extra=None, timeout=120):
 
 
 def test_wrong_passwords_back_off_with_429_per_client():
-    from backend.security.ratelimit import LoginThrottle
-
     now = [0.0]
     t = LoginThrottle(free=5, clock=lambda: now[0])
     for _ in range(5):
-        assert t.wait_s("a") == 0
+        assert t.begin("a") == 0
         t.failed("a")
-    assert t.wait_s("a") == pytest.approx(1.0) and t.wait_s("b") == 0  # another client is unaffected
+    assert t.begin("a") == pytest.approx(1.0) and t.wait_s("b") == 0  # another client is unaffected
+    assert t.wait_s("a") == pytest.approx(1.0)  # a refused attempt is not counted
     now[0] += 1.0
+    assert t.begin("a") == 0
     t.failed("a")
     assert t.wait_s("a") == pytest.approx(2.0)  # doubles
     t.succeeded("a")
     assert t.wait_s("a") == 0
+
+
+def test_concurrent_attempts_are_checked_and_counted_at_once():
+    """Issue 24: 50 guesses at once got 21 checked — each read "go ahead" before any had failed.  begin()
+    counts the attempt in the same step as the check, so exactly `free` pass however they interleave."""
+    import threading
+
+    t, barrier, passed = LoginThrottle(free=5), threading.Barrier(50), []
+
+    def attempt():
+        barrier.wait()
+        if t.begin("a") == 0:
+            passed.append(1)
+            time.sleep(0.05)  # the password check (scrypt) of the attempts let through
+            t.failed("a")
+
+    threads = [threading.Thread(target=attempt) for _ in range(50)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert len(passed) == 5
 
 
 def test_login_flood_is_throttled_and_the_right_password_waits_too(server):
