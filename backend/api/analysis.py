@@ -16,6 +16,7 @@ from sqlalchemy.orm import Session
 from backend.analysis import evaluation_store, training
 from backend.analysis.hyperparams import TrainingParams
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
+from backend.api.openapi_errors import errors
 from backend.db import Database
 from backend.db.models import Dataset, Evaluation, FittedModel, Subject, Trial
 from backend.jobs import JobManager
@@ -125,7 +126,13 @@ def get_dataset(dataset_id: int, s: Session = Depends(get_db_session)) -> dict:
 
 
 # ------------------------------------------------------------------ training, models, evaluations
-@router.post("/api/training", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
+@router.post(
+    "/api/training",
+    status_code=202,
+    response_model=JobStarted,
+    response_model_exclude_unset=True,
+    responses=errors(404),
+)
 def start_training(
     body: TrainingIn,
     s: Session = Depends(get_db_session),
@@ -206,7 +213,13 @@ def get_model(model_id: int, s: Session = Depends(get_db_session)) -> dict:
     return {**training.model_info(row), "metadata": row.meta or {}}
 
 
-@router.post("/api/evaluations", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
+@router.post(
+    "/api/evaluations",
+    status_code=202,
+    response_model=JobStarted,
+    response_model_exclude_unset=True,
+    responses=errors(404),
+)
 def start_evaluation(
     body: EvaluationIn,
     s: Session = Depends(get_db_session),

@@ -13,6 +13,7 @@ from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 
 from backend.api.deps import get_db, get_settings, require_operator
+from backend.api.openapi_errors import errors
 from backend.config import Settings
 from backend.db import Database
 from backend.interchange.export import study_zip
@@ -48,7 +49,8 @@ _UPLOAD_DOC = {
 def export(
     protocol: str | None = Query(None, max_length=200, description="protocol name or id"),
     cohort: int | None = Query(None, ge=1),
-    trial_ids: str | None = Query(None, max_length=100_000, description="comma-separated ids"),
+    # ≤ 8000 characters: the whole request line stays within uvicorn's 16 KiB (a longer one is dropped unanswered)
+    trial_ids: str | None = Query(None, max_length=8000, description="comma-separated ids"),
     db: Database = Depends(get_db),
 ):
     ids = None
@@ -67,7 +69,7 @@ def export(
     )
 
 
-@router.post("/import", response_model=ImportOut, openapi_extra=_UPLOAD_DOC)
+@router.post("/import", response_model=ImportOut, openapi_extra=_UPLOAD_DOC, responses=errors(411))
 async def import_study(
     request: Request, db: Database = Depends(get_db), settings: Settings = Depends(get_settings)
 ) -> dict:

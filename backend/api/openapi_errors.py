@@ -10,7 +10,7 @@ from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
 from fastapi.routing import APIRoute
 
-from backend.api.deps import get_db_session, require_operator
+from backend.api.deps import get_db, get_db_session, get_session_manager, require_operator
 
 ERROR = {"$ref": "#/components/schemas/ErrorOut"}
 QUEUES_A_JOB = {
@@ -20,6 +20,7 @@ QUEUES_A_JOB = {
     ("post", "/api/evaluations"),
     ("post", "/api/reports"),
     ("post", "/api/auth/login"),
+    ("post", "/api/sweeps"),
 }
 
 
@@ -43,6 +44,27 @@ def _routes(routes, prefix: str = ""):
 
 def _resp(description: str) -> dict:
     return {"description": description, "content": {"application/json": {"schema": ERROR}}}
+
+
+RETRY_AFTER = {"Retry-After": {"description": "seconds to wait before retrying", "schema": {"type": "integer"}}}
+WHY = {
+    404: "a stored row the request names (in the path or the body) does not exist",
+    409: "conflicts with the stored or live state",
+    411: "the upload does not declare its Content-Length",
+    429: "too many waiting jobs or wrong passwords: retry after Retry-After s",
+}
+
+
+def errors(*codes: int) -> dict:
+    """`responses=` for a route that can answer these statuses beyond the generic rules below (e.g. 404 for
+    an id in the body, 409 from a GET); the one place their descriptions are written."""
+    out = {}
+    for code in codes:
+        r = _resp(WHY[code])
+        if code == 429:
+            r["headers"] = RETRY_AFTER
+        out[code] = r
+    return out
 
 
 def document_errors(app: FastAPI, spec: dict) -> dict:
@@ -80,9 +102,12 @@ def document_errors(app: FastAPI, spec: dict) -> dict:
                 },
             )
             if (method.lower(), path) in QUEUES_A_JOB:
-                r.setdefault("429", _resp("too many jobs waiting / too many wrong passwords (Retry-After)"))
-            if get_db_session in calls:
-                r.setdefault("503", _resp("no database connection free (Retry-After)"))
+                r.setdefault("429", errors(429)[429])
+            if calls & {get_db_session, get_db, get_session_manager}:  # it reaches the store
+                r.setdefault(
+                    "503",
+                    {**_resp("the store is busy: no connection free, or a lock held too long"), "headers": RETRY_AFTER},
+                )
     spec["components"]["schemas"].setdefault(
         "HTTPValidationError",
         {

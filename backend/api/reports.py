@@ -19,6 +19,7 @@ from sqlalchemy.orm import Session
 from backend.analysis import reports
 from backend.api.analysis import _get, _submit, _unprocessable
 from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
+from backend.api.openapi_errors import errors
 from backend.config import Settings
 from backend.db import Database
 from backend.db.models import Dataset, FittedModel, Report
@@ -37,7 +38,13 @@ class ReportIn(Body):
     boot: int = Field(1000, ge=100, le=10_000, description="cluster-bootstrap resamples (over subjects) per interval")
 
 
-@router.post("/api/reports", status_code=202, response_model=ReportStarted, response_model_exclude_unset=True)
+@router.post(
+    "/api/reports",
+    status_code=202,
+    response_model=ReportStarted,
+    response_model_exclude_unset=True,
+    responses=errors(404),
+)
 def start_report(
     body: ReportIn,
     s: Session = Depends(get_db_session),

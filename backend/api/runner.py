@@ -33,6 +33,7 @@ from backend.api.deps import (
     require_subject_session,
     session_manager_of,
 )
+from backend.api.openapi_errors import errors
 from backend.auth import grant_subject_cookie, is_operator, subject_token_row
 from backend.config import Settings
 from backend.db.models import SubjectSession
@@ -105,7 +106,9 @@ def _viser_index() -> str:
     return VISER_INDEX.read_text(encoding="utf-8").replace("<head>", "<head>" + HIDE_VISER_OVERLAYS, 1)
 
 
-@router.get("/api/s/{token}/state", response_model=SubjectStateOut, response_model_exclude_unset=True)
+@router.get(
+    "/api/s/{token}/state", response_model=SubjectStateOut, response_model_exclude_unset=True, responses=errors(409)
+)
 async def subject_state(
     aspect: float = 1.0,
     sess=Depends(require_subject_session),
@@ -259,6 +262,7 @@ def _console_view(live: LiveSession) -> dict:
     dependencies=[Depends(require_operator)],
     response_model=LiveSessionOut,
     response_model_exclude_unset=True,
+    responses=errors(409),  # a session resumed after a restart while the server runs its most live sessions
 )
 async def live_session(session_id: int, mgr: SessionManager = Depends(get_session_manager)) -> dict:
     live = await asyncio.to_thread(_live, mgr, session_id)

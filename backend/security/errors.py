@@ -1,7 +1,7 @@
 """Error rendering that cannot fail: 422 bodies without NaN/Infinity (invalid JSON), lone surrogates or
 huge echoed inputs; database pool exhaustion and a busy store (SQLite's "database is locked", PostgreSQL's
 lock timeout) → 503 + Retry-After; integers the database cannot hold, strings it cannot encode, text with a
-NUL character and a JSON body nested too deeply to parse → 422 instead of a 500 or a 400."""
+NUL character and a body FastAPI cannot parse (nested too deeply, not UTF-8) → 422 instead of a 500 or a 400."""
 
 from __future__ import annotations
 
@@ -100,13 +100,21 @@ async def _nul(_request: Request, exc: NulInText) -> Response:
     return json_response(422, {"detail": [{"loc": ["request"], "type": "string_nul", "msg": str(exc)}]})
 
 
+UNPARSABLE = {  # why FastAPI could not parse a body (its 400 "There was an error parsing the body")
+    RecursionError: ("json_too_deep", "the JSON body is nested too deeply"),
+    UnicodeDecodeError: ("body_not_utf8", "the body is not valid UTF-8 text"),
+}
+
+
 async def _http(request: Request, exc: StarletteHTTPException) -> Response:
-    """FastAPI's own answer, except for a JSON body too deeply nested to parse (its 400 "There was an error
-    parsing the body" caused by a RecursionError): that is a 422 naming the body."""
-    if exc.status_code == 400 and isinstance(exc.__cause__, RecursionError):
-        return json_response(
-            422, {"detail": [{"loc": ["body"], "type": "json_too_deep", "msg": "the JSON body is nested too deeply"}]}
+    """FastAPI's own answer, except for a body it could not parse (its 400, caused by a too deep JSON
+    body, text that is not UTF-8, a broken multipart form): that is a 422 naming the body and the reason."""
+    if exc.status_code == 400 and exc.__cause__ is not None and exc.detail == "There was an error parsing the body":
+        kind, msg = next(
+            (v for k, v in UNPARSABLE.items() if isinstance(exc.__cause__, k)),
+            ("body_unparsable", f"the body could not be parsed ({type(exc.__cause__).__name__})"),
         )
+        return json_response(422, {"detail": [{"loc": ["body"], "type": kind, "msg": msg}]})
     return await http_exception_handler(request, exc)
 
 

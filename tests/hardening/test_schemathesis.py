@@ -1,68 +1,146 @@
 """schemathesis over the whole OpenAPI document of a real server, the operator signed in (issue 14: 13 585
-requests gave 28 × 5xx on 7 operations).  Checks enabled: not_a_server_error (no 5xx),
-status_code_conformance (every status is documented), content_type_conformance and
-response_schema_conformance (bodies match their documented schema).  Bounded: a fixed seed,
-MAX_EXAMPLES per operation, no shrinking.  Left out: POST /api/auth/logout (it would end the signed-in
-run) and the operations that start background work (cohorts, sweeps, datasets, training, evaluations, reports,
-the demo's servo process) — their validation is covered by tests/hardening/test_jobs.py."""
+requests gave 28 × 5xx on 7 operations; issue 24: ~25 operations answered statuses they did not document).
+
+Checks: not_a_server_error (no 5xx), the conformance checks — status_code_conformance (every status is
+documented), content_type_conformance, response_headers_conformance (documented headers such as
+Retry-After are sent), response_schema_conformance (bodies match their documented schema) — and
+negative_data_rejection (data the schema forbids is refused with a 4xx).  Both positive data (fits the
+schema) and negative data (does not) are generated for every operation.
+
+The operations that start background work (cohorts, sweeps, datasets, training, evaluations, reports, the
+demo's servo process) are included with small bounds: in the document the test loads, their numbers are
+capped at 2 (or their minimum) and their lists at 2 items, the server queues at most one job
+(ACLAB_MAX_QUEUED_JOBS=1: a second is the documented 429) and every job a case starts is cancelled at once,
+so the run stays quick.  Left out: POST /api/auth/logout only (it would end the signed-in run).
+Bounded: a fixed seed, MAX_EXAMPLES per operation and mode, no shrinking."""
 
 from __future__ import annotations
 
+import re
+
+import httpx
 import pytest
 import schemathesis
 from hypothesis import HealthCheck, Phase, given, seed, settings
+from hypothesis.errors import Unsatisfiable
+from schemathesis import GenerationMode
 from schemathesis.checks import (
     content_type_conformance,
+    negative_data_rejection,
     not_a_server_error,
+    response_headers_conformance,
     response_schema_conformance,
     status_code_conformance,
 )
 
-from tests.support import operator_client
+from tests.support import live_server, operator_client
 
-MAX_EXAMPLES = 12
-CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance, response_schema_conformance]
-STARTS_WORK = r"^/api/(simulate|sweeps|datasets|training|evaluations|reports|demo/start)$"
+MAX_EXAMPLES = 8
+CHECKS = [
+    not_a_server_error,
+    status_code_conformance,
+    content_type_conformance,
+    response_headers_conformance,
+    response_schema_conformance,
+    negative_data_rejection,
+]
+STARTS_WORK = re.compile(r"^/api/(simulate|sweeps|datasets|training|evaluations|reports|demo/start)$")
+SMALL = 2  # the largest number / list length a job-starting body may ask for in this run
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    """The module's own server: at most one queued job, so a second job-starting case gets the 429."""
+    with live_server(tmp_path_factory.mktemp("st"), extra_env={"ACLAB_MAX_QUEUED_JOBS": "1"}, wait_servo=False) as p:
+        yield p
+
+
+def _small(schema, comps: dict, seen: set) -> None:
+    """Cap the numbers at SMALL (or their minimum) and the lists at SMALL items, in place, refs followed."""
+    if isinstance(schema, list):
+        for s in schema:
+            _small(s, comps, seen)
+        return
+    if not isinstance(schema, dict):
+        return
+    ref = schema.get("$ref")
+    if ref and ref not in seen:
+        seen.add(ref)
+        _small(comps[ref.rsplit("/", 1)[-1]], comps, seen)
+    if "maximum" in schema:
+        lo = schema.get("minimum", schema.get("exclusiveMinimum", 0))
+        cap = max(lo, SMALL) if "exclusiveMinimum" not in schema else max(lo + 1, SMALL)
+        schema["maximum"] = min(schema["maximum"], cap)
+    if "maxItems" in schema:
+        schema["maxItems"] = min(schema["maxItems"], max(schema.get("minItems", 0), SMALL))
+    for v in schema.values():
+        _small(v, comps, seen)
+
+
+def _cancel_jobs(client: httpx.Client) -> None:
+    for job in client.get("/api/jobs", params={"active": True, "limit": 200}).json():
+        client.post(f"/api/jobs/{job['id']}/cancel")
+
+
+@pytest.fixture(scope="module")
 def api(server):
-    with operator_client(server.base_url) as c:
-        cookie = "; ".join(f"{k}={v}" for k, v in c.cookies.items())
-    schema = schemathesis.openapi.from_url(server.base_url + "/openapi.json")
-    schema = schema.exclude(path="/api/auth/logout").exclude(method="POST", path_regex=STARTS_WORK)
-    schema.cookie = cookie  # type: ignore[attr-defined]
-    return schema
+    client = operator_client(server.base_url)
+    raw = client.get("/openapi.json").json()
+    comps = raw["components"]["schemas"]
+    for path, ops in raw["paths"].items():
+        if STARTS_WORK.match(path) and "post" in ops:
+            _small(ops["post"].get("requestBody", {}), comps, set())
+    schema = schemathesis.openapi.from_dict(raw).exclude(path="/api/auth/logout")
+    schema.config.update(base_url=server.base_url)
+    schema.cookie = "; ".join(f"{k}={v}" for k, v in client.cookies.items())  # type: ignore[attr-defined]
+    schema.client = client  # type: ignore[attr-defined]
+    yield schema
+    _cancel_jobs(client)
+    client.post("/api/demo/stop")
+    client.close()
 
 
 def test_api_conforms_and_never_answers_5xx(api):
-    """One bounded hypothesis run per operation (schemathesis' pytest plugin does not support pytest 9);
-    every failure is collected and reported together."""
-    failures, n_ops, n_cases = [], 0, [0]
+    """One bounded hypothesis run per operation and generation mode (schemathesis' pytest plugin does not
+    support pytest 9); every failure is collected and reported together."""
+    failures, n_ops, n_cases, n_jobs = [], 0, [0], [0]
     for result in api.get_all_operations():
         op = result.ok()
         n_ops += 1
+        starts_work = op.method.upper() == "POST" and bool(STARTS_WORK.match(op.path))
+        for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
 
-        @given(case=op.as_strategy())
-        @seed(14)
-        @settings(
-            max_examples=MAX_EXAMPLES,
-            deadline=None,
-            derandomize=True,
-            database=None,
-            phases=[Phase.explicit, Phase.generate],
-            suppress_health_check=list(HealthCheck),
-        )
-        def run(case):
-            n_cases[0] += 1
-            case.call_and_validate(headers={"Cookie": api.cookie}, checks=CHECKS, timeout=60)
+            @given(case=op.as_strategy(generation_mode=mode))
+            @seed(24)
+            @settings(
+                max_examples=MAX_EXAMPLES,
+                deadline=None,
+                derandomize=True,
+                database=None,
+                phases=[Phase.explicit, Phase.generate],
+                suppress_health_check=list(HealthCheck),
+            )
+            def run(case):
+                n_cases[0] += 1
+                try:
+                    response = case.call(headers={"Cookie": api.cookie}, timeout=60)
+                finally:
+                    if starts_work:  # noqa: B023 (run() is called in this iteration) — the case's job ends now
+                        n_jobs[0] += 1
+                        _cancel_jobs(api.client)
+                case.validate_response(response, checks=CHECKS)
 
-        try:
-            run()
-        except Exception as exc:  # collected: one report for every operation
-            failures.append(f"{op.label}: {str(exc)[:1500]}")
-    print(f"schemathesis: {n_ops} operations, {n_cases[0]} cases, {len(failures)} failing operations")
-    assert n_ops > 40
+            try:
+                run()
+            except Unsatisfiable:  # nothing in the operation can be made invalid (no parameters, no body)
+                assert mode == GenerationMode.NEGATIVE, op.label
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except BaseException as exc:  # collected (schemathesis' FailureGroup too): one report in all
+                failures.append(f"{op.label} [{mode.value}]: {str(exc)[:1500]}")
+    print(f"schemathesis: {n_ops} operations, {n_cases[0]} cases ({n_jobs[0]} job-starting), {len(failures)} failing")
+    assert n_ops > 80
+    assert n_jobs[0] >= 7 * MAX_EXAMPLES  # the job-starting operations ran too
     assert not failures, "\n\n".join(failures)
