@@ -146,3 +146,15 @@ def test_a_full_queue_is_429_and_keeps_no_sweep_and_a_cancelled_sweep_says_so(op
         assert op.get(f"/api/sweeps/{s['sweep_id']}").json()["meta"]["status"] == (
             "done" if job == "done" else "cancelled"
         )
+
+
+def test_a_cancelled_sweep_says_so_with_its_error(op, tiny):
+    """Issue 24: a sweep whose job ended without finishing it showed `error: null`; now the job's reason."""
+    r = op.post("/api/sweeps", json={"protocol_id": tiny, "subjects": 2, "classifiers": ["baseline"], "name": "c"})
+    assert r.status_code == 202, r.text
+    job, sid = r.json()["job"], r.json()["sweep_id"]
+    assert op.post(f"/api/jobs/{job}/cancel").status_code == 200
+    sw = op.get(f"/api/sweeps/{sid}").json()
+    assert sw["meta"]["status"] == "cancelled" and sw["meta"]["error"] == "cancelled by the operator"
+    (listed,) = [x for x in op.get("/api/sweeps").json() if x["id"] == sid]
+    assert listed["status"] == "cancelled" and listed["error"] == "cancelled by the operator"

@@ -29,8 +29,32 @@ def test_sign_in_flow(server, page):
     assert page.evaluate("document.cookie").find("aclab_operator") == -1  # not readable from scripts
 
 
-def test_next_parameter_cannot_leave_the_site(server, page):
-    page.goto(server.base_url + "/login?next=//example.org/x")
+OFF_SITE = [  # `next` values (as written in the URL) that a browser resolves to another origin
+    "//example.org/x",
+    "/%09/example.org",  # issue 24: the tab is dropped by the URL parser → //example.org
+    "/%0A/example.org",
+    "%20//example.org",
+    "/%5Cexample.org",  # "/\\example.org": a backslash is a slash in http(s) URLs
+    "%5C%5Cexample.org",
+    "%2F%2Fexample.org",
+    "https://example.org/",
+    "https:example.org",
+    "javascript:alert(1)",
+]
+
+
+@pytest.mark.parametrize("next_", OFF_SITE)
+def test_next_parameter_cannot_leave_the_site(server, page, next_):
+    login = server.base_url + "/login?next=" + next_
+    page.goto(login)
     page.fill("#password", OPERATOR_PASSWORD)
     page.click("#sign-in")
-    page.wait_for_url(server.base_url + "/")
+    page.wait_for_url(lambda url: not url.startswith(server.base_url + "/login"))
+    assert page.url == server.base_url + "/", (next_, page.url)
+
+
+def test_next_parameter_keeps_a_path_query_and_fragment_of_this_site(server, page):
+    page.goto(server.base_url + "/login?next=" + "%2Fui%2Ftrials%3Fsource%3Dvirtual%23top")
+    page.fill("#password", OPERATOR_PASSWORD)
+    page.click("#sign-in")
+    page.wait_for_url(server.base_url + "/ui/trials?source=virtual#top")

@@ -7,7 +7,9 @@ from __future__ import annotations
 import sqlite3
 import subprocess
 import sys
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 import pytest
@@ -79,8 +81,106 @@ def test_login_flood_is_throttled_and_the_right_password_waits_too(server):
         httpx.post(server.base_url + "/api/auth/login", json={"password": f"guess-{i}"}).status_code for i in range(12)
     ]
     assert codes[:5] == [401] * 5 and codes.count(429) >= 6, codes
-    r = httpx.post(server.base_url + "/api/auth/login", json={"password": OPERATOR_PASSWORD})
+    # the right password during the back-off is refused too: sent at once after a 429 that asks for ≥ 2 s
+    # (on a loaded machine the 12 guesses above may outlast the first 1 s back-off)
+    with httpx.Client(base_url=server.base_url) as c:
+        for _ in range(20):
+            r = c.post("/api/auth/login", json={"password": "still-guessing"})
+            if r.status_code == 429 and int(r.headers["retry-after"]) >= 2:
+                break
+            time.sleep(int(r.headers.get("retry-after", "0")))
+        r = c.post("/api/auth/login", json={"password": OPERATOR_PASSWORD})
     assert r.status_code == 429 and int(r.headers["retry-after"]) >= 1 and "try again" in r.json()["detail"]
+
+
+def _wait_out_back_off(base: str, client: httpx.Client | None = None) -> None:
+    """Sign in once (waiting out a back-off left by an earlier test): the address's record is clear."""
+    c = client or httpx.Client(base_url=base)
+    for _ in range(30):
+        r = c.post(base + "/api/auth/login", json={"password": OPERATOR_PASSWORD})
+        if r.status_code == 200:
+            break
+        time.sleep(int(r.headers.get("retry-after", "1")))
+    assert r.status_code == 200, r.text
+    if client is None:
+        c.close()
+
+
+def _allowed(free: int, elapsed_s: float) -> int:
+    """Wrong passwords one key may have checked within `elapsed_s`: `free`, then one after each back-off
+    (1 s, 2 s, 4 s, … after the previous failure)."""
+    extra, waited = 0, 0.0
+    while waited + 2.0**extra <= elapsed_s:
+        waited += 2.0**extra
+        extra += 1
+    return free + extra
+
+
+def test_a_spoofed_forwarded_for_does_not_skip_the_back_off(server):
+    """Issue 24: from loopback, X-Forwarded-For was believed (uvicorn's default), so a new header per guess
+    got every guess checked (40 of 40).  Without ACLAB_TRUSTED_PROXIES the peer address counts."""
+    _wait_out_back_off(server.base_url)
+    t0, codes = time.monotonic(), []
+    with httpx.Client(base_url=server.base_url) as c:
+        for i in range(20):
+            r = c.post("/api/auth/login", json={"password": f"guess-{i}"}, headers={"X-Forwarded-For": f"10.7.{i}.1"})
+            codes.append(r.status_code)
+    checked = codes.count(401)
+    print(f"spoofed X-Forwarded-For: {checked} of 20 guesses checked in {time.monotonic() - t0:.1f} s")
+    assert checked <= _allowed(5, time.monotonic() - t0) and codes.count(429) >= 20 - checked
+
+
+def test_trusted_proxies_are_only_the_configured_ones():
+    from backend.cli.serve import proxy_options
+    from backend.config import get_settings
+
+    assert proxy_options(get_settings()) == {"proxy_headers": False}
+    assert proxy_options(get_settings(trusted_proxies="10.0.0.2, 192.168.0.0/24")) == {
+        "proxy_headers": True,
+        "forwarded_allow_ips": ["10.0.0.2", "192.168.0.0/24"],
+    }
+
+
+def test_a_burst_of_50_guesses_has_only_the_free_ones_checked(server):
+    """Issue 24: 50 guesses at once had 21 checked (each passed the check before any had failed)."""
+    _wait_out_back_off(server.base_url)
+    clients = [httpx.Client(base_url=server.base_url, timeout=60) for _ in range(50)]
+    barrier = threading.Barrier(50)
+
+    def guess(i):
+        barrier.wait()
+        return clients[i].post("/api/auth/login", json={"password": f"burst-{i}"}).status_code
+
+    t0 = time.monotonic()
+    with ThreadPoolExecutor(50) as pool:
+        codes = list(pool.map(guess, range(50)))
+    elapsed = time.monotonic() - t0
+    for c in clients:
+        c.close()
+    checked = codes.count(401)
+    print(f"burst of 50 at once: {checked} guesses checked, {codes.count(429)} × 429 in {elapsed:.1f} s")
+    assert set(codes) <= {401, 429} and checked <= _allowed(5, elapsed)
+
+
+def test_a_browser_that_signed_in_before_is_not_locked_out_by_others(server):
+    """Others' wrong passwords from the same address put the address in back-off; the operator's browser,
+    which signed in before (its device cookie), signs in at once.  A browser that never did waits (the
+    documented trade-off, docs/security.md)."""
+    operator = httpx.Client(base_url=server.base_url)
+    _wait_out_back_off(server.base_url, operator)
+    assert "aclab_device" in operator.cookies
+    with httpx.Client(base_url=server.base_url) as attacker:
+        codes = [attacker.post("/api/auth/login", json={"password": f"x-{i}"}).status_code for i in range(12)]
+    assert codes.count(429) >= 6
+    r = operator.post("/api/auth/login", json={"password": OPERATOR_PASSWORD})
+    assert r.status_code == 200, r.text
+    with httpx.Client(base_url=server.base_url) as fresh:
+        assert fresh.post("/api/auth/login", json={"password": OPERATOR_PASSWORD}).status_code == 429
+    # the device cookie is its own bucket: wrong passwords with it back off too
+    codes = [operator.post("/api/auth/login", json={"password": f"y-{i}"}).status_code for i in range(8)]
+    assert codes[:5] == [401] * 5 and 429 in codes[5:]
+    operator.close()
+    _wait_out_back_off(server.base_url)  # the address's record clear again for the tests that follow
 
 
 def test_password_policy_cli_and_env(tmp_path):

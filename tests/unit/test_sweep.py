@@ -159,3 +159,34 @@ def test_cli_refuses_a_bad_grid_naming_the_flag(tmp_path, monkeypatch, capsys):
         assert all(w in err for w in words), err
     with Database(url).session() as s:
         assert s.scalar(select(func.count(Sweep.id))) == 0
+
+
+def test_a_sweep_whose_job_fails_keeps_the_error_on_the_sweep_and_the_point(tmp_path):
+    """Issue 24: a failed sweep showed `error: null`.  The job dies in its first point (here its progress
+    callback raises, as a killed job would stop): the sweep and the running point say why."""
+    from backend.sweeps import sweep_job
+
+    url = _store(tmp_path, "fails")
+    sid = create_sweep(url, SweepGrid(subjects=2, protocol="tiny", classifiers=["baseline"], n_boot=0))
+
+    def progress(fraction, message=""):
+        raise RuntimeError("the job was stopped")
+
+    with pytest.raises(RuntimeError):
+        sweep_job(progress, url, sid, str(tmp_path))
+    with Database(url).session() as s:
+        meta = s.get(Sweep, sid).meta
+        point = s.scalars(select(SweepPoint).where(SweepPoint.sweep_id == sid)).one()
+    assert meta["status"] == "failed" and meta["error"] == "RuntimeError: the job was stopped"
+    assert point.status == "failed" and point.results["error"] == "RuntimeError: the job was stopped"
+
+
+def test_a_sweep_whose_every_point_failed_is_failed_with_the_first_reason():
+    from backend.sweeps import _outcome
+
+    assert _outcome(2, 2, "point 1: too few segments") == {
+        "status": "failed",
+        "n_failed": 2,
+        "error": "2 of 2 point(s) failed; point 1: too few segments",
+    }
+    assert _outcome(3, 1, "point 2: x")["status"] == "done" and _outcome(3, 0, None)["error"] is None
