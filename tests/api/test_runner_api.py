@@ -133,3 +133,28 @@ def test_pointer_samples_drive_the_hand_and_the_operator_live_stream_shows_force
         time.sleep(0.1)
     assert st["state"] == "instructions" and st["interrupted"] == 1 and st["last_trial"]["status"] == "interrupted"
     assert op.get(f"/api/trials/{st['last_trial']['id']}").json()["status"] == "interrupted"
+
+
+def test_eight_opened_links_of_unstarted_sessions_hold_nothing_and_a_new_session_starts(server, op):
+    """Issue 24: opening ACLAB_MAX_LIVE_SESSIONS (8) subject links without starting them made 8 live sessions
+    (a viser view each) and refused every new session for 10 min.  Now an opened link holds nothing."""
+    from tests.api.test_runner_integrity import _threads_and_listening_ports
+
+    _, ports0 = _threads_and_listening_ports(server.pid)
+    links = [make_session(op, kinds=("path",)) for _ in range(8)]
+
+    async def pointer(token: str, cookie: str) -> str:
+        url = ws_url(server.base_url, f"/ws/s/{token}/pointer")
+        async with websockets.connect(url, additional_headers={"Cookie": cookie}) as w:
+            return json.loads(await asyncio.wait_for(w.recv(), 20))["type"]
+
+    for s in links:
+        with subject_client(server.base_url, s) as subj:
+            assert subj.get(f"/api/s/{s['token']}/state").json()["state"] == "waiting"
+            assert asyncio.run(pointer(s["token"], cookie_header(subj))) == "hello"  # the page's socket works
+    _, ports1 = _threads_and_listening_ports(server.pid)
+    assert ports1 <= ports0  # no viser server (a listening port) for any of the 8
+    new = make_session(op, kinds=("path",))
+    r = op.post(f"/api/sessions/{new['id']}/start", json={"rest_s": 1})
+    assert r.status_code == 200 and r.json()["state"] == "instructions"
+    assert op.post(f"/api/sessions/{new['id']}/abort").status_code == 200

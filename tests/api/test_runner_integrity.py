@@ -320,11 +320,31 @@ def test_sessions_release_their_threads_and_ports_and_a_bounded_number_is_live(t
             f"threads {base_threads} → peak {peak[0]} → {now[0]}; listening ports {base_ports} → {peak[1]} → {now[1]}"
         )
         assert settled, (base_threads, base_ports, now)
-        # at most 3 live sessions: a 4th is refused with a clear message (none of them finished)
-        made = [make_session(op, kinds=("path",)) for _ in range(4)]
-        for s in made[:3]:
-            assert op.get(f"/api/runner/sessions/{s['id']}").status_code == 200
-        r = op.get(f"/api/runner/sessions/{made[3]['id']}")
-        assert r.status_code == 409 and "3 live sessions" in r.json()["detail"]
-        assert op.post(f"/api/sessions/{made[0]['id']}/abort").status_code == 200  # finish one: room again
-        assert wait_for(lambda: op.get(f"/api/runner/sessions/{made[3]['id']}").status_code == 200, timeout=20)
+        _links_hold_nothing_and_the_cap_counts_started_sessions(base, op, proc.pid, cap=3)
+
+
+def _links_hold_nothing_and_the_cap_counts_started_sessions(base, op, pid, cap):
+    """Issue 24: opening subject links of sessions nobody started used to make them live (a viser view:
+    threads and a port each), so cap links opened blocked every new session for ACLAB_SESSION_IDLE_S.  Now
+    cap + 1 opened links (page, polled state, pointer socket) hold no thread or port and take nothing from
+    the cap; the cap counts started sessions: the (cap+1)-th start is refused until one finishes."""
+    threads0, ports0 = _threads_and_listening_ports(pid)
+    opened = [make_session(op, kinds=("path",)) for _ in range(cap + 1)]
+    for s in opened:
+        with subject_client(base, s) as subj:
+            st = subj.get(f"/api/s/{s['token']}/state")
+            assert st.status_code == 200 and st.json()["state"] == "waiting"
+            drive_in_thread(base, s["token"], cookie_header(subj), [silence(0.2)]).join()
+        assert op.get(f"/api/runner/sessions/{s['id']}").status_code == 200  # the console may look at it
+    threads1, ports1 = _threads_and_listening_ports(pid)
+    print(f"{cap + 1} opened links: threads {threads0} → {threads1}, listening ports {ports0} → {ports1}")
+    assert threads1 <= threads0 + 2 and ports1 <= ports0  # no view, no monitor per opened link
+    for s in opened[:cap]:  # a new session starts at once although cap + 1 links are open
+        assert op.post(f"/api/sessions/{s['id']}/start", json={"rest_s": 1}).status_code == 200
+    r = op.post(f"/api/sessions/{opened[cap]['id']}/start", json={"rest_s": 1})
+    assert r.status_code == 409 and f"{cap} live sessions" in r.json()["detail"]
+    assert op.post(f"/api/sessions/{opened[0]['id']}/abort").status_code == 200  # finish one: room again
+    assert wait_for(
+        lambda: op.post(f"/api/sessions/{opened[cap]['id']}/start", json={"rest_s": 1}).status_code == 200,
+        timeout=20,
+    )

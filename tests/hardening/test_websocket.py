@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import websockets
 
-from backend.security.ws_guard import FrameGuard
+from backend.security.ws_guard import MAX_FRAME_BYTES, FrameGuard
 from tests.hardening.live import pointer_url, start_live_trial
 
 pytestmark = pytest.mark.slow
@@ -29,6 +29,37 @@ def test_frame_guard_counts_each_reason():
     pauses = [g.take({"text": "{}"})[1] for _ in range(30)]
     assert g.counts["rate_limited"] >= 20 and g.counts["too_large"] == 1 and g.counts["malformed"] == 3
     assert 1 <= sum(pauses) <= 4  # the reader yields once per FLOOD_EVERY dropped frames
+    assert g.take({"text": "[" * 60_000})[0] is None and g.counts["too_deep"] == 0  # rate-limited first
+    g2 = FrameGuard(max_bytes=MAX_FRAME_BYTES)
+    assert g2.take({"text": '{"samples": ' + "[" * 30_000 + "]" * 30_000 + "}"}) == (None, False)
+    assert g2.counts["too_deep"] == 1  # RecursionError: dropped and counted, not raised
+
+
+def test_a_deeply_nested_frame_leaves_the_socket_and_the_trial_alive_and_the_trial_keeps_the_counts(op, server):
+    """Issue 24: one frame of 60,000 "[" raised RecursionError in the parser, which closed the socket and
+    interrupted the trial; now it is dropped (too_deep), and the trial's quality record keeps the counts."""
+    live = start_live_trial(server.base_url, op)
+    url = pointer_url(server.base_url, live["sess"]["token"])
+
+    def status_then_abort() -> str:  # while the socket is open (closing it is the page leaving: issue 13)
+        status = op.get(f"/api/trials/{live['trial_id']}").json()["status"]
+        assert op.post(f"/api/sessions/{live['sess']['id']}/abort").status_code == 200
+        return status
+
+    async def nested_then_ping():
+        async with websockets.connect(url, additional_headers={"Cookie": live["cookie"]}) as w:
+            await w.send("[" * 60_000)
+            await w.send('{"samples": ' + "[" * 30_000 + "]" * 30_000 + "}")
+            await w.send(json.dumps({"type": "ping", "t": 24}))
+            while True:
+                m = json.loads(await asyncio.wait_for(w.recv(), 30))
+                if m.get("type") == "pong":
+                    return m["t"], await asyncio.to_thread(status_then_abort)
+
+    assert asyncio.run(nested_then_ping()) == (24, "running")  # the socket lived on, and so did the trial
+    trial = op.get(f"/api/trials/{live['trial_id']}").json()
+    frames = trial["quality"]["frames"]
+    assert frames["too_deep"] == 2 and frames["accepted"] >= 1, frames
 
 
 class HealthProbe:
