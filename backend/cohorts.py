@@ -65,6 +65,13 @@ def store_ready(samples: np.ndarray, meta: dict) -> tuple[EncodedSamples, float 
     return encode_samples(samples), m, q
 
 
+TX_BYTES = 2 << 20  # encoded samples per write transaction (about two 10 s trials)
+
+
+def _nbytes(enc: EncodedSamples) -> int:
+    return sum(len(blob) for _, _, blob in enc.chunks)
+
+
 def run_cohort(
     database_url: str,
     n_subjects: int = 12,
@@ -161,7 +168,9 @@ def run_cohort(
                 )
             )
             done += 1
-            if j == len(tasks) - 1:  # one transaction per subject
+            # a transaction per subject, or sooner once it holds TX_BYTES of samples: a write never holds
+            # the store's write lock for more than a fraction of a second (bench/bench_write_lock.py)
+            if j == len(tasks) - 1 or sum(_nbytes(p["samples"]) for p in pending) >= TX_BYTES:
                 trial_ids += write_trials(db.engine, pending)
                 pending = []
             if progress is not None:

@@ -154,3 +154,14 @@ def test_the_docs_name_only_routes_that_exist(app):
     assert not bad, "docs name routes that do not exist:\n" + "\n".join(bad)
     assert not _exists(pats, "/api/sessions/1/revoke-link", False)  # the check can fail
     assert _exists(pats, "/api/sessions/1/revoke", False)
+
+
+def test_docs_state_the_limits_the_code_enforces():
+    """docs/security.md names each bound of backend/limits.py with its value ("`MAX_PROTOCOL_ITEMS` = 500")."""
+    import backend.limits as limits
+
+    text = (ROOT / "docs" / "security.md").read_text()
+    names = [n for n in dir(limits) if n.startswith("MAX_")]
+    assert len(names) >= 8
+    missing = [f"`{n}` = {getattr(limits, n)}" for n in names if f"`{n}` = {getattr(limits, n)}" not in text]
+    assert not missing, missing
