@@ -4,7 +4,9 @@ checked; whether a new session starts with 8 subject links opened and not starte
 
     .venv/bin/python bench/bench_bounds.py
 
-Run it on the revision to measure (the figures before the fix came from the same script on main 1fee1e2).
+bench/results/bounds.txt is this revision's output; bench/results/bounds_before.txt the same script with
+backend/ and frontend/ checked out from main 1fee1e2 (before issue 24's fixes).  Status 0: the connection
+was dropped.
 """
 
 from __future__ import annotations
@@ -40,8 +42,11 @@ def huge_bodies(op: httpx.Client, base: str) -> None:
             while not stop.is_set():
                 k += 1
                 t0 = time.monotonic()
-                r = c.post("/api/subjects", json={"code": f"S-bench-{k}"})
-                seen.append((r.status_code, time.monotonic() - t0))
+                try:
+                    status = c.post("/api/subjects", json={"code": f"S-bench-{k}"}).status_code
+                except httpx.HTTPError:  # the connection dropped: counted as status 0
+                    status = 0
+                seen.append((status, time.monotonic() - t0))
                 time.sleep(0.1)
 
     th = threading.Thread(target=others)
