@@ -93,7 +93,7 @@ class LiveSession(SessionViews):
         self.active = False  # holds its task view (a viser server: threads, a port) and its monitor thread
         self._stop = threading.Event()
         self._monitor = threading.Thread(target=self._watch, name=f"aclab-session-{self.id}", daemon=True)
-        if not self.finished and self.state != S.WAITING:
+        if not self.finished and self.state not in (S.WAITING, S.REVOKED):  # resumed after a restart
             self._activate()
         self._prepare_item()
 
