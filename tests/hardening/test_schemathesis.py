@@ -8,15 +8,18 @@ negative_data_rejection (data the schema forbids is refused with a 4xx).  Both p
 schema) and negative data (does not) are generated for every operation.
 
 The operations that start background work (cohorts, sweeps, datasets, training, evaluations, reports, the
-demo's servo process) are included with small bounds: in the document the test loads, their numbers are
-capped at 2 (or their minimum) and their lists at 2 items, the server queues at most one job
+demo's servo process) are included with small bounds: their positive cases come from a copy of the document
+whose numbers are capped at 2 (or their minimum) and lists at 2 items (their negative cases from the real
+document), the server queues at most one job
 (ACLAB_MAX_QUEUED_JOBS=1: a second is the documented 429) and every job a case starts is cancelled at once,
 so the run stays quick.  Left out: POST /api/auth/logout only (it would end the signed-in run).
 Bounded: a fixed seed, MAX_EXAMPLES per operation and mode, no shrinking."""
 
 from __future__ import annotations
 
+import json
 import re
+from types import SimpleNamespace
 
 import httpx
 import pytest
@@ -84,19 +87,30 @@ def _cancel_jobs(client: httpx.Client) -> None:
         client.post(f"/api/jobs/{job['id']}/cancel")
 
 
+def _load(raw: dict, base_url: str):
+    schema = schemathesis.openapi.from_dict(raw).exclude(path="/api/auth/logout")
+    schema.config.update(base_url=base_url)
+    return schema
+
+
 @pytest.fixture(scope="module")
 def api(server):
+    """The server's document as it is (`full`), and the job-starting operations of a copy whose numbers and
+    lists are capped (`small`: their positive cases; negative data comes from the real document, so a
+    value above a test-only cap is never taken for one the server should refuse)."""
     client = operator_client(server.base_url)
     raw = client.get("/openapi.json").json()
-    comps = raw["components"]["schemas"]
-    for path, ops in raw["paths"].items():
+    capped = json.loads(json.dumps(raw))
+    for path, ops in capped["paths"].items():
         if STARTS_WORK.match(path) and "post" in ops:
-            _small(ops["post"].get("requestBody", {}), comps, set())
-    schema = schemathesis.openapi.from_dict(raw).exclude(path="/api/auth/logout")
-    schema.config.update(base_url=server.base_url)
-    schema.cookie = "; ".join(f"{k}={v}" for k, v in client.cookies.items())  # type: ignore[attr-defined]
-    schema.client = client  # type: ignore[attr-defined]
-    yield schema
+            _small(ops["post"].get("requestBody", {}), capped["components"]["schemas"], set())
+    small = {r.ok().label: r.ok() for r in _load(capped, server.base_url).get_all_operations()}
+    yield SimpleNamespace(
+        full=_load(raw, server.base_url),
+        small=small,
+        cookie="; ".join(f"{k}={v}" for k, v in client.cookies.items()),
+        client=client,
+    )
     _cancel_jobs(client)
     client.post("/api/demo/stop")
     client.close()
@@ -106,11 +120,12 @@ def test_api_conforms_and_never_answers_5xx(api):
     """One bounded hypothesis run per operation and generation mode (schemathesis' pytest plugin does not
     support pytest 9); every failure is collected and reported together."""
     failures, n_ops, n_cases, n_jobs = [], 0, [0], [0]
-    for result in api.get_all_operations():
-        op = result.ok()
+    for result in api.full.get_all_operations():
+        full = result.ok()
         n_ops += 1
-        starts_work = op.method.upper() == "POST" and bool(STARTS_WORK.match(op.path))
+        starts_work = full.method.upper() == "POST" and bool(STARTS_WORK.match(full.path))
         for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
+            op = api.small[full.label] if starts_work and mode == GenerationMode.POSITIVE else full
 
             @given(case=op.as_strategy(generation_mode=mode))
             @seed(24)
@@ -135,11 +150,11 @@ def test_api_conforms_and_never_answers_5xx(api):
             try:
                 run()
             except Unsatisfiable:  # nothing in the operation can be made invalid (no parameters, no body)
-                assert mode == GenerationMode.NEGATIVE, op.label
+                assert mode == GenerationMode.NEGATIVE, full.label
             except (KeyboardInterrupt, SystemExit):
                 raise
             except BaseException as exc:  # collected (schemathesis' FailureGroup too): one report in all
-                failures.append(f"{op.label} [{mode.value}]: {str(exc)[:1500]}")
+                failures.append(f"{full.label} [{mode.value}]: {str(exc)[:1500]}")
     print(f"schemathesis: {n_ops} operations, {n_cases[0]} cases ({n_jobs[0]} job-starting), {len(failures)} failing")
     assert n_ops > 80
     assert n_jobs[0] >= 7 * MAX_EXAMPLES  # the job-starting operations ran too
