@@ -36,11 +36,16 @@ def workspace_edges(img, u_col, v_row):
 
 
 def test_view_draws_the_workspace_where_the_projection_maps_it_and_ignores_orbit_zoom_and_keys(server):
-    with operator_client(server.base_url) as op:
-        sess = make_session(op, kinds=("path",))
+    """The link is opened before the operator starts the session: a waiting session has no view yet (it
+    holds nothing, issue 24); once started, the page connects the view, which draws the workspace."""
+    op = operator_client(server.base_url)
+    sess = make_session(op, kinds=("path",))
     with chromium_page(VIEW) as page:
         page.goto(server.base_url + sess["link"])
-        page.wait_for_function("window.aclab && aclab.workspace", timeout=20000)
+        page.wait_for_function("window.aclab && aclab.workspace && document.body.dataset.state === 'waiting'")
+        assert op.post(f"/api/sessions/{sess['id']}/start", json={"rest_s": 1}).status_code == 200
+        op.close()
+        page.wait_for_function("document.body.dataset.state === 'instructions'", timeout=20000)
         ws = Workspace.from_dict(page.evaluate("aclab.workspace"))
         cam = fit_camera(ws, VIEW[0] / VIEW[1])
         (u0, v0), (u1, v1) = (

@@ -45,7 +45,9 @@ def _unbounded(schema: dict, comps: dict, path: str, seen: frozenset = frozenset
         for i, p in enumerate(schema.get("prefixItems", [])):
             out += _unbounded(p, comps, f"{path}[{i}]", seen)
     extra = schema.get("additionalProperties")
-    free = isinstance(extra, dict) or (schema.get("type") == "object" and "properties" not in schema and extra is not False)
+    free = isinstance(extra, dict) or (
+        schema.get("type") == "object" and "properties" not in schema and extra is not False
+    )
     if free and "maxProperties" not in schema:
         out.append(path + "{}")
     if isinstance(extra, dict):
