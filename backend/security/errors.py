@@ -6,7 +6,6 @@ NUL character and a body FastAPI cannot parse (nested too deeply, not UTF-8) →
 from __future__ import annotations
 
 import json
-import logging
 import math
 from typing import Any
 
@@ -19,8 +18,6 @@ from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.db.text_guard import NulInText, store_busy
-
-log = logging.getLogger("aclab.errors")
 
 MAX_ECHO = 200  # characters of an offending input a 422 may echo (longer inputs are left out)
 RETRY_AFTER_S = 1
@@ -84,16 +81,16 @@ async def _pool_timeout(_request: Request, _exc: Exception) -> Response:
     )
 
 
-async def _store_error(request: Request, exc: OperationalError) -> Response:
-    """A busy store is a 503 the client may retry; any other driver failure stays a logged 500."""
+async def _store_error(_request: Request, exc: OperationalError) -> Response:
+    """A busy store is a 503 the client may retry; any other driver failure goes on as it would without
+    this handler (uvicorn logs it, the client gets a 500)."""
     if store_busy(exc):
         return json_response(
             503,
             {"detail": "the store is busy (a write lock is held); retry shortly"},
             headers={"Retry-After": str(RETRY_AFTER_S)},
         )
-    log.error("store error on %s %s", request.method, request.url.path, exc_info=exc)
-    return json_response(500, {"detail": "internal error in the store"})
+    raise exc
 
 
 async def _nul(_request: Request, exc: NulInText) -> Response:
