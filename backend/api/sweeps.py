@@ -63,16 +63,15 @@ def start(
 
 
 def _status(meta: dict, jobs: JobManager) -> tuple[str | None, str | None]:
-    """(status, error): the stored ones, unless the sweep's job ended without finishing it (cancelled,
-    failed: the job's own error) or is not known to this server any more (it stopped while the sweep ran:
-    "interrupted")."""
+    """(status, error): the stored ones, unless the sweep's job (of any station) ended without finishing it
+    (cancelled, failed, interrupted: the job's own error) or is unknown to the lab's store ("interrupted")."""
     status, error = meta.get("status"), meta.get("error")
     if status in ("pending", "running") and meta.get("job"):
-        job = jobs.get(meta["job"])
+        job = jobs.info(meta["job"])
         if job is None:
-            return "interrupted", error or "the server stopped while the sweep ran"
-        if job.status in ("cancelled", "failed"):
-            return job.status, error or (job.error or job.status).splitlines()[0]
+            return "interrupted", error or "the sweep's job is unknown to the lab's store"
+        if job["status"] in ("cancelled", "failed", "interrupted"):
+            return job["status"], error or (job.get("error") or job["status"]).splitlines()[0]
     return status, error
 
 
@@ -101,10 +100,10 @@ def list_sweeps(s: Session = Depends(get_db_session), jobs: JobManager = Depends
 
 @router.get("/jobs/{job_id}", response_model=JobOut, response_model_exclude_unset=True)
 def job_status(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
-    job = jobs.get(job_id)
-    if job is None or job.kind != "sweep":
+    job = jobs.info(job_id)
+    if job is None or job["kind"] != "sweep":
         raise HTTPException(404, f"no sweep job {job_id}")
-    return job.to_dict()
+    return job
 
 
 def _rows(db: Database, sweep_id: int) -> tuple[dict, list[dict]]:

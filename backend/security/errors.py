@@ -1,7 +1,8 @@
 """Error rendering that cannot fail: 422 bodies without NaN/Infinity (invalid JSON), lone surrogates or
-huge echoed inputs; database pool exhaustion and a busy store (SQLite's "database is locked", PostgreSQL's
-lock timeout) → 503 + Retry-After; integers the database cannot hold, strings it cannot encode, text with a
-NUL character and a body FastAPI cannot parse (nested too deeply, not UTF-8) → 422 instead of a 500 or a 400."""
+huge echoed inputs; database pool exhaustion → 503 + Retry-After; a write the store refused → 507 (disk
+full) or 503 + Retry-After (busy — SQLite's "database is locked", PostgreSQL's lock timeout — or
+unreachable); integers the database cannot hold, strings it cannot encode, text with a NUL character and a
+body FastAPI cannot parse (nested too deeply, not UTF-8) → 422 instead of a 500 or a 400."""
 
 from __future__ import annotations
 
@@ -17,7 +18,8 @@ from sqlalchemy.exc import OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from backend.db.text_guard import NulInText, store_busy
+from backend.db.store_errors import MESSAGES, StoreRefused, kind_of
+from backend.db.text_guard import NulInText
 
 MAX_ECHO = 200  # characters of an offending input a 422 may echo (longer inputs are left out)
 RETRY_AFTER_S = 1
@@ -81,18 +83,6 @@ async def _pool_timeout(_request: Request, _exc: Exception) -> Response:
     )
 
 
-async def _store_error(_request: Request, exc: OperationalError) -> Response:
-    """A busy store is a 503 the client may retry; any other driver failure goes on as it would without
-    this handler (uvicorn logs it, the client gets a 500)."""
-    if store_busy(exc):
-        return json_response(
-            503,
-            {"detail": "the store is busy (a write lock is held); retry shortly"},
-            headers={"Retry-After": str(RETRY_AFTER_S)},
-        )
-    raise exc
-
-
 async def _nul(_request: Request, exc: NulInText) -> Response:
     return json_response(422, {"detail": [{"loc": ["request"], "type": "string_nul", "msg": str(exc)}]})
 
@@ -141,6 +131,18 @@ async def _unencodable(_request: Request, exc: UnicodeError) -> Response:
     )
 
 
+async def _store_refused(_request: Request, exc: Exception) -> Response:
+    """A write the store refused: 507 when its disk is full, 503 + Retry-After when it is busy or gone
+    (backend/db/store_errors.py); anything else stays a 500."""
+    kind = kind_of(exc)
+    if kind is None:
+        return json_response(500, {"detail": "internal error (the store failed; see the server log)"})
+    msg = str(exc) if isinstance(exc, StoreRefused) else MESSAGES[kind]
+    if kind == "full":
+        return json_response(507, {"detail": msg})
+    return json_response(503, {"detail": msg}, headers={"Retry-After": str(RETRY_AFTER_S)})
+
+
 async def _queue_full(_request: Request, exc: Exception) -> Response:
     return json_response(429, {"detail": str(exc)}, headers={"Retry-After": "10"})
 
@@ -151,7 +153,8 @@ def install_handlers(app: FastAPI) -> None:
     app.add_exception_handler(JobQueueFull, _queue_full)
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(PoolTimeout, _pool_timeout)
-    app.add_exception_handler(OperationalError, _store_error)
+    app.add_exception_handler(StoreRefused, _store_refused)
+    app.add_exception_handler(OperationalError, _store_refused)
     app.add_exception_handler(NulInText, _nul)
     app.add_exception_handler(StarletteHTTPException, _http)
     app.add_exception_handler(OverflowError, _overflow)
