@@ -172,16 +172,11 @@ def run_cohort(
                 )
             )
             done += 1
-<<<<<<< HEAD
             # a transaction per subject, or sooner once it holds TX_BYTES of samples: a write never holds
             # the store's write lock for more than a fraction of a second (bench/bench_write_lock.py)
             if j == len(tasks) - 1 or sum(_nbytes(p["samples"]) for p in pending) >= TX_BYTES:
-                trial_ids += write_trials(db.engine, pending)
-=======
-            if j == len(tasks) - 1:  # one transaction per subject
                 new = write_trials(db.engine, pending)
                 trial_ids += new
->>>>>>> main
                 pending = []
                 if on_stored is not None:
                     on_stored(cohort_id, new)

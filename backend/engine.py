@@ -30,6 +30,8 @@ from concurrent.futures import Executor
 from contextlib import contextmanager
 from pathlib import Path
 
+from backend.limits import max_workers
+
 DASK_PACKAGES = ("dask", "distributed", "cloudpickle", "msgpack", "tornado", "toolz")
 
 
@@ -196,8 +198,6 @@ class DaskEngine(Executor):
                 for inner in self._pending.values():
                     inner.cancel()
         self._inner.shutdown(wait=wait and self._error is None)
-
-from backend.limits import max_workers
 
 
 @contextmanager

@@ -15,8 +15,8 @@ from backend.analysis.sweep_report import write_sweep_report
 from backend.db.engine import Database, shown_url
 from backend.db.models import Sweep
 from backend.engine import DaskEngine, DaskEngineError, dask_executor
-from backend.sweeps import SweepError, SweepGrid, create_sweep, run_sweep, store_probe
 from backend.limits import workers_problem
+from backend.sweeps import SweepError, SweepGrid, create_sweep, run_sweep, store_probe
 
 FLAGS = {
     "tube_radius": "--tube-radius",
