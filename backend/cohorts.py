@@ -23,7 +23,6 @@ from backend.db.sample_writer import EncodedSamples, encode_samples, write_trial
 from backend.db.samples import read_trial
 from device.contract import DEFAULT_PROTOCOL_NAME, T
 from device.tasks import spec_from_dict
-from device.virtual.cohort import simulate_cohort
 from device.virtual.params import DEFAULT_PRESET, POPULATION_VERSION, PRESETS
 
 
@@ -108,6 +107,8 @@ def run_cohort(
             s.add(subj)
             s.flush()
             subject_ids.append(subj.id)
+    from device.virtual.cohort import simulate_cohort  # lazy: numba, pinocchio, scipy (start-up)
+
     total = n_subjects * len(tasks)
     own = executor is None
     # one worker: the trials run in this process, one after another (nothing to ship between processes)

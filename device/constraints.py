@@ -21,9 +21,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
-from device.geometry import Polyline, Wall
+if TYPE_CHECKING:  # annotations only: device.geometry loads numba
+    from device.geometry import Polyline, Wall
 
 
 @dataclass(slots=True)

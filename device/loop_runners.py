@@ -19,12 +19,15 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from device.loop import ServoLoop
 from device.loop_state import LoopState
 from device.realtime import RealTimeFit
+
+if TYPE_CHECKING:  # annotations only: the loop (numba) is the caller's import
+    from device.loop import ServoLoop
 
 SERVO_RT_PRIORITY = 10  # SCHED_FIFO priority of the servo thread (the chunk writer runs below it)
 

@@ -30,6 +30,7 @@ from device.virtual.params import Population, draw_subjects
 from device.virtual.params import population as preset_population
 from models import registry
 from models.base import Classifier
+from models.block_orders import ORDERS
 from models.datasets import split_by_subject
 from models.intent_probability import IntentCalibrator, fit_calibrator
 from models.online import DECISION_PERIOD, OnlineScorer, trigger_gamma
@@ -37,8 +38,6 @@ from models.replay import AdaptiveAssist, replay
 from models.segments import Segment, segments_from_trial
 
 TRAIN_SEED_OFFSET = 7919  # the training cohort's seed is seed + this: other people than the study's
-ORDERS = ("fixed-adaptive", "adaptive-fixed")
-BLOCKS = ("fixed", "adaptive")
 _ORDER_STREAM = 0xAD  # extra entropy word of the order assignment's generator
 
 

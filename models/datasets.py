@@ -14,7 +14,6 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from sklearn.model_selection import GroupShuffleSplit, train_test_split
 
 from device.contract import TASK_KINDS
 from models.segments import Segment
@@ -160,6 +159,8 @@ def split_random(segments: Sequence[Segment], kind: str, seed: int = 0, train_fr
     labels = np.array([s.label for s in segs])
     counts = np.unique(labels, return_counts=True)[1]
     stratify = labels if len(counts) == 2 and counts.min() >= 2 else None
+    from sklearn.model_selection import train_test_split  # lazy: not at server start-up
+
     tr, va = train_test_split(keys, train_size=train_fraction, stratify=stratify, random_state=seed)
     return Dataset(
         kind=kind, method="random", seed=seed, train=list(tr), validation=list(va), train_fraction=train_fraction
@@ -193,6 +194,8 @@ def split_by_subject(segments: Sequence[Segment], kind: str, seed: int = 0, trai
     subjects = np.array([s.subject for s in segs])
     if len(set(subjects)) < 2:
         raise ValueError("segments: a split by subject needs at least 2 subjects")
+    from sklearn.model_selection import GroupShuffleSplit  # lazy: not at server start-up
+
     gss = GroupShuffleSplit(n_splits=1, train_size=train_fraction, random_state=seed)
     tr, va = next(gss.split(np.zeros(len(segs)), groups=subjects))
     return Dataset(

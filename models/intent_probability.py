@@ -20,8 +20,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from sklearn.isotonic import IsotonicRegression
-from sklearn.linear_model import LogisticRegression
 
 from models.base import Classifier
 from models.online import instant_scores
@@ -70,6 +68,9 @@ class IntentCalibrator:
             raise ValueError("scores: must be finite")
         if y.min() == y.max():
             raise ValueError("labels: calibration needs both intentional (+1) and unintentional (−1) instants")
+        from sklearn.isotonic import IsotonicRegression  # lazy: not at server start-up
+        from sklearn.linear_model import LogisticRegression
+
         if self.method == "isotonic":
             iso = IsotonicRegression(increasing=True, out_of_bounds="clip", y_min=0.0, y_max=1.0).fit(x, y)
             self.params = {"x": iso.X_thresholds_.tolist(), "p": iso.y_thresholds_.tolist()}

@@ -32,7 +32,6 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-from sklearn.metrics import accuracy_score, cohen_kappa_score, confusion_matrix
 
 from device.contract import TaskKind
 from device.tasks import DEFAULT_WORKSPACE, build_task, spec_from_dict
@@ -289,6 +288,8 @@ def agreement(segments: Sequence[Segment]) -> dict:
     pairs = [(s.truth, s.label) for s in segments if s.truth is not None]
     if not pairs:
         return {"n": 0, "accuracy": float("nan"), "kappa": float("nan"), "confusion": [[0, 0], [0, 0]]}
+    from sklearn.metrics import accuracy_score, cohen_kappa_score, confusion_matrix  # lazy: not at server start-up
+
     truth, label = np.array(pairs).T
     cm = confusion_matrix(truth, label, labels=[-1, 1])
     one_class = len(set(truth.tolist()) | set(label.tolist())) < 2

@@ -11,8 +11,8 @@ bench/results/store.txt):
   (times kept float64) halves the size again at float32 precision (rel. 6e-8) — available to callers
   (`encoding=`) but not the default: the analysis should see exactly what the servo loop computed.
   Also readable: "f64", "f64-shuffle", "f64-zlib1", "f64-shuffle-zlib1", "f32…" variants.
-  Hand-written (numba): only the byte shuffle/unshuffle loops — numpy's strided byte transpose is ~30x
-  slower and no library of the stack offers the filter (Blosc would).
+  Hand-written (numba): only the byte shuffle/unshuffle loops, in backend/db/byte_shuffle.py (imported on
+  the first shuffled chunk, so that importing the store does not load numba).
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ from __future__ import annotations
 import threading
 import zlib
 
-import numba
 import numpy as np
 import zstandard
 
@@ -60,31 +59,16 @@ def _decompress(blob: bytes, comp: str | None) -> bytes:
     return _LOCAL.d.decompress(blob)
 
 
-# The byte size is a literal so that numba unrolls the inner loop (0.5 ms per 60 s trial instead of 40).
-@numba.njit(cache=True, nogil=True)
-def _shuffle8(src, dst):
-    n = src.size // 8
-    for j in range(n):
-        for k in range(8):
-            dst[k * n + j] = src[j * 8 + k]
-
-
-@numba.njit(cache=True, nogil=True)
-def _unshuffle8(src, dst):
-    n = src.size // 8
-    for j in range(n):
-        for k in range(8):
-            dst[j * 8 + k] = src[k * n + j]
-
-
 def _pack(cols: np.ndarray, shuffle: bool) -> bytes:
     raw = np.ascontiguousarray(cols).view(np.uint8).ravel()
     if not shuffle:
         return raw.tobytes()
     if cols.itemsize != 8:  # float32 variant: numpy's strided transpose is fast enough there
         return np.ascontiguousarray(raw.reshape(-1, cols.itemsize).T).tobytes()
+    from backend.db.byte_shuffle import shuffle8  # lazy: numba (see the module docstring)
+
     out = np.empty_like(raw)
-    _shuffle8(raw, out)
+    shuffle8(raw, out)
     return out.tobytes()
 
 
@@ -94,8 +78,10 @@ def _unpack(raw: np.ndarray, dtype: str, shuffle: bool) -> np.ndarray:
         return raw.view(dtype)
     if size != 8:
         return np.ascontiguousarray(raw.reshape(size, -1).T).view(dtype).ravel()
+    from backend.db.byte_shuffle import unshuffle8  # lazy: numba (see the module docstring)
+
     out = np.empty(raw.size, dtype=np.uint8)
-    _unshuffle8(raw, out)
+    unshuffle8(raw, out)
     return out.view(dtype)
 
 

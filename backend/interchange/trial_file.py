@@ -15,6 +15,8 @@ missing required channels, unknown columns, non-finite required values, non-mono
 rate other than 1 kHz are each an `InterchangeError` naming the file, the column and the (0-based) row.
 Files made elsewhere need only the minimal channel set (REQUIRED); backend/interchange/derive.py fills in
 the rest.  A unit may be given in the field metadata or in the column name ("x [m]").
+pyarrow is imported inside the functions that read or write a file: the server imports this module (for
+InterchangeError) at start-up, where pyarrow would cost a tenth of a second.
 """
 
 from __future__ import annotations
@@ -22,12 +24,14 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from device import contract
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 FORMAT = "aclab-trial"
 FORMAT_VERSION = 1
@@ -49,6 +53,8 @@ class InterchangeError(ValueError):
 
 def trial_table(samples: np.ndarray, meta: dict) -> pa.Table:
     """A trial as an Arrow table: the contract's channels as float64 columns + the JSON metadata."""
+    import pyarrow as pa  # lazy (see the module docstring)
+
     samples = np.asarray(samples, dtype=np.float64)
     channels = [tuple(c) for c in meta.get("channels") or contract.CHANNELS]
     if samples.ndim != 2 or samples.shape[1] != len(channels):
@@ -70,6 +76,8 @@ def trial_table(samples: np.ndarray, meta: dict) -> pa.Table:
 
 def write_trial_file(path: Path | pa.NativeFile, samples: np.ndarray, meta: dict) -> None:
     """Write one trial file (zstd-compressed Parquet; float64 values are stored bit for bit)."""
+    import pyarrow.parquet as pq  # lazy (see the module docstring)
+
     pq.write_table(trial_table(samples, meta), path, compression="zstd")
 
 
@@ -77,6 +85,8 @@ def trial_bytes(samples: np.ndarray, meta: dict) -> bytes:
     """One trial file's bytes.  Arrow's own in-memory streams, not io.BytesIO: pyarrow 26 with a Python
     file object and its thread pool aborts the interpreter at exit about half the time ("terminate called
     without an active exception"; tests/unit/test_interchange.py::test_cli_export_and_import)."""
+    import pyarrow as pa  # lazy (see the module docstring)
+
     buf = pa.BufferOutputStream()
     write_trial_file(buf, samples, meta)
     return buf.getvalue().to_pybytes()
@@ -125,6 +135,8 @@ def _metadata(table: pa.Table, file: str) -> dict:
 
 
 def _columns(table: pa.Table, file: str) -> dict[str, np.ndarray]:
+    import pyarrow as pa  # lazy (see the module docstring)
+
     cols: dict[str, np.ndarray] = {}
     for i, field in enumerate(table.schema):
         name, unit = _column_name_and_unit(field)
@@ -177,6 +189,9 @@ def check_samples(cols: dict[str, np.ndarray], file: str) -> None:
 
 def read_trial_file(source: Path | bytes, name: str | None = None) -> tuple[dict[str, np.ndarray], dict]:
     """(checked columns by channel name, the aclab.trial metadata) of one file (a path or its bytes)."""
+    import pyarrow as pa  # lazy (see the module docstring)
+    import pyarrow.parquet as pq
+
     file = name or (str(source) if isinstance(source, Path) else "upload")
     try:
         table = pq.read_table(pa.BufferReader(source) if isinstance(source, bytes) else source)  # see trial_bytes

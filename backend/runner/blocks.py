@@ -3,7 +3,7 @@
 A protocol with `counterbalance` set runs every item twice: in the fixed block (the fixed constraint, no
 recogniser, whatever the item's adaptive setting) and in the adaptive block (each item with its setting;
 an item without one runs fixed in both).  The blocks' order is the session's `block_order`, one of
-models.adaptive_study ORDERS, chosen when the session is created (`assign_order`): a subject keeps the
+models.block_orders ORDERS, chosen when the session is created (`assign_order`): a subject keeps the
 order of its first session of the protocol; the k-th distinct subject to get one is given
 ORDERS[(k + protocol id) mod 2], so the two orders never differ by more than one subject.
 """
@@ -16,7 +16,7 @@ from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from backend.db.models import Protocol, SubjectSession
-from models.adaptive_study import ORDERS
+from models.block_orders import ORDERS
 
 
 def assign_order(s: Session, subject_id: int, protocol: Protocol) -> str | None:

@@ -20,9 +20,6 @@ from backend.runner.servo_child import ServoSetup
 from backend.runner.servo_layout import IN
 from backend.runner.servo_process import ServoProcess
 from device.constraints import GuidanceConstraint, RegionalConstraint
-from device.geometry import Polyline, Wall
-from device.loop import ServoLoop
-from device.omni import SimulatedOmni
 from device.recorder import Recorder
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
@@ -45,6 +42,8 @@ class DemoConstraint:
     """The demo's tube or wall, whichever `mode` selects (the loop calls force() per sample)."""
 
     def __init__(self) -> None:
+        from device.geometry import Polyline, Wall  # lazy: numba, not at server start-up
+
         self.path = Polyline(demo_path())
         self.wall = Wall(WALL_X, 0.0, 1.0, 0.0)
         self.tube = GuidanceConstraint(self.path, TUBE_RADIUS, TUBE_K, TUBE_D)
@@ -69,6 +68,9 @@ BUILDER = "backend.runner.demo:build_demo_loop"
 
 def build_demo_loop(shared, description: dict, hand) -> ServoSetup:
     """Servo-process builder: the demo loop, the tip at rest under the hand; mode changes are polled."""
+    from device.loop import ServoLoop  # the servo child's imports (the server never builds a loop)
+    from device.omni import SimulatedOmni
+
     w = Workspace.from_dict(description["workspace"])
     constraint = DemoConstraint()
     constraint.set_mode(MODES[int(shared[IN["select"]])])

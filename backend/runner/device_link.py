@@ -9,6 +9,8 @@ thread never waits on SQLite.  The loop reads the pointer through input_health.G
 bounded hand speed).  Its `finish` hook drains the recorder and ends the trial row (status, m, q, dt_real,
 the input-quality record).  `warm_up` runs once in every fresh servo process before it waits for its job: the first task
 build, constraint call and chunk encoding load compiled kernels, which takes seconds.
+The server imports this module for its names and `start_point` only: what loads numba and pinocchio (the
+loop, the simulated Omni, the chunk codec and writer) is imported inside the child-side builders.
 """
 
 from __future__ import annotations
@@ -16,8 +18,6 @@ from __future__ import annotations
 import numpy as np
 
 from backend.db.engine import get_engine
-from backend.db.sample_codec import encode_chunk
-from backend.db.sample_writer import TrialWriter
 from backend.runner.chunk_writer import ChunkWriter
 from backend.runner.input_health import GuardedHand
 from backend.runner.servo_child import ServoSetup
@@ -26,10 +26,7 @@ from device import task_flow
 from device.constraints import GuidanceConstraint, RegionalConstraint
 from device.contract import CHUNK_SAMPLES
 from device.default_protocol import DEFAULT_PROTOCOL
-from device.loop import ServoLoop
-from device.loop_runners import run_fast
 from device.loop_state import FixedHand
-from device.omni import SimulatedOmni
 from device.recorder import Recorder
 from device.tasks import PathTask, build_task, spec_from_dict
 from device.workspace import DEFAULT_WORKSPACE, Workspace
@@ -59,6 +56,9 @@ def start_point(task, start_end: int = 0) -> tuple[float, float]:
 def build(task, workspace, hand, sink, start_end: int = 0, assist=None):
     """(loop, flow, recorder) for one trial; the tip starts at rest on the start point/centre; `assist`:
     device.adaptation Assist of an adaptive trial (backend/runner/adaptive_child.py), None for a fixed one."""
+    from device.loop import ServoLoop  # child-side imports (numba, pinocchio): see the module docstring
+    from device.omni import SimulatedOmni
+
     device = SimulatedOmni()
     z = workspace.z_plane
     if isinstance(task, PathTask):
@@ -81,6 +81,8 @@ def _task(kind: str, spec: dict, workspace):
 
 def build_trial(shared, d: dict, hand, assist=None):
     """Servo-process builder. `d`: kind, spec, workspace (dict), start_end, database (URL), trial_id."""
+    from backend.db.sample_writer import TrialWriter  # child-side import (numba): see the module docstring
+
     ws = Workspace.from_dict(d["workspace"])
     task = _task(d["kind"], d["spec"], ws)
     store = TrialWriter(get_engine(d["database"]), int(d["trial_id"]))
@@ -110,6 +112,9 @@ def build_trial(shared, d: dict, hand, assist=None):
 
 def warm_up() -> None:
     """Load every compiled kernel a trial needs (task build, constraints, FOAW, FK, chunk encoding)."""
+    from backend.db.sample_codec import encode_chunk  # child-side imports: see the module docstring
+    from device.loop_runners import run_fast
+
     kinds = {}
     for spec in DEFAULT_PROTOCOL:
         kinds.setdefault(type(spec).__name__, spec)

@@ -25,6 +25,7 @@ import os
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from backend.runner.servo_layout import (
     ADAPTIVE_FIELDS,
@@ -50,9 +51,11 @@ from backend.runner.servo_layout import (
     status_name,
 )
 from device.contract import Phase
-from device.loop import ServoLoop
-from device.loop_runners import RealTimeRunner
-from device.loop_state import LoopState
+
+if TYPE_CHECKING:  # the server imports this module for `_child_main` only: the loop (numba) loads in the child
+    from device.loop import ServoLoop
+    from device.loop_runners import RealTimeRunner
+    from device.loop_state import LoopState
 
 
 @dataclass
@@ -188,6 +191,8 @@ def _report(conn, where: str, exc: BaseException | None = None) -> None:
 
 
 def _run_job(shared, conn, builder: str, description: dict) -> None:
+    from device.loop_runners import RealTimeRunner  # the child's own import (see TYPE_CHECKING above)
+
     hand = SharedHand(shared)
     setup = _resolve(builder)(shared, description, hand)
     publisher = Publisher(setup, shared, hand)

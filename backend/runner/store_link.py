@@ -50,7 +50,7 @@ class SessionRecord:
     items: list[ProtocolItem]  # the session's run: the protocol's items, or both blocks of them
     checkpoint: dict = field(default_factory=dict)
     last_trial: dict | None = None  # the session's newest trial (what the console shows last)
-    block_order: str | None = None  # models.adaptive_study ORDERS; None: the protocol's items once
+    block_order: str | None = None  # models.block_orders ORDERS; None: the protocol's items once
 
 
 def load_session(db, session_id: int) -> SessionRecord | None:

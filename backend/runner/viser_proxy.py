@@ -10,12 +10,14 @@ keeping viser's "viser-v…" subprotocol.  The session token in the path gates b
 from __future__ import annotations
 
 import asyncio
+from importlib.util import find_spec
 from pathlib import Path
 
 import websockets
 from fastapi import WebSocket, WebSocketDisconnect
 
-VISER_INDEX = Path(__import__("viser").__file__).resolve().parent / "client" / "build" / "index.html"
+# found, not imported: viser (its own web server) loads only when a session shows a view (task_view.py)
+VISER_INDEX = Path(find_spec("viser").origin).resolve().parent / "client" / "build" / "index.html"
 
 
 async def relay(ws: WebSocket, port: int) -> None:

@@ -14,11 +14,10 @@ with ``np.interp``); interpolation is scipy's.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
-from device.geometry import Polyline
 from device.task_validation import (
     TaskValidationError,
     check_count,
@@ -31,6 +30,9 @@ from device.task_validation import (
 )
 from device.tasks.specs import MAX_COUNT, MAX_D, MAX_K, MAX_LENGTH, PATH_SPACING, PathTask, PathTaskSpec
 from device.workspace import DEFAULT_WORKSPACE, Workspace
+
+if TYPE_CHECKING:
+    from scipy.interpolate import CubicSpline
 
 
 def path_spline(control_points: np.ndarray) -> tuple[CubicSpline, np.ndarray]:
@@ -48,6 +50,8 @@ def path_spline(control_points: np.ndarray) -> tuple[CubicSpline, np.ndarray]:
     knots : numpy.ndarray
         Shape (P,), cumulative chord length of the control points (m).
     """
+    from scipy.interpolate import CubicSpline  # lazy: not at server start-up
+
     chords = np.hypot(*np.diff(control_points, axis=0).T)
     knots = np.concatenate([[0.0], np.cumsum(chords)])
     return CubicSpline(knots, control_points, axis=0), knots
@@ -175,6 +179,8 @@ def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE
                     f"{mm(gap)} apart < 2 R_o = {mm(2 * r_obst)}); "
                     "use fewer or smaller obstacles",
                 )
+    from device.geometry import Polyline  # lazy: numba, not at server start-up
+
     return PathTask(
         spec=spec,
         control_points=control,

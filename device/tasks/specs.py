@@ -8,13 +8,16 @@ the builders validate the settings against.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from device.contract import TaskKind
-from device.geometry import Polyline
+
+if TYPE_CHECKING:  # annotations only: a spec (the store, the API) never needs scipy or numba
+    from scipy.interpolate import CubicSpline
+
+    from device.geometry import Polyline
 
 PATH_SPACING = 1e-4  # m, dense path spacing upper bound (0.1 mm)
 MAX_COUNT = 20  # middle points, obstacles, targets

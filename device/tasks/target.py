@@ -12,7 +12,6 @@ import math
 
 import numpy as np
 
-from device.geometry import Wall
 from device.task_validation import (
     TaskValidationError,
     check_count,
@@ -78,6 +77,8 @@ def build_target_task(spec: TargetTaskSpec, workspace: Workspace = DEFAULT_WORKS
         check_inside(ws, "radius", f"target {k + 1}", *targets[k])
         field = "d_helpful" if helpful[k] else "d_not_helpful"
         check_inside(ws, field, f"the {'helpful' if helpful[k] else 'not-helpful'} wall of target {k + 1}", *feet[k])
+    from device.geometry import Wall  # lazy: numba, not at server start-up
+
     walls = [Wall(float(p[0]), float(p[1]), float(v[0]), float(v[1])) for p, v in zip(feet, u)]
     return TargetTask(
         spec=spec,

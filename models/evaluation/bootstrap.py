@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 from itertools import combinations
 
 import numpy as np
-from scipy.stats import bootstrap
 
 from models.evaluation.active import MIN_ACTIVE, active_mask
 from models.evaluation.roc import SP_LEVELS, auc_over_time
@@ -73,6 +72,8 @@ def cluster_bootstrap(
     if len(members) < 2:
         nan = np.full_like(point, np.nan)
         return point, nan, nan.copy()
+    from scipy.stats import bootstrap  # lazy: not at server start-up
+
     with warnings.catch_warnings():  # degenerate or NaN figures ("too few") give NaN bounds, not errors
         warnings.simplefilter("ignore")
         res = bootstrap(

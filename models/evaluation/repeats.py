@@ -16,7 +16,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import stats
 
 from models.evaluation.active import active_mask, evaluate_active
 from models.evaluation.bootstrap import EvaluationSet, bootstrap_set
@@ -257,6 +256,8 @@ def mean_interval(
     mean, lo, hi, n : numpy.ndarray
         Per column; lo = hi = mean with one repeat, NaN with none; n = finite repeats.
     """
+    from scipy import stats  # lazy: not at server start-up
+
     v = np.asarray(values, float)
     ok = np.isfinite(v)
     n = ok.sum(axis=0)

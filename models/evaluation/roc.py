@@ -20,7 +20,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.stats import rankdata
 
 SP_LEVELS: tuple[float, ...] = (0.80, 0.90, 0.95, 0.975, 0.99)
 
@@ -99,6 +98,8 @@ def auc_over_time(scores: np.ndarray, labels: np.ndarray) -> np.ndarray:
     ValueError
         For a bad shape, labels other than ±1, non-finite scores or a missing class.
     """
+    from scipy.stats import rankdata  # lazy: not at server start-up
+
     s, pos = _check(scores, labels)
     ranks = rankdata(s, axis=0)
     n_pos, n_neg = pos.sum(), (~pos).sum()
