@@ -116,6 +116,7 @@ class BaseClassifier:
     """
 
     name = "base"
+    parallel_fit = False  # True: `fit(segments, executor=...)` runs its independent parts on the executor
 
     def __init__(self) -> None:
         self._validate_params()

@@ -4,10 +4,11 @@ buffers of intentional training segments, one on unintentional ones (hmmlearn 0.
 Training buffers are what the scorer sees: for each decision instant d = 35, 70, … ms (and the segment
 end) the last ≤ 50 samples force[max(0, d−50):d].  hmmlearn's EM has known degeneracies (states that
 collapse onto one value, NaN parameters), so: diagonal covariances with an explicit `min_covar`
-(default 1e-4 N², i.e. σ ≥ 10 mN), `init_params=""` with our own seeded start (`_initial_parameters`:
+(default 1e-4 N², i.e. σ ≥ 10 mN), `init_params=""` with our own seeded start (hmm_em `initial_parameters`:
 k-means means, per-cluster variances, sticky transitions), several restarts (`n_restarts`, restart r
 from a bootstrap k-means, seed + r) of `n_iter_restart` EM iterations each, non-finite fits discarded,
-and the restart with the best training log-likelihood refined up to `n_iter` iterations.  hmmlearn's
+and the restart with the best training log-likelihood refined up to `n_iter` iterations (models/hmm_em.py:
+the restarts and refinements are tasks, run in a process pool when `fit` is given one).  hmmlearn's
 EM costs ~1 ms per 50-sample sequence per iteration (Python overhead per sequence), so each class trains
 on at most `max_buffers` (600) randomly chosen buffers, seeded.  Default 9 states (thesis: 9 Gaussians);
 `select_states_bic` offers the state count by BIC (hmmlearn's `bic`), and n_states="bic" lets each HMM
@@ -24,18 +25,17 @@ against it to 1e-8.
 
 from __future__ import annotations
 
-import copy
 import math
 import numbers
-import warnings
 from collections.abc import Sequence
+from concurrent.futures import Executor
 
 import numba
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
-from scipy.cluster.vq import kmeans2
 
 from models.base import BaseClassifier, prefix_lengths, split_by_label
+from models.hmm_em import ClassFit, fit_classes
 from models.segments import Segment
 
 LOG_2PI = math.log(2.0 * math.pi)
@@ -99,78 +99,6 @@ def decision_buffers(force: np.ndarray, buffer: int = 50, step: int = 35) -> lis
     return [force[max(0, e - buffer) : e] for e in ends]
 
 
-def _initial_parameters(X: np.ndarray, n_states: int, seed: int, restart: int, min_covar: float):
-    """Controlled EM start: k-means means (scipy kmeans2 from the data's quantiles; restart > 0: of a
-    bootstrap resample — scikit-learn's KMeans thread start-up costs more than the fit here), per-cluster
-    variances, uniform start probabilities, a sticky transition matrix (0.9 on the diagonal) — the force
-    changes slowly at 1 kHz.  hmmlearn's default start (every state at the data variance) often lets EM
-    collapse several states onto one mean."""
-    rng = np.random.default_rng(seed + 7919 * restart)
-    data = X if restart == 0 else X[rng.integers(0, len(X), len(X))]
-    n_clusters = min(n_states, len(np.unique(data)))
-    start = np.quantile(data[:, 0], (np.arange(n_clusters) + 0.5) / n_clusters).reshape(-1, 1)
-    centres, _ = kmeans2(data, start, iter=20, minit="matrix", missing="warn")
-    means = np.sort(centres[:, 0])
-    if n_clusters < n_states:  # fewer distinct values than states: spread the rest over the data range
-        means = np.sort(np.concatenate([means, rng.uniform(X.min(), X.max(), n_states - n_clusters)]))
-    nearest = np.argmin(np.abs(X - means[None, :]), axis=1)
-    var = np.array([X[nearest == k, 0].var() if np.any(nearest == k) else X.var() for k in range(n_states)])
-    trans = np.full((n_states, n_states), 0.1 / max(n_states - 1, 1))
-    np.fill_diagonal(trans, 0.9 if n_states > 1 else 1.0)
-    return np.full(n_states, 1.0 / n_states), trans, means.reshape(-1, 1), (var + min_covar).reshape(-1, 1)
-
-
-def _em(model: GaussianHMM, X: np.ndarray, lengths: list[int]) -> float | None:
-    """Run hmmlearn's EM; the final training log-likelihood, or None when the fit degenerated."""
-    with warnings.catch_warnings():
-        # log(0) of an emptied state ("invalid value encountered in log"): such a fit is refused below as
-        # degenerate.  Only this category, only here; hmmlearn's logger is left as the application set it.
-        warnings.simplefilter("ignore", RuntimeWarning)
-        try:
-            model.fit(X, lengths)
-        except (ValueError, np.linalg.LinAlgError):
-            return None
-    finite = all(np.all(np.isfinite(a)) for a in (model.startprob_, model.transmat_, model.means_, model.covars_))
-    ll = model.monitor_.history[-1] if model.monitor_.history else -np.inf
-    return float(ll) if finite and np.isfinite(ll) else None
-
-
-def _fit_one(buffers: list[np.ndarray], n_states: int, seed: int, params: dict) -> tuple[GaussianHMM, float]:
-    """Short EM runs from `n_restarts` starts (`n_iter_restart` iterations each), then the best one
-    refined for the remaining `n_iter` iterations; returns (model, training log-likelihood)."""
-    X = np.concatenate(buffers).reshape(-1, 1)
-    lengths = [len(b) for b in buffers]
-    short = min(params.get("n_iter_restart", 10), params["n_iter"])
-    best, best_ll = None, -np.inf
-    for r in range(params["n_restarts"]):
-        model = GaussianHMM(
-            n_components=n_states,
-            covariance_type="diag",
-            min_covar=params["min_covar"],
-            n_iter=short,
-            tol=params["tol"],
-            random_state=seed + r,
-            params="stmc",
-            init_params="",
-            implementation="log",
-        )
-        model.startprob_, model.transmat_, model.means_, model.covars_ = _initial_parameters(
-            X, n_states, seed, r, params["min_covar"]
-        )
-        ll = _em(model, X, lengths)
-        if ll is not None and ll > best_ll:
-            best, best_ll = model, ll
-    if best is None:
-        raise RuntimeError("hmm: every EM restart degenerated (non-finite parameters)")
-    if params["n_iter"] > short and not best.monitor_.converged:
-        refined = copy.deepcopy(best)
-        refined.n_iter = params["n_iter"] - short
-        ll = _em(refined, X, lengths)
-        if ll is not None and ll >= best_ll:
-            best, best_ll = refined, ll
-    return best, float(best.score(X, lengths))
-
-
 def _subsample(buffers: list[np.ndarray], max_buffers: int, seed: int) -> list[np.ndarray]:
     if len(buffers) <= max_buffers:
         return buffers
@@ -189,17 +117,17 @@ def select_states_bic(
     step: int = 35,
     seed: int = 0,
     max_buffers: int = 1000,
+    *,
+    executor: Executor | None = None,
     **fit_params,
 ) -> tuple[int, dict[int, float]]:
-    """State count with the lowest BIC (hmmlearn `bic`) on the segments' buffers → (best, {n: BIC})."""
+    """State count with the lowest BIC (hmmlearn `bic`) on the segments' buffers → (best, {n: BIC}); the
+    candidates' EM restarts run on `executor` if given (models.hmm_em)."""
     params = {**HMMClassifier().get_params(), **fit_params}
     buffers = _subsample(class_buffers(segments, buffer, step), max_buffers, seed)
-    X = np.concatenate(buffers).reshape(-1, 1)
-    lengths = [len(b) for b in buffers]
-    bic = {}
-    for n in candidates:
-        model, _ = _fit_one(buffers, int(n), seed, params)
-        bic[int(n)] = float(model.bic(X, lengths))
+    fits = [ClassFit(buffers, int(n), seed, params) for n in candidates]
+    models = fit_classes(fits, executor)
+    bic = {f.n_states: float(model.bic(f.X, f.lengths)) for f, (model, _) in zip(fits, models)}
     return min(bic, key=bic.__getitem__), bic
 
 
@@ -243,6 +171,7 @@ class HMMClassifier(BaseClassifier):
     """
 
     name = "hmm"
+    parallel_fit = True  # fit takes `executor=`: the EM restarts of both classes run there
 
     def __init__(
         self,
@@ -279,25 +208,34 @@ class HMMClassifier(BaseClassifier):
             self.n_states = int(self.n_states)
         self.bic_candidates = [int(v) for v in self.bic_candidates]
 
-    def fit(self, segments: Sequence[Segment]) -> HMMClassifier:
+    def fit(self, segments: Sequence[Segment], executor: Executor | None = None) -> HMMClassifier:
+        """Fit both class HMMs; with `executor` (e.g. a process pool) their EM restarts, then their
+        refinements, run there at once — the same tasks as without it, so the same parameters."""
         p = self.get_params()
         pos, neg = split_by_label(segments)
-        ll: dict[str, float] = {}
-        states: dict[str, int] = {}
         bic: dict[str, dict[int, float]] = {}
-        self.models_, self.arrays_ = {}, {}
         fit_params = {k: p[k] for k in ("min_covar", "n_iter", "n_iter_restart", "tol", "n_restarts")}
+        fits = {}
         for cls, segs, off in (("int", pos, 0), ("unint", neg, 1000)):
             n_states = p["n_states"]
             if n_states == "bic":  # each HMM gets the state count with the lowest BIC on its buffers
                 n_states, bic[cls] = select_states_bic(
-                    segs, p["bic_candidates"], p["buffer"], p["step"], p["seed"] + off, p["max_buffers"], **fit_params
+                    segs,
+                    p["bic_candidates"],
+                    p["buffer"],
+                    p["step"],
+                    p["seed"] + off,
+                    p["max_buffers"],
+                    executor=executor,
+                    **fit_params,
                 )
             buffers = _subsample(class_buffers(segs, p["buffer"], p["step"]), p["max_buffers"], p["seed"] + off)
-            model, ll[cls] = _fit_one(buffers, int(n_states), p["seed"] + off, p)
-            self.models_[cls] = model
-            self.arrays_[cls] = self._arrays(model)
-            states[cls] = int(n_states)
+            fits[cls] = ClassFit(buffers, int(n_states), p["seed"] + off, p)
+        fitted = dict(zip(fits, fit_classes(list(fits.values()), executor)))
+        self.models_ = {cls: model for cls, (model, _) in fitted.items()}
+        self.arrays_ = {cls: self._arrays(model) for cls, model in self.models_.items()}
+        ll = {cls: score for cls, (_, score) in fitted.items()}
+        states = {cls: f.n_states for cls, f in fits.items()}
         self.n_states_ = states
         self._fitted_metadata(
             segments,

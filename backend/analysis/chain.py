@@ -5,33 +5,22 @@ every stage."""
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from backend.analysis.evaluation_store import evaluate_models
 from backend.analysis.headline import write_headline
 from backend.analysis.repeats import run_repeats
 from backend.analysis.reports import build_report, create_report_row
+from backend.analysis.train_pool import fit_pairs
 from backend.analysis.training import (
     DEFAULT_CLASSIFIERS,
     DEFAULT_MODE,
     Progress,
-    _noop,
     build_datasets,
     load_dataset,
-    train,
 )
-
-
-def _train_one(job: tuple, cache: dict | None = None) -> tuple[str, list[int], float]:
-    """One (dataset, classifier) fit for run_chain: (classifier name, model ids, seconds)."""
-    database_url, did, name, mode, seed, params = job
-    t = time.perf_counter()
-    out = train(_noop, database_url, did, [name], mode, seed, cache, params)
-    return name, out["model_ids"], time.perf_counter() - t
 
 
 def run_chain(
@@ -56,7 +45,8 @@ def run_chain(
     cohort: dict | None = None,
 ) -> dict:
     """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage.
-    `workers` > 1 fits the (dataset, classifier) pairs in that many spawned processes.  `repeats` > 0 also
+    `workers` > 1 fits the (dataset, classifier) pairs with a pool of that many spawned processes
+    (backend/analysis/train_pool.py).  `repeats` > 0 also
     repeats split + training + evaluation with seeds 0..repeats−1 for each of `methods` (in `workers`
     processes) and writes headline.json beside the report (backend.analysis.headline)."""
     timings: dict[str, float] = {}
@@ -69,22 +59,21 @@ def run_chain(
     for did in ids:  # derive the segments once per dataset for the later stages
         cache[did] = load_dataset(database_url, did)
     timings["reload segments"] = time.perf_counter() - t1
-    jobs = [(database_url, did, name, mode, seed, params) for did in ids for name in classifiers]
     t = time.perf_counter()
-    if workers > 1:  # independent fits: one spawned process each, `workers` at a time
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-            done = []
-            for k, r in enumerate(ex.map(_train_one, jobs)):
-                done.append(r)
-                progress(0.15 + 0.5 * (k + 1) / len(jobs), f"trained {r[0]}")
-    else:
-        done = []
-        for k, j in enumerate(jobs):
-            done.append(_train_one(j, cache))
-            progress(0.15 + 0.5 * (k + 1) / len(jobs), f"trained {j[2]}")
+    done = fit_pairs(
+        lambda f, m="": progress(0.15 + 0.5 * f, m),
+        database_url,
+        ids,
+        classifiers,
+        mode=mode,
+        seed=seed,
+        params=params,
+        cache=cache,
+        workers=workers,
+    )
     timings["training wall"] = time.perf_counter() - t
     model_ids, t_train = [], {}
-    for name, mids, seconds in done:
+    for _did, name, mids, seconds in done:
         model_ids += mids
         t_train[name] = t_train.get(name, 0.0) + seconds
     timings["training cpu-sum"] = sum(t_train.values())

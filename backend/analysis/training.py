@@ -238,6 +238,17 @@ def classifier_params(name: str, mode: str, seed: int, overrides: dict | None = 
     return {**params, **((overrides or {}).get(name) or {})}
 
 
+def check_params(classifiers: Sequence[str], params: dict | None) -> None:
+    """An unknown hyper-parameter is an AnalysisError naming it, before any work."""
+    for name in classifiers:
+        known = get(name).param_names()
+        unknown = sorted(set((params or {}).get(name) or {}) - set(known))
+        if unknown:
+            raise AnalysisError(
+                f"params.{name}.{unknown[0]}", f"unknown hyper-parameter of {name}; known: {', '.join(known) or 'none'}"
+            )
+
+
 def train(
     progress: Progress,
     database_url: str,
@@ -247,18 +258,14 @@ def train(
     seed: int = 0,
     cache: dict | None = None,
     params: dict | None = None,
+    executor=None,
 ) -> dict:
     """Job: fit each classifier on the dataset's training half; store them. Fails with the classifier's
     own message (e.g. "segments: training needs both classes (got 0 intentional, …)").
     `cache` (dataset id → load_dataset result) avoids re-deriving segments within one process; `params`
-    ({classifier: {hyper-parameter: value}}) overrides the classifiers' defaults."""
-    for name in classifiers:  # an unknown hyper-parameter is an error, before any work
-        known = get(name).param_names()
-        unknown = sorted(set((params or {}).get(name) or {}) - set(known))
-        if unknown:
-            raise AnalysisError(
-                f"params.{name}.{unknown[0]}", f"unknown hyper-parameter of {name}; known: {', '.join(known) or 'none'}"
-            )
+    ({classifier: {hyper-parameter: value}}) overrides the classifiers' defaults; `executor` runs the
+    independent parts of a `parallel_fit` classifier (backend/analysis/train_pool.py)."""
+    check_params(classifiers, params)
     progress(0.0, "loading dataset")
     cache = {} if cache is None else cache
     if dataset_id not in cache:
@@ -272,7 +279,10 @@ def train(
         except (TypeError, ValueError) as exc:
             raise AnalysisError(f"params.{name}", str(exc)) from None
         model.set_dataset(dataset_id, info.get("seed"))
-        model.fit(train_segs)
+        if executor is not None and model.parallel_fit:
+            model.fit(train_segs, executor=executor)
+        else:
+            model.fit(train_segs)
         model.metadata["dataset_kind"] = info["kind"]
         ids.append(save_fitted_model(database_url, model, int(dataset_id), name))
     progress(1.0, f"trained {', '.join(classifiers)}")

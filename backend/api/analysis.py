@@ -13,7 +13,7 @@ from pydantic import BaseModel, Field, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.analysis import evaluation_store, training
+from backend.analysis import evaluation_store, train_pool, training
 from backend.analysis.hyperparams import TrainingParams
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.db import Database
@@ -132,7 +132,7 @@ def start_training(
     return _submit(
         jobs,
         "training",
-        training.train,
+        train_pool.train_job,  # the HMM's EM restarts on the job's pool of TRAIN_WORKERS processes
         database_url=url,
         dataset_id=body.dataset_id,
         classifiers=list(body.classifiers),

@@ -1,0 +1,108 @@
+"""Fitting several (dataset, classifier) pairs at once on `workers` processes (issue 31: the default
+cohort's training ≤ 30 s wall on 2 cores).
+
+A classifier whose fit runs its independent parts on an executor (`parallel_fit`: the HMM's EM restarts of
+both classes, models/hmm_em.py) is fitted in a thread of this process that hands those tasks to one spawned
+process pool; the other classifiers (the nets, the baselines) are fitted meanwhile in this thread on the
+segments already loaded here.  So the pool's processes load neither torch nor a dataset, and both cores work
+from the start.  Every fit is the serial fit — the same tasks on the same inputs — so the fitted models are
+identical (tests/unit/test_train_pool.py); bench/bench_training.py times both ways side by side.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from collections.abc import Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+
+from backend.analysis.training import (
+    DEFAULT_CLASSIFIERS,
+    DEFAULT_MODE,
+    Progress,
+    _noop,
+    check_params,
+    load_dataset,
+    train,
+)
+from models.registry import get
+
+TRAIN_WORKERS = 2  # processes of a training job's pool (the lab machine's two cores)
+Fitted = tuple[int, str, list[int], float]  # (dataset id, classifier, model ids, seconds)
+
+
+def _warm() -> None:
+    """A pool process's first task: its imports, while the parent loads the datasets."""
+    import models.hmm  # noqa: F401
+
+
+def _fit(database_url: str, did: int, name: str, cache: dict, executor=None, **kw) -> Fitted:
+    t = time.perf_counter()
+    out = train(_noop, database_url, did, [name], cache=cache, executor=executor, **kw)
+    return did, name, out["model_ids"], time.perf_counter() - t
+
+
+def fit_pairs(
+    progress: Progress,
+    database_url: str,
+    dataset_ids: Sequence[int],
+    classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
+    *,
+    mode: str = DEFAULT_MODE,
+    seed: int = 0,
+    params: dict | None = None,
+    cache: dict | None = None,
+    workers: int = TRAIN_WORKERS,
+) -> list[Fitted]:
+    """Fit every classifier on every dataset; `workers` > 1 runs the parallel fits' tasks in that many
+    spawned processes (see the module docstring).  Returns (dataset id, classifier, model ids, seconds) in
+    (dataset, classifier) order; `cache` (dataset id → load_dataset result) is filled on the way."""
+    check_params(classifiers, params)
+    cache = {} if cache is None else cache
+    kw = {"mode": mode, "seed": seed, "params": params}
+    pairs = [(did, name) for did in dataset_ids for name in classifiers]
+    done: dict[tuple[int, str], Fitted] = {}
+
+    def record(f: Fitted) -> None:
+        done[f[:2]] = f
+        progress(len(done) / len(pairs), f"trained {f[1]} on dataset {f[0]}")
+
+    if workers <= 1:
+        for did, name in pairs:
+            record(_fit(database_url, did, name, cache, **kw))
+        return [done[p] for p in pairs]
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+        for _ in range(workers):
+            pool.submit(_warm)
+        for did in dataset_ids:  # loaded once, here, before any thread reads the cache
+            if did not in cache:
+                cache[did] = load_dataset(database_url, did)
+        parallel = [p for p in pairs if get(p[1]).parallel_fit]
+        with ThreadPoolExecutor(max(1, len(parallel)), thread_name_prefix="aclab-fit") as threads:
+            futures: list[Future] = [
+                threads.submit(_fit, database_url, did, name, cache, pool, **kw) for did, name in parallel
+            ]
+            for did, name in pairs:
+                if (did, name) not in parallel:
+                    record(_fit(database_url, did, name, cache, **kw))
+            for fut in futures:
+                record(fut.result())
+    return [done[p] for p in pairs]
+
+
+def train_job(
+    progress: Progress,
+    database_url: str,
+    dataset_id: int,
+    classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
+    mode: str = DEFAULT_MODE,
+    seed: int = 0,
+    params: dict | None = None,
+    workers: int = TRAIN_WORKERS,
+) -> dict:
+    """Job (POST /api/training): training.train's fits of one dataset, run as `fit_pairs` does."""
+    progress(0.0, f"training {', '.join(classifiers)}")
+    fitted = fit_pairs(
+        progress, database_url, [int(dataset_id)], classifiers, mode=mode, seed=seed, params=params, workers=workers
+    )
+    return {"dataset_id": int(dataset_id), "model_ids": [i for f in fitted for i in f[2]]}
