@@ -134,7 +134,8 @@ def analyse(sub: argparse._SubParsersAction) -> None:
         "--workers",
         type=int,
         default=1,
-        help="processes fitting the (dataset, classifier) pairs and the repeats in parallel (default 1)",
+        help="processes of the training pool (the HMMs' EM restarts; the other classifiers fit alongside) and of "
+        "the repeats (default 1)",
     )
     p.set_defaults(func="backend.cli.analyse:run")
 

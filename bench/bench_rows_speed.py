@@ -1,0 +1,68 @@
+"""docs/benchmarks.md's bench rows of issue 31's start-up and training goals (bench/render_bench_rows.py)."""
+
+from __future__ import annotations
+
+import re
+
+from bench.bench_rows_common import ShapeError, _num, _yes
+
+GOAL_STARTUP_S, GOAL_TRAINING_S = 1.5, 30.0
+
+
+def _load_span(text: str, src: str) -> str:
+    a = _num(r"load average \(1 min\) before ([\d.]+)", text, src)
+    b = _num(r"load average \(1 min\) before [\d.]+, after ([\d.]+)", text, src)
+    return f"{a:g}–{b:g}"
+
+
+def _at_load(ok: bool) -> str:
+    return _yes(ok) + ("" if ok else " (at this load: re-run on a quiet machine)")
+
+
+def _startup(text: str, src: str) -> list[str]:
+    m = re.search(
+        r"median of (\d+): first answer ([\d.]+) s wall .*?server CPU ([\d.]+) s; servo warm at ([\d.]+) s", text
+    )
+    if m is None:
+        raise ShapeError(f"{src}: no 'median of N: first answer' line (re-run the bench)")
+    runs, wall, cpu, warm = int(m.group(1)), float(m.group(2)), float(m.group(3)), float(m.group(4))
+    heavy = re.search(r"heavy packages loaded: (.+)$", text, re.M)
+    imp = _num(r"create_app\(\) in a fresh interpreter: ([\d.]+) s CPU", text, src)
+    first = re.search(r"every run answered first with servo (\S+), then warm", text)
+    if heavy is None or first is None:
+        raise ShapeError(f"{src}: no heavy-packages or servo line (re-run the bench)")
+    return [
+        "server start-up: `aclab serve` on a fresh store until its first `GET /api/health` answer",
+        f"`python bench/bench_startup.py` (output: `{src}`)",
+        f"load {_load_span(text, src)}: **{wall:g} s to the first answer** (median of {runs} starts; server CPU "
+        f"{cpu:g} s), health said servo {first.group(1)}, then warm at {warm:g} s; importing the server and building "
+        f"the app: {imp:g} s CPU, heavy packages loaded: {heavy.group(1)}",
+        f"≤ {GOAL_STARTUP_S:g} s",
+        _at_load(wall <= GOAL_STARTUP_S),
+    ]
+
+
+def _training(text: str, src: str) -> list[str]:
+    m = re.search(
+        r"median of (\d+): training stage serial ([\d.]+) s wall \(CPU ([\d.]+) s\); pool of (\d+) processes "
+        r"([\d.]+) s wall \(CPU ([\d.]+) s",
+        text,
+    )
+    if m is None:
+        raise ShapeError(f"{src}: no 'median of N: training stage' line (re-run the bench)")
+    serial, s_cpu, workers, pooled, p_cpu = (float(m.group(i)) for i in (2, 3, 4, 5, 6))
+    hmm = re.findall(r"^hmm \((\w+)\)\s+[\d.]+ s\s+([\d.]+) s", text, re.M)
+    same = re.search(r"same fitted models serial and pooled[^:]*: (yes|NO)", text)
+    if not hmm or same is None:
+        raise ShapeError(f"{src}: no HMM rows or no same-models line (re-run the bench)")
+    return [
+        "training of the default cohort's two datasets (HMM, StNN, SpNN, the two baselines), serially and on a pool "
+        "of processes, side by side",
+        f"`python bench/bench_training.py` (output: `{src}`)",
+        f"load {_load_span(text, src)}: pool of {workers:g}: **{pooled:g} s wall** (CPU {p_cpu:g} s with the pool's "
+        f"processes); serial {serial:g} s wall (CPU {s_cpu:g} s) = {serial / pooled:.2f}×; HMM fit CPU "
+        + ", ".join(f"{k} {v} s" for k, v in hmm)
+        + f"; same fitted models serial and pooled: {'yes' if same.group(1) == 'yes' else '**no**'}",
+        f"≤ {GOAL_TRAINING_S:g} s wall on 2 cores",
+        _at_load(pooled <= GOAL_TRAINING_S and same.group(1) == "yes"),
+    ]
