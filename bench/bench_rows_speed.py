@@ -28,6 +28,7 @@ def _startup(text: str, src: str) -> list[str]:
     runs, wall, cpu, warm = int(m.group(1)), float(m.group(2)), float(m.group(3)), float(m.group(4))
     heavy = re.search(r"heavy packages loaded: (.+)$", text, re.M)
     imp = _num(r"create_app\(\) in a fresh interpreter: ([\d.]+) s CPU", text, src)
+    deferred = _num(r"imported after it in the same interpreter: ([\d.]+) s CPU more", text, src)
     first = re.search(r"every run answered first with servo (\S+), then warm", text)
     if heavy is None or first is None:
         raise ShapeError(f"{src}: no heavy-packages or servo line (re-run the bench)")
@@ -36,7 +37,8 @@ def _startup(text: str, src: str) -> list[str]:
         f"`python bench/bench_startup.py` (output: `{src}`)",
         f"load {_load_span(text, src)}: **{wall:g} s to the first answer** (median of {runs} starts; server CPU "
         f"{cpu:g} s), health said servo {first.group(1)}, then warm at {warm:g} s; importing the server and building "
-        f"the app: {imp:g} s CPU, heavy packages loaded: {heavy.group(1)}",
+        f"the app: {imp:g} s CPU, heavy packages loaded: {heavy.group(1)} (those it now loads on first use: "
+        f"{deferred:g} s CPU more)",
         f"≤ {GOAL_STARTUP_S:g} s",
         _at_load(wall <= GOAL_STARTUP_S),
     ]

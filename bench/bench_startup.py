@@ -33,10 +33,15 @@ from bench.header import header  # noqa: E402
 
 TICK = os.sysconf("SC_CLK_TCK")
 HEAVY = ["torch", "sklearn", "matplotlib", "plotly", "hmmlearn", "pywt", "scipy", "numba", "pinocchio", "viser"]
+# what the server imported at start-up before issue 31 and now loads on first use (the side-by-side figure)
+DEFERRED = ["scipy.interpolate", "scipy.signal", "scipy.stats", "sklearn.model_selection", "sklearn.metrics", "numba"]
+DEFERRED += ["pinocchio", "viser", "pyarrow.parquet"]
 PROBE = (
-    "import json, sys, time; c = time.process_time(); import backend.cli.serve; from backend.app import create_app;"
-    " create_app(); print(json.dumps({'cpu': time.process_time() - c, 'modules': len(sys.modules),"
-    f" 'heavy': [m for m in {HEAVY!r} if m in sys.modules]}}))"
+    "import importlib, json, sys, time; c = time.process_time(); import backend.cli.serve;"
+    " from backend.app import create_app; create_app(); cpu = time.process_time() - c; n = len(sys.modules);"
+    f" heavy = [m for m in {HEAVY!r} if m in sys.modules]; c = time.process_time();"
+    f" [importlib.import_module(m) for m in {DEFERRED!r}];"
+    " print(json.dumps({'cpu': cpu, 'modules': n, 'heavy': heavy, 'deferred': time.process_time() - c}))"
 )
 
 
@@ -102,6 +107,10 @@ def main() -> int:
     print(
         f"import backend.cli.serve + create_app() in a fresh interpreter: {probe['cpu']:.2f} s CPU, "
         f"{probe['modules']} modules; heavy packages loaded: {', '.join(probe['heavy']) or 'none'}"
+    )
+    print(
+        f"the packages it now loads on first use instead ({', '.join(DEFERRED)}), imported after it in the same "
+        f"interpreter: {probe['deferred']:.2f} s CPU more"
     )
     runs = [run_once(args.deadline) for _ in range(max(1, args.runs))]
     for k, r in enumerate(runs, 1):

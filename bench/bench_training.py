@@ -104,8 +104,9 @@ def main() -> int:
     cache = {did: load_dataset(url, did) for did in ids}
     kinds = {d["id"]: d["kind"] for d in built["datasets"]}
     sizes = ", ".join(f"{kinds[i]} {len(cache[i][1])}" for i in ids)
+    where = "from --data" if args.data else "simulated here"
     print(
-        f"default cohort (12 subjects, seed 1) in {data}; training segments per dataset: {sizes} (random split, seed 0)"
+        f"default cohort (12 subjects, seed 1; {where}); training segments per dataset: {sizes} (random split, seed 0)"
     )
     names = list(DEFAULT_CLASSIFIERS)
     rounds = []
