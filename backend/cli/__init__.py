@@ -1,9 +1,9 @@
 """The `aclab` command.  The sub-commands' parsers are in backend/cli/parsers.py; each names its
 implementation as "module:function" (backend/cli/serve.py, db.py, simulate.py, calibrate.py, analyse.py).
 
-Deliberately lazy import, the only one in backend/ outside the servo process: `main` imports a command's
-module only when that command runs (importlib below), so `aclab --help` and `aclab init-db` start without
-loading the web service, torch or matplotlib that the other commands need.
+Deliberately lazy import: `main` imports a command's module only when that command runs (importlib below),
+so `aclab --help` and `aclab init-db` start without loading the web service, torch or matplotlib that the
+other commands need (the service itself defers the analysis libraries: docs/architecture.md, "Start-up").
 """
 
 from __future__ import annotations
