@@ -67,7 +67,7 @@ def fit_pairs(
         done[f[:2]] = f
         progress(len(done) / len(pairs), f"trained {f[1]} on dataset {f[0]}")
 
-    if workers <= 1:
+    if workers <= 1 or not any(get(name).parallel_fit for name in classifiers):  # no task for a pool
         for did, name in pairs:
             record(_fit(database_url, did, name, cache, **kw))
         return [done[p] for p in pairs]
