@@ -57,6 +57,7 @@ def _training(text: str, src: str) -> list[str]:
     same = re.search(r"same fitted models serial and pooled[^:]*: (yes|NO)", text)
     if not hmm or same is None:
         raise ShapeError(f"{src}: no HMM rows or no same-models line (re-run the bench)")
+    bound = _num(r"this process's CPU\) = ([\d.]+) s wall", text, src)
     return [
         "training of the default cohort's two datasets (HMM, StNN, SpNN, the two baselines), serially and on a pool "
         "of processes, side by side",
@@ -64,7 +65,8 @@ def _training(text: str, src: str) -> list[str]:
         f"load {_load_span(text, src)}: pool of {workers:g}: **{pooled:g} s wall** (CPU {p_cpu:g} s with the pool's "
         f"processes); serial {serial:g} s wall (CPU {s_cpu:g} s) = {serial / pooled:.2f}×; HMM fit CPU "
         + ", ".join(f"{k} {v} s" for k, v in hmm)
-        + f"; same fitted models serial and pooled: {'yes' if same.group(1) == 'yes' else '**no**'}",
+        + f"; same fitted models serial and pooled: {'yes' if same.group(1) == 'yes' else '**no**'}; on "
+        f"{workers:g} idle cores at least {bound:g} s pooled, {s_cpu:g} s serial (CPU bounds)",
         f"≤ {GOAL_TRAINING_S:g} s wall on 2 cores",
         _at_load(pooled <= GOAL_TRAINING_S and same.group(1) == "yes"),
     ]

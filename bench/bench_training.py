@@ -62,14 +62,15 @@ def serial(url: str, ids: list[int], names: list[str], cache: dict) -> tuple[dic
     return per, time.perf_counter() - w0, time.process_time() - c0
 
 
-def pooled(url: str, ids: list[int], names: list[str], cache: dict, workers: int) -> tuple[dict, float, float]:
+def pooled(url: str, ids: list[int], names: list[str], cache: dict, workers: int) -> tuple:
+    """(per pair (wall, None, model ids), wall, CPU, this process's CPU, the pool's processes' CPU)."""
     from backend.analysis.train_pool import fit_pairs
     from backend.analysis.training import _noop
 
     w0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu()
     fitted = fit_pairs(_noop, url, ids, names, cache=cache, workers=workers)
-    wall, cpu = time.perf_counter() - w0, time.process_time() - c0 + _children_cpu() - k0
-    return {(d, n): (s, None, m) for d, n, m, s in fitted}, wall, cpu
+    wall, here, pool = time.perf_counter() - w0, time.process_time() - c0, _children_cpu() - k0
+    return {(d, n): (s, None, m) for d, n, m, s in fitted}, wall, here + pool, here, pool
 
 
 def same_models(url: str, a: dict, b: dict) -> list[str]:
@@ -130,6 +131,14 @@ def main() -> int:
         f"median of {len(rounds)}: training stage serial {s[1]:.1f} s wall (CPU {s[2]:.1f} s); pool of {args.workers} "
         f"processes {p[1]:.1f} s wall (CPU {p[2]:.1f} s, the pool's processes included) = {s[1] / p[1]:.2f}× "
         f"(goal ≤ {GOAL_S:g} s wall: {met})"
+    )
+    here, pool = p[3], p[4]
+    print(
+        f"CPU of that pooled stage: this process {here:.1f} s (nets, baselines, the HMMs' coordination), the pool's "
+        f"{args.workers} processes {pool:.1f} s (imports and EM restarts).  On {args.workers} idle cores it would "
+        f"need at least max(CPU / {args.workers}, this process's CPU) = {max(p[2] / args.workers, here):.1f} s wall, "
+        f"the serial stage at least its CPU, {s[2]:.1f} s (bounds, not measurements: on a loaded machine whose "
+        "scheduler shares the CPU per session, the pool's processes share one session's CPU)"
     )
     bad = sorted({b for r in rounds for b in r[4]})
     n = len(ids) * len(names)
