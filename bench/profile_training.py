@@ -25,18 +25,23 @@ sys.path.insert(0, str(ROOT))
 from bench.header import header  # noqa: E402
 
 
+def _table(prof: cProfile.Profile, key: str, top: int) -> str:
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).strip_dirs().sort_stats(key).print_stats(top)
+    body = out.getvalue()
+    return body[body.index("   ncalls") :].rstrip()
+
+
 def _profile(fit, top: int) -> tuple[float, str]:
-    prof = cProfile.Profile()
+    """CPU seconds of `fit` under cProfile (timed by CPU, not wall: the load does not enter) and its tables."""
+    prof = cProfile.Profile(time.process_time)
     c = time.process_time()
     prof.enable()
     fit()
     prof.disable()
     cpu = time.process_time() - c
-    out = io.StringIO()
-    stats = pstats.Stats(prof, stream=out).strip_dirs().sort_stats("cumulative")
-    stats.print_stats(top)
-    body = out.getvalue()
-    return cpu, body[body.index("   ncalls") :].rstrip()
+    tables = f"by cumulative CPU:\n{_table(prof, 'cumulative', top)}\nby own CPU:\n{_table(prof, 'tottime', top)}"
+    return cpu, tables
 
 
 def main() -> int:
@@ -63,13 +68,19 @@ def main() -> int:
         model.fit(train)
         print(f"  {name:<14} fit: {time.process_time() - c:6.2f} s CPU")
     ours = hmm_em._GaussianHMM
-    for label, cls in (
+    variants = (
         ("hmmlearn's own posterior normalisation (main before issue 31)", GaussianHMM),
         ("models/hmm_em.py", ours),
-    ):
+    )
+    for label, cls in variants:  # side by side, unprofiled
         hmm_em._GaussianHMM = cls
-        cpu, table = _profile(lambda: create("hmm", seed=0).fit(train), args.top)
-        print(f"\nHMM fit, {label}: {cpu:.2f} s CPU under cProfile; top {args.top} by cumulative time:\n{table}")
+        c = time.process_time()
+        create("hmm", seed=0).fit(train)
+        print(f"  hmm fit with {label}: {time.process_time() - c:6.2f} s CPU")
+    for label, cls in variants:
+        hmm_em._GaussianHMM = cls
+        cpu, tables = _profile(lambda: create("hmm", seed=0).fit(train), args.top)
+        print(f"\nHMM fit, {label}: {cpu:.2f} s CPU under cProfile; top {args.top} {tables}")
     hmm_em._GaussianHMM = ours
     print(f"\nload average {', '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     return 0
