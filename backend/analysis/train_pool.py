@@ -95,6 +95,7 @@ def train_job(
     database_url: str,
     dataset_id: int,
     classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
+    *,
     mode: str = DEFAULT_MODE,
     seed: int = 0,
     params: dict | None = None,
