@@ -66,6 +66,7 @@ def pool():
         yield ex
 
 
+@pytest.mark.slow  # a spawned pool of 2
 def test_restarts_in_a_process_pool_give_the_serial_fit(pool):
     segs = synthetic_segments(12, seed=8)
     serial = HMMClassifier(**SMALL, seed=4).fit(segs)
@@ -75,6 +76,7 @@ def test_restarts_in_a_process_pool_give_the_serial_fit(pool):
     assert not np.array_equal(other.arrays_["int"][2], serial.arrays_["int"][2])
 
 
+@pytest.mark.slow  # a spawned pool of 2
 def test_state_counts_by_bic_in_a_process_pool_give_the_serial_choice(pool):
     segs = synthetic_segments(6, seed=7)
     params = dict(n_states="bic", bic_candidates=[2, 3], n_restarts=2, max_buffers=40)
@@ -83,6 +85,7 @@ def test_state_counts_by_bic_in_a_process_pool_give_the_serial_choice(pool):
     _same(serial, parallel)
 
 
+@pytest.mark.slow  # a spawned pool of 2
 def test_a_degenerate_class_fails_the_same_way_with_a_pool(pool):
     flat = synthetic_segments(4, seed=1)
     for s in flat:
