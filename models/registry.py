@@ -8,6 +8,7 @@ registry (the web service and every `aclab` command do) does not load torch befo
 from __future__ import annotations
 
 import importlib
+from collections.abc import Sequence
 
 from models.base import BaseClassifier, read_saved
 
@@ -41,6 +42,12 @@ def get(name: str) -> type[BaseClassifier]:
         module, _, attr = entry.partition(":")
         entry = register(getattr(importlib.import_module(module), attr))
     return entry
+
+
+def preload(names: Sequence[str]) -> None:
+    """Import these classifiers' classes (a pool process's first task: its imports, before its first fit)."""
+    for name in names:
+        get(name)
 
 
 def create(name: str, **params) -> BaseClassifier:

@@ -25,15 +25,10 @@ from backend.analysis.training import (
     load_dataset,
     train,
 )
-from models.registry import get
+from models.registry import get, preload
 
 TRAIN_WORKERS = 2  # processes of a training job's pool (the lab machine's two cores)
 Fitted = tuple[int, str, list[int], float]  # (dataset id, classifier, model ids, seconds)
-
-
-def _warm() -> None:
-    """A pool process's first task: its imports, while the parent loads the datasets."""
-    import models.hmm  # noqa: F401
 
 
 def _fit(database_url: str, did: int, name: str, cache: dict, executor=None, **kw) -> Fitted:
@@ -67,17 +62,18 @@ def fit_pairs(
         done[f[:2]] = f
         progress(len(done) / len(pairs), f"trained {f[1]} on dataset {f[0]}")
 
-    if workers <= 1 or not any(get(name).parallel_fit for name in classifiers):  # no task for a pool
+    in_pool = [name for name in classifiers if get(name).parallel_fit]
+    if workers <= 1 or not in_pool:  # no task for a pool
         for did, name in pairs:
             record(_fit(database_url, did, name, cache, **kw))
         return [done[p] for p in pairs]
     with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-        for _ in range(workers):
-            pool.submit(_warm)
+        for _ in range(workers):  # the processes import while this one loads the datasets
+            pool.submit(preload, in_pool)
         for did in dataset_ids:  # loaded once, here, before any thread reads the cache
             if did not in cache:
                 cache[did] = load_dataset(database_url, did)
-        parallel = [p for p in pairs if get(p[1]).parallel_fit]
+        parallel = [p for p in pairs if p[1] in in_pool]
         with ThreadPoolExecutor(max(1, len(parallel)), thread_name_prefix="aclab-fit") as threads:
             futures: list[Future] = [
                 threads.submit(_fit, database_url, did, name, cache, pool, **kw) for did, name in parallel
