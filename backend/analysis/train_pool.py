@@ -5,13 +5,16 @@ A classifier whose fit runs its independent parts on an executor (`parallel_fit`
 both classes, models/hmm_em.py) is fitted in a thread of this process that hands those tasks to one spawned
 process pool; the other classifiers (the nets, the baselines) are fitted meanwhile in this thread on the
 segments already loaded here.  So the pool's processes load neither torch nor a dataset, and both cores work
-from the start.  Every fit is the serial fit — the same tasks on the same inputs — so the fitted models are
-identical (tests/unit/test_train_pool.py); bench/bench_training.py times both ways side by side.
+from the start.  The pool's processes run at nice +10: on idle cores at full speed, under contention after
+the web server, the servo loop and the job's own process.  Every fit is the serial fit — the same tasks on
+the same inputs — so the fitted models are identical (tests/unit/test_train_pool.py);
+bench/bench_training.py times both ways side by side.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import time
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
@@ -28,6 +31,7 @@ from backend.analysis.training import (
 from models.registry import get, preload
 
 TRAIN_WORKERS = 2  # processes of a training job's pool (the lab machine's two cores)
+POOL_NICE = 10  # the pool's processes yield to the server, the servo loop and the job's own process
 Fitted = tuple[int, str, list[int], float]  # (dataset id, classifier, model ids, seconds)
 
 
@@ -67,7 +71,9 @@ def fit_pairs(
         for did, name in pairs:
             record(_fit(database_url, did, name, cache, **kw))
         return [done[p] for p in pairs]
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(
+        workers, mp_context=mp.get_context("spawn"), initializer=os.nice, initargs=(POOL_NICE,)
+    ) as pool:
         for _ in range(workers):  # the processes import while this one loads the datasets
             pool.submit(preload, in_pool)
         for did in dataset_ids:  # loaded once, here, before any thread reads the cache
