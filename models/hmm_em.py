@@ -8,9 +8,9 @@ or in this process; the tasks and their inputs are the same either way, so the f
 same bit for bit (tests/unit/test_hmm_em.py).
 
 hmmlearn 0.3.3's EM normalises each sequence's posteriors with scipy.special.logsumexp, whose array-API
-dispatch in scipy 1.17 costs ~0.2 ms a call — about a third of a fit at 600 buffers of 50 samples
-(bench/results/training_profile.txt).  `_GaussianHMM` does that normalisation with `logsumexp_rows`,
-hand-written: the same numpy operations in the same order as scipy's `_logsumexp` for a real 2-D array
+dispatch in scipy 1.17 costs ~56 µs of CPU a call on a (50, 9) array, 36 000 calls in a fit of 600 buffers
+(bench/results/training_profile.txt).  `_GaussianHMM` does that normalisation with `logsumexp_rows` (~19
+µs), hand-written: the same numpy operations in the same order as scipy's `_logsumexp` for a real 2-D array
 (largest term split out, log1p of the rest), so its result is scipy's bit for bit — checked against scipy
 on random arrays with ties, −inf and NaN, and a fit gives stock hmmlearn's parameters exactly.
 """
@@ -29,19 +29,19 @@ from scipy.cluster.vq import kmeans2
 
 def logsumexp_rows(a: np.ndarray) -> np.ndarray:
     """scipy.special.logsumexp(a, axis=1, keepdims=True) of a real 2-D array, bit for bit, without scipy's
-    array-API dispatch (see the module docstring)."""
+    array-API dispatch (see the module docstring).  scipy's sign handling is left out: for real input
+    without weights every term is ≥ 0, so it changes nothing."""
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
-        direct = np.log(np.sum(np.exp(a), axis=1, keepdims=True))  # scipy's answer where the result is not finite
         a_max = np.max(a, axis=1, keepdims=True)
         is_max = a == a_max
-        m = np.sum(is_max.astype(a.dtype), axis=1, keepdims=True)
+        m = np.sum(is_max.astype(a.dtype), axis=1, keepdims=True)  # the largest terms, split out of the sum
         s = np.sum(np.exp(np.where(is_max, -np.inf, a) - a_max), axis=1, keepdims=True)
         s = np.where(s == 0, s, s / m)
-        sign = np.sign(s + 1) * np.sign(m)
-        s = np.where(s < -1, -s - 2, s)
-        out = np.log1p(s) + np.log(np.abs(m)) + a_max
-        out[sign < 0] = np.nan
-        return np.where(np.isfinite(out), out, direct)
+        out = np.log1p(s) + np.log(m) + a_max
+        finite = np.isfinite(out)
+        if not finite.all():  # scipy's answer there: the direct log(sum(exp(a)))
+            out = np.where(finite, out, np.log(np.sum(np.exp(a), axis=1, keepdims=True)))
+        return out
 
 
 class _GaussianHMM(GaussianHMM):
