@@ -30,7 +30,7 @@ from backend.analysis.training import (
 )
 from models.registry import get, preload
 
-TRAIN_WORKERS = 2  # processes of a training job's pool (the lab machine's two cores)
+TRAIN_WORKERS = min(2, os.cpu_count() or 1)  # processes of a training job's pool (the lab machine: 2 cores)
 POOL_NICE = 10  # the pool's processes yield to the server, the servo loop and the job's own process
 Fitted = tuple[int, str, list[int], float]  # (dataset id, classifier, model ids, seconds)
 
