@@ -34,7 +34,7 @@ def _startup(text: str, src: str) -> list[str]:
         raise ShapeError(f"{src}: no heavy-packages or servo line (re-run the bench)")
     return [
         "server start-up: `aclab serve` on a fresh store until its first `GET /api/health` answer",
-        f"`python bench/bench_startup.py` (output: `{src}`)",
+        f"`python bench/bench_startup.py --runs 7` (output: `{src}`)",
         f"load {_load_span(text, src)}: **{wall:g} s to the first answer** (median of {runs} starts; server CPU "
         f"{cpu:g} s), health said servo {first.group(1)}, then warm at {warm:g} s; importing the server and building "
         f"the app: {imp:g} s CPU, heavy packages loaded: {heavy.group(1)} (those it now loads on first use: "
@@ -61,7 +61,7 @@ def _training(text: str, src: str) -> list[str]:
     return [
         "training of the default cohort's two datasets (HMM, StNN, SpNN, the two baselines), serially and on a pool "
         "of processes, side by side",
-        f"`python bench/bench_training.py` (output: `{src}`)",
+        f"`python bench/bench_training.py --rounds 3` (output: `{src}`)",
         f"load {_load_span(text, src)}: pool of {workers:g}: **{pooled:g} s wall** (CPU {p_cpu:g} s with the pool's "
         f"processes); serial {serial:g} s wall (CPU {s_cpu:g} s) = {serial / pooled:.2f}×; HMM fit CPU "
         + ", ".join(f"{k} {v} s" for k, v in hmm)

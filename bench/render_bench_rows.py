@@ -15,10 +15,10 @@ committed under bench/results/ or docs/bench/:
     bench/results/bench_load.json    python bench/bench_load.py --json …
     bench/results/latency.txt        python bench/bench_latency.py --jumps 10 > …   (four rows)
     bench/results/bootstrap.txt      python bench/bench_bootstrap.py > …
+    bench/results/startup.txt        python bench/bench_startup.py --runs 7 > …     (server start-up, issue 31)
+    bench/results/training.txt       python bench/bench_training.py --rounds 3 > …  (training, serial vs pool)
     bench/results/adaptive.txt       python bench/bench_adaptive.py > …      (two rows)
     bench/results/adaptive_live.txt  python bench/bench_adaptive_live.py > … (two rows)
-    bench/results/startup.txt        python bench/bench_startup.py > …        (server start-up, issue 31)
-    bench/results/training.txt       python bench/bench_training.py > …       (training, serial vs pool, issue 31)
 
 A figure the parser cannot find is an error (the file changed shape): re-run the bench, never edit the block.
 """
@@ -51,10 +51,10 @@ SOURCES = {
     "load": "bench/results/bench_load.json",
     "latency": "bench/results/latency.txt",
     "bootstrap": "bench/results/bootstrap.txt",
-    "adaptive": "bench/results/adaptive.txt",
-    "adaptive_live": "bench/results/adaptive_live.txt",
     "startup": "bench/results/startup.txt",
     "training": "bench/results/training.txt",
+    "adaptive": "bench/results/adaptive.txt",
+    "adaptive_live": "bench/results/adaptive_live.txt",
 }
 
 

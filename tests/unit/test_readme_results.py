@@ -148,3 +148,28 @@ def test_the_live_adaptive_rows_follow_their_bench_output(tmp_path):
     live.write_text(text.replace("[adaptive yield]", "[yield?]"), encoding="utf-8")
     with pytest.raises(r.ShapeError, match="adaptive yield"):
         r.rows(tmp_path)
+
+
+def test_the_startup_and_training_rows_follow_their_bench_outputs(tmp_path):
+    """Issue 31's rows: the median first answer and the pooled training wall set the verdicts; models that
+    differ serial vs pooled fail the training row whatever its time."""
+    r = _bench_rows()
+    for rel in r.SOURCES.values():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
+
+    def row(prefix: str) -> list[str]:
+        return next(x for x in r.rows(tmp_path) if x[0].startswith(prefix))
+
+    start, train = tmp_path / r.SOURCES["startup"], tmp_path / r.SOURCES["training"]
+    s_text, t_text = start.read_text(encoding="utf-8"), train.read_text(encoding="utf-8")
+    start.write_text(re.sub(r"(median of \d+: first answer )[\d.]+ s", r"\g<1>1.2 s", s_text), encoding="utf-8")
+    assert "**1.2 s to the first answer**" in row("server start-up")[2] and row("server start-up")[4] == "yes"
+    fast = re.sub(r"(pool of \d+ processes )[\d.]+ s wall", r"\g<1>12.5 s wall", t_text)
+    train.write_text(fast, encoding="utf-8")
+    assert "**12.5 s wall**" in row("training of the default")[2] and row("training of the default")[4] == "yes"
+    train.write_text(re.sub(r"(same fitted models serial and pooled[^:]*: )yes", r"\1NO: hmm", fast), encoding="utf-8")
+    assert row("training of the default")[4].startswith("**no**")
+    train.write_text(t_text.replace("median of", "middle of"), encoding="utf-8")
+    with pytest.raises(r.ShapeError, match="training"):
+        r.rows(tmp_path)
