@@ -10,6 +10,7 @@ ACLAB_OPERATOR_PASSWORD  creates the operator on a store without one (never over
 ACLAB_REST_S             rest between the path-following and target-reaching blocks, s (default 300)
 ACLAB_VIEW_HOST          host name the subject page loads the task view from (default: the loopback alias)
 ACLAB_AUTO_COHORT        1: generate the default virtual cohort on an empty store at start-up (default 0)
+ACLAB_STATION            this station's name in the lab's job list (default: host name + a hash of the data dir)
 Hardening (docs/security.md):
 ACLAB_MAX_BODY_BYTES     request-body limit, bytes (default 1 MiB)
 ACLAB_DB_WAIT_S          wait for a free database slot before 503 (default 10 s)
@@ -26,19 +27,28 @@ ACLAB_TRIAL_LEASE_S      lease of a live trial in the database, renewed every qu
 ACLAB_SESSION_IDLE_S     a live session untouched (no trial, no subject page) this long is released (default 600 s)
 ACLAB_MAX_LIVE_SESSIONS  live sessions (viser view, threads, port) at once on one server (default 8)
 ACLAB_MAX_TRIAL_S        a live or virtual trial running longer is ended (default 600 s)
+ACLAB_LSL                1: every live trial streams its samples and events as LSL outlets (default 0)
+ACLAB_LSL_SCOPE          how far LSL discovery reaches: machine (default, loopback only), link, site
+LSLAPICFG                liblsl's own configuration file; when set it wins over the one aclab writes
 ACLAB_IMPORT_MAX_MB      largest study upload POST /api/interchange/import accepts, MB (default 512)
+ACLAB_IMPORT_MAX_UNPACKED_MB  a study zip's members may unpack to at most this, MB (default 1024)
+ACLAB_IMPORT_MAX_ENTRIES entries of a study zip or folder (default 10000)
+ACLAB_IMPORT_MAX_ROWS    samples in one imported trial file (default 1000000: 16.7 min at 1 kHz)
+ACLAB_IMPORT_MAX_TOTAL_ROWS  samples in one import (default 20000000)
 """
 
 from __future__ import annotations
 
 import math
+import os
 from datetime import timedelta
 from pathlib import Path
+from typing import Literal
 
 from pydantic import AliasChoices, Field, SecretStr, ValidationError, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-__all__ = ["Settings", "SettingsError", "get_settings"]
+__all__ = ["Settings", "SettingsError", "export_env", "get_settings"]
 
 
 def _env(name: str, field: str, default, **constraints):
@@ -63,6 +73,7 @@ class Settings(BaseSettings):
     rest_s: float = _env("ACLAB_REST_S", "rest_s", 300.0, ge=0.0, le=86400.0)
     view_host: str | None = _env("ACLAB_VIEW_HOST", "view_host", None)
     auto_cohort: bool = _env("ACLAB_AUTO_COHORT", "auto_cohort", False)
+    station: str | None = _env("ACLAB_STATION", "station", None, min_length=1, max_length=120)
     max_body_bytes: int = _env("ACLAB_MAX_BODY_BYTES", "max_body_bytes", 1 << 20, ge=1024, le=1 << 31)
     db_wait_s: float = _env("ACLAB_DB_WAIT_S", "db_wait_s", 10.0, gt=0.0, le=600.0)
     max_queued_jobs: int = _env("ACLAB_MAX_QUEUED_JOBS", "max_queued_jobs", 8, ge=0, le=1000)
@@ -77,7 +88,18 @@ class Settings(BaseSettings):
     session_idle_s: float = _env("ACLAB_SESSION_IDLE_S", "session_idle_s", 600.0, gt=0.0, le=86400.0)
     max_live_sessions: int = _env("ACLAB_MAX_LIVE_SESSIONS", "max_live_sessions", 8, ge=1, le=1000)
     max_trial_s: float = _env("ACLAB_MAX_TRIAL_S", "max_trial_s", 600.0, gt=0.0, le=86400.0)
+    lsl: bool = _env("ACLAB_LSL", "lsl", False)
+    lsl_scope: Literal["machine", "link", "site"] = _env("ACLAB_LSL_SCOPE", "lsl_scope", "machine")
+    lsl_api_cfg: str | None = _env("LSLAPICFG", "lsl_api_cfg", None)
     import_max_mb: float = _env("ACLAB_IMPORT_MAX_MB", "import_max_mb", 512.0, gt=0.0, le=65536.0)
+    import_max_unpacked_mb: float = _env(
+        "ACLAB_IMPORT_MAX_UNPACKED_MB", "import_max_unpacked_mb", 1024.0, gt=0.0, le=1 << 20
+    )
+    import_max_entries: int = _env("ACLAB_IMPORT_MAX_ENTRIES", "import_max_entries", 10_000, ge=1, le=1_000_000)
+    import_max_rows: int = _env("ACLAB_IMPORT_MAX_ROWS", "import_max_rows", 1_000_000, ge=2, le=100_000_000)
+    import_max_total_rows: int = _env(
+        "ACLAB_IMPORT_MAX_TOTAL_ROWS", "import_max_total_rows", 20_000_000, ge=2, le=1_000_000_000
+    )
 
     @field_validator("data_dir")
     @classmethod
@@ -131,3 +153,9 @@ def get_settings(**overrides) -> Settings:
             var = _ENV_NAME.get(field, field)  # a keyword override is reported by its variable too
             lines.append(f"{var}={err.get('input')!r}: {err['msg']}")
         raise SettingsError("aclab: bad setting — " + "; ".join(lines)) from None
+
+
+def export_env(name: str, value: str) -> None:
+    """Hand a setting to a C library that reads it from this process's environment (liblsl: LSLAPICFG),
+    unless the environment already has one — the one place besides Settings that touches the environment."""
+    os.environ.setdefault(name, value)
