@@ -32,13 +32,22 @@ def _startup(text: str, src: str) -> list[str]:
     first = re.search(r"every run answered first with servo (\S+), then warm", text)
     if heavy is None or first is None:
         raise ShapeError(f"{src}: no heavy-packages or servo line (re-run the bench)")
+    other = re.search(
+        r"git (\w+), alternating with these runs: median first answer ([\d.]+) s wall, server CPU ([\d.]+) s", text
+    )
+    versus = (
+        f"; beside it in the same run, git {other.group(1)}: {float(other.group(2)):g} s, server CPU "
+        f"{float(other.group(3)):g} s"
+        if other
+        else ""
+    )
     return [
         "server start-up: `aclab serve` on a fresh store until its first `GET /api/health` answer",
         f"`python bench/bench_startup.py --runs 7` (output: `{src}`)",
         f"load {_load_span(text, src)}: **{wall:g} s to the first answer** (median of {runs} starts; server CPU "
         f"{cpu:g} s), health said servo {first.group(1)}, then warm at {warm:g} s; importing the server and building "
         f"the app: {imp:g} s CPU, heavy packages loaded: {heavy.group(1)} (those it now loads on first use: "
-        f"{deferred:g} s CPU more)",
+        f"{deferred:g} s CPU more){versus}",
         f"≤ {GOAL_STARTUP_S:g} s",
         _at_load(wall <= GOAL_STARTUP_S),
     ]
