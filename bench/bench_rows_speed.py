@@ -15,6 +15,14 @@ def _load_span(text: str, src: str) -> str:
     return f"{a:g}–{b:g}"
 
 
+def _command(text: str, src: str) -> str:
+    """The command on the output's header line ("$ python bench/… args   # time, git rev, load")."""
+    m = re.match(r"\$ (python \S+(?: [^#\s]+)*)\s+#", text)
+    if m is None:
+        raise ShapeError(f"{src}: no header line (re-run the bench)")
+    return m.group(1)
+
+
 def _at_load(ok: bool) -> str:
     return _yes(ok) + ("" if ok else " (at this load: re-run on a quiet machine)")
 
@@ -43,7 +51,7 @@ def _startup(text: str, src: str) -> list[str]:
     )
     return [
         "server start-up: `aclab serve` on a fresh store until its first `GET /api/health` answer",
-        f"`python bench/bench_startup.py --runs 7` (output: `{src}`)",
+        f"`{_command(text, src)}` (output: `{src}`)",
         f"load {_load_span(text, src)}: **{wall:g} s to the first answer** (median of {runs} starts; server CPU "
         f"{cpu:g} s), health said servo {first.group(1)}, then warm at {warm:g} s; importing the server and building "
         f"the app: {imp:g} s CPU, heavy packages loaded: {heavy.group(1)} (those it now loads on first use: "
