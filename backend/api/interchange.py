@@ -21,10 +21,8 @@ from starlette.background import BackgroundTask
 from backend.api.deps import get_db, get_settings, require_operator
 from backend.config import Settings
 from backend.db import Database
-from backend.interchange.export import write_study_zip
-from backend.interchange.importer import import_upload
+from backend.interchange.errors import InterchangeError
 from backend.interchange.limits import ImportLimits
-from backend.interchange.trial_file import InterchangeError
 from backend.schemas import ImportOut, field_error
 
 router = APIRouter(prefix="/api/interchange", tags=["interchange"], dependencies=[Depends(require_operator)])
@@ -64,6 +62,8 @@ def export(
             ids = [int(x) for x in trial_ids.split(",") if x.strip()]
         except ValueError:
             raise field_error(["query", "trial_ids"], "must be comma-separated whole numbers") from None
+    from backend.interchange.export import write_study_zip  # lazy: pyarrow, not at server start-up
+
     out = tempfile.SpooledTemporaryFile(max_size=64 << 20)  # a large study goes to disk, not memory
     try:
         write_study_zip(out, database=db, protocol=protocol, cohort=cohort, trial_ids=ids)
@@ -110,6 +110,8 @@ async def read_upload(request: Request, settings: Settings, max_fields: int = 4)
 async def import_study(
     request: Request, db: Database = Depends(get_db), settings: Settings = Depends(get_settings)
 ) -> dict:
+    from backend.interchange.importer import import_upload  # lazy: pyarrow, not at server start-up
+
     _, upload = await read_upload(request, settings)
     name = upload.filename or "upload"
     try:
