@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import BinaryIO
 
-from backend.interchange.trial_file import InterchangeError
+from backend.interchange.errors import InterchangeError
 
 BLOCK = 1 << 20
 
