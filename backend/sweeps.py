@@ -258,20 +258,38 @@ def run_sweep(
         (database_url, sweep_id, pid, pos, n_all, pt, protocols[(pt["tube_radius"], pt["stiffness"])], grid.to_dict())
         for pid, pos, pt in points
     ]
-    n_failed = 0
+    n_failed, first_error = 0, None
     try:
         for n, point in enumerate(_points(units, executor, progress, max_trial_s)):
-            n_failed += point["status"] != "done"
+            if point["status"] != "done":
+                n_failed += 1
+                first_error = first_error or f"point {point['position'] + 1}: {point['results'].get('error')}"
             if on_point:
                 on_point(point)
             if progress:
                 progress((n + 1) / max(1, len(units)), f"{point['label']}: {point['status']}")
     except BaseException as exc:
         status = "interrupted" if isinstance(exc, KeyboardInterrupt | SystemExit) else "failed"
-        _set_sweep(db, sweep_id, status=status, error=f"{type(exc).__name__}: {exc}".splitlines()[0][:500])
+        _fail_sweep(db, sweep_id, f"{type(exc).__name__}: {exc}".splitlines()[0][:500], status)
         raise
-    _set_sweep(db, sweep_id, status="done", n_failed=n_failed)
+    _set_sweep(db, sweep_id, **_outcome(len(units), n_failed, first_error))
     return {"sweep_id": sweep_id, "points": n_all, "failed": n_failed}
+
+
+def _outcome(n_run: int, n_failed: int, first_error: str | None) -> dict:
+    """The sweep's stored status: "failed" when every point run failed, else "done"; `error` says how many
+    points failed and why the first did (None when none did)."""
+    error = f"{n_failed} of {n_run} point(s) failed; {first_error}" if n_failed else None
+    return {"status": "failed" if n_run and n_failed == n_run else "done", "n_failed": n_failed, "error": error}
+
+
+def _fail_sweep(db: Database, sweep_id: int, error: str, status: str = "failed") -> None:
+    """The sweep ends as `status` with `error`, and so does each point it was running."""
+    with db.session() as s, s.begin():
+        for p in sw_points(s, sweep_id):
+            if p.status == "running":
+                p.status, p.results = status, {**(p.results or {}), "error": error}
+    _set_sweep(db, sweep_id, status=status, error=error)
 
 
 def _points(units: list[tuple], executor: Executor | None, progress, max_trial_s: float | None) -> Iterator[dict]:
@@ -394,6 +412,10 @@ def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, max_tri
         progress=lambda f, m="": progress(0.95 * f, m),
         max_trial_s=max_trial_s,
     )
-    files = write_sweep_report(database_url, sweep_id, data_dir)
+    try:
+        files = write_sweep_report(database_url, sweep_id, data_dir)
+    except Exception as exc:  # the points are stored; the sweep says why its report is missing
+        _set_sweep(Database(database_url), sweep_id, status="failed", error=f"report: {type(exc).__name__}: {exc}")
+        raise
     progress(1.0, f"sweep {sweep_id}: {out['points']} points, {out['failed']} failed; report written")
     return {**out, "files": files}

@@ -19,6 +19,7 @@ from pydantic import BaseModel, ValidationError
 
 from backend.api.deps import get_db, get_settings, require_operator
 from backend.api.interchange import read_upload
+from backend.api.openapi_errors import errors
 from backend.config import Settings
 from backend.db import Database
 from backend.interchange.errors import InterchangeError
@@ -88,7 +89,7 @@ def _mapping(raw: str | None, name: str) -> RigMapping:
         raise field_error(["body", "mapping", *err["loc"]], err["msg"]) from None
 
 
-@router.post("/recording", response_model=RecordingOut, openapi_extra=_UPLOAD_DOC)
+@router.post("/recording", response_model=RecordingOut, openapi_extra=_UPLOAD_DOC, responses=errors(411))
 async def recording(
     request: Request, db: Database = Depends(get_db), settings: Settings = Depends(get_settings)
 ) -> dict:

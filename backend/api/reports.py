@@ -14,32 +14,39 @@ from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Response
 from fastapi.responses import FileResponse, HTMLResponse
-from pydantic import BaseModel, Field
+from pydantic import Field
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.analysis import report_files, reports
 from backend.api.analysis import _get, _submit, _unprocessable
 from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
+from backend.api.openapi_errors import errors
 from backend.config import Settings
 from backend.db import Database
 from backend.db.models import Dataset, FittedModel, Report
 from backend.jobs import JobManager
-from backend.schemas import ReportOut, ReportStarted
+from backend.schemas import Body, IdList, ReportOut, ReportStarted
 from models.report.html import rebase
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
 
-class ReportIn(BaseModel):
-    dataset_ids: list[int] = Field(min_length=1, max_length=2)
+class ReportIn(Body):
+    dataset_ids: IdList(2, "dataset", min_items=1)  # type: ignore[valid-type]
     title: str = Field("aclab study", min_length=1, max_length=200)
     repeats: int = Field(0, ge=0, le=20, description="repeat split + training + evaluation with seeds 0..R-1")
     methods: list[Literal["random", "subject", "loso"]] = Field(["random", "subject"], min_length=1, max_length=3)
     boot: int = Field(1000, ge=100, le=10_000, description="cluster-bootstrap resamples (over subjects) per interval")
 
 
-@router.post("/api/reports", status_code=202, response_model=ReportStarted, response_model_exclude_unset=True)
+@router.post(
+    "/api/reports",
+    status_code=202,
+    response_model=ReportStarted,
+    response_model_exclude_unset=True,
+    responses=errors(404),
+)
 def start_report(
     body: ReportIn,
     s: Session = Depends(get_db_session),

@@ -62,17 +62,17 @@ def start(
     return {"job": job.id, "status": job.status, "sweep_id": sweep_id, "points": len(grid.points())}
 
 
-def _status(meta: dict, jobs: JobManager) -> str | None:
-    """The stored status, unless the sweep's job (of any station) ended without finishing it (cancelled,
-    failed, interrupted) or is unknown to the lab's store: then that, or "interrupted"."""
-    status = meta.get("status")
+def _status(meta: dict, jobs: JobManager) -> tuple[str | None, str | None]:
+    """(status, error): the stored ones, unless the sweep's job (of any station) ended without finishing it
+    (cancelled, failed, interrupted: the job's own error) or is unknown to the lab's store ("interrupted")."""
+    status, error = meta.get("status"), meta.get("error")
     if status in ("pending", "running") and meta.get("job"):
         job = jobs.info(meta["job"])
         if job is None:
-            return "interrupted"
+            return "interrupted", error or "the sweep's job is unknown to the lab's store"
         if job["status"] in ("cancelled", "failed", "interrupted"):
-            return job["status"]
-    return status
+            return job["status"], error or (job.get("error") or job["status"]).splitlines()[0]
+    return status, error
 
 
 @router.get("", response_model=list[SweepSummary])
@@ -89,7 +89,7 @@ def list_sweeps(s: Session = Depends(get_db_session), jobs: JobManager = Depends
         {
             "id": sw.id,
             "name": sw.name,
-            "status": _status(sw.meta or {}, jobs),
+            **dict(zip(("status", "error"), _status(sw.meta or {}, jobs), strict=True)),
             "points": total.get(sw.id, 0),
             "done": done.get(sw.id, 0),
             "created_at": sw.created_at.isoformat() if sw.created_at else None,
@@ -121,7 +121,7 @@ def get_sweep(
     jobs: JobManager = Depends(get_jobs),
 ) -> dict:
     head, rows = _rows(db, sweep_id)
-    head["meta"]["status"] = _status(head["meta"], jobs)
+    head["meta"]["status"], head["meta"]["error"] = _status(head["meta"], jobs)
     points = [
         {"position": p.position, "params": p.params, "cohort_id": p.cohort_id, "status": p.status, "results": p.results}
         for p in sw_points(s, sweep_id)

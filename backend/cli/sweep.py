@@ -15,6 +15,7 @@ from backend.analysis.sweep_report import write_sweep_report
 from backend.db.engine import Database, shown_url
 from backend.db.models import Sweep
 from backend.engine import DaskEngine, DaskEngineError, dask_executor
+from backend.limits import workers_problem
 from backend.sweeps import SweepError, SweepGrid, create_sweep, run_sweep, store_probe
 
 FLAGS = {
@@ -74,8 +75,8 @@ def run(args: argparse.Namespace) -> int:
             n_boot=args.boot,
             boot_seed=args.boot_seed,
         )
-        if args.workers < 1:
-            raise SweepError("workers", "must be at least 1")
+        if workers_problem(args.workers) and not (args.scheduler and args.workers >= 1):  # local CPUs bound
+            raise SweepError("workers", workers_problem(args.workers))
         if not 0 < args.worker_timeout <= 86400:
             raise SweepError("worker_timeout", "must be a number of seconds in (0, 86400]")
         if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://", "inproc://")):

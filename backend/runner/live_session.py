@@ -91,22 +91,35 @@ class LiveSession(SessionViews, SessionStore):
         self.history: deque = deque(maxlen=3000)  # (t_wall, snapshot) for the console's strip chart
         self.input_gap_max = 0.0  # longest pointer silence at the server in this trial, s
         self.task = None
-        self.view = view_factory(self) if view_factory else None
-        self.lsl = None
-        if self.settings.lsl and not self.finished:
-            from backend.runner.lsl_outlet import SessionOutlet
-
-            self.lsl = SessionOutlet(self.settings, rec.id, rec.subject_code, rec.protocol_name)
+        self.view = None
+        self._view_factory = view_factory
+        self.lsl = None  # ACLAB_LSL: the session's outlet (lsl_outlet.py), made with the view
+        self.active = False  # holds its task view (a viser server: threads, a port) and its monitor thread
         self._stop = threading.Event()
         self._monitor = threading.Thread(target=self._watch, name=f"aclab-session-{self.id}", daemon=True)
-        if not self.finished:
-            self._monitor.start()
+        if not self.finished and self.state not in (S.WAITING, S.REVOKED):  # resumed after a restart
+            self._activate()
         self._prepare_item()
 
     # ---------------------------------------------------------------- life time (manager.py releases)
     @property
     def finished(self) -> bool:
         return self.state in FINISHED
+
+    def _activate(self) -> None:
+        """Take what a started session needs: its task view, its monitor thread (and its LSL outlet).  A
+        session nobody has started (WAITING: a subject link opened, or not) holds none (issue 24); `start`
+        activates it."""
+        if self.active:
+            return
+        self.active = True
+        if self._view_factory is not None:
+            self.view = self._view_factory(self)
+        if self.settings.lsl:
+            from backend.runner.lsl_outlet import SessionOutlet
+
+            self.lsl = SessionOutlet(self.settings, self.rec.id, self.rec.subject_code, self.rec.protocol_name)
+        self._monitor.start()
 
     def touch(self) -> None:
         self.last_touch = time.monotonic()
@@ -156,6 +169,8 @@ class LiveSession(SessionViews, SessionStore):
             self._check_not_started_elsewhere()
             self._check_adaptive(range(self.next_index, len(self.rec.items)))
             self._checkpoint("running")  # the store first: a refused write changes nothing here
+            self._activate()
+            self._prepare_item()  # shows the item in the new view
             self.state = S.INSTRUCTIONS
 
     def pause(self) -> None:
@@ -327,8 +342,12 @@ class LiveSession(SessionViews, SessionStore):
         if status != "completed" and reason:
             self._store(f"end reason of trial {tid}", lambda: store_link.end_note(self.db, tid, reason))
         reconnects = self.hand.reconnects - trial.description["reconnects_at_start"]
-        if reconnects > 0:
-            self._store(f"reconnects of trial {tid}", lambda: store_link.add_reconnects(self.db, tid, reconnects))
+        at_start = trial.description.get("frames_at_start", {})
+        frames = {k: n - at_start.get(k, 0) for k, n in self.hand.frames.items()}
+        self._store(
+            f"input record of trial {tid}",
+            lambda: store_link.add_server_record(self.db, tid, reconnects=reconnects, frames=frames),
+        )
         self.last_trial = {
             "id": tid,
             "status": status,
