@@ -9,21 +9,25 @@ from __future__ import annotations
 from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Query
-from pydantic import BaseModel, Field, field_validator
+from pydantic import Field, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.analysis import evaluation_store, training
+from backend.analysis import evaluation_store, train_pool, training
 from backend.analysis.hyperparams import TrainingParams
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
+from backend.api.openapi_errors import errors
 from backend.db import Database
 from backend.db.models import Dataset, Evaluation, FittedModel, Subject, Trial
 from backend.jobs import JobManager
+from backend.limits import MAX_MODEL_IDS
 from backend.schemas import (
+    Body,
     ConfusionOut,
     DatasetDetail,
     DatasetOut,
     EvaluationOut,
+    IdList,
     JobOut,
     JobStarted,
     ModelDetail,
@@ -38,9 +42,11 @@ router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 ClassifierName = Literal[tuple(registry.names())]  # type: ignore[valid-type]  # the registered classifiers
 
 
-class TrainingIn(BaseModel):
+class TrainingIn(Body):
     dataset_id: int
-    classifiers: list[ClassifierName] = Field(default_factory=lambda: list(training.DEFAULT_CLASSIFIERS), min_length=1)
+    classifiers: list[ClassifierName] = Field(
+        default_factory=lambda: list(training.DEFAULT_CLASSIFIERS), min_length=1, max_length=len(registry.names())
+    )
     mode: Literal["whole", "prefixes"] = training.DEFAULT_MODE
     seed: int = Field(0, ge=0, le=2**31 - 1)
     params: TrainingParams = Field(
@@ -56,8 +62,8 @@ class TrainingIn(BaseModel):
         return v
 
 
-class EvaluationIn(BaseModel):
-    model_ids: list[int] = Field(min_length=1)
+class EvaluationIn(Body):
+    model_ids: IdList(MAX_MODEL_IDS, "model", min_items=1)  # type: ignore[valid-type]
     t_max: float = Field(4.0, gt=0.1, le=10.0, description="s")
     step: float = Field(0.035, ge=0.001, le=0.5, description="s")
 
@@ -120,7 +126,13 @@ def get_dataset(dataset_id: int, s: Session = Depends(get_db_session)) -> dict:
 
 
 # ------------------------------------------------------------------ training, models, evaluations
-@router.post("/api/training", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
+@router.post(
+    "/api/training",
+    status_code=202,
+    response_model=JobStarted,
+    response_model_exclude_unset=True,
+    responses=errors(404),
+)
 def start_training(
     body: TrainingIn,
     s: Session = Depends(get_db_session),
@@ -132,7 +144,7 @@ def start_training(
     return _submit(
         jobs,
         "training",
-        training.train,
+        train_pool.train_job,  # the HMM's EM restarts on the job's pool of TRAIN_WORKERS processes
         database_url=url,
         dataset_id=body.dataset_id,
         classifiers=list(body.classifiers),
@@ -198,7 +210,13 @@ def get_model(model_id: int, s: Session = Depends(get_db_session)) -> dict:
     return {**training.model_info(row), "metadata": row.meta or {}}
 
 
-@router.post("/api/evaluations", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
+@router.post(
+    "/api/evaluations",
+    status_code=202,
+    response_model=JobStarted,
+    response_model_exclude_unset=True,
+    responses=errors(404),
+)
 def start_evaluation(
     body: EvaluationIn,
     s: Session = Depends(get_db_session),

@@ -19,12 +19,12 @@ from pydantic import BaseModel, ValidationError
 
 from backend.api.deps import get_db, get_settings, require_operator
 from backend.api.interchange import read_upload
+from backend.api.openapi_errors import errors
 from backend.config import Settings
 from backend.db import Database
 from backend.interchange.errors import InterchangeError
 from backend.interchange.limits import ImportLimits
 from backend.interchange.rigs.mapping import RigMapping, default_mapping
-from backend.interchange.rigs.store import format_of, import_recording
 from backend.schemas import field_error
 
 router = APIRouter(prefix="/api/interchange", tags=["interchange"], dependencies=[Depends(require_operator)])
@@ -70,6 +70,8 @@ def defaults() -> dict:
 
 
 def _mapping(raw: str | None, name: str) -> RigMapping:
+    from backend.interchange.rigs.store import format_of  # lazy: pyarrow, rosbags, not at server start-up
+
     fmt = format_of(name)
     try:
         doc = json.loads(raw) if raw else {}
@@ -87,10 +89,12 @@ def _mapping(raw: str | None, name: str) -> RigMapping:
         raise field_error(["body", "mapping", *err["loc"]], err["msg"]) from None
 
 
-@router.post("/recording", response_model=RecordingOut, openapi_extra=_UPLOAD_DOC)
+@router.post("/recording", response_model=RecordingOut, openapi_extra=_UPLOAD_DOC, responses=errors(411))
 async def recording(
     request: Request, db: Database = Depends(get_db), settings: Settings = Depends(get_settings)
 ) -> dict:
+    from backend.interchange.rigs.store import import_recording  # lazy: pyarrow, rosbags (start-up)
+
     form, upload = await read_upload(request, settings, max_fields=8)
     try:
         name = upload.filename or "upload"

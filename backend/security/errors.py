@@ -1,7 +1,8 @@
 """Error rendering that cannot fail: 422 bodies without NaN/Infinity (invalid JSON), lone surrogates or
 huge echoed inputs; database pool exhaustion → 503 + Retry-After; a write the store refused → 507 (disk
-full) or 503 + Retry-After (busy, unreachable); integers the database cannot hold and
-strings it cannot encode → 422 instead of a 500."""
+full) or 503 + Retry-After (busy — SQLite's "database is locked", PostgreSQL's lock timeout — or
+unreachable); integers the database cannot hold, strings it cannot encode, text with a NUL character and a
+body FastAPI cannot parse (nested too deeply, not UTF-8) → 422 instead of a 500 or a 400."""
 
 from __future__ import annotations
 
@@ -10,12 +11,15 @@ import math
 from typing import Any
 
 from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.db.store_errors import MESSAGES, StoreRefused, kind_of
+from backend.db.text_guard import NulInText
 
 MAX_ECHO = 200  # characters of an offending input a 422 may echo (longer inputs are left out)
 RETRY_AFTER_S = 1
@@ -79,6 +83,28 @@ async def _pool_timeout(_request: Request, _exc: Exception) -> Response:
     )
 
 
+async def _nul(_request: Request, exc: NulInText) -> Response:
+    return json_response(422, {"detail": [{"loc": ["request"], "type": "string_nul", "msg": str(exc)}]})
+
+
+UNPARSABLE = {  # why FastAPI could not parse a body (its 400 "There was an error parsing the body")
+    RecursionError: ("json_too_deep", "the JSON body is nested too deeply"),
+    UnicodeDecodeError: ("body_not_utf8", "the body is not valid UTF-8 text"),
+}
+
+
+async def _http(request: Request, exc: StarletteHTTPException) -> Response:
+    """FastAPI's own answer, except for a body it could not parse (its 400, caused by a too deep JSON
+    body, text that is not UTF-8, a broken multipart form): that is a 422 naming the body and the reason."""
+    if exc.status_code == 400 and exc.__cause__ is not None and exc.detail == "There was an error parsing the body":
+        kind, msg = next(
+            (v for k, v in UNPARSABLE.items() if isinstance(exc.__cause__, k)),
+            ("body_unparsable", f"the body could not be parsed ({type(exc.__cause__).__name__})"),
+        )
+        return json_response(422, {"detail": [{"loc": ["body"], "type": kind, "msg": msg}]})
+    return await http_exception_handler(request, exc)
+
+
 async def _overflow(_request: Request, exc: Exception) -> Response:
     return json_response(
         422,
@@ -129,5 +155,7 @@ def install_handlers(app: FastAPI) -> None:
     app.add_exception_handler(PoolTimeout, _pool_timeout)
     app.add_exception_handler(StoreRefused, _store_refused)
     app.add_exception_handler(OperationalError, _store_refused)
+    app.add_exception_handler(NulInText, _nul)
+    app.add_exception_handler(StarletteHTTPException, _http)
     app.add_exception_handler(OverflowError, _overflow)
     app.add_exception_handler(UnicodeEncodeError, _unencodable)

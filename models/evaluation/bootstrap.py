@@ -13,7 +13,6 @@ import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from scipy.stats import bootstrap
 
 B_DEFAULT = 1000
 
@@ -59,6 +58,8 @@ def cluster_bootstrap(
     if len(members) < 2:
         nan = np.full_like(point, np.nan)
         return point, nan, nan.copy()
+    from scipy.stats import bootstrap  # lazy: not at server start-up
+
     with warnings.catch_warnings():  # degenerate or NaN figures ("too few") give NaN bounds, not errors
         warnings.simplefilter("ignore")
         res = bootstrap(
