@@ -29,6 +29,11 @@ PENDING: dict[str, str] = {
 }
 
 
+# "before" measurements: run on purpose with an older revision's files checked out into the tree (so the
+# header says "+changes"); the first line must name that revision, which must be a commit of this repository
+BEFORE: dict[str, str] = {"bench/results/bounds_before.txt": "1fee1e2"}
+
+
 def committed_outputs() -> list[str]:
     out = subprocess.run(
         ["git", "ls-files", *OUTPUTS], cwd=ROOT, capture_output=True, text=True, check=True
@@ -62,6 +67,10 @@ def _is_commit(rev: str) -> bool:
 @pytest.mark.parametrize("rel", committed_outputs())
 def test_every_committed_output_names_a_clean_revision(rel):
     rev = revision_of(rel)
+    if rel in BEFORE:
+        first = (ROOT / rel).read_text(encoding="utf-8").splitlines()[0]
+        assert f"git checkout {BEFORE[rel]}" in first and _is_commit(BEFORE[rel]), f"{rel}: {first!r}"
+        return
     if rel in PENDING:
         assert rev is None or rev.endswith("+changes"), f"{rel} is clean now: remove it from PENDING"
         pytest.skip(f"awaiting a re-run by its owner: {PENDING[rel]}")
