@@ -39,6 +39,7 @@ ROUTER_MODULES: list[str] = [
     "backend.api.trials",
     "backend.api.pages",
     "backend.api.runner",
+    "backend.api.pointer_socket",
     "backend.api.simulate",
     "backend.api.analysis",
     "backend.api.reports",

@@ -22,6 +22,7 @@ ACLAB_LOGIN_FAILURES     wrong passwords per client before the 429 back-off (def
 Live trials (backend/runner):
 ACLAB_INPUT_GAP_S        no pointer update for longer than this holds the hand target still (default 0.1 s)
 ACLAB_HAND_SPEED_MAX     the hand target never moves faster than this (default 0.5 m/s)
+ACLAB_RECONNECT_GRACE_S  a subject page's connection lost for less than this keeps its running trial (default 2 s)
 ACLAB_TRIAL_LEASE_S      lease of a live trial in the database, renewed every quarter of it (default 15 s)
 ACLAB_SESSION_IDLE_S     a live session untouched (no trial, no subject page) this long is released (default 600 s)
 ACLAB_MAX_LIVE_SESSIONS  live sessions (viser view, threads, port) at once on one server (default 8)
@@ -73,6 +74,7 @@ class Settings(BaseSettings):
     login_failures: int = _env("ACLAB_LOGIN_FAILURES", "login_failures", 5, ge=1, le=1000)
     input_gap_s: float = _env("ACLAB_INPUT_GAP_S", "input_gap_s", 0.1, gt=0.0, le=10.0)
     hand_speed_max: float = _env("ACLAB_HAND_SPEED_MAX", "hand_speed_max", 0.5, gt=0.0, le=10.0)
+    reconnect_grace_s: float = _env("ACLAB_RECONNECT_GRACE_S", "reconnect_grace_s", 2.0, ge=0.0, le=60.0)
     trial_lease_s: float = _env("ACLAB_TRIAL_LEASE_S", "trial_lease_s", 15.0, ge=1.0, le=3600.0)
     session_idle_s: float = _env("ACLAB_SESSION_IDLE_S", "session_idle_s", 600.0, gt=0.0, le=86400.0)
     max_live_sessions: int = _env("ACLAB_MAX_LIVE_SESSIONS", "max_live_sessions", 8, ge=1, le=1000)
@@ -89,7 +91,9 @@ class Settings(BaseSettings):
     def _empty_is_unset(cls, v):
         return None if v == "" else v
 
-    @field_validator("rest_s", "input_gap_s", "hand_speed_max", "trial_lease_s", "session_idle_s", "max_trial_s")
+    @field_validator(
+        "rest_s", "input_gap_s", "hand_speed_max", "reconnect_grace_s", "trial_lease_s", "session_idle_s", "max_trial_s"
+    )
     @classmethod
     def _finite(cls, v: float) -> float:
         if not math.isfinite(v):

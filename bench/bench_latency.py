@@ -40,23 +40,10 @@ from backend.runner.projection import fit_camera, plane_to_screen  # noqa: E402
 from bench.header import header  # noqa: E402
 from device.recorder import COL  # noqa: E402
 from device.workspace import Workspace  # noqa: E402
-from tests.api.test_runner_fixtures import make_session  # noqa: E402
+from tests.api.test_runner_fixtures import LONG_PATH, make_session  # noqa: E402
 from tests.support import chromium_page, live_server, operator_client  # noqa: E402
 
 VIEW = (1280, 900)
-LONG_PATH = dict(
-    start=[-0.07, -0.03, 0.0],
-    end=[0.07, -0.03, 0.0],
-    n_middle=1,
-    scale=0.0,
-    n_obstacles=0,
-    obstacle_radius=0.004,
-    tube_radius=0.002,
-    K=500.0,
-    D=0.5,
-    seed=1,
-)
-
 GENERATOR = """([cx, cy, r, hz, seconds]) => new Promise((resolve) => {
   const ov = document.getElementById('overlay'), t0 = performance.now();
   const id = setInterval(() => {

@@ -92,6 +92,7 @@ class SessionState(StrEnum):
     WAITING = "waiting"  # the operator has not started it
     INSTRUCTIONS = "instructions"  # before each trial
     CHOOSE_START = "choose_start"  # path-following: the subject clicks either end
+    TO_START = "to_start"  # the subject brings the hand to the start pose; nothing is recorded yet
     RUNNING = "running"  # a trial runs
     REST = "rest"  # between the blocks
     PAUSED = "paused"  # by the operator

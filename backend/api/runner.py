@@ -2,8 +2,8 @@
 
 Subject (link-scoped, `require_subject_session`): GET /s/{token} (page; grants this browser the subject
 cookie of that one session), GET /s/{token}/view/ + WS /s/{token}/view (viser, relayed), GET
-/api/s/{token}/state, POST /api/s/{token}/begin, POST /api/s/{token}/start-end, WS /ws/s/{token}/pointer
-(pointer samples in; tip/session state out at ~100 Hz).
+/api/s/{token}/state, POST /api/s/{token}/begin, POST /api/s/{token}/start-end; WS /ws/s/{token}/pointer
+(pointer samples in, the latest state out) is in backend/api/pointer_socket.py.
 The viser view is loaded from a *second host name* of the same server and port when one exists
 (ACLAB_VIEW_HOST, else 127.0.0.1 ↔ localhost), so the browser renders it in its own process and WebGL frames
 never delay the page's pointer capture; watching the view needs only the link, driving needs the cookie.
@@ -16,8 +16,6 @@ from __future__ import annotations
 import asyncio
 import functools
 import json
-import math
-import time
 
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse
@@ -40,11 +38,9 @@ from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
 from backend.runner.viser_proxy import VISER_INDEX, relay
 from backend.schemas import LiveSessionOut, SessionStateOut, SubjectStateOut
-from backend.security.ws_guard import FLOOD_PAUSE_S, FrameGuard
 
 FRONTEND = frontend.root()
 router = APIRouter(tags=["runner"])
-STATE_HZ = 100.0
 LIVE_HZ = 20.0
 
 
@@ -176,59 +172,6 @@ async def subject_view_ws(ws: WebSocket, token: str):
         await relay(ws, view.port)
     elif live is not None:
         await ws.close(code=4404)  # a finished session has no view any more
-
-
-@router.websocket("/ws/s/{token}/pointer")
-async def pointer_ws(ws: WebSocket, token: str):
-    """Only the session's subject drives the hand; the newest connection of that subject owns the input."""
-    live = await _ws_live(ws, token, "pointer")
-    if live is None:
-        return
-    await ws.accept()
-    owner = object()
-    live.pointer_owner = owner
-    guard = FrameGuard()
-    epoch = live.hand.new_epoch()  # this connection's samples start a new sequence
-    await ws.send_text(json.dumps({"type": "hello", "epoch": epoch}))
-
-    async def send_state() -> None:
-        period, k, last = 1.0 / STATE_HZ, 0, None
-        while True:
-            snap = live.snapshot() or {}
-            msg = {"type": "tip", **snap, "owner": live.pointer_owner is owner}
-            if k % 10 == 0 or live.state != last:
-                msg["session"] = live.public_state()
-                msg["frames"] = guard.counts
-                last = live.state
-            await ws.send_text(json.dumps(msg))
-            k += 1
-            await asyncio.sleep(period)
-
-    sender = asyncio.create_task(send_state())
-    try:
-        while True:
-            raw = await ws.receive()
-            if raw["type"] == "websocket.disconnect":
-                break
-            live.touch()
-            m, throttled = guard.take(raw)  # size, rate and shape checks (backend/security/ws_guard.py)
-            if m is None:
-                if throttled:
-                    await asyncio.sleep(FLOOD_PAUSE_S)
-                continue
-            if m.get("type") == "pointer" and live.pointer_owner is owner and isinstance(m.get("samples"), list):
-                try:
-                    live.hand.push(m["samples"], epoch)
-                except (OverflowError, TypeError, ValueError):  # e.g. a seq of 1e400: the batch is dropped
-                    guard.counts["malformed"] += 1
-            elif m.get("type") == "ping":
-                t = m.get("t") if isinstance(m.get("t"), (int, float)) and math.isfinite(m.get("t")) else None
-                await ws.send_text(json.dumps({"type": "pong", "t": t, "server_t": time.time()}))
-    except (WebSocketDisconnect, RuntimeError, ValueError):
-        pass
-    finally:
-        sender.cancel()
-        await asyncio.to_thread(live.pointer_lost, owner)
 
 
 # ---------------------------------------------------------------- operator

@@ -56,6 +56,14 @@ def start_point(task, start_end: int = 0) -> tuple[float, float]:
     return tuple(float(v) for v in task.centre)
 
 
+def start_tolerance(task) -> float:
+    """How near the start point the subject's hand must be before a mouse trial starts (m): the flow's "reached
+    a point" tolerance, and on a path at most half the tube's radius, so the tip it pulls stays in the tube."""
+    if isinstance(task, PathTask):
+        return min(task_flow.DEFAULT_TOL, 0.5 * float(task.tube_radius))
+    return task_flow.DEFAULT_TOL
+
+
 def build(task, workspace, hand, sink, start_end: int = 0, assist=None):
     """(loop, flow, recorder) for one trial; the tip starts at rest on the start point/centre; `assist`:
     device.adaptation Assist of an adaptive trial (backend/runner/adaptive_child.py), None for a fixed one."""

@@ -1,15 +1,21 @@
 """A session running its protocol for one subject: the state machine of §3 (issue 4) and 1-tasks.md.
 
 States: waiting (operator has not started) → instructions (before each trial; the block's instructions
-before its first) → choose_start (path-following: the subject clicks either end) → running → next
-instructions … ; between the path-following and target-reaching blocks a `rest` of `rest_s` seconds that
-the operator may cut short; paused (operator) ; completed ; aborted.
+before its first) → choose_start (path-following: the subject clicks either end) → to_start (the subject
+brings the hand to the start pose: the target task's centre, the path's chosen end, within
+device_link.start_tolerance; no trial row exists and nothing is recorded until then, and the trial's hand
+target starts at the tip) → running → next instructions … ; between the path-following and target-reaching
+blocks a `rest` of `rest_s` seconds that the operator may cut short; paused (operator) ; completed ; aborted.
+With no subject page connected (an API client driving the session) the hand is placed on the start point
+and held there, so the trial starts at once.
 
 Checkpoints are written at trial boundaries only (store_link.save_checkpoint).  A trial that does not
 finish is kept with its samples and the reason (trial params "end_reason"), and the session goes back to
 the instructions of that same trial, which is re-run: an operator pause, or the trial outlasting
 ACLAB_MAX_TRIAL_S ("max trial length"), ends it as "aborted"; the
-subject's page closing or reloading, its servo process dying, or a server shutdown as "interrupted".
+subject's page closing or reloading, its connection lost for longer than ACLAB_RECONNECT_GRACE_S (a shorter
+loss keeps the trial: the hand holds, the reconnect is counted), its servo process dying, or a server
+shutdown as "interrupted".
 What the session shows of itself (instructions, progress, the polled state, live input quality):
 backend/runner/session_views.py.
 """
@@ -17,6 +23,7 @@ backend/runner/session_views.py.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections import deque
@@ -24,6 +31,7 @@ from collections import deque
 from backend.analysis.training import AnalysisError
 from backend.config import Settings
 from backend.runner import adaptive_link, device_link, gc_guard, store_link
+from backend.runner.page_link import PageLink
 from backend.runner.pointer_hand import PointerHand
 from backend.runner.servo_process import WarmPool
 from backend.runner.session_views import SessionViews
@@ -43,7 +51,7 @@ class SessionError(RuntimeError):
     """An action that the session's current state does not allow (→ HTTP 409)."""
 
 
-class LiveSession(SessionViews):
+class LiveSession(PageLink, SessionViews):
     def __init__(
         self,
         db,
@@ -85,6 +93,13 @@ class LiveSession(SessionViews):
         self.last_trial: dict | None = rec.last_trial
         self.hand = PointerHand(self.ws)
         self.pointer_owner: object | None = None  # the one websocket whose input drives the hand
+        self.lost_since: float | None = None  # monotonic time the owner's connection was lost (abruptly)
+        self.lost_trial: int | None = None  # the trial that loss ended (its note gets the full length later)
+        self.outages: list[dict] = []  # connection losses of the running trial: trial time and length, s
+        self.stale_frames = 0  # state frames of the running trial the page was too slow to take (dropped)
+        self.start_end: int | None = None  # the path end chosen for the next trial (to_start)
+        self.to_start_since = 0.0
+        self.start_error: str | None = None  # why the last trial could not start (shown to the subject)
         self.history: deque = deque(maxlen=3000)  # (t_wall, snapshot) for the console's strip chart
         self.input_gap_max = 0.0  # longest pointer silence at the server in this trial, s
         self.task = None
@@ -167,6 +182,7 @@ class LiveSession(SessionViews):
             if self.state != S.PAUSED:
                 raise SessionError(f"cannot resume: the session is {self.state}")
             self.state = self.paused_from or S.INSTRUCTIONS
+            self.to_start_since = time.monotonic()  # to_start again: a pointer sample from now on
             if self.state == S.REST:
                 self.rest_until = time.monotonic() + self.rest_left
 
@@ -190,10 +206,11 @@ class LiveSession(SessionViews):
         with self.lock:
             if self.state != S.INSTRUCTIONS:
                 raise SessionError(f"cannot begin: the session is {self.state}")
+            self.start_error = None
             if isinstance(self.task, PathTask):
                 self.state = S.CHOOSE_START
             else:
-                self._start_trial(None)
+                self._to_start(None)
 
     def choose_start(self, end: int) -> None:
         with self.lock:
@@ -201,18 +218,34 @@ class LiveSession(SessionViews):
                 raise SessionError(f"cannot choose a start: the session is {self.state}")
             if end not in (0, 1):
                 raise ValueError("end: must be 0 (first end of the path) or 1 (last end)")
-            self._start_trial(end)
+            self._to_start(end)
 
-    def pointer_lost(self, owner) -> None:
-        """The subject's page went away (reload, close): an unfinished trial is interrupted, to be re-run."""
-        with self.lock:
-            if owner is not self.pointer_owner:
+    def _to_start(self, start_end: int | None) -> None:
+        """Wait for the hand at the start pose (to_start); the trial starts at once if it is there already."""
+        self._check_adaptive([self.next_index])  # a missing model is refused now (409), not after the wait
+        self.start_end, self.to_start_since, self.state = start_end, time.monotonic(), S.TO_START
+        self._start_if_ready()
+
+    def start_pose(self) -> tuple[float, float, float] | None:
+        """(x, y, tolerance) of the start pose the next trial waits for, m (None outside to_start)."""
+        if self.state != S.TO_START or self.task is None:
+            return None
+        return (*device_link.start_point(self.task, self.start_end or 0), device_link.start_tolerance(self.task))
+
+    def _start_if_ready(self) -> None:
+        """Start the trial once the subject's pointer (a sample since to_start began) is within the start
+        tolerance; with no subject page connected at all, the hand is placed on the start at once."""
+        x, y, tol = self.start_pose()
+        if self.pointer_owner is not None:
+            p = self.hand.latest_since(self.to_start_since)
+            if p is None or math.hypot(p[0] - x, p[1] - y) > tol:
                 return
-            self.pointer_owner = None
-            self.touch()
-            if self.state == S.RUNNING:
-                self._end_trial("interrupted", "the subject's page closed or reloaded")
-                self.state = S.INSTRUCTIONS
+        try:
+            self._start_trial(self.start_end)
+        except SessionError as exc:  # e.g. another server's live trial in this session
+            self.state, self.start_error = S.INSTRUCTIONS, str(exc)
+            if threading.current_thread() is not self._monitor:
+                raise
 
     # ---------------------------------------------------------------- trials
     def _check_adaptive(self, positions) -> dict[int, dict]:
@@ -265,6 +298,7 @@ class LiveSession(SessionViews):
                 self.view.show_path_task(self.task, chosen_start=start_end)
             self.history.clear()
             self.input_gap_max = 0.0
+            self.outages, self.stale_frames, self.lost_since, self.lost_trial = [], 0, None, None
             trial.start()
             self.trial, self.trial_writer = trial, writer
             self.state = S.RUNNING
@@ -301,8 +335,14 @@ class LiveSession(SessionViews):
         if status != "completed" and reason:
             store_link.end_note(self.db, writer.trial_id, reason)
         reconnects = self.hand.reconnects - trial.description["reconnects_at_start"]
-        if reconnects > 0:
-            store_link.add_reconnects(self.db, writer.trial_id, reconnects)
+        outages = list(self.outages)
+        if self.lost_since is not None:  # still gone as the trial ends
+            lost = time.monotonic() - self.lost_since
+            outages.append({"t": round(trial.age() - lost, 3), "duration": round(lost, 3), "open": True})
+        if reconnects > 0 or outages or self.stale_frames:
+            store_link.add_connection(
+                self.db, writer.trial_id, reconnects=reconnects, outages=outages, stale_frames=self.stale_frames
+            )
         self.last_trial = {
             "id": writer.trial_id,
             "status": status,
@@ -342,6 +382,8 @@ class LiveSession(SessionViews):
                         self.input_gap_max = max(self.input_gap_max, min(self.hand.last_gap(), trial.age()))
                         if trial.done:
                             self._trial_finished()
+                        elif self.lost_since is not None and self.pointer_owner is None:
+                            self.check_lost()
                         elif trial.age() > self.settings.max_trial_s:  # ACLAB_MAX_TRIAL_S: kept, re-run
                             self._end_trial("aborted", f"max trial length ({self.settings.max_trial_s:g} s)")
                             self.state = S.INSTRUCTIONS
@@ -351,6 +393,8 @@ class LiveSession(SessionViews):
                             )
                             self._end_trial("interrupted", "its servo process died")
                             self.state = S.INSTRUCTIONS
+                    elif self.state == S.TO_START:
+                        self._start_if_ready()
                     elif self.state == S.REST and time.monotonic() >= self.rest_until:
                         self.state = S.INSTRUCTIONS
             except Exception:  # never let the monitor die silently

@@ -39,7 +39,7 @@ def build_task(kind: str, spec: dict, workspace):
 
 
 def make_view(session: LiveSession):
-    return TaskView(session.ws, session.snapshot)
+    return TaskView(session.ws)
 
 
 class SessionManager:

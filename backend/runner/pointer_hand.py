@@ -124,6 +124,11 @@ class PointerHand:
         with self._lock:
             return self._x, self._y
 
+    def latest_since(self, t0: float) -> tuple[float, float] | None:
+        """The latest pointer position if it arrived after monotonic time `t0`, else None."""
+        with self._lock:
+            return (self._x, self._y) if self._arrivals and self._arrivals[-1] > t0 else None
+
     def last_gap(self) -> float:
         """Seconds since the latest sample arrived (inf before any)."""
         with self._lock:

@@ -108,12 +108,26 @@ class SessionViews:
             "block_order": self.rec.block_order,
             "block": item.block if item else None,
         }
+        lost = self.lost_since
+        d["page"] = {
+            "connected": self.pointer_owner is not None,
+            "lost_s": round(time.monotonic() - lost, 2) if lost is not None else None,
+            "grace_s": self.settings.reconnect_grace_s,
+        }
+        pose = self.start_pose()
+        if pose is not None:
+            d["start"] = [float(v) for v in pose]
+        if self.start_error:
+            d["start_error"] = self.start_error
         task = self.task
         if isinstance(task, PathTask):
             pts = task.path.points
             d["ends"] = [[float(pts[0][0]), float(pts[0][1])], [float(pts[-1][0]), float(pts[-1][1])]]
+            d["start_end"] = self.start_end if self.state in (S.TO_START, S.RUNNING) else None
         if isinstance(task, TargetTask):
             d["centre"] = [float(v) for v in task.centre]
+            d["targets"] = [[float(x), float(y)] for x, y in task.targets]
+            d["walls"] = [[float(w.px), float(w.py), float(w.nx), float(w.ny)] for w in task.walls]
         return d
 
     def run_items(self) -> list[dict]:

@@ -195,14 +195,19 @@ def end_note(db, trial_id: int, reason: str) -> None:
             t.params = {**(t.params or {}), "end_reason": reason}
 
 
-def add_reconnects(db, trial_id: int, n: int) -> None:
-    """The page reconnected `n` times during the trial (known to the server, not the servo process)."""
+def add_connection(db, trial_id: int, *, reconnects: int, outages: list[dict], stale_frames: int) -> None:
+    """What the server knew of the subject page's connection during the trial (the servo process does not):
+    its reconnects, each loss (trial time and length, s) and the state frames the page was too slow to take."""
     from backend.runner.input_health import flags_of
 
     with db.session() as s, s.begin():
         t = s.get(Trial, trial_id)
         if t is not None:
-            q = {**(t.quality or {}), "reconnects": int(n)}
+            q = {
+                **(t.quality or {}),
+                "reconnects": int(reconnects),
+                "connection": {"outages": outages, "state_frames_dropped": int(stale_frames)},
+            }
             q["flags"] = flags_of(q)
             t.quality, t.flagged = q, bool(q["flags"])
 

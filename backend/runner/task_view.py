@@ -5,24 +5,22 @@ through FastAPI (viser_proxy.py), so the subject needs one URL on one port.  The
 same geometry objects the controller uses: the dense polyline is sent as line segments (viser's spline
 primitive re-samples coarsely); the tube is a light-blue band (a mesh between the polyline offset by ±r
 along its normals) with its edges drawn; obstacles are filled brown discs with an outline; targets are
-spheres; the active wall a thick dark line with a hatch on its forbidden side.  The hand marker and the
-force cue are drawn by the subject page itself (frontend/static/subject.js) from the state stream.
+spheres (all red: which one is active is drawn by the page).  Everything that moves during a trial — the tip,
+the hand marker, the force cue, the active target and its wall, the start pose to reach — is drawn by the
+subject page itself (frontend/static/subject.js) on one canvas from one state message, so they can never
+disagree (under load this view lagged seconds behind the page's own drawing).  This view holds the static
+scene only, changed at trial boundaries (a new task, the chosen start end).
 
 Camera: on every client camera message the server re-imposes the head-on camera of projection.fit_camera
 for that client's aspect (position on +z, look-at the workspace centre, +y up, min = max orbit distance);
 in the subject page the viser iframe also gets no pointer or keyboard input at all (an overlay captures the
 pointer), so the subject cannot orbit, zoom or fly.
-
-Updates: `TaskView.run()` is a separate thread that copies the latest loop snapshot into the tip marker
-(and the active target's colour) at ~60 Hz; nothing here is ever called from inside the 1 kHz servo step.
 """
 
 from __future__ import annotations
 
 import math
 import threading
-import time
-from collections.abc import Callable
 
 import numpy as np
 
@@ -30,9 +28,8 @@ from backend.runner.projection import fit_camera
 from device.workspace import Workspace
 
 BLUE, RED, GREEN, GREY = (40, 90, 220), (215, 40, 40), (30, 170, 60), (150, 150, 150)
-PATH, TUBE, OBST, OBST_EDGE, TIP = (30, 30, 30), (120, 160, 220), (150, 95, 50), (100, 60, 30), (230, 20, 120)
+PATH, TUBE, OBST, OBST_EDGE = (30, 30, 30), (120, 160, 220), (150, 95, 50), (100, 60, 30)
 TUBE_OPACITY = 0.35
-VIEW_HZ = 60.0
 
 
 def polyline_segments(points: np.ndarray, z: float) -> np.ndarray:
@@ -73,14 +70,13 @@ def circle_points(cx: float, cy: float, radius: float, n: int = 64) -> np.ndarra
 
 
 class TaskView:
-    """A viser server showing one session's current task; `snapshot()` supplies the latest loop state."""
+    """A viser server showing one session's current task (the static scene)."""
 
-    def __init__(self, workspace: Workspace, snapshot: Callable[[], dict | None]):
+    def __init__(self, workspace: Workspace):
         import viser  # lazy on purpose: viser (a web server of its own) loads only when a session shows a view
 
         self.ws = workspace
         self.z = workspace.z_plane
-        self.snapshot = snapshot
         self.server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         self.port = self.server.get_port()
         self.server.scene.set_up_direction("+y")
@@ -90,16 +86,8 @@ class TaskView:
         self.server.scene.configure_default_lights(cast_shadow=False)  # a flat 2-D scene: no shadow passes
         self._lock = threading.Lock()
         self._handles: dict[str, object] = {}
-        self._targets: list = []
-        self._walls: list = []
-        self._shown_target = -2
-        self._stop = threading.Event()
-        self.frames = 0
         self.server.on_client_connect(self._on_connect)
         self._draw_workspace()
-        self.tip = self._sphere("/tip", 0.0022, TIP, (0, 0, self.z + 0.002))
-        self._thread = threading.Thread(target=self.run, name="aclab-view", daemon=True)
-        self._thread.start()
 
     # camera ---------------------------------------------------------------------------------------
     def _on_connect(self, client) -> None:
@@ -182,7 +170,6 @@ class TaskView:
         with self._lock:
             for name in [n for n in self._handles if n.startswith("/task")]:
                 self._handles.pop(name).remove()
-            self._targets, self._walls, self._shown_target = [], [], -2
 
     def show_path_task(self, task, chosen_start: int | None = None) -> None:
         """Path, tube edges, obstacles, start and end markers (the chosen start ringed)."""
@@ -203,73 +190,15 @@ class TaskView:
                 self._add(f"/task/end{k}", self._sphere(f"/task/end{k}", 0.003, color, (float(px), float(py), self.z)))
 
     def show_target_task(self, task) -> None:
-        """Centre (blue), targets (red; the active one green), and the active target's wall."""
+        """Centre (blue) and targets (red); the page marks the active one and draws its wall."""
         self.clear_task()
         with self._lock:
             cx, cy = (float(v) for v in task.centre)
             self._add("/task/centre", self._sphere("/task/centre", 0.003, BLUE, (cx, cy, self.z)))
             for i, (tx, ty) in enumerate(np.asarray(task.targets, dtype=float)):
-                h = self._sphere(f"/task/target{i}", 0.003, RED, (float(tx), float(ty), self.z))
-                self._add(f"/task/target{i}", h)
-                self._targets.append(h)
-            self._walls = list(task.walls)
-
-    def _show_active_target(self, k: int) -> None:
-        if k == self._shown_target:
-            return
-        for i, h in enumerate(self._targets):
-            h.color = GREEN if i == k else RED
-        name = "/task/wall"
-        if 0 <= k < len(self._walls):
-            w = self._walls[k]
-            px, py, nx, ny = float(w.px), float(w.py), float(w.nx), float(w.ny)
-            tx, ty = -ny, nx
-            half = 0.025
-            line = np.array([[px - half * tx, py - half * ty], [px + half * tx, py + half * ty]])
-            self._lines(name, line, (20, 20, 20), 4.0)
-            hatch = [
-                [(px + s * tx, py + s * ty), (px + s * tx + 0.004 * nx, py + s * ty + 0.004 * ny)]
-                for s in np.linspace(-half, half, 11)
-            ]
-            hp = np.array([[[a[0], a[1], self.z], [b[0], b[1], self.z]] for a, b in hatch])
-            self._add(
-                name + "_hatch",
-                self.server.scene.add_line_segments(
-                    name + "_hatch", hp, colors=(90, 90, 90), thickness=1.0, thickness_units="screen"
-                ),
-            )
-        else:
-            for n in (name, name + "_hatch"):
-                old = self._handles.pop(n, None)
-                if old is not None:
-                    old.remove()
-        self._shown_target = k
-
-    # 60 Hz updater --------------------------------------------------------------------------------
-    def run(self) -> None:
-        period = 1.0 / VIEW_HZ
-        nxt = time.monotonic()
-        last = None
-        while not self._stop.is_set():
-            snap = self.snapshot()
-            if snap is not None:
-                key = (round(snap["x"], 5), round(snap["y"], 5), int(snap.get("active_target", -1)))
-                if key != last:  # only changes are sent: an idle view costs the client no renders
-                    last = key
-                    with self._lock:
-                        with self.server.atomic():
-                            self.tip.position = (snap["x"], snap["y"], self.z + 0.002)
-                            if self._targets:
-                                self._show_active_target(key[2])
-                    self.frames += 1
-            nxt += period
-            delay = nxt - time.monotonic()
-            if delay > 0:
-                self._stop.wait(delay)
-            else:
-                nxt = time.monotonic()
+                self._add(
+                    f"/task/target{i}", self._sphere(f"/task/target{i}", 0.003, RED, (float(tx), float(ty), self.z))
+                )
 
     def close(self) -> None:
-        self._stop.set()
-        self._thread.join(2.0)
         self.server.stop()

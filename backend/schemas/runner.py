@@ -25,6 +25,18 @@ class SessionStateOut(Out):
     trial_id: int | None = None
     ends: list[list[float]] | None = None
     centre: list[float] | None = None
+    targets: list[list[float]] | None = Field(None, description="target task: the targets (x, y), m")
+    walls: list[list[float]] | None = Field(
+        None, description="target task: each target's wall as (px, py, nx, ny): a point on it and its normal, m"
+    )
+    start: list[float] | None = Field(
+        None, description="to_start: the start pose (x, y, tolerance) the hand must reach before the trial starts, m"
+    )
+    start_end: int | None = Field(None, description="path task: the chosen start end (0, 1) while to_start or running")
+    start_error: str | None = Field(None, description="why the last trial could not start")
+    page: dict[str, Any] | None = Field(
+        None, description="the subject page's connection: connected, lost_s (lost this long, s), grace_s"
+    )
     block_order: str | None = Field(None, description='"fixed-adaptive" | "adaptive-fixed"; null: no blocks')
     block: str | None = Field(
         None, description='the current item\'s block, "fixed" | "adaptive" (progress.block is its task kind)'

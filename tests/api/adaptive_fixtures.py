@@ -60,6 +60,7 @@ async def drive_pointer(
                     m = json.loads(await asyncio.wait_for(w.recv(), 0.001))
                     if m.get("type") == "tip":
                         seen.append(m)
+                        await w.send(json.dumps({"type": "ack", "k": m["k"]}))  # latest-only: take the next
             except TimeoutError:
                 pass
     return seen

@@ -97,6 +97,7 @@ async def _drive(base, sess, subject_cookie, operator_cookie, target):
                 m = json.loads(await w.recv())
                 if m["type"] == "tip":
                     seen.append(m)
+                    await w.send(json.dumps({"type": "ack", "k": m["k"]}))  # latest-only: the next frame
             return seen
 
     async def operator():

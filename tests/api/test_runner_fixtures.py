@@ -17,6 +17,7 @@ PATH_SPEC = dict(
     D=0.5,
     seed=1,
 )
+LONG_PATH = dict(PATH_SPEC, start=[-0.07, -0.03, 0.0], end=[0.07, -0.03, 0.0])  # 140 mm straight, no obstacles
 TARGET_SPEC = dict(
     centre=[0.0, -0.0325], n_targets=2, radius=0.015, d_helpful=0.004, d_not_helpful=0.004, K=500.0, D=0.5, seed=3
 )
