@@ -95,6 +95,16 @@ def cue_pixels(img: np.ndarray, box) -> int:
     return int(np.sum((r > 225) & (g > 110) & (g < 170) & (b < 60)))
 
 
+def tip_mask(img: np.ndarray) -> np.ndarray:
+    """Pixels of the tip's pink (230, 20, 120), as the page draws it (viser's shaded sphere is darker/lighter)."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return (r > 150) & (g < 90) & (b > 60) & (b < 190) & (r - b > 60)
+
+
+def tip_pixels(img: np.ndarray) -> int:
+    return int(tip_mask(img).sum())
+
+
 def ring_pixels(img: np.ndarray, centre, r_px: float) -> int:
     """Grey (90, 90, 90) pixels of the hand ring on its circle."""
     v, u = np.mgrid[0 : img.shape[0], 0 : img.shape[1]]
@@ -162,10 +172,21 @@ def test_subject_sees_hand_marker_force_cue_whole_session_progress_no_viser_over
         cue = page.evaluate("aclab.cue")
         pushed = rgb(page)
         screenshot(page, "runner-subject-pushing")
+        # one picture: the tip is drawn by the page's canvas only (viser shows the static task), from the same
+        # state message as the hand and the cue
+        page.evaluate("document.getElementById('cue').style.visibility = 'hidden'")
+        time.sleep(0.3)
+        view_only = rgb(page)
+        page.evaluate("document.getElementById('cue').style.visibility = ''")
     (tu, tv), (hu, hv) = cue["tip"], cue["hand"]
     box = (min(tu, hu) - 12, min(tv, hv) - 12, max(tu, hu) + 12, max(tv, hv) + 12)
     assert cue["shown"] and not cue_in["shown"]
     assert cue_pixels(pushed, box) >= 20  # the cue is on screen while pushing
     assert cue_pixels(inside, (0, 0, VIEW[0], VIEW[1])) < 5  # and not while inside the tube
+    assert tip_pixels(view_only) == 0  # no second tip in the view
+    pink = tip_mask(pushed)
+    assert pink.sum() >= 50
+    vs, us = np.nonzero(pink)
+    assert abs(us.mean() - tu) < 4 and abs(vs.mean() - tv) < 6  # the tip where the state said (the cue over it)
     r_px = max(6.0, subj.px(0.003, 0.0)[0] - subj.px(0.0, 0.0)[0])  # HAND_RING_M = 3 mm on screen
     assert ring_pixels(pushed, (hu, hv), r_px) >= 30  # the hand marker (grey ring)
