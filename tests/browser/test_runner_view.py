@@ -96,9 +96,10 @@ def cue_pixels(img: np.ndarray, box) -> int:
 
 
 def tip_mask(img: np.ndarray) -> np.ndarray:
-    """Pixels of the tip's pink (230, 20, 120), as the page draws it (viser's shaded sphere is darker/lighter)."""
+    """Pixels of the tip's pink hue (230, 20, 120), flat on the canvas or shaded as a viser sphere (e.g. 236, 194,
+    214); neither the red ends (b ≈ g), the orange cue (b < g), the blue tube nor the green start match."""
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
-    return (r > 150) & (g < 90) & (b > 60) & (b < 190) & (r - b > 60)
+    return (r > g + 25) & (b > g + 10)
 
 
 def tip_pixels(img: np.ndarray) -> int:
