@@ -36,6 +36,7 @@ from backend.db.models import Protocol, ProtocolTask, Sweep, SweepPoint, Task, T
 from device.tasks import PathTaskSpec, TaskValidationError, build_task, spec_kind, spec_to_dict
 from device.tasks.specs import MAX_K
 from device.virtual.params import PRESETS
+from models.evaluation.bootstrap import B_MAX, B_MIN
 
 MAX_POINTS = 48  # grid points per sweep (each is a whole cohort plus its analysis)
 MAX_SUBJECTS = 50  # subjects per point
@@ -101,7 +102,7 @@ def check_grid(grid: SweepGrid) -> None:
     if grid.preset is None:
         raise SweepError("preset", "must be a non-empty list")
     ok_seed = lambda v: isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**63  # noqa: E731
-    _check_list("seeds", grid.seeds, ok_seed, "must be a non-negative integer")
+    _check_list("seeds", grid.seeds, ok_seed, "must be a whole number ≥ 0 (and not too large)")
     if grid.seeds is None:
         raise SweepError("seeds", "must be a non-empty list")
     if not isinstance(grid.subjects, int) or not 2 <= grid.subjects <= MAX_SUBJECTS:
@@ -114,8 +115,8 @@ def check_grid(grid: SweepGrid) -> None:
         )
     if grid.method not in ("random", "subject"):
         raise SweepError("method", "must be random or subject")
-    if not isinstance(grid.n_boot, int) or not 0 <= grid.n_boot <= 10_000:
-        raise SweepError("n_boot", "must be an integer from 0 to 10000")
+    if not isinstance(grid.n_boot, int) or not B_MIN <= grid.n_boot <= B_MAX:
+        raise SweepError("n_boot", f"must be a whole number from {B_MIN} to {B_MAX}")
     n = len(grid.points())
     if n > MAX_POINTS:
         raise SweepError("points", f"the grid has {n} points; at most {MAX_POINTS} per sweep")
@@ -202,9 +203,19 @@ def _set_point(db: Database, point_id: int, **values) -> None:
             setattr(row, k, v)
 
 
-def analyse_point(database_url: str, trial_ids: list[int], grid: SweepGrid, seed: int) -> dict:
-    """Segments → datasets → training → evaluation → figures with intervals, for one cohort's trials."""
-    built = build_datasets(_noop, database_url, {"trial_ids": trial_ids, "source": "virtual"}, grid.method, seed)
+def analyse_point(
+    database_url: str, trial_ids: list[int], grid: SweepGrid, seed: int, where: tuple[int, int, str] | None = None
+) -> dict:
+    """Segments → datasets → training → evaluation → figures with intervals, for one cohort's trials;
+    `where` = (sweep id, point position, point label): the datasets are named after the sweep and point
+    ("sweep 3 point 2 (r 1 mm, own K, novice, seed 1): path") and carry {"sweep": {"id", "point"}}."""
+    names, meta = "", None
+    if where is not None:
+        sid, pos, label = where
+        names = {k: f"sweep {sid} point {pos + 1} ({label}): {k}" for k in ("path", "target")}
+        meta = {"sweep": {"id": sid, "point": pos + 1}}
+    filters = {"trial_ids": trial_ids, "source": "virtual"}
+    built = build_datasets(_noop, database_url, filters, grid.method, seed, name=names, meta=meta)
     cache: dict = {}
     kinds, model_ids = {}, []
     for d in built["datasets"]:
@@ -267,7 +278,9 @@ def run_sweep(
         if progress:
             progress(base + 0.7 * span, f"{what}: analysis")
         try:
-            results = {"trials": len(ids), **analyse_point(database_url, ids, grid, int(pt["seed"]))}
+            label = f"{_label(pt['tube_radius'], pt['stiffness'])}, {pt['preset']}, seed {pt['seed']}"
+            where = (sweep_id, pos, label)
+            results = {"trials": len(ids), **analyse_point(database_url, ids, grid, int(pt["seed"]), where)}
             status = "done"
         except (AnalysisError, ValueError) as exc:  # e.g. a dataset without intentional segments
             results, status = {"trials": len(ids), "error": str(exc)}, "failed"

@@ -7,11 +7,20 @@ Minimum (MIN_PER_CLASS): every task kind of the dataset needs at least 4 intenti
 segments.  Both halves of the stratified split then hold at least 2 of each class: the training half needs
 both classes (every classifier fits one model per class), the validation half needs both for an ROC curve.
 A split by subject also needs at least 2 subjects (one side each).
+
+Never mixed silently (`mixing`): a selection whose trials come from more than one cohort (virtual subjects of
+other seeds, presets or a sweep's other stiffness) or more than one protocol is refused, naming them, unless
+the request picks the cohorts / the protocol or asks to mix them.
 """
 
 from __future__ import annotations
 
-from backend.analysis.training import TrialFilter, label_settings, select_trials, trial_segments
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.analysis.training import TrialFilter, label_settings, select_origins, select_trials, trial_segments
+from backend.db.engine import get_engine
+from backend.db.models import Cohort, Protocol
 
 MIN_PER_CLASS = 4
 KIND_NAMES = {"path": "path-following", "target": "target-reaching"}
@@ -60,4 +69,65 @@ def problems(by_kind: dict, method: str, selection_field: str = "source") -> lis
             out.append(
                 ("method", f"the {name} segments come from {c['subjects']} subject(s); a split by subject needs ≥ 2")
             )
+    return out
+
+
+def origins(database, flt: TrialFilter) -> dict:
+    """Where the selected trials come from: {"cohorts": [{id, name, trials}], "protocols": [...]} (id None:
+    trials of no cohort / no known protocol)."""
+    counts: dict[str, dict] = {"cohorts": {}, "protocols": {}}
+    for rows in select_origins(database, flt).values():
+        for _tid, cohort, protocol in rows:
+            for key, v in (("cohorts", cohort), ("protocols", protocol)):
+                counts[key][v] = counts[key].get(v, 0) + 1
+    with Session(get_engine(database)) as s:
+        names = {
+            "cohorts": dict(
+                s.execute(
+                    select(Cohort.id, Cohort.name).where(Cohort.id.in_([c for c in counts["cohorts"] if c]))
+                ).all()
+            ),
+            "protocols": dict(
+                s.execute(
+                    select(Protocol.id, Protocol.name).where(Protocol.id.in_([p for p in counts["protocols"] if p]))
+                ).all()
+            ),
+        }
+    return {
+        key: [
+            {"id": k, "name": names[key].get(k) if k is not None else None, "trials": n}
+            for k, n in sorted(c.items(), key=lambda kv: (kv[0] is None, kv[0] or 0))
+        ]
+        for key, c in counts.items()
+    }
+
+
+def _listed(items: list[dict], what: str) -> str:
+    shown = [f"{it['name'] or f'no {what}'} ({it['trials']} trials)" for it in items[:4]]
+    return ", ".join(shown) + (f" and {len(items) - 4} more" if len(items) > 4 else "")
+
+
+def mixing(found: dict, flt: TrialFilter) -> list[tuple[str, str]]:
+    """(field, reason) when the selection spans several cohorts or protocols and did not ask to mix them."""
+    if flt.mix:
+        return []
+    out = []
+    cohorts = [c for c in found.get("cohorts", []) if c["id"] is not None]
+    if len(cohorts) > 1 and not flt.cohorts:
+        out.append(
+            (
+                "cohorts",
+                f"the selected trials come from {len(cohorts)} cohorts: {_listed(cohorts, 'cohort')}; pick the "
+                'cohort(s) to use, or tick "mix cohorts and protocols"',
+            )
+        )
+    protocols = found.get("protocols", [])
+    if len(protocols) > 1 and flt.protocol_id is None:
+        out.append(
+            (
+                "protocol_id",
+                f"the selected trials come from {len(protocols)} protocols: {_listed(protocols, 'protocol')}; "
+                'pick one, or tick "mix cohorts and protocols"',
+            )
+        )
     return out

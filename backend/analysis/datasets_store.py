@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.analysis.segments_store import load_segments
@@ -22,13 +23,24 @@ from models.segments import Segment
 PARTS = ("train", "validation")
 
 
+def unique_name(s: Session, name: str) -> str:
+    """`name`, or the first free "name #k" (k = 2, 3, …): dataset names are unique in the store, whoever
+    builds them (the API, `aclab analyse`, a sweep)."""
+    name = name[:190]
+    taken = set(s.scalars(select(DatasetRow.name).where(DatasetRow.name.startswith(name, autoescape=True))))
+    out, k = name, 2
+    while out in taken:
+        out, k = f"{name} #{k}", k + 1
+    return out
+
+
 def save_dataset(database, dataset: Dataset, name: str = "") -> int:
     keys = dataset.train + dataset.validation
     if not all(str(k).isdigit() for k in keys):
         raise ValueError("dataset: segment keys must be store ids (save the segments first)")
     with Session(get_engine(database)) as s, s.begin():
         row = DatasetRow(
-            name=name or dataset.name or f"{dataset.kind} {dataset.method} seed {dataset.seed}",
+            name=unique_name(s, name or dataset.name or f"{dataset.kind} {dataset.method} seed {dataset.seed}"),
             kind=dataset.kind,
             meta={"dataset": dataset.to_dict()},
         )

@@ -1,8 +1,10 @@
 """Datasets from trial filters and classifier training, as background jobs (backend/jobs.py).
 
-Trial selection: completed trials filtered by task kind, subject codes, source and/or explicit ids;
-trials whose input-quality record carries a flag (trials.flagged) are left out unless the filter says
-`include_flagged` — the dataset records that choice and the ids it left out.
+Trial selection: completed trials filtered by task kind, subject codes, source, cohorts, protocol and/or
+explicit ids (a trial's protocol is its session's or its cohort's); trials whose input-quality record
+carries a flag (trials.flagged) are left out unless the filter says `include_flagged` — the dataset records
+that choice and the ids it left out.  A selection that spans several cohorts or protocols is refused
+unless it asks to `mix` them (backend/analysis/dataset_check.py `mixing`).
 Segments: backend.analysis.segments_store — a trial's stored segments are reused when they were labelled
 with the same labeller settings; otherwise the trial is cut and labelled again and the new segments are
 stored beside the old ones (never deleting segments an older dataset refers to).
@@ -24,7 +26,7 @@ from backend.analysis import datasets_store
 from backend.analysis.datasets_store import save_dataset, save_fitted_model
 from backend.analysis.segments_store import load_segments, save_segments
 from backend.db.engine import get_engine
-from backend.db.models import TRIAL_SOURCES, FittedModel, Subject, Trial
+from backend.db.models import TRIAL_SOURCES, Cohort, FittedModel, Subject, SubjectSession, Trial
 from backend.db.models import Dataset as DatasetRow
 from backend.db.samples import read_trial
 from models.datasets import make_dataset
@@ -60,6 +62,9 @@ class TrialFilter:
     source: str | None = None
     trial_ids: Sequence[int] | None = None
     include_flagged: bool = False
+    cohorts: Sequence[int] | None = None  # cohort ids (virtual trials)
+    protocol_id: int | None = None  # the protocol of the trials' session or cohort
+    mix: bool = False  # trials of several cohorts / protocols in one dataset, asked for
 
     def to_dict(self) -> dict:
         return {
@@ -68,6 +73,9 @@ class TrialFilter:
             "source": self.source,
             "trial_ids": list(self.trial_ids) if self.trial_ids else None,
             "include_flagged": bool(self.include_flagged),
+            "cohorts": list(self.cohorts) if self.cohorts else None,
+            "protocol_id": self.protocol_id,
+            "mix": bool(self.mix),
         }
 
 
@@ -78,13 +86,24 @@ def _noop(fraction: float, message: str = "") -> None:
 def select_trials(database, flt: TrialFilter, flagged: bool | None = None) -> dict[str, list[int]]:
     """Completed trials matching the filter, by task kind: {"path": [ids], "target": [ids]}; flagged
     trials only with `include_flagged` (`flagged` = True/False: only those, whatever the filter says)."""
+    return {k: [t for t, _, _ in v] for k, v in select_origins(database, flt, flagged).items()}
+
+
+def select_origins(database, flt: TrialFilter, flagged: bool | None = None) -> dict[str, list[tuple]]:
+    """As select_trials, each trial with where it came from: {kind: [(trial id, cohort id, protocol id)]}."""
     with Session(get_engine(database)) as s:
         q = (
-            select(Trial.id, Trial.task_snapshot, Subject.code)
+            select(
+                Trial.id, Trial.task_snapshot, Subject.code, Trial.cohort_id, SubjectSession.protocol_id, Cohort.params
+            )
             .outerjoin(Subject, Subject.id == Trial.subject_id)
+            .outerjoin(SubjectSession, SubjectSession.id == Trial.session_id)
+            .outerjoin(Cohort, Cohort.id == Trial.cohort_id)
             .where(Trial.status == "completed")
             .order_by(Trial.id)
         )
+        if flt.cohorts:
+            q = q.where(Trial.cohort_id.in_([int(c) for c in flt.cohorts]))
         if flagged is not None:
             q = q.where(Trial.flagged.is_(flagged))
         elif not flt.include_flagged:
@@ -96,11 +115,14 @@ def select_trials(database, flt: TrialFilter, flagged: bool | None = None) -> di
         if flt.subjects:
             q = q.where(Subject.code.in_(list(flt.subjects)))
         rows = s.execute(q).all()
-    out: dict[str, list[int]] = {k: [] for k in TASK_KINDS}
-    for tid, snap, _code in rows:
+    out: dict[str, list[tuple]] = {k: [] for k in TASK_KINDS}
+    for tid, snap, _code, cohort, session_protocol, cohort_params in rows:
         kind = (snap or {}).get("kind")
+        protocol = session_protocol if session_protocol is not None else (cohort_params or {}).get("protocol_id")
+        if flt.protocol_id is not None and protocol != flt.protocol_id:
+            continue
         if kind in out and (flt.task_kind in (None, kind)):
-            out[kind].append(int(tid))
+            out[kind].append((int(tid), cohort, protocol))
     return {k: v for k, v in out.items() if v}
 
 
@@ -149,8 +171,10 @@ def build_datasets(
     seed: int = 0,
     name: str | dict[str, str] = "",
     margin: float | None = None,
+    meta: dict | None = None,
 ) -> dict:
-    """Job: segments of the selected trials → one dataset per task kind (stratified or by-subject split)."""
+    """Job: segments of the selected trials → one dataset per task kind (stratified or by-subject split);
+    `meta` goes into each dataset's meta (a sweep's {"sweep": {"id", "point"}})."""
     flt = TrialFilter(**filters)
     by_kind = select_trials(database_url, flt)
     left_out = {} if flt.include_flagged else select_trials(database_url, flt, flagged=True)
@@ -186,6 +210,7 @@ def build_datasets(
                 "label_margin": margin,
                 "include_flagged": bool(flt.include_flagged),
                 "flagged_excluded": [] if flt.include_flagged else left_out.get(kind, []),
+                **(meta or {}),
             }
         created.append({"id": did, "kind": kind, "sizes": sizes})
         timings["split"] += time.perf_counter() - t1
@@ -207,6 +232,7 @@ def dataset_info(row: DatasetRow) -> dict:
         "include_flagged": bool(m.get("include_flagged", False)),
         "flagged_excluded": m.get("flagged_excluded", []),
         "labeller": (m.get("dataset") or {}).get("params", {}).get("labeller"),
+        "sweep": m.get("sweep"),
         "created_at": row.created_at.isoformat() if row.created_at else None,
     }
 

@@ -17,7 +17,7 @@ from backend.analysis import evaluation_store, training
 from backend.analysis.hyperparams import TrainingParams
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.db import Database
-from backend.db.models import Dataset, Evaluation, FittedModel, Subject, Trial
+from backend.db.models import Cohort, Dataset, Evaluation, FittedModel, Protocol, Subject, Trial
 from backend.jobs import JobManager
 from backend.schemas import (
     ConfusionOut,
@@ -89,7 +89,28 @@ def options(s: Session = Depends(get_db_session)) -> dict:
     for _src, snap, _code in rows:
         k = (snap or {}).get("kind")
         counts[k] = counts.get(k, 0) + 1
+    cohort_trials = dict(
+        s.execute(
+            select(Trial.cohort_id, func.count(Trial.id))
+            .where(Trial.status == "completed", Trial.cohort_id.is_not(None))
+            .group_by(Trial.cohort_id)
+        ).all()
+    )
+    cohorts = [
+        {
+            "id": c.id,
+            "name": c.name,
+            "preset": (c.params or {}).get("preset"),
+            "protocol_id": (c.params or {}).get("protocol_id"),
+            "sweep": _sweep_of(c.name),
+            "trials": cohort_trials[c.id],
+        }
+        for c in s.scalars(select(Cohort).where(Cohort.id.in_(list(cohort_trials))).order_by(Cohort.id))
+    ]
+    protocols = [{"id": p.id, "name": p.name} for p in s.scalars(select(Protocol).order_by(Protocol.id))]
     return {
+        "cohorts": cohorts,
+        "protocols": protocols,
         "subjects": sorted({c for _, _, c in rows if c}),
         "sources": sorted({r for r, _, _ in rows}),
         "trials": counts,
@@ -97,6 +118,16 @@ def options(s: Session = Depends(get_db_session)) -> dict:
         "modes": list(training.MODES),
         "default_mode": training.DEFAULT_MODE,
     }
+
+
+def _sweep_of(cohort_name: str) -> int | None:
+    """The sweep a cohort belongs to (backend/sweeps.py names them "sweep <id> point <k>"), else None."""
+    parts = (cohort_name or "").split()
+    return (
+        int(parts[1])
+        if len(parts) >= 4 and parts[0] == "sweep" and parts[1].isdigit() and parts[2] == "point"
+        else None
+    )
 
 
 # ------------------------------------------------------------------ datasets

@@ -38,6 +38,13 @@ class DatasetPreviewIn(BaseModel):
         description="also use trials whose input-quality record carries a "
         "flag (left out by default); the dataset records the choice",
     )
+    cohorts: list[int] | None = Field(None, max_length=1000, description="cohort ids; null = every cohort")
+    protocol_id: int | None = Field(
+        None, ge=1, description="only trials of this protocol (their session's or cohort's)"
+    )
+    mix: bool = Field(
+        False, description="allow trials of several cohorts or protocols in one dataset (refused by default)"
+    )
 
 
 class DatasetIn(DatasetPreviewIn):
@@ -53,6 +60,9 @@ def _filter(body: DatasetPreviewIn) -> tuple[training.TrialFilter, str]:
         body.source,
         body.trial_ids,
         body.include_flagged,
+        cohorts=body.cohorts,
+        protocol_id=body.protocol_id,
+        mix=body.mix,
     )
     return flt, "trial_ids" if body.trial_ids else ("subjects" if body.subjects else "source")
 
@@ -79,7 +89,10 @@ def _preview(body: DatasetPreviewIn, url: str, s: Session) -> dict:
                 ),
             )
         found.append({"loc": ["body", f], "msg": m, "type": "value_error"})
+    came_from = dataset_check.origins(url, flt)
+    found += [{"loc": ["body", f], "msg": m, "type": "value_error"} for f, m in dataset_check.mixing(came_from, flt)]
     return {
+        "origins": came_from,
         "kinds": by_kind,
         "min_per_class": dataset_check.MIN_PER_CLASS,
         "problems": found,

@@ -24,6 +24,7 @@ from backend.db import Database
 from backend.db.models import Dataset, FittedModel, Report
 from backend.jobs import JobManager
 from backend.schemas import ReportOut, ReportStarted
+from models.evaluation.bootstrap import B_MAX, B_MIN
 from models.report.html import rebase
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
@@ -34,7 +35,7 @@ class ReportIn(BaseModel):
     title: str = Field("aclab study", min_length=1, max_length=200)
     repeats: int = Field(0, ge=0, le=20, description="repeat split + training + evaluation with seeds 0..R-1")
     methods: list[Literal["random", "subject", "loso"]] = Field(["random", "subject"], min_length=1, max_length=3)
-    boot: int = Field(1000, ge=100, le=10_000, description="cluster-bootstrap resamples (over subjects) per interval")
+    boot: int = Field(1000, ge=B_MIN, le=B_MAX, description="cluster-bootstrap resamples (over subjects) per interval")
 
 
 @router.post("/api/reports", status_code=202, response_model=ReportStarted, response_model_exclude_unset=True)

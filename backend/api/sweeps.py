@@ -90,6 +90,7 @@ def list_sweeps(s: Session = Depends(get_db_session), jobs: JobManager = Depends
             "id": sw.id,
             "name": sw.name,
             "status": _status(sw.meta or {}, jobs),
+            "job": (sw.meta or {}).get("job"),
             "points": total.get(sw.id, 0),
             "done": done.get(sw.id, 0),
             "created_at": sw.created_at.isoformat() if sw.created_at else None,

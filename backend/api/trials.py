@@ -72,6 +72,7 @@ def list_trials(
     status: Literal["running", "completed", "interrupted", "aborted"] | None = None,
     session_id: int | None = Query(None, ge=1),
     flagged: bool | None = None,
+    order: Literal["oldest", "newest"] = Query("oldest", description="by trial id: oldest (default) or newest first"),
     limit: int = Query(1000, ge=1, le=100000),
     offset: int = Query(0, ge=0, le=2**62),
     s: Session = Depends(get_db_session),
@@ -89,7 +90,7 @@ def list_trials(
     ):
         if val is not None:
             q, n = q.where(col == val), n.where(col == val)
-    rows = s.execute(q.order_by(Trial.id).limit(limit).offset(offset)).all()
+    rows = s.execute(q.order_by(Trial.id.desc() if order == "newest" else Trial.id).limit(limit).offset(offset)).all()
     response.headers["X-Total-Count"] = str(s.scalar(n))
     return [TrialOut(**_fields(t, code)) for t, code in rows]
 

@@ -13,6 +13,7 @@ from device.default_protocol import DEFAULT_PROTOCOL
 from models import registry
 from models.adaptive_figures import compare
 from models.adaptive_study import run_adaptive_study
+from models.evaluation.bootstrap import B_MAX, B_MIN
 from models.report.adaptive import write_report
 from models.report.table import MM
 
@@ -41,8 +42,8 @@ def _tasks(text: str) -> list:
 def _check(args: argparse.Namespace) -> dict:
     if args.model not in registry.names():
         raise OptionError("--model", f"one of {', '.join(registry.names())}, got {args.model!r}")
-    if args.boot < 1:
-        raise OptionError("--boot", f"at least 1 resample, got {args.boot}")
+    if not B_MIN <= args.boot <= B_MAX:
+        raise OptionError("--boot", f"must be a whole number from {B_MIN} to {B_MAX}, got {args.boot}")
     params = {k: getattr(args, k) for k in ("floor", "ramp", "restore") if getattr(args, k) is not None}
     if args.policy == "modulate" and set(params) - {"floor"}:
         raise OptionError("--ramp" if "ramp" in params else "--restore", "does not apply to the modulate policy")

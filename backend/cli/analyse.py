@@ -10,6 +10,7 @@ import time
 from backend.analysis.chain import run_chain
 from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
 from backend.db import Database
+from models.evaluation.bootstrap import B_MAX, B_MIN
 from models.net_modes import DEFAULT_MODE
 
 
@@ -51,8 +52,8 @@ def run(args: argparse.Namespace) -> int:
     if args.repeats < 0 or args.repeats > 100:
         print("aclab analyse: --repeats: must be between 0 and 100", file=sys.stderr)
         return 2
-    if args.boot < 0 or args.boot > 100_000:
-        print("aclab analyse: --boot: must be between 0 and 100000", file=sys.stderr)
+    if not B_MIN <= args.boot <= B_MAX:
+        print(f"aclab analyse: --boot: must be a whole number from {B_MIN} to {B_MAX}", file=sys.stderr)
         return 2
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     bad = [m for m in methods if m not in ("random", "subject", "loso")]

@@ -28,14 +28,17 @@ FLAGS = {
 
 
 def _list(text: str | None, kind, flag: str) -> list | None:
+    """A comma-separated list; an empty entry ("0.3,, 0.8", a trailing comma) or a bad value is refused."""
     if text is None:
         return None
+    what = "numbers" if kind is float else "whole numbers" if kind is int else "names"
+    parts = [x.strip() for x in text.split(",")]
+    if not text.strip() or any(not p for p in parts):
+        raise SweepError(flag, f"must be comma-separated {what} without empty entries, got {text!r}")
     try:
-        return [kind(x.strip()) for x in text.split(",") if x.strip()]
+        return [kind(p) for p in parts]
     except ValueError:
-        raise SweepError(
-            flag, f"must be comma-separated {'numbers' if kind is float else 'whole numbers'}, got {text!r}"
-        ) from None
+        raise SweepError(flag, f"must be comma-separated {what}, got {text!r}") from None
 
 
 def _fig(f: dict | None) -> str:

@@ -9,6 +9,7 @@ backend/db/sample_codec.py.  Here the reading side: `read_trial` returns (N, C) 
 from __future__ import annotations
 
 import io
+import json
 from collections.abc import Iterator
 
 import numpy as np
@@ -17,8 +18,10 @@ from sqlalchemy.orm import Session as OrmSession
 
 from backend.db.engine import get_engine
 from backend.db.models import (
+    Protocol,
     SampleChunk,
     Subject,
+    SubjectSession,
     Trial,
 )
 from backend.db.sample_codec import decode_chunk, decode_into
@@ -98,9 +101,46 @@ def csv_header(channels: list[tuple[str, str]] | None = None) -> str:
     return ",".join(f"{n} [{u}]" for n, u in (channels or CHANNELS))
 
 
-def iter_csv(database, trial_id: int) -> Iterator[str]:
-    """CSV text, header "name [unit]", one row per sample; %.17g keeps float64 exact."""
+def download_metadata(database, trial_id: int) -> dict:
+    """What a downloaded trial says about itself: trial, subject, task, session or cohort, status, source,
+    times, samples and the units (SI; each channel's unit is in the header / `units`)."""
     meta = trial_metadata(database, trial_id)
+    snap = meta["task_snapshot"] or {}
+    protocol = None
+    with OrmSession(get_engine(database)) as s:
+        if meta["session_id"] is not None:
+            protocol = s.scalar(
+                select(Protocol.name)
+                .join(SubjectSession, SubjectSession.protocol_id == Protocol.id)
+                .where(SubjectSession.id == meta["session_id"])
+            )
+    iso = lambda d: d.isoformat(timespec="seconds") + "Z" if d is not None else None  # noqa: E731  (UTC)
+    return {
+        "trial": meta["trial_id"],
+        "subject": meta["subject_code"],
+        "task": snap.get("name"),
+        "task_id": meta["task_id"],
+        "task_kind": meta["task_kind"],
+        "session": meta["session_id"],
+        "protocol": protocol,
+        "cohort": meta["cohort_id"],
+        "status": meta["status"],
+        "end_reason": (meta["params"] or {}).get("end_reason"),
+        "source": meta["source"],
+        "started_at": iso(meta["started_at"]),
+        "ended_at": iso(meta["ended_at"]),
+        "n_samples": meta["n_samples"],
+        "sample_rate_hz": contract.FS,
+        "units": "SI (m, s, N, N·m, rad); each column's unit is given with its name",
+    }
+
+
+def iter_csv(database, trial_id: int) -> Iterator[str]:
+    """CSV text: "# key: value" lines of download_metadata, then the header "name [unit]" and one row per
+    sample; %.17g keeps float64 exact.  (numpy's loadtxt and pandas' read_csv(comment="#") skip the # lines.)"""
+    meta = trial_metadata(database, trial_id)
+    for k, v in download_metadata(database, trial_id).items():
+        yield f"# {k}: {'' if v is None else v}\n"
     yield csv_header(meta["channels"]) + "\n"
     for chunk in iter_sample_chunks(database, trial_id):
         buf = io.StringIO()
@@ -109,7 +149,8 @@ def iter_csv(database, trial_id: int) -> Iterator[str]:
 
 
 def trial_npz(database, trial_id: int) -> bytes:
-    """An .npz with `samples` (N, C), `channels` and `units` (strings)."""
+    """An .npz with `samples` (N, C), `channels` and `units` (strings), `trial_id`, and `metadata`: the JSON
+    text of download_metadata (subject, task, session, trial, units …; np.load needs no pickle for it)."""
     samples, meta = read_trial(database, trial_id)
     buf = io.BytesIO()
     np.savez(
@@ -118,5 +159,6 @@ def trial_npz(database, trial_id: int) -> bytes:
         channels=np.array([n for n, _ in meta["channels"]]),
         units=np.array([u for _, u in meta["channels"]]),
         trial_id=np.array(trial_id),
+        metadata=np.array(json.dumps(download_metadata(database, trial_id))),
     )
     return buf.getvalue()

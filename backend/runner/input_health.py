@@ -33,6 +33,13 @@ FLAG_RULES = {
     "loop_lag": f"a servo step started ≥ {1e3 * LOOP_LAG_FLAG_S:.0f} ms late",
     "reconnect": "the subject's page reconnected during the trial",
 }
+FLAG_LABELS = {  # the flags in plain words (the pages' lists and tables)
+    "input_gap": "input paused",
+    "jump": "pointer jumped",
+    "low_rate": "few input updates",
+    "loop_lag": "servo loop late",
+    "reconnect": "page reconnected",
+}
 
 
 def percentile(values: list[float], q: float) -> float:

@@ -16,6 +16,10 @@ class OptionsOut(Out):
     classifiers: list[str]
     modes: list[str]
     default_mode: str
+    cohorts: list[dict[str, Any]] = Field(
+        [], description="cohorts with completed trials: id, name, preset, protocol_id, sweep (id or null), trials"
+    )
+    protocols: list[dict[str, Any]] = Field([], description="protocols: id, name")
 
 
 class JobStarted(Out):
@@ -39,6 +43,7 @@ class DatasetOut(Out):
     labeller: Any = None
     include_flagged: bool = False  # the operator's choice: trials flagged by input quality included
     flagged_excluded: list[int] = []  # flagged trials the filter matched but the dataset left out
+    sweep: dict[str, Any] | None = None  # a sweep's dataset: {"id": sweep id, "point": point number}
     created_at: str | None = None
 
 
@@ -118,3 +123,6 @@ class DatasetPreviewOut(BaseModel):
     problems: list[FieldProblem]
     can_train: bool
     flagged_left_out: int = Field(0, description="flagged trials the selection matched but leaves out")
+    origins: dict[str, Any] = Field(
+        {}, description="where the selected trials come from: cohorts and protocols, each [{id, name, trials}]"
+    )

@@ -11,6 +11,7 @@ from backend.analysis.training import DEFAULT_CLASSIFIERS
 from backend.schemas.common import In, Out
 from backend.sweeps import MAX_POINTS, MAX_SUBJECTS, STIFFNESS_N_PER_M, SWEEP_CLASSIFIERS, TUBE_RADIUS_M
 from device.virtual.params import PRESETS
+from models.evaluation.bootstrap import B_MAX, B_MIN
 
 __all__ = ["SweepIn", "SweepStarted", "SweepSummary", "SweepPointOut", "SweepOut"]
 
@@ -40,7 +41,7 @@ class SweepIn(In):
         list(SWEEP_CLASSIFIERS), min_length=1, max_length=len(DEFAULT_CLASSIFIERS)
     )
     method: Literal["random", "subject"] = "random"
-    n_boot: int = Field(200, ge=0, le=10_000, description="cluster-bootstrap resamples over subjects")
+    n_boot: int = Field(200, ge=B_MIN, le=B_MAX, description="cluster-bootstrap resamples over subjects")
     boot_seed: int = Field(0, ge=0, le=2**32 - 1)
 
 
@@ -55,6 +56,7 @@ class SweepSummary(Out):
     id: int
     name: str
     status: str | None = None
+    job: str | None = Field(None, description="the background job running it (GET /api/jobs/{job})")
     points: int
     done: int
     created_at: str | None = None

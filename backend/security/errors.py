@@ -13,6 +13,8 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 
+from backend.security.wording import people_msg
+
 MAX_ECHO = 200  # characters of an offending input a 422 may echo (longer inputs are left out)
 RETRY_AFTER_S = 1
 
@@ -44,7 +46,7 @@ def safe_errors(errors: list[dict]) -> list[dict]:
     for e in list(errors)[:50]:
         d = {
             "loc": [p if isinstance(p, int) else str(p) for p in e.get("loc", ())],
-            "msg": str(e.get("msg", ""))[:1000],
+            "msg": people_msg(e)[:1000],
             "type": str(e.get("type", "value_error")),
         }
         if "input" in e:

@@ -6,40 +6,7 @@
   const $ = id => document.getElementById(id);
   const A = ACLAB;
 
-  /** A "Cancel" button after `msg` that cancels job `jobId` (POST /api/jobs/{id}/cancel); returns it. */
-  function cancelButton(jobId, msg) {
-    const b = document.createElement("button");
-    b.type = "button"; b.className = "job-cancel"; b.textContent = "Cancel";
-    b.addEventListener("click", async () => {
-      b.disabled = true;
-      const r = await A.api("POST", `/api/jobs/${encodeURIComponent(jobId)}/cancel`);
-      if (!r.ok) { b.disabled = false; A.status(`Cancel failed (HTTP ${r.status})`, true); }
-    });
-    msg.after(b);
-    return b;
-  }
-
-  /** Poll a job until done/failed/cancelled, driving a <progress>, its message and a Cancel button;
-   *  resolves with the job. */
-  async function follow(jobId, bar, msg) {
-    msg.classList.remove("error");
-    const cancel = cancelButton(jobId, msg);
-    try {
-      for (;;) {
-        const r = await A.api("GET", `/api/jobs/${jobId}`);
-        if (!r.ok) { msg.textContent = `job ${jobId}: HTTP ${r.status}`; msg.classList.add("error"); return null; }
-        const j = r.data;
-        bar.value = j.progress;
-        msg.textContent = j.status === "failed" ? `failed: ${j.error_message}`
-          : j.status === "cancelled" ? "cancelled" : `${Math.round(100 * j.progress)} % ${j.message || j.status}`;
-        if (j.status === "failed" || j.status === "cancelled") { msg.classList.add("error"); return j; }
-        if (j.status === "done") return j;
-        await new Promise(res => setTimeout(res, 300));
-      }
-    } finally {
-      cancel.remove();
-    }
-  }
+  const follow = (jobId, bar, msg) => A.followJob(jobId, bar, msg);
 
   /** Submit and show 422 errors next to the fields of `form`; resolves with the response or null. */
   async function submit(form, url, body) {
@@ -51,7 +18,7 @@
       A.status("Please correct the highlighted fields.", true);
     } else {
       const d = r.data && r.data.detail;
-      A.status(`Request failed (HTTP ${r.status}) ${typeof d === "string" ? d : JSON.stringify(d || "")}`, true);
+      A.status(A.detailText(d) || `The request failed (HTTP ${r.status}).`, true);
     }
     return null;
   }
@@ -64,7 +31,7 @@
       if (!confirm(`Delete ${what}? This cannot be undone.`)) return;
       const r = await A.api("DELETE", url);
       if (r.ok) { A.status(`Deleted ${what}.`, false); await reload(); }
-      else A.status(`Not deleted (HTTP ${r.status}): ${typeof (r.data && r.data.detail) === "string" ? r.data.detail : JSON.stringify(r.data)}`, true);
+      else A.status(`Not deleted: ${A.detailText(r.data && r.data.detail) || `HTTP ${r.status}`}`, true);
     });
     td.appendChild(b);
     return td;
@@ -74,6 +41,16 @@
   function cells(row, values) {
     for (const v of values) { const td = document.createElement("td"); td.textContent = String(v); row.appendChild(td); }
   }
+
+  /** The cohorts, protocol and mixing choice of the dataset form (request fields). */
+  function origin() {
+    const out = {}, cohorts = [...$("cohorts").selectedOptions].map(o => +o.value);
+    if (cohorts.length) out.cohorts = cohorts;
+    if ($("protocol").value) out.protocol_id = +$("protocol").value;
+    if ($("mix").checked) out.mix = true;
+    return out;
+  }
+  window.AclabAnalysis = { origin };
 
   function intOrRaw(v) { return /^-?\d+$/.test(v.trim()) ? parseInt(v, 10) : v; }
 
@@ -85,6 +62,15 @@
     for (const code of r.data.subjects) {
       const o = document.createElement("option"); o.value = code; o.textContent = code; sel.appendChild(o);
     }
+    const cs = $("cohorts");
+    cs.innerHTML = "";
+    for (const c of r.data.cohorts || []) {
+      const o = document.createElement("option"); o.value = c.id;
+      o.textContent = `${c.name} (${c.preset || "?"}, ${c.trials} trials)`; cs.appendChild(o);
+    }
+    for (const p of r.data.protocols || []) {
+      const o = document.createElement("option"); o.value = p.id; o.textContent = p.name; $("protocol").appendChild(o);
+    }
     if (r.data.default_mode) $("mode").value = r.data.default_mode;   // the measured default (README)
     const t = r.data.trials;
     $("trial-counts").textContent = `completed trials: ${t.path || 0} path-following, ${t.target || 0} target-reaching`;
@@ -93,12 +79,13 @@
   async function loadDatasets(select) {
     const [ds, models] = await Promise.all([A.api("GET", "/api/datasets"), A.api("GET", "/api/models")]);
     if (!ds.ok) return;
-    const checked = new Set(select || [...document.querySelectorAll("#datasets input:checked")].map(i => +i.value));
+    const checked = new Set(select || selectedDatasets());
     const count = {};
     for (const m of (models.ok ? models.data : [])) count[m.dataset_id] = (count[m.dataset_id] || 0) + 1;
-    const body = $("datasets").querySelector("tbody");
-    body.innerHTML = "";
+    const mine = $("datasets").querySelector("tbody"), sweeps = $("sweep-datasets").querySelector("tbody");
+    mine.innerHTML = ""; sweeps.innerHTML = "";
     for (const d of ds.data) {
+      const body = d.sweep ? sweeps : mine;       // a sweep's datasets are listed apart
       const s = d.sizes || {}, tr = s.train || {}, va = s.validation || {};
       const row = document.createElement("tr");
       row.dataset.id = d.id;
@@ -120,12 +107,12 @@
   }
 
   function selectedDatasets() {
-    return [...document.querySelectorAll("#datasets input:checked")].map(i => +i.value);
+    return [...document.querySelectorAll("#datasets input:checked, #sweep-datasets input:checked")].map(i => +i.value);
   }
 
   async function loadReports() {
     const r = await A.api("GET", "/api/reports");
-    if (!r.ok) return;
+    if (!r.ok) return null;
     const body = $("reports").querySelector("tbody");
     body.innerHTML = "";
     for (const rep of r.data) {
@@ -145,6 +132,7 @@
       row.appendChild(deleteCell(`report ${rep.id} (${rep.title}) and its files`, `/api/reports/${rep.id}`, loadReports));
       body.appendChild(row);
     }
+    return r.data;
   }
 
   function showHeadline(info) {
@@ -174,6 +162,7 @@
     if ($("source").value) body.source = $("source").value;     // required: the API names it when missing
     if (margin) body.label_margin = isNaN(+margin) ? margin : A.toSI(+margin, "mm");
     body.include_flagged = $("include_flagged").checked;
+    Object.assign(body, origin());
     const r = await submit($("dataset-form"), "/api/datasets", body);
     if (!r) {
       const span = document.querySelector('#dataset-form [data-error-for="source"]');
@@ -217,7 +206,13 @@
     const job = await follow(r.data.job_id, $("report-progress"), $("report-message"));
     await loadReports();
     if (!job || job.status !== "done") return;
-    const id = r.data.report_id;
+    await showReport(r.data.report_id);
+    A.status(`Report ${r.data.report_id} ready.`, false);
+  }
+
+  /** The report `id`: its headline, links and the report itself in the frame. */
+  async function showReport(id) {
+    $("report-id").textContent = `report ${id}`;
     $("view-report").href = `/api/reports/${id}`;
     $("download-zip").href = `/api/reports/${id}.zip`;
     $("download-pdf").href = `/api/reports/${id}.pdf`;
@@ -226,13 +221,33 @@
     $("report-links").hidden = false;           // after the headline: the page is complete when the links show
     const frame = $("report-frame");
     frame.src = `/api/reports/${id}`; frame.hidden = false;
-    A.status(`Report ${id} ready.`, false);
+  }
+
+  /** After a reload or in another tab: follow the running dataset, training and report jobs; show the latest
+   *  finished report. */
+  async function showLatest(reports) {
+    const done = (reports || []).filter(r => r.status === "done");
+    if (done.length) await showReport(done.reduce((a, b) => (a.id > b.id ? a : b)).id);
+  }
+
+  async function reattach(reports) {
+    await showLatest(reports);
+    const jobs = [["dataset", "dataset-progress", "dataset-message", () => loadDatasets()],
+                  ["training", "train-progress", "train-message", () => loadDatasets()],
+                  ["report", "report-progress", "report-message", async () => showLatest(await loadReports())]];
+    await Promise.all(jobs.map(async ([kind, bar, msg, after]) => {
+      const j = await A.activeJob(kind);
+      if (!j) return;
+      const end = await follow(j.id, $(bar), $(msg));
+      if (end && end.status === "done") await after();
+    }));
   }
 
   document.addEventListener("DOMContentLoaded", async () => {
     $("dataset-form").addEventListener("submit", buildDataset);
     $("training-form").addEventListener("submit", train);
     $("report-form").addEventListener("submit", buildReport);
-    await Promise.all([loadOptions(), loadDatasets(), loadReports()]);
+    const [, , reports] = await Promise.all([loadOptions(), loadDatasets(), loadReports()]);
+    await reattach(reports);
   });
 })();

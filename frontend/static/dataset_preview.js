@@ -15,6 +15,7 @@
     if (subjects.length) b.subjects = subjects;
     const margin = $("label_margin").value.trim();
     if (margin) b.label_margin = isNaN(+margin) ? margin : A.toSI(+margin, "mm");
+    Object.assign(b, AclabAnalysis.origin());
     return b;
   }
 
@@ -36,12 +37,16 @@
       }
       table.appendChild(tr);
     }
+    const from = document.createElement("p");
+    from.id = "preview-origins";
+    const o = p.origins || {}, list = (xs, what) => (xs || []).map(x => `${x.name || `no ${what}`} (${x.trials})`).join(", ");
+    from.textContent = `From cohorts: ${list(o.cohorts, "cohort") || "—"}; protocols: ${list(o.protocols, "protocol") || "—"}.`;
     const note = document.createElement("p");
     note.id = "preview-verdict";
     note.textContent = p.can_train ? `Segments per class: enough to train (at least ${p.min_per_class} of each).`
                                    : "This selection cannot train: see the reasons next to the fields.";
     note.className = p.can_train ? "status ok" : "status error";
-    box.append(table, note);
+    box.append(table, from, note);
   }
 
   async function preview() {
@@ -69,7 +74,7 @@
   function soon() { clearTimeout(timer); timer = setTimeout(preview, 300); }
 
   document.addEventListener("DOMContentLoaded", () => {
-    for (const id of ["task_kind", "subjects", "source", "method", "label_margin"]) {
+    for (const id of ["task_kind", "subjects", "source", "method", "label_margin", "cohorts", "protocol", "mix"]) {
       $(id).addEventListener("change", soon);
       $(id).addEventListener("input", soon);
     }

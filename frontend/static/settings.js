@@ -102,12 +102,16 @@ const ACLAB = (() => {
     }
   }
 
-  // editing a field clears its stale error (a new Plot/Save checks it again)
+  // editing a field clears its stale error (a new Plot/Save checks it again), and the status line's "please
+  // correct" once no highlighted field is left
   for (const type of ["input", "change"]) {
     document.addEventListener(type, ev => {
       const el = ev.target.closest && ev.target.closest("[data-key]");
       const form = el && el.closest("form");
       if (form) clearFieldError(form, el.dataset.key);
+      const st = document.getElementById("status");
+      if (st && st.classList.contains("error") && !document.querySelector(".invalid") &&
+          ![...document.querySelectorAll("[data-error-for]")].some(x => x.textContent)) st.textContent = "";
     });
   }
 
@@ -143,11 +147,16 @@ const ACLAB = (() => {
   /** Lists may come bare or wrapped ({items: [...]}). */
   function items(data) { return Array.isArray(data) ? data : (data && (data.items || data.results)) || []; }
 
+  let statusTimer = null;
+  /** The page's status line: a success note clears itself after 8 s; an error stays until the next action
+   *  (begin) or until the highlighted fields are all corrected. */
   function status(text, isError) {
     const el = document.getElementById("status");
     if (!el) return;
+    clearTimeout(statusTimer);
     el.textContent = text;
     el.className = isError ? "status error" : "status ok";
+    if (text && !isError) statusTimer = setTimeout(() => { if (el.textContent === text) el.textContent = ""; }, 8000);
   }
 
   /** Handle a response: 422 → field errors, other failure → status line.  Returns true when ok. */
@@ -156,14 +165,62 @@ const ACLAB = (() => {
     if (res.status === 422 && res.data) {
       showErrors(root, detailErrors(res.data.detail));
       status("Please correct the highlighted fields.", true);
+    } else if (res.data && Array.isArray(res.data.detail) && res.data.detail.every(d => d && d.loc)) {
+      showErrors(root, detailErrors(res.data.detail));          // e.g. a 409 naming its field
+      status("Please correct the highlighted fields.", true);
     } else {
-      const msg = res.data && res.data.detail ? (typeof res.data.detail === "string" ? res.data.detail : JSON.stringify(res.data.detail)) : "";
-      status(`Request failed (HTTP ${res.status}) ${msg}`, true);
+      const msg = res.data && res.data.detail ? detailText(res.data.detail) : "";
+      status(msg || `The request failed (HTTP ${res.status}).`, true);
     }
     return false;
   }
 
   function query(name) { return new URLSearchParams(location.search).get(name); }
+
+  /** The newest queued or running job of `kind` (GET /api/jobs?kind=…&active=true&limit=1), or null: what a page
+   *  reattaches to after a reload or in another tab. */
+  async function activeJob(kind) {
+    const r = await api("GET", `/api/jobs?kind=${encodeURIComponent(kind)}&active=true&limit=1`);
+    return r.ok && Array.isArray(r.data) && r.data.length ? r.data[0] : null;
+  }
+
+  /** Poll job `jobId` (GET /api/jobs/{id}) until it ends, driving the <progress> `bar` and the text `msg`, with a
+   *  Cancel button beside them (POST /api/jobs/{id}/cancel); `each(job)` after every poll.  Resolves with the
+   *  last job, or null when it is not known any more. */
+  async function followJob(jobId, bar, msg, each) {
+    msg.classList.remove("error");
+    const cancel = document.createElement("button");
+    cancel.type = "button"; cancel.className = "job-cancel"; cancel.textContent = "Cancel";
+    cancel.addEventListener("click", async () => {
+      cancel.disabled = true;
+      const r = await api("POST", `/api/jobs/${encodeURIComponent(jobId)}/cancel`);
+      if (!r.ok) { cancel.disabled = false; status(`The job could not be cancelled (HTTP ${r.status}).`, true); }
+    });
+    msg.after(cancel);
+    try {
+      for (;;) {
+        const r = await api("GET", `/api/jobs/${encodeURIComponent(jobId)}`);
+        if (!r.ok) { msg.textContent = `The job is not known any more (HTTP ${r.status}).`; msg.classList.add("error"); return null; }
+        const j = r.data;
+        bar.value = j.progress;
+        msg.textContent = j.status === "failed" ? `failed: ${j.error_message || (j.error || "").split("\n")[0]}`
+          : j.status === "cancelled" ? "cancelled" : `${Math.round(100 * j.progress)} % ${j.message || j.status}`;
+        if (each) await each(j);
+        if (j.status === "failed" || j.status === "cancelled") { msg.classList.add("error"); return j; }
+        if (j.status === "done") return j;
+        await new Promise(res => setTimeout(res, 400));
+      }
+    } finally {
+      cancel.remove();
+    }
+  }
+
+  /** A refusal's detail in words (a string as it is; a 422 list as its messages), never raw JSON. */
+  function detailText(detail) {
+    if (typeof detail === "string") return detail;
+    if (Array.isArray(detail)) return detail.map(d => (d && d.msg) || String(d)).join("; ");
+    return "";
+  }
 
   /** Workspace in SI for the previews; falls back to the thesis bounds when the API has none. */
   async function workspace() {
@@ -267,5 +324,5 @@ const ACLAB = (() => {
   }
 
   return { toSI, fromSI, formatValue, fillForm, readForm, clearErrors, showError, showErrors, detailErrors, api,
-           items, status, report, query, workspace, taskEditor, begin, clearFieldError };
+           items, status, report, query, workspace, taskEditor, begin, clearFieldError, activeJob, followJob, detailText };
 })();

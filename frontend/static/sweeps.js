@@ -8,20 +8,53 @@
   const A = ACLAB;
   const form = $("sweep-form");
 
-  /** "0.5, 1" → [0.5, 1] in SI (× factor); "" → null; a non-number → an error naming the field. */
+  // the API's limits (SweepIn in /openapi.json, SI), shown and checked here in the page's units
+  const LIMITS = { tube_radius: { unit: "mm", factor: 1e-3 }, stiffness: { unit: "N/mm", factor: 1e3 },
+                   n_boot: { unit: "", factor: 1 } };
+
+  async function loadLimits() {
+    const r = await A.api("GET", "/openapi.json");
+    const props = (((r.data || {}).components || {}).schemas || {}).SweepIn;
+    if (!props) return;
+    const item = p => (p.anyOf ? (p.anyOf.find(x => x.items) || {}).items : p.items) || p;
+    for (const [key, lim] of Object.entries(LIMITS)) {
+      const f = item(props.properties[key] || {});
+      lim.lo = f.minimum; lim.hi = f.maximum;
+      const hint = document.querySelector(`[data-range-for="${key}"]`);
+      if (hint && lim.lo !== undefined) hint.textContent = `${shownIn(lim.lo, lim)}–${shownIn(lim.hi, lim)} ${lim.unit}`.trim();
+    }
+  }
+  const shownIn = (si, lim) => String(Number((si / lim.factor).toPrecision(12)));
+
+  /** "0.5, 1" → [0.5, 1] in SI (× factor); "" → null; an empty entry ("0.3,, 0.8"), a non-number or a value
+   *  outside the API's range → an error naming the field, in the page's unit. */
   function numbers(id, key, factor, errors, integer = false) {
     const text = $(id).value.trim();
     if (!text) return null;
-    const out = [];
-    for (const part of text.split(",").map(s => s.trim()).filter(Boolean)) {
+    const out = [], parts = text.split(",").map(s => s.trim()), lim = LIMITS[key];
+    if (parts.some(p => !p)) { errors[key] = "an empty entry between commas: give one value between each pair of commas"; return null; }
+    for (const part of parts) {
       const v = Number(part);
       if (!Number.isFinite(v) || (integer && !Number.isInteger(v))) {
         errors[key] = `"${part}" is not ${integer ? "a whole number" : "a number"}`;
         return null;
       }
-      out.push(integer ? v : v * factor);
+      const si = integer ? v : v * factor;
+      if (lim && lim.lo !== undefined && (si < lim.lo - 1e-12 || si > lim.hi + 1e-12)) {
+        errors[key] = `${part} ${lim.unit} is outside ${shownIn(lim.lo, lim)}–${shownIn(lim.hi, lim)} ${lim.unit}`;
+        return null;
+      }
+      out.push(si);
     }
     return out;
+  }
+
+  /** A whole number field within the API's range (n_boot), else an error naming it. */
+  function whole(id, key, errors) {
+    const raw = $(id).value.trim(), v = Number(raw), lim = LIMITS[key] || {};
+    if (!raw || !Number.isInteger(v)) { errors[key] = "must be a whole number"; return null; }
+    if (lim.lo !== undefined && (v < lim.lo || v > lim.hi)) { errors[key] = `must be from ${lim.lo} to ${lim.hi}`; return null; }
+    return v;
   }
 
   const checked = name => Array.from(form.querySelectorAll(`input[name="${name}"]:checked`)).map(el => el.value);
@@ -61,20 +94,15 @@
     }
   }
 
+  /** Follow a sweep's job (progress, Cancel, the points as they finish). */
   async function follow(jobId, sweepId) {
-    const bar = $("sweep-progress"), msg = $("sweep-message");
-    msg.classList.remove("error");
-    for (;;) {
-      const [j, s] = await Promise.all([A.api("GET", `/api/sweeps/jobs/${jobId}`), A.api("GET", `/api/sweeps/${sweepId}`)]);
+    const job = await A.followJob(jobId, $("sweep-progress"), $("sweep-message"), async () => {
+      const s = await A.api("GET", `/api/sweeps/${sweepId}`);
       if (s.ok) renderPoints(s.data);
-      if (!j.ok) { msg.textContent = `job ${jobId}: HTTP ${j.status}`; msg.classList.add("error"); return; }
-      bar.value = j.data.progress;
-      msg.textContent = j.data.status === "failed" ? `failed: ${j.data.error_message || j.data.error}`
-        : `${Math.round(100 * j.data.progress)} % ${j.data.message || j.data.status}`;
-      if (j.data.status === "failed" || j.data.status === "cancelled") { msg.classList.add("error"); return; }
-      if (j.data.status === "done") { const f = await A.api("GET", `/api/sweeps/${sweepId}`); if (f.ok) renderPoints(f.data); return; }
-      await new Promise(res => setTimeout(res, 400));
-    }
+    });
+    const f = await A.api("GET", `/api/sweeps/${sweepId}`);
+    if (f.ok) renderPoints(f.data);
+    return job;
   }
 
   async function start(ev) {
@@ -89,7 +117,7 @@
       seeds: numbers("sweep-seeds", "seeds", 1, errors, true) || [],
       subjects: Number($("sweep-subjects").value),
       classifiers: checked("classifier"),
-      n_boot: Number($("sweep-boot").value),
+      n_boot: whole("sweep-boot", "n_boot", errors),
     };
     if ($("sweep-protocol").value) body.protocol_id = Number($("sweep-protocol").value);
     if (Object.keys(errors).length) { A.showErrors(form, errors); A.status("Please correct the highlighted fields.", true); return; }
@@ -101,7 +129,7 @@
           A.showErrors(form, A.detailErrors(r.data.detail));
           A.status("Please correct the highlighted fields.", true);
         } else {
-          A.status(`Request failed (HTTP ${r.status}) ${JSON.stringify(r.data && r.data.detail || "")}`, true);
+          A.status(A.detailText(r.data && r.data.detail) || `The request failed (HTTP ${r.status}).`, true);
         }
         return;
       }
@@ -111,6 +139,15 @@
     } finally {
       $("start-sweep").disabled = false;
     }
+  }
+
+  /** After a reload or in another tab: follow the sweep that is still running (its progress and Cancel). */
+  async function reattach(list) {
+    const running = list.find(s => ["pending", "running"].includes(s.status) && s.job);
+    if (!running) return;
+    A.status(`sweep ${running.id} (${running.name}) is running`, false);
+    await follow(running.job, running.id);
+    loadList();
   }
 
   async function loadList() {
@@ -126,6 +163,7 @@
       li.appendChild(document.createTextNode(` — ${s.status}, ${s.done}/${s.points} points`));
       ul.appendChild(li);
     }
+    return r.ok ? r.data : [];
   }
 
   async function loadProtocols() {
@@ -138,9 +176,10 @@
     }
   }
 
-  document.addEventListener("DOMContentLoaded", () => {
+  document.addEventListener("DOMContentLoaded", async () => {
     form.addEventListener("submit", start);
     loadProtocols();
-    loadList();
+    const [list] = await Promise.all([loadList(), loadLimits()]);
+    await reattach(list);
   });
 })();

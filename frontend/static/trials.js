@@ -10,6 +10,7 @@
   const PAGE = 50;
   let offset = Number(A.query("offset")) || 0, total = 0;
   const subjects = {}, tasks = {};
+  let FLAGS = {};                               // flag → {label, rule} (GET /api/contract)
 
   function option(sel, value, text) {
     const o = document.createElement("option"); o.value = String(value); o.textContent = text; sel.appendChild(o);
@@ -22,8 +23,9 @@
   }
 
   async function loadChoices() {
-    const [su, ta, pr] = await Promise.all([A.api("GET", "/api/subjects"), A.api("GET", "/api/tasks"),
-                                            A.api("GET", "/api/protocols")]);
+    const [su, ta, pr, ct] = await Promise.all([A.api("GET", "/api/subjects"), A.api("GET", "/api/tasks"),
+                                                A.api("GET", "/api/protocols"), A.api("GET", "/api/contract")]);
+    FLAGS = (ct.ok && ct.data.quality_flags) || {};
     for (const s of A.items(su.data)) { subjects[s.id] = s.code; option($("f-subject"), s.id, s.code); }
     for (const t of A.items(ta.data)) { tasks[t.id] = t.name; option($("f-task"), t.id, `#${t.id} ${t.name}`); }
     for (const p of A.items(pr.data)) option($("c-protocol"), p.id, p.name);
@@ -38,11 +40,11 @@
 
   async function load() {
     const p = params();
-    p.set("limit", PAGE); p.set("offset", offset);
+    p.set("limit", PAGE); p.set("offset", offset); p.set("order", "newest");   // the latest trials first
     const r = await fetch(`/api/trials?${p}`, { credentials: "same-origin" });
     if (r.status === 401) { location.href = "/login?next=" + encodeURIComponent(location.pathname + location.search); return; }
     const data = await r.json().catch(() => null);
-    if (!r.ok) { A.status(`Could not list trials (HTTP ${r.status}): ${JSON.stringify(data && data.detail)}`, true); return; }
+    if (!r.ok) { A.status(`Could not list the trials: ${A.detailText(data && data.detail) || `HTTP ${r.status}`}`, true); return; }
     total = Number(r.headers.get("X-Total-Count") || data.length);
     const view = params(); if (offset) view.set("offset", offset);
     history.replaceState(null, "", `${location.pathname}${view.toString() ? "?" + view : ""}`);
@@ -56,11 +58,18 @@
       cell(tr, t.subject_code || (t.subject_id ? `#${t.subject_id}` : "—"));
       cell(tr, t.task_id ? (tasks[t.task_id] || `#${t.task_id}`) : "—");
       cell(tr, t.task_kind); cell(tr, t.source); cell(tr, t.status, "status-" + t.status);
+      cell(tr, (t.params && t.params.end_reason) || "", "reason");
+      const sc = cell(tr, "", "session");
+      if (t.session_id) { const l = document.createElement("a"); l.href = `/ui/console?session=${t.session_id}`;
+        l.textContent = `session ${t.session_id}`; sc.appendChild(l); }
+      else if (t.cohort_id) sc.textContent = `cohort ${t.cohort_id}`;
       cell(tr, (t.started_at || "").replace("T", " ").slice(0, 19));
       cell(tr, (t.n_samples / 1000).toFixed(1), "num");
       cell(tr, t.m == null ? "—" : t.m.toFixed(4), "num");
       const flags = (t.quality && t.quality.flags) || [];       // the flags of the trial's input-quality record
-      cell(tr, flags.length ? flags.join(", ") : (t.flagged ? "flagged" : ""), "flags");
+      const fc = cell(tr, flags.length ? flags.map(f => (FLAGS[f] || { label: f }).label).join(", ") : (t.flagged ? "flagged" : ""), "flags");
+      fc.dataset.flags = flags.join(",");
+      fc.title = flags.map(f => (FLAGS[f] || { rule: f }).rule).join("; ");
       tbody.appendChild(tr);
     }
     const first = total ? offset + 1 : 0, last = Math.min(offset + PAGE, total);
@@ -89,27 +98,23 @@
 
   async function generate(ev) {
     ev.preventDefault();
-    const form = $("cohort-form"), bar = $("cohort-progress"), msg = $("cohort-message");
+    const form = $("cohort-form");
     A.begin(form);
     const body = { subjects: intOrRaw($("c-subjects").value), seed: intOrRaw($("c-seed").value) };
     if ($("c-protocol").value) body.protocol_id = Number($("c-protocol").value);
     if (!$("preset-field").hidden) body.preset = $("c-preset").value;
     const r = await A.api("POST", "/api/simulate", body);
     if (!A.report(form, r)) return;
+    await followCohort(r.data.job);
+  }
+
+  /** Follow a cohort job: its progress, a Cancel beside it, the list reloaded when it is done. */
+  async function followCohort(jobId) {
     $("generate").disabled = true;
-    msg.classList.remove("error");
     try {
-      for (;;) {
-        const j = await A.api("GET", `/api/simulate/${r.data.job}`);
-        if (!j.ok) { msg.textContent = `job ${r.data.job}: HTTP ${j.status}`; msg.classList.add("error"); return; }
-        bar.value = j.data.progress;
-        msg.textContent = j.data.status === "failed" ? `failed: ${(j.data.error || "").split("\n")[0]}`
-                                                     : `${Math.round(100 * j.data.progress)} % ${j.data.message || j.data.status}`;
-        if (j.data.status === "failed") { msg.classList.add("error"); return; }
-        if (j.data.status === "done") { const res = j.data.result || {};
-          A.status(`Cohort ${res.cohort_id ?? ""} generated: ${res.trials ?? "?"} trials.`, false); await load(); return; }
-        await new Promise(res => setTimeout(res, 500));
-      }
+      const j = await A.followJob(jobId, $("cohort-progress"), $("cohort-message"));
+      if (j && j.status === "done") { const res = j.result || {};
+        A.status(`Cohort ${res.cohort_id ?? ""} generated: ${res.trials ?? "?"} trials.`, false); await load(); }
     } finally { $("generate").disabled = false; }
   }
 
@@ -121,5 +126,7 @@
   document.addEventListener("DOMContentLoaded", async () => {
     await loadChoices();
     await Promise.all([load(), setupPreset()]);
+    const running = await A.activeJob("cohort");         // a cohort started before a reload or in another tab
+    if (running) await followCohort(running.id);
   });
 })();

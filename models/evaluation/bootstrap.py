@@ -30,6 +30,7 @@ from models.evaluation.thesis import ROC_TIMES
 from models.evaluation.trigger import running_max, trigger_figures
 
 B_DEFAULT = 1000
+B_MIN, B_MAX = 100, 10_000  # the resamples a report, a sweep or `aclab analyse` may ask for: one range everywhere
 
 
 def cluster_bootstrap(

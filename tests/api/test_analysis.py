@@ -336,7 +336,7 @@ def test_cli_analyse_prints_where_the_report_is(tmp_path):
             "--methods",
             "random",
             "--boot",
-            "50",
+            "100",
         ],
         env=env,
         cwd=ROOT,

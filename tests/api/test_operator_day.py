@@ -113,7 +113,7 @@ def test_trial_trace_matches_the_samples(api):
     a = z[names[0]] if len(names) == 1 else None
     n = tr["n_samples"]
     assert tr["step"] == -(-n // 500) and len(tr["t"]) == len(range(0, n, tr["step"]))
-    csv = client.get(f"/api/trials/{tid}/samples.csv").text.splitlines()
+    csv = [x for x in client.get(f"/api/trials/{tid}/samples.csv").text.splitlines() if not x.startswith("#")]
     header = csv[0].split(",")
     rows = np.array([[float(v) for v in line.split(",")] for line in csv[1 :: tr["step"]]])
     col = {h.split(" [")[0]: i for i, h in enumerate(header)}

@@ -95,7 +95,7 @@ def test_virtual_trial_is_stored_and_read_back_like_any_trial(client):
         assert arr.shape == (detail["n_samples"], len(CHANNEL_NAMES))
         intent = arr[:, CHANNEL_NAMES.index("intent")]
         assert set(np.unique(intent)) <= {-1.0, 1.0} and (intent == 1).any()  # ground truth recorded
-        csv = client.get(f"/api/trials/{t['id']}/samples.csv").text.splitlines()
+        csv = [x for x in client.get(f"/api/trials/{t['id']}/samples.csv").text.splitlines() if not x.startswith("#")]
         assert len(csv) == detail["n_samples"] + 1 and csv[0].startswith("t_sim [s]")
 
 

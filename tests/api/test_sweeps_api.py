@@ -74,7 +74,7 @@ def test_sweep_job_runs_every_point_and_stores_its_results(op, tiny):
         "stiffness": [300.0, 900.0],
         "subjects": 3,
         "classifiers": ["baseline", "contact_time"],
-        "n_boot": 50,
+        "n_boot": 100,
         "name": "K sweep",
     }
     r = op.post("/api/sweeps", json=body)
@@ -127,7 +127,7 @@ def test_a_full_queue_is_429_and_keeps_no_sweep_and_a_cancelled_sweep_says_so(op
     """Sweeps fill the job queue (one running, ACLAB_MAX_QUEUED_JOBS = 8 waiting): the next POST is a 429 and
     its sweep is not kept; cancelling the jobs shows the sweeps as cancelled."""
     before = {s["id"] for s in op.get("/api/sweeps").json()}
-    body = {"protocol_id": tiny, "seeds": [1], "subjects": 2, "classifiers": ["baseline"], "n_boot": 0}
+    body = {"protocol_id": tiny, "seeds": [1], "subjects": 2, "classifiers": ["baseline"], "n_boot": 100}
     started, refused = [], None
     for _ in range(12):
         r = op.post("/api/sweeps", json=body)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import time
 from datetime import timedelta
 
@@ -71,7 +72,11 @@ def test_csv_download_one_row_per_sample_with_units(op, recorded):
     ids, a, _ = recorded
     r = op.get(f"/api/trials/{ids['mouse']}/samples.csv")
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
-    rows = list(csv.reader(io.StringIO(r.text)))
+    lines = r.text.splitlines()
+    meta = dict(line[2:].split(": ", 1) for line in lines if line.startswith("# "))  # the metadata lines first
+    assert meta["trial"] == str(ids["mouse"]) and meta["source"] == "mouse" and meta["units"].startswith("SI")
+    assert {"subject", "task", "session", "status", "n_samples"} <= set(meta)
+    rows = list(csv.reader(io.StringIO("\n".join(x for x in lines if not x.startswith("#")))))
     assert rows[0][:3] == ["t_sim [s]", "t_cpu [s]", "q0 [rad]"] and rows[0][14] == "fx [N]"
     assert len(rows) == 1 + 1100
     assert np.array_equal(np.array(rows[1:], dtype=float), a)
@@ -83,6 +88,8 @@ def test_npz_download(op, recorded):
     r = op.get(f"/api/trials/{ids['aborted']}/samples.npz")
     z = np.load(io.BytesIO(r.content))
     assert np.array_equal(z["samples"], a[:250]) and list(z["units"])[:2] == ["s", "s"]
+    meta = json.loads(str(z["metadata"]))
+    assert meta["trial"] == ids["aborted"] and meta["status"] == "aborted" and meta["sample_rate_hz"] == 1000.0
 
 
 def test_delete_trial(op, recorded):

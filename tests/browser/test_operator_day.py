@@ -206,9 +206,11 @@ def test_trials_page_filters_and_a_trial_page_plots_and_downloads(day, tmp_path)
             page.click("#dl-csv")
         csv = tmp_path / "t.csv"
         dl.value.save_as(csv)
-        lines = csv.read_text().splitlines()
+        text = csv.read_text().splitlines()
+        lines = [x for x in text if not x.startswith("#")]
         detail = page.request.get(f"{base}/api/trials/{tid}").json()
         assert len(lines) == detail["n_samples"] + 1 and "fx [N]" in lines[0]
+        assert "# subject: S02" in text and f"# trial: {tid}" in text  # the metadata come with the file
         with page.expect_download() as dl:
             page.click("#dl-npz")
         z = np.load(io.BytesIO(dl.value.path().read_bytes()))

@@ -193,7 +193,7 @@ def test_the_cli_refuses_bad_options(monkeypatch, capsys, tmp_path, args, flag):
 
 def test_the_cli_runs_a_tiny_study_and_writes_the_report(monkeypatch, capsys, tmp_path):
     out = tmp_path / "report"
-    args = ["--subjects", "2", "--train-subjects", "2", "--tasks", "5", "--boot", "20", "--out", str(out), "--json"]
+    args = ["--subjects", "2", "--train-subjects", "2", "--tasks", "5", "--boot", "100", "--out", str(out), "--json"]
     code, _ = _cli(monkeypatch, capsys, tmp_path, *args)
     assert code == 0
     saved = json.loads((out / "adaptive.json").read_text())
