@@ -9,6 +9,8 @@ ACLAB_HOST / ACLAB_PORT  where `aclab serve` listens (default 127.0.0.1:8000)
 ACLAB_OPERATOR_PASSWORD  creates the operator on a store without one (never overwrites an existing one)
 ACLAB_REST_S             rest between the path-following and target-reaching blocks, s (default 300)
 ACLAB_VIEW_HOST          host name the subject page loads the task view from (default: the loopback alias)
+ACLAB_PUBLIC_URL         base of the subject links and their QR codes, e.g. http://lab-pc.local:8000 (default: the
+                         address the operator's page used)
 ACLAB_AUTO_COHORT        1: generate the default virtual cohort on an empty store at start-up (default 0)
 Hardening (docs/security.md):
 ACLAB_MAX_BODY_BYTES     request-body limit, bytes (default 1 MiB)
@@ -35,6 +37,7 @@ from __future__ import annotations
 import math
 from datetime import timedelta
 from pathlib import Path
+from urllib.parse import urlsplit
 
 from pydantic import AliasChoices, Field, SecretStr, ValidationError, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -63,6 +66,7 @@ class Settings(BaseSettings):
     operator_password: SecretStr | None = _env("ACLAB_OPERATOR_PASSWORD", "operator_password", None)
     rest_s: float = _env("ACLAB_REST_S", "rest_s", 300.0, ge=0.0, le=86400.0)
     view_host: str | None = _env("ACLAB_VIEW_HOST", "view_host", None)
+    public_url: str | None = _env("ACLAB_PUBLIC_URL", "public_url", None)
     auto_cohort: bool = _env("ACLAB_AUTO_COHORT", "auto_cohort", False)
     max_body_bytes: int = _env("ACLAB_MAX_BODY_BYTES", "max_body_bytes", 1 << 20, ge=1024, le=1 << 31)
     db_wait_s: float = _env("ACLAB_DB_WAIT_S", "db_wait_s", 10.0, gt=0.0, le=600.0)
@@ -86,10 +90,20 @@ class Settings(BaseSettings):
     def _absolute(cls, v: Path) -> Path:
         return v.resolve()
 
-    @field_validator("operator_password", "view_host", mode="before")
+    @field_validator("operator_password", "view_host", "public_url", mode="before")
     @classmethod
     def _empty_is_unset(cls, v):
         return None if v == "" else v
+
+    @field_validator("public_url")
+    @classmethod
+    def _http_url(cls, v: str | None) -> str | None:
+        if v is None:
+            return v
+        u = urlsplit(v)
+        if u.scheme not in ("http", "https") or not u.hostname or u.path not in ("", "/") or u.query:
+            raise ValueError("must be a base URL such as http://lab-pc.local:8000 (no path)")
+        return v.rstrip("/")
 
     @field_validator(
         "rest_s", "input_gap_s", "hand_speed_max", "reconnect_grace_s", "trial_lease_s", "session_idle_s", "max_trial_s"

@@ -1,5 +1,6 @@
 """Operator pages: GET /ui/{name} serves frontend/pages/{name}.html to a signed-in operator, otherwise
-redirects to /login?next=/ui/{name}; GET /login serves the sign-in page."""
+redirects to /login?next=/ui/{name}; GET /login serves the sign-in page; GET /favicon.ico the lab's icon (every
+page also names it: frontend/static/favicon.svg)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from backend.api.deps import get_db_session
 from backend.auth import is_operator
 
 PAGES = frontend.root() / "pages"
+FAVICON = frontend.root() / "static" / "favicon.svg"
 router = APIRouter(include_in_schema=False)
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_-]*$")
 
@@ -31,3 +33,8 @@ def operator_page(name: str, request: Request, s: Session = Depends(get_db_sessi
     if not is_operator(s, request):
         return RedirectResponse(f"/login?next={quote('/ui/' + name)}", status_code=303)
     return FileResponse(PAGES / f"{name}.html", headers={"Cache-Control": "no-store"})
+
+
+@router.get("/favicon.ico", response_class=FileResponse)
+def favicon() -> FileResponse:
+    return FileResponse(FAVICON, media_type="image/svg+xml", headers={"Cache-Control": "max-age=86400"})

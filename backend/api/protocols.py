@@ -48,6 +48,8 @@ def _get(s: Session, protocol_id: int) -> Protocol:
 
 
 def _check(s: Session, body: ProtocolIn, own_id: int | None = None) -> None:
+    if not body.task_ids:
+        raise field_error(["body", "task_ids"], "a protocol needs at least one task: add one from the task list")
     known = set(s.scalars(select(Task.id).where(Task.id.in_(body.task_ids))))
     for i, tid in enumerate(body.task_ids):
         if tid not in known:

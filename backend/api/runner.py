@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import asyncio
 import functools
+import html
 import json
 
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
@@ -76,14 +77,34 @@ async def _act(fn, *args):
 
 # ---------------------------------------------------------------- subject
 @router.get("/s/{token}", include_in_schema=False, response_class=FileResponse)
-def subject_page(
-    request: Request, sess=Depends(require_subject_session), s=Depends(get_db_session), settings=Depends(get_settings)
-):
+def subject_page(token: str, request: Request, s=Depends(get_db_session), settings=Depends(get_settings)):
+    """The subject's page; for a revoked, expired or unknown link a page that says so in words (404)."""
+    try:
+        sess = require_subject_session(token, s)
+    except HTTPException as exc:
+        return HTMLResponse(_link_gone(str(exc.detail)), status_code=exc.status_code)
     own = subject_token_row(s, request)
     resp = FileResponse(FRONTEND / "subject.html", headers={"Cache-Control": "no-store"})
     if own is None or own.session_id != sess.id:
         grant_subject_cookie(s, resp, sess, secure=settings.https)
     return resp
+
+
+GONE_REASONS = {  # require_subject_session's refusals, for the person holding the link
+    "unknown session link": "It does not open a session: the session's link was revoked, or the address is mistyped.",
+}
+
+
+def _link_gone(detail: str) -> str:
+    reason = GONE_REASONS.get(detail) or (
+        "The session's link has expired." if "expired" in detail else "It does not open a session."
+    )
+    return _gone_page().replace("{reason}", html.escape(reason))
+
+
+@functools.cache
+def _gone_page() -> str:
+    return (FRONTEND / "link_gone.html").read_text(encoding="utf-8")
 
 
 @router.get("/s/{token}/view/", include_in_schema=False, response_class=HTMLResponse)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import secrets
+from urllib.parse import urlsplit
 
 import segno
 from fastapi import APIRouter, Depends, HTTPException, Request, Response
@@ -36,14 +37,41 @@ router = APIRouter(tags=["sessions"])
 operator = [Depends(require_operator)]
 
 
-def session_out(x: SubjectSession, request: Request | None = None) -> SessionOut:
+LOOPBACK_HOSTS = ("localhost", "::1", "[::1]")
+
+
+def link_base(request: Request | None, settings: Settings | None) -> str | None:
+    """Where subject links point: ACLAB_PUBLIC_URL (the lab's LAN name) when set, else this request's base."""
+    if settings is not None and settings.public_url:
+        return settings.public_url.rstrip("/")
+    return None if request is None else str(request.base_url).rstrip("/")
+
+
+def is_loopback(url: str | None) -> bool:
+    """True when `url`'s host is this computer only (127.x.y.z, localhost, ::1): no other device can open it."""
+    host = (urlsplit(url).hostname or "") if url else ""
+    return host in LOOPBACK_HOSTS or host.startswith("127.")
+
+
+def session_out(
+    x: SubjectSession, request: Request | None = None, settings: Settings | None = None, s: Session | None = None
+) -> SessionOut:
     revoked = x.status == "revoked"
     link = None if revoked else f"/s/{x.token}"
-    url = None if revoked or request is None else str(request.base_url).rstrip("/") + link
+    base = link_base(request, settings)
+    url = None if revoked or base is None else base + link
+    names = {}
+    if s is not None:
+        names = {
+            "subject_code": s.scalar(select(Subject.code).where(Subject.id == x.subject_id)),
+            "protocol_name": s.scalar(select(Protocol.name).where(Protocol.id == x.protocol_id)),
+        }
     return SessionOut(
         id=x.id,
         subject_id=x.subject_id,
         protocol_id=x.protocol_id,
+        **names,
+        url_loopback=is_loopback(url) if url else None,
         token=None if revoked else x.token,
         link=link,
         url=url,
@@ -71,6 +99,8 @@ def create_session(
     protocol = s.get(Protocol, body.protocol_id)
     if protocol is None:
         raise field_error(["body", "protocol_id"], f"no protocol {body.protocol_id}")
+    if not protocol.items:
+        raise field_error(["body", "protocol_id"], f"protocol {protocol.name!r} has no tasks: add tasks to it first")
     x = SubjectSession(
         subject_id=body.subject_id,
         protocol_id=body.protocol_id,
@@ -82,20 +112,27 @@ def create_session(
     )
     s.add(x)
     s.commit()
-    return session_out(x, request)
+    return session_out(x, request, settings, s)
 
 
 @router.get("/api/sessions", response_model=list[SessionOut], dependencies=operator)
-def list_sessions(request: Request, subject_id: int | None = None, s: Session = Depends(get_db_session)):
+def list_sessions(
+    request: Request,
+    subject_id: int | None = None,
+    s: Session = Depends(get_db_session),
+    settings: Settings = Depends(get_settings),
+):
     q = select(SubjectSession).order_by(SubjectSession.id)
     if subject_id is not None:
         q = q.where(SubjectSession.subject_id == subject_id)
-    return [session_out(x, request) for x in s.scalars(q)]
+    return [session_out(x, request, settings, s) for x in s.scalars(q)]
 
 
 @router.get("/api/sessions/{session_id}", response_model=SessionOut, dependencies=operator)
-def get_session(session_id: int, request: Request, s: Session = Depends(get_db_session)):
-    return session_out(_get(s, session_id), request)
+def get_session(
+    session_id: int, request: Request, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)
+):
+    return session_out(_get(s, session_id), request, settings, s)
 
 
 @router.post("/api/sessions/{session_id}/revoke", response_model=SessionOut, dependencies=operator)
@@ -104,6 +141,7 @@ def revoke_session(
     request: Request,
     s: Session = Depends(get_db_session),
     runner: SessionManager = Depends(get_session_manager),
+    settings: Settings = Depends(get_settings),
 ):
     """End the session's link for good (409 if it is already revoked)."""
     x = _get(s, session_id)
@@ -116,7 +154,7 @@ def revoke_session(
     x.status = "revoked"
     s.execute(delete(AuthToken).where(AuthToken.session_id == session_id).execution_options(synchronize_session=False))
     s.commit()
-    return session_out(x, request)
+    return session_out(x, request, settings, s)
 
 
 @router.get(
@@ -125,9 +163,11 @@ def revoke_session(
     response_class=Response,
     responses={200: {"content": {"image/svg+xml": {}}}},
 )
-def session_qr(session_id: int, request: Request, s: Session = Depends(get_db_session)) -> Response:
-    """The subject link's absolute URL as a QR code (SVG), for a second screen or a phone."""
-    out = session_out(_get(s, session_id), request)
+def session_qr(
+    session_id: int, request: Request, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)
+) -> Response:
+    """The subject link's absolute URL (on ACLAB_PUBLIC_URL when set) as a QR code (SVG), for a phone or tablet."""
+    out = session_out(_get(s, session_id), request, settings)
     if out.url is None:
         raise HTTPException(404, f"session {session_id} is revoked: it has no link")
     buf = io.BytesIO()

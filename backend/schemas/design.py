@@ -169,7 +169,15 @@ class SessionOut(BaseModel):
     protocol_id: int
     token: str | None = Field(description="the subject's capability; null once revoked")
     link: str | None = Field(description="/s/{token}; null once revoked")
-    url: str | None = Field(None, description="the link's absolute URL on this server; null once revoked")
+    url: str | None = Field(
+        None, description="the link's absolute URL (on ACLAB_PUBLIC_URL when set, else this server); null once revoked"
+    )
+    url_loopback: bool | None = Field(
+        None,
+        description="the URL's host is this computer only (127.0.0.1, localhost): no phone or other computer can open it",
+    )
+    subject_code: str | None = None
+    protocol_name: str | None = None
     status: str
     position: dict[str, Any]
     created_at: datetime

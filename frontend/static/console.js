@@ -3,13 +3,15 @@
 const $ = (id) => document.getElementById(id);
 const WINDOW_S = 10;
 let selected = null, liveWs = null, samples = [];
+const names = {};                               // session id → "subject · protocol" (the list's names)
 window.aclabConsole = { samples: () => samples, last: null };
 
 async function api(method, path, body) {
   const r = await fetch(path, { method, headers: { "Content-Type": "application/json" },
                                 body: body === undefined ? undefined : JSON.stringify(body) });
   const j = await r.json().catch(() => ({}));
-  if (!r.ok) throw new Error(typeof j.detail === "string" ? j.detail : JSON.stringify(j.detail || r.status));
+  if (!r.ok) throw new Error(typeof j.detail === "string" ? j.detail
+    : Array.isArray(j.detail) ? j.detail.map((d) => d.msg).join("; ") : `the request failed (HTTP ${r.status})`);
   return j;
 }
 
@@ -25,9 +27,12 @@ async function refresh() {
     const tr = document.createElement("tr");
     tr.dataset.id = s.id;
     if (s.id === selected) tr.className = "selected";
-    const prog = (l ? `${l.progress.block || ""} ${l.progress.k}/${l.progress.n}` : `next ${s.position.next_index}`) +
-      (l && l.block ? ` ${l.block}` : "");
-    for (const [v, cls] of [[s.id], [l ? l.subject : s.subject_id], [l ? l.protocol : s.protocol_id], [l ? l.state : s.status, "state"], [prog]]) {
+    const prog = (l ? progressText(l) : `${(s.position.completed || []).length} tasks done`) + (l && l.block ? ` · ${l.block} block` : "");
+    const subject = (l && l.subject) || s.subject_code || `subject #${s.subject_id}`;
+    const protocol = (l && l.protocol) || s.protocol_name || `protocol #${s.protocol_id}`;
+    names[s.id] = `${subject} · ${protocol}`;
+    if (s.id === selected) $("sel-name").textContent = names[s.id];
+    for (const [v, cls] of [[subject, "subject"], [protocol, "protocol"], [l ? l.state : s.status, "state"], [prog], [s.id, "id"]]) {
       const td = document.createElement("td"); td.textContent = v; if (cls) td.className = cls; tr.appendChild(td);
     }
     const link = document.createElement("td"); AclabLinks.linkCell(link, s); tr.appendChild(link);
@@ -60,10 +65,48 @@ function showRecognition(rows) {
   $("r-now").className = decision ? "flagged" : "";
 }
 
+// one progress count, as the subject's page shows it: task k of n over the whole session
+function progressText(s) {
+  const p = s.progress || {}, n = p.total ?? p.n ?? 0;
+  if (s.state === "completed") return `all ${n} tasks done`;
+  const kind = p.block === "path" ? "path-following" : p.block === "target" ? "target-reaching" : "";
+  return `task ${Math.min((p.index ?? 0) + 1, n)} of ${n}${kind ? ` (${kind})` : ""}`;
+}
+
+// which controls the session's state allows (backend/runner/live_session.py); the others are disabled
+const OVER = ["completed", "aborted", "revoked"];
+function allowed(s) {
+  const st = s ? s.state : null;
+  return {
+    start: st === "waiting",
+    pause: !!st && !["waiting", "paused", ...OVER].includes(st),
+    resume: st === "paused",
+    "skip-rest": st === "rest" || (st === "paused" && s.rest_left > 0),
+    abort: !!st && !OVER.includes(st),
+  };
+}
+function updateButtons(s) {
+  const ok = allowed(s);
+  for (const [name, yes] of Object.entries(ok)) {
+    const b = $(`btn-${name}`); b.disabled = !yes;
+    b.title = yes ? "" : `not while the session is ${s ? s.state : "not live"}`;
+  }
+}
+
+// the subject page's connection, as the server sees it
+function pageText(s) {
+  const pg = s.page;
+  if (!pg) return "";
+  if (pg.connected) return "subject's page: connected";
+  if (pg.lost_s != null) return `subject's page: connection lost ${pg.lost_s.toFixed(1)} s ago (the trial is kept for ${pg.grace_s} s)`;
+  return "subject's page: not open";
+}
+
 function select(id) {
   selected = id; samples = []; lastDecision = 0;
   $("r-now").textContent = ""; $("r-decisions").replaceChildren();
   $("detail").hidden = false; $("sel-id").textContent = id;
+  updateButtons(null);
   if (liveWs) liveWs.close();
   const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws/sessions/${id}/live`);
   liveWs = ws;
@@ -72,9 +115,11 @@ function select(id) {
     window.aclabConsole.last = m;
     const s = m.session;
     $("sel-state").textContent = s.state;
+    updateButtons(s);
     // progress.block is the task kind; s.block the fixed/adaptive block of a counterbalanced session
-    $("sel-progress").textContent = (s.progress.block ? `${s.progress.block} task ${s.progress.k} of ${s.progress.n}` : "") +
-      (s.block ? ` · ${s.block} block (order ${s.block_order})` : "");
+    $("sel-progress").textContent = progressText(s) + (s.block ? ` · ${s.block} block (order ${s.block_order})` : "");
+    $("h-page").textContent = pageText(s);
+    $("h-page").className = s.page && !s.page.connected && s.page.lost_s != null ? "flagged" : "";
     for (const row of m.samples) samples.push(row);
     const tEnd = samples.length ? samples[samples.length - 1][0] : 0;
     while (samples.length && samples[0][0] < tEnd - WINDOW_S) samples.shift();
@@ -129,7 +174,7 @@ function draw() {
     { label: "x [mm] tip / hand", series: [[3, "#080", 1e3], [5, "#080", 1e3, true]] },
     { label: "y [mm] tip / hand", series: [[4, "#a60", 1e3], [6, "#a60", 1e3, true]] },
   ];
-  const ph = H / panes.length, left = 70, right = W - 10;
+  const axis = 22, ph = (H - axis) / panes.length, left = 70, right = W - 10;
   const tEnd = samples.length ? samples[samples.length - 1][0] : 0, t0 = tEnd - WINDOW_S;
   panes.forEach((p, i) => {
     const top = i * ph + 6, bot = (i + 1) * ph - 6;
@@ -151,6 +196,18 @@ function draw() {
     }
     g.setLineDash([]);
   });
+  // the time axis: seconds before the newest sample, a tick every second, labelled every 2 s
+  const y0 = panes.length * ph;
+  g.strokeStyle = "#889"; g.fillStyle = "#333"; g.font = "11px system-ui"; g.textAlign = "center";
+  g.beginPath(); g.moveTo(left, y0); g.lineTo(right, y0);
+  for (let k = 0; k <= WINDOW_S; k++) {
+    const x = left + (WINDOW_S - k) / WINDOW_S * (right - left);
+    g.moveTo(x, y0); g.lineTo(x, y0 + (k % 2 ? 3 : 6));
+    if (k % 2 === 0) g.fillText(k === 0 ? "now" : `−${k} s`, x, y0 + 17);
+  }
+  g.stroke(); g.textAlign = "left";
+  g.fillText("time", 4, y0 + 17);
+  window.aclabConsole.axis = { y: y0, ticks: WINDOW_S + 1, labels: WINDOW_S / 2 + 1 };
 }
 
 // Pause (and Abort) during a trial end it: the operator is told what is kept and what will be re-run
@@ -176,6 +233,7 @@ async function act(name) {
   refresh();
 }
 for (const name of ["start", "pause", "resume", "skip-rest", "abort"]) $(`btn-${name}`).onclick = () => act(name);
+updateButtons(null);
 const wanted = Number(new URLSearchParams(location.search).get("session"));
 if (wanted) select(wanted); else refresh();
 setInterval(refresh, 3000);

@@ -48,6 +48,8 @@
       AclabLinks.linkCell($("link-url"), s);
       const qr = $("link-qr");
       qr.hidden = !s.url;
+      $("link-warning").hidden = !s.url_loopback;       // no other device can open a loopback link
+      if (s.url) $("link-host").textContent = new URL(s.url).host;
       if (s.url) qr.src = `/api/sessions/${s.id}/qr.svg`; else qr.removeAttribute("src");
     }
     const d = describe(s, live);

@@ -39,7 +39,10 @@ def test_protocol_crud_keeps_order_and_refuses_unknown_tasks(op):
         "task_ids",
         1,
     ]
-    assert _loc(op.post("/api/protocols", json={"name": "short-2", "task_ids": []})) == ["body", "name"]
+    assert _loc(op.post("/api/protocols", json={"name": "short-2", "task_ids": [ids[0]]})) == ["body", "name"]
+    r = op.post("/api/protocols", json={"name": "empty", "task_ids": []})  # a subject would be told "complete"
+    assert _loc(r) == ["body", "task_ids"] and "at least one task" in r.json()["detail"][0]["msg"]
+    assert _loc(op.put(f"/api/protocols/{p['id']}", json={"name": "short-2", "task_ids": []})) == ["body", "task_ids"]
     assert _loc(op.post("/api/protocols", json={"name": "x", "task_ids": ["a"]})) == ["body", "task_ids", 0]
     assert op.get(f"/api/protocols/{p['id']}").json()["task_ids"] == order[::-1] + [ids[5]]
     assert op.delete(f"/api/protocols/{p['id']}").status_code == 204

@@ -56,9 +56,13 @@ def test_workspace_get_put_and_field_errors(op):
     assert _loc(op.put("/api/workspace", json={**new, "y_min": "low"}))[0] == ["body", "y_min"]
     assert _loc(op.put("/api/workspace", json={k: v for k, v in new.items() if k != "z_max"}))[0] == ["body", "z_max"]
     assert op.get("/api/workspace").json() == new  # bad input stored nothing
-    shrunk = op.put("/api/workspace", json={**new, "x_min": -0.085})  # saved tasks that no longer fit
+    asked = op.put("/api/workspace", json={**new, "x_min": -0.085})  # saved tasks that would no longer fit
+    assert asked.status_code == 409 and asked.json()["tasks_outside"] and "confirm" in asked.json()["detail"]
+    assert op.get("/api/workspace").json() == new  # refused until confirmed: nothing stored
+    shrunk = op.put("/api/workspace", params={"confirm": "true"}, json={**new, "x_min": -0.085})
     outside = shrunk.json()["tasks_outside"]
     assert shrunk.status_code == 200 and outside and all(o["field"] in ("start", "end") for o in outside)
+    assert outside == asked.json()["tasks_outside"]
     assert all("x_min" in o["reason"] for o in outside)
     assert op.put("/api/workspace", json=DEFAULT_WORKSPACE.to_dict()).json()["tasks_outside"] == []
 

@@ -30,6 +30,15 @@ def hold_pointer(base, sess, cookie, target, stop: threading.Event):
     asyncio.run(run())
 
 
+def enabled(page) -> set[str]:
+    """The console's control buttons that are enabled now."""
+    return set(
+        page.evaluate(
+            "['start', 'pause', 'resume', 'skip-rest', 'abort'].filter(n => !document.getElementById('btn-' + n).disabled)"
+        )
+    )
+
+
 def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
     base = server.base_url
     with operator_client(base) as op:
@@ -39,7 +48,12 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
         operator_login(page, base)
         page.goto(base + "/ui/console")
         row = page.locator(f"#sessions tr[data-id='{sess['id']}']")
+        assert row.locator("td.subject").inner_text().startswith("S")  # names first: the subject's code
+        assert row.locator("td.protocol").inner_text().startswith("runner-")  # and the protocol's name
         row.locator("button.select").click()
+        page.wait_for_function("document.getElementById('sel-state')?.textContent === 'waiting'")
+        assert enabled(page) == {"start"}  # only what the state allows
+        assert page.inner_text("#sel-progress") == "task 1 of 2 (path-following)"  # one count, as the subject's
         page.fill("#rest-s", "1")
         page.click("#btn-start")
         page.wait_for_function("document.getElementById('sel-state')?.textContent === 'instructions'")
@@ -70,6 +84,13 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
                 for (let i = 0; i < d.length; i += 4) if (d[i] > 150 && d[i + 1] < 80 && d[i + 2] < 80) n++;
                 return n; })()""")
             assert red > 50
+            assert enabled(page) == {"pause", "abort"}
+            axis = page.evaluate("aclabConsole.axis")  # the strip chart's time axis: ticks every second, 2 s labels
+            assert axis == {"y": axis["y"], "ticks": 11, "labels": 6} and 0 < axis["y"] < 440
+            ink = page.evaluate(f"""(() => {{ const c = document.getElementById('chart'), g = c.getContext('2d');
+                const d = g.getImageData(70, {axis["y"]} + 8, c.width - 80, 12).data; let n = 0;
+                for (let i = 3; i < d.length; i += 4) if (d[i] > 100) n++; return n; }})()""")
+            assert ink > 40  # its labels are drawn under the panes
             assert "updates/s" in page.inner_text("#q-live")  # live input quality
             # and what the servo loop itself got (published by the servo process, ~125 updates/s pushed)
             page.wait_for_function("document.getElementById('q-servo')?.textContent.includes('servo loop got')")
@@ -89,12 +110,13 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
         finally:
             stop.set()
             pusher.join(5)
+        assert enabled(page) == {"resume", "abort"}
         page.click("#btn-resume")
         page.wait_for_function("document.getElementById('sel-state')?.textContent === 'instructions'")
+        assert enabled(page) == {"pause", "abort"}
         page.click("#btn-abort")
         page.wait_for_function("document.getElementById('sel-state')?.textContent === 'aborted'")
-        page.click("#btn-resume")  # not allowed any more: error shown
-        page.wait_for_function("document.getElementById('action-error')?.textContent.includes('aborted')")
+        assert enabled(page) == set()  # nothing more can be done with it
     with operator_client(base) as op:
         trials = [t for t in op.get("/api/trials").json() if t.get("session_id") == sess["id"]]
         assert [t["status"] for t in trials] == ["aborted"]  # the paused trial is kept, marked
