@@ -86,6 +86,11 @@ def test_analysis_page_dataset_to_zip(cohort_server, tmp_path):
             page.click("#download-zip")
         path = tmp_path / "report.zip"
         dl.value.save_as(path)
+        report_id = page.inner_text("#report-id")
+        # after a reload the latest report is shown again (it said "No report yet" before)
+        page.reload()
+        page.wait_for_function("!document.getElementById('report-links').hidden", timeout=60_000)
+        assert page.inner_text("#report-id") == report_id and page.locator("#headline-table tr").count() == 11
     with zipfile.ZipFile(path) as z:
         assert z.testzip() is None
         names = set(z.namelist())

@@ -52,7 +52,7 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
         assert row.locator("td.protocol").inner_text().startswith("runner-")  # and the protocol's name
         row.locator("button.select").click()
         page.wait_for_function("document.getElementById('sel-state')?.textContent === 'waiting'")
-        assert enabled(page) == {"start"}  # only what the state allows
+        assert enabled(page) == {"start", "abort"}  # only what the state allows
         assert page.inner_text("#sel-progress") == "task 1 of 2 (path-following)"  # one count, as the subject's
         page.fill("#rest-s", "1")
         page.click("#btn-start")

@@ -127,11 +127,14 @@ def test_subject_sees_hand_marker_force_cue_whole_session_progress_no_viser_over
         subj = Subject(page, server.base_url, centre_sess)
         subj.wait_state("instructions")
         box = page.locator("#panel").bounding_box()
-        cu, cv = subj.px(*page.evaluate("aclab.state.centre"))
-        assert not (box["x"] <= cu <= box["x"] + box["width"] and box["y"] <= cv <= box["y"] + box["height"])
+        for x, y in [page.evaluate("aclab.state.centre"), *page.evaluate("aclab.state.targets")]:
+            cu, cv = subj.px(x, y)  # neither the centre nor any target under the dialog
+            assert not (box["x"] <= cu <= box["x"] + box["width"] and box["y"] <= cv <= box["y"] + box["height"])
         subj = Subject(page, server.base_url, sess)
         subj.wait_state("instructions")
         assert "Task 1 of 2" in page.inner_text("#progress")  # over the session (per block: 1 of 1)
+        assert page.get_attribute("#progressbox", "title") == "0 of 2 tasks done"  # and its bar
+        assert page.evaluate("document.getElementById('progressbar').style.width") == "0%"
         text = page.inner_text("#panel")
         assert "haptic" not in text and "spring" in text and "push harder" in text
         box = page.locator("#panel").bounding_box()
@@ -175,10 +178,10 @@ def test_subject_sees_hand_marker_force_cue_whole_session_progress_no_viser_over
         screenshot(page, "runner-subject-pushing")
         # one picture: the tip is drawn by the page's canvas only (viser shows the static task), from the same
         # state message as the hand and the cue
-        page.evaluate("document.getElementById('cue').style.visibility = 'hidden'")
-        time.sleep(0.3)
-        view_only = rgb(page)
-        page.evaluate("document.getElementById('cue').style.visibility = ''")
+        page.evaluate("document.getElementById('cue').remove()")  # the page's canvas gone: the view alone
+        deadline = time.monotonic() + 20  # a loaded machine may show an older frame first
+        while tip_pixels(view_only := rgb(page)) and time.monotonic() < deadline:
+            time.sleep(0.5)
     (tu, tv), (hu, hv) = cue["tip"], cue["hand"]
     box = (min(tu, hu) - 12, min(tv, hv) - 12, max(tu, hu) + 12, max(tv, hv) + 12)
     assert cue["shown"] and not cue_in["shown"]

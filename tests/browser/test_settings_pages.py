@@ -57,8 +57,11 @@ def test_workspace_page(page, base):
     assert float(page.get_attribute("#preview rect.workspace", "width")) == pytest.approx(170.0)
     assert page.get_attribute("#preview rect.workspace", "width") != width
     page.fill("#tau1", "0.3")
+    asked = []
+    page.once("dialog", lambda d: (asked.append(d.message), d.accept()))  # it asks first, and we confirm
     page.click("#save")
     _status(page, "Workspace saved")
+    assert asked and "would no longer fit" in asked[0]
     # a default path task reaches x = ±85 mm: the page lists what no longer fits
     assert "no longer fit" in page.text_content("#status")
     stored = page.request.get(base + "/api/workspace").json()

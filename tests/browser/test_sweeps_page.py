@@ -29,15 +29,16 @@ def test_sweeps_page_validates_then_runs_a_two_point_sweep(tmp_path):
             page.fill("#sweep-radius", "1, wide")
             page.click("#start-sweep")
             assert '"wide" is not a number' in page.inner_text('[data-error-for="tube_radius"]')
-            page.fill("#sweep-radius", "1, 500")  # 500 mm: the API's 422 names tube_radius.1
+            page.fill("#sweep-radius", "1, 500")  # 500 mm: beyond the API's limit, said in the field's unit
             page.click("#start-sweep")
             page.wait_for_function("document.querySelector('[data-error-for=\"tube_radius\"]').textContent.length > 0")
-            assert "0.01" in page.inner_text('[data-error-for="tube_radius"]')
+            assert "500 mm is outside 0.1–10 mm" in page.inner_text('[data-error-for="tube_radius"]')
+            assert "0.01" not in page.inner_text('[data-error-for="tube_radius"]')  # never the SI limit on a mm field
             assert op.get("/api/sweeps").json() == []  # nothing stored
             page.fill("#sweep-radius", "")
             page.fill("#sweep-stiffness", "0.3, 0.9")
             page.fill("#sweep-subjects", "3")
-            page.fill("#sweep-boot", "50")
+            page.fill("#sweep-boot", "100")
             page.uncheck("input[name=classifier][value=hmm]")
             page.click("#start-sweep")
             page.wait_for_function(

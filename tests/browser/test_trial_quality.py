@@ -71,10 +71,14 @@ def test_the_quality_filter_narrows_the_list_to_the_flagged_trials(store):
         page.select_option("#f-flagged", "true")
         page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–2 of 2'")
         rows = page.locator("#trials tbody tr")
-        assert [int(r) for r in rows.evaluate_all("rs => rs.map(r => r.dataset.id)")] == flagged
+        assert [int(r) for r in rows.evaluate_all("rs => rs.map(r => r.dataset.id)")] == flagged[::-1]  # newest first
+        words = {f: d["label"] for f, d in page.request.get(base + "/api/contract").json()["quality_flags"].items()}
         assert page.locator("#trials tbody td.flags").all_inner_texts() == [
-            ", ".join(records[t]["flags"]) for t in flagged
-        ]
+            ", ".join(words[f] for f in records[t]["flags"]) for t in flagged[::-1]
+        ]  # the flags in words
+        assert page.locator("#trials tbody td.flags").first.get_attribute("data-flags") == ",".join(
+            records[flagged[-1]]["flags"]
+        )
         assert "flagged=true" in page.url
         screenshot(page, "quality-trials-flagged")
         page.reload()  # the filter lives in the address
