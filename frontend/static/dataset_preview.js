@@ -8,6 +8,8 @@
   const A = ACLAB;
   const KIND = { path: "path-following", target: "target-reaching" };
   let timer = null, seq = 0, last = null;
+  const SELECTION = ["task_kind", "subjects", "source", "method", "label_margin", "cohorts", "protocol_id", "mix",
+                     "include_flagged", "trial_ids", "_general"];   // the fields the preview judges
 
   function body() {
     const b = { task_kind: $("task_kind").value, source: $("source").value, method: $("method").value };
@@ -54,7 +56,8 @@
     const key = JSON.stringify(body());
     if (key === last) return;                  // e.g. the "change" of a field left without editing it
     last = key;
-    A.clearErrors(form);                       // a stale error goes as soon as the form changes
+    // a stale error of the selection goes as soon as it changes; the others (seed, name: a build's) stay
+    for (const k of SELECTION) A.clearFieldError(form, k);
     if (!$("source").value) { $("dataset-preview").textContent = "Pick a source to see the segments per class."; return; }
     const mine = ++seq;
     $("dataset-preview").textContent = "Counting segments…";

@@ -28,13 +28,13 @@
   /** State and progress of a session: the runner's live view when it has one, else the stored row. */
   function describe(s, live) {
     const n = (protocols[s.protocol_id] || { task_ids: [] }).task_ids.length;
-    if (live) {
-      const p = live.progress || {};
-      return { state: live.state, progress: `${live.completed} of ${n} trials done` +
-               (p.block ? ` (${p.block} task ${p.k} of ${p.n})` : "") };
+    if (live) {                          // one count over the session, as the subject's page and the console
+      const p = live.progress || {}, total = p.total ?? n;
+      return { state: live.state, progress: live.state === "completed" ? `all ${total} tasks done`
+               : `task ${Math.min((p.index ?? 0) + 1, total)} of ${total}, ${live.completed} done` };
     }
     const done = (s.position && (s.position.completed || []).length) || 0;
-    return { state: s.status, progress: `${done} of ${n} trials done` };
+    return { state: s.status, progress: `${done} of ${n} tasks done` };
   }
 
   function showLink(s, live) {

@@ -107,6 +107,7 @@
 
   async function start(ev) {
     ev.preventDefault();
+    await limitsReady;                            // the ranges are checked here, in the page's units
     A.begin(form);
     const errors = {};
     const body = {
@@ -176,10 +177,12 @@
     }
   }
 
+  let limitsReady = Promise.resolve();
   document.addEventListener("DOMContentLoaded", async () => {
+    limitsReady = loadLimits();
     form.addEventListener("submit", start);
     loadProtocols();
-    const [list] = await Promise.all([loadList(), loadLimits()]);
+    const [list] = await Promise.all([loadList(), limitsReady]);
     await reattach(list);
   });
 })();

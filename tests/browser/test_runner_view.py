@@ -97,9 +97,10 @@ def cue_pixels(img: np.ndarray, box) -> int:
 
 def tip_mask(img: np.ndarray) -> np.ndarray:
     """Pixels of the tip's pink hue (230, 20, 120), flat on the canvas or shaded as a viser sphere (e.g. 236, 194,
-    214); neither the red ends (b ≈ g), the orange cue (b < g), the blue tube nor the green start match."""
+    214): blue well above green; not the red ends however lit (249, 206, 207 or 180, 20, 35), the orange cue,
+    the blue tube or the green start."""
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
-    return (r > g + 25) & (b > g + 10)
+    return (r > g + 25) & ((b - g) > 0.35 * (r - g))
 
 
 def tip_pixels(img: np.ndarray) -> int:
@@ -180,14 +181,14 @@ def test_subject_sees_hand_marker_force_cue_whole_session_progress_no_viser_over
         # state message as the hand and the cue
         page.evaluate("document.getElementById('cue').remove()")  # the page's canvas gone: the view alone
         deadline = time.monotonic() + 20  # a loaded machine may show an older frame first
-        while tip_pixels(view_only := rgb(page)) and time.monotonic() < deadline:
+        while tip_pixels(view_only := rgb(page)) >= 20 and time.monotonic() < deadline:
             time.sleep(0.5)
     (tu, tv), (hu, hv) = cue["tip"], cue["hand"]
     box = (min(tu, hu) - 12, min(tv, hv) - 12, max(tu, hu) + 12, max(tv, hv) + 12)
     assert cue["shown"] and not cue_in["shown"]
     assert cue_pixels(pushed, box) >= 20  # the cue is on screen while pushing
     assert cue_pixels(inside, (0, 0, VIEW[0], VIEW[1])) < 5  # and not while inside the tube
-    assert tip_pixels(view_only) == 0  # no second tip in the view
+    assert tip_pixels(view_only) < 20  # no second tip in the view (a tip is ≥ 500 such pixels; a few edge pixels)
     pink = tip_mask(pushed)
     assert pink.sum() >= 50
     vs, us = np.nonzero(pink)

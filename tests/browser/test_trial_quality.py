@@ -87,7 +87,7 @@ def test_the_quality_filter_narrows_the_list_to_the_flagged_trials(store):
         page.select_option("#f-flagged", "false")
         page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–14 of 14'")
         shown = [int(r) for r in rows.evaluate_all("rs => rs.map(r => r.dataset.id)")]
-        assert shown == [t for t in ids if t not in flagged]
+        assert shown == [t for t in ids if t not in flagged][::-1]  # newest first
         assert set(page.locator("#trials tbody td.flags").all_inner_texts()) == {""}
         page.select_option("#f-source", "mouse")  # combined with another filter: the clean mouse trial
         page.wait_for_function("document.getElementById('page-info')?.textContent === 'trials 1–1 of 1'")
