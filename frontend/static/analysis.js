@@ -71,7 +71,7 @@
     for (const p of r.data.protocols || []) {
       const o = document.createElement("option"); o.value = p.id; o.textContent = p.name; $("protocol").appendChild(o);
     }
-    if (r.data.default_mode) $("mode").value = r.data.default_mode;   // the measured default (README)
+    if (r.data.default_mode) $("mode").value = r.data.default_mode;   // the measured default (docs/results.md)
     const t = r.data.trials;
     $("trial-counts").textContent = `completed trials: ${t.path || 0} path-following, ${t.target || 0} target-reaching`;
   }
