@@ -242,10 +242,14 @@ class LiveSession(PageLink, SessionViews):
                 return
         try:
             self._start_trial(self.start_end)
-        except SessionError as exc:  # e.g. another server's live trial in this session
-            self.state, self.start_error = S.INSTRUCTIONS, str(exc)
+        except Exception as exc:  # back to the instructions, said (never retried 50 times a second)
+            known = isinstance(exc, SessionError)  # e.g. another server's live trial in this session
+            self.state = S.INSTRUCTIONS
+            self.start_error = str(exc) if known else "the trial could not start; please tell the operator"
             if threading.current_thread() is not self._monitor:
                 raise
+            if not known:
+                log.exception("session %s: the trial could not start", self.id)
 
     # ---------------------------------------------------------------- trials
     def _check_adaptive(self, positions) -> dict[int, dict]:

@@ -349,7 +349,7 @@ def test_cli_analyse_prints_where_the_report_is(tmp_path):
     assert head["seeds"]["split"] == [0, 1] and head["convention"] == "trigger" and "--repeats 2" in head["command"]
     sec = head["results"]["path"]["random"]
     assert sec["n_repeats"] == 2 and sec["names"] == ["StNN", "baseline", "contact time"]
-    assert {f["classifier"] for f in sec["flags"]} == {"StNN"} and sec["bootstrap"]["B"] == 50
+    assert {f["classifier"] for f in sec["flags"]} == {"StNN"} and sec["bootstrap"]["B"] == 100
     assert f"HTML {out / 'index.html'}" in ok.stdout and f"ZIP  {out / 'report.zip'}" in ok.stdout
     with zipfile.ZipFile(out / "report.zip") as z:
         assert z.testzip() is None and "csv/path_tmin_stnn.csv" in z.namelist()
