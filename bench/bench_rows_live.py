@@ -167,3 +167,33 @@ def _adaptive_live(text: str, src: str) -> list[list[str]]:
             _yes(m1 < 1e-3 and lag <= GOAL_LAG_MS),
         ],
     ]
+
+
+def _live_page(text: str, src: str) -> list[list[str]]:
+    """Two rows from one run of bench_live_page.py: the idle page and the page with a CPU hog, side by side."""
+    cmd = f"`python bench/bench_live_page.py` (output: `{src}`)"
+    rows = []
+    for name in ("idle", "hog"):
+        m = re.search(r"\[" + name + r"\] (.*?); ([\d.]+) s, load ([\d.]+) → ([\d.]+)\n(.*?)(?=\n  \[|\Z)", text, re.S)
+        if m is None:
+            raise ShapeError(f"{src}: no [{name}] phase (re-run the bench)")
+        what, body = m.group(1), m.group(5)
+        med = _num(r"loop median ([\d.]+) Hz", body, src)
+        p5 = _num(r"p5 ([\d.]+) Hz", body, src)
+        gap = _num(r"longest gap ([\d.]+) ms", body, src)
+        handled = _num(r"([\d.]+) frames/s handled", body, src)
+        drawn = _num(r"([\d.]+) frames/s drawn", body, src)
+        dropped = _num(r"([\d.]+) stale frames dropped", body, src)
+        age95 = _num(r"p95 ([\d.]+) ms, max", body, src)
+        age_max = _num(r"p95 [\d.]+ ms, max ([\d.]+) ms", body, src)
+        running = "running at the end: yes" in body
+        figure = (
+            f"load {m.group(3)} → {m.group(4)}: distinct updates at the loop **median {med:g} Hz**, p5 {p5:g} Hz, "
+            f"longest gap {gap:g} ms; state {handled:g} frames/s taken, {drawn:g} drawn, {dropped:g} dropped; state age "
+            f"p95 {age95:g} ms, max {age_max:g} ms; trial kept: {_yes(running)}"
+        )
+        label = f"subject page with the viser view, in-page pointer at 250 Hz — {what}"
+        goal = "median ≥ 100 Hz (idle machine); the trial kept" if name == "idle" else "— (reported); the trial kept"
+        met = _yes(med >= 100 and running) if name == "idle" else _yes(running)
+        rows.append([label, cmd, figure, goal, met])
+    return rows

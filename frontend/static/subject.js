@@ -47,7 +47,7 @@ const aclab = window.aclab = { latency: [], sent: 0, state: null, tip: null, ws:
                                reconnects: 0, fitCamera, screenToPlane, planeToScreen };
 let workspace = null, seq = 0, lastAck = -1, epoch = 0, retry = 0;
 let box = null;                               // the overlay's box and camera: measured on resize, never per event
-let sessionDirty = false, frameAsked = false, placedKey = null;
+let sessionDirty = false, frameAsked = false, placedKey = null, drawnKey = null;
 const shown = {};                             // text last written into each element (write only on change)
 
 function setText(id, text) { if (shown[id] !== text) { shown[id] = text; $(id).textContent = text; } }
@@ -56,8 +56,8 @@ function measure() {
   if (!workspace) return;
   const r = overlay.getBoundingClientRect(), dpr = window.devicePixelRatio || 1;
   box = { left: r.left, top: r.top, w: r.width, h: r.height, dpr, cam: fitCamera(workspace, r.width / r.height) };
-  canvas.width = Math.round(r.width * dpr); canvas.height = Math.round(r.height * dpr);
-  placedKey = null;                           // the dialog is placed again for the new size
+  canvas.width = Math.round(r.width * dpr); canvas.height = Math.round(r.height * dpr);   // (this clears it)
+  placedKey = null; drawnKey = null;          // the dialog placed and the picture drawn again for the new size
   askFrame();
 }
 
@@ -163,7 +163,6 @@ function frame() {                            // at most once per display frame,
     if (shown.holdbar !== hold) { shown.holdbar = hold; $("holdbar").style.width = hold; }
   }
   draw(m, aclab.state);
-  aclab.drawn++;
 }
 
 function connect() {
@@ -190,6 +189,12 @@ function connect() {
 
 // the moving picture, on the canvas above the view (device pixels = CSS pixels × dpr)
 function draw(m, s) {
+  // nothing that shows changed (to a tenth of a pixel): the canvas stays as it is (no repaint while the hand rests)
+  const key = box && m ? [box.w, box.h, s && s.state, m.active_target, ...(s && s.start ? s.start : []),
+    ...[m.x, m.y, m.hx, m.hy].map((v) => Math.round(1e5 * (v || 0))), Math.round(20 * (m.f || 0))].join() : null;
+  if (key !== null && key === drawnKey) return;
+  drawnKey = key;
+  aclab.drawn++;
   const g = canvas.getContext("2d");
   g.setTransform(1, 0, 0, 1, 0, 0);
   g.clearRect(0, 0, canvas.width, canvas.height);

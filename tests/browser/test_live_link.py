@@ -196,7 +196,7 @@ def test_no_trial_records_before_the_hand_is_at_the_start_and_none_starts_with_f
             if attempt == 0:
                 screenshot(page, "live-to-start")
             subj.glide(far, c, 0.4)
-            subj.wait_state("running")
+            subj.wait_state("running", timeout=120000)  # after a pause, the next servo process may be warming up
             time.sleep(1.5)
             assert op.post(f"/api/sessions/{sess['id']}/pause").status_code == 200
             subj.wait_state("paused")
