@@ -224,6 +224,8 @@ class LiveSession(PageLink, SessionViews):
         """Wait for the hand at the start pose (to_start); the trial starts at once if it is there already."""
         self._check_adaptive([self.next_index])  # a missing model is refused now (409), not after the wait
         self.start_end, self.to_start_since, self.state = start_end, time.monotonic(), S.TO_START
+        if self.view is not None and isinstance(self.task, PathTask):
+            self.view.show_path_task(self.task, chosen_start=start_end)  # the chosen end green, the other red
         self._start_if_ready()
 
     def start_pose(self) -> tuple[float, float, float] | None:
@@ -298,8 +300,6 @@ class LiveSession(PageLink, SessionViews):
                 hand_speed_max=self.settings.hand_speed_max,
                 adaptive=adaptive,
             )
-            if self.view is not None and isinstance(self.task, PathTask):
-                self.view.show_path_task(self.task, chosen_start=start_end)
             self.history.clear()
             self.input_gap_max = 0.0
             self.outages, self.stale_frames, self.lost_since, self.lost_trial = [], 0, None, None

@@ -8,6 +8,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from backend.security.wording import people_msg
 from models.evaluation.bootstrap import B_MAX, B_MIN
 from tests.api.test_runner_fixtures import make_session
@@ -58,17 +60,23 @@ def test_one_bootstrap_range_for_reports_and_sweeps_and_zero_task_protocols_refu
 
 
 def test_the_sweep_cli_refuses_a_list_with_an_empty_entry(tmp_path):
-    for flag, value in (("--stiffness", "300,,800"), ("--tube-radius", "0.001,"), ("--seeds", "1,,2")):
-        r = subprocess.run(
-            [sys.executable, "-m", "backend.cli", "sweep", flag, value],
-            cwd=ROOT,
-            env={"ACLAB_DATA_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"},
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-        assert r.returncode == 2 and flag in r.stderr and "empty entries" in r.stderr, (flag, r.stderr)
-    assert not (tmp_path / "aclab.db").exists()  # refused before anything is stored
+    from backend.cli.sweep import _list
+    from backend.sweeps import SweepError
+
+    for text, kind in (("300,,800", float), ("0.001,", float), ("1,,2", int), (" ", int)):
+        with pytest.raises(SweepError, match="without empty entries"):
+            _list(text, kind, "stiffness")
+    assert _list("300, 800", float, "stiffness") == [300.0, 800.0]
+    r = subprocess.run(  # and the command says so, exit code 2, before anything is stored
+        [sys.executable, "-m", "backend.cli", "sweep", "--stiffness", "300,,800"],
+        cwd=ROOT,
+        env={"ACLAB_DATA_DIR": str(tmp_path), "PATH": "/usr/bin:/bin"},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2 and "stiffness" in r.stderr and "empty entries" in r.stderr, r.stderr
+    assert not (tmp_path / "aclab.db").exists()
 
 
 def _qr(url: str, session_id: int) -> bytes:
