@@ -4,7 +4,9 @@ the page, side by side in one run (issue 26), in headless Debian Chromium with t
 A real `aclab serve`, one live path trial per phase.  In each, PointerEvents are dispatched inside the page
 at 250 Hz for --seconds (the bench_latency generator: 3 mm circles at 1.5 Hz); in the "hog" phase a timer in
 the page also busy-waits --hog-ms of every --hog-period-ms on the page's main thread (a slow laptop).
-Figures per phase:
+The generator runs on the page's main thread, as real input would be handled: a hog (or a loaded machine) slows
+it too, so "samples sent" is what the page could produce and "distinct updates reaching the loop" what of it
+arrived.  Figures per phase:
   * pointer: events dispatched by the generator, samples the page sent, distinct updates per second that
     reached the servo loop (the trial's quality record: median, p5, longest gap) — goal median ≥ 100 Hz idle;
   * state stream: frames the page handled per second, frames it drew per second (requestAnimationFrame),

@@ -172,6 +172,7 @@ def _adaptive_live(text: str, src: str) -> list[list[str]]:
 def _live_page(text: str, src: str) -> list[list[str]]:
     """Two rows from one run of bench_live_page.py: the idle page and the page with a CPU hog, side by side."""
     cmd = f"`python bench/bench_live_page.py` (output: `{src}`)"
+    cpus = _num(r"(\d+) CPUs", text.splitlines()[0], src)
     rows = []
     for name in ("idle", "hog"):
         m = re.search(r"\[" + name + r"\] (.*?); ([\d.]+) s, load ([\d.]+) → ([\d.]+)\n(.*?)(?=\n  \[|\Z)", text, re.S)
@@ -194,6 +195,15 @@ def _live_page(text: str, src: str) -> list[list[str]]:
         )
         label = f"subject page with the viser view, in-page pointer at 250 Hz — {what}"
         goal = "median ≥ 100 Hz (idle machine); the trial kept" if name == "idle" else "— (reported); the trial kept"
-        met = _yes(med >= 100 and running) if name == "idle" else _yes(running)
+        loaded = max(float(m.group(3)), float(m.group(4))) > cpus
+        met = (
+            _yes(running)
+            if name == "hog"
+            else (
+                f"rate not judged (machine loaded); trial kept: {_yes(running)}"
+                if loaded
+                else _yes(med >= 100 and running)
+            )
+        )
         rows.append([label, cmd, figure, goal, met])
     return rows
