@@ -48,10 +48,10 @@ SOURCES = {
     "dask": "docs/bench/dask.txt",
     "load": "bench/results/bench_load.json",
     "latency": "bench/results/latency.txt",
+    "live_page": "bench/results/live_page.txt",
     "bootstrap": "bench/results/bootstrap.txt",
     "adaptive": "bench/results/adaptive.txt",
     "adaptive_live": "bench/results/adaptive_live.txt",
-    "live_page": "bench/results/live_page.txt",
 }
 
 
