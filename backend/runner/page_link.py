@@ -6,7 +6,7 @@ end (`pointer_lost`, closed cleanly or lost abruptly) and the state frames its p
 reloaded"); a connection lost abruptly gives the page ACLAB_RECONNECT_GRACE_S (default 2 s) to come back:
 meanwhile the hand target holds (no new pointer samples: input_health.GuardedHand), a reconnection within
 the grace keeps the trial (the reconnect and the loss, its trial time and length, go into the trial's
-quality record), and the session's monitor ends it after the grace (`check_lost`) as interrupted with the
+quality record), and the session's monitor ends it after the grace (`end_lost`) as interrupted with the
 reason; the length of that loss is added to the reason when the page comes back.
 """
 
@@ -40,7 +40,7 @@ class PageLink:
 
     def _note_lost(self, trial_id: int, lost: float) -> None:
         reason = f"connection to the subject's page lost for {lost:.1f} s (grace {self.settings.reconnect_grace_s:g} s)"
-        store_link.end_note(self.db, trial_id, reason)
+        self._store(f"end reason of trial {trial_id}", lambda: store_link.end_note(self.db, trial_id, reason))
         if self.last_trial and self.last_trial.get("id") == trial_id:
             self.last_trial = {**self.last_trial, "reason": reason}
 
@@ -66,11 +66,18 @@ class PageLink:
         if owner is self.pointer_owner and self.state == S.RUNNING:
             self.stale_frames += 1
 
-    def check_lost(self) -> None:
-        """Monitor: end the running trial once its page has been gone for longer than the grace."""
+    def lost_too_long(self) -> bool:
+        """The running trial's page has been gone (no new connection) for longer than the grace."""
+        lost = self.lost_since
+        return (
+            lost is not None
+            and self.pointer_owner is None
+            and time.monotonic() - lost > self.settings.reconnect_grace_s
+        )
+
+    def end_lost(self) -> None:
+        """Monitor: end the running trial whose page has been gone for longer than the grace."""
         grace = self.settings.reconnect_grace_s
-        if self.lost_since is None or time.monotonic() - self.lost_since <= grace:
-            return
         trial_id = self.trial_writer.trial_id
         self._end_trial("interrupted", f"connection to the subject's page lost (no reconnection within {grace:g} s)")
         self.state, self.lost_trial = S.INSTRUCTIONS, trial_id

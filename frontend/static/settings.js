@@ -203,10 +203,11 @@ const ACLAB = (() => {
         if (!r.ok) { msg.textContent = `The job is not known any more (HTTP ${r.status}).`; msg.classList.add("error"); return null; }
         const j = r.data;
         bar.value = j.progress;
-        msg.textContent = j.status === "failed" ? `failed: ${j.error_message || (j.error || "").split("\n")[0]}`
-          : j.status === "cancelled" ? "cancelled" : `${Math.round(100 * j.progress)} % ${j.message || j.status}`;
+        const why = j.error_message || (j.error || "").split("\n")[0];
+        msg.textContent = j.status === "failed" ? `failed: ${why}` : j.status === "cancelled" ? "cancelled"
+          : j.status === "interrupted" ? `interrupted: ${why}` : `${Math.round(100 * j.progress)} % ${j.message || j.status}`;
         if (each) await each(j);
-        if (j.status === "failed" || j.status === "cancelled") { msg.classList.add("error"); return j; }
+        if (["failed", "cancelled", "interrupted"].includes(j.status)) { msg.classList.add("error"); return j; }
         if (j.status === "done") return j;
         await new Promise(res => setTimeout(res, 400));
       }

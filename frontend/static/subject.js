@@ -165,14 +165,37 @@ function frame() {                            // at most once per display frame,
   draw(m, aclab.state);
 }
 
+// a station that cannot be reached for STATION_GONE_MS has stopped: the subject is told to reopen the link (the
+// operator gives one of another station; finished tasks are in the store), while the page keeps trying in case
+// this station comes back (a shorter loss is a dropped connection: the server keeps the trial for its grace)
+const STATION_GONE_MS = 8000;
+let lostSince = null;
+
+function stationStopped() {
+  setText("conn", "this station stopped — reopen your link");
+  document.body.dataset.station = "stopped";
+  $("panel").hidden = false; $("begin").hidden = true; $("prompt").hidden = true;
+  setText("panel-title", "This station stopped");
+  setText("panel-text", "The computer running your session stopped. Please reopen your link " +
+    "(ask the operator for one if it does not work); the tasks you finished are kept.");
+  setText("panel-extra", "");
+}
+
 function connect() {
   const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws/s/${encodeURIComponent(token)}/pointer`);
+  let opened = false;
   aclab.ws = ws;
-  ws.onopen = () => { retry = 0; setText("conn", "connected"); };
-  ws.onclose = () => {
+  ws.onopen = () => {
+    opened = true; retry = 0; lostSince = null; delete document.body.dataset.station;
+    setText("conn", "connected"); placedKey = null; sessionDirty = !!aclab.state; askFrame();
+  };
+  ws.onclose = (ev) => {
     if (aclab.ws !== ws) return;
     aclab.ws = null; epoch = 0;
-    setText("conn", "connection lost — reconnecting…");
+    if (lostSince === null) lostSince = performance.now();
+    // not reached for STATION_GONE_MS (a server's refusal has a 4xxx code, a reachable one opens): stopped
+    if (!opened && ev.code === 1006 && performance.now() - lostSince >= STATION_GONE_MS) stationStopped();
+    else if (document.body.dataset.station !== "stopped") setText("conn", "connection lost — reconnecting…");
     setTimeout(connect, RETRY_MS[Math.min(retry++, RETRY_MS.length - 1)]);
   };
   ws.onmessage = (e) => {

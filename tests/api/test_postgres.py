@@ -5,14 +5,13 @@ subject code sent to both at once is created once (the other gets a 422 naming t
 each sees what the other stored; datasets → training → report run as jobs split over the two servers; a
 study exported by one imports bit for bit into another lab's store, and at the other station (same
 database) it is recognised as already stored; live mouse trials run on both stations at once under their
-trial leases, and the one-live-trial index refuses a second trial on a session from the other station.
+trial leases, and the other station refuses to act on a session whose live trial the store leases to the
+first.
 """
 
 from __future__ import annotations
 
 import io
-import subprocess
-import sys
 import threading
 import time
 import zipfile
@@ -25,12 +24,13 @@ import pytest
 
 from backend.db.engine import Database
 from backend.db.samples import read_trial
-from backend.interchange.importer import import_items, zip_items
+from backend.interchange.importer import import_upload
 from tests.api.test_analysis import FAST_HMM, wait_job, write_synthetic_store
 from tests.api.test_runner_api import cookie_header, subject_client
 from tests.api.test_runner_fixtures import make_session
 from tests.api.test_runner_integrity import drive_in_thread, glide, start_trial
-from tests.support import OPERATOR_PASSWORD, ROOT, live_server, operator_client, start_together
+from tests.pg import init_lab_database
+from tests.support import live_server, operator_client, start_together
 
 pytestmark = pytest.mark.slow
 
@@ -40,19 +40,7 @@ def lab(pg, tmp_path_factory):
     url = pg.new_database("lab")
     env = {"DATABASE_URL": url}
     a_dir, b_dir = tmp_path_factory.mktemp("station-a"), tmp_path_factory.mktemp("station-b")
-    subprocess.run(
-        [sys.executable, "-m", "backend.cli", "init-db"],
-        cwd=ROOT,
-        check=True,
-        capture_output=True,
-        # the operator is created here, once: the two servers below start at the same time
-        env={
-            **__import__("os").environ,
-            "ACLAB_DATA_DIR": str(a_dir),
-            "ACLAB_OPERATOR_PASSWORD": OPERATOR_PASSWORD,
-            **env,
-        },
-    )
+    init_lab_database(url, a_dir)  # the operator is created here, once: the two servers below start together
     with ExitStack() as stack:
         a, b = start_together(
             stack, live_server(a_dir, extra_env=env, init=False), live_server(b_dir, extra_env=env, init=False)
@@ -141,7 +129,7 @@ def test_study_exported_by_one_station_imports_elsewhere_and_is_a_duplicate_at_t
     assert r.status_code == 200
     other = f"sqlite:///{tmp_path / 'other-lab.db'}"
     Database(other).startup()
-    out = import_items(other, *zip_items(r.content))
+    out = import_upload(other, io.BytesIO(r.content), "study.zip")
     assert out["trials"] == 3 and out["skipped"] == []
     for orig, new in zip(ids, out["trial_ids"]):
         a, _ = read_trial(url, orig)
@@ -153,10 +141,10 @@ def test_study_exported_by_one_station_imports_elsewhere_and_is_a_duplicate_at_t
     assert len(cb.get("/api/trials").json()) == before
 
 
-def test_live_sessions_on_both_servers_record_at_once_and_the_lease_index_refuses_a_second_trial(lab):
+def test_live_sessions_on_both_servers_record_at_once_and_neither_acts_on_the_others_leased_session(lab):
     """A live mouse trial on each station at the same time (each server's servo process writes its own
     trial and renews its own lease in the one PostgreSQL store); the other station cannot start a second
-    trial on a session that has a live one (the one-live-trial index, on PostgreSQL); both end as the
+    trial on a session that has a live one (the store's lease says whose it is); both end as the
     operator says, with their samples, and neither server's lease reaper touched the other's trial."""
     url, ca, cb = lab
     base_a, base_b = str(ca.base_url).rstrip("/"), str(cb.base_url).rstrip("/")
@@ -173,9 +161,8 @@ def test_live_sessions_on_both_servers_record_at_once_and_the_lease_index_refuse
             n0 = {t: ca.get(f"/api/trials/{t}").json()["n_samples"] for t in (ta, tb)}
             # station B tries to start a second trial on station A's live session
             with httpx.Client(base_url=base_b, timeout=30, cookies=subj_a.cookies) as other:
-                assert other.post(f"/api/s/{sa['token']}/begin").status_code == 200
-                r = other.post(f"/api/s/{sa['token']}/start-end", json={"end": 0})
-                assert r.status_code == 409 and "live trial" in r.json()["detail"], r.text
+                r = other.post(f"/api/s/{sa['token']}/begin")  # the store says A holds the trial's lease
+                assert r.status_code == 409 and "another station" in r.json()["detail"], r.text
             time.sleep(1.5)
             for t in (ta, tb):  # both still recording, seen from either station
                 tr_a, tr_b = ca.get(f"/api/trials/{t}").json(), cb.get(f"/api/trials/{t}").json()
