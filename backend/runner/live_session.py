@@ -262,7 +262,8 @@ class LiveSession(PageLink, SessionViews, SessionStore):
             self._start_trial(self.start_end)
         except Exception as exc:  # back to the instructions, said (never retried 50 times a second)
             known = isinstance(exc, SessionError)  # e.g. another server's live trial in this session
-            self.state = S.INSTRUCTIONS
+            if self.state == S.TO_START:  # (a session the store ended meanwhile keeps the store's state)
+                self.state = S.INSTRUCTIONS
             self.start_error = str(exc) if known else "the trial could not start; please tell the operator"
             if threading.current_thread() is not self._monitor:
                 raise
