@@ -53,7 +53,11 @@ def phase(page, base, op, name: str, args) -> dict:
     op.post(f"/api/sessions/{sess['id']}/start", json={"rest_s": 1}).raise_for_status()
     page.goto(base + sess["link"])
     page.wait_for_function("window.aclab && aclab.epoch > 0 && document.body.dataset.state === 'instructions'")
-    view = next(f for f in page.frames if "/view/" in f.url)
+    page.wait_for_function("document.getElementById('view').src.includes('/view/')")
+    deadline = time.monotonic() + 60
+    while not (views := [f for f in page.frames if "/view/" in f.url]) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    view = views[0]
     view.wait_for_function("document.querySelector('canvas') !== null", timeout=120000)
     ws = Workspace.from_dict(page.evaluate("aclab.workspace"))
     cam = fit_camera(ws, VIEW[0] / VIEW[1])

@@ -150,6 +150,7 @@ def test_the_pointer_path_keeps_100_hz_at_the_loop_with_the_view_in_the_page(srv
     sess = make_session(op, kinds=("path",), path_spec=LONG_PATH)
     with chromium_page(VIEW) as page:
         subj = start_path_trial(op, page, srv.base_url, sess)
+        page.wait_for_function("document.getElementById('view').src.includes('/view/')")
         view = next(f for f in page.frames if "/view/" in f.url)
         view.wait_for_function("document.querySelector('canvas') !== null", timeout=60000)
         x0, y0 = LONG_PATH["start"][:2]
