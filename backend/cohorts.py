@@ -21,9 +21,9 @@ from backend.db.engine import Database
 from backend.db.models import Cohort, Protocol, Subject, Task, Trial
 from backend.db.sample_writer import EncodedSamples, encode_samples, write_trials
 from backend.db.samples import read_trial
+from backend.limits import workers_problem
 from device.contract import DEFAULT_PROTOCOL_NAME, T
 from device.tasks import spec_from_dict
-from device.virtual.cohort import simulate_cohort
 from device.virtual.params import DEFAULT_PRESET, POPULATION_VERSION, PRESETS
 
 
@@ -64,6 +64,13 @@ def store_ready(samples: np.ndarray, meta: dict) -> tuple[EncodedSamples, float 
     return encode_samples(samples), m, q
 
 
+TX_BYTES = 2 << 20  # encoded samples per write transaction (about two 10 s trials)
+
+
+def _nbytes(enc: EncodedSamples) -> int:
+    return sum(len(blob) for _, _, blob in enc.chunks)
+
+
 def run_cohort(
     database_url: str,
     n_subjects: int = 12,
@@ -85,6 +92,8 @@ def run_cohort(
         raise CohortError("seed", "must be a non-negative integer")
     if preset not in PRESETS:
         raise CohortError("preset", f"must be one of {', '.join(PRESETS)}, got {preset!r}")
+    if executor is None and workers_problem(int(workers)):  # the API and the CLI refuse it first
+        raise CohortError("workers", workers_problem(int(workers)))
     db = Database(database_url)
     protocol_id, tasks = protocol_tasks(db, protocol)
     with db.session() as s, s.begin():
@@ -110,6 +119,8 @@ def run_cohort(
             s.add(subj)
             s.flush()
             subject_ids.append(subj.id)
+    from device.virtual.cohort import simulate_cohort  # lazy: numba, pinocchio, scipy (start-up)
+
     if callable(getattr(progress, "about", None)):  # a job's progress (backend/jobs.py): the job's target
         progress.about(cohort_id=cohort_id)
     total = n_subjects * len(tasks)
@@ -162,7 +173,9 @@ def run_cohort(
                 )
             )
             done += 1
-            if j == len(tasks) - 1:  # one transaction per subject
+            # a transaction per subject, or sooner once it holds TX_BYTES of samples: a write never holds
+            # the store's write lock for more than a fraction of a second (bench/bench_write_lock.py)
+            if j == len(tasks) - 1 or sum(_nbytes(p["samples"]) for p in pending) >= TX_BYTES:
                 new = write_trials(db.engine, pending)
                 trial_ids += new
                 pending = []

@@ -30,6 +30,8 @@ from concurrent.futures import Executor
 from contextlib import contextmanager
 from pathlib import Path
 
+from backend.limits import max_workers
+
 DASK_PACKAGES = ("dask", "distributed", "cloudpickle", "msgpack", "tornado", "toolz")
 
 
@@ -211,7 +213,7 @@ def dask_executor(scheduler: str | None = None, workers: int = 2, worker_timeout
         return
     with (
         LocalCluster(
-            n_workers=max(1, int(workers)),
+            n_workers=max(1, min(int(workers), max_workers())),  # never more than the CPUs (backend/limits.py)
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",

@@ -83,7 +83,7 @@ async def pointer_ws(ws: WebSocket, token: str):
     await ws.accept()
     owner = object()
     epoch = await asyncio.to_thread(live.pointer_connected, owner)  # its samples start a new sequence
-    guard = FrameGuard()
+    guard = FrameGuard(counts=live.hand.frames)  # the session's counts: each trial's record keeps its share
     stream = StateStream(on_drop=lambda: live.stale_frame(owner))
     await ws.send_text(json.dumps({"type": "hello", "epoch": epoch, "window": stream.window}))
     sender = asyncio.create_task(_send_states(ws, live, owner, guard, stream))

@@ -20,7 +20,7 @@ import json
 
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse
-from pydantic import BaseModel, Field
+from pydantic import Field
 from sqlalchemy import select
 
 import frontend
@@ -32,13 +32,14 @@ from backend.api.deps import (
     require_subject_session,
     session_manager_of,
 )
+from backend.api.openapi_errors import errors
 from backend.auth import grant_subject_cookie, is_operator, subject_token_row
 from backend.config import Settings
 from backend.db.models import SubjectSession
 from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
 from backend.runner.viser_proxy import VISER_INDEX, relay
-from backend.schemas import LiveSessionOut, SessionStateOut, SubjectStateOut
+from backend.schemas import Body, LiveSessionOut, SessionStateOut, SubjectStateOut
 
 FRONTEND = frontend.root()
 router = APIRouter(tags=["runner"])
@@ -122,7 +123,9 @@ def _viser_index() -> str:
     return VISER_INDEX.read_text(encoding="utf-8").replace("<head>", "<head>" + HIDE_VISER_OVERLAYS, 1)
 
 
-@router.get("/api/s/{token}/state", response_model=SubjectStateOut, response_model_exclude_unset=True)
+@router.get(
+    "/api/s/{token}/state", response_model=SubjectStateOut, response_model_exclude_unset=True, responses=errors(409)
+)
 async def subject_state(
     aspect: float = 1.0,
     sess=Depends(require_subject_session),
@@ -144,7 +147,7 @@ async def subject_begin(
     return live.public_state()
 
 
-class StartEnd(BaseModel):
+class StartEnd(Body):
     end: int = Field(..., ge=0, le=1, description="0 = the path's first end, 1 = its last end")
 
 
@@ -196,7 +199,7 @@ async def subject_view_ws(ws: WebSocket, token: str):
 
 
 # ---------------------------------------------------------------- operator
-class StartBody(BaseModel):
+class StartBody(Body):
     rest_s: float | None = Field(None, ge=0, le=3600, description="rest between the blocks, s (default 300)")
 
 
@@ -223,6 +226,7 @@ def _console_view(live: LiveSession) -> dict:
     dependencies=[Depends(require_operator)],
     response_model=LiveSessionOut,
     response_model_exclude_unset=True,
+    responses=errors(409),  # a session resumed after a restart while the server runs its most live sessions
 )
 async def live_session(session_id: int, mgr: SessionManager = Depends(get_session_manager)) -> dict:
     live = await asyncio.to_thread(_live, mgr, session_id)
@@ -239,7 +243,7 @@ async def op_start(
     session_id: int, body: StartBody | None = None, mgr: SessionManager = Depends(get_session_manager)
 ) -> dict:
     live = await asyncio.to_thread(_live, mgr, session_id)
-    await _act(live.start, body.rest_s if body else None)
+    await _act(mgr.start, live, body.rest_s if body else None)  # the cap of live sessions applies here
     return live.public_state()
 
 

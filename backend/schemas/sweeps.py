@@ -57,6 +57,7 @@ class SweepSummary(Out):
     name: str
     status: str | None = None
     job: str | None = Field(None, description="the background job running it (GET /api/jobs/{job})")
+    error: str | None = Field(None, description="why the sweep, or some of its points, failed")
     points: int
     done: int
     created_at: str | None = None

@@ -47,7 +47,7 @@ const aclab = window.aclab = { latency: [], sent: 0, state: null, tip: null, ws:
                                reconnects: 0, fitCamera, screenToPlane, planeToScreen };
 let workspace = null, seq = 0, lastAck = -1, epoch = 0, retry = 0;
 let box = null;                               // the overlay's box and camera: measured on resize, never per event
-let sessionDirty = false, frameAsked = false, placedKey = null, drawnKey = null;
+let sessionDirty = false, frameAsked = false, placedKey = null, drawnKey = null, lastState = null;
 const shown = {};                             // text last written into each element (write only on change)
 
 function setText(id, text) { if (shown[id] !== text) { shown[id] = text; $(id).textContent = text; } }
@@ -136,6 +136,9 @@ function render(s) {
   const key = `${s.state}/${p.index}/${panel.hidden}`;
   if (key !== placedKey) { placedKey = key; placePanel(s); }   // layout only when the dialog changes
   document.body.dataset.state = s.state;
+  // a session nobody has started has no task view yet (it holds nothing): connect the view once it starts
+  if (lastState === ST.WAITING && s.state !== ST.WAITING && $("view").src) $("view").src = $("view").src;
+  lastState = s.state;
   document.body.dataset.trialIndex = p.index;
 }
 
