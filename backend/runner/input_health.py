@@ -35,6 +35,15 @@ FLAG_RULES = {
     "samples_lost": 'samples recorded by the loop never reached the store (quality record "store" says why)',
     "samples_pending": "samples wait in the station's spill file for the store (replayed when it answers)",
 }
+FLAG_LABELS = {  # the flags in plain words (the pages' lists and tables)
+    "input_gap": "input paused",
+    "jump": "pointer jumped",
+    "low_rate": "few input updates",
+    "loop_lag": "servo loop late",
+    "reconnect": "page reconnected",
+    "samples_lost": "samples lost",
+    "samples_pending": "samples not yet stored",
+}
 
 
 def percentile(values: list[float], q: float) -> float:

@@ -100,6 +100,18 @@ def cue_pixels(img: np.ndarray, box) -> int:
     return int(np.sum((r > 225) & (g > 110) & (g < 170) & (b < 60)))
 
 
+def tip_mask(img: np.ndarray) -> np.ndarray:
+    """Pixels of the tip's pink hue (230, 20, 120), flat on the canvas or shaded as a viser sphere (e.g. 236, 194,
+    214): blue well above green; not the red ends however lit (249, 206, 207 or 180, 20, 35), the orange cue,
+    the blue tube or the green start."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return (r > g + 25) & ((b - g) > 0.35 * (r - g))
+
+
+def tip_pixels(img: np.ndarray) -> int:
+    return int(tip_mask(img).sum())
+
+
 def ring_pixels(img: np.ndarray, centre, r_px: float) -> int:
     """Grey (90, 90, 90) pixels of the hand ring on its circle."""
     v, u = np.mgrid[0 : img.shape[0], 0 : img.shape[1]]
@@ -121,11 +133,14 @@ def test_subject_sees_hand_marker_force_cue_whole_session_progress_no_viser_over
         subj = Subject(page, server.base_url, centre_sess)
         subj.wait_state("instructions")
         box = page.locator("#panel").bounding_box()
-        cu, cv = subj.px(*page.evaluate("aclab.state.centre"))
-        assert not (box["x"] <= cu <= box["x"] + box["width"] and box["y"] <= cv <= box["y"] + box["height"])
+        for x, y in [page.evaluate("aclab.state.centre"), *page.evaluate("aclab.state.targets")]:
+            cu, cv = subj.px(x, y)  # neither the centre nor any target under the dialog
+            assert not (box["x"] <= cu <= box["x"] + box["width"] and box["y"] <= cv <= box["y"] + box["height"])
         subj = Subject(page, server.base_url, sess)
         subj.wait_state("instructions")
         assert "Task 1 of 2" in page.inner_text("#progress")  # over the session (per block: 1 of 1)
+        assert page.get_attribute("#progressbox", "title") == "0 of 2 tasks done"  # and its bar
+        assert page.evaluate("document.getElementById('progressbar').style.width") == "0%"
         text = page.inner_text("#panel")
         assert "haptic" not in text and "spring" in text and "push harder" in text
         box = page.locator("#panel").bounding_box()
@@ -167,10 +182,21 @@ def test_subject_sees_hand_marker_force_cue_whole_session_progress_no_viser_over
         cue = page.evaluate("aclab.cue")
         pushed = rgb(page)
         screenshot(page, "runner-subject-pushing")
+        # one picture: the tip is drawn by the page's canvas only (viser shows the static task), from the same
+        # state message as the hand and the cue
+        page.evaluate("document.getElementById('cue').remove()")  # the page's canvas gone: the view alone
+        deadline = time.monotonic() + 20  # a loaded machine may show an older frame first
+        while tip_pixels(view_only := rgb(page)) >= 20 and time.monotonic() < deadline:
+            time.sleep(0.5)
     (tu, tv), (hu, hv) = cue["tip"], cue["hand"]
     box = (min(tu, hu) - 12, min(tv, hv) - 12, max(tu, hu) + 12, max(tv, hv) + 12)
     assert cue["shown"] and not cue_in["shown"]
     assert cue_pixels(pushed, box) >= 20  # the cue is on screen while pushing
     assert cue_pixels(inside, (0, 0, VIEW[0], VIEW[1])) < 5  # and not while inside the tube
+    assert tip_pixels(view_only) < 20  # no second tip in the view (a tip is ≥ 500 such pixels; a few edge pixels)
+    pink = tip_mask(pushed)
+    assert pink.sum() >= 50
+    vs, us = np.nonzero(pink)
+    assert abs(us.mean() - tu) < 4 and abs(vs.mean() - tv) < 6  # the tip where the state said (the cue over it)
     r_px = max(6.0, subj.px(0.003, 0.0)[0] - subj.px(0.0, 0.0)[0])  # HAND_RING_M = 3 mm on screen
     assert ring_pixels(pushed, (hu, hv), r_px) >= 30  # the hand marker (grey ring)
