@@ -21,11 +21,6 @@ PENDING: dict[str, str] = {
     "docs/bench/import.txt": "bench_import (the interchange's owner) ran from a tree with changes; re-run it",
     "docs/bench/dask.txt": "bench_dask (the jobs/Dask owner) ran from a tree with changes (8b29a5a+changes)",
     "bench/results/sweep_engines.txt": "bench_sweep_engines (the jobs/Dask owner) ran from a tree with changes",
-    "docs/calibration/easy.json": "the calibration's owner re-runs `aclab calibrate --json` (it records the "
-    "revision now) with the changed novice behaviour",
-    "docs/calibration/expert.json": "as easy.json",
-    "docs/calibration/learning.json": "as easy.json",
-    "docs/calibration/novice.json": "as easy.json",
 }
 
 
