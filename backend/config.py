@@ -9,6 +9,8 @@ ACLAB_HOST / ACLAB_PORT  where `aclab serve` listens (default 127.0.0.1:8000)
 ACLAB_OPERATOR_PASSWORD  creates the operator on a store without one (never overwrites an existing one)
 ACLAB_REST_S             rest between the path-following and target-reaching blocks, s (default 300)
 ACLAB_VIEW_HOST          host name the subject page loads the task view from (default: the loopback alias)
+ACLAB_PUBLIC_URL         base of the subject links and their QR codes, e.g. http://lab-pc.local:8000 (default: the
+                         address the operator's page used)
 ACLAB_AUTO_COHORT        1: generate the default virtual cohort on an empty store at start-up (default 0)
 ACLAB_STATION            this station's name in the lab's job list (default: host name + a hash of the data dir)
 Hardening (docs/security.md):
@@ -20,9 +22,12 @@ ACLAB_SUBJECT_LINK_DAYS  life of a subject link (default 30 days)
 ACLAB_HTTPS              1: Secure cookies (default 0)
 ACLAB_TRUSTED_ORIGINS    extra origins allowed to post, comma-separated (default: only the server's own)
 ACLAB_LOGIN_FAILURES     wrong passwords per client before the 429 back-off (default 5)
+ACLAB_TRUSTED_PROXIES    addresses of reverse proxies whose X-Forwarded-For/-Proto are believed, comma-separated
+                         (IPs or CIDR ranges; default none: the client is the socket's peer, headers ignored)
 Live trials (backend/runner):
 ACLAB_INPUT_GAP_S        no pointer update for longer than this holds the hand target still (default 0.1 s)
 ACLAB_HAND_SPEED_MAX     the hand target never moves faster than this (default 0.5 m/s)
+ACLAB_RECONNECT_GRACE_S  a subject page's connection lost for less than this keeps its running trial (default 2 s)
 ACLAB_TRIAL_LEASE_S      lease of a live trial in the database, renewed every quarter of it (default 15 s)
 ACLAB_SESSION_IDLE_S     a live session untouched (no trial, no subject page) this long is released (default 600 s)
 ACLAB_MAX_LIVE_SESSIONS  live sessions (viser view, threads, port) at once on one server (default 8)
@@ -44,6 +49,7 @@ import os
 from datetime import timedelta
 from pathlib import Path
 from typing import Literal
+from urllib.parse import urlsplit
 
 from pydantic import AliasChoices, Field, SecretStr, ValidationError, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -72,6 +78,7 @@ class Settings(BaseSettings):
     operator_password: SecretStr | None = _env("ACLAB_OPERATOR_PASSWORD", "operator_password", None)
     rest_s: float = _env("ACLAB_REST_S", "rest_s", 300.0, ge=0.0, le=86400.0)
     view_host: str | None = _env("ACLAB_VIEW_HOST", "view_host", None)
+    public_url: str | None = _env("ACLAB_PUBLIC_URL", "public_url", None)
     auto_cohort: bool = _env("ACLAB_AUTO_COHORT", "auto_cohort", False)
     station: str | None = _env("ACLAB_STATION", "station", None, min_length=1, max_length=120)
     max_body_bytes: int = _env("ACLAB_MAX_BODY_BYTES", "max_body_bytes", 1 << 20, ge=1024, le=1 << 31)
@@ -82,8 +89,10 @@ class Settings(BaseSettings):
     https: bool = _env("ACLAB_HTTPS", "https", False)
     trusted_origins: str = _env("ACLAB_TRUSTED_ORIGINS", "trusted_origins", "")
     login_failures: int = _env("ACLAB_LOGIN_FAILURES", "login_failures", 5, ge=1, le=1000)
+    trusted_proxies: str = _env("ACLAB_TRUSTED_PROXIES", "trusted_proxies", "")
     input_gap_s: float = _env("ACLAB_INPUT_GAP_S", "input_gap_s", 0.1, gt=0.0, le=10.0)
     hand_speed_max: float = _env("ACLAB_HAND_SPEED_MAX", "hand_speed_max", 0.5, gt=0.0, le=10.0)
+    reconnect_grace_s: float = _env("ACLAB_RECONNECT_GRACE_S", "reconnect_grace_s", 2.0, ge=0.0, le=60.0)
     trial_lease_s: float = _env("ACLAB_TRIAL_LEASE_S", "trial_lease_s", 15.0, ge=1.0, le=3600.0)
     session_idle_s: float = _env("ACLAB_SESSION_IDLE_S", "session_idle_s", 600.0, gt=0.0, le=86400.0)
     max_live_sessions: int = _env("ACLAB_MAX_LIVE_SESSIONS", "max_live_sessions", 8, ge=1, le=1000)
@@ -106,12 +115,36 @@ class Settings(BaseSettings):
     def _absolute(cls, v: Path) -> Path:
         return v.resolve()
 
-    @field_validator("operator_password", "view_host", mode="before")
+    @field_validator("operator_password", "view_host", "public_url", mode="before")
     @classmethod
     def _empty_is_unset(cls, v):
         return None if v == "" else v
 
-    @field_validator("rest_s", "input_gap_s", "hand_speed_max", "trial_lease_s", "session_idle_s", "max_trial_s")
+    @field_validator("trusted_proxies")
+    @classmethod
+    def _addresses(cls, v: str) -> str:
+        import ipaddress
+
+        for part in (p.strip() for p in v.split(",") if p.strip()):
+            try:
+                ipaddress.ip_network(part, strict=False)
+            except ValueError:
+                raise ValueError(f"{part!r} is not an IP address or CIDR range") from None
+        return v
+
+    @field_validator("public_url")
+    @classmethod
+    def _http_url(cls, v: str | None) -> str | None:
+        if v is None:
+            return v
+        u = urlsplit(v)
+        if u.scheme not in ("http", "https") or not u.hostname or u.path not in ("", "/") or u.query:
+            raise ValueError("must be a base URL such as http://lab-pc.local:8000 (no path)")
+        return v.rstrip("/")
+
+    @field_validator(
+        "rest_s", "input_gap_s", "hand_speed_max", "reconnect_grace_s", "trial_lease_s", "session_idle_s", "max_trial_s"
+    )
     @classmethod
     def _finite(cls, v: float) -> float:
         if not math.isfinite(v):
@@ -128,6 +161,11 @@ class Settings(BaseSettings):
     def trusted(self) -> tuple[str, ...]:
         """ACLAB_TRUSTED_ORIGINS as a tuple of origins."""
         return tuple(o.strip() for o in self.trusted_origins.split(",") if o.strip())
+
+    @property
+    def proxies(self) -> tuple[str, ...]:
+        """ACLAB_TRUSTED_PROXIES as a tuple of addresses (empty: proxy headers are not believed)."""
+        return tuple(p.strip() for p in self.trusted_proxies.split(",") if p.strip())
 
     @property
     def link_ttl(self) -> timedelta:

@@ -40,6 +40,7 @@ from backend.db.models import Protocol, ProtocolTask, Sweep, SweepPoint, Task, T
 from device.tasks import PathTaskSpec, TaskValidationError, build_task, spec_kind, spec_to_dict
 from device.tasks.specs import MAX_K
 from device.virtual.params import PRESETS
+from models.evaluation.bootstrap import B_MAX, B_MIN
 
 MAX_POINTS = 48  # grid points per sweep (each is a whole cohort plus its analysis)
 MAX_SUBJECTS = 50  # subjects per point
@@ -106,7 +107,7 @@ def check_grid(grid: SweepGrid) -> None:
     if grid.preset is None:
         raise SweepError("preset", "must be a non-empty list")
     ok_seed = lambda v: isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**63  # noqa: E731
-    _check_list("seeds", grid.seeds, ok_seed, "must be a non-negative integer")
+    _check_list("seeds", grid.seeds, ok_seed, "must be a whole number ≥ 0 (and not too large)")
     if grid.seeds is None:
         raise SweepError("seeds", "must be a non-empty list")
     if not isinstance(grid.subjects, int) or not 2 <= grid.subjects <= MAX_SUBJECTS:
@@ -119,8 +120,8 @@ def check_grid(grid: SweepGrid) -> None:
         )
     if grid.method not in ("random", "subject"):
         raise SweepError("method", "must be random or subject")
-    if not isinstance(grid.n_boot, int) or not 0 <= grid.n_boot <= 10_000:
-        raise SweepError("n_boot", "must be an integer from 0 to 10000")
+    if not isinstance(grid.n_boot, int) or not B_MIN <= grid.n_boot <= B_MAX:
+        raise SweepError("n_boot", f"must be a whole number from {B_MIN} to {B_MAX}")
     n = len(grid.points())
     if n > MAX_POINTS:
         raise SweepError("points", f"the grid has {n} points; at most {MAX_POINTS} per sweep")
@@ -207,9 +208,19 @@ def _set_point(db: Database, point_id: int, **values) -> None:
             setattr(row, k, v)
 
 
-def analyse_point(database_url: str, trial_ids: list[int], grid: SweepGrid, seed: int) -> dict:
-    """Segments → datasets → training → evaluation → figures with intervals, for one cohort's trials."""
-    built = build_datasets(_noop, database_url, {"trial_ids": trial_ids, "source": "virtual"}, grid.method, seed)
+def analyse_point(
+    database_url: str, trial_ids: list[int], grid: SweepGrid, seed: int, where: tuple[int, int, str] | None = None
+) -> dict:
+    """Segments → datasets → training → evaluation → figures with intervals, for one cohort's trials;
+    `where` = (sweep id, point position, point label): the datasets are named after the sweep and point
+    ("sweep 3 point 2 (r 1 mm, own K, novice, seed 1): path") and carry {"sweep": {"id", "point"}}."""
+    names, meta = "", None
+    if where is not None:
+        sid, pos, label = where
+        names = {k: f"sweep {sid} point {pos + 1} ({label}): {k}" for k in ("path", "target")}
+        meta = {"sweep": {"id": sid, "point": pos + 1}}
+    filters = {"trial_ids": trial_ids, "source": "virtual"}
+    built = build_datasets(_noop, database_url, filters, grid.method, seed, name=names, meta=meta)
     cache: dict = {}
     kinds, model_ids = {}, []
     for d in built["datasets"]:
@@ -259,20 +270,38 @@ def run_sweep(
         (database_url, sweep_id, pid, pos, n_all, pt, protocols[(pt["tube_radius"], pt["stiffness"])], grid.to_dict())
         for pid, pos, pt in points
     ]
-    n_failed = 0
+    n_failed, first_error = 0, None
     try:
         for n, point in enumerate(_points(units, executor, progress, max_trial_s)):
-            n_failed += point["status"] != "done"
+            if point["status"] != "done":
+                n_failed += 1
+                first_error = first_error or f"point {point['position'] + 1}: {point['results'].get('error')}"
             if on_point:
                 on_point(point)
             if progress:
                 progress((n + 1) / max(1, len(units)), f"{point['label']}: {point['status']}")
     except BaseException as exc:
         status = "interrupted" if isinstance(exc, KeyboardInterrupt | SystemExit) else "failed"
-        _set_sweep(db, sweep_id, status=status, error=f"{type(exc).__name__}: {exc}".splitlines()[0][:500])
+        _fail_sweep(db, sweep_id, f"{type(exc).__name__}: {exc}".splitlines()[0][:500], status)
         raise
-    _set_sweep(db, sweep_id, status="done", n_failed=n_failed)
+    _set_sweep(db, sweep_id, **_outcome(len(units), n_failed, first_error))
     return {"sweep_id": sweep_id, "points": n_all, "failed": n_failed}
+
+
+def _outcome(n_run: int, n_failed: int, first_error: str | None) -> dict:
+    """The sweep's stored status: "failed" when every point run failed, else "done"; `error` says how many
+    points failed and why the first did (None when none did)."""
+    error = f"{n_failed} of {n_run} point(s) failed; {first_error}" if n_failed else None
+    return {"status": "failed" if n_run and n_failed == n_run else "done", "n_failed": n_failed, "error": error}
+
+
+def _fail_sweep(db: Database, sweep_id: int, error: str, status: str = "failed") -> None:
+    """The sweep ends as `status` with `error`, and so does each point it was running."""
+    with db.session() as s, s.begin():
+        for p in sw_points(s, sweep_id):
+            if p.status == "running":
+                p.status, p.results = status, {**(p.results or {}), "error": error}
+    _set_sweep(db, sweep_id, status=status, error=error)
 
 
 def _points(units: list[tuple], executor: Executor | None, progress, max_trial_s: float | None) -> Iterator[dict]:
@@ -334,7 +363,9 @@ def run_point(
     if progress:
         progress(1.0, f"{what}: analysis")
     try:
-        results = {"trials": len(ids), **analyse_point(database_url, ids, g, int(pt["seed"]))}
+        label = f"{_label(pt['tube_radius'], pt['stiffness'])}, {pt['preset']}, seed {pt['seed']}"
+        where = (sweep_id, pos, label)  # the datasets are named after the sweep and the point
+        results = {"trials": len(ids), **analyse_point(database_url, ids, g, int(pt["seed"]), where)}
         status = "done"
     except (AnalysisError, ValueError) as exc:  # e.g. a dataset without intentional segments
         results, status = {"trials": len(ids), "error": str(exc)}, "failed"
@@ -395,6 +426,10 @@ def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, max_tri
         progress=lambda f, m="": progress(0.95 * f, m),
         max_trial_s=max_trial_s,
     )
-    files = write_sweep_report(database_url, sweep_id, data_dir)
+    try:
+        files = write_sweep_report(database_url, sweep_id, data_dir)
+    except Exception as exc:  # the points are stored; the sweep says why its report is missing
+        _set_sweep(Database(database_url), sweep_id, status="failed", error=f"report: {type(exc).__name__}: {exc}")
+        raise
     progress(1.0, f"sweep {sweep_id}: {out['points']} points, {out['failed']} failed; report written")
     return {**out, "files": files}

@@ -6,35 +6,24 @@ every stage."""
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from backend.analysis.evaluation_store import evaluate_models
 from backend.analysis.headline import build_headline, git_revision, write_headline
 from backend.analysis.replication import run_replication as _replicate
 from backend.analysis.reports import build_report, create_report_row
+from backend.analysis.train_pool import fit_pairs
 from backend.analysis.training import (
     DEFAULT_CLASSIFIERS,
     DEFAULT_MODE,
     AnalysisError,
     Progress,
-    _noop,
     build_datasets,
     load_dataset,
-    train,
 )
-
-
-def _train_one(job: tuple, cache: dict | None = None) -> tuple[str, list[int], float]:
-    """One (dataset, classifier) fit for run_chain: (classifier name, model ids, seconds)."""
-    database_url, did, name, mode, seed, params = job
-    t = time.perf_counter()
-    out = train(_noop, database_url, did, [name], mode, seed, cache, params)
-    return name, out["model_ids"], time.perf_counter() - t
 
 
 def _headline(progress, database_url: str, specs: list, cohort_ids, settings: dict, filters: dict):
@@ -68,9 +57,10 @@ def run_chain(
     command: str = "",
 ) -> dict:
     """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage.
-    `workers` > 1 fits the (dataset, classifier) pairs in that many spawned processes.  `headline` also runs
-    the held-out protocol over the store's cohorts (`cohort_ids`, default all; in `workers` processes) and
-    writes headline.json beside the report (backend.analysis.headline)."""
+    `workers` > 1 fits the (dataset, classifier) pairs with a pool of that many spawned processes
+    (backend/analysis/train_pool.py).  `headline` also runs the held-out protocol over the store's cohorts
+    (`cohort_ids`, default all; in `workers` processes) and writes headline.json beside the report
+    (backend.analysis.headline)."""
     load_start = list(os.getloadavg())
     revision = git_revision()  # of the code loaded now (spawned workers read the tree: checked again at the end)
     timings: dict[str, float] = {}
@@ -83,22 +73,21 @@ def run_chain(
     for did in ids:  # derive the segments once per dataset for the later stages
         cache[did] = load_dataset(database_url, did)
     timings["reload segments"] = time.perf_counter() - t1
-    jobs = [(database_url, did, name, mode, seed, params) for did in ids for name in classifiers]
     t = time.perf_counter()
-    if workers > 1:  # independent fits: one spawned process each, `workers` at a time
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-            done = []
-            for k, r in enumerate(ex.map(_train_one, jobs)):
-                done.append(r)
-                progress(0.15 + 0.5 * (k + 1) / len(jobs), f"trained {r[0]}")
-    else:
-        done = []
-        for k, j in enumerate(jobs):
-            done.append(_train_one(j, cache))
-            progress(0.15 + 0.5 * (k + 1) / len(jobs), f"trained {j[2]}")
+    done = fit_pairs(
+        lambda f, m="": progress(0.15 + 0.5 * f, m),
+        database_url,
+        ids,
+        classifiers,
+        mode=mode,
+        seed=seed,
+        params=params,
+        cache=cache,
+        workers=workers,
+    )
     timings["training wall"] = time.perf_counter() - t
     model_ids, t_train = [], {}
-    for name, mids, seconds in done:
+    for _did, name, mids, seconds in done:
         model_ids += mids
         t_train[name] = t_train.get(name, 0.0) + seconds
     timings["training cpu-sum"] = sum(t_train.values())

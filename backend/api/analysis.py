@@ -9,21 +9,25 @@ from __future__ import annotations
 from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Query
-from pydantic import BaseModel, Field, field_validator
+from pydantic import Field, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.analysis import evaluation_store, training
+from backend.analysis import evaluation_store, train_pool, training
 from backend.analysis.hyperparams import TrainingParams
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
+from backend.api.openapi_errors import errors
 from backend.db import Database
-from backend.db.models import Dataset, Evaluation, FittedModel, Subject, Trial
+from backend.db.models import Cohort, Dataset, Evaluation, FittedModel, Protocol, Subject, Trial
 from backend.jobs import JobManager
+from backend.limits import MAX_MODEL_IDS
 from backend.schemas import (
+    Body,
     ConfusionOut,
     DatasetDetail,
     DatasetOut,
     EvaluationOut,
+    IdList,
     JobOut,
     JobStarted,
     ModelDetail,
@@ -38,9 +42,11 @@ router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 ClassifierName = Literal[tuple(registry.names())]  # type: ignore[valid-type]  # the registered classifiers
 
 
-class TrainingIn(BaseModel):
+class TrainingIn(Body):
     dataset_id: int
-    classifiers: list[ClassifierName] = Field(default_factory=lambda: list(training.DEFAULT_CLASSIFIERS), min_length=1)
+    classifiers: list[ClassifierName] = Field(
+        default_factory=lambda: list(training.DEFAULT_CLASSIFIERS), min_length=1, max_length=len(registry.names())
+    )
     mode: Literal["whole", "prefixes"] = training.DEFAULT_MODE
     seed: int = Field(0, ge=0, le=2**31 - 1)
     params: TrainingParams = Field(
@@ -56,8 +62,8 @@ class TrainingIn(BaseModel):
         return v
 
 
-class EvaluationIn(BaseModel):
-    model_ids: list[int] = Field(min_length=1)
+class EvaluationIn(Body):
+    model_ids: IdList(MAX_MODEL_IDS, "model", min_items=1)  # type: ignore[valid-type]
     t_max: float = Field(4.0, gt=0.1, le=10.0, description="s")
     step: float = Field(0.035, ge=0.001, le=0.5, description="s")
 
@@ -89,7 +95,28 @@ def options(s: Session = Depends(get_db_session)) -> dict:
     for _src, snap, _code in rows:
         k = (snap or {}).get("kind")
         counts[k] = counts.get(k, 0) + 1
+    cohort_trials = dict(
+        s.execute(
+            select(Trial.cohort_id, func.count(Trial.id))
+            .where(Trial.status == "completed", Trial.cohort_id.is_not(None))
+            .group_by(Trial.cohort_id)
+        ).all()
+    )
+    cohorts = [
+        {
+            "id": c.id,
+            "name": c.name,
+            "preset": (c.params or {}).get("preset"),
+            "protocol_id": (c.params or {}).get("protocol_id"),
+            "sweep": _sweep_of(c.name),
+            "trials": cohort_trials[c.id],
+        }
+        for c in s.scalars(select(Cohort).where(Cohort.id.in_(list(cohort_trials))).order_by(Cohort.id))
+    ]
+    protocols = [{"id": p.id, "name": p.name} for p in s.scalars(select(Protocol).order_by(Protocol.id))]
     return {
+        "cohorts": cohorts,
+        "protocols": protocols,
         "subjects": sorted({c for _, _, c in rows if c}),
         "sources": sorted({r for r, _, _ in rows}),
         "trials": counts,
@@ -97,6 +124,16 @@ def options(s: Session = Depends(get_db_session)) -> dict:
         "modes": list(training.MODES),
         "default_mode": training.DEFAULT_MODE,
     }
+
+
+def _sweep_of(cohort_name: str) -> int | None:
+    """The sweep a cohort belongs to (backend/sweeps.py names them "sweep <id> point <k>"), else None."""
+    parts = (cohort_name or "").split()
+    return (
+        int(parts[1])
+        if len(parts) >= 4 and parts[0] == "sweep" and parts[1].isdigit() and parts[2] == "point"
+        else None
+    )
 
 
 # ------------------------------------------------------------------ datasets
@@ -120,7 +157,13 @@ def get_dataset(dataset_id: int, s: Session = Depends(get_db_session)) -> dict:
 
 
 # ------------------------------------------------------------------ training, models, evaluations
-@router.post("/api/training", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
+@router.post(
+    "/api/training",
+    status_code=202,
+    response_model=JobStarted,
+    response_model_exclude_unset=True,
+    responses=errors(404),
+)
 def start_training(
     body: TrainingIn,
     s: Session = Depends(get_db_session),
@@ -132,7 +175,7 @@ def start_training(
     return _submit(
         jobs,
         "training",
-        training.train,
+        train_pool.train_job,  # the HMM's EM restarts on the job's pool of TRAIN_WORKERS processes
         database_url=url,
         dataset_id=body.dataset_id,
         classifiers=list(body.classifiers),
@@ -198,7 +241,13 @@ def get_model(model_id: int, s: Session = Depends(get_db_session)) -> dict:
     return {**training.model_info(row), "metadata": row.meta or {}}
 
 
-@router.post("/api/evaluations", status_code=202, response_model=JobStarted, response_model_exclude_unset=True)
+@router.post(
+    "/api/evaluations",
+    status_code=202,
+    response_model=JobStarted,
+    response_model_exclude_unset=True,
+    responses=errors(404),
+)
 def start_evaluation(
     body: EvaluationIn,
     s: Session = Depends(get_db_session),

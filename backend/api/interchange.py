@@ -19,12 +19,11 @@ from fastapi.responses import StreamingResponse
 from starlette.background import BackgroundTask
 
 from backend.api.deps import get_db, get_settings, require_operator
+from backend.api.openapi_errors import errors
 from backend.config import Settings
 from backend.db import Database
-from backend.interchange.export import write_study_zip
-from backend.interchange.importer import import_upload
+from backend.interchange.errors import InterchangeError
 from backend.interchange.limits import ImportLimits
-from backend.interchange.trial_file import InterchangeError
 from backend.schemas import ImportOut, field_error
 
 router = APIRouter(prefix="/api/interchange", tags=["interchange"], dependencies=[Depends(require_operator)])
@@ -55,7 +54,8 @@ _UPLOAD_DOC = {
 def export(
     protocol: str | None = Query(None, max_length=200, description="protocol name or id"),
     cohort: int | None = Query(None, ge=1),
-    trial_ids: str | None = Query(None, max_length=100_000, description="comma-separated ids"),
+    # ≤ 8000 characters: the whole request line stays within uvicorn's 16 KiB (a longer one is dropped unanswered)
+    trial_ids: str | None = Query(None, max_length=8000, description="comma-separated ids"),
     db: Database = Depends(get_db),
 ):
     ids = None
@@ -64,6 +64,8 @@ def export(
             ids = [int(x) for x in trial_ids.split(",") if x.strip()]
         except ValueError:
             raise field_error(["query", "trial_ids"], "must be comma-separated whole numbers") from None
+    from backend.interchange.export import write_study_zip  # lazy: pyarrow, not at server start-up
+
     out = tempfile.SpooledTemporaryFile(max_size=64 << 20)  # a large study goes to disk, not memory
     try:
         write_study_zip(out, database=db, protocol=protocol, cohort=cohort, trial_ids=ids)
@@ -106,10 +108,12 @@ async def read_upload(request: Request, settings: Settings, max_fields: int = 4)
     return form, upload
 
 
-@router.post("/import", response_model=ImportOut, openapi_extra=_UPLOAD_DOC)
+@router.post("/import", response_model=ImportOut, openapi_extra=_UPLOAD_DOC, responses=errors(411))
 async def import_study(
     request: Request, db: Database = Depends(get_db), settings: Settings = Depends(get_settings)
 ) -> dict:
+    from backend.interchange.importer import import_upload  # lazy: pyarrow, not at server start-up
+
     _, upload = await read_upload(request, settings)
     name = upload.filename or "upload"
     try:

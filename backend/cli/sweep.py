@@ -15,6 +15,7 @@ from backend.analysis.sweep_report import write_sweep_report
 from backend.db.engine import Database, shown_url
 from backend.db.models import Sweep
 from backend.engine import DaskEngine, DaskEngineError, dask_executor
+from backend.limits import workers_problem
 from backend.sweeps import SweepError, SweepGrid, create_sweep, run_sweep, store_probe
 
 FLAGS = {
@@ -31,14 +32,17 @@ FLAGS = {
 
 
 def _list(text: str | None, kind, flag: str) -> list | None:
+    """A comma-separated list; an empty entry ("0.3,, 0.8", a trailing comma) or a bad value is refused."""
     if text is None:
         return None
+    what = "numbers" if kind is float else "whole numbers" if kind is int else "names"
+    parts = [x.strip() for x in text.split(",")]
+    if not text.strip() or any(not p for p in parts):
+        raise SweepError(flag, f"must be comma-separated {what} without empty entries, got {text!r}")
     try:
-        return [kind(x.strip()) for x in text.split(",") if x.strip()]
+        return [kind(p) for p in parts]
     except ValueError:
-        raise SweepError(
-            flag, f"must be comma-separated {'numbers' if kind is float else 'whole numbers'}, got {text!r}"
-        ) from None
+        raise SweepError(flag, f"must be comma-separated {what}, got {text!r}") from None
 
 
 def _fig(f: dict | None) -> str:
@@ -74,8 +78,8 @@ def run(args: argparse.Namespace) -> int:
             n_boot=args.boot,
             boot_seed=args.boot_seed,
         )
-        if args.workers < 1:
-            raise SweepError("workers", "must be at least 1")
+        if workers_problem(args.workers) and not (args.scheduler and args.workers >= 1):  # local CPUs bound
+            raise SweepError("workers", workers_problem(args.workers))
         if not 0 < args.worker_timeout <= 86400:
             raise SweepError("worker_timeout", "must be a number of seconds in (0, 86400]")
         if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://", "inproc://")):

@@ -32,11 +32,13 @@ def startup_lock(engine: Engine) -> Iterator[None]:
     backend = url.get_backend_name()
     if backend == "postgresql":
         with engine.connect() as conn:
+            conn.execute(text("SET lock_timeout = 0"))  # wait as long as the other start-up takes (engine.py)
             conn.execute(text("SELECT pg_advisory_lock(:k)"), {"k": ADVISORY_KEY})
             try:
                 yield
             finally:
                 conn.execute(text("SELECT pg_advisory_unlock(:k)"), {"k": ADVISORY_KEY})
+                conn.execute(text("RESET lock_timeout"))  # the pooled connection's own 10 s again
     elif backend == "sqlite" and url.database and url.database != ":memory:":
         path = Path(url.database)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -56,7 +56,7 @@ class SessionRecord:
     items: list[ProtocolItem]  # the session's run: the protocol's items, or both blocks of them
     checkpoint: dict = field(default_factory=dict)
     last_trial: dict | None = None  # the session's newest trial (what the console shows last)
-    block_order: str | None = None  # models.adaptive_study ORDERS; None: the protocol's items once
+    block_order: str | None = None  # models.block_orders ORDERS; None: the protocol's items once
 
 
 def load_session(db, session_id: int) -> SessionRecord | None:
@@ -247,14 +247,30 @@ def end_note(db, trial_id: int, reason: str) -> None:
             t.params = {**(t.params or {}), "end_reason": reason}
 
 
-def add_reconnects(db, trial_id: int, n: int) -> None:
-    """The page reconnected `n` times during the trial (known to the server, not the servo process)."""
+def add_server_record(
+    db,
+    trial_id: int,
+    reconnects: int = 0,
+    frames: dict | None = None,
+    outages: list[dict] | None = None,
+    stale_frames: int = 0,
+) -> None:
+    """What the server, not the servo process, knows of the trial's input, added to its quality record:
+    how often the page reconnected, the pointer frames by guard outcome ("frames": accepted, too_large,
+    rate_limited, malformed, too_deep; backend/security/ws_guard.py), and the page's connection: each loss
+    (trial time and length, s) and the state frames the page was too slow to take ("connection")."""
     from backend.runner.input_health import flags_of
 
     with db.session() as s, s.begin():
         t = s.get(Trial, trial_id)
         if t is not None:
-            q = {**(t.quality or {}), "reconnects": int(n)}
+            q = {
+                **(t.quality or {}),
+                "reconnects": int(reconnects),
+                "connection": {"outages": outages or [], "state_frames_dropped": int(stale_frames)},
+            }
+            if frames is not None:
+                q["frames"] = {str(k): int(v) for k, v in frames.items()}
             q["flags"] = flags_of(q)
             t.quality, t.flagged = q, bool(q["flags"])
 

@@ -63,6 +63,7 @@ class TrialRun:
             "input_gap_s": float(input_gap_s),
             "hand_speed_max": float(hand_speed_max),
             "reconnects_at_start": hand.reconnects,
+            "frames_at_start": dict(getattr(hand, "frames", {})),
             "spill_dir": spill_dir,  # where the child's write path spills (backend/runner/spill.py)
         }
         if lsl is not None:  # ACLAB_LSL: the child streams the samples as LSL outlets (backend/runner/lsl_outlet.py)

@@ -13,9 +13,9 @@ import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from scipy.stats import bootstrap
 
 B_DEFAULT = 1000
+B_MIN, B_MAX = 100, 10_000  # the resamples a report, a sweep or `aclab analyse` may ask for: one range everywhere
 
 
 def cluster_bootstrap(
@@ -59,6 +59,8 @@ def cluster_bootstrap(
     if len(members) < 2:
         nan = np.full_like(point, np.nan)
         return point, nan, nan.copy()
+    from scipy.stats import bootstrap  # lazy: not at server start-up
+
     with warnings.catch_warnings():  # degenerate or NaN figures ("too few") give NaN bounds, not errors
         warnings.simplefilter("ignore")
         res = bootstrap(

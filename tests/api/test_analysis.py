@@ -336,13 +336,13 @@ def test_cli_analyse_prints_where_the_report_is(tmp_path):
     out = tmp_path / "out"
     bad = subprocess.run(cmd + ["--cohorts", "1,x"], env=env, cwd=ROOT, capture_output=True, text=True)
     assert bad.returncode == 2 and "--cohorts: comma-separated cohort ids" in bad.stderr
-    args = ["--seed", "4", "--classifiers", "stnn,baseline,contact_time", "--out", str(out), "--boot", "50"]
+    args = ["--seed", "4", "--classifiers", "stnn,baseline,contact_time", "--out", str(out), "--boot", "100"]
     ok = subprocess.run(cmd + args, env=env, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert ok.returncode == 0, ok.stderr[-2000:]
     head = json.loads((out / "headline.json").read_text())
     assert [c["seed"] for c in head["cohorts"]] == [0, 1] and head["protocol"]["split_seed"] == 4
-    assert re.fullmatch(r"[0-9a-f]{7,40}(\+changes)?", head["revision"]) and "--boot 50" in head["command"]
-    assert head["bootstrap"]["B"] == 50 and len(head["machine"]["load_start"]) == 3
+    assert re.fullmatch(r"[0-9a-f]{7,40}(\+changes)?", head["revision"]) and "--boot 100" in head["command"]
+    assert head["bootstrap"]["B"] == 100 and len(head["machine"]["load_start"]) == 3
     rows = head["results"]["path"][head["headline_against"]]["rows"]
     fa = next(r for r in rows if (r["who"], r["figure"], r["level"]) == ("StNN", "false_alarm", 0.9))
     assert len(fa["cohorts"]) == 2 and 0.0 <= fa["value"] <= 1.0

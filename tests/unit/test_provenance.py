@@ -28,12 +28,12 @@ PENDING: dict[str, str] = {
     "docs/bench/import.txt": "bench_import (the interchange's owner) ran from a tree with changes; re-run it",
     "docs/bench/dask.txt": "bench_dask (the jobs/Dask owner) ran from a tree with changes (8b29a5a+changes)",
     "bench/results/sweep_engines.txt": "bench_sweep_engines (the jobs/Dask owner) ran from a tree with changes",
-    "docs/calibration/easy.json": "the calibration's owner re-runs `aclab calibrate --json` (it records the "
-    "revision now) with the changed novice behaviour",
-    "docs/calibration/expert.json": "as easy.json",
-    "docs/calibration/learning.json": "as easy.json",
-    "docs/calibration/novice.json": "as easy.json",
 }
+
+
+# "before" measurements: run on purpose with an older revision's files checked out into the tree (so the
+# header says "+changes"); the first line must name that revision, which must be a commit of this repository
+BEFORE: dict[str, str] = {"bench/results/bounds_before.txt": "1fee1e2"}
 
 
 def committed_outputs() -> list[str]:
@@ -69,6 +69,10 @@ def _is_commit(rev: str) -> bool:
 @pytest.mark.parametrize("rel", committed_outputs())
 def test_every_committed_output_names_a_clean_revision(rel):
     rev = revision_of(rel)
+    if rel in BEFORE:
+        first = (ROOT / rel).read_text(encoding="utf-8").splitlines()[0]
+        assert f"git checkout {BEFORE[rel]}" in first and _is_commit(BEFORE[rel]), f"{rel}: {first!r}"
+        return
     if rel in PENDING:
         assert rev is None or rev.endswith("+changes"), f"{rel} is clean now: remove it from PENDING"
         pytest.skip(f"awaiting a re-run by its owner: {PENDING[rel]}")
