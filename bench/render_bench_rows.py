@@ -67,9 +67,9 @@ SOURCES = {
     "bootstrap": "bench/results/bootstrap.txt",
     "startup": "bench/results/startup.txt",
     "training": "bench/results/training.txt",
+    "recognisers": "bench/results/recognisers.txt",
     "adaptive": "bench/results/adaptive.txt",
     "adaptive_live": "bench/results/adaptive_live.txt",
-    "recognisers": "bench/results/recognisers.txt",
 }
 
 
