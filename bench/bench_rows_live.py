@@ -169,6 +169,40 @@ def _adaptive_live(text: str, src: str) -> list[list[str]]:
     ]
 
 
+def _recognisers(text: str, src: str) -> list[list[str]]:
+    """Two rows from one run of bench_recognisers.py: training time per recogniser, live per-step cost."""
+    load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    fits = re.findall(r"fit (\S+)\s+(path|target)\s+(\d+) segments[^:]*: +([\d.]+) s CPU, +([\d.]+) s wall", text)
+    steps = re.findall(r"step (\S+)\s+scorer \+ policy \((\d+) steps\): median ([\d.]+) µs, p99 ([\d.]+) µs", text)
+    if not fits or not steps:
+        raise ShapeError(f"{src}: no 'fit …' or 'step …' lines (re-run the bench)")
+    worst: dict[str, tuple[float, float]] = {}  # the slower kind's (CPU, wall)
+    for spec, _kind, _n, cpu, wall in fits:
+        if float(cpu) >= worst.get(spec, (-1.0, 0.0))[0]:
+            worst[spec] = (float(cpu), float(wall))
+    over = [s for s, (c, _w) in worst.items() if c > 60]
+    p99 = {spec: float(p) for spec, _n, _med, p in steps}
+    new = [s for s in p99 if s.startswith(("pboost", "hmm_sprt"))]
+    cmd = f"`python bench/bench_recognisers.py` (output: `{src}`)"
+    return [
+        [
+            "training time per recogniser on the default 12-subject cohort (all segments of a kind, one process)",
+            cmd,
+            f"load {load:g}, the slower task kind, CPU s (wall s): "
+            + ", ".join(f"{s} {c:g} ({w:g})" for s, (c, w) in worst.items()),
+            "≤ 60 s each on 2 cores (judged on the fit's CPU time: its wall time on an idle core, one process)",
+            _yes(not over) + (f" except {', '.join(over)}" if over else ""),
+        ],
+        [
+            "live scorer + policy per servo step with each recogniser (Python servo loop, yield, Γ at Sp 0.9)",
+            cmd,
+            f"load {load:g}, p99: " + ", ".join(f"{s} {p:g} µs" for s, p in p99.items()),
+            "p99 ≤ 50 µs (the new recognisers)",
+            _yes(all(p99[s] <= 50 for s in new)),
+        ],
+    ]
+
+
 def _live_page(text: str, src: str) -> list[list[str]]:
     """Two rows from one run of bench_live_page.py: the idle page and the page with a CPU hog, side by side."""
     cmd = f"`python bench/bench_live_page.py` (output: `{src}`)"

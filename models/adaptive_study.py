@@ -28,10 +28,10 @@ from device.tasks import spec_kind
 from device.virtual.cohort import simulate_trial
 from device.virtual.params import Population, draw_subjects
 from device.virtual.params import population as preset_population
-from models import registry
 from models.base import Classifier
 from models.block_orders import ORDERS
 from models.datasets import split_by_subject
+from models.evaluation.specs import make_classifier
 from models.intent_probability import IntentCalibrator, fit_calibrator
 from models.online import DECISION_PERIOD, OnlineScorer, trigger_gammas
 from models.replay import AdaptiveAssist, replay
@@ -192,7 +192,7 @@ def fit_recognisers(
                     f"train_subjects: a half of the {n_train} training subjects has no {what} {kind} segments "
                     "(more training subjects, or other tasks)"
                 )
-        model: Classifier = registry.create(model_name)  # type: ignore[assignment]  # every registered class fits
+        model: Classifier = make_classifier(model_name, 0)  # a registry name, or "pboost:device" (specs.py)
         model = model.fit(train)
         cal = fit_calibrator(model, val, "isotonic", period) if policy == "modulate" else None
         n_neg = sum(v.label == -1 for v in val)
