@@ -175,7 +175,7 @@ def test_a_sweep_whose_job_fails_keeps_the_error_on_the_sweep_and_the_point(tmp_
     from backend.sweeps import sweep_job
 
     url = _store(tmp_path, "fails")
-    sid = create_sweep(url, SweepGrid(subjects=2, protocol="tiny", classifiers=["baseline"], n_boot=0))
+    sid = create_sweep(url, SweepGrid(subjects=2, protocol="tiny", classifiers=["baseline"], n_boot=100))
 
     def progress(fraction, message=""):
         raise RuntimeError("the job was stopped")
