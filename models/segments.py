@@ -16,7 +16,6 @@ import numpy as np
 
 from device import contract
 from device.contract import TASK_KINDS
-from models.device_signals import signals_of_rows
 
 FS = contract.FS  # Hz, servo rate
 GAP_SAMPLES = 50  # the 50 ms rule at 1 kHz
@@ -187,6 +186,8 @@ def segments_from_trial(samples: np.ndarray, meta: dict, gap: int = GAP_SAMPLES)
     fbar = force_modulus(samples)
     t = samples[:, idx["t_sim"]]
     cuts = segment_force(fbar, gap=gap)
+    from models.device_signals import signals_of_rows  # numba: loaded when a trial is cut, not at server start-up
+
     device = signals_of_rows(samples) if cuts else None
     out = []
     for s, e in cuts:

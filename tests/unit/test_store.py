@@ -228,11 +228,14 @@ def test_csv_has_one_row_per_sample_and_named_columns_with_units(db):
     a = synthetic_trial(600, seed=2)
     trial = write_trial(db, a, task_id=_task_id(db), source="mouse")
     text_ = "".join(iter_csv(db, trial))
-    lines = text_.splitlines()
+    every = text_.splitlines()
+    meta = [ln for ln in every if ln.startswith("# ")]
+    assert every[: len(meta)] == meta and f"# trial: {trial}" in meta  # the metadata lines come first
+    lines = every[len(meta) :]
     assert lines[0] == csv_header() and lines[0].startswith("t_sim [s],t_cpu [s],q0 [rad]")
     assert "tau_cmd0 [N·m]" in lines[0].split(",") and "vx [m/s]" in lines[0].split(",")
     assert len(lines) == 1 + 600
-    back = np.loadtxt(io.StringIO(text_), delimiter=",", skiprows=1)
+    back = np.loadtxt(io.StringIO(text_), delimiter=",", skiprows=len(meta) + 1)
     assert np.array_equal(back, a)  # %.17g is exact for float64
     npz = np.load(io.BytesIO(trial_npz(db, trial)))
     assert np.array_equal(npz["samples"], a) and list(npz["channels"]) == [n for n, _ in CHANNELS]
