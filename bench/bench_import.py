@@ -52,7 +52,8 @@ def main() -> None:
         manifest = export_study(src, tmp / "study", protocol="bench")
         t_exp = time.perf_counter() - t0
         n = sum(f.get("samples", 0) for f in manifest["files"])
-        mb = sum(f["bytes"] for f in manifest["files"]) / 1e6
+        mb = sum(f["bytes"] for f in manifest["files"]) / 1e6  # every file the manifest lists (BIDS TSVs too)
+        mb_pq = sum(f["bytes"] for f in manifest["files"] if str(f.get("path", "")).endswith(".parquet")) / 1e6
         dest = f"sqlite:///{tmp / 'dest.db'}"
         Database(dest).startup()
         load = os.getloadavg()[0]
@@ -63,7 +64,7 @@ def main() -> None:
     print(header())
     print(
         f"study: {args.subjects} subjects x {args.tasks} tasks = {manifest['n_trials']} trials, {n:,} samples, "
-        f"{mb:.1f} MB of Parquet (seed {args.seed}; simulated in {t_sim:.0f} s, not timed below)"
+        f"{mb:.1f} MB in the manifest's files, {mb_pq:.1f} MB of it Parquet (seed {args.seed}; simulated in {t_sim:.0f} s, not timed below)"
     )
     print(f"export: {t_exp:.1f} s = {n / t_exp:,.0f} samples/s")
     print(

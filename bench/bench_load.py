@@ -20,6 +20,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from bench.header import header  # noqa: E402
 from bench.loadgen import run_load  # noqa: E402
 from bench.stall_probe import StallProbes  # noqa: E402
 from tests.hardening.live import PointerDriver, cookie_of, servo_health, start_live_trial  # noqa: E402
@@ -33,6 +34,8 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     levels = [int(x) for x in args.levels.split(",")]
+    head = header()  # command, time, git revision, load at the start
+    print(head, flush=True)
     rows = []
     with tempfile.TemporaryDirectory() as tmp, live_server(Path(tmp)) as proc:
         base = proc.base_url
@@ -66,6 +69,7 @@ def main() -> int:
                 time.sleep(1.0)
     out = {
         "bench": "bench_load",
+        "header": head,
         "seconds": args.seconds,
         "levels": levels,
         "cpus": os.cpu_count(),
