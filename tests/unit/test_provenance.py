@@ -25,7 +25,6 @@ REVISION = re.compile(r"\bgit[\s:=\"]+([0-9a-f]{7,40}(?:\+changes)?)")
 PENDING: dict[str, str] = {
     "bench/results/bench_load.json": "bench_load.py (the load test's owner) records no revision; re-run it on a "
     "quiet machine once it writes bench/header.py's header",
-    "bench/results/sweep_engines.txt": "bench_sweep_engines (the jobs/Dask owner) ran from a tree with changes",
 }
 
 
