@@ -87,3 +87,26 @@ def _training(text: str, src: str) -> list[str]:
         f"≤ {GOAL_TRAINING_S:g} s wall on 2 cores",
         _at_load(pooled <= GOAL_TRAINING_S and same.group(1) == "yes"),
     ]
+
+
+def _download(text: str, src: str) -> list[str]:
+    n = _num(r"trial: ([\d,]+) samples", text.replace(",", ""), src)
+    npz = _num(r"over HTTP[^:]*: NPZ ([\d.]+) ms", text, src)
+    csv = _num(r"over HTTP[^:]*: NPZ [\d.]+ ms, CSV ([\d.]+) ms", text, src)
+    ratio = _num(r"CSV / NPZ over HTTP: ([\d.]+)x", text, src)
+    goal = _num(r"goal <= ([\d.]+)x", text, src)
+    now = _num(r"in the store's functions: CSV / NPZ ([\d.]+)x now", text, src)
+    before = _num(r"CSV / NPZ [\d.]+x now, ([\d.]+)x before", text, src)
+    exact = re.search(r"read back bit for bit: (True|False)", text)
+    if exact is None:
+        raise ShapeError(f"{src}: no 'read back bit for bit' line (re-run the bench)")
+    load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    return [
+        f"a trial's CSV download against its NPZ ({n:g} samples = a 14 s trial, read from the store each time)",
+        f"`{_command(text, src)}` (output: `{src}`)",
+        f"load {load:g}: over HTTP **CSV {csv:g} ms, NPZ {npz:g} ms = {ratio:g}×**; in the store's functions "
+        f"{now:g}× (numpy.savetxt, before: {before:g}×); the CSV reads back bit for bit: "
+        f"{'yes' if exact.group(1) == 'True' else '**no**'}",
+        f"CSV ≤ {goal:g}× NPZ",
+        _at_load(ratio <= goal and exact.group(1) == "True"),
+    ]

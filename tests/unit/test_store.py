@@ -241,6 +241,31 @@ def test_csv_has_one_row_per_sample_and_named_columns_with_units(db):
     assert np.array_equal(npz["samples"], a) and list(npz["channels"]) == [n for n, _ in CHANNELS]
 
 
+def test_csv_rows_are_the_shortest_exact_text_of_every_value():
+    """csv_rows value by value: each text reads back to the same float64 bit for bit (negative zero and
+    subnormals too) and is no longer than Python's repr (the shortest such text); NaN and infinities
+    survive, and numpy's parser reads the whole text back."""
+    from backend.db.samples import csv_rows
+
+    rng = np.random.default_rng(7)
+    a = rng.standard_normal((300, 5)) * 10.0 ** rng.integers(-300, 300, size=(300, 5))
+    a[0] = [0.0, -0.0, 1.0, 1e-320, 2.0**-1074]  # zero, negative zero, integer-valued, subnormals
+    a[1, 2] = np.nan
+    text = csv_rows(a)
+    cells = [line.split(",") for line in text.splitlines()]
+    assert len(cells) == 300 and text.endswith("\n")
+    got = np.array([[float(c) for c in row] for row in cells])
+    assert np.array_equal(got.view(np.int64)[~np.isnan(a)], a.view(np.int64)[~np.isnan(a)])  # bit for bit, -0.0 too
+    assert cells[1][2] == "nan"
+    assert all(len(c) <= len(repr(float(v))) for row, vals in zip(cells, a) for c, v in zip(row, vals))  # shortest
+    assert np.array_equal(np.loadtxt(io.StringIO(text), delimiter=","), a, equal_nan=True)
+    b = a.copy()
+    b[3, 1], b[4, 4] = np.inf, -np.inf  # JSON has no infinity: numpy writes this chunk
+    back = np.loadtxt(io.StringIO(csv_rows(b)), delimiter=",")
+    assert np.array_equal(back, b, equal_nan=True) and np.isposinf(back[3, 1]) and np.isneginf(back[4, 4])
+    assert csv_rows(np.empty((0, 5))) == "" and csv_rows(a[:1, :1]) == "0.0\n"
+
+
 def test_trial_writer_as_the_device_recorder_sink(db):
     from device.recorder import Recorder
 
