@@ -66,11 +66,11 @@ def main() -> int:
         with db.session() as s:
             task_id = s.scalars(select(Task.id)).first()
         trial = write_trial(db, a, task_id=task_id, source="mouse")
-        text = "".join(iter_csv(db, trial))
+        text = b"".join(iter_csv(db, trial)).decode("utf-8")
         body = text.split("\n", sum(1 for ln in text.splitlines() if ln.startswith("# ")) + 1)[-1]  # past the header
         exact = np.array_equal(np.loadtxt(io.StringIO(body), delimiter=","), a)
         npz_s = _median_s(lambda: trial_npz(db, trial), args.reps)
-        csv_s = _median_s(lambda: "".join(iter_csv(db, trial)), args.reps)
+        csv_s = _median_s(lambda: b"".join(iter_csv(db, trial)), args.reps)
         old_s = _median_s(lambda: csv_before(db, trial), args.reps)
         npz_mb = len(trial_npz(db, trial)) / 1e6
         with operator_client(server.base_url) as op:

@@ -30,7 +30,7 @@ from device import contract
 CHANNELS: list[tuple[str, str]] = list(contract.CHANNELS)
 CHANNEL_NAMES = [n for n, _ in CHANNELS]
 CHUNK_SAMPLES = contract.CHUNK_SAMPLES
-CSV_BLOCK_SAMPLES = 2000  # samples per piece of a streamed CSV download
+CSV_BLOCK_SAMPLES = 10_000  # samples per piece of a streamed CSV download (~5 MB of text)
 
 
 def read_samples(database, trial_id: int) -> np.ndarray:
@@ -136,14 +136,14 @@ def download_metadata(database, trial_id: int) -> dict:
     }
 
 
-def iter_csv(database, trial_id: int) -> Iterator[str]:
-    """CSV text: "# key: value" lines of download_metadata, then the header "name [unit]" and one row per
-    sample (csv_rows: float64 exact).  (numpy's loadtxt and pandas' read_csv(comment="#") skip the # lines.)"""
+def iter_csv(database, trial_id: int) -> Iterator[bytes]:
+    """CSV text (UTF-8 bytes, what the response sends): "# key: value" lines of download_metadata, then the
+    header "name [unit]" and one row per sample (csv_rows: float64 exact).  (numpy's loadtxt and pandas'
+    read_csv(comment="#") skip the # lines.)"""
     meta = trial_metadata(database, trial_id)
-    for k, v in download_metadata(database, trial_id).items():
-        yield f"# {k}: {'' if v is None else v}\n"
-    yield csv_header(meta["channels"]) + "\n"
-    block: list[np.ndarray] = []  # ~2 s of rows per piece: fewer, larger pieces for the streaming response
+    lines = [f"# {k}: {'' if v is None else v}\n" for k, v in download_metadata(database, trial_id).items()]
+    yield ("".join(lines) + csv_header(meta["channels"]) + "\n").encode()  # one piece: one thread hop
+    block: list[np.ndarray] = []  # ~10 s of rows per piece: few, large pieces for the streaming response
     for chunk in iter_sample_chunks(database, trial_id):
         block.append(chunk)
         if len(block) * CHUNK_SAMPLES >= CSV_BLOCK_SAMPLES:
@@ -153,23 +153,23 @@ def iter_csv(database, trial_id: int) -> Iterator[str]:
         yield csv_rows(np.concatenate(block))
 
 
-def csv_rows(rows: np.ndarray) -> str:
-    """(N, C) float64 as CSV lines, each value the shortest text that reads back to the same float64 (what
+def csv_rows(rows: np.ndarray) -> bytes:
+    """(N, C) float64 as CSV lines (ASCII bytes), each value the shortest text that reads back to the same float64 (what
     repr gives; NaN as "nan").  orjson formats the numbers in C (Ryu) — ~8x numpy.savetxt's "%.17g" — and
     the JSON array's brackets become the line breaks; JSON has no NaN, so orjson's null is NaN here."""
     import orjson  # only a download needs it
 
     if len(rows) == 0:
-        return ""
+        return b""
     if np.isinf(rows).any():  # JSON has no infinity either: such a chunk takes numpy's (slower) way
-        buf = io.StringIO()
+        buf = io.BytesIO()
         np.savetxt(buf, rows, fmt="%.17g", delimiter=",")
         return buf.getvalue()
     text = orjson.dumps(np.ascontiguousarray(rows, dtype=np.float64), option=orjson.OPT_SERIALIZE_NUMPY)
     text = text[2:-2].replace(b"],[", b"\n")
     if np.isnan(rows).any():
         text = text.replace(b"null", b"nan")
-    return text.decode("ascii") + "\n"
+    return text + b"\n"
 
 
 def trial_npz(database, trial_id: int) -> bytes:

@@ -227,7 +227,7 @@ def test_pre_encoded_trials_store_the_same_samples_and_a_mismatch_is_refused(db)
 def test_csv_has_one_row_per_sample_and_named_columns_with_units(db):
     a = synthetic_trial(600, seed=2)
     trial = write_trial(db, a, task_id=_task_id(db), source="mouse")
-    text_ = "".join(iter_csv(db, trial))
+    text_ = b"".join(iter_csv(db, trial)).decode("utf-8")
     every = text_.splitlines()
     meta = [ln for ln in every if ln.startswith("# ")]
     assert every[: len(meta)] == meta and f"# trial: {trial}" in meta  # the metadata lines come first
@@ -251,7 +251,7 @@ def test_csv_rows_are_the_shortest_exact_text_of_every_value():
     a = rng.standard_normal((300, 5)) * 10.0 ** rng.integers(-300, 300, size=(300, 5))
     a[0] = [0.0, -0.0, 1.0, 1e-320, 2.0**-1074]  # zero, negative zero, integer-valued, subnormals
     a[1, 2] = np.nan
-    text = csv_rows(a)
+    text = csv_rows(a).decode("ascii")
     cells = [line.split(",") for line in text.splitlines()]
     assert len(cells) == 300 and text.endswith("\n")
     got = np.array([[float(c) for c in row] for row in cells])
@@ -261,9 +261,9 @@ def test_csv_rows_are_the_shortest_exact_text_of_every_value():
     assert np.array_equal(np.loadtxt(io.StringIO(text), delimiter=","), a, equal_nan=True)
     b = a.copy()
     b[3, 1], b[4, 4] = np.inf, -np.inf  # JSON has no infinity: numpy writes this chunk
-    back = np.loadtxt(io.StringIO(csv_rows(b)), delimiter=",")
+    back = np.loadtxt(io.BytesIO(csv_rows(b)), delimiter=",")
     assert np.array_equal(back, b, equal_nan=True) and np.isposinf(back[3, 1]) and np.isneginf(back[4, 4])
-    assert csv_rows(np.empty((0, 5))) == "" and csv_rows(a[:1, :1]) == "0.0\n"
+    assert csv_rows(np.empty((0, 5))) == b"" and csv_rows(a[:1, :1]) == b"0.0\n"
 
 
 def test_trial_writer_as_the_device_recorder_sink(db):
