@@ -1,8 +1,9 @@
 """/api/trials: recorded trials (metadata incl. the task snapshot and the real-time block m, q, ΔT_real)
 and their samples as CSV (one row per sample, header "name [unit]") or .npz.
 
-The list filters by task kind, task, subject, session, source and status and pages with limit/offset; the
-total number of matches is in the X-Total-Count header.  GET /api/trials/{id}/trace is a decimated view of
+The list filters by task kind, task, subject, session, cohort, source and status and pages with limit/offset
+(TRIALS_PAGE by default, at most TRIALS_PAGE_MAX); the total number of matches is in the X-Total-Count header
+and the next page, while there is one, in a Link header (rel="next").  GET /api/trials/{id}/trace is a decimated view of
 the traces the trial page plots (|f|, penetration, tip and hand) with the task geometry rebuilt from the
 trial's own task snapshot (so a task edited later does not change an old trial's picture)."""
 
@@ -11,7 +12,7 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from fastapi import APIRouter, Depends, HTTPException, Query, Response
+from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
 from fastapi.responses import StreamingResponse
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
@@ -26,6 +27,8 @@ from backend.schemas import TrialAdaptiveOut, TrialDetail, TrialOut, TrialTraceO
 from device.recorder import COL
 from device.tasks import build_task, spec_from_dict, task_geometry_dict
 from device.workspace import DEFAULT_WORKSPACE, Workspace
+
+TRIALS_PAGE, TRIALS_PAGE_MAX = 100, 1000  # trials per page of GET /api/trials: by default, at most
 
 router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[Depends(require_operator)])
 
@@ -64,6 +67,7 @@ def _fields(t: Trial, code: str | None) -> dict:
 
 @router.get("", response_model=list[TrialOut])
 def list_trials(
+    request: Request,
     response: Response,
     task_kind: Literal["path", "target"] | None = None,
     task_id: int | None = Query(None, ge=1),
@@ -71,9 +75,10 @@ def list_trials(
     source: Literal["mouse", "virtual", "device", "imported"] | None = None,
     status: Literal["running", "completed", "interrupted", "aborted"] | None = None,
     session_id: int | None = Query(None, ge=1),
+    cohort_id: int | None = Query(None, ge=1),
     flagged: bool | None = None,
     order: Literal["oldest", "newest"] = Query("oldest", description="by trial id: oldest (default) or newest first"),
-    limit: int = Query(1000, ge=1, le=100000),
+    limit: int = Query(TRIALS_PAGE, ge=1, le=TRIALS_PAGE_MAX, description="trials per page"),
     offset: int = Query(0, ge=0, le=2**62),
     s: Session = Depends(get_db_session),
 ):
@@ -86,12 +91,17 @@ def list_trials(
         (Trial.source, source),
         (Trial.status, status),
         (Trial.session_id, session_id),
+        (Trial.cohort_id, cohort_id),
         (Trial.flagged, flagged),
     ):
         if val is not None:
             q, n = q.where(col == val), n.where(col == val)
     rows = s.execute(q.order_by(Trial.id.desc() if order == "newest" else Trial.id).limit(limit).offset(offset)).all()
-    response.headers["X-Total-Count"] = str(s.scalar(n))
+    total = int(s.scalar(n))
+    response.headers["X-Total-Count"] = str(total)
+    if offset + len(rows) < total:  # the next page's address: the same query, the offset moved on
+        nxt = request.url.include_query_params(offset=offset + len(rows), limit=limit)
+        response.headers["Link"] = f'<{nxt.path}?{nxt.query}>; rel="next"'
     return [TrialOut(**_fields(t, code)) for t, code in rows]
 
 

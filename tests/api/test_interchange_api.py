@@ -44,7 +44,7 @@ def stored(server, op):
 
 
 def _count(op) -> int:
-    return len(op.get("/api/trials").json())
+    return int(op.get("/api/trials", params={"limit": 1}).headers["x-total-count"])
 
 
 def test_export_zip_then_import_round_trips_exactly(server, op, tmp_path):

@@ -89,6 +89,22 @@ def test_trial_filters_and_pages(api):
     assert page1.headers["x-total-count"] == page4.headers["x-total-count"] == "16"
     assert [t["id"] for t in page1.json()] == [t["id"] for t in all_[:5]]
     assert [t["id"] for t in page4.json()] == [all_[15]["id"]]
+    # the next page's address while there is one; following the links walks every trial once, in order
+    walked, url = [], "/api/trials?limit=5&source=virtual"
+    while url:
+        r = client.get(url)
+        walked += [t["id"] for t in r.json()]
+        link = r.headers.get("link")
+        assert (link is None) == (len(walked) == 16), (len(walked), link)
+        url = link and link.split(">")[0].lstrip("<")
+    assert walked == [t["id"] for t in all_] and "link" not in page4.headers
+    assert "offset=5" in page1.headers["link"] and "limit=5" in page1.headers["link"]
+    from backend.api.trials import TRIALS_PAGE, TRIALS_PAGE_MAX
+
+    assert client.get("/api/trials", params={"limit": TRIALS_PAGE_MAX + 1}).status_code == 422  # bounded page
+    spec = client.get("/openapi.json").json()["paths"]["/api/trials"]["get"]["parameters"]
+    limit = next(p for p in spec if p["name"] == "limit")["schema"]
+    assert (limit["default"], limit["maximum"]) == (TRIALS_PAGE, TRIALS_PAGE_MAX)  # paged by default, documented
     for params, loc in (
         ({"source": "imported!"}, ["query", "source"]),
         ({"status": "done"}, ["query", "status"]),

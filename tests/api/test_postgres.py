@@ -79,8 +79,8 @@ def test_two_servers_record_at_the_same_time_without_interfering(lab):
     assert all(r.json()["detail"][0]["loc"] == ["body", "code"] for r in codes if r.status_code == 422)
     sa, sb = _wait_cohort(ca, ja), _wait_cohort(cb, jb)
     assert sa["status"] == sb["status"] == "done", (sa, sb)
-    ca_trials = {t["id"]: t for t in ca.get("/api/trials").json()}
-    cb_trials = {t["id"]: t for t in cb.get("/api/trials").json()}
+    ca_trials = {t["id"]: t for t in ca.get("/api/trials", params={"limit": 1000}).json()}
+    cb_trials = {t["id"]: t for t in cb.get("/api/trials", params={"limit": 1000}).json()}
     assert ca_trials.keys() == cb_trials.keys()  # one store: each sees the other's trials
     by_cohort = {
         c: [t for t in ca_trials.values() if t["cohort_id"] == c]
@@ -135,10 +135,10 @@ def test_study_exported_by_one_station_imports_elsewhere_and_is_a_duplicate_at_t
         a, _ = read_trial(url, orig)
         b, meta = read_trial(other, new)
         assert np.array_equal(a.view(np.uint64), b.view(np.uint64)) and meta["source"] == "imported"
-    before = len(cb.get("/api/trials").json())
+    before = cb.get("/api/trials").headers["x-total-count"]
     again = cb.post("/api/interchange/import", files={"file": ("s.zip", r.content)}).json()
     assert again["trials"] == 0 and [s["trial_id"] for s in again["skipped"]] == ids
-    assert len(cb.get("/api/trials").json()) == before
+    assert cb.get("/api/trials").headers["x-total-count"] == before
 
 
 def test_live_sessions_on_both_servers_record_at_once_and_neither_acts_on_the_others_leased_session(lab):

@@ -78,7 +78,8 @@ def test_virtual_trial_is_stored_and_read_back_like_any_trial(client):
     assert seen == sorted(seen) and st["progress"] == 1.0
     cohort = st["result"]["cohort_id"]
     assert st["result"]["preset"] == "learning"
-    trials = [t for t in client.get("/api/trials", params={"source": "virtual"}).json() if t["cohort_id"] == cohort]
+    trials = client.get("/api/trials", params={"source": "virtual", "cohort_id": cohort}).json()
+    assert all(t["cohort_id"] == cohort for t in trials)
     assert len(trials) == 2 and {t["task_kind"] for t in trials} == {"path", "target"}
     for t in trials:
         detail = client.get(f"/api/trials/{t['id']}").json()

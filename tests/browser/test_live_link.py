@@ -202,7 +202,7 @@ def test_no_trial_records_before_the_hand_is_at_the_start_and_none_starts_with_f
             assert op.post(f"/api/sessions/{sess['id']}/pause").status_code == 200
             subj.wait_state("paused")
             assert op.post(f"/api/sessions/{sess['id']}/resume").status_code == 200
-    trials = [t for t in op.get("/api/trials").json() if t.get("session_id") == sess["id"]]
+    trials = op.get("/api/trials", params={"session_id": sess["id"]}).json()
     assert len(trials) == 2
     step = 0.5 * 1e-3  # m: the hand target moves at most ACLAB_HAND_SPEED_MAX × 1 ms per sample
     for t in trials:

@@ -118,7 +118,7 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
         page.wait_for_function("document.getElementById('sel-state')?.textContent === 'aborted'")
         assert enabled(page) == set()  # nothing more can be done with it
     with operator_client(base) as op:
-        trials = [t for t in op.get("/api/trials").json() if t.get("session_id") == sess["id"]]
+        trials = op.get("/api/trials", params={"session_id": sess["id"]}).json()
         assert [t["status"] for t in trials] == ["aborted"]  # the paused trial is kept, marked
         assert trials[0]["params"]["end_reason"] == "paused by the operator" and trials[0]["n_samples"] > 0
         assert op.get(f"/api/sessions/{sess['id']}").json()["status"] == "aborted"

@@ -246,7 +246,7 @@ def test_reload_mid_trial_interrupts_it_resumes_at_the_same_trial_and_the_new_pa
         op.post(f"/api/sessions/{sess['id']}/pause")
     live = op.get(f"/api/runner/sessions/{sess['id']}").json()
     assert live["progress"]["index"] == 1 and live["completed"] == 1 and live["interrupted"] == 2
-    trials = [t for t in op.get("/api/trials").json() if t.get("session_id") == sess["id"]]
+    trials = op.get("/api/trials", params={"session_id": sess["id"]}).json()
     assert [t["status"] for t in trials] == ["completed", "interrupted", "aborted"]  # reload, then our pause
     assert trials[1]["params"]["end_reason"] == "the subject's page closed or reloaded"
     assert op.get(f"/api/sessions/{sess['id']}").json()["position"]["next_index"] == 1

@@ -58,7 +58,7 @@ def test_trials_page_generates_a_cohort_of_the_chosen_preset(cohort_server):  # 
         tasks = op.get("/api/tasks").json()
         pick = [next(t["id"] for t in tasks if t["kind"] == k) for k in ("path", "target")]
         assert op.post("/api/protocols", json={"name": "form-cohort", "task_ids": pick}).status_code in (200, 201)
-        before = op.get("/api/trials", params={"source": "virtual"}).json()
+        before = op.get("/api/trials", params={"source": "virtual", "limit": 1000}).json()
         with chromium_page() as page:
             operator_login(page, base)
             page.goto(base + "/ui/trials")
@@ -69,14 +69,14 @@ def test_trials_page_generates_a_cohort_of_the_chosen_preset(cohort_server):  # 
             page.fill("#c-subjects", "0")
             page.click("#generate")
             page.wait_for_function("document.querySelector('[data-error-for=\"subjects\"]')?.textContent.length > 0")
-            assert op.get("/api/trials", params={"source": "virtual"}).json() == before  # nothing stored
+            assert op.get("/api/trials", params={"source": "virtual", "limit": 1000}).json() == before  # nothing stored
             page.fill("#c-subjects", "1")
             page.select_option("#c-preset", "learning")
             page.click("#generate")
             page.wait_for_function(
                 "/Cohort \\d+ generated: 2 trials/.test(document.getElementById('status').textContent)", timeout=300_000
             )
-        made = [t for t in op.get("/api/trials", params={"source": "virtual"}).json() if t not in before]
+        made = [t for t in op.get("/api/trials", params={"source": "virtual", "limit": 1000}).json() if t not in before]
         assert len(made) == 2 and {t["task_kind"] for t in made} == {"path", "target"}
         params = [op.get(f"/api/trials/{t['id']}").json()["params"] for t in made]
         assert {p["preset"] for p in params} == {"learning"}
