@@ -23,7 +23,6 @@ from backend.db.sample_writer import EncodedSamples, encode_samples, write_trial
 from backend.db.samples import read_trial
 from backend.limits import workers_problem
 from device.contract import DEFAULT_PROTOCOL_NAME, T
-from device.tasks import spec_from_dict
 from device.virtual.params import DEFAULT_PRESET, POPULATION_VERSION, PRESETS
 
 
@@ -43,7 +42,7 @@ def protocol_tasks(db: Database, protocol: int | str | None) -> tuple[int, list[
         if p is None:
             raise CohortError("protocol_id", f"no protocol {protocol!r}")
         tasks = {t.id: t for t in s.scalars(select(Task).where(Task.id.in_(p.task_ids)))}
-        out = [(tid, spec_from_dict(tasks[tid].kind, tasks[tid].spec)) for tid in p.task_ids]
+        out = [(tid, tasks[tid].task_spec) for tid in p.task_ids]
         if not out:
             raise CohortError("protocol_id", f"protocol {p.name!r} has no tasks")
         return p.id, out

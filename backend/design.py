@@ -8,7 +8,7 @@ from sqlalchemy.orm import Session
 
 from backend.db.bootstrap import ensure_defaults
 from backend.db.models import Task, WorkspaceSettings
-from device.tasks import TaskValidationError, build_task, spec_from_dict
+from device.tasks import TaskValidationError, build_task
 from device.workspace import Workspace
 
 FIELDS = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max", "tau_max")
@@ -34,7 +34,7 @@ def tasks_outside(s: Session, ws: Workspace) -> list[dict]:
     bad = []
     for t in s.scalars(select(Task).order_by(Task.id)):
         try:
-            build_task(spec_from_dict(t.kind, t.spec), ws)
+            build_task(t.task_spec, ws)
         except TaskValidationError as exc:
             bad.append({"id": t.id, "name": t.name, "field": exc.field, "reason": exc.reason})
     return bad

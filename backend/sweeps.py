@@ -26,7 +26,7 @@ import os
 import socket
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, as_completed
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from sqlalchemy import select
@@ -37,8 +37,8 @@ from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError, _noop,
 from backend.cohorts import CohortError, SerialExecutor, protocol_tasks, run_cohort
 from backend.db.engine import Database
 from backend.db.models import Protocol, ProtocolTask, Sweep, SweepPoint, Task, Trial
-from device.tasks import PathTaskSpec, TaskValidationError, build_task, spec_kind, spec_to_dict
-from device.tasks.specs import MAX_K
+from device.tasks import PathTaskSpec, TaskValidationError, build_task, spec_kind, spec_to_dict, spec_with
+from device.tasks.fields import MAX_K
 from device.virtual.params import PRESETS
 from models.evaluation.bootstrap import B_MAX, B_MIN
 
@@ -131,9 +131,9 @@ def point_specs(specs: Sequence, tube_radius: float | None, stiffness: float | N
     out = []
     for sp in specs:
         if tube_radius is not None and isinstance(sp, PathTaskSpec):
-            sp = replace(sp, tube_radius=float(tube_radius))
+            sp = spec_with(sp, tube_radius=float(tube_radius))
         if stiffness is not None:
-            sp = replace(sp, K=float(stiffness))
+            sp = spec_with(sp, K=float(stiffness))
         out.append(sp)
     return out
 
@@ -143,9 +143,9 @@ def _check_geometry(grid: SweepGrid, specs: Sequence, names: Sequence[str]) -> N
     for axis, values in (("tube_radius", grid.tube_radius), ("stiffness", grid.stiffness)):
         for i, v in enumerate(values or []):
             args = (v, None) if axis == "tube_radius" else (None, v)
-            for sp, name in zip(point_specs(specs, *args), names):
+            for sp, name in zip(specs, names):
                 try:
-                    build_task(sp)
+                    build_task(point_specs([sp], *args)[0])  # the field's own rule (spec_with), then the build
                 except TaskValidationError as exc:
                     raise SweepError(f"{axis}.{i}", f"task {name!r}: {exc.field}: {exc.reason}") from None
 

@@ -102,12 +102,18 @@ class TaskFlow(Protocol):
         Whether the constraint force is applied in this phase.
     done : bool
         True once the task has finished.
+    active_target : int
+        The target being reached or held (−1: none; always −1 on a path).
+    hold_time : float
+        How long the tip holds on a target before it counts (s; 0: the flow never holds).
     """
 
     phase: int
     element: int
     enforce: bool
     done: bool
+    active_target: int
+    hold_time: float
 
     def update(self, t: float, x: float, y: float) -> None:
         """Advance the phase machine with the tip position.

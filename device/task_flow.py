@@ -80,6 +80,8 @@ class PathFlow:
         self.enforce = False
         self.done = False
         self.element = -1
+        self.active_target = -1  # a path has no targets
+        self.hold_time = 0.0  # nor holds
         self.t_follow: float | None = None
         self.t_done: float | None = None
 

@@ -1,13 +1,12 @@
-"""Field checks for task specs (device/tasks/): each failure raises TaskValidationError(field, reason).
+"""Task-setting errors: TaskValidationError(field, reason), from a pydantic rule (device/tasks/fields.py,
+`from_validation`) or from a builder's check against the workspace (`check_inside`).
 
 Reasons quote lengths in millimetres, as the settings pages show them.
 """
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
+from pydantic import ValidationError
 
 from device.workspace import Workspace
 
@@ -21,39 +20,26 @@ class TaskValidationError(ValueError):
         self.reason = reason
 
 
-# how a bound is quoted: the SI unit of the spec → (factor, the unit the settings pages show)
-SHOWN_AS = {"m": (1e3, "mm"), "N/m": (1e-3, "N/mm"), "N·s/m": (1.0, "N·s/m")}
+# pydantic's own error types (structure, not a rule of ours) in words; "{kind}" is the task kind
+WORDS = {
+    "missing": "is required",
+    "unexpected_keyword_argument": "unknown field for a {kind} task",
+    "extra_forbidden": "unknown field for a {kind} task",
+    "dataclass_type": "must be an object",
+    "dataclass_args_type": "must be an object",
+    "model_type": "must be an object",
+}
 
 
-def check_number(spec, name: str, lo: float, hi: float, lo_open: bool = True, unit: str = "m") -> float:
-    """A finite number in (lo, hi] (or [lo, hi]); the reason quotes the bounds in the pages' unit."""
-    v = getattr(spec, name)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise TaskValidationError(name, "must be a finite number")
-    if (v <= lo if lo_open else v < lo) or v > hi:
-        k, shown = SHOWN_AS[unit]
-        raise TaskValidationError(name, f"must be {'>' if lo_open else '≥'} {lo * k:g} and ≤ {hi * k:g} {shown}")
-    return float(v)
-
-
-def check_count(spec, name: str, lo: int, hi: int) -> int:
-    v = getattr(spec, name)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v != int(v):
-        raise TaskValidationError(name, "must be a whole number")
-    if not lo <= v <= hi:
-        raise TaskValidationError(name, f"must be between {lo} and {hi}")
-    return int(v)
-
-
-def check_point(spec, name: str, dims: int) -> np.ndarray:
-    v = getattr(spec, name)
-    try:
-        p = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise TaskValidationError(name, f"must be {dims} numbers (m)") from None
-    if p.shape != (dims,) or not np.all(np.isfinite(p)):
-        raise TaskValidationError(name, f"must be {dims} finite numbers (m)")
-    return p
+def from_validation(exc: ValidationError, kind: str = "", skip: int = 0) -> TaskValidationError:
+    """The first error of a spec's validation as TaskValidationError; `skip` leading parts of its location
+    (e.g. the discriminated union's tag and "spec") are left out of the field; an error of the spec as a
+    whole names the field "spec"."""
+    err = exc.errors(include_url=False)[0]
+    loc = err["loc"][skip:]
+    field = str(loc[0]) if loc else "spec"
+    reason = WORDS.get(err["type"], err["msg"]).format(kind=kind)
+    return TaskValidationError(field, reason)
 
 
 def mm(v: float) -> str:
@@ -76,7 +62,3 @@ def check_inside(ws: Workspace, field: str, what: str, x: float, y: float, margi
     if why:
         extra = f" (with its {mm(margin)} clearance)" if margin else ""
         raise TaskValidationError(field, f"{what} at ({mm(x)}, {mm(y)}){extra} is outside the workspace: {why}")
-
-
-def check_seed(spec) -> int:
-    return check_count(spec, "seed", 0, 2**32 - 1)

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from device.contract import TaskKind
-from device.tasks import DEFAULT_WORKSPACE, build_task, spec_from_dict
+from device.tasks import DEFAULT_WORKSPACE, build_task, parse_spec
 from device.workspace import Workspace
 from models.segments import Segment, segments_from_trial
 
@@ -141,7 +141,7 @@ def geometry_from_meta(meta: dict) -> TaskGeometry:
         raise ValueError("meta.task_kind: the trial has no task kind to label against")
     ws = meta.get("workspace") or (meta.get("task_snapshot") or {}).get("workspace")
     workspace = Workspace.from_dict(ws) if isinstance(ws, dict) else (ws or DEFAULT_WORKSPACE)
-    return TaskGeometry.from_task(build_task(spec_from_dict(kind, spec_dict), workspace))
+    return TaskGeometry.from_task(build_task(parse_spec(kind, spec_dict), workspace))
 
 
 def label_path(tip: np.ndarray | None, geometry: TaskGeometry, settings: LabelSettings = LabelSettings()) -> int:

@@ -56,7 +56,7 @@ def example_trial(database_url: str, trial_ids: Sequence[int], segments) -> Exam
     geometry: dict = {}
     try:
         kind = meta["task_kind"]
-        task = T.build_task(T.spec_from_dict(kind, meta["task_spec"]))
+        task = T.build_task(T.parse_spec(kind, meta["task_spec"]))
         geometry = T.task_geometry_dict(task)
     except Exception as exc:  # a trial whose task no longer builds: the trace is still worth showing
         geometry = {"error": f"{type(exc).__name__}: {exc}"}

@@ -1,15 +1,14 @@
 """/api/tasks: CRUD of path-following and target-reaching tasks, and geometry preview without saving.
 
-Specs are validated and built by device/tasks/ (spec_from_dict → build_task → task_geometry_dict);
-TaskValidationError(field, reason) → 422 at ["body", "spec", field].  A spec without "seed" gets a random
-seed, stored with the task so the geometry never changes.  Deleting a task that trials or a protocol use
+A body's spec is the task kind's spec type (device/tasks: the pydantic rules of every field, so a bad
+field is FastAPI's 422 at ["body", "spec", field]); building it against the workspace (build_task →
+task_geometry_dict) adds the checks of where things lie, TaskValidationError(field, reason) → the same 422
+shape.  A spec without "seed" gets a random seed (the body schema draws it), stored with the task so the
+geometry never changes.  Deleting a task that trials or a protocol use
 → 409 (trials keep a snapshot of their task, but the row is the link back to the design).
 """
 
 from __future__ import annotations
-
-import secrets
-from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Response
 from sqlalchemy import func, select
@@ -19,28 +18,20 @@ from backend.api.deps import get_db_session, require_operator
 from backend.db.models import Protocol, ProtocolTask, Task, Trial
 from backend.design import current_workspace
 from backend.schemas import GeometryOut, TaskIn, TaskOut, TaskPreviewIn, field_error, loc_of
-from device.tasks import TaskValidationError, build_task, spec_from_dict, spec_to_dict, task_geometry_dict
+from device.contract import TaskKind
+from device.tasks import TaskSpec, TaskValidationError, build_task, spec_to_dict, task_geometry_dict
 from device.workspace import Workspace
 
 router = APIRouter(prefix="/api/tasks", tags=["tasks"], dependencies=[Depends(require_operator)])
 
 
-def _loc(field: str) -> list:
-    if field in ("kind", "spec"):
-        return ["body", field]
-    return ["body", "spec", *loc_of(field)]
-
-
-def build_from_body(kind: str, spec: dict, ws: Workspace) -> tuple[dict, dict]:
-    """(normalised spec dict, geometry dict) or a 422 naming the spec field."""
-    spec = dict(spec)
-    spec.setdefault("seed", secrets.randbelow(2**31))
+def build_from_body(spec: TaskSpec, ws: Workspace) -> tuple[dict, dict]:
+    """(the spec's stored dict, geometry dict) or a 422 naming the spec field the workspace refuses."""
     try:
-        parsed = spec_from_dict(kind, spec)
-        task = build_task(parsed, ws)
+        task = build_task(spec, ws)
     except TaskValidationError as exc:
-        raise field_error(_loc(exc.field), exc.reason, "value_error.task") from None
-    return spec_to_dict(parsed), task_geometry_dict(task)
+        raise field_error(["body", "spec", *loc_of(exc.field)], exc.reason, "value_error.task") from None
+    return spec_to_dict(spec), task_geometry_dict(task)
 
 
 def _get(s: Session, task_id: int) -> Task:
@@ -63,7 +54,7 @@ def _out(t: Task, geometry: dict | None = None) -> TaskOut:
 
 
 @router.get("", response_model=list[TaskOut])
-def list_tasks(kind: Literal["path", "target"] | None = None, s: Session = Depends(get_db_session)):
+def list_tasks(kind: TaskKind | None = None, s: Session = Depends(get_db_session)):
     q = select(Task).order_by(Task.id)
     if kind:
         q = q.where(Task.kind == kind)
@@ -72,13 +63,13 @@ def list_tasks(kind: Literal["path", "target"] | None = None, s: Session = Depen
 
 @router.post("/preview", response_model=GeometryOut)
 def preview(body: TaskPreviewIn, s: Session = Depends(get_db_session)):
-    spec, geometry = build_from_body(body.kind, body.spec, current_workspace(s))
+    spec, geometry = build_from_body(body.spec, current_workspace(s))
     return GeometryOut(kind=body.kind, spec=spec, geometry=geometry)
 
 
 @router.post("", response_model=TaskOut, status_code=201)
 def create_task(body: TaskIn, s: Session = Depends(get_db_session)):
-    spec, geometry = build_from_body(body.kind, body.spec, current_workspace(s))
+    spec, geometry = build_from_body(body.spec, current_workspace(s))
     t = Task(kind=body.kind, name=body.name, spec=spec)
     s.add(t)
     s.commit()
@@ -89,7 +80,7 @@ def create_task(body: TaskIn, s: Session = Depends(get_db_session)):
 def get_task(task_id: int, s: Session = Depends(get_db_session)):
     t = _get(s, task_id)
     try:
-        geometry = task_geometry_dict(build_task(spec_from_dict(t.kind, t.spec), current_workspace(s)))
+        geometry = task_geometry_dict(build_task(t.task_spec, current_workspace(s)))
     except TaskValidationError:  # saved before the workspace shrank: still readable, not drawable
         geometry = None
     return _out(t, geometry)
@@ -98,7 +89,7 @@ def get_task(task_id: int, s: Session = Depends(get_db_session)):
 @router.put("/{task_id}", response_model=TaskOut)
 def update_task(task_id: int, body: TaskIn, s: Session = Depends(get_db_session)):
     t = _get(s, task_id)
-    spec, geometry = build_from_body(body.kind, body.spec, current_workspace(s))
+    spec, geometry = build_from_body(body.spec, current_workspace(s))
     t.kind, t.name, t.spec = body.kind, body.name, spec
     s.commit()
     return _out(t, geometry)

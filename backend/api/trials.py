@@ -24,7 +24,7 @@ from backend.db.models import Subject, Trial
 from backend.db.samples import iter_csv, read_samples, trial_npz
 from backend.schemas import TrialAdaptiveOut, TrialDetail, TrialOut, TrialTraceOut
 from device.recorder import COL
-from device.tasks import build_task, spec_from_dict, task_geometry_dict
+from device.tasks import build_task, parse_spec, task_geometry_dict
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[Depends(require_operator)])
@@ -108,7 +108,7 @@ def _geometry(snapshot: dict) -> tuple[dict | None, dict]:
     except (ValueError, TypeError, KeyError):
         ws = DEFAULT_WORKSPACE
     try:
-        geometry = task_geometry_dict(build_task(spec_from_dict(snapshot["kind"], dict(snapshot["spec"])), ws))
+        geometry = task_geometry_dict(build_task(parse_spec(snapshot["kind"], snapshot["spec"]), ws))
     except (ValueError, TypeError, KeyError):
         geometry = None  # an imported trial may carry a snapshot this version cannot rebuild
     return geometry, ws.to_dict()

@@ -28,6 +28,8 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
+from device.tasks import TaskSpec, parse_spec
+
 TRIAL_SOURCES = ("mouse", "virtual", "device", "imported")  # imported: aclab import (backend/interchange)
 TRIAL_STATUSES = ("running", "completed", "interrupted", "aborted")
 SESSION_STATUSES = ("created", "running", "completed", "aborted")
@@ -80,9 +82,15 @@ class Task(Base):
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     kind: Mapped[str] = mapped_column(String(16), index=True)  # "path" | "target"
     name: Mapped[str] = mapped_column(String(200))
-    spec: Mapped[dict[str, Any]] = mapped_column(JSON)  # SI units, seed inside
+    spec: Mapped[dict[str, Any]] = mapped_column(JSON)  # SI units, seed inside (device.tasks spec_to_dict)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+    @property
+    def task_spec(self) -> TaskSpec:
+        """The stored settings read through device/tasks' rules (`parse_spec`: TaskValidationError naming a
+        field for a row this version cannot read)."""
+        return parse_spec(self.kind, self.spec)
 
 
 class Protocol(Base):

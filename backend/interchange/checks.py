@@ -2,7 +2,7 @@
 
 * a subject (code, age band, handedness) through the API's own model, backend/schemas/design.py SubjectIn
   (the code rule: letters, digits, `_ . -`, 1–64 characters; so `<img …>`, NUL or `../../etc` are refused);
-* a task snapshot through device/tasks (spec_from_dict → build_task against the snapshot's own workspace,
+* a task snapshot through device/tasks (parse_spec: the TaskDesign union → build_task against the snapshot's own workspace,
   validated by device/workspace.py) as POST /api/tasks does: counts, radii, stiffness, seeds in their
   ranges, finite, inside the workspace;
 * recording times: ISO 8601 (a time zone or UTC), ended not before started.
@@ -18,7 +18,7 @@ from pydantic import ValidationError
 
 from backend.interchange.trial_file import InterchangeError
 from backend.schemas.design import SubjectIn
-from device.tasks import TaskValidationError, build_task, spec_from_dict
+from device.tasks import TaskValidationError, build_task, parse_spec
 from device.workspace import DEFAULT_WORKSPACE, Workspace, WorkspaceError
 
 SNAPSHOT_KEYS = ("kind", "name", "spec", "workspace")
@@ -70,7 +70,7 @@ def check_snapshot(snapshot: object, file: str) -> dict:
         raise InterchangeError(file, "metadata task.name: must be a string of 1 to 200 characters")
     ws = workspace_of(snapshot, file)
     try:
-        build_task(spec_from_dict(snapshot.get("kind"), snapshot.get("spec")), ws)
+        build_task(parse_spec(snapshot.get("kind"), snapshot.get("spec")), ws)
     except TaskValidationError as exc:
         where = "kind" if exc.field == "kind" else f"spec.{exc.field}"
         raise InterchangeError(file, f"metadata task.{where}: {exc.reason}") from None

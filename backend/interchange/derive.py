@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from device import contract
-from device.tasks import build_task, spec_from_dict
+from device.tasks import build_task, parse_spec
 from device.workspace import Workspace
 
 DERIVED = ("t_cpu", "vx", "vy", "penetration", "xeq_x", "xeq_y", "element")
@@ -37,7 +37,7 @@ def _workspace(snapshot: dict) -> Workspace | None:
 
 def _geometry(kind: str, spec: dict, snapshot: dict, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
     ws = _workspace(snapshot)
-    built = spec_from_dict(kind, spec)
+    built = parse_spec(kind, spec)
     task = build_task(built, ws) if ws is not None else build_task(built)
     if kind == contract.TaskKind.PATH:
         q, _, d = task.path.closest_many(x, y)

@@ -1,7 +1,7 @@
 """Live recognition, servo-process side: the builder of an adaptive mouse trial (docs/contracts.md
 "Adaptive protocol items").
 
-`build_adaptive_trial` is device_link `build_trial` with `assist=AdaptiveAssist(...)` (models/replay.py: the
+`build_adaptive_trial` (Builder.ADAPTIVE) is device_link `build_trial` with `assist=AdaptiveAssist(...)` (models/replay.py: the
 same OnlineScorer and policy code as the offline replay), built from the plain job that the parent prepared
 (backend/runner/adaptive_link.py `job_of`: the model's stored bytes, Γ, the calibrator's dict).  The models
 package (torch, scikit-learn) is imported when the child resolves this builder — at the job's arrival, before
@@ -17,13 +17,12 @@ import io
 from backend.db.adaptive_store import write_channels
 from backend.db.engine import get_engine
 from backend.runner import device_link
+from backend.runner.servo_job import TrialJob
 from device.adaptation import make_policy
 from models import registry
 from models.intent_probability import IntentCalibrator
 from models.online import OnlineScorer
 from models.replay import AdaptiveAssist
-
-BUILDER = "backend.runner.adaptive_child:build_adaptive_trial"
 
 
 def make_assist(job: dict) -> AdaptiveAssist:
@@ -35,10 +34,12 @@ def make_assist(job: dict) -> AdaptiveAssist:
     return AdaptiveAssist(scorer, policy, cal, scaled=True)
 
 
-def build_adaptive_trial(shared, d: dict, hand):
-    """Servo-process builder of an adaptive trial: `d` as device_link `build_trial`'s plus "adaptive"."""
-    assist = make_assist(d["adaptive"])
-    setup = device_link.build_trial(shared, d, hand, assist=assist)
+def build_adaptive_trial(shared, job: TrialJob, hand):
+    """Servo-process builder of an adaptive trial: the job as device_link `build_trial`'s, `adaptive` set."""
+    if job.adaptive is None:
+        raise ValueError("adaptive: an adaptive trial's job carries its recogniser")
+    assist = make_assist(job.adaptive)
+    setup = device_link.build_trial(shared, job, hand, assist=assist)
     gamma = assist.scorer.gamma
     base_finish = setup.finish
 
@@ -47,7 +48,7 @@ def build_adaptive_trial(shared, d: dict, hand):
 
     def finish(status: str, fig: dict) -> dict:
         try:  # the channels first, so an ended trial row has them; the samples are flushed even if they fail
-            write_channels(get_engine(d["database"]), int(d["trial_id"]), assist.channels(), {"gamma": gamma})
+            write_channels(get_engine(job.database), job.trial_id, assist.channels(), {"gamma": gamma})
         finally:
             out = base_finish(status, fig) if base_finish is not None else {}
         return out

@@ -16,7 +16,7 @@ from typing import Literal
 
 import numpy as np
 
-from backend.runner.servo_child import ServoSetup
+from backend.runner.servo_job import Builder, ServoJob, ServoSetup
 from backend.runner.servo_layout import IN
 from backend.runner.servo_process import ServoProcess
 from device.constraints import GuidanceConstraint, RegionalConstraint
@@ -63,15 +63,15 @@ class DemoConstraint:
 
 
 MODES = ("tube", "wall")
-BUILDER = "backend.runner.demo:build_demo_loop"
 
 
-def build_demo_loop(shared, description: dict, hand) -> ServoSetup:
-    """Servo-process builder: the demo loop, the tip at rest under the hand; mode changes are polled."""
+def build_demo_loop(shared, job: ServoJob, hand) -> ServoSetup:
+    """Servo-process builder (Builder.DEMO): the demo loop, the tip at rest under the hand; mode changes are
+    polled."""
     from device.loop import ServoLoop  # the servo child's imports (the server never builds a loop)
     from device.omni import SimulatedOmni
 
-    w = Workspace.from_dict(description["workspace"])
+    w = job.workspace
     constraint = DemoConstraint()
     constraint.set_mode(MODES[int(shared[IN["select"]])])
     device = SimulatedOmni()
@@ -144,7 +144,7 @@ class LiveDemo:
             servo.set_input("select", MODES.index(self.mode))
             self.servo = servo
             try:
-                servo.run(BUILDER, {"workspace": self.workspace.to_dict()}, timeout)
+                servo.run(ServoJob(Builder.DEMO, self.workspace), timeout)
             except RuntimeError as exc:
                 servo.stop()
                 raise RuntimeError("the demo servo process did not start") from exc

@@ -2,8 +2,8 @@
 SimulatedOmni with its tip placed at the start, the task's constraint, a Recorder, the task flow and
 ServoLoop.  Phase codes and names come from device/task_flow.py.
 
-`build_trial` is the servo-process builder (backend/runner/servo_process.py) of a mouse trial: it runs in
-the spawned child, rebuilds the task from its spec dict (seeded, so the same geometry as the server's), and
+`build_trial` is the servo-process builder (Builder.TRIAL, backend/runner/servo_job.py) of a mouse trial: it
+runs in the spawned child, builds the task from its job's spec (seeded, so the same geometry as the server's), and
 records through the store's TrialWriter (the child's own engine) behind a ChunkWriter thread, so the servo
 thread never waits on SQLite.  The loop reads the pointer through input_health.GuardedHand (hold on gaps,
 bounded hand speed).  Its `finish` hook drains the recorder and ends the trial row (status, m, q, dt_real,
@@ -27,7 +27,7 @@ from backend.db.sample_writer import TrialWriter
 from backend.db.store_errors import kind_of
 from backend.runner.chunk_writer import ChunkWriter
 from backend.runner.input_health import GuardedHand, flags_of
-from backend.runner.servo_child import ServoSetup
+from backend.runner.servo_job import ServoSetup, TrialJob
 from backend.runner.servo_layout import INPUT_FIGURES, STORE_FIGURES
 from backend.runner.spill import END, SUFFIX, SpillFile, store_name
 from device import task_flow
@@ -36,23 +36,16 @@ from device.contract import CHUNK_SAMPLES
 from device.default_protocol import DEFAULT_PROTOCOL
 from device.loop_state import FixedHand
 from device.recorder import Recorder
-from device.tasks import PathTask, build_task, spec_from_dict
-from device.workspace import DEFAULT_WORKSPACE, Workspace
+from device.tasks import PathTask, build_task
+from device.workspace import DEFAULT_WORKSPACE
 
 WRITER_RT_PRIORITY = 5  # SCHED_FIFO of the child's chunk-writer thread, below the servo thread's 10
-BUILDER = "backend.runner.device_link:build_trial"
-WARM_UP = "backend.runner.device_link:warm_up"
-HOLD_PHASE = task_flow.HOLD
 DRAIN_S = 8.0  # at the trial's end, how long the writer keeps trying the store before it spills the rest
 FINISH_S = 4.0  # then how long the trial row's end is retried before it too goes to the spill file
 
 
 def phase_name(code: int) -> str:
     return task_flow.PHASE_LABELS.get(code, str(code))
-
-
-def is_hold_phase(code: int) -> bool:
-    return code == HOLD_PHASE
 
 
 def start_point(task, start_end: int = 0) -> tuple[float, float]:
@@ -93,33 +86,22 @@ def build(task, workspace, hand, sink, start_end: int = 0, assist=None):
     return loop, flow, recorder
 
 
-def _task(kind: str, spec: dict, workspace):
-    return build_task(spec_from_dict(kind, spec), workspace)
-
-
-def build_trial(shared, d: dict, hand, assist=None):
-    """Servo-process builder. `d`: kind, spec, workspace (dict), start_end, database (URL), trial_id,
-    spill_dir (where the write path spills, backend/runner/spill.py; None: no spill file)."""
-    ws = Workspace.from_dict(d["workspace"])
-    task = _task(d["kind"], d["spec"], ws)
-    store = TrialWriter(get_engine(d["database"]), int(d["trial_id"]))
-    spill = _spill_of(d, store)
+def build_trial(shared, job: TrialJob, hand, assist=None):
+    """Servo-process builder of a mouse trial (Builder.TRIAL; with `assist`, adaptive_child's)."""
+    ws, start_end = job.workspace, job.start_end
+    task = build_task(job.spec, ws)
+    store = TrialWriter(get_engine(job.database), job.trial_id)
+    spill = _spill_of(job, store)
     writer = ChunkWriter(store, spill, rt_priority=WRITER_RT_PRIORITY)
-    start_end = int(d.get("start_end") or 0)
-    guard = GuardedHand(
-        hand,
-        gap_s=float(d.get("input_gap_s", 0.1)),
-        v_max=float(d.get("hand_speed_max", 0.5)),
-        start=start_point(task, start_end),
-    )
+    guard = GuardedHand(hand, gap_s=job.input_gap_s, v_max=job.hand_speed_max, start=start_point(task, start_end))
     lsl = None
 
     def tee(chunk):  # with ACLAB_LSL the chunk goes to the LSL thread's queue too (O(1), no copy)
         writer.put(chunk)
         lsl.put(chunk)
 
-    loop, flow, recorder = build(task, ws, guard, tee if d.get("lsl") else writer.put, start_end, assist)
-    if d.get("lsl"):  # the chunks to the server's LSL outlet (backend/runner/lsl_forward.py)
+    loop, flow, recorder = build(task, ws, guard, tee if job.lsl else writer.put, start_end, assist)
+    if job.lsl:  # the chunks to the server's LSL outlet (backend/runner/lsl_forward.py)
         from backend.runner import servo_child
         from backend.runner.lsl_forward import Forwarder
 
@@ -155,11 +137,11 @@ def build_trial(shared, d: dict, hand, assist=None):
     return ServoSetup(loop, flow=flow, finish=finish, figures=figures)
 
 
-def _spill_of(d: dict, store: TrialWriter) -> SpillFile | None:
-    if not d.get("spill_dir"):
+def _spill_of(job: TrialJob, store: TrialWriter) -> SpillFile | None:
+    if not job.spill_dir:
         return None
-    path = Path(d["spill_dir"]) / f"trial-{store.trial_id}{SUFFIX}"
-    return SpillFile(path, store.trial_id, store.encoding, store_name(d["database"]))
+    path = Path(job.spill_dir) / f"trial-{store.trial_id}{SUFFIX}"
+    return SpillFile(path, store.trial_id, store.encoding, store_name(job.database))
 
 
 def _spill_end(spill: SpillFile | None, end: dict) -> bool:

@@ -35,12 +35,13 @@ from backend.runner import adaptive_link, device_link, gc_guard, lsl_link, store
 from backend.runner.deferred import DeferredWrites
 from backend.runner.page_link import PageLink
 from backend.runner.pointer_hand import PointerHand
+from backend.runner.servo_job import Builder, TrialJob
 from backend.runner.servo_process import WarmPool
 from backend.runner.session_store import DISK_FULL, SessionError, SessionStore
 from backend.runner.session_views import SessionViews
 from backend.runner.trial_run import TrialRun
 from device.contract import SessionState as S
-from device.tasks import PathTask
+from device.tasks import PathTask, build_task
 
 log = logging.getLogger("aclab.runner")
 DEFAULT_REST_S = 300.0  # s between the blocks (ACLAB_REST_S, backend/config.py, overrides it)
@@ -55,7 +56,6 @@ class LiveSession(PageLink, SessionViews, SessionStore):
         self,
         db,
         rec: store_link.SessionRecord,
-        build_task,
         view_factory=None,
         servo_pool: WarmPool | None = None,
         rest_s: float = DEFAULT_REST_S,
@@ -70,11 +70,10 @@ class LiveSession(PageLink, SessionViews, SessionStore):
         self.settings = settings or DEFAULT_SETTINGS
         self.lease_owner = lease_owner
         self.last_touch = time.monotonic()
-        self.servo_pool = servo_pool or WarmPool(device_link.WARM_UP)
+        self.servo_pool = servo_pool or WarmPool(device_link.warm_up)
         self.id = rec.id
         self.lock = threading.RLock()
         self.ws = store_link.load_workspace(db)
-        self.build_task = build_task  # (kind, spec dict, workspace) -> task geometry
         cp = rec.checkpoint
         self.next_index = int(cp.get("next_index", 0))
         self.completed = list(cp.get("completed", []))
@@ -167,7 +166,7 @@ class LiveSession(PageLink, SessionViews, SessionStore):
     def _prepare_item(self) -> None:
         """Build the geometry of the current item and show it (no trial running yet)."""
         item = self.item
-        self.task = self.build_task(item.kind, item.spec, self.ws) if item else None
+        self.task = build_task(item.spec, self.ws) if item else None
         if self.view is not None and self.task is not None:
             if isinstance(self.task, PathTask):
                 self.view.show_path_task(self.task)
@@ -322,21 +321,20 @@ class LiveSession(PageLink, SessionViews, SessionStore):
         trial = None
         try:
             self.hand.place(*device_link.start_point(self.task, start_end or 0))
-            trial = TrialRun(
-                servo,
-                item.kind,
-                item.spec,
+            job = TrialJob(
+                Builder.ADAPTIVE if adaptive is not None else Builder.TRIAL,
                 self.ws,
-                self.hand,
-                writer,
-                store_link.database_url(self.db),
-                start_end or 0,
+                spec=item.spec,
+                database=store_link.database_url(self.db),
+                trial_id=writer.trial_id,
+                start_end=start_end or 0,
                 input_gap_s=self.settings.input_gap_s,
                 hand_speed_max=self.settings.hand_speed_max,
-                adaptive=adaptive,
-                lsl=lsl_link.job(self.settings),
                 spill_dir=self.spill_dir,
+                lsl=lsl_link.job(self.settings),
+                adaptive=adaptive,
             )
+            trial = TrialRun(servo, job, self.hand, writer)
             self.history.clear()
             self.input_gap_max = 0.0
             self.outages, self.stale_frames, self.lost_since, self.lost_trial = [], 0, None, None
@@ -380,8 +378,8 @@ class LiveSession(PageLink, SessionViews, SessionStore):
             self._store(f"end trial {tid}", lambda: writer.finish(**trial.unended))
         if status != "completed" and reason:
             self._store(f"end reason of trial {tid}", lambda: store_link.end_note(self.db, tid, reason))
-        reconnects = self.hand.reconnects - trial.description["reconnects_at_start"]
-        at_start = trial.description.get("frames_at_start", {})
+        reconnects = self.hand.reconnects - trial.reconnects_at_start
+        at_start = trial.frames_at_start
         frames = {k: n - at_start.get(k, 0) for k, n in self.hand.frames.items()}
         outages = list(self.outages)
         if self.lost_since is not None:  # still gone as the trial ends

@@ -33,8 +33,6 @@ from backend.runner.servo_process import WarmPool
 from backend.runner.spill import spill_dir
 from backend.runner.spill_replay import replay_dir
 from backend.runner.task_view import TaskView
-from device.tasks import build_task as _build
-from device.tasks import spec_from_dict
 
 log = logging.getLogger("aclab.runner")
 HOUSEKEEPING_S = 0.5
@@ -43,10 +41,6 @@ SPILL_EVERY_S = 5.0
 
 class TooManySessions(SessionError):
     """The server already runs its maximum number of live sessions."""
-
-
-def build_task(kind: str, spec: dict, workspace):
-    return _build(spec_from_dict(kind, spec), workspace)
 
 
 def make_view(session: LiveSession):
@@ -65,7 +59,7 @@ class SessionManager:
         self.released = 0
         self.deferred = DeferredWrites()  # store writes of any session, kept until the store takes them
         self.spill_dir = str(spill_dir(db.url, self.settings.data_dir))
-        self.servo_pool = WarmPool(device_link.WARM_UP, "aclab-trial-servo")
+        self.servo_pool = WarmPool(device_link.warm_up, "aclab-trial-servo")
         self.servo_pool.prime()  # the first trial starts within ms, not after the seconds of warm-up
         self._stop = threading.Event()
         self._keeper = threading.Thread(target=self._housekeeping, name="aclab-sessions", daemon=True)
@@ -93,7 +87,6 @@ class SessionManager:
             live = LiveSession(
                 self.db,
                 rec,
-                build_task,
                 make_view if self.with_view else None,  # made when the session is started (LiveSession.active)
                 servo_pool=self.servo_pool,
                 rest_s=self.settings.rest_s,

@@ -1,10 +1,10 @@
 """The child side of a servo process (backend/runner/servo_process.py): one job, run to its end.
 
 `_child_main` imports, optionally runs a warm-up function (first numba/pinocchio calls are slow), then waits
-on a pipe for one job `(builder, description)`: `builder` is "module:function", `description` a picklable
-dict (task spec, workspace, start, trial id …).  The builder returns a `ServoSetup` (the ServoLoop, its task
-flow, a `poll` called with the shared array every publication, a `finish(status, figures)` called once after
-the loop stopped).  The child runs device/loop_runners.py RealTimeRunner (SCHED_FIFO where allowed) with a
+on a pipe for one job, a frozen ServoJob (backend/runner/servo_job.py: its `Builder` member, the workspace,
+and for a trial the task spec, store, trial id …).  The builder the job names returns a `ServoSetup` (the
+ServoLoop, its task flow, a `poll` called with the shared array every publication, a `finish(status,
+figures)` called once after the loop stopped).  The child runs device/loop_runners.py RealTimeRunner (SCHED_FIFO where allowed) with a
 `Publisher` as its `on_step` hook, which from the servo thread itself, every PUBLISH_EVERY samples:
   * publishes the latest LoopState, the flow state (phase, active target, hold progress, done) and the hand
     sample's acknowledgement — real-time figures (the loop's, and the builder's own such as the trial's
@@ -20,14 +20,13 @@ carries `end` (the trial row's end the store refused, device_link) sends it too,
 from __future__ import annotations
 
 import gc
-import importlib
 import math
 import os
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from backend.runner.servo_job import ServoJob, ServoSetup
 from backend.runner.servo_layout import (
     ADAPTIVE_FIELDS,
     ENDED,
@@ -54,23 +53,10 @@ from backend.runner.servo_layout import (
 from device.contract import Phase
 
 if TYPE_CHECKING:  # the server imports this module for `_child_main` only: the loop (numba) loads in the child
-    from device.loop import ServoLoop
     from device.loop_runners import RealTimeRunner
     from device.loop_state import LoopState
 
 ORPHANED = "its server stopped while it ran (the servo process found itself orphaned)"
-
-
-@dataclass
-class ServoSetup:
-    """What a builder returns: the loop to run and the child-side hooks."""
-
-    loop: ServoLoop
-    flow: object | None = None
-    poll: Callable[[object], None] | None = None  # (shared) → None, every publication
-    finish: Callable[[str, dict], dict] | None = None  # (status, figures) → extra outputs
-    figures: Callable[[float], dict] | None = None  # (t) → figures of the builder's own (INPUT_FIGURES)
-    live: Callable[[], tuple] | None = None  # () → values of ADAPTIVE_FIELDS, every publication
 
 
 class SharedHand:
@@ -149,9 +135,8 @@ class Publisher:
             self._phase, self._phase_since = st.phase, st.t
         hold = 0.0
         if flow is not None and st.phase == Phase.HOLD:
-            hold_s = float(getattr(flow, "hold_time", 3.0)) or 1.0
-            hold = min(1.0, (st.t - self._phase_since) / hold_s)
-        active = float(getattr(flow, "active_target", -1)) if flow is not None else -1.0
+            hold = min(1.0, (st.t - self._phase_since) / (flow.hold_time or 1.0))
+        active = float(flow.active_target) if flow is not None else -1.0
         return float(st.phase), float(st.element), active, hold, 1.0 if st.done else 0.0
 
     def publish(self, st: LoopState, fig: dict | None) -> None:
@@ -177,11 +162,6 @@ class Publisher:
         return sh[IN["stop"]] != 0.0 or st.done
 
 
-def _resolve(ref: str) -> Callable:
-    module, _, name = ref.partition(":")
-    return getattr(importlib.import_module(module), name)
-
-
 def _report(conn, where: str, exc: BaseException | None = None) -> None:
     """Send `exc` (default: the exception being handled) as its formatted traceback to the parent, which
     logs it (ServoProcess.collect_errors)."""
@@ -202,11 +182,11 @@ def _send(conn, kind: str, payload) -> None:
         pass
 
 
-def _run_job(shared, conn, builder: str, description: dict) -> None:
+def _run_job(shared, conn, job: ServoJob) -> None:
     from device.loop_runners import RealTimeRunner  # the child's own import (see TYPE_CHECKING above)
 
     hand = SharedHand(shared)
-    setup = _resolve(builder)(shared, description, hand)
+    setup = job.build(shared, hand)
     publisher = Publisher(setup, shared, hand)
     runner = RealTimeRunner(setup.loop, on_step=publisher.on_step)
     gc.collect()  # only what the builder made: the rest is frozen
@@ -242,25 +222,25 @@ def _run_job(shared, conn, builder: str, description: dict) -> None:
 STREAM = None  # the write end of ServoProcess.stream in this child (a builder may forward chunks on it)
 
 
-def _child_main(shared, conn, warm_up: str | None, stream=None) -> None:
+def _child_main(shared, conn, warm_up: Callable[[], None] | None, stream=None) -> None:
     """Servo process main: warm up, wait for one job, run it to its end, finish it, publish, exit."""
     global STREAM
     STREAM = stream
     try:
-        if warm_up:
-            _resolve(warm_up)()
+        if warm_up is not None:
+            warm_up()
     except Exception:
-        _report(conn, f"warm-up {warm_up}")
+        _report(conn, f"warm-up {getattr(warm_up, '__qualname__', warm_up)}")
         raise
     gc.collect()
     gc.freeze()  # the start-up heap is never walked by the cyclic GC again
     shared[READY] = WARM
     try:
-        builder, description = conn.recv()  # EOFError when the parent dies first
+        job = conn.recv()  # EOFError when the parent dies first
     except (EOFError, OSError):
         return
     try:
-        _run_job(shared, conn, builder, description)
+        _run_job(shared, conn, job)
     except Exception:
-        _report(conn, f"job {builder}")
+        _report(conn, f"job {job.builder}")
         raise

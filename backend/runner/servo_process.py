@@ -2,8 +2,8 @@
 
 Used by the live demo (backend/runner/demo.py) and the mouse trials (trial_run.py).  The parent creates a
 `ServoProcess` (multiprocessing *spawn* context: a fresh interpreter, no inherited threads or locks) whose
-child (backend/runner/servo_child.py) warms up, then waits on a pipe for one job `(builder, description)`
-and runs it under RealTimeRunner; the parent hands the hand sample in and reads snapshots out through one
+child (backend/runner/servo_child.py) warms up, then waits on a pipe for one job (a frozen ServoJob,
+backend/runner/servo_job.py) and runs it under RealTimeRunner; the parent hands the hand sample in and reads snapshots out through one
 shared float64 array (layout and seqlocks: backend/runner/servo_layout.py).  While idle the child blocks on
 the pipe, which reports EOF when the parent dies (a second, one-way pipe, `stream`, carries the trial's
 sample chunks back when a builder forwards them: the LSL outlet); an exception in the child (warm-up, builder, loop,
@@ -20,8 +20,10 @@ import math
 import multiprocessing as mp
 import threading
 import time
+from collections.abc import Callable
 
 from backend.runner.servo_child import _child_main
+from backend.runner.servo_job import ServoJob
 from backend.runner.servo_layout import (
     ENDED,
     HAND_CLIENT_T,
@@ -50,7 +52,7 @@ class ServoChildError(RuntimeError):
 class ServoProcess:
     """Parent-side handle of one servo process: spawn, hand in, one job, snapshots out, stop."""
 
-    def __init__(self, warm_up: str | None = None, name: str = "aclab-servo"):
+    def __init__(self, warm_up: Callable[[], None] | None = None, name: str = "aclab-servo"):
         ctx = mp.get_context("spawn")
         self.shared = ctx.RawArray("d", SHARED_LEN)
         self.shared[OUT0:SHARED_LEN] = [math.nan] * len(OUT_FIELDS)  # nothing published yet
@@ -112,10 +114,10 @@ class ServoProcess:
                 raise RuntimeError(f"servo process {self.process.name}: {what}")
             time.sleep(0.002)
 
-    def run(self, builder: str, description: dict, timeout: float = 60.0) -> None:
+    def run(self, job: ServoJob, timeout: float = 60.0) -> None:
         """Send the job and return once the loop runs (its first state is published)."""
         self.started_job = True
-        self._conn.send((builder, description))
+        self._conn.send(job)
         self._wait(lambda: self.shared[READY] == RUNNING, timeout, "the servo loop did not start")
 
     def set_hand(self, x: float, y: float, seq: float = -1.0, client_t: float = 0.0) -> None:
@@ -162,7 +164,7 @@ class ServoProcess:
 class WarmPool:
     """Keeps one warm, idle servo process ready so a trial starts within milliseconds, not seconds."""
 
-    def __init__(self, warm_up: str, name: str = "aclab-servo"):
+    def __init__(self, warm_up: Callable[[], None], name: str = "aclab-servo"):
         self.warm_up, self.name = warm_up, name
         self._lock = threading.Lock()
         self._spare: ServoProcess | None = None

@@ -72,7 +72,7 @@ class SessionViews:
             "rate_hz": self.hand.rate_hz(),
             "longest_gap_s": max(self.input_gap_max, gap),
             "gap_now_s": gap,
-            "reconnects": self.hand.reconnects - trial.description["reconnects_at_start"],
+            "reconnects": self.hand.reconnects - trial.reconnects_at_start,
             "gap_limit_s": self.settings.input_gap_s,
         }
 

@@ -30,18 +30,23 @@ from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial, Wo
 from backend.db.sample_writer import TrialWriter
 from backend.runner import blocks
 from backend.runner.adaptive_link import trial_params
+from device.contract import TaskKind
+from device.tasks import TaskSpec
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 
 @dataclass
 class ProtocolItem:
     task_id: int
-    kind: str  # "path" | "target"
     name: str
-    spec: dict
+    spec: TaskSpec  # the task row's settings, read through device/tasks' rules (Task.task_spec)
     adaptive: dict | None = None  # the attached live recognition (backend/runner/adaptive_link.py), if any
     position: int = 0  # its position in the protocol
     block: str | None = None  # "fixed" | "adaptive" in a counterbalanced session (backend/runner/blocks.py)
+
+    @property
+    def kind(self) -> TaskKind:
+        return self.spec.kind
 
 
 @dataclass
@@ -68,14 +73,7 @@ def load_session(db, session_id: int) -> SessionRecord | None:
         proto = s.get(Protocol, sess.protocol_id)
         tasks = {t.id: t for t in s.scalars(select(Task).where(Task.id.in_(proto.task_ids)))}
         items = [
-            ProtocolItem(
-                it.task_id,
-                tasks[it.task_id].kind,
-                tasks[it.task_id].name,
-                dict(tasks[it.task_id].spec),
-                it.adaptive,
-                position=i,
-            )
+            ProtocolItem(it.task_id, tasks[it.task_id].name, tasks[it.task_id].task_spec, it.adaptive, position=i)
             for i, it in enumerate(proto.items)
         ]
         last = s.scalar(select(Trial).where(Trial.session_id == sess.id).order_by(Trial.id.desc()).limit(1))

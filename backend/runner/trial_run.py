@@ -4,7 +4,7 @@ the store.
 Wiring (docs/contracts.md): the pointer websocket → PointerHand (validation, clamping, arrival rate) →
 mirrored into the servo process's shared memory → SharedHand (HandInput) → ServoLoop(SimulatedOmni,
 constraint, Recorder, flow) run by RealTimeRunner in a spawned process (backend/runner/servo_process.py,
-builder device_link.build_trial).  The child records through its own TrialWriter and ends the trial row;
+its TrialJob built by the live session: backend/runner/servo_job.py, builder device_link.build_trial).  The child records through its own TrialWriter and ends the trial row;
 the server only opens the row and, should the child die without ending it, marks it.
 
 `snapshot()` turns the latest published state (never the 1 kHz loop itself) into a small dict for the view,
@@ -18,12 +18,11 @@ import time
 
 from backend.db.store_errors import kind_of
 from backend.runner import device_link
-from backend.runner.adaptive_child import BUILDER as ADAPTIVE_BUILDER
 from backend.runner.pointer_hand import PointerHand, split_ack
+from backend.runner.servo_job import TrialJob
 from backend.runner.servo_layout import ADAPTIVE_FIELDS, FIGURE_FIELDS, status_name
 from backend.runner.servo_process import ServoProcess
 from device.contract import TaskKind
-from device.workspace import Workspace
 
 # the child drains a slow store first: its drain and finish, plus a write in flight in each (10 s busy timeout)
 STOP_TIMEOUT_S = device_link.DRAIN_S + device_link.FINISH_S + 30.0
@@ -36,42 +35,11 @@ def _num(v: float):
 class TrialRun:
     """A running trial; `done` turns True when the task flow reports DONE (the child then ends the trial)."""
 
-    def __init__(
-        self,
-        servo: ServoProcess,
-        kind: str,
-        spec: dict,
-        workspace: Workspace,
-        hand: PointerHand,
-        writer,
-        database: str,
-        start_end: int = 0,
-        input_gap_s: float = 0.1,
-        hand_speed_max: float = 0.5,
-        adaptive: dict | None = None,
-        lsl: dict | None = None,
-        spill_dir: str | None = None,
-    ):
-        self.servo, self.kind, self.hand, self.writer = servo, TaskKind(kind), hand, writer
-        self.description = {
-            "kind": kind,
-            "spec": dict(spec),
-            "workspace": workspace.to_dict(),
-            "start_end": int(start_end),
-            "database": database,
-            "trial_id": writer.trial_id,
-            "input_gap_s": float(input_gap_s),
-            "hand_speed_max": float(hand_speed_max),
-            "reconnects_at_start": hand.reconnects,
-            "frames_at_start": dict(getattr(hand, "frames", {})),
-            "spill_dir": spill_dir,  # where the child's write path spills (backend/runner/spill.py)
-        }
-        if lsl is not None:  # ACLAB_LSL: the child streams the samples as LSL outlets (backend/runner/lsl_outlet.py)
-            self.description["lsl"] = lsl
-        self.builder = device_link.BUILDER
-        if adaptive is not None:  # the job of adaptive_link.job_of: the child builds the recogniser
-            self.description["adaptive"] = adaptive
-            self.builder = ADAPTIVE_BUILDER
+    def __init__(self, servo: ServoProcess, job: TrialJob, hand: PointerHand, writer):
+        self.servo, self.job, self.hand, self.writer = servo, job, hand, writer
+        self.kind: TaskKind = job.spec.kind
+        self.reconnects_at_start = hand.reconnects  # what the trial's own input record counts from
+        self.frames_at_start = dict(hand.frames)
         self.result: dict | None = None
         self.write_error: str | None = None
         self.unended: dict | None = None  # the row's end (finish keywords) that neither the child nor we stored
@@ -79,7 +47,7 @@ class TrialRun:
     def start(self) -> None:
         """Hand over the hand input, start the loop; returns once it runs."""
         self.hand.attach(self.servo.set_hand)
-        self.servo.run(self.builder, self.description)
+        self.servo.run(self.job)
         self.t_start = time.monotonic()
 
     def age(self) -> float:

@@ -3,15 +3,28 @@ trials (SI units in every body)."""
 
 from __future__ import annotations
 
+import secrets
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    TypeAdapter,
+    ValidationInfo,
+    ValidatorFunctionWrapHandler,
+    field_validator,
+    model_validator,
+)
 
 from backend.limits import MAX_POLICY_LIST, MAX_POLICY_PARAMS, MAX_PROTOCOL_ITEMS, MAX_SPEC_KEYS, MAX_TAU
 from backend.schemas.common import In as _In
+from device.contract import TaskKind
+from device.tasks import PathTaskSpec, TargetTaskSpec, TaskSpec
 
-TaskKind = Literal["path", "target"]
+_SPEC_OF = {TaskKind.PATH: TypeAdapter(PathTaskSpec), TaskKind.TARGET: TypeAdapter(TargetTaskSpec)}
 
 
 # ---------------------------------------------------------------- auth
@@ -51,13 +64,29 @@ class WorkspaceSaved(WorkspaceIO):
 
 # ---------------------------------------------------------------- tasks
 class TaskPreviewIn(_In):
+    """A task's kind and settings: `spec` is the kind's spec (device/tasks: the same rules as everywhere),
+    every field required but `seed` (a random seed is drawn, and stored with a saved task)."""
+
     kind: TaskKind
-    spec: dict[str, Any] = Field(
-        max_length=MAX_SPEC_KEYS,
-        description="path: start, end, n_middle, scale, n_obstacles, obstacle_radius, "
-        "tube_radius, K, D, seed; target: centre, n_targets, radius, "
-        "d_helpful, d_not_helpful, K, D, seed (SI units)",
-    )
+    spec: TaskSpec = Field(description="the settings of a task of `kind` (SI units); seed optional")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _seed(cls, data: Any) -> Any:
+        spec = data.get("spec") if isinstance(data, dict) else None
+        if isinstance(spec, dict) and "seed" not in spec and len(spec) < MAX_SPEC_KEYS:
+            data = {**data, "spec": {**spec, "seed": secrets.randbelow(2**31)}}
+        return data
+
+    @field_validator("spec", mode="wrap")
+    @classmethod
+    def _of_kind(cls, v: Any, handler: ValidatorFunctionWrapHandler, info: ValidationInfo) -> Any:
+        """The spec of the body's `kind` (errors at ["body", "spec", field]); nothing more when the kind is
+        invalid (that error is the body's); a spec with more than MAX_SPEC_KEYS keys is refused unread."""
+        if isinstance(v, dict) and len(v) > MAX_SPEC_KEYS:
+            raise ValueError(f"has {len(v)} keys; a task spec has at most {MAX_SPEC_KEYS}")
+        kind = info.data.get("kind")
+        return v if kind is None else _SPEC_OF[kind].validate_python(v)
 
 
 class TaskIn(TaskPreviewIn):

@@ -53,6 +53,8 @@ def people_msg(err: dict) -> str:
         "list_type": "must be a list",
         "json_invalid": "is not valid JSON",
         "extra_forbidden": "is not a field of this form",
+        "unexpected_keyword_argument": "is an unknown field for this kind of task",  # a task spec (pydantic dataclass)
+        "dataclass_type": "must be an object",
     }
     if kind in simple:
         return simple[kind]

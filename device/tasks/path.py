@@ -7,7 +7,8 @@ length within each spline piece, knots kept exactly) wrapped in ``device.geometr
 ``n_obstacles`` circles of radius R_o centred on the path at arc lengths s_k = k L / (n_o + 1), k = 1..n_o
 (end points excluded).
 
-Hand-written here: only the validation and the arc-length inversion (a dense cumulative-chord table read
+Hand-written here: only the checks against the workspace (the single-field rules are the spec's,
+device/tasks/fields.py) and the arc-length inversion (a dense cumulative-chord table read
 with ``np.interp``); interpolation is scipy's.
 """
 
@@ -18,17 +19,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from device.task_validation import (
-    TaskValidationError,
-    check_count,
-    check_inside,
-    check_number,
-    check_point,
-    check_seed,
-    mm,
-    outside_bound,
-)
-from device.tasks.specs import MAX_COUNT, MAX_D, MAX_K, MAX_LENGTH, PATH_SPACING, PathTask, PathTaskSpec
+from device.task_validation import TaskValidationError, check_inside, mm, outside_bound
+from device.tasks.specs import PATH_SPACING, PathTask, PathTaskSpec
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 if TYPE_CHECKING:
@@ -106,21 +98,15 @@ def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE
         With `field` and `reason` for an invalid or unplaceable setting.
     """
     ws = workspace
-    start, end = check_point(spec, "start", 3), check_point(spec, "end", 3)
+    start, end = np.array(spec.start), np.array(spec.end)
     for name, p in (("start", start), ("end", end)):
         check_inside(ws, name, f"the {name} point", p[0], p[1])
         if not ws.z_min <= p[2] <= ws.z_max:
             raise TaskValidationError(
                 name, f"z = {mm(p[2])} is outside the workspace z bounds [{mm(ws.z_min)}, {mm(ws.z_max)}]"
             )
-    n_middle = check_count(spec, "n_middle", 0, MAX_COUNT)
-    scale = check_number(spec, "scale", 0.0, MAX_LENGTH, lo_open=False)
-    n_obst = check_count(spec, "n_obstacles", 0, MAX_COUNT)
-    r_obst = check_number(spec, "obstacle_radius", 0.0, MAX_LENGTH)
-    r_tube = check_number(spec, "tube_radius", 0.0, MAX_LENGTH)
-    K = check_number(spec, "K", 0.0, MAX_K, unit="N/m")
-    D = check_number(spec, "D", 0.0, MAX_D, lo_open=False, unit="N·s/m")
-    seed = check_seed(spec)
+    n_middle, scale, seed = spec.n_middle, spec.scale, spec.seed
+    n_obst, r_obst, r_tube, K, D = spec.n_obstacles, spec.obstacle_radius, spec.tube_radius, spec.K, spec.D
     a, b = start[:2], end[:2]
     if np.hypot(*(b - a)) < 10 * PATH_SPACING + 2 * r_tube:
         raise TaskValidationError("end", f"must be at least {mm(10 * PATH_SPACING + 2 * r_tube)} from the start")

@@ -1,8 +1,10 @@
 """Task settings and built tasks (thesis §2.2.1.1, Fig. 2.7–2.9), SI units (m, N/m, N·s/m).
 
-`PathTaskSpec` / `TargetTaskSpec` are the settings a researcher edits; `PathTask` / `TargetTask` are the
-geometry built from them (device/tasks/path.py, device/tasks/target.py).  The MAX_* bounds are the limits
-the builders validate the settings against.
+`PathTaskSpec` / `TargetTaskSpec` are the settings a researcher edits: pydantic dataclasses, valid by
+construction (every field required, no unknown field, each checked by its rule in device/tasks/fields.py),
+so a spec met anywhere — in Python, from the store, from the API, from a trial file — has passed the same
+rules.  `PathTask` / `TargetTask` are the geometry built from them (device/tasks/path.py,
+device/tasks/target.py), which adds the checks against the workspace.
 """
 
 from __future__ import annotations
@@ -11,8 +13,11 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
+from pydantic import ConfigDict
+from pydantic.dataclasses import dataclass as settings
 
 from device.contract import TaskKind
+from device.tasks.fields import Damping, Elements, Point2, Point3, Radius, Scatter, Seed, Stiffness, Targets
 
 if TYPE_CHECKING:  # annotations only: a spec (the store, the API) never needs scipy or numba
     from scipy.interpolate import CubicSpline
@@ -20,13 +25,10 @@ if TYPE_CHECKING:  # annotations only: a spec (the store, the API) never needs s
     from device.geometry import Polyline
 
 PATH_SPACING = 1e-4  # m, dense path spacing upper bound (0.1 mm)
-MAX_COUNT = 20  # middle points, obstacles, targets
-MAX_LENGTH = 0.1  # m, upper bound for scale, radii and wall distances
-MAX_K = 3000.0  # N/m (3 N/mm; the Omni renders ≈ 1–2 N/mm)
-MAX_D = 20.0  # N·s/m
+_SETTINGS = ConfigDict(extra="forbid")
 
 
-@dataclass
+@settings(frozen=True, config=_SETTINGS)
 class PathTaskSpec:
     """Settings of a path-following task (thesis Fig. 2.7–2.8), SI units.
 
@@ -53,19 +55,19 @@ class PathTaskSpec:
     """
 
     kind: ClassVar[TaskKind] = TaskKind.PATH
-    start: tuple[float, float, float] = (-0.070, -0.035, 0.0)
-    end: tuple[float, float, float] = (0.070, -0.035, 0.0)
-    n_middle: int = 3
-    scale: float = 0.010
-    n_obstacles: int = 3
-    obstacle_radius: float = 0.005
-    tube_radius: float = 0.001
-    K: float = 500.0
-    D: float = 0.5
-    seed: int = 0
+    start: Point3
+    end: Point3
+    n_middle: Elements
+    scale: Scatter
+    n_obstacles: Elements
+    obstacle_radius: Radius
+    tube_radius: Radius
+    K: Stiffness
+    D: Damping
+    seed: Seed
 
 
-@dataclass
+@settings(frozen=True, config=_SETTINGS)
 class TargetTaskSpec:
     """Settings of a target-reaching task (thesis Fig. 2.9, Eq. 2.6), SI units.
 
@@ -90,14 +92,17 @@ class TargetTaskSpec:
     """
 
     kind: ClassVar[TaskKind] = TaskKind.TARGET
-    centre: tuple[float, float] = (0.0, -0.0325)
-    n_targets: int = 4
-    radius: float = 0.025
-    d_helpful: float = 0.004
-    d_not_helpful: float = 0.005
-    K: float = 500.0
-    D: float = 0.5
-    seed: int = 0
+    centre: Point2
+    n_targets: Targets
+    radius: Radius
+    d_helpful: Radius
+    d_not_helpful: Radius
+    K: Stiffness
+    D: Damping
+    seed: Seed
+
+
+TaskSpec = PathTaskSpec | TargetTaskSpec
 
 
 @dataclass

@@ -12,16 +12,8 @@ import math
 
 import numpy as np
 
-from device.task_validation import (
-    TaskValidationError,
-    check_count,
-    check_inside,
-    check_number,
-    check_point,
-    check_seed,
-    mm,
-)
-from device.tasks.specs import MAX_COUNT, MAX_D, MAX_K, MAX_LENGTH, TargetTask, TargetTaskSpec
+from device.task_validation import TaskValidationError, check_inside, mm
+from device.tasks.specs import TargetTask, TargetTaskSpec
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 
@@ -46,15 +38,10 @@ def build_target_task(spec: TargetTaskSpec, workspace: Workspace = DEFAULT_WORKS
         With `field` and `reason` for an invalid or unplaceable setting.
     """
     ws = workspace
-    centre = check_point(spec, "centre", 2)
+    centre = np.array(spec.centre)
     check_inside(ws, "centre", "the centre", *centre)
-    n = check_count(spec, "n_targets", 1, MAX_COUNT)
-    R = check_number(spec, "radius", 0.0, MAX_LENGTH)
-    d_h = check_number(spec, "d_helpful", 0.0, MAX_LENGTH)
-    d_nh = check_number(spec, "d_not_helpful", 0.0, MAX_LENGTH)
-    K = check_number(spec, "K", 0.0, MAX_K, unit="N/m")
-    D = check_number(spec, "D", 0.0, MAX_D, lo_open=False, unit="N·s/m")
-    seed = check_seed(spec)
+    n, R, d_h, d_nh, K, D = spec.n_targets, spec.radius, spec.d_helpful, spec.d_not_helpful, spec.K, spec.D
+    seed = spec.seed
     if d_nh >= R:
         raise TaskValidationError(
             "d_not_helpful",

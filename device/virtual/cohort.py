@@ -2,7 +2,7 @@
 task flow, device/loop_runners.py `run_fast`), faster than real time and reproducible bit for bit from a seed.
 
 The unit of work is one trial (subject i, task j): `simulate_trial` rebuilds everything it needs from plain
-picklable values (subject parameters, task spec dict, cohort seed, indices), so any
+picklable values (subject parameters, the task spec — a frozen pydantic dataclass — cohort seed, indices), so any
 `concurrent.futures.Executor` (ProcessPoolExecutor by default; Dask distributed / Ray executors expose the
 same `submit`) can run it; `simulate_cohort` submits all units and yields the results in (subject, task)
 order whatever the completion order.
@@ -11,7 +11,6 @@ order whatever the completion order.
 from __future__ import annotations
 
 import copy
-import json
 import os
 import time
 from collections import deque
@@ -31,7 +30,7 @@ from device.loop import ServoLoop
 from device.loop_runners import run_fast
 from device.omni import SimulatedOmni
 from device.recorder import Recorder
-from device.tasks import PathTask, build_task, spec_from_dict, spec_kind, spec_to_dict
+from device.tasks import PathTask, TaskSpec, build_task, spec_kind, spec_to_dict
 from device.virtual.motion import CorrectingHand
 from device.virtual.params import (
     DEFAULT_PRESET,
@@ -61,17 +60,14 @@ def _default_protocol() -> list:
     return list(DEFAULT_PROTOCOL)
 
 
-@lru_cache(maxsize=64)
-def _pristine_task(kind: str, spec_json: str, ws_json: str):
-    return build_task(spec_from_dict(kind, json.loads(spec_json)), Workspace.from_dict(json.loads(ws_json)))
+_pristine_task = lru_cache(maxsize=64)(build_task)  # specs and workspaces are frozen (hashable) values
 
 
-def task_for(spec, ws: Workspace):
+def task_for(spec: TaskSpec, ws: Workspace):
     """`build_task(spec, ws)`, built once per process for each (spec, workspace) and handed out as a deep copy
     (a cohort runs every task once per subject; building a path task's index costs ~5 ms, copying it ~0.1 ms).
     The copy is of a never-used task, so each trial starts from exactly what a fresh build gives."""
-    key = json.dumps(spec_to_dict(spec), sort_keys=True), json.dumps(ws.to_dict(), sort_keys=True)
-    return copy.deepcopy(_pristine_task(str(spec_kind(spec)), *key))
+    return copy.deepcopy(_pristine_task(spec, ws))
 
 
 def simulate_trial(
@@ -96,8 +92,8 @@ def simulate_trial(
     ----------
     subject : SubjectParams or dict
         The subject (a dict as from `SubjectParams.to_dict`).
-    spec : PathTaskSpec or TargetTaskSpec or tuple
-        The task spec, or (kind, dict) as shipped to workers.
+    spec : PathTaskSpec or TargetTaskSpec
+        The task spec.
     cohort_seed : int
         Cohort seed (with the subject and task index it seeds the trial's draws).
     task_index : int
@@ -130,8 +126,6 @@ def simulate_trial(
     if isinstance(subject, dict):
         subject = SubjectParams.from_dict(subject)
     person = at_trial(subject, task_index)  # practice and fatigue (preset `learning`); else `subject` itself
-    if isinstance(spec, tuple):  # (kind, dict) as shipped to workers
-        spec = spec_from_dict(*spec)
     ws = Workspace.from_dict(workspace) if isinstance(workspace, dict) else (workspace or DEFAULT_WORKSPACE)
     kind = spec_kind(spec)
     task = task_for(spec, ws)
@@ -272,9 +266,8 @@ def simulate_cohort(
         population = preset_population(population)
     subjects = draw_subjects(n_subjects, seed, population)
     tasks = [task_for(s, ws) for s in specs]
-    shipped = [(spec_kind(s), spec_to_dict(s)) for s in specs]
     units = [
-        (subj.to_dict(), shipped[j], int(seed), j, ws.to_dict(), "fast", max_trial_s, finish)
+        (subj.to_dict(), specs[j], int(seed), j, ws.to_dict(), "fast", max_trial_s, finish)
         for subj in subjects
         for j in range(len(specs))
     ]

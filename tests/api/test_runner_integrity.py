@@ -20,7 +20,7 @@ import websockets
 from backend.runner.device_link import build
 from device.loop_runners import run_fast
 from device.recorder import COL
-from device.tasks import build_task, spec_from_dict
+from device.tasks import build_task, parse_spec
 from device.workspace import DEFAULT_WORKSPACE
 from tests.api.test_runner_api import cookie_header, subject_client, ws_url
 from tests.api.test_runner_fixtures import make_session
@@ -118,7 +118,7 @@ def start_trial(base, op, sess, subj):
 def max_force_reference(a, b, v_max):
     """max |f| of the same task and simulated device when the hand goes a → b at v_max (None: at once),
     the tip starting at rest at a — the independent reference of what that speed allows."""
-    task = build_task(spec_from_dict("path", LONG), DEFAULT_WORKSPACE)
+    task = build_task(parse_spec("path", LONG), DEFAULT_WORKSPACE)
 
     class Ramp:
         def hand(self, t, st):

@@ -9,7 +9,7 @@ import pytest
 
 from backend.db.sample_writer import write_trial
 from bench.store_synthetic import synthetic_trial
-from device.tasks import build_task, spec_from_dict, task_geometry_dict
+from device.tasks import build_task, parse_spec, task_geometry_dict
 from device.workspace import DEFAULT_WORKSPACE
 
 RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
@@ -72,7 +72,7 @@ def test_preview_gives_the_geometry_of_device_tasks_without_saving(op):
     for kind, spec in (("path", PATH), ("target", TARGET)):
         r = op.post("/api/tasks/preview", json={"kind": kind, "spec": spec})
         assert r.status_code == 200, r.text
-        expected = task_geometry_dict(build_task(spec_from_dict(kind, spec), DEFAULT_WORKSPACE))
+        expected = task_geometry_dict(build_task(parse_spec(kind, spec), DEFAULT_WORKSPACE))
         assert r.json()["geometry"] == json.loads(json.dumps(expected))  # JSON floats are exact
         assert r.json()["spec"] == spec
     assert len(op.get("/api/tasks").json()) == n_before

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from device.recorder import COL
-from device.tasks import build_target_task, spec_from_dict
+from device.tasks import build_target_task, parse_spec
 from tests.api.test_runner_fixtures import LONG_PATH, TARGET_SPEC, make_session
 from tests.browser.test_runner_trials import VIEW, Subject, samples
 from tests.netcut import NetCut
@@ -180,7 +180,7 @@ def _target_task_far_point(task) -> tuple[float, float]:
 def test_no_trial_records_before_the_hand_is_at_the_start_and_none_starts_with_force(srv):
     op = srv.op
     sess = make_session(op, kinds=("target",))
-    task = build_target_task(spec_from_dict("target", TARGET_SPEC))
+    task = build_target_task(parse_spec("target", TARGET_SPEC))
     c = tuple(task.centre)
     far = _target_task_far_point(task)
     with chromium_page(VIEW) as page:

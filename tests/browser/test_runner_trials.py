@@ -20,7 +20,7 @@ from backend.runner.projection import (
     screen_to_plane,
 )
 from device.recorder import COL
-from device.tasks import build_target_task, spec_from_dict
+from device.tasks import build_target_task, parse_spec
 from device.workspace import Workspace
 from tests.api.test_runner_fixtures import PATH_SPEC, TARGET_SPEC, make_session
 from tests.support import chromium_page, live_server, operator_client, screenshot
@@ -157,7 +157,7 @@ def test_path_trial_completes_records_duration_samples_and_pushing_out_of_the_tu
 def test_target_trial_with_hold_and_return_completes(srv):
     op = srv.op
     sess = make_session(op, kinds=("target",))
-    task = build_target_task(spec_from_dict("target", TARGET_SPEC))
+    task = build_target_task(parse_spec("target", TARGET_SPEC))
     assert op.post(f"/api/sessions/{sess['id']}/start", json={"rest_s": 1}).status_code == 200
     c = tuple(task.centre)
     with chromium_page(VIEW) as page:

@@ -20,9 +20,11 @@ from backend.db import Database
 from backend.db.sample_writer import TrialWriter
 from backend.db.samples import read_trial
 from backend.runner import device_link
+from backend.runner.servo_job import Builder, ServoJob, TrialJob
 from backend.runner.servo_process import ServoProcess, WarmPool
 from device.recorder import COL
 from device.task_flow import DONE
+from device.tasks import parse_spec
 from device.workspace import DEFAULT_WORKSPACE
 from tests.api.test_runner_fixtures import PATH_SPEC
 
@@ -35,20 +37,21 @@ def test_trial_job_runs_to_done_records_every_sample_and_ends_its_row(tmp_path):
     db.startup(None)
     writer = TrialWriter.open(db.engine, source="mouse", task_snapshot={"kind": "path", "spec": PATH_SPEC})
     (x0, y0, _), (x1, y1, _) = PATH_SPEC["start"], PATH_SPEC["end"]
-    servo = ServoProcess(device_link.WARM_UP, "test-servo")
+    servo = ServoProcess(device_link.warm_up, "test-servo")
     try:
         servo.wait_warm(120)
         servo.set_hand(x0, y0, seq=0, client_t=0.0)
         servo.run(
-            device_link.BUILDER,
-            {
-                "kind": "path",
-                "spec": PATH_SPEC,
-                "workspace": DEFAULT_WORKSPACE.to_dict(),
-                "start_end": 0,
-                "database": url,
-                "trial_id": writer.trial_id,
-            },
+            TrialJob(
+                Builder.TRIAL,
+                DEFAULT_WORKSPACE,
+                spec=parse_spec("path", PATH_SPEC),
+                database=url,
+                trial_id=writer.trial_id,
+                start_end=0,
+                input_gap_s=0.1,
+                hand_speed_max=0.5,
+            )
         )
         snaps, t0 = [], time.monotonic()
         while not servo.ended and time.monotonic() < t0 + 30:
@@ -92,12 +95,13 @@ def _state(pid: int) -> str | None:
 def test_the_servo_process_stops_when_its_parent_is_killed():
     script = textwrap.dedent("""
         import sys, time
+        from backend.runner.servo_job import Builder, ServoJob
         from backend.runner.servo_process import ServoProcess
+        from device.workspace import DEFAULT_WORKSPACE
         if __name__ == "__main__":
             servo = ServoProcess(name="orphan-test")
             servo.set_hand(-0.08, -0.035)
-            servo.run("backend.runner.demo:build_demo_loop", {"workspace": __import__(
-                "device.workspace", fromlist=["x"]).DEFAULT_WORKSPACE.to_dict()}, 120)
+            servo.run(ServoJob(Builder.DEMO, DEFAULT_WORKSPACE), 120)
             print(servo.process.pid, flush=True)
             time.sleep(120)
     """)
@@ -123,14 +127,13 @@ def test_the_servo_process_stops_when_its_parent_is_killed():
 
 
 def test_a_killed_servo_process_is_ended_without_a_final_status_and_a_stop_request_is_obeyed():
-    from backend.runner.demo import BUILDER
     from backend.runner.trial_run import TrialRun
 
     runs = []
     for kill in (True, False):
         servo = ServoProcess(name="kill-test")
         servo.set_hand(-0.08, -0.035)
-        servo.run(BUILDER, {"workspace": DEFAULT_WORKSPACE.to_dict()}, 120)
+        servo.run(ServoJob(Builder.DEMO, DEFAULT_WORKSPACE), 120)
         assert servo.running and not servo.ended
         if kill:
             os.kill(servo.process.pid, signal.SIGKILL)
@@ -148,12 +151,12 @@ def test_a_killed_servo_process_is_ended_without_a_final_status_and_a_stop_reque
 
 
 def test_an_exception_in_the_child_reaches_the_parents_log_with_its_traceback(caplog):
-    from tests.unit.servo_builders import FAILING
+    from tests.unit.servo_builders import failing
 
     servo = ServoProcess(None, "test-servo-fail")
     try:
         servo.wait_warm(60)
-        servo.run(FAILING, {"marker": "marker-6d1f"})
+        servo.run(failing("marker-6d1f"))
         time.sleep(0.05)
         with caplog.at_level("ERROR", logger="aclab.servo"):
             out = servo.stop("interrupted")
@@ -173,7 +176,7 @@ def test_an_exception_in_the_child_reaches_the_parents_log_with_its_traceback(ca
 def test_the_pool_warms_the_next_servo_process_only_when_asked_after_a_trial_not_during_it():
     """WarmPool.take hands over the warm spare and starts none (a warming interpreter would compete with the
     running trial for the cores); prime() — called when the trial ends — warms the next one."""
-    pool = WarmPool(device_link.WARM_UP, "test-pool")
+    pool = WarmPool(device_link.warm_up, "test-pool")
     try:
         pool.prime(wait=120)
         assert pool.ready()

@@ -19,8 +19,9 @@ from device.tasks import (
     build_path_task,
     build_target_task,
     build_task,
-    spec_from_dict,
+    parse_spec,
     spec_to_dict,
+    spec_with,
     task_geometry_dict,
 )
 from device.workspace import DEFAULT_WORKSPACE, Workspace
@@ -217,8 +218,8 @@ def test_default_protocol_validates_and_spans_the_factors():
 def test_spec_dict_round_trip(spec):
     kind = "path" if isinstance(spec, PathTaskSpec) else "target"
     d = spec_to_dict(spec)
-    assert spec_from_dict(kind, d) == spec
-    assert task_geometry_dict(build_task(spec_from_dict(kind, d))) == task_geometry_dict(build_task(spec))
+    assert parse_spec(kind, d) == spec
+    assert task_geometry_dict(build_task(parse_spec(kind, d))) == task_geometry_dict(build_task(spec))
 
 
 # ---------------------------------------------------------------- validation names the field
@@ -265,14 +266,14 @@ BAD_TARGET = [
 @pytest.mark.parametrize("change,field,words", BAD_PATH)
 def test_path_validation_names_the_field(change, field, words):
     with pytest.raises(TaskValidationError) as e:
-        build_path_task(replace(PATH, **change))
+        build_path_task(spec_with(PATH, **change))  # a field's own rule is met first, at the copy
     assert e.value.field == field and words in e.value.reason, e.value
 
 
 @pytest.mark.parametrize("change,field,words", BAD_TARGET)
 def test_target_validation_names_the_field(change, field, words):
     with pytest.raises(TaskValidationError) as e:
-        build_target_task(replace(TARGET, **change))
+        build_target_task(spec_with(TARGET, **change))
     assert e.value.field == field and words in e.value.reason, e.value
 
 
@@ -303,7 +304,7 @@ def test_smaller_workspace_refuses_a_default_task():
         ("circle", {}, "kind"),
     ],
 )
-def test_spec_from_dict_names_the_field(kind, d, field):
+def test_parse_spec_names_the_field(kind, d, field):
     with pytest.raises(TaskValidationError) as e:
-        spec_from_dict(kind, d)
+        parse_spec(kind, d)
     assert e.value.field == field
