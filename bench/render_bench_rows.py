@@ -24,6 +24,7 @@ committed under bench/results/ or docs/bench/:
     bench/results/training.txt       python bench/bench_training.py --rounds 3 > …  (training, serial vs pool)
     bench/results/adaptive.txt       python bench/bench_adaptive.py > …      (two rows)
     bench/results/adaptive_live.txt  python bench/bench_adaptive_live.py > … (two rows)
+    bench/results/recognisers.txt    python bench/bench_recognisers.py > …   (two rows: training time, per step)
     bench/results/live_page.txt      python bench/bench_live_page.py > …     (two rows: idle, CPU hog in the page)
 
 A figure the parser cannot find is an error (the file changed shape): re-run the bench, never edit the block.
@@ -42,7 +43,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench.bench_rows_common import GOAL_COHORT_S, GOAL_E2E_X, GOAL_FAST_X, ShapeError, _num, _yes  # noqa: E402
 from bench.bench_rows_core import _closest, _foaw, _store  # noqa: E402
-from bench.bench_rows_live import _adaptive, _adaptive_live, _latency, _live_page, _load  # noqa: E402
+from bench.bench_rows_live import _adaptive, _adaptive_live, _latency, _live_page, _load, _recognisers  # noqa: E402
 from bench.bench_rows_speed import _startup, _training  # noqa: E402
 
 TARGET = ROOT / "docs" / "benchmarks.md"
@@ -66,6 +67,7 @@ SOURCES = {
     "bootstrap": "bench/results/bootstrap.txt",
     "startup": "bench/results/startup.txt",
     "training": "bench/results/training.txt",
+    "recognisers": "bench/results/recognisers.txt",
     "adaptive": "bench/results/adaptive.txt",
     "adaptive_live": "bench/results/adaptive_live.txt",
 }
@@ -283,6 +285,8 @@ def rows(root: Path = ROOT) -> list[list[str]]:
             out += _adaptive(text, rel)
         elif key == "adaptive_live":
             out += _adaptive_live(text, rel)
+        elif key == "recognisers":
+            out += _recognisers(text, rel)
         elif key == "store":
             out += _store(text, rel)
         elif key == "live_page":
