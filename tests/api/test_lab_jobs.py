@@ -127,7 +127,9 @@ def test_a_job_of_station_a_is_listed_followed_and_cancelled_from_b(lab):
     sweep = ca.post("/api/sweeps", json={"preset": ["novice"], "seeds": [1], "subjects": 2, "protocol_id": pid})
     assert sweep.status_code == 202, sweep.text  # queued behind the cohort (one job at a time per station)
     listed = {j["id"]: j for j in cb.get("/api/jobs").json()}
-    assert listed[job]["station"] == "A" and listed[job]["kind"] == "cohort" and listed[job]["target"]["subjects"] == 200
+    assert (
+        listed[job]["station"] == "A" and listed[job]["kind"] == "cohort" and listed[job]["target"]["subjects"] == 200
+    )
     assert "database_url" not in listed[job]["target"] and SECRET not in str(listed)
     assert cb.get(f"/api/simulate/{job}").json()["id"] == job and job in [
         j["id"] for j in cb.get("/api/simulate").json()
@@ -229,7 +231,9 @@ def test_a_restarted_sqlite_station_lists_its_job_interrupted(tmp_path, how):
     url = f"sqlite:///{tmp_path / 'aclab.db'}"
     with live_server(tmp_path, wait_servo=False) as s1, operator_client(s1.base_url) as c1:
         pid = _protocol(c1, "restart")
-        job = c1.post("/api/simulate", json={"subjects": 200, "seed": 5, "protocol_id": pid, "workers": 1}).json()["job"]
+        job = c1.post("/api/simulate", json={"subjects": 200, "seed": 5, "protocol_id": pid, "workers": 1}).json()[
+            "job"
+        ]
         running = _until(lambda: (j := c1.get(f"/api/jobs/{job}").json())["progress"] > 0 and j, 240, "the job")
         procs = _job_processes(s1)
         s1.send_signal(signal.SIGKILL if how == "kill" else signal.SIGTERM)
