@@ -43,6 +43,7 @@ from sklearn.model_selection import GroupKFold
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
+from device.contract import FS, T
 from models.evaluation.active import active_auc, active_mask
 from models.labels import labelled_segments
 from models.thesis import APP_ATP
@@ -78,7 +79,7 @@ def _active_auc(y: np.ndarray, n: np.ndarray, s: np.ndarray) -> float:
 
 
 def _at(x: np.ndarray, t: float) -> float:
-    return float(x[min(int(round(t * 1000.0)), len(x)) - 1])
+    return float(x[min(int(round(t * FS)), len(x)) - 1])
 
 
 def _features(seg) -> list[float]:
@@ -111,7 +112,7 @@ def segment_table(segs: list) -> dict:
         "p1s": np.array([_at(s.penetration, 1.0) for s in segs]),
         "feat": np.array([_features(s) for s in segs]).reshape(len(segs), 8),
         "peak_m": np.array([float(s.penetration[k]) for s, k in zip(segs, peak)]),
-        "peak_s": np.array([k / 1000.0 for k in peak]),
+        "peak_s": np.array([k / FS for k in peak]),
     }
 
 
@@ -164,7 +165,7 @@ def intent_runs(intent: np.ndarray) -> dict[str, list[float]]:
     for i, (a, b) in enumerate(zip(cut[:-1], cut[1:])):
         if b > a:
             kind = "push" if x[a] > 0 else ("gap" if 0 < i < len(cut) - 2 else "edge")
-            out[kind].append((b - a) / 1000.0)
+            out[kind].append((b - a) / FS)
     return out
 
 
@@ -259,7 +260,7 @@ def cohort_tables(trials: Iterable[tuple[np.ndarray, dict]], preset: str | None 
         stored = meta.get("params") if isinstance(meta.get("params"), dict) else {}
         cpu = meta.get("cpu_time") or stored.get("cpu_time")  # fresh trials / stored trials
         if cpu:
-            sim_s, cpu_s = sim_s + len(samples) * 1e-3, cpu_s + float(cpu)
+            sim_s, cpu_s = sim_s + len(samples) * T, cpu_s + float(cpu)
         found = meta.get("preset") or stored.get("preset")
         preset = preset or (found if isinstance(found, str) else None)
     tables = {}

@@ -104,16 +104,6 @@ class ServoLoop:
         self._fresh = True
         self.t0_cpu: float | None = None
 
-    def reset_clock(self) -> None:
-        """Restart simulated time at 0 (the next step is sample 0) and re-seed the velocity filter.
-
-        The loop state is replaced by a fresh `LoopState`.
-        """
-        self._k = 0
-        self.t0_cpu = None
-        self._fresh = True
-        self.state = LoopState()
-
     def _sample_protocol(self):
         """(joints, tip, J as 9 floats) through the HapticDevice protocol (any device)."""
         dev = self.device

@@ -58,16 +58,6 @@ class LoopState:
         self.steps = 0
         self.done = False
 
-    def as_dict(self) -> dict:
-        """Return the sample as a plain dict.
-
-        Returns
-        -------
-        dict
-            One entry per slot (t, t_cpu in s; positions in m; velocities in m/s; forces in N; ...).
-        """
-        return {k: getattr(self, k) for k in self.__slots__}
-
 
 class HandInput(Protocol):
     """A source of the hand position (a virtual subject, a fixed hand, a recorded path)."""

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from device.contract import FS
 from models.base import BaseClassifier, prefix_lengths
 from models.segments import Segment
 
@@ -39,4 +40,4 @@ class ContactTimeBaseline(BaseClassifier):
 
     def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray:
         self._check_fitted()
-        return prefix_lengths(times, segment.n) / 1000.0
+        return prefix_lengths(times, segment.n) / FS

@@ -38,6 +38,7 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
+from device.contract import FS
 from models.device_signals import ROW_COLUMNS, signal_row
 
 FORCE_FEATURES = ("f_now", "f_mean", "f_max", "f_sd", "f_slope50", "f_last100", "t", "log_t", "f_share_half")
@@ -140,19 +141,19 @@ def _step(st, ring, hist, f, p, speed, vn, vt, cos):
 def _emit(st, ring, out):
     """Write the ALL_FEATURES of the prefix seen so far into out[0:19]."""
     n = int(st[_N])
-    t = n / 1000.0
+    t = n / FS
     f = st[_F]
     if n > 50:
         slope = (f - ring[_RF + (n - 51) % RING_F]) / 0.05
     elif n > 1:
-        slope = (f - st[_F_FIRST]) / ((n - 1) / 1000.0)
+        slope = (f - st[_F_FIRST]) / ((n - 1) / FS)
     else:
         slope = 0.0
     p = st[_P]
     if n > 10:
         rate = (p - ring[_RP + (n - 11) % RING_P]) / 0.01
     elif n > 1:
-        rate = (p - st[_P_FIRST]) / ((n - 1) / 1000.0)
+        rate = (p - st[_P_FIRST]) / ((n - 1) / FS)
     else:
         rate = 0.0
     k = min(n, 100)

@@ -21,6 +21,9 @@ the trial out of new datasets unless the operator includes it.  Plain floats onl
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+
+from device.contract import T
 
 JUMP_M = 0.005  # a limited episode covering ≥ 5 mm is a rate-limited jump (event + flag)
 MIN_RATE_HZ = 20.0  # p5 of distinct updates/s below this: flag "low_rate"
@@ -46,7 +49,7 @@ FLAG_LABELS = {  # the flags in plain words (the pages' lists and tables)
 }
 
 
-def percentile(values: list[float], q: float) -> float:
+def percentile(values: Sequence[float], q: float) -> float:
     """Linear-interpolation percentile (numpy's default method) of a short list; NaN if empty."""
     if not values:
         return math.nan
@@ -61,7 +64,7 @@ class GuardedHand:
     """HandInput: the inner hand's latest sample, held through gaps and approached at ≤ v_max."""
 
     def __init__(
-        self, inner, gap_s: float = 0.1, v_max: float = 0.5, dt: float = 1e-3, start: tuple[float, float] | None = None
+        self, inner, gap_s: float = 0.1, v_max: float = 0.5, dt: float = T, start: tuple[float, float] | None = None
     ):
         if not (gap_s > 0 and v_max > 0 and dt > 0):
             raise ValueError("gap_s, v_max, dt: must be > 0")

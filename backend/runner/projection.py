@@ -53,10 +53,6 @@ class CameraSpec:
     def half_height(self) -> float:
         return self.distance * math.tan(0.5 * self.fov_y)
 
-    @property
-    def half_width(self) -> float:
-        return self.half_height * self.aspect
-
     def to_dict(self) -> dict:
         d = asdict(self)
         d.update(position=list(self.position), look_at=list(self.look_at), up=list(self.up))

@@ -20,6 +20,7 @@ Checkpoint (sessions.position, JSON), written at trial boundaries only:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
@@ -118,11 +119,6 @@ def _trial_summary(t: Trial) -> dict:
     }
 
 
-def session_id_for_token(db, token: str) -> int | None:
-    with db.session() as s:
-        return s.scalar(select(SubjectSession.id).where(SubjectSession.token == token))
-
-
 def load_workspace(db) -> Workspace:
     with db.session() as s:
         row = s.get(WorkspaceSettings, 1)
@@ -194,7 +190,7 @@ def open_trial(
 ) -> TrialWriter:
     """Insert the trial row with this server's lease; a session's running trial whose lease expired is
     ended as interrupted first; a live one refuses the new trial (LiveTrialConflict)."""
-    params = {"protocol_index": item.position, "start_end": start_end, "input": "mouse"}
+    params: dict[str, Any] = {"protocol_index": item.position, "start_end": start_end, "input": "mouse"}
     if rec.block_order is not None:
         params.update(block=item.block, block_order=rec.block_order)
     if item.adaptive:

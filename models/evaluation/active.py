@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from device.contract import FS
 from models.evaluation.roc import auc_over_time
 
-FS = 1000.0
 MIN_ACTIVE = 10  # segments of each class still in contact below which a figure is "too few"
 
 

@@ -9,13 +9,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from device.contract import FS
 from models.evaluation.active import active_mask
 from models.evaluation.thesis import ROC_TIMES, T_MAX, default_times, score_matrix
 from models.evaluation.trigger import running_max
 
 SE_TIMES: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0)
 AGAINST = ("truth", "labels")  # evaluated against the virtual subjects' recorded intent, or the automatic labels
-FS = 1000.0
 
 
 @dataclass
