@@ -21,6 +21,8 @@ def workspace_row(s: Session) -> WorkspaceSettings:
         ensure_defaults(s)
         s.commit()
         row = s.get(WorkspaceSettings, 1)
+    if row is None:  # ensure_defaults writes it: only a store refusing the write gets here
+        raise RuntimeError("the workspace row (id 1) could not be created")
     return row
 
 

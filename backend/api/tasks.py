@@ -44,7 +44,7 @@ def _get(s: Session, task_id: int) -> Task:
 def _out(t: Task, geometry: dict | None = None) -> TaskOut:
     return TaskOut(
         id=t.id,
-        kind=t.kind,
+        kind=TaskKind(t.kind),
         name=t.name,
         spec=t.spec,
         created_at=t.created_at,

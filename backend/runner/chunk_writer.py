@@ -96,10 +96,16 @@ class ChunkWriter:
                 return "spill", recs
         return "mem", list(self._mem)[:BATCH]
 
+    def _spilled_file(self) -> SpillFile:
+        """The spill file a "spill" batch was read from (`_oldest` reads one only when there is a file)."""
+        if self.spill is None:
+            raise RuntimeError("a spill batch without a spill file")
+        return self.spill
+
     def _write(self, source: str, batch: list) -> None:
         if source == "spill":
             self.store.write_encoded([(n, t, blob) for kind, t, n, blob in batch if kind == CHUNK])
-            self.spill.consumed(batch)
+            self._spilled_file().consumed(batch)
             self.written += sum(n for kind, _t, n, _b in batch if kind == CHUNK)
             return
         enc = self.store.encoding
@@ -134,7 +140,7 @@ class ChunkWriter:
             return False
         if source == "spill":
             done = [r for r in batch if r[1] <= newest]
-            self.spill.consumed(done)
+            self._spilled_file().consumed(done)
             self.written += sum(r[2] for r in done if r[0] == CHUNK)
             return bool(done)
         n0 = len(self._mem)
@@ -144,7 +150,7 @@ class ChunkWriter:
 
     def _drop(self, source: str, batch: list) -> int:
         if source == "spill":
-            self.spill.consumed(batch)
+            self._spilled_file().consumed(batch)
             return sum(r[2] for r in batch if r[0] == CHUNK)
         return sum(len(self._pop_mem()) for _ in batch)
 

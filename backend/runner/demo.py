@@ -50,7 +50,7 @@ class DemoConstraint:
         self.regional = RegionalConstraint([self.wall], WALL_K, WALL_D)
         self.regional.active = 0
         self.mode: str = "tube"
-        self._active = self.tube
+        self._active: GuidanceConstraint | RegionalConstraint = self.tube
         for c in (self.tube, self.regional):  # first calls load numba kernels: do it now, not mid-run
             c.force(0.0, -0.035, 0.0, 0.0)
 

@@ -36,7 +36,7 @@ from device.contract import CHUNK_SAMPLES
 from device.default_protocol import DEFAULT_PROTOCOL
 from device.loop_state import FixedHand
 from device.recorder import Recorder
-from device.tasks import PathTask, build_task
+from device.tasks import PathTask, TaskSpec, build_task
 from device.workspace import DEFAULT_WORKSPACE
 
 WRITER_RT_PRIORITY = 5  # SCHED_FIFO of the child's chunk-writer thread, below the servo thread's 10
@@ -52,8 +52,9 @@ def start_point(task, start_end: int = 0) -> tuple[float, float]:
     """Where the trial starts: the chosen end of the path, or the target task's centre (m)."""
     if isinstance(task, PathTask):
         pts = task.path.points
-        return tuple(float(v) for v in (pts[0] if start_end == 0 else pts[-1]))
-    return tuple(float(v) for v in task.centre)
+        x, y = pts[0] if start_end == 0 else pts[-1]
+        return float(x), float(y)
+    return float(task.centre[0]), float(task.centre[1])
 
 
 def start_tolerance(task) -> float:
@@ -72,6 +73,8 @@ def build(task, workspace, hand, sink, start_end: int = 0, assist=None):
 
     device = SimulatedOmni()
     z = workspace.z_plane
+    constraint: GuidanceConstraint | RegionalConstraint
+    flow: task_flow.PathFlow | task_flow.TargetFlow
     if isinstance(task, PathTask):
         constraint = GuidanceConstraint(task.path, task.tube_radius, task.K, task.D)
         flow = task_flow.PathFlow(task, start_end=start_end)
@@ -183,7 +186,7 @@ def warm_up() -> None:
     """Load every compiled kernel a trial needs (task build, constraints, FOAW, FK, chunk encoding)."""
     from device.loop_runners import run_fast  # child-side import: see the module docstring
 
-    kinds = {}
+    kinds: dict[str, TaskSpec] = {}
     for spec in DEFAULT_PROTOCOL:
         kinds.setdefault(type(spec).__name__, spec)
     for spec in kinds.values():

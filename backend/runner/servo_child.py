@@ -200,6 +200,7 @@ def _run_job(shared, conn, job: ServoJob) -> None:
         if runner.error is not None:
             _report(conn, "servo loop", runner.error)
         status = "completed" if setup.loop.state.done else status_name(shared[IN["stop"]]) or "interrupted"
+        final: str | None = status  # None: the finish hook failed, the parent ends the trial row
         if publisher.orphaned:  # the trial's end reason, for the builder's finish (the only non-figure key)
             fig = {**fig, "end_reason": ORPHANED}
         extra = {}
@@ -210,12 +211,12 @@ def _run_job(shared, conn, job: ServoJob) -> None:
                 _report(conn, f"finish({status!r})")
                 _send(conn, "end", getattr(exc, "end", None))  # the end the store refused, for the parent
                 extra = {"write_failed": 1.0}
-                status = None
+                final = None
         publisher.publish(setup.loop.state, fig)
         for k, v in extra.items():
             shared[OUT[k]] = float(v)
-        if status is not None:
-            shared[OUT["final_status"]] = status_code(status)
+        if final is not None:
+            shared[OUT["final_status"]] = status_code(final)
         shared[READY] = ENDED
 
 

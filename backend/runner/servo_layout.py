@@ -66,12 +66,15 @@ ADAPTIVE_FIELDS = ("a_score", "a_decision", "a_scale", "a_p", "a_gamma")
 OUT_FIELDS = (*STATE_FIELDS, *FIGURE_FIELDS, *ADAPTIVE_FIELDS, "failed", "written", "write_failed", "final_status")
 # seq: output seqlock counter (odd while the servo process writes); ready: 0 starting, 0.5 warm and waiting
 # for a job, 1 loop running, 2 ended
-LAYOUT = np.dtype([(name, np.float64) for name in (*IN_FIELDS, "seq", "ready", *OUT_FIELDS)])
-SLOT: dict[str, int] = {name: LAYOUT.fields[name][1] // 8 for name in LAYOUT.names}  # float64 index
+SLOT_NAMES: tuple[str, ...] = (*IN_FIELDS, "seq", "ready", *OUT_FIELDS)
+LAYOUT = np.dtype([(name, np.float64) for name in SLOT_NAMES])
+_OFFSETS = LAYOUT.fields
+assert _OFFSETS is not None  # a structured dtype has its fields (numpy types them Optional)
+SLOT: dict[str, int] = {name: _OFFSETS[name][1] // 8 for name in SLOT_NAMES}  # float64 index
 IN = {n: SLOT[n] for n in IN_FIELDS}
 OUT = {n: SLOT[n] for n in OUT_FIELDS}
 SEQ, READY, OUT0 = SLOT["seq"], SLOT["ready"], SLOT[OUT_FIELDS[0]]
-SHARED_LEN = len(LAYOUT.names)
+SHARED_LEN = len(SLOT_NAMES)
 N_STATE = len(STATE_FIELDS)
 HAND_LOCK, HAND_X, HAND_Y, HAND_SEQ, HAND_CLIENT_T = (SLOT[n] for n in IN_FIELDS[:5])
 assert SLOT[STATE_FIELDS[-1]] == OUT0 + N_STATE - 1 and LAYOUT.itemsize == 8 * SHARED_LEN

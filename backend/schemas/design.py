@@ -24,7 +24,10 @@ from backend.schemas.common import In as _In
 from device.contract import TaskKind
 from device.tasks import PathTaskSpec, TargetTaskSpec, TaskSpec
 
-_SPEC_OF = {TaskKind.PATH: TypeAdapter(PathTaskSpec), TaskKind.TARGET: TypeAdapter(TargetTaskSpec)}
+_SPEC_OF: dict[TaskKind, TypeAdapter[PathTaskSpec] | TypeAdapter[TargetTaskSpec]] = {
+    TaskKind.PATH: TypeAdapter(PathTaskSpec),
+    TaskKind.TARGET: TypeAdapter(TargetTaskSpec),
+}
 
 
 # ---------------------------------------------------------------- auth
