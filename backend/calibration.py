@@ -44,6 +44,7 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from device.contract import FS, T
+from device.json_safe import json_safe
 from models.evaluation.active import active_auc, active_mask
 from models.labels import labelled_segments
 from models.thesis import APP_ATP
@@ -216,10 +217,6 @@ def verdict(lo: float, hi: float, b: tuple[float, float]) -> str:
     return "FAIL" if hi < b[0] or lo > b[1] else UNDECIDED
 
 
-def _bound(x: float) -> float | None:
-    return x if math.isfinite(x) else None  # JSON has no infinity
-
-
 def percentile_interval(values: Iterable[float]) -> tuple[float, float]:
     """95 % percentile interval of the finite bootstrap values (NaN, NaN when there are none)."""
     b = np.asarray(list(values), dtype=float)
@@ -243,7 +240,7 @@ def row_cells(kind: str, value: dict, boots: list[dict]) -> dict:
             "lo": lo,
             "hi": hi,
             "target": tgt,
-            "band": [_bound(b[0]), _bound(b[1])],
+            "band": json_safe([b[0], b[1]]),  # JSON has no infinity
             "meets": meets(value[key], b),
             "verdict": verdict(lo, hi, b),
         }

@@ -26,6 +26,7 @@ import warnings
 import numpy as np
 
 from device.contract import COL, T
+from device.json_safe import json_safe
 from models.evaluation.bootstrap import cluster_bootstrap
 from models.evaluation.two_level import two_level_bootstrap
 
@@ -157,10 +158,6 @@ def subject_figures(study) -> dict[str, np.ndarray]:
     return out
 
 
-def _num(x: float) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
 def compare(study, n_boot: int = 1000, boot_seed: int = 0) -> dict:
     """The adaptive-vs-fixed comparison of an AdaptiveStudy, JSON-ready.
 
@@ -198,7 +195,7 @@ def compare(study, n_boot: int = 1000, boot_seed: int = 0) -> dict:
     return {
         "settings": study.settings,
         "orders": list(study.orders),
-        "per_subject": {b: {name: [_num(v) for v in per[b][:, k]] for k, name in enumerate(FIGURES)} for b in per},
+        "per_subject": {b: {name: [json_safe(v) for v in per[b][:, k]] for k, name in enumerate(FIGURES)} for b in per},
         "figures": figs,
         "incomplete": incomplete,
         "bootstrap": {"B": int(n_boot), "seed": int(boot_seed), "confidence": 0.95},
@@ -216,7 +213,7 @@ def _cells(point: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> dict[str, dict]
         cell = {}
         for b, part in enumerate(("fixed", "adaptive", "difference")):
             j = b * m + k
-            cell[part] = {"value": _num(point[j]), "lo": _num(lo[j]), "hi": _num(hi[j])}
+            cell[part] = {"value": json_safe(point[j]), "lo": json_safe(lo[j]), "hi": json_safe(hi[j])}
         figs[name] = {"unit": UNITS[name], **cell}
     return figs
 

@@ -12,24 +12,13 @@ it (bench/render_readme.py).
 from __future__ import annotations
 
 import json
-import math
 import os
 import platform
 import subprocess
 from datetime import UTC, datetime
 from pathlib import Path
 
-
-def clean(x):
-    """JSON-safe copy: NaN and ±inf become None."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [clean(v) for v in x]
-    return x
-
+from device.json_safe import json_safe
 
 HEADLINE_AGAINST = ("truth", "labels")  # the headline's evaluation: the truth when the cohorts recorded it
 
@@ -113,7 +102,7 @@ def build_headline(
     presets = sorted({str(c["preset"]) for c in rep["cohorts"]})
     res = rep["results"]
     first = next(iter(next(iter(res.values())).values()))
-    return clean(
+    return json_safe(
         {
             "created": datetime.now(UTC).isoformat(timespec="seconds"),
             "command": command,

@@ -20,6 +20,7 @@ from backend.runner.servo_job import Builder, ServoJob, ServoSetup
 from backend.runner.servo_layout import IN
 from backend.runner.servo_process import ServoProcess
 from device.constraints import GuidanceConstraint, RegionalConstraint
+from device.json_safe import json_safe
 from device.recorder import Recorder
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
@@ -85,12 +86,6 @@ def build_demo_loop(shared, job: ServoJob, hand) -> ServoSetup:
             constraint.set_mode(mode)
 
     return ServoSetup(loop, poll=poll)
-
-
-def _num(v):
-    """JSON-safe float (NaN/inf → None)."""
-    v = float(v)
-    return v if math.isfinite(v) else None
 
 
 class LiveDemo:
@@ -161,7 +156,7 @@ class LiveDemo:
         v = self.servo.read()
         out.update(
             {
-                k: _num(v[k])
+                k: json_safe(v[k])
                 for k in (
                     "t",
                     "x",
@@ -184,8 +179,8 @@ class LiveDemo:
             }
         )
         out.update(
-            xeq=[_num(v["xeq_x"]), _num(v["xeq_y"])],
-            fb=_num(math.hypot(v["fbx"], v["fby"], v["fbz"])),
+            xeq=[json_safe(v["xeq_x"]), json_safe(v["xeq_y"])],
+            fb=json_safe(math.hypot(v["fbx"], v["fby"], v["fbz"])),
             saturated=int(v["saturated"]) if v["saturated"] == v["saturated"] else 0,
             steps=int(v["steps"]) if v["steps"] == v["steps"] else 0,
             samples=None if math.isnan(v["samples"]) else int(v["samples"]),

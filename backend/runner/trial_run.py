@@ -23,13 +23,10 @@ from backend.runner.servo_job import TrialJob
 from backend.runner.servo_layout import ADAPTIVE_FIELDS, FIGURE_FIELDS, status_name
 from backend.runner.servo_process import ServoProcess
 from device.contract import TaskKind
+from device.json_safe import json_safe
 
 # the child drains a slow store first: its drain and finish, plus a write in flight in each (10 s busy timeout)
 STOP_TIMEOUT_S = device_link.DRAIN_S + device_link.FINISH_S + 30.0
-
-
-def _num(v: float):
-    return float(v) if math.isfinite(v) else None
 
 
 class TrialRun:
@@ -101,7 +98,7 @@ class TrialRun:
 
     @staticmethod
     def _figures(v: dict) -> dict:
-        fig = {k: _num(v[k]) for k in FIGURE_FIELDS}
+        fig = {k: json_safe(v[k]) for k in FIGURE_FIELDS}
         for k in ("samples", "misses", "in_holds", "in_jumps", "st_backlog", "st_lost", "st_spilled"):
             fig[k] = int(fig[k]) if fig[k] is not None else None
         fig["rt_scheduled"] = v["rt_scheduled"] == 1.0
@@ -149,9 +146,9 @@ class TrialRun:
             return None
         a = {k[2:]: v[k] for k in ADAPTIVE_FIELDS}
         return {
-            "score": _num(a["score"]),
+            "score": json_safe(a["score"]),
             "gamma": a["gamma"] if math.isfinite(a["gamma"]) else None,
             "decision": int(a["decision"]) if math.isfinite(a["decision"]) else 0,
-            "scale": _num(a["scale"]),
-            "p": _num(a["p"]),
+            "scale": json_safe(a["scale"]),
+            "p": json_safe(a["p"]),
         }

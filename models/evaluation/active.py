@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from device.contract import FS
+from device.json_safe import json_safe
 from models.evaluation.roc import auc_over_time
 
 MIN_ACTIVE = 10  # segments of each class still in contact below which a figure is "too few"
@@ -132,7 +133,7 @@ class ActiveEvaluation:
         return {
             "name": self.name,
             "times": self.times.tolist(),
-            "auc": [None if not np.isfinite(a) else float(a) for a in self.auc],
+            "auc": json_safe(np.asarray(self.auc, float)),
             "n_pos": self.n_pos.astype(int).tolist(),
             "n_neg": self.n_neg.astype(int).tolist(),
             "min_active": self.min_active,

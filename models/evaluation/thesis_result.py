@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from device.json_safe import json_safe
 from models.evaluation.roc import SP_LEVELS, confusion_at
 
 SE_TARGET = 0.90
@@ -142,7 +143,7 @@ class ClassifierEvaluation:
                     "t": t,
                     "fpr": f.tolist(),
                     "tpr": p.tolist(),
-                    "thresholds": [None if not np.isfinite(x) else float(x) for x in th],
+                    "thresholds": json_safe(np.asarray(th, float)),
                 }
                 for t, (f, p, th) in self.roc.items()
             ],

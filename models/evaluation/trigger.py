@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from device.json_safe import json_safe
 from models.evaluation.active import active_mask
 from models.evaluation.roc import SP_LEVELS
 from models.evaluation.thesis_result import SE_TARGET
@@ -128,7 +129,7 @@ class TriggerEvaluation:
 
     def to_dict(self) -> dict:
         """Return a JSON-ready dict (non-finite values as None)."""
-        fin = lambda a: [None if not np.isfinite(x) else float(x) for x in np.ravel(a)]  # noqa: E731
+        fin = lambda a: json_safe(np.asarray(a, float).ravel())  # noqa: E731
         return {
             "name": self.name,
             "times": self.times.tolist(),
