@@ -28,7 +28,7 @@ from backend.api.deps import (
     require_subject_session,
 )
 from backend.config import Settings
-from backend.db.models import AuthToken, Protocol, Subject, SubjectSession, utcnow
+from backend.db.models import AuthToken, Protocol, SessionStatus, Subject, SubjectSession, utcnow
 from backend.runner import blocks
 from backend.runner.manager import SessionManager
 from backend.schemas import SessionIn, SessionOut, SubjectSessionOut, field_error
@@ -56,7 +56,7 @@ def is_loopback(url: str | None) -> bool:
 def session_out(
     x: SubjectSession, request: Request | None = None, settings: Settings | None = None, s: Session | None = None
 ) -> SessionOut:
-    revoked = x.status == "revoked"
+    revoked = x.status == SessionStatus.REVOKED
     link = None if revoked else f"/s/{x.token}"
     base = link_base(request, settings)
     url = None if revoked or base is None else base + link
@@ -145,13 +145,13 @@ def revoke_session(
 ):
     """End the session's link for good (409 if it is already revoked)."""
     x = _get(s, session_id)
-    if x.status == "revoked":
+    if x.status == SessionStatus.REVOKED:
         raise HTTPException(409, f"session {session_id} is already revoked")
     runner.drop(session_id)  # may write the checkpoint: reread the row after it
     s.expire_all()
     x = _get(s, session_id)
     x.token = "revoked-" + secrets.token_urlsafe(24)
-    x.status = "revoked"
+    x.status = SessionStatus.REVOKED.value
     s.execute(delete(AuthToken).where(AuthToken.session_id == session_id).execution_options(synchronize_session=False))
     s.commit()
     return session_out(x, request, settings, s)

@@ -8,6 +8,7 @@ reports) are generic: a name/kind, a JSON column, a blob, a creation time and th
 from __future__ import annotations
 
 from datetime import UTC, datetime
+from enum import StrEnum
 from typing import Any
 
 from sqlalchemy import (
@@ -30,9 +31,40 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 from device.tasks import TaskSpec, parse_spec
 
-TRIAL_SOURCES = ("mouse", "virtual", "device", "imported")  # imported: aclab import (backend/interchange)
-TRIAL_STATUSES = ("running", "completed", "interrupted", "aborted")
-SESSION_STATUSES = ("created", "running", "completed", "aborted")
+
+class TrialSource(StrEnum):
+    """Where a trial's samples came from (trials.source)."""
+
+    MOUSE = "mouse"
+    VIRTUAL = "virtual"
+    DEVICE = "device"
+    IMPORTED = "imported"  # aclab import (backend/interchange)
+
+
+class TrialStatus(StrEnum):
+    """A trial row's status (trials.status): running until its writer ends it."""
+
+    RUNNING = "running"
+    COMPLETED = "completed"
+    INTERRUPTED = "interrupted"
+    ABORTED = "aborted"
+
+
+class SessionStatus(StrEnum):
+    """A subject session's stored status (subject_sessions.status)."""
+
+    CREATED = "created"
+    RUNNING = "running"
+    COMPLETED = "completed"
+    ABORTED = "aborted"
+    REVOKED = "revoked"  # its link was revoked (POST /api/sessions/{id}/revoke)
+
+
+# the values as plain strings (messages and SQL IN lists)
+TRIAL_SOURCES = tuple(v.value for v in TrialSource)
+TRIAL_STATUSES = tuple(v.value for v in TrialStatus)
+SESSION_STATUSES = tuple(v.value for v in SessionStatus)
+ENDED_SESSION_STATUSES = (SessionStatus.ABORTED.value, SessionStatus.REVOKED.value, SessionStatus.COMPLETED.value)
 HANDEDNESS = ("left", "right", "ambidextrous")
 
 

@@ -27,7 +27,15 @@ from sqlalchemy.exc import IntegrityError
 
 from backend.db.bootstrap import mark_interrupted
 from backend.db.clock import db_now
-from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial, WorkspaceSettings
+from backend.db.models import (
+    ENDED_SESSION_STATUSES,
+    Protocol,
+    Subject,
+    SubjectSession,
+    Task,
+    Trial,
+    WorkspaceSettings,
+)
 from backend.db.sample_writer import TrialWriter
 from backend.runner import blocks
 from backend.runner.adaptive_link import trial_params
@@ -152,7 +160,7 @@ class SessionEnded(RuntimeError):
         super().__init__(f"session {session_id} is {status} in the store (maybe at another station): no new trial")
 
 
-ENDED_STATUSES = ("aborted", "revoked", "completed")
+ENDED_STATUSES = ENDED_SESSION_STATUSES  # backend/db/models.py SessionStatus
 
 
 def session_statuses(db, session_ids: list[int]) -> dict[int, str]:
