@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Query
+from fastapi.exceptions import RequestValidationError
 from pydantic import Field, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
@@ -33,6 +34,7 @@ from backend.schemas import (
     ModelDetail,
     ModelOut,
     OptionsOut,
+    field_error,
 )
 from models import registry
 from models.evaluation import confusion_at
@@ -68,8 +70,8 @@ class EvaluationIn(Body):
     step: float = Field(0.035, ge=0.001, le=0.5, description="s")
 
 
-def _unprocessable(field: str, msg: str) -> HTTPException:
-    return HTTPException(422, [{"loc": ["body", field], "msg": msg, "type": "value_error"}])
+def _unprocessable(field: str, msg: str) -> RequestValidationError:
+    return field_error(["body", field], msg)
 
 
 def _job_out(job) -> dict:

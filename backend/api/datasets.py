@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Response
+from fastapi.exceptions import RequestValidationError
 from pydantic import ConfigDict, Field
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
@@ -156,7 +157,7 @@ def create_datasets(
     url = db.url
     check = _preview(body, url, s)
     if check["problems"]:
-        raise HTTPException(422, check["problems"])
+        raise RequestValidationError(check["problems"])  # every problem at once, each naming its field
     names = _names(s, body, list(check["kinds"]))
     flt, _ = _filter(body)
     return _submit(

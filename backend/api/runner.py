@@ -39,7 +39,7 @@ from backend.db.models import SubjectSession
 from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
 from backend.runner.viser_proxy import VISER_INDEX, relay
-from backend.schemas import Body, LiveSessionOut, SessionStateOut, SubjectStateOut
+from backend.schemas import Body, LiveSessionOut, SessionStateOut, SubjectStateOut, field_error
 
 FRONTEND = frontend.root()
 router = APIRouter(tags=["runner"])
@@ -133,7 +133,7 @@ async def subject_state(
     settings: Settings = Depends(get_settings),
 ) -> dict:
     if not (0.05 < aspect < 20):
-        raise HTTPException(422, [{"loc": ["query", "aspect"], "msg": "must be a width/height ratio in (0.05, 20)"}])
+        raise field_error(["query", "aspect"], "must be a width/height ratio in (0.05, 20)")
     live = await asyncio.to_thread(_live, mgr, sess.id)
     return {**live.public_state(), **live.scene_info(aspect), "view_host": settings.view_host}
 
