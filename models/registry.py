@@ -23,6 +23,23 @@ CLASSIFIERS: dict[str, type[BaseClassifier] | str] = {
     "teaser": "models.teaser:Teaser",
 }
 
+# how the pages name each classifier (GET /api/contract `classifiers`; the sweeps page's boxes)
+LABELS: dict[str, str] = {
+    "baseline": "force now",
+    "contact_time": "contact time",
+    "hmm": "HMM",
+    "stnn": "StNN",
+    "spnn": "SpNN",
+    "pboost": "prefix boosting (force)",
+    "hmm_sprt": "HMM-SPRT",
+    "teaser": "TEASER",
+}
+
+
+def label(name: str) -> str:
+    """The classifier's name in the pages (its registry name for one registered without a label)."""
+    return LABELS.get(name, name)
+
 
 def register(cls: type[BaseClassifier]) -> type[BaseClassifier]:
     """Add a classifier class under its `name` (usable as a decorator)."""

@@ -1,5 +1,7 @@
 """GET /api/contract: the recording contract (device/contract.py), the subject camera's parameters
-(backend/runner/projection.py) and the input-quality flags in words (backend/runner/input_health.py) as JSON, so the pages take these facts from the code, never a hand copy.
+(backend/runner/projection.py), the input-quality flags in words (backend/runner/input_health.py), the
+classifiers' names in words (models/registry.py LABELS) and the population presets as JSON, so the pages take
+these facts from the code, never a hand copy.
 
 Public (the subject page has no operator session) and constant for the life of the server.
 """
@@ -12,6 +14,8 @@ from pydantic import BaseModel, Field
 from backend.runner.input_health import FLAG_LABELS, FLAG_RULES
 from backend.runner.projection import CAMERA_DISTANCE, START_PICK_RADIUS, VIEW_MARGIN
 from device.contract import contract_dict
+from device.virtual.params import DEFAULT_PRESET, PRESETS
+from models import registry
 
 router = APIRouter(tags=["contract"])
 
@@ -43,12 +47,18 @@ class Contract(BaseModel):
     session_states: dict[str, str]
     camera: CameraParameters
     quality_flags: dict[str, QualityFlag] = Field(description="flags of a trial's input-quality record")
+    classifiers: dict[str, str] = Field(description="registered classifier name → how the pages name it")
+    presets: list[str] = Field(description="virtual-population presets (device/virtual/params.py PRESETS)")
+    default_preset: str
 
 
 CONTRACT = Contract(
     **contract_dict(),
     camera=CameraParameters(distance=CAMERA_DISTANCE, margin=VIEW_MARGIN, start_pick_radius=START_PICK_RADIUS),
     quality_flags={k: QualityFlag(label=FLAG_LABELS[k], rule=rule) for k, rule in FLAG_RULES.items()},
+    classifiers={name: registry.label(name) for name in registry.names()},
+    presets=list(PRESETS),
+    default_preset=DEFAULT_PRESET,
 )
 
 

@@ -12,10 +12,32 @@
   const LIMITS = { tube_radius: { unit: "mm", factor: 1e-3 }, stiffness: { unit: "N/mm", factor: 1e3 },
                    n_boot: { unit: "", factor: 1 } };
 
+  // the presets and classifiers a sweep accepts, and which are ticked, are SweepIn's (enum, default); their
+  // names in words come from GET /api/contract (models/registry.py LABELS): no list is copied here
+  const CHOICES = { preset: "preset", classifiers: "classifier" };   // SweepIn field → checkbox name
+
+  function addChoices(props, labels) {
+    for (const [key, name] of Object.entries(CHOICES)) {
+      const p = props.properties[key] || {};
+      const ticked = new Set(p.default || []);
+      const box = document.querySelector(`[data-choices-for="${key}"]`);
+      const given = (p.items || {}).enum || [], order = Object.keys(labels);
+      const rank = v => (order.includes(v) ? order.indexOf(v) : order.length + given.indexOf(v));
+      const values = given.slice().sort((x, y) => rank(x) - rank(y));   // the registry's order: simplest first
+      for (const value of values) {
+        const label = document.createElement("label"), input = document.createElement("input");
+        input.type = "checkbox"; input.name = name; input.value = value; input.checked = ticked.has(value);
+        label.append(input, ` ${labels[value] || value} `);
+        box.appendChild(label);
+      }
+    }
+  }
+
   async function loadLimits() {
-    const r = await A.api("GET", "/openapi.json");
+    const [r, c] = await Promise.all([A.api("GET", "/openapi.json"), A.api("GET", "/api/contract")]);
     const props = (((r.data || {}).components || {}).schemas || {}).SweepIn;
     if (!props) return;
+    addChoices(props, (c.ok && c.data.classifiers) || {});
     const item = p => (p.anyOf ? (p.anyOf.find(x => x.items) || {}).items : p.items) || p;
     for (const [key, lim] of Object.entries(LIMITS)) {
       const f = item(props.properties[key] || {});
@@ -182,6 +204,7 @@
   document.addEventListener("DOMContentLoaded", async () => {
     limitsReady = loadLimits();
     form.addEventListener("submit", start);
+    await limitsReady;                            // the boxes exist before the protocol list fills
     loadProtocols();
     const [list] = await Promise.all([loadList(), limitsReady]);
     await reattach(list);

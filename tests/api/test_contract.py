@@ -11,10 +11,14 @@ import httpx
 from backend.runner import projection
 from device import contract
 from device.contract import CHANNELS, Phase, SessionState, TaskKind
+from device.virtual.params import DEFAULT_PRESET, PRESETS
+from models import registry
 
 RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
 
 SUBJECT_JS = Path(__file__).resolve().parents[2] / "frontend" / "static" / "subject.js"
+SWEEPS_HTML = Path(__file__).resolve().parents[2] / "frontend" / "pages" / "sweeps.html"
+SWEEPS_JS = Path(__file__).resolve().parents[2] / "frontend" / "static" / "sweeps.js"
 
 
 def test_contract_endpoint_is_the_contract_module(server):
@@ -32,7 +36,19 @@ def test_contract_endpoint_is_the_contract_module(server):
         "margin": projection.VIEW_MARGIN,
         "start_pick_radius": projection.START_PICK_RADIUS,
     }
+    assert c["classifiers"] == {n: registry.label(n) for n in registry.names()}  # every registered one, in words
+    assert c["classifiers"]["baseline"] == "force now" and list(c["classifiers"])[:2] == ["baseline", "contact_time"]
+    assert c["presets"] == list(PRESETS) and c["default_preset"] == DEFAULT_PRESET
     assert httpx.post(server.base_url + "/api/contract").status_code == 405
+
+
+def test_the_sweeps_page_has_no_copy_of_the_presets_or_classifiers():
+    """Its boxes come from SweepIn (choices, defaults) and /api/contract (names in words)."""
+    html, js = SWEEPS_HTML.read_text(encoding="utf-8"), SWEEPS_JS.read_text(encoding="utf-8")
+    for name in [*PRESETS, *registry.names()]:
+        assert f'value="{name}"' not in html and f'"{name}"' not in js, name
+    assert 'data-choices-for="preset"' in html and 'data-choices-for="classifiers"' in html
+    assert "/api/contract" in js and "c.data.classifiers" in js
 
 
 def test_the_subject_page_has_no_copy_of_the_contract():

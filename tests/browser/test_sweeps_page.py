@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import pytest
 
+from backend.sweeps import SWEEP_CLASSIFIERS, SWEEPABLE
 from device.virtual.params import PRESETS
+from models import registry
 from tests.support import chromium_page, live_server, operator_client, operator_login, screenshot
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
@@ -26,6 +28,13 @@ def test_sweeps_page_validates_then_runs_a_two_point_sweep(tmp_path):
             page.select_option("#sweep-protocol", label="sweep-page")
             offered = page.eval_on_selector_all("input[name=preset]", "els => els.map(e => e.value)")
             assert sorted(offered) == sorted(PRESETS)  # a box for every population preset the API accepts
+            boxes = page.eval_on_selector_all(
+                "input[name=classifier]",
+                "els => els.map(e => [e.value, e.checked, e.parentElement.textContent.trim()])",
+            )
+            assert [b[0] for b in boxes] == [n for n in registry.names() if n in SWEEPABLE]  # simplest rules first
+            assert {b[0] for b in boxes if b[1]} == set(SWEEP_CLASSIFIERS)  # the API's default ticked
+            assert all(b[2] == registry.label(b[0]) for b in boxes) and boxes[0][2] == "force now"
             page.fill("#sweep-radius", "1, wide")
             page.click("#start-sweep")
             assert '"wide" is not a number' in page.inner_text('[data-error-for="tube_radius"]')
