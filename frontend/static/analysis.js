@@ -54,9 +54,23 @@
 
   function intOrRaw(v) { return /^-?\d+$/.test(v.trim()) ? parseInt(v, 10) : v; }
 
+  /** A box for every registered classifier (GET /api/contract: name → words, simplest rules first), the
+   *  training defaults (options.classifiers) ticked: no list of them is copied here. */
+  function addClassifiers(named, ticked) {
+    const box = document.querySelector('[data-choices-for="classifiers"]');
+    box.innerHTML = "";
+    for (const [value, words] of Object.entries(named)) {
+      const label = document.createElement("label"), input = document.createElement("input");
+      input.type = "checkbox"; input.name = "classifier"; input.value = value; input.checked = ticked.includes(value);
+      label.append(input, ` ${words} `);
+      box.appendChild(label);
+    }
+  }
+
   async function loadOptions() {
-    const r = await A.api("GET", "/api/analysis/options");
+    const [r, c] = await Promise.all([A.api("GET", "/api/analysis/options"), A.api("GET", "/api/contract")]);
     if (!r.ok) return;
+    if (c.ok) addClassifiers(c.data.classifiers, r.data.classifiers || []);
     const sel = $("subjects");
     sel.innerHTML = "";
     for (const code of r.data.subjects) {

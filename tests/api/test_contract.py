@@ -19,6 +19,8 @@ RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `ser
 SUBJECT_JS = Path(__file__).resolve().parents[2] / "frontend" / "static" / "subject.js"
 SWEEPS_HTML = Path(__file__).resolve().parents[2] / "frontend" / "pages" / "sweeps.html"
 SWEEPS_JS = Path(__file__).resolve().parents[2] / "frontend" / "static" / "sweeps.js"
+ANALYSIS_HTML = Path(__file__).resolve().parents[2] / "frontend" / "pages" / "analysis.html"
+ANALYSIS_JS = Path(__file__).resolve().parents[2] / "frontend" / "static" / "analysis.js"
 
 
 def test_contract_endpoint_is_the_contract_module(server):
@@ -42,13 +44,15 @@ def test_contract_endpoint_is_the_contract_module(server):
     assert httpx.post(server.base_url + "/api/contract").status_code == 405
 
 
-def test_the_sweeps_page_has_no_copy_of_the_presets_or_classifiers():
-    """Its boxes come from SweepIn (choices, defaults) and /api/contract (names in words)."""
-    html, js = SWEEPS_HTML.read_text(encoding="utf-8"), SWEEPS_JS.read_text(encoding="utf-8")
-    for name in [*PRESETS, *registry.names()]:
-        assert f'value="{name}"' not in html and f'"{name}"' not in js, name
-    assert 'data-choices-for="preset"' in html and 'data-choices-for="classifiers"' in html
-    assert "/api/contract" in js and "c.data.classifiers" in js
+def test_the_sweeps_and_analysis_pages_have_no_copy_of_the_presets_or_classifiers():
+    """Their boxes come from the API (SweepIn's choices and defaults; the analysis options' defaults) and
+    /api/contract (names in words)."""
+    for html_file, js_file in ((SWEEPS_HTML, SWEEPS_JS), (ANALYSIS_HTML, ANALYSIS_JS)):
+        html, js = html_file.read_text(encoding="utf-8"), js_file.read_text(encoding="utf-8")
+        for name in [*PRESETS, *registry.names()]:
+            assert f'value="{name}"' not in html and f'"{name}"' not in js, (html_file.name, name)
+        assert 'data-choices-for="classifiers"' in html and "/api/contract" in js and "c.data.classifiers" in js
+    assert 'data-choices-for="preset"' in SWEEPS_HTML.read_text(encoding="utf-8")
 
 
 def test_the_subject_page_has_no_copy_of_the_contract():
