@@ -11,7 +11,7 @@ The calibration table of a cohort is backend/calibration.py (`aclab calibrate`).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 import numpy as np
@@ -288,7 +288,7 @@ class _CohortStream:
         self.outlet.close()
 
 
-def stored_trials(database_url: str, cohort_id: int) -> Iterable[tuple[np.ndarray, dict]]:
+def stored_trials(database_url: str, cohort_id: int) -> Iterator[tuple[np.ndarray, dict]]:
     """(samples, meta) of every trial of a stored cohort, in id order."""
     db = Database(database_url)
     with db.session() as s:

@@ -44,8 +44,9 @@ def run(args: argparse.Namespace) -> int:
             return _fail("preset", f"must be one of {', '.join(PRESETS)}, got {preset!r}")
         if args.subjects < 1:
             return _fail("subjects", "must be at least 1")
-        if workers_problem(args.workers):
-            return _fail("workers", workers_problem(args.workers))
+        problem = workers_problem(args.workers)
+        if problem:
+            return _fail("workers", problem)
         with ProcessPoolExecutor(max_workers=args.workers) as ex:  # streamed: samples are not kept
             table = calibrate(
                 (

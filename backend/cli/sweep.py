@@ -78,8 +78,9 @@ def run(args: argparse.Namespace) -> int:
             n_boot=args.boot,
             boot_seed=args.boot_seed,
         )
-        if workers_problem(args.workers) and not (args.scheduler and args.workers >= 1):  # local CPUs bound
-            raise SweepError("workers", workers_problem(args.workers))
+        problem = workers_problem(args.workers)
+        if problem and not (args.scheduler and args.workers >= 1):  # local CPUs bound
+            raise SweepError("workers", problem)
         if not 0 < args.worker_timeout <= 86400:
             raise SweepError("worker_timeout", "must be a number of seconds in (0, 86400]")
         if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://", "inproc://")):

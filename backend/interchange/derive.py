@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from device import contract
-from device.tasks import build_task, parse_spec
+from device.tasks import PathTask, build_task, parse_spec
 from device.workspace import Workspace
 
 DERIVED = ("t_cpu", "vx", "vy", "penetration", "xeq_x", "xeq_y", "element")
@@ -39,7 +39,7 @@ def _geometry(kind: str, spec: dict, snapshot: dict, x: np.ndarray, y: np.ndarra
     ws = _workspace(snapshot)
     built = parse_spec(kind, spec)
     task = build_task(built, ws) if ws is not None else build_task(built)
-    if kind == contract.TaskKind.PATH:
+    if isinstance(task, PathTask):  # kind "path"
         q, _, d = task.path.closest_many(x, y)
         return {
             "penetration": d - task.tube_radius,

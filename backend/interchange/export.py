@@ -83,7 +83,7 @@ def _trial_meta(s: Session, t: Trial, codes: dict[int, str], proto: Protocol | N
     return {
         "channels": t.channels,
         "task": t.task_snapshot,
-        "subject_code": codes.get(t.subject_id),
+        "subject_code": codes.get(t.subject_id) if t.subject_id is not None else None,
         "protocol": protocol,
         "trial": {
             "id": t.id,
@@ -133,13 +133,10 @@ class _Bids:
 
     def trial_files(self, t: Trial, code: str | None, samples) -> list[tuple[str, bytes]]:
         sub = bids.label(code, self.labels)
-        task = {
-            "kind": t.task_kind,
-            "name": (t.task_snapshot or {}).get("name"),
-            "label": f"{t.task_kind}{t.task_id or 0}",
-        }
-        run = self.runs[(sub, task["label"])] = self.runs.get((sub, task["label"]), 0) + 1
-        stem = "bids/" + bids.stem(sub, task["label"], run)
+        label = f"{t.task_kind}{t.task_id or 0}"
+        task = {"kind": t.task_kind, "name": (t.task_snapshot or {}).get("name"), "label": label}
+        run = self.runs[(sub, label)] = self.runs.get((sub, label), 0) + 1
+        stem = "bids/" + bids.stem(sub, label, run)
         trial = {"id": t.id, "source": t.source, "status": t.status, "m": t.m, "q": t.q,
                  "started_at": _iso(t.started_at), "ended_at": _iso(t.ended_at)}  # fmt: skip
         return [
