@@ -58,16 +58,6 @@ class LoopState:
         self.steps = 0
         self.done = False
 
-    def as_dict(self) -> dict:
-        """Return the sample as a plain dict.
-
-        Returns
-        -------
-        dict
-            One entry per slot (t, t_cpu in s; positions in m; velocities in m/s; forces in N; ...).
-        """
-        return {k: getattr(self, k) for k in self.__slots__}
-
 
 class HandInput(Protocol):
     """A source of the hand position (a virtual subject, a fixed hand, a recorded path)."""
@@ -102,12 +92,18 @@ class TaskFlow(Protocol):
         Whether the constraint force is applied in this phase.
     done : bool
         True once the task has finished.
+    active_target : int
+        The target being reached or held (−1: none; always −1 on a path).
+    hold_time : float
+        How long the tip holds on a target before it counts (s; 0: the flow never holds).
     """
 
     phase: int
     element: int
     enforce: bool
     done: bool
+    active_target: int
+    hold_time: float
 
     def update(self, t: float, x: float, y: float) -> None:
         """Advance the phase machine with the tip position.

@@ -8,6 +8,7 @@ reports) are generic: a name/kind, a JSON column, a blob, a creation time and th
 from __future__ import annotations
 
 from datetime import UTC, datetime
+from enum import StrEnum
 from typing import Any
 
 from sqlalchemy import (
@@ -28,9 +29,42 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
-TRIAL_SOURCES = ("mouse", "virtual", "device", "imported")  # imported: aclab import (backend/interchange)
-TRIAL_STATUSES = ("running", "completed", "interrupted", "aborted")
-SESSION_STATUSES = ("created", "running", "completed", "aborted")
+from device.tasks import TaskSpec, parse_spec
+
+
+class TrialSource(StrEnum):
+    """Where a trial's samples came from (trials.source)."""
+
+    MOUSE = "mouse"
+    VIRTUAL = "virtual"
+    DEVICE = "device"
+    IMPORTED = "imported"  # aclab import (backend/interchange)
+
+
+class TrialStatus(StrEnum):
+    """A trial row's status (trials.status): running until its writer ends it."""
+
+    RUNNING = "running"
+    COMPLETED = "completed"
+    INTERRUPTED = "interrupted"
+    ABORTED = "aborted"
+
+
+class SessionStatus(StrEnum):
+    """A subject session's stored status (subject_sessions.status)."""
+
+    CREATED = "created"
+    RUNNING = "running"
+    COMPLETED = "completed"
+    ABORTED = "aborted"
+    REVOKED = "revoked"  # its link was revoked (POST /api/sessions/{id}/revoke)
+
+
+# the values as plain strings (messages and SQL IN lists)
+TRIAL_SOURCES = tuple(v.value for v in TrialSource)
+TRIAL_STATUSES = tuple(v.value for v in TrialStatus)
+SESSION_STATUSES = tuple(v.value for v in SessionStatus)
+ENDED_SESSION_STATUSES = (SessionStatus.ABORTED.value, SessionStatus.REVOKED.value, SessionStatus.COMPLETED.value)
 HANDEDNESS = ("left", "right", "ambidextrous")
 
 
@@ -80,9 +114,15 @@ class Task(Base):
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     kind: Mapped[str] = mapped_column(String(16), index=True)  # "path" | "target"
     name: Mapped[str] = mapped_column(String(200))
-    spec: Mapped[dict[str, Any]] = mapped_column(JSON)  # SI units, seed inside
+    spec: Mapped[dict[str, Any]] = mapped_column(JSON)  # SI units, seed inside (device.tasks spec_to_dict)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+    @property
+    def task_spec(self) -> TaskSpec:
+        """The stored settings read through device/tasks' rules (`parse_spec`: TaskValidationError naming a
+        field for a row this version cannot read)."""
+        return parse_spec(self.kind, self.spec)
 
 
 class Protocol(Base):

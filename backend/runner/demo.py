@@ -16,10 +16,11 @@ from typing import Literal
 
 import numpy as np
 
-from backend.runner.servo_child import ServoSetup
+from backend.runner.servo_job import Builder, ServoJob, ServoSetup
 from backend.runner.servo_layout import IN
 from backend.runner.servo_process import ServoProcess
 from device.constraints import GuidanceConstraint, RegionalConstraint
+from device.json_safe import json_safe
 from device.recorder import Recorder
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
@@ -50,7 +51,7 @@ class DemoConstraint:
         self.regional = RegionalConstraint([self.wall], WALL_K, WALL_D)
         self.regional.active = 0
         self.mode: str = "tube"
-        self._active = self.tube
+        self._active: GuidanceConstraint | RegionalConstraint = self.tube
         for c in (self.tube, self.regional):  # first calls load numba kernels: do it now, not mid-run
             c.force(0.0, -0.035, 0.0, 0.0)
 
@@ -63,15 +64,15 @@ class DemoConstraint:
 
 
 MODES = ("tube", "wall")
-BUILDER = "backend.runner.demo:build_demo_loop"
 
 
-def build_demo_loop(shared, description: dict, hand) -> ServoSetup:
-    """Servo-process builder: the demo loop, the tip at rest under the hand; mode changes are polled."""
+def build_demo_loop(shared, job: ServoJob, hand) -> ServoSetup:
+    """Servo-process builder (Builder.DEMO): the demo loop, the tip at rest under the hand; mode changes are
+    polled."""
     from device.loop import ServoLoop  # the servo child's imports (the server never builds a loop)
     from device.omni import SimulatedOmni
 
-    w = Workspace.from_dict(description["workspace"])
+    w = job.workspace
     constraint = DemoConstraint()
     constraint.set_mode(MODES[int(shared[IN["select"]])])
     device = SimulatedOmni()
@@ -85,12 +86,6 @@ def build_demo_loop(shared, description: dict, hand) -> ServoSetup:
             constraint.set_mode(mode)
 
     return ServoSetup(loop, poll=poll)
-
-
-def _num(v):
-    """JSON-safe float (NaN/inf → None)."""
-    v = float(v)
-    return v if math.isfinite(v) else None
 
 
 class LiveDemo:
@@ -144,7 +139,7 @@ class LiveDemo:
             servo.set_input("select", MODES.index(self.mode))
             self.servo = servo
             try:
-                servo.run(BUILDER, {"workspace": self.workspace.to_dict()}, timeout)
+                servo.run(ServoJob(Builder.DEMO, self.workspace), timeout)
             except RuntimeError as exc:
                 servo.stop()
                 raise RuntimeError("the demo servo process did not start") from exc
@@ -161,7 +156,7 @@ class LiveDemo:
         v = self.servo.read()
         out.update(
             {
-                k: _num(v[k])
+                k: json_safe(v[k])
                 for k in (
                     "t",
                     "x",
@@ -184,8 +179,8 @@ class LiveDemo:
             }
         )
         out.update(
-            xeq=[_num(v["xeq_x"]), _num(v["xeq_y"])],
-            fb=_num(math.hypot(v["fbx"], v["fby"], v["fbz"])),
+            xeq=[json_safe(v["xeq_x"]), json_safe(v["xeq_y"])],
+            fb=json_safe(math.hypot(v["fbx"], v["fby"], v["fbz"])),
             saturated=int(v["saturated"]) if v["saturated"] == v["saturated"] else 0,
             steps=int(v["steps"]) if v["steps"] == v["steps"] else 0,
             samples=None if math.isnan(v["samples"]) else int(v["samples"]),

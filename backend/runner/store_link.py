@@ -20,28 +20,42 @@ Checkpoint (sessions.position, JSON), written at trial boundaries only:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from sqlalchemy import select, update
 from sqlalchemy.exc import IntegrityError
 
 from backend.db.bootstrap import mark_interrupted
 from backend.db.clock import db_now
-from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial, WorkspaceSettings
+from backend.db.models import (
+    ENDED_SESSION_STATUSES,
+    Protocol,
+    Subject,
+    SubjectSession,
+    Task,
+    Trial,
+    WorkspaceSettings,
+)
 from backend.db.sample_writer import TrialWriter
 from backend.runner import blocks
 from backend.runner.adaptive_link import trial_params
+from device.contract import TaskKind
+from device.tasks import TaskSpec
 from device.workspace import DEFAULT_WORKSPACE, Workspace
 
 
 @dataclass
 class ProtocolItem:
     task_id: int
-    kind: str  # "path" | "target"
     name: str
-    spec: dict
+    spec: TaskSpec  # the task row's settings, read through device/tasks' rules (Task.task_spec)
     adaptive: dict | None = None  # the attached live recognition (backend/runner/adaptive_link.py), if any
     position: int = 0  # its position in the protocol
     block: str | None = None  # "fixed" | "adaptive" in a counterbalanced session (backend/runner/blocks.py)
+
+    @property
+    def kind(self) -> TaskKind:
+        return self.spec.kind
 
 
 @dataclass
@@ -68,14 +82,7 @@ def load_session(db, session_id: int) -> SessionRecord | None:
         proto = s.get(Protocol, sess.protocol_id)
         tasks = {t.id: t for t in s.scalars(select(Task).where(Task.id.in_(proto.task_ids)))}
         items = [
-            ProtocolItem(
-                it.task_id,
-                tasks[it.task_id].kind,
-                tasks[it.task_id].name,
-                dict(tasks[it.task_id].spec),
-                it.adaptive,
-                position=i,
-            )
+            ProtocolItem(it.task_id, tasks[it.task_id].name, tasks[it.task_id].task_spec, it.adaptive, position=i)
             for i, it in enumerate(proto.items)
         ]
         last = s.scalar(select(Trial).where(Trial.session_id == sess.id).order_by(Trial.id.desc()).limit(1))
@@ -120,11 +127,6 @@ def _trial_summary(t: Trial) -> dict:
     }
 
 
-def session_id_for_token(db, token: str) -> int | None:
-    with db.session() as s:
-        return s.scalar(select(SubjectSession.id).where(SubjectSession.token == token))
-
-
 def load_workspace(db) -> Workspace:
     with db.session() as s:
         row = s.get(WorkspaceSettings, 1)
@@ -158,7 +160,7 @@ class SessionEnded(RuntimeError):
         super().__init__(f"session {session_id} is {status} in the store (maybe at another station): no new trial")
 
 
-ENDED_STATUSES = ("aborted", "revoked", "completed")
+ENDED_STATUSES = ENDED_SESSION_STATUSES  # backend/db/models.py SessionStatus
 
 
 def session_statuses(db, session_ids: list[int]) -> dict[int, str]:
@@ -196,7 +198,7 @@ def open_trial(
 ) -> TrialWriter:
     """Insert the trial row with this server's lease; a session's running trial whose lease expired is
     ended as interrupted first; a live one refuses the new trial (LiveTrialConflict)."""
-    params = {"protocol_index": item.position, "start_end": start_end, "input": "mouse"}
+    params: dict[str, Any] = {"protocol_index": item.position, "start_end": start_end, "input": "mouse"}
     if rec.block_order is not None:
         params.update(block=item.block, block_order=rec.block_order)
     if item.adaptive:
