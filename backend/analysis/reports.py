@@ -5,8 +5,12 @@ The whole chain in one call (segments → … → report) is backend/analysis/ch
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import os
 import subprocess
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor
+from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -36,6 +40,24 @@ from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, headline_t
 from models.segments import channel_index, force_modulus, penetration_peaks
 
 DISPLAY_DECIMATION = 10  # example trial traces at 100 Hz in the report (the store keeps 1 kHz)
+REPORT_WORKERS = min(2, os.cpu_count() or 1)  # a report job's pool: the bootstraps and the PDF (2 cores)
+POOL_NICE = 10  # as the training pool's: the server and the servo loop come first
+
+
+def _pool_init() -> None:
+    os.nice(POOL_NICE)
+    import models.evaluation.heldout  # noqa: F401  (imported while the job assembles the study)
+    import models.report.pdf  # noqa: F401
+
+
+@contextmanager
+def report_pool(workers: int) -> Iterator[Executor | None]:
+    """A spawned process pool of `workers` for the report's bootstraps and PDF, or None for 1 (all here)."""
+    if workers <= 1:
+        yield None
+        return
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_pool_init) as pool:
+        yield pool
 
 
 def _median_segment(segs, label):
@@ -81,8 +103,11 @@ def task_study(
     t_max: float = 4.0,
     n_boot: int = 1000,
     boot_seed: int = 0,
+    executor=None,
 ) -> tuple[TaskStudy, list[dict]]:
-    """A TaskStudy for one dataset from its newest model of each classifier (evaluated if needed)."""
+    """A TaskStudy for one dataset from its newest model of each classifier (evaluated if needed).  Its
+    `analysis` holds the bootstraps' futures (models.evaluation.summary.start_heldout) until
+    `finish_heldout`: they run on `executor` (or here) while the next dataset is assembled."""
     rows = latest_models(database_url, dataset_id)
     if not rows:
         raise AnalysisError("dataset_ids", f"dataset {dataset_id} has no trained models; train it first")
@@ -126,18 +151,19 @@ def task_study(
         traces,
         agreement(train_segs + validation),
         confusion,
-        conventions_analysis(evaluations, all_scores, validation, n_boot, boot_seed),
+        conventions_analysis(evaluations, all_scores, validation, n_boot, boot_seed, executor=executor),
     ), models_meta
 
 
 def conventions_analysis(
-    evaluations, scores: list[np.ndarray], validation, n_boot: int = 1000, boot_seed: int = 0
+    evaluations, scores: list[np.ndarray], validation, n_boot: int = 1000, boot_seed: int = 0, *, executor=None
 ) -> dict:
-    """models.evaluation.summary.analyse_heldout of one validation set (all classifiers' scores): Γ from one
-    half of the validation subjects, figures on the other half, and the reverse."""
-    from models.evaluation.summary import analyse_heldout
+    """models.evaluation.summary.start_heldout of one validation set (all classifiers' scores): Γ from one
+    half of the validation subjects, figures on the other half, and the reverse (finish_heldout settles it)."""
+    from models.evaluation.summary import start_heldout
 
-    return analyse_heldout([e.name for e in evaluations], scores, validation, evaluations[0].times, n_boot, boot_seed)
+    names = [e.name for e in evaluations]
+    return start_heldout(names, scores, validation, evaluations[0].times, n_boot, boot_seed, executor=executor)
 
 
 def _git_commit() -> str:
@@ -180,7 +206,12 @@ def assemble_study(
     progress: Progress = _noop,
     n_boot: int = 1000,
     boot_seed: int = 0,
+    *,
+    executor=None,
 ) -> Study:
+    """The Study of the datasets; the bootstraps of every dataset run on `executor` (or here) at once."""
+    from models.evaluation.summary import finish_heldout
+
     cache = {} if cache is None else cache
     tasks, models, datasets = [], [], []
     for n, did in enumerate(dataset_ids):
@@ -192,6 +223,7 @@ def assemble_study(
             (0.8 * n / len(dataset_ids), 0.8 * (n + 1) / len(dataset_ids)),
             n_boot=n_boot,
             boot_seed=boot_seed,
+            executor=executor,
         )
         tasks.append(ts)
         models += mm
@@ -201,6 +233,8 @@ def assemble_study(
                 for k in ("id", "name", "kind", "method", "seed", "filters", "labeller", "n_trials", "trial_ids")
             }
         )
+    for ts in tasks:
+        ts.analysis = finish_heldout(ts.analysis)
     tasks.sort(key=lambda t: t.task_kind)
     modes = sorted({m["mode"] for m in models if m.get("mode")})
     grid = tasks[0].evaluations[0].times if tasks and tasks[0].evaluations else np.array([0.0])
@@ -257,23 +291,28 @@ def build_report(
     boot_seed: int = 0,
     headline: dict | None = None,
     replicate: bool = False,
+    *,
+    workers: int | None = None,
 ) -> dict:
     """Job: assemble the study and write the report files (into `out`, default <data dir>/reports/<id>);
     the Report row's meta gets status, files (with the folder) and the headline table.  `replicate` (the
     analysis page) first runs the held-out protocol over the virtual cohorts behind the datasets' trials
     (backend.analysis.replication) and writes headline.json beside the report; `headline` is the summary of
-    one already run (backend.analysis.chain)."""
+    one already run (backend.analysis.chain).  The bootstraps and the PDF run on a pool of `workers`
+    processes (default REPORT_WORKERS; 1: all here) — the same files either way."""
     engine = get_engine(database_url)
     head_json = None
+    workers = REPORT_WORKERS if workers is None else int(workers)
     try:
         if replicate:
-            head_json, headline = _replicate(progress, database_url, dataset_ids, cache, n_boot, boot_seed)
+            head_json, headline = _replicate(progress, database_url, dataset_ids, cache, n_boot, boot_seed, workers)
             progress = (lambda p: lambda f, m="": p(0.5 + 0.5 * f, m))(progress)
-        study = assemble_study(database_url, dataset_ids, title, cache, progress, n_boot, boot_seed)
-        if headline:
-            study.reproducibility["replicated headline"] = headline
-        progress(0.85, "writing HTML, PDF, CSV and ZIP")
-        files = write_report(study, Path(out) if out else report_folder(data_dir, report_id))
+        with report_pool(workers) as pool:
+            study = assemble_study(database_url, dataset_ids, title, cache, progress, n_boot, boot_seed, executor=pool)
+            if headline:
+                study.reproducibility["replicated headline"] = headline
+            progress(0.85, "writing HTML, PDF, CSV and ZIP")
+            files = write_report(study, Path(out) if out else report_folder(data_dir, report_id), executor=pool)
     except BaseException as exc:
         with Session(engine) as s, s.begin():
             row = s.get(Report, int(report_id))
@@ -297,10 +336,8 @@ def build_report(
     return {"report_id": int(report_id), **files.to_dict()}
 
 
-def _replicate(progress, database_url, dataset_ids, cache, n_boot, boot_seed) -> tuple[dict, dict]:
+def _replicate(progress, database_url, dataset_ids, cache, n_boot, boot_seed, workers) -> tuple[dict, dict]:
     """The held-out protocol over the cohorts of the datasets' trials: (headline.json dict, its summary)."""
-    import os
-
     from backend.analysis.headline import build_headline, git_revision
     from backend.analysis.replication import run_replication
 
@@ -320,7 +357,7 @@ def _replicate(progress, database_url, dataset_ids, cache, n_boot, boot_seed) ->
         database_url,
         list(DEFAULT_CLASSIFIERS),
         cohort_ids=cohort_ids,
-        workers=1,
+        workers=workers,
         n_boot=n_boot,
         boot_seed=boot_seed,
     )

@@ -30,6 +30,8 @@ def analyse_heldout(
     n_boot: int = B_DEFAULT,
     boot_seed: int = 0,
     split_seed: int = 0,
+    *,
+    executor=None,
 ) -> dict:
     """Analyse one validation set: survival, the active convention, the trigger at held-out operating points.
 
@@ -49,6 +51,8 @@ def analyse_heldout(
         Bootstrap seed; default 0.
     split_seed : int, optional
         Seed of the split of the validation subjects into the two calibrating halves; default 0.
+    executor : concurrent.futures.Executor, optional
+        Runs the bootstraps (one per evaluation: labels, truth); the figures are the same.
 
     Returns
     -------
@@ -56,6 +60,44 @@ def analyse_heldout(
         JSON-ready: conventions, protocol, survival, active, insample (trigger with Γ on the scored set, a
         diagnostic), heldout {"labels", and "truth" for virtual cohorts: HeldoutResult dicts}, verdicts.
     """
+    return finish_heldout(
+        start_heldout(names, scores, segments, times, n_boot, boot_seed, split_seed, executor=executor)
+    )
+
+
+def _heldout_dict(cohort, n_boot: int, seed: int) -> dict:
+    """One held-out evaluation's dict (module-level: it runs in a worker process too)."""
+    return evaluate_cohorts([cohort], n_boot=n_boot, seed=seed).to_dict()
+
+
+class _Done:
+    """A result (or its ValueError) computed here, read like a Future."""
+
+    def __init__(self, fn, *args):
+        try:
+            self._value, self._error = fn(*args), None
+        except ValueError as exc:
+            self._value, self._error = None, exc
+
+    def result(self):
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+
+def start_heldout(
+    names: list[str],
+    scores: list[np.ndarray],
+    segments: Sequence,
+    times: np.ndarray,
+    n_boot: int = B_DEFAULT,
+    boot_seed: int = 0,
+    split_seed: int = 0,
+    *,
+    executor=None,
+) -> dict:
+    """`analyse_heldout` with its bootstraps submitted to `executor` (or run here): "heldout" holds futures
+    until `finish_heldout`, so the bootstraps of several validation sets can run at once."""
     from models.evaluation import CONVENTIONS
 
     times = np.asarray(times, float)
@@ -79,10 +121,25 @@ def analyse_heldout(
             continue
         pool = ScoredPool(names, scores, times=times, **segment_arrays(segments, against))
         try:
-            res = evaluate_cohorts([cross_calibrated("this split", pool, split_seed)], n_boot=n_boot, seed=boot_seed)
+            cohort = cross_calibrated("this split", pool, split_seed)
         except ValueError:
             continue
-        out["heldout"][against] = res.to_dict()
+        args = (cohort, n_boot, boot_seed)
+        out["heldout"][against] = (
+            _Done(_heldout_dict, *args) if executor is None else executor.submit(_heldout_dict, *args)
+        )
+    return out
+
+
+def finish_heldout(out: dict) -> dict:
+    """The analysis of `start_heldout` with its bootstraps' results (an evaluation that raised ValueError is
+    left out, as `analyse_heldout` leaves it out) and the verdicts against the two rules."""
+    pending, out["heldout"] = out["heldout"], {}
+    for against, fut in pending.items():
+        try:
+            out["heldout"][against] = fut.result()
+        except ValueError:
+            continue
     if "labels" in out["heldout"]:
-        out["verdicts"] = baseline_verdicts(out["heldout"]["labels"]["rows"], names)
+        out["verdicts"] = baseline_verdicts(out["heldout"]["labels"]["rows"], [a["name"] for a in out["active"]])
     return out

@@ -72,7 +72,8 @@ def _write_plotly_js(folder: Path) -> Path:
     return path
 
 
-def _write_pdf(study: Study, tables: list[Table], figures, path: Path) -> int:
+def write_pdf(study: Study, tables: list[Table], figures, path: Path) -> int:
+    """The PDF of the report (its page count); module-level, so a worker process can draw it."""
     from models.report.pdf import table_pages, write_pages
     from models.report.render import to_matplotlib
 
@@ -93,8 +94,11 @@ def _write_pdf(study: Study, tables: list[Table], figures, path: Path) -> int:
     return write_pages(path, pages, study.title)
 
 
-def write_report(study: Study, folder: str | Path) -> ReportFiles:
-    """Write the whole report (HTML, PDF, CSV, JSON, ZIP) into `folder` (created if needed)."""
+def write_report(study: Study, folder: str | Path, *, executor=None) -> ReportFiles:
+    """Write the whole report (HTML, PDF, CSV, JSON, ZIP) into `folder` (created if needed).
+
+    With an `executor` (a process pool), the PDF — most of the report's drawing — is drawn there while this
+    process writes the CSVs, JSON and HTML; the files are the same either way."""
     folder = Path(folder)
     (folder / "csv").mkdir(parents=True, exist_ok=True)
     tables, curves, figures = all_tables(study), curve_tables(study), all_figures(study)
@@ -104,6 +108,8 @@ def write_report(study: Study, folder: str | Path) -> ReportFiles:
         if task.analysis:
             curves.append(survival_table(task))
     tables += repro_tables(study.reproducibility)
+    pdf = folder / "report.pdf"
+    drawing = None if executor is None else executor.submit(write_pdf, study, tables, figures, pdf)
     csv_paths = []
     for t in tables + curves:
         p = folder / "csv" / f"{t.key}.csv"
@@ -112,13 +118,12 @@ def write_report(study: Study, folder: str | Path) -> ReportFiles:
     (folder / "study.json").write_text(json.dumps(study.to_dict(), ensure_ascii=False), encoding="utf-8")
     (folder / RAW_JSON).write_text(raw_json(study.reproducibility), encoding="utf-8")
     _write_plotly_js(folder)
-    pdf = folder / "report.pdf"
-    pages = _write_pdf(study, tables, figures, pdf)
     html_path = folder / "index.html"
     html_path.write_text(
         render_html(study, tables, curves, figures, ["report.pdf", "report.zip", "study.json", RAW_JSON]),
         encoding="utf-8",
     )
+    pages = write_pdf(study, tables, figures, pdf) if drawing is None else drawing.result()
     zpath = folder / "report.zip"
     with zipfile.ZipFile(zpath, "w", compression=zipfile.ZIP_DEFLATED) as z:
         for p in [html_path, folder / PLOTLY_JS, pdf, folder / "study.json", folder / RAW_JSON, *csv_paths]:

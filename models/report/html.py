@@ -4,10 +4,11 @@
 from __future__ import annotations
 
 import html
+import json
 import re
 
 from models.report.figures import Figure
-from models.report.render import to_plotly
+from models.report.render import plotly_template, to_plotly
 from models.report.repro import RAW_JSON
 from models.report.study import Study
 from models.report.table import Table, display
@@ -59,13 +60,33 @@ def _table_html(t: Table) -> str:
     )
 
 
+def _script_json(x) -> str:
+    """JSON for a <script type="application/json"> block: "</" cannot end the block early."""
+    return json.dumps(x, ensure_ascii=False, allow_nan=False, separators=(",", ":")).replace("</", "<\\/")
+
+
 def _figure_html(f: Figure) -> str:
-    spec = to_plotly(f).to_json()
     caption = f'<p class="caption">{html.escape(f.caption)}</p>' if f.caption else ""
     return (
-        f'<div class="plot" id="fig-{f.key}"></div><script>(function(){{var s={spec};'
-        f'Plotly.newPlot("fig-{f.key}",s.data,s.layout,{{responsive:true}});}})();</script>{caption}'
+        f'<div class="plot" id="fig-{f.key}"></div>'
+        f'<script type="application/json" id="spec-{f.key}">{_script_json(to_plotly(f))}</script>{caption}'
     )
+
+
+# Each figure is drawn when it comes near the view (its spec waits as inert JSON until then), so the page opens
+# without drawing every figure first; the template is shared by all.  plotly.min.js is deferred: the observer
+# starts on DOMContentLoaded, after it ran.  A drawn figure is marked data-drawn="done" (the bench waits for it).
+LAZY_PLOTS = """<script>document.addEventListener("DOMContentLoaded",function(){
+var tpl=JSON.parse(document.getElementById("plotly-template").textContent);
+function draw(el){if(el.dataset.drawn)return;el.dataset.drawn="1";
+var s=JSON.parse(document.getElementById("spec-"+el.id.slice(4)).textContent);s.layout.template=tpl;
+Plotly.newPlot(el,s.data,s.layout,{responsive:true}).then(function(){el.dataset.drawn="done";});}
+var plots=document.querySelectorAll("div.plot");
+if(!("IntersectionObserver" in window)){plots.forEach(draw);return;}
+var io=new IntersectionObserver(function(es){es.forEach(function(e){if(e.isIntersecting){io.unobserve(e.target);
+draw(e.target);}});},{rootMargin:"300px 0px"});
+plots.forEach(function(el){io.observe(el);});
+window.aclabDrawAll=function(){plots.forEach(draw);};});</script>"""
 
 
 def render_html(study: Study, tables: list[Table], curves: list[Table], figures: list[Figure], files: list[str]) -> str:
@@ -102,5 +123,9 @@ def render_html(study: Study, tables: list[Table], curves: list[Table], figures:
     return (
         '<!doctype html><html lang="en"><head><meta charset="utf-8">'
         f"<title>{html.escape(study.title)}</title><style>{CSS}</style>"
-        '<script src="plotly.min.js"></script></head><body>' + "\n".join(parts) + "</body></html>"
+        '<script src="plotly.min.js" defer></script></head><body>'
+        + "\n".join(parts)
+        + f'<script type="application/json" id="plotly-template">{_script_json(plotly_template())}</script>'
+        + LAZY_PLOTS
+        + "</body></html>"
     )

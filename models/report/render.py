@@ -2,63 +2,125 @@
 
 from __future__ import annotations
 
+import json
 import math
+from functools import lru_cache
 
 import numpy as np
 
 from models.report.figures import Figure
 
+SIGNIFICANT = 6  # digits of a plotted number in the HTML (the CSVs keep every digit)
 
-def to_plotly(fig: Figure):
-    """A plotly Figure with one subplot per panel."""
-    import plotly.graph_objects as go
+
+def plot_numbers(a) -> list:
+    """A trace's numbers for the page: 6 significant digits, NaN/±inf as null (a gap in the line)."""
+    v = np.asarray(a, dtype=float).ravel()
+    ok = np.isfinite(v)
+    out: list = [None] * len(v)
+    for i in np.flatnonzero(ok).tolist():
+        out[i] = float(f"{v[i]:.{SIGNIFICANT}g}")
+    return out
+
+
+@lru_cache(maxsize=32)
+def _grid(nrows: int, ncols: int, titled: tuple[bool, ...]) -> str:
+    """The subplot grid's layout (axes, domains, title annotations) as plotly's make_subplots lays it out."""
     from plotly.subplots import make_subplots
 
-    ncols = min(fig.ncols, len(fig.panels))
-    nrows = math.ceil(len(fig.panels) / ncols)
-    out = make_subplots(
+    grid = make_subplots(
         rows=nrows,
         cols=ncols,
-        subplot_titles=[p.title for p in fig.panels],
+        subplot_titles=["t" if t else "" for t in titled],
         horizontal_spacing=0.08,
         vertical_spacing=0.12 if nrows > 1 else 0.1,
     )
-    shown: set[str] = set()
+    return json.dumps(grid.layout.to_plotly_json())
+
+
+def _axis(k: int) -> str:
+    return "" if k == 0 else str(k + 1)
+
+
+def to_plotly(fig: Figure) -> dict:
+    """The plotly figure (data + layout, the template left to the page) with one subplot per panel.
+
+    Built as plain JSON-ready dicts: plotly's graph objects validate every property on assignment, which was
+    most of the HTML's cost; tests/unit/test_report_speed.py checks the dict against plotly's own schema.
+    """
+    ncols = min(fig.ncols, len(fig.panels))
+    nrows = math.ceil(len(fig.panels) / ncols)
+    layout = json.loads(_grid(nrows, ncols, tuple(bool(p.title) for p in fig.panels)))
+    titles = iter(p.title for p in fig.panels if p.title)
+    for a in layout.get("annotations", []):
+        a["text"] = next(titles)
+    data, shapes, shown = [], [], set()
     for k, p in enumerate(fig.panels):
-        row, col = k // ncols + 1, k % ncols + 1
+        ax = _axis(k)
         for tr in p.traces:
-            line = {"color": tr.color, "dash": "dash" if tr.dash else "solid"}
             legend = bool(tr.name) and tr.name not in shown
             shown.add(tr.name)
-            out.add_trace(
-                go.Scatter(
-                    x=np.asarray(tr.x).tolist(),
-                    y=np.asarray(tr.y).tolist(),
-                    name=tr.name,
-                    mode="markers" if tr.markers else "lines",
-                    line=line,
-                    marker={"color": tr.color, "size": 8},
-                    showlegend=legend,
-                    legendgroup=tr.name,
-                ),
-                row=row,
-                col=col,
+            data.append(
+                {
+                    "type": "scatter",
+                    "x": plot_numbers(tr.x),
+                    "y": plot_numbers(tr.y),
+                    "name": tr.name,
+                    "mode": "markers" if tr.markers else "lines",
+                    "line": {"color": tr.color, "dash": "dash" if tr.dash else "solid"},
+                    "marker": {"color": tr.color, "size": 8},
+                    "showlegend": legend,
+                    "legendgroup": tr.name,
+                    "xaxis": f"x{ax}",
+                    "yaxis": f"y{ax}",
+                }
             )
         for x0, x1, c in p.spans:
-            out.add_vrect(x0=x0, x1=x1, fillcolor=c, opacity=0.18, line_width=0, row=row, col=col)
+            shapes.append(
+                {
+                    "type": "rect",
+                    "x0": x0,
+                    "x1": x1,
+                    "xref": f"x{ax}",
+                    "y0": 0,
+                    "y1": 1,
+                    "yref": f"y{ax} domain",
+                    "fillcolor": c,
+                    "opacity": 0.18,
+                    "line": {"width": 0},
+                }
+            )
         for cx, cy, r, c in p.circles:
-            out.add_shape(type="circle", x0=cx - r, y0=cy - r, x1=cx + r, y1=cy + r, line_color=c, row=row, col=col)
-        out.update_xaxes(title_text=p.xlabel, row=row, col=col)
-        out.update_yaxes(title_text=p.ylabel, row=row, col=col)
+            shapes.append(
+                {
+                    "type": "circle",
+                    "x0": cx - r,
+                    "y0": cy - r,
+                    "x1": cx + r,
+                    "y1": cy + r,
+                    "xref": f"x{ax}",
+                    "yref": f"y{ax}",
+                    "line": {"color": c},
+                }
+            )
+        layout[f"xaxis{ax}"]["title"] = {"text": p.xlabel}
+        yaxis = layout[f"yaxis{ax}"]
+        yaxis["title"] = {"text": p.ylabel}
         if p.ylim:
-            out.update_yaxes(range=list(p.ylim), row=row, col=col)
+            yaxis["range"] = list(p.ylim)
         if p.equal_aspect:
-            axis = "x" if k == 0 else f"x{k + 1}"
-            out.update_yaxes(scaleanchor=axis, scaleratio=1, row=row, col=col)
-    out.update_layout(
-        title=fig.title, height=360 * nrows + 80, margin={"l": 60, "r": 20, "t": 80, "b": 50}, template="plotly_white"
-    )
-    return out
+            yaxis.update(scaleanchor=f"x{ax}", scaleratio=1)
+    if shapes:
+        layout["shapes"] = shapes
+    layout.update(title={"text": fig.title}, height=360 * nrows + 80, margin={"l": 60, "r": 20, "t": 80, "b": 50})
+    return {"data": data, "layout": layout}
+
+
+def plotly_template() -> dict:
+    """plotly's "plotly_white" template, once per page (every figure's layout takes it there)."""
+    import plotly.io as pio
+
+    return pio.templates["plotly_white"].to_plotly_json()
 
 
 def to_matplotlib(fig: Figure):
