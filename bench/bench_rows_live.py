@@ -167,3 +167,77 @@ def _adaptive_live(text: str, src: str) -> list[list[str]]:
             _yes(m1 < 1e-3 and lag <= GOAL_LAG_MS),
         ],
     ]
+
+
+def _recognisers(text: str, src: str) -> list[list[str]]:
+    """Two rows from one run of bench_recognisers.py: training time per recogniser, live per-step cost."""
+    load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    fits = re.findall(r"fit (\S+)\s+(path|target)\s+(\d+) segments[^:]*: +([\d.]+) s CPU, +([\d.]+) s wall", text)
+    steps = re.findall(r"step (\S+)\s+scorer \+ policy \((\d+) steps\): median ([\d.]+) µs, p99 ([\d.]+) µs", text)
+    if not fits or not steps:
+        raise ShapeError(f"{src}: no 'fit …' or 'step …' lines (re-run the bench)")
+    worst: dict[str, tuple[float, float]] = {}  # the slower kind's (CPU, wall)
+    for spec, _kind, _n, cpu, wall in fits:
+        if float(cpu) >= worst.get(spec, (-1.0, 0.0))[0]:
+            worst[spec] = (float(cpu), float(wall))
+    over = [s for s, (c, _w) in worst.items() if c > 60]
+    p99 = {spec: float(p) for spec, _n, _med, p in steps}
+    new = [s for s in p99 if s.startswith(("pboost", "hmm_sprt"))]
+    cmd = f"`python bench/bench_recognisers.py` (output: `{src}`)"
+    return [
+        [
+            "training time per recogniser on the default 12-subject cohort (all segments of a kind, one process)",
+            cmd,
+            f"load {load:g}, the slower task kind, CPU s (wall s): "
+            + ", ".join(f"{s} {c:g} ({w:g})" for s, (c, w) in worst.items()),
+            "≤ 60 s each on 2 cores (judged on the fit's CPU time: its wall time on an idle core, one process)",
+            _yes(not over) + (f" except {', '.join(over)}" if over else ""),
+        ],
+        [
+            "live scorer + policy per servo step with each recogniser (Python servo loop, yield, Γ at Sp 0.9)",
+            cmd,
+            f"load {load:g}, p99: " + ", ".join(f"{s} {p:g} µs" for s, p in p99.items()),
+            "p99 ≤ 50 µs (the new recognisers)",
+            _yes(all(p99[s] <= 50 for s in new)),
+        ],
+    ]
+
+
+def _live_page(text: str, src: str) -> list[list[str]]:
+    """Two rows from one run of bench_live_page.py: the idle page and the page with a CPU hog, side by side."""
+    cmd = f"`python bench/bench_live_page.py` (output: `{src}`)"
+    cpus = _num(r"(\d+) CPUs", text.splitlines()[0], src)
+    rows = []
+    for name in ("idle", "hog"):
+        m = re.search(r"\[" + name + r"\] (.*?); ([\d.]+) s, load ([\d.]+) → ([\d.]+)\n(.*?)(?=\n  \[|\Z)", text, re.S)
+        if m is None:
+            raise ShapeError(f"{src}: no [{name}] phase (re-run the bench)")
+        what, body = m.group(1), m.group(5)
+        med = _num(r"loop median ([\d.]+) Hz", body, src)
+        p5 = _num(r"p5 ([\d.]+) Hz", body, src)
+        gap = _num(r"longest gap ([\d.]+) ms", body, src)
+        handled = _num(r"([\d.]+) frames/s handled", body, src)
+        drawn = _num(r"([\d.]+) frames/s drawn", body, src)
+        dropped = _num(r"([\d.]+) stale frames dropped", body, src)
+        age95 = _num(r"p95 ([\d.]+) ms, max", body, src)
+        age_max = _num(r"p95 [\d.]+ ms, max ([\d.]+) ms", body, src)
+        running = "running at the end: yes" in body
+        figure = (
+            f"load {m.group(3)} → {m.group(4)}: distinct updates at the loop **median {med:g} Hz**, p5 {p5:g} Hz, "
+            f"longest gap {gap:g} ms; state {handled:g} frames/s taken, {drawn:g} drawn, {dropped:g} dropped; state age "
+            f"p95 {age95:g} ms, max {age_max:g} ms; trial kept: {_yes(running)}"
+        )
+        label = f"subject page with the viser view, in-page pointer at 250 Hz — {what}"
+        goal = "median ≥ 100 Hz (idle machine); the trial kept" if name == "idle" else "— (reported); the trial kept"
+        loaded = max(float(m.group(3)), float(m.group(4))) > cpus
+        met = (
+            _yes(running)
+            if name == "hog"
+            else (
+                f"rate not judged (machine loaded); trial kept: {_yes(running)}"
+                if loaded
+                else _yes(med >= 100 and running)
+            )
+        )
+        rows.append([label, cmd, figure, goal, met])
+    return rows

@@ -26,6 +26,7 @@ from backend.db import Database
 from backend.db.models import Dataset, FittedModel, Report
 from backend.jobs import JobManager
 from backend.schemas import Body, IdList, ReportOut, ReportStarted
+from models.evaluation.bootstrap import B_MAX, B_MIN
 from models.report.html import rebase
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
@@ -39,7 +40,7 @@ class ReportIn(Body):
         description="also run the held-out protocol over the virtual cohorts behind the datasets' trials "
         "(by subject, Γ from other subjects, intervals over cohorts and subjects) and write headline.json",
     )
-    boot: int = Field(1000, ge=100, le=10_000, description="cluster-bootstrap resamples (over subjects) per interval")
+    boot: int = Field(1000, ge=B_MIN, le=B_MAX, description="cluster-bootstrap resamples (over subjects) per interval")
 
 
 @router.post(

@@ -2,8 +2,8 @@
 
 Subject (link-scoped, `require_subject_session`): GET /s/{token} (page; grants this browser the subject
 cookie of that one session), GET /s/{token}/view/ + WS /s/{token}/view (viser, relayed), GET
-/api/s/{token}/state, POST /api/s/{token}/begin, POST /api/s/{token}/start-end, WS /ws/s/{token}/pointer
-(pointer samples in; tip/session state out at ~100 Hz).
+/api/s/{token}/state, POST /api/s/{token}/begin, POST /api/s/{token}/start-end; WS /ws/s/{token}/pointer
+(pointer samples in, the latest state out) is in backend/api/pointer_socket.py.
 The viser view is loaded from a *second host name* of the same server and port when one exists
 (ACLAB_VIEW_HOST, else 127.0.0.1 ↔ localhost), so the browser renders it in its own process and WebGL frames
 never delay the page's pointer capture; watching the view needs only the link, driving needs the cookie.
@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import asyncio
 import functools
+import html
 import json
-import math
-import time
 
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import FileResponse, HTMLResponse
@@ -41,11 +40,9 @@ from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
 from backend.runner.viser_proxy import VISER_INDEX, relay
 from backend.schemas import Body, LiveSessionOut, SessionStateOut, SubjectStateOut
-from backend.security.ws_guard import FLOOD_PAUSE_S, FrameGuard
 
 FRONTEND = frontend.root()
 router = APIRouter(tags=["runner"])
-STATE_HZ = 100.0
 LIVE_HZ = 20.0
 
 
@@ -81,14 +78,34 @@ async def _act(fn, *args):
 
 # ---------------------------------------------------------------- subject
 @router.get("/s/{token}", include_in_schema=False, response_class=FileResponse)
-def subject_page(
-    request: Request, sess=Depends(require_subject_session), s=Depends(get_db_session), settings=Depends(get_settings)
-):
+def subject_page(token: str, request: Request, s=Depends(get_db_session), settings=Depends(get_settings)):
+    """The subject's page; for a revoked, expired or unknown link a page that says so in words (404)."""
+    try:
+        sess = require_subject_session(token, s)
+    except HTTPException as exc:
+        return HTMLResponse(_link_gone(str(exc.detail)), status_code=exc.status_code)
     own = subject_token_row(s, request)
     resp = FileResponse(FRONTEND / "subject.html", headers={"Cache-Control": "no-store"})
     if own is None or own.session_id != sess.id:
         grant_subject_cookie(s, resp, sess, secure=settings.https)
     return resp
+
+
+GONE_REASONS = {  # require_subject_session's refusals, for the person holding the link
+    "unknown session link": "It does not open a session: the session's link was revoked, or the address is mistyped.",
+}
+
+
+def _link_gone(detail: str) -> str:
+    reason = GONE_REASONS.get(detail) or (
+        "The session's link has expired." if "expired" in detail else "It does not open a session."
+    )
+    return _gone_page().replace("{reason}", html.escape(reason))
+
+
+@functools.cache
+def _gone_page() -> str:
+    return (FRONTEND / "link_gone.html").read_text(encoding="utf-8")
 
 
 @router.get("/s/{token}/view/", include_in_schema=False, response_class=HTMLResponse)
@@ -179,59 +196,6 @@ async def subject_view_ws(ws: WebSocket, token: str):
         await relay(ws, view.port)
     elif live is not None:
         await ws.close(code=4404)  # a finished session has no view any more
-
-
-@router.websocket("/ws/s/{token}/pointer")
-async def pointer_ws(ws: WebSocket, token: str):
-    """Only the session's subject drives the hand; the newest connection of that subject owns the input."""
-    live = await _ws_live(ws, token, "pointer")
-    if live is None:
-        return
-    await ws.accept()
-    owner = object()
-    live.pointer_owner = owner
-    guard = FrameGuard(counts=live.hand.frames)  # the session's counts: each trial's record keeps its share
-    epoch = live.hand.new_epoch()  # this connection's samples start a new sequence
-    await ws.send_text(json.dumps({"type": "hello", "epoch": epoch}))
-
-    async def send_state() -> None:
-        period, k, last = 1.0 / STATE_HZ, 0, None
-        while True:
-            snap = live.snapshot() or {}
-            msg = {"type": "tip", **snap, "owner": live.pointer_owner is owner}
-            if k % 10 == 0 or live.state != last:
-                msg["session"] = live.public_state()
-                msg["frames"] = guard.counts
-                last = live.state
-            await ws.send_text(json.dumps(msg))
-            k += 1
-            await asyncio.sleep(period)
-
-    sender = asyncio.create_task(send_state())
-    try:
-        while True:
-            raw = await ws.receive()
-            if raw["type"] == "websocket.disconnect":
-                break
-            live.touch()
-            m, throttled = guard.take(raw)  # size, rate and shape checks (backend/security/ws_guard.py)
-            if m is None:
-                if throttled:
-                    await asyncio.sleep(FLOOD_PAUSE_S)
-                continue
-            if m.get("type") == "pointer" and live.pointer_owner is owner and isinstance(m.get("samples"), list):
-                try:
-                    live.hand.push(m["samples"], epoch)
-                except (OverflowError, TypeError, ValueError):  # e.g. a seq of 1e400: the batch is dropped
-                    guard.counts["malformed"] += 1
-            elif m.get("type") == "ping":
-                t = m.get("t") if isinstance(m.get("t"), (int, float)) and math.isfinite(m.get("t")) else None
-                await ws.send_text(json.dumps({"type": "pong", "t": t, "server_t": time.time()}))
-    except (WebSocketDisconnect, RuntimeError, ValueError):
-        pass
-    finally:
-        sender.cancel()
-        await asyncio.to_thread(live.pointer_lost, owner)
 
 
 # ---------------------------------------------------------------- operator

@@ -12,6 +12,7 @@ from backend.analysis.chain import run_chain
 from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
 from backend.db import Database
 from backend.limits import workers_problem
+from models.evaluation.bootstrap import B_MAX, B_MIN
 from models.net_modes import DEFAULT_MODE
 
 
@@ -50,8 +51,8 @@ def run(args: argparse.Namespace) -> int:
     if workers_problem(args.workers):
         print(f"aclab analyse: --workers: {workers_problem(args.workers)}", file=sys.stderr)
         return 2
-    if args.boot < 0 or args.boot > 100_000:
-        print("aclab analyse: --boot: must be between 0 and 100000", file=sys.stderr)
+    if not B_MIN <= args.boot <= B_MAX:
+        print(f"aclab analyse: --boot: must be a whole number from {B_MIN} to {B_MAX}", file=sys.stderr)
         return 2
     try:
         cohorts = [int(c) for c in args.cohorts.split(",") if c.strip()]

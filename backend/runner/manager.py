@@ -50,7 +50,7 @@ def build_task(kind: str, spec: dict, workspace):
 
 
 def make_view(session: LiveSession):
-    return TaskView(session.ws, session.snapshot)
+    return TaskView(session.ws)
 
 
 class SessionManager:

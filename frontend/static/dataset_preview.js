@@ -8,6 +8,8 @@
   const A = ACLAB;
   const KIND = { path: "path-following", target: "target-reaching" };
   let timer = null, seq = 0, last = null;
+  const SELECTION = ["task_kind", "subjects", "source", "method", "label_margin", "cohorts", "protocol_id", "mix",
+                     "include_flagged", "trial_ids", "_general"];   // the fields the preview judges
 
   function body() {
     const b = { task_kind: $("task_kind").value, source: $("source").value, method: $("method").value };
@@ -15,6 +17,7 @@
     if (subjects.length) b.subjects = subjects;
     const margin = $("label_margin").value.trim();
     if (margin) b.label_margin = isNaN(+margin) ? margin : A.toSI(+margin, "mm");
+    Object.assign(b, AclabAnalysis.origin());
     return b;
   }
 
@@ -36,12 +39,16 @@
       }
       table.appendChild(tr);
     }
+    const from = document.createElement("p");
+    from.id = "preview-origins";
+    const o = p.origins || {}, list = (xs, what) => (xs || []).map(x => `${x.name || `no ${what}`} (${x.trials})`).join(", ");
+    from.textContent = `From cohorts: ${list(o.cohorts, "cohort") || "—"}; protocols: ${list(o.protocols, "protocol") || "—"}.`;
     const note = document.createElement("p");
     note.id = "preview-verdict";
     note.textContent = p.can_train ? `Segments per class: enough to train (at least ${p.min_per_class} of each).`
                                    : "This selection cannot train: see the reasons next to the fields.";
     note.className = p.can_train ? "status ok" : "status error";
-    box.append(table, note);
+    box.append(table, from, note);
   }
 
   async function preview() {
@@ -49,7 +56,8 @@
     const key = JSON.stringify(body());
     if (key === last) return;                  // e.g. the "change" of a field left without editing it
     last = key;
-    A.clearErrors(form);                       // a stale error goes as soon as the form changes
+    // a stale error of the selection goes as soon as it changes; the others (seed, name: a build's) stay
+    for (const k of SELECTION) A.clearFieldError(form, k);
     if (!$("source").value) { $("dataset-preview").textContent = "Pick a source to see the segments per class."; return; }
     const mine = ++seq;
     $("dataset-preview").textContent = "Counting segments…";
@@ -69,7 +77,7 @@
   function soon() { clearTimeout(timer); timer = setTimeout(preview, 300); }
 
   document.addEventListener("DOMContentLoaded", () => {
-    for (const id of ["task_kind", "subjects", "source", "method", "label_margin"]) {
+    for (const id of ["task_kind", "subjects", "source", "method", "label_margin", "cohorts", "protocol", "mix"]) {
       $(id).addEventListener("change", soon);
       $(id).addEventListener("input", soon);
     }

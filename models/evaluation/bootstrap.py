@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 B_DEFAULT = 1000
+B_MIN, B_MAX = 100, 10_000  # the resamples a report, a sweep or `aclab analyse` may ask for: one range everywhere
 
 
 def cluster_bootstrap(
