@@ -1,7 +1,7 @@
 """The report alone and the HTML report's open time, this tree beside an older revision in the same run.
 
 On a store with the default cohort (12 novice subjects, seed 1; simulated and analysed once with
-`aclab analyse --no-headline --boot 0`: datasets, models and evaluations), every round builds one report
+`aclab analyse --no-headline --boot 100`: datasets, models and evaluations), every round builds one report
 (backend.analysis.reports.build_report, B = 1000, the report job's own pool) with this tree and then with
 `--against REV` (`git archive` of that revision, run with this tree's .venv), each in a fresh process; the
 report alone is the build_report call.  Then headless Chromium opens each tree's index.html from the disk
@@ -69,8 +69,8 @@ def prepare(data: Path) -> str:
     cli = [sys.executable, "-m", "backend.cli"]
     quiet = {"env": env, "cwd": ROOT, "check": True, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
     subprocess.run([*cli, "simulate", "--subjects", "12", "--seed", "1", "--workers", "2"], **quiet)
-    subprocess.run([*cli, "analyse", "--no-headline", "--boot", "0", "--workers", "2"], **quiet)
-    (data / "prepared").write_text("simulate --subjects 12 --seed 1; analyse --no-headline --boot 0\n")
+    subprocess.run([*cli, "analyse", "--no-headline", "--boot", "100", "--workers", "2"], **quiet)
+    (data / "prepared").write_text("simulate --subjects 12 --seed 1; analyse --no-headline --boot 100\n")
     return url
 
 
@@ -122,8 +122,10 @@ def main() -> int:
     data.mkdir(parents=True, exist_ok=True)
     t = time.perf_counter()
     url = prepare(data)
-    say(f"store: the default cohort (12 novice subjects, seed 1), datasets, models and evaluations ({data}); "
-        f"prepared in {time.perf_counter() - t:.0f} s")
+    say(
+        f"store: the default cohort (12 novice subjects, seed 1), datasets, models and evaluations ({data}); "
+        f"prepared in {time.perf_counter() - t:.0f} s"
+    )
     trees = {"this tree": ROOT}
     with tempfile.TemporaryDirectory(prefix="aclab-against-") as other:
         if args.against:
@@ -136,8 +138,10 @@ def main() -> int:
                 res = report_alone(tree, url, data, data / "bench-reports" / f"{label.replace(' ', '_')}-{r}")
                 res["load"] = (load0, os.getloadavg()[0])
                 runs[label].append(res)
-                say(f"  {label} round {r + 1}: report alone {res['seconds']:.2f} s; load {load0:.2f} → "
-                    f"{res['load'][1]:.2f}")
+                say(
+                    f"  {label} round {r + 1}: report alone {res['seconds']:.2f} s; load {load0:.2f} → "
+                    f"{res['load'][1]:.2f}"
+                )
         opened: dict[str, list[dict]] = {k: [] for k in trees}
         exe = "/usr/bin/chromium"
         with sync_playwright() as p:
@@ -148,8 +152,10 @@ def main() -> int:
                         html = Path(runs[label][r]["folder"]) / "index.html"
                         o = open_times(browser, html)
                         opened[label].append(o)
-                        say(f"  {label} open {r + 1}: load event {o['load']:.2f} s, first figure drawn "
-                            f"{o['first_figure']:.2f} s (load {os.getloadavg()[0]:.2f})")
+                        say(
+                            f"  {label} open {r + 1}: load event {o['load']:.2f} s, first figure drawn "
+                            f"{o['first_figure']:.2f} s (load {os.getloadavg()[0]:.2f})"
+                        )
             finally:
                 browser.close()
         digests = {k: digest(Path(v[0]["folder"])) for k, v in runs.items()}
@@ -159,15 +165,19 @@ def main() -> int:
             med = statistics.median(x["seconds"] for x in rs)
             ld = statistics.median(o["load"] for o in opened[label])
             ff = statistics.median(o["first_figure"] for o in opened[label])
-            say(f"{label}: report alone {med:.2f} s (median of {len(rs)}); index.html {size / 1e6:.2f} MB; opens: "
-                f"load event {ld:.2f} s, first figure drawn {ff:.2f} s (medians)")
+            say(
+                f"{label}: report alone {med:.2f} s (median of {len(rs)}); index.html {size / 1e6:.2f} MB; opens: "
+                f"load event {ld:.2f} s, first figure drawn {ff:.2f} s (medians)"
+            )
         if len(digests) == 2:
             a, b = digests.values()
             same = a == b
             diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
             say(f"same figures (every CSV and study.json, SHA-256): {'yes' if same else 'no: ' + ', '.join(diff)}")
-        say(f"goals: report alone ≤ {GOAL_REPORT_S:g} s; HTML opens (first figure drawn) ≤ {GOAL_OPEN_S:g} s; "
-            f"load {', '.join(f'{x:.2f}' for x in os.getloadavg())} at the end")
+        say(
+            f"goals: report alone ≤ {GOAL_REPORT_S:g} s; HTML opens (first figure drawn) ≤ {GOAL_OPEN_S:g} s; "
+            f"load {', '.join(f'{x:.2f}' for x in os.getloadavg())} at the end"
+        )
     if args.out:
         Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     return 0

@@ -67,6 +67,8 @@ def two_level_bootstrap(
     n_boot: int = 1000,
     seed: int = 0,
     confidence: float = CONFIDENCE,
+    *,
+    batch: Callable[[int, list], np.ndarray] | None = None,
 ) -> Cluster2Result:
     """Resample cohorts, then subjects within each cohort's groups; percentile intervals.
 
@@ -83,6 +85,9 @@ def two_level_bootstrap(
         Seed (numpy default_rng); the same seed gives the same figures bit for bit.
     confidence : float, optional
         Interval level; default 0.95.
+    batch : callable, optional
+        `batch(cohort, list of draws)` → (n_draws, F): `statistic` of many draws at once (the same values);
+        the draws are made in the same order from the same generator, so the figures are the same bits.
 
     Returns
     -------
@@ -94,13 +99,23 @@ def two_level_bootstrap(
     cohort_point = np.vstack([np.asarray(statistic(i, None), dtype=np.float64) for i in range(C)])
     F = cohort_point.shape[1]
     rng = np.random.default_rng(seed)
+    picks: list[list[int]] = []
+    drawn: list[list[list[np.ndarray]]] = [[] for _ in range(C)]
+    for _ in range(int(n_boot)):
+        cs = rng.integers(0, C, size=C).tolist()
+        picks.append(cs)
+        for c in cs:
+            drawn[c].append([np.asarray(rng.integers(0, n, size=n)) for n in groups[c]])
+    if batch is None:
+        values = [[np.asarray(statistic(c, d), dtype=np.float64) for d in drawn[c]] for c in range(C)]
+    else:
+        values = [list(np.asarray(batch(c, drawn[c]), dtype=np.float64)) if drawn[c] else [] for c in range(C)]
     total = np.empty((int(n_boot), F))
     occ: list[list[np.ndarray]] = [[] for _ in range(C)]
-    for b in range(int(n_boot)):
+    for b, cs in enumerate(picks):
         acc = np.zeros(F)
-        for c in rng.integers(0, C, size=C).tolist():
-            draws = [np.asarray(rng.integers(0, n, size=n)) for n in groups[c]]
-            v = np.asarray(statistic(c, draws), dtype=np.float64)
+        for c in cs:
+            v = values[c][len(occ[c])]
             occ[c].append(v)
             acc += v
         total[b] = acc / C
