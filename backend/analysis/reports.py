@@ -40,7 +40,9 @@ from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, headline_t
 from models.segments import channel_index, force_modulus, penetration_peaks
 
 DISPLAY_DECIMATION = 10  # example trial traces at 100 Hz in the report (the store keeps 1 kHz)
-REPORT_WORKERS = min(2, os.cpu_count() or 1)  # a report job's pool: the bootstraps and the PDF (2 cores)
+REPORT_WORKERS = (
+    1  # a pool for the bootstraps and the PDF costs more (spawned imports) than the batched bootstrap takes
+)
 POOL_NICE = 10  # as the training pool's: the server and the servo loop come first
 
 

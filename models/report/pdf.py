@@ -1,7 +1,9 @@
 """The PDF report on uniform A4 landscape pages: figures at a fixed A4 layout, tables laid out by hand so
 that every cell wraps (at spaces) instead of being cut, rows flowing onto further pages with the header
 repeated.  matplotlib's own table artist has fixed cell sizes and clips long text, hence this small
-layout (column widths by content, water-filled to the page width).
+layout (column widths by content, water-filled to the page width).  The cells of a page are drawn by one
+artist (`_Cells`, one renderer call per line) and its rules by one LineCollection: a matplotlib Text artist
+per cell (its properties, layout and metrics) was most of the PDF's time.
 
 Fonts are embedded as TrueType (pdf.fonttype 42) so the text can be extracted and searched.
 """
@@ -67,6 +69,42 @@ def wrap(text: str, chars: int) -> list[str]:
     return out
 
 
+def _cells_artist():
+    """A matplotlib Artist drawing many plain-text cells (lines at a fixed pitch from a top-left corner, in pt
+    on the page) with one renderer call per line."""
+    from matplotlib.artist import Artist
+    from matplotlib.font_manager import FontProperties
+
+    class _Cells(Artist):
+        def __init__(self):
+            super().__init__()
+            self.items: list[tuple[float, float, list[str], bool]] = []
+            self.props = {b: FontProperties(size=FONT, weight="bold" if b else "normal") for b in (False, True)}
+
+        def add(self, x: float, top: float, lines: list[str], bold: bool = False):
+            self.items.append((x, top, lines, bold))
+
+        def draw(self, renderer):
+            if not self.get_visible():
+                return
+            px = renderer.points_to_pixels(1.0)
+            height = renderer.get_canvas_width_height()[1] if renderer.flipy() else None  # Agg: y from the top
+            gc = renderer.new_gc()
+            gc.set_foreground("black")
+            ascent = {}
+            for b, prop in self.props.items():  # baseline below the top: the "lp" ascent, as a va="top" Text
+                _, h, d = renderer.get_text_width_height_descent("lp", prop, ismath=False)
+                ascent[b] = (h - d) / px
+            for x, top, lines, bold in self.items:
+                for k, line in enumerate(lines):
+                    if line:
+                        y = (top - ascent[bold] - k * LINE) * px
+                        renderer.draw_text(gc, x * px, y if height is None else height - y, line, self.props[bold], 0.0)
+            gc.restore()
+
+    return _Cells()
+
+
 class _Pages:
     """Flows titled tables down A4 pages."""
 
@@ -74,24 +112,34 @@ class _Pages:
         self.title = title
         self.pages: list = []
         self.w, self.h = A4_LANDSCAPE[0] * PT, A4_LANDSCAPE[1] * PT
+        self.rules: list = []
         self._new(first=True)
 
     def _new(self, first: bool = False):
+        self.finish()
         self.fig = new_page(self.title if first else f"{self.title} (continued)")
+        self.cells = _cells_artist()
+        self.fig.add_artist(self.cells)
         self.pages.append(self.fig)
         self.y = self.h - 48.0  # pt from the bottom
+
+    def finish(self):
+        """The current page's rules as one LineCollection."""
+        from matplotlib.collections import LineCollection
+
+        if self.rules:
+            segs, lws, colors = zip(*self.rules)
+            self.fig.add_artist(LineCollection(segs, linewidths=lws, colors=colors, transform=self.fig.transFigure))
+        self.rules = []
 
     def _text(self, x: float, y: float, s: str, **kw):
         self.fig.text(x / self.w, y / self.h, s, va="top", ha="left", parse_math=False, **kw)
 
-    def _rule(self, y: float, x0: float, x1: float, lw: float = 0.4, color: str = "#999999"):
-        from matplotlib.lines import Line2D
+    def _cell(self, x: float, y: float, lines: list[str], bold: bool = False):
+        self.cells.add(x, y, lines, bold)
 
-        self.fig.add_artist(
-            Line2D(
-                [x0 / self.w, x1 / self.w], [y / self.h, y / self.h], lw=lw, color=color, transform=self.fig.transFigure
-            )
-        )
+    def _rule(self, y: float, x0: float, x1: float, lw: float = 0.4, color: str = "#999999"):
+        self.rules.append((((x0 / self.w, y / self.h), (x1 / self.w, y / self.h)), lw, color))
 
     def table(self, t: Table):
         width = self.w - 2 * MARGIN
@@ -134,7 +182,7 @@ class _Pages:
                 self.y -= title_h
                 self._header(head, xs, h_head)
             for x, lines in zip(xs, r):
-                self._text(x + PAD, self.y - PAD, "\n".join(lines), fontsize=FONT, linespacing=1.25)
+                self._cell(x + PAD, self.y - PAD, lines)
             self.y -= h
             self._rule(self.y, xs[0], xs[-1])
         self.y -= 14.0
@@ -142,7 +190,7 @@ class _Pages:
     def _header(self, head, xs, h):
         self._rule(self.y, xs[0], xs[-1], lw=0.8, color="#333333")
         for x, lines in zip(xs, head):
-            self._text(x + PAD, self.y - PAD, "\n".join(lines), fontsize=FONT, fontweight="bold", linespacing=1.25)
+            self._cell(x + PAD, self.y - PAD, lines, bold=True)
         self.y -= h
         self._rule(self.y, xs[0], xs[-1], lw=0.8, color="#333333")
 
@@ -152,6 +200,7 @@ def table_pages(tables: list[Table], title: str) -> list:
     p = _Pages(title)
     for t in tables:
         p.table(t)
+    p.finish()
     return p.pages
 
 
