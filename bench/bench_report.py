@@ -2,9 +2,11 @@
 
 On a store with the default cohort (12 novice subjects, seed 1; simulated and analysed once with
 `aclab analyse --no-headline --boot 100`: datasets, models and evaluations), every round builds one report
-(backend.analysis.reports.build_report, B = 1000, the report job's own pool) with this tree and then with
-`--against REV` (`git archive` of that revision, run with this tree's .venv), each in a fresh process; the
-report alone is the build_report call.  Then headless Chromium opens each tree's index.html from the disk
+(backend.analysis.reports.build_report, B = 1000) with this tree and then with
+`--against REV` (`git archive` of that revision, run with this tree's .venv), each in a fresh process that has
+first imported what `aclab analyse` has imported by its report (the classifiers, plotly, matplotlib's PDF
+backend); the report alone is the build_report call, wall and CPU.  One more report per tree in a fresh
+process without those imports shows what they add.  Then headless Chromium opens each tree's index.html from the disk
 (file://, as the downloaded ZIP opens) and times the load event and the first figure drawn (scrolled to it:
 plotly's SVG in #fig-path_example_trial).  The CSV/JSON figures of both reports are compared
 (tests/unit/report_digest.py: SHA-256 of every CSV and study.json, the run's names left out).
@@ -35,19 +37,22 @@ RUN = """
 import json, sys, time
 sys.path.insert(0, {tree!r})
 from backend.analysis.reports import build_report, create_report_row
-from backend.analysis.training import latest_models
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 from backend.db.engine import get_engine
 from backend.db.models import Dataset
-import models.report  # noqa  (imports outside the timing, as in a job that already ran)
 url = {url!r}
+if {warm!r}:  # what `aclab analyse` (and a server that ran a job) imported before the report: the model stack
+    import matplotlib.backends.backend_pdf, models.report, models.report.pdf, plotly  # noqa
+    from backend.analysis.training import DEFAULT_CLASSIFIERS
+    from models.registry import preload
+    preload(DEFAULT_CLASSIFIERS)
 with Session(get_engine(url)) as s:
     ids = sorted(s.scalars(select(Dataset.id)))[:2]
 rid = create_report_row(url, ids, "bench report")
-t = time.perf_counter()
+t, c = time.perf_counter(), time.process_time()
 out = build_report(lambda f, m="": None, url, {data!r}, rid, ids, "bench report", None, {out!r}, 1000, 0)
-print(json.dumps({{"seconds": time.perf_counter() - t, "folder": out["folder"]}}))
+print(json.dumps({{"seconds": time.perf_counter() - t, "cpu": time.process_time() - c, "folder": out["folder"]}}))
 """
 
 
@@ -74,8 +79,9 @@ def prepare(data: Path) -> str:
     return url
 
 
-def report_alone(tree: Path, url: str, data: Path, out: Path) -> dict:
-    code = RUN.format(tree=str(tree), url=url, data=str(data), out=str(out))
+def report_alone(tree: Path, url: str, data: Path, out: Path, warm: bool = True) -> dict:
+    """build_report's wall and CPU seconds in a fresh process (`warm`: the model stack imported first)."""
+    code = RUN.format(tree=str(tree), url=url, data=str(data), out=str(out), warm=warm)
     env = dict(os.environ, PYTHONPATH=str(tree))
     res = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True)
     if res.returncode:
@@ -139,9 +145,16 @@ def main() -> int:
                 res["load"] = (load0, os.getloadavg()[0])
                 runs[label].append(res)
                 say(
-                    f"  {label} round {r + 1}: report alone {res['seconds']:.2f} s; load {load0:.2f} → "
-                    f"{res['load'][1]:.2f}"
+                    f"  {label} round {r + 1}: report alone {res['seconds']:.2f} s wall, {res['cpu']:.2f} s CPU; "
+                    f"load {load0:.2f} → {res['load'][1]:.2f}"
                 )
+        for label, tree in trees.items():
+            load0 = os.getloadavg()[0]
+            res = report_alone(tree, url, data, data / "bench-reports" / f"{label.replace(' ', '_')}-cold", False)
+            say(
+                f"  {label} in a fresh process, its imports included: {res['seconds']:.2f} s wall, "
+                f"{res['cpu']:.2f} s CPU; load {load0:.2f} → {os.getloadavg()[0]:.2f}"
+            )
         opened: dict[str, list[dict]] = {k: [] for k in trees}
         exe = "/usr/bin/chromium"
         with sync_playwright() as p:
@@ -163,10 +176,11 @@ def main() -> int:
             folder = Path(rs[0]["folder"])
             size = (folder / "index.html").stat().st_size
             med = statistics.median(x["seconds"] for x in rs)
+            cpu = statistics.median(x["cpu"] for x in rs)
             ld = statistics.median(o["load"] for o in opened[label])
             ff = statistics.median(o["first_figure"] for o in opened[label])
             say(
-                f"{label}: report alone {med:.2f} s (median of {len(rs)}); index.html {size / 1e6:.2f} MB; opens: "
+                f"{label}: report alone {med:.2f} s wall, {cpu:.2f} s CPU (medians of {len(rs)}); index.html {size / 1e6:.2f} MB; opens: "
                 f"load event {ld:.2f} s, first figure drawn {ff:.2f} s (medians)"
             )
         if len(digests) == 2:

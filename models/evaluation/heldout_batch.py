@@ -135,18 +135,21 @@ class _Recogniser:
         return np.concatenate([per_level, aucs, gain[:, None]], axis=1)
 
     def aucs(self, w: np.ndarray) -> np.ndarray:
-        """(B, n_roc) heldout._active_aucs: Mann–Whitney pair counts from the weights (NaN: too few)."""
+        """(B, n_roc) heldout._active_aucs: Mann–Whitney pair counts from the weights (NaN: too few), with one
+        sort of the negatives and cumulative weights below each positive."""
         pool, lab = self.pool, self.pool.labels
         s, out = pool.scores[self.k], np.full((len(w), len(pool.roc_cols)), np.nan)
         seen = w.any(axis=0)
         for i, j in enumerate(pool.roc_cols):
             p = np.flatnonzero(pool.active[:, j] & (lab == 1) & seen)
             n = np.flatnonzero(pool.active[:, j] & (lab == -1) & seen)
-            wp, wn = w[:, p], w[:, n]
-            np_, nn = wp.sum(axis=1), wn.sum(axis=1)
-            sp, sn = s[p, j][:, None], s[n, j][None, :]
-            below = ((wp @ (sp > sn).astype(float)) * wn).sum(axis=1)
-            ties = ((wp @ (sp == sn).astype(float)) * wn).sum(axis=1)
+            order = np.argsort(s[n, j], kind="stable")
+            wp, ns = w[:, p], s[n, j][order]
+            cum = np.concatenate([np.zeros((len(w), 1)), np.cumsum(w[:, n[order]], axis=1)], axis=1)
+            np_, nn = wp.sum(axis=1), cum[:, -1]
+            left, right = np.searchsorted(ns, s[p, j], "left"), np.searchsorted(ns, s[p, j], "right")
+            below = (wp * cum[:, left]).sum(axis=1)  # Σ w⁺ · (weight of the negatives below)
+            ties = (wp * (cum[:, right] - cum[:, left])).sum(axis=1)
             with np.errstate(invalid="ignore", divide="ignore"):
                 v = (below + 0.5 * ties) / (np_ * nn)
             out[:, i] = np.where((np_ >= MIN_ACTIVE) & (nn >= MIN_ACTIVE), v, np.nan)
