@@ -1,6 +1,7 @@
 """cProfile of the report alone (backend.analysis.reports.build_report, B = 1000, in one process) on the store
-bench/bench_report.py prepares (the default 12-subject cohort, seed 1): the wall time and the functions with the
-most cumulative and own time.  `--against REV` profiles that revision instead (`git archive`, run with this
+bench/bench_report.py prepares (the default 12-subject cohort, seed 1), in a process that has imported what
+`aclab analyse` has by its report (the classifiers, plotly, matplotlib's PDF backend): the wall time and the
+functions with the most cumulative and own time.  `--against REV` profiles that revision instead (`git archive`, run with this
 tree's .venv).
 
     .venv/bin/python bench/profile_report.py --data DIR [--against REV] [--top 25] [--out FILE]
@@ -27,7 +28,10 @@ from sqlalchemy.orm import Session
 from backend.analysis.reports import build_report, create_report_row
 from backend.db.engine import get_engine
 from backend.db.models import Dataset
-import models.report, models.report.pdf, models.evaluation.heldout  # noqa  (imports outside the profile)
+import matplotlib.backends.backend_pdf, models.report, models.report.pdf, plotly  # noqa  (imports outside the
+from backend.analysis.training import DEFAULT_CLASSIFIERS  # profile: what `aclab analyse` imported before its report)
+from models.registry import preload
+preload(DEFAULT_CLASSIFIERS)
 url = {url!r}
 with Session(get_engine(url)) as s:
     ids = sorted(s.scalars(select(Dataset.id)))[:2]

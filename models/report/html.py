@@ -74,8 +74,9 @@ def _figure_html(f: Figure) -> str:
 
 
 # Each figure is drawn when it comes near the view (its spec waits as inert JSON until then), so the page opens
-# without drawing every figure first; the template is shared by all.  plotly.min.js is deferred: the observer
-# starts on DOMContentLoaded, after it ran.  A drawn figure is marked data-drawn="done" (the bench waits for it).
+# without drawing every figure first; the template is shared by all.  plotly.min.js is loaded at the end of the
+# body (the sections above are parsed first); the observer starts on DOMContentLoaded, after it ran.  A drawn
+# figure is marked data-drawn="done".
 LAZY_PLOTS = """<script>document.addEventListener("DOMContentLoaded",function(){
 var tpl=JSON.parse(document.getElementById("plotly-template").textContent);
 function draw(el){if(el.dataset.drawn)return;el.dataset.drawn="1";
@@ -123,9 +124,10 @@ def render_html(study: Study, tables: list[Table], curves: list[Table], figures:
     return (
         '<!doctype html><html lang="en"><head><meta charset="utf-8">'
         f"<title>{html.escape(study.title)}</title><style>{CSS}</style>"
-        '<script src="plotly.min.js" defer></script></head><body>'
+        "</head><body>"
         + "\n".join(parts)
         + f'<script type="application/json" id="plotly-template">{_script_json(plotly_template())}</script>'
+        + '<script src="plotly.min.js"></script>'
         + LAZY_PLOTS
         + "</body></html>"
     )

@@ -46,7 +46,7 @@ def to_plotly(fig: Figure) -> dict:
     """The plotly figure (data + layout, the template left to the page) with one subplot per panel.
 
     Built as plain JSON-ready dicts: plotly's graph objects validate every property on assignment, which was
-    most of the HTML's cost; tests/unit/test_report_speed.py checks the dict against plotly's own schema.
+    most of the HTML's cost; tests/unit/test_report_plotly.py holds it equal to the graph objects figure.
     """
     ncols = min(fig.ncols, len(fig.panels))
     nrows = math.ceil(len(fig.panels) / ncols)

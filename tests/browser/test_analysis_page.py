@@ -79,6 +79,7 @@ def test_analysis_page_dataset_to_zip(cohort_server, tmp_path):
         assert "failed" not in page.inner_text("#report-message"), page.inner_text("#report-message")
         assert page.locator("#headline-table tr").count() == 11  # header + 5 levels × 2 kinds
         frame = page.frame_locator("#report-frame")
+        frame.locator("#fig-path_roc").scroll_into_view_if_needed()  # figures are drawn as they come into view
         frame.locator("#fig-path_roc .main-svg").first.wait_for(timeout=60_000)  # plotly drew (local JS)
         screenshot(page, "analysis_page")
 
