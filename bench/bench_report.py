@@ -11,7 +11,7 @@ process without those imports shows what they add.  Then headless Chromium opens
 plotly's SVG in #fig-path_example_trial).  The CSV/JSON figures of both reports are compared
 (tests/unit/report_digest.py: SHA-256 of every CSV and study.json, the run's names left out).
 
-    .venv/bin/python bench/bench_report.py --against 98b4513 [--rounds 3] [--data DIR] [--out FILE]
+    .venv/bin/python bench/bench_report.py --against 4414101 [--rounds 3] [--data DIR] [--out FILE]
 """
 
 from __future__ import annotations
@@ -129,8 +129,8 @@ def main() -> int:
     t = time.perf_counter()
     url = prepare(data)
     say(
-        f"store: the default cohort (12 novice subjects, seed 1), datasets, models and evaluations ({data}); "
-        f"prepared in {time.perf_counter() - t:.0f} s"
+        "store: the default cohort (12 novice subjects, seed 1), datasets, models and evaluations "
+        f"({(data / 'prepared').read_text().strip()}); prepared in {time.perf_counter() - t:.0f} s"
     )
     trees = {"this tree": ROOT}
     with tempfile.TemporaryDirectory(prefix="aclab-against-") as other:

@@ -1,4 +1,4 @@
-"""docs/benchmarks.md's bench rows of issue 31's start-up and training goals (bench/render_bench_rows.py)."""
+"""docs/benchmarks.md's bench rows of issue 31's start-up, training and report goals (bench/render_bench_rows.py)."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import re
 from bench.bench_rows_common import ShapeError, _num, _yes
 
 GOAL_STARTUP_S, GOAL_TRAINING_S = 1.5, 30.0
+GOAL_REPORT_S, GOAL_OPEN_S = 15.0, 2.0
 
 
 def _load_span(text: str, src: str) -> str:
@@ -86,4 +87,36 @@ def _training(text: str, src: str) -> list[str]:
         f"{workers:g} idle cores at least {bound:g} s pooled, {s_cpu:g} s serial (CPU bounds)",
         f"≤ {GOAL_TRAINING_S:g} s wall on 2 cores",
         _at_load(pooled <= GOAL_TRAINING_S and same.group(1) == "yes"),
+    ]
+
+
+_TREE = (
+    r"^(this tree|git \w+): report alone ([\d.]+) s wall, ([\d.]+) s CPU \(medians of (\d+)\); index.html ([\d.]+) MB; "
+    r"opens: load event ([\d.]+) s, first figure drawn ([\d.]+) s"
+)
+
+
+def _report(text: str, src: str) -> list[str]:
+    trees = {m[0]: m[1:] for m in re.findall(_TREE, text, re.M)}
+    same = re.search(r"same figures \(every CSV and study.json, SHA-256\): (yes|no.*)$", text, re.M)
+    if "this tree" not in trees or len(trees) != 2 or same is None:
+        raise ShapeError(f"{src}: no 'this tree: report alone' and 'git REV: …' lines or no same-figures line")
+    (wall, cpu, n, mb, _, first), other = trees.pop("this tree"), next(iter(trees.items()))
+    cold = re.search(r"this tree in a fresh process, its imports included: ([\d.]+) s wall", text)
+    loads = [float(x) for x in re.findall(r"load ([\d.]+) → ([\d.]+)", text) for x in x]
+    if cold is None or not loads:
+        raise ShapeError(f"{src}: no fresh-process line or no loads (re-run the bench)")
+    ow, oc, _, omb, _, ofirst = other[1]
+    ok = float(wall) <= GOAL_REPORT_S and float(first) <= GOAL_OPEN_S and same.group(1) == "yes"
+    return [
+        "the report alone (HTML, PDF, CSV, ZIP; B = 1000) of the default 12-subject cohort's two datasets, and the "
+        "HTML report opening in headless Chromium (first figure drawn), beside the code before issue 31 in one run",
+        f"`{_command(text, src)}` (output: `{src}`)",
+        f"load {min(loads):g}–{max(loads):g}: **report {float(wall):g} s wall** (CPU {float(cpu):g} s, median of {n}; "
+        f"{float(cold.group(1)):g} s in a fresh process with its imports), **opens in {float(first):g} s** "
+        f"({float(mb):g} MB page); {other[0]}: {float(ow):g} s wall (CPU {float(oc):g} s), opens in "
+        f"{float(ofirst):g} s ({float(omb):g} MB); same figures (every CSV and study.json): "
+        + ("yes" if same.group(1) == "yes" else "**no**"),
+        f"report ≤ {GOAL_REPORT_S:g} s, opens ≤ {GOAL_OPEN_S:g} s, same figures",
+        _at_load(ok),
     ]

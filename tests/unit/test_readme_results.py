@@ -234,3 +234,29 @@ def test_the_startup_and_training_rows_follow_their_bench_outputs(tmp_path):
     train.write_text(t_text.replace("median of", "middle of"), encoding="utf-8")
     with pytest.raises(r.ShapeError, match="training"):
         r.rows(tmp_path)
+
+
+def test_the_report_row_follows_its_bench_output(tmp_path):
+    """Issue 31's report row: over 15 s, an opening over 2 s or figures that differ from the older code's turn
+    its verdict to no."""
+    r = _bench_rows()
+    for rel in r.SOURCES.values():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
+    out = tmp_path / r.SOURCES["report"]
+    text = out.read_text(encoding="utf-8")
+
+    def row() -> list[str]:
+        return next(x for x in r.rows(tmp_path) if x[0].startswith("the report alone"))
+
+    slow = re.sub(r"^(this tree: report alone )[\d.]+ s wall", r"\g<1>16.5 s wall", text, flags=re.M)
+    out.write_text(slow, encoding="utf-8")
+    assert "**report 16.5 s wall**" in row()[2] and row()[4].startswith("**no**")
+    late = re.sub(r"^(this tree: .*first figure drawn )[\d.]+ s", r"\g<1>2.5 s", text, flags=re.M)
+    out.write_text(late, encoding="utf-8")
+    assert "**opens in 2.5 s**" in row()[2] and row()[4].startswith("**no**")
+    out.write_text(text.replace("SHA-256): yes", "SHA-256): no: study.json"), encoding="utf-8")
+    assert row()[2].endswith("**no**") and row()[4].startswith("**no**")
+    out.write_text(text.replace("same figures", "figures"), encoding="utf-8")
+    with pytest.raises(r.ShapeError, match="report"):
+        r.rows(tmp_path)
