@@ -43,6 +43,7 @@ import numpy as np
 
 from models.evaluation.active import MIN_ACTIVE
 from models.evaluation.cluster2 import Cluster2Result, two_level_bootstrap
+from models.evaluation.heldout_batch import batch_figures
 from models.evaluation.heldout_data import (  # noqa: F401  (the protocol's data, re-exported here)
     AGAINST,
     SE_TIMES,
@@ -345,15 +346,19 @@ def evaluate_cohorts(
     for c in cohorts:
         if c.pool.names != names or not np.array_equal(c.pool.times, times):
             raise ValueError(f"cohorts: {c.name} has other recognisers or another grid than {cohorts[0].name}")
-    from models.evaluation.heldout_batch import batch_figures  # (it imports this module)
-
     levels = tuple(levels)
     boot = two_level_bootstrap(
         [[len(g) for g in c.groups] for c in cohorts],
         lambda i, draws: cohort_figures(cohorts[i], cohorts[i].indices(draws), levels),
         n_boot,
         seed,
-        batch=lambda i, draws: batch_figures(cohorts[i], draws, levels),
+        batch=lambda i, draws: batch_figures(
+            cohorts[i],
+            draws,
+            levels,
+            _pair_take(levels),
+            lambda d: cohort_figures(cohorts[i], cohorts[i].indices(d), levels),
+        ),
     )
     settings = {
         "levels": list(levels),

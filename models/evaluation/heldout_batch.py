@@ -15,7 +15,7 @@ a binary search would misplace) goes through heldout.cohort_figures draw by draw
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from itertools import combinations
 
 import numpy as np
@@ -156,18 +156,17 @@ class _Recogniser:
         return out
 
 
-def batch_figures(cohort: Cohort, draws: Sequence, levels: Sequence[float]) -> np.ndarray:
+def batch_figures(
+    cohort: Cohort, draws: Sequence, levels: Sequence[float], take: np.ndarray, per_draw: Callable
+) -> np.ndarray:
     """(n_draws, F): heldout.cohort_figures(cohort, cohort.indices(d), levels) of every draw `d` (per group
-    the drawn subject positions; None = every subject once), computed together."""
-    from models.evaluation.heldout import _pair_take, cohort_figures
-
+    the drawn subject positions; None = every subject once), computed together.  `take`: the paired figures'
+    positions in a recogniser's vector (heldout._pair_take); `per_draw(d)`: one draw's figures (heldout.py's
+    own, for a score matrix with NaN)."""
     levels = tuple(levels)
-    pool = cohort.pool
-    if any(np.isnan(s).any() for s in pool.scores):
-        return np.vstack([cohort_figures(cohort, cohort.indices(d), levels) for d in draws])
-    out = []
-    for lo in range(0, len(draws), CHUNK):
-        out.append(_chunk(cohort, draws[lo : lo + CHUNK], levels, _pair_take(levels)))
+    if any(np.isnan(s).any() for s in cohort.pool.scores):
+        return np.vstack([per_draw(d) for d in draws])
+    out = [_chunk(cohort, draws[lo : lo + CHUNK], levels, take) for lo in range(0, len(draws), CHUNK)]
     return np.vstack(out) if out else np.zeros((0, 0))
 
 
@@ -175,7 +174,9 @@ def _chunk(cohort: Cohort, draws: Sequence, levels: tuple, take: np.ndarray) -> 
     pool, lab = cohort.pool, cohort.pool.labels
     w = draw_weights(cohort, draws)
     w_folds = [(w[c], w[t]) for c, t in cohort.folds]
-    w_test = sum(wt for _, wt in w_folds)
+    w_test = w_folds[0][1].copy()  # the test groups of every fold (counts: exact in any order)
+    for _, wt in w_folds[1:]:
+        w_test += wt
     per = [_Recogniser(cohort, k, levels).figures(w_folds, w_test) for k in range(len(pool.names))]
     wp, wn = w_test * (lab == 1), w_test * (lab == -1)
     n_p, n_n = wp.sum(axis=1)[:, None], wn.sum(axis=1)[:, None]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from models.evaluation import heldout as ho
-from models.evaluation.heldout_batch import batch_figures
+from models.evaluation.heldout_batch import batch_figures as _batch
 from models.registry import create
 from tests.unit.test_heldout import _seg
 
@@ -26,6 +26,10 @@ def _cohort(rng, per=12, subjects=("A1", "A2", "A3", "B1", "B2", "B3")):
     recs = {"force": create("baseline").fit(fit), "t": create("contact_time").fit(fit)}
     pool = ho.score_pool(recs, segs)
     return ho.Cohort("c", pool, [list(subjects[:3]), list(subjects[3:])], [(0, 1), (1, 0)])
+
+
+def batch_figures(cohort, draws, levels):
+    return _batch(cohort, draws, levels, ho._pair_take(tuple(levels)), None)
 
 
 def _draws(rng, cohort, n):
@@ -53,3 +57,23 @@ def test_a_draw_without_calibration_negatives_is_nan_in_both():
     want = np.vstack([ho.cohort_figures(cohort, cohort.indices(d), (0.9,)) for d in draws])
     np.testing.assert_array_equal(got, want)
     assert np.isnan(got[0, 0]) and np.isfinite(got[2, 0])
+
+
+def test_a_score_matrix_with_nan_goes_through_the_per_draw_figures():
+    rng = np.random.default_rng(4)
+    c = _cohort(rng, per=6)
+    p = c.pool
+    scores = [s.copy() for s in p.scores]
+    scores[0][3, 10:] = np.nan  # a running maximum with NaN: no binary search may place Γ in it
+    pool = ho.ScoredPool(p.names, scores, p.labels, p.lengths, p.peak, p.subjects, p.times)
+    cohort = ho.Cohort("nan", pool, c.groups, c.folds)
+    draws = [None, *_draws(rng, cohort, 20)]
+    calls = []
+
+    def per_draw(d):
+        calls.append(d)
+        return ho.cohort_figures(cohort, cohort.indices(d), (0.9,))
+
+    got = _batch(cohort, draws, (0.9,), ho._pair_take((0.9,)), per_draw)
+    assert len(calls) == len(draws)
+    np.testing.assert_array_equal(got, np.vstack([per_draw(d) for d in draws]))
