@@ -167,15 +167,20 @@ def _bench_rows():
     return load_script("bench/render_bench_rows.py")
 
 
+def _copy_sources(r, tmp_path) -> None:
+    """Every committed bench output the rows render, copied under tmp_path (to be edited there)."""
+    for rel in r.SOURCES.values():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
+
+
 def test_readme_bench_rows_are_rendered_from_the_committed_bench_outputs(tmp_path):
     r = _bench_rows()
     readme = (ROOT / "docs" / "benchmarks.md").read_text(encoding="utf-8")
     block = r.render(r.rows())
     assert readme.count(r.BEGIN) == 1 and readme[readme.index(r.BEGIN) : readme.index(r.END) + len(r.END)] == block
     # the rendering follows the files: a different compiled-step figure changes the row and its verdict …
-    for rel in r.SOURCES.values():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
+    _copy_sources(r, tmp_path)
     step = tmp_path / r.SOURCES["servo_step"]
     text = step.read_text(encoding="utf-8")
     x = re.search(r"=\s+([\d.]+)× real time per core \(goal ≥ 500", text).group(1)
@@ -191,9 +196,7 @@ def test_readme_bench_rows_are_rendered_from_the_committed_bench_outputs(tmp_pat
 def test_the_live_adaptive_rows_follow_their_bench_output(tmp_path):
     """A live adaptive step p99 over 200 µs, or an |m − 1| over 1e-3, turns its row's verdict to no."""
     r = _bench_rows()
-    for rel in r.SOURCES.values():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
+    _copy_sources(r, tmp_path)
     live = tmp_path / r.SOURCES["adaptive_live"]
     text = live.read_text(encoding="utf-8")
     step, block = r.rows(tmp_path)[-2:]
@@ -215,9 +218,7 @@ def test_the_startup_and_training_rows_follow_their_bench_outputs(tmp_path):
     """Issue 31's rows: the median first answer and the pooled training wall set the verdicts; models that
     differ serial vs pooled fail the training row whatever its time."""
     r = _bench_rows()
-    for rel in r.SOURCES.values():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
+    _copy_sources(r, tmp_path)
 
     def row(prefix: str) -> list[str]:
         return next(x for x in r.rows(tmp_path) if x[0].startswith(prefix))
@@ -240,9 +241,7 @@ def test_the_report_row_follows_its_bench_output(tmp_path):
     """Issue 31's report row: over 15 s, an opening over 2 s or figures that differ from the older code's turn
     its verdict to no."""
     r = _bench_rows()
-    for rel in r.SOURCES.values():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text((ROOT / rel).read_text(encoding="utf-8"), encoding="utf-8")
+    _copy_sources(r, tmp_path)
     out = tmp_path / r.SOURCES["report"]
     text = out.read_text(encoding="utf-8")
 
