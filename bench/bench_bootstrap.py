@@ -7,14 +7,19 @@ that calibrate each other, ~210 + ~210 segments, the 119-time grid) with synthet
 recognisers; it times models.evaluation.heldout.evaluate_cohorts (every figure, every paired difference, the
 per-cohort intervals).  The headline runs four such evaluations (2 task kinds × truth/labels), two at a time.
 
-    .venv/bin/python bench/bench_bootstrap.py [--B 1000] [--cohorts 5] [--classifiers 7]
+`--against REV` runs the same evaluation with that revision's code (`git archive`, this tree's .venv) in a
+child process beside it and compares every point value and interval bit for bit.
+
+    .venv/bin/python bench/bench_bootstrap.py [--B 1000] [--cohorts 5] [--classifiers 7] [--against REV]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -42,32 +47,72 @@ def cohort(rng, names, times, name):
     return Cohort(name, pool, [["S0", "S1", "S2"], ["S3", "S4", "S5"]], [(0, 1), (1, 0)])
 
 
-def main() -> int:
+def run(B: int, n_cohorts: int, n_classifiers: int, out: str | None = None):
+    """(result, wall s, CPU s) of evaluate_cohorts over the synthetic cohorts (seed 0); `out`: save the arrays."""
     from models.evaluation import default_times
     from models.evaluation.heldout import evaluate_cohorts
 
+    rng = np.random.default_rng(0)
+    times = default_times()
+    names = NAMES[:n_classifiers]
+    cohorts = [cohort(rng, names, times, f"c{i}") for i in range(n_cohorts)]
+    t0, c0 = time.perf_counter(), time.process_time()
+    res = evaluate_cohorts(cohorts, n_boot=B, seed=0)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    if out:
+        np.savez(out, **{k: getattr(res.boot, k) for k in ARRAYS})
+    return res, wall, cpu
+
+
+ARRAYS = ("point", "lo", "hi", "cohort_point", "cohort_lo", "cohort_hi")
+CHILD = (
+    "import sys; sys.path.insert(0, {tree!r}); from bench.bench_bootstrap import run; r = run({a}); print(r[1], r[2])"
+)
+
+
+def against(rev: str, args, res) -> str:
+    """The same evaluation with `rev`'s code in a child process: its times and whether every array is equal."""
+    from bench.bench_report import _export
+
+    with tempfile.TemporaryDirectory(prefix="aclab-bootstrap-") as tree:
+        short = _export(rev, Path(tree))
+        here = Path(__file__).resolve()  # this harness (run, cohort) over that revision's models/
+        (Path(tree) / "bench" / here.name).write_text(here.read_text(encoding="utf-8"), encoding="utf-8")
+        out = str(Path(tree) / "boot.npz")
+        code = CHILD.format(tree=tree, a=f"{args.B}, {args.cohorts}, {args.classifiers}, {out!r}")
+        env = dict(os.environ, PYTHONPATH=tree)
+        done = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True)
+        if done.returncode:
+            raise SystemExit(done.stderr[-2000:])
+        wall, cpu = (float(x) for x in done.stdout.split()[-2:])
+        old = np.load(out)
+        same = all(np.array_equal(old[k], getattr(res.boot, k), equal_nan=True) for k in ARRAYS)
+    return (
+        f"  git {short} beside it: wall {wall:.1f} s, CPU {cpu:.1f} s; every point value and interval the same "
+        f"bit for bit: {'yes' if same else 'NO'}"
+    )
+
+
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--B", type=int, default=1000)
     ap.add_argument("--cohorts", type=int, default=5)
     ap.add_argument("--classifiers", type=int, default=7)
+    ap.add_argument("--against", default=None, help="git revision to run beside this tree")
     args = ap.parse_args()
     print(header())
-    rng = np.random.default_rng(0)
-    times = default_times()
-    names = NAMES[: args.classifiers]
-    cohorts = [cohort(rng, names, times, f"c{i}") for i in range(args.cohorts)]
-    t0, c0 = time.perf_counter(), time.process_time()
-    res = evaluate_cohorts(cohorts, n_boot=args.B, seed=0)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    n = sum(len(c.pool.labels) for c in cohorts)
+    res, wall, cpu = run(args.B, args.cohorts, args.classifiers)
+    n = sum(s["intentional"] + s["unintentional"] for s in res.settings["sizes"])
     print(
-        f"two-level cluster bootstrap: B = {args.B}, {len(names)} classifiers, {args.cohorts} cohorts, {n} segments, "
-        f"{len(times)} times, {len(res.keys)} figures with intervals"
+        f"two-level cluster bootstrap: B = {args.B}, {args.classifiers} classifiers, {args.cohorts} cohorts, {n} "
+        f"segments, {len(res.curves['times'])} times, {len(res.keys)} figures with intervals"
     )
     print(
         f"  wall {wall:.1f} s, CPU {cpu:.1f} s (goal ≤ {GOAL_CPU_S:g} s CPU: {'met' if cpu <= GOAL_CPU_S else 'NOT met'}); "
         f"load average {', '.join(f'{x:.1f}' for x in os.getloadavg())}"
     )
+    if args.against:
+        print(against(args.against, args, res))
     return 0
 
 
