@@ -250,13 +250,20 @@ def _bootstrap(text: str, src: str) -> list[str]:
     cpu = _num(r"CPU ([\d.]+) s", text, src)
     goal = _num(r"goal ≤ ([\d.]+) s CPU", text, src)
     load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    other = re.search(r"git (\w+) beside it: wall ([\d.]+) s, CPU ([\d.]+) s; .*bit for bit: (yes|NO)", text)
+    versus = (
+        f"; beside it, git {other.group(1)}: wall {float(other.group(2)):g} s, CPU {float(other.group(3)):g} s; "
+        f"same figures bit for bit: {'yes' if other.group(4) == 'yes' else '**no**'}"
+        if other
+        else ""
+    )
     return [
         f"the headline's two-level cluster bootstrap (cohorts, then subjects), B = {b:g}, {k:g} classifiers of one "
         f"task kind over {c:g} cohorts ({n:g} held-out segments, {nt:g} times)",
-        f"`python bench/bench_bootstrap.py` (output: `{src}`)",
-        f"load {load:g}: wall **{wall:g} s**, CPU {cpu:g} s",
-        f"≤ {goal:g} s CPU",
-        _yes(cpu <= goal),
+        f"`python bench/bench_bootstrap.py{' --against ' + other.group(1) if other else ''}` (output: `{src}`)",
+        f"load {load:g}: wall **{wall:g} s**, CPU {cpu:g} s{versus}",
+        f"≤ {goal:g} s CPU" + (", same figures" if other else ""),
+        _yes(cpu <= goal and (other is None or other.group(4) == "yes")),
     ]
 
 
