@@ -43,6 +43,7 @@ import numpy as np
 
 from models.evaluation.active import MIN_ACTIVE
 from models.evaluation.cluster2 import Cluster2Result, two_level_bootstrap
+from models.evaluation.heldout_batch import batch_figures
 from models.evaluation.heldout_data import (  # noqa: F401  (the protocol's data, re-exported here)
     AGAINST,
     SE_TIMES,
@@ -351,6 +352,13 @@ def evaluate_cohorts(
         lambda i, draws: cohort_figures(cohorts[i], cohorts[i].indices(draws), levels),
         n_boot,
         seed,
+        batch=lambda i, draws: batch_figures(
+            cohorts[i],
+            draws,
+            levels,
+            _pair_take(levels),
+            lambda d: cohort_figures(cohorts[i], cohorts[i].indices(d), levels),
+        ),
     )
     settings = {
         "levels": list(levels),
