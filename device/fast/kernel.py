@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
-from device.contract import COL, FS
+from device.contract import COL, FS, Phase
 from device.fast.kinematics import NP, fk_jacobian, forward_dynamics
 from device.fast.policy import P_OFF, policy_scale
 from device.foaw import _update3
@@ -48,12 +48,46 @@ C_POLICY, C_FLOOR, C_DOWN, C_UP = range(33, 37)  # the assist's policy (device/f
 N_CFG = 37
 KIND_PATH, KIND_TARGET = 0, 1
 # phase codes (device/contract.py Phase)
-START, FOLLOW, CENTRE, REACH, HOLD, RETURN, DONE = 1, 2, 3, 4, 5, 6, 7
+START, FOLLOW, CENTRE, REACH, HOLD, RETURN, DONE = (
+    int(p) for p in (Phase.START, Phase.FOLLOW, Phase.CENTRE, Phase.REACH, Phase.HOLD, Phase.RETURN, Phase.DONE)
+)
 HAND_LIMIT = 1.0
 
-_C = COL
-for _name, _i in (("t_sim", 0), ("x", 5), ("phase", 32)):
-    assert _C[_name] == _i, "device/contract.py channel order changed: update the kernel's row"
+# the recorded row's columns, by name from device/contract.py COL (module globals: numba folds them into the
+# compiled kernel as constants, so a change of the channel order needs no edit here)
+R_T_SIM = COL["t_sim"]
+R_T_CPU = COL["t_cpu"]
+R_Q0 = COL["q0"]
+R_Q1 = COL["q1"]
+R_Q2 = COL["q2"]
+R_X = COL["x"]
+R_Y = COL["y"]
+R_Z = COL["z"]
+R_VX = COL["vx"]
+R_VY = COL["vy"]
+R_VZ = COL["vz"]
+R_HX = COL["hx"]
+R_HY = COL["hy"]
+R_HZ = COL["hz"]
+R_FX = COL["fx"]
+R_FY = COL["fy"]
+R_FZ = COL["fz"]
+R_FBX = COL["fbx"]
+R_FBY = COL["fby"]
+R_FBZ = COL["fbz"]
+R_TAU_CMD0 = COL["tau_cmd0"]
+R_TAU_CMD1 = COL["tau_cmd1"]
+R_TAU_CMD2 = COL["tau_cmd2"]
+R_TAU0 = COL["tau0"]
+R_TAU1 = COL["tau1"]
+R_TAU2 = COL["tau2"]
+R_SATURATED = COL["saturated"]
+R_PENETRATION = COL["penetration"]
+R_ELEMENT = COL["element"]
+R_XEQ_X = COL["xeq_x"]
+R_XEQ_Y = COL["xeq_y"]
+R_INTENT = COL["intent"]
+R_PHASE = COL["phase"]
 
 
 @njit(cache=True)
@@ -383,12 +417,13 @@ def run_chunk(
             fs[F_Q + i], fs[F_V + i] = qi, vi
         # ---- record (device/contract.py channel order; t_cpu filled by the caller)
         r = out[row]
-        r[0], r[1], r[2], r[3], r[4] = t, 0.0, qr[0], qr[1], qr[2]
-        r[5], r[6], r[7], r[8], r[9], r[10] = x, y, z, vx, vy, vz
-        r[11], r[12], r[13], r[14], r[15], r[16] = hx, hy, hz, fx, fy, 0.0
-        r[17], r[18], r[19], r[20], r[21], r[22] = fbx, fby, fbz, c0, c1, c2
-        r[23], r[24], r[25], r[26], r[27], r[28] = a0, a1, a2, sat, pen, float(element)
-        r[29], r[30], r[31], r[32] = qx, qy, float(intent), float(is_[I_PHASE])
+        r[R_T_SIM], r[R_T_CPU], r[R_Q0], r[R_Q1], r[R_Q2] = t, 0.0, qr[0], qr[1], qr[2]
+        r[R_X], r[R_Y], r[R_Z], r[R_VX], r[R_VY], r[R_VZ] = x, y, z, vx, vy, vz
+        r[R_HX], r[R_HY], r[R_HZ], r[R_FX], r[R_FY], r[R_FZ] = hx, hy, hz, fx, fy, 0.0
+        r[R_FBX], r[R_FBY], r[R_FBZ] = fbx, fby, fbz
+        r[R_TAU_CMD0], r[R_TAU_CMD1], r[R_TAU_CMD2], r[R_TAU0], r[R_TAU1], r[R_TAU2] = c0, c1, c2, a0, a1, a2
+        r[R_SATURATED], r[R_PENETRATION], r[R_ELEMENT] = sat, pen, float(element)
+        r[R_XEQ_X], r[R_XEQ_Y], r[R_INTENT], r[R_PHASE] = qx, qy, float(intent), float(is_[I_PHASE])
         fs[F_FX], fs[F_FY] = fx, fy
         is_[I_K] = k + 1
         done += 1

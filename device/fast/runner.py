@@ -17,7 +17,7 @@ from functools import lru_cache
 import numpy as np
 
 from device.constraints import GuidanceConstraint, RegionalConstraint
-from device.contract import CHUNK_SAMPLES, T
+from device.contract import CHUNK_SAMPLES, COL, T
 from device.fast import kernel as K
 from device.fast.assisted import run_rows
 from device.fast.policy import policy_settings
@@ -334,7 +334,7 @@ class FastLoop:
         )
         w1 = time.perf_counter()
         # t_cpu: the kernel has no clock; the chunk's wall time is spread evenly over its samples
-        out[:n, 1] = self.wall_time + (w1 - w0) * np.arange(n) / max(n, 1)
+        out[:n, COL["t_cpu"]] = self.wall_time + (w1 - w0) * np.arange(n) / max(n, 1)
         self.wall_time += w1 - w0
         return n
 
