@@ -44,6 +44,9 @@ from backend.schemas import Body, LiveSessionOut, SessionStateOut, SubjectStateO
 FRONTEND = frontend.root()
 router = APIRouter(tags=["runner"])
 LIVE_HZ = 20.0
+# the console's live rows, declared once: each message names its columns, console.js indexes by these names
+LIVE_SAMPLE_COLUMNS = ("t", "f", "pen", "x", "y", "hx", "hy")  # s, N, m, m, m, m, m
+LIVE_RECOGNITION_COLUMNS = ("t", "score", "gamma", "decision", "scale")  # an adaptive trial's recogniser
 
 
 async def startup(app) -> None:
@@ -296,12 +299,13 @@ async def live_ws(ws: WebSocket, session_id: int):
             msg = {
                 "type": "live",
                 "session": live.public_state(),
-                "samples": [[round(t, 4), s["f"], s["pen"], s["x"], s["y"], s["hx"], s["hy"]] for t, s in rows],
+                "columns": {"samples": LIVE_SAMPLE_COLUMNS, "recognition": LIVE_RECOGNITION_COLUMNS},
+                "samples": [[round(t, 4), *(s[c] for c in LIVE_SAMPLE_COLUMNS[1:])] for t, s in rows],
                 "hand_rate_hz": live.hand.rate_hz(),
                 "input": live.live_input(),
-                # an adaptive trial's recogniser per snapshot: [t, score, Γ, decision, scale] (null: NaN / ±inf)
+                # an adaptive trial's recogniser per snapshot, LIVE_RECOGNITION_COLUMNS (null: NaN / ±inf)
                 "recognition": [
-                    [round(t, 4), a["score"], a["gamma"], a["decision"], a["scale"]]
+                    [round(t, 4), *(a[c] for c in LIVE_RECOGNITION_COLUMNS[1:])]
                     for t, a in ((t, s.get("adaptive")) for t, s in rows)
                     if a
                 ],

@@ -3,8 +3,11 @@
 const $ = (id) => document.getElementById(id);
 const WINDOW_S = 10;
 let selected = null, liveWs = null, samples = [];
+// column name → index of the live rows; each message names its columns (backend/api/runner.py LIVE_*_COLUMNS)
+let COLS = { samples: {}, recognition: {} };
+const indexOf = (names) => Object.fromEntries((names || []).map((n, i) => [n, i]));
 const names = {};                               // session id → "subject · protocol" (the list's names)
-window.aclabConsole = { samples: () => samples, last: null };
+window.aclabConsole = { samples: () => samples, cols: () => COLS, last: null };
 
 async function api(method, path, body) {
   const r = await fetch(path, { method, headers: { "Content-Type": "application/json" },
@@ -49,7 +52,8 @@ const fmt = (v) => (v == null ? "—" : v.toFixed(3));
 function showRecognition(rows) {
   if (!rows.length) return;
   const list = $("r-decisions");
-  for (const [t, score, gamma, decision, scale] of rows) {
+  const R = COLS.recognition, pick = (r) => [r[R.t], r[R.score], r[R.gamma], r[R.decision], r[R.scale]];
+  for (const [t, score, gamma, decision, scale] of rows.map(pick)) {
     if (decision !== lastDecision) {
       const li = document.createElement("li");
       li.textContent = `${new Date(1e3 * t).toLocaleTimeString()}: ${decision ? "intentional — yield" : "reverted"} ` +
@@ -59,7 +63,7 @@ function showRecognition(rows) {
       lastDecision = decision;
     }
   }
-  const [, score, gamma, decision, scale] = rows[rows.length - 1];
+  const [, score, gamma, decision, scale] = pick(rows[rows.length - 1]);
   $("r-now").textContent = `recognition: score ${fmt(score)} vs Γ ${fmt(gamma)} — ` +
     `${decision ? "intentional" : "not intentional"}, assistance scale ${fmt(scale)}`;
   $("r-now").className = decision ? "flagged" : "";
@@ -114,6 +118,7 @@ function select(id) {
     const m = JSON.parse(e.data);
     window.aclabConsole.last = m;
     const s = m.session;
+    COLS = { samples: indexOf(m.columns.samples), recognition: indexOf(m.columns.recognition) };
     $("sel-state").textContent = s.state;
     updateButtons(s);
     // progress.block is the task kind; s.block the fixed/adaptive block of a counterbalanced session
@@ -121,8 +126,8 @@ function select(id) {
     $("h-page").textContent = pageText(s);
     $("h-page").className = s.page && !s.page.connected && s.page.lost_s != null ? "flagged" : "";
     for (const row of m.samples) samples.push(row);
-    const tEnd = samples.length ? samples[samples.length - 1][0] : 0;
-    while (samples.length && samples[0][0] < tEnd - WINDOW_S) samples.shift();
+    const T = COLS.samples.t, tEnd = samples.length ? samples[samples.length - 1][T] : 0;
+    while (samples.length && samples[0][T] < tEnd - WINDOW_S) samples.shift();
     if (m.health && m.health.m != null) {
       $("h-m").textContent = `m ${m.health.m.toFixed(6)}`;
       $("h-lag").textContent = `lag p99 ${(1e3 * m.health.lag_p99).toFixed(2)} ms, max ${(1e3 * m.health.lag_max).toFixed(2)} ms`;
@@ -192,14 +197,15 @@ function storeText(st) {
 function draw() {
   const c = $("chart"), g = c.getContext("2d"), W = c.width, H = c.height;
   g.clearRect(0, 0, W, H);
+  const C = COLS.samples, T = C.t;
   const panes = [
-    { label: "|f| [N]", series: [[1, "#c22", 1]] },
-    { label: "penetration [mm]", series: [[2, "#22c", 1e3]] },
-    { label: "x [mm] tip / hand", series: [[3, "#080", 1e3], [5, "#080", 1e3, true]] },
-    { label: "y [mm] tip / hand", series: [[4, "#a60", 1e3], [6, "#a60", 1e3, true]] },
+    { label: "|f| [N]", series: [[C.f, "#c22", 1]] },
+    { label: "penetration [mm]", series: [[C.pen, "#22c", 1e3]] },
+    { label: "x [mm] tip / hand", series: [[C.x, "#080", 1e3], [C.hx, "#080", 1e3, true]] },
+    { label: "y [mm] tip / hand", series: [[C.y, "#a60", 1e3], [C.hy, "#a60", 1e3, true]] },
   ];
   const axis = 22, ph = (H - axis) / panes.length, left = 70, right = W - 10;
-  const tEnd = samples.length ? samples[samples.length - 1][0] : 0, t0 = tEnd - WINDOW_S;
+  const tEnd = samples.length ? samples[samples.length - 1][T] : 0, t0 = tEnd - WINDOW_S;
   panes.forEach((p, i) => {
     const top = i * ph + 6, bot = (i + 1) * ph - 6;
     let lo = Infinity, hi = -Infinity;
@@ -212,7 +218,7 @@ function draw() {
     for (const [col, color, k, dashed] of p.series) {
       g.strokeStyle = color; g.setLineDash(dashed ? [4, 3] : []); g.beginPath();
       samples.forEach((r, j) => {
-        const x = left + (r[0] - t0) / WINDOW_S * (right - left);
+        const x = left + (r[T] - t0) / WINDOW_S * (right - left);
         const y = bot - (r[col] * k - lo) / (hi - lo) * (bot - top);
         if (j === 0) g.moveTo(x, y); else g.lineTo(x, y);
       });

@@ -115,10 +115,11 @@ def test_a_live_adaptive_trial_stores_channels_equal_to_its_replay(server, op, m
         assert time.monotonic() < deadline, st
         time.sleep(0.1)
     trial_id = st["last_trial"]["id"]
-    # the console's live stream carries the recogniser: [t, score, Γ, decision, scale], Γ the attached one
+    # the console's live stream carries the recogniser (columns named in each message), Γ the attached one
     rec = [row for m in live_msgs for row in m["recognition"]]
-    assert rec and all(row[2] == pytest.approx(setting["gamma"]) for row in rec)
-    assert any(row[3] == 1 for row in rec) and min(row[4] for row in rec) < 1.0
+    c = {n: i for i, n in enumerate(live_msgs[0]["columns"]["recognition"])}
+    assert rec and all(row[c["gamma"]] == pytest.approx(setting["gamma"]) for row in rec)
+    assert any(row[c["decision"]] == 1 for row in rec) and min(row[c["scale"]] for row in rec) < 1.0
     trial = op.get(f"/api/trials/{trial_id}").json()
     assert trial["params"]["adaptive"]["scaled"] is True and trial["params"]["adaptive"]["gamma"] == setting["gamma"]
     r = op.get(f"/api/trials/{trial_id}/adaptive")

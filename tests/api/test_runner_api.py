@@ -123,7 +123,8 @@ def test_pointer_samples_drive_the_hand_and_the_operator_live_stream_shows_force
     assert last["ack_seq"] == 19 and last["ack_client_t"] == pytest.approx(1019.0) and last["owner"] is True
     assert last["f"] > 0.2 and last["pen"] > 5e-4 and last["y"] < target[1]  # held back toward the path
     rows = [r for m in live for r in m["samples"]]
-    assert rows and max(r[1] for r in rows) > 0.2  # |f| column of the chart
+    f = live[0]["columns"]["samples"].index("f")
+    assert rows and max(r[f] for r in rows) > 0.2  # |f| column of the chart
     health = [m["health"] for m in live if "health" in m and m["health"].get("m")]
     assert health and abs(health[-1]["m"] - 1) < 0.05 and health[-1]["samples"] > 100
     # the subject's socket closed: the unfinished trial was interrupted and will be re-run

@@ -72,9 +72,9 @@ def test_console_starts_watches_pauses_resumes_and_aborts_a_session(server):
                 timeout=15000,
             )
             time.sleep(1.5)
-            samples = page.evaluate("aclabConsole.samples()")
-            assert len(samples) > 30 and max(r[1] for r in samples) > 0.2  # |f| seen live
-            assert max(r[2] for r in samples) > 5e-4  # penetration
+            samples, cols = page.evaluate("[aclabConsole.samples(), aclabConsole.cols().samples]")
+            assert len(samples) > 30 and max(r[cols["f"]] for r in samples) > 0.2  # |f| seen live
+            assert max(r[cols["pen"]] for r in samples) > 5e-4  # penetration
             assert "misses" in page.inner_text("#h-miss") and "Hz" in page.inner_text("#h-rate")
             rate = float(page.inner_text("#h-rate").split()[2])
             assert rate > 60  # ~125 Hz pushed
