@@ -21,7 +21,7 @@ from backend.api.openapi_errors import errors
 from backend.db import Database
 from backend.db.models import Cohort, Dataset, Evaluation, FittedModel, Protocol, Subject, Trial
 from backend.jobs import JobManager
-from backend.limits import MAX_MODEL_IDS
+from backend.limits import MAX_LISTED, MAX_MODEL_IDS
 from backend.schemas import (
     Body,
     ConfusionOut,
@@ -187,14 +187,11 @@ def start_training(
     )
 
 
-JOB_LIST_MAX = 200  # newest first; a page never lists more
-
-
 @router.get("/api/jobs", response_model=list[JobOut], response_model_exclude_unset=True)
 def list_jobs(
     kind: str | None = Query(None, max_length=40, description="only jobs of this kind (cohort, sweep, training, …)"),
     active: bool = Query(False, description="only queued or running jobs"),
-    limit: int = Query(50, ge=1, le=JOB_LIST_MAX),
+    limit: int = Query(50, ge=1, le=MAX_LISTED),
     jobs: JobManager = Depends(get_jobs),
 ) -> list[dict]:
     """The lab's jobs — every station's, from the store — newest first: what a page reattaches to after a

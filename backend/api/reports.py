@@ -25,6 +25,7 @@ from backend.config import Settings
 from backend.db import Database
 from backend.db.models import Dataset, FittedModel, Report
 from backend.jobs import JobManager
+from backend.limits import MAX_LISTED
 from backend.schemas import Body, IdList, ReportOut, ReportStarted
 from models.evaluation.bootstrap import B_MAX, B_MIN
 from models.report.html import rebase
@@ -108,7 +109,9 @@ def delete_report(
 ):
     """A report's row and its folder of files (409 while it is being built)."""
     row = _get(s, Report, report_id, "report")
-    building = any(j["target"].get("report_id") == report_id for j in jobs.listing("report", active=True, limit=200))
+    building = any(
+        j["target"].get("report_id") == report_id for j in jobs.listing("report", active=True, limit=MAX_LISTED)
+    )
     if (row.meta or {}).get("status") == "building" and building:
         raise HTTPException(409, f"report {report_id} is still being built")
     folder = Path(

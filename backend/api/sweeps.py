@@ -21,6 +21,7 @@ from backend.config import Settings
 from backend.db import Database
 from backend.db.models import Protocol, Sweep, SweepPoint
 from backend.jobs import JobManager, JobQueueFull
+from backend.limits import MAX_LISTED
 from backend.schemas import JobOut, SweepIn, SweepOut, SweepStarted, SweepSummary, field_error, loc_of
 from backend.sweeps import SweepError, SweepGrid, create_sweep, sw_points, sweep_job
 
@@ -95,7 +96,7 @@ def list_sweeps(s: Session = Depends(get_db_session), jobs: JobManager = Depends
             "done": done.get(sw.id, 0),
             "created_at": sw.created_at.isoformat() if sw.created_at else None,
         }
-        for sw in s.scalars(select(Sweep).order_by(Sweep.id.desc()).limit(200))
+        for sw in s.scalars(select(Sweep).order_by(Sweep.id.desc()).limit(MAX_LISTED))
     ]
 
 
