@@ -101,6 +101,14 @@ class SessionState(StrEnum):
     REVOKED = "revoked"  # its link was revoked: nothing more runs
 
 
+def phase_label(code: int) -> str:
+    """The label of a recorded phase code ("reach"), or the code as text if it is no Phase."""
+    try:
+        return Phase(code).label
+    except ValueError:
+        return str(code)
+
+
 def contract_dict() -> dict:
     """The contract as JSON-ready data (served by GET /api/contract)."""
     return {

@@ -23,7 +23,7 @@ import math
 import time
 
 from device.adaptation import Assist
-from device.contract import T
+from device.contract import Phase, T
 from device.foaw import FOAW
 from device.loop_state import HandInput, LoopState, TaskFlow
 from device.recorder import Recorder
@@ -31,6 +31,7 @@ from device.workspace import Workspace
 
 T_SERVO = T  # s (device/contract.py)
 BOUNDARY_STIFFNESS = 2000.0  # N/m, workspace boundary spring (ASSUMED; ≈ the Omni's max stiffness)
+NO_PHASE = int(Phase.NONE)  # the phase recorded without a task flow
 HAND_LIMIT = 1.0  # m: |hand| beyond this (or NaN/inf) is not a hand position: released
 
 
@@ -179,7 +180,7 @@ class ServoLoop:
         dev.command_torques((a0, a1, a2))
         dev.advance(self.dt)
 
-        phase = flow.phase if flow is not None else 0
+        phase = flow.phase if flow is not None else NO_PHASE
         t_cpu = now - self.t0_cpu
         row = (
             t,

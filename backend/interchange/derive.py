@@ -22,7 +22,7 @@ from device.tasks import PathTask, build_task, parse_spec
 from device.workspace import Workspace
 
 DERIVED = ("t_cpu", "vx", "vy", "penetration", "xeq_x", "xeq_y", "element")
-CONSTANT = {"intent": 0.0, "phase": 0.0, "saturated": 0.0}
+CONSTANT = {"intent": 0.0, "phase": float(contract.Phase.NONE), "saturated": 0.0}
 
 
 def _workspace(snapshot: dict) -> Workspace | None:

@@ -1,6 +1,6 @@
 """Builds the device side of one mouse trial from the contract modules of device/ (docs/contracts.md):
 SimulatedOmni with its tip placed at the start, the task's constraint, a Recorder, the task flow and
-ServoLoop.  Phase codes and names come from device/task_flow.py.
+ServoLoop.  Phase codes and names come from device/contract.py.
 
 `build_trial` is the servo-process builder (Builder.TRIAL, backend/runner/servo_job.py) of a mouse trial: it
 runs in the spawned child, builds the task from its job's spec (seeded, so the same geometry as the server's), and
@@ -32,7 +32,7 @@ from backend.runner.servo_layout import INPUT_FIGURES, STORE_FIGURES
 from backend.runner.spill import END, SUFFIX, SpillFile, store_name
 from device import task_flow
 from device.constraints import GuidanceConstraint, RegionalConstraint
-from device.contract import CHUNK_SAMPLES
+from device.contract import CHUNK_SAMPLES, phase_label
 from device.default_protocol import DEFAULT_PROTOCOL
 from device.loop_state import FixedHand
 from device.recorder import Recorder
@@ -44,8 +44,7 @@ DRAIN_S = 8.0  # at the trial's end, how long the writer keeps trying the store 
 FINISH_S = 4.0  # then how long the trial row's end is retried before it too goes to the spill file
 
 
-def phase_name(code: int) -> str:
-    return task_flow.PHASE_LABELS.get(code, str(code))
+phase_name = phase_label  # device/contract.py
 
 
 def start_point(task, start_end: int = 0) -> tuple[float, float]:

@@ -30,7 +30,7 @@ import numpy as np
 from backend.config import export_env
 from backend.runner import lsl_link
 from backend.runner.lsl_forward import ASSIST_ORDER, unframe
-from device.contract import CHANNELS, COL, N_CHANNELS, Phase
+from device.contract import CHANNELS, COL, FS, N_CHANNELS, phase_label
 
 log = logging.getLogger("aclab.lsl")
 
@@ -43,16 +43,9 @@ LABELS = [(n, UNITS[n], KIND[n]) for n in SAMPLE_CHANNELS] + [(n, "1", "recognis
 _COLS = [COL[n] for n in SAMPLE_CHANNELS]
 
 
-def _phase_name(code: int) -> str:
-    try:
-        return Phase(code).label
-    except ValueError:
-        return str(code)
-
-
 def haptics_info(pylsl, name: str, source: str, meta: dict):
     """The StreamInfo of a samples stream: LABELS with label, unit and type, and `meta` under desc/aclab."""
-    info = pylsl.StreamInfo(name, "Haptics", len(LABELS), 1000.0, pylsl.cf_double64, source)
+    info = pylsl.StreamInfo(name, "Haptics", len(LABELS), FS, pylsl.cf_double64, source)
     chans = info.desc().append_child("channels")
     for label, unit, kind in LABELS:
         ch = chans.append_child("channel")
@@ -135,7 +128,9 @@ class SessionOutlet:
             phase = chunk[:, COL["phase"]]
             first = state["phase"] is None or phase[0] != state["phase"]
             for k in np.flatnonzero(np.r_[first, phase[1:] != phase[:-1]]):
-                self._marker(float(ts[k]), "phase", phase=_phase_name(int(phase[k])), t_sim=float(chunk[k, 0]))
+                self._marker(
+                    float(ts[k]), "phase", phase=phase_label(int(phase[k])), t_sim=float(chunk[k, COL["t_sim"]])
+                )
             state["phase"] = phase[-1]
             if assist is not None:
                 dec = extra[:, 1]
@@ -188,7 +183,7 @@ class CohortOutlet:
         phase = samples[:, COL["phase"]]
         for k in np.flatnonzero(np.r_[True, phase[1:] != phase[:-1]]):
             self.markers.push_sample(
-                [json.dumps({"event": "phase", "phase": _phase_name(int(phase[k]))})], float(ts[k])
+                [json.dumps({"event": "phase", "phase": phase_label(int(phase[k]))})], float(ts[k])
             )
         values = np.column_stack([samples[:, _COLS], np.full((len(samples), len(ADAPTIVE_CHANNELS)), np.nan)])
         for lo in range(0, len(values), 1000):
