@@ -21,7 +21,7 @@ from backend.db.engine import Database
 from backend.db.models import Cohort, Protocol, Subject, Task, Trial
 from backend.db.sample_writer import EncodedSamples, encode_samples, write_trials
 from backend.db.samples import read_trial
-from backend.limits import MAX_SUBJECTS, workers_problem
+from backend.limits import MAX_COHORT_SUBJECTS, workers_problem
 from device.contract import DEFAULT_PROTOCOL_NAME, T
 from device.virtual.params import DEFAULT_PRESET, POPULATION_VERSION, PRESETS
 
@@ -85,8 +85,8 @@ def run_cohort(
 ) -> dict:
     """Simulate and store a cohort; returns {cohort_id, trials, subjects, protocol_id, seed, preset}.
     `on_stored(cohort_id, trial ids)` is called after each subject's trials are stored (the LSL outlet)."""
-    if not isinstance(n_subjects, int) or not 1 <= n_subjects <= MAX_SUBJECTS:
-        raise CohortError("subjects", f"must be an integer from 1 to {MAX_SUBJECTS}")
+    if not isinstance(n_subjects, int) or not 1 <= n_subjects <= MAX_COHORT_SUBJECTS:
+        raise CohortError("subjects", f"must be an integer from 1 to {MAX_COHORT_SUBJECTS}")
     if not isinstance(seed, int) or seed < 0:
         raise CohortError("seed", "must be a non-negative integer")
     if preset not in PRESETS:

@@ -24,7 +24,7 @@ from backend.cohorts import cohort_job
 from backend.config import Settings
 from backend.db.models import Protocol, Trial
 from backend.jobs import JobManager
-from backend.limits import MAX_LISTED, MAX_SUBJECTS, max_workers
+from backend.limits import MAX_COHORT_SUBJECTS, MAX_LISTED, max_workers
 from backend.runner import lsl_link
 from backend.schemas import Body, CohortJobStarted, JobOut, field_error
 from device.virtual.params import PRESETS
@@ -36,7 +36,7 @@ DEFAULT_COHORT = {"subjects": 12, "seed": 1, "preset": "novice"}
 
 class SimulateIn(Body):
     model_config = ConfigDict(extra="forbid")
-    subjects: int = Field(12, ge=1, le=MAX_SUBJECTS, description="number of virtual subjects")
+    subjects: int = Field(12, ge=1, le=MAX_COHORT_SUBJECTS, description="number of virtual subjects")
     seed: int = Field(1, ge=0, le=2**63 - 1, description="cohort seed")
     protocol_id: int | None = Field(None, description="protocol id (default: thesis-default)")
     workers: int = Field(

@@ -12,7 +12,7 @@ from tqdm import tqdm
 from backend.cohorts import CohortError, run_cohort
 from backend.db.engine import Database
 from backend.engine import DaskEngineError, dask_executor
-from backend.limits import MAX_SUBJECTS, workers_problem
+from backend.limits import MAX_COHORT_SUBJECTS, workers_problem
 from device.virtual.params import PRESETS
 
 
@@ -28,7 +28,7 @@ def _notes(exc: BaseException) -> str:
 def run(args: argparse.Namespace) -> int:
     for name, ok, reason in (
         ("workers", workers_problem(args.workers) is None or bool(args.scheduler), workers_problem(args.workers)),
-        ("subjects", 1 <= args.subjects <= MAX_SUBJECTS, f"must be an integer from 1 to {MAX_SUBJECTS}"),
+        ("subjects", 1 <= args.subjects <= MAX_COHORT_SUBJECTS, f"must be an integer from 1 to {MAX_COHORT_SUBJECTS}"),
         ("seed", args.seed >= 0, "must be a non-negative integer"),
         ("preset", args.preset in PRESETS, f"must be one of {', '.join(PRESETS)}, got {args.preset!r}"),
         ("worker-timeout", 0 < args.worker_timeout <= 86400, "must be a number of seconds in (0, 86400]"),
