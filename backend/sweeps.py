@@ -33,21 +33,22 @@ from sqlalchemy import select
 
 from backend.analysis.evaluation_store import evaluate_models
 from backend.analysis.sweep_report import point_figures
-from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError, _noop, build_datasets, train
+from backend.analysis.training import AnalysisError, _noop, build_datasets, train
 from backend.cohorts import CohortError, SerialExecutor, protocol_tasks, run_cohort
 from backend.db.engine import Database
 from backend.db.models import Protocol, ProtocolTask, Sweep, SweepPoint, Task, Trial
+from backend.schemas.sweeps import (  # the bounds' home: the API's schema (re-exported for the CLI and tests)
+    MAX_POINTS,
+    MAX_SUBJECTS,
+    STIFFNESS_N_PER_M,
+    SWEEP_CLASSIFIERS,
+    SWEEPABLE,
+    TUBE_RADIUS_M,
+)
 from device.tasks import PathTaskSpec, TaskValidationError, build_task, spec_kind, spec_to_dict, spec_with
-from device.tasks.fields import MAX_K
 from device.virtual.params import PRESETS
 from models.evaluation.bootstrap import B_MAX, B_MIN
 
-MAX_POINTS = 48  # grid points per sweep (each is a whole cohort plus its analysis)
-MAX_SUBJECTS = 50  # subjects per point
-TUBE_RADIUS_M = (1e-4, 0.01)  # m: the tube radii a sweep may ask for (0.1–10 mm)
-STIFFNESS_N_PER_M = (10.0, MAX_K)  # N/m
-SWEEP_CLASSIFIERS = ("baseline", "contact_time", "hmm")  # default: the two simple rules and the HMM
-SWEEPABLE = (*DEFAULT_CLASSIFIERS, "pboost", "hmm_sprt")  # TEASER left out: ~40 s of fits per point and kind
 MM = 1e3
 
 

@@ -23,6 +23,9 @@ CLASSIFIERS: dict[str, type[BaseClassifier] | str] = {
     "teaser": "models.teaser:Teaser",
 }
 
+# the thesis' five (trained by default: `aclab analyse`, POST /api/models/train, the sweeps' choices)
+DEFAULT_CLASSIFIERS: tuple[str, ...] = ("hmm", "stnn", "spnn", "baseline", "contact_time")
+
 # how the pages name each classifier (GET /api/contract `classifiers`; the sweeps page's boxes)
 LABELS: dict[str, str] = {
     "baseline": "force now",

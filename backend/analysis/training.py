@@ -33,7 +33,7 @@ from models.datasets import make_dataset
 from models.labels import LabelSettings, geometry_from_meta, label_segments
 from models.net_modes import DEFAULT_MODE as NET_DEFAULT_MODE
 from models.net_modes import MODES as NET_MODES
-from models.registry import create, get
+from models.registry import DEFAULT_CLASSIFIERS, create, get
 from models.segments import segments_from_trial
 
 TASK_KINDS = ("path", "target")
@@ -41,7 +41,6 @@ SOURCES = TRIAL_SOURCES
 MODES = NET_MODES
 DEFAULT_MODE = NET_DEFAULT_MODE
 NET_CLASSIFIERS = ("stnn", "spnn")
-DEFAULT_CLASSIFIERS = ("hmm", "stnn", "spnn", "baseline", "contact_time")
 BASELINE_CLASSIFIERS = ("baseline", "contact_time")
 
 Progress = Callable[[float, str], None]

@@ -8,11 +8,20 @@ from typing import Annotated, Any, Literal
 from pydantic import Field
 
 from backend.schemas.common import In, Out
-from backend.sweeps import MAX_POINTS, MAX_SUBJECTS, STIFFNESS_N_PER_M, SWEEP_CLASSIFIERS, SWEEPABLE, TUBE_RADIUS_M
+from device.tasks.fields import MAX_K
 from device.virtual.params import PRESETS
 from models.evaluation.bootstrap import B_MAX, B_MIN
+from models.registry import DEFAULT_CLASSIFIERS
 
 __all__ = ["SweepIn", "SweepStarted", "SweepSummary", "SweepPointOut", "SweepOut"]
+
+# a sweep's bounds, declared here (the schema refuses first; backend/sweeps.py checks the same for the CLI)
+MAX_POINTS = 48  # grid points per sweep (each is a whole cohort plus its analysis)
+MAX_SUBJECTS = 50  # subjects per point
+TUBE_RADIUS_M = (1e-4, 0.01)  # m: the tube radii a sweep may ask for (0.1–10 mm)
+STIFFNESS_N_PER_M = (10.0, MAX_K)  # N/m
+SWEEP_CLASSIFIERS = ("baseline", "contact_time", "hmm")  # default: the two simple rules and the HMM
+SWEEPABLE = (*DEFAULT_CLASSIFIERS, "pboost", "hmm_sprt")  # TEASER left out: ~40 s of fits per point and kind
 
 Radius = Annotated[float, Field(ge=TUBE_RADIUS_M[0], le=TUBE_RADIUS_M[1], allow_inf_nan=False)]
 Stiffness = Annotated[float, Field(ge=STIFFNESS_N_PER_M[0], le=STIFFNESS_N_PER_M[1], allow_inf_nan=False)]

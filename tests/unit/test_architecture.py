@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tomllib
 import typing
 from pathlib import Path
 
@@ -23,7 +24,16 @@ def test_import_contracts_hold():
     assert LINT_IMPORTS.is_file(), f"{LINT_IMPORTS}: import-linter is not installed (pyproject [test] pins it)"
     res = subprocess.run([str(LINT_IMPORTS), "--no-cache"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "0 broken" in res.stdout and "2 kept" in res.stdout, res.stdout
+    n = len(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"])
+    assert n >= 5 and "0 broken" in res.stdout and f"{n} kept" in res.stdout, res.stdout
+
+
+def test_every_source_folder_is_a_package():
+    """A folder of modules without __init__.py is a namespace package that import-linter does not see:
+    backend/runner/ was one, so no contract covered the live side (issue 28 §3)."""
+    folders = {p.parent for top in ("backend", "models", "device") for p in (ROOT / top).rglob("*.py")}
+    missing = sorted(str(f.relative_to(ROOT)) for f in folders if not (f / "__init__.py").is_file())
+    assert missing == []
 
 
 def _routes(routes, prefix: str = ""):
