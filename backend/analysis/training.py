@@ -26,7 +26,7 @@ from backend.analysis import datasets_store
 from backend.analysis.datasets_store import save_dataset, save_fitted_model
 from backend.analysis.segments_store import load_segments, save_segments
 from backend.db.engine import get_engine
-from backend.db.models import TRIAL_SOURCES, Cohort, FittedModel, Subject, SubjectSession, Trial
+from backend.db.models import TRIAL_SOURCES, Cohort, FittedModel, Subject, SubjectSession, Trial, TrialStatus
 from backend.db.models import Dataset as DatasetRow
 from backend.db.samples import read_trial
 from models.datasets import make_dataset
@@ -98,7 +98,7 @@ def select_origins(database, flt: TrialFilter, flagged: bool | None = None) -> d
             .outerjoin(Subject, Subject.id == Trial.subject_id)
             .outerjoin(SubjectSession, SubjectSession.id == Trial.session_id)
             .outerjoin(Cohort, Cohort.id == Trial.cohort_id)
-            .where(Trial.status == "completed")
+            .where(Trial.status == TrialStatus.COMPLETED)
             .order_by(Trial.id)
         )
         if flt.cohorts:

@@ -19,7 +19,7 @@ from backend.analysis.hyperparams import TrainingParams
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.api.openapi_errors import errors
 from backend.db import Database
-from backend.db.models import Cohort, Dataset, Evaluation, FittedModel, Protocol, Subject, Trial
+from backend.db.models import Cohort, Dataset, Evaluation, FittedModel, Protocol, Subject, Trial, TrialStatus
 from backend.jobs import JobManager
 from backend.limits import MAX_LISTED, MAX_MODEL_IDS
 from backend.schemas import (
@@ -91,7 +91,7 @@ def options(s: Session = Depends(get_db_session)) -> dict:
     rows = s.execute(
         select(Trial.source, Trial.task_snapshot, Subject.code)
         .outerjoin(Subject, Subject.id == Trial.subject_id)
-        .where(Trial.status == "completed")
+        .where(Trial.status == TrialStatus.COMPLETED)
     ).all()
     counts: dict[str, int] = {}
     for _src, snap, _code in rows:
@@ -100,7 +100,7 @@ def options(s: Session = Depends(get_db_session)) -> dict:
     cohort_trials = dict(
         s.execute(
             select(Trial.cohort_id, func.count(Trial.id))
-            .where(Trial.status == "completed", Trial.cohort_id.is_not(None))
+            .where(Trial.status == TrialStatus.COMPLETED, Trial.cohort_id.is_not(None))
             .group_by(Trial.cohort_id)
         ).all()
     )

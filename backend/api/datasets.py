@@ -17,7 +17,7 @@ from backend.analysis import dataset_check, training
 from backend.api.analysis import _get, _submit, _unprocessable
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.db import Database
-from backend.db.models import Dataset, Evaluation, FittedModel, Report, Subject
+from backend.db.models import TRIAL_SOURCES, Dataset, Evaluation, FittedModel, Report, Subject
 from backend.jobs import JobManager
 from backend.limits import MAX_SUBJECT_CODES, MAX_TRIAL_IDS
 from backend.schemas import Body, DatasetPreviewOut, IdList, JobStarted
@@ -31,7 +31,7 @@ class DatasetPreviewIn(Body):
     subjects: IdList(MAX_SUBJECT_CODES, "subject", item=str) | None = Field(  # type: ignore[valid-type]
         None, description="subject codes; null = all"
     )
-    source: Literal["mouse", "virtual", "device", "imported"] = Field(
+    source: Literal[TRIAL_SOURCES] = Field(  # type: ignore[valid-type]  # one of TrialSource
         description="where the trials come from (required: sources are never mixed in one dataset)"
     )
     trial_ids: IdList(MAX_TRIAL_IDS, "trial") | None = None  # type: ignore[valid-type]

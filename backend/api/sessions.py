@@ -105,7 +105,7 @@ def create_session(
         subject_id=body.subject_id,
         protocol_id=body.protocol_id,
         token=secrets.token_urlsafe(24),
-        status="created",
+        status=SessionStatus.CREATED,
         position={"next_index": 0},
         link_expires_at=utcnow() + settings.link_ttl,
         block_order=blocks.assign_order(s, body.subject_id, protocol),

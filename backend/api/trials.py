@@ -21,7 +21,7 @@ from backend.api.deps import get_db, get_db_session, require_operator
 from backend.db import Database
 from backend.db.adaptive_store import read_channels
 from backend.db.guards import trial_delete_refusal
-from backend.db.models import Subject, Trial
+from backend.db.models import TRIAL_SOURCES, TRIAL_STATUSES, Subject, Trial, TrialStatus
 from backend.db.samples import iter_csv, read_samples, trial_npz
 from backend.schemas import TrialAdaptiveOut, TrialDetail, TrialOut, TrialTraceOut
 from device.recorder import COL
@@ -72,8 +72,8 @@ def list_trials(
     task_kind: Literal["path", "target"] | None = None,
     task_id: int | None = Query(None, ge=1),
     subject_id: int | None = Query(None, ge=1),
-    source: Literal["mouse", "virtual", "device", "imported"] | None = None,
-    status: Literal["running", "completed", "interrupted", "aborted"] | None = None,
+    source: Literal[TRIAL_SOURCES] | None = None,  # type: ignore[valid-type]  # one of TrialSource
+    status: Literal[TRIAL_STATUSES] | None = None,  # type: ignore[valid-type]  # one of TrialStatus
     session_id: int | None = Query(None, ge=1),
     cohort_id: int | None = Query(None, ge=1),
     flagged: bool | None = None,
@@ -187,7 +187,7 @@ def adaptive_channels(trial_id: int, s: Session = Depends(get_db_session), db: D
 @router.delete("/{trial_id}", status_code=204, response_class=Response)
 def delete_trial(trial_id: int, s: Session = Depends(get_db_session)):
     t, _ = _row(s, trial_id)
-    if t.status == "running":
+    if t.status == TrialStatus.RUNNING:
         raise HTTPException(409, f"trial {trial_id} is still running")
     refusal = trial_delete_refusal(s, trial_id)
     if refusal:

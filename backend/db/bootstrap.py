@@ -9,7 +9,7 @@ from sqlalchemy import delete, or_, select, update
 from sqlalchemy.orm import Session
 
 from backend.db.clock import db_now
-from backend.db.models import AuthToken, Operator, Protocol, ProtocolTask, Task, Trial, WorkspaceSettings
+from backend.db.models import AuthToken, Operator, Protocol, ProtocolTask, Task, Trial, TrialStatus, WorkspaceSettings
 from backend.passwords import hash_password
 from device.contract import DEFAULT_PROTOCOL_NAME, TaskKind
 from device.default_protocol import DEFAULT_PROTOCOL
@@ -87,7 +87,7 @@ def mark_interrupted(s: Session, session_id: int | None = None, alive_owner: str
     clock runs fast cannot end another's trial.  `alive_owner`: the calling server's own lease owner — its
     trials are alive while it runs them (a late renewal under load must not end them; a dead servo process
     of its own is ended by the session monitor)."""
-    expired = [Trial.status == "running", or_(Trial.lease_until.is_(None), Trial.lease_until < db_now())]
+    expired = [Trial.status == TrialStatus.RUNNING, or_(Trial.lease_until.is_(None), Trial.lease_until < db_now())]
     if session_id is not None:
         expired.append(Trial.session_id == session_id)
     if alive_owner is not None:
@@ -97,6 +97,8 @@ def mark_interrupted(s: Session, session_id: int | None = None, alive_owner: str
         params = dict(params or {})
         params.setdefault("end_reason", LEASE_EXPIRED if owner else NO_LEASE)
         q = update(Trial).where(Trial.id == tid, *expired)  # re-checked: a renewal meanwhile keeps it alive
-        vals = dict(status="interrupted", ended_at=db_now(), lease_owner=None, lease_until=None, params=params)
+        vals = dict(
+            status=TrialStatus.INTERRUPTED, ended_at=db_now(), lease_owner=None, lease_until=None, params=params
+        )
         n += s.execute(q.values(**vals).execution_options(synchronize_session=False)).rowcount or 0
     return n

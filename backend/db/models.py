@@ -64,6 +64,7 @@ class SessionStatus(StrEnum):
 TRIAL_SOURCES = tuple(v.value for v in TrialSource)
 TRIAL_STATUSES = tuple(v.value for v in TrialStatus)
 SESSION_STATUSES = tuple(v.value for v in SessionStatus)
+ENDED_TRIAL_STATUSES = tuple(v.value for v in TrialStatus if v is not TrialStatus.RUNNING)
 ENDED_SESSION_STATUSES = (SessionStatus.ABORTED.value, SessionStatus.REVOKED.value, SessionStatus.COMPLETED.value)
 HANDEDNESS = ("left", "right", "ambidextrous")
 

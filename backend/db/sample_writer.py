@@ -23,6 +23,7 @@ from backend.db.models import (
     SampleChunk,
     Task,
     Trial,
+    TrialStatus,
     WorkspaceSettings,
     utcnow,
 )
@@ -118,7 +119,7 @@ class TrialWriter:
                 params=params,
                 task_snapshot=task_snapshot,
                 cohort_id=cohort_id,
-                status="running",
+                status=TrialStatus.RUNNING,
             )
             if lease is not None:
                 vals.update(lease_owner=lease[0], lease_until=lease[1])
@@ -176,7 +177,7 @@ class TrialWriter:
         """End the trial and clear its lease; `end_reason` is added to its params (why it did not complete); `quality` = its input-quality record (flagged when the record has
         flags).  The status is set only while the store still says "running": a trial the store already ended
         (its lease expired and another station marked it interrupted) keeps that status — the store decides."""
-        if status not in TRIAL_STATUSES or status == "running":
+        if status not in TRIAL_STATUSES or status == TrialStatus.RUNNING:
             raise ValueError("status: must be completed, interrupted or aborted")
         vals = {k: v for k, v in dict(m=m, q=q, dt_real=dt_real).items() if v is not None}  # a late end adds
         vals.update(lease_owner=None, lease_until=None)  # figures, never erases them
@@ -184,7 +185,7 @@ class TrialWriter:
             vals["params"] = params
         if quality is not None:
             vals.update(quality=quality, flagged=bool(quality.get("flags")))
-        mine = (Trial.id == self.trial_id) & (Trial.status == "running")
+        mine = (Trial.id == self.trial_id) & (Trial.status == TrialStatus.RUNNING)
         with self.engine.begin() as conn:
             if end_reason is not None:
                 now = (
@@ -203,7 +204,7 @@ class TrialWriter:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if not self.finished:
-            self.finish("aborted" if exc_type is not None else "completed")
+            self.finish(TrialStatus.ABORTED if exc_type is not None else TrialStatus.COMPLETED)
 
 
 @dataclass(frozen=True)

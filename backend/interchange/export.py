@@ -25,7 +25,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.db.engine import get_engine
-from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial
+from backend.db.models import Protocol, Subject, SubjectSession, Task, Trial, TrialStatus
 from backend.db.samples import read_samples
 from backend.interchange import bids
 from backend.interchange.manifest import MANIFEST_VERSION, STUDY_FORMAT, manifest_schema
@@ -50,7 +50,7 @@ def select_trials(
     if sum(v is not None for v in (protocol, cohort, trial_ids)) != 1:
         raise InterchangeError("export", "give exactly one of protocol, cohort, trial ids", "selection")
     with Session(get_engine(database)) as s:
-        q = select(Trial).where(Trial.status != "running").order_by(Trial.id)
+        q = select(Trial).where(Trial.status != TrialStatus.RUNNING).order_by(Trial.id)
         proto = None
         if protocol is not None:
             proto = _protocol(s, protocol)

@@ -26,7 +26,7 @@ import numpy as np
 from sqlalchemy import insert, select
 
 from backend.db.engine import get_engine
-from backend.db.models import Subject, Task, Trial
+from backend.db.models import ENDED_TRIAL_STATUSES, Subject, Task, Trial, TrialStatus
 from backend.db.sample_writer import insert_trial
 from backend.db.samples import read_samples
 from backend.interchange.checks import check_snapshot, check_subject, json_problem, recording_times
@@ -127,7 +127,7 @@ def _store(engine, t: _Loaded, digest: str, tasks: dict) -> int:
         "protocol": t.doc.get("protocol"),
         "content_sha256": digest,
     }
-    status = meta.get("status") if meta.get("status") in ("completed", "interrupted", "aborted") else "completed"
+    status = meta.get("status") if meta.get("status") in ENDED_TRIAL_STATUSES else TrialStatus.COMPLETED
     with engine.begin() as conn:
         return insert_trial(
             conn,

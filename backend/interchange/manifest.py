@@ -15,6 +15,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from backend.db.models import ENDED_TRIAL_STATUSES, TRIAL_SOURCES
 from backend.interchange.errors import InterchangeError
 
 STUDY_FORMAT = "aclab-study"
@@ -48,8 +49,8 @@ class FileEntry(BaseModel):
     subject_code: str | None = Field(None, max_length=64)
     task: TaskRef | None = None
     kind: Literal["path", "target"] | None = Field(None, description="the trial's task kind")
-    status: Literal["completed", "interrupted", "aborted"] | None = None
-    source: Literal["mouse", "virtual", "device", "imported"] | None = None
+    status: Literal[ENDED_TRIAL_STATUSES] | None = None  # type: ignore[valid-type]  # an ended TrialStatus
+    source: Literal[TRIAL_SOURCES] | None = None  # type: ignore[valid-type]  # one of TrialSource
     started_at: datetime | None = None
     ended_at: datetime | None = None
     dtype: Literal["float64"] | None = Field(None, description="every sample column's type (trial files)")

@@ -31,6 +31,7 @@ from collections import deque
 
 from backend.analysis.training import AnalysisError
 from backend.config import Settings
+from backend.db.models import SessionStatus, TrialStatus
 from backend.runner import adaptive_link, device_link, gc_guard, lsl_link, store_link
 from backend.runner.deferred import DeferredWrites
 from backend.runner.page_link import PageLink
@@ -79,11 +80,11 @@ class LiveSession(PageLink, SessionViews, SessionStore):
         self.completed = list(cp.get("completed", []))
         self.interrupted = list(cp.get("interrupted", []))
         self.rest_s = float(cp.get("rest_s", rest_s))
-        if rec.status == "completed" or self.next_index >= len(rec.items):
+        if rec.status == TrialStatus.COMPLETED or self.next_index >= len(rec.items):
             self.state = S.COMPLETED
         elif rec.status in (S.ABORTED, S.REVOKED):
             self.state = S(rec.status)  # a revoked session's link no longer works: nothing more runs
-        elif rec.status == "running":
+        elif rec.status == TrialStatus.RUNNING:
             self.state = S.INSTRUCTIONS  # resumed after a restart, at the first unfinished trial
         else:
             self.state = S.WAITING
@@ -182,7 +183,7 @@ class LiveSession(PageLink, SessionViews, SessionStore):
                 raise SessionError(f"cannot start: the session is {self.state}")
             self._check_not_started_elsewhere()
             self._check_adaptive(range(self.next_index, len(self.rec.items)))
-            self._checkpoint("running")  # the store first: a refused write changes nothing here
+            self._checkpoint(SessionStatus.RUNNING)  # the store first: a refused write changes nothing here
             self._activate()
             self._prepare_item()  # shows the item in the new view
             self.state = S.INSTRUCTIONS
@@ -194,7 +195,7 @@ class LiveSession(PageLink, SessionViews, SessionStore):
             if self.state != S.RUNNING:
                 self._check_here()
             if self.state == S.RUNNING:
-                self._end_trial("aborted", "paused by the operator")
+                self._end_trial(TrialStatus.ABORTED, "paused by the operator")
                 self.paused_from = S.INSTRUCTIONS
             else:
                 self.paused_from = self.state
@@ -218,10 +219,10 @@ class LiveSession(PageLink, SessionViews, SessionStore):
             if self.state in (S.COMPLETED, S.ABORTED, S.REVOKED):
                 raise SessionError(f"cannot abort: the session is {self.state}")
             if self.state == S.RUNNING:
-                self._end_trial("aborted", "the operator aborted the session")
+                self._end_trial(TrialStatus.ABORTED, "the operator aborted the session")
             self.state = S.ABORTED
             # the status only: a station not running the session must not write its stale checkpoint
-            self._store("abort the session", lambda: store_link.end_session(self.db, self.id, "aborted"))
+            self._store("abort the session", lambda: store_link.end_session(self.db, self.id, SessionStatus.ABORTED))
         self._raise_if_deferred()
 
     def skip_rest(self) -> None:
@@ -345,10 +346,10 @@ class LiveSession(PageLink, SessionViews, SessionStore):
             self.state = S.RUNNING
         except BaseException:
             if trial is not None:
-                trial.stop("aborted")
+                trial.stop(TrialStatus.ABORTED)
             else:
                 servo.stop()
-                writer.finish("aborted")
+                writer.finish(TrialStatus.ABORTED)
             self.servo_pool.prime()
             store_link.end_note(self.db, writer.trial_id, "the trial could not start")
             self.trial, self.trial_writer = None, None
@@ -371,12 +372,12 @@ class LiveSession(PageLink, SessionViews, SessionStore):
             self.id,
             writer.trial_id,
             status,
-            f" ({reason})" if status != "completed" and reason else "",
+            f" ({reason})" if status != TrialStatus.COMPLETED and reason else "",
         )
         tid = writer.trial_id
         if trial.unended:
             self._store(f"end trial {tid}", lambda: writer.finish(**trial.unended))
-        if status != "completed" and reason:
+        if status != TrialStatus.COMPLETED and reason:
             self._store(f"end reason of trial {tid}", lambda: store_link.end_note(self.db, tid, reason))
         reconnects = self.hand.reconnects - trial.reconnects_at_start
         at_start = trial.frames_at_start
@@ -398,10 +399,10 @@ class LiveSession(PageLink, SessionViews, SessionStore):
             "n_samples": res["n_samples"],
             "figures": {k: float(v) for k, v in res["figures"].items() if isinstance(v, (int, float))},
             "write_error": trial.write_error,
-            "reason": reason if status != "completed" else None,
+            "reason": reason if status != TrialStatus.COMPLETED else None,
             "quality": self._quality(tid),
         }
-        if status == "completed":
+        if status == TrialStatus.COMPLETED:
             self.completed.append(tid)
             self.next_index += 1
         else:
@@ -416,10 +417,10 @@ class LiveSession(PageLink, SessionViews, SessionStore):
             return None
 
     def _trial_finished(self) -> None:
-        self._end_trial("completed")
+        self._end_trial(TrialStatus.COMPLETED)
         if self.next_index >= len(self.rec.items):
             self.state = S.COMPLETED
-            self._store("session completed", lambda: self._checkpoint("completed"))
+            self._store("session completed", lambda: self._checkpoint(SessionStatus.COMPLETED))
         elif self.rec.items[self.next_index].kind != self.rec.items[self.next_index - 1].kind:
             self.state = S.REST
             self.rest_until = time.monotonic() + self.rest_s
@@ -441,16 +442,16 @@ class LiveSession(PageLink, SessionViews, SessionStore):
                         elif self.lost_too_long():  # its page gone for longer than the grace
                             self.end_lost()
                         elif trial.store_full:  # kept as far as it was stored; the reason says why
-                            self._end_trial("interrupted", DISK_FULL)
+                            self._end_trial(TrialStatus.INTERRUPTED, DISK_FULL)
                             self.state = S.INSTRUCTIONS
                         elif trial.age() > self.settings.max_trial_s:  # ACLAB_MAX_TRIAL_S: kept, re-run
-                            self._end_trial("aborted", f"max trial length ({self.settings.max_trial_s:g} s)")
+                            self._end_trial(TrialStatus.ABORTED, f"max trial length ({self.settings.max_trial_s:g} s)")
                             self.state = S.INSTRUCTIONS
                         elif trial.failed:  # its servo process died: kept, to be re-run
                             log.error(
                                 "session %s: the servo process of trial %s died", self.id, self.trial_writer.trial_id
                             )
-                            self._end_trial("interrupted", "its servo process died")
+                            self._end_trial(TrialStatus.INTERRUPTED, "its servo process died")
                             self.state = S.INSTRUCTIONS
                     elif self.state == S.TO_START:
                         self._start_if_ready()
@@ -467,7 +468,7 @@ class LiveSession(PageLink, SessionViews, SessionStore):
         self._stop.set()
         with self.lock:
             if self.state == S.RUNNING:
-                self._end_trial("interrupted", "the server shut down")
+                self._end_trial(TrialStatus.INTERRUPTED, "the server shut down")
                 self.state = S.INSTRUCTIONS
         if self._monitor.is_alive():
             self._monitor.join(2.0)

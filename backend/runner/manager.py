@@ -26,6 +26,7 @@ import time
 import uuid
 
 from backend.config import Settings
+from backend.db.models import ENDED_SESSION_STATUSES, SessionStatus
 from backend.runner import device_link, store_link
 from backend.runner.deferred import DeferredWrites
 from backend.runner.live_session import DEFAULT_SETTINGS, LiveSession, SessionError
@@ -75,7 +76,7 @@ class SessionManager:
         if rec is None:
             return None
         # a finished session and one nobody started (sessions.status "created") hold nothing: no cap
-        active = rec.status not in ("completed", "aborted", "revoked", "created")
+        active = rec.status not in (*ENDED_SESSION_STATUSES, SessionStatus.CREATED)
         if active and self.live_count() >= self.settings.max_live_sessions:
             self.release_idle()
         with self._lock:

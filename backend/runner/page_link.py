@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 
+from backend.db.models import TrialStatus
 from backend.runner import store_link
 from device.contract import SessionState as S
 
@@ -56,7 +57,9 @@ class PageLink:
             if self.state != S.RUNNING:
                 return
             if closed or self.settings.reconnect_grace_s <= 0:
-                self._end_trial("interrupted", PAGE_CLOSED if closed else "connection to the subject's page lost")
+                self._end_trial(
+                    TrialStatus.INTERRUPTED, PAGE_CLOSED if closed else "connection to the subject's page lost"
+                )
                 self.state = S.INSTRUCTIONS
             else:
                 self.lost_since = time.monotonic()
@@ -79,5 +82,7 @@ class PageLink:
         """Monitor: end the running trial whose page has been gone for longer than the grace."""
         grace = self.settings.reconnect_grace_s
         trial_id = self.trial_writer.trial_id
-        self._end_trial("interrupted", f"connection to the subject's page lost (no reconnection within {grace:g} s)")
+        self._end_trial(
+            TrialStatus.INTERRUPTED, f"connection to the subject's page lost (no reconnection within {grace:g} s)"
+        )
         self.state, self.lost_trial = S.INSTRUCTIONS, trial_id

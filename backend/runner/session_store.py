@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 
+from backend.db.models import SessionStatus, TrialStatus
 from backend.db.store_errors import StoreRefused
 from backend.runner import store_link
 from device.contract import SessionState as S
@@ -62,7 +63,7 @@ class SessionStore:
         status = store_link.session_statuses(self.db, [self.id]).get(self.id)
         if status in store_link.ENDED_STATUSES:
             self._follow_status(status)
-        if status != "created":
+        if status != SessionStatus.CREATED:
             raise SessionError(f"session {self.id} is {status} in the store (started at another station?)")
 
     def follow_store(self, status: str | None, trial_id: int | None = None) -> None:
@@ -75,7 +76,7 @@ class SessionStore:
             trial = self.trial
             if trial_id is not None and trial is not None and self.trial_writer.trial_id == trial_id and not trial.done:
                 log.warning("session %s: the store no longer gives trial %s to this station", self.id, trial_id)
-                self._end_trial("interrupted", LEASE_LOST)
+                self._end_trial(TrialStatus.INTERRUPTED, LEASE_LOST)
                 self.state = S.INSTRUCTIONS
 
     def _follow_status(self, status: str) -> None:
@@ -83,5 +84,5 @@ class SessionStore:
             return
         log.info("session %s is %s in the store: ending it here", self.id, status)
         if self.state == S.RUNNING:
-            self._end_trial("aborted", ENDED_ELSEWHERE[status])
+            self._end_trial(TrialStatus.ABORTED, ENDED_ELSEWHERE[status])
         self.state = S(status)

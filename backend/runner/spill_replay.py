@@ -18,7 +18,7 @@ from pathlib import Path
 from sqlalchemy import select, update
 
 from backend.db.engine import get_engine
-from backend.db.models import Trial
+from backend.db.models import Trial, TrialStatus
 from backend.db.sample_writer import TrialWriter
 from backend.db.store_errors import kind_of
 from backend.runner.input_health import flags_of
@@ -60,7 +60,7 @@ def _replay(engine, header: dict, records: list) -> dict | None:
         status = conn.execute(select(Trial.status).where(Trial.id == tid)).scalar()
     if status is None:  # the trial was deleted meanwhile: nothing to add to
         return {"trial_id": tid, "samples": 0, "ended": False}
-    if status == "running" and not any(kind == END for kind, *_ in records):
+    if status == TrialStatus.RUNNING and not any(kind == END for kind, *_ in records):
         return None
     w = TrialWriter(engine, tid, header["encoding"])
     newest = w.resync()

@@ -30,10 +30,13 @@ from backend.db.clock import db_now
 from backend.db.models import (
     ENDED_SESSION_STATUSES,
     Protocol,
+    SessionStatus,
     Subject,
     SubjectSession,
     Task,
     Trial,
+    TrialSource,
+    TrialStatus,
     WorkspaceSettings,
 )
 from backend.db.sample_writer import TrialWriter
@@ -184,7 +187,7 @@ def running_elsewhere(db, session_id: int, own_owner: str) -> dict | None:
     """The session's running trial whose live lease another station holds: {trial_id, owner, lease_until}."""
     q = select(Trial.id, Trial.lease_owner, Trial.lease_until).where(
         Trial.session_id == session_id,
-        Trial.status == "running",
+        Trial.status == TrialStatus.RUNNING,
         Trial.lease_owner != own_owner,
         Trial.lease_until >= db_now(),
     )
@@ -205,14 +208,14 @@ def open_trial(
         params["adaptive"] = trial_params(item.adaptive)
     with db.session() as s, s.begin():
         status = s.scalar(select(SubjectSession.status).where(SubjectSession.id == rec.id))
-        if status != "running":
+        if status != SessionStatus.RUNNING:
             raise SessionEnded(rec.id, status or "deleted")
         mark_interrupted(s, rec.id)
     try:
         w = TrialWriter.open(
             db.engine,
             task_id=item.task_id,
-            source="mouse",
+            source=TrialSource.MOUSE,
             subject_id=rec.subject_id,
             session_id=rec.id,
             params=params,
@@ -220,7 +223,7 @@ def open_trial(
         )
     except IntegrityError as exc:
         with db.session() as s:
-            other = s.scalar(select(Trial).where(Trial.session_id == rec.id, Trial.status == "running"))
+            other = s.scalar(select(Trial).where(Trial.session_id == rec.id, Trial.status == TrialStatus.RUNNING))
         until = other.lease_until.isoformat(timespec="seconds") if other and other.lease_until else "?"
         raise LiveTrialConflict(
             f"session {rec.id} already has a live trial ({other.id if other else '?'}, "
@@ -234,10 +237,12 @@ def renew_leases(db, trial_ids: list[int], owner: str, lease_s: float) -> set[in
     the store still gives this server (a trial missing from it was ended or taken: stop running it)."""
     if not trial_ids:
         return set()
-    q = update(Trial).where(Trial.id.in_(trial_ids), Trial.status == "running", Trial.lease_owner == owner)
+    q = update(Trial).where(Trial.id.in_(trial_ids), Trial.status == TrialStatus.RUNNING, Trial.lease_owner == owner)
     with db.session() as s, s.begin():
         s.execute(q.values(lease_until=db_now(lease_s)).execution_options(synchronize_session=False))
-        held = select(Trial.id).where(Trial.id.in_(trial_ids), Trial.status == "running", Trial.lease_owner == owner)
+        held = select(Trial.id).where(
+            Trial.id.in_(trial_ids), Trial.status == TrialStatus.RUNNING, Trial.lease_owner == owner
+        )
         return set(s.scalars(held))
 
 
