@@ -18,7 +18,7 @@ import numpy as np
 from sqlalchemy import func, select
 
 from backend.db.engine import Database
-from backend.db.models import Cohort, Protocol, Subject, Task, Trial
+from backend.db.models import Cohort, Protocol, Subject, Task, Trial, TrialSource, TrialStatus
 from backend.db.sample_writer import EncodedSamples, encode_samples, write_trials
 from backend.db.samples import read_trial
 from backend.limits import MAX_COHORT_SUBJECTS, workers_problem
@@ -161,8 +161,8 @@ def run_cohort(
                 dict(
                     samples=encoded,
                     task_id=tasks[j][0],
-                    source="virtual",
-                    status="completed" if meta["completed"] else "aborted",
+                    source=TrialSource.VIRTUAL,
+                    status=TrialStatus.COMPLETED if meta["completed"] else TrialStatus.ABORTED,
                     subject_id=subject_ids[subj.index],
                     params=params,
                     cohort_id=cohort_id,

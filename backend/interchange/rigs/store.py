@@ -21,7 +21,7 @@ import numpy as np
 from sqlalchemy import insert, select
 
 from backend.db.engine import get_engine
-from backend.db.models import Subject, Task, WorkspaceSettings
+from backend.db.models import Subject, Task, TrialSource, TrialStatus, WorkspaceSettings
 from backend.db.sample_writer import insert_trial
 from backend.design import FIELDS as WORKSPACE_FIELDS
 from backend.interchange.checks import check_subject, parse_time
@@ -160,7 +160,7 @@ def import_recording(
             if sid is None:
                 sid = conn.execute(insert(Subject).values(**subject).returning(Subject.id)).scalar_one()
         tid = insert_trial(
-            conn, samples, source="device", status="completed", task_id=task_id, task_snapshot=snapshot,
+            conn, samples, source=TrialSource.DEVICE, status=TrialStatus.COMPLETED, task_id=task_id, task_snapshot=snapshot,
             subject_id=sid, params={"rig": prov}, started_at=started,
             ended_at=started + timedelta(seconds=(len(samples) - 1) * T) if started is not None else None,
         )  # fmt: skip
