@@ -55,39 +55,17 @@ HAND_LIMIT = 1.0
 
 # the recorded row's columns, by name from device/contract.py COL (module globals: numba folds them into the
 # compiled kernel as constants, so a change of the channel order needs no edit here)
-R_T_SIM = COL["t_sim"]
-R_T_CPU = COL["t_cpu"]
-R_Q0 = COL["q0"]
-R_Q1 = COL["q1"]
-R_Q2 = COL["q2"]
-R_X = COL["x"]
-R_Y = COL["y"]
-R_Z = COL["z"]
-R_VX = COL["vx"]
-R_VY = COL["vy"]
-R_VZ = COL["vz"]
-R_HX = COL["hx"]
-R_HY = COL["hy"]
-R_HZ = COL["hz"]
-R_FX = COL["fx"]
-R_FY = COL["fy"]
-R_FZ = COL["fz"]
-R_FBX = COL["fbx"]
-R_FBY = COL["fby"]
-R_FBZ = COL["fbz"]
-R_TAU_CMD0 = COL["tau_cmd0"]
-R_TAU_CMD1 = COL["tau_cmd1"]
-R_TAU_CMD2 = COL["tau_cmd2"]
-R_TAU0 = COL["tau0"]
-R_TAU1 = COL["tau1"]
-R_TAU2 = COL["tau2"]
-R_SATURATED = COL["saturated"]
-R_PENETRATION = COL["penetration"]
-R_ELEMENT = COL["element"]
-R_XEQ_X = COL["xeq_x"]
-R_XEQ_Y = COL["xeq_y"]
-R_INTENT = COL["intent"]
-R_PHASE = COL["phase"]
+R_T_SIM, R_T_CPU, R_Q0, R_Q1, R_Q2 = (COL[n] for n in ("t_sim", "t_cpu", "q0", "q1", "q2"))
+R_X, R_Y, R_Z, R_VX, R_VY, R_VZ = (COL[n] for n in ("x", "y", "z", "vx", "vy", "vz"))
+R_HX, R_HY, R_HZ, R_FX, R_FY, R_FZ = (COL[n] for n in ("hx", "hy", "hz", "fx", "fy", "fz"))
+R_FBX, R_FBY, R_FBZ, R_TAU_CMD0, R_TAU_CMD1, R_TAU_CMD2 = (
+    COL[n] for n in ("fbx", "fby", "fbz", "tau_cmd0", "tau_cmd1", "tau_cmd2")
+)
+R_TAU0, R_TAU1, R_TAU2, R_SATURATED, R_PENETRATION, R_ELEMENT = (
+    COL[n] for n in ("tau0", "tau1", "tau2", "saturated", "penetration", "element")
+)
+R_XEQ_X, R_XEQ_Y, R_INTENT, R_PHASE = (COL[n] for n in ("xeq_x", "xeq_y", "intent", "phase"))
+assert sorted(v for k, v in globals().items() if k.startswith("R_")) == list(range(len(COL))), "a channel has no R_"
 
 
 @njit(cache=True)
