@@ -22,10 +22,7 @@ OUTPUTS = (
 REVISION = re.compile(r"\bgit[\s:=\"]+([0-9a-f]{7,40}(?:\+changes)?)")
 # outputs of other areas that still await a re-run from a clean tree by their owners (see the coordinator's
 # list): a file leaves this list as soon as it is clean — the test fails while a listed file is already clean
-PENDING: dict[str, str] = {
-    "bench/results/bench_load.json": "bench_load.py (the load test's owner) records no revision; re-run it on a "
-    "quiet machine once it writes bench/header.py's header",
-}
+PENDING: dict[str, str] = {}
 
 
 # "before" measurements: run on purpose with an older revision's files checked out into the tree (so the
