@@ -143,3 +143,26 @@ def _download(text: str, src: str) -> list[str]:
         f"CSV ≤ {goal:g}× NPZ",
         _at_load(ratio <= goal and exact.group(1) == "True"),
     ]
+
+
+def _analyse(text: str, src: str) -> list[str]:
+    m = re.search(r"median of (\d+): aclab analyse ([\d.]+) s wall \(goal ≤ ([\d.]+) s", text)
+    if m is None:
+        raise ShapeError(f"{src}: no 'median of N: aclab analyse' line (re-run the bench)")
+    runs, wall, goal = int(m.group(1)), float(m.group(2)), float(m.group(3))
+    cpu = [float(x) for x in re.findall(r"s wall, ([\d.]+) s CPU of its process tree", text)]
+    written = re.findall(r"report written: (yes|NO), headline.json: (yes|no)", text)
+    if not cpu or len(written) != runs:
+        raise ShapeError(f"{src}: no per-round lines (re-run the bench)")
+    ok = all(r == "yes" and h == "yes" for r, h in written)
+    load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    end = _num(r"load ([\d.]+) at the end", text, src)
+    return [
+        "`aclab analyse` of the default cohort with its defaults (segments, datasets, training, evaluation, the "
+        "held-out headline with B = 1000, the report; a fresh store, the cohort simulated first and not timed)",
+        f"`{_command(text, src)}` (output: `{src}`)",
+        f"load {load:g}–{end:g}: **{wall:g} s wall** (median of {runs}; CPU of the process tree "
+        f"{min(cpu):g}–{max(cpu):g} s); report and headline.json written every round: {'yes' if ok else '**no**'}",
+        f"≤ {goal:g} s wall",
+        _at_load(wall <= goal and ok),
+    ]
