@@ -102,7 +102,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.get("/api/health", response_model=HealthOut)
     async def health() -> dict:  # async and store-free: it answers even when every worker thread is busy
         mgr = getattr(app.state, "runner", None)
-        servo = "warm" if mgr is not None and mgr.servo_pool.ready() else "warming"
+        servo = mgr.servo_pool.state() if mgr is not None else "warming"
         return {"status": "ok", "service": "aclab", "servo": servo}
 
     @app.get("/", include_in_schema=False, response_class=FileResponse)

@@ -32,6 +32,8 @@ ACLAB_TRIAL_LEASE_S      lease of a live trial in the database, renewed every qu
 ACLAB_SESSION_IDLE_S     a live session untouched (no trial, no subject page) this long is released (default 600 s)
 ACLAB_MAX_LIVE_SESSIONS  live sessions (viser view, threads, port) at once on one server (default 8)
 ACLAB_MAX_TRIAL_S        a live or virtual trial running longer is ended (default 600 s)
+ACLAB_SERVO_PREWARM      1: warm a servo process at start-up, the first trial starts within ms (default 1); 0: not
+                         until a trial asks (a station that only analyses; the first trial waits for the warm-up)
 ACLAB_LSL                1: every live trial streams its samples and events as LSL outlets (default 0)
 ACLAB_LSL_SCOPE          how far LSL discovery reaches: machine (default, loopback only), link, site
 LSLAPICFG                liblsl's own configuration file; when set it wins over the one aclab writes
@@ -97,6 +99,7 @@ class Settings(BaseSettings):
     session_idle_s: float = _env("ACLAB_SESSION_IDLE_S", "session_idle_s", 600.0, gt=0.0, le=86400.0)
     max_live_sessions: int = _env("ACLAB_MAX_LIVE_SESSIONS", "max_live_sessions", 8, ge=1, le=1000)
     max_trial_s: float = _env("ACLAB_MAX_TRIAL_S", "max_trial_s", 600.0, gt=0.0, le=86400.0)
+    servo_prewarm: bool = _env("ACLAB_SERVO_PREWARM", "servo_prewarm", True)
     lsl: bool = _env("ACLAB_LSL", "lsl", False)
     lsl_scope: Literal["machine", "link", "site"] = _env("ACLAB_LSL_SCOPE", "lsl_scope", "machine")
     lsl_api_cfg: str | None = _env("LSLAPICFG", "lsl_api_cfg", None)

@@ -46,17 +46,26 @@ def free_port() -> int:
 
 
 @contextmanager
-def live_server(data_dir: Path, extra_env: dict[str, str] | None = None, init: bool = False, wait_servo: bool = True):
+def live_server(
+    data_dir: Path,
+    extra_env: dict[str, str] | None = None,
+    init: bool = False,
+    wait_servo: bool = True,
+    prewarm: bool | None = None,
+):
     """Start `aclab serve` in its own process on a free port with its own data folder; yield base URL.
 
     The server's own start-up migrates the store, loads the defaults and creates the operator from the
     environment (Database.startup), as `aclab init-db` would; `init=True` runs `aclab init-db` first anyway
     (what `make run` does).  The server answers before its first servo process is warm; with `wait_servo`
-    (default) this waits for /api/health to say `servo: "warm"` too."""
+    (default) this waits for /api/health to say `servo: "warm"` too.  `prewarm` (default: `wait_servo`) is
+    ACLAB_SERVO_PREWARM: a test that runs no trial does not wait for the servo, so its server warms none
+    (~1 s of CPU per server taken from the test on 2 cores); a trial would still start one on demand."""
     port = free_port()
     env = dict(
         os.environ, ACLAB_DATA_DIR=str(data_dir), PYTHONUNBUFFERED="1", ACLAB_OPERATOR_PASSWORD=OPERATOR_PASSWORD
     )
+    env["ACLAB_SERVO_PREWARM"] = "1" if (wait_servo if prewarm is None else prewarm) else "0"
     env.pop("DATABASE_URL", None)
     env.update(extra_env or {})
     if init and _has_command("init-db"):

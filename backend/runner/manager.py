@@ -60,7 +60,8 @@ class SessionManager:
         self.deferred = DeferredWrites()  # store writes of any session, kept until the store takes them
         self.spill_dir = str(spill_dir(db.url, self.settings.data_dir))
         self.servo_pool = WarmPool(device_link.warm_up, "aclab-trial-servo")
-        self.servo_pool.prime()  # the first trial starts within ms, not after the seconds of warm-up
+        if self.settings.servo_prewarm:  # the first trial starts within ms, not after the seconds of warm-up
+            self.servo_pool.prime()
         self._stop = threading.Event()
         self._keeper = threading.Thread(target=self._housekeeping, name="aclab-sessions", daemon=True)
         self._keeper.start()

@@ -186,6 +186,14 @@ class WarmPool:
         spare = self._spare
         return spare is not None and spare.alive and spare.warm
 
+    def state(self) -> str:
+        """ "warm" (a spare is ready), "warming" (one is warming up) or "cold" (none started: ACLAB_SERVO_PREWARM=0
+        and no trial yet, so the next trial waits for a warm-up)."""
+        spare = self._spare
+        if spare is None or not spare.alive:
+            return "cold"
+        return "warm" if spare.warm else "warming"
+
     def take(self, timeout: float = 60.0) -> ServoProcess:
         """The warm spare (waiting for its warm-up if needed).  The next spare is not started here but by
         the next `prime()` — the live session calls it when the trial ends — so the seconds of a fresh

@@ -134,9 +134,10 @@ class JobOut(Out):
 class HealthOut(Out):
     status: str
     service: str
-    servo: Literal["warm", "warming"] = Field(
+    servo: Literal["warm", "warming", "cold"] = Field(
         description='"warm": a servo process is ready, a trial starts within milliseconds; "warming": the next '
-        "trial waits for one to finish its warm-up (seconds after the server starts)"
+        'trial waits for one to finish its warm-up (seconds after the server starts); "cold": none is warming '
+        "(ACLAB_SERVO_PREWARM=0 and no trial yet): the next trial starts one and waits for its warm-up"
     )
 
 

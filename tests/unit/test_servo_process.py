@@ -178,8 +178,9 @@ def test_the_pool_warms_the_next_servo_process_only_when_asked_after_a_trial_not
     running trial for the cores); prime() — called when the trial ends — warms the next one."""
     pool = WarmPool(device_link.warm_up, "test-pool")
     try:
+        assert pool.state() == "cold" and not pool.ready()  # none started yet (ACLAB_SERVO_PREWARM=0's start)
         pool.prime(wait=120)
-        assert pool.ready()
+        assert pool.ready() and pool.state() == "warm"
         first = pool.take()
         try:
             assert first.warm and not pool.ready() and pool._spare is None  # nothing warming meanwhile
@@ -190,5 +191,19 @@ def test_the_pool_warms_the_next_servo_process_only_when_asked_after_a_trial_not
         second = pool.take()
         second.stop()
         assert pool._spare is None
+    finally:
+        pool.close()
+
+
+def test_a_cold_pool_starts_a_servo_process_when_a_trial_takes_one():
+    """With no spare (ACLAB_SERVO_PREWARM=0 and no trial yet) take() starts a servo process and hands it over
+    warm: the first trial waits for the warm-up instead of failing."""
+    pool = WarmPool(device_link.warm_up, "test-pool")
+    try:
+        proc = pool.take(timeout=120)
+        try:
+            assert proc.warm and proc.alive and pool.state() == "cold"  # handed over; no spare started meanwhile
+        finally:
+            proc.stop()
     finally:
         pool.close()
