@@ -18,6 +18,8 @@ from backend.db.samples import CHANNELS
 from bench.store_synthetic import synthetic_trial
 from tests.support import live_server, operator_client
 
+RUNS_TRIALS = False  # trials are written to the store, none runs live: the server warms no servo process
+
 
 @pytest.fixture(scope="module")
 def recorded(server, op):

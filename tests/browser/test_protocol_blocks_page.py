@@ -12,6 +12,7 @@ from tests.api.test_runner_fixtures import make_session
 from tests.support import chromium_page, operator_login, screenshot
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
+RUNS_TRIALS = False  # sessions are made, none starts a trial: the server warms no servo process
 ERROR = "document.querySelector('[data-error-for=counterbalance]').textContent"
 
 

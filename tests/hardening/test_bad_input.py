@@ -12,6 +12,7 @@ import httpx
 import pytest
 
 BIG = 2**63
+RUNS_TRIALS = False  # no live trial: the server warms no servo process
 
 
 def _raw(op, method, url, text):
