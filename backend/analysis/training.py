@@ -26,14 +26,14 @@ from backend.analysis import datasets_store
 from backend.analysis.datasets_store import save_dataset, save_fitted_model
 from backend.analysis.segments_store import load_segments, save_segments
 from backend.db.engine import get_engine
-from backend.db.models import TRIAL_SOURCES, Cohort, FittedModel, Subject, SubjectSession, Trial
+from backend.db.models import TRIAL_SOURCES, Cohort, FittedModel, Subject, SubjectSession, Trial, TrialStatus
 from backend.db.models import Dataset as DatasetRow
 from backend.db.samples import read_trial
 from models.datasets import make_dataset
 from models.labels import LabelSettings, geometry_from_meta, label_segments
 from models.net_modes import DEFAULT_MODE as NET_DEFAULT_MODE
 from models.net_modes import MODES as NET_MODES
-from models.registry import create, get
+from models.registry import DEFAULT_CLASSIFIERS, create, get
 from models.segments import segments_from_trial
 
 TASK_KINDS = ("path", "target")
@@ -41,7 +41,6 @@ SOURCES = TRIAL_SOURCES
 MODES = NET_MODES
 DEFAULT_MODE = NET_DEFAULT_MODE
 NET_CLASSIFIERS = ("stnn", "spnn")
-DEFAULT_CLASSIFIERS = ("hmm", "stnn", "spnn", "baseline", "contact_time")
 BASELINE_CLASSIFIERS = ("baseline", "contact_time")
 
 Progress = Callable[[float, str], None]
@@ -99,7 +98,7 @@ def select_origins(database, flt: TrialFilter, flagged: bool | None = None) -> d
             .outerjoin(Subject, Subject.id == Trial.subject_id)
             .outerjoin(SubjectSession, SubjectSession.id == Trial.session_id)
             .outerjoin(Cohort, Cohort.id == Trial.cohort_id)
-            .where(Trial.status == "completed")
+            .where(Trial.status == TrialStatus.COMPLETED)
             .order_by(Trial.id)
         )
         if flt.cohorts:
