@@ -166,3 +166,24 @@ def _analyse(text: str, src: str) -> list[str]:
         f"≤ {goal:g} s wall",
         _at_load(wall <= goal and ok),
     ]
+
+
+def _sweep24(text: str, src: str) -> list[str]:
+    wall = _num(r"24-point sweep of 6 subjects: ([\d.]+) s wall", text, src)
+    cpu = _num(r"s wall \([\d.]+ min\), ([\d.]+) s CPU", text, src)
+    goal = _num(r"goal ≤ ([\d.]+) min", text, src)
+    pts = re.search(r"(\d+) points, (\d+) failed", text)
+    if pts is None:
+        raise ShapeError(f"{src}: no 'N points, M failed' line (re-run the bench)")
+    load = _num(r"load average: ([\d.]+)", text.splitlines()[0], src)
+    end = _num(r"load [\d.]+ → ([\d.]+)", text, src)
+    ok = int(pts.group(1)) == 24 and int(pts.group(2)) == 0
+    return [
+        "a 24-point sweep of 6 subjects end to end (3 tube radii × 2 stiffnesses × 2 presets × 2 seeds of the "
+        "default protocol; baseline, contact time, HMM; B = 200; 2 workers)",
+        f"`{_command(text, src)}` (output: `{src}`)",
+        f"load {load:g}–{end:g}: **{wall / 60:.1f} min wall** ({wall:g} s; CPU of the process tree {cpu:g} s); "
+        f"{pts.group(1)} points, {pts.group(2)} failed",
+        f"≤ {goal:g} min on 2 cores",
+        _at_load(wall <= 60 * goal and ok),
+    ]
