@@ -42,45 +42,66 @@ LOG_2PI = math.log(2.0 * math.pi)
 
 
 @numba.njit(cache=True)
-def forward_loglik(x, log_start, trans, means, variances):
-    """log p(x) under a 1-D Gaussian HMM (start log-probs, transition matrix, per-state mean/variance)."""
-    k = log_start.shape[0]
-    alpha = np.empty(k)
-    logb = np.empty(k)
-    new = np.empty(k)
+def emission_terms(variances):
+    """Per state, the two constants of the Gaussian log-density: −½(log 2π + log σ²) and 1/(2σ²)."""
+    k = variances.shape[0]
     norm = np.empty(k)
     half_inv = np.empty(k)
     for j in range(k):
         norm[j] = -0.5 * (LOG_2PI + math.log(variances[j]))
         half_inv[j] = 0.5 / variances[j]
+    return norm, half_inv
+
+
+@numba.njit(cache=True)
+def forward_step(x, first, alpha, logb, new, log_start, trans, means, norm, half_inv):
+    """One sample of the scaled forward recursion; return log p(x | the samples before) (−inf on underflow).
+
+    Emissions in log space shifted by their max m, then α_t ∝ (α_{t−1} A) ⊙ exp(log b − m) (the start
+    probabilities for the `first` sample), normalised by c; the log predictive density is log c + m.
+    `alpha` (k,) is updated in place; `logb` and `new` (k,) are scratch; `norm`, `half_inv` from
+    `emission_terms`.  The one implementation: `forward_loglik` sums it, models.hmm_sequential streams it."""
+    k = log_start.shape[0]
+    m = -np.inf
+    for j in range(k):
+        d = x - means[j]
+        logb[j] = norm[j] - d * d * half_inv[j]
+        if logb[j] > m:
+            m = logb[j]
+    c = 0.0
+    if first:
+        for j in range(k):
+            alpha[j] = math.exp(log_start[j] + logb[j] - m)
+            c += alpha[j]
+    else:
+        new[:] = 0.0
+        for i in range(k):
+            a = alpha[i]
+            if a != 0.0:
+                for j in range(k):
+                    new[j] += a * trans[i, j]
+        for j in range(k):
+            alpha[j] = new[j] * math.exp(logb[j] - m)
+            c += alpha[j]
+    if c <= 0.0:
+        return -np.inf
+    for j in range(k):
+        alpha[j] /= c
+    return math.log(c) + m
+
+
+@numba.njit(cache=True)
+def forward_loglik(x, log_start, trans, means, variances):
+    """log p(x) under a 1-D Gaussian HMM (start log-probs, transition matrix, per-state mean/variance)."""
+    k = log_start.shape[0]
+    alpha, logb, new = np.empty(k), np.empty(k), np.empty(k)
+    norm, half_inv = emission_terms(variances)
     total = 0.0
     for t in range(x.shape[0]):
-        m = -np.inf
-        for j in range(k):
-            d = x[t] - means[j]
-            logb[j] = norm[j] - d * d * half_inv[j]
-            if logb[j] > m:
-                m = logb[j]
-        c = 0.0
-        if t == 0:
-            for j in range(k):
-                alpha[j] = math.exp(log_start[j] + logb[j] - m)
-                c += alpha[j]
-        else:
-            new[:] = 0.0
-            for i in range(k):
-                a = alpha[i]
-                if a != 0.0:
-                    for j in range(k):
-                        new[j] += a * trans[i, j]
-            for j in range(k):
-                alpha[j] = new[j] * math.exp(logb[j] - m)
-                c += alpha[j]
-        if c <= 0.0:
+        step = forward_step(x[t], t == 0, alpha, logb, new, log_start, trans, means, norm, half_inv)
+        if step == -np.inf:
             return -np.inf
-        for j in range(k):
-            alpha[j] /= c
-        total += math.log(c) + m
+        total += step
     return total
 
 

@@ -15,8 +15,8 @@ threshold is chosen like every other recogniser's, on calibration subjects (mode
 calibrated one: they assume independent samples from the true models, which 1 kHz force samples under a
 misspecified HMM are not, so they are a reference, not the operating point.
 
-`forward_step` is the forward recursion of models.hmm `forward_loglik` (the same operations in the same
-order), one sample at a time: offline scoring (`cumulative_loglik`) and the live stream run it, and
+models.hmm `forward_step` is the one forward recursion, one sample at a time: `forward_loglik` sums it,
+offline scoring here (`cumulative_loglik`) and the live stream run it, and
 Λ_n equals φ_int(f[:n]) − φ_unint(f[:n]) of `forward_loglik` (the tests hold it to 1e-9).
 """
 
@@ -29,73 +29,22 @@ import numpy as np
 from numba import njit
 
 from models.base import BaseClassifier, prefix_lengths
-from models.hmm import LOG_2PI, HMMClassifier
+from models.hmm import HMMClassifier, emission_terms, forward_step
 from models.segments import Segment
 
 STATISTICS = ("sprt", "cusum")
 
 
 @njit(cache=True)
-def forward_step(x, first, alpha, new, log_start, trans, means, variances):
-    """Advance one HMM's scaled forward filter by one sample; return log p(x | the samples before).
-
-    Parameters
-    ----------
-    x : float
-        The sample.
-    first : bool
-        True for the first sample of the sequence (the start probabilities).
-    alpha : numpy.ndarray
-        (k,) filtered state probabilities, updated in place.
-    new : numpy.ndarray
-        (k,) scratch.
-    log_start, trans, means, variances : numpy.ndarray
-        The HMM (models.hmm `HMMClassifier.arrays_`).
-
-    Returns
-    -------
-    float
-        The log predictive density (−inf when the filter underflows).
-    """
-    k = log_start.shape[0]
-    m = -np.inf
-    for j in range(k):
-        d = x - means[j]
-        new[j] = -0.5 * (LOG_2PI + math.log(variances[j])) - d * d * (0.5 / variances[j])
-        if new[j] > m:
-            m = new[j]
-    c = 0.0
-    if first:
-        for j in range(k):
-            alpha[j] = math.exp(log_start[j] + new[j] - m)
-            c += alpha[j]
-    else:
-        logb = new.copy()
-        new[:] = 0.0
-        for i in range(k):
-            a = alpha[i]
-            if a != 0.0:
-                for j in range(k):
-                    new[j] += a * trans[i, j]
-        for j in range(k):
-            alpha[j] = new[j] * math.exp(logb[j] - m)
-            c += alpha[j]
-    if c <= 0.0:
-        return -np.inf
-    for j in range(k):
-        alpha[j] /= c
-    return math.log(c) + m
-
-
-@njit(cache=True)
 def cumulative_loglik(x, log_start, trans, means, variances):
-    """log p(x[:n]) for n = 1 … len(x): the running sum of `forward_step`."""
+    """log p(x[:n]) for n = 1 … len(x): the running sum of models.hmm `forward_step`."""
     k = log_start.shape[0]
-    alpha, new = np.zeros(k), np.zeros(k)
+    alpha, logb, new = np.zeros(k), np.zeros(k), np.zeros(k)
+    norm, half_inv = emission_terms(variances)
     out = np.empty(x.shape[0])
     total = 0.0
     for t in range(x.shape[0]):
-        total += forward_step(x[t], t == 0, alpha, new, log_start, trans, means, variances)
+        total += forward_step(x[t], t == 0, alpha, logb, new, log_start, trans, means, norm, half_inv)
         out[t] = total
     return out
 
@@ -248,9 +197,12 @@ class SequentialHMMStream:
     needs_row = False
 
     def __init__(self, model: SequentialHMM):
-        self._arrays = (model.hmm_.arrays_["int"], model.hmm_.arrays_["unint"])
+        self._arrays = []  # per class: (log start, transitions, means, *emission_terms(variances)), once
+        for log_start, trans, means, variances in (model.hmm_.arrays_["int"], model.hmm_.arrays_["unint"]):
+            self._arrays.append((log_start, trans, means, *emission_terms(variances)))
         self._cusum = model.statistic == "cusum"
         self._alpha = [np.zeros(len(a[0])) for a in self._arrays]
+        self._logb = [np.zeros(len(a[0])) for a in self._arrays]
         self._new = [np.zeros(len(a[0])) for a in self._arrays]
         self.reset()
 
@@ -260,7 +212,9 @@ class SequentialHMMStream:
     def push(self, fbar: float, penetration: float, row=None) -> None:
         first = self._n == 0
         for c in (0, 1):
-            self._cum[c] += forward_step(float(fbar), first, self._alpha[c], self._new[c], *self._arrays[c])
+            self._cum[c] += forward_step(
+                float(fbar), first, self._alpha[c], self._logb[c], self._new[c], *self._arrays[c]
+            )
         llr = self._cum[0] - self._cum[1]
         self._w = max(0.0, self._w + (llr - self._prev))
         self._prev = llr
