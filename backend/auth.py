@@ -72,16 +72,15 @@ def sign_in_operator(s: Session, response: Response, secure: bool = False) -> No
         .where(AuthToken.expires_at < utcnow())  # forget expired sign-ins
         .execution_options(synchronize_session=False)
     )
-    s.add(AuthToken(token_hash=_token_hash(token), role="operator", expires_at=utcnow() + OPERATOR_TTL))
+    _issue(s, response, token, "operator", OPERATOR_COOKIE, OPERATOR_TTL, "/", secure)
+
+
+def _issue(s: Session, response: Response, token: str, role: str, cookie: str, ttl, path: str, secure: bool) -> None:
+    """Store the token's hash with its role and expiry, and set it as an HttpOnly, SameSite=Strict cookie."""
+    s.add(AuthToken(token_hash=_token_hash(token), role=role, expires_at=utcnow() + ttl))
     s.commit()
     response.set_cookie(
-        OPERATOR_COOKIE,
-        token,
-        max_age=int(OPERATOR_TTL.total_seconds()),
-        httponly=True,
-        samesite="strict",
-        secure=secure,
-        path="/",
+        cookie, token, max_age=int(ttl.total_seconds()), httponly=True, samesite="strict", secure=secure, path=path
     )
 
 
@@ -96,17 +95,7 @@ def remember_device(s: Session, request: Request, response: Response, secure: bo
     if known_device(s, request) is not None:
         return
     token = secrets.token_urlsafe(32)
-    s.add(AuthToken(token_hash=_token_hash(token), role="device", expires_at=utcnow() + DEVICE_TTL))
-    s.commit()
-    response.set_cookie(
-        DEVICE_COOKIE,
-        token,
-        max_age=int(DEVICE_TTL.total_seconds()),
-        httponly=True,
-        samesite="strict",
-        secure=secure,
-        path="/api/auth",
-    )
+    _issue(s, response, token, "device", DEVICE_COOKIE, DEVICE_TTL, "/api/auth", secure)
 
 
 def link_expired(session: SubjectSession) -> bool:
