@@ -23,11 +23,11 @@ import hashlib
 import json
 import socket
 from collections.abc import Iterable, Sequence
-from datetime import datetime
+from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import func, select, type_coerce, update
+from sqlalchemy import Select, func, select, type_coerce, update
 from sqlalchemy.orm import Session
 
 from backend.db.engine import get_engine
@@ -215,17 +215,28 @@ class JobStore:
             row = s.get(JobRow, job_id)
             return None if row is None else row_dict(row, db_now(s))
 
-    def list(self, kind: str | None = None, active: bool = False, limit: int = 50) -> list[dict]:
-        """Newest first; `active`: queued or running (and not stale)."""
+    @staticmethod
+    def _query(q: Select, kind: str | None, active: bool, now: datetime) -> Select:
+        """`q` narrowed to jobs of `kind` (None: all) and, if `active`, to queued or running ones not stale."""
+        if kind is not None:
+            q = q.where(JobRow.kind == kind)
+        if active:
+            fresh = JobRow.heartbeat_at >= now - timedelta(seconds=LEASE_S)
+            q = q.where(JobRow.status.in_(ACTIVE), JobRow.heartbeat_at.is_not(None), fresh)
+        return q
+
+    def list(self, kind: str | None = None, active: bool = False, limit: int = 50, offset: int = 0) -> list[dict]:
+        """Newest first (ties by id: a stable order to page through); `active`: queued or running (and not stale)."""
         with self._session() as s:
-            q = select(JobRow).order_by(JobRow.created.desc(), JobRow.id)
-            if kind is not None:
-                q = q.where(JobRow.kind == kind)
-            if active:
-                q = q.where(JobRow.status.in_(ACTIVE))
             now = db_now(s)
-            out = [row_dict(r, now) for r in s.scalars(q.limit(limit))]
+            q = self._query(select(JobRow).order_by(JobRow.created.desc(), JobRow.id), kind, active, now)
+            out = [row_dict(r, now) for r in s.scalars(q.limit(limit).offset(offset))]
         return [j for j in out if not active or j["status"] in ACTIVE]
+
+    def count(self, kind: str | None = None, active: bool = False) -> int:
+        """How many jobs `list` would page through (in SQL)."""
+        with self._session() as s:
+            return int(s.scalar(self._query(select(func.count(JobRow.id)), kind, active, db_now(s))) or 0)
 
     def request_cancel(self, job_id: str, by: str) -> dict | None:
         """Ask the owner of an active job to cancel it; a job whose station is gone is cancelled here."""

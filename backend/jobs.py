@@ -208,22 +208,27 @@ class JobManager:
             return None if job is None else job.to_dict()
         return self.store.get(job_id)
 
-    def listing(self, kind: str | None = None, active: bool = False, limit: int = 50) -> list[dict]:
-        """Jobs newest first, of every station (store; this process's own from memory) or of this process."""
+    def listing(
+        self, kind: str | None = None, active: bool = False, limit: int = 50, offset: int = 0
+    ) -> tuple[list[dict], int]:
+        """(`limit` jobs from `offset`, newest first, and how many there are in all) of every station (store,
+        paged in SQL; this process's own from memory) or, without a store, of this process."""
         if self.store is not None:
-            rows = self.store.list(kind, active, limit)
+            rows = self.store.list(kind, active, limit, offset)
             mine = {r["id"]: self.jobs[r["id"]].to_dict() for r in rows if r["id"] in self.jobs}
-            return [
+            listed = [
                 mine.get(r["id"], r)
                 for r in rows
                 if not active or r["id"] not in mine or mine[r["id"]]["status"] in ("queued", "running")
             ]
+            return listed, self.store.count(kind, active)
         rows = [
             j.to_dict()
             for j in list(self.jobs.values())
             if (kind is None or j.kind == kind) and (not active or j.status in ("queued", "running"))
         ]
-        return sorted(rows, key=lambda j: j["created"], reverse=True)[:limit]
+        rows.sort(key=lambda j: (-j["created"], j["id"]))  # as the store orders them
+        return rows[offset : offset + limit], len(rows)
 
     def cancel_anywhere(self, job_id: str, wait_s: float = 10.0) -> tuple[str, dict | None]:
         """Cancel a job of any station: ("unknown" | "over" | "cancelled" | "requested", the job).  Another

@@ -18,7 +18,8 @@ MAX_POLICY_PARAMS = 16  # keys of an adaptive item's policy_params (device.adapt
 MAX_POLICY_LIST = 1000  # numbers in one policy parameter (e.g. "hard" element ids)
 MAX_SUBJECT_CODES = 10_000  # subject codes in one dataset selection
 MAX_COHORT_SUBJECTS = 200  # virtual subjects in one cohort (the API, the CLI and run_cohort refuse more)
-MAX_LISTED = 200  # rows one listing returns, newest first (jobs, sweeps): a page never lists more
+PAGE = 100  # rows of one page of a list endpoint (GET /api/trials, /api/tasks, /api/jobs, …) when no `limit` is given
+MAX_PAGE = 1000  # rows one page of a list endpoint returns at most (`limit`); backend/api/paging.py
 MAX_TRIAL_IDS = 10_000  # trial ids in one dataset selection (with the codes, one IN list stays below SQLite's 32,766 bound parameters)
 
 

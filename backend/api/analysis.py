@@ -18,10 +18,11 @@ from backend.analysis import evaluation_store, train_pool, training
 from backend.analysis.hyperparams import TrainingParams
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.api.openapi_errors import errors
+from backend.api.paging import Page
 from backend.db import Database
 from backend.db.models import Cohort, Dataset, Evaluation, FittedModel, Protocol, Subject, Trial, TrialStatus
 from backend.jobs import JobManager
-from backend.limits import MAX_LISTED, MAX_MODEL_IDS
+from backend.limits import MAX_MODEL_IDS
 from backend.schemas import (
     Body,
     ConfusionOut,
@@ -140,8 +141,8 @@ def _sweep_of(cohort_name: str) -> int | None:
 
 # ------------------------------------------------------------------ datasets
 @router.get("/api/datasets", response_model=list[DatasetOut], response_model_exclude_unset=True)
-def list_datasets(s: Session = Depends(get_db_session)) -> list[dict]:
-    return [training.dataset_info(r) for r in s.scalars(select(Dataset).order_by(Dataset.id))]
+def list_datasets(page: Page = Depends(Page.of), s: Session = Depends(get_db_session)) -> list[dict]:
+    return [training.dataset_info(r) for r in page.scalars(s, select(Dataset).order_by(Dataset.id))]
 
 
 def _get(s: Session, model, oid: int, what: str):
@@ -191,13 +192,14 @@ def start_training(
 def list_jobs(
     kind: str | None = Query(None, max_length=40, description="only jobs of this kind (cohort, sweep, training, …)"),
     active: bool = Query(False, description="only queued or running jobs"),
-    limit: int = Query(50, ge=1, le=MAX_LISTED),
+    page: Page = Depends(Page.of),
     jobs: JobManager = Depends(get_jobs),
 ) -> list[dict]:
     """The lab's jobs — every station's, from the store — newest first: what a page reattaches to after a
     reload, and what an operator cancels (POST /api/jobs/{id}/cancel).  `station` names the station running
     each; a job whose station stopped is `interrupted`."""
-    return [_job_out(j) for j in jobs.listing(kind, active, limit)]
+    rows, total = jobs.listing(kind, active, page.limit, page.offset)
+    return [_job_out(j) for j in page.mark(rows, total)]
 
 
 @router.get("/api/jobs/{job_id}", response_model=JobOut, response_model_exclude_unset=True)
@@ -227,11 +229,13 @@ def cancel_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
 
 
 @router.get("/api/models", response_model=list[ModelOut], response_model_exclude_unset=True)
-def list_models(dataset_id: int | None = None, s: Session = Depends(get_db_session)) -> list[dict]:
+def list_models(
+    dataset_id: int | None = None, page: Page = Depends(Page.of), s: Session = Depends(get_db_session)
+) -> list[dict]:
     q = select(FittedModel).order_by(FittedModel.id)
     if dataset_id is not None:
         q = q.where(FittedModel.dataset_id == dataset_id)
-    return [training.model_info(r) for r in s.scalars(q)]
+    return [training.model_info(r) for r in page.scalars(s, q)]
 
 
 @router.get("/api/models/{model_id}", response_model=ModelDetail, response_model_exclude_unset=True)
@@ -269,14 +273,17 @@ def start_evaluation(
 
 @router.get("/api/evaluations", response_model=list[EvaluationOut], response_model_exclude_unset=True)
 def list_evaluations(
-    model_id: int | None = None, dataset_id: int | None = None, s: Session = Depends(get_db_session)
+    model_id: int | None = None,
+    dataset_id: int | None = None,
+    page: Page = Depends(Page.of),
+    s: Session = Depends(get_db_session),
 ) -> list[dict]:
     q = select(Evaluation).order_by(Evaluation.id)
     if model_id is not None:
         q = q.where(Evaluation.model_id == model_id)
     if dataset_id is not None:
         q = q.where(Evaluation.dataset_id == dataset_id)
-    return [evaluation_store.evaluation_info(r) for r in s.scalars(q)]
+    return [evaluation_store.evaluation_info(r) for r in page.scalars(s, q)]
 
 
 @router.get("/api/evaluations/{evaluation_id}", response_model=EvaluationOut, response_model_exclude_unset=True)

@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session
 
 from backend.analysis.training import AnalysisError
 from backend.api.deps import get_db, get_db_session, require_operator
+from backend.api.paging import Page
 from backend.db import Database
 from backend.db.guards import protocol_delete_refusal
 from backend.db.models import Protocol, ProtocolTask, SubjectSession, Task
@@ -65,8 +66,8 @@ def _set_items(p: Protocol, task_ids: list[int], kept: dict | None = None) -> No
 
 
 @router.get("", response_model=list[ProtocolOut])
-def list_protocols(s: Session = Depends(get_db_session)):
-    return [_out(p) for p in s.scalars(select(Protocol).order_by(Protocol.id))]
+def list_protocols(page: Page = Depends(Page.of), s: Session = Depends(get_db_session)):
+    return [_out(p) for p in page.scalars(s, select(Protocol).order_by(Protocol.id))]
 
 
 @router.post("", response_model=ProtocolOut, status_code=201)

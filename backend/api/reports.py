@@ -21,11 +21,12 @@ from backend.analysis import report_files, reports
 from backend.api.analysis import _get, _submit, _unprocessable
 from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
 from backend.api.openapi_errors import errors
+from backend.api.paging import Page
 from backend.config import Settings
 from backend.db import Database
 from backend.db.models import Dataset, FittedModel, Report
 from backend.jobs import JobManager
-from backend.limits import MAX_LISTED
+from backend.limits import MAX_PAGE
 from backend.schemas import Body, IdList, ReportOut, ReportStarted
 from models.evaluation.bootstrap import B_MAX, B_MIN
 from models.report.html import rebase
@@ -96,8 +97,8 @@ def _report_info(row: Report) -> dict:
 
 
 @router.get("/api/reports", response_model=list[ReportOut], response_model_exclude_unset=True)
-def list_reports(s: Session = Depends(get_db_session)) -> list[dict]:
-    return [_report_info(r) for r in s.scalars(select(Report).order_by(Report.id))]
+def list_reports(page: Page = Depends(Page.of), s: Session = Depends(get_db_session)) -> list[dict]:
+    return [_report_info(r) for r in page.scalars(s, select(Report).order_by(Report.id))]
 
 
 @router.delete("/api/reports/{report_id:int}", status_code=204, response_class=Response)
@@ -109,9 +110,8 @@ def delete_report(
 ):
     """A report's row and its folder of files (409 while it is being built)."""
     row = _get(s, Report, report_id, "report")
-    building = any(
-        j["target"].get("report_id") == report_id for j in jobs.listing("report", active=True, limit=MAX_LISTED)
-    )
+    active, _ = jobs.listing("report", active=True, limit=MAX_PAGE)
+    building = any(j["target"].get("report_id") == report_id for j in active)
     if (row.meta or {}).get("status") == "building" and building:
         raise HTTPException(409, f"report {report_id} is still being built")
     folder = Path(

@@ -33,6 +33,7 @@ from backend.api.deps import (
     session_manager_of,
 )
 from backend.api.openapi_errors import errors
+from backend.api.paging import Page
 from backend.auth import grant_subject_cookie, is_operator, subject_token_row
 from backend.config import Settings
 from backend.db.models import SubjectSession
@@ -212,8 +213,11 @@ class StartBody(Body):
     response_model=list[LiveSessionOut],
     response_model_exclude_unset=True,
 )
-async def live_sessions(mgr: SessionManager = Depends(get_session_manager)) -> list[dict]:
-    return [_console_view(live) for live in mgr.live()]
+async def live_sessions(
+    page: Page = Depends(Page.of), mgr: SessionManager = Depends(get_session_manager)
+) -> list[dict]:
+    """The sessions this server runs now (held in memory), by session id, a page at a time."""
+    return [_console_view(live) for live in page.items(sorted(mgr.live(), key=lambda live: live.rec.id))]
 
 
 def _console_view(live: LiveSession) -> dict:

@@ -27,6 +27,7 @@ from backend.api.deps import (
     require_operator,
     require_subject_session,
 )
+from backend.api.paging import Page
 from backend.config import Settings
 from backend.db.models import AuthToken, Protocol, SessionStatus, Subject, SubjectSession, utcnow
 from backend.runner import blocks
@@ -119,13 +120,14 @@ def create_session(
 def list_sessions(
     request: Request,
     subject_id: int | None = None,
+    page: Page = Depends(Page.of),
     s: Session = Depends(get_db_session),
     settings: Settings = Depends(get_settings),
 ):
     q = select(SubjectSession).order_by(SubjectSession.id)
     if subject_id is not None:
         q = q.where(SubjectSession.subject_id == subject_id)
-    return [session_out(x, request, settings, s) for x in s.scalars(q)]
+    return [session_out(x, request, settings, s) for x in page.scalars(s, q)]
 
 
 @router.get("/api/sessions/{session_id}", response_model=SessionOut, dependencies=operator)

@@ -20,11 +20,12 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.api.deps import get_db_session, get_jobs, get_settings, require_operator
+from backend.api.paging import Page
 from backend.cohorts import cohort_job
 from backend.config import Settings
 from backend.db.models import Protocol, Trial
 from backend.jobs import JobManager
-from backend.limits import MAX_COHORT_SUBJECTS, MAX_LISTED, max_workers
+from backend.limits import MAX_COHORT_SUBJECTS, max_workers
 from backend.runner import lsl_link
 from backend.schemas import Body, CohortJobStarted, JobOut, field_error
 from device.virtual.params import PRESETS
@@ -78,9 +79,9 @@ def start(
 
 
 @router.get("", response_model=list[JobOut], response_model_exclude_unset=True)
-def list_jobs(jobs: JobManager = Depends(get_jobs)) -> list[dict]:
-    """The lab's cohort jobs (every station's), newest first (at most MAX_LISTED)."""
-    return jobs.listing("cohort", limit=MAX_LISTED)
+def list_jobs(page: Page = Depends(Page.of), jobs: JobManager = Depends(get_jobs)) -> list[dict]:
+    """The lab's cohort jobs (every station's), newest first, a page at a time."""
+    return page.mark(*jobs.listing("cohort", limit=page.limit, offset=page.offset))
 
 
 @router.get("/{job_id}", response_model=JobOut, response_model_exclude_unset=True)

@@ -9,6 +9,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from backend.api.deps import get_db_session, require_operator
+from backend.api.paging import Page
 from backend.db.models import Subject, SubjectSession, Trial
 from backend.schemas import SubjectIn, SubjectOut, field_error
 
@@ -29,8 +30,8 @@ def _unique_code(s: Session, code: str, own_id: int | None = None) -> None:
 
 
 @router.get("", response_model=list[SubjectOut])
-def list_subjects(s: Session = Depends(get_db_session)):
-    return list(s.scalars(select(Subject).order_by(Subject.id)))
+def list_subjects(page: Page = Depends(Page.of), s: Session = Depends(get_db_session)):
+    return page.scalars(s, select(Subject).order_by(Subject.id))
 
 
 @router.post("", response_model=SubjectOut, status_code=201)

@@ -17,11 +17,11 @@ from sqlalchemy.orm import Session
 
 from backend.analysis.sweep_report import render_html, sweep_csv, sweep_rows
 from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
+from backend.api.paging import Page
 from backend.config import Settings
 from backend.db import Database
 from backend.db.models import Protocol, Sweep, SweepPoint
 from backend.jobs import JobManager, JobQueueFull
-from backend.limits import MAX_LISTED
 from backend.schemas import JobOut, SweepIn, SweepOut, SweepStarted, SweepSummary, field_error, loc_of
 from backend.sweeps import SweepError, SweepGrid, create_sweep, sw_points, sweep_job
 
@@ -77,15 +77,18 @@ def _status(meta: dict, jobs: JobManager) -> tuple[str | None, str | None]:
 
 
 @router.get("", response_model=list[SweepSummary])
-def list_sweeps(s: Session = Depends(get_db_session), jobs: JobManager = Depends(get_jobs)) -> list[dict]:
-    done = dict(
-        s.execute(
-            select(SweepPoint.sweep_id, func.count(SweepPoint.id))
-            .where(SweepPoint.status.in_(("done", "failed")))
-            .group_by(SweepPoint.sweep_id)
-        ).all()
+def list_sweeps(
+    page: Page = Depends(Page.of), s: Session = Depends(get_db_session), jobs: JobManager = Depends(get_jobs)
+) -> list[dict]:
+    """The sweeps, newest first (by id), a page at a time, with their points done and in all."""
+    sweeps = page.scalars(s, select(Sweep).order_by(Sweep.id.desc()))
+    counts = (
+        select(SweepPoint.sweep_id, func.count(SweepPoint.id))
+        .where(SweepPoint.sweep_id.in_([sw.id for sw in sweeps]))
+        .group_by(SweepPoint.sweep_id)
     )
-    total = dict(s.execute(select(SweepPoint.sweep_id, func.count(SweepPoint.id)).group_by(SweepPoint.sweep_id)).all())
+    done = dict(s.execute(counts.where(SweepPoint.status.in_(("done", "failed")))).all())
+    total = dict(s.execute(counts).all())
     return [
         {
             "id": sw.id,
@@ -96,7 +99,7 @@ def list_sweeps(s: Session = Depends(get_db_session), jobs: JobManager = Depends
             "done": done.get(sw.id, 0),
             "created_at": sw.created_at.isoformat() if sw.created_at else None,
         }
-        for sw in s.scalars(select(Sweep).order_by(Sweep.id.desc()).limit(MAX_LISTED))
+        for sw in sweeps
     ]
 
 

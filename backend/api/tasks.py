@@ -15,6 +15,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.api.deps import get_db_session, require_operator
+from backend.api.paging import Page
 from backend.db.models import Protocol, ProtocolTask, Task, Trial
 from backend.design import current_workspace
 from backend.schemas import GeometryOut, TaskIn, TaskOut, TaskPreviewIn, field_error, loc_of
@@ -54,11 +55,11 @@ def _out(t: Task, geometry: dict | None = None) -> TaskOut:
 
 
 @router.get("", response_model=list[TaskOut])
-def list_tasks(kind: TaskKind | None = None, s: Session = Depends(get_db_session)):
+def list_tasks(kind: TaskKind | None = None, page: Page = Depends(Page.of), s: Session = Depends(get_db_session)):
     q = select(Task).order_by(Task.id)
     if kind:
         q = q.where(Task.kind == kind)
-    return [_out(t) for t in s.scalars(q)]
+    return [_out(t) for t in page.scalars(s, q)]
 
 
 @router.post("/preview", response_model=GeometryOut)

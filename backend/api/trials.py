@@ -2,8 +2,8 @@
 and their samples as CSV (one row per sample, header "name [unit]") or .npz.
 
 The list filters by task kind, task, subject, session, cohort, source and status and pages with limit/offset
-(TRIALS_PAGE by default, at most TRIALS_PAGE_MAX); the total number of matches is in the X-Total-Count header
-and the next page, while there is one, in a Link header (rel="next").  GET /api/trials/{id}/trace is a decimated view of
+(backend/api/paging.py: PAGE by default, at most MAX_PAGE); the total number of matches is in the X-Total-Count
+header and the next page, while there is one, in a Link header (rel="next").  GET /api/trials/{id}/trace is a decimated view of
 the traces the trial page plots (|f|, penetration, tip and hand) with the task geometry rebuilt from the
 trial's own task snapshot (so a task edited later does not change an old trial's picture)."""
 
@@ -12,12 +12,13 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
+from fastapi import APIRouter, Depends, HTTPException, Query, Response
 from fastapi.responses import StreamingResponse
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.api.deps import get_db, get_db_session, require_operator
+from backend.api.paging import Page
 from backend.db import Database
 from backend.db.adaptive_store import read_channels
 from backend.db.guards import trial_delete_refusal
@@ -27,8 +28,6 @@ from backend.schemas import TrialAdaptiveOut, TrialDetail, TrialOut, TrialTraceO
 from device.recorder import COL
 from device.tasks import build_task, parse_spec, task_geometry_dict
 from device.workspace import DEFAULT_WORKSPACE, Workspace
-
-TRIALS_PAGE, TRIALS_PAGE_MAX = 100, 1000  # trials per page of GET /api/trials: by default, at most
 
 router = APIRouter(prefix="/api/trials", tags=["trials"], dependencies=[Depends(require_operator)])
 
@@ -67,8 +66,6 @@ def _fields(t: Trial, code: str | None) -> dict:
 
 @router.get("", response_model=list[TrialOut])
 def list_trials(
-    request: Request,
-    response: Response,
     task_kind: Literal["path", "target"] | None = None,
     task_id: int | None = Query(None, ge=1),
     subject_id: int | None = Query(None, ge=1),
@@ -78,12 +75,10 @@ def list_trials(
     cohort_id: int | None = Query(None, ge=1),
     flagged: bool | None = None,
     order: Literal["oldest", "newest"] = Query("oldest", description="by trial id: oldest (default) or newest first"),
-    limit: int = Query(TRIALS_PAGE, ge=1, le=TRIALS_PAGE_MAX, description="trials per page"),
-    offset: int = Query(0, ge=0, le=2**62),
+    page: Page = Depends(Page.of),
     s: Session = Depends(get_db_session),
 ):
     q = select(Trial, Subject.code).outerjoin(Subject, Subject.id == Trial.subject_id)
-    n = select(func.count(Trial.id))
     for col, val in (
         (Trial.task_kind, task_kind),
         (Trial.task_id, task_id),
@@ -95,13 +90,8 @@ def list_trials(
         (Trial.flagged, flagged),
     ):
         if val is not None:
-            q, n = q.where(col == val), n.where(col == val)
-    rows = s.execute(q.order_by(Trial.id.desc() if order == "newest" else Trial.id).limit(limit).offset(offset)).all()
-    total = int(s.scalar(n))
-    response.headers["X-Total-Count"] = str(total)
-    if offset + len(rows) < total:  # the next page's address: the same query, the offset moved on
-        nxt = request.url.include_query_params(offset=offset + len(rows), limit=limit)
-        response.headers["Link"] = f'<{nxt.path}?{nxt.query}>; rel="next"'
+            q = q.where(col == val)
+    rows = page.rows(s, q.order_by(Trial.id.desc() if order == "newest" else Trial.id))
     return [TrialOut(**_fields(t, code)) for t, code in rows]
 
 

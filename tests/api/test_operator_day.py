@@ -99,7 +99,8 @@ def test_trial_filters_and_pages(api):
         url = link and link.split(">")[0].lstrip("<")
     assert walked == [t["id"] for t in all_] and "link" not in page4.headers
     assert "offset=5" in page1.headers["link"] and "limit=5" in page1.headers["link"]
-    from backend.api.trials import TRIALS_PAGE, TRIALS_PAGE_MAX
+    from backend.limits import MAX_PAGE as TRIALS_PAGE_MAX
+    from backend.limits import PAGE as TRIALS_PAGE
 
     assert client.get("/api/trials", params={"limit": TRIALS_PAGE_MAX + 1}).status_code == 422  # bounded page
     spec = client.get("/openapi.json").json()["paths"]["/api/trials"]["get"]["parameters"]
