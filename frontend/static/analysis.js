@@ -91,7 +91,7 @@
   }
 
   async function loadDatasets(select) {
-    const [ds, models] = await Promise.all([A.api("GET", "/api/datasets"), A.api("GET", "/api/models")]);
+    const [ds, models] = await Promise.all([A.apiAll("/api/datasets"), A.apiAll("/api/models")]);
     if (!ds.ok) return;
     const checked = new Set(select || selectedDatasets());
     const count = {};
@@ -126,7 +126,7 @@
   }
 
   async function loadReports() {
-    const r = await A.api("GET", "/api/reports");
+    const r = await A.apiAll("/api/reports");
     if (!r.ok) return null;
     const body = $("reports").querySelector("tbody");
     body.innerHTML = "";

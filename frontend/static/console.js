@@ -18,9 +18,16 @@ async function api(method, path, body) {
   return j;
 }
 
+/** Every row of a list endpoint (ACLAB.apiAll follows its Link rel="next" page by page); a failure throws. */
+async function listAll(path) {
+  const r = await ACLAB.apiAll(path);
+  if (!r.ok) throw new Error(ACLAB.detailText(r.data && r.data.detail) || `the request failed (HTTP ${r.status})`);
+  return r.data;
+}
+
 async function refresh() {
   let all = [], live = [];
-  try { all = await api("GET", "/api/sessions"); live = await api("GET", "/api/runner/sessions"); }
+  try { [all, live] = await Promise.all([listAll("/api/sessions"), listAll("/api/runner/sessions")]); }
   catch (e) { $("action-error").textContent = e.message; return; }
   const byId = Object.fromEntries(live.map((s) => [s.session_id, s]));
   const tbody = document.querySelector("#sessions tbody");

@@ -7,9 +7,9 @@
 
   async function loadProtocols() {
     const sel = $("export-protocol");
-    const r = await fetch("/api/protocols", { credentials: "same-origin" });
+    const r = await ACLAB.apiAll("/api/protocols");  // every page of them
     if (!r.ok) return;
-    for (const p of await r.json()) {
+    for (const p of r.data) {
       const o = document.createElement("option");
       o.value = p.name; o.textContent = p.name;
       sel.appendChild(o);

@@ -86,11 +86,11 @@
   async function load() {
     const [d, t] = await Promise.all([
       fetch("/api/interchange/recording/defaults", { credentials: "same-origin" }),
-      fetch("/api/tasks", { credentials: "same-origin" }),
+      ACLAB.apiAll("/api/tasks"),  // every page of them
     ]);
     if (d.ok) defaults = await d.json();
     if (t.ok) {
-      for (const task of await t.json()) {
+      for (const task of t.data) {
         const o = document.createElement("option");
         o.value = task.id; o.textContent = `${task.name} (${task.kind}, id ${task.id})`;
         $("rec-task").appendChild(o);

@@ -14,7 +14,7 @@
   }
 
   async function loadChoices() {
-    const [su, pr] = await Promise.all([A.api("GET", "/api/subjects"), A.api("GET", "/api/protocols")]);
+    const [su, pr] = await Promise.all([A.apiAll("/api/subjects"), A.apiAll("/api/protocols")]);
     if (!A.report(form, su) || !A.report(form, pr)) return;
     subjects = Object.fromEntries(A.items(su.data).map(s => [s.id, s]));
     protocols = Object.fromEntries(A.items(pr.data).map(p => [p.id, p]));
@@ -61,7 +61,7 @@
   }
 
   async function load(selectId) {
-    const [all, live] = await Promise.all([A.api("GET", "/api/sessions"), A.api("GET", "/api/runner/sessions")]);
+    const [all, live] = await Promise.all([A.apiAll("/api/sessions"), A.apiAll("/api/runner/sessions")]);
     if (!A.report(form, all)) return;
     const byId = Object.fromEntries((live.ok ? live.data : []).map(l => [l.session_id, l]));
     const tbody = document.querySelector("#sessions tbody");

@@ -141,7 +141,23 @@ const ACLAB = (() => {
     let data = null;
     const text = await r.text();
     try { data = text ? JSON.parse(text) : null; } catch (e) { data = text; }
-    return { ok: r.ok, status: r.status, data };
+    return { ok: r.ok, status: r.status, data, headers: r.headers };
+  }
+
+  /** GET every page of a list endpoint, following its RFC 8288 `Link: <…>; rel="next"` (backend/api/paging.py)
+   *  until the last page: resolves {ok, status, data: every row, total: X-Total-Count}, or the first failed
+   *  page's answer — a select or table never silently holds only the first page of what it lists. */
+  async function apiAll(url) {
+    const rows = [];
+    let next = url, r = null;
+    while (next) {
+      r = await api("GET", next);
+      if (!r.ok || !Array.isArray(r.data)) return r;
+      rows.push(...r.data);
+      const m = /<([^>]*)>\s*;\s*rel="next"/.exec(r.headers.get("Link") || "");
+      next = m && r.data.length ? m[1] : null;
+    }
+    return { ok: true, status: r.status, data: rows, total: Number(r.headers.get("X-Total-Count") || rows.length) };
   }
 
   /** Lists may come bare or wrapped ({items: [...]}). */
@@ -248,7 +264,7 @@ const ACLAB = (() => {
     }
 
     async function refreshList(selectId) {
-      const r = await api("GET", `/api/tasks?kind=${opts.kind}`);
+      const r = await apiAll(`/api/tasks?kind=${opts.kind}`);
       const tasks = items(r.data).filter(t => !t.kind || t.kind === opts.kind);
       picker.innerHTML = "";
       const fresh = document.createElement("option"); fresh.value = ""; fresh.textContent = "— new task —";
@@ -324,6 +340,6 @@ const ACLAB = (() => {
     await pick(first);
   }
 
-  return { toSI, fromSI, formatValue, fillForm, readForm, clearErrors, showError, showErrors, detailErrors, api,
+  return { toSI, fromSI, formatValue, fillForm, readForm, clearErrors, showError, showErrors, detailErrors, api, apiAll,
            items, status, report, query, workspace, taskEditor, begin, clearFieldError, activeJob, followJob, detailText };
 })();

@@ -175,7 +175,7 @@
   }
 
   async function loadList() {
-    const r = await A.api("GET", "/api/sweeps");
+    const r = await A.apiAll("/api/sweeps");
     const ul = $("sweep-list");
     ul.textContent = "";
     for (const s of (r.ok ? r.data : [])) {
@@ -191,7 +191,7 @@
   }
 
   async function loadProtocols() {
-    const r = await A.api("GET", "/api/protocols");
+    const r = await A.apiAll("/api/protocols");
     const sel = $("sweep-protocol");
     for (const p of (r.ok ? A.items(r.data) : [])) {
       const o = document.createElement("option");

@@ -23,8 +23,8 @@
   }
 
   async function loadChoices() {
-    const [su, ta, pr, ct] = await Promise.all([A.api("GET", "/api/subjects"), A.api("GET", "/api/tasks"),
-                                                A.api("GET", "/api/protocols"), A.api("GET", "/api/contract")]);
+    const [su, ta, pr, ct] = await Promise.all([A.apiAll("/api/subjects"), A.apiAll("/api/tasks"),
+                                                A.apiAll("/api/protocols"), A.api("GET", "/api/contract")]);
     FLAGS = (ct.ok && ct.data.quality_flags) || {};
     for (const s of A.items(su.data)) { subjects[s.id] = s.code; option($("f-subject"), s.id, s.code); }
     for (const t of A.items(ta.data)) { tasks[t.id] = t.name; option($("f-task"), t.id, `#${t.id} ${t.name}`); }
