@@ -8,29 +8,13 @@ its SQLite file) and the live sessions are loaded into the server's memory by re
 
 from __future__ import annotations
 
-import secrets
 import sqlite3
-import time
 from pathlib import Path
 
 import pytest
-from sqlalchemy import create_engine, select
-from sqlalchemy.orm import Session
 
-from backend.db.models import (
-    Dataset,
-    Evaluation,
-    FittedModel,
-    JobRow,
-    Protocol,
-    Report,
-    Subject,
-    SubjectSession,
-    Sweep,
-    Task,
-    Trial,
-)
 from backend.limits import MAX_PAGE, PAGE
+from tests.list_rows import add_rows
 
 RUNS_TRIALS = False  # the module's server runs no trial (tests/conftest.py `server`)
 N = PAGE + 3  # rows added to each stored list: more than one default page
@@ -78,54 +62,11 @@ LISTS = [
 @pytest.fixture(scope="module")
 def lab(server, op):
     """The module's server with N more rows of every stored list and N_LIVE live sessions: {name: an id}."""
-    engine = create_engine(server.database_url)
-    with Session(engine, expire_on_commit=False) as s, s.begin():
-        protocol = s.scalar(select(Protocol).order_by(Protocol.id))
-        spec = s.scalar(select(Task.spec).order_by(Task.id))
-        subjects = [Subject(code=f"P{i:04d}") for i in range(N)]
-        s.add_all(subjects)
-        s.add_all(Task(kind=("path", "target")[i % 2], name=f"t{i}", spec=spec) for i in range(N))
-        s.add_all(Protocol(name=f"paging-{i}") for i in range(N))
-        s.flush()
-        s.add_all(
-            SubjectSession(
-                subject_id=subjects[i % 4].id,
-                protocol_id=protocol.id,
-                token=secrets.token_urlsafe(24),
-                status="created",
-            )
-            for i in range(N)
-        )
-        datasets = [Dataset(name=f"d{i}", kind="synthetic", meta={}) for i in range(N)]
-        s.add_all(datasets)
-        s.flush()
-        models = [FittedModel(dataset_id=datasets[i % 3].id, name="HMM", meta={}) for i in range(N)]
-        s.add_all(models)
-        s.flush()
-        s.add_all(Evaluation(model_id=models[i % 5].id, dataset_id=datasets[0].id, meta={}) for i in range(N))
-        s.add_all(
-            Trial(task_kind="path", task_snapshot={}, source="virtual", status="done", channels=[]) for _ in range(N)
-        )
-        s.add_all(Report(title=f"r{i}", meta={"status": "done"}) for i in range(N))
-        s.add_all(Sweep(name=f"s{i}", meta={"status": "done"}) for i in range(N))
-        now = time.time()
-        s.add_all(
-            JobRow(
-                id=f"paging{i:04d}",
-                kind=("cohort", "training")[i % 2],
-                status="done",
-                station="elsewhere",
-                owner="paging-test",
-                created=now - 3600 + (i // 2),  # pairs created at the same second: the id orders them
-                finished=now,
-            )
-            for i in range(N + PAGE)
-        )
+    ids = add_rows(server.database_url, N)
     created = [r["id"] for r in op.get("/api/sessions", params={"limit": N_LIVE}).json()]
     for sid in created:
         assert op.get(f"/api/runner/sessions/{sid}").status_code == 200
-    engine.dispose()
-    return {"subject": subjects[1].id, "dataset": datasets[2].id, "model": models[4].id, "live": created}
+    return {**ids, "live": created}
 
 
 def _expected(server, lab, sql: str | None) -> list:
