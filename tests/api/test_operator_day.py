@@ -99,13 +99,12 @@ def test_trial_filters_and_pages(api):
         url = link and link.split(">")[0].lstrip("<")
     assert walked == [t["id"] for t in all_] and "link" not in page4.headers
     assert "offset=5" in page1.headers["link"] and "limit=5" in page1.headers["link"]
-    from backend.limits import MAX_PAGE as TRIALS_PAGE_MAX
-    from backend.limits import PAGE as TRIALS_PAGE
+    from backend.limits import MAX_PAGE, PAGE
 
-    assert client.get("/api/trials", params={"limit": TRIALS_PAGE_MAX + 1}).status_code == 422  # bounded page
+    assert client.get("/api/trials", params={"limit": MAX_PAGE + 1}).status_code == 422  # bounded page
     spec = client.get("/openapi.json").json()["paths"]["/api/trials"]["get"]["parameters"]
     limit = next(p for p in spec if p["name"] == "limit")["schema"]
-    assert (limit["default"], limit["maximum"]) == (TRIALS_PAGE, TRIALS_PAGE_MAX)  # paged by default, documented
+    assert (limit["default"], limit["maximum"]) == (PAGE, MAX_PAGE)  # paged by default, documented
     for params, loc in (
         ({"source": "imported!"}, ["query", "source"]),
         ({"status": "done"}, ["query", "status"]),
