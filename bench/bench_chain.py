@@ -21,12 +21,13 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from bench.scratch import scratch_folder  # noqa: E402
 
 GOAL_S = 20 * 60
 
@@ -70,6 +71,7 @@ def simulate(data: Path, seeds: list[int], subjects: int, preset: str, workers: 
 def _args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=None, help="data folder (default: a new temporary one)")
+    ap.add_argument("--keep", action="store_true", help="keep the temporary data folder")
     ap.add_argument("--seeds", default="101,102,103,104,105", help="cohort seeds (comma-separated)")
     ap.add_argument("--subjects", type=int, default=12)
     ap.add_argument("--preset", default="novice")
@@ -143,8 +145,7 @@ def main() -> int:
         print("--write: the work tree has uncommitted changes; commit first (the file records the revision)")
         return 2
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
-    data = Path(args.data) if args.data else Path(tempfile.mkdtemp(prefix="aclab-bench-chain-"))
-    data.mkdir(parents=True, exist_ok=True)
+    data = scratch_folder(args.data, "aclab-bench-chain-", keep=args.keep)
     load_start = list(os.getloadavg())
     t0 = time.perf_counter()
     ids = simulate(data, seeds, args.subjects, args.preset, args.workers)

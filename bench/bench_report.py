@@ -30,6 +30,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from bench.header import header  # noqa: E402
+from bench.scratch import scratch_folder  # noqa: E402
 
 GOAL_REPORT_S = 15.0
 GOAL_OPEN_S = 2.0
@@ -112,6 +113,7 @@ def _args() -> argparse.Namespace:
     ap.add_argument("--against", default=None, help="git revision to run beside this tree (e.g. 98b4513)")
     ap.add_argument("--rounds", type=int, default=3, help="reports per tree, alternating (the median is the figure)")
     ap.add_argument("--data", default=None, help="data folder (default: a new temporary one)")
+    ap.add_argument("--keep", action="store_true", help="keep the temporary data folder")
     ap.add_argument("--out", default=None, help="also write the output to this file")
     return ap.parse_args()
 
@@ -124,8 +126,7 @@ def main() -> int:
     args = _args()
     lines = [header()]
     say = lambda s: (print(s, flush=True), lines.append(s))  # noqa: E731
-    data = Path(args.data) if args.data else Path(tempfile.mkdtemp(prefix="aclab-bench-report-"))
-    data.mkdir(parents=True, exist_ok=True)
+    data = scratch_folder(args.data, "aclab-bench-report-", keep=args.keep)
     t = time.perf_counter()
     url = prepare(data)
     say(

@@ -23,7 +23,6 @@ import os
 import resource
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -33,6 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from bench.header import header  # noqa: E402
+from bench.scratch import scratch_folder  # noqa: E402
 
 GOAL_S = 30.0
 
@@ -92,11 +92,12 @@ def main() -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=None, help="data folder holding the default cohort (default: simulate one)")
+    ap.add_argument("--keep", action="store_true", help="keep the temporary data folder")
     ap.add_argument("--rounds", type=int, default=1, help="serial + pooled rounds, alternating (median)")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     print(header())
-    data = Path(args.data) if args.data else Path(tempfile.mkdtemp(prefix="aclab-bench-training-"))
+    data = scratch_folder(args.data, "aclab-bench-training-", keep=args.keep)
     if not args.data:
         _cohort(data)
     url = f"sqlite:///{data / 'aclab.db'}"

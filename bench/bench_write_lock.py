@@ -17,7 +17,6 @@ import argparse
 import json
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -29,6 +28,7 @@ from sqlalchemy import delete, select  # noqa: E402
 from backend.db import Database  # noqa: E402
 from backend.db.models import Dataset, FittedModel, Protocol, ProtocolTask, Task, Trial  # noqa: E402
 from bench.header import header  # noqa: E402
+from bench.scratch import scratch_folder  # noqa: E402
 
 PROBE = r"""
 import json, sqlite3, sys, time
@@ -91,7 +91,7 @@ def main() -> None:
     from backend.analysis.training import build_datasets, train
     from backend.cohorts import run_cohort
 
-    folder = Path(tempfile.mkdtemp(prefix="aclab-lock-"))
+    folder = scratch_folder(None, "aclab-lock-")
     url = f"sqlite:///{folder / 'lock.db'}"
     db = Database(url)
     db.startup()

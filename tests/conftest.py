@@ -1,6 +1,26 @@
+import shutil
+
 import pytest
 
 from tests.support import chromium_page, live_server, operator_client
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _module_scratch_removed(request, tmp_path_factory):
+    """What a module's fixtures made with `tmp_path_factory.mktemp` (stores, cohorts, reports) is removed when
+    the module ends, not when the session does, unless one of its tests failed (kept for the post-mortem).
+
+    With `tmp_path_retention_policy = "failed"` (pyproject.toml) each passing test's own `tmp_path` goes at
+    its end, so the suite's disk high-water mark is one module's data, not the sum of all (a CI machine ran
+    out of disk at 60 % of the suite). Every `mktemp` user is module-scoped; this fixture, autouse, is set up
+    before and torn down after them (their servers have stopped)."""
+    base = tmp_path_factory.getbasetemp()
+    before, failed = set(base.iterdir()), request.session.testsfailed
+    yield
+    if request.session.testsfailed == failed:
+        for path in set(base.iterdir()) - before:
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")

@@ -4,6 +4,7 @@ protocol could be deleted, and there was no backup of the whole store."""
 from __future__ import annotations
 
 import os
+import shutil
 import sqlite3
 import subprocess
 import sys
@@ -123,6 +124,11 @@ def test_a_backup_of_a_300_mb_store_during_a_live_trial_is_one_pass_and_finishes
     """The stepwise online backup restarted on every chunk a live trial committed (a 370 MB store: 150.9 s,
     done only when recording stopped); VACUUM INTO copies one committed state in one pass: it finishes
     while the trial still records, the trial goes on storing chunks meanwhile, and the copy is intact."""
+    # the store, its WAL and the copy take ~0.7 GB: on a machine without that much free disk the test cannot
+    # say anything about backups, and filling the disk would fail every test after it
+    free_gb = shutil.disk_usage(tmp_path).free / 1e9
+    if free_gb < 1.5:
+        pytest.skip(f"needs 1.5 GB of free disk for a 300 MB store and its copy; {free_gb:.2f} GB free")
     data = tmp_path / "big"
     data.mkdir()
     url = f"sqlite:///{data / 'aclab.db'}"

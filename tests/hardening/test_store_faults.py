@@ -66,8 +66,9 @@ class HealthWatch:
 
 
 def _slow_write(db_file: Path, seconds: float) -> subprocess.Popen:
-    """Another process makes one slow write: it takes SQLite's write lock (BEGIN IMMEDIATE), inserts 256 KB
-    cohort rows for `seconds` (a big import or save), then commits; prints "held" once it has the lock."""
+    """Another process makes one slow write: it takes SQLite's write lock (BEGIN IMMEDIATE), inserts 16 KB
+    cohort rows for `seconds` (a big import or save: the lock, not the bytes, is what is tested), then
+    commits; prints "held" once it has the lock."""
     code = (
         "import os, sqlite3, time\n"
         f"c = sqlite3.connect({str(db_file)!r}, isolation_level=None, timeout=30)\n"
@@ -75,7 +76,7 @@ def _slow_write(db_file: Path, seconds: float) -> subprocess.Popen:
         f"t_end = time.monotonic() + {seconds}\n"
         "while time.monotonic() < t_end:\n"
         "    c.execute(\"INSERT INTO cohorts (name, params, data, created_at) VALUES ('slow-write', '{}', ?, "
-        'CURRENT_TIMESTAMP)", (os.urandom(1 << 18),)); time.sleep(0.02)\n'
+        'CURRENT_TIMESTAMP)", (os.urandom(1 << 14),)); time.sleep(0.02)\n'
         "c.execute('COMMIT'); print('committed', flush=True)\n"
     )
     import sys
