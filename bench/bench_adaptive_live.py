@@ -52,8 +52,8 @@ def replay_gap(url: str, trial_id: int, setting: dict, channels: dict) -> float:
     cal = IntentCalibrator.from_dict(setting["calibrator"]) if setting.get("calibrator") else None
     policy = make_policy(setting["policy"], **setting["policy_params"])
     offline = replay(
-        read_samples(url, trial_id), model, policy, float(setting["gamma"]), setting["period"], setting["rule"],
-        cal, scaled=True, task_kind="path",
+        read_samples(url, trial_id), model, policy, float(setting["gamma"]), period=setting["period"], rule=setting["rule"],
+        calibrator=cal, scaled=True, task_kind="path",
     )  # fmt: skip
     got = {k: np.array([np.nan if v is None else v for v in channels[k]], dtype=float) for k in CHANNELS}
     return max(float(np.nanmax(np.abs(got[k] - offline[k]), initial=0.0)) for k in CHANNELS)

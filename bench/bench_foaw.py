@@ -55,7 +55,7 @@ def run_naive(ys: np.ndarray) -> tuple[float, np.ndarray]:
     def step(k):
         h = hist[k : k + N_MAX + 1]
         for a in range(3):
-            out[k, a] = foaw_naive(h[:, a], N_MIN, N_MAX, D, T)
+            out[k, a] = foaw_naive(h[:, a], N_MIN, N_MAX, D, T=T)
 
     return best_batch_us(step, len(ys), 50), out
 

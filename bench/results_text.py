@@ -123,7 +123,7 @@ def positive_findings(h: dict, kind: str) -> list[list[str]]:
         for b in V.BASELINES:
             cells = []
             for fig, lv, at, good, text, unit in figs:
-                d = V.difference(x, n, b, fig, lv, at)
+                d = V.difference(x, n, b, (fig, lv, at))
                 if d is None or V.side(d["lo"], d["hi"]) != good:
                     continue
                 cells.append(

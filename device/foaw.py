@@ -249,8 +249,8 @@ def foaw_naive(
     n_min: int,
     n_max: int,
     d: float,
-    T: float,
     *,
+    T: float,
     first_failure: bool = False,
     return_window: bool = False,
 ):

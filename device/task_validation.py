@@ -57,7 +57,9 @@ def outside_bound(ws: Workspace, x: float, y: float, margin: float = 0.0) -> str
     return None
 
 
-def check_inside(ws: Workspace, field: str, what: str, x: float, y: float, margin: float = 0.0) -> None:
+def check_inside(ws: Workspace, field: str, what: str, point, *, margin: float = 0.0) -> None:
+    """TaskValidationError on `field` unless `point` (x, y) in m, with `margin` of clearance, lies in the workspace."""
+    x, y = float(point[0]), float(point[1])
     why = outside_bound(ws, x, y, margin)
     if why:
         extra = f" (with its {mm(margin)} clearance)" if margin else ""

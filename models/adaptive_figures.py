@@ -248,7 +248,7 @@ def pooled_compare(per_study: list[dict[str, np.ndarray]], n_boot: int = 1000, b
             warnings.simplefilter("ignore", RuntimeWarning)  # a figure no drawn subject has: NaN
             return np.nanmean(stacked[idx], axis=0)
 
-    point, lo, hi = two_level_bootstrap(stat, cohort, subject, n_boot, boot_seed)
+    point, lo, hi = two_level_bootstrap(stat, cohort, subject, n_boot, seed=boot_seed)
     return {
         "figures": _cells(point, lo, hi),
         "bootstrap": {"B": int(n_boot), "seed": int(boot_seed), "confidence": 0.95, "over": "cohorts, then subjects"},

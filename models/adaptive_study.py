@@ -104,6 +104,7 @@ def train_recognisers(
     model_name: str,
     sp: float,
     seed: int,
+    *,
     n_train: int,
     population: Population | str = "novice",
     policy: str = "yield",
@@ -137,11 +138,21 @@ def train_recognisers(
     -------
     dict of str to Recogniser
     """
-    return fit_recognisers(specs, model_name, [sp], seed, n_train, population, policy, period, max_trial_s)[0]
+    return fit_recognisers(
+        specs,
+        model_name,
+        [sp],
+        seed,
+        n_train=n_train,
+        population=population,
+        policy=policy,
+        period=period,
+        max_trial_s=max_trial_s,
+    )[0]
 
 
 def training_segments(
-    specs: list, seed: int, n_train: int, population: Population | str = "novice", max_trial_s: float | None = None
+    specs: list, seed: int, n_train: int, population: Population | str = "novice", *, max_trial_s: float | None = None
 ) -> dict[str, list[Segment]]:
     """The training cohort's segments per task kind, labelled by their recorded intent: `n_train` people
     (codes T01…) of cohort seed + TRAIN_SEED_OFFSET — other people than the study's (codes V01…, `seed`)."""
@@ -163,6 +174,7 @@ def fit_recognisers(
     model_name: str,
     sps: list[float],
     seed: int,
+    *,
     n_train: int,
     population: Population | str = "novice",
     policy: str = "yield",
@@ -182,7 +194,7 @@ def fit_recognisers(
     for sp in sps:
         if not 0.0 < sp <= 1.0:
             raise ValueError(f"sp: specificity must be in (0, 1], got {sp}")
-    by_kind = training_segments(specs, seed, n_train, population, max_trial_s)
+    by_kind = training_segments(specs, seed, n_train, population, max_trial_s=max_trial_s)
     out: list[dict[str, Recogniser]] = [{} for _ in sps]
     for kind, segs in by_kind.items():
         train, val = split_by_subject(segs, kind, seed=int(seed)).select(segs)
@@ -206,6 +218,7 @@ def run_adaptive_study(
     specs: list,
     model_name: str = "baseline",
     policy: str = "yield",
+    *,
     sp: float = 0.9,
     seed: int = 1,
     n_train: int = 6,
@@ -247,7 +260,15 @@ def run_adaptive_study(
     if recognisers is not None and any(r.sp != sp for r in recognisers.values()):
         raise ValueError(f"sp: the recognisers were fitted at Sp {[r.sp for r in recognisers.values()]}, not {sp}")
     recs = recognisers or train_recognisers(
-        specs, model_name, sp, seed, n_train, population, policy, period, max_trial_s
+        specs,
+        model_name,
+        sp,
+        seed,
+        n_train=n_train,
+        population=population,
+        policy=policy,
+        period=period,
+        max_trial_s=max_trial_s,
     )
     missing = sorted({spec_kind(s) for s in specs} - set(recs))
     if missing:
@@ -278,7 +299,7 @@ def run_adaptive_study(
                 rec = recs[kind]
                 if block == "fixed":
                     samples, meta = simulate_trial(subj, spec, int(seed), j, max_trial_s=max_trial_s)
-                    ch = replay(samples, rec.model, NoAdaptation(), rec.gamma, period, task_kind=kind)
+                    ch = replay(samples, rec.model, NoAdaptation(), rec.gamma, period=period, task_kind=kind)
                 else:
                     scorer = OnlineScorer(rec.model, rec.gamma, period, "revert", kind)
                     assist = AdaptiveAssist(scorer, make_policy(policy, **params), rec.calibrator)

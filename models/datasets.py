@@ -209,7 +209,7 @@ def split_by_subject(segments: Sequence[Segment], kind: str, seed: int = 0, trai
 
 
 def make_dataset(
-    segments: Sequence[Segment], kind: str, method: str = "random", seed: int = 0, train_fraction: float = 0.5
+    segments: Sequence[Segment], kind: str, method: str = "random", seed: int = 0, *, train_fraction: float = 0.5
 ) -> Dataset:
     """Split one kind's segments by `method` ("random" or "subject").
 

@@ -136,9 +136,9 @@ def select_states_bic(
     candidates: Sequence[int] = range(2, 13),
     buffer: int = 50,
     step: int = 35,
+    *,
     seed: int = 0,
     max_buffers: int = 1000,
-    *,
     executor: Executor | None = None,
     **fit_params,
 ) -> tuple[int, dict[int, float]]:
@@ -245,8 +245,8 @@ class HMMClassifier(BaseClassifier):
                     p["bic_candidates"],
                     p["buffer"],
                     p["step"],
-                    p["seed"] + off,
-                    p["max_buffers"],
+                    seed=p["seed"] + off,
+                    max_buffers=p["max_buffers"],
                     executor=executor,
                     **fit_params,
                 )

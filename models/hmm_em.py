@@ -57,7 +57,7 @@ class _GaussianHMM(GaussianHMM):
             return np.exp(log_gamma)
 
 
-def initial_parameters(X: np.ndarray, n_states: int, seed: int, restart: int, min_covar: float):
+def initial_parameters(X: np.ndarray, n_states: int, seed: int, restart: int, *, min_covar: float):
     """Controlled EM start: k-means means (scipy kmeans2 from the data's quantiles; restart > 0: of a
     bootstrap resample — scikit-learn's KMeans thread start-up costs more than the fit here), per-cluster
     variances, uniform start probabilities, a sticky transition matrix (0.9 on the diagonal) — the force
@@ -97,7 +97,7 @@ def _short(params: dict) -> int:
     return min(params.get("n_iter_restart", 10), params["n_iter"])
 
 
-def restart(X: np.ndarray, lengths: list[int], n_states: int, seed: int, r: int, params: dict):
+def restart(X: np.ndarray, lengths: list[int], n_states: int, seed: int, *, r: int, params: dict):
     """Task: EM restart `r` (`n_iter_restart` iterations from its seeded start) → (model, log-likelihood);
     (None, None) when it degenerated."""
     model = _GaussianHMM(
@@ -112,13 +112,13 @@ def restart(X: np.ndarray, lengths: list[int], n_states: int, seed: int, r: int,
         implementation="log",
     )
     model.startprob_, model.transmat_, model.means_, model.covars_ = initial_parameters(
-        X, n_states, seed, r, params["min_covar"]
+        X, n_states, seed, r, min_covar=params["min_covar"]
     )
     ll = _em(model, X, lengths)
     return (model, ll) if ll is not None else (None, None)
 
 
-def finish(best: GaussianHMM, best_ll: float, X: np.ndarray, lengths: list[int], params: dict):
+def finish(best: GaussianHMM, best_ll: float, X: np.ndarray, lengths: list[int], *, params: dict):
     """Task: the best restart refined for the remaining `n_iter` iterations (kept only if it does not lose
     likelihood) → (model, training log-likelihood).  hmmlearn's monitor counts a run that reached its
     iteration cap as converged, so a restart that used all `n_iter_restart` iterations is never refined
@@ -136,11 +136,11 @@ def finish(best: GaussianHMM, best_ll: float, X: np.ndarray, lengths: list[int],
 Submit = Callable[..., Future]
 
 
-def _here(fn, *args) -> Future:
+def _here(fn, *args, **kwargs) -> Future:
     """Executor.submit's stand-in without an executor: runs the task now."""
     done: Future = Future()
     try:
-        done.set_result(fn(*args))
+        done.set_result(fn(*args, **kwargs))
     except BaseException as exc:  # re-raised by .result(), as from a pool
         done.set_exception(exc)
     return done
@@ -158,7 +158,7 @@ class ClassFit:
 
     def submit_restarts(self, submit: Submit) -> None:
         self._runs = [
-            submit(restart, self.X, self.lengths, self.n_states, self.seed, r, self.params)
+            submit(restart, self.X, self.lengths, self.n_states, self.seed, r=r, params=self.params)
             for r in range(self.params["n_restarts"])
         ]
 
@@ -170,7 +170,7 @@ class ClassFit:
                 best, best_ll = model, ll
         if best is None:
             raise RuntimeError("hmm: every EM restart degenerated (non-finite parameters)")
-        self._final = submit(finish, best, best_ll, self.X, self.lengths, self.params)
+        self._final = submit(finish, best, best_ll, self.X, self.lengths, params=self.params)
 
     def result(self) -> tuple[GaussianHMM, float]:
         assert self._final is not None, "submit_finish first"

@@ -166,7 +166,9 @@ class _FeatureNet(BaseClassifier):
         Xv, yv = (self._tensor(hx), torch.from_numpy(hy)) if held else (None, None)
         self.net_ = seeded_net(self.n_inputs, int(p["n_hidden"]), int(p["seed"]))
         self._np_weights: tuple[np.ndarray, ...] | None = None
-        res = levenberg_marquardt(self.net_, Xt, yt, Xv, yv, mu=p["mu"], epochs=p["epochs"], max_fail=p["max_fail"])
+        res = levenberg_marquardt(
+            self.net_, Xt, yt, X_val=Xv, y_val=yv, mu=p["mu"], epochs=p["epochs"], max_fail=p["max_fail"]
+        )
         self.training_ = res
         self._fitted_metadata(
             segments,

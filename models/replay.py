@@ -197,6 +197,7 @@ def replay(
     model: Classifier,
     policy: Policy,
     gamma: float,
+    *,
     period: int = DECISION_PERIOD,
     rule: str = "revert",
     calibrator: IntentCalibrator | None = None,

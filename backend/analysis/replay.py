@@ -157,7 +157,17 @@ def replay_trial(
     model, pol, gamma, dataset_id = parts["model"], parts["policy"], parts["gamma"], parts["dataset_id"]
     try:
         samples = read_samples(database, int(trial_id))
-        channels = replay(samples, model, pol, gamma, period, rule, parts["calibrator"], scaled=False, task_kind=kind)
+        channels = replay(
+            samples,
+            model,
+            pol,
+            gamma,
+            period=period,
+            rule=rule,
+            calibrator=parts["calibrator"],
+            scaled=False,
+            task_kind=kind,
+        )
     except ValueError as exc:
         raise _field_error(exc) from None
     t = samples[:, COL["t_sim"]]

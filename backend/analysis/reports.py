@@ -165,7 +165,9 @@ def conventions_analysis(
     from models.evaluation.summary import start_heldout
 
     names = [e.name for e in evaluations]
-    return start_heldout(names, scores, validation, evaluations[0].times, n_boot, boot_seed, executor=executor)
+    return start_heldout(
+        names, scores, validation, evaluations[0].times, n_boot=n_boot, boot_seed=boot_seed, executor=executor
+    )
 
 
 def _git_commit() -> str:

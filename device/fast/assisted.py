@@ -23,7 +23,7 @@ from device.fast import kernel as K
 
 
 def run_rows(
-    loop, advance: Callable[[np.ndarray], int], max_steps: int, chunk: int, assist: CompiledAssist | None = None
+    loop, advance: Callable[[np.ndarray], int], max_steps: int, chunk: int, *, assist: CompiledAssist | None = None
 ) -> np.ndarray:
     """Run a trial until its flow is done or max_steps samples, in kernel calls of at most `chunk` samples.
 

@@ -110,10 +110,12 @@ class HandPlan:
         HandPlan
         """
         push = np.asarray(subject.in_detour, dtype=np.bool_)
-        return cls.from_correcting_hand(subject, subject.plan[:, 0], subject.plan[:, 1], push, np.where(push, 1, -1))
+        return cls.from_correcting_hand(
+            subject, subject.plan[:, 0], subject.plan[:, 1], push, intent=np.where(push, 1, -1)
+        )
 
     @classmethod
-    def from_correcting_hand(cls, hand, px, py, push, intent) -> HandPlan:
+    def from_correcting_hand(cls, hand, px, py, push, *, intent) -> HandPlan:
         """Make a plan from a subject's plan arrays plus the law's constants of its CorrectingHand instance.
 
         Parameters
@@ -355,4 +357,4 @@ class FastLoop:
         numpy.ndarray
             All samples, shape (N, N_CHANNELS).
         """
-        return run_rows(self, self.run_chunk, max_steps, chunk, assist)
+        return run_rows(self, self.run_chunk, max_steps, chunk, assist=assist)

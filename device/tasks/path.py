@@ -100,7 +100,7 @@ def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE
     ws = workspace
     start, end = np.array(spec.start), np.array(spec.end)
     for name, p in (("start", start), ("end", end)):
-        check_inside(ws, name, f"the {name} point", p[0], p[1])
+        check_inside(ws, name, f"the {name} point", p[:2])
         if not ws.z_min <= p[2] <= ws.z_max:
             raise TaskValidationError(
                 name, f"z = {mm(p[2])} is outside the workspace z bounds [{mm(ws.z_min)}, {mm(ws.z_max)}]"
@@ -146,7 +146,7 @@ def build_path_task(spec: PathTaskSpec, workspace: Workspace = DEFAULT_WORKSPACE
     s_obst = np.arange(1, n_obst + 1) * length / (n_obst + 1)
     centres = spline(np.interp(s_obst, s_tab, t_tab)).reshape(n_obst, 2)
     for k, (cx, cy) in enumerate(centres):
-        check_inside(ws, "obstacle_radius", f"obstacle {k + 1} (radius {mm(r_obst)})", cx, cy, r_obst)
+        check_inside(ws, "obstacle_radius", f"obstacle {k + 1} (radius {mm(r_obst)})", (cx, cy), margin=r_obst)
         for name, p in (("start", a), ("end", b)):
             gap = math.hypot(cx - p[0], cy - p[1])
             if gap < r_obst + r_tube:

@@ -39,7 +39,7 @@ def build_target_task(spec: TargetTaskSpec, workspace: Workspace = DEFAULT_WORKS
     """
     ws = workspace
     centre = np.array(spec.centre)
-    check_inside(ws, "centre", "the centre", *centre)
+    check_inside(ws, "centre", "the centre", centre)
     n, R, d_h, d_nh, K, D = spec.n_targets, spec.radius, spec.d_helpful, spec.d_not_helpful, spec.K, spec.D
     seed = spec.seed
     if d_nh >= R:
@@ -61,9 +61,9 @@ def build_target_task(spec: TargetTaskSpec, workspace: Workspace = DEFAULT_WORKS
     lo, hi = _clip_interval(ws, feet, tangent, half)
     segments = np.stack([feet + lo[:, None] * tangent, feet + hi[:, None] * tangent], axis=1)
     for k in range(n):
-        check_inside(ws, "radius", f"target {k + 1}", *targets[k])
+        check_inside(ws, "radius", f"target {k + 1}", targets[k])
         field = "d_helpful" if helpful[k] else "d_not_helpful"
-        check_inside(ws, field, f"the {'helpful' if helpful[k] else 'not-helpful'} wall of target {k + 1}", *feet[k])
+        check_inside(ws, field, f"the {'helpful' if helpful[k] else 'not-helpful'} wall of target {k + 1}", feet[k])
     from device.geometry import Wall  # lazy: numba, not at server start-up
 
     walls = [Wall(float(p[0]), float(p[1]), float(v[0]), float(v[1])) for p, v in zip(feet, u)]

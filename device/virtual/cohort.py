@@ -75,6 +75,7 @@ def simulate_trial(
     spec,
     cohort_seed: int,
     task_index: int,
+    *,
     workspace: Workspace | dict | None = None,
     engine: str = "fast",
     max_trial_s: float | None = None,
@@ -212,8 +213,8 @@ def _capped(max_t: float, max_trial_s: float | None) -> float:
 
 
 def _unit(args: tuple) -> tuple[Any, dict]:
-    *trial, finish = args
-    samples, meta = simulate_trial(*trial)
+    subject, spec, seed, j, ws, engine, max_trial_s, finish = args
+    samples, meta = simulate_trial(subject, spec, seed, j, workspace=ws, engine=engine, max_trial_s=max_trial_s)
     return (samples if finish is None else finish(samples, meta)), meta
 
 
@@ -222,6 +223,7 @@ def simulate_cohort(
     seed: int,
     specs: Sequence | None = None,
     executor: Executor | None = None,
+    *,
     population: Population | str = DEFAULT_PRESET,
     workspace: Workspace | None = None,
     max_pending: int = 16,

@@ -22,7 +22,7 @@ from scipy import signal
 from device.contract import FS, T
 
 
-def ou_noise(rng: np.random.Generator, n: int, sigma: float, tau: float, dims: int = 2) -> np.ndarray:
+def ou_noise(rng: np.random.Generator, n: int, sigma: float, tau: float, *, dims: int = 2) -> np.ndarray:
     """Draw stationary Ornstein–Uhlenbeck samples at 1 kHz (exact discretisation).
 
     Parameters
@@ -58,7 +58,7 @@ def _bandpass(lo: float, hi: float) -> np.ndarray:
     return sos
 
 
-def tremor(rng: np.random.Generator, n: int, rms: float, freq: float, dims: int = 2) -> np.ndarray:
+def tremor(rng: np.random.Generator, n: int, rms: float, freq: float, *, dims: int = 2) -> np.ndarray:
     """Draw band-limited tremor (freq ± 1.5 Hz) with the given RMS per axis, at 1 kHz.
 
     Parameters

@@ -109,7 +109,7 @@ class ReactiveTargetLoop:
     def __init__(self, device, constraint, flow, subject: TargetSubject, workspace):
         n = len(subject.jitter)
         plan = HandPlan.from_correcting_hand(
-            subject, np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int8), np.full(n, subject.intent)
+            subject, np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int8), intent=np.full(n, subject.intent)
         )
         self.loop = FastLoop(device, constraint, flow, plan, workspace)
         self.subject = subject
@@ -180,4 +180,4 @@ class ReactiveTargetLoop:
         numpy.ndarray
             All samples, shape (N, N_CHANNELS), as device/loop.py ServoLoop records them.
         """
-        return run_rows(self.loop, self._advance, max_steps, chunk, assist)
+        return run_rows(self.loop, self._advance, max_steps, chunk, assist=assist)

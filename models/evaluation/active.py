@@ -167,6 +167,7 @@ def evaluate_active(
     scores: np.ndarray,
     labels: np.ndarray,
     times: np.ndarray,
+    *,
     lengths: np.ndarray,
     min_active: int = MIN_ACTIVE,
 ) -> ActiveEvaluation:

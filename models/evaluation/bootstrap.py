@@ -23,6 +23,7 @@ def cluster_bootstrap(
     clusters: Sequence | np.ndarray,
     n_resamples: int = B_DEFAULT,
     seed: int = 0,
+    *,
     confidence: float = 0.95,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Percentile interval of `statistic(segment indices)` by resampling whole clusters.

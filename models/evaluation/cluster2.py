@@ -66,8 +66,8 @@ def two_level_bootstrap(
     statistic: Callable[[int, list[np.ndarray] | None], np.ndarray],
     n_boot: int = 1000,
     seed: int = 0,
-    confidence: float = CONFIDENCE,
     *,
+    confidence: float = CONFIDENCE,
     batch: Callable[[int, list], np.ndarray] | None = None,
 ) -> Cluster2Result:
     """Resample cohorts, then subjects within each cohort's groups; percentile intervals.

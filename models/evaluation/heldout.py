@@ -357,7 +357,7 @@ def evaluate_cohorts(
             draws,
             levels,
             _pair_take(levels),
-            lambda d: cohort_figures(cohorts[i], cohorts[i].indices(d), levels),
+            per_draw=lambda d: cohort_figures(cohorts[i], cohorts[i].indices(d), levels),
         ),
     )
     settings = {

@@ -157,7 +157,7 @@ class _Recogniser:
 
 
 def batch_figures(
-    cohort: Cohort, draws: Sequence, levels: Sequence[float], take: np.ndarray, per_draw: Callable
+    cohort: Cohort, draws: Sequence, levels: Sequence[float], take: np.ndarray, *, per_draw: Callable
 ) -> np.ndarray:
     """(n_draws, F): heldout.cohort_figures(cohort, cohort.indices(d), levels) of every draw `d` (per group
     the drawn subject positions; None = every subject once), computed together.  `take`: the paired figures'

@@ -27,10 +27,10 @@ def analyse_heldout(
     scores: list[np.ndarray],
     segments: Sequence,
     times: np.ndarray,
+    *,
     n_boot: int = B_DEFAULT,
     boot_seed: int = 0,
     split_seed: int = 0,
-    *,
     executor=None,
 ) -> dict:
     """Analyse one validation set: survival, the active convention, the trigger at held-out operating points.
@@ -61,7 +61,9 @@ def analyse_heldout(
         diagnostic), heldout {"labels", and "truth" for virtual cohorts: HeldoutResult dicts}, verdicts.
     """
     return finish_heldout(
-        start_heldout(names, scores, segments, times, n_boot, boot_seed, split_seed, executor=executor)
+        start_heldout(
+            names, scores, segments, times, n_boot=n_boot, boot_seed=boot_seed, split_seed=split_seed, executor=executor
+        )
     )
 
 
@@ -90,10 +92,10 @@ def start_heldout(
     scores: list[np.ndarray],
     segments: Sequence,
     times: np.ndarray,
+    *,
     n_boot: int = B_DEFAULT,
     boot_seed: int = 0,
     split_seed: int = 0,
-    *,
     executor=None,
 ) -> dict:
     """`analyse_heldout` with its bootstraps submitted to `executor` (or run here): "heldout" holds futures
@@ -108,8 +110,11 @@ def start_heldout(
         "conventions": CONVENTIONS,
         "protocol": PROTOCOL,
         "survival": survival(lengths, labels, times),
-        "active": [evaluate_active(n, s, labels, times, lengths).to_dict() for n, s in zip(names, scores)],
-        "insample": [evaluate_trigger(n, s, labels, times, lengths, pen).to_dict() for n, s in zip(names, scores)],
+        "active": [evaluate_active(n, s, labels, times, lengths=lengths).to_dict() for n, s in zip(names, scores)],
+        "insample": [
+            evaluate_trigger(n, s, labels, times, lengths=lengths, penetration=pen).to_dict()
+            for n, s in zip(names, scores)
+        ],
         "heldout": {},
         "verdicts": [],
     }

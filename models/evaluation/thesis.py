@@ -99,6 +99,7 @@ def evaluate_scores(
     scores: np.ndarray,
     labels: np.ndarray,
     times: np.ndarray,
+    *,
     penetration: np.ndarray,
     levels: Sequence[float] = SP_LEVELS,
     roc_times: Sequence[float] = ROC_TIMES,
@@ -158,7 +159,7 @@ def evaluate_scores(
         thresholds,
         se,
         sp,
-        tmin_rows(times, se, mean_pen, levels, atp),
+        tmin_rows(times, se, mean_pen, levels, atp=atp),
         roc,
         int(pos.sum()),
         int((~pos).sum()),
@@ -221,7 +222,7 @@ def evaluate_classifier(
     if atp is None:
         atp = penetration_peaks(segments)[1]
         atp = None if not np.isfinite(atp) else atp
-    return evaluate_scores(display_name(classifier.name), scores, labels, times, pen, atp=atp, **kw), scores
+    return evaluate_scores(display_name(classifier.name), scores, labels, times, penetration=pen, atp=atp, **kw), scores
 
 
 def confusion_entries(
@@ -229,6 +230,7 @@ def confusion_entries(
     scores: np.ndarray,
     labels: np.ndarray,
     times: Sequence[float] = (0.5, 1.0),
+    *,
     levels: Sequence[float] = (0.90, 0.99),
 ) -> list[dict]:
     """Return confusion matrices at chosen times, each at the specificity-first threshold Γ(t) of chosen levels.

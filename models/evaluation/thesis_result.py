@@ -42,6 +42,7 @@ def tmin_rows(
     sensitivity: np.ndarray,
     mean_pen_pos: np.ndarray,
     levels: Sequence[float] = SP_LEVELS,
+    *,
     atp: float | None = None,
     target: float = SE_TARGET,
 ) -> list[TminRow]:

@@ -180,6 +180,7 @@ def trigger_figures(
     neg_max: np.ndarray,
     times: np.ndarray,
     pen_pos: np.ndarray,
+    *,
     levels: Sequence[float] = SP_LEVELS,
     target: float = SE_TARGET,
 ) -> dict:
@@ -233,6 +234,7 @@ def evaluate_trigger(
     scores: np.ndarray,
     labels: np.ndarray,
     times: np.ndarray,
+    *,
     lengths: np.ndarray,
     penetration: np.ndarray,
     levels: Sequence[float] = SP_LEVELS,
@@ -273,7 +275,7 @@ def evaluate_trigger(
     if pos.all() or not pos.any():
         raise ValueError("labels: both intentional (+1) and unintentional (-1) segments are needed")
     r = running_max(s, active_mask(lengths, times))
-    f = trigger_figures(r[pos], r[~pos, -1], times, np.asarray(penetration, float)[pos], levels)
+    f = trigger_figures(r[pos], r[~pos, -1], times, np.asarray(penetration, float)[pos], levels=levels)
     return TriggerEvaluation(
         name,
         times,

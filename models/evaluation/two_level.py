@@ -55,6 +55,7 @@ def two_level_bootstrap(
     cohort: np.ndarray,
     subject: np.ndarray,
     n_resamples: int = 1000,
+    *,
     seed: int = 0,
     confidence: float = 0.95,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

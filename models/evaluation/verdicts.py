@@ -40,7 +40,7 @@ def side(lo, hi) -> int:
     return 1 if lo > 0 else (-1 if hi < 0 else 0)
 
 
-def difference(ix: Mapping, a: str, b: str, figure: str, level=None, at=None) -> dict | None:
+def difference(ix: Mapping, a: str, b: str, key: tuple) -> dict | None:
     """The row of a − b for one figure (the stored pair may be b|a: signs flipped), or None.
 
     Parameters
@@ -49,18 +49,18 @@ def difference(ix: Mapping, a: str, b: str, figure: str, level=None, at=None) ->
         Rows indexed by `index`.
     a, b : str
         Recogniser names.
-    figure, level, at
-        The figure's key.
+    key : tuple
+        The figure's key (figure, level, at).
 
     Returns
     -------
     dict or None
         {value, lo, hi, cohorts, cohorts_lo, cohorts_hi} of a − b.
     """
-    r = ix.get((f"{a}|{b}", figure, level, at))
+    r = ix.get((f"{a}|{b}", *key))
     if r is not None:
         return r
-    r = ix.get((f"{b}|{a}", figure, level, at))
+    r = ix.get((f"{b}|{a}", *key))
     if r is None:
         return None
     neg = lambda x: None if x is None else -x  # noqa: E731
@@ -99,9 +99,9 @@ def compare(ix: Mapping, a: str, b: str, figure=PRIMARY) -> dict:
         a, b, figure, value, lo, hi, verdict, holds_in (cohorts), n_cohorts, and more_false_alarms
         (a's realised false-alarm share higher than b's, interval above 0).
     """
-    d = difference(ix, a, b, *figure)
+    d = difference(ix, a, b, figure)
     s = 0 if d is None else side(d["lo"], d["hi"])
-    fa = difference(ix, a, b, "false_alarm", figure[1], None)
+    fa = difference(ix, a, b, ("false_alarm", figure[1], None))
     return {
         "a": a,
         "b": b,
@@ -142,7 +142,7 @@ def baseline_verdicts(rows: Sequence[dict], names: Sequence[str], figure=PRIMARY
             continue
         v = {b: compare(ix, n, b, figure) for b in present}
         both = bool(present) and all(x["verdict"] == "faster" for x in v.values())
-        per = [difference(ix, n, b, *figure) for b in present]
+        per = [difference(ix, n, b, figure) for b in present]
         n_c = len(per[0]["cohorts"]) if per and per[0] else 0
         k = sum(
             all(d is not None and side(d["cohorts_lo"][c], d["cohorts_hi"][c]) == -1 for d in per) for c in range(n_c)
@@ -174,10 +174,10 @@ def nets_mode(results: Mapping[str, Sequence[dict]], figure=PRIMARY) -> dict:
     for kind, rows in sorted(results.items()):
         ix = index(rows)
         for net in NETS:
-            d = difference(ix, f"{net} (whole)", f"{net} (prefixes)", *figure)
+            d = difference(ix, f"{net} (whole)", f"{net} (prefixes)", figure)
             if d is None:
                 continue
-            auc = difference(ix, f"{net} (whole)", f"{net} (prefixes)", "auc", None, 0.25)
+            auc = difference(ix, f"{net} (whole)", f"{net} (prefixes)", ("auc", None, 0.25))
             s = side(d["lo"], d["hi"])
             pairs.append(
                 {

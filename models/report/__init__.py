@@ -120,7 +120,7 @@ def write_report(study: Study, folder: str | Path, *, executor=None) -> ReportFi
     _write_plotly_js(folder)
     html_path = folder / "index.html"
     html_path.write_text(
-        render_html(study, tables, curves, figures, ["report.pdf", "report.zip", "study.json", RAW_JSON]),
+        render_html(study, tables, curves, figures, files=["report.pdf", "report.zip", "study.json", RAW_JSON]),
         encoding="utf-8",
     )
     pages = write_pdf(study, tables, figures, pdf) if drawing is None else drawing.result()

@@ -90,7 +90,9 @@ plots.forEach(function(el){io.observe(el);});
 window.aclabDrawAll=function(){plots.forEach(draw);};});</script>"""
 
 
-def render_html(study: Study, tables: list[Table], curves: list[Table], figures: list[Figure], files: list[str]) -> str:
+def render_html(
+    study: Study, tables: list[Table], curves: list[Table], figures: list[Figure], *, files: list[str]
+) -> str:
     by_section: dict[str, list[str]] = {}
     for t in tables:
         by_section.setdefault(t.section, []).append(_table_html(t))

@@ -116,9 +116,9 @@ def test_gamma_comes_from_other_people_than_the_study_subjects(study):
 
 def test_gamma_at_several_levels_from_one_fit_equals_one_fit_per_level():
     sps = [0.8, 0.9, 0.99]
-    many = fit_recognisers(SPECS[:1], "baseline", sps, 1, 2)
+    many = fit_recognisers(SPECS[:1], "baseline", sps, 1, n_train=2)
     for sp, recs in zip(sps, many):
-        one = train_recognisers(SPECS[:1], "baseline", sp, 1, 2)
+        one = train_recognisers(SPECS[:1], "baseline", sp, 1, n_train=2)
         assert {k: r.gamma for k, r in recs.items()} == {k: r.gamma for k, r in one.items()}
         assert all(r.sp == sp for r in recs.values())
     assert [m["path"].gamma for m in many] == sorted(m["path"].gamma for m in many)  # stricter Sp, higher Γ

@@ -43,7 +43,7 @@ def test_thesis_convention_by_hand():
 
 def test_active_convention_by_hand():
     scores, labels, lengths, _ = _constructed()
-    a = ev.evaluate_active("x", scores, labels, TIMES, lengths)
+    a = ev.evaluate_active("x", scores, labels, TIMES, lengths=lengths)
     j1, j01 = _col(1.0), _col(0.1)
     assert a.n_neg[j1] == 0 and a.n_pos[j1] == 10 and math.isnan(a.auc[j1])  # no negatives left: marked
     # 0.1 s: all 20 in contact; only the intentional with τ = 0.1 is at 2 (10 wins), 9 tie with the 0 (4.5)
@@ -53,13 +53,13 @@ def test_active_convention_by_hand():
     assert surv["unintentional"][_col(0.175)] == 1.0 and surv["unintentional"][_col(0.21)] == 0.0
     assert surv["intentional"][_col(2.0)] == 1.0 and surv["intentional"][-1] == 0.0
     # fewer than MIN_ACTIVE of a class is "too few" even when both classes are present
-    a9 = ev.evaluate_active("x", scores[1:], labels[1:], TIMES, lengths[1:])
+    a9 = ev.evaluate_active("x", scores[1:], labels[1:], TIMES, lengths=lengths[1:])
     assert math.isnan(a9.auc[j01]) and a9.n_neg[j01] == 9
 
 
 def test_trigger_convention_by_hand():
     scores, labels, lengths, pen = _constructed()
-    tr = ev.evaluate_trigger("x", scores, labels, TIMES, lengths, pen)
+    tr = ev.evaluate_trigger("x", scores, labels, TIMES, lengths=lengths, penetration=pen)
     # Γ = ⌈Sp·10⌉-th smallest unintentional maximum: 0.7 (80 %), 0.8 (90 %), 0.9 (95, 97.5, 99 %)
     np.testing.assert_allclose(tr.thresholds, [0.7, 0.8, 0.9, 0.9, 0.9], atol=1e-15)
     np.testing.assert_allclose(tr.false_alarm, [0.2, 0.1, 0.0, 0.0, 0.0], atol=1e-15)
@@ -112,7 +112,7 @@ def test_trigger_equals_brute_force(seed):
     labels[:2] = (1, -1)
     lengths = rng.integers(10, 3000, n)
     scores = rng.normal(size=(n, len(TIMES))) + 0.02 * np.arange(len(TIMES)) * (labels[:, None] == 1)
-    tr = ev.evaluate_trigger("x", scores, labels, TIMES, lengths, np.zeros_like(scores))
+    tr = ev.evaluate_trigger("x", scores, labels, TIMES, lengths=lengths, penetration=np.zeros_like(scores))
     for i, level in enumerate(ev.SP_LEVELS):
         gamma, fa, lat, se, tmin = _brute(scores.tolist(), labels.tolist(), lengths.tolist(), TIMES.tolist(), level)
         assert abs(tr.thresholds[i] - gamma) <= 1e-12 and abs(tr.false_alarm[i] - fa) <= 1e-12
@@ -127,7 +127,7 @@ def test_contact_time_baseline_is_chance_while_active_but_not_in_the_thesis_conv
     scores = ev.score_matrix(model, segs, TIMES)
     labels = np.array([s.label for s in segs])
     lengths = np.array([s.n for s in segs])
-    a = ev.evaluate_active("contact time", scores, labels, TIMES, lengths)
+    a = ev.evaluate_active("contact time", scores, labels, TIMES, lengths=lengths)
     ok = np.isfinite(a.auc)
     assert ok.sum() >= 5
     np.testing.assert_array_equal(a.auc[ok], 0.5)  # every active segment has the same contact time

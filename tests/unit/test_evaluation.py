@@ -112,7 +112,7 @@ def test_evaluate_scores_constructed_tmin_and_penetration():
     scores = np.vstack([pos, neg])
     labels = np.r_[np.ones(n_pos, int), -np.ones(n_neg, int)]
     pen = np.vstack([np.tile(times * 1e-3, (n_pos, 1)), np.zeros((n_neg, len(times)))])
-    e = ev.evaluate_scores("ramp", scores, labels, times, pen, atp=0.5, roc_times=(0.1, 0.2))
+    e = ev.evaluate_scores("ramp", scores, labels, times, penetration=pen, atp=0.5, roc_times=(0.1, 0.2))
     # Se(t) = #{k : onset_k < t}/20 (all thresholds ≤ 1 < 2) → Se > 0.9 first when 19 onsets < t: t = 0.2
     for row in e.tmin:
         assert row.reached and row.t == pytest.approx(0.2) and row.penetration == pytest.approx(0.2e-3)
@@ -142,7 +142,7 @@ def test_bad_input_names_the_field():
     with pytest.raises(ValueError, match="scores: contain NaN"):
         ev.auc_over_time(np.array([[np.nan], [1.0]]), np.array([1, -1]))
     with pytest.raises(ValueError, match="penetration"):
-        ev.evaluate_scores("x", np.zeros((2, 3)), np.array([1, -1]), np.arange(3.0), np.zeros((2, 2)))
+        ev.evaluate_scores("x", np.zeros((2, 3)), np.array([1, -1]), np.arange(3.0), penetration=np.zeros((2, 2)))
 
 
 def test_default_times_include_roc_times():

@@ -120,7 +120,7 @@ def test_incremental_equals_direct_evaluation_every_sample(first_failure):
     windows = set()
     for k in range(1, N):
         h = hist[k : k + 101]  # y_{k-100} .. y_k
-        v_ref, n_ref = foaw_naive(h, 50, 100, D, T, first_failure=first_failure, return_window=True)
+        v_ref, n_ref = foaw_naive(h, 50, 100, D, T=T, first_failure=first_failure, return_window=True)
         assert ns[k - 1, 0] == n_ref, k
         assert vs[k - 1, 0] == pytest.approx(v_ref, rel=1e-9, abs=1e-12)
         slope = np.polyfit(np.arange(n_ref + 1) * T, h[-(n_ref + 1) :], 1)[0]

@@ -99,7 +99,12 @@ def test_realised_false_alarm_differs_from_nominal_where_in_sample_hides_it():
     # the in-sample trigger evaluation of the old protocol shows the nominal share: it hides the shift
     sc = np.vstack([model.score_over_time(s, TIMES) for s in test])
     old = evaluate_trigger(
-        "force", sc, np.array([s.label for s in test]), TIMES, np.array([s.n for s in test]), np.zeros_like(sc)
+        "force",
+        sc,
+        np.array([s.label for s in test]),
+        TIMES,
+        lengths=np.array([s.n for s in test]),
+        penetration=np.zeros_like(sc),
     )
     assert old.false_alarm[1] <= 0.1
     # without a shift, the realised share is near the nominal one

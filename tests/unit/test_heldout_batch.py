@@ -29,7 +29,7 @@ def _cohort(rng, per=12, subjects=("A1", "A2", "A3", "B1", "B2", "B3")):
 
 
 def batch_figures(cohort, draws, levels):
-    return _batch(cohort, draws, levels, ho._pair_take(tuple(levels)), None)
+    return _batch(cohort, draws, levels, ho._pair_take(tuple(levels)), per_draw=None)
 
 
 def _draws(rng, cohort, n):
@@ -74,6 +74,6 @@ def test_a_score_matrix_with_nan_goes_through_the_per_draw_figures():
         calls.append(d)
         return ho.cohort_figures(cohort, cohort.indices(d), (0.9,))
 
-    got = _batch(cohort, draws, (0.9,), ho._pair_take((0.9,)), per_draw)
+    got = _batch(cohort, draws, (0.9,), ho._pair_take((0.9,)), per_draw=per_draw)
     assert len(calls) == len(draws)
     np.testing.assert_array_equal(got, np.vstack([per_draw(d) for d in draws]))

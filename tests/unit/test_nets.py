@@ -26,7 +26,7 @@ def test_lm_drives_the_loss_down_on_a_separable_problem_and_reproduces_bitwise()
     X, y = blobs()
     Xv, yv = blobs(20, seed=1)
     nets = [seeded_net(2, 5, seed=11), seeded_net(2, 5, seed=11)]
-    results = [levenberg_marquardt(net, X, y, Xv, yv, epochs=60) for net in nets]
+    results = [levenberg_marquardt(net, X, y, X_val=Xv, y_val=yv, epochs=60) for net in nets]
     r = results[0]
     assert r.train_mse[-1] < 0.1 * r.train_mse[0]
     assert all(b <= a for a, b in zip(r.train_mse, r.train_mse[1:]))  # LM only accepts descents
@@ -35,7 +35,7 @@ def test_lm_drives_the_loss_down_on_a_separable_problem_and_reproduces_bitwise()
     assert torch.equal(flat_parameters(nets[0]), flat_parameters(nets[1]))
     assert results[1].train_mse == r.train_mse
     other = seeded_net(2, 5, seed=12)
-    levenberg_marquardt(other, X, y, Xv, yv, epochs=60)
+    levenberg_marquardt(other, X, y, X_val=Xv, y_val=yv, epochs=60)
     assert not torch.equal(flat_parameters(other), flat_parameters(nets[0]))
 
 
@@ -61,7 +61,7 @@ def test_early_stopping_returns_the_best_validation_parameters():
     Xv = torch.randn(30, 2, generator=g, dtype=torch.float64)
     yv = torch.sign(torch.randn(30, generator=g, dtype=torch.float64))  # noise labels: val gets worse
     net = seeded_net(2, 20, seed=0)
-    r = levenberg_marquardt(net, X, y, Xv, yv, epochs=200, max_fail=6)
+    r = levenberg_marquardt(net, X, y, X_val=Xv, y_val=yv, epochs=200, max_fail=6)
     with torch.no_grad():
         final_val = float(((net(Xv).reshape(-1) - yv) ** 2).mean())
     assert final_val == pytest.approx(min(r.val_mse))

@@ -33,7 +33,7 @@ def synthetic_task(kind: str, seed: int, with_analysis: bool = True) -> TaskStud
     for k, name in enumerate(NAMES):
         gain = 3.0 / (k + 1)
         scores = rng.normal(size=(n_pos + n_neg, len(times))) + gain * times * (labels[:, None] == 1)
-        e = ev.evaluate_scores(name, scores, labels, times, pen, atp=1.1)
+        e = ev.evaluate_scores(name, scores, labels, times, penetration=pen, atp=1.1)
         evals.append(e)
         all_scores.append(scores)
         conf += ev.confusion_entries(e, scores, labels)

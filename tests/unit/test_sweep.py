@@ -121,7 +121,15 @@ def test_figures_are_held_out_operating_points_of_the_stored_evaluation(swept):
     assert 0.0 <= got["latency"]["lo"] <= got["latency"]["hi"] <= 4.0
     # the in-sample share (Γ on the scored segments) is never above nominal; the held-out one may be
     pen = np.vstack([penetration_at_times(seg.penetration, e.times) for seg in val])
-    trig = evaluate_trigger("baseline", scores, labels, e.times, np.array([seg.n for seg in val]), pen, (SWEEP_LEVEL,))
+    trig = evaluate_trigger(
+        "baseline",
+        scores,
+        labels,
+        e.times,
+        lengths=np.array([seg.n for seg in val]),
+        penetration=pen,
+        levels=(SWEEP_LEVEL,),
+    )
     assert trig.false_alarm[0] <= 1 - SWEEP_LEVEL + 1e-12
 
 
