@@ -6,7 +6,9 @@ the z bounds.  Thesis bounds used with subjects: x ∈ (−90, +90) mm, y ∈ (�
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
+
+from device.json_fields import JsonFields
 
 # Peak joint torque of the Omni ≈ 3.3 N × 0.133 m ≈ 0.44 N·m. Assumed limit.
 MOTOR_TORQUE_LIMIT = 0.44
@@ -30,7 +32,7 @@ class WorkspaceError(ValueError):
 
 
 @dataclass(frozen=True)
-class Workspace:
+class Workspace(JsonFields):
     """Workspace settings (thesis Fig. 2.6): six position bounds and three maximum joint torques.
 
     Validated on construction.
@@ -111,31 +113,6 @@ class Workspace:
         if z is not None:
             ok = ok and self.z_min - tol <= z <= self.z_max + tol
         return ok
-
-    def to_dict(self) -> dict:
-        """Return the settings as a JSON-friendly dict (tau_max as a list)."""
-        d = asdict(self)
-        d["tau_max"] = list(self.tau_max)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> Workspace:
-        """Build a Workspace from a dict as written by `to_dict`.
-
-        Parameters
-        ----------
-        d : dict
-            Field values (m, N·m); missing fields take their defaults.
-
-        Returns
-        -------
-        Workspace
-            The validated workspace.
-        """
-        d = dict(d)
-        if "tau_max" in d:
-            d["tau_max"] = tuple(d["tau_max"])
-        return cls(**d)
 
 
 DEFAULT_WORKSPACE = Workspace()

@@ -107,7 +107,8 @@ class IntentCalibrator:
         return 1.0 / (1.0 + math.exp(-z)) if z > -700.0 else 0.0
 
     def to_dict(self) -> dict:
-        """JSON-ready {method, params}."""
+        """JSON-ready {method, params}.  Hand-written, not device.json_fields: not a dataclass, `params` is the
+        state `fit` sets (isotonic knots or Platt coefficients)."""
         return {"method": self.method, "params": dict(self.params)}
 
     @classmethod

@@ -28,19 +28,20 @@ compares it with the automatic label (accuracy, confusion, Cohen's κ via scikit
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from device.contract import TaskKind
+from device.json_fields import JsonFields
 from device.tasks import DEFAULT_WORKSPACE, build_task, parse_spec
 from device.workspace import Workspace
 from models.segments import Segment, segments_from_trial
 
 
 @dataclass(frozen=True)
-class LabelSettings:  # frozen: a default instance in a signature is shared safely
+class LabelSettings(JsonFields):  # frozen: a default instance in a signature is shared safely
     """Settings of the automatic labeller (docs/method.md §5).
 
     Parameters
@@ -65,10 +66,6 @@ class LabelSettings:  # frozen: a default instance in a signature is shared safe
             raise ValueError("margin: must be ≥ 0 m")
         if not (0 < self.reach_fraction <= 1):
             raise ValueError("reach_fraction: must be in (0, 1]")
-
-    def to_dict(self) -> dict:
-        """Return the settings as a plain dict."""
-        return asdict(self)
 
 
 @dataclass

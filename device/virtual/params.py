@@ -22,16 +22,18 @@ under every preset; a trial's per-event draws of those mechanisms come from thei
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
+
+from device.json_fields import JsonFields
 
 # 3: the novice and expert momentum hits shortened (0.2–0.7 → 0–0.3 and 0.2–0.6 → 0–0.25 of the reflex)
 POPULATION_VERSION = 3
 
 
 @dataclass(frozen=True)
-class SubjectParams:
+class SubjectParams(JsonFields):
     """One virtual person.  Units: m, s, Hz; gains dimensionless.
 
     Parameters
@@ -91,25 +93,7 @@ class SubjectParams:
     practice: float = 0.0  # power-law exponent of practice: trial j's times and slips × (j + 1)^−practice
     fatigue: float = 0.0  # per trial: trial j's tremor, hold jitter and wander × (1 + fatigue · j)
 
-    def to_dict(self) -> dict:
-        """Return every field as a plain dict."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> SubjectParams:
-        """Build a SubjectParams from a dict, ignoring unknown keys (older/newer versions).
-
-        Parameters
-        ----------
-        d : dict
-            Field values.
-
-        Returns
-        -------
-        SubjectParams
-        """
-        names = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in d.items() if k in names})
+    JSON_IGNORE_UNKNOWN = True  # from_dict reads the subjects of older/newer versions, dropping unknown keys
 
 
 def _lognormal(rng: np.random.Generator, median: float, spread: float) -> float:
@@ -118,7 +102,7 @@ def _lognormal(rng: np.random.Generator, median: float, spread: float) -> float:
 
 
 @dataclass(frozen=True)
-class Population:
+class Population(JsonFields):
     """Distributions of SubjectParams across people (medians and log-spreads / ranges).
 
     Parameters
@@ -209,10 +193,6 @@ class Population:
             a, b = getattr(self, f.name)
             values[f.name] = float(rng.uniform(a, b)) if f.name in self.UNIFORM else _lognormal(rng, a, b)
         return SubjectParams(code=code or f"V{index + 1:02d}", index=index, **values)
-
-    def to_dict(self) -> dict:
-        """Return the distributions as a dict of [a, b] lists."""
-        return {k: list(v) for k, v in asdict(self).items()}
 
 
 EASY = Population()

@@ -9,12 +9,12 @@ computed from a handful of segments.  The AUC is the Mann–Whitney statistic of
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from device.contract import FS
-from device.json_safe import json_safe
+from device.json_fields import NULL_NONFINITE, JsonFields
 from models.evaluation.roc import auc_over_time
 
 MIN_ACTIVE = 10  # segments of each class still in contact below which a figure is "too few"
@@ -104,7 +104,7 @@ def active_auc(
 
 
 @dataclass
-class ActiveEvaluation:
+class ActiveEvaluation(JsonFields):
     """One classifier's evaluation in the active convention.
 
     Parameters
@@ -123,43 +123,10 @@ class ActiveEvaluation:
 
     name: str
     times: np.ndarray
-    auc: np.ndarray  # NaN = too few segments of a class still in contact
+    auc: np.ndarray = field(metadata=NULL_NONFINITE)  # NaN = too few segments of a class in contact (JSON null)
     n_pos: np.ndarray  # intentional segments in contact at each t
     n_neg: np.ndarray  # unintentional segments in contact at each t
     min_active: int = MIN_ACTIVE
-
-    def to_dict(self) -> dict:
-        """Return a JSON-ready dict (NaN AUCs as None)."""
-        return {
-            "name": self.name,
-            "times": self.times.tolist(),
-            "auc": json_safe(np.asarray(self.auc, float)),
-            "n_pos": self.n_pos.astype(int).tolist(),
-            "n_neg": self.n_neg.astype(int).tolist(),
-            "min_active": self.min_active,
-        }
-
-    @classmethod
-    def from_dict(cls, d: dict) -> ActiveEvaluation:
-        """Build an ActiveEvaluation from `to_dict` output.
-
-        Parameters
-        ----------
-        d : dict
-            As written by `to_dict`.
-
-        Returns
-        -------
-        ActiveEvaluation
-        """
-        return cls(
-            d["name"],
-            np.array(d["times"], float),
-            np.array([np.nan if a is None else a for a in d["auc"]], float),
-            np.array(d["n_pos"]),
-            np.array(d["n_neg"]),
-            int(d.get("min_active", MIN_ACTIVE)),
-        )
 
 
 def evaluate_active(

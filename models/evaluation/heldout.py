@@ -311,7 +311,8 @@ class HeldoutResult:
         ]
 
     def to_dict(self) -> dict:
-        """Return the settings, cohort names, rows and curves as one JSON-ready dict."""
+        """Return the settings, cohort names, rows and curves as one JSON-ready dict (not device.json_fields:
+        the rows are derived from `boot` and `keys`, rounded; there is no reader)."""
         return {"settings": self.settings, "cohorts": self.cohorts, "rows": self.rows(), "curves": self.curves}
 
 

@@ -129,7 +129,9 @@ class ClassifierEvaluation:
         return confusion_at(scores[:, j], labels, threshold)
 
     def to_dict(self) -> dict:
-        """Return a JSON-ready dict (infinite ROC thresholds as None)."""
+        """Return a JSON-ready dict (infinite ROC thresholds as None).  Hand-written, not device.json_fields:
+        `roc` (a {t: (fpr, tpr, thresholds)} map) is written as a list of {t, fpr, tpr, thresholds} records,
+        and only the ROC thresholds turn non-finite values into null."""
         return {
             "name": self.name,
             "times": self.times.tolist(),

@@ -128,7 +128,9 @@ class TriggerEvaluation:
         return np.quantile(self.latency, 0.9, axis=1, method="inverted_cdf")
 
     def to_dict(self) -> dict:
-        """Return a JSON-ready dict (non-finite values as None)."""
+        """Return a JSON-ready dict (non-finite values as None).  Hand-written, not device.json_fields: it adds
+        the derived latency_median / latency_p90, and a null latency reads back as inf (never flagged) where
+        a null threshold reads back as NaN."""
         fin = lambda a: json_safe(np.asarray(a, float).ravel())  # noqa: E731
         return {
             "name": self.name,

@@ -53,6 +53,8 @@ class ReportFiles:
     headline: Path | None = None  # headline.json, when the analysis replicated over cohorts
 
     def to_dict(self) -> dict:
+        """The files for an API answer (not device.json_fields: paths as strings, the CSVs by name only,
+        `headline` only when written; there is no reader)."""
         return {
             "folder": str(self.folder),
             "html": str(self.html),

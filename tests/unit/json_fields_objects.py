@@ -31,7 +31,7 @@ def _task(kind: str, seed: int) -> TaskStudy:
     dataset = {"id": seed, "split": "random", "seed": seed, "sizes": {"validation": {"intentional": 6}}}
     agreement = {"n": 14, "accuracy": 0.9, "kappa": 0.8, "confusion": [[7, 1], [0, 6]]}
     conf = ev.confusion_entries(e, scores, labels)
-    return TaskStudy(kind, dataset, [e], 1.0e-3, 0.3, example, traces, agreement, conf, {"note": (1, 2)})
+    return TaskStudy(kind, dataset, [e], 1.0e-3, 0.3, example, traces, agreement, conf, {"note": [1, 2]})
 
 
 def objects() -> dict[str, object]:
