@@ -35,8 +35,9 @@ NULL_NONFINITE = {"json": "null_nonfinite"}
 def as_json(obj: Any) -> Any:
     """JSON-ready copy of `obj` (see the module docstring)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        if not isinstance(obj, JsonFields) and callable(getattr(obj, "to_dict", None)):
-            return obj.to_dict()
+        own = None if isinstance(obj, JsonFields) else getattr(obj, "to_dict", None)
+        if callable(own):
+            return own()
         return {f.name: _field_json(getattr(obj, f.name), f) for f in dataclasses.fields(obj)}
     if isinstance(obj, np.ndarray):
         return obj.tolist()
@@ -87,15 +88,18 @@ def _read(tp: Any, v: Any) -> Any:
     if tp is np.ndarray:
         return np.array(_nan_for_null(v))
     if isinstance(tp, type) and dataclasses.is_dataclass(tp):
-        if not issubclass(tp, JsonFields) and callable(getattr(tp, "from_dict", None)):
-            return tp.from_dict(v)
+        own = None if issubclass(tp, JsonFields) else getattr(tp, "from_dict", None)
+        if callable(own):
+            return own(v)
         return from_json(tp, v)
     if origin is list:
         return [_read(args[0], x) for x in v] if args else list(v)
     if origin is tuple:
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_read(args[0], x) for x in v)
-        return tuple(_read(a, x) for a, x in zip(args, v, strict=True)) if args else tuple(v)
+        if len(args) != len(v):  # the wrong length: left to the class's own validation to name
+            return tuple(v)
+        return tuple(_read(a, x) for a, x in zip(args, v))
     if origin is dict or tp is dict:
         return dict(v)
     return v

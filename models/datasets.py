@@ -60,6 +60,45 @@ class Dataset(JsonFields):
         """Return the dataset as JSON (sorted keys)."""
         return json.dumps(self.to_dict(), sort_keys=True)
 
+    @classmethod
+    def from_json(cls, text: str) -> Dataset:
+        """Build a Dataset from `to_json` output.
+
+        Parameters
+        ----------
+        text : str
+            JSON text.
+
+        Returns
+        -------
+        Dataset
+        """
+        return cls.from_dict(json.loads(text))
+
+    def select(self, segments: Sequence[Segment]) -> tuple[list[Segment], list[Segment]]:
+        """Return the training and validation segments of this dataset, in the stored order.
+
+        Parameters
+        ----------
+        segments : sequence of Segment
+            A pool holding at least every segment the dataset names.
+
+        Returns
+        -------
+        tuple of (list of Segment, list of Segment)
+            (training, validation).
+
+        Raises
+        ------
+        KeyError
+            If a named segment is missing from the pool.
+        """
+        by_key = {s.key: s for s in segments}
+        missing = [k for k in self.train + self.validation if k not in by_key]
+        if missing:
+            raise KeyError(f"segments: {len(missing)} segment(s) of dataset missing, e.g. {missing[0]}")
+        return [by_key[k] for k in self.train], [by_key[k] for k in self.validation]
+
 
 def _check(segments: Sequence[Segment], kind: str, train_fraction: float) -> list[Segment]:
     if kind not in TASK_KINDS:

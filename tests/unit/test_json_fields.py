@@ -100,6 +100,9 @@ def test_unknown_and_bad_fields_are_named():
     with pytest.raises(WorkspaceError, match="x_min") as e:  # not coerced: the class's own validation names it
         Workspace.from_dict({"x_min": "far"})
     assert e.value.field == "x_min"
+    with pytest.raises(WorkspaceError, match="three torques|one maximum torque") as e:
+        Workspace.from_dict({"tau_max": [0.3, 0.3]})
+    assert e.value.field == "tau_max"
     subject = OBJECTS["SubjectParams"]
     newer = {**subject.to_dict(), "a_field_of_a_later_version": 1.0}  # SubjectParams reads other versions
     assert SubjectParams.from_dict(newer) == subject
