@@ -86,6 +86,7 @@ def _args() -> argparse.Namespace:
 def headline(args, data: Path, ids: list[int], seeds: list[int], load_start: list, rev: str) -> tuple[Path, dict]:
     """The held-out headline over the cohorts `ids` (with --report: the whole chain on the first one too)."""
     from backend.analysis.chain import run_chain
+    from backend.analysis.chain_config import ChainConfig
     from backend.analysis.headline import build_headline, git_revision, write_headline
     from backend.analysis.replication import run_replication, store_cohorts
     from backend.cli.analyse import repeat_specs
@@ -113,23 +114,21 @@ def headline(args, data: Path, ids: list[int], seeds: list[int], load_start: lis
     import models.report  # noqa: F401  (import cost outside the timings)
 
     first = store_cohorts(url, ids[:1])[0]["trials"]
-    out = run_chain(
-        lambda f, m="": None,
-        url,
-        str(data),
+    config = ChainConfig(
         seed=args.split_seed,
         mode=mode,
         method="subject",
         workers=args.workers,
-        classifiers=names,
+        classifiers=tuple(names),
         filters={"trial_ids": sorted(t for ts in first.values() for t in ts)},
         title=f"bench: cohort seed {seeds[0]} ({args.subjects} subjects), by-subject split seed {args.split_seed}",
         headline=True,
-        cohort_ids=ids,
+        cohort_ids=tuple(ids),
         n_boot=args.boot,
-        headline_specs=specs,
+        headline_specs=tuple(specs),
         command=cmd,
     )
+    out = run_chain(url, config, data_dir=str(data))
     print(f"report: {out['files']['html']}")
     return Path(out["files"]["headline"]), out["timings"]
 

@@ -15,6 +15,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.analysis import evaluation_store, train_pool, training
+from backend.analysis.chain_config import DEFAULTS
 from backend.analysis.hyperparams import TrainingParams
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.api.openapi_errors import errors
@@ -47,10 +48,10 @@ ClassifierName = Literal[tuple(registry.names())]  # type: ignore[valid-type]  #
 class TrainingIn(Body):
     dataset_id: int
     classifiers: list[ClassifierName] = Field(
-        default_factory=lambda: list(training.DEFAULT_CLASSIFIERS), min_length=1, max_length=len(registry.names())
+        default_factory=lambda: list(DEFAULTS.classifiers), min_length=1, max_length=len(registry.names())
     )
-    mode: Literal["whole", "prefixes"] = training.DEFAULT_MODE
-    seed: int = Field(0, ge=0, le=2**31 - 1)
+    mode: Literal["whole", "prefixes"] = DEFAULTS.mode  # type: ignore[assignment]  # one of models.net_modes.MODES
+    seed: int = Field(DEFAULTS.seed, ge=0, le=2**31 - 1)
     params: TrainingParams = Field(
         default_factory=TrainingParams,
         description='bounded hyper-parameter overrides per classifier, e.g. {"hmm": {"n_states": 5}}',

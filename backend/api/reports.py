@@ -18,6 +18,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.analysis import report_files, reports
+from backend.analysis.chain_config import DEFAULTS
 from backend.api.analysis import _get, _submit, _unprocessable
 from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
 from backend.api.openapi_errors import errors
@@ -35,13 +36,15 @@ router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
 class ReportIn(Body):
     dataset_ids: IdList(2, "dataset", min_items=1)  # type: ignore[valid-type]
-    title: str = Field("aclab study", min_length=1, max_length=200)
+    title: str = Field(DEFAULTS.title, min_length=1, max_length=200)
     replicate: bool = Field(
         False,
         description="also run the held-out protocol over the virtual cohorts behind the datasets' trials "
         "(by subject, Γ from other subjects, intervals over cohorts and subjects) and write headline.json",
     )
-    boot: int = Field(1000, ge=B_MIN, le=B_MAX, description="cluster-bootstrap resamples (over subjects) per interval")
+    boot: int = Field(
+        DEFAULTS.n_boot, ge=B_MIN, le=B_MAX, description="cluster-bootstrap resamples (over subjects) per interval"
+    )
 
 
 @router.post(

@@ -9,6 +9,7 @@ import sys
 import time
 
 from backend.analysis.chain import run_chain
+from backend.analysis.chain_config import ChainConfig
 from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
 from backend.db import Database
 from backend.limits import workers_problem
@@ -66,25 +67,23 @@ def run(args: argparse.Namespace) -> int:
     db.upgrade()
     t0 = time.perf_counter()
     try:
-        out = run_chain(
-            _progress(),
-            db.url,
-            str(settings.data_dir),
+        config = ChainConfig(
             seed=args.seed,
             mode=mode,
             method=args.method,
-            classifiers=names,
+            classifiers=tuple(names),
             filters={"source": args.source} if args.source else {},
             title=args.title,
             out=args.out,
             workers=args.workers,
             headline=args.headline,
-            cohort_ids=cohorts or None,
+            cohort_ids=tuple(cohorts) or None,
             n_boot=args.boot,
             boot_seed=args.boot_seed,
-            headline_specs=specs,
+            headline_specs=tuple(specs),
             command="aclab " + " ".join(sys.argv[1:]),
         )
+        out = run_chain(db.url, config, data_dir=str(settings.data_dir), progress=_progress())
     except AnalysisError as exc:
         print(f"aclab analyse: {exc}", file=sys.stderr)
         return 1
