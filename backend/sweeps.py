@@ -32,7 +32,7 @@ from backend.analysis.evaluation_store import evaluate_models
 from backend.analysis.sweep_report import point_figures
 from backend.analysis.training import AnalysisError, _noop, build_datasets, train
 from backend.cohorts import CohortError, SerialExecutor, protocol_tasks, run_cohort
-from backend.db.engine import Database
+from backend.db.engine import Database, Store
 from backend.db.models import Protocol, ProtocolTask, Sweep, SweepPoint, Task, Trial
 from backend.schemas.sweeps import MAX_POINTS, SWEEP_CLASSIFIERS, SWEEPABLE  # noqa: F401  (re-exported for tests)
 from backend.sweep_grid import SweepError, SweepGrid, check_geometry, check_grid, point_label, point_specs  # noqa: F401
@@ -91,7 +91,7 @@ def _set_point(db: Database, point_id: int, **values) -> None:
 
 
 def analyse_point(
-    database_url: str, trial_ids: list[int], grid: SweepGrid, seed: int, where: tuple[int, int, str] | None = None
+    store: Store, trial_ids: list[int], grid: SweepGrid, seed: int, where: tuple[int, int, str] | None = None
 ) -> dict:
     """Segments → datasets → training → evaluation → figures with intervals, for one cohort's trials;
     `where` = (sweep id, point position, point label): the datasets are named after the sweep and point
@@ -102,14 +102,14 @@ def analyse_point(
         names = {k: f"sweep {sid} point {pos + 1} ({label}): {k}" for k in ("path", "target")}
         meta = {"sweep": {"id": sid, "point": pos + 1}}
     filters = {"trial_ids": trial_ids, "source": "virtual"}
-    built = build_datasets(_noop, database_url, filters, grid.method, seed, name=names, meta=meta)
+    built = build_datasets(_noop, store, filters, grid.method, seed, name=names, meta=meta)
     cache: dict = {}
     kinds, model_ids = {}, []
     for d in built["datasets"]:
-        mids = train(_noop, database_url, d["id"], grid.classifiers, seed=seed, cache=cache)["model_ids"]
-        evaluate_models(_noop, database_url, mids, cache=cache)
+        mids = train(_noop, store, d["id"], grid.classifiers, seed=seed, cache=cache)["model_ids"]
+        evaluate_models(_noop, store, mids, cache=cache)
         model_ids += mids
-        kinds[d["kind"]] = point_figures(database_url, d["id"], mids, cache, grid.n_boot, grid.boot_seed)
+        kinds[d["kind"]] = point_figures(store, d["id"], mids, cache, grid.n_boot, grid.boot_seed)
     return {"dataset_ids": [d["id"] for d in built["datasets"]], "model_ids": model_ids, "kinds": kinds}
 
 
@@ -247,7 +247,7 @@ def run_point(
     try:
         label = f"{point_label(pt['tube_radius'], pt['stiffness'])}, {pt['preset']}, seed {pt['seed']}"
         where = (sweep_id, pos, label)  # the datasets are named after the sweep and the point
-        results = {"trials": len(ids), **analyse_point(database_url, ids, g, int(pt["seed"]), where)}
+        results = {"trials": len(ids), **analyse_point(db.store, ids, g, int(pt["seed"]), where)}
         status = "done"
     except (AnalysisError, ValueError) as exc:  # e.g. a dataset without intentional segments
         results, status = {"trials": len(ids), "error": str(exc)}, "failed"
@@ -309,7 +309,7 @@ def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, max_tri
         max_trial_s=max_trial_s,
     )
     try:
-        files = write_sweep_report(database_url, sweep_id, data_dir)
+        files = write_sweep_report(Store(database_url), sweep_id, data_dir)
     except Exception as exc:  # the points are stored; the sweep says why its report is missing
         _set_sweep(Database(database_url), sweep_id, status="failed", error=f"report: {type(exc).__name__}: {exc}")
         raise

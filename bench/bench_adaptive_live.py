@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from backend.analysis.replay import resolve_model  # noqa: E402
+from backend.db.engine import Store  # noqa: E402
 from backend.db.samples import read_samples  # noqa: E402
 from bench.header import header  # noqa: E402
 from device.adaptation import make_policy  # noqa: E402
@@ -48,7 +49,7 @@ def weaving_hand(t: float) -> tuple[float, float]:
 
 def replay_gap(url: str, trial_id: int, setting: dict, channels: dict) -> float:
     """max |stored − replay| over every channel of an adaptive trial."""
-    model, _, _ = resolve_model(url, str(setting["model_id"]))
+    model, _, _ = resolve_model(Store(url), str(setting["model_id"]))
     cal = IntentCalibrator.from_dict(setting["calibrator"]) if setting.get("calibrator") else None
     policy = make_policy(setting["policy"], **setting["policy_params"])
     offline = replay(

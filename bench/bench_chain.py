@@ -90,6 +90,7 @@ def headline(args, data: Path, ids: list[int], seeds: list[int], load_start: lis
     from backend.analysis.headline import build_headline, git_revision, write_headline
     from backend.analysis.replication import run_replication, store_cohorts
     from backend.cli.analyse import repeat_specs
+    from backend.db.engine import Store
     from models.net_modes import DEFAULT_MODE
 
     url = f"sqlite:///{data / 'aclab.db'}"
@@ -100,7 +101,7 @@ def headline(args, data: Path, ids: list[int], seeds: list[int], load_start: lis
     if not args.report:
         rep = run_replication(
             lambda f, m="": None,
-            url,
+            Store(url),
             specs,
             cohort_ids=ids,
             mode=mode,
@@ -113,7 +114,7 @@ def headline(args, data: Path, ids: list[int], seeds: list[int], load_start: lis
         return write_headline(data / "headline.json", head), head["timings"]
     import models.report  # noqa: F401  (import cost outside the timings)
 
-    first = store_cohorts(url, ids[:1])[0]["trials"]
+    first = store_cohorts(Store(url), ids[:1])[0]["trials"]
     config = ChainConfig(
         seed=args.split_seed,
         mode=mode,

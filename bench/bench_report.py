@@ -42,16 +42,24 @@ from sqlalchemy.orm import Session
 from backend.db.engine import get_engine
 from backend.db.models import Dataset
 url = {url!r}
+try:
+    from backend.db.engine import Store
+    store = Store(url)
+except ImportError:  # a revision from before the Store handle takes the URL
+    store = url
 if {warm!r}:  # what `aclab analyse` (and a server that ran a job) imported before the report: the model stack
     import matplotlib.backends.backend_pdf, models.report, models.report.pdf, plotly  # noqa
-    from backend.analysis.training import DEFAULT_CLASSIFIERS
+    try:
+        from models.registry import DEFAULT_CLASSIFIERS
+    except ImportError:  # a revision that kept it in backend.analysis.training
+        from backend.analysis.training import DEFAULT_CLASSIFIERS
     from models.registry import preload
     preload(DEFAULT_CLASSIFIERS)
 with Session(get_engine(url)) as s:
     ids = sorted(s.scalars(select(Dataset.id)))[:2]
-rid = create_report_row(url, ids, "bench report")
+rid = create_report_row(store, ids, "bench report")
 t, c = time.perf_counter(), time.process_time()
-out = build_report(lambda f, m="": None, url, {data!r}, rid, ids, "bench report", None, {out!r}, 1000, 0)
+out = build_report(lambda f, m="": None, store, {data!r}, rid, ids, "bench report", None, {out!r}, 1000, 0)
 print(json.dumps({{"seconds": time.perf_counter() - t, "cpu": time.process_time() - c, "folder": out["folder"]}}))
 """
 

@@ -27,6 +27,7 @@ sys.path.insert(0, str(ROOT))
 from sqlalchemy import delete, select  # noqa: E402
 
 from backend.db import Database  # noqa: E402
+from backend.db.engine import Store  # noqa: E402
 from backend.db.models import Dataset, FittedModel, Protocol, ProtocolTask, Task, Trial  # noqa: E402
 from bench.header import header  # noqa: E402
 
@@ -111,9 +112,9 @@ def main() -> None:
             cohorts.TX_BYTES = saved
 
     def datasets():
-        out["ds"] = build_datasets(noop, url, {"source": "virtual"}, seed=0)
+        out["ds"] = build_datasets(noop, Store(url), {"source": "virtual"}, seed=0)
         for d in out["ds"]["datasets"]:
-            train(noop, url, d["id"], classifiers=["baseline", "contact_time"])
+            train(noop, Store(url), d["id"], classifiers=["baseline", "contact_time"])
 
     def protocol():
         with db.session() as s, s.begin():

@@ -29,19 +29,27 @@ from backend.analysis.reports import build_report, create_report_row
 from backend.db.engine import get_engine
 from backend.db.models import Dataset
 import matplotlib.backends.backend_pdf, models.report, models.report.pdf, plotly  # noqa  (imports outside the
-from backend.analysis.training import DEFAULT_CLASSIFIERS  # profile: what `aclab analyse` imported before its report)
+try:  # profile: what `aclab analyse` imported before its report)
+    from models.registry import DEFAULT_CLASSIFIERS
+except ImportError:  # a revision that kept it in backend.analysis.training
+    from backend.analysis.training import DEFAULT_CLASSIFIERS
 from models.registry import preload
 preload(DEFAULT_CLASSIFIERS)
 url = {url!r}
+try:
+    from backend.db.engine import Store
+    store = Store(url)
+except ImportError:  # a revision from before the Store handle takes the URL
+    store = url
 with Session(get_engine(url)) as s:
     ids = sorted(s.scalars(select(Dataset.id)))[:2]
-rid = create_report_row(url, ids, "profile report")
+rid = create_report_row(store, ids, "profile report")
 import inspect
 kw = {{"workers": 1}} if "workers" in inspect.signature(build_report).parameters else {{}}
 prof = cProfile.Profile()
 t = time.perf_counter()
 prof.enable()
-build_report(lambda f, m="": None, url, {data!r}, rid, ids, "profile report", None, {out!r}, 1000, 0, **kw)
+build_report(lambda f, m="": None, store, {data!r}, rid, ids, "profile report", None, {out!r}, 1000, 0, **kw)
 prof.disable()
 wall = time.perf_counter() - t
 for key in ("cumulative", "tottime"):

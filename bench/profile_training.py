@@ -49,6 +49,7 @@ def main() -> int:
 
     import models.hmm_em as hmm_em
     from backend.analysis.training import DEFAULT_CLASSIFIERS, _noop, build_datasets, classifier_params, load_dataset
+    from backend.db.engine import Store
     from models.registry import create
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -58,9 +59,9 @@ def main() -> int:
     args = ap.parse_args()
     print(header())
     url = f"sqlite:///{Path(args.data) / 'aclab.db'}"
-    built = build_datasets(_noop, url, {}, "random", 0)
+    built = build_datasets(_noop, Store(url), {}, "random", 0)
     did = next(d["id"] for d in built["datasets"] if d["kind"] == args.kind)
-    _, train, _ = load_dataset(url, did)
+    _, train, _ = load_dataset(Store(url), did)
     print(f"{args.kind} dataset of the default cohort (random split, seed 0): {len(train)} training segments")
     for name in DEFAULT_CLASSIFIERS:  # CPU per recogniser, unprofiled
         model = create(name, **classifier_params(name, "whole", 0))

@@ -22,12 +22,13 @@ from backend.analysis.training import (
     build_datasets,
     load_dataset,
 )
+from backend.db.engine import Store
 
 
-def _headline(progress, database_url: str, specs: list, cohort_ids, settings: dict, filters: dict):
+def _headline(progress, store: Store, specs: list, cohort_ids, settings: dict, filters: dict):
     """(replication, None), or (None, reason) when the store holds no virtual cohort and none was asked for."""
     try:
-        return _replicate(progress, database_url, specs, cohort_ids=cohort_ids, filters=filters, **settings), None
+        return _replicate(progress, store, specs, cohort_ids=cohort_ids, filters=filters, **settings), None
     except AnalysisError as exc:
         if exc.field != "cohorts" or cohort_ids:
             raise
@@ -47,17 +48,17 @@ def _span(progress: Progress, start: float, width: float) -> Progress:
     return report
 
 
-def _fit_and_evaluate(progress: Progress, database_url: str, ids: list[int], config: ChainConfig, timings: dict):
+def _fit_and_evaluate(progress: Progress, store: Store, ids: list[int], config: ChainConfig, timings: dict):
     """Segments of each dataset loaded once (the cache), every classifier fitted on each, then evaluated."""
     cache: dict = {}
     t1 = time.perf_counter()
     for did in ids:  # derive the segments once per dataset for the later stages
-        cache[did] = load_dataset(database_url, did)
+        cache[did] = load_dataset(store, did)
     timings["reload segments"] = time.perf_counter() - t1
     t = time.perf_counter()
     done = fit_pairs(
         _span(progress, 0.15, 0.5),
-        database_url,
+        store,
         ids,
         config.classifiers,
         mode=config.mode,
@@ -75,12 +76,12 @@ def _fit_and_evaluate(progress: Progress, database_url: str, ids: list[int], con
     timings["training cpu-sum"] = sum(t_train.values())
     timings.update({f"training {k}": v for k, v in t_train.items()})
     t = time.perf_counter()
-    evaluate_models(_span(progress, 0.65, 0.15), database_url, model_ids, cache=cache)
+    evaluate_models(_span(progress, 0.65, 0.15), store, model_ids, cache=cache)
     timings["evaluation"] = time.perf_counter() - t
     return cache, model_ids
 
 
-def _chain_headline(progress: Progress, database_url: str, config: ChainConfig, timings: dict):
+def _chain_headline(progress: Progress, store: Store, config: ChainConfig, timings: dict):
     """(replication, None) / (None, reason) with `config.headline`, else (None, None)."""
     if not config.headline:
         return None, None
@@ -90,7 +91,7 @@ def _chain_headline(progress: Progress, database_url: str, config: ChainConfig, 
     )
     out = _headline(
         _span(progress, 0.8, 0.1),
-        database_url,
+        store,
         list(config.headline_specs or config.classifiers),
         None if config.cohort_ids is None else list(config.cohort_ids),
         settings,
@@ -100,7 +101,7 @@ def _chain_headline(progress: Progress, database_url: str, config: ChainConfig, 
     return out
 
 
-def run_chain(database_url: str, config: ChainConfig, *, data_dir: str, progress: Progress = _noop) -> dict:
+def run_chain(store: Store, config: ChainConfig, *, data_dir: str, progress: Progress = _noop) -> dict:
     """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage.
     `config.workers` > 1 fits the (dataset, classifier) pairs with a pool of that many spawned processes
     (backend/analysis/train_pool.py).  `config.headline` also runs the held-out protocol over the store's
@@ -109,17 +110,17 @@ def run_chain(database_url: str, config: ChainConfig, *, data_dir: str, progress
     load_start = list(os.getloadavg())
     revision = git_revision()  # of the code loaded now (spawned workers read the tree: checked again at the end)
     t0 = time.perf_counter()
-    built = build_datasets(_span(progress, 0.0, 0.15), database_url, dict(config.filters), config.method, config.seed)
+    built = build_datasets(_span(progress, 0.0, 0.15), store, dict(config.filters), config.method, config.seed)
     timings: dict[str, float] = dict(built["timings"])
     ids = [d["id"] for d in built["datasets"]]
-    cache, model_ids = _fit_and_evaluate(progress, database_url, ids, config, timings)
-    rep, skipped = _chain_headline(progress, database_url, config, timings)
+    cache, model_ids = _fit_and_evaluate(progress, store, ids, config, timings)
+    rep, skipped = _chain_headline(progress, store, config, timings)
     t = time.perf_counter()
-    rid = create_report_row(database_url, ids, config.title)
+    rid = create_report_row(store, ids, config.title)
     summary = None if rep is None else {"cohorts": rep["cohorts"], "protocol": rep["protocol"]}
     files = build_report(
         _span(progress, 0.9, 0.1),
-        database_url,
+        store,
         data_dir,
         rid,
         ids,

@@ -16,25 +16,24 @@ the request picks the cohorts / the protocol or asks to mix them.
 from __future__ import annotations
 
 from sqlalchemy import select
-from sqlalchemy.orm import Session
 
 from backend.analysis.training import TrialFilter, label_settings, select_origins, select_trials, trial_segments
-from backend.db.engine import get_engine
+from backend.db.engine import Store
 from backend.db.models import Cohort, Protocol
 
 MIN_PER_CLASS = 4
 KIND_NAMES = {"path": "path-following", "target": "target-reaching"}
 
 
-def counts(database, flt: TrialFilter, margin: float | None) -> dict:
+def counts(store: Store, flt: TrialFilter, margin: float | None) -> dict:
     """{kind: {trials, segments, intentional, unintentional, subjects}} for the kinds the filter asks for."""
-    by_kind = select_trials(database, flt)
+    by_kind = select_trials(store, flt)
     kinds = [flt.task_kind] if flt.task_kind else list(KIND_NAMES)
     settings = label_settings(margin)
     out = {}
     for kind in kinds:
         ids = by_kind.get(kind, [])
-        segs = [seg for tid in ids for seg in trial_segments(database, tid, settings)]
+        segs = [seg for tid in ids for seg in trial_segments(store, tid, settings)]
         out[kind] = {
             "trials": len(ids),
             "segments": len(segs),
@@ -72,15 +71,15 @@ def problems(by_kind: dict, method: str, selection_field: str = "source") -> lis
     return out
 
 
-def origins(database, flt: TrialFilter) -> dict:
+def origins(store: Store, flt: TrialFilter) -> dict:
     """Where the selected trials come from: {"cohorts": [{id, name, trials}], "protocols": [...]} (id None:
     trials of no cohort / no known protocol)."""
     counts: dict[str, dict] = {"cohorts": {}, "protocols": {}}
-    for rows in select_origins(database, flt).values():
+    for rows in select_origins(store, flt).values():
         for _tid, cohort, protocol in rows:
             for key, v in (("cohorts", cohort), ("protocols", protocol)):
                 counts[key][v] = counts[key].get(v, 0) + 1
-    with Session(get_engine(database)) as s:
+    with store.session() as s:
         names = {
             "cohorts": dict(
                 s.execute(

@@ -12,7 +12,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.analysis.segments_store import load_segments
-from backend.db.engine import get_engine
+from backend.db.engine import Store
 from backend.db.models import Dataset as DatasetRow
 from backend.db.models import DatasetSegment, FittedModel
 from models import registry
@@ -34,11 +34,11 @@ def unique_name(s: Session, name: str) -> str:
     return out
 
 
-def save_dataset(database, dataset: Dataset, name: str = "") -> int:
+def save_dataset(store: Store, dataset: Dataset, name: str = "") -> int:
     keys = dataset.train + dataset.validation
     if not all(str(k).isdigit() for k in keys):
         raise ValueError("dataset: segment keys must be store ids (save the segments first)")
-    with Session(get_engine(database)) as s, s.begin():
+    with store.session() as s, s.begin():
         row = DatasetRow(
             name=unique_name(s, name or dataset.name or f"{dataset.kind} {dataset.method} seed {dataset.seed}"),
             kind=dataset.kind,
@@ -57,32 +57,32 @@ def save_dataset(database, dataset: Dataset, name: str = "") -> int:
         return row.id
 
 
-def load_dataset(database, dataset_id: int) -> tuple[Dataset, list[Segment], list[Segment]]:
+def load_dataset(store: Store, dataset_id: int) -> tuple[Dataset, list[Segment], list[Segment]]:
     """(Dataset, training segments, validation segments) in the stored order."""
-    with Session(get_engine(database)) as s:
+    with store.session() as s:
         row = s.get(DatasetRow, int(dataset_id))
         if row is None or "dataset" not in (row.meta or {}):
             raise KeyError(f"dataset_id: no stored dataset {dataset_id}")
         ds = Dataset.from_dict(row.meta["dataset"])
     ds.id = int(dataset_id)
-    train = load_segments(database, ids=[int(k) for k in ds.train])
-    validation = load_segments(database, ids=[int(k) for k in ds.validation])
+    train = load_segments(store, ids=[int(k) for k in ds.train])
+    validation = load_segments(store, ids=[int(k) for k in ds.validation])
     return ds, train, validation
 
 
-def save_fitted_model(database, clf: BaseClassifier, dataset_id: int | None = None, name: str = "") -> int:
+def save_fitted_model(store: Store, clf: BaseClassifier, dataset_id: int | None = None, name: str = "") -> int:
     buf = io.BytesIO()
     clf.save(buf)
     blob = buf.getvalue()
-    with Session(get_engine(database)) as s, s.begin():
+    with store.session() as s, s.begin():
         row = FittedModel(dataset_id=dataset_id, name=name or clf.name, kind=clf.name, meta=clf.metadata, data=blob)
         s.add(row)
         s.flush()
         return row.id
 
 
-def load_fitted_model(database, model_id: int) -> BaseClassifier:
-    with Session(get_engine(database)) as s:
+def load_fitted_model(store: Store, model_id: int) -> BaseClassifier:
+    with store.session() as s:
         row = s.get(FittedModel, int(model_id))
         if row is None or row.data is None:
             raise KeyError(f"model_id: no stored model {model_id}")

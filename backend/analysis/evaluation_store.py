@@ -13,11 +13,10 @@ from collections.abc import Sequence
 
 import numpy as np
 from sqlalchemy import select
-from sqlalchemy.orm import Session
 
 from backend.analysis.datasets_store import load_fitted_model
 from backend.analysis.training import AnalysisError, Progress, load_dataset
-from backend.db.engine import get_engine
+from backend.db.engine import Store
 from backend.db.models import Evaluation, FittedModel
 from models.evaluation import ClassifierEvaluation, default_times, evaluate_classifier
 
@@ -63,7 +62,7 @@ def summary(e: ClassifierEvaluation) -> dict:
 
 def evaluate_models(
     progress: Progress,
-    database_url: str,
+    store: Store,
     model_ids: Sequence[int],
     t_max: float = 4.0,
     step: float = 0.035,
@@ -75,19 +74,19 @@ def evaluate_models(
     cache = {} if cache is None else cache
     out = []
     for i, mid in enumerate(model_ids):
-        with Session(get_engine(database_url)) as s:
+        with store.session() as s:
             row = s.get(FittedModel, int(mid))
             if row is None:
                 raise AnalysisError("model_ids", f"no fitted model {mid}")
             dataset_id, name = row.dataset_id, row.name
         if dataset_id not in cache:
-            cache[dataset_id] = load_dataset(database_url, dataset_id)
+            cache[dataset_id] = load_dataset(store, dataset_id)
         info, _, validation = cache[dataset_id]
         progress(i / len(model_ids), f"evaluating {name} on {len(validation)} validation segments")
-        model = load_fitted_model(database_url, int(mid))
+        model = load_fitted_model(store, int(mid))
         e, scores = evaluate_classifier(model, validation, times)
         labels = np.array([s.label for s in validation])
-        with Session(get_engine(database_url)) as s, s.begin():
+        with store.session() as s, s.begin():
             ev = Evaluation(
                 model_id=int(mid),
                 dataset_id=dataset_id,
@@ -111,8 +110,8 @@ def evaluation_info(row: Evaluation) -> dict:
     }
 
 
-def latest_evaluation(database, model_id: int) -> Evaluation | None:
-    with Session(get_engine(database)) as s:
+def latest_evaluation(store: Store, model_id: int) -> Evaluation | None:
+    with store.session() as s:
         return s.scalars(
             select(Evaluation).where(Evaluation.model_id == int(model_id)).order_by(Evaluation.id.desc()).limit(1)
         ).first()

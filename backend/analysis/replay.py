@@ -16,10 +16,8 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-from sqlalchemy.orm import Session
-
 from backend.analysis.training import AnalysisError, load_dataset
-from backend.db.engine import get_engine
+from backend.db.engine import Store
 from backend.db.models import Dataset, FittedModel
 from backend.db.samples import CHANNEL_NAMES, read_samples, trial_metadata
 from device.adaptation import make_policy
@@ -31,11 +29,11 @@ from models.online import DECISION_PERIOD, trigger_gamma
 from models.replay import replay, summary
 
 
-def resolve_model(database, ref: str) -> tuple[BaseClassifier, str | None, int | None]:
+def resolve_model(store: Store, ref: str) -> tuple[BaseClassifier, str | None, int | None]:
     """(model, task kind it was trained on or None, dataset id or None) of a stored model id or a file path."""
     ref = str(ref).strip()
     if ref.isdigit():
-        with Session(get_engine(database)) as s:
+        with store.session() as s:
             row = s.get(FittedModel, int(ref))
             if row is None or row.data is None:
                 raise AnalysisError("model", f"no fitted model {ref} in the store")
@@ -67,7 +65,7 @@ def _field_error(exc: ValueError) -> AnalysisError:
 
 
 def recogniser(
-    database,
+    store: Store,
     model_ref: str,
     kind: str,
     policy: str = "yield",
@@ -88,7 +86,7 @@ def recogniser(
     (model), an Sp outside (0, 1] (sp), a model without a validation set and no Γ (gamma), "modulate" without
     one (policy), bad policy parameters (their name).
     """
-    model, model_kind, dataset_id = resolve_model(database, model_ref)
+    model, model_kind, dataset_id = resolve_model(store, model_ref)
     if model_kind is None:
         raise AnalysisError("model", f"model {model_ref}: its task kind is unknown (no dataset_kind in its metadata)")
     if model_kind != kind:
@@ -107,7 +105,7 @@ def recogniser(
             need = "gamma" if gamma is None else "policy"
             why = "give Γ" if gamma is None else "modulate calibrates p on it"
             raise AnalysisError(need, f"model {model_ref} has no stored validation set ({why})")
-        _, _, validation = load_dataset(database, dataset_id)
+        _, _, validation = load_dataset(store, dataset_id)
         if exclude_subject:
             validation = [v for v in validation if v.subject != exclude_subject]
     try:
@@ -127,7 +125,7 @@ def recogniser(
 
 
 def replay_trial(
-    database,
+    store: Store,
     trial_id: int,
     model_ref: str,
     policy: str = "yield",
@@ -145,18 +143,18 @@ def replay_trial(
     set and no Γ (gamma), "modulate" without one (policy), bad policy parameters (their name).
     """
     try:
-        meta = trial_metadata(database, int(trial_id))
+        meta = trial_metadata(store, int(trial_id))
     except KeyError:
         raise AnalysisError("trial", f"no trial {trial_id} in the store") from None
     kind = meta["task_kind"]
     if [name for name, _ in meta["channels"]] != CHANNEL_NAMES:
         raise AnalysisError("trial", f"trial {trial_id} was recorded with another channel layout")
     parts = recogniser(
-        database, model_ref, kind, policy, sp, gamma, period, calibration, policy_params, meta.get("subject_code")
+        store, model_ref, kind, policy, sp, gamma, period, calibration, policy_params, meta.get("subject_code")
     )
     model, pol, gamma, dataset_id = parts["model"], parts["policy"], parts["gamma"], parts["dataset_id"]
     try:
-        samples = read_samples(database, int(trial_id))
+        samples = read_samples(store, int(trial_id))
         channels = replay(samples, model, pol, gamma, period, rule, parts["calibrator"], scaled=False, task_kind=kind)
     except ValueError as exc:
         raise _field_error(exc) from None

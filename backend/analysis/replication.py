@@ -18,7 +18,6 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 from sqlalchemy import select
-from sqlalchemy.orm import Session
 
 from backend.analysis.training import (
     DEFAULT_MODE,
@@ -28,7 +27,7 @@ from backend.analysis.training import (
     segments_of_trials,
     select_trials,
 )
-from backend.db.engine import get_engine
+from backend.db.engine import Store
 from backend.db.models import Cohort as CohortRow
 from backend.db.models import SweepPoint, Trial
 
@@ -41,14 +40,12 @@ PROTOCOL = (
 _SEGMENTS: dict | None = None  # worker: {(cohort index, kind): segments}
 
 
-def store_cohorts(
-    database_url: str, cohort_ids: Sequence[int] | None = None, filters: dict | None = None
-) -> list[dict]:
+def store_cohorts(store: Store, cohort_ids: Sequence[int] | None = None, filters: dict | None = None) -> list[dict]:
     """The virtual cohorts of the store (or those given), each with its completed trials of each kind.
 
     Parameters
     ----------
-    database_url : str
+    store : Store
         The store.
     cohort_ids : sequence of int, optional
         Only these cohorts (default every cohort with trials that is not a sweep's point).
@@ -65,7 +62,7 @@ def store_cohorts(
     AnalysisError
         For an unknown cohort id (field "cohorts").
     """
-    with Session(get_engine(database_url)) as s:
+    with store.session() as s:
         rows = list(s.scalars(select(CohortRow).order_by(CohortRow.id)))
         known = {r.id for r in rows}
         if cohort_ids:
@@ -81,7 +78,7 @@ def store_cohorts(
     for r in rows:
         if not trials[r.id]:
             continue
-        by_kind = select_trials(database_url, TrialFilter(**{**(filters or {}), "trial_ids": trials[r.id]}))
+        by_kind = select_trials(store, TrialFilter(**{**(filters or {}), "trial_ids": trials[r.id]}))
         p = r.params or {}
         out.append(
             {
@@ -120,17 +117,17 @@ def split_subjects(subjects: Sequence[str], seed: int, train_fraction: float = T
     return sorted(order[:k]), sorted(order[k:])
 
 
-def _load(database_url: str, cohorts: list[dict]) -> dict:
+def _load(store: Store, cohorts: list[dict]) -> dict:
     return {
-        (i, kind): segments_of_trials(database_url, ids)
+        (i, kind): segments_of_trials(store, ids)
         for i, c in enumerate(cohorts)
         for kind, ids in sorted(c["trials"].items())
     }
 
 
-def _init(database_url: str, cohorts: list[dict]) -> None:
+def _init(store: Store, cohorts: list[dict]) -> None:
     global _SEGMENTS
-    _SEGMENTS = _load(database_url, cohorts)
+    _SEGMENTS = _load(store, cohorts)
     for segs in _SEGMENTS.values():  # the recognisers read force (and penetration) only: free the rest
         for s in segs:
             s.tip = s.element = s.intent = None
@@ -182,13 +179,13 @@ def _pools(segments: dict, cohorts: list[dict], scores: dict, specs: Sequence[st
     return out
 
 
-def _fit_all(progress, database_url: str, cohorts: list, segments: dict, specs: list, workers: int) -> list:
+def _fit_all(progress, store: Store, cohorts: list, segments: dict, specs: list, workers: int) -> list:
     """Every (cohort, kind, spec) fit and scoring, in `workers` spawned processes (or here)."""
     jobs = [(i, kind, sp, seed, mode) for (i, kind) in sorted(segments) for sp, seed, mode in specs]
     done = []
     if workers > 1:
         ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init, initargs=(database_url, cohorts)) as ex:
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init, initargs=(store, cohorts)) as ex:
             for k, r in enumerate(ex.map(_fit_score, jobs)):
                 done.append(r)
                 progress(0.8 * (k + 1) / len(jobs), f"cohort {cohorts[r[0]]['name']} {r[1]}: {r[2]} fitted")
@@ -219,7 +216,7 @@ def _bootstrap_all(pools: dict, n_boot: int, boot_seed: int, workers: int) -> tu
 
 def run_replication(
     progress: Progress,
-    database_url: str,
+    store: Store,
     specs: Sequence[str],
     *,
     cohort_ids: Sequence[int] | None = None,
@@ -236,7 +233,7 @@ def run_replication(
     ----------
     progress : callable
         progress(fraction, message).
-    database_url : str
+    store : Store
         The store.
     specs : sequence of str
         Recogniser specs "name[:mode]" (models.evaluation.specs).
@@ -261,14 +258,14 @@ def run_replication(
     from models.labels import agreement
 
     t0 = time.perf_counter()
-    cohorts = store_cohorts(database_url, cohort_ids, filters)
+    cohorts = store_cohorts(store, cohort_ids, filters)
     if not cohorts:
         raise AnalysisError("cohorts", "the store holds no cohort with completed trials")
-    segments = _load(database_url, cohorts)  # cut, label and store once, before the workers read them
+    segments = _load(store, cohorts)  # cut, label and store once, before the workers read them
     for segs in segments.values():
         split_subjects([s.subject for s in segs], seed)  # refuse too few subjects before any fit
     t1 = time.perf_counter()
-    done = _fit_all(progress, database_url, cohorts, segments, [(sp, seed, mode) for sp in specs], workers)
+    done = _fit_all(progress, store, cohorts, segments, [(sp, seed, mode) for sp in specs], workers)
     t2 = time.perf_counter()
     scores = {(i, kind, sp): sc for i, kind, sp, sc, _ in done}
     pools = _pools(segments, cohorts, scores, specs, seed)

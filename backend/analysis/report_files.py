@@ -14,7 +14,7 @@ from pathlib import Path
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
-from backend.db.engine import get_engine
+from backend.db.engine import Store
 from backend.db.models import ReportBlob, ReportFile
 
 MEDIA_TYPES = {".csv": "text/csv", ".json": "application/json", ".js": "text/javascript", ".svg": "image/svg+xml"}
@@ -25,13 +25,13 @@ def media_type(name: str) -> str:
     return MEDIA_TYPES.get(suffix) or mimetypes.guess_type(name)[0] or "application/octet-stream"
 
 
-def store_files(database_url: str, report_id: int, folder: str | Path) -> list[str]:
+def store_files(store: Store, report_id: int, folder: str | Path) -> list[str]:
     """Copy every file under `folder` into the store as report `report_id`'s (replacing what it had);
     returns the names, relative to the folder (posix)."""
     folder = Path(folder)
     files = sorted(p for p in folder.rglob("*") if p.is_file())
     names = []
-    with Session(get_engine(database_url)) as s, s.begin():
+    with store.session() as s, s.begin():
         s.execute(delete(ReportFile).where(ReportFile.report_id == int(report_id)))
         for path in files:
             data = path.read_bytes()

@@ -30,7 +30,7 @@ from backend.analysis.training import (
     load_dataset,
     model_info,
 )
-from backend.db.engine import get_engine
+from backend.db.engine import Store
 from backend.db.models import Cohort, Report, Trial
 from backend.db.samples import read_trial
 from device import tasks as T
@@ -67,7 +67,7 @@ def _median_segment(segs, label):
     return cand[len(cand) // 2] if cand else None
 
 
-def example_trial(database_url: str, trial_ids: Sequence[int], segments) -> ExampleTrial | None:
+def example_trial(store: Store, trial_ids: Sequence[int], segments) -> ExampleTrial | None:
     """The trial with the most segments of both classes, its tip trace, |f|(t), segments and geometry."""
     by_trial: dict[int, list] = {}
     for s in segments:
@@ -75,7 +75,7 @@ def example_trial(database_url: str, trial_ids: Sequence[int], segments) -> Exam
     if not by_trial:
         return None
     best = max(by_trial, key=lambda t: (len({s.label for s in by_trial[t]}), len(by_trial[t]), -t))
-    samples, meta = read_trial(database_url, best)
+    samples, meta = read_trial(store, best)
     idx, d = channel_index(), DISPLAY_DECIMATION
     geometry: dict = {}
     try:
@@ -97,7 +97,7 @@ def example_trial(database_url: str, trial_ids: Sequence[int], segments) -> Exam
 
 
 def task_study(
-    database_url: str,
+    store: Store,
     dataset_id: int,
     cache: dict,
     progress: Progress = _noop,
@@ -110,27 +110,27 @@ def task_study(
     """A TaskStudy for one dataset from its newest model of each classifier (evaluated if needed).  Its
     `analysis` holds the bootstraps' futures (models.evaluation.summary.start_heldout) until
     `finish_heldout`: they run on `executor` (or here) while the next dataset is assembled."""
-    rows = latest_models(database_url, dataset_id)
+    rows = latest_models(store, dataset_id)
     if not rows:
         raise AnalysisError("dataset_ids", f"dataset {dataset_id} has no trained models; train it first")
     if dataset_id not in cache:
-        cache[dataset_id] = load_dataset(database_url, dataset_id)
+        cache[dataset_id] = load_dataset(store, dataset_id)
     info, train_segs, validation = cache[dataset_id]
     evaluations, traces, confusion, models_meta, all_scores = [], [], [], [], []
     examples = [s for s in (_median_segment(validation, 1), _median_segment(validation, -1)) if s is not None]
     for i, row in enumerate(rows):
         progress(span[0] + (span[1] - span[0]) * i / len(rows), f"{info['kind']}: {row.name}")
-        ev_row = latest_evaluation(database_url, row.id)
+        ev_row = latest_evaluation(store, row.id)
         if ev_row is None:
-            evaluate_models(_noop, database_url, [row.id], t_max=t_max, cache=cache)
-            ev_row = latest_evaluation(database_url, row.id)
+            evaluate_models(_noop, store, [row.id], t_max=t_max, cache=cache)
+            ev_row = latest_evaluation(store, row.id)
         e, scores, labels, keys = unpack(ev_row.data)
         if keys != [seg.key for seg in validation]:
             raise AnalysisError("dataset_ids", f"evaluation {ev_row.id} was scored on other segments")
         evaluations.append(e)
         all_scores.append(scores)
         confusion += confusion_entries(e, scores, labels)
-        model = load_fitted_model(database_url, row.id)
+        model = load_fitted_model(store, row.id)
         for seg in examples:
             traces.append(
                 ScoreTrace(
@@ -149,7 +149,7 @@ def task_study(
         evaluations,
         float(np.nan_to_num(app)),
         float(np.nan_to_num(atp)),
-        example_trial(database_url, info["trial_ids"], train_segs + validation),
+        example_trial(store, info["trial_ids"], train_segs + validation),
         traces,
         agreement(train_segs + validation),
         confusion,
@@ -184,10 +184,10 @@ def _git_commit() -> str:
         return "unknown"
 
 
-def cohort_presets(database_url: str, trial_ids: Sequence[int]) -> list[dict]:
+def cohort_presets(store: Store, trial_ids: Sequence[int]) -> list[dict]:
     """The virtual cohorts behind these trials: id, seed, subjects and the population preset each used."""
     ids = [int(i) for i in trial_ids or []]
-    with Session(get_engine(database_url)) as s:
+    with store.session() as s:
         cohort_ids = sorted({c for c in s.scalars(select(Trial.cohort_id).where(Trial.id.in_(ids))) if c})
         return [
             {
@@ -201,7 +201,7 @@ def cohort_presets(database_url: str, trial_ids: Sequence[int]) -> list[dict]:
 
 
 def assemble_study(
-    database_url: str,
+    store: Store,
     dataset_ids: Sequence[int],
     title: str,
     cache: dict | None = None,
@@ -218,7 +218,7 @@ def assemble_study(
     tasks, models, datasets = [], [], []
     for n, did in enumerate(dataset_ids):
         ts, mm = task_study(
-            database_url,
+            store,
             int(did),
             cache,
             progress,
@@ -248,7 +248,7 @@ def assemble_study(
         "on the scored segments; headline (trigger): Γ with at most 1 − Sp of other subjects' unintentional "
         "segments ever flagged",
         "virtual cohorts (population preset)": cohort_presets(
-            database_url, sorted({i for d in datasets for i in (d.get("trial_ids") or [])})
+            store, sorted({i for d in datasets for i in (d.get("trial_ids") or [])})
         )
         or "none",
         "bootstrap": f"cluster bootstrap over subjects, B = {n_boot}, seed {boot_seed}, percentile 95 %",
@@ -282,7 +282,7 @@ def report_folder(data_dir: str | Path, report_id: int) -> Path:
 
 def build_report(
     progress: Progress,
-    database_url: str,
+    store: Store,
     data_dir: str,
     report_id: int,
     dataset_ids: Sequence[int],
@@ -302,15 +302,15 @@ def build_report(
     (backend.analysis.replication) and writes headline.json beside the report; `headline` is the summary of
     one already run (backend.analysis.chain).  The bootstraps and the PDF run on a pool of `workers`
     processes (default REPORT_WORKERS; 1: all here) — the same files either way."""
-    engine = get_engine(database_url)
+    engine = store.engine
     head_json = None
     workers = REPORT_WORKERS if workers is None else int(workers)
     try:
         if replicate:
-            head_json, headline = _replicate(progress, database_url, dataset_ids, cache, n_boot, boot_seed, workers)
+            head_json, headline = _replicate(progress, store, dataset_ids, cache, n_boot, boot_seed, workers)
             progress = (lambda p: lambda f, m="": p(0.5 + 0.5 * f, m))(progress)
         with report_pool(workers) as pool:
-            study = assemble_study(database_url, dataset_ids, title, cache, progress, n_boot, boot_seed, executor=pool)
+            study = assemble_study(store, dataset_ids, title, cache, progress, n_boot, boot_seed, executor=pool)
             if headline:
                 study.reproducibility["replicated headline"] = headline
             progress(0.85, "writing HTML, PDF, CSV and ZIP")
@@ -325,7 +325,7 @@ def build_report(
 
         files.headline = write_headline(files.folder / "headline.json", head_json)
     head = headline_table(study)
-    stored = store_files(database_url, report_id, files.folder)  # every station serves it from the store
+    stored = store_files(store, report_id, files.folder)  # every station serves it from the store
     with Session(engine) as s, s.begin():
         row = s.get(Report, int(report_id))
         row.meta = {
@@ -338,7 +338,7 @@ def build_report(
     return {"report_id": int(report_id), **files.to_dict()}
 
 
-def _replicate(progress, database_url, dataset_ids, cache, n_boot, boot_seed, workers) -> tuple[dict, dict]:
+def _replicate(progress, store, dataset_ids, cache, n_boot, boot_seed, workers) -> tuple[dict, dict]:
     """The held-out protocol over the cohorts of the datasets' trials: (headline.json dict, its summary)."""
     from backend.analysis.headline import build_headline, git_revision
     from backend.analysis.replication import run_replication
@@ -347,16 +347,16 @@ def _replicate(progress, database_url, dataset_ids, cache, n_boot, boot_seed, wo
     trial_ids = {
         t
         for did in dataset_ids
-        for t in (cache.get(did) or cache.setdefault(did, load_dataset(database_url, did)))[0]["trial_ids"]
+        for t in (cache.get(did) or cache.setdefault(did, load_dataset(store, did)))[0]["trial_ids"]
     }
-    with Session(get_engine(database_url)) as s:
+    with store.session() as s:
         cohort_ids = sorted({c for c in s.scalars(select(Trial.cohort_id).where(Trial.id.in_(trial_ids))) if c})
     if not cohort_ids:
         raise AnalysisError("replicate", "the datasets' trials come from no virtual cohort (nothing to replicate)")
     load, rev = list(os.getloadavg()), git_revision()
     rep = run_replication(
         lambda f, m="": progress(0.5 * f, m),
-        database_url,
+        store,
         list(DEFAULT_CLASSIFIERS),
         cohort_ids=cohort_ids,
         workers=workers,
@@ -369,8 +369,8 @@ def _replicate(progress, database_url, dataset_ids, cache, n_boot, boot_seed, wo
     return head, {"cohorts": rep["cohorts"], "protocol": rep["protocol"]}
 
 
-def create_report_row(database_url: str, dataset_ids: Sequence[int], title: str) -> int:
-    with Session(get_engine(database_url)) as s, s.begin():
+def create_report_row(store: Store, dataset_ids: Sequence[int], title: str) -> int:
+    with store.session() as s, s.begin():
         row = Report(title=title, meta={"status": "building", "dataset_ids": [int(i) for i in dataset_ids]})
         s.add(row)
         s.flush()

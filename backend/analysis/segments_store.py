@@ -13,9 +13,8 @@ from collections.abc import Sequence
 
 import numpy as np
 from sqlalchemy import delete, select
-from sqlalchemy.orm import Session
 
-from backend.db.engine import get_engine
+from backend.db.engine import Store
 from backend.db.models import SegmentRow
 from backend.db.samples import read_trial
 from models.labels import LabelSettings, geometry_from_meta, label_segments
@@ -50,7 +49,7 @@ def _unpack(row: SegmentRow) -> Segment:
     )
 
 
-def save_segments(database, segments: Sequence[Segment], settings: LabelSettings | None = None) -> list[int]:
+def save_segments(store: Store, segments: Sequence[Segment], settings: LabelSettings | None = None) -> list[int]:
     """Insert the segments (one transaction); sets and returns their ids."""
     rows = [
         SegmentRow(
@@ -66,7 +65,7 @@ def save_segments(database, segments: Sequence[Segment], settings: LabelSettings
         )
         for s in segments
     ]
-    with Session(get_engine(database)) as s, s.begin():
+    with store.session() as s, s.begin():
         s.add_all(rows)
         s.flush()
         ids = [r.id for r in rows]
@@ -75,27 +74,29 @@ def save_segments(database, segments: Sequence[Segment], settings: LabelSettings
     return ids
 
 
-def segment_trial(database, trial_id: int, settings: LabelSettings = LabelSettings()) -> list[Segment]:
+def segment_trial(store: Store, trial_id: int, settings: LabelSettings = LabelSettings()) -> list[Segment]:
     """Cut, label and store the segments of a stored trial, replacing any stored before."""
-    samples, meta = read_trial(database, trial_id)
+    samples, meta = read_trial(store, trial_id)
     meta = {**meta, "subject": meta.get("subject_code") or ""}
     segs = segments_from_trial(samples, meta)
     if segs:
         label_segments(segs, geometry_from_meta(meta), settings)
-    with Session(get_engine(database)) as s, s.begin():
+    with store.session() as s, s.begin():
         s.execute(delete(SegmentRow).where(SegmentRow.trial_id == trial_id))
-    save_segments(database, segs, settings)
+    save_segments(store, segs, settings)
     return segs
 
 
-def load_segments(database, ids: Sequence[int] | None = None, trial_ids: Sequence[int] | None = None) -> list[Segment]:
+def load_segments(
+    store: Store, ids: Sequence[int] | None = None, trial_ids: Sequence[int] | None = None
+) -> list[Segment]:
     """Stored segments by id (in the order given) or by trial (in trial, start order)."""
     q = select(SegmentRow)
     if ids is not None:
         q = q.where(SegmentRow.id.in_([int(i) for i in ids]))
     if trial_ids is not None:
         q = q.where(SegmentRow.trial_id.in_([int(i) for i in trial_ids]))
-    with Session(get_engine(database)) as s:
+    with store.session() as s:
         rows = s.scalars(q.order_by(SegmentRow.trial_id, SegmentRow.start)).all()
     segs = [_unpack(r) for r in rows]
     if ids is not None:

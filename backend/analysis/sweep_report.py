@@ -27,11 +27,10 @@ from pathlib import Path
 
 import numpy as np
 from sqlalchemy import select
-from sqlalchemy.orm import Session
 
 from backend.analysis.evaluation_store import latest_evaluation, unpack
 from backend.analysis.training import load_dataset
-from backend.db.engine import get_engine
+from backend.db.engine import Store
 from backend.db.models import FittedModel, Sweep, SweepPoint
 from models.evaluation.heldout import ScoredPool, cross_calibrated, evaluate_cohorts, segment_arrays
 
@@ -75,18 +74,18 @@ COLUMNS = [
 
 
 def point_figures(
-    database_url: str, dataset_id: int, model_ids: list[int], cache: dict, n_boot: int, boot_seed: int
+    store: Store, dataset_id: int, model_ids: list[int], cache: dict, n_boot: int, boot_seed: int
 ) -> dict:
     """{n_validation, n_subjects, classifiers: {name: {latency | false_alarm | auc: {value, lo, hi}}}} of one
     dataset (all None with a single validation subject)."""
     if dataset_id not in cache:
-        cache[dataset_id] = load_dataset(database_url, dataset_id)
+        cache[dataset_id] = load_dataset(store, dataset_id)
     _, _, validation = cache[dataset_id]
     names, scores, times = [], [], None
-    with Session(get_engine(database_url)) as s:
+    with store.session() as s:
         rows = [s.get(FittedModel, int(m)) for m in model_ids]
     for row in rows:
-        e, sc, _, keys = unpack(latest_evaluation(database_url, row.id).data)
+        e, sc, _, keys = unpack(latest_evaluation(store, row.id).data)
         if keys != [seg.key for seg in validation]:
             raise ValueError(f"evaluation of model {row.id} was scored on other segments")
         names.append(row.name)
@@ -110,9 +109,9 @@ def point_figures(
     }
 
 
-def sweep_rows(database_url: str, sweep_id: int) -> tuple[dict, list[dict]]:
+def sweep_rows(store: Store, sweep_id: int) -> tuple[dict, list[dict]]:
     """(sweep {id, name, params, meta}, one row dict per point × task kind × classifier, COLUMNS keys)."""
-    with Session(get_engine(database_url)) as s:
+    with store.session() as s:
         sw = s.get(Sweep, int(sweep_id))
         if sw is None:
             raise KeyError(sweep_id)
@@ -291,9 +290,9 @@ def sweep_csv(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
-def write_sweep_report(database_url: str, sweep_id: int, data_dir: str | Path, out: str | Path | None = None) -> dict:
+def write_sweep_report(store: Store, sweep_id: int, data_dir: str | Path, out: str | Path | None = None) -> dict:
     """Write sweep.csv, sweep.json and sweep.html; record the files in the sweep's meta; return the paths."""
-    head, rows = sweep_rows(database_url, sweep_id)
+    head, rows = sweep_rows(store, sweep_id)
     folder = Path(out) if out else Path(data_dir) / "sweeps" / str(int(sweep_id))
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "sweep.csv").write_text(sweep_csv(rows), encoding="utf-8")
@@ -301,7 +300,7 @@ def write_sweep_report(database_url: str, sweep_id: int, data_dir: str | Path, o
     (folder / "sweep.json").write_text(json.dumps(doc, indent=1, default=str), encoding="utf-8")
     (folder / "sweep.html").write_text(render_html(head, rows), encoding="utf-8")
     files = {"folder": str(folder), **{k: str(folder / f"sweep.{k}") for k in ("csv", "json", "html")}}
-    with Session(get_engine(database_url)) as s, s.begin():
+    with store.session() as s, s.begin():
         sw = s.get(Sweep, int(sweep_id))
         sw.meta = {**(sw.meta or {}), "files": files}
     return files

@@ -28,6 +28,7 @@ from backend.analysis.training import (
     load_dataset,
     train,
 )
+from backend.db.engine import Store
 from models.registry import get, preload
 
 TRAIN_WORKERS = min(2, os.cpu_count() or 1)  # processes of a training job's pool (the lab machine: 2 cores)
@@ -35,15 +36,15 @@ POOL_NICE = 10  # the pool's processes yield to the server, the servo loop and t
 Fitted = tuple[int, str, list[int], float]  # (dataset id, classifier, model ids, seconds)
 
 
-def _fit(database_url: str, did: int, name: str, cache: dict, executor=None, **kw) -> Fitted:
+def _fit(store: Store, did: int, name: str, cache: dict, executor=None, **kw) -> Fitted:
     t = time.perf_counter()
-    out = train(_noop, database_url, did, [name], cache=cache, executor=executor, **kw)
+    out = train(_noop, store, did, [name], cache=cache, executor=executor, **kw)
     return did, name, out["model_ids"], time.perf_counter() - t
 
 
 def fit_pairs(
     progress: Progress,
-    database_url: str,
+    store: Store,
     dataset_ids: Sequence[int],
     classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
     *,
@@ -69,7 +70,7 @@ def fit_pairs(
     in_pool = [name for name in classifiers if get(name).parallel_fit]
     if workers <= 1 or not in_pool:  # no task for a pool
         for did, name in pairs:
-            record(_fit(database_url, did, name, cache, **kw))
+            record(_fit(store, did, name, cache, **kw))
         return [done[p] for p in pairs]
     with ProcessPoolExecutor(
         workers, mp_context=mp.get_context("spawn"), initializer=os.nice, initargs=(POOL_NICE,)
@@ -78,15 +79,15 @@ def fit_pairs(
             pool.submit(preload, in_pool)
         for did in dataset_ids:  # loaded once, here, before any thread reads the cache
             if did not in cache:
-                cache[did] = load_dataset(database_url, did)
+                cache[did] = load_dataset(store, did)
         parallel = [p for p in pairs if p[1] in in_pool]
         with ThreadPoolExecutor(max(1, len(parallel)), thread_name_prefix="aclab-fit") as threads:
             futures: list[Future] = [
-                threads.submit(_fit, database_url, did, name, cache, pool, **kw) for did, name in parallel
+                threads.submit(_fit, store, did, name, cache, pool, **kw) for did, name in parallel
             ]
             for did, name in pairs:
                 if (did, name) not in parallel:
-                    record(_fit(database_url, did, name, cache, **kw))
+                    record(_fit(store, did, name, cache, **kw))
             for fut in futures:
                 record(fut.result())
     return [done[p] for p in pairs]
@@ -94,7 +95,7 @@ def fit_pairs(
 
 def train_job(
     progress: Progress,
-    database_url: str,
+    store: Store,
     dataset_id: int,
     classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
     *,
@@ -106,6 +107,6 @@ def train_job(
     """Job (POST /api/training): training.train's fits of one dataset, run as `fit_pairs` does."""
     progress(0.0, f"training {', '.join(classifiers)}")
     fitted = fit_pairs(
-        progress, database_url, [int(dataset_id)], classifiers, mode=mode, seed=seed, params=params, workers=workers
+        progress, store, [int(dataset_id)], classifiers, mode=mode, seed=seed, params=params, workers=workers
     )
     return {"dataset_id": int(dataset_id), "model_ids": [i for f in fitted for i in f[2]]}

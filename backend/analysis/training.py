@@ -20,12 +20,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from sqlalchemy import select
-from sqlalchemy.orm import Session
 
 from backend.analysis import datasets_store
 from backend.analysis.datasets_store import save_dataset, save_fitted_model
 from backend.analysis.segments_store import load_segments, save_segments
-from backend.db.engine import get_engine
+from backend.db.engine import Store
 from backend.db.models import TRIAL_SOURCES, Cohort, FittedModel, Subject, SubjectSession, Trial, TrialStatus
 from backend.db.models import Dataset as DatasetRow
 from backend.db.samples import read_trial
@@ -82,15 +81,15 @@ def _noop(fraction: float, message: str = "") -> None:
     pass
 
 
-def select_trials(database, flt: TrialFilter, flagged: bool | None = None) -> dict[str, list[int]]:
+def select_trials(store: Store, flt: TrialFilter, flagged: bool | None = None) -> dict[str, list[int]]:
     """Completed trials matching the filter, by task kind: {"path": [ids], "target": [ids]}; flagged
     trials only with `include_flagged` (`flagged` = True/False: only those, whatever the filter says)."""
-    return {k: [t for t, _, _ in v] for k, v in select_origins(database, flt, flagged).items()}
+    return {k: [t for t, _, _ in v] for k, v in select_origins(store, flt, flagged).items()}
 
 
-def select_origins(database, flt: TrialFilter, flagged: bool | None = None) -> dict[str, list[tuple]]:
+def select_origins(store: Store, flt: TrialFilter, flagged: bool | None = None) -> dict[str, list[tuple]]:
     """As select_trials, each trial with where it came from: {kind: [(trial id, cohort id, protocol id)]}."""
-    with Session(get_engine(database)) as s:
+    with store.session() as s:
         q = (
             select(
                 Trial.id, Trial.task_snapshot, Subject.code, Trial.cohort_id, SubjectSession.protocol_id, Cohort.params
@@ -125,17 +124,17 @@ def select_origins(database, flt: TrialFilter, flagged: bool | None = None) -> d
     return {k: v for k, v in out.items() if v}
 
 
-def trial_segments(database, trial_id: int, settings) -> list:
+def trial_segments(store: Store, trial_id: int, settings) -> list:
     """Labelled, stored segments of one trial for these labeller settings (cut and stored if needed)."""
     wanted = settings.to_dict()
-    stored = [seg for seg in load_segments(database, trial_ids=[trial_id]) if seg.extra.get("labeller") == wanted]
+    stored = [seg for seg in load_segments(store, trial_ids=[trial_id]) if seg.extra.get("labeller") == wanted]
     if stored:
         return stored
-    samples, meta = read_trial(database, trial_id)
+    samples, meta = read_trial(store, trial_id)
     segs = segments_from_trial(samples, {**meta, "subject": meta.get("subject_code") or ""})
     if segs:
         label_segments(segs, geometry_from_meta(meta), settings)
-        save_segments(database, segs, settings)
+        save_segments(store, segs, settings)
     return segs
 
 
@@ -144,7 +143,7 @@ def label_settings(margin: float | None):
 
 
 def segments_of_trials(
-    database,
+    store: Store,
     trial_ids: Sequence[int],
     margin: float | None = None,
     progress: Progress = _noop,
@@ -153,7 +152,7 @@ def segments_of_trials(
     settings = label_settings(margin)
     out = []
     for i, tid in enumerate(trial_ids):
-        out += trial_segments(database, tid, settings)
+        out += trial_segments(store, tid, settings)
         progress(span[0] + (span[1] - span[0]) * (i + 1) / len(trial_ids), f"segments of trial {tid}")
     return out
 
@@ -164,7 +163,7 @@ def _sizes(segs) -> dict:
 
 def build_datasets(
     progress: Progress,
-    database_url: str,
+    store: Store,
     filters: dict,
     method: str = "random",
     seed: int = 0,
@@ -175,15 +174,15 @@ def build_datasets(
     """Job: segments of the selected trials → one dataset per task kind (stratified or by-subject split);
     `meta` goes into each dataset's meta (a sweep's {"sweep": {"id", "point"}})."""
     flt = TrialFilter(**filters)
-    by_kind = select_trials(database_url, flt)
-    left_out = {} if flt.include_flagged else select_trials(database_url, flt, flagged=True)
+    by_kind = select_trials(store, flt)
+    left_out = {} if flt.include_flagged else select_trials(store, flt, flagged=True)
     if not by_kind:
         raise AnalysisError("filters", "no completed trials match the filters")
     created, timings = [], {"segments": 0.0, "split": 0.0}
     for n, (kind, ids) in enumerate(sorted(by_kind.items())):
         span = (n / len(by_kind), (n + 0.8) / len(by_kind))
         t0 = time.perf_counter()
-        segs = segments_of_trials(database_url, ids, margin, progress, span)
+        segs = segments_of_trials(store, ids, margin, progress, span)
         t1 = time.perf_counter()
         timings["segments"] += t1 - t0
         if len(segs) < 2:
@@ -196,8 +195,8 @@ def build_datasets(
             "validation": _sizes([by_key[k] for k in ds.validation]),
         }
         label = name.get(kind) if isinstance(name, dict) else name  # the API passes unique names per kind
-        did = save_dataset(database_url, ds, label or f"{kind} {method} seed {seed}")
-        with Session(get_engine(database_url)) as s, s.begin():
+        did = save_dataset(store, ds, label or f"{kind} {method} seed {seed}")
+        with store.session() as s, s.begin():
             row = s.get(DatasetRow, did)
             row.meta = {
                 **row.meta,
@@ -237,16 +236,16 @@ def dataset_info(row: DatasetRow) -> dict:
 
 
 def load_dataset(
-    database, dataset_id: int, progress: Progress = _noop, span: tuple[float, float] = (0.0, 1.0)
+    store: Store, dataset_id: int, progress: Progress = _noop, span: tuple[float, float] = (0.0, 1.0)
 ) -> tuple[dict, list, list]:
     """(dataset info, training segments, validation segments) of a stored dataset."""
-    with Session(get_engine(database)) as s:
+    with store.session() as s:
         row = s.get(DatasetRow, int(dataset_id))
         if row is None:
             raise AnalysisError("dataset_id", f"no dataset {dataset_id}")
         info, meta = dataset_info(row), dict(row.meta or {})
     progress(span[0], f"loading dataset {dataset_id}")
-    _, train, validation = datasets_store.load_dataset(database, dataset_id)
+    _, train, validation = datasets_store.load_dataset(store, dataset_id)
     if not info["sizes"]:
         info["sizes"] = {"train": _sizes(train), "validation": _sizes(validation)}
     info["label_margin"] = meta.get("label_margin")
@@ -277,7 +276,7 @@ def check_params(classifiers: Sequence[str], params: dict | None) -> None:
 
 def train(
     progress: Progress,
-    database_url: str,
+    store: Store,
     dataset_id: int,
     classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
     mode: str = DEFAULT_MODE,
@@ -295,7 +294,7 @@ def train(
     progress(0.0, "loading dataset")
     cache = {} if cache is None else cache
     if dataset_id not in cache:
-        cache[dataset_id] = load_dataset(database_url, dataset_id, progress, (0.0, 0.2))
+        cache[dataset_id] = load_dataset(store, dataset_id, progress, (0.0, 0.2))
     info, train_segs, _ = cache[dataset_id]
     ids = []
     for i, name in enumerate(classifiers):
@@ -310,7 +309,7 @@ def train(
         else:
             model.fit(train_segs)
         model.metadata["dataset_kind"] = info["kind"]
-        ids.append(save_fitted_model(database_url, model, int(dataset_id), name))
+        ids.append(save_fitted_model(store, model, int(dataset_id), name))
     progress(1.0, f"trained {', '.join(classifiers)}")
     return {"dataset_id": int(dataset_id), "model_ids": ids}
 
@@ -332,9 +331,9 @@ def model_info(row: FittedModel) -> dict:
     }
 
 
-def latest_models(database, dataset_id: int) -> list[FittedModel]:
+def latest_models(store: Store, dataset_id: int) -> list[FittedModel]:
     """The newest fitted model of each classifier name for a dataset, in DEFAULT_CLASSIFIERS order."""
-    with Session(get_engine(database)) as s:
+    with store.session() as s:
         rows = s.scalars(
             select(FittedModel).where(FittedModel.dataset_id == int(dataset_id)).order_by(FittedModel.id.desc())
         ).all()

@@ -174,12 +174,11 @@ def start_training(
     jobs: JobManager = Depends(get_jobs),
 ) -> dict:
     _get(s, Dataset, body.dataset_id, "dataset")
-    url = db.url
     return _submit(
         jobs,
         "training",
         train_pool.train_job,  # the HMM's EM restarts on the job's pool of TRAIN_WORKERS processes
-        database_url=url,
+        store=db.store,
         dataset_id=body.dataset_id,
         classifiers=list(body.classifiers),
         mode=body.mode,
@@ -256,12 +255,11 @@ def start_evaluation(
 ) -> dict:
     for mid in body.model_ids:
         _get(s, FittedModel, mid, "model")
-    url = db.url
     return _submit(
         jobs,
         "evaluation",
         evaluation_store.evaluate_models,
-        database_url=url,
+        store=db.store,
         model_ids=list(body.model_ids),
         t_max=body.t_max,
         step=body.step,

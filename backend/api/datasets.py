@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 from backend.analysis import dataset_check, training
 from backend.api.analysis import _get, _submit, _unprocessable
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
-from backend.db import Database
+from backend.db import Database, Store
 from backend.db.models import TRIAL_SOURCES, Dataset, Evaluation, FittedModel, Report, Subject
 from backend.jobs import JobManager
 from backend.limits import MAX_SUBJECT_CODES, MAX_TRIAL_IDS
@@ -71,15 +71,15 @@ def _filter(body: DatasetPreviewIn) -> tuple[training.TrialFilter, str]:
     return flt, "trial_ids" if body.trial_ids else ("subjects" if body.subjects else "source")
 
 
-def _preview(body: DatasetPreviewIn, url: str, s: Session) -> dict:
+def _preview(body: DatasetPreviewIn, store: Store, s: Session) -> dict:
     flt, field = _filter(body)
     if body.subjects:
         known = set(s.scalars(select(Subject.code).where(Subject.code.in_(body.subjects))))
         unknown = [c for c in body.subjects if c not in known]
         if unknown:
             raise _unprocessable("subjects", f"no subject {unknown[0]!r}")
-    by_kind = dataset_check.counts(url, flt, body.label_margin)
-    flagged = {} if body.include_flagged else training.select_trials(url, flt, flagged=True)
+    by_kind = dataset_check.counts(store, flt, body.label_margin)
+    flagged = {} if body.include_flagged else training.select_trials(store, flt, flagged=True)
     found = []
     for f, m in dataset_check.problems(by_kind, body.method, field):
         kind = next((k for k, c in by_kind.items() if c["trials"] == 0 and k in flagged), None)
@@ -93,7 +93,7 @@ def _preview(body: DatasetPreviewIn, url: str, s: Session) -> dict:
                 ),
             )
         found.append({"loc": ["body", f], "msg": m, "type": "value_error"})
-    came_from = dataset_check.origins(url, flt)
+    came_from = dataset_check.origins(store, flt)
     found += [{"loc": ["body", f], "msg": m, "type": "value_error"} for f, m in dataset_check.mixing(came_from, flt)]
     return {
         "origins": came_from,
@@ -111,7 +111,7 @@ def preview_datasets(
 ) -> dict:
     """Counts per class per task kind of the trials a dataset request selects, before anything is built
     (segments are cut once per trial and reused by the build); `problems` say why it could not train."""
-    return _preview(body, db.url, s)
+    return _preview(body, db.store, s)
 
 
 def _names(s: Session, body: DatasetIn, kinds: list[str]) -> dict[str, str]:
@@ -154,8 +154,7 @@ def create_datasets(
     """Build one dataset per task kind; refused (422, the field and the reason) when the selection cannot
     train — a task kind without trials, fewer than dataset_check.MIN_PER_CLASS segments of a class, one
     subject for a split by subject — and 409 when the name is taken."""
-    url = db.url
-    check = _preview(body, url, s)
+    check = _preview(body, db.store, s)
     if check["problems"]:
         raise RequestValidationError(check["problems"])  # every problem at once, each naming its field
     names = _names(s, body, list(check["kinds"]))
@@ -164,7 +163,7 @@ def create_datasets(
         jobs,
         "dataset",
         training.build_datasets,
-        database_url=url,
+        store=db.store,
         filters=flt.to_dict(),
         method=body.method,
         seed=body.seed,

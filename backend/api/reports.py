@@ -65,14 +65,13 @@ def start_report(
         _get(s, Dataset, did, "dataset")
         if not s.scalar(select(func.count()).select_from(FittedModel).where(FittedModel.dataset_id == did)):
             raise _unprocessable("dataset_ids", f"dataset {did} has no trained models; train it first")
-    url, data_dir = db.url, str(settings.data_dir)
-    rid = reports.create_report_row(url, body.dataset_ids, body.title)
+    rid = reports.create_report_row(db.store, body.dataset_ids, body.title)
     out = _submit(
         jobs,
         "report",
         reports.build_report,
-        database_url=url,
-        data_dir=data_dir,
+        store=db.store,
+        data_dir=str(settings.data_dir),
         report_id=rid,
         dataset_ids=list(body.dataset_ids),
         title=body.title,

@@ -110,7 +110,7 @@ def job_status(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
 
 def _rows(db: Database, sweep_id: int) -> tuple[dict, list[dict]]:
     try:
-        return sweep_rows(db.url, sweep_id)
+        return sweep_rows(db.store, sweep_id)
     except KeyError:
         raise HTTPException(404, f"no sweep {sweep_id}") from None
 

@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
             headline_specs=tuple(specs),
             command="aclab " + " ".join(sys.argv[1:]),
         )
-        out = run_chain(db.url, config, data_dir=str(settings.data_dir), progress=_progress())
+        out = run_chain(db.store, config, data_dir=str(settings.data_dir), progress=_progress())
     except AnalysisError as exc:
         print(f"aclab analyse: {exc}", file=sys.stderr)
         return 1

@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         params = policy_params(args)
         out = replay_trial(
-            db.url,
+            db.store,
             args.trial,
             args.model,
             policy=args.policy,

@@ -116,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"aclab sweep: interrupted; sweep {sweep_id} marked interrupted", file=sys.stderr)
         return 130
-    files = write_sweep_report(db.url, sweep_id, settings.data_dir, args.out)
+    files = write_sweep_report(db.store, sweep_id, settings.data_dir, args.out)
     print(f"sweep {sweep_id}: {out['points']} points, {out['failed']} failed; report:")
     for k in ("html", "csv", "json"):
         print(f"  {k.upper():4} {files[k]}")

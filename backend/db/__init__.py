@@ -3,6 +3,6 @@ Free of the web layer: the FastAPI dependency for a session is backend/api/deps.
 
 from __future__ import annotations
 
-from backend.db.engine import Database, get_engine, make_engine
+from backend.db.engine import Database, Store, get_engine, make_engine
 
-__all__ = ["Database", "get_engine", "make_engine"]
+__all__ = ["Database", "Store", "get_engine", "make_engine"]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import re
 import threading
+from dataclasses import dataclass
 from pathlib import Path
 
 from sqlalchemy import Engine, create_engine, event
@@ -71,11 +72,11 @@ def make_engine(url: str) -> Engine:
     return engine
 
 
-def get_engine(url_or_engine: str | Engine | Database) -> Engine:
-    """The cached engine of this process for a URL (or the engine itself / a Database's engine)."""
+def get_engine(url_or_engine: str | Engine | Database | Store) -> Engine:
+    """The cached engine of this process for a URL (or the engine itself / a Database's or a Store's engine)."""
     if isinstance(url_or_engine, Engine):
         return url_or_engine
-    if isinstance(url_or_engine, Database):
+    if isinstance(url_or_engine, Database | Store):
         return url_or_engine.engine
     key = (os.getpid(), str(url_or_engine))
     with _LOCK:
@@ -83,6 +84,30 @@ def get_engine(url_or_engine: str | Engine | Database) -> Engine:
         if eng is None:
             eng = _ENGINES[key] = make_engine(str(url_or_engine))
         return eng
+
+
+@dataclass(frozen=True)
+class Store:
+    """The handle of the store that the analysis chain passes from stage to stage: its URL — all that
+    crosses to a job's or a worker's process (it pickles as the URL) — and the engine of this process,
+    created on first use and cached per process (get_engine), so no stage opens the store again."""
+
+    url: str
+
+    @classmethod
+    def of(cls, where: str | Store | Database) -> Store:
+        """The store of a URL or of the service's Database (the CLI's and the API's side of the seam)."""
+        return where if isinstance(where, Store) else cls(where.url if isinstance(where, Database) else str(where))
+
+    @property
+    def engine(self) -> Engine:
+        return get_engine(self.url)
+
+    def session(self) -> Session:
+        return Session(self.engine)
+
+    def __repr__(self) -> str:  # never the password of a DATABASE_URL in a log or a job's error
+        return f"Store({shown_url(self.url)!r})"
 
 
 class Database:
@@ -105,6 +130,11 @@ class Database:
 
     def session(self) -> Session:
         return self.sessionmaker()
+
+    @property
+    def store(self) -> Store:
+        """The handle the analysis chain takes (backend/analysis)."""
+        return Store(self.url)
 
     def upgrade(self) -> None:
         """Migrate to head, one process at a time per store (backend/db/startup_lock.py)."""

@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 
 from backend.analysis.replay import recogniser
 from backend.analysis.training import AnalysisError
-from backend.db.engine import get_engine
+from backend.db.engine import Store, get_engine
 from backend.db.models import Dataset, FittedModel
 from models.online import OnlineScorer
 
@@ -36,7 +36,7 @@ def check_setting(database, setting: dict, kind: str) -> dict:
     """
     try:
         parts = recogniser(
-            database,
+            Store.of(database),
             str(int(setting["model_id"])),
             kind,
             setting["policy"],

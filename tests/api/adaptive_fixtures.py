@@ -14,6 +14,7 @@ import websockets
 
 from backend.analysis.datasets_store import load_dataset, save_dataset, save_fitted_model
 from backend.analysis.segments_store import segment_trial
+from backend.db.engine import Store
 from backend.db.sample_writer import write_trial
 from device.default_protocol import DEFAULT_PROTOCOL
 from device.virtual.cohort import simulate_trial
@@ -31,15 +32,21 @@ def adaptive_models(url: str) -> dict:
     segs = []
     for j in (0, 1):
         samples, meta = simulate_trial(subject, DEFAULT_PROTOCOL[j], 5, j, max_trial_s=6.0)
-        segs += segment_trial(url, write_trial(url, samples, task_snapshot={"kind": "path", "spec": meta["task_spec"]}))
-    ds_id = save_dataset(url, make_dataset(segs, "path", seed=0))
-    _, train, _ = load_dataset(url, ds_id)
+        segs += segment_trial(
+            Store(url), write_trial(url, samples, task_snapshot={"kind": "path", "spec": meta["task_spec"]})
+        )
+    ds_id = save_dataset(Store(url), make_dataset(segs, "path", seed=0))
+    _, train, _ = load_dataset(Store(url), ds_id)
     clf = ForceBaseline().fit(train)
     clf.set_dataset(ds_id)
     clf.metadata["dataset_kind"] = "path"
     target = ForceBaseline().fit(synthetic_segments(3, kind="target"))
     target.metadata["dataset_kind"] = "target"
-    return {"path": save_fitted_model(url, clf, ds_id), "target": save_fitted_model(url, target), "dataset": ds_id}
+    return {
+        "path": save_fitted_model(Store(url), clf, ds_id),
+        "target": save_fitted_model(Store(url), target),
+        "dataset": ds_id,
+    }
 
 
 async def drive_pointer(

@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 
 from backend.analysis.datasets_store import save_fitted_model
 from backend.analysis.replay import resolve_model
-from backend.db.engine import get_engine
+from backend.db.engine import Store, get_engine
 from backend.db.models import FittedModel
 from backend.db.samples import read_samples
 from device.adaptation import make_policy
@@ -72,7 +72,7 @@ def test_a_model_deleted_after_attaching_refuses_the_session_start(server, op, m
     clf = ForceBaseline().fit(synthetic_segments(3, kind="path"))
     clf.metadata["dataset_kind"] = "path"
     clf.set_dataset(models["dataset"])
-    doomed = save_fitted_model(url, clf, models["dataset"])
+    doomed = save_fitted_model(Store(url), clf, models["dataset"])
     sess = make_session(op, kinds=("path",))
     assert _attach(op, sess, {"model_id": doomed}).status_code == 200
     with Session(get_engine(url)) as s, s.begin():
@@ -127,7 +127,7 @@ def test_a_live_adaptive_trial_stores_channels_equal_to_its_replay(server, op, m
     live = r.json()
     samples = read_samples(server.database_url, trial_id)
     assert live["n"] == len(samples) > 500 and set(live["channels"]) == set(CHANNELS)
-    model, _, _ = resolve_model(server.database_url, str(models["path"]))
+    model, _, _ = resolve_model(Store(server.database_url), str(models["path"]))
     offline = replay(
         samples, model, make_policy("yield", floor=0.2, ramp=0.05), setting["gamma"], scaled=True, task_kind="path"
     )
@@ -155,7 +155,7 @@ def test_a_live_modulate_trial_stores_channels_equal_to_its_replay(server, op, m
     live = op.get(f"/api/trials/{trial_id}/adaptive").json()
     samples = read_samples(server.database_url, trial_id)
     assert live["n"] == len(samples) > 1000 and live["settings"]["policy"] == "modulate"
-    model, _, _ = resolve_model(server.database_url, str(models["path"]))
+    model, _, _ = resolve_model(Store(server.database_url), str(models["path"]))
     cal = IntentCalibrator.from_dict(setting["calibrator"])
     offline = replay(
         samples,

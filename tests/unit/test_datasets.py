@@ -105,28 +105,28 @@ def test_store_round_trip_segments_dataset_model(tmp_path):
     spec = DEFAULT_PROTOCOL[0]
     samples, meta = simulate_trial(draw_subjects(1, 0)[0], spec, 0, 0)
     trial_id = write_trial(db, samples, task_snapshot={"kind": meta["task_kind"], "spec": meta["task_spec"]})
-    segs = segment_trial(db, trial_id)
+    segs = segment_trial(db.store, trial_id)
     direct = labelled_segments(samples, {**meta, "trial_id": trial_id})
     assert [(s.start, s.end, s.label, s.truth) for s in segs] == [(s.start, s.end, s.label, s.truth) for s in direct]
     assert {s.label for s in segs} == {-1, 1} and all(s.id is not None for s in segs)
-    again = segment_trial(db, trial_id)  # re-segmenting replaces, never duplicates
-    assert len(load_segments(db, trial_ids=[trial_id])) == len(again)
-    stored = load_segments(db, ids=[s.id for s in again])
+    again = segment_trial(db.store, trial_id)  # re-segmenting replaces, never duplicates
+    assert len(load_segments(db.store, trial_ids=[trial_id])) == len(again)
+    stored = load_segments(db.store, ids=[s.id for s in again])
     np.testing.assert_array_equal(stored[0].force, direct[0].force)
     np.testing.assert_array_equal(stored[-1].tip, direct[-1].tip)
 
     ds = make_dataset(stored, "path", seed=4)
-    ds_id = save_dataset(db, ds)
-    loaded, train, val = load_dataset(db, ds_id)
+    ds_id = save_dataset(db.store, ds)
+    loaded, train, val = load_dataset(db.store, ds_id)
     assert loaded.train == ds.train and [str(s.id) for s in val] == ds.validation
     clf = ForceBaseline().fit(train)
     clf.set_dataset(ds_id, seed=4)
-    model = load_fitted_model(db, save_fitted_model(db, clf, ds_id))
+    model = load_fitted_model(db.store, save_fitted_model(db.store, clf, ds_id))
     assert model.metadata["dataset"] == ds_id
     t = np.array([0.05, 0.3])
     np.testing.assert_array_equal(model.score_over_time(val[0], t), clf.score_over_time(val[0], t))
     with pytest.raises(ValueError, match="store ids"):
-        save_dataset(db, make_dataset(direct, "path", seed=0))
+        save_dataset(db.store, make_dataset(direct, "path", seed=0))
 
 
 def test_fitted_metadata_identifies_the_training_set():

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from backend.analysis.training import AnalysisError, train
+from backend.db.engine import Store
 from models.base import FORMAT_VERSION
 from models.net_modes import DEFAULT_MODE
 from models.registry import CLASSIFIERS, create, load
@@ -113,5 +114,7 @@ def test_saved_files_carry_the_format_and_a_newer_one_is_refused(segments):
 
 def test_training_job_names_an_unknown_hyper_parameter():
     with pytest.raises(AnalysisError) as err:  # refused before the database is touched
-        train(lambda *a: None, "sqlite:///nonexistent-never-opened.db", 1, ["hmm"], params={"hmm": {"n_statez": 3}})
+        train(
+            lambda *a: None, Store("sqlite:///nonexistent-never-opened.db"), 1, ["hmm"], params={"hmm": {"n_statez": 3}}
+        )
     assert err.value.field == "params.hmm.n_statez" and "n_states" in err.value.reason

@@ -20,7 +20,7 @@ from sqlalchemy import func, select
 
 from backend.analysis.training import _noop, build_datasets, segments_of_trials
 from backend.cohorts import run_cohort
-from backend.db.engine import Database
+from backend.db.engine import Database, Store
 from backend.db.models import Protocol, ProtocolTask, Task, Trial
 from backend.db.samples import read_trial
 from backend.interchange.export import export_study, study_zip
@@ -137,10 +137,10 @@ def test_study_zip_imports_like_the_folder(source, tmp_path):
 def test_imported_study_builds_a_dataset_with_the_originals_segments(source, tmp_path):
     dest = _fresh(tmp_path)
     ids = import_path(dest, source["study"])["trial_ids"]
-    out = build_datasets(_noop, dest, {"source": "imported"}, method="random", seed=0)
+    out = build_datasets(_noop, Store(dest), {"source": "imported"}, method="random", seed=0)
     assert sorted(d["kind"] for d in out["datasets"]) == ["path", "target"]
-    orig = segments_of_trials(source["url"], [1, 2, 3, 4])
-    new = segments_of_trials(dest, ids)
+    orig = segments_of_trials(Store(source["url"]), [1, 2, 3, 4])
+    new = segments_of_trials(Store(dest), ids)
     assert [(s.start, s.end, s.label, s.truth) for s in new] == [(s.start, s.end, s.label, s.truth) for s in orig]
 
 
@@ -174,8 +174,8 @@ def test_minimal_foreign_recording_is_completed_from_the_task_geometry(source, t
     np.testing.assert_allclose(b[:, col["vx"]], np.gradient(orig[:, col["x"]], orig[:, col["t_sim"]]))
     assert np.isnan(b[:, col["q0"]]).all() and (b[:, col["intent"]] == 0).all()
     # the force alone decides the segments: the same cuts as the original trial
-    orig_segs = segments_of_trials(source["url"], [1])
-    assert [(s.start, s.end) for s in segments_of_trials(dest, out["trial_ids"])] == [
+    orig_segs = segments_of_trials(Store(source["url"]), [1])
+    assert [(s.start, s.end) for s in segments_of_trials(Store(dest), out["trial_ids"])] == [
         (s.start, s.end) for s in orig_segs
     ]
     target_file, torig = _minimal(source, 2, tmp_path)  # trial 2: the target task

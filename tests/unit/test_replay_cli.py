@@ -9,7 +9,7 @@ import pytest
 from backend.analysis.datasets_store import load_dataset, save_dataset, save_fitted_model
 from backend.analysis.segments_store import segment_trial
 from backend.cli import main
-from backend.db.engine import Database
+from backend.db.engine import Database, Store
 from backend.db.sample_writer import write_trial
 from device.adaptation import ModulatePolicy, YieldPolicy
 from device.default_protocol import DEFAULT_PROTOCOL
@@ -38,22 +38,24 @@ def store(tmp_path_factory):
     subject = draw_subjects(1, 5, population("novice"))[0]
     samples, meta = simulate_trial(subject, DEFAULT_PROTOCOL[0], 5, 0, max_trial_s=3.0)
     trial = write_trial(url, samples, task_snapshot={"kind": "path", "spec": meta["task_spec"]})
-    ids = {kind: save_fitted_model(url, _model(kind)) for kind in ("path", "target")}
-    ids["unknown"] = save_fitted_model(url, _model(None))
+    ids = {kind: save_fitted_model(Store(url), _model(kind)) for kind in ("path", "target")}
+    ids["unknown"] = save_fitted_model(Store(url), _model(None))
     # a model with a stored validation half: two whole trials → segments → dataset → force baseline
-    segs = segment_trial(url, trial)
+    segs = segment_trial(Store(url), trial)
     for j in (1, 2):
         full, fmeta = simulate_trial(subject, DEFAULT_PROTOCOL[j], 5, j)
-        segs += segment_trial(url, write_trial(url, full, task_snapshot={"kind": "path", "spec": fmeta["task_spec"]}))
-    ds_id = save_dataset(url, make_dataset(segs, "path", seed=0))
-    _, train, validation = load_dataset(url, ds_id)
+        segs += segment_trial(
+            Store(url), write_trial(url, full, task_snapshot={"kind": "path", "spec": fmeta["task_spec"]})
+        )
+    ds_id = save_dataset(Store(url), make_dataset(segs, "path", seed=0))
+    _, train, validation = load_dataset(Store(url), ds_id)
     clf = ForceBaseline().fit(train)
     clf.set_dataset(ds_id)
     clf.metadata["dataset_kind"] = "path"
-    ids["validated"] = save_fitted_model(url, clf, ds_id)
+    ids["validated"] = save_fitted_model(Store(url), clf, ds_id)
     only_pos = [g.key for g in segs if g.label == 1]  # a validation half without unintentional segments
-    one_class = save_dataset(url, Dataset("path", "random", 0, only_pos[:1], only_pos[1:]))
-    ids["one_class"] = save_fitted_model(url, _model("path"), one_class)
+    one_class = save_dataset(Store(url), Dataset("path", "random", 0, only_pos[:1], only_pos[1:]))
+    ids["one_class"] = save_fitted_model(Store(url), _model("path"), one_class)
     return {"url": url, "tmp": tmp, "trial": trial, "models": ids, "samples": samples, "validation": validation}
 
 
@@ -165,16 +167,16 @@ def test_a_replayed_trial_is_never_its_own_calibration(tmp_path):
                 url, samples, subject_id=ids[c], task_snapshot={"kind": "path", "spec": meta["task_spec"]}
             )
             trials.setdefault(c, tid)
-            segs += segment_trial(url, tid)
-    ds_id = save_dataset(url, make_dataset(segs, "path", seed=0))
-    _, train, validation = load_dataset(url, ds_id)
+            segs += segment_trial(Store(url), tid)
+    ds_id = save_dataset(Store(url), make_dataset(segs, "path", seed=0))
+    _, train, validation = load_dataset(Store(url), ds_id)
     assert {v.subject for v in validation} == {"A", "B"}
     clf = ForceBaseline().fit(train)
     clf.set_dataset(ds_id)
     clf.metadata["dataset_kind"] = "path"
-    mid = save_fitted_model(url, clf, ds_id)
+    mid = save_fitted_model(Store(url), clf, ds_id)
     others = [v for v in validation if v.subject != "A"]
-    out = replay_trial(url, trials["A"], str(mid), policy="none", sp=0.8)
+    out = replay_trial(Store(url), trials["A"], str(mid), policy="none", sp=0.8)
     assert out["calibration_subjects"] == ["B"]
     assert out["gamma"] == trigger_gamma(clf, others, 0.8) != trigger_gamma(clf, validation, 0.8)
 

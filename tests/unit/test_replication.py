@@ -13,6 +13,7 @@ from backend.analysis import replication as rp
 from backend.analysis.reports import build_report, create_report_row
 from backend.analysis.training import AnalysisError, build_datasets, train
 from backend.db import Database
+from backend.db.engine import Store
 from backend.db.models import Sweep, SweepPoint
 from tests.api.test_analysis import write_synthetic_store
 
@@ -40,7 +41,7 @@ def test_subject_split_is_disjoint_seeded_and_keeps_two_to_calibrate():
 
 def test_store_cohorts_leave_a_sweeps_cohorts_out_unless_asked(store):
     url, _ = store
-    both = rp.store_cohorts(url)
+    both = rp.store_cohorts(Store(url))
     assert [c["seed"] for c in both] == [0, 1] and all(set(c["trials"]) == {"path", "target"} for c in both)
     db = Database(url)
     with db.session() as s, s.begin():
@@ -48,10 +49,10 @@ def test_store_cohorts_leave_a_sweeps_cohorts_out_unless_asked(store):
         s.add(sw)
         s.flush()
         s.add(SweepPoint(sweep_id=sw.id, position=0, params={}, status="done", cohort_id=both[1]["cohort_id"]))
-    assert [c["cohort_id"] for c in rp.store_cohorts(url)] == [both[0]["cohort_id"]]
-    assert [c["cohort_id"] for c in rp.store_cohorts(url, [both[1]["cohort_id"]])] == [both[1]["cohort_id"]]
+    assert [c["cohort_id"] for c in rp.store_cohorts(Store(url))] == [both[0]["cohort_id"]]
+    assert [c["cohort_id"] for c in rp.store_cohorts(Store(url), [both[1]["cohort_id"]])] == [both[1]["cohort_id"]]
     with pytest.raises(AnalysisError, match="no cohort 99"):
-        rp.store_cohorts(url, [99])
+        rp.store_cohorts(Store(url), [99])
     with db.session() as s, s.begin():
         for p in s.scalars(select(SweepPoint)):
             s.delete(p)
@@ -60,12 +61,12 @@ def test_store_cohorts_leave_a_sweeps_cohorts_out_unless_asked(store):
 @pytest.mark.slow
 def test_the_report_job_replicates_over_the_datasets_cohorts(store):
     url, tmp = store
-    built = build_datasets(lambda f, m="": None, url, {"source": "virtual"}, "subject", 0)
+    built = build_datasets(lambda f, m="": None, Store(url), {"source": "virtual"}, "subject", 0)
     ids = [d["id"] for d in built["datasets"]]
     for did in ids:
-        train(lambda f, m="": None, url, did, ["baseline", "contact_time"])
-    rid = create_report_row(url, ids, "replicated")
-    out = build_report(lambda f, m="": None, url, str(tmp), rid, ids, "replicated", n_boot=100, replicate=True)
+        train(lambda f, m="": None, Store(url), did, ["baseline", "contact_time"])
+    rid = create_report_row(Store(url), ids, "replicated")
+    out = build_report(lambda f, m="": None, Store(url), str(tmp), rid, ids, "replicated", n_boot=100, replicate=True)
     head = json.loads((tmp / "reports" / str(rid) / "headline.json").read_text())
     assert [c["seed"] for c in head["cohorts"]] == [0, 1] and head["bootstrap"]["B"] == 100
     assert head["revision"] != "unknown" and "replicate" in head["command"]
@@ -80,7 +81,7 @@ def test_a_store_without_cohorts_gives_the_report_alone_unless_cohorts_were_aske
 
     url = f"sqlite:///{tmp_path / 'empty.db'}"
     Database(url).startup(None)
-    rep, why = _headline(lambda f, m="": None, url, ["baseline"], None, {"workers": 1, "n_boot": 0}, {})
+    rep, why = _headline(lambda f, m="": None, Store(url), ["baseline"], None, {"workers": 1, "n_boot": 0}, {})
     assert rep is None and "no cohort" in why
     with pytest.raises(AnalysisError, match="cohorts: no cohort 3"):
-        _headline(lambda f, m="": None, url, ["baseline"], [3], {"workers": 1, "n_boot": 0}, {})
+        _headline(lambda f, m="": None, Store(url), ["baseline"], [3], {"workers": 1, "n_boot": 0}, {})

@@ -13,7 +13,7 @@ import pytest
 
 from backend.analysis.training import _noop, build_datasets, segments_of_trials
 from backend.cohorts import run_cohort
-from backend.db.engine import Database
+from backend.db.engine import Database, Store
 from backend.db.models import Protocol, ProtocolTask, Task, Trial
 from backend.db.samples import read_trial
 from backend.interchange.errors import InterchangeError
@@ -87,8 +87,8 @@ def test_ros1_bag_with_the_omni_common_topics_round_trips(truth, tmp_path):
     np.testing.assert_allclose(b[:, [COL["q0"], COL["q1"], COL["q2"]]], q, rtol=1e-9, atol=1e-12)
     follow = a[:, COL["phase"]] == Phase.FOLLOW
     np.testing.assert_allclose(b[follow, COL["penetration"]], a[follow, COL["penetration"]], atol=1e-12)
-    assert [(s.start, s.end) for s in segments_of_trials(dest, [out["trial_id"]])] == [
-        (s.start, s.end) for s in segments_of_trials(truth["url"], [truth["path"]["id"]])
+    assert [(s.start, s.end) for s in segments_of_trials(Store(dest), [out["trial_id"]])] == [
+        (s.start, s.end) for s in segments_of_trials(Store(truth["url"]), [truth["path"]["id"]])
     ]
     prov = meta["params"]["rig"]
     assert prov["format"] == "bag" and prov["streams"]["position"]["source"] == "topic /phantom/pose"
@@ -102,10 +102,10 @@ def test_ros1_bag_with_the_omni_common_topics_round_trips(truth, tmp_path):
     bag2 = write_bag(tmp_path / "omni2.bag", {"/phantom/pose": ("pose", tc, _xyz(c, XY)),
                                               "/phantom/force_feedback": ("omni", tc, _xyz(c, FXY))})  # fmt: skip
     second = import_recording(dest, bag2, "omni2.bag", RigMapping(format="bag"), task_id=truth["target"]["task_id"])
-    built = build_datasets(_noop, dest, {"source": "device"}, method="random", seed=0)
+    built = build_datasets(_noop, Store(dest), {"source": "device"}, method="random", seed=0)
     assert sorted(d["kind"] for d in built["datasets"]) == ["path", "target"]
-    new = segments_of_trials(dest, [out["trial_id"], second["trial_id"]])
-    orig = segments_of_trials(truth["url"], [truth["path"]["id"], truth["target"]["id"]])
+    new = segments_of_trials(Store(dest), [out["trial_id"], second["trial_id"]])
+    orig = segments_of_trials(Store(truth["url"]), [truth["path"]["id"], truth["target"]["id"]])
     assert [(x.start, x.end, x.label) for x in new] == [(x.start, x.end, x.label) for x in orig]
     assert all(x.truth is None for x in new)  # a rig records no ground-truth intent
 

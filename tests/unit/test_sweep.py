@@ -17,7 +17,7 @@ from backend.analysis.evaluation_store import latest_evaluation, unpack
 from backend.analysis.sweep_report import SWEEP_LEVEL
 from backend.analysis.training import load_dataset
 from backend.cli import main
-from backend.db.engine import Database
+from backend.db.engine import Database, Store
 from backend.db.models import FittedModel, Protocol, ProtocolTask, Sweep, SweepPoint, Task, Trial
 from backend.sweeps import MAX_POINTS, SweepError, SweepGrid, create_sweep
 from models.evaluation import evaluate_trigger, penetration_at_times
@@ -109,8 +109,8 @@ def test_figures_are_held_out_operating_points_of_the_stored_evaluation(swept):
     with Database(url).session() as s:
         point = s.scalars(select(SweepPoint).where(SweepPoint.position == 0)).one()
         mid = next(m for m in point.results["model_ids"] if s.get(FittedModel, m).name == "baseline")
-    _, _, val = load_dataset(url, point.results["dataset_ids"][0])
-    e, scores, labels, _ = unpack(latest_evaluation(url, mid).data)
+    _, _, val = load_dataset(Store(url), point.results["dataset_ids"][0])
+    e, scores, labels, _ = unpack(latest_evaluation(Store(url), mid).data)
     assert len({seg.subject for seg in val}) >= 2
     pool = ho.ScoredPool(["baseline"], [scores], times=e.times, **ho.segment_arrays(val, "labels"))
     res = ho.evaluate_cohorts([ho.cross_calibrated("point", pool)], levels=(SWEEP_LEVEL,), n_boot=0)

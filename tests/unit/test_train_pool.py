@@ -11,6 +11,7 @@ from backend.analysis.segments_store import save_segments
 from backend.analysis.train_pool import fit_pairs, train_job
 from backend.analysis.training import AnalysisError, _noop
 from backend.db import Database
+from backend.db.engine import Store
 from backend.db.sample_writer import write_trial
 from device.contract import N_CHANNELS
 from models.datasets import make_dataset
@@ -35,21 +36,21 @@ def store(tmp_path_factory):
         }
         for s in segs:
             s.trial_id = trials[s.trial_id]
-        save_segments(url, segs)
-        dataset_ids.append(save_dataset(url, make_dataset(segs, kind, "random", seed=0)))
+        save_segments(Store(url), segs)
+        dataset_ids.append(save_dataset(Store(url), make_dataset(segs, kind, "random", seed=0)))
     return url, dataset_ids
 
 
 def _state(url: str, model_id: int) -> tuple[dict, dict]:
-    model = load_fitted_model(url, model_id)
+    model = load_fitted_model(Store(url), model_id)
     return model._get_state(), model.metadata
 
 
 @pytest.mark.slow
 def test_a_pool_stores_the_serial_models(store):
     url, dataset_ids = store
-    serial = fit_pairs(_noop, url, dataset_ids, CLASSIFIERS, params=PARAMS, workers=1)
-    pooled = fit_pairs(_noop, url, dataset_ids, CLASSIFIERS, params=PARAMS, workers=2)
+    serial = fit_pairs(_noop, Store(url), dataset_ids, CLASSIFIERS, params=PARAMS, workers=1)
+    pooled = fit_pairs(_noop, Store(url), dataset_ids, CLASSIFIERS, params=PARAMS, workers=2)
     assert [f[:2] for f in serial] == [f[:2] for f in pooled] == [(d, c) for d in dataset_ids for c in CLASSIFIERS]
     for (_, name, ids_a, _), (_, _, ids_b, _) in zip(serial, pooled):
         assert ids_a != ids_b  # stored twice, as two rows
@@ -61,9 +62,9 @@ def test_a_pool_stores_the_serial_models(store):
 
 def test_the_job_answers_like_train_and_refuses_an_unknown_parameter_before_any_work(store):
     url, (path_id, _) = store
-    out = train_job(_noop, url, path_id, ["baseline", "contact_time"], workers=1)
+    out = train_job(_noop, Store(url), path_id, ["baseline", "contact_time"], workers=1)
     assert out["dataset_id"] == path_id and len(out["model_ids"]) == 2
-    assert [load_fitted_model(url, i).name for i in out["model_ids"]] == ["baseline", "contact_time"]
+    assert [load_fitted_model(Store(url), i).name for i in out["model_ids"]] == ["baseline", "contact_time"]
     with pytest.raises(AnalysisError) as err:
-        fit_pairs(_noop, url, [path_id], ["hmm"], params={"hmm": {"n_statez": 3}}, workers=2)
+        fit_pairs(_noop, Store(url), [path_id], ["hmm"], params={"hmm": {"n_statez": 3}}, workers=2)
     assert err.value.field == "params.hmm.n_statez"
