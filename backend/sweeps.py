@@ -11,7 +11,7 @@ the protocol's own values; a given list must not be empty.  Per point, in order:
    runs: with a process pool or Dask (`aclab sweep --workers`, `--dask`, `--scheduler`) whole points run in
    parallel, each on one worker; serially in the job's process for a sweep started from the API;
 3. segments → one dataset per task kind (split `method`, the point's seed) → the `classifiers` fitted on the
-   training half → evaluation on the validation half (backend.analysis.training / evaluation_store);
+   training half → evaluation on the validation half (backend.analysis.datasets, training, evaluation_store);
 4. the figures with cluster-bootstrap intervals over subjects (backend.analysis.sweep_report.point_figures).
 
 A point whose analysis cannot run (e.g. a dataset without both classes) is stored "failed" with the reason;
@@ -28,9 +28,12 @@ from pathlib import Path
 
 from sqlalchemy import select
 
+from backend.analysis.datasets import build_datasets
 from backend.analysis.evaluation_store import evaluate_models
+from backend.analysis.progress import no_progress
 from backend.analysis.sweep_report import point_figures
-from backend.analysis.training import AnalysisError, _noop, build_datasets, train
+from backend.analysis.training import train
+from backend.analysis_error import AnalysisError
 from backend.cohorts import CohortError, SerialExecutor, protocol_tasks, run_cohort
 from backend.db.engine import Database, Store
 from backend.db.models import Protocol, ProtocolTask, Sweep, SweepPoint, Task, Trial
@@ -102,12 +105,12 @@ def analyse_point(
         names = {k: f"sweep {sid} point {pos + 1} ({label}): {k}" for k in ("path", "target")}
         meta = {"sweep": {"id": sid, "point": pos + 1}}
     filters = {"trial_ids": trial_ids, "source": "virtual"}
-    built = build_datasets(_noop, store, filters, grid.method, seed, name=names, meta=meta)
+    built = build_datasets(no_progress, store, filters, grid.method, seed, name=names, meta=meta)
     cache: dict = {}
     kinds, model_ids = {}, []
     for d in built["datasets"]:
-        mids = train(_noop, store, d["id"], grid.classifiers, seed=seed, cache=cache)["model_ids"]
-        evaluate_models(_noop, store, mids, cache=cache)
+        mids = train(no_progress, store, d["id"], grid.classifiers, seed=seed, cache=cache)["model_ids"]
+        evaluate_models(no_progress, store, mids, cache=cache)
         model_ids += mids
         kinds[d["kind"]] = point_figures(store, d["id"], mids, cache, grid.n_boot, grid.boot_seed)
     return {"dataset_ids": [d["id"] for d in built["datasets"]], "model_ids": model_ids, "kinds": kinds}

@@ -50,27 +50,27 @@ def _children_cpu() -> float:
 
 
 def serial(url: str, ids: list[int], names: list[str], cache: dict) -> tuple[dict, float, float]:
+    from backend.analysis.progress import no_progress
     from backend.analysis.train_pool import fit_pairs
-    from backend.analysis.training import _noop
     from backend.db.engine import Store
 
     per, w0, c0 = {}, time.perf_counter(), time.process_time()
     for did in ids:
         for name in names:
             t, c = time.perf_counter(), time.process_time()
-            (fitted,) = fit_pairs(_noop, Store(url), [did], [name], cache=cache, workers=1)
+            (fitted,) = fit_pairs(no_progress, Store(url), [did], [name], cache=cache, workers=1)
             per[(did, name)] = (time.perf_counter() - t, time.process_time() - c, fitted[2])
     return per, time.perf_counter() - w0, time.process_time() - c0
 
 
 def pooled(url: str, ids: list[int], names: list[str], cache: dict, workers: int) -> tuple:
     """(per pair (wall, None, model ids), wall, CPU, this process's CPU, the pool's processes' CPU)."""
+    from backend.analysis.progress import no_progress
     from backend.analysis.train_pool import fit_pairs
-    from backend.analysis.training import _noop
     from backend.db.engine import Store
 
     w0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu()
-    fitted = fit_pairs(_noop, Store(url), ids, names, cache=cache, workers=workers)
+    fitted = fit_pairs(no_progress, Store(url), ids, names, cache=cache, workers=workers)
     wall, here, pool = time.perf_counter() - w0, time.process_time() - c0, _children_cpu() - k0
     return {(d, n): (s, None, m) for d, n, m, s in fitted}, wall, here + pool, here, pool
 
@@ -91,8 +91,10 @@ def same_models(url: str, a: dict, b: dict) -> list[str]:
 
 
 def main() -> int:
-    from backend.analysis.training import DEFAULT_CLASSIFIERS, _noop, build_datasets, load_dataset
+    from backend.analysis.datasets import build_datasets, load_dataset
+    from backend.analysis.progress import no_progress
     from backend.db.engine import Store
+    from models.registry import DEFAULT_CLASSIFIERS
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=None, help="data folder holding the default cohort (default: simulate one)")
@@ -104,7 +106,7 @@ def main() -> int:
     if not args.data:
         _cohort(data)
     url = f"sqlite:///{data / 'aclab.db'}"
-    built = build_datasets(_noop, Store(url), {}, "random", 0)
+    built = build_datasets(no_progress, Store(url), {}, "random", 0)
     ids = [d["id"] for d in built["datasets"]]
     cache = {did: load_dataset(Store(url), did) for did in ids}
     kinds = {d["id"]: d["kind"] for d in built["datasets"]}

@@ -89,7 +89,8 @@ def main() -> None:
     args = ap.parse_args()
     print(header())
     from backend import cohorts
-    from backend.analysis.training import build_datasets, train
+    from backend.analysis.datasets import build_datasets
+    from backend.analysis.training import train
     from backend.cohorts import run_cohort
 
     folder = Path(tempfile.mkdtemp(prefix="aclab-lock-"))

@@ -48,9 +48,11 @@ def main() -> int:
     from hmmlearn.hmm import GaussianHMM
 
     import models.hmm_em as hmm_em
-    from backend.analysis.training import DEFAULT_CLASSIFIERS, _noop, build_datasets, classifier_params, load_dataset
+    from backend.analysis.datasets import build_datasets, load_dataset
+    from backend.analysis.progress import no_progress
+    from backend.analysis.training import classifier_params
     from backend.db.engine import Store
-    from models.registry import create
+    from models.registry import DEFAULT_CLASSIFIERS, create
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", required=True, help="data folder holding the default cohort")
@@ -59,7 +61,7 @@ def main() -> int:
     args = ap.parse_args()
     print(header())
     url = f"sqlite:///{Path(args.data) / 'aclab.db'}"
-    built = build_datasets(_noop, Store(url), {}, "random", 0)
+    built = build_datasets(no_progress, Store(url), {}, "random", 0)
     did = next(d["id"] for d in built["datasets"] if d["kind"] == args.kind)
     _, train, _ = load_dataset(Store(url), did)
     print(f"{args.kind} dataset of the default cohort (random split, seed 0): {len(train)} training segments")

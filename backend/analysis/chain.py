@@ -11,17 +11,14 @@ import time
 from pathlib import Path
 
 from backend.analysis.chain_config import ChainConfig
+from backend.analysis.datasets import build_datasets, load_dataset
 from backend.analysis.evaluation_store import evaluate_models
 from backend.analysis.headline import build_headline, git_revision, write_headline
+from backend.analysis.progress import Progress
 from backend.analysis.replication import run_replication as _replicate
 from backend.analysis.reports import build_report, create_report_row
 from backend.analysis.train_pool import fit_pairs
-from backend.analysis.training import (
-    AnalysisError,
-    Progress,
-    build_datasets,
-    load_dataset,
-)
+from backend.analysis_error import AnalysisError
 from backend.db.engine import Store
 
 

@@ -1,6 +1,6 @@
 """Can these trials make a dataset that trains?  Counts per class per task kind, before anything is built.
 
-The segments come from backend.analysis.training.trial_segments (cut and labelled once per trial and
+The segments come from backend.analysis.segmenting.trial_segments (cut and labelled once per trial and
 labeller setting, then reused), so a preview followed by a build cuts each trial only once.
 
 Minimum (MIN_PER_CLASS): every task kind of the dataset needs at least 4 intentional and 4 unintentional
@@ -17,7 +17,8 @@ from __future__ import annotations
 
 from sqlalchemy import select
 
-from backend.analysis.training import TrialFilter, label_settings, select_origins, select_trials, trial_segments
+from backend.analysis.segmenting import label_settings, trial_segments
+from backend.analysis.selection import TrialFilter, select_origins, select_trials
 from backend.db.engine import Store
 from backend.db.models import Cohort, Protocol
 

@@ -14,8 +14,10 @@ from collections.abc import Sequence
 import numpy as np
 from sqlalchemy import select
 
+from backend.analysis.datasets import load_dataset
 from backend.analysis.datasets_store import load_fitted_model
-from backend.analysis.training import AnalysisError, Progress, load_dataset
+from backend.analysis.progress import Progress
+from backend.analysis_error import AnalysisError
 from backend.db.engine import Store
 from backend.db.models import Evaluation, FittedModel
 from models.evaluation import ClassifierEvaluation, default_times, evaluate_classifier

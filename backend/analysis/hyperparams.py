@@ -61,7 +61,7 @@ class TrainingParams(_Params):
     baseline: BaselineParams | None = None
 
     def overrides(self) -> dict[str, dict]:
-        """{classifier: {name: value}} of the values set (what backend.analysis.training expects)."""
+        """{classifier: {name: value}} of the values set (what backend.analysis.training.train expects)."""
         out = {}
         for name in ("hmm", "stnn", "spnn", "baseline"):
             p = getattr(self, name)

@@ -16,7 +16,8 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-from backend.analysis.training import AnalysisError, load_dataset
+from backend.analysis.datasets import load_dataset
+from backend.analysis_error import AnalysisError
 from backend.db.engine import Store
 from backend.db.models import Dataset, FittedModel
 from backend.db.samples import CHANNEL_NAMES, read_samples, trial_metadata

@@ -19,17 +19,14 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 from sqlalchemy import select
 
-from backend.analysis.training import (
-    DEFAULT_MODE,
-    AnalysisError,
-    Progress,
-    TrialFilter,
-    segments_of_trials,
-    select_trials,
-)
+from backend.analysis.progress import Progress
+from backend.analysis.segmenting import segments_of_trials
+from backend.analysis.selection import TrialFilter, select_trials
+from backend.analysis_error import AnalysisError
 from backend.db.engine import Store
 from backend.db.models import Cohort as CohortRow
 from backend.db.models import SweepPoint, Trial
+from models.net_modes import DEFAULT_MODE
 
 TRAIN_FRACTION = 0.5
 PROTOCOL = (

@@ -18,24 +18,20 @@ import numpy as np
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from backend.analysis.datasets import load_dataset
 from backend.analysis.datasets_store import load_fitted_model
 from backend.analysis.evaluation_store import evaluate_models, latest_evaluation, unpack
+from backend.analysis.progress import Progress, no_progress
 from backend.analysis.report_files import store_files
-from backend.analysis.training import (
-    DEFAULT_CLASSIFIERS,
-    AnalysisError,
-    Progress,
-    _noop,
-    latest_models,
-    load_dataset,
-    model_info,
-)
+from backend.analysis.training import latest_models, model_info
+from backend.analysis_error import AnalysisError
 from backend.db.engine import Store
 from backend.db.models import Cohort, Report, Trial
 from backend.db.samples import read_trial
 from device import tasks as T
 from models.evaluation import confusion_entries
 from models.labels import agreement
+from models.registry import DEFAULT_CLASSIFIERS
 from models.report import ExampleTrial, ScoreTrace, Study, TaskStudy, headline_table, library_versions, write_report
 from models.segments import channel_index, force_modulus, penetration_peaks
 
@@ -100,7 +96,7 @@ def task_study(
     store: Store,
     dataset_id: int,
     cache: dict,
-    progress: Progress = _noop,
+    progress: Progress = no_progress,
     span: tuple[float, float] = (0.0, 1.0),
     t_max: float = 4.0,
     n_boot: int = 1000,
@@ -122,7 +118,7 @@ def task_study(
         progress(span[0] + (span[1] - span[0]) * i / len(rows), f"{info['kind']}: {row.name}")
         ev_row = latest_evaluation(store, row.id)
         if ev_row is None:
-            evaluate_models(_noop, store, [row.id], t_max=t_max, cache=cache)
+            evaluate_models(no_progress, store, [row.id], t_max=t_max, cache=cache)
             ev_row = latest_evaluation(store, row.id)
         e, scores, labels, keys = unpack(ev_row.data)
         if keys != [seg.key for seg in validation]:
@@ -205,7 +201,7 @@ def assemble_study(
     dataset_ids: Sequence[int],
     title: str,
     cache: dict | None = None,
-    progress: Progress = _noop,
+    progress: Progress = no_progress,
     n_boot: int = 1000,
     boot_seed: int = 0,
     *,

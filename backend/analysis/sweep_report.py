@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 from sqlalchemy import select
 
+from backend.analysis.datasets import load_dataset
 from backend.analysis.evaluation_store import latest_evaluation, unpack
-from backend.analysis.training import load_dataset
 from backend.db.engine import Store
 from backend.db.models import FittedModel, Sweep, SweepPoint
 from models.evaluation.heldout import ScoredPool, cross_calibrated, evaluate_cohorts, segment_arrays

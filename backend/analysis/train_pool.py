@@ -19,17 +19,12 @@ import time
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 
-from backend.analysis.training import (
-    DEFAULT_CLASSIFIERS,
-    DEFAULT_MODE,
-    Progress,
-    _noop,
-    check_params,
-    load_dataset,
-    train,
-)
+from backend.analysis.datasets import load_dataset
+from backend.analysis.progress import Progress, no_progress
+from backend.analysis.training import check_params, train
 from backend.db.engine import Store
-from models.registry import get, preload
+from models.net_modes import DEFAULT_MODE
+from models.registry import DEFAULT_CLASSIFIERS, get, preload
 
 TRAIN_WORKERS = min(2, os.cpu_count() or 1)  # processes of a training job's pool (the lab machine: 2 cores)
 POOL_NICE = 10  # the pool's processes yield to the server, the servo loop and the job's own process
@@ -38,7 +33,7 @@ Fitted = tuple[int, str, list[int], float]  # (dataset id, classifier, model ids
 
 def _fit(store: Store, did: int, name: str, cache: dict, executor=None, **kw) -> Fitted:
     t = time.perf_counter()
-    out = train(_noop, store, did, [name], cache=cache, executor=executor, **kw)
+    out = train(no_progress, store, did, [name], cache=cache, executor=executor, **kw)
     return did, name, out["model_ids"], time.perf_counter() - t
 
 

@@ -14,9 +14,11 @@ from pydantic import Field, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.analysis import evaluation_store, train_pool, training
+from backend.analysis import evaluation_store, train_pool
 from backend.analysis.chain_config import DEFAULTS
+from backend.analysis.datasets import dataset_info
 from backend.analysis.hyperparams import TrainingParams
+from backend.analysis.training import model_info
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.api.openapi_errors import errors
 from backend.db import Database
@@ -39,6 +41,7 @@ from backend.schemas import (
 )
 from models import registry
 from models.evaluation import confusion_at
+from models.net_modes import DEFAULT_MODE, MODES
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
@@ -123,9 +126,9 @@ def options(s: Session = Depends(get_db_session)) -> dict:
         "subjects": sorted({c for _, _, c in rows if c}),
         "sources": sorted({r for r, _, _ in rows}),
         "trials": counts,
-        "classifiers": list(training.DEFAULT_CLASSIFIERS),
-        "modes": list(training.MODES),
-        "default_mode": training.DEFAULT_MODE,
+        "classifiers": list(registry.DEFAULT_CLASSIFIERS),
+        "modes": list(MODES),
+        "default_mode": DEFAULT_MODE,
     }
 
 
@@ -142,7 +145,7 @@ def _sweep_of(cohort_name: str) -> int | None:
 # ------------------------------------------------------------------ datasets
 @router.get("/api/datasets", response_model=list[DatasetOut], response_model_exclude_unset=True)
 def list_datasets(s: Session = Depends(get_db_session)) -> list[dict]:
-    return [training.dataset_info(r) for r in s.scalars(select(Dataset).order_by(Dataset.id))]
+    return [dataset_info(r) for r in s.scalars(select(Dataset).order_by(Dataset.id))]
 
 
 def _get(s: Session, model, oid: int, what: str):
@@ -156,7 +159,7 @@ def _get(s: Session, model, oid: int, what: str):
 def get_dataset(dataset_id: int, s: Session = Depends(get_db_session)) -> dict:
     row = _get(s, Dataset, dataset_id, "dataset")
     n_models = s.scalar(select(func.count()).select_from(FittedModel).where(FittedModel.dataset_id == row.id))
-    return {**training.dataset_info(row), "n_models": n_models}
+    return {**dataset_info(row), "n_models": n_models}
 
 
 # ------------------------------------------------------------------ training, models, evaluations
@@ -231,13 +234,13 @@ def list_models(dataset_id: int | None = None, s: Session = Depends(get_db_sessi
     q = select(FittedModel).order_by(FittedModel.id)
     if dataset_id is not None:
         q = q.where(FittedModel.dataset_id == dataset_id)
-    return [training.model_info(r) for r in s.scalars(q)]
+    return [model_info(r) for r in s.scalars(q)]
 
 
 @router.get("/api/models/{model_id}", response_model=ModelDetail, response_model_exclude_unset=True)
 def get_model(model_id: int, s: Session = Depends(get_db_session)) -> dict:
     row = _get(s, FittedModel, model_id, "model")
-    return {**training.model_info(row), "metadata": row.meta or {}}
+    return {**model_info(row), "metadata": row.meta or {}}
 
 
 @router.post(

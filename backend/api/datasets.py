@@ -13,7 +13,9 @@ from pydantic import ConfigDict, Field
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
-from backend.analysis import dataset_check, training
+from backend.analysis import dataset_check
+from backend.analysis.datasets import build_datasets
+from backend.analysis.selection import TrialFilter, select_trials
 from backend.api.analysis import _get, _submit, _unprocessable
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.db import Database, Store
@@ -56,9 +58,9 @@ class DatasetIn(DatasetPreviewIn):
     name: str = Field("", max_length=200, description="unique among datasets; empty = a generated name")
 
 
-def _filter(body: DatasetPreviewIn) -> tuple[training.TrialFilter, str]:
+def _filter(body: DatasetPreviewIn) -> tuple[TrialFilter, str]:
     """The trial filter of a request and the field that chose the trials (blamed when they are too few)."""
-    flt = training.TrialFilter(
+    flt = TrialFilter(
         None if body.task_kind == "both" else body.task_kind,
         body.subjects,
         body.source,
@@ -79,7 +81,7 @@ def _preview(body: DatasetPreviewIn, store: Store, s: Session) -> dict:
         if unknown:
             raise _unprocessable("subjects", f"no subject {unknown[0]!r}")
     by_kind = dataset_check.counts(store, flt, body.label_margin)
-    flagged = {} if body.include_flagged else training.select_trials(store, flt, flagged=True)
+    flagged = {} if body.include_flagged else select_trials(store, flt, flagged=True)
     found = []
     for f, m in dataset_check.problems(by_kind, body.method, field):
         kind = next((k for k, c in by_kind.items() if c["trials"] == 0 and k in flagged), None)
@@ -162,7 +164,7 @@ def create_datasets(
     return _submit(
         jobs,
         "dataset",
-        training.build_datasets,
+        build_datasets,
         store=db.store,
         filters=flt.to_dict(),
         method=body.method,

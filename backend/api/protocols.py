@@ -16,7 +16,7 @@ from fastapi import APIRouter, Depends, HTTPException, Response
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.analysis.training import AnalysisError
+from backend.analysis_error import AnalysisError
 from backend.api.deps import get_db, get_db_session, require_operator
 from backend.db import Database
 from backend.db.guards import protocol_delete_refusal

@@ -10,11 +10,12 @@ import time
 
 from backend.analysis.chain import run_chain
 from backend.analysis.chain_config import ChainConfig
-from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
+from backend.analysis_error import AnalysisError
 from backend.db import Database
 from backend.limits import workers_problem
 from models.evaluation.bootstrap import B_MAX, B_MIN
 from models.net_modes import DEFAULT_MODE
+from models.registry import DEFAULT_CLASSIFIERS
 
 
 def repeat_specs(names: list[str], mode: str) -> list[str]:

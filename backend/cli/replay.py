@@ -10,7 +10,7 @@ import sys
 import numpy as np
 
 from backend.analysis.replay import replay_trial
-from backend.analysis.training import AnalysisError
+from backend.analysis_error import AnalysisError
 from backend.db.engine import Database
 
 CSV_COLUMNS = ("t_sim", "segment", "score", "decision", "scale", "p")

@@ -15,7 +15,7 @@ import math
 from sqlalchemy.orm import Session
 
 from backend.analysis.replay import recogniser
-from backend.analysis.training import AnalysisError
+from backend.analysis_error import AnalysisError
 from backend.db.engine import Store, get_engine
 from backend.db.models import Dataset, FittedModel
 from models.online import OnlineScorer

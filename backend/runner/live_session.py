@@ -29,7 +29,7 @@ import threading
 import time
 from collections import deque
 
-from backend.analysis.training import AnalysisError
+from backend.analysis_error import AnalysisError
 from backend.config import Settings
 from backend.db.models import SessionStatus, TrialStatus
 from backend.runner import adaptive_link, device_link, gc_guard, lsl_link, store_link

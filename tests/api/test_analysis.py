@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from sqlalchemy.orm import Session
 
-from backend.analysis.training import DEFAULT_CLASSIFIERS
+from models.registry import DEFAULT_CLASSIFIERS
 from tests.support import live_server, operator_client
 
 SUBJECTS = ("S01", "S02", "S03", "S04")

@@ -19,8 +19,9 @@ VOLATILE = ("created", "git commit", "versions")  # name the run, not its data
 
 def build(tmp: Path, **report_kw) -> Path:
     """The report folder of a 6-subject synthetic store (2 trials per kind), split by subject, seed 0."""
+    from backend.analysis.datasets import build_datasets
     from backend.analysis.reports import build_report, create_report_row
-    from backend.analysis.training import build_datasets, train
+    from backend.analysis.training import train
     from backend.db import Database
     from backend.db.engine import Store
     from tests.api.test_analysis import write_synthetic_store

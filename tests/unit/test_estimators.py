@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from backend.analysis.training import AnalysisError, train
+from backend.analysis.training import train
+from backend.analysis_error import AnalysisError
 from backend.db.engine import Store
 from models.base import FORMAT_VERSION
 from models.net_modes import DEFAULT_MODE

@@ -18,7 +18,9 @@ import pyarrow.parquet as pq
 import pytest
 from sqlalchemy import func, select
 
-from backend.analysis.training import _noop, build_datasets, segments_of_trials
+from backend.analysis.datasets import build_datasets
+from backend.analysis.progress import no_progress
+from backend.analysis.segmenting import segments_of_trials
 from backend.cohorts import run_cohort
 from backend.db.engine import Database, Store
 from backend.db.models import Protocol, ProtocolTask, Task, Trial
@@ -137,7 +139,7 @@ def test_study_zip_imports_like_the_folder(source, tmp_path):
 def test_imported_study_builds_a_dataset_with_the_originals_segments(source, tmp_path):
     dest = _fresh(tmp_path)
     ids = import_path(dest, source["study"])["trial_ids"]
-    out = build_datasets(_noop, Store(dest), {"source": "imported"}, method="random", seed=0)
+    out = build_datasets(no_progress, Store(dest), {"source": "imported"}, method="random", seed=0)
     assert sorted(d["kind"] for d in out["datasets"]) == ["path", "target"]
     orig = segments_of_trials(Store(source["url"]), [1, 2, 3, 4])
     new = segments_of_trials(Store(dest), ids)

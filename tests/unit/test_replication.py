@@ -10,8 +10,10 @@ import pytest
 from sqlalchemy import select
 
 from backend.analysis import replication as rp
+from backend.analysis.datasets import build_datasets
 from backend.analysis.reports import build_report, create_report_row
-from backend.analysis.training import AnalysisError, build_datasets, train
+from backend.analysis.training import train
+from backend.analysis_error import AnalysisError
 from backend.db import Database
 from backend.db.engine import Store
 from backend.db.models import Sweep, SweepPoint

@@ -11,7 +11,9 @@ import zipfile
 import numpy as np
 import pytest
 
-from backend.analysis.training import _noop, build_datasets, segments_of_trials
+from backend.analysis.datasets import build_datasets
+from backend.analysis.progress import no_progress
+from backend.analysis.segmenting import segments_of_trials
 from backend.cohorts import run_cohort
 from backend.db.engine import Database, Store
 from backend.db.models import Protocol, ProtocolTask, Task, Trial
@@ -102,7 +104,7 @@ def test_ros1_bag_with_the_omni_common_topics_round_trips(truth, tmp_path):
     bag2 = write_bag(tmp_path / "omni2.bag", {"/phantom/pose": ("pose", tc, _xyz(c, XY)),
                                               "/phantom/force_feedback": ("omni", tc, _xyz(c, FXY))})  # fmt: skip
     second = import_recording(dest, bag2, "omni2.bag", RigMapping(format="bag"), task_id=truth["target"]["task_id"])
-    built = build_datasets(_noop, Store(dest), {"source": "device"}, method="random", seed=0)
+    built = build_datasets(no_progress, Store(dest), {"source": "device"}, method="random", seed=0)
     assert sorted(d["kind"] for d in built["datasets"]) == ["path", "target"]
     new = segments_of_trials(Store(dest), [out["trial_id"], second["trial_id"]])
     orig = segments_of_trials(Store(truth["url"]), [truth["path"]["id"], truth["target"]["id"]])

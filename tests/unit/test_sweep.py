@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from sqlalchemy import func, select
 
+from backend.analysis.datasets import load_dataset
 from backend.analysis.evaluation_store import latest_evaluation, unpack
 from backend.analysis.sweep_report import SWEEP_LEVEL
-from backend.analysis.training import load_dataset
 from backend.cli import main
 from backend.db.engine import Database, Store
 from backend.db.models import FittedModel, Protocol, ProtocolTask, Sweep, SweepPoint, Task, Trial

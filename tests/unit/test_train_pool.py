@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from backend.analysis.datasets_store import load_fitted_model, save_dataset
+from backend.analysis.progress import no_progress
 from backend.analysis.segments_store import save_segments
 from backend.analysis.train_pool import fit_pairs, train_job
-from backend.analysis.training import AnalysisError, _noop
+from backend.analysis_error import AnalysisError
 from backend.db import Database
 from backend.db.engine import Store
 from backend.db.sample_writer import write_trial
@@ -49,8 +50,8 @@ def _state(url: str, model_id: int) -> tuple[dict, dict]:
 @pytest.mark.slow
 def test_a_pool_stores_the_serial_models(store):
     url, dataset_ids = store
-    serial = fit_pairs(_noop, Store(url), dataset_ids, CLASSIFIERS, params=PARAMS, workers=1)
-    pooled = fit_pairs(_noop, Store(url), dataset_ids, CLASSIFIERS, params=PARAMS, workers=2)
+    serial = fit_pairs(no_progress, Store(url), dataset_ids, CLASSIFIERS, params=PARAMS, workers=1)
+    pooled = fit_pairs(no_progress, Store(url), dataset_ids, CLASSIFIERS, params=PARAMS, workers=2)
     assert [f[:2] for f in serial] == [f[:2] for f in pooled] == [(d, c) for d in dataset_ids for c in CLASSIFIERS]
     for (_, name, ids_a, _), (_, _, ids_b, _) in zip(serial, pooled):
         assert ids_a != ids_b  # stored twice, as two rows
@@ -62,9 +63,9 @@ def test_a_pool_stores_the_serial_models(store):
 
 def test_the_job_answers_like_train_and_refuses_an_unknown_parameter_before_any_work(store):
     url, (path_id, _) = store
-    out = train_job(_noop, Store(url), path_id, ["baseline", "contact_time"], workers=1)
+    out = train_job(no_progress, Store(url), path_id, ["baseline", "contact_time"], workers=1)
     assert out["dataset_id"] == path_id and len(out["model_ids"]) == 2
     assert [load_fitted_model(Store(url), i).name for i in out["model_ids"]] == ["baseline", "contact_time"]
     with pytest.raises(AnalysisError) as err:
-        fit_pairs(_noop, Store(url), [path_id], ["hmm"], params={"hmm": {"n_statez": 3}}, workers=2)
+        fit_pairs(no_progress, Store(url), [path_id], ["hmm"], params={"hmm": {"n_statez": 3}}, workers=2)
     assert err.value.field == "params.hmm.n_statez"

@@ -1,0 +1,12 @@
+"""What a job function reports as it goes: `progress(fraction in [0, 1], message)` (backend/jobs.py passes
+one that writes the job's row); `no_progress` where nobody listens."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+Progress = Callable[[float, str], None]
+
+
+def no_progress(fraction: float, message: str = "") -> None:
+    pass
