@@ -94,7 +94,7 @@ def _set_point(db: Database, point_id: int, **values) -> None:
 
 
 def analyse_point(
-    store: Store, trial_ids: list[int], grid: SweepGrid, seed: int, where: tuple[int, int, str] | None = None
+    store: Store, trial_ids: list[int], grid: SweepGrid, seed: int, *, where: tuple[int, int, str] | None = None
 ) -> dict:
     """Segments → datasets → training → evaluation → figures with intervals, for one cohort's trials;
     `where` = (sweep id, point position, point label): the datasets are named after the sweep and point
@@ -105,14 +105,14 @@ def analyse_point(
         names = {k: f"sweep {sid} point {pos + 1} ({label}): {k}" for k in ("path", "target")}
         meta = {"sweep": {"id": sid, "point": pos + 1}}
     filters = {"trial_ids": trial_ids, "source": "virtual"}
-    built = build_datasets(no_progress, store, filters, grid.method, seed, name=names, meta=meta)
+    built = build_datasets(no_progress, store, filters, grid.method, seed=seed, name=names, meta=meta)
     cache: dict = {}
     kinds, model_ids = {}, []
     for d in built["datasets"]:
         mids = train(no_progress, store, d["id"], grid.classifiers, seed=seed, cache=cache)["model_ids"]
         evaluate_models(no_progress, store, mids, cache=cache)
         model_ids += mids
-        kinds[d["kind"]] = point_figures(store, d["id"], mids, cache, grid.n_boot, grid.boot_seed)
+        kinds[d["kind"]] = point_figures(store, d["id"], mids, cache, n_boot=grid.n_boot, boot_seed=grid.boot_seed)
     return {"dataset_ids": [d["id"] for d in built["datasets"]], "model_ids": model_ids, "kinds": kinds}
 
 
@@ -250,7 +250,7 @@ def run_point(
     try:
         label = f"{point_label(pt['tube_radius'], pt['stiffness'])}, {pt['preset']}, seed {pt['seed']}"
         where = (sweep_id, pos, label)  # the datasets are named after the sweep and the point
-        results = {"trials": len(ids), **analyse_point(db.store, ids, g, int(pt["seed"]), where)}
+        results = {"trials": len(ids), **analyse_point(db.store, ids, g, int(pt["seed"]), where=where)}
         status = "done"
     except (AnalysisError, ValueError) as exc:  # e.g. a dataset without intentional segments
         results, status = {"trials": len(ids), "error": str(exc)}, "failed"

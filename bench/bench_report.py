@@ -59,7 +59,9 @@ with Session(get_engine(url)) as s:
     ids = sorted(s.scalars(select(Dataset.id)))[:2]
 rid = create_report_row(store, ids, "bench report")
 t, c = time.perf_counter(), time.process_time()
-out = build_report(lambda f, m="": None, store, {data!r}, rid, ids, "bench report", None, {out!r}, 1000, 0)
+out = build_report(
+    lambda f, m="": None, store, {data!r}, rid, dataset_ids=ids, title="bench report", out={out!r}, n_boot=1000, boot_seed=0
+)
 print(json.dumps({{"seconds": time.perf_counter() - t, "cpu": time.process_time() - c, "folder": out["folder"]}}))
 """
 

@@ -106,7 +106,7 @@ def main() -> int:
     if not args.data:
         _cohort(data)
     url = f"sqlite:///{data / 'aclab.db'}"
-    built = build_datasets(no_progress, Store(url), {}, "random", 0)
+    built = build_datasets(no_progress, Store(url), {}, "random", seed=0)
     ids = [d["id"] for d in built["datasets"]]
     cache = {did: load_dataset(Store(url), did) for did in ids}
     kinds = {d["id"]: d["kind"] for d in built["datasets"]}

@@ -49,7 +49,9 @@ kw = {{"workers": 1}} if "workers" in inspect.signature(build_report).parameters
 prof = cProfile.Profile()
 t = time.perf_counter()
 prof.enable()
-build_report(lambda f, m="": None, store, {data!r}, rid, ids, "profile report", None, {out!r}, 1000, 0, **kw)
+build_report(
+    lambda f, m="": None, store, {data!r}, rid, dataset_ids=ids, title="profile report", out={out!r}, n_boot=1000, boot_seed=0, **kw
+)
 prof.disable()
 wall = time.perf_counter() - t
 for key in ("cumulative", "tottime"):

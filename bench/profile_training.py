@@ -61,7 +61,7 @@ def main() -> int:
     args = ap.parse_args()
     print(header())
     url = f"sqlite:///{Path(args.data) / 'aclab.db'}"
-    built = build_datasets(no_progress, Store(url), {}, "random", 0)
+    built = build_datasets(no_progress, Store(url), {}, "random", seed=0)
     did = next(d["id"] for d in built["datasets"] if d["kind"] == args.kind)
     _, train, _ = load_dataset(Store(url), did)
     print(f"{args.kind} dataset of the default cohort (random split, seed 0): {len(train)} training segments")

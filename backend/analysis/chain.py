@@ -107,7 +107,7 @@ def run_chain(store: Store, config: ChainConfig, *, data_dir: str, progress: Pro
     load_start = list(os.getloadavg())
     revision = git_revision()  # of the code loaded now (spawned workers read the tree: checked again at the end)
     t0 = time.perf_counter()
-    built = build_datasets(_span(progress, 0.0, 0.15), store, dict(config.filters), config.method, config.seed)
+    built = build_datasets(_span(progress, 0.0, 0.15), store, dict(config.filters), config.method, seed=config.seed)
     timings: dict[str, float] = dict(built["timings"])
     ids = [d["id"] for d in built["datasets"]]
     cache, model_ids = _fit_and_evaluate(progress, store, ids, config, timings)
@@ -120,12 +120,12 @@ def run_chain(store: Store, config: ChainConfig, *, data_dir: str, progress: Pro
         store,
         data_dir,
         rid,
-        ids,
-        config.title,
-        cache,
-        config.out,
-        config.n_boot,
-        config.boot_seed,
+        dataset_ids=ids,
+        title=config.title,
+        cache=cache,
+        out=config.out,
+        n_boot=config.n_boot,
+        boot_seed=config.boot_seed,
         headline=summary,
     )
     timings["report"] = time.perf_counter() - t

@@ -28,6 +28,7 @@ def build_datasets(
     store: Store,
     filters: dict,
     method: str = "random",
+    *,
     seed: int = 0,
     name: str | dict[str, str] = "",
     margin: float | None = None,
@@ -44,7 +45,7 @@ def build_datasets(
     for n, (kind, ids) in enumerate(sorted(by_kind.items())):
         span = (n / len(by_kind), (n + 0.8) / len(by_kind))
         t0 = time.perf_counter()
-        segs = segments_of_trials(store, ids, margin, progress, span)
+        segs = segments_of_trials(store, ids, margin, progress, span=span)
         t1 = time.perf_counter()
         timings["segments"] += t1 - t0
         if len(segs) < 2:

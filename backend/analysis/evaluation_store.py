@@ -67,6 +67,7 @@ def evaluate_models(
     store: Store,
     model_ids: Sequence[int],
     t_max: float = 4.0,
+    *,
     step: float = 0.035,
     cache: dict | None = None,
 ) -> dict:

@@ -70,6 +70,7 @@ def recogniser(
     model_ref: str,
     kind: str,
     policy: str = "yield",
+    *,
     sp: float = 0.95,
     gamma: float | None = None,
     period: int = DECISION_PERIOD,
@@ -130,6 +131,7 @@ def replay_trial(
     trial_id: int,
     model_ref: str,
     policy: str = "yield",
+    *,
     sp: float = 0.95,
     gamma: float | None = None,
     period: int = DECISION_PERIOD,
@@ -151,7 +153,16 @@ def replay_trial(
     if [name for name, _ in meta["channels"]] != CHANNEL_NAMES:
         raise AnalysisError("trial", f"trial {trial_id} was recorded with another channel layout")
     parts = recogniser(
-        store, model_ref, kind, policy, sp, gamma, period, calibration, policy_params, meta.get("subject_code")
+        store,
+        model_ref,
+        kind,
+        policy,
+        sp=sp,
+        gamma=gamma,
+        period=period,
+        calibration=calibration,
+        policy_params=policy_params,
+        exclude_subject=meta.get("subject_code"),
     )
     model, pol, gamma, dataset_id = parts["model"], parts["policy"], parts["gamma"], parts["dataset_id"]
     try:

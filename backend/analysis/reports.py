@@ -97,6 +97,7 @@ def task_study(
     dataset_id: int,
     cache: dict,
     progress: Progress = no_progress,
+    *,
     span: tuple[float, float] = (0.0, 1.0),
     t_max: float = 4.0,
     n_boot: int = 1000,
@@ -149,12 +150,12 @@ def task_study(
         traces,
         agreement(train_segs + validation),
         confusion,
-        conventions_analysis(evaluations, all_scores, validation, n_boot, boot_seed, executor=executor),
+        conventions_analysis(evaluations, all_scores, validation, n_boot, boot_seed=boot_seed, executor=executor),
     ), models_meta
 
 
 def conventions_analysis(
-    evaluations, scores: list[np.ndarray], validation, n_boot: int = 1000, boot_seed: int = 0, *, executor=None
+    evaluations, scores: list[np.ndarray], validation, n_boot: int = 1000, *, boot_seed: int = 0, executor=None
 ) -> dict:
     """models.evaluation.summary.start_heldout of one validation set (all classifiers' scores): Γ from one
     half of the validation subjects, figures on the other half, and the reverse (finish_heldout settles it)."""
@@ -201,10 +202,10 @@ def assemble_study(
     dataset_ids: Sequence[int],
     title: str,
     cache: dict | None = None,
+    *,
     progress: Progress = no_progress,
     n_boot: int = 1000,
     boot_seed: int = 0,
-    *,
     executor=None,
 ) -> Study:
     """The Study of the datasets; the bootstraps of every dataset run on `executor` (or here) at once."""
@@ -218,7 +219,7 @@ def assemble_study(
             int(did),
             cache,
             progress,
-            (0.8 * n / len(dataset_ids), 0.8 * (n + 1) / len(dataset_ids)),
+            span=(0.8 * n / len(dataset_ids), 0.8 * (n + 1) / len(dataset_ids)),
             n_boot=n_boot,
             boot_seed=boot_seed,
             executor=executor,
@@ -281,6 +282,7 @@ def build_report(
     store: Store,
     data_dir: str,
     report_id: int,
+    *,
     dataset_ids: Sequence[int],
     title: str,
     cache: dict | None = None,
@@ -289,7 +291,6 @@ def build_report(
     boot_seed: int = 0,
     headline: dict | None = None,
     replicate: bool = False,
-    *,
     workers: int | None = None,
 ) -> dict:
     """Job: assemble the study and write the report files (into `out`, default <data dir>/reports/<id>);
@@ -306,7 +307,9 @@ def build_report(
             head_json, headline = _replicate(progress, store, dataset_ids, cache, n_boot, boot_seed, workers)
             progress = (lambda p: lambda f, m="": p(0.5 + 0.5 * f, m))(progress)
         with report_pool(workers) as pool:
-            study = assemble_study(store, dataset_ids, title, cache, progress, n_boot, boot_seed, executor=pool)
+            study = assemble_study(
+                store, dataset_ids, title, cache, progress=progress, n_boot=n_boot, boot_seed=boot_seed, executor=pool
+            )
             if headline:
                 study.reproducibility["replicated headline"] = headline
             progress(0.85, "writing HTML, PDF, CSV and ZIP")

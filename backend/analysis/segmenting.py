@@ -37,6 +37,7 @@ def segments_of_trials(
     trial_ids: Sequence[int],
     margin: float | None = None,
     progress: Progress = no_progress,
+    *,
     span: tuple[float, float] = (0.0, 1.0),
 ) -> list:
     settings = label_settings(margin)

@@ -74,7 +74,7 @@ COLUMNS = [
 
 
 def point_figures(
-    store: Store, dataset_id: int, model_ids: list[int], cache: dict, n_boot: int, boot_seed: int
+    store: Store, dataset_id: int, model_ids: list[int], cache: dict, *, n_boot: int, boot_seed: int
 ) -> dict:
     """{n_validation, n_subjects, classifiers: {name: {latency | false_alarm | auc: {value, lo, hi}}}} of one
     dataset (all None with a single validation subject)."""

@@ -47,6 +47,7 @@ def train(
     store: Store,
     dataset_id: int,
     classifiers: Sequence[str] = DEFAULT_CLASSIFIERS,
+    *,
     mode: str = DEFAULT_MODE,
     seed: int = 0,
     cache: dict | None = None,

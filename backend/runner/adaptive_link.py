@@ -40,11 +40,11 @@ def check_setting(database, setting: dict, kind: str) -> dict:
             str(int(setting["model_id"])),
             kind,
             setting["policy"],
-            float(setting["sp"]),
-            None,
-            int(setting["period"]),
-            setting["calibration"],
-            dict(setting.get("policy_params") or {}),
+            sp=float(setting["sp"]),
+            gamma=None,
+            period=int(setting["period"]),
+            calibration=setting["calibration"],
+            policy_params=dict(setting.get("policy_params") or {}),
         )
         OnlineScorer(parts["model"], parts["gamma"], int(setting["period"]), setting["rule"], kind)  # as the child will
     except ValueError as exc:  # AnalysisError (field, reason), or the scorer's "field: reason"

@@ -29,12 +29,14 @@ def build(tmp: Path, **report_kw) -> Path:
     url = f"sqlite:///{tmp / 'aclab.db'}"
     Database(url).startup(None)
     write_synthetic_store(url, subjects=SIX, trials_per_kind=2, cohorts=1)
-    built = build_datasets(lambda f, m="": None, Store(url), {"source": "virtual"}, "subject", 0)
+    built = build_datasets(lambda f, m="": None, Store(url), {"source": "virtual"}, "subject", seed=0)
     ids = [d["id"] for d in built["datasets"]]
     for did in ids:
         train(lambda f, m="": None, Store(url), did, list(CLASSIFIERS), params={"stnn": {"epochs": 20}})
     rid = create_report_row(Store(url), ids, "digest")
-    out = build_report(lambda f, m="": None, Store(url), str(tmp), rid, ids, "digest", n_boot=N_BOOT, **report_kw)
+    out = build_report(
+        lambda f, m="": None, Store(url), str(tmp), rid, dataset_ids=ids, title="digest", n_boot=N_BOOT, **report_kw
+    )
     return Path(out["folder"])
 
 

@@ -63,12 +63,14 @@ def test_store_cohorts_leave_a_sweeps_cohorts_out_unless_asked(store):
 @pytest.mark.slow
 def test_the_report_job_replicates_over_the_datasets_cohorts(store):
     url, tmp = store
-    built = build_datasets(lambda f, m="": None, Store(url), {"source": "virtual"}, "subject", 0)
+    built = build_datasets(lambda f, m="": None, Store(url), {"source": "virtual"}, "subject", seed=0)
     ids = [d["id"] for d in built["datasets"]]
     for did in ids:
         train(lambda f, m="": None, Store(url), did, ["baseline", "contact_time"])
     rid = create_report_row(Store(url), ids, "replicated")
-    out = build_report(lambda f, m="": None, Store(url), str(tmp), rid, ids, "replicated", n_boot=100, replicate=True)
+    out = build_report(
+        lambda f, m="": None, Store(url), str(tmp), rid, dataset_ids=ids, title="replicated", n_boot=100, replicate=True
+    )
     head = json.loads((tmp / "reports" / str(rid) / "headline.json").read_text())
     assert [c["seed"] for c in head["cohorts"]] == [0, 1] and head["bootstrap"]["B"] == 100
     assert head["revision"] != "unknown" and "replicate" in head["command"]
