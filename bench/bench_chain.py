@@ -93,7 +93,7 @@ def headline(args, data: Path, ids: list[int], seeds: list[int], load_start: lis
     from backend.db.engine import Store
     from models.net_modes import DEFAULT_MODE
 
-    url = f"sqlite:///{data / 'aclab.db'}"
+    store = Store(f"sqlite:///{data / 'aclab.db'}")
     names = args.classifiers.split(",")
     specs = repeat_specs(names, args.mode)
     mode = DEFAULT_MODE if args.mode == "both" else args.mode
@@ -101,7 +101,7 @@ def headline(args, data: Path, ids: list[int], seeds: list[int], load_start: lis
     if not args.report:
         rep = run_replication(
             lambda f, m="": None,
-            Store(url),
+            store,
             specs,
             cohort_ids=ids,
             mode=mode,
@@ -114,7 +114,7 @@ def headline(args, data: Path, ids: list[int], seeds: list[int], load_start: lis
         return write_headline(data / "headline.json", head), head["timings"]
     import models.report  # noqa: F401  (import cost outside the timings)
 
-    first = store_cohorts(Store(url), ids[:1])[0]["trials"]
+    first = store_cohorts(store, ids[:1])[0]["trials"]
     config = ChainConfig(
         seed=args.split_seed,
         mode=mode,
@@ -129,7 +129,7 @@ def headline(args, data: Path, ids: list[int], seeds: list[int], load_start: lis
         headline_specs=tuple(specs),
         command=cmd,
     )
-    out = run_chain(url, config, data_dir=str(data))
+    out = run_chain(store, config, data_dir=str(data))
     print(f"report: {out['files']['html']}")
     return Path(out["files"]["headline"]), out["timings"]
 
