@@ -14,7 +14,7 @@ from backend.analysis.chain_config import ChainConfig
 from backend.analysis.datasets import build_datasets, load_dataset
 from backend.analysis.evaluation_store import evaluate_models
 from backend.analysis.headline import build_headline, git_revision, write_headline
-from backend.analysis.progress import Progress
+from backend.analysis.progress import Progress, no_progress
 from backend.analysis.replication import run_replication as _replicate
 from backend.analysis.reports import build_report, create_report_row
 from backend.analysis.train_pool import fit_pairs
@@ -30,10 +30,6 @@ def _headline(progress, store: Store, specs: list, cohort_ids, settings: dict, f
         if exc.field != "cohorts" or cohort_ids:
             raise
         return None, exc.reason  # a store without virtual cohorts: the report alone
-
-
-def _noop(fraction: float, message: str = "") -> None:
-    pass
 
 
 def _span(progress: Progress, start: float, width: float) -> Progress:
@@ -98,7 +94,7 @@ def _chain_headline(progress: Progress, store: Store, config: ChainConfig, timin
     return out
 
 
-def run_chain(store: Store, config: ChainConfig, *, data_dir: str, progress: Progress = _noop) -> dict:
+def run_chain(store: Store, config: ChainConfig, *, data_dir: str, progress: Progress = no_progress) -> dict:
     """Whole chain on the store: segments → datasets → training → evaluation → report; wall time per stage.
     `config.workers` > 1 fits the (dataset, classifier) pairs with a pool of that many spawned processes
     (backend/analysis/train_pool.py).  `config.headline` also runs the held-out protocol over the store's
