@@ -17,7 +17,6 @@ import argparse
 import json
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -30,6 +29,7 @@ from backend.db import Database  # noqa: E402
 from backend.db.engine import Store  # noqa: E402
 from backend.db.models import Dataset, FittedModel, Protocol, ProtocolTask, Task, Trial  # noqa: E402
 from bench.header import header  # noqa: E402
+from bench.scratch import scratch_folder  # noqa: E402
 
 PROBE = r"""
 import json, sqlite3, sys, time
@@ -93,7 +93,7 @@ def main() -> None:
     from backend.analysis.training import train
     from backend.cohorts import run_cohort
 
-    folder = Path(tempfile.mkdtemp(prefix="aclab-lock-"))
+    folder = scratch_folder(None, "aclab-lock-")
     url = f"sqlite:///{folder / 'lock.db'}"
     db = Database(url)
     db.startup()
