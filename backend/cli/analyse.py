@@ -9,11 +9,13 @@ import sys
 import time
 
 from backend.analysis.chain import run_chain
-from backend.analysis.training import DEFAULT_CLASSIFIERS, AnalysisError
+from backend.analysis.chain_config import ChainConfig
+from backend.analysis_error import AnalysisError
 from backend.db import Database
 from backend.limits import workers_problem
 from models.evaluation.bootstrap import B_MAX, B_MIN
 from models.net_modes import DEFAULT_MODE
+from models.registry import DEFAULT_CLASSIFIERS
 
 
 def repeat_specs(names: list[str], mode: str) -> list[str]:
@@ -66,25 +68,23 @@ def run(args: argparse.Namespace) -> int:
     db.upgrade()
     t0 = time.perf_counter()
     try:
-        out = run_chain(
-            _progress(),
-            db.url,
-            str(settings.data_dir),
+        config = ChainConfig(
             seed=args.seed,
             mode=mode,
             method=args.method,
-            classifiers=names,
+            classifiers=tuple(names),
             filters={"source": args.source} if args.source else {},
             title=args.title,
             out=args.out,
             workers=args.workers,
             headline=args.headline,
-            cohort_ids=cohorts or None,
+            cohort_ids=tuple(cohorts) or None,
             n_boot=args.boot,
             boot_seed=args.boot_seed,
-            headline_specs=specs,
+            headline_specs=tuple(specs),
             command="aclab " + " ".join(sys.argv[1:]),
         )
+        out = run_chain(db.store, config, data_dir=str(settings.data_dir), progress=_progress())
     except AnalysisError as exc:
         print(f"aclab analyse: {exc}", file=sys.stderr)
         return 1

@@ -15,8 +15,8 @@ import math
 from sqlalchemy.orm import Session
 
 from backend.analysis.replay import recogniser
-from backend.analysis.training import AnalysisError
-from backend.db.engine import get_engine
+from backend.analysis_error import AnalysisError
+from backend.db.engine import Store, get_engine
 from backend.db.models import Dataset, FittedModel
 from models.online import OnlineScorer
 
@@ -36,15 +36,15 @@ def check_setting(database, setting: dict, kind: str) -> dict:
     """
     try:
         parts = recogniser(
-            database,
+            Store.of(database),
             str(int(setting["model_id"])),
             kind,
             setting["policy"],
-            float(setting["sp"]),
-            None,
-            int(setting["period"]),
-            setting["calibration"],
-            dict(setting.get("policy_params") or {}),
+            sp=float(setting["sp"]),
+            gamma=None,
+            period=int(setting["period"]),
+            calibration=setting["calibration"],
+            policy_params=dict(setting.get("policy_params") or {}),
         )
         OnlineScorer(parts["model"], parts["gamma"], int(setting["period"]), setting["rule"], kind)  # as the child will
     except ValueError as exc:  # AnalysisError (field, reason), or the scorer's "field: reason"
