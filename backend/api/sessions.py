@@ -54,19 +54,35 @@ def is_loopback(url: str | None) -> bool:
     return host in LOOPBACK_HOSTS or host.startswith("127.")
 
 
+def _names(s: Session, sessions: list[SubjectSession]) -> dict[int, dict]:
+    """Each session's subject code and protocol name: two queries for a whole page, not two per row."""
+    codes = dict(
+        s.execute(
+            select(Subject.id, Subject.code).where(Subject.id.in_(sorted({x.subject_id for x in sessions})))
+        ).all()
+    )
+    protocols = sorted({x.protocol_id for x in sessions})
+    names = dict(s.execute(select(Protocol.id, Protocol.name).where(Protocol.id.in_(protocols))).all())
+    return {
+        x.id: {"subject_code": codes.get(x.subject_id), "protocol_name": names.get(x.protocol_id)} for x in sessions
+    }
+
+
 def session_out(
-    x: SubjectSession, request: Request | None = None, settings: Settings | None = None, s: Session | None = None
+    x: SubjectSession,
+    request: Request | None = None,
+    settings: Settings | None = None,
+    s: Session | None = None,
+    *,
+    names: dict | None = None,
 ) -> SessionOut:
+    """The session as the API shows it; `names` (subject code, protocol name) are looked up in `s` unless given."""
     revoked = x.status == SessionStatus.REVOKED
     link = None if revoked else f"/s/{x.token}"
     base = link_base(request, settings)
     url = None if revoked or base is None else base + link
-    names = {}
-    if s is not None:
-        names = {
-            "subject_code": s.scalar(select(Subject.code).where(Subject.id == x.subject_id)),
-            "protocol_name": s.scalar(select(Protocol.name).where(Protocol.id == x.protocol_id)),
-        }
+    if names is None:
+        names = _names(s, [x])[x.id] if s is not None else {}
     return SessionOut(
         id=x.id,
         subject_id=x.subject_id,
@@ -127,7 +143,9 @@ def list_sessions(
     q = select(SubjectSession).order_by(SubjectSession.id)
     if subject_id is not None:
         q = q.where(SubjectSession.subject_id == subject_id)
-    return [session_out(x, request, settings, s) for x in page.scalars(s, q)]
+    rows = page.scalars(s, q)
+    names = _names(s, rows)
+    return [session_out(x, request, settings, names=names[x.id]) for x in rows]
 
 
 @router.get("/api/sessions/{session_id}", response_model=SessionOut, dependencies=operator)
