@@ -26,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 from sqlalchemy import delete, select  # noqa: E402
 
 from backend.db import Database  # noqa: E402
+from backend.db.engine import Store  # noqa: E402
 from backend.db.models import Dataset, FittedModel, Protocol, ProtocolTask, Task, Trial  # noqa: E402
 from bench.header import header  # noqa: E402
 from bench.scratch import scratch_folder  # noqa: E402
@@ -88,7 +89,8 @@ def main() -> None:
     args = ap.parse_args()
     print(header())
     from backend import cohorts
-    from backend.analysis.training import build_datasets, train
+    from backend.analysis.datasets import build_datasets
+    from backend.analysis.training import train
     from backend.cohorts import run_cohort
 
     folder = scratch_folder(None, "aclab-lock-")
@@ -111,9 +113,9 @@ def main() -> None:
             cohorts.TX_BYTES = saved
 
     def datasets():
-        out["ds"] = build_datasets(noop, url, {"source": "virtual"}, seed=0)
+        out["ds"] = build_datasets(noop, Store(url), {"source": "virtual"}, seed=0)
         for d in out["ds"]["datasets"]:
-            train(noop, url, d["id"], classifiers=["baseline", "contact_time"])
+            train(noop, Store(url), d["id"], classifiers=["baseline", "contact_time"])
 
     def protocol():
         with db.session() as s, s.begin():

@@ -14,8 +14,11 @@ from pydantic import Field, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.analysis import evaluation_store, train_pool, training
+from backend.analysis import evaluation_store, train_pool
+from backend.analysis.chain_config import DEFAULTS
+from backend.analysis.datasets import dataset_info
 from backend.analysis.hyperparams import TrainingParams
+from backend.analysis.training import model_info
 from backend.api.deps import get_db, get_db_session, get_jobs, require_operator
 from backend.api.openapi_errors import errors
 from backend.api.paging import Page
@@ -39,6 +42,7 @@ from backend.schemas import (
 )
 from models import registry
 from models.evaluation import confusion_at
+from models.net_modes import DEFAULT_MODE, MODES
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
@@ -48,10 +52,10 @@ ClassifierName = Literal[tuple(registry.names())]  # type: ignore[valid-type]  #
 class TrainingIn(Body):
     dataset_id: int
     classifiers: list[ClassifierName] = Field(
-        default_factory=lambda: list(training.DEFAULT_CLASSIFIERS), min_length=1, max_length=len(registry.names())
+        default_factory=lambda: list(DEFAULTS.classifiers), min_length=1, max_length=len(registry.names())
     )
-    mode: Literal["whole", "prefixes"] = training.DEFAULT_MODE
-    seed: int = Field(0, ge=0, le=2**31 - 1)
+    mode: Literal["whole", "prefixes"] = DEFAULTS.mode  # type: ignore[assignment]  # one of models.net_modes.MODES
+    seed: int = Field(DEFAULTS.seed, ge=0, le=2**31 - 1)
     params: TrainingParams = Field(
         default_factory=TrainingParams,
         description='bounded hyper-parameter overrides per classifier, e.g. {"hmm": {"n_states": 5}}',
@@ -123,9 +127,9 @@ def options(s: Session = Depends(get_db_session)) -> dict:
         "subjects": sorted({c for _, _, c in rows if c}),
         "sources": sorted({r for r, _, _ in rows}),
         "trials": counts,
-        "classifiers": list(training.DEFAULT_CLASSIFIERS),
-        "modes": list(training.MODES),
-        "default_mode": training.DEFAULT_MODE,
+        "classifiers": list(registry.DEFAULT_CLASSIFIERS),
+        "modes": list(MODES),
+        "default_mode": DEFAULT_MODE,
     }
 
 
@@ -142,7 +146,7 @@ def _sweep_of(cohort_name: str) -> int | None:
 # ------------------------------------------------------------------ datasets
 @router.get("/api/datasets", response_model=list[DatasetOut], response_model_exclude_unset=True)
 def list_datasets(page: Page = Depends(Page.of), s: Session = Depends(get_db_session)) -> list[dict]:
-    return [training.dataset_info(r) for r in page.scalars(s, select(Dataset).order_by(Dataset.id))]
+    return [dataset_info(r) for r in page.scalars(s, select(Dataset).order_by(Dataset.id))]
 
 
 def _get(s: Session, model, oid: int, what: str):
@@ -156,7 +160,7 @@ def _get(s: Session, model, oid: int, what: str):
 def get_dataset(dataset_id: int, s: Session = Depends(get_db_session)) -> dict:
     row = _get(s, Dataset, dataset_id, "dataset")
     n_models = s.scalar(select(func.count()).select_from(FittedModel).where(FittedModel.dataset_id == row.id))
-    return {**training.dataset_info(row), "n_models": n_models}
+    return {**dataset_info(row), "n_models": n_models}
 
 
 # ------------------------------------------------------------------ training, models, evaluations
@@ -174,12 +178,11 @@ def start_training(
     jobs: JobManager = Depends(get_jobs),
 ) -> dict:
     _get(s, Dataset, body.dataset_id, "dataset")
-    url = db.url
     return _submit(
         jobs,
         "training",
         train_pool.train_job,  # the HMM's EM restarts on the job's pool of TRAIN_WORKERS processes
-        database_url=url,
+        store=db.store,
         dataset_id=body.dataset_id,
         classifiers=list(body.classifiers),
         mode=body.mode,
@@ -235,13 +238,13 @@ def list_models(
     q = select(FittedModel).order_by(FittedModel.id)
     if dataset_id is not None:
         q = q.where(FittedModel.dataset_id == dataset_id)
-    return [training.model_info(r) for r in page.scalars(s, q)]
+    return [model_info(r) for r in page.scalars(s, q)]
 
 
 @router.get("/api/models/{model_id}", response_model=ModelDetail, response_model_exclude_unset=True)
 def get_model(model_id: int, s: Session = Depends(get_db_session)) -> dict:
     row = _get(s, FittedModel, model_id, "model")
-    return {**training.model_info(row), "metadata": row.meta or {}}
+    return {**model_info(row), "metadata": row.meta or {}}
 
 
 @router.post(
@@ -259,12 +262,11 @@ def start_evaluation(
 ) -> dict:
     for mid in body.model_ids:
         _get(s, FittedModel, mid, "model")
-    url = db.url
     return _submit(
         jobs,
         "evaluation",
         evaluation_store.evaluate_models,
-        database_url=url,
+        store=db.store,
         model_ids=list(body.model_ids),
         t_max=body.t_max,
         step=body.step,

@@ -19,20 +19,24 @@ VOLATILE = ("created", "git commit", "versions")  # name the run, not its data
 
 def build(tmp: Path, **report_kw) -> Path:
     """The report folder of a 6-subject synthetic store (2 trials per kind), split by subject, seed 0."""
+    from backend.analysis.datasets import build_datasets
     from backend.analysis.reports import build_report, create_report_row
-    from backend.analysis.training import build_datasets, train
+    from backend.analysis.training import train
     from backend.db import Database
+    from backend.db.engine import Store
     from tests.api.test_analysis import write_synthetic_store
 
     url = f"sqlite:///{tmp / 'aclab.db'}"
     Database(url).startup(None)
     write_synthetic_store(url, subjects=SIX, trials_per_kind=2, cohorts=1)
-    built = build_datasets(lambda f, m="": None, url, {"source": "virtual"}, "subject", 0)
+    built = build_datasets(lambda f, m="": None, Store(url), {"source": "virtual"}, "subject", seed=0)
     ids = [d["id"] for d in built["datasets"]]
     for did in ids:
-        train(lambda f, m="": None, url, did, list(CLASSIFIERS), params={"stnn": {"epochs": 20}})
-    rid = create_report_row(url, ids, "digest")
-    out = build_report(lambda f, m="": None, url, str(tmp), rid, ids, "digest", n_boot=N_BOOT, **report_kw)
+        train(lambda f, m="": None, Store(url), did, list(CLASSIFIERS), params={"stnn": {"epochs": 20}})
+    rid = create_report_row(Store(url), ids, "digest")
+    out = build_report(
+        lambda f, m="": None, Store(url), str(tmp), rid, dataset_ids=ids, title="digest", n_boot=N_BOOT, **report_kw
+    )
     return Path(out["folder"])
 
 
