@@ -24,6 +24,7 @@ import time
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from backend.api.runner import _ws_live
+from backend.runner import session_views
 from backend.security.ws_guard import FLOOD_PAUSE_S, FrameGuard
 
 router = APIRouter(tags=["runner"])
@@ -62,12 +63,12 @@ async def _send_states(ws: WebSocket, live, owner, guard: FrameGuard, stream: St
     period, last_state = 1.0 / STATE_HZ, None
     while True:
         if stream.may_send():
-            snap = live.snapshot() or {}
+            snap = session_views.snapshot(live) or {}
             stream.sent += 1
             msg = {"type": "tip", "k": stream.sent, "st": time.time(), **snap, "owner": live.pointer_owner is owner}
             if stream.sent % SESSION_EVERY == 1 or live.state != last_state:
                 last_state = live.state
-                msg["session"] = live.public_state()
+                msg["session"] = session_views.public_state(live)
                 msg["frames"] = guard.counts
                 msg["stream"] = stream.counts()
             await ws.send_text(json.dumps(msg))

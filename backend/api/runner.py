@@ -36,6 +36,7 @@ from backend.api.openapi_errors import errors
 from backend.auth import grant_subject_cookie, is_operator, subject_token_row
 from backend.config import Settings
 from backend.db.models import SubjectSession
+from backend.runner import session_views
 from backend.runner.live_session import LiveSession, SessionError
 from backend.runner.manager import SessionManager
 from backend.runner.viser_proxy import VISER_INDEX, relay
@@ -138,7 +139,11 @@ async def subject_state(
     if not (0.05 < aspect < 20):
         raise field_error(["query", "aspect"], "must be a width/height ratio in (0.05, 20)")
     live = await asyncio.to_thread(_live, mgr, sess.id)
-    return {**live.public_state(), **live.scene_info(aspect), "view_host": settings.view_host}
+    return {
+        **session_views.public_state(live),
+        **session_views.scene_info(live, aspect),
+        "view_host": settings.view_host,
+    }
 
 
 @router.post("/api/s/{token}/begin", response_model=SessionStateOut, response_model_exclude_unset=True)
@@ -147,7 +152,7 @@ async def subject_begin(
 ) -> dict:
     live = await asyncio.to_thread(_live, mgr, sess.id)
     await _act(live.begin)
-    return live.public_state()
+    return session_views.public_state(live)
 
 
 class StartEnd(Body):
@@ -160,7 +165,7 @@ async def subject_start_end(
 ) -> dict:
     live = await asyncio.to_thread(_live, mgr, sess.id)
     await _act(live.choose_start, body.end)
-    return live.public_state()
+    return session_views.public_state(live)
 
 
 def _ws_session(app, token: str, ws: WebSocket, role: str) -> int | None:
@@ -218,9 +223,9 @@ async def live_sessions(mgr: SessionManager = Depends(get_session_manager)) -> l
 
 def _console_view(live: LiveSession) -> dict:
     """The operator's view of a live session: its state, subject, protocol, link token and run of items."""
-    d = live.public_state()
+    d = session_views.public_state(live)
     d.update(subject=live.rec.subject_code, protocol=live.rec.protocol_name, token=live.rec.token)
-    d["items"] = live.run_items()
+    d["items"] = session_views.run_items(live)
     return d
 
 
@@ -247,14 +252,14 @@ async def op_start(
 ) -> dict:
     live = await asyncio.to_thread(_live, mgr, session_id)
     await _act(mgr.start, live, body.rest_s if body else None)  # the cap of live sessions applies here
-    return live.public_state()
+    return session_views.public_state(live)
 
 
 def _op_action(name: str):
     async def action(session_id: int, mgr: SessionManager = Depends(get_session_manager)) -> dict:
         live = await asyncio.to_thread(_live, mgr, session_id)
         await _act(getattr(live, name.replace("-", "_")))
-        return live.public_state()
+        return session_views.public_state(live)
 
     action.__name__ = f"op_{name.replace('-', '_')}"
     router.add_api_route(
@@ -293,16 +298,16 @@ async def live_ws(ws: WebSocket, session_id: int):
     sent_t, k = 0.0, 0
     try:
         while True:
-            rows = [(t, s) for t, s in list(live.history) if t > sent_t]
+            rows = [(t, s) for t, s in list(live.trials.history) if t > sent_t]
             if rows:
                 sent_t = rows[-1][0]
             msg = {
                 "type": "live",
-                "session": live.public_state(),
+                "session": session_views.public_state(live),
                 "columns": {"samples": LIVE_SAMPLE_COLUMNS, "recognition": LIVE_RECOGNITION_COLUMNS},
                 "samples": [[round(t, 4), *(s[c] for c in LIVE_SAMPLE_COLUMNS[1:])] for t, s in rows],
                 "hand_rate_hz": live.hand.rate_hz(),
-                "input": live.live_input(),
+                "input": session_views.live_input(live),
                 # an adaptive trial's recogniser per snapshot, LIVE_RECOGNITION_COLUMNS (null: NaN / ±inf)
                 "recognition": [
                     [round(t, 4), *(a[c] for c in LIVE_RECOGNITION_COLUMNS[1:])]
