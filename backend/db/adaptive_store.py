@@ -6,6 +6,7 @@ np.savez_compressed archive — float64 / int64 arrays, bit for bit what the loo
 from __future__ import annotations
 
 import io
+from typing import Any
 
 import numpy as np
 from sqlalchemy.orm import Session
@@ -22,7 +23,8 @@ def write_channels(database, trial_id: int, channels: dict[str, np.ndarray], met
     if len(lengths) > 1:
         raise ValueError(f"channels: arrays of different lengths {sorted(lengths)}")
     buf = io.BytesIO()
-    np.savez_compressed(buf, **{k: np.asarray(v) for k, v in channels.items()})
+    arrays: dict[str, Any] = {k: np.asarray(v) for k, v in channels.items()}  # (numpy's stub: ** could be allow_pickle)
+    np.savez_compressed(buf, **arrays)
     n = lengths.pop() if lengths else 0
     with Session(get_engine(database)) as s, s.begin():
         row = s.get(TrialAdaptive, int(trial_id))

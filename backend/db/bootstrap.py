@@ -5,7 +5,9 @@ lease that server keeps renewing, is left alone (so `aclab init-db` while a serv
 
 from __future__ import annotations
 
-from sqlalchemy import delete, or_, select, update
+from typing import cast
+
+from sqlalchemy import CursorResult, delete, or_, select, update
 from sqlalchemy.orm import Session
 
 from backend.db.clock import db_now
@@ -68,8 +70,8 @@ def set_operator_password(s: Session, password: str, name: str = "operator") -> 
 
 def revoke_operator_sign_ins(s: Session) -> int:
     """End every operator sign-in (after a password change); returns how many."""
-    res = s.execute(delete(AuthToken).where(AuthToken.role == "operator").execution_options(synchronize_session=False))
-    return res.rowcount or 0
+    q = delete(AuthToken).where(AuthToken.role == "operator").execution_options(synchronize_session=False)
+    return cast(CursorResult, s.execute(q)).rowcount or 0  # a DML statement's result is a CursorResult
 
 
 def has_operator(s: Session) -> bool:
@@ -100,5 +102,6 @@ def mark_interrupted(s: Session, session_id: int | None = None, alive_owner: str
         vals = dict(
             status=TrialStatus.INTERRUPTED, ended_at=db_now(), lease_owner=None, lease_until=None, params=params
         )
-        n += s.execute(q.values(**vals).execution_options(synchronize_session=False)).rowcount or 0
+        res = cast(CursorResult, s.execute(q.values(**vals).execution_options(synchronize_session=False)))
+        n += res.rowcount or 0  # a DML statement's result is a CursorResult
     return n

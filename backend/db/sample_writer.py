@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from sqlalchemy import Engine, func, insert, select, update
@@ -179,7 +180,9 @@ class TrialWriter:
         (its lease expired and another station marked it interrupted) keeps that status — the store decides."""
         if status not in TRIAL_STATUSES or status == TrialStatus.RUNNING:
             raise ValueError("status: must be completed, interrupted or aborted")
-        vals = {k: v for k, v in dict(m=m, q=q, dt_real=dt_real).items() if v is not None}  # a late end adds
+        vals: dict[str, Any] = {
+            k: v for k, v in dict(m=m, q=q, dt_real=dt_real).items() if v is not None
+        }  # a late end adds
         vals.update(lease_owner=None, lease_until=None)  # figures, never erases them
         if params is not None:
             vals["params"] = params
@@ -306,7 +309,7 @@ def insert_trial(
                 f"samples: encoded as {samples.encoding!r} in chunks of {samples.chunk_samples}, "
                 f"the writer stores {encoding!r} in chunks of {chunk_samples}"
             )
-        enc = samples
+        enc: EncodedSamples = samples
     else:
         enc = encode_samples(samples, chunk_samples, encoding)
     m, q, dt_real = t.pop("m", None), t.pop("q", None), t.pop("dt_real", None)

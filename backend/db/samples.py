@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import io
 import json
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+from typing import Any
 
 import numpy as np
 from sqlalchemy import select
@@ -45,7 +46,7 @@ def read_samples(database, trial_id: int) -> np.ndarray:
     return out.T
 
 
-def _chunk_rows_of(database, trial_id: int) -> list:
+def _chunk_rows_of(database, trial_id: int) -> Sequence[Any]:
     with get_engine(database).connect() as conn:
         return conn.execute(
             select(SampleChunk.n, SampleChunk.encoding, SampleChunk.data)

@@ -20,6 +20,7 @@ from backend.runner import device_link
 from backend.runner.servo_job import TrialJob
 from device.adaptation import make_policy
 from models import registry
+from models.base import Classifier
 from models.intent_probability import IntentCalibrator
 from models.online import OnlineScorer
 from models.replay import AdaptiveAssist
@@ -28,6 +29,7 @@ from models.replay import AdaptiveAssist
 def make_assist(job: dict) -> AdaptiveAssist:
     """AdaptiveAssist (scaled=True) from the parent's plain job (adaptive_link `job_of`)."""
     model = registry.load(io.BytesIO(job["model"]))
+    assert isinstance(model, Classifier)  # every registered class implements it (models/base.py)
     scorer = OnlineScorer(model, float(job["gamma"]), int(job["period"]), job["rule"], job["kind"])
     scorer.warm_up()  # the model's compiled kernels load now, not at the first contact of the loop
     policy = make_policy(job["policy"], **job["policy_params"])

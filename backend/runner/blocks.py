@@ -42,7 +42,7 @@ def assign_order(s: Session, subject_id: int, protocol: Protocol) -> str | None:
             SubjectSession.protocol_id == protocol.id, SubjectSession.block_order.is_not(None)
         )
     )
-    return ORDERS[(int(k) + protocol.id) % 2]
+    return ORDERS[(int(k or 0) + protocol.id) % 2]
 
 
 def block_names(order: str) -> list[str]:

@@ -102,6 +102,7 @@ class SessionOutlet:
                     self._marker(self.pylsl.local_clock(), "trial_end", trial_id=trial["trial_id"],
                                  status=item["status"], samples=state["n"], dropped_chunks=item["dropped"])  # fmt: skip
                     return
+                assert isinstance(item, np.ndarray)  # a chunk frame (unframe): rows, not the end's dict
                 if kind == b"s" and not trial.get("adaptive"):
                     self._push(t0, item, None, trial, state)
                 elif kind == b"s":

@@ -93,9 +93,9 @@ def _replayed_quality(q: dict, replayed: int) -> dict:
     return q
 
 
-def replay_dir(database_url: str, folder: Path) -> list[dict]:
+def replay_dir(database_url: str, folder: str | Path) -> list[dict]:
     """Replay every spill file in `folder` that no writer holds; a store that refuses leaves the rest."""
-    done = []
+    done: list[dict] = []
     folder = Path(folder)
     if not folder.is_dir():
         return done

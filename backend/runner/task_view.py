@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import threading
+from typing import Any
 
 import numpy as np
 
@@ -85,7 +86,7 @@ class TaskView:
         self.server.gui.main_panel.minimize()
         self.server.scene.configure_default_lights(cast_shadow=False)  # a flat 2-D scene: no shadow passes
         self._lock = threading.Lock()
-        self._handles: dict[str, object] = {}
+        self._handles: dict[str, Any] = {}  # viser scene handles (each has .remove())
         self.server.on_client_connect(self._on_connect)
         self._draw_workspace()
 

@@ -15,9 +15,12 @@ from pathlib import Path
 
 import websockets
 from fastapi import WebSocket, WebSocketDisconnect
+from websockets.typing import Subprotocol
 
 # found, not imported: viser (its own web server) loads only when a session shows a view (task_view.py)
-VISER_INDEX = Path(find_spec("viser").origin).resolve().parent / "client" / "build" / "index.html"
+_VISER = find_spec("viser")
+assert _VISER is not None and _VISER.origin is not None  # a dependency (pyproject.toml), installed as a package
+VISER_INDEX = Path(_VISER.origin).resolve().parent / "client" / "build" / "index.html"
 
 
 async def relay(ws: WebSocket, port: int) -> None:
@@ -25,7 +28,11 @@ async def relay(ws: WebSocket, port: int) -> None:
     offered = [p.strip() for p in ws.headers.get("sec-websocket-protocol", "").split(",") if p.strip()]
     sub = next((p for p in offered if p.startswith("viser-v")), None)
     async with websockets.connect(
-        f"ws://127.0.0.1:{port}", subprotocols=[sub] if sub else None, max_size=None, compression=None, open_timeout=5
+        f"ws://127.0.0.1:{port}",
+        subprotocols=[Subprotocol(sub)] if sub else None,
+        max_size=None,
+        compression=None,
+        open_timeout=5,
     ) as upstream:
         await ws.accept(subprotocol=sub)
 

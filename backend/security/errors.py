@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -48,10 +49,10 @@ def _short_input(v: Any) -> tuple[bool, Any]:
     return (len(text) <= MAX_ECHO), _finite(v)
 
 
-def safe_errors(errors: list[dict]) -> list[dict]:
+def safe_errors(errors: Sequence[Any]) -> list[dict]:
     out = []
     for e in list(errors)[:50]:
-        d = {
+        d: dict[str, Any] = {
             "loc": [p if isinstance(p, int) else str(p) for p in e.get("loc", ())],
             "msg": people_msg(e)[:1000],
             "type": str(e.get("type", "value_error")),
@@ -72,7 +73,9 @@ def json_response(status: int, content: Any, headers: dict | None = None) -> Res
     return Response(body, status_code=status, media_type="application/json", headers=headers)
 
 
-async def _validation(_request: Request, exc: RequestValidationError) -> Response:
+# Starlette types a handler as taking any Exception: each narrows to the class it is installed for.
+async def _validation(_request: Request, exc: Exception) -> Response:
+    assert isinstance(exc, RequestValidationError)
     return json_response(422, {"detail": safe_errors(exc.errors())})
 
 
@@ -84,7 +87,7 @@ async def _pool_timeout(_request: Request, _exc: Exception) -> Response:
     )
 
 
-async def _nul(_request: Request, exc: NulInText) -> Response:
+async def _nul(_request: Request, exc: Exception) -> Response:
     return json_response(422, {"detail": [{"loc": ["request"], "type": "string_nul", "msg": str(exc)}]})
 
 
@@ -94,9 +97,10 @@ UNPARSABLE = {  # why FastAPI could not parse a body (its 400 "There was an erro
 }
 
 
-async def _http(request: Request, exc: StarletteHTTPException) -> Response:
+async def _http(request: Request, exc: Exception) -> Response:
     """FastAPI's own answer, except for a body it could not parse (its 400, caused by a too deep JSON
     body, text that is not UTF-8, a broken multipart form): that is a 422 naming the body and the reason."""
+    assert isinstance(exc, StarletteHTTPException)
     if exc.status_code == 400 and exc.__cause__ is not None and exc.detail == "There was an error parsing the body":
         kind, msg = next(
             (v for k, v in UNPARSABLE.items() if isinstance(exc.__cause__, k)),
@@ -121,7 +125,7 @@ async def _overflow(_request: Request, exc: Exception) -> Response:
     )
 
 
-async def _unencodable(_request: Request, exc: UnicodeError) -> Response:
+async def _unencodable(_request: Request, _exc: Exception) -> Response:
     return json_response(
         422,
         {

@@ -57,4 +57,4 @@ class RigMapping(BaseModel):
 
 
 def default_mapping(fmt: str) -> dict:
-    return RigMapping(format=fmt).model_dump()
+    return RigMapping.model_validate({"format": fmt}).model_dump()  # (the other fields' defaults)

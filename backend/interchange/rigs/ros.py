@@ -10,6 +10,7 @@ messages' `header.stamp` (the driver's clock at the sample), else the bag's rece
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from rosbags.highlevel import AnyReader
@@ -103,7 +104,7 @@ def read_bag(path: Path, m: RigMapping, file: str, limit: int) -> dict:
         with AnyReader([Path(path)], default_typestore=typestore()) as reader:
             pose = _connection(reader, m.pose_topic, file)
             force = _connection(reader, m.force_topic, file)
-            out = {
+            out: dict[str, Any] = {
                 "position": _vectors(
                     reader, pose, m.pose_field or VECTOR_FIELD.get(pose.msgtype, "position"),
                     LENGTH[m.position_unit], file, limit,

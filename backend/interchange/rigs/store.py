@@ -57,6 +57,7 @@ def _materialise(source: Path | BinaryIO, name: str, fmt: str, tmp: Path, limits
             raise InterchangeError(name, "no such file or folder")
         return source
     if not name.lower().endswith(".zip"):
+        assert not isinstance(source, Path)  # a path that is no zip was returned above
         return copy_upload(source, tmp / ("recording" + Path(name).suffix.lower()))
     with open_zip(source, name) as z:
         for member, info in zip_listing(z, name, limits).items():
