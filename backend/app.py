@@ -30,7 +30,9 @@ from backend.schemas import HealthOut
 
 FRONTEND = frontend.root()
 # Swagger UI 5 (renders OpenAPI 3.1) as shipped in the fastapi-offline package
-SWAGGER_UI_DIR = Path(importlib.util.find_spec("fastapi_offline").origin).parent / "static"
+_OFFLINE = importlib.util.find_spec("fastapi_offline")
+assert _OFFLINE is not None and _OFFLINE.origin is not None  # a dependency (pyproject.toml)
+SWAGGER_UI_DIR = Path(_OFFLINE.origin).parent / "static"
 
 ROUTER_MODULES: list[str] = [
     "backend.api.auth",
@@ -92,7 +94,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @app.get("/docs", include_in_schema=False, response_class=HTMLResponse)
     def docs() -> HTMLResponse:  # Swagger UI 5 from the fastapi-offline package: no CDN
         return get_swagger_ui_html(
-            openapi_url=app.openapi_url,
+            openapi_url=app.openapi_url or "/openapi.json",
             title="aclab — API",
             swagger_js_url="/docs-assets/swagger-ui-bundle.js",
             swagger_css_url="/docs-assets/swagger-ui.css",

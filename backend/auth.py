@@ -25,6 +25,7 @@ from datetime import UTC, datetime, timedelta
 from fastapi import Request, Response
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
+from starlette.requests import HTTPConnection
 
 from backend.db.models import AuthToken, Operator, SubjectSession, utcnow
 from backend.passwords import hash_password, verify_password
@@ -137,11 +138,11 @@ def sign_out(s: Session, request: Request, response: Response) -> None:
     s.commit()
 
 
-def is_operator(s: Session, request: Request) -> bool:
+def is_operator(s: Session, request: HTTPConnection) -> bool:  # a request or a websocket
     return _lookup(s, request.cookies.get(OPERATOR_COOKIE), "operator") is not None
 
 
-def subject_token_row(s: Session, request: Request) -> SubjectGrant | None:
+def subject_token_row(s: Session, request: HTTPConnection) -> SubjectGrant | None:
     token = request.cookies.get(SUBJECT_COOKIE)
     if not token:
         return None

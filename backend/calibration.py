@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 from sklearn.linear_model import LogisticRegression
@@ -54,7 +55,7 @@ ACTIVE_AT = 1.0  # s: the "still learnable" row's time (active convention)
 BOOTSTRAP, BOOTSTRAP_SEED = 200, 0
 SPEED_TARGET = 60.0
 # (row key, description, comparison, target; "±" = within 20 % of the thesis's figure, "within" = (lo, hi))
-ROWS = [
+ROWS: list[tuple[str, str, str, Any]] = [  # (key, description, comparison, target: a value or a (lo, hi))
     ("APP_mm", "APP mm (intentional)", "±", 0.20),
     ("ATP_s", "ATP s (intentional)", "±", 0.20),
     ("unint_in_contact_0.5s", "unintentional still in contact at 0.5 s", ">=", 0.20),
@@ -253,8 +254,9 @@ def cohort_tables(trials: Iterable[tuple[np.ndarray, dict]], preset: str | None 
     by_kind: dict[str, list] = {"path": [], "target": []}
     sim_s = cpu_s = 0.0
     for samples, meta in trials:
-        by_kind.setdefault(meta.get("task_kind"), []).extend(labelled_segments(samples, meta))
-        stored = meta.get("params") if isinstance(meta.get("params"), dict) else {}
+        kind: Any = meta.get("task_kind")
+        by_kind.setdefault(kind, []).extend(labelled_segments(samples, meta))
+        stored: dict = meta["params"] if isinstance(meta.get("params"), dict) else {}
         cpu = meta.get("cpu_time") or stored.get("cpu_time")  # fresh trials / stored trials
         if cpu:
             sim_s, cpu_s = sim_s + len(samples) * T, cpu_s + float(cpu)

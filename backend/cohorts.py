@@ -23,6 +23,7 @@ from backend.db.sample_writer import EncodedSamples, encode_samples, write_trial
 from backend.db.samples import read_trial
 from backend.limits import MAX_COHORT_SUBJECTS, workers_problem
 from device.contract import DEFAULT_PROTOCOL_NAME, T
+from device.tasks import TaskSpec
 from device.virtual.params import DEFAULT_PRESET, POPULATION_VERSION, PRESETS
 
 
@@ -32,7 +33,7 @@ class CohortError(ValueError):
         self.field, self.reason = field, reason
 
 
-def protocol_tasks(db: Database, protocol: int | str | None) -> tuple[int, list[tuple[int, object]]]:
+def protocol_tasks(db: Database, protocol: int | str | None) -> tuple[int, list[tuple[int, TaskSpec]]]:
     """(protocol id, [(task id, spec)]) of a protocol given by id or name (default "thesis-default")."""
     with db.session() as s:
         if protocol is None or (isinstance(protocol, str) and not protocol.isdigit()):
@@ -91,8 +92,9 @@ def run_cohort(
         raise CohortError("seed", "must be a non-negative integer")
     if preset not in PRESETS:
         raise CohortError("preset", f"must be one of {', '.join(PRESETS)}, got {preset!r}")
-    if executor is None and workers_problem(int(workers)):  # the API and the CLI refuse it first
-        raise CohortError("workers", workers_problem(int(workers)))
+    problem = workers_problem(int(workers)) if executor is None else None
+    if problem:  # the API and the CLI refuse it first
+        raise CohortError("workers", problem)
     db = Database(database_url)
     protocol_id, tasks = protocol_tasks(db, protocol)
     with db.session() as s, s.begin():
@@ -114,14 +116,15 @@ def run_cohort(
         cohort_id = cohort.id
         subject_ids = []
         for i in range(n_subjects):
-            subj = Subject(code=f"C{cohort_id}-V{i + 1:02d}", notes=f"virtual subject {i + 1} of cohort {cohort_id}")
-            s.add(subj)
+            row = Subject(code=f"C{cohort_id}-V{i + 1:02d}", notes=f"virtual subject {i + 1} of cohort {cohort_id}")
+            s.add(row)
             s.flush()
-            subject_ids.append(subj.id)
+            subject_ids.append(row.id)
     from device.virtual.cohort import simulate_cohort  # lazy: numba, pinocchio, scipy (start-up)
 
-    if callable(getattr(progress, "about", None)):  # a job's progress (backend/jobs.py): the job's target
-        progress.about(cohort_id=cohort_id)
+    about = getattr(progress, "about", None)
+    if callable(about):  # a job's progress (backend/jobs.py): the job's target
+        about(cohort_id=cohort_id)
     total = n_subjects * len(tasks)
     own = executor is None
     # one worker: the trials run in this process, one after another (nothing to ship between processes)
@@ -197,6 +200,7 @@ def run_cohort(
             ex.shutdown(wait=True, cancel_futures=True)
     with db.session() as s, s.begin():
         c = s.get(Cohort, cohort_id)
+        assert c is not None  # made above
         c.params = {**c.params, "status": "done", "n_trials": len(trial_ids)}
     return {
         "cohort_id": cohort_id,
@@ -214,7 +218,7 @@ def _settle(db: Database, cohort_id: int, status: str, error: str) -> int | str:
     commit and its bookkeeping).  Returns that count ("?" if the store itself failed)."""
     try:
         with db.session() as s, s.begin():
-            n = s.scalar(select(func.count()).select_from(Trial).where(Trial.cohort_id == cohort_id))
+            n = s.scalar(select(func.count()).select_from(Trial).where(Trial.cohort_id == cohort_id)) or 0
             c = s.get(Cohort, cohort_id)
             if c is not None and (c.params or {}).get("status") == "running":
                 c.params = {**c.params, "status": status, "n_trials": n, "error": error.splitlines()[0][:500]}

@@ -54,6 +54,7 @@ from typing import Literal
 from urllib.parse import urlsplit
 
 from pydantic import AliasChoices, Field, SecretStr, ValidationError, field_validator, model_validator
+from pydantic.fields import FieldInfo
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 __all__ = ["Settings", "SettingsError", "export_env", "get_settings"]
@@ -180,7 +181,13 @@ class Settings(BaseSettings):
         return self.operator_password.get_secret_value() if self.operator_password else None
 
 
-_ENV_NAME = {name: f.validation_alias.choices[0] for name, f in Settings.model_fields.items()}
+def _env_name(f: FieldInfo) -> str:
+    """The first environment name of a setting (each field's AliasChoices, above)."""
+    assert isinstance(f.validation_alias, AliasChoices)
+    return str(f.validation_alias.choices[0])
+
+
+_ENV_NAME = {name: _env_name(f) for name, f in Settings.model_fields.items()}
 
 
 def get_settings(**overrides) -> Settings:

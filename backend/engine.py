@@ -56,7 +56,7 @@ def code_fingerprint() -> str:
 
     h = hashlib.sha256()
     for pkg in (device, models, backend):
-        root = Path(pkg.__file__).resolve().parent
+        root = Path(str(pkg.__file__)).resolve().parent
         for path in sorted(root.rglob("*.py")):
             h.update(f"{pkg.__name__}/{path.relative_to(root).as_posix()}\0".encode())
             h.update(path.read_bytes())
@@ -70,7 +70,7 @@ def checked_packages() -> list[str]:
         reqs = importlib.metadata.requires("aclab") or []
     except importlib.metadata.PackageNotFoundError:
         reqs = []
-    names = [re.match(r"[A-Za-z0-9._-]+", r).group(0) for r in reqs if ";" not in r]
+    names = [m.group(0) for r in reqs if ";" not in r and (m := re.match(r"[A-Za-z0-9._-]+", r))]
     return sorted({*DASK_PACKAGES, *names})
 
 

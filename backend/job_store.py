@@ -70,9 +70,12 @@ def db_now(s: Session) -> datetime:
     jobs, are judged on it, never on a station's clock.  SQLite's CURRENT_TIMESTAMP has whole seconds only;
     its strftime('%f') has milliseconds, padded here to the microseconds SQLAlchemy reads."""
     if s.get_bind().dialect.name == "sqlite":
-        now = func.strftime("%Y-%m-%d %H:%M:%f", "now").concat("000")
-        return s.scalar(select(cast_utc(now)))
-    return s.scalar(select(func.statement_timestamp(type_=UTCDateTime())))
+        q = select(cast_utc(func.strftime("%Y-%m-%d %H:%M:%f", "now").concat("000")))
+    else:
+        q = select(func.statement_timestamp(type_=UTCDateTime()))
+    now = s.scalar(q)
+    assert now is not None  # a SELECT of a value has its row
+    return now
 
 
 def cast_utc(expr):
@@ -178,7 +181,7 @@ class JobStore:
             mine = (JobRow.owner == self.owner, JobRow.status.in_(ACTIVE))
             s.execute(update(JobRow).where(*mine).values(heartbeat_at=now))
             return [
-                tuple(r)
+                (str(r[0]), str(r[1]))
                 for r in s.execute(select(JobRow.id, JobRow.cancel_by).where(*mine, JobRow.cancel_by.is_not(None)))
             ]
 

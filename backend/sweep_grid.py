@@ -8,6 +8,7 @@ import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 from backend.schemas.sweeps import (  # the bounds' home: the API's schema
     MAX_POINTS,
@@ -47,7 +48,12 @@ class SweepGrid:
 
     def points(self) -> list[dict]:
         """Every grid point as {tube_radius, stiffness, preset, seed} (None = the protocol's own value)."""
-        axes = (self.tube_radius or [None], self.stiffness or [None], self.preset, self.seeds)
+        axes: tuple[Sequence[Any], ...] = (
+            self.tube_radius or [None],
+            self.stiffness or [None],
+            self.preset,
+            self.seeds,
+        )
         return [dict(tube_radius=r, stiffness=k, preset=p, seed=s) for r, k, p, s in itertools.product(*axes)]
 
     def to_dict(self) -> dict:

@@ -80,7 +80,7 @@ def document_errors(app: FastAPI, spec: dict) -> dict:
         calls, path = _calls(route.dependant), prefix + route.path_format
         if path not in spec["paths"]:
             path = route.path_format
-        for method in route.methods:
+        for method in route.methods or ():
             op = spec["paths"].get(path, {}).get(method.lower())
             if op is None:
                 continue
@@ -145,4 +145,4 @@ def install(app: FastAPI) -> None:
             app.openapi_schema = document_errors(app, spec)
         return app.openapi_schema
 
-    app.openapi = openapi
+    app.openapi = openapi  # type: ignore[method-assign]  # FastAPI's documented way to customise the schema

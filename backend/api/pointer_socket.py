@@ -112,7 +112,8 @@ async def pointer_ws(ws: WebSocket, token: str):
             elif kind == "bye":
                 bye = True
             elif kind == "ping":
-                t = m.get("t") if isinstance(m.get("t"), (int, float)) and math.isfinite(m.get("t")) else None
+                t0 = m.get("t")
+                t = t0 if isinstance(t0, (int, float)) and math.isfinite(t0) else None
                 pong = {
                     "type": "pong",
                     "t": t,

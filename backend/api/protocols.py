@@ -130,7 +130,9 @@ def attach_adaptive(
     """Attach a model, Sp and policy to one item; 422 naming the field for an unknown model, one of another
     task kind, or bad policy parameters."""
     item = _item(s, protocol_id, position)
-    kind = s.get(Task, item.task_id).kind
+    task = s.get(Task, item.task_id)
+    assert task is not None  # a protocol item's task cannot be deleted (tasks.py refuses it)
+    kind = task.kind
     try:
         setting = check_setting(db, body.model_dump(), kind)
     except AnalysisError as exc:

@@ -172,7 +172,7 @@ def report_pdf(report_id: int, s: Session = Depends(get_db_session), settings: S
 @router.get("/api/reports/{report_id:int}/", response_class=HTMLResponse, include_in_schema=False)
 def report_html(report_id: int, s: Session = Depends(get_db_session), settings: Settings = Depends(get_settings)):
     out = _report_file(settings, s, report_id, "index.html")
-    page = out.body.decode("utf-8") if not isinstance(out, FileResponse) else Path(out.path).read_text("utf-8")
+    page = bytes(out.body).decode("utf-8") if not isinstance(out, FileResponse) else Path(out.path).read_text("utf-8")
     return HTMLResponse(rebase(page, f"/api/reports/{report_id}/"))
 
 

@@ -59,7 +59,7 @@ def session_out(
     revoked = x.status == SessionStatus.REVOKED
     link = None if revoked else f"/s/{x.token}"
     base = link_base(request, settings)
-    url = None if revoked or base is None else base + link
+    url = None if link is None or base is None else base + link
     names = {}
     if s is not None:
         names = {
@@ -189,6 +189,7 @@ def subject_view(
     if not auth.is_operator(s, request) and (own is None or own.session_id != x.id):
         auth.grant_subject_cookie(s, response, x, secure=settings.https)  # this browser now serves the subject
     p = s.get(Protocol, x.protocol_id)
+    assert p is not None  # a protocol with sessions cannot be deleted
     return SubjectSessionOut(
         session_id=x.id,
         status=x.status,

@@ -12,7 +12,7 @@ pages have data on a fresh install.
 from __future__ import annotations
 
 import os
-from typing import Literal
+from typing import Any, Literal
 
 from fastapi import APIRouter, Depends, HTTPException
 from pydantic import ConfigDict, Field
@@ -31,7 +31,7 @@ from device.virtual.params import PRESETS
 
 router = APIRouter(prefix="/api/simulate", tags=["simulate"], dependencies=[Depends(require_operator)])
 
-DEFAULT_COHORT = {"subjects": 12, "seed": 1, "preset": "novice"}
+DEFAULT_COHORT: dict[str, Any] = {"subjects": 12, "seed": 1, "preset": "novice"}
 
 
 class SimulateIn(Body):

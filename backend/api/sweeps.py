@@ -59,6 +59,7 @@ def start(
         raise
     with db.session() as ds, ds.begin():
         row = ds.get(Sweep, sweep_id)
+        assert row is not None  # made above
         row.meta = {**(row.meta or {}), "job": job.id}
     return {"job": job.id, "status": job.status, "sweep_id": sweep_id, "points": len(grid.points())}
 

@@ -97,7 +97,7 @@ def list_trials(
         if val is not None:
             q, n = q.where(col == val), n.where(col == val)
     rows = s.execute(q.order_by(Trial.id.desc() if order == "newest" else Trial.id).limit(limit).offset(offset)).all()
-    total = int(s.scalar(n))
+    total = int(s.scalar(n) or 0)
     response.headers["X-Total-Count"] = str(total)
     if offset + len(rows) < total:  # the next page's address: the same query, the offset moved on
         nxt = request.url.include_query_params(offset=offset + len(rows), limit=limit)
@@ -108,7 +108,7 @@ def list_trials(
 @router.get("/{trial_id}", response_model=TrialDetail)
 def get_trial(trial_id: int, s: Session = Depends(get_db_session)):
     t, code = _row(s, trial_id)
-    return TrialDetail(**_fields(t, code), task_snapshot=t.task_snapshot, channels=[tuple(c) for c in t.channels])
+    return TrialDetail(**_fields(t, code), task_snapshot=t.task_snapshot, channels=[list(c) for c in t.channels])
 
 
 def _geometry(snapshot: dict) -> tuple[dict | None, dict]:

@@ -18,6 +18,8 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
+from typing import Any
 
 from backend.security.ratelimit import TokenBucket
 
@@ -43,7 +45,7 @@ class FrameGuard:
         for k in OUTCOMES:
             self.counts.setdefault(k, 0)
 
-    def take(self, message: dict) -> tuple[dict | None, bool]:
+    def take(self, message: Mapping[str, Any]) -> tuple[dict | None, bool]:
         """(parsed object or None, pause): `pause` asks the reader to yield FLOOD_PAUSE_S (a flood)."""
         text = message.get("text")
         if text is None:
