@@ -71,7 +71,11 @@ def test_an_unfinished_trial_is_rerun_at_the_same_item():
     [
         (TrialFacts(done=True, failed=True, store_full=True, age=99.0), TrialStatus.COMPLETED, None),  # done first
         (TrialFacts(done=False, failed=True, store_full=True, age=99.0), TrialStatus.INTERRUPTED, DISK_FULL),
-        (TrialFacts(done=False, failed=True, store_full=False, age=99.0), TrialStatus.ABORTED, "max trial length (30 s)"),
+        (
+            TrialFacts(done=False, failed=True, store_full=False, age=99.0),
+            TrialStatus.ABORTED,
+            "max trial length (30 s)",
+        ),
         (TrialFacts(done=False, failed=True, store_full=False, age=1.0), TrialStatus.INTERRUPTED, SERVO_DIED),
     ],
 )

@@ -1,6 +1,6 @@
 """The repository's own checks, run as tests so `make test` enforces them: ruff lint (config in
-pyproject.toml), ruff format (enabled after the one-time format commit), mypy on device/ and models/, and no
-tracked file refers to a path outside the repository."""
+pyproject.toml), ruff format (enabled after the one-time format commit), mypy on device/, models/ and the
+backend/ packages listed in pyproject.toml, and no tracked file refers to a path outside the repository."""
 
 import subprocess
 import sys
@@ -25,10 +25,14 @@ def test_ruff_format():
     assert r.returncode == 0, r.stdout + r.stderr
 
 
-def test_mypy_device_and_models():
+TYPED = ("device", "models", "backend/runner", "backend/db", "backend/schemas", "backend/security", "backend/cli")
+
+
+def test_mypy_device_models_and_backend():
     r = _run(str(BIN / "mypy"))  # files and options: [tool.mypy] in pyproject.toml
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "device" in " ".join(_mypy_files()) and "models" in " ".join(_mypy_files())
+    assert set(TYPED) <= set(_mypy_files())  # whole packages (issue 28 §3: backend/ package by package)
+    assert "ignore_errors" not in (ROOT / "pyproject.toml").read_text()  # no blanket ignores
 
 
 def _mypy_files() -> list[str]:
