@@ -9,7 +9,7 @@ from pydantic import Field
 from backend.schemas.common import JobOut, Out
 
 
-# ---------------------------------------------------------------- live sessions (LiveSession.public_state)
+# ---------------------------------------------------------------- live sessions (backend/runner/session_views.py public_state)
 class SessionStateOut(Out):
     session_id: int
     state: str
