@@ -18,14 +18,16 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.analysis import report_files, reports
+from backend.analysis.chain_config import DEFAULTS
 from backend.api.analysis import _get, _submit, _unprocessable
 from backend.api.deps import get_db, get_db_session, get_jobs, get_settings, require_operator
 from backend.api.openapi_errors import errors
+from backend.api.paging import Page
 from backend.config import Settings
 from backend.db import Database
 from backend.db.models import Dataset, FittedModel, Report
 from backend.jobs import JobManager
-from backend.limits import MAX_LISTED
+from backend.limits import MAX_PAGE
 from backend.schemas import Body, IdList, ReportOut, ReportStarted
 from models.evaluation.bootstrap import B_MAX, B_MIN
 from models.report.html import rebase
@@ -35,13 +37,15 @@ router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
 class ReportIn(Body):
     dataset_ids: IdList(2, "dataset", min_items=1)  # type: ignore[valid-type]
-    title: str = Field("aclab study", min_length=1, max_length=200)
+    title: str = Field(DEFAULTS.title, min_length=1, max_length=200)
     replicate: bool = Field(
         False,
         description="also run the held-out protocol over the virtual cohorts behind the datasets' trials "
         "(by subject, Γ from other subjects, intervals over cohorts and subjects) and write headline.json",
     )
-    boot: int = Field(1000, ge=B_MIN, le=B_MAX, description="cluster-bootstrap resamples (over subjects) per interval")
+    boot: int = Field(
+        DEFAULTS.n_boot, ge=B_MIN, le=B_MAX, description="cluster-bootstrap resamples (over subjects) per interval"
+    )
 
 
 @router.post(
@@ -62,14 +66,13 @@ def start_report(
         _get(s, Dataset, did, "dataset")
         if not s.scalar(select(func.count()).select_from(FittedModel).where(FittedModel.dataset_id == did)):
             raise _unprocessable("dataset_ids", f"dataset {did} has no trained models; train it first")
-    url, data_dir = db.url, str(settings.data_dir)
-    rid = reports.create_report_row(url, body.dataset_ids, body.title)
+    rid = reports.create_report_row(db.store, body.dataset_ids, body.title)
     out = _submit(
         jobs,
         "report",
         reports.build_report,
-        database_url=url,
-        data_dir=data_dir,
+        store=db.store,
+        data_dir=str(settings.data_dir),
         report_id=rid,
         dataset_ids=list(body.dataset_ids),
         title=body.title,
@@ -96,8 +99,8 @@ def _report_info(row: Report) -> dict:
 
 
 @router.get("/api/reports", response_model=list[ReportOut], response_model_exclude_unset=True)
-def list_reports(s: Session = Depends(get_db_session)) -> list[dict]:
-    return [_report_info(r) for r in s.scalars(select(Report).order_by(Report.id))]
+def list_reports(page: Page = Depends(Page.of), s: Session = Depends(get_db_session)) -> list[dict]:
+    return [_report_info(r) for r in page.scalars(s, select(Report).order_by(Report.id))]
 
 
 @router.delete("/api/reports/{report_id:int}", status_code=204, response_class=Response)
@@ -109,9 +112,8 @@ def delete_report(
 ):
     """A report's row and its folder of files (409 while it is being built)."""
     row = _get(s, Report, report_id, "report")
-    building = any(
-        j["target"].get("report_id") == report_id for j in jobs.listing("report", active=True, limit=MAX_LISTED)
-    )
+    active, _ = jobs.listing("report", active=True, limit=MAX_PAGE)
+    building = any(j["target"].get("report_id") == report_id for j in active)
     if (row.meta or {}).get("status") == "building" and building:
         raise HTTPException(409, f"report {report_id} is still being built")
     folder = Path(

@@ -38,7 +38,7 @@ import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from backend.analysis.training import AnalysisError
+from backend.analysis_error import AnalysisError
 from backend.config import Settings
 from backend.db.models import SessionStatus, TrialStatus
 from backend.db.sample_writer import TrialWriter
