@@ -24,6 +24,7 @@ import time
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from backend.api.runner import _ws_live
+from backend.runner import session_views
 from backend.security.ws_guard import FLOOD_PAUSE_S, FrameGuard
 
 router = APIRouter(tags=["runner"])
@@ -62,12 +63,12 @@ async def _send_states(ws: WebSocket, live, owner, guard: FrameGuard, stream: St
     period, last_state = 1.0 / STATE_HZ, None
     while True:
         if stream.may_send():
-            snap = live.snapshot() or {}
+            snap = session_views.snapshot(live) or {}
             stream.sent += 1
             msg = {"type": "tip", "k": stream.sent, "st": time.time(), **snap, "owner": live.pointer_owner is owner}
             if stream.sent % SESSION_EVERY == 1 or live.state != last_state:
                 last_state = live.state
-                msg["session"] = live.public_state()
+                msg["session"] = session_views.public_state(live)
                 msg["frames"] = guard.counts
                 msg["stream"] = stream.counts()
             await ws.send_text(json.dumps(msg))
@@ -111,7 +112,8 @@ async def pointer_ws(ws: WebSocket, token: str):
             elif kind == "bye":
                 bye = True
             elif kind == "ping":
-                t = m.get("t") if isinstance(m.get("t"), (int, float)) and math.isfinite(m.get("t")) else None
+                t0 = m.get("t")
+                t = t0 if isinstance(t0, (int, float)) and math.isfinite(t0) else None
                 pong = {
                     "type": "pong",
                     "t": t,

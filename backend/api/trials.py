@@ -98,7 +98,7 @@ def list_trials(
 @router.get("/{trial_id}", response_model=TrialDetail)
 def get_trial(trial_id: int, s: Session = Depends(get_db_session)):
     t, code = _row(s, trial_id)
-    return TrialDetail(**_fields(t, code), task_snapshot=t.task_snapshot, channels=[tuple(c) for c in t.channels])
+    return TrialDetail(**_fields(t, code), task_snapshot=t.task_snapshot, channels=[list(c) for c in t.channels])
 
 
 def _geometry(snapshot: dict) -> tuple[dict | None, dict]:
