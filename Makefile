@@ -55,8 +55,11 @@ db: setup
 run: setup db
 	ACLAB_AUTO_COHORT=1 $(VENV)/bin/aclab serve --host $(HOST) --port $(PORT)
 
+# The whole suite on TEST_WORKERS pytest-xdist workers (2: the machines have two cores), each test file kept on
+# one worker (--dist loadfile: a module's server and fixtures are made once); TEST_WORKERS=0 runs it serially.
+TEST_WORKERS ?= 2
 test: setup chromium postgres faketime compose
-	$(PY) -m pytest
+	$(PY) -m pytest $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
 
 # The developer's short loops (CI runs the whole `make test`).
 test-fast: setup
