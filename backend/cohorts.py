@@ -21,6 +21,7 @@ from backend.db.engine import Database
 from backend.db.models import Cohort, Protocol, Subject, Task, Trial, TrialSource, TrialStatus
 from backend.db.sample_writer import EncodedSamples, encode_samples, write_trials
 from backend.db.samples import read_trial
+from backend.interrupts import shielded
 from backend.limits import MAX_COHORT_SUBJECTS, workers_problem
 from device.contract import DEFAULT_PROTOCOL_NAME, T
 from device.tasks import TaskSpec
@@ -178,7 +179,8 @@ def run_cohort(
             # a transaction per subject, or sooner once it holds TX_BYTES of samples: a write never holds
             # the store's write lock for more than a fraction of a second (bench/bench_write_lock.py)
             if j == len(tasks) - 1 or sum(_nbytes(p["samples"]) for p in pending) >= TX_BYTES:
-                new = write_trials(db.engine, pending)
+                with shielded():  # a Ctrl-C or kill waits for the batch to commit or roll back whole
+                    new = write_trials(db.engine, pending)
                 trial_ids += new
                 pending = []
                 if on_stored is not None:
@@ -186,13 +188,15 @@ def run_cohort(
             if progress is not None:
                 progress(done / total, f"{done}/{total} trials")
         if pending:
-            new = write_trials(db.engine, pending)
+            with shielded():
+                new = write_trials(db.engine, pending)
             trial_ids += new
             if on_stored is not None:
                 on_stored(cohort_id, new)
     except BaseException as exc:  # never left "running": failed, or interrupted (Ctrl-C, SIGTERM, a cancel)
         status = "interrupted" if isinstance(exc, KeyboardInterrupt | SystemExit) else "failed"
-        stored = _settle(db, cohort_id, status, f"{type(exc).__name__}: {exc}")
+        with shielded():
+            stored = _settle(db, cohort_id, status, f"{type(exc).__name__}: {exc}")
         exc.add_note(f"cohort {cohort_id} marked {status} with {stored} trials stored")
         raise
     finally:

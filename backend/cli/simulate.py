@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from contextlib import nullcontext
 
@@ -12,12 +11,9 @@ from tqdm import tqdm
 from backend.cohorts import CohortError, run_cohort
 from backend.db.engine import Database
 from backend.engine import DaskEngineError, dask_executor
+from backend.interrupts import interrupt_on_signals
 from backend.limits import MAX_COHORT_SUBJECTS, workers_problem
 from device.virtual.params import PRESETS
-
-
-def _interrupt(signum, _frame) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def _notes(exc: BaseException) -> str:
@@ -54,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         if (args.scheduler or args.dask)
         else nullcontext(None)
     )
-    signal.signal(signal.SIGTERM, _interrupt)  # a `kill` ends it like Ctrl-C: the cohort is marked interrupted
+    interrupt_on_signals()  # a `kill` ends it like Ctrl-C, never mid-write: the cohort is marked interrupted
     try:
         with engine as executor:
             out = run_cohort(

@@ -6,7 +6,6 @@ at once (cohort and analysis), so a sweep scales with the workers."""
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import nullcontext
@@ -15,6 +14,7 @@ from backend.analysis.sweep_report import write_sweep_report
 from backend.db.engine import Database, shown_url
 from backend.db.models import Sweep
 from backend.engine import DaskEngine, DaskEngineError, dask_executor
+from backend.interrupts import interrupt_on_signals
 from backend.limits import workers_problem
 from backend.sweeps import SweepError, SweepGrid, create_sweep, run_sweep, store_probe
 
@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     n = len(grid.points())
     print(f"sweep {sweep_id}: {n} points × {grid.subjects} subjects (protocol {args.protocol})", flush=True)
-    signal.signal(signal.SIGTERM, _interrupt)  # a `kill` ends it like Ctrl-C: the sweep is marked interrupted
+    interrupt_on_signals()  # a `kill` ends it like Ctrl-C, never mid-write: the sweep is marked interrupted
     try:
         with _engine(args) as executor:
             if isinstance(executor, DaskEngine):
@@ -121,10 +121,6 @@ def run(args: argparse.Namespace) -> int:
     for k in ("html", "csv", "json"):
         print(f"  {k.upper():4} {files[k]}")
     return 0
-
-
-def _interrupt(signum, _frame) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def _engine(args: argparse.Namespace):

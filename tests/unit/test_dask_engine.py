@@ -155,5 +155,5 @@ def test_an_interrupted_simulate_marks_its_cohort_interrupted(tmp_path):
     with Database(url).session() as s:
         (cohort,) = s.scalars(select(Cohort)).all()
         stored = s.scalar(select(func.count()).select_from(Trial).where(Trial.cohort_id == cohort.id))
-    assert cohort.params["status"] == "interrupted" and cohort.params["n_trials"] == stored >= 2
+    assert cohort.params["status"] == "interrupted" and cohort.params["n_trials"] == stored >= 2, (cohort.params, err)
     assert f"cohort {cohort.id} marked interrupted with {stored} trials stored" in err
