@@ -187,3 +187,32 @@ def _sweep24(text: str, src: str) -> list[str]:
         f"≤ {goal:g} min on 2 cores",
         _at_load(wall <= 60 * goal and ok),
     ]
+
+
+GOAL_SUITE_MIN = 12.0
+
+
+def _suite(text: str, src: str) -> list[str]:
+    """The whole suite as `make test` runs it (bench/bench_suite.py): pytest's wall, the tree's CPU, the disk."""
+    m = re.search(r"^pytest (.+?): exit (\d+); (.+?); log ", text, re.M)
+    if m is None or "the whole suite" not in m.group(1):
+        raise ShapeError(f"{src}: no 'pytest …: exit N' line of a whole-suite run (re-run the bench)")
+    code, summary = int(m.group(2)), m.group(3)
+    wall = _num(r"pytest's own wall time ([\d.]+) s", text, src)
+    cpu = _num(r"CPU of the pytest process tree: ([\d.]+) s", text, src)
+    med = _num(r"load average \(1 min\) during the run.*?median ([\d.]+)", text, src)
+    peak = _num(r"temporary folders.*?high-water mark ([\d.]+) MB", text, src)
+    slow = re.findall(r"^\s+([\d.]+) s  (tests/\S+?)::(\S+)$", text.split("slowest tests (setup", 1)[-1], re.M)[:3]
+    if not slow:
+        raise ShapeError(f"{src}: no slowest-tests list (re-run the bench)")
+    ok = code == 0 and wall <= 60 * GOAL_SUITE_MIN
+    return [
+        "the whole suite as `make test` runs it (two pytest-xdist workers, a test file per worker), on a clean "
+        "work tree (no __pycache__: numba compiles afresh)",
+        f"`{_command(text, src)}` (output: `{src}`)",
+        f"median load {med:g}: **{wall / 60:.1f} min of tests** ({wall:g} s; CPU of the process tree {cpu / 60:.1f} "
+        f"min), {summary}, exit {code}; the tests' temporary folders at most {peak:g} MB at once; slowest: "
+        + ", ".join(f"{t.split('/')[-1]}::{n[:40]}… {float(s):g} s" for s, t, n in slow),
+        f"≤ {GOAL_SUITE_MIN:g} min of tests",
+        _yes(ok),
+    ]

@@ -7,6 +7,8 @@ pytest options are given) as a child process and reports
     servo processes, Chromium, PostgreSQL, `aclab` CLIs the tests start (os.wait4's rusage, as
     `/usr/bin/time` reports it), which unlike wall time does not grow with the machine's load,
   * the 1-minute load average sampled every 5 s during the run (min / median / max),
+  * the disk the tests' temporary folders take (pytest's basetemp, a fresh folder passed as --basetemp and
+    removed afterwards), sampled every 5 s: its high-water mark is what the run needs free beyond .venv,
   * the slowest test phases (pytest's own --durations list), the slowest tests (setup + call + teardown)
     and the most expensive test files.
 `--clean` first removes every __pycache__ folder of the work tree (numba's compiled-kernel cache lives
@@ -51,28 +53,46 @@ def _clean() -> int:
     return gone
 
 
-def _sample_load(samples: list[float], stop: threading.Event) -> None:
+def _folder_bytes(folder: Path) -> int:
+    total = 0
+    for dirpath, _dirs, files in os.walk(folder):
+        for name in files:
+            try:
+                total += os.lstat(os.path.join(dirpath, name)).st_size
+            except OSError:  # removed meanwhile
+                pass
+    return total
+
+
+def _sample(samples: list[float], disk: list[int], basetemp: Path, stop: threading.Event) -> None:
     while not stop.is_set():
         samples.append(os.getloadavg()[0])
+        disk.append(_folder_bytes(basetemp))
         stop.wait(5)
 
 
-def run(pytest_args: list[str], log: Path) -> tuple[float, float, float, int, list[float]]:
-    """Run pytest as a child; returns (wall s, user CPU s, system CPU s, exit status, load samples)."""
+def run(pytest_args: list[str], log: Path) -> tuple[float, float, float, int, list[float], list[int]]:
+    """Run pytest as a child; returns (wall s, user CPU s, system CPU s, exit status, load samples, bytes of
+    its temporary folders sampled every 5 s)."""
     samples: list[float] = []
+    disk: list[int] = []
+    basetemp = Path(tempfile.mkdtemp(prefix="aclab-suite-tmp-"))
     stop = threading.Event()
-    sampler = threading.Thread(target=_sample_load, args=(samples, stop), daemon=True)
+    sampler = threading.Thread(target=_sample, args=(samples, disk, basetemp / "base", stop), daemon=True)
     sampler.start()
-    cmd = [sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "--durations=0", *pytest_args]
+    cmd = [sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "--durations=0", f"--basetemp={basetemp}/base"]
     t0 = time.monotonic()
-    with open(log, "wb") as out:
-        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
-        _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.monotonic() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)  # reaped by wait4: tell Popen not to wait again
-    stop.set()
-    sampler.join()
-    return wall, usage.ru_utime, usage.ru_stime, proc.returncode, samples
+    try:
+        with open(log, "wb") as out:
+            proc = subprocess.Popen([*cmd, *pytest_args], cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
+            _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.monotonic() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)  # reaped by wait4: tell Popen not to wait again
+    finally:
+        stop.set()
+        sampler.join()
+        shutil.rmtree(basetemp, ignore_errors=True)
+    return wall, usage.ru_utime, usage.ru_stime, proc.returncode, samples, disk
 
 
 def parse(text: str) -> tuple[list[tuple[float, str, str]], str, float | None]:
@@ -92,9 +112,10 @@ def report(args: argparse.Namespace, pytest_args: list[str]) -> str:
     if args.clean:
         lines.append(f"clean: removed {_clean()} __pycache__ folders and .pytest_cache first (as on a clean clone)")
     log = Path(tempfile.mkstemp(prefix="aclab-suite-", suffix=".log")[1])
-    wall, user, system, code, load = run(pytest_args, log)
+    wall, user, system, code, load, disk = run(pytest_args, log)
     phases, summary, pytest_wall = parse(log.read_text(errors="replace"))
-    target = " ".join(pytest_args) or "the whole suite (testpaths = tests)"
+    paths = [a for a in pytest_args if a.startswith("tests")]
+    target = " ".join(pytest_args) if paths else " ".join(["the whole suite (testpaths = tests)", *pytest_args])
     lines.append(f"pytest {target}: exit {code}; {summary or 'no summary line'}; log {log}")
     own = f"{pytest_wall:.1f} s ({pytest_wall / 60:.1f} min)" if pytest_wall is not None else "?"
     lines.append(f"pytest's own wall time {own}; wall clock around it {wall:.1f} s")
@@ -106,6 +127,11 @@ def report(args: argparse.Namespace, pytest_args: list[str]) -> str:
         lines.append(
             f"load average (1 min) during the run, {len(load)} samples every 5 s on {os.cpu_count()} CPUs: "
             f"min {min(load):.2f}, median {statistics.median(load):.2f}, max {max(load):.2f}"
+        )
+    if disk:
+        lines.append(
+            f"disk of the tests' temporary folders, {len(disk)} samples every 5 s: high-water mark "
+            f"{max(disk) / 1e6:.0f} MB, {disk[-1] / 1e6:.0f} MB at the end"
         )
     per_test: dict[str, float] = defaultdict(float)
     per_file: dict[str, float] = defaultdict(float)
