@@ -30,7 +30,7 @@ from sqlalchemy import select
 
 from backend.analysis.datasets import build_datasets
 from backend.analysis.evaluation_store import evaluate_models
-from backend.analysis.progress import no_progress
+from backend.analysis.progress import no_progress, scaled
 from backend.analysis.sweep_report import point_figures
 from backend.analysis.training import train
 from backend.analysis_error import AnalysisError
@@ -40,6 +40,9 @@ from backend.db.models import Protocol, ProtocolTask, Sweep, SweepPoint, Task, T
 from backend.schemas.sweeps import MAX_POINTS, SWEEP_CLASSIFIERS, SWEEPABLE  # noqa: F401  (re-exported for tests)
 from backend.sweep_grid import SweepError, SweepGrid, check_geometry, check_grid, point_label, point_specs  # noqa: F401
 from device.tasks import spec_kind, spec_to_dict
+
+# run_point's positional arguments: (database_url, sweep_id, point_id, pos, n_all, pt, protocol_id, grid)
+PointUnit = tuple[str, int, int, int, int, dict, int, dict]
 
 
 def _protocol_for(db: Database, sweep_id: int, specs, names, r, k) -> int:
@@ -62,6 +65,16 @@ def _protocol_for(db: Database, sweep_id: int, specs, names, r, k) -> int:
         return p.id
 
 
+def _task_names(db: Database, task_ids: list[int]) -> list[str]:
+    """The names of a protocol's tasks (a task deleted meanwhile is a SweepError on `protocol`)."""
+    with db.session() as s:
+        rows = [(tid, s.get(Task, tid)) for tid in task_ids]
+    missing = [tid for tid, row in rows if row is None]
+    if missing:
+        raise SweepError("protocol", f"task(s) {', '.join(map(str, missing))} no longer exist")
+    return [row.name for _, row in rows if row is not None]
+
+
 def create_sweep(database_url: str, grid: SweepGrid, name: str | None = None, command: str = "") -> int:
     """Validate the grid and store the sweep with its pending points; returns the sweep id."""
     check_grid(grid)
@@ -70,8 +83,7 @@ def create_sweep(database_url: str, grid: SweepGrid, name: str | None = None, co
         protocol_id, tasks = protocol_tasks(db, grid.protocol)
     except CohortError as exc:
         raise SweepError("protocol", exc.reason) from None
-    with db.session() as s:
-        names = [s.get(Task, tid).name for tid, _ in tasks]
+    names = _task_names(db, [tid for tid, _ in tasks])
     check_geometry(grid, [sp for _, sp in tasks], names)
     with db.session() as s, s.begin():
         sw = Sweep(
@@ -99,7 +111,8 @@ def analyse_point(
     """Segments → datasets → training → evaluation → figures with intervals, for one cohort's trials;
     `where` = (sweep id, point position, point label): the datasets are named after the sweep and point
     ("sweep 3 point 2 (r 1 mm, own K, novice, seed 1): path") and carry {"sweep": {"id", "point"}}."""
-    names, meta = "", None
+    names: str | dict[str, str] = ""
+    meta = None
     if where is not None:
         sid, pos, label = where
         names = {k: f"sweep {sid} point {pos + 1} ({label}): {k}" for k in ("path", "target")}
@@ -142,8 +155,7 @@ def run_sweep(
         n_all = len(sw_points(s, sweep_id))
     grid = SweepGrid(**{k: v for k, v in params.items() if k in SweepGrid.__dataclass_fields__})
     protocol_id, tasks = protocol_tasks(db, params["protocol_id"])
-    with db.session() as s:
-        names = [s.get(Task, tid).name for tid, _ in tasks]
+    names = _task_names(db, [tid for tid, _ in tasks])
     specs = [sp for _, sp in tasks]
     protocols: dict = {}  # (r, K) → protocol, made here first: two points running at once never race for one
     for _, _, pt in points:
@@ -151,7 +163,7 @@ def run_sweep(
         if key not in protocols:
             protocols[key] = _protocol_for(db, sweep_id, specs, names, *key)
     _set_sweep(db, sweep_id, status="running")
-    units = [
+    units: list[PointUnit] = [
         (database_url, sweep_id, pid, pos, n_all, pt, protocols[(pt["tube_radius"], pt["stiffness"])], grid.to_dict())
         for pid, pos, pt in points
     ]
@@ -189,7 +201,7 @@ def _fail_sweep(db: Database, sweep_id: int, error: str, status: str = "failed")
     _set_sweep(db, sweep_id, status=status, error=error)
 
 
-def _points(units: list[tuple], executor: Executor | None, progress, max_trial_s: float | None) -> Iterator[dict]:
+def _points(units: list[PointUnit], executor: Executor | None, progress, max_trial_s: float | None) -> Iterator[dict]:
     """Each point's outcome: run here one by one (with the cohort's progress), or on the executor as they
     finish."""
     if executor is None or isinstance(executor, SerialExecutor):
@@ -238,7 +250,7 @@ def run_point(
         workers=1,
         executor=SerialExecutor(),
         name=f"sweep {sweep_id} point {pos + 1}",
-        progress=progress and (lambda f, m="": progress(f, f"{what}: {m}")),
+        progress=scaled(progress, 0.0, 1.0, prefix=f"{what}: ") if progress else None,
         preset=pt["preset"],
         max_trial_s=max_trial_s,
     )
@@ -286,7 +298,7 @@ def _scaled(progress, base: float, span: float):
     """A point's progress as a part of the sweep's."""
     if progress is None:
         return None
-    return lambda f, m="": progress(base + span * f, m)
+    return scaled(progress, base, span)
 
 
 def sw_points(s, sweep_id: int) -> list[SweepPoint]:
@@ -296,6 +308,8 @@ def sw_points(s, sweep_id: int) -> list[SweepPoint]:
 def _set_sweep(db: Database, sweep_id: int, **meta) -> None:
     with db.session() as s, s.begin():
         row = s.get(Sweep, sweep_id)
+        if row is None:
+            raise SweepError("sweep", f"no sweep {sweep_id} (deleted while it ran)")
         row.meta = {**(row.meta or {}), **meta}
 
 
@@ -308,7 +322,7 @@ def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, max_tri
         database_url,
         sweep_id,
         executor=SerialExecutor(),
-        progress=lambda f, m="": progress(0.95 * f, m),
+        progress=scaled(progress, 0.0, 0.95),
         max_trial_s=max_trial_s,
     )
     try:

@@ -199,6 +199,14 @@ class BaseClassifier:
         self.metadata["params"] = self.get_params()
         return self
 
+    def fit(self, segments: Sequence[Segment]) -> BaseClassifier:
+        """Learn from labelled training segments; returns self (the `Classifier` protocol, above)."""
+        raise NotImplementedError(f"{type(self).__name__}: fit is not implemented")
+
+    def score_over_time(self, segment: Segment, times: np.ndarray) -> np.ndarray:
+        """Causal scores of one segment, one per time (the `Classifier` protocol, above)."""
+        raise NotImplementedError(f"{type(self).__name__}: score_over_time is not implemented")
+
     def _validate_params(self) -> None:
         """Check (and normalise) the hyper-parameter attributes; raise ValueError naming the field."""
 

@@ -81,6 +81,8 @@ def evaluate_models(
             row = s.get(FittedModel, int(mid))
             if row is None:
                 raise AnalysisError("model_ids", f"no fitted model {mid}")
+            if row.dataset_id is None:  # its dataset was deleted (ondelete SET NULL): nothing to validate on
+                raise AnalysisError("model_ids", f"fitted model {mid} has no dataset (deleted)")
             dataset_id, name = row.dataset_id, row.name
         if dataset_id not in cache:
             cache[dataset_id] = load_dataset(store, dataset_id)

@@ -10,3 +10,12 @@ Progress = Callable[[float, str], None]
 
 def no_progress(fraction: float, message: str = "") -> None:
     pass
+
+
+def scaled(progress: Progress, base: float, span: float, *, prefix: str = "") -> Progress:
+    """`progress` seen from a part of the work: fraction f → base + span·f, messages prefixed with `prefix`."""
+
+    def part(fraction: float, message: str = "") -> None:
+        progress(base + span * fraction, prefix + message)
+
+    return part

@@ -112,8 +112,12 @@ def recogniser(
             validation = [v for v in validation if v.subject != exclude_subject]
     try:
         if gamma is None:
+            assert validation is not None  # loaded above whenever Γ is not given
             gamma = trigger_gamma(model, validation, sp, period)
-        calibrator = fit_calibrator(model, validation, calibration, period) if policy == "modulate" else None
+        calibrator = None
+        if policy == "modulate":
+            assert validation is not None  # loaded above for "modulate"
+            calibrator = fit_calibrator(model, validation, calibration, period)
     except ValueError as exc:
         raise _field_error(exc) from None
     return {

@@ -10,8 +10,9 @@ from __future__ import annotations
 import hashlib
 import mimetypes
 from pathlib import Path
+from typing import cast
 
-from sqlalchemy import delete, select
+from sqlalchemy import CursorResult, delete, select
 from sqlalchemy.orm import Session
 
 from backend.db.engine import Store
@@ -62,4 +63,5 @@ def has_files(s: Session, report_id: int) -> bool:
 def drop_unused_blobs(s: Session) -> int:
     """Delete the blobs no report holds any more (after a report is deleted)."""
     used = select(ReportFile.sha256)
-    return s.execute(delete(ReportBlob).where(ReportBlob.sha256.not_in(used))).rowcount or 0
+    res = cast(CursorResult, s.execute(delete(ReportBlob).where(ReportBlob.sha256.not_in(used))))
+    return res.rowcount or 0  # a DML statement's result is a CursorResult

@@ -21,7 +21,7 @@ from sqlalchemy.orm import Session
 from backend.analysis.datasets import load_dataset
 from backend.analysis.datasets_store import load_fitted_model
 from backend.analysis.evaluation_store import evaluate_models, latest_evaluation, unpack
-from backend.analysis.progress import Progress, no_progress
+from backend.analysis.progress import Progress, no_progress, scaled
 from backend.analysis.report_files import store_files
 from backend.analysis.training import latest_models, model_info
 from backend.analysis_error import AnalysisError
@@ -121,6 +121,8 @@ def task_study(
         if ev_row is None:
             evaluate_models(no_progress, store, [row.id], t_max=t_max, cache=cache)
             ev_row = latest_evaluation(store, row.id)
+        if ev_row is None or ev_row.data is None:
+            raise AnalysisError("dataset_ids", f"model {row.id} has no stored evaluation")
         e, scores, labels, keys = unpack(ev_row.data)
         if keys != [seg.key for seg in validation]:
             raise AnalysisError("dataset_ids", f"evaluation {ev_row.id} was scored on other segments")
@@ -307,7 +309,7 @@ def build_report(
     try:
         if replicate:
             head_json, headline = _replicate(progress, store, dataset_ids, cache, n_boot, boot_seed, workers)
-            progress = (lambda p: lambda f, m="": p(0.5 + 0.5 * f, m))(progress)
+            progress = scaled(progress, 0.5, 0.5)
         with report_pool(workers) as pool:
             study = assemble_study(
                 store, dataset_ids, title, cache, progress=progress, n_boot=n_boot, boot_seed=boot_seed, executor=pool
@@ -319,7 +321,8 @@ def build_report(
     except BaseException as exc:
         with Session(engine) as s, s.begin():
             row = s.get(Report, int(report_id))
-            row.meta = {**(row.meta or {}), "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+            if row is not None:  # else the report was deleted meanwhile: nothing to mark
+                row.meta = {**(row.meta or {}), "status": "failed", "error": f"{type(exc).__name__}: {exc}"}
         raise
     if head_json is not None:
         from backend.analysis.headline import write_headline
@@ -329,6 +332,8 @@ def build_report(
     stored = store_files(store, report_id, files.folder)  # every station serves it from the store
     with Session(engine) as s, s.begin():
         row = s.get(Report, int(report_id))
+        if row is None:
+            raise AnalysisError("report_id", f"report {report_id} was deleted while it was written")
         row.meta = {
             **(row.meta or {}),
             "status": "done",
@@ -356,7 +361,7 @@ def _replicate(progress, store, dataset_ids, cache, n_boot, boot_seed, workers) 
         raise AnalysisError("replicate", "the datasets' trials come from no virtual cohort (nothing to replicate)")
     load, rev = list(os.getloadavg()), git_revision()
     rep = run_replication(
-        lambda f, m="": progress(0.5 * f, m),
+        scaled(progress, 0.0, 0.5),
         store,
         list(DEFAULT_CLASSIFIERS),
         cohort_ids=cohort_ids,

@@ -25,11 +25,14 @@ ARRAYS = ("force", "penetration", "tip", "element", "intent", "device")
 
 def _pack(seg: Segment) -> bytes:
     buf = io.BytesIO()
-    np.savez(buf, **{k: np.asarray(getattr(seg, k)) for k in ARRAYS if getattr(seg, k) is not None})
+    arrays = {k: np.asarray(getattr(seg, k)) for k in ARRAYS if getattr(seg, k) is not None}
+    np.savez(buf, allow_pickle=True, **arrays)  # numpy's default, spelled out: else the stub matches **arrays to it
     return buf.getvalue()
 
 
 def _unpack(row: SegmentRow) -> Segment:
+    if row.data is None:
+        raise ValueError(f"segment {row.id}: stored without its arrays")
     with np.load(io.BytesIO(row.data), allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     meta = row.meta or {}
@@ -45,7 +48,12 @@ def _unpack(row: SegmentRow) -> Segment:
         truth=row.truth,
         id=row.id,
         extra={"labeller": meta.get("labeller", {})},
-        **{k: arrays.get(k) for k in ARRAYS},
+        force=arrays["force"],  # _pack always stores these two (a Segment cannot lack them)
+        penetration=arrays["penetration"],
+        tip=arrays.get("tip"),
+        element=arrays.get("element"),
+        intent=arrays.get("intent"),
+        device=arrays.get("device"),
     )
 
 

@@ -24,6 +24,7 @@ import html
 import io
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from sqlalchemy import select
@@ -41,7 +42,10 @@ FIGURES = (
     ("false_alarm", f"realised false-alarm share (nominal {1 - SWEEP_LEVEL:.2g})"),
     ("auc", f"AUC at {SWEEP_AUC_T:g} s (active)"),
 )
-_KEYS = {"latency": ("latency_median", SWEEP_LEVEL, None), "false_alarm": ("false_alarm", SWEEP_LEVEL, None)}
+_KEYS: dict[str, tuple[str, float | None, float | None]] = {
+    "latency": ("latency_median", SWEEP_LEVEL, None),
+    "false_alarm": ("false_alarm", SWEEP_LEVEL, None),
+}
 _KEYS["auc"] = ("auc", None, SWEEP_AUC_T)
 AXES = (
     ("tube_radius", "tube radius", "m"),
@@ -84,8 +88,13 @@ def point_figures(
     names, scores, times = [], [], None
     with store.session() as s:
         rows = [s.get(FittedModel, int(m)) for m in model_ids]
-    for row in rows:
-        e, sc, _, keys = unpack(latest_evaluation(store, row.id).data)
+    for mid, row in zip(model_ids, rows, strict=True):
+        if row is None:
+            raise ValueError(f"model_ids: no fitted model {mid}")
+        ev = latest_evaluation(store, row.id)
+        if ev is None or ev.data is None:
+            raise ValueError(f"model {row.id} has no stored evaluation")
+        e, sc, _, keys = unpack(ev.data)
         if keys != [seg.key for seg in validation]:
             raise ValueError(f"evaluation of model {row.id} was scored on other segments")
         names.append(row.name)
@@ -93,6 +102,8 @@ def point_figures(
         times = e.times
     out: dict = {name: {} for name in names}
     if len({seg.subject for seg in validation}) >= 2:
+        if times is None:
+            raise ValueError("model_ids: no models to report on")
         pool = ScoredPool(names, scores, times=times, **segment_arrays(validation, "labels"))
         res = evaluate_cohorts([cross_calibrated("point", pool)], levels=(SWEEP_LEVEL,), n_boot=n_boot, seed=boot_seed)
         ix = {(r["who"], r["figure"], r["level"], r["at"]): r for r in res.rows()}
@@ -115,7 +126,7 @@ def sweep_rows(store: Store, sweep_id: int) -> tuple[dict, list[dict]]:
         sw = s.get(Sweep, int(sweep_id))
         if sw is None:
             raise KeyError(sweep_id)
-        head = {"id": sw.id, "name": sw.name, "params": dict(sw.params), "meta": dict(sw.meta or {})}
+        head: dict[str, Any] = {"id": sw.id, "name": sw.name, "params": dict(sw.params), "meta": dict(sw.meta or {})}
         points = list(s.scalars(select(SweepPoint).where(SweepPoint.sweep_id == sw.id).order_by(SweepPoint.position)))
     rows = []
     for p in points:
@@ -302,5 +313,7 @@ def write_sweep_report(store: Store, sweep_id: int, data_dir: str | Path, out: s
     files = {"folder": str(folder), **{k: str(folder / f"sweep.{k}") for k in ("csv", "json", "html")}}
     with store.session() as s, s.begin():
         sw = s.get(Sweep, int(sweep_id))
+        if sw is None:  # deleted while its report was written
+            raise KeyError(sweep_id)
         sw.meta = {**(sw.meta or {}), "files": files}
     return files

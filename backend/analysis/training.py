@@ -5,7 +5,7 @@ datasets_store.save_fitted_model; the newest fitted model of each classifier of 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from sqlalchemy import select
 
@@ -73,7 +73,7 @@ def train(
         except (TypeError, ValueError) as exc:
             raise AnalysisError(f"params.{name}", str(exc)) from None
         model.set_dataset(dataset_id, info.get("seed"))
-        fit = model.fit  # type: ignore[attr-defined]  # each registered class defines it (models.base.Classifier)
+        fit: Callable[..., object] = model.fit  # a parallel_fit class's fit also takes executor= (models/hmm.py)
         if executor is not None and model.parallel_fit:
             fit(train_segs, executor=executor)
         else:

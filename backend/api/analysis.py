@@ -6,7 +6,7 @@ GET /api/jobs/{id}.  Validation → 422 naming the field; unknown ids → 404.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Query
 from fastapi.exceptions import RequestValidationError
@@ -46,7 +46,10 @@ from models.net_modes import DEFAULT_MODE, MODES
 
 router = APIRouter(tags=["analysis"], dependencies=[Depends(require_operator)])
 
-ClassifierName = Literal[tuple(registry.names())]  # type: ignore[valid-type]  # the registered classifiers
+if TYPE_CHECKING:  # a Literal built at run time is no static type: mypy sees a str
+    ClassifierName = str
+else:
+    ClassifierName = Literal[tuple(registry.names())]  # the registered classifiers
 
 
 class TrainingIn(Body):
@@ -98,7 +101,7 @@ def options(s: Session = Depends(get_db_session)) -> dict:
         .outerjoin(Subject, Subject.id == Trial.subject_id)
         .where(Trial.status == TrialStatus.COMPLETED)
     ).all()
-    counts: dict[str, int] = {}
+    counts: dict[str | None, int] = {}  # None: a snapshot without a kind (OptionsOut.trials)
     for _src, snap, _code in rows:
         k = (snap or {}).get("kind")
         counts[k] = counts.get(k, 0) + 1
@@ -224,7 +227,7 @@ def cancel_job(job_id: str, jobs: JobManager = Depends(get_jobs)) -> dict:
     of another station is ended by that station, which reads the request within a second (this waits for it;
     `cancel_requested` true and the status still running if it did not confirm in 10 s); 409 if already over."""
     outcome, job = jobs.cancel_anywhere(job_id)
-    if outcome == "unknown":
+    if outcome == "unknown" or job is None:
         raise HTTPException(404, f"no job {job_id}")
     if outcome == "over":
         raise HTTPException(409, f"job {job_id} is already {job['status']}")
@@ -330,6 +333,7 @@ def evaluation_confusion(
                 ],
             )
         threshold = float(e.thresholds[matches[0], j])
+    assert threshold is not None  # given, or Γ(t) of sp_level (exactly one of them, checked above)
     cm = confusion_at(scores[:, j], labels, threshold)
     (tn, fp), (fn, tp) = cm.tolist()
     return {

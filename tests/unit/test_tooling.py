@@ -1,6 +1,6 @@
 """The repository's own checks, run as tests so `make test` enforces them: ruff lint (config in
 pyproject.toml), ruff format (enabled after the one-time format commit), mypy on device/, models/ and the
-backend/ packages listed in pyproject.toml, and no tracked file refers to a path outside the repository."""
+whole backend/ package (pyproject.toml), and no tracked file refers to a path outside the repository."""
 
 import subprocess
 import sys
@@ -25,13 +25,13 @@ def test_ruff_format():
     assert r.returncode == 0, r.stdout + r.stderr
 
 
-TYPED = ("device", "models", "backend/runner", "backend/db", "backend/schemas", "backend/security", "backend/cli")
+TYPED = ("device", "models", "backend")  # whole packages (issue 28 §3), no per-module list
 
 
 def test_mypy_device_models_and_backend():
     r = _run(str(BIN / "mypy"))  # files and options: [tool.mypy] in pyproject.toml
     assert r.returncode == 0, r.stdout + r.stderr
-    assert set(TYPED) <= set(_mypy_files())  # whole packages (issue 28 §3: backend/ package by package)
+    assert set(TYPED) <= set(_mypy_files())
     assert "ignore_errors" not in (ROOT / "pyproject.toml").read_text()  # no blanket ignores
 
 
