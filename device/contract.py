@@ -13,47 +13,92 @@ Plain data only (no numpy, no I/O): cheap to import anywhere, including the 1 kH
 from __future__ import annotations
 
 from enum import IntEnum, StrEnum
+from typing import NamedTuple
 
 FS = 1000.0  # Hz, servo sampling rate (1 kHz)
 T = 1.0 / FS  # s, servo sample period (== 1e-3 exactly in float64)
 CHUNK_SAMPLES = 250  # samples per stored chunk (250 ms: a kill -9 loses < ~0.5 s)
 DEFAULT_PROTOCOL_NAME = "thesis-default"
 
-CHANNELS: tuple[tuple[str, str], ...] = (
-    ("t_sim", "s"),
-    ("t_cpu", "s"),
-    ("q0", "rad"),
-    ("q1", "rad"),
-    ("q2", "rad"),
-    ("x", "m"),
-    ("y", "m"),
-    ("z", "m"),
-    ("vx", "m/s"),
-    ("vy", "m/s"),
-    ("vz", "m/s"),
-    ("hx", "m"),
-    ("hy", "m"),
-    ("hz", "m"),
-    ("fx", "N"),
-    ("fy", "N"),
-    ("fz", "N"),
-    ("fbx", "N"),
-    ("fby", "N"),
-    ("fbz", "N"),
-    ("tau_cmd0", "N·m"),
-    ("tau_cmd1", "N·m"),
-    ("tau_cmd2", "N·m"),
-    ("tau0", "N·m"),
-    ("tau1", "N·m"),
-    ("tau2", "N·m"),
-    ("saturated", "1"),
-    ("penetration", "m"),
-    ("element", "1"),
-    ("xeq_x", "m"),
-    ("xeq_y", "m"),
-    ("intent", "1"),
-    ("phase", "1"),
-)
+
+class Sample(NamedTuple):
+    """One servo sample: the recorded channels in column order, one float64 each (the row the Python loop
+    records and the compiled kernel writes by `COL`).  The order and the names are declared here once;
+    `UNITS` gives each channel its SI unit."""
+
+    t_sim: float
+    t_cpu: float
+    q0: float
+    q1: float
+    q2: float
+    x: float
+    y: float
+    z: float
+    vx: float
+    vy: float
+    vz: float
+    hx: float
+    hy: float
+    hz: float
+    fx: float
+    fy: float
+    fz: float
+    fbx: float
+    fby: float
+    fbz: float
+    tau_cmd0: float
+    tau_cmd1: float
+    tau_cmd2: float
+    tau0: float
+    tau1: float
+    tau2: float
+    saturated: float
+    penetration: float
+    element: float
+    xeq_x: float
+    xeq_y: float
+    intent: float
+    phase: float
+
+
+UNITS: dict[str, str] = {
+    "t_sim": "s",
+    "t_cpu": "s",
+    "q0": "rad",
+    "q1": "rad",
+    "q2": "rad",
+    "x": "m",
+    "y": "m",
+    "z": "m",
+    "vx": "m/s",
+    "vy": "m/s",
+    "vz": "m/s",
+    "hx": "m",
+    "hy": "m",
+    "hz": "m",
+    "fx": "N",
+    "fy": "N",
+    "fz": "N",
+    "fbx": "N",
+    "fby": "N",
+    "fbz": "N",
+    "tau_cmd0": "N·m",
+    "tau_cmd1": "N·m",
+    "tau_cmd2": "N·m",
+    "tau0": "N·m",
+    "tau1": "N·m",
+    "tau2": "N·m",
+    "saturated": "1",
+    "penetration": "m",
+    "element": "1",
+    "xeq_x": "m",
+    "xeq_y": "m",
+    "intent": "1",
+    "phase": "1",
+}
+if set(UNITS) != set(Sample._fields):  # pragma: no cover - a channel added to one and not the other
+    raise ImportError(f"device.contract: UNITS and Sample differ: {set(UNITS) ^ set(Sample._fields)}")
+CHANNELS: tuple[tuple[str, str], ...] = tuple((name, UNITS[name]) for name in Sample._fields)
 CHANNEL_NAMES: tuple[str, ...] = tuple(name for name, _ in CHANNELS)
 N_CHANNELS = len(CHANNELS)
 COL: dict[str, int] = {name: i for i, name in enumerate(CHANNEL_NAMES)}

@@ -23,7 +23,7 @@ import math
 import time
 
 from device.adaptation import Assist
-from device.contract import Phase, T
+from device.contract import Phase, Sample, T
 from device.foaw import FOAW
 from device.loop_state import HandInput, LoopState, TaskFlow
 from device.recorder import Recorder
@@ -182,40 +182,40 @@ class ServoLoop:
 
         phase = flow.phase if flow is not None else NO_PHASE
         t_cpu = now - self.t0_cpu
-        row = (
-            t,
-            t_cpu,
-            q0,
-            q1,
-            q2,
-            x,
-            y,
-            z,
-            vx,
-            vy,
-            vz,
-            hx,
-            hy,
-            hz,
-            fx,
-            fy,
-            0.0,
-            fbx,
-            fby,
-            fbz,
-            c0,
-            c1,
-            c2,
-            a0,
-            a1,
-            a2,
-            float(sat),
-            pen,
-            float(element),
-            qx,
-            qy,
-            float(intent),
-            float(phase),
+        row = Sample(  # every channel by name (device/contract.py declares the order once)
+            t_sim=t,
+            t_cpu=t_cpu,
+            q0=q0,
+            q1=q1,
+            q2=q2,
+            x=x,
+            y=y,
+            z=z,
+            vx=vx,
+            vy=vy,
+            vz=vz,
+            hx=hx,
+            hy=hy,
+            hz=hz,
+            fx=fx,
+            fy=fy,
+            fz=0.0,
+            fbx=fbx,
+            fby=fby,
+            fbz=fbz,
+            tau_cmd0=c0,
+            tau_cmd1=c1,
+            tau_cmd2=c2,
+            tau0=a0,
+            tau1=a1,
+            tau2=a2,
+            saturated=float(sat),
+            penetration=pen,
+            element=float(element),
+            xeq_x=qx,
+            xeq_y=qy,
+            intent=float(intent),
+            phase=float(phase),
         )
         self.recorder.append(row)
         if assist is not None:
