@@ -121,6 +121,7 @@ def run_sweep(
     sweep_id: int,
     executor: Executor | None = None,
     workers: int = 1,
+    *,
     progress: Callable[[float, str], None] | None = None,
     on_point: Callable[[dict], None] | None = None,
     max_trial_s: float | None = None,
@@ -152,7 +153,16 @@ def run_sweep(
             protocols[key] = _protocol_for(db, sweep_id, specs, names, *key)
     _set_sweep(db, sweep_id, status="running")
     units = [
-        (database_url, sweep_id, pid, pos, n_all, pt, protocols[(pt["tube_radius"], pt["stiffness"])], grid.to_dict())
+        dict(
+            database_url=database_url,
+            sweep_id=sweep_id,
+            point_id=pid,
+            pos=pos,
+            n_all=n_all,
+            pt=pt,
+            protocol_id=protocols[(pt["tube_radius"], pt["stiffness"])],
+            grid=grid.to_dict(),
+        )
         for pid, pos, pt in points
     ]
     n_failed, first_error = 0, None
@@ -189,15 +199,15 @@ def _fail_sweep(db: Database, sweep_id: int, error: str, status: str = "failed")
     _set_sweep(db, sweep_id, status=status, error=error)
 
 
-def _points(units: list[tuple], executor: Executor | None, progress, max_trial_s: float | None) -> Iterator[dict]:
+def _points(units: list[dict], executor: Executor | None, progress, max_trial_s: float | None) -> Iterator[dict]:
     """Each point's outcome: run here one by one (with the cohort's progress), or on the executor as they
     finish."""
     if executor is None or isinstance(executor, SerialExecutor):
         for n, unit in enumerate(units):
             base, span = n / max(1, len(units)), 1 / max(1, len(units))
-            yield run_point(*unit, max_trial_s=max_trial_s, progress=_scaled(progress, base, 0.7 * span))
+            yield run_point(**unit, max_trial_s=max_trial_s, progress=_scaled(progress, base, 0.7 * span))
         return
-    futures = [executor.submit(run_point, *unit, max_trial_s=max_trial_s) for unit in units]
+    futures = [executor.submit(run_point, **unit, max_trial_s=max_trial_s) for unit in units]
     try:
         for fut in as_completed(futures):
             yield fut.result()
@@ -215,6 +225,7 @@ def run_point(
     sweep_id: int,
     point_id: int,
     pos: int,
+    *,
     n_all: int,
     pt: dict,
     protocol_id: int,
@@ -299,7 +310,7 @@ def _set_sweep(db: Database, sweep_id: int, **meta) -> None:
         row.meta = {**(row.meta or {}), **meta}
 
 
-def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, max_trial_s: float | None = None) -> dict:
+def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, *, max_trial_s: float | None = None) -> dict:
     """backend/jobs.py job function: run the sweep (trials serially in the job's process) and write its
     report; the message names the point running."""
     from backend.analysis.sweep_report import write_sweep_report

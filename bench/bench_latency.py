@@ -130,7 +130,7 @@ def input_health_trial(page, base, op, mode: str, seconds: float) -> dict:
     )
     ws = Workspace.from_dict(page.evaluate("aclab.workspace"))
     cam = fit_camera(ws, VIEW[0] / VIEW[1])
-    px = lambda x, y: plane_to_screen(x, y, *VIEW, cam)  # noqa: E731
+    px = lambda x, y: plane_to_screen(x, y, *VIEW, cam=cam)  # noqa: E731
     x0, y0 = LONG_PATH["start"][:2]
     page.click("#begin")
     page.wait_for_function("document.body.dataset.state === 'choose_start'")
@@ -169,7 +169,7 @@ def main() -> int:
                 page.wait_for_function("window.aclab && aclab.ws && aclab.ws.readyState === 1", timeout=30000)
                 ws = Workspace.from_dict(page.evaluate("aclab.workspace"))
                 cam = fit_camera(ws, VIEW[0] / VIEW[1])
-                px = lambda x, y: plane_to_screen(x, y, *VIEW, cam)  # noqa: E731
+                px = lambda x, y: plane_to_screen(x, y, *VIEW, cam=cam)  # noqa: E731
                 x0, y0 = LONG_PATH["start"][:2]
                 page.wait_for_function("document.body.dataset.state === 'instructions'")
                 page.click("#begin")

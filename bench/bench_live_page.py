@@ -61,7 +61,7 @@ def phase(page, base, op, name: str, args) -> dict:
     view.wait_for_function("document.querySelector('canvas') !== null", timeout=120000)
     ws = Workspace.from_dict(page.evaluate("aclab.workspace"))
     cam = fit_camera(ws, VIEW[0] / VIEW[1])
-    px = lambda x, y: plane_to_screen(x, y, *VIEW, cam)  # noqa: E731
+    px = lambda x, y: plane_to_screen(x, y, *VIEW, cam=cam)  # noqa: E731
     x0, y0 = LONG_PATH["start"][:2]
     page.click("#begin")
     page.wait_for_function("document.body.dataset.state === 'choose_start'")

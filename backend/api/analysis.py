@@ -299,6 +299,7 @@ def evaluation_confusion(
     t: float = Query(..., gt=0, description="s after violation start"),
     threshold: float | None = None,
     sp_level: float | None = Query(None, gt=0, le=1, description="use Γ(t) of this level"),
+    *,
     s: Session = Depends(get_db_session),
 ) -> dict:
     """Confusion matrix [[TN, FP], [FN, TP]] at the grid time nearest `t`, for an explicit threshold or the

@@ -31,6 +31,7 @@ def login(
     request: Request,
     response: Response,
     s: Session = Depends(get_db_session),
+    *,
     throttle: LoginThrottle = Depends(get_login_throttle),
     settings: Settings = Depends(get_settings),
 ) -> MeOut:

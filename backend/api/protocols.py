@@ -126,6 +126,7 @@ def attach_adaptive(
     position: int,
     body: AdaptiveIn,
     s: Session = Depends(get_db_session),
+    *,
     db: Database = Depends(get_db),
 ):
     """Attach a model, Sp and policy to one item; 422 naming the field for an unknown model, one of another

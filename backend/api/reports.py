@@ -60,6 +60,7 @@ def start_report(
     s: Session = Depends(get_db_session),
     db: Database = Depends(get_db),
     jobs: JobManager = Depends(get_jobs),
+    *,
     settings: Settings = Depends(get_settings),
 ) -> dict:
     for did in body.dataset_ids:

@@ -138,6 +138,7 @@ def list_sessions(
     subject_id: int | None = None,
     page: Page = Depends(Page.of),
     s: Session = Depends(get_db_session),
+    *,
     settings: Settings = Depends(get_settings),
 ):
     q = select(SubjectSession).order_by(SubjectSession.id)
@@ -161,6 +162,7 @@ def revoke_session(
     request: Request,
     s: Session = Depends(get_db_session),
     runner: SessionManager = Depends(get_session_manager),
+    *,
     settings: Settings = Depends(get_settings),
 ):
     """End the session's link for good (409 if it is already revoked)."""
@@ -203,6 +205,7 @@ def subject_view(
     response: Response,
     x: SubjectSession = Depends(require_subject_session),
     s: Session = Depends(get_db_session),
+    *,
     settings: Settings = Depends(get_settings),
 ):
     own = auth.subject_token_row(s, request)

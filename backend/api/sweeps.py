@@ -34,6 +34,7 @@ def start(
     s: Session = Depends(get_db_session),
     db: Database = Depends(get_db),
     jobs: JobManager = Depends(get_jobs),
+    *,
     settings: Settings = Depends(get_settings),
 ) -> dict:
     if body.protocol_id is not None and s.get(Protocol, body.protocol_id) is None:

@@ -70,6 +70,7 @@ def list_trials(
     task_id: int | None = Query(None, ge=1),
     subject_id: int | None = Query(None, ge=1),
     source: Literal[TRIAL_SOURCES] | None = None,  # type: ignore[valid-type]  # one of TrialSource
+    *,
     status: Literal[TRIAL_STATUSES] | None = None,  # type: ignore[valid-type]  # one of TrialStatus
     session_id: int | None = Query(None, ge=1),
     cohort_id: int | None = Query(None, ge=1),

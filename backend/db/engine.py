@@ -68,7 +68,7 @@ def make_engine(url: str) -> Engine:
     engine = create_engine(url, **kwargs)
     if u.get_backend_name() == "sqlite":
         event.listen(engine, "connect", _sqlite_pragmas)
-    event.listen(engine, "before_cursor_execute", refuse_nul)
+    event.listen(engine, "before_cursor_execute", refuse_nul, named=True)  # arguments by name
     return engine
 
 

@@ -171,6 +171,7 @@ class TrialWriter:
         m: float | None = None,
         q: float | None = None,
         dt_real: float | None = None,
+        *,
         params: dict | None = None,
         quality: dict | None = None,
         end_reason: str | None = None,

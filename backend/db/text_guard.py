@@ -38,8 +38,9 @@ def _has_nul(parameters, executemany: bool) -> bool:
     return False
 
 
-def refuse_nul(conn, cursor, statement, parameters, context, executemany) -> None:
-    """`before_cursor_execute` hook (backend/db/engine.py installs it on every engine)."""
+def refuse_nul(conn, cursor, statement, parameters, *, context, executemany) -> None:
+    """`before_cursor_execute` hook (backend/db/engine.py installs it on every engine with `named=True`: SQLAlchemy
+    passes the six arguments by name, so the last two can be keyword-only)."""
     if _has_nul(parameters, executemany):
         table = None
         if context is not None and getattr(context, "compiled", None) is not None:

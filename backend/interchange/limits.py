@@ -76,7 +76,7 @@ def zip_listing(z: zipfile.ZipFile, where: str, limits: ImportLimits) -> dict[st
     return members
 
 
-def extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, dest: Path, name: str, where: str) -> Path:
+def extract(z: zipfile.ZipFile, info: zipfile.ZipInfo, dest: Path, name: str, *, where: str) -> Path:
     """Copy one member to `dest`/`name` in blocks; at most its declared size is ever produced."""
     out = dest / safe_name(name, where)
     out.parent.mkdir(parents=True, exist_ok=True)

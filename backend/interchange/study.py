@@ -94,13 +94,13 @@ def _zip_files(source: BinaryIO | Path, dest: Path, where: str, limits: ImportLi
         names = {n[len(prefix) :]: info for n, info in members.items() if n.startswith(prefix)}
         files: dict[str, Path] = {}
         if "manifest.json" in names:
-            files["manifest.json"] = extract(z, names["manifest.json"], dest, "manifest.json", where)
+            files["manifest.json"] = extract(z, names["manifest.json"], dest, "manifest.json", where=where)
             doc = load_json(files["manifest.json"].read_bytes(), f"{where}/manifest.json", limits.max_metadata_bytes)
             wanted = {e["path"] for e in check_manifest(doc, f"{where}/manifest.json")["files"]}
         else:
             wanted = {n for n in names if n.endswith(".parquet")}
         for n in sorted(wanted & set(names)):  # each member unpacked once, however often it is listed
-            files[n] = extract(z, names[n], dest, n, where)
+            files[n] = extract(z, names[n], dest, n, where=where)
         unread = sorted(set(names) - set(files))
     return _from_files(files, where, limits, unread)
 

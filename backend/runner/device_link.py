@@ -64,7 +64,7 @@ def start_tolerance(task) -> float:
     return task_flow.DEFAULT_TOL
 
 
-def build(task, workspace, hand, sink, start_end: int = 0, assist=None):
+def build(task, workspace, hand, sink, *, start_end: int = 0, assist=None):
     """(loop, flow, recorder) for one trial; the tip starts at rest on the start point/centre; `assist`:
     device.adaptation Assist of an adaptive trial (backend/runner/adaptive_child.py), None for a fixed one."""
     from device.loop import ServoLoop  # child-side imports (numba, pinocchio): see the module docstring
@@ -102,7 +102,7 @@ def build_trial(shared, job: TrialJob, hand, assist=None):
         writer.put(chunk)
         lsl.put(chunk)
 
-    loop, flow, recorder = build(task, ws, guard, tee if job.lsl else writer.put, start_end, assist)
+    loop, flow, recorder = build(task, ws, guard, tee if job.lsl else writer.put, start_end=start_end, assist=assist)
     if job.lsl:  # the chunks to the server's LSL outlet (backend/runner/lsl_forward.py)
         from backend.runner import servo_child
         from backend.runner.lsl_forward import Forwarder

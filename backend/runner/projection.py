@@ -74,7 +74,7 @@ def fit_camera(
     )
 
 
-def screen_to_plane(u: float, v: float, width: float, height: float, cam: CameraSpec) -> tuple[float, float]:
+def screen_to_plane(u: float, v: float, width: float, height: float, *, cam: CameraSpec) -> tuple[float, float]:
     """Pixel (u, v) of a width × height view (origin top-left, v down) → task-plane point (x, y) in m."""
     ndc_x = 2.0 * u / width - 1.0
     ndc_y = 1.0 - 2.0 * v / height
@@ -82,7 +82,7 @@ def screen_to_plane(u: float, v: float, width: float, height: float, cam: Camera
     return cam.cx + ndc_x * half_h * (width / height), cam.cy + ndc_y * half_h
 
 
-def plane_to_screen(x: float, y: float, width: float, height: float, cam: CameraSpec) -> tuple[float, float]:
+def plane_to_screen(x: float, y: float, width: float, height: float, *, cam: CameraSpec) -> tuple[float, float]:
     """Inverse of `screen_to_plane`: task-plane point (m) → pixel (u, v)."""
     half_h = cam.half_height
     ndc_x = (x - cam.cx) / (half_h * width / height)

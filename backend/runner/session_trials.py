@@ -65,7 +65,7 @@ class SessionTrials:
         db = self.store.db
         try:
             return store_link.open_trial(
-                db, self.rec, item, start_end, self.store.lease_owner, self.settings.trial_lease_s
+                db, self.rec, item, start_end, lease_owner=self.store.lease_owner, lease_s=self.settings.trial_lease_s
             )
         except store_link.LiveTrialConflict as exc:
             raise SessionError(str(exc)) from exc

@@ -197,7 +197,7 @@ def running_elsewhere(db, session_id: int, own_owner: str) -> dict | None:
 
 
 def open_trial(
-    db, rec: SessionRecord, item: ProtocolItem, start_end: int | None, lease_owner: str, lease_s: float
+    db, rec: SessionRecord, item: ProtocolItem, start_end: int | None, *, lease_owner: str, lease_s: float
 ) -> TrialWriter:
     """Insert the trial row with this server's lease; a session's running trial whose lease expired is
     ended as interrupted first; a live one refuses the new trial (LiveTrialConflict)."""
@@ -259,6 +259,7 @@ def add_server_record(
     trial_id: int,
     reconnects: int = 0,
     frames: dict | None = None,
+    *,
     outages: list[dict] | None = None,
     stale_frames: int = 0,
 ) -> None:

@@ -56,7 +56,7 @@ def band_mesh(left: np.ndarray, right: np.ndarray, z: float) -> tuple[np.ndarray
     return verts.astype(np.float32), faces.astype(np.uint32)
 
 
-def disc_mesh(cx: float, cy: float, radius: float, z: float, n: int = 48) -> tuple[np.ndarray, np.ndarray]:
+def disc_mesh(cx: float, cy: float, radius: float, z: float, *, n: int = 48) -> tuple[np.ndarray, np.ndarray]:
     """A filled disc: a centre vertex and n rim vertices, n triangles."""
     a = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
     verts = np.vstack([[cx, cy, z], np.column_stack([cx + radius * np.cos(a), cy + radius * np.sin(a), np.full(n, z)])])

@@ -125,7 +125,7 @@ def max_force_reference(a, b, v_max):
             k = 1.0 if v_max is None else min(1.0, v_max * t / math.dist(a, b))
             return a[0] + k * (b[0] - a[0]), a[1] + k * (b[1] - a[1]), 0
 
-    loop, flow, rec = build(task, DEFAULT_WORKSPACE, Ramp(), None, 0)
+    loop, flow, rec = build(task, DEFAULT_WORKSPACE, Ramp(), None, start_end=0)
     loop.device.place_tip(a[0], a[1], DEFAULT_WORKSPACE.z_plane)
     loop.device.set_hand(a[0], a[1], DEFAULT_WORKSPACE.z_plane)
     flow.phase, flow.enforce, flow.start_end = 2, True, 0  # following the path, as in the trial

@@ -46,8 +46,8 @@ def test_screen_to_plane_inverts_a_full_pinhole_projection(w, h):
         clip = P @ np.array([x, y, cam.z_plane, 1.0])
         ndc = clip[:3] / clip[3]
         u, v = (ndc[0] + 1) / 2 * w, (1 - ndc[1]) / 2 * h
-        assert screen_to_plane(u, v, w, h, cam) == pytest.approx((x, y), abs=1e-12)
-        assert plane_to_screen(x, y, w, h, cam) == pytest.approx((u, v), abs=1e-7)
+        assert screen_to_plane(u, v, w, h, cam=cam) == pytest.approx((x, y), abs=1e-12)
+        assert plane_to_screen(x, y, w, h, cam=cam) == pytest.approx((u, v), abs=1e-7)
 
 
 @pytest.mark.parametrize("aspect", [0.5, 1.0, 1.6, 2.4, 4.0])
@@ -55,7 +55,7 @@ def test_fitted_camera_shows_the_whole_workspace_with_the_margin_tight_on_one_ax
     ws = DEFAULT_WORKSPACE
     cam = fit_camera(ws, aspect)
     w, h = 1000 * aspect, 1000
-    corners = [plane_to_screen(x, y, w, h, cam) for x in (ws.x_min, ws.x_max) for y in (ws.y_min, ws.y_max)]
+    corners = [plane_to_screen(x, y, w, h, cam=cam) for x in (ws.x_min, ws.x_max) for y in (ws.y_min, ws.y_max)]
     us, vs = [c[0] for c in corners], [c[1] for c in corners]
     assert min(us) > 0 and max(us) < w and min(vs) > 0 and max(vs) < h
     # the binding axis leaves exactly the margin: the workspace spans 1/(1+margin) of the view on it

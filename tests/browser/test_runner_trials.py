@@ -50,7 +50,7 @@ class Subject:
         self.cam = fit_camera(self.ws, VIEW[0] / VIEW[1])
 
     def px(self, x, y):
-        return plane_to_screen(x, y, VIEW[0], VIEW[1], self.cam)
+        return plane_to_screen(x, y, VIEW[0], VIEW[1], cam=self.cam)
 
     def move(self, x, y, steps=1):
         self.page.mouse.move(*self.px(x, y), steps=steps)
@@ -90,7 +90,7 @@ def test_js_and_python_projection_agree(srv):
             pts,
         )
         for (u, v), got in zip(pts, js):
-            assert got == pytest.approx(screen_to_plane(u, v, VIEW[0], VIEW[1], subj.cam), abs=1e-12)
+            assert got == pytest.approx(screen_to_plane(u, v, VIEW[0], VIEW[1], cam=subj.cam), abs=1e-12)
         # the page's constants are the server's (GET /api/contract), and so is its whole camera
         assert page.evaluate("aclab.contract.camera") == {
             "distance": CAMERA_DISTANCE,

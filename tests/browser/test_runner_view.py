@@ -49,8 +49,8 @@ def test_view_draws_the_workspace_where_the_projection_maps_it_and_ignores_orbit
         ws = Workspace.from_dict(page.evaluate("aclab.workspace"))
         cam = fit_camera(ws, VIEW[0] / VIEW[1])
         (u0, v0), (u1, v1) = (
-            plane_to_screen(ws.x_min, ws.y_max, *VIEW, cam),
-            plane_to_screen(ws.x_max, ws.y_min, *VIEW, cam),
+            plane_to_screen(ws.x_min, ws.y_max, *VIEW, cam=cam),
+            plane_to_screen(ws.x_max, ws.y_min, *VIEW, cam=cam),
         )
         u_col, v_row = 200, int(v1) - 40  # a column and a row through the rectangle, clear of the panel
 

@@ -1,9 +1,12 @@
-"""Keyword-only parameters past the fourth (the brief's code rule, issue 28 §3), checked on device/ and models/.
+"""Keyword-only parameters past the fourth (the brief's code rule, issue 28 §3), checked on device/, models/ and
+backend/.
 
 A public function or method (its name, and the names of the classes around it, not starting with `_`; a
 function nested in a function is not public) takes at most four positional parameters, `self`/`cls` not
 counted. Numba-compiled functions are exempt: `njit`/`jit`/`vectorize`/`guvectorize`/`cfunc`/`stencil` take
-their arguments by position only."""
+their arguments by position only.  FastAPI route functions count like any other (FastAPI passes their
+parameters by name, so a `*` changes nothing for it); job functions (backend/jobs.py) get `progress` by position
+and the rest by name; the SQLAlchemy hook backend/db/text_guard.py refuse_nul is installed with `named=True`."""
 
 from __future__ import annotations
 
@@ -52,7 +55,7 @@ def _offenders_in(tree: ast.Module, rel: str) -> list[str]:
     return found
 
 
-def offenders(tops: tuple[str, ...] = ("device", "models")) -> list[str]:
+def offenders(tops: tuple[str, ...] = ("device", "models", "backend")) -> list[str]:
     out: list[str] = []
     for top in tops:
         for path in sorted((ROOT / top).rglob("*.py")):

@@ -61,7 +61,7 @@ def _materialise(source: Path | BinaryIO, name: str, fmt: str, tmp: Path, limits
         return copy_upload(source, tmp / ("recording" + Path(name).suffix.lower()))
     with open_zip(source, name) as z:
         for member, info in zip_listing(z, name, limits).items():
-            extract(z, info, tmp / "bag", member, name)
+            extract(z, info, tmp / "bag", member, where=name)
     metas = sorted((tmp / "bag").rglob("metadata.yaml"))
     if len(metas) != 1:
         raise InterchangeError(name, f"a ROS 2 bag zip holds one bag folder with metadata.yaml ({len(metas)} found)")
