@@ -41,9 +41,6 @@ from backend.schemas.sweeps import MAX_POINTS, SWEEP_CLASSIFIERS, SWEEPABLE  # n
 from backend.sweep_grid import SweepError, SweepGrid, check_geometry, check_grid, point_label, point_specs  # noqa: F401
 from device.tasks import spec_kind, spec_to_dict
 
-# run_point's positional arguments: (database_url, sweep_id, point_id, pos, n_all, pt, protocol_id, grid)
-PointUnit = tuple[str, int, int, int, int, dict, int, dict]
-
 
 def _protocol_for(db: Database, sweep_id: int, specs, names, r, k) -> int:
     """The protocol of one (r, K) pair of a sweep (created on first use)."""
@@ -134,6 +131,7 @@ def run_sweep(
     sweep_id: int,
     executor: Executor | None = None,
     workers: int = 1,
+    *,
     progress: Callable[[float, str], None] | None = None,
     on_point: Callable[[dict], None] | None = None,
     max_trial_s: float | None = None,
@@ -163,8 +161,17 @@ def run_sweep(
         if key not in protocols:
             protocols[key] = _protocol_for(db, sweep_id, specs, names, *key)
     _set_sweep(db, sweep_id, status="running")
-    units: list[PointUnit] = [
-        (database_url, sweep_id, pid, pos, n_all, pt, protocols[(pt["tube_radius"], pt["stiffness"])], grid.to_dict())
+    units = [
+        dict(
+            database_url=database_url,
+            sweep_id=sweep_id,
+            point_id=pid,
+            pos=pos,
+            n_all=n_all,
+            pt=pt,
+            protocol_id=protocols[(pt["tube_radius"], pt["stiffness"])],
+            grid=grid.to_dict(),
+        )
         for pid, pos, pt in points
     ]
     n_failed, first_error = 0, None
@@ -201,15 +208,15 @@ def _fail_sweep(db: Database, sweep_id: int, error: str, status: str = "failed")
     _set_sweep(db, sweep_id, status=status, error=error)
 
 
-def _points(units: list[PointUnit], executor: Executor | None, progress, max_trial_s: float | None) -> Iterator[dict]:
+def _points(units: list[dict], executor: Executor | None, progress, max_trial_s: float | None) -> Iterator[dict]:
     """Each point's outcome: run here one by one (with the cohort's progress), or on the executor as they
     finish."""
     if executor is None or isinstance(executor, SerialExecutor):
         for n, unit in enumerate(units):
             base, span = n / max(1, len(units)), 1 / max(1, len(units))
-            yield run_point(*unit, max_trial_s=max_trial_s, progress=_scaled(progress, base, 0.7 * span))
+            yield run_point(**unit, max_trial_s=max_trial_s, progress=_scaled(progress, base, 0.7 * span))
         return
-    futures = [executor.submit(run_point, *unit, max_trial_s=max_trial_s) for unit in units]
+    futures = [executor.submit(run_point, **unit, max_trial_s=max_trial_s) for unit in units]
     try:
         for fut in as_completed(futures):
             yield fut.result()
@@ -227,6 +234,7 @@ def run_point(
     sweep_id: int,
     point_id: int,
     pos: int,
+    *,
     n_all: int,
     pt: dict,
     protocol_id: int,
@@ -313,7 +321,7 @@ def _set_sweep(db: Database, sweep_id: int, **meta) -> None:
         row.meta = {**(row.meta or {}), **meta}
 
 
-def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, max_trial_s: float | None = None) -> dict:
+def sweep_job(progress, database_url: str, sweep_id: int, data_dir: str, *, max_trial_s: float | None = None) -> dict:
     """backend/jobs.py job function: run the sweep (trials serially in the job's process) and write its
     report; the message names the point running."""
     from backend.analysis.sweep_report import write_sweep_report
