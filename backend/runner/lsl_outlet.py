@@ -155,7 +155,8 @@ class CohortOutlet:
     Virtual trials run faster than real time, so each stored trial is pushed at once, its samples stamped on a
     virtual timeline: trial k starts at start_k = max(now, end of trial k−1 + GAP_S) in LSL's clock and sample i
     is at start_k + t_sim_i (exactly 1 ms apart) — the simulation's own time, not the moments of computing.
-    The first push waits up to FIRST_WAIT_S for a reader (LabRecorder) to connect."""
+    The first push waits up to FIRST_WAIT_S for a reader (LabRecorder) to connect to the samples, then as long
+    for it to connect to the markers (an LSL outlet delivers nothing pushed before a reader connected)."""
 
     GAP_S = 1.0
     FIRST_WAIT_S = 5.0
@@ -175,8 +176,9 @@ class CohortOutlet:
         self.end = -float("inf")
 
     def push_trial(self, trial_id: int, samples: np.ndarray, trial: dict) -> None:
-        if self.end == -float("inf"):
-            self.samples.wait_for_consumers(self.FIRST_WAIT_S)
+        if self.end == -float("inf"):  # a marker pushed before its reader connects is never delivered
+            if self.samples.wait_for_consumers(self.FIRST_WAIT_S):
+                self.markers.wait_for_consumers(self.FIRST_WAIT_S)
         start = max(self.pylsl.local_clock(), self.end + self.GAP_S)
         ts = start + samples[:, COL["t_sim"]]
         marker = [json.dumps({"event": "trial_start", "trial_id": trial_id, **trial})]

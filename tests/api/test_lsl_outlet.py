@@ -65,7 +65,8 @@ class Puller:
         while time.monotonic() < deadline:
             try:
                 d, ts = self.inlet.pull_chunk(timeout=0.2, max_samples=5000)
-            except Exception:  # noqa: BLE001 — pylsl's LostError: the outlet is gone, everything is in
+            except Exception:  # noqa: BLE001 — pylsl's LostError: the outlet is gone, every sample is in
+                self._drain_markers()  # what the marker inlet still holds (a busy machine pulls late)
                 return
             if ts:
                 self.values.extend(d)
@@ -75,6 +76,16 @@ class Puller:
             self.markers.extend((json.loads(x[0]), t) for x, t in zip(m, mts))
             if sum(x["event"] == "trial_end" for x, _ in self.markers) >= self.until_ends and not ts:
                 return
+
+    def _drain_markers(self):
+        while True:
+            try:
+                m, mts = self.minlet.pull_chunk(timeout=0.5)
+            except Exception:  # noqa: BLE001 — LostError once its buffer is empty
+                return
+            if not m:
+                return
+            self.markers.extend((json.loads(x[0]), t) for x, t in zip(m, mts))
 
     def join(self):
         self._t.join(150)
