@@ -4,8 +4,8 @@
   fixed tip frame at the gimbal centre (the passive gimbal's axes meet there, so it does not change the
   translational Jacobian and is not modelled).
 
-  SOURCED (public omni_description/urdf/omni.urdf of the ROS phantom_omni drivers, reference note
-  2-device-control.md): shoulder axis 0.125 m above the base, upper arm 0.134 m, forearm 0.1325 m from the
+  SOURCED (public omni_description/urdf/omni.urdf of the ROS phantom_omni drivers; docs/decisions.md,
+  device model): shoulder axis 0.125 m above the base, upper arm 0.134 m, forearm 0.1325 m from the
   elbow to the gimbal centre; joint ranges waist +-0.98 rad, shoulder 0...1.75 rad, elbow -0.81...1.25 rad
   (elbow relative to the upper arm).
 

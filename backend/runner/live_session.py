@@ -1,4 +1,4 @@
-"""A session running its protocol for one subject: the driver of its state machine (§3 of issue 4, 1-tasks.md).
+"""A session running its protocol for one subject: the driver of its state machine (docs/live.md).
 
 The machine (backend/runner/session_machine.py) holds the state and decides what each event does; LiveSession
 performs it: it starts trials (a warm servo process, the trial row, the hand), stops them, writes the store,

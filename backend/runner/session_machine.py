@@ -1,4 +1,4 @@
-"""The live session's state machine (§3 of issue 4, 1-tasks.md): pure, synchronous, free of side effects.
+"""The live session's state machine (docs/live.md): pure, synchronous, free of side effects.
 
 It holds the session's state and its place in the protocol, and decides what each event does — an operator or
 subject action, a trial ending, the subject's page lost or back, a timeout — from the event and the time `now`

@@ -141,7 +141,7 @@ def confusion_table(task: TaskStudy) -> Table:
 
 
 def findings_table(task: TaskStudy) -> Table:
-    """The thesis's qualitative findings (4-thesis-results.md) checked on this run: yes / no per row."""
+    """The thesis's qualitative findings (listed in docs/results.md) checked on this run: yes / no per row."""
     by = {e.name: e for e in task.evaluations}
     rows = []
 
